@@ -1,0 +1,1 @@
+"""Fleet mission upload, download, verify and clear over MAVLink; the ``zsp`` command line."""

@@ -1,0 +1,1 @@
+"""Planned routes become waypoint missions, exported as QGC .plan, QGC WPL 110 and GeoJSON."""

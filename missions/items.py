@@ -1,0 +1,207 @@
+"""Mission items and missions, mirroring MAVLink ``MISSION_ITEM_INT``.
+
+A :class:`MissionItem` is exactly what travels in one ``MISSION_ITEM_INT``:
+positions are degrees × 1e7 integers in ``x``/``y`` (for global frames) and
+metres in ``z``. A :class:`Mission` is what one vehicle flies: its mission items,
+its geofence and rally items, the home position and the vehicle flavour.
+Both are frozen and validate when built, so an invalid item never exists.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field, replace
+
+from missions.errors import MissionValueError
+
+INT32_MIN, INT32_MAX = -(2**31), 2**31 - 1
+
+
+class MissionType(enum.IntEnum):
+    """``MAV_MISSION_TYPE``: the three plans a vehicle stores separately."""
+
+    MISSION = 0
+    FENCE = 1
+    RALLY = 2
+    ALL = 255  # only for MISSION_CLEAR_ALL
+
+
+class Frame(enum.IntEnum):
+    """The ``MAV_FRAME`` values missions use."""
+
+    GLOBAL = 0
+    MISSION = 2
+    GLOBAL_RELATIVE_ALT = 3
+    GLOBAL_INT = 5
+    GLOBAL_RELATIVE_ALT_INT = 6
+    GLOBAL_TERRAIN_ALT = 10
+    GLOBAL_TERRAIN_ALT_INT = 11
+
+
+#: Frames whose x/y are latitude/longitude (degrees × 1e7 in ``MISSION_ITEM_INT``).
+GLOBAL_FRAMES = frozenset(
+    {Frame.GLOBAL, Frame.GLOBAL_RELATIVE_ALT, Frame.GLOBAL_INT,
+     Frame.GLOBAL_RELATIVE_ALT_INT, Frame.GLOBAL_TERRAIN_ALT, Frame.GLOBAL_TERRAIN_ALT_INT}
+)
+
+
+class Command(enum.IntEnum):
+    """The ``MAV_CMD`` values this project emits (others are kept as raw ints)."""
+
+    NAV_WAYPOINT = 16
+    NAV_RETURN_TO_LAUNCH = 20
+    NAV_LAND = 21
+    NAV_TAKEOFF = 22
+    NAV_LOITER_TO_ALT = 31
+    DO_CHANGE_SPEED = 178
+    NAV_FENCE_POLYGON_VERTEX_INCLUSION = 5001
+    NAV_FENCE_POLYGON_VERTEX_EXCLUSION = 5002
+    NAV_FENCE_CIRCLE_INCLUSION = 5003
+    NAV_FENCE_CIRCLE_EXCLUSION = 5004
+    NAV_RALLY_POINT = 5100
+
+
+class Flavour(enum.Enum):
+    """Vehicle flavour: decides whether item 0 is home and the ``.plan`` firmware type."""
+
+    ARDUPILOT = "ardupilot"  # item 0 is home, the first real item is seq 1
+    PX4 = "px4"              # the first real item is seq 0
+    GENERIC = "generic"      # as PX4 and the MAVLink spec
+
+    @property
+    def home_is_item0(self) -> bool:
+        return self is Flavour.ARDUPILOT
+
+    @property
+    def mav_autopilot(self) -> int:
+        """``MAV_AUTOPILOT`` value: 3 ArduPilotMega, 12 PX4, 0 generic."""
+        return {Flavour.ARDUPILOT: 3, Flavour.PX4: 12, Flavour.GENERIC: 0}[self]
+
+    @classmethod
+    def from_autopilot(cls, autopilot: int) -> "Flavour":
+        return {3: cls.ARDUPILOT, 12: cls.PX4}.get(autopilot, cls.GENERIC)
+
+
+def degrees_to_e7(value: float) -> int:
+    """Degrees to the int32 degrees × 1e7 that ``MISSION_ITEM_INT`` carries."""
+    return int(round(value * 1e7))
+
+
+@dataclass(frozen=True, slots=True)
+class MissionItem:
+    """One ``MISSION_ITEM_INT``. ``x``/``y`` are degrees × 1e7 in global frames."""
+
+    seq: int
+    frame: int
+    command: int
+    current: int = 0
+    autocontinue: int = 1
+    param1: float = 0.0
+    param2: float = 0.0
+    param3: float = 0.0
+    param4: float = 0.0
+    x: int = 0
+    y: int = 0
+    z: float = 0.0
+    mission_type: int = MissionType.MISSION
+
+    def __post_init__(self) -> None:
+        for name in ("seq", "frame", "command", "current", "autocontinue", "x", "y", "mission_type"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise MissionValueError(f"mission item field {name}: expected an integer, got {value!r}")
+        if not 0 <= self.seq <= 0xFFFF:
+            raise MissionValueError(f"mission item field seq: {self.seq} is not in 0..65535")
+        if not 0 <= self.command <= 0xFFFF:
+            raise MissionValueError(f"mission item {self.seq} field command: {self.command} is not in 0..65535")
+        if self.current not in (0, 1):
+            raise MissionValueError(f"mission item {self.seq} field current: {self.current} is not 0 or 1")
+        for name in ("x", "y"):
+            value = getattr(self, name)
+            if not INT32_MIN <= value <= INT32_MAX:
+                raise MissionValueError(f"mission item {self.seq} field {name}: {value} does not fit int32")
+        for name in ("param1", "param2", "param3", "param4", "z"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise MissionValueError(f"mission item {self.seq} field {name}: expected a number, got {value!r}")
+            if isinstance(value, int):
+                object.__setattr__(self, name, float(value))
+
+    @property
+    def is_global(self) -> bool:
+        return self.frame in GLOBAL_FRAMES
+
+    @property
+    def lat(self) -> float:
+        """Latitude in degrees (global frames only)."""
+        return self.x / 1e7
+
+    @property
+    def lon(self) -> float:
+        """Longitude in degrees (global frames only)."""
+        return self.y / 1e7
+
+    @property
+    def params(self) -> tuple[float, float, float, float]:
+        return (self.param1, self.param2, self.param3, self.param4)
+
+    def with_seq(self, seq: int, *, current: int | None = None) -> "MissionItem":
+        return replace(self, seq=seq, current=self.current if current is None else current)
+
+
+@dataclass(frozen=True, slots=True)
+class Home:
+    """Home position: WGS84 degrees and altitude in metres (AMSL where known, else 0)."""
+
+    lat: float
+    lon: float
+    alt: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name, limit in (("lat", 90.0), ("lon", 180.0)):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and -limit <= value <= limit):
+                raise MissionValueError(f"home {name}: {value!r} is not a valid {name}")
+        if not (isinstance(self.alt, (int, float)) and math.isfinite(self.alt)):
+            raise MissionValueError(f"home alt: {self.alt!r} is not a finite number")
+
+
+@dataclass(frozen=True, slots=True)
+class Mission:
+    """What one vehicle flies: mission items, geofence, rally points, home, flavour.
+
+    ``items`` are the MISSION-type items *as the vehicle stores them*: for
+    ArduPilot item 0 is the home position, for PX4 and generic item 0 is the
+    first real item. Fence and rally items are numbered from 0 on every flavour.
+    """
+
+    items: tuple[MissionItem, ...]
+    home: Home
+    flavour: Flavour = Flavour.GENERIC
+    cruise_speed: float | None = None
+    hover_speed: float | None = None
+    fence: tuple[MissionItem, ...] = ()
+    rally: tuple[MissionItem, ...] = ()
+    name: str = ""
+    warnings: tuple[str, ...] = field(default=(), compare=False)
+
+    def __post_init__(self) -> None:
+        for kind, items, mtype in (("items", self.items, MissionType.MISSION),
+                                   ("fence", self.fence, MissionType.FENCE),
+                                   ("rally", self.rally, MissionType.RALLY)):
+            for i, item in enumerate(items):
+                if item.seq != i:
+                    raise MissionValueError(f"mission {kind}[{i}]: seq is {item.seq}, expected {i}")
+                if item.mission_type != mtype:
+                    raise MissionValueError(
+                        f"mission {kind}[{i}]: mission_type is {item.mission_type}, expected {int(mtype)}")
+        if self.items and sum(item.current for item in self.items) != 1:
+            raise MissionValueError(
+                f"mission: exactly one item must have current=1, found "
+                f"{sum(item.current for item in self.items)}")
+
+    def of_type(self, mission_type: MissionType) -> tuple[MissionItem, ...]:
+        """The items of one mission type, as they are uploaded."""
+        return {MissionType.MISSION: self.items, MissionType.FENCE: self.fence,
+                MissionType.RALLY: self.rally}[MissionType(mission_type)]

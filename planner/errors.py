@@ -1,0 +1,33 @@
+"""Errors of the planner package.
+
+::
+
+    PlannerError(Exception)
+    ├── FuzzyValueError(PlannerError, ValueError)    a fuzzy number that cannot exist
+    ├── ScenarioError(PlannerError, ValueError)      a scenario file or field that is wrong
+    ├── StreetDataError(PlannerError, ValueError)    a street-network file that cannot be read
+    └── RoutingError(PlannerError, ValueError)       unknown node, no path, negative costs
+
+Messages name the place (file, field) and the value, e.g.
+``scenario.json: drones[3].origin: node 'A17' not in network``.
+"""
+
+
+class PlannerError(Exception):
+    """Base of every error raised by :mod:`planner`."""
+
+
+class FuzzyValueError(PlannerError, ValueError):
+    """A fuzzy number with non-finite values, negative spreads or m1 > m2."""
+
+
+class ScenarioError(PlannerError, ValueError):
+    """A scenario that cannot be read: invalid JSON, missing or wrong-typed field, unknown name."""
+
+
+class StreetDataError(PlannerError, ValueError):
+    """A street-network file (OSM, GeoJSON, GraphML, polygons) that cannot be read."""
+
+
+class RoutingError(PlannerError, ValueError):
+    """A routing question with no answer: unknown node, unreachable target, negative lower bound."""
