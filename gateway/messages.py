@@ -1,0 +1,417 @@
+"""The mission-protocol messages as frozen dataclasses, and their pymavlink encoding.
+
+Both ends of a mission transfer speak these: the ground side (:mod:`gateway.protocol`)
+and the vehicle side (:mod:`sitl_stubs`). Messages validate their fields when built,
+so a message that cannot exist on the wire never exists here. Items travel as
+:class:`missions.items.MissionItem` — the one item model of the code base.
+
+``encode(msg, mav)`` turns a message into a pymavlink message of the
+:mod:`gateway.dialect` (which carries the plan-id fields); ``decode(m)`` turns a
+received pymavlink message into ``(source, message)`` where ``source`` is the
+sender's :class:`Address`, or ``None`` for a message type this module does not
+model. Both are pure: no I/O.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, fields
+from typing import Any, Callable, NamedTuple, Union
+
+from gateway.errors import MalformedMessage
+from missions.errors import MissionValueError
+from missions.items import GLOBAL_FRAMES, INT32_MAX, INT32_MIN, Frame, MissionItem
+
+_UINT_LIMITS = {"u8": 0xFF, "u16": 0xFFFF, "u32": 0xFFFFFFFF}
+
+
+class Address(NamedTuple):
+    """A MAVLink endpoint: system id and component id."""
+
+    system: int
+    component: int
+
+
+class MissionResult(enum.IntEnum):
+    """``MAV_MISSION_RESULT``: the ``type`` of a ``MISSION_ACK``."""
+
+    ACCEPTED = 0
+    ERROR = 1
+    UNSUPPORTED_FRAME = 2
+    UNSUPPORTED = 3
+    NO_SPACE = 4
+    INVALID = 5
+    INVALID_PARAM1 = 6
+    INVALID_PARAM2 = 7
+    INVALID_PARAM3 = 8
+    INVALID_PARAM4 = 9
+    INVALID_PARAM5_X = 10
+    INVALID_PARAM6_Y = 11
+    INVALID_PARAM7 = 12
+    INVALID_SEQUENCE = 13
+    DENIED = 14
+    OPERATION_CANCELLED = 15
+
+
+class MavType(enum.IntEnum):
+    """The ``MAV_TYPE`` values we send or look for in heartbeats."""
+
+    GENERIC = 0
+    FIXED_WING = 1
+    QUADROTOR = 2
+    GCS = 6
+
+
+def _check_uint(msg: Any, name: str, kind: str) -> None:
+    value = getattr(msg, name)
+    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= _UINT_LIMITS[kind]:
+        raise MalformedMessage(
+            f"{type(msg).__name__}.{name}: {value!r} is not an unsigned {kind[1:]}-bit integer")
+
+
+def _validated(spec: dict[str, str]) -> Callable[[type], type]:
+    """Class decorator (under ``@dataclass``): check integer fields against their wire width."""
+
+    def decorate(cls: type) -> type:
+        def __post_init__(self: Any) -> None:
+            for name, kind in spec.items():
+                _check_uint(self, name, kind)
+
+        cls.__post_init__ = __post_init__
+        return cls
+
+    return decorate
+
+
+_TARGETS = {"target_system": "u8", "target_component": "u8"}
+
+
+@dataclass(frozen=True, slots=True)
+@_validated({**_TARGETS, "count": "u16", "mission_type": "u8", "opaque_id": "u32"})
+class MissionCount:
+    """``MISSION_COUNT`` (44): starts an upload, or answers a ``MISSION_REQUEST_LIST``."""
+
+    target_system: int
+    target_component: int
+    count: int
+    mission_type: int = 0
+    opaque_id: int = 0
+
+
+@dataclass(frozen=True, slots=True)
+@_validated({**_TARGETS, "mission_type": "u8"})
+class MissionRequestList:
+    """``MISSION_REQUEST_LIST`` (43): starts a download."""
+
+    target_system: int
+    target_component: int
+    mission_type: int = 0
+
+
+@dataclass(frozen=True, slots=True)
+@_validated({**_TARGETS, "seq": "u16", "mission_type": "u8"})
+class MissionRequest:
+    """``MISSION_REQUEST`` (40, deprecated): a request answered as if it were ``_INT``."""
+
+    target_system: int
+    target_component: int
+    seq: int
+    mission_type: int = 0
+
+
+@dataclass(frozen=True, slots=True)
+@_validated({**_TARGETS, "seq": "u16", "mission_type": "u8"})
+class MissionRequestInt:
+    """``MISSION_REQUEST_INT`` (51): asks for item ``seq``."""
+
+    target_system: int
+    target_component: int
+    seq: int
+    mission_type: int = 0
+
+
+def _check_item(msg: Any) -> None:
+    _check_uint(msg, "target_system", "u8")
+    _check_uint(msg, "target_component", "u8")
+    if not isinstance(msg.item, MissionItem):
+        raise MalformedMessage(f"{type(msg).__name__}.item: expected a MissionItem, got {msg.item!r}")
+    if msg.item.frame > 0xFF or msg.item.mission_type > 0xFF or msg.item.autocontinue > 0xFF:
+        raise MalformedMessage(f"{type(msg).__name__}: item {msg.item.seq} has a field wider than 8 bits")
+
+
+@dataclass(frozen=True, slots=True)
+class MissionItemInt:
+    """``MISSION_ITEM_INT`` (73): one item; seq and mission_type live in ``item``."""
+
+    target_system: int
+    target_component: int
+    item: MissionItem
+
+    def __post_init__(self) -> None:
+        _check_item(self)
+
+    @property
+    def seq(self) -> int:
+        return self.item.seq
+
+    @property
+    def mission_type(self) -> int:
+        return self.item.mission_type
+
+
+@dataclass(frozen=True, slots=True)
+class MissionItemFloat:
+    """``MISSION_ITEM`` (39, deprecated): the float form, converted to/from a :class:`MissionItem`.
+
+    Global frames carry degrees (float) on the wire, local frames metres (the
+    ``MISSION_ITEM_INT`` form is metres × 1e4), ``MAV_FRAME_MISSION`` unscaled values.
+    """
+
+    target_system: int
+    target_component: int
+    item: MissionItem
+
+    def __post_init__(self) -> None:
+        _check_item(self)
+
+    @property
+    def seq(self) -> int:
+        return self.item.seq
+
+    @property
+    def mission_type(self) -> int:
+        return self.item.mission_type
+
+
+@dataclass(frozen=True, slots=True)
+@_validated({**_TARGETS, "type": "u8", "mission_type": "u8", "opaque_id": "u32"})
+class MissionAck:
+    """``MISSION_ACK`` (47): ends a transfer; ``type`` is a :class:`MissionResult` value."""
+
+    target_system: int
+    target_component: int
+    type: int
+    mission_type: int = 0
+    opaque_id: int = 0
+
+    @property
+    def result(self) -> MissionResult | int:
+        """``type`` as a :class:`MissionResult` when it is a known value, else the raw int."""
+        try:
+            return MissionResult(self.type)
+        except ValueError:
+            return self.type
+
+
+@dataclass(frozen=True, slots=True)
+@_validated({**_TARGETS, "mission_type": "u8"})
+class MissionClearAll:
+    """``MISSION_CLEAR_ALL`` (45): deletes one plan type (255 = all)."""
+
+    target_system: int
+    target_component: int
+    mission_type: int = 0
+
+
+@dataclass(frozen=True, slots=True)
+@_validated({**_TARGETS, "seq": "u16"})
+class MissionSetCurrent:
+    """``MISSION_SET_CURRENT`` (41, deprecated for ``MAV_CMD_DO_SET_MISSION_CURRENT``)."""
+
+    target_system: int
+    target_component: int
+    seq: int
+
+
+@dataclass(frozen=True, slots=True)
+@_validated({"seq": "u16", "total": "u16", "mission_state": "u8", "mission_mode": "u8",
+             "mission_id": "u32", "fence_id": "u32", "rally_points_id": "u32"})
+class MissionCurrent:
+    """``MISSION_CURRENT`` (42): streamed by the vehicle, with the on-vehicle plan ids."""
+
+    seq: int
+    total: int = 0
+    mission_state: int = 0
+    mission_mode: int = 0
+    mission_id: int = 0
+    fence_id: int = 0
+    rally_points_id: int = 0
+
+
+@dataclass(frozen=True, slots=True)
+@_validated({"seq": "u16"})
+class MissionItemReached:
+    """``MISSION_ITEM_REACHED`` (46)."""
+
+    seq: int
+
+
+@dataclass(frozen=True, slots=True)
+@_validated({"type": "u8", "autopilot": "u8", "base_mode": "u8", "custom_mode": "u32",
+             "system_status": "u8", "mavlink_version": "u8"})
+class Heartbeat:
+    """``HEARTBEAT`` (0): ``type`` is ``MAV_TYPE``, ``autopilot`` is ``MAV_AUTOPILOT``."""
+
+    type: int
+    autopilot: int
+    base_mode: int = 0
+    custom_mode: int = 0
+    system_status: int = 0
+    mavlink_version: int = 3
+
+
+#: Longest STATUSTEXT text: 50 bytes of UTF-8 in one message.
+STATUSTEXT_MAX = 50
+
+
+@dataclass(frozen=True, slots=True)
+class StatusText:
+    """``STATUSTEXT`` (253): ``severity`` is ``MAV_SEVERITY`` (0 emergency .. 7 debug)."""
+
+    severity: int
+    text: str
+    id: int = 0
+    chunk_seq: int = 0
+
+    def __post_init__(self) -> None:
+        _check_uint(self, "severity", "u8")
+        _check_uint(self, "id", "u16")
+        _check_uint(self, "chunk_seq", "u8")
+        if not isinstance(self.text, str) or len(self.text.encode("utf-8")) > STATUSTEXT_MAX:
+            raise MalformedMessage(f"StatusText.text: {self.text!r} is not a string of at most "
+                                   f"{STATUSTEXT_MAX} UTF-8 bytes")
+
+
+Message = Union[MissionCount, MissionRequestList, MissionRequest, MissionRequestInt, MissionItemInt,
+                MissionItemFloat, MissionAck, MissionClearAll, MissionSetCurrent, MissionCurrent,
+                MissionItemReached, Heartbeat, StatusText]
+
+#: Messages that carry a ``mission_type`` (the ground side checks it on every one).
+TYPED_MESSAGES = (MissionCount, MissionRequestList, MissionRequest, MissionRequestInt,
+                  MissionItemInt, MissionItemFloat, MissionAck, MissionClearAll)
+
+
+# --- MISSION_ITEM (float) <-> MissionItem ---------------------------------------------------
+
+def _float_xy_scale(frame: int) -> float:
+    """Factor from MISSION_ITEM's float x/y to MISSION_ITEM_INT's integer x/y for a frame."""
+    if frame in GLOBAL_FRAMES:
+        return 1e7
+    if frame == Frame.MISSION:
+        return 1.0
+    return 1e4
+
+
+def _item_from_float(m: Any) -> MissionItem:
+    scale = _float_xy_scale(m.frame)
+    x, y = (0 if not math.isfinite(v) else min(max(int(round(v * scale)), INT32_MIN), INT32_MAX)
+            for v in (m.x, m.y))
+    return MissionItem(seq=m.seq, frame=m.frame, command=m.command, current=m.current,
+                       autocontinue=m.autocontinue, param1=m.param1, param2=m.param2,
+                       param3=m.param3, param4=m.param4, x=x, y=y, z=m.z,
+                       mission_type=getattr(m, "mission_type", 0))
+
+
+def _item_args(item: MissionItem) -> tuple:
+    return (item.seq, item.frame, item.command, item.current, item.autocontinue,
+            item.param1, item.param2, item.param3, item.param4)
+
+
+# --- encode ----------------------------------------------------------------------------------
+
+def encode(msg: Message, mav: Any) -> Any:
+    """The pymavlink message for ``msg``; ``mav`` is a :func:`gateway.dialect.new_mav` instance."""
+    try:
+        return _ENCODERS[type(msg)](msg, mav)
+    except KeyError:
+        raise TypeError(f"encode: {type(msg).__name__} is not a gateway message") from None
+
+
+def _encode_item_float(msg: MissionItemFloat, mav: Any) -> Any:
+    item, scale = msg.item, _float_xy_scale(msg.item.frame)
+    return mav.mission_item_encode(msg.target_system, msg.target_component, *_item_args(item),
+                                   item.x / scale, item.y / scale, item.z, item.mission_type)
+
+
+_ENCODERS: dict[type, Callable[[Any, Any], Any]] = {
+    MissionCount: lambda m, mav: mav.mission_count_encode(
+        m.target_system, m.target_component, m.count, m.mission_type, m.opaque_id),
+    MissionRequestList: lambda m, mav: mav.mission_request_list_encode(
+        m.target_system, m.target_component, m.mission_type),
+    MissionRequest: lambda m, mav: mav.mission_request_encode(
+        m.target_system, m.target_component, m.seq, m.mission_type),
+    MissionRequestInt: lambda m, mav: mav.mission_request_int_encode(
+        m.target_system, m.target_component, m.seq, m.mission_type),
+    MissionItemInt: lambda m, mav: mav.mission_item_int_encode(
+        m.target_system, m.target_component, *_item_args(m.item), m.item.x, m.item.y, m.item.z,
+        m.item.mission_type),
+    MissionItemFloat: _encode_item_float,
+    MissionAck: lambda m, mav: mav.mission_ack_encode(
+        m.target_system, m.target_component, m.type, m.mission_type, m.opaque_id),
+    MissionClearAll: lambda m, mav: mav.mission_clear_all_encode(
+        m.target_system, m.target_component, m.mission_type),
+    MissionSetCurrent: lambda m, mav: mav.mission_set_current_encode(
+        m.target_system, m.target_component, m.seq),
+    MissionCurrent: lambda m, mav: mav.mission_current_encode(
+        m.seq, m.total, m.mission_state, m.mission_mode, m.mission_id, m.fence_id, m.rally_points_id),
+    MissionItemReached: lambda m, mav: mav.mission_item_reached_encode(m.seq),
+    Heartbeat: lambda m, mav: mav.heartbeat_encode(
+        m.type, m.autopilot, m.base_mode, m.custom_mode, m.system_status, m.mavlink_version),
+    StatusText: lambda m, mav: mav.statustext_encode(
+        m.severity, m.text.encode("utf-8"), m.id, m.chunk_seq),
+}
+
+
+# --- decode ----------------------------------------------------------------------------------
+
+def _by_fields(cls: type) -> Callable[[Any], Any]:
+    """Decoder that copies the dataclass's fields by name (absent extensions default to 0)."""
+    names = [f.name for f in fields(cls)]
+    return lambda m: cls(**{name: getattr(m, name, 0) for name in names})
+
+
+def _item_int(m: Any) -> MissionItem:
+    return MissionItem(seq=m.seq, frame=m.frame, command=m.command, current=m.current,
+                       autocontinue=m.autocontinue, param1=m.param1, param2=m.param2,
+                       param3=m.param3, param4=m.param4, x=m.x, y=m.y, z=m.z,
+                       mission_type=getattr(m, "mission_type", 0))
+
+
+def _statustext(m: Any) -> StatusText:
+    text = m.text if isinstance(m.text, str) else bytes(m.text).decode("utf-8", "replace")
+    return StatusText(m.severity, text.rstrip("\x00")[:STATUSTEXT_MAX],
+                      getattr(m, "id", 0), getattr(m, "chunk_seq", 0))
+
+
+_DECODERS: dict[str, Callable[[Any], Any]] = {
+    "MISSION_COUNT": _by_fields(MissionCount),
+    "MISSION_REQUEST_LIST": _by_fields(MissionRequestList),
+    "MISSION_REQUEST": _by_fields(MissionRequest),
+    "MISSION_REQUEST_INT": _by_fields(MissionRequestInt),
+    "MISSION_ITEM_INT": lambda m: MissionItemInt(m.target_system, m.target_component, _item_int(m)),
+    "MISSION_ITEM": lambda m: MissionItemFloat(m.target_system, m.target_component, _item_from_float(m)),
+    "MISSION_ACK": _by_fields(MissionAck),
+    "MISSION_CLEAR_ALL": _by_fields(MissionClearAll),
+    "MISSION_SET_CURRENT": _by_fields(MissionSetCurrent),
+    "MISSION_CURRENT": _by_fields(MissionCurrent),
+    "MISSION_ITEM_REACHED": _by_fields(MissionItemReached),
+    "HEARTBEAT": _by_fields(Heartbeat),
+    "STATUSTEXT": _statustext,
+}
+
+
+def decode(m: Any) -> tuple[Address, Message] | None:
+    """``(source, message)`` for a received pymavlink message, ``None`` for one we do not model.
+
+    Raises :class:`~gateway.errors.MalformedMessage` when the message's fields cannot
+    exist (e.g. an item with ``current=2``); the caller drops it or answers with an error.
+    """
+    decoder = _DECODERS.get(m.get_type())
+    if decoder is None:
+        return None
+    try:
+        msg = decoder(m)
+    except MissionValueError as exc:
+        raise MalformedMessage(f"{m.get_type()} from system {m.get_srcSystem()}: {exc}") from exc
+    return Address(m.get_srcSystem(), m.get_srcComponent()), msg

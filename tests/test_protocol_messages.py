@@ -1,0 +1,121 @@
+"""gateway.messages and gateway.dialect: round trips through real MAVLink 2 bytes, and
+wire compatibility with pymavlink's stock ``common`` dialect (an independent decoder)."""
+
+from __future__ import annotations
+
+import inspect
+import math
+
+import pytest
+from hypothesis import given, strategies as st
+from pymavlink.dialects.v20 import common as stock
+
+from gateway import dialect, messages as M
+from gateway.errors import MalformedMessage
+from missions.items import Frame, MissionItem
+
+u8, u16, u32 = (st.integers(0, 2**bits - 1) for bits in (8, 16, 32))
+i32 = st.integers(-(2**31), 2**31 - 1)
+f32 = st.floats(width=32, allow_nan=False)
+
+items = st.builds(
+    MissionItem, seq=u16, frame=st.sampled_from(list(Frame)), command=u16,
+    current=st.integers(0, 1), autocontinue=st.integers(0, 1), param1=f32, param2=f32,
+    param3=f32, param4=f32, x=i32, y=i32, z=f32, mission_type=st.sampled_from([0, 1, 2]))
+
+int_messages = st.one_of(
+    st.builds(M.MissionCount, u8, u8, u16, u8, u32),
+    st.builds(M.MissionRequestList, u8, u8, u8),
+    st.builds(M.MissionRequest, u8, u8, u16, u8),
+    st.builds(M.MissionRequestInt, u8, u8, u16, u8),
+    st.builds(M.MissionItemInt, u8, u8, items),
+    st.builds(M.MissionAck, u8, u8, u8, u8, u32),
+    st.builds(M.MissionClearAll, u8, u8, u8),
+    st.builds(M.MissionSetCurrent, u8, u8, u16),
+    st.builds(M.MissionCurrent, u16, u16, u8, u8, u32, u32, u32),
+    st.builds(M.MissionItemReached, u16),
+    st.builds(M.Heartbeat, u8, u8, u8, u32, u8, u8),
+    st.builds(M.StatusText, u8, st.text(st.characters(codec="ascii", min_codepoint=32), max_size=50), u16, u8),
+)
+
+
+def _wire(msg, src=(7, 1)):
+    mav = dialect.new_mav(*src)
+    return bytes(M.encode(msg, mav).pack(mav))
+
+
+def _roundtrip(msg, src=(7, 1)):
+    return M.decode(dialect.new_mav().decode(bytearray(_wire(msg, src))))
+
+
+@given(int_messages)
+def test_every_message_survives_the_wire(msg):
+    assert _roundtrip(msg, (9, 42)) == (M.Address(9, 42), msg)
+
+
+@given(st.builds(M.MissionItemFloat, u8, u8, items.filter(lambda i: i.frame in (Frame.GLOBAL_INT, Frame.GLOBAL_RELATIVE_ALT_INT))))
+def test_legacy_float_items_keep_positions_to_float32_precision(msg):
+    source, back = _roundtrip(msg)
+    assert isinstance(back, M.MissionItemFloat)
+    for name in ("x", "y"):  # float32 degrees: 24-bit mantissa, ~2 m at 180 degrees
+        assert abs(getattr(back.item, name) - getattr(msg.item, name)) <= abs(getattr(msg.item, name)) * 2**-23 + 1
+
+
+def test_dialect_adds_plan_ids_that_stock_pymavlink_lacks():
+    assert "opaque_id" not in inspect.signature(stock.MAVLink.mission_ack_encode).parameters
+    for name in ("mission_ack_encode", "mission_count_encode"):
+        assert "opaque_id" in inspect.signature(getattr(dialect.mavlink.MAVLink, name)).parameters
+    assert {"mission_id", "fence_id", "rally_points_id"} <= set(
+        inspect.signature(dialect.mavlink.MAVLink.mission_current_encode).parameters)
+
+
+@pytest.mark.parametrize("name", ["MISSION_COUNT", "MISSION_ACK", "MISSION_CURRENT", "MISSION_ITEM_INT"])
+def test_crc_extra_is_unchanged(name):
+    ours = dialect.mavlink.mavlink_map[getattr(dialect.mavlink, f"MAVLINK_MSG_ID_{name}")]
+    theirs = stock.mavlink_map[getattr(stock, f"MAVLINK_MSG_ID_{name}")]
+    assert ours.crc_extra == theirs.crc_extra
+
+
+def test_stock_pymavlink_reads_our_ack_and_we_read_its_ack():
+    theirs = stock.MAVLink(None)
+    decoded = theirs.decode(bytearray(_wire(M.MissionAck(255, 190, 4, 1, 0xDEADBEEF))))
+    assert (decoded.type, decoded.mission_type) == (4, 1)  # the CRC checked, the id ignored
+    sender = stock.MAVLink(None, srcSystem=3, srcComponent=1)
+    raw = bytearray(sender.mission_count_encode(255, 190, 12, 2).pack(sender))
+    assert M.decode(dialect.new_mav().decode(raw)) == (M.Address(3, 1), M.MissionCount(255, 190, 12, 2, 0))
+
+
+def test_messages_we_do_not_model_decode_to_none():
+    mav = dialect.new_mav()
+    assert M.decode(mav.decode(bytearray(mav.system_time_encode(1, 2).pack(mav)))) is None
+
+
+@pytest.mark.parametrize("build", [
+    lambda: M.MissionCount(1, 1, 65536),
+    lambda: M.MissionAck(1, 256, 0),
+    lambda: M.MissionRequestInt(1, 1, -1),
+    lambda: M.MissionCount(1, 1, True),
+    lambda: M.StatusText(6, "x" * 51),
+    lambda: M.MissionItemInt(1, 1, "not an item"),
+])
+def test_invalid_messages_never_exist(build):
+    with pytest.raises(MalformedMessage):
+        build()
+
+
+def test_a_received_item_that_cannot_exist_is_malformed():
+    mav = dialect.new_mav(5, 1)
+    raw = mav.mission_item_int_encode(255, 190, 0, 6, 16, 2, 1, 0, 0, 0, 0, 1, 2, 3.0, 0).pack(mav)
+    with pytest.raises(MalformedMessage, match="system 5.*current"):
+        M.decode(dialect.new_mav().decode(bytearray(raw)))
+
+
+def test_ack_result_names_known_codes_and_keeps_unknown_ones():
+    assert M.MissionAck(1, 1, 4).result is M.MissionResult.NO_SPACE
+    assert M.MissionAck(1, 1, 99).result == 99
+
+
+def test_nan_params_travel():
+    item = MissionItem(0, Frame.GLOBAL_RELATIVE_ALT_INT, 16, current=1, param4=math.nan)
+    _, back = _roundtrip(M.MissionItemInt(1, 1, item))
+    assert math.isnan(back.item.param4)
