@@ -1,0 +1,209 @@
+"""Layered airway networks: a ground network copied onto altitude layers and joined by connectors.
+
+:func:`build_airway_network` turns a ground network (a ``networkx.DiGraph`` keyed by ground id with
+node attrs ``lat``, ``lon`` and arc attrs ``length_m``, ``geometry`` and optionally ``cost``) plus
+layers, connectors, closures and an uncertainty model into an :class:`AirwayNetwork`, whose graph is
+keyed by ``(layer_name, ground_id)`` as docs/ARCHITECTURE.md fixes.
+
+An arc whose ground arc has no ``cost`` gets one from the uncertainty model: its length is the modal
+value and the spreads are drawn (``RandomSpreads``, seeded) or proportional to it
+(``ProportionalSpreads``). Draws happen layer by layer in scenario order, arc by arc in ground order,
+so the same seed and inputs give the same network.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Hashable, Iterable, Sequence
+from dataclasses import dataclass, field
+from typing import Union
+
+import networkx as nx
+import numpy as np
+
+from planner.errors import ScenarioError
+from planner.fuzzy import Fuzzy, Triangular
+
+__all__ = [
+    "Layer",
+    "Connector",
+    "LayerArc",
+    "Closures",
+    "RandomSpreads",
+    "ProportionalSpreads",
+    "UncertaintyModel",
+    "AirwayNetwork",
+    "build_airway_network",
+]
+
+GroundId = Hashable
+NodeKey = tuple[str, GroundId]
+
+
+@dataclass(frozen=True, slots=True)
+class Layer:
+    """An altitude layer: its name and its altitude in metres above the takeoff ground."""
+
+    name: str
+    altitude_m: float
+
+
+@dataclass(frozen=True, slots=True)
+class Connector:
+    """A vertical transition at ground node ``node`` between two layers, both ways unless told."""
+
+    node: GroundId
+    from_layer: str
+    to_layer: str
+    cost: Fuzzy
+    bidirectional: bool = True
+
+
+@dataclass(frozen=True, slots=True)
+class LayerArc:
+    """An arc that exists on one layer only; it replaces an every-layer arc with the same ends there."""
+
+    layer: str
+    tail: GroundId
+    head: GroundId
+    length_m: float
+    geometry: tuple[tuple[float, float], ...]
+    cost: Fuzzy | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class Closures:
+    """Closed (private or no-fly) nodes and arcs; ``layer`` ``None`` means on every layer.
+
+    ``nodes`` holds ``(layer, ground_id)``, ``arcs`` holds ``(layer, tail, head)``. An arc is closed
+    when it is listed or when either of its ends is closed; closed parts are never routed over.
+    """
+
+    nodes: frozenset[tuple[str | None, GroundId]] = frozenset()
+    arcs: frozenset[tuple[str | None, GroundId, GroundId]] = frozenset()
+
+    def node_closed(self, layer: str, ground_id: GroundId) -> bool:
+        return (None, ground_id) in self.nodes or (layer, ground_id) in self.nodes
+
+    def arc_closed(self, layer: str, tail: GroundId, head: GroundId) -> bool:
+        return (None, tail, head) in self.arcs or (layer, tail, head) in self.arcs
+
+
+@dataclass(frozen=True, slots=True)
+class RandomSpreads:
+    """The paper's random spreads: ``alpha = L * U(*alpha)``, ``beta = L * U(*beta)`` for length ``L``."""
+
+    seed: int = 0
+    alpha: tuple[float, float] = (0.0, 0.3)
+    beta: tuple[float, float] = (0.0, 0.6)
+
+    def costs(self, lengths: np.ndarray, rng: np.random.Generator) -> list[Triangular]:
+        alpha = lengths * rng.uniform(*self.alpha, size=lengths.size)
+        beta = lengths * rng.uniform(*self.beta, size=lengths.size)
+        return [Triangular(m, a, b) for m, a, b in zip(lengths.tolist(), alpha.tolist(), beta.tolist())]
+
+
+@dataclass(frozen=True, slots=True)
+class ProportionalSpreads:
+    """Spreads proportional to length: ``alpha = L * alpha``, ``beta = L * beta`` (0, 0 is crisp)."""
+
+    alpha: float = 0.1
+    beta: float = 0.2
+    seed: int = field(default=0, repr=False)
+
+    def costs(self, lengths: np.ndarray, rng: np.random.Generator) -> list[Triangular]:
+        return [Triangular(m, m * self.alpha, m * self.beta) for m in lengths.tolist()]
+
+
+UncertaintyModel = Union[RandomSpreads, ProportionalSpreads]
+
+
+class AirwayNetwork:
+    """A layered fuzzy airway network; treat it as immutable once built (planners cache arrays)."""
+
+    def __init__(self, graph: nx.DiGraph, layers: Sequence[Layer]) -> None:
+        self.graph = graph
+        self.layers = tuple(layers)
+        self._altitudes = {layer.name: layer.altitude_m for layer in self.layers}
+        self._cache: dict[object, object] = {}
+
+    def altitude(self, layer_name: str) -> float:
+        """The altitude of a layer in metres above the takeoff ground."""
+        try:
+            return self._altitudes[layer_name]
+        except KeyError:
+            raise ScenarioError(f"unknown layer {layer_name!r}; layers are {list(self._altitudes)}") from None
+
+    def layer_names(self) -> tuple[str, ...]:
+        return tuple(self._altitudes)
+
+    def __repr__(self) -> str:
+        return (
+            f"AirwayNetwork(layers={[layer.name for layer in self.layers]}, "
+            f"nodes={self.graph.number_of_nodes()}, arcs={self.graph.number_of_edges()})"
+        )
+
+
+def build_airway_network(
+    ground: nx.DiGraph,
+    layers: Sequence[Layer],
+    *,
+    connectors: Iterable[Connector] = (),
+    layer_arcs: Iterable[LayerArc] = (),
+    closures: Closures = Closures(),
+    uncertainty: UncertaintyModel = RandomSpreads(),
+) -> AirwayNetwork:
+    """Copy ``ground`` onto every layer, add layer-only arcs and connectors, mark closures.
+
+    Nodes are added layer by layer in scenario order and in ground order within a layer, so node
+    order (which the planners' tie-breaks use) follows the scenario.
+    """
+    layers = tuple(layers)
+    names = [layer.name for layer in layers]
+    if len(set(names)) != len(names):
+        raise ScenarioError(f"layer names must be unique, got {names}")
+    rng = np.random.default_rng(uncertainty.seed)
+    overrides: dict[str, dict[tuple[GroundId, GroundId], LayerArc]] = {name: {} for name in names}
+    for arc in layer_arcs:
+        if arc.layer not in overrides:
+            raise ScenarioError(f"arc {arc.tail!r}->{arc.head!r}: unknown layer {arc.layer!r}; layers are {names}")
+        overrides[arc.layer][(arc.tail, arc.head)] = arc
+
+    graph = nx.DiGraph()
+    for layer in layers:
+        for gid, data in ground.nodes(data=True):
+            graph.add_node(
+                (layer.name, gid),
+                lat=data["lat"], lon=data["lon"], layer=layer.name, ground_id=gid,
+                closed=closures.node_closed(layer.name, gid),
+            )
+        own = overrides[layer.name]
+        arcs = [(u, v, d["length_m"], d["geometry"], d.get("cost")) for u, v, d in ground.edges(data=True)
+                if (u, v) not in own]
+        arcs += [(a.tail, a.head, a.length_m, a.geometry, a.cost) for a in own.values()]
+        _add_layer_arcs(graph, layer.name, arcs, closures, uncertainty, rng)
+
+    for connector in connectors:
+        pairs = [(connector.from_layer, connector.to_layer)]
+        if connector.bidirectional:
+            pairs.append((connector.to_layer, connector.from_layer))
+        for a, b in pairs:
+            for end in ((a, connector.node), (b, connector.node)):
+                if end not in graph:
+                    raise ScenarioError(f"connector at {connector.node!r}: no node {end!r} in the network")
+            tail, head = (a, connector.node), (b, connector.node)
+            position = (graph.nodes[tail]["lat"], graph.nodes[tail]["lon"])
+            graph.add_edge(tail, head, cost=connector.cost, kind="connector", geometry=(position, position),
+                           closed=graph.nodes[tail]["closed"] or graph.nodes[head]["closed"])
+    return AirwayNetwork(graph, layers)
+
+
+def _add_layer_arcs(graph, layer, arcs, closures, uncertainty, rng) -> None:
+    """Add one layer's airway arcs, drawing the missing costs from the uncertainty model in order."""
+    missing = np.array([length for _, _, length, _, cost in arcs if cost is None], dtype=float)
+    drawn = iter(uncertainty.costs(missing, rng))
+    for u, v, _, geometry, cost in arcs:
+        tail, head = (layer, u), (layer, v)
+        closed = (closures.arc_closed(layer, u, v) or graph.nodes[tail]["closed"]
+                  or graph.nodes[head]["closed"])
+        graph.add_edge(tail, head, cost=next(drawn) if cost is None else cost, kind="airway",
+                       geometry=geometry, closed=closed)

@@ -1,0 +1,43 @@
+"""A planned route: the node sequence and its fuzzy cost, as every planner returns it."""
+
+from __future__ import annotations
+
+from collections.abc import Hashable, Sequence
+from dataclasses import dataclass
+from typing import Literal
+
+from planner.fuzzy import Fuzzy, Triangular, fuzzy_sum
+
+__all__ = ["Route", "route_from_nodes"]
+
+RouteKind = Literal["dijkstra", "pareto", "crisp"]
+
+
+@dataclass(frozen=True, slots=True)
+class Route:
+    """A path through an airway network.
+
+    ``cost`` is the component-wise sum of the arc costs along ``nodes`` (for every kind, crisp
+    included); ``crisp_cost`` is the modal sum the crisp planner minimised; ``possibility`` and
+    ``rank`` (1-based) are set for Pareto routes only.
+    """
+
+    kind: RouteKind
+    nodes: tuple[tuple[str, Hashable], ...]
+    cost: Fuzzy
+    gmir: float
+    possibility: float | None = None
+    rank: int | None = None
+    crisp_cost: float | None = None
+
+    @property
+    def arcs(self) -> list[tuple[tuple[str, Hashable], tuple[str, Hashable]]]:
+        return list(zip(self.nodes, self.nodes[1:]))
+
+
+def route_from_nodes(graph, kind: RouteKind, nodes: Sequence, weight: str = "cost", **extra) -> Route:
+    """The :class:`Route` along ``nodes`` in ``graph`` with its cost summed from arc ``weight``."""
+    nodes = tuple(nodes)
+    costs = [graph.edges[u, v][weight] for u, v in zip(nodes, nodes[1:])]
+    cost = fuzzy_sum(costs) if costs else Triangular(0.0)
+    return Route(kind=kind, nodes=nodes, cost=cost, gmir=cost.gmir, **extra)
