@@ -233,9 +233,8 @@ def read_geojson(
     the ids ``n0``, ``n1``, ... in order of first appearance.  ``source`` is a file or the decoded
     FeatureCollection.  A ``highway`` filter keeps only features whose ``highway`` property is in it.
     """
-    name, collection = _load_json(source)
+    name, features = read_features(source)
     wanted = _highway_filter(name, highway) if highway is not None else None
-    features = _features(name, collection)
     lines = _Lines(name)
     ids: dict[tuple[float, float], str] = {}
     found_lines = False
@@ -255,7 +254,7 @@ def read_geojson(
             nodes = []
             for position_index, position in enumerate(part):
                 at = f"{where}.geometry.coordinates{part_index and f'[{part_index}]' or ''}[{position_index}]"
-                lon, lat = _position(name, at, position)
+                lon, lat = lon_lat(name, at, position)
                 key = (round(lat, 7), round(lon, 7))
                 if key not in ids:
                     ids[key] = f"n{len(ids)}"
@@ -542,16 +541,21 @@ def _located_pieces(lines: _Lines, way: Any) -> Iterator[list[str]]:
         yield piece
 
 
-def _load_json(source: str | Path | Mapping[str, Any]) -> tuple[str, Any]:
+def read_features(source: str | Path | Mapping[str, Any]) -> tuple[str, list[Any]]:
+    """The name and the ``features`` list of a GeoJSON FeatureCollection file or decoded object.
+
+    Shared with :mod:`planner.areas`; only the collection's structure is checked here.
+    """
     if isinstance(source, Mapping):
-        return "<inline GeoJSON>", source
+        return "<inline GeoJSON>", _features("<inline GeoJSON>", source)
     path = _existing_file(source)
     try:
-        return str(path), json.loads(path.read_text(encoding="utf-8"))
+        collection = json.loads(path.read_text(encoding="utf-8"))
     except UnicodeDecodeError as exc:
         raise StreetDataError(f"{path}: not UTF-8 text: {exc}") from exc
     except json.JSONDecodeError as exc:
         raise StreetDataError(f"{path}: line {exc.lineno} column {exc.colno}: invalid JSON: {exc.msg}") from exc
+    return str(path), _features(str(path), collection)
 
 
 def _features(name: str, collection: Any) -> list[Any]:
@@ -574,7 +578,7 @@ def _line_parts(name: str, where: str, geometry: Mapping[str, Any]) -> list[Any]
     return parts
 
 
-def _position(name: str, where: str, position: Any) -> tuple[float, float]:
+def lon_lat(name: str, where: str, position: Any) -> tuple[float, float]:
     """``(lon, lat)`` of a GeoJSON position ``[lon, lat(, altitude)]``."""
     if (
         not isinstance(position, list)
