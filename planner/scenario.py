@@ -18,6 +18,8 @@ from pathlib import Path
 import networkx as nx
 from pyproj import Geod
 
+from planner.areas import area_closures, read_areas
+from planner.connectors import parse_connector_rule, rule_connectors
 from planner.errors import FuzzyValueError, ScenarioError
 from planner.fuzzy import Fuzzy, as_fuzzy
 from planner.network import (
@@ -31,6 +33,7 @@ from planner.network import (
     UncertaintyModel,
     build_airway_network,
 )
+from planner.streets import read_streets
 
 __all__ = ["Drone", "MissionSettings", "Scenario", "load_scenario", "parse_scenario", "FLAVOURS", "MISSION_ENDS"]
 
@@ -105,14 +108,21 @@ def _bundled_scenario_path(name: str) -> Path:
 def parse_scenario(data: object, source: str, base_dir: Path | None = None) -> Scenario:
     """Validate a decoded scenario and build its network; ``base_dir`` resolves relative files."""
     r = _Reader(source)
-    top = r.obj(data, "", {"name", "layers", "network", "connectors", "closed", "uncertainty", "drones", "mission"})
+    top = r.obj(data, "", {"name", "layers", "network", "connectors", "closed", "no_fly", "uncertainty", "drones",
+                           "mission"})
     name = r.get(top, "name", "", "string")
     layers = _parse_layers(r, r.get(top, "layers", "", "array"))
     layer_names = [layer.name for layer in layers]
     ground, layer_arcs = build_ground_network(r, r.get(top, "network", "", "object"), layer_names, base_dir)
-    connectors = _parse_connectors(r, r.get(top, "connectors", "", "array", []), ground, layer_names)
-    closures = _parse_closures(r, r.get(top, "closed", "", "object", {}), ground, layer_names)
     uncertainty = _parse_uncertainty(r, r.get(top, "uncertainty", "", "object", None))
+    if isinstance(top.get("connectors"), dict):
+        rule = parse_connector_rule(top["connectors"], source)
+        connectors = rule_connectors(rule, ground, layers, uncertainty, source)
+    else:
+        connectors = _parse_connectors(r, r.get(top, "connectors", "", "array", []), ground, layer_names)
+    closures = _parse_closures(r, r.get(top, "closed", "", "object", {}), ground, layer_names)
+    if "no_fly" in top:
+        closures = _with_no_fly(r, top["no_fly"], ground, base_dir, closures)
     network = build_airway_network(ground, layers, connectors=connectors, layer_arcs=layer_arcs,
                                    closures=closures, uncertainty=uncertainty)
     drones = _parse_drones(r, r.get(top, "drones", "", "array"), layer_names)
@@ -225,9 +235,39 @@ def _parse_layers(r: _Reader, items: list) -> tuple[Layer, ...]:
 def build_ground_network(
     r: _Reader, network: dict, layer_names: list[str], base_dir: Path | None
 ) -> tuple[nx.DiGraph, list[LayerArc]]:
-    """The ground network of ``network``: inline ``nodes``/``arcs`` (other sources may be added)."""
+    """The ground network of ``network``: inline ``nodes``/``arcs`` or a street-data ``file``."""
+    if "file" in network:
+        return _file_ground_network(r, network, base_dir), []
     obj = r.obj(network, "network", {"nodes", "arcs"})
     return _inline_ground_network(r, obj, layer_names)
+
+
+def _resolve(r: _Reader, value: object, where: str, base_dir: Path | None) -> Path:
+    """A file named by the scenario, relative to the scenario file's directory."""
+    path = Path(r.check(value, where, "string"))
+    return path if path.is_absolute() or base_dir is None else base_dir / path
+
+
+def _file_ground_network(r: _Reader, network: dict, base_dir: Path | None) -> nx.DiGraph:
+    """Import ``network.file`` (OSM, GeoJSON or GraphML) with the scenario's import options."""
+    obj = r.obj(network, "network", {"file", "format", "highway", "largest_scc"})
+    highway = obj.get("highway")
+    if highway is not None and not isinstance(highway, str):
+        for i, value in enumerate(r.check(highway, "network.highway", "array")):
+            r.check(value, _join("network.highway", i), "string")
+    return read_streets(
+        _resolve(r, obj["file"], "network.file", base_dir),
+        format=r.get(obj, "format", "network", "string", None),
+        highway=highway,
+        largest_scc=r.get(obj, "largest_scc", "network", "bool", False),
+    ).graph
+
+
+def _with_no_fly(r: _Reader, value: object, ground: nx.DiGraph, base_dir: Path | None, closures: Closures) -> Closures:
+    """``closures`` plus the nodes and arcs that meet the ``no_fly`` polygons (a file or inline GeoJSON)."""
+    source = value if isinstance(value, dict) else _resolve(r, value, "no_fly", base_dir)
+    areas = area_closures(ground, read_areas(source))
+    return Closures(nodes=closures.nodes | areas.nodes, arcs=closures.arcs | areas.arcs)
 
 
 def _inline_ground_network(r: _Reader, obj: dict, layer_names: list[str]) -> tuple[nx.DiGraph, list[LayerArc]]:
