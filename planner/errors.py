@@ -7,6 +7,7 @@
     ├── ScenarioError(PlannerError, ValueError)      a scenario file or field that is wrong
     ├── StreetDataError(PlannerError, ValueError)    a street-network file that cannot be read
     └── RoutingError(PlannerError, ValueError)       unknown node, no path, negative costs
+        └── NoPathError(RoutingError)                the target cannot be reached over open arcs
 
 Messages name the place (file, field) and the value, e.g.
 ``scenario.json: drones[3].origin: node 'A17' not in network``.
@@ -31,3 +32,7 @@ class StreetDataError(PlannerError, ValueError):
 
 class RoutingError(PlannerError, ValueError):
     """A routing question with no answer: unknown node, unreachable target, negative lower bound."""
+
+
+class NoPathError(RoutingError):
+    """No open path joins the source to the target."""

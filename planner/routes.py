@@ -35,9 +35,16 @@ class Route:
         return list(zip(self.nodes, self.nodes[1:]))
 
 
-def route_from_nodes(graph, kind: RouteKind, nodes: Sequence, weight: str = "cost", **extra) -> Route:
-    """The :class:`Route` along ``nodes`` in ``graph`` with its cost summed from arc ``weight``."""
+def route_from_nodes(graph, kind: RouteKind, nodes: Sequence, weight="cost", **extra) -> Route:
+    """The :class:`Route` along ``nodes`` in ``graph``, its cost summed from ``weight``.
+
+    ``weight`` is an arc attribute name or a ``(u, v, data) -> fuzzy`` function.
+    """
     nodes = tuple(nodes)
-    costs = [graph.edges[u, v][weight] for u, v in zip(nodes, nodes[1:])]
+    arcs = zip(nodes, nodes[1:])
+    if isinstance(weight, str):
+        costs = [graph.edges[u, v][weight] for u, v in arcs]
+    else:
+        costs = [weight(u, v, graph.edges[u, v]) for u, v in arcs]
     cost = fuzzy_sum(costs) if costs else Triangular(0.0)
     return Route(kind=kind, nodes=nodes, cost=cost, gmir=cost.gmir, **extra)

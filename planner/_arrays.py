@@ -1,0 +1,165 @@
+"""CSR arrays of an airway network, built once, and the deterministic shortest-path-tree kernel.
+
+Every planner runs on :class:`ArcArrays`: node keys numbered in graph order, the open arcs (neither
+the arc nor an end closed, weight not ``None``) sorted by (tail, head), and their fuzzy costs as
+corner arrays. :func:`shortest_path_tree` wraps ``scipy.sparse.csgraph`` and fixes its tie-break:
+
+*Tie-break.* Among paths whose weight equals the optimum (within a relative ``1e-9``), the one
+with the fewest arcs wins, then the one whose sequence of node indices (graph order: layers in
+scenario order, ground nodes in scenario order) is lexicographically smallest. scipy's own choice
+among equal paths is unspecified, so when any node has two tight incoming arcs the tree is rebuilt
+level by level over the tight arcs (a breadth-first pass); otherwise scipy's tree is already unique.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Hashable
+from dataclasses import dataclass
+from typing import Union
+
+import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse import csgraph
+
+from planner.errors import RoutingError
+from planner.fuzzy import Fuzzy, Triangular
+
+__all__ = ["ArcArrays", "Weight", "arc_arrays", "shortest_path_tree", "path_indices", "TIE_RTOL"]
+
+#: Weights equal within this relative tolerance count as a tie.
+TIE_RTOL = 1e-9
+
+#: An arc attribute name, or ``(u, v, data) -> fuzzy cost or None`` (``None`` hides the arc).
+Weight = Union[str, Callable[[Hashable, Hashable, dict], Union[Fuzzy, None]]]
+
+
+@dataclass(frozen=True, eq=False)
+class ArcArrays:
+    """The open arcs of a network as arrays; ``corners[i]`` is ``(a1, a2, a3, a4)`` of arc ``i``."""
+
+    nodes: tuple
+    index: dict
+    tails: np.ndarray
+    heads: np.ndarray
+    costs: tuple
+    corners: np.ndarray
+    triangular: bool
+
+    @property
+    def n(self) -> int:
+        return len(self.nodes)
+
+    def objectives(self) -> np.ndarray:
+        """Per-arc additive objectives: ``(l, m, u)`` when every cost is a triangle, else 4 corners."""
+        return self.corners[:, [0, 1, 3]] if self.triangular else self.corners
+
+    def gmir(self) -> np.ndarray:
+        a1, a2, a3, a4 = self.corners.T
+        return (a1 + 2.0 * a2 + 2.0 * a3 + a4) / 6.0
+
+    def modal(self) -> np.ndarray:
+        return (self.corners[:, 1] + self.corners[:, 2]) / 2.0
+
+    def matrix(self, weights: np.ndarray, *, reverse: bool = False) -> csr_matrix:
+        """The ``n x n`` CSR matrix of ``weights`` (explicit zeros stay arcs); ``reverse`` flips arcs."""
+        rows, cols = (self.heads, self.tails) if reverse else (self.tails, self.heads)
+        order = np.lexsort((cols, rows)) if reverse else np.arange(rows.size)
+        indptr = np.zeros(self.n + 1, dtype=np.int64)
+        np.cumsum(np.bincount(rows, minlength=self.n), out=indptr[1:])
+        return csr_matrix((weights[order], cols[order], indptr), shape=(self.n, self.n))
+
+    def node_index(self, node: Hashable) -> int:
+        try:
+            return self.index[node]
+        except KeyError:
+            raise RoutingError(f"node {node!r} not in network") from None
+
+
+def arc_arrays(network, weight: Weight = "cost") -> ArcArrays:
+    """The arrays of ``network`` for ``weight``; cached on the network for attribute names."""
+    if isinstance(weight, str):
+        key = ("arc_arrays", weight)
+        if key not in network._cache:
+            network._cache[key] = _build(network.graph, lambda u, v, d: d.get(weight))
+        return network._cache[key]
+    return _build(network.graph, weight)
+
+
+def _build(graph, weight_of) -> ArcArrays:
+    nodes = tuple(graph.nodes)
+    index = {node: i for i, node in enumerate(nodes)}
+    closed_node = {node for node, closed in graph.nodes(data="closed") if closed}
+    tails, heads, costs = [], [], []
+    for u, v, data in graph.edges(data=True):
+        if data.get("closed") or u in closed_node or v in closed_node:
+            continue
+        cost = weight_of(u, v, data)
+        if cost is None:
+            continue
+        tails.append(index[u])
+        heads.append(index[v])
+        costs.append(cost)
+    tails_a = np.asarray(tails, dtype=np.int32)
+    heads_a = np.asarray(heads, dtype=np.int32)
+    order = np.lexsort((heads_a, tails_a))
+    costs_sorted = tuple(costs[i] for i in order.tolist())
+    corners = np.array([c.corners for c in costs_sorted], dtype=float).reshape(-1, 4)
+    return ArcArrays(
+        nodes=nodes, index=index, tails=tails_a[order], heads=heads_a[order], costs=costs_sorted,
+        corners=corners, triangular=all(isinstance(c, Triangular) for c in costs_sorted),
+    )
+
+
+def shortest_path_tree(
+    arrays: ArcArrays, weights: np.ndarray, matrix: csr_matrix, source: int, *, method: str = "dijkstra"
+) -> tuple[np.ndarray, np.ndarray]:
+    """Distances and predecessors (``-9999`` for none) from ``source``, with the documented tie-break.
+
+    ``matrix`` is ``arrays.matrix(weights)``, passed in so callers build it once.
+    """
+    if method == "dijkstra":
+        dist, pred = csgraph.dijkstra(matrix, indices=source, return_predecessors=True)
+    else:
+        dist, pred = csgraph.bellman_ford(matrix, indices=source, return_predecessors=True)
+    tails, heads = arrays.tails, arrays.heads
+    slack = TIE_RTOL * np.maximum(1.0, np.abs(dist))
+    with np.errstate(invalid="ignore"):
+        tight = dist[tails] + weights <= dist[heads] + slack[heads]
+    tight &= heads != source
+    if tight.any() and np.bincount(heads[tight], minlength=arrays.n).max() > 1:
+        pred = _lexicographic_tree(arrays.n, tails[tight], heads[tight], source)
+    return dist, pred
+
+
+def _lexicographic_tree(n: int, tails: np.ndarray, heads: np.ndarray, source: int) -> np.ndarray:
+    """Predecessors of the fewest-arcs, then lexicographically smallest, paths over the tight arcs."""
+    tight = csr_matrix((np.ones(tails.size), (tails, heads)), shape=(n, n))
+    hops = csgraph.shortest_path(tight, unweighted=True, indices=source)
+    keep = np.isfinite(hops[tails]) & (hops[heads] == hops[tails] + 1)
+    tails, heads = tails[keep], heads[keep]
+    level = hops[heads].astype(np.int64)
+    by_level = np.argsort(level, kind="stable")
+    bounds = np.searchsorted(level[by_level], np.arange(1, level.max(initial=0) + 2))
+    pred = np.full(n, -9999, dtype=np.int32)
+    rank = np.zeros(n, dtype=np.int64)
+    for start, stop in zip(bounds[:-1], bounds[1:]):
+        t, h = tails[by_level[start:stop]], heads[by_level[start:stop]]
+        order = np.lexsort((t, rank[t], h))  # per head: smallest predecessor rank first
+        t, h = t[order], h[order]
+        first = np.ones(h.size, dtype=bool)
+        first[1:] = h[1:] != h[:-1]
+        t, h = t[first], h[first]
+        pred[h] = t
+        rank[h[np.lexsort((h, rank[t]))]] = np.arange(h.size)
+    return pred
+
+
+def path_indices(pred: np.ndarray, source: int, target: int) -> list[int] | None:
+    """The node indices from ``source`` to ``target`` along ``pred``, or ``None`` if unreachable."""
+    path = [target]
+    while path[-1] != source:
+        previous = int(pred[path[-1]])
+        if previous < 0:
+            return None
+        path.append(previous)
+    return path[::-1]

@@ -1,0 +1,118 @@
+"""``zsp plan``: plan every drone of a scenario and print the routes as a table or as JSON."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from rich.console import Console
+from rich.table import Table
+
+from planner.pareto import DEFAULT_MAX_PATHS
+from planner.planning import ALGORITHMS, DronePlan, plan
+from planner.routes import Route
+from planner.scenario import load_scenario
+
+EXIT_OK, EXIT_SOME_DRONE_FAILED = 0, 1
+
+
+def register(subparsers) -> None:
+    """Add ``zsp plan`` to the ``zsp`` parser."""
+    parser = subparsers.add_parser(
+        "plan",
+        help="plan fuzzy routes for every drone of a scenario",
+        description="Plan every drone of a scenario: the GMIR-optimal route (fuzzy Dijkstra), the ranked "
+                    "non-dominated routes (Okada-Soper Pareto, with possibility degrees) and the crisp "
+                    "baseline (modal values, Bellman-Ford). Exit 1 when some drone cannot be planned.",
+    )
+    parser.add_argument("scenario", help="a scenario JSON file or the name of a bundled scenario")
+    parser.add_argument("--algorithm", choices=(*ALGORITHMS, "all"), default="all",
+                        help="which planner to run (default: all)")
+    parser.add_argument("--json", action="store_true", help="print the plans as one JSON object")
+    parser.add_argument("--all-paths", action="store_true",
+                        help="list every path with a non-dominated cost, not one per distinct cost")
+    parser.add_argument("--max-paths", type=_positive_int, default=DEFAULT_MAX_PATHS, metavar="N",
+                        help=f"with --all-paths, stop after N paths (default: {DEFAULT_MAX_PATHS})")
+    parser.set_defaults(func=run)
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return value
+
+
+def run(args: argparse.Namespace) -> int:
+    scenario = load_scenario(args.scenario)
+    algorithms = ALGORITHMS if args.algorithm == "all" else (args.algorithm,)
+    plans = plan(scenario, algorithms=algorithms, all_paths=args.all_paths, max_paths=args.max_paths)
+    for drone_plan in plans:
+        for note in drone_plan.notes:
+            print(f"zsp plan: note: drone {drone_plan.drone.id!r}: {note}", file=sys.stderr)
+    if args.json:
+        print(json.dumps(plans_to_json(plans)))
+    else:
+        _print_tables(scenario, plans)
+    return EXIT_SOME_DRONE_FAILED if any(p.error for p in plans) else EXIT_OK
+
+
+def plans_to_json(plans: list[DronePlan]) -> dict:
+    """The ``--json`` document: ``{"drones": [...]}`` as docs/scenario.md describes."""
+    return {"drones": [
+        {
+            "id": p.drone.id,
+            "origin": p.drone.origin,
+            "destination": p.drone.destination,
+            "error": p.error,
+            "dijkstra": _route_json(p.dijkstra),
+            "pareto": [{**_route_json(route), "possibility": route.possibility} for route in p.pareto],
+            "crisp": None if p.crisp is None else {"nodes": _nodes_json(p.crisp), "cost": p.crisp.crisp_cost},
+        }
+        for p in plans
+    ]}
+
+
+def _nodes_json(route: Route) -> list[list]:
+    return [[layer, ground_id] for layer, ground_id in route.nodes]
+
+
+def _route_json(route: Route | None) -> dict | None:
+    if route is None:
+        return None
+    return {"nodes": _nodes_json(route), "cost": route.cost.as_list(), "gmir": route.gmir}
+
+
+def _print_tables(scenario, plans: list[DronePlan]) -> None:
+    console = Console(soft_wrap=False)
+    several_layers = len(scenario.network.layers) > 1
+    console.print(f"[bold]{scenario.name}[/bold]: {len(plans)} drones")
+    for p in plans:
+        title = f"drone {p.drone.id} (system {p.drone.system_id}): {p.drone.origin} → {p.drone.destination} " \
+                f"on {p.drone.layer}"
+        if p.error:
+            console.print(f"{title}: [red]{p.error}[/red]")
+            continue
+        table = Table(title=title, title_justify="left")
+        for column in ("route", "path", "fuzzy cost (l, m, u)", "GMIR", "possibility"):
+            table.add_column(column, overflow="fold")
+        rows = [("dijkstra", p.dijkstra)] + [(f"pareto #{r.rank}", r) for r in p.pareto] + [("crisp", p.crisp)]
+        for name, route in rows:
+            if route is None:
+                continue
+            cost = ", ".join(f"{x:.6g}" for x in route.cost.components)
+            possibility = "" if route.possibility is None else f"{route.possibility:.4f}"
+            if route.crisp_cost is not None:
+                name = f"crisp (modal {route.crisp_cost:.2f})"
+            table.add_row(name, _path_text(route, several_layers), f"({cost})", f"{route.gmir:.2f}", possibility)
+        console.print(table)
+
+
+def _path_text(route: Route, several_layers: bool) -> str:
+    if several_layers:
+        return " → ".join(f"{layer}:{ground_id}" for layer, ground_id in route.nodes)
+    return " → ".join(str(ground_id) for _, ground_id in route.nodes)

@@ -1,0 +1,224 @@
+"""Exact fuzzy Pareto routes: every path cost no other path dominates (Okada–Soper), ranked.
+
+The components of a triangular cost ``(l, m, u)`` (four corners for trapezoids) are each additive
+along a path, so the non-dominated paths are the Pareto-optimal paths of a multi-objective shortest
+path problem. :func:`pareto_routes` solves it with a label-setting multi-objective Dijkstra
+(Martins 1984, in the form of Maristany de las Casas et al. 2021):
+
+- labels leave one priority queue in lexicographic order of ``cost + bound``, where ``bound`` holds
+  admissible, consistent per-objective lower bounds to the target (one reverse scipy Dijkstra per
+  objective); a label that leaves the queue undominated is final;
+- because of that order, a label only needs the last ``d - 1`` components compared against the
+  final labels of its node (and against the target's labels, *target pruning*), both when it is
+  created and when it leaves the queue.
+
+The minimal complete set keeps one path per distinct non-dominated cost (equal costs are pruned);
+``all_paths=True`` keeps every path with a non-dominated cost, up to ``max_paths``.
+
+Each route gets its possibility degree ``D_T = min over the other non-dominated costs C_k of
+Poss(C_T <= C_k)`` (1 for a single cost) and a rank: by ``D_T`` descending, then GMIR, then cost.
+
+>>> from planner.scenario import load_scenario
+>>> net = load_scenario("tests/data/golden.json").network
+>>> [(r.rank, [n[1] for n in r.nodes], r.cost.components, round(r.possibility, 4))
+...  for r in pareto_routes(net, ("low", 1), ("low", 5)).routes]  # doctest: +NORMALIZE_WHITESPACE
+[(1, [1, 3, 4, 5], (8.0, 13.0, 29.0), 1.0), (2, [1, 4, 5], (5.0, 13.0, 35.0), 1.0),
+ (3, [1, 2, 5], (6.0, 19.0, 32.0), 0.7931), (4, [1, 3, 5], (18.0, 22.0, 27.0), 0.55)]
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from collections.abc import Hashable
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse import csgraph
+
+from planner._arrays import ArcArrays, Weight, arc_arrays
+from planner.dijkstra import _open_index
+from planner.errors import NoPathError, RoutingError
+from planner.fuzzy import possibility_leq
+from planner.routes import Route, route_from_nodes
+
+__all__ = ["ParetoSet", "pareto_routes", "rank_routes", "DEFAULT_MAX_PATHS"]
+
+#: How many paths ``all_paths=True`` returns at most unless told otherwise.
+DEFAULT_MAX_PATHS = 1000
+
+
+@dataclass(frozen=True, slots=True)
+class ParetoSet:
+    """Ranked Pareto routes; ``complete`` is False when ``max_paths`` cut the list short."""
+
+    routes: tuple[Route, ...]
+    complete: bool = True
+    max_paths: int | None = None
+
+    @property
+    def message(self) -> str | None:
+        if self.complete:
+            return None
+        return (f"stopped at {self.max_paths} paths with non-dominated costs; "
+                f"more exist (raise max_paths to see them)")
+
+
+def pareto_routes(
+    network,
+    source: Hashable,
+    target: Hashable,
+    weight: Weight = "cost",
+    *,
+    all_paths: bool = False,
+    max_paths: int = DEFAULT_MAX_PATHS,
+) -> ParetoSet:
+    """The exact non-dominated routes from ``source`` to ``target``, ranked.
+
+    Raises :class:`~planner.errors.RoutingError` for an unknown or closed node, an unreachable
+    target or an arc with a negative lower bound (``m - alpha < 0``).
+    """
+    if max_paths < 1:
+        raise RoutingError(f"max_paths must be >= 1, got {max_paths!r}")
+    arrays = arc_arrays(network, weight)
+    start, end = _open_index(network, arrays, source), _open_index(network, arrays, target)
+    search = _search_arrays(network, arrays, weight)
+    if all_paths and search.zero_arc is not None:
+        raise RoutingError(f"arc {search.zero_arc} costs nothing, so there are infinitely many paths "
+                           "with a non-dominated cost; use the minimal complete set")
+    bounds = lower_bounds(arrays, search.objectives, end)
+    paths = pareto_paths(search.adjacency, bounds, start, end, all_paths=all_paths,
+                         max_paths=max_paths + 1 if all_paths else None)
+    if not paths:
+        raise NoPathError(f"no open path from {source!r} to {target!r}")
+    complete = not all_paths or len(paths) <= max_paths
+    routes = [route_from_nodes(network.graph, "pareto", [arrays.nodes[i] for i in path], weight)
+              for path in paths[:max_paths]]
+    return ParetoSet(tuple(rank_routes(routes)), complete, None if complete else max_paths)
+
+
+def rank_routes(routes: list[Route]) -> list[Route]:
+    """Routes with their possibility degree and 1-based rank (D_T descending, GMIR, cost)."""
+    costs = list(dict.fromkeys(route.cost for route in routes))
+    scored = []
+    for order, route in enumerate(routes):
+        others = [c for c in costs if c != route.cost]
+        degree = min((possibility_leq(route.cost, c) for c in others), default=1.0)
+        scored.append((-degree, route.gmir, route.cost.corners, order, route, degree))
+    scored.sort(key=lambda item: item[:4])
+    return [Route(kind="pareto", nodes=route.nodes, cost=route.cost, gmir=route.gmir,
+                  possibility=degree, rank=rank)
+            for rank, (*_, route, degree) in enumerate(scored, start=1)]
+
+
+@dataclass(frozen=True, slots=True)
+class _SearchArrays:
+    objectives: np.ndarray            # (arcs, d) additive components
+    adjacency: tuple                  # per node: tuple of (head, components tuple)
+    zero_arc: str | None              # an arc whose components are all zero, if any
+
+
+def _search_arrays(network, arrays: ArcArrays, weight: Weight) -> _SearchArrays:
+    key = ("pareto", weight)
+    cache = network._cache if isinstance(weight, str) else {}
+    if key not in cache:
+        objectives = arrays.objectives()
+        negative = np.flatnonzero(objectives[:, 0] < 0)
+        if negative.size:
+            i = int(negative[0])
+            raise RoutingError(f"arc {arrays.nodes[arrays.tails[i]]!r}->{arrays.nodes[arrays.heads[i]]!r} has "
+                               f"a negative lower bound {objectives[i, 0]!r} (m - alpha < 0)")
+        adjacency = [[] for _ in range(arrays.n)]
+        for tail, head, row in zip(arrays.tails.tolist(), arrays.heads.tolist(), objectives.tolist()):
+            adjacency[tail].append((head, tuple(row)))
+        zero = np.flatnonzero(~objectives.any(axis=1))
+        zero_arc = (f"{arrays.nodes[arrays.tails[zero[0]]]!r}->{arrays.nodes[arrays.heads[zero[0]]]!r}"
+                    if zero.size else None)
+        cache[key] = _SearchArrays(objectives, tuple(tuple(a) for a in adjacency), zero_arc)
+    return cache[key]
+
+
+def lower_bounds(arrays: ArcArrays, objectives: np.ndarray, target: int) -> list[tuple[float, ...] | None]:
+    """Per node, the per-objective shortest distances to ``target`` (``None`` if it cannot reach it)."""
+    columns = [csgraph.dijkstra(arrays.matrix(objectives[:, j], reverse=True), indices=target)
+               for j in range(objectives.shape[1])]
+    table = np.column_stack(columns)
+    reachable = np.isfinite(table).all(axis=1)
+    return [tuple(row) if ok else None for row, ok in zip(table.tolist(), reachable.tolist())]
+
+
+def pareto_paths(
+    adjacency, bounds, source: int, target: int, *, all_paths: bool = False, max_paths: int | None = None
+) -> list[list[int]]:
+    """Node-index paths of the non-dominated costs, in lexicographic order of cost.
+
+    ``adjacency[v]`` lists ``(head, components)``; ``bounds[v]`` are admissible, consistent lower
+    bounds to ``target`` (or ``None``). With ``all_paths`` equal costs are kept and the search stops
+    after ``max_paths`` target labels.
+    """
+    if bounds[source] is None:
+        return []
+    d = len(bounds[source])
+    zero = (0.0,) * d
+    final: list[list[tuple]] = [[] for _ in adjacency]   # per node: tail components of final labels
+    final_full: list[list[tuple]] = [[] for _ in adjacency]
+    parents: list[int] = []
+    nodes: list[int] = []
+    at_target: list[int] = []
+    target_front: list[tuple] = []                         # tail components of target costs
+    target_full: list[tuple] = []
+    queue = [(bounds[source], 0, source, zero, -1)]
+    counter = 1
+    while queue:
+        f, _, v, cost, parent = heapq.heappop(queue)
+        tail_cost, tail_f = cost[1:], f[1:]
+        if _covered(final[v], final_full[v], tail_cost, cost, all_paths):
+            continue
+        if _covered(target_front, target_full, tail_f, f, all_paths):
+            continue
+        label = len(nodes)
+        nodes.append(v)
+        parents.append(parent)
+        final[v].append(tail_cost)
+        final_full[v].append(cost)
+        if v == target:
+            at_target.append(label)
+            target_front.append(tail_cost)
+            target_full.append(cost)
+            if max_paths is not None and len(at_target) >= max_paths:
+                break
+            continue
+        for head, step in adjacency[v]:
+            bound = bounds[head]
+            if bound is None:
+                continue
+            new = tuple(a + b for a, b in zip(cost, step))
+            new_f = tuple(a + b for a, b in zip(new, bound))
+            if _covered(final[head], final_full[head], new[1:], new, all_paths):
+                continue
+            if _covered(target_front, target_full, new_f[1:], new_f, all_paths):
+                continue
+            heapq.heappush(queue, (new_f, counter, head, new, label))
+            counter += 1
+    return [_trace(nodes, parents, label) for label in at_target]
+
+
+def _covered(front: list[tuple], full: list[tuple], tail: tuple, value: tuple, all_paths: bool) -> bool:
+    """Whether a label is dominated (or, for the minimal set, equalled) by one of ``front``.
+
+    Every member of ``front`` is lexicographically <= ``value``, so comparing the tail components
+    decides weak dominance; ``full`` (the whole vectors) tells equality apart for ``all_paths``.
+    """
+    for i, other in enumerate(front):
+        if all(a <= b for a, b in zip(other, tail)):
+            if not all_paths or full[i] != value:
+                return True
+    return False
+
+
+def _trace(nodes: list[int], parents: list[int], label: int) -> list[int]:
+    path = []
+    while label >= 0:
+        path.append(nodes[label])
+        label = parents[label]
+    return path[::-1]

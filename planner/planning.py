@@ -1,0 +1,129 @@
+"""Plan every drone of a scenario: GMIR Dijkstra, ranked Pareto routes and the crisp baseline.
+
+A drone whose origin or destination is unknown, closed or unreachable gets an ``error`` message;
+the other drones are still planned. Dijkstra and crisp run one search per distinct origin.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+from planner.crisp import crisp_routes
+from planner.dijkstra import fuzzy_dijkstra_routes
+from planner.errors import NoPathError, RoutingError
+from planner.pareto import DEFAULT_MAX_PATHS, pareto_routes
+from planner.routes import Route
+from planner.scenario import Drone, Scenario
+
+__all__ = ["DronePlan", "plan", "ALGORITHMS"]
+
+ALGORITHMS = ("dijkstra", "pareto", "crisp")
+
+
+@dataclass(frozen=True, slots=True)
+class DronePlan:
+    """The routes of one drone; ``error`` is set (and the routes empty) when it cannot be planned.
+
+    ``notes`` carries warnings such as a Pareto list cut short by ``max_paths``.
+    """
+
+    drone: Drone
+    error: str | None
+    dijkstra: Route | None = None
+    pareto: tuple[Route, ...] = ()
+    crisp: Route | None = None
+    notes: tuple[str, ...] = ()
+
+    def route(self, spec: str) -> Route:
+        """The route named by ``"dijkstra"``, ``"crisp"``, ``"pareto"`` (rank 1) or ``"pareto:k"``."""
+        if self.error:
+            raise RoutingError(f"drone {self.drone.id!r}: {self.error}")
+        name, _, rank_text = spec.partition(":")
+        if name in ("dijkstra", "crisp") and not rank_text:
+            route = getattr(self, name)
+            if route is None:
+                raise RoutingError(f"drone {self.drone.id!r}: no {name} route was planned")
+            return route
+        if name != "pareto":
+            raise RoutingError(f"unknown route {spec!r}; use dijkstra, crisp, pareto or pareto:K")
+        try:
+            rank = int(rank_text) if rank_text else 1
+        except ValueError:
+            raise RoutingError(f"route {spec!r}: the Pareto rank must be an integer") from None
+        if not 1 <= rank <= len(self.pareto):
+            raise RoutingError(f"drone {self.drone.id!r}: route {spec!r}: there are {len(self.pareto)} Pareto routes")
+        return self.pareto[rank - 1]
+
+
+def plan(
+    scenario: Scenario,
+    *,
+    algorithms: Iterable[str] = ALGORITHMS,
+    all_paths: bool = False,
+    max_paths: int = DEFAULT_MAX_PATHS,
+) -> list[DronePlan]:
+    """Plan every drone of ``scenario`` with the chosen algorithms, in scenario order."""
+    algorithms = tuple(algorithms)
+    unknown = sorted(set(algorithms) - set(ALGORITHMS))
+    if unknown:
+        raise RoutingError(f"unknown algorithm {unknown[0]!r}; algorithms are {list(ALGORITHMS)}")
+    network = scenario.network
+    errors = {drone.id: _endpoint_error(network, drone) for drone in scenario.drones}
+    plannable = [drone for drone in scenario.drones if errors[drone.id] is None]
+    single = {name: _by_origin(network, plannable, search)
+              for name, search in (("dijkstra", fuzzy_dijkstra_routes), ("crisp", crisp_routes))
+              if name in algorithms}
+    plans = []
+    for drone in scenario.drones:
+        if errors[drone.id] is not None:
+            plans.append(DronePlan(drone, errors[drone.id]))
+            continue
+        routes = {name: found[drone.id] for name, found in single.items()}
+        if any(route is None for route in routes.values()):
+            plans.append(DronePlan(drone, _unreachable(drone)))
+            continue
+        pareto, notes = (), ()
+        if "pareto" in algorithms:
+            try:
+                found = pareto_routes(network, *_ends(drone), all_paths=all_paths, max_paths=max_paths)
+            except NoPathError:
+                plans.append(DronePlan(drone, _unreachable(drone)))
+                continue
+            except RoutingError as exc:
+                plans.append(DronePlan(drone, str(exc)))
+                continue
+            pareto, notes = found.routes, (() if found.complete else (found.message,))
+        plans.append(DronePlan(drone, None, routes.get("dijkstra"), pareto, routes.get("crisp"), notes))
+    return plans
+
+
+def _ends(drone: Drone) -> tuple[tuple, tuple]:
+    return (drone.layer, drone.origin), (drone.layer, drone.destination)
+
+
+def _endpoint_error(network, drone: Drone) -> str | None:
+    for role, node in zip(("origin", "destination"), _ends(drone)):
+        if node not in network.graph:
+            return f"{role} node {node[1]!r} not in network"
+        if network.graph.nodes[node].get("closed"):
+            return f"{role} node {node[1]!r} is closed on layer {drone.layer!r}"
+    if drone.origin == drone.destination:
+        return f"origin and destination are the same node {drone.origin!r}"
+    return None
+
+
+def _unreachable(drone: Drone) -> str:
+    return f"destination {drone.destination!r} unreachable from origin {drone.origin!r} on layer {drone.layer!r}"
+
+
+def _by_origin(network, drones: list[Drone], search) -> dict[str, Route | None]:
+    """One ``search(network, source, targets)`` per distinct origin; the route of each drone."""
+    groups: dict[tuple, list[Drone]] = {}
+    for drone in drones:
+        groups.setdefault(_ends(drone)[0], []).append(drone)
+    found: dict[str, Route | None] = {}
+    for source, group in groups.items():
+        routes = search(network, source, [_ends(drone)[1] for drone in group])
+        found.update({drone.id: routes[_ends(drone)[1]] for drone in group})
+    return found
