@@ -1,14 +1,19 @@
-"""``zsp plan``: plan every drone of a scenario and print the routes as a table or as JSON."""
+"""``zsp plan``: plan every drone of a scenario and print the routes as a table or as JSON.
+
+``zsp scenarios``: list the bundled scenarios with their sizes.
+"""
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 
 from rich.console import Console
 from rich.table import Table
 
+from planner.catalog import scenario_sizes
 from planner.pareto import DEFAULT_MAX_PATHS
 from planner.planning import ALGORITHMS, DronePlan, plan
 from planner.routes import Route
@@ -35,6 +40,37 @@ def register(subparsers) -> None:
     parser.add_argument("--max-paths", type=_positive_int, default=DEFAULT_MAX_PATHS, metavar="N",
                         help=f"with --all-paths, stop after N paths (default: {DEFAULT_MAX_PATHS})")
     parser.set_defaults(func=run)
+    _register_scenarios(subparsers)
+
+
+def _register_scenarios(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "scenarios",
+        help="list the bundled scenarios with their sizes",
+        description="List the bundled scenarios (real OpenStreetMap street networks): layers, airway "
+                    "nodes and arcs, connector arcs, closed arcs and drones. Plan one with "
+                    "`zsp plan NAME`.",
+    )
+    parser.add_argument("--json", action="store_true", help="print the list as one JSON array")
+    parser.set_defaults(func=run_scenarios)
+
+
+def run_scenarios(args: argparse.Namespace) -> int:
+    sizes = scenario_sizes()
+    if args.json:
+        print(json.dumps([dataclasses.asdict(size) for size in sizes]))
+        return EXIT_OK
+    table = Table(title="bundled scenarios (street data © OpenStreetMap contributors, ODbL)", title_justify="left")
+    for column in ("name", "layers", "nodes", "airway arcs", "connectors", "closed", "drones"):
+        table.add_column(column, justify="left" if column == "name" else "right", no_wrap=True)
+    for size in sizes:
+        table.add_row(size.name, *(str(n) for n in (size.layers, size.nodes, size.airway_arcs, size.connector_arcs,
+                                                   size.closed_arcs, size.drones)))
+    console = Console(soft_wrap=False)
+    console.print(table)
+    for size in sizes:
+        console.print(f"[bold]{size.name}[/bold]: {size.title}", highlight=False)
+    return EXIT_OK
 
 
 def _positive_int(text: str) -> int:
