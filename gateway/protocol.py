@@ -1,0 +1,554 @@
+"""Sans-IO ground-side mission transfers: upload, download and clear as state machines.
+
+A machine does no I/O and reads no clock. The caller (``gateway.link``, a test,
+a benchmark) owns the socket and the time::
+
+    upload = Upload(items, MissionType.MISSION, vehicle=Address(7, 1))
+    send(upload.start(now))
+    while not upload.done:
+        msg = receive_until(upload.next_deadline())
+        send(upload.receive(source, msg, now) if msg else upload.on_timeout(now))
+    upload.outcome  # Outcome(result=Result.SUCCESS, plan_id=..., retries=...)
+
+Behaviour follows the MAVLink mission protocol (mavlink.io, "Mission Protocol"),
+QGroundControl's ``PlanManager`` and MAVSDK's ``MavlinkMissionTransferClient``:
+
+* Spec timing: 1500 ms for a reply, 250 ms between item re-requests on download,
+  5 retries (:class:`Timing`, configurable per link). A timeout is not an error until
+  the retries are spent; then the outcome says which step and how many retries.
+* Upload answers ``MISSION_REQUEST`` and ``MISSION_REQUEST_INT`` alike with
+  ``MISSION_ITEM_INT``; a request for an item already sent is a retry (more than
+  ``retries`` of one item ends the transfer); a request beyond the count, or an
+  ``ACCEPTED`` ack before every item was requested, is a protocol error.
+  ``MAV_MISSION_INVALID_SEQUENCE`` acks during upload are ignored as QGroundControl
+  does for ArduPilot (the spec calls out-of-sequence messages recoverable).
+* While the vehicle is silent during upload, the items it may be missing are
+  pushed again every ``Timing.nudge`` (in order, so every autopilot accepts or drops
+  them): a lost request costs 250 ms instead of the vehicle's own re-request timer
+  (1 s on ArduPilot). After all items were sent this re-sends the last one, which
+  makes PX4 and MAVSDK re-send a lost final ack.
+* Every message's ``mission_type`` is checked; others are stale (a late duplicate
+  of an earlier transfer) and dropped, as QGroundControl does. Messages from other
+  systems or addressed to someone else are dropped too.
+* The plan id (``opaque_id``) of the final ack / of ``MISSION_COUNT`` is kept.
+* Every ``MAV_MISSION_RESULT`` of an error ack is a named :class:`Result` with a
+  readable message ("drone 7 has room for 500 items, the mission has 812", the
+  room taken from ArduPilot's ``STATUSTEXT`` when it sent one).
+
+Moves are data: each machine has a ``{(Step, message type): handler}`` table; a
+message with no entry for the current step is ignored (it is stale or early), as
+both reference implementations do.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+import re
+from dataclasses import dataclass, field
+from typing import Callable, ClassVar, Sequence
+
+from gateway.errors import GatewayInputError, LocalProtocolError
+from gateway.messages import (TYPED_MESSAGES, Address, Message, MissionAck, MissionClearAll,
+                              MissionCount, MissionItemFloat, MissionItemInt, MissionRequest,
+                              MissionRequestInt, MissionRequestList, MissionResult, StatusText)
+from missions.items import MissionItem, MissionType
+
+#: Spec defaults (mavlink.io mission protocol "Timeouts and Retries"; QGC PlanManager.h).
+DEFAULT_REPLY_TIMEOUT_S = 1.5
+DEFAULT_ITEM_TIMEOUT_S = 0.25
+DEFAULT_RETRIES = 5
+
+#: Our own address on the link: a ground station (MAV_COMP_ID_MISSIONPLANNER).
+GCS_ADDRESS = Address(255, 190)
+MAV_COMP_ID_AUTOPILOT1 = 1
+
+
+@dataclass(frozen=True, slots=True)
+class Timing:
+    """Timeouts in seconds and the retry budget of one link.
+
+    ``reply`` waits for a vehicle's reply (request, count, ack); ``item`` is the
+    re-request period of download; ``nudge`` the period after which upload pushes
+    the items the vehicle may be missing (``None``: never push, wait for requests).
+    """
+
+    reply: float = DEFAULT_REPLY_TIMEOUT_S
+    item: float = DEFAULT_ITEM_TIMEOUT_S
+    retries: int = DEFAULT_RETRIES
+    nudge: float | None = DEFAULT_ITEM_TIMEOUT_S
+
+    def __post_init__(self) -> None:
+        for name in ("reply", "item", "nudge"):
+            value = getattr(self, name)
+            if value is None and name == "nudge":
+                continue
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
+                raise GatewayInputError(f"timing {name}: {value!r} is not a positive number of seconds")
+        if isinstance(self.retries, bool) or not isinstance(self.retries, int) or self.retries < 0:
+            raise GatewayInputError(f"timing retries: {self.retries!r} is not a non-negative integer")
+
+
+class Step(enum.Enum):
+    """Where a transfer is; the value reads as "timed out while ..."."""
+
+    SEND_COUNT = "waiting for the first MISSION_REQUEST after MISSION_COUNT"
+    SEND_ITEMS = "waiting for the next MISSION_REQUEST or the final MISSION_ACK"
+    REQUEST_LIST = "waiting for MISSION_COUNT after MISSION_REQUEST_LIST"
+    REQUEST_ITEMS = "waiting for the requested MISSION_ITEM_INT"
+    CLEAR = "waiting for the MISSION_ACK of MISSION_CLEAR_ALL"
+    DONE = "done"
+
+
+class Result(enum.Enum):
+    """How a transfer ended: success, one of the vehicle's ``MAV_MISSION_RESULT`` errors, or ours."""
+
+    SUCCESS = "success"
+    # a MISSION_ACK error from the vehicle, one per MAV_MISSION_RESULT
+    ERROR = "generic error"
+    UNSUPPORTED_FRAME = "coordinate frame not supported"
+    UNSUPPORTED = "command not supported"
+    NO_SPACE = "not enough room"
+    INVALID = "invalid parameter"
+    INVALID_PARAM1 = "invalid param1"
+    INVALID_PARAM2 = "invalid param2"
+    INVALID_PARAM3 = "invalid param3"
+    INVALID_PARAM4 = "invalid param4"
+    INVALID_PARAM5_X = "invalid param5 / x"
+    INVALID_PARAM6_Y = "invalid param6 / y"
+    INVALID_PARAM7 = "invalid param7 / z"
+    INVALID_SEQUENCE = "item out of sequence"
+    DENIED = "denied"
+    CANCELLED = "cancelled by the vehicle"
+    UNKNOWN_ACK = "unknown MAV_MISSION_RESULT"
+    # the ground side's own verdicts
+    TIMEOUT = "timeout"
+    PROTOCOL_ERROR = "protocol error"
+    VERIFY_MISMATCH = "read-back differs"
+    LINK_ERROR = "link error"
+
+    @property
+    def ok(self) -> bool:
+        return self is Result.SUCCESS
+
+    @classmethod
+    def from_ack(cls, code: int) -> "Result":
+        """The Result for a ``MISSION_ACK.type`` that is not ``ACCEPTED``."""
+        try:
+            name = MissionResult(code).name
+        except ValueError:
+            return cls.UNKNOWN_ACK
+        return cls.CANCELLED if name == "OPERATION_CANCELLED" else cls[name]
+
+
+@dataclass(frozen=True, slots=True)
+class Outcome:
+    """The end of one transfer: ``result``, a readable ``message`` (empty on success) and facts."""
+
+    result: Result
+    message: str = ""
+    items: tuple[MissionItem, ...] = ()
+    plan_id: int | None = None
+    retries: int = 0
+    step: Step = Step.DONE
+
+
+_ONLY_N_ITEMS = re.compile(r"only (\d+) (?:items|points)", re.IGNORECASE)
+_TYPE_WORDS = {MissionType.MISSION: "mission", MissionType.FENCE: "fence",
+               MissionType.RALLY: "rally", MissionType.ALL: "all plans"}
+
+
+def _plural(n: int, word: str, words: str | None = None) -> str:
+    return f"{n} {word}" if n == 1 else f"{n} {words or word + 's'}"
+
+
+Handler = Callable[["Transfer", Address, Message, float], list]
+
+
+class Transfer:
+    """Common machinery: addressing, mission_type checks, deadline, retries, outcome.
+
+    Subclasses set ``HANDLERS`` (``{(Step, message class): method}``), ``OPERATION``
+    and implement ``_first`` (the opening messages) and ``_expired`` (a deadline passed).
+    """
+
+    HANDLERS: ClassVar[dict[tuple[Step, type], Handler]] = {}
+    OPERATION: ClassVar[str] = ""
+
+    def __init__(self, mission_type: int, *, vehicle: Address, own: Address = GCS_ADDRESS,
+                 timing: Timing = Timing(), drone: str | None = None) -> None:
+        try:
+            self.mission_type = MissionType(mission_type)
+        except ValueError:
+            raise GatewayInputError(f"mission type {mission_type!r} is not 0 (mission), 1 (fence), "
+                                    f"2 (rally) or 255 (all)") from None
+        self.vehicle, self.own, self.timing = Address(*vehicle), Address(*own), timing
+        self.drone = drone or f"system {self.vehicle.system}"
+        self.step: Step | None = None
+        self.outcome: Outcome | None = None
+        self.retries = 0          # every resend of this transfer, for the report
+        self._tries = 0           # consecutive timeouts in the current step
+        self._deadline: float | None = None
+        self._texts: list[str] = []
+
+    # --- the public interface ------------------------------------------------------------
+
+    @property
+    def done(self) -> bool:
+        return self.outcome is not None
+
+    @property
+    def kind(self) -> str:
+        return _TYPE_WORDS[self.mission_type]
+
+    def start(self, now: float) -> list[Message]:
+        """Begin the transfer; returns the messages to send."""
+        if self.step is not None:
+            raise LocalProtocolError(f"{self.OPERATION} of {self.drone} already started")
+        return self._first(now)
+
+    def receive(self, source: Address, msg: Message, now: float) -> list[Message]:
+        """Feed one received message; returns the messages to send (maybe none)."""
+        self._require_running("receive")
+        if not self._concerns_us(source, msg):
+            return []
+        if isinstance(msg, StatusText):
+            self._texts.append(msg.text)
+            return []
+        handler = self.HANDLERS.get((self.step, type(msg)))
+        return handler(self, source, msg, now) if handler else []
+
+    def next_deadline(self) -> float | None:
+        """When :meth:`on_timeout` must be called (None once done)."""
+        return None if self.done else self._deadline
+
+    def on_timeout(self, now: float) -> list[Message]:
+        """Call at or after :meth:`next_deadline`; returns the messages to send."""
+        self._require_running("on_timeout")
+        if self._deadline is None or now < self._deadline:
+            return []
+        return self._expired(now)
+
+    # --- helpers for subclasses ----------------------------------------------------------
+
+    def _require_running(self, what: str) -> None:
+        if self.step is None:
+            raise LocalProtocolError(f"{what}: the {self.OPERATION} of {self.drone} has not started")
+
+    def _concerns_us(self, source: Address, msg: Message) -> bool:
+        if self.done or source.system != self.vehicle.system:
+            return False
+        target = (getattr(msg, "target_system", 0), getattr(msg, "target_component", 0))
+        if target[0] not in (0, self.own.system) or target[1] not in (0, self.own.component):
+            return False
+        return not isinstance(msg, TYPED_MESSAGES) or self._type_matches(msg.mission_type)
+
+    def _type_matches(self, mission_type: int) -> bool:
+        return mission_type == self.mission_type
+
+    def _wait(self, now: float, seconds: float) -> None:
+        self._deadline = now + seconds
+
+    def _retry(self, now: float, seconds: float, resend: Callable[[], list]) -> list[Message]:
+        """A deadline passed: resend, or give up once the retries are spent."""
+        if self._tries >= self.timing.retries:
+            return self._finish(Result.TIMEOUT, self._timeout_message(now))
+        self._tries += 1
+        self.retries += 1
+        self._wait(now, seconds)
+        return resend()
+
+    def _timeout_message(self, now: float) -> str:
+        wait = self.timing.item if self.step is Step.REQUEST_ITEMS else self.timing.reply
+        return (f"{self.drone}: {self.kind} {self.OPERATION} timed out {self.step.value} "
+                f"({_plural(self._tries, 'retry', 'retries')}, {wait:g} s each)")
+
+    def _ack(self, result: int) -> MissionAck:
+        return MissionAck(self.vehicle.system, self.vehicle.component, result, int(self.mission_type))
+
+    def _finish(self, result: Result, message: str = "", *, send: Sequence[Message] = (),
+                items: tuple[MissionItem, ...] = (), plan_id: int | None = None) -> list[Message]:
+        self.outcome = Outcome(result, message, items, plan_id, self.retries, self.step)
+        self.step = Step.DONE
+        self._deadline = None
+        return list(send)
+
+    def _nack_message(self, ack: MissionAck, detail: str = "") -> str:
+        """'drone 7 refused the mission upload: denied (MAV_MISSION_DENIED); vehicle said: ...'."""
+        code = ack.result.name if isinstance(ack.result, MissionResult) else str(ack.type)
+        text = detail or f"{self.drone} refused the {self.kind} {self.OPERATION}: {Result.from_ack(ack.type).value}"
+        said = f"; vehicle said: {' / '.join(self._texts[-2:])}" if self._texts else ""
+        return f"{text} (MAV_MISSION_{code}){said}"
+
+    def _first(self, now: float) -> list[Message]:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def _expired(self, now: float) -> list[Message]:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+
+class Upload(Transfer):
+    """Send ``items`` (one mission type, seq 0..n-1) to the vehicle."""
+
+    OPERATION = "upload"
+
+    def __init__(self, items: Sequence[MissionItem], mission_type: int, **kwargs) -> None:
+        super().__init__(mission_type, **kwargs)
+        if self.mission_type is MissionType.ALL:
+            raise GatewayInputError("upload: mission type ALL (255) is only for clearing")
+        self.items = tuple(items)
+        for i, item in enumerate(self.items):
+            if not isinstance(item, MissionItem):
+                raise GatewayInputError(f"upload items[{i}]: {item!r} is not a MissionItem")
+            if item.seq != i:
+                raise GatewayInputError(f"upload items[{i}]: seq is {item.seq}, expected {i}")
+            if item.mission_type != self.mission_type:
+                raise GatewayInputError(f"upload items[{i}]: mission_type is {item.mission_type}, "
+                                        f"the upload is of type {int(self.mission_type)}")
+        self.requested: set[int] = set()
+        self._requests_of: dict[int, int] = {}
+        self._last_requested = -1
+        self._silent_since = 0.0
+        self._nudge_at: float | None = None
+
+    @property
+    def progress(self) -> tuple[int, int]:
+        """(items requested at least once, item count)."""
+        return len(self.requested), len(self.items)
+
+    def _count(self) -> list[Message]:
+        return [MissionCount(self.vehicle.system, self.vehicle.component, len(self.items),
+                             int(self.mission_type), 0)]
+
+    def _item(self, seq: int) -> MissionItemInt:
+        return MissionItemInt(self.vehicle.system, self.vehicle.component, self.items[seq])
+
+    def _first(self, now: float) -> list[Message]:
+        self.step = Step.SEND_COUNT
+        self._wait(now, self.timing.reply)
+        return self._count()
+
+    def next_deadline(self) -> float | None:
+        if self.done:
+            return None
+        if self._nudge_at is not None:
+            return min(self._deadline, self._nudge_at)
+        return self._deadline
+
+    def on_timeout(self, now: float) -> list[Message]:
+        self._require_running("on_timeout")
+        if self._nudge_at is not None and now >= self._nudge_at and not self.done:
+            if self._deadline is None or now < self._deadline:
+                return self._nudge(now)
+        return super().on_timeout(now)
+
+    def _expired(self, now: float) -> list[Message]:
+        if self.step is Step.SEND_COUNT:
+            return self._retry(now, self.timing.reply, self._count)
+        return self._retry(now, self.timing.reply, lambda: self._nudge_messages(now))
+
+    def _nudge(self, now: float) -> list[Message]:
+        self.retries += 1
+        return self._nudge_messages(now)
+
+    def _nudge_messages(self, now: float) -> list[Message]:
+        """The item the vehicle asked for last and the one after it, in order."""
+        seqs = [s for s in (self._last_requested, self._last_requested + 1) if 0 <= s < len(self.items)]
+        self._schedule_nudge(now)
+        return [self._item(s) for s in seqs]
+
+    def _schedule_nudge(self, now: float) -> None:
+        self._nudge_at = None if self.timing.nudge is None else now + self.timing.nudge
+
+    def _on_request(self, source: Address, msg: MissionRequest | MissionRequestInt, now: float) -> list:
+        seq = msg.seq
+        if seq >= len(self.items):
+            return self._protocol_error(f"{self.drone} requested item {seq} of a "
+                                        f"{len(self.items)}-item {self.kind}")
+        self.step = Step.SEND_ITEMS
+        self._tries = 0
+        times = self._requests_of.get(seq, 0)
+        if times:
+            self.retries += 1
+            if times > self.timing.retries:
+                return self._finish(Result.TIMEOUT,
+                                    f"{self.drone}: {self.kind} upload gave up: item {seq} was requested "
+                                    f"{times + 1} times ({self.timing.retries} retries)",
+                                    send=[self._ack(MissionResult.OPERATION_CANCELLED)])
+        self._requests_of[seq] = times + 1
+        self.requested.add(seq)
+        self._last_requested = seq
+        self._wait(now, self.timing.reply)
+        self._schedule_nudge(now)
+        return [self._item(seq)]
+
+    def _on_ack(self, source: Address, msg: MissionAck, now: float) -> list:
+        if msg.type == MissionResult.INVALID_SEQUENCE:
+            return []  # ArduPilot answers duplicates this way; QGC ignores it too
+        if msg.type != MissionResult.ACCEPTED:
+            return self._finish(Result.from_ack(msg.type), self._nack_message(msg, self._nack_detail(msg)))
+        missing = len(self.items) - len(self.requested)
+        if missing:
+            return self._protocol_error(
+                f"{self.drone} accepted the {self.kind} before requesting "
+                f"{_plural(missing, 'item')} (of {len(self.items)})", cancel=False)
+        return self._finish(Result.SUCCESS, plan_id=msg.opaque_id or None)
+
+    def _nack_detail(self, ack: MissionAck) -> str:
+        """What to say about an error ack: the room for NO_SPACE, else the item it concerns."""
+        if ack.type == MissionResult.NO_SPACE:
+            room = next((m.group(1) for m in map(_ONLY_N_ITEMS.search, reversed(self._texts)) if m), None)
+            have = f"the {self.kind} has {len(self.items)}"
+            if room is not None:
+                return f"{self.drone} has room for {room} items, {have}"
+            return f"{self.drone} has no room for the {self.kind}: {have} items"
+        if 0 <= self._last_requested < len(self.items) and ack.type != MissionResult.DENIED:
+            item = self.items[self._last_requested]
+            return (f"{self.drone} refused the {self.kind} upload: {Result.from_ack(ack.type).value} at "
+                    f"item {item.seq} (command {item.command}, frame {item.frame})")
+        return ""
+
+    def _protocol_error(self, message: str, *, cancel: bool = True) -> list:
+        send = [self._ack(MissionResult.OPERATION_CANCELLED)] if cancel else []
+        return self._finish(Result.PROTOCOL_ERROR, message, send=send)
+
+    HANDLERS = {
+        (Step.SEND_COUNT, MissionRequestInt): _on_request,
+        (Step.SEND_COUNT, MissionRequest): _on_request,
+        (Step.SEND_COUNT, MissionAck): _on_ack,
+        (Step.SEND_ITEMS, MissionRequestInt): _on_request,
+        (Step.SEND_ITEMS, MissionRequest): _on_request,
+        (Step.SEND_ITEMS, MissionAck): _on_ack,
+    }
+
+
+class Download(Transfer):
+    """Read the vehicle's plan of one type; ``outcome.items`` holds it on success."""
+
+    OPERATION = "download"
+
+    def __init__(self, mission_type: int, **kwargs) -> None:
+        super().__init__(mission_type, **kwargs)
+        if self.mission_type is MissionType.ALL:
+            raise GatewayInputError("download: mission type ALL (255) is only for clearing")
+        self.count: int | None = None
+        self.plan_id: int | None = None
+        self.received: list[MissionItem] = []
+
+    @property
+    def progress(self) -> tuple[int, int]:
+        return len(self.received), self.count or 0
+
+    def _request_list(self) -> list[Message]:
+        return [MissionRequestList(self.vehicle.system, self.vehicle.component, int(self.mission_type))]
+
+    def _request_next(self) -> list[Message]:
+        return [MissionRequestInt(self.vehicle.system, self.vehicle.component, len(self.received),
+                                  int(self.mission_type))]
+
+    def _first(self, now: float) -> list[Message]:
+        self.step = Step.REQUEST_LIST
+        self._wait(now, self.timing.reply)
+        return self._request_list()
+
+    def _expired(self, now: float) -> list[Message]:
+        if self.step is Step.REQUEST_LIST:
+            return self._retry(now, self.timing.reply, self._request_list)
+        return self._retry(now, self.timing.item, self._request_next)
+
+    def _on_count(self, source: Address, msg: MissionCount, now: float) -> list:
+        self.count, self.plan_id = msg.count, msg.opaque_id or None
+        if msg.count == 0:
+            return self._complete()
+        self.step = Step.REQUEST_ITEMS
+        self._tries = 0
+        self._wait(now, self.timing.item)
+        return self._request_next()
+
+    def _on_item(self, source: Address, msg: MissionItemInt | MissionItemFloat, now: float) -> list:
+        if msg.seq != len(self.received):
+            return []  # a duplicate, or ArduPilot's unrequested home update
+        self.received.append(msg.item)
+        if len(self.received) == self.count:
+            return self._complete()
+        self._tries = 0
+        self._wait(now, self.timing.item)
+        return self._request_next()
+
+    def _on_nack(self, source: Address, msg: MissionAck, now: float) -> list:
+        if msg.type == MissionResult.ACCEPTED:
+            return []  # nothing to accept on download; stale
+        return self._finish(Result.from_ack(msg.type), self._nack_message(msg))
+
+    def _complete(self) -> list:
+        return self._finish(Result.SUCCESS, send=[self._ack(MissionResult.ACCEPTED)],
+                            items=tuple(self.received), plan_id=self.plan_id)
+
+    HANDLERS = {
+        (Step.REQUEST_LIST, MissionCount): _on_count,
+        (Step.REQUEST_LIST, MissionAck): _on_nack,
+        (Step.REQUEST_ITEMS, MissionItemInt): _on_item,
+        (Step.REQUEST_ITEMS, MissionItemFloat): _on_item,
+        (Step.REQUEST_ITEMS, MissionAck): _on_nack,
+    }
+
+
+class Clear(Transfer):
+    """Delete the vehicle's plan of one type (or all: ``MissionType.ALL``)."""
+
+    OPERATION = "clear"
+
+    def _clear(self) -> list[Message]:
+        return [MissionClearAll(self.vehicle.system, self.vehicle.component, int(self.mission_type))]
+
+    def _first(self, now: float) -> list[Message]:
+        self.step = Step.CLEAR
+        self._wait(now, self.timing.reply)
+        return self._clear()
+
+    def _expired(self, now: float) -> list[Message]:
+        return self._retry(now, self.timing.reply, self._clear)
+
+    def _type_matches(self, mission_type: int) -> bool:
+        return self.mission_type is MissionType.ALL or mission_type == self.mission_type
+
+    def _on_ack(self, source: Address, msg: MissionAck, now: float) -> list:
+        if msg.type == MissionResult.ACCEPTED:
+            return self._finish(Result.SUCCESS)
+        return self._finish(Result.from_ack(msg.type), self._nack_message(msg))
+
+    HANDLERS = {(Step.CLEAR, MissionAck): _on_ack}
+
+
+def verify(sent: Sequence[MissionItem], read: Sequence[MissionItem], *, drone: str = "drone",
+           kind: str = "mission", ignore_autocontinue: bool = False) -> str | None:
+    """Compare an upload with its read-back; None when equal, else what differs.
+
+    Floats are compared as float32 (what travels) with a relative tolerance of a
+    few float32 steps, since ArduPilot stores some parameters rounded; NaN equals
+    NaN (both mean "default"). ``current`` is not compared: on read-back it is the
+    vehicle's active item, not what was sent. ``ignore_autocontinue``: ArduPilot
+    always reports 1.
+    """
+    if len(sent) != len(read):
+        return f"{drone}: the {kind} read back has {len(read)} items, {len(sent)} were sent"
+    for a, b in zip(sent, read):
+        for name in _COMPARED_FIELDS:
+            if name == "autocontinue" and ignore_autocontinue:
+                continue
+            x, y = getattr(a, name), getattr(b, name)
+            if isinstance(x, float) and _float32_close(x, y):
+                continue
+            if x != y:
+                return f"{drone}: {kind} item {a.seq} field {name}: sent {x!r}, read back {y!r}"
+    return None
+
+
+_COMPARED_FIELDS = ("seq", "frame", "command", "autocontinue", "param1", "param2", "param3",
+                    "param4", "x", "y", "z", "mission_type")
+
+
+def _float32_close(x: float, y: float) -> bool:
+    if math.isnan(x) or math.isnan(y):
+        return math.isnan(x) and math.isnan(y)
+    return math.isclose(x, y, rel_tol=4 * 2**-23, abs_tol=1e-6)

@@ -1,0 +1,418 @@
+"""The sans-IO transfer core, driven by hand-made vehicle messages and a fake clock.
+
+Every timeout and retry path is reached by moving the clock past the deadline, as
+MAVSDK's ``mavlink_mission_transfer_client_test.cpp`` does with ``FakeTime``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import pytest
+
+from gateway import messages as M
+from gateway.errors import GatewayInputError, LocalProtocolError
+from gateway.protocol import (GCS_ADDRESS, Clear, Download, Result, Step, Timing, Upload, verify)
+from missions.items import Frame, MissionItem, MissionType
+
+DRONE = M.Address(7, 1)
+GCS = GCS_ADDRESS
+
+
+class FakeClock:
+    def __init__(self) -> None:
+        self.now = 1000.0
+
+    def past(self, machine, factor: float = 1.1) -> float:
+        """Move just past the machine's deadline (by ``factor`` x the time left)."""
+        self.now += (machine.next_deadline() - self.now) * factor
+        return self.now
+
+
+def items(n: int, mission_type: int = MissionType.MISSION) -> tuple[MissionItem, ...]:
+    return tuple(MissionItem(seq=i, frame=Frame.GLOBAL_RELATIVE_ALT_INT, command=16,
+                             current=int(i == 0 and mission_type == MissionType.MISSION),
+                             x=473_977_000 + i * 100, y=85_455_000 - i * 50, z=40.0 + i,
+                             mission_type=mission_type) for i in range(n))
+
+
+def req(seq: int, mission_type: int = 0, cls=M.MissionRequestInt):
+    return cls(GCS.system, GCS.component, seq, mission_type)
+
+
+def ack(result: int = 0, mission_type: int = 0, opaque_id: int = 0):
+    return M.MissionAck(GCS.system, GCS.component, result, mission_type, opaque_id)
+
+
+def item_msg(item: MissionItem):
+    return M.MissionItemInt(GCS.system, GCS.component, item)
+
+
+def started(machine, clock: FakeClock):
+    return machine, machine.start(clock.now)
+
+
+# --- upload -----------------------------------------------------------------------------
+
+def test_upload_happy_path_keeps_the_plan_id():
+    clock, plan = FakeClock(), items(3)
+    up, out = started(Upload(plan, 0, vehicle=DRONE), clock)
+    assert out == [M.MissionCount(7, 1, 3, 0, 0)]
+    for seq in range(3):
+        assert up.receive(DRONE, req(seq), clock.now) == [M.MissionItemInt(7, 1, plan[seq])]
+    assert up.receive(DRONE, ack(0, 0, 0xC0FFEE), clock.now) == []
+    assert up.done and up.outcome.result is Result.SUCCESS
+    assert up.outcome.plan_id == 0xC0FFEE and up.outcome.retries == 0
+    assert up.next_deadline() is None
+
+
+def test_legacy_mission_request_is_answered_with_item_int():
+    clock, plan = FakeClock(), items(2)
+    up, _ = started(Upload(plan, 0, vehicle=DRONE), clock)
+    assert up.receive(DRONE, req(0, cls=M.MissionRequest), clock.now) == [M.MissionItemInt(7, 1, plan[0])]
+
+
+def test_count_is_resent_until_the_retries_are_spent():
+    clock = FakeClock()
+    up, first = started(Upload(items(2), 0, vehicle=DRONE), clock)
+    for _ in range(5):
+        assert up.next_deadline() == pytest.approx(clock.now + 1.5)
+        assert up.on_timeout(clock.past(up)) == first
+    assert up.on_timeout(clock.past(up)) == []
+    assert up.outcome.result is Result.TIMEOUT and up.outcome.step is Step.SEND_COUNT
+    assert "after MISSION_COUNT" in up.outcome.message and "5 retries" in up.outcome.message
+    assert up.outcome.retries == 5
+
+
+def test_on_timeout_before_the_deadline_does_nothing():
+    clock = FakeClock()
+    up, _ = started(Upload(items(2), 0, vehicle=DRONE), clock)
+    assert up.on_timeout(clock.now + 1.0) == [] and not up.done
+
+
+def test_a_repeated_request_is_a_retry_and_too_many_end_the_upload():
+    clock, plan = FakeClock(), items(3)
+    up, _ = started(Upload(plan, 0, vehicle=DRONE), clock)
+    up.receive(DRONE, req(0), clock.now)
+    up.receive(DRONE, req(1), clock.now)
+    for n in range(1, 6):
+        assert up.receive(DRONE, req(1), clock.now) == [M.MissionItemInt(7, 1, plan[1])]
+        assert up.retries == n
+    out = up.receive(DRONE, req(1), clock.now)
+    assert out == [M.MissionAck(7, 1, M.MissionResult.OPERATION_CANCELLED, 0)]
+    assert up.outcome.result is Result.TIMEOUT and "item 1 was requested 7 times" in up.outcome.message
+
+
+def test_request_beyond_the_count_is_a_protocol_error_and_cancels():
+    clock = FakeClock()
+    up, _ = started(Upload(items(3), 0, vehicle=DRONE), clock)
+    assert up.receive(DRONE, req(3), clock.now) == [M.MissionAck(7, 1, 15, 0)]
+    assert up.outcome.result is Result.PROTOCOL_ERROR
+    assert up.outcome.message == "system 7 requested item 3 of a 3-item mission"
+
+
+def test_accepted_before_every_item_was_requested_is_a_protocol_error():
+    clock = FakeClock()
+    up, _ = started(Upload(items(3), 0, vehicle=DRONE, drone="drone 7"), clock)
+    up.receive(DRONE, req(0), clock.now)
+    assert up.receive(DRONE, ack(0), clock.now) == []
+    assert up.outcome.result is Result.PROTOCOL_ERROR
+    assert up.outcome.message == "drone 7 accepted the mission before requesting 2 items (of 3)"
+
+
+def test_accepted_right_after_count_is_a_protocol_error():
+    clock = FakeClock()
+    up, _ = started(Upload(items(1), 0, vehicle=DRONE), clock)
+    up.receive(DRONE, ack(0), clock.now)
+    assert up.outcome.result is Result.PROTOCOL_ERROR
+
+
+def test_empty_upload_is_accepted_at_once():
+    clock = FakeClock()
+    up, out = started(Upload((), 0, vehicle=DRONE), clock)
+    assert out == [M.MissionCount(7, 1, 0, 0, 0)]
+    up.receive(DRONE, ack(0), clock.now)
+    assert up.outcome.result is Result.SUCCESS
+
+
+def test_invalid_sequence_nacks_are_tolerated():
+    clock, plan = FakeClock(), items(2)
+    up, _ = started(Upload(plan, 0, vehicle=DRONE), clock)
+    up.receive(DRONE, req(0), clock.now)
+    assert up.receive(DRONE, ack(M.MissionResult.INVALID_SEQUENCE), clock.now) == []
+    up.receive(DRONE, req(1), clock.now)
+    up.receive(DRONE, ack(0), clock.now)
+    assert up.outcome.result is Result.SUCCESS
+
+
+NACKS = [(code, Result.CANCELLED if code is M.MissionResult.OPERATION_CANCELLED else Result[code.name])
+         for code in M.MissionResult if code not in (M.MissionResult.ACCEPTED, M.MissionResult.INVALID_SEQUENCE)]
+
+
+@pytest.mark.parametrize(("code", "result"), NACKS, ids=[c.name for c, _ in NACKS])
+def test_every_nack_is_a_named_result_with_a_readable_message(code, result):
+    clock = FakeClock()
+    up, _ = started(Upload(items(3), 0, vehicle=DRONE, drone="drone 7"), clock)
+    up.receive(DRONE, req(0), clock.now)
+    up.receive(DRONE, req(1), clock.now)
+    assert up.receive(DRONE, ack(code), clock.now) == []
+    assert up.outcome.result is result
+    assert up.outcome.message.startswith("drone 7 ") and f"(MAV_MISSION_{code.name})" in up.outcome.message
+    if code not in (M.MissionResult.NO_SPACE, M.MissionResult.DENIED):
+        assert "at item 1 (command 16, frame 6)" in up.outcome.message
+
+
+def test_unknown_nack_code_is_kept():
+    clock = FakeClock()
+    up, _ = started(Upload(items(1), 0, vehicle=DRONE), clock)
+    up.receive(DRONE, ack(99), clock.now)
+    assert up.outcome.result is Result.UNKNOWN_ACK and "MAV_MISSION_99" in up.outcome.message
+
+
+def test_no_space_names_the_room_the_vehicle_announced():
+    clock = FakeClock()
+    up, _ = started(Upload(items(812), 0, vehicle=DRONE, drone="drone 7"), clock)
+    up.receive(DRONE, M.StatusText(4, "Only 500 items are supported"), clock.now)
+    up.receive(DRONE, ack(M.MissionResult.NO_SPACE), clock.now)
+    assert up.outcome.result is Result.NO_SPACE
+    assert up.outcome.message.startswith("drone 7 has room for 500 items, the mission has 812")
+
+
+def test_no_space_without_a_statustext_still_reads_well():
+    clock = FakeClock()
+    up, _ = started(Upload(items(812), 0, vehicle=DRONE, drone="drone 7"), clock)
+    up.receive(DRONE, ack(M.MissionResult.NO_SPACE), clock.now)
+    assert up.outcome.message == "drone 7 has no room for the mission: the mission has 812 items (MAV_MISSION_NO_SPACE)"
+
+
+@pytest.mark.parametrize("stray", [
+    req(0, mission_type=1),                                # stale, other mission type
+    ack(M.MissionResult.DENIED, mission_type=2),
+    M.MissionRequestInt(254, 190, 0, 0),                   # for another ground station
+    M.MissionRequestInt(255, 191, 0, 0),
+], ids=["type", "ack-type", "other-gcs-system", "other-gcs-component"])
+def test_messages_not_for_this_transfer_are_dropped(stray):
+    clock = FakeClock()
+    up, _ = started(Upload(items(2), 0, vehicle=DRONE), clock)
+    assert up.receive(DRONE, stray, clock.now) == [] and up.step is Step.SEND_COUNT and not up.done
+
+
+def test_messages_from_another_system_are_dropped():
+    clock = FakeClock()
+    up, _ = started(Upload(items(2), 0, vehicle=DRONE), clock)
+    assert up.receive(M.Address(8, 1), req(0), clock.now) == [] and up.step is Step.SEND_COUNT
+
+
+def test_broadcast_targets_are_accepted():
+    clock = FakeClock()
+    up, _ = started(Upload(items(1), 0, vehicle=DRONE), clock)
+    assert up.receive(DRONE, M.MissionRequestInt(0, 0, 0, 0), clock.now)
+
+
+def test_silence_during_items_pushes_the_last_and_next_item():
+    clock, plan = FakeClock(), items(4)
+    up, _ = started(Upload(plan, 0, vehicle=DRONE), clock)
+    up.receive(DRONE, req(0), clock.now)
+    assert up.next_deadline() == pytest.approx(clock.now + 0.25)
+    assert up.on_timeout(clock.past(up)) == [M.MissionItemInt(7, 1, plan[0]), M.MissionItemInt(7, 1, plan[1])]
+    assert up.retries == 1 and not up.done
+
+
+def test_silence_after_the_last_item_resends_it_to_get_the_ack_again():
+    clock, plan = FakeClock(), items(2)
+    up, _ = started(Upload(plan, 0, vehicle=DRONE), clock)
+    up.receive(DRONE, req(0), clock.now)
+    up.receive(DRONE, req(1), clock.now)
+    assert up.on_timeout(clock.past(up)) == [M.MissionItemInt(7, 1, plan[1])]
+
+
+def test_without_nudges_the_upload_waits_for_the_vehicle_and_then_gives_up():
+    clock = FakeClock()
+    up, _ = started(Upload(items(3), 0, vehicle=DRONE, timing=Timing(nudge=None, retries=2)), clock)
+    up.receive(DRONE, req(0), clock.now)
+    assert up.next_deadline() == pytest.approx(clock.now + 1.5)
+    up.on_timeout(clock.past(up))
+    up.on_timeout(clock.past(up))
+    assert not up.done
+    up.on_timeout(clock.past(up))
+    assert up.outcome.result is Result.TIMEOUT and up.outcome.step is Step.SEND_ITEMS
+    assert "waiting for the next MISSION_REQUEST" in up.outcome.message and "2 retries" in up.outcome.message
+
+
+def test_a_request_resets_the_timeout_count():
+    clock = FakeClock()
+    up, _ = started(Upload(items(3), 0, vehicle=DRONE, timing=Timing(nudge=None, retries=1)), clock)
+    up.receive(DRONE, req(0), clock.now)
+    up.on_timeout(clock.past(up))
+    up.receive(DRONE, req(1), clock.now)
+    up.on_timeout(clock.past(up))
+    assert not up.done
+
+
+def test_fence_upload_checks_its_own_type():
+    clock, fence = FakeClock(), items(3, MissionType.FENCE)
+    up, out = started(Upload(fence, MissionType.FENCE, vehicle=DRONE), clock)
+    assert out == [M.MissionCount(7, 1, 3, 1, 0)]
+    assert up.receive(DRONE, req(0, mission_type=0), clock.now) == []
+    assert up.receive(DRONE, req(0, mission_type=1), clock.now) == [M.MissionItemInt(7, 1, fence[0])]
+
+
+@pytest.mark.parametrize(("plan", "mtype", "match"), [
+    (lambda: items(2)[1:], 0, r"items\[0\]: seq is 1, expected 0"),
+    (lambda: items(2), MissionType.FENCE, r"items\[0\]: mission_type is 0"),
+    (lambda: items(2), MissionType.ALL, "only for clearing"),
+    (lambda: ("x",), 0, "is not a MissionItem"),
+    (lambda: items(1), 7, "mission type 7"),
+])
+def test_bad_upload_input_is_refused_before_sending(plan, mtype, match):
+    with pytest.raises(GatewayInputError, match=match):
+        Upload(plan(), mtype, vehicle=DRONE)
+
+
+@pytest.mark.parametrize("kwargs", [{"reply": 0}, {"item": -1}, {"retries": -1}, {"nudge": 0}, {"retries": 1.5}])
+def test_bad_timing_is_refused(kwargs):
+    with pytest.raises(GatewayInputError):
+        Timing(**kwargs)
+
+
+def test_misuse_is_a_local_protocol_error():
+    clock = FakeClock()
+    up = Upload(items(1), 0, vehicle=DRONE)
+    with pytest.raises(LocalProtocolError):
+        up.receive(DRONE, req(0), clock.now)
+    with pytest.raises(LocalProtocolError):
+        up.on_timeout(clock.now)
+    up.start(clock.now)
+    with pytest.raises(LocalProtocolError):
+        up.start(clock.now)
+
+
+def test_messages_after_the_end_are_ignored():
+    clock = FakeClock()
+    up, _ = started(Upload((), 0, vehicle=DRONE), clock)
+    up.receive(DRONE, ack(0), clock.now)
+    assert up.receive(DRONE, ack(M.MissionResult.DENIED), clock.now) == []
+    assert up.outcome.result is Result.SUCCESS
+
+
+# --- download ---------------------------------------------------------------------------
+
+def test_download_happy_path_with_duplicates_and_plan_id():
+    clock, plan = FakeClock(), items(3)
+    down, out = started(Download(0, vehicle=DRONE), clock)
+    assert out == [M.MissionRequestList(7, 1, 0)]
+    assert down.receive(DRONE, M.MissionCount(255, 190, 3, 0, 77), clock.now) == [M.MissionRequestInt(7, 1, 0, 0)]
+    assert down.receive(DRONE, item_msg(plan[0]), clock.now) == [M.MissionRequestInt(7, 1, 1, 0)]
+    assert down.receive(DRONE, item_msg(plan[0]), clock.now) == []          # duplicate
+    assert down.receive(DRONE, item_msg(plan[2]), clock.now) == []          # not the one asked for
+    down.receive(DRONE, item_msg(plan[1]), clock.now)
+    assert down.receive(DRONE, item_msg(plan[2]), clock.now) == [M.MissionAck(7, 1, 0, 0)]
+    assert down.outcome.result is Result.SUCCESS
+    assert down.outcome.items == plan and down.outcome.plan_id == 77
+
+
+def test_download_accepts_legacy_float_items():
+    clock, plan = FakeClock(), items(1)
+    down, _ = started(Download(0, vehicle=DRONE), clock)
+    down.receive(DRONE, M.MissionCount(255, 190, 1, 0), clock.now)
+    down.receive(DRONE, M.MissionItemFloat(255, 190, plan[0]), clock.now)
+    assert down.outcome.items == plan
+
+
+def test_download_of_an_empty_plan_acks_at_once():
+    clock = FakeClock()
+    down, _ = started(Download(MissionType.RALLY, vehicle=DRONE), clock)
+    assert down.receive(DRONE, M.MissionCount(255, 190, 0, 2), clock.now) == [M.MissionAck(7, 1, 0, 2)]
+    assert down.outcome.result is Result.SUCCESS and down.outcome.items == () and down.outcome.plan_id is None
+
+
+def test_download_re_requests_items_every_250_ms_then_gives_up():
+    clock = FakeClock()
+    down, _ = started(Download(0, vehicle=DRONE), clock)
+    down.receive(DRONE, M.MissionCount(255, 190, 2, 0), clock.now)
+    for _ in range(5):
+        assert down.next_deadline() == pytest.approx(clock.now + 0.25)
+        assert down.on_timeout(clock.past(down)) == [M.MissionRequestInt(7, 1, 0, 0)]
+    down.on_timeout(clock.past(down))
+    assert down.outcome.result is Result.TIMEOUT and down.outcome.step is Step.REQUEST_ITEMS
+    assert "waiting for the requested MISSION_ITEM_INT (5 retries, 0.25 s each)" in down.outcome.message
+
+
+def test_download_resends_the_request_list():
+    clock = FakeClock()
+    down, first = started(Download(0, vehicle=DRONE, timing=Timing(retries=1)), clock)
+    assert down.on_timeout(clock.past(down)) == first
+    down.on_timeout(clock.past(down))
+    assert down.outcome.result is Result.TIMEOUT and "after MISSION_REQUEST_LIST (1 retry, 1.5 s each)" in down.outcome.message
+
+
+def test_download_nack_ends_it():
+    clock = FakeClock()
+    down, _ = started(Download(0, vehicle=DRONE, drone="drone 3"), clock)
+    down.receive(DRONE, ack(M.MissionResult.DENIED), clock.now)
+    assert down.outcome.result is Result.DENIED
+    assert down.outcome.message == "drone 3 refused the mission download: denied (MAV_MISSION_DENIED)"
+
+
+def test_download_ignores_a_stray_accepted_and_other_types():
+    clock = FakeClock()
+    down, _ = started(Download(0, vehicle=DRONE), clock)
+    down.receive(DRONE, ack(0), clock.now)
+    down.receive(DRONE, M.MissionCount(255, 190, 3, 1), clock.now)
+    assert not down.done and down.step is Step.REQUEST_LIST
+
+
+# --- clear ------------------------------------------------------------------------------
+
+def test_clear_happy_path_and_retries():
+    clock = FakeClock()
+    clear, first = started(Clear(MissionType.FENCE, vehicle=DRONE), clock)
+    assert first == [M.MissionClearAll(7, 1, 1)]
+    assert clear.on_timeout(clock.past(clear)) == first
+    clear.receive(DRONE, ack(0, mission_type=1), clock.now)
+    assert clear.outcome.result is Result.SUCCESS and clear.outcome.retries == 1
+
+
+def test_clear_all_accepts_an_ack_of_any_type():
+    clock = FakeClock()
+    clear, _ = started(Clear(MissionType.ALL, vehicle=DRONE), clock)
+    clear.receive(DRONE, ack(0, mission_type=0), clock.now)
+    assert clear.outcome.result is Result.SUCCESS
+
+
+def test_clear_denied_and_timeout():
+    clock = FakeClock()
+    clear, _ = started(Clear(0, vehicle=DRONE), clock)
+    clear.receive(DRONE, ack(M.MissionResult.DENIED), clock.now)
+    assert clear.outcome.result is Result.DENIED
+    clear, _ = started(Clear(0, vehicle=DRONE, timing=Timing(retries=0)), clock)
+    clear.on_timeout(clock.past(clear))
+    assert clear.outcome.result is Result.TIMEOUT and "0 retries" in clear.outcome.message
+
+
+# --- verify -----------------------------------------------------------------------------
+
+def test_verify_accepts_float32_rounding_and_nan():
+    sent = (MissionItem(0, 6, 16, current=1, param1=0.1, param4=math.nan, z=123.456789),)
+    rounded = (replace(sent[0], param1=0.10000000149011612, z=123.45678710937500, current=0),)
+    assert verify(sent, rounded) is None
+
+
+@pytest.mark.parametrize(("change", "needle"), [
+    ({"x": 473_977_001}, "field x: sent 473977000"),
+    ({"z": 41.0}, "field z"),
+    ({"param4": 0.0}, "field param4: sent nan"),
+    ({"command": 21}, "field command"),
+])
+def test_verify_names_the_first_difference(change, needle):
+    sent = (replace(items(1)[0], param4=math.nan),)
+    assert needle in verify(sent, (replace(sent[0], **change),), drone="drone 1")
+
+
+def test_verify_length_and_autocontinue():
+    sent = items(2)
+    assert "has 1 items, 2 were sent" in verify(sent, sent[:1])
+    arducopter = tuple(replace(i, autocontinue=1) for i in (replace(s, autocontinue=0) for s in sent))
+    assert verify(tuple(replace(s, autocontinue=0) for s in sent), arducopter, ignore_autocontinue=True) is None
+    assert verify(tuple(replace(s, autocontinue=0) for s in sent), arducopter) is not None
