@@ -1,0 +1,246 @@
+"""How real autopilots run the server side of the mission protocol, as data.
+
+A :class:`Behaviour` holds every quirk that differs between ArduPilot and PX4
+(and every timeout), so :mod:`sitl_stubs.vehicle` has one state machine and no
+``if flavour ==`` branches. :data:`ARDUPILOT` and :data:`PX4` are the two
+presets; :func:`dataclasses.replace` derives variants (e.g. an ArduPilot that
+sends ``MISSION_REQUEST_INT``, or one with plan ids).
+
+Sources (see the project's MAVLink reference notes for the full list):
+
+- ArduPilot ``libraries/GCS_MAVLink/MissionItemProtocol.cpp``: requests re-sent
+  after 1 s, upload abandoned with ``OPERATION_CANCELLED`` after 8 s of silence
+  (``upload_timeout_ms``), a second uploader ``DENIED``, an unexpected seq
+  answered ``INVALID_SEQUENCE`` (not fatal), downloads refused with ``DENIED``
+  while receiving, legacy ``MISSION_REQUEST`` sent in that version, a late item
+  after the upload finished ignored; items are written as they arrive (not
+  atomic) except the fence, written in ``complete()``; ``AP_Mission``: item 0
+  is home; ``mavlink_int_to_mission_cmd`` returns ``INVALID_PARAM5_X`` /
+  ``_6_Y`` / ``INVALID_PARAM7``.
+- PX4 ``src/modules/mavlink/mavlink_mission.cpp``: re-request after 250 ms
+  (``MAVLINK_MISSION_RETRY_TIMEOUT_DEFAULT``), transfer dropped after 5 s
+  (``MAVLINK_MISSION_PROTOCOL_TIMEOUT_DEFAULT``) with the text "Operation
+  timeout" and no ack, out-of-order items ignored, a duplicate last item
+  re-acked, uploads written to the inactive slot and swapped on success
+  (atomic), another partner answered ``MAV_MISSION_ERROR``, plan id = CRC32 of
+  the plan, ``parse_mavlink_mission_item`` frame and command tables.
+
+Capacities: PX4's NuttX limits (500 mission items since PR #18827, fence and
+rally from ``dataman.h``); ArduPilot's depend on the board's storage, the
+numbers here are representative and meant to be overridden.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import Mapping
+
+from gateway.dialect import mavlink as _mav
+from missions.items import Flavour, Frame, MissionType
+from sitl_stubs.errors import SimInputError
+
+
+class OutOfSequence(enum.Enum):
+    """What the vehicle does with an item whose seq is not the one it asked for."""
+
+    NACK = "nack"  # MISSION_ACK(INVALID_SEQUENCE), keep receiving (ArduPilot)
+    DROP = "drop"  # ignore it; the retry timer asks again (PX4)
+
+
+class LateItem(enum.Enum):
+    """What the vehicle does with an item arriving when no upload is running."""
+
+    REACK_LAST = "reack-last"  # the final item again: re-send ACCEPTED (lost final ack), else ERROR (PX4)
+    IGNORE = "ignore"          # no answer (ArduPilot)
+
+
+class Download(enum.Enum):
+    """How the vehicle serves item requests of a download."""
+
+    STATEFUL = "stateful"    # REQUEST_LIST opens a session; only the next (or the same) seq is served (PX4)
+    STATELESS = "stateless"  # any seq in range is served at any time outside an upload (ArduPilot)
+
+
+# MAV_CMD values the presets know (beyond missions.items.Command).
+_NAV_LOITER_UNLIM, _NAV_LOITER_TURNS, _NAV_LOITER_TIME = 17, 18, 19
+_NAV_DELAY, _CONDITION_DELAY, _CONDITION_DISTANCE = 93, 112, 114
+_DO_JUMP, _DO_SET_HOME, _DO_LAND_START, _DO_SET_ROI, _DO_SET_ROI_LOCATION = 177, 179, 189, 201, 195
+_NAV_FENCE_RETURN_POINT = 5000
+_NAV_VTOL_TAKEOFF, _NAV_VTOL_LAND = 84, 85
+
+_FENCE_COMMANDS = frozenset({_NAV_FENCE_RETURN_POINT, 5001, 5002, 5003, 5004})
+_RALLY_COMMANDS = frozenset({5100})
+_GLOBAL_FRAMES_PLAIN = frozenset({Frame.GLOBAL, Frame.GLOBAL_RELATIVE_ALT, Frame.GLOBAL_INT,
+                                  Frame.GLOBAL_RELATIVE_ALT_INT})
+_GLOBAL_FRAMES_TERRAIN = _GLOBAL_FRAMES_PLAIN | {Frame.GLOBAL_TERRAIN_ALT, Frame.GLOBAL_TERRAIN_ALT_INT}
+
+
+def _frozen(mapping: dict) -> Mapping:
+    return MappingProxyType(dict(mapping))
+
+
+@dataclass(frozen=True)
+class Behaviour:
+    """Every difference between autopilots' mission services, plus their timeouts (seconds)."""
+
+    name: str
+    flavour: Flavour
+    #: Item 0 of the MISSION type is the vehicle's home: overwritten on upload, reported on download.
+    home_is_item0: bool
+    #: True: ask for items with MISSION_REQUEST_INT; False: with the legacy MISSION_REQUEST.
+    request_int: bool
+    out_of_sequence: OutOfSequence
+    late_item: LateItem
+    download: Download
+    #: Re-send the current item request after this long without the item.
+    rerequest_s: float
+    #: Give up an upload (or a stateful download) after this long without a message from the partner.
+    transfer_timeout_s: float
+    #: Ack sent when an upload times out (ArduPilot: OPERATION_CANCELLED), or None for none (PX4).
+    timeout_ack: int | None
+    #: Ack for a MISSION_COUNT from another partner while an upload runs.
+    busy_ack: int
+    #: Ack for a download request (REQUEST_LIST or an item request) while an upload runs; None: ignored.
+    download_while_receiving_ack: int | None
+    #: Ack for MISSION_CLEAR_ALL while a transfer runs; None: ignored.
+    clear_while_busy_ack: int | None
+    #: Whether the same partner may restart an upload with a new MISSION_COUNT after items have arrived.
+    same_partner_restart: bool
+    #: Ack for an upload item from someone other than the uploader; None: ignored (with a text).
+    foreign_item_ack: int | None
+    #: Whether MISSION_ACK(OPERATION_CANCELLED) from the uploader ends the upload (PX4; ArduPilot has no cancel).
+    honours_cancel: bool
+    #: Mission types whose upload replaces the stored plan only when it is complete.
+    atomic_types: frozenset[MissionType]
+    #: Most items each mission type can hold (MISSION_COUNT above it → NO_SPACE).
+    capacity: Mapping[MissionType, int]
+    #: Frames accepted per mission type (others → UNSUPPORTED_FRAME).
+    frames: Mapping[MissionType, frozenset[int]]
+    #: Commands accepted per mission type (others → UNSUPPORTED).
+    commands: Mapping[MissionType, frozenset[int]]
+    #: Commands accepted only with MAV_FRAME_MISSION (with a global frame → UNSUPPORTED); PX4.
+    mission_frame_only: frozenset[int] = frozenset()
+    #: Commands accepted only with a global frame (with MAV_FRAME_MISSION → UNSUPPORTED); PX4.
+    global_frame_only: frozenset[int] = frozenset()
+    #: Largest |altitude| accepted in global frames (ArduPilot LOCATION_ALT_MAX_M), else INVALID_PARAM7.
+    max_abs_altitude_m: float = float("inf")
+    #: Whether the plan id (CRC32 of the plan) goes in the final MISSION_ACK, MISSION_COUNT and MISSION_CURRENT.
+    plan_ids: bool = True
+    #: Text sent (STATUSTEXT) when an upload completes, or "".
+    upload_done_text: str = ""
+    #: Text sent when a transfer times out.
+    timeout_text: str = ""
+
+    def __post_init__(self) -> None:
+        for name in ("rerequest_s", "transfer_timeout_s"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and value > 0):
+                raise SimInputError(f"behaviour {self.name}: {name}: {value!r} is not a positive number of seconds")
+        for mission_type in (MissionType.MISSION, MissionType.FENCE, MissionType.RALLY):
+            for table in ("capacity", "frames", "commands"):
+                if mission_type not in getattr(self, table):
+                    raise SimInputError(f"behaviour {self.name}: {table}: no entry for {mission_type.name}")
+            cap = self.capacity[mission_type]
+            if not (isinstance(cap, int) and 0 <= cap <= 0xFFFF):
+                raise SimInputError(f"behaviour {self.name}: capacity[{mission_type.name}]: {cap!r} is not in 0..65535")
+
+    @property
+    def autopilot(self) -> int:
+        """``MAV_AUTOPILOT`` value for the HEARTBEAT."""
+        return self.flavour.mav_autopilot
+
+
+#: ArduPilot (Copter 4.x): see the module docstring for the sources.
+ARDUPILOT = Behaviour(
+    name="ardupilot",
+    flavour=Flavour.ARDUPILOT,
+    home_is_item0=True,
+    request_int=False,
+    out_of_sequence=OutOfSequence.NACK,
+    late_item=LateItem.IGNORE,
+    download=Download.STATELESS,
+    rerequest_s=1.0,
+    transfer_timeout_s=8.0,
+    timeout_ack=_mav.MAV_MISSION_OPERATION_CANCELLED,
+    busy_ack=_mav.MAV_MISSION_DENIED,
+    download_while_receiving_ack=_mav.MAV_MISSION_DENIED,
+    clear_while_busy_ack=_mav.MAV_MISSION_ERROR,
+    same_partner_restart=True,
+    foreign_item_ack=_mav.MAV_MISSION_DENIED,
+    honours_cancel=False,
+    atomic_types=frozenset({MissionType.FENCE}),
+    capacity=_frozen({MissionType.MISSION: 700, MissionType.FENCE: 70, MissionType.RALLY: 10}),
+    frames=_frozen({
+        MissionType.MISSION: _GLOBAL_FRAMES_TERRAIN | {Frame.MISSION},
+        MissionType.FENCE: _GLOBAL_FRAMES_TERRAIN,
+        MissionType.RALLY: _GLOBAL_FRAMES_TERRAIN,
+    }),
+    commands=_frozen({
+        MissionType.MISSION: frozenset({
+            16, 20, 21, 22, 31, _NAV_LOITER_UNLIM, _NAV_LOITER_TURNS, _NAV_LOITER_TIME, _NAV_DELAY,
+            _CONDITION_DELAY, _CONDITION_DISTANCE, 178, _DO_JUMP, _DO_SET_HOME, _DO_LAND_START,
+            _DO_SET_ROI, _DO_SET_ROI_LOCATION, _NAV_VTOL_TAKEOFF, _NAV_VTOL_LAND,
+        }),
+        MissionType.FENCE: _FENCE_COMMANDS,
+        MissionType.RALLY: _RALLY_COMMANDS,
+    }),
+    max_abs_altitude_m=83000.0,
+    plan_ids=False,
+    upload_done_text="Flight plan received",
+    timeout_text="Mission upload timeout",
+)
+
+#: PX4 (v1.14+, with CRC32 plan ids): see the module docstring for the sources.
+PX4 = Behaviour(
+    name="px4",
+    flavour=Flavour.PX4,
+    home_is_item0=False,
+    request_int=True,
+    out_of_sequence=OutOfSequence.DROP,
+    late_item=LateItem.REACK_LAST,
+    download=Download.STATEFUL,
+    rerequest_s=0.25,
+    transfer_timeout_s=5.0,
+    timeout_ack=None,
+    busy_ack=_mav.MAV_MISSION_ERROR,
+    download_while_receiving_ack=None,
+    clear_while_busy_ack=None,
+    same_partner_restart=False,
+    foreign_item_ack=None,
+    honours_cancel=True,
+    atomic_types=frozenset({MissionType.MISSION, MissionType.FENCE, MissionType.RALLY}),
+    capacity=_frozen({MissionType.MISSION: 500, MissionType.FENCE: 63, MissionType.RALLY: 7}),
+    frames=_frozen({
+        MissionType.MISSION: _GLOBAL_FRAMES_PLAIN | {Frame.MISSION},
+        MissionType.FENCE: _GLOBAL_FRAMES_PLAIN,
+        MissionType.RALLY: _GLOBAL_FRAMES_PLAIN,
+    }),
+    commands=_frozen({
+        MissionType.MISSION: frozenset({
+            16, 20, 21, 22, 31, _NAV_LOITER_UNLIM, _NAV_LOITER_TIME, _NAV_DELAY, _CONDITION_DELAY,
+            _CONDITION_DISTANCE, 178, _DO_JUMP, _DO_SET_HOME, _DO_LAND_START, _DO_SET_ROI,
+            _DO_SET_ROI_LOCATION, _NAV_VTOL_TAKEOFF, _NAV_VTOL_LAND,
+        }),
+        MissionType.FENCE: _FENCE_COMMANDS,
+        MissionType.RALLY: _RALLY_COMMANDS,
+    }),
+    mission_frame_only=frozenset({20, _NAV_DELAY, _CONDITION_DELAY, _CONDITION_DISTANCE, 178, _DO_JUMP,
+                                  _DO_SET_HOME, _DO_LAND_START}),
+    global_frame_only=frozenset({16, 21, 22, 31, _NAV_LOITER_UNLIM, _NAV_LOITER_TIME, _DO_SET_ROI_LOCATION,
+                                 _NAV_VTOL_TAKEOFF, _NAV_VTOL_LAND}) | _FENCE_COMMANDS | _RALLY_COMMANDS,
+    plan_ids=True,
+    timeout_text="Operation timeout",
+)
+
+PRESETS: Mapping[str, Behaviour] = _frozen({"ardupilot": ARDUPILOT, "px4": PX4})
+
+
+def behaviour_for(flavour: str | Flavour) -> Behaviour:
+    """The preset for a flavour name (``"ardupilot"``, ``"px4"``) or :class:`Flavour`."""
+    key = flavour.value if isinstance(flavour, Flavour) else str(flavour).lower()
+    try:
+        return PRESETS[key]
+    except KeyError:
+        raise SimInputError(f"flavour: {flavour!r} is not one of {', '.join(PRESETS)}") from None

@@ -1,0 +1,442 @@
+"""A scripted MAVLink autopilot on a loopback socket: :class:`Peer`.
+
+A peer owns one UDP or TCP socket on 127.0.0.1 (port 0 picks a free one) and a
+background thread that pumps it. Behind the socket sit one or more
+:class:`~sitl_stubs.vehicle.Vehicle` s, each with its own system id: each sends
+HEARTBEAT (a quadrotor with its flavour's ``MAV_AUTOPILOT``) and MISSION_CURRENT
+once a second, and answers the mission messages addressed to it or broadcast.
+Everything the peer sends and receives goes through its seeded fault script
+(:mod:`sitl_stubs.faults`).
+
+With ``signing_key`` set the peer signs what it sends and, as ArduPilot does on
+a protected link, refuses every unsigned, wrongly signed or replayed message
+(``RADIO_STATUS`` excepted); refusals are counted in :attr:`Peer.stats`.
+
+UDP peers answer every address that has sent them a datagram; TCP peers accept
+any number of clients and answer all of them.
+
+>>> with Peer("px4") as peer:          # doctest: +SKIP
+...     upload_with_your_gcs(peer.url)
+...     assert peer.stored(MissionType.MISSION) == items
+"""
+
+from __future__ import annotations
+
+import math
+import selectors
+import socket
+import threading
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+from gateway.dialect import new_mav
+from gateway.errors import MalformedMessage
+from gateway.messages import Address, Heartbeat, MavType, decode, encode
+from missions.items import Flavour, Home, MissionItem, MissionType
+from sitl_stubs.behaviours import Behaviour, behaviour_for
+from sitl_stubs.errors import PeerError, PeerStartError, SimInputError
+from sitl_stubs.faults import NO_FAULTS, Direction, FaultPipe, FaultScript, LogEntry
+from sitl_stubs.vehicle import Vehicle
+
+HOST = "127.0.0.1"
+TRANSPORTS = ("udp", "tcp")
+#: MAVLink messages accepted unsigned on a signed link (ArduPilot's exception).
+UNSIGNED_ALLOWED = frozenset({109})  # RADIO_STATUS
+#: MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_STATE_STANDBY for the HEARTBEAT.
+_BASE_MODE, _SYSTEM_STATUS = 1, 3
+#: MAVLink 2 signing epoch (2015-01-01) in Unix seconds; timestamps count 10 µs from it.
+SIGNING_EPOCH_S = 1420070400
+#: Longest the pump thread sleeps, so it notices a stop even if the wake-up byte is lost.
+_MAX_SLEEP_S = 0.2
+_RECV_BYTES = 65535
+
+
+def signing_timestamp(unix_time: float) -> int:
+    """A MAVLink 2 signing timestamp (10 µs units since 2015-01-01) for a Unix time."""
+    return int((unix_time - SIGNING_EPOCH_S) * 100_000)
+
+
+@dataclass
+class PeerStats:
+    """Counters of what the peer saw; read them from tests (plain ints, updated by the pump thread)."""
+
+    datagrams_in: int = 0
+    messages_in: int = 0
+    messages_out: int = 0
+    not_for_us: int = 0
+    malformed: int = 0
+    bad_data: int = 0
+    refused_unsigned: int = 0
+    refused_bad_signature: int = 0
+    refused_ids: list[int] = field(default_factory=list)
+
+    @property
+    def refused(self) -> int:
+        return self.refused_unsigned + self.refused_bad_signature
+
+
+class _Remote:
+    """One ground endpoint: a UDP address or a TCP connection, with its own parser."""
+
+    def __init__(self, peer: "Peer", key: Any, conn: socket.socket | None = None) -> None:
+        self.key = key
+        self.conn = conn
+        self.parser = new_mav()
+        self._badsig_seen = 0
+        if peer.signing_key is not None:
+            signing = self.parser.signing
+            signing.secret_key = peer.signing_key
+            signing.timestamp = signing_timestamp(time.time())
+            signing.allow_unsigned_callback = lambda mav, msg_id: self._allow_unsigned(peer, msg_id)
+
+    def _allow_unsigned(self, peer: "Peer", msg_id: int) -> bool:
+        """pymavlink asks this for an unsigned message or a signature that failed its checks."""
+        if msg_id in UNSIGNED_ALLOWED:
+            return True
+        badsig = self.parser.signing.badsig_count
+        if badsig != self._badsig_seen:
+            self._badsig_seen = badsig
+            peer.stats.refused_bad_signature += 1
+        else:
+            peer.stats.refused_unsigned += 1
+        peer.stats.refused_ids.append(msg_id)
+        return False
+
+
+class Peer:
+    """One socket with one or more simulated autopilots behind it; start it, or use ``with``."""
+
+    def __init__(self, flavour: str | Flavour | Behaviour = "px4", *, system_id: int | Sequence[int] = 1,
+                 component_id: int = 1, transport: str = "udp", port: int = 0,
+                 faults: FaultScript = NO_FAULTS, signing_key: bytes | None = None, home: Home | None = None,
+                 heartbeat_period_s: float = 1.0, clock: Callable[[], float] = time.monotonic) -> None:
+        self.behaviour = flavour if isinstance(flavour, Behaviour) else behaviour_for(flavour)
+        ids = (system_id,) if isinstance(system_id, int) else tuple(system_id)
+        if not ids or len(set(ids)) != len(ids) or not all(isinstance(i, int) and 1 <= i <= 255 for i in ids):
+            raise SimInputError(f"system id: {system_id!r} is not one or more distinct ids in 1..255")
+        if not (isinstance(component_id, int) and 1 <= component_id <= 255):
+            raise SimInputError(f"component id: {component_id!r} is not in 1..255")
+        if transport not in TRANSPORTS:
+            raise SimInputError(f"transport: {transport!r} is not one of {', '.join(TRANSPORTS)}")
+        if not (isinstance(port, int) and 0 <= port <= 65535):
+            raise SimInputError(f"port: {port!r} is not in 0..65535")
+        if signing_key is not None and not (isinstance(signing_key, bytes) and len(signing_key) == 32):
+            raise SimInputError("signing key: expected 32 bytes")
+        if not (isinstance(heartbeat_period_s, (int, float)) and heartbeat_period_s > 0):
+            raise SimInputError(f"heartbeat period: {heartbeat_period_s!r} is not a positive number of seconds")
+        if not isinstance(faults, FaultScript):
+            raise SimInputError(f"faults: {faults!r} is not a FaultScript")
+        self.transport = transport
+        self.signing_key = signing_key
+        self.faults = faults
+        self.heartbeat_period_s = float(heartbeat_period_s)
+        self.stats = PeerStats()
+        self.vehicles = tuple(Vehicle(self.behaviour, system_id=i, component_id=component_id, home=home,
+                                      faults=faults) for i in ids)
+        self._requested_port = port
+        self._clock = clock
+        self._lock = threading.Lock()
+        self._inbound: FaultPipe = faults.pipe(Direction.INBOUND)
+        self._outbound: FaultPipe = faults.pipe(Direction.OUTBOUND)
+        self._encoders = {v.address.system: self._encoder(v) for v in self.vehicles}
+        self._next_beat = {v.address.system: -math.inf for v in self.vehicles}
+        self._remotes: dict[Any, _Remote] = {}
+        self._sock: socket.socket | None = None
+        self._wake_r: socket.socket | None = None
+        self._wake_w: socket.socket | None = None
+        self._selector: selectors.BaseSelector | None = None
+        self._thread: threading.Thread | None = None
+        self._stop = threading.Event()
+        self._errors: list[BaseException] = []
+
+    # --- public API -------------------------------------------------------------------------------
+
+    @property
+    def port(self) -> int:
+        if self._sock is None:
+            raise PeerError("peer: not started, it has no port yet")
+        return self._sock.getsockname()[1]
+
+    @property
+    def url(self) -> str:
+        """pymavlink ``mavutil.mavlink_connection`` string for a ground station talking to this peer."""
+        return f"{'udpout' if self.transport == 'udp' else 'tcp'}:{HOST}:{self.port}"
+
+    @property
+    def mavsdk_url(self) -> str:
+        """MAVSDK connection URL for a ground station talking to this peer."""
+        return f"{'udpout' if self.transport == 'udp' else 'tcpout'}://{HOST}:{self.port}"
+
+    @property
+    def system_ids(self) -> tuple[int, ...]:
+        return tuple(v.address.system for v in self.vehicles)
+
+    @property
+    def running(self) -> bool:
+        return self._thread is not None and self._thread.is_alive()
+
+    @property
+    def thread(self) -> threading.Thread | None:
+        return self._thread
+
+    def vehicle(self, system_id: int | None = None) -> Vehicle:
+        """The vehicle with this system id (the only one when None)."""
+        if system_id is None:
+            if len(self.vehicles) != 1:
+                raise PeerError(f"peer: serves systems {self.system_ids}; name one")
+            return self.vehicles[0]
+        for v in self.vehicles:
+            if v.address.system == system_id:
+                return v
+        raise PeerError(f"peer: no system {system_id} (serves {self.system_ids})")
+
+    def stored(self, mission_type: MissionType = MissionType.MISSION, *,
+               system_id: int | None = None) -> tuple[MissionItem, ...]:
+        """The plan of one type a vehicle holds right now (ArduPilot's item 0 is home)."""
+        with self._lock:
+            return self.vehicle(system_id).stored(mission_type)
+
+    def plan_id(self, mission_type: MissionType = MissionType.MISSION, *, system_id: int | None = None) -> int:
+        with self._lock:
+            return self.vehicle(system_id).plan_id(mission_type)
+
+    def history(self, system_id: int | None = None) -> list:
+        """The vehicle's finished transfers (:class:`~sitl_stubs.vehicle.TransferRecord`)."""
+        with self._lock:
+            return list(self.vehicle(system_id).history)
+
+    def fault_log(self, direction: Direction) -> list[LogEntry]:
+        """What the fault script did to each message in one direction, in order."""
+        with self._lock:
+            pipe = self._inbound if direction is Direction.INBOUND else self._outbound
+            return list(pipe.log)
+
+    def start(self) -> "Peer":
+        """Bind the socket and start the pump thread; returns self."""
+        if self._thread is not None:
+            raise PeerError("peer: already started (a peer runs once)")
+        try:
+            self._open()
+        except OSError as exc:
+            self._close()
+            raise PeerStartError(f"peer: cannot open {self.transport} port {self._requested_port} on {HOST}: "
+                                 f"{exc.strerror or exc}") from exc
+        self._thread = threading.Thread(target=self._run, name=f"sitl-peer-{self.port}", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self, timeout: float = 5.0) -> None:
+        """Stop the thread and close every socket. Idempotent; raises if the pump thread failed."""
+        self._stop.set()
+        if self._wake_w is not None:
+            try:
+                self._wake_w.send(b"x")
+            except OSError:
+                pass
+        if self._thread is not None and self._thread is not threading.current_thread():
+            self._thread.join(timeout)
+            if self._thread.is_alive():
+                raise PeerError(f"peer: pump thread did not stop within {timeout} s")
+        self._close()
+        if self._errors:
+            errors, self._errors = self._errors, []
+            raise PeerError(f"peer: pump thread failed: {errors[0]!r}") from errors[0]
+
+    def __enter__(self) -> "Peer":
+        return self.start()
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.stop()
+
+    # --- sockets ---------------------------------------------------------------------------------------
+
+    def _open(self) -> None:
+        self._selector = selectors.DefaultSelector()
+        self._wake_r, self._wake_w = socket.socketpair()
+        self._wake_r.setblocking(False)
+        self._selector.register(self._wake_r, selectors.EVENT_READ, "wake")
+        if self.transport == "udp":
+            self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        else:
+            self._sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+            self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        self._sock.bind((HOST, self._requested_port))
+        if self.transport == "tcp":
+            self._sock.listen(8)
+        self._sock.setblocking(False)
+        self._selector.register(self._sock, selectors.EVENT_READ, "sock")
+
+    def _close(self) -> None:
+        for remote in list(self._remotes.values()):
+            if remote.conn is not None:
+                remote.conn.close()
+        self._remotes.clear()
+        for sock in (self._sock, self._wake_r, self._wake_w):
+            if sock is not None:
+                sock.close()
+        if self._selector is not None:
+            self._selector.close()
+            self._selector = None
+
+    @property
+    def open_sockets(self) -> list[socket.socket]:
+        """Sockets of this peer that are still open (for tests asserting a clean stop)."""
+        socks = [self._sock, self._wake_r, self._wake_w, *(r.conn for r in self._remotes.values())]
+        return [s for s in socks if s is not None and s.fileno() != -1]
+
+    # --- the pump ------------------------------------------------------------------------------------------
+
+    def _run(self) -> None:
+        try:
+            while not self._stop.is_set():
+                for key, _ in self._selector.select(self._sleep_time()):
+                    self._ready(key)
+                with self._lock:
+                    self._tick(self._clock())
+        except BaseException as exc:  # noqa: BLE001 - reported by stop()
+            self._errors.append(exc)
+
+    def _sleep_time(self) -> float:
+        now = self._clock()
+        with self._lock:
+            deadlines = [self._inbound.next_deadline(), self._outbound.next_deadline(),
+                         *(v.next_deadline() for v in self.vehicles), *self._next_beat.values()]
+        soonest = min((d for d in deadlines if d is not None), default=now + _MAX_SLEEP_S)
+        return min(max(soonest - now, 0.0), _MAX_SLEEP_S)
+
+    def _ready(self, key: selectors.SelectorKey) -> None:
+        if key.data == "wake":
+            try:
+                key.fileobj.recv(64)
+            except OSError:
+                pass
+        elif key.data == "sock" and self.transport == "udp":
+            self._receive_datagrams()
+        elif key.data == "sock":
+            self._accept()
+        else:
+            self._receive_stream(key.data)
+
+    def _receive_datagrams(self) -> None:
+        while True:
+            try:
+                data, address = self._sock.recvfrom(_RECV_BYTES)
+            except (BlockingIOError, InterruptedError):
+                return
+            except ConnectionRefusedError:  # an ICMP error from an earlier send to a closed client
+                continue
+            remote = self._remotes.get(address)
+            if remote is None:
+                remote = self._remotes[address] = _Remote(self, address)
+            self._parse(remote, data)
+
+    def _accept(self) -> None:
+        try:
+            conn, address = self._sock.accept()
+        except (BlockingIOError, InterruptedError):
+            return
+        conn.setblocking(False)
+        remote = self._remotes[address] = _Remote(self, address, conn)
+        self._selector.register(conn, selectors.EVENT_READ, remote)
+
+    def _receive_stream(self, remote: _Remote) -> None:
+        try:
+            data = remote.conn.recv(_RECV_BYTES)
+        except (BlockingIOError, InterruptedError):
+            return
+        except OSError:
+            data = b""
+        if not data:
+            self._drop_remote(remote)
+            return
+        self._parse(remote, data)
+
+    def _drop_remote(self, remote: _Remote) -> None:
+        self._remotes.pop(remote.key, None)
+        if remote.conn is not None:
+            try:
+                self._selector.unregister(remote.conn)
+            except (KeyError, ValueError):
+                pass
+            remote.conn.close()
+
+    def _parse(self, remote: _Remote, data: bytes) -> None:
+        with self._lock:
+            self.stats.datagrams_in += 1
+            now = self._clock()
+            for m in remote.parser.parse_buffer(data) or ():
+                self._dispatch(m, now)
+
+    def _dispatch(self, m: Any, now: float) -> None:
+        if m.get_type() == "BAD_DATA":
+            self.stats.bad_data += 1
+            return
+        self.stats.messages_in += 1
+        target_system = getattr(m, "target_system", None)
+        if target_system is None:
+            return  # a heartbeat or telemetry from the ground: nothing to answer
+        target_component = getattr(m, "target_component", 0)
+        targets = [v for v in self.vehicles if v.addressed_to_me(target_system, target_component)]
+        if not targets:
+            self.stats.not_for_us += 1
+            return
+        try:
+            decoded = decode(m)
+        except MalformedMessage:
+            self.stats.malformed += 1
+            return
+        if decoded is None:
+            return
+        source, message = decoded
+        for v in targets:
+            self._inbound.push(m.get_type(), (v, source, message), now)
+
+    def _tick(self, now: float) -> None:
+        for vehicle, source, message in self._inbound.due(now):
+            self._send(vehicle, vehicle.receive(message, source, now), now)
+        for vehicle in self.vehicles:
+            deadline = vehicle.next_deadline()
+            if deadline is not None and now >= deadline:
+                self._send(vehicle, vehicle.on_timeout(now), now)
+            system = vehicle.address.system
+            if now >= self._next_beat[system]:
+                self._next_beat[system] = now + self.heartbeat_period_s
+                if vehicle.alive:
+                    self._send(vehicle, [self._heartbeat(), vehicle.mission_current()], now)
+        for data in self._outbound.due(now):
+            self._transmit(data)
+
+    def _heartbeat(self) -> Heartbeat:
+        return Heartbeat(MavType.QUADROTOR, self.behaviour.autopilot, _BASE_MODE, 0, _SYSTEM_STATUS)
+
+    def _encoder(self, vehicle: Vehicle) -> Any:
+        mav = new_mav(vehicle.address.system, vehicle.address.component)
+        if self.signing_key is not None:
+            mav.signing.secret_key = self.signing_key
+            mav.signing.sign_outgoing = True
+            mav.signing.timestamp = signing_timestamp(time.time())
+        return mav
+
+    def _send(self, vehicle: Vehicle, messages: list, now: float) -> None:
+        mav = self._encoders[vehicle.address.system]
+        for message in messages:
+            pm = encode(message, mav)
+            data = pm.pack(mav)
+            mav.seq = (mav.seq + 1) % 256
+            self.stats.messages_out += 1
+            self._outbound.push(pm.get_type(), data, now)
+
+    def _transmit(self, data: bytes) -> None:
+        for remote in list(self._remotes.values()):
+            try:
+                if remote.conn is None:
+                    self._sock.sendto(data, remote.key)
+                else:
+                    remote.conn.sendall(data)
+            except (BlockingIOError, InterruptedError):
+                continue  # a full socket buffer loses the message, as a radio would
+            except OSError:
+                if remote.conn is not None:
+                    self._drop_remote(remote)

@@ -1,0 +1,564 @@
+"""The vehicle side of the MAVLink mission protocol, without I/O.
+
+A :class:`Vehicle` stores mission, fence and rally plans and serves uploads,
+downloads, clears and set-current the way the autopilot named by its
+:class:`~sitl_stubs.behaviours.Behaviour` does. It takes decoded messages
+(:mod:`gateway.messages`) and ``now`` and returns the messages to send;
+``next_deadline()`` says when to call ``on_timeout(now)``. Which handler runs is
+a lookup in :data:`MOVES`, keyed by ``(state, message type)``; a message with
+no entry is ignored, as autopilots ignore what they do not expect.
+
+The plan id is a CRC32 of the stored plan (PX4's ``crc32_for_mission_item``
+chain over frame, command, autocontinue, params, x, y, z), 0 for an empty plan.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+import struct
+import zlib
+from dataclasses import dataclass, replace
+from typing import Callable
+
+from gateway.messages import (Address, MissionAck, MissionClearAll, MissionCount, MissionCurrent,
+                              MissionItemFloat, MissionItemInt, MissionRequest, MissionRequestInt,
+                              MissionRequestList, MissionResult, MissionSetCurrent, StatusText)
+from missions.items import GLOBAL_FRAMES, Command, Frame, Home, MissionItem, MissionType
+from sitl_stubs.behaviours import Behaviour, Download, LateItem, OutOfSequence
+from sitl_stubs.faults import NO_FAULTS, FaultScript
+
+PLAN_TYPES = (MissionType.MISSION, MissionType.FENCE, MissionType.RALLY)
+UINT16_MAX = 0xFFFF
+#: MAV_SEVERITY values used in STATUSTEXT.
+SEVERITY_CRITICAL, SEVERITY_WARNING, SEVERITY_INFO = 2, 4, 6
+#: MISSION_STATE values in MISSION_CURRENT.
+MISSION_STATE_NO_MISSION, MISSION_STATE_NOT_STARTED = 1, 2
+#: MAV_COMP_ID_MISSIONPLANNER: PX4 accepts mission messages addressed to it as well.
+COMP_ID_MISSIONPLANNER = 190
+
+
+class State(enum.Enum):
+    """What the vehicle's mission service is doing."""
+
+    IDLE = "idle"
+    RECEIVING = "receiving"  # an upload is running
+    SENDING = "sending"      # a stateful (PX4) download is running
+    CRASHED = "crashed"      # silent: the fault script crashed it
+
+
+class Transfer(enum.Enum):
+    """Which operation a :class:`TransferRecord` describes."""
+
+    UPLOAD = "upload"
+    DOWNLOAD = "download"
+    CLEAR = "clear"
+
+
+class Outcome(enum.Enum):
+    """How one transfer ended (see :attr:`Vehicle.history`)."""
+
+    ACCEPTED = "accepted"
+    REJECTED = "rejected"    # the vehicle sent an error ack
+    TIMED_OUT = "timed-out"
+    CANCELLED = "cancelled"  # the partner cancelled
+    CRASHED = "crashed"      # the vehicle went silent mid-transfer
+
+
+@dataclass(frozen=True)
+class TransferRecord:
+    """One finished transfer, for assertions."""
+
+    kind: Transfer
+    mission_type: MissionType
+    partner: Address
+    outcome: Outcome
+    result: MissionResult | None = None
+
+
+def plan_id(items: tuple[MissionItem, ...]) -> int:
+    """CRC32 of a plan, chained item by item as PX4 does; 0 for an empty plan."""
+    crc = 0
+    for item in items:
+        crc = zlib.crc32(struct.pack("<BHB4fiif", item.frame, item.command, item.autocontinue,
+                                     *item.params, item.x, item.y, item.z), crc)
+    return crc
+
+
+def home_item(home: Home, *, current: int = 0) -> MissionItem:
+    """Item 0 as ArduPilot reports it: the home position, ``MAV_FRAME_GLOBAL``, AMSL altitude."""
+    return MissionItem(seq=0, frame=Frame.GLOBAL, command=Command.NAV_WAYPOINT, current=current,
+                       x=int(round(home.lat * 1e7)), y=int(round(home.lon * 1e7)), z=float(home.alt))
+
+
+@dataclass
+class _Upload:
+    mission_type: MissionType
+    partner: Address
+    count: int
+    items: list[MissionItem]
+    expected: int = 0
+    last_heard: float = 0.0
+    last_request: float = 0.0
+
+
+@dataclass
+class _Download:
+    mission_type: MissionType
+    partner: Address
+    count: int
+    next_seq: int = 0
+    last_heard: float = 0.0
+
+
+@dataclass(frozen=True)
+class _LastUpload:
+    mission_type: MissionType
+    partner: Address
+    count: int
+    plan_id: int
+
+
+Handler = Callable[["Vehicle", object, Address, float], list]
+
+
+class Vehicle:
+    """One autopilot's mission service. Not thread-safe: one owner drives it."""
+
+    def __init__(self, behaviour: Behaviour, *, system_id: int = 1, component_id: int = 1,
+                 home: Home | None = None, faults: FaultScript = NO_FAULTS) -> None:
+        self.behaviour = behaviour
+        self.address = Address(system_id, component_id)
+        self.home = home or Home(0.0, 0.0, 0.0)
+        self.faults = faults
+        self.state = State.IDLE
+        self.history: list[TransferRecord] = []
+        self._plans: dict[MissionType, tuple[MissionItem, ...]] = {}
+        self._ids: dict[MissionType, int] = {t: 0 for t in PLAN_TYPES}
+        self._current: int | None = None
+        self._upload: _Upload | None = None
+        self._download: _Download | None = None
+        self._last_upload: _LastUpload | None = None
+        self._nacks_left = self._initial_nacks()
+        self._crash_pending = faults.crash_after_item is not None
+        self._crashed_until: float | None = None
+        self._reset_plans()
+
+    # --- public API -----------------------------------------------------------------------
+
+    def stored(self, mission_type: MissionType = MissionType.MISSION) -> tuple[MissionItem, ...]:
+        """The plan of one type as the vehicle holds it (ArduPilot's item 0 is home)."""
+        return self._plans[MissionType(mission_type)]
+
+    def plan_id(self, mission_type: MissionType = MissionType.MISSION) -> int:
+        """The plan id the vehicle reports (0 when plan ids are off or the plan is empty)."""
+        return self._ids[MissionType(mission_type)] if self.behaviour.plan_ids else 0
+
+    @property
+    def current_seq(self) -> int | None:
+        return self._current
+
+    def addressed_to_me(self, target_system: int, target_component: int) -> bool:
+        """Whether a message with these targets is for this vehicle (its own or a broadcast id)."""
+        return (target_system in (0, self.address.system)
+                and target_component in (0, self.address.component, COMP_ID_MISSIONPLANNER))
+
+    @property
+    def alive(self) -> bool:
+        """False while crashed: the owner sends nothing for it (no heartbeat either)."""
+        return self.state is not State.CRASHED
+
+    def receive(self, message: object, source: Address, now: float) -> list:
+        """Handle one decoded message from ``source``; returns the messages to send."""
+        if self.state is State.CRASHED:
+            return []
+        handler = MOVES.get((self.state, type(message)))
+        if handler is None:
+            return []
+        return handler(self, message, source, now)
+
+    def next_deadline(self) -> float | None:
+        """When :meth:`on_timeout` has something to do, or None."""
+        if self.state is State.CRASHED:
+            return self._crashed_until if self._crashed_until is not None and math.isfinite(self._crashed_until) \
+                else None
+        if self._upload is not None:
+            up = self._upload
+            return min(up.last_request + self.behaviour.rerequest_s,
+                       up.last_heard + self.behaviour.transfer_timeout_s)
+        if self._download is not None:
+            return self._download.last_heard + self.behaviour.transfer_timeout_s
+        return None
+
+    def on_timeout(self, now: float) -> list:
+        """Run whatever timer has expired by ``now``: re-request, give up, or come back from a crash."""
+        if self.state is State.CRASHED:
+            if self._crashed_until is not None and now >= self._crashed_until:
+                self._reboot()
+            return []
+        if self._upload is not None:
+            up = self._upload
+            if now >= up.last_heard + self.behaviour.transfer_timeout_s:
+                return self._upload_timed_out(up)
+            if now >= up.last_request + self.behaviour.rerequest_s:
+                return [self._request(up, now)]
+        elif self._download is not None and now >= self._download.last_heard + self.behaviour.transfer_timeout_s:
+            down, self._download = self._download, None
+            self.state = State.IDLE
+            self._record(Transfer.DOWNLOAD, down.mission_type, down.partner, Outcome.TIMED_OUT)
+            return self._text(self.behaviour.timeout_text, SEVERITY_CRITICAL)
+        return []
+
+    def mission_current(self) -> MissionCurrent:
+        """The MISSION_CURRENT the vehicle streams."""
+        count = len(self._plans[MissionType.MISSION]) - (1 if self.behaviour.home_is_item0 else 0)
+        return MissionCurrent(
+            seq=self._current or 0,
+            total=count if count > 0 else UINT16_MAX,
+            mission_state=MISSION_STATE_NOT_STARTED if count > 0 else MISSION_STATE_NO_MISSION,
+            mission_id=self.plan_id(MissionType.MISSION),
+            fence_id=self.plan_id(MissionType.FENCE),
+            rally_points_id=self.plan_id(MissionType.RALLY),
+        )
+
+    # --- plumbing ---------------------------------------------------------------------------
+
+    def _initial_nacks(self) -> int | None:
+        if self.faults.nack_item is None:
+            return 0
+        return self.faults.nack_count
+
+    def _reset_plans(self) -> None:
+        for mission_type in PLAN_TYPES:
+            self._commit(mission_type, [])
+        self._current = None
+
+    def _commit(self, mission_type: MissionType, items: list[MissionItem]) -> None:
+        """Store a plan (home goes in as item 0 where the autopilot keeps it there)."""
+        if mission_type is MissionType.MISSION and self.behaviour.home_is_item0:
+            current = items[0].current if items else 0
+            items = [home_item(self.home, current=current), *items[1:]]
+        self._plans[mission_type] = tuple(items)
+        self._ids[mission_type] = plan_id(self._plans[mission_type])
+
+    def _record(self, kind: Transfer, mission_type: int, partner: Address, outcome: Outcome,
+                result: MissionResult | None = None) -> None:
+        self.history.append(TransferRecord(kind, MissionType(mission_type), partner, outcome, result))
+
+    def _ack(self, to: Address, mission_type: int, result: MissionResult, opaque_id: int = 0) -> MissionAck:
+        return MissionAck(to.system, to.component, int(result), int(mission_type), opaque_id)
+
+    @staticmethod
+    def _text(text: str, severity: int = SEVERITY_INFO) -> list:
+        return [StatusText(severity, text)] if text else []
+
+    def _request(self, up: _Upload, now: float):
+        up.last_request = now
+        cls = MissionRequestInt if self.behaviour.request_int else MissionRequest
+        return cls(up.partner.system, up.partner.component, up.expected, int(up.mission_type))
+
+    @staticmethod
+    def _plan_type(value: int) -> MissionType | None:
+        try:
+            mission_type = MissionType(value)
+        except ValueError:
+            return None
+        return mission_type if mission_type in PLAN_TYPES else None
+
+    # --- upload -------------------------------------------------------------------------------
+
+    def _on_count(self, msg: MissionCount, source: Address, now: float) -> list:
+        mission_type = self._plan_type(msg.mission_type)
+        if mission_type is None:
+            return [self._ack(source, msg.mission_type, MissionResult.INVALID)]
+        up = self._upload
+        if up is not None:
+            if source != up.partner:
+                return [self._ack(source, msg.mission_type, MissionResult(self.behaviour.busy_ack))]
+            if not self.behaviour.same_partner_restart:
+                up.last_heard = now
+                if up.expected == 0:  # our first request was lost: ask again
+                    return [self._request(up, now)]
+                return [*self._text("WPM: REJ. CMD: Busy", SEVERITY_CRITICAL),
+                        self._ack(source, msg.mission_type, MissionResult(self.behaviour.busy_ack))]
+            self._end_upload(Outcome.CANCELLED)
+        if msg.count > self.behaviour.capacity[mission_type]:
+            return [*self._text(f"Only {self.behaviour.capacity[mission_type]} items are supported",
+                                SEVERITY_WARNING),
+                    self._ack(source, mission_type, MissionResult.NO_SPACE)]
+        atomic = mission_type in self.behaviour.atomic_types
+        items = [] if atomic else list(self.stored(mission_type)[:msg.count])
+        if not atomic:  # ArduPilot truncates the stored plan to the new count right away
+            self._commit(mission_type, items)
+        if msg.count == 0:
+            self._commit(mission_type, [])
+            if mission_type is MissionType.MISSION:
+                self._current = None
+            self._finish_upload_record(mission_type, source, msg.count)
+            return [self._ack(source, mission_type, MissionResult.ACCEPTED, self.plan_id(mission_type))]
+        self._upload = _Upload(mission_type, source, msg.count, items, last_heard=now)
+        self.state = State.RECEIVING
+        return [self._request(self._upload, now)]
+
+    def _on_item(self, msg: MissionItemInt | MissionItemFloat, source: Address, now: float) -> list:
+        up = self._upload
+        assert up is not None
+        item = msg.item
+        if item.mission_type != up.mission_type:
+            return self._not_for_this_upload(msg, source)
+        if item.seq != up.expected:
+            if source == up.partner:
+                up.last_heard = now
+            if self.behaviour.out_of_sequence is OutOfSequence.NACK:
+                return [self._ack(source, up.mission_type, MissionResult.INVALID_SEQUENCE)]
+            return []
+        if source != up.partner:
+            if self.behaviour.foreign_item_ack is None:
+                return self._text("REJ. MIS ITEM: partner id mismatch", SEVERITY_CRITICAL)
+            return [self._ack(source, up.mission_type, MissionResult(self.behaviour.foreign_item_ack))]
+        if self._crash_pending and item.seq == self.faults.crash_after_item:
+            self._crash(now)
+            return []
+        up.last_heard = now
+        result = self._check_item(item, up.mission_type)
+        if result is not None:
+            self._end_upload(Outcome.REJECTED, result)
+            return [self._ack(source, up.mission_type, result)]
+        if item.seq < len(up.items):
+            up.items[item.seq] = item
+        else:
+            up.items.append(item)
+        if up.mission_type not in self.behaviour.atomic_types:
+            self._commit(up.mission_type, up.items)
+        up.expected += 1
+        if up.expected < up.count:
+            return [self._request(up, now)]
+        return self._complete_upload(up)
+
+    def _complete_upload(self, up: _Upload) -> list:
+        self._commit(up.mission_type, up.items[:up.count])
+        if up.mission_type is MissionType.MISSION:
+            self._current = next((i.seq for i in up.items if i.current), None)
+            self._plans[MissionType.MISSION] = self._with_current_flags(self._plans[MissionType.MISSION])
+        self._upload = None
+        self.state = State.IDLE
+        self._finish_upload_record(up.mission_type, up.partner, up.count)
+        ack = self._ack(up.partner, up.mission_type, MissionResult.ACCEPTED, self.plan_id(up.mission_type))
+        return [ack, *self._text(self.behaviour.upload_done_text)]
+
+    def _finish_upload_record(self, mission_type: MissionType, partner: Address, count: int) -> None:
+        self._last_upload = _LastUpload(mission_type, partner, count, self.plan_id(mission_type))
+        self._record(Transfer.UPLOAD, mission_type, partner, Outcome.ACCEPTED, MissionResult.ACCEPTED)
+
+    def _end_upload(self, outcome: Outcome, result: MissionResult | None = None) -> None:
+        up, self._upload = self._upload, None
+        self.state = State.IDLE
+        if up is not None:
+            self._last_upload = None
+            self._record(Transfer.UPLOAD, up.mission_type, up.partner, outcome, result)
+
+    def _upload_timed_out(self, up: _Upload) -> list:
+        self._end_upload(Outcome.TIMED_OUT)
+        out = self._text(self.behaviour.timeout_text, SEVERITY_CRITICAL)
+        if self.behaviour.timeout_ack is not None:
+            out.append(self._ack(up.partner, up.mission_type, MissionResult(self.behaviour.timeout_ack)))
+        return out
+
+    def _on_upload_ack(self, msg: MissionAck, source: Address, now: float) -> list:
+        up = self._upload
+        assert up is not None
+        if (self.behaviour.honours_cancel and source == up.partner
+                and msg.type == MissionResult.OPERATION_CANCELLED and msg.mission_type == up.mission_type):
+            self._end_upload(Outcome.CANCELLED, MissionResult.OPERATION_CANCELLED)
+        return []
+
+    def _not_for_this_upload(self, msg: MissionItemInt | MissionItemFloat, source: Address) -> list:
+        """An item of another mission type, or one arriving when no upload runs."""
+        if self.behaviour.late_item is LateItem.IGNORE:
+            return []
+        last = self._last_upload
+        if (self._upload is None and last is not None and source == last.partner
+                and msg.item.mission_type == last.mission_type and msg.item.seq == last.count - 1):
+            return [self._ack(source, last.mission_type, MissionResult.ACCEPTED, last.plan_id)]
+        return [*self._text("IGN MISSION_ITEM: No transfer", SEVERITY_CRITICAL),
+                self._ack(source, msg.item.mission_type, MissionResult.ERROR)]
+
+    def _on_late_item(self, msg: MissionItemInt | MissionItemFloat, source: Address, now: float) -> list:
+        return self._not_for_this_upload(msg, source)
+
+    def _check_item(self, item: MissionItem, mission_type: MissionType) -> MissionResult | None:
+        """Why the autopilot would refuse this item, or None."""
+        b = self.behaviour
+        if self._nacks_left != 0 and item.seq == self.faults.nack_item[0]:
+            if self._nacks_left is not None:
+                self._nacks_left -= 1
+            return MissionResult(self.faults.nack_item[1])
+        if item.frame not in b.frames[mission_type]:
+            return MissionResult.UNSUPPORTED_FRAME
+        if item.command not in b.commands[mission_type]:
+            return MissionResult.UNSUPPORTED
+        if item.frame == Frame.MISSION and item.command in b.global_frame_only:
+            return MissionResult.UNSUPPORTED
+        if item.frame in GLOBAL_FRAMES:
+            if item.command in b.mission_frame_only:
+                return MissionResult.UNSUPPORTED
+            if not -900_000_000 <= item.x <= 900_000_000:
+                return MissionResult.INVALID_PARAM5_X
+            if not -1_800_000_000 <= item.y <= 1_800_000_000:
+                return MissionResult.INVALID_PARAM6_Y
+            if not math.isfinite(item.z) or abs(item.z) >= b.max_abs_altitude_m:
+                return MissionResult.INVALID_PARAM7
+        return None
+
+    # --- download -------------------------------------------------------------------------------
+
+    def _on_request_list(self, msg: MissionRequestList, source: Address, now: float) -> list:
+        mission_type = self._plan_type(msg.mission_type)
+        if mission_type is None:
+            return [self._ack(source, msg.mission_type, MissionResult.INVALID)]
+        down = self._download
+        if down is not None and (source != down.partner or mission_type != down.mission_type):
+            return self._text("Mission download request ignored, already active")
+        count = len(self.stored(mission_type))
+        if self.behaviour.download is Download.STATEFUL:
+            self._download = _Download(mission_type, source, count, last_heard=now)
+            self.state = State.SENDING
+        return [MissionCount(source.system, source.component, count, int(mission_type), self.plan_id(mission_type))]
+
+    def _on_item_request(self, msg: MissionRequestInt | MissionRequest, source: Address, now: float) -> list:
+        mission_type = self._plan_type(msg.mission_type)
+        if mission_type is None:
+            return [self._ack(source, msg.mission_type, MissionResult.INVALID)]
+        down = self._download
+        if self.behaviour.download is Download.STATEFUL:
+            if down is None:
+                return []  # PX4 silently ignores requests outside a download
+            if source != down.partner:
+                return self._text("WPM: REJ. CMD: partner id mismatch", SEVERITY_CRITICAL)
+            if mission_type != down.mission_type:
+                return []
+            down.last_heard = now
+            if msg.seq == down.next_seq and msg.seq < down.count:
+                down.next_seq += 1
+            elif msg.seq != down.next_seq - 1 or msg.seq >= down.count:
+                self._download = None
+                self.state = State.IDLE
+                self._record(Transfer.DOWNLOAD, mission_type, source, Outcome.REJECTED, MissionResult.ERROR)
+                return [self._ack(source, mission_type, MissionResult.ERROR),
+                        *self._text("WPM: REJ. CMD: Req. WP was unexpected", SEVERITY_CRITICAL)]
+        items = self.stored(mission_type)
+        if msg.seq >= len(items):
+            count = MissionCount(source.system, source.component, len(items), int(mission_type),
+                                 self.plan_id(mission_type))
+            return [count, self._ack(source, mission_type, MissionResult.ERROR)]
+        cls = MissionItemInt if isinstance(msg, MissionRequestInt) else MissionItemFloat
+        return [cls(source.system, source.component, items[msg.seq])]
+
+    def _on_download_ack(self, msg: MissionAck, source: Address, now: float) -> list:
+        down = self._download
+        assert down is not None
+        if source != down.partner or msg.mission_type != down.mission_type:
+            return []
+        self._download = None
+        self.state = State.IDLE
+        done = msg.type == MissionResult.ACCEPTED and down.next_seq == down.count
+        outcome = Outcome.ACCEPTED if done else (
+            Outcome.CANCELLED if msg.type == MissionResult.OPERATION_CANCELLED else Outcome.REJECTED)
+        result = msg.result if isinstance(msg.result, MissionResult) else None
+        self._record(Transfer.DOWNLOAD, down.mission_type, source, outcome, result)
+        return []
+
+    def _refuse_download(self, msg: object, source: Address, now: float) -> list:
+        code = self.behaviour.download_while_receiving_ack
+        if code is None:
+            return self._text("Mission download request ignored, already active")
+        return [self._ack(source, getattr(msg, "mission_type", 0), MissionResult(code))]
+
+    # --- clear, set current -----------------------------------------------------------------------
+
+    def _on_clear(self, msg: MissionClearAll, source: Address, now: float) -> list:
+        if msg.mission_type == MissionType.ALL:
+            types = PLAN_TYPES
+        else:
+            mission_type = self._plan_type(msg.mission_type)
+            if mission_type is None:
+                return [self._ack(source, msg.mission_type, MissionResult.INVALID)]
+            types = (mission_type,)
+        for mission_type in types:
+            self._commit(mission_type, [])
+            self._record(Transfer.CLEAR, mission_type, source, Outcome.ACCEPTED, MissionResult.ACCEPTED)
+        if MissionType.MISSION in types:
+            self._current = None
+        self._last_upload = None
+        return [self._ack(source, msg.mission_type, MissionResult.ACCEPTED)]
+
+    def _clear_while_busy(self, msg: MissionClearAll, source: Address, now: float) -> list:
+        code = self.behaviour.clear_while_busy_ack
+        if code is None:
+            return self._text("WPM: IGN CLEAR CMD: Busy", SEVERITY_CRITICAL)
+        return [self._ack(source, msg.mission_type, MissionResult(code))]
+
+    def _on_set_current(self, msg: MissionSetCurrent, source: Address, now: float) -> list:
+        items = self._plans[MissionType.MISSION]
+        if msg.seq >= len(items):
+            return self._text("WPM: WP CURR CMD: Not in list", SEVERITY_CRITICAL)
+        self._current = msg.seq
+        self._plans[MissionType.MISSION] = self._with_current_flags(items)
+        return [self.mission_current()]
+
+    def _set_current_while_busy(self, msg: MissionSetCurrent, source: Address, now: float) -> list:
+        return self._text("WPM: IGN WP CURR CMD: Busy", SEVERITY_CRITICAL)
+
+    def _with_current_flags(self, items: tuple[MissionItem, ...]) -> tuple[MissionItem, ...]:
+        return tuple(replace(i, current=int(i.seq == self._current)) for i in items)
+
+    def _busy(self, msg: object, source: Address, now: float) -> list:
+        """An upload message while a download runs (PX4): refused as busy."""
+        return [self._ack(source, getattr(msg, "mission_type", 0), MissionResult.ERROR)]
+
+    # --- crash ---------------------------------------------------------------------------------------
+
+    def _crash(self, now: float) -> None:
+        self._crash_pending = False
+        up = self._upload
+        self._upload = self._download = None
+        if up is not None:
+            self._record(Transfer.UPLOAD, up.mission_type, up.partner, Outcome.CRASHED)
+        self.state = State.CRASHED
+        duration = self.faults.crash_for_s
+        self._crashed_until = math.inf if duration is None else now + duration
+
+    def _reboot(self) -> None:
+        self.state = State.IDLE
+        self._crashed_until = None
+        self._last_upload = None
+        if self.faults.come_back_empty:
+            self._reset_plans()
+
+
+_ITEMS = (MissionItemInt, MissionItemFloat)
+_REQUESTS = (MissionRequestInt, MissionRequest)
+
+#: The vehicle's moves: (state, message type) → handler. Anything else is ignored.
+MOVES: dict[tuple[State, type], Handler] = {
+    (State.IDLE, MissionCount): Vehicle._on_count,
+    (State.RECEIVING, MissionCount): Vehicle._on_count,
+    (State.SENDING, MissionCount): Vehicle._busy,
+    **{(State.RECEIVING, t): Vehicle._on_item for t in _ITEMS},
+    **{(State.IDLE, t): Vehicle._on_late_item for t in _ITEMS},
+    **{(State.SENDING, t): Vehicle._busy for t in _ITEMS},
+    (State.RECEIVING, MissionAck): Vehicle._on_upload_ack,
+    (State.IDLE, MissionRequestList): Vehicle._on_request_list,
+    (State.SENDING, MissionRequestList): Vehicle._on_request_list,
+    (State.RECEIVING, MissionRequestList): Vehicle._refuse_download,
+    **{(State.IDLE, t): Vehicle._on_item_request for t in _REQUESTS},
+    **{(State.SENDING, t): Vehicle._on_item_request for t in _REQUESTS},
+    **{(State.RECEIVING, t): Vehicle._refuse_download for t in _REQUESTS},
+    (State.SENDING, MissionAck): Vehicle._on_download_ack,
+    (State.IDLE, MissionClearAll): Vehicle._on_clear,
+    (State.RECEIVING, MissionClearAll): Vehicle._clear_while_busy,
+    (State.SENDING, MissionClearAll): Vehicle._clear_while_busy,
+    (State.IDLE, MissionSetCurrent): Vehicle._on_set_current,
+    (State.RECEIVING, MissionSetCurrent): Vehicle._set_current_while_busy,
+    (State.SENDING, MissionSetCurrent): Vehicle._set_current_while_busy,
+}
