@@ -10,6 +10,7 @@ Both are frozen and validate when built, so an invalid item never exists.
 from __future__ import annotations
 
 import enum
+import functools
 import math
 from dataclasses import dataclass, field, replace
 
@@ -83,6 +84,18 @@ class Flavour(enum.Enum):
         return {3: cls.ARDUPILOT, 12: cls.PX4}.get(autopilot, cls.GENERIC)
 
 
+@functools.cache
+def _known_commands() -> frozenset[int]:
+    from pymavlink.dialects.v20 import ardupilotmega
+
+    return frozenset(ardupilotmega.enums["MAV_CMD"])
+
+
+def is_known_command(command: int) -> bool:
+    """Whether ``MAV_CMD`` ``command`` exists in MAVLink's common or ArduPilot dialect (pymavlink's)."""
+    return command in _known_commands()
+
+
 def degrees_to_e7(value: float) -> int:
     """Degrees to the int32 degrees × 1e7 that ``MISSION_ITEM_INT`` carries."""
     return int(round(value * 1e7))
@@ -125,8 +138,10 @@ class MissionItem:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise MissionValueError(f"mission item {self.seq} field {name}: expected a number, got {value!r}")
-            if isinstance(value, int):
-                object.__setattr__(self, name, float(value))
+            if isinstance(value, int) or math.isnan(value):
+                # NaN ("use the default", written as null by QGC) becomes the one math.nan
+                # object, so items read back from a file compare equal to the items written.
+                object.__setattr__(self, name, math.nan if math.isnan(value) else float(value))
 
     @property
     def is_global(self) -> bool:
@@ -148,6 +163,12 @@ class MissionItem:
 
     def with_seq(self, seq: int, *, current: int | None = None) -> "MissionItem":
         return replace(self, seq=seq, current=self.current if current is None else current)
+
+
+def home_item(home: "Home") -> MissionItem:
+    """ArduPilot's item 0: the home position, ``MAV_FRAME_GLOBAL`` (AMSL), as ArduPilot reports it."""
+    return MissionItem(seq=0, frame=Frame.GLOBAL, command=Command.NAV_WAYPOINT,
+                       x=degrees_to_e7(home.lat), y=degrees_to_e7(home.lon), z=float(home.alt))
 
 
 @dataclass(frozen=True, slots=True)
@@ -185,6 +206,9 @@ class Mission:
     rally: tuple[MissionItem, ...] = ()
     name: str = ""
     warnings: tuple[str, ...] = field(default=(), compare=False)
+    #: ``(floor, ceiling)`` in metres above home that the geofence should also enforce (the
+    #: autopilot's altitude-fence parameters; fence items carry no altitude), or ``None``.
+    fence_altitude: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         for kind, items, mtype in (("items", self.items, MissionType.MISSION),
@@ -196,10 +220,34 @@ class Mission:
                 if item.mission_type != mtype:
                     raise MissionValueError(
                         f"mission {kind}[{i}]: mission_type is {item.mission_type}, expected {int(mtype)}")
+        if self.fence_altitude is not None:
+            floor, ceiling = self.fence_altitude
+            if not (math.isfinite(floor) and math.isfinite(ceiling) and floor < ceiling):
+                raise MissionValueError(f"mission fence_altitude: {self.fence_altitude!r} is not a floor below a ceiling")
         if self.items and sum(item.current for item in self.items) != 1:
             raise MissionValueError(
                 f"mission: exactly one item must have current=1, found "
                 f"{sum(item.current for item in self.items)}")
+
+    @classmethod
+    def assemble(cls, real_items, *, home: Home, flavour: Flavour, **fields) -> "Mission":
+        """A mission from its real items (no home item): numbered as ``flavour`` stores them.
+
+        ArduPilot gets :func:`home_item` as item 0; ``current`` is set on the first real item
+        and cleared elsewhere. The builder and the file readers all number items here, so a
+        mission read back from a file equals the mission written.
+        """
+        first = [home_item(home)] if flavour.home_is_item0 else []
+        items = tuple(
+            item.with_seq(seq, current=int(seq == len(first)))
+            for seq, item in enumerate([*first, *real_items])
+        )
+        return cls(items=items, home=home, flavour=flavour, **fields)
+
+    @property
+    def real_items(self) -> tuple[MissionItem, ...]:
+        """The mission items without ArduPilot's home item 0."""
+        return self.items[1:] if self.flavour.home_is_item0 else self.items
 
     def of_type(self, mission_type: MissionType) -> tuple[MissionItem, ...]:
         """The items of one mission type, as they are uploaded."""

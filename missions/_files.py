@@ -1,0 +1,52 @@
+"""Atomic file writes: a reader sees the old file or the whole new one, never a part.
+
+The data goes to a temporary file in the target's directory (same file system), is flushed and
+fsynced, then ``os.replace`` swaps it in; on any failure the temporary file is removed and the
+old file is untouched. Other packages reuse :func:`write_atomically` for their outputs.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+#: Mode of a newly created file (an existing file keeps its own).
+_NEW_FILE_MODE = 0o644
+
+
+def write_atomically(path: str | os.PathLike[str], data: str | bytes, *, encoding: str = "utf-8") -> Path:
+    """Write ``data`` to ``path`` atomically; text is written with ``\\n`` line ends as given."""
+    path = Path(path)
+    payload = data.encode(encoding) if isinstance(data, str) else data
+    try:
+        mode = path.stat().st_mode & 0o7777
+    except FileNotFoundError:
+        mode = _NEW_FILE_MODE
+    fd, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            handle.write(payload)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.chmod(temporary, mode)
+        os.replace(temporary, path)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
+    _sync_directory(path.parent)
+    return path
+
+
+def _sync_directory(directory: Path) -> None:
+    """Make the rename itself durable where the platform allows opening a directory."""
+    try:
+        fd = os.open(directory, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)

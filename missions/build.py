@@ -1,0 +1,243 @@
+"""Planned routes become waypoint missions that fly the same on ArduPilot and PX4.
+
+:func:`route_to_mission` turns a :class:`~planner.routes.Route` through an
+:class:`~planner.network.AirwayNetwork` into a :class:`~missions.items.Mission`:
+
+1. ``MAV_CMD_NAV_TAKEOFF`` at the origin, straight up to the first layer's altitude;
+2. ``MAV_CMD_DO_CHANGE_SPEED`` (ground speed, ``MAV_FRAME_MISSION``) when a cruise speed is set;
+3. one ``MAV_CMD_NAV_WAYPOINT`` per airway node and per kept shape point of each arc's geometry
+   (Douglas–Peucker within the tolerance, in metres, in a local metric projection), each at its
+   layer's altitude; at a layer change a vertical waypoint at the same position with the new
+   altitude, so the drone never flies a diagonal between layers;
+4. ``MAV_CMD_NAV_LAND`` at the destination, or ``MAV_CMD_NAV_RETURN_TO_LAUNCH`` on request.
+
+Positions use ``MAV_FRAME_GLOBAL_RELATIVE_ALT_INT`` (layer altitudes are above the takeoff point,
+which is home); commands without a position use ``MAV_FRAME_MISSION``, which PX4 requires. Yaw
+parameters are NaN ("keep the yaw mode"), as QGroundControl writes them. The corridor fence of
+:mod:`missions.fence` goes to ``Mission.fence``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Hashable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from shapely.geometry import LineString
+
+from missions._geo import LocalProjection
+from missions.errors import RouteError
+from missions.fence import FENCE_MAX_VERTICES, corridor_fence
+from missions.items import Command, Flavour, Frame, Home, Mission, MissionItem, degrees_to_e7
+
+__all__ = ["route_to_mission", "route_legs", "Leg", "PX4_NUTTX_MAX_ITEMS"]
+
+#: PX4 on NuttX stores at most this many mission items (PX4 PR #18827); a longer mission warns.
+PX4_NUTTX_MAX_ITEMS = 500
+#: ``SPEED_TYPE`` of ``MAV_CMD_DO_CHANGE_SPEED`` for a multicopter: ground speed.
+_SPEED_TYPE_GROUND = 1.0
+_THROTTLE_NO_CHANGE = -1.0
+
+NodeKey = tuple[str, Hashable]
+
+
+@dataclass(frozen=True, slots=True)
+class Leg:
+    """One arc of a route: its ``(lat, lon)`` geometry and both altitudes.
+
+    The geometry's endpoints are the tail and head nodes' own positions, so every node waypoint
+    sits exactly on its node even where street geometry ends a little off it.
+    """
+
+    tail: NodeKey
+    head: NodeKey
+    geometry: tuple[tuple[float, float], ...]
+    tail_altitude: float
+    head_altitude: float
+
+
+def route_to_mission(network: Any, route: Any, *, flavour: Flavour | str, settings: Any,
+                     drone: Any = None, end: str | None = None, home_altitude_m: float = 0.0,
+                     fence_altitude_margin_m: float | None = None,
+                     fence_max_vertices: int = FENCE_MAX_VERTICES) -> Mission:
+    """The mission that flies ``route``, numbered as ``flavour`` stores it.
+
+    ``settings`` is a :class:`~planner.scenario.MissionSettings`; ``end`` (``"land"`` or
+    ``"rtl"``) overrides ``settings.end``. ``home_altitude_m`` is home's AMSL altitude where
+    known (it only fills ``Home.alt`` and ArduPilot's item 0). With ``fence_altitude_margin_m``
+    the mission also asks for an altitude fence from the lowest layer minus the margin to the
+    highest plus the margin (``Mission.fence_altitude``).
+    """
+    flavour = _flavour(flavour)
+    end = settings.end if end is None else end
+    if end not in ("land", "rtl"):
+        raise RouteError(f"mission end: expected 'land' or 'rtl', got {end!r}")
+    legs = route_legs(network, route)
+    origin = _position(network, route.nodes[0])
+    first_altitude = _altitude(network, route.nodes[0])
+    radius = _non_negative(settings.acceptance_radius_m, "acceptance radius")
+
+    real: list[MissionItem] = [_takeoff(origin, first_altitude)]
+    speed = settings.cruise_speed_m_s
+    if speed is not None:
+        if not _non_negative(speed, "cruise speed") > 0:
+            raise RouteError(f"mission settings: cruise speed must be above 0 m/s, got {speed!r}")
+        real.append(_change_speed(float(speed)))
+    points = flight_points(legs, origin, first_altitude,
+                           _non_negative(settings.geometry_tolerance_m, "geometry tolerance"))
+    real += [_waypoint(lat, lon, alt, radius) for lat, lon, alt in points]
+    real.append(_land(*_position(network, route.nodes[-1])) if end == "land" else _rtl())
+
+    track = [origin] + [position for leg in legs for position in leg.geometry]
+    fence = corridor_fence(track, settings.corridor_half_width_m, max_vertices=fence_max_vertices)
+    altitudes = [first_altitude] + [leg.head_altitude for leg in legs]
+    fence_altitude = None
+    if fence_altitude_margin_m is not None:
+        margin = _non_negative(fence_altitude_margin_m, "fence altitude margin")
+        fence_altitude = (max(min(altitudes) - margin, 0.0), max(altitudes) + margin)
+    warnings = ()
+    if len(real) > PX4_NUTTX_MAX_ITEMS:
+        warnings = (f"mission has {len(real)} items; PX4 on NuttX stores at most {PX4_NUTTX_MAX_ITEMS}",)
+    return Mission.assemble(
+        real, home=Home(origin[0], origin[1], home_altitude_m), flavour=flavour,
+        cruise_speed=speed, hover_speed=getattr(settings, "hover_speed_m_s", None),
+        fence=fence.items, fence_altitude=fence_altitude, warnings=warnings,
+        name=str(drone.id) if drone is not None else "",
+    )
+
+
+def route_legs(network: Any, route: Any) -> list[Leg]:
+    """The arcs of ``route`` with their geometry and altitudes; every node and arc is checked."""
+    nodes = tuple(route.nodes)
+    if not nodes:
+        raise RouteError("route: has no nodes")
+    graph = network.graph
+    for node in nodes:
+        if node not in graph:
+            raise RouteError(f"route: node {node!r} is not in the airway network")
+    legs = []
+    for tail, head in zip(nodes, nodes[1:]):
+        if not graph.has_edge(tail, head):
+            raise RouteError(f"route: no arc {tail!r} -> {head!r} in the airway network")
+        data = graph.edges[tail, head]
+        if data.get("closed", False):
+            raise RouteError(f"route: arc {tail!r} -> {head!r} is closed")
+        raw = data.get("geometry")
+        interior = _checked_geometry(raw, tail, head)[1:-1] if raw else ()
+        geometry = (_position(network, tail), *interior, _position(network, head))
+        legs.append(Leg(tail, head, geometry, _altitude(network, tail), _altitude(network, head)))
+    return legs
+
+
+def flight_points(legs: Sequence[Leg], origin: tuple[float, float], altitude: float,
+                  tolerance_m: float) -> list[tuple[float, float, float]]:
+    """The waypoints ``(lat, lon, alt)``: nodes, kept shape points and vertical layer changes.
+
+    An arc's interior shape points are kept where Douglas–Peucker needs them to stay within ``tolerance_m`` of the geometry. A layer
+    change first reaches the head's position at the old altitude (a connector is already there),
+    then climbs or descends on the spot.
+    """
+    projection = LocalProjection(*origin)
+    points = [(*origin, altitude)]
+    for leg in legs:
+        head = leg.geometry[-1]
+        for lat, lon in _kept_shape_points(leg.geometry, projection, tolerance_m):
+            _append(points, lat, lon, leg.tail_altitude)
+        if leg.head_altitude != leg.tail_altitude:
+            _append(points, *head, leg.tail_altitude)
+        points.append((*head, leg.head_altitude))
+    return points
+
+
+def _append(points: list[tuple[float, float, float]], lat: float, lon: float, alt: float) -> None:
+    """Append a waypoint unless it repeats the previous one (same 1e-7 position and altitude)."""
+    last = points[-1]
+    same = (degrees_to_e7(last[0]) == degrees_to_e7(lat) and degrees_to_e7(last[1]) == degrees_to_e7(lon)
+            and last[2] == alt)
+    if not same:
+        points.append((lat, lon, alt))
+
+
+def _kept_shape_points(geometry, projection: LocalProjection, tolerance_m: float) -> list[tuple[float, float]]:
+    """The interior points of ``geometry`` that Douglas–Peucker keeps within ``tolerance_m`` metres."""
+    if len(geometry) <= 2:
+        return []
+    xy = projection.to_xy(geometry)
+    kept = LineString(xy).simplify(tolerance_m, preserve_topology=False).coords
+    # Douglas–Peucker keeps a subset of the vertices, in order, with their exact coordinates.
+    kept_xy, indices, k = [tuple(c) for c in kept], [], 0
+    for i, point in enumerate(map(tuple, xy.tolist())):
+        if k < len(kept_xy) and point == kept_xy[k]:
+            indices.append(i)
+            k += 1
+    return [geometry[i] for i in indices if 0 < i < len(geometry) - 1]
+
+
+def _checked_geometry(geometry: object, tail: NodeKey, head: NodeKey) -> tuple[tuple[float, float], ...]:
+    try:
+        points = tuple((float(lat), float(lon)) for lat, lon in geometry)  # type: ignore[union-attr]
+    except (TypeError, ValueError):
+        raise RouteError(f"arc {tail!r} -> {head!r}: geometry {geometry!r} is not a sequence of (lat, lon)") from None
+    if len(points) < 2:
+        raise RouteError(f"arc {tail!r} -> {head!r}: geometry needs its two endpoints, got {len(points)} point(s)")
+    for lat, lon in points:
+        if not (math.isfinite(lat) and math.isfinite(lon) and -90 <= lat <= 90 and -180 <= lon <= 180):
+            raise RouteError(f"arc {tail!r} -> {head!r}: geometry point ({lat!r}, {lon!r}) is not a valid position")
+    return points
+
+
+def _position(network: Any, node: NodeKey) -> tuple[float, float]:
+    data = network.graph.nodes[node]
+    try:
+        lat, lon = float(data["lat"]), float(data["lon"])
+    except (KeyError, TypeError, ValueError):
+        raise RouteError(f"node {node!r}: needs numeric lat and lon, got {dict(data)!r}") from None
+    if not (math.isfinite(lat) and math.isfinite(lon) and -90 <= lat <= 90 and -180 <= lon <= 180):
+        raise RouteError(f"node {node!r}: ({lat!r}, {lon!r}) is not a valid position")
+    return lat, lon
+
+
+def _altitude(network: Any, node: NodeKey) -> float:
+    altitude = float(network.altitude(node[0]))
+    if not (math.isfinite(altitude) and altitude > 0):
+        raise RouteError(f"layer {node[0]!r}: altitude {altitude!r} m is not above the takeoff point")
+    return altitude
+
+
+def _non_negative(value: Any, what: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+        raise RouteError(f"mission settings: {what} must be a non-negative number, got {value!r}")
+    return float(value)
+
+
+def _flavour(flavour: Flavour | str) -> Flavour:
+    try:
+        return flavour if isinstance(flavour, Flavour) else Flavour(flavour)
+    except ValueError:
+        raise RouteError(f"flavour: {flavour!r} is not one of {[f.value for f in Flavour]}") from None
+
+
+def _takeoff(origin: tuple[float, float], altitude: float) -> MissionItem:
+    return MissionItem(seq=0, frame=Frame.GLOBAL_RELATIVE_ALT_INT, command=Command.NAV_TAKEOFF,
+                       param4=math.nan, x=degrees_to_e7(origin[0]), y=degrees_to_e7(origin[1]), z=altitude)
+
+
+def _change_speed(speed: float) -> MissionItem:
+    return MissionItem(seq=0, frame=Frame.MISSION, command=Command.DO_CHANGE_SPEED,
+                       param1=_SPEED_TYPE_GROUND, param2=speed, param3=_THROTTLE_NO_CHANGE)
+
+
+def _waypoint(lat: float, lon: float, altitude: float, acceptance_radius: float) -> MissionItem:
+    return MissionItem(seq=0, frame=Frame.GLOBAL_RELATIVE_ALT_INT, command=Command.NAV_WAYPOINT,
+                       param2=acceptance_radius, param4=math.nan,
+                       x=degrees_to_e7(lat), y=degrees_to_e7(lon), z=altitude)
+
+
+def _land(lat: float, lon: float) -> MissionItem:
+    return MissionItem(seq=0, frame=Frame.GLOBAL_RELATIVE_ALT_INT, command=Command.NAV_LAND,
+                       param4=math.nan, x=degrees_to_e7(lat), y=degrees_to_e7(lon), z=0.0)
+
+
+def _rtl() -> MissionItem:
+    return MissionItem(seq=0, frame=Frame.MISSION, command=Command.NAV_RETURN_TO_LAUNCH)
