@@ -1,0 +1,332 @@
+"""Street import: pinned counts on real extracts, directions, simplification, geometry, bad files."""
+
+from __future__ import annotations
+
+import bz2
+import json
+import math
+from collections import Counter
+from pathlib import Path
+
+import networkx as nx
+import osmium
+import pyproj
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from planner.errors import ScenarioError, StreetDataError
+from planner.scenario import load_scenario, parse_scenario
+from planner.streets import HIGHWAY_PRESETS, geodesic_length, read_geojson, read_graphml, read_osm, read_streets
+
+DATA = Path(__file__).parent / "data" / "streets"
+BUNDLED = Path(__file__).parent.parent / "planner" / "data" / "osm" / "aguascalientes.osm.pbf"
+OAKLAND = DATA / "west-oakland.osm.bz2"
+UPPER_WEST_SIDE = DATA / "upper-west-side.graphml"
+DIRECTIONS = DATA / "directions.osm"
+GEOD = pyproj.Geod(ellps="WGS84")
+
+
+def _osmium_segments(path: Path, highways: frozenset[str]) -> tuple[set[int], set[tuple[int, int]]]:
+    """Independent reading with a plain pyosmium handler: nodes and directed segments of the ways."""
+
+    class Handler(osmium.SimpleHandler):
+        def __init__(self) -> None:
+            super().__init__()
+            self.nodes: set[int] = set()
+            self.arcs: set[tuple[int, int]] = set()
+
+        def way(self, way) -> None:
+            tags = dict(way.tags)
+            if tags.get("highway") not in highways:
+                return
+            refs = [n.ref for n in way.nodes]
+            self.nodes.update(refs)
+            oneway = tags.get("oneway") in ("yes", "true", "1") or tags.get("junction") == "roundabout"
+            for a, b in zip(refs, refs[1:]):
+                self.arcs.add((b, a) if tags.get("oneway") == "-1" else (a, b))
+                if not oneway and tags.get("oneway") != "-1":
+                    self.arcs.add((b, a))
+
+    handler = Handler()
+    handler.apply_file(str(path), locations=True)
+    return handler.nodes, handler.arcs
+
+
+def _assert_geodesic(graph: nx.DiGraph) -> None:
+    for u, v, data in graph.edges(data=True):
+        lats, lons = zip(*data["geometry"])
+        assert data["length_m"] == pytest.approx(GEOD.line_length(lons, lats), abs=0.5)
+        assert data["geometry"][0] == (graph.nodes[u]["lat"], graph.nodes[u]["lon"])
+        assert data["geometry"][-1] == (graph.nodes[v]["lat"], graph.nodes[v]["lon"])
+
+
+# --- pinned counts on the bundled and test extracts -------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("highway", "largest_scc", "raw", "simplified", "length_m"),
+    [
+        ("main", False, (734, 829), (125, 190), 31_887.6),
+        ("main", True, (734, 829), (70, 127), 15_067.9),
+        ("drive", True, (1642, 2704), (677, 1401), 96_398.7),
+    ],
+)
+def test_bundled_extract_counts_and_lengths_are_pinned(highway, largest_scc, raw, simplified, length_m):
+    graph, report = read_osm(BUNDLED, highway=highway, largest_scc=largest_scc)
+    assert (report.raw_nodes, report.raw_arcs) == raw
+    assert (graph.number_of_nodes(), graph.number_of_edges()) == simplified == (report.nodes, report.arcs)
+    assert report.length_m == pytest.approx(length_m, abs=0.5)
+    _assert_geodesic(graph)
+    if largest_scc:
+        assert nx.is_strongly_connected(graph)
+
+
+def test_raw_segments_agree_with_an_independent_osmium_reading():
+    nodes, arcs = _osmium_segments(BUNDLED, HIGHWAY_PRESETS["main"])
+    graph, report = read_osm(BUNDLED, simplify=False)
+    assert set(graph) == {str(n) for n in nodes}
+    assert set(graph.edges) == {(str(a), str(b)) for a, b in arcs}
+    assert report.skipped_refs == 0
+
+
+def test_largest_scc_reports_what_it_dropped():
+    whole, _ = read_osm(BUNDLED, simplify=False)
+    graph, report = read_osm(BUNDLED, largest_scc=True)
+    component = max(nx.strongly_connected_components(whole), key=len)
+    assert set(report.dropped_nodes) == set(whole) - component
+    assert report.dropped_arcs == whole.number_of_edges() - whole.subgraph(component).number_of_edges()
+    kept_m = math.fsum(length for *_, length in whole.subgraph(component).edges(data="length_m"))
+    whole_m = math.fsum(length for *_, length in whole.edges(data="length_m"))
+    assert report.dropped_length_m == pytest.approx(whole_m - kept_m, abs=1e-6)
+    assert report.length_m == pytest.approx(kept_m, abs=1e-6)
+    assert set(graph) <= component
+    assert "dropped 360 street nodes and 368 segments" in report.summary()
+
+
+def test_bz2_osm_xml_is_read():
+    nodes, arcs = _osmium_segments(OAKLAND, HIGHWAY_PRESETS["drive"])
+    raw, _ = read_osm(OAKLAND, highway="drive", simplify=False)
+    assert (raw.number_of_nodes(), raw.number_of_edges()) == (len(nodes), len(arcs)) == (111, 192)
+    graph, report = read_streets(OAKLAND, highway="drive")
+    assert (report.format, report.nodes, report.arcs) == ("osm", 28, 57)
+    assert report.length_m == pytest.approx(math.fsum(d for *_, d in raw.edges(data="length_m")), abs=1e-6)
+    _assert_geodesic(graph)
+
+
+def test_osmnx_graphml_matches_networkx_reading():
+    file_graph = nx.read_graphml(UPPER_WEST_SIDE)
+    directed = nx.DiGraph()
+    for _, _, data in file_graph.edges(data=True):
+        directed.add_edge(data["from"], data["to"])
+        if data["oneway"] != "True":
+            directed.add_edge(data["to"], data["from"])
+    assert directed.number_of_edges() == 83
+    # A node with one way in and one other way out is a shape point, not an intersection.
+    through = [n for n in directed if directed.in_degree(n) == directed.out_degree(n) == 1
+               and set(directed.predecessors(n)) != set(directed.successors(n))]
+    graph, report = read_graphml(UPPER_WEST_SIDE)
+    assert set(graph) == set(directed) - set(through)
+    assert (report.nodes, report.arcs) == (46 - len(through), 83 - len(through)) == (43, 80)
+    for node, data in graph.nodes(data=True):
+        assert (data["lat"], data["lon"]) == (float(file_graph.nodes[node]["lat"]), float(file_graph.nodes[node]["lon"]))
+    # OSMnx's own lengths are great-circle on a sphere: the ellipsoid differs by well under 0.5 %.
+    osmnx_m = sum(float(d["length"]) * (2 if d["oneway"] != "True" else 1) for *_, d in file_graph.edges(data=True))
+    assert report.length_m == pytest.approx(osmnx_m, rel=5e-3)
+    _assert_geodesic(graph)
+
+
+# --- directions ---------------------------------------------------------------------------------
+
+
+def test_oneway_values_and_roundabouts():
+    graph, _ = read_osm(DIRECTIONS, simplify=False)
+    arcs = set(graph.edges)
+    assert {("1", "2"), ("2", "1"), ("2", "3"), ("3", "2")} <= arcs            # no tag: both ways
+    assert ("4", "5") in arcs and ("5", "4") not in arcs                       # oneway=yes
+    assert ("7", "6") in arcs and ("6", "7") not in arcs                       # oneway=-1
+    assert ("8", "9") in arcs and ("9", "8") not in arcs                       # oneway=1
+    assert ("10", "11") in arcs and ("11", "10") not in arcs                   # oneway=true
+    ring = [("20", "21"), ("21", "22"), ("22", "23"), ("23", "20")]
+    assert all(a in arcs and a[::-1] not in arcs for a in ring)                # junction=roundabout
+    assert {("30", "31"), ("31", "30"), ("31", "32"), ("32", "31")} <= arcs    # roundabout, oneway=no
+    assert "40" not in graph and ("1", "4") not in arcs                        # footway, building
+
+
+def test_highway_filter_is_configurable():
+    graph, report = read_osm(DIRECTIONS, highway=["footway"], simplify=False)
+    assert set(graph.edges) == {("40", "41"), ("41", "40")}
+    assert report.highway == ("footway",)
+
+
+def test_a_one_way_ring_keeps_its_length_and_becomes_two_arcs():
+    raw, _ = read_osm(DIRECTIONS, simplify=False)
+    graph, _ = read_osm(DIRECTIONS)
+    ring = [(u, v, d) for u, v, d in graph.edges(data=True) if u in {"20", "21", "22", "23"}]
+    assert sorted((u, v) for u, v, _ in ring) == [("20", "22"), ("22", "20")]
+    assert math.fsum(d["length_m"] for *_, d in ring) == pytest.approx(
+        math.fsum(raw.edges[a]["length_m"] for a in [("20", "21"), ("21", "22"), ("22", "23"), ("23", "20")]))
+
+
+def test_geojson_oneway_property_and_shared_positions():
+    collection = {"type": "FeatureCollection", "features": [
+        {"type": "Feature", "properties": {"oneway": "yes"},
+         "geometry": {"type": "LineString", "coordinates": [[0, 0], [0.001, 0], [0.002, 0]]}},
+        {"type": "Feature", "properties": {"oneway": -1},
+         "geometry": {"type": "LineString", "coordinates": [[0.002, 0], [0.002, 0.001, 12.0]]}},
+        {"type": "Feature", "properties": None,
+         "geometry": {"type": "MultiLineString", "coordinates": [[[0, 0], [0, 0.001]], [[0.002, 0], [0.003, 0]]]}},
+        {"type": "Feature", "properties": {}, "geometry": {"type": "Point", "coordinates": [5, 5]}},
+    ]}
+    graph, report = read_geojson(collection, simplify=False)
+    ids = {(d["lon"], d["lat"]): n for n, d in graph.nodes(data=True)}
+    a, b, c, d, e, f = (ids[p] for p in [(0, 0), (0.001, 0), (0.002, 0), (0.002, 0.001), (0, 0.001), (0.003, 0)])
+    assert set(graph.edges) == {(a, b), (b, c), (d, c), (a, e), (e, a), (c, f), (f, c)}
+    assert (report.lines, report.format) == (4, "geojson")
+
+
+# --- simplification properties ------------------------------------------------------------------
+
+
+@st.composite
+def street_collections(draw):
+    """Random street segments on a small grid, each one-way (either way) or two-way, as GeoJSON."""
+    cells = draw(st.lists(st.tuples(st.integers(0, 4), st.integers(0, 4)), min_size=2, max_size=10, unique=True))
+    pairs = draw(st.lists(
+        st.tuples(st.integers(0, len(cells) - 1), st.integers(0, len(cells) - 1)).filter(lambda p: p[0] < p[1]),
+        min_size=1, max_size=16, unique=True))
+    features = []
+    for i, j in pairs:
+        oneway = draw(st.sampled_from([None, "yes", "-1"]))
+        line = [[-102.27 + 0.001 * cells[k][0], 21.87 + 0.001 * cells[k][1]] for k in (i, j)]
+        features.append({"type": "Feature", "properties": {"oneway": oneway},
+                         "geometry": {"type": "LineString", "coordinates": line}})
+    return {"type": "FeatureCollection", "features": features}
+
+
+@settings(max_examples=150, deadline=None)
+@given(street_collections())
+def test_simplification_keeps_length_endpoints_geometry_and_reachability(collection):
+    raw, _ = read_geojson(collection, simplify=False)
+    graph, report = read_geojson(collection)
+    # Every raw segment lies in exactly one simplified arc, in order, and lengths add up.
+    covered = Counter(pair for *_, chain in graph.edges(data="geometry") for pair in zip(chain, chain[1:]))
+    position = {n: (d["lat"], d["lon"]) for n, d in raw.nodes(data=True)}
+    assert covered == Counter((position[u], position[v]) for u, v in raw.edges)
+    assert report.length_m == pytest.approx(math.fsum(d for *_, d in raw.edges(data="length_m")), abs=1e-6)
+    _assert_geodesic(graph)
+    # Intersections and dead ends stay.
+    for node in raw:
+        neighbours = set(raw.predecessors(node)) | set(raw.successors(node))
+        if len(neighbours) != 2 or raw.in_degree(node) + raw.out_degree(node) not in (2, 4):
+            assert node in graph
+    # What could reach what still can.
+    for u in graph:
+        assert nx.descendants(graph, u) == nx.descendants(raw, u) & set(graph)
+
+
+# --- the scenario's network field -----------------------------------------------------------------
+
+
+def test_scenario_network_file_is_relative_to_the_scenario(tmp_path):
+    (tmp_path / "streets").mkdir()
+    (tmp_path / "streets" / "d.osm").write_bytes(DIRECTIONS.read_bytes())
+    scenario_file = tmp_path / "s.json"
+    scenario_file.write_text(json.dumps({
+        "name": "t", "layers": [{"name": "a", "altitude_m": 100}],
+        "network": {"file": "streets/d.osm", "highway": ["primary", "secondary"]},
+        "drones": [{"id": "x", "system_id": 1, "origin": "1", "destination": "3"}],
+    }))
+    scenario = load_scenario(scenario_file)
+    ground_ids = {gid for _, gid in scenario.network.graph.nodes}
+    assert ground_ids == {"1", "3", "4", "5", "20", "22", "30", "31", "32"}
+    geometry = scenario.network.graph.edges[("a", "1"), ("a", "3")]["geometry"]
+    assert geometry == ((0.0, 0.0), (0.0, 0.001), (0.0, 0.002))
+
+
+@pytest.mark.parametrize(
+    ("network", "message"),
+    [
+        ({"file": 3}, "network.file: expected a non-empty string"),
+        ({"file": "d.osm", "highway": [1]}, "network.highway[0]: expected a non-empty string"),
+        ({"file": "d.osm", "largest_scc": "yes"}, "network.largest_scc: expected a bool"),
+        ({"file": "d.osm", "simplify": False}, "network.simplify: unknown field"),
+    ],
+)
+def test_scenario_network_field_errors(network, message):
+    with pytest.raises(ScenarioError, match=message.replace("[", r"\[").replace("]", r"\]")):
+        parse_scenario({"name": "t", "layers": [{"name": "a", "altitude_m": 100}], "network": network,
+                        "drones": []}, source="s.json", base_dir=DATA)
+
+
+def test_scenario_network_file_error_names_the_file(tmp_path):
+    with pytest.raises(StreetDataError, match=r"missing\.osm\.pbf: no such file"):
+        parse_scenario({"name": "t", "layers": [{"name": "a", "altitude_m": 100}],
+                        "network": {"file": "missing.osm.pbf"}, "drones": []}, source="s.json", base_dir=tmp_path)
+
+
+# --- bad files ----------------------------------------------------------------------------------
+
+
+def _truncated_pbf(path: Path) -> None:
+    path.write_bytes(BUNDLED.read_bytes()[:20_000])
+
+
+def _geojson(data) -> callable:
+    return lambda path: path.write_text(json.dumps(data))
+
+
+_LINE = {"type": "LineString", "coordinates": [[0, 0], [0, 1]]}
+BAD_FILES = [
+    ("missing.osm.pbf", None, "no such file"),
+    ("empty.osm.pbf", lambda p: p.write_bytes(b""), "the file is empty"),
+    ("truncated.osm.pbf", _truncated_pbf, "cannot read OpenStreetMap data: PBF error"),
+    ("garbage.osm.pbf", lambda p: p.write_bytes(b"not a pbf file at all"), "cannot read OpenStreetMap data"),
+    ("cut.osm", lambda p: p.write_text('<osm version="0.6"><node id="1" lat="0" lon="0"'),
+     "cannot read OpenStreetMap data"),
+    ("compressed.osm.bz2", lambda p: p.write_bytes(bz2.compress(b"<osm>")[:-10]), "cannot read OpenStreetMap data"),
+    ("nothing.osm", lambda p: p.write_text('<osm version="0.6"><node id="1" version="1" lat="0" lon="0"/></osm>'),
+     "no street lines with highway in"),
+    ("streets.txt", lambda p: p.write_text("x"), "cannot tell the street-data format"),
+    ("points.geojson", _geojson({"type": "FeatureCollection", "features": [
+        {"type": "Feature", "properties": {}, "geometry": {"type": "Point", "coordinates": [0, 0]}}]}),
+     "no LineString or MultiLineString features"),
+    ("range.geojson", _geojson({"type": "FeatureCollection", "features": [
+        {"type": "Feature", "geometry": {"type": "LineString", "coordinates": [[0, 0], [10, 95]]}}]}),
+     r"features\[0\]\.geometry\.coordinates\[1\]: coordinates out of range: lat 95.0, lon 10.0"),
+    ("short.geojson", _geojson({"type": "FeatureCollection", "features": [
+        {"type": "Feature", "geometry": {"type": "LineString", "coordinates": [[0, 0]]}}]}),
+     "at least two positions"),
+    ("position.geojson", _geojson({"type": "FeatureCollection", "features": [
+        {"type": "Feature", "geometry": {"type": "LineString", "coordinates": [[0, 0], ["a", 1]]}}]}),
+     r"expected \[lon, lat\]"),
+    ("feature.geojson", _geojson({"type": "Feature", "geometry": _LINE}), "expected a GeoJSON FeatureCollection"),
+    ("broken.geojson", lambda p: p.write_text('{"type": "FeatureCollection", '), "line 1 column 31: invalid JSON"),
+    ("latin1.geojson", lambda p: p.write_bytes(b'{"name": "\xe9"}'), "not UTF-8"),
+    ("broken.graphml", lambda p: p.write_text("<graphml><graph>"), "cannot read GraphML"),
+    ("nopos.graphml", lambda p: nx.write_graphml(nx.path_graph(2), p), "node '0': no position"),
+]
+
+
+@pytest.mark.parametrize(("name", "make", "message"), BAD_FILES, ids=[case[0] for case in BAD_FILES])
+def test_bad_files_raise_street_data_errors_naming_the_file(tmp_path, name, make, message):
+    path = tmp_path / name
+    if make is not None:
+        make(path)
+    with pytest.raises(StreetDataError, match=message) as caught:
+        read_streets(path)
+    assert str(caught.value).startswith(f"{path}: ")
+
+
+def test_bad_arguments():
+    with pytest.raises(StreetDataError, match="unknown preset 'roads'"):
+        read_osm(DIRECTIONS, highway="roads")
+    with pytest.raises(StreetDataError, match="unknown street-data format 'shp'"):
+        read_streets(DIRECTIONS, format="shp")
+    with pytest.raises(StreetDataError, match="expected a preset name or non-empty strings"):
+        read_osm(DIRECTIONS, highway=[])
+
+
+def test_geodesic_length_of_a_known_line():
+    # One degree of longitude on the equator of WGS84 is 111,319.49 m.
+    assert geodesic_length([(0.0, 0.0), (0.0, 0.5), (0.0, 1.0)]) == pytest.approx(111_319.49, abs=0.01)
