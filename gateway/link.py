@@ -1,0 +1,411 @@
+"""MAVLink connections and the loop that drives the sans-IO transfers over them.
+
+:class:`Link` wraps one pymavlink connection (``udpin:``, ``udpout:``, ``tcp:``,
+``tcpin:`` or a serial device) with the :mod:`gateway.dialect` codec, MAVLink 2
+always, optional signing, and a ground-station HEARTBEAT at 1 Hz. It learns the
+vehicles on the link from their HEARTBEATs (system id, component, autopilot,
+hence the mission flavour).
+
+:func:`drive` runs any number of :class:`Job` s — one drone's sequence of
+machines (heartbeat wait, uploads, downloads) written as a generator — over any
+number of links at once, in one thread: it reads every ready link, hands each
+message to the jobs of the sending system, fires timeouts and sleeps in
+``select`` until the next deadline. One job's failure ends only that job.
+"""
+
+from __future__ import annotations
+
+import re
+import select
+import socket
+import time
+from dataclasses import dataclass
+from typing import Any, Callable, Generator, Iterable, Protocol, Sequence
+
+from pymavlink import mavutil
+
+from gateway import dialect
+from gateway.errors import DroneNotFound, GatewayError, GatewayInputError, LinkError, MalformedMessage
+from gateway.messages import Address, Heartbeat, MavType, Message, decode, encode
+from gateway.protocol import GCS_ADDRESS, Outcome, Result, Timing
+from gateway.signing import Signing
+from missions.items import Flavour
+
+HEARTBEAT_PERIOD_S = 1.0
+DISCOVERY_TIMEOUT_S = 5.0
+MAV_AUTOPILOT_INVALID = 8
+MAV_STATE_ACTIVE = 4
+_NOT_VEHICLES = {MavType.GCS, 18, 26, 27}  # GCS, onboard controller, gimbal, ADS-B: not autopilots
+
+_NET_URL = re.compile(r"(?P<scheme>udpin|udpout|udp|tcp|tcpin):(?P<host>[^:]+):(?P<port>\d+)")
+_SERIAL_URL = re.compile(r"(?:serial:)?(?P<device>/dev/[^:,]+|COM\d+)(?:[:,](?P<baud>\d+))?")
+
+
+@dataclass(frozen=True, slots=True)
+class Endpoint:
+    """A parsed connection URL: ``kind`` is the pymavlink prefix or ``serial``."""
+
+    url: str
+    kind: str
+    device: str
+    baud: int = 57600
+
+
+def parse_url(url: str) -> Endpoint:
+    """Check a connection URL; :class:`GatewayInputError` names what is wrong."""
+    text = url.strip() if isinstance(url, str) else ""
+    net = _NET_URL.fullmatch(text)
+    if net:
+        port = int(net["port"])
+        listening = net["scheme"] in ("udpin", "udp", "tcpin")
+        if not (0 if listening else 1) <= port <= 65535:
+            raise GatewayInputError(f"link {url!r}: port {port} is not in 1..65535")
+        kind = "udpin" if net["scheme"] == "udp" else net["scheme"]
+        return Endpoint(text, kind, f"{net['host']}:{port}")
+    serial = _SERIAL_URL.fullmatch(text)
+    if serial:
+        return Endpoint(text, "serial", serial["device"], int(serial["baud"] or 57600))
+    raise GatewayInputError(f"link {url!r}: expected udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, "
+                            f"tcpin:HOST:PORT or a serial device like /dev/ttyUSB0:57600")
+
+
+@dataclass(frozen=True, slots=True)
+class VehicleInfo:
+    """A vehicle heard on a link: its address, ``MAV_AUTOPILOT``, ``MAV_TYPE`` and flavour."""
+
+    address: Address
+    autopilot: int
+    mav_type: int
+
+    @property
+    def flavour(self) -> Flavour:
+        return Flavour.from_autopilot(self.autopilot)
+
+
+class Link:
+    """One MAVLink connection of the ground station; a context manager."""
+
+    def __init__(self, url: str, *, timing: Timing = Timing(), signing: Signing | None = None,
+                 own: Address = GCS_ADDRESS, heartbeat_period: float = HEARTBEAT_PERIOD_S) -> None:
+        self.endpoint = parse_url(url)
+        self.url, self.timing, self.signing, self.own = self.endpoint.url, timing, signing, Address(*own)
+        self.heartbeat_period = heartbeat_period
+        self.vehicles: dict[int, VehicleInfo] = {}
+        self.malformed = 0
+        self._conn: Any = None
+        self._next_heartbeat = 0.0
+
+    # --- life cycle -------------------------------------------------------------------------
+
+    def open(self) -> "Link":
+        if self._conn is not None:
+            return self
+        ep = self.endpoint
+        try:
+            if ep.kind == "serial":
+                conn = mavutil.mavserial(ep.device, baud=ep.baud, source_system=self.own.system,
+                                         source_component=self.own.component)
+            elif ep.kind == "tcp":
+                conn = mavutil.mavtcp(ep.device, source_system=self.own.system,
+                                      source_component=self.own.component, retries=0)
+            else:
+                conn = mavutil.mavlink_connection(f"{ep.kind}:{ep.device}", source_system=self.own.system,
+                                                  source_component=self.own.component)
+        except (OSError, ValueError) as exc:
+            raise LinkError(f"link {self.url}: cannot open: {exc}") from exc
+        # Our dialect (with the plan ids), MAVLink 2, instead of pymavlink's process-wide default.
+        conn.mav = dialect.new_mav(self.own.system, self.own.component, file=conn)
+        if self.signing is not None:
+            self.signing.apply(conn)
+        self._conn = conn
+        return self
+
+    def close(self) -> None:
+        if self._conn is not None:
+            self._conn.close()
+            self._conn = None
+
+    def __enter__(self) -> "Link":
+        return self.open()
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def fileno(self) -> int:
+        return self._conn.fd
+
+    @property
+    def local_port(self) -> int | None:
+        """The bound local port of a UDP/TCP link (useful after ``udpin:127.0.0.1:0``)."""
+        port = getattr(self._conn, "port", None)
+        return port.getsockname()[1] if isinstance(port, socket.socket) else None
+
+    @property
+    def rejected(self) -> int:
+        """Incoming messages refused by the signing policy so far."""
+        return self._conn.mav.signing.reject_count if self._conn is not None else 0
+
+    # --- traffic ----------------------------------------------------------------------------
+
+    def send(self, messages: Iterable[Message]) -> None:
+        for msg in messages:
+            try:
+                self._conn.mav.send(encode(msg, self._conn.mav))
+            except OSError as exc:
+                raise LinkError(f"link {self.url}: send failed: {exc}") from exc
+
+    def heartbeat(self, now: float) -> None:
+        """Send the ground station's HEARTBEAT when it is due (every ``heartbeat_period``)."""
+        if now >= self._next_heartbeat:
+            self.send([Heartbeat(MavType.GCS, MAV_AUTOPILOT_INVALID, system_status=MAV_STATE_ACTIVE)])
+            self._next_heartbeat = now + self.heartbeat_period
+
+    @property
+    def next_heartbeat(self) -> float:
+        return self._next_heartbeat
+
+    def receive(self) -> list[tuple[Address, Message]]:
+        """Every message that arrived since the last call (non-blocking)."""
+        received: list[tuple[Address, Message]] = []
+        while True:
+            data = self._read()
+            if not data:
+                return received
+            for raw in self._conn.mav.parse_buffer(bytearray(data)) or ():
+                if raw.get_type() == "BAD_DATA":
+                    continue  # a CRC error, or refused by signing (counted in .rejected)
+                try:
+                    decoded = decode(raw)
+                except MalformedMessage:
+                    self.malformed += 1
+                    continue
+                if decoded is not None:
+                    self._learn(*decoded)
+                    received.append(decoded)
+
+    def _read(self) -> bytes:
+        conn = self._conn
+        if isinstance(conn, mavutil.mavtcp):  # pymavlink would print and spin on EOF; detect it here
+            try:
+                data = conn.port.recv(65536)
+            except BlockingIOError:
+                return b""
+            except OSError as exc:
+                raise LinkError(f"link {self.url}: {exc}") from exc
+            if not data:
+                raise LinkError(f"link {self.url}: closed by the other end")
+            return data
+        try:
+            return conn.recv(65536)
+        except OSError as exc:
+            raise LinkError(f"link {self.url}: {exc}") from exc
+
+    def _learn(self, source: Address, msg: Message) -> None:
+        if isinstance(msg, Heartbeat) and msg.autopilot != MAV_AUTOPILOT_INVALID and msg.type not in _NOT_VEHICLES:
+            self.vehicles[source.system] = VehicleInfo(source, msg.autopilot, msg.type)
+
+    # --- blocking conveniences --------------------------------------------------------------
+
+    def run(self, script: "Script", system: int | None = None, *, clock: Callable[[], float] = time.monotonic):
+        """Run one job on this link to its end; returns its value or raises its error."""
+        job = Job(self, system, script)
+        drive([job], clock=clock)
+        if job.error is not None:
+            raise job.error
+        return job.value
+
+    def wait_vehicle(self, system: int | None = None, timeout: float = DISCOVERY_TIMEOUT_S) -> VehicleInfo:
+        """The first vehicle (of ``system``, if given) whose HEARTBEAT arrives."""
+        def script():
+            wait = yield WaitHeartbeat(self, system, timeout)
+            return wait.info
+        return self.run(script(), system)
+
+
+class Machine(Protocol):
+    """What :func:`drive` needs of a machine (the transfers of :mod:`gateway.protocol` fit)."""
+
+    outcome: Outcome | None
+
+    @property
+    def done(self) -> bool: ...
+    def start(self, now: float) -> list[Message]: ...
+    def receive(self, source: Address, msg: Message, now: float) -> list[Message]: ...
+    def next_deadline(self) -> float | None: ...
+    def on_timeout(self, now: float) -> list[Message]: ...
+
+
+class WaitHeartbeat:
+    """A machine that ends when a vehicle's HEARTBEAT arrives (``.info``) or after ``timeout``."""
+
+    def __init__(self, link: Link, system: int | None, timeout: float = DISCOVERY_TIMEOUT_S) -> None:
+        self.link, self.system, self.timeout = link, system, timeout
+        self.info: VehicleInfo | None = None
+        self.outcome: Outcome | None = None
+        self._deadline: float | None = None
+
+    @property
+    def done(self) -> bool:
+        return self.outcome is not None
+
+    def start(self, now: float) -> list[Message]:
+        self._deadline = now + self.timeout
+        known = self.link.vehicles.get(self.system) if self.system is not None else \
+            next(iter(self.link.vehicles.values()), None)
+        if known is not None:
+            self._found(known)
+        return []
+
+    def receive(self, source: Address, msg: Message, now: float) -> list[Message]:
+        if self.done or not isinstance(msg, Heartbeat):
+            return []
+        info = self.link.vehicles.get(source.system)
+        if info is not None and info.address == source and self.system in (None, source.system):
+            self._found(info)
+        return []
+
+    def _found(self, info: VehicleInfo) -> None:
+        self.info = info
+        self.outcome = Outcome(Result.SUCCESS)
+
+    def next_deadline(self) -> float | None:
+        return None if self.done else self._deadline
+
+    def on_timeout(self, now: float) -> list[Message]:
+        if not self.done and now >= self._deadline:
+            heard = ", ".join(str(s) for s in sorted(self.link.vehicles)) or "none"
+            who = f"system {self.system}" if self.system is not None else "any vehicle"
+            self.outcome = Outcome(Result.TIMEOUT, f"no HEARTBEAT from {who} on {self.link.url} within "
+                                                   f"{self.timeout:g} s (vehicles heard: {heard})")
+        return []
+
+
+#: A job's script: yields machines, is sent each finished machine back, returns the job's value.
+Script = Generator[Machine, Machine, Any]
+
+
+class Job:
+    """One drone's work on one link: a script of machines, run by :func:`drive`.
+
+    A script raising a :class:`GatewayError` (e.g. ``TransferFailed``) ends the job
+    with ``.error``; a :class:`WaitHeartbeat` timing out ends it with ``DroneNotFound``.
+    """
+
+    def __init__(self, link: Link, system: int | None, script: Script,
+                 on_change: Callable[["Job"], None] | None = None) -> None:
+        self.link, self.system, self._script, self.on_change = link, system, script, on_change
+        self.machine: Machine | None = None
+        self.value: Any = None
+        self.error: GatewayError | None = None
+        self.done = False
+        self.started_at: float | None = None
+        self.finished_at: float | None = None
+
+    def begin(self, now: float) -> None:
+        self.started_at = now
+        self._advance(now, None)
+
+    def feed(self, source: Address, msg: Message, now: float) -> None:
+        if self.machine is not None:
+            self._after(now, self.machine.receive(source, msg, now))
+
+    def expire(self, now: float) -> None:
+        if self.machine is not None:
+            deadline = self.machine.next_deadline()
+            if deadline is not None and now >= deadline:
+                self._after(now, self.machine.on_timeout(now))
+
+    def fail(self, error: GatewayError, now: float) -> None:
+        self._script.close()
+        self._end(now, error=error)
+
+    def deadline(self) -> float | None:
+        return self.machine.next_deadline() if self.machine is not None else None
+
+    def _after(self, now: float, out: Sequence[Message]) -> None:
+        self.link.send(out)
+        if self.machine.done:
+            self._advance(now, self.machine)
+        elif self.on_change:
+            self.on_change(self)
+
+    def _advance(self, now: float, finished: Machine | None) -> None:
+        while True:
+            if isinstance(finished, WaitHeartbeat):
+                if not finished.outcome.result.ok:
+                    self._script.close()
+                    return self._end(now, error=DroneNotFound(finished.outcome.message))
+                self.system = finished.info.address.system
+            try:
+                machine = self._script.send(finished) if finished is not None else next(self._script)
+            except StopIteration as stop:
+                return self._end(now, value=stop.value)
+            except GatewayError as exc:
+                return self._end(now, error=exc)
+            self.machine = machine
+            self.link.send(machine.start(now))
+            if not machine.done:
+                if self.on_change:
+                    self.on_change(self)
+                return
+            finished = machine
+
+    def _end(self, now: float, value: Any = None, error: GatewayError | None = None) -> None:
+        self.machine, self.value, self.error, self.done, self.finished_at = None, value, error, True, now
+        if self.on_change:
+            self.on_change(self)
+
+
+def drive(jobs: Sequence[Job], *, clock: Callable[[], float] = time.monotonic) -> None:
+    """Run every job to its end, concurrently, over all their links, in this thread."""
+    links = list({id(job.link): job.link for job in jobs}.values())
+    now = clock()
+    for link in links:
+        link.heartbeat(now)
+    for job in jobs:
+        job.begin(now)
+    while True:
+        active = [job for job in jobs if not job.done]
+        if not active:
+            return
+        now = clock()
+        for link in links:
+            _pump(link, [job for job in active if job.link is link], now)
+        for job in active:
+            job.expire(now)
+        _sleep(links, [job for job in jobs if not job.done], clock)
+
+
+def _pump(link: Link, jobs: list[Job], now: float) -> None:
+    if not jobs:
+        return
+    try:
+        link.heartbeat(now)
+        received = link.receive()
+    except LinkError as exc:
+        for job in jobs:
+            job.fail(exc, now)
+        return
+    for source, msg in received:
+        for job in jobs:
+            if not job.done and job.system in (None, source.system):
+                job.feed(source, msg, now)
+
+
+def _sleep(links: list[Link], active: list[Job], clock: Callable[[], float]) -> None:
+    if not active:
+        return
+    busy = {id(job.link) for job in active}
+    wake = [link.next_heartbeat for link in links if id(link) in busy]
+    wake += [d for d in (job.deadline() for job in active) if d is not None]
+    timeout = max(0.0, min(wake) - clock()) if wake else HEARTBEAT_PERIOD_S
+    fds = [link.fileno() for link in links if id(link) in busy]
+    select.select(fds, [], [], timeout)
+
+
+def transfer(link: Link, machine: Machine) -> Outcome:
+    """Run one machine on a link and return its outcome (never raises for a vehicle outcome)."""
+    def script():
+        yield machine
+    link.run(script(), getattr(getattr(machine, "vehicle", None), "system", None))
+    return machine.outcome
