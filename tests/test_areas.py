@@ -1,0 +1,132 @@
+"""No-fly areas: the arcs and nodes they close, against shapely per arc, and bad polygon files."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import networkx as nx
+import pytest
+import shapely
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from planner.areas import Area, area_closures, read_areas
+from planner.errors import StreetDataError
+from planner.scenario import parse_scenario
+from planner.streets import read_osm
+
+BUNDLED = Path(__file__).parent.parent / "planner" / "data" / "osm" / "aguascalientes.osm.pbf"
+GROUND, _ = read_osm(BUNDLED, largest_scc=True)
+
+
+def _feature(geometry, **properties) -> dict:
+    return {"type": "Feature", "properties": properties, "geometry": geometry}
+
+
+def _collection(*features) -> dict:
+    return {"type": "FeatureCollection", "features": list(features)}
+
+
+def _square(lon: float, lat: float, half: float) -> dict:
+    ring = [[lon - half, lat - half], [lon + half, lat - half], [lon + half, lat + half],
+            [lon - half, lat + half], [lon - half, lat - half]]
+    return {"type": "Polygon", "coordinates": [ring]}
+
+
+def _brute_force(ground: nx.DiGraph, shapes) -> tuple[set, set]:
+    """The oracle: shapely ``intersects`` per node and per arc polyline, one pair at a time."""
+    nodes = {n for n, d in ground.nodes(data=True)
+             if any(shapely.Point(d["lon"], d["lat"]).intersects(s) for s in shapes)}
+    arcs = {(u, v) for u, v, g in ground.edges(data="geometry")
+            if any(shapely.LineString([(lon, lat) for lat, lon in g]).intersects(s) for s in shapes)}
+    return nodes, arcs
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.floats(-102.2772, -102.2634), st.floats(21.8680, 21.8758), st.floats(0.0001, 0.002)),
+                min_size=1, max_size=3))
+def test_closures_are_exactly_the_arcs_and_nodes_that_meet_an_area(squares):
+    areas = read_areas(_collection(*(_feature(_square(*square)) for square in squares)))
+    closures = area_closures(GROUND, areas)
+    nodes, arcs = _brute_force(GROUND, [area.shape for area in areas])
+    assert closures.nodes == {(None, n) for n in nodes}
+    assert closures.arcs == {(None, u, v) for u, v in arcs}
+
+
+def test_an_arc_is_closed_by_its_street_geometry_not_its_chord():
+    ground = nx.DiGraph()
+    ground.add_node("a", lat=0.0, lon=0.0)
+    ground.add_node("b", lat=0.0, lon=0.004)
+    bend = ((0.0, 0.0), (0.002, 0.002), (0.0, 0.004))       # the street bends north through the area
+    ground.add_edge("a", "b", length_m=1.0, geometry=bend)
+    ground.add_edge("b", "a", length_m=1.0, geometry=((0.0, 0.004), (0.0, 0.0)))   # straight back
+    area = read_areas(_collection(_feature(_square(0.002, 0.002, 0.0005))))
+    closures = area_closures(ground, area)
+    assert closures.arcs == {(None, "a", "b")}
+    assert closures.nodes == frozenset()
+
+
+def test_touching_the_border_closes():
+    ground = nx.DiGraph()
+    ground.add_node("a", lat=0.0, lon=0.0)
+    ground.add_node("b", lat=0.0, lon=0.001)
+    ground.add_edge("a", "b", length_m=1.0, geometry=((0.0, 0.0), (0.0, 0.001)))
+    closures = area_closures(ground, [Area("edge", shapely.box(0.001, -0.001, 0.002, 0.001))])
+    assert closures.arcs == {(None, "a", "b")} and closures.nodes == {(None, "b")}
+
+
+def test_no_fly_closes_on_every_layer_in_a_scenario(tmp_path):
+    (tmp_path / "nofly.geojson").write_text(json.dumps(_collection(_feature(_square(-102.272, 21.873, 0.0006)))))
+    scenario = parse_scenario({
+        "name": "t", "layers": [{"name": "low", "altitude_m": 100}, {"name": "high", "altitude_m": 250}],
+        "network": {"file": str(BUNDLED), "largest_scc": True}, "no_fly": "nofly.geojson", "drones": [],
+    }, source="t.json", base_dir=tmp_path)
+    nodes, arcs = _brute_force(GROUND, [shapely.geometry.shape(_square(-102.272, 21.873, 0.0006))])
+    assert arcs and nodes
+    graph = scenario.network.graph
+    for layer in ("low", "high"):
+        closed = {(u[1], v[1]) for u, v, d in graph.edges(data=True) if d["closed"] and u[0] == v[0] == layer}
+        # Arcs meeting the area, plus those whose end node is inside it.
+        assert closed == arcs | {(u, v) for u, v in GROUND.edges if u in nodes or v in nodes}
+        assert {n[1] for n, d in graph.nodes(data=True) if d["closed"] and n[0] == layer} == nodes
+
+
+def test_inline_no_fly_and_multipolygons():
+    areas = read_areas(_collection(_feature(
+        {"type": "MultiPolygon", "coordinates": [_square(0, 0, 1)["coordinates"], _square(5, 5, 1)["coordinates"]]},
+        name="twin")))
+    assert [area.name for area in areas] == ["twin"] and areas[0].shape.area == pytest.approx(8.0)
+
+
+_RING = [[0, 0], [1, 0], [1, 1], [0, 1], [0, 0]]
+BAD = [
+    ({"type": "Polygon", "coordinates": [[[0, 0], [1, 0], [1, 1], [0, 1], [0, 0.5]]]},
+     r"geometry\.coordinates\[0\]: polygon not closed: the ring starts at \[0.0, 0.0\] "
+     r"and ends at \[0.0, 0.5\]"),
+    ({"type": "Polygon", "coordinates": [[[0, 0], [1, 0], [0, 0]]]}, "a linear ring needs at least four positions"),
+    ({"type": "Polygon", "coordinates": [[[0, 0], [200, 0], [1, 1], [0, 0]]]},
+     r"coordinates\[0\]\[1\]: coordinates out of range: lat 0.0, lon 200.0"),
+    ({"type": "Polygon", "coordinates": [[[0, 0], [1, 1], [1, 0], [0, 1], [0, 0]]]}, "invalid polygon: Self-intersection"),
+    ({"type": "Polygon", "coordinates": []}, "expected a list of linear rings"),
+    ({"type": "MultiPolygon", "coordinates": []}, "expected a list of polygons"),
+    ({"type": "LineString", "coordinates": [[0, 0], [1, 1]]}, "expected a Polygon or MultiPolygon, got 'LineString'"),
+]
+
+
+@pytest.mark.parametrize(("geometry", "message"), BAD)
+def test_bad_polygons_name_the_file_and_feature(tmp_path, geometry, message):
+    path = tmp_path / "areas.geojson"
+    path.write_text(json.dumps(_collection(_feature({"type": "Polygon", "coordinates": [_RING]}), _feature(geometry))))
+    with pytest.raises(StreetDataError, match=message) as caught:
+        read_areas(path)
+    assert str(caught.value).startswith(f"{path}: features[1]")
+
+
+def test_bad_area_files(tmp_path):
+    with pytest.raises(StreetDataError, match="nofly.geojson: no such file"):
+        read_areas(tmp_path / "nofly.geojson")
+    with pytest.raises(StreetDataError, match="no Polygon or MultiPolygon features"):
+        read_areas(_collection())
+    with pytest.raises(StreetDataError, match=r"features\[0\]: expected a Feature with a geometry"):
+        read_areas(_collection({"type": "Feature"}))
