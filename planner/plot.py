@@ -1,0 +1,598 @@
+"""Pictures of a planned scenario: the airway map, the cost uncertainty and altitude profiles.
+
+Three figures, each a :class:`matplotlib.figure.Figure` built without pyplot (Agg, no display) so
+tests can inspect the artists and nothing leaks between calls:
+
+- :func:`airway_map` — streets, each layer's airway in its own colour, connectors, closed arcs and
+  nodes, no-fly areas, each drone's chosen route (solid) and its other non-dominated routes
+  (dashed), origins and destinations, a scale bar and a north arrow, in a local azimuthal
+  equidistant projection (metres, north up) centred on the network.
+- :func:`uncertainty_figure` — for every drone with several non-dominated routes, their membership
+  functions on one axis, labelled with their possibility degrees, the crisp baseline cost marked.
+- :func:`altitude_profile` — distance flown against altitude for a drone's routes; from the mission
+  items when the caller passes missions (what the drone really flies), else from the route.
+
+Artists carry a ``gid`` (``route:<drone>``, ``alternative:<drone>:<rank>``, ``triangle:<drone>:<rank>``,
+``origins``, ``destinations``, ``scale-bar`` …) so a test can find what a picture claims to show.
+:func:`render_all` writes every picture as PNG, each file atomically.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import json
+import math
+import os
+import re
+import tempfile
+import textwrap
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyproj
+from matplotlib import patheffects
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.collections import LineCollection
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch, PathPatch
+from matplotlib.path import Path as MplPath
+from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
+from pymavlink.dialects.v20 import common as mavlink
+
+#: Airway colours, one per layer in scenario order (light, so routes drawn on top stand out).
+LAYER_COLOURS = ("#fdd49e", "#bcbddc", "#a1d99b", "#fcc5c0", "#9ecae1", "#d9d9d9")
+#: Route colours, one per drone in plan order (dark, so they stand out on the light airways).
+ROUTE_COLOURS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#17becf", "#ff7f0e",
+                 "#bcbd22", "#393b79", "#637939", "#843c39", "#7b4173", "#3182bd", "#e6550d", "#31a354")
+STREET_COLOUR = "#d9d9d9"
+CLOSED_COLOUR = "#cb181d"
+NO_FLY_COLOUR = "#fcbba1"
+DPI = 150
+
+_GEOD = pyproj.Geod(ellps="WGS84")
+#: MAV_CMD values whose item has a position the vehicle flies to (x/y lat/lon, z altitude).
+_NAV_COMMANDS = frozenset({
+    mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_CMD_NAV_TAKEOFF, mavlink.MAV_CMD_NAV_LOITER_TO_ALT,
+    mavlink.MAV_CMD_NAV_LOITER_TIME, mavlink.MAV_CMD_NAV_LOITER_UNLIM, mavlink.MAV_CMD_NAV_LAND,
+})
+
+
+# --------------------------------------------------------------------------------------------
+# geometry helpers
+
+
+class LocalProjection:
+    """WGS84 degrees to metres east/north of a centre (azimuthal equidistant, so north is up)."""
+
+    def __init__(self, lat0: float, lon0: float) -> None:
+        self.lat0, self.lon0 = lat0, lon0
+        local = pyproj.CRS.from_proj4(f"+proj=aeqd +lat_0={lat0} +lon_0={lon0} +datum=WGS84 +units=m")
+        self._forward = pyproj.Transformer.from_crs("EPSG:4326", local, always_xy=True)
+
+    @classmethod
+    def centred_on(cls, network: Any) -> "LocalProjection":
+        """The projection centred on the middle of the network's bounding box."""
+        lats = [data["lat"] for _, data in network.graph.nodes(data=True)]
+        lons = [data["lon"] for _, data in network.graph.nodes(data=True)]
+        return cls((min(lats) + max(lats)) / 2, (min(lons) + max(lons)) / 2)
+
+    def xy(self, points: Sequence[tuple[float, float]]) -> np.ndarray:
+        """``(lat, lon)`` pairs to an ``(n, 2)`` array of metres east, north."""
+        lat_lon = np.asarray(points, dtype=float).reshape(-1, 2)
+        x, y = self._forward.transform(lat_lon[:, 1], lat_lon[:, 0])
+        return np.column_stack([x, y])
+
+
+def route_geometry(network: Any, nodes: Sequence[Any]) -> list[tuple[float, float, float]]:
+    """The ``(lat, lon, altitude_m)`` polyline a route follows, street geometry included.
+
+    A connector between layers keeps its position and changes altitude: a vertical step.
+    """
+    graph = network.graph
+    first = graph.nodes[nodes[0]]
+    points = [(first["lat"], first["lon"], network.altitude(first["layer"]))]
+    for tail, head in zip(nodes, nodes[1:]):
+        altitude = network.altitude(graph.nodes[head]["layer"])
+        geometry = graph.edges[tail, head]["geometry"]
+        if graph.edges[tail, head]["kind"] == "connector":
+            points.append((geometry[-1][0], geometry[-1][1], altitude))
+        else:
+            points.extend((lat, lon, altitude) for lat, lon in geometry[1:])
+    return points
+
+
+def mission_flight(mission: Any) -> list[tuple[float, float, float]]:
+    """The ``(lat, lon, altitude_m)`` points a vehicle flies through for a mission, from home.
+
+    Starts on the ground at home, then every positional navigation item in order (an item with no
+    position — x = y = 0, as a takeoff may have — stays where the vehicle is). A landing ends on the
+    ground; return-to-launch flies home at the current altitude and lands there.
+    """
+    home = mission.home
+    points = [(home.lat, home.lon, 0.0)]
+    items = mission.items[1:] if mission.flavour.home_is_item0 else mission.items
+    for item in items:
+        lat, lon, altitude = points[-1]
+        if item.command == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            points += [(home.lat, home.lon, altitude), (home.lat, home.lon, 0.0)]
+            continue
+        if item.command not in _NAV_COMMANDS or not item.is_global:
+            continue
+        if item.x or item.y:
+            lat, lon = item.lat, item.lon
+        if item.command == mavlink.MAV_CMD_NAV_TAKEOFF:
+            points.append((lat, lon, 0.0))
+        altitude = 0.0 if item.command == mavlink.MAV_CMD_NAV_LAND else item.z
+        if item.command == mavlink.MAV_CMD_NAV_LAND:
+            points.append((lat, lon, points[-1][2]))
+        points.append((lat, lon, altitude))
+    return points
+
+
+def distance_along(points: Sequence[tuple[float, float, float]]) -> np.ndarray:
+    """Cumulative geodesic ground distance in metres at each ``(lat, lon, …)`` point."""
+    arr = np.asarray(points, dtype=float)
+    if len(arr) < 2:
+        return np.zeros(len(arr))
+    _, _, steps = _GEOD.inv(arr[:-1, 1], arr[:-1, 0], arr[1:, 1], arr[1:, 0])
+    return np.concatenate([[0.0], np.cumsum(steps)])
+
+
+def _nice_length(span_m: float) -> float:
+    """A round scale-bar length (1, 2 or 5 × 10^k metres) of about a fifth of ``span_m``."""
+    target = max(span_m / 5, 1.0)
+    power = 10 ** math.floor(math.log10(target))
+    return max(step * power for step in (1, 2, 5) if step * power <= target)
+
+
+def _fuzzy_vertices(cost: Any) -> tuple[list[float], list[float]]:
+    """Polyline of a triangular or trapezoidal membership function: ``(xs, memberships)``."""
+    return list(cost.corners), [0.0, 1.0, 1.0, 0.0]
+
+
+# --------------------------------------------------------------------------------------------
+# which routes a picture shows
+
+
+@dataclass(frozen=True)
+class ShownRoutes:
+    """One drone's chosen route and its other non-dominated routes (the alternatives)."""
+
+    drone_id: Any
+    chosen: Any
+    chosen_label: str
+    alternatives: tuple[Any, ...]
+
+
+def shown_routes(plan: Any, spec: str = "dijkstra") -> ShownRoutes | None:
+    """The route ``spec`` picks for a drone and the Pareto routes with another path; None if none."""
+    if plan.error is not None:
+        return None
+    chosen = plan.route(spec)
+    if chosen is None:
+        return None
+    alternatives = tuple(r for r in plan.pareto if tuple(r.nodes) != tuple(chosen.nodes))
+    return ShownRoutes(plan.drone.id, chosen, spec, alternatives)
+
+
+def _route_label(route: Any) -> str:
+    return f"pareto:{route.rank}" if route.kind == "pareto" else route.kind
+
+
+def _rank_colour(rank: int, count: int) -> Any:
+    """The colour of the Pareto route of ``rank`` among ``count``, shared by every picture."""
+    from matplotlib import colormaps
+
+    return colormaps["viridis"]((rank - 1) / max(count - 1, 1) * 0.85)
+
+
+def _drone_colours(plans: Sequence[Any]) -> dict[Any, str]:
+    return {plan.drone.id: ROUTE_COLOURS[i % len(ROUTE_COLOURS)] for i, plan in enumerate(plans)}
+
+
+def _new_figure(width: float, height: float) -> Figure:
+    figure = Figure(figsize=(width, height), dpi=DPI, layout="constrained")
+    FigureCanvasAgg(figure)
+    return figure
+
+
+# --------------------------------------------------------------------------------------------
+# the airway map
+
+
+def airway_map(network: Any, plans: Sequence[Any] = (), *, no_fly: Iterable[Any] = (),
+               route: str = "dijkstra", name: str | None = None) -> Figure:
+    """The airway map of ``network`` with each drone's ``route`` and its alternatives.
+
+    ``no_fly`` holds shapely polygons (WGS84 lon/lat, as GeoJSON) drawn hatched; ``name`` (the
+    scenario's) is the subtitle.
+    """
+    projection = LocalProjection.centred_on(network)
+    graph = network.graph
+    streets, by_layer, closed, connectors = {}, {layer.name: [] for layer in network.layers}, [], {}
+    for tail, head, data in graph.edges(data=True):
+        if data["kind"] == "connector":
+            connectors.setdefault(tail[1], data["geometry"][0])
+            continue
+        xy = projection.xy(data["geometry"])
+        streets.setdefault(frozenset((tail[1], head[1])), xy)
+        (closed if data["closed"] else by_layer[graph.nodes[tail]["layer"]]).append(xy)
+
+    extent = np.concatenate(list(streets.values()) or [np.zeros((1, 2))])
+    width, height = np.ptp(extent, axis=0) + 1.0
+    figure = _new_figure(11.0, max(7.4 * min(height / width, 1.4) + 1.3, 4.0))
+    ax = figure.add_subplot()
+    ax.set_aspect("equal")
+    _titles(figure, "Airway map", name)
+    handles: list[Any] = []
+
+    ax.add_collection(LineCollection(list(streets.values()), colors=STREET_COLOUR, linewidths=5.5,
+                                     capstyle="round", joinstyle="round", zorder=1, gid="streets"))
+    handles.append(Line2D([], [], color=STREET_COLOUR, lw=5.5, label="street"))
+    count = len(network.layers)
+    for index, layer in enumerate(network.layers):
+        colour = LAYER_COLOURS[index % len(LAYER_COLOURS)]
+        # Layers share the street geometry: the lower ones are drawn wider so every layer shows.
+        lw = 1.2 + 2.4 * (count - 1 - index) / (count - 1) if count > 1 else 2.4
+        ax.add_collection(LineCollection(by_layer[layer.name], colors=colour, linewidths=lw, capstyle="round",
+                                         zorder=2 + index / 10, gid=f"airway:{layer.name}"))
+        handles.append(Line2D([], [], color=colour, lw=3.5, label=f"airway {layer.name} ({layer.altitude_m:g} m)"))
+    if connectors:
+        xy = projection.xy(list(connectors.values()))
+        ax.scatter(xy[:, 0], xy[:, 1], marker="D", s=16, facecolor="white", edgecolor="#525252",
+                   linewidth=0.7, zorder=5, gid="connectors")
+        handles.append(Line2D([], [], marker="D", ls="", markersize=4, markerfacecolor="white",
+                              markeredgecolor="#525252", label="connector (layer change)"))
+    if closed:
+        ax.add_collection(LineCollection(closed, colors=CLOSED_COLOUR, linewidths=1.4,
+                                         linestyles=(0, (1, 1.2)), zorder=3, gid="closed-arcs"))
+        handles.append(Line2D([], [], color=CLOSED_COLOUR, lw=1.4, ls=(0, (1, 1.2)), label="closed arc"))
+    closed_nodes = {key[1]: (d["lat"], d["lon"]) for key, d in graph.nodes(data=True) if d.get("closed")}
+    if closed_nodes:
+        xy = projection.xy(list(closed_nodes.values()))
+        ax.scatter(xy[:, 0], xy[:, 1], marker="x", s=24, color=CLOSED_COLOUR, zorder=4, gid="closed-nodes")
+        handles.append(Line2D([], [], color=CLOSED_COLOUR, marker="x", ls="", label="closed node"))
+    polygons = list(no_fly)
+    for polygon in polygons:
+        ax.add_patch(_polygon_patch(polygon, projection))
+    if polygons:
+        handles.append(Patch(facecolor=NO_FLY_COLOUR, edgecolor=CLOSED_COLOUR, hatch="///", alpha=0.6,
+                             label="no-fly area"))
+
+    handles += _draw_routes(ax, network, plans, projection, route)
+    ax.autoscale_view()
+    ax.margins(0.03)
+    _add_scale_bar(ax)
+    _add_north_arrow(ax)
+    ax.set_xlabel(f"east (m), azimuthal equidistant projection centred at "
+                  f"{projection.lat0:.5f}°, {projection.lon0:.5f}°", fontsize=8)
+    ax.set_ylabel("north (m)", fontsize=8)
+    ax.tick_params(labelsize=7)
+    figure.legend(handles=handles, loc="outside right upper", fontsize=7.5, frameon=False)
+    return figure
+
+
+def _titles(figure: Figure, title: str, caption: str | None) -> None:
+    """A bold title on top and the (wrapped) scenario name as a grey caption at the bottom."""
+    figure.suptitle(title, x=0.01, ha="left", fontsize=11, fontweight="bold")
+    if caption:
+        figure.supxlabel(textwrap.fill(caption, 150), x=0.01, ha="left", fontsize=7, color="#525252")
+
+
+def _draw_routes(ax: Any, network: Any, plans: Sequence[Any], projection: LocalProjection,
+                 spec: str) -> list[Any]:
+    """Chosen routes solid, alternatives dashed, origins and destinations; returns legend handles."""
+    colours = _drone_colours(plans)
+    origins, destinations = [], []
+    for plan in plans:
+        shown = shown_routes(plan, spec)
+        if shown is None:
+            continue
+        colour = colours[plan.drone.id]
+        for alternative in shown.alternatives:
+            xy = projection.xy([p[:2] for p in route_geometry(network, alternative.nodes)])
+            ax.plot(xy[:, 0], xy[:, 1], color=colour, lw=1.3, ls=(0, (4, 2.5)), alpha=0.9, zorder=6,
+                    gid=f"alternative:{plan.drone.id}:{alternative.rank}")
+        xy = projection.xy([p[:2] for p in route_geometry(network, shown.chosen.nodes)])
+        ax.plot(xy[:, 0], xy[:, 1], color=colour, lw=2.4, solid_capstyle="round", zorder=7,
+                gid=f"route:{plan.drone.id}")
+        origins.append(xy[0])
+        destinations.append(xy[-1])
+        ax.annotate(str(plan.drone.id), xy[0], xytext=(4, 4), textcoords="offset points", fontsize=6.5,
+                    color=colour, fontweight="bold", zorder=9, gid=f"label:{plan.drone.id}",
+                    path_effects=[patheffects.withStroke(linewidth=2.2, foreground="white")])
+    if not origins:
+        return []
+    o, d = np.array(origins), np.array(destinations)
+    ax.scatter(o[:, 0], o[:, 1], marker="o", s=36, facecolor="white", edgecolor="black", lw=1.2,
+               zorder=8, gid="origins")
+    ax.scatter(d[:, 0], d[:, 1], marker="s", s=30, facecolor="black", edgecolor="white", lw=0.8,
+               zorder=8, gid="destinations")
+    return [
+        Line2D([], [], color="#252525", lw=2.4, label=f"chosen route ({spec}), one colour per drone"),
+        Line2D([], [], color="#252525", lw=1.3, ls=(0, (4, 2.5)), label="other non-dominated route"),
+        Line2D([], [], marker="o", ls="", markerfacecolor="white", markeredgecolor="black", label="origin"),
+        Line2D([], [], marker="s", ls="", markerfacecolor="black", markeredgecolor="white",
+               label="destination"),
+    ]
+
+
+def _polygon_patch(polygon: Any, projection: LocalProjection) -> PathPatch:
+    """A shapely polygon (lon/lat) as a hatched patch with its holes, in map metres."""
+    rings = [polygon.exterior, *polygon.interiors]
+    vertices, codes = [], []
+    for ring in rings:
+        xy = projection.xy([(lat, lon) for lon, lat, *_ in ring.coords])
+        vertices.extend(xy)
+        codes += [MplPath.MOVETO] + [MplPath.LINETO] * (len(xy) - 2) + [MplPath.CLOSEPOLY]
+    return PathPatch(MplPath(vertices, codes), facecolor=NO_FLY_COLOUR, edgecolor=CLOSED_COLOUR, hatch="///",
+                     alpha=0.6, lw=1.0, zorder=1.5, gid="no-fly")
+
+
+def _add_scale_bar(ax: Any) -> None:
+    x0, x1 = ax.get_xlim()
+    length = _nice_length(x1 - x0)
+    label = f"{length / 1000:g} km" if length >= 1000 else f"{length:g} m"
+    bar = AnchoredSizeBar(ax.transData, length, label, "lower right", pad=0.6, borderpad=0.8, sep=4,
+                          frameon=True, size_vertical=(ax.get_ylim()[1] - ax.get_ylim()[0]) / 250,
+                          fontproperties={"size": 8})
+    bar.patch.set_alpha(0.8)
+    bar.set_gid("scale-bar")
+    ax.add_artist(bar)
+
+
+def _add_north_arrow(ax: Any) -> None:
+    ax.annotate("N", xy=(0.96, 0.97), xytext=(0.96, 0.87), xycoords="axes fraction", ha="center",
+                va="center", fontsize=10, fontweight="bold", gid="north-arrow",
+                arrowprops={"arrowstyle": "-|>", "color": "black", "lw": 1.4})
+
+
+# --------------------------------------------------------------------------------------------
+# the uncertainty picture
+
+
+def uncertainty_figure(plans: Sequence[Any], *, name: str | None = None) -> Figure:
+    """Membership functions of each drone's non-dominated route costs, one axis per drone.
+
+    Only drones with at least two non-dominated routes get an axis; each route's triangle (or
+    trapezoid) is labelled with its possibility degree, and the crisp baseline cost is marked.
+    """
+    several = [plan for plan in plans if plan.error is None and len(plan.pareto) > 1]
+    columns = min(3, max(len(several), 1))
+    rows = max(math.ceil(len(several) / columns), 1)
+    figure = _new_figure(max(4.2 * columns, 7.0), 2.9 * rows + 0.5)
+    _titles(figure, "Uncertainty of the non-dominated route costs", name)
+    if not several:
+        ax = figure.add_subplot()
+        ax.set_axis_off()
+        ax.text(0.5, 0.5, "every drone has a single non-dominated route", ha="center", va="center")
+        return figure
+    axes = figure.subplots(rows, columns, squeeze=False).ravel()
+    for ax, plan in zip(axes, several):
+        _draw_memberships(ax, plan)
+    for ax in axes[len(several):]:
+        ax.set_axis_off()
+    return figure
+
+
+def _draw_memberships(ax: Any, plan: Any) -> None:
+    for index, route in enumerate(plan.pareto):
+        xs, mu = _fuzzy_vertices(route.cost)
+        colour = _rank_colour(route.rank, len(plan.pareto))
+        ax.plot(xs, mu, color=colour, lw=1.8, gid=f"triangle:{plan.drone.id}:{route.rank}",
+                label=f"#{route.rank}  D={route.possibility:.3f}  GMIR {route.gmir:,.0f} m")
+        ax.fill(xs, mu, color=colour, alpha=0.12, lw=0)
+        ax.annotate(f"D={route.possibility:.2f}", ((xs[1] + xs[2]) / 2, 1.0), xytext=(0, 3 + 9 * (index % 2)),
+                    textcoords="offset points", ha="center", fontsize=7, color=colour,
+                    gid=f"possibility:{plan.drone.id}:{route.rank}")
+    if plan.crisp is not None:
+        ax.axvline(plan.crisp.crisp_cost, color="#de2d26", ls="--", lw=1.2, gid=f"crisp:{plan.drone.id}",
+                   label=f"crisp cost {plan.crisp.crisp_cost:,.0f} m")
+    ax.set_ylim(0, 1.3)
+    ax.set_yticks([0, 0.5, 1.0])
+    ax.set_title(f"{plan.drone.id}: {plan.drone.origin} → {plan.drone.destination}", fontsize=9,
+                 loc="left")
+    ax.set_xlabel("route cost (m)", fontsize=8)
+    ax.set_ylabel("membership μ", fontsize=8)
+    ax.tick_params(labelsize=7)
+    ax.grid(alpha=0.25)
+    ax.legend(fontsize=6.5, loc="upper right", frameon=False)
+
+
+# --------------------------------------------------------------------------------------------
+# altitude profiles
+
+
+def altitude_profile(network: Any, plan: Any, *, route: str = "dijkstra",
+                     missions: Mapping[str, Any] | None = None, name: str | None = None,
+                     colour: str = ROUTE_COLOURS[0]) -> Figure:
+    """Distance flown against altitude for a drone's chosen route and its alternatives.
+
+    ``missions`` maps a route label (``"dijkstra"``, ``"pareto:2"``, ``"crisp"``) to the mission
+    built from it; a route with a mission is drawn from its items (take-off, street shape points,
+    vertical layer changes, landing), one without from the route itself.
+    """
+    shown = shown_routes(plan, route)
+    figure = _new_figure(8.0, 4.0)
+    ax = figure.add_subplot()
+    _titles(figure, f"Altitude profile: {plan.drone.id}", name)
+    if shown is None:
+        ax.set_axis_off()
+        ax.text(0.5, 0.5, f"no route: {plan.error}", ha="center", va="center", wrap=True)
+        return figure
+    missions = missions or {}
+    marked = False
+    for r, solid in [(shown.chosen, True), *[(a, False) for a in shown.alternatives]]:
+        label = shown.chosen_label if solid else _route_label(r)
+        points = (mission_flight(missions[label]) if label in missions
+                  else _ground_to_ground(route_geometry(network, r.nodes)))
+        distance, altitude = distance_along(points), np.array([p[2] for p in points])
+        ax.plot(distance, altitude, color=colour if solid else _rank_colour(r.rank, len(plan.pareto)),
+                lw=2.2 if solid else 1.2, ls="-" if solid else (0, (4, 2.5)), zorder=3 if solid else 2,
+                gid=f"profile:{plan.drone.id}:{label}",
+                label=f"{label}{' (mission)' if label in missions else ''}: {distance[-1]:,.0f} m")
+        changes = _layer_changes(altitude)
+        if changes:
+            ax.scatter(distance[changes], altitude[changes], marker="^", s=24, color="black", zorder=4,
+                       gid=f"layer-changes:{label}", label=None if marked else "layer change")
+            marked = True
+    for index, layer in enumerate(network.layers):
+        ax.axhline(layer.altitude_m, color=LAYER_COLOURS[index % len(LAYER_COLOURS)], lw=4, zorder=1,
+                   alpha=0.8, gid=f"layer:{layer.name}")
+        ax.annotate(f"{layer.name} {layer.altitude_m:g} m", (1.0, layer.altitude_m), xycoords=("axes fraction",
+                    "data"), xytext=(4, 0), textcoords="offset points", va="center", fontsize=7)
+    top = max(layer.altitude_m for layer in network.layers)
+    ax.set_ylim(0, top * 1.15 + 1)
+    ax.margins(x=0.015)
+    ax.set_xlabel("distance along the route (m)")
+    ax.set_ylabel("altitude above take-off (m)")
+    ax.grid(alpha=0.25)
+    figure.legend(loc="outside right upper", fontsize=7, frameon=False)
+    return figure
+
+
+def _layer_changes(altitude: np.ndarray) -> list[int]:
+    """Indices where a flight in the air starts a vertical move to another altitude."""
+    return [i for i in range(1, len(altitude) - 1)
+            if altitude[i] > 0 and altitude[i + 1] > 0 and altitude[i] != altitude[i + 1]]
+
+
+def _ground_to_ground(points: list[tuple[float, float, float]]) -> list[tuple[float, float, float]]:
+    """A route's airway polyline with the vertical take-off before it and the landing after it."""
+    (lat0, lon0, _), (lat1, lon1, _) = points[0], points[-1]
+    return [(lat0, lon0, 0.0), *points, (lat1, lon1, 0.0)]
+
+
+# --------------------------------------------------------------------------------------------
+# files
+
+
+def safe_file_name(text: Any) -> str:
+    """``text`` with every character outside ``A-Za-z0-9._-`` replaced by ``_`` (drone ids in file names)."""
+    return re.sub(r"[^A-Za-z0-9._-]", "_", str(text)) or "_"
+
+
+def save_figure(figure: Figure, path: str | os.PathLike[str]) -> Path:
+    """Write ``figure`` as PNG to ``path`` atomically (a reader never sees half a file)."""
+    path = Path(path)
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", dpi=DPI)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    handle, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(handle, "wb") as stream:
+            stream.write(buffer.getvalue())
+        os.replace(temporary, path)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def render_all(plans: Sequence[Any], network: Any, out_dir: str | os.PathLike[str], *,
+               no_fly: Iterable[Any] = (), route: str = "dijkstra",
+               missions: Mapping[Any, Mapping[str, Any]] | None = None, name: str | None = None,
+               progress: Callable[[int, int, Path], None] | None = None) -> list[Path]:
+    """Write ``airways.png``, ``uncertainty.png`` and ``profile-<drone>.png`` into ``out_dir``.
+
+    ``missions`` maps a drone id to its route-label → mission mapping (see :func:`altitude_profile`);
+    ``progress(done, total, path)`` is called after each file. Returns the paths written.
+    """
+    out = Path(out_dir)
+    missions = missions or {}
+    colours = _drone_colours(plans)
+    jobs: list[tuple[str, Callable[[], Figure]]] = [
+        ("airways.png", lambda: airway_map(network, plans, no_fly=no_fly, route=route, name=name)),
+        ("uncertainty.png", lambda: uncertainty_figure(plans, name=name)),
+    ]
+    jobs += [(f"profile-{safe_file_name(plan.drone.id)}.png",
+              lambda plan=plan: altitude_profile(network, plan, route=route, name=name,
+                                                 missions=missions.get(plan.drone.id),
+                                                 colour=colours[plan.drone.id]))
+             for plan in plans if plan.error is None]
+    written = []
+    for filename, build in jobs:
+        written.append(save_figure(build(), out / filename))
+        if progress is not None:
+            progress(len(written), len(jobs), written[-1])
+    return written
+
+
+# --------------------------------------------------------------------------------------------
+# `zsp plot`
+
+
+def add_plot_arguments(parser: argparse.ArgumentParser) -> None:
+    """The arguments of ``zsp plot``."""
+    parser.add_argument("scenario", metavar="SCENARIO",
+                        help="a bundled scenario name (see `zsp scenarios`) or a scenario JSON file")
+    parser.add_argument("--out", metavar="DIR", default="zsp-out",
+                        help="directory for the PNG files (default: %(default)s)")
+    parser.add_argument("--route", default="dijkstra", metavar="SPEC",
+                        help="the route drawn as chosen: dijkstra, pareto, pareto:K or crisp "
+                             "(default: %(default)s); the other non-dominated routes are dashed")
+
+
+def run_plot(args: argparse.Namespace) -> int:
+    """``zsp plot``: plan the scenario and write its pictures; prints one line per file."""
+    from rich.progress import Progress
+
+    from planner.planning import plan
+    from planner.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    plans = plan(scenario)
+    with Progress(transient=True) as bar:
+        task = bar.add_task("drawing", total=None)
+        written = render_all(plans, scenario.network, args.out, route=args.route, name=scenario.name,
+                             no_fly=no_fly_areas(scenario), missions=route_missions(scenario, plans, args.route),
+                             progress=lambda done, total, _: bar.update(task, completed=done, total=total))
+    for path in written:
+        print(path)
+    return 0
+
+
+def no_fly_areas(scenario: Any) -> list[Any]:
+    """The shapely no-fly polygons of a scenario loaded from a file (its ``no_fly`` field, re-read).
+
+    :class:`~planner.scenario.Scenario` keeps only the closures the areas cause, not the areas, so
+    the field is read again from the scenario file; a scenario given as a dict has none to draw.
+    """
+    from planner.areas import read_areas
+
+    source = Path(scenario.source)
+    if not source.is_file():
+        return []
+    value = json.loads(source.read_text(encoding="utf-8")).get("no_fly")
+    if value is None:
+        return []
+    areas = read_areas(value if isinstance(value, dict) else source.parent / value)
+    return [polygon for area in areas for polygon in getattr(area.shape, "geoms", [area.shape])]
+
+
+def route_missions(scenario: Any, plans: Sequence[Any], spec: str = "dijkstra",
+                   flavours: Mapping[Any, str] | None = None) -> dict[Any, dict[str, Any]]:
+    """Each drone's missions for its chosen and alternative routes, for the altitude profiles.
+
+    ``flavours`` overrides a drone's scenario flavour by drone id. :mod:`missions` sits to the right
+    of :mod:`planner` (it imports the planner), so it is imported here, at call time only.
+    """
+    from missions.build import route_to_mission
+
+    missions: dict[Any, dict[str, Any]] = {}
+    for plan in plans:
+        shown = shown_routes(plan, spec)
+        if shown is None:
+            continue
+        flavour = (flavours or {}).get(plan.drone.id, plan.drone.flavour)
+        routes = {shown.chosen_label: shown.chosen, **{_route_label(r): r for r in shown.alternatives}}
+        missions[plan.drone.id] = {
+            label: route_to_mission(scenario.network, r, flavour=flavour, settings=scenario.mission,
+                                    drone=plan.drone)
+            for label, r in routes.items()}
+    return missions
