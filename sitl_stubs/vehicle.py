@@ -24,7 +24,7 @@ from typing import Callable
 from gateway.messages import (Address, MissionAck, MissionClearAll, MissionCount, MissionCurrent,
                               MissionItemFloat, MissionItemInt, MissionRequest, MissionRequestInt,
                               MissionRequestList, MissionResult, MissionSetCurrent, StatusText)
-from missions.items import GLOBAL_FRAMES, Command, Frame, Home, MissionItem, MissionType
+from missions.items import GLOBAL_FRAMES, Frame, Home, MissionItem, MissionType, home_item
 from sitl_stubs.behaviours import Behaviour, Download, LateItem, OutOfSequence
 from sitl_stubs.faults import NO_FAULTS, FaultScript
 
@@ -83,12 +83,6 @@ def plan_id(items: tuple[MissionItem, ...]) -> int:
         crc = zlib.crc32(struct.pack("<BHB4fiif", item.frame, item.command, item.autocontinue,
                                      *item.params, item.x, item.y, item.z), crc)
     return crc
-
-
-def home_item(home: Home, *, current: int = 0) -> MissionItem:
-    """Item 0 as ArduPilot reports it: the home position, ``MAV_FRAME_GLOBAL``, AMSL altitude."""
-    return MissionItem(seq=0, frame=Frame.GLOBAL, command=Command.NAV_WAYPOINT, current=current,
-                       x=int(round(home.lat * 1e7)), y=int(round(home.lon * 1e7)), z=float(home.alt))
 
 
 @dataclass
@@ -237,7 +231,7 @@ class Vehicle:
         """Store a plan (home goes in as item 0 where the autopilot keeps it there)."""
         if mission_type is MissionType.MISSION and self.behaviour.home_is_item0:
             current = items[0].current if items else 0
-            items = [home_item(self.home, current=current), *items[1:]]
+            items = [replace(home_item(self.home), current=current), *items[1:]]
         self._plans[mission_type] = tuple(items)
         self._ids[mission_type] = plan_id(self._plans[mission_type])
 

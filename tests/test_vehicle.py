@@ -1,0 +1,519 @@
+"""The sans-IO vehicle mission service, driven message by message with a fake clock."""
+
+from __future__ import annotations
+
+import math
+import struct
+import zlib
+from dataclasses import replace
+
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from gateway.messages import (Address, MissionAck, MissionClearAll, MissionCount, MissionCurrent,
+                              MissionItemFloat, MissionItemInt, MissionRequest, MissionRequestInt,
+                              MissionRequestList, MissionResult, MissionSetCurrent, StatusText)
+from missions.items import Frame, Home, MissionItem, MissionType, home_item
+from sitl_stubs.behaviours import ARDUPILOT, PX4, behaviour_for
+from sitl_stubs.errors import SimInputError
+from sitl_stubs.faults import FaultScript
+from sitl_stubs.vehicle import MOVES, Outcome, State, Transfer, Vehicle, plan_id
+
+GCS = Address(255, 190)
+OTHER = Address(254, 190)
+HOME = Home(47.397742, 8.545594, 488.0)
+BOTH = pytest.mark.parametrize("behaviour", [ARDUPILOT, PX4], ids=["ardupilot", "px4"])
+
+
+def wp(seq: int, *, lat: float = 47.3977, lon: float = 8.5456, alt: float = 10.0, frame: int = 6,
+       command: int = 16, mission_type: int = 0, current: int | None = None) -> MissionItem:
+    return MissionItem(seq=seq, frame=frame, command=command,
+                       current=int(seq == 0) if current is None else current,
+                       x=int(round((lat + seq * 1e-4) * 1e7)), y=int(round(lon * 1e7)), z=alt,
+                       mission_type=mission_type)
+
+
+def plan(n: int, mission_type: int = 0, alt: float = 10.0) -> list[MissionItem]:
+    command = {0: 16, 1: 5001, 2: 5100}[mission_type]
+    return [wp(i, command=command, mission_type=mission_type, alt=alt,
+               current=int(i == 0 and mission_type == 0)) for i in range(n)]
+
+
+def of(messages, cls):
+    return [m for m in messages if isinstance(m, cls)]
+
+
+def upload(vehicle: Vehicle, items, *, now: float = 0.0, source: Address = GCS, mission_type: int = 0):
+    """Drive a whole upload in order, up to the vehicle's ack; returns every message the vehicle sent."""
+    sent = vehicle.receive(MissionCount(1, 1, len(items), mission_type), source, now)
+    for item in items:
+        if of(sent, MissionAck) or not vehicle.alive:
+            break
+        sent += vehicle.receive(MissionItemInt(1, 1, item), source, now)
+    return sent
+
+
+def request_type(behaviour):
+    return MissionRequestInt if behaviour.request_int else MissionRequest
+
+
+# --- upload --------------------------------------------------------------------------------------------
+
+def test_px4_upload_is_acked_with_the_crc32_plan_id_and_stored_as_sent():
+    vehicle = Vehicle(PX4)
+    items = plan(4)
+    sent = upload(vehicle, items)
+    requests = of(sent, MissionRequestInt)
+    assert [r.seq for r in requests] == [0, 1, 2, 3]
+    assert all((r.target_system, r.target_component) == GCS for r in requests)
+    ack = of(sent, MissionAck)[-1]
+    assert ack.type == MissionResult.ACCEPTED and ack.opaque_id == plan_id(tuple(items)) != 0
+    assert vehicle.stored() == tuple(items)
+    current = vehicle.mission_current()
+    assert (current.total, current.mission_id, current.mission_state) == (4, ack.opaque_id, 2)
+    assert vehicle.history[-1].outcome is Outcome.ACCEPTED
+
+
+def test_ardupilot_asks_with_legacy_requests_overwrites_home_and_sends_no_plan_id():
+    vehicle = Vehicle(ARDUPILOT, home=HOME)
+    items = plan(3)
+    sent = upload(vehicle, items)
+    assert [r.seq for r in of(sent, MissionRequest)] == [0, 1, 2] and not of(sent, MissionRequestInt)
+    assert of(sent, MissionAck)[-1] == MissionAck(255, 190, MissionResult.ACCEPTED, 0, 0)
+    assert StatusText(6, "Flight plan received") in sent
+    stored = vehicle.stored()
+    assert stored[0] == replace(home_item(HOME), current=1)
+    assert stored[1:] == tuple(items[1:])
+    assert vehicle.mission_current().total == 2  # home is not counted
+
+
+def test_ardupilot_request_int_option():
+    vehicle = Vehicle(replace(ARDUPILOT, request_int=True))
+    sent = upload(vehicle, plan(2))
+    assert [r.seq for r in of(sent, MissionRequestInt)] == [0, 1] and not of(sent, MissionRequest)
+
+
+def test_legacy_float_items_are_accepted():
+    vehicle = Vehicle(PX4)
+    items = plan(2)
+    vehicle.receive(MissionCount(1, 1, 2), GCS, 0.0)
+    for item in items:
+        sent = vehicle.receive(MissionItemFloat(1, 1, item), GCS, 0.0)
+    assert of(sent, MissionAck)[0].type == MissionResult.ACCEPTED
+    assert vehicle.stored() == tuple(items)
+
+
+def test_count_zero_clears_the_plan():
+    vehicle = Vehicle(PX4)
+    upload(vehicle, plan(3))
+    sent = vehicle.receive(MissionCount(1, 1, 0), GCS, 1.0)
+    assert sent == [MissionAck(255, 190, MissionResult.ACCEPTED, 0, 0)]
+    assert vehicle.stored() == () and vehicle.mission_current().total == 0xFFFF
+
+
+@BOTH
+@pytest.mark.parametrize("mission_type", [MissionType.FENCE, MissionType.RALLY])
+def test_fence_and_rally_are_stored_separately(behaviour, mission_type):
+    vehicle = Vehicle(behaviour)
+    upload(vehicle, plan(2))
+    fence = plan(3, mission_type)
+    sent = upload(vehicle, fence, mission_type=mission_type)
+    ack = of(sent, MissionAck)[-1]
+    assert (ack.type, ack.mission_type) == (MissionResult.ACCEPTED, mission_type)
+    assert vehicle.stored(mission_type) == tuple(fence)
+    assert len(vehicle.stored(MissionType.MISSION)) == 2
+
+
+# --- out of sequence, re-requests and timeouts ------------------------------------------------------------
+
+def test_ardupilot_nacks_an_unexpected_item_with_invalid_sequence_and_keeps_receiving():
+    vehicle = Vehicle(ARDUPILOT)
+    items = plan(3)
+    vehicle.receive(MissionCount(1, 1, 3), GCS, 0.0)
+    assert vehicle.receive(MissionItemInt(1, 1, items[1]), GCS, 0.1) == [
+        MissionAck(255, 190, MissionResult.INVALID_SEQUENCE, 0)]
+    assert vehicle.state is State.RECEIVING
+    assert vehicle.receive(MissionItemInt(1, 1, items[0]), GCS, 0.2) == [MissionRequest(255, 190, 1, 0)]
+
+
+def test_px4_drops_an_unexpected_item_and_re_requests_after_250_ms():
+    vehicle = Vehicle(PX4)
+    items = plan(3)
+    vehicle.receive(MissionCount(1, 1, 3), GCS, 0.0)
+    assert vehicle.receive(MissionItemInt(1, 1, items[2]), GCS, 0.01) == []
+    assert vehicle.next_deadline() == pytest.approx(PX4.rerequest_s)
+    assert vehicle.on_timeout(0.2) == []
+    assert vehicle.on_timeout(0.26) == [MissionRequestInt(255, 190, 0, 0)]
+    assert vehicle.next_deadline() == pytest.approx(0.26 + 0.25)
+
+
+@BOTH
+def test_rerequest_period_comes_from_the_behaviour(behaviour):
+    vehicle = Vehicle(behaviour)
+    vehicle.receive(MissionCount(1, 1, 2), GCS, 0.0)
+    period = behaviour.rerequest_s
+    assert vehicle.on_timeout(period * 0.9) == []
+    assert vehicle.on_timeout(period * 1.1) == [request_type(behaviour)(255, 190, 0, 0)]
+
+
+def test_ardupilot_cancels_an_upload_after_8_s_of_silence_and_keeps_the_partial_mix():
+    vehicle = Vehicle(ARDUPILOT, home=HOME)
+    old = plan(4, alt=50.0)
+    upload(vehicle, old)
+    new = plan(4, alt=20.0)
+    vehicle.receive(MissionCount(1, 1, 4), GCS, 100.0)
+    vehicle.receive(MissionItemInt(1, 1, new[0]), GCS, 100.0)
+    vehicle.receive(MissionItemInt(1, 1, new[1]), GCS, 100.0)
+    resent = [m for t in (101.1, 102.2, 103.3) for m in vehicle.on_timeout(t)]
+    assert resent == [MissionRequest(255, 190, 2, 0)] * 3
+    assert vehicle.on_timeout(100.0 + 8.0 * 0.99) == [MissionRequest(255, 190, 2, 0)]  # still asking
+    assert vehicle.state is State.RECEIVING
+    sent = vehicle.on_timeout(100.0 + 8.0 * 1.01)
+    assert MissionAck(255, 190, MissionResult.OPERATION_CANCELLED, 0) in sent
+    assert StatusText(2, "Mission upload timeout") in sent
+    assert vehicle.state is State.IDLE and vehicle.next_deadline() is None
+    assert vehicle.history[-1].outcome is Outcome.TIMED_OUT
+    # not atomic: home, the new item 1, then the old items 2 and 3
+    assert vehicle.stored()[1:] == (new[1], old[2], old[3])
+
+
+def test_px4_drops_a_silent_upload_after_5_s_without_an_ack_and_keeps_the_old_plan():
+    vehicle = Vehicle(PX4)
+    old = plan(3, alt=50.0)
+    upload(vehicle, old)
+    vehicle.receive(MissionCount(1, 1, 3), GCS, 10.0)
+    vehicle.receive(MissionItemInt(1, 1, plan(3)[0]), GCS, 10.0)
+    t, sent = 10.0, []
+    while vehicle.state is State.RECEIVING:
+        t = vehicle.next_deadline()
+        sent += vehicle.on_timeout(t)
+    assert t == pytest.approx(15.0)
+    assert of(sent, MissionAck) == [] and StatusText(2, "Operation timeout") in sent
+    assert len(of(sent, MissionRequestInt)) == pytest.approx(5 / 0.25, abs=1)
+    assert vehicle.stored() == tuple(old)
+
+
+# --- competing uploaders, restarts, duplicates ------------------------------------------------------------
+
+@pytest.mark.parametrize("behaviour, code", [(ARDUPILOT, MissionResult.DENIED), (PX4, MissionResult.ERROR)],
+                         ids=["ardupilot", "px4"])
+def test_a_second_uploader_is_refused(behaviour, code):
+    vehicle = Vehicle(behaviour)
+    vehicle.receive(MissionCount(1, 1, 3), GCS, 0.0)
+    assert vehicle.receive(MissionCount(1, 1, 2), OTHER, 0.1) == [MissionAck(254, 190, code, 0)]
+    assert vehicle.state is State.RECEIVING
+
+
+def test_ardupilot_lets_the_same_uploader_restart():
+    vehicle = Vehicle(ARDUPILOT)
+    items = plan(3)
+    vehicle.receive(MissionCount(1, 1, 3), GCS, 0.0)
+    vehicle.receive(MissionItemInt(1, 1, items[0]), GCS, 0.0)
+    assert vehicle.receive(MissionCount(1, 1, 2), GCS, 0.1) == [MissionRequest(255, 190, 0, 0)]
+    assert vehicle.history[-1].outcome is Outcome.CANCELLED
+
+
+def test_px4_repeats_its_first_request_for_a_repeated_count_but_refuses_one_mid_upload():
+    vehicle = Vehicle(PX4)
+    items = plan(3)
+    vehicle.receive(MissionCount(1, 1, 3), GCS, 0.0)
+    assert vehicle.receive(MissionCount(1, 1, 3), GCS, 0.05) == [MissionRequestInt(255, 190, 0, 0)]
+    vehicle.receive(MissionItemInt(1, 1, items[0]), GCS, 0.1)
+    assert of(vehicle.receive(MissionCount(1, 1, 3), GCS, 0.2), MissionAck) == [
+        MissionAck(255, 190, MissionResult.ERROR, 0)]
+    assert vehicle.state is State.RECEIVING
+
+
+def test_px4_re_acks_a_duplicate_last_item_and_ardupilot_ignores_it():
+    px4, ardupilot = Vehicle(PX4), Vehicle(ARDUPILOT)
+    items = plan(3)
+    ack = of(upload(px4, items), MissionAck)[-1]
+    upload(ardupilot, items)
+    assert px4.receive(MissionItemInt(1, 1, items[-1]), GCS, 1.0) == [ack]
+    assert ardupilot.receive(MissionItemInt(1, 1, items[-1]), GCS, 1.0) == []
+    # an item of no upload at all is an error on PX4
+    assert of(px4.receive(MissionItemInt(1, 1, items[0]), GCS, 1.0), MissionAck) == [
+        MissionAck(255, 190, MissionResult.ERROR, 0)]
+
+
+def test_px4_honours_a_cancel_and_ardupilot_does_not():
+    for behaviour, expected in ((PX4, State.IDLE), (ARDUPILOT, State.RECEIVING)):
+        vehicle = Vehicle(behaviour)
+        vehicle.receive(MissionCount(1, 1, 3), GCS, 0.0)
+        vehicle.receive(MissionAck(1, 1, MissionResult.OPERATION_CANCELLED, 0), GCS, 0.1)
+        assert vehicle.state is expected, behaviour.name
+
+
+def test_items_from_someone_else_are_refused_by_ardupilot_and_ignored_by_px4():
+    items = plan(2)
+    ardupilot, px4 = Vehicle(ARDUPILOT), Vehicle(PX4)
+    for vehicle in (ardupilot, px4):
+        vehicle.receive(MissionCount(1, 1, 2), GCS, 0.0)
+    assert ardupilot.receive(MissionItemInt(1, 1, items[0]), OTHER, 0.1) == [
+        MissionAck(254, 190, MissionResult.DENIED, 0)]
+    assert of(px4.receive(MissionItemInt(1, 1, items[0]), OTHER, 0.1), MissionAck) == []
+    assert ardupilot.state is px4.state is State.RECEIVING
+
+
+# --- atomic vs not --------------------------------------------------------------------------------------
+
+def test_a_failed_upload_leaves_px4_unchanged_and_ardupilot_half_written():
+    old, new = plan(4, alt=50.0), plan(4, alt=20.0)
+    new[2] = replace(new[2], x=91 * 10**7)  # latitude out of range
+    for behaviour in (PX4, ARDUPILOT):
+        vehicle = Vehicle(behaviour, home=HOME)
+        upload(vehicle, old)
+        before = vehicle.stored()
+        sent = upload(vehicle, new)
+        assert of(sent, MissionAck)[-1].type == MissionResult.INVALID_PARAM5_X
+        if behaviour is PX4:
+            assert vehicle.stored() == before
+        else:
+            assert vehicle.stored()[1:] == (new[1], old[2], old[3])
+        assert vehicle.history[-1].outcome is Outcome.REJECTED
+
+
+def test_ardupilot_fence_is_atomic():
+    vehicle = Vehicle(ARDUPILOT)
+    old = plan(3, MissionType.FENCE)
+    upload(vehicle, old, mission_type=1)
+    vehicle.receive(MissionCount(1, 1, 3, 1), GCS, 1.0)
+    vehicle.receive(MissionItemInt(1, 1, replace(old[0], z=99.0)), GCS, 1.0)
+    assert vehicle.stored(MissionType.FENCE) == tuple(old)
+
+
+# --- validation -----------------------------------------------------------------------------------------
+
+def _bad(field: str):
+    item = wp(1, current=0)
+    return {
+        "lat": replace(item, x=900_000_001),
+        "lon": replace(item, y=-1_800_000_001),
+        "nan-alt": replace(item, z=math.nan),
+        "command": replace(item, command=9999),
+        "frame": replace(item, frame=1),  # MAV_FRAME_LOCAL_NED
+    }[field]
+
+
+@BOTH
+@pytest.mark.parametrize("field, code", [
+    ("lat", MissionResult.INVALID_PARAM5_X), ("lon", MissionResult.INVALID_PARAM6_Y),
+    ("nan-alt", MissionResult.INVALID_PARAM7), ("command", MissionResult.UNSUPPORTED),
+    ("frame", MissionResult.UNSUPPORTED_FRAME),
+])
+def test_invalid_items_get_the_autopilots_nack(behaviour, field, code):
+    vehicle = Vehicle(behaviour)
+    sent = upload(vehicle, [wp(0), _bad(field), wp(2, current=0)])
+    assert of(sent, MissionAck) == [MissionAck(255, 190, code, 0)]
+    assert vehicle.state is State.IDLE
+
+
+@BOTH
+@pytest.mark.parametrize("mission_type", [MissionType.MISSION, MissionType.FENCE, MissionType.RALLY])
+def test_more_items_than_capacity_is_no_space(behaviour, mission_type):
+    vehicle = Vehicle(behaviour)
+    capacity = behaviour.capacity[mission_type]
+    sent = vehicle.receive(MissionCount(1, 1, capacity + 1, mission_type), GCS, 0.0)
+    assert of(sent, MissionAck) == [MissionAck(255, 190, MissionResult.NO_SPACE, mission_type)]
+    assert of(sent, StatusText)[0].text == f"Only {capacity} items are supported"
+    assert of(vehicle.receive(MissionCount(1, 1, capacity, mission_type), GCS, 0.0), request_type(behaviour))
+
+
+def test_px4_specific_frame_rules():
+    terrain = wp(0, frame=Frame.GLOBAL_TERRAIN_ALT_INT)
+    rtl_global = MissionItem(seq=0, frame=6, command=20, current=1)
+    rtl_mission = MissionItem(seq=0, frame=2, command=20, current=1)
+    waypoint_mission_frame = MissionItem(seq=0, frame=2, command=16, current=1)
+    for item, px4_code in ((terrain, MissionResult.UNSUPPORTED_FRAME), (rtl_global, MissionResult.UNSUPPORTED),
+                           (rtl_mission, MissionResult.ACCEPTED),
+                           (waypoint_mission_frame, MissionResult.UNSUPPORTED)):
+        assert of(upload(Vehicle(PX4), [item]), MissionAck)[0].type == px4_code, item
+        assert of(upload(Vehicle(ARDUPILOT), [item]), MissionAck)[0].type == MissionResult.ACCEPTED, item
+
+
+# --- download ---------------------------------------------------------------------------------------------
+
+def test_px4_download_is_a_session_with_the_plan_id_in_the_count():
+    vehicle = Vehicle(PX4)
+    items = plan(3)
+    ack = of(upload(vehicle, items), MissionAck)[-1]
+    assert vehicle.receive(MissionRequestList(1, 1), GCS, 1.0) == [MissionCount(255, 190, 3, 0, ack.opaque_id)]
+    assert vehicle.state is State.SENDING
+    got = [vehicle.receive(MissionRequestInt(1, 1, s), GCS, 1.0)[0] for s in (0, 1, 1, 2)]
+    assert [m.item for m in got] == [items[0], items[1], items[1], items[2]]
+    assert vehicle.receive(MissionAck(1, 1, 0), GCS, 1.1) == []
+    assert vehicle.state is State.IDLE and vehicle.history[-1].kind is Transfer.DOWNLOAD
+    assert vehicle.history[-1].outcome is Outcome.ACCEPTED
+    # outside a session PX4 ignores item requests
+    assert vehicle.receive(MissionRequestInt(1, 1, 0), GCS, 2.0) == []
+
+
+def test_px4_download_aborts_on_a_skipped_request_and_times_out():
+    vehicle = Vehicle(PX4)
+    upload(vehicle, plan(3))
+    vehicle.receive(MissionRequestList(1, 1), GCS, 1.0)
+    assert of(vehicle.receive(MissionRequestInt(1, 1, 2), GCS, 1.0), MissionAck)[0].type == MissionResult.ERROR
+    assert vehicle.state is State.IDLE
+    vehicle.receive(MissionRequestList(1, 1), GCS, 2.0)
+    assert vehicle.next_deadline() == pytest.approx(2.0 + PX4.transfer_timeout_s)
+    vehicle.on_timeout(2.0 + PX4.transfer_timeout_s)
+    assert vehicle.state is State.IDLE and vehicle.history[-1].outcome is Outcome.TIMED_OUT
+
+
+def test_ardupilot_serves_any_item_and_answers_a_legacy_request_with_a_float_item():
+    vehicle = Vehicle(ARDUPILOT, home=HOME)
+    items = plan(3)
+    upload(vehicle, items)
+    assert vehicle.receive(MissionRequestList(1, 1), GCS, 1.0) == [MissionCount(255, 190, 3, 0, 0)]
+    assert vehicle.state is State.IDLE
+    assert vehicle.receive(MissionRequestInt(1, 1, 2), GCS, 1.0) == [MissionItemInt(255, 190, items[2])]
+    assert vehicle.receive(MissionRequest(1, 1, 0), GCS, 1.0) == [
+        MissionItemFloat(255, 190, replace(home_item(HOME), current=1))]
+    sent = vehicle.receive(MissionRequestInt(1, 1, 3), GCS, 1.0)
+    assert sent == [MissionCount(255, 190, 3, 0, 0), MissionAck(255, 190, MissionResult.ERROR, 0)]
+
+
+def test_an_empty_ardupilot_mission_still_holds_home():
+    vehicle = Vehicle(ARDUPILOT, home=HOME)
+    assert vehicle.stored() == (home_item(HOME),)
+    assert vehicle.receive(MissionRequestList(1, 1), GCS, 0.0)[0].count == 1
+    assert vehicle.mission_current().total == 0xFFFF
+
+
+@pytest.mark.parametrize("behaviour, expected", [(ARDUPILOT, [MissionAck(255, 190, MissionResult.DENIED, 0)]),
+                                                 (PX4, [])], ids=["ardupilot", "px4"])
+def test_download_during_an_upload(behaviour, expected):
+    vehicle = Vehicle(behaviour)
+    vehicle.receive(MissionCount(1, 1, 2), GCS, 0.0)
+    assert of(vehicle.receive(MissionRequestList(1, 1), OTHER, 0.1), MissionAck) == [
+        replace(m, target_system=254) for m in expected]
+
+
+# --- clear, set current ---------------------------------------------------------------------------------
+
+@BOTH
+def test_clear_all_types(behaviour):
+    vehicle = Vehicle(behaviour)
+    upload(vehicle, plan(2))
+    upload(vehicle, plan(3, 1), mission_type=1)
+    assert vehicle.receive(MissionClearAll(1, 1, 1), GCS, 1.0) == [MissionAck(255, 190, 0, 1)]
+    assert vehicle.stored(MissionType.FENCE) == () and vehicle.stored(MissionType.MISSION)
+    assert vehicle.receive(MissionClearAll(1, 1, 255), GCS, 1.0) == [MissionAck(255, 190, 0, 255)]
+    assert len(vehicle.stored()) == (1 if behaviour.home_is_item0 else 0)
+    assert vehicle.plan_id() == 0
+
+
+@pytest.mark.parametrize("behaviour, expected", [(ARDUPILOT, [MissionAck(255, 190, MissionResult.ERROR, 0)]),
+                                                 (PX4, [])], ids=["ardupilot", "px4"])
+def test_clear_during_an_upload(behaviour, expected):
+    vehicle = Vehicle(behaviour)
+    vehicle.receive(MissionCount(1, 1, 2), GCS, 0.0)
+    assert of(vehicle.receive(MissionClearAll(1, 1, 0), GCS, 0.1), MissionAck) == expected
+
+
+@BOTH
+def test_set_current(behaviour):
+    vehicle = Vehicle(behaviour)
+    upload(vehicle, plan(4))
+    sent = vehicle.receive(MissionSetCurrent(1, 1, 2), GCS, 1.0)
+    assert of(sent, MissionCurrent)[0].seq == 2 and vehicle.current_seq == 2
+    assert [i.current for i in vehicle.stored()] == [0, 0, 1, 0]
+    assert of(vehicle.receive(MissionSetCurrent(1, 1, 9), GCS, 1.0), StatusText)
+    assert vehicle.current_seq == 2
+
+
+# --- on-board faults --------------------------------------------------------------------------------------
+
+def test_scripted_nack_on_item_k_once():
+    vehicle = Vehicle(PX4, faults=FaultScript(nack_item=(2, MissionResult.INVALID_PARAM4)))
+    first = upload(vehicle, plan(4))
+    assert of(first, MissionAck) == [MissionAck(255, 190, MissionResult.INVALID_PARAM4, 0)]
+    assert of(first, MissionRequestInt)[-1].seq == 2
+    assert of(upload(vehicle, plan(4)), MissionAck)[-1].type == MissionResult.ACCEPTED
+
+
+def test_scripted_nack_every_time():
+    vehicle = Vehicle(PX4, faults=FaultScript(nack_item=(0, MissionResult.DENIED), nack_count=None))
+    for _ in range(3):
+        assert of(upload(vehicle, plan(2)), MissionAck)[0].type == MissionResult.DENIED
+
+
+@pytest.mark.parametrize("empty", [False, True])
+def test_crash_after_item_k_goes_silent_then_comes_back(empty):
+    faults = FaultScript(crash_after_item=1, crash_for_s=3.0, come_back_empty=empty)
+    vehicle = Vehicle(PX4, faults=faults)
+    old = plan(1, alt=50.0)  # one item: the crash waits for item 1 of a later upload
+    upload(vehicle, old)
+    sent = upload(vehicle, plan(3), now=10.0)
+    assert [m.seq for m in of(sent, MissionRequestInt)] == [0, 1]  # nothing after item 1 arrived
+    assert not vehicle.alive and vehicle.state is State.CRASHED
+    assert vehicle.receive(MissionRequestList(1, 1), GCS, 11.0) == []
+    assert vehicle.next_deadline() == pytest.approx(13.0)
+    vehicle.on_timeout(13.0)
+    assert vehicle.alive and vehicle.state is State.IDLE
+    assert vehicle.stored() == (() if empty else tuple(old))
+    assert of(upload(vehicle, plan(3), now=14.0), MissionAck)[-1].type == MissionResult.ACCEPTED
+
+
+def test_crash_for_good():
+    vehicle = Vehicle(PX4, faults=FaultScript(crash_after_item=0))
+    upload(vehicle, plan(2))
+    assert vehicle.state is State.CRASHED and vehicle.next_deadline() is None
+
+
+# --- plan ids, addressing, tables ---------------------------------------------------------------------------
+
+def test_plan_id_is_the_chained_crc32_of_the_items():
+    items = tuple(plan(2))
+    crc = 0
+    for i in items:
+        crc = zlib.crc32(struct.pack("<BHB4fiif", i.frame, i.command, i.autocontinue, *i.params, i.x, i.y, i.z),
+                         crc)
+    assert plan_id(items) == crc and plan_id(()) == 0
+
+
+_ITEM = st.builds(
+    MissionItem, seq=st.just(0), frame=st.sampled_from([0, 2, 3, 5, 6]), command=st.integers(0, 65535),
+    autocontinue=st.integers(0, 1), param1=st.floats(-1e6, 1e6, width=32), x=st.integers(-2**31, 2**31 - 1),
+    y=st.integers(-2**31, 2**31 - 1), z=st.floats(-1e4, 1e4, width=32))
+
+
+@given(_ITEM, st.sampled_from(["frame", "command", "param1", "x", "y", "z"]), st.integers(1, 2**16 - 1))
+def test_plan_id_changes_with_any_single_field(item, name, delta):
+    """CRC32 detects every error burst of up to 32 bits, so changing one field always changes the id."""
+    value = getattr(item, name)
+    if name == "frame":
+        changed = (value + 1) % 256
+    elif name == "command":
+        changed = (value + delta) % 65536
+    elif name in ("x", "y"):
+        changed = value + delta if value + delta < 2**31 else value - delta
+    else:
+        changed = float(struct.unpack("<f", struct.pack("<f", value + 1.0))[0])
+        if changed == value:
+            return
+    assert plan_id((replace(item, **{name: changed}),)) != plan_id((item,))
+
+
+def test_addressing_accepts_own_ids_broadcast_and_the_mission_planner_component():
+    vehicle = Vehicle(PX4, system_id=7, component_id=1)
+    assert vehicle.addressed_to_me(7, 1) and vehicle.addressed_to_me(0, 0) and vehicle.addressed_to_me(7, 190)
+    assert not vehicle.addressed_to_me(8, 1) and not vehicle.addressed_to_me(7, 2)
+
+
+def test_moves_table_names_only_real_states_and_messages():
+    for (state, message_type), handler in MOVES.items():
+        assert isinstance(state, State) and callable(handler)
+        assert message_type.__module__ == "gateway.messages"
+    assert (State.CRASHED, MissionCount) not in MOVES
+
+
+def test_behaviour_lookup_and_validation():
+    assert behaviour_for("ArduPilot") is ARDUPILOT and behaviour_for("px4") is PX4
+    with pytest.raises(SimInputError, match="flavour: 'inav'"):
+        behaviour_for("inav")
+    with pytest.raises(SimInputError, match="rerequest_s: 0"):
+        replace(PX4, rerequest_s=0)
+    with pytest.raises(SimInputError, match=r"capacity\[MISSION\]: 70000"):
+        replace(PX4, capacity={**PX4.capacity, MissionType.MISSION: 70000})
