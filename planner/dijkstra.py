@@ -57,7 +57,7 @@ def shortest_routes(network, source, targets, weight: Weight, *, kind: str) -> d
         i = int(negative[0])
         what = "GMIR" if kind == "dijkstra" else "modal value"
         raise RoutingError(f"arc {arrays.nodes[arrays.tails[i]]!r}->{arrays.nodes[arrays.heads[i]]!r} "
-                           f"has a negative {what} {values[i]!r}")
+                           f"has a negative {what} {float(values[i])!r}")
     key = ("matrix", weight, kind)
     cache = network._cache if isinstance(weight, str) else {}
     if key not in cache:

@@ -127,7 +127,7 @@ def _search_arrays(network, arrays: ArcArrays, weight: Weight) -> _SearchArrays:
         if negative.size:
             i = int(negative[0])
             raise RoutingError(f"arc {arrays.nodes[arrays.tails[i]]!r}->{arrays.nodes[arrays.heads[i]]!r} has "
-                               f"a negative lower bound {objectives[i, 0]!r} (m - alpha < 0)")
+                               f"a negative lower bound {float(objectives[i, 0])!r} (m - alpha < 0)")
         adjacency = [[] for _ in range(arrays.n)]
         for tail, head, row in zip(arrays.tails.tolist(), arrays.heads.tolist(), objectives.tolist()):
             adjacency[tail].append((head, tuple(row)))

@@ -1,0 +1,177 @@
+"""Planner benchmark: GMIR Dijkstra vs bare scipy and networkx; exact Pareto vs the paper's baseline.
+
+Run serially (``python bench/planner.py``); the last line of output is one JSON object.
+
+1. GMIR Dijkstra, one-to-all, on a 3-layer city-like grid of ``--dijkstra-k`` squared intersections
+   per layer (default 317: 301,467 nodes, about 1.2M arcs): the planner's kernel (scipy search plus
+   the deterministic tie-break check) against a bare ``scipy.sparse.csgraph.dijkstra`` call on the
+   same CSR weights and against ``networkx.single_source_dijkstra`` on a float-weighted DiGraph.
+2. Exact Pareto sets on 3-layer k x k grids (streets both ways, m ~ U(80, 150) m per street segment
+   shared by both directions and all layers, alpha = m U(0, 0.3) and beta = m U(0, 0.6) per directed
+   arc and layer, connectors (30, 5, 10) at intersections whose two grid indices are both even),
+   20 origin-destination pairs on layer 1 with fixed seeds. k = 30: ours against the plain
+   label-correcting algorithm (bench/label_correcting.py) on the first ``--baseline-pairs`` pairs,
+   with identical cost sets required; k = 58: times and set sizes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import networkx as nx
+import numpy as np
+from scipy.sparse import csgraph
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from bench.label_correcting import label_correcting_costs  # noqa: E402
+from planner._arrays import arc_arrays, shortest_path_tree  # noqa: E402
+from planner.fuzzy import Triangular  # noqa: E402
+from planner.network import Connector, Layer, RandomSpreads, build_airway_network  # noqa: E402
+from planner.pareto import pareto_routes  # noqa: E402
+
+LAYERS = (Layer("L1", 30.0), Layer("L2", 60.0), Layer("L3", 90.0))
+CONNECTOR_COST = Triangular(30, 5, 10)
+
+
+def grid_network(k: int, seed: int = 0):
+    """The benchmark's 3-layer k x k street grid (ground ids ``row * k + col``)."""
+    rng = np.random.default_rng(seed)
+    ground = nx.DiGraph()
+    for row in range(k):
+        for col in range(k):
+            ground.add_node(row * k + col, lat=52.2 + row * 0.0009, lon=21.0 + col * 0.0015)
+    segments = [(r * k + c, r * k + c + 1) for r in range(k) for c in range(k - 1)]
+    segments += [(r * k + c, (r + 1) * k + c) for r in range(k - 1) for c in range(k)]
+    lengths = rng.uniform(80.0, 150.0, size=len(segments)).tolist()
+    for (u, v), length in zip(segments, lengths):
+        for a, b in ((u, v), (v, u)):
+            ends = ((ground.nodes[a]["lat"], ground.nodes[a]["lon"]), (ground.nodes[b]["lat"], ground.nodes[b]["lon"]))
+            ground.add_edge(a, b, length_m=length, geometry=ends)
+    connectors = [Connector(r * k + c, low.name, high.name, CONNECTOR_COST)
+                  for r in range(0, k, 2) for c in range(0, k, 2) for low, high in zip(LAYERS, LAYERS[1:])]
+    return build_airway_network(ground, LAYERS, connectors=connectors,
+                                uncertainty=RandomSpreads(seed=seed + 1, alpha=(0.0, 0.3), beta=(0.0, 0.6)))
+
+
+def _best_of(repeats: int, function) -> float:
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        function()
+        times.append(time.perf_counter() - start)
+    return min(times)
+
+
+def bench_dijkstra(k: int, repeats: int) -> dict:
+    start = time.perf_counter()
+    network = grid_network(k, seed=11)
+    build_s = time.perf_counter() - start
+    start = time.perf_counter()
+    arrays = arc_arrays(network)
+    weights = arrays.gmir()
+    matrix = arrays.matrix(weights)
+    arrays_s = time.perf_counter() - start
+    source = arrays.index[("L1", (k // 2) * k + k // 2)]
+    ours = _best_of(repeats, lambda: shortest_path_tree(arrays, weights, matrix, source))
+    scipy_s = _best_of(repeats, lambda: csgraph.dijkstra(matrix, indices=source, return_predecessors=True))
+    light = nx.DiGraph()
+    light.add_weighted_edges_from(zip(arrays.tails.tolist(), arrays.heads.tolist(), weights.tolist()))
+    networkx_s = _best_of(1, lambda: nx.single_source_dijkstra(light, source))
+    dist_ours, _ = shortest_path_tree(arrays, weights, matrix, source)
+    dist_nx, _ = nx.single_source_dijkstra(light, source)
+    assert np.allclose([dist_ours[i] for i in dist_nx], list(dist_nx.values()), rtol=1e-12)
+    return {
+        "k": k, "nodes": arrays.n, "arcs": int(arrays.tails.size),
+        "build_network_s": round(build_s, 2), "build_arrays_s": round(arrays_s, 2),
+        "ours_s": round(ours, 4), "bare_scipy_s": round(scipy_s, 4), "networkx_s": round(networkx_s, 3),
+        "ratio_to_scipy": round(ours / scipy_s, 3), "speedup_vs_networkx": round(networkx_s / ours, 1),
+        "repeats": repeats,
+    }
+
+
+def _pairs(network, k: int, count: int, seed: int) -> list[tuple]:
+    rng = np.random.default_rng(seed)
+    pairs = []
+    while len(pairs) < count:
+        a, b = rng.integers(0, k * k, size=2).tolist()
+        if a != b:
+            pairs.append((("L1", a), ("L1", b)))
+    return pairs
+
+
+def _timed_pareto(network, source, target):
+    start = time.perf_counter()
+    routes = pareto_routes(network, source, target).routes
+    return time.perf_counter() - start, routes
+
+
+def bench_pareto_vs_baseline(k: int, pairs: int, baseline_pairs: int) -> dict:
+    network = grid_network(k, seed=30)
+    od = _pairs(network, k, pairs, seed=31)
+    pareto_routes(network, *od[0])                      # build the cached arrays once, outside the timing
+    ours, sizes, ours_on_baseline, baseline, identical = [], [], [], [], True
+    for i, (source, target) in enumerate(od):
+        seconds, routes = _timed_pareto(network, source, target)
+        ours.append(seconds)
+        sizes.append(len(routes))
+        if i < baseline_pairs:
+            start = time.perf_counter()
+            reference = label_correcting_costs(network, source, target)
+            baseline.append(time.perf_counter() - start)
+            ours_on_baseline.append(seconds)
+            got = sorted(tuple(r.cost.components) for r in routes)
+            identical &= len(got) == len(reference) and np.allclose(got, sorted(reference), rtol=1e-12, atol=0)
+    return {
+        "k": k, "nodes": network.graph.number_of_nodes(), "arcs": network.graph.number_of_edges(), "pairs": pairs,
+        "ours_median_s": round(statistics.median(ours), 4), "ours_max_s": round(max(ours), 4),
+        "set_size_median": statistics.median(sizes), "set_size_max": max(sizes),
+        "baseline_pairs": baseline_pairs, "baseline": "plain FIFO label-correcting (Hernandes et al. 2007), "
+                                                      "one-to-all, pure Python, first pairs only",
+        "baseline_median_s": round(statistics.median(baseline), 3), "baseline_max_s": round(max(baseline), 3),
+        "ours_median_on_baseline_pairs_s": round(statistics.median(ours_on_baseline), 4),
+        "speedup_median": round(statistics.median(b / o for b, o in zip(baseline, ours_on_baseline)), 1),
+        "speedup_total": round(sum(baseline) / sum(ours_on_baseline), 1),
+        "identical_sets": bool(identical),
+    }
+
+
+def bench_pareto_large(k: int, pairs: int) -> dict:
+    network = grid_network(k, seed=58)
+    od = _pairs(network, k, pairs, seed=59)
+    pareto_routes(network, *od[0])
+    results = [_timed_pareto(network, s, t) for s, t in od]
+    times, sizes = [r[0] for r in results], [len(r[1]) for r in results]
+    return {
+        "k": k, "nodes": network.graph.number_of_nodes(), "arcs": network.graph.number_of_edges(), "pairs": pairs,
+        "median_s": round(statistics.median(times), 4), "max_s": round(max(times), 4),
+        "set_size_median": statistics.median(sizes), "set_size_max": max(sizes),
+    }
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--dijkstra-k", type=int, default=317, help="intersections per grid side (default 317)")
+    parser.add_argument("--repeats", type=int, default=5, help="best-of repeats for the Dijkstra timings")
+    parser.add_argument("--pairs", type=int, default=20, help="origin-destination pairs per Pareto grid")
+    parser.add_argument("--baseline-pairs", type=int, default=5, help="pairs also solved by the baseline")
+    args = parser.parse_args(argv)
+    report = {"benchmark": "planner"}
+    for name, run in (("pareto_k30", lambda: bench_pareto_vs_baseline(30, args.pairs, args.baseline_pairs)),
+                      ("pareto_k58", lambda: bench_pareto_large(58, args.pairs)),
+                      ("dijkstra", lambda: bench_dijkstra(args.dijkstra_k, args.repeats))):
+        report[name] = run()
+        print(f"{name}: {json.dumps(report[name])}", flush=True)
+    report["peak_rss_mb"] = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
+    print(json.dumps(report))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

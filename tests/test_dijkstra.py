@@ -1,0 +1,120 @@
+"""Fuzzy Dijkstra against brute force, the golden case, and the documented tie-break."""
+
+import pytest
+from hypothesis import given, settings
+
+from planner.dijkstra import fuzzy_dijkstra_path, fuzzy_dijkstra_routes
+from planner.errors import NoPathError, RoutingError
+from planner.fuzzy import Triangular
+from planner.scenario import load_scenario
+
+from _planner_oracles import corner_sum, endpoints, simple_paths, small_scenarios
+
+GOLDEN = "tests/data/golden.json"
+
+
+def _line(arcs, closed=None, layers=("low",)):
+    """A scenario dict over nodes 0..9 with the given ``(from, to, [m, a, b])`` arcs."""
+    return {
+        "name": "t", "layers": [{"name": n, "altitude_m": 30 + 30 * i} for i, n in enumerate(layers)],
+        "network": {"nodes": [{"id": i, "lat": 52 + i / 1000, "lon": 21} for i in range(10)],
+                    "arcs": [{"from": u, "to": v, "cost": c} for u, v, c in arcs]},
+        "closed": closed or {}, "drones": [],
+    }
+
+
+def test_golden_case():
+    network = load_scenario(GOLDEN).network
+    route = fuzzy_dijkstra_path(network, ("low", 1), ("low", 5))
+    assert [g for _, g in route.nodes] == [1, 3, 4, 5]
+    assert route.cost.components == (8, 13, 29)
+    assert round(route.gmir, 4) == 14.8333
+    assert route.kind == "dijkstra" and route.possibility is None and route.rank is None
+
+
+def _oracle_key(network, path):
+    """Brute-force order: GMIR (exact, x6 in integers), then fewest arcs, then node-index sequence."""
+    a1, a2, a3, a4 = corner_sum(network, path)
+    order = {node: i for i, node in enumerate(network.graph.nodes)}
+    return (round(a1 + 2 * a2 + 2 * a3 + a4), len(path), [order[n] for n in path])
+
+
+@settings(max_examples=150, deadline=None)
+@given(small_scenarios(trapezoids=True))
+def test_matches_brute_force_with_tie_break(data):
+    network, source, target = endpoints(data)
+    paths = simple_paths(network, source, target)
+    if not paths:
+        with pytest.raises(NoPathError):
+            fuzzy_dijkstra_path(network, source, target)
+        return
+    best = min(paths, key=lambda p: _oracle_key(network, p))
+    route = fuzzy_dijkstra_path(network, source, target)
+    assert route.nodes == best
+    assert route.cost.corners == corner_sum(network, best)
+
+
+def test_tie_break_fewest_arcs_then_smallest_indices():
+    one = [1, 0, 0]
+    square = _line([(0, 1, one), (1, 3, one), (0, 2, one), (2, 3, one), (0, 4, [0.5, 0, 0]),
+                    (4, 5, [0.5, 0, 0]), (5, 3, one), (0, 3, [3, 1, 1])])
+    network = load_scenario(square).network
+    # 0-1-3, 0-2-3 and 0-4-5-3 all have GMIR 2 (the direct arc 3): fewest arcs, then 1 < 2
+    assert [g for _, g in fuzzy_dijkstra_path(network, ("low", 0), ("low", 3)).nodes] == [0, 1, 3]
+    direct = load_scenario(_line([(0, 1, one), (1, 3, one), (0, 3, [2, 0, 0])])).network
+    assert [g for _, g in fuzzy_dijkstra_path(direct, ("low", 0), ("low", 3)).nodes] == [0, 3]
+
+
+def test_tie_break_compares_whole_prefixes():
+    """Two equal paths 0-2-3-5 and 0-1-4-5: the second node decides, not the last one."""
+    one = [1, 0, 0]
+    network = load_scenario(_line([(0, 2, one), (2, 3, one), (3, 5, one),
+                                   (0, 1, one), (1, 4, one), (4, 5, one)])).network
+    assert [g for _, g in fuzzy_dijkstra_path(network, ("low", 0), ("low", 5)).nodes] == [0, 1, 4, 5]
+
+
+def test_one_search_answers_many_targets_and_reports_unreachable():
+    network = load_scenario(GOLDEN).network
+    routes = fuzzy_dijkstra_routes(network, ("low", 1), [("low", 5), ("low", 4), ("low", 1)])
+    assert [g for _, g in routes[("low", 4)].nodes] == [1, 3, 4]
+    assert routes[("low", 1)].nodes == (("low", 1),) and routes[("low", 1)].cost == Triangular(0)
+    isolated = load_scenario(_line([(0, 1, [1, 0, 0])])).network
+    assert fuzzy_dijkstra_routes(isolated, ("low", 0), [("low", 2)]) == {("low", 2): None}
+
+
+def test_closed_arcs_and_nodes_are_never_used():
+    arcs = [(0, 1, [1, 0, 0]), (1, 2, [1, 0, 0]), (0, 3, [2, 0, 0]), (3, 2, [2, 0, 0]), (0, 2, [9, 0, 0])]
+    by_arc = load_scenario(_line(arcs, {"arcs": [{"from": 1, "to": 2}]})).network
+    assert [g for _, g in fuzzy_dijkstra_path(by_arc, ("low", 0), ("low", 2)).nodes] == [0, 3, 2]
+    by_node = load_scenario(_line(arcs, {"nodes": [1, 3]})).network
+    assert [g for _, g in fuzzy_dijkstra_path(by_node, ("low", 0), ("low", 2)).nodes] == [0, 2]
+    with pytest.raises(RoutingError, match=r"node \('low', 1\) is closed"):
+        fuzzy_dijkstra_path(by_node, ("low", 1), ("low", 2))
+
+
+def test_weight_function_can_hide_arcs():
+    network = load_scenario(GOLDEN).network
+    no_three = lambda u, v, d: None if ("low", 3) in (u, v) else d["cost"]  # noqa: E731
+    route = fuzzy_dijkstra_path(network, ("low", 1), ("low", 5), weight=no_three)
+    assert [g for _, g in route.nodes] == [1, 4, 5]
+
+
+def test_errors_name_the_node():
+    network = load_scenario(GOLDEN).network
+    with pytest.raises(RoutingError, match=r"node \('low', 9\) not in network"):
+        fuzzy_dijkstra_path(network, ("low", 1), ("low", 9))
+    with pytest.raises(NoPathError, match=r"no open path from \('low', 0\) to \('low', 2\)"):
+        fuzzy_dijkstra_path(load_scenario(_line([(0, 1, [1, 0, 0])])).network, ("low", 0), ("low", 2))
+
+
+def test_multi_layer_route_uses_connectors():
+    data = _line([(0, 1, [10, 1, 1]), (1, 2, [10, 1, 1])], layers=("low", "high"))
+    data["network"]["arcs"] = [{"from": 0, "to": 1, "cost": [10, 1, 1], "layer": "low"},
+                               {"from": 1, "to": 2, "cost": [10, 1, 1], "layer": "high"},
+                               {"from": 1, "to": 2, "cost": [50, 1, 1], "layer": "low"}]
+    data["connectors"] = [{"node": 1, "from_layer": "low", "to_layer": "high", "cost": [3, 1, 1]},
+                          {"node": 2, "from_layer": "low", "to_layer": "high", "cost": [3, 1, 1]}]
+    network = load_scenario(data).network
+    route = fuzzy_dijkstra_path(network, ("low", 0), ("low", 2))
+    assert route.nodes == (("low", 0), ("low", 1), ("high", 1), ("high", 2), ("low", 2))
+    assert route.cost == Triangular(26, 4, 4)

@@ -1,0 +1,143 @@
+"""Exact Pareto routes: golden case, brute force, possibility degrees, caps and refusals."""
+
+import networkx as nx
+import numpy as np
+import pytest
+from hypothesis import given, settings
+
+from planner.errors import NoPathError, RoutingError
+from planner.fuzzy import Trapezoidal, Triangular
+from planner.network import AirwayNetwork, Layer
+from planner.pareto import pareto_routes
+from planner.scenario import load_scenario
+
+from _planner_oracles import bench_module, corner_sum, endpoints, non_dominated, numeric_possibility, simple_paths, small_scenarios
+
+GOLDEN = "tests/data/golden.json"
+
+
+def test_golden_case_exactly():
+    """Ma, Hu & Zhou 2022, example 1: four non-dominated paths, degrees 1, 1, 0.7931, 0.55."""
+    network = load_scenario(GOLDEN).network
+    found = pareto_routes(network, ("low", 1), ("low", 5))
+    assert found.complete and found.message is None
+    got = [([g for _, g in r.nodes], r.cost.components, round(r.possibility, 4), r.rank) for r in found.routes]
+    assert got == [
+        ([1, 3, 4, 5], (8, 13, 29), 1.0, 1),
+        ([1, 4, 5], (5, 13, 35), 1.0, 2),
+        ([1, 2, 5], (6, 19, 32), 0.7931, 3),
+        ([1, 3, 5], (18, 22, 27), 0.55, 4),
+    ]
+    assert all(r.kind == "pareto" for r in found.routes)
+
+
+def _vector(network, path):
+    a1, a2, a3, a4 = corner_sum(network, path)
+    return (a1, a2, a3, a4)
+
+
+@settings(max_examples=150, deadline=None)
+@given(small_scenarios(trapezoids=True))
+def test_minimal_complete_set_matches_brute_force(data):
+    network, source, target = endpoints(data)
+    paths = simple_paths(network, source, target)
+    if not paths:
+        with pytest.raises(NoPathError):
+            pareto_routes(network, source, target)
+        return
+    expected = non_dominated([_vector(network, p) for p in paths])
+    routes = pareto_routes(network, source, target).routes
+    got = [_vector(network, r.nodes) for r in routes]
+    assert sorted(got) == sorted(expected)                       # one path per distinct cost
+    assert all(r.nodes in paths and r.cost.corners == _vector(network, r.nodes) for r in routes)
+    degrees = {r.cost: r.possibility for r in routes}
+    for r in routes:
+        others = [o.cost for o in routes if o.cost != r.cost]
+        assert r.possibility == pytest.approx(min((numeric_possibility(r.cost, c) for c in others), default=1.0),
+                                              abs=2e-3)
+    keys = [(-degrees[r.cost], r.gmir) for r in routes]
+    assert keys == sorted(keys) and [r.rank for r in routes] == list(range(1, len(routes) + 1))
+
+
+@settings(max_examples=100, deadline=None)
+@given(small_scenarios(max_nodes=8))
+def test_all_paths_returns_every_path_with_a_non_dominated_cost(data):
+    network, source, target = endpoints(data)
+    paths = simple_paths(network, source, target)
+    if not paths:
+        return
+    front = non_dominated([_vector(network, p) for p in paths])
+    expected = {p for p in paths if _vector(network, p) in front}
+    found = pareto_routes(network, source, target, all_paths=True)
+    assert found.complete
+    assert sorted(r.nodes for r in found.routes) == sorted(expected)
+
+
+def _diamonds(count: int) -> AirwayNetwork:
+    """``count`` diamonds in a row: 2**count equal-cost paths from node 0 to node 2*count."""
+    graph = nx.DiGraph()
+    for i in range(2 * count + 1):
+        graph.add_node(("low", i), lat=52.0, lon=21.0 + i / 1000, layer="low", ground_id=i, closed=False)
+    for k in range(count):
+        a, b = 2 * k, 2 * k + 2
+        for mid in (f"u{k}", f"d{k}"):
+            graph.add_node(("low", mid), lat=52.001, lon=21.0, layer="low", ground_id=mid, closed=False)
+            for u, v in ((a, mid), (mid, b)):
+                graph.add_edge(("low", u), ("low", v), cost=Triangular(5, 1, 1), kind="airway", closed=False,
+                               geometry=((52.0, 21.0), (52.0, 21.0)))
+    return AirwayNetwork(graph, [Layer("low", 30.0)])
+
+
+def test_all_paths_cap_is_reported():
+    network = _diamonds(4)                                      # 16 equal-cost paths
+    assert len(pareto_routes(network, ("low", 0), ("low", 8)).routes) == 1
+    assert len(pareto_routes(network, ("low", 0), ("low", 8), all_paths=True).routes) == 16
+    capped = pareto_routes(network, ("low", 0), ("low", 8), all_paths=True, max_paths=5)
+    assert len(capped.routes) == 5 and not capped.complete
+    assert capped.message == "stopped at 5 paths with non-dominated costs; more exist (raise max_paths to see them)"
+    assert pareto_routes(network, ("low", 0), ("low", 8), all_paths=True, max_paths=16).complete
+
+
+def _two_arcs(first, second) -> AirwayNetwork:
+    graph = nx.DiGraph()
+    for i in range(3):
+        graph.add_node(("low", i), lat=52.0, lon=21.0, layer="low", ground_id=i, closed=False)
+    for u, cost in ((0, first), (1, second)):
+        graph.add_edge(("low", u), ("low", u + 1), cost=cost, kind="airway", closed=False,
+                       geometry=((52.0, 21.0), (52.0, 21.0)))
+    return AirwayNetwork(graph, [Layer("low", 30.0)])
+
+
+def test_negative_lower_bound_is_refused():
+    network = _two_arcs(Triangular(5, 1, 1), Triangular(5, 6, 1))
+    with pytest.raises(RoutingError, match=r"arc \('low', 1\)->\('low', 2\) has a negative lower bound -1.0"):
+        pareto_routes(network, ("low", 0), ("low", 2))
+
+
+def test_zero_cost_arc_refused_for_all_paths_only():
+    network = _two_arcs(Triangular(5, 1, 1), Triangular(0))
+    assert len(pareto_routes(network, ("low", 0), ("low", 2)).routes) == 1
+    with pytest.raises(RoutingError, match="costs nothing"):
+        pareto_routes(network, ("low", 0), ("low", 2), all_paths=True)
+
+
+def test_trapezoid_costs_use_four_corners():
+    graph = _two_arcs(Trapezoidal(2, 6, 1, 1), Triangular(1)).graph
+    graph.add_edge(("low", 0), ("low", 2), cost=Trapezoidal(4, 5, 1, 1), kind="airway", closed=False,
+                   geometry=((52.0, 21.0), (52.0, 21.0)))
+    network = AirwayNetwork(graph, [Layer("low", 30.0)])
+    # (2, 3, 7, 8) vs (3, 4, 5, 6): incomparable on four corners, so both stay
+    costs = sorted(r.cost.corners for r in pareto_routes(network, ("low", 0), ("low", 2)).routes)
+    assert costs == [(2, 3, 7, 8), (3, 4, 5, 6)]
+
+
+def test_matches_the_label_correcting_baseline_on_a_layered_grid():
+    network = bench_module("planner").grid_network(k=8, seed=3)
+    sizes = []
+    for source, target in [(("L1", 0), ("L1", 63)), (("L1", 7), ("L1", 58)), (("L1", 20), ("L1", 21))]:
+        ours = sorted(r.cost.components for r in pareto_routes(network, source, target).routes)
+        reference = sorted(bench_module("label_correcting").label_correcting_costs(network, source, target))
+        assert len(ours) == len(reference)
+        assert np.allclose(ours, reference, rtol=1e-12, atol=0)
+        sizes.append(len(ours))
+    assert max(sizes) > 1
