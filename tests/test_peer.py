@@ -1,0 +1,213 @@
+"""The peer on real loopback sockets, driven by a hand-written pymavlink ground station."""
+
+from __future__ import annotations
+
+import socket
+import threading
+from dataclasses import replace
+
+import pytest
+
+from gateway.messages import (Heartbeat, MissionAck, MissionClearAll, MissionCount, MissionCurrent,
+                              MissionItemInt, MissionRequest, MissionRequestInt, MissionRequestList,
+                              MissionResult, MissionSetCurrent, StatusText)
+from missions.items import Home, MissionItem, MissionType, home_item
+from sitl_stubs.behaviours import ARDUPILOT
+from sitl_stubs.errors import PeerError, PeerStartError, SimInputError
+from sitl_stubs.fleet import Fleet
+from sitl_stubs.peer import Peer
+from sitl_stubs.vehicle import plan_id
+
+REQUESTS = (MissionRequest, MissionRequestInt)
+
+
+def items(n: int, mission_type: int = 0) -> list[MissionItem]:
+    command = {0: 16, 1: 5003, 2: 5100}[mission_type]
+    return [MissionItem(seq=i, frame=6, command=command, current=int(i == 0 and mission_type == 0),
+                        param1=30.0 if mission_type == 1 else 0.0, x=473977418 + 1000 * i, y=85455939,
+                        z=10.0 + i, mission_type=mission_type) for i in range(n)]
+
+
+def upload(link, plan, *, system=1, mission_type=0) -> MissionAck:
+    link.send(MissionCount(system, 1, len(plan), mission_type))
+    while True:
+        reply = link.expect(*REQUESTS, MissionAck, source_system=system)
+        if isinstance(reply, MissionAck):
+            return reply
+        link.send(MissionItemInt(system, 1, plan[reply.seq]))
+
+
+def download(link, *, system=1, mission_type=0) -> tuple[MissionCount, list[MissionItem]]:
+    link.send(MissionRequestList(system, 1, mission_type))
+    count = link.expect(MissionCount, source_system=system)
+    got = []
+    for seq in range(count.count):
+        link.send(MissionRequestInt(system, 1, seq, mission_type))
+        got.append(link.expect(MissionItemInt, source_system=system).item)
+    link.send(MissionAck(system, 1, 0, mission_type))
+    return count, got
+
+
+@pytest.mark.parametrize("transport", ["udp", "tcp"])
+@pytest.mark.parametrize("flavour, autopilot", [("ardupilot", 3), ("px4", 12)])
+def test_heartbeat_is_a_quadrotor_of_the_flavour_from_its_own_system(sitl_peer, ground, transport, flavour,
+                                                                     autopilot):
+    peer = sitl_peer(flavour, transport=transport, system_id=42, heartbeat_period_s=0.1)
+    link = ground(peer)
+    link.send(Heartbeat(6, 8))  # a GCS heartbeat makes a UDP peer learn our address
+    beats = [link.expect(Heartbeat, source_system=42) for _ in range(3)]
+    assert all((b.type, b.autopilot) == (2, autopilot) for b in beats)
+    current = link.expect(MissionCurrent, source_system=42)
+    assert current.total == 0xFFFF
+
+
+@pytest.mark.parametrize("transport", ["udp", "tcp"])
+@pytest.mark.parametrize("flavour", ["ardupilot", "px4"])
+@pytest.mark.parametrize("mission_type", [0, 1, 2])
+def test_upload_then_download_round_trips(sitl_peer, ground, transport, flavour, mission_type):
+    home = Home(47.3977, 8.5456, 488.0)
+    peer = sitl_peer(flavour, transport=transport, home=home)
+    link = ground(peer)
+    plan = items(4, mission_type)
+    if flavour == "ardupilot" and mission_type == 0:
+        plan[0] = replace(home_item(home), current=1)
+    ack = upload(link, plan, mission_type=mission_type)
+    assert (ack.type, ack.mission_type) == (MissionResult.ACCEPTED, mission_type)
+    assert list(peer.stored(MissionType(mission_type))) == plan
+    expected_id = plan_id(tuple(plan)) if flavour == "px4" else 0
+    assert ack.opaque_id == expected_id == peer.plan_id(MissionType(mission_type))
+    count, got = download(link, mission_type=mission_type)
+    assert count.opaque_id == expected_id and got == plan
+
+
+def test_ardupilot_home_overwrites_item_zero_on_the_wire(sitl_peer, ground):
+    home = Home(-35.363261, 149.165230, 584.0)
+    peer = sitl_peer("ardupilot", home=home)
+    link = ground(peer)
+    plan = items(3)
+    upload(link, plan)
+    _, got = download(link)
+    assert got[0] == replace(home_item(home), current=1) != plan[0]
+    assert got[1:] == plan[1:]
+
+
+def test_mission_current_streams_the_plan_ids_and_follows_set_current(sitl_peer, ground):
+    peer = sitl_peer("px4", heartbeat_period_s=0.1)
+    link = ground(peer)
+    ack = upload(link, items(4))
+    fence_ack = upload(link, items(3, 1), mission_type=1)
+    while True:  # the stream catches up with the new plans within a period or two
+        current = link.expect(MissionCurrent)
+        if current.fence_id:
+            break
+    assert (current.total, current.mission_id, current.fence_id) == (4, ack.opaque_id, fence_ack.opaque_id)
+    link.send(MissionSetCurrent(1, 1, 2))
+    assert link.expect(MissionCurrent, timeout=1.0).seq in (0, 2)  # a streamed one may come first
+    assert peer.vehicle().current_seq == 2
+    link.send(MissionSetCurrent(1, 1, 99))
+    assert "Not in list" in link.expect(StatusText).text
+
+
+def test_clear_all_over_the_socket(sitl_peer, ground):
+    peer = sitl_peer("px4")
+    link = ground(peer)
+    upload(link, items(3))
+    link.send(MissionClearAll(1, 1, 255))
+    assert link.expect(MissionAck) == MissionAck(255, 190, 0, 255)
+    assert peer.stored() == ()
+
+
+def test_only_messages_for_its_system_or_broadcast_are_answered(sitl_peer, ground):
+    peer = sitl_peer("px4", system_id=3)
+    link = ground(peer)
+    link.send(MissionRequestList(9, 1))
+    link.quiet(MissionCount)
+    assert peer.stats.not_for_us == 1
+    link.send(MissionRequestList(3, 2))  # right system, wrong component
+    link.quiet(MissionCount)
+    link.send(MissionRequestList(0, 0))  # broadcast
+    assert link.expect(MissionCount, source_system=3).count == 0
+
+
+def test_second_uploader_is_denied_by_ardupilot_on_the_wire(sitl_peer, ground):
+    peer = sitl_peer("ardupilot")
+    first, second = ground(peer), ground(peer, system_id=254)
+    first.send(MissionCount(1, 1, 3))
+    assert isinstance(first.expect(*REQUESTS), MissionRequest)
+    second.send(MissionCount(1, 1, 2))
+    ack = second.expect(MissionAck)
+    assert (ack.target_system, ack.type) == (254, MissionResult.DENIED)
+
+
+def test_ardupilot_cancel_after_silence_on_a_real_socket(sitl_peer, ground):
+    """The 8 s cancel, with the behaviour's timeouts shortened: re-requests, then OPERATION_CANCELLED."""
+    quick = replace(ARDUPILOT, rerequest_s=0.1, transfer_timeout_s=0.5)
+    peer = sitl_peer(quick)
+    link = ground(peer)
+    link.send(MissionCount(1, 1, 3))
+    seqs = []
+    while True:
+        reply = link.expect(MissionRequest, MissionAck, timeout=2.0)
+        if isinstance(reply, MissionAck):
+            break
+        seqs.append(reply.seq)
+    assert reply.type == MissionResult.OPERATION_CANCELLED
+    assert len(seqs) >= 3 and set(seqs) == {0}
+    assert peer.history()[-1].outcome.value == "timed-out"
+
+
+def test_several_system_ids_behind_one_port(sitl_peer, ground):
+    peer = sitl_peer("px4", system_id=(1, 2, 3))
+    link = ground(peer)
+    plans = {s: items(s + 1) for s in peer.system_ids}
+    for system, plan in plans.items():
+        assert upload(link, plan, system=system).type == MissionResult.ACCEPTED
+    for system, plan in plans.items():
+        assert peer.stored(system_id=system) == tuple(plan)
+        assert download(link, system=system)[1] == plan
+    with pytest.raises(PeerError, match="serves systems"):
+        peer.stored()
+
+
+def test_a_fleet_of_peers_each_on_its_own_port(ground):
+    with Fleet.separate_ports(3, "ardupilot", heartbeat_period_s=0.1) as fleet:
+        ports = {p.port for p in fleet.peers}
+        assert len(ports) == 3 and fleet.system_ids == (1, 2, 3)
+        for peer in fleet.peers:
+            link = ground(peer)
+            link.send(Heartbeat(6, 8))
+            assert link.expect(Heartbeat).autopilot == 3
+            sid = peer.system_ids[0]
+            upload(link, items(2), system=sid)
+            assert fleet.stored(sid)[1:] == tuple(items(2)[1:])
+        threads = [p.thread for p in fleet.peers]
+    assert not any(t.is_alive() for t in threads)
+    assert all(p.open_sockets == [] for p in fleet.peers)
+
+
+def test_stop_leaves_no_thread_and_no_socket():
+    before = set(threading.enumerate())
+    peer = Peer("px4", transport="tcp").start()
+    client = socket.create_connection(("127.0.0.1", peer.port))
+    peer.stop()
+    client.close()
+    assert set(threading.enumerate()) <= before
+    assert peer.open_sockets == [] and not peer.running
+    peer.stop()  # idempotent
+    with pytest.raises(PeerError, match="already started"):
+        peer.start()
+
+
+def test_a_port_in_use_is_a_start_error(sitl_peer):
+    peer = sitl_peer("px4", transport="tcp")
+    with pytest.raises(PeerStartError, match=f"tcp port {peer.port}"):
+        Peer("px4", transport="tcp", port=peer.port).start()
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"system_id": 0}, "system id"), ({"system_id": (1, 1)}, "system id"), ({"transport": "serial"}, "transport"),
+    ({"port": 70000}, "port"), ({"signing_key": b"short"}, "signing key"), ({"heartbeat_period_s": 0}, "heartbeat"),
+])
+def test_bad_options_are_input_errors(kwargs, message):
+    with pytest.raises(SimInputError, match=message):
+        Peer("px4", **kwargs)
