@@ -1,0 +1,120 @@
+"""``zsp export``: plan a scenario and write one mission file per drone.
+
+``zsp export SCENARIO --format plan|wpl|geojson --route dijkstra|pareto[:k]|crisp --out DIR``
+builds each drone's mission from the chosen route (:func:`missions.build.route_to_mission`,
+the scenario's mission settings and the drone's flavour) and writes ``DIR/<drone id>.plan``,
+``.waypoints`` or ``.geojson``, atomically: an existing file is replaced only once the new one is
+whole. A drone that cannot be planned, or has no route of the chosen kind, is reported on stderr
+and the others are still written; the exit code is then 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from rich.console import Console
+from rich.table import Table
+
+from missions.build import route_to_mission
+from missions.errors import MissionFileError
+from missions.geojson import write_geojson
+from missions.items import Mission
+from missions.plan import write_plan
+from missions.wpl import write_wpl
+
+EXIT_OK, EXIT_SOME_DRONE_FAILED = 0, 1
+
+#: Format name → (file suffix, writer).
+FORMATS = {
+    "plan": (".plan", lambda mission, path, route: write_plan(mission, path)),
+    "wpl": (".waypoints", lambda mission, path, route: write_wpl(mission, path)),
+    "geojson": (".geojson", lambda mission, path, route: write_geojson(mission, path, route=route)),
+}
+
+
+def register(subparsers) -> None:
+    """Add ``zsp export`` to the ``zsp`` parser."""
+    parser = subparsers.add_parser(
+        "export",
+        help="write each drone's mission as a QGC .plan, QGC WPL 110 or GeoJSON file",
+        description="Plan a scenario and write one mission file per drone: takeoff, cruise speed, a "
+                    "waypoint per airway node and kept shape point at its layer's altitude, vertical "
+                    "layer changes, land or RTL, and the airway corridor as an inclusion geofence. "
+                    "Files are written atomically. Exit 1 when some drone has no such route.",
+        epilog="Example: zsp export simulation-2 --format plan --route pareto:2 --out zsp-out",
+    )
+    parser.add_argument("scenario", help="a scenario JSON file or the name of a bundled scenario")
+    parser.add_argument("--format", choices=tuple(FORMATS), default="plan", help="file format (default: plan)")
+    parser.add_argument("--route", type=route_spec, default="dijkstra", metavar="dijkstra|pareto[:k]|crisp",
+                        help="which planned route becomes the mission (default: dijkstra; pareto is pareto:1)")
+    parser.add_argument("--out", type=Path, default=Path("zsp-out"), metavar="DIR",
+                        help="directory for the files, created if needed (default: zsp-out)")
+    parser.add_argument("--end", choices=("land", "rtl"), default=None,
+                        help="end with NAV_LAND at the destination or RETURN_TO_LAUNCH (default: the scenario's)")
+    parser.add_argument("--fence-altitude-margin", type=_non_negative_float, default=None, metavar="M",
+                        help="also bound the fence in altitude: lowest layer - M to highest layer + M metres")
+    parser.set_defaults(func=run)
+
+
+def route_spec(text: str) -> str:
+    """``dijkstra``, ``crisp``, ``pareto`` or ``pareto:K`` with K >= 1 (argparse type)."""
+    name, colon, rank = text.partition(":")
+    if name in ("dijkstra", "crisp") and not colon:
+        return text
+    if name == "pareto" and (not colon or (rank.isdigit() and int(rank) >= 1)):
+        return text
+    raise argparse.ArgumentTypeError(f"expected dijkstra, crisp, pareto or pareto:K with K >= 1, got {text!r}")
+
+
+def _non_negative_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of metres, got {text!r}") from None
+    if not value >= 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a number of metres >= 0, got {text!r}")
+    return value
+
+
+def run(args: argparse.Namespace) -> int:
+    from planner import plan
+    from planner.errors import RoutingError
+    from planner.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    plans = plan(scenario)
+    suffix, write = FORMATS[args.format]
+    args.out.mkdir(parents=True, exist_ok=True)
+    table = Table(title=f"{scenario.name or args.scenario}: {args.route} missions as {args.format}",
+                  title_justify="left")
+    for column in ("drone", "flavour", "items", "fence vertices", "file"):
+        table.add_column(column, justify="right" if column in ("items", "fence vertices") else "left")
+    failed = 0
+    for drone_plan in plans:
+        drone = drone_plan.drone
+        try:
+            route = drone_plan.route(args.route)
+        except RoutingError as exc:
+            print(f"zsp export: {exc}", file=sys.stderr)
+            failed += 1
+            continue
+        mission = route_to_mission(scenario.network, route, flavour=drone.flavour, settings=scenario.mission,
+                                   drone=drone, end=args.end, fence_altitude_margin_m=args.fence_altitude_margin)
+        path = write(mission, _file_for(args.out, drone.id, suffix), route)
+        for warning in mission.warnings:
+            print(f"zsp export: warning: drone {drone.id!r}: {warning}", file=sys.stderr)
+        table.add_row(drone.id, drone.flavour, str(len(mission.items)), str(len(mission.fence)), str(path))
+    Console(soft_wrap=False).print(table)
+    return EXIT_SOME_DRONE_FAILED if failed else EXIT_OK
+
+
+def _file_for(directory: Path, drone_id: str, suffix: str) -> Path:
+    """``directory/<drone id><suffix>``; a drone id that is not a plain file name is refused."""
+    if not drone_id or drone_id in (".", "..") or Path(drone_id).name != drone_id or "\\" in drone_id:
+        raise MissionFileError(f"drone id {drone_id!r} cannot name a file in {directory}")
+    return directory / f"{drone_id}{suffix}"
+
+
+__all__ = ["register", "run", "route_spec", "FORMATS", "Mission"]
