@@ -210,7 +210,7 @@ def read_osm(
     )
     try:
         for way in processor:
-            if wanted is not None and way.tags.get("highway") not in wanted:
+            if way.tags.get("highway") not in wanted:
                 continue
             direction = _direction(way.tags.get("oneway"), way.tags.get("junction"))
             for piece in _located_pieces(lines, way):
@@ -250,10 +250,10 @@ def read_geojson(
         if wanted is not None and properties.get("highway") not in wanted:
             continue
         direction = _direction(_tag(properties.get("oneway")), _tag(properties.get("junction")))
-        for part_index, part in enumerate(_line_parts(name, where, geometry)):
+        for part_where, part in _line_parts(name, f"{where}.geometry", geometry):
             nodes = []
             for position_index, position in enumerate(part):
-                at = f"{where}.geometry.coordinates{part_index and f'[{part_index}]' or ''}[{position_index}]"
+                at = f"{part_where}[{position_index}]"
                 lon, lat = lon_lat(name, at, position)
                 key = (round(lat, 7), round(lon, 7))
                 if key not in ids:
@@ -295,7 +295,7 @@ def read_graphml(
         (u, v, 0, d) for u, v, d in graph.edges(data=True)
     )
     for u, v, key, data in edges:
-        if wanted is not None and _tag(data.get("highway")) not in wanted:
+        if wanted is not None and not wanted & _graphml_highways(data.get("highway")):
             continue
         tail, head, direction = _graphml_direction(graph, u, v, data)
         shape = _graphml_shape(path, lines, tail, head, key, data, to_wgs84)
@@ -568,13 +568,16 @@ def _features(name: str, collection: Any) -> list[Any]:
     return features
 
 
-def _line_parts(name: str, where: str, geometry: Mapping[str, Any]) -> list[Any]:
+def _line_parts(name: str, where: str, geometry: Mapping[str, Any]) -> list[tuple[str, list[Any]]]:
+    """The position lists of a (Multi)LineString, each with the field path that names it."""
     coordinates = geometry.get("coordinates")
-    parts = [coordinates] if geometry["type"] == "LineString" else coordinates
-    if not isinstance(parts, list) or not all(isinstance(p, list) and len(p) >= 2 for p in parts):
-        raise StreetDataError(
-            f"{name}: {where}.geometry.coordinates: a {geometry['type']} needs lists of at least two positions"
-        )
+    where = f"{where}.coordinates"
+    if geometry["type"] == "LineString":
+        parts = [(where, coordinates)]
+    else:
+        parts = [(f"{where}[{i}]", part) for i, part in enumerate(coordinates)] if isinstance(coordinates, list) else []
+    if not parts or not all(isinstance(part, list) and len(part) >= 2 for _, part in parts):
+        raise StreetDataError(f"{name}: {where}: a {geometry['type']} needs lists of at least two positions")
     return parts
 
 
@@ -620,6 +623,14 @@ def _graphml_position(
         x, y = _number(path, f"node {node!r}: x", data["x"]), _number(path, f"node {node!r}: y", data["y"])
         return to_wgs84.transform(x, y) if to_wgs84 else (x, y)
     raise StreetDataError(f"{path}: node {node!r}: no position (lon/lat or x/y attributes)")
+
+
+def _graphml_highways(value: Any) -> set[str]:
+    """The ``highway`` values of an OSMnx edge: one, or a merged edge's list written as ``"['a', 'b']"``."""
+    text = _tag(value) or ""
+    if text.startswith("[") and text.endswith("]"):
+        return {part.strip(" '\"") for part in text[1:-1].split(",")}
+    return {text}
 
 
 def _graphml_direction(graph: nx.Graph, u: Any, v: Any, data: Mapping[str, Any]) -> tuple[str, str, int]:

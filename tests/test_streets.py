@@ -330,3 +330,37 @@ def test_bad_arguments():
 def test_geodesic_length_of_a_known_line():
     # One degree of longitude on the equator of WGS84 is 111,319.49 m.
     assert geodesic_length([(0.0, 0.0), (0.0, 0.5), (0.0, 1.0)]) == pytest.approx(111_319.49, abs=0.01)
+
+
+def _osmnx_style_multidigraph(path: Path) -> None:
+    """A directed OSMnx-style GraphML: x/y in lon/lat, WKT geometry, parallel edges, a merged highway list."""
+    graph = nx.MultiDiGraph(crs="epsg:4326")
+    graph.add_node(1, x=0.0, y=0.0)
+    graph.add_node(2, x=0.002, y=0.0)
+    graph.add_edge(1, 2, highway="secondary", geometry="LINESTRING (0 0, 0.001 0.0005, 0.002 0)")
+    graph.add_edge(1, 2, highway="secondary", geometry="LINESTRING (0 0, 0.001 -0.0005, 0.002 0)")
+    graph.add_edge(2, 1, highway="['primary', 'residential']")
+    nx.write_graphml(graph, path)
+
+
+def test_directed_graphml_keeps_parallel_streets(tmp_path):
+    path = tmp_path / "parallel.graphml"
+    _osmnx_style_multidigraph(path)
+    graph, report = read_graphml(path)
+    assert (report.raw_nodes, report.raw_arcs) == (4, 5)
+    # Two streets from 1 to 2: one stays a single arc, the other keeps its middle point as a node.
+    assert graph.number_of_nodes() == 3 and graph.number_of_edges() == 4
+    assert report.length_m == pytest.approx(
+        geodesic_length([(0, 0), (0.0005, 0.001), (0, 0.002)]) + geodesic_length([(0, 0), (-0.0005, 0.001), (0, 0.002)])
+        + geodesic_length([(0, 0.002), (0, 0)]), abs=1e-6)
+    assert list(graph.edges["2", "1"]["geometry"]) == [(0.0, 0.002), (0.0, 0.0)]
+    _assert_geodesic(graph)
+    only, _ = read_graphml(path, highway=["residential"])
+    assert list(only.edges) == [("2", "1")]
+
+
+def test_multilinestring_errors_name_the_part():
+    collection = {"type": "FeatureCollection", "features": [{"type": "Feature", "geometry": {
+        "type": "MultiLineString", "coordinates": [[[0, 0], [0, 1]], [[0, 0], [0, -91]]]}}]}
+    with pytest.raises(StreetDataError, match=r"features\[0\]\.geometry\.coordinates\[1\]\[1\]: coordinates out of range"):
+        read_geojson(collection)
