@@ -10,13 +10,12 @@ Run ``python scripts/make_scenarios.py`` after changing a template; the output i
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import networkx as nx
 import numpy as np
 
+from missions._files import write_atomically
 from planner.scenario import parse_scenario
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "planner" / "data" / "scenarios"
@@ -88,14 +87,6 @@ def drones_for(template: dict, per_layer: dict[str, int], seed: int) -> list[dic
                 "destination": destination[1], "layer": layer,
             })
     return drones
-
-
-def write_atomically(path: Path, text: str) -> None:
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    with os.fdopen(handle, "w", encoding="utf-8") as file:
-        file.write(text)
-    os.chmod(temporary, 0o644)
-    os.replace(temporary, path)
 
 
 def main() -> None:
