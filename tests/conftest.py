@@ -88,6 +88,11 @@ class GroundLink:
         message = self.recv(*types, timeout=window)
         assert message is None, f"expected silence, got {message}"
 
+    def drain(self, window: float) -> None:
+        """Discard whatever arrives within ``window`` seconds."""
+        while self.recv(timeout=window) is not None:
+            pass
+
     def close(self) -> None:
         self.sock.close()
 
