@@ -1,6 +1,7 @@
 """``zsp plan``: plan every drone of a scenario and print the routes as a table or as JSON.
 
 ``zsp scenarios``: list the bundled scenarios with their sizes.
+``zsp streets``: import a street-data file as a scenario would and report what it kept and dropped.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from planner.pareto import DEFAULT_MAX_PATHS
 from planner.planning import ALGORITHMS, DronePlan, plan
 from planner.routes import Route
 from planner.scenario import load_scenario
+from planner.streets import FORMATS, HIGHWAY_PRESETS, read_streets
 
 EXIT_OK, EXIT_SOME_DRONE_FAILED = 0, 1
 
@@ -41,6 +43,7 @@ def register(subparsers) -> None:
                         help=f"with --all-paths, stop after N paths (default: {DEFAULT_MAX_PATHS})")
     parser.set_defaults(func=run)
     _register_scenarios(subparsers)
+    _register_streets(subparsers)
 
 
 def _register_scenarios(subparsers) -> None:
@@ -70,6 +73,35 @@ def run_scenarios(args: argparse.Namespace) -> int:
     console.print(table)
     for size in sizes:
         console.print(f"[bold]{size.name}[/bold]: {size.title}", highlight=False)
+    return EXIT_OK
+
+
+def _register_streets(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "streets",
+        help="import a street-data file and report what it kept and dropped",
+        description="Import an OpenStreetMap (.osm, .osm.bz2, .osm.pbf), GeoJSON or OSMnx GraphML file "
+                    "the way a scenario's \"network\": {\"file\": ...} does, and report the street "
+                    "nodes and segments read, the intersections and arcs kept, the length, and what "
+                    "--largest-scc dropped.",
+    )
+    parser.add_argument("file", help="the street-data file")
+    parser.add_argument("--format", choices=FORMATS, help="the file's format (default: from its name)")
+    parser.add_argument("--highway", metavar="VALUE", nargs="+",
+                        help=f"a preset ({', '.join(HIGHWAY_PRESETS)}) or the highway values to keep "
+                             "(default: main for OSM, everything otherwise)")
+    parser.add_argument("--largest-scc", action="store_true",
+                        help="keep only the largest strongly connected component")
+    parser.add_argument("--json", action="store_true", help="print the import report as one JSON object")
+    parser.set_defaults(func=run_streets)
+
+
+def run_streets(args: argparse.Namespace) -> int:
+    highway = args.highway
+    if highway and len(highway) == 1 and highway[0] in HIGHWAY_PRESETS:
+        highway = highway[0]
+    _, report = read_streets(args.file, format=args.format, highway=highway, largest_scc=args.largest_scc)
+    print(json.dumps(dataclasses.asdict(report)) if args.json else report.summary())
     return EXIT_OK
 
 
