@@ -95,10 +95,10 @@ class ImportReport:
     highway: tuple[str, ...] | None = field(default=None)
 
     def summary(self) -> str:
-        """One line for a terminal, e.g. ``city.osm.pbf: 734 → 70 nodes, 829 → 127 arcs, 61.2 km``."""
+        """One line for a terminal: what was read, what was kept, what was dropped."""
         text = (
-            f"{Path(self.source).name}: {self.raw_nodes} → {self.nodes} nodes, "
-            f"{self.raw_arcs} → {self.arcs} arcs, {self.length_m / 1000:.1f} km"
+            f"{Path(self.source).name}: {self.raw_nodes} street nodes and {self.raw_arcs} segments → "
+            f"{self.nodes} nodes and {self.arcs} arcs, {self.length_m / 1000:.1f} km"
         )
         if self.dropped_nodes or self.dropped_arcs:
             text += (

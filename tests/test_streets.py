@@ -364,3 +364,15 @@ def test_multilinestring_errors_name_the_part():
         "type": "MultiLineString", "coordinates": [[[0, 0], [0, 1]], [[0, 0], [0, -91]]]}}]}
     with pytest.raises(StreetDataError, match=r"features\[0\]\.geometry\.coordinates\[1\]\[1\]: coordinates out of range"):
         read_geojson(collection)
+
+
+def test_zsp_streets_reports_the_import(capsys):
+    from gateway.cli import main
+
+    assert main(["streets", str(BUNDLED), "--largest-scc", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert (report["nodes"], report["arcs"], len(report["dropped_nodes"]), report["dropped_arcs"]) == (70, 127, 360, 368)
+    assert main(["streets", str(DIRECTIONS), "--highway", "footway", "primary"]) == 0
+    assert capsys.readouterr().out.startswith("directions.osm: 9 street nodes and 10 segments → 6 nodes and 6 arcs")
+    assert main(["streets", str(DATA / "missing.osm")]) == 2
+    assert capsys.readouterr().err.strip().endswith("missing.osm: no such file")
