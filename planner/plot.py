@@ -53,6 +53,8 @@ STREET_COLOUR = "#d9d9d9"
 CLOSED_COLOUR = "#cb181d"
 NO_FLY_COLOUR = "#fcbba1"
 DPI = 150
+#: Above this many routed drones the map does not write their ids (they would cover the streets).
+MAX_LABELLED_DRONES = 20
 
 _GEOD = pyproj.Geod(ellps="WGS84")
 #: MAV_CMD values whose item has a position the vehicle flies to (x/y lat/lon, z altitude).
@@ -227,18 +229,19 @@ def airway_map(network: Any, plans: Sequence[Any] = (), *, no_fly: Iterable[Any]
     width, height = np.ptp(extent, axis=0) + 1.0
     figure = _new_figure(11.0, max(7.4 * min(height / width, 1.4) + 1.3, 4.0))
     ax = figure.add_subplot()
-    ax.set_aspect("equal")
-    _titles(figure, "Airway map", name)
+    ax.set_aspect("equal", adjustable="datalim")
     handles: list[Any] = []
 
-    ax.add_collection(LineCollection(list(streets.values()), colors=STREET_COLOUR, linewidths=5.5,
+    # Dense networks get thinner lines so the streets stay apart.
+    scale = float(np.clip(math.sqrt(250 / max(len(streets), 1)), 0.45, 1.0))
+    ax.add_collection(LineCollection(list(streets.values()), colors=STREET_COLOUR, linewidths=5.5 * scale,
                                      capstyle="round", joinstyle="round", zorder=1, gid="streets"))
     handles.append(Line2D([], [], color=STREET_COLOUR, lw=5.5, label="street"))
     count = len(network.layers)
     for index, layer in enumerate(network.layers):
         colour = LAYER_COLOURS[index % len(LAYER_COLOURS)]
         # Layers share the street geometry: the lower ones are drawn wider so every layer shows.
-        lw = 1.2 + 2.4 * (count - 1 - index) / (count - 1) if count > 1 else 2.4
+        lw = scale * (1.2 + 2.4 * (count - 1 - index) / (count - 1) if count > 1 else 2.4)
         ax.add_collection(LineCollection(by_layer[layer.name], colors=colour, linewidths=lw, capstyle="round",
                                          zorder=2 + index / 10, gid=f"airway:{layer.name}"))
         handles.append(Line2D([], [], color=colour, lw=3.5, label=f"airway {layer.name} ({layer.altitude_m:g} m)"))
@@ -264,7 +267,7 @@ def airway_map(network: Any, plans: Sequence[Any] = (), *, no_fly: Iterable[Any]
         handles.append(Patch(facecolor=NO_FLY_COLOUR, edgecolor=CLOSED_COLOUR, hatch="///", alpha=0.6,
                              label="no-fly area"))
 
-    handles += _draw_routes(ax, network, plans, projection, route)
+    handles += _draw_routes(ax, network, plans, projection, route, scale)
     ax.autoscale_view()
     ax.margins(0.03)
     _add_scale_bar(ax)
@@ -273,21 +276,38 @@ def airway_map(network: Any, plans: Sequence[Any] = (), *, no_fly: Iterable[Any]
                   f"{projection.lat0:.5f}°, {projection.lon0:.5f}°", fontsize=8)
     ax.set_ylabel("north (m)", fontsize=8)
     ax.tick_params(labelsize=7)
+    _titles(figure, "Airway map", name, ax)
     figure.legend(handles=handles, loc="outside right upper", fontsize=7.5, frameon=False)
     return figure
 
 
-def _titles(figure: Figure, title: str, caption: str | None) -> None:
-    """A bold title on top and the (wrapped) scenario name as a grey caption at the bottom."""
-    figure.suptitle(title, x=0.01, ha="left", fontsize=11, fontweight="bold")
+def _titles(figure: Figure, title: str, caption: str | None, ax: Any = None) -> None:
+    """A bold title on top and the (wrapped) scenario name as a grey caption at the bottom.
+
+    With ``ax`` both go on that axes: constrained layout misplaces figure titles next to an
+    equal-aspect axes (the y label ends up outside the figure).
+    """
+    caption = textwrap.fill(caption, 150) if caption else None
+    style = {"fontsize": 7, "color": "#525252", "ha": "left", "gid": "caption"}
+    if ax is None:
+        figure.suptitle(title, x=0.01, ha="left", fontsize=11, fontweight="bold")
+        if caption:
+            figure.supxlabel(caption, x=0.01, va="bottom", **style)
+        return
+    ax.set_title(title, loc="left", fontsize=11, fontweight="bold")
     if caption:
-        figure.supxlabel(textwrap.fill(caption, 150), x=0.01, ha="left", fontsize=7, color="#525252")
+        ax.annotate(caption, (0, 0), xycoords=("axes fraction", ax.xaxis.label), xytext=(0, -8),
+                    textcoords="offset points", va="top", **style)
 
 
 def _draw_routes(ax: Any, network: Any, plans: Sequence[Any], projection: LocalProjection,
-                 spec: str) -> list[Any]:
-    """Chosen routes solid, alternatives dashed, origins and destinations; returns legend handles."""
+                 spec: str, scale: float) -> list[Any]:
+    """Chosen routes solid, alternatives dashed, origins and destinations; returns legend handles.
+
+    Drone ids label the origins unless there are more than :data:`MAX_LABELLED_DRONES`.
+    """
     colours = _drone_colours(plans)
+    labelled = sum(plan.error is None for plan in plans) <= MAX_LABELLED_DRONES
     origins, destinations = [], []
     for plan in plans:
         shown = shown_routes(plan, spec)
@@ -296,22 +316,23 @@ def _draw_routes(ax: Any, network: Any, plans: Sequence[Any], projection: LocalP
         colour = colours[plan.drone.id]
         for alternative in shown.alternatives:
             xy = projection.xy([p[:2] for p in route_geometry(network, alternative.nodes)])
-            ax.plot(xy[:, 0], xy[:, 1], color=colour, lw=1.3, ls=(0, (4, 2.5)), alpha=0.9, zorder=6,
+            ax.plot(xy[:, 0], xy[:, 1], color=colour, lw=1.3 * scale, ls=(0, (4, 2.5)), alpha=0.9, zorder=6,
                     gid=f"alternative:{plan.drone.id}:{alternative.rank}")
         xy = projection.xy([p[:2] for p in route_geometry(network, shown.chosen.nodes)])
-        ax.plot(xy[:, 0], xy[:, 1], color=colour, lw=2.4, solid_capstyle="round", zorder=7,
+        ax.plot(xy[:, 0], xy[:, 1], color=colour, lw=2.4 * scale, solid_capstyle="round", zorder=7,
                 gid=f"route:{plan.drone.id}")
         origins.append(xy[0])
         destinations.append(xy[-1])
-        ax.annotate(str(plan.drone.id), xy[0], xytext=(4, 4), textcoords="offset points", fontsize=6.5,
-                    color=colour, fontweight="bold", zorder=9, gid=f"label:{plan.drone.id}",
-                    path_effects=[patheffects.withStroke(linewidth=2.2, foreground="white")])
+        if labelled:
+            ax.annotate(str(plan.drone.id), xy[0], xytext=(4, 4), textcoords="offset points", fontsize=6.5,
+                        color=colour, fontweight="bold", zorder=9, gid=f"label:{plan.drone.id}",
+                        path_effects=[patheffects.withStroke(linewidth=2.2, foreground="white")])
     if not origins:
         return []
     o, d = np.array(origins), np.array(destinations)
-    ax.scatter(o[:, 0], o[:, 1], marker="o", s=36, facecolor="white", edgecolor="black", lw=1.2,
+    ax.scatter(o[:, 0], o[:, 1], marker="o", s=36 * scale, facecolor="white", edgecolor="black", lw=1.2,
                zorder=8, gid="origins")
-    ax.scatter(d[:, 0], d[:, 1], marker="s", s=30, facecolor="black", edgecolor="white", lw=0.8,
+    ax.scatter(d[:, 0], d[:, 1], marker="s", s=30 * scale, facecolor="black", edgecolor="white", lw=0.8,
                zorder=8, gid="destinations")
     return [
         Line2D([], [], color="#252525", lw=2.4, label=f"chosen route ({spec}), one colour per drone"),
@@ -426,7 +447,7 @@ def altitude_profile(network: Any, plan: Any, *, route: str = "dijkstra",
         ax.text(0.5, 0.5, f"no route: {plan.error}", ha="center", va="center", wrap=True)
         return figure
     missions = missions or {}
-    marked = False
+    changes = []
     for r, solid in [(shown.chosen, True), *[(a, False) for a in shown.alternatives]]:
         label = shown.chosen_label if solid else _route_label(r)
         points = (mission_flight(missions[label]) if label in missions
@@ -436,11 +457,12 @@ def altitude_profile(network: Any, plan: Any, *, route: str = "dijkstra",
                 lw=2.2 if solid else 1.2, ls="-" if solid else (0, (4, 2.5)), zorder=3 if solid else 2,
                 gid=f"profile:{plan.drone.id}:{label}",
                 label=f"{label}{' (mission)' if label in missions else ''}: {distance[-1]:,.0f} m")
-        changes = _layer_changes(altitude)
-        if changes:
-            ax.scatter(distance[changes], altitude[changes], marker="^", s=24, color="black", zorder=4,
-                       gid=f"layer-changes:{label}", label=None if marked else "layer change")
-            marked = True
+        at = _layer_changes(altitude)
+        if at:
+            changes.append((label, distance[at], altitude[at]))
+    for index, (label, distance, altitude) in enumerate(changes):
+        ax.scatter(distance, altitude, marker="^", s=24, color="black", zorder=4, gid=f"layer-changes:{label}",
+                   label=None if index else "layer change")
     for index, layer in enumerate(network.layers):
         ax.axhline(layer.altitude_m, color=LAYER_COLOURS[index % len(LAYER_COLOURS)], lw=4, zorder=1,
                    alpha=0.8, gid=f"layer:{layer.name}")

@@ -1,0 +1,306 @@
+"""The pictures show what they claim: checked on the figures' artists, not on pixels.
+
+The bundled scenarios give the real-street maps; a small inline scenario (the golden network of
+Ma, Hu & Zhou 2022 with a fast high-layer shortcut, a closed node and a no-fly square) gives a drone
+with several non-dominated routes and a layer change, which the bundled drones may not have.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import numpy as np
+import pytest
+from matplotlib.collections import LineCollection, PathCollection
+from matplotlib.lines import Line2D
+from matplotlib.patches import PathPatch
+from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
+from PIL import Image
+from pyproj import Geod
+
+from missions.build import route_to_mission
+from planner import plot
+from planner.errors import ScenarioError
+from planner.planning import plan
+from planner.scenario import load_scenario
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+_POSITIONS = {"1": (21.8700, -102.3000), "2": (21.8740, -102.2950), "3": (21.8680, -102.2950),
+              "4": (21.8650, -102.2920), "5": (21.8700, -102.2880), "6": (21.8760, -102.2990)}
+#: Golden case edges (l, m, u); written as [m, alpha, beta].
+_EDGES = {("1", "2"): (3, 10, 20), ("1", "3"): (4, 5, 7), ("1", "4"): (3, 10, 19), ("2", "3"): (5, 9, 20),
+          ("2", "5"): (3, 9, 12), ("3", "4"): (2, 5, 6), ("3", "5"): (14, 17, 20), ("4", "5"): (2, 3, 16),
+          ("2", "6"): (1, 2, 3)}
+#: A square around the middle of arc 3-5 (lon, lat): it closes 3-5 both ways and nothing else.
+_NO_FLY = [[-102.2918, 21.8689], [-102.2912, 21.8689], [-102.2912, 21.8695], [-102.2918, 21.8695],
+           [-102.2918, 21.8689]]
+
+
+@pytest.fixture(scope="module")
+def golden_file(tmp_path_factory):
+    """The inline scenario as a file, with its no-fly area in a GeoJSON file next to it."""
+    folder = tmp_path_factory.mktemp("golden")
+    (folder / "no-fly.geojson").write_text(json.dumps({"type": "FeatureCollection", "features": [
+        {"type": "Feature", "properties": {"name": "square"},
+         "geometry": {"type": "Polygon", "coordinates": [_NO_FLY]}}]}))
+    arcs = [{"from": u, "to": v, "cost": [m, m - l, h - m], "bidirectional": True}
+            for (u, v), (l, m, h) in _EDGES.items()]
+    arcs.append({"from": "1", "to": "5", "cost": [6, 1, 4], "layer": "high"})
+    scenario = {
+        "name": "golden network with a high shortcut",
+        "layers": [{"name": "low", "altitude_m": 60}, {"name": "high", "altitude_m": 120}],
+        "network": {"nodes": [{"id": k, "lat": lat, "lon": lon} for k, (lat, lon) in _POSITIONS.items()],
+                    "arcs": arcs},
+        "connectors": [{"node": n, "from_layer": "low", "to_layer": "high", "cost": [2, 0, 1]} for n in ("1", "5")],
+        "closed": {"nodes": ["6"]},
+        "no_fly": "no-fly.geojson",
+        "drones": [{"id": "d1", "system_id": 1, "origin": "1", "destination": "5", "layer": "low"},
+                   {"id": "d2", "system_id": 2, "origin": "4", "destination": "2", "layer": "low",
+                    "flavour": "px4"},
+                   {"id": "lost", "system_id": 3, "origin": "1", "destination": "6", "layer": "low"}],
+    }
+    path = folder / "golden.json"
+    path.write_text(json.dumps(scenario))
+    return path
+
+
+@pytest.fixture(scope="module")
+def golden(golden_file):
+    scenario = load_scenario(golden_file)
+    plans = plan(scenario)
+    d1 = plans[0]
+    # What the scenario is built to give (the pictures' claims are checked against it below).
+    assert len(d1.pareto) >= 3 and any(layer == "high" for layer, _ in d1.dijkstra.nodes)
+    assert plans[2].error is not None
+    return scenario, plans
+
+
+@pytest.fixture(scope="module")
+def simulation_2():
+    scenario = load_scenario("simulation-2")
+    return scenario, plan(scenario)
+
+
+def _gid_artists(figure, prefix):
+    return [a for ax in figure.axes for a in ax.get_children() if (a.get_gid() or "").startswith(prefix)]
+
+
+def _one(figure, gid):
+    found = _gid_artists(figure, gid)
+    assert [a.get_gid() for a in found] == [gid]
+    return found[0]
+
+
+def _projected(projection, network, nodes):
+    return projection.xy([p[:2] for p in plot.route_geometry(network, nodes)])
+
+
+# ------------------------------------------------------------------------------ the airway map
+
+
+@pytest.mark.parametrize("fixture", ["simulation_2", "golden"])
+def test_map_has_one_solid_line_per_route_and_one_dashed_line_per_alternative(request, fixture):
+    scenario, plans = request.getfixturevalue(fixture)
+    network = scenario.network
+    figure = plot.airway_map(network, plans)
+    projection = plot.LocalProjection.centred_on(network)
+    planned = [p for p in plans if p.error is None]
+    assert len(_gid_artists(figure, "route:")) == len(planned)
+    for p in planned:
+        line = _one(figure, f"route:{p.drone.id}")
+        assert isinstance(line, Line2D) and line.get_linestyle() == "-"
+        np.testing.assert_allclose(line.get_xydata(), _projected(projection, network, p.dijkstra.nodes))
+        others = [r for r in p.pareto if r.nodes != p.dijkstra.nodes]
+        dashed = _gid_artists(figure, f"alternative:{p.drone.id}:")
+        assert sorted(a.get_gid() for a in dashed) == sorted(f"alternative:{p.drone.id}:{r.rank}" for r in others)
+        for route in others:
+            line = _one(figure, f"alternative:{p.drone.id}:{route.rank}")
+            assert line.get_linestyle() == "--"
+            np.testing.assert_allclose(line.get_xydata(), _projected(projection, network, route.nodes))
+
+
+@pytest.mark.parametrize("fixture", ["simulation_2", "golden"])
+def test_map_marks_every_origin_and_destination(request, fixture):
+    scenario, plans = request.getfixturevalue(fixture)
+    network = scenario.network
+    figure = plot.airway_map(network, plans)
+    projection = plot.LocalProjection.centred_on(network)
+    planned = [p for p in plans if p.error is None]
+    for gid, end in (("origins", "origin"), ("destinations", "destination")):
+        markers = _one(figure, gid)
+        assert isinstance(markers, PathCollection)
+        expected = projection.xy([(network.graph.nodes[(p.drone.layer, getattr(p.drone, end))]["lat"],
+                                   network.graph.nodes[(p.drone.layer, getattr(p.drone, end))]["lon"])
+                                  for p in planned])
+        np.testing.assert_allclose(markers.get_offsets(), expected, atol=1e-6)
+
+
+def test_map_draws_each_layer_connectors_closed_arcs_and_no_fly(golden, golden_file):
+    scenario, plans = golden
+    network, graph = scenario.network, scenario.network.graph
+    figure = plot.airway_map(network, plans, no_fly=plot.no_fly_areas(scenario))
+    airway_arcs = [(u, v, d) for u, v, d in graph.edges(data=True) if d["kind"] == "airway"]
+    for layer in network.layers:
+        lines = _one(figure, f"airway:{layer.name}")
+        assert isinstance(lines, LineCollection)
+        assert len(lines.get_segments()) == sum(1 for u, _, d in airway_arcs if u[0] == layer.name and not d["closed"])
+    closed = [(u, v) for u, v, d in airway_arcs if d["closed"]]
+    # 3-5 both ways (the no-fly square) and 2-6 both ways (node 6 closed), on both layers.
+    assert {(u[1], v[1]) for u, v in closed} == {("3", "5"), ("5", "3"), ("2", "6"), ("6", "2")}
+    assert len(_one(figure, "closed-arcs").get_segments()) == len(closed)
+    assert len(_one(figure, "closed-nodes").get_offsets()) == 1
+    connector_nodes = {u[1] for u, _, d in graph.edges(data=True) if d["kind"] == "connector"}
+    assert len(_one(figure, "connectors").get_offsets()) == len(connector_nodes) == 2
+    patch = _one(figure, "no-fly")
+    assert isinstance(patch, PathPatch) and patch.get_hatch()
+    projection = plot.LocalProjection.centred_on(network)
+    np.testing.assert_allclose(patch.get_path().vertices[:4], projection.xy([(lat, lon) for lon, lat in _NO_FLY[:4]]))
+    streets = _one(figure, "streets")
+    assert len(streets.get_segments()) == len(_EDGES) + 1  # every street once, the high shortcut included
+
+
+def test_map_has_a_true_scale_bar_north_arrow_equal_aspect_and_legend(simulation_2):
+    scenario, plans = simulation_2
+    figure = plot.airway_map(scenario.network, plans, no_fly=plot.no_fly_areas(scenario), name=scenario.name)
+    (ax,) = figure.axes
+    assert ax.get_aspect() == 1.0
+    bar = _one(figure, "scale-bar")
+    assert isinstance(bar, AnchoredSizeBar)
+    label = bar.txt_label.get_text()
+    metres = float(label.split()[0]) * (1000 if label.endswith("km") else 1)
+    (rectangle,) = bar.size_bar.get_children()
+    assert rectangle.get_width() == pytest.approx(metres)
+    # The map's metres are metres: a route's projected length equals its geodesic length.
+    p = plans[0]
+    xy = _projected(plot.LocalProjection.centred_on(scenario.network), scenario.network, p.dijkstra.nodes)
+    points = np.array([q[:2] for q in plot.route_geometry(scenario.network, p.dijkstra.nodes)])
+    geodesic = Geod(ellps="WGS84").line_length(points[:, 1], points[:, 0])
+    assert np.hypot(*np.diff(xy, axis=0).T).sum() == pytest.approx(geodesic, rel=2e-3)
+    assert _one(figure, "north-arrow").get_text() == "N"
+    labels = [t.get_text() for t in figure.legends[0].get_texts()]
+    for expected in ("airway low (100 m)", "airway high (250 m)", "no-fly area", "origin", "destination",
+                     "other non-dominated route", "connector (layer change)", "closed arc"):
+        assert expected in labels
+    assert _one(figure, "caption").get_text().replace("\n", " ") == scenario.name
+
+
+# ------------------------------------------------------------------------------ uncertainty
+
+
+@pytest.mark.parametrize("fixture", ["simulation_2", "golden"])
+def test_uncertainty_has_one_triangle_per_non_dominated_route(request, fixture):
+    _, plans = request.getfixturevalue(fixture)
+    figure = plot.uncertainty_figure(plans)
+    several = [p for p in plans if p.error is None and len(p.pareto) > 1]
+    assert several, "the scenario should have a drone with several non-dominated routes"
+    assert len([ax for ax in figure.axes if ax.axison]) == len(several)
+    assert len(_gid_artists(figure, "triangle:")) == sum(len(p.pareto) for p in several)
+    for p in several:
+        for route in p.pareto:
+            line = _one(figure, f"triangle:{p.drone.id}:{route.rank}")
+            np.testing.assert_allclose(line.get_xdata(), route.cost.corners)
+            np.testing.assert_allclose(line.get_ydata(), [0, 1, 1, 0])
+            assert f"D={route.possibility:.3f}" in line.get_label()
+            label = _one(figure, f"possibility:{p.drone.id}:{route.rank}")
+            assert label.get_text() == f"D={route.possibility:.2f}"
+        crisp = _one(figure, f"crisp:{p.drone.id}")
+        np.testing.assert_allclose(crisp.get_xdata(), [p.crisp.crisp_cost] * 2)
+
+
+def test_uncertainty_with_single_routes_says_so(golden):
+    _, plans = golden
+    figure = plot.uncertainty_figure([p for p in plans if len(p.pareto) <= 1])
+    assert not _gid_artists(figure, "triangle:")
+    assert "single non-dominated route" in figure.axes[0].texts[0].get_text()
+
+
+# ------------------------------------------------------------------------------ altitude profiles
+
+
+def test_profile_from_the_mission_steps_vertically_at_layer_changes(golden):
+    scenario, plans = golden
+    d1 = plans[0]
+    missions = plot.route_missions(scenario, [d1])["d1"]
+    assert set(missions) == {"dijkstra"} | {f"pareto:{r.rank}" for r in d1.pareto if r.nodes != d1.dijkstra.nodes}
+    figure = plot.altitude_profile(scenario.network, d1, missions=missions)
+    line = _one(figure, "profile:d1:dijkstra")
+    distance, altitude = line.get_xdata(), line.get_ydata()
+    mission = missions["dijkstra"]
+    # One point on the ground at home, one per positional item (take-off and landing add a ground point).
+    positional = [i for i in mission.items[1:] if i.command in (16, 21, 22)]
+    assert len(distance) == len(positional) + 3
+    assert altitude[0] == altitude[-1] == 0
+    assert set(altitude[1:-1]) <= {0.0, 60.0, 120.0} and {60.0, 120.0} <= set(altitude)
+    steps = np.flatnonzero(np.diff(altitude))
+    assert np.all(np.diff(distance)[steps] == 0), "altitude changes only on the spot"
+    changes = _one(figure, "layer-changes:dijkstra")
+    assert len(changes.get_offsets()) == 2  # climb at node 1, descent at node 5
+    total = Geod(ellps="WGS84").line_length(*np.array([(i.lon, i.lat) for i in positional]).T)
+    assert distance[-1] == pytest.approx(total)
+    for route in d1.pareto:
+        if route.nodes != d1.dijkstra.nodes:
+            assert _one(figure, f"profile:d1:pareto:{route.rank}").get_linestyle() == "--"
+    assert {f"layer:{layer.name}" for layer in scenario.network.layers} <= {
+        a.get_gid() for a in figure.axes[0].get_lines()}
+
+
+def test_profile_without_missions_follows_the_route(golden):
+    scenario, plans = golden
+    d2 = plans[1]
+    figure = plot.altitude_profile(scenario.network, d2)
+    line = _one(figure, "profile:d2:dijkstra")
+    points = plot.route_geometry(scenario.network, d2.dijkstra.nodes)
+    assert list(line.get_ydata()) == [0.0, *(p[2] for p in points), 0.0]
+
+
+def test_mission_flight_returns_home_after_rtl(golden):
+    scenario, plans = golden
+    d2 = plans[1]
+    mission = route_to_mission(scenario.network, d2.dijkstra, flavour="px4", settings=scenario.mission, end="rtl")
+    points = plot.mission_flight(mission)
+    assert points[0] == points[-1] == (mission.home.lat, mission.home.lon, 0.0)
+    assert points[-2] == (mission.home.lat, mission.home.lon, 60.0)
+
+
+# ------------------------------------------------------------------------------ files and command
+
+
+def test_render_all_writes_valid_pngs_atomically(simulation_2, tmp_path):
+    scenario, plans = simulation_2
+    seen = []
+    written = plot.render_all(plans, scenario.network, tmp_path / "pictures", name=scenario.name,
+                              no_fly=plot.no_fly_areas(scenario),
+                              progress=lambda done, total, path: seen.append((done, total, path.name)))
+    names = ["airways.png", "uncertainty.png"] + [f"profile-{p.drone.id}.png" for p in plans if p.error is None]
+    assert [path.name for path in written] == names
+    assert [s[2] for s in seen] == names and seen[-1][:2] == (len(names), len(names))
+    assert sorted(f.name for f in (tmp_path / "pictures").iterdir()) == sorted(names)  # no temporary files
+    for path in written:
+        assert path.read_bytes()[:8] == PNG_SIGNATURE
+        with Image.open(path) as image:
+            image.verify()
+        with Image.open(path) as image:
+            assert image.format == "PNG" and min(image.size) > 300
+
+
+def test_run_plot_draws_the_scenario_with_its_missions(golden_file, tmp_path, capsys):
+    parser = argparse.ArgumentParser()
+    plot.add_plot_arguments(parser)
+    assert plot.run_plot(parser.parse_args([str(golden_file), "--out", str(tmp_path)])) == 0
+    printed = capsys.readouterr().out.split()
+    assert printed == [str(tmp_path / n) for n in ("airways.png", "uncertainty.png", "profile-d1.png",
+                                                    "profile-d2.png")]
+
+
+def test_run_plot_refuses_an_unknown_scenario(tmp_path):
+    parser = argparse.ArgumentParser()
+    plot.add_plot_arguments(parser)
+    with pytest.raises(ScenarioError, match="no-such-city"):
+        plot.run_plot(parser.parse_args(["no-such-city", "--out", str(tmp_path)]))
+
+
+def test_safe_file_name_keeps_ids_readable():
+    assert plot.safe_file_name("drone-001") == "drone-001"
+    assert plot.safe_file_name("a/b c") == "a_b_c"
