@@ -27,7 +27,7 @@ from pymavlink import mavutil
 from gateway import dialect
 from gateway.errors import DroneNotFound, GatewayError, GatewayInputError, LinkError, MalformedMessage
 from gateway.messages import Address, Heartbeat, MavType, Message, decode, encode
-from gateway.protocol import GCS_ADDRESS, Outcome, Result, Timing
+from gateway.protocol import GCS_ADDRESS, Outcome, Result, RoundTrip, Timing
 from gateway.signing import Signing
 from missions.items import Flavour
 
@@ -92,6 +92,7 @@ class Link:
         self.heartbeat_period = heartbeat_period
         self.vehicles: dict[int, VehicleInfo] = {}
         self.malformed = 0
+        self._round_trips: dict[int, RoundTrip] = {}
         self._conn: Any = None
         self._next_heartbeat = 0.0
 
@@ -139,6 +140,10 @@ class Link:
         """The bound local port of a UDP/TCP link (useful after ``udpin:127.0.0.1:0``)."""
         port = getattr(self._conn, "port", None)
         return port.getsockname()[1] if isinstance(port, socket.socket) else None
+
+    def round_trip(self, system: int) -> RoundTrip:
+        """The round-trip estimator of one vehicle on this link, shared by its transfers."""
+        return self._round_trips.setdefault(system, RoundTrip())
 
     @property
     def rejected(self) -> int:

@@ -19,13 +19,21 @@ QGroundControl's ``PlanManager`` and MAVSDK's ``MavlinkMissionTransferClient``:
 * Upload answers ``MISSION_REQUEST`` and ``MISSION_REQUEST_INT`` alike with
   ``MISSION_ITEM_INT``; a request for an item already sent is a retry (more than
   ``retries`` of one item ends the transfer); a request beyond the count, or an
-  ``ACCEPTED`` ack before every item was requested, is a protocol error.
+  ``ACCEPTED`` ack before every item was sent (requested, or pushed in order, see
+  below), is a protocol error.
   ``MAV_MISSION_INVALID_SEQUENCE`` acks during upload are ignored as QGroundControl
   does for ArduPilot (the spec calls out-of-sequence messages recoverable).
-* While the vehicle is silent during upload, the items it may be missing are
-  pushed again every ``Timing.nudge`` (in order, so every autopilot accepts or drops
-  them): a lost request costs 250 ms instead of the vehicle's own re-request timer
-  (1 s on ArduPilot). After all items were sent this re-sends the last one, which
+* Two timers per step. The *spec timer* (1500 ms, or 250 ms for download items)
+  counts retries and ends the transfer when they are spent: how long we wait
+  for a slow vehicle never drops below the spec. The *fast resend* timer fires
+  after the link's measured round-trip timeout (RFC 6298: srtt + 4 rttvar, at
+  least ``Timing.min_resend``, doubling while nothing comes back, never past the
+  spec timer) and re-sends without spending a retry: a message lost on a
+  loopback or LAN link costs tens of milliseconds instead of 250 ms or the
+  vehicle's own re-request timer (1 s on ArduPilot). RTT samples follow Karn's
+  rule (never from a re-sent message). During upload a resend pushes the item
+  the vehicle asked for last and the one after it, in order, so every autopilot
+  either accepts or drops them; after the last item it re-sends that one, which
   makes PX4 and MAVSDK re-send a lost final ack.
 * Every message's ``mission_type`` is checked; others are stale (a late duplicate
   of an earlier transfer) and dropped, as QGroundControl does. Messages from other
@@ -58,6 +66,8 @@ from missions.items import MissionItem, MissionType
 DEFAULT_REPLY_TIMEOUT_S = 1.5
 DEFAULT_ITEM_TIMEOUT_S = 0.25
 DEFAULT_RETRIES = 5
+#: Shortest fast-resend period (a floor under the measured round-trip timeout).
+DEFAULT_MIN_RESEND_S = 0.02
 
 #: Our own address on the link: a ground station (MAV_COMP_ID_MISSIONPLANNER).
 GCS_ADDRESS = Address(255, 190)
@@ -69,24 +79,50 @@ class Timing:
     """Timeouts in seconds and the retry budget of one link.
 
     ``reply`` waits for a vehicle's reply (request, count, ack); ``item`` is the
-    re-request period of download; ``nudge`` the period after which upload pushes
-    the items the vehicle may be missing (``None``: never push, wait for requests).
+    re-request period of download; ``retries`` how many times each step is tried
+    again before the transfer times out. ``adaptive`` turns the fast resends on
+    (see the module docstring); ``min_resend`` is their shortest period.
     """
 
     reply: float = DEFAULT_REPLY_TIMEOUT_S
     item: float = DEFAULT_ITEM_TIMEOUT_S
     retries: int = DEFAULT_RETRIES
-    nudge: float | None = DEFAULT_ITEM_TIMEOUT_S
+    adaptive: bool = True
+    min_resend: float = DEFAULT_MIN_RESEND_S
 
     def __post_init__(self) -> None:
-        for name in ("reply", "item", "nudge"):
+        for name in ("reply", "item", "min_resend"):
             value = getattr(self, name)
-            if value is None and name == "nudge":
-                continue
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
                 raise GatewayInputError(f"timing {name}: {value!r} is not a positive number of seconds")
         if isinstance(self.retries, bool) or not isinstance(self.retries, int) or self.retries < 0:
             raise GatewayInputError(f"timing retries: {self.retries!r} is not a non-negative integer")
+        if not isinstance(self.adaptive, bool):
+            raise GatewayInputError(f"timing adaptive: {self.adaptive!r} is not true or false")
+
+
+class RoundTrip:
+    """The smoothed round-trip time of one vehicle's link (RFC 6298), shared by its transfers."""
+
+    ALPHA, BETA, K = 1 / 8, 1 / 4, 4
+
+    def __init__(self) -> None:
+        self.srtt: float | None = None
+        self.rttvar = 0.0
+        self.samples = 0
+
+    def observe(self, sample: float) -> None:
+        sample = max(sample, 0.0)
+        if self.srtt is None:
+            self.srtt, self.rttvar = sample, sample / 2
+        else:
+            self.rttvar = (1 - self.BETA) * self.rttvar + self.BETA * abs(self.srtt - sample)
+            self.srtt = (1 - self.ALPHA) * self.srtt + self.ALPHA * sample
+        self.samples += 1
+
+    def timeout(self, floor: float) -> float | None:
+        """The retransmission timeout, or None before the first sample."""
+        return None if self.srtt is None else max(floor, self.srtt + self.K * self.rttvar)
 
 
 class Step(enum.Enum):
@@ -125,6 +161,8 @@ class Result(enum.Enum):
     TIMEOUT = "timeout"
     PROTOCOL_ERROR = "protocol error"
     VERIFY_MISMATCH = "read-back differs"
+    WRONG_FLAVOUR = "mission built for another autopilot"
+    NOT_FOUND = "drone not found"
     LINK_ERROR = "link error"
 
     @property
@@ -166,29 +204,35 @@ Handler = Callable[["Transfer", Address, Message, float], list]
 
 
 class Transfer:
-    """Common machinery: addressing, mission_type checks, deadline, retries, outcome.
+    """Common machinery: addressing, mission_type checks, both timers, retries, outcome.
 
-    Subclasses set ``HANDLERS`` (``{(Step, message class): method}``), ``OPERATION``
-    and implement ``_first`` (the opening messages) and ``_expired`` (a deadline passed).
+    Subclasses set ``HANDLERS`` (``{(Step, message class): method}``) and
+    ``OPERATION``, and implement ``_first`` (the opening messages, after
+    :meth:`_arm`) and ``_resend`` (what to send again in the current step).
     """
 
     HANDLERS: ClassVar[dict[tuple[Step, type], Handler]] = {}
     OPERATION: ClassVar[str] = ""
 
     def __init__(self, mission_type: int, *, vehicle: Address, own: Address = GCS_ADDRESS,
-                 timing: Timing = Timing(), drone: str | None = None) -> None:
+                 timing: Timing = Timing(), rtt: RoundTrip | None = None, drone: str | None = None) -> None:
         try:
             self.mission_type = MissionType(mission_type)
         except ValueError:
             raise GatewayInputError(f"mission type {mission_type!r} is not 0 (mission), 1 (fence), "
                                     f"2 (rally) or 255 (all)") from None
         self.vehicle, self.own, self.timing = Address(*vehicle), Address(*own), timing
+        self.rtt = rtt if rtt is not None else RoundTrip()
         self.drone = drone or f"system {self.vehicle.system}"
         self.step: Step | None = None
         self.outcome: Outcome | None = None
         self.retries = 0          # every resend of this transfer, for the report
-        self._tries = 0           # consecutive timeouts in the current step
+        self._tries = 0           # spec timeouts in the current step
+        self._spec = timing.reply
         self._deadline: float | None = None
+        self._resend_at: float | None = None
+        self._backoff = 0
+        self._probe: float | None = None  # when the message awaiting its reply was first sent
         self._texts: list[str] = []
 
     # --- the public interface ------------------------------------------------------------
@@ -220,14 +264,24 @@ class Transfer:
 
     def next_deadline(self) -> float | None:
         """When :meth:`on_timeout` must be called (None once done)."""
-        return None if self.done else self._deadline
+        if self.done:
+            return None
+        return self._deadline if self._resend_at is None else min(self._deadline, self._resend_at)
 
     def on_timeout(self, now: float) -> list[Message]:
         """Call at or after :meth:`next_deadline`; returns the messages to send."""
         self._require_running("on_timeout")
-        if self._deadline is None or now < self._deadline:
+        if self.done:
             return []
-        return self._expired(now)
+        if now >= self._deadline:
+            return self._retry(now)
+        if self._resend_at is not None and now >= self._resend_at:
+            self.retries += 1
+            self._backoff += 1
+            self._probe = None
+            self._resend_at = self._fast_resend_time(now)
+            return self._resend(now)
+        return []
 
     # --- helpers for subclasses ----------------------------------------------------------
 
@@ -246,22 +300,42 @@ class Transfer:
     def _type_matches(self, mission_type: int) -> bool:
         return mission_type == self.mission_type
 
-    def _wait(self, now: float, seconds: float) -> None:
-        self._deadline = now + seconds
+    def _arm(self, now: float, spec: float, *, new_step: bool = True) -> None:
+        """Start waiting for the reply to a message just sent (first time: probe the RTT)."""
+        if new_step:
+            self._tries = 0
+        self._spec, self._deadline, self._backoff = spec, now + spec, 0
+        self._resend_at = self._fast_resend_time(now)
 
-    def _retry(self, now: float, seconds: float, resend: Callable[[], list]) -> list[Message]:
-        """A deadline passed: resend, or give up once the retries are spent."""
+    def _probe_from(self, now: float, first_time: bool) -> None:
+        self._probe = now if first_time else None
+
+    def _replied(self, now: float) -> None:
+        """The awaited reply came: take an RTT sample unless the message was re-sent (Karn)."""
+        if self._probe is not None:
+            self.rtt.observe(now - self._probe)
+            self._probe = None
+
+    def _fast_resend_time(self, now: float) -> float | None:
+        rto = self.rtt.timeout(self.timing.min_resend) if self.timing.adaptive else None
+        if rto is None:
+            return None
+        at = now + rto * 2 ** self._backoff
+        return at if at < self._deadline else None
+
+    def _retry(self, now: float) -> list[Message]:
+        """The spec timer ran out: resend, or give up once the retries are spent."""
         if self._tries >= self.timing.retries:
-            return self._finish(Result.TIMEOUT, self._timeout_message(now))
+            return self._finish(Result.TIMEOUT, self._timeout_message())
         self._tries += 1
         self.retries += 1
-        self._wait(now, seconds)
-        return resend()
+        self._probe = None
+        self._arm(now, self._spec, new_step=False)
+        return self._resend(now)
 
-    def _timeout_message(self, now: float) -> str:
-        wait = self.timing.item if self.step is Step.REQUEST_ITEMS else self.timing.reply
+    def _timeout_message(self) -> str:
         return (f"{self.drone}: {self.kind} {self.OPERATION} timed out {self.step.value} "
-                f"({_plural(self._tries, 'retry', 'retries')}, {wait:g} s each)")
+                f"({_plural(self._tries, 'retry', 'retries')}, {self._spec:g} s each)")
 
     def _ack(self, result: int) -> MissionAck:
         return MissionAck(self.vehicle.system, self.vehicle.component, result, int(self.mission_type))
@@ -270,7 +344,7 @@ class Transfer:
                 items: tuple[MissionItem, ...] = (), plan_id: int | None = None) -> list[Message]:
         self.outcome = Outcome(result, message, items, plan_id, self.retries, self.step)
         self.step = Step.DONE
-        self._deadline = None
+        self._deadline = self._resend_at = None
         return list(send)
 
     def _nack_message(self, ack: MissionAck, detail: str = "") -> str:
@@ -283,7 +357,7 @@ class Transfer:
     def _first(self, now: float) -> list[Message]:  # pragma: no cover - abstract
         raise NotImplementedError
 
-    def _expired(self, now: float) -> list[Message]:  # pragma: no cover - abstract
+    def _resend(self, now: float) -> list[Message]:  # pragma: no cover - abstract
         raise NotImplementedError
 
 
@@ -305,68 +379,41 @@ class Upload(Transfer):
             if item.mission_type != self.mission_type:
                 raise GatewayInputError(f"upload items[{i}]: mission_type is {item.mission_type}, "
                                         f"the upload is of type {int(self.mission_type)}")
-        self.requested: set[int] = set()
+        self.sent: set[int] = set()
         self._requests_of: dict[int, int] = {}
         self._last_requested = -1
-        self._silent_since = 0.0
-        self._nudge_at: float | None = None
 
     @property
     def progress(self) -> tuple[int, int]:
-        """(items requested at least once, item count)."""
-        return len(self.requested), len(self.items)
+        """(items sent at least once, item count)."""
+        return len(self.sent), len(self.items)
 
-    def _count(self) -> list[Message]:
-        return [MissionCount(self.vehicle.system, self.vehicle.component, len(self.items),
-                             int(self.mission_type), 0)]
+    def _count(self) -> MissionCount:
+        return MissionCount(self.vehicle.system, self.vehicle.component, len(self.items),
+                            int(self.mission_type), 0)
 
     def _item(self, seq: int) -> MissionItemInt:
+        self.sent.add(seq)
         return MissionItemInt(self.vehicle.system, self.vehicle.component, self.items[seq])
 
     def _first(self, now: float) -> list[Message]:
         self.step = Step.SEND_COUNT
-        self._wait(now, self.timing.reply)
-        return self._count()
+        self._arm(now, self.timing.reply)
+        self._probe_from(now, True)
+        return [self._count()]
 
-    def next_deadline(self) -> float | None:
-        if self.done:
-            return None
-        if self._nudge_at is not None:
-            return min(self._deadline, self._nudge_at)
-        return self._deadline
-
-    def on_timeout(self, now: float) -> list[Message]:
-        self._require_running("on_timeout")
-        if self._nudge_at is not None and now >= self._nudge_at and not self.done:
-            if self._deadline is None or now < self._deadline:
-                return self._nudge(now)
-        return super().on_timeout(now)
-
-    def _expired(self, now: float) -> list[Message]:
+    def _resend(self, now: float) -> list[Message]:
         if self.step is Step.SEND_COUNT:
-            return self._retry(now, self.timing.reply, self._count)
-        return self._retry(now, self.timing.reply, lambda: self._nudge_messages(now))
-
-    def _nudge(self, now: float) -> list[Message]:
-        self.retries += 1
-        return self._nudge_messages(now)
-
-    def _nudge_messages(self, now: float) -> list[Message]:
-        """The item the vehicle asked for last and the one after it, in order."""
-        seqs = [s for s in (self._last_requested, self._last_requested + 1) if 0 <= s < len(self.items)]
-        self._schedule_nudge(now)
-        return [self._item(s) for s in seqs]
-
-    def _schedule_nudge(self, now: float) -> None:
-        self._nudge_at = None if self.timing.nudge is None else now + self.timing.nudge
+            return [self._count()]
+        # The item asked for last (our answer may be lost) and the next (its request may be lost).
+        seqs = (self._last_requested, self._last_requested + 1)
+        return [self._item(s) for s in seqs if 0 <= s < len(self.items)]
 
     def _on_request(self, source: Address, msg: MissionRequest | MissionRequestInt, now: float) -> list:
         seq = msg.seq
         if seq >= len(self.items):
             return self._protocol_error(f"{self.drone} requested item {seq} of a "
                                         f"{len(self.items)}-item {self.kind}")
-        self.step = Step.SEND_ITEMS
-        self._tries = 0
         times = self._requests_of.get(seq, 0)
         if times:
             self.retries += 1
@@ -375,11 +422,14 @@ class Upload(Transfer):
                                     f"{self.drone}: {self.kind} upload gave up: item {seq} was requested "
                                     f"{times + 1} times ({self.timing.retries} retries)",
                                     send=[self._ack(MissionResult.OPERATION_CANCELLED)])
+        if seq not in self.sent:
+            self._replied(now)
         self._requests_of[seq] = times + 1
-        self.requested.add(seq)
+        self.step = Step.SEND_ITEMS
         self._last_requested = seq
-        self._wait(now, self.timing.reply)
-        self._schedule_nudge(now)
+        first_time = seq not in self.sent
+        self._arm(now, self.timing.reply)
+        self._probe_from(now, first_time)
         return [self._item(seq)]
 
     def _on_ack(self, source: Address, msg: MissionAck, now: float) -> list:
@@ -387,11 +437,12 @@ class Upload(Transfer):
             return []  # ArduPilot answers duplicates this way; QGC ignores it too
         if msg.type != MissionResult.ACCEPTED:
             return self._finish(Result.from_ack(msg.type), self._nack_message(msg, self._nack_detail(msg)))
-        missing = len(self.items) - len(self.requested)
+        missing = len(self.items) - len(self.sent)
         if missing:
             return self._protocol_error(
-                f"{self.drone} accepted the {self.kind} before requesting "
-                f"{_plural(missing, 'item')} (of {len(self.items)})", cancel=False)
+                f"{self.drone} accepted the {self.kind} before {_plural(missing, 'item')} "
+                f"(of {len(self.items)}) were sent", cancel=False)
+        self._replied(now)
         return self._finish(Result.SUCCESS, plan_id=msg.opaque_id or None)
 
     def _nack_detail(self, ack: MissionAck) -> str:
@@ -439,31 +490,34 @@ class Download(Transfer):
     def progress(self) -> tuple[int, int]:
         return len(self.received), self.count or 0
 
-    def _request_list(self) -> list[Message]:
-        return [MissionRequestList(self.vehicle.system, self.vehicle.component, int(self.mission_type))]
+    def _request_list(self) -> MissionRequestList:
+        return MissionRequestList(self.vehicle.system, self.vehicle.component, int(self.mission_type))
 
-    def _request_next(self) -> list[Message]:
-        return [MissionRequestInt(self.vehicle.system, self.vehicle.component, len(self.received),
-                                  int(self.mission_type))]
+    def _request_next(self) -> MissionRequestInt:
+        return MissionRequestInt(self.vehicle.system, self.vehicle.component, len(self.received),
+                                 int(self.mission_type))
 
     def _first(self, now: float) -> list[Message]:
         self.step = Step.REQUEST_LIST
-        self._wait(now, self.timing.reply)
-        return self._request_list()
+        self._arm(now, self.timing.reply)
+        self._probe_from(now, True)
+        return [self._request_list()]
 
-    def _expired(self, now: float) -> list[Message]:
-        if self.step is Step.REQUEST_LIST:
-            return self._retry(now, self.timing.reply, self._request_list)
-        return self._retry(now, self.timing.item, self._request_next)
+    def _resend(self, now: float) -> list[Message]:
+        return [self._request_list() if self.step is Step.REQUEST_LIST else self._request_next()]
+
+    def _ask_next(self, now: float) -> list[Message]:
+        self._replied(now)
+        self._arm(now, self.timing.item)
+        self._probe_from(now, True)
+        return [self._request_next()]
 
     def _on_count(self, source: Address, msg: MissionCount, now: float) -> list:
         self.count, self.plan_id = msg.count, msg.opaque_id or None
         if msg.count == 0:
             return self._complete()
         self.step = Step.REQUEST_ITEMS
-        self._tries = 0
-        self._wait(now, self.timing.item)
-        return self._request_next()
+        return self._ask_next(now)
 
     def _on_item(self, source: Address, msg: MissionItemInt | MissionItemFloat, now: float) -> list:
         if msg.seq != len(self.received):
@@ -471,9 +525,7 @@ class Download(Transfer):
         self.received.append(msg.item)
         if len(self.received) == self.count:
             return self._complete()
-        self._tries = 0
-        self._wait(now, self.timing.item)
-        return self._request_next()
+        return self._ask_next(now)
 
     def _on_nack(self, source: Address, msg: MissionAck, now: float) -> list:
         if msg.type == MissionResult.ACCEPTED:
@@ -498,21 +550,23 @@ class Clear(Transfer):
 
     OPERATION = "clear"
 
-    def _clear(self) -> list[Message]:
-        return [MissionClearAll(self.vehicle.system, self.vehicle.component, int(self.mission_type))]
+    def _clear(self) -> MissionClearAll:
+        return MissionClearAll(self.vehicle.system, self.vehicle.component, int(self.mission_type))
 
     def _first(self, now: float) -> list[Message]:
         self.step = Step.CLEAR
-        self._wait(now, self.timing.reply)
-        return self._clear()
+        self._arm(now, self.timing.reply)
+        self._probe_from(now, True)
+        return [self._clear()]
 
-    def _expired(self, now: float) -> list[Message]:
-        return self._retry(now, self.timing.reply, self._clear)
+    def _resend(self, now: float) -> list[Message]:
+        return [self._clear()]
 
     def _type_matches(self, mission_type: int) -> bool:
         return self.mission_type is MissionType.ALL or mission_type == self.mission_type
 
     def _on_ack(self, source: Address, msg: MissionAck, now: float) -> list:
+        self._replied(now)
         if msg.type == MissionResult.ACCEPTED:
             return self._finish(Result.SUCCESS)
         return self._finish(Result.from_ack(msg.type), self._nack_message(msg))

@@ -13,7 +13,7 @@ import pytest
 
 from gateway import messages as M
 from gateway.errors import GatewayInputError, LocalProtocolError
-from gateway.protocol import (GCS_ADDRESS, Clear, Download, Result, Step, Timing, Upload, verify)
+from gateway.protocol import GCS_ADDRESS, Clear, Download, Result, RoundTrip, Step, Timing, Upload, verify
 from missions.items import Frame, MissionItem, MissionType
 
 DRONE = M.Address(7, 1)
@@ -118,7 +118,7 @@ def test_accepted_before_every_item_was_requested_is_a_protocol_error():
     up.receive(DRONE, req(0), clock.now)
     assert up.receive(DRONE, ack(0), clock.now) == []
     assert up.outcome.result is Result.PROTOCOL_ERROR
-    assert up.outcome.message == "drone 7 accepted the mission before requesting 2 items (of 3)"
+    assert up.outcome.message == "drone 7 accepted the mission before 2 items (of 3) were sent"
 
 
 def test_accepted_right_after_count_is_a_protocol_error():
@@ -210,13 +210,21 @@ def test_broadcast_targets_are_accepted():
     assert up.receive(DRONE, M.MissionRequestInt(0, 0, 0, 0), clock.now)
 
 
-def test_silence_during_items_pushes_the_last_and_next_item():
+def test_silence_during_items_pushes_the_last_and_next_item_after_the_round_trip_timeout():
     clock, plan = FakeClock(), items(4)
     up, _ = started(Upload(plan, 0, vehicle=DRONE), clock)
+    clock.now += 0.010                                   # first RTT sample: 10 ms
     up.receive(DRONE, req(0), clock.now)
-    assert up.next_deadline() == pytest.approx(clock.now + 0.25)
-    assert up.on_timeout(clock.past(up)) == [M.MissionItemInt(7, 1, plan[0]), M.MissionItemInt(7, 1, plan[1])]
-    assert up.retries == 1 and not up.done
+    assert up.rtt.srtt == pytest.approx(0.010)
+    rto = 0.010 + 4 * 0.005
+    assert up.next_deadline() == pytest.approx(clock.now + rto)
+    sent_at = clock.now
+    assert up.on_timeout(clock.past(up, 1.0)) == [M.MissionItemInt(7, 1, plan[0]), M.MissionItemInt(7, 1, plan[1])]
+    assert up.next_deadline() == pytest.approx(clock.now + 2 * rto)   # backs off
+    assert up.retries == 1 and up._tries == 0 and not up.done         # no retry spent
+    clock.now = sent_at + 1.5 + 0.001                                 # the spec timer still counts
+    up.on_timeout(clock.now)
+    assert up._tries == 1
 
 
 def test_silence_after_the_last_item_resends_it_to_get_the_ack_again():
@@ -227,9 +235,42 @@ def test_silence_after_the_last_item_resends_it_to_get_the_ack_again():
     assert up.on_timeout(clock.past(up)) == [M.MissionItemInt(7, 1, plan[1])]
 
 
-def test_without_nudges_the_upload_waits_for_the_vehicle_and_then_gives_up():
+def test_no_rtt_sample_from_a_resent_message():
+    clock, plan = FakeClock(), items(3)
+    up, _ = started(Upload(plan, 0, vehicle=DRONE), clock)
+    clock.now += 0.010
+    up.receive(DRONE, req(0), clock.now)
+    up.on_timeout(clock.past(up, 1.0))                  # item 0 and 1 pushed again
+    clock.now += 0.5
+    up.receive(DRONE, req(2), clock.now)                # would be a 0.5 s sample: must not count
+    assert up.rtt.samples == 1
+
+
+def test_round_trip_estimator_follows_rfc_6298():
+    rtt = RoundTrip()
+    assert rtt.timeout(0.02) is None
+    rtt.observe(0.1)
+    assert (rtt.srtt, rtt.rttvar) == (0.1, 0.05) and rtt.timeout(0.02) == pytest.approx(0.3)
+    rtt.observe(0.2)
+    assert rtt.rttvar == pytest.approx(0.75 * 0.05 + 0.25 * 0.1)
+    assert rtt.srtt == pytest.approx(0.875 * 0.1 + 0.125 * 0.2)
+    assert RoundTrip().timeout(0.02) is None
+    fast = RoundTrip()
+    fast.observe(0.0)
+    assert fast.timeout(0.02) == 0.02                   # the floor
+
+
+def test_a_shared_estimator_speeds_up_the_first_step_of_the_next_transfer():
+    clock, rtt = FakeClock(), RoundTrip()
+    rtt.observe(0.01)
+    down, _ = started(Download(0, vehicle=DRONE, rtt=rtt), clock)
+    assert down.next_deadline() == pytest.approx(clock.now + 0.03)
+    assert down.on_timeout(clock.past(down, 1.0)) == [M.MissionRequestList(7, 1, 0)]
+
+
+def test_without_fast_resends_the_upload_waits_for_the_vehicle_and_then_gives_up():
     clock = FakeClock()
-    up, _ = started(Upload(items(3), 0, vehicle=DRONE, timing=Timing(nudge=None, retries=2)), clock)
+    up, _ = started(Upload(items(3), 0, vehicle=DRONE, timing=Timing(adaptive=False, retries=2)), clock)
     up.receive(DRONE, req(0), clock.now)
     assert up.next_deadline() == pytest.approx(clock.now + 1.5)
     up.on_timeout(clock.past(up))
@@ -242,7 +283,7 @@ def test_without_nudges_the_upload_waits_for_the_vehicle_and_then_gives_up():
 
 def test_a_request_resets_the_timeout_count():
     clock = FakeClock()
-    up, _ = started(Upload(items(3), 0, vehicle=DRONE, timing=Timing(nudge=None, retries=1)), clock)
+    up, _ = started(Upload(items(3), 0, vehicle=DRONE, timing=Timing(adaptive=False, retries=1)), clock)
     up.receive(DRONE, req(0), clock.now)
     up.on_timeout(clock.past(up))
     up.receive(DRONE, req(1), clock.now)
@@ -270,7 +311,8 @@ def test_bad_upload_input_is_refused_before_sending(plan, mtype, match):
         Upload(plan(), mtype, vehicle=DRONE)
 
 
-@pytest.mark.parametrize("kwargs", [{"reply": 0}, {"item": -1}, {"retries": -1}, {"nudge": 0}, {"retries": 1.5}])
+@pytest.mark.parametrize("kwargs", [{"reply": 0}, {"item": -1}, {"retries": -1}, {"min_resend": 0},
+                                    {"retries": 1.5}, {"adaptive": "yes"}])
 def test_bad_timing_is_refused(kwargs):
     with pytest.raises(GatewayInputError):
         Timing(**kwargs)
@@ -329,7 +371,7 @@ def test_download_of_an_empty_plan_acks_at_once():
 
 def test_download_re_requests_items_every_250_ms_then_gives_up():
     clock = FakeClock()
-    down, _ = started(Download(0, vehicle=DRONE), clock)
+    down, _ = started(Download(0, vehicle=DRONE, timing=Timing(adaptive=False)), clock)
     down.receive(DRONE, M.MissionCount(255, 190, 2, 0), clock.now)
     for _ in range(5):
         assert down.next_deadline() == pytest.approx(clock.now + 0.25)
@@ -367,7 +409,7 @@ def test_download_ignores_a_stray_accepted_and_other_types():
 
 def test_clear_happy_path_and_retries():
     clock = FakeClock()
-    clear, first = started(Clear(MissionType.FENCE, vehicle=DRONE), clock)
+    clear, first = started(Clear(MissionType.FENCE, vehicle=DRONE, timing=Timing(adaptive=False)), clock)
     assert first == [M.MissionClearAll(7, 1, 1)]
     assert clear.on_timeout(clock.past(clear)) == first
     clear.receive(DRONE, ack(0, mission_type=1), clock.now)

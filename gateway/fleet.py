@@ -1,0 +1,244 @@
+"""Send every drone of a fleet its mission, concurrently, and report per drone.
+
+Each drone is a :class:`Target` (its id, link URL, system id and mission). Drones
+on the same URL share one :class:`~gateway.link.Link` (several system ids behind
+one router or radio); all links and drones run together in one
+:func:`gateway.link.drive` loop. Per drone the work is: wait for its HEARTBEAT
+(its autopilot decides the flavour), upload the mission, then the fence and the
+rally points when it has them, then — unless ``verify=False`` — download each
+plan again and compare every field. One drone's failure never stops the others;
+:func:`upload_fleet` returns one :class:`DroneReport` per drone, in target order.
+
+:class:`FleetProgress` shows a rich progress bar per drone; :func:`report_table`
+is the closing table (items, time, retries, verified, error).
+"""
+
+from __future__ import annotations
+
+import time
+from collections import Counter
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TaskID, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from gateway.errors import GatewayError, GatewayInputError, LinkError, TransferFailed
+from gateway.link import DISCOVERY_TIMEOUT_S, Job, Link, WaitHeartbeat, drive
+from gateway.protocol import Download, Result, Timing, Upload, verify
+from gateway.signing import Signing
+from missions.items import Flavour, Mission, MissionType
+
+#: The plans uploaded per drone, in this order (fence and rally only when not empty).
+PLAN_ORDER = (MissionType.MISSION, MissionType.FENCE, MissionType.RALLY)
+
+MissionSource = Mission | Callable[[Flavour], Mission]
+
+
+@dataclass(frozen=True)
+class Target:
+    """One drone to send a mission to.
+
+    ``mission`` is a :class:`Mission`, or a function building it for the flavour
+    the drone's HEARTBEAT announces. ``flavour``, when given (e.g. by the
+    scenario), must agree with that HEARTBEAT on where item 0 is home.
+    """
+
+    drone: str
+    url: str
+    system: int | None
+    mission: MissionSource
+    flavour: Flavour | None = None
+
+
+@dataclass
+class DroneReport:
+    """What happened to one drone; updated live while the fleet runs."""
+
+    drone: str
+    url: str
+    system: int | None
+    result: Result | None = None
+    error: str | None = None
+    phase: str = "waiting for HEARTBEAT"
+    counts: dict[MissionType, int] = field(default_factory=dict)
+    plan_ids: dict[MissionType, int] = field(default_factory=dict)
+    retries: int = 0
+    verified: bool | None = None
+    seconds: float = 0.0
+    done_items: int = 0      # items of the finished transfers
+    in_flight: int = 0       # items of the running transfer so far
+    total_items: int = 0
+
+    @property
+    def ok(self) -> bool:
+        return self.result is Result.SUCCESS
+
+    @property
+    def items(self) -> int:
+        return self.counts.get(MissionType.MISSION, 0)
+
+
+def _check_targets(targets: Sequence[Target]) -> None:
+    seen_ids: set[str] = set()
+    seen_addresses: dict[tuple[str, int | None], str] = {}
+    for target in targets:
+        if target.drone in seen_ids:
+            raise GatewayInputError(f"drone {target.drone!r} is listed twice")
+        seen_ids.add(target.drone)
+        key = (target.url, target.system)
+        if key in seen_addresses:
+            raise GatewayInputError(f"drones {seen_addresses[key]!r} and {target.drone!r} both use "
+                                    f"system {target.system} on {target.url}")
+        seen_addresses[key] = target.drone
+    per_url = Counter(t.url for t in targets)
+    for target in targets:
+        if target.system is None and per_url[target.url] > 1:
+            raise GatewayInputError(f"link {target.url} carries {per_url[target.url]} drones: "
+                                    f"give drone {target.drone!r} its system id")
+
+
+def _drone_script(target: Target, link: Link, report: DroneReport, *, check: bool, discovery_timeout: float):
+    """The job of one drone: discover, upload every plan, verify by download."""
+    wait = yield WaitHeartbeat(link, target.system, discovery_timeout)
+    info = wait.info
+    report.system = info.address.system
+    if target.flavour is not None and target.flavour.home_is_item0 != info.flavour.home_is_item0:
+        raise TransferFailed(target.drone, Result.WRONG_FLAVOUR,
+                             f"{target.drone}: the HEARTBEAT says autopilot {info.autopilot} "
+                             f"({info.flavour.value}), the mission is for {target.flavour.value}")
+    mission = target.mission(info.flavour) if callable(target.mission) else target.mission
+    if mission.flavour.home_is_item0 != info.flavour.home_is_item0:
+        raise TransferFailed(target.drone, Result.WRONG_FLAVOUR,
+                             f"{target.drone}: the mission was built for {mission.flavour.value}, the "
+                             f"HEARTBEAT says {info.flavour.value} (autopilot {info.autopilot})")
+    plans = [(t, mission.of_type(t)) for t in PLAN_ORDER if t is MissionType.MISSION or mission.of_type(t)]
+    report.counts = {t: len(items) for t, items in plans}
+    report.total_items = sum(report.counts.values()) * (2 if check else 1)
+    common = dict(vehicle=info.address, own=link.own, timing=link.timing, drone=target.drone,
+                  rtt=link.round_trip(info.address.system))
+    for mission_type, items in plans:
+        report.phase = f"uploading {mission_type.name.lower()}"
+        up = yield Upload(items, mission_type, **common)
+        _account(report, up)
+        if up.outcome.plan_id is not None:
+            report.plan_ids[mission_type] = up.outcome.plan_id
+    if not check:
+        return report
+    for mission_type, items in plans:
+        report.phase = f"verifying {mission_type.name.lower()}"
+        down = yield Download(mission_type, **common)
+        _account(report, down, "verify: ")
+        ardupilot = info.flavour is Flavour.ARDUPILOT
+        home = ardupilot and mission_type is MissionType.MISSION
+        difference = verify(items[1:] if home else items, down.outcome.items[1:] if home else down.outcome.items,
+                            drone=target.drone, kind=mission_type.name.lower(), ignore_autocontinue=ardupilot)
+        if difference:
+            report.verified = False
+            raise TransferFailed(target.drone, Result.VERIFY_MISMATCH, difference)
+    report.verified = True
+    return report
+
+
+def _account(report: DroneReport, machine: Upload | Download, prefix: str = "") -> None:
+    report.retries += machine.outcome.retries
+    if not machine.outcome.result.ok:
+        raise TransferFailed(report.drone, machine.outcome.result, prefix + machine.outcome.message)
+    report.done_items += machine.progress[1]
+
+
+def upload_fleet(targets: Sequence[Target], *, timing: Timing = Timing(), signing: Signing | None = None,
+                 check: bool = True, discovery_timeout: float = DISCOVERY_TIMEOUT_S,
+                 on_change: Callable[[DroneReport], None] | None = None,
+                 clock: Callable[[], float] = time.monotonic) -> list[DroneReport]:
+    """Upload (and verify) every target's mission concurrently; one report per target, in order."""
+    _check_targets(targets)
+    reports = [DroneReport(t.drone, t.url, t.system) for t in targets]
+    links: dict[str, Link] = {}
+    jobs: list[Job] = []
+    try:
+        for target, report in zip(targets, reports):
+            link = links.get(target.url)
+            if link is None:
+                try:
+                    link = links[target.url] = Link(target.url, timing=timing, signing=signing).open()
+                except LinkError as exc:
+                    _close(report, Result.LINK_ERROR, str(exc), 0.0)
+                    continue
+            job = Job(link, target.system,
+                      _drone_script(target, link, report, check=check, discovery_timeout=discovery_timeout),
+                      on_change=_reporter(report, on_change))
+            jobs.append(job)
+        drive(jobs, clock=clock)
+    finally:
+        for link in links.values():
+            link.close()
+    return reports
+
+
+def _reporter(report: DroneReport, on_change: Callable[[DroneReport], None] | None) -> Callable[[Job], None]:
+    def changed(job: Job) -> None:
+        report.in_flight = getattr(job.machine, "progress", (0, 0))[0]
+        if job.done:
+            elapsed = (job.finished_at or 0.0) - (job.started_at or 0.0)
+            if job.error is None:
+                _close(report, Result.SUCCESS, None, elapsed)
+            else:
+                _close(report, _result_of(job.error), str(job.error), elapsed)
+        if on_change:
+            on_change(report)
+    return changed
+
+
+def _result_of(error: GatewayError) -> Result:
+    if isinstance(error, TransferFailed):
+        return error.result
+    return Result.NOT_FOUND if isinstance(error, TimeoutError) else Result.LINK_ERROR
+
+
+def _close(report: DroneReport, result: Result, error: str | None, seconds: float) -> None:
+    report.result, report.error, report.seconds = result, error, seconds
+    report.phase = "done" if result.ok else "failed"
+
+
+class FleetProgress:
+    """A rich progress bar per drone; pass :meth:`update` as ``on_change``."""
+
+    def __init__(self, reports_of: Sequence[Target], console: Console | None = None) -> None:
+        self.progress = Progress(TextColumn("{task.fields[drone]:>10}"), BarColumn(), TextColumn("{task.description}"),
+                                 TimeElapsedColumn(), console=console or Console(stderr=True), transient=False)
+        self._tasks: dict[str, TaskID] = {t.drone: self.progress.add_task("waiting for HEARTBEAT", total=1,
+                                                                          drone=t.drone) for t in reports_of}
+
+    def __enter__(self) -> "FleetProgress":
+        self.progress.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.progress.stop()
+
+    def update(self, report: DroneReport) -> None:
+        total = max(report.total_items, 1)
+        status = report.phase if report.result is None else ("ok" if report.ok else report.result.value)
+        self.progress.update(self._tasks[report.drone], total=total,
+                             completed=total if report.result is not None else report.done_items + report.in_flight,
+                             description=status)
+
+
+def report_table(reports: Sequence[DroneReport]) -> Table:
+    """The closing table: one row per drone."""
+    table = Table(title="mission upload", title_justify="left")
+    for name, justify in (("drone", "left"), ("system", "right"), ("link", "left"), ("items", "right"),
+                          ("time", "right"), ("retries", "right"), ("verified", "center"),
+                          ("plan id", "right"), ("error", "left")):
+        table.add_column(name, justify=justify, overflow="fold")
+    for r in reports:
+        extra = " ".join(f"+{n} {t.name.lower()}" for t, n in r.counts.items() if t is not MissionType.MISSION)
+        verified = {True: "[green]yes[/]", False: "[red]no[/]", None: "-"}[r.verified]
+        plan_id = r.plan_ids.get(MissionType.MISSION)
+        table.add_row(r.drone, "-" if r.system is None else str(r.system), r.url,
+                      f"{r.items} {extra}".strip() if r.counts else "-", f"{r.seconds:.2f} s", str(r.retries),
+                      verified, "-" if plan_id is None else f"{plan_id:#010x}",
+                      "" if r.ok else f"[red]{r.error}[/]")
+    return table
