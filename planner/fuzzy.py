@@ -20,12 +20,16 @@ Triangular(m=15.0, alpha=8.0, beta=12.0)
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Union
 
+import numpy as np
+
 from planner.errors import FuzzyValueError
 
-__all__ = ["Triangular", "Trapezoidal", "Fuzzy", "dominates", "possibility_leq", "as_fuzzy", "fuzzy_sum"]
+__all__ = ["Triangular", "Trapezoidal", "Fuzzy", "dominates", "possibility_leq", "possibility_matrix", "as_fuzzy",
+           "fuzzy_sum"]
 
 
 def _check_finite(**values: float) -> None:
@@ -256,6 +260,16 @@ def possibility_leq(a: Fuzzy, b: Fuzzy) -> float:
     if a1 >= b4:
         return 0.0
     return (b4 - a1) / ((a2 - a1) + (b4 - b3))
+
+
+def possibility_matrix(numbers: Sequence[Fuzzy]) -> np.ndarray:
+    """``P[i, j] = Poss(numbers[i] <= numbers[j])`` for every pair: :func:`possibility_leq` on arrays."""
+    corners = np.array([x.corners for x in numbers], dtype=float).reshape(-1, 4)
+    a1, a2 = corners[:, 0:1], corners[:, 1:2]
+    b3, b4 = corners[:, 2], corners[:, 3]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        meeting = (b4 - a1) / ((a2 - a1) + (b4 - b3))
+    return np.where(a2 <= b3, 1.0, np.where(a1 >= b4, 0.0, meeting))
 
 
 def as_fuzzy(value: object) -> Fuzzy:

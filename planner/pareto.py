@@ -30,6 +30,8 @@ from __future__ import annotations
 
 import heapq
 import math
+from bisect import bisect_left, bisect_right
+from operator import add
 from collections.abc import Hashable
 from dataclasses import dataclass
 
@@ -39,7 +41,7 @@ from scipy.sparse import csgraph
 from planner._arrays import ArcArrays, Weight, arc_arrays
 from planner.dijkstra import _open_index
 from planner.errors import NoPathError, RoutingError
-from planner.fuzzy import possibility_leq
+from planner.fuzzy import possibility_matrix
 from planner.routes import Route, route_from_nodes
 
 __all__ = ["ParetoSet", "pareto_routes", "rank_routes", "DEFAULT_MAX_PATHS"]
@@ -86,7 +88,7 @@ def pareto_routes(
     if all_paths and search.zero_arc is not None:
         raise RoutingError(f"arc {search.zero_arc} costs nothing, so there are infinitely many paths "
                            "with a non-dominated cost; use the minimal complete set")
-    bounds = lower_bounds(arrays, search.objectives, end)
+    bounds = lower_bounds(search.reverse, end)
     paths = pareto_paths(search.adjacency, bounds, start, end, all_paths=all_paths,
                          max_paths=max_paths + 1 if all_paths else None)
     if not paths:
@@ -99,11 +101,13 @@ def pareto_routes(
 
 def rank_routes(routes: list[Route]) -> list[Route]:
     """Routes with their possibility degree and 1-based rank (D_T descending, GMIR, cost)."""
-    costs = list(dict.fromkeys(route.cost for route in routes))
+    position = {cost: i for i, cost in enumerate(dict.fromkeys(route.cost for route in routes))}
+    matrix = possibility_matrix(list(position))
+    np.fill_diagonal(matrix, np.inf)                       # a cost is not compared with itself
+    degrees = np.minimum(matrix.min(axis=1), 1.0).tolist()
     scored = []
     for order, route in enumerate(routes):
-        others = [c for c in costs if c != route.cost]
-        degree = min((possibility_leq(route.cost, c) for c in others), default=1.0)
+        degree = degrees[position[route.cost]]
         scored.append((-degree, route.gmir, route.cost.corners, order, route, degree))
     scored.sort(key=lambda item: item[:4])
     return [Route(kind="pareto", nodes=route.nodes, cost=route.cost, gmir=route.gmir,
@@ -113,7 +117,7 @@ def rank_routes(routes: list[Route]) -> list[Route]:
 
 @dataclass(frozen=True, slots=True)
 class _SearchArrays:
-    objectives: np.ndarray            # (arcs, d) additive components
+    reverse: tuple                    # per objective: the reversed CSR matrix, for lower bounds
     adjacency: tuple                  # per node: tuple of (head, components tuple)
     zero_arc: str | None              # an arc whose components are all zero, if any
 
@@ -134,17 +138,17 @@ def _search_arrays(network, arrays: ArcArrays, weight: Weight) -> _SearchArrays:
         zero = np.flatnonzero(~objectives.any(axis=1))
         zero_arc = (f"{arrays.nodes[arrays.tails[zero[0]]]!r}->{arrays.nodes[arrays.heads[zero[0]]]!r}"
                     if zero.size else None)
-        cache[key] = _SearchArrays(objectives, tuple(tuple(a) for a in adjacency), zero_arc)
+        reverse = tuple(arrays.matrix(objectives[:, j], reverse=True) for j in range(objectives.shape[1]))
+        cache[key] = _SearchArrays(reverse, tuple(tuple(a) for a in adjacency), zero_arc)
     return cache[key]
 
 
-def lower_bounds(arrays: ArcArrays, objectives: np.ndarray, target: int) -> list[tuple[float, ...] | None]:
-    """Per node, the per-objective shortest distances to ``target`` (``None`` if it cannot reach it)."""
-    columns = [csgraph.dijkstra(arrays.matrix(objectives[:, j], reverse=True), indices=target)
-               for j in range(objectives.shape[1])]
-    table = np.column_stack(columns)
-    reachable = np.isfinite(table).all(axis=1)
-    return [tuple(row) if ok else None for row, ok in zip(table.tolist(), reachable.tolist())]
+def lower_bounds(reverse: tuple, target: int) -> list[list[float]]:
+    """Per node, the per-objective shortest distances to ``target`` (``inf`` where it cannot reach it).
+
+    ``reverse`` holds one reversed CSR matrix per objective.
+    """
+    return np.column_stack([csgraph.dijkstra(matrix, indices=target) for matrix in reverse]).tolist()
 
 
 def pareto_paths(
@@ -153,67 +157,105 @@ def pareto_paths(
     """Node-index paths of the non-dominated costs, in lexicographic order of cost.
 
     ``adjacency[v]`` lists ``(head, components)``; ``bounds[v]`` are admissible, consistent lower
-    bounds to ``target`` (or ``None``). With ``all_paths`` equal costs are kept and the search stops
+    bounds to ``target`` (``inf`` when ``v`` cannot reach it). With ``all_paths`` equal costs are kept and the search stops
     after ``max_paths`` target labels.
     """
-    if bounds[source] is None:
+    if bounds[source][0] == math.inf:
         return []
     d = len(bounds[source])
-    zero = (0.0,) * d
-    final: list[list[tuple]] = [[] for _ in adjacency]   # per node: tail components of final labels
-    final_full: list[list[tuple]] = [[] for _ in adjacency]
+    new_front = _Staircase if d == 3 and not all_paths else (lambda: _LinearFront(all_paths))
+    final: dict[int, _Staircase | _LinearFront] = {}    # per node: its final labels
+    target_front = new_front()
     parents: list[int] = []
     nodes: list[int] = []
     at_target: list[int] = []
-    target_front: list[tuple] = []                         # tail components of target costs
-    target_full: list[tuple] = []
-    queue = [(bounds[source], 0, source, zero, -1)]
+    queue = [(bounds[source], 0, source, (0.0,) * d, -1)]
     counter = 1
     while queue:
         f, _, v, cost, parent = heapq.heappop(queue)
-        tail_cost, tail_f = cost[1:], f[1:]
-        if _covered(final[v], final_full[v], tail_cost, cost, all_paths):
+        front = final.get(v)
+        if front is None:
+            front = final[v] = new_front()
+        elif front.covers(cost):
             continue
-        if _covered(target_front, target_full, tail_f, f, all_paths):
+        if target_front.covers(f):
             continue
         label = len(nodes)
         nodes.append(v)
         parents.append(parent)
-        final[v].append(tail_cost)
-        final_full[v].append(cost)
+        front.add(cost)
         if v == target:
             at_target.append(label)
-            target_front.append(tail_cost)
-            target_full.append(cost)
+            target_front.add(cost)
             if max_paths is not None and len(at_target) >= max_paths:
                 break
             continue
         for head, step in adjacency[v]:
             bound = bounds[head]
-            if bound is None:
+            if bound[0] == math.inf:
                 continue
-            new = tuple(a + b for a, b in zip(cost, step))
-            new_f = tuple(a + b for a, b in zip(new, bound))
-            if _covered(final[head], final_full[head], new[1:], new, all_paths):
+            new = tuple(map(add, cost, step))
+            new_f = tuple(map(add, new, bound))
+            head_front = final.get(head)
+            if head_front is not None and head_front.covers(new):
                 continue
-            if _covered(target_front, target_full, new_f[1:], new_f, all_paths):
+            if target_front.covers(new_f):
                 continue
             heapq.heappush(queue, (new_f, counter, head, new, label))
             counter += 1
     return [_trace(nodes, parents, label) for label in at_target]
 
 
-def _covered(front: list[tuple], full: list[tuple], tail: tuple, value: tuple, all_paths: bool) -> bool:
-    """Whether a label is dominated (or, for the minimal set, equalled) by one of ``front``.
+class _LinearFront:
+    """Final labels of one node, checked one by one (any dimension; equal costs kept for ``all_paths``).
 
-    Every member of ``front`` is lexicographically <= ``value``, so comparing the tail components
-    decides weak dominance; ``full`` (the whole vectors) tells equality apart for ``all_paths``.
+    Every member is lexicographically <= the vectors it is asked about, so comparing the components
+    after the first decides weak dominance.
     """
-    for i, other in enumerate(front):
-        if all(a <= b for a, b in zip(other, tail)):
-            if not all_paths or full[i] != value:
+
+    __slots__ = ("members", "keep_equal")
+
+    def __init__(self, keep_equal: bool) -> None:
+        self.members: list[tuple] = []
+        self.keep_equal = keep_equal
+
+    def covers(self, value: tuple) -> bool:
+        """Whether a member dominates ``value`` (or, unless ``keep_equal``, equals it)."""
+        for other in self.members:
+            if all(a <= b for a, b in zip(other[1:], value[1:])) and not (self.keep_equal and other == value):
                 return True
-    return False
+        return False
+
+    def add(self, value: tuple) -> None:
+        self.members.append(value)
+
+
+class _Staircase:
+    """Final labels of one node for three objectives: the 2-D front of their last two components.
+
+    As in :class:`_LinearFront` the first component needs no comparison; the front is kept as a
+    staircase (``xs`` ascending, ``ys`` descending), so a query is one bisection.
+    """
+
+    __slots__ = ("xs", "ys")
+
+    def __init__(self) -> None:
+        self.xs: list[float] = []
+        self.ys: list[float] = []
+
+    def covers(self, value: tuple) -> bool:
+        i = bisect_right(self.xs, value[1])
+        return i > 0 and self.ys[i - 1] <= value[2]
+
+    def add(self, value: tuple) -> None:
+        """Insert a point the front does not cover, dropping the points it covers."""
+        x, y = value[1], value[2]
+        xs, ys = self.xs, self.ys
+        i = j = bisect_left(xs, x)
+        while j < len(ys) and ys[j] >= y:
+            j += 1
+        xs[i:j] = [x]
+        ys[i:j] = [y]
 
 
 def _trace(nodes: list[int], parents: list[int], label: int) -> list[int]:

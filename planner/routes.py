@@ -36,7 +36,7 @@ class Route:
 
 
 def route_from_nodes(graph, kind: RouteKind, nodes: Sequence, weight="cost", **extra) -> Route:
-    """The :class:`Route` along ``nodes`` in ``graph``, its cost summed from ``weight``.
+    """The :class:`Route` along ``nodes`` in ``graph``, its cost summed from ``weight`` arc by arc.
 
     ``weight`` is an arc attribute name or a ``(u, v, data) -> fuzzy`` function.
     """
@@ -46,5 +46,8 @@ def route_from_nodes(graph, kind: RouteKind, nodes: Sequence, weight="cost", **e
         costs = [graph.edges[u, v][weight] for u, v in arcs]
     else:
         costs = [weight(u, v, graph.edges[u, v]) for u, v in arcs]
-    cost = fuzzy_sum(costs) if costs else Triangular(0.0)
+    if costs and all(type(c) is Triangular for c in costs):
+        cost = Triangular(sum(c.m for c in costs), sum(c.alpha for c in costs), sum(c.beta for c in costs))
+    else:
+        cost = fuzzy_sum(costs) if costs else Triangular(0.0)
     return Route(kind=kind, nodes=nodes, cost=cost, gmir=cost.gmir, **extra)

@@ -7,7 +7,9 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from planner.errors import FuzzyValueError, PlannerError
-from planner.fuzzy import Trapezoidal, Triangular, as_fuzzy, dominates, fuzzy_sum, possibility_leq
+from planner.fuzzy import (
+    Trapezoidal, Triangular, as_fuzzy, dominates, fuzzy_sum, possibility_leq, possibility_matrix,
+)
 
 from _planner_oracles import numeric_possibility
 
@@ -114,3 +116,9 @@ def test_sum_and_scalar_are_component_wise(a, b, k):
     scaled = sorted(k * x for x in a.components)
     assert (a * k).components == pytest.approx(tuple(scaled))
     assert (a + b).gmir == pytest.approx(a.gmir + b.gmir)
+
+
+@given(st.lists(st.one_of(_numbers(False), _numbers(True)), min_size=1, max_size=6))
+def test_possibility_matrix_is_pairwise_possibility(numbers):
+    matrix = possibility_matrix(numbers)
+    assert matrix.tolist() == [[possibility_leq(a, b) for b in numbers] for a in numbers]
