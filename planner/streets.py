@@ -67,6 +67,7 @@ _ONEWAY_FORWARD = frozenset({"yes", "1", "true"})
 _ONEWAY_REVERSE = frozenset({"-1"})
 _ROUNDABOUTS = frozenset({"roundabout", "circular"})
 _GEOD = pyproj.Geod(ellps="WGS84")
+_UNDEFINED_COORDINATE = osmium.osm.Location().x   # a way's node that is not in the file
 
 
 @dataclass(frozen=True)
@@ -525,10 +526,17 @@ def _check_position(source: str, where: str, lat: float, lon: float) -> None:
 
 
 def _located_pieces(lines: _Lines, way: Any) -> Iterator[list[str]]:
-    """The runs of a way's nodes that have locations (a clipped extract loses some)."""
+    """The runs of a way's nodes that have locations (a clipped extract loses some).
+
+    A node that is in the file with coordinates out of range is an error, not a gap.
+    """
     piece: list[str] = []
     for ref in way.nodes:
-        if not ref.location.valid():
+        location = ref.location
+        if not location.valid():
+            if location.x != _UNDEFINED_COORDINATE:
+                _check_position(lines.source, f"node {ref.ref}", location.lat_without_check(),
+                                location.lon_without_check())
             lines.skipped_refs += 1
             if len(piece) > 1:
                 yield piece

@@ -268,6 +268,24 @@ def test_scenario_network_file_error_names_the_file(tmp_path):
 # --- bad files ----------------------------------------------------------------------------------
 
 
+def _osm_xml(nodes: dict[int, tuple[float, float]], way: list[int]) -> str:
+    """A small OSM XML document: ``nodes`` id → (lat, lon) and one primary way through ``way``."""
+    return "".join([
+        '<osm version="0.6">',
+        *(f'<node id="{n}" version="1" lat="{lat}" lon="{lon}"/>' for n, (lat, lon) in nodes.items()),
+        '<way id="1" version="1">', *(f'<nd ref="{n}"/>' for n in way), '<tag k="highway" v="primary"/></way>',
+        "</osm>",
+    ])
+
+
+def test_a_way_is_split_where_an_extract_lost_its_nodes(tmp_path):
+    path = tmp_path / "clipped.osm"
+    path.write_text(_osm_xml({1: (0, 0), 2: (0, 0.001), 4: (0, 0.003), 5: (0, 0.004)}, [1, 2, 3, 4, 5, 6]))
+    graph, report = read_osm(path, simplify=False)
+    assert set(graph.edges) == {("1", "2"), ("2", "1"), ("4", "5"), ("5", "4")}
+    assert report.skipped_refs == 2
+
+
 def _truncated_pbf(path: Path) -> None:
     path.write_bytes(BUNDLED.read_bytes()[:20_000])
 
@@ -287,6 +305,8 @@ BAD_FILES = [
     ("compressed.osm.bz2", lambda p: p.write_bytes(bz2.compress(b"<osm>")[:-10]), "cannot read OpenStreetMap data"),
     ("nothing.osm", lambda p: p.write_text('<osm version="0.6"><node id="1" version="1" lat="0" lon="0"/></osm>'),
      "no street lines with highway in"),
+    ("range.osm", lambda p: p.write_text(_osm_xml({1: (0, 0), 2: (95, 0.001)}, [1, 2])),
+     "node 2: coordinates out of range: lat 95.0, lon 0.001"),
     ("streets.txt", lambda p: p.write_text("x"), "cannot tell the street-data format"),
     ("points.geojson", _geojson({"type": "FeatureCollection", "features": [
         {"type": "Feature", "properties": {}, "geometry": {"type": "Point", "coordinates": [0, 0]}}]}),
