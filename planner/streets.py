@@ -344,7 +344,7 @@ def to_intersection_graph(segments: nx.DiGraph) -> nx.DiGraph:
 
 
 def keep_largest_scc(graph: nx.DiGraph) -> tuple[nx.DiGraph, tuple[Hashable, ...], int, float]:
-    """The largest strongly connected component of ``graph`` (ties: the one with the smallest node).
+    """The largest strongly connected component of ``graph`` (of equal ones, the first in graph order).
 
     Returns the component as a new graph, the dropped nodes (in graph order), the number of dropped
     arcs and their total ``length_m``.
@@ -423,11 +423,12 @@ def _finish(
     simplify: bool,
     largest_scc: bool,
 ) -> Streets:
+    """Lengths, the optional component, simplification and the report, the same for every reader."""
     segments = lines.graph
     segments.remove_nodes_from([node for node in segments if segments.degree(node) == 0])
     if segments.number_of_edges() == 0:
-        kept = f" with highway in {sorted(wanted)}" if wanted is not None else ""
-        raise StreetDataError(f"{lines.source}: no street lines{kept}")
+        filtered = f" with highway in {sorted(wanted)}" if wanted is not None else ""
+        raise StreetDataError(f"{lines.source}: no street lines{filtered}")
     _set_segment_lengths(segments)
     kept, dropped = segments, ((), 0, 0.0)
     if largest_scc:
