@@ -18,7 +18,7 @@ from pathlib import Path
 import networkx as nx
 from pyproj import Geod
 
-from planner.areas import area_closures, read_areas
+from planner.areas import Area, area_closures, read_areas
 from planner.connectors import parse_connector_rule, rule_connectors
 from planner.errors import FuzzyValueError, ScenarioError
 from planner.fuzzy import Fuzzy, as_fuzzy
@@ -74,6 +74,7 @@ class Scenario:
     drones: tuple[Drone, ...]
     mission: MissionSettings
     source: str
+    no_fly: tuple[Area, ...] = ()
 
 
 def load_scenario(spec: str | Path | Mapping) -> Scenario:
@@ -121,13 +122,15 @@ def parse_scenario(data: object, source: str, base_dir: Path | None = None) -> S
     else:
         connectors = _parse_connectors(r, r.get(top, "connectors", "", "array", []), ground, layer_names)
     closures = _parse_closures(r, r.get(top, "closed", "", "object", {}), ground, layer_names)
-    if "no_fly" in top:
-        closures = _with_no_fly(r, top["no_fly"], ground, base_dir, closures)
+    no_fly = _no_fly_areas(r, top["no_fly"], base_dir) if "no_fly" in top else ()
+    if no_fly:
+        areas = area_closures(ground, no_fly)
+        closures = Closures(nodes=closures.nodes | areas.nodes, arcs=closures.arcs | areas.arcs)
     network = build_airway_network(ground, layers, connectors=connectors, layer_arcs=layer_arcs,
                                    closures=closures, uncertainty=uncertainty)
     drones = _parse_drones(r, r.get(top, "drones", "", "array"), layer_names)
     mission = _parse_mission(r, r.get(top, "mission", "", "object", {}))
-    return Scenario(name=name, network=network, drones=drones, mission=mission, source=source)
+    return Scenario(name=name, network=network, drones=drones, mission=mission, source=source, no_fly=no_fly)
 
 
 class _Reader:
@@ -263,11 +266,9 @@ def _file_ground_network(r: _Reader, network: dict, base_dir: Path | None) -> nx
     ).graph
 
 
-def _with_no_fly(r: _Reader, value: object, ground: nx.DiGraph, base_dir: Path | None, closures: Closures) -> Closures:
-    """``closures`` plus the nodes and arcs that meet the ``no_fly`` polygons (a file or inline GeoJSON)."""
-    source = value if isinstance(value, dict) else _resolve(r, value, "no_fly", base_dir)
-    areas = area_closures(ground, read_areas(source))
-    return Closures(nodes=closures.nodes | areas.nodes, arcs=closures.arcs | areas.arcs)
+def _no_fly_areas(r: _Reader, value: object, base_dir: Path | None) -> tuple[Area, ...]:
+    """The ``no_fly`` polygons: a GeoJSON file (relative to the scenario) or an inline FeatureCollection."""
+    return read_areas(value if isinstance(value, dict) else _resolve(r, value, "no_fly", base_dir))
 
 
 def _inline_ground_network(r: _Reader, obj: dict, layer_names: list[str]) -> tuple[nx.DiGraph, list[LayerArc]]:

@@ -84,6 +84,7 @@ def test_no_fly_closes_on_every_layer_in_a_scenario(tmp_path):
     }, source="t.json", base_dir=tmp_path)
     nodes, arcs = _brute_force(GROUND, [shapely.geometry.shape(_square(-102.272, 21.873, 0.0006))])
     assert arcs and nodes
+    assert [area.name for area in scenario.no_fly] == ["features[0]"]
     graph = scenario.network.graph
     for layer in ("low", "high"):
         closed = {(u[1], v[1]) for u, v, d in graph.edges(data=True) if d["closed"] and u[0] == v[0] == layer}
