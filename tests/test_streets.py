@@ -396,3 +396,35 @@ def test_zsp_streets_reports_the_import(capsys):
     assert capsys.readouterr().out.startswith("directions.osm: 9 street nodes and 10 segments → 6 nodes and 6 arcs")
     assert main(["streets", str(DATA / "missing.osm")]) == 2
     assert capsys.readouterr().err.strip().endswith("missing.osm: no such file")
+
+
+_JSON = st.recursive(
+    st.none() | st.booleans() | st.integers(-200, 200) | st.floats(allow_nan=True) | st.text(max_size=5),
+    lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=5), inner, max_size=3),
+    max_leaves=12,
+)
+_GEOMETRY_TYPES = st.sampled_from(["LineString", "MultiLineString", "Point", "Polygon", "MultiPolygon", None])
+_POSITIONS = st.lists(st.lists(st.floats(-200, 200) | st.integers(-200, 200), max_size=4), max_size=6)
+_COORDINATES = _POSITIONS | st.lists(_POSITIONS, max_size=3) | st.lists(st.lists(_POSITIONS, max_size=2), max_size=2)
+
+
+@st.composite
+def almost_geojson(draw):
+    """FeatureCollections whose features are nearly right: real type names, arbitrary coordinates."""
+    features = draw(st.lists(st.fixed_dictionaries(
+        {"type": st.just("Feature"),
+         "geometry": st.fixed_dictionaries({"type": _GEOMETRY_TYPES, "coordinates": _COORDINATES | _JSON}) | _JSON},
+        optional={"properties": _JSON}), max_size=3))
+    return {"type": "FeatureCollection", "features": features}
+
+
+@settings(max_examples=200, deadline=None)
+@given(almost_geojson())
+def test_fuzzed_geojson_raises_only_street_data_errors(collection):
+    from planner.areas import read_areas
+
+    for reader in (read_geojson, read_areas):
+        try:
+            reader(collection)
+        except StreetDataError:
+            pass
