@@ -1,0 +1,230 @@
+"""``zsp sim``: run simulated autopilots in the foreground until Ctrl-C.
+
+Point QGroundControl (a UDP link with the peer as target host), MAVProxy
+(``--master=udpout:127.0.0.1:PORT``), MAVSDK (``udpout://127.0.0.1:PORT``) or
+your own code at them; every option of the fault script is a flag.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import threading
+import time
+
+from rich.console import Console
+from rich.table import Table
+
+from gateway.messages import MissionResult
+from missions.items import Home, MissionType
+from sitl_stubs.behaviours import PRESETS
+from sitl_stubs.errors import SimInputError
+from sitl_stubs.faults import DropRule, FaultScript, LinkFaults
+from sitl_stubs.fleet import Fleet
+from sitl_stubs.peer import TRANSPORTS
+
+DEFAULT_BASE_PORT = 14560
+EXIT_OK = 0
+
+
+def register(subparsers) -> None:
+    """Add ``zsp sim`` to the ``zsp`` parser."""
+    parser = subparsers.add_parser(
+        "sim",
+        help="run simulated ArduPilot/PX4 mission services on loopback ports until Ctrl-C",
+        description="Run N scripted autopilots (MAVLink 2, heartbeat, mission/fence/rally service) on "
+                    "127.0.0.1, each on its own port (base-port, base-port+1, ...) or all behind one port "
+                    "with --shared-port, optionally with a seeded fault script. Runs until Ctrl-C.",
+        epilog="Example: zsp sim --count 3 --flavor ardupilot --base-port 14560 --loss 0.05 --seed 1",
+    )
+    parser.add_argument("--count", type=_positive_int, default=1, metavar="N", help="vehicles (default: 1)")
+    parser.add_argument("--flavor", "--flavour", dest="flavour", choices=tuple(PRESETS), default="px4",
+                        help="autopilot behaviour (default: px4)")
+    parser.add_argument("--base-port", type=_port, default=DEFAULT_BASE_PORT, metavar="P",
+                        help=f"port of the first vehicle; 0 picks free ports (default: {DEFAULT_BASE_PORT})")
+    parser.add_argument("--transport", choices=TRANSPORTS, default="udp", help="socket type (default: udp)")
+    parser.add_argument("--shared-port", action="store_true", help="serve every system id on the base port")
+    parser.add_argument("--first-system-id", type=_byte, default=1, metavar="ID",
+                        help="system id of the first vehicle (default: 1)")
+    parser.add_argument("--home", type=_home, metavar="LAT,LON[,ALT]", help="home position (default: 0,0,0)")
+    parser.add_argument("--signing-key", type=_key, metavar="HEX",
+                        help="MAVLink 2 signing key, 64 hex digits: unsigned mission traffic is refused")
+    parser.add_argument("--duration", type=_seconds, metavar="S", help="stop after S seconds instead of Ctrl-C")
+    faults = parser.add_argument_group("fault script (seeded: the same seed repeats the same run)")
+    faults.add_argument("--seed", type=_non_negative_int, default=0, help="fault script seed (default: 0)")
+    faults.add_argument("--loss", type=_probability, metavar="X", help="loss probability, both directions")
+    faults.add_argument("--loss-in", type=_probability, metavar="X", help="loss probability ground → vehicle")
+    faults.add_argument("--loss-out", type=_probability, metavar="X", help="loss probability vehicle → ground")
+    faults.add_argument("--duplicate", type=_probability, default=0.0, metavar="X",
+                        help="duplication probability, both directions")
+    faults.add_argument("--reorder", type=_non_negative_int, default=0, metavar="W",
+                        help="shuffle messages in windows of W, both directions")
+    faults.add_argument("--latency-ms", type=_seconds, default=0.0, metavar="MS", help="one-way latency")
+    faults.add_argument("--jitter-ms", type=_seconds, default=0.0, metavar="MS", help="extra random latency")
+    faults.add_argument("--drop", type=_drop, action="append", default=[], metavar="NAME[:N]",
+                        help="drop the first N (default 1) outgoing messages of a type, e.g. MISSION_ACK:2")
+    faults.add_argument("--nack-item", type=_nack, metavar="K:CODE",
+                        help="answer upload item K with MISSION_ACK(CODE), a MAV_MISSION_RESULT name or number")
+    faults.add_argument("--crash-after-item", type=_non_negative_int, metavar="K",
+                        help="go silent when upload item K arrives")
+    faults.add_argument("--crash-for", type=_seconds, metavar="S", help="come back after S seconds")
+    faults.add_argument("--come-back-empty", action="store_true", help="lose every stored plan in the crash")
+    parser.set_defaults(func=run)
+
+
+def fault_script(args: argparse.Namespace) -> FaultScript:
+    """The fault script the flags describe."""
+    def link(loss: float | None) -> LinkFaults:
+        return LinkFaults(loss=loss if loss is not None else (args.loss or 0.0), duplicate=args.duplicate,
+                          reorder_window=args.reorder, latency_s=args.latency_ms / 1000.0,
+                          jitter_s=args.jitter_ms / 1000.0)
+    return FaultScript(seed=args.seed, inbound=link(args.loss_in), outbound=link(args.loss_out),
+                       drops=tuple(args.drop), nack_item=args.nack_item, crash_after_item=args.crash_after_item,
+                       crash_for_s=args.crash_for, come_back_empty=args.come_back_empty)
+
+
+def build_fleet(args: argparse.Namespace) -> Fleet:
+    options = dict(transport=args.transport, home=args.home, signing_key=args.signing_key,
+                   faults=fault_script(args))
+    if args.shared_port:
+        return Fleet.shared_port(args.count, args.flavour, port=args.base_port,
+                                 first_system_id=args.first_system_id, **options)
+    return Fleet.separate_ports(args.count, args.flavour, base_port=args.base_port,
+                                first_system_id=args.first_system_id, **options)
+
+
+def run(args: argparse.Namespace) -> int:
+    fleet = build_fleet(args)
+    console = Console(soft_wrap=True)
+    stop = threading.Event()
+    previous = signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    try:
+        with fleet:
+            console.print(_endpoints(fleet, args))
+            console.print("Ctrl-C to stop.", highlight=False)
+            deadline = None if args.duration is None else time.monotonic() + args.duration
+            try:
+                while not stop.wait(0.2):
+                    if deadline is not None and time.monotonic() >= deadline:
+                        break
+            except KeyboardInterrupt:
+                pass
+        console.print(_summary(fleet), highlight=False)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    return EXIT_OK
+
+
+def _endpoints(fleet: Fleet, args: argparse.Namespace) -> Table:
+    table = Table(title=f"zsp sim: {args.count} × {args.flavour}", title_justify="left")
+    for column in ("system", "port", "pymavlink / MAVProxy", "MAVSDK"):
+        table.add_column(column, no_wrap=True)
+    for peer in fleet.peers:
+        for system_id in peer.system_ids:
+            table.add_row(str(system_id), str(peer.port), peer.url, peer.mavsdk_url)
+    return table
+
+
+def _summary(fleet: Fleet) -> str:
+    lines = []
+    for peer in fleet.peers:
+        for system_id in peer.system_ids:
+            accepted = sum(r.outcome.value == "accepted" and r.kind.value == "upload"
+                           for r in peer.history(system_id))
+            sizes = "/".join(str(len(peer.stored(t, system_id=system_id)))
+                             for t in (MissionType.MISSION, MissionType.FENCE, MissionType.RALLY))
+            lines.append(f"system {system_id}: {accepted} uploads accepted, mission/fence/rally items {sizes}, "
+                         f"{peer.stats.refused} refused unsigned or badly signed")
+    return "\n".join(lines)
+
+
+# --- argument types: each names the bad value (argparse turns them into one line and exit 2) ---------------
+
+def _number(text: str, what: str, convert=float):
+    try:
+        return convert(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not {what}") from None
+
+
+def _positive_int(text: str) -> int:
+    value = _number(text, "an integer", int)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{value} is not a positive integer")
+    return value
+
+
+def _non_negative_int(text: str) -> int:
+    value = _number(text, "an integer", int)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{value} is not a non-negative integer")
+    return value
+
+
+def _port(text: str) -> int:
+    value = _number(text, "a port number", int)
+    if not 0 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"{value} is not a port in 0..65535")
+    return value
+
+
+def _byte(text: str) -> int:
+    value = _number(text, "an integer", int)
+    if not 1 <= value <= 255:
+        raise argparse.ArgumentTypeError(f"{value} is not a system id in 1..255")
+    return value
+
+
+def _probability(text: str) -> float:
+    value = _number(text, "a probability")
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"{value} is not a probability in 0..1")
+    return value
+
+
+def _seconds(text: str) -> float:
+    value = _number(text, "a number")
+    if not (value >= 0 and value != float("inf")):
+        raise argparse.ArgumentTypeError(f"{value} is not a non-negative finite number")
+    return value
+
+
+def _home(text: str) -> Home:
+    parts = [_number(p, "a number") for p in text.split(",")]
+    if len(parts) not in (2, 3):
+        raise argparse.ArgumentTypeError(f"{text!r} is not LAT,LON or LAT,LON,ALT")
+    try:
+        return Home(*parts)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _key(text: str) -> bytes:
+    try:
+        key = bytes.fromhex(text)
+    except ValueError:
+        key = b""
+    if len(key) != 32:
+        raise argparse.ArgumentTypeError("the signing key is not 64 hex digits")
+    return key
+
+
+def _drop(text: str) -> DropRule:
+    name, _, count = text.partition(":")
+    try:
+        return DropRule(name, count=_positive_int(count) if count else 1)
+    except SimInputError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _nack(text: str) -> tuple[int, int]:
+    item, sep, code = text.partition(":")
+    if not sep:
+        raise argparse.ArgumentTypeError(f"{text!r} is not K:CODE")
+    if code.upper() in MissionResult.__members__:
+        value = MissionResult[code.upper()]
+    else:
+        value = _number(code, "a MAV_MISSION_RESULT name or number", int)
+    if not 1 <= value <= 255:
+        raise argparse.ArgumentTypeError(f"{code!r} is not an error code (1..255)")
+    return _non_negative_int(item), int(value)
