@@ -22,6 +22,8 @@ from planner.scenario import load_scenario
 from planner.streets import FORMATS, HIGHWAY_PRESETS, read_streets
 
 EXIT_OK, EXIT_SOME_DRONE_FAILED = 0, 1
+#: Width of the tables when the output is not a terminal (rich would use 80).
+TABLE_WIDTH = 120
 
 
 def register(subparsers) -> None:
@@ -69,7 +71,7 @@ def run_scenarios(args: argparse.Namespace) -> int:
     for size in sizes:
         table.add_row(size.name, *(str(n) for n in (size.layers, size.nodes, size.airway_arcs, size.connector_arcs,
                                                    size.closed_arcs, size.drones)))
-    console = Console(soft_wrap=False)
+    console = Console(soft_wrap=False, width=None if sys.stdout.isatty() else TABLE_WIDTH)
     console.print(table)
     for size in sizes:
         console.print(f"[bold]{size.name}[/bold]: {size.title}", highlight=False)
@@ -156,7 +158,7 @@ def _route_json(route: Route | None) -> dict | None:
 
 
 def _print_tables(scenario, plans: list[DronePlan]) -> None:
-    console = Console(soft_wrap=False)
+    console = Console(soft_wrap=False, width=None if sys.stdout.isatty() else TABLE_WIDTH)
     several_layers = len(scenario.network.layers) > 1
     console.print(f"[bold]{scenario.name}[/bold]: {len(plans)} drones")
     for p in plans:
@@ -175,7 +177,7 @@ def _print_tables(scenario, plans: list[DronePlan]) -> None:
             cost = ", ".join(f"{x:.6g}" for x in route.cost.components)
             possibility = "" if route.possibility is None else f"{route.possibility:.4f}"
             if route.crisp_cost is not None:
-                name = f"crisp (modal {route.crisp_cost:.2f})"
+                name = f"crisp (modal {route.crisp_cost:.6g})"
             table.add_row(name, _path_text(route, several_layers), f"({cost})", f"{route.gmir:.2f}", possibility)
         console.print(table)
 

@@ -183,7 +183,7 @@ class _Reader:
         return value
 
     def cost(self, value: object, where: str) -> Fuzzy:
-        if not isinstance(value, list) or not all(_is_number(x) for x in value):
+        if not isinstance(value, list) or len(value) not in (3, 4) or not all(_is_number(x) for x in value):
             raise self.error(where, f"a cost is [m, alpha, beta] or [m1, m2, alpha, beta], got {_show(value)}")
         try:
             cost = as_fuzzy([float(x) for x in value])

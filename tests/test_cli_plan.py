@@ -1,0 +1,215 @@
+"""``zsp plan`` through ``gateway.cli.main``: tables, the exact JSON, exit codes and every bad input."""
+
+import copy
+import json
+
+import pytest
+
+from gateway.cli import main
+
+GOLDEN = "tests/data/golden.json"
+
+
+def _golden():
+    with open(GOLDEN, encoding="utf-8") as file:
+        return json.load(file)
+
+
+def _run(capsys, *argv):
+    code = main(["plan", *argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_json_output_is_exactly_the_documented_document(capsys):
+    code, out, err = _run(capsys, GOLDEN, "--json")
+    assert code == 0 and err == ""
+    route = lambda ids: [["low", i] for i in ids]  # noqa: E731
+    assert json.loads(out) == {"drones": [{
+        "id": "d1", "origin": 1, "destination": 5, "error": None,
+        "dijkstra": {"nodes": route([1, 3, 4, 5]), "cost": [13.0, 5.0, 16.0], "gmir": pytest.approx(89 / 6)},
+        "pareto": [
+            {"nodes": route([1, 3, 4, 5]), "cost": [13.0, 5.0, 16.0], "gmir": pytest.approx(89 / 6), "possibility": 1.0},
+            {"nodes": route([1, 4, 5]), "cost": [13.0, 8.0, 22.0], "gmir": pytest.approx(92 / 6), "possibility": 1.0},
+            {"nodes": route([1, 2, 5]), "cost": [19.0, 13.0, 13.0], "gmir": 19.0,
+             "possibility": pytest.approx(23 / 29)},
+            {"nodes": route([1, 3, 5]), "cost": [22.0, 4.0, 5.0], "gmir": pytest.approx(133 / 6),
+             "possibility": pytest.approx(0.55)},
+        ],
+        "crisp": {"nodes": route([1, 4, 5]), "cost": 13.0},
+    }]}
+
+
+def test_table_output(capsys):
+    code, out, _ = _run(capsys, GOLDEN)
+    assert code == 0
+    assert "drone d1 (system 1): 1 → 5 on low" in out
+    for row in ("dijkstra", "pareto #1", "pareto #4", "crisp (modal 13)", "1 → 3 → 4 → 5", "(8, 13, 29)",
+                "14.83", "0.7931", "0.5500"):
+        assert row in out
+
+
+def test_one_algorithm(capsys):
+    code, out, _ = _run(capsys, GOLDEN, "--algorithm", "dijkstra", "--json")
+    drone = json.loads(out)["drones"][0]
+    assert code == 0 and drone["pareto"] == [] and drone["crisp"] is None and drone["dijkstra"]["gmir"] > 0
+    code, out, _ = _run(capsys, GOLDEN, "--algorithm", "pareto", "--json")
+    drone = json.loads(out)["drones"][0]
+    assert drone["dijkstra"] is None and len(drone["pareto"]) == 4
+
+
+def _write(tmp_path, data) -> str:
+    path = tmp_path / "scenario.json"
+    path.write_text(data if isinstance(data, str) else json.dumps(data))
+    return str(path)
+
+
+def test_a_drone_that_cannot_be_planned_is_reported_and_the_others_planned(tmp_path, capsys):
+    data = _golden()
+    data["drones"] = [
+        {"id": "lost", "system_id": 2, "origin": 1, "destination": 42},
+        {"id": "ok", "system_id": 3, "origin": 2, "destination": 4},
+        {"id": "closed", "system_id": 4, "origin": 3, "destination": 5},
+        {"id": "stuck", "system_id": 5, "origin": 5, "destination": 1},
+    ]
+    data["closed"] = {"nodes": [3], "arcs": [{"from": 5, "to": 4}, {"from": 5, "to": 2}]}
+    code, out, _ = _run(capsys, _write(tmp_path, data), "--json")
+    drones = {d["id"]: d for d in json.loads(out)["drones"]}
+    assert code == 1
+    assert drones["lost"]["error"] == "destination node 42 not in network"
+    assert drones["closed"]["error"] == "origin node 3 is closed on layer 'low'"
+    assert drones["stuck"]["error"] == "destination 1 unreachable from origin 5 on layer 'low'"
+    assert drones["lost"]["dijkstra"] is None and drones["lost"]["pareto"] == [] and drones["lost"]["crisp"] is None
+    assert drones["ok"]["error"] is None and drones["ok"]["dijkstra"]["nodes"] == [["low", 2], ["low", 1], ["low", 4]]
+    code, out, _ = _run(capsys, _write(tmp_path, data))
+    assert code == 1 and "destination node 42 not in network" in out
+
+
+def test_all_paths_cap_note(tmp_path, capsys):
+    data = _golden()
+    data["network"]["arcs"] = [{"from": a, "to": b, "cost": [1, 0, 0]} for a, b in ((1, 2), (1, 3), (2, 5), (3, 5))]
+    code, out, err = _run(capsys, _write(tmp_path, data), "--json", "--all-paths", "--max-paths", "1")
+    assert code == 0 and len(json.loads(out)["drones"][0]["pareto"]) == 1
+    assert err == ("zsp plan: note: drone 'd1': stopped at 1 paths with non-dominated costs; "
+                   "more exist (raise max_paths to see them)\n")
+
+
+def _append(path, value):
+    """A mutation of the golden scenario: append ``value`` to the list at ``path``."""
+    def mutate(data):
+        for key in path:
+            data = data[key]
+        data.append(value)
+    return mutate
+
+
+def _both(*mutations):
+    def mutate(data):
+        for mutation in mutations:
+            mutation(data)
+    return mutate
+
+
+HIGH = _append(["layers"], {"name": "high", "altitude_m": 60})
+
+
+def _set(path, value):
+    """A mutation of the golden scenario: set (or with ``...`` delete) the item at ``path``."""
+    def mutate(data):
+        *parents, last = path
+        for key in parents:
+            data = data[key]
+        if value is ...:
+            del data[last]
+        else:
+            data[last] = value
+    return mutate
+
+
+BAD = [
+    ("top level not an object", lambda d: [], "(top level): expected an object, got []"),
+    ("missing name", _set(["name"], ...), "name: missing field"),
+    ("name type", _set(["name"], 5), "name: expected a non-empty string, got 5"),
+    ("unknown field", _set(["drone"], []), "drone: unknown field; allowed are"),
+    ("no layers", _set(["layers"], []), "layers: at least one layer is needed"),
+    ("layers type", _set(["layers"], {"name": "low"}), 'layers: expected an array, got {"name": "low"}'),
+    ("altitude type", _set(["layers", 0, "altitude_m"], "high"), 'layers[0].altitude_m: expected a number, got "high"'),
+    ("altitude negative", _set(["layers", 0, "altitude_m"], -5), "layers[0].altitude_m: must be > 0, got -5.0"),
+    ("duplicate layer", _append(["layers"], {"name": "low", "altitude_m": 60}), "layers[1].name: duplicate layer name 'low'"),
+    ("latitude", _set(["network", "nodes", 1, "lat"], 95), "network.nodes[1].lat: latitude must be in [-90, 90], got 95.0"),
+    ("longitude", _set(["network", "nodes", 1, "lon"], "east"), 'network.nodes[1].lon: expected a number, got "east"'),
+    ("node id type", _set(["network", "nodes", 0, "id"], True), "network.nodes[0].id: expected a node id (integer or string), got true"),
+    ("duplicate node", _set(["network", "nodes", 1, "id"], 1), "network.nodes[1].id: duplicate node id 1"),
+    ("missing nodes", _set(["network", "nodes"], ...), "network.nodes: missing field"),
+    ("arc unknown node", _set(["network", "arcs", 0, "from"], 99), "network.arcs[0].from: node 99 not in network"),
+    ("arc self loop", _set(["network", "arcs", 0, "to"], 1), "network.arcs[0]: an arc needs two different nodes, got 1 twice"),
+    ("cost length", _set(["network", "arcs", 0, "cost"], [1, 2]), "network.arcs[0].cost: a cost is [m, alpha, beta] or [m1, m2, alpha, beta], got [1, 2]"),
+    ("cost type", _set(["network", "arcs", 0, "cost"], "ten"), 'network.arcs[0].cost: a cost is [m, alpha, beta] or [m1, m2, alpha, beta], got "ten"'),
+    ("cost spread", _set(["network", "arcs", 0, "cost"], [5, -1, 2]), "network.arcs[0].cost: alpha must be >= 0, got -1.0 in [5, -1, 2]"),
+    ("negative lower bound", _set(["network", "arcs", 0, "cost"], [5, 6, 1]), "network.arcs[0].cost: negative lower bound -1.0 (m - alpha < 0) in [5, 6, 1]"),
+    ("trapezoid order", _set(["network", "arcs", 0, "cost"], [5, 4, 1, 1]), "network.arcs[0].cost: need m1 <= m2, got m1=5.0 > m2=4.0 in [5, 4, 1, 1]"),
+    ("arc length", _set(["network", "arcs", 0, "length_m"], 0), "network.arcs[0].length_m: must be > 0, got 0.0"),
+    ("arc layer", _set(["network", "arcs", 0, "layer"], "mid"), "network.arcs[0].layer: unknown layer 'mid'; layers are ['low']"),
+    ("arc bidirectional", _set(["network", "arcs", 0, "bidirectional"], "yes"), 'network.arcs[0].bidirectional: expected a bool, got "yes"'),
+    ("arc unknown field", _set(["network", "arcs", 0, "weight"], 3), "network.arcs[0].weight: unknown field"),
+    ("duplicate arc", _set(["network", "arcs", 1], {"from": 2, "to": 1, "cost": [1, 0, 0]}), "network.arcs[1]: arc 2->1 already defined by network.arcs[0]"),
+    ("connector node", _set(["connectors"], [{"node": 9, "from_layer": "low", "to_layer": "low", "cost": [1, 0, 0]}]), "connectors[0].node: node 9 not in network"),
+    ("connector layer", _set(["connectors"], [{"node": 1, "from_layer": "sky", "to_layer": "low", "cost": [1, 0, 0]}]), "connectors[0].from_layer: unknown layer 'sky'"),
+    ("connector same layer", _set(["connectors"], [{"node": 1, "from_layer": "low", "to_layer": "low", "cost": [1, 0, 0]}]), "connectors[0].to_layer: a connector joins two different layers, got 'low' twice"),
+    ("connector cost", _both(HIGH, _set(["connectors"], [{"node": 1, "from_layer": "low", "to_layer": "high"}])), "connectors[0].cost: missing field"),
+    ("closed node", _set(["closed"], {"nodes": ["x"]}), "closed.nodes[0]: node 'x' not in network"),
+    ("closed arc", _set(["closed"], {"arcs": [{"from": 1, "to": 77}]}), "closed.arcs[0].to: node 77 not in network"),
+    ("closed layer", _set(["closed"], {"nodes": [{"id": 1, "layer": "up"}]}), "closed.nodes[0].layer: unknown layer 'up'"),
+    ("closed type", _set(["closed"], [1]), "closed: expected an object, got [1]"),
+    ("uncertainty model", _set(["uncertainty"], {"model": "gauss"}), "uncertainty.model: unknown model 'gauss'; models are ['random', 'proportional']"),
+    ("uncertainty range", _set(["uncertainty"], {"model": "random", "alpha": [0.5, 0.1]}), "uncertainty.alpha: expected [low, high] with 0 <= low <= high, got [0.5, 0.1]"),
+    ("uncertainty alpha", _set(["uncertainty"], {"model": "proportional", "alpha": 1.5}), "uncertainty.alpha: alpha above 1 gives negative lower bounds, got 1.5"),
+    ("uncertainty seed", _set(["uncertainty"], {"model": "random", "seed": 1.5}), "uncertainty.seed: expected an integer, got 1.5"),
+    ("missing drones", _set(["drones"], ...), "drones: missing field"),
+    ("system id", _set(["drones", 0, "system_id"], 300), "drones[0].system_id: a MAVLink system id is 1..255, got 300"),
+    ("drone layer", _set(["drones", 0, "layer"], "mid"), "drones[0].layer: unknown layer 'mid'; layers are ['low']"),
+    ("drone flavour", _set(["drones", 0, "flavour"], "dji"), "drones[0].flavour: unknown flavour 'dji'; flavours are ['ardupilot', 'px4', 'generic']"),
+    ("drone origin type", _set(["drones", 0, "origin"], [1]), "drones[0].origin: expected a node id (integer or string), got [1]"),
+    ("duplicate drone", _append(["drones"], {"id": "d1", "system_id": 2, "origin": 1, "destination": 2}), "drones[1].id: duplicate drone id 'd1'"),
+    ("duplicate system id", _append(["drones"], {"id": "d2", "system_id": 1, "origin": 1, "destination": 2}), "drones[1].system_id: system id 1 already used by drone 'd1'"),
+    ("mission end", _set(["mission"], {"end": "hover"}), "mission.end: expected one of ['land', 'rtl'], got 'hover'"),
+    ("mission speed", _set(["mission"], {"cruise_speed_m_s": -1}), "mission.cruise_speed_m_s: must be > 0, got -1.0"),
+    ("mission field", _set(["mission"], {"speed": 3}), "mission.speed: unknown field"),
+]
+
+
+@pytest.mark.parametrize("mutate, message", [b[1:] for b in BAD], ids=[b[0] for b in BAD])
+def test_bad_scenario_exits_2_with_one_line_naming_field_and_value(tmp_path, capsys, mutate, message):
+    data = copy.deepcopy(_golden())
+    result = mutate(data)
+    path = _write(tmp_path, data if result is None else result)
+    code, out, err = _run(capsys, path)
+    assert code == 2 and out == ""
+    assert err.count("\n") == 1 and err.startswith(f"zsp plan: error: {path}: ")
+    assert message in err
+
+
+@pytest.mark.parametrize("text, message", [
+    ('{"name": "x",\n "layers": [1,]}', ":2:15: invalid JSON: Expecting value"),
+    (b"\xff\xfe{}", "not UTF-8 text"),
+])
+def test_unreadable_scenario_file(tmp_path, capsys, text, message):
+    path = tmp_path / "scenario.json"
+    path.write_bytes(text.encode() if isinstance(text, str) else text)
+    code, _, err = _run(capsys, str(path))
+    assert code == 2 and err.count("\n") == 1 and message in err
+
+
+def test_missing_file_and_unknown_bundled_name(tmp_path, capsys):
+    code, _, err = _run(capsys, str(tmp_path / "absent.json"))
+    assert code == 2 and err == f"zsp plan: error: {tmp_path / 'absent.json'}: No such file or directory\n"
+    code, _, err = _run(capsys, "no-such-scenario")
+    assert code == 2 and err.startswith("zsp plan: error: no-such-scenario: no such scenario file")
+
+
+def test_bad_arguments_exit_2(capsys):
+    for argv in (["plan", GOLDEN, "--algorithm", "astar"], ["plan", GOLDEN, "--max-paths", "0"]):
+        with pytest.raises(SystemExit) as info:
+            main(argv)
+        assert info.value.code == 2
+        assert capsys.readouterr().err.count("\n") == 1
