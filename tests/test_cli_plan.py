@@ -2,12 +2,13 @@
 
 import copy
 import json
+from pathlib import Path
 
 import pytest
 
 from gateway.cli import main
 
-GOLDEN = "tests/data/golden.json"
+GOLDEN = str(Path(__file__).parent / "data" / "golden.json")
 
 
 def _golden():

@@ -1,5 +1,7 @@
 """The crisp baseline: modal values with Bellman–Ford, against networkx."""
 
+from pathlib import Path
+
 import networkx as nx
 import pytest
 from hypothesis import given, settings
@@ -14,7 +16,7 @@ from _planner_oracles import endpoints, open_graph, small_scenarios
 
 
 def test_golden_case_crisp_route():
-    network = load_scenario("tests/data/golden.json").network
+    network = load_scenario(Path(__file__).parent / "data" / "golden.json").network
     route = crisp_path(network, ("low", 1), ("low", 5))
     # 1-3-4-5 and 1-4-5 both have modal sum 13: the tie-break takes the fewer arcs
     assert [g for _, g in route.nodes] == [1, 4, 5]

@@ -1,5 +1,7 @@
 """Fuzzy Dijkstra against brute force, the golden case, and the documented tie-break."""
 
+from pathlib import Path
+
 import pytest
 from hypothesis import given, settings
 
@@ -10,7 +12,7 @@ from planner.scenario import load_scenario
 
 from _planner_oracles import corner_sum, endpoints, simple_paths, small_scenarios
 
-GOLDEN = "tests/data/golden.json"
+GOLDEN = str(Path(__file__).parent / "data" / "golden.json")
 
 
 def _line(arcs, closed=None, layers=("low",)):

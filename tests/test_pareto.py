@@ -1,5 +1,7 @@
 """Exact Pareto routes: golden case, brute force, possibility degrees, caps and refusals."""
 
+from pathlib import Path
+
 import networkx as nx
 import numpy as np
 import pytest
@@ -13,7 +15,7 @@ from planner.scenario import load_scenario
 
 from _planner_oracles import bench_module, corner_sum, endpoints, non_dominated, numeric_possibility, simple_paths, small_scenarios
 
-GOLDEN = "tests/data/golden.json"
+GOLDEN = str(Path(__file__).parent / "data" / "golden.json")
 
 
 def test_golden_case_exactly():

@@ -1,6 +1,7 @@
 """Scenario loading: paths, dicts, bundled names, defaults, node ids, layers and closures."""
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -9,7 +10,7 @@ from planner.fuzzy import Trapezoidal, Triangular
 from planner.network import RandomSpreads
 from planner.scenario import Drone, MissionSettings, load_scenario
 
-GOLDEN = "tests/data/golden.json"
+GOLDEN = str(Path(__file__).parent / "data" / "golden.json")
 
 
 def _base(**changes):
@@ -104,3 +105,13 @@ def test_bundled_scenarios_load_by_name():
 def test_golden_fixture():
     scenario = load_scenario(GOLDEN)
     assert scenario.network.graph.number_of_edges() == 16 and len(scenario.drones) == 1
+
+
+def test_the_documented_example_loads_and_plans():
+    from planner import plan
+
+    text = open(Path(__file__).parent.parent / "docs" / "scenario.md", encoding="utf-8").read()
+    example = json.loads(text.split("```json\n", 1)[1].split("```", 1)[0])
+    (drone_plan,) = plan(load_scenario(example))
+    assert drone_plan.error is None
+    assert [g for _, g in drone_plan.route("dijkstra").nodes] == ["A", 7, "C"]
