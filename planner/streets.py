@@ -17,6 +17,7 @@ two-way.  The same properties are honoured on GeoJSON features.
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 from collections import defaultdict
@@ -44,6 +45,7 @@ __all__ = [
     "read_graphml",
     "read_osm",
     "read_streets",
+    "to_geojson",
     "to_intersection_graph",
 ]
 
@@ -230,14 +232,17 @@ def read_geojson(
 ) -> Streets:
     """Import the LineString and MultiLineString features of a GeoJSON FeatureCollection (RFC 7946).
 
-    Lines meet where they share a position (exact to 1e-7 degrees, about a centimetre); nodes get
-    the ids ``n0``, ``n1``, ... in order of first appearance.  ``source`` is a file or the decoded
+    Lines meet where they share a position (exact to 1e-7 degrees, about a centimetre).  A node is
+    named by the ``id`` property of a Point feature at its position (as :func:`to_geojson` writes),
+    otherwise ``n0``, ``n1``, ... in order of first appearance.  ``source`` is a file or the decoded
     FeatureCollection.  A ``highway`` filter keeps only features whose ``highway`` property is in it.
     """
     name, features = read_features(source)
     wanted = _highway_filter(name, highway) if highway is not None else None
     lines = _Lines(name)
-    ids: dict[tuple[float, float], str] = {}
+    ids = _named_points(name, features)
+    taken = set(ids.values())
+    unnamed = (f"n{k}" for k in itertools.count() if f"n{k}" not in taken)
     found_lines = False
     for index, feature in enumerate(features):
         where = f"features[{index}]"
@@ -256,9 +261,10 @@ def read_geojson(
             for position_index, position in enumerate(part):
                 at = f"{part_where}[{position_index}]"
                 lon, lat = lon_lat(name, at, position)
-                key = (round(lat, 7), round(lon, 7))
+                key = _position_key(lat, lon)
                 if key not in ids:
-                    ids[key] = f"n{len(ids)}"
+                    ids[key] = next(unnamed)
+                if ids[key] not in lines.graph:
                     lines.add_node(ids[key], lat, lon, at)
                 nodes.append(ids[key])
             lines.add_line(nodes, direction)
@@ -302,6 +308,26 @@ def read_graphml(
         shape = _graphml_shape(path, lines, tail, head, key, data, to_wgs84)
         lines.add_line([tail, *shape, head], direction)
     return _finish(lines, "graphml", wanted, simplify=simplify, largest_scc=largest_scc)
+
+
+def to_geojson(graph: nx.DiGraph) -> dict[str, Any]:
+    """A ground network as a GeoJSON FeatureCollection that :func:`read_geojson` reads back as it is.
+
+    Every node is a Point with its ground id as the ``id`` property; every arc a one-way LineString
+    along its geometry with ``from``, ``to`` and ``length_m``.  For GIS tools and hand-made scenarios.
+    """
+    points = [
+        {"type": "Feature", "properties": {"id": str(node)},
+         "geometry": {"type": "Point", "coordinates": [data["lon"], data["lat"]]}}
+        for node, data in graph.nodes(data=True)
+    ]
+    arcs = [
+        {"type": "Feature",
+         "properties": {"from": str(u), "to": str(v), "length_m": data["length_m"], "oneway": "yes"},
+         "geometry": {"type": "LineString", "coordinates": [[lon, lat] for lat, lon in data["geometry"]]}}
+        for u, v, data in graph.edges(data=True)
+    ]
+    return {"type": "FeatureCollection", "features": points + arcs}
 
 
 def geodesic_length(geometry: Sequence[tuple[float, float]]) -> float:
@@ -565,6 +591,37 @@ def read_features(source: str | Path | Mapping[str, Any]) -> tuple[str, list[Any
     except json.JSONDecodeError as exc:
         raise StreetDataError(f"{path}: line {exc.lineno} column {exc.colno}: invalid JSON: {exc.msg}") from exc
     return str(path), _features(str(path), collection)
+
+
+def _position_key(lat: float, lon: float) -> tuple[float, float]:
+    """Positions equal to 1e-7 degrees (about a centimetre) are one node."""
+    return round(lat, 7), round(lon, 7)
+
+
+def _named_points(name: str, features: list[Any]) -> dict[tuple[float, float], str]:
+    """Node ids from Point features with an ``id`` property, by position."""
+    named: dict[tuple[float, float], str] = {}
+    positions: dict[str, str] = {}
+    for index, feature in enumerate(features):
+        geometry = feature.get("geometry") if isinstance(feature, Mapping) else None
+        properties = feature.get("properties") if isinstance(feature, Mapping) else None
+        if not (isinstance(geometry, Mapping) and geometry.get("type") == "Point"
+                and isinstance(properties, Mapping) and properties.get("id") is not None):
+            continue
+        where = f"features[{index}]"
+        node = properties["id"]
+        if isinstance(node, bool) or not isinstance(node, (str, int)):
+            raise StreetDataError(f"{name}: {where}.properties.id: expected a string or an integer, got {node!r}")
+        lon, lat = lon_lat(name, f"{where}.geometry.coordinates", geometry.get("coordinates"))
+        node = str(node)
+        if node in positions:
+            raise StreetDataError(f"{name}: {where}.properties.id: {node!r} already names {positions[node]}")
+        key = _position_key(lat, lon)
+        if key in named:
+            raise StreetDataError(f"{name}: {where}: a second Point at the position of node {named[key]!r}")
+        positions[node] = where
+        named[key] = node
+    return named
 
 
 def _features(name: str, collection: Any) -> list[Any]:

@@ -17,7 +17,15 @@ from hypothesis import strategies as st
 
 from planner.errors import ScenarioError, StreetDataError
 from planner.scenario import load_scenario, parse_scenario
-from planner.streets import HIGHWAY_PRESETS, geodesic_length, read_geojson, read_graphml, read_osm, read_streets
+from planner.streets import (
+    HIGHWAY_PRESETS,
+    geodesic_length,
+    read_geojson,
+    read_graphml,
+    read_osm,
+    read_streets,
+    to_geojson,
+)
 
 DATA = Path(__file__).parent / "data" / "streets"
 BUNDLED = Path(__file__).parent.parent / "planner" / "data" / "osm" / "aguascalientes.osm.pbf"
@@ -394,6 +402,8 @@ def test_zsp_streets_reports_the_import(capsys):
     assert (report["nodes"], report["arcs"], len(report["dropped_nodes"]), report["dropped_arcs"]) == (70, 127, 360, 368)
     assert main(["streets", str(DIRECTIONS), "--highway", "footway", "primary"]) == 0
     assert capsys.readouterr().out.startswith("directions.osm: 9 street nodes and 10 segments → 6 nodes and 6 arcs")
+    assert main(["streets", str(DIRECTIONS), "--geojson"]) == 0
+    _same_network(read_osm(DIRECTIONS).graph, read_geojson(json.loads(capsys.readouterr().out)).graph)
     assert main(["streets", str(DATA / "missing.osm")]) == 2
     assert capsys.readouterr().err.strip().endswith("missing.osm: no such file")
 
@@ -428,3 +438,43 @@ def test_fuzzed_geojson_raises_only_street_data_errors(collection):
             reader(collection)
         except StreetDataError:
             pass
+
+
+def _same_network(a: nx.DiGraph, b: nx.DiGraph) -> None:
+    assert dict(a.nodes(data=True)) == dict(b.nodes(data=True))
+    assert {(u, v): d["geometry"] for u, v, d in a.edges(data=True)} == {
+        (u, v): d["geometry"] for u, v, d in b.edges(data=True)}
+    for u, v, length in a.edges(data="length_m"):
+        assert b.edges[u, v]["length_m"] == pytest.approx(length, abs=1e-6)
+
+
+@pytest.mark.parametrize("path", [BUNDLED, UPPER_WEST_SIDE], ids=["osm", "graphml"])
+def test_to_geojson_reads_back_as_the_same_network(path, tmp_path):
+    graph, _ = read_streets(path, highway="drive" if path == BUNDLED else None)
+    out = tmp_path / "network.geojson"
+    out.write_text(json.dumps(to_geojson(graph)))
+    _same_network(graph, read_geojson(out).graph)
+
+
+@settings(max_examples=100, deadline=None)
+@given(street_collections())
+def test_to_geojson_round_trip_of_random_streets(collection):
+    graph, _ = read_geojson(collection)
+    _same_network(graph, read_geojson(json.loads(json.dumps(to_geojson(graph)))).graph)
+
+
+def test_named_points_name_nodes_and_must_be_unique():
+    line = {"type": "Feature", "geometry": {"type": "LineString", "coordinates": [[0, 0], [0, 0.001], [0, 0.002]]}}
+
+    def point(node, lon_lat):
+        return {"type": "Feature", "properties": {"id": node}, "geometry": {"type": "Point", "coordinates": lon_lat}}
+
+    graph, _ = read_geojson({"type": "FeatureCollection", "features": [
+        point("home", [0, 0]), point(7, [0, 0.002]), point("nowhere", [1, 1]), line]})
+    assert set(graph.edges) == {("home", "7"), ("7", "home")}
+    with pytest.raises(StreetDataError, match=r"features\[1\]\.properties\.id: 'a' already names features\[0\]"):
+        read_geojson({"type": "FeatureCollection", "features": [point("a", [0, 0]), point("a", [0, 0.002]), line]})
+    with pytest.raises(StreetDataError, match=r"features\[1\]: a second Point at the position of node 'a'"):
+        read_geojson({"type": "FeatureCollection", "features": [point("a", [0, 0]), point("b", [0, 0]), line]})
+    with pytest.raises(StreetDataError, match=r"features\[0\]\.properties\.id: expected a string or an integer"):
+        read_geojson({"type": "FeatureCollection", "features": [point(1.5, [0, 0]), line]})
