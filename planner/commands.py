@@ -19,7 +19,7 @@ from planner.pareto import DEFAULT_MAX_PATHS
 from planner.planning import ALGORITHMS, DronePlan, plan
 from planner.routes import Route
 from planner.scenario import load_scenario
-from planner.streets import FORMATS, HIGHWAY_PRESETS, read_streets
+from planner.streets import FORMATS, HIGHWAY_PRESETS, read_streets, to_geojson
 
 EXIT_OK, EXIT_SOME_DRONE_FAILED = 0, 1
 #: Width of the tables when the output is not a terminal (rich would use 80).
@@ -94,7 +94,11 @@ def _register_streets(subparsers) -> None:
                              "(default: main for OSM, everything otherwise)")
     parser.add_argument("--largest-scc", action="store_true",
                         help="keep only the largest strongly connected component")
-    parser.add_argument("--json", action="store_true", help="print the import report as one JSON object")
+    output = parser.add_mutually_exclusive_group()
+    output.add_argument("--json", action="store_true", help="print the import report as one JSON object")
+    output.add_argument("--geojson", action="store_true",
+                        help="print the imported network as GeoJSON (nodes as Points with their ids, arcs as "
+                             "one-way LineStrings), e.g. to view it or to pick drone origins")
     parser.set_defaults(func=run_streets)
 
 
@@ -102,8 +106,11 @@ def run_streets(args: argparse.Namespace) -> int:
     highway = args.highway
     if highway and len(highway) == 1 and highway[0] in HIGHWAY_PRESETS:
         highway = highway[0]
-    _, report = read_streets(args.file, format=args.format, highway=highway, largest_scc=args.largest_scc)
-    print(json.dumps(dataclasses.asdict(report)) if args.json else report.summary())
+    graph, report = read_streets(args.file, format=args.format, highway=highway, largest_scc=args.largest_scc)
+    if args.geojson:
+        print(json.dumps(to_geojson(graph)))
+    else:
+        print(json.dumps(dataclasses.asdict(report)) if args.json else report.summary())
     return EXIT_OK
 
 
