@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import io
-import json
 import math
 import os
 import re
@@ -580,21 +579,8 @@ def run_plot(args: argparse.Namespace) -> int:
 
 
 def no_fly_areas(scenario: Any) -> list[Any]:
-    """The shapely no-fly polygons of a scenario loaded from a file (its ``no_fly`` field, re-read).
-
-    :class:`~planner.scenario.Scenario` keeps only the closures the areas cause, not the areas, so
-    the field is read again from the scenario file; a scenario given as a dict has none to draw.
-    """
-    from planner.areas import read_areas
-
-    source = Path(scenario.source)
-    if not source.is_file():
-        return []
-    value = json.loads(source.read_text(encoding="utf-8")).get("no_fly")
-    if value is None:
-        return []
-    areas = read_areas(value if isinstance(value, dict) else source.parent / value)
-    return [polygon for area in areas for polygon in getattr(area.shape, "geoms", [area.shape])]
+    """The shapely polygons of a scenario's no-fly areas (multipolygons split), for :func:`airway_map`."""
+    return [polygon for area in scenario.no_fly for polygon in getattr(area.shape, "geoms", [area.shape])]
 
 
 def route_missions(scenario: Any, plans: Sequence[Any], spec: str = "dijkstra",

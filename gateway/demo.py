@@ -1,0 +1,260 @@
+"""``zsp demo``: the whole job in one command, on a real city, against simulated autopilots.
+
+1. plan the scenario (bundled ``simulation-2`` by default) with the fuzzy Dijkstra, the fuzzy Pareto
+   and the crisp planner;
+2. build each drone's mission from its GMIR-optimal (Dijkstra) route, the drones alternating
+   ArduPilot and PX4 so both numberings are exercised;
+3. write the ``.plan``, ``.waypoints`` and GeoJSON files, the plan JSON (the shape of
+   ``zsp plan --json``) and the pictures of :mod:`planner.plot`;
+4. start one :mod:`sitl_stubs` peer per drone on loopback (with ``--loss`` on both directions),
+   upload every mission concurrently with :func:`gateway.fleet.upload_fleet` and its live progress,
+   verify each by read-back, and print the summary table.
+
+Everything goes under ``--out`` (default ``zsp-out``): ``plan.json``, ``upload.json`` (the summary
+as data), ``missions/<drone>.{plan,waypoints,geojson}`` and ``pictures/*.png``. Exit 0 only when
+every drone was planned and its mission verified; 1 otherwise; 2 on bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from rich.console import Console
+from rich.progress import Progress
+from rich.table import Table
+
+from gateway.errors import GatewayInputError
+from gateway.fleet import DroneReport, FleetProgress, Target, upload_fleet
+from missions._files import write_atomically
+from missions.commands import FORMATS
+from missions.items import Flavour, Mission
+from planner import plot
+from planner.commands import plans_to_json
+from planner.planning import DronePlan, plan
+from planner.scenario import Scenario, load_scenario
+from sitl_stubs.faults import FaultScript, LinkFaults
+from sitl_stubs.fleet import Fleet
+from sitl_stubs.peer import Peer
+
+EXIT_OK, EXIT_SOME_DRONE_FAILED = 0, 1
+DEFAULT_SCENARIO = "simulation-2"
+#: The route every drone flies: the GMIR-optimal one (its alternatives are drawn dashed).
+ROUTE = "dijkstra"
+#: Peers alternate these flavours, drone by drone.
+FLAVOURS = (Flavour.ARDUPILOT, Flavour.PX4)
+#: The fault-script seed of the first peer (each next peer adds one, see ``Fleet``).
+LOSS_SEED = 7
+#: Width of the summary table when stdout is not a terminal.
+TABLE_WIDTH = 150
+
+
+def register(subparsers: Any) -> None:
+    """Add ``zsp demo`` to the ``zsp`` parser."""
+    parser = subparsers.add_parser(
+        "demo",
+        help="plan a real city, write missions and pictures, upload to simulated autopilots",
+        description="The whole job in one command: plan the bundled simulation-2 scenario (real "
+                    "OpenStreetMap streets, two airway layers, 15 drones) with the fuzzy Dijkstra and "
+                    "the fuzzy Pareto planner, build each drone's mission, write .plan, .waypoints, "
+                    "GeoJSON, the plan JSON and the pictures, start one simulated autopilot per drone "
+                    "on loopback (ArduPilot and PX4 alternating), upload every mission concurrently, "
+                    "verify each by read-back and print a summary. Exit 0 only when every mission "
+                    "verified, 1 when some drone failed, 2 on bad input.",
+        epilog="Example: zsp demo --loss 0.1 --drones 6 --out zsp-out",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--scenario", default=DEFAULT_SCENARIO, metavar="NAME|FILE",
+                        help="a bundled scenario name (see `zsp scenarios`) or a scenario JSON file "
+                             "(default: %(default)s)")
+    parser.add_argument("--loss", type=_probability, default=0.0, metavar="P",
+                        help="probability that a message is lost, each direction of every simulated "
+                             "link, 0 <= P < 1 (default: %(default)s)")
+    parser.add_argument("--drones", type=_positive_int, default=None, metavar="N",
+                        help="only the first N drones of the scenario (default: all)")
+    parser.add_argument("--out", type=Path, default=Path("zsp-out"), metavar="DIR",
+                        help="directory for every file the demo writes (default: %(default)s)")
+    parser.set_defaults(func=run)
+
+
+def _probability(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a probability 0 <= P < 1, got {text!r}") from None
+    if not 0.0 <= value < 1.0:
+        raise argparse.ArgumentTypeError(f"expected a probability 0 <= P < 1, got {text!r}")
+    return value
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return value
+
+
+@dataclass(frozen=True)
+class DroneJob:
+    """One drone of the demo: its plan and, when it could be planned, its flavour and mission."""
+
+    plan: DronePlan
+    flavour: Flavour
+    mission: Mission | None
+    error: str | None
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the demo; returns the exit code."""
+    console = Console(stderr=True)
+    started = time.monotonic()
+    scenario = _select_drones(load_scenario(args.scenario), args.drones, args.scenario)
+    with console.status(f"planning {len(scenario.drones)} drones of {scenario.name or args.scenario}"):
+        plans = plan(scenario)
+    flavours = {p.drone.id: FLAVOURS[i % len(FLAVOURS)] for i, p in enumerate(plans)}
+    with console.status("building missions"):
+        missions = plot.route_missions(scenario, plans, ROUTE, {k: v.value for k, v in flavours.items()})
+    jobs = [DroneJob(p, flavours[p.drone.id], missions.get(p.drone.id, {}).get(ROUTE), p.error) for p in plans]
+
+    out = args.out
+    written = _write_files(out, scenario, plans, jobs, missions, console)
+    reports = _upload(jobs, args.loss, console)
+    rows = summary_rows(jobs, reports)
+    write_atomically(out / "upload.json", json.dumps({"scenario": scenario.name, "loss": args.loss,
+                                                      "drones": rows}, indent=2) + "\n")
+    # A pipe or a log file gets the whole table, not rich's default 80 columns.
+    Console(soft_wrap=False, width=None if sys.stdout.isatty() else TABLE_WIDTH).print(
+        summary_table(rows, scenario.name or args.scenario))
+    verified = sum(row["verified"] is True for row in rows)
+    print(f"{verified} of {len(rows)} missions verified in {time.monotonic() - started:.1f} s; "
+          f"{written + 1} files in {out}")
+    return EXIT_OK if verified == len(rows) else EXIT_SOME_DRONE_FAILED
+
+
+def _select_drones(scenario: Scenario, count: int | None, name: str) -> Scenario:
+    """The scenario with only its first ``count`` drones (all when None)."""
+    if count is None:
+        return scenario
+    if count > len(scenario.drones):
+        raise GatewayInputError(f"--drones: {count} asked, but scenario {name!r} has {len(scenario.drones)} drones")
+    return dataclasses.replace(scenario, drones=scenario.drones[:count])
+
+
+def _write_files(out: Path, scenario: Scenario, plans: Sequence[DronePlan], jobs: Sequence[DroneJob],
+                 missions: dict, console: Console) -> int:
+    """Write the plan JSON, every mission file and the pictures; returns how many files.
+
+    Mission files and pictures a previous run left for drones not in this one are removed, so the
+    folders show this run only.
+    """
+    (out / "missions").mkdir(parents=True, exist_ok=True)
+    write_atomically(out / "plan.json", json.dumps(plans_to_json(list(plans)), indent=2) + "\n")
+    written: list[Path] = []
+    with Progress(console=console, transient=True) as progress:
+        task = progress.add_task("writing missions", total=sum(job.mission is not None for job in jobs))
+        for job in jobs:
+            if job.mission is None:
+                continue
+            for suffix, write in FORMATS.values():
+                path = out / "missions" / f"{plot.safe_file_name(job.plan.drone.id)}{suffix}"
+                written.append(write(job.mission, path, job.plan.route(ROUTE)))
+            progress.advance(task)
+        task = progress.add_task("drawing pictures", total=None)
+        written += plot.render_all(
+            plans, scenario.network, out / "pictures", no_fly=plot.no_fly_areas(scenario), route=ROUTE,
+            missions=missions, name=scenario.name,
+            progress=lambda done, total, _: progress.update(task, completed=done, total=total))
+    stale = [path for folder, suffixes in ((out / "missions", [s for s, _ in FORMATS.values()]),
+                                           (out / "pictures", [".png"]))
+             for path in folder.iterdir() if path.suffix in suffixes and path not in written]
+    for path in stale:
+        path.unlink()
+    return 1 + len(written)
+
+
+def start_peers(jobs: Sequence[DroneJob], loss: float) -> Fleet:
+    """One started peer per drone with a mission, of its flavour and system id, on a free port."""
+    faults = FaultScript(seed=LOSS_SEED, inbound=LinkFaults(loss=loss), outbound=LinkFaults(loss=loss))
+    peers = [Peer(job.flavour.value, system_id=job.plan.drone.system_id,
+                  faults=dataclasses.replace(faults, seed=LOSS_SEED + index))
+             for index, job in enumerate(j for j in jobs if j.mission is not None)]
+    return Fleet(peers).start()
+
+
+def _upload(jobs: Sequence[DroneJob], loss: float, console: Console) -> dict[str, DroneReport]:
+    """Upload and verify every mission against its own peer; the reports by drone id."""
+    ready = [job for job in jobs if job.mission is not None]
+    if not ready:
+        return {}
+    fleet = start_peers(ready, loss)
+    try:
+        targets = [Target(job.plan.drone.id, peer.url, job.plan.drone.system_id, job.mission, job.flavour)
+                   for job, peer in zip(ready, fleet.peers)]
+        with FleetProgress(targets, console=console) as progress:
+            reports = upload_fleet(targets, on_change=progress.update)
+    finally:
+        fleet.stop()
+    return {report.drone: report for report in reports}
+
+
+def summary_rows(jobs: Sequence[DroneJob], reports: dict[str, DroneReport]) -> list[dict[str, Any]]:
+    """One JSON-ready row per drone: route, fuzzy cost (its components l, m, u), GMIR, possibility
+    (of the Pareto route with the same path), alternatives (the other Pareto routes), upload."""
+    rows = []
+    for job in jobs:
+        drone = job.plan.drone
+        row: dict[str, Any] = {"drone": drone.id, "system_id": drone.system_id, "flavour": job.flavour.value,
+                               "route": None, "cost": None, "gmir": None, "possibility": None,
+                               "alternatives": None, "items": None, "seconds": None, "retries": None,
+                               "verified": False, "error": job.error}
+        if job.mission is not None:
+            route = job.plan.route(ROUTE)
+            twin = next((r for r in job.plan.pareto if r.nodes == route.nodes), None)
+            report = reports[drone.id]
+            row.update(route=_route_text(route), cost=list(route.cost.components), gmir=route.gmir,
+                       possibility=None if twin is None else twin.possibility,
+                       alternatives=sum(r.nodes != route.nodes for r in job.plan.pareto),
+                       items=len(job.mission.items), seconds=round(report.seconds, 3), retries=report.retries,
+                       verified=report.verified is True and report.ok, error=report.error)
+        rows.append(row)
+    return rows
+
+
+def _route_text(route: Any) -> str:
+    """``dijkstra, 14 arcs, low→high→low``: the kind, the length in arcs and the layers in order."""
+    layers = [route.nodes[0][0]]
+    for layer, _ in route.nodes[1:]:
+        if layer != layers[-1]:
+            layers.append(layer)
+    return f"{route.kind}, {len(route.nodes) - 1 - (len(layers) - 1)} arcs, {'→'.join(layers)}"
+
+
+def summary_table(rows: Sequence[dict[str, Any]], title: str) -> Table:
+    """The closing table of the demo, one row per drone."""
+    table = Table(title=f"zsp demo: {title}", title_justify="left")
+    for name in ("drone", "flavour", "route", "fuzzy cost l, m, u (m)", "GMIR", "possibility", "alternatives",
+                 "items", "upload", "verified"):
+        table.add_column(name, justify="right" if name in ("GMIR", "possibility", "alternatives", "items",
+                                                           "upload") else "left", overflow="fold",
+                         no_wrap=name != "verified")
+    for row in rows:
+        if row["route"] is None:
+            table.add_row(row["drone"], row["flavour"], f"[red]{row['error']}[/]", *["-"] * 6, "[red]no[/]")
+            continue
+        cost = ", ".join(f"{value:,.0f}" for value in row["cost"])
+        possibility = "-" if row["possibility"] is None else f"{row['possibility']:.3f}"
+        verified = "[green]yes[/]" if row["verified"] else f"[red]no[/] {row['error'] or ''}".rstrip()
+        table.add_row(row["drone"], row["flavour"], row["route"], f"({cost})", f"{row['gmir']:,.1f}", possibility,
+                      str(row["alternatives"]), str(row["items"]), f"{row['seconds']:.2f} s", verified)
+    return table
+
