@@ -49,7 +49,7 @@ TEMPLATES: dict[str, tuple[dict, dict[str, int], int]] = {
     ),
     "city": (
         {
-            "name": "City: three airways over every drivable road of Aguascalientes (OSM)",
+            "name": "City: three airways over the drivable roads of Aguascalientes (OSM, service roads left out)",
             "layers": [
                 {"name": "low", "altitude_m": 100.0},
                 {"name": "mid", "altitude_m": 175.0},
