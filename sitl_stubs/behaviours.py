@@ -17,13 +17,16 @@ Sources (see the project's MAVLink reference notes for the full list):
   atomic) except the fence, written in ``complete()``; ``AP_Mission``: item 0
   is home; ``mavlink_int_to_mission_cmd`` returns ``INVALID_PARAM5_X`` /
   ``_6_Y`` / ``INVALID_PARAM7``.
+- ArduPilot ``MissionItemProtocol_Fence.cpp``: a polygon vertex count (param1)
+  outside 0..255 is ``INVALID_PARAM1``.
 - PX4 ``src/modules/mavlink/mavlink_mission.cpp``: re-request after 250 ms
   (``MAVLINK_MISSION_RETRY_TIMEOUT_DEFAULT``), transfer dropped after 5 s
   (``MAVLINK_MISSION_PROTOCOL_TIMEOUT_DEFAULT``) with the text "Operation
   timeout" and no ack, out-of-order items ignored, a duplicate last item
   re-acked, uploads written to the inactive slot and swapped on success
-  (atomic), another partner answered ``MAV_MISSION_ERROR``, plan id = CRC32 of
-  the plan, ``parse_mavlink_mission_item`` frame and command tables.
+  (atomic), another partner answered ``MAV_MISSION_ERROR``, fence or rally
+  commands in a mission and polygons of fewer than 3 vertices ``MAV_MISSION_ERROR``,
+  plan id = CRC32 of the plan, ``parse_mavlink_mission_item`` frame and command tables.
 
 Capacities: PX4's NuttX limits (500 mission items since PR #18827, fence and
 rally from ``dataman.h``); ArduPilot's depend on the board's storage, the
@@ -120,6 +123,11 @@ class Behaviour:
     frames: Mapping[MissionType, frozenset[int]]
     #: Commands accepted per mission type (others → UNSUPPORTED).
     commands: Mapping[MissionType, frozenset[int]]
+    #: Ack for a command that belongs to another plan type (e.g. a fence vertex in a MISSION upload).
+    other_plan_command_ack: int = _mav.MAV_MISSION_UNSUPPORTED
+    #: Accepted vertex counts (param1) of a fence polygon vertex, and the ack for any other.
+    vertex_count_range: tuple[float, float] = (0.0, 255.0)
+    vertex_count_ack: int = _mav.MAV_MISSION_INVALID_PARAM1
     #: Commands accepted only with MAV_FRAME_MISSION (with a global frame → UNSUPPORTED); PX4.
     mission_frame_only: frozenset[int] = frozenset()
     #: Commands accepted only with a global frame (with MAV_FRAME_MISSION → UNSUPPORTED); PX4.
@@ -230,6 +238,9 @@ PX4 = Behaviour(
                                   _DO_SET_HOME, _DO_LAND_START}),
     global_frame_only=frozenset({16, 21, 22, 31, _NAV_LOITER_UNLIM, _NAV_LOITER_TIME, _DO_SET_ROI_LOCATION,
                                  _NAV_VTOL_TAKEOFF, _NAV_VTOL_LAND}) | _FENCE_COMMANDS | _RALLY_COMMANDS,
+    other_plan_command_ack=_mav.MAV_MISSION_ERROR,
+    vertex_count_range=(2.5, 65535.0),  # (uint16)(param1 + 0.5) >= 3
+    vertex_count_ack=_mav.MAV_MISSION_ERROR,
     plan_ids=True,
     timeout_text="Operation timeout",
 )

@@ -263,11 +263,5 @@ class FaultPipe(Generic[T]):
             out.append(heapq.heappop(self._scheduled)[2])
         return out
 
-    def clear(self) -> None:
-        """Forget everything in flight (the vehicle rebooted)."""
-        self._scheduled.clear()
-        self._window.clear()
-        self._window_opened = None
-
 
 NO_FAULTS = FaultScript()

@@ -46,6 +46,13 @@ TRANSPORTS = ("udp", "tcp")
 UNSIGNED_ALLOWED = frozenset({109})  # RADIO_STATUS
 #: MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_STATE_STANDBY for the HEARTBEAT.
 _BASE_MODE, _SYSTEM_STATUS = 1, 3
+#: MAV_CMD values the peer answers; every other COMMAND_LONG gets MAV_RESULT_UNSUPPORTED.
+CMD_DO_SET_MISSION_CURRENT, CMD_REQUEST_MESSAGE, CMD_REQUEST_AUTOPILOT_CAPABILITIES = 224, 512, 520
+MSG_ID_AUTOPILOT_VERSION = 148
+#: MAV_RESULT values of a COMMAND_ACK.
+RESULT_ACCEPTED, RESULT_DENIED, RESULT_UNSUPPORTED = 0, 2, 3
+#: MAV_PROTOCOL_CAPABILITY bits in AUTOPILOT_VERSION: MISSION_FLOAT, MISSION_INT, MAVLINK2, FENCE, RALLY.
+CAPABILITIES = 1 | 4 | 8192 | 16384 | 32768
 #: MAVLink 2 signing epoch (2015-01-01) in Unix seconds; timestamps count 10 µs from it.
 SIGNING_EPOCH_S = 1420070400
 #: Longest the pump thread sleeps, so it notices a stop even if the wake-up byte is lost.
@@ -337,7 +344,7 @@ class Peer:
             conn, address = self._sock.accept()
         except (BlockingIOError, InterruptedError):
             return
-        conn.setblocking(False)
+        conn.settimeout(1.0)  # reads only follow the selector; sends may wait briefly for buffer space
         remote = self._remotes[address] = _Remote(self, address, conn)
         self._selector.register(conn, selectors.EVENT_READ, remote)
 
@@ -388,6 +395,9 @@ class Peer:
             self.stats.malformed += 1
             return
         if decoded is None:
+            if m.get_type() == "COMMAND_LONG":
+                for v in targets:
+                    self._inbound.push("COMMAND_LONG", (v, Address(m.get_srcSystem(), m.get_srcComponent()), m), now)
             return
         source, message = decoded
         for v in targets:
@@ -395,7 +405,12 @@ class Peer:
 
     def _tick(self, now: float) -> None:
         for vehicle, source, message in self._inbound.due(now):
-            self._send(vehicle, vehicle.receive(message, source, now), now)
+            if not vehicle.alive:
+                continue
+            if getattr(message, "get_type", None) is not None:  # a COMMAND_LONG (pymavlink message)
+                self._send(vehicle, self._answer_command(vehicle, message, source), now)
+            else:
+                self._send(vehicle, vehicle.receive(message, source, now), now)
         for vehicle in self.vehicles:
             deadline = vehicle.next_deadline()
             if deadline is not None and now >= deadline:
@@ -407,6 +422,24 @@ class Peer:
                     self._send(vehicle, [self._heartbeat(), vehicle.mission_current()], now)
         for data in self._outbound.due(now):
             self._transmit(data)
+
+    def _answer_command(self, vehicle: Vehicle, m: Any, source: Address) -> list:
+        """COMMAND_LONG: set the current item, report AUTOPILOT_VERSION; others are unsupported."""
+        mav = self._encoders[vehicle.address.system]
+        reply = []
+        if m.command == CMD_DO_SET_MISSION_CURRENT:
+            ok = vehicle.set_current(int(m.param1))
+            result = RESULT_ACCEPTED if ok else RESULT_DENIED
+            reply = [vehicle.mission_current()] if ok else []
+        elif m.command == CMD_REQUEST_AUTOPILOT_CAPABILITIES or (
+                m.command == CMD_REQUEST_MESSAGE and int(m.param1) == MSG_ID_AUTOPILOT_VERSION):
+            result = RESULT_ACCEPTED
+            reply = [mav.autopilot_version_encode(CAPABILITIES, 0, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0,
+                                                  vehicle.address.system)]
+        else:
+            result = RESULT_UNSUPPORTED
+        ack = mav.command_ack_encode(m.command, result, 0, 0, source.system, source.component)
+        return [ack, *reply]
 
     def _heartbeat(self) -> Heartbeat:
         return Heartbeat(MavType.QUADROTOR, self.behaviour.autopilot, _BASE_MODE, 0, _SYSTEM_STATUS)
@@ -421,8 +454,10 @@ class Peer:
 
     def _send(self, vehicle: Vehicle, messages: list, now: float) -> None:
         mav = self._encoders[vehicle.address.system]
+        if self.signing_key is not None:  # keep the signing clock near real time, as receivers expect
+            mav.signing.timestamp = max(mav.signing.timestamp, signing_timestamp(time.time()))
         for message in messages:
-            pm = encode(message, mav)
+            pm = message if hasattr(message, "pack") else encode(message, mav)
             data = pm.pack(mav)
             mav.seq = (mav.seq + 1) % 256
             self.stats.messages_out += 1

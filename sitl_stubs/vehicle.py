@@ -34,6 +34,8 @@ UINT16_MAX = 0xFFFF
 SEVERITY_CRITICAL, SEVERITY_WARNING, SEVERITY_INFO = 2, 4, 6
 #: MISSION_STATE values in MISSION_CURRENT.
 MISSION_STATE_NO_MISSION, MISSION_STATE_NOT_STARTED = 1, 2
+#: MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION / _EXCLUSION: param1 is the polygon's vertex count.
+POLYGON_VERTEX_COMMANDS = frozenset({5001, 5002})
 #: MAV_COMP_ID_MISSIONPLANNER: PX4 accepts mission messages addressed to it as well.
 COMP_ID_MISSIONPLANNER = 190
 
@@ -390,7 +392,12 @@ class Vehicle:
         if item.frame not in b.frames[mission_type]:
             return MissionResult.UNSUPPORTED_FRAME
         if item.command not in b.commands[mission_type]:
-            return MissionResult.UNSUPPORTED
+            foreign = any(item.command in b.commands[t] for t in PLAN_TYPES if t != mission_type)
+            return MissionResult(b.other_plan_command_ack) if foreign else MissionResult.UNSUPPORTED
+        if item.command in POLYGON_VERTEX_COMMANDS:
+            low, high = b.vertex_count_range
+            if not (math.isfinite(item.param1) and low <= item.param1 <= high):
+                return MissionResult(b.vertex_count_ack)
         if item.frame == Frame.MISSION and item.command in b.global_frame_only:
             return MissionResult.UNSUPPORTED
         if item.frame in GLOBAL_FRAMES:
@@ -492,12 +499,21 @@ class Vehicle:
             return self._text("WPM: IGN CLEAR CMD: Busy", SEVERITY_CRITICAL)
         return [self._ack(source, msg.mission_type, MissionResult(code))]
 
-    def _on_set_current(self, msg: MissionSetCurrent, source: Address, now: float) -> list:
+    def set_current(self, seq: int) -> bool:
+        """Make mission item ``seq`` current (MISSION_SET_CURRENT, MAV_CMD_DO_SET_MISSION_CURRENT).
+
+        False when no transfer may be disturbed (one is running) or ``seq`` is not in the mission.
+        """
         items = self._plans[MissionType.MISSION]
-        if msg.seq >= len(items):
-            return self._text("WPM: WP CURR CMD: Not in list", SEVERITY_CRITICAL)
-        self._current = msg.seq
+        if self.state is not State.IDLE or not 0 <= seq < len(items):
+            return False
+        self._current = seq
         self._plans[MissionType.MISSION] = self._with_current_flags(items)
+        return True
+
+    def _on_set_current(self, msg: MissionSetCurrent, source: Address, now: float) -> list:
+        if not self.set_current(msg.seq):
+            return self._text("WPM: WP CURR CMD: Not in list", SEVERITY_CRITICAL)
         return [self.mission_current()]
 
     def _set_current_while_busy(self, msg: MissionSetCurrent, source: Address, now: float) -> list:

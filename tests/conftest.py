@@ -10,7 +10,7 @@ from collections.abc import Callable, Iterator
 import pytest
 
 from gateway.dialect import new_mav
-from gateway.messages import decode, encode
+from gateway.messages import Address, decode, encode
 from sitl_stubs.peer import HOST, Peer, signing_timestamp
 
 
@@ -63,27 +63,34 @@ class GroundLink:
             if m.get_type() == "BAD_DATA":
                 continue
             decoded = decode(m)
-            if decoded is not None:
-                self._pending.append(decoded)
+            self._pending.append(decoded or (Address(m.get_srcSystem(), m.get_srcComponent()), m))
 
-    def recv(self, *types: type, timeout: float = 2.0, source_system: int | None = None):
-        """The next received message of one of ``types`` (others are skipped), or None at the deadline."""
+    def recv(self, *types: type | str, timeout: float = 2.0, source_system: int | None = None):
+        """The next received message of one of ``types`` (others are skipped), or None at the deadline.
+
+        A type is a :mod:`gateway.messages` class, or a MAVLink message name for the messages that
+        module does not model (those come back as pymavlink messages).
+        """
+        classes = tuple(t for t in types if isinstance(t, type))
+        names = {t for t in types if isinstance(t, str)}
         deadline = time.monotonic() + timeout
         while True:
             while self._pending:
                 source, message = self._pending.pop(0)
-                if (not types or isinstance(message, types)) and source_system in (None, source.system):
+                wanted = (not types or isinstance(message, classes)
+                          or (hasattr(message, "get_type") and message.get_type() in names))
+                if wanted and source_system in (None, source.system):
                     return message
             if time.monotonic() >= deadline:
                 return None
             self._fill()
 
-    def expect(self, *types: type, timeout: float = 2.0, source_system: int | None = None):
+    def expect(self, *types: type | str, timeout: float = 2.0, source_system: int | None = None):
         message = self.recv(*types, timeout=timeout, source_system=source_system)
-        assert message is not None, f"no {[t.__name__ for t in types]} within {timeout} s"
+        assert message is not None, f"no {[getattr(t, '__name__', t) for t in types]} within {timeout} s"
         return message
 
-    def quiet(self, *types: type, window: float = 0.4) -> None:
+    def quiet(self, *types: type | str, window: float = 0.4) -> None:
         """Assert that nothing of ``types`` arrives for ``window`` seconds (silence cannot be polled)."""
         message = self.recv(*types, timeout=window)
         assert message is None, f"expected silence, got {message}"

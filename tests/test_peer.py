@@ -108,6 +108,24 @@ def test_mission_current_streams_the_plan_ids_and_follows_set_current(sitl_peer,
     assert "Not in list" in link.expect(StatusText).text
 
 
+def test_commands_set_current_report_capabilities_and_refuse_the_rest(sitl_peer, ground):
+    peer = sitl_peer("ardupilot")
+    link = ground(peer)
+    upload(link, items(4))
+    mav = link.mav
+    link.send_bytes(mav.command_long_encode(1, 1, 224, 0, 3, 0, 0, 0, 0, 0, 0).pack(mav))
+    ack = link.expect("COMMAND_ACK")
+    assert (ack.command, ack.result, ack.target_system) == (224, 0, 255)
+    assert peer.vehicle().current_seq == 3
+    link.send_bytes(mav.command_long_encode(1, 1, 224, 0, 40, 0, 0, 0, 0, 0, 0).pack(mav))
+    assert link.expect("COMMAND_ACK").result == 2  # MAV_RESULT_DENIED: not in the mission
+    link.send_bytes(mav.command_long_encode(1, 1, 512, 0, 148, 0, 0, 0, 0, 0, 0).pack(mav))
+    version = link.expect("AUTOPILOT_VERSION")
+    assert version.capabilities & 4 and version.capabilities & 16384 and version.capabilities & 32768
+    link.send_bytes(mav.command_long_encode(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0).pack(mav))  # arm
+    assert link.expect("COMMAND_ACK").result == 3  # MAV_RESULT_UNSUPPORTED
+
+
 def test_clear_all_over_the_socket(sitl_peer, ground):
     peer = sitl_peer("px4")
     link = ground(peer)

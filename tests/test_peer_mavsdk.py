@@ -93,6 +93,16 @@ def test_mavsdk_clear_on_px4(sitl_peer, gcs):
 
 
 @pytest.mark.parametrize("flavour", ["ardupilot", "px4"])
+def test_mavsdk_sets_the_current_item(sitl_peer, gcs, flavour):
+    peer = sitl_peer(flavour, home=HOME, heartbeat_period_s=0.2)
+    mission_raw = gcs(peer)
+    mission_raw.upload_mission([to_raw(i) for i in plan(flavour, MissionType.MISSION)])
+    mission_raw.set_current_mission_item(3)
+    assert peer.vehicle().current_seq == 3
+    assert [i.current for i in peer.stored()] == [0, 0, 0, 1, 0, 0]
+
+
+@pytest.mark.parametrize("flavour", ["ardupilot", "px4"])
 def test_mavsdk_over_a_lossy_link(sitl_peer, gcs, flavour):
     """MAVSDK's own lossy system test, against our peer: 5 % loss of the transfer messages both ways."""
     faults = FaultScript(seed=21, inbound=LinkFaults(loss=0.05), outbound=LinkFaults(loss=0.05), only=LOSSY)

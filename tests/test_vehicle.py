@@ -35,9 +35,11 @@ def wp(seq: int, *, lat: float = 47.3977, lon: float = 8.5456, alt: float = 10.0
 
 
 def plan(n: int, mission_type: int = 0, alt: float = 10.0) -> list[MissionItem]:
+    """n items of one plan type (a fence is one polygon of n vertices)."""
     command = {0: 16, 1: 5001, 2: 5100}[mission_type]
-    return [wp(i, command=command, mission_type=mission_type, alt=alt,
-               current=int(i == 0 and mission_type == 0)) for i in range(n)]
+    items = [wp(i, command=command, mission_type=mission_type, alt=alt,
+                current=int(i == 0 and mission_type == 0)) for i in range(n)]
+    return [replace(i, param1=float(n)) for i in items] if mission_type == 1 else items
 
 
 def of(messages, cls):
@@ -332,6 +334,23 @@ def test_px4_specific_frame_rules():
         assert of(upload(Vehicle(ARDUPILOT), [item]), MissionAck)[0].type == MissionResult.ACCEPTED, item
 
 
+@pytest.mark.parametrize("behaviour, code", [(ARDUPILOT, MissionResult.UNSUPPORTED), (PX4, MissionResult.ERROR)],
+                         ids=["ardupilot", "px4"])
+def test_a_fence_command_in_a_mission_upload(behaviour, code):
+    fence_vertex = MissionItem(seq=0, frame=6, command=5001, current=1, param1=4.0, x=473977418, y=85455939)
+    assert of(upload(Vehicle(behaviour), [fence_vertex]), MissionAck)[0].type == code
+
+
+@pytest.mark.parametrize("behaviour, vertices, code", [
+    (PX4, 2.0, MissionResult.ERROR), (PX4, 3.0, MissionResult.ACCEPTED), (PX4, 300.0, MissionResult.ACCEPTED),
+    (ARDUPILOT, 2.0, MissionResult.ACCEPTED), (ARDUPILOT, 300.0, MissionResult.INVALID_PARAM1),
+    (ARDUPILOT, math.nan, MissionResult.INVALID_PARAM1),
+], ids=lambda v: getattr(v, "name", str(v)))
+def test_fence_polygon_vertex_counts(behaviour, vertices, code):
+    vertex = MissionItem(seq=0, frame=5, command=5001, param1=vertices, x=473977418, y=85455939, mission_type=1)
+    assert of(upload(Vehicle(behaviour), [vertex], mission_type=1), MissionAck)[0].type == code
+
+
 # --- download ---------------------------------------------------------------------------------------------
 
 def test_px4_download_is_a_session_with_the_plan_id_in_the_count():
@@ -421,6 +440,8 @@ def test_set_current(behaviour):
     assert [i.current for i in vehicle.stored()] == [0, 0, 1, 0]
     assert of(vehicle.receive(MissionSetCurrent(1, 1, 9), GCS, 1.0), StatusText)
     assert vehicle.current_seq == 2
+    vehicle.receive(MissionCount(1, 1, 2), GCS, 2.0)
+    assert not vehicle.set_current(1) and vehicle.current_seq == 2  # busy receiving
 
 
 # --- on-board faults --------------------------------------------------------------------------------------
