@@ -6,9 +6,9 @@ shape points merge into one arc that keeps the street's polyline as its ``geomet
 flying the arc follows the street.  Arc lengths are geodesic (``pyproj.Geod`` on WGS84), in metres.
 
 The result is the ground network of docs/ARCHITECTURE.md: a ``networkx.DiGraph`` keyed by ground id
-(a string: the OSM node id, the GraphML node id, or ``n<k>`` for GeoJSON), node attributes ``lat``
-and ``lon``, arc attributes ``length_m`` and ``geometry`` (``(lat, lon)`` pairs, endpoints
-included), returned together with an :class:`ImportReport`.
+(a string: the OSM node id, the GraphML node id, or for GeoJSON a Point's ``id`` or ``n<k>``), node
+attributes ``lat`` and ``lon``, arc attributes ``length_m`` and ``geometry`` (``(lat, lon)`` pairs,
+endpoints included), returned together with an :class:`ImportReport`.
 
 Directions: ``oneway=yes|1|true`` is one-way along the line, ``oneway=-1`` against it, and
 ``junction=roundabout|circular`` is one-way along it unless ``oneway=no``; everything else is
