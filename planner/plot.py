@@ -116,8 +116,7 @@ def mission_flight(mission: Any) -> list[tuple[float, float, float]]:
     """
     home = mission.home
     points = [(home.lat, home.lon, 0.0)]
-    items = mission.items[1:] if mission.flavour.home_is_item0 else mission.items
-    for item in items:
+    for item in mission.real_items:
         lat, lon, altitude = points[-1]
         if item.command == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             points += [(home.lat, home.lon, altitude), (home.lat, home.lon, 0.0)]

@@ -1,0 +1,197 @@
+"""``zsp demo`` end to end: real streets, one sitl_stubs peer per drone, real loopback UDP.
+
+What the demo reports verified is checked against what each peer really stored, field by field,
+and against the mission files it wrote, read back by pymavlink's own WPL loader.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from pymavlink import mavwp
+
+from gateway import demo
+from gateway.cli import main
+from missions.items import Flavour, MissionType
+from missions.plan import read_plan
+from planner.planning import plan
+from planner.scenario import load_scenario
+from sitl_stubs.faults import Direction, Fate
+from sitl_stubs.fleet import Fleet
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.fixture
+def fleets(monkeypatch):
+    """Every Fleet the demo starts, kept for the assertions (its peers keep their plans when stopped)."""
+    started = []
+
+    class RecordedFleet(Fleet):
+        def start(self):
+            started.append(self)
+            return super().start()
+
+    monkeypatch.setattr(demo, "Fleet", RecordedFleet)
+    return started
+
+
+def _f32(value: float) -> float:
+    return float(np.float32(value))
+
+
+def assert_stored_equals(stored, sent, *, ardupilot_home: bool):
+    """The peer holds exactly the items sent (after MAVLink's float32), home item 0 aside."""
+    if ardupilot_home:
+        stored, sent = stored[1:], sent[1:]
+    assert len(stored) == len(sent)
+    for have, want in zip(stored, sent):
+        for name in ("seq", "frame", "command", "current", "autocontinue", "x", "y", "mission_type"):
+            assert getattr(have, name) == getattr(want, name), (want.seq, name)
+        for name in ("param1", "param2", "param3", "param4", "z"):
+            h, w = getattr(have, name), _f32(getattr(want, name))
+            assert h == w or (math.isnan(h) and math.isnan(w)), (want.seq, name, h, w)
+
+
+def _read_back(fleet, drone):
+    peer = fleet.peer_for(drone["system_id"])
+    return peer.stored(MissionType.MISSION), peer.stored(MissionType.FENCE)
+
+
+def test_demo_plans_uploads_and_every_verified_mission_is_what_the_peer_stored(fleets, tmp_path, capsys):
+    assert main(["demo", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    report = json.loads((tmp_path / "upload.json").read_text())
+    drones = report["drones"]
+    scenario = load_scenario("simulation-2")
+    assert [d["drone"] for d in drones] == [d.id for d in scenario.drones] and len(drones) == 15
+    assert all(d["verified"] for d in drones)
+    assert {d["flavour"] for d in drones} == {"ardupilot", "px4"}
+    assert "15 of 15 missions verified" in out and all(d["drone"] in out for d in drones)
+
+    for drone, drone_plan in zip(drones, plan(scenario)):
+        route = drone_plan.dijkstra
+        twin = next(r for r in drone_plan.pareto if r.nodes == route.nodes)
+        assert drone["cost"] == pytest.approx(route.cost.components) and drone["gmir"] == pytest.approx(route.gmir)
+        assert drone["possibility"] == twin.possibility
+        assert drone["alternatives"] == len(drone_plan.pareto) - 1
+    (fleet,) = fleets
+    assert not any(peer.running for peer in fleet.peers)
+    for drone in drones:
+        flavour = Flavour(drone["flavour"])
+        assert fleet.peer_for(drone["system_id"]).behaviour.flavour is flavour
+        mission = read_plan(tmp_path / "missions" / f"{drone['drone']}.plan", flavour=flavour)
+        stored, fence = _read_back(fleet, drone)
+        assert drone["items"] == len(mission.items) == len(stored)
+        assert_stored_equals(stored, mission.items, ardupilot_home=flavour.home_is_item0)
+        assert_stored_equals(fence, mission.fence, ardupilot_home=False)
+        # pymavlink's own reader of the WPL file sees the same commands and positions.
+        loader = mavwp.MAVWPLoader()
+        loader.load(str(tmp_path / "missions" / f"{drone['drone']}.waypoints"))
+        wpl = [loader.wp(i) for i in range(loader.count())]
+        real_stored = stored[1:] if flavour.home_is_item0 else stored
+        assert [w.command for w in wpl[1:]] == [s.command for s in real_stored]
+        for w, s in zip(wpl[1:], real_stored):
+            if s.is_global and s.x:
+                assert (w.x, w.y) == pytest.approx((s.lat, s.lon), abs=1.5e-7)
+                assert w.z == pytest.approx(s.z, abs=1e-3)
+
+
+def test_demo_writes_the_plan_json_of_zsp_plan_and_the_pictures(fleets, tmp_path, capsys):
+    assert main(["demo", "--drones", "3", "--out", str(tmp_path)]) == 0
+    capsys.readouterr()
+    assert main(["plan", "simulation-2", "--json"]) in (0, 1)
+    whole = json.loads(capsys.readouterr().out)
+    assert json.loads((tmp_path / "plan.json").read_text()) == {"drones": whole["drones"][:3]}
+    names = sorted(p.name for p in (tmp_path / "pictures").iterdir())
+    assert names == ["airways.png", "profile-drone-001.png", "profile-drone-002.png", "profile-drone-003.png",
+                     "uncertainty.png"]
+    for name in names:
+        assert (tmp_path / "pictures" / name).read_bytes()[:8] == PNG_SIGNATURE
+    assert sorted(p.name for p in (tmp_path / "missions").iterdir()) == sorted(
+        f"drone-00{i}{suffix}" for i in (1, 2, 3) for suffix in (".plan", ".waypoints", ".geojson"))
+
+
+def test_demo_with_loss_still_verifies_and_the_links_really_lost_messages(fleets, tmp_path, capsys):
+    code = main(["demo", "--drones", "4", "--loss", "0.05", "--out", str(tmp_path)])
+    drones = json.loads((tmp_path / "upload.json").read_text())["drones"]
+    assert code == 0, [(d["drone"], d["error"]) for d in drones]
+    (fleet,) = fleets
+    lost = sum(entry.fate is Fate.LOST for peer in fleet.peers for direction in Direction
+               for entry in peer.fault_log(direction))
+    assert lost > 0
+    for drone in drones:
+        flavour = Flavour(drone["flavour"])
+        mission = read_plan(tmp_path / "missions" / f"{drone['drone']}.plan", flavour=flavour)
+        stored, _ = _read_back(fleet, drone)
+        assert_stored_equals(stored, mission.items, ardupilot_home=flavour.home_is_item0)
+
+
+def test_demo_leaves_out_stale_files_of_an_earlier_run(fleets, tmp_path, capsys):
+    (tmp_path / "missions").mkdir()
+    (tmp_path / "missions" / "old-drone.plan").write_text("{}")
+    (tmp_path / "missions" / "notes.txt").write_text("mine")
+    assert main(["demo", "--drones", "1", "--out", str(tmp_path)]) == 0
+    assert sorted(p.name for p in (tmp_path / "missions").iterdir()) == [
+        "drone-001.geojson", "drone-001.plan", "drone-001.waypoints", "notes.txt"]
+
+
+def test_demo_exits_1_when_a_drone_cannot_be_planned_and_still_flies_the_others(fleets, tmp_path, capsys):
+    scenario = {
+        "name": "three nodes",
+        "layers": [{"name": "low", "altitude_m": 50}],
+        "network": {"nodes": [{"id": "a", "lat": 21.870, "lon": -102.290}, {"id": "b", "lat": 21.871, "lon": -102.289},
+                              {"id": "c", "lat": 21.872, "lon": -102.291}],
+                    "arcs": [{"from": "a", "to": "b", "length_m": 150, "bidirectional": True}]},
+        "drones": [{"id": "ok", "system_id": 5, "origin": "a", "destination": "b"},
+                   {"id": "stranded", "system_id": 6, "origin": "a", "destination": "c"}],
+    }
+    path = tmp_path / "three.json"
+    path.write_text(json.dumps(scenario))
+    assert main(["demo", "--scenario", str(path), "--out", str(tmp_path / "out")]) == 1
+    drones = {d["drone"]: d for d in json.loads((tmp_path / "out" / "upload.json").read_text())["drones"]}
+    assert drones["ok"]["verified"] is True
+    assert drones["stranded"]["verified"] is False and "unreachable" in drones["stranded"]["error"]
+    (fleet,) = fleets
+    assert fleet.system_ids == (5,)
+    assert "1 of 2 missions verified" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("arguments, message", [
+    (["--loss", "1.5"], "--loss: expected a probability 0 <= P < 1, got '1.5'"),
+    (["--loss", "lots"], "--loss: expected a probability 0 <= P < 1, got 'lots'"),
+    (["--drones", "0"], "--drones: expected a positive integer, got '0'"),
+    (["--drones", "99"], "--drones: 99 asked, but scenario 'simulation-2' has 15 drones"),
+    (["--scenario", "atlantis"], "atlantis"),
+])
+def test_demo_bad_input_exits_2_with_one_line(fleets, tmp_path, capsys, arguments, message):
+    try:
+        code = main(["demo", *arguments, "--out", str(tmp_path)])
+    except SystemExit as exc:  # argparse refuses the value itself
+        code = exc.code
+    assert code == 2
+    captured = capsys.readouterr()
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0] and "Traceback" not in captured.err
+    assert not fleets and not (tmp_path / "upload.json").exists()
+
+
+def test_demo_bad_scenario_file_exits_2_naming_the_file(fleets, tmp_path, capsys):
+    path = tmp_path / "broken.json"
+    path.write_text('{"name": "x", "layers": [')
+    assert main(["demo", "--scenario", str(path), "--out", str(tmp_path)]) == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert str(path) in line and "invalid JSON" in line
+
+
+def test_demo_help_explains_itself_with_an_example(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["demo", "--help"])
+    assert exc.value.code == 0
+    text = capsys.readouterr().out
+    for word in ("--scenario", "--loss", "--drones", "--out", "Example: zsp demo"):
+        assert word in text
+
