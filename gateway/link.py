@@ -32,6 +32,7 @@ from gateway.signing import Signing
 from missions.items import Flavour
 
 HEARTBEAT_PERIOD_S = 1.0
+LINGER_MIN_S = 0.05
 DISCOVERY_TIMEOUT_S = 5.0
 MAV_AUTOPILOT_INVALID = 8
 MAV_STATE_ACTIVE = 4
@@ -285,6 +286,43 @@ class WaitHeartbeat:
         return []
 
 
+class Linger:
+    """After a failed transfer: swallow its late replies for a moment before the job goes on.
+
+    A vehicle answers every message it got, so a NACK or request sent before the
+    failure may still be in flight and would be taken as the reply to the next
+    transfer (a "stale ack", as QGroundControl calls them). Twice the round-trip
+    timeout is enough for them to land (at least 50 ms, at most the reply timeout).
+    """
+
+    def __init__(self, failed: Machine) -> None:
+        self.failed = failed
+        rtt, timing = getattr(failed, "rtt", None), getattr(failed, "timing", Timing())
+        rto = rtt.timeout(timing.min_resend) if rtt is not None else None
+        self.seconds = min(timing.reply, max(LINGER_MIN_S, 2 * rto if rto is not None else timing.reply))
+        self.outcome: Outcome | None = None
+        self._until = 0.0
+
+    @property
+    def done(self) -> bool:
+        return self.outcome is not None
+
+    def start(self, now: float) -> list[Message]:
+        self._until = now + self.seconds
+        return []
+
+    def receive(self, source: Address, msg: Message, now: float) -> list[Message]:
+        return []
+
+    def next_deadline(self) -> float | None:
+        return None if self.done else self._until
+
+    def on_timeout(self, now: float) -> list[Message]:
+        if now >= self._until:
+            self.outcome = Outcome(Result.SUCCESS)
+        return []
+
+
 #: A job's script: yields machines, is sent each finished machine back, returns the job's value.
 Script = Generator[Machine, Machine, Any]
 
@@ -322,6 +360,7 @@ class Job:
 
     def fail(self, error: GatewayError, now: float) -> None:
         self._script.close()
+        self.started_at = now if self.started_at is None else self.started_at
         self._end(now, error=error)
 
     def deadline(self) -> float | None:
@@ -341,6 +380,12 @@ class Job:
                     self._script.close()
                     return self._end(now, error=DroneNotFound(finished.outcome.message))
                 self.system = finished.info.address.system
+            elif isinstance(finished, Linger):
+                finished = finished.failed
+            elif finished is not None and not finished.outcome.result.ok:
+                self.machine = Linger(finished)
+                self.machine.start(now)
+                return
             try:
                 machine = self._script.send(finished) if finished is not None else next(self._script)
             except StopIteration as stop:
@@ -367,8 +412,10 @@ def drive(jobs: Sequence[Job], *, clock: Callable[[], float] = time.monotonic) -
     now = clock()
     for link in links:
         link.heartbeat(now)
+        _discard_stale(link, jobs, now)
     for job in jobs:
-        job.begin(now)
+        if not job.done:
+            job.begin(now)
     while True:
         active = [job for job in jobs if not job.done]
         if not active:
@@ -379,6 +426,17 @@ def drive(jobs: Sequence[Job], *, clock: Callable[[], float] = time.monotonic) -
         for job in active:
             job.expire(now)
         _sleep(links, [job for job in jobs if not job.done], clock)
+
+
+def _discard_stale(link: Link, jobs: Sequence[Job], now: float) -> None:
+    """Drop what arrived before these jobs began (late replies to earlier transfers);
+    the link still learns the vehicles' heartbeats from it."""
+    try:
+        link.receive()
+    except LinkError as exc:
+        for job in jobs:
+            if job.link is link:
+                job.fail(exc, now)
 
 
 def _pump(link: Link, jobs: list[Job], now: float) -> None:

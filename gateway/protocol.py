@@ -528,8 +528,8 @@ class Download(Transfer):
         return self._ask_next(now)
 
     def _on_nack(self, source: Address, msg: MissionAck, now: float) -> list:
-        if msg.type == MissionResult.ACCEPTED:
-            return []  # nothing to accept on download; stale
+        if msg.type in (MissionResult.ACCEPTED, MissionResult.INVALID_SEQUENCE):
+            return []  # late replies to an upload: nothing to accept or re-sequence on download
         return self._finish(Result.from_ack(msg.type), self._nack_message(msg))
 
     def _complete(self) -> list:

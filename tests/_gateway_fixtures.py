@@ -1,0 +1,74 @@
+"""Helpers for the gateway tests: missions of any size and flavour, and a MAVSDK autopilot.
+
+``mavsdk_autopilot()`` runs MAVSDK's own ``MissionRawServer`` (libmavsdk, an
+autopilot side written by others) on a free UDP port of 127.0.0.1.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import socket
+from dataclasses import dataclass, field
+
+from missions.items import Command, Flavour, Frame, Home, Mission, MissionItem, MissionType
+
+HOME = Home(21.8818, -102.2916, 1880.0)
+
+
+def waypoints(n: int, *, start: int = 0, mission_type: int = MissionType.MISSION) -> list[MissionItem]:
+    """``n`` waypoints on a small zig-zag north of HOME (seq numbers are set later)."""
+    command = {MissionType.MISSION: Command.NAV_WAYPOINT, MissionType.RALLY: Command.NAV_RALLY_POINT,
+               MissionType.FENCE: Command.NAV_FENCE_POLYGON_VERTEX_INCLUSION}[MissionType(mission_type)]
+    return [MissionItem(seq=i, frame=Frame.GLOBAL_RELATIVE_ALT_INT, command=command,
+                        param1=float(n) if mission_type == MissionType.FENCE else 0.0,
+                        param2=2.5 if mission_type == MissionType.MISSION else 0.0,
+                        x=218_818_000 + (start + i) * 450, y=-1_022_916_000 + ((start + i) % 2) * 300,
+                        z=30.1 + i % 7, mission_type=mission_type) for i in range(n)]
+
+
+def mission(flavour: Flavour | str = Flavour.PX4, n: int = 20, *, fence: int = 0, rally: int = 0) -> Mission:
+    """A mission of ``n`` real items (a takeoff then waypoints), plus an optional fence and rally."""
+    flavour = Flavour(flavour)
+    takeoff = MissionItem(0, Frame.GLOBAL_RELATIVE_ALT_INT, Command.NAV_TAKEOFF, x=218_818_000,
+                          y=-1_022_916_000, z=30.0)
+    return Mission.assemble([takeoff, *waypoints(n - 1, start=1)], home=HOME, flavour=flavour,
+                            fence=tuple(waypoints(fence, mission_type=MissionType.FENCE)),
+                            rally=tuple(waypoints(rally, mission_type=MissionType.RALLY)))
+
+
+def free_udp_port() -> int:
+    with contextlib.closing(socket.socket(socket.AF_INET, socket.SOCK_DGRAM)) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@dataclass
+class MavsdkAutopilot:
+    """MAVSDK acting as the vehicle (``MissionRawServer``) on ``udpin://127.0.0.1:port``."""
+
+    port: int
+    incoming: list = field(default_factory=list)
+
+    @property
+    def url(self) -> str:
+        return f"udpout:127.0.0.1:{self.port}"
+
+
+@contextlib.contextmanager
+def mavsdk_autopilot():
+    from mavsdk import ComponentType, Configuration, Mavsdk
+    from mavsdk.plugins.mission_raw_server.mission_raw_server import MissionRawServer
+
+    port = free_udp_port()
+    config = Configuration.create_with_component_type(ComponentType.AUTOPILOT)
+    system = Mavsdk(config)
+    try:
+        result = system.add_any_connection(f"udpin://127.0.0.1:{port}")
+        assert int(result) == 0, f"MAVSDK could not listen on {port}: {result!r}"
+        server = MissionRawServer(system.server_component())
+        autopilot = MavsdkAutopilot(port)
+        server.subscribe_incoming_mission(lambda res, plan, _: autopilot.incoming.append((res, plan)))
+        yield autopilot
+    finally:
+        system.destroy()
+        config.destroy()

@@ -1,0 +1,228 @@
+"""gateway.link against the sitl_stubs peer on real loopback sockets: every flavour and
+transport, discovery, wrong system id, signing on and off, NACKs, faults, crash, lost link."""
+
+from __future__ import annotations
+
+import pytest
+
+from gateway.errors import DroneNotFound, GatewayInputError, LinkError
+from gateway.link import Link, parse_url, transfer
+from gateway.messages import Address, MissionResult
+from gateway.protocol import Clear, Download, Result, Step, Timing, Upload, verify
+from gateway.signing import Signing
+from missions.items import Flavour, MissionType
+from sitl_stubs.faults import Direction, DropRule, FaultScript
+from _gateway_fixtures import mission
+
+KEY = bytes(range(32))
+QUICK = Timing(reply=0.2, item=0.05, retries=2)   # short spec timers where a give-up is the point
+BEAT = 0.05                                         # fast peer heartbeats, so discovery is quick
+
+
+@pytest.mark.parametrize(("url", "kind", "device"), [
+    ("udpin:0.0.0.0:14550", "udpin", "0.0.0.0:14550"),
+    ("udp:127.0.0.1:0", "udpin", "127.0.0.1:0"),
+    ("udpout:10.0.0.7:14555", "udpout", "10.0.0.7:14555"),
+    ("tcp:127.0.0.1:5760", "tcp", "127.0.0.1:5760"),
+    ("/dev/ttyUSB0:921600", "serial", "/dev/ttyUSB0"),
+    ("serial:/dev/ttyACM0", "serial", "/dev/ttyACM0"),
+])
+def test_urls(url, kind, device):
+    endpoint = parse_url(url)
+    assert (endpoint.kind, endpoint.device) == (kind, device)
+
+
+@pytest.mark.parametrize("url", ["udpout:127.0.0.1:0", "udp:host", "http://x", "tcp:h:70000", "", "udpin:1.2.3.4:-1"])
+def test_bad_urls_are_input_errors(url):
+    with pytest.raises(GatewayInputError, match="link"):
+        parse_url(url)
+
+
+def _upload_and_verify(link: Link, plan, flavour: Flavour, system: int = 1):
+    info = link.wait_vehicle(system)
+    assert info.flavour is flavour
+    rtt = link.round_trip(system)
+    outcomes = {}
+    for mission_type in (MissionType.MISSION, MissionType.FENCE, MissionType.RALLY):
+        items = plan.of_type(mission_type)
+        up = transfer(link, Upload(items, mission_type, vehicle=info.address, rtt=rtt))
+        assert up.result is Result.SUCCESS, up.message
+        down = transfer(link, Download(mission_type, vehicle=info.address, rtt=rtt))
+        assert down.result is Result.SUCCESS, down.message
+        skip = 1 if flavour.home_is_item0 and mission_type is MissionType.MISSION else 0
+        assert verify(items[skip:], down.items[skip:], ignore_autocontinue=flavour.home_is_item0) is None
+        outcomes[mission_type] = (up, down)
+    return outcomes
+
+
+@pytest.mark.parametrize("transport", ["udp", "tcp"])
+@pytest.mark.parametrize("flavour", [Flavour.PX4, Flavour.ARDUPILOT])
+def test_every_flavour_and_transport_uploads_and_reads_back(sitl_peer, flavour, transport):
+    peer = sitl_peer(flavour.value, transport=transport, heartbeat_period_s=BEAT)
+    plan = mission(flavour, 30, fence=5, rally=3)
+    with Link(peer.url) as link:
+        outcomes = _upload_and_verify(link, plan, flavour)
+    stored = peer.stored(MissionType.MISSION)
+    skip = 1 if flavour.home_is_item0 else 0
+    assert verify(plan.items[skip:], stored[skip:], ignore_autocontinue=True) is None
+    for mission_type in (MissionType.FENCE, MissionType.RALLY):
+        assert len(plan.of_type(mission_type)) > 0
+        assert verify(plan.of_type(mission_type), peer.stored(mission_type)) is None
+    up, down = outcomes[MissionType.MISSION]
+    if flavour is Flavour.PX4:   # plan ids: CRC32 from the ack, the same again in MISSION_COUNT
+        assert up.plan_id == down.plan_id == peer.plan_id(MissionType.MISSION) != 0
+    else:
+        assert up.plan_id is None
+
+
+def test_several_systems_behind_one_link(sitl_peer):
+    peer = sitl_peer("ardupilot", system_id=[3, 4], heartbeat_period_s=BEAT)
+    with Link(peer.url) as link:
+        for system in (3, 4):
+            _upload_and_verify(link, mission(Flavour.ARDUPILOT, 10 + system), Flavour.ARDUPILOT, system)
+    assert len(peer.stored(system_id=3)) == 14 and len(peer.stored(system_id=4)) == 15
+
+
+def test_wrong_system_id_is_not_found_and_names_who_was_heard(sitl_peer):
+    peer = sitl_peer("px4", system_id=7, heartbeat_period_s=BEAT)
+    with Link(peer.url) as link:
+        with pytest.raises(DroneNotFound, match=r"no HEARTBEAT from system 8 .* within 0.3 s \(vehicles heard: 7\)"):
+            link.wait_vehicle(8, timeout=0.3)
+
+
+def test_messages_of_another_system_do_not_feed_a_transfer(sitl_peer):
+    peer = sitl_peer("px4", system_id=[1, 2], heartbeat_period_s=BEAT)
+    with Link(peer.url) as link:
+        outcome = transfer(link, Upload(mission(Flavour.PX4, 5).items, 0, vehicle=Address(1, 1)))
+    assert outcome.result is Result.SUCCESS
+    assert len(peer.stored(system_id=1)) == 5 and peer.stored(system_id=2) == ()
+
+
+@pytest.mark.parametrize("transport", ["udp", "tcp"])
+def test_signed_link_uploads(sitl_peer, transport):
+    peer = sitl_peer("ardupilot", transport=transport, signing_key=KEY, heartbeat_period_s=BEAT)
+    with Link(peer.url, signing=Signing(KEY)) as link:
+        _upload_and_verify(link, mission(Flavour.ARDUPILOT, 12), Flavour.ARDUPILOT)
+        assert link.rejected == 0
+    assert peer.stats.refused == 0
+
+
+def test_unsigned_ground_station_is_refused_by_a_signed_vehicle(sitl_peer):
+    peer = sitl_peer("px4", signing_key=KEY, heartbeat_period_s=BEAT)
+    with Link(peer.url) as link:
+        link.wait_vehicle(1)               # its signed heartbeats still reach us
+        outcome = transfer(link, Upload(mission(Flavour.PX4, 5).items, 0, vehicle=Address(1, 1), timing=QUICK))
+    assert outcome.result is Result.TIMEOUT and outcome.step is Step.SEND_COUNT
+    assert peer.stats.refused_unsigned > 0 and peer.stored() == ()
+
+
+def test_a_wrong_key_refuses_the_vehicle(sitl_peer):
+    peer = sitl_peer("px4", signing_key=KEY, heartbeat_period_s=BEAT)
+    with Link(peer.url, signing=Signing(bytes(32 * [7]))) as link:
+        with pytest.raises(DroneNotFound):
+            link.wait_vehicle(1, timeout=0.3)
+        assert link.rejected > 0
+
+
+def test_unsigned_vehicle_is_refused_unless_allowed(sitl_peer):
+    peer = sitl_peer("px4", heartbeat_period_s=BEAT)
+    with Link(peer.url, signing=Signing(KEY)) as link:
+        with pytest.raises(DroneNotFound):
+            link.wait_vehicle(1, timeout=0.3)
+        assert link.rejected > 0
+    with Link(peer.url, signing=Signing(KEY, allow_unsigned=True)) as link:
+        _upload_and_verify(link, mission(Flavour.PX4, 6), Flavour.PX4)
+
+
+NACKS = [code for code in MissionResult if code not in (MissionResult.ACCEPTED, MissionResult.INVALID_SEQUENCE)]
+
+
+@pytest.mark.parametrize("code", NACKS, ids=[c.name for c in NACKS])
+def test_every_nack_of_the_peer_is_a_named_result(sitl_peer, code):
+    peer = sitl_peer("px4", faults=FaultScript(nack_item=(3, int(code))))
+    with Link(peer.url) as link:
+        outcome = transfer(link, Upload(mission(Flavour.PX4, 6).items, 0, vehicle=Address(1, 1), drone="drone 1"))
+    expected = Result.CANCELLED if code is MissionResult.OPERATION_CANCELLED else Result[code.name]
+    assert outcome.result is expected and f"(MAV_MISSION_{code.name})" in outcome.message
+    assert peer.stored() == ()   # PX4 uploads are atomic
+
+
+def test_no_space_names_the_room_ardupilot_announces(sitl_peer):
+    peer = sitl_peer("ardupilot")
+    plan = mission(Flavour.ARDUPILOT, 811)
+    with Link(peer.url) as link:
+        outcome = transfer(link, Upload(plan.items, 0, vehicle=Address(1, 1), drone="drone 7"))
+    assert outcome.result is Result.NO_SPACE
+    assert outcome.message.startswith("drone 7 has room for 700 items, the mission has 812")
+
+
+def test_ardupilot_invalid_sequence_nacks_are_tolerated(sitl_peer):
+    # Every item pushed again before ArduPilot asks for it is answered INVALID_SEQUENCE.
+    peer = sitl_peer("ardupilot", faults=FaultScript(drops=(DropRule("MISSION_REQUEST", Direction.OUTBOUND, 3, 2),)))
+    with Link(peer.url) as link:
+        outcome = transfer(link, Upload(mission(Flavour.ARDUPILOT, 10).items, 0, vehicle=Address(1, 1)))
+    assert outcome.result is Result.SUCCESS and outcome.retries >= 1
+
+
+@pytest.mark.parametrize(("rule", "flavour"), [
+    (DropRule("MISSION_COUNT", Direction.INBOUND, 2), "px4"),
+    (DropRule("MISSION_REQUEST_INT", Direction.OUTBOUND, 4, 5), "px4"),
+    (DropRule("MISSION_ITEM_INT", Direction.INBOUND, 3, 1), "px4"),
+    (DropRule("MISSION_ACK", Direction.OUTBOUND, 1), "px4"),        # lost final ack: PX4 re-acks
+    (DropRule("MISSION_REQUEST", Direction.OUTBOUND, 3), "ardupilot"),
+    (DropRule("MISSION_ITEM_INT", Direction.INBOUND, 2, 4), "ardupilot"),
+])
+def test_dropped_messages_are_recovered(sitl_peer, rule, flavour):
+    peer = sitl_peer(flavour, faults=FaultScript(drops=(rule,)))
+    plan = mission(flavour, 12)
+    with Link(peer.url) as link:
+        outcome = transfer(link, Upload(plan.items, 0, vehicle=Address(1, 1)))
+    assert outcome.result is Result.SUCCESS and outcome.retries >= 1
+    skip = 1 if flavour == "ardupilot" else 0
+    assert verify(plan.items[skip:], peer.stored()[skip:], ignore_autocontinue=True) is None
+
+
+def test_lost_final_ack_on_ardupilot_times_out_with_step_and_retries(sitl_peer):
+    peer = sitl_peer("ardupilot", faults=FaultScript(drops=(DropRule("MISSION_ACK", Direction.OUTBOUND, 1),)))
+    with Link(peer.url) as link:
+        outcome = transfer(link, Upload(mission(Flavour.ARDUPILOT, 4).items, 0, vehicle=Address(1, 1), timing=QUICK))
+    assert outcome.result is Result.TIMEOUT and outcome.step is Step.SEND_ITEMS
+    assert "waiting for the next MISSION_REQUEST or the final MISSION_ACK (2 retries, 0.2 s each)" in outcome.message
+
+
+@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
+def test_crash_mid_upload_times_out(sitl_peer, flavour):
+    peer = sitl_peer(flavour, faults=FaultScript(crash_after_item=4))
+    with Link(peer.url) as link:
+        outcome = transfer(link, Upload(mission(flavour, 10).items, 0, vehicle=Address(1, 1), timing=QUICK))
+    assert outcome.result is Result.TIMEOUT and outcome.step is Step.SEND_ITEMS
+
+
+def test_vehicle_back_after_a_crash_takes_the_upload_again(sitl_peer):
+    peer = sitl_peer("px4", faults=FaultScript(crash_after_item=4, crash_for_s=0.2))
+    plan = mission(Flavour.PX4, 10)
+    with Link(peer.url) as link:
+        first = transfer(link, Upload(plan.items, 0, vehicle=Address(1, 1), timing=QUICK))
+        second = transfer(link, Upload(plan.items, 0, vehicle=Address(1, 1), timing=QUICK))
+    # Rebooted, PX4 answers our pushed items with MAV_MISSION_ERROR (no transfer running).
+    assert first.result is Result.ERROR and second.result is Result.SUCCESS
+    assert verify(plan.items, peer.stored()) is None
+
+
+def test_clear_every_type(sitl_peer):
+    peer = sitl_peer("px4", heartbeat_period_s=BEAT)
+    with Link(peer.url) as link:
+        _upload_and_verify(link, mission(Flavour.PX4, 5, fence=4, rally=2), Flavour.PX4)
+        assert transfer(link, Clear(MissionType.FENCE, vehicle=Address(1, 1))).result is Result.SUCCESS
+        assert peer.stored(MissionType.FENCE) == () and len(peer.stored(MissionType.RALLY)) == 2
+        assert transfer(link, Clear(MissionType.ALL, vehicle=Address(1, 1))).result is Result.SUCCESS
+    assert peer.stored() == () and peer.stored(MissionType.RALLY) == ()
+
+
+def test_tcp_link_closed_by_the_vehicle_is_a_link_error(sitl_peer):
+    peer = sitl_peer("px4", transport="tcp", heartbeat_period_s=BEAT)
+    with Link(peer.url) as link:
+        link.wait_vehicle(1)
+        peer.stop()
+        with pytest.raises(LinkError, match="closed by the other end"):
+            transfer(link, Upload(mission(Flavour.PX4, 6).items, 0, vehicle=Address(1, 1)))
