@@ -478,3 +478,11 @@ def test_named_points_name_nodes_and_must_be_unique():
         read_geojson({"type": "FeatureCollection", "features": [point("a", [0, 0]), point("b", [0, 0]), line]})
     with pytest.raises(StreetDataError, match=r"features\[0\]\.properties\.id: expected a string or an integer"):
         read_geojson({"type": "FeatureCollection", "features": [point(1.5, [0, 0]), line]})
+
+
+def test_gzip_osm_xml_reads_like_the_plain_file(tmp_path):
+    import gzip
+
+    path = tmp_path / "directions.osm.gz"
+    path.write_bytes(gzip.compress(DIRECTIONS.read_bytes()))
+    _same_network(read_streets(DIRECTIONS).graph, read_streets(path).graph)
