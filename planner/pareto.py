@@ -42,7 +42,7 @@ from planner._arrays import ArcArrays, Weight, arc_arrays
 from planner.dijkstra import _open_index
 from planner.errors import NoPathError, RoutingError
 from planner.fuzzy import possibility_matrix
-from planner.routes import Route, route_from_nodes
+from planner.routes import Route, route_from_costs
 
 __all__ = ["ParetoSet", "pareto_routes", "rank_routes", "DEFAULT_MAX_PATHS"]
 
@@ -94,8 +94,8 @@ def pareto_routes(
     if not paths:
         raise NoPathError(f"no open path from {source!r} to {target!r}")
     complete = not all_paths or len(paths) <= max_paths
-    routes = [route_from_nodes(network.graph, "pareto", [arrays.nodes[i] for i in path], weight)
-              for path in paths[:max_paths]]
+    routes = [route_from_costs("pareto", [arrays.nodes[i] for i in nodes], [arrays.costs[i] for i in arcs])
+              for nodes, arcs in paths[:max_paths]]
     return ParetoSet(tuple(rank_routes(routes)), complete, None if complete else max_paths)
 
 
@@ -118,7 +118,7 @@ def rank_routes(routes: list[Route]) -> list[Route]:
 @dataclass(frozen=True, slots=True)
 class _SearchArrays:
     reverse: tuple                    # per objective: the reversed CSR matrix, for lower bounds
-    adjacency: tuple                  # per node: tuple of (head, components tuple)
+    adjacency: tuple                  # per node: tuple of (head, components tuple, arc index)
     zero_arc: str | None              # an arc whose components are all zero, if any
 
 
@@ -133,8 +133,9 @@ def _search_arrays(network, arrays: ArcArrays, weight: Weight) -> _SearchArrays:
             raise RoutingError(f"arc {arrays.nodes[arrays.tails[i]]!r}->{arrays.nodes[arrays.heads[i]]!r} has "
                                f"a negative lower bound {float(objectives[i, 0])!r} (m - alpha < 0)")
         adjacency = [[] for _ in range(arrays.n)]
-        for tail, head, row in zip(arrays.tails.tolist(), arrays.heads.tolist(), objectives.tolist()):
-            adjacency[tail].append((head, tuple(row)))
+        for arc, (tail, head, row) in enumerate(zip(arrays.tails.tolist(), arrays.heads.tolist(),
+                                                    objectives.tolist())):
+            adjacency[tail].append((head, tuple(row), arc))
         zero = np.flatnonzero(~objectives.any(axis=1))
         zero_arc = (f"{arrays.nodes[arrays.tails[zero[0]]]!r}->{arrays.nodes[arrays.heads[zero[0]]]!r}"
                     if zero.size else None)
@@ -143,22 +144,22 @@ def _search_arrays(network, arrays: ArcArrays, weight: Weight) -> _SearchArrays:
     return cache[key]
 
 
-def lower_bounds(reverse: tuple, target: int) -> list[list[float]]:
+def lower_bounds(reverse: tuple, target: int) -> list[tuple[float, ...]]:
     """Per node, the per-objective shortest distances to ``target`` (``inf`` where it cannot reach it).
 
     ``reverse`` holds one reversed CSR matrix per objective.
     """
-    return np.column_stack([csgraph.dijkstra(matrix, indices=target) for matrix in reverse]).tolist()
+    return list(zip(*(csgraph.dijkstra(matrix, indices=target).tolist() for matrix in reverse)))
 
 
 def pareto_paths(
     adjacency, bounds, source: int, target: int, *, all_paths: bool = False, max_paths: int | None = None
-) -> list[list[int]]:
-    """Node-index paths of the non-dominated costs, in lexicographic order of cost.
+) -> list[tuple[list[int], list[int]]]:
+    """``(node indices, arc indices)`` of the non-dominated paths, in lexicographic order of cost.
 
-    ``adjacency[v]`` lists ``(head, components)``; ``bounds[v]`` are admissible, consistent lower
-    bounds to ``target`` (``inf`` when ``v`` cannot reach it). With ``all_paths`` equal costs are kept and the search stops
-    after ``max_paths`` target labels.
+    ``adjacency[v]`` lists ``(head, components, arc index)``; ``bounds[v]`` are admissible,
+    consistent lower bounds to ``target`` (``inf`` when ``v`` cannot reach it). With ``all_paths``
+    equal costs are kept and the search stops after ``max_paths`` target labels.
     """
     if bounds[source][0] == math.inf:
         return []
@@ -166,13 +167,15 @@ def pareto_paths(
     new_front = _Staircase if d == 3 and not all_paths else (lambda: _LinearFront(all_paths))
     final: dict[int, _Staircase | _LinearFront] = {}    # per node: its final labels
     target_front = new_front()
-    parents: list[int] = []
+    parents: list[int] = []                             # per final label: its parent label, node, arc
     nodes: list[int] = []
+    arcs: list[int] = []
     at_target: list[int] = []
-    queue = [(bounds[source], 0, source, (0.0,) * d, -1)]
+    queue = [(bounds[source], 0, source, (0.0,) * d, -1, -1)]
     counter = 1
+    push, pop = heapq.heappush, heapq.heappop
     while queue:
-        f, _, v, cost, parent = heapq.heappop(queue)
+        f, _, v, cost, parent, arc = pop(queue)
         front = final.get(v)
         if front is None:
             front = final[v] = new_front()
@@ -183,6 +186,7 @@ def pareto_paths(
         label = len(nodes)
         nodes.append(v)
         parents.append(parent)
+        arcs.append(arc)
         front.add(cost)
         if v == target:
             at_target.append(label)
@@ -190,20 +194,21 @@ def pareto_paths(
             if max_paths is not None and len(at_target) >= max_paths:
                 break
             continue
-        for head, step in adjacency[v]:
+        came_from = nodes[parent] if parent >= 0 else -1
+        for head, step, arc in adjacency[v]:
             bound = bounds[head]
-            if bound[0] == math.inf:
+            if head == came_from or bound[0] == math.inf:     # going straight back is never better
                 continue
             new = tuple(map(add, cost, step))
-            new_f = tuple(map(add, new, bound))
             head_front = final.get(head)
             if head_front is not None and head_front.covers(new):
                 continue
+            new_f = tuple(map(add, new, bound))
             if target_front.covers(new_f):
                 continue
-            heapq.heappush(queue, (new_f, counter, head, new, label))
+            push(queue, (new_f, counter, head, new, label, arc))
             counter += 1
-    return [_trace(nodes, parents, label) for label in at_target]
+    return [_trace(nodes, arcs, parents, label) for label in at_target]
 
 
 class _LinearFront:
@@ -258,9 +263,10 @@ class _Staircase:
         ys[i:j] = [y]
 
 
-def _trace(nodes: list[int], parents: list[int], label: int) -> list[int]:
-    path = []
+def _trace(nodes: list[int], arcs: list[int], parents: list[int], label: int) -> tuple[list[int], list[int]]:
+    path, used = [], []
     while label >= 0:
         path.append(nodes[label])
+        used.append(arcs[label])
         label = parents[label]
-    return path[::-1]
+    return path[::-1], used[-2::-1]

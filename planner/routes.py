@@ -8,7 +8,7 @@ from typing import Literal
 
 from planner.fuzzy import Fuzzy, Triangular, fuzzy_sum
 
-__all__ = ["Route", "route_from_nodes"]
+__all__ = ["Route", "route_from_nodes", "route_from_costs"]
 
 RouteKind = Literal["dijkstra", "pareto", "crisp"]
 
@@ -46,8 +46,13 @@ def route_from_nodes(graph, kind: RouteKind, nodes: Sequence, weight="cost", **e
         costs = [graph.edges[u, v][weight] for u, v in arcs]
     else:
         costs = [weight(u, v, graph.edges[u, v]) for u, v in arcs]
+    return route_from_costs(kind, nodes, costs, **extra)
+
+
+def route_from_costs(kind: RouteKind, nodes: Sequence, costs: Sequence[Fuzzy], **extra) -> Route:
+    """The :class:`Route` along ``nodes`` whose arcs cost ``costs``, summed arc by arc."""
     if costs and all(type(c) is Triangular for c in costs):
         cost = Triangular(sum(c.m for c in costs), sum(c.alpha for c in costs), sum(c.beta for c in costs))
     else:
         cost = fuzzy_sum(costs) if costs else Triangular(0.0)
-    return Route(kind=kind, nodes=nodes, cost=cost, gmir=cost.gmir, **extra)
+    return Route(kind=kind, nodes=tuple(nodes), cost=cost, gmir=cost.gmir, **extra)
