@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import bz2
+import gzip
 import json
 import math
 from collections import Counter
@@ -15,6 +16,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from gateway.cli import main
+from planner.areas import read_areas
 from planner.errors import ScenarioError, StreetDataError
 from planner.scenario import load_scenario, parse_scenario
 from planner.streets import (
@@ -395,8 +398,6 @@ def test_multilinestring_errors_name_the_part():
 
 
 def test_zsp_streets_reports_the_import(capsys):
-    from gateway.cli import main
-
     assert main(["streets", str(BUNDLED), "--largest-scc", "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
     assert (report["nodes"], report["arcs"], len(report["dropped_nodes"]), report["dropped_arcs"]) == (70, 127, 360, 368)
@@ -431,8 +432,6 @@ def almost_geojson(draw):
 @settings(max_examples=200, deadline=None)
 @given(almost_geojson())
 def test_fuzzed_geojson_raises_only_street_data_errors(collection):
-    from planner.areas import read_areas
-
     for reader in (read_geojson, read_areas):
         try:
             reader(collection)
@@ -481,8 +480,6 @@ def test_named_points_name_nodes_and_must_be_unique():
 
 
 def test_gzip_osm_xml_reads_like_the_plain_file(tmp_path):
-    import gzip
-
     path = tmp_path / "directions.osm.gz"
     path.write_bytes(gzip.compress(DIRECTIONS.read_bytes()))
     _same_network(read_streets(DIRECTIONS).graph, read_streets(path).graph)
