@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Hashable
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Union
 
 import numpy as np
@@ -48,6 +49,11 @@ class ArcArrays:
     @property
     def n(self) -> int:
         return len(self.nodes)
+
+    @cached_property
+    def outdegree(self) -> np.ndarray:
+        """Open arcs per tail node (arcs are sorted by tail, so ``np.repeat`` maps nodes to arcs)."""
+        return np.bincount(self.tails, minlength=self.n)
 
     def objectives(self) -> np.ndarray:
         """Per-arc additive objectives: ``(l, m, u)`` when every cost is a triangle, else 4 corners."""
@@ -121,13 +127,16 @@ def shortest_path_tree(
         dist, pred = csgraph.dijkstra(matrix, indices=source, return_predecessors=True)
     else:
         dist, pred = csgraph.bellman_ford(matrix, indices=source, return_predecessors=True)
-    tails, heads = arrays.tails, arrays.heads
-    slack = TIE_RTOL * np.maximum(1.0, np.abs(dist))
+    # Every reached node but the source has one tight incoming arc (its scipy predecessor); a tie
+    # is a second one. Unreached nodes become NaN so that their arcs are never tight.
+    finite = np.isfinite(dist)
+    reached = np.where(finite, dist, np.nan)
+    limit = reached + TIE_RTOL * np.maximum(1.0, np.abs(reached))
     with np.errstate(invalid="ignore"):
-        tight = dist[tails] + weights <= dist[heads] + slack[heads]
-    tight &= heads != source
-    if tight.any() and np.bincount(heads[tight], minlength=arrays.n).max() > 1:
-        pred = _lexicographic_tree(arrays.n, tails[tight], heads[tight], source)
+        tight = np.repeat(reached, arrays.outdegree) + weights <= limit[arrays.heads]
+    if np.count_nonzero(tight) > np.count_nonzero(finite) - 1:
+        tight &= arrays.heads != source
+        pred = _lexicographic_tree(arrays.n, arrays.tails[tight], arrays.heads[tight], source)
     return dist, pred
 
 

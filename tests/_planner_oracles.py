@@ -19,8 +19,12 @@ from planner.scenario import load_scenario
 
 
 @st.composite
-def small_scenarios(draw, max_nodes: int = 10, layers: int | None = None, trapezoids: bool = False):
-    """A scenario dict with at most ``max_nodes`` airway nodes on one or two layers, integer costs."""
+def small_scenarios(draw, max_nodes: int = 10, layers: int | None = None, trapezoids: bool = False,
+                    unit: bool = False):
+    """A scenario dict with at most ``max_nodes`` airway nodes on one or two layers, integer costs.
+
+    ``unit`` makes every cost ``[1, 0, 0]``, so that equal-cost paths (ties) abound.
+    """
     n_layers = draw(st.sampled_from([1, 2])) if layers is None else layers
     most = max_nodes // n_layers
     n_ground = draw(st.one_of(st.integers(max(2, most - 2), most), st.integers(2, most)))
@@ -30,6 +34,8 @@ def small_scenarios(draw, max_nodes: int = 10, layers: int | None = None, trapez
                            max_size=min(len(pairs), 4 * n_ground)))
 
     def cost():
+        if unit:
+            return [1, 0, 0]
         m = draw(st.integers(1, 10))
         if trapezoids and draw(st.booleans()):
             return [m, m + draw(st.integers(0, 5)), draw(st.integers(0, m)), draw(st.integers(0, 20))]

@@ -4,6 +4,7 @@ from pathlib import Path
 
 import pytest
 from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from planner.dijkstra import fuzzy_dijkstra_path, fuzzy_dijkstra_routes
 from planner.errors import NoPathError, RoutingError
@@ -42,7 +43,7 @@ def _oracle_key(network, path):
 
 
 @settings(max_examples=150, deadline=None)
-@given(small_scenarios(trapezoids=True))
+@given(st.one_of(small_scenarios(trapezoids=True), small_scenarios(unit=True)))
 def test_matches_brute_force_with_tie_break(data):
     network, source, target = endpoints(data)
     paths = simple_paths(network, source, target)
