@@ -85,24 +85,37 @@ class PeerStats:
 
 
 class _Remote:
-    """One ground endpoint: a UDP address or a TCP connection, with its own parser."""
+    """One ground endpoint: a UDP address or a TCP connection, with its own parser and signing streams.
+
+    A TCP connection is a byte stream, parsed as one. Each UDP datagram is parsed
+    on its own (with the endpoint's signing state), so a truncated or garbage
+    datagram cannot swallow the packets of the next one.
+    """
 
     def __init__(self, peer: "Peer", key: Any, conn: socket.socket | None = None) -> None:
         self.key = key
         self.conn = conn
-        self.parser = new_mav()
+        self._stream_parser = new_mav()
+        self.signing = self._stream_parser.signing
         self._badsig_seen = 0
         if peer.signing_key is not None:
-            signing = self.parser.signing
-            signing.secret_key = peer.signing_key
-            signing.timestamp = signing_timestamp(time.time())
-            signing.allow_unsigned_callback = lambda mav, msg_id: self._allow_unsigned(peer, msg_id)
+            self.signing.secret_key = peer.signing_key
+            self.signing.timestamp = signing_timestamp(time.time())
+            self.signing.allow_unsigned_callback = lambda mav, msg_id: self._allow_unsigned(peer, msg_id)
+
+    def parse(self, data: bytes) -> list:
+        """The pymavlink messages in ``data`` (bad packets come back as ``BAD_DATA``)."""
+        parser = self._stream_parser
+        if self.conn is None:
+            parser = new_mav()
+            parser.signing = self.signing
+        return parser.parse_buffer(data) or []
 
     def _allow_unsigned(self, peer: "Peer", msg_id: int) -> bool:
         """pymavlink asks this for an unsigned message or a signature that failed its checks."""
         if msg_id in UNSIGNED_ALLOWED:
             return True
-        badsig = self.parser.signing.badsig_count
+        badsig = self.signing.badsig_count
         if badsig != self._badsig_seen:
             self._badsig_seen = badsig
             peer.stats.refused_bad_signature += 1
@@ -373,7 +386,7 @@ class Peer:
         with self._lock:
             self.stats.datagrams_in += 1
             now = self._clock()
-            for m in remote.parser.parse_buffer(data) or ():
+            for m in remote.parse(data):
                 self._dispatch(m, now)
 
     def _dispatch(self, m: Any, now: float) -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import random
 import socket
 import threading
 from dataclasses import replace
@@ -201,6 +202,26 @@ def test_a_fleet_of_peers_each_on_its_own_port(ground):
         threads = [p.thread for p in fleet.peers]
     assert not any(t.is_alive() for t in threads)
     assert all(p.open_sockets == [] for p in fleet.peers)
+
+
+@pytest.mark.parametrize("transport", ["udp", "tcp"])
+def test_garbage_on_the_socket_does_not_stop_the_peer(sitl_peer, ground, transport):
+    peer = sitl_peer("px4", transport=transport)
+    link = ground(peer)
+    rng = random.Random(5)
+    good = link.send(MissionRequestList(1, 1))
+    link.expect(MissionCount)
+    for _ in range(30):
+        link.send_bytes(bytes(rng.randrange(256) for _ in range(rng.randrange(1, 300))))
+    link.send_bytes(good[:-3])  # a truncated packet
+    # UDP: the next datagram is parsed afresh. TCP: the stream resynchronises once the bytes
+    # a bogus header announced have gone by, as on a serial link.
+    for _ in range(1 if transport == "udp" else 40):
+        link.send(MissionRequestList(1, 1))
+        if (reply := link.recv(MissionCount, timeout=2.0 if transport == "udp" else 0.1)) is not None:
+            break
+    assert reply is not None and reply.count == 0
+    assert peer.running and peer.stats.bad_data > 0
 
 
 def test_stop_leaves_no_thread_and_no_socket():

@@ -538,3 +538,64 @@ def test_behaviour_lookup_and_validation():
         replace(PX4, rerequest_s=0)
     with pytest.raises(SimInputError, match=r"capacity\[MISSION\]: 70000"):
         replace(PX4, capacity={**PX4.capacity, MissionType.MISSION: 70000})
+
+
+# --- any message sequence ------------------------------------------------------------------------------------
+
+_SOURCES = st.sampled_from([GCS, OTHER])
+_TYPES = st.sampled_from([0, 1, 2])
+_ANY_ITEM = st.builds(
+    lambda seq, mission_type, command, frame, x, z: MissionItem(
+        seq=seq, frame=frame, command=command, x=x, y=85455939, z=z, mission_type=mission_type,
+        param1=4.0, current=int(seq == 0)),
+    st.integers(0, 6), _TYPES, st.sampled_from([16, 20, 5001, 5100, 9999]), st.sampled_from([0, 2, 5, 6, 11]),
+    st.sampled_from([473977418, 950_000_000]), st.sampled_from([10.0, math.nan]))
+_MESSAGES = st.one_of(
+    st.builds(lambda n, t: MissionCount(1, 1, n, t), st.integers(0, 6), st.sampled_from([0, 1, 2, 7])),
+    st.builds(lambda item: MissionItemInt(1, 1, item), _ANY_ITEM),
+    st.builds(lambda item: MissionItemFloat(1, 1, item), _ANY_ITEM),
+    st.builds(lambda t: MissionRequestList(1, 1, t), _TYPES),
+    st.builds(lambda s, t: MissionRequestInt(1, 1, s, t), st.integers(0, 7), _TYPES),
+    st.builds(lambda s, t: MissionRequest(1, 1, s, t), st.integers(0, 7), _TYPES),
+    st.builds(lambda r, t: MissionAck(1, 1, r, t), st.sampled_from([0, 1, 13, 15]), _TYPES),
+    st.builds(lambda t: MissionClearAll(1, 1, t), st.sampled_from([0, 1, 2, 255])),
+    st.builds(lambda s: MissionSetCurrent(1, 1, s), st.integers(0, 7)),
+)
+#: An upload in order, cut short after ``k`` items (the rest may follow in later steps, or never).
+_UPLOAD_BURST = st.builds(
+    lambda n, t, k: [MissionCount(1, 1, n, t), *(MissionItemInt(1, 1, i) for i in plan(n, t)[:k])],
+    st.integers(1, 4), _TYPES, st.integers(0, 4))
+_STEPS = st.lists(st.tuples(st.one_of(_MESSAGES.map(lambda m: [m]), _UPLOAD_BURST), _SOURCES,
+                            st.floats(0.0, 3.0)), max_size=30)
+
+
+def _shape(items):
+    """A plan without its current flags (set-current changes those without an upload)."""
+    return tuple(replace(i, current=0) for i in items)
+
+
+@BOTH
+@given(steps=_STEPS)
+def test_any_message_sequence_keeps_the_vehicle_consistent(behaviour, steps):
+    vehicle = Vehicle(behaviour, home=HOME)
+    now = 0.0
+    for burst, source, pause in steps:
+        now += pause
+        before = {t: _shape(vehicle.stored(t)) for t in MissionType if t != MissionType.ALL}
+        sent = vehicle.on_timeout(now)
+        for message in burst:
+            sent += vehicle.receive(message, source, now)
+        for out in sent:
+            target = getattr(out, "target_system", None)
+            assert target in (None, GCS.system, OTHER.system), out
+        for mission_type, items in ((t, vehicle.stored(t)) for t in before):
+            assert [i.seq for i in items] == list(range(len(items)))
+            assert all(i.mission_type == mission_type for i in items)
+            assert len(items) <= behaviour.capacity[mission_type] + behaviour.home_is_item0
+            if behaviour.home_is_item0 and mission_type == MissionType.MISSION:
+                assert _shape(items[:1]) == (home_item(HOME),)
+            if mission_type in behaviour.atomic_types and _shape(items) != before[mission_type]:
+                # an atomic plan changes only with an ACCEPTED ack of its type (or of a clear-all)
+                assert any(isinstance(m, MissionAck) and m.type == 0 and m.mission_type in (mission_type, 255)
+                           for m in sent), (burst, sent)
+        assert (vehicle.state is State.IDLE) == (vehicle.next_deadline() is None)
