@@ -41,15 +41,13 @@ class Target:
     """One drone to send a mission to.
 
     ``mission`` is a :class:`Mission`, or a function building it for the flavour
-    the drone's HEARTBEAT announces. ``flavour``, when given (e.g. by the
-    scenario), must agree with that HEARTBEAT on where item 0 is home.
+    the drone's HEARTBEAT announces (what ``zsp upload`` passes).
     """
 
     drone: str
     url: str
     system: int | None
     mission: MissionSource
-    flavour: Flavour | None = None
 
 
 @dataclass
@@ -64,7 +62,7 @@ class DroneReport:
     phase: str = "waiting for HEARTBEAT"
     counts: dict[MissionType, int] = field(default_factory=dict)
     plan_ids: dict[MissionType, int] = field(default_factory=dict)
-    retries: int = 0
+    retries: int | None = 0   # None: the backend does not tell
     verified: bool | None = None
     seconds: float = 0.0
     done_items: int = 0      # items of the finished transfers
@@ -80,7 +78,8 @@ class DroneReport:
         return self.counts.get(MissionType.MISSION, 0)
 
 
-def _check_targets(targets: Sequence[Target]) -> None:
+def check_targets(targets: Sequence[Target]) -> None:
+    """Refuse a target list with a drone twice, an address twice, or a shared link without system ids."""
     seen_ids: set[str] = set()
     seen_addresses: dict[tuple[str, int | None], str] = {}
     for target in targets:
@@ -99,21 +98,42 @@ def _check_targets(targets: Sequence[Target]) -> None:
                                     f"give drone {target.drone!r} its system id")
 
 
+def mission_for(target: Target, flavour: Flavour, autopilot: int) -> Mission:
+    """The target's mission for the vehicle's flavour; a fixed one must be numbered for it."""
+    mission = target.mission(flavour) if callable(target.mission) else target.mission
+    if mission.flavour.home_is_item0 != flavour.home_is_item0:
+        raise TransferFailed(target.drone, Result.WRONG_FLAVOUR,
+                             f"{target.drone}: the mission was built for {mission.flavour.value}, the "
+                             f"HEARTBEAT says {flavour.value} (autopilot {autopilot})")
+    return mission
+
+
+def plans_of(mission: Mission) -> list[tuple[MissionType, tuple]]:
+    """What to upload, in order: the mission always, the fence and rally points when present."""
+    return [(t, mission.of_type(t)) for t in PLAN_ORDER if t is MissionType.MISSION or mission.of_type(t)]
+
+
+def compare(drone: str, flavour: Flavour, mission_type: MissionType, sent, read) -> None:
+    """Raise ``TransferFailed(VERIFY_MISMATCH)`` when a read-back differs from what was sent.
+
+    ArduPilot keeps its own home in item 0 and always reports ``autocontinue=1``.
+    """
+    ardupilot = flavour is Flavour.ARDUPILOT
+    skip = 1 if ardupilot and mission_type is MissionType.MISSION else 0
+    difference = verify(sent[skip:], read[skip:], drone=drone, kind=mission_type.name.lower(),
+                        ignore_autocontinue=ardupilot)
+    if len(sent) != len(read) or difference:
+        raise TransferFailed(drone, Result.VERIFY_MISMATCH, difference or
+                             f"{drone}: the {mission_type.name.lower()} read back has {len(read)} items, "
+                             f"{len(sent)} were sent")
+
+
 def _drone_script(target: Target, link: Link, report: DroneReport, *, check: bool, discovery_timeout: float):
     """The job of one drone: discover, upload every plan, verify by download."""
     wait = yield WaitHeartbeat(link, target.system, discovery_timeout)
     info = wait.info
     report.system = info.address.system
-    if target.flavour is not None and target.flavour.home_is_item0 != info.flavour.home_is_item0:
-        raise TransferFailed(target.drone, Result.WRONG_FLAVOUR,
-                             f"{target.drone}: the HEARTBEAT says autopilot {info.autopilot} "
-                             f"({info.flavour.value}), the mission is for {target.flavour.value}")
-    mission = target.mission(info.flavour) if callable(target.mission) else target.mission
-    if mission.flavour.home_is_item0 != info.flavour.home_is_item0:
-        raise TransferFailed(target.drone, Result.WRONG_FLAVOUR,
-                             f"{target.drone}: the mission was built for {mission.flavour.value}, the "
-                             f"HEARTBEAT says {info.flavour.value} (autopilot {info.autopilot})")
-    plans = [(t, mission.of_type(t)) for t in PLAN_ORDER if t is MissionType.MISSION or mission.of_type(t)]
+    plans = plans_of(mission_for(target, info.flavour, info.autopilot))
     report.counts = {t: len(items) for t, items in plans}
     report.total_items = sum(report.counts.values()) * (2 if check else 1)
     common = dict(vehicle=info.address, own=link.own, timing=link.timing, drone=target.drone,
@@ -130,13 +150,8 @@ def _drone_script(target: Target, link: Link, report: DroneReport, *, check: boo
         report.phase = f"verifying {mission_type.name.lower()}"
         down = yield Download(mission_type, **common)
         _account(report, down, "verify: ")
-        ardupilot = info.flavour is Flavour.ARDUPILOT
-        home = ardupilot and mission_type is MissionType.MISSION
-        difference = verify(items[1:] if home else items, down.outcome.items[1:] if home else down.outcome.items,
-                            drone=target.drone, kind=mission_type.name.lower(), ignore_autocontinue=ardupilot)
-        if difference:
-            report.verified = False
-            raise TransferFailed(target.drone, Result.VERIFY_MISMATCH, difference)
+        report.verified = False
+        compare(target.drone, info.flavour, mission_type, items, down.outcome.items)
     report.verified = True
     return report
 
@@ -153,7 +168,7 @@ def upload_fleet(targets: Sequence[Target], *, timing: Timing = Timing(), signin
                  on_change: Callable[[DroneReport], None] | None = None,
                  clock: Callable[[], float] = time.monotonic) -> list[DroneReport]:
     """Upload (and verify) every target's mission concurrently; one report per target, in order."""
-    _check_targets(targets)
+    check_targets(targets)
     reports = [DroneReport(t.drone, t.url, t.system) for t in targets]
     links: dict[str, Link] = {}
     jobs: list[Job] = []
@@ -238,7 +253,8 @@ def report_table(reports: Sequence[DroneReport]) -> Table:
         verified = {True: "[green]yes[/]", False: "[red]no[/]", None: "-"}[r.verified]
         plan_id = r.plan_ids.get(MissionType.MISSION)
         table.add_row(r.drone, "-" if r.system is None else str(r.system), r.url,
-                      f"{r.items} {extra}".strip() if r.counts else "-", f"{r.seconds:.2f} s", str(r.retries),
+                      f"{r.items} {extra}".strip() if r.counts else "-", f"{r.seconds:.2f} s",
+                      "-" if r.retries is None else str(r.retries),
                       verified, "-" if plan_id is None else f"{plan_id:#010x}",
                       "" if r.ok else f"[red]{r.error}[/]")
     return table

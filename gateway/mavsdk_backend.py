@@ -1,0 +1,191 @@
+"""``--backend mavsdk``: the same fleet upload through MAVSDK's ``mission_raw`` plugin.
+
+For users who prefer MAVSDK's transfer implementation (libmavsdk, through the
+``mavsdk`` 4.x ctypes binding). :func:`upload_fleet` takes the same targets and
+returns the same :class:`~gateway.fleet.DroneReport` rows and :class:`Result` s as
+:func:`gateway.fleet.upload_fleet`: one MAVSDK instance per link URL, one worker
+thread per drone (MAVSDK's calls block), verification by MAVSDK's download and our
+field comparison.
+
+What MAVSDK does not offer is refused rather than ignored: MAVLink 2 signing and
+our timeouts (MAVSDK uses its own: 0.5 s, 5 retries). MAVSDK also folds several
+``MAV_MISSION_RESULT`` s into one of its results (every ``INVALID_PARAM*`` becomes
+``InvalidArgument``), does not report retries or the plan id, and does not say which
+item a NACK concerned; the table shows "-" where it cannot know.
+"""
+
+from __future__ import annotations
+
+import time
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any, Callable, Sequence
+
+from gateway.errors import GatewayInputError, TransferFailed
+from gateway.fleet import DroneReport, Target, check_targets, compare, mission_for, plans_of
+from gateway.link import DISCOVERY_TIMEOUT_S, parse_url
+from gateway.protocol import Result, Timing
+from gateway.signing import Signing
+from missions.items import Flavour, MissionItem, MissionType
+
+#: How often a drone's worker looks for its system among those MAVSDK discovered.
+_DISCOVERY_POLL_S = 0.02
+
+
+def mavsdk_url(url: str) -> str:
+    """Our connection URL in MAVSDK's spelling (``udpout:H:P`` → ``udpout://H:P``)."""
+    endpoint = parse_url(url)
+    if endpoint.kind == "serial":
+        return f"serial://{endpoint.device}:{endpoint.baud}"
+    scheme = {"tcp": "tcpout"}.get(endpoint.kind, endpoint.kind)
+    return f"{scheme}://{endpoint.device}"
+
+
+def _result_map() -> dict[Any, Result]:
+    from mavsdk.plugins.mission_raw.mission_raw import MissionRawResult as R
+
+    return {
+        R.SUCCESS: Result.SUCCESS, R.ERROR: Result.ERROR, R.TOO_MANY_MISSION_ITEMS: Result.NO_SPACE,
+        R.BUSY: Result.DENIED, R.TIMEOUT: Result.TIMEOUT, R.INVALID_ARGUMENT: Result.INVALID,
+        R.UNSUPPORTED: Result.UNSUPPORTED, R.NO_MISSION_AVAILABLE: Result.PROTOCOL_ERROR,
+        R.TRANSFER_CANCELLED: Result.CANCELLED, R.NO_SYSTEM: Result.NOT_FOUND, R.DENIED: Result.DENIED,
+        R.MISSION_TYPE_NOT_CONSISTENT: Result.PROTOCOL_ERROR, R.INVALID_SEQUENCE: Result.INVALID_SEQUENCE,
+        R.CURRENT_INVALID: Result.INVALID, R.PROTOCOL_ERROR: Result.PROTOCOL_ERROR,
+        R.INT_MESSAGES_NOT_SUPPORTED: Result.UNSUPPORTED,
+    }
+
+
+_FLAVOURS = {1: Flavour.PX4, 2: Flavour.ARDUPILOT}   # mavsdk.Autopilot: PX4, ARDUPILOT
+_AUTOPILOT_IDS = {Flavour.PX4: 12, Flavour.ARDUPILOT: 3, Flavour.GENERIC: 0}
+
+#: mission type → (upload method, download method) of MAVSDK's MissionRaw.
+_METHODS = {MissionType.MISSION: ("upload_mission", "download_mission"),
+            MissionType.FENCE: ("upload_geofence", "download_geofence"),
+            MissionType.RALLY: ("upload_rally_points", "download_rallypoints")}
+
+
+def _to_mavsdk(item: MissionItem) -> Any:
+    from mavsdk.plugins.mission_raw.mission_raw import MissionItem as RawItem
+
+    return RawItem(item.seq, int(item.frame), int(item.command), item.current, item.autocontinue,
+                   item.param1, item.param2, item.param3, item.param4, item.x, item.y, item.z,
+                   int(item.mission_type))
+
+
+def _from_mavsdk(raw: Any) -> MissionItem:
+    return MissionItem(seq=raw.seq, frame=raw.frame, command=raw.command, current=raw.current,
+                       autocontinue=raw.autocontinue, param1=raw.param1, param2=raw.param2,
+                       param3=raw.param3, param4=raw.param4, x=raw.x, y=raw.y, z=raw.z,
+                       mission_type=raw.mission_type)
+
+
+def _call(drone: str, what: str, method: Callable, *args: Any) -> Any:
+    """One blocking MAVSDK call; its MissionRawError becomes our TransferFailed."""
+    from mavsdk.plugins.mission_raw.mission_raw import MissionRawError
+
+    try:
+        return method(*args)
+    except MissionRawError as exc:
+        result = _result_map().get(exc.result, Result.ERROR)
+        raise TransferFailed(drone, result, f"{drone}: {what} failed: {result.value} "
+                                            f"(MAVSDK {exc.result.name})") from exc
+
+
+def _find_system(instance: Any, system: int | None, timeout: float, url: str) -> Any:
+    deadline = time.monotonic() + timeout
+    while True:
+        for candidate in instance.get_systems():
+            if candidate.has_autopilot() and system in (None, candidate.get_system_id()):
+                return candidate
+        if time.monotonic() >= deadline:
+            who = f"system {system}" if system is not None else "any vehicle"
+            raise TransferFailed("", Result.NOT_FOUND, f"MAVSDK found no autopilot of {who} on {url} "
+                                                       f"within {timeout:g} s")
+        time.sleep(_DISCOVERY_POLL_S)
+
+
+def _one_drone(target: Target, instance: Any, report: DroneReport, *, check: bool, discovery_timeout: float,
+               changed: Callable[[], None]) -> None:
+    from mavsdk.plugins.mission_raw.mission_raw import MissionRaw
+
+    started = time.monotonic()
+    try:
+        try:
+            system = _find_system(instance, target.system, discovery_timeout, target.url)
+        except TransferFailed as exc:
+            raise TransferFailed(target.drone, exc.result, f"{target.drone}: {exc}") from None
+        report.system = system.get_system_id()
+        flavour = _FLAVOURS.get(int(system.autopilot_type()), Flavour.GENERIC)
+        plans = plans_of(mission_for(target, flavour, _AUTOPILOT_IDS[flavour]))
+        report.counts = {t: len(items) for t, items in plans}
+        report.total_items = sum(report.counts.values()) * (2 if check else 1)
+        raw = MissionRaw(system)
+        for mission_type, items in plans:
+            report.phase = f"uploading {mission_type.name.lower()}"
+            changed()
+            name = mission_type.name.lower()
+            _call(target.drone, f"{name} upload", getattr(raw, _METHODS[mission_type][0]),
+                  [_to_mavsdk(i) for i in items])
+            report.done_items += len(items)
+        if check:
+            for mission_type, items in plans:
+                report.phase = f"verifying {mission_type.name.lower()}"
+                changed()
+                read = _call(target.drone, f"verify: {mission_type.name.lower()} download",
+                             getattr(raw, _METHODS[mission_type][1]))
+                report.done_items += len(items)
+                report.verified = False
+                compare(target.drone, flavour, mission_type, items, tuple(_from_mavsdk(r) for r in read))
+            report.verified = True
+        report.result, report.phase = Result.SUCCESS, "done"
+    except TransferFailed as exc:
+        report.result, report.error, report.phase = exc.result, str(exc), "failed"
+    finally:
+        report.seconds = time.monotonic() - started
+        changed()
+
+
+def upload_fleet(targets: Sequence[Target], *, timing: Timing = Timing(), signing: Signing | None = None,
+                 check: bool = True, discovery_timeout: float = DISCOVERY_TIMEOUT_S,
+                 on_change: Callable[[DroneReport], None] | None = None,
+                 clock: Callable[[], float] = time.monotonic) -> list[DroneReport]:
+    """As :func:`gateway.fleet.upload_fleet`, through MAVSDK (``clock`` is unused: MAVSDK keeps its own)."""
+    if signing is not None:
+        raise GatewayInputError("the mavsdk backend cannot sign MAVLink 2 messages; use the native backend")
+    if timing != Timing():
+        raise GatewayInputError("the mavsdk backend uses MAVSDK's own timeouts and retries; "
+                                "drop the timeout/retry options or use the native backend")
+    check_targets(targets)
+    from mavsdk import ComponentType, Configuration, ConnectionResult, Mavsdk
+
+    reports = [DroneReport(t.drone, t.url, t.system, retries=None) for t in targets]
+    instances: dict[str, Any] = {}
+    configs = []
+    try:
+        work = []
+        for target, report in zip(targets, reports):
+            if target.url not in instances:
+                config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+                configs.append(config)
+                instance = Mavsdk(config)
+                result = ConnectionResult(instance.add_any_connection(mavsdk_url(target.url)))
+                instances[target.url] = instance if result == ConnectionResult.SUCCESS else result
+            instance = instances[target.url]
+            if isinstance(instance, ConnectionResult):
+                report.result, report.phase = Result.LINK_ERROR, "failed"
+                report.error = f"link {target.url}: MAVSDK cannot open it ({instance.name})"
+                continue
+            work.append((target, instance, report))
+        with ThreadPoolExecutor(max_workers=max(1, len(work))) as pool:
+            futures = [pool.submit(_one_drone, target, instance, report, check=check,
+                                   discovery_timeout=discovery_timeout,
+                                   changed=(lambda r=report: on_change(r)) if on_change else (lambda: None))
+                       for target, instance, report in work]
+            for future in futures:
+                future.result()
+    finally:
+        for instance in instances.values():
+            if not isinstance(instance, ConnectionResult):
+                instance.destroy()
+        for config in configs:
+            config.destroy()
+    return reports
