@@ -10,14 +10,16 @@ Run serially (``python bench/planner.py``); the last line of output is one JSON 
    shared by both directions and all layers, alpha = m U(0, 0.3) and beta = m U(0, 0.6) per directed
    arc and layer, connectors (30, 5, 10) at intersections whose two grid indices are both even),
    20 origin-destination pairs on layer 1 with fixed seeds. k = 30: ours against the plain
-   label-correcting algorithm (bench/label_correcting.py) on the first ``--baseline-pairs`` pairs,
-   with identical cost sets required; k = 58: times and set sizes.
+   label-correcting algorithm (bench/label_correcting.py) on the first ``--baseline-pairs`` pairs
+   (default all), with identical cost sets required; k = 58: times and set sizes.
+3. Peak memory (the process's maximum resident set, reached on the Dijkstra grid).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import resource
 import statistics
 import sys
@@ -32,11 +34,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from bench.label_correcting import label_correcting_costs  # noqa: E402
 from planner._arrays import arc_arrays, shortest_path_tree  # noqa: E402
+from planner.dijkstra import fuzzy_dijkstra_routes  # noqa: E402
 from planner.fuzzy import Triangular  # noqa: E402
 from planner.network import Connector, Layer, RandomSpreads, build_airway_network  # noqa: E402
 from planner.pareto import pareto_routes  # noqa: E402
 
 LAYERS = (Layer("L1", 30.0), Layer("L2", 60.0), Layer("L3", 90.0))
+PARETO_REPEATS = 3
 CONNECTOR_COST = Triangular(30, 5, 10)
 
 
@@ -60,13 +64,19 @@ def grid_network(k: int, seed: int = 0):
                                 uncertainty=RandomSpreads(seed=seed + 1, alpha=(0.0, 0.3), beta=(0.0, 0.6)))
 
 
-def _best_of(repeats: int, function) -> float:
-    times = []
+def _seconds(function) -> float:
+    start = time.perf_counter()
+    function()
+    return time.perf_counter() - start
+
+
+def _best_interleaved(repeats: int, *functions) -> list[float]:
+    """The best time of each function over ``repeats`` rounds, run in turn (so load hits all alike)."""
+    best = [math.inf] * len(functions)
     for _ in range(repeats):
-        start = time.perf_counter()
-        function()
-        times.append(time.perf_counter() - start)
-    return min(times)
+        for i, function in enumerate(functions):
+            best[i] = min(best[i], _seconds(function))
+    return best
 
 
 def bench_dijkstra(k: int, repeats: int) -> dict:
@@ -79,11 +89,16 @@ def bench_dijkstra(k: int, repeats: int) -> dict:
     matrix = arrays.matrix(weights)
     arrays_s = time.perf_counter() - start
     source = arrays.index[("L1", (k // 2) * k + k // 2)]
-    ours = _best_of(repeats, lambda: shortest_path_tree(arrays, weights, matrix, source))
-    scipy_s = _best_of(repeats, lambda: csgraph.dijkstra(matrix, indices=source, return_predecessors=True))
+    ours, scipy_s = _best_interleaved(
+        repeats,
+        lambda: shortest_path_tree(arrays, weights, matrix, source),
+        lambda: csgraph.dijkstra(matrix, indices=source, return_predecessors=True),
+    )
+    targets = [arrays.nodes[i] for i in np.random.default_rng(12).integers(0, arrays.n, size=20).tolist()]
+    api_s = _seconds(lambda: fuzzy_dijkstra_routes(network, arrays.nodes[source], targets))
     light = nx.DiGraph()
     light.add_weighted_edges_from(zip(arrays.tails.tolist(), arrays.heads.tolist(), weights.tolist()))
-    networkx_s = _best_of(1, lambda: nx.single_source_dijkstra(light, source))
+    networkx_s = _seconds(lambda: nx.single_source_dijkstra(light, source))
     dist_ours, _ = shortest_path_tree(arrays, weights, matrix, source)
     dist_nx, _ = nx.single_source_dijkstra(light, source)
     assert np.allclose([dist_ours[i] for i in dist_nx], list(dist_nx.values()), rtol=1e-12)
@@ -92,7 +107,8 @@ def bench_dijkstra(k: int, repeats: int) -> dict:
         "build_network_s": round(build_s, 2), "build_arrays_s": round(arrays_s, 2),
         "ours_s": round(ours, 4), "bare_scipy_s": round(scipy_s, 4), "networkx_s": round(networkx_s, 3),
         "ratio_to_scipy": round(ours / scipy_s, 3), "speedup_vs_networkx": round(networkx_s / ours, 1),
-        "repeats": repeats,
+        "api_routes_to_20_targets_s": round(api_s, 4),
+        "timing": f"ours and bare scipy: best of {repeats}, interleaved; networkx and the API: one run",
     }
 
 
@@ -106,10 +122,11 @@ def _pairs(network, k: int, count: int, seed: int) -> list[tuple]:
     return pairs
 
 
-def _timed_pareto(network, source, target):
-    start = time.perf_counter()
-    routes = pareto_routes(network, source, target).routes
-    return time.perf_counter() - start, routes
+def _timed_pareto(network, source, target, repeats: int = PARETO_REPEATS):
+    """The best time of ``repeats`` runs and the routes found."""
+    found = []
+    best = min(_seconds(lambda: found.append(pareto_routes(network, source, target).routes)) for _ in range(repeats))
+    return best, found[-1]
 
 
 def bench_pareto_vs_baseline(k: int, pairs: int, baseline_pairs: int) -> dict:
@@ -122,9 +139,8 @@ def bench_pareto_vs_baseline(k: int, pairs: int, baseline_pairs: int) -> dict:
         ours.append(seconds)
         sizes.append(len(routes))
         if i < baseline_pairs:
-            start = time.perf_counter()
-            reference = label_correcting_costs(network, source, target)
-            baseline.append(time.perf_counter() - start)
+            reference = []
+            baseline.append(_seconds(lambda: reference.extend(label_correcting_costs(network, source, target))))
             ours_on_baseline.append(seconds)
             got = sorted(tuple(r.cost.components) for r in routes)
             identical &= len(got) == len(reference) and np.allclose(got, sorted(reference), rtol=1e-12, atol=0)
@@ -132,8 +148,9 @@ def bench_pareto_vs_baseline(k: int, pairs: int, baseline_pairs: int) -> dict:
         "k": k, "nodes": network.graph.number_of_nodes(), "arcs": network.graph.number_of_edges(), "pairs": pairs,
         "ours_median_s": round(statistics.median(ours), 4), "ours_max_s": round(max(ours), 4),
         "set_size_median": statistics.median(sizes), "set_size_max": max(sizes),
-        "baseline_pairs": baseline_pairs, "baseline": "plain FIFO label-correcting (Hernandes et al. 2007), "
-                                                      "one-to-all, pure Python, first pairs only",
+        "baseline_pairs": min(baseline_pairs, pairs),
+        "baseline": "plain FIFO label-correcting (Hernandes et al. 2007), one-to-all, pure Python",
+        "timing": f"ours: best of {PARETO_REPEATS} runs per pair, arrays built before; baseline: one run per pair",
         "baseline_median_s": round(statistics.median(baseline), 3), "baseline_max_s": round(max(baseline), 3),
         "ours_median_on_baseline_pairs_s": round(statistics.median(ours_on_baseline), 4),
         "speedup_median": round(statistics.median(b / o for b, o in zip(baseline, ours_on_baseline)), 1),
@@ -160,7 +177,8 @@ def main(argv=None) -> int:
     parser.add_argument("--dijkstra-k", type=int, default=317, help="intersections per grid side (default 317)")
     parser.add_argument("--repeats", type=int, default=5, help="best-of repeats for the Dijkstra timings")
     parser.add_argument("--pairs", type=int, default=20, help="origin-destination pairs per Pareto grid")
-    parser.add_argument("--baseline-pairs", type=int, default=5, help="pairs also solved by the baseline")
+    parser.add_argument("--baseline-pairs", type=int, default=20,
+                        help="how many of the k=30 pairs the baseline also solves (default: all 20)")
     args = parser.parse_args(argv)
     report = {"benchmark": "planner"}
     for name, run in (("pareto_k30", lambda: bench_pareto_vs_baseline(30, args.pairs, args.baseline_pairs)),
