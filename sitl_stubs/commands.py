@@ -59,8 +59,10 @@ def register(subparsers) -> None:
                         help="duplication probability, both directions")
     faults.add_argument("--reorder", type=_non_negative_int, default=0, metavar="W",
                         help="shuffle messages in windows of W, both directions")
-    faults.add_argument("--latency-ms", type=_seconds, default=0.0, metavar="MS", help="one-way latency, both directions")
-    faults.add_argument("--jitter-ms", type=_seconds, default=0.0, metavar="MS", help="extra random latency up to MS, both directions")
+    faults.add_argument("--latency-ms", type=_seconds, default=0.0, metavar="MS",
+                        help="one-way latency, both directions")
+    faults.add_argument("--jitter-ms", type=_seconds, default=0.0, metavar="MS",
+                        help="extra random latency up to MS, both directions")
     faults.add_argument("--drop", type=_drop, action="append", default=[], metavar="NAME[:N]",
                         help="drop the first N (default 1) outgoing messages of a type, e.g. MISSION_ACK:2")
     faults.add_argument("--nack-item", type=_nack, metavar="K:CODE",
