@@ -12,11 +12,13 @@ Sources (see the project's MAVLink reference notes for the full list):
   after 1 s, upload abandoned with ``OPERATION_CANCELLED`` after 8 s of silence
   (``upload_timeout_ms``), a second uploader ``DENIED``, an unexpected seq
   answered ``INVALID_SEQUENCE`` (not fatal), downloads refused with ``DENIED``
-  while receiving, legacy ``MISSION_REQUEST`` sent in that version, a late item
-  after the upload finished ignored; items are written as they arrive (not
+  while receiving, legacy ``MISSION_REQUEST`` sent in that version; items are written as they arrive (not
   atomic) except the fence, written in ``complete()``; ``AP_Mission``: item 0
   is home; ``mavlink_int_to_mission_cmd`` returns ``INVALID_PARAM5_X`` /
   ``_6_Y`` / ``INVALID_PARAM7``.
+- ArduPilot ``GCS_Common.cpp`` ``handle_mission_item``: an item for a plan type
+  that is not receiving (a late duplicate, another type) gets ``MAV_MISSION_ERROR``;
+  an unknown plan type ``UNSUPPORTED``.
 - ArduPilot ``MissionItemProtocol_Fence.cpp``: a polygon vertex count (param1)
   outside 0..255 is ``INVALID_PARAM1``.
 - PX4 ``src/modules/mavlink/mavlink_mission.cpp``: re-request after 250 ms
@@ -56,7 +58,7 @@ class LateItem(enum.Enum):
     """What the vehicle does with an item arriving when no upload is running."""
 
     REACK_LAST = "reack-last"  # the final item again: re-send ACCEPTED (lost final ack), else ERROR (PX4)
-    IGNORE = "ignore"          # no answer (ArduPilot)
+    ERROR = "error"            # always MAV_MISSION_ERROR (ArduPilot)
 
 
 class Download(enum.Enum):
@@ -103,6 +105,8 @@ class Behaviour:
     transfer_timeout_s: float
     #: Ack sent when an upload times out (ArduPilot: OPERATION_CANCELLED), or None for none (PX4).
     timeout_ack: int | None
+    #: Ack for a message naming a mission type the vehicle does not have (e.g. 7).
+    unknown_type_ack: int
     #: Ack for a MISSION_COUNT from another partner while an upload runs.
     busy_ack: int
     #: Ack for a download request (REQUEST_LIST or an item request) while an upload runs; None: ignored.
@@ -167,11 +171,12 @@ ARDUPILOT = Behaviour(
     home_is_item0=True,
     request_int=False,
     out_of_sequence=OutOfSequence.NACK,
-    late_item=LateItem.IGNORE,
+    late_item=LateItem.ERROR,
     download=Download.STATELESS,
     rerequest_s=1.0,
     transfer_timeout_s=8.0,
     timeout_ack=_mav.MAV_MISSION_OPERATION_CANCELLED,
+    unknown_type_ack=_mav.MAV_MISSION_UNSUPPORTED,
     busy_ack=_mav.MAV_MISSION_DENIED,
     download_while_receiving_ack=_mav.MAV_MISSION_DENIED,
     clear_while_busy_ack=_mav.MAV_MISSION_ERROR,
@@ -212,6 +217,7 @@ PX4 = Behaviour(
     rerequest_s=0.25,
     transfer_timeout_s=5.0,
     timeout_ack=None,
+    unknown_type_ack=_mav.MAV_MISSION_INVALID,
     busy_ack=_mav.MAV_MISSION_ERROR,
     download_while_receiving_ack=None,
     clear_while_busy_ack=None,

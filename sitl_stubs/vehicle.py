@@ -266,7 +266,7 @@ class Vehicle:
     def _on_count(self, msg: MissionCount, source: Address, now: float) -> list:
         mission_type = self._plan_type(msg.mission_type)
         if mission_type is None:
-            return [self._ack(source, msg.mission_type, MissionResult.INVALID)]
+            return [self._ack(source, msg.mission_type, MissionResult(self.behaviour.unknown_type_ack))]
         up = self._upload
         if up is not None:
             if source != up.partner:
@@ -369,15 +369,14 @@ class Vehicle:
         return []
 
     def _not_for_this_upload(self, msg: MissionItemInt | MissionItemFloat, source: Address) -> list:
-        """An item of another mission type, or one arriving when no upload runs."""
-        if self.behaviour.late_item is LateItem.IGNORE:
-            return []
+        """An item of another mission type, or one arriving when no upload runs: an error,
+        except that PX4 re-acks a repeated final item (its ack was lost)."""
         last = self._last_upload
-        if (self._upload is None and last is not None and source == last.partner
-                and msg.item.mission_type == last.mission_type and msg.item.seq == last.count - 1):
+        if (self.behaviour.late_item is LateItem.REACK_LAST and self._upload is None and last is not None
+                and source == last.partner and msg.item.mission_type == last.mission_type
+                and msg.item.seq == last.count - 1):
             return [self._ack(source, last.mission_type, MissionResult.ACCEPTED, last.plan_id)]
-        return [*self._text("IGN MISSION_ITEM: No transfer", SEVERITY_CRITICAL),
-                self._ack(source, msg.item.mission_type, MissionResult.ERROR)]
+        return [self._ack(source, msg.item.mission_type, MissionResult.ERROR)]
 
     def _on_late_item(self, msg: MissionItemInt | MissionItemFloat, source: Address, now: float) -> list:
         return self._not_for_this_upload(msg, source)
@@ -416,7 +415,7 @@ class Vehicle:
     def _on_request_list(self, msg: MissionRequestList, source: Address, now: float) -> list:
         mission_type = self._plan_type(msg.mission_type)
         if mission_type is None:
-            return [self._ack(source, msg.mission_type, MissionResult.INVALID)]
+            return [self._ack(source, msg.mission_type, MissionResult(self.behaviour.unknown_type_ack))]
         down = self._download
         if down is not None and (source != down.partner or mission_type != down.mission_type):
             return self._text("Mission download request ignored, already active")
@@ -429,7 +428,7 @@ class Vehicle:
     def _on_item_request(self, msg: MissionRequestInt | MissionRequest, source: Address, now: float) -> list:
         mission_type = self._plan_type(msg.mission_type)
         if mission_type is None:
-            return [self._ack(source, msg.mission_type, MissionResult.INVALID)]
+            return [self._ack(source, msg.mission_type, MissionResult(self.behaviour.unknown_type_ack))]
         down = self._download
         if self.behaviour.download is Download.STATEFUL:
             if down is None:
@@ -483,7 +482,7 @@ class Vehicle:
         else:
             mission_type = self._plan_type(msg.mission_type)
             if mission_type is None:
-                return [self._ack(source, msg.mission_type, MissionResult.INVALID)]
+                return [self._ack(source, msg.mission_type, MissionResult(self.behaviour.unknown_type_ack))]
             types = (mission_type,)
         for mission_type in types:
             self._commit(mission_type, [])

@@ -227,16 +227,23 @@ def test_px4_repeats_its_first_request_for_a_repeated_count_but_refuses_one_mid_
     assert vehicle.state is State.RECEIVING
 
 
-def test_px4_re_acks_a_duplicate_last_item_and_ardupilot_ignores_it():
+def test_px4_re_acks_a_duplicate_last_item_and_ardupilot_answers_error():
     px4, ardupilot = Vehicle(PX4), Vehicle(ARDUPILOT)
     items = plan(3)
     ack = of(upload(px4, items), MissionAck)[-1]
     upload(ardupilot, items)
+    error = MissionAck(255, 190, MissionResult.ERROR, 0)
     assert px4.receive(MissionItemInt(1, 1, items[-1]), GCS, 1.0) == [ack]
-    assert ardupilot.receive(MissionItemInt(1, 1, items[-1]), GCS, 1.0) == []
-    # an item of no upload at all is an error on PX4
-    assert of(px4.receive(MissionItemInt(1, 1, items[0]), GCS, 1.0), MissionAck) == [
-        MissionAck(255, 190, MissionResult.ERROR, 0)]
+    assert ardupilot.receive(MissionItemInt(1, 1, items[-1]), GCS, 1.0) == [error]
+    # an item of no upload at all is an error on both
+    for vehicle in (px4, ardupilot):
+        assert vehicle.receive(MissionItemInt(1, 1, items[0]), GCS, 1.0) == [error]
+
+
+@pytest.mark.parametrize("behaviour, code", [(ARDUPILOT, MissionResult.UNSUPPORTED), (PX4, MissionResult.INVALID)],
+                         ids=["ardupilot", "px4"])
+def test_an_unknown_plan_type(behaviour, code):
+    assert Vehicle(behaviour).receive(MissionCount(1, 1, 2, 7), GCS, 0.0) == [MissionAck(255, 190, code, 7)]
 
 
 def test_px4_honours_a_cancel_and_ardupilot_does_not():
