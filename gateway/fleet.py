@@ -25,8 +25,9 @@ from rich.progress import BarColumn, Progress, TaskID, TextColumn, TimeElapsedCo
 from rich.table import Table
 
 from gateway.errors import GatewayError, GatewayInputError, LinkError, TransferFailed
-from gateway.link import DISCOVERY_TIMEOUT_S, Job, Link, WaitHeartbeat, drive
-from gateway.protocol import Download, Result, Timing, Upload, verify
+from gateway.link import DISCOVERY_TIMEOUT_S, Job, Link, VehicleInfo, WaitHeartbeat, drive
+from gateway.messages import Address
+from gateway.protocol import GCS_ADDRESS, Download, Result, RoundTrip, Timing, Upload, verify
 from gateway.signing import Signing
 from missions.items import Flavour, Mission, MissionType
 
@@ -65,6 +66,7 @@ class DroneReport:
     retries: int | None = 0   # None: the backend does not tell
     verified: bool | None = None
     seconds: float = 0.0
+    notes: list[str] = field(default_factory=list)
     done_items: int = 0      # items of the finished transfers
     in_flight: int = 0       # items of the running transfer so far
     total_items: int = 0
@@ -129,19 +131,36 @@ def compare(drone: str, flavour: Flavour, mission_type: MissionType, sent, read)
 
 
 def _drone_script(target: Target, link: Link, report: DroneReport, *, check: bool, discovery_timeout: float):
-    """The job of one drone: discover, upload every plan, verify by download."""
+    """The job of one drone: wait for its HEARTBEAT, then :func:`transfer_script`."""
     wait = yield WaitHeartbeat(link, target.system, discovery_timeout)
     info = wait.info
     report.system = info.address.system
+    return (yield from transfer_script(target, info, report, own=link.own, timing=link.timing,
+                                       rtt=link.round_trip(info.address.system), check=check))
+
+
+def transfer_script(target: Target, info: VehicleInfo, report: DroneReport, *, own: Address = GCS_ADDRESS,
+                    timing: Timing = Timing(), rtt: RoundTrip | None = None, check: bool = True):
+    """Upload every plan of the target's mission to a found vehicle, then verify each by download.
+
+    A generator of sans-IO machines (sent back when finished), for :class:`~gateway.link.Job`
+    or any other driver. An upload whose final ack was lost (``NO_FINAL_ACK``) counts as
+    delivered only when its read-back matches.
+    """
     plans = plans_of(mission_for(target, info.flavour, info.autopilot))
     report.counts = {t: len(items) for t, items in plans}
     report.total_items = sum(report.counts.values()) * (2 if check else 1)
-    common = dict(vehicle=info.address, own=link.own, timing=link.timing, drone=target.drone,
-                  rtt=link.round_trip(info.address.system))
+    common = dict(vehicle=info.address, own=own, timing=timing, drone=target.drone,
+                  rtt=rtt if rtt is not None else RoundTrip())
     for mission_type, items in plans:
         report.phase = f"uploading {mission_type.name.lower()}"
         up = yield Upload(items, mission_type, **common)
-        _account(report, up)
+        if up.outcome.result is Result.NO_FINAL_ACK and check:
+            report.notes.append(f"{mission_type.name.lower()}: final ack lost, confirmed by read-back")
+            report.retries += up.outcome.retries
+            report.done_items += len(items)
+        else:
+            _account(report, up)
         if up.outcome.plan_id is not None:
             report.plan_ids[mission_type] = up.outcome.plan_id
     if not check:
@@ -256,5 +275,5 @@ def report_table(reports: Sequence[DroneReport]) -> Table:
                       f"{r.items} {extra}".strip() if r.counts else "-", f"{r.seconds:.2f} s",
                       "-" if r.retries is None else str(r.retries),
                       verified, "-" if plan_id is None else f"{plan_id:#010x}",
-                      "" if r.ok else f"[red]{r.error}[/]")
+                      f"[yellow]{'; '.join(r.notes)}[/]" if r.ok else f"[red]{r.error}[/]")
     return table

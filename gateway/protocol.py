@@ -34,7 +34,9 @@ QGroundControl's ``PlanManager`` and MAVSDK's ``MavlinkMissionTransferClient``:
   rule (never from a re-sent message). During upload a resend pushes the item
   the vehicle asked for last and the one after it, in order, so every autopilot
   either accepts or drops them; after the last item it re-sends that one, which
-  makes PX4 and MAVSDK re-send a lost final ack.
+  makes PX4 and MAVSDK re-send a lost final ack. ArduPilot does not: when the
+  vehicle asked for the last item and then stays silent for a reply timeout, the
+  upload ends ``NO_FINAL_ACK`` and the read-back decides (``gateway.fleet`` does).
 * Every message's ``mission_type`` is checked; others are stale (a late duplicate
   of an earlier transfer) and dropped, as QGroundControl does. Messages from other
   systems or addressed to someone else are dropped too.
@@ -160,6 +162,7 @@ class Result(enum.Enum):
     # the ground side's own verdicts
     TIMEOUT = "timeout"
     PROTOCOL_ERROR = "protocol error"
+    NO_FINAL_ACK = "every item was requested, the final ack never came"
     VERIFY_MISMATCH = "read-back differs"
     WRONG_FLAVOUR = "mission built for another autopilot"
     NOT_FOUND = "drone not found"
@@ -401,6 +404,16 @@ class Upload(Transfer):
         self._arm(now, self.timing.reply)
         self._probe_from(now, True)
         return [self._count()]
+
+    def _retry(self, now: float) -> list[Message]:
+        if self.step is Step.SEND_ITEMS and self.items and len(self.items) - 1 in self._requests_of:
+            # The vehicle asked for the last item and then fell silent for a whole reply timeout,
+            # through our resends of it: its final ack was lost (ArduPilot never sends it again).
+            # Only a read-back can tell whether the mission arrived.
+            return self._finish(Result.NO_FINAL_ACK,
+                                f"{self.drone} requested all {len(self.items)} {self.kind} items but its final "
+                                f"MISSION_ACK never came ({self._spec:g} s); only a read-back can confirm it")
+        return super()._retry(now)
 
     def _resend(self, now: float) -> list[Message]:
         if self.step is Step.SEND_COUNT:

@@ -182,10 +182,20 @@ def test_dropped_messages_are_recovered(sitl_peer, rule, flavour):
     assert verify(plan.items[skip:], peer.stored()[skip:], ignore_autocontinue=True) is None
 
 
-def test_lost_final_ack_on_ardupilot_times_out_with_step_and_retries(sitl_peer):
+def test_lost_final_ack_on_ardupilot_is_reported_as_such(sitl_peer):
     peer = sitl_peer("ardupilot", faults=FaultScript(drops=(DropRule("MISSION_ACK", Direction.OUTBOUND, 1),)))
     with Link(peer.url) as link:
         outcome = transfer(link, Upload(mission(Flavour.ARDUPILOT, 4).items, 0, vehicle=Address(1, 1), timing=QUICK))
+    assert outcome.result is Result.NO_FINAL_ACK and outcome.step is Step.SEND_ITEMS
+    assert outcome.message == ("system 1 requested all 5 mission items but its final MISSION_ACK never came "
+                               "(0.2 s); only a read-back can confirm it")
+    assert len(peer.stored()) == 5
+
+
+def test_vehicle_silent_before_the_last_request_times_out_with_step_and_retries(sitl_peer):
+    peer = sitl_peer("ardupilot", faults=FaultScript(crash_after_item=2))
+    with Link(peer.url) as link:
+        outcome = transfer(link, Upload(mission(Flavour.ARDUPILOT, 6).items, 0, vehicle=Address(1, 1), timing=QUICK))
     assert outcome.result is Result.TIMEOUT and outcome.step is Step.SEND_ITEMS
     assert "waiting for the next MISSION_REQUEST or the final MISSION_ACK (2 retries, 0.2 s each)" in outcome.message
 

@@ -281,6 +281,18 @@ def test_without_fast_resends_the_upload_waits_for_the_vehicle_and_then_gives_up
     assert "waiting for the next MISSION_REQUEST" in up.outcome.message and "2 retries" in up.outcome.message
 
 
+def test_silence_after_the_last_request_ends_with_no_final_ack():
+    clock, plan = FakeClock(), items(2)
+    up, _ = started(Upload(plan, 0, vehicle=DRONE, drone="drone 2"), clock)
+    up.receive(DRONE, req(0), clock.now)
+    up.receive(DRONE, req(1), clock.now)
+    clock.now += 1.5 + 1e-6
+    assert up.on_timeout(clock.now) == []        # no cancel: the vehicle may well have it all
+    assert up.outcome.result is Result.NO_FINAL_ACK
+    assert up.outcome.message == ("drone 2 requested all 2 mission items but its final MISSION_ACK never "
+                                  "came (1.5 s); only a read-back can confirm it")
+
+
 def test_a_request_resets_the_timeout_count():
     clock = FakeClock()
     up, _ = started(Upload(items(3), 0, vehicle=DRONE, timing=Timing(adaptive=False, retries=1)), clock)

@@ -1,0 +1,133 @@
+"""Under 10 % loss in both directions, 200 uploads of 50-item missions all succeed and verify.
+
+Most of it runs in memory, like h11's ``ConnectionPair``: our sans-IO ground machines
+and the sitl_stubs vehicle machine (an independent implementation of the autopilot
+side) meet through two seeded sitl_stubs fault pipes, on a fake clock, every message
+really encoded to MAVLink 2 bytes and parsed back. The rest runs a concurrent fleet
+over real UDP sockets against the sitl peer with the same loss.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from gateway.dialect import new_mav
+from gateway.fleet import DroneReport, Target, transfer_script, upload_fleet
+from gateway.link import VehicleInfo
+from gateway.messages import Address, decode, encode
+from gateway.protocol import verify
+from missions.items import Flavour, MissionType
+from sitl_stubs.behaviours import behaviour_for
+from sitl_stubs.faults import Direction, FaultPipe, FaultScript, LinkFaults
+from sitl_stubs.vehicle import Vehicle
+from _gateway_fixtures import mission
+
+LOSSY = LinkFaults(loss=0.10, latency_s=0.002, jitter_s=0.003)
+SIM_LIMIT_S = 120.0   # simulated seconds; a transfer never needs anywhere near this
+
+
+class Endpoint:
+    """One side's MAVLink 2 codec: encode what it sends, parse what reaches it."""
+
+    def __init__(self, system: int, component: int) -> None:
+        self.mav, self.parser = new_mav(system, component), new_mav(system, component)
+
+    def wire(self, msg) -> tuple[str, bytes]:
+        packet = encode(msg, self.mav)
+        data = bytes(packet.pack(self.mav))
+        self.mav.seq = (self.mav.seq + 1) % 256
+        return packet.get_type(), data
+
+    def parse(self, data: bytes):
+        decoded = (decode(m) for m in self.parser.parse_buffer(bytearray(data)) or ())
+        return [d for d in decoded if d is not None]
+
+
+class LossyPair:
+    """A ground machine and a vehicle joined by two fault pipes, on a fake clock."""
+
+    def __init__(self, vehicle: Vehicle, seed: int) -> None:
+        faults = FaultScript(seed=seed, inbound=LOSSY, outbound=LOSSY)
+        self.vehicle = vehicle
+        self.to_vehicle = FaultPipe(faults, Direction.INBOUND)
+        self.to_ground = FaultPipe(faults, Direction.OUTBOUND)
+        self.ground = Endpoint(255, 190)
+        self.air = Endpoint(vehicle.address.system, vehicle.address.component)
+        self.now = 0.0
+        self.sent = 0
+
+    def _push(self, pipe: FaultPipe, endpoint: Endpoint, messages) -> None:
+        for msg in messages:
+            name, data = endpoint.wire(msg)
+            pipe.push(name, data, self.now)
+            self.sent += 1
+
+    def run(self, machine):
+        self._push(self.to_vehicle, self.ground, machine.start(self.now))
+        start = self.now
+        while not machine.done:
+            assert self.now - start < SIM_LIMIT_S, "transfer did not end"
+            for data in self.to_vehicle.due(self.now):
+                for source, msg in self.air.parse(data):
+                    if self.vehicle.addressed_to_me(msg.target_system, msg.target_component):
+                        self._push(self.to_ground, self.air, self.vehicle.receive(msg, source, self.now))
+            for data in self.to_ground.due(self.now):
+                for source, msg in self.ground.parse(data):
+                    self._push(self.to_vehicle, self.ground, machine.receive(source, msg, self.now))
+            if not machine.done:
+                self._push(self.to_vehicle, self.ground, machine.on_timeout(self.now))
+                self._push(self.to_ground, self.air, self.vehicle.on_timeout(self.now))
+            times = [t for t in (machine.next_deadline(), self.vehicle.next_deadline(),
+                                 self.to_vehicle.next_deadline(), self.to_ground.next_deadline()) if t is not None]
+            self.now = max(self.now, min(times)) if times else self.now
+        return machine.outcome
+
+    def run_script(self, script):
+        """Drive a generator of machines (as gateway.link.Job does) to its return value."""
+        try:
+            machine = next(script)
+            while True:
+                self.run(machine)
+                machine = script.send(machine)
+        except StopIteration as stop:
+            return stop.value
+
+
+@pytest.mark.parametrize("flavour", [Flavour.PX4, Flavour.ARDUPILOT])
+def test_200_lossy_uploads_all_succeed_and_verify_in_memory(flavour):
+    """The fleet's own per-drone script (upload, then verify by download) on each of 100 seeds."""
+    behaviour = behaviour_for(flavour.value)
+    plan = mission(flavour, 50 - (1 if flavour.home_is_item0 else 0))
+    assert len(plan.items) == 50
+    info = VehicleInfo(Address(1, 1), flavour.mav_autopilot, 2)
+    skip = 1 if flavour.home_is_item0 else 0
+    retries = notes = 0
+    for seed in range(100):   # x 2 flavours = 200 uploads
+        vehicle = Vehicle(behaviour, system_id=1)
+        report = DroneReport("d1", "memory", 1)
+        LossyPair(vehicle, seed).run_script(transfer_script(Target("d1", "memory", 1, plan), info, report))
+        assert report.verified is True, f"seed {seed}"
+        assert verify(plan.items[skip:], vehicle.stored()[skip:], ignore_autocontinue=bool(skip)) is None
+        retries += report.retries
+        notes += len(report.notes)
+    assert retries > 100   # the loss really happened (about 19 % of round trips fail)
+    if flavour is Flavour.ARDUPILOT:
+        assert notes > 0   # some final acks were lost and the read-back confirmed those uploads
+
+
+def test_lossy_fleet_over_real_udp_sockets(sitl_peer):
+    def lossy(seed):
+        return FaultScript(seed=seed, inbound=LinkFaults(loss=0.10), outbound=LinkFaults(loss=0.10))
+
+    px4 = sitl_peer("px4", system_id=list(range(1, 11)), faults=lossy(11), heartbeat_period_s=0.1)
+    ardupilot = sitl_peer("ardupilot", system_id=list(range(11, 21)), faults=lossy(12), heartbeat_period_s=0.1)
+    plans = {Flavour.PX4: mission(Flavour.PX4, 50), Flavour.ARDUPILOT: mission(Flavour.ARDUPILOT, 49)}
+    targets = [Target(f"d{s}", peer.url, s, lambda flavour: plans[flavour])
+               for peer in (px4, ardupilot) for s in peer.system_ids]
+    reports = upload_fleet(targets)
+    assert [(r.drone, r.error) for r in reports if not r.ok] == []
+    assert all(r.verified for r in reports) and sum(r.retries for r in reports) > 0
+    for peer, flavour, skip in ((px4, Flavour.PX4, 0), (ardupilot, Flavour.ARDUPILOT, 1)):
+        for system in peer.system_ids:
+            stored = peer.stored(system_id=system)
+            assert verify(plans[flavour].items[skip:], stored[skip:], ignore_autocontinue=bool(skip)) is None
