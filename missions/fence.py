@@ -3,8 +3,8 @@
 :func:`corridor_fence` buffers the route's track by a half-width in metres (shapely, in a local
 metric projection from pyproj) and returns the polygon with its fence items
 (``MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION``, mission_type FENCE). The polygon always contains
-every point within the half-width of the track: the buffer is widened by the simplification
-tolerance before it is simplified, and its rounded joins are circumscribed, never inscribed.
+every point within the half-width of the track: the buffer is widened before it is simplified,
+its rounded joins are circumscribed, and the clearance is checked on the result.
 
 Autopilots store few fence points (PX4 keeps 63 or so on NuttX builds, ArduPilot's vertex count
 is a uint8), so the outline is simplified until it has at most ``max_vertices`` vertices. Holes
@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 from shapely.geometry import LineString, Point, Polygon
 from shapely.geometry.polygon import orient
+from shapely.ops import unary_union
 
 from missions._geo import LocalProjection
 from missions.errors import MissionValueError, RouteError
@@ -87,7 +88,9 @@ def corridor_fence(track: Sequence[tuple[float, float]], half_width_m: float, *,
         raise RouteError("corridor: the route has no positions")
     projection = LocalProjection(*track[0])
     xy = projection.to_xy(track)
-    line = Point(xy[0]) if len({tuple(p) for p in xy.tolist()}) == 1 else LineString(xy)
+    # Node the track first: GEOS buffers a line that retraces itself wrongly (a notch in the
+    # outline), the noded pieces correctly.
+    line = Point(xy[0]) if len({tuple(p) for p in xy.tolist()}) == 1 else unary_union(LineString(xy))
     outline = _outline(line, float(half_width_m), max_vertices)
     # Round to the 1e-7 degrees that MISSION_ITEM_INT carries, so the polygon is the uploaded one.
     vertices = tuple((degrees_to_e7(lat) / 1e7, degrees_to_e7(lon) / 1e7)
@@ -96,18 +99,32 @@ def corridor_fence(track: Sequence[tuple[float, float]], half_width_m: float, *,
     return CorridorFence(polygon=polygon, items=fence_items([polygon]), half_width_m=float(half_width_m))
 
 
-def _outline(line: LineString | Point, half_width_m: float, max_vertices: int) -> list[tuple[float, float]]:
-    """Clockwise outer ring (not closed) of a simplified buffer containing ``line.buffer(half_width_m)``."""
+def _outline(line, half_width_m: float, max_vertices: int) -> list[tuple[float, float]]:
+    """Clockwise outer ring (not closed) of a simplified buffer containing ``line.buffer(half_width_m)``.
+
+    The buffer is widened by a margin and simplified within a tolerance; the result is accepted
+    only once its boundary is at least ``half_width_m`` from the line (checked, not assumed:
+    GEOS's ring simplification can cut a little deeper than its tolerance), and the tolerance
+    grows until the outline fits ``max_vertices``.
+    """
     # Circumscribe the rounded parts: the polygonal buffer then contains the true disc of the radius.
     circumscribe = 1.0 / math.cos(math.pi / (4 * _QUAD_SEGS))
     tolerance = max(0.05 * half_width_m, 0.1)
-    for _ in range(60):
-        buffered = line.buffer((half_width_m + tolerance) * circumscribe, quad_segs=_QUAD_SEGS)
+    margin = tolerance
+    for _ in range(100):
+        buffered = line.buffer((half_width_m + margin) * circumscribe, quad_segs=_QUAD_SEGS)
+        if not isinstance(buffered, Polygon):
+            raise RouteError(f"corridor: the track's buffer is a {buffered.geom_type}, not one polygon")
         ring = Polygon(buffered.exterior).simplify(tolerance, preserve_topology=True)
+        clearance = ring.exterior.distance(line) if ring.contains(line) else -math.inf
+        if clearance < half_width_m:
+            margin += max(half_width_m - clearance, 0.01 * half_width_m) if clearance > 0 else tolerance
+            continue
         coords = list(orient(ring, sign=-1.0).exterior.coords)[:-1]
         if len(coords) <= max_vertices:
             return coords
         tolerance *= 1.5
+        margin = max(margin, tolerance)
     raise RouteError(f"corridor: cannot outline the route with at most {max_vertices} fence vertices")
 
 
