@@ -417,7 +417,11 @@ class Vehicle:
         if mission_type is None:
             return [self._ack(source, msg.mission_type, MissionResult(self.behaviour.unknown_type_ack))]
         down = self._download
-        if down is not None and (source != down.partner or mission_type != down.mission_type):
+        if down is not None and down.next_seq == down.count:
+            # every item went out and the final ack was lost: PX4 lets a new download start
+            self._download = None
+            self._record(Transfer.DOWNLOAD, down.mission_type, down.partner, Outcome.ACCEPTED)
+        elif down is not None and (source != down.partner or mission_type != down.mission_type):
             return self._text("Mission download request ignored, already active")
         count = len(self.stored(mission_type))
         if self.behaviour.download is Download.STATEFUL:

@@ -375,6 +375,17 @@ def test_px4_download_is_a_session_with_the_plan_id_in_the_count():
     assert vehicle.receive(MissionRequestInt(1, 1, 0), GCS, 2.0) == []
 
 
+def test_px4_download_sessions_exclude_others_until_every_item_went_out():
+    vehicle = Vehicle(PX4)
+    upload(vehicle, plan(2))
+    vehicle.receive(MissionRequestList(1, 1), GCS, 1.0)
+    vehicle.receive(MissionRequestInt(1, 1, 0), GCS, 1.0)
+    assert of(vehicle.receive(MissionRequestList(1, 1), OTHER, 1.1), MissionCount) == []
+    vehicle.receive(MissionRequestInt(1, 1, 1), GCS, 1.2)  # the last item; its ack never comes
+    assert vehicle.receive(MissionRequestList(1, 1), OTHER, 1.3) == [MissionCount(254, 190, 2, 0, vehicle.plan_id())]
+    assert vehicle.history[-1].outcome is Outcome.ACCEPTED
+
+
 def test_px4_download_aborts_on_a_skipped_request_and_times_out():
     vehicle = Vehicle(PX4)
     upload(vehicle, plan(3))
