@@ -385,6 +385,7 @@ class Upload(Transfer):
         self.sent: set[int] = set()
         self._requests_of: dict[int, int] = {}
         self._last_requested = -1
+        self._resent_last = False
 
     @property
     def progress(self) -> tuple[int, int]:
@@ -405,14 +406,20 @@ class Upload(Transfer):
         self._probe_from(now, True)
         return [self._count()]
 
+    @property
+    def _last_item_requested(self) -> bool:
+        return bool(self.items) and len(self.items) - 1 in self._requests_of
+
+    def _no_final_ack(self, why: str) -> list[Message]:
+        return self._finish(Result.NO_FINAL_ACK,
+                            f"{self.drone} requested all {len(self.items)} {self.kind} items but its final "
+                            f"MISSION_ACK never came ({why}); only a read-back can confirm it")
+
     def _retry(self, now: float) -> list[Message]:
-        if self.step is Step.SEND_ITEMS and self.items and len(self.items) - 1 in self._requests_of:
+        if self.step is Step.SEND_ITEMS and self._last_item_requested:
             # The vehicle asked for the last item and then fell silent for a whole reply timeout,
             # through our resends of it: its final ack was lost (ArduPilot never sends it again).
-            # Only a read-back can tell whether the mission arrived.
-            return self._finish(Result.NO_FINAL_ACK,
-                                f"{self.drone} requested all {len(self.items)} {self.kind} items but its final "
-                                f"MISSION_ACK never came ({self._spec:g} s); only a read-back can confirm it")
+            return self._no_final_ack(f"{self._spec:g} s")
         return super()._retry(now)
 
     def _resend(self, now: float) -> list[Message]:
@@ -420,6 +427,7 @@ class Upload(Transfer):
             return [self._count()]
         # The item asked for last (our answer may be lost) and the next (its request may be lost).
         seqs = (self._last_requested, self._last_requested + 1)
+        self._resent_last = self._resent_last or len(self.items) - 1 in seqs
         return [self._item(s) for s in seqs if 0 <= s < len(self.items)]
 
     def _on_request(self, source: Address, msg: MissionRequest | MissionRequestInt, now: float) -> list:
@@ -430,6 +438,7 @@ class Upload(Transfer):
         times = self._requests_of.get(seq, 0)
         if times:
             self.retries += 1
+            self._resent_last = self._resent_last or seq == len(self.items) - 1
             if times > self.timing.retries:
                 return self._finish(Result.TIMEOUT,
                                     f"{self.drone}: {self.kind} upload gave up: item {seq} was requested "
@@ -448,6 +457,10 @@ class Upload(Transfer):
     def _on_ack(self, source: Address, msg: MissionAck, now: float) -> list:
         if msg.type == MissionResult.INVALID_SEQUENCE:
             return []  # ArduPilot answers duplicates this way; QGC ignores it too
+        if msg.type == MissionResult.ERROR and self._last_item_requested and self._resent_last:
+            # ArduPilot answers a repeated last item with a generic ERROR once its upload is over:
+            # the ack we missed may have been ACCEPTED.
+            return self._no_final_ack("the repeated last item was answered MAV_MISSION_ERROR, no upload running")
         if msg.type != MissionResult.ACCEPTED:
             return self._finish(Result.from_ack(msg.type), self._nack_message(msg, self._nack_detail(msg)))
         missing = len(self.items) - len(self.sent)

@@ -293,6 +293,25 @@ def test_silence_after_the_last_request_ends_with_no_final_ack():
                                   "came (1.5 s); only a read-back can confirm it")
 
 
+def test_generic_error_after_a_repeated_last_item_is_no_final_ack():
+    clock, plan = FakeClock(), items(2)
+    up, _ = started(Upload(plan, 0, vehicle=DRONE), clock)
+    up.receive(DRONE, req(0), clock.now)
+    up.receive(DRONE, req(1), clock.now)
+    assert up.on_timeout(clock.past(up, 1.0)) == [M.MissionItemInt(7, 1, plan[1])]
+    up.receive(DRONE, ack(M.MissionResult.ERROR), clock.now)
+    assert up.outcome.result is Result.NO_FINAL_ACK and "answered MAV_MISSION_ERROR" in up.outcome.message
+
+
+def test_generic_error_on_a_last_item_sent_once_is_an_error():
+    clock, plan = FakeClock(), items(2)
+    up, _ = started(Upload(plan, 0, vehicle=DRONE), clock)
+    up.receive(DRONE, req(0), clock.now)
+    up.receive(DRONE, req(1), clock.now)
+    up.receive(DRONE, ack(M.MissionResult.ERROR), clock.now)
+    assert up.outcome.result is Result.ERROR
+
+
 def test_a_request_resets_the_timeout_count():
     clock = FakeClock()
     up, _ = started(Upload(items(3), 0, vehicle=DRONE, timing=Timing(adaptive=False, retries=1)), clock)

@@ -1,0 +1,120 @@
+"""gateway.fleet: concurrent uploads where one drone's failure never stops the others."""
+
+from __future__ import annotations
+
+import io
+from dataclasses import replace
+
+import pytest
+from rich.console import Console
+
+from gateway.errors import GatewayInputError, TransferFailed
+from gateway.fleet import (DroneReport, FleetProgress, Target, compare, report_table, upload_fleet)
+from gateway.messages import MissionResult
+from gateway.protocol import Result, Timing
+from missions.items import Flavour, MissionType
+from sitl_stubs.faults import Direction, DropRule, FaultScript
+from _gateway_fixtures import free_udp_port, mission
+
+BEAT = 0.05
+
+
+def build(flavour: Flavour):
+    return mission(flavour, 25, fence=6, rally=2)
+
+
+def test_failures_stay_with_their_drone(sitl_peer):
+    good = sitl_peer("px4", system_id=[1, 2], heartbeat_period_s=BEAT)
+    nacking = sitl_peer("ardupilot", system_id=5, faults=FaultScript(nack_item=(3, int(MissionResult.DENIED))),
+                        heartbeat_period_s=BEAT)
+    dead_port = free_udp_port()
+    targets = [Target("ok-1", good.url, 1, build), Target("nack", nacking.url, 5, build),
+               Target("ghost", good.url, 9, build), Target("ok-2", good.url, 2, build),
+               Target("silent", f"udpout:127.0.0.1:{dead_port}", 3, build),
+               Target("refused", f"tcp:127.0.0.1:{dead_port}", 4, build)]
+    seen = []
+    reports = upload_fleet(targets, discovery_timeout=0.5, on_change=lambda r: seen.append((r.drone, r.phase)))
+    by_id = {r.drone: r for r in reports}
+    assert [r.drone for r in reports] == [t.drone for t in targets]
+    for ok in ("ok-1", "ok-2"):
+        assert by_id[ok].ok and by_id[ok].verified and by_id[ok].counts == {
+            MissionType.MISSION: 25, MissionType.FENCE: 6, MissionType.RALLY: 2}
+        assert by_id[ok].plan_ids[MissionType.MISSION] == good.plan_id(system_id=int(ok[-1]))
+    assert by_id["nack"].result is Result.DENIED and "(MAV_MISSION_DENIED)" in by_id["nack"].error
+    assert by_id["ghost"].result is Result.NOT_FOUND and "vehicles heard: 1, 2" in by_id["ghost"].error
+    assert by_id["silent"].result is Result.NOT_FOUND
+    assert by_id["refused"].result is Result.LINK_ERROR and "cannot open" in by_id["refused"].error
+    assert ("ok-1", "verifying rally") in seen and ("ok-1", "done") in seen
+
+
+def test_without_verify_nothing_is_read_back(sitl_peer):
+    peer = sitl_peer("px4", heartbeat_period_s=BEAT)
+    (report,) = upload_fleet([Target("d", peer.url, 1, build)], check=False)
+    assert report.ok and report.verified is None
+    assert [r.kind.value for r in peer.history()] == ["upload", "upload", "upload"]
+
+
+def test_lost_final_ack_fails_without_verify_and_is_confirmed_with_it(sitl_peer):
+    drop = FaultScript(drops=(DropRule("MISSION_ACK", Direction.OUTBOUND, 1),))
+    quick = Timing(reply=0.2)
+    peer = sitl_peer("ardupilot", faults=drop, heartbeat_period_s=BEAT)
+    (unchecked,) = upload_fleet([Target("d", peer.url, 1, mission(Flavour.ARDUPILOT, 5))], check=False, timing=quick)
+    assert unchecked.result is Result.NO_FINAL_ACK
+    peer = sitl_peer("ardupilot", faults=drop, heartbeat_period_s=BEAT)
+    (checked,) = upload_fleet([Target("d", peer.url, 1, mission(Flavour.ARDUPILOT, 5))], timing=quick)
+    assert checked.ok and checked.verified and checked.notes == ["mission: final ack lost, confirmed by read-back"]
+
+
+def test_a_fixed_mission_for_another_autopilot_is_refused(sitl_peer):
+    peer = sitl_peer("ardupilot", heartbeat_period_s=BEAT)
+    (report,) = upload_fleet([Target("d", peer.url, 1, mission(Flavour.PX4, 5))])
+    assert report.result is Result.WRONG_FLAVOUR
+    assert report.error == "d: the mission was built for px4, the HEARTBEAT says ardupilot (autopilot 3)"
+    assert peer.history() == []
+
+
+def test_mission_builder_gets_the_heartbeat_flavour(sitl_peer):
+    peer = sitl_peer("ardupilot", heartbeat_period_s=BEAT)
+    asked = []
+    (report,) = upload_fleet([Target("d", peer.url, None, lambda f: asked.append(f) or mission(f, 4))])
+    assert report.ok and asked == [Flavour.ARDUPILOT] and report.system == 1
+
+
+@pytest.mark.parametrize(("targets", "match"), [
+    ([Target("a", "udpout:127.0.0.1:5", 1, build), Target("a", "udpout:127.0.0.1:6", 1, build)], "listed twice"),
+    ([Target("a", "udpout:127.0.0.1:5", 1, build), Target("b", "udpout:127.0.0.1:5", 1, build)],
+     "both use system 1"),
+    ([Target("a", "udpout:127.0.0.1:5", None, build), Target("b", "udpout:127.0.0.1:5", 2, build)],
+     "carries 2 drones: give drone 'a' its system id"),
+])
+def test_bad_fleets_are_refused(targets, match):
+    with pytest.raises(GatewayInputError, match=match):
+        upload_fleet(targets)
+
+
+def test_compare_skips_ardupilot_home_and_names_the_difference():
+    sent = mission(Flavour.ARDUPILOT, 4).items
+    read = (replace(sent[0], x=1), *sent[1:])        # ArduPilot's own home in item 0
+    compare("d", Flavour.ARDUPILOT, MissionType.MISSION, sent, read)
+    with pytest.raises(TransferFailed, match="item 2 field z") as caught:
+        compare("d", Flavour.PX4, MissionType.MISSION, sent, (*sent[:2], replace(sent[2], z=99.0), *sent[3:]))
+    assert caught.value.result is Result.VERIFY_MISMATCH and caught.value.drone == "d"
+    with pytest.raises(TransferFailed, match="read back has 3 items, 5 were sent"):
+        compare("d", Flavour.PX4, MissionType.MISSION, sent, sent[:3])
+
+
+def test_progress_and_table_render():
+    reports = [DroneReport("a", "udpout:127.0.0.1:1", 1, result=Result.SUCCESS, counts={MissionType.MISSION: 30,
+                                                                                    MissionType.FENCE: 8},
+                           plan_ids={MissionType.MISSION: 0xC0FFEE}, retries=3, verified=True, seconds=1.25),
+               DroneReport("b", "udpout:127.0.0.1:2", None, result=Result.NOT_FOUND, error="no HEARTBEAT",
+                           retries=None)]
+    out = io.StringIO()
+    console = Console(file=out, width=200, force_terminal=False)
+    with FleetProgress([Target(r.drone, r.url, r.system, build) for r in reports], console=console) as progress:
+        for report in reports:
+            progress.update(report)
+    console.print(report_table(reports))
+    text = out.getvalue()
+    assert "30 +8 fence" in text and "1.25 s" in text and "0x00c0ffee" in text and "no HEARTBEAT" in text
+    assert "drone not found" in text
