@@ -25,7 +25,7 @@ from scipy.sparse import csgraph
 from planner.errors import RoutingError
 from planner.fuzzy import Fuzzy, Triangular
 
-__all__ = ["ArcArrays", "Weight", "arc_arrays", "shortest_path_tree", "path_indices", "TIE_RTOL"]
+__all__ = ["ArcArrays", "Weight", "arc_arrays", "open_node_index", "shortest_path_tree", "path_indices", "TIE_RTOL"]
 
 #: Weights equal within this relative tolerance count as a tie.
 TIE_RTOL = 1e-9
@@ -161,6 +161,14 @@ def _lexicographic_tree(n: int, tails: np.ndarray, heads: np.ndarray, source: in
         pred[h] = t
         rank[h[np.lexsort((h, rank[t]))]] = np.arange(h.size)
     return pred
+
+
+def open_node_index(network, arrays: ArcArrays, node: Hashable) -> int:
+    """The index of an open node of ``network``; a RoutingError names an unknown or closed one."""
+    index = arrays.node_index(node)
+    if network.graph.nodes[node].get("closed"):
+        raise RoutingError(f"node {node!r} is closed")
+    return index
 
 
 def path_indices(pred: np.ndarray, source: int, target: int) -> list[int] | None:

@@ -10,8 +10,7 @@ from __future__ import annotations
 from collections.abc import Hashable, Iterable
 
 from planner._arrays import Weight
-from planner.dijkstra import shortest_routes
-from planner.errors import NoPathError
+from planner.dijkstra import shortest_route, shortest_routes
 from planner.routes import Route
 
 __all__ = ["crisp_path", "crisp_routes"]
@@ -19,10 +18,7 @@ __all__ = ["crisp_path", "crisp_routes"]
 
 def crisp_path(network, source: Hashable, target: Hashable, weight: Weight = "cost") -> Route:
     """The modal-value shortest route; ``route.crisp_cost`` is its modal sum, ``route.cost`` its fuzzy sum."""
-    route = crisp_routes(network, source, [target], weight)[target]
-    if route is None:
-        raise NoPathError(f"no open path from {source!r} to {target!r}")
-    return route
+    return shortest_route(network, source, target, weight, kind="crisp")
 
 
 def crisp_routes(

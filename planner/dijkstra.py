@@ -22,11 +22,11 @@ from collections.abc import Hashable, Iterable
 
 import numpy as np
 
-from planner._arrays import Weight, arc_arrays, path_indices, shortest_path_tree
+from planner._arrays import Weight, arc_arrays, open_node_index, path_indices, shortest_path_tree
 from planner.errors import NoPathError, RoutingError
 from planner.routes import Route, route_from_nodes
 
-__all__ = ["fuzzy_dijkstra_path", "fuzzy_dijkstra_routes", "shortest_routes"]
+__all__ = ["fuzzy_dijkstra_path", "fuzzy_dijkstra_routes", "shortest_route", "shortest_routes"]
 
 
 def fuzzy_dijkstra_path(network, source: Hashable, target: Hashable, weight: Weight = "cost") -> Route:
@@ -35,10 +35,7 @@ def fuzzy_dijkstra_path(network, source: Hashable, target: Hashable, weight: Wei
     Raises :class:`~planner.errors.RoutingError` for an unknown or closed node or when ``target``
     cannot be reached.
     """
-    route = fuzzy_dijkstra_routes(network, source, [target], weight)[target]
-    if route is None:
-        raise NoPathError(f"no open path from {source!r} to {target!r}")
-    return route
+    return shortest_route(network, source, target, weight, kind="dijkstra")
 
 
 def fuzzy_dijkstra_routes(
@@ -46,6 +43,14 @@ def fuzzy_dijkstra_routes(
 ) -> dict[Hashable, Route | None]:
     """GMIR-optimal routes from ``source`` to each of ``targets`` (``None`` if unreachable), one search."""
     return shortest_routes(network, source, targets, weight, kind="dijkstra")
+
+
+def shortest_route(network, source, target, weight: Weight, *, kind: str) -> Route:
+    """The one route of :func:`shortest_routes` to ``target``; NoPathError when there is none."""
+    route = shortest_routes(network, source, [target], weight, kind=kind)[target]
+    if route is None:
+        raise NoPathError(f"no open path from {source!r} to {target!r}")
+    return route
 
 
 def shortest_routes(network, source, targets, weight: Weight, *, kind: str) -> dict[Hashable, Route | None]:
@@ -62,8 +67,8 @@ def shortest_routes(network, source, targets, weight: Weight, *, kind: str) -> d
     cache = network._cache if isinstance(weight, str) else {}
     if key not in cache:
         cache[key] = arrays.matrix(values)
-    start = _open_index(network, arrays, source)
-    ends = [(target, _open_index(network, arrays, target)) for target in targets]
+    start = open_node_index(network, arrays, source)
+    ends = [(target, open_node_index(network, arrays, target)) for target in targets]
     dist, pred = shortest_path_tree(arrays, values, cache[key], start,
                                     method="dijkstra" if kind == "dijkstra" else "bellman_ford")
     routes: dict[Hashable, Route | None] = {}
@@ -76,11 +81,3 @@ def shortest_routes(network, source, targets, weight: Weight, *, kind: str) -> d
         extra = {"crisp_cost": float(dist[end])} if kind == "crisp" else {}
         routes[target] = route_from_nodes(network.graph, kind, nodes, weight, **extra)
     return routes
-
-
-def _open_index(network, arrays, node) -> int:
-    """The index of an open node, or a RoutingError naming the node."""
-    index = arrays.node_index(node)
-    if network.graph.nodes[node].get("closed"):
-        raise RoutingError(f"node {node!r} is closed")
-    return index

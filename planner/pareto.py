@@ -31,15 +31,14 @@ from __future__ import annotations
 import heapq
 import math
 from bisect import bisect_left, bisect_right
-from operator import add
 from collections.abc import Hashable
 from dataclasses import dataclass
+from operator import add
 
 import numpy as np
 from scipy.sparse import csgraph
 
-from planner._arrays import ArcArrays, Weight, arc_arrays
-from planner.dijkstra import _open_index
+from planner._arrays import ArcArrays, Weight, arc_arrays, open_node_index
 from planner.errors import NoPathError, RoutingError
 from planner.fuzzy import possibility_matrix
 from planner.routes import Route, route_from_costs
@@ -83,7 +82,7 @@ def pareto_routes(
     if max_paths < 1:
         raise RoutingError(f"max_paths must be >= 1, got {max_paths!r}")
     arrays = arc_arrays(network, weight)
-    start, end = _open_index(network, arrays, source), _open_index(network, arrays, target)
+    start, end = open_node_index(network, arrays, source), open_node_index(network, arrays, target)
     search = _search_arrays(network, arrays, weight)
     if all_paths and search.zero_arc is not None:
         raise RoutingError(f"arc {search.zero_arc} costs nothing, so there are infinitely many paths "

@@ -143,3 +143,16 @@ def test_matches_the_label_correcting_baseline_on_a_layered_grid():
         assert np.allclose(ours, reference, rtol=1e-12, atol=0)
         sizes.append(len(ours))
     assert max(sizes) > 1
+
+
+def test_module_examples(monkeypatch):
+    import doctest
+
+    import planner.dijkstra
+    import planner.fuzzy
+    import planner.pareto
+
+    monkeypatch.chdir(Path(__file__).parent.parent)      # the Pareto example reads tests/data/golden.json
+    for module in (planner.fuzzy, planner.dijkstra, planner.pareto):
+        failed, attempted = doctest.testmod(module)
+        assert attempted > 0 and failed == 0, module.__name__
