@@ -82,8 +82,8 @@ def corridor_fence(track: Sequence[tuple[float, float]], half_width_m: float, *,
     """The inclusion fence around ``track`` (``(lat, lon)`` points) at ``half_width_m`` metres."""
     if not (isinstance(half_width_m, (int, float)) and math.isfinite(half_width_m) and half_width_m > 0):
         raise RouteError(f"corridor half-width: must be a positive number of metres, got {half_width_m!r}")
-    if max_vertices < 3:
-        raise RouteError(f"fence max_vertices: must be at least 3, got {max_vertices!r}")
+    if max_vertices < 4:
+        raise RouteError(f"fence max_vertices: must be at least 4 (a rectangle), got {max_vertices!r}")
     if not track:
         raise RouteError("corridor: the route has no positions")
     projection = LocalProjection(*track[0])
@@ -104,28 +104,38 @@ def _outline(line, half_width_m: float, max_vertices: int) -> list[tuple[float, 
 
     The buffer is widened by a margin and simplified within a tolerance; the result is accepted
     only once its boundary is at least ``half_width_m`` from the line (checked, not assumed:
-    GEOS's ring simplification can cut a little deeper than its tolerance), and the tolerance
-    grows until the outline fits ``max_vertices``.
+    GEOS's ring simplification can cut a little deeper than its tolerance). The tolerance grows
+    until the outline fits ``max_vertices``; past the corridor's own size the outline is the
+    smallest rectangle around the corridor, which always fits.
     """
     # Circumscribe the rounded parts: the polygonal buffer then contains the true disc of the radius.
     circumscribe = 1.0 / math.cos(math.pi / (4 * _QUAD_SEGS))
     tolerance = max(0.05 * half_width_m, 0.1)
     margin = tolerance
-    for _ in range(100):
-        buffered = line.buffer((half_width_m + margin) * circumscribe, quad_segs=_QUAD_SEGS)
-        if not isinstance(buffered, Polygon):
-            raise RouteError(f"corridor: the track's buffer is a {buffered.geom_type}, not one polygon")
-        ring = Polygon(buffered.exterior).simplify(tolerance, preserve_topology=True)
+    size = max(line.length, half_width_m)
+    while tolerance <= size:
+        ring = _buffer(line, (half_width_m + margin) * circumscribe).simplify(tolerance, preserve_topology=True)
         clearance = ring.exterior.distance(line) if ring.contains(line) else -math.inf
         if clearance < half_width_m:
             margin += max(half_width_m - clearance, 0.01 * half_width_m) if clearance > 0 else tolerance
             continue
-        coords = list(orient(ring, sign=-1.0).exterior.coords)[:-1]
+        coords = _clockwise(ring)
         if len(coords) <= max_vertices:
             return coords
         tolerance *= 1.5
         margin = max(margin, tolerance)
-    raise RouteError(f"corridor: cannot outline the route with at most {max_vertices} fence vertices")
+    return _clockwise(_buffer(line, half_width_m * circumscribe).oriented_envelope)
+
+
+def _buffer(line, distance: float) -> Polygon:
+    buffered = line.buffer(distance, quad_segs=_QUAD_SEGS)
+    if not isinstance(buffered, Polygon):
+        raise RouteError(f"corridor: the track's buffer is a {buffered.geom_type}, not one polygon")
+    return Polygon(buffered.exterior)
+
+
+def _clockwise(polygon: Polygon) -> list[tuple[float, float]]:
+    return list(orient(polygon, sign=-1.0).exterior.coords)[:-1]
 
 
 def fence_items(shapes: Iterable[FenceShape]) -> tuple[MissionItem, ...]:

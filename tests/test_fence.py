@@ -1,0 +1,125 @@
+"""Corridor fences: the polygon holds the whole airway corridor and fits what autopilots store."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from shapely.geometry import LineString, Point, Polygon
+
+from _mission_fixtures import BASE_LAT, BASE_LON, metric, offset
+from missions.errors import MissionValueError, RouteError
+from missions.fence import (
+    FENCE_MAX_VERTICES,
+    FenceCircle,
+    FencePolygon,
+    corridor_fence,
+    fence_items,
+    fence_shapes,
+)
+from missions.items import Command, Frame, MissionItem, MissionType
+
+tracks = st.lists(st.tuples(st.floats(-800, 800), st.floats(-800, 800)), min_size=1, max_size=25).map(
+    lambda offsets: [offset(BASE_LAT, BASE_LON, east, north) for east, north in offsets])
+
+
+def corridor_in_metres(track, half_width):
+    """The true corridor, computed independently: UTM projection, fine round buffer."""
+    xy = metric(track)
+    line = Point(xy[0]) if len(set(xy)) == 1 else LineString(xy)
+    return line, line.buffer(half_width, quad_segs=32)
+
+
+@settings(max_examples=80, deadline=None)
+@given(tracks, st.floats(2.0, 60.0))
+def test_fence_contains_the_corridor_and_fits_the_vertex_budget(track, half_width):
+    fence = corridor_fence(track, half_width)
+    polygon = Polygon(metric(fence.polygon.vertices))
+    line, corridor = corridor_in_metres(track, half_width)
+    assert polygon.is_valid
+    # Everything within the half-width of the track is inside (1 cm for the projections, 1e-7 rounding).
+    assert polygon.buffer(0.01).contains(corridor)
+    assert 3 <= len(fence.polygon.vertices) <= FENCE_MAX_VERTICES
+    assert not LineString(metric(fence.polygon.vertices)).is_ring  # not closed: the autopilot closes it
+    assert not polygon.exterior.is_ccw  # clockwise, as QGC writes polygons
+
+
+@settings(max_examples=40, deadline=None)
+@given(tracks, st.integers(4, 20))
+def test_a_small_vertex_budget_is_honoured_and_still_holds_the_corridor(track, budget):
+    fence = corridor_fence(track, 10.0, max_vertices=budget)
+    assert len(fence.items) <= budget
+    _, corridor = corridor_in_metres(track, 10.0)
+    assert Polygon(metric(fence.polygon.vertices)).buffer(0.01).contains(corridor)
+
+
+def test_fence_items_are_inclusion_vertices_as_qgc_and_mavsdk_make_them():
+    track = [(BASE_LAT, BASE_LON), offset(BASE_LAT, BASE_LON, 500, 0), offset(BASE_LAT, BASE_LON, 500, 300)]
+    fence = corridor_fence(track, 15.0)
+    n = len(fence.items)
+    assert [item.seq for item in fence.items] == list(range(n))
+    for item, (lat, lon) in zip(fence.items, fence.polygon.vertices):
+        assert item.command == Command.NAV_FENCE_POLYGON_VERTEX_INCLUSION
+        assert (item.frame, item.mission_type, item.autocontinue, item.current) == (
+            Frame.GLOBAL, MissionType.FENCE, 0, 0)
+        assert (item.param1, item.param2) == (float(n), 0.0)
+        assert (item.x, item.y) == (round(lat * 1e7), round(lon * 1e7))
+
+
+def test_a_route_that_crosses_itself_gets_the_outer_ring_only():
+    square = [(0, 0), (300, 0), (300, 300), (0, 300), (0, -50)]
+    track = [offset(BASE_LAT, BASE_LON, east, north) for east, north in square]
+    fence = corridor_fence(track, 10.0)
+    polygon = Polygon(metric(fence.polygon.vertices))
+    middle = metric([offset(BASE_LAT, BASE_LON, 150, 150)])[0]
+    assert polygon.contains(Point(middle))  # the hole of the loop is not expressible: it is inside
+
+
+def test_a_single_position_gets_a_disc():
+    fence = corridor_fence([(BASE_LAT, BASE_LON)], 20.0)
+    polygon = Polygon(metric(fence.polygon.vertices))
+    centre = Point(metric([(BASE_LAT, BASE_LON)])[0])
+    assert polygon.exterior.distance(centre) >= 20.0 - 0.01
+    assert polygon.exterior.hausdorff_distance(centre) < 20.0 * 1.3
+
+
+def test_shapes_and_items_convert_both_ways():
+    polygon = FencePolygon(((21.0, -102.0), (21.001, -102.0), (21.001, -101.999)), inclusion=False)
+    circle = FenceCircle((21.0005, -102.0005), 75.5, inclusion=True)
+    items = fence_items([polygon, circle])
+    assert [item.command for item in items] == [Command.NAV_FENCE_POLYGON_VERTEX_EXCLUSION] * 3 + [
+        Command.NAV_FENCE_CIRCLE_INCLUSION]
+    assert items[3].param1 == 75.5
+    assert fence_shapes(items) == [polygon, circle]
+
+
+def vertex(seq, count, command=Command.NAV_FENCE_POLYGON_VERTEX_INCLUSION):
+    return MissionItem(seq=seq, frame=Frame.GLOBAL, command=command, param1=count, x=seq, y=seq,
+                       mission_type=MissionType.FENCE)
+
+
+@pytest.mark.parametrize("items, message", [
+    ([vertex(0, 3), vertex(1, 3)], "cut short"),
+    ([vertex(0, 2), vertex(1, 2)], "not an integer >= 3"),
+    ([vertex(0, 3.5), vertex(1, 3.5), vertex(2, 3.5)], "not an integer >= 3"),
+    ([vertex(0, 3), vertex(1, 3), vertex(2, 3, Command.NAV_FENCE_POLYGON_VERTEX_EXCLUSION)], "mixed"),
+    ([MissionItem(seq=0, frame=0, command=5000, mission_type=MissionType.FENCE)], "not a fence polygon"),
+])
+def test_broken_fence_items_are_refused(items, message):
+    with pytest.raises(MissionValueError, match=message):
+        fence_shapes(items)
+
+
+@pytest.mark.parametrize("half_width", [0.0, -5.0, math.nan, math.inf, "10"])
+def test_bad_half_widths_are_refused(half_width):
+    with pytest.raises(RouteError, match="half-width"):
+        corridor_fence([(BASE_LAT, BASE_LON)], half_width)
+
+
+def test_empty_track_and_tiny_budget_are_refused():
+    with pytest.raises(RouteError, match="no positions"):
+        corridor_fence([], 10.0)
+    with pytest.raises(RouteError, match="max_vertices"):
+        corridor_fence([(BASE_LAT, BASE_LON)], 10.0, max_vertices=3)
