@@ -198,8 +198,8 @@ def _upload(jobs: Sequence[DroneJob], loss: float, console: Console) -> dict[str
         return {}
     fleet = start_peers(ready, loss)
     try:
-        targets = [Target(job.plan.drone.id, peer.url, job.plan.drone.system_id, job.mission, job.flavour)
-                   for job, peer in zip(ready, fleet.peers)]
+        targets = [Target(drone=job.plan.drone.id, url=peer.url, system=job.plan.drone.system_id,
+                          mission=job.mission) for job, peer in zip(ready, fleet.peers)]
         with FleetProgress(targets, console=console) as progress:
             reports = upload_fleet(targets, on_change=progress.update)
     finally:

@@ -43,6 +43,8 @@ from matplotlib.path import Path as MplPath
 from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
 from pymavlink.dialects.v20 import common as mavlink
 
+from planner.errors import RoutingError
+
 #: Airway colours, one per layer in scenario order (light, so routes drawn on top stand out).
 LAYER_COLOURS = ("#fdd49e", "#bcbddc", "#a1d99b", "#fcc5c0", "#9ecae1", "#d9d9d9")
 #: Route colours, one per drone in plan order (dark, so they stand out on the light airways).
@@ -111,8 +113,9 @@ def mission_flight(mission: Any) -> list[tuple[float, float, float]]:
     """The ``(lat, lon, altitude_m)`` points a vehicle flies through for a mission, from home.
 
     Starts on the ground at home, then every positional navigation item in order (an item with no
-    position — x = y = 0, as a takeoff may have — stays where the vehicle is). A landing ends on the
-    ground; return-to-launch flies home at the current altitude and lands there.
+    position — x = y = 0, as a takeoff may have — stays where the vehicle is). A landing flies to
+    its position at the current altitude and descends to the ground; return-to-launch does the
+    same at home.
     """
     home = mission.home
     points = [(home.lat, home.lon, 0.0)]
@@ -120,17 +123,13 @@ def mission_flight(mission: Any) -> list[tuple[float, float, float]]:
         lat, lon, altitude = points[-1]
         if item.command == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             points += [(home.lat, home.lon, altitude), (home.lat, home.lon, 0.0)]
-            continue
-        if item.command not in _NAV_COMMANDS or not item.is_global:
-            continue
-        if item.x or item.y:
-            lat, lon = item.lat, item.lon
-        if item.command == mavlink.MAV_CMD_NAV_TAKEOFF:
-            points.append((lat, lon, 0.0))
-        altitude = 0.0 if item.command == mavlink.MAV_CMD_NAV_LAND else item.z
-        if item.command == mavlink.MAV_CMD_NAV_LAND:
-            points.append((lat, lon, points[-1][2]))
-        points.append((lat, lon, altitude))
+        elif item.command in _NAV_COMMANDS and item.is_global:
+            if item.x or item.y:
+                lat, lon = item.lat, item.lon
+            if item.command == mavlink.MAV_CMD_NAV_LAND:
+                points += [(lat, lon, altitude), (lat, lon, 0.0)]
+            else:
+                points.append((lat, lon, item.z))
     return points
 
 
@@ -159,25 +158,34 @@ def _fuzzy_vertices(cost: Any) -> tuple[list[float], list[float]]:
 # which routes a picture shows
 
 
+#: What ``--route`` accepts: the specs of :meth:`planner.planning.DronePlan.route`.
+ROUTE_SPEC = re.compile(r"dijkstra|crisp|pareto(:[1-9][0-9]*)?")
+
+
 @dataclass(frozen=True)
 class ShownRoutes:
     """One drone's chosen route and its other non-dominated routes (the alternatives)."""
 
-    drone_id: Any
     chosen: Any
     chosen_label: str
     alternatives: tuple[Any, ...]
 
 
 def shown_routes(plan: Any, spec: str = "dijkstra") -> ShownRoutes | None:
-    """The route ``spec`` picks for a drone and the Pareto routes with another path; None if none."""
+    """The route ``spec`` picks for a drone and the Pareto routes with another path.
+
+    None when the drone could not be planned or has no such route (a Pareto rank beyond its set).
+    """
     if plan.error is not None:
         return None
-    chosen = plan.route(spec)
-    if chosen is None:
+    try:
+        chosen = plan.route(spec)
+    except RoutingError:
+        if not ROUTE_SPEC.fullmatch(spec):
+            raise
         return None
     alternatives = tuple(r for r in plan.pareto if tuple(r.nodes) != tuple(chosen.nodes))
-    return ShownRoutes(plan.drone.id, chosen, spec, alternatives)
+    return ShownRoutes(chosen, spec, alternatives)
 
 
 def _route_label(route: Any) -> str:
@@ -553,13 +561,20 @@ def add_plot_arguments(parser: argparse.ArgumentParser) -> None:
                         help="a bundled scenario name (see `zsp scenarios`) or a scenario JSON file")
     parser.add_argument("--out", metavar="DIR", default="zsp-out",
                         help="directory for the PNG files (default: %(default)s)")
-    parser.add_argument("--route", default="dijkstra", metavar="SPEC",
+    parser.add_argument("--route", type=_route_spec, default="dijkstra", metavar="SPEC",
                         help="the route drawn as chosen: dijkstra, pareto, pareto:K or crisp "
                              "(default: %(default)s); the other non-dominated routes are dashed")
 
 
+def _route_spec(text: str) -> str:
+    if not ROUTE_SPEC.fullmatch(text):
+        raise argparse.ArgumentTypeError(f"expected dijkstra, crisp, pareto or pareto:K with K >= 1, got {text!r}")
+    return text
+
+
 def run_plot(args: argparse.Namespace) -> int:
     """``zsp plot``: plan the scenario and write its pictures; prints one line per file."""
+    from rich.console import Console
     from rich.progress import Progress
 
     from planner.planning import plan
@@ -567,7 +582,7 @@ def run_plot(args: argparse.Namespace) -> int:
 
     scenario = load_scenario(args.scenario)
     plans = plan(scenario)
-    with Progress(transient=True) as bar:
+    with Progress(console=Console(stderr=True), transient=True) as bar:
         task = bar.add_task("drawing", total=None)
         written = render_all(plans, scenario.network, args.out, route=args.route, name=scenario.name,
                              no_fly=no_fly_areas(scenario), missions=route_missions(scenario, plans, args.route),

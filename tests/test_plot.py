@@ -228,9 +228,9 @@ def test_profile_from_the_mission_steps_vertically_at_layer_changes(golden):
     line = _one(figure, "profile:d1:dijkstra")
     distance, altitude = line.get_xdata(), line.get_ydata()
     mission = missions["dijkstra"]
-    # One point on the ground at home, one per positional item (take-off and landing add a ground point).
-    positional = [i for i in mission.items[1:] if i.command in (16, 21, 22)]
-    assert len(distance) == len(positional) + 3
+    # Home on the ground, one point per positional item, and the landing's descent.
+    positional = [i for i in mission.real_items if i.command in (16, 21, 22)]
+    assert len(distance) == len(positional) + 2
     assert altitude[0] == altitude[-1] == 0
     assert set(altitude[1:-1]) <= {0.0, 60.0, 120.0} and {60.0, 120.0} <= set(altitude)
     steps = np.flatnonzero(np.diff(altitude))
@@ -304,3 +304,22 @@ def test_run_plot_refuses_an_unknown_scenario(tmp_path):
 def test_safe_file_name_keeps_ids_readable():
     assert plot.safe_file_name("drone-001") == "drone-001"
     assert plot.safe_file_name("a/b c") == "a_b_c"
+
+
+def test_map_of_a_pareto_rank_draws_only_the_drones_that_have_it(golden):
+    scenario, plans = golden
+    figure = plot.airway_map(scenario.network, plans, route="pareto:3")
+    assert [a.get_gid() for a in _gid_artists(figure, "route:")] == ["route:d1"]  # d2 has two Pareto routes
+    projection = plot.LocalProjection.centred_on(scenario.network)
+    np.testing.assert_allclose(_one(figure, "route:d1").get_xydata(),
+                               _projected(projection, scenario.network, plans[0].pareto[2].nodes))
+    assert len(_one(figure, "origins").get_offsets()) == 1
+
+
+@pytest.mark.parametrize("spec", ["fastest", "pareto:0", "pareto:x", "dijkstra:1"])
+def test_plot_refuses_an_unknown_route_spec(spec, capsys):
+    parser = argparse.ArgumentParser()
+    plot.add_plot_arguments(parser)
+    with pytest.raises(SystemExit):
+        parser.parse_args(["simulation-2", "--route", spec])
+    assert "expected dijkstra, crisp, pareto or pareto:K" in capsys.readouterr().err
