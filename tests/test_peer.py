@@ -5,6 +5,7 @@ from __future__ import annotations
 import random
 import socket
 import threading
+import time
 from dataclasses import replace
 
 import pytest
@@ -47,6 +48,16 @@ def download(link, *, system=1, mission_type=0) -> tuple[MissionCount, list[Miss
         got.append(link.expect(MissionItemInt, source_system=system).item)
     link.send(MissionAck(system, 1, 0, mission_type))
     return count, got
+
+
+def first_current(link, condition, timeout: float = 3.0) -> MissionCurrent:
+    """The first MISSION_CURRENT meeting ``condition`` within ``timeout`` seconds."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        current = link.recv(MissionCurrent, timeout=deadline - time.monotonic())
+        if current is not None and condition(current):
+            return current
+    raise AssertionError(f"no matching MISSION_CURRENT within {timeout} s")
 
 
 @pytest.mark.parametrize("transport", ["udp", "tcp"])
@@ -97,13 +108,10 @@ def test_mission_current_streams_the_plan_ids_and_follows_set_current(sitl_peer,
     link = ground(peer)
     ack = upload(link, items(4))
     fence_ack = upload(link, items(3, 1), mission_type=1)
-    while True:  # the stream catches up with the new plans within a period or two
-        current = link.expect(MissionCurrent)
-        if current.fence_id:
-            break
+    current = first_current(link, lambda m: m.fence_id != 0)  # the stream catches up within a period
     assert (current.total, current.mission_id, current.fence_id) == (4, ack.opaque_id, fence_ack.opaque_id)
     link.send(MissionSetCurrent(1, 1, 2))
-    assert link.expect(MissionCurrent, timeout=1.0).seq in (0, 2)  # a streamed one may come first
+    assert first_current(link, lambda m: m.seq == 2).total == 4
     assert peer.vehicle().current_seq == 2
     link.send(MissionSetCurrent(1, 1, 99))
     assert "Not in list" in link.expect(StatusText).text
