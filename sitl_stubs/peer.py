@@ -4,9 +4,11 @@ A peer owns one UDP or TCP socket on 127.0.0.1 (port 0 picks a free one) and a
 background thread that pumps it. Behind the socket sit one or more
 :class:`~sitl_stubs.vehicle.Vehicle` s, each with its own system id: each sends
 HEARTBEAT (a quadrotor with its flavour's ``MAV_AUTOPILOT``) and MISSION_CURRENT
-once a second, and answers the mission messages addressed to it or broadcast.
-Everything the peer sends and receives goes through its seeded fault script
-(:mod:`sitl_stubs.faults`).
+once a second, and answers the mission messages addressed to it or broadcast,
+plus the few commands a ground station sends first (``COMMAND_LONG``:
+``DO_SET_MISSION_CURRENT``, ``AUTOPILOT_VERSION`` requests; any other command is
+acked ``MAV_RESULT_UNSUPPORTED``). Everything the peer sends and receives goes
+through its seeded fault script (:mod:`sitl_stubs.faults`).
 
 With ``signing_key`` set the peer signs what it sends and, as ArduPilot does on
 a protected link, refuses every unsigned, wrongly signed or replayed message
