@@ -191,8 +191,6 @@ class Trapezoidal:
             return NotImplemented
         return Trapezoidal(self.m1 + other.m1, self.m2 + other.m2, self.alpha + other.alpha, self.beta + other.beta)
 
-    __radd__ = __add__
-
     def __mul__(self, k: object) -> Trapezoidal:
         if isinstance(k, bool) or not isinstance(k, (int, float)):
             return NotImplemented
@@ -210,11 +208,6 @@ class Trapezoidal:
         if not isinstance(other, (Triangular, Trapezoidal)):
             return NotImplemented
         return self + (-other)
-
-    def __rsub__(self, other: object) -> Trapezoidal:
-        if not isinstance(other, Triangular):
-            return NotImplemented
-        return _as_trapezoid(other) + (-self)
 
 
 Fuzzy = Union[Triangular, Trapezoidal]

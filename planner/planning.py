@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from planner.crisp import crisp_routes
 from planner.dijkstra import fuzzy_dijkstra_routes
 from planner.errors import NoPathError, RoutingError
-from planner.pareto import DEFAULT_MAX_PATHS, pareto_routes
+from planner.pareto import DEFAULT_MAX_PATHS, ParetoSet, pareto_routes
 from planner.routes import Route
 from planner.scenario import Drone, Scenario
 
@@ -74,28 +74,33 @@ def plan(
     single = {name: _by_origin(network, plannable, search)
               for name, search in (("dijkstra", fuzzy_dijkstra_routes), ("crisp", crisp_routes))
               if name in algorithms}
+    pareto_sets: dict[tuple, ParetoSet | None] = {}        # drones with the same ends share one search
     plans = []
     for drone in scenario.drones:
         if errors[drone.id] is not None:
             plans.append(DronePlan(drone, errors[drone.id]))
             continue
-        routes = {name: found[drone.id] for name, found in single.items()}
-        if any(route is None for route in routes.values()):
+        found = {name: routes[drone.id] for name, routes in single.items()}
+        if "pareto" in algorithms:
+            ends = _ends(drone)
+            if ends not in pareto_sets:
+                pareto_sets[ends] = _pareto(network, drone, all_paths, max_paths)
+            found["pareto"] = pareto_sets[ends]
+        if any(value is None for value in found.values()):
             plans.append(DronePlan(drone, _unreachable(drone)))
             continue
-        pareto, notes = (), ()
-        if "pareto" in algorithms:
-            try:
-                found = pareto_routes(network, *_ends(drone), all_paths=all_paths, max_paths=max_paths)
-            except NoPathError:
-                plans.append(DronePlan(drone, _unreachable(drone)))
-                continue
-            except RoutingError as exc:
-                plans.append(DronePlan(drone, str(exc)))
-                continue
-            pareto, notes = found.routes, (() if found.complete else (found.message,))
-        plans.append(DronePlan(drone, None, routes.get("dijkstra"), pareto, routes.get("crisp"), notes))
+        pareto = found.get("pareto")
+        plans.append(DronePlan(drone, None, found.get("dijkstra"), pareto.routes if pareto else (), found.get("crisp"),
+                               (pareto.message,) if pareto and not pareto.complete else ()))
     return plans
+
+
+def _pareto(network, drone: Drone, all_paths: bool, max_paths: int) -> ParetoSet | None:
+    """The drone's Pareto set, or ``None`` when its destination cannot be reached."""
+    try:
+        return pareto_routes(network, *_ends(drone), all_paths=all_paths, max_paths=max_paths)
+    except NoPathError:
+        return None
 
 
 def _ends(drone: Drone) -> tuple[tuple, tuple]:
