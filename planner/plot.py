@@ -15,6 +15,9 @@ tests can inspect the artists and nothing leaks between calls:
 Artists carry a ``gid`` (``route:<drone>``, ``alternative:<drone>:<rank>``, ``triangle:<drone>:<rank>``,
 ``origins``, ``destinations``, ``scale-bar`` …) so a test can find what a picture claims to show.
 :func:`render_all` writes every picture as PNG, each file atomically.
+
+This module draws what :mod:`missions` builds, so it is the one planner module that imports
+``missions`` (nothing else in ``planner`` imports this one; see docs/ARCHITECTURE.md).
 """
 
 from __future__ import annotations
@@ -24,7 +27,6 @@ import io
 import math
 import os
 import re
-import tempfile
 import textwrap
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -43,6 +45,8 @@ from matplotlib.path import Path as MplPath
 from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
 from pymavlink.dialects.v20 import common as mavlink
 
+from missions._files import write_atomically
+from missions.build import route_to_mission
 from planner.errors import RoutingError
 
 #: Airway colours, one per layer in scenario order (light, so routes drawn on top stand out).
@@ -511,15 +515,7 @@ def save_figure(figure: Figure, path: str | os.PathLike[str]) -> Path:
     buffer = io.BytesIO()
     figure.savefig(buffer, format="png", dpi=DPI)
     path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(handle, "wb") as stream:
-            stream.write(buffer.getvalue())
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
-    return path
+    return write_atomically(path, buffer.getvalue())
 
 
 def render_all(plans: Sequence[Any], network: Any, out_dir: str | os.PathLike[str], *,
@@ -601,11 +597,8 @@ def route_missions(scenario: Any, plans: Sequence[Any], spec: str = "dijkstra",
                    flavours: Mapping[Any, str] | None = None) -> dict[Any, dict[str, Any]]:
     """Each drone's missions for its chosen and alternative routes, for the altitude profiles.
 
-    ``flavours`` overrides a drone's scenario flavour by drone id. :mod:`missions` sits to the right
-    of :mod:`planner` (it imports the planner), so it is imported here, at call time only.
+    ``flavours`` overrides a drone's scenario flavour by drone id.
     """
-    from missions.build import route_to_mission
-
     missions: dict[Any, dict[str, Any]] = {}
     for plan in plans:
         shown = shown_routes(plan, spec)

@@ -278,6 +278,7 @@ def test_render_all_writes_valid_pngs_atomically(simulation_2, tmp_path):
     assert [s[2] for s in seen] == names and seen[-1][:2] == (len(names), len(names))
     assert sorted(f.name for f in (tmp_path / "pictures").iterdir()) == sorted(names)  # no temporary files
     for path in written:
+        assert path.stat().st_mode & 0o777 == 0o644  # readable like any other output, not mkstemp's 0600
         assert path.read_bytes()[:8] == PNG_SIGNATURE
         with Image.open(path) as image:
             image.verify()
