@@ -95,6 +95,8 @@ def route_to_mission(network: Any, route: Any, *, flavour: Flavour | str, settin
     fence_altitude = None
     if fence_altitude_margin_m is not None:
         margin = _non_negative(fence_altitude_margin_m, "fence altitude margin")
+        if not margin > 0:
+            raise RouteError(f"fence altitude margin: must be above 0 m, got {fence_altitude_margin_m!r}")
         fence_altitude = (max(min(altitudes) - margin, 0.0), max(altitudes) + margin)
     warnings = ()
     if len(real) > PX4_NUTTX_MAX_ITEMS:

@@ -53,7 +53,7 @@ def register(subparsers) -> None:
                         help="directory for the files, created if needed (default: zsp-out)")
     parser.add_argument("--end", choices=("land", "rtl"), default=None,
                         help="end with NAV_LAND at the destination or RETURN_TO_LAUNCH (default: the scenario's)")
-    parser.add_argument("--fence-altitude-margin", type=_non_negative_float, default=None, metavar="M",
+    parser.add_argument("--fence-altitude-margin", type=_positive_float, default=None, metavar="M",
                         help="also bound the fence in altitude: lowest layer - M to highest layer + M metres")
     parser.set_defaults(func=run)
 
@@ -68,13 +68,13 @@ def route_spec(text: str) -> str:
     raise argparse.ArgumentTypeError(f"expected dijkstra, crisp, pareto or pareto:K with K >= 1, got {text!r}")
 
 
-def _non_negative_float(text: str) -> float:
+def _positive_float(text: str) -> float:
     try:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a number of metres, got {text!r}") from None
-    if not value >= 0 or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"expected a number of metres >= 0, got {text!r}")
+    if not 0 < value < float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a number of metres above 0, got {text!r}")
     return value
 
 

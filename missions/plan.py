@@ -28,6 +28,8 @@ from missions.errors import MissionError, MissionFileError
 from missions.fence import FenceCircle, FencePolygon, fence_items, fence_shapes
 from missions.items import (
     GLOBAL_FRAMES,
+    INT32_MAX,
+    INT32_MIN,
     Command,
     Flavour,
     Frame,
@@ -295,9 +297,7 @@ def _simple(f: _Fields, entry: object, where: str) -> MissionItem:
         raise f.error(f"{where}.params", f"expected 7 values, got {len(params)}", show=False)
     values = [f.check(v, f"{where}.params[{i}]", (float, type(None))) for i, v in enumerate(params)]
     p1, p2, p3, p4, z = (math.nan if v is None else float(v) for v in (*values[:4], values[6]))
-    x, y = (_coordinate(f, values[i], frame, f"{where}.params[{i}]") for i in (4, 5))
-    if frame in GLOBAL_FRAMES:
-        _check_latlon(f, x / 1e7, f"{where}.params[4]", y / 1e7, f"{where}.params[5]")
+    x, y = (_coordinate(f, values[i], i, frame, f"{where}.params[{i}]") for i in (4, 5))
     autocontinue = f.get(entry, "autoContinue", where, bool)
     if not is_known_command(command):
         f.warn(where, f"command {command} is not a MAVLink command pymavlink knows; kept as a raw item")
@@ -305,14 +305,17 @@ def _simple(f: _Fields, entry: object, where: str) -> MissionItem:
                        param1=p1, param2=p2, param3=p3, param4=p4, x=x, y=y, z=z)
 
 
-def _coordinate(f: _Fields, value: float | None, frame: int, where: str) -> int:
-    """``params[4]``/``[5]``: degrees for global frames, the raw integer otherwise; null is 0."""
+def _coordinate(f: _Fields, value: float | None, index: int, frame: int, where: str) -> int:
+    """``params[4]``/``[5]``: degrees for global frames, the raw int32 otherwise; null is 0."""
     if value is None:
         return 0
     if frame in GLOBAL_FRAMES:
+        limit, what = (90.0, "latitude") if index == 4 else (180.0, "longitude")
+        if not (math.isfinite(value) and -limit <= value <= limit):
+            raise f.error(where, f"{what} is not in [-{limit:g}, {limit:g}]", value)
         return degrees_to_e7(value)
-    if value != int(value):
-        raise f.error(where, f"frame {frame} carries an integer here", value)
+    if not (math.isfinite(value) and value == int(value) and INT32_MIN <= value <= INT32_MAX):
+        raise f.error(where, f"frame {frame} carries an int32 here", value)
     return int(value)
 
 

@@ -28,6 +28,8 @@ from missions._files import write_atomically
 from missions.errors import MissionError, MissionFileError
 from missions.items import (
     GLOBAL_FRAMES,
+    INT32_MAX,
+    INT32_MIN,
     Command,
     Flavour,
     Home,
@@ -155,8 +157,8 @@ def _coordinate(value: float, key: str, frame: int, where: str) -> int:
             what = "latitude" if key == "x" else "longitude"
             raise MissionFileError(f"{where}: column {column} ({key}): {value!r} is not a valid {what}")
         return degrees_to_e7(value)
-    if not (math.isfinite(value) and value == int(value)):
-        raise MissionFileError(f"{where}: column {column} ({key}): frame {frame} carries an integer, got {value!r}")
+    if not (math.isfinite(value) and value == int(value) and INT32_MIN <= value <= INT32_MAX):
+        raise MissionFileError(f"{where}: column {column} ({key}): frame {frame} carries an int32, got {value!r}")
     return int(value)
 
 
