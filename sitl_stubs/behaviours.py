@@ -16,6 +16,9 @@ Sources (see the project's MAVLink reference notes for the full list):
   atomic) except the fence, written in ``complete()``; ``AP_Mission``: item 0
   is home; ``mavlink_int_to_mission_cmd`` returns ``INVALID_PARAM5_X`` /
   ``_6_Y`` / ``INVALID_PARAM7``.
+- ArduPilot ``MissionItemProtocol_Waypoints.cpp``: ``autocontinue`` is always
+  read back as 1; ``AP_Mission`` keeps altitudes in centimetres (``Location``),
+  so a read-back compares equal only to the centimetre.
 - ArduPilot ``GCS_Common.cpp`` ``handle_mission_item``: an item for a plan type
   that is not receiving (a late duplicate, another type) gets ``MAV_MISSION_ERROR``;
   an unknown plan type ``UNSUPPORTED``.
@@ -138,6 +141,10 @@ class Behaviour:
     global_frame_only: frozenset[int] = frozenset()
     #: Largest |altitude| accepted in global frames (ArduPilot LOCATION_ALT_MAX_M), else INVALID_PARAM7.
     max_abs_altitude_m: float = float("inf")
+    #: MISSION items are stored without autocontinue and read back with 1 (ArduPilot).
+    mission_autocontinue_always: bool = False
+    #: Resolution (m) altitudes of global MISSION items are stored with, or None (ArduPilot: cm).
+    altitude_resolution_m: float | None = None
     #: Whether the plan id (CRC32 of the plan) goes in the final MISSION_ACK, MISSION_COUNT and MISSION_CURRENT.
     plan_ids: bool = True
     #: Text sent (STATUSTEXT) when an upload completes, or "".
@@ -200,6 +207,8 @@ ARDUPILOT = Behaviour(
         MissionType.RALLY: _RALLY_COMMANDS,
     }),
     max_abs_altitude_m=83000.0,
+    mission_autocontinue_always=True,
+    altitude_resolution_m=0.01,
     plan_ids=False,
     upload_done_text="Flight plan received",
     timeout_text="Mission upload timeout",

@@ -230,12 +230,26 @@ class Vehicle:
         self._current = None
 
     def _commit(self, mission_type: MissionType, items: list[MissionItem]) -> None:
-        """Store a plan (home goes in as item 0 where the autopilot keeps it there)."""
-        if mission_type is MissionType.MISSION and self.behaviour.home_is_item0:
-            current = items[0].current if items else 0
-            items = [replace(home_item(self.home), current=current), *items[1:]]
+        """Store a plan as the autopilot keeps it: home as item 0, its own rounding."""
+        if mission_type is MissionType.MISSION:
+            items = [self._as_stored(i) for i in items]
+            if self.behaviour.home_is_item0:
+                current = items[0].current if items else 0
+                items = [replace(home_item(self.home), current=current), *items[1:]]
         self._plans[mission_type] = tuple(items)
         self._ids[mission_type] = plan_id(self._plans[mission_type])
+
+    def _as_stored(self, item: MissionItem) -> MissionItem:
+        b = self.behaviour
+        if b.mission_autocontinue_always and item.autocontinue != 1:
+            item = replace(item, autocontinue=1)
+        if b.altitude_resolution_m and item.frame in GLOBAL_FRAMES and math.isfinite(item.z):
+            # float32 on the wire, as the stored value would travel
+            z = struct.unpack("<f", struct.pack("<f", round(item.z / b.altitude_resolution_m)
+                                                * b.altitude_resolution_m))[0]
+            if z != item.z:
+                item = replace(item, z=z)
+        return item
 
     def _record(self, kind: Transfer, mission_type: int, partner: Address, outcome: Outcome,
                 result: MissionResult | None = None) -> None:

@@ -90,6 +90,18 @@ def test_ardupilot_asks_with_legacy_requests_overwrites_home_and_sends_no_plan_i
     assert vehicle.mission_current().total == 2  # home is not counted
 
 
+def test_ardupilot_reads_back_autocontinue_1_and_centimetre_altitudes():
+    vehicle = Vehicle(ARDUPILOT)
+    items = [wp(0), replace(wp(1, current=0), autocontinue=0, z=10.123456), wp(2, current=0)]
+    upload(vehicle, items)
+    stored = vehicle.stored()[1]
+    assert stored.autocontinue == 1 and stored.z == pytest.approx(10.12, abs=1e-6)
+    assert vehicle.stored()[2] == items[2]  # whole centimetres survive exactly
+    px4 = Vehicle(PX4)
+    upload(px4, items)
+    assert px4.stored() == tuple(items)
+
+
 def test_ardupilot_request_int_option():
     vehicle = Vehicle(replace(ARDUPILOT, request_int=True))
     sent = upload(vehicle, plan(2))
