@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import itertools
 import json
 import sys
 
@@ -24,6 +25,8 @@ from planner.streets import FORMATS, HIGHWAY_PRESETS, read_streets, to_geojson
 EXIT_OK, EXIT_SOME_DRONE_FAILED = 0, 1
 #: Width of the tables when the output is not a terminal (rich would use 80).
 TABLE_WIDTH = 120
+#: Longest run of nodes on one layer that a table shows in full.
+PATH_RUN_SHOWN = 8
 
 
 def register(subparsers) -> None:
@@ -175,7 +178,7 @@ def _print_tables(scenario, plans: list[DronePlan]) -> None:
             console.print(f"{title}: [red]{p.error}[/red]")
             continue
         table = Table(title=title, title_justify="left")
-        for column in ("route", "path", "fuzzy cost (l, m, u)", "GMIR", "possibility"):
+        for column in ("route", "path", "arcs", "fuzzy cost (l, m, u)", "GMIR", "possibility"):
             table.add_column(column, overflow="fold")
         rows = [("dijkstra", p.dijkstra)] + [(f"pareto #{r.rank}", r) for r in p.pareto] + [("crisp", p.crisp)]
         for name, route in rows:
@@ -185,11 +188,18 @@ def _print_tables(scenario, plans: list[DronePlan]) -> None:
             possibility = "" if route.possibility is None else f"{route.possibility:.4f}"
             if route.crisp_cost is not None:
                 name = f"crisp (modal {route.crisp_cost:.6g})"
-            table.add_row(name, _path_text(route, several_layers), f"({cost})", f"{route.gmir:.2f}", possibility)
+            table.add_row(name, _path_text(route, several_layers), str(len(route.nodes) - 1), f"({cost})",
+                          f"{route.gmir:.2f}", possibility)
         console.print(table)
 
 
 def _path_text(route: Route, several_layers: bool) -> str:
-    if several_layers:
-        return " → ".join(f"{layer}:{ground_id}" for layer, ground_id in route.nodes)
-    return " → ".join(str(ground_id) for _, ground_id in route.nodes)
+    """The ground ids along the route, per layer (``low: 1 → 3 ⇅ high: 3 → 5``), long runs elided."""
+    parts = []
+    for layer, group in itertools.groupby(route.nodes, key=lambda node: node[0]):
+        ids = [str(ground_id) for _, ground_id in group]
+        if len(ids) > PATH_RUN_SHOWN:
+            ids = ids[:2] + [f"… {len(ids) - 4} more …"] + ids[-2:]
+        text = " → ".join(ids)
+        parts.append(f"{layer}: {text}" if several_layers else text)
+    return " ⇅ ".join(parts)

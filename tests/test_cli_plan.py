@@ -7,6 +7,9 @@ from pathlib import Path
 import pytest
 
 from gateway.cli import main
+from planner import plan
+from planner.commands import _path_text
+from planner.scenario import load_scenario
 
 GOLDEN = str(Path(__file__).parent / "data" / "golden.json")
 
@@ -214,3 +217,18 @@ def test_bad_arguments_exit_2(capsys):
             main(argv)
         assert info.value.code == 2
         assert capsys.readouterr().err.count("\n") == 1
+
+
+def test_table_paths_show_layers_and_elide_long_runs(tmp_path, capsys):
+    data = {
+        "name": "chain", "layers": [{"name": "low", "altitude_m": 30}, {"name": "high", "altitude_m": 60}],
+        "network": {"nodes": [{"id": i, "lat": 52 + i / 1000, "lon": 21} for i in range(12)],
+                    "arcs": [{"from": i, "to": i + 1, "cost": [10, 1, 1], "layer": "high"} for i in range(11)]},
+        "connectors": [{"node": 0, "from_layer": "low", "to_layer": "high", "cost": [5, 1, 1]},
+                       {"node": 11, "from_layer": "low", "to_layer": "high", "cost": [5, 1, 1]}],
+        "drones": [{"id": "d", "system_id": 1, "origin": 0, "destination": 11}],
+    }
+    (drone_plan,) = plan(load_scenario(data), algorithms=["dijkstra"])
+    assert _path_text(drone_plan.dijkstra, True) == "low: 0 ⇅ high: 0 → 1 → … 8 more … → 10 → 11 ⇅ low: 11"
+    code, out, _ = _run(capsys, _write(tmp_path, data), "--algorithm", "dijkstra")
+    assert code == 0 and "8 more" in out and "⇅" in out
