@@ -1,9 +1,12 @@
 """Scenario loading: paths, dicts, bundled names, defaults, node ids, layers and closures."""
 
+import copy
 import json
 from pathlib import Path
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from planner.errors import ScenarioError
 from planner.fuzzy import Trapezoidal, Triangular
@@ -115,3 +118,41 @@ def test_the_documented_example_loads_and_plans():
     (drone_plan,) = plan(load_scenario(example))
     assert drone_plan.error is None
     assert [g for _, g in drone_plan.route("dijkstra").nodes] == ["A", 7, "C"]
+
+
+_json_values = st.recursive(
+    st.none() | st.booleans() | st.integers(-5, 300) | st.floats(allow_nan=False, allow_infinity=False)
+    | st.text(max_size=5) | st.sampled_from(["low", "high", "A", "C", 7, [1, 0, 0], [5, 6, 1], "random"]),
+    lambda children: st.lists(children, max_size=4) | st.dictionaries(
+        st.sampled_from(["id", "from", "to", "cost", "layer", "model", "nodes", "arcs", "name", "x"]), children,
+        max_size=3),
+    max_leaves=8,
+)
+
+
+def _paths(value, prefix=()):
+    """Every place inside a JSON document where a value can be put."""
+    yield prefix
+    if isinstance(value, dict):
+        for key, item in value.items():
+            yield from _paths(item, prefix + (key,))
+    elif isinstance(value, list):
+        for i, item in enumerate(value):
+            yield from _paths(item, prefix + (i,))
+
+
+_PLACES = [p for p in _paths(_base()) if p]
+
+
+@settings(max_examples=300, deadline=None)
+@given(place=st.sampled_from(_PLACES), value=_json_values)
+def test_any_wrong_value_anywhere_raises_only_scenario_errors(place, value):
+    data = copy.deepcopy(_base())
+    target = data
+    for key in place[:-1]:
+        target = target[key]
+    target[place[-1]] = value
+    try:
+        load_scenario(data)
+    except ScenarioError as exc:
+        assert str(exc).startswith("<scenario>: ") and "\n" not in str(exc)
