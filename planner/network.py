@@ -14,8 +14,8 @@ so the same seed and inputs give the same network.
 from __future__ import annotations
 
 from collections.abc import Hashable, Iterable, Sequence
-from dataclasses import dataclass, field
-from typing import Union
+from dataclasses import dataclass
+from typing import Protocol
 
 import networkx as nx
 import numpy as np
@@ -90,7 +90,10 @@ class Closures:
 
 @dataclass(frozen=True, slots=True)
 class RandomSpreads:
-    """The paper's random spreads: ``alpha = L * U(*alpha)``, ``beta = L * U(*beta)`` for length ``L``."""
+    """The paper's random spreads: ``alpha = L * U(*alpha)``, ``beta = L * U(*beta)`` for length ``L``.
+
+    All alphas of a batch are drawn first, then all betas, from the generator seeded with ``seed``.
+    """
 
     seed: int = 0
     alpha: tuple[float, float] = (0.0, 0.3)
@@ -104,17 +107,25 @@ class RandomSpreads:
 
 @dataclass(frozen=True, slots=True)
 class ProportionalSpreads:
-    """Spreads proportional to length: ``alpha = L * alpha``, ``beta = L * beta`` (0, 0 is crisp)."""
+    """Spreads proportional to length: ``alpha = L * alpha``, ``beta = L * beta`` (0, 0 is crisp).
+
+    It draws nothing; ``seed`` is there because every uncertainty model has one.
+    """
 
     alpha: float = 0.1
     beta: float = 0.2
-    seed: int = field(default=0, repr=False)
+    seed: int = 0
 
     def costs(self, lengths: np.ndarray, rng: np.random.Generator) -> list[Triangular]:
         return [Triangular(m, m * self.alpha, m * self.beta) for m in lengths.tolist()]
 
 
-UncertaintyModel = Union[RandomSpreads, ProportionalSpreads]
+class UncertaintyModel(Protocol):
+    """What turns crisp lengths into fuzzy costs; ``seed`` seeds the generator passed to ``costs``."""
+
+    seed: int
+
+    def costs(self, lengths: np.ndarray, rng: np.random.Generator) -> list[Triangular]: ...
 
 
 class AirwayNetwork:
