@@ -23,7 +23,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse import csgraph
 
 from planner.errors import RoutingError
-from planner.fuzzy import Fuzzy, Triangular
+from planner.fuzzy import Fuzzy, Trapezoidal, Triangular
 
 __all__ = ["ArcArrays", "Weight", "arc_arrays", "open_node_index", "shortest_path_tree", "path_indices", "TIE_RTOL"]
 
@@ -102,6 +102,8 @@ def _build(graph, weight_of) -> ArcArrays:
         cost = weight_of(u, v, data)
         if cost is None:
             continue
+        if not isinstance(cost, (Triangular, Trapezoidal)):
+            raise RoutingError(f"arc {u!r}->{v!r}: the weight must be a fuzzy number or None, got {cost!r}")
         tails.append(index[u])
         heads.append(index[v])
         costs.append(cost)

@@ -100,6 +100,8 @@ def test_weight_function_can_hide_arcs():
     no_three = lambda u, v, d: None if ("low", 3) in (u, v) else d["cost"]  # noqa: E731
     route = fuzzy_dijkstra_path(network, ("low", 1), ("low", 5), weight=no_three)
     assert [g for _, g in route.nodes] == [1, 4, 5]
+    with pytest.raises(RoutingError, match=r"the weight must be a fuzzy number or None, got 3.5"):
+        fuzzy_dijkstra_path(network, ("low", 1), ("low", 5), weight=lambda u, v, d: 3.5)
 
 
 def test_errors_name_the_node():
