@@ -101,8 +101,10 @@ def route_to_mission(network: Any, route: Any, *, flavour: Flavour | str, settin
     warnings = ()
     if len(real) > PX4_NUTTX_MAX_ITEMS:
         warnings = (f"mission has {len(real)} items; PX4 on NuttX stores at most {PX4_NUTTX_MAX_ITEMS}",)
+    # Home on the 1e-7 degree grid MISSION_ITEM_INT carries, so every file gives it back exactly.
+    home = Home(degrees_to_e7(origin[0]) / 1e7, degrees_to_e7(origin[1]) / 1e7, home_altitude_m)
     return Mission.assemble(
-        real, home=Home(origin[0], origin[1], home_altitude_m), flavour=flavour,
+        real, home=home, flavour=flavour,
         cruise_speed=speed, hover_speed=getattr(settings, "hover_speed_m_s", None),
         fence=fence.items, fence_altitude=fence_altitude, warnings=warnings,
         name=str(drone.id) if drone is not None else "",

@@ -98,3 +98,23 @@ def metric(points):
     utm = CRS.from_epsg(32613)  # UTM 13N covers Aguascalientes
     transformer = Transformer.from_crs("EPSG:4326", utm, always_xy=True)
     return [transformer.transform(lon, lat) for lat, lon in points]
+
+
+#: A small scenario: a 3 x 3 grid on two layers joined by a connector at the centre, two drones.
+SCENARIO = {
+    "name": "missions-e2e",
+    "layers": [{"name": "low", "altitude_m": 100}, {"name": "high", "altitude_m": 150}],
+    "network": {
+        "nodes": [{"id": f"n{i}", "lat": 21.88 + 0.001 * (i // 3), "lon": -102.29 + 0.001 * (i % 3)}
+                  for i in range(9)],
+        "arcs": [{"from": f"n{i}", "to": f"n{j}", "bidirectional": True}
+                 for i in range(9) for j in range(9)
+                 if i < j and ((j == i + 1 and j % 3) or j == i + 3)],
+    },
+    "connectors": [{"node": "n4", "from_layer": "low", "to_layer": "high", "cost": [5, 1, 1]}],
+    "drones": [
+        {"id": "px4-1", "system_id": 1, "origin": "n0", "destination": "n8", "layer": "low", "flavour": "px4"},
+        {"id": "ap-2", "system_id": 2, "origin": "n2", "destination": "n6", "layer": "low", "flavour": "ardupilot"},
+    ],
+    "mission": {"cruise_speed_m_s": 9, "corridor_half_width_m": 15, "end": "land"},
+}

@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from shapely.geometry import LineString, Point, Polygon
 
-from _mission_fixtures import SETTINGS, network_from_walk, random_routes, metric
+from _mission_fixtures import SCENARIO, SETTINGS, metric, network_from_walk, random_routes
 from missions.build import PX4_NUTTX_MAX_ITEMS, route_to_mission
 from missions.errors import RouteError
 from missions.fence import fence_shapes
@@ -54,7 +54,7 @@ def test_px4_mission_is_takeoff_speed_waypoints_land(walk):
     destination = network.graph.nodes[route.nodes[-1]]
     assert (land.frame, land.lat, land.lon, land.z) == (
         Frame.GLOBAL_RELATIVE_ALT_INT, round(destination["lat"], 7), round(destination["lon"], 7), 0.0)
-    assert mission.home.lat == origin["lat"] and mission.home.lon == origin["lon"]
+    assert (mission.home.lat, mission.home.lon) == (round(origin["lat"], 7), round(origin["lon"], 7))
     assert [item.seq for item in mission.items] == list(range(len(mission.items)))
 
 
@@ -231,22 +231,3 @@ def test_end_to_end_from_a_scenario(tmp_path):
             assert (last.command, last.lat, last.lon) == (
                 Command.NAV_LAND, round(destination["lat"], 7), round(destination["lon"], 7))
 
-
-#: A scenario with two layers, a connector and street geometry given by extra nodes.
-SCENARIO = {
-    "name": "missions-e2e",
-    "layers": [{"name": "low", "altitude_m": 100}, {"name": "high", "altitude_m": 150}],
-    "network": {
-        "nodes": [{"id": f"n{i}", "lat": 21.88 + 0.001 * (i // 3), "lon": -102.29 + 0.001 * (i % 3)}
-                  for i in range(9)],
-        "arcs": [{"from": f"n{i}", "to": f"n{j}", "bidirectional": True}
-                 for i in range(9) for j in range(9)
-                 if i < j and ((j == i + 1 and j % 3) or j == i + 3)],
-    },
-    "connectors": [{"node": "n4", "from_layer": "low", "to_layer": "high", "cost": [5, 1, 1]}],
-    "drones": [
-        {"id": "px4-1", "system_id": 1, "origin": "n0", "destination": "n8", "layer": "low", "flavour": "px4"},
-        {"id": "ap-2", "system_id": 2, "origin": "n2", "destination": "n6", "layer": "low", "flavour": "ardupilot"},
-    ],
-    "mission": {"cruise_speed_m_s": 9, "corridor_half_width_m": 15, "end": "land"},
-}

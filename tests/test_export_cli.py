@@ -1,0 +1,144 @@
+"""``zsp export``: one file per drone in each format, atomic replacement, exit codes and one-line errors."""
+
+from __future__ import annotations
+
+import copy
+import json
+import os
+
+import pytest
+
+from _mission_fixtures import SCENARIO
+from gateway.cli import main
+from missions.build import route_to_mission
+from missions.commands import _file_for
+from missions.errors import MissionFileError
+from missions.items import Command, Flavour
+from missions.plan import read_plan
+from missions.wpl import read_wpl
+
+
+@pytest.fixture
+def scenario_file(tmp_path):
+    path = tmp_path / "grid.json"
+    path.write_text(json.dumps(SCENARIO))
+    return path
+
+
+def expected_missions(scenario_path, spec, **kwargs):
+    """What the export should contain, computed directly with the planner and the builder."""
+    from planner import plan
+    from planner.scenario import load_scenario
+
+    scenario = load_scenario(scenario_path)
+    return {p.drone.id: route_to_mission(scenario.network, p.route(spec), flavour=p.drone.flavour,
+                                         settings=scenario.mission, drone=p.drone, **kwargs)
+            for p in plan(scenario)}
+
+
+@pytest.mark.parametrize("spec", ["dijkstra", "pareto", "pareto:1", "crisp"])
+def test_plan_files_hold_each_drones_mission(scenario_file, tmp_path, spec, capsys):
+    out = tmp_path / "out"
+    assert main(["export", str(scenario_file), "--format", "plan", "--route", spec, "--out", str(out)]) == 0
+    expected = expected_missions(scenario_file, "pareto:1" if spec == "pareto" else spec)
+    assert sorted(p.name for p in out.iterdir()) == ["ap-2.plan", "px4-1.plan"]
+    for drone_id, mission in expected.items():
+        assert read_plan(out / f"{drone_id}.plan") == mission
+    assert "px4-1" in capsys.readouterr().out
+
+
+def test_wpl_and_geojson_files(scenario_file, tmp_path):
+    out = tmp_path / "out"
+    assert main(["export", str(scenario_file), "--format", "wpl", "--out", str(out), "--end", "rtl"]) == 0
+    assert main(["export", str(scenario_file), "--format", "geojson", "--out", str(out)]) == 0
+    expected = expected_missions(scenario_file, "dijkstra", end="rtl")
+    for drone_id, mission in expected.items():
+        back = read_wpl(out / f"{drone_id}.waypoints", flavour=mission.flavour)
+        assert back.items == mission.items and back.home == mission.home
+        assert back.items[-1].command == Command.NAV_RETURN_TO_LAUNCH
+        document = json.loads((out / f"{drone_id}.geojson").read_text())
+        kinds = [feature["properties"]["feature"] for feature in document["features"]]
+        assert kinds == ["route", "corridor"]
+        assert document["features"][0]["properties"]["route_kind"] == "dijkstra"
+    assert read_wpl(out / "ap-2.waypoints").flavour is Flavour.ARDUPILOT
+
+
+def test_fence_altitude_margin_reaches_the_file(scenario_file, tmp_path):
+    out = tmp_path / "out"
+    assert main(["export", str(scenario_file), "--out", str(out), "--fence-altitude-margin", "20"]) == 0
+    expected = expected_missions(scenario_file, "dijkstra", fence_altitude_margin_m=20.0)
+    for drone_id, mission in expected.items():
+        assert read_plan(out / f"{drone_id}.plan").fence_altitude == mission.fence_altitude
+        assert mission.fence_altitude[0] == 80.0 and mission.fence_altitude[1] in (120.0, 170.0)
+
+
+def test_existing_files_are_replaced_whole_and_no_temporary_file_is_left(scenario_file, tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "px4-1.plan").write_text("old")
+    os.chmod(out / "px4-1.plan", 0o640)
+    assert main(["export", str(scenario_file), "--out", str(out)]) == 0
+    assert read_plan(out / "px4-1.plan").name == "px4-1"
+    assert os.stat(out / "px4-1.plan").st_mode & 0o777 == 0o640
+    assert sorted(p.name for p in out.iterdir()) == ["ap-2.plan", "px4-1.plan"]
+
+
+def test_a_failed_write_keeps_the_old_file(scenario_file, tmp_path, monkeypatch, capsys):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "px4-1.plan").write_text("old")
+
+    def no_room(*args, **kwargs):
+        raise OSError(28, "No space left on device", str(out / "px4-1.plan"))
+
+    monkeypatch.setattr(os, "replace", no_room)
+    assert main(["export", str(scenario_file), "--out", str(out)]) == 2
+    assert (out / "px4-1.plan").read_text() == "old"
+    assert [p.name for p in out.iterdir()] == ["px4-1.plan"]
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"zsp export: error: {out / 'px4-1.plan'}: No space left on device"]
+
+
+def test_drones_without_the_route_are_reported_and_the_others_written(tmp_path, capsys):
+    scenario = copy.deepcopy(SCENARIO)
+    scenario["drones"].append({"id": "stuck", "system_id": 3, "origin": "n1", "destination": "n1", "layer": "low"})
+    path = tmp_path / "s.json"
+    path.write_text(json.dumps(scenario))
+    out = tmp_path / "out"
+    assert main(["export", str(path), "--out", str(out)]) == 1
+    assert sorted(p.name for p in out.iterdir()) == ["ap-2.plan", "px4-1.plan"]
+    assert "drone 'stuck'" in capsys.readouterr().err
+    assert main(["export", str(path), "--route", "pareto:50", "--out", str(out)]) == 1
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--route", "pareto:0"], "argument --route: expected dijkstra, crisp, pareto or pareto:K"),
+    (["--route", "fastest"], "argument --route"),
+    (["--format", "kml"], "argument --format: invalid choice"),
+    (["--fence-altitude-margin", "-1"], "argument --fence-altitude-margin"),
+])
+def test_bad_arguments_exit_2_with_one_line(scenario_file, tmp_path, argv, message, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["export", str(scenario_file), "--out", str(tmp_path / "o"), *argv])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0]
+
+
+def test_bad_scenarios_exit_2_with_one_line(tmp_path, capsys):
+    path = tmp_path / "broken.json"
+    path.write_text("{")
+    assert main(["export", str(path), "--out", str(tmp_path / "o")]) == 2
+    scenario = copy.deepcopy(SCENARIO)
+    scenario["mission"]["corridor_half_width_m"] = -3
+    (tmp_path / "neg.json").write_text(json.dumps(scenario))
+    assert main(["export", str(tmp_path / "neg.json"), "--out", str(tmp_path / "o")]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 2 and all(line.startswith("zsp export: error: ") for line in lines)
+    assert "broken.json" in lines[0] and "corridor_half_width_m" in lines[1]
+
+
+@pytest.mark.parametrize("drone_id", ["a/b", "..", "", "c\\d"])
+def test_drone_ids_that_are_not_file_names_are_refused(tmp_path, drone_id):
+    with pytest.raises(MissionFileError, match="cannot name a file"):
+        _file_for(tmp_path, drone_id, ".plan")
