@@ -1,4 +1,5 @@
-"""Atomic file writes: a reader sees the old file or the whole new one, never a part.
+"""File helpers: atomic writes (a reader sees the old file or the whole new one, never a part)
+and reading a text file with its decoding error named.
 
 The data goes to a temporary file in the target's directory (same file system), is flushed and
 fsynced, then ``os.replace`` swaps it in; on any failure the temporary file is removed and the
@@ -10,6 +11,8 @@ from __future__ import annotations
 import os
 import tempfile
 from pathlib import Path
+
+from missions.errors import MissionFileError
 
 #: Mode of a newly created file (an existing file keeps its own).
 _NEW_FILE_MODE = 0o644
@@ -50,3 +53,11 @@ def _sync_directory(directory: Path) -> None:
         pass
     finally:
         os.close(fd)
+
+
+def read_text(path: str | os.PathLike[str]) -> str:
+    """The UTF-8 text of ``path`` (a byte-order mark is dropped); not UTF-8 is a :class:`MissionFileError`."""
+    try:
+        return Path(path).read_bytes().decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise MissionFileError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from exc

@@ -20,9 +20,10 @@ from rich.table import Table
 from missions.build import route_to_mission
 from missions.errors import MissionFileError
 from missions.geojson import write_geojson
-from missions.items import Mission
 from missions.plan import write_plan
 from missions.wpl import write_wpl
+
+__all__ = ["register", "run", "route_spec", "FORMATS"]
 
 EXIT_OK, EXIT_SOME_DRONE_FAILED = 0, 1
 
@@ -116,5 +117,3 @@ def _file_for(directory: Path, drone_id: str, suffix: str) -> Path:
         raise MissionFileError(f"drone id {drone_id!r} cannot name a file in {directory}")
     return directory / f"{drone_id}{suffix}"
 
-
-__all__ = ["register", "run", "route_spec", "FORMATS", "Mission"]

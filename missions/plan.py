@@ -23,7 +23,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-from missions._files import write_atomically
+from missions._files import read_text, write_atomically
 from missions.errors import MissionError, MissionFileError
 from missions.fence import FenceCircle, FencePolygon, fence_items, fence_shapes
 from missions.items import (
@@ -63,10 +63,7 @@ def write_plan(mission: Mission, path: str | os.PathLike[str]) -> Path:
 def read_plan(path: str | os.PathLike[str], *, flavour: Flavour | None = None) -> Mission:
     """Read a ``.plan`` file; ``flavour`` defaults to the file's ``firmwareType``."""
     path = Path(path)
-    try:
-        text = path.read_bytes().decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        raise MissionFileError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from exc
+    text = read_text(path)
     try:
         document = json.loads(text)
     except json.JSONDecodeError as exc:

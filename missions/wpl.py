@@ -24,7 +24,7 @@ import math
 import os
 from pathlib import Path
 
-from missions._files import write_atomically
+from missions._files import read_text, write_atomically
 from missions.errors import MissionError, MissionFileError
 from missions.items import (
     GLOBAL_FRAMES,
@@ -56,10 +56,7 @@ def write_wpl(mission: Mission, path: str | os.PathLike[str]) -> Path:
 def read_wpl(path: str | os.PathLike[str], *, flavour: Flavour = Flavour.ARDUPILOT) -> Mission:
     """Read a ``QGC WPL 110`` file as a ``flavour`` mission (row 0 becomes the home position)."""
     path = Path(path)
-    try:
-        text = path.read_bytes().decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        raise MissionFileError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from exc
+    text = read_text(path)
     return parse_wpl(text, source=str(path), flavour=flavour, name=path.stem)
 
 
