@@ -415,8 +415,10 @@ def _draw_memberships(ax: Any, plan: Any) -> None:
     for index, route in enumerate(plan.pareto):
         xs, mu = _fuzzy_vertices(route.cost)
         colour = _rank_colour(route.rank, len(plan.pareto))
+        optimal = plan.dijkstra is not None and route.nodes == plan.dijkstra.nodes
         ax.plot(xs, mu, color=colour, lw=1.8, gid=f"triangle:{plan.drone.id}:{route.rank}",
-                label=f"#{route.rank}  D={route.possibility:.3f}  GMIR {route.gmir:,.0f} m")
+                label=f"#{route.rank}  D={route.possibility:.3f}  GMIR {route.gmir:,.0f} m"
+                      + ("  (the Dijkstra route)" if optimal else ""))
         ax.fill(xs, mu, color=colour, alpha=0.12, lw=0)
         ax.annotate(f"D={route.possibility:.2f}", ((xs[1] + xs[2]) / 2, 1.0), xytext=(0, 3 + 9 * (index % 2)),
                     textcoords="offset points", ha="center", fontsize=7, color=colour,

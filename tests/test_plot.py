@@ -203,6 +203,7 @@ def test_uncertainty_has_one_triangle_per_non_dominated_route(request, fixture):
             np.testing.assert_allclose(line.get_xdata(), route.cost.corners)
             np.testing.assert_allclose(line.get_ydata(), [0, 1, 1, 0])
             assert f"D={route.possibility:.3f}" in line.get_label()
+            assert ("(the Dijkstra route)" in line.get_label()) == (route.nodes == p.dijkstra.nodes)
             label = _one(figure, f"possibility:{p.drone.id}:{route.rank}")
             assert label.get_text() == f"D={route.possibility:.2f}"
         crisp = _one(figure, f"crisp:{p.drone.id}")
