@@ -154,7 +154,7 @@ def transfer_script(target: Target, info: VehicleInfo, report: DroneReport, *, o
                   rtt=rtt if rtt is not None else RoundTrip())
     for mission_type, items in plans:
         report.phase = f"uploading {mission_type.name.lower()}"
-        up = yield Upload(items, mission_type, **common)
+        up = yield Upload(items, mission_type, reacks_last=info.flavour is not Flavour.ARDUPILOT, **common)
         if up.outcome.result is Result.NO_FINAL_ACK and check:
             report.notes.append(f"{mission_type.name.lower()}: final ack lost, confirmed by read-back")
             report.retries += up.outcome.retries

@@ -287,13 +287,22 @@ class WaitHeartbeat:
 
 
 class Linger:
-    """After a failed transfer: swallow its late replies for a moment before the job goes on.
+    """After a transfer that failed or re-sent anything: swallow its late replies for a moment.
 
-    A vehicle answers every message it got, so a NACK or request sent before the
-    failure may still be in flight and would be taken as the reply to the next
-    transfer (a "stale ack", as QGroundControl calls them). Twice the round-trip
-    timeout is enough for them to land (at least 50 ms, at most the reply timeout).
+    A vehicle answers every message it got, so the answer to a duplicate (an
+    ``INVALID_SEQUENCE`` or ``ERROR`` NACK, a repeated request) may still be in
+    flight when the transfer ends, and would be taken as the reply to the next one
+    (a "stale ack", as QGroundControl calls them). Twice the round-trip timeout is
+    enough for them to land (at least 50 ms, at most the reply timeout). A clean
+    transfer sent no duplicates, so nothing can follow it and the job goes straight on.
     """
+
+    @staticmethod
+    def needed(finished: Machine) -> bool:
+        """Whether a job must linger after this machine."""
+        if isinstance(finished, (Linger, WaitHeartbeat)):
+            return False
+        return not finished.outcome.result.ok or finished.outcome.retries > 0
 
     def __init__(self, failed: Machine) -> None:
         self.failed = failed
@@ -382,7 +391,7 @@ class Job:
                 self.system = finished.info.address.system
             elif isinstance(finished, Linger):
                 finished = finished.failed
-            elif finished is not None and not finished.outcome.result.ok:
+            elif finished is not None and Linger.needed(finished):
                 self.machine = Linger(finished)
                 self.machine.start(now)
                 return

@@ -34,9 +34,12 @@ QGroundControl's ``PlanManager`` and MAVSDK's ``MavlinkMissionTransferClient``:
   rule (never from a re-sent message). During upload a resend pushes the item
   the vehicle asked for last and the one after it, in order, so every autopilot
   either accepts or drops them; after the last item it re-sends that one, which
-  makes PX4 and MAVSDK re-send a lost final ack. ArduPilot does not: when the
-  vehicle asked for the last item and then stays silent for a reply timeout, the
-  upload ends ``NO_FINAL_ACK`` and the read-back decides (``gateway.fleet`` does).
+  makes PX4 and MAVSDK re-send a lost final ack; nothing else is pushed once the
+  last item went out, as a finished vehicle answers stray items with
+  ``MAV_MISSION_ERROR``. ArduPilot re-acks nothing: it gets the last item again
+  once per reply timeout, and answers it ``MAV_MISSION_ERROR`` when its upload is
+  over; that, or silence through every retry after it asked for the last item,
+  ends the upload ``NO_FINAL_ACK``, and the read-back decides (``gateway.fleet`` does).
 * Every message's ``mission_type`` is checked; others are stale (a late duplicate
   of an earlier transfer) and dropped, as QGroundControl does. Messages from other
   systems or addressed to someone else are dropped too.
@@ -279,11 +282,13 @@ class Transfer:
         if now >= self._deadline:
             return self._retry(now)
         if self._resend_at is not None and now >= self._resend_at:
-            self.retries += 1
             self._backoff += 1
-            self._probe = None
             self._resend_at = self._fast_resend_time(now)
-            return self._resend(now)
+            out = self._resend(now, fast=True)
+            if out:
+                self.retries += 1
+                self._probe = None
+            return out
         return []
 
     # --- helpers for subclasses ----------------------------------------------------------
@@ -334,7 +339,7 @@ class Transfer:
         self.retries += 1
         self._probe = None
         self._arm(now, self._spec, new_step=False)
-        return self._resend(now)
+        return self._resend(now, fast=False)
 
     def _timeout_message(self) -> str:
         return (f"{self.drone}: {self.kind} {self.OPERATION} timed out {self.step.value} "
@@ -360,19 +365,26 @@ class Transfer:
     def _first(self, now: float) -> list[Message]:  # pragma: no cover - abstract
         raise NotImplementedError
 
-    def _resend(self, now: float) -> list[Message]:  # pragma: no cover - abstract
+    def _resend(self, now: float, fast: bool) -> list[Message]:  # pragma: no cover - abstract
         raise NotImplementedError
 
 
 class Upload(Transfer):
-    """Send ``items`` (one mission type, seq 0..n-1) to the vehicle."""
+    """Send ``items`` (one mission type, seq 0..n-1) to the vehicle.
+
+    ``reacks_last``: the vehicle answers a repeated last item with its final ack
+    again (PX4, MAVSDK); ArduPilot does not (it answers ``MAV_MISSION_ERROR``), so
+    for it the last item is never pushed again.
+    """
 
     OPERATION = "upload"
 
-    def __init__(self, items: Sequence[MissionItem], mission_type: int, **kwargs) -> None:
+    def __init__(self, items: Sequence[MissionItem], mission_type: int, *, reacks_last: bool = True,
+                 **kwargs) -> None:
         super().__init__(mission_type, **kwargs)
         if self.mission_type is MissionType.ALL:
             raise GatewayInputError("upload: mission type ALL (255) is only for clearing")
+        self.reacks_last = reacks_last
         self.items = tuple(items)
         for i, item in enumerate(self.items):
             if not isinstance(item, MissionItem):
@@ -382,22 +394,30 @@ class Upload(Transfer):
             if item.mission_type != self.mission_type:
                 raise GatewayInputError(f"upload items[{i}]: mission_type is {item.mission_type}, "
                                         f"the upload is of type {int(self.mission_type)}")
-        self.sent: set[int] = set()
+        self._sends: dict[int, int] = {}
         self._requests_of: dict[int, int] = {}
         self._last_requested = -1
-        self._resent_last = False
+
+    @property
+    def sent(self) -> set[int]:
+        """The items sent at least once."""
+        return set(self._sends)
 
     @property
     def progress(self) -> tuple[int, int]:
         """(items sent at least once, item count)."""
-        return len(self.sent), len(self.items)
+        return len(self._sends), len(self.items)
+
+    @property
+    def _resent_last(self) -> bool:
+        return self._sends.get(len(self.items) - 1, 0) > 1
 
     def _count(self) -> MissionCount:
         return MissionCount(self.vehicle.system, self.vehicle.component, len(self.items),
                             int(self.mission_type), 0)
 
     def _item(self, seq: int) -> MissionItemInt:
-        self.sent.add(seq)
+        self._sends[seq] = self._sends.get(seq, 0) + 1
         return MissionItemInt(self.vehicle.system, self.vehicle.component, self.items[seq])
 
     def _first(self, now: float) -> list[Message]:
@@ -416,19 +436,23 @@ class Upload(Transfer):
                             f"MISSION_ACK never came ({why}); only a read-back can confirm it")
 
     def _retry(self, now: float) -> list[Message]:
-        if self.step is Step.SEND_ITEMS and self._last_item_requested:
-            # The vehicle asked for the last item and then fell silent for a whole reply timeout,
-            # through our resends of it: its final ack was lost (ArduPilot never sends it again).
-            return self._no_final_ack(f"{self._spec:g} s")
+        if self.step is Step.SEND_ITEMS and self._last_item_requested and self._tries >= self.timing.retries:
+            # The vehicle asked for the last item, then stayed silent through all our resends
+            # of it: its final ack was lost, or it went away. Only a read-back can tell.
+            return self._no_final_ack(f"{_plural(self._tries, 'retry', 'retries')}, {self._spec:g} s each")
         return super()._retry(now)
 
-    def _resend(self, now: float) -> list[Message]:
+    def _resend(self, now: float, fast: bool) -> list[Message]:
         if self.step is Step.SEND_COUNT:
             return [self._count()]
+        last = len(self.items) - 1
+        if last in self._sends:
+            # The vehicle may be done: any other item would now be answered MAV_MISSION_ERROR.
+            # The last one is repeated quickly to a vehicle that re-acks it, else once per reply
+            # timeout (ArduPilot answers ERROR when it has it all, or takes it when it lacked it).
+            return [self._item(last)] if self.reacks_last or not fast else []
         # The item asked for last (our answer may be lost) and the next (its request may be lost).
-        seqs = (self._last_requested, self._last_requested + 1)
-        self._resent_last = self._resent_last or len(self.items) - 1 in seqs
-        return [self._item(s) for s in seqs if 0 <= s < len(self.items)]
+        return [self._item(s) for s in (self._last_requested, self._last_requested + 1) if 0 <= s <= last]
 
     def _on_request(self, source: Address, msg: MissionRequest | MissionRequestInt, now: float) -> list:
         seq = msg.seq
@@ -438,18 +462,17 @@ class Upload(Transfer):
         times = self._requests_of.get(seq, 0)
         if times:
             self.retries += 1
-            self._resent_last = self._resent_last or seq == len(self.items) - 1
             if times > self.timing.retries:
                 return self._finish(Result.TIMEOUT,
                                     f"{self.drone}: {self.kind} upload gave up: item {seq} was requested "
                                     f"{times + 1} times ({self.timing.retries} retries)",
                                     send=[self._ack(MissionResult.OPERATION_CANCELLED)])
-        if seq not in self.sent:
+        first_time = seq not in self._sends
+        if first_time:
             self._replied(now)
         self._requests_of[seq] = times + 1
         self.step = Step.SEND_ITEMS
         self._last_requested = seq
-        first_time = seq not in self.sent
         self._arm(now, self.timing.reply)
         self._probe_from(now, first_time)
         return [self._item(seq)]
@@ -463,7 +486,7 @@ class Upload(Transfer):
             return self._no_final_ack("the repeated last item was answered MAV_MISSION_ERROR, no upload running")
         if msg.type != MissionResult.ACCEPTED:
             return self._finish(Result.from_ack(msg.type), self._nack_message(msg, self._nack_detail(msg)))
-        missing = len(self.items) - len(self.sent)
+        missing = len(self.items) - len(self._sends)
         if missing:
             return self._protocol_error(
                 f"{self.drone} accepted the {self.kind} before {_plural(missing, 'item')} "
@@ -529,7 +552,7 @@ class Download(Transfer):
         self._probe_from(now, True)
         return [self._request_list()]
 
-    def _resend(self, now: float) -> list[Message]:
+    def _resend(self, now: float, fast: bool) -> list[Message]:
         return [self._request_list() if self.step is Step.REQUEST_LIST else self._request_next()]
 
     def _ask_next(self, now: float) -> list[Message]:
@@ -585,13 +608,15 @@ class Clear(Transfer):
         self._probe_from(now, True)
         return [self._clear()]
 
-    def _resend(self, now: float) -> list[Message]:
+    def _resend(self, now: float, fast: bool) -> list[Message]:
         return [self._clear()]
 
     def _type_matches(self, mission_type: int) -> bool:
         return self.mission_type is MissionType.ALL or mission_type == self.mission_type
 
     def _on_ack(self, source: Address, msg: MissionAck, now: float) -> list:
+        if msg.type == MissionResult.INVALID_SEQUENCE:
+            return []  # a late reply to an upload's duplicate item
         self._replied(now)
         if msg.type == MissionResult.ACCEPTED:
             return self._finish(Result.SUCCESS)

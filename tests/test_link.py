@@ -45,7 +45,8 @@ def _upload_and_verify(link: Link, plan, flavour: Flavour, system: int = 1):
     outcomes = {}
     for mission_type in (MissionType.MISSION, MissionType.FENCE, MissionType.RALLY):
         items = plan.of_type(mission_type)
-        up = transfer(link, Upload(items, mission_type, vehicle=info.address, rtt=rtt))
+        up = transfer(link, Upload(items, mission_type, vehicle=info.address, rtt=rtt,
+                                   reacks_last=flavour is not Flavour.ARDUPILOT))
         assert up.result is Result.SUCCESS, up.message
         down = transfer(link, Download(mission_type, vehicle=info.address, rtt=rtt))
         assert down.result is Result.SUCCESS, down.message
@@ -160,7 +161,8 @@ def test_ardupilot_invalid_sequence_nacks_are_tolerated(sitl_peer):
     # Every item pushed again before ArduPilot asks for it is answered INVALID_SEQUENCE.
     peer = sitl_peer("ardupilot", faults=FaultScript(drops=(DropRule("MISSION_REQUEST", Direction.OUTBOUND, 3, 2),)))
     with Link(peer.url) as link:
-        outcome = transfer(link, Upload(mission(Flavour.ARDUPILOT, 10).items, 0, vehicle=Address(1, 1)))
+        outcome = transfer(link, Upload(mission(Flavour.ARDUPILOT, 10).items, 0, vehicle=Address(1, 1),
+                                        reacks_last=False))
     assert outcome.result is Result.SUCCESS and outcome.retries >= 1
 
 
@@ -176,7 +178,7 @@ def test_dropped_messages_are_recovered(sitl_peer, rule, flavour):
     peer = sitl_peer(flavour, faults=FaultScript(drops=(rule,)))
     plan = mission(flavour, 12)
     with Link(peer.url) as link:
-        outcome = transfer(link, Upload(plan.items, 0, vehicle=Address(1, 1)))
+        outcome = transfer(link, Upload(plan.items, 0, vehicle=Address(1, 1), reacks_last=flavour == "px4"))
     assert outcome.result is Result.SUCCESS and outcome.retries >= 1
     skip = 1 if flavour == "ardupilot" else 0
     assert verify(plan.items[skip:], peer.stored()[skip:], ignore_autocontinue=True) is None
@@ -185,17 +187,20 @@ def test_dropped_messages_are_recovered(sitl_peer, rule, flavour):
 def test_lost_final_ack_on_ardupilot_is_reported_as_such(sitl_peer):
     peer = sitl_peer("ardupilot", faults=FaultScript(drops=(DropRule("MISSION_ACK", Direction.OUTBOUND, 1),)))
     with Link(peer.url) as link:
-        outcome = transfer(link, Upload(mission(Flavour.ARDUPILOT, 4).items, 0, vehicle=Address(1, 1), timing=QUICK))
+        outcome = transfer(link, Upload(mission(Flavour.ARDUPILOT, 4).items, 0, vehicle=Address(1, 1), timing=QUICK,
+                                        reacks_last=False))
     assert outcome.result is Result.NO_FINAL_ACK and outcome.step is Step.SEND_ITEMS
     assert outcome.message == ("system 1 requested all 5 mission items but its final MISSION_ACK never came "
-                               "(0.2 s); only a read-back can confirm it")
+                               "(the repeated last item was answered MAV_MISSION_ERROR, no upload running); "
+                               "only a read-back can confirm it")
     assert len(peer.stored()) == 5
 
 
 def test_vehicle_silent_before_the_last_request_times_out_with_step_and_retries(sitl_peer):
     peer = sitl_peer("ardupilot", faults=FaultScript(crash_after_item=2))
     with Link(peer.url) as link:
-        outcome = transfer(link, Upload(mission(Flavour.ARDUPILOT, 6).items, 0, vehicle=Address(1, 1), timing=QUICK))
+        outcome = transfer(link, Upload(mission(Flavour.ARDUPILOT, 6).items, 0, vehicle=Address(1, 1), timing=QUICK,
+                                        reacks_last=False))
     assert outcome.result is Result.TIMEOUT and outcome.step is Step.SEND_ITEMS
     assert "waiting for the next MISSION_REQUEST or the final MISSION_ACK (2 retries, 0.2 s each)" in outcome.message
 
@@ -204,7 +209,8 @@ def test_vehicle_silent_before_the_last_request_times_out_with_step_and_retries(
 def test_crash_mid_upload_times_out(sitl_peer, flavour):
     peer = sitl_peer(flavour, faults=FaultScript(crash_after_item=4))
     with Link(peer.url) as link:
-        outcome = transfer(link, Upload(mission(flavour, 10).items, 0, vehicle=Address(1, 1), timing=QUICK))
+        outcome = transfer(link, Upload(mission(flavour, 10).items, 0, vehicle=Address(1, 1), timing=QUICK,
+                                        reacks_last=flavour == "px4"))
     assert outcome.result is Result.TIMEOUT and outcome.step is Step.SEND_ITEMS
 
 

@@ -13,7 +13,7 @@ import pytest
 
 from gateway.dialect import new_mav
 from gateway.fleet import DroneReport, Target, transfer_script, upload_fleet
-from gateway.link import VehicleInfo
+from gateway.link import Linger, VehicleInfo
 from gateway.messages import Address, decode, encode
 from gateway.protocol import verify
 from missions.items import Flavour, MissionType
@@ -83,11 +83,13 @@ class LossyPair:
         return machine.outcome
 
     def run_script(self, script):
-        """Drive a generator of machines (as gateway.link.Job does) to its return value."""
+        """Drive a generator of machines as gateway.link.Job does (lingering after a failed one)."""
         try:
             machine = next(script)
             while True:
                 self.run(machine)
+                if Linger.needed(machine):
+                    self.run(Linger(machine))
                 machine = script.send(machine)
         except StopIteration as stop:
             return stop.value

@@ -284,13 +284,28 @@ def test_without_fast_resends_the_upload_waits_for_the_vehicle_and_then_gives_up
 def test_silence_after_the_last_request_ends_with_no_final_ack():
     clock, plan = FakeClock(), items(2)
     up, _ = started(Upload(plan, 0, vehicle=DRONE, drone="drone 2"), clock)
+    up = Upload(plan, 0, vehicle=DRONE, drone="drone 2", timing=Timing(adaptive=False, retries=2))
+    up.start(clock.now)
     up.receive(DRONE, req(0), clock.now)
     up.receive(DRONE, req(1), clock.now)
-    clock.now += 1.5 + 1e-6
-    assert up.on_timeout(clock.now) == []        # no cancel: the vehicle may well have it all
+    for _ in range(2):
+        assert up.on_timeout(clock.past(up)) == [M.MissionItemInt(7, 1, plan[1])]
+    assert up.on_timeout(clock.past(up)) == []     # no cancel: the vehicle may well have it all
     assert up.outcome.result is Result.NO_FINAL_ACK
     assert up.outcome.message == ("drone 2 requested all 2 mission items but its final MISSION_ACK never "
-                                  "came (1.5 s); only a read-back can confirm it")
+                                  "came (2 retries, 1.5 s each); only a read-back can confirm it")
+
+
+def test_ardupilot_gets_the_last_item_again_only_on_the_spec_timer():
+    clock, plan = FakeClock(), items(2)
+    up, _ = started(Upload(plan, 0, vehicle=DRONE, reacks_last=False), clock)
+    clock.now += 0.01
+    up.receive(DRONE, req(0), clock.now)
+    up.receive(DRONE, req(1), clock.now)
+    fast = up.next_deadline()
+    assert fast < clock.now + 1.5 and up.on_timeout(fast) == [] and up.retries == 0
+    clock.now = up._deadline
+    assert up.on_timeout(clock.now) == [M.MissionItemInt(7, 1, plan[1])] and up.retries == 1
 
 
 def test_generic_error_after_a_repeated_last_item_is_no_final_ack():
