@@ -35,6 +35,7 @@ from gateway.errors import GatewayInputError
 from gateway.fleet import DroneReport, FleetProgress, Target, upload_fleet
 from missions._files import write_atomically
 from missions.commands import FORMATS
+from missions.errors import MissionError
 from missions.items import Flavour, Mission
 from planner import plot
 from planner.commands import plans_to_json
@@ -123,8 +124,7 @@ def run(args: argparse.Namespace) -> int:
         plans = plan(scenario)
     flavours = {p.drone.id: FLAVOURS[i % len(FLAVOURS)] for i, p in enumerate(plans)}
     with console.status("building missions"):
-        missions = plot.route_missions(scenario, plans, ROUTE, {k: v.value for k, v in flavours.items()})
-    jobs = [DroneJob(p, flavours[p.drone.id], missions.get(p.drone.id, {}).get(ROUTE), p.error) for p in plans]
+        missions, jobs = _build_missions(scenario, plans, flavours)
 
     out = args.out
     written = _write_files(out, scenario, plans, jobs, missions, console)
@@ -139,6 +139,25 @@ def run(args: argparse.Namespace) -> int:
     print(f"{verified} of {len(rows)} missions verified in {time.monotonic() - started:.1f} s; "
           f"{written + 1} files in {out}")
     return EXIT_OK if verified == len(rows) else EXIT_SOME_DRONE_FAILED
+
+
+def _build_missions(scenario: Scenario, plans: Sequence[DronePlan],
+                    flavours: dict[str, Flavour]) -> tuple[dict, list[DroneJob]]:
+    """Each drone's missions (chosen route and alternatives, for the profiles) and its job.
+
+    A route that cannot become a mission is that drone's error; the others go on.
+    """
+    missions, jobs = {}, []
+    for p in plans:
+        flavour = flavours[p.drone.id]
+        try:
+            missions.update(plot.route_missions(scenario, [p], ROUTE, {p.drone.id: flavour.value}))
+        except MissionError as exc:
+            jobs.append(DroneJob(p, flavour, None, str(exc)))
+            continue
+        mission = missions.get(p.drone.id, {}).get(ROUTE)
+        jobs.append(DroneJob(p, flavour, mission, p.error))
+    return missions, jobs
 
 
 def _select_drones(scenario: Scenario, count: int | None, name: str) -> Scenario:

@@ -195,3 +195,24 @@ def test_demo_help_explains_itself_with_an_example(capsys):
     for word in ("--scenario", "--loss", "--drones", "--out", "Example: zsp demo"):
         assert word in text
 
+
+
+def test_demo_a_route_that_cannot_become_a_mission_fails_only_that_drone(fleets, tmp_path, capsys, monkeypatch):
+    from missions.errors import RouteError
+    from planner import plot
+
+    real = plot.route_to_mission
+
+    def refuse_drone_2(network, route, *, drone, **options):
+        if drone.id == "drone-002":
+            raise RouteError("route: arc ('low', 1) -> ('low', 2) is closed")
+        return real(network, route, drone=drone, **options)
+
+    monkeypatch.setattr(plot, "route_to_mission", refuse_drone_2)
+    assert main(["demo", "--drones", "3", "--out", str(tmp_path)]) == 1
+    drones = {d["drone"]: d for d in json.loads((tmp_path / "upload.json").read_text())["drones"]}
+    assert drones["drone-002"]["verified"] is False and "is closed" in drones["drone-002"]["error"]
+    assert drones["drone-001"]["verified"] and drones["drone-003"]["verified"]
+    (fleet,) = fleets
+    assert fleet.system_ids == (1, 3)
+    assert not (tmp_path / "missions" / "drone-002.plan").exists()
