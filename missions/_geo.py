@@ -18,18 +18,20 @@ class LocalProjection:
     """WGS84 ``(lat, lon)`` ⇄ local east/north metres around ``(lat0, lon0)``."""
 
     def __init__(self, lat0: float, lon0: float) -> None:
-        crs = f"+proj=aeqd +lat_0={lat0!r} +lon_0={lon0!r} +datum=WGS84 +units=m +no_defs"
-        self._forward = Transformer.from_crs("EPSG:4326", crs, always_xy=True)
-        self._inverse = Transformer.from_crs(crs, "EPSG:4326", always_xy=True)
+        # A bare PROJ pipeline: built in microseconds, where a CRS-to-CRS transformer takes milliseconds.
+        self._transformer = Transformer.from_pipeline(
+            "+proj=pipeline +step +proj=unitconvert +xy_in=deg +xy_out=rad "
+            f"+step +proj=aeqd +lat_0={lat0!r} +lon_0={lon0!r} +ellps=WGS84"
+        )
 
     def to_xy(self, points: Iterable[Sequence[float]]) -> np.ndarray:
         """``(lat, lon)`` pairs to an ``(n, 2)`` array of east/north metres."""
         lat, lon = np.asarray(list(points), dtype=float).reshape(-1, 2).T
-        x, y = self._forward.transform(lon, lat)
+        x, y = self._transformer.transform(lon, lat)
         return np.column_stack([np.atleast_1d(x), np.atleast_1d(y)])
 
     def to_latlon(self, xy: Iterable[Sequence[float]]) -> np.ndarray:
         """East/north metres to an ``(n, 2)`` array of ``(lat, lon)``."""
         x, y = np.asarray(list(xy), dtype=float).reshape(-1, 2).T
-        lon, lat = self._inverse.transform(x, y)
+        lon, lat = self._transformer.transform(x, y, direction="INVERSE")
         return np.column_stack([np.atleast_1d(lat), np.atleast_1d(lon)])

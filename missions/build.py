@@ -84,13 +84,15 @@ def route_to_mission(network: Any, route: Any, *, flavour: Flavour | str, settin
         if not _non_negative(speed, "cruise speed") > 0:
             raise RouteError(f"mission settings: cruise speed must be above 0 m/s, got {speed!r}")
         real.append(_change_speed(float(speed)))
+    projection = LocalProjection(*origin)
     points = flight_points(legs, origin, first_altitude,
-                           _non_negative(settings.geometry_tolerance_m, "geometry tolerance"))
+                           _non_negative(settings.geometry_tolerance_m, "geometry tolerance"), projection)
     real += [_waypoint(lat, lon, alt, radius) for lat, lon, alt in points]
     real.append(_land(*_position(network, route.nodes[-1])) if end == "land" else _rtl())
 
     track = [origin] + [position for leg in legs for position in leg.geometry]
-    fence = corridor_fence(track, settings.corridor_half_width_m, max_vertices=fence_max_vertices)
+    fence = corridor_fence(track, settings.corridor_half_width_m, max_vertices=fence_max_vertices,
+                           projection=projection)
     altitudes = [first_altitude] + [leg.head_altitude for leg in legs]
     fence_altitude = None
     if fence_altitude_margin_m is not None:
@@ -134,15 +136,15 @@ def route_legs(network: Any, route: Any) -> list[Leg]:
     return legs
 
 
-def flight_points(legs: Sequence[Leg], origin: tuple[float, float], altitude: float,
-                  tolerance_m: float) -> list[tuple[float, float, float]]:
+def flight_points(legs: Sequence[Leg], origin: tuple[float, float], altitude: float, tolerance_m: float,
+                  projection: LocalProjection | None = None) -> list[tuple[float, float, float]]:
     """The waypoints ``(lat, lon, alt)``: nodes, kept shape points and vertical layer changes.
 
     An arc's interior shape points are kept where Douglas–Peucker needs them to stay within ``tolerance_m`` of the geometry. A layer
     change first reaches the head's position at the old altitude (a connector is already there),
     then climbs or descends on the spot.
     """
-    projection = LocalProjection(*origin)
+    projection = projection or LocalProjection(*origin)
     points = [(*origin, altitude)]
     for leg in legs:
         head = leg.geometry[-1]

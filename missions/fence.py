@@ -78,15 +78,20 @@ class CorridorFence:
 
 
 def corridor_fence(track: Sequence[tuple[float, float]], half_width_m: float, *,
-                   max_vertices: int = FENCE_MAX_VERTICES) -> CorridorFence:
-    """The inclusion fence around ``track`` (``(lat, lon)`` points) at ``half_width_m`` metres."""
+                   max_vertices: int = FENCE_MAX_VERTICES,
+                   projection: LocalProjection | None = None) -> CorridorFence:
+    """The inclusion fence around ``track`` (``(lat, lon)`` points) at ``half_width_m`` metres.
+
+    ``projection`` is the local metric projection to work in (default: one centred on the
+    track's first point).
+    """
     if not (isinstance(half_width_m, (int, float)) and math.isfinite(half_width_m) and half_width_m > 0):
         raise RouteError(f"corridor half-width: must be a positive number of metres, got {half_width_m!r}")
     if max_vertices < 4:
         raise RouteError(f"fence max_vertices: must be at least 4 (a rectangle), got {max_vertices!r}")
     if not track:
         raise RouteError("corridor: the route has no positions")
-    projection = LocalProjection(*track[0])
+    projection = projection or LocalProjection(*track[0])
     xy = projection.to_xy(track)
     # Node the track first: GEOS buffers a line that retraces itself wrongly (a notch in the
     # outline), the noded pieces correctly.
