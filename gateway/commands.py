@@ -20,8 +20,8 @@ from pathlib import Path
 from rich.console import Console
 
 from gateway.errors import GatewayError, GatewayInputError, TransferFailed
-from gateway.fleet import PLAN_ORDER, FleetProgress, Target, report_table, upload_fleet
-from gateway.link import DISCOVERY_TIMEOUT_S, Link, VehicleInfo
+from gateway.fleet import PLAN_ORDER, FleetProgress, Target, check_targets, report_table, upload_fleet
+from gateway.link import DISCOVERY_TIMEOUT_S, Link, VehicleInfo, parse_url
 from gateway.protocol import DEFAULT_ITEM_TIMEOUT_S, DEFAULT_REPLY_TIMEOUT_S, DEFAULT_RETRIES
 from gateway.protocol import Clear, Download, Timing
 from gateway.signing import Signing
@@ -165,13 +165,15 @@ def run_upload(args: argparse.Namespace) -> int:
         except RoutingError as exc:
             unplanned.append((drone, str(exc)))
             continue
-        targets.append(Target(drone.id, links.get(drone.id) or drone.link, drone.system_id,
-                              _builder(scenario, route, drone, args.end)))
-    backend = _backend(args.backend)
+        url = links.get(drone.id) or drone.link
+        parse_url(url)
+        targets.append(Target(drone.id, url, drone.system_id, _builder(scenario, route, drone, args.end)))
+    check_targets(targets)
+    backend = _backend(args.backend, timing, signing)
     with FleetProgress(targets) as progress:
         reports = backend(targets, timing=timing, signing=signing, check=args.verify,
                           discovery_timeout=args.discovery_timeout, on_change=progress.update)
-    Console(soft_wrap=True).print(report_table(reports))
+    _stdout().print(report_table(reports))
     for drone, reason in unplanned:
         print(f"zsp upload: drone {drone.id!r} not uploaded: {reason}", file=sys.stderr)
     failed = len(unplanned) + sum(not r.ok for r in reports)
@@ -188,11 +190,18 @@ def _builder(scenario, route, drone, end):
     return build
 
 
-def _backend(name: str):
+def _stdout() -> Console:
+    """The console for the closing table: as wide as the terminal, or wide enough in a pipe."""
+    return Console() if sys.stdout.isatty() else Console(width=200)
+
+
+def _backend(name: str, timing: Timing, signing: Signing | None):
     if name == "mavsdk":
         from mavsdk import LogLevel, log_subscribe
 
-        from gateway.mavsdk_backend import upload_fleet as mavsdk_upload_fleet
+        from gateway.mavsdk_backend import check_options, upload_fleet as mavsdk_upload_fleet
+
+        check_options(timing, signing)
 
         def to_stderr(level, message, file, line) -> bool:  # keep stdout for the table
             if level >= LogLevel.WARN:

@@ -40,6 +40,15 @@ def mavsdk_url(url: str) -> str:
     return f"{scheme}://{endpoint.device}"
 
 
+def check_options(timing: Timing, signing: Signing | None) -> None:
+    """Refuse what MAVSDK cannot do, rather than ignore it."""
+    if signing is not None:
+        raise GatewayInputError("the mavsdk backend cannot sign MAVLink 2 messages; use the native backend")
+    if timing != Timing():
+        raise GatewayInputError("the mavsdk backend uses MAVSDK's own timeouts and retries; "
+                                "drop the timeout/retry options or use the native backend")
+
+
 def _result_map() -> dict[Any, Result]:
     from mavsdk.plugins.mission_raw.mission_raw import MissionRawResult as R
 
@@ -149,11 +158,7 @@ def upload_fleet(targets: Sequence[Target], *, timing: Timing = Timing(), signin
                  on_change: Callable[[DroneReport], None] | None = None,
                  clock: Callable[[], float] = time.monotonic) -> list[DroneReport]:
     """As :func:`gateway.fleet.upload_fleet`, through MAVSDK (``clock`` is unused: MAVSDK keeps its own)."""
-    if signing is not None:
-        raise GatewayInputError("the mavsdk backend cannot sign MAVLink 2 messages; use the native backend")
-    if timing != Timing():
-        raise GatewayInputError("the mavsdk backend uses MAVSDK's own timeouts and retries; "
-                                "drop the timeout/retry options or use the native backend")
+    check_options(timing, signing)
     check_targets(targets)
     from mavsdk import ComponentType, Configuration, ConnectionResult, Mavsdk
 

@@ -1,0 +1,160 @@
+"""``zsp upload``, ``zsp download``, ``zsp clear`` end to end against sitl peers on loopback."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+import planner
+from gateway.cli import main
+from gateway.messages import MissionResult
+from gateway.protocol import verify
+from missions.items import Flavour, MissionType
+from missions.plan import read_plan
+from missions.wpl import read_wpl
+from gateway.fleet import Target, upload_fleet
+from sitl_stubs.faults import FaultScript
+from _gateway_fixtures import mission
+
+KEY = bytes(range(100, 132))
+BEAT = 0.05
+SCENARIOS = Path(planner.__file__).parent / "data" / "scenarios"
+
+
+@pytest.fixture
+def scenario_file(tmp_path):
+    """simulation-1 as a file of our own, its network file made absolute, so links can be added."""
+    def make(links: dict[str, str] | None = None) -> Path:
+        document = json.loads((SCENARIOS / "simulation-1.json").read_text())
+        document["network"]["file"] = str((SCENARIOS / document["network"]["file"]).resolve())
+        for drone in document["drones"]:
+            if links and drone["id"] in links:
+                drone["link"] = links[drone["id"]]
+        path = tmp_path / "scenario.json"
+        path.write_text(json.dumps(document))
+        return path
+    return make
+
+
+def _one_line_error(capsys, code: int) -> str:
+    captured = capsys.readouterr()
+    assert code == 2
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in captured.err
+    return lines[0]
+
+
+def test_upload_a_mixed_fleet_from_links_given_and_in_the_scenario(sitl_peer, scenario_file, capsys):
+    px4 = sitl_peer("px4", system_id=[1, 2], heartbeat_period_s=BEAT)
+    ardupilot = sitl_peer("ardupilot", system_id=3, heartbeat_period_s=BEAT)
+    path = scenario_file({"drone-003": ardupilot.url})
+    code = main(["upload", str(path), "--route", "pareto:1", "--drone", "drone-001", "--drone", "drone-002",
+                 "--drone", "drone-003", "--link", f"drone-001={px4.url}", "--link", f"drone-002={px4.url}"])
+    out = capsys.readouterr().out
+    assert code == 0, out
+    for drone in ("drone-001", "drone-002", "drone-003"):
+        assert drone in out
+    assert out.count("yes") == 3
+    stored = px4.stored(system_id=1)
+    assert stored and stored[0].command == 22                       # PX4: the takeoff is item 0
+    assert ardupilot.stored()[1].command == 22                      # ArduPilot: home first
+    assert len(px4.stored(MissionType.FENCE, system_id=2)) >= 3     # the corridor fence went too
+
+
+def test_upload_exit_code_says_a_drone_failed(sitl_peer, scenario_file, capsys):
+    good = sitl_peer("px4", heartbeat_period_s=BEAT)
+    bad = sitl_peer("px4", system_id=2, heartbeat_period_s=BEAT,
+                    faults=FaultScript(nack_item=(1, int(MissionResult.UNSUPPORTED_FRAME))))
+    code = main(["upload", str(scenario_file()), "--drone", "drone-001", "--drone", "drone-002",
+                 "--link", f"drone-001={good.url}", "--link", f"drone-002={bad.url}", "--no-verify"])
+    out = capsys.readouterr().out
+    assert code == 1
+    assert "MAV_MISSION_UNSUPPORTED_FRAME" in out and good.stored(system_id=1)
+
+
+def test_upload_with_a_signing_key_file(sitl_peer, scenario_file, tmp_path, capsys):
+    peer = sitl_peer("ardupilot", signing_key=KEY, heartbeat_period_s=BEAT)
+    key_file = tmp_path / "key.bin"
+    key_file.write_bytes(KEY)
+    code = main(["upload", str(scenario_file({"drone-001": peer.url})), "--drone", "drone-001",
+                 "--signing-key", str(key_file)])
+    assert code == 0, capsys.readouterr().out
+    assert peer.stored() and peer.stats.refused == 0
+
+
+@pytest.mark.parametrize(("argv", "needle"), [
+    (["--link", "drone-999=udpout:127.0.0.1:5"], "drone 'drone-999' is not in scenario"),
+    (["--drone", "drone-001"], "no link for drone drone-001: give --link DRONE=URL"),
+    (["--link", "drone-001=udpout:127.0.0.1:0", "--drone", "drone-001"], "port 0 is not in 1..65535"),
+    (["--link", "drone-001=udpout:127.0.0.1:5", "--drone", "drone-001", "--signing-key", "abc"],
+     "signing key 'abc': neither 64 hex digits nor a readable key file"),
+    (["--link", "drone-001=udpout:127.0.0.1:5", "--drone", "drone-001", "--allow-unsigned"],
+     "--allow-unsigned needs --signing-key"),
+    (["--link", "drone-001=udpout:127.0.0.1:5", "--drone", "drone-001", "--backend", "mavsdk",
+      "--signing-key", "00" * 32], "the mavsdk backend cannot sign"),
+])
+def test_upload_bad_input_is_one_line_and_exit_2(scenario_file, capsys, argv, needle):
+    code = main(["upload", str(scenario_file()), *argv])
+    assert needle in _one_line_error(capsys, code)
+
+
+@pytest.mark.parametrize(("argv", "needle"), [
+    (["--link", "drone-001"], "expected DRONE=URL"),
+    (["--retries", "-1"], "expected a retries in 0..100"),
+    (["--reply-timeout", "0"], "expected a positive number of seconds"),
+    (["--backend", "grpc"], "invalid choice: 'grpc'"),
+])
+def test_upload_bad_options_are_refused_by_the_parser(scenario_file, capsys, argv, needle):
+    with pytest.raises(SystemExit) as exit_:
+        main(["upload", str(scenario_file()), *argv])
+    assert needle in _one_line_error(capsys, exit_.value.code)
+
+
+def test_download_to_plan_and_waypoints(sitl_peer, tmp_path, capsys):
+    peer = sitl_peer("ardupilot", system_id=4, heartbeat_period_s=BEAT)
+    plan = mission(Flavour.ARDUPILOT, 12, fence=5, rally=2)
+    (report,) = upload_fleet([Target("d", peer.url, 4, plan)])
+    assert report.ok
+    assert main(["download", peer.url, "--out", str(tmp_path / "d.plan"), "--system", "4"]) == 0
+    assert main(["download", peer.url, "--out", str(tmp_path / "d.waypoints")]) == 0
+    out = capsys.readouterr().out
+    assert "system 4 (ardupilot): 13 mission, 5 fence, 2 rally" in out
+    from_plan = read_plan(tmp_path / "d.plan")
+    from_wpl = read_wpl(tmp_path / "d.waypoints")
+    for back in (from_plan, from_wpl):
+        assert back.flavour is Flavour.ARDUPILOT
+        assert verify(plan.real_items, back.real_items, ignore_autocontinue=True) is None
+    # A .plan keeps fence polygons as lat/lon vertices and rally points as positions.
+    assert [(i.command, i.param1, i.x, i.y) for i in from_plan.fence] == [(i.command, i.param1, i.x, i.y)
+                                                                         for i in plan.fence]
+    assert [(i.x, i.y) for i in from_plan.rally] == [(i.x, i.y) for i in plan.rally]
+
+
+def test_download_bad_suffix_and_no_vehicle(sitl_peer, tmp_path, capsys):
+    code = main(["download", "udpout:127.0.0.1:9", "--out", str(tmp_path / "x.json")])
+    assert "must end in .plan or .waypoints" in _one_line_error(capsys, code)
+    peer = sitl_peer("px4", heartbeat_period_s=BEAT)
+    code = main(["download", peer.url, "--out", str(tmp_path / "x.plan"), "--system", "9",
+                 "--discovery-timeout", "0.3"])
+    captured = capsys.readouterr()
+    assert code == 1 and "no HEARTBEAT from system 9" in captured.err and not (tmp_path / "x.plan").exists()
+
+
+def test_clear_each_type(sitl_peer, capsys):
+    peer = sitl_peer("px4", heartbeat_period_s=BEAT)
+    upload_fleet([Target("d", peer.url, 1, mission(Flavour.PX4, 6, fence=4, rally=2))])
+    assert main(["clear", peer.url, "--type", "rally"]) == 0
+    assert peer.stored(MissionType.RALLY) == () and len(peer.stored(MissionType.FENCE)) == 4
+    assert main(["clear", peer.url]) == 0
+    assert peer.stored() == () and len(peer.stored(MissionType.FENCE)) == 4
+    assert main(["clear", peer.url, "--type", "all"]) == 0
+    assert peer.stored(MissionType.FENCE) == ()
+    assert "system 1: all cleared" in capsys.readouterr().out
+
+
+def test_clear_refused_by_a_signed_vehicle_exits_1(sitl_peer, capsys):
+    peer = sitl_peer("px4", signing_key=KEY, heartbeat_period_s=BEAT)
+    code = main(["clear", peer.url, "--reply-timeout", "0.1", "--retries", "1"])
+    assert code == 1 and "clear timed out" in capsys.readouterr().err
