@@ -26,6 +26,8 @@ from missions.wpl import write_wpl
 __all__ = ["register", "run", "route_spec", "FORMATS"]
 
 EXIT_OK, EXIT_SOME_DRONE_FAILED = 0, 1
+WPL_NOT_ARDUPILOT = ("a WPL file's row 0 is home, but MAVSDK's importer for a non-ArduPilot vehicle keeps "
+                     "it as a first waypoint at that AMSL altitude; prefer --format plan for PX4")
 
 #: Format name → (file suffix, writer).
 FORMATS = {
@@ -104,7 +106,10 @@ def run(args: argparse.Namespace) -> int:
         mission = route_to_mission(scenario.network, route, flavour=drone.flavour, settings=scenario.mission,
                                    drone=drone, end=args.end, fence_altitude_margin_m=args.fence_altitude_margin)
         path = write(mission, _file_for(args.out, drone.id, suffix), route)
-        for warning in mission.warnings:
+        warnings = list(mission.warnings)
+        if args.format == "wpl" and not mission.flavour.home_is_item0:
+            warnings.append(WPL_NOT_ARDUPILOT)
+        for warning in warnings:
             print(f"zsp export: warning: drone {drone.id!r}: {warning}", file=sys.stderr)
         table.add_row(drone.id, drone.flavour, str(len(mission.items)), str(len(mission.fence)), str(path))
     Console(soft_wrap=False).print(table)

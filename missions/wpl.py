@@ -13,7 +13,9 @@ trailing ``\\r``).
 
 The reader is liberal where real files vary: CRLF or CR line ends, spaces instead of tabs (as
 Mission Planner writes them), ``#`` comments, blank lines, unknown commands (kept as raw items with
-a warning). The ``current`` column is not kept: as in every other reader the first real item
+a warning). Beware that MAVSDK's importer keeps row 0 as a first waypoint for a non-ArduPilot
+vehicle (QGC strips it, pymavlink is ArduPilot's): ``.plan`` is the file for PX4. The ``current``
+column is not kept: as in every other reader the first real item
 becomes current. The format holds no fence, rally points or hover speed; the cruise speed is read
 back from the first ``DO_CHANGE_SPEED``. Errors name the file, line and column.
 """

@@ -63,6 +63,12 @@ def test_wpl_and_geojson_files(scenario_file, tmp_path):
     assert read_wpl(out / "ap-2.waypoints").flavour is Flavour.ARDUPILOT
 
 
+def test_wpl_for_a_px4_drone_warns_about_mavsdk(scenario_file, tmp_path, capsys):
+    assert main(["export", str(scenario_file), "--format", "wpl", "--out", str(tmp_path / "o")]) == 0
+    warnings = [line for line in capsys.readouterr().err.splitlines() if "warning" in line]
+    assert len(warnings) == 1 and "drone 'px4-1'" in warnings[0] and "prefer --format plan" in warnings[0]
+
+
 def test_fence_altitude_margin_reaches_the_file(scenario_file, tmp_path):
     out = tmp_path / "out"
     assert main(["export", str(scenario_file), "--out", str(out), "--fence-altitude-margin", "20"]) == 0
