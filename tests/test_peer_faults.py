@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import replace
 
 import pytest
 
 from gateway.messages import (Heartbeat, MissionAck, MissionCount, MissionItemInt, MissionRequest,
                               MissionRequestInt, MissionRequestList, MissionResult)
 from missions.items import MissionItem
+from sitl_stubs.behaviours import PX4
 from sitl_stubs.errors import FaultScriptError
 from sitl_stubs.faults import REORDER_HOLD_S, Direction, DropRule, Fate, FaultScript, LinkFaults
 from sitl_stubs.vehicle import plan_id
@@ -130,7 +132,7 @@ def items(n: int) -> list[MissionItem]:
                         z=10.0 + i) for i in range(n)]
 
 
-def reactive_upload(link, plan, *, count_retry_s: float = 1.1, deadline_s: float = 20.0) -> MissionAck:
+def reactive_upload(link, plan, *, count_retry_s: float = 1.3, deadline_s: float = 30.0) -> MissionAck:
     """Answer the vehicle's requests; re-send MISSION_COUNT only until the first request (so the
     vehicle's own re-request timer drives recovery and the run is repeatable)."""
     link.send(MissionCount(1, 1, len(plan)))
@@ -150,7 +152,9 @@ def reactive_upload(link, plan, *, count_retry_s: float = 1.1, deadline_s: float
 
 def lossy_run(sitl_peer, ground, seed: int):
     faults = FaultScript(seed=seed, inbound=LinkFaults(loss=0.25), outbound=LinkFaults(loss=0.25), only=LOSSY)
-    peer = sitl_peer("px4", faults=faults)
+    # A re-request period far above any scheduling delay keeps the run's message sequence
+    # independent of timing (and away from the client's own MISSION_COUNT retry).
+    peer = sitl_peer(replace(PX4, rerequest_s=0.5), faults=faults)
     link = ground(peer)
     plan = items(6)
     ack = reactive_upload(link, plan)
