@@ -12,10 +12,12 @@ Sources (see the project's MAVLink reference notes for the full list):
   after 1 s, upload abandoned with ``OPERATION_CANCELLED`` after 8 s of silence
   (``upload_timeout_ms``), a second uploader ``DENIED``, an unexpected seq
   answered ``INVALID_SEQUENCE`` (not fatal), downloads refused with ``DENIED``
-  while receiving, legacy ``MISSION_REQUEST`` sent in that version; items are written as they arrive (not
-  atomic) except the fence, written in ``complete()``; ``AP_Mission``: item 0
-  is home; ``mavlink_int_to_mission_cmd`` returns ``INVALID_PARAM5_X`` /
-  ``_6_Y`` / ``INVALID_PARAM7``.
+  while receiving, legacy ``MISSION_REQUEST`` sent in that version; items are
+  written as they arrive (not atomic) except the fence, written in
+  ``complete()``; ``AP_Mission``: item 0 is home; ``mavlink_int_to_mission_cmd``
+  returns ``INVALID_PARAM5_X`` / ``_6_Y`` / ``INVALID_PARAM7``. No plan ids
+  (ArduPilot PR #20834 was open when read): ``replace(ARDUPILOT, plan_ids=True)``
+  for a build that has them.
 - ArduPilot ``MissionItemProtocol_Waypoints.cpp``: ``autocontinue`` is always
   read back as 1; ``AP_Mission`` keeps altitudes in centimetres (``Location``),
   so a read-back compares equal only to the centimetre.
