@@ -13,7 +13,8 @@ import pytest
 
 from gateway.cli import build_parser, main
 from gateway.dialect import new_mav
-from sitl_stubs.commands import fault_script
+from missions.items import Home
+from sitl_stubs.commands import build_fleet, fault_script
 from sitl_stubs.faults import Direction, DropRule, FaultScript, LinkFaults
 
 
@@ -31,6 +32,19 @@ def test_flags_become_the_fault_script():
         drops=(DropRule("MISSION_ACK", Direction.OUTBOUND, 2), DropRule("HEARTBEAT")), nack_item=(2, 14),
         crash_after_item=3, crash_for_s=1.5, come_back_empty=True)
     assert fault_script(parse()) == FaultScript()
+
+
+def test_flags_become_the_fleet():
+    key = "ab" * 32
+    shared = build_fleet(parse("--count", "3", "--shared-port", "--base-port", "0", "--first-system-id", "5",
+                               "--flavor", "ardupilot", "--transport", "tcp", "--signing-key", key,
+                               "--home", "47.1,8.2,400"))
+    (peer,) = shared.peers
+    assert peer.system_ids == (5, 6, 7) and peer.transport == "tcp" and peer.behaviour.name == "ardupilot"
+    assert peer.signing_key == bytes.fromhex(key) and peer.vehicle(6).home == Home(47.1, 8.2, 400.0)
+    separate = build_fleet(parse("--count", "2", "--base-port", "0", "--seed", "3"))
+    assert [p.system_ids for p in separate.peers] == [(1,), (2,)]
+    assert [p.faults.seed for p in separate.peers] == [3, 4]  # each drone its own seed
 
 
 @pytest.mark.parametrize("argv, message", [
