@@ -232,6 +232,15 @@ def test_garbage_on_the_socket_does_not_stop_the_peer(sitl_peer, ground, transpo
     assert peer.running and peer.stats.bad_data > 0
 
 
+def test_fleet_input_errors():
+    with pytest.raises(SimInputError, match="count: 0"):
+        Fleet.separate_ports(0)
+    with pytest.raises(SimInputError, match="not distinct"):
+        Fleet([Peer("px4", system_id=1), Peer("px4", system_id=(2, 1))])
+    with pytest.raises(PeerError, match="no system 9"):
+        Fleet.shared_port(2).peer_for(9)
+
+
 def test_stop_leaves_no_thread_and_no_socket():
     before = set(threading.enumerate())
     peer = Peer("px4", transport="tcp").start()

@@ -7,6 +7,8 @@ import time
 from dataclasses import replace
 
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from gateway.messages import (Heartbeat, MissionAck, MissionCount, MissionItemInt, MissionRequest,
                               MissionRequestInt, MissionRequestList, MissionResult)
@@ -123,6 +125,28 @@ def test_only_limits_random_faults_to_the_named_messages():
 def test_bad_fault_scripts_name_the_field_and_value(kwargs, message):
     with pytest.raises(FaultScriptError, match=message):
         FaultScript(**kwargs)
+
+
+_LINKS = st.builds(LinkFaults, loss=st.floats(0, 1), duplicate=st.floats(0, 1), reorder_window=st.integers(0, 5),
+                   latency_s=st.floats(0, 0.5), jitter_s=st.floats(0, 0.5))
+
+
+@given(link=_LINKS, seed=st.integers(0, 2**32), gaps=st.lists(st.floats(0, 0.2), max_size=60))
+def test_a_pipe_delivers_each_message_at_most_twice_never_early_and_loses_only_what_it_logs(link, seed, gaps):
+    pipe = FaultScript(seed=seed, outbound=link).pipe(Direction.OUTBOUND)
+    pushed_at, delivered, now = {}, [], 0.0
+    for i, gap in enumerate(gaps):
+        now += gap
+        delivered += [(p, now) for p in pipe.due(now)]
+        pipe.push(NAMES[i % len(NAMES)], i, now)
+        pushed_at[i] = now
+    while (deadline := pipe.next_deadline()) is not None:
+        delivered += [(p, deadline) for p in pipe.due(deadline)]
+    copies = {i: sum(p == i for p, _ in delivered) for i in pushed_at}
+    fates = {e.index * len(NAMES) + NAMES.index(e.name): e.fate for e in pipe.log}
+    expected = {Fate.LOST: 0, Fate.DROPPED: 0, Fate.PASSED: 1, Fate.DUPLICATED: 2}
+    assert all(copies[i] == expected[fates[i]] for i in pushed_at)
+    assert all(at >= pushed_at[p] + link.latency_s - 1e-9 for p, at in delivered)
 
 
 # --- on a real socket --------------------------------------------------------------------------------------
