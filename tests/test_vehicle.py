@@ -629,3 +629,13 @@ def test_any_message_sequence_keeps_the_vehicle_consistent(behaviour, steps):
                 assert any(isinstance(m, MissionAck) and m.type == 0 and m.mission_type in (mission_type, 255)
                            for m in sent), (burst, sent)
         assert (vehicle.state is State.IDLE) == (vehicle.next_deadline() is None)
+    # whatever happened, once the timers have run out a clean download reads back what is stored
+    now += behaviour.transfer_timeout_s + 1
+    vehicle.on_timeout(now)
+    reader = Address(200, 190)
+    for mission_type in (MissionType.MISSION, MissionType.FENCE, MissionType.RALLY):
+        count = of(vehicle.receive(MissionRequestList(1, 1, mission_type), reader, now), MissionCount)[0]
+        got = [vehicle.receive(MissionRequestInt(1, 1, s, mission_type), reader, now)[0].item
+               for s in range(count.count)]
+        vehicle.receive(MissionAck(1, 1, 0, mission_type), reader, now)
+        assert tuple(got) == vehicle.stored(mission_type) and count.opaque_id == vehicle.plan_id(mission_type)
