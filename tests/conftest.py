@@ -11,6 +11,7 @@ import pytest
 
 from gateway.dialect import new_mav
 from gateway.messages import Address, decode, encode
+from sitl_stubs.errors import PeerError
 from sitl_stubs.peer import HOST, Peer, signing_timestamp
 
 
@@ -119,11 +120,17 @@ def sitl_peer() -> Iterator[Callable[..., Peer]]:
         return peer
 
     yield make
+    failures = []
     for peer in peers:
-        peer.stop()
+        try:
+            peer.stop()
+        except PeerError as exc:  # a pump thread that failed: stop the others first, then report
+            failures.append(exc)
     for peer in peers:
         assert not peer.running and peer.thread not in threading.enumerate()
         assert peer.open_sockets == []
+    if failures:
+        raise failures[0]
 
 
 @pytest.fixture
