@@ -17,6 +17,8 @@ What MAVSDK's readers do differently, and the tests state explicitly:
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import math
 import socket
 import threading
@@ -24,12 +26,15 @@ import time
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
-from _mission_fixtures import SETTINGS, network_from_walk
+from _mission_fixtures import SETTINGS, network_from_walk, random_routes
 from missions.build import route_to_mission
-from missions.items import Flavour, Frame, MissionItem
-from missions.plan import write_plan
-from missions.wpl import write_wpl
+from missions.fence import FenceCircle, fence_items
+from missions.items import Command, Flavour, Frame, MissionItem, MissionType
+from missions.plan import plan_document, write_plan
+from missions.wpl import wpl_text, write_wpl
 
 mavsdk = pytest.importorskip("mavsdk")
 from mavsdk.plugins.mission_raw import MissionRaw  # noqa: E402
@@ -115,40 +120,79 @@ def assert_same(theirs, ours: MissionItem, *, ignore=()) -> None:
         assert a == b or (math.isnan(a) and math.isnan(b)), (name, theirs, ours)
 
 
-def test_qgroundcontrol_import_sees_our_plan(system, mission, tmp_path):
-    flavour, mission_raw = system
-    data = mission_raw.import_qgroundcontrol_mission(str(write_plan(mission, tmp_path / "drone-1.plan")))
+def assert_plan_import(data, mission) -> None:
+    """MAVSDK's import of our ``.plan`` holds our mission, fence and rally items."""
     theirs = list(data.mission_items)
     assert len(theirs) == len(mission.items)
     for index, (their_item, our_item) in enumerate(zip(theirs, mission.items)):
-        if flavour.home_is_item0 and index == 0:
+        if mission.flavour.home_is_item0 and index == 0:
             assert (their_item.frame, our_item.frame) == (Frame.GLOBAL_INT, Frame.GLOBAL)  # both AMSL
             assert_same(their_item, our_item, ignore=("frame",))
         else:
             assert_same(their_item, our_item)
-    assert len(data.geofence_items) == len(mission.fence)
-    for their_item, our_item in zip(data.geofence_items, mission.fence):
-        assert_same(their_item, our_item, ignore=("current",))
-    assert list(data.rally_items) == []
+    for kind, our_items in (("geofence_items", mission.fence), ("rally_items", mission.rally)):
+        their_items = list(getattr(data, kind))
+        assert len(their_items) == len(our_items)
+        for their_item, our_item in zip(their_items, our_items):
+            assert_same(their_item, our_item, ignore=("current",))
 
 
-def test_mission_planner_import_sees_our_wpl(system, mission, tmp_path):
-    flavour, mission_raw = system
-    data = mission_raw.import_mission_planner_mission(str(write_wpl(mission, tmp_path / "drone-1.waypoints")))
+def assert_wpl_import(data, mission) -> None:
+    """MAVSDK's import of our WPL holds our rows (see the module docstring for where row 0 goes)."""
+    flavour = mission.flavour
     theirs = list(data.mission_items)
     home_row = 1 if flavour.home_is_item0 else 0  # where our row 0 lands in MAVSDK's list
     rows = theirs[home_row:]
     ours = list(mission.items) if flavour.home_is_item0 else [None, *mission.items]
     assert len(rows) == len(ours)
+    home = (round(mission.home.lat * 1e7), round(mission.home.lon * 1e7), np.float32(mission.home.alt))
+    if flavour.home_is_item0:  # ArduPilot: MAVSDK's own home item, a copy of our row 0
+        assert (theirs[0].frame, theirs[0].command, (theirs[0].x, theirs[0].y, theirs[0].z)) == (
+            Frame.GLOBAL_INT, 16, home)
     for offset, (their_item, our_item) in enumerate(zip(rows, ours)):
         if our_item is None:  # PX4: our home row, read by MAVSDK as an item
-            assert (their_item.frame, their_item.command, their_item.z) == (Frame.GLOBAL, 16, np.float32(1880.5))
-            assert (their_item.x, their_item.y) == (round(mission.home.lat * 1e7), round(mission.home.lon * 1e7))
+            assert (their_item.frame, their_item.command) == (Frame.GLOBAL, 16)
+            assert (their_item.x, their_item.y, their_item.z) == home
             continue
         assert their_item.seq == offset + home_row
         assert_same(their_item, our_item, ignore=("seq", "current"))
     assert [item.current for item in theirs].count(1) == 1 and theirs[0].current == 1
     assert list(data.geofence_items) == []
+
+
+def test_qgroundcontrol_import_sees_our_plan(system, mission, tmp_path):
+    _, mission_raw = system
+    assert_plan_import(mission_raw.import_qgroundcontrol_mission(str(write_plan(mission, tmp_path / "d.plan"))),
+                       mission)
+
+
+def test_mission_planner_import_sees_our_wpl(system, mission, tmp_path):
+    _, mission_raw = system
+    path = write_wpl(mission, tmp_path / "drone-1.waypoints")
+    assert_wpl_import(mission_raw.import_mission_planner_mission(str(path)), mission)
+
+
+def test_circles_and_rally_points_import_too(system, mission, tmp_path):
+    _, mission_raw = system
+    circle = fence_items([FenceCircle((21.8821, -102.2912), 150.5, inclusion=False)])
+    rally = (MissionItem(seq=0, frame=Frame.GLOBAL_RELATIVE_ALT, command=Command.NAV_RALLY_POINT, autocontinue=0,
+                         x=218822000, y=-1022913000, z=45.0, mission_type=MissionType.RALLY),)
+    extended = dataclasses.replace(mission, fence=mission.fence + tuple(i.with_seq(len(mission.fence))
+                                                                         for i in circle), rally=rally)
+    assert_plan_import(mission_raw.import_qgroundcontrol_mission(str(write_plan(extended, tmp_path / "x.plan"))),
+                       extended)
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(random_routes(), st.sampled_from(["land", "rtl"]), st.floats(-400.0, 4000.0, width=32))
+def test_random_missions_import_the_same_in_both_formats(system, network_route, end, home_altitude):
+    flavour, mission_raw = system
+    network, route = network_route
+    mission = route_to_mission(network, route, flavour=flavour, settings=SETTINGS, end=end,
+                               home_altitude_m=home_altitude)
+    assert_plan_import(mission_raw.import_qgroundcontrol_mission_from_string(
+        json.dumps(plan_document(mission), allow_nan=False)), mission)
+    assert_wpl_import(mission_raw.import_mission_planner_mission_from_string(wpl_text(mission)), mission)
 
 
 @pytest.mark.parametrize("end", ["land", "rtl"])
