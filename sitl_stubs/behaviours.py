@@ -108,6 +108,8 @@ class Behaviour:
     rerequest_s: float
     #: Give up an upload (or a stateful download) after this long without a message from the partner.
     transfer_timeout_s: float
+    #: Whether an out-of-sequence item restarts that silence clock (PX4: any item; ArduPilot: only progress).
+    unexpected_item_is_activity: bool
     #: Ack sent when an upload times out (ArduPilot: OPERATION_CANCELLED), or None for none (PX4).
     timeout_ack: int | None
     #: Ack for a message naming a mission type the vehicle does not have (e.g. 7).
@@ -184,6 +186,7 @@ ARDUPILOT = Behaviour(
     download=Download.STATELESS,
     rerequest_s=1.0,
     transfer_timeout_s=8.0,
+    unexpected_item_is_activity=False,
     timeout_ack=_mav.MAV_MISSION_OPERATION_CANCELLED,
     unknown_type_ack=_mav.MAV_MISSION_UNSUPPORTED,
     busy_ack=_mav.MAV_MISSION_DENIED,
@@ -227,6 +230,7 @@ PX4 = Behaviour(
     download=Download.STATEFUL,
     rerequest_s=0.25,
     transfer_timeout_s=5.0,
+    unexpected_item_is_activity=True,
     timeout_ack=None,
     unknown_type_ack=_mav.MAV_MISSION_INVALID,
     busy_ack=_mav.MAV_MISSION_ERROR,

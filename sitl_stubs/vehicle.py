@@ -317,7 +317,7 @@ class Vehicle:
         if item.mission_type != up.mission_type:
             return self._not_for_this_upload(msg, source)
         if item.seq != up.expected:
-            if source == up.partner:
+            if source == up.partner and self.behaviour.unexpected_item_is_activity:
                 up.last_heard = now
             if self.behaviour.out_of_sequence is OutOfSequence.NACK:
                 return [self._ack(source, up.mission_type, MissionResult.INVALID_SEQUENCE)]

@@ -192,6 +192,19 @@ def test_ardupilot_cancels_an_upload_after_8_s_of_silence_and_keeps_the_partial_
     assert vehicle.stored()[1:] == (new[1], old[2], old[3])
 
 
+@pytest.mark.parametrize("behaviour, gives_up_at", [(ARDUPILOT, 8.0), (PX4, 7.0 + 5.0)], ids=["ardupilot", "px4"])
+def test_what_counts_as_activity_for_the_upload_timeout(behaviour, gives_up_at):
+    """ArduPilot times out from the last accepted item; PX4 from the last item of any seq."""
+    vehicle = Vehicle(behaviour)
+    vehicle.receive(MissionCount(1, 1, 3), GCS, 0.0)
+    vehicle.receive(MissionItemInt(1, 1, plan(3)[2]), GCS, 7.0)  # out of sequence
+    t = 7.0
+    while vehicle.state is State.RECEIVING:
+        t = vehicle.next_deadline()
+        vehicle.on_timeout(t)
+    assert t == pytest.approx(gives_up_at)
+
+
 def test_px4_drops_a_silent_upload_after_5_s_without_an_ack_and_keeps_the_old_plan():
     vehicle = Vehicle(PX4)
     old = plan(3, alt=50.0)
