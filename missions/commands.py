@@ -46,7 +46,7 @@ def register(subparsers) -> None:
                     "waypoint per airway node and kept shape point at its layer's altitude, vertical "
                     "layer changes, land or RTL, and the airway corridor as an inclusion geofence. "
                     "Files are written atomically. Exit 1 when some drone has no such route.",
-        epilog="Example: zsp export simulation-2 --format plan --route pareto:2 --out zsp-out",
+        epilog="Example: zsp export simulation-2 --format plan --route pareto --out zsp-out",
     )
     parser.add_argument("scenario", help="a scenario JSON file or the name of a bundled scenario")
     parser.add_argument("--format", choices=tuple(FORMATS), default="plan", help="file format (default: plan)")

@@ -103,7 +103,11 @@ def degrees_to_e7(value: float) -> int:
 
 @dataclass(frozen=True, slots=True)
 class MissionItem:
-    """One ``MISSION_ITEM_INT``. ``x``/``y`` are degrees × 1e7 in global frames."""
+    """One ``MISSION_ITEM_INT``. ``x``/``y`` are degrees × 1e7 in global frames.
+
+    A NaN parameter ("use the default") is stored as the one ``math.nan`` object, so items
+    compare and hash equal when their NaNs came from different sources.
+    """
 
     seq: int
     frame: int
@@ -139,8 +143,6 @@ class MissionItem:
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise MissionValueError(f"mission item {self.seq} field {name}: expected a number, got {value!r}")
             if isinstance(value, int) or math.isnan(value):
-                # NaN ("use the default", written as null by QGC) becomes the one math.nan
-                # object, so items read back from a file compare equal to the items written.
                 object.__setattr__(self, name, math.nan if math.isnan(value) else float(value))
 
     @property
