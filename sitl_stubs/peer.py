@@ -78,12 +78,13 @@ class PeerStats:
     malformed: int = 0
     bad_data: int = 0
     refused_unsigned: int = 0
-    refused_bad_signature: int = 0
+    refused_bad_signature: int = 0  # a wrong key, or a new stream over a minute old
+    refused_replayed: int = 0       # a timestamp its stream has already passed (UDP; on TCP: bad signature)
     refused_ids: list[int] = field(default_factory=list)
 
     @property
     def refused(self) -> int:
-        return self.refused_unsigned + self.refused_bad_signature
+        return self.refused_unsigned + self.refused_bad_signature + self.refused_replayed
 
 
 class _Remote:
@@ -100,6 +101,7 @@ class _Remote:
         self._stream_parser = new_mav()
         self.signing = self._stream_parser.signing
         self._badsig_seen = 0
+        self._replay_suspect = False
         if peer.signing_key is not None:
             self.signing.secret_key = peer.signing_key
             self.signing.timestamp = signing_timestamp(time.time())
@@ -111,7 +113,20 @@ class _Remote:
         if self.conn is None:
             parser = new_mav()
             parser.signing = self.signing
+            self._replay_suspect = self.signing.secret_key is not None and self._replayed(data)
         return parser.parse_buffer(data) or []
+
+    def _replayed(self, datagram: bytes) -> bool:
+        """Whether a one-packet datagram is signed with a timestamp its stream has already passed.
+
+        pymavlink refuses such a packet as a bad signature; looking first lets the
+        refusal be counted as a replay.
+        """
+        if len(datagram) < 25 or datagram[0] != 0xFD or not datagram[2] & 0x01:
+            return False
+        stream = (datagram[-13], datagram[5], datagram[6])  # link id, system, component
+        last = self.signing.stream_timestamps.get(stream)
+        return last is not None and int.from_bytes(datagram[-12:-6], "little") <= last
 
     def _allow_unsigned(self, peer: "Peer", msg_id: int) -> bool:
         """pymavlink asks this for an unsigned message or a signature that failed its checks."""
@@ -120,7 +135,10 @@ class _Remote:
         badsig = self.signing.badsig_count
         if badsig != self._badsig_seen:
             self._badsig_seen = badsig
-            peer.stats.refused_bad_signature += 1
+            if self._replay_suspect:
+                peer.stats.refused_replayed += 1
+            else:
+                peer.stats.refused_bad_signature += 1
         else:
             peer.stats.refused_unsigned += 1
         peer.stats.refused_ids.append(msg_id)

@@ -66,7 +66,17 @@ def test_a_replayed_packet_is_refused(signed_peer, ground):
     assert link.expect(MissionCount).count == 1  # ArduPilot's home
     link.send_bytes(packet)
     link.quiet(MissionCount)
-    assert signed_peer.stats.refused_bad_signature == 1
+    assert signed_peer.stats.refused_replayed == 1 and signed_peer.stats.refused_bad_signature == 0
+
+
+def test_a_replay_over_tcp_is_refused_as_a_bad_signature(sitl_peer, ground):
+    peer = sitl_peer("px4", transport="tcp", signing_key=KEY)
+    link = ground(peer, signing_key=KEY)
+    packet = link.send(MissionRequestList(1, 1))
+    assert link.expect(MissionCount).count == 0
+    link.send_bytes(packet)
+    link.quiet(MissionCount)
+    assert peer.stats.refused_bad_signature == 1 and peer.stats.refused == 1
 
 
 def test_a_new_stream_more_than_a_minute_old_is_refused(signed_peer, ground):
