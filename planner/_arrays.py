@@ -25,7 +25,10 @@ from scipy.sparse import csgraph
 from planner.errors import RoutingError
 from planner.fuzzy import Fuzzy, Trapezoidal, Triangular
 
-__all__ = ["ArcArrays", "Weight", "arc_arrays", "open_node_index", "shortest_path_tree", "path_indices", "TIE_RTOL"]
+__all__ = [
+    "ArcArrays", "ArcsByHead", "Weight", "arc_arrays", "bellman_ford", "open_node_index", "path_indices", "prepare",
+    "shortest_path_tree", "TIE_RTOL",
+]
 
 #: Weights equal within this relative tolerance count as a tie.
 TIE_RTOL = 1e-9
@@ -118,19 +121,63 @@ def _build(graph, weight_of) -> ArcArrays:
     )
 
 
+@dataclass(frozen=True)
+class ArcsByHead:
+    """The arcs sorted by head, for Bellman–Ford passes: ``starts[i]`` opens the run of ``heads[i]``."""
+
+    tails: np.ndarray
+    weights: np.ndarray
+    heads: np.ndarray
+    starts: np.ndarray
+
+
+def prepare(arrays: ArcArrays, weights: np.ndarray, method: str) -> csr_matrix | ArcsByHead:
+    """What :func:`shortest_path_tree` needs for ``weights``, built once per network and weight.
+
+    ``method`` is ``"dijkstra"`` (a CSR matrix for scipy) or ``"bellman_ford"`` (arcs by head).
+    """
+    if method == "dijkstra":
+        return arrays.matrix(weights)
+    order = np.lexsort((arrays.tails, arrays.heads))
+    heads = arrays.heads[order]
+    starts = np.flatnonzero(np.r_[True, heads[1:] != heads[:-1]]) if heads.size else np.zeros(0, dtype=np.int64)
+    return ArcsByHead(arrays.tails[order], weights[order], heads[starts], starts)
+
+
+def bellman_ford(arcs: ArcsByHead, n: int, source: int) -> np.ndarray:
+    """Moore–Bellman–Ford distances: passes relaxing every arc at once until a pass changes nothing.
+
+    scipy's ``bellman_ford`` always makes n passes; stopping early makes the crisp baseline usable
+    on city-size networks. More than ``n - 1`` improving passes mean a negative cycle.
+    """
+    dist = np.full(n, np.inf)
+    dist[source] = 0.0
+    for _ in range(n):
+        if not arcs.starts.size:
+            break
+        best = np.minimum.reduceat(dist[arcs.tails] + arcs.weights, arcs.starts)
+        better = best < dist[arcs.heads]
+        if not better.any():
+            return dist
+        dist[arcs.heads[better]] = best[better]
+    else:
+        raise RoutingError("the weights have a negative cycle")
+    return dist
+
+
 def shortest_path_tree(
-    arrays: ArcArrays, weights: np.ndarray, matrix: csr_matrix, source: int, *, method: str = "dijkstra"
+    arrays: ArcArrays, weights: np.ndarray, prepared, source: int, *, method: str = "dijkstra"
 ) -> tuple[np.ndarray, np.ndarray]:
     """Distances and predecessors (``-9999`` for none) from ``source``, with the documented tie-break.
 
-    ``matrix`` is ``arrays.matrix(weights)``, passed in so callers build it once.
+    ``prepared`` is ``prepare(arrays, weights, method)``, passed in so callers build it once.
     """
     if method == "dijkstra":
-        dist, pred = csgraph.dijkstra(matrix, indices=source, return_predecessors=True)
+        dist, pred = csgraph.dijkstra(prepared, indices=source, return_predecessors=True)
     else:
-        dist, pred = csgraph.bellman_ford(matrix, indices=source, return_predecessors=True)
-    # Every reached node but the source has one tight incoming arc (its scipy predecessor); a tie
-    # is a second one. Unreached nodes become NaN so that their arcs are never tight.
+        dist, pred = bellman_ford(prepared, arrays.n, source), None
+    # Every reached node but the source has one tight incoming arc (its predecessor); a tie is a
+    # second one. Unreached nodes become NaN so that their arcs are never tight.
     finite = np.isfinite(dist)
     reached = np.where(finite, dist, np.nan)
     limit = reached + TIE_RTOL * np.maximum(1.0, np.abs(reached))
@@ -139,6 +186,9 @@ def shortest_path_tree(
     if np.count_nonzero(tight) > np.count_nonzero(finite) - 1:
         tight &= arrays.heads != source
         pred = _lexicographic_tree(arrays.n, arrays.tails[tight], arrays.heads[tight], source)
+    elif pred is None:
+        pred = np.full(arrays.n, -9999, dtype=np.int32)
+        pred[arrays.heads[tight]] = arrays.tails[tight]
     return dist, pred
 
 

@@ -22,7 +22,7 @@ from collections.abc import Hashable, Iterable
 
 import numpy as np
 
-from planner._arrays import Weight, arc_arrays, open_node_index, path_indices, shortest_path_tree
+from planner._arrays import Weight, arc_arrays, open_node_index, path_indices, prepare, shortest_path_tree
 from planner.errors import NoPathError, RoutingError
 from planner.routes import Route, route_from_nodes
 
@@ -63,14 +63,14 @@ def shortest_routes(network, source, targets, weight: Weight, *, kind: str) -> d
         what = "GMIR" if kind == "dijkstra" else "modal value"
         raise RoutingError(f"arc {arrays.nodes[arrays.tails[i]]!r}->{arrays.nodes[arrays.heads[i]]!r} "
                            f"has a negative {what} {float(values[i])!r}")
-    key = ("matrix", weight, kind)
+    method = "dijkstra" if kind == "dijkstra" else "bellman_ford"
+    key = ("prepared", weight, method)
     cache = network._cache if isinstance(weight, str) else {}
     if key not in cache:
-        cache[key] = arrays.matrix(values)
+        cache[key] = prepare(arrays, values, method)
     start = open_node_index(network, arrays, source)
     ends = [(target, open_node_index(network, arrays, target)) for target in targets]
-    dist, pred = shortest_path_tree(arrays, values, cache[key], start,
-                                    method="dijkstra" if kind == "dijkstra" else "bellman_ford")
+    dist, pred = shortest_path_tree(arrays, values, cache[key], start, method=method)
     routes: dict[Hashable, Route | None] = {}
     for target, end in ends:
         path = path_indices(pred, start, end)

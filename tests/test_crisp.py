@@ -3,11 +3,15 @@
 from pathlib import Path
 
 import networkx as nx
+import numpy as np
 import pytest
 from hypothesis import given, settings
+from hypothesis import strategies as st
 
+from planner._arrays import ArcsByHead, bellman_ford
 from planner.crisp import crisp_path, crisp_routes
-from planner.errors import NoPathError
+from planner.dijkstra import fuzzy_dijkstra_path
+from planner.errors import NoPathError, RoutingError
 from planner.fuzzy import Trapezoidal, Triangular
 from planner.network import AirwayNetwork, Layer
 from planner.scenario import load_scenario
@@ -24,7 +28,7 @@ def test_golden_case_crisp_route():
 
 
 @settings(max_examples=150, deadline=None)
-@given(small_scenarios(trapezoids=True))
+@given(st.one_of(small_scenarios(trapezoids=True), small_scenarios(unit=True)))
 def test_matches_networkx_bellman_ford(data):
     network, source, target = endpoints(data)
     usable = open_graph(network)
@@ -39,6 +43,8 @@ def test_matches_networkx_bellman_ford(data):
     route = crisp_path(network, source, target)
     assert route.crisp_cost == pytest.approx(expected)
     assert sum(network.graph.edges[a]["cost"].modal for a in route.arcs) == pytest.approx(expected)
+    if all(d["cost"] == Triangular(1) for _, _, d in network.graph.edges(data=True)):
+        assert route.nodes == fuzzy_dijkstra_path(network, source, target).nodes   # the same tie-break
 
 
 def test_trapezoid_modal_value_is_the_middle_of_the_core():
@@ -51,3 +57,14 @@ def test_trapezoid_modal_value_is_the_middle_of_the_core():
                        geometry=((52.0, 21.0), (52.0, 21.0)))
     route = crisp_path(AirwayNetwork(graph, [Layer("low", 30.0)]), ("low", 0), ("low", 2))  # 6 < 3 + 3.5
     assert route.nodes == (("low", 0), ("low", 2)) and route.crisp_cost == 6
+
+
+def test_bellman_ford_stops_early_and_detects_negative_cycles():
+    # arcs by head: 0->1 (2), 1->2 (3), 2->1 (-4): the 1-2 cycle is negative
+    arcs = ArcsByHead(tails=np.array([0, 2, 1]), weights=np.array([2.0, -4.0, 3.0]), heads=np.array([1, 2]),
+                      starts=np.array([0, 2]))
+    with pytest.raises(RoutingError, match="negative cycle"):
+        bellman_ford(arcs, 3, 0)
+    fine = ArcsByHead(tails=np.array([0, 1]), weights=np.array([2.0, 3.0]), heads=np.array([1, 2]),
+                      starts=np.array([0, 1]))
+    assert bellman_ford(fine, 4, 0).tolist() == [0.0, 2.0, 5.0, np.inf]
