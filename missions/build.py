@@ -100,15 +100,20 @@ def route_to_mission(network: Any, route: Any, *, flavour: Flavour | str, settin
         if not margin > 0:
             raise RouteError(f"fence altitude margin: must be above 0 m, got {fence_altitude_margin_m!r}")
         fence_altitude = (max(min(altitudes) - margin, 0.0), max(altitudes) + margin)
-    warnings = ()
+    warnings = []
     if len(real) > PX4_NUTTX_MAX_ITEMS:
-        warnings = (f"mission has {len(real)} items; PX4 on NuttX stores at most {PX4_NUTTX_MAX_ITEMS}",)
+        warnings.append(f"mission has {len(real)} items; PX4 on NuttX stores at most {PX4_NUTTX_MAX_ITEMS}")
+    # The flown track keeps within the tolerance of the airway plus the acceptance radius at corners.
+    corner_margin = settings.geometry_tolerance_m + radius
+    if fence.half_width_m <= corner_margin:
+        warnings.append(f"corridor half-width {fence.half_width_m:g} m is not above geometry tolerance + "
+                        f"acceptance radius ({corner_margin:g} m): the drone may touch the fence at corners")
     # Home on the 1e-7 degree grid MISSION_ITEM_INT carries, so every file gives it back exactly.
     home = Home(degrees_to_e7(origin[0]) / 1e7, degrees_to_e7(origin[1]) / 1e7, home_altitude_m)
     return Mission.assemble(
         real, home=home, flavour=flavour,
         cruise_speed=speed, hover_speed=getattr(settings, "hover_speed_m_s", None),
-        fence=fence.items, fence_altitude=fence_altitude, warnings=warnings,
+        fence=fence.items, fence_altitude=fence_altitude, warnings=tuple(warnings),
         name=str(drone.id) if drone is not None else "",
     )
 

@@ -119,6 +119,14 @@ def test_a_long_route_warns_about_px4_storage():
     assert any("PX4 on NuttX" in warning for warning in mission.warnings)
 
 
+def test_a_corridor_narrower_than_tolerance_plus_radius_warns(walk):
+    network, route = walk
+    assert route_to_mission(network, route, flavour="px4", settings=SETTINGS).warnings == ()
+    narrow = dataclasses.replace(SETTINGS, corridor_half_width_m=4.0)  # 1.5 m tolerance + 2.5 m radius
+    warnings = route_to_mission(network, route, flavour="px4", settings=narrow).warnings
+    assert len(warnings) == 1 and "may touch the fence at corners" in warnings[0]
+
+
 @pytest.mark.parametrize("change, message", [
     (lambda n, r: (n, dataclasses.replace(r, nodes=r.nodes + (("L2", 99),))), "not in the airway network"),
     (lambda n, r: (n, dataclasses.replace(r, nodes=(r.nodes[0], r.nodes[2]))), "no arc"),
