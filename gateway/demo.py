@@ -156,6 +156,8 @@ def _build_missions(scenario: Scenario, plans: Sequence[DronePlan],
             jobs.append(DroneJob(p, flavour, None, str(exc)))
             continue
         mission = missions.get(p.drone.id, {}).get(ROUTE)
+        for warning in mission.warnings if mission is not None else ():
+            print(f"zsp demo: warning: drone {p.drone.id!r}: {warning}", file=sys.stderr)
         jobs.append(DroneJob(p, flavour, mission, p.error))
     return missions, jobs
 
