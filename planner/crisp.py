@@ -1,4 +1,4 @@
-"""The crisp baseline: shortest paths on the arcs' modal values with Bellman–Ford.
+"""The crisp baseline: shortest paths on the arcs' modal values with Bellman–Ford (vectorised passes).
 
 This is the comparison the fuzzy-shortest-path literature tabulates: forget the spreads, route on
 the most possible value (``m``, or the middle of a trapezoid's core) and report the fuzzy cost of

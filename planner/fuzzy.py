@@ -38,6 +38,11 @@ def _check_finite(**values: float) -> None:
             raise FuzzyValueError(f"{name} must be a finite number, got {value!r}")
 
 
+def _plain_floats(*values: object) -> bool:
+    """Whether every value is a finite ``float`` already (``x - x`` is NaN for inf and NaN)."""
+    return all(type(x) is float and x - x == 0.0 for x in values)
+
+
 def _check_spreads(alpha: float, beta: float) -> None:
     for name, value in (("alpha", alpha), ("beta", beta)):
         if value < 0:
@@ -53,6 +58,8 @@ class Triangular:
     beta: float = 0.0
 
     def __post_init__(self) -> None:
+        if _plain_floats(self.m, self.alpha, self.beta) and self.alpha >= 0 and self.beta >= 0:
+            return                                           # the common case, checked cheaply
         _check_finite(m=self.m, alpha=self.alpha, beta=self.beta)
         _check_spreads(self.alpha, self.beta)
         for name in ("m", "alpha", "beta"):

@@ -212,9 +212,11 @@ def _add_layer_arcs(graph, layer, arcs, closures, uncertainty, rng) -> None:
     """Add one layer's airway arcs, drawing the missing costs from the uncertainty model in order."""
     missing = np.array([length for _, _, length, _, cost in arcs if cost is None], dtype=float)
     drawn = iter(uncertainty.costs(missing, rng))
-    for u, v, _, geometry, cost in arcs:
-        tail, head = (layer, u), (layer, v)
-        closed = (closures.arc_closed(layer, u, v) or graph.nodes[tail]["closed"]
-                  or graph.nodes[head]["closed"])
-        graph.add_edge(tail, head, cost=next(drawn) if cost is None else cost, kind="airway",
-                       geometry=geometry, closed=closed)
+    closed_nodes = {gid for (name, gid), closed in graph.nodes(data="closed") if closed and name == layer}
+    graph.add_edges_from(
+        ((layer, u), (layer, v), {
+            "cost": next(drawn) if cost is None else cost, "kind": "airway", "geometry": geometry,
+            "closed": u in closed_nodes or v in closed_nodes or closures.arc_closed(layer, u, v),
+        })
+        for u, v, _, geometry, cost in arcs
+    )
