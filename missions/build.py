@@ -73,49 +73,55 @@ def route_to_mission(network: Any, route: Any, *, flavour: Flavour | str, settin
     end = settings.end if end is None else end
     if end not in ("land", "rtl"):
         raise RouteError(f"mission end: expected 'land' or 'rtl', got {end!r}")
+    radius = _non_negative(settings.acceptance_radius_m, "acceptance radius")
+    tolerance = _non_negative(settings.geometry_tolerance_m, "geometry tolerance")
+    speed = settings.cruise_speed_m_s
+    if speed is not None and not _non_negative(speed, "cruise speed") > 0:
+        raise RouteError(f"mission settings: cruise speed must be above 0 m/s, got {speed!r}")
+
     legs = route_legs(network, route)
     origin = _position(network, route.nodes[0])
-    first_altitude = _altitude(network, route.nodes[0])
-    radius = _non_negative(settings.acceptance_radius_m, "acceptance radius")
-
-    real: list[MissionItem] = [_takeoff(origin, first_altitude)]
-    speed = settings.cruise_speed_m_s
-    if speed is not None:
-        if not _non_negative(speed, "cruise speed") > 0:
-            raise RouteError(f"mission settings: cruise speed must be above 0 m/s, got {speed!r}")
-        real.append(_change_speed(float(speed)))
+    altitudes = [_altitude(network, route.nodes[0])] + [leg.head_altitude for leg in legs]
     projection = LocalProjection(*origin)
-    points = flight_points(legs, origin, first_altitude,
-                           _non_negative(settings.geometry_tolerance_m, "geometry tolerance"), projection)
-    real += [_waypoint(lat, lon, alt, radius) for lat, lon, alt in points]
+    real = [_takeoff(origin, altitudes[0])]
+    if speed is not None:
+        real.append(_change_speed(float(speed)))
+    real += [_waypoint(lat, lon, alt, radius)
+             for lat, lon, alt in flight_points(legs, origin, altitudes[0], tolerance, projection)]
     real.append(_land(*_position(network, route.nodes[-1])) if end == "land" else _rtl())
 
     track = [origin] + [position for leg in legs for position in leg.geometry]
     fence = corridor_fence(track, settings.corridor_half_width_m, max_vertices=fence_max_vertices,
                            projection=projection)
-    altitudes = [first_altitude] + [leg.head_altitude for leg in legs]
-    fence_altitude = None
-    if fence_altitude_margin_m is not None:
-        margin = _non_negative(fence_altitude_margin_m, "fence altitude margin")
-        if not margin > 0:
-            raise RouteError(f"fence altitude margin: must be above 0 m, got {fence_altitude_margin_m!r}")
-        fence_altitude = (max(min(altitudes) - margin, 0.0), max(altitudes) + margin)
+    # Home on the 1e-7 degree grid MISSION_ITEM_INT carries, so every file gives it back exactly.
+    home = Home(degrees_to_e7(origin[0]) / 1e7, degrees_to_e7(origin[1]) / 1e7, home_altitude_m)
+    return Mission.assemble(
+        real, home=home, flavour=flavour, cruise_speed=speed, hover_speed=settings.hover_speed_m_s,
+        fence=fence.items, fence_altitude=_fence_altitude(altitudes, fence_altitude_margin_m),
+        warnings=_warnings(real, fence.half_width_m, tolerance + radius),
+        name=str(drone.id) if drone is not None else "",
+    )
+
+
+def _fence_altitude(altitudes: Sequence[float], margin: float | None) -> tuple[float, float] | None:
+    """``(floor, ceiling)``: the route's lowest layer minus ``margin`` (not below 0), highest plus it."""
+    if margin is None:
+        return None
+    if not _non_negative(margin, "fence altitude margin") > 0:
+        raise RouteError(f"fence altitude margin: must be above 0 m, got {margin!r}")
+    return (max(min(altitudes) - margin, 0.0), max(altitudes) + margin)
+
+
+def _warnings(real: Sequence[MissionItem], half_width_m: float, corner_margin_m: float) -> tuple[str, ...]:
+    """What an integrator should know before uploading: storage limits, a corridor too tight."""
     warnings = []
     if len(real) > PX4_NUTTX_MAX_ITEMS:
         warnings.append(f"mission has {len(real)} items; PX4 on NuttX stores at most {PX4_NUTTX_MAX_ITEMS}")
     # The flown track keeps within the tolerance of the airway plus the acceptance radius at corners.
-    corner_margin = settings.geometry_tolerance_m + radius
-    if fence.half_width_m <= corner_margin:
-        warnings.append(f"corridor half-width {fence.half_width_m:g} m is not above geometry tolerance + "
-                        f"acceptance radius ({corner_margin:g} m): the drone may touch the fence at corners")
-    # Home on the 1e-7 degree grid MISSION_ITEM_INT carries, so every file gives it back exactly.
-    home = Home(degrees_to_e7(origin[0]) / 1e7, degrees_to_e7(origin[1]) / 1e7, home_altitude_m)
-    return Mission.assemble(
-        real, home=home, flavour=flavour,
-        cruise_speed=speed, hover_speed=getattr(settings, "hover_speed_m_s", None),
-        fence=fence.items, fence_altitude=fence_altitude, warnings=tuple(warnings),
-        name=str(drone.id) if drone is not None else "",
-    )
+    if half_width_m <= corner_margin_m:
+        warnings.append(f"corridor half-width {half_width_m:g} m is not above geometry tolerance + "
+                        f"acceptance radius ({corner_margin_m:g} m): the drone may touch the fence at corners")
+    return tuple(warnings)
 
 
 def route_legs(network: Any, route: Any) -> list[Leg]:
