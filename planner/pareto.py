@@ -2,15 +2,20 @@
 
 The components of a triangular cost ``(l, m, u)`` (four corners for trapezoids) are each additive
 along a path, so the non-dominated paths are the Pareto-optimal paths of a multi-objective shortest
-path problem. :func:`pareto_routes` solves it with a label-setting multi-objective Dijkstra
-(Martins 1984, in the form of Maristany de las Casas et al. 2021):
+path problem. :func:`pareto_routes` solves it exactly with a label-setting multi-objective
+Dijkstra (Martins 1984) using the devices of NAMOA*dr and T-MDA (Pulido et al. 2015; Maristany de
+las Casas et al. 2021):
 
 - labels leave one priority queue in lexicographic order of ``cost + bound``, where ``bound`` holds
   admissible, consistent per-objective lower bounds to the target (one reverse scipy Dijkstra per
   objective); a label that leaves the queue undominated is final;
 - because of that order, a label only needs the last ``d - 1`` components compared against the
   final labels of its node (and against the target's labels, *target pruning*), both when it is
-  created and when it leaves the queue.
+  created and when it leaves the queue; for three objectives those fronts are 2-D staircases
+  searched by bisection.
+
+Unlike MDA, every tentative label is queued (no one-label-per-node queue), which is simpler and,
+in Python, about as fast at these sizes (see bench/planner.py).
 
 The minimal complete set keeps one path per distinct non-dominated cost (equal costs are pruned);
 ``all_paths=True`` keeps every path with a non-dominated cost, up to ``max_paths``.
