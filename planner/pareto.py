@@ -14,8 +14,8 @@ las Casas et al. 2021):
   created and when it leaves the queue; for three objectives those fronts are 2-D staircases
   searched by bisection.
 
-Unlike MDA, every tentative label is queued (no one-label-per-node queue), which is simpler and,
-in Python, about as fast at these sizes (see bench/planner.py).
+Unlike MDA, every tentative label is queued (MDA keeps one per node); bench/planner.py measures
+the result against the plain label-correcting algorithm of the paper.
 
 The minimal complete set keeps one path per distinct non-dominated cost (equal costs are pruned);
 ``all_paths=True`` keeps every path with a non-dominated cost, up to ``max_paths``.
