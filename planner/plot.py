@@ -254,7 +254,7 @@ def airway_map(network: Any, plans: Sequence[Any] = (), *, no_fly: Iterable[Any]
         lw = scale * (1.2 + 2.4 * (count - 1 - index) / (count - 1) if count > 1 else 2.4)
         ax.add_collection(LineCollection(by_layer[layer.name], colors=colour, linewidths=lw, capstyle="round",
                                          zorder=2 + index / 10, gid=f"airway:{layer.name}"))
-        handles.append(Line2D([], [], color=colour, lw=3.5, label=f"airway {layer.name} ({layer.altitude_m:g} m)"))
+        handles.append(Line2D([], [], color=colour, lw=3.5, label=f"airway layer {layer.name}, {layer.altitude_m:g} m"))
     if connectors:
         xy = projection.xy(list(connectors.values()))
         ax.scatter(xy[:, 0], xy[:, 1], marker="D", s=16, facecolor="white", edgecolor="#525252",

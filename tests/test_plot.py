@@ -180,7 +180,7 @@ def test_map_has_a_true_scale_bar_north_arrow_equal_aspect_and_legend(simulation
     assert np.hypot(*np.diff(xy, axis=0).T).sum() == pytest.approx(geodesic, rel=2e-3)
     assert _one(figure, "north-arrow").get_text() == "N"
     labels = [t.get_text() for t in figure.legends[0].get_texts()]
-    for expected in ("airway low (100 m)", "airway high (250 m)", "no-fly area", "origin", "destination",
+    for expected in ("airway layer low, 100 m", "airway layer high, 250 m", "no-fly area", "origin", "destination",
                      "other non-dominated route", "connector (layer change)", "closed arc"):
         assert expected in labels
     assert _one(figure, "caption").get_text().replace("\n", " ") == scenario.name
@@ -325,3 +325,23 @@ def test_plot_refuses_an_unknown_route_spec(spec, capsys):
     with pytest.raises(SystemExit):
         parser.parse_args(["simulation-2", "--route", spec])
     assert "expected dijkstra, crisp, pareto or pareto:K" in capsys.readouterr().err
+
+
+def test_uncertainty_draws_trapezoids_with_their_flat_top():
+    scenario = load_scenario({
+        "name": "trapezoids",
+        "layers": [{"name": "low", "altitude_m": 50}],
+        "network": {"nodes": [{"id": n, "lat": 21.87 + i * 0.001, "lon": -102.29 + (i % 2) * 0.001}
+                              for i, n in enumerate("abcd")],
+                    "arcs": [{"from": "a", "to": "b", "cost": [10, 12, 2, 2]}, {"from": "b", "to": "d", "cost": [10, 12, 2, 2]},
+                             {"from": "a", "to": "c", "cost": [5, 6, 1, 20]}, {"from": "c", "to": "d", "cost": [5, 6, 1, 20]}]},
+        "drones": [{"id": "t", "system_id": 1, "origin": "a", "destination": "d"}],
+    })
+    (p,) = plan(scenario)
+    assert len(p.pareto) == 2
+    figure = plot.uncertainty_figure([p])
+    for route in p.pareto:
+        line = _one(figure, f"triangle:t:{route.rank}")
+        a1, a2, a3, a4 = route.cost.corners
+        assert a2 < a3
+        np.testing.assert_allclose(line.get_xdata(), [a1, a2, a3, a4])
