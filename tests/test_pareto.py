@@ -6,6 +6,7 @@ import networkx as nx
 import numpy as np
 import pytest
 from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from planner.errors import NoPathError, RoutingError
 from planner.fuzzy import Trapezoidal, Triangular
@@ -62,7 +63,7 @@ def test_minimal_complete_set_matches_brute_force(data):
 
 
 @settings(max_examples=100, deadline=None)
-@given(small_scenarios(max_nodes=8))
+@given(st.one_of(small_scenarios(max_nodes=8), small_scenarios(max_nodes=8, unit=True)))
 def test_all_paths_returns_every_path_with_a_non_dominated_cost(data):
     network, source, target = endpoints(data)
     paths = simple_paths(network, source, target)
