@@ -236,14 +236,14 @@ class Mission:
         """A mission from its real items (no home item): numbered as ``flavour`` stores them.
 
         ArduPilot gets :func:`home_item` as item 0; ``current`` is set on the first real item
-        and cleared elsewhere. The builder and the file readers all number items here, so a
-        mission read back from a file equals the mission written.
+        (on the home item when there is none) and cleared elsewhere. The builder and the file
+        readers all number items here, so a mission read back from a file equals the mission
+        written.
         """
         first = [home_item(home)] if flavour.home_is_item0 else []
-        items = tuple(
-            item.with_seq(seq, current=int(seq == len(first)))
-            for seq, item in enumerate([*first, *real_items])
-        )
+        everything = [*first, *real_items]
+        current = len(first) if len(everything) > len(first) else 0
+        items = tuple(item.with_seq(seq, current=int(seq == current)) for seq, item in enumerate(everything))
         return cls(items=items, home=home, flavour=flavour, **fields)
 
     @property

@@ -266,3 +266,11 @@ def test_fuzzed_plan_fields_raise_only_our_error(data):
         parse_plan(json.loads(json.dumps(document)))
     except MissionFileError:
         pass
+
+
+def test_an_empty_mission_keeps_one_current_item():
+    document = qgc_style_plan(firmware=3)
+    document["mission"]["items"] = []
+    ardupilot = parse_plan(document)
+    assert [(item.command, item.current) for item in ardupilot.items] == [(Command.NAV_WAYPOINT, 1)]
+    assert parse_plan(document, flavour=Flavour.PX4).items == ()

@@ -57,8 +57,8 @@ def test_file_round_trip_is_exact_except_what_the_format_cannot_hold(mission, tm
     assert back.cruise_speed == 8.5 and back.warnings == ()
 
 
-def test_pymavlink_loader_sees_the_same_items(mission, tmp_path):
-    path = write_wpl(mission, tmp_path / "drone-1.waypoints")
+def assert_pymavlink_sees(path, mission: Mission) -> None:
+    """pymavlink's MAVWPLoader reads our rows as ours: row 0 home, then the items."""
     loader = mavwp.MAVWPLoader()
     assert loader.load(str(path)) == len(mission.real_items) + 1
     # Row 0 is home on every flavour; for ArduPilot it is the mission's own item 0.
@@ -80,6 +80,18 @@ def test_pymavlink_loader_sees_the_same_items(mission, tmp_path):
             assert a == b or (math.isnan(a) and math.isnan(b)), name
         scale = 1e7 if item.is_global else 1
         assert (round(theirs.x * scale), round(theirs.y * scale)) == (item.x, item.y)
+
+
+def test_pymavlink_loader_sees_the_same_items(mission, tmp_path):
+    assert_pymavlink_sees(write_wpl(mission, tmp_path / "drone-1.waypoints"), mission)
+
+
+@settings(max_examples=30, deadline=None)
+@given(random_routes(), st.sampled_from(list(Flavour)), st.sampled_from(["land", "rtl"]))
+def test_pymavlink_loader_sees_random_missions(tmp_path_factory, network_route, flavour, end):
+    network, route = network_route
+    mission = route_to_mission(network, route, flavour=flavour, settings=SETTINGS, end=end)
+    assert_pymavlink_sees(write_wpl(mission, tmp_path_factory.mktemp("wpl") / "m.waypoints"), mission)
 
 
 @settings(max_examples=40, deadline=None)
