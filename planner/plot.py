@@ -17,7 +17,7 @@ Artists carry a ``gid`` (``route:<drone>``, ``alternative:<drone>:<rank>``, ``tr
 :func:`render_all` writes every picture as PNG, each file atomically.
 
 This module draws what :mod:`missions` builds, so it is the one planner module that imports
-``missions`` (nothing else in ``planner`` imports this one; see docs/ARCHITECTURE.md).
+``missions`` (only ``planner.commands`` imports this one, for ``zsp plot``; see docs/ARCHITECTURE.md).
 """
 
 from __future__ import annotations
