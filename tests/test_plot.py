@@ -333,8 +333,9 @@ def test_uncertainty_draws_trapezoids_with_their_flat_top():
         "layers": [{"name": "low", "altitude_m": 50}],
         "network": {"nodes": [{"id": n, "lat": 21.87 + i * 0.001, "lon": -102.29 + (i % 2) * 0.001}
                               for i, n in enumerate("abcd")],
-                    "arcs": [{"from": "a", "to": "b", "cost": [10, 12, 2, 2]}, {"from": "b", "to": "d", "cost": [10, 12, 2, 2]},
-                             {"from": "a", "to": "c", "cost": [5, 6, 1, 20]}, {"from": "c", "to": "d", "cost": [5, 6, 1, 20]}]},
+                    "arcs": [{"from": u, "to": v, "cost": cost} for u, v, cost in (
+                        ("a", "b", [10, 12, 2, 2]), ("b", "d", [10, 12, 2, 2]),
+                        ("a", "c", [5, 6, 1, 20]), ("c", "d", [5, 6, 1, 20]))]},
         "drones": [{"id": "t", "system_id": 1, "origin": "a", "destination": "d"}],
     })
     (p,) = plan(scenario)
