@@ -17,7 +17,8 @@ Sources (see the project's MAVLink reference notes for the full list):
   ``complete()``; ``AP_Mission``: item 0 is home; ``mavlink_int_to_mission_cmd``
   returns ``INVALID_PARAM5_X`` / ``_6_Y`` / ``INVALID_PARAM7``. No plan ids
   (ArduPilot PR #20834 was open when read): ``replace(ARDUPILOT, plan_ids=True)``
-  for a build that has them.
+  for a build that has them. ``send_mission_current``: ``total`` is the command
+  count less home, so 0 without a mission.
 - ArduPilot ``MissionItemProtocol_Waypoints.cpp``: ``autocontinue`` is always
   read back as 1; ``AP_Mission`` keeps altitudes in centimetres (``Location``),
   so a read-back compares equal only to the centimetre.
@@ -149,6 +150,8 @@ class Behaviour:
     mission_autocontinue_always: bool = False
     #: Resolution (m) altitudes of global MISSION items are stored with, or None (ArduPilot: cm).
     altitude_resolution_m: float | None = None
+    #: MISSION_CURRENT.total without a mission (PX4: UINT16_MAX; ArduPilot: 0, its count less home).
+    no_mission_total: int = 0xFFFF
     #: Whether the plan id (CRC32 of the plan) goes in the final MISSION_ACK, MISSION_COUNT and MISSION_CURRENT.
     plan_ids: bool = True
     #: Text sent (STATUSTEXT) when an upload completes, or "".
@@ -213,6 +216,7 @@ ARDUPILOT = Behaviour(
     }),
     max_abs_altitude_m=83000.0,
     mission_autocontinue_always=True,
+    no_mission_total=0,
     altitude_resolution_m=0.01,
     plan_ids=False,
     upload_done_text="Flight plan received",

@@ -29,7 +29,6 @@ from sitl_stubs.behaviours import Behaviour, Download, LateItem, OutOfSequence
 from sitl_stubs.faults import NO_FAULTS, FaultScript
 
 PLAN_TYPES = (MissionType.MISSION, MissionType.FENCE, MissionType.RALLY)
-UINT16_MAX = 0xFFFF
 #: MAV_SEVERITY values used in STATUSTEXT.
 SEVERITY_CRITICAL, SEVERITY_WARNING, SEVERITY_INFO = 2, 4, 6
 #: MISSION_STATE values in MISSION_CURRENT.
@@ -210,7 +209,7 @@ class Vehicle:
         count = len(self._plans[MissionType.MISSION]) - (1 if self.behaviour.home_is_item0 else 0)
         return MissionCurrent(
             seq=self._current or 0,
-            total=count if count > 0 else UINT16_MAX,
+            total=count if count > 0 else self.behaviour.no_mission_total,
             mission_state=MISSION_STATE_NOT_STARTED if count > 0 else MISSION_STATE_NO_MISSION,
             mission_id=self.plan_id(MissionType.MISSION),
             fence_id=self.plan_id(MissionType.FENCE),

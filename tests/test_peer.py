@@ -61,16 +61,16 @@ def first_current(link, condition, timeout: float = 3.0) -> MissionCurrent:
 
 
 @pytest.mark.parametrize("transport", ["udp", "tcp"])
-@pytest.mark.parametrize("flavour, autopilot", [("ardupilot", 3), ("px4", 12)])
+@pytest.mark.parametrize("flavour, autopilot, empty_total", [("ardupilot", 3, 0), ("px4", 12, 0xFFFF)])
 def test_heartbeat_is_a_quadrotor_of_the_flavour_from_its_own_system(sitl_peer, ground, transport, flavour,
-                                                                     autopilot):
+                                                                     autopilot, empty_total):
     peer = sitl_peer(flavour, transport=transport, system_id=42, heartbeat_period_s=0.1)
     link = ground(peer)
     link.send(Heartbeat(6, 8))  # a GCS heartbeat makes a UDP peer learn our address
     beats = [link.expect(Heartbeat, source_system=42) for _ in range(3)]
     assert all((b.type, b.autopilot) == (2, autopilot) for b in beats)
     current = link.expect(MissionCurrent, source_system=42)
-    assert current.total == 0xFFFF
+    assert (current.total, current.mission_state) == (empty_total, 1)  # MISSION_STATE_NO_MISSION
 
 
 @pytest.mark.parametrize("transport", ["udp", "tcp"])

@@ -440,7 +440,7 @@ def test_an_empty_ardupilot_mission_still_holds_home():
     vehicle = Vehicle(ARDUPILOT, home=HOME)
     assert vehicle.stored() == (home_item(HOME),)
     assert vehicle.receive(MissionRequestList(1, 1), GCS, 0.0)[0].count == 1
-    assert vehicle.mission_current().total == 0xFFFF
+    assert (vehicle.mission_current().total, vehicle.mission_current().mission_state) == (0, 1)
 
 
 @pytest.mark.parametrize("behaviour, expected", [(ARDUPILOT, [MissionAck(255, 190, MissionResult.DENIED, 0)]),
