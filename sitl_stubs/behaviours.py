@@ -158,6 +158,8 @@ class Behaviour:
     upload_done_text: str = ""
     #: Text sent when a transfer times out.
     timeout_text: str = ""
+    #: Text sent when MISSION_SET_CURRENT names no item (ArduPilot says nothing).
+    set_current_refused_text: str = ""
 
     def __post_init__(self) -> None:
         for name in ("rerequest_s", "transfer_timeout_s"):
@@ -268,6 +270,7 @@ PX4 = Behaviour(
     vertex_count_ack=_mav.MAV_MISSION_ERROR,
     plan_ids=True,
     timeout_text="Operation timeout",
+    set_current_refused_text="WPM: WP CURR CMD: Not in list",
 )
 
 PRESETS: Mapping[str, Behaviour] = _frozen({"ardupilot": ARDUPILOT, "px4": PX4})

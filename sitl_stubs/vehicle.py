@@ -529,7 +529,7 @@ class Vehicle:
 
     def _on_set_current(self, msg: MissionSetCurrent, source: Address, now: float) -> list:
         if not self.set_current(msg.seq):
-            return self._text("WPM: WP CURR CMD: Not in list", SEVERITY_CRITICAL)
+            return self._text(self.behaviour.set_current_refused_text, SEVERITY_CRITICAL)
         return [self.mission_current()]
 
     def _set_current_while_busy(self, msg: MissionSetCurrent, source: Address, now: float) -> list:

@@ -481,7 +481,8 @@ def test_set_current(behaviour):
     sent = vehicle.receive(MissionSetCurrent(1, 1, 2), GCS, 1.0)
     assert of(sent, MissionCurrent)[0].seq == 2 and vehicle.current_seq == 2
     assert [i.current for i in vehicle.stored()] == [0, 0, 1, 0]
-    assert of(vehicle.receive(MissionSetCurrent(1, 1, 9), GCS, 1.0), StatusText)
+    refused = vehicle.receive(MissionSetCurrent(1, 1, 9), GCS, 1.0)
+    assert refused == ([StatusText(2, behaviour.set_current_refused_text)] if behaviour is PX4 else [])
     assert vehicle.current_seq == 2
     vehicle.receive(MissionCount(1, 1, 2), GCS, 2.0)
     assert not vehicle.set_current(1) and vehicle.current_seq == 2  # busy receiving
