@@ -41,6 +41,7 @@ from planner import plot
 from planner.commands import plans_to_json
 from planner.planning import DronePlan, plan
 from planner.scenario import Scenario, load_scenario
+from sitl_stubs.errors import SimError
 from sitl_stubs.faults import FaultScript, LinkFaults
 from sitl_stubs.fleet import Fleet
 from sitl_stubs.peer import Peer
@@ -128,7 +129,7 @@ def run(args: argparse.Namespace) -> int:
 
     out = args.out
     written = _write_files(out, scenario, plans, jobs, missions, console)
-    reports = _upload(jobs, args.loss, console)
+    reports, peer_failure = _upload(jobs, args.loss, console)
     rows = summary_rows(jobs, reports)
     write_atomically(out / "upload.json", json.dumps({"scenario": scenario.name, "loss": args.loss,
                                                       "drones": rows}, indent=2) + "\n")
@@ -138,7 +139,9 @@ def run(args: argparse.Namespace) -> int:
     verified = sum(row["verified"] is True for row in rows)
     print(f"{verified} of {len(rows)} missions verified in {time.monotonic() - started:.1f} s; "
           f"{written + 1} files in {out}")
-    return EXIT_OK if verified == len(rows) else EXIT_SOME_DRONE_FAILED
+    if peer_failure:
+        print(f"zsp demo: error: a simulated autopilot failed: {peer_failure}", file=sys.stderr)
+    return EXIT_OK if verified == len(rows) and not peer_failure else EXIT_SOME_DRONE_FAILED
 
 
 def _build_missions(scenario: Scenario, plans: Sequence[DronePlan],
@@ -212,20 +215,29 @@ def start_peers(jobs: Sequence[DroneJob], loss: float) -> Fleet:
     return Fleet(peers).start()
 
 
-def _upload(jobs: Sequence[DroneJob], loss: float, console: Console) -> dict[str, DroneReport]:
-    """Upload and verify every mission against its own peer; the reports by drone id."""
+def _upload(jobs: Sequence[DroneJob], loss: float,
+            console: Console) -> tuple[dict[str, DroneReport], str | None]:
+    """Upload and verify every mission against its own peer.
+
+    Returns the reports by drone id and, when a simulated autopilot's thread failed, what it said:
+    the uploads are reported all the same, and the demo then exits 1.
+    """
     ready = [job for job in jobs if job.mission is not None]
     if not ready:
-        return {}
+        return {}, None
     fleet = start_peers(ready, loss)
+    failure = None
     try:
         targets = [Target(drone=job.plan.drone.id, url=peer.url, system=job.plan.drone.system_id,
                           mission=job.mission) for job, peer in zip(ready, fleet.peers)]
         with FleetProgress(targets, console=console) as progress:
             reports = upload_fleet(targets, on_change=progress.update)
     finally:
-        fleet.stop()
-    return {report.drone: report for report in reports}
+        try:
+            fleet.stop()
+        except SimError as exc:
+            failure = str(exc)
+    return {report.drone: report for report in reports}, failure
 
 
 def summary_rows(jobs: Sequence[DroneJob], reports: dict[str, DroneReport]) -> list[dict[str, Any]]:

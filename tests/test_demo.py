@@ -216,3 +216,20 @@ def test_demo_a_route_that_cannot_become_a_mission_fails_only_that_drone(fleets,
     (fleet,) = fleets
     assert fleet.system_ids == (1, 3)
     assert not (tmp_path / "missions" / "drone-002.plan").exists()
+
+
+def test_demo_exits_1_with_one_line_when_a_simulated_autopilot_fails(tmp_path, capsys, monkeypatch):
+    from sitl_stubs.errors import PeerError
+
+    class FailingFleet(Fleet):
+        def stop(self):
+            super().stop()
+            raise PeerError("peer: pump thread failed: boom")
+
+    monkeypatch.setattr(demo, "Fleet", FailingFleet)
+    assert main(["demo", "--drones", "1", "--out", str(tmp_path)]) == 1
+    captured = capsys.readouterr()
+    assert "1 of 1 missions verified" in captured.out
+    assert captured.err.strip().splitlines()[-1] == (
+        "zsp demo: error: a simulated autopilot failed: peer: pump thread failed: boom")
+    assert "Traceback" not in captured.err
