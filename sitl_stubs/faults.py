@@ -235,12 +235,11 @@ class FaultPipe(Generic[T]):
         self._schedule(max(deliver_at, self._last_release), payload)
 
     def _flush_window(self) -> None:
+        """Release the window in a seeded order; nobody is delivered before its own time."""
         batch, self._window, self._window_opened = self._window, [], None
-        times = sorted(t for t, _ in batch)
-        payloads = [p for _, p in batch]
-        self._reorder_rng.shuffle(payloads)
-        for t, payload in zip(times, payloads):
-            self._schedule(max(t, self._last_release), payload)
+        self._reorder_rng.shuffle(batch)
+        for deliver_at, payload in batch:
+            self._schedule(max(deliver_at, self._last_release), payload)
 
     def _schedule(self, at: float, payload: T) -> None:
         self._last_release = at

@@ -475,7 +475,7 @@ class Peer:
         return [ack, *reply]
 
     def _heartbeat(self) -> Heartbeat:
-        return Heartbeat(MavType.QUADROTOR, self.behaviour.autopilot, _BASE_MODE, 0, _SYSTEM_STATUS)
+        return Heartbeat(int(MavType.QUADROTOR), self.behaviour.autopilot, _BASE_MODE, 0, _SYSTEM_STATUS)
 
     def _encoder(self, vehicle: Vehicle) -> Any:
         mav = new_mav(vehicle.address.system, vehicle.address.component)

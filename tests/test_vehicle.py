@@ -82,7 +82,7 @@ def test_ardupilot_asks_with_legacy_requests_overwrites_home_and_sends_no_plan_i
     items = plan(3)
     sent = upload(vehicle, items)
     assert [r.seq for r in of(sent, MissionRequest)] == [0, 1, 2] and not of(sent, MissionRequestInt)
-    assert of(sent, MissionAck)[-1] == MissionAck(255, 190, MissionResult.ACCEPTED, 0, 0)
+    assert of(sent, MissionAck)[-1] == MissionAck(255, 190, int(MissionResult.ACCEPTED), 0, 0)
     assert StatusText(6, "Flight plan received") in sent
     stored = vehicle.stored()
     assert stored[0] == replace(home_item(HOME), current=1)
@@ -122,7 +122,7 @@ def test_count_zero_clears_the_plan():
     vehicle = Vehicle(PX4)
     upload(vehicle, plan(3))
     sent = vehicle.receive(MissionCount(1, 1, 0), GCS, 1.0)
-    assert sent == [MissionAck(255, 190, MissionResult.ACCEPTED, 0, 0)]
+    assert sent == [MissionAck(255, 190, int(MissionResult.ACCEPTED), 0, 0)]
     assert vehicle.stored() == () and vehicle.mission_current().total == 0xFFFF
 
 
@@ -146,7 +146,7 @@ def test_ardupilot_nacks_an_unexpected_item_with_invalid_sequence_and_keeps_rece
     items = plan(3)
     vehicle.receive(MissionCount(1, 1, 3), GCS, 0.0)
     assert vehicle.receive(MissionItemInt(1, 1, items[1]), GCS, 0.1) == [
-        MissionAck(255, 190, MissionResult.INVALID_SEQUENCE, 0)]
+        MissionAck(255, 190, int(MissionResult.INVALID_SEQUENCE), 0)]
     assert vehicle.state is State.RECEIVING
     assert vehicle.receive(MissionItemInt(1, 1, items[0]), GCS, 0.2) == [MissionRequest(255, 190, 1, 0)]
 
@@ -184,7 +184,7 @@ def test_ardupilot_cancels_an_upload_after_8_s_of_silence_and_keeps_the_partial_
     assert vehicle.on_timeout(100.0 + 8.0 * 0.99) == [MissionRequest(255, 190, 2, 0)]  # still asking
     assert vehicle.state is State.RECEIVING
     sent = vehicle.on_timeout(100.0 + 8.0 * 1.01)
-    assert MissionAck(255, 190, MissionResult.OPERATION_CANCELLED, 0) in sent
+    assert MissionAck(255, 190, int(MissionResult.OPERATION_CANCELLED), 0) in sent
     assert StatusText(2, "Mission upload timeout") in sent
     assert vehicle.state is State.IDLE and vehicle.next_deadline() is None
     assert vehicle.history[-1].outcome is Outcome.TIMED_OUT
@@ -228,7 +228,7 @@ def test_px4_drops_a_silent_upload_after_5_s_without_an_ack_and_keeps_the_old_pl
 def test_a_second_uploader_is_refused(behaviour, code):
     vehicle = Vehicle(behaviour)
     vehicle.receive(MissionCount(1, 1, 3), GCS, 0.0)
-    assert vehicle.receive(MissionCount(1, 1, 2), OTHER, 0.1) == [MissionAck(254, 190, code, 0)]
+    assert vehicle.receive(MissionCount(1, 1, 2), OTHER, 0.1) == [MissionAck(254, 190, int(code), 0)]
     assert vehicle.state is State.RECEIVING
 
 
@@ -248,7 +248,7 @@ def test_px4_repeats_its_first_request_for_a_repeated_count_but_refuses_one_mid_
     assert vehicle.receive(MissionCount(1, 1, 3), GCS, 0.05) == [MissionRequestInt(255, 190, 0, 0)]
     vehicle.receive(MissionItemInt(1, 1, items[0]), GCS, 0.1)
     assert of(vehicle.receive(MissionCount(1, 1, 3), GCS, 0.2), MissionAck) == [
-        MissionAck(255, 190, MissionResult.ERROR, 0)]
+        MissionAck(255, 190, int(MissionResult.ERROR), 0)]
     assert vehicle.state is State.RECEIVING
 
 
@@ -257,7 +257,7 @@ def test_px4_re_acks_a_duplicate_last_item_and_ardupilot_answers_error():
     items = plan(3)
     ack = of(upload(px4, items), MissionAck)[-1]
     upload(ardupilot, items)
-    error = MissionAck(255, 190, MissionResult.ERROR, 0)
+    error = MissionAck(255, 190, int(MissionResult.ERROR), 0)
     assert px4.receive(MissionItemInt(1, 1, items[-1]), GCS, 1.0) == [ack]
     assert ardupilot.receive(MissionItemInt(1, 1, items[-1]), GCS, 1.0) == [error]
     # an item of no upload at all is an error on both
@@ -268,14 +268,14 @@ def test_px4_re_acks_a_duplicate_last_item_and_ardupilot_answers_error():
 @pytest.mark.parametrize("behaviour, code", [(ARDUPILOT, MissionResult.UNSUPPORTED), (PX4, MissionResult.INVALID)],
                          ids=["ardupilot", "px4"])
 def test_an_unknown_plan_type(behaviour, code):
-    assert Vehicle(behaviour).receive(MissionCount(1, 1, 2, 7), GCS, 0.0) == [MissionAck(255, 190, code, 7)]
+    assert Vehicle(behaviour).receive(MissionCount(1, 1, 2, 7), GCS, 0.0) == [MissionAck(255, 190, int(code), 7)]
 
 
 def test_px4_honours_a_cancel_and_ardupilot_does_not():
     for behaviour, expected in ((PX4, State.IDLE), (ARDUPILOT, State.RECEIVING)):
         vehicle = Vehicle(behaviour)
         vehicle.receive(MissionCount(1, 1, 3), GCS, 0.0)
-        vehicle.receive(MissionAck(1, 1, MissionResult.OPERATION_CANCELLED, 0), GCS, 0.1)
+        vehicle.receive(MissionAck(1, 1, int(MissionResult.OPERATION_CANCELLED), 0), GCS, 0.1)
         assert vehicle.state is expected, behaviour.name
 
 
@@ -285,7 +285,7 @@ def test_items_from_someone_else_are_refused_by_ardupilot_and_ignored_by_px4():
     for vehicle in (ardupilot, px4):
         vehicle.receive(MissionCount(1, 1, 2), GCS, 0.0)
     assert ardupilot.receive(MissionItemInt(1, 1, items[0]), OTHER, 0.1) == [
-        MissionAck(254, 190, MissionResult.DENIED, 0)]
+        MissionAck(254, 190, int(MissionResult.DENIED), 0)]
     assert of(px4.receive(MissionItemInt(1, 1, items[0]), OTHER, 0.1), MissionAck) == []
     assert ardupilot.state is px4.state is State.RECEIVING
 
@@ -339,7 +339,7 @@ def _bad(field: str):
 def test_invalid_items_get_the_autopilots_nack(behaviour, field, code):
     vehicle = Vehicle(behaviour)
     sent = upload(vehicle, [wp(0), _bad(field), wp(2, current=0)])
-    assert of(sent, MissionAck) == [MissionAck(255, 190, code, 0)]
+    assert of(sent, MissionAck) == [MissionAck(255, 190, int(code), 0)]
     assert vehicle.state is State.IDLE
 
 
@@ -349,7 +349,7 @@ def test_more_items_than_capacity_is_no_space(behaviour, mission_type):
     vehicle = Vehicle(behaviour)
     capacity = behaviour.capacity[mission_type]
     sent = vehicle.receive(MissionCount(1, 1, capacity + 1, mission_type), GCS, 0.0)
-    assert of(sent, MissionAck) == [MissionAck(255, 190, MissionResult.NO_SPACE, mission_type)]
+    assert of(sent, MissionAck) == [MissionAck(255, 190, int(MissionResult.NO_SPACE), mission_type)]
     assert of(sent, StatusText)[0].text == f"Only {capacity} items are supported"
     assert of(vehicle.receive(MissionCount(1, 1, capacity, mission_type), GCS, 0.0), request_type(behaviour))
 
@@ -433,7 +433,7 @@ def test_ardupilot_serves_any_item_and_answers_a_legacy_request_with_a_float_ite
     assert vehicle.receive(MissionRequest(1, 1, 0), GCS, 1.0) == [
         MissionItemFloat(255, 190, replace(home_item(HOME), current=1))]
     sent = vehicle.receive(MissionRequestInt(1, 1, 3), GCS, 1.0)
-    assert sent == [MissionCount(255, 190, 3, 0, 0), MissionAck(255, 190, MissionResult.ERROR, 0)]
+    assert sent == [MissionCount(255, 190, 3, 0, 0), MissionAck(255, 190, int(MissionResult.ERROR), 0)]
 
 
 def test_an_empty_ardupilot_mission_still_holds_home():
@@ -443,7 +443,7 @@ def test_an_empty_ardupilot_mission_still_holds_home():
     assert (vehicle.mission_current().total, vehicle.mission_current().mission_state) == (0, 1)
 
 
-@pytest.mark.parametrize("behaviour, expected", [(ARDUPILOT, [MissionAck(255, 190, MissionResult.DENIED, 0)]),
+@pytest.mark.parametrize("behaviour, expected", [(ARDUPILOT, [MissionAck(255, 190, int(MissionResult.DENIED), 0)]),
                                                  (PX4, [])], ids=["ardupilot", "px4"])
 def test_download_during_an_upload(behaviour, expected):
     vehicle = Vehicle(behaviour)
@@ -466,7 +466,7 @@ def test_clear_all_types(behaviour):
     assert vehicle.plan_id() == 0
 
 
-@pytest.mark.parametrize("behaviour, expected", [(ARDUPILOT, [MissionAck(255, 190, MissionResult.ERROR, 0)]),
+@pytest.mark.parametrize("behaviour, expected", [(ARDUPILOT, [MissionAck(255, 190, int(MissionResult.ERROR), 0)]),
                                                  (PX4, [])], ids=["ardupilot", "px4"])
 def test_clear_during_an_upload(behaviour, expected):
     vehicle = Vehicle(behaviour)
@@ -493,7 +493,7 @@ def test_set_current(behaviour):
 def test_scripted_nack_on_item_k_once():
     vehicle = Vehicle(PX4, faults=FaultScript(nack_item=(2, MissionResult.INVALID_PARAM4)))
     first = upload(vehicle, plan(4))
-    assert of(first, MissionAck) == [MissionAck(255, 190, MissionResult.INVALID_PARAM4, 0)]
+    assert of(first, MissionAck) == [MissionAck(255, 190, int(MissionResult.INVALID_PARAM4), 0)]
     assert of(first, MissionRequestInt)[-1].seq == 2
     assert of(upload(vehicle, plan(4)), MissionAck)[-1].type == MissionResult.ACCEPTED
 
