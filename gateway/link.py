@@ -32,6 +32,7 @@ from gateway.signing import Signing
 from missions.items import Flavour
 
 HEARTBEAT_PERIOD_S = 1.0
+MAVLINK2_MAGIC, MAVLINK2_FRAME_OVERHEAD, MAVLINK2_SIGNATURE_LEN = 0xFD, 12, 13
 LINGER_MIN_S = 0.05
 DISCOVERY_TIMEOUT_S = 5.0
 MAV_AUTOPILOT_INVALID = 8
@@ -95,6 +96,7 @@ class Link:
         self.malformed = 0
         self._round_trips: dict[int, RoundTrip] = {}
         self._conn: Any = None
+        self._datagrams = False
         self._next_heartbeat = 0.0
 
     # --- life cycle -------------------------------------------------------------------------
@@ -120,6 +122,7 @@ class Link:
         if self.signing is not None:
             self.signing.apply(conn)
         self._conn = conn
+        self._datagrams = isinstance(conn, mavutil.mavudp)
         return self
 
     def close(self) -> None:
@@ -177,7 +180,7 @@ class Link:
             data = self._read()
             if not data:
                 return received
-            for raw in self._conn.mav.parse_buffer(bytearray(data)) or ():
+            for raw in self._frames(data):
                 if raw.get_type() == "BAD_DATA":
                     continue  # a CRC error, or refused by signing (counted in .rejected)
                 try:
@@ -188,6 +191,18 @@ class Link:
                 if decoded is not None:
                     self._learn(*decoded)
                     received.append(decoded)
+
+    def _frames(self, data: bytes) -> list:
+        """The messages in one read. A datagram holding exactly one MAVLink 2 frame (the usual
+        case) is decoded at once; anything else goes through pymavlink's stream parser."""
+        mav = self._conn.mav
+        if (self._datagrams and len(data) > 2 and data[0] == MAVLINK2_MAGIC and not mav.buf_len()
+                and len(data) == MAVLINK2_FRAME_OVERHEAD + data[1] + (MAVLINK2_SIGNATURE_LEN if data[2] & 1 else 0)):
+            try:
+                return [mav.decode(bytearray(data))]
+            except dialect.mavlink.MAVError:
+                return []  # a CRC error, or refused by signing (counted in .rejected)
+        return mav.parse_buffer(bytearray(data)) or []
 
     def _read(self) -> bytes:
         conn = self._conn

@@ -72,7 +72,7 @@ _METHODS = {MissionType.MISSION: ("upload_mission", "download_mission"),
             MissionType.RALLY: ("upload_rally_points", "download_rallypoints")}
 
 
-def _to_mavsdk(item: MissionItem) -> Any:
+def to_mavsdk(item: MissionItem) -> Any:
     from mavsdk.plugins.mission_raw.mission_raw import MissionItem as RawItem
 
     return RawItem(item.seq, int(item.frame), int(item.command), item.current, item.autocontinue,
@@ -133,7 +133,7 @@ def _one_drone(target: Target, instance: Any, report: DroneReport, *, check: boo
             changed()
             name = mission_type.name.lower()
             _call(target.drone, f"{name} upload", getattr(raw, _METHODS[mission_type][0]),
-                  [_to_mavsdk(i) for i in items])
+                  [to_mavsdk(i) for i in items])
             report.done_items += len(items)
         if check:
             for mission_type, items in plans:

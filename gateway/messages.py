@@ -72,11 +72,14 @@ def _check_uint(msg: Any, name: str, kind: str) -> None:
 
 def _validated(spec: dict[str, str]) -> Callable[[type], type]:
     """Class decorator (under ``@dataclass``): check integer fields against their wire width."""
+    checks = tuple((name, _UINT_LIMITS[kind], kind) for name, kind in spec.items())
 
     def decorate(cls: type) -> type:
         def __post_init__(self: Any) -> None:
-            for name, kind in spec.items():
-                _check_uint(self, name, kind)
+            for name, limit, kind in checks:
+                value = getattr(self, name)
+                if type(value) is not int or not 0 <= value <= limit:  # noqa: E721 - the fast path
+                    _check_uint(self, name, kind)
 
         cls.__post_init__ = __post_init__
         return cls

@@ -1,0 +1,174 @@
+"""Mission upload speed: our gateway against MAVSDK's MissionRaw, and a 50-drone fleet against one.
+
+Against one sitl_stubs peer (PX4 flavour) on loopback per loss level, in the same run. The
+peer runs in its own process, as an autopilot would: in ours it would share the GIL with
+our ground side (and not with MAVSDK's C++ one), which would bias the comparison.
+
+* ``loss``: upload time of a 100-item mission at 0 %, 10 % and 20 % loss in both
+  directions, our :class:`gateway.protocol.Upload` over a :class:`gateway.link.Link`
+  against MAVSDK's ``MissionRaw.upload_mission`` (libmavsdk), each on its own
+  connection to the same peer, alternating trials. Discovery is done once, before
+  the timings. Goals: no slower at 0 %, at least 2x faster under loss, same success
+  rate or better.
+* ``fleet``: a whole ``zsp upload`` fleet (discovery, upload, verify by download) of 50
+  drones with 50 items each behind one peer, against the same for one drone alone.
+  Goal: the fleet within 3x of one.
+
+The last line is one JSON object with every figure.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import multiprocessing
+import statistics
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+
+from _gateway_fixtures import mission  # noqa: E402  (the tests' mission helper)
+
+from gateway.fleet import Target, upload_fleet  # noqa: E402
+from gateway.link import Link, transfer  # noqa: E402
+from gateway.mavsdk_backend import to_mavsdk  # noqa: E402
+from gateway.protocol import Upload  # noqa: E402
+from missions.items import Flavour, MissionType  # noqa: E402
+from sitl_stubs.faults import FaultScript, LinkFaults  # noqa: E402
+from sitl_stubs.peer import Peer  # noqa: E402
+
+LOSSES = (0.0, 0.10, 0.20)
+
+
+def _serve(conn, flavour: str, kwargs: dict) -> None:
+    """Child process: run one sitl peer until the parent says stop."""
+    with Peer(flavour, **kwargs) as peer:
+        conn.send((peer.url, peer.mavsdk_url))
+        conn.recv()
+
+
+@contextlib.contextmanager
+def peer_process(flavour: str = "px4", **kwargs):
+    """A sitl peer in a child process; yields (our URL, MAVSDK's URL)."""
+    context = multiprocessing.get_context("spawn")
+    parent, child = context.Pipe()
+    process = context.Process(target=_serve, args=(child, flavour, kwargs), daemon=True)
+    process.start()
+    try:
+        if not parent.poll(30):
+            raise RuntimeError("the sitl peer process did not start")
+        yield parent.recv()
+    finally:
+        parent.send("stop")
+        process.join(10)
+
+
+class MavsdkClient:
+    """MAVSDK as the ground station: one connection, the peer's system found once."""
+
+    def __init__(self, url: str) -> None:
+        from mavsdk import ComponentType, Configuration, Mavsdk, log_subscribe
+        from mavsdk.plugins.mission_raw.mission_raw import MissionRaw
+
+        log_subscribe(lambda *args: True)   # keep MAVSDK's console quiet
+        self.config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+        self.instance = Mavsdk(self.config)
+        self.instance.add_any_connection(url)
+        system = self.instance.first_autopilot(10.0)
+        if system is None:
+            raise RuntimeError(f"MAVSDK found no autopilot on {url}")
+        self.raw = MissionRaw(system)
+
+    def upload(self, items) -> bool:
+        from mavsdk.plugins.mission_raw.mission_raw import MissionRawError
+
+        try:
+            self.raw.upload_mission([to_mavsdk(i) for i in items])
+        except MissionRawError:
+            return False
+        return True
+
+    def close(self) -> None:
+        self.instance.destroy()
+        self.config.destroy()
+
+
+def _timed(upload) -> tuple[float, bool]:
+    start = time.perf_counter()
+    ok = upload()
+    return time.perf_counter() - start, ok
+
+
+def bench_loss(loss: float, items: int, trials: int, seed: int) -> dict:
+    faults = FaultScript(seed=seed, inbound=LinkFaults(loss=loss), outbound=LinkFaults(loss=loss))
+    plan = mission(Flavour.PX4, items).items
+    with peer_process(faults=faults, heartbeat_period_s=0.2) as (url, mavsdk_url), Link(url) as link:
+        info = link.wait_vehicle(1, timeout=10.0)
+        mavsdk = MavsdkClient(mavsdk_url)
+        try:
+            ours, theirs = [], []
+            for _ in range(trials):
+                ours.append(_timed(lambda: transfer(link, Upload(
+                    plan, MissionType.MISSION, vehicle=info.address,
+                    rtt=link.round_trip(1))).result.ok))
+                theirs.append(_timed(lambda: mavsdk.upload(plan)))
+        finally:
+            mavsdk.close()
+    ours_s = statistics.median(t for t, _ in ours)
+    theirs_s = statistics.median(t for t, _ in theirs)
+    return {"loss": loss, "items": items, "trials": trials,
+            "ours_median_s": round(ours_s, 4), "mavsdk_median_s": round(theirs_s, 4),
+            "ours_mean_s": round(statistics.mean(t for t, _ in ours), 4),
+            "mavsdk_mean_s": round(statistics.mean(t for t, _ in theirs), 4),
+            "speedup": round(theirs_s / ours_s, 2),
+            "ours_success": sum(ok for _, ok in ours) / trials,
+            "mavsdk_success": sum(ok for _, ok in theirs) / trials}
+
+
+def bench_fleet(drones: int, items: int) -> dict:
+    plan = mission(Flavour.PX4, items)
+
+    def run(n: int) -> tuple[float, int]:
+        with peer_process(system_id=list(range(1, n + 1)), heartbeat_period_s=0.05) as (url, _):
+            targets = [Target(f"d{s}", url, s, plan) for s in range(1, n + 1)]
+            start = time.perf_counter()
+            reports = upload_fleet(targets)
+            return time.perf_counter() - start, sum(r.ok and bool(r.verified) for r in reports)
+
+    single_s, single_ok = run(1)
+    fleet_s, fleet_ok = run(drones)
+    return {"drones": drones, "items": items, "single_s": round(single_s, 4), "fleet_s": round(fleet_s, 4),
+            "ratio": round(fleet_s / single_s, 2), "single_verified": single_ok, "fleet_verified": fleet_ok}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--items", type=int, default=100, help="items per upload in the loss runs (default 100)")
+    parser.add_argument("--trials", type=int, default=5, help="uploads per client and loss level (default 5)")
+    parser.add_argument("--drones", type=int, default=50, help="drones in the fleet run (default 50)")
+    parser.add_argument("--fleet-items", type=int, default=50, help="items per drone in the fleet run (default 50)")
+    args = parser.parse_args(argv)
+    report: dict = {"benchmark": "upload", "baseline": "MAVSDK MissionRaw (libmavsdk) to the same sitl peer"}
+    report["loss"] = []
+    for i, loss in enumerate(LOSSES):
+        row = bench_loss(loss, args.items, args.trials, seed=100 + i)
+        report["loss"].append(row)
+        print(f"loss {loss:.0%}: {json.dumps(row)}", flush=True)
+    report["fleet"] = bench_fleet(args.drones, args.fleet_items)
+    print(f"fleet: {json.dumps(report['fleet'])}", flush=True)
+    at0, lossy = report["loss"][0], report["loss"][1:]
+    report["goals"] = {
+        "no_slower_at_0": at0["ours_median_s"] <= at0["mavsdk_median_s"],
+        "2x_faster_under_loss": all(r["speedup"] >= 2 for r in lossy),
+        "success_at_least_mavsdk": all(r["ours_success"] >= r["mavsdk_success"] for r in report["loss"]),
+        "fleet_within_3x": report["fleet"]["ratio"] <= 3,
+    }
+    print(json.dumps(report))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
