@@ -13,6 +13,10 @@ degrees for global frames (``x / 1e7``, exact to 1e-7 on the way back) and the r
 real files differ (rally version 3, a missing geoFence or rallyPoints, unknown commands, a
 survey's ``TransectStyleComplexItem``) and strict elsewhere: any problem raises
 :class:`~missions.errors.MissionFileError` naming the file and the field.
+
+Items keep their ``MISSION_ITEM_INT`` frames (6 for positions). QGroundControl loads and uploads
+them unchanged but offers its friendly editor only for frames 0, 3 and 10
+(``SimpleMissionItem::friendlyEditAllowed``), so it shows them in raw-edit mode.
 """
 
 from __future__ import annotations
