@@ -47,6 +47,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from missions._files import write_atomically
 from missions.build import route_to_mission
+from planner.catalog import scenario_names, scenario_path
 from planner.errors import RoutingError
 
 #: Airway colours, one per layer in scenario order (light, so routes drawn on top stand out).
@@ -58,6 +59,8 @@ STREET_COLOUR = "#d9d9d9"
 CLOSED_COLOUR = "#cb181d"
 NO_FLY_COLOUR = "#fcbba1"
 DPI = 150
+#: Attribution of OpenStreetMap-derived street data (ODbL 1.0), written on the map.
+OSM_CREDIT = "Street data © OpenStreetMap contributors, ODbL"
 #: Above this many routed drones the map does not write their ids (they would cover the streets).
 MAX_LABELLED_DRONES = 20
 
@@ -218,11 +221,12 @@ def _new_figure(width: float, height: float) -> Figure:
 
 
 def airway_map(network: Any, plans: Sequence[Any] = (), *, no_fly: Iterable[Any] = (),
-               route: str = "dijkstra", name: str | None = None) -> Figure:
+               route: str = "dijkstra", name: str | None = None, credit: str | None = None) -> Figure:
     """The airway map of ``network`` with each drone's ``route`` and its alternatives.
 
     ``no_fly`` holds shapely polygons (WGS84 lon/lat, as GeoJSON) drawn hatched; ``name`` (the
-    scenario's) is the subtitle.
+    scenario's) is the caption; ``credit`` (the street data's attribution, see :func:`data_credit`)
+    is written in the map's corner.
     """
     projection = LocalProjection.centred_on(network)
     graph = network.graph
@@ -282,6 +286,9 @@ def airway_map(network: Any, plans: Sequence[Any] = (), *, no_fly: Iterable[Any]
     ax.margins(0.03)
     _add_scale_bar(ax)
     _add_north_arrow(ax)
+    if credit:
+        ax.text(0.005, 0.005, credit, transform=ax.transAxes, fontsize=6.5, color="#525252", ha="left",
+                va="bottom", gid="credit", bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.7, "pad": 1})
     ax.set_xlabel(f"east (m), azimuthal equidistant projection centred at "
                   f"{projection.lat0:.5f}°, {projection.lon0:.5f}°", fontsize=8)
     ax.set_ylabel("north (m)", fontsize=8)
@@ -523,6 +530,7 @@ def save_figure(figure: Figure, path: str | os.PathLike[str]) -> Path:
 def render_all(plans: Sequence[Any], network: Any, out_dir: str | os.PathLike[str], *,
                no_fly: Iterable[Any] = (), route: str = "dijkstra",
                missions: Mapping[Any, Mapping[str, Any]] | None = None, name: str | None = None,
+               credit: str | None = None,
                progress: Callable[[int, int, Path], None] | None = None) -> list[Path]:
     """Write ``airways.png``, ``uncertainty.png`` and ``profile-<drone>.png`` into ``out_dir``.
 
@@ -533,7 +541,7 @@ def render_all(plans: Sequence[Any], network: Any, out_dir: str | os.PathLike[st
     missions = missions or {}
     colours = _drone_colours(plans)
     jobs: list[tuple[str, Callable[[], Figure]]] = [
-        ("airways.png", lambda: airway_map(network, plans, no_fly=no_fly, route=route, name=name)),
+        ("airways.png", lambda: airway_map(network, plans, no_fly=no_fly, route=route, name=name, credit=credit)),
         ("uncertainty.png", lambda: uncertainty_figure(plans, name=name)),
     ]
     jobs += [(f"profile-{safe_file_name(plan.drone.id)}.png",
@@ -583,7 +591,8 @@ def run_plot(args: argparse.Namespace) -> int:
     with Progress(console=Console(stderr=True), transient=True) as bar:
         task = bar.add_task("drawing", total=None)
         written = render_all(plans, scenario.network, args.out, route=args.route, name=scenario.name,
-                             no_fly=no_fly_areas(scenario), missions=route_missions(scenario, plans, args.route),
+                             no_fly=no_fly_areas(scenario), credit=data_credit(scenario),
+                             missions=route_missions(scenario, plans, args.route),
                              progress=lambda done, total, _: bar.update(task, completed=done, total=total))
     for path in written:
         print(path)
@@ -593,6 +602,12 @@ def run_plot(args: argparse.Namespace) -> int:
 def no_fly_areas(scenario: Any) -> list[Any]:
     """The shapely polygons of a scenario's no-fly areas (multipolygons split), for :func:`airway_map`."""
     return [polygon for area in scenario.no_fly for polygon in getattr(area.shape, "geoms", [area.shape])]
+
+
+def data_credit(scenario: Any) -> str | None:
+    """The attribution the map must show for a bundled scenario (all are OpenStreetMap extracts)."""
+    bundled = {scenario_path(name).resolve() for name in scenario_names()}
+    return OSM_CREDIT if Path(scenario.source).resolve() in bundled else None
 
 
 def route_missions(scenario: Any, plans: Sequence[Any], spec: str = "dijkstra",

@@ -163,8 +163,10 @@ def test_map_draws_each_layer_connectors_closed_arcs_and_no_fly(golden, golden_f
 
 def test_map_has_a_true_scale_bar_north_arrow_equal_aspect_and_legend(simulation_2):
     scenario, plans = simulation_2
-    figure = plot.airway_map(scenario.network, plans, no_fly=plot.no_fly_areas(scenario), name=scenario.name)
+    figure = plot.airway_map(scenario.network, plans, no_fly=plot.no_fly_areas(scenario), name=scenario.name,
+                             credit=plot.data_credit(scenario))
     (ax,) = figure.axes
+    assert _one(figure, "credit").get_text() == "Street data © OpenStreetMap contributors, ODbL"
     assert ax.get_aspect() == 1.0
     bar = _one(figure, "scale-bar")
     assert isinstance(bar, AnchoredSizeBar)
@@ -346,3 +348,9 @@ def test_uncertainty_draws_trapezoids_with_their_flat_top():
         a1, a2, a3, a4 = route.cost.corners
         assert a2 < a3
         np.testing.assert_allclose(line.get_xdata(), [a1, a2, a3, a4])
+
+
+def test_only_bundled_scenarios_carry_the_openstreetmap_credit(golden, simulation_2):
+    assert plot.data_credit(simulation_2[0]) == plot.OSM_CREDIT
+    assert plot.data_credit(golden[0]) is None
+    assert not _gid_artists(plot.airway_map(golden[0].network, golden[1]), "credit")
