@@ -42,7 +42,7 @@ _CIRCLE_COMMANDS = {Command.NAV_FENCE_CIRCLE_INCLUSION: True, Command.NAV_FENCE_
 
 @dataclass(frozen=True, slots=True)
 class FencePolygon:
-    """A fence polygon: ``vertices`` are ``(lat, lon)`` degrees, clockwise, not closed."""
+    """A fence polygon: ``vertices`` are ``(lat, lon)`` degrees, not closed (clockwise when built here)."""
 
     vertices: tuple[tuple[float, float], ...]
     inclusion: bool = True
@@ -50,10 +50,6 @@ class FencePolygon:
     def __post_init__(self) -> None:
         if len(self.vertices) < 3:
             raise MissionValueError(f"fence polygon: needs at least 3 vertices, got {len(self.vertices)}")
-
-    def to_shapely(self) -> Polygon:
-        """The polygon in shapely's ``(x, y)`` = ``(lon, lat)`` order."""
-        return Polygon([(lon, lat) for lat, lon in self.vertices])
 
 
 @dataclass(frozen=True, slots=True)
