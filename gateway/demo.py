@@ -1,18 +1,11 @@
 """``zsp demo``: the whole job in one command, on a real city, against simulated autopilots.
 
-1. plan the scenario (bundled ``simulation-2`` by default) with the fuzzy Dijkstra, the fuzzy Pareto
-   and the crisp planner;
-2. build each drone's mission from its GMIR-optimal (Dijkstra) route, the drones alternating
-   ArduPilot and PX4 so both numberings are exercised;
-3. write the ``.plan``, ``.waypoints`` and GeoJSON files, the plan JSON (the shape of
-   ``zsp plan --json``) and the pictures of :mod:`planner.plot`;
-4. start one :mod:`sitl_stubs` peer per drone on loopback (with ``--loss`` on both directions),
-   upload every mission concurrently with :func:`gateway.fleet.upload_fleet` and its live progress,
-   verify each by read-back, and print the summary table.
-
-Everything goes under ``--out`` (default ``zsp-out``): ``plan.json``, ``upload.json`` (the summary
-as data), ``missions/<drone>.{plan,waypoints,geojson}`` and ``pictures/*.png``. Exit 0 only when
-every drone was planned and its mission verified; 1 otherwise; 2 on bad input.
+:data:`DESCRIPTION` (the command's help) lists the steps and the files. The pieces are the
+packages' own: :func:`planner.plan`, :func:`missions.build.route_to_mission` (through
+:func:`planner.plot.route_missions`, which also gives the profiles their missions), the
+``zsp export`` writers, :mod:`planner.plot`, :class:`sitl_stubs.fleet.Fleet` and
+:func:`gateway.fleet.upload_fleet` with its live progress. ``upload.json`` is the summary table as
+data, for scripts and CI.
 """
 
 from __future__ import annotations
@@ -58,18 +51,25 @@ LOSS_SEED = 7
 TABLE_WIDTH = 150
 
 
+DESCRIPTION = """\
+The whole job in one command, against simulated autopilots:
+  1. plan the scenario (default simulation-2: real OpenStreetMap streets, two airway
+     layers, 15 drones) with the fuzzy Dijkstra, fuzzy Pareto and crisp planners;
+  2. build each drone's mission from its GMIR-optimal (Dijkstra) route, the drones
+     alternating ArduPilot and PX4;
+  3. write DIR/plan.json (as `zsp plan --json`), DIR/missions/<drone>.plan, .waypoints
+     and .geojson, and DIR/pictures/*.png (airway map, uncertainty, altitude profiles);
+  4. start one simulated autopilot per drone on 127.0.0.1, upload every mission
+     concurrently, verify each by read-back, print the summary, write DIR/upload.json.
+Exit 0 only when every mission verified, 1 when some drone failed, 2 on bad input."""
+
+
 def register(subparsers: Any) -> None:
     """Add ``zsp demo`` to the ``zsp`` parser."""
     parser = subparsers.add_parser(
         "demo",
         help="plan a real city, write missions and pictures, upload to simulated autopilots",
-        description="The whole job in one command: plan the bundled simulation-2 scenario (real "
-                    "OpenStreetMap streets, two airway layers, 15 drones) with the fuzzy Dijkstra and "
-                    "the fuzzy Pareto planner, build each drone's mission, write .plan, .waypoints, "
-                    "GeoJSON, the plan JSON and the pictures, start one simulated autopilot per drone "
-                    "on loopback (ArduPilot and PX4 alternating), upload every mission concurrently, "
-                    "verify each by read-back and print a summary. Exit 0 only when every mission "
-                    "verified, 1 when some drone failed, 2 on bad input.",
+        description=DESCRIPTION,
         epilog="Example: zsp demo --loss 0.1 --drones 6 --out zsp-out",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
