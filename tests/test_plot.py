@@ -9,9 +9,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 from matplotlib.collections import LineCollection, PathCollection
 from matplotlib.lines import Line2D
 from matplotlib.patches import PathPatch
@@ -354,3 +357,11 @@ def test_only_bundled_scenarios_carry_the_openstreetmap_credit(golden, simulatio
     assert plot.data_credit(simulation_2[0]) == plot.OSM_CREDIT
     assert plot.data_credit(golden[0]) is None
     assert not _gid_artists(plot.airway_map(golden[0].network, golden[1]), "credit")
+
+
+@given(st.floats(min_value=1.0, max_value=1e7, allow_nan=False))
+def test_scale_bar_length_is_a_round_fifth_of_the_map_or_less(span):
+    length = plot._nice_length(span)
+    mantissa = length / 10 ** math.floor(math.log10(length))
+    assert round(mantissa, 9) in (1.0, 2.0, 5.0)
+    assert max(span / 5, 1.0) / 2.5 - 1e-9 <= length <= max(span / 5, 1.0) + 1e-9
