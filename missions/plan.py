@@ -117,7 +117,7 @@ def _simple_item(item: MissionItem, jump_id: int) -> dict[str, Any]:
         "autoContinue": bool(item.autocontinue),
         "doJumpId": jump_id,
     }
-    if item.is_global:
+    if item.is_global and params[6] is not None:  # QGC requires a number in Altitude when the keys are there
         entry.update({"AMSLAltAboveTerrain": None, "Altitude": params[6], "AltitudeMode": _ALTITUDE_MODES[item.frame]})
     return entry
 
