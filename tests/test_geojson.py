@@ -6,9 +6,11 @@ import dataclasses
 import json
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from shapely.geometry import Point, shape
 
-from _mission_fixtures import SETTINGS, network_from_walk
+from _mission_fixtures import SETTINGS, network_from_walk, random_routes
 from missions.build import route_to_mission
 from missions.errors import MissionFileError
 from missions.geojson import geojson_document, write_geojson
@@ -75,3 +77,15 @@ def test_circles_become_points_with_a_radius_and_broken_fences_are_refused(plann
     assert features[1]["properties"]["radius_m"] == 80.0
     with pytest.raises(MissionFileError, match=r"mission .drone-3. fence: fence item 0: polygon of \d+ vertices is cut short"):
         geojson_document(dataclasses.replace(mission, fence=mission.fence[:1]))
+
+
+@settings(max_examples=40, deadline=None)
+@given(random_routes(), st.sampled_from(["land", "rtl"]))
+def test_random_routes_lie_inside_their_corridor(network_route, end):
+    network, route = network_route
+    mission = route_to_mission(network, route, flavour="px4", settings=SETTINGS, end=end)
+    line, corridor = geojson_document(mission, route=route)["features"]
+    polygon = shape(corridor["geometry"])
+    assert polygon.is_valid and polygon.exterior.is_ccw
+    assert all(polygon.contains(Point(lon, lat)) for lon, lat, _ in line["geometry"]["coordinates"])
+    assert {z for _, _, z in line["geometry"]["coordinates"][1:-1]} <= {layer.altitude_m for layer in network.layers}
