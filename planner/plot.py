@@ -27,6 +27,7 @@ import io
 import math
 import os
 import re
+import sys
 import textwrap
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -44,11 +45,15 @@ from matplotlib.patches import Patch, PathPatch
 from matplotlib.path import Path as MplPath
 from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
 from pymavlink.dialects.v20 import common as mavlink
+from rich.console import Console
+from rich.progress import Progress
 
 from missions._files import write_atomically
 from missions.build import route_to_mission
 from planner.catalog import scenario_names, scenario_path
 from planner.errors import RoutingError
+from planner.planning import plan
+from planner.scenario import load_scenario
 
 #: Airway colours, one per layer in scenario order (light, so routes drawn on top stand out).
 LAYER_COLOURS = ("#fdd49e", "#bcbddc", "#a1d99b", "#fcc5c0", "#9ecae1", "#d9d9d9")
@@ -565,7 +570,7 @@ def add_plot_arguments(parser: argparse.ArgumentParser) -> None:
     """The arguments of ``zsp plot``."""
     parser.add_argument("scenario", metavar="SCENARIO",
                         help="a bundled scenario name (see `zsp scenarios`) or a scenario JSON file")
-    parser.add_argument("--out", metavar="DIR", default="zsp-out",
+    parser.add_argument("--out", metavar="DIR", default="zsp-out/pictures",
                         help="directory for the PNG files (default: %(default)s)")
     parser.add_argument("--route", type=_route_spec, default="dijkstra", metavar="SPEC",
                         help="the route drawn as chosen: dijkstra, pareto, pareto:K or crisp "
@@ -579,15 +584,15 @@ def _route_spec(text: str) -> str:
 
 
 def run_plot(args: argparse.Namespace) -> int:
-    """``zsp plot``: plan the scenario and write its pictures; prints one line per file."""
-    from rich.console import Console
-    from rich.progress import Progress
+    """``zsp plot``: plan the scenario and write its pictures, one line per file.
 
-    from planner.planning import plan
-    from planner.scenario import load_scenario
-
+    Returns 1 when some drone could not be planned (it is left out of the pictures), else 0.
+    """
     scenario = load_scenario(args.scenario)
     plans = plan(scenario)
+    for drone_plan in plans:
+        if drone_plan.error:
+            print(f"zsp plot: drone {drone_plan.drone.id!r} is left out: {drone_plan.error}", file=sys.stderr)
     with Progress(console=Console(stderr=True), transient=True) as bar:
         task = bar.add_task("drawing", total=None)
         written = render_all(plans, scenario.network, args.out, route=args.route, name=scenario.name,
@@ -596,7 +601,7 @@ def run_plot(args: argparse.Namespace) -> int:
                              progress=lambda done, total, _: bar.update(task, completed=done, total=total))
     for path in written:
         print(path)
-    return 0
+    return 1 if any(p.error for p in plans) else 0
 
 
 def no_fly_areas(scenario: Any) -> list[Any]:

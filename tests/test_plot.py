@@ -295,10 +295,19 @@ def test_render_all_writes_valid_pngs_atomically(simulation_2, tmp_path):
 def test_run_plot_draws_the_scenario_with_its_missions(golden_file, tmp_path, capsys):
     parser = argparse.ArgumentParser()
     plot.add_plot_arguments(parser)
-    assert plot.run_plot(parser.parse_args([str(golden_file), "--out", str(tmp_path)])) == 0
-    printed = capsys.readouterr().out.split()
-    assert printed == [str(tmp_path / n) for n in ("airways.png", "uncertainty.png", "profile-d1.png",
-                                                    "profile-d2.png")]
+    assert plot.run_plot(parser.parse_args([str(golden_file), "--out", str(tmp_path)])) == 1  # drone 'lost'
+    captured = capsys.readouterr()
+    assert captured.out.split() == [str(tmp_path / n) for n in ("airways.png", "uncertainty.png", "profile-d1.png",
+                                                                "profile-d2.png")]
+    assert captured.err.strip() == "zsp plot: drone 'lost' is left out: destination node '6' is closed on layer 'low'"
+
+
+def test_run_plot_of_a_bundled_scenario_exits_0(tmp_path, capsys):
+    parser = argparse.ArgumentParser()
+    plot.add_plot_arguments(parser)
+    assert parser.parse_args(["simulation-1"]).out == "zsp-out/pictures"
+    assert plot.run_plot(parser.parse_args(["simulation-1", "--out", str(tmp_path)])) == 0
+    assert len(capsys.readouterr().out.split()) == 2 + 10
 
 
 def test_run_plot_refuses_an_unknown_scenario(tmp_path):
