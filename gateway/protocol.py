@@ -38,7 +38,7 @@ QGroundControl's ``PlanManager`` and MAVSDK's ``MavlinkMissionTransferClient``:
   last item went out, as a finished vehicle answers stray items with
   ``MAV_MISSION_ERROR``. ArduPilot re-acks nothing: it gets the last item again
   once per reply timeout, and answers it ``MAV_MISSION_ERROR`` when its upload is
-  over; that, or silence through every retry after it asked for the last item,
+  over; that, or silence through every retry after the last item went out,
   ends the upload ``NO_FINAL_ACK``, and the read-back decides (``gateway.fleet`` does).
 * Every message's ``mission_type`` is checked; others are stale (a late duplicate
   of an earlier transfer) and dropped, as QGroundControl does. Messages from other
@@ -165,7 +165,7 @@ class Result(enum.Enum):
     # the ground side's own verdicts
     TIMEOUT = "timeout"
     PROTOCOL_ERROR = "protocol error"
-    NO_FINAL_ACK = "every item was requested, the final ack never came"
+    NO_FINAL_ACK = "every item was sent, the final ack never came"
     VERIFY_MISMATCH = "read-back differs"
     WRONG_FLAVOUR = "mission built for another autopilot"
     NOT_FOUND = "drone not found"
@@ -427,17 +427,17 @@ class Upload(Transfer):
         return [self._count()]
 
     @property
-    def _last_item_requested(self) -> bool:
-        return bool(self.items) and len(self.items) - 1 in self._requests_of
+    def _last_item_sent(self) -> bool:
+        return bool(self.items) and len(self.items) - 1 in self._sends
 
     def _no_final_ack(self, why: str) -> list[Message]:
         return self._finish(Result.NO_FINAL_ACK,
-                            f"{self.drone} requested all {len(self.items)} {self.kind} items but its final "
+                            f"{self.drone} was sent all {len(self.items)} {self.kind} items but its final "
                             f"MISSION_ACK never came ({why}); only a read-back can confirm it")
 
     def _retry(self, now: float) -> list[Message]:
-        if self.step is Step.SEND_ITEMS and self._last_item_requested and self._tries >= self.timing.retries:
-            # The vehicle asked for the last item, then stayed silent through all our resends
+        if self.step is Step.SEND_ITEMS and self._last_item_sent and self._tries >= self.timing.retries:
+            # The last item went out, then the vehicle stayed silent through all our resends
             # of it: its final ack was lost, or it went away. Only a read-back can tell.
             return self._no_final_ack(f"{_plural(self._tries, 'retry', 'retries')}, {self._spec:g} s each")
         return super()._retry(now)
@@ -480,7 +480,7 @@ class Upload(Transfer):
     def _on_ack(self, source: Address, msg: MissionAck, now: float) -> list:
         if msg.type == MissionResult.INVALID_SEQUENCE:
             return []  # ArduPilot answers duplicates this way; QGC ignores it too
-        if msg.type == MissionResult.ERROR and self._last_item_requested and self._resent_last:
+        if msg.type == MissionResult.ERROR and self._last_item_sent and self._resent_last:
             # ArduPilot answers a repeated last item with a generic ERROR once its upload is over:
             # the ack we missed may have been ACCEPTED.
             return self._no_final_ack("the repeated last item was answered MAV_MISSION_ERROR, no upload running")

@@ -190,7 +190,7 @@ def test_lost_final_ack_on_ardupilot_is_reported_as_such(sitl_peer):
         outcome = transfer(link, Upload(mission(Flavour.ARDUPILOT, 4).items, 0, vehicle=Address(1, 1), timing=QUICK,
                                         reacks_last=False))
     assert outcome.result is Result.NO_FINAL_ACK and outcome.step is Step.SEND_ITEMS
-    assert outcome.message == ("system 1 requested all 5 mission items but its final MISSION_ACK never came "
+    assert outcome.message == ("system 1 was sent all 5 mission items but its final MISSION_ACK never came "
                                "(the repeated last item was answered MAV_MISSION_ERROR, no upload running); "
                                "only a read-back can confirm it")
     assert len(peer.stored()) == 5

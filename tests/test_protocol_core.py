@@ -292,7 +292,7 @@ def test_silence_after_the_last_request_ends_with_no_final_ack():
         assert up.on_timeout(clock.past(up)) == [M.MissionItemInt(7, 1, plan[1])]
     assert up.on_timeout(clock.past(up)) == []     # no cancel: the vehicle may well have it all
     assert up.outcome.result is Result.NO_FINAL_ACK
-    assert up.outcome.message == ("drone 2 requested all 2 mission items but its final MISSION_ACK never "
+    assert up.outcome.message == ("drone 2 was sent all 2 mission items but its final MISSION_ACK never "
                                   "came (2 retries, 1.5 s each); only a read-back can confirm it")
 
 
@@ -316,6 +316,19 @@ def test_generic_error_after_a_repeated_last_item_is_no_final_ack():
     assert up.on_timeout(clock.past(up, 1.0)) == [M.MissionItemInt(7, 1, plan[1])]
     up.receive(DRONE, ack(M.MissionResult.ERROR), clock.now)
     assert up.outcome.result is Result.NO_FINAL_ACK and "answered MAV_MISSION_ERROR" in up.outcome.message
+
+
+def test_a_pushed_last_item_counts_as_sent_for_the_final_ack():
+    clock, plan = FakeClock(), items(3)
+    up, _ = started(Upload(plan, 0, vehicle=DRONE, reacks_last=False), clock)
+    up.receive(DRONE, req(0), clock.now)
+    up.receive(DRONE, req(1), clock.now)
+    assert up.on_timeout(clock.past(up, 1.0)) == [M.MissionItemInt(7, 1, plan[1]), M.MissionItemInt(7, 1, plan[2])]
+    assert up.on_timeout(clock.past(up, 1.0)) == []                 # ArduPilot: no fast resend of the last
+    clock.now = up._deadline
+    assert up.on_timeout(clock.now) == [M.MissionItemInt(7, 1, plan[2])]   # once per reply timeout
+    up.receive(DRONE, ack(M.MissionResult.ERROR), clock.now)
+    assert up.outcome.result is Result.NO_FINAL_ACK
 
 
 def test_generic_error_on_a_last_item_sent_once_is_an_error():
