@@ -298,28 +298,17 @@ def airway_map(network: Any, plans: Sequence[Any] = (), *, no_fly: Iterable[Any]
                   f"{projection.lat0:.5f}°, {projection.lon0:.5f}°", fontsize=8)
     ax.set_ylabel("north (m)", fontsize=8)
     ax.tick_params(labelsize=7)
-    _titles(figure, "Airway map", name, ax)
+    _titles(figure, "Airway map", name)
     figure.legend(handles=handles, loc="outside right upper", fontsize=7.5, frameon=False)
     return figure
 
 
-def _titles(figure: Figure, title: str, caption: str | None, ax: Any = None) -> None:
-    """A bold title on top and the (wrapped) scenario name as a grey caption at the bottom.
-
-    With ``ax`` both go on that axes: constrained layout misplaces figure titles next to an
-    equal-aspect axes (the y label ends up outside the figure).
-    """
-    caption = textwrap.fill(caption, 150) if caption else None
-    style = {"fontsize": 7, "color": "#525252", "ha": "left", "gid": "caption"}
-    if ax is None:
-        figure.suptitle(title, x=0.01, ha="left", fontsize=11, fontweight="bold")
-        if caption:
-            figure.supxlabel(caption, x=0.01, va="bottom", **style)
-        return
-    ax.set_title(title, loc="left", fontsize=11, fontweight="bold")
+def _titles(figure: Figure, title: str, caption: str | None) -> None:
+    """A bold title on top and the (wrapped) scenario name as a grey caption at the bottom."""
+    figure.suptitle(title, x=0.01, ha="left", fontsize=11, fontweight="bold", gid="title")
     if caption:
-        ax.annotate(caption, (0, 0), xycoords=("axes fraction", ax.xaxis.label), xytext=(0, -8),
-                    textcoords="offset points", va="top", **style)
+        figure.supxlabel(textwrap.fill(caption, 150), x=0.01, ha="left", va="bottom", fontsize=7,
+                         color="#525252", gid="caption")
 
 
 def _draw_routes(ax: Any, network: Any, plans: Sequence[Any], projection: LocalProjection,

@@ -87,7 +87,8 @@ def simulation_2():
 
 
 def _gid_artists(figure, prefix):
-    return [a for ax in figure.axes for a in ax.get_children() if (a.get_gid() or "").startswith(prefix)]
+    artists = [*figure.texts, *(a for ax in figure.axes for a in ax.get_children())]
+    return [a for a in artists if (a.get_gid() or "").startswith(prefix)]
 
 
 def _one(figure, gid):
@@ -189,6 +190,19 @@ def test_map_has_a_true_scale_bar_north_arrow_equal_aspect_and_legend(simulation
                      "other non-dominated route", "connector (layer change)", "closed arc"):
         assert expected in labels
     assert _one(figure, "caption").get_text().replace("\n", " ") == scenario.name
+    assert _one(figure, "title").get_text() == "Airway map"
+
+
+@pytest.mark.parametrize("fixture", ["simulation_2", "golden"])
+def test_map_keeps_every_label_and_the_legend_inside_the_picture(request, fixture):
+    scenario, plans = request.getfixturevalue(fixture)
+    figure = plot.airway_map(scenario.network, plans, name=scenario.name)
+    figure.canvas.draw()
+    renderer = figure.canvas.get_renderer()
+    (ax,) = figure.axes
+    for artist in (ax.yaxis.label, ax.xaxis.label, _one(figure, "caption"), _one(figure, "title"), *figure.legends):
+        box = artist.get_window_extent(renderer)
+        assert 0 <= box.x0 and box.x1 <= figure.bbox.width and 0 <= box.y0 and box.y1 <= figure.bbox.height
 
 
 # ------------------------------------------------------------------------------ uncertainty
