@@ -2,6 +2,7 @@
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -123,3 +124,19 @@ def test_multi_layer_route_uses_connectors():
     route = fuzzy_dijkstra_path(network, ("low", 0), ("low", 2))
     assert route.nodes == (("low", 0), ("low", 1), ("high", 1), ("high", 2), ("low", 2))
     assert route.cost == Triangular(26, 4, 4)
+
+
+def test_tight_arcs_are_counted_across_chunks():
+    from types import SimpleNamespace
+
+    from planner._arrays import _CHUNK, _count_tight
+
+    rng = np.random.default_rng(5)
+    n, arcs = 1000, 3 * _CHUNK + 17
+    reached = np.where(rng.random(n) < 0.1, np.nan, rng.integers(0, 50, n).astype(float))
+    limit = reached + 1e-9
+    tails, heads = np.sort(rng.integers(0, n, arcs)), rng.integers(0, n, arcs)
+    weights = rng.integers(0, 3, arcs).astype(float)
+    expected = int(np.count_nonzero(reached[tails] + weights <= limit[heads]))
+    assert expected > 0
+    assert _count_tight(SimpleNamespace(tails=tails, heads=heads), weights, reached, limit) == expected
