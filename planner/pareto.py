@@ -19,6 +19,8 @@ the result against the plain label-correcting algorithm of the paper.
 
 The minimal complete set keeps one path per distinct non-dominated cost (equal costs are pruned);
 ``all_paths=True`` keeps every path with a non-dominated cost, up to ``max_paths``.
+Costs are compared in floating point as summed along the path; two costs that differ only by
+rounding (a few ulps) may be told apart or merged, which the tests and the benchmark tolerate.
 
 Each route gets its possibility degree ``D_T = min over the other non-dominated costs C_k of
 Poss(C_T <= C_k)`` (1 for a single cost) and a rank: by ``D_T`` descending, then GMIR, then cost.
