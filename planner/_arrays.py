@@ -2,13 +2,15 @@
 
 Every planner runs on :class:`ArcArrays`: node keys numbered in graph order, the open arcs (neither
 the arc nor an end closed, weight not ``None``) sorted by (tail, head), and their fuzzy costs as
-corner arrays. :func:`shortest_path_tree` wraps ``scipy.sparse.csgraph`` and fixes its tie-break:
+corner arrays. :func:`shortest_path_tree` runs ``scipy.sparse.csgraph.dijkstra`` (or the
+vectorised Bellman–Ford here, for the crisp baseline) and fixes the tie-break:
 
 *Tie-break.* Among paths whose weight equals the optimum (within a relative ``1e-9``), the one
 with the fewest arcs wins, then the one whose sequence of node indices (graph order: layers in
 scenario order, ground nodes in scenario order) is lexicographically smallest. scipy's own choice
-among equal paths is unspecified, so when any node has two tight incoming arcs the tree is rebuilt
-level by level over the tight arcs (a breadth-first pass); otherwise scipy's tree is already unique.
+among equal paths is unspecified, so when any node has two tight incoming arcs (``dist[u] + w``
+equal to ``dist[v]``) the tree is rebuilt level by level over the tight arcs (a breadth-first
+pass); otherwise the tree of tight arcs is unique and scipy's is it.
 """
 
 from __future__ import annotations
