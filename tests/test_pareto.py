@@ -34,11 +34,6 @@ def test_golden_case_exactly():
     assert all(r.kind == "pareto" for r in found.routes)
 
 
-def _vector(network, path):
-    a1, a2, a3, a4 = corner_sum(network, path)
-    return (a1, a2, a3, a4)
-
-
 @settings(max_examples=150, deadline=None)
 @given(small_scenarios(trapezoids=True))
 def test_minimal_complete_set_matches_brute_force(data):
@@ -48,11 +43,11 @@ def test_minimal_complete_set_matches_brute_force(data):
         with pytest.raises(NoPathError):
             pareto_routes(network, source, target)
         return
-    expected = non_dominated([_vector(network, p) for p in paths])
+    expected = non_dominated([corner_sum(network, p) for p in paths])
     routes = pareto_routes(network, source, target).routes
-    got = [_vector(network, r.nodes) for r in routes]
+    got = [corner_sum(network, r.nodes) for r in routes]
     assert sorted(got) == sorted(expected)                       # one path per distinct cost
-    assert all(r.nodes in paths and r.cost.corners == _vector(network, r.nodes) for r in routes)
+    assert all(r.nodes in paths and r.cost.corners == corner_sum(network, r.nodes) for r in routes)
     degrees = {r.cost: r.possibility for r in routes}
     for r in routes:
         others = [o.cost for o in routes if o.cost != r.cost]
@@ -69,8 +64,8 @@ def test_all_paths_returns_every_path_with_a_non_dominated_cost(data):
     paths = simple_paths(network, source, target)
     if not paths:
         return
-    front = non_dominated([_vector(network, p) for p in paths])
-    expected = {p for p in paths if _vector(network, p) in front}
+    front = non_dominated([corner_sum(network, p) for p in paths])
+    expected = {p for p in paths if corner_sum(network, p) in front}
     found = pareto_routes(network, source, target, all_paths=True)
     assert found.complete
     assert sorted(r.nodes for r in found.routes) == sorted(expected)
