@@ -7,12 +7,19 @@ our ground side (and not with MAVSDK's C++ one), which would bias the comparison
 * ``loss``: upload time of a 100-item mission at 0 %, 10 % and 20 % loss in both
   directions, our :class:`gateway.protocol.Upload` over a :class:`gateway.link.Link`
   against MAVSDK's ``MissionRaw.upload_mission`` (libmavsdk), each on its own
-  connection to the same peer, alternating trials. Discovery is done once, before
-  the timings. Goals: no slower at 0 %, at least 2x faster under loss, same success
-  rate or better.
+  connection to its own peer of the same configuration and fault seed (so an upload one
+  client abandons cannot leave the vehicle busy for the other), alternating trials;
+  after a failed trial the vehicle's transfer timeout is waited out. Discovery is done
+  once, before the timings; times are medians of the successful uploads. Goals: no slower at 0 %, at least 2x faster under loss, same success
+  rate or better. On bare loopback a round trip is ~0.2 ms, mostly the peer's and the
+  client's own CPU, so C++ has an edge a Python client cannot close; ``latency`` repeats
+  the 0 % run with 5 ms each way, still far below a telemetry radio's, where the link
+  dominates as it does in the field.
 * ``fleet``: a whole ``zsp upload`` fleet (discovery, upload, verify by download) of 50
-  drones with 50 items each behind one peer, against the same for one drone alone.
-  Goal: the fleet within 3x of one.
+  drones with 50 items each behind one peer, against the same for one drone alone, on
+  bare loopback and with 5 ms each way. Goal: the fleet within 3x of one. On bare
+  loopback nothing waits on the link, so 50 drones are 50 times the CPU work of one
+  (ours and the peer's, on a 2-core machine) and concurrency cannot hide it.
 
 The last line is one JSON object with every figure.
 """
@@ -41,6 +48,9 @@ from sitl_stubs.faults import FaultScript, LinkFaults  # noqa: E402
 from sitl_stubs.peer import Peer  # noqa: E402
 
 LOSSES = (0.0, 0.10, 0.20)
+LATENCY_S = 0.005
+#: The PX4 preset's transfer timeout: after it, a vehicle has dropped an abandoned upload.
+VEHICLE_TRANSFER_TIMEOUT_S = 5.5
 
 
 def _serve(conn, flavour: str, kwargs: dict) -> None:
@@ -81,13 +91,15 @@ class MavsdkClient:
         if system is None:
             raise RuntimeError(f"MAVSDK found no autopilot on {url}")
         self.raw = MissionRaw(system)
+        self.failures: dict[str, int] = {}
 
     def upload(self, items) -> bool:
         from mavsdk.plugins.mission_raw.mission_raw import MissionRawError
 
         try:
             self.raw.upload_mission([to_mavsdk(i) for i in items])
-        except MissionRawError:
+        except MissionRawError as exc:
+            self.failures[exc.result.name] = self.failures.get(exc.result.name, 0) + 1
             return False
         return True
 
@@ -102,37 +114,62 @@ def _timed(upload) -> tuple[float, bool]:
     return time.perf_counter() - start, ok
 
 
-def bench_loss(loss: float, items: int, trials: int, seed: int) -> dict:
-    faults = FaultScript(seed=seed, inbound=LinkFaults(loss=loss), outbound=LinkFaults(loss=loss))
+def bench_loss(loss: float, items: int, trials: int, seed: int, latency_s: float = 0.0) -> dict:
+    link_faults = LinkFaults(loss=loss, latency_s=latency_s)
+    faults = FaultScript(seed=seed, inbound=link_faults, outbound=link_faults)
     plan = mission(Flavour.PX4, items).items
-    with peer_process(faults=faults, heartbeat_period_s=0.2) as (url, mavsdk_url), Link(url) as link:
+    # Two peers of the same configuration and seed, one per client: a transfer one client
+    # abandoned must not leave the vehicle busy for the other's next trial.
+    with peer_process(faults=faults, heartbeat_period_s=0.2) as (url, _), \
+            peer_process(faults=faults, heartbeat_period_s=0.2) as (_, mavsdk_url), Link(url) as link:
         info = link.wait_vehicle(1, timeout=10.0)
         mavsdk = MavsdkClient(mavsdk_url)
         try:
-            ours, theirs = [], []
+            ours, theirs, failures = [], [], {}
             for _ in range(trials):
-                ours.append(_timed(lambda: transfer(link, Upload(
-                    plan, MissionType.MISSION, vehicle=info.address,
-                    rtt=link.round_trip(1))).result.ok))
-                theirs.append(_timed(lambda: mavsdk.upload(plan)))
+                for results, upload in ((ours, lambda: _ours(link, info, plan, failures)),
+                                        (theirs, lambda: mavsdk.upload(plan))):
+                    results.append(_timed(upload))
+                    if not results[-1][1]:
+                        time.sleep(VEHICLE_TRANSFER_TIMEOUT_S)   # let the vehicle drop the transfer
+            mavsdk_failures = mavsdk.failures
         finally:
             mavsdk.close()
-    ours_s = statistics.median(t for t, _ in ours)
-    theirs_s = statistics.median(t for t, _ in theirs)
-    return {"loss": loss, "items": items, "trials": trials,
-            "ours_median_s": round(ours_s, 4), "mavsdk_median_s": round(theirs_s, 4),
-            "ours_mean_s": round(statistics.mean(t for t, _ in ours), 4),
-            "mavsdk_mean_s": round(statistics.mean(t for t, _ in theirs), 4),
-            "speedup": round(theirs_s / ours_s, 2),
+    ours_s, theirs_s = _median_ok(ours), _median_ok(theirs)
+    return {"loss": loss, "latency_ms": latency_s * 1000, "items": items, "trials": trials,
+            "ours_median_s": ours_s, "mavsdk_median_s": theirs_s,
+            "speedup": round(theirs_s / ours_s, 2) if ours_s and theirs_s else None,
             "ours_success": sum(ok for _, ok in ours) / trials,
-            "mavsdk_success": sum(ok for _, ok in theirs) / trials}
+            "mavsdk_success": sum(ok for _, ok in theirs) / trials, "ours_failures": failures,
+            "mavsdk_failures": mavsdk_failures}
 
 
-def bench_fleet(drones: int, items: int) -> dict:
+def _median_ok(results: list[tuple[float, bool]]) -> float | None:
+    """Median time of the successful uploads (None if none succeeded)."""
+    times = [t for t, ok in results if ok]
+    return round(statistics.median(times), 4) if times else None
+
+
+def _at_least_twice_as_fast(row: dict) -> bool:
+    """Ours succeeded and took at most half MAVSDK's time (or MAVSDK never succeeded)."""
+    if row["ours_median_s"] is None:
+        return False
+    return row["mavsdk_median_s"] is None or row["speedup"] >= 2
+
+
+def _ours(link: Link, info, plan, failures: dict) -> bool:
+    outcome = transfer(link, Upload(plan, MissionType.MISSION, vehicle=info.address, rtt=link.round_trip(1)))
+    if not outcome.result.ok:
+        failures[outcome.result.name] = failures.get(outcome.result.name, 0) + 1
+    return outcome.result.ok
+
+
+def bench_fleet(drones: int, items: int, latency_s: float = 0.0) -> dict:
     plan = mission(Flavour.PX4, items)
+    faults = FaultScript(inbound=LinkFaults(latency_s=latency_s), outbound=LinkFaults(latency_s=latency_s))
 
     def run(n: int) -> tuple[float, int]:
-        with peer_process(system_id=list(range(1, n + 1)), heartbeat_period_s=0.05) as (url, _):
+        with peer_process(system_id=list(range(1, n + 1)), faults=faults, heartbeat_period_s=0.2) as (url, _):
             targets = [Target(f"d{s}", url, s, plan) for s in range(1, n + 1)]
             start = time.perf_counter()
             reports = upload_fleet(targets)
@@ -140,7 +177,7 @@ def bench_fleet(drones: int, items: int) -> dict:
 
     single_s, single_ok = run(1)
     fleet_s, fleet_ok = run(drones)
-    return {"drones": drones, "items": items, "single_s": round(single_s, 4), "fleet_s": round(fleet_s, 4),
+    return {"drones": drones, "items": items, "latency_ms": latency_s * 1000, "single_s": round(single_s, 4), "fleet_s": round(fleet_s, 4),
             "ratio": round(fleet_s / single_s, 2), "single_verified": single_ok, "fleet_verified": fleet_ok}
 
 
@@ -157,14 +194,18 @@ def main(argv=None) -> int:
         row = bench_loss(loss, args.items, args.trials, seed=100 + i)
         report["loss"].append(row)
         print(f"loss {loss:.0%}: {json.dumps(row)}", flush=True)
-    report["fleet"] = bench_fleet(args.drones, args.fleet_items)
+    report["fleet"] = [bench_fleet(args.drones, args.fleet_items, latency) for latency in (0.0, LATENCY_S)]
     print(f"fleet: {json.dumps(report['fleet'])}", flush=True)
-    at0, lossy = report["loss"][0], report["loss"][1:]
+    report["latency"] = bench_loss(0.0, args.items, args.trials, seed=200, latency_s=LATENCY_S)
+    print(f"latency: {json.dumps(report['latency'])}", flush=True)
+    at0, lossy, slow = report["loss"][0], report["loss"][1:], report["latency"]
     report["goals"] = {
-        "no_slower_at_0": at0["ours_median_s"] <= at0["mavsdk_median_s"],
-        "2x_faster_under_loss": all(r["speedup"] >= 2 for r in lossy),
+        "no_slower_at_0": at0["speedup"] is not None and at0["speedup"] >= 1,
+        "no_slower_at_0_with_latency": slow["speedup"] is not None and slow["speedup"] >= 1,
+        "2x_faster_under_loss": all(_at_least_twice_as_fast(r) for r in lossy),
         "success_at_least_mavsdk": all(r["ours_success"] >= r["mavsdk_success"] for r in report["loss"]),
-        "fleet_within_3x": report["fleet"]["ratio"] <= 3,
+        "fleet_within_3x": report["fleet"][0]["ratio"] <= 3,
+        "fleet_within_3x_with_latency": report["fleet"][1]["ratio"] <= 3,
     }
     print(json.dumps(report))
     return 0

@@ -440,16 +440,21 @@ def drive(jobs: Sequence[Job], *, clock: Callable[[], float] = time.monotonic) -
     for job in jobs:
         if not job.done:
             job.begin(now)
+    ready = {id(link) for link in links}
     while True:
         active = [job for job in jobs if not job.done]
         if not active:
             return
         now = clock()
+        by_link: dict[int, list[Job]] = {}
+        for job in active:
+            by_link.setdefault(id(job.link), []).append(job)
         for link in links:
-            _pump(link, [job for job in active if job.link is link], now)
+            if id(link) in by_link:
+                _pump(link, by_link[id(link)], now, readable=id(link) in ready)
         for job in active:
             job.expire(now)
-        _sleep(links, [job for job in jobs if not job.done], clock)
+        ready = _wait(links, [job for job in active if not job.done], clock)
 
 
 def _discard_stale(link: Link, jobs: Sequence[Job], now: float) -> None:
@@ -463,31 +468,39 @@ def _discard_stale(link: Link, jobs: Sequence[Job], now: float) -> None:
                 job.fail(exc, now)
 
 
-def _pump(link: Link, jobs: list[Job], now: float) -> None:
-    if not jobs:
-        return
+def _pump(link: Link, jobs: list[Job], now: float, *, readable: bool) -> None:
+    """Heartbeat if due; if the link is readable, hand each message to the jobs of its sender."""
     try:
         link.heartbeat(now)
-        received = link.receive()
+        received = link.receive() if readable else []
     except LinkError as exc:
         for job in jobs:
             job.fail(exc, now)
         return
+    if not received:
+        return
+    by_system: dict[int | None, list[Job]] = {}
+    for job in jobs:
+        by_system.setdefault(job.system, []).append(job)
+    anyone = by_system.get(None, [])
     for source, msg in received:
-        for job in jobs:
-            if not job.done and job.system in (None, source.system):
+        for job in by_system.get(source.system, anyone) if not anyone else [*by_system.get(source.system, []),
+                                                                              *anyone]:
+            if not job.done:
                 job.feed(source, msg, now)
 
 
-def _sleep(links: list[Link], active: list[Job], clock: Callable[[], float]) -> None:
+def _wait(links: list[Link], active: list[Job], clock: Callable[[], float]) -> set[int]:
+    """Sleep until a link is readable or the next deadline; returns the readable links' ids."""
     if not active:
-        return
-    busy = {id(job.link) for job in active}
-    wake = [link.next_heartbeat for link in links if id(link) in busy]
+        return set()
+    busy = {id(job.link): job.link for job in active}
+    wake = [link.next_heartbeat for link in busy.values()]
     wake += [d for d in (job.deadline() for job in active) if d is not None]
-    timeout = max(0.0, min(wake) - clock()) if wake else HEARTBEAT_PERIOD_S
-    fds = [link.fileno() for link in links if id(link) in busy]
-    select.select(fds, [], [], timeout)
+    timeout = max(0.0, min(wake) - clock())
+    fds = {link.fileno(): key for key, link in busy.items()}
+    readable, _, _ = select.select(list(fds), [], [], timeout)
+    return {fds[fd] for fd in readable}
 
 
 def transfer(link: Link, machine: Machine) -> Outcome:

@@ -134,25 +134,21 @@ class MissionRequestInt:
     mission_type: int = 0
 
 
-def _check_item(msg: Any) -> None:
-    _check_uint(msg, "target_system", "u8")
-    _check_uint(msg, "target_component", "u8")
-    if not isinstance(msg.item, MissionItem):
-        raise MalformedMessage(f"{type(msg).__name__}.item: expected a MissionItem, got {msg.item!r}")
-    if msg.item.frame > 0xFF or msg.item.mission_type > 0xFF or msg.item.autocontinue > 0xFF:
-        raise MalformedMessage(f"{type(msg).__name__}: item {msg.item.seq} has a field wider than 8 bits")
-
-
 @dataclass(frozen=True, slots=True)
-class MissionItemInt:
-    """``MISSION_ITEM_INT`` (73): one item; seq and mission_type live in ``item``."""
+class _ItemMessage:
+    """The two item messages: targets plus one :class:`MissionItem` (which holds seq and type)."""
 
     target_system: int
     target_component: int
     item: MissionItem
 
     def __post_init__(self) -> None:
-        _check_item(self)
+        _check_uint(self, "target_system", "u8")
+        _check_uint(self, "target_component", "u8")
+        if not isinstance(self.item, MissionItem):
+            raise MalformedMessage(f"{type(self).__name__}.item: expected a MissionItem, got {self.item!r}")
+        if self.item.frame > 0xFF or self.item.mission_type > 0xFF or self.item.autocontinue > 0xFF:
+            raise MalformedMessage(f"{type(self).__name__}: item {self.item.seq} has a field wider than 8 bits")
 
     @property
     def seq(self) -> int:
@@ -164,27 +160,17 @@ class MissionItemInt:
 
 
 @dataclass(frozen=True, slots=True)
-class MissionItemFloat:
+class MissionItemInt(_ItemMessage):
+    """``MISSION_ITEM_INT`` (73): one item, positions as integers."""
+
+
+@dataclass(frozen=True, slots=True)
+class MissionItemFloat(_ItemMessage):
     """``MISSION_ITEM`` (39, deprecated): the float form, converted to/from a :class:`MissionItem`.
 
     Global frames carry degrees (float) on the wire, local frames metres (the
     ``MISSION_ITEM_INT`` form is metres × 1e4), ``MAV_FRAME_MISSION`` unscaled values.
     """
-
-    target_system: int
-    target_component: int
-    item: MissionItem
-
-    def __post_init__(self) -> None:
-        _check_item(self)
-
-    @property
-    def seq(self) -> int:
-        return self.item.seq
-
-    @property
-    def mission_type(self) -> int:
-        return self.item.mission_type
 
 
 @dataclass(frozen=True, slots=True)

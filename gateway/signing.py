@@ -47,17 +47,21 @@ def load_key(spec: str | bytes) -> bytes:
 
 @dataclass(frozen=True, slots=True)
 class Signing:
-    """How one link signs: the key, whether unsigned incoming messages pass, the link id."""
+    """How links sign: the key, whether unsigned incoming messages pass, the link id.
+
+    ``link_id=None`` lets pymavlink number each link (0, 1, 2, ...), so that two links
+    of this ground station never share a ``(system, component, link)`` timestamp stream.
+    """
 
     key: bytes
     allow_unsigned: bool = False
-    link_id: int = 0
+    link_id: int | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.key, bytes) or len(self.key) != KEY_BYTES:
             raise GatewayInputError(f"signing key: expected {KEY_BYTES} bytes")
-        if not 0 <= self.link_id <= 255:
-            raise GatewayInputError(f"signing link id: {self.link_id} is not in 0..255")
+        if self.link_id is not None and not (isinstance(self.link_id, int) and 0 <= self.link_id <= 255):
+            raise GatewayInputError(f"signing link id: {self.link_id!r} is not in 0..255")
 
     @classmethod
     def from_spec(cls, spec: str | bytes, *, allow_unsigned: bool = False) -> "Signing":

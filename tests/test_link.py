@@ -242,3 +242,32 @@ def test_tcp_link_closed_by_the_vehicle_is_a_link_error(sitl_peer):
         peer.stop()
         with pytest.raises(LinkError, match="closed by the other end"):
             transfer(link, Upload(mission(Flavour.PX4, 6).items, 0, vehicle=Address(1, 1)))
+
+
+def test_signing_keys_from_hex_raw_file_and_hex_file(tmp_path):
+    from gateway.signing import load_key
+
+    assert load_key(KEY.hex()) == KEY and load_key(KEY.hex().upper()) == KEY
+    raw, text = tmp_path / "raw.key", tmp_path / "hex.key"
+    raw.write_bytes(KEY)
+    text.write_text(KEY.hex() + "\n")
+    assert load_key(str(raw)) == KEY == load_key(str(text))
+
+
+@pytest.mark.parametrize("spec", ["00" * 31, "zz" * 32, "no-such-file"])
+def test_bad_signing_keys(spec):
+    from gateway.signing import load_key
+
+    with pytest.raises(GatewayInputError, match="signing key"):
+        load_key(spec)
+
+
+def test_bad_key_file_names_the_file(tmp_path):
+    from gateway.signing import load_key
+
+    short = tmp_path / "short.key"
+    short.write_bytes(b"123")
+    with pytest.raises(GatewayInputError, match=r"short.key: a key file holds 32 raw bytes or 64 hex digits, this one has 3"):
+        load_key(str(short))
+    with pytest.raises(GatewayInputError, match="link id"):
+        Signing(KEY, link_id=300)
