@@ -31,6 +31,7 @@ from missions.commands import FORMATS
 from missions.errors import MissionError
 from missions.items import Flavour, Mission
 from planner import plot
+from planner.argtypes import positive_int, value_type
 from planner.commands import plans_to_json
 from planner.planning import DronePlan, plan
 from planner.scenario import Scenario, load_scenario
@@ -76,34 +77,18 @@ def register(subparsers: Any) -> None:
     parser.add_argument("--scenario", default=DEFAULT_SCENARIO, metavar="NAME|FILE",
                         help="a bundled scenario name (see `zsp scenarios`) or a scenario JSON file "
                              "(default: %(default)s)")
-    parser.add_argument("--loss", type=_probability, default=0.0, metavar="P",
+    parser.add_argument("--loss", type=loss_probability, default=0.0, metavar="P",
                         help="probability that a message is lost, each direction of every simulated "
                              "link, 0 <= P < 1 (default: %(default)s)")
-    parser.add_argument("--drones", type=_positive_int, default=None, metavar="N",
+    parser.add_argument("--drones", type=positive_int, default=None, metavar="N",
                         help="only the first N drones of the scenario (default: all)")
     parser.add_argument("--out", type=Path, default=Path("zsp-out"), metavar="DIR",
                         help="directory for every file the demo writes (default: %(default)s)")
     parser.set_defaults(func=run)
 
 
-def _probability(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a probability 0 <= P < 1, got {text!r}") from None
-    if not 0.0 <= value < 1.0:
-        raise argparse.ArgumentTypeError(f"expected a probability 0 <= P < 1, got {text!r}")
-    return value
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-    return value
+#: ``--loss``: below 1, so that every upload can finish.
+loss_probability = value_type(float, "a probability 0 <= P < 1", lambda v: 0 <= v < 1)
 
 
 @dataclass(frozen=True)

@@ -22,6 +22,7 @@ from missions.errors import MissionFileError
 from missions.geojson import write_geojson
 from missions.plan import write_plan
 from missions.wpl import write_wpl
+from planner.argtypes import positive_number
 
 __all__ = ["register", "run", "route_spec", "FORMATS"]
 
@@ -56,7 +57,7 @@ def register(subparsers) -> None:
                         help="directory for the files, created if needed (default: zsp-out)")
     parser.add_argument("--end", choices=("land", "rtl"), default=None,
                         help="end with NAV_LAND at the destination or RETURN_TO_LAUNCH (default: the scenario's)")
-    parser.add_argument("--fence-altitude-margin", type=_positive_float, default=None, metavar="M",
+    parser.add_argument("--fence-altitude-margin", type=positive_number, default=None, metavar="M",
                         help="also bound the fence in altitude: lowest layer - M to highest layer + M metres")
     parser.set_defaults(func=run)
 
@@ -69,16 +70,6 @@ def route_spec(text: str) -> str:
     if name == "pareto" and (not colon or (rank.isdigit() and int(rank) >= 1)):
         return text
     raise argparse.ArgumentTypeError(f"expected dijkstra, crisp, pareto or pareto:K with K >= 1, got {text!r}")
-
-
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number of metres, got {text!r}") from None
-    if not 0 < value < float("inf"):
-        raise argparse.ArgumentTypeError(f"expected a number of metres above 0, got {text!r}")
-    return value
 
 
 def run(args: argparse.Namespace) -> int:

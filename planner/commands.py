@@ -15,8 +15,10 @@ import sys
 from rich.console import Console
 from rich.table import Table
 
+from planner.argtypes import positive_int
 from planner.catalog import scenario_sizes
 from planner.pareto import DEFAULT_MAX_PATHS
+from planner.plot import add_plot_arguments, run_plot
 from planner.planning import ALGORITHMS, DronePlan, plan
 from planner.routes import Route
 from planner.scenario import load_scenario
@@ -44,11 +46,26 @@ def register(subparsers) -> None:
     parser.add_argument("--json", action="store_true", help="print the plans as one JSON object")
     parser.add_argument("--all-paths", action="store_true",
                         help="list every path with a non-dominated cost, not one per distinct cost")
-    parser.add_argument("--max-paths", type=_positive_int, default=DEFAULT_MAX_PATHS, metavar="N",
+    parser.add_argument("--max-paths", type=positive_int, default=DEFAULT_MAX_PATHS, metavar="N",
                         help=f"with --all-paths, stop after N paths (default: {DEFAULT_MAX_PATHS})")
     parser.set_defaults(func=run)
     _register_scenarios(subparsers)
     _register_streets(subparsers)
+    _register_plot(subparsers)
+
+
+def _register_plot(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "plot",
+        help="draw the airway map, uncertainty and altitude profiles as PNG",
+        description="Plan a scenario and draw its pictures: the airway map (streets, layers, connectors, "
+                    "closures, every drone's route and its non-dominated alternatives dashed), the "
+                    "membership functions of the non-dominated routes with their possibility degrees, "
+                    "and an altitude profile per route.",
+        epilog="Example: zsp plot simulation-2 --out zsp-out/pictures",
+    )
+    add_plot_arguments(parser)
+    parser.set_defaults(func=run_plot)
 
 
 def _register_scenarios(subparsers) -> None:
@@ -115,16 +132,6 @@ def run_streets(args: argparse.Namespace) -> int:
     else:
         print(json.dumps(dataclasses.asdict(report)) if args.json else report.summary())
     return EXIT_OK
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-    return value
 
 
 def run(args: argparse.Namespace) -> int:

@@ -17,6 +17,7 @@ from rich.table import Table
 
 from gateway.messages import MissionResult
 from missions.items import Home, MissionType
+from planner.argtypes import non_negative_int, non_negative_number, port, positive_int, probability, system_id
 from sitl_stubs.behaviours import PRESETS
 from sitl_stubs.errors import SimInputError
 from sitl_stubs.faults import DropRule, FaultScript, LinkFaults
@@ -37,39 +38,39 @@ def register(subparsers) -> None:
                     "with --shared-port, optionally with a seeded fault script. Runs until Ctrl-C.",
         epilog="Example: zsp sim --count 3 --flavor ardupilot --base-port 14560 --loss 0.05 --seed 1",
     )
-    parser.add_argument("--count", type=_positive_int, default=1, metavar="N", help="vehicles (default: 1)")
+    parser.add_argument("--count", type=positive_int, default=1, metavar="N", help="vehicles (default: 1)")
     parser.add_argument("--flavor", "--flavour", dest="flavour", choices=tuple(PRESETS), default="px4",
                         help="autopilot behaviour (default: px4)")
-    parser.add_argument("--base-port", type=_port, default=DEFAULT_BASE_PORT, metavar="P",
+    parser.add_argument("--base-port", type=port, default=DEFAULT_BASE_PORT, metavar="P",
                         help=f"port of the first vehicle; 0 picks free ports (default: {DEFAULT_BASE_PORT})")
     parser.add_argument("--transport", choices=TRANSPORTS, default="udp", help="socket type (default: udp)")
     parser.add_argument("--shared-port", action="store_true", help="serve every system id on the base port")
-    parser.add_argument("--first-system-id", type=_byte, default=1, metavar="ID",
+    parser.add_argument("--first-system-id", type=system_id, default=1, metavar="ID",
                         help="system id of the first vehicle (default: 1)")
     parser.add_argument("--home", type=_home, metavar="LAT,LON[,ALT]", help="home position (default: 0,0,0)")
     parser.add_argument("--signing-key", type=_key, metavar="HEX",
                         help="MAVLink 2 signing key, 64 hex digits: unsigned mission traffic is refused")
-    parser.add_argument("--duration", type=_seconds, metavar="S", help="stop after S seconds instead of Ctrl-C")
+    parser.add_argument("--duration", type=non_negative_number, metavar="S", help="stop after S seconds instead of Ctrl-C")
     faults = parser.add_argument_group("fault script (seeded: the same seed repeats the same run)")
-    faults.add_argument("--seed", type=_non_negative_int, default=0, help="fault script seed (default: 0)")
-    faults.add_argument("--loss", type=_probability, metavar="X", help="loss probability, both directions")
-    faults.add_argument("--loss-in", type=_probability, metavar="X", help="loss probability ground → vehicle")
-    faults.add_argument("--loss-out", type=_probability, metavar="X", help="loss probability vehicle → ground")
-    faults.add_argument("--duplicate", type=_probability, default=0.0, metavar="X",
+    faults.add_argument("--seed", type=non_negative_int, default=0, help="fault script seed (default: 0)")
+    faults.add_argument("--loss", type=probability, metavar="X", help="loss probability, both directions")
+    faults.add_argument("--loss-in", type=probability, metavar="X", help="loss probability ground → vehicle")
+    faults.add_argument("--loss-out", type=probability, metavar="X", help="loss probability vehicle → ground")
+    faults.add_argument("--duplicate", type=probability, default=0.0, metavar="X",
                         help="duplication probability, both directions")
-    faults.add_argument("--reorder", type=_non_negative_int, default=0, metavar="W",
+    faults.add_argument("--reorder", type=non_negative_int, default=0, metavar="W",
                         help="shuffle messages in windows of W, both directions")
-    faults.add_argument("--latency-ms", type=_seconds, default=0.0, metavar="MS",
+    faults.add_argument("--latency-ms", type=non_negative_number, default=0.0, metavar="MS",
                         help="one-way latency, both directions")
-    faults.add_argument("--jitter-ms", type=_seconds, default=0.0, metavar="MS",
+    faults.add_argument("--jitter-ms", type=non_negative_number, default=0.0, metavar="MS",
                         help="extra random latency up to MS, both directions")
     faults.add_argument("--drop", type=_drop, action="append", default=[], metavar="NAME[:N]",
                         help="drop the first N (default 1) outgoing messages of a type, e.g. MISSION_ACK:2")
     faults.add_argument("--nack-item", type=_nack, metavar="K:CODE",
                         help="answer upload item K with MISSION_ACK(CODE), a MAV_MISSION_RESULT name or number")
-    faults.add_argument("--crash-after-item", type=_non_negative_int, metavar="K",
+    faults.add_argument("--crash-after-item", type=non_negative_int, metavar="K",
                         help="go silent when upload item K arrives")
-    faults.add_argument("--crash-for", type=_seconds, metavar="S", help="come back after S seconds")
+    faults.add_argument("--crash-for", type=non_negative_number, metavar="S", help="come back after S seconds")
     faults.add_argument("--come-back-empty", action="store_true", help="lose every stored plan in the crash")
     parser.set_defaults(func=run)
 
@@ -149,48 +150,6 @@ def _number(text: str, what: str, convert=float):
         raise argparse.ArgumentTypeError(f"{text!r} is not {what}") from None
 
 
-def _positive_int(text: str) -> int:
-    value = _number(text, "an integer", int)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{value} is not a positive integer")
-    return value
-
-
-def _non_negative_int(text: str) -> int:
-    value = _number(text, "an integer", int)
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"{value} is not a non-negative integer")
-    return value
-
-
-def _port(text: str) -> int:
-    value = _number(text, "a port number", int)
-    if not 0 <= value <= 65535:
-        raise argparse.ArgumentTypeError(f"{value} is not a port in 0..65535")
-    return value
-
-
-def _byte(text: str) -> int:
-    value = _number(text, "an integer", int)
-    if not 1 <= value <= 255:
-        raise argparse.ArgumentTypeError(f"{value} is not a system id in 1..255")
-    return value
-
-
-def _probability(text: str) -> float:
-    value = _number(text, "a probability")
-    if not 0.0 <= value <= 1.0:
-        raise argparse.ArgumentTypeError(f"{value} is not a probability in 0..1")
-    return value
-
-
-def _seconds(text: str) -> float:
-    value = _number(text, "a number")
-    if not (value >= 0 and value != float("inf")):
-        raise argparse.ArgumentTypeError(f"{value} is not a non-negative finite number")
-    return value
-
-
 def _home(text: str) -> Home:
     parts = [_number(p, "a number") for p in text.split(",")]
     if len(parts) not in (2, 3):
@@ -214,7 +173,7 @@ def _key(text: str) -> bytes:
 def _drop(text: str) -> DropRule:
     name, _, count = text.partition(":")
     try:
-        return DropRule(name, count=_positive_int(count) if count else 1)
+        return DropRule(name, count=positive_int(count) if count else 1)
     except SimInputError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
@@ -229,4 +188,4 @@ def _nack(text: str) -> tuple[int, int]:
         value = _number(code, "a MAV_MISSION_RESULT name or number", int)
     if not 1 <= value <= 255:
         raise argparse.ArgumentTypeError(f"{code!r} is not an error code (1..255)")
-    return _non_negative_int(item), int(value)
+    return non_negative_int(item), int(value)

@@ -22,6 +22,7 @@ from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
 from PIL import Image
 from pyproj import Geod
 
+from gateway.cli import main
 from missions.build import route_to_mission
 from planner import plot
 from planner.errors import ScenarioError
@@ -306,29 +307,35 @@ def test_render_all_writes_valid_pngs_atomically(simulation_2, tmp_path):
             assert image.format == "PNG" and min(image.size) > 300
 
 
-def test_run_plot_draws_the_scenario_with_its_missions(golden_file, tmp_path, capsys):
-    parser = argparse.ArgumentParser()
-    plot.add_plot_arguments(parser)
-    assert plot.run_plot(parser.parse_args([str(golden_file), "--out", str(tmp_path)])) == 1  # drone 'lost'
+def test_zsp_plot_draws_the_scenario_with_its_missions(golden_file, tmp_path, capsys):
+    assert main(["plot", str(golden_file), "--out", str(tmp_path)]) == 1  # drone 'lost'
     captured = capsys.readouterr()
     assert captured.out.split() == [str(tmp_path / n) for n in ("airways.png", "uncertainty.png", "profile-d1.png",
                                                                 "profile-d2.png")]
     assert captured.err.strip() == "zsp plot: drone 'lost' is left out: destination node '6' is closed on layer 'low'"
 
 
-def test_run_plot_of_a_bundled_scenario_exits_0(tmp_path, capsys):
+def test_zsp_plot_of_a_bundled_scenario_exits_0(tmp_path, capsys):
     parser = argparse.ArgumentParser()
     plot.add_plot_arguments(parser)
     assert parser.parse_args(["simulation-1"]).out == "zsp-out/pictures"
-    assert plot.run_plot(parser.parse_args(["simulation-1", "--out", str(tmp_path)])) == 0
+    assert main(["plot", "simulation-1", "--out", str(tmp_path)]) == 0
     assert len(capsys.readouterr().out.split()) == 2 + 10
 
 
-def test_run_plot_refuses_an_unknown_scenario(tmp_path):
-    parser = argparse.ArgumentParser()
-    plot.add_plot_arguments(parser)
-    with pytest.raises(ScenarioError, match="no-such-city"):
-        plot.run_plot(parser.parse_args(["no-such-city", "--out", str(tmp_path)]))
+@pytest.mark.parametrize("argv, message", [
+    (["no-such-city"], "no-such-city"),
+    (["simulation-1", "--route", "pareto:0"], "--route: expected dijkstra, crisp, pareto or pareto:K"),
+])
+def test_zsp_plot_bad_input_is_one_line_and_exit_2(tmp_path, capsys, argv, message):
+    try:
+        code = main(["plot", *argv, "--out", str(tmp_path)])
+    except SystemExit as exc:  # argparse errors exit from inside the parser
+        code = exc.code
+    err = capsys.readouterr().err
+    assert code == 2
+    assert message in err and err.count("\n") == 1 and "Traceback" not in err
+    assert not list(tmp_path.iterdir())
 
 
 def test_safe_file_name_keeps_ids_readable():

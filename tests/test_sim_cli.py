@@ -48,15 +48,15 @@ def test_flags_become_the_fleet():
 
 
 @pytest.mark.parametrize("argv, message", [
-    (["--count", "0"], "--count: 0 is not a positive integer"),
-    (["--loss", "2"], "--loss: 2.0 is not a probability in 0..1"),
+    (["--count", "0"], "--count: expected a positive integer, got '0'"),
+    (["--loss", "2"], "--loss: expected a probability in 0..1, got '2'"),
     (["--flavor", "inav"], "--flavor/--flavour: invalid choice: 'inav'"),
     (["--signing-key", "zz"], "--signing-key: the signing key is not 64 hex digits"),
     (["--home", "91,0"], "--home: home lat: 91.0 is not a valid lat"),
     (["--nack-item", "3"], "--nack-item: '3' is not K:CODE"),
     (["--nack-item", "3:accepted"], "--nack-item: 'accepted' is not an error code"),
     (["--drop", "mission_ack"], "fault script: drops[0].message: 'mission_ack' is not a MAVLink message name"),
-    (["--base-port", "70000"], "--base-port: 70000 is not a port in 0..65535"),
+    (["--base-port", "70000"], "--base-port: expected a port in 0..65535, got '70000'"),
     (["--count", "3", "--base-port", "65534"], "base port: 65534 + 3 peers runs past port 65535"),
     (["--count", "3", "--first-system-id", "254"], "system ids: 254..256 do not fit in 1..255"),
 ])

@@ -1,0 +1,44 @@
+"""Argument types shared by every ``zsp`` subcommand.
+
+Each is an argparse ``type=`` that converts the text and checks its range, and on failure raises
+``argparse.ArgumentTypeError`` naming what was expected and the value given, which argparse turns
+into one line and exit code 2 (``zsp demo: error: argument --loss: expected ..., got '1.5'``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from collections.abc import Callable
+from typing import TypeVar
+
+T = TypeVar("T")
+
+__all__ = ["value_type", "positive_int", "non_negative_int", "positive_number", "non_negative_number",
+           "probability", "port", "system_id"]
+
+
+def value_type(convert: Callable[[str], T], expected: str,
+               accept: Callable[[T], bool] = lambda value: True) -> Callable[[str], T]:
+    """An argparse type: ``convert(text)``, refused unless ``accept(value)``; ``expected`` names the range."""
+
+    def parse(text: str) -> T:
+        try:
+            value = convert(text)
+        except ValueError:
+            value = None
+        if value is None or not accept(value):
+            raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}")
+        return value
+
+    parse.__name__ = expected
+    return parse
+
+
+positive_int = value_type(int, "a positive integer", lambda v: v >= 1)
+non_negative_int = value_type(int, "a non-negative integer", lambda v: v >= 0)
+positive_number = value_type(float, "a positive finite number", lambda v: 0 < v < math.inf)
+non_negative_number = value_type(float, "a non-negative finite number", lambda v: 0 <= v < math.inf)
+probability = value_type(float, "a probability in 0..1", lambda v: 0 <= v <= 1)
+port = value_type(int, "a port in 0..65535", lambda v: 0 <= v <= 65535)
+system_id = value_type(int, "a system id in 1..255", lambda v: 1 <= v <= 255)
