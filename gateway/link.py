@@ -33,7 +33,7 @@ from missions.items import Flavour
 
 HEARTBEAT_PERIOD_S = 1.0
 MAVLINK2_MAGIC, MAVLINK2_FRAME_OVERHEAD, MAVLINK2_SIGNATURE_LEN = 0xFD, 12, 13
-LINGER_MIN_S = 0.05
+LINGER_UNKNOWN_RTT_S = 0.1
 DISCOVERY_TIMEOUT_S = 5.0
 MAV_AUTOPILOT_INVALID = 8
 MAV_STATE_ACTIVE = 4
@@ -302,28 +302,28 @@ class WaitHeartbeat:
 
 
 class Linger:
-    """After a transfer that failed or re-sent anything: swallow its late replies for a moment.
+    """Between two transfers with one vehicle: swallow late replies to the first for a moment.
 
-    A vehicle answers every message it got, so the answer to a duplicate (an
-    ``INVALID_SEQUENCE`` or ``ERROR`` NACK, a repeated request) may still be in
-    flight when the transfer ends, and would be taken as the reply to the next one
-    (a "stale ack", as QGroundControl calls them). Twice the round-trip timeout is
-    enough for them to land (at least 50 ms, at most the reply timeout). A clean
-    transfer sent no duplicates, so nothing can follow it and the job goes straight on.
+    A vehicle answers every message it got, so the answer to a duplicate (one we
+    re-sent, or one the network doubled: an ``INVALID_SEQUENCE`` or ``ERROR`` NACK,
+    a repeated request) may still be in flight when a transfer ends, and would be
+    taken as the reply to the next one (a "stale ack", as QGroundControl calls them).
+    Twice the link's round-trip timeout is enough for them to land (at most the reply
+    timeout; 100 ms before the round trip is known). Then ``then`` starts.
     """
 
     @staticmethod
-    def needed(finished: Machine) -> bool:
-        """Whether a job must linger after this machine."""
-        if isinstance(finished, (Linger, WaitHeartbeat)):
-            return False
-        return not finished.outcome.result.ok or finished.outcome.retries > 0
+    def between(previous: Machine | None, following: Machine) -> Machine:
+        """``following``, preceded by a Linger when ``previous`` was a transfer."""
+        if previous is None or isinstance(previous, (Linger, WaitHeartbeat)):
+            return following
+        return Linger(previous, following)
 
-    def __init__(self, failed: Machine) -> None:
-        self.failed = failed
-        rtt, timing = getattr(failed, "rtt", None), getattr(failed, "timing", Timing())
+    def __init__(self, previous: Machine, then: Machine) -> None:
+        self.then = then
+        rtt, timing = getattr(previous, "rtt", None), getattr(previous, "timing", Timing())
         rto = rtt.timeout(timing.min_resend) if rtt is not None else None
-        self.seconds = min(timing.reply, max(LINGER_MIN_S, 2 * rto if rto is not None else timing.reply))
+        self.seconds = min(timing.reply, 2 * rto if rto is not None else LINGER_UNKNOWN_RTT_S)
         self.outcome: Outcome | None = None
         self._until = 0.0
 
@@ -404,18 +404,16 @@ class Job:
                     self._script.close()
                     return self._end(now, error=DroneNotFound(finished.outcome.message))
                 self.system = finished.info.address.system
-            elif isinstance(finished, Linger):
-                finished = finished.failed
-            elif finished is not None and Linger.needed(finished):
-                self.machine = Linger(finished)
-                self.machine.start(now)
-                return
-            try:
-                machine = self._script.send(finished) if finished is not None else next(self._script)
-            except StopIteration as stop:
-                return self._end(now, value=stop.value)
-            except GatewayError as exc:
-                return self._end(now, error=exc)
+            if isinstance(finished, Linger):
+                machine = finished.then
+            else:
+                try:
+                    machine = self._script.send(finished) if finished is not None else next(self._script)
+                except StopIteration as stop:
+                    return self._end(now, value=stop.value)
+                except GatewayError as exc:
+                    return self._end(now, error=exc)
+                machine = Linger.between(finished, machine)
             self.machine = machine
             self.link.send(machine.start(now))
             if not machine.done:

@@ -44,6 +44,13 @@ QGroundControl's ``PlanManager`` and MAVSDK's ``MavlinkMissionTransferClient``:
   of an earlier transfer) and dropped, as QGroundControl does. Messages from other
   systems or addressed to someone else are dropped too.
 * The plan id (``opaque_id``) of the final ack / of ``MISSION_COUNT`` is kept.
+* Stale acks (QGroundControl's term): a late NACK answering a duplicate the vehicle
+  got after an earlier transfer ended can land at the start of the next one. A
+  generic ``MAV_MISSION_ERROR`` to the opening message is therefore asked once more
+  (during a download, up to ``retries`` times, restarting it from
+  ``MISSION_REQUEST_LIST``: PX4 answers a late upload item with ERROR and drops the
+  download); a real error comes again. :class:`gateway.link.Linger` waits
+  out such replies between two transfers.
 * Every ``MAV_MISSION_RESULT`` of an error ack is a named :class:`Result` with a
   readable message ("drone 7 has room for 500 items, the mission has 812", the
   room taken from ArduPilot's ``STATUSTEXT`` when it sent one).
@@ -219,6 +226,7 @@ class Transfer:
 
     HANDLERS: ClassVar[dict[tuple[Step, type], Handler]] = {}
     OPERATION: ClassVar[str] = ""
+    OPENING: ClassVar[Step]
 
     def __init__(self, mission_type: int, *, vehicle: Address, own: Address = GCS_ADDRESS,
                  timing: Timing = Timing(), rtt: RoundTrip | None = None, drone: str | None = None) -> None:
@@ -239,6 +247,7 @@ class Transfer:
         self._resend_at: float | None = None
         self._backoff = 0
         self._probe: float | None = None  # when the message awaiting its reply was first sent
+        self._doubts = 0                  # generic ERRORs taken for stale acks and asked again
         self._texts: list[str] = []
 
     # --- the public interface ------------------------------------------------------------
@@ -341,6 +350,21 @@ class Transfer:
         self._arm(now, self._spec, new_step=False)
         return self._resend(now, fast=False)
 
+    def _stale_error(self, msg: MissionAck, now: float) -> list[Message] | None:
+        """A generic ERROR may be a late reply to an earlier transfer (to a duplicate the vehicle
+        got after it ended, or while it serves this one): ask again; a real error comes again."""
+        if msg.type != MissionResult.ERROR or self._doubts >= self._doubt_budget():
+            return None
+        self._doubts += 1
+        self.retries += 1
+        self._probe = None
+        self._arm(now, self._spec, new_step=False)
+        return self._resend(now, fast=False)
+
+    def _doubt_budget(self) -> int:
+        """How many generic ERRORs may be asked again now: one, for the opening message."""
+        return 1 if self.step is self.OPENING else 0
+
     def _timeout_message(self) -> str:
         return (f"{self.drone}: {self.kind} {self.OPERATION} timed out {self.step.value} "
                 f"({_plural(self._tries, 'retry', 'retries')}, {self._spec:g} s each)")
@@ -378,6 +402,7 @@ class Upload(Transfer):
     """
 
     OPERATION = "upload"
+    OPENING = Step.SEND_COUNT
 
     def __init__(self, items: Sequence[MissionItem], mission_type: int, *, reacks_last: bool = True,
                  **kwargs) -> None:
@@ -480,6 +505,9 @@ class Upload(Transfer):
     def _on_ack(self, source: Address, msg: MissionAck, now: float) -> list:
         if msg.type == MissionResult.INVALID_SEQUENCE:
             return []  # ArduPilot answers duplicates this way; QGC ignores it too
+        again = self._stale_error(msg, now)
+        if again is not None:
+            return again
         if msg.type == MissionResult.ERROR and self._last_item_sent and self._resent_last:
             # ArduPilot answers a repeated last item with a generic ERROR once its upload is over:
             # the ack we missed may have been ACCEPTED.
@@ -526,6 +554,7 @@ class Download(Transfer):
     """Read the vehicle's plan of one type; ``outcome.items`` holds it on success."""
 
     OPERATION = "download"
+    OPENING = Step.REQUEST_LIST
 
     def __init__(self, mission_type: int, **kwargs) -> None:
         super().__init__(mission_type, **kwargs)
@@ -538,6 +567,18 @@ class Download(Transfer):
     @property
     def progress(self) -> tuple[int, int]:
         return len(self.received), self.count or 0
+
+    def _doubt_budget(self) -> int:
+        # A vehicle that meets a late duplicate of an upload item mid-download answers it
+        # ERROR and may drop the download (PX4): so a generic ERROR restarts the download.
+        return self.timing.retries
+
+    def _stale_error(self, msg: MissionAck, now: float) -> list[Message] | None:
+        again = super()._stale_error(msg, now)
+        if again is not None and self.step is Step.REQUEST_ITEMS:
+            self.step = Step.REQUEST_LIST    # keep what arrived; MISSION_COUNT tells if it still holds
+            return [self._request_list()]
+        return again
 
     def _request_list(self) -> MissionRequestList:
         return MissionRequestList(self.vehicle.system, self.vehicle.component, int(self.mission_type))
@@ -562,6 +603,8 @@ class Download(Transfer):
         return [self._request_next()]
 
     def _on_count(self, source: Address, msg: MissionCount, now: float) -> list:
+        if (msg.count, msg.opaque_id or None) != (self.count, self.plan_id):
+            self.received.clear()            # a restart found another plan: read it from the start
         self.count, self.plan_id = msg.count, msg.opaque_id or None
         if msg.count == 0:
             return self._complete()
@@ -579,6 +622,9 @@ class Download(Transfer):
     def _on_nack(self, source: Address, msg: MissionAck, now: float) -> list:
         if msg.type in (MissionResult.ACCEPTED, MissionResult.INVALID_SEQUENCE):
             return []  # late replies to an upload: nothing to accept or re-sequence on download
+        again = self._stale_error(msg, now)
+        if again is not None:
+            return again
         return self._finish(Result.from_ack(msg.type), self._nack_message(msg))
 
     def _complete(self) -> list:
@@ -598,6 +644,7 @@ class Clear(Transfer):
     """Delete the vehicle's plan of one type (or all: ``MissionType.ALL``)."""
 
     OPERATION = "clear"
+    OPENING = Step.CLEAR
 
     def _clear(self) -> MissionClearAll:
         return MissionClearAll(self.vehicle.system, self.vehicle.component, int(self.mission_type))
@@ -617,6 +664,9 @@ class Clear(Transfer):
     def _on_ack(self, source: Address, msg: MissionAck, now: float) -> list:
         if msg.type == MissionResult.INVALID_SEQUENCE:
             return []  # a late reply to an upload's duplicate item
+        again = self._stale_error(msg, now)
+        if again is not None:
+            return again
         self._replied(now)
         if msg.type == MissionResult.ACCEPTED:
             return self._finish(Result.SUCCESS)

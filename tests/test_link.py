@@ -11,7 +11,8 @@ from gateway.messages import Address, MissionResult
 from gateway.protocol import Clear, Download, Result, Step, Timing, Upload, verify
 from gateway.signing import Signing
 from missions.items import Flavour, MissionType
-from sitl_stubs.faults import Direction, DropRule, FaultScript
+from gateway.fleet import Target, upload_fleet
+from sitl_stubs.faults import Direction, DropRule, FaultScript, LinkFaults
 from _gateway_fixtures import mission
 
 KEY = bytes(range(32))
@@ -271,3 +272,15 @@ def test_bad_key_file_names_the_file(tmp_path):
         load_key(str(short))
     with pytest.raises(GatewayInputError, match="link id"):
         Signing(KEY, link_id=300)
+
+
+@pytest.mark.parametrize("flavour", [Flavour.PX4, Flavour.ARDUPILOT])
+def test_duplicated_reordered_and_delayed_messages(sitl_peer, flavour):
+    messy = LinkFaults(duplicate=0.05, reorder_window=2, latency_s=0.002, jitter_s=0.004)
+    peer = sitl_peer(flavour.value, faults=FaultScript(seed=5, inbound=messy, outbound=messy),
+                     heartbeat_period_s=BEAT)
+    plan = mission(flavour, 12, fence=3)   # small: the reorder window holds messages up to 50 ms
+    (report,) = upload_fleet([Target("d", peer.url, 1, plan)])
+    assert report.ok and report.verified, report.error
+    skip = 1 if flavour.home_is_item0 else 0
+    assert verify(plan.items[skip:], peer.stored()[skip:], ignore_autocontinue=bool(skip)) is None

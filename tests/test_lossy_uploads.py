@@ -83,14 +83,16 @@ class LossyPair:
         return machine.outcome
 
     def run_script(self, script):
-        """Drive a generator of machines as gateway.link.Job does (lingering after a failed one)."""
+        """Drive a generator of machines as gateway.link.Job does (a Linger between transfers)."""
         try:
             machine = next(script)
             while True:
                 self.run(machine)
-                if Linger.needed(machine):
-                    self.run(Linger(machine))
-                machine = script.send(machine)
+                following = Linger.between(machine, script.send(machine))
+                if isinstance(following, Linger):
+                    self.run(following)
+                    following = following.then
+                machine = following
         except StopIteration as stop:
             return stop.value
 

@@ -517,3 +517,29 @@ def test_verify_length_and_autocontinue():
     arducopter = tuple(replace(i, autocontinue=1) for i in (replace(s, autocontinue=0) for s in sent))
     assert verify(tuple(replace(s, autocontinue=0) for s in sent), arducopter, ignore_autocontinue=True) is None
     assert verify(tuple(replace(s, autocontinue=0) for s in sent), arducopter) is not None
+
+
+@pytest.mark.parametrize("make", [
+    lambda: Upload(items(2), 0, vehicle=DRONE),
+    lambda: Download(0, vehicle=DRONE, timing=Timing(retries=1)),
+    lambda: Clear(0, vehicle=DRONE),
+], ids=["upload", "download", "clear"])
+def test_a_first_generic_error_is_asked_again_and_a_second_one_counts(make):
+    clock = FakeClock()
+    machine, first = started(make(), clock)
+    assert machine.receive(DRONE, ack(M.MissionResult.ERROR), clock.now) == first   # maybe a stale ack
+    assert not machine.done and machine.retries == 1
+    assert machine.receive(DRONE, ack(M.MissionResult.ERROR), clock.now) == []
+    assert machine.outcome.result is Result.ERROR
+
+
+@pytest.mark.parametrize(("recount", "kept"), [(3, 1), (4, 0)], ids=["same-plan", "plan-changed"])
+def test_a_generic_error_mid_download_restarts_it_from_the_count(recount, kept):
+    clock, plan = FakeClock(), items(4)
+    down, _ = started(Download(0, vehicle=DRONE), clock)
+    down.receive(DRONE, M.MissionCount(255, 190, 3, 0), clock.now)
+    down.receive(DRONE, item_msg(plan[0]), clock.now)
+    assert down.receive(DRONE, ack(M.MissionResult.ERROR), clock.now) == [M.MissionRequestList(7, 1, 0)]
+    assert down.step is Step.REQUEST_LIST
+    assert down.receive(DRONE, M.MissionCount(255, 190, recount, 0), clock.now) == [
+        M.MissionRequestInt(7, 1, kept, 0)]
