@@ -27,6 +27,7 @@ from gateway.protocol import Clear, Download, Timing
 from gateway.signing import Signing
 from missions.commands import route_spec
 from missions.items import GLOBAL_FRAMES, Flavour, Home, Mission, MissionType
+from planner.argtypes import positive_number, system_id, value_type
 
 EXIT_OK, EXIT_FAILED = 0, 1
 TYPES = {"mission": MissionType.MISSION, "fence": MissionType.FENCE, "rally": MissionType.RALLY,
@@ -82,21 +83,21 @@ def register(subparsers) -> None:
 
 def _add_link_options(parser: argparse.ArgumentParser, *, with_system: bool) -> None:
     if with_system:
-        parser.add_argument("--system", type=_int_in(1, 255, "system id"), default=None, metavar="N",
+        parser.add_argument("--system", type=system_id, default=None, metavar="N",
                             help="the vehicle's system id (default: the first vehicle heard)")
     parser.add_argument("--signing-key", default=None, metavar="KEY",
                         help="MAVLink 2 signing key: 64 hex digits or a key file (32 bytes or 64 hex digits)")
     parser.add_argument("--allow-unsigned", action="store_true",
                         help="with a signing key, still accept unsigned messages from the vehicle")
-    parser.add_argument("--reply-timeout", type=_seconds, default=DEFAULT_REPLY_TIMEOUT_S, metavar="S",
+    parser.add_argument("--reply-timeout", type=positive_number, default=DEFAULT_REPLY_TIMEOUT_S, metavar="S",
                         help=f"seconds to wait for a reply (default: {DEFAULT_REPLY_TIMEOUT_S}, the spec's)")
-    parser.add_argument("--item-timeout", type=_seconds, default=DEFAULT_ITEM_TIMEOUT_S, metavar="S",
+    parser.add_argument("--item-timeout", type=positive_number, default=DEFAULT_ITEM_TIMEOUT_S, metavar="S",
                         help=f"seconds between item re-requests on download (default: {DEFAULT_ITEM_TIMEOUT_S})")
-    parser.add_argument("--retries", type=_int_in(0, 100, "retries"), default=DEFAULT_RETRIES, metavar="N",
+    parser.add_argument("--retries", type=_retries, default=DEFAULT_RETRIES, metavar="N",
                         help=f"retries per step before giving up (default: {DEFAULT_RETRIES})")
     parser.add_argument("--no-fast-resend", dest="adaptive", action="store_false",
                         help="only resend on the spec timers, not after the measured round-trip timeout")
-    parser.add_argument("--discovery-timeout", type=_seconds, default=DISCOVERY_TIMEOUT_S, metavar="S",
+    parser.add_argument("--discovery-timeout", type=positive_number, default=DISCOVERY_TIMEOUT_S, metavar="S",
                         help=f"seconds to wait for a vehicle's HEARTBEAT (default: {DISCOVERY_TIMEOUT_S})")
 
 
@@ -107,22 +108,7 @@ def _link_arg(text: str) -> tuple[str, str]:
     return drone, url
 
 
-def _seconds(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
-    if not 0 < value < float("inf"):
-        raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {text!r}")
-    return value
-
-
-def _int_in(low: int, high: int, what: str):
-    def parse(text: str) -> int:
-        if not text.isdigit() or not low <= int(text) <= high:
-            raise argparse.ArgumentTypeError(f"expected a {what} in {low}..{high}, got {text!r}")
-        return int(text)
-    return parse
+_retries = value_type(int, "a retry count in 0..100", lambda v: 0 <= v <= 100)
 
 
 def _timing(args: argparse.Namespace) -> Timing:

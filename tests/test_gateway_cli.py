@@ -102,8 +102,8 @@ def test_upload_bad_input_is_one_line_and_exit_2(scenario_file, capsys, argv, ne
 
 @pytest.mark.parametrize(("argv", "needle"), [
     (["--link", "drone-001"], "expected DRONE=URL"),
-    (["--retries", "-1"], "expected a retries in 0..100"),
-    (["--reply-timeout", "0"], "expected a positive number of seconds"),
+    (["--retries", "-1"], "expected a retry count in 0..100, got '-1'"),
+    (["--reply-timeout", "0"], "expected a positive finite number, got '0'"),
     (["--backend", "grpc"], "invalid choice: 'grpc'"),
 ])
 def test_upload_bad_options_are_refused_by_the_parser(scenario_file, capsys, argv, needle):
