@@ -1,13 +1,18 @@
 """No-fly and private areas: GeoJSON polygons that close the airways crossing them.
 
-An arc is closed on every layer when its street geometry *intersects* an area (enters it or touches
-its border); a node is closed when its position does.  Shapely does the geometry, in planar
+An arc is closed when its street geometry *intersects* an area (enters it or touches its border);
+a node is closed when its position does. An area is a volume: by default it reaches from the ground
+up without limit and closes every layer, but its ``floor_m`` and ``ceiling_m`` properties (metres
+above the takeoff ground, as layer altitudes) bound it, as UTM constraint volumes are bounded, and
+then it closes only the layers whose altitude lies within them (a low-altitude restriction over a
+hospital that drones may overfly on a higher layer).  Shapely does the geometry, in planar
 longitude/latitude, which is exact for whether a polyline meets a polygon given in the same
 coordinates (RFC 7946 draws straight edges in lon/lat as well).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Hashable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,7 +24,7 @@ from shapely.geometry import MultiPolygon, Polygon
 from shapely.validation import explain_validity
 
 from planner.errors import StreetDataError
-from planner.network import Closures
+from planner.network import Closures, Layer
 from planner.streets import lon_lat, read_features
 
 __all__ = ["Area", "area_closures", "read_areas"]
@@ -27,10 +32,17 @@ __all__ = ["Area", "area_closures", "read_areas"]
 
 @dataclass(frozen=True)
 class Area:
-    """One no-fly or private area: a name (the feature's ``name`` property or its index) and its shape."""
+    """One no-fly or private area: a name (the feature's ``name`` property or its index), its shape
+    and the altitudes it spans (metres above the takeoff ground; every altitude by default)."""
 
     name: str
     shape: Polygon | MultiPolygon
+    floor_m: float = 0.0
+    ceiling_m: float = math.inf
+
+    def spans(self, altitude_m: float) -> bool:
+        """Whether a layer at ``altitude_m`` lies within the area's floor and ceiling."""
+        return self.floor_m <= altitude_m <= self.ceiling_m
 
 
 def read_areas(source: str | Path | Mapping[str, Any]) -> tuple[Area, ...]:
@@ -38,6 +50,7 @@ def read_areas(source: str | Path | Mapping[str, Any]) -> tuple[Area, ...]:
 
     Every ring must be closed (first position equal to the last) and have at least four positions,
     positions must be ``[lon, lat]`` in range and the polygon must be valid (no self-intersection).
+    The optional properties ``floor_m`` and ``ceiling_m`` must be finite numbers, floor <= ceiling.
 
     Raises
     ------
@@ -65,29 +78,50 @@ def read_areas(source: str | Path | Mapping[str, Any]) -> tuple[Area, ...]:
         if not shape.is_valid:
             raise StreetDataError(f"{name}: {where}: invalid polygon: {explain_validity(shape)}")
         properties = feature.get("properties") or {}
-        label = properties.get("name") if isinstance(properties, Mapping) else None
-        areas.append(Area(str(label) if label is not None else where, shape))
+        if not isinstance(properties, Mapping):
+            raise StreetDataError(f"{name}: {where}.properties: expected an object, got {properties!r:.60}")
+        label = properties.get("name")
+        floor = _altitude(name, f"{where}.properties.floor_m", properties.get("floor_m", 0.0))
+        ceiling = _altitude(name, f"{where}.properties.ceiling_m", properties.get("ceiling_m", math.inf))
+        if floor > ceiling:
+            raise StreetDataError(f"{name}: {where}.properties: floor_m {floor} is above ceiling_m {ceiling}")
+        areas.append(Area(str(label) if label is not None else where, shape, floor, ceiling))
     if not areas:
         raise StreetDataError(f"{name}: no Polygon or MultiPolygon features")
     return tuple(areas)
 
 
-def area_closures(ground: nx.DiGraph, areas: Sequence[Area]) -> Closures:
-    """The nodes and arcs of ``ground`` that meet any of ``areas``, closed on every layer.
+def area_closures(ground: nx.DiGraph, areas: Sequence[Area], layers: Sequence[Layer] = ()) -> Closures:
+    """The nodes and arcs of ``ground`` that meet any of ``areas``, on the layers each area spans.
 
-    Arcs are tested with their whole ``geometry`` (the street polyline), not just their ends.
+    Arcs are tested with their whole ``geometry`` (the street polyline), not just their ends. An
+    area that spans every one of ``layers`` (or any area, when no layers are given) closes on every
+    layer (layer ``None``); a bounded one closes on the layers within its floor and ceiling.
     """
+    spanned = [_spanned_layers(area, layers) for area in areas]
     tree = shapely.STRtree([area.shape for area in areas])
     nodes: list[Hashable] = list(ground.nodes)
     points = shapely.points([(ground.nodes[n]["lon"], ground.nodes[n]["lat"]) for n in nodes])
     arcs = list(ground.edges(data="geometry"))
     lines = [shapely.LineString([(lon, lat) for lat, lon in geometry]) for _, _, geometry in arcs]
-    closed_nodes = {nodes[i] for i in tree.query(points, predicate="intersects")[0]} if nodes else set()
-    closed_arcs = {arcs[i][:2] for i in tree.query(lines, predicate="intersects")[0]} if arcs else set()
+    node_hits = tree.query(points, predicate="intersects").T if nodes else ()
+    arc_hits = tree.query(lines, predicate="intersects").T if arcs else ()
     return Closures(
-        nodes=frozenset((None, node) for node in closed_nodes),
-        arcs=frozenset((None, tail, head) for tail, head in closed_arcs),
+        nodes=frozenset((layer, nodes[i]) for i, a in node_hits for layer in spanned[a]),
+        arcs=frozenset((layer, *arcs[i][:2]) for i, a in arc_hits for layer in spanned[a]),
     )
+
+
+def _spanned_layers(area: Area, layers: Sequence[Layer]) -> tuple[str | None, ...]:
+    """``(None,)`` for every layer, else the names of the layers within the area's altitudes."""
+    inside = tuple(layer.name for layer in layers if area.spans(layer.altitude_m))
+    return (None,) if len(inside) == len(layers) else inside
+
+
+def _altitude(name: str, where: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or math.isnan(value) or value == -math.inf:
+        raise StreetDataError(f"{name}: {where}: expected a number of metres, got {value!r:.60}")
+    return float(value)
 
 
 def _polygon(name: str, where: str, rings: Any) -> Polygon:

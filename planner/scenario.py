@@ -124,7 +124,7 @@ def parse_scenario(data: object, source: str, base_dir: Path | None = None) -> S
     closures = _parse_closures(r, r.get(top, "closed", "", "object", {}), ground, layer_names)
     no_fly = _no_fly_areas(r, top["no_fly"], base_dir) if "no_fly" in top else ()
     if no_fly:
-        areas = area_closures(ground, no_fly)
+        areas = area_closures(ground, no_fly, layers)
         closures = Closures(nodes=closures.nodes | areas.nodes, arcs=closures.arcs | areas.arcs)
     network = build_airway_network(ground, layers, connectors=connectors, layer_arcs=layer_arcs,
                                    closures=closures, uncertainty=uncertainty)

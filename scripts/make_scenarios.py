@@ -37,10 +37,10 @@ TEMPLATES: dict[str, tuple[dict, dict[str, int], int]] = {
     "simulation-2": (
         {
             "name": "Simulation 2: airways at 100 m and 250 m over the main roads of Aguascalientes (OSM), "
-            "a no-fly area in the centre",
+            "a no-fly area in the centre and a low-altitude restriction that drones overfly on the high airway",
             "layers": _AIRWAYS_LOW_HIGH,
             "network": _MAIN_ROADS,
-            "connectors": {"at": {"every": 3}, "climb_m_per_m": 2.0, "descent_m_per_m": 1.0},
+            "connectors": {"at": {"every": 2}, "climb_m_per_m": 1.0, "descent_m_per_m": 0.5},
             "no_fly": "../no-fly/aguascalientes-centre.geojson",
             "uncertainty": {"model": "random", "seed": 2},
         },

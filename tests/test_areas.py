@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 
 from planner.areas import Area, area_closures, read_areas
 from planner.errors import StreetDataError
+from planner.network import Layer
 from planner.scenario import parse_scenario
 from planner.streets import read_osm
 
@@ -131,3 +132,43 @@ def test_bad_area_files(tmp_path):
         read_areas(_collection())
     with pytest.raises(StreetDataError, match=r"features\[0\]: expected a Feature with a geometry"):
         read_areas(_collection({"type": "Feature"}))
+
+
+LAYERS = (Layer("low", 100.0), Layer("mid", 175.0), Layer("high", 250.0))
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.tuples(st.floats(-102.2772, -102.2634), st.floats(21.8680, 21.8758), st.floats(0.0001, 0.002),
+                          st.sampled_from([0.0, 90.0, 100.0, 150.0, 200.0]), st.sampled_from([100.0, 180.0, 1e4])),
+                min_size=1, max_size=3))
+def test_a_bounded_area_closes_exactly_the_layers_within_its_floor_and_ceiling(volumes):
+    areas = read_areas(_collection(*(_feature(_square(lon, lat, half), floor_m=floor, ceiling_m=max(floor, ceiling))
+                                     for lon, lat, half, floor, ceiling in volumes)))
+    closures = area_closures(GROUND, areas, LAYERS)
+    for layer in LAYERS:
+        over = [a.shape for a in areas if a.floor_m <= layer.altitude_m <= a.ceiling_m]
+        nodes, arcs = _brute_force(GROUND, over)
+        assert {n for n in GROUND.nodes if closures.node_closed(layer.name, n)} == nodes
+        assert {(u, v) for u, v in GROUND.edges if closures.arc_closed(layer.name, u, v)} == arcs
+
+
+def test_a_low_altitude_restriction_leaves_the_higher_layer_open():
+    areas = read_areas(_collection(_feature(_square(-102.272, 21.873, 0.0006), name="helipad", ceiling_m=150)))
+    closures = area_closures(GROUND, areas, LAYERS[::2])
+    assert closures.nodes and {layer for layer, _ in closures.nodes} == {"low"}
+    assert {arc[0] for arc in closures.arcs} == {"low"}
+    unbounded = area_closures(GROUND, read_areas(_collection(_feature(_square(-102.272, 21.873, 0.0006)))), LAYERS)
+    assert {layer for layer, _ in unbounded.nodes} == {None}
+
+
+@pytest.mark.parametrize(("properties", "message"), [
+    ({"floor_m": 200, "ceiling_m": 100}, r"features\[0\]\.properties: floor_m 200.0 is above ceiling_m 100.0"),
+    ({"ceiling_m": "150 m"}, r"features\[0\]\.properties\.ceiling_m: expected a number of metres, got '150 m'"),
+    ({"floor_m": True}, r"features\[0\]\.properties\.floor_m: expected a number of metres, got True"),
+])
+def test_bad_area_altitudes_name_the_property(tmp_path, properties, message):
+    path = tmp_path / "areas.geojson"
+    path.write_text(json.dumps(_collection(_feature({"type": "Polygon", "coordinates": [_RING]}, **properties))))
+    with pytest.raises(StreetDataError, match=message) as caught:
+        read_areas(path)
+    assert str(caught.value).startswith(f"{path}: features[0]")

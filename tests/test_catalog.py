@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import math
 from pathlib import Path
 
 import networkx as nx
@@ -20,7 +21,7 @@ SCRIPT = Path(__file__).parent.parent / "scripts" / "make_scenarios.py"
 # name: (layers, nodes, airway arcs, connector arcs, drones per layer)
 SIZES = {
     "simulation-1": (1, 70, 127, 0, {"airway": 10}),
-    "simulation-2": (2, 140, 254, 48, {"low": 10, "high": 5}),
+    "simulation-2": (2, 140, 254, 70, {"low": 10, "high": 5}),
     "city": (3, 3 * 677, 3 * 1401, 4 * 170, {"low": 34, "mid": 33, "high": 33}),
 }
 
@@ -55,13 +56,20 @@ def test_sizes_and_every_drone_reachable(name):
 
 
 def test_simulation_2_closes_its_no_fly_area_and_plans_every_drone():
-    size = scenario_size("simulation-2")
-    assert size.closed_arcs == 12
-    plans = plan(load_scenario("simulation-2"))
+    scenario = load_scenario("simulation-2")
+    graph = scenario.network.graph
+    closed = {(u, v) for u, v, c in graph.edges(data="closed") if c}
+    closed_on = {layer: {(u[1], v[1]) for u, v in closed if u[0] == v[0] == layer} for layer in ("low", "high")}
+    # The no-fly square closes both layers; the low-altitude restriction (ceiling 150 m) only the low one.
+    assert [area.ceiling_m for area in scenario.no_fly] == [math.inf, 150.0]
+    assert closed_on["high"] < closed_on["low"] and len(closed) == scenario_size("simulation-2").closed_arcs == 16
+    plans = plan(scenario)
     assert [p.error for p in plans] == [None] * 15
-    closed = {(u, v) for u, v, c in load_scenario("simulation-2").network.graph.edges(data="closed") if c}
     for p in plans:
         assert not closed & set(zip(p.dijkstra.nodes, p.dijkstra.nodes[1:]))
+    # Low-layer drones whose street is restricted climb to the high airway and come back down.
+    climbing = [p for p in plans if p.drone.layer == "low" and any(n[0] == "high" for n in p.dijkstra.nodes)]
+    assert climbing and all(p.dijkstra.nodes[0][0] == p.dijkstra.nodes[-1][0] == "low" for p in climbing)
 
 
 def test_bundled_files_are_what_the_script_writes():
