@@ -30,7 +30,8 @@ QGroundControl's ``PlanManager`` and MAVSDK's ``MavlinkMissionTransferClient``:
   least ``Timing.min_resend``, doubling while nothing comes back, never past the
   spec timer) and re-sends without spending a retry: a message lost on a
   loopback or LAN link costs tens of milliseconds instead of 250 ms or the
-  vehicle's own re-request timer (1 s on ArduPilot). RTT samples follow Karn's
+  vehicle's own re-request timer (1 s on ArduPilot). Before the first sample the
+  item period (250 ms) stands in for the round-trip timeout. RTT samples follow Karn's
   rule (never from a re-sent message). During upload a resend pushes the item
   the vehicle asked for last and the one after it, in order, so every autopilot
   either accepts or drops them; after the last item it re-sends that one, which
@@ -334,9 +335,10 @@ class Transfer:
             self._probe = None
 
     def _fast_resend_time(self, now: float) -> float | None:
-        rto = self.rtt.timeout(self.timing.min_resend) if self.timing.adaptive else None
-        if rto is None:
+        if not self.timing.adaptive:
             return None
+        # Before the first round trip is measured, the spec's item period stands in for it.
+        rto = self.rtt.timeout(self.timing.min_resend) or self.timing.item
         at = now + rto * 2 ** self._backoff
         return at if at < self._deadline else None
 

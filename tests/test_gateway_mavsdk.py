@@ -83,9 +83,9 @@ def test_both_backends_name_the_same_vehicle_outcome(sitl_peer, faults, count, r
     for backend in (upload_fleet, mavsdk_backend.upload_fleet):
         peer = sitl_peer("ardupilot", faults=faults, heartbeat_period_s=BEAT)
         (report,) = backend([Target("d", peer.url, 1, plan)])
-        outcomes.append(report.result)
+        outcomes.append((report.result, report.error))
         assert report.error.startswith("d")
-    assert outcomes == [result, result]
+    assert [r for r, _ in outcomes] == [result, result], outcomes
 
 
 def test_mavsdk_backend_drone_not_found_and_others_go_on(sitl_peer):

@@ -73,9 +73,12 @@ def test_legacy_mission_request_is_answered_with_item_int():
     assert up.receive(DRONE, req(0, cls=M.MissionRequest), clock.now) == [M.MissionItemInt(7, 1, plan[0])]
 
 
+SPEC_ONLY = Timing(adaptive=False)
+
+
 def test_count_is_resent_until_the_retries_are_spent():
     clock = FakeClock()
-    up, first = started(Upload(items(2), 0, vehicle=DRONE), clock)
+    up, first = started(Upload(items(2), 0, vehicle=DRONE, timing=SPEC_ONLY), clock)
     for _ in range(5):
         assert up.next_deadline() == pytest.approx(clock.now + 1.5)
         assert up.on_timeout(clock.past(up)) == first
@@ -87,7 +90,7 @@ def test_count_is_resent_until_the_retries_are_spent():
 
 def test_on_timeout_before_the_deadline_does_nothing():
     clock = FakeClock()
-    up, _ = started(Upload(items(2), 0, vehicle=DRONE), clock)
+    up, _ = started(Upload(items(2), 0, vehicle=DRONE, timing=SPEC_ONLY), clock)
     assert up.on_timeout(clock.now + 1.0) == [] and not up.done
 
 
@@ -258,6 +261,15 @@ def test_round_trip_estimator_follows_rfc_6298():
     fast = RoundTrip()
     fast.observe(0.0)
     assert fast.timeout(0.02) == 0.02                   # the floor
+
+
+def test_before_any_round_trip_the_item_period_paces_fast_resends():
+    clock = FakeClock()
+    up, first = started(Upload(items(2), 0, vehicle=DRONE), clock)
+    assert up.next_deadline() == pytest.approx(clock.now + 0.25)
+    assert up.on_timeout(clock.past(up, 1.0)) == first
+    assert up.next_deadline() == pytest.approx(clock.now + 0.5)      # backed off
+    assert up._tries == 0                                             # the spec retries are untouched
 
 
 def test_a_shared_estimator_speeds_up_the_first_step_of_the_next_transfer():
@@ -442,7 +454,7 @@ def test_download_re_requests_items_every_250_ms_then_gives_up():
 
 def test_download_resends_the_request_list():
     clock = FakeClock()
-    down, first = started(Download(0, vehicle=DRONE, timing=Timing(retries=1)), clock)
+    down, first = started(Download(0, vehicle=DRONE, timing=Timing(retries=1, adaptive=False)), clock)
     assert down.on_timeout(clock.past(down)) == first
     down.on_timeout(clock.past(down))
     assert down.outcome.result is Result.TIMEOUT and "after MISSION_REQUEST_LIST (1 retry, 1.5 s each)" in down.outcome.message
@@ -487,7 +499,7 @@ def test_clear_denied_and_timeout():
     clear, _ = started(Clear(0, vehicle=DRONE), clock)
     clear.receive(DRONE, ack(M.MissionResult.DENIED), clock.now)
     assert clear.outcome.result is Result.DENIED
-    clear, _ = started(Clear(0, vehicle=DRONE, timing=Timing(retries=0)), clock)
+    clear, _ = started(Clear(0, vehicle=DRONE, timing=Timing(retries=0, adaptive=False)), clock)
     clear.on_timeout(clock.past(clear))
     assert clear.outcome.result is Result.TIMEOUT and "0 retries" in clear.outcome.message
 
