@@ -260,7 +260,7 @@ def _route_text(route: Any) -> str:
 def summary_table(rows: Sequence[dict[str, Any]], title: str) -> Table:
     """The closing table of the demo, one row per drone."""
     table = Table(title=f"zsp demo: {title}", title_justify="left")
-    for name in ("drone", "flavour", "route", "fuzzy cost l, m, u (m)", "GMIR", "possibility", "alternatives",
+    for name in ("drone", "flavour", "route", "fuzzy cost (m)", "GMIR", "possibility", "alternatives",
                  "items", "upload", "verified"):
         table.add_column(name, justify="right" if name in ("GMIR", "possibility", "alternatives", "items",
                                                            "upload") else "left", overflow="fold",
