@@ -55,16 +55,18 @@ class MavsdkAutopilot:
 
 
 @contextlib.contextmanager
-def mavsdk_autopilot():
+def mavsdk_autopilot(connect_to: int | None = None):
+    """MAVSDK's autopilot side: listening on a free port, or sending to ``connect_to``."""
     from mavsdk import ComponentType, Configuration, Mavsdk
     from mavsdk.plugins.mission_raw_server.mission_raw_server import MissionRawServer
 
-    port = free_udp_port()
+    port = free_udp_port() if connect_to is None else connect_to
     config = Configuration.create_with_component_type(ComponentType.AUTOPILOT)
     system = Mavsdk(config)
     try:
-        result = system.add_any_connection(f"udpin://127.0.0.1:{port}")
-        assert int(result) == 0, f"MAVSDK could not listen on {port}: {result!r}"
+        url = f"udpin://127.0.0.1:{port}" if connect_to is None else f"udpout://127.0.0.1:{port}"
+        result = system.add_any_connection(url)
+        assert int(result) == 0, f"MAVSDK could not open {url}: {result!r}"
         server = MissionRawServer(system.server_component())
         autopilot = MavsdkAutopilot(port)
         server.subscribe_incoming_mission(lambda res, plan, _: autopilot.incoming.append((res, plan)))

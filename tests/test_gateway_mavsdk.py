@@ -53,6 +53,15 @@ def test_our_uploads_and_read_backs_against_mavsdk_mission_raw_server():
         assert transfer(link, Clear(MissionType.MISSION, vehicle=info.address)).result is Result.SUCCESS
 
 
+def test_a_listening_ground_station_finds_a_vehicle_that_calls_it():
+    with Link("udpin:127.0.0.1:0") as link, mavsdk_autopilot(connect_to=link.local_port):
+        info = link.wait_vehicle(None)
+        plan = mission(Flavour.GENERIC, 15)
+        assert transfer(link, Upload(plan.items, 0, vehicle=info.address)).result is Result.SUCCESS
+        down = transfer(link, Download(0, vehicle=info.address))
+        assert down.result is Result.SUCCESS and verify(plan.items, down.items) is None
+
+
 def test_our_fleet_upload_to_mavsdk():
     with mavsdk_autopilot() as autopilot:
         (report,) = upload_fleet([Target("m", autopilot.url, None, lambda f: mission(f, 25, fence=4))])
