@@ -426,11 +426,6 @@ class Upload(Transfer):
         self._last_requested = -1
 
     @property
-    def sent(self) -> set[int]:
-        """The items sent at least once."""
-        return set(self._sends)
-
-    @property
     def progress(self) -> tuple[int, int]:
         """(items sent at least once, item count)."""
         return len(self._sends), len(self.items)
