@@ -397,7 +397,7 @@ def uncertainty_figure(plans: Sequence[Any], *, name: str | None = None) -> Figu
     several = [plan for plan in plans if plan.error is None and len(plan.pareto) > 1]
     columns = min(3, max(len(several), 1))
     rows = max(math.ceil(len(several) / columns), 1)
-    figure = _new_figure(max(4.2 * columns, 7.0), 2.9 * rows + 0.5)
+    figure = _new_figure(max(4.6 * columns, 7.0), 4.1 * rows + 0.5)
     _titles(figure, "Uncertainty of the non-dominated route costs", name)
     if not several:
         ax = figure.add_subplot()
@@ -421,13 +421,13 @@ def _draw_memberships(ax: Any, plan: Any) -> None:
                 label=f"#{route.rank}  D={route.possibility:.3f}  GMIR {route.gmir:,.0f} m"
                       + ("  (the Dijkstra route)" if optimal else ""))
         ax.fill(xs, mu, color=colour, alpha=0.12, lw=0)
-        ax.annotate(f"D={route.possibility:.2f}", ((xs[1] + xs[2]) / 2, 1.0), xytext=(0, 3 + 9 * (index % 2)),
+        ax.annotate(f"D={route.possibility:.2f}", ((xs[1] + xs[2]) / 2, 1.0), xytext=(0, 3 + 8 * index),
                     textcoords="offset points", ha="center", fontsize=7, color=colour,
                     gid=f"possibility:{plan.drone.id}:{route.rank}")
     if plan.crisp is not None:
         ax.axvline(plan.crisp.crisp_cost, color="#de2d26", ls="--", lw=1.2, gid=f"crisp:{plan.drone.id}",
                    label=f"crisp cost {plan.crisp.crisp_cost:,.0f} m")
-    ax.set_ylim(0, 1.3)
+    ax.set_ylim(0, 1.12 + 0.045 * len(plan.pareto))  # room above the peaks for the stacked D labels
     ax.set_yticks([0, 0.5, 1.0])
     ax.set_title(f"{plan.drone.id}: {plan.drone.origin} → {plan.drone.destination}", fontsize=9,
                  loc="left")
@@ -435,7 +435,7 @@ def _draw_memberships(ax: Any, plan: Any) -> None:
     ax.set_ylabel("membership μ", fontsize=8)
     ax.tick_params(labelsize=7)
     ax.grid(alpha=0.25)
-    ax.legend(fontsize=6.5, loc="upper right", frameon=False)
+    ax.legend(fontsize=6.5, loc="upper left", bbox_to_anchor=(0.0, -0.2), frameon=False)
 
 
 # --------------------------------------------------------------------------------------------
