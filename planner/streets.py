@@ -126,6 +126,8 @@ class _Lines:
     graph: nx.DiGraph = field(default_factory=nx.DiGraph)
     lines: int = 0
     skipped_refs: int = 0
+    #: Nodes the file names itself (GeoJSON Points): simplification keeps them as nodes.
+    named: frozenset[str] = frozenset()
 
     def add_node(self, node: str, lat: float, lon: float, where: str) -> None:
         _check_position(self.source, where, lat, lon)
@@ -234,14 +236,17 @@ def read_geojson(
 
     Lines meet where they share a position (exact to 1e-7 degrees, about a centimetre).  A node is
     named by the ``id`` property of a Point feature at its position (as :func:`to_geojson` writes),
-    otherwise ``n0``, ``n1``, ... in order of first appearance.  ``source`` is a file or the decoded
+    otherwise ``n0``, ``n1``, ... in order of first appearance.  A named node stays a node even where
+    it is only a shape point, so that simplification cannot rename or drop it: the network
+    :func:`to_geojson` writes reads back as it is.  ``source`` is a file or the decoded
     FeatureCollection.  A ``highway`` filter keeps only features whose ``highway`` property is in it.
     """
     name, features = read_features(source)
     wanted = _highway_filter(name, highway) if highway is not None else None
     lines = _Lines(name)
     ids = _named_points(name, features)
-    taken = set(ids.values())
+    taken = frozenset(ids.values())
+    lines.named = taken
     unnamed = (f"n{k}" for k in itertools.count() if f"n{k}" not in taken)
     found_lines = False
     for index, feature in enumerate(features):
@@ -340,7 +345,7 @@ def geodesic_length(geometry: Sequence[tuple[float, float]]) -> float:
 # Simplification and components
 
 
-def to_intersection_graph(segments: nx.DiGraph) -> nx.DiGraph:
+def to_intersection_graph(segments: nx.DiGraph, keep: Collection[Hashable] = ()) -> nx.DiGraph:
     """Merge chains of shape points into arcs between intersections, keeping geometry and length.
 
     A node stays if it is a dead end, a source or sink, has other than two distinct neighbours, or
@@ -348,9 +353,10 @@ def to_intersection_graph(segments: nx.DiGraph) -> nx.DiGraph:
     becomes one arc whose ``geometry`` lists every point and whose ``length_m`` is the sum of its
     segments'.  Where two chains would join the same ordered pair of nodes (a loop, parallel roads)
     or a chain would close on itself, a middle shape point is kept as well, so no street is lost.
+    The nodes in ``keep`` (a file's named nodes) stay whatever their neighbours.
     ``segments`` needs ``lat``/``lon`` on nodes and ``length_m`` on arcs.
     """
-    kept = {node for node in segments if _is_intersection(segments, node)}
+    kept = {node for node in segments if node in keep or _is_intersection(segments, node)}
     while True:
         chains = _chains(segments, kept)
         extra = _collision_points(chains)
@@ -459,7 +465,7 @@ def _finish(
     kept, dropped = segments, ((), 0, 0.0)
     if largest_scc:
         kept, *dropped = keep_largest_scc(segments)
-    graph = to_intersection_graph(kept) if simplify else _with_segment_geometry(kept)
+    graph = to_intersection_graph(kept, lines.named) if simplify else _with_segment_geometry(kept)
     graph.graph.update(source=lines.source, format=kind)
     report = ImportReport(
         source=lines.source,

@@ -13,7 +13,7 @@ import networkx as nx
 import osmium
 import pyproj
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from gateway.cli import main
@@ -455,11 +455,26 @@ def test_to_geojson_reads_back_as_the_same_network(path, tmp_path):
     _same_network(graph, read_geojson(out).graph)
 
 
+def _grid_line(oneway, *cells):
+    return {"type": "Feature", "properties": {"oneway": oneway}, "geometry": {
+        "type": "LineString", "coordinates": [[-102.27 + 0.001 * x, 21.87 + 0.001 * y] for x, y in cells]}}
+
+
+# A ring n0 → n4 → shape point → n0 whose middle point simplification keeps: once n4 is written as a
+# named Point and the shape point is renamed on reading back, the choice must not move to it.
+_RENAMED_RING = {"type": "FeatureCollection", "features": [
+    _grid_line(None, (0, 1), (0, 2)), _grid_line(None, (0, 1), (0, 3)), _grid_line(None, (0, 2), (0, 3)),
+    _grid_line("-1", (0, 0), (1, 2)), _grid_line("yes", (0, 1), (1, 1)), _grid_line("-1", (1, 0), (1, 1)),
+    _grid_line("yes", (0, 0), (0, 1)), _grid_line("yes", (0, 1), (1, 2))]}
+
+
 @settings(max_examples=100, deadline=None)
 @given(street_collections())
+@example(_RENAMED_RING)
 def test_to_geojson_round_trip_of_random_streets(collection):
-    graph, _ = read_geojson(collection)
-    _same_network(graph, read_geojson(json.loads(json.dumps(to_geojson(graph)))).graph)
+    for simplify in (True, False):
+        graph, _ = read_geojson(collection, simplify=simplify)
+        _same_network(graph, read_geojson(json.loads(json.dumps(to_geojson(graph)))).graph)
 
 
 def test_named_points_name_nodes_and_must_be_unique():
@@ -471,6 +486,8 @@ def test_named_points_name_nodes_and_must_be_unique():
     graph, _ = read_geojson({"type": "FeatureCollection", "features": [
         point("home", [0, 0]), point(7, [0, 0.002]), point("nowhere", [1, 1]), line]})
     assert set(graph.edges) == {("home", "7"), ("7", "home")}
+    named_shape_point, _ = read_geojson({"type": "FeatureCollection", "features": [point("mid", [0, 0.001]), line]})
+    assert set(named_shape_point.edges) == {("n0", "mid"), ("mid", "n0"), ("mid", "n1"), ("n1", "mid")}
     with pytest.raises(StreetDataError, match=r"features\[1\]\.properties\.id: 'a' already names features\[0\]"):
         read_geojson({"type": "FeatureCollection", "features": [point("a", [0, 0]), point("a", [0, 0.002]), line]})
     with pytest.raises(StreetDataError, match=r"features\[1\]: a second Point at the position of node 'a'"):
