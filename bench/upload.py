@@ -169,7 +169,7 @@ def bench_fleet(drones: int, items: int, latency_s: float = 0.0) -> dict:
     faults = FaultScript(inbound=LinkFaults(latency_s=latency_s), outbound=LinkFaults(latency_s=latency_s))
 
     def run(n: int) -> tuple[float, int]:
-        with peer_process(system_id=list(range(1, n + 1)), faults=faults, heartbeat_period_s=0.2) as (url, _):
+        with peer_process(system_id=list(range(1, n + 1)), faults=faults, heartbeat_period_s=0.05) as (url, _):
             targets = [Target(f"d{s}", url, s, plan) for s in range(1, n + 1)]
             start = time.perf_counter()
             reports = upload_fleet(targets)
