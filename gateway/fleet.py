@@ -239,11 +239,11 @@ def _close(report: DroneReport, result: Result, error: str | None, seconds: floa
 class FleetProgress:
     """A rich progress bar per drone; pass :meth:`update` as ``on_change``."""
 
-    def __init__(self, reports_of: Sequence[Target], console: Console | None = None) -> None:
+    def __init__(self, targets: Sequence[Target], console: Console | None = None) -> None:
         self.progress = Progress(TextColumn("{task.fields[drone]:>10}"), BarColumn(), TextColumn("{task.description}"),
                                  TimeElapsedColumn(), console=console or Console(stderr=True), transient=False)
         self._tasks: dict[str, TaskID] = {t.drone: self.progress.add_task("waiting for HEARTBEAT", total=1,
-                                                                          drone=t.drone) for t in reports_of}
+                                                                          drone=t.drone) for t in targets}
 
     def __enter__(self) -> "FleetProgress":
         self.progress.start()
