@@ -55,7 +55,7 @@ def scenario_path(name: str) -> Path:
 
 def scenario_size(name: str) -> ScenarioSize:
     """Load the bundled scenario ``name`` and count what it holds."""
-    from planner.scenario import load_scenario  # planner.scenario imports this module lazily
+    from planner.scenario import load_scenario  # lazily: planner.scenario imports this module
 
     scenario = load_scenario(scenario_path(name))
     graph = scenario.network.graph

@@ -19,6 +19,7 @@ import networkx as nx
 from pyproj import Geod
 
 from planner.areas import Area, area_closures, read_areas
+from planner.catalog import scenario_path
 from planner.connectors import parse_connector_rule, rule_connectors
 from planner.errors import FuzzyValueError, ScenarioError
 from planner.fuzzy import Fuzzy, as_fuzzy
@@ -83,7 +84,7 @@ def load_scenario(spec: str | Path | Mapping) -> Scenario:
         return parse_scenario(spec, source="<scenario>")
     path = Path(spec)
     if not path.exists() and path.suffix.lower() != ".json" and len(path.parts) == 1:
-        path = _bundled_scenario_path(str(spec))
+        path = scenario_path(str(spec))
     try:
         text = path.read_text(encoding="utf-8")
     except UnicodeDecodeError as exc:
@@ -93,17 +94,6 @@ def load_scenario(spec: str | Path | Mapping) -> Scenario:
     except json.JSONDecodeError as exc:
         raise ScenarioError(f"{path}:{exc.lineno}:{exc.colno}: invalid JSON: {exc.msg}") from exc
     return parse_scenario(data, source=str(path), base_dir=path.parent)
-
-
-def _bundled_scenario_path(name: str) -> Path:
-    """The file of a bundled scenario; :mod:`planner.catalog` may not be installed."""
-    try:
-        from planner.catalog import scenario_path
-    except ModuleNotFoundError as exc:
-        if exc.name != "planner.catalog":
-            raise
-        raise ScenarioError(f"{name}: no such scenario file") from None
-    return scenario_path(name)
 
 
 def parse_scenario(data: object, source: str, base_dir: Path | None = None) -> Scenario:

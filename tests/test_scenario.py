@@ -96,7 +96,6 @@ def test_random_uncertainty_seed_changes_the_draws():
 
 
 def test_bundled_scenarios_load_by_name():
-    pytest.importorskip("planner.catalog")
     from planner.catalog import scenario_names
 
     name = scenario_names()[0]
