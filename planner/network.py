@@ -144,9 +144,6 @@ class AirwayNetwork:
         except KeyError:
             raise ScenarioError(f"unknown layer {layer_name!r}; layers are {list(self._altitudes)}") from None
 
-    def layer_names(self) -> tuple[str, ...]:
-        return tuple(self._altitudes)
-
     def __repr__(self) -> str:
         return (
             f"AirwayNetwork(layers={[layer.name for layer in self.layers]}, "
