@@ -81,8 +81,8 @@ def read_areas(source: str | Path | Mapping[str, Any]) -> tuple[Area, ...]:
         if not isinstance(properties, Mapping):
             raise StreetDataError(f"{name}: {where}.properties: expected an object, got {properties!r:.60}")
         label = properties.get("name")
-        floor = _altitude(name, f"{where}.properties.floor_m", properties.get("floor_m", 0.0))
-        ceiling = _altitude(name, f"{where}.properties.ceiling_m", properties.get("ceiling_m", math.inf))
+        floor = _altitude(name, f"{where}.properties", properties, "floor_m", 0.0)
+        ceiling = _altitude(name, f"{where}.properties", properties, "ceiling_m", math.inf)
         if floor > ceiling:
             raise StreetDataError(f"{name}: {where}.properties: floor_m {floor} is above ceiling_m {ceiling}")
         areas.append(Area(str(label) if label is not None else where, shape, floor, ceiling))
@@ -118,9 +118,13 @@ def _spanned_layers(area: Area, layers: Sequence[Layer]) -> tuple[str | None, ..
     return (None,) if len(inside) == len(layers) else inside
 
 
-def _altitude(name: str, where: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or math.isnan(value) or value == -math.inf:
-        raise StreetDataError(f"{name}: {where}: expected a number of metres, got {value!r:.60}")
+def _altitude(name: str, where: str, properties: Mapping[str, Any], key: str, default: float) -> float:
+    """The finite altitude ``properties[key]`` in metres, or ``default`` when the property is absent."""
+    if key not in properties:
+        return default
+    value = properties[key]
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise StreetDataError(f"{name}: {where}.{key}: expected a finite number of metres, got {value!r:.60}")
     return float(value)
 
 
