@@ -17,7 +17,15 @@ from rich.table import Table
 
 from gateway.messages import MissionResult
 from missions.items import Home, MissionType
-from planner.argtypes import non_negative_int, non_negative_number, port, positive_int, probability, system_id
+from planner.argtypes import (
+    non_negative_int,
+    non_negative_number,
+    port,
+    positive_int,
+    probability,
+    system_id,
+    value_type,
+)
 from sitl_stubs.behaviours import PRESETS
 from sitl_stubs.errors import SimInputError
 from sitl_stubs.faults import DropRule, FaultScript, LinkFaults
@@ -143,15 +151,12 @@ def _summary(fleet: Fleet) -> str:
 
 # --- argument types: each names the bad value (argparse turns them into one line and exit 2) ---------------
 
-def _number(text: str, what: str, convert=float):
-    try:
-        return convert(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not {what}") from None
+_number = value_type(float, "a number")
+_result_code = value_type(int, "a MAV_MISSION_RESULT name or number")
 
 
 def _home(text: str) -> Home:
-    parts = [_number(p, "a number") for p in text.split(",")]
+    parts = [_number(p) for p in text.split(",")]
     if len(parts) not in (2, 3):
         raise argparse.ArgumentTypeError(f"{text!r} is not LAT,LON or LAT,LON,ALT")
     try:
@@ -185,7 +190,7 @@ def _nack(text: str) -> tuple[int, int]:
     if code.upper() in MissionResult.__members__:
         value = MissionResult[code.upper()]
     else:
-        value = _number(code, "a MAV_MISSION_RESULT name or number", int)
+        value = _result_code(code)
     if not 1 <= value <= 255:
         raise argparse.ArgumentTypeError(f"{code!r} is not an error code (1..255)")
     return non_negative_int(item), int(value)

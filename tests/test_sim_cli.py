@@ -55,6 +55,8 @@ def test_flags_become_the_fleet():
     (["--home", "91,0"], "--home: home lat: 91.0 is not a valid lat"),
     (["--nack-item", "3"], "--nack-item: '3' is not K:CODE"),
     (["--nack-item", "3:accepted"], "--nack-item: 'accepted' is not an error code"),
+    (["--nack-item", "3:zz"], "--nack-item: expected a MAV_MISSION_RESULT name or number, got 'zz'"),
+    (["--home", "1,2,x"], "--home: expected a number, got 'x'"),
     (["--drop", "mission_ack"], "fault script: drops[0].message: 'mission_ack' is not a MAVLink message name"),
     (["--base-port", "70000"], "--base-port: expected a port in 0..65535, got '70000'"),
     (["--count", "3", "--base-port", "65534"], "base port: 65534 + 3 peers runs past port 65535"),
