@@ -22,7 +22,7 @@ from missions.errors import MissionFileError
 from missions.geojson import write_geojson
 from missions.plan import write_plan
 from missions.wpl import write_wpl
-from planner.argtypes import positive_number
+from planner.argtypes import positive_number, route_spec
 
 __all__ = ["register", "run", "route_spec", "FORMATS"]
 
@@ -60,16 +60,6 @@ def register(subparsers) -> None:
     parser.add_argument("--fence-altitude-margin", type=positive_number, default=None, metavar="M",
                         help="also bound the fence in altitude: lowest layer - M to highest layer + M metres")
     parser.set_defaults(func=run)
-
-
-def route_spec(text: str) -> str:
-    """``dijkstra``, ``crisp``, ``pareto`` or ``pareto:K`` with K >= 1 (argparse type)."""
-    name, colon, rank = text.partition(":")
-    if name in ("dijkstra", "crisp") and not colon:
-        return text
-    if name == "pareto" and (not colon or (rank.isdigit() and int(rank) >= 1)):
-        return text
-    raise argparse.ArgumentTypeError(f"expected dijkstra, crisp, pareto or pareto:K with K >= 1, got {text!r}")
 
 
 def run(args: argparse.Namespace) -> int:

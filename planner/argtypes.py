@@ -9,13 +9,14 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 from collections.abc import Callable
 from typing import TypeVar
 
 T = TypeVar("T")
 
 __all__ = ["value_type", "positive_int", "non_negative_int", "positive_number", "non_negative_number",
-           "probability", "port", "system_id"]
+           "probability", "port", "system_id", "ROUTE_SPEC", "route_spec"]
 
 
 def value_type(convert: Callable[[str], T], expected: str,
@@ -42,3 +43,8 @@ non_negative_number = value_type(float, "a non-negative finite number", lambda v
 probability = value_type(float, "a probability in 0..1", lambda v: 0 <= v <= 1)
 port = value_type(int, "a port in 0..65535", lambda v: 0 <= v <= 65535)
 system_id = value_type(int, "a system id in 1..255", lambda v: 1 <= v <= 255)
+
+#: The route names :meth:`planner.planning.DronePlan.route` picks: ``dijkstra``, ``crisp``, ``pareto``, ``pareto:K``.
+ROUTE_SPEC = re.compile(r"dijkstra|crisp|pareto(:[1-9][0-9]*)?")
+route_spec = value_type(str, "dijkstra, crisp, pareto or pareto:K with K >= 1",
+                        lambda v: ROUTE_SPEC.fullmatch(v) is not None)

@@ -50,6 +50,7 @@ from rich.progress import Progress
 
 from missions._files import write_atomically
 from missions.build import route_to_mission
+from planner.argtypes import ROUTE_SPEC, route_spec
 from planner.catalog import scenario_names, scenario_path
 from planner.errors import RoutingError
 from planner.planning import plan
@@ -168,10 +169,6 @@ def _fuzzy_vertices(cost: Any) -> tuple[list[float], list[float]]:
 
 # --------------------------------------------------------------------------------------------
 # which routes a picture shows
-
-
-#: What ``--route`` accepts: the specs of :meth:`planner.planning.DronePlan.route`.
-ROUTE_SPEC = re.compile(r"dijkstra|crisp|pareto(:[1-9][0-9]*)?")
 
 
 @dataclass(frozen=True)
@@ -561,15 +558,9 @@ def add_plot_arguments(parser: argparse.ArgumentParser) -> None:
                         help="a bundled scenario name (see `zsp scenarios`) or a scenario JSON file")
     parser.add_argument("--out", metavar="DIR", default="zsp-out/pictures",
                         help="directory for the PNG files (default: %(default)s)")
-    parser.add_argument("--route", type=_route_spec, default="dijkstra", metavar="SPEC",
+    parser.add_argument("--route", type=route_spec, default="dijkstra", metavar="SPEC",
                         help="the route drawn as chosen: dijkstra, pareto, pareto:K or crisp "
                              "(default: %(default)s); the other non-dominated routes are dashed")
-
-
-def _route_spec(text: str) -> str:
-    if not ROUTE_SPEC.fullmatch(text):
-        raise argparse.ArgumentTypeError(f"expected dijkstra, crisp, pareto or pareto:K with K >= 1, got {text!r}")
-    return text
 
 
 def run_plot(args: argparse.Namespace) -> int:

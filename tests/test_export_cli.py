@@ -120,6 +120,7 @@ def test_drones_without_the_route_are_reported_and_the_others_written(tmp_path, 
 @pytest.mark.parametrize("argv, message", [
     (["--route", "pareto:0"], "argument --route: expected dijkstra, crisp, pareto or pareto:K"),
     (["--route", "fastest"], "argument --route"),
+    (["--route", "pareto:\u00b2"], "argument --route: expected dijkstra, crisp, pareto or pareto:K"),
     (["--format", "kml"], "argument --format: invalid choice"),
     (["--fence-altitude-margin", "-1"], "argument --fence-altitude-margin"),
 ])
