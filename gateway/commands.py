@@ -25,9 +25,8 @@ from gateway.link import DISCOVERY_TIMEOUT_S, Link, VehicleInfo, parse_url
 from gateway.protocol import DEFAULT_ITEM_TIMEOUT_S, DEFAULT_REPLY_TIMEOUT_S, DEFAULT_RETRIES
 from gateway.protocol import Clear, Download, Timing
 from gateway.signing import Signing
-from missions.commands import route_spec
 from missions.items import GLOBAL_FRAMES, Flavour, Home, Mission, MissionType
-from planner.argtypes import positive_number, system_id, value_type
+from planner.argtypes import positive_number, route_spec, system_id, value_type
 
 EXIT_OK, EXIT_FAILED = 0, 1
 TYPES = {"mission": MissionType.MISSION, "fence": MissionType.FENCE, "rally": MissionType.RALLY,
