@@ -166,13 +166,16 @@ def fence_shapes(items: Sequence[MissionItem]) -> list[FenceShape]:
     while i < len(items):
         item = items[i]
         if item.command in _CIRCLE_COMMANDS:
+            if not (math.isfinite(item.param1) and item.param1 > 0):
+                raise MissionValueError(f"fence item {item.seq}: circle radius param1 {item.param1!r} is not a "
+                                        "positive number of metres")
             shapes.append(FenceCircle((item.lat, item.lon), item.param1, _CIRCLE_COMMANDS[item.command]))
             i += 1
             continue
         if item.command not in _POLYGON_COMMANDS:
             raise MissionValueError(f"fence item {item.seq}: command {item.command} is not a fence polygon or circle")
         count = item.param1
-        if not (count >= 3 and count == int(count)):
+        if not (math.isfinite(count) and count >= 3 and count == int(count)):
             raise MissionValueError(f"fence item {item.seq}: vertex count param1 {count!r} is not an integer >= 3")
         vertices = items[i:i + int(count)]
         if len(vertices) != count or any(v.command != item.command or v.param1 != count for v in vertices):

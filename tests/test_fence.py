@@ -104,6 +104,10 @@ def vertex(seq, count, command=Command.NAV_FENCE_POLYGON_VERTEX_INCLUSION):
     ([vertex(0, 3), vertex(1, 3)], "cut short"),
     ([vertex(0, 2), vertex(1, 2)], "not an integer >= 3"),
     ([vertex(0, 3.5), vertex(1, 3.5), vertex(2, 3.5)], "not an integer >= 3"),
+    ([vertex(0, math.inf), vertex(1, math.inf), vertex(2, math.inf)], "not an integer >= 3"),
+    ([vertex(0, 0.0, Command.NAV_FENCE_CIRCLE_INCLUSION)], "circle radius param1 0.0 is not a positive number"),
+    ([vertex(0, math.nan, Command.NAV_FENCE_CIRCLE_EXCLUSION)], "circle radius param1 nan is not a positive"),
+    ([vertex(0, math.inf, Command.NAV_FENCE_CIRCLE_INCLUSION)], "circle radius param1 inf is not a positive"),
     ([vertex(0, 3), vertex(1, 3), vertex(2, 3, Command.NAV_FENCE_POLYGON_VERTEX_EXCLUSION)], "mixed"),
     ([MissionItem(seq=0, frame=0, command=5000, mission_type=MissionType.FENCE)], "not a fence polygon"),
 ])
