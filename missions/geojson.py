@@ -7,8 +7,8 @@ One FeatureCollection (RFC 7946) per mission:
   says so: RFC 7946 would mean the ellipsoid). Its properties name the drone and flavour and, when
   the planner's route is given, the route kind, Pareto rank, fuzzy cost, GMIR, possibility and
   crisp cost;
-- each fence polygon as a ``Polygon`` (counter-clockwise outer ring, as RFC 7946 asks; the
-  ``.plan`` keeps QGC's clockwise order), with the altitude bounds when the mission has them; a
+- each fence polygon as a ``Polygon`` (counter-clockwise outer ring, as RFC 7946 asks, whatever
+  the fence items' order; the ``.plan`` keeps the items' order, clockwise when built here), with the altitude bounds when the mission has them; a
   fence circle becomes a ``Point`` with its ``radius_m``.
 
 GeoJSON is a view, not a mission format: :mod:`missions.plan` and :mod:`missions.wpl` read back.
@@ -21,6 +21,8 @@ import math
 import os
 from pathlib import Path
 from typing import Any
+
+from shapely.geometry import LinearRing
 
 from missions._files import write_atomically
 from missions.errors import MissionError, MissionFileError
@@ -61,7 +63,9 @@ def geojson_document(mission: Mission, *, route: Any = None) -> dict[str, Any]:
             geometry = {"type": "Point", "coordinates": [shape.center[1], shape.center[0]]}
             properties["radius_m"] = shape.radius_m
         else:
-            ring = [[lon, lat] for lat, lon in reversed(shape.vertices)]
+            ring = [[lon, lat] for lat, lon in shape.vertices]
+            if not LinearRing(ring).is_ccw:
+                ring.reverse()
             geometry = {"type": "Polygon", "coordinates": [ring + ring[:1]]}
         features.append(_feature(geometry, properties))
     return {"type": "FeatureCollection", "features": features}

@@ -68,6 +68,15 @@ def test_corridor_polygon_is_counter_clockwise_and_holds_the_route(planned):
         assert polygon.contains(Point(lon, lat))
 
 
+def test_a_counter_clockwise_fence_read_from_a_file_stays_counter_clockwise(planned):
+    mission, _ = planned
+    reversed_fence = tuple(dataclasses.replace(item, seq=seq) for seq, item in enumerate(reversed(mission.fence)))
+    ring = geojson_document(dataclasses.replace(mission, fence=reversed_fence))["features"][1]["geometry"]
+    assert shape(ring).exterior.is_ccw
+    original = geojson_document(mission)["features"][1]["geometry"]["coordinates"][0]
+    assert sorted(map(tuple, ring["coordinates"][0][:-1])) == sorted(map(tuple, original[:-1]))
+
+
 def test_circles_become_points_with_a_radius_and_broken_fences_are_refused(planned):
     mission, _ = planned
     circle = MissionItem(seq=0, frame=Frame.GLOBAL, command=Command.NAV_FENCE_CIRCLE_INCLUSION, param1=80.0,
