@@ -220,7 +220,9 @@ def read_osm(
             direction = _direction(way.tags.get("oneway"), way.tags.get("junction"))
             for piece in _located_pieces(lines, way):
                 lines.add_line(piece, direction)
-    except RuntimeError as exc:
+    except StreetDataError:
+        raise
+    except (RuntimeError, ValueError, osmium.InvalidLocationError) as exc:  # libosmium's parse errors
         raise StreetDataError(f"{path}: cannot read OpenStreetMap data: {exc}") from exc
     return _finish(lines, "osm", wanted, simplify=simplify, largest_scc=largest_scc)
 
