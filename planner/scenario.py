@@ -353,6 +353,8 @@ def _parse_uncertainty(r: _Reader, obj: dict | None) -> UncertaintyModel:
         return RandomSpreads()
     model = r.get(r.obj(obj, "uncertainty", {"model", "seed", "alpha", "beta"}), "model", "uncertainty", "string")
     seed = r.get(obj, "seed", "uncertainty", "integer", 0)
+    if seed < 0:
+        raise r.error("uncertainty.seed", f"a seed is an integer >= 0, got {seed!r}")
     if model == "random":
         ranges = {}
         for key, default in (("alpha", (0.0, 0.3)), ("beta", (0.0, 0.6))):

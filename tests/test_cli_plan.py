@@ -169,6 +169,7 @@ BAD = [
     ("uncertainty range", _set(["uncertainty"], {"model": "random", "alpha": [0.5, 0.1]}), "uncertainty.alpha: expected [low, high] with 0 <= low <= high, got [0.5, 0.1]"),
     ("uncertainty alpha", _set(["uncertainty"], {"model": "proportional", "alpha": 1.5}), "uncertainty.alpha: alpha above 1 gives negative lower bounds, got 1.5"),
     ("uncertainty seed", _set(["uncertainty"], {"model": "random", "seed": 1.5}), "uncertainty.seed: expected an integer, got 1.5"),
+    ("negative seed", _set(["uncertainty"], {"model": "random", "seed": -1}), "uncertainty.seed: a seed is an integer >= 0, got -1"),
     ("missing drones", _set(["drones"], ...), "drones: missing field"),
     ("system id", _set(["drones", 0, "system_id"], 300), "drones[0].system_id: a MAVLink system id is 1..255, got 300"),
     ("drone layer", _set(["drones", 0, "layer"], "mid"), "drones[0].layer: unknown layer 'mid'; layers are ['low']"),
