@@ -194,7 +194,7 @@ _CHUNK = 1 << 15
 
 
 def _count_tight(arrays: ArcArrays, weights: np.ndarray, reached: np.ndarray, limit: np.ndarray) -> int:
-    """How many arcs ``u -> v`` have ``reached[u] + w <= limit[v]``, chunk by chunk (a third faster)."""
+    """How many arcs ``u -> v`` have ``reached[u] + w <= limit[v]``, counted chunk by chunk (see ``_CHUNK``)."""
     count = 0
     for lo in range(0, weights.size, _CHUNK):
         part = slice(lo, lo + _CHUNK)
