@@ -430,10 +430,6 @@ class Upload(Transfer):
         """(items sent at least once, item count)."""
         return len(self._sends), len(self.items)
 
-    @property
-    def _resent_last(self) -> bool:
-        return self._sends.get(len(self.items) - 1, 0) > 1
-
     def _count(self) -> MissionCount:
         return MissionCount(self.vehicle.system, self.vehicle.component, len(self.items),
                             int(self.mission_type), 0)
@@ -453,9 +449,10 @@ class Upload(Transfer):
         return bool(self.items) and len(self.items) - 1 in self._sends
 
     def _no_final_ack(self, why: str) -> list[Message]:
+        said = f"; vehicle said: {' / '.join(self._texts[-2:])}" if self._texts else ""
         return self._finish(Result.NO_FINAL_ACK,
                             f"{self.drone} was sent all {len(self.items)} {self.kind} items but its final "
-                            f"MISSION_ACK never came ({why}); only a read-back can confirm it")
+                            f"MISSION_ACK never came ({why}); only a read-back can confirm it{said}")
 
     def _retry(self, now: float) -> list[Message]:
         if self.step is Step.SEND_ITEMS and self._last_item_sent and self._tries >= self.timing.retries:
@@ -505,10 +502,11 @@ class Upload(Transfer):
         again = self._stale_error(msg, now)
         if again is not None:
             return again
-        if msg.type == MissionResult.ERROR and self._last_item_sent and self._resent_last:
-            # ArduPilot answers a repeated last item with a generic ERROR once its upload is over:
-            # the ack we missed may have been ACCEPTED.
-            return self._no_final_ack("the repeated last item was answered MAV_MISSION_ERROR, no upload running")
+        if msg.type == MissionResult.ERROR and self._last_item_sent:
+            # A vehicle whose upload is over answers any further copy of an item (ours, or one
+            # the network doubled) with a generic ERROR: the final ack we missed may have been
+            # ACCEPTED. A genuine ERROR to the last item shows up in the read-back instead.
+            return self._no_final_ack("an item after the last was answered MAV_MISSION_ERROR")
         if msg.type != MissionResult.ACCEPTED:
             return self._finish(Result.from_ack(msg.type), self._nack_message(msg, self._nack_detail(msg)))
         missing = len(self.items) - len(self._sends)

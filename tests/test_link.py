@@ -192,8 +192,8 @@ def test_lost_final_ack_on_ardupilot_is_reported_as_such(sitl_peer):
                                         reacks_last=False))
     assert outcome.result is Result.NO_FINAL_ACK and outcome.step is Step.SEND_ITEMS
     assert outcome.message == ("system 1 was sent all 5 mission items but its final MISSION_ACK never came "
-                               "(the repeated last item was answered MAV_MISSION_ERROR, no upload running); "
-                               "only a read-back can confirm it")
+                               "(an item after the last was answered MAV_MISSION_ERROR); "
+                               "only a read-back can confirm it; vehicle said: Flight plan received")
     assert len(peer.stored()) == 5
 
 

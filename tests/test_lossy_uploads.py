@@ -10,6 +10,7 @@ over real UDP sockets against the sitl peer with the same loss.
 from __future__ import annotations
 
 import pytest
+from hypothesis import given, settings, strategies as st
 
 from gateway.dialect import new_mav
 from gateway.fleet import DroneReport, Target, transfer_script, upload_fleet
@@ -46,8 +47,8 @@ class Endpoint:
 class LossyPair:
     """A ground machine and a vehicle joined by two fault pipes, on a fake clock."""
 
-    def __init__(self, vehicle: Vehicle, seed: int) -> None:
-        faults = FaultScript(seed=seed, inbound=LOSSY, outbound=LOSSY)
+    def __init__(self, vehicle: Vehicle, seed: int, faults: FaultScript | None = None) -> None:
+        faults = faults or FaultScript(seed=seed, inbound=LOSSY, outbound=LOSSY)
         self.vehicle = vehicle
         self.to_vehicle = FaultPipe(faults, Direction.INBOUND)
         self.to_ground = FaultPipe(faults, Direction.OUTBOUND)
@@ -135,3 +136,18 @@ def test_lossy_fleet_over_real_udp_sockets(sitl_peer):
         for system in peer.system_ids:
             stored = peer.stored(system_id=system)
             assert verify(plans[flavour].items[skip:], stored[skip:], ignore_autocontinue=bool(skip)) is None
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 10_000), loss=st.floats(0.0, 0.25), duplicate=st.floats(0.0, 0.1),
+       flavour=st.sampled_from([Flavour.PX4, Flavour.ARDUPILOT]), n=st.integers(1, 30),
+       fence=st.integers(0, 6))
+def test_any_loss_and_duplication_up_to_25_percent_ends_verified(seed, loss, duplicate, flavour, n, fence):
+    link = LinkFaults(loss=loss, duplicate=duplicate, latency_s=0.001, jitter_s=0.002)
+    plan = mission(flavour, n, fence=fence if fence >= 3 or fence == 0 else 3)
+    vehicle = Vehicle(behaviour_for(flavour.value), system_id=1)
+    pair = LossyPair(vehicle, seed, faults=FaultScript(seed=seed, inbound=link, outbound=link))
+    report = DroneReport("d1", "memory", 1)
+    pair.run_script(transfer_script(Target("d1", "memory", 1, plan),
+                                    VehicleInfo(Address(1, 1), flavour.mav_autopilot, 2), report))
+    assert report.verified is True

@@ -343,13 +343,13 @@ def test_a_pushed_last_item_counts_as_sent_for_the_final_ack():
     assert up.outcome.result is Result.NO_FINAL_ACK
 
 
-def test_generic_error_on_a_last_item_sent_once_is_an_error():
-    clock, plan = FakeClock(), items(2)
+def test_generic_error_before_the_last_item_is_an_error():
+    clock, plan = FakeClock(), items(3)
     up, _ = started(Upload(plan, 0, vehicle=DRONE), clock)
     up.receive(DRONE, req(0), clock.now)
     up.receive(DRONE, req(1), clock.now)
     up.receive(DRONE, ack(M.MissionResult.ERROR), clock.now)
-    assert up.outcome.result is Result.ERROR
+    assert up.outcome.result is Result.ERROR and "at item 1" in up.outcome.message
 
 
 def test_a_request_resets_the_timeout_count():
