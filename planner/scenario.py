@@ -21,7 +21,7 @@ from pyproj import Geod
 from planner.areas import Area, area_closures, read_areas
 from planner.catalog import scenario_path
 from planner.connectors import parse_connector_rule, rule_connectors
-from planner.errors import FuzzyValueError, ScenarioError
+from planner.errors import FuzzyValueError, ScenarioError, StreetDataError
 from planner.fuzzy import Fuzzy, as_fuzzy
 from planner.network import (
     AirwayNetwork,
@@ -257,8 +257,16 @@ def _file_ground_network(r: _Reader, network: dict, base_dir: Path | None) -> nx
 
 
 def _no_fly_areas(r: _Reader, value: object, base_dir: Path | None) -> tuple[Area, ...]:
-    """The ``no_fly`` polygons: a GeoJSON file (relative to the scenario) or an inline FeatureCollection."""
-    return read_areas(value if isinstance(value, dict) else _resolve(r, value, "no_fly", base_dir))
+    """The ``no_fly`` polygons: a GeoJSON file (relative to the scenario) or an inline FeatureCollection.
+
+    A bad file's error names that file; a bad inline collection's names the scenario and ``no_fly``.
+    """
+    if not isinstance(value, dict):
+        return read_areas(_resolve(r, value, "no_fly", base_dir))
+    try:
+        return read_areas(value)
+    except StreetDataError as exc:
+        raise r.error("no_fly", str(exc)) from exc
 
 
 def _inline_ground_network(r: _Reader, obj: dict, layer_names: list[str]) -> tuple[nx.DiGraph, list[LayerArc]]:

@@ -171,6 +171,8 @@ BAD = [
     ("uncertainty seed", _set(["uncertainty"], {"model": "random", "seed": 1.5}), "uncertainty.seed: expected an integer, got 1.5"),
     ("negative seed", _set(["uncertainty"], {"model": "random", "seed": -1}), "uncertainty.seed: a seed is an integer >= 0, got -1"),
     ("missing drones", _set(["drones"], ...), "drones: missing field"),
+    ("inline no-fly", _set(["no_fly"], {"type": "FeatureCollection", "features": []}),
+     "no_fly: <inline GeoJSON>: no Polygon or MultiPolygon features"),
     ("system id", _set(["drones", 0, "system_id"], 300), "drones[0].system_id: a MAVLink system id is 1..255, got 300"),
     ("drone layer", _set(["drones", 0, "layer"], "mid"), "drones[0].layer: unknown layer 'mid'; layers are ['low']"),
     ("drone flavour", _set(["drones", 0, "flavour"], "dji"), "drones[0].flavour: unknown flavour 'dji'; flavours are ['ardupilot', 'px4', 'generic']"),
