@@ -10,6 +10,9 @@
     ├── LinkError(GatewayError, ConnectionError)           the transport: cannot open, lost, signing
     │   └── DroneNotFound(LinkError, TimeoutError)         no HEARTBEAT from that system id in time
     └── TransferFailed(GatewayError)                       an operation ended in a Result other than SUCCESS
+        └── VehicleProtocolError(TransferFailed, RemoteProtocolError)   ... because the vehicle broke the
+                                                           protocol (Result.PROTOCOL_ERROR: an early ACCEPTED,
+                                                           a request beyond the count)
 
 As in h11, *local* misuse (asking a finished machine to go on) and *remote*
 misbehaviour (an early ``ACCEPTED``, a request beyond the count) are different
@@ -56,7 +59,14 @@ class TransferFailed(GatewayError):
 
     ``drone`` names the drone (its id, or ``system N``), ``result`` is the
     :class:`gateway.protocol.Result`, ``str(error)`` the readable reason.
+    ``TransferFailed(...)`` with ``Result.PROTOCOL_ERROR`` builds a
+    :class:`VehicleProtocolError`, so callers can tell the vehicle's fault apart.
     """
+
+    def __new__(cls, drone: str, result: Any, message: str):
+        if cls is TransferFailed and getattr(result, "name", None) == "PROTOCOL_ERROR":
+            cls = VehicleProtocolError
+        return super().__new__(cls, drone, result, message)
 
     def __init__(self, drone: str, result: Any, message: str) -> None:
         super().__init__(message)
@@ -65,3 +75,7 @@ class TransferFailed(GatewayError):
 
     def __reduce__(self):  # keep it picklable across processes
         return (type(self), (self.drone, self.result, str(self)))
+
+
+class VehicleProtocolError(TransferFailed, RemoteProtocolError):
+    """A transfer failed because the vehicle broke the mission protocol."""

@@ -118,3 +118,11 @@ def test_progress_and_table_render():
     text = out.getvalue()
     assert "30 +8 fence" in text and "1.25 s" in text and "0x00c0ffee" in text and "no HEARTBEAT" in text
     assert "drone not found" in text
+
+
+def test_a_vehicle_breaking_the_protocol_is_a_remote_protocol_error():
+    from gateway.errors import RemoteProtocolError, VehicleProtocolError
+
+    error = TransferFailed("d", Result.PROTOCOL_ERROR, "d accepted the mission before 2 items (of 3) were sent")
+    assert isinstance(error, VehicleProtocolError) and isinstance(error, RemoteProtocolError)
+    assert not isinstance(TransferFailed("d", Result.DENIED, "denied"), RemoteProtocolError)
