@@ -183,6 +183,8 @@ class _Fields:
     def check(self, value: object, where: str, kind: type | tuple) -> Any:
         kinds = kind if isinstance(kind, tuple) else (kind,)
         if float in kinds and not isinstance(value, bool) and isinstance(value, (int, float)):
+            if not math.isfinite(value):  # Python's json reads NaN and Infinity; a .plan writes NaN as null
+                raise self.error(where, "expected a finite number", value)
             return value
         if int in kinds and not isinstance(value, bool) and isinstance(value, (int, float)) \
                 and float(value).is_integer():

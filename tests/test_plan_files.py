@@ -202,6 +202,13 @@ BAD_DOCUMENTS = [
     (lambda d: d["geoFence"]["polygons"][0]["polygon"][1].append(5),
      r"geoFence.polygons\[0\].polygon\[1\]: expected \[latitude, longitude\]"),
     (lambda d: d["rallyPoints"]["points"][0].__setitem__(1, None), r"rallyPoints.points\[0\]\[1\]: expected a number"),
+    (lambda d: d["rallyPoints"]["points"][0].__setitem__(2, math.inf),
+     r"rallyPoints.points\[0\]\[2\]: expected a finite number, got Infinity"),
+    (lambda d: d["mission"].update(cruiseSpeed=math.inf), r"mission.cruiseSpeed: expected a finite number, got Infinity"),
+    (lambda d: d["mission"]["plannedHomePosition"].__setitem__(2, math.nan),
+     r"mission.plannedHomePosition\[2\]: expected a finite number, got NaN"),
+    (lambda d: d["mission"]["items"][1]["params"].__setitem__(6, -math.inf),
+     r"mission.items\[1\].params\[6\]: expected a finite number, got -Infinity"),
 ]
 
 
