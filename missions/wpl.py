@@ -115,7 +115,8 @@ def parse_wpl(text: str, *, source: str = "<wpl>", flavour: Flavour = Flavour.AR
         raise MissionFileError(f"{source}: has no home row (row 0) after the header")
     home = _home(*rows[0], source, warnings)
     real = [item for _, item in rows[1:]]
-    speeds = [item.param2 for item in real if item.command == Command.DO_CHANGE_SPEED and item.param2 > 0]
+    speeds = [item.param2 for item in real
+              if item.command == Command.DO_CHANGE_SPEED and math.isfinite(item.param2) and item.param2 > 0]
     try:
         return Mission.assemble(real, home=home, flavour=flavour, cruise_speed=speeds[0] if speeds else None,
                                 name=name, warnings=tuple(warnings))

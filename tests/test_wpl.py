@@ -57,6 +57,14 @@ def test_file_round_trip_is_exact_except_what_the_format_cannot_hold(mission, tm
     assert back.cruise_speed == 8.5 and back.warnings == ()
 
 
+def test_only_a_finite_positive_change_speed_is_the_cruise_speed():
+    rows = ["0\t0\t0\t16\t0\t0\t0\t0\t21.0\t-102.0\t0\t1",
+            "1\t1\t2\t178\t1\tinf\t-1\t0\t0\t0\t0\t1",
+            "2\t0\t2\t178\t1\t7.5\t-1\t0\t0\t0\t0\t1"]
+    assert parse_wpl("\n".join(["QGC WPL 110", *rows])).cruise_speed == 7.5
+    assert parse_wpl("\n".join(["QGC WPL 110", *rows[:2]])).cruise_speed is None
+
+
 def assert_pymavlink_sees(path, mission: Mission) -> None:
     """pymavlink's MAVWPLoader reads our rows as ours: row 0 home, then the items."""
     loader = mavwp.MAVWPLoader()
