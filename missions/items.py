@@ -222,6 +222,11 @@ class Mission:
                 if item.mission_type != mtype:
                     raise MissionValueError(
                         f"mission {kind}[{i}]: mission_type is {item.mission_type}, expected {int(mtype)}")
+        for name in ("cruise_speed", "hover_speed"):
+            speed = getattr(self, name)
+            if speed is not None and not (isinstance(speed, (int, float)) and not isinstance(speed, bool)
+                                          and math.isfinite(speed) and speed > 0):
+                raise MissionValueError(f"mission {name}: {speed!r} is not a positive number of m/s")
         if self.fence_altitude is not None:
             floor, ceiling = self.fence_altitude
             if not (math.isfinite(floor) and math.isfinite(ceiling) and floor < ceiling):

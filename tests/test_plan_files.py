@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 
 from _mission_fixtures import SETTINGS, network_from_walk, random_routes
 from missions.build import route_to_mission
-from missions.errors import MissionFileError
+from missions.errors import MissionFileError, MissionValueError
 from missions.items import Command, Flavour, Frame, Home, Mission, MissionItem, MissionType
 from missions.plan import parse_plan, plan_document, read_plan, write_plan
 
@@ -281,3 +281,11 @@ def test_an_empty_mission_keeps_one_current_item():
     ardupilot = parse_plan(document)
     assert [(item.command, item.current) for item in ardupilot.items] == [(Command.NAV_WAYPOINT, 1)]
     assert parse_plan(document, flavour=Flavour.PX4).items == ()
+
+
+@pytest.mark.parametrize("field", ["cruise_speed", "hover_speed"])
+@pytest.mark.parametrize("speed", [math.inf, math.nan, 0.0, -2.0, True, "8"])
+def test_a_mission_refuses_a_speed_no_plan_file_can_hold(field, speed):
+    with pytest.raises(MissionValueError, match=f"mission {field}: .* is not a positive number of m/s"):
+        Mission(items=(), home=Home(21.0, -102.0), **{field: speed})
+    assert getattr(Mission(items=(), home=Home(21.0, -102.0), **{field: 7}), field) == 7
