@@ -153,6 +153,8 @@ def _rally_point(item: MissionItem) -> list[float]:
         raise MissionFileError(
             f"rally item {item.seq}: only rally points relative to home (command 5100, frame 3 or 6) fit "
             f"rallyPoints version 2, got command {item.command} frame {item.frame}")
+    if not math.isfinite(item.z):
+        raise MissionFileError(f"rally item {item.seq}: altitude {item.z!r} cannot be written to a .plan")
     return [item.lat, item.lon, item.z]
 
 

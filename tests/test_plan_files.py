@@ -242,6 +242,11 @@ def test_writing_refuses_what_the_format_cannot_hold(tmp_path):
     with pytest.raises(MissionFileError, match="rally item 0: only rally points relative to home"):
         write_plan(Mission(items=(ok,), home=home, rally=(rally,)), tmp_path / "x.plan")
     assert not (tmp_path / "x.plan").exists()
+    for altitude in (math.nan, math.inf):
+        high = dataclasses.replace(rally, frame=Frame.GLOBAL_RELATIVE_ALT, z=altitude)
+        with pytest.raises(MissionFileError, match=f"rally item 0: altitude {altitude!r} cannot be written"):
+            write_plan(Mission(items=(ok,), home=home, rally=(high,)), tmp_path / "x.plan")
+        assert not (tmp_path / "x.plan").exists()
 
 
 @settings(max_examples=150, deadline=None)
