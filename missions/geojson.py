@@ -45,8 +45,12 @@ def geojson_document(mission: Mission, *, route: Any = None) -> dict[str, Any]:
     """The FeatureCollection of ``mission``: its route and its fence shapes."""
     base = {"drone": mission.name, "flavour": mission.flavour.value}
     path = [[mission.home.lon, mission.home.lat, 0.0]]
-    path += [[item.lon, item.lat, item.z] for item in mission.real_items
-             if item.command in _PATH_COMMANDS and item.is_global]
+    for item in mission.real_items:
+        if item.command in _PATH_COMMANDS and item.is_global:
+            if not math.isfinite(item.z):
+                raise MissionFileError(f"mission {mission.name!r} item {item.seq}: altitude {item.z!r} "
+                                       "cannot be written to GeoJSON")
+            path.append([item.lon, item.lat, item.z])
     features = [_feature({"type": "LineString", "coordinates": path},
                          {**base, "feature": "route", "altitude_reference": "metres above home",
                           **_route_properties(route)})]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 
 import pytest
 from hypothesis import given, settings
@@ -75,6 +76,17 @@ def test_a_counter_clockwise_fence_read_from_a_file_stays_counter_clockwise(plan
     assert shape(ring).exterior.is_ccw
     original = geojson_document(mission)["features"][1]["geometry"]["coordinates"][0]
     assert sorted(map(tuple, ring["coordinates"][0][:-1])) == sorted(map(tuple, original[:-1]))
+
+
+@pytest.mark.parametrize("altitude", [math.nan, math.inf])
+def test_a_waypoint_without_a_finite_altitude_is_refused(planned, tmp_path, altitude):
+    mission, _ = planned
+    items = list(mission.items)
+    items[3] = dataclasses.replace(items[3], z=altitude)
+    assert items[3].command == Command.NAV_WAYPOINT
+    with pytest.raises(MissionFileError, match=f"mission 'drone-3' item 3: altitude {altitude!r} cannot be written"):
+        write_geojson(dataclasses.replace(mission, items=tuple(items)), tmp_path / "d.geojson")
+    assert not (tmp_path / "d.geojson").exists()
 
 
 def test_circles_become_points_with_a_radius_and_broken_fences_are_refused(planned):
