@@ -71,7 +71,7 @@ def test_latency_delays_and_jitter_keeps_order_without_a_reorder_window():
     for i in range(50):
         pipe.push("MISSION_ITEM_INT", i, 0.001 * i)
     assert pipe.due(0.19) == []
-    assert pipe.next_deadline() >= 0.2
+    assert 0.2 <= pipe.next_deadline() <= 0.2 + 0.5  # the first message: latency plus at most the jitter
     delivered = pipe.due(10.0)
     assert delivered == list(range(50))
 
