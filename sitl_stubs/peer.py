@@ -278,6 +278,7 @@ class Peer:
         if self._thread is not None and self._thread is not threading.current_thread():
             self._thread.join(timeout)
             if self._thread.is_alive():
+                self._close()  # a stuck pump still gives its sockets back (it fails on them and ends)
                 raise PeerError(f"peer: pump thread did not stop within {timeout} s")
         self._close()
         if self._errors:

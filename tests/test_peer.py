@@ -254,6 +254,24 @@ def test_stop_leaves_no_thread_and_no_socket():
         peer.start()
 
 
+def test_a_stuck_pump_still_gives_its_sockets_back():
+    release = threading.Event()
+
+    def stuck_clock() -> float:
+        release.wait(5.0)
+        return time.monotonic()
+
+    peer = Peer("px4", clock=stuck_clock).start()
+    try:
+        with pytest.raises(PeerError, match="did not stop within 0.2 s"):
+            peer.stop(timeout=0.2)
+        assert peer.open_sockets == []
+    finally:
+        release.set()
+        peer.thread.join(5.0)
+    assert not peer.running
+
+
 def test_a_port_in_use_is_a_start_error(sitl_peer):
     peer = sitl_peer("px4", transport="tcp")
     with pytest.raises(PeerStartError, match=f"tcp port {peer.port}"):
