@@ -228,9 +228,12 @@ class Mission:
                                           and math.isfinite(speed) and speed > 0):
                 raise MissionValueError(f"mission {name}: {speed!r} is not a positive number of m/s")
         if self.fence_altitude is not None:
-            floor, ceiling = self.fence_altitude
-            if not (math.isfinite(floor) and math.isfinite(ceiling) and floor < ceiling):
-                raise MissionValueError(f"mission fence_altitude: {self.fence_altitude!r} is not a floor below a ceiling")
+            bounds = self.fence_altitude
+            if not (isinstance(bounds, tuple) and len(bounds) == 2
+                    and all(isinstance(b, (int, float)) and not isinstance(b, bool) and math.isfinite(b)
+                            for b in bounds)
+                    and bounds[0] < bounds[1]):
+                raise MissionValueError(f"mission fence_altitude: {bounds!r} is not a floor below a ceiling")
         if self.items and sum(item.current for item in self.items) != 1:
             raise MissionValueError(
                 f"mission: exactly one item must have current=1, found "

@@ -294,3 +294,10 @@ def test_a_mission_refuses_a_speed_no_plan_file_can_hold(field, speed):
     with pytest.raises(MissionValueError, match=f"mission {field}: .* is not a positive number of m/s"):
         Mission(items=(), home=Home(21.0, -102.0), **{field: speed})
     assert getattr(Mission(items=(), home=Home(21.0, -102.0), **{field: 7}), field) == 7
+
+
+@pytest.mark.parametrize("bounds", [("a", 3.0), (1.0,), (5.0, 5.0), (0.0, math.inf), [0.0, 10.0], (True, 10.0)])
+def test_a_mission_refuses_fence_altitudes_that_are_not_a_floor_below_a_ceiling(bounds):
+    with pytest.raises(MissionValueError, match="mission fence_altitude: .* is not a floor below a ceiling"):
+        Mission(items=(), home=Home(21.0, -102.0), fence_altitude=bounds)
+    assert Mission(items=(), home=Home(21.0, -102.0), fence_altitude=(0, 10.5)).fence_altitude == (0, 10.5)
