@@ -104,7 +104,7 @@ def parse_scenario(data: object, source: str, base_dir: Path | None = None) -> S
     name = r.get(top, "name", "", "string")
     layers = _parse_layers(r, r.get(top, "layers", "", "array"))
     layer_names = [layer.name for layer in layers]
-    ground, layer_arcs = build_ground_network(r, r.get(top, "network", "", "object"), layer_names, base_dir)
+    ground, layer_arcs = _ground_network(r, r.get(top, "network", "", "object"), layer_names, base_dir)
     uncertainty = _parse_uncertainty(r, r.get(top, "uncertainty", "", "object", None))
     if isinstance(top.get("connectors"), dict):
         rule = parse_connector_rule(top["connectors"], source)
@@ -225,7 +225,7 @@ def _parse_layers(r: _Reader, items: list) -> tuple[Layer, ...]:
     return tuple(layers)
 
 
-def build_ground_network(
+def _ground_network(
     r: _Reader, network: dict, layer_names: list[str], base_dir: Path | None
 ) -> tuple[nx.DiGraph, list[LayerArc]]:
     """The ground network of ``network``: inline ``nodes``/``arcs`` or a street-data ``file``."""
