@@ -24,7 +24,7 @@ from missions.plan import write_plan
 from missions.wpl import write_wpl
 from planner.argtypes import positive_number, route_spec
 
-__all__ = ["register", "run", "route_spec", "FORMATS"]
+__all__ = ["register", "run", "FORMATS"]
 
 EXIT_OK, EXIT_SOME_DRONE_FAILED = 0, 1
 WPL_NOT_ARDUPILOT = ("a WPL file's row 0 is home, but MAVSDK's importer for a non-ArduPilot vehicle keeps "
