@@ -125,7 +125,7 @@ def _signing(args: argparse.Namespace) -> Signing | None:
 # --- zsp upload -----------------------------------------------------------------------------
 
 def run_upload(args: argparse.Namespace) -> int:
-    from planner import plan
+    from planner.planning import algorithm_of, plan
     from planner.errors import RoutingError
     from planner.scenario import load_scenario
 
@@ -142,7 +142,7 @@ def run_upload(args: argparse.Namespace) -> int:
         raise GatewayInputError(f"no link for drone{'s' if len(missing) > 1 else ''} {', '.join(missing)}: "
                                 f"give --link DRONE=URL or a link in the scenario")
     signing, timing = _signing(args), _timing(args)
-    plans = {p.drone.id: p for p in plan(scenario)}
+    plans = {p.drone.id: p for p in plan(scenario, algorithms=(algorithm_of(args.route),))}
     targets, unplanned = [], []
     for drone in chosen:
         try:

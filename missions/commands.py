@@ -63,12 +63,12 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from planner import plan
+    from planner.planning import algorithm_of, plan
     from planner.errors import RoutingError
     from planner.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
-    plans = plan(scenario)
+    plans = plan(scenario, algorithms=(algorithm_of(args.route),))  # only what is exported
     suffix, write = FORMATS[args.format]
     args.out.mkdir(parents=True, exist_ok=True)
     table = Table(title=f"{scenario.name or args.scenario}: {args.route} missions as {args.format}",

@@ -16,7 +16,7 @@ from planner.pareto import DEFAULT_MAX_PATHS, ParetoSet, pareto_routes
 from planner.routes import Route
 from planner.scenario import Drone, Scenario
 
-__all__ = ["DronePlan", "plan", "ALGORITHMS"]
+__all__ = ["DronePlan", "plan", "ALGORITHMS", "algorithm_of"]
 
 ALGORITHMS = ("dijkstra", "pareto", "crisp")
 
@@ -54,6 +54,11 @@ class DronePlan:
         if not 1 <= rank <= len(self.pareto):
             raise RoutingError(f"drone {self.drone.id!r}: route {spec!r}: there are {len(self.pareto)} Pareto routes")
         return self.pareto[rank - 1]
+
+
+def algorithm_of(spec: str) -> str:
+    """The algorithm that plans a route spec: ``"pareto:3"`` → ``"pareto"``, ``"crisp"`` → ``"crisp"``."""
+    return spec.partition(":")[0]
 
 
 def plan(

@@ -8,6 +8,7 @@ import pytest
 import planner.dijkstra
 from planner import plan
 from planner.errors import RoutingError
+from planner.planning import algorithm_of
 from planner.scenario import load_scenario
 
 GOLDEN = Path(__file__).parent / "data" / "golden.json"
@@ -57,3 +58,12 @@ def test_chosen_algorithms_only():
     assert drone_plan.dijkstra is None and drone_plan.pareto == () and drone_plan.crisp.crisp_cost == 13
     with pytest.raises(RoutingError, match="unknown algorithm 'astar'"):
         plan(load_scenario(GOLDEN), algorithms=["astar"])
+
+
+@pytest.mark.parametrize("spec", ["dijkstra", "crisp", "pareto", "pareto:3"])
+def test_planning_only_the_algorithm_of_a_route_spec_gives_the_same_route(spec):
+    (full,) = plan(load_scenario(GOLDEN))
+    (only,) = plan(load_scenario(GOLDEN), algorithms=[algorithm_of(spec)])
+    assert only.route(spec) == full.route(spec)
+    assert [name for name in ("dijkstra", "crisp") if getattr(only, name) is not None] == (
+        [algorithm_of(spec)] if algorithm_of(spec) != "pareto" else [])
