@@ -180,7 +180,7 @@ def _write_files(out: Path, scenario: Scenario, plans: Sequence[DronePlan], jobs
             progress.advance(task)
         task = progress.add_task("drawing pictures", total=None)
         written += plot.render_all(
-            plans, scenario.network, out / "pictures", no_fly=plot.no_fly_areas(scenario), route=ROUTE,
+            plans, scenario.network, out / "pictures", no_fly=scenario.no_fly, route=ROUTE,
             missions=missions, name=scenario.name, credit=plot.data_credit(scenario),
             progress=lambda done, total, _: progress.update(task, completed=done, total=total))
     stale = [path for folder, suffixes in ((out / "missions", [s for s, _ in FORMATS.values()]),

@@ -226,7 +226,8 @@ def airway_map(network: Any, plans: Sequence[Any] = (), *, no_fly: Iterable[Any]
                route: str = "dijkstra", name: str | None = None, credit: str | None = None) -> Figure:
     """The airway map of ``network`` with each drone's ``route`` and its alternatives.
 
-    ``no_fly`` holds shapely polygons (WGS84 lon/lat, as GeoJSON) drawn hatched; ``name`` (the
+    ``no_fly`` holds the scenario's :class:`~planner.areas.Area` volumes, drawn hatched: those that
+    reach every altitude red, those with a ceiling (closing only the lower layers) amber; ``name`` (the
     scenario's) is the caption; ``credit`` (the street data's attribution, see :func:`data_credit`)
     is written in the map's corner.
     """
@@ -276,12 +277,16 @@ def airway_map(network: Any, plans: Sequence[Any] = (), *, no_fly: Iterable[Any]
         xy = projection.xy(list(closed_nodes.values()))
         ax.scatter(xy[:, 0], xy[:, 1], marker="x", s=24, color=CLOSED_COLOUR, zorder=4, gid="closed-nodes")
         handles.append(Line2D([], [], color=CLOSED_COLOUR, marker="x", ls="", label="closed node"))
-    polygons = list(no_fly)
-    for polygon in polygons:
-        ax.add_patch(_polygon_patch(polygon, projection))
-    if polygons:
-        handles.append(Patch(facecolor=NO_FLY_COLOUR, edgecolor=CLOSED_COLOUR, hatch="///", alpha=0.6,
-                             label="no-fly area"))
+    styles = {}
+    for area in no_fly:
+        bounded = math.isfinite(area.ceiling_m) or area.floor_m > 0
+        style = _RESTRICTED_STYLE if bounded else _NO_FLY_STYLE
+        label = (f"restricted {area.floor_m:g}–{area.ceiling_m:g} m (lower airways closed)" if bounded
+                 else "no-fly area")
+        styles.setdefault(label, style)
+        for polygon in getattr(area.shape, "geoms", [area.shape]):
+            ax.add_patch(_polygon_patch(polygon, projection, style, gid="restricted" if bounded else "no-fly"))
+    handles += [Patch(**style, alpha=0.6, label=label) for label, style in styles.items()]
 
     handles += _draw_routes(ax, network, plans, projection, route, scale)
     ax.autoscale_view()
@@ -351,7 +356,11 @@ def _draw_routes(ax: Any, network: Any, plans: Sequence[Any], projection: LocalP
     ]
 
 
-def _polygon_patch(polygon: Any, projection: LocalProjection) -> PathPatch:
+_NO_FLY_STYLE = {"facecolor": NO_FLY_COLOUR, "edgecolor": CLOSED_COLOUR, "hatch": "///"}
+_RESTRICTED_STYLE = {"facecolor": "#fee8c8", "edgecolor": "#e6550d", "hatch": "\\\\"}
+
+
+def _polygon_patch(polygon: Any, projection: LocalProjection, style: Mapping[str, str], gid: str) -> PathPatch:
     """A shapely polygon (lon/lat) as a hatched patch with its holes, in map metres."""
     rings = [polygon.exterior, *polygon.interiors]
     vertices, codes = [], []
@@ -359,8 +368,7 @@ def _polygon_patch(polygon: Any, projection: LocalProjection) -> PathPatch:
         xy = projection.xy([(lat, lon) for lon, lat, *_ in ring.coords])
         vertices.extend(xy)
         codes += [MplPath.MOVETO] + [MplPath.LINETO] * (len(xy) - 2) + [MplPath.CLOSEPOLY]
-    return PathPatch(MplPath(vertices, codes), facecolor=NO_FLY_COLOUR, edgecolor=CLOSED_COLOUR, hatch="///",
-                     alpha=0.6, lw=1.0, zorder=1.5, gid="no-fly")
+    return PathPatch(MplPath(vertices, codes), **style, alpha=0.6, lw=1.0, zorder=1.5, gid=gid)
 
 
 def _add_scale_bar(ax: Any) -> None:
@@ -576,17 +584,12 @@ def run_plot(args: argparse.Namespace) -> int:
     with Progress(console=Console(stderr=True), transient=True) as bar:
         task = bar.add_task("drawing", total=None)
         written = render_all(plans, scenario.network, args.out, route=args.route, name=scenario.name,
-                             no_fly=no_fly_areas(scenario), credit=data_credit(scenario),
+                             no_fly=scenario.no_fly, credit=data_credit(scenario),
                              missions=route_missions(scenario, plans, args.route),
                              progress=lambda done, total, _: bar.update(task, completed=done, total=total))
     for path in written:
         print(path)
     return 1 if any(p.error for p in plans) else 0
-
-
-def no_fly_areas(scenario: Any) -> list[Any]:
-    """The shapely polygons of a scenario's no-fly areas (multipolygons split), for :func:`airway_map`."""
-    return [polygon for area in scenario.no_fly for polygon in getattr(area.shape, "geoms", [area.shape])]
 
 
 def data_credit(scenario: Any) -> str | None:

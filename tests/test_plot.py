@@ -145,7 +145,7 @@ def test_map_marks_every_origin_and_destination(request, fixture):
 def test_map_draws_each_layer_connectors_closed_arcs_and_no_fly(golden, golden_file):
     scenario, plans = golden
     network, graph = scenario.network, scenario.network.graph
-    figure = plot.airway_map(network, plans, no_fly=plot.no_fly_areas(scenario))
+    figure = plot.airway_map(network, plans, no_fly=scenario.no_fly)
     airway_arcs = [(u, v, d) for u, v, d in graph.edges(data=True) if d["kind"] == "airway"]
     for layer in network.layers:
         lines = _one(figure, f"airway:{layer.name}")
@@ -168,7 +168,7 @@ def test_map_draws_each_layer_connectors_closed_arcs_and_no_fly(golden, golden_f
 
 def test_map_has_a_true_scale_bar_north_arrow_equal_aspect_and_legend(simulation_2):
     scenario, plans = simulation_2
-    figure = plot.airway_map(scenario.network, plans, no_fly=plot.no_fly_areas(scenario), name=scenario.name,
+    figure = plot.airway_map(scenario.network, plans, no_fly=scenario.no_fly, name=scenario.name,
                              credit=plot.data_credit(scenario))
     (ax,) = figure.axes
     assert _one(figure, "credit").get_text() == "Street data © OpenStreetMap contributors, ODbL"
@@ -192,6 +192,14 @@ def test_map_has_a_true_scale_bar_north_arrow_equal_aspect_and_legend(simulation
         assert expected in labels
     assert _one(figure, "caption").get_text().replace("\n", " ") == scenario.name
     assert _one(figure, "title").get_text() == "Airway map"
+    # The low-altitude restriction (ceiling 150 m) is drawn apart from the no-fly square, at its own vertices.
+    assert "restricted 0–150 m (lower airways closed)" in labels
+    restricted, no_fly = _one(figure, "restricted"), _one(figure, "no-fly")
+    assert restricted.get_hatch() != no_fly.get_hatch() and restricted.get_facecolor() != no_fly.get_facecolor()
+    (area,) = [a for a in scenario.no_fly if a.ceiling_m == 150]
+    projection = plot.LocalProjection.centred_on(scenario.network)
+    np.testing.assert_allclose(restricted.get_path().vertices[:4],
+                               projection.xy([(lat, lon) for lon, lat in area.shape.exterior.coords[:4]]))
 
 
 @pytest.mark.parametrize("fixture", ["simulation_2", "golden"])
@@ -292,7 +300,7 @@ def test_render_all_writes_valid_pngs_atomically(simulation_2, tmp_path):
     scenario, plans = simulation_2
     seen = []
     written = plot.render_all(plans, scenario.network, tmp_path / "pictures", name=scenario.name,
-                              no_fly=plot.no_fly_areas(scenario),
+                              no_fly=scenario.no_fly,
                               progress=lambda done, total, path: seen.append((done, total, path.name)))
     names = ["airways.png", "uncertainty.png"] + [f"profile-{p.drone.id}.png" for p in plans if p.error is None]
     assert [path.name for path in written] == names
