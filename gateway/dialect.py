@@ -36,6 +36,7 @@ import io
 import os
 import py_compile
 import shutil
+import struct
 import sys
 import tempfile
 import xml.etree.ElementTree as ET
@@ -172,6 +173,29 @@ def new_mav(src_system: int = 255, src_component: int = 190, file=None) -> "mavl
     mav = mavlink.MAVLink(file, srcSystem=src_system, srcComponent=src_component)
     mav.robust_parsing = True
     return mav
+
+
+_HEADER = struct.Struct("<BBBBBBBHB")
+_CRC = struct.Struct("<H")
+_mcrf4xx = getattr(mavlink, "mcrf4xx", None)  # fastcrc's, when pymavlink found it
+
+
+def crc(data: bytes, end: int, crc_extra: int) -> int:
+    """The MAVLink checksum of the frame ``data[:end]`` (magic byte excluded) with ``crc_extra``."""
+    if _mcrf4xx is not None:
+        return _mcrf4xx(bytes((crc_extra,)), _mcrf4xx(bytes(data[1:end]), 0xFFFF))
+    checksum = mavlink.x25crc(data[1:end])  # pragma: no cover - pymavlink without fastcrc
+    checksum.accumulate(bytes((crc_extra,)))
+    return checksum.crc
+
+
+def frame(cls: type, payload: bytes, seq: int, src_system: int, src_component: int) -> bytes:
+    """One unsigned MAVLink 2 frame of the pymavlink message class ``cls`` around ``payload``
+    (already trimmed of trailing zeros): what ``MAVLink_message.pack`` writes unsigned."""
+    msg_id = cls.id
+    head = _HEADER.pack(0xFD, len(payload), 0, 0, seq, src_system, src_component, msg_id & 0xFFFF, msg_id >> 16)
+    body = head + payload
+    return body + _CRC.pack(crc(body, len(body), cls.crc_extra))
 
 
 if __name__ == "__main__":  # pragma: no cover - a convenience for container builds

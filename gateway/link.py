@@ -26,7 +26,7 @@ from pymavlink import mavutil
 
 from gateway import dialect
 from gateway.errors import DroneNotFound, GatewayError, GatewayInputError, LinkError, MalformedMessage
-from gateway.messages import Address, Heartbeat, MavType, Message, decode, encode
+from gateway.messages import Address, Heartbeat, MavType, Message, decode, decode_frame, encode, frame
 from gateway.protocol import GCS_ADDRESS, Outcome, Result, RoundTrip, Timing
 from gateway.signing import Signing
 from missions.items import Flavour
@@ -97,6 +97,7 @@ class Link:
         self._round_trips: dict[int, RoundTrip] = {}
         self._conn: Any = None
         self._datagrams = False
+        self._socket: socket.socket | None = None
         self._next_heartbeat = 0.0
 
     # --- life cycle -------------------------------------------------------------------------
@@ -123,6 +124,10 @@ class Link:
             self.signing.apply(conn)
         self._conn = conn
         self._datagrams = isinstance(conn, mavutil.mavudp)
+        # Read TCP and outgoing UDP from the socket directly; a listening UDP link goes through
+        # pymavlink, which remembers whom to answer.
+        direct = isinstance(conn, mavutil.mavtcp) or (self._datagrams and not conn.udp_server)
+        self._socket = conn.port if direct else None
         return self
 
     def close(self) -> None:
@@ -157,9 +162,13 @@ class Link:
     # --- traffic ----------------------------------------------------------------------------
 
     def send(self, messages: Iterable[Message]) -> None:
+        conn = self._conn
         for msg in messages:
             try:
-                self._conn.mav.send(encode(msg, self._conn.mav))
+                if self.signing is None:
+                    conn.write(frame(msg, conn.mav))  # the lean path: no pymavlink message built
+                else:
+                    conn.mav.send(encode(msg, conn.mav))
             except OSError as exc:
                 raise LinkError(f"link {self.url}: send failed: {exc}") from exc
 
@@ -180,21 +189,39 @@ class Link:
             data = self._read()
             if not data:
                 return received
-            for raw in self._frames(data):
-                if raw.get_type() == "BAD_DATA":
-                    continue  # a CRC error, or refused by signing (counted in .rejected)
-                try:
-                    decoded = decode(raw)
-                except MalformedMessage:
-                    self.malformed += 1
-                    continue
-                if decoded is not None:
-                    self._learn(*decoded)
-                    received.append(decoded)
+            for decoded in self._messages(data):
+                self._learn(*decoded)
+                received.append(decoded)
+
+    def _messages(self, data: bytes) -> list[tuple[Address, Message]]:
+        """The messages we model in one read. An unsigned datagram holding exactly one MAVLink 2
+        frame on a link without signing (the usual case) is decoded at once by
+        :func:`decode_frame`; anything else goes through pymavlink's stream parser."""
+        mav = self._conn.mav
+        if (self._datagrams and len(data) > 2 and data[0] == MAVLINK2_MAGIC and not data[2]
+                and self.signing is None and not mav.buf_len() and len(data) == MAVLINK2_FRAME_OVERHEAD + data[1]):
+            try:
+                decoded = decode_frame(data)
+            except MalformedMessage:
+                self.malformed += 1
+                return []
+            return [] if decoded is None else [decoded]
+        out = []
+        for raw in self._frames(data):
+            if raw.get_type() == "BAD_DATA":
+                continue  # a CRC error, or refused by signing (counted in .rejected)
+            try:
+                decoded = decode(raw)
+            except MalformedMessage:
+                self.malformed += 1
+                continue
+            if decoded is not None:
+                out.append(decoded)
+        return out
 
     def _frames(self, data: bytes) -> list:
-        """The messages in one read. A datagram holding exactly one MAVLink 2 frame (the usual
-        case) is decoded at once; anything else goes through pymavlink's stream parser."""
+        """The pymavlink messages in one read. A datagram holding exactly one MAVLink 2 frame is
+        decoded at once; anything else goes through pymavlink's stream parser."""
         mav = self._conn.mav
         if (self._datagrams and len(data) > 2 and data[0] == MAVLINK2_MAGIC and not mav.buf_len()
                 and len(data) == MAVLINK2_FRAME_OVERHEAD + data[1] + (MAVLINK2_SIGNATURE_LEN if data[2] & 1 else 0)):
@@ -206,14 +233,14 @@ class Link:
 
     def _read(self) -> bytes:
         conn = self._conn
-        if isinstance(conn, mavutil.mavtcp):  # pymavlink would print and spin on EOF; detect it here
+        if self._socket is not None:  # TCP, UDP out: the socket itself (pymavlink would print and spin on EOF)
             try:
-                data = conn.port.recv(65536)
-            except BlockingIOError:
-                return b""
+                data = self._socket.recv(65536)
+            except (BlockingIOError, ConnectionRefusedError):
+                return b""  # nothing there; or an ICMP "port unreachable" of UDP, as pymavlink ignores
             except OSError as exc:
                 raise LinkError(f"link {self.url}: {exc}") from exc
-            if not data:
+            if not data and not self._datagrams:
                 raise LinkError(f"link {self.url}: closed by the other end")
             return data
         try:

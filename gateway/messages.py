@@ -14,11 +14,15 @@ model. Both are pure: no I/O.
 
 from __future__ import annotations
 
+import collections
 import enum
 import math
+import operator
+import struct
 from dataclasses import dataclass, fields
 from typing import Any, Callable, NamedTuple, Union
 
+from gateway import dialect
 from gateway.errors import MalformedMessage
 from missions.errors import MissionValueError
 from missions.items import GLOBAL_FRAMES, INT32_MAX, INT32_MIN, Frame, MissionItem
@@ -311,44 +315,76 @@ def _item_args(item: MissionItem) -> tuple:
 
 def encode(msg: Message, mav: Any) -> Any:
     """The pymavlink message for ``msg``; ``mav`` is a :func:`gateway.dialect.new_mav` instance."""
+    wire = _wire_of(msg)
+    return wire.cls(*wire.args(msg))
+
+
+def frame(msg: Message, mav: Any) -> bytes:
+    """``msg`` as one unsigned MAVLink 2 frame from ``mav`` (its next sequence number, which it
+    takes): the bytes pymavlink's ``mav.send(encode(msg, mav))`` writes, without building a
+    pymavlink message (the per-message cost of a transfer). Signing needs ``mav.send``."""
+    wire = _wire_of(msg)
+    payload = wire.cls.unpacker.pack(*wire.order(wire.args(msg))).rstrip(b"\0") or b"\0"
+    seq = mav.seq
+    mav.seq = (seq + 1) & 0xFF
+    return dialect.frame(wire.cls, payload, seq, mav.srcSystem, mav.srcComponent)
+
+
+class _Wire(NamedTuple):
+    """How one message class goes on the wire: its pymavlink class, its field values in the
+    class's declared order, and the permutation to the payload's (size-sorted) order."""
+
+    cls: type
+    args: Callable[[Any], tuple]
+    order: Callable[[tuple], tuple]
+
+
+def _wire_of(msg: Message) -> _Wire:
     try:
-        return _ENCODERS[type(msg)](msg, mav)
+        return _WIRE[type(msg)]
     except KeyError:
         raise TypeError(f"encode: {type(msg).__name__} is not a gateway message") from None
 
 
-def _encode_item_float(msg: MissionItemFloat, mav: Any) -> Any:
-    item, scale = msg.item, _float_xy_scale(msg.item.frame)
-    return mav.mission_item_encode(msg.target_system, msg.target_component, *_item_args(item),
-                                   item.x / scale, item.y / scale, item.z, item.mission_type)
+def _item_int_args(m: _ItemMessage) -> tuple:
+    item = m.item
+    return (m.target_system, m.target_component, *_item_args(item), item.x, item.y, item.z, item.mission_type)
 
 
-_ENCODERS: dict[type, Callable[[Any, Any], Any]] = {
-    MissionCount: lambda m, mav: mav.mission_count_encode(
-        m.target_system, m.target_component, m.count, m.mission_type, m.opaque_id),
-    MissionRequestList: lambda m, mav: mav.mission_request_list_encode(
-        m.target_system, m.target_component, m.mission_type),
-    MissionRequest: lambda m, mav: mav.mission_request_encode(
-        m.target_system, m.target_component, m.seq, m.mission_type),
-    MissionRequestInt: lambda m, mav: mav.mission_request_int_encode(
-        m.target_system, m.target_component, m.seq, m.mission_type),
-    MissionItemInt: lambda m, mav: mav.mission_item_int_encode(
-        m.target_system, m.target_component, *_item_args(m.item), m.item.x, m.item.y, m.item.z,
-        m.item.mission_type),
-    MissionItemFloat: _encode_item_float,
-    MissionAck: lambda m, mav: mav.mission_ack_encode(
-        m.target_system, m.target_component, m.type, m.mission_type, m.opaque_id),
-    MissionClearAll: lambda m, mav: mav.mission_clear_all_encode(
-        m.target_system, m.target_component, m.mission_type),
-    MissionSetCurrent: lambda m, mav: mav.mission_set_current_encode(
-        m.target_system, m.target_component, m.seq),
-    MissionCurrent: lambda m, mav: mav.mission_current_encode(
-        m.seq, m.total, m.mission_state, m.mission_mode, m.mission_id, m.fence_id, m.rally_points_id),
-    MissionItemReached: lambda m, mav: mav.mission_item_reached_encode(m.seq),
-    Heartbeat: lambda m, mav: mav.heartbeat_encode(
-        m.type, m.autopilot, m.base_mode, m.custom_mode, m.system_status, m.mavlink_version),
-    StatusText: lambda m, mav: mav.statustext_encode(
-        m.severity, m.text.encode("utf-8"), m.id, m.chunk_seq),
+def _item_float_args(m: MissionItemFloat) -> tuple:
+    item, scale = m.item, _float_xy_scale(m.item.frame)
+    return (m.target_system, m.target_component, *_item_args(item),
+            item.x / scale, item.y / scale, item.z, item.mission_type)
+
+
+def _wire(name: str, args: Callable[[Any], tuple]) -> _Wire:
+    cls = dialect.mavlink.mavlink_map[getattr(dialect.mavlink, f"MAVLINK_MSG_ID_{name}")]
+    order = [cls.fieldnames.index(field) for field in cls.ordered_fieldnames]
+    return _Wire(cls, args, operator.itemgetter(*order) if len(order) > 1 else tuple)
+
+
+_WIRE: dict[type, _Wire] = {
+    MissionCount: _wire("MISSION_COUNT", lambda m: (
+        m.target_system, m.target_component, m.count, m.mission_type, m.opaque_id)),
+    MissionRequestList: _wire("MISSION_REQUEST_LIST", lambda m: (
+        m.target_system, m.target_component, m.mission_type)),
+    MissionRequest: _wire("MISSION_REQUEST", lambda m: (
+        m.target_system, m.target_component, m.seq, m.mission_type)),
+    MissionRequestInt: _wire("MISSION_REQUEST_INT", lambda m: (
+        m.target_system, m.target_component, m.seq, m.mission_type)),
+    MissionItemInt: _wire("MISSION_ITEM_INT", _item_int_args),
+    MissionItemFloat: _wire("MISSION_ITEM", _item_float_args),
+    MissionAck: _wire("MISSION_ACK", lambda m: (
+        m.target_system, m.target_component, m.type, m.mission_type, m.opaque_id)),
+    MissionClearAll: _wire("MISSION_CLEAR_ALL", lambda m: (
+        m.target_system, m.target_component, m.mission_type)),
+    MissionSetCurrent: _wire("MISSION_SET_CURRENT", lambda m: (m.target_system, m.target_component, m.seq)),
+    MissionCurrent: _wire("MISSION_CURRENT", lambda m: (
+        m.seq, m.total, m.mission_state, m.mission_mode, m.mission_id, m.fence_id, m.rally_points_id)),
+    MissionItemReached: _wire("MISSION_ITEM_REACHED", lambda m: (m.seq,)),
+    Heartbeat: _wire("HEARTBEAT", lambda m: (
+        m.type, m.autopilot, m.base_mode, m.custom_mode, m.system_status, m.mavlink_version)),
+    StatusText: _wire("STATUSTEXT", lambda m: (m.severity, m.text.encode("utf-8"), m.id, m.chunk_seq)),
 }
 
 
@@ -399,8 +435,57 @@ def decode(m: Any) -> tuple[Address, Message] | None:
     decoder = _DECODERS.get(m.get_type())
     if decoder is None:
         return None
+    return _decoded(decoder, m, m.get_type(), Address(m.get_srcSystem(), m.get_srcComponent()))
+
+
+def decode_frame(data: bytes) -> tuple[Address, Message] | None:
+    """``(source, message)`` for one whole unsigned MAVLink 2 frame, as :func:`decode` gives for
+    pymavlink's reading of it; ``None`` for a type we do not model or a bad CRC. The lean path
+    for the few types a transfer receives: no pymavlink message is built."""
+    source = _FRAME_SOURCE.unpack_from(data, 5)
+    msg_id = data[7] | data[8] << 8 | data[9] << 16
+    wire = _FRAME_DECODERS.get(msg_id)
+    if wire is None:
+        return None
+    name, decoder, cls, fields_of = wire
+    end = 10 + data[1]
+    if dialect.crc(data, end, cls.crc_extra) != data[end] | data[end + 1] << 8:
+        return None
+    size = cls.unpacker.size
+    payload = data[10:end]
+    if len(payload) != size:
+        payload = payload[:size].ljust(size, b"\0")
+    return _decoded(decoder, fields_of(cls.unpacker.unpack(payload)), name, Address(*source))
+
+
+def _decoded(decoder: Callable[[Any], Any], m: Any, name: str, source: Address) -> tuple[Address, Message]:
     try:
-        msg = decoder(m)
+        return source, decoder(m)
     except MissionValueError as exc:
-        raise MalformedMessage(f"{m.get_type()} from system {m.get_srcSystem()}: {exc}") from exc
-    return Address(m.get_srcSystem(), m.get_srcComponent()), msg
+        raise MalformedMessage(f"{name} from system {source.system}: {exc}") from exc
+
+
+_FRAME_SOURCE = struct.Struct("<BB")
+
+
+def _frame_decoders() -> dict[int, tuple]:
+    """Per message id we model: name, decoder, pymavlink class, a named tuple of its payload."""
+    table = {}
+    for name, decoder in _DECODERS.items():
+        cls = dialect.mavlink.mavlink_map[getattr(dialect.mavlink, f"MAVLINK_MSG_ID_{name}")]
+        if sum(cls.lengths) != len(cls.lengths):  # pragma: no cover - no arrays in the types we model
+            raise RuntimeError(f"{name}: array fields need pymavlink's decoder")
+        table[cls.id] = (name, decoder, cls, _fields_view(cls))
+    return table
+
+
+def _fields_view(cls: type) -> Callable[[tuple], Any]:
+    """What a decoder reads a payload's unpacked fields through: a named tuple of them, or for
+    a type with text (STATUSTEXT) the pymavlink message itself, which decodes text its own way."""
+    if "s" not in cls.unpacker.format:
+        return collections.namedtuple(f"{cls.msgname}_fields", cls.ordered_fieldnames)._make
+    declared = [cls.ordered_fieldnames.index(name) for name in cls.fieldnames]
+    return lambda t: cls(*(t[i].rstrip(b"\0") if isinstance(t[i], bytes) else t[i] for i in declared))
+
+
+_FRAME_DECODERS = _frame_decoders()

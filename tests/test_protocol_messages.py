@@ -119,3 +119,48 @@ def test_nan_params_travel():
     item = MissionItem(0, Frame.GLOBAL_RELATIVE_ALT_INT, 16, current=1, param4=math.nan)
     _, back = _roundtrip(M.MissionItemInt(1, 1, item))
     assert math.isnan(back.item.param4)
+
+
+# --- the lean frame codec against pymavlink's own packer and parser ------------------------
+
+float_items = st.builds(M.MissionItemFloat, u8, u8, items)
+
+
+@given(st.lists(st.one_of(int_messages, float_items), min_size=1, max_size=4))
+def test_frame_writes_the_bytes_pymavlink_packs(msgs):
+    ours, theirs = dialect.new_mav(9, 42), dialect.new_mav(9, 42)
+    ours.seq = theirs.seq = 254  # the sequence number wraps the same way
+    for msg in msgs:
+        expected = bytes(M.encode(msg, theirs).pack(theirs))
+        theirs.seq = (theirs.seq + 1) % 256
+        assert M.frame(msg, ours) == expected
+    assert ours.seq == theirs.seq
+
+
+@given(st.one_of(int_messages, float_items))
+def test_decode_frame_reads_what_pymavlink_reads(msg):
+    wire = _wire(msg, (9, 42))
+    assert M.decode_frame(wire) == M.decode(dialect.new_mav().decode(bytearray(wire)))
+
+
+def test_decode_frame_drops_a_bad_checksum_and_types_we_do_not_model():
+    wire = bytearray(_wire(M.MissionRequestInt(255, 190, 3, 0)))
+    wire[10] ^= 1  # the payload changed in flight: the checksum no longer matches
+    with pytest.raises(dialect.mavlink.MAVError, match="CRC"):
+        dialect.new_mav().decode(bytearray(wire))
+    assert M.decode_frame(bytes(wire)) is None
+    mav = dialect.new_mav(1, 1)
+    assert M.decode_frame(bytes(mav.system_time_encode(1, 2).pack(mav))) is None
+
+
+def test_decode_frame_zero_fills_a_peer_without_plan_ids():
+    mav = stock.MAVLink(None, srcSystem=3, srcComponent=1)
+    wire = bytes(mav.mission_ack_encode(255, 190, 0, 1).pack(mav))  # no opaque_id: a shorter payload
+    assert M.decode_frame(wire) == (M.Address(3, 1), M.MissionAck(255, 190, 0, 1, 0))
+
+
+def test_decode_frame_refuses_an_item_that_cannot_exist():
+    mav = dialect.new_mav(5, 1)
+    raw = bytes(mav.mission_item_int_encode(255, 190, 0, 6, 16, 2, 1, 0, 0, 0, 0, 1, 2, 3.0, 0).pack(mav))
+    with pytest.raises(MalformedMessage, match="MISSION_ITEM_INT from system 5.*current"):
+        M.decode_frame(raw)
