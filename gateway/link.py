@@ -457,29 +457,30 @@ class Job:
 
 def drive(jobs: Sequence[Job], *, clock: Callable[[], float] = time.monotonic) -> None:
     """Run every job to its end, concurrently, over all their links, in this thread."""
-    links = list({id(job.link): job.link for job in jobs}.values())
+    links = {id(job.link): job.link for job in jobs}
+    groups = [(link, [job for job in jobs if job.link is link]) for link in links.values()]
     now = clock()
-    for link in links:
+    for link, group in groups:
         link.heartbeat(now)
-        _discard_stale(link, jobs, now)
+        _discard_stale(link, group, now)
     for job in jobs:
         if not job.done:
             job.begin(now)
-    ready = {id(link) for link in links}
+    ready = set(links)
     while True:
-        active = [job for job in jobs if not job.done]
-        if not active:
-            return
         now = clock()
-        by_link: dict[int, list[Job]] = {}
-        for job in active:
-            by_link.setdefault(id(job.link), []).append(job)
-        for link in links:
-            if id(link) in by_link:
-                _pump(link, by_link[id(link)], now, readable=id(link) in ready)
-        for job in active:
-            job.expire(now)
-        ready = _wait(links, [job for job in active if not job.done], clock)
+        live = []
+        for link, group in groups:
+            active = [job for job in group if not job.done]
+            if active:
+                _pump(link, active, now, readable=id(link) in ready)
+                live.append((link, active))
+        if not live:
+            return
+        for _, active in live:
+            for job in active:
+                job.expire(now)
+        ready = _wait(live, clock)
 
 
 def _discard_stale(link: Link, jobs: Sequence[Job], now: float) -> None:
@@ -515,16 +516,19 @@ def _pump(link: Link, jobs: list[Job], now: float, *, readable: bool) -> None:
                 job.feed(source, msg, now)
 
 
-def _wait(links: list[Link], active: list[Job], clock: Callable[[], float]) -> set[int]:
+def _wait(live: list[tuple[Link, list[Job]]], clock: Callable[[], float]) -> set[int]:
     """Sleep until a link is readable or the next deadline; returns the readable links' ids."""
-    if not active:
+    wake: list[float] = []
+    fds: dict[int, int] = {}
+    for link, jobs in live:
+        deadlines = [job.deadline() for job in jobs if not job.done]
+        if deadlines:
+            fds[link.fileno()] = id(link)
+            wake.append(link.next_heartbeat)
+            wake += [d for d in deadlines if d is not None]
+    if not fds:
         return set()
-    busy = {id(job.link): job.link for job in active}
-    wake = [link.next_heartbeat for link in busy.values()]
-    wake += [d for d in (job.deadline() for job in active) if d is not None]
-    timeout = max(0.0, min(wake) - clock())
-    fds = {link.fileno(): key for key, link in busy.items()}
-    readable, _, _ = select.select(list(fds), [], [], timeout)
+    readable, _, _ = select.select(list(fds), [], [], max(0.0, min(wake) - clock()))
     return {fds[fd] for fd in readable}
 
 

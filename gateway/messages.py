@@ -393,7 +393,14 @@ _WIRE: dict[type, _Wire] = {
 def _by_fields(cls: type) -> Callable[[Any], Any]:
     """Decoder that copies the dataclass's fields by name (absent extensions default to 0)."""
     names = [f.name for f in fields(cls)]
-    return lambda m: cls(**{name: getattr(m, name, 0) for name in names})
+    every_field = operator.attrgetter(*names) if len(names) > 1 else (lambda m: (getattr(m, names[0]),))
+
+    def decoder(m: Any) -> Any:
+        try:
+            return cls(*every_field(m))
+        except AttributeError:  # a message of an older dialect, without the extensions
+            return cls(*(getattr(m, name, 0) for name in names))
+    return decoder
 
 
 def _item_int(m: Any) -> MissionItem:

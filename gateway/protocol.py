@@ -422,6 +422,7 @@ class Upload(Transfer):
                 raise GatewayInputError(f"upload items[{i}]: mission_type is {item.mission_type}, "
                                         f"the upload is of type {int(self.mission_type)}")
         self._sends: dict[int, int] = {}
+        self._messages: dict[int, MissionItemInt] = {}
         self._requests_of: dict[int, int] = {}
         self._last_requested = -1
 
@@ -436,7 +437,10 @@ class Upload(Transfer):
 
     def _item(self, seq: int) -> MissionItemInt:
         self._sends[seq] = self._sends.get(seq, 0) + 1
-        return MissionItemInt(self.vehicle.system, self.vehicle.component, self.items[seq])
+        msg = self._messages.get(seq)
+        if msg is None:  # built (and validated) once per item, however often it is sent
+            msg = self._messages[seq] = MissionItemInt(self.vehicle.system, self.vehicle.component, self.items[seq])
+        return msg
 
     def _first(self, now: float) -> list[Message]:
         self.step = Step.SEND_COUNT
