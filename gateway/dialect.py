@@ -178,12 +178,13 @@ def new_mav(src_system: int = 255, src_component: int = 190, file=None) -> "mavl
 _HEADER = struct.Struct("<BBBBBBBHB")
 _CRC = struct.Struct("<H")
 _mcrf4xx = getattr(mavlink, "mcrf4xx", None)  # fastcrc's, when pymavlink found it
+_BYTES = [bytes((i,)) for i in range(256)]
 
 
 def crc(data: bytes, end: int, crc_extra: int) -> int:
     """The MAVLink checksum of the frame ``data[:end]`` (magic byte excluded) with ``crc_extra``."""
     if _mcrf4xx is not None:
-        return _mcrf4xx(bytes((crc_extra,)), _mcrf4xx(bytes(data[1:end]), 0xFFFF))
+        return _mcrf4xx(bytes(data[1:end]) + _BYTES[crc_extra], 0xFFFF)
     checksum = mavlink.x25crc(data[1:end])  # pragma: no cover - pymavlink without fastcrc
     checksum.accumulate(bytes((crc_extra,)))
     return checksum.crc

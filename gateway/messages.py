@@ -147,8 +147,10 @@ class _ItemMessage:
     item: MissionItem
 
     def __post_init__(self) -> None:
-        _check_uint(self, "target_system", "u8")
-        _check_uint(self, "target_component", "u8")
+        if type(self.target_system) is not int or not 0 <= self.target_system <= 0xFF:  # noqa: E721
+            _check_uint(self, "target_system", "u8")
+        if type(self.target_component) is not int or not 0 <= self.target_component <= 0xFF:  # noqa: E721
+            _check_uint(self, "target_component", "u8")
         if not isinstance(self.item, MissionItem):
             raise MalformedMessage(f"{type(self).__name__}.item: expected a MissionItem, got {self.item!r}")
         if self.item.frame > 0xFF or self.item.mission_type > 0xFF or self.item.autocontinue > 0xFF:

@@ -148,6 +148,8 @@ class Step(enum.Enum):
     CLEAR = "waiting for the MISSION_ACK of MISSION_CLEAR_ALL"
     DONE = "done"
 
+    __hash__ = object.__hash__  # members are singletons: hash by identity (Enum's hashes the name, in Python)
+
 
 class Result(enum.Enum):
     """How a transfer ended: success, one of the vehicle's ``MAV_MISSION_RESULT`` errors, or ours."""
