@@ -236,9 +236,11 @@ class Link:
         if self._socket is not None:  # TCP, UDP out: the socket itself (pymavlink would print and spin on EOF)
             try:
                 data = self._socket.recv(65536)
-            except (BlockingIOError, ConnectionRefusedError):
-                return b""  # nothing there; or an ICMP "port unreachable" of UDP, as pymavlink ignores
+            except BlockingIOError:
+                return b""
             except OSError as exc:
+                if self._datagrams and isinstance(exc, ConnectionRefusedError):
+                    return b""  # an ICMP "port unreachable" of UDP: nobody listens yet (pymavlink's way)
                 raise LinkError(f"link {self.url}: {exc}") from exc
             if not data and not self._datagrams:
                 raise LinkError(f"link {self.url}: closed by the other end")

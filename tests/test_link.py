@@ -284,3 +284,55 @@ def test_duplicated_reordered_and_delayed_messages(sitl_peer, flavour):
     assert report.ok and report.verified, report.error
     skip = 1 if flavour.home_is_item0 else 0
     assert verify(plan.items[skip:], peer.stored()[skip:], ignore_autocontinue=bool(skip)) is None
+
+
+def test_serial_link_uploads_and_reads_back_through_a_pty():
+    """The stream path (pymavlink's parser, our frames written through pyserial) on a pseudo
+    terminal, with a sitl vehicle on the other end answering through pymavlink."""
+    import os
+    import select
+    import threading
+    import time
+
+    from gateway import dialect
+    from gateway.messages import Heartbeat, decode, encode
+    from sitl_stubs.behaviours import behaviour_for
+    from sitl_stubs.vehicle import Vehicle
+
+    master, slave = os.openpty()
+    vehicle, mav = Vehicle(behaviour_for("px4")), dialect.new_mav(1, 1)
+    stop = threading.Event()
+
+    def write(messages):
+        for message in messages:
+            os.write(master, bytes(encode(message, mav).pack(mav)))
+            mav.seq = (mav.seq + 1) % 256
+
+    def serve():
+        beat = 0.0
+        while not stop.is_set():
+            if time.monotonic() >= beat:
+                write([Heartbeat(2, 12)])  # a quadrotor, MAV_AUTOPILOT_PX4
+                beat = time.monotonic() + 0.05
+            if select.select([master], [], [], 0.01)[0]:
+                for raw in mav.parse_buffer(bytearray(os.read(master, 4096))) or []:
+                    decoded = decode(raw) if raw.get_type() != "BAD_DATA" else None
+                    if decoded is not None:
+                        write(vehicle.receive(decoded[1], decoded[0], time.monotonic()))
+
+    server = threading.Thread(target=serve, daemon=True)
+    server.start()
+    try:
+        with Link(f"{os.ttyname(slave)}:115200") as link:
+            info = link.wait_vehicle(1, timeout=5.0)
+            plan = mission(Flavour.PX4, 20).items
+            assert transfer(link, Upload(plan, MissionType.MISSION, vehicle=info.address)).result.ok
+            back = transfer(link, Download(MissionType.MISSION, vehicle=info.address))
+            assert back.result.ok and verify(plan, back.items) is None
+        assert verify(plan, vehicle.stored(MissionType.MISSION)) is None  # float32 on the wire
+    finally:
+        stop.set()
+        server.join(5)
+        os.close(master)
+        os.close(slave)
+    assert not server.is_alive()
