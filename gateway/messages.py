@@ -402,6 +402,7 @@ def _by_fields(cls: type) -> Callable[[Any], Any]:
             return cls(*every_field(m))
         except AttributeError:  # a message of an older dialect, without the extensions
             return cls(*(getattr(m, name, 0) for name in names))
+    decoder.message_class = cls  # type: ignore[attr-defined]  # lets decode_frame copy by position
     return decoder
 
 
@@ -456,7 +457,7 @@ def decode_frame(data: bytes) -> tuple[Address, Message] | None:
     wire = _FRAME_DECODERS.get(msg_id)
     if wire is None:
         return None
-    name, decoder, cls, fields_of = wire
+    name, cls, build = wire
     end = 10 + data[1]
     if dialect.crc(data, end, cls.crc_extra) != data[end] | data[end + 1] << 8:
         return None
@@ -464,7 +465,7 @@ def decode_frame(data: bytes) -> tuple[Address, Message] | None:
     payload = data[10:end]
     if len(payload) != size:
         payload = payload[:size].ljust(size, b"\0")
-    return _decoded(decoder, fields_of(cls.unpacker.unpack(payload)), name, Address(*source))
+    return _decoded(build, cls.unpacker.unpack(payload), name, Address(*source))
 
 
 def _decoded(decoder: Callable[[Any], Any], m: Any, name: str, source: Address) -> tuple[Address, Message]:
@@ -478,14 +479,25 @@ _FRAME_SOURCE = struct.Struct("<BB")
 
 
 def _frame_decoders() -> dict[int, tuple]:
-    """Per message id we model: name, decoder, pymavlink class, a named tuple of its payload."""
+    """Per message id we model: its name, its pymavlink class, and what builds our message
+    from the unpacked payload (plain fields by position, the rest through a view for the decoder)."""
     table = {}
     for name, decoder in _DECODERS.items():
         cls = dialect.mavlink.mavlink_map[getattr(dialect.mavlink, f"MAVLINK_MSG_ID_{name}")]
         if sum(cls.lengths) != len(cls.lengths):  # pragma: no cover - no arrays in the types we model
             raise RuntimeError(f"{name}: array fields need pymavlink's decoder")
-        table[cls.id] = (name, decoder, cls, _fields_view(cls))
+        table[cls.id] = (name, cls, _builder(cls, decoder))
     return table
+
+
+def _builder(cls: type, decoder: Callable[[Any], Any]) -> Callable[[tuple], Any]:
+    message_class = getattr(decoder, "message_class", None)
+    if message_class is None:
+        view = _fields_view(cls)
+        return lambda t: decoder(view(t))
+    where = [cls.ordered_fieldnames.index(f.name) for f in fields(message_class)]
+    positional = operator.itemgetter(*where) if len(where) > 1 else (lambda t: (t[where[0]],))
+    return lambda t: message_class(*positional(t))
 
 
 def _fields_view(cls: type) -> Callable[[tuple], Any]:
