@@ -36,7 +36,7 @@ from missions.items import Command, Flavour, Frame, MissionItem, MissionType
 from missions.plan import plan_document, write_plan
 from missions.wpl import wpl_text, write_wpl
 
-mavsdk = pytest.importorskip("mavsdk")
+import mavsdk  # noqa: E402 - a test extra: missing, these tests fail rather than skip
 from mavsdk.plugins.mission_raw import MissionRaw  # noqa: E402
 
 pytestmark = pytest.mark.mavsdk

@@ -9,7 +9,7 @@ import pytest
 from missions.items import Home, MissionItem, MissionType, home_item
 from sitl_stubs.faults import Direction, Fate, FaultScript, LinkFaults
 
-mavsdk = pytest.importorskip("mavsdk")
+import mavsdk  # noqa: E402 - a test extra: missing, these tests fail rather than skip
 from mavsdk.plugins.mission_raw.mission_raw import MissionItem as RawItem  # noqa: E402
 from mavsdk.plugins.mission_raw.mission_raw import MissionRaw  # noqa: E402
 
