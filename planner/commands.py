@@ -39,6 +39,7 @@ def register(subparsers) -> None:
         description="Plan every drone of a scenario: the GMIR-optimal route (fuzzy Dijkstra), the ranked "
                     "non-dominated routes (Okada-Soper Pareto, with possibility degrees) and the crisp "
                     "baseline (modal values, Bellman-Ford). Exit 1 when some drone cannot be planned.",
+        epilog="Example: zsp plan simulation-2 --algorithm pareto --json > plans.json",
     )
     parser.add_argument("scenario", help="a scenario JSON file or the name of a bundled scenario")
     parser.add_argument("--algorithm", choices=(*ALGORITHMS, "all"), default="all",
@@ -75,6 +76,7 @@ def _register_scenarios(subparsers) -> None:
         description="List the bundled scenarios (real OpenStreetMap street networks): layers, airway "
                     "nodes and arcs, connector arcs, closed arcs and drones. Plan one with "
                     "`zsp plan NAME`.",
+        epilog="Example: zsp scenarios --json",
     )
     parser.add_argument("--json", action="store_true", help="print the list as one JSON array")
     parser.set_defaults(func=run_scenarios)
@@ -106,6 +108,7 @@ def _register_streets(subparsers) -> None:
                     "the way a scenario's \"network\": {\"file\": ...} does, and report the street "
                     "nodes and segments read, the intersections and arcs kept, the length, and what "
                     "--largest-scc dropped.",
+        epilog="Example: zsp streets city.osm.pbf --highway main --largest-scc --geojson > streets.geojson",
     )
     parser.add_argument("file", help="the street-data file")
     parser.add_argument("--format", choices=FORMATS, help="the file's format (default: from its name)")

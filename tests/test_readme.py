@@ -38,3 +38,13 @@ def test_the_setup_is_exactly_make_demo_and_make_test():
     setup = README.split("## Set-up", 1)[1].split("##", 1)[0]
     [block] = re.findall(r"```sh\n(.*?)```", setup, flags=re.S)
     assert [line.split("#")[0].strip() for line in block.strip().splitlines()] == ["make demo", "make test"]
+
+
+def test_zsp_and_every_subcommand_explain_themselves_with_an_example():
+    parser = build_parser()
+    subcommands = next(a for a in parser._actions if a.dest == "command").choices
+    assert "Example: zsp " in parser.format_help()
+    for name, subparser in subcommands.items():
+        text = subparser.format_help()
+        assert f"Example: zsp {name} " in " ".join(text.split()), name
+        assert subparser.description, name
