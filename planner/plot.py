@@ -321,7 +321,8 @@ def _draw_routes(ax: Any, network: Any, plans: Sequence[Any], projection: LocalP
     """
     colours = _drone_colours(plans)
     labelled = sum(plan.error is None for plan in plans) <= MAX_LABELLED_DRONES
-    origins, destinations = [], []
+    lowest = min(layer.altitude_m for layer in network.layers)
+    origins, destinations, climbed = [], [], False
     for plan in plans:
         shown = shown_routes(plan, spec)
         if shown is None:
@@ -331,9 +332,17 @@ def _draw_routes(ax: Any, network: Any, plans: Sequence[Any], projection: LocalP
             xy = projection.xy([p[:2] for p in route_geometry(network, alternative.nodes)])
             ax.plot(xy[:, 0], xy[:, 1], color=colour, lw=1.3 * scale, ls=(0, (4, 2.5)), alpha=0.9, zorder=6,
                     gid=f"alternative:{plan.drone.id}:{alternative.rank}")
-        xy = projection.xy([p[:2] for p in route_geometry(network, shown.chosen.nodes)])
+        points = route_geometry(network, shown.chosen.nodes)
+        xy = projection.xy([p[:2] for p in points])
         ax.plot(xy[:, 0], xy[:, 1], color=colour, lw=2.4 * scale, solid_capstyle="round", zorder=7,
                 gid=f"route:{plan.drone.id}")
+        upper = [xy[i:i + 2] for i in range(len(points) - 1)
+                 if min(points[i][2], points[i + 1][2]) > lowest and (xy[i] != xy[i + 1]).any()]
+        if upper:
+            ax.add_collection(LineCollection(upper, colors="white", linewidths=0.9 * scale,
+                                             linestyles=[(0, (1.5, 1.5))], zorder=7.5,
+                                             gid=f"upper:{plan.drone.id}"))
+            climbed = True
         origins.append(xy[0])
         destinations.append(xy[-1])
         if labelled:
@@ -347,9 +356,15 @@ def _draw_routes(ax: Any, network: Any, plans: Sequence[Any], projection: LocalP
                zorder=8, gid="origins")
     ax.scatter(d[:, 0], d[:, 1], marker="s", s=30 * scale, facecolor="black", edgecolor="white", lw=0.8,
                zorder=8, gid="destinations")
-    return [
+    handles = [
         Line2D([], [], color="#252525", lw=2.4, label=f"chosen route ({spec}), one colour per drone"),
         Line2D([], [], color="#252525", lw=1.3, ls=(0, (4, 2.5)), label="other non-dominated route"),
+    ]
+    if climbed:
+        handles.append(Line2D([], [], color="white", lw=0.9, ls=(0, (1.5, 1.5)),
+                              label="chosen route above the lowest airway",
+                              path_effects=[patheffects.withStroke(linewidth=3.2, foreground="#252525")]))
+    return handles + [
         Line2D([], [], marker="o", ls="", markerfacecolor="white", markeredgecolor="black", label="origin"),
         Line2D([], [], marker="s", ls="", markerfacecolor="black", markeredgecolor="white",
                label="destination"),

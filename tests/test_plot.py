@@ -403,3 +403,26 @@ def test_scale_bar_length_is_a_round_fifth_of_the_map_or_less(span):
     mantissa = length / 10 ** math.floor(math.log10(length))
     assert round(mantissa, 9) in (1.0, 2.0, 5.0)
     assert max(span / 5, 1.0) / 2.5 - 1e-9 <= length <= max(span / 5, 1.0) + 1e-9
+
+
+def test_map_marks_where_a_chosen_route_flies_above_the_lowest_airway(simulation_2):
+    scenario, plans = simulation_2
+    network = scenario.network
+    figure = plot.airway_map(network, plans, no_fly=scenario.no_fly)
+    projection = plot.LocalProjection.centred_on(network)
+    marked = {a.get_gid().split(":", 1)[1]: a for a in _gid_artists(figure, "upper:")}
+    for p in plans:
+        high = [(u, v) for u, v in zip(p.dijkstra.nodes, p.dijkstra.nodes[1:]) if u[0] == v[0] == "high"]
+        if not high:
+            assert p.drone.id not in marked
+            continue
+        # Every street segment of every high-layer arc, in map metres, and nothing else.
+        expected = [projection.xy([a, b]) for u, v in high
+                    for a, b in zip(network.graph.edges[u, v]["geometry"], network.graph.edges[u, v]["geometry"][1:])]
+        segments = marked.pop(p.drone.id).get_segments()
+        assert len(segments) == len(expected)
+        for got, want in zip(segments, expected):
+            np.testing.assert_allclose(got, want, atol=1e-6)
+    assert not marked
+    labels = [t.get_text() for t in figure.legends[0].get_texts()]
+    assert "chosen route above the lowest airway" in labels
