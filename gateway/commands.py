@@ -14,6 +14,7 @@ for ``.plan``, its fence and rally points) into a file, atomically.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -222,6 +223,7 @@ def run_download(args: argparse.Namespace) -> int:
     suffix = args.out.suffix.lower()
     if suffix not in OUT_SUFFIXES:
         raise GatewayInputError(f"{args.out}: the file must end in .plan or .waypoints, not {suffix or 'nothing'!r}")
+    _check_writable_dir(args.out)
     try:
         link, info = _open(args)
         with link:
@@ -243,6 +245,15 @@ def run_download(args: argparse.Namespace) -> int:
     counts = ", ".join(f"{len(items)} {t.name.lower()}" for t, items in plans.items())
     print(f"zsp download: system {info.address.system} ({info.flavour.value}): {counts} -> {path}")
     return EXIT_OK
+
+
+def _check_writable_dir(out: Path) -> None:
+    """Refuse an ``--out`` whose directory is missing or read-only before connecting to the vehicle."""
+    folder = out.parent
+    if not folder.is_dir():
+        raise GatewayInputError(f"{out}: directory {str(folder)!r} does not exist")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise GatewayInputError(f"{out}: directory {str(folder)!r} is not writable")
 
 
 def mission_from_vehicle(plans: dict, flavour: Flavour, *, name: str = "") -> Mission:
