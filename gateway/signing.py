@@ -39,10 +39,11 @@ def load_key(spec: str | bytes) -> bytes:
     data = path.read_bytes()
     if len(data) == KEY_BYTES:
         return data
-    if _HEX_KEY.fullmatch(data.decode("ascii", "replace").strip()):
-        return bytes.fromhex(data.decode("ascii").strip())
+    digits = data.decode("ascii", "replace").strip()
+    if _HEX_KEY.fullmatch(digits):
+        return bytes.fromhex(digits)
     raise GatewayInputError(f"{path}: a key file holds {KEY_BYTES} raw bytes or 64 hex digits, "
-                            f"this one has {len(data)} bytes")
+                            f"this one has {len(data)} bytes that are neither")
 
 
 @dataclass(frozen=True, slots=True)

@@ -171,3 +171,16 @@ def test_download_refuses_an_unusable_out_directory_before_connecting(tmp_path, 
     # No vehicle listens on port 9: had it connected, it would wait 30 s for a HEARTBEAT and exit 1.
     code = main(["download", "udpout:127.0.0.1:9", "--out", str(out), "--discovery-timeout", "30"])
     assert needle in _one_line_error(capsys, code) and not out.exists()
+
+
+@pytest.mark.parametrize(("content", "needle"), [
+    (b"abc", "this one has 3 bytes that are neither"),
+    (b"zz" * 32, "this one has 64 bytes that are neither"),
+    (KEY.hex().encode() + b"00", "this one has 66 bytes that are neither"),
+])
+def test_clear_with_a_bad_key_file_is_one_line_and_exit_2(tmp_path, capsys, content, needle):
+    key_file = tmp_path / "bad.key"
+    key_file.write_bytes(content)
+    code = main(["clear", "udpout:127.0.0.1:9", "--signing-key", str(key_file), "--discovery-timeout", "30"])
+    line = _one_line_error(capsys, code)
+    assert str(key_file) in line and needle in line
