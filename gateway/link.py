@@ -114,6 +114,9 @@ class Link:
                 conn = mavutil.mavtcp(ep.device, source_system=self.own.system,
                                       source_component=self.own.component, retries=0)
             else:
+                if ep.kind == "udpout":  # pymavlink would drop every datagram to an unknown host in silence
+                    host, port = ep.device.rsplit(":", 1)
+                    socket.getaddrinfo(host, int(port), type=socket.SOCK_DGRAM)
                 conn = mavutil.mavlink_connection(f"{ep.kind}:{ep.device}", source_system=self.own.system,
                                                   source_component=self.own.component)
         except (OSError, ValueError) as exc:

@@ -184,3 +184,11 @@ def test_clear_with_a_bad_key_file_is_one_line_and_exit_2(tmp_path, capsys, cont
     code = main(["clear", "udpout:127.0.0.1:9", "--signing-key", str(key_file), "--discovery-timeout", "30"])
     line = _one_line_error(capsys, code)
     assert str(key_file) in line and needle in line
+
+
+@pytest.mark.parametrize("url", ["udpout:nohost.invalid:14550", "tcp:nohost.invalid:5760", "tcp:127.0.0.1:1"])
+def test_clear_over_a_link_that_cannot_open_is_one_line_and_exit_1(capsys, url):
+    code = main(["clear", url, "--discovery-timeout", "30"])
+    captured = capsys.readouterr()
+    assert code == 1 and "Traceback" not in captured.err
+    assert captured.err.strip().splitlines() == [captured.err.strip()] and f"link {url}: cannot open" in captured.err
