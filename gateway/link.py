@@ -107,6 +107,11 @@ class Link:
             return self
         ep = self.endpoint
         try:
+            # Resolve the host first: pymavlink leaks its socket on an unknown one, and a udpout:
+            # link would drop every datagram in silence.
+            if ep.kind != "serial":
+                host, port = ep.device.rsplit(":", 1)
+                socket.getaddrinfo(host, int(port))
             if ep.kind == "serial":
                 conn = mavutil.mavserial(ep.device, baud=ep.baud, source_system=self.own.system,
                                          source_component=self.own.component)
@@ -114,17 +119,18 @@ class Link:
                 conn = mavutil.mavtcp(ep.device, source_system=self.own.system,
                                       source_component=self.own.component, retries=0)
             else:
-                if ep.kind == "udpout":  # pymavlink would drop every datagram to an unknown host in silence
-                    host, port = ep.device.rsplit(":", 1)
-                    socket.getaddrinfo(host, int(port), type=socket.SOCK_DGRAM)
                 conn = mavutil.mavlink_connection(f"{ep.kind}:{ep.device}", source_system=self.own.system,
                                                   source_component=self.own.component)
         except (OSError, ValueError) as exc:
             raise LinkError(f"link {self.url}: cannot open: {exc}") from exc
-        # Our dialect (with the plan ids), MAVLink 2, instead of pymavlink's process-wide default.
-        conn.mav = dialect.new_mav(self.own.system, self.own.component, file=conn)
-        if self.signing is not None:
-            self.signing.apply(conn)
+        try:
+            # Our dialect (with the plan ids), MAVLink 2, instead of pymavlink's process-wide default.
+            conn.mav = dialect.new_mav(self.own.system, self.own.component, file=conn)
+            if self.signing is not None:
+                self.signing.apply(conn)
+        except BaseException:
+            conn.close()
+            raise
         self._conn = conn
         self._datagrams = isinstance(conn, mavutil.mavudp)
         # Read TCP and outgoing UDP from the socket directly; a listening UDP link goes through

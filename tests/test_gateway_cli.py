@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import gc
 import json
 import os
+import sys
+import warnings
 from pathlib import Path
 
 import pytest
@@ -192,3 +195,15 @@ def test_clear_over_a_link_that_cannot_open_is_one_line_and_exit_1(capsys, url):
     captured = capsys.readouterr()
     assert code == 1 and "Traceback" not in captured.err
     assert captured.err.strip().splitlines() == [captured.err.strip()] and f"link {url}: cannot open" in captured.err
+
+
+@pytest.mark.parametrize("url", ["udpin:nohost.invalid:14550", "tcpin:nohost.invalid:5760"])
+def test_a_listening_link_on_an_unknown_host_fails_to_open_without_leaking_its_socket(capsys, monkeypatch, url):
+    unraisable = []  # a socket left open warns in its finalizer, where the warning cannot propagate
+    monkeypatch.setattr(sys, "unraisablehook", unraisable.append)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ResourceWarning)
+        code = main(["clear", url, "--discovery-timeout", "30"])
+        gc.collect()
+    assert code == 1 and f"link {url}: cannot open" in capsys.readouterr().err
+    assert [u.exc_value for u in unraisable] == []
