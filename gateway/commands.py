@@ -17,12 +17,13 @@ import argparse
 import os
 import sys
 from pathlib import Path
+from typing import Any, Callable
 
 from rich.console import Console
 
 from gateway.errors import GatewayError, GatewayInputError, TransferFailed
 from gateway.fleet import PLAN_ORDER, FleetProgress, Target, check_targets, report_table, upload_fleet
-from gateway.link import DISCOVERY_TIMEOUT_S, Link, VehicleInfo, parse_url
+from gateway.link import DISCOVERY_TIMEOUT_S, Link, parse_url, transfer
 from gateway.protocol import DEFAULT_ITEM_TIMEOUT_S, DEFAULT_REPLY_TIMEOUT_S, DEFAULT_RETRIES
 from gateway.protocol import Clear, Download, Timing
 from gateway.signing import Signing
@@ -201,18 +202,27 @@ def _backend(name: str, timing: Timing, signing: Signing | None):
 
 # --- zsp download / zsp clear -----------------------------------------------------------------
 
-def _open(args: argparse.Namespace) -> tuple[Link, VehicleInfo]:
-    link = Link(args.url, timing=_timing(args), signing=_signing(args)).open()
+def _on_vehicle(args: argparse.Namespace, work: Callable[[Link, dict], Any]):
+    """``work(link, common)`` on the vehicle of ``args``, over a link closed afterwards.
+
+    ``common`` holds the machine arguments for that vehicle. Returns ``(info, value)``, or
+    ``None`` once a failed link or transfer is printed as one line (exit 1); bad input raises.
+    """
     try:
-        return link, link.wait_vehicle(args.system, timeout=args.discovery_timeout)
-    except BaseException:
-        link.close()
-        raise
+        with Link(args.url, timing=_timing(args), signing=_signing(args)) as link:
+            info = link.wait_vehicle(args.system, timeout=args.discovery_timeout)
+            common = dict(vehicle=info.address, own=link.own, timing=link.timing,
+                          rtt=link.round_trip(info.address.system))
+            return info, work(link, common)
+    except GatewayError as exc:
+        if isinstance(exc, GatewayInputError):
+            raise
+        print(f"zsp {args.command}: {exc}", file=sys.stderr)
+        return None
 
 
-def _outcome(link: Link, machine) -> tuple:
-    from gateway.link import transfer
-
+def _outcome(link: Link, machine):
+    """The outcome of one machine run on ``link``; :class:`TransferFailed` unless it succeeded."""
     outcome = transfer(link, machine)
     if not outcome.result.ok:
         raise TransferFailed(machine.drone, outcome.result, outcome.message)
@@ -224,18 +234,12 @@ def run_download(args: argparse.Namespace) -> int:
     if suffix not in OUT_SUFFIXES:
         raise GatewayInputError(f"{args.out}: the file must end in .plan or .waypoints, not {suffix or 'nothing'!r}")
     _check_writable_dir(args.out)
-    try:
-        link, info = _open(args)
-        with link:
-            common = dict(vehicle=info.address, own=link.own, timing=link.timing,
-                          rtt=link.round_trip(info.address.system))
-            types = PLAN_ORDER if suffix == ".plan" else (MissionType.MISSION,)
-            plans = {t: _outcome(link, Download(t, **common)).items for t in types}
-    except GatewayError as exc:
-        if isinstance(exc, GatewayInputError):
-            raise
-        print(f"zsp download: {exc}", file=sys.stderr)
+    types = PLAN_ORDER if suffix == ".plan" else (MissionType.MISSION,)
+    done = _on_vehicle(args, lambda link, common: {t: _outcome(link, Download(t, **common)).items
+                                                    for t in types})
+    if done is None:
         return EXIT_FAILED
+    info, plans = done
     mission = mission_from_vehicle(plans, info.flavour, name=args.out.stem)
     if suffix == ".plan":
         from missions.plan import write_plan as write
@@ -274,15 +278,9 @@ def mission_from_vehicle(plans: dict, flavour: Flavour, *, name: str = "") -> Mi
 
 def run_clear(args: argparse.Namespace) -> int:
     mission_type = TYPES[args.type]
-    try:
-        link, info = _open(args)
-        with link:
-            _outcome(link, Clear(mission_type, vehicle=info.address, own=link.own, timing=link.timing,
-                                 rtt=link.round_trip(info.address.system)))
-    except GatewayError as exc:
-        if isinstance(exc, GatewayInputError):
-            raise
-        print(f"zsp clear: {exc}", file=sys.stderr)
+    done = _on_vehicle(args, lambda link, common: _outcome(link, Clear(mission_type, **common)))
+    if done is None:
         return EXIT_FAILED
+    info, _ = done
     print(f"zsp clear: system {info.address.system}: {args.type} cleared")
     return EXIT_OK
