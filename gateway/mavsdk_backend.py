@@ -171,9 +171,11 @@ def upload_fleet(targets: Sequence[Target], *, timing: Timing = Timing(), signin
             if target.url not in instances:
                 config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
                 configs.append(config)
-                instance = Mavsdk(config)
+                instance = instances[target.url] = Mavsdk(config)  # destroyed below, even if connecting raises
                 result = ConnectionResult(instance.add_any_connection(mavsdk_url(target.url)))
-                instances[target.url] = instance if result == ConnectionResult.SUCCESS else result
+                if result != ConnectionResult.SUCCESS:
+                    instance.destroy()
+                    instances[target.url] = result
             instance = instances[target.url]
             if isinstance(instance, ConnectionResult):
                 report.result, report.phase = Result.LINK_ERROR, "failed"
