@@ -134,6 +134,9 @@ def run_upload(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     drones = {d.id: d for d in scenario.drones}
     links = dict(args.link)
+    if len(links) < len(args.link):
+        twice = next(d for i, (d, _) in enumerate(args.link) if d in dict(args.link[:i]))
+        raise GatewayInputError(f"--link: drone {twice!r} is given two links")
     for drone_id in [*links, *(args.drone or ())]:
         if drone_id not in drones:
             raise GatewayInputError(f"drone {drone_id!r} is not in scenario {scenario.name or args.scenario!r} "

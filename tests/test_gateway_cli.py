@@ -91,6 +91,8 @@ def test_upload_with_a_signing_key_file(sitl_peer, scenario_file, tmp_path, caps
 @pytest.mark.parametrize(("argv", "needle"), [
     (["--link", "drone-999=udpout:127.0.0.1:5"], "drone 'drone-999' is not in scenario"),
     (["--drone", "drone-001"], "no link for drone drone-001: give --link DRONE=URL"),
+    (["--link", "drone-001=udpout:127.0.0.1:5", "--link", "drone-001=udpout:127.0.0.1:6"],
+     "--link: drone 'drone-001' is given two links"),
     (["--link", "drone-001=udpout:127.0.0.1:0", "--drone", "drone-001"], "port 0 is not in 1..65535"),
     (["--link", "drone-001=udpout:127.0.0.1:5", "--drone", "drone-001", "--signing-key", "abc"],
      "signing key 'abc': neither 64 hex digits nor a readable key file"),
