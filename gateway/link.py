@@ -142,7 +142,7 @@ class Link:
     def close(self) -> None:
         if self._conn is not None:
             self._conn.close()
-            self._conn = None
+            self._conn, self._socket = None, None
 
     def __enter__(self) -> "Link":
         return self.open()
@@ -229,8 +229,8 @@ class Link:
         return out
 
     def _frames(self, data: bytes) -> list:
-        """The pymavlink messages in one read. A datagram holding exactly one MAVLink 2 frame is
-        decoded at once; anything else goes through pymavlink's stream parser."""
+        """The pymavlink messages in one read. A datagram holding exactly one MAVLink 2 frame, signed
+        or not, goes to pymavlink's ``decode`` at once; anything else through its stream parser."""
         mav = self._conn.mav
         if (self._datagrams and len(data) > 2 and data[0] == MAVLINK2_MAGIC and not mav.buf_len()
                 and len(data) == MAVLINK2_FRAME_OVERHEAD + data[1] + (MAVLINK2_SIGNATURE_LEN if data[2] & 1 else 0)):
