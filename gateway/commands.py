@@ -255,8 +255,10 @@ def run_download(args: argparse.Namespace) -> int:
 
 
 def _check_writable_dir(out: Path) -> None:
-    """Refuse an ``--out`` whose directory is missing or read-only before connecting to the vehicle."""
+    """Refuse an ``--out`` that is a directory, or whose directory is missing or read-only, before connecting."""
     folder = out.parent
+    if out.is_dir():
+        raise GatewayInputError(f"{out}: is a directory, not a file")
     if not folder.is_dir():
         raise GatewayInputError(f"{out}: directory {str(folder)!r} does not exist")
     if not os.access(folder, os.W_OK | os.X_OK):

@@ -166,16 +166,19 @@ def test_clear_refused_by_a_signed_vehicle_exits_1(sitl_peer, capsys):
     assert code == 1 and "clear timed out" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize(("folder", "needle"), [("missing", "does not exist"), ("read-only", "is not writable")])
+@pytest.mark.parametrize(("folder", "needle"), [("missing", "does not exist"), ("read-only", "is not writable"),
+                                                ("taken", "is a directory, not a file")])
 def test_download_refuses_an_unusable_out_directory_before_connecting(tmp_path, capsys, folder, needle):
     out = tmp_path / folder / "x.plan"
     if folder == "read-only":
         out.parent.mkdir(mode=0o500)
+    if folder == "taken":
+        out.mkdir(parents=True)
     if folder == "read-only" and os.access(out.parent, os.W_OK):
         pytest.skip("running as a user who can write anywhere")
     # No vehicle listens on port 9: had it connected, it would wait 30 s for a HEARTBEAT and exit 1.
     code = main(["download", "udpout:127.0.0.1:9", "--out", str(out), "--discovery-timeout", "30"])
-    assert needle in _one_line_error(capsys, code) and not out.exists()
+    assert needle in _one_line_error(capsys, code) and out.exists() is (folder == "taken")
 
 
 @pytest.mark.parametrize(("content", "needle"), [
