@@ -146,6 +146,8 @@ def run_upload(args: argparse.Namespace) -> int:
     if missing:
         raise GatewayInputError(f"no link for drone{'s' if len(missing) > 1 else ''} {', '.join(missing)}: "
                                 f"give --link DRONE=URL or a link in the scenario")
+    for drone in chosen:  # every URL checked before the planning, which takes its time
+        parse_url(links.get(drone.id) or drone.link)
     signing, timing = _signing(args), _timing(args)
     plans = {p.drone.id: p for p in plan(scenario, algorithms=(algorithm_of(args.route),))}
     targets, unplanned = [], []
@@ -155,9 +157,8 @@ def run_upload(args: argparse.Namespace) -> int:
         except RoutingError as exc:
             unplanned.append((drone, str(exc)))
             continue
-        url = links.get(drone.id) or drone.link
-        parse_url(url)
-        targets.append(Target(drone.id, url, drone.system_id, _builder(scenario, route, drone, args.end)))
+        targets.append(Target(drone.id, links.get(drone.id) or drone.link, drone.system_id,
+                              _builder(scenario, route, drone, args.end)))
     check_targets(targets)
     backend = _backend(args.backend, timing, signing)
     with FleetProgress(targets) as progress:
