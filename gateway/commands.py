@@ -188,7 +188,11 @@ def _stdout() -> Console:
 
 def _backend(name: str, timing: Timing, signing: Signing | None):
     if name == "mavsdk":
-        from mavsdk import LogLevel, log_subscribe
+        try:
+            from mavsdk import LogLevel, log_subscribe
+        except ModuleNotFoundError as exc:
+            raise GatewayInputError("--backend mavsdk needs the mavsdk package: "
+                                    "pip install 'zsp-gateway[mavsdk]'") from exc
 
         from gateway.mavsdk_backend import check_options, upload_fleet as mavsdk_upload_fleet
 

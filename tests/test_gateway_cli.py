@@ -212,3 +212,10 @@ def test_a_listening_link_on_an_unknown_host_fails_to_open_without_leaking_its_s
         gc.collect()
     assert code == 1 and f"link {url}: cannot open" in capsys.readouterr().err
     assert [u.exc_value for u in unraisable] == []
+
+
+def test_the_mavsdk_backend_without_mavsdk_installed_is_one_line_and_exit_2(scenario_file, capsys, monkeypatch):
+    monkeypatch.setitem(sys.modules, "mavsdk", None)  # what an install without the extra sees
+    code = main(["upload", str(scenario_file()), "--link", "drone-001=udpout:127.0.0.1:5", "--drone", "drone-001",
+                 "--backend", "mavsdk"])
+    assert "--backend mavsdk needs the mavsdk package" in _one_line_error(capsys, code)
