@@ -21,6 +21,7 @@ from typing import Any, Callable
 
 from rich.console import Console
 
+from gateway.cli import EXIT_FAILED, EXIT_OK
 from gateway.errors import GatewayError, GatewayInputError, TransferFailed
 from gateway.fleet import PLAN_ORDER, FleetProgress, Target, check_targets, report_table, upload_fleet
 from gateway.link import DISCOVERY_TIMEOUT_S, Link, parse_url, transfer
@@ -30,7 +31,6 @@ from gateway.signing import Signing
 from missions.items import GLOBAL_FRAMES, Flavour, Home, Mission, MissionType
 from planner.argtypes import positive_number, route_spec, system_id, value_type
 
-EXIT_OK, EXIT_FAILED = 0, 1
 TYPES = {"mission": MissionType.MISSION, "fence": MissionType.FENCE, "rally": MissionType.RALLY,
          "all": MissionType.ALL}
 OUT_SUFFIXES = (".plan", ".waypoints")

@@ -24,6 +24,7 @@ from rich.console import Console
 from rich.progress import Progress
 from rich.table import Table
 
+from gateway.cli import EXIT_FAILED, EXIT_OK
 from gateway.errors import GatewayInputError
 from gateway.fleet import DroneReport, FleetProgress, Target, upload_fleet
 from missions._files import write_atomically
@@ -40,7 +41,6 @@ from sitl_stubs.faults import FaultScript, LinkFaults
 from sitl_stubs.fleet import Fleet
 from sitl_stubs.peer import Peer
 
-EXIT_OK, EXIT_SOME_DRONE_FAILED = 0, 1
 DEFAULT_SCENARIO = "simulation-2"
 #: The route every drone flies: the GMIR-optimal one (its alternatives are drawn dashed).
 ROUTE = "dijkstra"
@@ -126,7 +126,7 @@ def run(args: argparse.Namespace) -> int:
           f"{written + 1} files in {out}")
     if peer_failure:
         print(f"zsp demo: error: a simulated autopilot failed: {peer_failure}", file=sys.stderr)
-    return EXIT_OK if verified == len(rows) and not peer_failure else EXIT_SOME_DRONE_FAILED
+    return EXIT_OK if verified == len(rows) and not peer_failure else EXIT_FAILED
 
 
 def _build_missions(scenario: Scenario, plans: Sequence[DronePlan],
