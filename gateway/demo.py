@@ -106,6 +106,7 @@ def run(args: argparse.Namespace) -> int:
     console = Console(stderr=True)
     started = time.monotonic()
     scenario = _select_drones(load_scenario(args.scenario), args.drones, args.scenario)
+    args.out.mkdir(parents=True, exist_ok=True)  # an unusable --out fails now, not after the planning
     with console.status(f"planning {len(scenario.drones)} drones of {scenario.name or args.scenario}"):
         plans = plan(scenario)
     flavours = {p.drone.id: FLAVOURS[i % len(FLAVOURS)] for i, p in enumerate(plans)}

@@ -179,6 +179,15 @@ def test_demo_bad_input_exits_2_with_one_line(fleets, tmp_path, capsys, argument
     assert not fleets and not (tmp_path / "upload.json").exists()
 
 
+def test_demo_refuses_an_unusable_out_before_planning(fleets, tmp_path, capsys, monkeypatch):
+    taken = tmp_path / "a-file"
+    taken.write_text("")
+    monkeypatch.setattr(demo, "plan", lambda *a, **k: pytest.fail("planned before checking --out"))
+    assert main(["demo", "--drones", "1", "--out", str(taken / "out")]) == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert str(taken) in line and "Not a directory" in line and not fleets
+
+
 def test_demo_bad_scenario_file_exits_2_naming_the_file(fleets, tmp_path, capsys):
     path = tmp_path / "broken.json"
     path.write_text('{"name": "x", "layers": [')
