@@ -29,6 +29,7 @@ from gateway.link import DISCOVERY_TIMEOUT_S, Job, Link, VehicleInfo, WaitHeartb
 from gateway.messages import Address
 from gateway.protocol import GCS_ADDRESS, Download, Result, RoundTrip, Timing, Upload, verify
 from gateway.signing import Signing
+from missions.errors import MissionError
 from missions.items import Flavour, Mission, MissionType
 
 #: The plans uploaded per drone, in this order (fence and rally only when not empty).
@@ -101,8 +102,15 @@ def check_targets(targets: Sequence[Target]) -> None:
 
 
 def mission_for(target: Target, flavour: Flavour, autopilot: int) -> Mission:
-    """The target's mission for the vehicle's flavour; a fixed one must be numbered for it."""
-    mission = target.mission(flavour) if callable(target.mission) else target.mission
+    """The target's mission for the vehicle's flavour; a fixed one must be numbered for it.
+
+    A builder that cannot make the mission (a :class:`~missions.errors.MissionError`) fails this
+    drone only, with ``NO_MISSION``.
+    """
+    try:
+        mission = target.mission(flavour) if callable(target.mission) else target.mission
+    except MissionError as exc:
+        raise TransferFailed(target.drone, Result.NO_MISSION, f"{target.drone}: {exc}") from exc
     if mission.flavour.home_is_item0 != flavour.home_is_item0:
         raise TransferFailed(target.drone, Result.WRONG_FLAVOUR,
                              f"{target.drone}: the mission was built for {mission.flavour.value}, the "

@@ -178,6 +178,7 @@ class Result(enum.Enum):
     NO_FINAL_ACK = "every item was sent, the final ack never came"
     VERIFY_MISMATCH = "read-back differs"
     WRONG_FLAVOUR = "mission built for another autopilot"
+    NO_MISSION = "the route cannot become a mission"
     NOT_FOUND = "drone not found"
     LINK_ERROR = "link error"
 

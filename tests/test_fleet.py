@@ -12,6 +12,7 @@ from gateway.errors import GatewayInputError, TransferFailed
 from gateway.fleet import (DroneReport, FleetProgress, Target, compare, report_table, upload_fleet)
 from gateway.messages import MissionResult
 from gateway.protocol import Result, Timing
+from missions.errors import RouteError
 from missions.items import Flavour, MissionType
 from sitl_stubs.faults import Direction, DropRule, FaultScript
 from _gateway_fixtures import free_udp_port, mission
@@ -71,6 +72,17 @@ def test_a_fixed_mission_for_another_autopilot_is_refused(sitl_peer):
     assert report.result is Result.WRONG_FLAVOUR
     assert report.error == "d: the mission was built for px4, the HEARTBEAT says ardupilot (autopilot 3)"
     assert peer.history() == []
+
+
+def test_a_mission_that_cannot_be_built_fails_only_its_drone(sitl_peer):
+    peer = sitl_peer("px4", system_id=[1, 2], heartbeat_period_s=BEAT)
+
+    def unbuildable(flavour: Flavour):
+        raise RouteError("route of 'bad': node ('low', 7) has no position")
+
+    bad, good = upload_fleet([Target("bad", peer.url, 1, unbuildable), Target("good", peer.url, 2, build)])
+    assert (bad.result, bad.error) == (Result.NO_MISSION, "bad: route of 'bad': node ('low', 7) has no position")
+    assert good.ok and good.verified and len(peer.stored(MissionType.MISSION, system_id=2)) == 25
 
 
 def test_mission_builder_gets_the_heartbeat_flavour(sitl_peer):
