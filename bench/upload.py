@@ -184,7 +184,7 @@ def bench_fleet(drones: int, items: int, latency_s: float = 0.0) -> dict:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--items", type=int, default=100, help="items per upload in the loss runs (default 100)")
-    parser.add_argument("--trials", type=int, default=5, help="uploads per client and loss level (default 5)")
+    parser.add_argument("--trials", type=int, default=11, help="uploads per client and loss level (default 11)")
     parser.add_argument("--drones", type=int, default=50, help="drones in the fleet run (default 50)")
     parser.add_argument("--fleet-items", type=int, default=50, help="items per drone in the fleet run (default 50)")
     args = parser.parse_args(argv)
