@@ -21,6 +21,7 @@ demo: $(VENV)/.installed
 	$(BIN)/zsp demo
 
 test: $(VENV)/.installed-test
+	$(BIN)/ruff check --no-cache planner missions gateway sitl_stubs bench scripts tests
 	$(BIN)/python -m pytest
 
 bench: $(VENV)/.installed-test

@@ -66,7 +66,7 @@ from __future__ import annotations
 import enum
 import math
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Callable, ClassVar, Sequence
 
 from gateway.errors import GatewayInputError, LocalProtocolError

@@ -53,7 +53,7 @@ from missions.build import route_to_mission
 from planner.argtypes import ROUTE_SPEC, route_spec
 from planner.catalog import scenario_names, scenario_path
 from planner.errors import RoutingError
-from planner.planning import plan
+from planner import planning
 from planner.scenario import load_scenario
 
 #: Airway colours, one per layer in scenario order (light, so routes drawn on top stand out).
@@ -592,7 +592,7 @@ def run_plot(args: argparse.Namespace) -> int:
     Returns 1 when some drone could not be planned (it is left out of the pictures), else 0.
     """
     scenario = load_scenario(args.scenario)
-    plans = plan(scenario)
+    plans = planning.plan(scenario)
     for drone_plan in plans:
         if drone_plan.error:
             print(f"zsp plot: drone {drone_plan.drone.id!r} is left out: {drone_plan.error}", file=sys.stderr)

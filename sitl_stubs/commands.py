@@ -23,9 +23,9 @@ from planner.argtypes import (
     port,
     positive_int,
     probability,
-    system_id,
     value_type,
 )
+from planner.argtypes import system_id as system_id_type
 from sitl_stubs.behaviours import PRESETS
 from sitl_stubs.errors import SimInputError
 from sitl_stubs.faults import DropRule, FaultScript, LinkFaults
@@ -54,7 +54,7 @@ def register(subparsers) -> None:
                         help=f"port of the first vehicle; 0 picks free ports (default: {DEFAULT_BASE_PORT})")
     parser.add_argument("--transport", choices=TRANSPORTS, default="udp", help="socket type (default: udp)")
     parser.add_argument("--shared-port", action="store_true", help="serve every system id on the base port")
-    parser.add_argument("--first-system-id", type=system_id, default=1, metavar="ID",
+    parser.add_argument("--first-system-id", type=system_id_type, default=1, metavar="ID",
                         help="system id of the first vehicle (default: 1)")
     parser.add_argument("--home", type=_home, metavar="LAT,LON[,ALT]", help="home position (default: 0,0,0)")
     parser.add_argument("--signing-key", type=_key, metavar="HEX",

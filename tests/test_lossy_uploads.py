@@ -17,7 +17,7 @@ from gateway.fleet import DroneReport, Target, transfer_script, upload_fleet
 from gateway.link import Linger, VehicleInfo
 from gateway.messages import Address, decode, encode
 from gateway.protocol import verify
-from missions.items import Flavour, MissionType
+from missions.items import Flavour
 from sitl_stubs.behaviours import behaviour_for
 from sitl_stubs.faults import Direction, FaultPipe, FaultScript, LinkFaults
 from sitl_stubs.vehicle import Vehicle

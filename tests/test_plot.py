@@ -25,7 +25,6 @@ from pyproj import Geod
 from gateway.cli import main
 from missions.build import route_to_mission
 from planner import plot
-from planner.errors import ScenarioError
 from planner.planning import plan
 from planner.scenario import load_scenario
 
