@@ -22,8 +22,8 @@ from scipy.sparse import csgraph, csr_matrix
 
 from planner._arrays import arc_arrays
 from planner.deconflict.planner import Candidate
-from planner.deconflict.reservations import ReservationTable, free_windows
-from planner.deconflict.trajectory import KIND_COLUMN, KIND_STREET, KIND_ZONE, Footprint, alpha_cut, footprint
+from planner.deconflict.reservations import ReservationTable
+from planner.deconflict.trajectory import alpha_cut, footprint
 from planner.flight import leg_flights
 from planner.flight_table import arc_flights
 from planner.legs import route_legs
@@ -32,12 +32,19 @@ from planner.routes import route_from_nodes
 __all__ = ["GraphSIPP"]
 
 
-def _rows(spec: list[tuple]) -> Footprint:
+def _query(spec: list[tuple]) -> tuple:
+    """Query rows for :meth:`ReservationTable.windows_of` from ``(piece, direction, vertical, lo, hi, in_lo,
+    in_hi, out_lo, out_hi)`` tuples (zones and columns: the in/out columns are not read)."""
     cols = list(zip(*spec))
-    a = lambda i, t: np.asarray(cols[i], dtype=t)  # noqa: E731
-    return Footprint(a(0, np.int64), a(1, np.int8), a(2, np.int8), a(3, bool), a(4, float), a(5, float),
-                     a(6, float), a(7, float), a(8, float), a(9, float), 0.0, np.zeros((0, 2)), np.zeros((0, 2)),
-                     np.zeros(len(spec), dtype=np.int64))
+    return (np.asarray(cols[0], dtype=np.int64), np.asarray(cols[1], dtype=np.int64), np.asarray(cols[2], dtype=bool),
+            np.asarray([row[3:] for row in spec], dtype=float).reshape(-1, 6))
+
+
+def _windows(table: ReservationTable, spec: list[tuple], t_min: float, t_max: float) -> list[tuple[float, float]]:
+    """The safe windows of departures for the rows of ``spec`` (this drone's clearance counted as 0 here:
+    the route found is checked with its own before it is returned)."""
+    pieces, directions, vertical, rows = _query(spec)
+    return table.windows_of(pieces, directions, vertical, rows, 0.0, t_min, t_max)
 
 
 class GraphSIPP:
@@ -76,8 +83,7 @@ class GraphSIPP:
 
     def _vertical(self, pieces, lo, hi):
         column, zones = pieces
-        return [(column, KIND_COLUMN, -1, True, lo, hi, lo, hi, lo, hi)] + \
-            [(z, KIND_ZONE, -1, True, lo, hi, lo, hi, lo, hi) for z in zones]
+        return [(piece, -1, True, lo, hi, lo, hi, lo, hi) for piece in (column, *zones)]
 
     def place(self, table: ReservationTable, start_node, goal_node, earliest_s: float, latest_s: float):
         """``(t0, candidate, footprint)`` of the earliest-arriving clear route in the window, or ``None``."""
@@ -92,10 +98,10 @@ class GraphSIPP:
         up, down = (alpha_cut(d, self.alpha) for d in leg_flights(columns, self.aircraft)[0])
         c = self.clearance
         takeoff = self._vertical(self.airspace.leg_pieces(columns[0])[1:3], 0.0, up[1]) + [
-            (self.airspace.zone(start_node), KIND_ZONE, -1, False, up[0] - c, up[1] + c, 0, 0, 0, 0)]
+            (self.airspace.zone(start_node), -1, False, up[0] - c, up[1] + c, 0, 0, 0, 0)]
         landing = self._vertical(self.airspace.leg_pieces(columns[1])[1:3], 0.0, down[1])
         heap = []
-        for lo_t0, hi_t0 in free_windows(table.forbidden(_rows(takeoff)), earliest_s, latest_s):
+        for lo_t0, hi_t0 in _windows(table, takeoff, earliest_s, latest_s):
             heapq.heappush(heap, (lo_t0 + up[0] + to_goal[start], lo_t0, hi_t0, start, up[0], up[1], (start,)))
         closed, expansions = set(), 0
         while heap and expansions < self.max_expansions:
@@ -106,10 +112,8 @@ class GraphSIPP:
             closed.add(key)
             expansions += 1
             if node == goal:
-                rows = [(p, k, d, v, lo + a, hi + b, lo + a, hi + b, lo + a, hi + b)
-                        for p, k, d, v, a, b, *_ in landing]
-                windows = free_windows(table.forbidden(_rows(rows)), w_lo, w_hi)
-                for t0, _ in windows:
+                rows = [(p, d, v, lo + a, hi + b, lo + a, hi + b, lo + a, hi + b) for p, d, v, a, b, *_ in landing]
+                for t0, _ in _windows(table, rows, w_lo, w_hi):
                     found = self._checked(table, path, t0)
                     if found is not None:
                         return found
@@ -119,13 +123,12 @@ class GraphSIPP:
                     continue
                 d_lo, d_hi = self.lo[arc], self.hi[arc]
                 kind, zone = self.pieces[arc]
-                arrival = (zone, KIND_ZONE, -1, False, lo + d_lo - c, hi + d_hi + c, 0, 0, 0, 0)
+                arrival = (zone, -1, False, lo + d_lo - c, hi + d_hi + c, 0, 0, 0, 0)
                 if kind[0]:
                     rows = self._vertical(kind[1:3], lo, hi + d_hi) + [arrival]
                 else:
-                    rows = [(kind[1], KIND_STREET, kind[2], False, lo, hi + d_hi, lo, hi, lo + d_lo, hi + d_hi),
-                            arrival]
-                for n_lo, n_hi in free_windows(table.forbidden(_rows(rows)), w_lo, w_hi):
+                    rows = [(kind[1], kind[2], False, lo, hi + d_hi, lo, hi, lo + d_lo, hi + d_hi), arrival]
+                for n_lo, n_hi in _windows(table, rows, w_lo, w_hi):
                     heapq.heappush(heap, (n_lo + lo + d_lo + to_goal[head], n_lo, n_hi, head, lo + d_lo, hi + d_hi,
                                           path + (head,)))
         return None

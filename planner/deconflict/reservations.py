@@ -5,22 +5,22 @@ the same direction: they may follow each other when the follower enters and leav
 headway ``h = max(h_A, h_B)`` after the leader (each drone's clearance time, see
 :mod:`planner.deconflict.trajectory`). For a footprint shifted by ``t0`` each reservation therefore
 forbids one open interval of departures ``t0``; :meth:`ReservationTable.forbidden` returns them all
-as arrays, and :func:`earliest_free` finds the first departure in a window outside all of them.
+as arrays, and :meth:`ReservationTable.windows` the safe windows of departures outside all of them
+(compiled, :mod:`planner.deconflict._kernels`; :func:`free_windows` is the same in numpy over a
+:class:`Forbidden`).
 """
 
 from __future__ import annotations
 
-from itertools import chain
-
 import numpy as np
 
-from planner.deconflict.trajectory import KIND_STREET, Footprint
+from planner.deconflict._kernels import F_FIELDS, I_FIELDS, link_rows, pair_intervals, safe_windows, zone_free_until
+from planner.deconflict.trajectory import Footprint
 
-__all__ = ["ReservationTable", "Forbidden", "earliest_free", "free_windows", "conflict_kind", "CONFLICT_KINDS"]
+__all__ = ["ReservationTable", "Forbidden", "free_windows", "CONFLICT_KINDS"]
 
 #: The kinds of conflict the summaries count.
 CONFLICT_KINDS = ("same piece", "head-on", "crossing", "vertical")
-_FIELDS = ("lo", "hi", "in_lo", "in_hi", "out_lo", "out_hi")
 #: Forbidden intervals are widened by this much (s) on both sides, so that floating-point rounding in
 #: the sums of interval ends can never leave a conflict that exact arithmetic would find.
 MARGIN_S = 1e-6
@@ -39,85 +39,88 @@ class Forbidden:
         return (self.start < t0) & (t0 < self.end)
 
 
-def conflict_kind(kind: np.ndarray, same_direction: np.ndarray, vertical: np.ndarray) -> np.ndarray:
-    """Index into :data:`CONFLICT_KINDS` of conflicts between occupancies of one piece."""
-    return np.where(vertical, 3, np.where(kind == KIND_STREET, np.where(same_direction, 0, 1), 2)).astype(np.int8)
-
-
 class ReservationTable:
-    """Occupancies of placed flights, in absolute time, indexed by piece."""
+    """Occupancies of placed flights, in absolute time, indexed by piece (a list of rows per piece,
+    walked by the compiled kernels of :mod:`planner.deconflict._kernels`)."""
 
     def __init__(self) -> None:
         self._size = 0
-        self._data = {name: np.empty(1024) for name in (*_FIELDS, "clearance")}
-        self._ints = {name: np.empty(1024, dtype=np.int64) for name in ("direction", "kind", "vertical", "flight")}
-        self._by_piece: dict[int, list[int]] = {}
+        self._f = np.empty((1024, len(F_FIELDS)))
+        self._i = np.empty((1024, len(I_FIELDS)), dtype=np.int64)
+        self._nxt = np.empty(1024, dtype=np.int64)
+        self._head = np.full(256, -1, dtype=np.int64)
+        self._tail = np.full(256, -1, dtype=np.int64)
+        self._count = np.zeros(256, dtype=np.int64)
 
     def __len__(self) -> int:
         return self._size
 
-    def _grow(self, extra: int) -> None:
+    def _grow(self, extra: int, pieces: int) -> None:
         need = self._size + extra
-        capacity = self._data["lo"].size
-        if need <= capacity:
-            return
-        capacity = max(need, 2 * capacity)
-        for store in (self._data, self._ints):
-            for name, array in store.items():
-                grown = np.empty(capacity, dtype=array.dtype)
-                grown[:self._size] = array[:self._size]
-                store[name] = grown
+        if need > self._nxt.size:
+            capacity = max(need, 2 * self._nxt.size)
+            self._f = np.concatenate([self._f[:self._size], np.empty((capacity - self._size, self._f.shape[1]))])
+            self._i = np.concatenate([self._i[:self._size],
+                                      np.empty((capacity - self._size, self._i.shape[1]), dtype=np.int64)])
+            self._nxt = np.concatenate([self._nxt[:self._size], np.empty(capacity - self._size, dtype=np.int64)])
+        if pieces > self._head.size:
+            more = max(pieces, 2 * self._head.size) - self._head.size
+            self._head = np.concatenate([self._head, np.full(more, -1, dtype=np.int64)])
+            self._tail = np.concatenate([self._tail, np.full(more, -1, dtype=np.int64)])
+            self._count = np.concatenate([self._count, np.zeros(more, dtype=np.int64)])
 
     def add(self, fp: Footprint, t0: float, flight: int) -> None:
         """Reserve ``fp`` departing at ``t0`` for flight number ``flight``."""
         n = len(fp)
-        self._grow(n)
+        if not n:
+            return
+        self._grow(n, int(fp.piece.max()) + 1)
         rows = slice(self._size, self._size + n)
-        for name in _FIELDS:
-            self._data[name][rows] = getattr(fp, name) + t0
-        self._data["clearance"][rows] = fp.clearance_s
-        self._ints["direction"][rows] = fp.direction
-        self._ints["kind"][rows] = fp.kind
-        self._ints["vertical"][rows] = fp.vertical
-        self._ints["flight"][rows] = flight
-        for offset, piece in enumerate(fp.piece.tolist()):
-            self._by_piece.setdefault(piece, []).append(self._size + offset)
+        for column, name in enumerate(F_FIELDS[:-1]):
+            self._f[rows, column] = getattr(fp, name) + t0
+        self._f[rows, -1] = fp.clearance_s
+        for column, value in enumerate((fp.direction, fp.kind, fp.vertical, flight)):
+            self._i[rows, column] = value
+        link_rows(fp.piece, self._size, self._head, self._tail, self._nxt)
+        np.add.at(self._count, fp.piece, 1)
         self._size += n
 
+    def _query(self, fp: Footprint) -> tuple:
+        rows = np.column_stack([fp.lo, fp.hi, fp.in_lo, fp.in_hi, fp.out_lo, fp.out_hi])
+        return (self._f, self._i, self._head, self._nxt, self._count, fp.piece, fp.direction.astype(np.int64),
+                fp.vertical, rows, fp.clearance_s)
+
     def piece_intervals(self, piece: int) -> tuple[np.ndarray, np.ndarray]:
-        """The ``(lo, hi)`` arrays of the reservations of one piece."""
-        rows = np.asarray(self._by_piece.get(piece, ()), dtype=np.int64)
-        return self._data["lo"][rows], self._data["hi"][rows]
+        """The ``(lo, hi)`` arrays of the reservations of one piece, in insertion order."""
+        rows = []
+        r = self._head[piece] if piece < self._head.size else -1
+        while r >= 0:
+            rows.append(r)
+            r = self._nxt[r]
+        return self._f[rows, 0], self._f[rows, 1]
+
+    def zone_free_until(self, zone: int, start: float, hi_offset: float) -> float:
+        """The latest segment start ``tau'`` for which ``zone`` stays free from ``start`` to ``tau' + hi_offset``."""
+        return float(zone_free_until(self._f, self._head, self._nxt, zone, start, hi_offset))
 
     def forbidden(self, fp: Footprint, margin_s: float = MARGIN_S) -> Forbidden:
         """The departures ``t0`` at which ``fp`` would conflict with a reservation, one interval per pair.
 
         Each interval is widened by ``margin_s`` (0 to count conflicts exactly as they are).
         """
-        lists = [self._by_piece.get(piece, ()) for piece in fp.piece.tolist()]
-        counts = np.fromiter(map(len, lists), dtype=np.int64, count=len(lists))
-        total = int(counts.sum())
-        if not total:
-            empty = np.empty(0)
-            return Forbidden(empty, empty, np.empty(0, dtype=np.int64), np.empty(0, dtype=np.int8))
-        rows = np.fromiter(chain.from_iterable(lists), dtype=np.int64, count=total)
-        mine = np.repeat(np.arange(len(fp)), counts)
-        d, i = self._data, self._ints
-        start = d["lo"][rows] - fp.hi[mine]
-        end = d["hi"][rows] - fp.lo[mine]
-        kind = i["kind"][rows]
-        same = (kind == KIND_STREET) & (i["direction"][rows] == fp.direction[mine])
-        if same.any():
-            r, m = rows[same], mine[same]
-            h = np.maximum(d["clearance"][r], fp.clearance_s)
-            start[same] = np.minimum(d["in_lo"][r] - h - fp.in_hi[m], d["out_lo"][r] - h - fp.out_hi[m])
-            end[same] = np.maximum(d["in_hi"][r] + h - fp.in_lo[m], d["out_hi"][r] + h - fp.out_lo[m])
-        start -= margin_s
-        end += margin_s
-        keep = start < end
-        vertical = (i["vertical"][rows] != 0) | fp.vertical[mine]
-        kinds = conflict_kind(kind, same, vertical)
-        return Forbidden(start[keep], end[keep], i["flight"][rows][keep], kinds[keep])
+        return Forbidden(*pair_intervals(*self._query(fp), margin_s, -np.inf, np.inf))
+
+    def windows(self, fp: Footprint, t_min: float, t_max: float) -> list[tuple[float, float]]:
+        """``free_windows(self.forbidden(fp), t_min, t_max)``, computed without the intervals outside it."""
+        return self.windows_of(*self._query(fp)[5:], t_min, t_max)
+
+    def windows_of(self, pieces, directions, vertical, rows, clearance_s: float, t_min: float,
+                   t_max: float) -> list[tuple[float, float]]:
+        """The safe windows of explicit query rows: ``rows`` an ``(n, 6)`` array of offsets as in
+        :class:`Footprint` (lo, hi, in_lo, in_hi, out_lo, out_hi), with int64 pieces and directions."""
+        found = safe_windows(self._f, self._i, self._head, self._nxt, self._count, pieces, directions, vertical, rows,
+                             clearance_s, MARGIN_S, t_min, t_max)
+        return [(a, b) for a, b in found.tolist()]
 
 
 def free_windows(forbidden: Forbidden, t_min: float, t_max: float) -> list[tuple[float, float]]:
@@ -137,17 +140,3 @@ def free_windows(forbidden: Forbidden, t_min: float, t_max: float) -> list[tuple
     lows, highs = np.maximum(lows, t_min), np.minimum(highs, t_max)
     keep = lows <= highs
     return list(zip(lows[keep].tolist(), highs[keep].tolist()))
-
-
-def earliest_free(forbidden: Forbidden, t_min: float, t_max: float) -> float | None:
-    """The first departure in ``[t_min, t_max]`` inside no forbidden interval, or ``None``."""
-    if not forbidden.start.size:
-        return t_min
-    start = np.sort(forbidden.start)
-    end = np.sort(forbidden.end)
-    candidates = np.concatenate(([t_min], forbidden.end[(forbidden.end > t_min) & (forbidden.end <= t_max)]))
-    candidates.sort()
-    # Intervals containing c: those starting before c minus those ending at or before c (which start before c too).
-    covering = np.searchsorted(start, candidates, side="left") - np.searchsorted(end, candidates, side="right")
-    free = np.flatnonzero(covering == 0)
-    return float(candidates[free[0]]) if free.size else None

@@ -4,7 +4,7 @@ The time axis of a route is its departure ``t0`` plus the hovers at the nodes wh
 allowed. Between two hover points the drone cannot wait, so the legs there form a *segment* whose
 footprint moves rigidly with the segment's start time ``tau_i = t0 + w_1 + ... + w_i``; the
 reservations forbid a union of open intervals of ``tau_i`` and the safe intervals are the windows in
-between (:func:`~planner.deconflict.reservations.free_windows`). As in SIPP (Phillips & Likhachev
+between (:meth:`~planner.deconflict.reservations.ReservationTable.windows`). As in SIPP (Phillips & Likhachev
 2011), a state is a segment and one of its safe intervals, reached at the earliest time in it;
 successors are the safe intervals of the next segment reachable by hovering, which also needs the
 hover node's zone free for the whole wait. Departure windows are the ground delay at the origin
@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.deconflict.reservations import Forbidden, ReservationTable, free_windows
+from planner.deconflict.reservations import Forbidden, ReservationTable
 from planner.deconflict.trajectory import Footprint
 
 __all__ = ["Slot", "place", "blockers"]
@@ -36,12 +36,11 @@ def place(fp: Footprint, table: ReservationTable, earliest_s: float, latest_s: f
           max_hover_s: float = 0.0) -> Slot | None:
     """The earliest-arriving conflict-free departure and hovers for ``fp``, or ``None``."""
     segments = int(fp.segment.max()) + 1 if len(fp) else 1
-    forbidden = [table.forbidden(fp.rows(fp.segment == i)) for i in range(segments)]
     if segments == 1:
-        windows = free_windows(forbidden[0], earliest_s, latest_s)
+        windows = table.windows(fp, earliest_s, latest_s)
         return Slot(windows[0][0], ()) if windows else None
     horizon = latest_s + max_hover_s * (segments - 1)
-    safe = [free_windows(forbidden[i], earliest_s, horizon) for i in range(segments)]
+    safe = [table.windows(fp.rows(fp.segment == i), earliest_s, horizon) for i in range(segments)]
     start = [(lo, 0, index, (lo,)) for index, (lo, _) in enumerate(safe[0]) if lo <= latest_s]
     heapq.heapify(start)
     heap, closed = start, set()
@@ -53,7 +52,7 @@ def place(fp: Footprint, table: ReservationTable, earliest_s: float, latest_s: f
         if i == segments - 1:
             return Slot(path[0], tuple(b - a for a, b in zip(path, path[1:])))
         _, zone, lo, hi = fp.hover_points[i]
-        limit = min(tau + max_hover_s, _zone_free_until(table, zone, tau + lo, hi))
+        limit = min(tau + max_hover_s, table.zone_free_until(zone, tau + lo, hi))
         for index, (w_lo, w_hi) in enumerate(safe[i + 1]):
             if w_hi < tau or (i + 1, index) in closed:
                 continue
@@ -62,13 +61,6 @@ def place(fp: Footprint, table: ReservationTable, earliest_s: float, latest_s: f
             nxt = max(w_lo, tau)
             heapq.heappush(heap, (nxt, i + 1, index, path + (nxt,)))
     return None
-
-
-def _zone_free_until(table: ReservationTable, zone: int, start: float, hi_offset: float) -> float:
-    """The latest segment start ``tau'`` for which the zone stays free from ``start`` to ``tau' + hi_offset``."""
-    lo, hi = table.piece_intervals(zone)
-    later = lo[hi > start]
-    return float(later.min()) - hi_offset if later.size else np.inf
 
 
 def blockers(forbidden: Forbidden, earliest_s: float, latest_s: float, limit: int = 3) -> list[tuple[int, int]]:
