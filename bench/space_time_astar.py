@@ -22,19 +22,10 @@ from scipy.sparse import csgraph, csr_matrix
 from planner._arrays import arc_arrays
 from planner.deconflict.planner import Placement
 from planner.deconflict.reservations import ReservationTable
-from planner.deconflict.trajectory import KIND_COLUMN, KIND_STREET, KIND_ZONE, Footprint, alpha_cut, footprint
+from planner.deconflict.trajectory import alpha_cut, footprint
 from planner.flight import leg_flights
 from planner.flight_table import arc_flights
-from planner.legs import route_legs
-
-
-def _rows(spec: list[tuple]) -> Footprint:
-    """A footprint of explicit rows ``(piece, kind, direction, vertical, lo, hi, in_lo, in_hi, out_lo, out_hi)``."""
-    cols = list(zip(*spec))
-    arr = lambda i, t: np.asarray(cols[i], dtype=t)  # noqa: E731
-    return Footprint(arr(0, np.int64), arr(1, np.int8), arr(2, np.int8), arr(3, bool), arr(4, float), arr(5, float),
-                     arr(6, float), arr(7, float), arr(8, float), arr(9, float), 0.0, np.zeros((0, 2)),
-                     np.zeros((0, 2)), np.zeros(len(spec), dtype=np.int64))
+from planner.legs import LegBuilder
 
 
 class SpaceTimeAStar:
@@ -43,6 +34,7 @@ class SpaceTimeAStar:
     def __init__(self, network, airspace, aircraft, settings, *, step_s: float = 1.0, max_expansions: int = 20000):
         self.network, self.airspace, self.settings = network, airspace, settings
         self.aircraft, self.step_s, self.max_expansions = aircraft, step_s, max_expansions
+        self.legs = LegBuilder(network)
         self.alpha = settings.conflict_possibility
         arrays = arc_arrays(network)
         table = arc_flights(network, aircraft)
@@ -77,10 +69,10 @@ class SpaceTimeAStar:
         return ("vertical", [self.airspace.column(tail[1])] + self.airspace.crossed_zones(leg), zone)
 
     def _vertical_rows(self, pieces, lo, hi):
-        return [(p, KIND_COLUMN if n == 0 else KIND_ZONE, -1, True, lo, hi, lo, hi, lo, hi) for n, p in enumerate(pieces)]
+        return [(p, -1, True, lo, hi, lo, hi, lo, hi) for p in pieces]
 
     def _free(self, rows, t0: float) -> bool:
-        return not self.table.forbidden(_rows(rows)).covering(t0).any()
+        return bool(self.table.windows_of(rows, t0, t0))
 
     def place(self, index: int, request, origin, destination, layer: str) -> Placement:
         """Search, reserve and return the placement of one flight (offsets from its departure)."""
@@ -89,13 +81,13 @@ class SpaceTimeAStar:
         if goal not in self._heuristics:
             self._heuristics[goal] = csgraph.dijkstra(self.reverse, indices=goal)
         h = self._heuristics[goal]
-        columns = route_legs(self.network, [(layer, origin)])
+        columns = self.legs([(layer, origin)])
         up_cut, down_cut = (alpha_cut(d, self.alpha) for d in leg_flights(columns, self.aircraft)[0])
         up_pieces = [self.airspace.column(origin)] + self.airspace.crossed_zones(columns[0])
         down_pieces = [self.airspace.column(destination)] + self.airspace.crossed_zones(columns[1])
         c = self.clearance
         takeoff = self._vertical_rows(up_pieces, 0.0, up_cut[1]) + [
-            (self.airspace.zone((layer, origin)), KIND_ZONE, -1, False, up_cut[0] - c, up_cut[1] + c, 0, 0, 0, 0)]
+            (self.airspace.zone((layer, origin)), -1, False, up_cut[0] - c, up_cut[1] + c, 0, 0, 0, 0)]
         ground = -1                                     # the state "on the ground at the origin"
         heap = [(request.earliest_s + up_cut[0] + h[start], request.earliest_s, ground, 0.0, 0.0, ())]
         closed, expansions = set(), 0
@@ -126,8 +118,8 @@ class SpaceTimeAStar:
                 pieces = self.pieces[arc]
                 if pieces[0] == "airway":
                     _, street, direction, zone = pieces
-                    rows = [(street, KIND_STREET, direction, False, lo, hi + d_hi, lo, hi, lo + d_lo, hi + d_hi),
-                            (zone, KIND_ZONE, -1, False, lo + d_lo - c, hi + d_hi + c, 0, 0, 0, 0)]
+                    rows = [(street, direction, False, lo, hi + d_hi, lo, hi, lo + d_lo, hi + d_hi),
+                            (zone, -1, False, lo + d_lo - c, hi + d_hi + c, 0, 0, 0, 0)]
                 else:
                     rows = self._vertical_rows(pieces[1], lo, hi + d_hi)
                 if self._free(rows, t0):
@@ -138,7 +130,7 @@ class SpaceTimeAStar:
         from planner.deconflict.planner import Candidate
 
         nodes = [self.arrays.nodes[i] for i in path]
-        legs = route_legs(self.network, nodes)
+        legs = self.legs(nodes)
         durations = tuple(leg_flights(legs, self.aircraft)[0])
         fp = footprint(legs, durations, self.airspace, self.alpha)
         self.table.add(fp, t0, index)

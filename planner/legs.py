@@ -29,7 +29,7 @@ from planner.fuzzy import Fuzzy
 from planner.geo import pair_distances
 from planner.network import NodeKey
 
-__all__ = ["LegKind", "Leg", "route_legs"]
+__all__ = ["LegKind", "Leg", "route_legs", "LegBuilder"]
 
 #: The ground in the home altitude reference (layer altitudes are above the takeoff point).
 GROUND_M = 0.0
@@ -121,6 +121,36 @@ def route_legs(network: Any, route_or_nodes: Any, *, takeoff: bool = True, landi
             length, cost)
         for (kind, tail, head, track, cost), length in zip(parts, lengths)
     )
+
+
+class LegBuilder:
+    """:func:`route_legs` for many routes over one network: each arc's leg and each node's columns are
+    built (and checked) once, then shared; the legs are equal to those of :func:`route_legs`."""
+
+    def __init__(self, network: Any) -> None:
+        self.network = network
+        self._arcs: dict[tuple, Leg] = {}
+        self._columns: dict[NodeKey, tuple[Leg, ...]] = {}
+
+    def __call__(self, route_or_nodes: Any, *, takeoff: bool = True, landing: bool = True) -> tuple[Leg, ...]:
+        nodes = tuple(getattr(route_or_nodes, "nodes", route_or_nodes))
+        if len(nodes) < 2 and not (nodes and takeoff and landing):
+            return route_legs(self.network, nodes, takeoff=takeoff, landing=landing)
+        legs = [self._column(nodes[0])[0]] if takeoff else []
+        for arc in zip(nodes, nodes[1:]):
+            leg = self._arcs.get(arc)
+            if leg is None:
+                leg = self._arcs[arc] = route_legs(self.network, arc, takeoff=False, landing=False)[0]
+            legs.append(leg)
+        if landing:
+            legs.append(self._column(nodes[-1])[1])
+        return tuple(legs)
+
+    def _column(self, node: NodeKey) -> tuple[Leg, ...]:
+        found = self._columns.get(node)
+        if found is None:
+            found = self._columns[node] = route_legs(self.network, (node,))
+        return found
 
 
 def _column(kind: LegKind, network: Any, node: NodeKey) -> tuple:

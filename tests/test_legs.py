@@ -8,7 +8,7 @@ from pyproj import Geod
 
 from _mission_fixtures import network_from_walk, random_routes
 from planner.errors import RoutingError
-from planner.legs import Leg, LegKind, route_legs
+from planner.legs import Leg, LegBuilder, LegKind, route_legs
 
 GEOD = Geod(ellps="WGS84")
 # East 300 m on L0 with a bend, climb to L1 (60.5 m), north 200 m.
@@ -111,3 +111,16 @@ def test_a_planned_scenario_route():
     assert sum(leg.cost.m for leg in arcs) == pytest.approx(drone_plan.dijkstra.cost.m)
     graph = scenario.network.graph
     assert all(leg.kind.value == graph.edges[leg.tail, leg.head]["kind"] for leg in arcs)
+
+
+def test_the_leg_builder_gives_the_legs_of_route_legs_and_shares_them():
+    network, route = network_from_walk(WALK)
+    build = LegBuilder(network)
+    assert build(route) == route_legs(network, route)
+    assert build(route.nodes[1:], takeoff=False) == route_legs(network, route.nodes[1:], takeoff=False)
+    assert build(route.nodes[:1]) == route_legs(network, route.nodes[:1])
+    assert build(route)[1] is build(route.nodes[:2])[1]
+    with pytest.raises(RoutingError, match="has no nodes"):
+        build(())
+    with pytest.raises(RoutingError, match="no arc"):
+        build((route.nodes[0], route.nodes[-1]))

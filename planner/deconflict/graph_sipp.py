@@ -26,25 +26,10 @@ from planner.deconflict.reservations import ReservationTable
 from planner.deconflict.trajectory import alpha_cut, footprint
 from planner.flight import leg_flights
 from planner.flight_table import arc_flights
-from planner.legs import route_legs
+from planner.legs import LegBuilder
 from planner.routes import route_from_nodes
 
 __all__ = ["GraphSIPP"]
-
-
-def _query(spec: list[tuple]) -> tuple:
-    """Query rows for :meth:`ReservationTable.windows_of` from ``(piece, direction, vertical, lo, hi, in_lo,
-    in_hi, out_lo, out_hi)`` tuples (zones and columns: the in/out columns are not read)."""
-    cols = list(zip(*spec))
-    return (np.asarray(cols[0], dtype=np.int64), np.asarray(cols[1], dtype=np.int64), np.asarray(cols[2], dtype=bool),
-            np.asarray([row[3:] for row in spec], dtype=float).reshape(-1, 6))
-
-
-def _windows(table: ReservationTable, spec: list[tuple], t_min: float, t_max: float) -> list[tuple[float, float]]:
-    """The safe windows of departures for the rows of ``spec`` (this drone's clearance counted as 0 here:
-    the route found is checked with its own before it is returned)."""
-    pieces, directions, vertical, rows = _query(spec)
-    return table.windows_of(pieces, directions, vertical, rows, 0.0, t_min, t_max)
 
 
 class GraphSIPP:
@@ -53,6 +38,7 @@ class GraphSIPP:
     def __init__(self, network, airspace, aircraft, alpha: float, *, max_expansions: int = 5000):
         self.network, self.airspace, self.aircraft, self.alpha = network, airspace, aircraft, alpha
         self.max_expansions = max_expansions
+        self.legs = LegBuilder(network)
         arrays = self.arrays = arc_arrays(network)
         corners = arc_flights(network, aircraft).durations
         spread = 1.0 - alpha
@@ -61,7 +47,7 @@ class GraphSIPP:
         nodes, tails, heads = arrays.nodes, arrays.tails.tolist(), arrays.heads.tolist()
         airway = np.array([nodes[t][0] == nodes[h][0] for t, h in zip(tails, heads)], dtype=bool)
         lengths = np.array([leg.horizontal_m for leg in
-                            (route_legs(network, [nodes[t], nodes[h]], takeoff=False, landing=False)[0]
+                            (self.legs([nodes[t], nodes[h]], takeoff=False, landing=False)[0]
                              for t, h in zip(tails, heads))])
         usable = airway & np.isfinite(self.hi) & (self.hi > 0)
         self.clearance = airspace.separation.horizontal_m / float(np.min(lengths[usable] / self.hi[usable]))
@@ -94,14 +80,14 @@ class GraphSIPP:
         to_goal = self._to[goal]
         if not np.isfinite(to_goal[start]):
             return None
-        columns = route_legs(self.network, [start_node])
+        columns = self.legs([start_node])
         up, down = (alpha_cut(d, self.alpha) for d in leg_flights(columns, self.aircraft)[0])
         c = self.clearance
         takeoff = self._vertical(self.airspace.leg_pieces(columns[0])[1:3], 0.0, up[1]) + [
             (self.airspace.zone(start_node), -1, False, up[0] - c, up[1] + c, 0, 0, 0, 0)]
         landing = self._vertical(self.airspace.leg_pieces(columns[1])[1:3], 0.0, down[1])
         heap = []
-        for lo_t0, hi_t0 in _windows(table, takeoff, earliest_s, latest_s):
+        for lo_t0, hi_t0 in table.windows_of(takeoff, earliest_s, latest_s):
             heapq.heappush(heap, (lo_t0 + up[0] + to_goal[start], lo_t0, hi_t0, start, up[0], up[1], (start,)))
         closed, expansions = set(), 0
         while heap and expansions < self.max_expansions:
@@ -113,7 +99,7 @@ class GraphSIPP:
             expansions += 1
             if node == goal:
                 rows = [(p, d, v, lo + a, hi + b, lo + a, hi + b, lo + a, hi + b) for p, d, v, a, b, *_ in landing]
-                for t0, _ in _windows(table, rows, w_lo, w_hi):
+                for t0, _ in table.windows_of(rows, w_lo, w_hi):
                     found = self._checked(table, path, t0)
                     if found is not None:
                         return found
@@ -128,14 +114,14 @@ class GraphSIPP:
                     rows = self._vertical(kind[1:3], lo, hi + d_hi) + [arrival]
                 else:
                     rows = [(kind[1], kind[2], False, lo, hi + d_hi, lo, hi, lo + d_lo, hi + d_hi), arrival]
-                for n_lo, n_hi in _windows(table, rows, w_lo, w_hi):
+                for n_lo, n_hi in table.windows_of(rows, w_lo, w_hi):
                     heapq.heappush(heap, (n_lo + lo + d_lo + to_goal[head], n_lo, n_hi, head, lo + d_lo, hi + d_hi,
                                           path + (head,)))
         return None
 
     def _checked(self, table, path, t0):
         nodes = [self.arrays.nodes[i] for i in path]
-        legs = route_legs(self.network, nodes)
+        legs = self.legs(nodes)
         durations = tuple(leg_flights(legs, self.aircraft)[0])
         fp = footprint(legs, durations, self.airspace, self.alpha)
         if table.forbidden(fp).covering(t0).any():

@@ -231,7 +231,7 @@ def _place_one(request, index, table, airspace, settings, strategy, requests, gr
 
 def _refusal(request, table, fp: Footprint, requests) -> str:
     """Why a flight fits nowhere: the flights that block its first candidate the most."""
-    forbidden = table.forbidden(fp)
+    forbidden = table.forbidden(fp, t_min=request.earliest_s, t_max=request.latest_s)
     named = blockers(forbidden, request.earliest_s, request.latest_s)
     window = f"[{request.earliest_s:g}, {request.latest_s:g}] s"
     who = ", ".join(f"{requests[flight].id} ({CONFLICT_KINDS[kind]})" for flight, kind in named)

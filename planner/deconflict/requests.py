@@ -17,7 +17,7 @@ from planner.errors import RoutingError
 from planner.fuzzy import Fuzzy
 from planner.flight import fuzzy_from_corners, leg_flights
 from planner.flight_table import arc_flights
-from planner.legs import route_legs
+from planner.legs import LegBuilder
 from planner._arrays import arc_arrays
 
 __all__ = ["Window", "flight_requests", "flight_model_durations"]
@@ -70,6 +70,7 @@ def flight_requests(network, plans: Sequence, windows: Mapping[str, Window], dur
                     other_layers: bool = True) -> list[FlightRequest]:
     """One :class:`FlightRequest` per drone plan (a failed plan gets no candidates and is refused)."""
     extra = _other_layer_routes(network, plans) if other_layers else {}
+    route_legs = LegBuilder(network)
     requests = []
     for plan in plans:
         window = windows.get(plan.drone.id, Window())
@@ -79,7 +80,7 @@ def flight_requests(network, plans: Sequence, windows: Mapping[str, Window], dur
         routes += extra.get(plan.drone.id, [])
         candidates = []
         for route in routes:
-            legs = route_legs(network, route)
+            legs = route_legs(route)
             times = tuple(durations(legs))
             if len(times) != len(legs):
                 raise RoutingError(f"drone {plan.drone.id!r}: the flight model gave {len(times)} durations "

@@ -103,23 +103,28 @@ class ReservationTable:
         """The latest segment start ``tau'`` for which ``zone`` stays free from ``start`` to ``tau' + hi_offset``."""
         return float(zone_free_until(self._f, self._head, self._nxt, zone, start, hi_offset))
 
-    def forbidden(self, fp: Footprint, margin_s: float = MARGIN_S) -> Forbidden:
-        """The departures ``t0`` at which ``fp`` would conflict with a reservation, one interval per pair.
+    def forbidden(self, fp: Footprint, margin_s: float = MARGIN_S, t_min: float = -np.inf,
+                  t_max: float = np.inf) -> Forbidden:
+        """The departures ``t0`` at which ``fp`` would conflict with a reservation, one interval per pair
+        (only those that meet ``(t_min, t_max)``).
 
         Each interval is widened by ``margin_s`` (0 to count conflicts exactly as they are).
         """
-        return Forbidden(*pair_intervals(*self._query(fp), margin_s, -np.inf, np.inf))
+        return Forbidden(*pair_intervals(*self._query(fp), margin_s, t_min, t_max))
 
     def windows(self, fp: Footprint, t_min: float, t_max: float) -> list[tuple[float, float]]:
         """``free_windows(self.forbidden(fp), t_min, t_max)``, computed without the intervals outside it."""
-        return self.windows_of(*self._query(fp)[5:], t_min, t_max)
+        found = safe_windows(*self._query(fp), MARGIN_S, t_min, t_max)
+        return [(a, b) for a, b in found.tolist()]
 
-    def windows_of(self, pieces, directions, vertical, rows, clearance_s: float, t_min: float,
-                   t_max: float) -> list[tuple[float, float]]:
-        """The safe windows of explicit query rows: ``rows`` an ``(n, 6)`` array of offsets as in
-        :class:`Footprint` (lo, hi, in_lo, in_hi, out_lo, out_hi), with int64 pieces and directions."""
-        found = safe_windows(self._f, self._i, self._head, self._nxt, self._count, pieces, directions, vertical, rows,
-                             clearance_s, MARGIN_S, t_min, t_max)
+    def windows_of(self, spec: list[tuple], t_min: float, t_max: float, clearance_s: float = 0.0) -> list[tuple[float, float]]:
+        """The safe windows of explicit query rows ``(piece, direction, vertical, lo, hi, in_lo, in_hi, out_lo,
+        out_hi)`` (offsets as in :class:`Footprint`; zones and columns do not read the in/out columns)."""
+        cols = list(zip(*spec))
+        found = safe_windows(self._f, self._i, self._head, self._nxt, self._count, np.asarray(cols[0], dtype=np.int64),
+                             np.asarray(cols[1], dtype=np.int64), np.asarray(cols[2], dtype=bool),
+                             np.asarray([row[3:] for row in spec], dtype=float).reshape(-1, 6), clearance_s, MARGIN_S,
+                             t_min, t_max)
         return [(a, b) for a, b in found.tolist()]
 
 

@@ -72,10 +72,7 @@ def blockers(forbidden: Forbidden, earliest_s: float, latest_s: float, limit: in
     if not touching.any():
         return []
     flights, kinds, lengths = forbidden.flight[touching], forbidden.kind[touching], np.maximum(overlap[touching], 0)
-    totals: dict[int, float] = {}
-    kind_of: dict[int, int] = {}
-    for flight, kind, length in zip(flights.tolist(), kinds.tolist(), lengths.tolist()):
-        totals[flight] = totals.get(flight, 0.0) + length
-        kind_of.setdefault(flight, kind)
-    ranked = sorted(totals, key=lambda f: (-totals[f], f))[:limit]
-    return [(flight, kind_of[flight]) for flight in ranked]
+    named, first, owner = np.unique(flights, return_index=True, return_inverse=True)
+    totals = np.bincount(owner, weights=lengths, minlength=named.size)
+    ranked = np.lexsort((named, -totals))[:limit]
+    return [(int(named[i]), int(kinds[first[i]])) for i in ranked]
