@@ -81,7 +81,7 @@ def test_exports_need_a_start_time_and_write_intents_and_bluesky(tmp_path, capsy
     ({"separation": {"horizontal_m": -1}}, {}, "deconfliction.separation.horizontal_m"),
     ({"hover_nodes": ["nowhere"]}, {}, "deconfliction.hover_nodes[0]"),
     ({"start_time": "yesterday"}, {}, "deconfliction.start_time"),
-    ({"aircraft": "concorde"}, {}, "deconfliction.aircraft"),
+    ({"aircraft": "m210"}, {}, "deconfliction.aircraft: the leg times use each drone's own aircraft"),
     ({}, {"priority": "vip"}, "drones[0].priority"),
     ({}, {"departure_s": [5, 1]}, "drones[0].departure_s"),
 ])
@@ -123,3 +123,22 @@ def test_plot_deconflict_draws_time_space_diagrams_and_delays(tmp_path, capsys):
     assert any("time-space-1.png" in p for p in written)
     for p in written:
         assert open(p, "rb").read(8) == b"\x89PNG\r\n\x1a\n"
+
+
+def test_each_drone_is_timed_and_searched_as_its_own_aircraft():
+    from planner.flight import leg_flights
+    from zsp.deconfliction import deconflict_scenario
+    from zsp.scenario import load_scenario
+
+    drones = [{"id": "iris", "system_id": 1, "origin": "0-0", "destination": "2-2"},
+              {"id": "heavy", "system_id": 2, "origin": "0-0", "destination": "2-2", "aircraft": "m210"}]
+    scenario = load_scenario(_grid(drones=drones, deconfliction={}))
+    result, _ = deconflict_scenario(scenario)
+    by_id = {p.request.id: p for p in result.placements}
+    for drone in scenario.drones:
+        placement = by_id[drone.id]
+        assert placement.request.aircraft == drone.aircraft
+        for candidate in placement.request.candidates:
+            expected = leg_flights(candidate.legs, scenario.aircraft_of(drone), scenario.winds)[0]
+            assert candidate.durations == tuple(expected)
+    assert by_id["iris"].request.candidates[0].durations != by_id["heavy"].request.candidates[0].durations

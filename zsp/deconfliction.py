@@ -1,8 +1,8 @@
 """The deconfliction job: a scenario's drones planned, given candidate routes and leg times, placed conflict-free.
 
 Routes come from the planner (GMIR Dijkstra and the ranked Pareto routes, plus the same trip on the
-other layers; the whole layered graph for a flight none of them fits), leg durations from the flight model (planner.flight, the scenario's aircraft, calm
-air), windows, priorities and minima from the scenario's ``deconfliction`` fields. ``independent``
+other layers; the whole layered graph for a flight none of them fits), leg durations from the flight
+model (planner.flight: each drone's own aircraft type, in the scenario's winds), windows, priorities and minima from the scenario's ``deconfliction`` fields. ``independent``
 is the same demand without deconfliction (each drone on its first route at its requested time), so
 exports of both can be compared.
 """
@@ -22,14 +22,16 @@ __all__ = ["deconflict_scenario", "independent", "plan_json"]
 
 def deconflict_scenario(scenario: Scenario, *, strategy: str = "sipp") -> tuple[Deconfliction, Airspace]:
     """The deconflicted plan of every drone of ``scenario`` and the airspace it was placed in."""
-    spec = scenario.deconfliction
+    spec, network, winds = scenario.deconfliction, scenario.network, scenario.winds
     plans = plan(scenario.airspace, algorithms=("dijkstra", "pareto"))
-    aircraft = spec.aircraft
-    requests = flight_requests(scenario.network, plans, spec.windows, flight_model_durations(scenario.network, aircraft))
-    airspace = Airspace(scenario.network.layers, spec.settings.separation)
-    graph = GraphSIPP(scenario.network, airspace, aircraft, spec.settings.conflict_possibility)
-    return deconflict(requests, scenario.network.layers, spec.settings, strategy=strategy, airspace=airspace,
-                      graph=graph), airspace
+    fleet = {name: scenario.aircraft[name] for name in dict.fromkeys(d.aircraft for d in scenario.drones)}
+    durations = {name: flight_model_durations(network, aircraft, winds) for name, aircraft in fleet.items()}
+    requests = flight_requests(network, plans, spec.windows, durations)
+    airspace = Airspace(network.layers, spec.settings.separation)
+    graphs = {name: GraphSIPP(network, airspace, aircraft, spec.settings.conflict_possibility, winds=winds)
+              for name, aircraft in fleet.items()}
+    return deconflict(requests, network.layers, spec.settings, strategy=strategy, airspace=airspace,
+                      graph=graphs), airspace
 
 
 def independent(result: Deconfliction, airspace: Airspace) -> Deconfliction:

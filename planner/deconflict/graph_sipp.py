@@ -33,14 +33,14 @@ __all__ = ["GraphSIPP"]
 
 
 class GraphSIPP:
-    """The whole-graph search for one network, airspace, aircraft and α."""
+    """The whole-graph search for one network, airspace, aircraft (in ``winds``, default calm air) and α."""
 
-    def __init__(self, network, airspace, aircraft, alpha: float, *, max_expansions: int = 5000):
+    def __init__(self, network, airspace, aircraft, alpha: float, *, winds=None, max_expansions: int = 5000):
         self.network, self.airspace, self.aircraft, self.alpha = network, airspace, aircraft, alpha
-        self.max_expansions = max_expansions
+        self.winds, self.max_expansions = winds, max_expansions
         self.legs = LegBuilder(network)
         arrays = self.arrays = arc_arrays(network)
-        corners = arc_flights(network, aircraft).durations
+        corners = arc_flights(network, aircraft, winds).durations
         spread = 1.0 - alpha
         self.lo = corners[:, 1] - spread * (corners[:, 1] - corners[:, 0])
         self.hi = corners[:, 2] + spread * (corners[:, 3] - corners[:, 2])
@@ -81,7 +81,7 @@ class GraphSIPP:
         if not np.isfinite(to_goal[start]):
             return None
         columns = self.legs([start_node])
-        up, down = (alpha_cut(d, self.alpha) for d in leg_flights(columns, self.aircraft)[0])
+        up, down = (alpha_cut(d, self.alpha) for d in leg_flights(columns, self.aircraft, self.winds)[0])
         c = self.clearance
         takeoff = self._vertical(self.airspace.leg_pieces(columns[0])[1:3], 0.0, up[1]) + [
             (self.airspace.zone(start_node), -1, False, up[0] - c, up[1] + c, 0, 0, 0, 0)]
@@ -122,7 +122,7 @@ class GraphSIPP:
     def _checked(self, table, path, t0):
         nodes = [self.arrays.nodes[i] for i in path]
         legs = self.legs(nodes)
-        durations = tuple(leg_flights(legs, self.aircraft)[0])
+        durations = tuple(leg_flights(legs, self.aircraft, self.winds)[0])
         fp = footprint(legs, durations, self.airspace, self.alpha)
         if table.forbidden(fp).covering(t0).any():
             return None

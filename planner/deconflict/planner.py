@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Hashable, Sequence
+from collections.abc import Hashable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -53,13 +53,15 @@ class Candidate:
 
 @dataclass(frozen=True, slots=True)
 class FlightRequest:
-    """A flight to place: its candidates (best first) and its departure window in seconds."""
+    """A flight to place: its candidates (best first), its departure window in seconds and the name of
+    the aircraft type whose leg times the candidates carry (the whole-graph search flies that type)."""
 
     id: str
     candidates: tuple[Candidate, ...]
     earliest_s: float
     latest_s: float
     priority: int = 0
+    aircraft: str | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -170,8 +172,9 @@ def deconflict(requests: Sequence[FlightRequest], layers: Sequence, settings: De
                *, strategy: str = "sipp", airspace: Airspace | None = None, graph=None) -> Deconfliction:
     """Place every flight of ``requests`` (see the module docstring) over a network with ``layers``.
 
-    ``graph`` (a :class:`~planner.deconflict.graph_sipp.GraphSIPP`) searches the whole layered graph
-    for a flight none of whose candidates fits, before it is refused.
+    ``graph`` (a :class:`~planner.deconflict.graph_sipp.GraphSIPP`, or a mapping from aircraft name to
+    one, for each request's ``aircraft``) searches the whole layered graph for a flight none of whose
+    candidates fits, before it is refused.
     """
     if strategy not in STRATEGIES:
         raise RoutingError(f"unknown strategy {strategy!r}; strategies are {list(STRATEGIES)}")
@@ -181,8 +184,9 @@ def deconflict(requests: Sequence[FlightRequest], layers: Sequence, settings: De
     placements: list[Placement | None] = [None] * len(requests)
     for index in order:
         request = requests[index]
+        search = graph.get(request.aircraft) if isinstance(graph, Mapping) else graph
         placements[index] = _place_one(request, index, table, airspace, settings, strategy, requests,
-                                       graph if strategy == "sipp" else None)
+                                       search if strategy == "sipp" else None)
     return Deconfliction(tuple(placements), settings, strategy)
 
 

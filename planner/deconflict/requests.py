@@ -66,9 +66,13 @@ def flight_model_durations(network, aircraft, winds=None) -> Durations:
     return durations
 
 
-def flight_requests(network, plans: Sequence, windows: Mapping[str, Window], durations: Durations, *,
-                    other_layers: bool = True) -> list[FlightRequest]:
-    """One :class:`FlightRequest` per drone plan (a failed plan gets no candidates and is refused)."""
+def flight_requests(network, plans: Sequence, windows: Mapping[str, Window],
+                    durations: Durations | Mapping[str, Durations], *, other_layers: bool = True) -> list[FlightRequest]:
+    """One :class:`FlightRequest` per drone plan (a failed plan gets no candidates and is refused).
+
+    ``durations`` is one function for every drone, or one per aircraft name, taken by each drone's
+    ``aircraft`` (a fleet of several types).
+    """
     extra = _other_layer_routes(network, plans) if other_layers else {}
     route_legs = LegBuilder(network)
     requests = []
@@ -78,17 +82,18 @@ def flight_requests(network, plans: Sequence, windows: Mapping[str, Window], dur
         if not plan.error and plan.dijkstra is not None and all(r.nodes != plan.dijkstra.nodes for r in routes):
             routes.append(plan.dijkstra)
         routes += extra.get(plan.drone.id, [])
+        timed = durations[plan.drone.aircraft] if isinstance(durations, Mapping) else durations
         candidates = []
         for route in routes:
             legs = route_legs(route)
-            times = tuple(durations(legs))
+            times = tuple(timed(legs))
             if len(times) != len(legs):
                 raise RoutingError(f"drone {plan.drone.id!r}: the flight model gave {len(times)} durations "
                                    f"for {len(legs)} legs")
             label = f"{route.kind}:{route.rank}" if route.rank else route.kind
             candidates.append(Candidate(legs, times, label=f"{label}@{route.nodes[0][0]}", route=route))
         requests.append(FlightRequest(plan.drone.id, tuple(candidates), window.earliest_s, window.latest_s,
-                                      window.priority))
+                                      window.priority, plan.drone.aircraft))
     return requests
 
 

@@ -8,12 +8,13 @@ Top level ``deconfliction`` (every field optional)::
       "conflict_possibility": 0.1,                 # α: reserve α-cuts, conflicts have possibility <= α
       "priorities": ["emergency", "medical", "delivery"],   # most urgent first
       "max_delay_s": 900,                          # latest departure = requested + this, unless given
-      "hover_nodes": ["A", "B"], "max_hover_s": 120,        # where drones may wait in the air
-      "aircraft": "iris-plus"                      # the flight model's aircraft for the leg times
+      "hover_nodes": ["A", "B"], "max_hover_s": 120         # where drones may wait in the air
     }
 
 Per drone: ``"departure_s"`` (the requested departure, or ``[earliest, latest]``, seconds from the
 start; default 0) and ``"priority"`` (a class of ``priorities``; default the last, least urgent).
+The leg times are the flight model's for each drone's own ``aircraft`` (issue 12); an ``aircraft``
+here is refused, naming the fields that say it.
 """
 
 from __future__ import annotations
@@ -22,7 +23,6 @@ import math
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 
-from planner.aircraft import BUNDLED, DEFAULT_AIRCRAFT, Aircraft
 from planner.deconflict.airspace import Separation
 from planner.deconflict.planner import DeconflictSettings
 from planner.deconflict.requests import Window
@@ -39,12 +39,11 @@ _FIELDS = {"start_time", "separation", "conflict_possibility", "priorities", "ma
 
 @dataclass(frozen=True)
 class DeconflictionSpec:
-    """What the scenario says about deconfliction: settings, each drone's window, the start, the aircraft."""
+    """What the scenario says about deconfliction: settings, each drone's window, the start, the classes."""
 
     settings: DeconflictSettings = field(default_factory=DeconflictSettings)
     windows: dict = field(default_factory=dict)
     start_time: datetime | None = None
-    aircraft: Aircraft = BUNDLED[DEFAULT_AIRCRAFT]
     priorities: tuple[str, ...] = DEFAULT_PRIORITIES
 
 
@@ -83,9 +82,9 @@ def parse_deconfliction(data: dict, source: str, airspace) -> DeconflictionSpec:
         r.check(node, join(join(where, "hover_nodes"), i), "node_id")
         if node not in ground:
             raise r.error(join(join(where, "hover_nodes"), i), f"node {node!r} not in network")
-    aircraft_name = r.get(obj, "aircraft", where, "string", DEFAULT_AIRCRAFT)
-    if aircraft_name not in BUNDLED:
-        raise r.error(join(where, "aircraft"), f"unknown aircraft {aircraft_name!r}; bundled are {sorted(BUNDLED)}")
+    if "aircraft" in obj:
+        raise r.error(join(where, "aircraft"), "the leg times use each drone's own aircraft: set drones[].aircraft "
+                                               "or flight.default_aircraft instead")
     settings = DeconflictSettings(separation=separation, conflict_possibility=alpha, hover_nodes=hover_nodes,
                                   max_hover_s=r.positive(obj, "max_hover_s", where, 120.0, zero=True))
     windows = {}
@@ -107,4 +106,4 @@ def parse_deconfliction(data: dict, source: str, airspace) -> DeconflictionSpec:
             raise r.error(join(at, "priority"), f"unknown priority {show(priority)}; classes are {priorities}")
         windows[drone["id"]] = Window(earliest, latest, priorities.index(priority))
     start = _start_time(r, obj["start_time"]) if "start_time" in obj else None
-    return DeconflictionSpec(settings, windows, start, BUNDLED[aircraft_name], tuple(priorities))
+    return DeconflictionSpec(settings, windows, start, tuple(priorities))
