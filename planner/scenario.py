@@ -365,6 +365,7 @@ def _parse_uncertainty(r: FieldReader, obj: dict | None) -> UncertaintyModel:
 def _parse_drones(r: FieldReader, items: list, layer_names: list[str], allowed: set[str],
                   aircraft: Mapping[str, Aircraft], default_aircraft: str) -> tuple[Drone, ...]:
     drones: list[Drone] = []
+    seen: dict[str, tuple[int, str]] = {}      # case-folded id -> (index, id) of the drone first giving it
     for i, item in enumerate(items):
         where = join("drones", i)
         obj = r.obj(item, where, allowed)
@@ -372,10 +373,10 @@ def _parse_drones(r: FieldReader, items: list, layer_names: list[str], allowed: 
         problem = drone_id_problem(drone_id)
         if problem:
             raise r.error(join(where, "id"), f"{problem}, got {show(drone_id)}")
-        for other in drones:
-            if other.id.lower() == drone_id.lower():
-                raise r.error(join(where, "id"), f"duplicate drone id {drone_id!r}" + (
-                    "" if other.id == drone_id else f" ({other.id!r} names the same files where case is ignored)"))
+        first, other = seen.setdefault(drone_id.lower(), (i, drone_id))
+        if first != i:
+            raise r.error(join(where, "id"), f"duplicate drone id {drone_id!r}" + (
+                "" if other == drone_id else f" ({other!r} names the same files where case is ignored)"))
         layer = r.layer(obj["layer"], join(where, "layer"), layer_names) if "layer" in obj else layer_names[0]
         kind = r.get(obj, "aircraft", where, "string", default_aircraft)
         if kind not in aircraft:

@@ -142,3 +142,22 @@ def test_each_drone_is_timed_and_searched_as_its_own_aircraft():
             expected = leg_flights(candidate.legs, scenario.aircraft_of(drone), scenario.winds)[0]
             assert candidate.durations == tuple(expected)
     assert by_id["iris"].request.candidates[0].durations != by_id["heavy"].request.candidates[0].durations
+
+
+def test_a_demand_beyond_the_system_ids_is_a_planning_scenario(tmp_path, capsys):
+    base = _write(tmp_path, _grid(4, 4, deconfliction={}))
+    out = tmp_path / "big.json"
+    assert main(["demand", base, "--flights", "300", "--window", "30", "--seed", "2", "--min-distance", "500",
+                 "--out", str(out)]) == 0
+    assert "planning only" in capsys.readouterr().out
+    drones = json.loads(out.read_text())["drones"]
+    assert len(drones) == 300 and not any("system_id" in d for d in drones)
+    small = tmp_path / "small.json"
+    assert main(["demand", base, "--flights", "255", "--window", "30", "--seed", "2", "--min-distance", "500",
+                 "--out", str(small)]) == 0
+    assert [d["system_id"] for d in json.loads(small.read_text())["drones"]] == list(range(1, 256))
+    capsys.readouterr()
+    assert main(["upload", str(out), "--drone", drones[0]["id"], "--link",
+                 f"{drones[0]['id']}=udpout:127.0.0.1:9"]) == 2
+    error = capsys.readouterr().err
+    assert drones[0]["id"] in error and "no system_id" in error

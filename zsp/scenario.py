@@ -31,9 +31,13 @@ _FLAVOURS = [flavour.value for flavour in Flavour]
 
 @dataclass(frozen=True, slots=True)
 class Vehicle:
-    """What flies a drone's missions: its MAVLink system id, link URL (if the file gives one), flavour."""
+    """What flies a drone's missions: its MAVLink system id, link URL (if the file gives one), flavour.
 
-    system_id: int
+    A drone without a ``system_id`` is a planning-only flight (planned, deconflicted, exported to files,
+    never uploaded): a fleet has at most 255 system ids, a planning demand may hold many more drones.
+    """
+
+    system_id: int | None
     link: str | None = None
     flavour: Flavour = Flavour.ARDUPILOT
 
@@ -143,13 +147,15 @@ def _mission_speed(airspace: Airspace, document, mission: MissionSettings) -> Ai
 
 def _parse_vehicles(r: FieldReader, items: list) -> list[Vehicle]:
     vehicles: list[Vehicle] = []
+    owner: dict[int, int] = {}                 # system id -> the index of the drone that has it
     for i, obj in enumerate(items):  # the planner has checked that each is an object with an id
         where = join("drones", i)
-        system_id = r.get(obj, "system_id", where, "integer")
-        if not 1 <= system_id <= 255:
+        system_id = r.get(obj, "system_id", where, "integer", None)
+        if system_id is not None and not 1 <= system_id <= 255:
             raise r.error(join(where, "system_id"), f"a MAVLink system id is 1..255, got {system_id!r}")
-        for j, other in enumerate(vehicles):
-            if other.system_id == system_id:
+        if system_id is not None:
+            j = owner.setdefault(system_id, i)
+            if j != i:
                 raise r.error(join(where, "system_id"),
                               f"system id {system_id} already used by drone {items[j]['id']!r}")
         flavour = r.get(obj, "flavour", where, "string", Flavour.ARDUPILOT.value)

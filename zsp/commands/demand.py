@@ -4,9 +4,10 @@
 airspace (its network and no-fly files are referred to from FILE's folder) and replaces its drones
 by N flights: origins and destinations on the first layer at least ``--min-distance`` metres apart
 and joined by a path, Poisson departures over the window (``departure_s: [requested, latest]``),
-priorities drawn from the scenario's classes. MAVLink gives a fleet at most 255 system ids, so a
-scenario for the vehicles holds at most 255 drones; larger demands are for the planner's Python API
-and bench/deconflict.py.
+priorities drawn from the scenario's classes. MAVLink gives a fleet at most 255 system ids: a demand
+of at most 255 flights gives each drone a vehicle (``system_id`` 1..N), a larger one is a planning
+scenario, whose drones have no ``system_id`` (planned, deconflicted and exported to files; ``zsp
+upload`` refuses them by name), as the Metropolis-sized demands of the benchmarks are.
 """
 
 from __future__ import annotations
@@ -22,7 +23,6 @@ from planner.demand import generate_demand
 from planner.scenario import read_scenario_document
 from zsp import console
 from zsp.argtypes import non_negative_int, non_negative_number, positive_int, positive_number
-from zsp.errors import AppInputError
 from zsp.scenario import load_scenario
 
 __all__ = ["register", "run", "MAX_DRONES"]
@@ -61,9 +61,6 @@ def _relocated(value: str, base: Path | None, out_dir: Path) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.flights > MAX_DRONES:
-        raise AppInputError(f"--flights: a scenario holds at most {MAX_DRONES} drones (one MAVLink system id each), "
-                            f"got {args.flights}")
     scenario = load_scenario(args.scenario)
     document = read_scenario_document(args.scenario)
     data = json.loads(json.dumps(document.data))
@@ -81,10 +78,13 @@ def run(args: argparse.Namespace) -> int:
     if isinstance(data.get("no_fly"), str):
         data["no_fly"] = _relocated(data["no_fly"], document.base_dir, out_dir)
     data["name"] = f"{scenario.name}: {args.flights} flights over {args.window:g} min (seed {args.seed})"
-    data["drones"] = [{"id": f.id, "system_id": i + 1, "origin": f.origin, "destination": f.destination,
-                       "layer": f.layer, "departure_s": [f.earliest_s, f.latest_s], "priority": f.priority}
+    vehicles = len(flights) <= MAX_DRONES
+    data["drones"] = [{"id": f.id, **({"system_id": i + 1} if vehicles else {}), "origin": f.origin,
+                       "destination": f.destination, "layer": f.layer, "departure_s": [f.earliest_s, f.latest_s],
+                       "priority": f.priority}
                       for i, f in enumerate(flights)]
     write_atomically(args.out, json.dumps(data, indent=2) + "\n")
     load_scenario(args.out)                                   # what it wrote reads back
-    console.stdout().print(f"{args.out}: {len(flights)} flights over {args.window:g} min")
+    planning = "" if vehicles else f" (planning only: more than {MAX_DRONES} drones, so no MAVLink system ids)"
+    console.stdout().print(f"{args.out}: {len(flights)} flights over {args.window:g} min{planning}")
     return console.EXIT_OK

@@ -132,8 +132,9 @@ def _print_tables(scenario: Scenario, plans: list[DronePlan]) -> None:
     out.print(f"[bold]{scenario.name}[/bold]: {plural(len(plans), 'drone')}")
     for p in plans:
         aircraft = scenario.aircraft_of(p.drone)
-        title = f"drone {p.drone.id} (system {scenario.vehicle(p.drone).system_id}): {p.drone.origin} → {p.drone.destination} " \
-                f"on {p.drone.layer}, {aircraft.name} ({aircraft.usable_wh:.1f} Wh usable)"
+        system = scenario.vehicle(p.drone).system_id
+        title = f"drone {p.drone.id}{'' if system is None else f' (system {system})'}: {p.drone.origin} → " \
+                f"{p.drone.destination} on {p.drone.layer}, {aircraft.name} ({aircraft.usable_wh:.1f} Wh usable)"
         if p.error and not (p.dijkstra or p.pareto or p.crisp):
             out.print(f"{title}: [red]{p.error}[/red]")
             continue

@@ -101,6 +101,11 @@ def run(args: argparse.Namespace) -> int:
     if missing:
         raise GatewayInputError(f"no link for drone{'s' if len(missing) > 1 else ''} {', '.join(missing)}: "
                                 f"give --link DRONE=URL or a link in the scenario")
+    planning_only = [d for d in order if scenario.vehicle(d).system_id is None]
+    if planning_only:
+        raise GatewayInputError(f"drone{'s' if len(planning_only) > 1 else ''} {', '.join(planning_only[:10])}"
+                                f"{' ...' if len(planning_only) > 10 else ''}: no system_id in the scenario (a "
+                                "planning-only flight); give each drone to upload its MAVLink system id 1..255")
     for drone_id in order:  # every URL checked before the planning, which takes its time
         parse_url(url[drone_id])
     signing_, timing_ = signing(args), timing(args)
