@@ -1,5 +1,6 @@
 """The reservation table's hot loops, compiled with numba: pairs of occupancies and their safe windows.
 
+:func:`footprint_rows` builds a route's footprint rows (see :func:`planner.deconflict.trajectory.footprint`).
 The table keeps its occupancies in flat arrays, one linked list of rows per piece in insertion order
 (``head``/``tail`` per piece, ``nxt`` per row), so that a query walks only the rows of its pieces
 and an insertion costs O(1). ``F`` holds the float columns of each row (:data:`F_FIELDS`), ``I`` the
@@ -13,9 +14,11 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from planner.deconflict.trajectory import KIND_STREET
+__all__ = ["F_FIELDS", "I_FIELDS", "KIND_STREET", "KIND_ZONE", "KIND_COLUMN", "link_rows", "pair_intervals",
+           "safe_windows", "zone_free_until", "footprint_rows"]
 
-__all__ = ["F_FIELDS", "I_FIELDS", "link_rows", "pair_intervals", "safe_windows", "zone_free_until"]
+#: The kinds of a footprint row (re-exported by :mod:`planner.deconflict.trajectory`).
+KIND_STREET, KIND_ZONE, KIND_COLUMN = 0, 1, 2
 
 #: Float columns of a row: occupancy, street entry and exit intervals (absolute s), clearance time.
 F_FIELDS = ("lo", "hi", "in_lo", "in_hi", "out_lo", "out_hi", "clearance")
@@ -133,3 +136,82 @@ def zone_free_until(F, head, nxt, piece, start, hi_offset):
                 best = F[r, _LO]
             r = nxt[r]
     return best - hi_offset
+
+
+@njit(cache=True)
+def footprint_rows(cuts, waits, legs, crossed, lengths, segs, split, horizontal_m):
+    """The rows of a footprint, in the order of :func:`planner.deconflict.trajectory.footprint`: streets,
+    vertical legs (column, then crossed zones), node visits, then the hover points' second zone rows.
+
+    ``legs`` is ``(K, 6)``: vertical (0/1), street or column piece, direction, tail zone, head zone,
+    number of crossed zones (their pieces in order in ``crossed``). Returns the entry and exit α-cuts,
+    the clearance time, the float columns (lo, hi, in_lo, in_hi, out_lo, out_hi) as ``(n, 6)``, the
+    int columns (piece, kind, direction, vertical, segment) as ``(n, 5)``, and the leg index of each
+    hover point row (``-1`` for the others).
+    """
+    k_legs = cuts.shape[0]
+    entry = np.zeros((k_legs, 2))
+    acc_lo, acc_hi = 0.0, 0.0
+    for k in range(k_legs):
+        entry[k, 0], entry[k, 1] = acc_lo, acc_hi
+        acc_lo += cuts[k, 0] + waits[k]
+        acc_hi += cuts[k, 1] + waits[k]
+    exit_ = entry + cuts
+    slowest = np.inf
+    for k in range(k_legs):
+        if legs[k, 0] == 0 and cuts[k, 1] > 0:
+            slowest = min(slowest, lengths[k] / cuts[k, 1])
+    clearance = horizontal_m / slowest if slowest < np.inf else 0.0
+    n = 0
+    for k in range(k_legs):
+        n += 1 + legs[k, 5] if legs[k, 0] else 1
+    for v in range(k_legs + 1):
+        if (v >= 1 and legs[v - 1, 0] == 0) or (v < k_legs and legs[v, 0] == 0):
+            n += 2 if v >= 1 and split[v - 1] else 1
+    f = np.empty((n, 6))
+    i = np.empty((n, 5), dtype=np.int64)
+    hover_leg = np.full(n, -1, dtype=np.int64)
+    r = 0
+    for k in range(k_legs):                                  # streets
+        if legs[k, 0] == 0:
+            f[r, 0], f[r, 1], f[r, 2], f[r, 3] = entry[k, 0], exit_[k, 1], entry[k, 0], entry[k, 1]
+            f[r, 4], f[r, 5] = exit_[k, 0], exit_[k, 1]
+            i[r, 0], i[r, 1], i[r, 2], i[r, 3], i[r, 4] = legs[k, 1], KIND_STREET, legs[k, 2], 0, segs[k]
+            r += 1
+    c = 0
+    for k in range(k_legs):                                  # vertical legs: the column, then crossed zones
+        if legs[k, 0]:
+            for z in range(1 + legs[k, 5]):
+                f[r, 0], f[r, 1], f[r, 2], f[r, 3] = entry[k, 0], exit_[k, 1], entry[k, 0], entry[k, 1]
+                f[r, 4], f[r, 5] = exit_[k, 0], exit_[k, 1]
+                if z == 0:
+                    i[r, 0], i[r, 1] = legs[k, 1], KIND_COLUMN
+                else:
+                    i[r, 0], i[r, 1] = crossed[c], KIND_ZONE
+                    c += 1
+                i[r, 2], i[r, 3], i[r, 4] = -1, 1, segs[k]
+                r += 1
+    start_hover = n
+    for v in range(k_legs + 1):
+        if (v >= 1 and legs[v - 1, 0] == 0) or (v < k_legs and legs[v, 0] == 0):
+            if v >= 1 and split[v - 1]:
+                start_hover -= 1
+    h = start_hover
+    for v in range(k_legs + 1):                              # node visits, and the hover points' copies
+        if not ((v >= 1 and legs[v - 1, 0] == 0) or (v < k_legs and legs[v, 0] == 0)):
+            continue
+        zone = legs[v, 3] if v < k_legs else legs[k_legs - 1, 4]
+        arrive = (entry[0, 0] if v == 0 else exit_[v - 1, 0]) - clearance
+        leave = (entry[v, 1] if v < k_legs else exit_[k_legs - 1, 1]) + clearance
+        seg = segs[min(v, k_legs - 1)]
+        rows = (r, h) if v >= 1 and split[v - 1] else (r, -1)
+        for q in rows:
+            if q < 0:
+                continue
+            f[q, 0], f[q, 1], f[q, 2], f[q, 3], f[q, 4], f[q, 5] = arrive, leave, arrive, leave, arrive, leave
+            i[q, 0], i[q, 1], i[q, 2], i[q, 3], i[q, 4] = zone, KIND_ZONE, -1, 0, seg if q == r else seg - 1
+        if rows[1] >= 0:
+            hover_leg[h] = v - 1
+            h += 1
+        r += 1
+    return entry, exit_, clearance, f, i, hover_leg

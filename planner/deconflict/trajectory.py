@@ -18,17 +18,18 @@ The *footprint* at level α is what the flight reserves, as offsets from ``t0``:
 from __future__ import annotations
 
 from collections.abc import Sequence
+from itertools import chain
 from dataclasses import dataclass
 
 import numpy as np
 
+from planner.deconflict._kernels import KIND_COLUMN, KIND_STREET, KIND_ZONE, footprint_rows
 from planner.deconflict.airspace import Airspace
 from planner.errors import RoutingError
 from planner.fuzzy import Fuzzy, Trapezoidal, Triangular
 
 __all__ = ["alpha_cut", "Footprint", "footprint", "fuzzy_times", "KIND_STREET", "KIND_ZONE", "KIND_COLUMN"]
 
-KIND_STREET, KIND_ZONE, KIND_COLUMN = 0, 1, 2
 
 
 def alpha_cut(value: Fuzzy, level: float) -> tuple[float, float]:
@@ -92,61 +93,23 @@ def footprint(legs: Sequence, durations: Sequence[Fuzzy], airspace: Airspace, le
     if (cuts[:, 0] < 0).any():
         raise RoutingError("a leg duration's α-cut starts below 0 s")
     waits = np.asarray(hovers, dtype=float) if hovers else np.zeros(len(legs))
-    steps = cuts + waits[:, None]
-    entry = np.vstack([np.zeros((1, 2)), np.cumsum(steps, axis=0)[:-1]])
-    exit_ = entry + cuts
     pieces = [airspace.leg_pieces(leg) for leg in legs]
-    vertical = np.fromiter((p[0] for p in pieces), dtype=bool, count=len(pieces))
-    flat = ~vertical
+    table = np.array([(1, p[1], -1, p[3], p[4], len(p[2])) if p[0] else (0, p[1], p[2], p[3], p[4], 0)
+                      for p in pieces], dtype=np.int64).reshape(-1, 6)
+    crossed = np.fromiter(chain.from_iterable(p[2] for p in pieces if p[0]), dtype=np.int64)
     lengths = np.fromiter((leg.horizontal_m for leg in legs), dtype=float, count=len(legs))
-    usable = flat & (cuts[:, 1] > 0)
-    clearance = airspace.separation.horizontal_m / float(np.min(lengths[usable] / cuts[usable, 1])) \
-        if usable.any() else 0.0
-    splits = sorted(set(hover_after))
-    segs = np.searchsorted(np.asarray(splits, dtype=np.int64), np.arange(len(legs)), side="left")
-    parts = []                 # (piece, kind, direction, vertical, lo, hi, in_lo, in_hi, out_lo, out_hi, segment)
-
-    # Streets: one row per horizontal leg.
-    k = np.flatnonzero(flat)
-    if k.size:
-        parts.append((np.array([pieces[i][1] for i in k.tolist()]), np.full(k.size, KIND_STREET),
-                      np.array([pieces[i][2] for i in k.tolist()]), np.zeros(k.size, dtype=bool),
-                      entry[k, 0], exit_[k, 1], entry[k, 0], entry[k, 1], exit_[k, 0], exit_[k, 1], segs[k]))
-    # Vertical legs: the column and every crossed zone, each the whole leg.
-    k = np.flatnonzero(vertical)
-    if k.size:
-        ids = [[pieces[i][1], *pieces[i][2]] for i in k.tolist()]
-        count = np.fromiter(map(len, ids), dtype=np.int64, count=len(ids))
-        owner = np.repeat(k, count)
-        kinds = np.full(owner.size, KIND_ZONE)
-        kinds[np.concatenate(([0], np.cumsum(count)[:-1]))] = KIND_COLUMN
-        lo, hi = entry[owner, 0], exit_[owner, 1]
-        parts.append((np.concatenate([np.asarray(i) for i in ids]), kinds, np.full(owner.size, -1),
-                      np.ones(owner.size, dtype=bool), lo, hi, lo, entry[owner, 1], exit_[owner, 0], hi, segs[owner]))
-    # Node visits (before leg 0, between legs, after the last) where a horizontal leg touches: the zone,
-    # from the clearance time before the earliest arrival to the clearance time after the latest departure.
-    touching = np.concatenate(([False], flat)) | np.concatenate((flat, [False]))
-    visit = np.flatnonzero(touching)
-    if visit.size:
-        zones = np.array([pieces[i][3] if i < len(legs) else pieces[-1][4] for i in visit.tolist()])
-        arrive = np.concatenate(([entry[0, 0]], exit_[:, 0]))[visit] - clearance
-        leave = np.concatenate((entry[:, 1], [exit_[-1, 1]]))[visit] + clearance
-        seg = segs[np.minimum(visit, len(legs) - 1)]
-        parts.append((zones, np.full(visit.size, KIND_ZONE), np.full(visit.size, -1), np.zeros(visit.size, dtype=bool),
-                      arrive, leave, arrive, leave, arrive, leave, seg))
-        hovering = [j for j, v in enumerate(visit.tolist()) if v - 1 in splits]
-        if hovering:                   # a hover point: the zone is held across the wait, in both segments
-            h = np.asarray(hovering)
-            parts.append((zones[h], np.full(h.size, KIND_ZONE), np.full(h.size, -1), np.zeros(h.size, dtype=bool),
-                          arrive[h], leave[h], arrive[h], leave[h], arrive[h], leave[h], seg[h] - 1))
-    points = tuple((int(visit[j]) - 1, int(zones[j]), float(arrive[j]), float(leave[j])) for j in hovering) \
-        if visit.size and hovering else ()
-    cols = [np.concatenate([part[i] for part in parts]) for i in range(11)]
+    splits = np.asarray(sorted(set(hover_after)), dtype=np.int64)
+    segs = np.searchsorted(splits, np.arange(len(legs)), side="left")
+    split = np.zeros(len(legs), dtype=bool)
+    split[splits] = True
+    entry, exit_, clearance, f, i, hover_leg = footprint_rows(cuts, waits, table, crossed, lengths, segs, split,
+                                                              float(airspace.separation.horizontal_m))
+    hovering = np.flatnonzero(hover_leg >= 0).tolist()
+    points = tuple((int(hover_leg[j]), int(i[j, 0]), float(f[j, 0]), float(f[j, 1])) for j in hovering)
     return Footprint(
-        piece=cols[0].astype(np.int64), kind=cols[1].astype(np.int8), direction=cols[2].astype(np.int8),
-        vertical=cols[3].astype(bool), lo=cols[4], hi=cols[5], in_lo=cols[6], in_hi=cols[7], out_lo=cols[8],
-        out_hi=cols[9], clearance_s=clearance, entry=entry, exit=exit_, segment=cols[10].astype(np.int64),
-        hover_points=points,
+        piece=i[:, 0], kind=i[:, 1].astype(np.int8), direction=i[:, 2].astype(np.int8), vertical=i[:, 3].astype(bool),
+        lo=f[:, 0], hi=f[:, 1], in_lo=f[:, 2], in_hi=f[:, 3], out_lo=f[:, 4], out_hi=f[:, 5], clearance_s=float(clearance),
+        entry=entry, exit=exit_, segment=i[:, 4], hover_points=points,
     )
 
 
