@@ -76,7 +76,7 @@ def _cuts(durations: Sequence[Fuzzy], level: float) -> np.ndarray:
     spread = 1.0 - level
     rows = [(d.m - spread * d.alpha, d.m + spread * d.beta) if type(d) is Triangular else alpha_cut(d, level)
             for d in durations]
-    return np.array(rows, dtype=float).reshape(-1, 2)
+    return np.fromiter(chain.from_iterable(rows), dtype=float, count=2 * len(rows)).reshape(-1, 2)
 
 
 def footprint(legs: Sequence, durations: Sequence[Fuzzy], airspace: Airspace, level: float,
@@ -94,8 +94,9 @@ def footprint(legs: Sequence, durations: Sequence[Fuzzy], airspace: Airspace, le
         raise RoutingError("a leg duration's α-cut starts below 0 s")
     waits = np.asarray(hovers, dtype=float) if hovers else np.zeros(len(legs))
     pieces = [airspace.leg_pieces(leg) for leg in legs]
-    table = np.array([(1, p[1], -1, p[3], p[4], len(p[2])) if p[0] else (0, p[1], p[2], p[3], p[4], 0)
-                      for p in pieces], dtype=np.int64).reshape(-1, 6)
+    table = np.fromiter(chain.from_iterable((1, p[1], -1, p[3], p[4], len(p[2])) if p[0] else
+                                            (0, p[1], p[2], p[3], p[4], 0) for p in pieces),
+                        dtype=np.int64, count=6 * len(pieces)).reshape(-1, 6)
     crossed = np.fromiter(chain.from_iterable(p[2] for p in pieces if p[0]), dtype=np.int64)
     lengths = np.fromiter((leg.horizontal_m for leg in legs), dtype=float, count=len(legs))
     splits = np.asarray(sorted(set(hover_after)), dtype=np.int64)
