@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import resource
 import statistics
 import sys
@@ -93,28 +94,31 @@ def main() -> None:
     drones = tuple(Drone(f.id, f.origin, f.destination, f.layer) for f in flights)
     windows = {f.id: Window(f.earliest_s, f.latest_s, ranks[f.priority]) for f in flights}
     aircraft = BUNDLED[DEFAULT_AIRCRAFT]
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     plans = plan(Scenario("bench", network, drones, "bench"),
                  algorithms=("dijkstra", "pareto") if args.pareto else ("dijkstra",))
     requests = flight_requests(network, plans, windows, flight_model_durations(network, aircraft))
     report["candidates_s"] = round(time.perf_counter() - t, 2)
+    report["candidates_cpu_s"] = round(time.process_time() - c, 2)
     report["candidates_per_flight"] = round(statistics.fmean(len(r.candidates) for r in requests), 2)
     print(f"demand and candidates: {json.dumps(report)}", flush=True)
 
     separation = Separation(args.horizontal, args.vertical)
     settings = DeconflictSettings(separation=separation, conflict_possibility=args.alpha)
     airspace = Airspace(network.layers, separation)
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     graph = GraphSIPP(network, airspace, aircraft, args.alpha, max_expansions=args.graph_expansions) \
         if args.graph_expansions else None
     ours = deconflict(requests, network.layers, settings, airspace=airspace, graph=graph)
-    ours_s = time.perf_counter() - t
-    report["ours"] = {"seconds": round(ours_s, 2), **_stats(ours.placements), "peak_rss_mb": _mb()}
+    ours_s, ours_cpu_s = time.perf_counter() - t, time.process_time() - c
+    report["ours"] = {"seconds": round(ours_s, 2), "cpu_seconds": round(ours_cpu_s, 2), **_stats(ours.placements),
+                      "peak_rss_mb": _mb()}
     print(f"ours: {json.dumps(report['ours'])}", flush=True)
 
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     ground = deconflict(requests, network.layers, settings, strategy="ground-delay", airspace=airspace)
-    report["ground_delay_fcfs"] = {"seconds": round(time.perf_counter() - t, 2), **_stats(ground.placements)}
+    report["ground_delay_fcfs"] = {"seconds": round(time.perf_counter() - t, 2),
+                                   "cpu_seconds": round(time.process_time() - c, 2), **_stats(ground.placements)}
     print(f"ground-delay FCFS: {json.dumps(report['ground_delay_fcfs'])}", flush=True)
 
     astar, astar_s, tried = space_time_astar.run(network, Airspace(network.layers, separation), aircraft, settings,
@@ -137,10 +141,20 @@ def main() -> None:
         report["counter_undeconflicted"] = _counted(requested, separation, args.alpha)
         report["counter_s"] = round(time.perf_counter() - t, 1)
     report["flights"] = len(requests)
+    both = [(a.delay_s, b.delay_s) for a, b in zip(ours.placements, ground.placements)
+            if a.error is None and b.error is None]
+    report["both_placed"] = {"flights": len(both), "ours_mean_delay_s": round(statistics.fmean(a for a, _ in both), 2),
+                             "ground_delay_mean_delay_s": round(statistics.fmean(b for _, b in both), 2)} \
+        if both else {"flights": 0}
     report["mean_delay_below_ground_delay"] = (
         report["ours"]["mean_delay_s"] is not None and report["ground_delay_fcfs"]["mean_delay_s"] is not None
         and report["ours"]["mean_delay_s"] < report["ground_delay_fcfs"]["mean_delay_s"])
-    report["within_60_s"] = ours_s <= 60.0
+    report["mean_delay_below_ground_delay_on_both_placed"] = bool(both) and (
+        report["both_placed"]["ours_mean_delay_s"] < report["both_placed"]["ground_delay_mean_delay_s"])
+    report["service_s"] = round(report["candidates_s"] + ours_s, 2)
+    report["service_cpu_s"] = round(report["candidates_cpu_s"] + ours_cpu_s, 2)
+    report["load_average_1_5_15"] = [round(x, 2) for x in os.getloadavg()]
+    report["within_60_s"] = report["service_s"] <= 60.0
     print(json.dumps(report))
 
 
