@@ -7,9 +7,11 @@ Run serially (``python bench/deconflict.py``); the last line of output is one JS
    of ``--max-delay`` s, priority classes 1 % emergency, 9 % medical, 90 % delivery).
 2. Candidates: each flight's GMIR Dijkstra route on its layer and on the two other layers (``--pareto``
    adds the ranked non-dominated routes), legs from planner.legs, leg durations from the flight model
-   (planner.flight, the default aircraft, calm air). Timed apart: it is route planning, not deconfliction.
-3. Ours: ``deconflict(strategy="sipp")`` with the whole-graph SIPP for flights no candidate fits; the ground-delay-only FCFS baseline (first route, wait on the
-   ground) on the same requests; plain space-time A* (bench/space_time_astar.py) on the same
+   (planner.flight, the default aircraft, calm air). Timed apart (route planning), and with ours as
+   the service's time for the demand (``service_s``, against the 60 s goal).
+3. Ours: ``deconflict(strategy="sipp")``, with the whole-graph SIPP (``--graph-expansions`` states) for
+   the urgent flights no candidate fits (``--graph-classes all``: every such flight); the
+   ground-delay-only FCFS baseline (first route, wait on the ground) on the same requests; plain space-time A* (bench/space_time_astar.py) on the same
    reservations model, in our order, for ``--astar-budget`` seconds (it is far slower: its time per
    flight is the figure compared).
 4. Checks: every flight placed or refused with a reason; conflicts by the independent counter of the
@@ -77,6 +79,8 @@ def main() -> None:
     parser.add_argument("--astar-budget", type=float, default=60.0)
     parser.add_argument("--graph-expansions", type=int, default=300,
                         help="budget of the whole-graph SIPP per flight no candidate fits (0: off)")
+    parser.add_argument("--graph-classes", choices=("urgent", "all"), default="urgent",
+                        help="the whole-graph SIPP for the emergency and medical flights only (default), or all")
     parser.add_argument("--no-counter", action="store_true", help="skip the independent count")
     parser.add_argument("--counter-sample", type=int, default=1000,
                         help="count the undeconflicted demand on its first N flights only (it has millions of "
@@ -109,7 +113,8 @@ def main() -> None:
     t, c = time.perf_counter(), time.process_time()
     graph = GraphSIPP(network, airspace, aircraft, args.alpha, max_expansions=args.graph_expansions) \
         if args.graph_expansions else None
-    ours = deconflict(requests, network.layers, settings, airspace=airspace, graph=graph)
+    ours = deconflict(requests, network.layers, settings, airspace=airspace, graph=graph,
+                      graph_below=len(DEFAULT_CLASSES) - 1 if args.graph_classes == "urgent" else None)
     ours_s, ours_cpu_s = time.perf_counter() - t, time.process_time() - c
     report["ours"] = {"seconds": round(ours_s, 2), "cpu_seconds": round(ours_cpu_s, 2), **_stats(ours.placements),
                       "peak_rss_mb": _mb()}

@@ -234,3 +234,24 @@ def test_the_fleet_durations_are_the_flight_models_leg_by_leg(grid):
             expected = leg_flights(candidate.legs, aircraft, winds)[0]
             for got, want in zip(table(candidate.legs), expected):
                 assert got.corners == pytest.approx(want.corners)
+
+
+def test_the_whole_graph_search_can_be_kept_for_the_urgent_classes(grid):
+    from planner.aircraft import BUNDLED, DEFAULT_AIRCRAFT
+    from planner.deconflict.graph_sipp import GraphSIPP
+
+    airspace = Airspace(grid.layers, SEP)
+    graph = GraphSIPP(grid, airspace, BUNDLED[DEFAULT_AIRCRAFT], 0.1)
+    settings_ = DeconflictSettings(separation=SEP)
+    for priority, searched in ((1, True), (2, False)):
+        requests = [request(grid, "first", "0-0", "0-2", 0, k=1),
+                    request(grid, "second", "0-2", "0-0", 0, window=5, priority=priority, k=1)]
+        kept = deconflict(requests, grid.layers, settings_, airspace=airspace, graph=graph, graph_below=2)
+        everyone = deconflict(requests, grid.layers, settings_, airspace=airspace, graph=graph)
+        assert everyone.placements[1].chosen.label.startswith("sipp@")
+        second = kept.placements[1]
+        assert (second.error is None) is searched
+        if searched:
+            assert second.departure_s == everyone.placements[1].departure_s
+            assert second.chosen.route.nodes == everyone.placements[1].chosen.route.nodes
+        assert counted(counter_flights(kept))["total"] == 0

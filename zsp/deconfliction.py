@@ -17,7 +17,14 @@ from planner.deconflict.requests import flight_model_durations, flight_requests
 from planner.planning import plan
 from zsp.scenario import Scenario
 
-__all__ = ["deconflict_scenario", "independent", "plan_json"]
+__all__ = ["deconflict_scenario", "independent", "plan_json", "GRAPH_FOR_ALL", "LARGE_DEMAND_EXPANSIONS"]
+
+#: Up to this many drones (a fleet's MAVLink system ids) every flight no candidate fits gets the
+#: whole-graph search with its default budget; a larger demand (a planning scenario) keeps it for the
+#: classes above the least urgent, with :data:`LARGE_DEMAND_EXPANSIONS` states each: the search costs
+#: its whole budget for every flight it cannot place, and most flights of a saturated sky are refused.
+GRAPH_FOR_ALL = 255
+LARGE_DEMAND_EXPANSIONS = 300
 
 
 def deconflict_scenario(scenario: Scenario, *, strategy: str = "sipp") -> tuple[Deconfliction, Airspace]:
@@ -28,10 +35,13 @@ def deconflict_scenario(scenario: Scenario, *, strategy: str = "sipp") -> tuple[
     durations = {name: flight_model_durations(network, aircraft, winds) for name, aircraft in fleet.items()}
     requests = flight_requests(network, plans, spec.windows, durations)
     airspace = Airspace(network.layers, spec.settings.separation)
-    graphs = {name: GraphSIPP(network, airspace, aircraft, spec.settings.conflict_possibility, winds=winds)
+    large = len(requests) > GRAPH_FOR_ALL
+    budget = {"max_expansions": LARGE_DEMAND_EXPANSIONS} if large else {}
+    graphs = {name: GraphSIPP(network, airspace, aircraft, spec.settings.conflict_possibility, winds=winds, **budget)
               for name, aircraft in fleet.items()}
+    urgent = len(spec.priorities) - 1 if large and len(spec.priorities) > 1 else None
     return deconflict(requests, network.layers, spec.settings, strategy=strategy, airspace=airspace,
-                      graph=graphs), airspace
+                      graph=graphs, graph_below=urgent), airspace
 
 
 def independent(result: Deconfliction, airspace: Airspace) -> Deconfliction:

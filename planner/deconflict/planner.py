@@ -169,12 +169,15 @@ def _hover_points(legs: Sequence, hover_nodes: frozenset[Hashable]) -> list[int]
 
 
 def deconflict(requests: Sequence[FlightRequest], layers: Sequence, settings: DeconflictSettings = DeconflictSettings(),
-               *, strategy: str = "sipp", airspace: Airspace | None = None, graph=None) -> Deconfliction:
+               *, strategy: str = "sipp", airspace: Airspace | None = None, graph=None,
+               graph_below: int | None = None) -> Deconfliction:
     """Place every flight of ``requests`` (see the module docstring) over a network with ``layers``.
 
     ``graph`` (a :class:`~planner.deconflict.graph_sipp.GraphSIPP`, or a mapping from aircraft name to
     one, for each request's ``aircraft``) searches the whole layered graph for a flight none of whose
-    candidates fits, before it is refused.
+    candidates fits, before it is refused; with ``graph_below`` only for the requests more urgent than
+    that priority rank (the search costs up to its budget for every flight it cannot place, so a
+    service may keep it for the classes that need it most).
     """
     if strategy not in STRATEGIES:
         raise RoutingError(f"unknown strategy {strategy!r}; strategies are {list(STRATEGIES)}")
@@ -185,8 +188,9 @@ def deconflict(requests: Sequence[FlightRequest], layers: Sequence, settings: De
     for index in order:
         request = requests[index]
         search = graph.get(request.aircraft) if isinstance(graph, Mapping) else graph
-        placements[index] = _place_one(request, index, table, airspace, settings, strategy, requests,
-                                       search if strategy == "sipp" else None)
+        if strategy != "sipp" or (graph_below is not None and request.priority >= graph_below):
+            search = None
+        placements[index] = _place_one(request, index, table, airspace, settings, strategy, requests, search)
     return Deconfliction(tuple(placements), settings, strategy)
 
 
