@@ -43,25 +43,24 @@ def flight_model_durations(network, aircraft, winds=None) -> Durations:
     table = arc_flights(network, aircraft, winds)
     arrays = arc_arrays(network)
     rows = {int(key): i for i, key in enumerate(table.keys.tolist())}
-    by_arc: dict[int, Fuzzy] = {}
+    by_arc: dict[tuple, Fuzzy] = {}
     columns: dict[tuple, Fuzzy] = {}
 
+    def arc(leg) -> Fuzzy:
+        row = rows.get(arrays.index[leg.tail] * arrays.n + arrays.index[leg.head])
+        if row is None:
+            raise RoutingError(f"route: no open arc {leg.tail!r} -> {leg.head!r}")
+        found = by_arc[leg.tail, leg.head] = fuzzy_from_corners(*table.durations[row].tolist())
+        return found
+
+    def column(leg) -> Fuzzy:
+        key = (leg.kind, leg.altitude_from_m, leg.altitude_to_m)
+        if key not in columns:
+            columns[key] = leg_flights([leg], aircraft, winds)[0][0]
+        return columns[key]
+
     def durations(legs: Sequence) -> list[Fuzzy]:
-        out = []
-        for leg in legs:
-            if leg.cost is None:
-                key = (leg.kind, leg.altitude_from_m, leg.altitude_to_m)
-                if key not in columns:
-                    columns[key] = leg_flights([leg], aircraft, winds)[0][0]
-                out.append(columns[key])
-                continue
-            row = rows.get(arrays.index[leg.tail] * arrays.n + arrays.index[leg.head])
-            if row is None:
-                raise RoutingError(f"route: no open arc {leg.tail!r} -> {leg.head!r}")
-            if row not in by_arc:
-                by_arc[row] = fuzzy_from_corners(*table.durations[row].tolist())
-            out.append(by_arc[row])
-        return out
+        return [column(leg) if leg.cost is None else by_arc.get((leg.tail, leg.head)) or arc(leg) for leg in legs]
 
     return durations
 
