@@ -2,34 +2,34 @@
 
 Every planner runs on :class:`ArcArrays`: node keys numbered in graph order, the open arcs (neither
 the arc nor an end closed, weight not ``None``) sorted by (tail, head), and their fuzzy costs as
-corner arrays. :func:`shortest_path_tree` runs ``scipy.sparse.csgraph.dijkstra`` (or the
-vectorised Bellman–Ford here, for the crisp baseline) and fixes the tie-break:
+corner arrays. :func:`shortest_path_tree` runs Dijkstra's algorithm (a binary heap compiled with
+numba, its distances scipy's to the bit) or the vectorised Bellman–Ford here (for the crisp
+baseline), then fixes the tie-break:
 
 *Tie-break.* Among paths whose weight equals the optimum (within a relative ``1e-9``), the one
 with the fewest arcs wins, then the one whose sequence of node indices (graph order: layers in
-scenario order, ground nodes in scenario order) is lexicographically smallest. scipy's own choice
-among equal paths is unspecified, so when any node has two tight incoming arcs (``dist[u] + w``
-equal to ``dist[v]``) the tree is rebuilt level by level over the tight arcs (a breadth-first
-pass); otherwise the tree of tight arcs is unique and scipy's is it.
+scenario order, ground nodes in scenario order) is lexicographically smallest: one breadth-first
+pass over the tight arcs (``dist[u] + w`` equal to ``dist[v]``) builds that tree.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Hashable
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Union
 
 import numpy as np
 from numba import njit
 from scipy.sparse import csr_matrix
-from scipy.sparse import csgraph
 
 from planner.errors import RoutingError
 from planner.fuzzy import Fuzzy, Trapezoidal, Triangular
+from planner.routes import Route, RouteKind, route_from_costs
 
 __all__ = [
     "ArcArrays", "ArcsByHead", "Weight", "arc_arrays", "bellman_ford", "open_node_index", "path_indices",
-    "per_weight", "prepare", "shortest_path_tree", "TIE_RTOL",
+    "per_weight", "prepare", "route_along", "shortest_path_tree", "TIE_RTOL",
 ]
 
 #: Weights equal within this relative tolerance count as a tie.
@@ -54,6 +54,18 @@ class ArcArrays:
     @property
     def n(self) -> int:
         return len(self.nodes)
+
+    @cached_property
+    def arc_keys(self) -> np.ndarray:
+        """``tail * n + head`` of every arc, ascending (the arcs are sorted by (tail, head))."""
+        return self.tails.astype(np.int64) * self.n + self.heads
+
+    @cached_property
+    def indptr(self) -> np.ndarray:
+        """CSR row pointers: the arcs of tail ``u`` are ``indptr[u]:indptr[u + 1]``."""
+        indptr = np.zeros(self.n + 1, dtype=np.int64)
+        np.cumsum(np.bincount(self.tails, minlength=self.n), out=indptr[1:])
+        return indptr
 
     def objectives(self) -> np.ndarray:
         """Per-arc additive objectives: ``(l, m, u)`` when every cost is a triangle, else 4 corners."""
@@ -171,82 +183,105 @@ def shortest_path_tree(
 
     ``prepared`` is ``prepare(arrays, weights, method)``, passed in so callers build it once.
     """
+    indptr = arrays.indptr
     if method == "dijkstra":
-        dist, pred = csgraph.dijkstra(prepared, indices=source, return_predecessors=True)
+        dist = _dijkstra(indptr, prepared.indices, prepared.data, source)
     else:
-        dist, pred = bellman_ford(prepared, arrays.n, source), None
-    # Every reached node but the source has a tight incoming arc (its predecessor); a tie is a
-    # second one. Unreached nodes become NaN so that their arcs are never tight.
-    finite = np.isfinite(dist)
-    reached = np.where(finite, dist, np.nan)
-    limit = reached + TIE_RTOL * np.maximum(1.0, np.abs(reached))
-    with np.errstate(invalid="ignore"):
-        if pred is not None and _count_tight(arrays, weights, reached, limit) == np.count_nonzero(finite) - 1:
-            return dist, pred                                # scipy's tree is the only shortest one
-        tight = reached[arrays.tails] + weights <= limit[arrays.heads]
-    tight &= arrays.heads != source
-    if np.count_nonzero(tight) > np.count_nonzero(finite) - 1:
-        return dist, _lexicographic_tree(arrays.n, arrays.tails[tight], arrays.heads[tight], source)
-    pred = np.full(arrays.n, -9999, dtype=np.int32)
-    pred[arrays.heads[tight]] = arrays.tails[tight]
-    return dist, pred
-
-
-#: Arcs per chunk when counting tight arcs: small enough for the intermediates to stay in cache.
-_CHUNK = 1 << 15
-
-
-def _count_tight(arrays: ArcArrays, weights: np.ndarray, reached: np.ndarray, limit: np.ndarray) -> int:
-    """How many arcs ``u -> v`` have ``reached[u] + w <= limit[v]``, counted chunk by chunk (see ``_CHUNK``)."""
-    count = 0
-    for lo in range(0, weights.size, _CHUNK):
-        part = slice(lo, lo + _CHUNK)
-        count += int(np.count_nonzero(reached[arrays.tails[part]] + weights[part] <= limit[arrays.heads[part]]))
-    return count
-
-
-def _lexicographic_tree(n: int, tails: np.ndarray, heads: np.ndarray, source: int) -> np.ndarray:
-    """Predecessors of the fewest-arcs, then lexicographically smallest, paths over the tight arcs."""
-    order = np.argsort(tails, kind="stable")
-    starts = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum(np.bincount(tails, minlength=n), out=starts[1:])
-    return _breadth_first_ranks(n, starts, heads[order].astype(np.int64), source)
+        dist = bellman_ford(prepared, arrays.n, source)
+    return dist, _tie_broken_tree(indptr, arrays.heads, weights, dist, source, TIE_RTOL)
 
 
 @njit(cache=True)
-def _breadth_first_ranks(n, starts, heads, source):
-    """Breadth-first over the arcs ``starts``/``heads`` (CSR by tail), each level scanned in rank order.
+def _dijkstra(indptr, heads, weights, source):
+    """Dijkstra's distances over the CSR arcs ``indptr``/``heads``/``weights`` (a binary heap, lazy deletion).
 
-    A node's rank orders the lexicographically smallest paths of its level. The first tail that
-    reaches a node of the next level is the smallest-ranked one, so it is the predecessor; the new
-    level is ranked by (rank of the predecessor, node index).
+    ``dist[v]`` ends as the least ``dist[u] + w`` over ``v``'s arcs from settled nodes, exactly as
+    scipy's Dijkstra computes it, so the tie-break sees the same floats.
     """
+    n = indptr.size - 1
+    dist = np.full(n, np.inf)
+    settled = np.zeros(n, dtype=np.bool_)
+    keys = np.empty(heads.size + 1)
+    items = np.empty(heads.size + 1, dtype=np.int64)
+    keys[0], items[0], size = 0.0, source, 1
+    dist[source] = 0.0
+    while size:
+        d, u = keys[0], items[0]
+        size -= 1
+        _sift_down(keys, items, size, keys[size], items[size])
+        if settled[u]:
+            continue
+        settled[u] = True
+        for k in range(indptr[u], indptr[u + 1]):
+            v = heads[k]
+            candidate = d + weights[k]
+            if candidate < dist[v] and not settled[v]:
+                dist[v] = candidate
+                _sift_up(keys, items, size, candidate, v)
+                size += 1
+    return dist
+
+
+@njit(cache=True, inline="always")
+def _sift_up(keys, items, hole, key, item):
+    """Put ``(key, item)`` into the heap's free slot ``hole`` and restore the heap above it."""
+    while hole:
+        parent = (hole - 1) >> 1
+        if keys[parent] <= key:
+            break
+        keys[hole], items[hole] = keys[parent], items[parent]
+        hole = parent
+    keys[hole], items[hole] = key, item
+
+
+@njit(cache=True, inline="always")
+def _sift_down(keys, items, size, key, item):
+    """Put ``(key, item)`` (the heap's old last entry) at the emptied root of a heap of ``size``."""
+    hole = 0
+    while True:
+        child = 2 * hole + 1
+        if child >= size:
+            break
+        if child + 1 < size and keys[child + 1] < keys[child]:
+            child += 1
+        if keys[child] >= key:
+            break
+        keys[hole], items[hole] = keys[child], items[child]
+        hole = child
+    if size:
+        keys[hole], items[hole] = key, item
+
+
+@njit(cache=True)
+def _tie_broken_tree(indptr, heads, weights, dist, source, rtol):
+    """Predecessors of the fewest-arcs, then lexicographically smallest, paths over the tight arcs.
+
+    An arc ``u -> v`` into a reached ``v`` other than the source is tight when ``dist[u] + w`` is
+    within ``rtol`` of ``dist[v]``. Breadth-first over the tight arcs: a level's nodes are queued in
+    the order of their lexicographically smallest paths, because the level before was, its nodes
+    are scanned in that order and each one's arcs in order of head (the CSR arcs are sorted by
+    (tail, head)). So the first tail that reaches a node is its predecessor.
+    """
+    n = indptr.size - 1
     pred = np.full(n, -9999, dtype=np.int32)
     seen = np.zeros(n, dtype=np.bool_)
-    rank = np.zeros(n, dtype=np.int64)
-    queue = np.empty(n, dtype=np.int64)               # the levels one after the other, each in rank order
+    queue = np.empty(n, dtype=np.int64)
     queue[0] = source
     seen[source] = True
-    lo, hi = 0, 1
-    while lo < hi:
-        end = hi
-        for i in range(lo, hi):
-            u = queue[i]
-            for k in range(starts[u], starts[u + 1]):
-                v = heads[k]
-                if not seen[v]:
-                    seen[v] = True
-                    pred[v] = u
-                    queue[end] = v
-                    end += 1
-        found = queue[hi:end]
-        keys = np.empty(found.size, dtype=np.int64)
-        for i in range(found.size):
-            keys[i] = rank[pred[found[i]]] * n + found[i]
-        queue[hi:end] = found[np.argsort(keys)]
-        for i in range(hi, end):
-            rank[queue[i]] = i - hi
-        lo, hi = hi, end
+    end = 1
+    for i in range(n):
+        if i == end:
+            break
+        u = queue[i]
+        du = dist[u]
+        for k in range(indptr[u], indptr[u + 1]):
+            v = heads[k]
+            dv = dist[v]
+            if not seen[v] and du + weights[k] <= dv + rtol * max(1.0, abs(dv)) and dv < np.inf:
+                seen[v] = True
+                pred[v] = u
+                queue[end] = v
+                end += 1
     return pred
 
 
@@ -258,12 +293,26 @@ def open_node_index(network, arrays: ArcArrays, node: Hashable) -> int:
     return index
 
 
-def path_indices(pred: np.ndarray, source: int, target: int) -> list[int] | None:
+def path_indices(pred: np.ndarray, source: int, target: int) -> np.ndarray | None:
     """The node indices from ``source`` to ``target`` along ``pred``, or ``None`` if unreachable."""
+    path = _walk_back(pred, source, target)
+    return path if path.size else None
+
+
+@njit(cache=True)
+def _walk_back(pred, source, target):
+    """``path_indices`` on ``pred``: an empty array when ``target`` is not reached."""
     path = [target]
     while path[-1] != source:
-        previous = int(pred[path[-1]])
+        previous = pred[path[-1]]
         if previous < 0:
-            return None
-        path.append(previous)
-    return path[::-1]
+            return np.empty(0, dtype=np.int64)
+        path.append(np.int64(previous))
+    return np.array(path[::-1], dtype=np.int64)
+
+
+def route_along(arrays: ArcArrays, kind: RouteKind, path: np.ndarray, **extra) -> Route:
+    """The :class:`Route` along the node indices ``path``, its cost the arcs' costs added arc by arc."""
+    arcs = np.searchsorted(arrays.arc_keys, path[:-1] * arrays.n + path[1:]).tolist()
+    costs, nodes = arrays.costs, arrays.nodes
+    return route_from_costs(kind, [nodes[i] for i in path.tolist()], [costs[k] for k in arcs], **extra)

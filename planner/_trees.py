@@ -14,10 +14,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from planner._arrays import (
-    ArcArrays, Weight, arc_arrays, open_node_index, path_indices, per_weight, prepare, shortest_path_tree,
+    ArcArrays, Weight, arc_arrays, open_node_index, path_indices, per_weight, prepare, route_along,
+    shortest_path_tree,
 )
 from planner.errors import NoPathError, RoutingError
-from planner.routes import Route, RouteKind, route_from_nodes
+from planner.routes import Route, RouteKind
 
 __all__ = ["Metric", "GMIR", "MODAL", "prepared_values", "shortest_routes", "shortest_route"]
 
@@ -53,7 +54,7 @@ def shortest_routes(
             routes[target] = None
             continue
         extra = {"crisp_cost": float(dist[end])} if metric.crisp_cost else {}
-        routes[target] = route_from_nodes(network.graph, metric.kind, [arrays.nodes[i] for i in path], weight, **extra)
+        routes[target] = route_along(arrays, metric.kind, path, **extra)
     return routes
 
 

@@ -17,11 +17,11 @@ from itertools import chain
 
 import numpy as np
 
-from planner._arrays import arc_arrays, open_node_index, path_indices, prepare, shortest_path_tree
+from planner._arrays import arc_arrays, open_node_index, path_indices, prepare, route_along, shortest_path_tree
 from planner.aircraft import Aircraft
 from planner.errors import FlightModelError, RoutingError
 from planner.flight import CALM, FlightEstimate, Wind, _arc_corners, _column, bearing_ranges, fuzzy_from_corners
-from planner.routes import Route, route_from_nodes
+from planner.routes import Route
 
 __all__ = ["ArcFlights", "RouteFlights", "arc_flights", "annotate_routes", "route_leg_times", "energy_routes"]
 
@@ -235,6 +235,5 @@ def energy_routes(network, source: Hashable, targets: Iterable[Hashable], aircra
     routes: dict[Hashable, Route | None] = {}
     for target, end in ends:
         path = path_indices(pred, start, end)
-        routes[target] = None if path is None else route_from_nodes(
-            network.graph, kind, [arrays.nodes[i] for i in path], "cost")
+        routes[target] = None if path is None else route_along(arrays, kind, path)
     return routes

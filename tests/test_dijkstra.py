@@ -6,7 +6,9 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scipy.sparse import csgraph, csr_matrix
 
+from planner._arrays import _dijkstra
 from planner.dijkstra import fuzzy_dijkstra_path, fuzzy_dijkstra_routes
 from planner.errors import NoPathError, RoutingError
 from planner.fuzzy import Triangular
@@ -126,17 +128,17 @@ def test_multi_layer_route_uses_connectors():
     assert route.cost == Triangular(26, 4, 4)
 
 
-def test_tight_arcs_are_counted_across_chunks():
-    from types import SimpleNamespace
-
-    from planner._arrays import _CHUNK, _count_tight
-
-    rng = np.random.default_rng(5)
-    n, arcs = 1000, 3 * _CHUNK + 17
-    reached = np.where(rng.random(n) < 0.1, np.nan, rng.integers(0, 50, n).astype(float))
-    limit = reached + 1e-9
-    tails, heads = np.sort(rng.integers(0, n, arcs)), rng.integers(0, n, arcs)
-    weights = rng.integers(0, 3, arcs).astype(float)
-    expected = int(np.count_nonzero(reached[tails] + weights <= limit[heads]))
-    assert expected > 0
-    assert _count_tight(SimpleNamespace(tails=tails, heads=heads), weights, reached, limit) == expected
+@settings(max_examples=60, deadline=None)
+@given(st.integers(2, 300), st.integers(0, 2**32 - 1), st.sampled_from(["integers", "floats"]))
+def test_kernel_distances_are_scipys_to_the_bit(n, seed, kind):
+    """The heap Dijkstra against scipy's on random sparse graphs (ties, zeros, unreachable nodes)."""
+    rng = np.random.default_rng(seed)
+    pairs = np.unique(rng.integers(0, n, size=(3 * n, 2)), axis=0)
+    tails, heads = pairs[:, 0], pairs[:, 1]
+    weights = rng.integers(0, 4, tails.size).astype(float) if kind == "integers" else rng.random(tails.size) * 10
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(tails, minlength=n), out=indptr[1:])
+    matrix = csr_matrix((weights, heads, indptr), shape=(n, n))
+    for source in {0, int(rng.integers(n))}:
+        expected = csgraph.dijkstra(matrix, indices=source)
+        assert np.array_equal(_dijkstra(indptr, heads, weights, source), expected)
