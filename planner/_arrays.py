@@ -14,7 +14,7 @@ pass over the tight arcs (``dist[u] + w`` equal to ``dist[v]``) builds that tree
 
 from __future__ import annotations
 
-from collections.abc import Callable, Hashable
+from collections.abc import Callable, Hashable, Sequence
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Union
@@ -177,41 +177,69 @@ def bellman_ford(arcs: ArcsByHead, n: int, source: int) -> np.ndarray:
 
 
 def shortest_path_tree(
-    arrays: ArcArrays, weights: np.ndarray, prepared, source: int, *, method: str = "dijkstra"
+    arrays: ArcArrays, weights: np.ndarray, prepared, source: int, *, method: str = "dijkstra",
+    targets: Sequence[int] = (),
 ) -> tuple[np.ndarray, np.ndarray]:
     """Distances and predecessors (``-9999`` for none) from ``source``, with the documented tie-break.
 
-    ``prepared`` is ``prepare(arrays, weights, method)``, passed in so callers build it once.
+    ``prepared`` is ``prepare(arrays, weights, method)``, passed in so callers build it once. Given
+    ``targets`` (node indices), Dijkstra stops once no node it has not settled can lie on a tight
+    path to one of them (see :func:`_dijkstra`): the paths to the targets are those of the whole
+    tree, and nodes it did not settle read as unreached.
     """
     indptr = arrays.indptr
     if method == "dijkstra":
-        dist = _dijkstra(indptr, prepared.indices, prepared.data, source)
+        wanted = np.asarray(targets, dtype=np.int64)
+        dist = _dijkstra(indptr, prepared.indices, prepared.data, source, wanted, 2.0 * arrays.n * TIE_RTOL)
     else:
         dist = bellman_ford(prepared, arrays.n, source)
     return dist, _tie_broken_tree(indptr, arrays.heads, weights, dist, source, TIE_RTOL)
 
 
 @njit(cache=True)
-def _dijkstra(indptr, heads, weights, source):
+def _dijkstra(indptr, heads, weights, source, targets, slack):
     """Dijkstra's distances over the CSR arcs ``indptr``/``heads``/``weights`` (a binary heap, lazy deletion).
 
     ``dist[v]`` ends as the least ``dist[u] + w`` over ``v``'s arcs from settled nodes, exactly as
     scipy's Dijkstra computes it, so the tie-break sees the same floats.
+
+    With ``targets``, the search stops at keys above ``(D + slack) / (1 - slack)``, ``D`` the
+    farthest target's distance and ``slack = 2 n rtol``: along a tight path each arc may gain at
+    most ``rtol max(1, dist)`` on the distances and a fewest-arcs tight path to a node on a tight
+    path to a target has fewer than ``2n`` arcs, so no node beyond that key is on one. The nodes
+    not settled then get ``inf``.
     """
     n = indptr.size - 1
     dist = np.full(n, np.inf)
     settled = np.zeros(n, dtype=np.bool_)
+    wanted = np.zeros(n, dtype=np.bool_)
+    left = 0
+    for t in targets:
+        if not wanted[t]:
+            wanted[t] = True
+            left += 1
+    stop, farthest = np.inf, 0.0
     keys = np.empty(heads.size + 1)
     items = np.empty(heads.size + 1, dtype=np.int64)
     keys[0], items[0], size = 0.0, source, 1
     dist[source] = 0.0
     while size:
         d, u = keys[0], items[0]
+        if d > stop:
+            for v in range(n):
+                if not settled[v]:
+                    dist[v] = np.inf
+            break
         size -= 1
         _sift_down(keys, items, size, keys[size], items[size])
         if settled[u]:
             continue
         settled[u] = True
+        if wanted[u]:
+            farthest = max(farthest, d)
+            left -= 1
+            if left == 0 and slack < 1.0:
+                stop = (farthest + slack) / (1.0 - slack)
         for k in range(indptr[u], indptr[u + 1]):
             v = heads[k]
             candidate = d + weights[k]

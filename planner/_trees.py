@@ -46,7 +46,8 @@ def shortest_routes(
     values, prepared = prepared_values(network, weight, metric)
     start = open_node_index(network, arrays, source)
     ends = [(target, open_node_index(network, arrays, target)) for target in targets]
-    dist, pred = shortest_path_tree(arrays, values, prepared, start, method=metric.method)
+    dist, pred = shortest_path_tree(arrays, values, prepared, start, method=metric.method,
+                                    targets=[end for _, end in ends])
     routes: dict[Hashable, Route | None] = {}
     for target, end in ends:
         path = path_indices(pred, start, end)

@@ -231,7 +231,7 @@ def energy_routes(network, source: Hashable, targets: Iterable[Hashable], aircra
     start = open_node_index(network, arrays, source)
     ends = [(target, open_node_index(network, arrays, target)) for target in targets]
     weights = np.where(np.isnan(values), np.inf, values)
-    _, pred = shortest_path_tree(arrays, weights, prepared, start)
+    _, pred = shortest_path_tree(arrays, weights, prepared, start, targets=[end for _, end in ends])
     routes: dict[Hashable, Route | None] = {}
     for target, end in ends:
         path = path_indices(pred, start, end)

@@ -5,7 +5,7 @@ along a path, so the non-dominated paths are the Pareto-optimal paths of a multi
 path problem. :func:`pareto_routes` solves it exactly with the targeted multi-objective Dijkstra
 (T-MDA, Maristany de las Casas et al. 2021, 2023; :mod:`planner._mda`): one queued label per node,
 keys ``cost + bound`` with admissible, consistent per-objective lower bounds to the target (one
-reverse scipy Dijkstra per objective), truncated dominance checks against each node's and the
+reverse Dijkstra per objective), truncated dominance checks against each node's and the
 target's final labels.
 
 The minimal complete set keeps one path per distinct non-dominated cost (equal costs are pruned);
@@ -34,9 +34,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
-from scipy.sparse import csgraph
 
-from planner._arrays import ArcArrays, Weight, arc_arrays, open_node_index, per_weight
+from planner._arrays import ArcArrays, Weight, _dijkstra, arc_arrays, open_node_index, per_weight
 from planner._mda import Graph, Search
 from planner.errors import NoPathError, RoutingError
 from planner.fuzzy import Triangular
@@ -155,9 +154,9 @@ def pareto_routes_to(
 
 def _routes(arrays: ArcArrays, search: _SearchArrays, start: int, outcome) -> list[Route]:
     """The outcome's paths as routes, costs added arc by arc as :func:`planner.routes.route_from_costs` does."""
-    nodes, arcs, offsets = arrays.nodes, outcome.arcs, outcome.offsets.tolist()
-    heads = arrays.heads[arcs].tolist()
-    paths = [[nodes[start], *(nodes[h] for h in heads[a:b])] for a, b in zip(offsets, offsets[1:])]
+    arcs, offsets, first = outcome.arcs, outcome.offsets.tolist(), (arrays.nodes[start],)
+    visited = list(map(arrays.nodes.__getitem__, arrays.heads[arcs].tolist()))
+    paths = [first + tuple(visited[a:b]) for a, b in zip(offsets, offsets[1:])]
     if search.triangles is None:
         costs = arrays.costs
         return [route_from_costs("pareto", path, [costs[i] for i in arcs[a:b].tolist()])
@@ -165,7 +164,7 @@ def _routes(arrays: ArcArrays, search: _SearchArrays, start: int, outcome) -> li
     routes = []
     for path, (m, alpha, beta) in zip(paths, outcome.sums(search.triangles).tolist()):
         cost = Triangular(m, alpha, beta)
-        routes.append(Route(kind="pareto", nodes=tuple(path), cost=cost, gmir=cost.gmir))
+        routes.append(Route(kind="pareto", nodes=path, cost=cost, gmir=cost.gmir))
     return routes
 
 
@@ -234,4 +233,6 @@ def lower_bounds(reverse: tuple, target: int) -> np.ndarray:
 
     ``reverse`` holds one reversed CSR matrix per objective.
     """
-    return np.column_stack([csgraph.dijkstra(matrix, indices=target) for matrix in reverse])
+    none = np.zeros(0, dtype=np.int64)
+    return np.column_stack([_dijkstra(matrix.indptr, matrix.indices, matrix.data, target, none, 0.0)
+                            for matrix in reverse])

@@ -1,6 +1,7 @@
 """Fuzzy Dijkstra against brute force, the golden case, and the documented tie-break."""
 
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -8,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.sparse import csgraph, csr_matrix
 
-from planner._arrays import _dijkstra
+from planner._arrays import _dijkstra, path_indices, shortest_path_tree
 from planner.dijkstra import fuzzy_dijkstra_path, fuzzy_dijkstra_routes
 from planner.errors import NoPathError, RoutingError
 from planner.fuzzy import Triangular
@@ -141,4 +142,37 @@ def test_kernel_distances_are_scipys_to_the_bit(n, seed, kind):
     matrix = csr_matrix((weights, heads, indptr), shape=(n, n))
     for source in {0, int(rng.integers(n))}:
         expected = csgraph.dijkstra(matrix, indices=source)
-        assert np.array_equal(_dijkstra(indptr, heads, weights, source), expected)
+        assert np.array_equal(_dijkstra(indptr, heads, weights, source, np.zeros(0, np.int64), 0.0), expected)
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.integers(2, 200), st.integers(0, 2**32 - 1), st.integers(1, 4))
+def test_a_search_stopped_at_its_targets_keeps_their_tie_broken_paths(n, seed, count):
+    """The early stop (every target settled, then the slack of the tolerance) against the whole tree,
+    on integer weights with many ties and zero arcs."""
+    rng = np.random.default_rng(seed)
+    pairs = np.unique(rng.integers(0, n, size=(3 * n, 2)), axis=0)
+    tails, heads = pairs[:, 0].astype(np.int32), pairs[:, 1].astype(np.int32)
+    weights = rng.integers(0, 3, tails.size).astype(float)
+    arrays, prepared = _csr(n, tails, heads, weights)
+    targets = rng.integers(0, n, count).tolist()
+    whole_dist, whole = shortest_path_tree(arrays, weights, prepared, 0)
+    dist, pred = shortest_path_tree(arrays, weights, prepared, 0, targets=targets)
+    for t in targets:
+        assert dist[t] == whole_dist[t]
+        expected = path_indices(whole, 0, t)
+        got = path_indices(pred, 0, t)
+        assert (got is None and expected is None) or np.array_equal(got, expected)
+
+
+def test_a_search_stops_beyond_its_targets():
+    arrays, prepared = _csr(4, np.array([0, 1, 2], np.int32), np.array([1, 2, 3], np.int32), np.ones(3))
+    dist, pred = shortest_path_tree(arrays, np.ones(3), prepared, 0, targets=[1])
+    assert dist.tolist() == [0.0, 1.0, np.inf, np.inf] and pred.tolist() == [-9999, 0, -9999, -9999]
+
+
+def _csr(n, tails, heads, weights):
+    """Arrays-like CSR arcs (sorted by tail, then head) and their prepared matrix."""
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(tails, minlength=n), out=indptr[1:])
+    return SimpleNamespace(n=n, indptr=indptr, heads=heads), csr_matrix((weights, heads, indptr), shape=(n, n))
