@@ -28,7 +28,7 @@ from planner.fuzzy import Fuzzy, Trapezoidal, Triangular
 from planner.routes import Route, RouteKind, route_from_costs
 
 __all__ = [
-    "ArcArrays", "ArcsByHead", "Weight", "arc_arrays", "bellman_ford", "open_node_index", "path_indices",
+    "ArcArrays", "ArcsByHead", "Weight", "arc_arrays", "bellman_ford", "dijkstra", "open_node_index", "path_indices",
     "per_weight", "prepare", "route_along", "shortest_path_tree", "TIE_RTOL",
 ]
 
@@ -184,30 +184,34 @@ def shortest_path_tree(
 
     ``prepared`` is ``prepare(arrays, weights, method)``, passed in so callers build it once. Given
     ``targets`` (node indices), Dijkstra stops once no node it has not settled can lie on a tight
-    path to one of them (see :func:`_dijkstra`): the paths to the targets are those of the whole
-    tree, and nodes it did not settle read as unreached.
+    path to one of them, and those nodes read as unreached: the paths to the targets stay those of
+    the whole tree. Along a tight path each arc may gain at most ``rtol max(1, dist)`` on the
+    distances, and a fewest-arcs tight path to a node on a tight path to a target has fewer than
+    ``2n`` arcs; so with ``slack = 2 n rtol`` no node farther than ``(D + slack) / (1 - slack)`` is
+    on one, ``D`` the farthest target's distance.
     """
     indptr = arrays.indptr
     if method == "dijkstra":
-        wanted = np.asarray(targets, dtype=np.int64)
-        dist = _dijkstra(indptr, prepared.indices, prepared.data, source, wanted, 2.0 * arrays.n * TIE_RTOL)
+        slack = 2.0 * arrays.n * TIE_RTOL
+        wanted = np.asarray(targets if slack < 1.0 else (), dtype=np.int64)
+        dist, settled, _ = dijkstra(indptr, prepared.indices, prepared.data, source, wanted,
+                                    1.0 / (1.0 - slack), slack / (1.0 - slack))
+        dist[~settled] = np.inf
     else:
         dist = bellman_ford(prepared, arrays.n, source)
     return dist, _tie_broken_tree(indptr, arrays.heads, weights, dist, source, TIE_RTOL)
 
 
 @njit(cache=True)
-def _dijkstra(indptr, heads, weights, source, targets, slack):
+def dijkstra(indptr, heads, weights, source, targets, scale, offset):
     """Dijkstra's distances over the CSR arcs ``indptr``/``heads``/``weights`` (a binary heap, lazy deletion).
 
-    ``dist[v]`` ends as the least ``dist[u] + w`` over ``v``'s arcs from settled nodes, exactly as
-    scipy's Dijkstra computes it, so the tie-break sees the same floats.
-
-    With ``targets``, the search stops at keys above ``(D + slack) / (1 - slack)``, ``D`` the
-    farthest target's distance and ``slack = 2 n rtol``: along a tight path each arc may gain at
-    most ``rtol max(1, dist)`` on the distances and a fewest-arcs tight path to a node on a tight
-    path to a target has fewer than ``2n`` arcs, so no node beyond that key is on one. The nodes
-    not settled then get ``inf``.
+    ``dist[v]`` is the least ``dist[u] + w`` over ``v``'s arcs from settled nodes, exactly as
+    scipy's Dijkstra computes it, so the tie-break sees the same floats. Once every node of
+    ``targets`` (indices; none: the whole tree) is settled, the search stops before the first key
+    above ``D * scale + offset``, ``D`` the farthest target's distance. Returns the distances, which
+    nodes are settled (the others' distances are upper bounds, their true ones at least the key the
+    search stopped at) and that key (``inf`` when it ran out of nodes).
     """
     n = indptr.size - 1
     dist = np.full(n, np.inf)
@@ -226,10 +230,7 @@ def _dijkstra(indptr, heads, weights, source, targets, slack):
     while size:
         d, u = keys[0], items[0]
         if d > stop:
-            for v in range(n):
-                if not settled[v]:
-                    dist[v] = np.inf
-            break
+            return dist, settled, d
         size -= 1
         _sift_down(keys, items, size, keys[size], items[size])
         if settled[u]:
@@ -238,8 +239,8 @@ def _dijkstra(indptr, heads, weights, source, targets, slack):
         if wanted[u]:
             farthest = max(farthest, d)
             left -= 1
-            if left == 0 and slack < 1.0:
-                stop = (farthest + slack) / (1.0 - slack)
+            if left == 0:
+                stop = farthest * scale + offset
         for k in range(indptr[u], indptr[u + 1]):
             v = heads[k]
             candidate = d + weights[k]
@@ -247,7 +248,7 @@ def _dijkstra(indptr, heads, weights, source, targets, slack):
                 dist[v] = candidate
                 _sift_up(keys, items, size, candidate, v)
                 size += 1
-    return dist
+    return dist, settled, np.inf
 
 
 @njit(cache=True, inline="always")

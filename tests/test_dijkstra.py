@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.sparse import csgraph, csr_matrix
 
-from planner._arrays import _dijkstra, path_indices, shortest_path_tree
+from planner._arrays import dijkstra, path_indices, shortest_path_tree
 from planner.dijkstra import fuzzy_dijkstra_path, fuzzy_dijkstra_routes
 from planner.errors import NoPathError, RoutingError
 from planner.fuzzy import Triangular
@@ -142,7 +142,7 @@ def test_kernel_distances_are_scipys_to_the_bit(n, seed, kind):
     matrix = csr_matrix((weights, heads, indptr), shape=(n, n))
     for source in {0, int(rng.integers(n))}:
         expected = csgraph.dijkstra(matrix, indices=source)
-        assert np.array_equal(_dijkstra(indptr, heads, weights, source, np.zeros(0, np.int64), 0.0), expected)
+        assert np.array_equal(dijkstra(indptr, heads, weights, source, np.zeros(0, np.int64), 1.0, 0.0)[0], expected)
 
 
 @settings(max_examples=80, deadline=None)

@@ -7,11 +7,12 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scipy.sparse import csgraph, csr_matrix
 
 from planner.errors import NoPathError, RoutingError
 from planner.fuzzy import Trapezoidal, Triangular
 from planner.network import AirwayNetwork, Layer
-from planner.pareto import pareto_routes
+from planner.pareto import lower_bounds, pareto_routes
 from zsp.scenario import load_scenario
 
 from _planner_oracles import bench_module, corner_sum, endpoints, non_dominated, numeric_possibility, simple_paths, small_scenarios
@@ -220,3 +221,25 @@ def test_possibility_degrees_are_the_matrix_row_minima(triples):
     expected = np.minimum(matrix.min(axis=1), 1.0)
     corners = np.array([x.corners for x in numbers], dtype=float)
     assert _possibility_degrees(corners).tolist() == expected.tolist()
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(2, 150), st.integers(0, 2**32 - 1), st.integers(1, 3))
+def test_truncated_lower_bounds_are_admissible_and_consistent(n, seed, count):
+    """The bounds a search uses (exact as far as its farthest source, then the key the reverse
+    Dijkstra stopped at) never exceed the true distance and never drop by more than an arc's cost."""
+    rng = np.random.default_rng(seed)
+    pairs = np.unique(rng.integers(0, n, size=(3 * n, 2)), axis=0)
+    order = np.lexsort((pairs[:, 0], pairs[:, 1]))               # reversed arcs: rows are heads
+    tails, heads = pairs[order, 0], pairs[order, 1]
+    costs = rng.random((tails.size, 3)) * 10
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(heads, minlength=n), out=indptr[1:])
+    reverse = tuple(csr_matrix((costs[:, j], tails, indptr), shape=(n, n)) for j in range(3))
+    target, sources = int(rng.integers(n)), rng.integers(0, n, count).tolist()
+    bounds = lower_bounds(reverse, target, sources)
+    exact = np.column_stack([csgraph.dijkstra(m, indices=target) for m in reverse])
+    assert np.all(bounds <= exact)
+    assert np.all(bounds[tails] <= costs + bounds[heads] + 1e-9)
+    reached = [s for s in sources if np.isfinite(exact[s, 0])]
+    assert np.array_equal(bounds[reached], exact[reached])
