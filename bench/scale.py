@@ -16,6 +16,8 @@ adjacent layers at every fourth intersection. The file has no coordinates, so ev
    the vertiports they fly from; destinations and layers drawn at random), GMIR Dijkstra only:
    one worker, ``--workers`` forked workers, and a Dask ``LocalCluster`` of as many worker
    processes; the plans must be identical drone by drone. Peak memory per process of each run.
+   ``routed`` counts drones with a route, ``within_battery`` those the default aircraft can also fly
+   (most state-wide trips are far beyond a multirotor's battery: those get their routes and an error).
 """
 
 from __future__ import annotations
@@ -129,9 +131,11 @@ def bench_batch(network, grounds: list, drones: int, origins: int, workers: int,
             client.run(lambda: None)
             on_dask, dask_s, _ = _timed(lambda: plan_batch(scenario, dask=client, **options))
     print(f"  batch, Dask LocalCluster of {workers}: {dask_s:.1f} s", flush=True)
-    planned = sum(p.error is None for p in one.plans)
+    routed = sum(p.dijkstra is not None for p in one.plans)
+    within_battery = sum(p.error is None for p in one.plans)
     return {
-        "drones": drones, "origins": origins, "planned": planned, "workers": workers,
+        "drones": drones, "origins": origins, "routed": routed, "within_battery": within_battery,
+        "workers": workers,
         "one_worker_s": round(one_s, 1), "pool_s": round(pool_s, 1), "dask_s": round(dask_s, 1),
         "speedup": round(one_s / pool_s, 2), "dask_to_pool": round(dask_s / pool_s, 2),
         "pool_identical": pool.plans == one.plans, "dask_identical": on_dask.plans == one.plans,
