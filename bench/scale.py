@@ -157,6 +157,8 @@ def main(argv=None) -> int:
     parser.add_argument("--drones", type=int, default=10_000)
     parser.add_argument("--origins", type=int, default=500, help="distinct origins of the batch's drones")
     parser.add_argument("--workers", type=int, default=2)
+    parts = ("pareto_delaware", "dijkstra_trees", "batch_delaware")
+    parser.add_argument("--parts", nargs="+", choices=parts, default=list(parts), help="which parts (default: all)")
     args = parser.parse_args(argv)
     if not args.dimacs.is_file():
         parser.error(f"no DIMACS graph at {args.dimacs} (give one with --dimacs)")
@@ -169,6 +171,8 @@ def main(argv=None) -> int:
                       ("dijkstra_trees", lambda: bench_trees(network, grounds, 20, seed=3)),
                       ("batch_delaware", lambda: bench_batch(network, grounds, args.drones, args.origins,
                                                              args.workers, seed=4))):
+        if name not in args.parts:
+            continue
         report[name] = run()
         print(f"{name}: {json.dumps(report[name])}", flush=True)
     print(json.dumps(report))

@@ -4,12 +4,13 @@ Every planner runs on :class:`ArcArrays`: node keys numbered in graph order, the
 the arc nor an end closed, weight not ``None``) sorted by (tail, head), and their fuzzy costs as
 corner arrays. :func:`shortest_path_tree` runs Dijkstra's algorithm (a binary heap compiled with
 numba, its distances scipy's to the bit) or the vectorised Bellman–Ford here (for the crisp
-baseline), then fixes the tie-break:
+baseline), and fixes the tie-break:
 
 *Tie-break.* Among paths whose weight equals the optimum (within a relative ``1e-9``), the one
 with the fewest arcs wins, then the one whose sequence of node indices (graph order: layers in
-scenario order, ground nodes in scenario order) is lexicographically smallest: one breadth-first
-pass over the tight arcs (``dist[u] + w`` equal to ``dist[v]``) builds that tree.
+scenario order, ground nodes in scenario order) is lexicographically smallest. When no node has
+two tight incoming arcs (``dist[u] + w`` equal to ``dist[v]``) the tree of tight arcs is unique
+and Dijkstra's is it; otherwise one breadth-first pass over the tight arcs builds it.
 """
 
 from __future__ import annotations
@@ -194,27 +195,36 @@ def shortest_path_tree(
     if method == "dijkstra":
         slack = 2.0 * arrays.n * TIE_RTOL
         wanted = np.asarray(targets if slack < 1.0 else (), dtype=np.int64)
-        dist, settled, _ = dijkstra(indptr, prepared.indices, prepared.data, source, wanted,
-                                    1.0 / (1.0 - slack), slack / (1.0 - slack))
+        dist, pred, settled, _, tied = dijkstra(indptr, prepared.indices, prepared.data, source, wanted,
+                                                1.0 / (1.0 - slack), slack / (1.0 - slack), TIE_RTOL)
         dist[~settled] = np.inf
+        if not tied:                                   # the tree of tight arcs is unique: Dijkstra's is it
+            pred[~settled] = -9999
+            return dist, pred
     else:
         dist = bellman_ford(prepared, arrays.n, source)
     return dist, _tie_broken_tree(indptr, arrays.heads, weights, dist, source, TIE_RTOL)
 
 
 @njit(cache=True)
-def dijkstra(indptr, heads, weights, source, targets, scale, offset):
-    """Dijkstra's distances over the CSR arcs ``indptr``/``heads``/``weights`` (a binary heap, lazy deletion).
+def dijkstra(indptr, heads, weights, source, targets, scale, offset, rtol):
+    """Dijkstra's algorithm over the CSR arcs ``indptr``/``heads``/``weights`` (a binary heap, lazy deletion).
 
     ``dist[v]`` is the least ``dist[u] + w`` over ``v``'s arcs from settled nodes, exactly as
     scipy's Dijkstra computes it, so the tie-break sees the same floats. Once every node of
     ``targets`` (indices; none: the whole tree) is settled, the search stops before the first key
-    above ``D * scale + offset``, ``D`` the farthest target's distance. Returns the distances, which
-    nodes are settled (the others' distances are upper bounds, their true ones at least the key the
-    search stopped at) and that key (``inf`` when it ran out of nodes).
+    above ``D * scale + offset``, ``D`` the farthest target's distance.
+
+    Returns the distances, the predecessors, which nodes are settled (the others' distances are
+    upper bounds, their true ones at least the key the search stopped at), that key (``inf`` when
+    it ran out of nodes), and whether a settled node may have two tight incoming arcs (within
+    ``rtol``): the second-best offer a node got, or an arc into a node already settled, is tight.
+    If not, the predecessors are the one tree of tight arcs.
     """
     n = indptr.size - 1
     dist = np.full(n, np.inf)
+    second = np.full(n, np.inf)
+    pred = np.full(n, -9999, dtype=np.int32)
     settled = np.zeros(n, dtype=np.bool_)
     wanted = np.zeros(n, dtype=np.bool_)
     left = 0
@@ -222,7 +232,7 @@ def dijkstra(indptr, heads, weights, source, targets, scale, offset):
         if not wanted[t]:
             wanted[t] = True
             left += 1
-    stop, farthest = np.inf, 0.0
+    stop, farthest, tied = np.inf, 0.0, False
     keys = np.empty(heads.size + 1)
     items = np.empty(heads.size + 1, dtype=np.int64)
     keys[0], items[0], size = 0.0, source, 1
@@ -230,12 +240,14 @@ def dijkstra(indptr, heads, weights, source, targets, scale, offset):
     while size:
         d, u = keys[0], items[0]
         if d > stop:
-            return dist, settled, d
+            return dist, pred, settled, d, tied
         size -= 1
         _sift_down(keys, items, size, keys[size], items[size])
         if settled[u]:
             continue
         settled[u] = True
+        if second[u] <= d + rtol * max(1.0, d):
+            tied = True
         if wanted[u]:
             farthest = max(farthest, d)
             left -= 1
@@ -244,11 +256,18 @@ def dijkstra(indptr, heads, weights, source, targets, scale, offset):
         for k in range(indptr[u], indptr[u + 1]):
             v = heads[k]
             candidate = d + weights[k]
-            if candidate < dist[v] and not settled[v]:
+            if settled[v]:
+                if candidate <= dist[v] + rtol * max(1.0, dist[v]):
+                    tied = True
+            elif candidate < dist[v]:
+                second[v] = dist[v]
                 dist[v] = candidate
+                pred[v] = u
                 _sift_up(keys, items, size, candidate, v)
                 size += 1
-    return dist, settled, np.inf
+            elif candidate < second[v]:
+                second[v] = candidate
+    return dist, pred, settled, np.inf, tied
 
 
 @njit(cache=True, inline="always")

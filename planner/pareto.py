@@ -245,8 +245,8 @@ def lower_bounds(reverse: tuple, target: int, sources: Sequence[int] = ()) -> np
     wanted = np.asarray(sources, dtype=np.int64)
     columns = []
     for matrix in reverse:
-        dist, settled, stopped_at = dijkstra(matrix.indptr, matrix.indices, matrix.data, target, wanted,
-                                             BOUND_RADIUS, 0.0)
+        dist, _, settled, stopped_at, _ = dijkstra(matrix.indptr, matrix.indices, matrix.data, target, wanted,
+                                                   BOUND_RADIUS, 0.0, 0.0)
         dist[~settled] = stopped_at
         columns.append(dist)
     return np.column_stack(columns)

@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.sparse import csgraph, csr_matrix
 
-from planner._arrays import dijkstra, path_indices, shortest_path_tree
+from planner._arrays import TIE_RTOL, _tie_broken_tree, dijkstra, path_indices, shortest_path_tree
 from planner.dijkstra import fuzzy_dijkstra_path, fuzzy_dijkstra_routes
 from planner.errors import NoPathError, RoutingError
 from planner.fuzzy import Triangular
@@ -142,7 +142,7 @@ def test_kernel_distances_are_scipys_to_the_bit(n, seed, kind):
     matrix = csr_matrix((weights, heads, indptr), shape=(n, n))
     for source in {0, int(rng.integers(n))}:
         expected = csgraph.dijkstra(matrix, indices=source)
-        assert np.array_equal(dijkstra(indptr, heads, weights, source, np.zeros(0, np.int64), 1.0, 0.0)[0], expected)
+        assert np.array_equal(dijkstra(indptr, heads, weights, source, np.zeros(0, np.int64), 1.0, 0.0, 0.0)[0], expected)
 
 
 @settings(max_examples=80, deadline=None)
@@ -163,6 +163,33 @@ def test_a_search_stopped_at_its_targets_keeps_their_tie_broken_paths(n, seed, c
         expected = path_indices(whole, 0, t)
         got = path_indices(pred, 0, t)
         assert (got is None and expected is None) or np.array_equal(got, expected)
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.integers(2, 200), st.integers(0, 2**32 - 1), st.sampled_from(["integers", "floats", "near ties"]))
+def test_dijkstras_own_tree_is_taken_only_when_it_is_the_tie_broken_one(n, seed, kind):
+    """Whether or not the kernel saw a tie, its tree is the breadth-first tree over the tight arcs."""
+    rng = np.random.default_rng(seed)
+    pairs = np.unique(rng.integers(0, n, size=(3 * n, 2)), axis=0)
+    tails, heads = pairs[:, 0].astype(np.int32), pairs[:, 1].astype(np.int32)
+    weights = {"integers": lambda: rng.integers(0, 3, tails.size).astype(float),
+               "floats": lambda: rng.random(tails.size),
+               "near ties": lambda: 1.0 + rng.integers(0, 2, tails.size) * 1e-12}[kind]()
+    arrays, prepared = _csr(n, tails, heads, weights)
+    dist, pred = shortest_path_tree(arrays, weights, prepared, 0)
+    assert np.array_equal(pred, _tie_broken_tree(arrays.indptr, heads, weights, dist, 0, TIE_RTOL))
+
+
+def test_a_zero_arc_into_a_node_settled_before_is_a_tie():
+    """Node 1 is settled (through 5) before 6, whose zero arc 6 -> 1 is tight too; 1's tie-broken
+    predecessor is then decided by the breadth-first pass (a case hypothesis found)."""
+    pairs = [(0, 3), (0, 4), (0, 5), (1, 0), (1, 3), (2, 0), (2, 4), (2, 6), (4, 1), (4, 2), (4, 5), (4, 6),
+             (4, 7), (5, 0), (5, 1), (5, 6), (5, 7), (6, 1), (6, 5)]
+    weights = np.array([0, 1, 0, 1, 1, 0, 1, 1, 1, 1, 0, 0, 1, 0, 0, 1, 0, 0, 1], dtype=float)
+    tails, heads = (np.array(column, np.int32) for column in zip(*pairs))
+    arrays, prepared = _csr(8, tails, heads, weights)
+    dist, pred = shortest_path_tree(arrays, weights, prepared, 0)
+    assert np.array_equal(pred, _tie_broken_tree(arrays.indptr, heads, weights, dist, 0, TIE_RTOL))
 
 
 def test_a_search_stops_beyond_its_targets():
