@@ -388,6 +388,46 @@ class Heartbeat:
     mavlink_version: int = 3
 
 
+@dataclass(frozen=True, slots=True)
+@_validated({**_TARGETS, "command": "u16", "confirmation": "u8"})
+class CommandLong:
+    """``COMMAND_LONG`` (76): a ``MAV_CMD`` with seven float parameters; ``confirmation`` counts resends."""
+
+    target_system: int
+    target_component: int
+    command: int
+    confirmation: int = 0
+    param1: float = 0.0
+    param2: float = 0.0
+    param3: float = 0.0
+    param4: float = 0.0
+    param5: float = 0.0
+    param6: float = 0.0
+    param7: float = 0.0
+
+
+@dataclass(frozen=True, slots=True)
+@_validated({"command": "u16", "result": "u8", "target_system": "u8", "target_component": "u8"})
+class CommandAck:
+    """``COMMAND_ACK`` (77): ``result`` is ``MAV_RESULT`` (0 accepted, 1 temporarily rejected, 2 denied,
+    3 unsupported, 4 failed, 5 in progress)."""
+
+    command: int
+    result: int
+    progress: int = 0
+    result_param2: int = 0
+    target_system: int = 0
+    target_component: int = 0
+
+
+@dataclass(frozen=True, slots=True)
+class SystemTime:
+    """``SYSTEM_TIME`` (2): the vehicle's UTC clock (``time_unix_usec``, 0 when it has none) and its boot time."""
+
+    time_unix_usec: int
+    time_boot_ms: int = 0
+
+
 #: Longest STATUSTEXT text: 50 bytes of UTF-8 in one message.
 STATUSTEXT_MAX = 50
 
@@ -413,7 +453,7 @@ class StatusText:
 Message = Union[MissionCount, MissionRequestList, MissionRequest, MissionRequestInt, MissionItemInt,
                 MissionItemFloat, MissionAck, MissionClearAll, MissionSetCurrent, MissionCurrent,
                 MissionItemReached, Heartbeat, StatusText, ParamRequestRead, ParamRequestList, ParamSet,
-                ParamValue, ParamErrorMessage]
+                ParamValue, ParamErrorMessage, CommandLong, CommandAck, SystemTime]
 
 #: Messages that carry a ``mission_type`` (the ground side checks it on every one).
 TYPED_MESSAGES = (MissionCount, MissionRequestList, MissionRequest, MissionRequestInt,
@@ -572,6 +612,12 @@ _WIRE: dict[type, _Wire] = {
         _ascii(m.param_id), m.value_bits, m.param_type, m.param_count, m.param_index)),
     ParamErrorMessage: _wire("PARAM_ERROR", lambda m: (
         m.target_system, m.target_component, _ascii(m.param_id), m.param_index, m.error)),
+    CommandLong: _wire("COMMAND_LONG", lambda m: (
+        m.target_system, m.target_component, m.command, m.confirmation, m.param1, m.param2, m.param3, m.param4,
+        m.param5, m.param6, m.param7)),
+    CommandAck: _wire("COMMAND_ACK", lambda m: (
+        m.command, m.result, m.progress, m.result_param2, m.target_system, m.target_component)),
+    SystemTime: _wire("SYSTEM_TIME", lambda m: (m.time_unix_usec, m.time_boot_ms)),
 }
 
 
@@ -655,6 +701,9 @@ _DECODERS: dict[str, Callable[[Any], Any]] = {
     "PARAM_REQUEST_LIST": _by_fields(ParamRequestList),
     "PARAM_SET": _param_set,
     "PARAM_VALUE": _param_value,
+    "COMMAND_LONG": _by_fields(CommandLong),
+    "COMMAND_ACK": _by_fields(CommandAck),
+    "SYSTEM_TIME": _by_fields(SystemTime),
     "PARAM_ERROR": lambda m: ParamErrorMessage(m.target_system, m.target_component, _text16(m.param_id),
                                                m.param_index, m.error),
 }

@@ -4,6 +4,8 @@
 :class:`~planner.network.AirwayNetwork` into a :class:`~missions.items.Mission`, from the route's
 3-D legs (:func:`planner.legs.route_legs`):
 
+0. for a mission with a ``departure`` on ArduPilot, ``MAV_CMD_NAV_DELAY`` until that UTC second
+   (:mod:`missions.start`);
 1. ``MAV_CMD_NAV_TAKEOFF`` at the origin, straight up to the first layer's altitude;
 2. ``MAV_CMD_DO_CHANGE_SPEED`` (ground speed, ``MAV_FRAME_MISSION``) when a cruise speed is set,
    and again on arriving on a layer whose speed (``layer_speeds_m_s``) differs;
@@ -32,6 +34,7 @@ parameters are NaN ("keep the yaw mode"), as QGroundControl writes them. The cor
 from __future__ import annotations
 
 import math
+from datetime import datetime
 from collections.abc import Iterator, Mapping, Sequence
 from typing import Any
 
@@ -42,6 +45,7 @@ from missions.errors import RouteError
 from missions.fence import FENCE_MAX_VERTICES, corridor_fence
 from missions.settings import FENCE_ALTITUDE_MARGIN, settings_problem
 from missions.items import Command, Flavour, Frame, Home, Mission, MissionItem, degrees_to_e7
+from missions.start import nav_delay_until, waits_in_mission
 from planner.errors import RoutingError
 from planner.legs import Leg, route_legs
 
@@ -58,7 +62,7 @@ def route_to_mission(network: Any, route: Any, *, flavour: Flavour | str, settin
                      fence_altitude_margin_m: float | None = None,
                      fence_max_vertices: int = FENCE_MAX_VERTICES,
                      layer_speeds_m_s: Mapping[str, float] | None = None, back: Any = None,
-                     rtl_altitude_m: float | None = None) -> Mission:
+                     rtl_altitude_m: float | None = None, departure: datetime | None = None) -> Mission:
     """The mission that flies ``route``, numbered as ``flavour`` stores it.
 
     ``settings`` is a :class:`~missions.settings.MissionSettings`; ``end`` (``"land"`` or
@@ -72,6 +76,9 @@ def route_to_mission(network: Any, route: Any, *, flavour: Flavour | str, settin
     that an ``"rtl"`` end flies. ``rtl_altitude_m`` is the altitude of the autopilot's failsafe
     return, for its warnings (hook for the vehicle parameters ``RTL_ALT`` / ``RTL_RETURN_ALT``;
     ``None``: the altitude the drone has).
+    ``departure`` (a UTC time) is when the mission must start: an ArduPilot mission then begins with
+    ``NAV_DELAY`` until that second (:mod:`missions.start`); the other flavours are started at that
+    time by the gateway (:mod:`gateway.start`), so their items do not change.
     """
     flavour = _flavour(flavour)
     end = settings.end if end is None else end
@@ -96,7 +103,8 @@ def route_to_mission(network: Any, route: Any, *, flavour: Flavour | str, settin
     altitudes = [takeoff.altitude_to_m] + [leg.altitude_to_m for leg in flown]
     projection = LocalProjection(*origin)
     speeds = _layer_speeds(takeoff, flown, speed, layer_speeds_m_s)
-    real = [_takeoff(origin, altitudes[0], frame)]
+    real = [nav_delay_until(departure)] if departure is not None and waits_in_mission(flavour) else []
+    real.append(_takeoff(origin, altitudes[0], frame))
     current = next(speeds, None)
     if current is not None:
         real.append(_change_speed(current))

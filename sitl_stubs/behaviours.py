@@ -133,6 +133,7 @@ ARDUPILOT_MISSION_STORAGE = Storage(
         _RTL: Layout((_DROP,) * 4, position=False),       # nothing stored
         _LOITER_TO_ALT: Layout((_DROP, Slot.SIGNED_UINT, _DROP, _FLAG)),  # p1 = fabsf(param2), ccw, xtrack
         _CHANGE_SPEED: Layout((_UINT, _F, _F, _DROP), position=False),  # uint8 type, float speed, throttle
+        _NAV_DELAY: Layout((_F, _UINT, _UINT, _UINT), position=False),  # float seconds; uint8 hour, min, sec (UTC)
         **{c: Layout() for c in _AP_OTHER_LOCATION_COMMANDS},          # the rest of stored_in_location
     }),
     default=Layout(position=False),

@@ -6,8 +6,10 @@ background thread that pumps it. Behind the socket sit one or more
 HEARTBEAT (a quadrotor with its flavour's ``MAV_AUTOPILOT``) and MISSION_CURRENT
 once a second, and answers the mission messages addressed to it or broadcast,
 plus the few commands a ground station sends first (``COMMAND_LONG``:
-``DO_SET_MISSION_CURRENT``, ``AUTOPILOT_VERSION`` requests; any other command is
-acked ``MAV_RESULT_UNSUPPORTED``). Everything the peer sends and receives goes
+``DO_SET_MISSION_CURRENT``, ``AUTOPILOT_VERSION`` requests) and those that start a
+mission (``COMPONENT_ARM_DISARM``, ``MISSION_START``: :mod:`sitl_stubs.launch`, which
+also streams ``SYSTEM_TIME`` from the vehicle's UTC clock ``rtc``); any other command is
+acked ``MAV_RESULT_UNSUPPORTED``. Everything the peer sends and receives goes
 through its seeded fault script (:mod:`sitl_stubs.faults`).
 
 With ``signing_key`` set the peer signs what it sends and, as ArduPilot does on
@@ -34,11 +36,12 @@ from dataclasses import dataclass, field
 from typing import Any, Callable
 
 from gateway.dialect import mavlink, new_mav, signing_timestamp
-from gateway.messages import Address, Heartbeat, MalformedMessage, MavType, decode, encode
+from gateway.messages import Address, CommandLong, Heartbeat, MalformedMessage, MavType, decode, encode
 from missions.items import Flavour, Home, MissionItem, MissionType
 from sitl_stubs.behaviours import Behaviour, behaviour_for
 from sitl_stubs.errors import PeerError, PeerStartError, SimInputError
 from sitl_stubs.faults import NO_FAULTS, Direction, FaultPipe, FaultScript, LogEntry
+from sitl_stubs.launch import Launch
 from sitl_stubs.params import PARAM_MESSAGES, ParamServer, Value
 from sitl_stubs.vehicle import Vehicle
 
@@ -145,7 +148,7 @@ class Peer:
                  component_id: int = 1, transport: str = "udp", port: int = 0,
                  faults: FaultScript = NO_FAULTS, signing_key: bytes | None = None, home: Home | None = None,
                  heartbeat_period_s: float = 1.0, clock: Callable[[], float] = time.monotonic,
-                 cold_start: bool = False) -> None:
+                 cold_start: bool = False, rtc: Callable[[], float] | None = time.time) -> None:
         self.behaviour = flavour if isinstance(flavour, Behaviour) else behaviour_for(flavour)
         ids = (system_id,) if isinstance(system_id, int) else tuple(system_id)
         if not ids or len(set(ids)) != len(ids) or not all(isinstance(i, int) and 1 <= i <= 255 for i in ids):
@@ -178,6 +181,9 @@ class Peer:
         self._encoders = {v.address.system: self._encoder(v) for v in self.vehicles}
         #: Each vehicle's parameters (sitl_stubs.params), served beside its missions.
         self._params = {v.address.system: ParamServer(self.behaviour.flavour, v.address) for v in self.vehicles}
+        #: Each vehicle's arming and mission start (sitl_stubs.launch), on the vehicles' UTC clock ``rtc``
+        #: (None: no time source, as a vehicle without GPS time).
+        self._launches = {v.address.system: Launch(self.behaviour.flavour, v.stored, rtc) for v in self.vehicles}
         self._next_beat = {v.address.system: -math.inf for v in self.vehicles}
         self._remotes: dict[Any, _Remote] = {}
         self._sock: socket.socket | None = None
@@ -248,6 +254,11 @@ class Peer:
         """Change a parameter as another ground station would (no message to us)."""
         with self._lock:
             self._params[self.vehicle(system_id).address.system].set(name, value)
+
+    def launch(self, system_id: int | None = None) -> Launch:
+        """A vehicle's arming and mission-start state (read it from tests)."""
+        with self._lock:
+            return self._launches[self.vehicle(system_id).address.system]
 
     def history(self, system_id: int | None = None) -> list:
         """The vehicle's finished transfers (:class:`~sitl_stubs.vehicle.TransferRecord`)."""
@@ -351,6 +362,7 @@ class Peer:
         with self._lock:
             deadlines = [self._inbound.next_deadline(), self._outbound.next_deadline(),
                          *(v.next_deadline() for v in self.vehicles), *self._next_beat.values(),
+                         *(launch.next_deadline() for launch in self._launches.values()),
                          *(self._params[v.address.system].next_deadline() for v in self.vehicles if v.alive)]
         soonest = min((d for d in deadlines if d is not None), default=now + _MAX_SLEEP_S)
         return min(max(soonest - now, 0.0), _MAX_SLEEP_S)
@@ -437,9 +449,6 @@ class Peer:
             self.stats.malformed += 1
             return
         if decoded is None:
-            if m.get_type() == "COMMAND_LONG":
-                for v in targets:
-                    self._inbound.push("COMMAND_LONG", (v, Address(m.get_srcSystem(), m.get_srcComponent()), m), now)
             return
         source, message = decoded
         for v in targets:
@@ -449,8 +458,8 @@ class Peer:
         for vehicle, source, message in self._inbound.due(now):
             if not vehicle.alive:
                 continue
-            if getattr(message, "get_type", None) is not None:  # a COMMAND_LONG (pymavlink message)
-                self._send(vehicle, self._answer_command(vehicle, message, source), now)
+            if isinstance(message, CommandLong):
+                self._send(vehicle, self._answer_command(vehicle, message, source, now), now)
             elif isinstance(message, PARAM_MESSAGES):
                 self._send(vehicle, self._params[vehicle.address.system].receive(source, message, now), now)
             else:
@@ -465,15 +474,20 @@ class Peer:
                 params.halt()
             elif (deadline := params.next_deadline()) is not None and now >= deadline:
                 self._send(vehicle, params.on_timeout(now), now)
+            launch = self._launches[system]
+            if (deadline := launch.next_deadline()) is not None and now >= deadline:
+                self._send(vehicle, [*launch.on_timeout(now), launch.mission_current(vehicle.mission_current())], now)
             if now >= self._next_beat[system]:
                 self._next_beat[system] = now + self.heartbeat_period_s
                 if vehicle.alive:
-                    self._send(vehicle, [self._heartbeat(), vehicle.mission_current()], now)
+                    self._send(vehicle, [self._heartbeat(launch), launch.mission_current(vehicle.mission_current()),
+                                         launch.system_time(now)], now)
         for data in self._outbound.due(now):
             self._transmit(data)
 
-    def _answer_command(self, vehicle: Vehicle, m: Any, source: Address) -> list:
-        """COMMAND_LONG: set the current item, report AUTOPILOT_VERSION; others are unsupported."""
+    def _answer_command(self, vehicle: Vehicle, m: CommandLong, source: Address, now: float) -> list:
+        """COMMAND_LONG: set the current item, report AUTOPILOT_VERSION, arm and start the mission
+        (:mod:`sitl_stubs.launch`); others are unsupported."""
         mav = self._encoders[vehicle.address.system]
         reply = []
         if m.command == mavlink.MAV_CMD_DO_SET_MISSION_CURRENT:
@@ -486,14 +500,20 @@ class Peer:
             result = mavlink.MAV_RESULT_ACCEPTED
             reply = [mav.autopilot_version_encode(CAPABILITIES, 0, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0,
                                                   vehicle.address.system)]
+        elif m.command in (mavlink.MAV_CMD_COMPONENT_ARM_DISARM, mavlink.MAV_CMD_MISSION_START):
+            launch = self._launches[vehicle.address.system]
+            result, reply = launch.command(m, now)
+            reply = [*reply, launch.mission_current(vehicle.mission_current())]
         else:
             result = mavlink.MAV_RESULT_UNSUPPORTED
         ack = mav.command_ack_encode(m.command, result, 0, 0, source.system, source.component)
         return [ack, *reply]
 
-    def _heartbeat(self) -> Heartbeat:
-        return Heartbeat(int(MavType.QUADROTOR), self.behaviour.autopilot, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 0,
-                         mavlink.MAV_STATE_STANDBY)
+    def _heartbeat(self, launch: Launch) -> Heartbeat:
+        armed = mavlink.MAV_MODE_FLAG_SAFETY_ARMED if launch.armed else 0
+        return Heartbeat(int(MavType.QUADROTOR), self.behaviour.autopilot,
+                         mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | armed, 0,
+                         mavlink.MAV_STATE_ACTIVE if launch.armed else mavlink.MAV_STATE_STANDBY)
 
     def _encoder(self, vehicle: Vehicle) -> Any:
         mav = new_mav(vehicle.address.system, vehicle.address.component)

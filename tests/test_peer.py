@@ -10,7 +10,7 @@ from dataclasses import replace
 
 import pytest
 
-from gateway.messages import (Heartbeat, MissionAck, MissionClearAll, MissionCount, MissionCurrent,
+from gateway.messages import (CommandAck, Heartbeat, MissionAck, MissionClearAll, MissionCount, MissionCurrent,
                               MissionItemInt, MissionRequest, MissionRequestInt, MissionRequestList,
                               MissionResult, MissionSetCurrent, StatusText)
 from gateway.verify import compare
@@ -126,16 +126,16 @@ def test_commands_set_current_report_capabilities_and_refuse_the_rest(sitl_peer,
     upload(link, items(4))
     mav = link.mav
     link.send_bytes(mav.command_long_encode(1, 1, 224, 0, 3, 0, 0, 0, 0, 0, 0).pack(mav))
-    ack = link.expect("COMMAND_ACK")
+    ack = link.expect(CommandAck)
     assert (ack.command, ack.result, ack.target_system) == (224, 0, 255)
     assert peer.vehicle().current_seq == 3
     link.send_bytes(mav.command_long_encode(1, 1, 224, 0, 40, 0, 0, 0, 0, 0, 0).pack(mav))
-    assert link.expect("COMMAND_ACK").result == 2  # MAV_RESULT_DENIED: not in the mission
+    assert link.expect(CommandAck).result == 2  # MAV_RESULT_DENIED: not in the mission
     link.send_bytes(mav.command_long_encode(1, 1, 512, 0, 148, 0, 0, 0, 0, 0, 0).pack(mav))
     version = link.expect("AUTOPILOT_VERSION")
     assert version.capabilities & 4 and version.capabilities & 16384 and version.capabilities & 32768
-    link.send_bytes(mav.command_long_encode(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0).pack(mav))  # arm
-    assert link.expect("COMMAND_ACK").result == 3  # MAV_RESULT_UNSUPPORTED
+    link.send_bytes(mav.command_long_encode(1, 1, 241, 0, 1, 0, 0, 0, 0, 0, 0).pack(mav))  # PREFLIGHT_CALIBRATION
+    assert link.expect(CommandAck).result == 3  # MAV_RESULT_UNSUPPORTED
 
 
 def test_clear_all_over_the_socket(sitl_peer, ground):

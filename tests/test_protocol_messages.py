@@ -93,7 +93,7 @@ def test_stock_pymavlink_reads_our_ack_and_we_read_its_ack():
 
 def test_messages_we_do_not_model_decode_to_none():
     mav = dialect.new_mav()
-    assert M.decode(mav.decode(bytearray(mav.system_time_encode(1, 2).pack(mav)))) is None
+    assert M.decode(mav.decode(bytearray(mav.attitude_encode(1, 0, 0, 0, 0, 0, 0).pack(mav)))) is None
 
 
 @pytest.mark.parametrize("build", [
@@ -174,7 +174,7 @@ def test_decode_frame_drops_a_bad_checksum_and_types_we_do_not_model():
         dialect.new_mav().decode(bytearray(wire))
     assert M.decode_frame(bytes(wire)) is None
     mav = dialect.new_mav(1, 1)
-    assert M.decode_frame(bytes(mav.system_time_encode(1, 2).pack(mav))) is None
+    assert M.decode_frame(bytes(mav.attitude_encode(1, 0, 0, 0, 0, 0, 0).pack(mav))) is None
 
 
 def test_decode_frame_zero_fills_a_peer_without_plan_ids():

@@ -10,14 +10,19 @@ exports of both can be compared.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
+from datetime import datetime, timedelta
 
-from planner.deconflict import Airspace, Deconfliction, deconflict, footprint
+from missions.items import Flavour
+from missions.start import departure_second, waits_in_mission
+
+from planner.deconflict import Airspace, Deconfliction, count_conflicts, deconflict, footprint
 from planner.deconflict.graph_sipp import GraphSIPP
 from planner.deconflict.requests import flight_model_durations, flight_requests
 from planner.planning import plan
 from zsp.scenario import Scenario
 
-__all__ = ["deconflict_scenario", "independent", "plan_json"]
+__all__ = ["deconflict_scenario", "independent", "plan_json", "departure_times"]
 
 
 def deconflict_scenario(scenario: Scenario, *, strategy: str = "sipp") -> tuple[Deconfliction, Airspace]:
@@ -63,3 +68,20 @@ def plan_json(result: Deconfliction, airspace: Airspace) -> dict:
                      for leg, (entry, exit_) in zip(chosen.legs, p.times())],
         })
     return {"summary": result.summary(airspace), "drones": drones}
+
+
+def departure_times(result: Deconfliction, start: datetime,
+                    flavours: Mapping[str, Flavour]) -> tuple[dict[str, datetime], dict[str, int]]:
+    """Each placed flight's departure as a UTC time (``start`` + its departure), and the conflicts of
+    the plan as the vehicles will fly it: a flight whose mission holds its own start (ArduPilot's
+    whole-second ``NAV_DELAY``, :mod:`missions.start`) leaves at the next whole second, the others at
+    the planned time. Counted by the planner's own counter; non-zero means the rounding broke the plan.
+    """
+    times, flown = {}, []
+    for p in result.placed:
+        when = start + timedelta(seconds=p.departure_s)
+        if waits_in_mission(flavours.get(p.request.id, Flavour.GENERIC)):
+            when = departure_second(when)
+        times[p.request.id] = when
+        flown.append((p.footprint, (when - start).total_seconds()))
+    return times, count_conflicts(flown)

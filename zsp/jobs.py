@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from datetime import datetime
 from functools import partial
 from typing import Callable
 
@@ -89,29 +90,32 @@ def plan_routes(scenario: Scenario, spec: str, plans: Sequence[DronePlan] | None
 
 def mission_builder(scenario: Scenario, drone: Drone, route: Route, *, end: str | None = None,
                     fence_altitude_margin_m: float | None = None,
-                    back: Route | None = None) -> Callable[[Flavour], Mission]:
+                    back: Route | None = None, departure: datetime | None = None) -> Callable[[Flavour], Mission]:
     """``build(flavour) -> Mission``: the drone's mission for the flavour its autopilot turns out to be.
 
-    ``back`` is the drone's planned way back, flown when the mission comes back.
+    ``back`` is the drone's planned way back, flown when the mission comes back; ``departure`` the
+    UTC time the mission starts (an ArduPilot mission waits for it, :mod:`missions.start`).
     """
     return partial(_build, scenario, drone, route, end=end, fence_altitude_margin_m=fence_altitude_margin_m,
-                   back=back if comes_back(scenario, end) else None)
+                   back=back if comes_back(scenario, end) else None, departure=departure)
 
 
 def _build(scenario: Scenario, drone: Drone, route: Route, flavour: Flavour, *, end: str | None,
-           fence_altitude_margin_m: float | None, back: Route | None) -> Mission:
+           fence_altitude_margin_m: float | None, back: Route | None, departure: datetime | None) -> Mission:
     aircraft = scenario.aircraft_of(drone)
     speeds = {layer.name: aircraft.cruise_speed(layer.name) for layer in scenario.network.layers}
     return route_to_mission(scenario.network, route, flavour=flavour, settings=scenario.mission, drone=drone,
                             end=end, fence_altitude_margin_m=fence_altitude_margin_m, layer_speeds_m_s=speeds,
-                            back=back)
+                            back=back, departure=departure)
 
 
 def build_missions(scenario: Scenario, routes: Sequence[DroneRoute], *,
                    flavours: Mapping[str, Flavour] | None = None, end: str | None = None,
                    fence_altitude_margin_m: float | None = None,
-                   per_drone_errors: bool = False) -> list[DroneMission]:
-    """Each routed drone's mission, for its flavour in ``flavours`` or else its vehicle's.
+                   per_drone_errors: bool = False,
+                   departures: Mapping[str, datetime] | None = None) -> list[DroneMission]:
+    """Each routed drone's mission, for its flavour in ``flavours`` or else its vehicle's, starting at
+    its time in ``departures`` (UTC, by drone id) when given.
 
     A route that cannot become a mission raises its :class:`~missions.errors.MissionError`, or with
     ``per_drone_errors`` is that drone's error.
@@ -124,7 +128,8 @@ def build_missions(scenario: Scenario, routes: Sequence[DroneRoute], *,
             missions.append(DroneMission(routed.plan, None, flavour, None, routed.error))
             continue
         build = mission_builder(scenario, drone, routed.route, end=end,
-                                fence_altitude_margin_m=fence_altitude_margin_m, back=routed.plan.back)
+                                fence_altitude_margin_m=fence_altitude_margin_m, back=routed.plan.back,
+                                departure=(departures or {}).get(drone.id))
         try:
             missions.append(DroneMission(routed.plan, routed.route, flavour, build(flavour), None))
         except MissionError as exc:

@@ -36,7 +36,7 @@ from missions.wpl import FENCE_SUFFIX, write_wpl_fence
 from planner.planning import DronePlan
 from zsp import console
 from zsp.argtypes import add_drone_option, bounded, route_spec
-from zsp.deconfliction import deconflict_scenario, independent
+from zsp.deconfliction import deconflict_scenario, departure_times, independent
 from zsp.errors import AppInputError
 from zsp.export_set import ExportSet
 from zsp.jobs import FORMATS, DroneRoute, build_missions, plan_routes
@@ -101,7 +101,8 @@ def _start(scenario, text: str | None) -> datetime:
 def _export_plan(scenario, args: argparse.Namespace) -> int:
     """The 4-D exports: intents, bluesky, and the missions of the deconflicted routes."""
     fleet_format = args.format in PLAN_FORMATS
-    start = _start(scenario, args.start) if fleet_format or args.format == "geojson" else None
+    timed = args.start is not None or scenario.deconfliction.start_time is not None
+    start = _start(scenario, args.start) if fleet_format or args.format == "geojson" or timed else None
     result, airspace = deconflict_scenario(scenario)
     if not args.deconflict:
         result = independent(result, airspace)
@@ -118,7 +119,8 @@ def _export_plan(scenario, args: argparse.Namespace) -> int:
         plans = {p.drone.id: p for p in _plans_of(scenario, result)}
         routes = [DroneRoute(plans[p.request.id], p.chosen.route, None) for p in result.placed]
         departures = {p.request.id: p.departure_s for p in result.placed}
-        return _write_missions(scenario, args, routes, failed, departures,
+        starts = _mission_starts(scenario, result, start) if args.deconflict else None
+        return _write_missions(scenario, args, routes, failed, departures, starts,
                                write_timed_geojson(result, start, args.out / "fleet-times.geojson")
                                if args.format == "geojson" else None)
     table = Table(title=f"{scenario.name or args.scenario}: {'deconflicted' if args.deconflict else 'independent'} "
@@ -129,6 +131,21 @@ def _export_plan(scenario, args: argparse.Namespace) -> int:
                   + (f" … ({len(paths)} files)" if len(paths) > 3 else ""))
     console.print_table(table)
     return console.exit_code(failed)
+
+
+def _mission_starts(scenario, result, start):
+    """Each deconflicted mission's UTC start (its ArduPilot ``NAV_DELAY``), or None without a start time;
+    says on stderr when a start cannot be carried or the whole-second rounding makes conflicts."""
+    if start is None:
+        print("zsp export: warning: no deconfliction.start_time (or --start): the missions carry no start "
+              "time; ArduPilot missions get no NAV_DELAY", file=sys.stderr)
+        return None
+    flavours = {p.request.id: scenario.vehicle(p.request.id).flavour for p in result.placed}
+    starts, conflicts = departure_times(result, start, flavours)
+    if conflicts["total"]:
+        print(f"zsp export: warning: with ArduPilot departures rounded up to the whole second the plan has "
+              f"{conflicts['total']} conflict(s): {conflicts}", file=sys.stderr)
+    return starts
 
 
 def _plans_of(scenario, result):
@@ -143,12 +160,14 @@ def run(args: argparse.Namespace) -> int:
     with console.progress() as bar:
         bar.add_task(f"planning {console.plural(len(scenario.drones), 'drone')}", total=None)
         routes = plan_routes(scenario, args.route, end=args.end)  # plans only what is exported
-    return _write_missions(scenario, args, routes, 0, None, None)
+    return _write_missions(scenario, args, routes, 0, None, None, None)
 
 
-def _write_missions(scenario, args, routes, failed: int, departures: dict | None, fleet_file) -> int:
+def _write_missions(scenario, args, routes, failed: int, departures: dict | None, starts: dict | None,
+                    fleet_file) -> int:
     """Each routed drone's mission file as one export set, a table of them; ``departures`` adds each
-    drone's departure time. Every mission is built (and checked) before the first file is written."""
+    drone's departure time, ``starts`` (UTC, by drone) makes the missions wait for it (:mod:`missions.start`).
+    Every mission is built (and checked) before the first file is written."""
     suffix, write = FORMATS[args.format]
     routed = [r for r in routes if r.route is not None]
     for one in routes:
@@ -158,7 +177,8 @@ def _write_missions(scenario, args, routes, failed: int, departures: dict | None
         task = bar.add_task("building missions", total=len(routed))
         built = []
         for one in routed:
-            built += build_missions(scenario, [one], end=args.end, fence_altitude_margin_m=args.fence_altitude_margin)
+            built += build_missions(scenario, [one], end=args.end, fence_altitude_margin_m=args.fence_altitude_margin,
+                                    departures=starts)
             bar.advance(task)
     kind = "deconflicted" if departures is not None else args.route
     table = Table(title=f"{scenario.name or args.scenario}: {kind} missions as {args.format}",

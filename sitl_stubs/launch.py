@@ -1,0 +1,179 @@
+"""The autopilot's mission start: arming, ``MAV_CMD_MISSION_START`` and a first ``NAV_DELAY``, without I/O.
+
+A :class:`Launch` is the part of one simulated vehicle that a ground station starts: it answers
+``MAV_CMD_COMPONENT_ARM_DISARM`` and ``MAV_CMD_MISSION_START`` as the flavour's firmware does, runs
+the stored mission's first ``NAV_DELAY`` on the vehicle's own UTC clock, and records when the drone
+left the ground (the mission moved on to its takeoff while armed). Flight itself is not simulated.
+
+ArduPilot (Copter):
+
+* ``GCS_MAVLINK_Copter::handle_MAV_CMD_MISSION_START``: param1 or param2 not 0 is ``DENIED``; otherwise
+  ``set_mode(AUTO)`` (``FAILED`` when it refuses), ``set_auto_armed(true)`` and
+  ``mission.start_or_resume()``. It does not arm.
+* ``ModeAuto::init`` (ArduCopter/mode_auto.cpp): no mission refuses AUTO; armed and landed with a mission
+  that does not start with a takeoff refuses it with "Auto: Missing Takeoff Cmd"
+  (``AP_Mission::starts_with_takeoff_cmd`` / ``is_takeoff_next`` skip ``NAV_DELAY``).
+* ``ModeAuto::do_nav_delay``: param1 > 0 waits that many seconds; otherwise
+  ``AP_RTC::get_time_utc(hour, min, sec, 0)`` milliseconds: 0 without a clock, the wait until that
+  time of day, or until the same time tomorrow when it has passed; the text "Delaying %u sec".
+  ``verify_nav_delay`` ends it once ``millis() - start > max``.
+* ``GCS_MAVLINK::send_mission_current``: ``mission_state`` ACTIVE while the mission runs, ``seq`` the
+  current command.
+
+PX4:
+
+* ``Commander`` ``VEHICLE_CMD_MISSION_START``: no valid mission is ``DENIED`` ("Mission start denied! No
+  valid mission"); param1 must be finite, >= -1 and below the mission's item count, else ``DENIED``;
+  then it switches to AUTO_MISSION *and arms*: ``ACCEPTED``. The first item is the takeoff, so the
+  drone leaves at once.
+* navigator ``NAV_CMD_DELAY`` is relative (mission_block.cpp), so PX4 missions here carry no delay.
+
+Arming runs no pre-arm checks (a real vehicle may refuse: the ground side reads the ack).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+from gateway.dialect import mavlink
+from gateway.messages import CommandLong, MissionCurrent, StatusText, SystemTime
+from missions.items import Command, Flavour, MissionItem
+
+#: ``MAV_RESULT`` values.
+ACCEPTED, DENIED, FAILED = mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_DENIED, mavlink.MAV_RESULT_FAILED
+_DAY_MS = 24 * 60 * 60 * 1000
+_TAKEOFFS = frozenset({Command.NAV_TAKEOFF, mavlink.MAV_CMD_NAV_VTOL_TAKEOFF})
+
+
+def ms_until_time_of_day(now_utc_s: float, hour: int, minute: int, second: int) -> int:
+    """``AP_RTC::get_time_utc(hour, min, sec, 0)``: milliseconds from ``now_utc_s`` to that UTC time of
+    day, the same time tomorrow when it has passed today."""
+    now_ms = int(now_utc_s * 1000) % _DAY_MS
+    delay = (hour * 3600 + minute * 60 + second) * 1000 - now_ms
+    return delay + _DAY_MS if delay < 0 else delay
+
+
+@dataclass(frozen=True)
+class Departure:
+    """When a vehicle left the ground: its peer clock and its own UTC clock at that moment."""
+
+    at: float
+    utc: float | None
+
+
+class Launch:
+    """One vehicle's arming and mission start (see the module docstring). Not thread-safe."""
+
+    def __init__(self, flavour: Flavour, stored: Callable[[], tuple[MissionItem, ...]],
+                 rtc: Callable[[], float] | None) -> None:
+        self.flavour = flavour
+        self._stored = stored
+        self._rtc = rtc
+        self.armed = False
+        self.running = False
+        self.seq: int | None = None
+        self.departure: Departure | None = None
+        self._delay_ends: float | None = None
+
+    # --- what the vehicle reports ------------------------------------------------------------------
+
+    def utc(self) -> float | None:
+        """The vehicle's UTC clock in seconds, None when it has no time source."""
+        return None if self._rtc is None else self._rtc()
+
+    def system_time(self, now: float) -> SystemTime:
+        utc = self.utc()
+        return SystemTime(0 if utc is None else int(utc * 1e6), int(now * 1000) % 2**32)
+
+    def mission_current(self, idle: MissionCurrent) -> MissionCurrent:
+        """The MISSION_CURRENT the vehicle streams: ``idle`` (the mission service's) unless running."""
+        if not self.running:
+            return idle
+        return MissionCurrent(seq=self.seq, total=idle.total, mission_state=mavlink.MISSION_STATE_ACTIVE,
+                              mission_mode=1, mission_id=idle.mission_id, fence_id=idle.fence_id,
+                              rally_points_id=idle.rally_points_id)
+
+    def next_deadline(self) -> float | None:
+        return self._delay_ends
+
+    # --- commands ------------------------------------------------------------------------------------
+
+    def command(self, m: CommandLong, now: float) -> tuple[int, list]:
+        """``(MAV_RESULT, messages)`` for an arm or mission-start command."""
+        if m.command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
+            self.armed = m.param1 == 1
+            if not self.armed:
+                self.running, self._delay_ends = False, None
+            return ACCEPTED, []
+        return self._mission_start(m, now)
+
+    def _mission_start(self, m: CommandLong, now: float) -> tuple[int, list]:
+        items = self._real_items()
+        if self.flavour is Flavour.ARDUPILOT:
+            if m.param1 != 0 or m.param2 != 0:
+                return DENIED, []
+            if not items:
+                return FAILED, []
+            if self.armed and not self._starts_with_takeoff(items):
+                return FAILED, [StatusText(mavlink.MAV_SEVERITY_CRITICAL, "Auto: Missing Takeoff Cmd")]
+        else:
+            if not items:
+                return DENIED, [StatusText(mavlink.MAV_SEVERITY_CRITICAL, "Mission start denied! No valid mission")]
+            if not (math.isfinite(m.param1) and -1 <= m.param1 < len(items)):
+                return DENIED, []
+            self.armed = True
+        if self.running:
+            return ACCEPTED, []
+        self.running = True
+        return ACCEPTED, self._enter(0, now)
+
+    # --- the mission ---------------------------------------------------------------------------------
+
+    def on_timeout(self, now: float) -> list:
+        """The NAV_DELAY is over: go on to the next item."""
+        if self._delay_ends is None or now < self._delay_ends:
+            return []
+        self._delay_ends = None
+        return self._enter(self._index + 1, now)
+
+    def _enter(self, index: int, now: float) -> list:
+        items = self._real_items()
+        if index >= len(items):
+            self.running = False
+            return []
+        self._index = index
+        self.seq = items[index].seq
+        item = items[index]
+        if item.command == Command.NAV_DELAY:
+            return self._nav_delay(item, now)
+        if item.command in _TAKEOFFS and self.armed and self.departure is None:
+            self.departure = Departure(now, self.utc())
+        return []
+
+    def _nav_delay(self, item: MissionItem, now: float) -> list:
+        """ArduCopter ``ModeAuto::do_nav_delay`` (see the module docstring)."""
+        if item.param1 > 0:
+            delay_ms = int(item.param1 * 1000)
+        else:
+            utc = self.utc()
+            delay_ms = 0 if utc is None else ms_until_time_of_day(utc, int(item.param2), int(item.param3),
+                                                                   int(item.param4))
+        self._delay_ends = now + delay_ms / 1000.0
+        return [StatusText(mavlink.MAV_SEVERITY_INFO, f"Delaying {delay_ms // 1000} sec")]
+
+    def _real_items(self) -> tuple[MissionItem, ...]:
+        items = self._stored()
+        return items[1:] if self.flavour is Flavour.ARDUPILOT else items
+
+    @staticmethod
+    def _starts_with_takeoff(items: tuple[MissionItem, ...]) -> bool:
+        """``AP_Mission::is_takeoff_next`` from the first item: over the next nav commands
+        (``get_next_nav_cmd``: ids up to ``MAV_CMD_NAV_LAST``), skipping ``NAV_DELAY``, a takeoff."""
+        for item in [i for i in items if i.command <= mavlink.MAV_CMD_NAV_LAST][:16]:
+            if item.command in _TAKEOFFS:
+                return True
+            if item.command != Command.NAV_DELAY:
+                return False
+        return False

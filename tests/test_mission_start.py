@@ -1,0 +1,113 @@
+"""Missions start at their time: the ArduPilot NAV_DELAY, the simulated firmware's start (sitl_stubs.launch)."""
+
+from __future__ import annotations
+
+from datetime import datetime, timedelta, timezone
+
+import pytest
+
+from gateway.dialect import mavlink
+from gateway.messages import CommandLong
+from missions.errors import RouteError
+from missions.items import Command, Flavour, Frame, MissionItem
+from missions.start import delay_departure, departure_second, nav_delay_until
+from sitl_stubs.launch import Launch, ms_until_time_of_day
+from _mission_fixtures import SETTINGS, network_from_walk
+from missions.build import route_to_mission
+from missions.plan import read_plan, write_plan
+
+UTC = timezone.utc
+
+
+def test_departure_is_rounded_up_to_the_whole_second():
+    assert departure_second(datetime(2026, 12, 16, 17, 0, 5, tzinfo=UTC)) == datetime(2026, 12, 16, 17, 0, 5, tzinfo=UTC)
+    assert departure_second(datetime(2026, 12, 16, 17, 0, 5, 1, tzinfo=UTC)) == datetime(2026, 12, 16, 17, 0, 6, tzinfo=UTC)
+    later = datetime(2026, 12, 16, 23, 59, 59, 500000, tzinfo=UTC)
+    assert departure_second(later) == datetime(2026, 12, 17, 0, 0, 0, tzinfo=UTC)
+    # another time zone is the same instant in UTC
+    cet = timezone(timedelta(hours=1))
+    item = nav_delay_until(datetime(2026, 12, 16, 18, 30, 0, tzinfo=cet))
+    assert (item.command, item.frame, item.params) == (Command.NAV_DELAY, Frame.MISSION, (-1.0, 17.0, 30.0, 0.0))
+    with pytest.raises(RouteError, match="time zone"):
+        departure_second(datetime(2026, 12, 16, 17, 0, 0))
+
+
+def test_ardupilot_time_of_day_wait_matches_ap_rtc():
+    noon = datetime(2026, 12, 16, 12, 0, 0, 250000, tzinfo=UTC).timestamp()
+    assert ms_until_time_of_day(noon, 12, 0, 10) == 9750
+    assert ms_until_time_of_day(noon, 12, 0, 0) == 24 * 3600 * 1000 - 250  # passed: the same time tomorrow
+    assert ms_until_time_of_day(noon, 0, 0, 0) == 12 * 3600 * 1000 - 250
+
+
+def _items(*commands):
+    return tuple(MissionItem(seq=i, frame=Frame.MISSION if c in (Command.NAV_DELAY, Command.DO_CHANGE_SPEED)
+                             else Frame.GLOBAL_RELATIVE_ALT, command=c, current=int(i == 0))
+                 for i, c in enumerate(commands))
+
+
+def _start(launch, now, p1=0.0):
+    return launch.command(CommandLong(1, 1, mavlink.MAV_CMD_MISSION_START, 0, p1, 0.0), now)
+
+
+def _arm(launch, now):
+    return launch.command(CommandLong(1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1.0), now)
+
+
+def test_ardupilot_holds_the_takeoff_until_its_utc_second():
+    clock = {"utc": datetime(2026, 12, 16, 17, 0, 0, tzinfo=UTC).timestamp()}
+    stored = _items(Command.NAV_WAYPOINT, Command.NAV_DELAY, Command.NAV_TAKEOFF, Command.NAV_WAYPOINT)
+    stored = (stored[0],) + tuple(item if item.command != Command.NAV_DELAY else
+                                  nav_delay_until(datetime(2026, 12, 16, 17, 0, 30, tzinfo=UTC)).with_seq(1)
+                                  for item in stored[1:])
+    launch = Launch(Flavour.ARDUPILOT, lambda: stored, lambda: clock["utc"])
+    assert _start(launch, 0.0, p1=1)[0] == mavlink.MAV_RESULT_DENIED      # first-item not supported
+    assert _arm(launch, 0.0)[0] == mavlink.MAV_RESULT_ACCEPTED
+    result, messages = _start(launch, 0.0)
+    assert result == mavlink.MAV_RESULT_ACCEPTED and messages[0].text == "Delaying 30 sec"
+    assert (launch.seq, launch.departure) == (1, None) and launch.next_deadline() == 30.0
+    assert launch.on_timeout(29.9) == [] and launch.departure is None
+    clock["utc"] += 30
+    launch.on_timeout(30.0)
+    assert launch.seq == 2 and launch.departure.at == 30.0
+
+
+def test_ardupilot_without_a_clock_does_not_wait_and_refuses_auto_without_takeoff():
+    stored = _items(Command.NAV_WAYPOINT, Command.NAV_DELAY, Command.NAV_TAKEOFF)
+    stored = (stored[0], nav_delay_until(datetime(2026, 12, 16, 17, 0, 30, tzinfo=UTC)).with_seq(1), stored[2])
+    launch = Launch(Flavour.ARDUPILOT, lambda: stored, None)
+    _arm(launch, 5.0)
+    assert _start(launch, 5.0)[1][0].text == "Delaying 0 sec"        # AP_RTC has no time: get_time_utc is 0
+    launch.on_timeout(5.0)
+    assert launch.departure.at == 5.0 and launch.departure.utc is None
+    no_takeoff = _items(Command.NAV_WAYPOINT, Command.NAV_DELAY, Command.NAV_WAYPOINT)
+    armed = Launch(Flavour.ARDUPILOT, lambda: no_takeoff, None)
+    _arm(armed, 0.0)
+    result, messages = _start(armed, 0.0)
+    assert result == mavlink.MAV_RESULT_FAILED and messages[0].text == "Auto: Missing Takeoff Cmd"
+
+
+def test_px4_mission_start_arms_and_leaves_at_once():
+    stored = _items(Command.NAV_TAKEOFF, Command.NAV_WAYPOINT)
+    launch = Launch(Flavour.PX4, lambda: stored, lambda: 0.0)
+    assert _start(launch, 1.0, p1=2)[0] == mavlink.MAV_RESULT_DENIED      # not below the item count
+    assert _start(launch, 1.0)[0] == mavlink.MAV_RESULT_ACCEPTED
+    assert launch.armed and launch.departure.at == 1.0
+    empty = Launch(Flavour.PX4, lambda: (), lambda: 0.0)
+    assert _start(empty, 1.0)[0] == mavlink.MAV_RESULT_DENIED and not empty.armed
+
+
+def test_an_ardupilot_mission_waits_in_its_first_item_and_the_others_do_not_change(tmp_path):
+    network, route = network_from_walk([("airway", (300, 0), []), ("airway", (0, 300), [])])
+    when = datetime(2026, 12, 16, 17, 4, 5, 300000, tzinfo=UTC)
+    plain = route_to_mission(network, route, flavour=Flavour.ARDUPILOT, settings=SETTINGS)
+    timed = route_to_mission(network, route, flavour=Flavour.ARDUPILOT, settings=SETTINGS, departure=when)
+    first = timed.real_items[0]
+    assert (first.seq, first.current, first.command) == (1, 1, Command.NAV_DELAY)
+    assert delay_departure(timed) == (17, 4, 6) and delay_departure(plain) is None
+    assert [i.command for i in timed.real_items[1:]] == [i.command for i in plain.real_items]
+    assert timed.real_items[1].command == Command.NAV_TAKEOFF
+    write_plan(timed, tmp_path / "timed.plan")                      # and it survives a .plan file
+    assert delay_departure(read_plan(tmp_path / "timed.plan")) == (17, 4, 6)
+    for flavour in (Flavour.PX4, Flavour.GENERIC):                   # started by the gateway instead
+        assert route_to_mission(network, route, flavour=flavour, settings=SETTINGS, departure=when) == \
+            route_to_mission(network, route, flavour=flavour, settings=SETTINGS)
