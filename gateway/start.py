@@ -1,0 +1,268 @@
+"""Sans-IO mission start at the planned departure: :class:`StartMission`.
+
+A deconflicted flight must leave at its planned time (its reservations hold that time only). The
+way differs per flavour (:mod:`missions.start` has the firmware sources):
+
+* **ArduPilot** missions hold their own start: a first ``NAV_DELAY`` until the departure's UTC
+  second, run on the vehicle's clock. Before it arms, the machine checks that clock from the
+  vehicle's ``SYSTEM_TIME`` (``AP_RTC``: no time source makes the delay 0, the mission would leave
+  at once; a clock off by more than ``clock_tolerance_s`` would leave off time). ``arm_lead_s``
+  before the departure it arms (``MAV_CMD_COMPONENT_ARM_DISARM``) and sends
+  ``MAV_CMD_MISSION_START`` (ArduCopter switches to AUTO and runs the mission; the NAV_DELAY holds
+  the takeoff). The lead must stay below the vehicle's ``DISARM_DELAY`` (10 s by default): a landed
+  ArduCopter with zero throttle disarms after it (``Copter::auto_disarm_check``). The departure is
+  seen when ``MISSION_CURRENT`` moves past the delay item.
+* **PX4** and **generic**: at the departure the machine sends ``MAV_CMD_MISSION_START`` (PX4's
+  Commander switches to AUTO_MISSION and arms); ``ACCEPTED``, or ``MISSION_CURRENT`` reporting the
+  mission active, is the departure.
+
+Never late: a start that cannot be made by the departure plus ``late_s`` is not made (``MISSED``:
+the flight must be planned again), and a command is never re-sent after that. Commands are re-sent
+every ``reply_s`` with ``confirmation`` counting up (MAVLink command protocol) while it is still time.
+The machine does no I/O and reads no clock: ``now`` is the driver's clock, and ``utc_offset_s`` turns
+it into UTC (``utc = now + utc_offset_s``).
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass
+
+from gateway.dialect import mavlink
+from gateway.errors import GatewayInputError
+from gateway.messages import Address, CommandAck, CommandLong, Message, MissionCurrent, StatusText, SystemTime
+from gateway.protocol import GCS_ADDRESS
+from missions.items import Flavour
+
+__all__ = ["StartResult", "StartTiming", "StartOutcome", "StartMission"]
+
+_ARM, _START = mavlink.MAV_CMD_COMPONENT_ARM_DISARM, mavlink.MAV_CMD_MISSION_START
+#: How often the start looks again for a first SYSTEM_TIME when it is due to arm without one.
+_TIME_POLL_S = 0.25
+_RESULT_NAMES = {mavlink.MAV_RESULT_TEMPORARILY_REJECTED: "temporarily rejected", mavlink.MAV_RESULT_DENIED: "denied",
+                 mavlink.MAV_RESULT_UNSUPPORTED: "unsupported", mavlink.MAV_RESULT_FAILED: "failed"}
+
+
+class StartResult(enum.Enum):
+    """How a start ended."""
+
+    STARTED = "started"
+    MISSED = "missed its departure"
+    EARLY = "left before its departure"
+    NO_VEHICLE_TIME = "vehicle has no UTC time"
+    CLOCK_OFFSET = "vehicle clock is off"
+    REFUSED = "start refused"
+    NO_ANSWER = "no answer"
+    NOT_DEPARTED = "did not leave at its departure"
+
+    @property
+    def ok(self) -> bool:
+        return self is StartResult.STARTED
+
+
+@dataclass(frozen=True)
+class StartTiming:
+    """The start's timing, in seconds (see the module docstring)."""
+
+    arm_lead_s: float = 3.0
+    reply_s: float = 0.5
+    late_s: float = 1.0
+    clock_tolerance_s: float = 0.5
+    #: How long after the departure the vehicle may take to report that it left (its MISSION_CURRENT
+    #: stream, about 1 Hz, and the link).
+    report_s: float = 2.5
+
+    def __post_init__(self) -> None:
+        for name in ("arm_lead_s", "reply_s", "late_s", "clock_tolerance_s", "report_s"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
+                    or value <= 0:
+                raise GatewayInputError(f"start timing {name}: must be a positive number of seconds, got {value!r}")
+        if self.arm_lead_s >= 10.0:
+            raise GatewayInputError(f"start timing arm_lead_s: {self.arm_lead_s:g} s is not below ArduCopter's "
+                                    "default DISARM_DELAY (10 s): a landed copter would disarm before it leaves")
+
+
+@dataclass(frozen=True)
+class StartOutcome:
+    """The end of a start: ``result``, a readable ``message``, and when the vehicle left (UTC s)."""
+
+    result: StartResult
+    message: str = ""
+    departure_utc: float = math.nan
+    departed_utc: float | None = None
+    retries: int = 0
+
+    @property
+    def late_s(self) -> float | None:
+        """How long after its departure the vehicle was seen leaving (None when it did not leave)."""
+        return None if self.departed_utc is None else self.departed_utc - self.departure_utc
+
+
+class _Step(enum.Enum):
+    WAIT = "waiting for the departure"
+    ARMING = "arming"
+    STARTING = "starting the mission"
+    HOLDING = "holding until the departure"
+
+
+class StartMission:
+    """Start one vehicle's mission at ``departure_utc`` (UTC seconds); see the module docstring.
+
+    ``delay_seq`` is the seq of the ArduPilot mission's first ``NAV_DELAY`` (required for ArduPilot,
+    which holds its own start; None for the others).
+    """
+
+    def __init__(self, departure_utc: float, *, vehicle: Address, flavour: Flavour, delay_seq: int | None = None,
+                 utc_offset_s: float = 0.0, own: Address = GCS_ADDRESS, timing: StartTiming = StartTiming(),
+                 drone: str | None = None) -> None:
+        if not (isinstance(departure_utc, (int, float)) and math.isfinite(departure_utc)):
+            raise GatewayInputError(f"departure: {departure_utc!r} is not a UTC time in seconds")
+        self.holds_own_start = flavour is Flavour.ARDUPILOT
+        if self.holds_own_start and delay_seq is None:
+            raise GatewayInputError("an ArduPilot mission holds its own start: it needs a first NAV_DELAY (delay_seq)")
+        self.departure_utc, self.vehicle, self.flavour = float(departure_utc), Address(*vehicle), flavour
+        self.delay_seq, self.offset, self.own, self.timing = delay_seq, utc_offset_s, Address(*own), timing
+        self.drone = drone or f"system {self.vehicle.system}"
+        self.outcome: StartOutcome | None = None
+        self.step: _Step | None = None
+        self._departure = self.departure_utc - utc_offset_s     # the departure on the driver's clock
+        self._deadline: float | None = None
+        self._command: CommandLong | None = None
+        self._give_up: float = math.inf
+        self._retries = 0
+        self._vehicle_utc: tuple[float, float] | None = None     # (vehicle UTC, our UTC) at the last SYSTEM_TIME
+        self._heard_time = False                                   # any SYSTEM_TIME yet (UTC or 0)
+        self._texts: list[str] = []
+
+    # --- the machine interface (gateway.driver.Machine) -------------------------------------------------
+
+    @property
+    def done(self) -> bool:
+        return self.outcome is not None
+
+    @property
+    def phase(self) -> str:
+        return self.step.value if self.step is not None else "not started"
+
+    def start(self, now: float) -> list[Message]:
+        self.step = _Step.WAIT
+        latest = self._departure - (self.timing.reply_s if self.holds_own_start else -self.timing.late_s)
+        if now > latest:
+            return self._end(StartResult.MISSED, f"{self.drone}: it is {now - self._departure:+.1f} s from its "
+                             "departure, too late to start it on time; plan it again")
+        self._deadline = self._departure - (self.timing.arm_lead_s if self.holds_own_start else 0.0)
+        return self.on_timeout(now) if now >= self._deadline else []
+
+    def next_deadline(self) -> float | None:
+        return None if self.done else self._deadline
+
+    def receive(self, source: Address, msg: Message, now: float) -> list[Message]:
+        if self.done or source.system != self.vehicle.system:
+            return []
+        if isinstance(msg, SystemTime):
+            self._heard_time = True
+            if msg.time_unix_usec:
+                self._vehicle_utc = (msg.time_unix_usec / 1e6, now + self.offset)
+            else:
+                self._vehicle_utc = None
+            return []
+        if isinstance(msg, StatusText):
+            self._texts.append(msg.text)
+            return []
+        if isinstance(msg, CommandAck) and self._command is not None and msg.command == self._command.command \
+                and msg.target_system in (0, self.own.system):
+            return self._acked(msg, now)
+        if isinstance(msg, MissionCurrent) and self.step in (_Step.STARTING, _Step.HOLDING):
+            return self._progress(msg, now)
+        return []
+
+    def on_timeout(self, now: float) -> list[Message]:
+        if self.done or self._deadline is None or now < self._deadline:
+            return []
+        if self.step is _Step.WAIT:
+            return self._begin(now)
+        if self.step is _Step.HOLDING:
+            return self._end(StartResult.NOT_DEPARTED, f"{self.drone}: the mission did not move past its NAV_DELAY "
+                             f"by {self.timing.late_s + self.timing.report_s:g} s after the departure")
+        if now > self._give_up:
+            stage = "arm" if self._command.command == _ARM else "MISSION_START"
+            return self._end(StartResult.NO_ANSWER, f"{self.drone}: no answer to {stage} in time; the vehicle "
+                             "may still have taken the command: check it before planning it again")
+        self._retries += 1
+        return self._send(self._command, now, confirmation=min(self._command.confirmation + 1, 255))
+
+    # --- steps --------------------------------------------------------------------------------------------
+
+    def _begin(self, now: float) -> list[Message]:
+        if not self.holds_own_start:
+            self.step, self._give_up = _Step.STARTING, self._departure + self.timing.late_s
+            return self._send(self._mission_start(), now)
+        if not self._heard_time and now + _TIME_POLL_S < self._departure - self.timing.reply_s - _TIME_POLL_S:
+            self._deadline = now + _TIME_POLL_S      # started late: give its 1 Hz SYSTEM_TIME a moment
+            return []
+        problem = self._clock_problem()
+        if problem is not None:
+            return self._end(*problem)
+        self.step, self._give_up = _Step.ARMING, self._departure - self.timing.reply_s
+        return self._send(CommandLong(self.vehicle.system, self.vehicle.component, _ARM, 0, 1.0), now)
+
+    def _clock_problem(self) -> tuple[StartResult, str] | None:
+        """Why the ArduPilot's NAV_DELAY would not hold it until its departure, or None."""
+        if self._vehicle_utc is None:
+            return (StartResult.NO_VEHICLE_TIME, f"{self.drone}: no SYSTEM_TIME with a UTC time from the vehicle "
+                    "(no GPS time): its NAV_DELAY would not wait; not armed")
+        vehicle, ours = self._vehicle_utc
+        if abs(vehicle - ours) > self.timing.clock_tolerance_s:
+            return (StartResult.CLOCK_OFFSET, f"{self.drone}: the vehicle's clock is {vehicle - ours:+.2f} s from "
+                    f"ours (more than {self.timing.clock_tolerance_s:g} s): it would leave off its time; not armed")
+        return None
+
+    def _mission_start(self) -> CommandLong:
+        # param1 first item, param2 last item: 0, 0 is "the whole mission" on both autopilots
+        return CommandLong(self.vehicle.system, self.vehicle.component, _START, 0, 0.0, 0.0)
+
+    def _send(self, command: CommandLong, now: float, confirmation: int = 0) -> list[Message]:
+        self._command = CommandLong(*(getattr(command, f) for f in ("target_system", "target_component", "command")),
+                                    confirmation, command.param1, command.param2)
+        self._deadline = now + self.timing.reply_s
+        return [self._command]
+
+    def _acked(self, ack: CommandAck, now: float) -> list[Message]:
+        if ack.result == mavlink.MAV_RESULT_IN_PROGRESS:
+            return []
+        if ack.result != mavlink.MAV_RESULT_ACCEPTED:
+            said = f" ({'; '.join(self._texts[-2:])})" if self._texts else ""
+            name = "arm" if ack.command == _ARM else "MISSION_START"
+            return self._end(StartResult.REFUSED, f"{self.drone}: {name} "
+                             f"{_RESULT_NAMES.get(ack.result, f'result {ack.result}')}{said}")
+        if ack.command == _ARM:
+            self.step = _Step.STARTING
+            return self._send(self._mission_start(), now)
+        if not self.holds_own_start:
+            return self._departed(now)
+        self.step, self._command = _Step.HOLDING, None
+        self._deadline = self._departure + self.timing.late_s + self.timing.report_s
+        return []
+
+    def _progress(self, current: MissionCurrent, now: float) -> list[Message]:
+        if current.mission_state != mavlink.MISSION_STATE_ACTIVE:
+            return []
+        if not self.holds_own_start:
+            return self._departed(now)
+        if current.seq > self.delay_seq:
+            return self._departed(now)
+        return []
+
+    def _departed(self, now: float) -> list[Message]:
+        utc = now + self.offset
+        early = self.departure_utc - utc
+        if self.holds_own_start and early > self.timing.clock_tolerance_s:
+            return self._end(StartResult.EARLY, f"{self.drone}: left {early:.1f} s before its departure", utc)
+        return self._end(StartResult.STARTED, "", utc)
+
+    def _end(self, result: StartResult, message: str, departed: float | None = None) -> list[Message]:
+        self.outcome = StartOutcome(result, message, self.departure_utc, departed, self._retries)
+        self._deadline = None
+        return []
