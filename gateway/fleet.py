@@ -8,7 +8,8 @@ one router or radio); all links and drones run together in one
 rally points when it has them, then — unless ``verify=False`` — download each
 plan again and compare every field, and finally switch the uploaded fence on through
 the autopilot's fence parameters (:mod:`gateway.fence`), each set and read back
-(:class:`gateway.params.SetParam`). One drone's failure never stops the others;
+(:class:`gateway.params.SetParam`), and for a target with a ``departure`` start its mission at that
+time (:mod:`gateway.start`). One drone's failure never stops the others;
 :func:`upload_fleet` returns one :class:`DroneReport` per drone, in target order.
 
 :class:`FleetProgress` shows a rich progress bar per drone; :func:`report_table`
@@ -19,6 +20,7 @@ from __future__ import annotations
 
 import enum
 import time
+from datetime import datetime, timezone
 from collections import Counter
 from dataclasses import dataclass, field
 from typing import Callable, Sequence
@@ -36,10 +38,12 @@ from gateway.params import Encoding, ParamTiming, SetParam
 from gateway.protocol import GCS_ADDRESS, Download, Result, RoundTrip, Timing
 from gateway.recovery import Holding, Recovery, deliver
 from gateway.signing import Signing
+from gateway.start import StartMission, StartOutcome, StartResult, StartTiming
 from gateway.verify import compare
 from gateway.waits import DISCOVERY_TIMEOUT_S, VehicleInfo, WaitHeartbeat
 from missions.errors import MissionError
 from missions.items import Flavour, Mission, MissionType
+from missions.start import delay_departure, departure_second, waits_in_mission
 
 #: The plans uploaded per drone, in this order (fence and rally only when not empty).
 PLAN_ORDER = (MissionType.MISSION, MissionType.FENCE, MissionType.RALLY)
@@ -53,6 +57,7 @@ class Verdict(enum.Enum):
     VERIFY_MISMATCH = "read-back differs"
     WRONG_FLAVOUR = "mission built for another autopilot"
     NO_MISSION = "the route cannot become a mission"
+    WRONG_START = "mission does not wait for its departure"
     NOT_FOUND = "drone not found"
     LINK_ERROR = "link error"
     FENCE_NOT_ENABLED = "fence parameters not set"
@@ -67,13 +72,16 @@ class Target:
     """One drone to send a mission to.
 
     ``mission`` is a :class:`Mission`, or a function building it for the flavour
-    the drone's HEARTBEAT announces (what ``zsp upload`` passes).
+    the drone's HEARTBEAT announces (what ``zsp upload`` passes). With ``departure`` (a UTC time)
+    the mission is started at that time once uploaded (:mod:`gateway.start`); an ArduPilot mission
+    must then begin with its ``NAV_DELAY`` until that second (:mod:`missions.start`).
     """
 
     drone: str
     url: str
     system: int | None
     mission: MissionSource
+    departure: datetime | None = None
 
 
 @dataclass
@@ -83,7 +91,7 @@ class DroneReport:
     drone: str
     url: str
     system: int | None
-    result: Result | Verdict | None = None
+    result: Result | Verdict | StartResult | None = None
     error: str | None = None
     phase: str = "waiting for HEARTBEAT"
     counts: dict[MissionType, int] = field(default_factory=dict)
@@ -98,6 +106,8 @@ class DroneReport:
     done_items: int = 0      # items of the finished transfers
     in_flight: int = 0       # items of the running transfer so far
     total_items: int = 0
+    #: How the start at the departure went (targets with a ``departure`` only).
+    start: StartOutcome | None = None
 
     @property
     def ok(self) -> bool:
@@ -159,20 +169,23 @@ def check_read_back(drone: str, flavour: Flavour, sent: Sequence, read: Sequence
 
 
 def _drone_script(target: Target, link: Link, report: DroneReport, *, check: bool, discovery_timeout: float,
-                  recovery: Recovery, enable_fence: bool, param_timing: ParamTiming):
+                  recovery: Recovery, enable_fence: bool, param_timing: ParamTiming, start_timing: StartTiming,
+                  utc_offset_s: float):
     """The job of one drone: wait for its HEARTBEAT, then :func:`transfer_script`."""
     wait = yield WaitHeartbeat(target.system, discovery_timeout, heard=link.heard, where=link.url)
     info = wait.info
     report.system = info.address.system
     return (yield from transfer_script(target, info, report, own=link.own, timing=link.timing,
                                        rtt=link.round_trip(info.address.system), check=check, recovery=recovery,
-                                       enable_fence=enable_fence, param_timing=param_timing))
+                                       enable_fence=enable_fence, param_timing=param_timing,
+                                       start_timing=start_timing, utc_offset_s=utc_offset_s))
 
 
 def transfer_script(target: Target, info: VehicleInfo, report: DroneReport, *, own: Address = GCS_ADDRESS,
                     timing: Timing = Timing(), rtt: RoundTrip | None = None, check: bool = True,
                     recovery: Recovery = Recovery(), enable_fence: bool = True,
-                    param_timing: ParamTiming = ParamTiming()):
+                    param_timing: ParamTiming = ParamTiming(), start_timing: StartTiming = StartTiming(),
+                    utc_offset_s: float = 0.0):
     """Upload every plan of the target's mission to a found vehicle, verify each by download,
     then (``enable_fence``) set the fence parameters and read each back (:mod:`gateway.fence`).
 
@@ -182,9 +195,12 @@ def transfer_script(target: Target, info: VehicleInfo, report: DroneReport, *, o
     ``report.holds`` says which plan the vehicle holds. An upload whose final ack was lost
     (``NO_FINAL_ACK``) counts as delivered only when its read-back matches. The fence parameters
     are worked out before anything is sent, so altitudes no parameter can hold fail the drone
-    before its upload.
+    before its upload. A target with a ``departure`` is then started at that time (:mod:`gateway.start`;
+    ``utc_offset_s`` turns the driver's clock into UTC); an ArduPilot mission that does not wait until
+    that second fails the drone before anything is sent.
     """
     mission = mission_for(target, info.flavour, info.autopilot)
+    delay_seq = _start_item(target, mission, info.flavour)
     fence_plan, fence_notes = _fence_plan(target.drone, mission, info.flavour) if enable_fence else ((), ())
     plans = plans_of(mission)
     report.counts = {t: len(items) for t, items in plans}
@@ -218,7 +234,30 @@ def transfer_script(target: Target, info: VehicleInfo, report: DroneReport, *, o
     yield from _enable_fence(report, fence_plan, vehicle=info.address, own=own, drone=target.drone,
                              encoding=Encoding.for_flavour(info.flavour), timing=param_timing)
     report.notes.extend(fence_notes)
+    if target.departure is not None:
+        report.phase = f"waiting for its departure at {target.departure.astimezone(timezone.utc):%H:%M:%S} UTC"
+        start = yield StartMission(target.departure.timestamp(), vehicle=info.address, flavour=info.flavour,
+                                   delay_seq=delay_seq, utc_offset_s=utc_offset_s, own=own, timing=start_timing,
+                                   drone=target.drone)
+        report.start = start.outcome
+        if not start.outcome.result.ok:
+            raise TransferFailed(target.drone, start.outcome.result, start.outcome.message)
+        report.notes.append(f"left {start.outcome.late_s:+.2f} s from its departure")
     return report
+
+
+def _start_item(target: Target, mission: Mission, flavour: Flavour) -> int | None:
+    """The seq of the mission's first ``NAV_DELAY`` when the flavour waits in the mission, checked to be
+    the target's departure second: a mission that would leave at another time is never uploaded."""
+    if target.departure is None or not waits_in_mission(flavour):
+        return None
+    held = delay_departure(mission)
+    want = departure_second(target.departure)
+    if held != (want.hour, want.minute, want.second):
+        says = "no first NAV_DELAY" if held is None else "a NAV_DELAY until %02d:%02d:%02d UTC" % held
+        raise TransferFailed(target.drone, Verdict.WRONG_START, f"{target.drone}: the mission has {says}, "
+                             f"its departure is {want:%H:%M:%S} UTC")
+    return mission.real_items[0].seq
 
 
 def _fence_plan(drone: str, mission: Mission, flavour: Flavour):
@@ -252,9 +291,11 @@ def upload_fleet(targets: Sequence[Target], *, timing: Timing = Timing(), signin
                  check: bool = True, discovery_timeout: float = DISCOVERY_TIMEOUT_S, recovery: Recovery = Recovery(),
                  enable_fence: bool = True, param_timing: ParamTiming = ParamTiming(),
                  on_change: Callable[[DroneReport], None] | None = None,
-                 clock: Callable[[], float] = time.monotonic) -> list[DroneReport]:
-    """Upload (and verify) every target's mission concurrently, and switch its fence on (unless
-    ``enable_fence=False``); one report per target, in order."""
+                 clock: Callable[[], float] = time.monotonic, start_timing: StartTiming = StartTiming(),
+                 utc: Callable[[], float] = time.time) -> list[DroneReport]:
+    """Upload (and verify) every target's mission concurrently, switch its fence on (unless
+    ``enable_fence=False``) and start it at its ``departure`` when it has one; one report per target,
+    in order. ``utc`` is the UTC clock the departures are read on."""
     check_targets(targets)
     reports = [DroneReport(t.drone, t.url, t.system) for t in targets]
     links: dict[str, Link] = {}
@@ -270,7 +311,8 @@ def upload_fleet(targets: Sequence[Target], *, timing: Timing = Timing(), signin
                     continue
             job = Job(link, target.system,
                       _drone_script(target, link, report, check=check, discovery_timeout=discovery_timeout,
-                                    recovery=recovery, enable_fence=enable_fence, param_timing=param_timing),
+                                    recovery=recovery, enable_fence=enable_fence, param_timing=param_timing,
+                                    start_timing=start_timing, utc_offset_s=utc() - clock()),
                       on_change=_reporter(report, on_change))
             jobs.append(job)
         drive(jobs, clock=clock)

@@ -1,0 +1,98 @@
+"""Deconflicted missions start at their time: planned, built, uploaded over loopback UDP to simulated
+ArduPilot and PX4 autopilots, verified, then started by the gateway; each vehicle leaves at its
+departure (the ArduPilot on its own NAV_DELAY, the PX4 on the gateway's MISSION_START). The plan's
+start is set a few seconds ahead, so the test waits seconds, not the plan's minutes."""
+
+from __future__ import annotations
+
+import math
+import time
+from datetime import datetime, timedelta, timezone
+
+from _conflict_counter import count_conflicts
+from _deconflict_fixtures import counter_flights
+from gateway.fleet import Target, upload_fleet
+from gateway.start import StartResult, StartTiming
+from missions.items import Command, Flavour
+from missions.start import departure_second
+from sitl_stubs.fleet import Fleet
+from sitl_stubs.peer import Peer
+from zsp.deconfliction import deconflict_scenario, departure_times
+from zsp.jobs import DroneRoute, build_missions
+from zsp.scenario import load_scenario
+
+#: How far ahead of now the plan's time 0 is: room for the uploads before the first departure.
+LEAD_S = 6.0
+
+
+def _scenario():
+    nodes = [{"id": f"{r}-{c}", "lat": 21.88 + r * 0.004, "lon": -102.29 + c * 0.004} for r in range(3) for c in range(3)]
+    arcs = [{"from": f"{r}-{c}", "to": f"{r}-{c + 1}", "bidirectional": True} for r in range(3) for c in range(2)]
+    arcs += [{"from": f"{r}-{c}", "to": f"{r + 1}-{c}", "bidirectional": True} for r in range(2) for c in range(3)]
+    drones = [{"id": "ap", "system_id": 1, "origin": "0-0", "destination": "0-2", "flavour": "ardupilot"},
+              {"id": "px", "system_id": 2, "origin": "2-2", "destination": "2-0", "flavour": "px4", "departure_s": 1.5},
+              {"id": "late", "system_id": 3, "origin": "0-2", "destination": "0-0", "flavour": "px4"}]
+    return load_scenario({
+        "name": "grid", "layers": [{"name": "low", "altitude_m": 100}, {"name": "high", "altitude_m": 175}],
+        "network": {"nodes": nodes, "arcs": arcs},
+        "connectors": [{"node": n["id"], "from_layer": "low", "to_layer": "high", "cost": [75, 0, 0]} for n in nodes],
+        "uncertainty": {"model": "proportional", "alpha": 0.1, "beta": 0.2}, "drones": drones,
+        "deconfliction": {"start_time": "2026-12-16T17:00:00Z"}})
+
+
+def test_uploaded_deconflicted_missions_leave_at_their_departures():
+    scenario = _scenario()
+    result, _ = deconflict_scenario(scenario)
+    assert len(result.placed) == 3
+    placed = {p.request.id: p for p in result.placed}
+    assert placed["late"].delay_s > 0 or placed["late"].candidate != 0   # head-on with "ap": deconflicted
+    # The plan's time 0 a few seconds from now: the two drones leaving first are flown.
+    start = datetime.fromtimestamp(math.ceil(time.time() + LEAD_S), timezone.utc) - \
+        timedelta(seconds=min(p.departure_s for p in result.placed))
+    flavours = {d.id: scenario.vehicle(d).flavour for d in scenario.drones}
+    departures, conflicts = departure_times(result, start, flavours)
+    # As flown (the ArduPilot's departure on its whole second), checked by the independent counter.
+    sep = result.settings.separation
+    flown_plan = [(i, legs, durations, (departures[i] - start).total_seconds(), hovers)
+                  for i, legs, durations, _, hovers in counter_flights(result)]
+    assert conflicts["total"] == 0 == count_conflicts(flown_plan, sep.horizontal_m, sep.vertical_m,
+                                                      result.settings.conflict_possibility)["total"]
+    flown = ["ap", "px"]
+    assert placed["ap"].departure_s == 0.0 and placed["px"].departure_s == 1.5
+    routes = [DroneRoute(_plan(scenario, i), placed[i].chosen.route, None) for i in flown]
+    built = {m.drone.id: m.mission for m in build_missions(scenario, routes, departures=departures)}
+    assert built["ap"].real_items[0].command == Command.NAV_DELAY
+    assert all(i.command != Command.NAV_DELAY for i in built["px"].items)
+    peers = [Peer("ardupilot", system_id=1), Peer("px4", system_id=2)]
+    with Fleet(peers) as fleet:
+        targets = [Target(i, peer.url, peer.system_ids[0], built[i], departure=departures[i])
+                   for i, peer in zip(flown, fleet.peers)]
+        reports = upload_fleet(targets, start_timing=StartTiming(arm_lead_s=2.0))
+        left = {i: peer.launch().departure for i, peer in zip(flown, fleet.peers)}
+    for report in reports:
+        assert report.ok and report.verified, report.error
+        assert report.start.result is StartResult.STARTED and 0 <= report.start.late_s < 0.5
+    # ArduPilot leaves on its own clock at the whole second; PX4 when MISSION_START arrives.
+    assert departure_second(departures["ap"]) == departures["ap"]
+    assert 0 <= left["ap"].utc - departures["ap"].timestamp() < 0.3
+    assert 0 <= left["px"].utc - departures["px"].timestamp() < 0.3
+    assert reports[0].start.departed_utc < reports[1].start.departed_utc
+
+
+def _plan(scenario, drone_id):
+    from planner.planning import DronePlan
+    drone = next(d for d in scenario.drones if d.id == drone_id)
+    return DronePlan(drone, None)
+
+
+def test_an_ardupilot_mission_that_does_not_wait_for_the_departure_is_not_uploaded():
+    scenario = _scenario()
+    result, _ = deconflict_scenario(scenario)
+    placed = {p.request.id: p for p in result.placed}
+    [built] = build_missions(scenario, [DroneRoute(_plan(scenario, "ap"), placed["ap"].chosen.route, None)])
+    departure = datetime.now(timezone.utc) + timedelta(seconds=30)
+    with Peer("ardupilot", system_id=1) as peer:
+        [report] = upload_fleet([Target("ap", peer.url, 1, built.mission, departure=departure)])
+        assert peer.history() == [] and not peer.launch().armed
+    assert not report.ok and report.result.value == "mission does not wait for its departure"
+    assert "no first NAV_DELAY" in report.error and Flavour.ARDUPILOT.value == "ardupilot"
