@@ -43,7 +43,7 @@ from gateway.verify import compare
 from gateway.waits import DISCOVERY_TIMEOUT_S, VehicleInfo, WaitHeartbeat
 from missions.errors import MissionError
 from missions.items import Flavour, Mission, MissionType
-from missions.start import delay_departure, departure_second, waits_in_mission
+from missions.start import departure_instant, held_departure, ms_of_day, waits_in_mission
 
 #: The plans uploaded per drone, in this order (fence and rally only when not empty).
 PLAN_ORDER = (MissionType.MISSION, MissionType.FENCE, MissionType.RALLY)
@@ -74,7 +74,7 @@ class Target:
     ``mission`` is a :class:`Mission`, or a function building it for the flavour
     the drone's HEARTBEAT announces (what ``zsp upload`` passes). With ``departure`` (a UTC time)
     the mission is started at that time once uploaded (:mod:`gateway.start`); an ArduPilot mission
-    must then begin with its ``NAV_DELAY`` until that second (:mod:`missions.start`).
+    must then begin with its ``NAV_DELAY`` items until that time (:mod:`missions.start`).
     """
 
     drone: str
@@ -247,17 +247,23 @@ def transfer_script(target: Target, info: VehicleInfo, report: DroneReport, *, o
 
 
 def _start_item(target: Target, mission: Mission, flavour: Flavour) -> int | None:
-    """The seq of the mission's first ``NAV_DELAY`` when the flavour waits in the mission, checked to be
-    the target's departure second: a mission that would leave at another time is never uploaded."""
+    """The seq of the mission's last start item (``NAV_DELAY``) when the flavour waits in the mission,
+    checked to hold it until the target's departure: a mission that would leave at another time is
+    never uploaded."""
     if target.departure is None or not waits_in_mission(flavour):
         return None
-    held = delay_departure(mission)
-    want = departure_second(target.departure)
-    if held != (want.hour, want.minute, want.second):
-        says = "no first NAV_DELAY" if held is None else "a NAV_DELAY until %02d:%02d:%02d UTC" % held
-        raise TransferFailed(target.drone, Verdict.WRONG_START, f"{target.drone}: the mission has {says}, "
-                             f"its departure is {want:%H:%M:%S} UTC")
-    return mission.real_items[0].seq
+    held = held_departure(mission)
+    want = departure_instant(target.departure)
+    if held is None or held.departure_ms != ms_of_day(want):
+        says = "no first NAV_DELAY" if held is None else f"NAV_DELAY items until {_time_of_day(held.departure_ms)}"
+        raise TransferFailed(target.drone, Verdict.WRONG_START, f"{target.drone}: the mission has {says} UTC, "
+                             f"its departure is {_time_of_day(ms_of_day(want))} UTC")
+    return held.last_seq
+
+
+def _time_of_day(ms: int) -> str:
+    seconds, milli = divmod(ms, 1000)
+    return f"{seconds // 3600:02d}:{seconds // 60 % 60:02d}:{seconds % 60:02d}.{milli:03d}"
 
 
 def _fence_plan(drone: str, mission: Mission, flavour: Flavour):

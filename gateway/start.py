@@ -67,7 +67,7 @@ class StartTiming:
 
     arm_lead_s: float = 3.0
     reply_s: float = 0.5
-    late_s: float = 1.0
+    late_s: float = 0.5
     clock_tolerance_s: float = 0.5
     #: How long after the departure the vehicle may take to report that it left (its MISSION_CURRENT
     #: stream, about 1 Hz, and the link).

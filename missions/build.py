@@ -4,8 +4,8 @@
 :class:`~planner.network.AirwayNetwork` into a :class:`~missions.items.Mission`, from the route's
 3-D legs (:func:`planner.legs.route_legs`):
 
-0. for a mission with a ``departure`` on ArduPilot, ``MAV_CMD_NAV_DELAY`` until that UTC second
-   (:mod:`missions.start`);
+0. for a mission with a ``departure`` on ArduPilot, ``MAV_CMD_NAV_DELAY`` until that UTC second and
+   one more for the fraction of a second (:mod:`missions.start`);
 1. ``MAV_CMD_NAV_TAKEOFF`` at the origin, straight up to the first layer's altitude;
 2. ``MAV_CMD_DO_CHANGE_SPEED`` (ground speed, ``MAV_FRAME_MISSION``) when a cruise speed is set,
    and again on arriving on a layer whose speed (``layer_speeds_m_s``) differs;
@@ -45,7 +45,7 @@ from missions.errors import RouteError
 from missions.fence import FENCE_MAX_VERTICES, corridor_fence
 from missions.settings import FENCE_ALTITUDE_MARGIN, settings_problem
 from missions.items import Command, Flavour, Frame, Home, Mission, MissionItem, degrees_to_e7
-from missions.start import nav_delay_until, waits_in_mission
+from missions.start import start_items, waits_in_mission
 from planner.errors import RoutingError
 from planner.legs import Leg, route_legs
 
@@ -77,7 +77,7 @@ def route_to_mission(network: Any, route: Any, *, flavour: Flavour | str, settin
     return, for its warnings (hook for the vehicle parameters ``RTL_ALT`` / ``RTL_RETURN_ALT``;
     ``None``: the altitude the drone has).
     ``departure`` (a UTC time) is when the mission must start: an ArduPilot mission then begins with
-    ``NAV_DELAY`` until that second (:mod:`missions.start`); the other flavours are started at that
+    ``NAV_DELAY`` items until that millisecond (:mod:`missions.start`); the other flavours are started at that
     time by the gateway (:mod:`gateway.start`), so their items do not change.
     """
     flavour = _flavour(flavour)
@@ -103,7 +103,7 @@ def route_to_mission(network: Any, route: Any, *, flavour: Flavour | str, settin
     altitudes = [takeoff.altitude_to_m] + [leg.altitude_to_m for leg in flown]
     projection = LocalProjection(*origin)
     speeds = _layer_speeds(takeoff, flown, speed, layer_speeds_m_s)
-    real = [nav_delay_until(departure)] if departure is not None and waits_in_mission(flavour) else []
+    real = list(start_items(departure)) if departure is not None and waits_in_mission(flavour) else []
     real.append(_takeoff(origin, altitudes[0], frame))
     current = next(speeds, None)
     if current is not None:

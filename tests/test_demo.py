@@ -11,7 +11,15 @@ import json
 import pytest
 from pymavlink import mavwp
 
+from datetime import datetime
+
+from _conflict_counter import count_conflicts
+from _deconflict_fixtures import counter_flights
 from gateway.verify import compare
+from missions.items import Command
+from missions.start import departure_instant, held_departure, ms_of_day
+from zsp import demo_deconflict
+from zsp.deconfliction import deconflict_scenario
 from zsp import demo
 from zsp.cli import main
 from missions.items import Flavour, MissionType
@@ -50,7 +58,7 @@ def _read_back(fleet, drone):
 
 
 def test_demo_plans_uploads_and_every_verified_mission_is_what_the_peer_stored(fleets, tmp_path, capsys):
-    assert main(["demo", "--out", str(tmp_path)]) == 0
+    assert main(["demo", "--out", str(tmp_path)]) == 0          # what `make demo` runs
     out = capsys.readouterr().out
     report = json.loads((tmp_path / "upload.json").read_text())
     drones = report["drones"]
@@ -68,6 +76,7 @@ def test_demo_plans_uploads_and_every_verified_mission_is_what_the_peer_stored(f
         assert drone["alternatives"] == len(drone_plan.pareto) - 1
     (fleet,) = fleets
     assert not any(peer.running for peer in fleet.peers)
+    assert_deconfliction_part(tmp_path, fleet, out, flights=demo_deconflict.FLIGHTS)
     for drone in drones:
         flavour = Flavour(drone["flavour"])
         assert fleet.peer_for(drone["system_id"]).behaviour.flavour is flavour
@@ -88,8 +97,42 @@ def test_demo_plans_uploads_and_every_verified_mission_is_what_the_peer_stored(f
                 assert w.z == pytest.approx(s.z, abs=1e-3)
 
 
+def assert_deconfliction_part(out_dir, fleet, out, *, flights):
+    """The demand was deconflicted (0 conflicts by the independent counter, some before), its
+    missions verified and stored as the peers hold them, each waiting for its departure as its
+    flavour does, and the pictures written."""
+    folder = out_dir / "deconfliction"
+    report = json.loads((folder / "upload.json").read_text())
+    summary, rows = report["summary"], report["flights"]
+    assert summary["flights"] == flights and summary["conflicts_before"]["total"] > 0
+    assert summary["conflicts_after"]["total"] == 0
+    assert 0 <= summary["start_late_max_s"] < 0.001 < summary["start_tolerance_s"]   # ArduPilot: to the ms
+    assert len(rows) == summary["placed"] and all(row["verified"] for row in rows)
+    assert f"conflicts {summary['conflicts_before']['total']:,} → 0" in out
+    scenario = load_scenario(folder / "scenario.json")               # as `zsp demand` wrote it
+    result, _ = deconflict_scenario(scenario)
+    sep = result.settings.separation
+    assert count_conflicts(counter_flights(result), sep.horizontal_m, sep.vertical_m,
+                           result.settings.conflict_possibility)["total"] == 0
+    assert [p.request.id for p in result.placed] == [row["flight"] for row in rows]
+    for row in rows:
+        flavour = Flavour(row["flavour"])
+        peer = fleet.peer_for(row["system_id"])
+        mission = read_plan(folder / "missions" / f"{row['flight']}.plan", flavour=flavour)
+        assert_stored_equals(peer.stored(MissionType.MISSION), mission.items, flavour=flavour)
+        held = held_departure(mission)
+        departure = datetime.fromisoformat(row["departure"])
+        if flavour is Flavour.ARDUPILOT:
+            assert held.departure_ms == ms_of_day(departure_instant(departure))
+        else:
+            assert held is None and all(item.command != Command.NAV_DELAY for item in mission.items)
+    names = sorted(p.name for p in (folder / "pictures").iterdir() if not p.name.startswith("."))
+    assert names == ["delays.png", "time-space-1.png", "time-space-2.png", "time-space-3.png"]
+    assert all((folder / "pictures" / name).read_bytes()[:8] == PNG_SIGNATURE for name in names)
+
+
 def test_demo_writes_the_plan_json_of_zsp_plan_and_the_pictures(fleets, tmp_path, capsys):
-    assert main(["demo", "--drones", "3", "--out", str(tmp_path)]) == 0
+    assert main(["demo", "--drones", "3", "--demand", "0", "--out", str(tmp_path)]) == 0
     capsys.readouterr()
     assert main(["plan", "simulation-2", "--json"]) in (0, 1)
     whole = json.loads(capsys.readouterr().out)
@@ -109,7 +152,7 @@ def test_demo_writes_the_plan_json_of_zsp_plan_and_the_pictures(fleets, tmp_path
 
 
 def test_demo_with_loss_still_verifies_and_the_links_really_lost_messages(fleets, tmp_path, capsys):
-    code = main(["demo", "--drones", "4", "--loss", "0.05", "--out", str(tmp_path)])
+    code = main(["demo", "--drones", "4", "--demand", "0", "--loss", "0.05", "--out", str(tmp_path)])
     drones = json.loads((tmp_path / "upload.json").read_text())["drones"]
     assert code == 0, [(d["drone"], d["error"]) for d in drones]
     (fleet,) = fleets
@@ -127,9 +170,9 @@ def test_demo_leaves_out_stale_files_of_an_earlier_run(fleets, tmp_path, capsys)
     (tmp_path / "missions").mkdir()
     (tmp_path / "missions" / "old-drone.plan").write_text("{}")  # not ours: never touched
     (tmp_path / "missions" / "notes.txt").write_text("mine")
-    assert main(["demo", "--drones", "2", "--out", str(tmp_path)]) == 0
+    assert main(["demo", "--drones", "2", "--demand", "0", "--out", str(tmp_path)]) == 0
     assert "profile-drone-002.png" in {p.name for p in (tmp_path / "pictures").iterdir()}
-    assert main(["demo", "--drones", "1", "--out", str(tmp_path)]) == 0
+    assert main(["demo", "--drones", "1", "--demand", "0", "--out", str(tmp_path)]) == 0
     assert sorted(p.name for p in (tmp_path / "missions").iterdir() if not p.name.startswith(".")) == [
         "drone-001.geojson", "drone-001.plan", "drone-001.waypoints", "notes.txt", "old-drone.plan"]
     assert "profile-drone-002.png" not in {p.name for p in (tmp_path / "pictures").iterdir()}
@@ -147,7 +190,7 @@ def test_demo_exits_1_when_a_drone_cannot_be_planned_and_still_flies_the_others(
     }
     path = tmp_path / "three.json"
     path.write_text(json.dumps(scenario))
-    assert main(["demo", "--scenario", str(path), "--out", str(tmp_path / "out")]) == 1
+    assert main(["demo", "--scenario", str(path), "--demand", "0", "--out", str(tmp_path / "out")]) == 1
     drones = {d["drone"]: d for d in json.loads((tmp_path / "out" / "upload.json").read_text())["drones"]}
     assert drones["ok"]["verified"] is True
     assert drones["stranded"]["verified"] is False and "unreachable" in drones["stranded"]["error"]
@@ -161,6 +204,8 @@ def test_demo_exits_1_when_a_drone_cannot_be_planned_and_still_flies_the_others(
     (["--loss", "lots"], "--loss: expected a probability 0 <= P < 1, got 'lots'"),
     (["--drones", "0"], "--drones: expected a positive integer, got '0'"),
     (["--drones", "99"], "--drones: 99 asked, but scenario 'simulation-2' has 15 drones"),
+    (["--demand", "-1"], "--demand: expected a non-negative integer, got '-1'"),
+    (["--demand", "241"], "--demand: 241 flights beside the scenario's drones need system ids above 255"),
     (["--scenario", "atlantis"], "atlantis"),
 ])
 def test_demo_bad_input_exits_2_with_one_line(fleets, tmp_path, capsys, arguments, message):
@@ -197,7 +242,7 @@ def test_demo_help_explains_itself_with_an_example(capsys):
         main(["demo", "--help"])
     assert exc.value.code == 0
     text = capsys.readouterr().out
-    for word in ("--scenario", "--loss", "--drones", "--out", "Example: zsp demo"):
+    for word in ("--scenario", "--loss", "--drones", "--demand", "--out", "Example: zsp demo"):
         assert word in text
 
 
@@ -214,7 +259,7 @@ def test_demo_a_route_that_cannot_become_a_mission_fails_only_that_drone(fleets,
         return real(network, route, drone=drone, **options)
 
     monkeypatch.setattr(jobs, "route_to_mission", refuse_drone_2)
-    assert main(["demo", "--drones", "3", "--out", str(tmp_path)]) == 1
+    assert main(["demo", "--drones", "3", "--demand", "0", "--out", str(tmp_path)]) == 1
     drones = {d["drone"]: d for d in json.loads((tmp_path / "upload.json").read_text())["drones"]}
     assert drones["drone-002"]["verified"] is False and "is closed" in drones["drone-002"]["error"]
     assert drones["drone-001"]["verified"] and drones["drone-003"]["verified"]
@@ -232,7 +277,7 @@ def test_demo_exits_1_with_one_line_when_a_simulated_autopilot_fails(tmp_path, c
             raise PeerError("peer: pump thread failed: boom")
 
     monkeypatch.setattr(demo, "Fleet", FailingFleet)
-    assert main(["demo", "--drones", "1", "--out", str(tmp_path)]) == 1
+    assert main(["demo", "--drones", "1", "--demand", "0", "--out", str(tmp_path)]) == 1
     captured = capsys.readouterr()
     assert "1 of 1 missions verified" in captured.out
     assert captured.err.strip().splitlines()[-1] == (

@@ -4,13 +4,15 @@ from __future__ import annotations
 
 from datetime import datetime, timedelta, timezone
 
+import struct
+
 import pytest
 
 from gateway.dialect import mavlink
 from gateway.messages import CommandLong
 from missions.errors import RouteError
 from missions.items import Command, Flavour, Frame, MissionItem
-from missions.start import delay_departure, departure_second, nav_delay_until
+from missions.start import Hold, departure_instant, held_departure, start_items
 from sitl_stubs.launch import Launch, ms_until_time_of_day
 from _mission_fixtures import SETTINGS, network_from_walk
 from missions.build import route_to_mission
@@ -19,17 +21,21 @@ from missions.plan import read_plan, write_plan
 UTC = timezone.utc
 
 
-def test_departure_is_rounded_up_to_the_whole_second():
-    assert departure_second(datetime(2026, 12, 16, 17, 0, 5, tzinfo=UTC)) == datetime(2026, 12, 16, 17, 0, 5, tzinfo=UTC)
-    assert departure_second(datetime(2026, 12, 16, 17, 0, 5, 1, tzinfo=UTC)) == datetime(2026, 12, 16, 17, 0, 6, tzinfo=UTC)
-    later = datetime(2026, 12, 16, 23, 59, 59, 500000, tzinfo=UTC)
-    assert departure_second(later) == datetime(2026, 12, 17, 0, 0, 0, tzinfo=UTC)
-    # another time zone is the same instant in UTC
+def test_departure_is_held_to_the_millisecond_never_before():
+    at = datetime(2026, 12, 16, 17, 0, 5, tzinfo=UTC)
+    assert departure_instant(at) == at
+    assert departure_instant(at.replace(microsecond=1)) == at.replace(microsecond=1000)
+    assert departure_instant(datetime(2026, 12, 16, 23, 59, 59, 999001, tzinfo=UTC)) == datetime(2026, 12, 17, tzinfo=UTC)
+    # a whole second: one absolute item; another time zone is the same instant in UTC
     cet = timezone(timedelta(hours=1))
-    item = nav_delay_until(datetime(2026, 12, 16, 18, 30, 0, tzinfo=cet))
+    [item] = start_items(datetime(2026, 12, 16, 18, 30, 0, tzinfo=cet))
     assert (item.command, item.frame, item.params) == (Command.NAV_DELAY, Frame.MISSION, (-1.0, 17.0, 30.0, 0.0))
+    # a fraction: the whole second, then the fraction as a relative delay ArduCopter truncates to its ms
+    absolute, fraction = start_items(at.replace(microsecond=218_400))
+    assert absolute.params == (-1.0, 17.0, 0.0, 5.0) and fraction.param1 > 0
+    assert int(struct.unpack("<f", struct.pack("<f", fraction.param1))[0] * 1000) == 219
     with pytest.raises(RouteError, match="time zone"):
-        departure_second(datetime(2026, 12, 16, 17, 0, 0))
+        departure_instant(datetime(2026, 12, 16, 17, 0, 0))
 
 
 def test_ardupilot_time_of_day_wait_matches_ap_rtc():
@@ -57,7 +63,7 @@ def test_ardupilot_holds_the_takeoff_until_its_utc_second():
     clock = {"utc": datetime(2026, 12, 16, 17, 0, 0, tzinfo=UTC).timestamp()}
     stored = _items(Command.NAV_WAYPOINT, Command.NAV_DELAY, Command.NAV_TAKEOFF, Command.NAV_WAYPOINT)
     stored = (stored[0],) + tuple(item if item.command != Command.NAV_DELAY else
-                                  nav_delay_until(datetime(2026, 12, 16, 17, 0, 30, tzinfo=UTC)).with_seq(1)
+                                  start_items(datetime(2026, 12, 16, 17, 0, 30, tzinfo=UTC))[0].with_seq(1)
                                   for item in stored[1:])
     launch = Launch(Flavour.ARDUPILOT, lambda: stored, lambda: clock["utc"])
     assert _start(launch, 0.0, p1=1)[0] == mavlink.MAV_RESULT_DENIED      # first-item not supported
@@ -73,7 +79,7 @@ def test_ardupilot_holds_the_takeoff_until_its_utc_second():
 
 def test_ardupilot_without_a_clock_does_not_wait_and_refuses_auto_without_takeoff():
     stored = _items(Command.NAV_WAYPOINT, Command.NAV_DELAY, Command.NAV_TAKEOFF)
-    stored = (stored[0], nav_delay_until(datetime(2026, 12, 16, 17, 0, 30, tzinfo=UTC)).with_seq(1), stored[2])
+    stored = (stored[0], start_items(datetime(2026, 12, 16, 17, 0, 30, tzinfo=UTC))[0].with_seq(1), stored[2])
     launch = Launch(Flavour.ARDUPILOT, lambda: stored, None)
     _arm(launch, 5.0)
     assert _start(launch, 5.0)[1][0].text == "Delaying 0 sec"        # AP_RTC has no time: get_time_utc is 0
@@ -101,13 +107,14 @@ def test_an_ardupilot_mission_waits_in_its_first_item_and_the_others_do_not_chan
     when = datetime(2026, 12, 16, 17, 4, 5, 300000, tzinfo=UTC)
     plain = route_to_mission(network, route, flavour=Flavour.ARDUPILOT, settings=SETTINGS)
     timed = route_to_mission(network, route, flavour=Flavour.ARDUPILOT, settings=SETTINGS, departure=when)
-    first = timed.real_items[0]
-    assert (first.seq, first.current, first.command) == (1, 1, Command.NAV_DELAY)
-    assert delay_departure(timed) == (17, 4, 6) and delay_departure(plain) is None
-    assert [i.command for i in timed.real_items[1:]] == [i.command for i in plain.real_items]
-    assert timed.real_items[1].command == Command.NAV_TAKEOFF
+    first, second = timed.real_items[:2]
+    assert (first.seq, first.current, first.command, second.command) == (1, 1, Command.NAV_DELAY, Command.NAV_DELAY)
+    hold = Hold(2, ((17 * 60 + 4) * 60 + 5) * 1000 + 300)
+    assert held_departure(timed) == hold and held_departure(plain) is None
+    assert [i.command for i in timed.real_items[2:]] == [i.command for i in plain.real_items]
+    assert timed.real_items[2].command == Command.NAV_TAKEOFF
     write_plan(timed, tmp_path / "timed.plan")                      # and it survives a .plan file
-    assert delay_departure(read_plan(tmp_path / "timed.plan")) == (17, 4, 6)
+    assert held_departure(read_plan(tmp_path / "timed.plan")) == hold
     for flavour in (Flavour.PX4, Flavour.GENERIC):                   # started by the gateway instead
         assert route_to_mission(network, route, flavour=flavour, settings=SETTINGS, departure=when) == \
             route_to_mission(network, route, flavour=flavour, settings=SETTINGS)

@@ -8,10 +8,10 @@ import pytest
 
 from gateway.dialect import mavlink
 from gateway.errors import GatewayInputError
-from gateway.messages import Address, CommandAck, CommandLong, MissionCurrent, StatusText, SystemTime
+from gateway.messages import Address, CommandAck, MissionCurrent, StatusText, SystemTime
 from gateway.start import StartMission, StartResult, StartTiming
 from missions.items import Command, Flavour, Frame, MissionItem
-from missions.start import nav_delay_until
+from missions.start import start_items
 from sitl_stubs.launch import Launch
 
 VEHICLE = Address(7, 1)
@@ -148,7 +148,7 @@ def _mission(flavour):
     items = [takeoff, waypoint]
     if flavour is Flavour.ARDUPILOT:
         home = MissionItem(seq=0, frame=Frame.GLOBAL, command=Command.NAV_WAYPOINT)
-        items = [home, nav_delay_until(datetime.fromtimestamp(T0, timezone.utc)), *items]
+        items = [home, *start_items(datetime.fromtimestamp(T0 - 0.25, timezone.utc)), *items]
     return tuple(item.with_seq(i) for i, item in enumerate(items))
 
 
@@ -158,7 +158,9 @@ def test_machine_and_simulated_firmware_agree_on_a_fake_clock(flavour):
     leaves at its departure, and the machine sees it."""
     clock = {"now": T0 - 20.0}
     launch = Launch(flavour, lambda: _mission(flavour), lambda: clock["now"])
-    start = StartMission(T0, vehicle=VEHICLE, flavour=flavour, delay_seq=1 if flavour is Flavour.ARDUPILOT else None)
+    departure = T0 - 0.25 if flavour is Flavour.ARDUPILOT else T0       # held to its fraction of a second
+    start = StartMission(departure, vehicle=VEHICLE, flavour=flavour,
+                         delay_seq=2 if flavour is Flavour.ARDUPILOT else None)
     outbox = start.start(clock["now"])
     idle = MissionCurrent(0, 2)
     while not start.done and clock["now"] < T0 + 10:
@@ -176,5 +178,5 @@ def test_machine_and_simulated_firmware_agree_on_a_fake_clock(flavour):
             outbox = start.on_timeout(clock["now"])
         clock["now"] = round(clock["now"] + 0.05, 2)
     assert start.outcome.result is StartResult.STARTED, start.outcome.message
-    assert launch.departure.utc == pytest.approx(T0, abs=0.051)
+    assert launch.departure.utc == pytest.approx(departure, abs=0.051)
     assert 0 <= start.outcome.late_s <= 0.11

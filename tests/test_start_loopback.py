@@ -14,7 +14,6 @@ from _deconflict_fixtures import counter_flights
 from gateway.fleet import Target, upload_fleet
 from gateway.start import StartResult, StartTiming
 from missions.items import Command, Flavour
-from missions.start import departure_second
 from sitl_stubs.fleet import Fleet
 from sitl_stubs.peer import Peer
 from zsp.deconfliction import deconflict_scenario, departure_times
@@ -29,9 +28,11 @@ def _scenario():
     nodes = [{"id": f"{r}-{c}", "lat": 21.88 + r * 0.004, "lon": -102.29 + c * 0.004} for r in range(3) for c in range(3)]
     arcs = [{"from": f"{r}-{c}", "to": f"{r}-{c + 1}", "bidirectional": True} for r in range(3) for c in range(2)]
     arcs += [{"from": f"{r}-{c}", "to": f"{r + 1}-{c}", "bidirectional": True} for r in range(2) for c in range(3)]
-    drones = [{"id": "ap", "system_id": 1, "origin": "0-0", "destination": "0-2", "flavour": "ardupilot"},
+    drones = [{"id": "ap", "system_id": 1, "origin": "0-0", "destination": "0-2", "flavour": "ardupilot",
+               "departure_s": 0.25},
               {"id": "px", "system_id": 2, "origin": "2-2", "destination": "2-0", "flavour": "px4", "departure_s": 1.5},
-              {"id": "late", "system_id": 3, "origin": "0-2", "destination": "0-0", "flavour": "px4"}]
+              {"id": "late", "system_id": 3, "origin": "0-2", "destination": "0-0", "flavour": "px4",
+               "departure_s": 0.5}]
     return load_scenario({
         "name": "grid", "layers": [{"name": "low", "altitude_m": 100}, {"name": "high", "altitude_m": 175}],
         "network": {"nodes": nodes, "arcs": arcs},
@@ -46,22 +47,18 @@ def test_uploaded_deconflicted_missions_leave_at_their_departures():
     assert len(result.placed) == 3
     placed = {p.request.id: p for p in result.placed}
     assert placed["late"].delay_s > 0 or placed["late"].candidate != 0   # head-on with "ap": deconflicted
-    # The plan's time 0 a few seconds from now: the two drones leaving first are flown.
-    start = datetime.fromtimestamp(math.ceil(time.time() + LEAD_S), timezone.utc) - \
-        timedelta(seconds=min(p.departure_s for p in result.placed))
+    # The plan's time 0 on a whole second a few seconds from now: the two drones leaving first are flown.
+    start = datetime.fromtimestamp(math.ceil(time.time() + LEAD_S), timezone.utc)
     flavours = {d.id: scenario.vehicle(d).flavour for d in scenario.drones}
-    departures, conflicts = departure_times(result, start, flavours)
-    # As flown (the ArduPilot's departure on its whole second), checked by the independent counter.
+    departures, late = departure_times(result, start, flavours)
     sep = result.settings.separation
-    flown_plan = [(i, legs, durations, (departures[i] - start).total_seconds(), hovers)
-                  for i, legs, durations, _, hovers in counter_flights(result)]
-    assert conflicts["total"] == 0 == count_conflicts(flown_plan, sep.horizontal_m, sep.vertical_m,
-                                                      result.settings.conflict_possibility)["total"]
+    assert count_conflicts(counter_flights(result), sep.horizontal_m, sep.vertical_m,
+                           result.settings.conflict_possibility)["total"] == 0 and late == 0.0
     flown = ["ap", "px"]
-    assert placed["ap"].departure_s == 0.0 and placed["px"].departure_s == 1.5
+    assert placed["ap"].departure_s == 0.25 and placed["px"].departure_s == 1.5   # between whole seconds
     routes = [DroneRoute(_plan(scenario, i), placed[i].chosen.route, None) for i in flown]
     built = {m.drone.id: m.mission for m in build_missions(scenario, routes, departures=departures)}
-    assert built["ap"].real_items[0].command == Command.NAV_DELAY
+    assert [i.command for i in built["ap"].real_items[:3]] == [Command.NAV_DELAY, Command.NAV_DELAY, Command.NAV_TAKEOFF]
     assert all(i.command != Command.NAV_DELAY for i in built["px"].items)
     peers = [Peer("ardupilot", system_id=1), Peer("px4", system_id=2)]
     with Fleet(peers) as fleet:
@@ -72,8 +69,7 @@ def test_uploaded_deconflicted_missions_leave_at_their_departures():
     for report in reports:
         assert report.ok and report.verified, report.error
         assert report.start.result is StartResult.STARTED and 0 <= report.start.late_s < 0.5
-    # ArduPilot leaves on its own clock at the whole second; PX4 when MISSION_START arrives.
-    assert departure_second(departures["ap"]) == departures["ap"]
+    # ArduPilot leaves on its own clock (its NAV_DELAY items); PX4 when MISSION_START arrives.
     assert 0 <= left["ap"].utc - departures["ap"].timestamp() < 0.3
     assert 0 <= left["px"].utc - departures["px"].timestamp() < 0.3
     assert reports[0].start.departed_utc < reports[1].start.departed_utc

@@ -10,31 +10,85 @@ exports of both can be compared.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping, Sequence
 from datetime import datetime, timedelta
 
 from missions.items import Flavour
-from missions.start import departure_second, waits_in_mission
+from missions.start import departure_instant, waits_in_mission
 
-from planner.deconflict import Airspace, Deconfliction, count_conflicts, deconflict, footprint
+from planner.deconflict import Airspace, Deconfliction, deconflict, footprint
 from planner.deconflict.graph_sipp import GraphSIPP
 from planner.deconflict.requests import flight_model_durations, flight_requests
+from planner.fuzzy import Fuzzy, Trapezoidal
 from planner.planning import plan
 from zsp.scenario import Scenario
 
-__all__ = ["deconflict_scenario", "independent", "plan_json", "departure_times"]
+__all__ = ["deconflict_scenario", "independent", "plan_json", "departure_times", "start_tolerant", "later_takeoff",
+           "TolerantGraph", "START_TOLERANCE_S"]
+
+
+#: How late a mission may start after its planned departure and stay inside its reservations (s): the
+#: gateway never starts one later (``gateway.start.StartTiming.late_s``), and an ArduPilot's NAV_DELAY
+#: items leave within milliseconds of it (:mod:`missions.start`).
+START_TOLERANCE_S = 0.5
 
 
 def deconflict_scenario(scenario: Scenario, *, strategy: str = "sipp") -> tuple[Deconfliction, Airspace]:
-    """The deconflicted plan of every drone of ``scenario`` and the airspace it was placed in."""
+    """The deconflicted plan of every drone of ``scenario`` and the airspace it was placed in.
+
+    Every route's takeoff may end up to :data:`START_TOLERANCE_S` later than the flight model says
+    (:func:`start_tolerant`, :class:`TolerantGraph`), so each flight's reservations hold for any start
+    in ``[departure, departure + START_TOLERANCE_S]``.
+    """
     spec = scenario.deconfliction
     plans = plan(scenario.airspace, algorithms=("dijkstra", "pareto"))
     aircraft = spec.aircraft
-    requests = flight_requests(scenario.network, plans, spec.windows, flight_model_durations(scenario.network, aircraft))
+    requests = flight_requests(scenario.network, plans, spec.windows,
+                               start_tolerant(flight_model_durations(scenario.network, aircraft), START_TOLERANCE_S))
     airspace = Airspace(scenario.network.layers, spec.settings.separation)
-    graph = GraphSIPP(scenario.network, airspace, aircraft, spec.settings.conflict_possibility)
+    graph = TolerantGraph(GraphSIPP(scenario.network, airspace, aircraft, spec.settings.conflict_possibility),
+                          airspace, spec.settings.conflict_possibility, START_TOLERANCE_S)
     return deconflict(requests, scenario.network.layers, spec.settings, strategy=strategy, airspace=airspace,
                       graph=graph), airspace
+
+
+def later_takeoff(durations: Sequence[Fuzzy], tolerance_s: float) -> list[Fuzzy]:
+    """``durations`` with the first leg (the takeoff) ending up to ``tolerance_s`` later: its core
+    reaches ``tolerance_s`` further, so every α-cut's upper end, and every later leg's entry and exit,
+    move by exactly that and nothing earlier does."""
+    times = list(durations)
+    if times:
+        first = times[0]
+        low, core_low, core_high, high = first.corners if isinstance(first, Trapezoidal) else \
+            (first.m - first.alpha, first.m, first.m, first.m + first.beta)
+        times[0] = Trapezoidal.from_corners(low, core_low, core_high + tolerance_s, high + tolerance_s)
+    return times
+
+
+def start_tolerant(durations: Callable[[Sequence], Sequence[Fuzzy]],
+                   tolerance_s: float) -> Callable[[Sequence], list[Fuzzy]]:
+    """``durations(legs)`` with :func:`later_takeoff`: a flight's reservations then hold for any start
+    in ``[t0, t0 + tolerance_s]`` (docs/deconfliction.md, "Missions start at their time")."""
+    return lambda legs: later_takeoff(durations(legs), tolerance_s)
+
+
+class TolerantGraph:
+    """The whole-graph search (``GraphSIPP``) with its routes' takeoff widened as the candidates' are
+    (:func:`later_takeoff`); a route whose widened footprint no longer fits at its departure is not taken."""
+
+    def __init__(self, graph: GraphSIPP, airspace: Airspace, level: float, tolerance_s: float) -> None:
+        self._graph, self._airspace, self._level, self._tolerance = graph, airspace, level, tolerance_s
+
+    def place(self, table, start_node, goal_node, earliest_s: float, latest_s: float):
+        found = self._graph.place(table, start_node, goal_node, earliest_s, latest_s)
+        if found is None:
+            return None
+        t0, candidate, _ = found
+        durations = tuple(later_takeoff(candidate.durations, self._tolerance))
+        fp = footprint(candidate.legs, durations, self._airspace, self._level)
+        if table.forbidden(fp).covering(t0).any():
+            return None
+        return t0, dataclasses.replace(candidate, durations=durations), fp
 
 
 def independent(result: Deconfliction, airspace: Airspace) -> Deconfliction:
@@ -71,17 +125,18 @@ def plan_json(result: Deconfliction, airspace: Airspace) -> dict:
 
 
 def departure_times(result: Deconfliction, start: datetime,
-                    flavours: Mapping[str, Flavour]) -> tuple[dict[str, datetime], dict[str, int]]:
-    """Each placed flight's departure as a UTC time (``start`` + its departure), and the conflicts of
-    the plan as the vehicles will fly it: a flight whose mission holds its own start (ArduPilot's
-    whole-second ``NAV_DELAY``, :mod:`missions.start`) leaves at the next whole second, the others at
-    the planned time. Counted by the planner's own counter; non-zero means the rounding broke the plan.
+                    flavours: Mapping[str, Flavour]) -> tuple[dict[str, datetime], float]:
+    """Each placed flight's start as a UTC time (``start`` + its departure) and the largest delay of
+    a start after its planned departure: a flight whose mission holds its own start (ArduPilot's
+    ``NAV_DELAY`` items, :mod:`missions.start`) leaves at the departure rounded up to the millisecond,
+    the others are started at the planned time. A delay within :data:`START_TOLERANCE_S` stays inside
+    the reservations.
     """
-    times, flown = {}, []
+    times, late = {}, 0.0
     for p in result.placed:
-        when = start + timedelta(seconds=p.departure_s)
-        if waits_in_mission(flavours.get(p.request.id, Flavour.GENERIC)):
-            when = departure_second(when)
+        planned = start + timedelta(seconds=p.departure_s)
+        when = departure_instant(planned) if waits_in_mission(flavours.get(p.request.id, Flavour.GENERIC)) \
+            else planned
         times[p.request.id] = when
-        flown.append((p.footprint, (when - start).total_seconds()))
-    return times, count_conflicts(flown)
+        late = max(late, (when - planned).total_seconds())
+    return times, late

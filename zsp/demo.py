@@ -39,6 +39,8 @@ from zsp.errors import AppInputError
 from zsp.export_set import ExportSet
 from zsp.jobs import FORMATS, comes_back, plans_to_json
 from zsp.scenario import Scenario, load_scenario
+from zsp import demo_deconflict
+from zsp.demo_deconflict import DemandDemo
 
 DEFAULT_SCENARIO = "simulation-2"
 #: The route every drone flies: the GMIR-optimal one (its alternatives are drawn dashed).
@@ -57,8 +59,15 @@ The whole job in one command, against simulated autopilots:
      alternating ArduPilot and PX4;
   3. write DIR/plan.json (as `zsp plan --json`), DIR/missions/<drone>.plan, .waypoints
      and .geojson, and DIR/pictures/*.png (airway map, uncertainty, altitude profiles);
-  4. start one simulated autopilot per drone on 127.0.0.1, upload every mission
-     concurrently, verify each by read-back, print the summary, write DIR/upload.json.
+  4. deconfliction: draw a denser demand on the same city (`zsp demand`, --demand
+     flights over 3 minutes, into DIR/deconfliction/scenario.json), deconflict it and
+     show conflicts by kind before and after and the delays; write
+     DIR/deconfliction/plan.json, missions/<flight>.plan (each starting at its
+     departure: ArduPilot by a first NAV_DELAY) and pictures/ (time-space diagrams
+     of the busiest streets, the delay distribution);
+  5. start one simulated autopilot per drone and per deconflicted flight on 127.0.0.1,
+     upload every mission concurrently, verify each by read-back, print the summaries,
+     write DIR/upload.json and DIR/deconfliction/upload.json.
 Exit 0 only when every mission verified, 1 when some drone failed, 2 on bad input."""
 
 
@@ -73,30 +82,63 @@ class DroneJob:
     error: str | None
 
 
-def run_demo(spec: str, *, out: Path, loss: float = 0.0, drones: int | None = None) -> int:
-    """Run the demo on scenario ``spec`` (a bundled name or a file); returns the exit code."""
+def run_demo(spec: str, *, out: Path, loss: float = 0.0, drones: int | None = None,
+             demand: int = demo_deconflict.FLIGHTS) -> int:
+    """Run the demo on scenario ``spec`` (a bundled name or a file) with a deconflicted demand of
+    ``demand`` flights (0: none); returns the exit code."""
     progress = console.stderr()
     started = time.monotonic()
     scenario = _select_drones(load_scenario(spec), drones, spec)
+    if demand and max((scenario.vehicle(d).system_id for d in scenario.drones), default=0) + demand > 255:
+        raise AppInputError(f"--demand: {demand} flights beside the scenario's drones need system ids above 255 "
+                            "(one simulated autopilot each)")
     out.mkdir(parents=True, exist_ok=True)  # an unusable --out fails now, not after the planning
     with progress.status(f"planning {len(scenario.drones)} drones of {scenario.name or spec}"):
         plans = plan(scenario.airspace, returns=comes_back(scenario))
     flavours = {p.drone.id: FLAVOURS[i % len(FLAVOURS)] for i, p in enumerate(plans)}
     with progress.status("building missions"):
         missions, jobs = _build_missions(scenario, plans, flavours)
+    dc: DemandDemo | None = None
+    if demand:
+        with progress.status(f"deconflicting a demand of {demand} flights"):
+            dc = demo_deconflict.deconflict_demand(spec, out, demand, FLAVOURS, first_system_id=1 + max(
+                (job.system_id for job in jobs), default=0))
 
     written = _write_files(out, scenario, plans, jobs, missions, progress)
-    reports, peer_failure = _upload(jobs, loss, progress)
+    dc_jobs = _deconflicted_jobs(dc) if dc is not None else []
+    reports, peer_failure = _upload([*jobs, *dc_jobs], loss, progress)
     rows = summary_rows(jobs, reports)
     write_atomically(out / "upload.json", json.dumps({"scenario": scenario.name, "loss": loss,
                                                       "drones": rows}, indent=2) + "\n")
     console.print_table(summary_table(rows, scenario.name or spec))
     verified = sum(row["verified"] is True for row in rows)
-    print(f"{verified} of {len(rows)} missions verified in {time.monotonic() - started:.1f} s; "
-          f"{written + 1} files in {out}")
+    closing = f"{verified} of {len(rows)} missions verified"
+    failed = len(rows) - verified
+    if dc is not None:
+        dc_rows = demo_deconflict.rows(dc, reports)
+        write_atomically(out / demo_deconflict.FOLDER / "upload.json",
+                         json.dumps({"scenario": dc.scenario.name, "loss": loss, "summary": dc.summary,
+                                     "flights": dc_rows}, indent=2) + "\n")
+        console.print_table(demo_deconflict.summary_table(dc))
+        print(demo_deconflict.summary_line(dc))
+        console.print_table(demo_deconflict.flights_table(dc, reports))
+        dc_verified = demo_deconflict.verified_count(dc_rows)
+        s = dc.summary
+        closing += (f"; deconfliction: {s['placed']} of {s['flights']} flights placed, conflicts "
+                    f"{s['conflicts_before']['total']:,} → {s['conflicts_after']['total']}, "
+                    f"{dc_verified} of {len(dc_rows)} deconflicted missions verified")
+        failed += len(dc_rows) - dc_verified
+        written += dc.files + 1
+    print(f"{closing} in {time.monotonic() - started:.1f} s; {written + 1} files in {out}")
     if peer_failure:
         print(f"zsp demo: error: a simulated autopilot failed: {peer_failure}", file=sys.stderr)
-    return console.exit_code(len(rows) - verified + bool(peer_failure))
+    return console.exit_code(failed + bool(peer_failure))
+
+
+def _deconflicted_jobs(dc: DemandDemo) -> list[DroneJob]:
+    """The deconflicted flights as demo jobs, each on its own simulated autopilot."""
+    drones = {d.id: d for d in dc.scenario.drones}
+    return [DroneJob(DronePlan(drones[f.id], None), f.system_id, f.flavour, f.mission, f.error) for f in dc.flights]
 
 
 def _build_missions(scenario: Scenario, plans: Sequence[DronePlan],

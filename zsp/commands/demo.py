@@ -5,8 +5,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from zsp.argtypes import positive_int, value_type
+from zsp.argtypes import non_negative_int, positive_int, value_type
 from zsp.demo import DEFAULT_SCENARIO, DESCRIPTION, run_demo
+from zsp.demo_deconflict import FLIGHTS
 
 #: ``--loss``: below 1, so that every upload can finish.
 loss_probability = value_type(float, "a probability 0 <= P < 1", lambda v: 0 <= v < 1)
@@ -29,10 +30,12 @@ def register(subparsers) -> None:
                              "link, 0 <= P < 1 (default: %(default)s)")
     parser.add_argument("--drones", type=positive_int, default=None, metavar="N",
                         help="only the first N drones of the scenario (default: all)")
+    parser.add_argument("--demand", type=non_negative_int, default=FLIGHTS, metavar="N",
+                        help="flights of the denser demand the demo deconflicts, 0 for none (default: %(default)s)")
     parser.add_argument("--out", type=Path, default=Path("zsp-out"), metavar="DIR",
                         help="directory for every file the demo writes (default: %(default)s)")
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    return run_demo(args.scenario, out=args.out, loss=args.loss, drones=args.drones)
+    return run_demo(args.scenario, out=args.out, loss=args.loss, drones=args.drones, demand=args.demand)

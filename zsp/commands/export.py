@@ -36,7 +36,7 @@ from missions.wpl import FENCE_SUFFIX, write_wpl_fence
 from planner.planning import DronePlan
 from zsp import console
 from zsp.argtypes import add_drone_option, bounded, route_spec
-from zsp.deconfliction import deconflict_scenario, departure_times, independent
+from zsp.deconfliction import START_TOLERANCE_S, deconflict_scenario, departure_times, independent
 from zsp.errors import AppInputError
 from zsp.export_set import ExportSet
 from zsp.jobs import FORMATS, DroneRoute, build_missions, plan_routes
@@ -135,16 +135,16 @@ def _export_plan(scenario, args: argparse.Namespace) -> int:
 
 def _mission_starts(scenario, result, start):
     """Each deconflicted mission's UTC start (its ArduPilot ``NAV_DELAY``), or None without a start time;
-    says on stderr when a start cannot be carried or the whole-second rounding makes conflicts."""
+    says on stderr when a start cannot be carried."""
     if start is None:
         print("zsp export: warning: no deconfliction.start_time (or --start): the missions carry no start "
               "time; ArduPilot missions get no NAV_DELAY", file=sys.stderr)
         return None
     flavours = {p.request.id: scenario.vehicle(p.request.id).flavour for p in result.placed}
-    starts, conflicts = departure_times(result, start, flavours)
-    if conflicts["total"]:
-        print(f"zsp export: warning: with ArduPilot departures rounded up to the whole second the plan has "
-              f"{conflicts['total']} conflict(s): {conflicts}", file=sys.stderr)
+    starts, late = departure_times(result, start, flavours)
+    if late > START_TOLERANCE_S:  # pragma: no cover - milliseconds by construction (missions.start)
+        print(f"zsp export: warning: a mission starts {late:.3f} s after its departure, more than the plan's "
+              f"{START_TOLERANCE_S:g} s", file=sys.stderr)
     return starts
 
 
