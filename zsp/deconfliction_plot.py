@@ -44,12 +44,14 @@ def _save(figure: Figure, path: Path) -> Path:
 
 
 def render_deconfliction(result, airspace, out_dir, *, streets: int = 3) -> list[Path]:
-    """Write ``time-space-N.png`` for the ``streets`` busiest streets and ``delays.png``; the paths."""
+    """Write ``time-space-N.png`` for the ``streets`` busiest streets (most reservations × length) and
+    ``delays.png``; the paths."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     written = []
     uses = _street_uses(result, airspace)
-    busiest = sorted(uses, key=lambda piece: (-len(uses[piece]), piece))[:streets]
+    # Busiest by reservations times length: a short link between two junctions shows no traffic.
+    busiest = sorted(uses, key=lambda piece: (-len(uses[piece]) * max(use[2] for use in uses[piece]), piece))[:streets]
     for number, piece in enumerate(busiest, 1):
         _, level, a, b = airspace.keys[piece]
         figure = Figure(figsize=(9, 4.5))
