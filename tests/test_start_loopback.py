@@ -5,6 +5,7 @@ start is set a few seconds ahead, so the test waits seconds, not the plan's minu
 
 from __future__ import annotations
 
+import json
 import math
 import time
 from datetime import datetime, timedelta, timezone
@@ -16,6 +17,7 @@ from gateway.start import StartResult, StartTiming
 from missions.items import Command, Flavour
 from sitl_stubs.fleet import Fleet
 from sitl_stubs.peer import Peer
+from zsp.cli import main
 from zsp.deconfliction import deconflict_scenario, departure_times
 from zsp.jobs import DroneRoute, build_missions
 from zsp.scenario import load_scenario
@@ -24,21 +26,24 @@ from zsp.scenario import load_scenario
 LEAD_S = 6.0
 
 
-def _scenario():
+def _grid(drones, **extra):
     nodes = [{"id": f"{r}-{c}", "lat": 21.88 + r * 0.004, "lon": -102.29 + c * 0.004} for r in range(3) for c in range(3)]
     arcs = [{"from": f"{r}-{c}", "to": f"{r}-{c + 1}", "bidirectional": True} for r in range(3) for c in range(2)]
     arcs += [{"from": f"{r}-{c}", "to": f"{r + 1}-{c}", "bidirectional": True} for r in range(2) for c in range(3)]
-    drones = [{"id": "ap", "system_id": 1, "origin": "0-0", "destination": "0-2", "flavour": "ardupilot",
-               "departure_s": 0.25},
-              {"id": "px", "system_id": 2, "origin": "2-2", "destination": "2-0", "flavour": "px4", "departure_s": 1.5},
-              {"id": "late", "system_id": 3, "origin": "0-2", "destination": "0-0", "flavour": "px4",
-               "departure_s": 0.5}]
-    return load_scenario({
-        "name": "grid", "layers": [{"name": "low", "altitude_m": 100}, {"name": "high", "altitude_m": 175}],
-        "network": {"nodes": nodes, "arcs": arcs},
-        "connectors": [{"node": n["id"], "from_layer": "low", "to_layer": "high", "cost": [75, 0, 0]} for n in nodes],
-        "uncertainty": {"model": "proportional", "alpha": 0.1, "beta": 0.2}, "drones": drones,
-        "deconfliction": {"start_time": "2026-12-16T17:00:00Z"}})
+    return {"name": "grid", "layers": [{"name": "low", "altitude_m": 100}, {"name": "high", "altitude_m": 175}],
+            "network": {"nodes": nodes, "arcs": arcs},
+            "connectors": [{"node": n["id"], "from_layer": "low", "to_layer": "high", "cost": [75, 0, 0]} for n in nodes],
+            "uncertainty": {"model": "proportional", "alpha": 0.1, "beta": 0.2}, "drones": drones, **extra}
+
+
+#: Two drones on parallel streets, leaving between whole seconds, and one head-on with the first.
+DRONES = [{"id": "ap", "system_id": 1, "origin": "0-0", "destination": "0-2", "flavour": "ardupilot", "departure_s": 0.25},
+          {"id": "px", "system_id": 2, "origin": "2-2", "destination": "2-0", "flavour": "px4", "departure_s": 1.5},
+          {"id": "late", "system_id": 3, "origin": "0-2", "destination": "0-0", "flavour": "px4", "departure_s": 0.5}]
+
+
+def _scenario():
+    return load_scenario(_grid(DRONES, deconfliction={"start_time": "2026-12-16T17:00:00Z"}))
 
 
 def test_uploaded_deconflicted_missions_leave_at_their_departures():
@@ -92,3 +97,33 @@ def test_an_ardupilot_mission_that_does_not_wait_for_the_departure_is_not_upload
         assert peer.history() == [] and not peer.launch().armed
     assert not report.ok and report.result.value == "mission does not wait for its departure"
     assert "no first NAV_DELAY" in report.error and Flavour.ARDUPILOT.value == "ardupilot"
+
+
+def _scenario_file(tmp_path, peers):
+    path = tmp_path / "grid.json"
+    path.write_text(json.dumps(_grid([{**d, "link": peer.url} for d, peer in zip(DRONES, peers)])))
+    return str(path)
+
+
+def test_zsp_upload_deconflict_start_missions_starts_each_at_its_departure(tmp_path, capsys):
+    with Fleet([Peer("ardupilot", system_id=1), Peer("px4", system_id=2)]) as fleet:
+        path = _scenario_file(tmp_path, fleet.peers)
+        start = datetime.fromtimestamp(math.ceil(time.time() + LEAD_S + 2), timezone.utc)   # planning first
+        code = main(["upload", path, "--deconflict", "--start", start.isoformat(), "--start-missions"])
+        out = capsys.readouterr().out
+        left = [peer.launch().departure for peer in fleet.peers]
+        stored = fleet.peers[0].stored()
+    assert code == 0, out
+    assert "departures" in out and out.count("started") >= 2
+    assert 0 <= left[0].utc - (start.timestamp() + 0.25) < 0.3 and 0 <= left[1].utc - (start.timestamp() + 1.5) < 0.3
+    assert [i.command for i in stored[1:4]] == [Command.NAV_DELAY, Command.NAV_DELAY, Command.NAV_TAKEOFF]
+
+
+def test_zsp_upload_refuses_a_departure_already_past_before_sending_anything(tmp_path, capsys):
+    with Fleet([Peer("ardupilot", system_id=1), Peer("px4", system_id=2)]) as fleet:
+        path = _scenario_file(tmp_path, fleet.peers)
+        assert main(["upload", path, "--deconflict", "--start", "2026-01-01T00:00:00Z"]) == 2
+        assert all(peer.history() == [] for peer in fleet.peers)
+    assert "the departure is past" in capsys.readouterr().err
+    assert main(["upload", path, "--start-missions"]) == 2
+    assert "need --deconflict" in capsys.readouterr().err

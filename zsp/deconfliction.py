@@ -21,9 +21,10 @@ from planner.deconflict.graph_sipp import GraphSIPP
 from planner.deconflict.requests import flight_model_durations, flight_requests
 from planner.fuzzy import Fuzzy, Trapezoidal
 from planner.planning import plan
+from zsp.errors import AppInputError
 from zsp.scenario import Scenario
 
-__all__ = ["deconflict_scenario", "independent", "plan_json", "departure_times", "start_tolerant", "later_takeoff",
+__all__ = ["deconflict_scenario", "independent", "plan_json", "departure_times", "plan_start", "start_tolerant", "later_takeoff",
            "TolerantGraph", "START_TOLERANCE_S"]
 
 
@@ -122,6 +123,23 @@ def plan_json(result: Deconfliction, airspace: Airspace) -> dict:
                      for leg, (entry, exit_) in zip(chosen.legs, p.times())],
         })
     return {"summary": result.summary(airspace), "drones": drones}
+
+
+def plan_start(scenario: Scenario, text: str | None) -> datetime:
+    """The UTC time departure 0 means: ``text`` (RFC 3339 with a zone, e.g. ``--start``) or the
+    scenario's ``deconfliction.start_time``."""
+    if text is not None:
+        try:
+            moment = datetime.fromisoformat(text.replace("Z", "+00:00"))
+        except ValueError:
+            raise AppInputError(f"--start: not an RFC 3339 time, got {text!r}") from None
+        if moment.tzinfo is None:
+            raise AppInputError(f"--start: needs a time zone (e.g. Z), got {text!r}")
+        return moment
+    if scenario.deconfliction.start_time is None:
+        raise AppInputError(f"{scenario.source}: deconfliction.start_time: missing field; the deconflicted plan's "
+                            "times need the time departure 0 means (or give --start)")
+    return scenario.deconfliction.start_time
 
 
 def departure_times(result: Deconfliction, start: datetime,

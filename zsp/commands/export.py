@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-from datetime import datetime
 from functools import partial
 from pathlib import Path
 
@@ -36,8 +35,7 @@ from missions.wpl import FENCE_SUFFIX, write_wpl_fence
 from planner.planning import DronePlan
 from zsp import console
 from zsp.argtypes import add_drone_option, bounded, route_spec
-from zsp.deconfliction import START_TOLERANCE_S, deconflict_scenario, departure_times, independent
-from zsp.errors import AppInputError
+from zsp.deconfliction import START_TOLERANCE_S, deconflict_scenario, departure_times, independent, plan_start
 from zsp.export_set import ExportSet
 from zsp.jobs import FORMATS, DroneRoute, build_missions, plan_routes
 from zsp.scenario import load_scenario
@@ -83,26 +81,11 @@ def register(subparsers) -> None:
 PLAN_FORMATS = ("intents", "bluesky")
 
 
-def _start(scenario, text: str | None) -> datetime:
-    if text is not None:
-        try:
-            moment = datetime.fromisoformat(text.replace("Z", "+00:00"))
-        except ValueError:
-            raise AppInputError(f"--start: not an RFC 3339 time, got {text!r}") from None
-        if moment.tzinfo is None:
-            raise AppInputError(f"--start: needs a time zone (e.g. Z), got {text!r}")
-        return moment
-    if scenario.deconfliction.start_time is None:
-        raise AppInputError(f"{scenario.source}: deconfliction.start_time: missing field; the 4-D exports need "
-                            "the time departure 0 means (or give --start)")
-    return scenario.deconfliction.start_time
-
-
 def _export_plan(scenario, args: argparse.Namespace) -> int:
     """The 4-D exports: intents, bluesky, and the missions of the deconflicted routes."""
     fleet_format = args.format in PLAN_FORMATS
     timed = args.start is not None or scenario.deconfliction.start_time is not None
-    start = _start(scenario, args.start) if fleet_format or args.format == "geojson" or timed else None
+    start = plan_start(scenario, args.start) if fleet_format or args.format == "geojson" or timed else None
     result, airspace = deconflict_scenario(scenario)
     if not args.deconflict:
         result = independent(result, airspace)

@@ -11,12 +11,18 @@ A drone's link comes from ``--link`` or else from the scenario's ``link`` field.
 An upload that fails part way leaves each vehicle with its previous mission (restored
 on ArduPilot, whose uploads are not atomic) unless ``--keep-partial``; the table's
 ``holds`` column says which mission each vehicle holds (new, previous, none, partial).
+``--deconflict`` uploads the deconflicted plan instead (:mod:`zsp.deconfliction`): each drone's route,
+its mission waiting for its departure (``--start`` or ``deconfliction.start_time`` + its departure; an
+ArduPilot's first ``NAV_DELAY`` items, :mod:`missions.start`); with ``--start-missions`` the command
+also starts each mission at its departure (:mod:`gateway.start`: ArduPilot armed and started ahead,
+PX4 sent ``MISSION_START`` at the time) and returns after the last one left.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+from datetime import datetime, timedelta, timezone
 
 from rich.table import Table
 
@@ -30,7 +36,9 @@ from gateway.signing import Signing
 from zsp import console
 from zsp.argtypes import positive_number, route_spec, value_type
 from zsp.commands._vehicle import add_link_options, signing, timing
-from zsp.jobs import mission_builder, plan_routes
+from planner.planning import DronePlan
+from zsp.deconfliction import deconflict_scenario, plan_start
+from zsp.jobs import DroneRoute, mission_builder, plan_routes
 from zsp.scenario import load_scenario
 
 BACKENDS = ("native", "mavsdk")
@@ -62,6 +70,14 @@ def register(subparsers) -> None:
     upload.add_argument("--no-fence-params", dest="fence_params", action="store_false",
                         help="do not switch the uploaded fence on through the autopilot's fence parameters "
                              "(FENCE_ENABLE, GF_ACTION, ... and the altitude limits)")
+    upload.add_argument("--deconflict", action="store_true",
+                        help="upload the deconflicted plan: each drone's given route, its mission waiting for its "
+                             "departure (ArduPilot: NAV_DELAY; PX4: started by --start-missions)")
+    upload.add_argument("--start", default=None, metavar="RFC3339",
+                        help="with --deconflict: the UTC time departure 0 means (default: deconfliction.start_time)")
+    upload.add_argument("--start-missions", action="store_true",
+                        help="with --deconflict: also start each mission at its departure (arm and MISSION_START) "
+                             "and wait for the last one to leave")
     upload.add_argument("--backend", choices=BACKENDS, default="native",
                         help="native (this package's transfer core) or mavsdk (MAVSDK's mission_raw)")
     upload.add_argument("--keep-partial", action="store_true",
@@ -104,10 +120,20 @@ def run(args: argparse.Namespace) -> int:
     for drone_id in order:  # every URL checked before the planning, which takes its time
         parse_url(url[drone_id])
     signing_, timing_ = signing(args), timing(args)
-    routes = {r.drone.id: r for r in plan_routes(scenario, args.route, end=args.end)}
+    if (args.start is not None or args.start_missions) and not args.deconflict:
+        raise GatewayInputError("--start and --start-missions need --deconflict (the departures are the plan's)")
+    if args.start_missions and args.backend != "native":
+        raise GatewayInputError("--start-missions: the mavsdk backend does not start missions; use --backend native")
+    departures = {}
+    if args.deconflict:
+        routes, departures = _deconflicted(scenario, order, args)
+    else:
+        routes = {r.drone.id: r for r in plan_routes(scenario, args.route, end=args.end)}
     targets = [Target(d, url[d], scenario.vehicle(d).system_id,
-                      mission_builder(scenario, drones[d], routes[d].route, end=args.end, back=routes[d].plan.back,
-                                      fence_altitude_margin_m=args.fence_altitude_margin))
+                      mission_builder(scenario, drones[d], routes[d].route, end=args.end,
+                                      back=None if args.deconflict else routes[d].plan.back,
+                                      fence_altitude_margin_m=args.fence_altitude_margin, departure=departures.get(d)),
+                      departure=departures.get(d) if args.start_missions else None)
                for d in order if routes[d].route is not None]
     unplanned = [routes[d] for d in order if routes[d].route is None]
     check_targets(targets)
@@ -124,10 +150,44 @@ def run(args: argparse.Namespace) -> int:
                           discovery_timeout=args.discovery_timeout, on_change=progress.update,
                           recovery=Recovery(keep_partial=args.keep_partial, restarts=args.restarts), **options)
     console.print_table(report_table(reports))
-    console.print_table(_flight_table(scenario, [routes[t.drone] for t in targets]))
+    if args.deconflict:
+        console.print_table(_departure_table(targets, departures, reports))
+    else:
+        console.print_table(_flight_table(scenario, [routes[t.drone] for t in targets]))
     for routed in unplanned:
         print(f"zsp upload: drone {routed.drone.id!r} not uploaded: {routed.error}", file=sys.stderr)
     return console.exit_code(len(unplanned) + sum(not r.ok for r in reports))
+
+
+def _deconflicted(scenario, order, args) -> tuple[dict, dict]:
+    """Each drone's deconflicted route (a refused one with its reason) and its departure as a UTC time;
+    a departure already past is refused before anything is sent (its mission would wait a day)."""
+    result, _ = deconflict_scenario(scenario)
+    start = plan_start(scenario, args.start)
+    placements = {p.request.id: p for p in result.placements}
+    plans = {d.id: DronePlan(d, None) for d in scenario.drones}
+    routes = {d: DroneRoute(plans[d], placements[d].chosen.route, None) if placements[d].error is None
+              else DroneRoute(plans[d], None, placements[d].error) for d in order}
+    departures = {d: start + timedelta(seconds=placements[d].departure_s) for d in order if routes[d].route is not None}
+    now = datetime.now(timezone.utc)
+    past = [d for d, when in departures.items() if when <= now]
+    if past:
+        raise GatewayInputError(f"drone{'s' if len(past) > 1 else ''} {', '.join(past[:10])}: the departure is past "
+                                f"(departure 0 is {start.isoformat()}); give a later --start")
+    return routes, departures
+
+
+def _departure_table(targets, departures, reports) -> Table:
+    """The deconflicted drones' departures and how each started (or that it waits for its start)."""
+    table = Table(title="departures", title_justify="left")
+    for name in ("drone", "departure UTC", "start", "late"):
+        table.add_column(name, overflow="fold")
+    for target, report in zip(targets, reports):
+        start = report.start
+        state = "not started (mission waits for it)" if start is None else start.result.value
+        late = "-" if start is None or start.late_s is None else f"{start.late_s:+.3f} s"
+        table.add_row(target.drone, f"{departures[target.drone]:%H:%M:%S.%f}"[:-3], state, late)
+    return table
 
 
 def _flight_table(scenario, routed) -> Table:
