@@ -16,7 +16,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from gateway.readback import FIELDS, RULES, RULES_BY_NAME, float32
@@ -180,6 +180,7 @@ def test_ardupilot_rules_on_random_items(pair, field, step):
               "z": float32(read.z + 0.01 * step), "param1": read.param1 + step,
               "frame": Frame.GLOBAL if read.frame != Frame.GLOBAL else Frame.GLOBAL_RELATIVE_ALT,
               "command": Command.NAV_LOITER_TO_ALT}[field]
+    assume(change != getattr(sent, field))   # a read-back equal to what was sent is no mismatch (z at a cm edge)
     message = differences([sent], [replace(read, **{field: change})], flavour=AP)
     assert message is not None and f"field {field}:" in message
 
