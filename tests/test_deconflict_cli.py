@@ -127,7 +127,7 @@ def test_plot_deconflict_draws_time_space_diagrams_and_delays(tmp_path, capsys):
 
 def test_each_drone_is_timed_and_searched_as_its_own_aircraft():
     from planner.flight import leg_flights
-    from zsp.deconfliction import deconflict_scenario
+    from zsp.deconfliction import START_TOLERANCE_S, deconflict_scenario, later_takeoff
     from zsp.scenario import load_scenario
 
     drones = [{"id": "iris", "system_id": 1, "origin": "0-0", "destination": "2-2"},
@@ -140,7 +140,7 @@ def test_each_drone_is_timed_and_searched_as_its_own_aircraft():
         assert placement.request.aircraft == drone.aircraft
         for candidate in placement.request.candidates:
             expected = leg_flights(candidate.legs, scenario.aircraft_of(drone), scenario.winds)[0]
-            assert candidate.durations == tuple(expected)
+            assert candidate.durations == tuple(later_takeoff(expected, START_TOLERANCE_S))
     assert by_id["iris"].request.candidates[0].durations != by_id["heavy"].request.candidates[0].durations
 
 

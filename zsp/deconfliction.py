@@ -10,14 +10,28 @@ exports of both can be compared.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable, Mapping, Sequence
+from datetime import datetime, timedelta
+
+from missions.items import Flavour
+from missions.start import departure_instant, waits_in_mission
 
 from planner.deconflict import Airspace, Deconfliction, deconflict, footprint
 from planner.deconflict.graph_sipp import GraphSIPP
 from planner.deconflict.requests import flight_model_durations, flight_requests
+from planner.fuzzy import Fuzzy, Trapezoidal
 from planner.planning import plan
+from zsp.errors import AppInputError
 from zsp.scenario import Scenario
 
-__all__ = ["deconflict_scenario", "independent", "plan_json", "GRAPH_FOR_ALL", "LARGE_DEMAND_EXPANSIONS"]
+__all__ = ["deconflict_scenario", "independent", "plan_json", "departure_times", "plan_start", "start_tolerant", "later_takeoff",
+           "TolerantGraph", "START_TOLERANCE_S", "GRAPH_FOR_ALL", "LARGE_DEMAND_EXPANSIONS"]
+
+
+#: How late a mission may start after its planned departure and stay inside its reservations (s): the
+#: gateway never starts one later (``gateway.start.StartTiming.late_s``), and an ArduPilot's NAV_DELAY
+#: items leave within milliseconds of it (:mod:`missions.start`).
+START_TOLERANCE_S = 0.5
 
 #: Up to this many drones (a fleet's MAVLink system ids) every flight no candidate fits gets the
 #: whole-graph search with its default budget; a larger demand (a planning scenario) keeps it for the
@@ -28,20 +42,67 @@ LARGE_DEMAND_EXPANSIONS = 300
 
 
 def deconflict_scenario(scenario: Scenario, *, strategy: str = "sipp") -> tuple[Deconfliction, Airspace]:
-    """The deconflicted plan of every drone of ``scenario`` and the airspace it was placed in."""
-    spec, network, winds = scenario.deconfliction, scenario.network, scenario.winds
+    """The deconflicted plan of every drone of ``scenario`` and the airspace it was placed in.
+
+    Every route's takeoff may end up to :data:`START_TOLERANCE_S` later than the flight model says
+    (:func:`start_tolerant`, :class:`TolerantGraph`), so each flight's reservations hold for any start
+    in ``[departure, departure + START_TOLERANCE_S]``.
+    """
+    spec, network, winds, level = scenario.deconfliction, scenario.network, scenario.winds, \
+        scenario.deconfliction.settings.conflict_possibility
     plans = plan(scenario.airspace, algorithms=("dijkstra", "pareto"))
     fleet = {name: scenario.aircraft[name] for name in dict.fromkeys(d.aircraft for d in scenario.drones)}
-    durations = {name: flight_model_durations(network, aircraft, winds) for name, aircraft in fleet.items()}
+    durations = {name: start_tolerant(flight_model_durations(network, aircraft, winds), START_TOLERANCE_S)
+                 for name, aircraft in fleet.items()}
     requests = flight_requests(network, plans, spec.windows, durations)
     airspace = Airspace(network.layers, spec.settings.separation)
     large = len(requests) > GRAPH_FOR_ALL
     budget = {"max_expansions": LARGE_DEMAND_EXPANSIONS} if large else {}
-    graphs = {name: GraphSIPP(network, airspace, aircraft, spec.settings.conflict_possibility, winds=winds, **budget)
+    graphs = {name: TolerantGraph(GraphSIPP(network, airspace, aircraft, level, winds=winds, **budget), airspace,
+                                  level, START_TOLERANCE_S)
               for name, aircraft in fleet.items()}
     urgent = len(spec.priorities) - 1 if large and len(spec.priorities) > 1 else None
     return deconflict(requests, network.layers, spec.settings, strategy=strategy, airspace=airspace,
                       graph=graphs, graph_below=urgent), airspace
+
+
+def later_takeoff(durations: Sequence[Fuzzy], tolerance_s: float) -> list[Fuzzy]:
+    """``durations`` with the first leg (the takeoff) ending up to ``tolerance_s`` later: its core
+    reaches ``tolerance_s`` further, so every α-cut's upper end, and every later leg's entry and exit,
+    move by exactly that and nothing earlier does."""
+    times = list(durations)
+    if times:
+        first = times[0]
+        low, core_low, core_high, high = first.corners if isinstance(first, Trapezoidal) else \
+            (first.m - first.alpha, first.m, first.m, first.m + first.beta)
+        times[0] = Trapezoidal.from_corners(low, core_low, core_high + tolerance_s, high + tolerance_s)
+    return times
+
+
+def start_tolerant(durations: Callable[[Sequence], Sequence[Fuzzy]],
+                   tolerance_s: float) -> Callable[[Sequence], list[Fuzzy]]:
+    """``durations(legs)`` with :func:`later_takeoff`: a flight's reservations then hold for any start
+    in ``[t0, t0 + tolerance_s]`` (docs/deconfliction.md, "Missions start at their time")."""
+    return lambda legs: later_takeoff(durations(legs), tolerance_s)
+
+
+class TolerantGraph:
+    """The whole-graph search (``GraphSIPP``) with its routes' takeoff widened as the candidates' are
+    (:func:`later_takeoff`); a route whose widened footprint no longer fits at its departure is not taken."""
+
+    def __init__(self, graph: GraphSIPP, airspace: Airspace, level: float, tolerance_s: float) -> None:
+        self._graph, self._airspace, self._level, self._tolerance = graph, airspace, level, tolerance_s
+
+    def place(self, table, start_node, goal_node, earliest_s: float, latest_s: float):
+        found = self._graph.place(table, start_node, goal_node, earliest_s, latest_s)
+        if found is None:
+            return None
+        t0, candidate, _ = found
+        durations = tuple(later_takeoff(candidate.durations, self._tolerance))
+        fp = footprint(candidate.legs, durations, self._airspace, self._level)
+        if table.forbidden(fp).covering(t0).any():
+            return None
+        return t0, dataclasses.replace(candidate, durations=durations), fp
 
 
 def independent(result: Deconfliction, airspace: Airspace) -> Deconfliction:
@@ -75,3 +136,38 @@ def plan_json(result: Deconfliction, airspace: Airspace) -> dict:
                      for leg, (entry, exit_) in zip(chosen.legs, p.times())],
         })
     return {"summary": result.summary(airspace), "drones": drones}
+
+
+def plan_start(scenario: Scenario, text: str | None) -> datetime:
+    """The UTC time departure 0 means: ``text`` (RFC 3339 with a zone, e.g. ``--start``) or the
+    scenario's ``deconfliction.start_time``."""
+    if text is not None:
+        try:
+            moment = datetime.fromisoformat(text.replace("Z", "+00:00"))
+        except ValueError:
+            raise AppInputError(f"--start: not an RFC 3339 time, got {text!r}") from None
+        if moment.tzinfo is None:
+            raise AppInputError(f"--start: needs a time zone (e.g. Z), got {text!r}")
+        return moment
+    if scenario.deconfliction.start_time is None:
+        raise AppInputError(f"{scenario.source}: deconfliction.start_time: missing field; the deconflicted plan's "
+                            "times need the time departure 0 means (or give --start)")
+    return scenario.deconfliction.start_time
+
+
+def departure_times(result: Deconfliction, start: datetime,
+                    flavours: Mapping[str, Flavour]) -> tuple[dict[str, datetime], float]:
+    """Each placed flight's start as a UTC time (``start`` + its departure) and the largest delay of
+    a start after its planned departure: a flight whose mission holds its own start (ArduPilot's
+    ``NAV_DELAY`` items, :mod:`missions.start`) leaves at the departure rounded up to the millisecond,
+    the others are started at the planned time. A delay within :data:`START_TOLERANCE_S` stays inside
+    the reservations.
+    """
+    times, late = {}, 0.0
+    for p in result.placed:
+        planned = start + timedelta(seconds=p.departure_s)
+        when = departure_instant(planned) if waits_in_mission(flavours.get(p.request.id, Flavour.GENERIC)) \
+            else planned
+        times[p.request.id] = when
+        late = max(late, (when - planned).total_seconds())
+    return times, late
