@@ -155,8 +155,8 @@ def count_conflicts(footprints: Sequence[tuple[Footprint, float]]) -> dict[str, 
     table = ReservationTable()
     counts = dict.fromkeys(CONFLICT_KINDS, 0)
     for index, (fp, t0) in enumerate(footprints):
-        forbidden = table.forbidden(fp, margin_s=0.0)
-        for kind in forbidden.kind[forbidden.covering(t0)].tolist():
+        forbidden = table.forbidden(fp, margin_s=0.0, t_min=t0, t_max=t0)     # the intervals covering t0
+        for kind in forbidden.kind.tolist():
             counts[CONFLICT_KINDS[kind]] += 1
         table.add(fp, t0, index)
     counts["total"] = sum(counts.values())
