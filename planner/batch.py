@@ -9,8 +9,12 @@ plans serially, on ``workers`` processes or on a cluster.
   copy-on-write, never pickled or copied per task (``gc.freeze`` keeps the collector from touching,
   and so copying, the inherited objects).
 - On Dask (``distributed``, an existing scheduler's address or a ``Client``) the network, with the
-  arrays the caller built, is scattered to every worker once; tasks name it by its future, so each
-  worker deserialises it once and builds nothing.
+  arrays the caller built, is pickled once here and its bytes scattered to every worker; each
+  worker unpickles it once, in its first chunk, and keeps it for the batch's other chunks, so it
+  builds nothing. (Scattering the network itself made Dask unpickle it on one worker and pickle
+  it again to copy it to the next: 27 s for Delaware as three layers.) Chunks' results come back
+  pickled the same way. Pickling runs with the cyclic garbage collector paused: a network is
+  millions of new objects, and the collections they trigger took three quarters of the time.
 
 Each chunk reports its process's peak resident memory, so the batch reports it per process.
 """
@@ -20,9 +24,13 @@ from __future__ import annotations
 import gc
 import multiprocessing
 import os
+import pickle
 import resource
 import sys
+import threading
+import uuid
 from collections.abc import Callable, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 from planner.errors import PlannerError
@@ -124,6 +132,45 @@ def _on_pool(network, tasks: Sequence, workers: int, progress: Progress | None) 
     return Batch(results, memory)
 
 
+#: On a Dask worker: ``(token, network)`` of the batch it last unpickled a network for.
+_UNPICKLED: tuple[str, object] | None = None
+_UNPICKLING = threading.Lock()
+
+
+def _run_chunk_on_dask(pickled: bytes, token: str, chunk) -> bytes:
+    """``_run_chunk`` on the network of batch ``token``, unpickled once per worker and batch; pickled."""
+    global _UNPICKLED
+    with _UNPICKLING:
+        if _UNPICKLED is None or _UNPICKLED[0] != token:
+            _UNPICKLED = None                              # let the last batch's network go first
+            _UNPICKLED = (token, _loads(pickled))
+        network = _UNPICKLED[1]
+    return _dumps(_run_chunk(network, chunk))
+
+
+def _dumps(value) -> bytes:
+    """``pickle.dumps`` with the cyclic garbage collector paused (see the module's docstring)."""
+    with _collector_paused():
+        return pickle.dumps(value, protocol=pickle.HIGHEST_PROTOCOL)
+
+
+def _loads(data: bytes):
+    """``pickle.loads`` with the cyclic garbage collector paused."""
+    with _collector_paused():
+        return pickle.loads(data)
+
+
+@contextmanager
+def _collector_paused():
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if enabled:
+            gc.enable()
+
+
 def _on_dask(network, tasks: Sequence, dask, progress: Progress | None) -> Batch:
     try:
         from distributed import Client, as_completed
@@ -137,10 +184,13 @@ def _on_dask(network, tasks: Sequence, dask, progress: Progress | None) -> Batch
         raise PlannerError(f"cannot reach the Dask scheduler {dask!r}: {error}") from None
     try:
         workers = max(1, len(client.scheduler_info().get("workers", {})))
-        shared = client.scatter(network, broadcast=True, hash=False)
-        futures = [client.submit(_run_chunk, shared, chunk, pure=False) for chunk in _chunks(tasks, workers)]
+        shared = client.scatter(_dumps(network), broadcast=True, hash=False)
+        token = uuid.uuid4().hex
+        futures = [client.submit(_run_chunk_on_dask, shared, token, chunk, pure=False)
+                   for chunk in _chunks(tasks, workers)]
         memory: dict[str, float] = {}
-        results = _collect((future.result() for future in as_completed(futures)), len(tasks), progress, memory)
+        outcomes = (_loads(future.result()) for future in as_completed(futures))
+        results = _collect(outcomes, len(tasks), progress, memory)
         memory["main"] = peak_rss_mb()
         return Batch(results, memory)
     finally:

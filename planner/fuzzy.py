@@ -40,7 +40,20 @@ def _check_finite(**values: float) -> None:
 
 def _plain_floats(*values: object) -> bool:
     """Whether every value is a finite ``float`` already (``x - x`` is NaN for inf and NaN)."""
-    return all(type(x) is float and x - x == 0.0 for x in values)
+    for x in values:
+        if type(x) is not float or x - x != 0.0:
+            return False
+    return True
+
+
+def _unpickled(cls, values: tuple):
+    """A fuzzy number of ``cls`` with its fields ``values``, checked when it was first made: the
+    dataclass's own setstate for slots looks up ``fields()`` per object, which made unpickling a
+    city-scale network (400k costs, sent to each Dask worker) take seconds."""
+    number = object.__new__(cls)
+    for name, value in zip(cls.__slots__, values):
+        object.__setattr__(number, name, value)
+    return number
 
 
 def _check_spreads(alpha: float, beta: float) -> None:
@@ -64,6 +77,9 @@ class Triangular:
         _check_spreads(self.alpha, self.beta)
         for name in ("m", "alpha", "beta"):
             object.__setattr__(self, name, float(getattr(self, name)))
+
+    def __reduce__(self):
+        return _unpickled, (Triangular, (self.m, self.alpha, self.beta))
 
     @classmethod
     def from_lmu(cls, lower: float, modal: float, upper: float) -> Triangular:
@@ -153,6 +169,9 @@ class Trapezoidal:
         _check_spreads(self.alpha, self.beta)
         for name in ("m1", "m2", "alpha", "beta"):
             object.__setattr__(self, name, float(getattr(self, name)))
+
+    def __reduce__(self):
+        return _unpickled, (Trapezoidal, (self.m1, self.m2, self.alpha, self.beta))
 
     @classmethod
     def from_corners(cls, a1: float, a2: float, a3: float, a4: float) -> Trapezoidal:

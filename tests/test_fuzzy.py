@@ -1,6 +1,7 @@
 """Fuzzy numbers: validation, arithmetic, GMIR, membership, dominance and possibility."""
 
 import math
+import pickle
 
 import pytest
 from hypothesis import given
@@ -122,3 +123,12 @@ def test_sum_and_scalar_are_component_wise(a, b, k):
 def test_possibility_matrix_is_pairwise_possibility(numbers):
     matrix = possibility_matrix(numbers)
     assert matrix.tolist() == [[possibility_leq(a, b) for b in numbers] for a in numbers]
+
+
+@given(st.floats(-1e6, 1e6), st.floats(0, 1e3), st.floats(0, 1e3), st.floats(0, 1e3))
+def test_fuzzy_numbers_survive_pickling(m, alpha, beta, width):
+    """Pickled as their fields (unpickling a city-scale network sends 400k of them to each worker)."""
+    for number in (Triangular(m, alpha, beta), Trapezoidal(m, m + width, alpha, beta)):
+        copy = pickle.loads(pickle.dumps(number, protocol=pickle.HIGHEST_PROTOCOL))
+        assert type(copy) is type(number) and copy == number and hash(copy) == hash(number)
+        assert copy.corners == number.corners
