@@ -112,6 +112,7 @@ def bench_trees(network, grounds: list, count: int, seed: int) -> dict:
 
 
 def bench_batch(network, grounds: list, drones: int, origins: int, workers: int, seed: int) -> dict:
+    import dask
     from distributed import Client, LocalCluster
 
     rng = np.random.default_rng(seed)
@@ -126,7 +127,10 @@ def bench_batch(network, grounds: list, drones: int, origins: int, workers: int,
     print(f"  batch, 1 worker: {one_s:.1f} s", flush=True)
     pool, pool_s, _ = _timed(lambda: plan_batch(scenario, workers=workers, **options))
     print(f"  batch, {workers} workers: {pool_s:.1f} s", flush=True)
-    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+    # Dask's workers sample their threads' stacks every 10 ms for the dashboard's profile, which
+    # cost these CPU-bound chunks a fifth of their time: off, as on a cluster set up for such work.
+    with dask.config.set({"distributed.worker.profile.enabled": False}), \
+            LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
         with Client(cluster) as client:
             client.run(lambda: None)
             on_dask, dask_s, _ = _timed(lambda: plan_batch(scenario, dask=client, **options))
