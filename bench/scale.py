@@ -16,7 +16,8 @@ adjacent layers at every fourth intersection. The file has no coordinates, so ev
    the vertiports they fly from; destinations and layers drawn at random), GMIR Dijkstra only:
    one worker, ``--workers`` forked workers, and a Dask ``LocalCluster`` of as many worker
    processes; the plans must be identical drone by drone. Peak memory per process of each run.
-   ``routed`` counts drones with a route, ``within_battery`` those the default aircraft can also fly
+   ``machine_ceiling`` is the speedup of a pure-Python CPU-bound loop on as many forked processes,
+   measured in the same run: what the machine gives at best. ``routed`` counts drones with a route, ``within_battery`` those the default aircraft can also fly
    (most state-wide trips are far beyond a multirotor's battery: those get their routes and an error).
 """
 
@@ -141,13 +142,33 @@ def bench_batch(network, grounds: list, drones: int, origins: int, workers: int,
         "drones": drones, "origins": origins, "routed": routed, "within_battery": within_battery,
         "workers": workers,
         "one_worker_s": round(one_s, 1), "pool_s": round(pool_s, 1), "dask_s": round(dask_s, 1),
-        "speedup": round(one_s / pool_s, 2), "dask_to_pool": round(dask_s / pool_s, 2),
+        "speedup": round(one_s / pool_s, 2), "machine_ceiling": machine_ceiling(workers),
+        "dask_to_pool": round(dask_s / pool_s, 2),
         "pool_identical": pool.plans == one.plans, "dask_identical": on_dask.plans == one.plans,
         "peak_rss_mb": {"one_worker": _rounded(one.peak_rss_mb), "pool": _rounded(pool.peak_rss_mb),
                         "dask": _rounded(on_dask.peak_rss_mb)},
         "timing": "arrays built before every run; on Dask the network and its arrays are scattered to the "
                   "workers inside the timing",
     }
+
+
+def _spin(_) -> int:
+    total = 0
+    for i in range(10_000_000):
+        total += i * i
+    return total
+
+
+def machine_ceiling(workers: int) -> float:
+    """How much faster ``workers`` forked processes run the same pure-Python CPU-bound loop than one:
+    the best speedup the machine gives right now (shared or throttled cores give less than ``workers``)."""
+    import multiprocessing
+
+    jobs = range(2 * workers)
+    _, one, _ = _timed(lambda: [_spin(job) for job in jobs])
+    with multiprocessing.get_context("fork").Pool(workers) as pool:
+        _, many, _ = _timed(lambda: pool.map(_spin, jobs))
+    return round(one / many, 2)
 
 
 def _rounded(memory: dict) -> dict:

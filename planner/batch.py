@@ -12,9 +12,11 @@ plans serially, on ``workers`` processes or on a cluster.
   arrays the caller built, is pickled once here and its bytes scattered to every worker; each
   worker unpickles it once, in its first chunk, and keeps it for the batch's other chunks, so it
   builds nothing. (Scattering the network itself made Dask unpickle it on one worker and pickle
-  it again to copy it to the next: 27 s for Delaware as three layers.) Chunks' results come back
-  pickled the same way. Pickling runs with the cyclic garbage collector paused: a network is
-  millions of new objects, and the collections they trigger took three quarters of the time.
+  it again to copy it to the next: 27 s for Delaware as three layers.)
+
+Chunks' results come back pickled by the worker and unpickled here. Pickling runs with the cyclic
+garbage collector paused: a network, or the routes of thousands of drones, is millions of new
+objects, and the collections they trigger took three quarters of the time.
 
 Each chunk reports its process's peak resident memory, so the batch reports it per process.
 """
@@ -109,8 +111,8 @@ def _collect(outcomes, total: int, progress: Progress | None, memory: dict) -> l
 _NETWORK = None
 
 
-def _in_forked_worker(chunk):
-    return _run_chunk(_NETWORK, chunk)
+def _in_forked_worker(chunk) -> bytes:
+    return _dumps(_run_chunk(_NETWORK, chunk))
 
 
 def _on_pool(network, tasks: Sequence, workers: int, progress: Progress | None) -> Batch:
@@ -123,7 +125,7 @@ def _on_pool(network, tasks: Sequence, workers: int, progress: Progress | None) 
     gc.freeze()
     try:
         with multiprocessing.get_context("fork").Pool(workers) as pool:
-            outcomes = pool.imap_unordered(_in_forked_worker, _chunks(tasks, workers))
+            outcomes = map(_loads, pool.imap_unordered(_in_forked_worker, _chunks(tasks, workers)))
             results = _collect(outcomes, len(tasks), progress, memory)
     finally:
         _NETWORK = None
