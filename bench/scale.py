@@ -124,6 +124,7 @@ def bench_batch(network, grounds: list, drones: int, origins: int, workers: int,
     scenario = Scenario("delaware x3", network, flights, "DE.gr")
     options = {"algorithms": ["dijkstra"]}
     prepared_values(network, "cost", GMIR)                      # arrays built before every run
+    ceiling = machine_ceiling(workers)                          # before the runs: Dask's teardown lingers
     one, one_s, _ = _timed(lambda: plan_batch(scenario, **options))
     print(f"  batch, 1 worker: {one_s:.1f} s", flush=True)
     pool, pool_s, _ = _timed(lambda: plan_batch(scenario, workers=workers, **options))
@@ -142,7 +143,7 @@ def bench_batch(network, grounds: list, drones: int, origins: int, workers: int,
         "drones": drones, "origins": origins, "routed": routed, "within_battery": within_battery,
         "workers": workers,
         "one_worker_s": round(one_s, 1), "pool_s": round(pool_s, 1), "dask_s": round(dask_s, 1),
-        "speedup": round(one_s / pool_s, 2), "machine_ceiling": machine_ceiling(workers),
+        "speedup": round(one_s / pool_s, 2), "machine_ceiling": ceiling,
         "dask_to_pool": round(dask_s / pool_s, 2),
         "pool_identical": pool.plans == one.plans, "dask_identical": on_dask.plans == one.plans,
         "peak_rss_mb": {"one_worker": _rounded(one.peak_rss_mb), "pool": _rounded(pool.peak_rss_mb),
