@@ -86,7 +86,7 @@ def main() -> None:
                         help="count the undeconflicted demand on its first N flights only (it has millions of "
                              "conflicting pairs at full size)")
     args = parser.parse_args()
-    report: dict = {"machine_note": "2 cores shared with other agents' jobs while measured"}
+    report: dict = {}
 
     scenario = load_scenario("city")
     network = scenario.network
