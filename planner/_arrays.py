@@ -64,9 +64,7 @@ class ArcArrays:
     @cached_property
     def indptr(self) -> np.ndarray:
         """CSR row pointers: the arcs of tail ``u`` are ``indptr[u]:indptr[u + 1]``."""
-        indptr = np.zeros(self.n + 1, dtype=np.int64)
-        np.cumsum(np.bincount(self.tails, minlength=self.n), out=indptr[1:])
-        return indptr
+        return _row_pointers(self.tails, self.n)
 
     def objectives(self) -> np.ndarray:
         """Per-arc additive objectives: ``(l, m, u)`` when every cost is a triangle, else 4 corners."""
@@ -83,8 +81,7 @@ class ArcArrays:
         """The ``n x n`` CSR matrix of ``weights`` (explicit zeros stay arcs); ``reverse`` flips arcs."""
         rows, cols = (self.heads, self.tails) if reverse else (self.tails, self.heads)
         order = np.lexsort((cols, rows)) if reverse else np.arange(rows.size)
-        indptr = np.zeros(self.n + 1, dtype=np.int64)
-        np.cumsum(np.bincount(rows, minlength=self.n), out=indptr[1:])
+        indptr = _row_pointers(rows, self.n) if reverse else self.indptr.copy()   # scipy may own it
         return csr_matrix((weights[order], cols[order], indptr), shape=(self.n, self.n))
 
     def node_index(self, node: Hashable) -> int:
@@ -92,6 +89,13 @@ class ArcArrays:
             return self.index[node]
         except KeyError:
             raise RoutingError(f"node {node!r} not in network") from None
+
+
+def _row_pointers(rows: np.ndarray, n: int) -> np.ndarray:
+    """CSR row pointers of sorted ``rows``: row ``u`` is ``indptr[u]:indptr[u + 1]``."""
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(rows, minlength=n), out=indptr[1:])
+    return indptr
 
 
 def per_weight(network, weight: Weight, name: str, build: Callable[[], object]):
