@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import enum
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from gateway.dialect import mavlink
 from gateway.errors import GatewayInputError
@@ -224,8 +224,7 @@ class StartMission:
         return CommandLong(self.vehicle.system, self.vehicle.component, _START, 0, 0.0, 0.0)
 
     def _send(self, command: CommandLong, now: float, confirmation: int = 0) -> list[Message]:
-        self._command = CommandLong(*(getattr(command, f) for f in ("target_system", "target_component", "command")),
-                                    confirmation, command.param1, command.param2)
+        self._command = replace(command, confirmation=confirmation)
         self._deadline = now + self.timing.reply_s
         return [self._command]
 
