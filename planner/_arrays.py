@@ -15,6 +15,7 @@ and Dijkstra's is it; otherwise one breadth-first pass over the tight arcs build
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Callable, Hashable, Sequence
 from dataclasses import dataclass
 from functools import cached_property
@@ -210,7 +211,6 @@ def shortest_path_tree(
     return dist, _tie_broken_tree(indptr, arrays.heads, weights, dist, source, TIE_RTOL)
 
 
-@njit(cache=True)
 def dijkstra(indptr, heads, weights, source, targets, scale, offset, rtol):
     """Dijkstra's algorithm over the CSR arcs ``indptr``/``heads``/``weights`` (a binary heap, lazy deletion).
 
@@ -226,19 +226,44 @@ def dijkstra(indptr, heads, weights, source, targets, scale, offset, rtol):
     If not, the predecessors are the one tree of tight arcs.
     """
     n = indptr.size - 1
+    return _dijkstra(indptr, heads, weights, source, targets, scale, offset, rtol,
+                     _scratch("second", n, np.float64), _scratch("wanted", n, np.bool_),
+                     _scratch("keys", heads.size + 1, np.float64), _scratch("items", heads.size + 1, np.int64))
+
+
+#: Each thread's work arrays for the kernels (see :func:`_scratch`).
+_SCRATCH = threading.local()
+
+
+def _scratch(name: str, size: int, dtype) -> np.ndarray:
+    """This thread's work array ``name`` of ``size`` items, its contents left over from the last call.
+
+    Kept between calls rather than allocated per tree (a tree of Delaware as three layers needs
+    about 10 MB of them): where malloc's mmap threshold is fixed, as on Dask workers (their nanny
+    sets ``MALLOC_TRIM_THRESHOLD_``), every large block is mapped afresh and unmapped when freed,
+    and the batch of bench/scale.py computed a fifth slower there than in forked workers.
+    """
+    array = _SCRATCH.__dict__.get(name)
+    if array is None or array.size < size:
+        array = _SCRATCH.__dict__[name] = np.empty(size, dtype)
+    return array[:size]
+
+
+@njit(cache=True)
+def _dijkstra(indptr, heads, weights, source, targets, scale, offset, rtol, second, wanted, keys, items):
+    """:func:`dijkstra` with its work arrays passed in (any contents; ``keys``/``items`` the heap)."""
+    n = indptr.size - 1
     dist = np.full(n, np.inf)
-    second = np.full(n, np.inf)
     pred = np.full(n, -9999, dtype=np.int32)
     settled = np.zeros(n, dtype=np.bool_)
-    wanted = np.zeros(n, dtype=np.bool_)
+    second[:] = np.inf
+    wanted[:] = False
     left = 0
     for t in targets:
         if not wanted[t]:
             wanted[t] = True
             left += 1
     stop, farthest, tied = np.inf, 0.0, False
-    keys = np.empty(heads.size + 1)
-    items = np.empty(heads.size + 1, dtype=np.int64)
     keys[0], items[0], size = 0.0, source, 1
     dist[source] = 0.0
     while size:
@@ -304,7 +329,6 @@ def _sift_down(keys, items, size, key, item):
         keys[hole], items[hole] = key, item
 
 
-@njit(cache=True)
 def _tie_broken_tree(indptr, heads, weights, dist, source, rtol):
     """Predecessors of the fewest-arcs, then lexicographically smallest, paths over the tight arcs.
 
@@ -315,9 +339,16 @@ def _tie_broken_tree(indptr, heads, weights, dist, source, rtol):
     (tail, head)). So the first tail that reaches a node is its predecessor.
     """
     n = indptr.size - 1
+    return _breadth_first_tree(indptr, heads, weights, dist, source, rtol,
+                               _scratch("seen", n, np.bool_), _scratch("queue", n, np.int64))
+
+
+@njit(cache=True)
+def _breadth_first_tree(indptr, heads, weights, dist, source, rtol, seen, queue):
+    """:func:`_tie_broken_tree` with its work arrays passed in (any contents)."""
+    n = indptr.size - 1
     pred = np.full(n, -9999, dtype=np.int32)
-    seen = np.zeros(n, dtype=np.bool_)
-    queue = np.empty(n, dtype=np.int64)
+    seen[:] = False
     queue[0] = source
     seen[source] = True
     end = 1

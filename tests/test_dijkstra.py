@@ -1,5 +1,6 @@
 """Fuzzy Dijkstra against brute force, the golden case, and the documented tie-break."""
 
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -203,3 +204,24 @@ def _csr(n, tails, heads, weights):
     indptr = np.zeros(n + 1, dtype=np.int64)
     np.cumsum(np.bincount(tails, minlength=n), out=indptr[1:])
     return SimpleNamespace(n=n, indptr=indptr, heads=heads), csr_matrix((weights, heads, indptr), shape=(n, n))
+
+
+def test_work_arrays_kept_between_searches_start_clean():
+    """The kernels keep their work arrays per thread: a search after others, on a larger network
+    or with other targets, gives the tree it gives in a thread of its own."""
+    line, line_csr = _csr(4, np.array([0, 1, 2], np.int32), np.array([1, 2, 3], np.int32), np.ones(3))
+    rng = np.random.default_rng(7)
+    pairs = np.unique(rng.integers(0, 300, size=(900, 2)), axis=0)
+    tails, heads = pairs[:, 0].astype(np.int32), pairs[:, 1].astype(np.int32)
+    weights = rng.integers(0, 3, tails.size).astype(float)
+    larger, larger_csr = _csr(300, tails, heads, weights)
+    searches = [lambda: shortest_path_tree(larger, weights, larger_csr, 0),
+                lambda: shortest_path_tree(line, np.ones(3), line_csr, 0, targets=[1]),
+                lambda: shortest_path_tree(line, np.ones(3), line_csr, 0, targets=[3])]
+    for search in searches:
+        with ThreadPoolExecutor(1) as fresh:
+            alone = fresh.submit(search).result()
+        after_others = search()
+        assert all(np.array_equal(got, want) for got, want in zip(after_others, alone))
+    assert searches[2]()[0].tolist() == [0.0, 1.0, 2.0, 3.0]
+    assert searches[1]()[0].tolist() == [0.0, 1.0, np.inf, np.inf]
