@@ -56,7 +56,19 @@ class Batch:
 
 
 def peak_rss_mb() -> float:
-    """This process's peak resident set size in MB (shared pages included, as the kernel counts them)."""
+    """This process's peak resident set size in MB (shared pages included, as the kernel counts them).
+
+    On Linux the high-water mark of the process's own memory (``VmHWM``): ``ru_maxrss`` survives
+    ``exec``, so a process spawned by a large one, as Dask starts its workers, would report the
+    size of its parent.
+    """
+    try:
+        with open("/proc/self/status", encoding="ascii") as status:
+            for line in status:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024
+    except OSError:
+        pass
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     return peak / (1024 * 1024) if sys.platform == "darwin" else peak / 1024
 

@@ -1,12 +1,14 @@
 """Batch planning: the same plans serially, on a forked process pool and on a Dask LocalCluster."""
 
 import dataclasses
+import multiprocessing
 import pickle
+import sys
 
 import numpy as np
 import pytest
 
-from planner.batch import run_tasks
+from planner.batch import peak_rss_mb, run_tasks
 from planner.errors import PlannerError
 from planner.planning import plan, plan_batch
 from planner.scenario import Drone
@@ -77,3 +79,11 @@ def test_bad_batch_options_are_refused(city, monkeypatch):
     monkeypatch.setattr("planner.batch.DASK_CONNECT_TIMEOUT_S", 1.0)
     with pytest.raises(PlannerError, match="cannot reach the Dask scheduler 'tcp://127.0.0.1:1'"):
         run_tasks(city.network, [len], dask="tcp://127.0.0.1:1")
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="Linux counts a spawned process's own memory")
+def test_a_spawned_process_reports_its_own_peak_memory_not_its_parents():
+    held = np.ones(40_000_000)                           # 320 MB touched here, before the spawn
+    with multiprocessing.get_context("spawn").Pool(1) as pool:
+        child = pool.apply(peak_rss_mb)
+    assert peak_rss_mb() > held.nbytes / 2**20 > child + 200
