@@ -15,10 +15,12 @@ adjacent layers at every fourth intersection. The file has no coordinates, so ev
 3. A batch of ``--drones`` drones (default 10,000) from ``--origins`` shared origins (default 500,
    the vertiports they fly from; destinations and layers drawn at random), GMIR Dijkstra only:
    one worker, ``--workers`` forked workers, and a Dask ``LocalCluster`` of as many worker
-   processes; the plans must be identical drone by drone. Peak memory per process of each run.
+   processes, then the next batch on that cluster (its workers hold the network by then); the
+   plans must be identical drone by drone. Peak memory per process of each run.
    ``machine_ceiling`` is the speedup of a pure-Python CPU-bound loop on as many forked processes,
-   measured in the same run: what the machine gives at best. ``routed`` counts drones with a route, ``within_battery`` those the default aircraft can also fly
-   (most state-wide trips are far beyond a multirotor's battery: those get their routes and an error).
+   measured in the same run: what the machine gives at best. ``routed`` counts drones with a
+   route, ``within_battery`` those the default aircraft can also fly (most state-wide trips are
+   far beyond a multirotor's battery: those get their routes and an error).
 """
 
 from __future__ import annotations
@@ -136,7 +138,8 @@ def bench_batch(network, grounds: list, drones: int, origins: int, workers: int,
         with Client(cluster) as client:
             client.run(lambda: None)
             on_dask, dask_s, _ = _timed(lambda: plan_batch(scenario, dask=client, **options))
-    print(f"  batch, Dask LocalCluster of {workers}: {dask_s:.1f} s", flush=True)
+            again, again_s, _ = _timed(lambda: plan_batch(scenario, dask=client, **options))
+    print(f"  batch, Dask LocalCluster of {workers}: {dask_s:.1f} s, the next batch {again_s:.1f} s", flush=True)
     routed = sum(p.dijkstra is not None for p in one.plans)
     within_battery = sum(p.error is None for p in one.plans)
     return {
@@ -145,11 +148,13 @@ def bench_batch(network, grounds: list, drones: int, origins: int, workers: int,
         "one_worker_s": round(one_s, 1), "pool_s": round(pool_s, 1), "dask_s": round(dask_s, 1),
         "speedup": round(one_s / pool_s, 2), "machine_ceiling": ceiling,
         "dask_to_pool": round(dask_s / pool_s, 2),
-        "pool_identical": pool.plans == one.plans, "dask_identical": on_dask.plans == one.plans,
+        "dask_next_batch_s": round(again_s, 1), "dask_next_batch_to_pool": round(again_s / pool_s, 2),
+        "pool_identical": pool.plans == one.plans,
+        "dask_identical": on_dask.plans == one.plans and again.plans == one.plans,
         "peak_rss_mb": {"one_worker": _rounded(one.peak_rss_mb), "pool": _rounded(pool.peak_rss_mb),
                         "dask": _rounded(on_dask.peak_rss_mb)},
         "timing": "arrays built before every run; on Dask the network and its arrays are scattered to the "
-                  "workers inside the timing",
+                  "workers inside the timing of the first batch; the next batch on the same client reuses them",
     }
 
 

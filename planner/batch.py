@@ -10,9 +10,12 @@ plans serially, on ``workers`` processes or on a cluster.
   and so copying, the inherited objects).
 - On Dask (``distributed``, an existing scheduler's address or a ``Client``) the network, with the
   arrays the caller built, is pickled once here and its bytes scattered to every worker; each
-  worker unpickles it once, in its first chunk, and keeps it for the batch's other chunks, so it
-  builds nothing. (Scattering the network itself made Dask unpickle it on one worker and pickle
-  it again to copy it to the next: 27 s for Delaware as three layers.)
+  worker unpickles it once, in its first chunk, and keeps it for the other chunks, so it builds
+  nothing. (Scattering the network itself made Dask unpickle it on one worker and pickle it
+  again to copy it to the next: 27 s for Delaware as three layers.) The next batch on the same
+  ``Client`` and network sends and unpickles nothing: the scattered bytes and the workers'
+  network are kept until a batch brings another network (the network must not change; see
+  :meth:`planner.network.AirwayNetwork.derived`).
 
 Chunks' results come back pickled by the worker and unpickled here. Pickling runs with the cyclic
 garbage collector paused: a network, or the routes of thousands of drones, is millions of new
@@ -31,6 +34,7 @@ import resource
 import sys
 import threading
 import uuid
+import weakref
 from collections.abc import Callable, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -146,13 +150,13 @@ def _on_pool(network, tasks: Sequence, workers: int, progress: Progress | None) 
     return Batch(results, memory)
 
 
-#: On a Dask worker: ``(token, network)`` of the batch it last unpickled a network for.
+#: On a Dask worker: ``(token, network)`` of the network it last unpickled.
 _UNPICKLED: tuple[str, object] | None = None
 _UNPICKLING = threading.Lock()
 
 
 def _run_chunk_on_dask(pickled: bytes, token: str, chunk) -> bytes:
-    """``_run_chunk`` on the network of batch ``token``, unpickled once per worker and batch; pickled."""
+    """``_run_chunk`` on the network of ``token``, unpickled once per worker; its results pickled."""
     global _UNPICKLED
     with _UNPICKLING:
         if _UNPICKLED is None or _UNPICKLED[0] != token:
@@ -160,6 +164,25 @@ def _run_chunk_on_dask(pickled: bytes, token: str, chunk) -> bytes:
             _UNPICKLED = (token, _loads(pickled))
         network = _UNPICKLED[1]
     return _dumps(_run_chunk(network, chunk))
+
+
+#: On the client: ``(client, token, future)`` of the network last scattered, for the next batch.
+_SCATTERED: tuple | None = None
+
+
+def _scattered(client, network):
+    """The future of ``network``'s pickled bytes on ``client``'s workers, and the network's token:
+    scattered on the first batch, then reused while the client, the network and the data last."""
+    global _SCATTERED
+    token = network.derived(("batch token",), lambda: uuid.uuid4().hex)
+    if _SCATTERED is not None:
+        owner, last_token, shared = _SCATTERED
+        if owner() is client and last_token == token and shared.status == "finished":
+            return shared, token
+    _SCATTERED = None                                       # let the last network's bytes go first
+    shared = client.scatter(_dumps(network), broadcast=True, hash=False)
+    _SCATTERED = (weakref.ref(client), token, shared)
+    return shared, token
 
 
 def _dumps(value) -> bytes:
@@ -198,8 +221,7 @@ def _on_dask(network, tasks: Sequence, dask, progress: Progress | None) -> Batch
         raise PlannerError(f"cannot reach the Dask scheduler {dask!r}: {error}") from None
     try:
         workers = max(1, len(client.scheduler_info().get("workers", {})))
-        shared = client.scatter(_dumps(network), broadcast=True, hash=False)
-        token = uuid.uuid4().hex
+        shared, token = _scattered(client, network)
         futures = [client.submit(_run_chunk_on_dask, shared, token, chunk, pure=False)
                    for chunk in _chunks(tasks, workers)]
         memory: dict[str, float] = {}

@@ -58,6 +58,22 @@ def test_a_dask_cluster_plans_exactly_what_the_serial_run_plans(city):
     assert [p.dijkstra for p in by_address] == [p.dijkstra for p in serial]
 
 
+
+def test_the_next_batch_on_a_client_reuses_the_network_its_workers_hold(city, monkeypatch):
+    distributed = pytest.importorskip("distributed")
+    scattered = []
+    real = distributed.Client.scatter
+    monkeypatch.setattr(distributed.Client, "scatter", lambda self, data, **kw: (scattered.append(len(data)),
+                                                                                 real(self, data, **kw))[1])
+    serial = plan(city, **OPTIONS)
+    other = dataclasses.replace(city, network=load_scenario("city").airspace.network)   # the same, built anew
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+        with distributed.Client(cluster) as client:
+            batches = [plan_batch(scenario, dask=client, **OPTIONS).plans for scenario in (city, city, other, city)]
+    assert all(plans == serial for plans in batches)
+    assert len(scattered) == 3                           # not again for the second batch on the same network
+
+
 def test_a_pickled_network_takes_its_arrays_along_and_plans_the_same(city):
     serial = plan(city, **OPTIONS)                   # builds and keeps the arrays on the network
     copy = pickle.loads(pickle.dumps(city.network))
