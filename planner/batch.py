@@ -34,7 +34,6 @@ import resource
 import sys
 import threading
 import uuid
-import weakref
 from collections.abc import Callable, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -177,12 +176,19 @@ def _scattered(client, network):
     token = network.derived(("batch token",), lambda: uuid.uuid4().hex)
     if _SCATTERED is not None:
         owner, last_token, shared = _SCATTERED
-        if owner() is client and last_token == token and shared.status == "finished":
+        if owner is client and last_token == token and shared.status == "finished":
             return shared, token
     _SCATTERED = None                                       # let the last network's bytes go first
     shared = client.scatter(_dumps(network), broadcast=True, hash=False)
-    _SCATTERED = (weakref.ref(client), token, shared)
+    _SCATTERED = (client, token, shared)
     return shared, token
+
+
+def _forget_scattered(client) -> None:
+    """Drop what :func:`_scattered` keeps for ``client`` (a client the batch made and closes)."""
+    global _SCATTERED
+    if _SCATTERED is not None and _SCATTERED[0] is client:
+        _SCATTERED = None
 
 
 def _dumps(value) -> bytes:
@@ -230,5 +236,6 @@ def _on_dask(network, tasks: Sequence, dask, progress: Progress | None) -> Batch
         memory["main"] = peak_rss_mb()
         return Batch(results, memory)
     finally:
-        if own:
+        if own:                                            # its bytes go with it
+            _forget_scattered(client)
             client.close()

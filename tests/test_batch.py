@@ -8,6 +8,7 @@ import sys
 import numpy as np
 import pytest
 
+import planner.batch
 from planner.batch import peak_rss_mb, run_tasks
 from planner.errors import PlannerError
 from planner.planning import plan, plan_batch
@@ -70,8 +71,10 @@ def test_the_next_batch_on_a_client_reuses_the_network_its_workers_hold(city, mo
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
         with distributed.Client(cluster) as client:
             batches = [plan_batch(scenario, dask=client, **OPTIONS).plans for scenario in (city, city, other, city)]
-    assert all(plans == serial for plans in batches)
-    assert len(scattered) == 3                           # not again for the second batch on the same network
+            by_address = plan_batch(city, dask=cluster.scheduler_address, **OPTIONS).plans
+    assert all(plans == serial for plans in batches + [by_address])
+    assert len(scattered) == 4                           # not again for the second batch on the same network
+    assert planner.batch._SCATTERED is None              # a client of its own is closed with its network's bytes
 
 
 def test_a_pickled_network_takes_its_arrays_along_and_plans_the_same(city):
