@@ -50,7 +50,7 @@ def _unpickled(cls, *values):
     """A fuzzy number of ``cls`` with its fields ``values``, checked when it was first made: how
     pickle remakes one. The slots' own setters (:data:`_FIELD_SETTERS`) skip the frozen
     ``__setattr__``, and the dataclass's setstate for slots, which looks up ``fields()`` per
-    object: a city-scale network's 400k costs, sent to each Dask worker, unpickle in 0.5 s."""
+    object: a city-scale network's 400k costs, sent to each Dask worker, unpickle in 0.6 s."""
     number = object.__new__(cls)
     for set_field, value in zip(_FIELD_SETTERS[cls], values):
         set_field(number, value)
