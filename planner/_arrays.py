@@ -241,7 +241,7 @@ def _scratch(name: str, size: int, dtype) -> np.ndarray:
     Kept between calls rather than allocated per tree (a tree of Delaware as three layers needs
     about 10 MB of them): where malloc's mmap threshold is fixed, as on Dask workers (their nanny
     sets ``MALLOC_TRIM_THRESHOLD_``), every large block is mapped afresh and unmapped when freed,
-    and the chunks of bench/scale.py's batch took 15–20 % longer there than with the arrays kept.
+    and the chunks of bench/scale.py's batch took about a fifth longer there than with them kept.
     """
     array = _SCRATCH.__dict__.get(name)
     if array is None or array.size < size:
