@@ -119,10 +119,15 @@ class DroneReport:
 
 
 def check_targets(targets: Sequence[Target]) -> None:
-    """Refuse a target list with a drone twice, an address twice, or a shared link without system ids."""
+    """Refuse a target list with a drone twice, an address twice, a shared link without system ids, or
+    a departure that is not a time with its time zone."""
     seen_ids: set[str] = set()
     seen_addresses: dict[tuple[str, int | None], str] = {}
     for target in targets:
+        departure = target.departure
+        if departure is not None and not (isinstance(departure, datetime) and departure.utcoffset() is not None):
+            raise GatewayInputError(f"drone {target.drone!r}: departure {departure!r} is not a date and time "
+                                    "with its time zone")
         if target.drone in seen_ids:
             raise GatewayInputError(f"drone {target.drone!r} is listed twice")
         seen_ids.add(target.drone)

@@ -86,9 +86,14 @@ def held_departure(mission: Mission) -> Hold | None:
     if not real or real[0].command != Command.NAV_DELAY or not (real[0].param1 <= 0 or math.isnan(real[0].param1)):
         return None
     first = real[0]
+    clock = (first.param2, first.param3, first.param4)
+    if not all(math.isfinite(x) and x == int(x) and 0 <= x < top for x, top in zip(clock, (24, 60, 60))):
+        return None                                       # not a time of day ArduPilot would wait until
     ms = ((int(first.param2) * 60 + int(first.param3)) * 60 + int(first.param4)) * 1000
     last = first
     if len(real) > 1 and real[1].command == Command.NAV_DELAY and real[1].param1 > 0:
         last = real[1]
+        if not math.isfinite(last.param1):
+            return None
         ms += int(last.param1 * 1000)
     return Hold(last.seq, ms % _DAY_MS)

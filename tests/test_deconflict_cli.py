@@ -161,3 +161,11 @@ def test_a_demand_beyond_the_system_ids_is_a_planning_scenario(tmp_path, capsys)
                  f"{drones[0]['id']}=udpout:127.0.0.1:9"]) == 2
     error = capsys.readouterr().err
     assert drones[0]["id"] in error and "no system_id" in error
+
+
+def test_a_start_given_in_another_zone_is_the_same_instant_in_utc():
+    from datetime import datetime, timedelta, timezone
+
+    from zsp.deconfliction import plan_start
+    start = plan_start(None, "2026-12-16T18:00:00+02:00")       # the text alone: no scenario read
+    assert start == datetime(2026, 12, 16, 16, 0, tzinfo=timezone.utc) and start.utcoffset() == timedelta(0)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+from datetime import datetime
 from dataclasses import replace
 
 import pytest
@@ -98,6 +99,9 @@ def test_mission_builder_gets_the_heartbeat_flavour(sitl_peer):
      "both use system 1"),
     ([Target("a", "udpout:127.0.0.1:5", None, build), Target("b", "udpout:127.0.0.1:5", 2, build)],
      "carries 2 drones: give drone 'a' its system id"),
+    ([Target("a", "udpout:127.0.0.1:5", 1, build, departure=datetime(2026, 12, 16, 17, 4))],
+     "drone 'a': departure datetime.datetime.2026, 12, 16, 17, 4. is not a date and time with its time zone"),
+    ([Target("a", "udpout:127.0.0.1:5", 1, build, departure=1_800_000_000.0)], "departure 1800000000.0 is not"),
 ])
 def test_bad_fleets_are_refused(targets, match):
     with pytest.raises(GatewayInputError, match=match):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from datetime import datetime, timedelta, timezone
 
 import struct
@@ -118,3 +120,16 @@ def test_an_ardupilot_mission_waits_in_its_first_item_and_the_others_do_not_chan
     for flavour in (Flavour.PX4, Flavour.GENERIC):                   # started by the gateway instead
         assert route_to_mission(network, route, flavour=flavour, settings=SETTINGS, departure=when) == \
             route_to_mission(network, route, flavour=flavour, settings=SETTINGS)
+
+
+
+@pytest.mark.parametrize("clock", [(25.0, 0.0, 0.0), (12.0, 61.0, 0.0), (12.0, 0.0, math.nan), (12.0, 0.5, 0.0)])
+def test_a_first_nav_delay_that_is_no_time_of_day_holds_no_departure(clock):
+    network, route = network_from_walk([("airway", (300, 0), []), ("airway", (0, 300), [])])
+    timed = route_to_mission(network, route, flavour=Flavour.ARDUPILOT, settings=SETTINGS,
+                             departure=datetime(2026, 12, 16, 17, 4, 5, tzinfo=UTC))
+    first = timed.real_items[0]
+    broken = dataclasses.replace(first, param2=clock[0], param3=clock[1], param4=clock[2])
+    items = tuple(broken if item is first else item for item in timed.items)
+    assert held_departure(timed) is not None
+    assert held_departure(dataclasses.replace(timed, items=items)) is None

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable, Mapping, Sequence
-from datetime import datetime, timedelta
+from datetime import datetime, timedelta, timezone
 
 from missions.items import Flavour
 from missions.start import departure_instant, waits_in_mission
@@ -148,7 +148,7 @@ def plan_start(scenario: Scenario, text: str | None) -> datetime:
             raise AppInputError(f"--start: not an RFC 3339 time, got {text!r}") from None
         if moment.tzinfo is None:
             raise AppInputError(f"--start: needs a time zone (e.g. Z), got {text!r}")
-        return moment
+        return moment.astimezone(timezone.utc)
     if scenario.deconfliction.start_time is None:
         raise AppInputError(f"{scenario.source}: deconfliction.start_time: missing field; the deconflicted plan's "
                             "times need the time departure 0 means (or give --start)")

@@ -89,7 +89,8 @@ def run_demo(spec: str, *, out: Path, loss: float = 0.0, drones: int | None = No
     progress = console.stderr()
     started = time.monotonic()
     scenario = _select_drones(load_scenario(spec), drones, spec)
-    if demand and max((scenario.vehicle(d).system_id for d in scenario.drones), default=0) + demand > 255:
+    highest = max((scenario.vehicle(d).system_id or 0 for d in scenario.drones), default=0)
+    if demand and max(highest, len(scenario.drones)) + demand > 255:
         raise AppInputError(f"--demand: {demand} flights beside the scenario's drones need system ids above 255 "
                             "(one simulated autopilot each)")
     out.mkdir(parents=True, exist_ok=True)  # an unusable --out fails now, not after the planning

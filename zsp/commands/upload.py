@@ -167,8 +167,8 @@ def run(args: argparse.Namespace) -> int:
 def _deconflicted(scenario, order, args) -> tuple[dict, dict]:
     """Each drone's deconflicted route (a refused one with its reason) and its departure as a UTC time;
     a departure already past is refused before anything is sent (its mission would wait a day)."""
+    start = plan_start(scenario, args.start)              # a bad --start fails before the deconfliction
     result, _ = deconflict_scenario(scenario)
-    start = plan_start(scenario, args.start)
     placements = {p.request.id: p for p in result.placements}
     plans = {d.id: DronePlan(d, None) for d in scenario.drones}
     routes = {d: DroneRoute(plans[d], placements[d].chosen.route, None) if placements[d].error is None
