@@ -16,7 +16,8 @@ way differs per flavour (:mod:`missions.start` has the firmware sources):
   Commander switches to AUTO_MISSION and arms); ``ACCEPTED``, or ``MISSION_CURRENT`` reporting the
   mission active, is the departure.
 
-Never late: a start that cannot be made by the departure plus ``late_s`` is not made (``MISSED``:
+Never late: a start that cannot be made by the departure plus ``late_s`` (ArduPilot: before the
+departure's whole second on the vehicle's clock, less a reply) is not made (``MISSED``:
 the flight must be planned again), and a command is never re-sent after that. Commands are re-sent
 every ``reply_s`` with ``confirmation`` counting up (MAVLink command protocol) while it is still time.
 The machine does no I/O and reads no clock: ``now`` is the driver's clock, and ``utc_offset_s`` turns
@@ -128,9 +129,13 @@ class StartMission:
         self.outcome: StartOutcome | None = None
         self.step: _Step | None = None
         self._departure = self.departure_utc - utc_offset_s     # the departure on the driver's clock
+        # The last moment a command may go out (driver's clock). ArduPilot's first NAV_DELAY waits
+        # until the departure's whole UTC second, and for a second already past until the next day
+        # (AP_RTC::get_time_utc): MISSION_START must reach it before that second on its clock.
+        self._last_send = (math.floor(self.departure_utc) - utc_offset_s - timing.clock_tolerance_s - timing.reply_s
+                           if self.holds_own_start else self._departure + timing.late_s)
         self._deadline: float | None = None
         self._command: CommandLong | None = None
-        self._give_up: float = math.inf
         self._retries = 0
         self._vehicle_utc: tuple[float, float] | None = None     # (vehicle UTC, our UTC) at the last SYSTEM_TIME
         self._heard_time = False                                   # any SYSTEM_TIME yet (UTC or 0)
@@ -148,8 +153,7 @@ class StartMission:
 
     def start(self, now: float) -> list[Message]:
         self.step = _Step.WAIT
-        latest = self._departure - (self.timing.reply_s if self.holds_own_start else -self.timing.late_s)
-        if now > latest:
+        if now > self._last_send:
             return self._end(StartResult.MISSED, f"{self.drone}: it is {now - self._departure:+.1f} s from its "
                              "departure, too late to start it on time; plan it again")
         self._deadline = self._departure - (self.timing.arm_lead_s if self.holds_own_start else 0.0)
@@ -186,7 +190,7 @@ class StartMission:
         if self.step is _Step.HOLDING:
             return self._end(StartResult.NOT_DEPARTED, f"{self.drone}: the mission did not move past its NAV_DELAY "
                              f"by {self.timing.late_s + self.timing.report_s:g} s after the departure")
-        if now > self._give_up:
+        if now > self._last_send:
             stage = "arm" if self._command.command == _ARM else "MISSION_START"
             return self._end(StartResult.NO_ANSWER, f"{self.drone}: no answer to {stage} in time; the vehicle "
                              "may still have taken the command: check it before planning it again")
@@ -197,15 +201,15 @@ class StartMission:
 
     def _begin(self, now: float) -> list[Message]:
         if not self.holds_own_start:
-            self.step, self._give_up = _Step.STARTING, self._departure + self.timing.late_s
+            self.step = _Step.STARTING
             return self._send(self._mission_start(), now)
-        if not self._heard_time and now + _TIME_POLL_S < self._departure - self.timing.reply_s - _TIME_POLL_S:
+        if not self._heard_time and now + _TIME_POLL_S < self._last_send - _TIME_POLL_S:
             self._deadline = now + _TIME_POLL_S      # started late: give its 1 Hz SYSTEM_TIME a moment
             return []
         problem = self._clock_problem()
         if problem is not None:
             return self._end(*problem)
-        self.step, self._give_up = _Step.ARMING, self._departure - self.timing.reply_s
+        self.step = _Step.ARMING
         return self._send(CommandLong(self.vehicle.system, self.vehicle.component, _ARM, 0, 1.0), now)
 
     def _clock_problem(self) -> tuple[StartResult, str] | None:
@@ -237,6 +241,9 @@ class StartMission:
             return self._end(StartResult.REFUSED, f"{self.drone}: {name} "
                              f"{_RESULT_NAMES.get(ack.result, f'result {ack.result}')}{said}")
         if ack.command == _ARM:
+            if now > self._last_send:
+                return self._end(StartResult.MISSED, f"{self.drone}: armed too late to start its mission on time; "
+                                 "not started (a landed ArduCopter disarms itself after DISARM_DELAY)")
             self.step = _Step.STARTING
             return self._send(self._mission_start(), now)
         if not self.holds_own_start:

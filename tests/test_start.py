@@ -91,6 +91,21 @@ def test_ardupilot_checks_its_clock_arms_early_and_leaves_on_its_own_delay():
     assert start.outcome.result is StartResult.STARTED and start.outcome.late_s == pytest.approx(0.3)
 
 
+def test_ardupilot_start_never_reaches_the_vehicle_after_its_whole_departure_second():
+    """The first NAV_DELAY waits until the departure's whole second, and a day for a second past:
+    with a departure at x.9 s the last start goes out a clock tolerance and a reply before x.0."""
+    departure = T0 + 0.9
+    timing = StartTiming(arm_lead_s=3.0, reply_s=0.5, clock_tolerance_s=0.5)
+    late = StartMission(departure, vehicle=VEHICLE, flavour=Flavour.ARDUPILOT, delay_seq=1, timing=timing)
+    assert late.start(T0 - 0.9) == [] and late.outcome.result is StartResult.MISSED   # x.9 - 0.5 would be too late
+    slow = StartMission(departure, vehicle=VEHICLE, flavour=Flavour.ARDUPILOT, delay_seq=1, timing=timing)
+    slow.start(T0 - 10)
+    slow.receive(VEHICLE, _time(T0 - 3.5), T0 - 3.5)
+    [arm] = slow.on_timeout(T0 - 2.1)
+    assert slow.receive(VEHICLE, _ack(ARM), T0 - 0.95) == []                       # armed too late to start
+    assert slow.outcome.result is StartResult.MISSED
+
+
 @pytest.mark.parametrize("vehicle_time, result", [(None, StartResult.NO_VEHICLE_TIME), (0.0, StartResult.NO_VEHICLE_TIME),
                                                   (T0 - 8.0, StartResult.CLOCK_OFFSET)])
 def test_ardupilot_is_not_armed_without_a_good_clock(vehicle_time, result):
