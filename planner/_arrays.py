@@ -27,7 +27,7 @@ from scipy.sparse import csr_matrix
 
 from planner.errors import RoutingError
 from planner.fuzzy import Fuzzy, Trapezoidal, Triangular
-from planner.routes import Route, RouteKind, route_from_costs
+from planner.routes import Route, RouteKind, route_from_costs, route_from_triangles
 
 __all__ = [
     "ArcArrays", "ArcsByHead", "Weight", "arc_arrays", "bellman_ford", "dijkstra", "open_node_index", "path_indices",
@@ -43,19 +43,40 @@ Weight = Union[str, Callable[[Hashable, Hashable, dict], Union[Fuzzy, None]]]
 
 @dataclass(frozen=True, eq=False)
 class ArcArrays:
-    """The open arcs of a network as arrays; ``corners[i]`` is ``(a1, a2, a3, a4)`` of arc ``i``."""
+    """The open arcs of a network as arrays; ``corners[i]`` is ``(a1, a2, a3, a4)`` of arc ``i``.
+
+    ``closed[i]`` says whether node ``i`` is closed, so that the searches need nothing but the
+    arrays. When every cost is a :class:`~planner.fuzzy.Triangular`, ``triangles`` holds their
+    ``(m, alpha, beta)`` and the cost objects are not kept, nor pickled: they are remade on
+    demand (:attr:`costs`). A network's arrays then reach a Dask worker as numbers only (Delaware
+    as three layers: 408k costs took 0.5 s to pickle and as long to unpickle, per worker).
+    """
 
     nodes: tuple
     index: dict
     tails: np.ndarray
     heads: np.ndarray
-    costs: tuple
     corners: np.ndarray
-    triangular: bool
+    closed: np.ndarray
+    triangles: np.ndarray | None
+    other_costs: tuple | None = None            # the costs when some is not a triangle
 
     @property
     def n(self) -> int:
         return len(self.nodes)
+
+    @cached_property
+    def costs(self) -> tuple:
+        """The arcs' fuzzy costs, in arc order."""
+        if self.triangles is None:
+            return self.other_costs
+        return tuple(Triangular(m, alpha, beta) for m, alpha, beta in self.triangles.tolist())
+
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        if self.triangles is not None:
+            state.pop("costs", None)
+        return state
 
     @cached_property
     def arc_keys(self) -> np.ndarray:
@@ -69,7 +90,7 @@ class ArcArrays:
 
     def objectives(self) -> np.ndarray:
         """Per-arc additive objectives: ``(l, m, u)`` when every cost is a triangle, else 4 corners."""
-        return self.corners[:, [0, 1, 3]] if self.triangular else self.corners
+        return self.corners[:, [0, 1, 3]] if self.triangles is not None else self.corners
 
     def gmir(self) -> np.ndarray:
         a1, a2, a3, a4 = self.corners.T
@@ -114,7 +135,8 @@ def arc_arrays(network, weight: Weight = "cost") -> ArcArrays:
 def _build(graph, weight_of) -> ArcArrays:
     nodes = tuple(graph.nodes)
     index = {node: i for i, node in enumerate(nodes)}
-    closed_node = {node for node, closed in graph.nodes(data="closed") if closed}
+    closed = np.array([bool(flag) for _, flag in graph.nodes(data="closed")], dtype=bool)
+    closed_node = {node for node, flag in graph.nodes(data="closed") if flag}
     tails, heads, costs = [], [], []
     for u, v, data in graph.edges(data=True):
         if data.get("closed") or u in closed_node or v in closed_node:
@@ -132,9 +154,11 @@ def _build(graph, weight_of) -> ArcArrays:
     order = np.lexsort((heads_a, tails_a))
     costs_sorted = tuple(costs[i] for i in order.tolist())
     corners = np.array([c.corners for c in costs_sorted], dtype=float).reshape(-1, 4)
+    triangular = all(type(c) is Triangular for c in costs_sorted)
+    triangles = np.array([(c.m, c.alpha, c.beta) for c in costs_sorted], dtype=float).reshape(-1, 3) if triangular else None
     return ArcArrays(
-        nodes=nodes, index=index, tails=tails_a[order], heads=heads_a[order], costs=costs_sorted,
-        corners=corners, triangular=all(isinstance(c, Triangular) for c in costs_sorted),
+        nodes=nodes, index=index, tails=tails_a[order], heads=heads_a[order], corners=corners,
+        closed=closed, triangles=triangles, other_costs=None if triangular else costs_sorted,
     )
 
 
@@ -184,9 +208,12 @@ def bellman_ford(arcs: ArcsByHead, n: int, source: int) -> np.ndarray:
 
 def shortest_path_tree(
     arrays: ArcArrays, weights: np.ndarray, prepared, source: int, *, method: str = "dijkstra",
-    targets: Sequence[int] = (),
+    targets: Sequence[int] = (), scratch: bool = False,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Distances and predecessors (``-9999`` for none) from ``source``, with the documented tie-break.
+
+    With ``scratch`` (Dijkstra only) they are this thread's work arrays (:func:`_scratch`),
+    overwritten by its next search: for callers that read the routes off them at once.
 
     ``prepared`` is ``prepare(arrays, weights, method)``, passed in so callers build it once. Given
     ``targets`` (node indices), Dijkstra stops once no node it has not settled can lie on a tight
@@ -196,22 +223,33 @@ def shortest_path_tree(
     ``2n`` arcs; so with ``slack = 2 n rtol`` no node farther than ``(D + slack) / (1 - slack)`` is
     on one, ``D`` the farthest target's distance.
     """
-    indptr = arrays.indptr
+    indptr, n = arrays.indptr, arrays.n
     if method == "dijkstra":
-        slack = 2.0 * arrays.n * TIE_RTOL
+        slack = 2.0 * n * TIE_RTOL
         wanted = np.asarray(targets if slack < 1.0 else (), dtype=np.int64)
+        out = _scratch("dist", n, np.float64), _scratch("pred", n, np.int32), _scratch("settled", n, np.bool_)
         dist, pred, settled, _, tied = dijkstra(indptr, prepared.indices, prepared.data, source, wanted,
-                                                1.0 / (1.0 - slack), slack / (1.0 - slack), TIE_RTOL)
-        dist[~settled] = np.inf
+                                                1.0 / (1.0 - slack), slack / (1.0 - slack), TIE_RTOL,
+                                                out=out if scratch else None)
+        _unreached(dist, pred, settled)
         if not tied:                                   # the tree of tight arcs is unique: Dijkstra's is it
-            pred[~settled] = -9999
             return dist, pred
+        pred = pred if scratch else np.empty(n, dtype=np.int32)
     else:
-        dist = bellman_ford(prepared, arrays.n, source)
-    return dist, _tie_broken_tree(indptr, arrays.heads, weights, dist, source, TIE_RTOL)
+        dist, pred = bellman_ford(prepared, n, source), np.empty(n, dtype=np.int32)
+    return dist, _tie_broken_tree(indptr, arrays.heads, weights, dist, source, TIE_RTOL, pred)
 
 
-def dijkstra(indptr, heads, weights, source, targets, scale, offset, rtol):
+@njit(cache=True)
+def _unreached(dist, pred, settled):
+    """The nodes Dijkstra did not settle read as unreached: no distance, no predecessor."""
+    for v in range(dist.size):
+        if not settled[v]:
+            dist[v] = np.inf
+            pred[v] = -9999
+
+
+def dijkstra(indptr, heads, weights, source, targets, scale, offset, rtol, *, out=None):
     """Dijkstra's algorithm over the CSR arcs ``indptr``/``heads``/``weights`` (a binary heap, lazy deletion).
 
     ``dist[v]`` is the least ``dist[u] + w`` over ``v``'s arcs from settled nodes, exactly as
@@ -223,12 +261,15 @@ def dijkstra(indptr, heads, weights, source, targets, scale, offset, rtol):
     upper bounds, their true ones at least the key the search stopped at), that key (``inf`` when
     it ran out of nodes), and whether a settled node may have two tight incoming arcs (within
     ``rtol``): the second-best offer a node got, or an arc into a node already settled, is tight.
-    If not, the predecessors are the one tree of tight arcs.
+    If not, the predecessors are the one tree of tight arcs. ``out`` holds the arrays to fill with
+    the distances, predecessors (int32) and settled flags; new ones by default.
     """
     n = indptr.size - 1
-    return _dijkstra(indptr, heads, weights, source, targets, scale, offset, rtol,
-                     _scratch("second", n, np.float64), _scratch("wanted", n, np.bool_),
-                     _scratch("keys", heads.size + 1, np.float64), _scratch("items", heads.size + 1, np.int64))
+    dist, pred, settled = out if out is not None else (np.empty(n), np.empty(n, np.int32), np.empty(n, np.bool_))
+    stopped_at, tied = _dijkstra(indptr, heads, weights, source, targets, scale, offset, rtol, dist, pred, settled,
+                                 _scratch("second", n, np.float64), _scratch("wanted", n, np.bool_),
+                                 _scratch("keys", heads.size + 1, np.float64), _scratch("items", heads.size + 1, np.int64))
+    return dist, pred, settled, stopped_at, tied
 
 
 #: Each thread's work arrays for the kernels (see :func:`_scratch`).
@@ -239,9 +280,12 @@ def _scratch(name: str, size: int, dtype) -> np.ndarray:
     """This thread's work array ``name`` of ``size`` items, its contents left over from the last call.
 
     Kept between calls rather than allocated per tree (a tree of Delaware as three layers needs
-    about 10 MB of them): where malloc's mmap threshold is fixed, as on Dask workers (their nanny
-    sets ``MALLOC_TRIM_THRESHOLD_``), every large block is mapped afresh and unmapped when freed,
-    and the chunks of bench/scale.py's batch took about a fifth longer there than with them kept.
+    about 10 MB of them, and 2 MB more for its distances, predecessors and settled flags when the
+    caller takes the tree as scratch): where malloc's mmap threshold is fixed, as on Dask workers
+    (their nanny sets ``MALLOC_TRIM_THRESHOLD_``), every large block is mapped afresh and unmapped
+    when freed, and the chunks of bench/scale.py's batch took about a fifth longer there than with
+    the work arrays kept; with the outputs kept too, they ran as fast as on workers started
+    without the variable (interleaved, twice each).
     """
     array = _SCRATCH.__dict__.get(name)
     if array is None or array.size < size:
@@ -250,12 +294,13 @@ def _scratch(name: str, size: int, dtype) -> np.ndarray:
 
 
 @njit(cache=True)
-def _dijkstra(indptr, heads, weights, source, targets, scale, offset, rtol, second, wanted, keys, items):
-    """:func:`dijkstra` with its work arrays passed in (any contents; ``keys``/``items`` the heap)."""
-    n = indptr.size - 1
-    dist = np.full(n, np.inf)
-    pred = np.full(n, -9999, dtype=np.int32)
-    settled = np.zeros(n, dtype=np.bool_)
+def _dijkstra(indptr, heads, weights, source, targets, scale, offset, rtol, dist, pred, settled,
+              second, wanted, keys, items):
+    """:func:`dijkstra` with its outputs and work arrays passed in (any contents; ``keys``/``items``
+    the heap); returns the key it stopped at and whether a tie may exist."""
+    dist[:] = np.inf
+    pred[:] = -9999
+    settled[:] = False
     second[:] = np.inf
     wanted[:] = False
     left = 0
@@ -269,7 +314,7 @@ def _dijkstra(indptr, heads, weights, source, targets, scale, offset, rtol, seco
     while size:
         d, u = keys[0], items[0]
         if d > stop:
-            return dist, pred, settled, d, tied
+            return d, tied
         size -= 1
         _sift_down(keys, items, size, keys[size], items[size])
         if settled[u]:
@@ -296,7 +341,7 @@ def _dijkstra(indptr, heads, weights, source, targets, scale, offset, rtol, seco
                 size += 1
             elif candidate < second[v]:
                 second[v] = candidate
-    return dist, pred, settled, np.inf, tied
+    return np.inf, tied
 
 
 @njit(cache=True, inline="always")
@@ -329,25 +374,28 @@ def _sift_down(keys, items, size, key, item):
         keys[hole], items[hole] = key, item
 
 
-def _tie_broken_tree(indptr, heads, weights, dist, source, rtol):
+def _tie_broken_tree(indptr, heads, weights, dist, source, rtol, pred=None):
     """Predecessors of the fewest-arcs, then lexicographically smallest, paths over the tight arcs.
 
     An arc ``u -> v`` into a reached ``v`` other than the source is tight when ``dist[u] + w`` is
     within ``rtol`` of ``dist[v]``. Breadth-first over the tight arcs: a level's nodes are queued in
     the order of their lexicographically smallest paths, because the level before was, its nodes
     are scanned in that order and each one's arcs in order of head (the CSR arcs are sorted by
-    (tail, head)). So the first tail that reaches a node is its predecessor.
+    (tail, head)). So the first tail that reaches a node is its predecessor. ``pred`` is the int32
+    array to fill; a new one by default.
     """
     n = indptr.size - 1
-    return _breadth_first_tree(indptr, heads, weights, dist, source, rtol,
-                               _scratch("seen", n, np.bool_), _scratch("queue", n, np.int64))
+    pred = np.empty(n, dtype=np.int32) if pred is None else pred
+    _breadth_first_tree(indptr, heads, weights, dist, source, rtol, pred,
+                        _scratch("seen", n, np.bool_), _scratch("queue", n, np.int64))
+    return pred
 
 
 @njit(cache=True)
-def _breadth_first_tree(indptr, heads, weights, dist, source, rtol, seen, queue):
-    """:func:`_tie_broken_tree` with its work arrays passed in (any contents)."""
+def _breadth_first_tree(indptr, heads, weights, dist, source, rtol, pred, seen, queue):
+    """:func:`_tie_broken_tree` with its output and work arrays passed in (any contents)."""
     n = indptr.size - 1
-    pred = np.full(n, -9999, dtype=np.int32)
+    pred[:] = -9999
     seen[:] = False
     queue[0] = source
     seen[source] = True
@@ -365,13 +413,12 @@ def _breadth_first_tree(indptr, heads, weights, dist, source, rtol, seen, queue)
                 pred[v] = u
                 queue[end] = v
                 end += 1
-    return pred
 
 
-def open_node_index(network, arrays: ArcArrays, node: Hashable) -> int:
-    """The index of an open node of ``network``; a RoutingError names an unknown or closed one."""
+def open_node_index(arrays: ArcArrays, node: Hashable) -> int:
+    """The index of an open node; a RoutingError names an unknown or closed one."""
     index = arrays.node_index(node)
-    if network.graph.nodes[node].get("closed"):
+    if arrays.closed[index]:
         raise RoutingError(f"node {node!r} is closed")
     return index
 
@@ -396,6 +443,9 @@ def _walk_back(pred, source, target):
 
 def route_along(arrays: ArcArrays, kind: RouteKind, path: np.ndarray, **extra) -> Route:
     """The :class:`Route` along the node indices ``path``, its cost the arcs' costs added arc by arc."""
-    arcs = np.searchsorted(arrays.arc_keys, path[:-1] * arrays.n + path[1:]).tolist()
-    costs, nodes = arrays.costs, arrays.nodes
-    return route_from_costs(kind, [nodes[i] for i in path.tolist()], [costs[k] for k in arcs], **extra)
+    arcs = np.searchsorted(arrays.arc_keys, path[:-1] * arrays.n + path[1:])
+    nodes = [arrays.nodes[i] for i in path.tolist()]
+    if arrays.triangles is not None:
+        return route_from_triangles(kind, nodes, arrays.triangles[arcs].tolist(), **extra)
+    costs = arrays.costs
+    return route_from_costs(kind, nodes, [costs[k] for k in arcs.tolist()], **extra)

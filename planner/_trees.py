@@ -44,10 +44,10 @@ def shortest_routes(
     """The ``metric``-shortest routes from ``source`` to each of ``targets`` (``None`` if unreachable)."""
     arrays = arc_arrays(network, weight)
     values, prepared = prepared_values(network, weight, metric)
-    start = open_node_index(network, arrays, source)
-    ends = [(target, open_node_index(network, arrays, target)) for target in targets]
+    start = open_node_index(arrays, source)
+    ends = [(target, open_node_index(arrays, target)) for target in targets]
     dist, pred = shortest_path_tree(arrays, values, prepared, start, method=metric.method,
-                                    targets=[end for _, end in ends])
+                                    targets=[end for _, end in ends], scratch=True)
     routes: dict[Hashable, Route | None] = {}
     for target, end in ends:
         path = path_indices(pred, start, end)

@@ -12,10 +12,10 @@ plans serially, on ``workers`` processes or on a cluster.
   arrays the caller built, is pickled once here and its bytes scattered to every worker; each
   worker unpickles it once, in its first chunk, and keeps it for the other chunks, so it builds
   nothing. (Scattering the network itself made Dask unpickle it on one worker and pickle it
-  again to copy it to the next: 27 s for Delaware as three layers.) The next batch on the same
-  ``Client`` and network sends and unpickles nothing: the scattered bytes and the workers'
-  network are kept until a batch brings another network (the network must not change; see
-  :meth:`planner.network.AirwayNetwork.derived`).
+  again to copy it to the next: 27 s for Delaware as three layers.) The planners send it without
+  its graph (:meth:`planner.network.AirwayNetwork.without_graph`). The next batch on the same
+  ``Client`` whose network pickles to the same bytes sends and unpickles nothing: the scattered
+  bytes and the workers' network are kept, by the bytes' digest, until a batch brings other bytes.
 
 Chunks' results come back pickled by the worker and unpickled here. Pickling runs with the cyclic
 garbage collector paused: a network, or the routes of thousands of drones, is millions of new
@@ -27,13 +27,13 @@ Each chunk reports its process's peak resident memory, so the batch reports it p
 from __future__ import annotations
 
 import gc
+import hashlib
 import multiprocessing
 import os
 import pickle
 import resource
 import sys
 import threading
-import uuid
 from collections.abc import Callable, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -170,16 +170,18 @@ _SCATTERED: tuple | None = None
 
 
 def _scattered(client, network):
-    """The future of ``network``'s pickled bytes on ``client``'s workers, and the network's token:
-    scattered on the first batch, then reused while the client, the network and the data last."""
+    """The future of ``network``'s pickled bytes on ``client``'s workers, and their digest:
+    scattered on the first batch, then reused while the client and the data last and the bytes
+    are the same (a network that has derived more since, say an energy table, is sent again)."""
     global _SCATTERED
-    token = network.derived(("batch token",), lambda: uuid.uuid4().hex)
+    pickled = _dumps(network)
+    token = hashlib.blake2b(pickled, digest_size=16).hexdigest()
     if _SCATTERED is not None:
         owner, last_token, shared = _SCATTERED
         if owner is client and last_token == token and shared.status == "finished":
             return shared, token
     _SCATTERED = None                                       # let the last network's bytes go first
-    shared = client.scatter(_dumps(network), broadcast=True, hash=False)
+    shared = client.scatter(pickled, broadcast=True, hash=False)
     _SCATTERED = (client, token, shared)
     return shared, token
 

@@ -23,7 +23,8 @@ from planner.errors import FlightModelError, RoutingError
 from planner.flight import CALM, FlightEstimate, Wind, _arc_corners, _column, bearing_ranges, fuzzy_from_corners
 from planner.routes import Route
 
-__all__ = ["ArcFlights", "RouteFlights", "arc_flights", "annotate_routes", "route_leg_times", "energy_routes"]
+__all__ = ["ArcFlights", "RouteFlights", "arc_flights", "annotate_routes", "route_leg_times", "energy_weights",
+           "energy_routes"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -215,6 +216,16 @@ def _unflyable(aircraft: Aircraft, path: Sequence, winds: dict[str, Wind]) -> Fl
                             f"{aircraft.max_speed_m_s:g} m/s")
 
 
+def energy_weights(network, aircraft: Aircraft, winds: Mapping[str, Wind] | None = None) -> tuple[np.ndarray, object]:
+    """The arcs' energy GMIR for ``aircraft`` in ``winds`` (``inf`` where the wind forbids an arc)
+    and what Dijkstra needs of them; built once per network, aircraft and winds."""
+    def build():
+        values = arc_flights(network, aircraft, winds).energy_gmir()
+        weights = np.where(np.isnan(values), np.inf, values)
+        return weights, prepare(arc_arrays(network), weights, "dijkstra")
+    return network.derived(("energy weights", aircraft, _wind_key(winds)), build)
+
+
 def energy_routes(network, source: Hashable, targets: Iterable[Hashable], aircraft: Aircraft,
                   winds: Mapping[str, Wind] | None = None, *, kind: str = "dijkstra") -> dict[Hashable, Route | None]:
     """Routes from ``source`` minimising the GMIR of the fuzzy energy (arcs the wind forbids left out).
@@ -224,14 +235,10 @@ def energy_routes(network, source: Hashable, targets: Iterable[Hashable], aircra
     ``cost`` stays the fuzzy length cost of its arcs (the energy is :func:`annotate_routes`').
     """
     arrays = arc_arrays(network)
-    table = arc_flights(network, aircraft, winds)
-    values = table.energy_gmir()
-    key = ("energy_prepared", aircraft, _wind_key(winds))
-    prepared = network.derived(key, lambda: prepare(arrays, np.where(np.isnan(values), np.inf, values), "dijkstra"))
-    start = open_node_index(network, arrays, source)
-    ends = [(target, open_node_index(network, arrays, target)) for target in targets]
-    weights = np.where(np.isnan(values), np.inf, values)
-    _, pred = shortest_path_tree(arrays, weights, prepared, start, targets=[end for _, end in ends])
+    weights, prepared = energy_weights(network, aircraft, winds)
+    start = open_node_index(arrays, source)
+    ends = [(target, open_node_index(arrays, target)) for target in targets]
+    _, pred = shortest_path_tree(arrays, weights, prepared, start, targets=[end for _, end in ends], scratch=True)
     routes: dict[Hashable, Route | None] = {}
     for target, end in ends:
         path = path_indices(pred, start, end)

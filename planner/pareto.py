@@ -129,8 +129,8 @@ def pareto_routes_to(
     if time_budget is not None and not time_budget > 0:
         raise RoutingError(f"time_budget must be > 0 seconds, got {time_budget!r}")
     arrays = arc_arrays(network, weight)
-    end = open_node_index(network, arrays, target)
-    starts = {source: open_node_index(network, arrays, source) for source in sources}
+    end = open_node_index(arrays, target)
+    starts = {source: open_node_index(arrays, source) for source in sources}
     search = search_arrays(network, weight)
     if all_paths and search.zero_arc is not None:
         raise RoutingError(f"arc {search.zero_arc} costs nothing, so there are infinitely many paths "
@@ -147,24 +147,24 @@ def pareto_routes_to(
             found[source] = None
             started = time.perf_counter()
             continue
-        routes = rank_routes(_routes(arrays, search, start, outcome)) if outcome.count else []
+        routes = rank_routes(_routes(arrays, start, outcome)) if outcome.count else []
         found[source] = ParetoSet(tuple(routes), outcome.stopped_by, limits.get(outcome.stopped_by),
                                   outcome.labels, time.perf_counter() - started)
         started = time.perf_counter()
     return found
 
 
-def _routes(arrays: ArcArrays, search: _SearchArrays, start: int, outcome) -> list[Route]:
+def _routes(arrays: ArcArrays, start: int, outcome) -> list[Route]:
     """The outcome's paths as routes, costs added arc by arc as :func:`planner.routes.route_from_costs` does."""
     arcs, offsets, first = outcome.arcs, outcome.offsets.tolist(), (arrays.nodes[start],)
     visited = list(map(arrays.nodes.__getitem__, arrays.heads[arcs].tolist()))
     paths = [first + tuple(visited[a:b]) for a, b in zip(offsets, offsets[1:])]
-    if search.triangles is None:
+    if arrays.triangles is None:
         costs = arrays.costs
         return [route_from_costs("pareto", path, [costs[i] for i in arcs[a:b].tolist()])
                 for path, a, b in zip(paths, offsets, offsets[1:])]
     routes = []
-    for path, (m, alpha, beta) in zip(paths, outcome.sums(search.triangles).tolist()):
+    for path, (m, alpha, beta) in zip(paths, outcome.sums(arrays.triangles).tolist()):
         cost = Triangular(m, alpha, beta)
         routes.append(Route(kind="pareto", nodes=path, cost=cost, gmir=cost.gmir))
     return routes
@@ -206,7 +206,6 @@ class _SearchArrays:
     reverse: tuple                    # per objective: the reversed CSR matrix, for lower bounds
     graph: Graph                      # the arcs and their objectives, for the search
     zero_arc: str | None              # an arc whose components are all zero, if any
-    triangles: np.ndarray | None      # (m, alpha, beta) per arc when every cost is a Triangular
 
 
 def search_arrays(network, weight: Weight = "cost") -> _SearchArrays:
@@ -225,9 +224,7 @@ def _build_search_arrays(arrays: ArcArrays) -> _SearchArrays:
     zero_arc = (f"{arrays.nodes[arrays.tails[zero[0]]]!r}->{arrays.nodes[arrays.heads[zero[0]]]!r}"
                 if zero.size else None)
     reverse = tuple(arrays.matrix(objectives[:, j], reverse=True) for j in range(objectives.shape[1]))
-    triangles = (np.array([(c.m, c.alpha, c.beta) for c in arrays.costs], dtype=float).reshape(-1, 3)
-                 if all(type(c) is Triangular for c in arrays.costs) else None)
-    return _SearchArrays(reverse, Graph.of(arrays.tails, arrays.heads, objectives, arrays.n), zero_arc, triangles)
+    return _SearchArrays(reverse, Graph.of(arrays.tails, arrays.heads, objectives, arrays.n), zero_arc)
 
 
 def lower_bounds(reverse: tuple, target: int, sources: Sequence[int] = ()) -> np.ndarray:

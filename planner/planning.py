@@ -34,7 +34,7 @@ from planner.pareto import (
 )
 from planner.flight_fields import OBJECTIVES
 from planner.flight_plans import with_flights
-from planner.flight_table import energy_routes
+from planner.flight_table import energy_routes, energy_weights
 from planner.routes import Route
 from planner.scenario import Drone, Scenario
 
@@ -180,9 +180,13 @@ def plan_batch(
             source, target = ends[drone.id]
             backs.setdefault(target, {})[source] = None
         tasks += [_Trees(target, tuple(sources), ("dijkstra",)) for target, sources in backs.items()]
-    if tasks and (workers > 1 or dask is not None):
-        _prepare(network, metrics, "pareto" in algorithms)     # built once: forked or sent with the network
-    batch = run_tasks(network, tasks, workers=workers, dask=dask, progress=progress)
+    if tasks and (workers > 1 or dask is not None):          # built once: forked, or sent without the graph
+        _prepare(network, metrics + (("dijkstra",) if returns and "dijkstra" not in metrics else ()),
+                 "pareto" in algorithms,
+                 [(scenario.aircraft[kind], scenario.winds) for kind in dict.fromkeys(d.aircraft for d in plannable)]
+                 if energy else [])
+    batch = run_tasks(network if dask is None else network.without_graph(), tasks, workers=workers, dask=dask,
+                      progress=progress)
     found: dict[tuple, object] = {}
     for result in batch.results:
         found.update(result)
@@ -254,14 +258,17 @@ class _ParetoSets:
         return {("pareto", source, self.target): found for source, found in sets.items()}
 
 
-def _prepare(network, metrics: tuple[str, ...], pareto: bool) -> None:
+def _prepare(network, metrics: tuple[str, ...], pareto: bool, flights: list[tuple]) -> None:
     """Build the arrays the tasks use, so that workers inherit them (fork) or receive them with the
-    network (Dask) rather than build their own."""
+    network (Dask), which has no graph to build them from; ``flights`` holds the ``(aircraft,
+    winds)`` of the energy trees."""
     arc_arrays(network)
     for name in metrics:
         prepared_values(network, "cost", _METRICS[name])
     if pareto:
         search_arrays(network, "cost")
+    for aircraft, winds in flights:
+        energy_weights(network, aircraft, winds)
 
 
 def _endpoints(network, drone: Drone) -> tuple[tuple, tuple, tuple[str, ...]] | str:

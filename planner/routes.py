@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Hashable, Sequence
+from collections.abc import Hashable, Iterable, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Literal
 
@@ -11,7 +11,7 @@ from planner.fuzzy import Fuzzy, Triangular, fuzzy_sum
 if TYPE_CHECKING:
     from planner.flight import FlightEstimate
 
-__all__ = ["Route", "RouteKind", "route_from_nodes", "route_from_costs"]
+__all__ = ["Route", "RouteKind", "route_from_nodes", "route_from_costs", "route_from_triangles"]
 
 RouteKind = Literal["dijkstra", "pareto", "crisp"]
 
@@ -57,12 +57,18 @@ def route_from_nodes(graph, kind: RouteKind, nodes: Sequence, weight="cost", **e
 def route_from_costs(kind: RouteKind, nodes: Sequence, costs: Sequence[Fuzzy], **extra) -> Route:
     """The :class:`Route` along ``nodes`` whose arcs cost ``costs``, summed arc by arc from the first."""
     if costs and all(type(c) is Triangular for c in costs):
-        m = alpha = beta = 0.0                  # added left to right (sum() compensates from Python 3.12 on)
-        for c in costs:
-            m += c.m
-            alpha += c.alpha
-            beta += c.beta
-        cost = Triangular(m, alpha, beta)
-    else:
-        cost = fuzzy_sum(costs) if costs else Triangular(0.0)
+        return route_from_triangles(kind, nodes, [(c.m, c.alpha, c.beta) for c in costs], **extra)
+    cost = fuzzy_sum(costs) if costs else Triangular(0.0)
+    return Route(kind=kind, nodes=tuple(nodes), cost=cost, gmir=cost.gmir, **extra)
+
+
+def route_from_triangles(kind: RouteKind, nodes: Sequence, triangles: Iterable[Sequence[float]], **extra) -> Route:
+    """The :class:`Route` along ``nodes`` whose arcs cost the triangles ``(m, alpha, beta)`` in
+    ``triangles``, summed arc by arc from the first."""
+    m = alpha = beta = 0.0                      # added left to right (sum() compensates from Python 3.12 on)
+    for arc_m, arc_alpha, arc_beta in triangles:
+        m += arc_m
+        alpha += arc_alpha
+        beta += arc_beta
+    cost = Triangular(m, alpha, beta)
     return Route(kind=kind, nodes=tuple(nodes), cost=cost, gmir=cost.gmir, **extra)

@@ -9,8 +9,12 @@ import numpy as np
 import pytest
 
 import planner.batch
+from planner._arrays import arc_arrays
 from planner.batch import peak_rss_mb, run_tasks
 from planner.errors import PlannerError
+from planner.flight import Wind
+from planner.fuzzy import Triangular
+from planner.network import AirwayNetwork
 from planner.planning import plan, plan_batch
 from planner.scenario import Drone
 from zsp.scenario import load_scenario
@@ -59,6 +63,32 @@ def test_a_dask_cluster_plans_exactly_what_the_serial_run_plans(city):
     assert [p.dijkstra for p in by_address] == [p.dijkstra for p in serial]
 
 
+def test_a_dask_cluster_plans_energy_routes_and_ways_back_on_arrays_alone(city):
+    """The workers get the network without its graph: every table the energy trees (two aircraft,
+    winds with a direction, so street geometry) and the ways back need is built before it is sent."""
+    distributed = pytest.importorskip("distributed")
+    winds = {"low": Wind(Triangular(3.0, 1.0, 2.0), Triangular(90.0, 20.0, 20.0)), "high": Wind(Triangular(6.0, 2.0, 2.0))}
+    drones = tuple(dataclasses.replace(d, aircraft="m210") if i % 3 else d for i, d in enumerate(city.drones))
+    windy = dataclasses.replace(city, network=load_scenario("city").airspace.network, drones=drones, winds=winds)
+    options = {**OPTIONS, "objective": "energy", "returns": True, "algorithms": ["dijkstra", "crisp"]}
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+        with distributed.Client(cluster) as client:
+            on_cluster = plan(windy, dask=client, **options)         # first: nothing derived before
+    serial = plan(dataclasses.replace(windy, network=load_scenario("city").airspace.network), **options)
+    assert on_cluster == serial
+    assert {p.dijkstra.kind for p in serial if not p.error} == {"dijkstra"} and sum(p.back is not None for p in serial) > 40
+
+
+def test_a_network_without_its_graph_refuses_the_graph_and_pickles_no_fuzzy_objects(city):
+    plan(city, **OPTIONS)                                # builds the arrays, and their cost objects once asked for
+    assert len(arc_arrays(city.network).costs) == len(arc_arrays(city.network).tails)
+    lean = pickle.loads(pickle.dumps(city.network.without_graph()))
+    assert repr(lean) == repr(city.network)
+    with pytest.raises(PlannerError, match="sent without its graph \\(asked for 'nodes'\\)"):
+        lean.graph.nodes
+    assert "costs" not in vars(arc_arrays(lean))         # 400k objects on Delaware: not pickled
+    assert arc_arrays(lean).costs == arc_arrays(city.network).costs       # but remade from the numbers
+
 
 def test_the_next_batch_on_a_client_reuses_the_network_its_workers_hold(city, monkeypatch):
     distributed = pytest.importorskip("distributed")
@@ -67,14 +97,23 @@ def test_the_next_batch_on_a_client_reuses_the_network_its_workers_hold(city, mo
     monkeypatch.setattr(distributed.Client, "scatter", lambda self, data, **kw: (scattered.append(len(data)),
                                                                                  real(self, data, **kw))[1])
     serial = plan(city, **OPTIONS)
-    other = dataclasses.replace(city, network=load_scenario("city").airspace.network)   # the same, built anew
+    anew = dataclasses.replace(city, network=load_scenario("city").airspace.network)
+    assert plan(anew, **OPTIONS) == serial               # and derives what city's network has: the same bytes
+    other = dataclasses.replace(city, network=_with_arc_closed(city.network, serial[0].dijkstra.arcs[1]))
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
         with distributed.Client(cluster) as client:
-            batches = [plan_batch(scenario, dask=client, **OPTIONS).plans for scenario in (city, city, other, city)]
+            batches = [plan_batch(scenario, dask=client, **OPTIONS).plans for scenario in (city, city, anew, other, city)]
             by_address = plan_batch(city, dask=cluster.scheduler_address, **OPTIONS).plans
-    assert all(plans == serial for plans in batches + [by_address])
-    assert len(scattered) == 4                           # not again for the second batch on the same network
+    assert batches[3] == plan(other, **OPTIONS) != serial
+    assert all(plans == serial for plans in batches[:3] + [batches[4], by_address])
+    assert len(scattered) == 4                           # not for the second and third batches, then other, city, by address
     assert planner.batch._SCATTERED is None              # a client of its own is closed with its network's bytes
+
+
+def _with_arc_closed(network: AirwayNetwork, arc: tuple) -> AirwayNetwork:
+    graph = network.graph.copy()
+    graph.edges[arc]["closed"] = True
+    return AirwayNetwork(graph, network.layers, network.altitude_reference, network.volumes)
 
 
 def test_a_pickled_network_takes_its_arrays_along_and_plans_the_same(city):
