@@ -7,12 +7,36 @@ autopilot side written by others) on a free UDP port of 127.0.0.1.
 from __future__ import annotations
 
 import contextlib
+import os
+import signal
 import socket
+import subprocess
+import sys
+import time
 from dataclasses import dataclass, field
 
 from missions.items import Command, Flavour, Frame, Home, Mission, MissionItem, MissionType
 
 HOME = Home(21.8818, -102.2916, 1880.0)
+
+
+def start_zsp_sim(*args: str) -> subprocess.Popen:
+    """``zsp sim *args`` in its own process, returned once it says "Ctrl-C to stop.".
+
+    Its Ctrl-C (SIGINT) is live even when this process ignores SIGINT, as a job started in the
+    background does (Python then installs no KeyboardInterrupt handler): the tests stop it with it.
+    """
+    proc = subprocess.Popen([sys.executable, "-m", "zsp.cli", "sim", *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env={**os.environ, "COLUMNS": "200"},
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline:
+        line = proc.stdout.readline()
+        assert line, f"zsp sim exited early: {proc.stderr.read()}"
+        if "Ctrl-C to stop." in line:
+            return proc
+    proc.kill()
+    raise AssertionError("zsp sim did not start")
 
 
 def waypoints(n: int, *, start: int = 0, mission_type: int = MissionType.MISSION) -> list[MissionItem]:

@@ -2,15 +2,13 @@
 
 from __future__ import annotations
 
-import os
 import signal
 import socket
-import subprocess
-import sys
 import time
 
 import pytest
 
+from _gateway_fixtures import start_zsp_sim
 from zsp.cli import build_parser, main
 from gateway.dialect import new_mav
 from missions.items import Home
@@ -135,19 +133,9 @@ def _heartbeats_from(port: int, systems: set[int], timeout: float = 10.0) -> dic
 @pytest.mark.parametrize("shared", [False, True], ids=["own-ports", "shared-port"])
 def test_zsp_sim_runs_in_the_foreground_until_ctrl_c(shared):
     base = _free_udp_ports(2)
-    argv = [sys.executable, "-m", "zsp.cli", "sim", "--count", "2", "--flavor", "px4",
-            "--base-port", str(base)] + (["--shared-port"] if shared else [])
-    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env={**os.environ, "COLUMNS": "200"})
+    proc = start_zsp_sim("--count", "2", "--flavor", "px4", "--base-port", str(base),
+                         *(["--shared-port"] if shared else []))
     try:
-        deadline = time.monotonic() + 30
-        lines = []
-        while time.monotonic() < deadline:
-            line = proc.stdout.readline()
-            assert line, f"zsp sim exited early: {proc.stderr.read()}"
-            lines.append(line)
-            if "Ctrl-C to stop." in line:
-                break
         if shared:
             assert _heartbeats_from(base, {1, 2}) == {1: 12, 2: 12}
         else:

@@ -11,13 +11,11 @@ so the byte-for-byte comparison fails on it while the comparison by meaning pass
 from __future__ import annotations
 
 import math
-import os
 import signal
 import socket
 import subprocess
-import sys
-import time
 
+from _gateway_fixtures import start_zsp_sim
 from zsp.cli import main
 from gateway.driver import transfer, wait_vehicle
 from gateway.link import Link
@@ -37,18 +35,7 @@ def _free_udp_port() -> int:
 
 
 def _start_sim(port: int, flavour: str = "ardupilot") -> subprocess.Popen:
-    argv = [sys.executable, "-m", "zsp.cli", "sim", "--flavor", flavour, "--base-port", str(port),
-            "--home", "21.8818,-102.2916,1880"]
-    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env={**os.environ, "COLUMNS": "200"})
-    deadline = time.monotonic() + 30
-    while time.monotonic() < deadline:
-        line = proc.stdout.readline()
-        assert line, f"zsp sim exited early: {proc.stderr.read()}"
-        if "Ctrl-C to stop." in line:
-            return proc
-    proc.kill()
-    raise AssertionError("zsp sim did not start")
+    return start_zsp_sim("--flavor", flavour, "--base-port", str(port), "--home", "21.8818,-102.2916,1880")
 
 
 def _sent_mission():
