@@ -16,7 +16,9 @@ adjacent layers at every fourth intersection. The file has no coordinates, so ev
    the vertiports they fly from; destinations and layers drawn at random), GMIR Dijkstra only:
    one worker, ``--workers`` forked workers, and a Dask ``LocalCluster`` of as many worker
    processes, then the next batch on that cluster (its workers hold the network by then); the
-   plans must be identical drone by drone. Peak memory per process of each run.
+   plans must be identical drone by drone. ``--rounds`` rounds of these four, one after another
+   (a new cluster each round), and their medians: this machine's speed drifts by 15 % and more
+   between minutes, so runs compared must be interleaved. Peak memory per process of the first round.
    ``machine_ceiling`` is the speedup of a pure-Python CPU-bound loop on as many forked processes,
    measured in the same run: what the machine gives at best. ``routed`` counts drones with a
    route, ``within_battery`` those the default aircraft can also fly (most state-wide trips are
@@ -114,48 +116,67 @@ def bench_trees(network, grounds: list, count: int, seed: int) -> dict:
             "median_cpu_ms": round(1000 * statistics.median(cpu), 1)}
 
 
-def bench_batch(network, grounds: list, drones: int, origins: int, workers: int, seed: int) -> dict:
-    import dask
-    from distributed import Client, LocalCluster
-
+def bench_batch(network, grounds: list, drones: int, origins: int, workers: int, seed: int, rounds: int) -> dict:
     rng = np.random.default_rng(seed)
     hubs = rng.choice(grounds, size=origins, replace=False).tolist()
     layers = [layer.name for layer in LAYERS]
     flights = tuple(Drone(f"d{i}", hubs[int(rng.integers(origins))], int(rng.choice(grounds)),
                           layers[int(rng.integers(len(layers)))]) for i in range(drones))
     scenario = Scenario("delaware x3", network, flights, "DE.gr")
-    options = {"algorithms": ["dijkstra"]}
     prepared_values(network, "cost", GMIR)                      # arrays built before every run
     ceiling = machine_ceiling(workers)                          # before the runs: Dask's teardown lingers
-    one, one_s, _ = _timed(lambda: plan_batch(scenario, **options))
-    print(f"  batch, 1 worker: {one_s:.1f} s", flush=True)
-    pool, pool_s, _ = _timed(lambda: plan_batch(scenario, workers=workers, **options))
-    print(f"  batch, {workers} workers: {pool_s:.1f} s", flush=True)
+    times: dict[str, list[float]] = {"one_worker_s": [], "pool_s": [], "dask_s": [], "dask_next_batch_s": []}
+    identical = {"pool_identical": True, "dask_identical": True}
+    memory = {}
+    reference = None
+    for round_ in range(1, rounds + 1):
+        batches = _batch_round(scenario, workers, times)
+        reference = reference or batches["one_worker"].plans
+        identical["pool_identical"] &= batches["pool"].plans == reference
+        identical["dask_identical"] &= batches["dask"].plans == reference and batches["dask_next"].plans == reference
+        memory = memory or {name: _rounded(batches[name].peak_rss_mb) for name in ("one_worker", "pool", "dask")}
+        print(f"  round {round_}: " + ", ".join(f"{name} {values[-1]:.1f}" for name, values in times.items()), flush=True)
+    ratios = {"speedup": [one / pool for one, pool in zip(times["one_worker_s"], times["pool_s"])],
+              "dask_to_pool": [d / pool for d, pool in zip(times["dask_s"], times["pool_s"])],
+              "dask_next_batch_to_pool": [d / pool for d, pool in zip(times["dask_next_batch_s"], times["pool_s"])]}
+    return {
+        "drones": drones, "origins": origins, "routed": sum(p.dijkstra is not None for p in reference),
+        "within_battery": sum(p.error is None for p in reference), "workers": workers, "rounds": rounds,
+        **{name: round(statistics.median(values), 1) for name, values in times.items()},
+        **{name: round(statistics.median(values), 2) for name, values in ratios.items()},
+        "machine_ceiling": ceiling,
+        "per_round": {**{name: [round(v, 1) for v in values] for name, values in times.items()},
+                      **{name: [round(v, 2) for v in values] for name, values in ratios.items()}},
+        **identical,
+        "peak_rss_mb": memory,
+        "timing": "medians over the rounds (each: one worker, the pool, a new LocalCluster's first batch and "
+                  "its next, one after another, so that the machine's drift falls on all of them); ratios "
+                  "per round, then their median; arrays built before every run; on Dask the network "
+                  "(without its graph) is scattered to the workers inside the timing of the first batch, "
+                  "the next batch on the same client reuses it",
+    }
+
+
+def _batch_round(scenario, workers: int, times: dict) -> dict:
+    """One worker, ``workers`` forked ones, then a new Dask ``LocalCluster``'s first and next batch."""
+    import dask
+    from distributed import Client, LocalCluster
+
+    options = {"algorithms": ["dijkstra"]}
+    batches = {}
+    batches["one_worker"], one_s, _ = _timed(lambda: plan_batch(scenario, **options))
+    batches["pool"], pool_s, _ = _timed(lambda: plan_batch(scenario, workers=workers, **options))
     # Dask's workers sample their threads' stacks every 10 ms for the dashboard's profile, which
     # cost these CPU-bound chunks a fifth of their time: off, as on a cluster set up for such work.
     with dask.config.set({"distributed.worker.profile.enabled": False}), \
             LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
         with Client(cluster) as client:
             client.run(lambda: None)
-            on_dask, dask_s, _ = _timed(lambda: plan_batch(scenario, dask=client, **options))
-            again, again_s, _ = _timed(lambda: plan_batch(scenario, dask=client, **options))
-    print(f"  batch, Dask LocalCluster of {workers}: {dask_s:.1f} s, the next batch {again_s:.1f} s", flush=True)
-    routed = sum(p.dijkstra is not None for p in one.plans)
-    within_battery = sum(p.error is None for p in one.plans)
-    return {
-        "drones": drones, "origins": origins, "routed": routed, "within_battery": within_battery,
-        "workers": workers,
-        "one_worker_s": round(one_s, 1), "pool_s": round(pool_s, 1), "dask_s": round(dask_s, 1),
-        "speedup": round(one_s / pool_s, 2), "machine_ceiling": ceiling,
-        "dask_to_pool": round(dask_s / pool_s, 2),
-        "dask_next_batch_s": round(again_s, 1), "dask_next_batch_to_pool": round(again_s / pool_s, 2),
-        "pool_identical": pool.plans == one.plans,
-        "dask_identical": on_dask.plans == one.plans and again.plans == one.plans,
-        "peak_rss_mb": {"one_worker": _rounded(one.peak_rss_mb), "pool": _rounded(pool.peak_rss_mb),
-                        "dask": _rounded(on_dask.peak_rss_mb)},
-        "timing": "arrays built before every run; on Dask the network and its arrays are scattered to the "
-                  "workers inside the timing of the first batch; the next batch on the same client reuses them",
-    }
+            batches["dask"], dask_s, _ = _timed(lambda: plan_batch(scenario, dask=client, **options))
+            batches["dask_next"], next_s, _ = _timed(lambda: plan_batch(scenario, dask=client, **options))
+    for name, seconds in zip(times, (one_s, pool_s, dask_s, next_s)):
+        times[name].append(seconds)
+    return batches
 
 
 def _spin(_) -> int:
@@ -188,6 +209,7 @@ def main(argv=None) -> int:
     parser.add_argument("--drones", type=int, default=10_000)
     parser.add_argument("--origins", type=int, default=500, help="distinct origins of the batch's drones")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--rounds", type=int, default=3, help="rounds of the batch part, interleaved (default 3)")
     parts = ("pareto_delaware", "dijkstra_trees", "batch_delaware")
     parser.add_argument("--parts", nargs="+", choices=parts, default=list(parts), help="which parts (default: all)")
     args = parser.parse_args(argv)
@@ -201,7 +223,7 @@ def main(argv=None) -> int:
     for name, run in (("pareto_delaware", lambda: bench_pareto(network, grounds, args.pairs, seed=2)),
                       ("dijkstra_trees", lambda: bench_trees(network, grounds, 20, seed=3)),
                       ("batch_delaware", lambda: bench_batch(network, grounds, args.drones, args.origins,
-                                                             args.workers, seed=4))):
+                                                             args.workers, seed=4, rounds=args.rounds))):
         if name not in args.parts:
             continue
         report[name] = run()
