@@ -19,7 +19,19 @@ way differs per flavour (:mod:`missions.start` has the firmware sources):
 Never late: a start that cannot be made by the departure plus ``late_s`` (ArduPilot: before the
 departure's whole second on the vehicle's clock, less a reply) is not made (``MISSED``:
 the flight must be planned again), and a command is never re-sent after that. Commands are re-sent
-every ``reply_s`` with ``confirmation`` counting up (MAVLink command protocol) while it is still time.
+every ``reply_s`` with ``confirmation`` counting up (MAVLink command protocol) while it is still time;
+one ``TEMPORARILY_REJECTED`` ("retrying later should work", MAVLink ``MAV_RESULT``) is sent anew
+after ``reply_s`` while it is still time.
+
+Never left armed: a start that fails once the vehicle may be armed (ArduPilot: after its arm was sent;
+PX4 and generic: an unanswered ``MISSION_START``, which arms there) sends a disarm, not forced, so
+that the vehicle does what the result says. The firmware refuses it in flight
+(``AP_Arming_Copter::disarm`` needs ``land_complete``: ``FAILED``; PX4 ``Commander::disarm``
+"Disarming denied: not landed": ``TEMPORARILY_REJECTED``), so it never stops a flying vehicle; a
+landed ArduCopter also resets its mission. ``StartOutcome.disarmed`` says how it went.
+
+Only the vehicle's own component counts: ``SYSTEM_TIME``, ``MISSION_CURRENT`` and acks from another
+component of its system (a companion computer sends ``SYSTEM_TIME`` too: MAVROS) are ignored.
 The machine does no I/O and reads no clock: ``now`` is the driver's clock, and ``utc_offset_s`` turns
 it into UTC (``utc = now + utc_offset_s``).
 """
@@ -41,6 +53,8 @@ __all__ = ["StartResult", "StartTiming", "StartOutcome", "StartMission"]
 _ARM, _START = mavlink.MAV_CMD_COMPONENT_ARM_DISARM, mavlink.MAV_CMD_MISSION_START
 #: How often the start looks again for a first SYSTEM_TIME when it is due to arm without one.
 _TIME_POLL_S = 0.25
+#: How many times a disarm is sent, ``reply_s`` apart, before the start ends without its answer.
+_DISARM_SENDS = 3
 _RESULT_NAMES = {mavlink.MAV_RESULT_TEMPORARILY_REJECTED: "temporarily rejected", mavlink.MAV_RESULT_DENIED: "denied",
                  mavlink.MAV_RESULT_UNSUPPORTED: "unsupported", mavlink.MAV_RESULT_FAILED: "failed"}
 
@@ -94,6 +108,8 @@ class StartOutcome:
     departure_utc: float = math.nan
     departed_utc: float | None = None
     retries: int = 0
+    #: After a failure once the vehicle may have been armed: whether it acknowledged the disarm (None: none sent).
+    disarmed: bool | None = None
 
     @property
     def late_s(self) -> float | None:
@@ -106,13 +122,14 @@ class _Step(enum.Enum):
     ARMING = "arming"
     STARTING = "starting the mission"
     HOLDING = "holding until the departure"
+    DISARMING = "disarming"
 
 
 class StartMission:
     """Start one vehicle's mission at ``departure_utc`` (UTC seconds); see the module docstring.
 
-    ``delay_seq`` is the seq of the ArduPilot mission's first ``NAV_DELAY`` (required for ArduPilot,
-    which holds its own start; None for the others).
+    ``delay_seq`` is the seq of the ArduPilot mission's last start item, the ``NAV_DELAY`` whose end
+    is the departure (required for ArduPilot, which holds its own start; None for the others).
     """
 
     def __init__(self, departure_utc: float, *, vehicle: Address, flavour: Flavour, delay_seq: int | None = None,
@@ -137,6 +154,10 @@ class StartMission:
         self._deadline: float | None = None
         self._command: CommandLong | None = None
         self._retries = 0
+        self._rejected = False                                     # the command was temporarily rejected
+        self._may_be_armed = False
+        self._failure: tuple[StartResult, str] | None = None      # what a disarm follows
+        self._disarms = 0
         self._vehicle_utc: tuple[float, float] | None = None     # (vehicle UTC, our UTC) at the last SYSTEM_TIME
         self._heard_time = False                                   # any SYSTEM_TIME yet (UTC or 0)
         self._texts: list[str] = []
@@ -163,7 +184,7 @@ class StartMission:
         return None if self.done else self._deadline
 
     def receive(self, source: Address, msg: Message, now: float) -> list[Message]:
-        if self.done or source.system != self.vehicle.system:
+        if self.done or source.system != self.vehicle.system or self.vehicle.component not in (0, source.component):
             return []
         if isinstance(msg, SystemTime):
             self._heard_time = True
@@ -188,14 +209,24 @@ class StartMission:
         if self.step is _Step.WAIT:
             return self._begin(now)
         if self.step is _Step.HOLDING:
-            return self._end(StartResult.NOT_DEPARTED, f"{self.drone}: the mission did not move past its NAV_DELAY "
-                             f"by {self.timing.late_s + self.timing.report_s:g} s after the departure")
+            return self._fail(StartResult.NOT_DEPARTED, f"{self.drone}: the mission did not move past its NAV_DELAY "
+                              f"by {self.timing.late_s + self.timing.report_s:g} s after the departure", now)
+        if self.step is _Step.DISARMING:
+            if self._disarms >= _DISARM_SENDS:
+                return self._disarm_ended(None)
+            return self._send_disarm(now)
+        stage = "arm" if self._command.command == _ARM else "MISSION_START"
         if now > self._last_send:
-            stage = "arm" if self._command.command == _ARM else "MISSION_START"
-            return self._end(StartResult.NO_ANSWER, f"{self.drone}: no answer to {stage} in time; the vehicle "
-                             "may still have taken the command: check it before planning it again")
+            if self._rejected:
+                return self._fail(StartResult.REFUSED, f"{self.drone}: {stage} temporarily rejected until too late"
+                                  f"{self._said()}", now)
+            self._may_be_armed = True                       # it may have taken the command
+            return self._fail(StartResult.NO_ANSWER, f"{self.drone}: no answer to {stage} in time; the vehicle "
+                              "may still have taken the command: check it before planning it again", now)
         self._retries += 1
-        return self._send(self._command, now, confirmation=min(self._command.confirmation + 1, 255))
+        confirmation = 0 if self._rejected else min(self._command.confirmation + 1, 255)   # a new command
+        self._rejected = False
+        return self._send(self._command, now, confirmation=confirmation)
 
     # --- steps --------------------------------------------------------------------------------------------
 
@@ -210,6 +241,7 @@ class StartMission:
         if problem is not None:
             return self._end(*problem)
         self.step = _Step.ARMING
+        self._may_be_armed = True                           # from now on, a failure disarms
         return self._send(CommandLong(self.vehicle.system, self.vehicle.component, _ARM, 0, 1.0), now)
 
     def _clock_problem(self) -> tuple[StartResult, str] | None:
@@ -235,19 +267,29 @@ class StartMission:
     def _acked(self, ack: CommandAck, now: float) -> list[Message]:
         if ack.result == mavlink.MAV_RESULT_IN_PROGRESS:
             return []
+        if self.step is _Step.DISARMING:
+            return self._disarm_ended(ack.result)
+        name = "arm" if ack.command == _ARM else "MISSION_START"
+        if ack.result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED and now + self.timing.reply_s <= self._last_send:
+            self._rejected = True                           # sent anew at the deadline, still in time
+            self._deadline = now + self.timing.reply_s
+            return []
         if ack.result != mavlink.MAV_RESULT_ACCEPTED:
-            said = f" ({'; '.join(self._texts[-2:])})" if self._texts else ""
-            name = "arm" if ack.command == _ARM else "MISSION_START"
-            return self._end(StartResult.REFUSED, f"{self.drone}: {name} "
-                             f"{_RESULT_NAMES.get(ack.result, f'result {ack.result}')}{said}")
+            if ack.command == _ARM:
+                self._may_be_armed = False                  # refused: it did not arm
+            return self._fail(StartResult.REFUSED, f"{self.drone}: {name} "
+                              f"{_RESULT_NAMES.get(ack.result, f'result {ack.result}')}{self._said()}", now)
         if ack.command == _ARM:
             if now > self._last_send:
-                return self._end(StartResult.MISSED, f"{self.drone}: armed too late to start its mission on time; "
-                                 "not started (a landed ArduCopter disarms itself after DISARM_DELAY)")
+                return self._fail(StartResult.MISSED, f"{self.drone}: armed too late to start its mission on time; "
+                                  "not started", now)
             self.step = _Step.STARTING
             return self._send(self._mission_start(), now)
         if not self.holds_own_start:
             return self._departed(now)
+        return self._holding()
+
+    def _holding(self) -> list[Message]:
         self.step, self._command = _Step.HOLDING, None
         self._deadline = self._departure + self.timing.late_s + self.timing.report_s
         return []
@@ -255,10 +297,10 @@ class StartMission:
     def _progress(self, current: MissionCurrent, now: float) -> list[Message]:
         if current.mission_state != mavlink.MISSION_STATE_ACTIVE:
             return []
-        if not self.holds_own_start:
+        if not self.holds_own_start or current.seq > self.delay_seq:
             return self._departed(now)
-        if current.seq > self.delay_seq:
-            return self._departed(now)
+        if self.step is _Step.STARTING:                     # running its hold: MISSION_START was taken, its ack lost
+            return self._holding()
         return []
 
     def _departed(self, now: float) -> list[Message]:
@@ -268,7 +310,31 @@ class StartMission:
             return self._end(StartResult.EARLY, f"{self.drone}: left {early:.1f} s before its departure", utc)
         return self._end(StartResult.STARTED, "", utc)
 
-    def _end(self, result: StartResult, message: str, departed: float | None = None) -> list[Message]:
-        self.outcome = StartOutcome(result, message, self.departure_utc, departed, self._retries)
+    def _said(self) -> str:
+        return f" ({'; '.join(self._texts[-2:])})" if self._texts else ""
+
+    def _fail(self, result: StartResult, message: str, now: float) -> list[Message]:
+        """End with ``result``, after a disarm when the vehicle may be armed (see the module docstring)."""
+        if not self._may_be_armed:
+            return self._end(result, message)
+        self.step, self._failure = _Step.DISARMING, (result, message)
+        return self._send_disarm(now)
+
+    def _send_disarm(self, now: float) -> list[Message]:
+        self._disarms += 1
+        return self._send(CommandLong(self.vehicle.system, self.vehicle.component, _ARM, 0, 0.0), now,
+                          confirmation=self._disarms - 1)
+
+    def _disarm_ended(self, result: int | None) -> list[Message]:
+        failure, message = self._failure
+        if result == mavlink.MAV_RESULT_ACCEPTED:
+            return self._end(failure, f"{message}; disarmed", disarmed=True)
+        said = "no answer to the disarm" if result is None else \
+            f"disarm {_RESULT_NAMES.get(result, f'result {result}')}{self._said()}"
+        return self._end(failure, f"{message}; {said}: it may be armed or flying, check it", disarmed=False)
+
+    def _end(self, result: StartResult, message: str, departed: float | None = None, *,
+             disarmed: bool | None = None) -> list[Message]:
+        self.outcome = StartOutcome(result, message, self.departure_utc, departed, self._retries, disarmed)
         self._deadline = None
         return []

@@ -28,7 +28,19 @@ PX4:
   drone leaves at once.
 * navigator ``NAV_CMD_DELAY`` is relative (mission_block.cpp), so PX4 missions here carry no delay.
 
-Arming runs no pre-arm checks (a real vehicle may refuse: the ground side reads the ack).
+Both:
+
+* Disarm (param1 0): a landed vehicle disarms (``ACCEPTED``; ArduCopter's ``AP_Arming_Copter::disarm``
+  also resets the mission); one that has left the ground refuses unless forced (param2 21196):
+  ArduCopter ``FAILED`` (``AP_Arming_Copter::disarm``: a GCS disarm needs ``land_complete``), PX4
+  ``TEMPORARILY_REJECTED`` with "Disarming denied: not landed" (``Commander::disarm``).
+* Armed on the ground without leaving, it disarms itself after 10 s: ArduCopter's
+  ``Copter::auto_disarm_check`` (``DISARM_DELAY``, default 10 s; it runs while landed at zero
+  throttle, so also while a first ``NAV_DELAY`` holds the takeoff), PX4's
+  ``Commander::handleAutoDisarm`` (``COM_DISARM_PRFLT``, not taken off since arming).
+
+Arming runs no pre-arm checks (a real vehicle may refuse: the ground side reads the ack). Flight is
+not simulated: a vehicle that left the ground never lands.
 """
 
 from __future__ import annotations
@@ -43,6 +55,11 @@ from missions.items import Command, Flavour, MissionItem
 
 #: ``MAV_RESULT`` values.
 ACCEPTED, DENIED, FAILED = mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_DENIED, mavlink.MAV_RESULT_FAILED
+TEMPORARILY_REJECTED = mavlink.MAV_RESULT_TEMPORARILY_REJECTED
+#: ``MAV_CMD_COMPONENT_ARM_DISARM`` param2 that forces a disarm (MAVLink common.xml).
+FORCE_DISARM = 21196
+#: How long a vehicle armed on the ground waits for its takeoff before it disarms itself (both defaults).
+AUTO_DISARM_S = 10.0
 _DAY_MS = 24 * 60 * 60 * 1000
 _TAKEOFFS = frozenset({Command.NAV_TAKEOFF, mavlink.MAV_CMD_NAV_VTOL_TAKEOFF})
 
@@ -76,6 +93,7 @@ class Launch:
         self.seq: int | None = None
         self.departure: Departure | None = None
         self._delay_ends: float | None = None
+        self._disarm_at: float | None = None                  # the auto-disarm, while armed on the ground
 
     # --- what the vehicle reports ------------------------------------------------------------------
 
@@ -96,18 +114,32 @@ class Launch:
                               rally_points_id=idle.rally_points_id)
 
     def next_deadline(self) -> float | None:
-        return self._delay_ends
+        return min((t for t in (self._delay_ends, self._disarm_at) if t is not None), default=None)
 
     # --- commands ------------------------------------------------------------------------------------
 
     def command(self, m: CommandLong, now: float) -> tuple[int, list]:
         """``(MAV_RESULT, messages)`` for an arm or mission-start command."""
-        if m.command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
-            self.armed = m.param1 == 1
-            if not self.armed:
-                self.running, self._delay_ends = False, None
+        if m.command != mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
+            return self._mission_start(m, now)
+        if m.param1 == 1:
+            self._arm(now)
             return ACCEPTED, []
-        return self._mission_start(m, now)
+        if self.armed and self.departure is not None and m.param2 != FORCE_DISARM:
+            if self.flavour is Flavour.ARDUPILOT:
+                return FAILED, []
+            return TEMPORARILY_REJECTED, [StatusText(mavlink.MAV_SEVERITY_CRITICAL, "Disarming denied: not landed")]
+        self._disarm()
+        return ACCEPTED, []
+
+    def _arm(self, now: float) -> None:
+        if not self.armed and self.departure is None:
+            self._disarm_at = now + AUTO_DISARM_S
+        self.armed = True
+
+    def _disarm(self) -> None:
+        self.armed = self.running = False
+        self._delay_ends = self._disarm_at = None
 
     def _mission_start(self, m: CommandLong, now: float) -> tuple[int, list]:
         items = self._real_items()
@@ -123,7 +155,7 @@ class Launch:
                 return DENIED, [StatusText(mavlink.MAV_SEVERITY_CRITICAL, "Mission start denied! No valid mission")]
             if not (math.isfinite(m.param1) and -1 <= m.param1 < len(items)):
                 return DENIED, []
-            self.armed = True
+            self._arm(now)
         if self.running:
             return ACCEPTED, []
         self.running = True
@@ -132,7 +164,10 @@ class Launch:
     # --- the mission ---------------------------------------------------------------------------------
 
     def on_timeout(self, now: float) -> list:
-        """The NAV_DELAY is over: go on to the next item."""
+        """Disarmed for waiting too long on the ground, or the NAV_DELAY is over: go on to the next item."""
+        if self._disarm_at is not None and now >= self._disarm_at:
+            self._disarm()
+            return []
         if self._delay_ends is None or now < self._delay_ends:
             return []
         self._delay_ends = None
@@ -150,6 +185,7 @@ class Launch:
             return self._nav_delay(item, now)
         if item.command in _TAKEOFFS and self.armed and self.departure is None:
             self.departure = Departure(now, self.utc())
+            self._disarm_at = None
         return []
 
     def _nav_delay(self, item: MissionItem, now: float) -> list:

@@ -36,7 +36,7 @@ from dataclasses import dataclass, field
 from typing import Any, Callable
 
 from gateway.dialect import mavlink, new_mav, signing_timestamp
-from gateway.messages import Address, CommandLong, Heartbeat, MalformedMessage, MavType, decode, encode
+from gateway.messages import Address, CommandLong, Heartbeat, MalformedMessage, MavType, MissionCurrent, decode, encode
 from missions.items import Flavour, Home, MissionItem, MissionType
 from sitl_stubs.behaviours import Behaviour, behaviour_for
 from sitl_stubs.errors import PeerError, PeerStartError, SimInputError
@@ -475,12 +475,12 @@ class Peer:
             elif (deadline := params.next_deadline()) is not None and now >= deadline:
                 self._send(vehicle, params.on_timeout(now), now)
             launch = self._launches[system]
-            if (deadline := launch.next_deadline()) is not None and now >= deadline:
-                self._send(vehicle, [*launch.on_timeout(now), launch.mission_current(vehicle.mission_current())], now)
+            if vehicle.alive and (deadline := launch.next_deadline()) is not None and now >= deadline:
+                self._send(vehicle, [*launch.on_timeout(now), self._mission_current(vehicle)], now)
             if now >= self._next_beat[system]:
                 self._next_beat[system] = now + self.heartbeat_period_s
                 if vehicle.alive:
-                    self._send(vehicle, [self._heartbeat(launch), launch.mission_current(vehicle.mission_current()),
+                    self._send(vehicle, [self._heartbeat(launch), self._mission_current(vehicle),
                                          launch.system_time(now)], now)
         for data in self._outbound.due(now):
             self._transmit(data)
@@ -503,11 +503,15 @@ class Peer:
         elif m.command in (mavlink.MAV_CMD_COMPONENT_ARM_DISARM, mavlink.MAV_CMD_MISSION_START):
             launch = self._launches[vehicle.address.system]
             result, reply = launch.command(m, now)
-            reply = [*reply, launch.mission_current(vehicle.mission_current())]
+            reply = [*reply, self._mission_current(vehicle)]
         else:
             result = mavlink.MAV_RESULT_UNSUPPORTED
         ack = mav.command_ack_encode(m.command, result, 0, 0, source.system, source.component)
         return [ack, *reply]
+
+    def _mission_current(self, vehicle: Vehicle) -> MissionCurrent:
+        """The MISSION_CURRENT ``vehicle`` reports: its mission service's, or its launch's while the mission runs."""
+        return self._launches[vehicle.address.system].mission_current(vehicle.mission_current())
 
     def _heartbeat(self, launch: Launch) -> Heartbeat:
         armed = mavlink.MAV_MODE_FLAG_SAFETY_ARMED if launch.armed else 0

@@ -62,7 +62,7 @@ def _arm(launch, now):
 
 
 def test_ardupilot_holds_the_takeoff_until_its_utc_second():
-    clock = {"utc": datetime(2026, 12, 16, 17, 0, 0, tzinfo=UTC).timestamp()}
+    clock = {"utc": datetime(2026, 12, 16, 17, 0, 24, tzinfo=UTC).timestamp()}
     stored = _items(Command.NAV_WAYPOINT, Command.NAV_DELAY, Command.NAV_TAKEOFF, Command.NAV_WAYPOINT)
     stored = (stored[0],) + tuple(item if item.command != Command.NAV_DELAY else
                                   start_items(datetime(2026, 12, 16, 17, 0, 30, tzinfo=UTC))[0].with_seq(1)
@@ -71,12 +71,47 @@ def test_ardupilot_holds_the_takeoff_until_its_utc_second():
     assert _start(launch, 0.0, p1=1)[0] == mavlink.MAV_RESULT_DENIED      # first-item not supported
     assert _arm(launch, 0.0)[0] == mavlink.MAV_RESULT_ACCEPTED
     result, messages = _start(launch, 0.0)
-    assert result == mavlink.MAV_RESULT_ACCEPTED and messages[0].text == "Delaying 30 sec"
-    assert (launch.seq, launch.departure) == (1, None) and launch.next_deadline() == 30.0
-    assert launch.on_timeout(29.9) == [] and launch.departure is None
-    clock["utc"] += 30
-    launch.on_timeout(30.0)
-    assert launch.seq == 2 and launch.departure.at == 30.0
+    assert result == mavlink.MAV_RESULT_ACCEPTED and messages[0].text == "Delaying 6 sec"
+    assert (launch.seq, launch.departure) == (1, None) and launch.next_deadline() == 6.0
+    assert launch.on_timeout(5.9) == [] and launch.departure is None
+    clock["utc"] += 6
+    launch.on_timeout(6.0)
+    assert launch.seq == 2 and launch.departure.at == 6.0 and launch.next_deadline() is None
+
+
+def test_armed_on_the_ground_a_vehicle_disarms_itself_after_10_s_even_in_its_nav_delay():
+    """Copter::auto_disarm_check (DISARM_DELAY 10 s) runs while landed at zero throttle."""
+    stored = _items(Command.NAV_WAYPOINT, Command.NAV_DELAY, Command.NAV_TAKEOFF)
+    stored = (stored[0], start_items(datetime(2026, 12, 16, 17, 0, 30, tzinfo=UTC))[0].with_seq(1), stored[2])
+    launch = Launch(Flavour.ARDUPILOT, lambda: stored, lambda: datetime(2026, 12, 16, 17, 0, 0, tzinfo=UTC).timestamp())
+    _arm(launch, 0.0)
+    _start(launch, 2.0)
+    assert launch.running and launch.next_deadline() == 10.0        # before the 30 s delay ends
+    launch.on_timeout(10.0)
+    assert not launch.armed and not launch.running and launch.next_deadline() is None and launch.departure is None
+
+
+@pytest.mark.parametrize("flavour, refusal", [(Flavour.ARDUPILOT, mavlink.MAV_RESULT_FAILED),
+                                              (Flavour.PX4, mavlink.MAV_RESULT_TEMPORARILY_REJECTED)])
+def test_a_vehicle_that_left_the_ground_refuses_a_disarm_unless_forced(flavour, refusal):
+    stored = _items(*([Command.NAV_WAYPOINT] if flavour is Flavour.ARDUPILOT else []), Command.NAV_TAKEOFF,
+                    Command.NAV_WAYPOINT)
+    launch = Launch(flavour, lambda: stored, None)
+    landed = Launch(flavour, lambda: stored, None)
+    for vehicle in (launch, landed):
+        _arm(vehicle, 0.0)
+    _start(launch, 1.0)
+    assert launch.departure is not None
+    result, texts = _disarm(launch, 2.0)
+    assert result == refusal and launch.armed
+    assert [t.text for t in texts] == ([] if flavour is Flavour.ARDUPILOT else ["Disarming denied: not landed"])
+    assert _disarm(launch, 2.0, force=True)[0] == mavlink.MAV_RESULT_ACCEPTED and not launch.armed
+    assert _disarm(landed, 2.0)[0] == mavlink.MAV_RESULT_ACCEPTED and not landed.armed
+
+
+def _disarm(launch, now, force=False):
+    return launch.command(CommandLong(1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0.0, 21196.0 if force else 0.0),
+                          now)
 
 
 def test_ardupilot_without_a_clock_does_not_wait_and_refuses_auto_without_takeoff():

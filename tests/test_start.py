@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from datetime import datetime, timezone
 
 import pytest
@@ -56,9 +57,10 @@ def test_px4_start_is_never_sent_after_the_departure_plus_late():
     sent = []
     while not start.done:
         sent.append((start.next_deadline() - T0, len(start.on_timeout(start.next_deadline()))))
-    assert [n for _, n in sent] == [1, 1, 1, 0] and all(t <= 1.0 for t, n in sent if n)
-    assert start.outcome.result is StartResult.NO_ANSWER
-    assert "may still have taken" in start.outcome.message
+    assert [n for _, n in sent] == [1, 1, 1, 1, 1, 1, 0]      # three starts, then three disarms: it may be armed
+    assert all(t <= 1.0 for t, _ in sent[:3]) and sent[3][0] > 1.0
+    assert start.outcome.result is StartResult.NO_ANSWER and start.outcome.disarmed is False
+    assert "may still have taken" in start.outcome.message and "no answer to the disarm" in start.outcome.message
     late = px4()
     assert late.start(T0 + 1.5) == [] and late.outcome.result is StartResult.MISSED
 
@@ -102,8 +104,10 @@ def test_ardupilot_start_never_reaches_the_vehicle_after_its_whole_departure_sec
     slow.start(T0 - 10)
     slow.receive(VEHICLE, _time(T0 - 3.5), T0 - 3.5)
     [arm] = slow.on_timeout(T0 - 2.1)
-    assert slow.receive(VEHICLE, _ack(ARM), T0 - 0.95) == []                       # armed too late to start
-    assert slow.outcome.result is StartResult.MISSED
+    [disarm] = slow.receive(VEHICLE, _ack(ARM), T0 - 0.95)                       # armed too late to start
+    assert (disarm.command, disarm.param1, disarm.param2) == (ARM, 0.0, 0.0)
+    slow.receive(VEHICLE, _ack(ARM), T0 - 0.9)
+    assert slow.outcome.result is StartResult.MISSED and slow.outcome.disarmed is True
 
 
 @pytest.mark.parametrize("vehicle_time, result", [(None, StartResult.NO_VEHICLE_TIME), (0.0, StartResult.NO_VEHICLE_TIME),
@@ -135,8 +139,10 @@ def test_ardupilot_early_departure_refusal_and_no_departure():
     refused.on_timeout(T0 - 3.0)
     refused.receive(VEHICLE, _ack(ARM), T0 - 3.0)
     refused.receive(VEHICLE, StatusText(2, "Auto: Missing Takeoff Cmd"), T0 - 3.0)
-    refused.receive(VEHICLE, _ack(START, mavlink.MAV_RESULT_FAILED), T0 - 3.0)
+    [disarm] = refused.receive(VEHICLE, _ack(START, mavlink.MAV_RESULT_FAILED), T0 - 3.0)   # armed: disarmed
+    refused.receive(VEHICLE, _ack(ARM), T0 - 2.9)
     assert refused.outcome.result is StartResult.REFUSED and "Missing Takeoff" in refused.outcome.message
+    assert disarm.param1 == 0.0 and refused.outcome.disarmed is True and refused.outcome.message.endswith("disarmed")
     stuck = ardupilot(timing=StartTiming(late_s=1.0, report_s=2.0))
     stuck.start(T0 - 10)
     stuck.receive(VEHICLE, _time(T0 - 4.0), T0 - 4.0)
@@ -144,8 +150,57 @@ def test_ardupilot_early_departure_refusal_and_no_departure():
     stuck.receive(VEHICLE, _ack(ARM), T0 - 3.0)
     stuck.receive(VEHICLE, _ack(START), T0 - 3.0)
     assert stuck.next_deadline() == T0 + 3.0
-    stuck.on_timeout(T0 + 3.0)
-    assert stuck.outcome.result is StartResult.NOT_DEPARTED
+    [disarm] = stuck.on_timeout(T0 + 3.0)
+    stuck.receive(VEHICLE, _ack(ARM, mavlink.MAV_RESULT_FAILED), T0 + 3.1)      # it is flying after all
+    assert stuck.outcome.result is StartResult.NOT_DEPARTED and stuck.outcome.disarmed is False
+    assert "disarm failed: it may be armed or flying" in stuck.outcome.message
+
+
+def _armed_ardupilot(**kw):
+    start = ardupilot(**kw)
+    start.start(T0 - 10)
+    start.receive(VEHICLE, _time(T0 - 4.0), T0 - 4.0)
+    [arm] = start.on_timeout(T0 - 3.0)
+    return start
+
+
+def test_a_temporarily_rejected_command_is_sent_anew_while_there_is_time():
+    start = _armed_ardupilot()
+    assert start.receive(VEHICLE, _ack(ARM, mavlink.MAV_RESULT_TEMPORARILY_REJECTED), T0 - 2.9) == []
+    assert start.next_deadline() == pytest.approx(T0 - 2.4)
+    [arm] = start.on_timeout(T0 - 2.4)
+    assert (arm.command, arm.param1, arm.confirmation) == (ARM, 1.0, 0)      # a new command: confirmation 0
+    [go] = start.receive(VEHICLE, _ack(ARM), T0 - 2.3)
+    assert go.command == START and start.outcome is None
+    late = px4()
+    late.start(T0)
+    late.receive(VEHICLE, StatusText(2, "Arming denied: throttle not centered"), T0 + 0.1)
+    assert late.receive(VEHICLE, _ack(START, mavlink.MAV_RESULT_TEMPORARILY_REJECTED), T0 + 0.1) == []
+    assert late.outcome.result is StartResult.REFUSED and late.outcome.disarmed is None   # no time left; not armed
+    assert "temporarily rejected (Arming denied" in late.outcome.message
+
+
+def test_only_the_vehicles_own_component_counts():
+    companion = Address(VEHICLE.system, 191)
+    start = ardupilot()
+    start.start(T0 - 10)
+    start.receive(VEHICLE, SystemTime(0), T0 - 4.0)                      # the autopilot has no clock
+    start.receive(companion, _time(T0 - 3.5), T0 - 3.5)                # a companion's good one
+    assert start.on_timeout(T0 - 3.0) == [] and start.outcome.result is StartResult.NO_VEHICLE_TIME
+    started = _armed_ardupilot()
+    started.receive(VEHICLE, _ack(ARM), T0 - 2.9)
+    started.receive(companion, _ack(START), T0 - 2.8)
+    started.receive(companion, MissionCurrent(2, 9, ACTIVE), T0 + 0.1)
+    assert not started.done
+
+
+def test_ardupilot_running_its_hold_counts_as_started_when_the_ack_is_lost():
+    start = _armed_ardupilot()
+    start.receive(VEHICLE, _ack(ARM), T0 - 2.9)                          # MISSION_START sent; its ack lost
+    start.receive(VEHICLE, MissionCurrent(1, 9, ACTIVE), T0 - 2.0)       # but the NAV_DELAY runs
+    assert start.next_deadline() == T0 + 0.5 + 2.5 and start.on_timeout(T0 - 1.0) == []   # nothing re-sent
+    start.receive(VEHICLE, MissionCurrent(2, 9, ACTIVE), T0 + 0.2)
+    assert start.outcome.result is StartResult.STARTED and start.outcome.retries == 0
 
 
 def test_bad_input_is_refused():
@@ -157,10 +212,9 @@ def test_bad_input_is_refused():
         StartTiming(reply_s=0)
 
 
-def _mission(flavour):
-    takeoff = MissionItem(seq=0, frame=Frame.GLOBAL_RELATIVE_ALT_INT, command=Command.NAV_TAKEOFF, z=30.0)
+def _mission(flavour, takeoff=True):
     waypoint = MissionItem(seq=0, frame=Frame.GLOBAL_RELATIVE_ALT_INT, command=Command.NAV_WAYPOINT, x=1, y=1, z=30.0)
-    items = [takeoff, waypoint]
+    items = [replace(waypoint, command=Command.NAV_TAKEOFF, x=0, y=0)] * takeoff + [waypoint]
     if flavour is Flavour.ARDUPILOT:
         home = MissionItem(seq=0, frame=Frame.GLOBAL, command=Command.NAV_WAYPOINT)
         items = [home, *start_items(datetime.fromtimestamp(T0 - 0.25, timezone.utc)), *items]
@@ -171,8 +225,22 @@ def _mission(flavour):
 def test_machine_and_simulated_firmware_agree_on_a_fake_clock(flavour):
     """The machine against sitl_stubs.launch, both driven by one fake clock (no sockets): the vehicle
     leaves at its departure, and the machine sees it."""
+    launch, start, departure = _fly(flavour, _mission(flavour))
+    assert start.outcome.result is StartResult.STARTED, start.outcome.message
+    assert launch.departure.utc == pytest.approx(departure, abs=0.051)
+    assert 0 <= start.outcome.late_s <= 0.11 and start.outcome.disarmed is None and launch.armed
+
+
+def test_a_vehicle_whose_start_fails_after_arming_is_left_disarmed():
+    launch, start, _ = _fly(Flavour.ARDUPILOT, _mission(Flavour.ARDUPILOT, takeoff=False))
+    assert start.outcome.result is StartResult.REFUSED and "Missing Takeoff Cmd" in start.outcome.message
+    assert start.outcome.disarmed is True and not launch.armed and launch.departure is None
+
+
+def _fly(flavour, mission):
+    """The machine against sitl_stubs.launch on one fake clock, 50 ms steps, until the start ends."""
     clock = {"now": T0 - 20.0}
-    launch = Launch(flavour, lambda: _mission(flavour), lambda: clock["now"])
+    launch = Launch(flavour, lambda: mission, lambda: clock["now"])
     departure = T0 - 0.25 if flavour is Flavour.ARDUPILOT else T0       # held to its fraction of a second
     start = StartMission(departure, vehicle=VEHICLE, flavour=flavour,
                          delay_seq=2 if flavour is Flavour.ARDUPILOT else None)
@@ -192,6 +260,4 @@ def test_machine_and_simulated_firmware_agree_on_a_fake_clock(flavour):
         if not outbox and deadline is not None and clock["now"] >= deadline:
             outbox = start.on_timeout(clock["now"])
         clock["now"] = round(clock["now"] + 0.05, 2)
-    assert start.outcome.result is StartResult.STARTED, start.outcome.message
-    assert launch.departure.utc == pytest.approx(departure, abs=0.051)
-    assert 0 <= start.outcome.late_s <= 0.11
+    return launch, start, departure
