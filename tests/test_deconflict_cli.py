@@ -72,6 +72,11 @@ def test_exports_need_a_start_time_and_write_intents_and_bluesky(tmp_path, capsy
     # Head-on with a on the direct street: deconflicted, b waits or takes another street or layer.
     assert alone["time_start"]["value"] <= placed["time_start"]["value"] and alone["details"] != placed["details"]
     assert (tmp_path / "bluesky1" / "fleet.scn").read_text().count(">CRE ") == 2
+    assert main(["export", path, "--format", "intents", "--deconflict", "--drone", "b", "--start",
+                 "2026-12-16T17:00:00Z", "--out", str(tmp_path / "b")]) == 0
+    only_b = json.loads((tmp_path / "b" / "b.intent.json").read_text())       # still deconflicted against a
+    assert [p.name for p in (tmp_path / "b").iterdir()] == ["b.intent.json"]
+    assert (only_b["time_start"], only_b["details"]) == (placed["time_start"], placed["details"])
     assert main(["export", path, "--format", "plan", "--deconflict", "--out", str(tmp_path / "p")]) == 0
     assert sorted(p.name for p in (tmp_path / "p").iterdir() if not p.name.startswith(".")) == ["a.plan", "b.plan"]
 

@@ -20,11 +20,12 @@ from planner.deconflict import Airspace, Deconfliction, deconflict, footprint
 from planner.deconflict.graph_sipp import GraphSIPP
 from planner.deconflict.requests import flight_model_durations, flight_requests
 from planner.fuzzy import Fuzzy, Trapezoidal
-from planner.planning import plan
+from planner.planning import DronePlan, plan
 from zsp.errors import AppInputError
+from zsp.jobs import DroneRoute
 from zsp.scenario import Scenario
 
-__all__ = ["deconflict_scenario", "independent", "plan_json", "departure_times", "plan_start", "start_tolerant", "later_takeoff",
+__all__ = ["deconflict_scenario", "given_routes", "independent", "plan_json", "departure_times", "plan_start", "start_tolerant", "later_takeoff",
            "TolerantGraph", "START_TOLERANCE_S", "GRAPH_FOR_ALL", "LARGE_DEMAND_EXPANSIONS"]
 
 
@@ -64,6 +65,14 @@ def deconflict_scenario(scenario: Scenario, *, strategy: str = "sipp") -> tuple[
     urgent = len(spec.priorities) - 1 if large and len(spec.priorities) > 1 else None
     return deconflict(requests, network.layers, spec.settings, strategy=strategy, airspace=airspace,
                       graph=graphs, graph_below=urgent), airspace
+
+
+def given_routes(scenario: Scenario, result: Deconfliction) -> dict[str, DroneRoute]:
+    """Each placement's drone with the route the deconfliction gave it, or its refusal as the error."""
+    drones = {d.id: d for d in scenario.drones}
+    return {p.request.id: DroneRoute(DronePlan(drones[p.request.id], None),
+                                     None if p.error is not None else p.chosen.route, p.error)
+            for p in result.placements}
 
 
 def later_takeoff(durations: Sequence[Fuzzy], tolerance_s: float) -> list[Fuzzy]:

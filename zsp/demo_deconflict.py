@@ -25,13 +25,12 @@ from missions.items import Flavour, Mission
 from missions.plan import write_plan
 from missions.start import held_departure
 from planner.deconflict import Airspace, Deconfliction
-from planner.planning import DronePlan
 from planner.errors import ScenarioError
 from zsp.errors import AppInputError
-from zsp.deconfliction import START_TOLERANCE_S, deconflict_scenario, departure_times, plan_json
+from zsp.deconfliction import START_TOLERANCE_S, deconflict_scenario, departure_times, given_routes, plan_json
 from zsp.deconfliction_plot import render_deconfliction
 from zsp.export_set import ExportSet
-from zsp.jobs import DroneRoute, build_missions
+from zsp.jobs import build_missions
 from zsp.scenario import Scenario, load_scenario
 
 __all__ = ["FLIGHTS", "DemandDemo", "DeconflictedFlight", "deconflict_demand", "summary_table", "summary_line",
@@ -102,9 +101,8 @@ def deconflict_demand(spec: str, out: Path, flights: int, flavours: Sequence[Fla
     summary = {**result.summary(airspace), "start_time": start.isoformat(), "start_late_max_s": late,
                "start_tolerance_s": START_TOLERANCE_S}
     placed = list(result.placed)
-    drones = {d.id: d for d in scenario.drones}
-    built = build_missions(scenario, [DroneRoute(DronePlan(drones[p.request.id], None), p.chosen.route, None)
-                                      for p in placed],
+    given = given_routes(scenario, result)
+    built = build_missions(scenario, [given[p.request.id] for p in placed],
                            flavours=chosen, departures=departures, per_drone_errors=True)
     flights_out = tuple(
         DeconflictedFlight(p.request.id, system_ids[p.request.id], chosen[p.request.id],

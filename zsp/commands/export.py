@@ -9,7 +9,7 @@ place together, with a manifest, so that the files an earlier export of the same
 format wrote and this one does not (a drone that now fails) are removed, and no other file is
 touched. A drone that cannot be planned, or has no route of the chosen kind, is reported on
 stderr and the others are still written; the exit code is then 1. ``--drone ID`` exports only
-those drones.
+those drones (the 4-D plans still deconflict the whole fleet, as ``zsp upload`` does).
 ``--deconflict`` exports the strategic deconfliction's plan instead (:mod:`zsp.deconfliction`):
 each drone's mission on the route it was given, with its departure time in the table, and with
 ``geojson`` also ``DIR/fleet-times.geojson`` (every leg with its times). ``--format intents`` (ASTM
@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import replace
 from functools import partial
 from pathlib import Path
 
@@ -32,12 +33,13 @@ from missions.intents import write_intents
 from missions.settings import FENCE_ALTITUDE_MARGIN
 from missions.timed_geojson import write_timed_geojson
 from missions.wpl import FENCE_SUFFIX, write_wpl_fence
-from planner.planning import DronePlan
 from zsp import console
 from zsp.argtypes import add_drone_option, bounded, route_spec
-from zsp.deconfliction import START_TOLERANCE_S, deconflict_scenario, departure_times, independent, plan_start
+from zsp.deconfliction import (
+    START_TOLERANCE_S, deconflict_scenario, departure_times, given_routes, independent, plan_start,
+)
 from zsp.export_set import ExportSet
-from zsp.jobs import FORMATS, DroneRoute, build_missions, plan_routes
+from zsp.jobs import FORMATS, build_missions, plan_routes
 from zsp.scenario import load_scenario
 
 __all__ = ["register", "run", "FORMATS"]
@@ -81,14 +83,17 @@ def register(subparsers) -> None:
 PLAN_FORMATS = ("intents", "bluesky")
 
 
-def _export_plan(scenario, args: argparse.Namespace) -> int:
-    """The 4-D exports: intents, bluesky, and the missions of the deconflicted routes."""
+def _export_plan(scenario, chosen: set[str], args: argparse.Namespace) -> int:
+    """The 4-D exports: intents, bluesky, and the missions of the deconflicted routes, of the
+    ``chosen`` drones; the whole fleet is deconflicted, as ``zsp upload`` does, so that a drone
+    gets the same plan whichever others are exported with it."""
     fleet_format = args.format in PLAN_FORMATS
     timed = args.start is not None or scenario.deconfliction.start_time is not None
     start = plan_start(scenario, args.start) if fleet_format or args.format == "geojson" or timed else None
     result, airspace = deconflict_scenario(scenario)
     if not args.deconflict:
         result = independent(result, airspace)
+    result = replace(result, placements=tuple(p for p in result.placements if p.request.id in chosen))
     args.out.mkdir(parents=True, exist_ok=True)
     for placement in result.placements:
         if placement.error is not None:
@@ -99,8 +104,8 @@ def _export_plan(scenario, args: argparse.Namespace) -> int:
     elif args.format == "bluesky":
         paths = [write_bluesky(result, args.out / "fleet.scn")]
     else:
-        plans = {p.drone.id: p for p in _plans_of(scenario, result)}
-        routes = [DroneRoute(plans[p.request.id], p.chosen.route, None) for p in result.placed]
+        given = given_routes(scenario, result)
+        routes = [given[p.request.id] for p in result.placed]
         departures = {p.request.id: p.departure_s for p in result.placed}
         starts = _mission_starts(scenario, result, start) if args.deconflict else None
         return _write_missions(scenario, args, routes, failed, departures, starts,
@@ -131,15 +136,11 @@ def _mission_starts(scenario, result, start):
     return starts
 
 
-def _plans_of(scenario, result):
-    drones = {d.id: d for d in scenario.drones}
-    return [DronePlan(drones[p.request.id], None) for p in result.placements]
-
-
 def run(args: argparse.Namespace) -> int:
-    scenario = load_scenario(args.scenario).only(args.drone)
+    whole = load_scenario(args.scenario)
+    scenario = whole.only(args.drone)
     if args.deconflict or args.format in PLAN_FORMATS:
-        return _export_plan(scenario, args)
+        return _export_plan(whole, {d.id for d in scenario.drones}, args)
     with console.progress() as bar:
         bar.add_task(f"planning {console.plural(len(scenario.drones), 'drone')}", total=None)
         routes = plan_routes(scenario, args.route, end=args.end)  # plans only what is exported

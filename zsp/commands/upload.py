@@ -36,9 +36,8 @@ from gateway.signing import Signing
 from zsp import console
 from zsp.argtypes import positive_number, route_spec, value_type
 from zsp.commands._vehicle import add_link_options, signing, timing
-from planner.planning import DronePlan
-from zsp.deconfliction import deconflict_scenario, plan_start
-from zsp.jobs import DroneRoute, mission_builder, plan_routes
+from zsp.deconfliction import deconflict_scenario, given_routes, plan_start
+from zsp.jobs import mission_builder, plan_routes
 from zsp.scenario import load_scenario
 
 BACKENDS = ("native", "mavsdk")
@@ -170,9 +169,8 @@ def _deconflicted(scenario, order, args) -> tuple[dict, dict]:
     start = plan_start(scenario, args.start)              # a bad --start fails before the deconfliction
     result, _ = deconflict_scenario(scenario)
     placements = {p.request.id: p for p in result.placements}
-    plans = {d.id: DronePlan(d, None) for d in scenario.drones}
-    routes = {d: DroneRoute(plans[d], placements[d].chosen.route, None) if placements[d].error is None
-              else DroneRoute(plans[d], None, placements[d].error) for d in order}
+    given = given_routes(scenario, result)
+    routes = {d: given[d] for d in order}
     departures = {d: start + timedelta(seconds=placements[d].departure_s) for d in order if routes[d].route is not None}
     now = datetime.now(timezone.utc)
     past = [d for d, when in departures.items() if when <= now]
