@@ -62,6 +62,9 @@ def test_exports_need_a_start_time_and_write_intents_and_bluesky(tmp_path, capsy
     path = _write(tmp_path, _grid(drones=drones))
     assert main(["export", path, "--format", "intents", "--out", str(tmp_path / "i")]) == 2
     assert "start_time" in capsys.readouterr().err
+    for text, says in (("yesterday", "not an RFC 3339 time"), ("2026-12-16T17:00:00", "needs a time zone (e.g. Z)")):
+        assert main(["export", path, "--format", "intents", "--start", text, "--out", str(tmp_path / "i")]) == 2
+        assert f"--start: {says}, got {text!r}" in capsys.readouterr().err
     for fmt in ("intents", "bluesky"):
         for extra in ([], ["--deconflict"]):
             assert main(["export", path, "--format", fmt, *extra, "--start", "2026-12-16T17:00:00Z",

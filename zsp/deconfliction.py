@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable, Mapping, Sequence
-from datetime import datetime, timedelta, timezone
+from datetime import datetime, timedelta
 
 from missions.items import Flavour
 from missions.start import departure_instant, waits_in_mission
@@ -19,6 +19,7 @@ from missions.start import departure_instant, waits_in_mission
 from planner.deconflict import Airspace, Deconfliction, deconflict, footprint
 from planner.deconflict.graph_sipp import GraphSIPP
 from planner.deconflict.requests import flight_model_durations, flight_requests
+from planner.deconflict.scenario import utc_time
 from planner.fuzzy import Fuzzy, Trapezoidal
 from planner.planning import DronePlan, plan
 from zsp.errors import AppInputError
@@ -152,12 +153,9 @@ def plan_start(scenario: Scenario, text: str | None) -> datetime:
     scenario's ``deconfliction.start_time``."""
     if text is not None:
         try:
-            moment = datetime.fromisoformat(text.replace("Z", "+00:00"))
-        except ValueError:
-            raise AppInputError(f"--start: not an RFC 3339 time, got {text!r}") from None
-        if moment.tzinfo is None:
-            raise AppInputError(f"--start: needs a time zone (e.g. Z), got {text!r}")
-        return moment.astimezone(timezone.utc)
+            return utc_time(text)
+        except ValueError as exc:
+            raise AppInputError(f"--start: {exc}, got {text!r}") from None
     if scenario.deconfliction.start_time is None:
         raise AppInputError(f"{scenario.source}: deconfliction.start_time: missing field; the deconflicted plan's "
                             "times need the time departure 0 means (or give --start)")

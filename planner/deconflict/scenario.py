@@ -28,7 +28,7 @@ from planner.deconflict.planner import DeconflictSettings
 from planner.deconflict.requests import Window
 from planner.fields import FieldReader, is_number, join, show
 
-__all__ = ["SECTION", "FLIGHT_FIELDS", "DEFAULT_PRIORITIES", "DeconflictionSpec", "parse_deconfliction"]
+__all__ = ["SECTION", "FLIGHT_FIELDS", "DEFAULT_PRIORITIES", "DeconflictionSpec", "parse_deconfliction", "utc_time"]
 
 SECTION = "deconfliction"
 FLIGHT_FIELDS = frozenset({"departure_s", "priority"})
@@ -47,15 +47,23 @@ class DeconflictionSpec:
     priorities: tuple[str, ...] = DEFAULT_PRIORITIES
 
 
-def _start_time(r: FieldReader, value: object) -> datetime:
-    text = r.check(value, "deconfliction.start_time", "string")
+def utc_time(text: str) -> datetime:
+    """The RFC 3339 time ``text`` (with its zone, e.g. ``Z``) in UTC; a ValueError says what is wrong."""
     try:
         moment = datetime.fromisoformat(text.replace("Z", "+00:00"))
     except ValueError:
-        raise r.error("deconfliction.start_time", f"not an RFC 3339 time, got {show(text)}") from None
+        raise ValueError("not an RFC 3339 time") from None
     if moment.tzinfo is None:
-        raise r.error("deconfliction.start_time", f"needs a time zone (e.g. Z), got {show(text)}")
+        raise ValueError("needs a time zone (e.g. Z)")
     return moment.astimezone(timezone.utc)
+
+
+def _start_time(r: FieldReader, value: object) -> datetime:
+    text = r.check(value, "deconfliction.start_time", "string")
+    try:
+        return utc_time(text)
+    except ValueError as exc:
+        raise r.error("deconfliction.start_time", f"{exc}, got {show(text)}") from None
 
 
 def parse_deconfliction(data: dict, source: str, airspace) -> DeconflictionSpec:

@@ -36,7 +36,7 @@ from missions.wpl import FENCE_SUFFIX, write_wpl_fence
 from zsp import console
 from zsp.argtypes import add_drone_option, bounded, route_spec
 from zsp.deconfliction import (
-    START_TOLERANCE_S, deconflict_scenario, departure_times, given_routes, independent, plan_start,
+    deconflict_scenario, departure_times, given_routes, independent, plan_start,
 )
 from zsp.export_set import ExportSet
 from zsp.jobs import FORMATS, build_missions, plan_routes
@@ -129,10 +129,7 @@ def _mission_starts(scenario, result, start):
               "time; ArduPilot missions get no NAV_DELAY", file=sys.stderr)
         return None
     flavours = {p.request.id: scenario.vehicle(p.request.id).flavour for p in result.placed}
-    starts, late = departure_times(result, start, flavours)
-    if late > START_TOLERANCE_S:  # pragma: no cover - milliseconds by construction (missions.start)
-        print(f"zsp export: warning: a mission starts {late:.3f} s after its departure, more than the plan's "
-              f"{START_TOLERANCE_S:g} s", file=sys.stderr)
+    starts, _ = departure_times(result, start, flavours)    # within a millisecond (missions.start)
     return starts
 
 
