@@ -82,9 +82,7 @@ def later_takeoff(durations: Sequence[Fuzzy], tolerance_s: float) -> list[Fuzzy]
     move by exactly that and nothing earlier does."""
     times = list(durations)
     if times:
-        first = times[0]
-        low, core_low, core_high, high = first.corners if isinstance(first, Trapezoidal) else \
-            (first.m - first.alpha, first.m, first.m, first.m + first.beta)
+        low, core_low, core_high, high = times[0].corners          # a triangle's core is one point
         times[0] = Trapezoidal.from_corners(low, core_low, core_high + tolerance_s, high + tolerance_s)
     return times
 
