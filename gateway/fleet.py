@@ -309,6 +309,7 @@ def upload_fleet(targets: Sequence[Target], *, timing: Timing = Timing(), signin
     in order. ``utc`` is the UTC clock the departures are read on."""
     check_targets(targets)
     reports = [DroneReport(t.drone, t.url, t.system) for t in targets]
+    utc_offset_s = utc() - clock()                          # one for the fleet: every start on one clock
     links: dict[str, Link] = {}
     jobs: list[Job] = []
     try:
@@ -323,7 +324,7 @@ def upload_fleet(targets: Sequence[Target], *, timing: Timing = Timing(), signin
             job = Job(link, target.system,
                       _drone_script(target, link, report, check=check, discovery_timeout=discovery_timeout,
                                     recovery=recovery, enable_fence=enable_fence, param_timing=param_timing,
-                                    start_timing=start_timing, utc_offset_s=utc() - clock()),
+                                    start_timing=start_timing, utc_offset_s=utc_offset_s),
                       on_change=_reporter(report, on_change))
             jobs.append(job)
         drive(jobs, clock=clock)
