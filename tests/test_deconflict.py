@@ -203,6 +203,27 @@ def test_the_whole_graph_search_places_a_flight_whose_candidates_are_blocked(gri
     assert counted(counter_flights(result))["total"] == 0
 
 
+def test_the_whole_graph_search_places_its_routes_with_their_timed_durations(grid):
+    """``timed`` (here a takeoff that may end 10 s later) gives the durations a route is placed with."""
+    from functools import partial
+
+    from planner.aircraft import BUNDLED, DEFAULT_AIRCRAFT
+    from planner.deconflict.graph_sipp import GraphSIPP
+    from zsp.deconfliction import later_takeoff
+
+    requests = [request(grid, "first", "0-0", "0-2", 0, k=1), request(grid, "second", "0-2", "0-0", 0, window=60, k=1)]
+    settings_ = DeconflictSettings(separation=SEP, conflict_possibility=0.1)
+    airspace = Airspace(grid.layers, SEP)
+    placed = {}
+    for name, timed in (("plain", None), ("timed", partial(later_takeoff, tolerance_s=10.0))):
+        graph = GraphSIPP(grid, airspace, BUNDLED[DEFAULT_AIRCRAFT], 0.1, timed=timed)
+        result = deconflict(requests, grid.layers, settings_, airspace=airspace, graph=graph)
+        placed[name] = result.placements[1]
+        assert placed[name].error is None and counted(counter_flights(result))["total"] == 0
+    plain, timed = (placed[name].chosen.durations[0].corners for name in ("plain", "timed"))
+    assert timed == pytest.approx((plain[0], plain[1], plain[2] + 10.0, plain[3] + 10.0))
+
+
 @settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 @given(demands())
 def test_random_demands_with_the_whole_graph_search_pass_the_counter(case):

@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable, Mapping, Sequence
 from datetime import datetime, timedelta
+from functools import partial
 
 from missions.items import Flavour
 from missions.start import departure_instant, waits_in_mission
@@ -27,7 +28,7 @@ from zsp.jobs import DroneRoute
 from zsp.scenario import Scenario
 
 __all__ = ["deconflict_scenario", "given_routes", "independent", "plan_json", "departure_times", "plan_start", "start_tolerant", "later_takeoff",
-           "TolerantGraph", "START_TOLERANCE_S", "GRAPH_FOR_ALL", "LARGE_DEMAND_EXPANSIONS"]
+           "START_TOLERANCE_S", "GRAPH_FOR_ALL", "LARGE_DEMAND_EXPANSIONS"]
 
 
 #: How late a mission may start after its planned departure and stay inside its reservations (s): the
@@ -47,7 +48,7 @@ def deconflict_scenario(scenario: Scenario, *, strategy: str = "sipp") -> tuple[
     """The deconflicted plan of every drone of ``scenario`` and the airspace it was placed in.
 
     Every route's takeoff may end up to :data:`START_TOLERANCE_S` later than the flight model says
-    (:func:`start_tolerant`, :class:`TolerantGraph`), so each flight's reservations hold for any start
+    (:func:`start_tolerant`, and the whole-graph search's ``timed``), so each flight's reservations hold for any start
     in ``[departure, departure + START_TOLERANCE_S]``.
     """
     spec, network, winds, level = scenario.deconfliction, scenario.network, scenario.winds, \
@@ -60,8 +61,8 @@ def deconflict_scenario(scenario: Scenario, *, strategy: str = "sipp") -> tuple[
     airspace = Airspace(network.layers, spec.settings.separation)
     large = len(requests) > GRAPH_FOR_ALL
     budget = {"max_expansions": LARGE_DEMAND_EXPANSIONS} if large else {}
-    graphs = {name: TolerantGraph(GraphSIPP(network, airspace, aircraft, level, winds=winds, **budget), airspace,
-                                  level, START_TOLERANCE_S)
+    widened = partial(later_takeoff, tolerance_s=START_TOLERANCE_S)
+    graphs = {name: GraphSIPP(network, airspace, aircraft, level, winds=winds, timed=widened, **budget)
               for name, aircraft in fleet.items()}
     urgent = len(spec.priorities) - 1 if large and len(spec.priorities) > 1 else None
     return deconflict(requests, network.layers, spec.settings, strategy=strategy, airspace=airspace,
@@ -92,25 +93,6 @@ def start_tolerant(durations: Callable[[Sequence], Sequence[Fuzzy]],
     """``durations(legs)`` with :func:`later_takeoff`: a flight's reservations then hold for any start
     in ``[t0, t0 + tolerance_s]`` (docs/deconfliction.md, "Missions start at their time")."""
     return lambda legs: later_takeoff(durations(legs), tolerance_s)
-
-
-class TolerantGraph:
-    """The whole-graph search (``GraphSIPP``) with its routes' takeoff widened as the candidates' are
-    (:func:`later_takeoff`); a route whose widened footprint no longer fits at its departure is not taken."""
-
-    def __init__(self, graph: GraphSIPP, airspace: Airspace, level: float, tolerance_s: float) -> None:
-        self._graph, self._airspace, self._level, self._tolerance = graph, airspace, level, tolerance_s
-
-    def place(self, table, start_node, goal_node, earliest_s: float, latest_s: float):
-        found = self._graph.place(table, start_node, goal_node, earliest_s, latest_s)
-        if found is None:
-            return None
-        t0, candidate, _ = found
-        durations = tuple(later_takeoff(candidate.durations, self._tolerance))
-        fp = footprint(candidate.legs, durations, self._airspace, self._level)
-        if table.forbidden(fp).covering(t0).any():
-            return None
-        return t0, dataclasses.replace(candidate, durations=durations), fp
 
 
 def independent(result: Deconfliction, airspace: Airspace) -> Deconfliction:

@@ -33,11 +33,17 @@ __all__ = ["GraphSIPP"]
 
 
 class GraphSIPP:
-    """The whole-graph search for one network, airspace, aircraft (in ``winds``, default calm air) and α."""
+    """The whole-graph search for one network, airspace, aircraft (in ``winds``, default calm air) and α.
 
-    def __init__(self, network, airspace, aircraft, alpha: float, *, winds=None, max_expansions: int = 5000):
+    ``timed`` turns a route's leg durations into those it is planned with (say a takeoff that may end
+    later: ``zsp.deconfliction.later_takeoff``); a route is only returned clear with those, and one
+    that is not lets the search go on.
+    """
+
+    def __init__(self, network, airspace, aircraft, alpha: float, *, winds=None, max_expansions: int = 5000,
+                 timed=None):
         self.network, self.airspace, self.aircraft, self.alpha = network, airspace, aircraft, alpha
-        self.winds, self.max_expansions = winds, max_expansions
+        self.winds, self.max_expansions, self.timed = winds, max_expansions, timed
         self.legs = LegBuilder(network)
         arrays = self.arrays = arc_arrays(network)
         corners = arc_flights(network, aircraft, winds).durations
@@ -123,8 +129,10 @@ class GraphSIPP:
         nodes = [self.arrays.nodes[i] for i in path]
         legs = self.legs(nodes)
         durations = tuple(leg_flights(legs, self.aircraft, self.winds)[0])
+        if self.timed is not None:
+            durations = tuple(self.timed(durations))
         fp = footprint(legs, durations, self.airspace, self.alpha)
-        if table.forbidden(fp).covering(t0).any():
+        if table.forbidden(fp, t_min=t0, t_max=t0).covering(t0).any():      # only the intervals around t0
             return None
         route = route_from_nodes(self.network.graph, "sipp", nodes)
         return t0, Candidate(legs, durations, label=f"sipp@{nodes[0][0]}", route=route), fp
