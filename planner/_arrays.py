@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Callable, Hashable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from functools import cached_property
 from typing import Union
 
@@ -47,9 +47,9 @@ class ArcArrays:
 
     ``closed[i]`` says whether node ``i`` is closed, so that the searches need nothing but the
     arrays. When every cost is a :class:`~planner.fuzzy.Triangular`, ``triangles`` holds their
-    ``(m, alpha, beta)`` and the cost objects are not kept, nor pickled: they are remade on
-    demand (:attr:`costs`). A network's arrays then reach a Dask worker as numbers only (Delaware
-    as three layers: 408k costs took 0.5 s to pickle and as long to unpickle, per worker).
+    ``(m, alpha, beta)``; the cost objects are then made only when :attr:`costs` is asked for
+    (and kept), and never pickled. A network's arrays reach a Dask worker as numbers only
+    (Delaware as three layers: 408k costs took 0.5 s to pickle and as long to unpickle, per worker).
     """
 
     nodes: tuple
@@ -73,10 +73,9 @@ class ArcArrays:
         return tuple(Triangular(m, alpha, beta) for m, alpha, beta in self.triangles.tolist())
 
     def __getstate__(self) -> dict:
-        state = dict(self.__dict__)
-        if self.triangles is not None:
-            state.pop("costs", None)
-        return state
+        """The fields alone: what is cached (``costs`` when remade, ``arc_keys``, ``indptr``) is
+        remade where it is asked for, so equal arrays pickle to equal bytes whatever was asked of them."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
 
     @cached_property
     def arc_keys(self) -> np.ndarray:
@@ -227,14 +226,13 @@ def shortest_path_tree(
     if method == "dijkstra":
         slack = 2.0 * n * TIE_RTOL
         wanted = np.asarray(targets if slack < 1.0 else (), dtype=np.int64)
-        out = _scratch("dist", n, np.float64), _scratch("pred", n, np.int32), _scratch("settled", n, np.bool_)
+        out = (_scratch("dist", n, np.float64), _scratch("pred", n, np.int32), _scratch("settled", n, np.bool_)) \
+            if scratch else None
         dist, pred, settled, _, tied = dijkstra(indptr, prepared.indices, prepared.data, source, wanted,
-                                                1.0 / (1.0 - slack), slack / (1.0 - slack), TIE_RTOL,
-                                                out=out if scratch else None)
+                                                1.0 / (1.0 - slack), slack / (1.0 - slack), TIE_RTOL, out=out)
         _unreached(dist, pred, settled)
         if not tied:                                   # the tree of tight arcs is unique: Dijkstra's is it
             return dist, pred
-        pred = pred if scratch else np.empty(n, dtype=np.int32)
     else:
         dist, pred = bellman_ford(prepared, n, source), np.empty(n, dtype=np.int32)
     return dist, _tie_broken_tree(indptr, arrays.heads, weights, dist, source, TIE_RTOL, pred)

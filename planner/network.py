@@ -15,7 +15,8 @@ arcs, so one network read from OSM, GeoJSON or GraphML, in any order, gets the s
 from __future__ import annotations
 
 import hashlib
-from collections.abc import Callable, Hashable, Iterable, Sequence
+from collections.abc import Callable, Collection, Hashable, Iterable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Protocol, TypeVar
 
@@ -184,6 +185,7 @@ class AirwayNetwork:
         self.volumes = tuple(volumes)
         self._altitudes = {layer.name: layer.altitude_m for layer in self.layers}
         self._derived: dict[Hashable, object] = {}
+        self._noted: list[set] = []                      # the key sets of open noting_derived() blocks
 
     def derived(self, key: Hashable, build: Callable[[], T]) -> T:
         """What ``build()`` computes from this network, built on the first call for ``key`` and kept.
@@ -191,24 +193,40 @@ class AirwayNetwork:
         The planners keep their arrays here, so that every search on one network shares them;
         that is why the network must not change once built.
         """
+        for noted in self._noted:
+            noted.add(key)
         try:
             return self._derived[key]
         except KeyError:
             value = self._derived[key] = build()
             return value
 
-    def without_graph(self) -> AirwayNetwork:
-        """This network without its networkx graph: what it has derived (:meth:`derived`, shared with
-        this one), its layers and volumes.
+    @contextmanager
+    def noting_derived(self) -> Iterator[set]:
+        """The keys :meth:`derived` is asked for inside the block, built or found (what a batch's
+        tasks will need: :meth:`without_graph`)."""
+        noted: set = set()
+        self._noted.append(noted)
+        try:
+            yield noted
+        finally:
+            self._noted.remove(noted)
+
+    def without_graph(self, keys: Collection[Hashable]) -> AirwayNetwork:
+        """A copy of this network without its networkx graph: its layers, volumes and what it has
+        derived under ``keys`` (:meth:`derived`), in the order it derived them.
 
         It is what a Dask worker gets: the planners' searches run on the arrays alone once they are
-        built (:func:`planner.planning.plan_batch` builds them first). Delaware as three layers
-        pickles to 38 MB instead of 79 MB, and unpickles in a tenth of a second instead of two.
-        Whatever still asks for the graph gets a :class:`~planner.errors.PlannerError`.
+        built (:func:`planner.planning.plan_batch` builds them first and names them). Delaware as
+        three layers pickles to 38 MB instead of 79 MB, and unpickles in a tenth of a second instead
+        of two. What is derived on the copy stays on it; asking it for its graph raises a
+        :class:`~planner.errors.PlannerError`.
         """
         copy = object.__new__(AirwayNetwork)
         copy.__dict__.update(self.__dict__)
         copy.graph = _GraphLeftBehind(self.graph.number_of_nodes(), self.graph.number_of_edges())
+        copy._derived = {key: value for key, value in self._derived.items() if key in keys}
+        copy._noted = []
         return copy
 
     def altitude(self, layer_name: str) -> float:
@@ -246,8 +264,24 @@ class _GraphLeftBehind:
     def __getattr__(self, name: str):
         if name.startswith("__"):                          # what pickle and copy probe for
             raise AttributeError(name)
-        raise PlannerError(f"this copy of the network was sent without its graph (asked for {name!r}); "
-                           "build what the task needs on the network before sending it")
+        raise _left_behind(name)
+
+    def __contains__(self, node) -> bool:
+        raise _left_behind("in")
+
+    def __iter__(self):
+        raise _left_behind("iter")
+
+    def __len__(self) -> int:
+        raise _left_behind("len")
+
+    def __getitem__(self, node):
+        raise _left_behind("[]")
+
+
+def _left_behind(asked: str) -> PlannerError:
+    return PlannerError(f"this copy of the network was sent without its graph (asked for {asked!r}); "
+                        "build what the task needs on the network before sending it")
 
 
 def build_airway_network(

@@ -180,13 +180,15 @@ def plan_batch(
             source, target = ends[drone.id]
             backs.setdefault(target, {})[source] = None
         tasks += [_Trees(target, tuple(sources), ("dijkstra",)) for target, sources in backs.items()]
+    shipped = network
     if tasks and (workers > 1 or dask is not None):          # built once: forked, or sent without the graph
-        _prepare(network, metrics + (("dijkstra",) if returns and "dijkstra" not in metrics else ()),
-                 "pareto" in algorithms,
-                 [(scenario.aircraft[kind], scenario.winds) for kind in dict.fromkeys(d.aircraft for d in plannable)]
-                 if energy else [])
-    batch = run_tasks(network if dask is None else network.without_graph(), tasks, workers=workers, dask=dask,
-                      progress=progress)
+        with network.noting_derived() as needed:
+            _prepare(network, metrics + (("dijkstra",) if returns and "dijkstra" not in metrics else ()),
+                     "pareto" in algorithms,
+                     [(scenario.aircraft[kind], scenario.winds) for kind in dict.fromkeys(d.aircraft for d in plannable)]
+                     if energy else [])
+        shipped = network if dask is None else network.without_graph(needed)
+    batch = run_tasks(shipped, tasks, workers=workers, dask=dask, progress=progress)
     found: dict[tuple, object] = {}
     for result in batch.results:
         found.update(result)

@@ -80,12 +80,15 @@ def test_a_dask_cluster_plans_energy_routes_and_ways_back_on_arrays_alone(city):
 
 
 def test_a_network_without_its_graph_refuses_the_graph_and_pickles_no_fuzzy_objects(city):
-    plan(city, **OPTIONS)                                # builds the arrays, and their cost objects once asked for
+    with city.network.noting_derived() as needed:
+        plan(city, **OPTIONS)                            # builds the arrays, and their cost objects once asked for
+    assert ("arc_arrays", "cost") in needed and ("pareto", "cost") in needed
     assert len(arc_arrays(city.network).costs) == len(arc_arrays(city.network).tails)
-    lean = pickle.loads(pickle.dumps(city.network.without_graph()))
-    assert repr(lean) == repr(city.network)
-    with pytest.raises(PlannerError, match="sent without its graph \\(asked for 'nodes'\\)"):
-        lean.graph.nodes
+    lean = pickle.loads(pickle.dumps(city.network.without_graph(needed)))
+    assert repr(lean) == repr(city.network) and set(lean._derived) == needed
+    for ask in (lambda g: g.nodes, lambda g: ("low", 1) in g, len, iter):
+        with pytest.raises(PlannerError, match="sent without its graph"):
+            ask(lean.graph)
     assert "costs" not in vars(arc_arrays(lean))         # 400k objects on Delaware: not pickled
     assert arc_arrays(lean).costs == arc_arrays(city.network).costs       # but remade from the numbers
 
@@ -97,16 +100,16 @@ def test_the_next_batch_on_a_client_reuses_the_network_its_workers_hold(city, mo
     monkeypatch.setattr(distributed.Client, "scatter", lambda self, data, **kw: (scattered.append(len(data)),
                                                                                  real(self, data, **kw))[1])
     serial = plan(city, **OPTIONS)
-    anew = dataclasses.replace(city, network=load_scenario("city").airspace.network)
-    assert plan(anew, **OPTIONS) == serial               # and derives what city's network has: the same bytes
+    anew = dataclasses.replace(city, network=load_scenario("city").airspace.network)   # nothing derived yet
     other = dataclasses.replace(city, network=_with_arc_closed(city.network, serial[0].dijkstra.arcs[1]))
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
         with distributed.Client(cluster) as client:
-            batches = [plan_batch(scenario, dask=client, **OPTIONS).plans for scenario in (city, city, anew, other, city)]
+            batches = [plan_batch(scenario, dask=client, **OPTIONS).plans for scenario in (anew, anew, city, other, city)]
             by_address = plan_batch(city, dask=cluster.scheduler_address, **OPTIONS).plans
     assert batches[3] == plan(other, **OPTIONS) != serial
     assert all(plans == serial for plans in batches[:3] + [batches[4], by_address])
-    assert len(scattered) == 4                           # not for the second and third batches, then other, city, by address
+    assert len(scattered) == 4          # anew; not again (what it derived since is not sent), nor city's same bytes;
+                                        # then other, city, by address
     assert planner.batch._SCATTERED is None              # a client of its own is closed with its network's bytes
 
 
