@@ -23,15 +23,19 @@ every ``reply_s`` with ``confirmation`` counting up (MAVLink command protocol) w
 one ``TEMPORARILY_REJECTED`` ("retrying later should work", MAVLink ``MAV_RESULT``) is sent anew
 after ``reply_s`` while it is still time.
 
-Never left armed: a start that fails once the vehicle may be armed (ArduPilot: after its arm was sent;
-PX4 and generic: an unanswered ``MISSION_START``, which arms there) sends a disarm, not forced, so
-that the vehicle does what the result says. The firmware refuses it in flight
-(``AP_Arming_Copter::disarm`` needs ``land_complete``: ``FAILED``; PX4 ``Commander::disarm``
-"Disarming denied: not landed": ``TEMPORARILY_REJECTED``), so it never stops a flying vehicle; a
-landed ArduCopter also resets its mission. ``StartOutcome.disarmed`` says how it went.
+Never left armed: a start that fails once the vehicle may be armed (ArduPilot: after an arm was sent
+and not refused; PX4 and generic: an unanswered ``MISSION_START``, which arms there, once
+``report_s`` more has shown no ``MISSION_CURRENT`` of the mission running) sends a disarm, not
+forced, up to three times ``reply_s`` apart, so that the vehicle does what the result says. The
+firmware refuses it in flight (``AP_Arming_Copter::disarm`` needs ``land_complete``: ``FAILED``; PX4
+``Commander::disarm`` "Disarming denied: not landed": ``TEMPORARILY_REJECTED``); a landed ArduCopter
+also resets its mission. Only a ``HEARTBEAT`` without the armed flag confirms it (an ack of
+``COMPONENT_ARM_DISARM`` may be a late one of the arm), within ``report_s`` of the last send;
+``StartOutcome.disarmed`` says how it went.
 
-Only the vehicle's own component counts: ``SYSTEM_TIME``, ``MISSION_CURRENT`` and acks from another
-component of its system (a companion computer sends ``SYSTEM_TIME`` too: MAVROS) are ignored.
+Only the vehicle's own component counts (unless its address has component 0): ``SYSTEM_TIME``,
+``MISSION_CURRENT``, heartbeats and acks from another component of its system (a companion computer
+sends ``SYSTEM_TIME`` too: MAVROS) are ignored.
 The machine does no I/O and reads no clock: ``now`` is the driver's clock, and ``utc_offset_s`` turns
 it into UTC (``utc = now + utc_offset_s``).
 """
@@ -44,7 +48,9 @@ from dataclasses import dataclass, replace
 
 from gateway.dialect import mavlink
 from gateway.errors import GatewayInputError
-from gateway.messages import Address, CommandAck, CommandLong, Message, MissionCurrent, StatusText, SystemTime
+from gateway.messages import (
+    Address, CommandAck, CommandLong, Heartbeat, Message, MissionCurrent, StatusText, SystemTime,
+)
 from gateway.protocol import GCS_ADDRESS
 from missions.items import Flavour
 
@@ -122,6 +128,7 @@ class _Step(enum.Enum):
     ARMING = "arming"
     STARTING = "starting the mission"
     HOLDING = "holding until the departure"
+    CONFIRMING = "looking for the mission running"
     DISARMING = "disarming"
 
 
@@ -199,8 +206,11 @@ class StartMission:
         if isinstance(msg, CommandAck) and self._command is not None and msg.command == self._command.command \
                 and msg.target_system in (0, self.own.system):
             return self._acked(msg, now)
-        if isinstance(msg, MissionCurrent) and self.step in (_Step.STARTING, _Step.HOLDING):
+        if isinstance(msg, MissionCurrent) and self.step in (_Step.STARTING, _Step.HOLDING, _Step.CONFIRMING):
             return self._progress(msg, now)
+        if isinstance(msg, Heartbeat) and self.step is _Step.DISARMING \
+                and not msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED:
+            return self._disarm_ended(mavlink.MAV_RESULT_ACCEPTED)
         return []
 
     def on_timeout(self, now: float) -> list[Message]:
@@ -216,16 +226,20 @@ class StartMission:
                 return self._disarm_ended(None)
             return self._send_disarm(now)
         stage = "arm" if self._command.command == _ARM else "MISSION_START"
+        no_answer = (StartResult.NO_ANSWER, f"{self.drone}: no answer to {stage} in time; the vehicle may still "
+                     "have taken the command: check it before planning it again")
+        if self.step is _Step.CONFIRMING:
+            return self._fail(*no_answer, now)
         if now > self._last_send:
             if self._rejected:
                 return self._fail(StartResult.REFUSED, f"{self.drone}: {stage} temporarily rejected until too late"
                                   f"{self._said()}", now)
-            self._may_be_armed = True                       # it may have taken the command
-            return self._fail(StartResult.NO_ANSWER, f"{self.drone}: no answer to {stage} in time; the vehicle "
-                              "may still have taken the command: check it before planning it again", now)
+            if not self.holds_own_start:                    # it may be flying: look for the mission first
+                self.step, self._deadline = _Step.CONFIRMING, now + self.timing.report_s
+                return []
+            return self._fail(*no_answer, now)
         self._retries += 1
         confirmation = 0 if self._rejected else min(self._command.confirmation + 1, 255)   # a new command
-        self._rejected = False
         return self._send(self._command, now, confirmation=confirmation)
 
     # --- steps --------------------------------------------------------------------------------------------
@@ -241,7 +255,6 @@ class StartMission:
         if problem is not None:
             return self._end(*problem)
         self.step = _Step.ARMING
-        self._may_be_armed = True                           # from now on, a failure disarms
         return self._send(CommandLong(self.vehicle.system, self.vehicle.component, _ARM, 0, 1.0), now)
 
     def _clock_problem(self) -> tuple[StartResult, str] | None:
@@ -259,7 +272,13 @@ class StartMission:
         # param1 first item, param2 last item: 0, 0 is "the whole mission" on both autopilots
         return CommandLong(self.vehicle.system, self.vehicle.component, _START, 0, 0.0, 0.0)
 
+    def _arms(self, command: CommandLong) -> bool:
+        """Whether ``command`` arms the vehicle: the arm, or PX4's and generic MISSION_START."""
+        return command.param1 == 1.0 if command.command == _ARM else not self.holds_own_start
+
     def _send(self, command: CommandLong, now: float, confirmation: int = 0) -> list[Message]:
+        self._may_be_armed |= self._arms(command)
+        self._rejected = False
         self._command = replace(command, confirmation=confirmation)
         self._deadline = now + self.timing.reply_s
         return [self._command]
@@ -267,16 +286,16 @@ class StartMission:
     def _acked(self, ack: CommandAck, now: float) -> list[Message]:
         if ack.result == mavlink.MAV_RESULT_IN_PROGRESS:
             return []
-        if self.step is _Step.DISARMING:
-            return self._disarm_ended(ack.result)
+        if self.step is _Step.DISARMING:                    # an ACCEPTED may be the arm's: the heartbeat tells
+            return [] if ack.result == mavlink.MAV_RESULT_ACCEPTED else self._disarm_ended(ack.result)
         name = "arm" if ack.command == _ARM else "MISSION_START"
+        if ack.result != mavlink.MAV_RESULT_ACCEPTED and self._arms(self._command):
+            self._may_be_armed = False                      # refused: it did not arm
         if ack.result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED and now + self.timing.reply_s <= self._last_send:
             self._rejected = True                           # sent anew at the deadline, still in time
             self._deadline = now + self.timing.reply_s
             return []
         if ack.result != mavlink.MAV_RESULT_ACCEPTED:
-            if ack.command == _ARM:
-                self._may_be_armed = False                  # refused: it did not arm
             return self._fail(StartResult.REFUSED, f"{self.drone}: {name} "
                               f"{_RESULT_NAMES.get(ack.result, f'result {ack.result}')}{self._said()}", now)
         if ack.command == _ARM:
@@ -322,14 +341,18 @@ class StartMission:
 
     def _send_disarm(self, now: float) -> list[Message]:
         self._disarms += 1
-        return self._send(CommandLong(self.vehicle.system, self.vehicle.component, _ARM, 0, 0.0), now,
+        sent = self._send(CommandLong(self.vehicle.system, self.vehicle.component, _ARM, 0, 0.0), now,
                           confirmation=self._disarms - 1)
+        if self._disarms == _DISARM_SENDS:                  # the last: a heartbeat's time to confirm it
+            self._deadline = now + self.timing.report_s
+        return sent
 
     def _disarm_ended(self, result: int | None) -> list[Message]:
+        """``result`` ACCEPTED: a heartbeat showed it disarmed; None: none did in time."""
         failure, message = self._failure
         if result == mavlink.MAV_RESULT_ACCEPTED:
-            return self._end(failure, f"{message}; disarmed", disarmed=True)
-        said = "no answer to the disarm" if result is None else \
+            return self._end(failure, f"{message}; it is disarmed", disarmed=True)
+        said = "no heartbeat showed it disarmed" if result is None else \
             f"disarm {_RESULT_NAMES.get(result, f'result {result}')}{self._said()}"
         return self._end(failure, f"{message}; {said}: it may be armed or flying, check it", disarmed=False)
 

@@ -362,7 +362,7 @@ class Peer:
         with self._lock:
             deadlines = [self._inbound.next_deadline(), self._outbound.next_deadline(),
                          *(v.next_deadline() for v in self.vehicles), *self._next_beat.values(),
-                         *(launch.next_deadline() for launch in self._launches.values()),
+                         *(self._launches[v.address.system].next_deadline() for v in self.vehicles if v.alive),
                          *(self._params[v.address.system].next_deadline() for v in self.vehicles if v.alive)]
         soonest = min((d for d in deadlines if d is not None), default=now + _MAX_SLEEP_S)
         return min(max(soonest - now, 0.0), _MAX_SLEEP_S)

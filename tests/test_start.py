@@ -9,7 +9,7 @@ import pytest
 
 from gateway.dialect import mavlink
 from gateway.errors import GatewayInputError
-from gateway.messages import Address, CommandAck, MissionCurrent, StatusText, SystemTime
+from gateway.messages import Address, CommandAck, Heartbeat, MissionCurrent, StatusText, SystemTime
 from gateway.start import StartMission, StartResult, StartTiming
 from missions.items import Command, Flavour, Frame, MissionItem
 from missions.start import start_items
@@ -24,6 +24,10 @@ ACTIVE = mavlink.MISSION_STATE_ACTIVE
 
 def _ack(command, result=mavlink.MAV_RESULT_ACCEPTED):
     return CommandAck(command, result, 0, 0, *GROUND)
+
+
+def _heartbeat(armed):
+    return Heartbeat(2, 3, mavlink.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0)
 
 
 def _time(utc):
@@ -57,10 +61,17 @@ def test_px4_start_is_never_sent_after_the_departure_plus_late():
     sent = []
     while not start.done:
         sent.append((start.next_deadline() - T0, len(start.on_timeout(start.next_deadline()))))
-    assert [n for _, n in sent] == [1, 1, 1, 1, 1, 1, 0]      # three starts, then three disarms: it may be armed
-    assert all(t <= 1.0 for t, _ in sent[:3]) and sent[3][0] > 1.0
+    # three starts, a look for the mission running, three disarms (it may be armed), a wait for a heartbeat
+    assert [n for _, n in sent] == [1, 1, 1, 0, 1, 1, 1, 0]
+    assert all(t <= 1.0 for t, _ in sent[:3]) and sent[4][0] == pytest.approx(sent[3][0] + 2.5)
     assert start.outcome.result is StartResult.NO_ANSWER and start.outcome.disarmed is False
-    assert "may still have taken" in start.outcome.message and "no answer to the disarm" in start.outcome.message
+    assert "may still have taken" in start.outcome.message and "no heartbeat showed it disarmed" in start.outcome.message
+    flying = px4()
+    flying.start(T0)
+    for t in (T0, T0 + 0.5, T0 + 1.0):                                 # every ack lost
+        flying.on_timeout(t)
+    flying.receive(VEHICLE, MissionCurrent(1, 5, ACTIVE), T0 + 2.0)  # but it flies: no disarm
+    assert flying.outcome.result is StartResult.STARTED and flying.outcome.disarmed is None
     late = px4()
     assert late.start(T0 + 1.5) == [] and late.outcome.result is StartResult.MISSED
 
@@ -106,7 +117,9 @@ def test_ardupilot_start_never_reaches_the_vehicle_after_its_whole_departure_sec
     [arm] = slow.on_timeout(T0 - 2.1)
     [disarm] = slow.receive(VEHICLE, _ack(ARM), T0 - 0.95)                       # armed too late to start
     assert (disarm.command, disarm.param1, disarm.param2) == (ARM, 0.0, 0.0)
-    slow.receive(VEHICLE, _ack(ARM), T0 - 0.9)
+    assert slow.receive(VEHICLE, _ack(ARM), T0 - 0.9) == [] and not slow.done    # perhaps a late arm's ack
+    slow.receive(VEHICLE, _heartbeat(armed=True), T0 - 0.8)                     # sent before the disarm
+    slow.receive(VEHICLE, _heartbeat(armed=False), T0 - 0.2)
     assert slow.outcome.result is StartResult.MISSED and slow.outcome.disarmed is True
 
 
@@ -140,7 +153,7 @@ def test_ardupilot_early_departure_refusal_and_no_departure():
     refused.receive(VEHICLE, _ack(ARM), T0 - 3.0)
     refused.receive(VEHICLE, StatusText(2, "Auto: Missing Takeoff Cmd"), T0 - 3.0)
     [disarm] = refused.receive(VEHICLE, _ack(START, mavlink.MAV_RESULT_FAILED), T0 - 3.0)   # armed: disarmed
-    refused.receive(VEHICLE, _ack(ARM), T0 - 2.9)
+    refused.receive(VEHICLE, _heartbeat(armed=False), T0 - 2.5)
     assert refused.outcome.result is StartResult.REFUSED and "Missing Takeoff" in refused.outcome.message
     assert disarm.param1 == 0.0 and refused.outcome.disarmed is True and refused.outcome.message.endswith("disarmed")
     stuck = ardupilot(timing=StartTiming(late_s=1.0, report_s=2.0))
@@ -172,6 +185,13 @@ def test_a_temporarily_rejected_command_is_sent_anew_while_there_is_time():
     assert (arm.command, arm.param1, arm.confirmation) == (ARM, 1.0, 0)      # a new command: confirmation 0
     [go] = start.receive(VEHICLE, _ack(ARM), T0 - 2.3)
     assert go.command == START and start.outcome is None
+    while not start.done:                                              # MISSION_START unanswered: no answer
+        start.on_timeout(start.next_deadline())
+    assert start.outcome.result is StartResult.NO_ANSWER and start.outcome.retries == 1 + 2   # the arm, MISSION_START twice
+    rejected = _armed_ardupilot()
+    rejected.receive(VEHICLE, _ack(ARM, mavlink.MAV_RESULT_TEMPORARILY_REJECTED), T0 - 2.9)
+    assert rejected.on_timeout(T0 + 1.0) == []                         # the driver came back too late
+    assert rejected.outcome.result is StartResult.REFUSED and rejected.outcome.disarmed is None   # never armed
     late = px4()
     late.start(T0)
     late.receive(VEHICLE, StatusText(2, "Arming denied: throttle not centered"), T0 + 0.1)
@@ -254,7 +274,7 @@ def _fly(flavour, mission):
         if launch.next_deadline() is not None and clock["now"] >= launch.next_deadline():
             replies += [*launch.on_timeout(clock["now"]), launch.mission_current(idle)]
         if round(clock["now"], 2) % 1 == 0:                                    # the 1 Hz streams
-            replies += [launch.system_time(clock["now"]), launch.mission_current(idle)]
+            replies += [launch.system_time(clock["now"]), launch.mission_current(idle), _heartbeat(launch.armed)]
         outbox = [m for reply in replies for m in start.receive(VEHICLE, reply, clock["now"])]
         deadline = start.next_deadline()
         if not outbox and deadline is not None and clock["now"] >= deadline:
