@@ -187,7 +187,8 @@ def _departure_table(targets, departures, reports) -> Table:
         table.add_column(name, overflow="fold")
     for target, report in zip(targets, reports):
         start = report.start
-        state = "not started (mission waits for it)" if start is None else start.result.value
+        state = "not started (mission waits for it)" if start is None else start.result.value + \
+            {True: "; disarmed", False: "; may still be armed", None: ""}[start.disarmed]
         late = "-" if start is None or start.late_s is None else f"{start.late_s:+.3f} s"
         table.add_row(target.drone, f"{departures[target.drone]:%H:%M:%S.%f}"[:-3], state, late)
     return table
