@@ -10,10 +10,11 @@ over real UDP sockets against the sitl peer with the same loss.
 from __future__ import annotations
 
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import example, given, settings, strategies as st
 
 from gateway.fleet import DroneReport, Target, transfer_script, upload_fleet
 from gateway.messages import Address
+from gateway.params import ParamTiming
 from gateway.verify import compare
 from gateway.waits import VehicleInfo
 from missions.items import Flavour
@@ -64,6 +65,7 @@ def test_lossy_fleet_over_real_udp_sockets(sitl_peer):
 
 
 @settings(max_examples=60, deadline=None)
+@example(seed=191, loss=0.25, duplicate=0.0, flavour=Flavour.ARDUPILOT, n=1, fence=1)   # 6 reads of a parameter lost
 @given(seed=st.integers(0, 10_000), loss=st.floats(0.0, 0.25), duplicate=st.floats(0.0, 0.1),
        flavour=st.sampled_from([Flavour.PX4, Flavour.ARDUPILOT]), n=st.integers(1, 30),
        fence=st.integers(0, 6))
@@ -73,8 +75,13 @@ def test_any_loss_and_duplication_up_to_25_percent_ends_verified(seed, loss, dup
     vehicle = Vehicle(behaviour_for(flavour.value), system_id=1)
     pair = LossyPair(vehicle, seed, faults=FaultScript(seed=seed, inbound=link, outbound=link))
     report = DroneReport("d1", "memory", 1)
+    # At 25 % loss each way a parameter request and its answer both arrive 56 % of the time: the
+    # default 5 retries (QGroundControl's and MAVSDK's) leave 0.44^6 = 0.7 % of fence parameters
+    # unread, a clear failure that hypothesis finds (seed 191, FENCE_ACTION). This property is
+    # that every loss pattern ends right, so the parameters get 15 (0.44^16 = 2e-6).
     pair.run_script(transfer_script(Target("d1", "memory", 1, plan),
-                                    VehicleInfo(Address(1, 1), flavour.mav_autopilot, 2), report))
+                                    VehicleInfo(Address(1, 1), flavour.mav_autopilot, 2), report,
+                                    param_timing=ParamTiming(retries=15)))
     assert report.verified is True
     enabled, on, default = {Flavour.PX4: ("GF_ACTION", 3, 2), Flavour.ARDUPILOT: ("FENCE_ENABLE", 1, 0)}[flavour]
     assert pair.params.value(enabled) == (on if fence else default)   # the fence is switched on, lost or not
