@@ -10,12 +10,14 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from gateway.messages import (Heartbeat, MissionAck, MissionCount, MissionItemInt, MissionRequest,
+from gateway.dialect import mavlink
+from gateway.messages import (CommandLong, Heartbeat, MissionAck, MissionCount, MissionItemInt, MissionRequest,
                               MissionRequestInt, MissionRequestList, MissionResult)
 from missions.items import MissionItem
 from sitl_stubs.behaviours import PX4
 from sitl_stubs.errors import FaultScriptError
 from sitl_stubs.faults import REORDER_HOLD_S, Direction, DropRule, Fate, FaultScript, LinkFaults
+from sitl_stubs.peer import Peer
 from sitl_stubs.vehicle import plan_id
 
 NAMES = ("HEARTBEAT", "MISSION_ITEM_INT", "MISSION_REQUEST_INT", "MISSION_ACK")
@@ -253,3 +255,20 @@ def test_latency_and_duplication_on_the_wire(sitl_peer, ground):
     first = link.expect(MissionCount)
     assert time.monotonic() - sent_at >= 0.2
     assert link.expect(MissionCount, timeout=1.0) == first
+
+
+def test_a_crashed_vehicle_sends_nothing_from_its_launch_and_does_not_keep_the_pump_awake(monkeypatch):
+    """Its armed-on-the-ground auto-disarm falls due while it is crashed: nothing goes out for it
+    (a crashed autopilot says nothing), and the pump does not spin on the timer it cannot serve."""
+    clock = [100.0]
+    peer = Peer("px4", clock=lambda: clock[0])               # not started: driven by hand on a fake clock
+    sent = []
+    monkeypatch.setattr(peer, "_send", lambda vehicle, messages, now: sent.extend(messages))
+    peer.launch().command(CommandLong(1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1.0), clock[0])
+    assert peer.launch().next_deadline() == 110.0
+    peer.vehicle()._crash(clock[0])
+    clock[0] = 111.0
+    peer._next_beat = {system: math.inf for system in peer._next_beat}   # leave the heartbeats out
+    peer._tick(clock[0])
+    assert sent == [] and peer.launch().armed                     # its timer waits for it to come back
+    assert peer._sleep_time() > 0.0
