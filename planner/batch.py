@@ -88,7 +88,7 @@ def run_tasks(
     or on the Dask cluster ``dask`` (a scheduler address or a ``distributed.Client``)."""
     if workers < 1:
         raise PlannerError(f"workers must be >= 1, got {workers!r}")
-    if dask is not None:
+    if dask is not None and tasks:                         # nothing to do sends nothing
         return _on_dask(network, tasks, dask, progress)
     if workers == 1 or len(tasks) < 2:
         results = []

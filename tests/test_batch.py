@@ -113,6 +113,17 @@ def test_the_next_batch_on_a_client_reuses_the_network_its_workers_hold(city, mo
     assert planner.batch._SCATTERED is None              # a client of its own is closed with its network's bytes
 
 
+def test_a_batch_with_nothing_to_plan_sends_nothing(city, monkeypatch):
+    distributed = pytest.importorskip("distributed")
+    scattered = []
+    monkeypatch.setattr(distributed.Client, "scatter", lambda self, data, **kw: scattered.append(data))
+    lost = dataclasses.replace(city, drones=(city.drones[-1],))     # its destination is not in the network
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+        with distributed.Client(cluster) as client:
+            [only] = plan(lost, dask=client, **OPTIONS)
+    assert only.error == "destination node 'no-such-node' not in network" and scattered == []
+
+
 def _with_arc_closed(network: AirwayNetwork, arc: tuple) -> AirwayNetwork:
     graph = network.graph.copy()
     graph.edges[arc]["closed"] = True
