@@ -337,6 +337,8 @@ def upload_fleet(targets: Sequence[Target], *, timing: Timing = Timing(), signin
 def _reporter(report: DroneReport, on_change: Callable[[DroneReport], None] | None) -> Callable[[Job], None]:
     def changed(job: Job) -> None:
         report.in_flight = getattr(job.machine, "progress", (0, 0))[0]
+        if isinstance(job.machine, StartMission) and job.machine.step_shown:
+            report.phase = job.machine.phase                # arming, holding, disarming ...
         if job.done:
             elapsed = (job.finished_at or 0.0) - (job.started_at or 0.0)
             if job.error is None:

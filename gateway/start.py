@@ -179,6 +179,11 @@ class StartMission:
     def phase(self) -> str:
         return self.step.value if self.step is not None else "not started"
 
+    @property
+    def step_shown(self) -> bool:
+        """Whether the machine has got past waiting for the departure (what a progress display shows)."""
+        return self.step not in (None, _Step.WAIT)
+
     def start(self, now: float) -> list[Message]:
         self.step = _Step.WAIT
         if now > self._last_send:

@@ -281,3 +281,24 @@ def _fly(flavour, mission):
             outbox = start.on_timeout(clock["now"])
         clock["now"] = round(clock["now"] + 0.05, 2)
     return launch, start, departure
+
+
+def test_a_fleets_progress_shows_the_start_once_it_is_past_waiting():
+    from types import SimpleNamespace
+
+    from gateway.fleet import DroneReport, _reporter
+
+    report = DroneReport("d1", "memory", 7)
+    report.phase = "waiting for its departure at 17:00:30 UTC"
+    start = _armed_ardupilot()
+    changed = _reporter(report, None)
+    waiting = ardupilot()
+    waiting.start(T0 - 10)
+    changed(SimpleNamespace(machine=waiting, done=False))
+    assert report.phase == "waiting for its departure at 17:00:30 UTC"
+    changed(SimpleNamespace(machine=start, done=False))
+    assert report.phase == "arming"
+    start.receive(VEHICLE, _ack(ARM), T0 - 2.9)
+    start.receive(VEHICLE, _ack(START, mavlink.MAV_RESULT_FAILED), T0 - 2.8)      # refused: it disarms
+    changed(SimpleNamespace(machine=start, done=False))
+    assert report.phase == "disarming"
