@@ -222,6 +222,15 @@ def test_the_whole_graph_search_places_its_routes_with_their_timed_durations(gri
         assert placed[name].error is None and counted(counter_flights(result))["total"] == 0
     plain, timed = (placed[name].chosen.durations[0].corners for name in ("plain", "timed"))
     assert timed == pytest.approx((plain[0], plain[1], plain[2] + 10.0, plain[3] + 10.0))
+    tried = []                                       # the first route found does not fit: the search goes on
+
+    def misfit_first(durations):
+        tried.append(durations)
+        return later_takeoff(durations, 1000.0) if len(tried) == 1 else durations
+    graph = GraphSIPP(grid, airspace, BUNDLED[DEFAULT_AIRCRAFT], 0.1, timed=misfit_first)
+    result = deconflict(requests, grid.layers, settings_, airspace=airspace, graph=graph)
+    assert len(tried) > 1 and result.placements[1].error is None
+    assert counted(counter_flights(result))["total"] == 0
 
 
 @settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
