@@ -114,7 +114,7 @@ class StartOutcome:
     departure_utc: float = math.nan
     departed_utc: float | None = None
     retries: int = 0
-    #: After a failure once the vehicle may have been armed: whether it acknowledged the disarm (None: none sent).
+    #: After a failure once the vehicle may have been armed: whether a heartbeat showed it disarmed (None: none sent).
     disarmed: bool | None = None
 
     @property
@@ -215,7 +215,8 @@ class StartMission:
             return self._progress(msg, now)
         if isinstance(msg, Heartbeat) and self.step is _Step.DISARMING \
                 and not msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED:
-            return self._disarm_ended(mavlink.MAV_RESULT_ACCEPTED)
+            failure, message = self._failure
+            return self._end(failure, f"{message}; it is disarmed", disarmed=True)
         return []
 
     def on_timeout(self, now: float) -> list[Message]:
@@ -228,7 +229,7 @@ class StartMission:
                               f"by {self.timing.late_s + self.timing.report_s:g} s after the departure", now)
         if self.step is _Step.DISARMING:
             if self._disarms >= _DISARM_SENDS:
-                return self._disarm_ended(None)
+                return self._not_disarmed(None)
             return self._send_disarm(now)
         stage = "arm" if self._command.command == _ARM else "MISSION_START"
         no_answer = (StartResult.NO_ANSWER, f"{self.drone}: no answer to {stage} in time; the vehicle may still "
@@ -292,7 +293,7 @@ class StartMission:
         if ack.result == mavlink.MAV_RESULT_IN_PROGRESS:
             return []
         if self.step is _Step.DISARMING:                    # an ACCEPTED may be the arm's: the heartbeat tells
-            return [] if ack.result == mavlink.MAV_RESULT_ACCEPTED else self._disarm_ended(ack.result)
+            return [] if ack.result == mavlink.MAV_RESULT_ACCEPTED else self._not_disarmed(ack.result)
         name = "arm" if ack.command == _ARM else "MISSION_START"
         if ack.result != mavlink.MAV_RESULT_ACCEPTED and self._arms(self._command):
             self._may_be_armed = False                      # refused: it did not arm
@@ -352,11 +353,9 @@ class StartMission:
             self._deadline = now + self.timing.report_s
         return sent
 
-    def _disarm_ended(self, result: int | None) -> list[Message]:
-        """``result`` ACCEPTED: a heartbeat showed it disarmed; None: none did in time."""
+    def _not_disarmed(self, result: int | None) -> list[Message]:
+        """End after a disarm refused with ``result``, or that no heartbeat confirmed in time (None)."""
         failure, message = self._failure
-        if result == mavlink.MAV_RESULT_ACCEPTED:
-            return self._end(failure, f"{message}; it is disarmed", disarmed=True)
         said = "no heartbeat showed it disarmed" if result is None else \
             f"disarm {_RESULT_NAMES.get(result, f'result {result}')}{self._said()}"
         return self._end(failure, f"{message}; {said}: it may be armed or flying, check it", disarmed=False)

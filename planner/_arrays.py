@@ -234,7 +234,7 @@ def shortest_path_tree(
         if not tied:                                   # the tree of tight arcs is unique: Dijkstra's is it
             return dist, pred
     else:
-        dist, pred = bellman_ford(prepared, n, source), np.empty(n, dtype=np.int32)
+        dist, pred = bellman_ford(prepared, n, source), None
     return dist, _tie_broken_tree(indptr, arrays.heads, weights, dist, source, TIE_RTOL, pred)
 
 

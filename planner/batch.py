@@ -172,7 +172,8 @@ _SCATTERED: tuple | None = None
 def _scattered(client, network):
     """The future of ``network``'s pickled bytes on ``client``'s workers, and their digest:
     scattered on the first batch, then reused while the client and the data last and the bytes
-    are the same (a network that has derived more since, say an energy table, is sent again)."""
+    are the same (a batch whose tasks need another table sends its copy again). Every batch
+    pickles and hashes its copy: about 0.1 s for Delaware's, which carries no graph."""
     global _SCATTERED
     pickled = _dumps(network)
     token = hashlib.blake2b(pickled, digest_size=16).hexdigest()
