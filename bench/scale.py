@@ -213,6 +213,9 @@ def main(argv=None) -> int:
     parts = ("pareto_delaware", "dijkstra_trees", "batch_delaware")
     parser.add_argument("--parts", nargs="+", choices=parts, default=list(parts), help="which parts (default: all)")
     args = parser.parse_args(argv)
+    for name in ("pairs", "drones", "origins", "workers", "rounds"):
+        if getattr(args, name) < 1:
+            parser.error(f"--{name} must be at least 1, got {getattr(args, name)}")
     if not args.dimacs.is_file():
         parser.error(f"no DIMACS graph at {args.dimacs} (give one with --dimacs)")
     (ground, network), build_s, _ = _timed(lambda: delaware(args.dimacs))

@@ -1,5 +1,7 @@
 """bench/scale.py's DIMACS reader and the layered Delaware model, on a small graph of the same format."""
 
+import pytest
+
 from _planner_oracles import bench_module
 
 GRAPH = """c a 9th DIMACS challenge graph
@@ -29,3 +31,9 @@ def test_delaware_model_has_three_layers_and_connectors_at_every_fourth_node(tmp
     connectors = [(u, v) for u, v, d in network.graph.edges(data=True) if d["kind"] == "connector"]
     assert sorted(connectors) == sorted([(("L1", 4), ("L2", 4)), (("L2", 4), ("L1", 4)),
                                          (("L2", 4), ("L3", 4)), (("L3", 4), ("L2", 4))])
+
+
+def test_counts_below_one_are_refused_by_name(capsys):
+    with pytest.raises(SystemExit) as stop:
+        bench_module("scale").main(["--rounds", "0"])
+    assert stop.value.code == 2 and "--rounds must be at least 1, got 0" in capsys.readouterr().err
