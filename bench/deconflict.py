@@ -6,8 +6,8 @@ Run serially (``python bench/deconflict.py``); the last line of output is one JS
    ``--window`` minutes (Poisson departures, ends at least ``--min-distance`` m apart, departure window
    of ``--max-delay`` s, priority classes 1 % emergency, 9 % medical, 90 % delivery).
 2. Candidates: each flight's GMIR Dijkstra route on its layer and on the two other layers (``--pareto``
-   adds the ranked non-dominated routes), legs from planner.legs, leg durations from the flight model
-   (planner.flight, the default aircraft, calm air). Timed apart (route planning), and with ours as
+   adds the ranked non-dominated routes), legs from planner.airspace.legs, leg durations from the flight model
+   (planner.flight.model, the default aircraft, calm air). Timed apart (route planning), and with ours as
    the service's time for the demand (``service_s``, against the 60 s goal).
 3. Ours: ``deconflict(strategy="sipp")``, with the whole-graph SIPP (``--graph-expansions`` states) for
    the urgent flights no candidate fits (``--graph-classes all``: every such flight); the
@@ -37,7 +37,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 from _conflict_counter import count_conflicts_indexed  # noqa: E402
 from bench import space_time_astar  # noqa: E402
-from planner.aircraft import BUNDLED, DEFAULT_AIRCRAFT  # noqa: E402
+from planner.flight.aircraft import BUNDLED, DEFAULT_AIRCRAFT  # noqa: E402
 from planner.deconflict import Airspace, DeconflictSettings, Separation, deconflict  # noqa: E402
 from planner.deconflict.graph_sipp import GraphSIPP  # noqa: E402
 from planner.deconflict.requests import Window, flight_model_durations, flight_requests  # noqa: E402

@@ -5,10 +5,10 @@ Run serially (``python bench/flight.py``); the last line of output is one JSON o
 On the bundled ``city`` network (three airways over Aguascalientes), ``--drones`` drones (default
 10,000) get random origins and destinations on the low airway (seeded). The baseline is planning
 them: GMIR Dijkstra, one search per distinct origin (planner.planning's way). Then their routes are
-annotated with :func:`planner.flight_table.annotate_routes` for the IRIS+ and the M210 in calm air
+annotated with :func:`planner.flight.table.annotate_routes` for the IRIS+ and the M210 in calm air
 and in a wind of known direction on every layer: the first call per aircraft and wind builds the
 arc table (cold), later calls reuse it (warm); both best of three. The target: annotating takes at most 1 s beyond
-planning. On a sample of routes the leg-by-leg model (:func:`planner.flight.route_flight`) is timed
+planning. On a sample of routes the leg-by-leg model (:func:`planner.flight.model.route_flight`) is timed
 too and must give the same numbers. Wall-clock and process CPU times are both reported: the
 machine is shared, and under other agents' load the wall clock mostly measures waiting.
 """
@@ -25,10 +25,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from planner.aircraft import IRIS_PLUS, M210  # noqa: E402
-from planner.dijkstra import fuzzy_dijkstra_routes  # noqa: E402
-from planner.flight import Wind, route_flight  # noqa: E402
-from planner.flight_table import annotate_routes  # noqa: E402
+from planner.flight.aircraft import IRIS_PLUS, M210  # noqa: E402
+from planner.search.dijkstra import fuzzy_dijkstra_routes  # noqa: E402
+from planner.flight.model import Wind, route_flight  # noqa: E402
+from planner.flight.table import annotate_routes  # noqa: E402
 from planner.fuzzy import Triangular  # noqa: E402
 from zsp.scenario import load_scenario  # noqa: E402
 

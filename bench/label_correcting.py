@@ -6,10 +6,10 @@ which every node holds its set of non-dominated (Okada–Soper) labels. A FIFO l
 scanned; scanning node ``i`` extends *every* label of ``i`` over every arc ``(i, j)`` and merges the
 results into ``j``'s set, putting ``j`` back on the list when the set changed. There is no target
 pruning and no lower bound: the sets are computed for every node. Equal costs are kept once
-(the minimal complete set), as in :func:`planner.pareto.pareto_routes`.
+(the minimal complete set), as in :func:`planner.search.pareto.pareto_routes`.
 
 Used by ``bench/planner.py`` (the speed baseline) and by the tests (an independent oracle). It
-reads ``network.graph`` directly and shares no code with :mod:`planner.pareto`.
+reads ``network.graph`` directly and shares no code with :mod:`planner.search.pareto`.
 """
 
 from __future__ import annotations

@@ -34,11 +34,11 @@ from scipy.sparse import csgraph
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from bench.label_correcting import label_correcting_costs  # noqa: E402
-from planner._arrays import arc_arrays, shortest_path_tree  # noqa: E402
-from planner.dijkstra import fuzzy_dijkstra_routes  # noqa: E402
+from planner.search.arrays import arc_arrays, shortest_path_tree  # noqa: E402
+from planner.search.dijkstra import fuzzy_dijkstra_routes  # noqa: E402
 from planner.fuzzy import Triangular  # noqa: E402
-from planner.network import Connector, Layer, RandomSpreads, build_airway_network  # noqa: E402
-from planner.pareto import pareto_routes  # noqa: E402
+from planner.airspace.network import Connector, Layer, RandomSpreads, build_airway_network  # noqa: E402
+from planner.search.pareto import pareto_routes  # noqa: E402
 
 LAYERS = (Layer("L1", 30.0), Layer("L2", 60.0), Layer("L3", 90.0))
 PARETO_REPEATS = 3

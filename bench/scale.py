@@ -40,10 +40,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from planner._trees import GMIR, prepared_values, shortest_routes  # noqa: E402
+from planner.search.trees import GMIR, prepared_values, shortest_routes  # noqa: E402
 from planner.fuzzy import Triangular  # noqa: E402
-from planner.network import Connector, Layer, RandomSpreads, build_airway_network  # noqa: E402
-from planner.pareto import pareto_routes  # noqa: E402
+from planner.airspace.network import Connector, Layer, RandomSpreads, build_airway_network  # noqa: E402
+from planner.search.pareto import pareto_routes  # noqa: E402
 from planner.planning import plan_batch  # noqa: E402
 from planner.scenario import Drone, Scenario  # noqa: E402
 
@@ -99,7 +99,7 @@ def bench_pareto(network, grounds: list, pairs: int, seed: int) -> dict:
         "pairs": len(od), "median_s": round(statistics.median(times), 3), "max_s": round(max(times), 3),
         "median_cpu_s": round(statistics.median(cpu), 3), "max_cpu_s": round(max(cpu), 3),
         "set_size_median": statistics.median(sizes), "set_size_max": max(sizes), "set_sizes": sizes,
-        "outcomes": dict(stops), "budgets": "defaults (planner.pareto.DEFAULT_LABEL_BUDGET, DEFAULT_TIME_BUDGET)",
+        "outcomes": dict(stops), "budgets": "defaults (planner.search.pareto.DEFAULT_LABEL_BUDGET, DEFAULT_TIME_BUDGET)",
     }
 
 

@@ -19,13 +19,13 @@ from types import SimpleNamespace
 import numpy as np
 from scipy.sparse import csgraph, csr_matrix
 
-from planner._arrays import arc_arrays
+from planner.search.arrays import arc_arrays
 from planner.deconflict.planner import Placement
 from planner.deconflict.reservations import ReservationTable
 from planner.deconflict.trajectory import alpha_cut, footprint
-from planner.flight import leg_flights
-from planner.flight_table import arc_flights
-from planner.legs import LegBuilder
+from planner.flight.model import leg_flights
+from planner.flight.table import arc_flights
+from planner.airspace.legs import LegBuilder
 
 
 class SpaceTimeAStar:

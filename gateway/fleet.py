@@ -45,8 +45,8 @@ from missions.errors import MissionError
 from missions.items import Flavour, Mission, MissionType
 from missions.start import departure_instant, held_departure, ms_of_day, waits_in_mission
 
-#: The plans uploaded per drone, in this order (fence and rally only when not empty).
-PLAN_ORDER = (MissionType.MISSION, MissionType.FENCE, MissionType.RALLY)
+#: The mission types uploaded per drone, in this order (fence and rally only when not empty).
+MISSION_TYPE_ORDER = (MissionType.MISSION, MissionType.FENCE, MissionType.RALLY)
 
 MissionSource = Mission | Callable[[Flavour], Mission]
 
@@ -160,9 +160,9 @@ def mission_for(target: Target, flavour: Flavour, autopilot: int) -> Mission:
     return mission
 
 
-def plans_of(mission: Mission) -> list[tuple[MissionType, tuple]]:
+def uploads_of(mission: Mission) -> list[tuple[MissionType, tuple]]:
     """What to upload, in order: the mission always, the fence and rally points when present."""
-    return [(t, mission.of_type(t)) for t in PLAN_ORDER if t is MissionType.MISSION or mission.of_type(t)]
+    return [(t, mission.of_type(t)) for t in MISSION_TYPE_ORDER if t is MissionType.MISSION or mission.of_type(t)]
 
 
 def check_read_back(drone: str, flavour: Flavour, sent: Sequence, read: Sequence) -> None:
@@ -207,12 +207,12 @@ def transfer_script(target: Target, info: VehicleInfo, report: DroneReport, *, o
     mission = mission_for(target, info.flavour, info.autopilot)
     delay_seq = _start_item(target, mission, info.flavour)
     fence_plan, fence_notes = _fence_plan(target.drone, mission, info.flavour) if enable_fence else ((), ())
-    plans = plans_of(mission)
-    report.counts = {t: len(items) for t, items in plans}
+    uploads = uploads_of(mission)
+    report.counts = {t: len(items) for t, items in uploads}
     report.total_items = sum(report.counts.values()) * (2 if check else 1)
     common = dict(vehicle=info.address, own=own, timing=timing, drone=target.drone,
                   rtt=rtt if rtt is not None else RoundTrip())
-    for mission_type, items in plans:
+    for mission_type, items in uploads:
         name = mission_type.name.lower()
         report.phase = f"uploading {name}"
         delivery = yield from deliver(items, mission_type, flavour=info.flavour, recovery=recovery, **common)
@@ -228,7 +228,7 @@ def transfer_script(target: Target, info: VehicleInfo, report: DroneReport, *, o
         if delivery.outcome.plan_id is not None:
             report.plan_ids[mission_type] = delivery.outcome.plan_id
     if check:
-        for mission_type, items in plans:
+        for mission_type, items in uploads:
             report.phase = f"verifying {mission_type.name.lower()}"
             down = yield Download(mission_type, **common)
             _account(report, down, "verify: ")
@@ -278,16 +278,16 @@ def _fence_plan(drone: str, mission: Mission, flavour: Flavour):
         raise TransferFailed(drone, Verdict.FENCE_NOT_ENABLED, f"{drone}: {exc}") from exc
 
 
-def _enable_fence(report: DroneReport, plan, *, drone: str, **common):
+def _enable_fence(report: DroneReport, settings, *, drone: str, **common):
     """Set each fence parameter and read it back; the first that fails fails the drone, named."""
-    for name, value in plan:
+    for name, value in settings:
         report.phase = f"setting {name}"
         step = yield SetParam(name, value, drone=drone, **common)
         report.retries += step.outcome.retries
         if not step.outcome.result.ok:
             raise TransferFailed(drone, Verdict.FENCE_NOT_ENABLED, f"fence not enabled: {step.outcome.message}")
         report.parameters[name] = step.outcome.parameter.value
-    if plan:
+    if settings:
         report.notes.append("fence on: " + ", ".join(f"{n}={v:g}" for n, v in report.parameters.items()))
 
 

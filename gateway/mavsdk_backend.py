@@ -21,7 +21,7 @@ from concurrent.futures import ThreadPoolExecutor
 from typing import Any, Callable, Sequence
 
 from gateway.errors import GatewayInputError, TransferFailed
-from gateway.fleet import DroneReport, Target, Verdict, check_read_back, check_targets, mission_for, plans_of
+from gateway.fleet import DroneReport, Target, Verdict, check_read_back, check_targets, mission_for, uploads_of
 from gateway.link import parse_url
 from gateway.protocol import Outcome, Result, Timing
 from gateway.recovery import Delivery, Holding, Recovery, atomic, is_empty
@@ -207,17 +207,17 @@ def _one_drone(target: Target, instance: Any, report: DroneReport, *, check: boo
         except TransferFailed as exc:
             raise TransferFailed(target.drone, exc.result, f"{target.drone}: {exc}") from None
         report.system = system.get_system_id()
-        plans = plans_of(mission_for(target, flavour, flavour.mav_autopilot))
-        report.counts = {t: len(items) for t, items in plans}
+        uploads = uploads_of(mission_for(target, flavour, flavour.mav_autopilot))
+        report.counts = {t: len(items) for t, items in uploads}
         report.total_items = sum(report.counts.values()) * (2 if check else 1)
         raw = MissionRaw(system)
-        for mission_type, items in plans:
+        for mission_type, items in uploads:
             report.phase = f"uploading {mission_type.name.lower()}"
             changed()
             _deliver(_Plan(raw, target.drone, mission_type), items, flavour, recovery, report.holds)
             report.done_items += len(items)
         if check:
-            for mission_type, items in plans:
+            for mission_type, items in uploads:
                 report.phase = f"verifying {mission_type.name.lower()}"
                 changed()
                 read = _Plan(raw, target.drone, mission_type).download(f"verify: {mission_type.name.lower()} "

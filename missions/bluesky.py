@@ -23,7 +23,7 @@ import os
 from pathlib import Path
 
 from missions._files import write_atomically
-from planner.geo import GEOD
+from planner.airspace.geo import GEOD
 
 __all__ = ["bluesky_scenario", "write_bluesky", "BLUESKY_TYPE"]
 

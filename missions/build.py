@@ -1,8 +1,8 @@
 """Planned routes become waypoint missions that fly the same on ArduPilot and PX4.
 
-:func:`route_to_mission` turns a :class:`~planner.routes.Route` through an
-:class:`~planner.network.AirwayNetwork` into a :class:`~missions.items.Mission`, from the route's
-3-D legs (:func:`planner.legs.route_legs`):
+:func:`route_to_mission` turns a :class:`~planner.search.routes.Route` through an
+:class:`~planner.airspace.network.AirwayNetwork` into a :class:`~missions.items.Mission`, from the route's
+3-D legs (:func:`planner.airspace.legs.route_legs`):
 
 0. for a mission with a ``departure`` on ArduPilot, ``MAV_CMD_NAV_DELAY`` until that UTC second and
    one more for the fraction of a second (:mod:`missions.start`);
@@ -40,14 +40,14 @@ from typing import Any
 
 from shapely.geometry import LineString, Point, Polygon
 
-from planner.geo import LocalProjection
+from planner.airspace.geo import LocalProjection
 from missions.errors import RouteError
 from missions.fence import FENCE_MAX_VERTICES, corridor_fence
 from missions.settings import FENCE_ALTITUDE_MARGIN, settings_problem
 from missions.items import Command, Flavour, Frame, Home, Mission, MissionItem, degrees_to_e7
 from missions.start import start_items, waits_in_mission
 from planner.errors import RoutingError
-from planner.legs import Leg, route_legs
+from planner.airspace.legs import Leg, route_legs
 
 __all__ = ["route_to_mission", "flight_points", "PX4_NUTTX_MAX_ITEMS"]
 

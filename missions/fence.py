@@ -27,7 +27,7 @@ from shapely.geometry import LineString, Point, Polygon
 from shapely.geometry.polygon import orient
 from shapely.ops import unary_union
 
-from planner.geo import LocalProjection
+from planner.airspace.geo import LocalProjection
 from missions.errors import MissionValueError, RouteError
 from missions.items import Command, Frame, MissionItem, MissionType, degrees_to_e7
 

@@ -12,7 +12,7 @@ One FeatureCollection (RFC 7946) per mission:
   the fence items' order; the ``.plan`` keeps the items' order, clockwise when built here), with the altitude bounds when the mission has them; a
   fence circle becomes a ``Point`` with its ``radius_m``.
 
-GeoJSON is a view, not a mission format: :mod:`missions.plan` and :mod:`missions.wpl` read back.
+GeoJSON is a view, not a mission format: :mod:`missions.qgc_plan` and :mod:`missions.wpl` read back.
 """
 
 from __future__ import annotations

@@ -31,7 +31,7 @@ from uas_standards.astm.f3548.v21.api import (
 )
 
 from missions._files import write_atomically
-from planner.geo import LocalProjection
+from planner.airspace.geo import LocalProjection
 from missions.errors import MissionFileError
 
 __all__ = ["operational_intents", "write_intents", "rfc3339"]

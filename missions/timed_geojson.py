@@ -18,7 +18,7 @@ import numpy as np
 
 from missions._files import write_atomically
 from missions.intents import rfc3339
-from planner.geo import geodesic_distances
+from planner.airspace.geo import geodesic_distances
 
 __all__ = ["timed_geojson", "write_timed_geojson"]
 

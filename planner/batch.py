@@ -13,7 +13,7 @@ plans serially, on ``workers`` processes or on a cluster.
   worker unpickles it once, in its first chunk, and keeps it for the other chunks, so it builds
   nothing. (Scattering the network itself made Dask unpickle it on one worker and pickle it
   again to copy it to the next: 27 s for Delaware as three layers.) The planners send it without
-  its graph (:meth:`planner.network.AirwayNetwork.without_graph`). The next batch on the same
+  its graph (:meth:`planner.airspace.network.AirwayNetwork.without_graph`). The next batch on the same
   ``Client`` whose network pickles to the same bytes sends and unpickles nothing: the scattered
   bytes and the workers' network are kept, by the bytes' digest, until a batch brings other bytes.
 

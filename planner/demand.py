@@ -18,7 +18,7 @@ import networkx as nx
 import numpy as np
 
 from planner.errors import ScenarioError
-from planner.geo import pair_distances
+from planner.airspace.geo import pair_distances
 
 __all__ = ["DemandFlight", "generate_demand", "DEFAULT_CLASSES"]
 

@@ -8,7 +8,7 @@ batch (:mod:`planner.batch`): here, on local worker processes or on a Dask clust
 plans either way. Dijkstra minimises the GMIR of the fuzzy length, or with the ``energy``
 objective that of the fuzzy energy of the drone's aircraft. Every route then gets its fuzzy flight
 time and energy, and a drone whose battery can fly none of its routes gets an error
-(:mod:`planner.flight_plans`).
+(:mod:`planner.flight.annotate`).
 
 A drone takes off and lands on its layer, unless the column from the ground up to that layer at
 its origin (or destination) crosses a no-fly volume (``column_closed_by``): then it uses the open
@@ -25,17 +25,17 @@ from dataclasses import dataclass
 
 import shapely
 
-from planner._arrays import arc_arrays
-from planner._trees import GMIR, MODAL, Metric, prepared_values, shortest_routes
+from planner.search.arrays import arc_arrays
+from planner.search.trees import GMIR, MODAL, Metric, prepared_values, shortest_routes
 from planner.batch import Progress, run_tasks
 from planner.errors import RoutingError
-from planner.pareto import (
+from planner.search.pareto import (
     DEFAULT_LABEL_BUDGET, DEFAULT_MAX_PATHS, DEFAULT_TIME_BUDGET, ParetoSet, pareto_routes_to, search_arrays,
 )
-from planner.flight_fields import OBJECTIVES
-from planner.flight_plans import with_flights
-from planner.flight_table import energy_routes, energy_weights
-from planner.routes import Route
+from planner.flight.fields import OBJECTIVES
+from planner.flight.annotate import with_flights
+from planner.flight.table import energy_routes, energy_weights
+from planner.search.routes import Route
 from planner.scenario import Drone, Scenario
 
 __all__ = ["DronePlan", "Plans", "plan", "plan_batch", "ALGORITHMS", "algorithm_of"]
@@ -123,7 +123,7 @@ def plan_batch(
     ``dask`` (a scheduler address or a ``distributed.Client``); ``progress(done, total)`` counts searches.
 
     ``objective`` (``"length"`` or ``"energy"``, default the scenario's ``flight.objective``) is what
-    Dijkstra minimises. The budgets hold per Pareto search (see :func:`planner.pareto.pareto_routes`);
+    Dijkstra minimises. The budgets hold per Pareto search (see :func:`planner.search.pareto.pareto_routes`);
     a time budget depends on the machine, so only a batch without one is sure to give the same plans
     everywhere. With ``returns`` every drone also gets its way back (``DronePlan.back``); a drone
     that cannot get back gets an error.

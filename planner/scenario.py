@@ -1,7 +1,7 @@
 """Scenario files, the planner's part: layers, a street network, connectors, closures, uncertainty, flights.
 
 :func:`load_scenario` reads a JSON file, a dict, or a bundled scenario by name, validates every field
-the planner owns and builds the :class:`~planner.network.AirwayNetwork`. Any problem raises
+the planner owns and builds the :class:`~planner.airspace.network.AirwayNetwork`. Any problem raises
 :class:`~planner.errors.ScenarioError` whose message names the source, the field and the value, e.g.
 ``city.json: drones[3].layer: unknown layer 'mid'; layers are ['low', 'high']``. The format is
 documented in docs/scenario.md.
@@ -20,16 +20,16 @@ from pathlib import Path
 
 import networkx as nx
 
-from planner.areas import Area, area_closures, read_areas
+from planner.airspace.areas import Area, area_closures, read_areas
 from planner.catalog import scenario_path
-from planner.connectors import parse_connector_rule, rule_connectors
-from planner.aircraft import BUNDLED, DEFAULT_AIRCRAFT, Aircraft
+from planner.airspace.connectors import parse_connector_rule, rule_connectors
+from planner.flight.aircraft import BUNDLED, DEFAULT_AIRCRAFT, Aircraft
 from planner.errors import ScenarioError, StreetDataError
 from planner.fields import FieldReader, is_number, join, show
-from planner.geo import geodesic_length
+from planner.airspace.geo import geodesic_length
 from planner.limits import ARC_LENGTH, LAYER_ALTITUDE, LAYER_SEPARATION_M, SEED_MAX, SPREAD_BETA, drone_id_problem
-from planner.flight import Wind
-from planner.flight_fields import (
+from planner.flight.model import Wind
+from planner.flight.fields import (
     FlightSettings,
     check_elevation,
     parse_aircraft,
@@ -37,7 +37,7 @@ from planner.flight_fields import (
     parse_wind,
     read_elevations,
 )
-from planner.network import (
+from planner.airspace.network import (
     ALTITUDE_REFERENCES,
     AirwayNetwork,
     Closures,
@@ -50,7 +50,7 @@ from planner.network import (
     build_airway_network,
     check_elevations,
 )
-from planner.streets import read_streets
+from planner.airspace.streets import read_streets
 
 __all__ = ["Drone", "Scenario", "ScenarioDocument", "load_scenario", "parse_scenario", "read_scenario_document"]
 

@@ -10,7 +10,7 @@ import networkx as nx
 
 from planner.deconflict import Candidate, FlightRequest
 from planner.fuzzy import Triangular
-from planner.legs import route_legs
+from planner.airspace.legs import route_legs
 from planner.scenario import load_scenario
 
 

@@ -15,8 +15,8 @@ from hypothesis import strategies as st
 from pyproj import CRS, Transformer
 
 from planner.fuzzy import Triangular
-from planner.network import AirwayNetwork, Layer
-from planner.routes import route_from_nodes
+from planner.airspace.network import AirwayNetwork, Layer
+from planner.search.routes import route_from_nodes
 from missions.settings import MissionSettings
 
 BASE_LAT, BASE_LON = 21.8818, -102.2916  # Aguascalientes, where the bundled scenarios are

@@ -7,14 +7,14 @@ import pytest
 
 from missions.build import route_to_mission
 from missions.items import Command, Frame
-from planner.aircraft import IRIS_PLUS
+from planner.flight.aircraft import IRIS_PLUS
 from planner.errors import ScenarioError
-from planner.flight import route_flight
-from planner.flight_table import annotate_routes
-from planner.legs import LegKind, route_legs
-from planner.network import Connector, Layer, build_airway_network
+from planner.flight.model import route_flight
+from planner.flight.table import annotate_routes
+from planner.airspace.legs import LegKind, route_legs
+from planner.airspace.network import Connector, Layer, build_airway_network
 from planner.fuzzy import Triangular
-from planner.routes import route_from_nodes
+from planner.search.routes import route_from_nodes
 from missions.settings import MissionSettings
 
 LAYERS = (Layer("low", 1950.0), Layer("high", 2000.0))      # metres AMSL, over a city at ~1880 m

@@ -12,11 +12,11 @@ import shapely
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from planner.areas import Area, area_closures, read_areas
+from planner.airspace.areas import Area, area_closures, read_areas
 from planner.errors import StreetDataError
-from planner.network import Layer
+from planner.airspace.network import Layer
 from planner.scenario import parse_scenario
-from planner.streets import read_osm
+from planner.airspace.streets import read_osm
 
 BUNDLED = Path(__file__).parent.parent / "planner" / "data" / "osm" / "aguascalientes.osm.pbf"
 GROUND, _ = read_osm(BUNDLED, largest_scc=True)

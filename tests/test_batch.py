@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 
 import planner.batch
-from planner._arrays import arc_arrays
+from planner.search.arrays import arc_arrays
 from planner.batch import peak_rss_mb, run_tasks
 from planner.errors import PlannerError
-from planner.flight import Wind
+from planner.flight.model import Wind
 from planner.fuzzy import Triangular
-from planner.network import AirwayNetwork
+from planner.airspace.network import AirwayNetwork
 from planner.planning import plan, plan_batch
 from planner.scenario import Drone
 from zsp.scenario import load_scenario

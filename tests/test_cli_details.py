@@ -12,7 +12,7 @@ import pytest
 
 from planner.catalog import scenario_path
 from planner.errors import ScenarioError
-from planner.streets import read_streets
+from planner.airspace.streets import read_streets
 from zsp.cli import build_parser, main
 from zsp.scenario import load_scenario
 

@@ -7,8 +7,8 @@ from pathlib import Path
 import pytest
 
 from planner import plan
-from planner.aircraft import IRIS_PLUS
-from planner.flight import route_flight
+from planner.flight.aircraft import IRIS_PLUS
+from planner.flight.model import route_flight
 from zsp.cli import main
 from zsp.commands.plan import _path_text
 from zsp.scenario import load_scenario

@@ -7,10 +7,10 @@ from pathlib import Path
 import networkx as nx
 import pytest
 
-from planner.connectors import ConnectorRule, connector_nodes, parse_connector_rule, rule_connectors
+from planner.airspace.connectors import ConnectorRule, connector_nodes, parse_connector_rule, rule_connectors
 from planner.errors import ScenarioError
 from planner.fuzzy import Triangular
-from planner.network import Layer, ProportionalSpreads, RandomSpreads
+from planner.airspace.network import Layer, ProportionalSpreads, RandomSpreads
 from planner.scenario import parse_scenario
 
 BUNDLED = Path(__file__).parent.parent / "planner" / "data" / "osm" / "aguascalientes.osm.pbf"

@@ -8,12 +8,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from planner._arrays import ArcsByHead, bellman_ford
-from planner.crisp import crisp_path, crisp_routes
-from planner.dijkstra import fuzzy_dijkstra_path
+from planner.search.arrays import ArcsByHead, bellman_ford
+from planner.search.crisp import crisp_path, crisp_routes
+from planner.search.dijkstra import fuzzy_dijkstra_path
 from planner.errors import NoPathError, RoutingError
 from planner.fuzzy import Trapezoidal, Triangular
-from planner.network import AirwayNetwork, Layer
+from planner.airspace.network import AirwayNetwork, Layer
 from zsp.scenario import load_scenario
 
 from _planner_oracles import endpoints, open_graph, small_scenarios

@@ -155,9 +155,9 @@ def test_every_deconflicted_plan_of_a_random_demand_passes_the_counter(case):
 
 def test_a_planned_scenario_with_the_flight_model_times_deconflicts(grid):
     """The whole path: planner routes, other layers, the flight model's leg durations, the counter."""
-    from planner.aircraft import BUNDLED, DEFAULT_AIRCRAFT
+    from planner.flight.aircraft import BUNDLED, DEFAULT_AIRCRAFT
     from planner.deconflict.requests import Window, flight_requests
-    from planner.flight import Wind, leg_flights
+    from planner.flight.model import Wind, leg_flights
     from planner.fuzzy import Triangular as T
     from planner.planning import plan
     from planner.scenario import Drone, Scenario
@@ -188,7 +188,7 @@ def test_the_fuzzy_times_of_a_placement_have_the_reserved_alpha_cuts(grid):
 
 
 def test_the_whole_graph_search_places_a_flight_whose_candidates_are_blocked(grid):
-    from planner.aircraft import BUNDLED, DEFAULT_AIRCRAFT
+    from planner.flight.aircraft import BUNDLED, DEFAULT_AIRCRAFT
     from planner.deconflict.graph_sipp import GraphSIPP
 
     requests = [request(grid, "first", "0-0", "0-2", 0, k=1), request(grid, "second", "0-2", "0-0", 0, window=5, k=1)]
@@ -207,7 +207,7 @@ def test_the_whole_graph_search_places_its_routes_with_their_timed_durations(gri
     """``timed`` (here a takeoff that may end 10 s later) gives the durations a route is placed with."""
     from functools import partial
 
-    from planner.aircraft import BUNDLED, DEFAULT_AIRCRAFT
+    from planner.flight.aircraft import BUNDLED, DEFAULT_AIRCRAFT
     from planner.deconflict.graph_sipp import GraphSIPP
     from zsp.deconfliction import later_takeoff
 
@@ -236,7 +236,7 @@ def test_the_whole_graph_search_places_its_routes_with_their_timed_durations(gri
 @settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 @given(demands())
 def test_random_demands_with_the_whole_graph_search_pass_the_counter(case):
-    from planner.aircraft import BUNDLED, DEFAULT_AIRCRAFT
+    from planner.flight.aircraft import BUNDLED, DEFAULT_AIRCRAFT
     from planner.deconflict.graph_sipp import GraphSIPP
 
     rows, cols, layers, flights, alpha, hover = case
@@ -251,9 +251,9 @@ def test_random_demands_with_the_whole_graph_search_pass_the_counter(case):
 
 
 def test_the_fleet_durations_are_the_flight_models_leg_by_leg(grid):
-    from planner.aircraft import BUNDLED, DEFAULT_AIRCRAFT
+    from planner.flight.aircraft import BUNDLED, DEFAULT_AIRCRAFT
     from planner.deconflict.requests import flight_model_durations
-    from planner.flight import Wind, leg_flights
+    from planner.flight.model import Wind, leg_flights
     from planner.fuzzy import Triangular as T
 
     aircraft = BUNDLED[DEFAULT_AIRCRAFT]
@@ -267,7 +267,7 @@ def test_the_fleet_durations_are_the_flight_models_leg_by_leg(grid):
 
 
 def test_the_whole_graph_search_can_be_kept_for_the_urgent_classes(grid):
-    from planner.aircraft import BUNDLED, DEFAULT_AIRCRAFT
+    from planner.flight.aircraft import BUNDLED, DEFAULT_AIRCRAFT
     from planner.deconflict.graph_sipp import GraphSIPP
 
     airspace = Airspace(grid.layers, SEP)

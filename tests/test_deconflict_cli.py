@@ -134,7 +134,7 @@ def test_plot_deconflict_draws_time_space_diagrams_and_delays(tmp_path, capsys):
 
 
 def test_each_drone_is_timed_and_searched_as_its_own_aircraft():
-    from planner.flight import leg_flights
+    from planner.flight.model import leg_flights
     from zsp.deconfliction import START_TOLERANCE_S, deconflict_scenario, later_takeoff
     from zsp.scenario import load_scenario
 

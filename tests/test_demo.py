@@ -23,7 +23,7 @@ from zsp.deconfliction import deconflict_scenario
 from zsp import demo
 from zsp.cli import main
 from missions.items import Flavour, MissionType
-from missions.plan import read_plan
+from missions.qgc_plan import read_qgc_plan
 from planner.planning import plan
 from zsp.scenario import load_scenario
 from sitl_stubs.faults import Direction, Fate
@@ -80,7 +80,7 @@ def test_demo_plans_uploads_and_every_verified_mission_is_what_the_peer_stored(f
     for drone in drones:
         flavour = Flavour(drone["flavour"])
         assert fleet.peer_for(drone["system_id"]).behaviour.flavour is flavour
-        mission = read_plan(tmp_path / "missions" / f"{drone['drone']}.plan", flavour=flavour)
+        mission = read_qgc_plan(tmp_path / "missions" / f"{drone['drone']}.plan", flavour=flavour)
         stored, fence = _read_back(fleet, drone)
         assert drone["items"] == len(mission.items) == len(stored)
         assert_stored_equals(stored, mission.items, flavour=flavour)
@@ -118,7 +118,7 @@ def assert_deconfliction_part(out_dir, fleet, out, *, flights):
     for row in rows:
         flavour = Flavour(row["flavour"])
         peer = fleet.peer_for(row["system_id"])
-        mission = read_plan(folder / "missions" / f"{row['flight']}.plan", flavour=flavour)
+        mission = read_qgc_plan(folder / "missions" / f"{row['flight']}.plan", flavour=flavour)
         assert_stored_equals(peer.stored(MissionType.MISSION), mission.items, flavour=flavour)
         held = held_departure(mission)
         departure = datetime.fromisoformat(row["departure"])
@@ -161,7 +161,7 @@ def test_demo_with_loss_still_verifies_and_the_links_really_lost_messages(fleets
     assert lost > 0
     for drone in drones:
         flavour = Flavour(drone["flavour"])
-        mission = read_plan(tmp_path / "missions" / f"{drone['drone']}.plan", flavour=flavour)
+        mission = read_qgc_plan(tmp_path / "missions" / f"{drone['drone']}.plan", flavour=flavour)
         stored, _ = _read_back(fleet, drone)
         assert_stored_equals(stored, mission.items, flavour=flavour)
 

@@ -10,8 +10,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.sparse import csgraph, csr_matrix
 
-from planner._arrays import TIE_RTOL, _tie_broken_tree, dijkstra, path_indices, shortest_path_tree
-from planner.dijkstra import fuzzy_dijkstra_path, fuzzy_dijkstra_routes
+from planner.search.arrays import TIE_RTOL, _tie_broken_tree, dijkstra, path_indices, shortest_path_tree
+from planner.search.dijkstra import fuzzy_dijkstra_path, fuzzy_dijkstra_routes
 from planner.errors import NoPathError, RoutingError
 from planner.fuzzy import Triangular
 from zsp.scenario import load_scenario

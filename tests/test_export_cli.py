@@ -13,7 +13,7 @@ from zsp.cli import main
 from missions.build import route_to_mission
 from missions.wpl import FENCE_SUFFIX, read_wpl_fence
 from missions.items import Command, Flavour
-from missions.plan import read_plan
+from missions.qgc_plan import read_qgc_plan
 from missions.wpl import read_wpl
 
 
@@ -44,7 +44,7 @@ def test_plan_files_hold_each_drones_mission(scenario_file, tmp_path, spec, caps
     expected = expected_missions(scenario_file, "pareto:1" if spec == "pareto" else spec)
     assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == ["ap-2.plan", "px4-1.plan"]
     for drone_id, mission in expected.items():
-        assert read_plan(out / f"{drone_id}.plan") == mission
+        assert read_qgc_plan(out / f"{drone_id}.plan") == mission
     assert "px4-1" in capsys.readouterr().out
 
 
@@ -77,7 +77,7 @@ def test_fence_altitude_margin_reaches_the_file(scenario_file, tmp_path):
     assert main(["export", str(scenario_file), "--out", str(out), "--fence-altitude-margin", "20"]) == 0
     expected = expected_missions(scenario_file, "dijkstra", fence_altitude_margin_m=20.0)
     for drone_id, mission in expected.items():
-        assert read_plan(out / f"{drone_id}.plan").fence_altitude == mission.fence_altitude
+        assert read_qgc_plan(out / f"{drone_id}.plan").fence_altitude == mission.fence_altitude
         assert mission.fence_altitude[0] == 80.0 and mission.fence_altitude[1] in (120.0, 170.0)
 
 
@@ -87,7 +87,7 @@ def test_existing_files_are_replaced_whole_and_no_temporary_file_is_left(scenari
     (out / "px4-1.plan").write_text("old")
     os.chmod(out / "px4-1.plan", 0o640)
     assert main(["export", str(scenario_file), "--out", str(out)]) == 0
-    assert read_plan(out / "px4-1.plan").name == "px4-1"
+    assert read_qgc_plan(out / "px4-1.plan").name == "px4-1"
     assert os.stat(out / "px4-1.plan").st_mode & 0o777 == 0o640
     assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == ["ap-2.plan", "px4-1.plan"]
 

@@ -1,6 +1,6 @@
 """The flight model: fuzzy leg times and energies bound the crisp model; Poss/Nec against a grid.
 
-The crisp model here is written again, scalar and straight from the formulas of planner/power.py's
+The crisp model here is written again, scalar and straight from the formulas of planner/flight/power.py's
 docstring (Liu et al. 2017), so that the vectorised interval code is checked against an independent
 evaluation rather than against itself.
 """
@@ -15,9 +15,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from planner.aircraft import IRIS_PLUS, M210, Aircraft
+from planner.flight.aircraft import IRIS_PLUS, M210, Aircraft
 from planner.errors import FlightModelError
-from planner.flight import (
+from planner.flight.model import (
     Wind,
     energy_necessity,
     energy_possibility,
@@ -27,12 +27,12 @@ from planner.flight import (
     route_flight,
 )
 from planner.fuzzy import Trapezoidal, Triangular
-from planner.legs import Leg, LegKind
-from planner.power import GRAVITY
+from planner.airspace.legs import Leg, LegKind
+from planner.flight.power import GRAVITY
 
 
 def leg(kind, layer, track, altitudes, cost=None, head_layer=None):
-    """A leg as planner.legs builds it; ``horizontal_m`` is not used by the flight model."""
+    """A leg as planner.airspace.legs builds it; ``horizontal_m`` is not used by the flight model."""
     return Leg(kind, (layer, 0), (head_layer or layer, 1), tuple(track), altitudes[0], altitudes[1], 0.0, cost)
 
 

@@ -8,10 +8,10 @@ from pathlib import Path
 
 import pytest
 
-from planner.aircraft import IRIS_PLUS, M210
+from planner.flight.aircraft import IRIS_PLUS, M210
 from planner.errors import ScenarioError
-from planner.flight import Wind, route_flight
-from planner.flight_table import annotate_routes
+from planner.flight.model import Wind, route_flight
+from planner.flight.table import annotate_routes
 from planner.fuzzy import Triangular
 from planner.planning import plan
 from zsp.scenario import load_scenario

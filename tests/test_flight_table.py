@@ -9,13 +9,13 @@ import networkx as nx
 import numpy as np
 import pytest
 
-from planner._arrays import arc_arrays
-from planner.aircraft import IRIS_PLUS, M210
+from planner.search.arrays import arc_arrays
+from planner.flight.aircraft import IRIS_PLUS, M210
 from planner.errors import FlightModelError
-from planner.flight import Wind, leg_times, route_flight
-from planner.flight_table import annotate_routes, arc_flights, energy_routes, route_leg_times
+from planner.flight.model import Wind, leg_times, route_flight
+from planner.flight.table import annotate_routes, arc_flights, energy_routes, route_leg_times
 from planner.fuzzy import Triangular
-from planner.legs import route_legs
+from planner.airspace.legs import route_legs
 from planner.planning import plan
 from zsp.scenario import load_scenario
 

@@ -16,7 +16,7 @@ from zsp.cli import main
 from gateway.messages import MissionResult
 from gateway.verify import compare
 from missions.items import Flavour, MissionType
-from missions.plan import read_plan
+from missions.qgc_plan import read_qgc_plan
 from missions.wpl import read_wpl
 from gateway.fleet import Target, upload_fleet
 from sitl_stubs.faults import FaultScript
@@ -143,7 +143,7 @@ def test_download_to_plan_and_waypoints(sitl_peer, tmp_path, capsys):
     assert main(["download", peer.url, "--out", str(tmp_path / "d.waypoints")]) == 0
     out = capsys.readouterr().out
     assert "system 4 (ardupilot): 13 mission, 5 fence, 2 rally" in out
-    from_plan = read_plan(tmp_path / "d.plan")
+    from_plan = read_qgc_plan(tmp_path / "d.plan")
     from_wpl = read_wpl(tmp_path / "d.waypoints")
     for back in (from_plan, from_wpl):
         assert back.flavour is Flavour.ARDUPILOT

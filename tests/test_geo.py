@@ -1,4 +1,4 @@
-"""planner.geo: geodesic lengths against known values and the local projection against the geodesic."""
+"""planner.airspace.geo: geodesic lengths against known values and the local projection against the geodesic."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from planner.geo import GEOD, LocalProjection, geodesic_distances, geodesic_length, pair_distances
+from planner.airspace.geo import GEOD, LocalProjection, geodesic_distances, geodesic_length, pair_distances
 
 
 def test_geodesic_length_of_a_known_line():

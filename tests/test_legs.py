@@ -1,4 +1,4 @@
-"""planner.legs: a route as its 3-D segments, checked on a fixed walk, random walks and a real scenario."""
+"""planner.airspace.legs: a route as its 3-D segments, checked on a fixed walk, random walks and a real scenario."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from pyproj import Geod
 
 from _mission_fixtures import network_from_walk, random_routes
 from planner.errors import RoutingError
-from planner.legs import Leg, LegBuilder, LegKind, route_legs
+from planner.airspace.legs import Leg, LegBuilder, LegKind, route_legs
 
 GEOD = Geod(ellps="WGS84")
 # East 300 m on L0 with a bend, climb to L1 (60.5 m), north 200 m.

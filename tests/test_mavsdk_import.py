@@ -33,7 +33,7 @@ from _mission_fixtures import SETTINGS, network_from_walk, random_routes
 from missions.build import route_to_mission
 from missions.fence import FenceCircle, fence_items
 from missions.items import Command, Flavour, Frame, MissionItem, MissionType
-from missions.plan import plan_document, write_plan
+from missions.qgc_plan import plan_document, write_qgc_plan
 from missions.wpl import wpl_text, write_wpl
 
 import mavsdk  # noqa: E402 - a test extra: missing, these tests fail rather than skip
@@ -162,7 +162,7 @@ def assert_wpl_import(data, mission) -> None:
 
 def test_qgroundcontrol_import_sees_our_plan(system, mission, tmp_path):
     _, mission_raw = system
-    assert_plan_import(mission_raw.import_qgroundcontrol_mission(str(write_plan(mission, tmp_path / "d.plan"))),
+    assert_plan_import(mission_raw.import_qgroundcontrol_mission(str(write_qgc_plan(mission, tmp_path / "d.plan"))),
                        mission)
 
 
@@ -179,7 +179,7 @@ def test_circles_and_rally_points_import_too(system, mission, tmp_path):
                          x=218822000, y=-1022913000, z=45.0, mission_type=MissionType.RALLY),)
     extended = dataclasses.replace(mission, fence=mission.fence + tuple(i.with_seq(len(mission.fence))
                                                                          for i in circle), rally=rally)
-    assert_plan_import(mission_raw.import_qgroundcontrol_mission(str(write_plan(extended, tmp_path / "x.plan"))),
+    assert_plan_import(mission_raw.import_qgroundcontrol_mission(str(write_qgc_plan(extended, tmp_path / "x.plan"))),
                        extended)
 
 
@@ -200,7 +200,7 @@ def test_positionless_items_keep_frame_mission(system, end, tmp_path):
     flavour, mission_raw = system
     network, route = network_from_walk(WALK)
     mission = route_to_mission(network, route, flavour=flavour, settings=SETTINGS, end=end)
-    data = mission_raw.import_qgroundcontrol_mission(str(write_plan(mission, tmp_path / "m.plan")))
+    data = mission_raw.import_qgroundcontrol_mission(str(write_qgc_plan(mission, tmp_path / "m.plan")))
     speed = [item for item in data.mission_items if item.command == 178]
     assert len(speed) == 1 and (speed[0].frame, speed[0].param2, speed[0].x, speed[0].y) == (2, 8.5, 0, 0)
     last = list(data.mission_items)[-1]

@@ -18,7 +18,7 @@ from missions.start import Hold, departure_instant, held_departure, start_items
 from sitl_stubs.launch import Launch, ms_until_time_of_day
 from _mission_fixtures import SETTINGS, network_from_walk
 from missions.build import route_to_mission
-from missions.plan import read_plan, write_plan
+from missions.qgc_plan import read_qgc_plan, write_qgc_plan
 
 UTC = timezone.utc
 
@@ -150,8 +150,8 @@ def test_an_ardupilot_mission_waits_in_its_first_item_and_the_others_do_not_chan
     assert held_departure(timed) == hold and held_departure(plain) is None
     assert [i.command for i in timed.real_items[2:]] == [i.command for i in plain.real_items]
     assert timed.real_items[2].command == Command.NAV_TAKEOFF
-    write_plan(timed, tmp_path / "timed.plan")                      # and it survives a .plan file
-    assert held_departure(read_plan(tmp_path / "timed.plan")) == hold
+    write_qgc_plan(timed, tmp_path / "timed.plan")                      # and it survives a .plan file
+    assert held_departure(read_qgc_plan(tmp_path / "timed.plan")) == hold
     for flavour in (Flavour.PX4, Flavour.GENERIC):                   # started by the gateway instead
         assert route_to_mission(network, route, flavour=flavour, settings=SETTINGS, departure=when) == \
             route_to_mission(network, route, flavour=flavour, settings=SETTINGS)

@@ -7,7 +7,7 @@ import pytest
 
 from planner.errors import ScenarioError
 from planner.fuzzy import Triangular
-from planner.network import (
+from planner.airspace.network import (
     Closures, Connector, Layer, LayerArc, ProportionalSpreads, RandomSpreads, build_airway_network,
 )
 

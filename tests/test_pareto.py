@@ -11,8 +11,8 @@ from scipy.sparse import csgraph, csr_matrix
 
 from planner.errors import NoPathError, RoutingError
 from planner.fuzzy import Trapezoidal, Triangular
-from planner.network import AirwayNetwork, Layer
-from planner.pareto import lower_bounds, pareto_routes
+from planner.airspace.network import AirwayNetwork, Layer
+from planner.search.pareto import lower_bounds, pareto_routes
 from zsp.scenario import load_scenario
 
 from _planner_oracles import bench_module, corner_sum, endpoints, non_dominated, numeric_possibility, simple_paths, small_scenarios
@@ -145,12 +145,12 @@ def test_matches_the_label_correcting_baseline_on_a_layered_grid():
 def test_module_examples(monkeypatch):
     import doctest
 
-    import planner.dijkstra
+    import planner.search.dijkstra
     import planner.fuzzy
-    import planner.pareto
+    import planner.search.pareto
 
     monkeypatch.chdir(Path(__file__).parent.parent)      # the Pareto example reads tests/data/golden.json
-    for module in (planner.fuzzy, planner.dijkstra, planner.pareto):
+    for module in (planner.fuzzy, planner.search.dijkstra, planner.search.pareto):
         failed, attempted = doctest.testmod(module)
         assert attempted > 0 and failed == 0, module.__name__
 
@@ -213,7 +213,7 @@ def test_budgets_are_checked():
 @given(st.lists(st.tuples(st.integers(0, 20), st.integers(0, 10), st.integers(0, 10)), min_size=1, max_size=12))
 def test_possibility_degrees_are_the_matrix_row_minima(triples):
     from planner.fuzzy import possibility_matrix
-    from planner.pareto import _possibility_degrees
+    from planner.search.pareto import _possibility_degrees
 
     numbers = list(dict.fromkeys(Triangular(m + a, a, b) for m, a, b in triples))
     matrix = possibility_matrix(numbers)

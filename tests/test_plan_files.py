@@ -15,7 +15,7 @@ from _mission_fixtures import SETTINGS, network_from_walk, random_routes
 from missions.build import route_to_mission
 from missions.errors import MissionFileError, MissionValueError
 from missions.items import Command, Flavour, Frame, Home, Mission, MissionItem, MissionType
-from missions.plan import parse_plan, plan_document, read_plan, write_plan
+from missions.qgc_plan import parse_plan, plan_document, read_qgc_plan, write_qgc_plan
 
 WALK = [("airway", (250.0, 30.0), [(0.4, 5.0, 20.0)]), ("connector", 1), ("airway", (0.0, -120.0), [])]
 
@@ -59,10 +59,10 @@ def test_document_has_the_versions_and_fields_qgc_and_mavsdk_require(mission):
 
 
 def test_file_round_trip_is_exact(mission, tmp_path):
-    path = write_plan(mission, tmp_path / "drone-1.plan")
+    path = write_qgc_plan(mission, tmp_path / "drone-1.plan")
     text = path.read_text()
     assert text.endswith("}\n") and "NaN" not in text
-    back = read_plan(path)
+    back = read_qgc_plan(path)
     assert back == mission and back.warnings == ()
 
 
@@ -90,7 +90,7 @@ def test_rally_points_and_circles_round_trip(tmp_path):
                          param1=40.0, x=218805000, y=-1022905000, mission_type=MissionType.FENCE)
     mission = Mission(items=(takeoff,), home=home, flavour=Flavour.PX4, rally=(rally,), fence=(circle,),
                       name="m")
-    assert read_plan(write_plan(mission, tmp_path / "m.plan")) == mission
+    assert read_qgc_plan(write_qgc_plan(mission, tmp_path / "m.plan")) == mission
 
 
 # ---------------------------------------------------------------------------------- liberal reading
@@ -221,31 +221,31 @@ def test_bad_documents_name_the_file_and_field(change, message):
 def test_not_json_not_utf8_and_not_an_object(tmp_path):
     (tmp_path / "a.plan").write_text('{"fileType": "Plan",\n  "version": }')
     with pytest.raises(MissionFileError, match=r"a.plan:2:14: not JSON: Expecting value"):
-        read_plan(tmp_path / "a.plan")
+        read_qgc_plan(tmp_path / "a.plan")
     (tmp_path / "b.plan").write_bytes(b'{"fileType": "\xff"}')
     with pytest.raises(MissionFileError, match=r"b.plan: not UTF-8 text"):
-        read_plan(tmp_path / "b.plan")
+        read_qgc_plan(tmp_path / "b.plan")
     (tmp_path / "c.plan").write_text("[1, 2]")
     with pytest.raises(MissionFileError, match=r"c.plan: \(top level\): expected an object, got \[1, 2\]"):
-        read_plan(tmp_path / "c.plan")
+        read_qgc_plan(tmp_path / "c.plan")
     with pytest.raises(FileNotFoundError):
-        read_plan(tmp_path / "missing.plan")
+        read_qgc_plan(tmp_path / "missing.plan")
 
 
 def test_writing_refuses_what_the_format_cannot_hold(tmp_path):
     home = Home(21.88, -102.29)
     takeoff = MissionItem(seq=0, frame=6, command=22, current=1, param1=math.inf, x=1, y=1, z=10.0)
     with pytest.raises(MissionFileError, match="param1: inf cannot be written"):
-        write_plan(Mission(items=(takeoff,), home=home), tmp_path / "x.plan")
+        write_qgc_plan(Mission(items=(takeoff,), home=home), tmp_path / "x.plan")
     ok = dataclasses.replace(takeoff, param1=0.0)
     rally = MissionItem(seq=0, frame=0, command=5100, mission_type=MissionType.RALLY)
     with pytest.raises(MissionFileError, match="rally item 0: only rally points relative to home"):
-        write_plan(Mission(items=(ok,), home=home, rally=(rally,)), tmp_path / "x.plan")
+        write_qgc_plan(Mission(items=(ok,), home=home, rally=(rally,)), tmp_path / "x.plan")
     assert not (tmp_path / "x.plan").exists()
     for altitude in (math.nan, math.inf):
         high = dataclasses.replace(rally, frame=Frame.GLOBAL_RELATIVE_ALT, z=altitude)
         with pytest.raises(MissionFileError, match=f"rally item 0: altitude {altitude!r} cannot be written"):
-            write_plan(Mission(items=(ok,), home=home, rally=(high,)), tmp_path / "x.plan")
+            write_qgc_plan(Mission(items=(ok,), home=home, rally=(high,)), tmp_path / "x.plan")
         assert not (tmp_path / "x.plan").exists()
 
 

@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-import planner._trees
+import planner.search.trees
 from planner import plan
 from planner.errors import RoutingError
 from planner.planning import algorithm_of
@@ -43,8 +43,8 @@ def test_a_failed_drone_has_no_routes():
 
 def test_one_search_per_origin_and_one_pareto_search_per_pair(monkeypatch):
     calls = []
-    real = planner._trees.shortest_path_tree
-    monkeypatch.setattr(planner._trees, "shortest_path_tree",
+    real = planner.search.trees.shortest_path_tree
+    monkeypatch.setattr(planner.search.trees, "shortest_path_tree",
                         lambda arrays, weights, matrix, source, **kw: calls.append((source, kw["method"]))
                         or real(arrays, weights, matrix, source, **kw))
     plans = plan(_scenario([(1, 5), (1, 4), (2, 5), (1, 5)]))

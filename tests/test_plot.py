@@ -442,7 +442,7 @@ def test_energy_figure_draws_each_routes_energy_against_the_capacity(golden_file
 
 
 def test_the_altitude_profile_gains_a_time_axis(golden_file):
-    from planner.flight import leg_times
+    from planner.flight.model import leg_times
 
     scenario = load_scenario(golden_file)
     plans = plan(scenario.airspace)

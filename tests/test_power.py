@@ -7,12 +7,12 @@ import dataclasses
 import numpy as np
 import pytest
 
-from planner.aircraft import BUNDLED, DEFAULT_AIRCRAFT, IRIS_PLUS, M210, Aircraft
+from planner.flight.aircraft import BUNDLED, DEFAULT_AIRCRAFT, IRIS_PLUS, M210, Aircraft
 from planner.errors import FlightModelError
-from planner.flight import Wind, leg_flights
+from planner.flight.model import Wind, leg_flights
 from planner.fuzzy import Triangular
-from planner.legs import LegKind
-from planner.power import (
+from planner.airspace.legs import LegKind
+from planner.flight.power import (
     LIU_2017_IRIS_PLUS,
     forward_power,
     forward_power_range,

@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 from planner.errors import ScenarioError
 from planner.fuzzy import Trapezoidal, Triangular
-from planner.network import RandomSpreads
+from planner.airspace.network import RandomSpreads
 from missions.settings import MissionSettings
 from planner.scenario import Drone
 from missions.items import Flavour

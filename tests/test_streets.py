@@ -17,12 +17,12 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from zsp.cli import main
-from planner.areas import read_areas
+from planner.airspace.areas import read_areas
 from planner.errors import ScenarioError, StreetDataError
-from planner.geo import geodesic_length
+from planner.airspace.geo import geodesic_length
 from planner.scenario import parse_scenario
 from zsp.scenario import load_scenario
-from planner.streets import (
+from planner.airspace.streets import (
     HIGHWAY_PRESETS,
     read_geojson,
     read_graphml,

@@ -8,12 +8,12 @@ import random
 import numpy as np
 import pytest
 
-from planner.dijkstra import fuzzy_dijkstra_routes
-from planner.network import Layer, ProportionalSpreads, RandomSpreads, arc_uniforms, build_airway_network
+from planner.search.dijkstra import fuzzy_dijkstra_routes
+from planner.airspace.network import Layer, ProportionalSpreads, RandomSpreads, arc_uniforms, build_airway_network
 from planner.scenario import parse_scenario
 from zsp.scenario import VEHICLE_FIELDS, load_scenario
 from planner.catalog import scenario_path
-from planner.streets import read_geojson, read_streets, to_geojson
+from planner.airspace.streets import read_geojson, read_streets, to_geojson
 
 CITY = scenario_path("city")
 

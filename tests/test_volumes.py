@@ -21,11 +21,11 @@ from shapely.geometry import LineString, Point, Polygon
 from missions.build import route_to_mission
 from missions.fence import fence_shapes
 from missions.items import Command
-from missions.plan import read_plan, write_plan
+from missions.qgc_plan import read_qgc_plan, write_qgc_plan
 from planner import plan
 from planner.catalog import scenario_path
-from planner.geo import LocalProjection
-from planner.legs import LegKind, route_legs
+from planner.airspace.geo import LocalProjection
+from planner.airspace.legs import LegKind, route_legs
 from missions.settings import MissionSettings
 from planner.scenario import parse_scenario
 from zsp.scenario import VEHICLE_FIELDS, load_scenario
@@ -93,8 +93,8 @@ def exported(scenario, drone_plan, tmp_path: Path, end: str):
     mission = route_to_mission(scenario.network, drone_plan.dijkstra, flavour="ardupilot", settings=SETTINGS,
                                drone=drone_plan.drone, end=end, back=drone_plan.back if end == "rtl" else None)
     path = tmp_path / f"{drone_plan.drone.id}-{end}.plan"
-    write_plan(mission, path)
-    return read_plan(path)
+    write_qgc_plan(mission, path)
+    return read_qgc_plan(path)
 
 
 # ------------------------------------------------------------------ issue 11, point 1 and point 2

@@ -69,7 +69,7 @@ def exit_code(failed: int) -> int:
 
 
 def flight_cells(flight) -> tuple[str, str, str]:
-    """A route's flight (a :class:`planner.flight.FlightEstimate`) as table cells: ETA ``m:ss
+    """A route's flight (a :class:`planner.flight.model.FlightEstimate`) as table cells: ETA ``m:ss
     (earliest–latest)``, energy in Wh ``most possible (least–most)`` and ``Nec(E ≤ C)``, marked
     ``short`` below the threshold; ``cannot fly`` for None."""
     if flight is None:

@@ -2,7 +2,7 @@
 
 Routes come from the planner (GMIR Dijkstra and the ranked Pareto routes, plus the same trip on the
 other layers; the whole layered graph for a flight none of them fits), leg durations from the flight
-model (planner.flight: each drone's own aircraft type, in the scenario's winds), windows, priorities and minima from the scenario's ``deconfliction`` fields. ``independent``
+model (planner.flight.model: each drone's own aircraft type, in the scenario's winds), windows, priorities and minima from the scenario's ``deconfliction`` fields. ``independent``
 is the same demand without deconfliction (each drone on its first route at its requested time), so
 exports of both can be compared.
 """

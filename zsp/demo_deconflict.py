@@ -22,7 +22,7 @@ from rich.table import Table
 from gateway.fleet import DroneReport
 from missions._files import write_atomically
 from missions.items import Flavour, Mission
-from missions.plan import write_plan
+from missions.qgc_plan import write_qgc_plan
 from missions.start import held_departure
 from planner.deconflict import Airspace, Deconfliction
 from planner.errors import ScenarioError
@@ -122,7 +122,7 @@ def _write(folder: Path, scenario: Scenario, result: Deconfliction, airspace: Ai
             ExportSet(folder / "pictures", f"{scenario.name}.demo") as pictures:
         for flight in flights:
             if flight.mission is not None:
-                missions.write(f"{flight.id}.plan", partial(write_plan, flight.mission))
+                missions.write(f"{flight.id}.plan", partial(write_qgc_plan, flight.mission))
                 written += 1
         for path in render_deconfliction(result, airspace, pictures.staging):
             pictures.adopt(path)

@@ -19,12 +19,12 @@ from missions.build import route_to_mission
 from missions.errors import MissionError
 from missions.geojson import write_geojson
 from missions.items import Flavour, Mission
-from missions.plan import write_plan
+from missions.qgc_plan import write_qgc_plan
 from missions.wpl import write_wpl
-from planner.aircraft import Aircraft
+from planner.flight.aircraft import Aircraft
 from planner.errors import RoutingError
 from planner.planning import DronePlan, algorithm_of, plan
-from planner.routes import Route
+from planner.search.routes import Route
 from planner.scenario import Drone
 from zsp.scenario import Scenario
 
@@ -34,7 +34,7 @@ __all__ = ["FORMATS", "DroneRoute", "DroneMission", "plan_routes", "build_missio
 
 #: Format name → (file suffix, writer).
 FORMATS = {
-    "plan": (".plan", lambda mission, path, route: write_plan(mission, path)),
+    "plan": (".plan", lambda mission, path, route: write_qgc_plan(mission, path)),
     "wpl": (".waypoints", lambda mission, path, route: write_wpl(mission, path)),
     "geojson": (".geojson", lambda mission, path, route: write_geojson(mission, path, route=route)),
 }

@@ -50,8 +50,8 @@ from missions._files import write_atomically
 from missions.items import Command, Flavour
 from planner.catalog import scenario_names, scenario_path
 from planner.errors import RoutingError
-from planner.geo import LocalProjection, geodesic_distances
-from planner.flight import leg_times
+from planner.airspace.geo import LocalProjection, geodesic_distances
+from planner.flight.model import leg_times
 from zsp.argtypes import ROUTE_SPEC
 from zsp.jobs import mission_builder
 from zsp.scenario import Scenario
@@ -208,7 +208,7 @@ def airway_map(network: Any, plans: Sequence[Any] = (), *, no_fly: Iterable[Any]
                route: str = "dijkstra", name: str | None = None, credit: str | None = None) -> Figure:
     """The airway map of ``network`` with each drone's ``route`` and its alternatives.
 
-    ``no_fly`` holds the scenario's :class:`~planner.areas.Area` volumes, drawn hatched: those that
+    ``no_fly`` holds the scenario's :class:`~planner.airspace.areas.Area` volumes, drawn hatched: those that
     reach every altitude red, those with a ceiling (closing only the lower layers) amber; ``name`` (the
     scenario's) is the caption; ``credit`` (the street data's attribution, see :func:`data_credit`)
     is written in the map's corner.
@@ -521,7 +521,7 @@ def altitude_profile(network: Any, plan: Any, *, route: str = "dijkstra",
     built from it; a route with a mission is drawn from its items (take-off, street shape points,
     vertical layer changes, landing), one without from the route itself. With the drone's
     ``aircraft`` (and the layer ``winds``) a second panel draws the chosen route's altitude against
-    time from :func:`planner.flight.leg_times`.
+    time from :func:`planner.flight.model.leg_times`.
     """
     shown = shown_routes(plan, route)
     timed = shown is not None and aircraft is not None

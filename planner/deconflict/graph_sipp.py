@@ -1,14 +1,14 @@
 """SIPP over the whole layered graph: for a flight none of whose candidate routes fits its window.
 
 The search runs on the arrays of the network (every open arc on every layer, connectors included)
-with the flight model's per-arc durations (:func:`planner.flight_table.arc_flights`, cut at α). A
+with the flight model's per-arc durations (:func:`planner.flight.table.arc_flights`, cut at α). A
 state is an airway node with the *window* of departures ``t0`` that keep the path so far clear of
 every reservation, plus the α-cut offsets of the arrival there; expanding an arc keeps the part of
 the window its street and head zone (or column and crossed zones) leave free: the safe intervals of
 SIPP (Phillips & Likhachev 2011) on the departure axis, since without airborne waiting the whole
 route moves with ``t0``. One successor per free window; states are closed per (node, safe interval
 of its zone), keyed by the earliest arrival. The zone clearance uses the aircraft's slowest speed over
-the whole network, at least the route's own. The route found is rebuilt from planner.legs and the
+the whole network, at least the route's own. The route found is rebuilt from planner.airspace.legs and the
 flight model and checked against the table once more before it is returned.
 """
 
@@ -20,14 +20,14 @@ from types import SimpleNamespace
 import numpy as np
 from scipy.sparse import csgraph, csr_matrix
 
-from planner._arrays import arc_arrays
+from planner.search.arrays import arc_arrays
 from planner.deconflict.planner import Candidate
 from planner.deconflict.reservations import ReservationTable
 from planner.deconflict.trajectory import alpha_cut, footprint
-from planner.flight import leg_flights
-from planner.flight_table import arc_flights
-from planner.legs import LegBuilder
-from planner.routes import route_from_nodes
+from planner.flight.model import leg_flights
+from planner.flight.table import arc_flights
+from planner.airspace.legs import LegBuilder
+from planner.search.routes import route_from_nodes
 
 __all__ = ["GraphSIPP"]
 

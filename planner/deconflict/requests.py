@@ -12,13 +12,13 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 from planner.deconflict.planner import Candidate, FlightRequest
-from planner.dijkstra import fuzzy_dijkstra_routes
+from planner.search.dijkstra import fuzzy_dijkstra_routes
 from planner.errors import RoutingError
 from planner.fuzzy import Fuzzy
-from planner.flight import fuzzy_from_corners, leg_flights
-from planner.flight_table import arc_flights
-from planner.legs import LegBuilder
-from planner._arrays import arc_arrays
+from planner.flight.model import fuzzy_from_corners, leg_flights
+from planner.flight.table import arc_flights
+from planner.airspace.legs import LegBuilder
+from planner.search.arrays import arc_arrays
 
 __all__ = ["Window", "flight_requests", "flight_model_durations"]
 
@@ -35,9 +35,9 @@ class Window:
 
 
 def flight_model_durations(network, aircraft, winds=None) -> Durations:
-    """``durations(legs)`` from the flight model's table of every arc (planner.flight_table), for fleets.
+    """``durations(legs)`` from the flight model's table of every arc (planner.flight.table), for fleets.
 
-    The same numbers as :func:`planner.flight.leg_flights` leg by leg, looked up instead of recomputed:
+    The same numbers as :func:`planner.flight.model.leg_flights` leg by leg, looked up instead of recomputed:
     arcs by their row in the table, takeoff and landing columns once per kind and altitudes.
     """
     table = arc_flights(network, aircraft, winds)

@@ -8,7 +8,7 @@ import os
 from pathlib import Path
 
 from gateway.errors import GatewayInputError
-from gateway.fleet import PLAN_ORDER
+from gateway.fleet import MISSION_TYPE_ORDER
 from gateway.protocol import Download
 from missions.items import GLOBAL_FRAMES, Flavour, Home, Mission, MissionType
 from zsp import console
@@ -36,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
     if suffix not in OUT_SUFFIXES:
         raise GatewayInputError(f"{args.out}: the file must end in .plan or .waypoints, not {suffix or 'nothing'!r}")
     _check_writable_dir(args.out)
-    types = PLAN_ORDER if suffix == ".plan" else (MissionType.MISSION,)
+    types = MISSION_TYPE_ORDER if suffix == ".plan" else (MissionType.MISSION,)
     done = on_vehicle(args, lambda link, common: {t: outcome(link, Download(t, **common)).items
                                                     for t in types})
     if done is None:
@@ -44,7 +44,7 @@ def run(args: argparse.Namespace) -> int:
     info, plans = done
     mission = mission_from_vehicle(plans, info.flavour, name=args.out.stem)
     if suffix == ".plan":
-        from missions.plan import write_plan as write
+        from missions.qgc_plan import write_qgc_plan as write
     else:
         from missions.wpl import write_wpl as write
     path = write(mission, args.out)

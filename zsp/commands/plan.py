@@ -10,10 +10,10 @@ import sys
 from rich.table import Table
 
 from planner.deconflict import STRATEGIES
-from planner.flight_fields import OBJECTIVES
-from planner.pareto import DEFAULT_LABEL_BUDGET, DEFAULT_MAX_PATHS, DEFAULT_TIME_BUDGET
+from planner.flight.fields import OBJECTIVES
+from planner.search.pareto import DEFAULT_LABEL_BUDGET, DEFAULT_MAX_PATHS, DEFAULT_TIME_BUDGET
 from planner.planning import ALGORITHMS, DronePlan, plan_batch
-from planner.routes import Route
+from planner.search.routes import Route
 from zsp import console
 from zsp.argtypes import add_drone_option, positive_int, positive_number
 from zsp.console import plural

@@ -6,7 +6,7 @@ import argparse
 import dataclasses
 import json
 
-from planner.streets import FORMATS, HIGHWAY_PRESETS, read_streets, to_geojson
+from planner.airspace.streets import FORMATS, HIGHWAY_PRESETS, read_streets, to_geojson
 from zsp import console
 
 def register(subparsers) -> None:

@@ -34,7 +34,7 @@ import shapely.wkt
 from shapely.errors import ShapelyError
 
 from planner.errors import StreetDataError
-from planner.geo import pair_distances
+from planner.airspace.geo import pair_distances
 
 __all__ = [
     "HIGHWAY_PRESETS",
@@ -601,7 +601,7 @@ def _located_pieces(lines: _Lines, way: Any) -> Iterator[list[str]]:
 def read_features(source: str | Path | Mapping[str, Any]) -> tuple[str, list[Any]]:
     """The name and the ``features`` list of a GeoJSON FeatureCollection file or decoded object.
 
-    Shared with :mod:`planner.areas`; only the collection's structure is checked here.
+    Shared with :mod:`planner.airspace.areas`; only the collection's structure is checked here.
     """
     if isinstance(source, Mapping):
         return "<inline GeoJSON>", _features("<inline GeoJSON>", source)

@@ -3,7 +3,7 @@
 The components of a triangular cost ``(l, m, u)`` (four corners for trapezoids) are each additive
 along a path, so the non-dominated paths are the Pareto-optimal paths of a multi-objective shortest
 path problem. :func:`pareto_routes` solves it exactly with the targeted multi-objective Dijkstra
-(T-MDA, Maristany de las Casas et al. 2021, 2023; :mod:`planner._mda`): one queued label per node,
+(T-MDA, Maristany de las Casas et al. 2021, 2023; :mod:`planner.search.mda`): one queued label per node,
 keys ``cost + bound`` with admissible, consistent per-objective lower bounds to the target (one
 reverse Dijkstra per objective), truncated dominance checks against each node's and the
 target's final labels.
@@ -35,11 +35,11 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from planner._arrays import ArcArrays, Weight, arc_arrays, dijkstra, open_node_index, per_weight
-from planner._mda import Graph, Search
+from planner.search.arrays import ArcArrays, Weight, arc_arrays, dijkstra, open_node_index, per_weight
+from planner.search.mda import Graph, Search
 from planner.errors import NoPathError, RoutingError
 from planner.fuzzy import Triangular
-from planner.routes import Route, route_from_costs
+from planner.search.routes import Route, route_from_costs
 
 __all__ = ["ParetoSet", "pareto_routes", "pareto_routes_to", "rank_routes", "search_arrays", "DEFAULT_MAX_PATHS",
            "DEFAULT_LABEL_BUDGET", "DEFAULT_TIME_BUDGET", "LIMITS"]
@@ -155,7 +155,7 @@ def pareto_routes_to(
 
 
 def _routes(arrays: ArcArrays, start: int, outcome) -> list[Route]:
-    """The outcome's paths as routes, costs added arc by arc as :func:`planner.routes.route_from_costs` does."""
+    """The outcome's paths as routes, costs added arc by arc as :func:`planner.search.routes.route_from_costs` does."""
     arcs, offsets, first = outcome.arcs, outcome.offsets.tolist(), (arrays.nodes[start],)
     visited = list(map(arrays.nodes.__getitem__, arrays.heads[arcs].tolist()))
     paths = [first + tuple(visited[a:b]) for a, b in zip(offsets, offsets[1:])]

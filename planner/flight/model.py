@@ -1,6 +1,6 @@
 """Fuzzy flight time and energy of 3-D routes, and whether the battery makes it.
 
-Every leg of a route (:mod:`planner.legs`) gets a fuzzy duration in seconds and a fuzzy energy in
+Every leg of a route (:mod:`planner.airspace.legs`) gets a fuzzy duration in seconds and a fuzzy energy in
 watt-hours; a route's are their fuzzy sums. The fuzzy numbers *bound the crisp model*: every flight
 whose arc lengths, wind speeds and wind directions lie in the α-cuts of theirs lasts and uses
 energy within the α-cuts of the result, for every α (tests/test_flight.py samples it).
@@ -12,7 +12,7 @@ The crisp model
   ``s cos(x)`` needs the airspeed ``sqrt(V^2 - 2 V s cos(x) + s^2)``; where that exceeds the
   aircraft's ``max_speed_m_s`` the aircraft flies at its maximum airspeed and slows over ground to
   ``s cos(x) + sqrt(Vmax^2 - s^2 sin(x)^2)``. Power is the forward-flight power at that airspeed
-  (:mod:`planner.power`, Liu et al. 2017); the length flown is the arc's fuzzy cost in metres.
+  (:mod:`planner.flight.power`, Liu et al. 2017); the length flown is the arc's fuzzy cost in metres.
 * Connectors and the takeoff and landing columns are flown vertically at the aircraft's climb or
   descent rate (landing: at ``land_speed_m_s`` for the last ``land_alt_low_m``, as ArduCopter's
   LAND does), with the vertical-flight power. Their durations and energies are crisp.
@@ -24,7 +24,7 @@ From the model to fuzzy numbers
 At each α of a grid (:data:`LEVELS`) interval arithmetic gives, exactly, the lowest and highest
 airspeed and the lowest ground speed over the α-cuts (the required airspeed squared is linear in
 ``cos(x)`` and convex in ``s``; the saturated ground speed rises with ``cos(x)`` and is concave in
-``s``), then the power range (:func:`planner.power.forward_power_range`). Duration and energy are
+``s``), then the power range (:func:`planner.flight.power.forward_power_range`). Duration and energy are
 ``length x factor`` with factors monotone in α, so on ``[α_k, α_k+1]`` the lower bound is at least
 ``factor(α_k) x lower length(α)``, a line; the trapezoid's sides are the tightest lines through the
 exact supports that stay outside these pieces. In calm air the factors are constant and the result
@@ -44,11 +44,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.aircraft import Aircraft
+from planner.flight.aircraft import Aircraft
 from planner.errors import FlightModelError
 from planner.fuzzy import Fuzzy, Trapezoidal, Triangular
-from planner.legs import Leg, LegKind, route_legs
-from planner.power import forward_power_range, vertical_power
+from planner.airspace.legs import Leg, LegKind, route_legs
+from planner.flight.power import forward_power_range, vertical_power
 
 __all__ = ["Wind", "CALM", "LEVELS", "LegTime", "FlightEstimate", "leg_flights", "leg_times", "route_flight",
            "energy_possibility", "energy_necessity", "fuzzy_from_corners", "fuzzy_numbers", "unflyable_error",
@@ -159,7 +159,7 @@ def fuzzy_numbers(corners: np.ndarray) -> list[Fuzzy]:
 
 def leg_flights(legs: Sequence, aircraft: Aircraft, winds: Mapping[str, Wind] | None = None
                 ) -> tuple[list[Fuzzy], list[Fuzzy]]:
-    """The fuzzy durations (s) and energies (Wh) of ``legs`` (:class:`planner.legs.Leg`), in order."""
+    """The fuzzy durations (s) and energies (Wh) of ``legs`` (:class:`planner.airspace.legs.Leg`), in order."""
     winds = winds or {}
     arcs = [i for i, leg in enumerate(legs) if leg.cost is not None]
     columns = [i for i, leg in enumerate(legs) if leg.cost is None]
@@ -197,7 +197,7 @@ def leg_times(network, route, aircraft: Aircraft, *, departure_s: float = 0.0,
               winds: Mapping[str, Wind] | None = None, legs: Sequence | None = None) -> tuple[LegTime, ...]:
     """The fuzzy entry and exit time of every leg of ``route``, in seconds from departure.
 
-    The legs are :func:`planner.legs.route_legs` of the route (takeoff column, every arc, landing
+    The legs are :func:`planner.airspace.legs.route_legs` of the route (takeoff column, every arc, landing
     column) unless ``legs`` gives them. Leg ``k`` is entered at ``departure_s`` plus the fuzzy sum of
     the durations of legs ``0..k-1`` and left at its entry plus its own duration, so both bound every
     crisp flight of the model (see the module docstring). Times are triangles, or trapezoids where a

@@ -45,7 +45,7 @@ from missions.items import (
     is_known_command,
 )
 
-__all__ = ["write_plan", "read_plan", "plan_document", "parse_plan", "GROUND_STATION", "MAV_TYPE_QUADROTOR"]
+__all__ = ["write_qgc_plan", "read_qgc_plan", "plan_document", "parse_plan", "GROUND_STATION", "MAV_TYPE_QUADROTOR"]
 
 GROUND_STATION = "zsp-gateway"
 MAV_TYPE_QUADROTOR = 2
@@ -58,13 +58,13 @@ _ALTITUDE_MODES = {Frame.GLOBAL_RELATIVE_ALT: 1, Frame.GLOBAL_RELATIVE_ALT_INT: 
 _RALLY_FRAMES_V3 = {Frame.GLOBAL_RELATIVE_ALT, Frame.GLOBAL, Frame.GLOBAL_TERRAIN_ALT}
 
 
-def write_plan(mission: Mission, path: str | os.PathLike[str]) -> Path:
+def write_qgc_plan(mission: Mission, path: str | os.PathLike[str]) -> Path:
     """Write ``mission`` as a QGC ``.plan`` file, atomically."""
     text = json.dumps(plan_document(mission), indent=4, allow_nan=False) + "\n"
     return write_atomically(path, text)
 
 
-def read_plan(path: str | os.PathLike[str], *, flavour: Flavour | None = None) -> Mission:
+def read_qgc_plan(path: str | os.PathLike[str], *, flavour: Flavour | None = None) -> Mission:
     """Read a ``.plan`` file; ``flavour`` defaults to the file's ``firmwareType``."""
     path = Path(path)
     text = read_text(path)
@@ -212,7 +212,7 @@ def _show(value: object) -> str:
 
 def parse_plan(document: object, *, source: str = "<plan>", flavour: Flavour | None = None,
                name: str = "") -> Mission:
-    """The mission of a decoded ``.plan`` document (see :func:`read_plan`)."""
+    """The mission of a decoded ``.plan`` document (see :func:`read_qgc_plan`)."""
     f = _Fields(source)
     top = f.check(document, "(top level)", dict)
     file_type = f.get(top, "fileType", "", str)

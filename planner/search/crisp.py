@@ -2,16 +2,16 @@
 
 This is the comparison the fuzzy-shortest-path literature tabulates: forget the spreads, route on
 the most possible value (``m``, or the middle of a trapezoid's core) and report the fuzzy cost of
-the path found as well. Ties are broken as :mod:`planner._arrays` documents.
+the path found as well. Ties are broken as :mod:`planner.search.arrays` documents.
 """
 
 from __future__ import annotations
 
 from collections.abc import Hashable, Iterable
 
-from planner._arrays import Weight
-from planner._trees import MODAL, shortest_route, shortest_routes
-from planner.routes import Route
+from planner.search.arrays import Weight
+from planner.search.trees import MODAL, shortest_route, shortest_routes
+from planner.search.routes import Route
 
 __all__ = ["crisp_path", "crisp_routes"]
 

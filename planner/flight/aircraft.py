@@ -1,13 +1,13 @@
 """Aircraft types: masses, battery, speeds and power-model constants, validated against physics.
 
-An :class:`Aircraft` is what the flight model (:mod:`planner.flight`) needs to turn a 3-D route into
+An :class:`Aircraft` is what the flight model (:mod:`planner.flight.model`) needs to turn a 3-D route into
 a fuzzy duration and a fuzzy energy. Two types are bundled (:data:`BUNDLED`), every number with its
 source; :data:`DEFAULT_AIRCRAFT` is the type of a drone that names none.
 
 Bundled types
 -------------
 ``iris-plus`` — the 3DR IRIS+ quadcopter, the airframe Liu et al. (2017) measured and fitted their
-power model to, so its constants are theirs (:data:`planner.power.LIU_2017_IRIS_PLUS`).
+power model to, so its constants are theirs (:data:`planner.flight.power.LIU_2017_IRIS_PLUS`).
 
 * 1.282 kg with battery, 0.4 kg maximum payload, 3S 5100 mAh LiPo (11.1 V nominal: 56.6 Wh), four
   9.5-inch propellers, 550 mm motor to motor: 3D Robotics, *IRIS+ Operation Manual* (2014), specs.
@@ -24,7 +24,7 @@ power model to, so its constants are theirs (:data:`planner.power.LIU_2017_IRIS_
   propellers (1760S), 643 mm diagonal wheelbase, hover 38 min without and 24 min with full payload:
   DJI, *Matrice 200 Series User Manual* v1.0 (2017) and dji.com Matrice 200 specs.
 * power constants: Liu's IRIS+ constants scaled to the M210 as a geometrically similar airframe
-  (:meth:`planner.power.PowerCoefficients.scaled`): rotor disc area by (17 / 9.5)^2, frontal area
+  (:meth:`planner.flight.power.PowerCoefficients.scaled`): rotor disc area by (17 / 9.5)^2, frontal area
   by (643 / 550)^2. The scaled model gives 40.0 min hover without and 25.7 min with full payload on
   349.2 Wh, within 8 % of DJI's 38 and 24 min (tests/test_aircraft.py keeps it so).
 * mission speeds: cruise 10 m/s, climb 3 m/s and descent 2 m/s (below DJI's maxima, as an
@@ -40,7 +40,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 from planner.errors import FlightModelError
-from planner.power import GRAVITY, LIU_2017_IRIS_PLUS, PowerCoefficients
+from planner.flight.power import GRAVITY, LIU_2017_IRIS_PLUS, PowerCoefficients
 
 __all__ = ["Aircraft", "BUNDLED", "DEFAULT_AIRCRAFT", "IRIS_PLUS", "M210"]
 

@@ -3,7 +3,7 @@
 An area is a volume: by default it reaches from the ground up without limit, but its ``floor_m``
 and ``ceiling_m`` properties (metres above the takeoff ground, as layer altitudes) bound it, as UTM
 constraint volumes are bounded (a low-altitude restriction over a hospital that drones may overfly
-on a higher layer). It closes every segment of the 3-D route (:mod:`planner.legs`) whose ground
+on a higher layer). It closes every segment of the 3-D route (:mod:`planner.airspace.legs`) whose ground
 track meets its polygon (enters it or touches its border) and whose altitude span overlaps its
 floor–ceiling:
 
@@ -33,10 +33,10 @@ from shapely.geometry import MultiPolygon, Polygon
 from shapely.validation import explain_validity
 
 from planner.errors import StreetDataError
-from planner.legs import GROUND_M
+from planner.airspace.legs import GROUND_M
 from planner.limits import VOLUME_ALTITUDE
-from planner.network import Closures, Connector, Layer
-from planner.streets import lon_lat, read_features
+from planner.airspace.network import Closures, Connector, Layer
+from planner.airspace.streets import lon_lat, read_features
 
 __all__ = ["Area", "area_closures", "read_areas"]
 

@@ -1,8 +1,8 @@
 """Every planned route gets its flight, and a drone is sent only on a route its battery can fly.
 
 :func:`with_flights` gives each route of each :class:`~planner.planning.DronePlan` its
-:class:`~planner.flight.FlightEstimate` (``Route.flight``) for the drone's aircraft in the
-scenario's winds, all routes of one type at once (:func:`planner.flight_table.annotate_routes`).
+:class:`~planner.flight.model.FlightEstimate` (``Route.flight``) for the drone's aircraft in the
+scenario's winds, all routes of one type at once (:func:`planner.flight.table.annotate_routes`).
 A route whose ``Nec(E <= C)`` is below the scenario's ``flight.min_energy_necessity`` is marked
 (``flight.battery_ok`` false); a drone none of whose routes passes gets an error naming the most
 certain route's energy interval and the capacity, and keeps its routes so that tables, JSON and
@@ -16,7 +16,7 @@ from collections.abc import Sequence
 from dataclasses import replace
 
 from planner.errors import FlightModelError
-from planner.flight_table import annotate_routes
+from planner.flight.table import annotate_routes
 
 __all__ = ["with_flights", "ROUTE_FIELDS"]
 

@@ -17,12 +17,12 @@ from pathlib import Path
 
 import networkx as nx
 
-from planner.aircraft import BUNDLED, DEFAULT_AIRCRAFT, Aircraft
+from planner.flight.aircraft import BUNDLED, DEFAULT_AIRCRAFT, Aircraft
 from planner.errors import FlightModelError
 from planner.fields import FieldReader, is_number, join, show
-from planner.flight import Wind
+from planner.flight.model import Wind
 from planner.fuzzy import Triangular
-from planner.power import PowerCoefficients
+from planner.flight.power import PowerCoefficients
 
 __all__ = ["FlightSettings", "OBJECTIVES", "parse_aircraft", "parse_wind", "parse_flight_settings",
            "read_elevations", "check_elevation", "ELEVATION_RANGE_M"]

@@ -27,7 +27,7 @@ from scipy.sparse import csr_matrix
 
 from planner.errors import RoutingError
 from planner.fuzzy import Fuzzy, Trapezoidal, Triangular
-from planner.routes import Route, RouteKind, route_from_costs, route_from_triangles
+from planner.search.routes import Route, RouteKind, route_from_costs, route_from_triangles
 
 __all__ = [
     "ArcArrays", "ArcsByHead", "Weight", "arc_arrays", "bellman_ford", "dijkstra", "open_node_index", "path_indices",
@@ -120,7 +120,7 @@ def _row_pointers(rows: np.ndarray, n: int) -> np.ndarray:
 
 
 def per_weight(network, weight: Weight, name: str, build: Callable[[], object]):
-    """``build()``, kept on ``network`` (:meth:`~planner.network.AirwayNetwork.derived`) under
+    """``build()``, kept on ``network`` (:meth:`~planner.airspace.network.AirwayNetwork.derived`) under
     ``(name, weight)`` when ``weight`` is an attribute name; a weight function is built every call."""
     return network.derived((name, weight), build) if isinstance(weight, str) else build()
 

@@ -2,7 +2,7 @@
 
 GMIR is additive (the GMIR of a component-wise sum is the sum of the GMIRs), so the GMIR-optimal
 path is an ordinary shortest path on the arcs' GMIR values: one ``scipy.sparse.csgraph.dijkstra``
-per origin on arrays built once per network. Ties are broken as :mod:`planner._arrays` documents
+per origin on arrays built once per network. Ties are broken as :mod:`planner.search.arrays` documents
 (fewest arcs, then the lexicographically smallest node-index sequence).
 
 >>> from planner.scenario import load_scenario
@@ -20,9 +20,9 @@ from __future__ import annotations
 
 from collections.abc import Hashable, Iterable
 
-from planner._arrays import Weight
-from planner._trees import GMIR, shortest_route, shortest_routes
-from planner.routes import Route
+from planner.search.arrays import Weight
+from planner.search.trees import GMIR, shortest_route, shortest_routes
+from planner.search.routes import Route
 
 __all__ = ["fuzzy_dijkstra_path", "fuzzy_dijkstra_routes"]
 

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Literal
 from planner.fuzzy import Fuzzy, Triangular, fuzzy_sum
 
 if TYPE_CHECKING:
-    from planner.flight import FlightEstimate
+    from planner.flight.model import FlightEstimate
 
 __all__ = ["Route", "RouteKind", "route_from_nodes", "route_from_costs", "route_from_triangles"]
 

@@ -21,7 +21,7 @@ import numpy as np
 
 from planner.errors import ScenarioError
 from planner.limits import RATE
-from planner.network import Connector, Layer, UncertaintyModel
+from planner.airspace.network import Connector, Layer, UncertaintyModel
 
 __all__ = ["ConnectorRule", "connector_nodes", "parse_connector_rule", "rule_connectors"]
 

@@ -1,12 +1,12 @@
 """The flight model on arrays: every arc of a network at once, routes of whole fleets, energy routing.
 
-:func:`arc_flights` evaluates :mod:`planner.flight`'s model for every open arc of a network (in the
-order of :func:`planner._arrays.arc_arrays`), once per aircraft type and wind, and caches the table
+:func:`arc_flights` evaluates :mod:`planner.flight.model`'s model for every open arc of a network (in the
+order of :func:`planner.search.arrays.arc_arrays`), once per aircraft type and wind, and caches the table
 on the network. Then :func:`annotate_routes` gives thousands of routes their fuzzy duration and
 energy by gathering and summing rows (plus the takeoff and landing columns),
 :func:`route_leg_times` their legs' fuzzy entry and exit times (the deconfliction's input), and
 :func:`energy_routes` runs the planners' Dijkstra on the GMIR of the arcs' fuzzy energy. The results
-equal the leg-by-leg :func:`planner.flight.route_flight` (tests/test_flight_table.py).
+equal the leg-by-leg :func:`planner.flight.model.route_flight` (tests/test_flight_table.py).
 """
 
 from __future__ import annotations
@@ -17,11 +17,11 @@ from itertools import chain
 
 import numpy as np
 
-from planner._arrays import arc_arrays, open_node_index, path_indices, prepare, route_along, shortest_path_tree
-from planner.aircraft import Aircraft
+from planner.search.arrays import arc_arrays, open_node_index, path_indices, prepare, route_along, shortest_path_tree
+from planner.flight.aircraft import Aircraft
 from planner.errors import FlightModelError, RoutingError
-from planner.flight import CALM, FlightEstimate, Wind, _arc_corners, _column, bearing_ranges, fuzzy_from_corners
-from planner.routes import Route
+from planner.flight.model import CALM, FlightEstimate, Wind, _arc_corners, _column, bearing_ranges, fuzzy_from_corners
+from planner.search.routes import Route
 
 __all__ = ["ArcFlights", "RouteFlights", "arc_flights", "annotate_routes", "route_leg_times", "energy_weights",
            "energy_routes"]
@@ -62,7 +62,7 @@ def _build(network, aircraft: Aircraft, winds: dict[str, Wind]) -> ArcFlights:
     rise = np.array([altitude[nodes[h][0]] - altitude[nodes[t][0]] for t, h in zip(tails, heads)], dtype=float)
     if any(wind.from_deg is not None for wind in winds.values()):
         def track(t: int, h: int) -> tuple:
-            """As planner.legs builds it: the street geometry between the nodes' own positions."""
+            """As planner.airspace.legs builds it: the street geometry between the nodes' own positions."""
             interior = tuple(graph.edges[nodes[t], nodes[h]].get("geometry") or ())[1:-1]
             return (_at(graph, nodes[t]), *interior, _at(graph, nodes[h]))
         bearings = bearing_ranges([track(t, h) for t, h in zip(tails, heads)])
@@ -80,7 +80,7 @@ def _at(graph, node) -> tuple[float, float]:
 @dataclass(frozen=True, eq=False)
 class RouteFlights(Sequence):
     """The flights of many routes as arrays; item ``i`` is route ``i``'s
-    :class:`~planner.flight.FlightEstimate`, or the :class:`~planner.errors.FlightModelError` of a
+    :class:`~planner.flight.model.FlightEstimate`, or the :class:`~planner.errors.FlightModelError` of a
     route the aircraft cannot fly (``errors``). ``durations``/``energies`` are corners ``(n, 4)``."""
 
     durations: np.ndarray
@@ -102,14 +102,14 @@ class RouteFlights(Sequence):
                               fuzzy_from_corners(*self.energies[i].tolist()), self.capacity_wh)
 
     def possibility(self) -> np.ndarray:
-        """``Poss(E <= C)`` of every route (NaN for the unflyable), :func:`planner.flight.energy_possibility` on arrays."""
+        """``Poss(E <= C)`` of every route (NaN for the unflyable), :func:`planner.flight.model.energy_possibility` on arrays."""
         a1, a2 = self.energies[:, 0], self.energies[:, 1]
         c = self.capacity_wh
         with np.errstate(divide="ignore", invalid="ignore"):
             return np.where(a2 <= c, 1.0, np.where(c <= a1, 0.0, (c - a1) / (a2 - a1)))
 
     def necessity(self) -> np.ndarray:
-        """``Nec(E <= C)`` of every route (NaN for the unflyable), :func:`planner.flight.energy_necessity` on arrays."""
+        """``Nec(E <= C)`` of every route (NaN for the unflyable), :func:`planner.flight.model.energy_necessity` on arrays."""
         a3, a4 = self.energies[:, 2], self.energies[:, 3]
         c = self.capacity_wh
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -135,11 +135,11 @@ def annotate_routes(network, routes: Sequence, aircraft: Aircraft, winds: Mappin
 
 def route_leg_times(network, routes: Sequence, aircraft: Aircraft, winds: Mapping[str, Wind] | None = None, *,
                     departure_s: float | Sequence[float] = 0.0) -> list[tuple[np.ndarray, np.ndarray]]:
-    """:func:`planner.flight.leg_times` of many routes at once, as arrays.
+    """:func:`planner.flight.model.leg_times` of many routes at once, as arrays.
 
     For each route ``(entry, exit)``: the corners ``(a1, a2, a3, a4)`` of the fuzzy entry and exit
     time (seconds from ``departure_s``, one number or one per route) of each of its legs, in the
-    order of :func:`planner.legs.route_legs` (takeoff column, every arc, landing column), shape
+    order of :func:`planner.airspace.legs.route_legs` (takeoff column, every arc, landing column), shape
     ``(legs, 4)``; NaN from the first leg the wind forbids on.
     """
     if not routes:
@@ -230,7 +230,7 @@ def energy_routes(network, source: Hashable, targets: Iterable[Hashable], aircra
                   winds: Mapping[str, Wind] | None = None, *, kind: str = "dijkstra") -> dict[Hashable, Route | None]:
     """Routes from ``source`` minimising the GMIR of the fuzzy energy (arcs the wind forbids left out).
 
-    The planners' Dijkstra and tie-break (:mod:`planner._arrays`) on the energy table; the takeoff
+    The planners' Dijkstra and tie-break (:mod:`planner.search.arrays`) on the energy table; the takeoff
     and landing columns are the same for every path between two nodes, so arcs suffice. Each route's
     ``cost`` stays the fuzzy length cost of its arcs (the energy is :func:`annotate_routes`').
     """

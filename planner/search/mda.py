@@ -1,4 +1,4 @@
-"""The targeted multi-objective Dijkstra (T-MDA), compiled with numba: the engine of :mod:`planner.pareto`.
+"""The targeted multi-objective Dijkstra (T-MDA), compiled with numba: the engine of :mod:`planner.search.pareto`.
 
 Maristany de las Casas, Sedeño-Noda and Borndörfer, "An improved multiobjective shortest path
 algorithm", Computers & Operations Research 135 (2021) (MDA), and Maristany de las Casas, Kraus,
@@ -58,7 +58,7 @@ class Graph:
 
     @classmethod
     def of(cls, tails: np.ndarray, heads: np.ndarray, costs: np.ndarray, n: int) -> Graph:
-        """``tails``/``heads`` sorted by (tail, head), as :class:`planner._arrays.ArcArrays` holds them."""
+        """``tails``/``heads`` sorted by (tail, head), as :class:`planner.search.arrays.ArcArrays` holds them."""
         out_ptr = np.zeros(n + 1, dtype=np.int64)
         np.cumsum(np.bincount(tails, minlength=n), out=out_ptr[1:])
         in_ptr = np.zeros(n + 1, dtype=np.int64)

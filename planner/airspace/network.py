@@ -167,7 +167,7 @@ ALTITUDE_REFERENCES = ("home", "amsl")
 class AirwayNetwork:
     """A layered fuzzy airway network; treat it as immutable once built (planners cache arrays).
 
-    ``volumes`` are the no-fly volumes (:class:`planner.areas.Area`) whose closures the graph
+    ``volumes`` are the no-fly volumes (:class:`planner.airspace.areas.Area`) whose closures the graph
     already holds; whoever turns routes into flight paths checks those paths against them too.
     ``altitude_reference`` says what layer altitudes are measured from: ``"home"`` (the takeoff
     ground, the ground being 0 everywhere) or ``"amsl"`` (mean sea level; nodes then carry their

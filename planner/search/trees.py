@@ -2,8 +2,8 @@
 one per-arc value, and the routes read off it.
 
 A :class:`Metric` says what is minimised (GMIR with scipy's Dijkstra, modal values with
-Bellman–Ford); :func:`shortest_routes` is the kernel the public planners in :mod:`planner.dijkstra`
-and :mod:`planner.crisp` call, each with its own metric.
+Bellman–Ford); :func:`shortest_routes` is the kernel the public planners in :mod:`planner.search.dijkstra`
+and :mod:`planner.search.crisp` call, each with its own metric.
 """
 
 from __future__ import annotations
@@ -13,12 +13,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner._arrays import (
+from planner.search.arrays import (
     ArcArrays, Weight, arc_arrays, open_node_index, path_indices, per_weight, prepare, route_along,
     shortest_path_tree,
 )
 from planner.errors import NoPathError, RoutingError
-from planner.routes import Route, RouteKind
+from planner.search.routes import Route, RouteKind
 
 __all__ = ["Metric", "GMIR", "MODAL", "prepared_values", "shortest_routes", "shortest_route"]
 

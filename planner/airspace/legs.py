@@ -11,7 +11,7 @@ everything that turns it into a mission works on these legs, so every metre flow
 
 A track's endpoints are the tail and head nodes' own positions (so every node waypoint sits exactly
 on its node even where street geometry ends a little off it); a vertical leg's track is its one
-position twice. Lengths are geodesic on WGS84 (:mod:`planner.geo`).
+position twice. Lengths are geodesic on WGS84 (:mod:`planner.airspace.geo`).
 """
 
 from __future__ import annotations
@@ -26,8 +26,8 @@ import numpy as np
 
 from planner.errors import RoutingError
 from planner.fuzzy import Fuzzy
-from planner.geo import pair_distances
-from planner.network import NodeKey
+from planner.airspace.geo import pair_distances
+from planner.airspace.network import NodeKey
 
 __all__ = ["LegKind", "Leg", "route_legs", "LegBuilder"]
 
@@ -80,7 +80,7 @@ class Leg:
 
 
 def route_legs(network: Any, route_or_nodes: Any, *, takeoff: bool = True, landing: bool = True) -> tuple[Leg, ...]:
-    """The legs of a route (a :class:`~planner.routes.Route` or a node sequence) through ``network``.
+    """The legs of a route (a :class:`~planner.search.routes.Route` or a node sequence) through ``network``.
 
     Every node, arc, position, geometry and layer altitude is checked; a closed arc is refused.
 

@@ -1,0 +1,8 @@
+"""The flight model: how long a route takes and how much energy it needs, as fuzzy numbers.
+
+Holds the aircraft types (``aircraft``), the multirotor power model (``power``), leg by leg fuzzy
+time and energy (``model``), the same on the searches' arrays for many routes at once, and the
+energy-optimal routes (``table``), the scenario's flight fields (``fields``) and what gives every
+planned route its flight and applies the battery threshold (``annotate``). It may import the
+airspace (for the legs), the searches (for the arrays) and the shared modules.
+"""
