@@ -14,30 +14,16 @@ from __future__ import annotations
 import select
 import time
 from dataclasses import replace
-from typing import Any, Callable, Generator, Protocol, Sequence
+from typing import Any, Callable, Generator, Sequence
 
 from gateway.errors import DroneNotFound, GatewayError, LinkError, TransferFailed
 from gateway.link import Link
 from gateway.messages import Address, Message
-from gateway.protocol import Outcome, Result
+from gateway.protocol import Machine, Outcome, Result
 from gateway.waits import DISCOVERY_TIMEOUT_S, Linger, VehicleInfo, WaitHeartbeat
 
 #: How long :func:`vehicles_on` listens at most: a little more than the 1 Hz HEARTBEAT period.
 SHARED_LINK_LISTEN_S = 1.5
-
-
-class Machine(Protocol):
-    """What :func:`drive` needs of a machine (the transfers of :mod:`gateway.protocol` and
-    the waits of :mod:`gateway.waits` fit)."""
-
-    outcome: Outcome | None
-
-    @property
-    def done(self) -> bool: ...
-    def start(self, now: float) -> list[Message]: ...
-    def receive(self, source: Address, msg: Message, now: float) -> list[Message]: ...
-    def next_deadline(self) -> float | None: ...
-    def on_timeout(self, now: float) -> list[Message]: ...
 
 
 #: A job's script: yields machines, is sent each finished machine back, returns the job's value.

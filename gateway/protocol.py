@@ -67,7 +67,7 @@ from __future__ import annotations
 import enum
 import re
 from dataclasses import dataclass
-from typing import Callable, ClassVar, Sequence
+from typing import Callable, ClassVar, Protocol, Sequence
 
 from gateway.dialect import mavlink
 from gateway.errors import GatewayInputError, LocalProtocolError
@@ -205,6 +205,20 @@ class Outcome:
     plan_id: int | None = None
     retries: int = 0
     step: Step = Step.DONE
+
+
+class Machine(Protocol):
+    """What :func:`gateway.driver.drive` needs of a machine (the transfers of this module and
+    the waits of :mod:`gateway.waits` fit)."""
+
+    outcome: Outcome | None
+
+    @property
+    def done(self) -> bool: ...
+    def start(self, now: float) -> list[Message]: ...
+    def receive(self, source: Address, msg: Message, now: float) -> list[Message]: ...
+    def next_deadline(self) -> float | None: ...
+    def on_timeout(self, now: float) -> list[Message]: ...
 
 
 _ONLY_N_ITEMS = re.compile(r"only (\d+) (?:items|points)", re.IGNORECASE)

@@ -169,7 +169,7 @@ class StartMission:
         self._heard_time = False                                   # any SYSTEM_TIME yet (UTC or 0)
         self._texts: list[str] = []
 
-    # --- the machine interface (gateway.driver.Machine) -------------------------------------------------
+    # --- the machine interface (gateway.protocol.Machine) -----------------------------------------------
 
     @property
     def done(self) -> bool:

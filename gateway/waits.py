@@ -9,15 +9,11 @@ from __future__ import annotations
 
 from collections import Counter
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
 
 from gateway.dialect import mavlink
 from gateway.messages import Address, Heartbeat, MavType, Message
-from gateway.protocol import Outcome, Result, Timing
+from gateway.protocol import Machine, Outcome, Result, Timing
 from missions.items import Flavour
-
-if TYPE_CHECKING:
-    from gateway.driver import Machine
 
 DISCOVERY_TIMEOUT_S = 5.0
 LINGER_UNKNOWN_RTT_S = 0.1

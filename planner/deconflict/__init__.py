@@ -1,6 +1,8 @@
 """Strategic deconfliction: 4-D trajectories, shared airspace pieces, α-cut reservations, prioritized SIPP.
 
-See docs/deconfliction.md for the model and the guarantee.
+See docs/deconfliction.md for the model and the guarantee. It may import the flight model
+(``planner.flight``), the searches, the airspace and the shared modules, never the top level that
+plans a scenario.
 """
 
 from planner.deconflict.airspace import Airspace, Separation
