@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV   ?= .venv
 BIN     = $(VENV)/bin
 
-.PHONY: demo test bench clean
+.PHONY: demo test test-sitl bench clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -24,6 +24,9 @@ test: $(VENV)/.installed-test
 	$(BIN)/ruff check --no-cache planner missions gateway sitl_stubs zsp bench scripts tests
 	$(BIN)/lint-imports --no-cache
 	$(BIN)/python -m pytest
+
+test-sitl: $(VENV)/.installed-test
+	$(BIN)/python -m pytest -m sitl
 
 bench: $(VENV)/.installed-test
 	$(BIN)/python bench/planner.py

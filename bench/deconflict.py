@@ -12,8 +12,8 @@ Run serially (``python bench/deconflict.py``); the last line of output is one JS
 3. Ours: ``deconflict(strategy="sipp")``, with the whole-graph SIPP (``--graph-expansions`` states) for
    the urgent flights no candidate fits (``--graph-classes all``: every such flight); the
    ground-delay-only FCFS baseline (first route, wait on the ground) on the same requests; plain space-time A* (bench/space_time_astar.py) on the same
-   reservations model, in our order, for ``--astar-budget`` seconds (it is far slower: its time per
-   flight is the figure compared).
+   reservations model, in our order, for ``--astar-budget`` seconds or its first ``--astar-flights``
+   flights, whichever ends first (it is far slower: its time per flight is the figure compared).
 4. Checks: every flight placed or refused with a reason; conflicts by the independent counter of the
    tests (tests/_conflict_counter.py, exact arithmetic, indexed by ground arc and node) on our plan,
    on the baseline's, and on the demand flown as requested (first route, requested time).
@@ -65,7 +65,7 @@ def _counted(flights, separation, alpha) -> dict:
     return {key: int(value) for key, value in sorted(counts.items())}
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--flights", type=int, default=10_000)
     parser.add_argument("--window", type=float, default=90.0, help="minutes")
@@ -77,6 +77,9 @@ def main() -> None:
     parser.add_argument("--vertical", type=float, default=30.0)
     parser.add_argument("--pareto", action="store_true")
     parser.add_argument("--astar-budget", type=float, default=60.0)
+    parser.add_argument("--astar-flights", type=int, default=None,
+                        help="space-time A* tries at most this many flights, in our order (default: as many as "
+                             "--astar-budget allows)")
     parser.add_argument("--graph-expansions", type=int, default=300,
                         help="budget of the whole-graph SIPP per flight no candidate fits (0: off)")
     parser.add_argument("--graph-classes", choices=("urgent", "all"), default="urgent",
@@ -85,7 +88,14 @@ def main() -> None:
     parser.add_argument("--counter-sample", type=int, default=1000,
                         help="count the undeconflicted demand on its first N flights only (it has millions of "
                              "conflicting pairs at full size)")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
+    for name in ("flights", "counter_sample"):
+        if getattr(args, name) < 1:
+            parser.error(f"--{name.replace('_', '-')} must be at least 1, got {getattr(args, name)}")
+    if args.astar_flights is not None and args.astar_flights < 1:
+        parser.error(f"--astar-flights must be at least 1, got {args.astar_flights}")
+    if args.graph_expansions < 0:
+        parser.error(f"--graph-expansions must be at least 0, got {args.graph_expansions}")
     report: dict = {}
 
     scenario = load_scenario("city")
@@ -127,7 +137,8 @@ def main() -> None:
     print(f"ground-delay FCFS: {json.dumps(report['ground_delay_fcfs'])}", flush=True)
 
     astar, astar_s, tried = space_time_astar.run(network, Airspace(network.layers, separation), aircraft, settings,
-                                                 flights, requests, budget_s=args.astar_budget)
+                                                 flights, requests, budget_s=args.astar_budget,
+                                                 max_flights=args.astar_flights)
     ours_per_flight = ours_s / len(requests)
     report["space_time_astar"] = {"seconds": round(astar_s, 2), "flights_tried": tried, **_stats(astar),
                                   "seconds_per_flight": round(astar_s / max(tried, 1), 4),
@@ -161,7 +172,8 @@ def main() -> None:
     report["load_average_1_5_15"] = [round(x, 2) for x in os.getloadavg()]
     report["within_60_s"] = report["service_s"] <= 60.0
     print(json.dumps(report))
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -7,7 +7,8 @@ On the bundled ``city`` network (three airways over Aguascalientes), ``--drones`
 them: GMIR Dijkstra, one search per distinct origin (planner.planning's way). Then their routes are
 annotated with :func:`planner.flight.table.annotate_routes` for the IRIS+ and the M210 in calm air
 and in a wind of known direction on every layer: the first call per aircraft and wind builds the
-arc table (cold), later calls reuse it (warm); both best of three. The target: annotating takes at most 1 s beyond
+arc table (cold: on a copy of the network with its arc arrays only, :func:`without_tables`), later
+calls reuse it (warm); both best of ``--repeats`` (three). The target: annotating takes at most 1 s beyond
 planning. On a sample of routes the leg-by-leg model (:func:`planner.flight.model.route_flight`) is timed
 too and must give the same numbers. Wall-clock and process CPU times are both reported: the
 machine is shared, and under other agents' load the wall clock mostly measures waiting.
@@ -25,7 +26,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from planner.airspace.network import AirwayNetwork  # noqa: E402
 from planner.flight.aircraft import IRIS_PLUS, M210  # noqa: E402
+from planner.search.arrays import arc_arrays  # noqa: E402
 from planner.search.dijkstra import fuzzy_dijkstra_routes  # noqa: E402
 from planner.flight.model import Wind, route_flight  # noqa: E402
 from planner.flight.table import annotate_routes  # noqa: E402
@@ -66,11 +69,27 @@ def plan_routes(network, drones: int, seed: int) -> list:
     return routes
 
 
-def _cold(network, routes, aircraft, winds):
-    """Annotate with the arc table of ``aircraft`` and ``winds`` dropped first, so it is built again."""
-    for key in [k for k in network._cache if k[0] == "arc_flights" and k[1] == aircraft]:
-        del network._cache[key]
-    return annotate_routes(network, routes, aircraft, winds)
+def without_tables(network: AirwayNetwork) -> AirwayNetwork:
+    """The same network with nothing derived but its arc arrays (built here, before any timing):
+    annotating on it builds the flight table again (cold), as on a network just planned on."""
+    fresh = AirwayNetwork(network.graph, network.layers, network.altitude_reference, network.volumes)
+    arc_arrays(fresh)
+    return fresh
+
+
+def _best_cold(network, routes, aircraft, winds, repeats: int):
+    """Best of ``repeats`` cold annotations, each on a network without flight tables: the best wall
+    time with its estimates, and the best CPU time (timed apart)."""
+    runs = []
+    for _ in range(repeats):
+        fresh = without_tables(network)
+        runs.append(_seconds(lambda: annotate_routes(fresh, routes, aircraft, winds)))
+    cold_s, estimates = min(runs, key=lambda run: run[0])
+    cpu = []
+    for _ in range(repeats):
+        fresh = without_tables(network)
+        cpu.append(_cpu_seconds(lambda: annotate_routes(fresh, routes, aircraft, winds)))
+    return cold_s, estimates, min(cpu)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -78,7 +97,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--drones", type=int, default=10_000)
     parser.add_argument("--sample", type=int, default=200, help="routes timed leg by leg and compared")
     parser.add_argument("--seed", type=int, default=7)
+    parser.add_argument("--repeats", type=int, default=3, help="best-of repeats of each annotation timing (default 3)")
     args = parser.parse_args(argv)
+    for name in ("drones", "sample", "repeats"):
+        if getattr(args, name) < 1:
+            parser.error(f"--{name} must be at least 1, got {getattr(args, name)}")
 
     network = load_scenario("city").network
     plan_s, routes = _seconds(lambda: plan_routes(network, args.drones, args.seed))
@@ -89,10 +112,10 @@ def main(argv: list[str] | None = None) -> int:
     cases = {}
     for aircraft in (IRIS_PLUS, M210):
         for wind_name, winds in (("calm", None), ("wind", windy)):
-            cold_s, estimates = min((_seconds(lambda: _cold(network, routes, aircraft, winds)) for _ in range(3)),
-                                    key=lambda run: run[0])
-            warm_s = min(_seconds(lambda: annotate_routes(network, routes, aircraft, winds))[0] for _ in range(3))
-            cold_cpu_s = min(_cpu_seconds(lambda: _cold(network, routes, aircraft, winds)) for _ in range(3))
+            cold_s, estimates, cold_cpu_s = _best_cold(network, routes, aircraft, winds, args.repeats)
+            annotate_routes(network, routes, aircraft, winds)                # the table built: warm from here
+            warm_s = min(_seconds(lambda: annotate_routes(network, routes, aircraft, winds))[0]
+                         for _ in range(args.repeats))
             sample = routes[:args.sample]
             leg_s, reference = _seconds(lambda: [route_flight(network, r, aircraft, winds=winds) for r in sample])
             same = all(np.allclose(a.energy_wh.corners, b.energy_wh.corners, rtol=1e-9)
@@ -115,7 +138,8 @@ def main(argv: list[str] | None = None) -> int:
         "target_s": 1.0, "met": worst <= 1.0, "met_cpu": worst_cpu <= 1.0,
         "annotate_over_plan": round(worst / plan_s, 4), "cases": cases,
         "all_same": all(case["same_as_leg_by_leg"] for case in cases.values()),
-        "note": "planning: one run; annotating: best of 3; on a shared 2-core machine loaded by other agents",
+        "note": f"planning: one run; annotating: best of {args.repeats}; on a shared 2-core machine loaded by other "
+                "agents",
     }
     print(json.dumps(result))
     return 0 if result["met"] and result["all_same"] else 1       # wall clock: the machine's load counts against us

@@ -13,6 +13,7 @@ Run serially (``python bench/planner.py``); the last line of output is one JSON 
    label-correcting algorithm (bench/label_correcting.py) on the first ``--baseline-pairs`` pairs
    (default all), with identical cost sets required; k = 58 and k = 100 (30,000 nodes, one run per
    pair): times (wall and CPU), set sizes and how many sets are complete under the default budgets.
+   ``--pareto-k`` gives the three rows other grid sides (each row reports its ``k``).
 3. Peak memory (the process's maximum resident set, reached on the Dijkstra grid).
 """
 
@@ -193,12 +194,20 @@ def main(argv=None) -> int:
     parser.add_argument("--pairs", type=int, default=20, help="origin-destination pairs per Pareto grid")
     parser.add_argument("--baseline-pairs", type=int, default=20,
                         help="how many of the k=30 pairs the baseline also solves (default: all 20)")
-    rows = {"pareto_k30": lambda: bench_pareto_vs_baseline(30, args.pairs, args.baseline_pairs),
-            "pareto_k58": lambda: bench_pareto_large(58, args.pairs, seed=58),
-            "pareto_k100": lambda: bench_pareto_large(100, args.pairs, seed=100, repeats=1),
+    parser.add_argument("--pareto-k", type=int, nargs=3, default=[30, 58, 100], metavar=("K30", "K58", "K100"),
+                        help="grid sides of the rows pareto_k30, pareto_k58 and pareto_k100 (default 30 58 100; "
+                             "each row reports its k)")
+    rows = {"pareto_k30": lambda: bench_pareto_vs_baseline(args.pareto_k[0], args.pairs, args.baseline_pairs),
+            "pareto_k58": lambda: bench_pareto_large(args.pareto_k[1], args.pairs, seed=58),
+            "pareto_k100": lambda: bench_pareto_large(args.pareto_k[2], args.pairs, seed=100, repeats=1),
             "dijkstra": lambda: bench_dijkstra(args.dijkstra_k, args.repeats)}
     parser.add_argument("--rows", nargs="+", choices=list(rows), default=list(rows), help="which rows (default: all)")
     args = parser.parse_args(argv)
+    for name in ("dijkstra_k", "repeats", "pairs", "baseline_pairs"):
+        if getattr(args, name) < 1:
+            parser.error(f"--{name.replace('_', '-')} must be at least 1, got {getattr(args, name)}")
+    if min(args.pareto_k) < 2:
+        parser.error(f"--pareto-k must be at least 2 (a grid with two intersections), got {min(args.pareto_k)}")
     report = {"benchmark": "planner"}
     for name in args.rows:
         report[name] = rows[name]()

@@ -11,7 +11,7 @@ adjacent layers at every fourth intersection. The file has no coordinates, so ev
 
 1. Pareto sets for 20 origin-destination pairs on layer L1 with the default budgets: times, set
    sizes and how many sets each limit cut (an honest flag for every pair).
-2. One GMIR Dijkstra tree per distinct origin: wall and CPU time per tree (20 origins).
+2. One GMIR Dijkstra tree per distinct origin: wall and CPU time per tree (``--trees`` origins, default 20).
 3. A batch of ``--drones`` drones (default 10,000) from ``--origins`` shared origins (default 500,
    the vertiports they fly from; destinations and layers drawn at random), GMIR Dijkstra only:
    one worker, ``--workers`` forked workers, and a Dask ``LocalCluster`` of as many worker
@@ -116,7 +116,8 @@ def bench_trees(network, grounds: list, count: int, seed: int) -> dict:
             "median_cpu_ms": round(1000 * statistics.median(cpu), 1)}
 
 
-def bench_batch(network, grounds: list, drones: int, origins: int, workers: int, seed: int, rounds: int) -> dict:
+def bench_batch(network, grounds: list, drones: int, origins: int, workers: int, seed: int, rounds: int,
+                ceiling_loop: int = 10_000_000) -> dict:
     rng = np.random.default_rng(seed)
     hubs = rng.choice(grounds, size=origins, replace=False).tolist()
     layers = [layer.name for layer in LAYERS]
@@ -124,7 +125,7 @@ def bench_batch(network, grounds: list, drones: int, origins: int, workers: int,
                           layers[int(rng.integers(len(layers)))]) for i in range(drones))
     scenario = Scenario("delaware x3", network, flights, "DE.gr")
     prepared_values(network, "cost", GMIR)                      # arrays built before every run
-    ceiling = machine_ceiling(workers)                          # before the runs: Dask's teardown lingers
+    ceiling = machine_ceiling(workers, ceiling_loop)            # before the runs: Dask's teardown lingers
     times: dict[str, list[float]] = {"one_worker_s": [], "pool_s": [], "dask_s": [], "dask_next_batch_s": []}
     identical = {"pool_identical": True, "dask_identical": True}
     memory = {}
@@ -179,19 +180,20 @@ def _batch_round(scenario, workers: int, times: dict) -> dict:
     return batches
 
 
-def _spin(_) -> int:
+def _spin(loop: int) -> int:
     total = 0
-    for i in range(10_000_000):
+    for i in range(loop):
         total += i * i
     return total
 
 
-def machine_ceiling(workers: int) -> float:
-    """How much faster ``workers`` forked processes run the same pure-Python CPU-bound loop than one:
-    the best speedup the machine gives right now (shared or throttled cores give less than ``workers``)."""
+def machine_ceiling(workers: int, loop: int = 10_000_000) -> float:
+    """How much faster ``workers`` forked processes run the same pure-Python CPU-bound loop (``loop``
+    iterations per job) than one: the best speedup the machine gives right now (shared or throttled
+    cores give less than ``workers``)."""
     import multiprocessing
 
-    jobs = range(2 * workers)
+    jobs = [loop] * (2 * workers)
     _, one, _ = _timed(lambda: [_spin(job) for job in jobs])
     with multiprocessing.get_context("fork").Pool(workers) as pool:
         _, many, _ = _timed(lambda: pool.map(_spin, jobs))
@@ -210,23 +212,32 @@ def main(argv=None) -> int:
     parser.add_argument("--origins", type=int, default=500, help="distinct origins of the batch's drones")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--rounds", type=int, default=3, help="rounds of the batch part, interleaved (default 3)")
+    parser.add_argument("--trees", type=int, default=20, help="GMIR Dijkstra trees, one per distinct origin (default 20)")
+    parser.add_argument("--ceiling-loop", type=int, default=10_000_000,
+                        help="iterations per job of machine_ceiling's pure-Python loop (default 10,000,000)")
     parts = ("pareto_delaware", "dijkstra_trees", "batch_delaware")
     parser.add_argument("--parts", nargs="+", choices=parts, default=list(parts), help="which parts (default: all)")
     args = parser.parse_args(argv)
-    for name in ("pairs", "drones", "origins", "workers", "rounds"):
+    for name in ("pairs", "drones", "origins", "workers", "rounds", "ceiling_loop"):
         if getattr(args, name) < 1:
-            parser.error(f"--{name} must be at least 1, got {getattr(args, name)}")
+            parser.error(f"--{name.replace('_', '-')} must be at least 1, got {getattr(args, name)}")
+    if args.trees < 2:
+        parser.error(f"--trees must be at least 2 (each tree routes to the next origin), got {args.trees}")
     if not args.dimacs.is_file():
         parser.error(f"no DIMACS graph at {args.dimacs} (give one with --dimacs)")
     (ground, network), build_s, _ = _timed(lambda: delaware(args.dimacs))
     grounds = sorted(ground.nodes)
+    for name, part in (("origins", "batch_delaware"), ("trees", "dijkstra_trees")):
+        if part in args.parts and getattr(args, name) > len(grounds):
+            parser.error(f"--{name} must be at most the graph's {len(grounds)} intersections, got {getattr(args, name)}")
     report = {"benchmark": "scale", "network": {"file": args.dimacs.name, "nodes": network.graph.number_of_nodes(),
                                                 "arcs": network.graph.number_of_edges(), "build_s": round(build_s, 1)}}
     print(f"network: {json.dumps(report['network'])}", flush=True)
     for name, run in (("pareto_delaware", lambda: bench_pareto(network, grounds, args.pairs, seed=2)),
-                      ("dijkstra_trees", lambda: bench_trees(network, grounds, 20, seed=3)),
+                      ("dijkstra_trees", lambda: bench_trees(network, grounds, args.trees, seed=3)),
                       ("batch_delaware", lambda: bench_batch(network, grounds, args.drones, args.origins,
-                                                             args.workers, seed=4, rounds=args.rounds))):
+                                                             args.workers, seed=4, rounds=args.rounds,
+                                                             ceiling_loop=args.ceiling_loop))):
         if name not in args.parts:
             continue
         report[name] = run()

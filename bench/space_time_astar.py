@@ -139,10 +139,13 @@ class SpaceTimeAStar:
         return Placement(request, None, 0, t0, (), fp)
 
 
-def run(network, airspace, aircraft, settings, flights, requests, *, budget_s: float, **options):
-    """Place flights in our order until ``budget_s`` has passed: ``(placements, seconds, flights tried)``."""
+def run(network, airspace, aircraft, settings, flights, requests, *, budget_s: float,
+        max_flights: int | None = None, **options):
+    """Place flights in our order until ``budget_s`` has passed (or ``max_flights`` were tried):
+    ``(placements, seconds, flights tried)``."""
     planner = SpaceTimeAStar(network, airspace, aircraft, settings, **options)
     order = sorted(range(len(requests)), key=lambda i: (requests[i].priority, requests[i].earliest_s, i))
+    order = order[:max_flights]
     started = time.perf_counter()
     placements = []
     for index in order:

@@ -4,7 +4,7 @@ Against one sitl_stubs peer (PX4 flavour) on loopback per loss level, in the sam
 peer runs in its own process, as an autopilot would: in ours it would share the GIL with
 our ground side (and not with MAVSDK's C++ one), which would bias the comparison.
 
-* ``loss``: upload time of a 100-item mission at 0 %, 10 % and 20 % loss in both
+* ``loss``: upload time of a 100-item mission at 0 %, 10 % and 20 % loss (``--losses``) in both
   directions, our :class:`gateway.protocol.Upload` over a :class:`gateway.link.Link`
   against MAVSDK's ``MissionRaw.upload_mission`` (libmavsdk), each on its own
   connection to its own peer of the same configuration and fault seed (so an upload one
@@ -62,19 +62,35 @@ def _serve(conn, flavour: str, kwargs: dict) -> None:
 
 
 @contextlib.contextmanager
+def peer_processes(count: int, flavour: str = "px4", **kwargs):
+    """``count`` sitl peers of one configuration, each in its own child process, started together (not
+    one after another: a process takes most of a second to start); yields their (our URL, MAVSDK's URL)."""
+    context = multiprocessing.get_context("spawn")
+    started = []
+    try:
+        for _ in range(count):
+            parent, child = context.Pipe()
+            process = context.Process(target=_serve, args=(child, flavour, kwargs), daemon=True)
+            process.start()
+            started.append((parent, process))
+        urls = []
+        for parent, _ in started:
+            if not parent.poll(30):
+                raise RuntimeError("the sitl peer process did not start")
+            urls.append(parent.recv())
+        yield urls
+    finally:
+        for parent, process in started:
+            with contextlib.suppress(OSError):             # a peer that died cannot be told to stop
+                parent.send("stop")
+            process.join(10)
+
+
+@contextlib.contextmanager
 def peer_process(flavour: str = "px4", **kwargs):
     """A sitl peer in a child process; yields (our URL, MAVSDK's URL)."""
-    context = multiprocessing.get_context("spawn")
-    parent, child = context.Pipe()
-    process = context.Process(target=_serve, args=(child, flavour, kwargs), daemon=True)
-    process.start()
-    try:
-        if not parent.poll(30):
-            raise RuntimeError("the sitl peer process did not start")
-        yield parent.recv()
-    finally:
-        parent.send("stop")
-        process.join(10)
+    with peer_processes(1, flavour, **kwargs) as (urls,):
+        yield urls
 
 
 class MavsdkClient:
@@ -121,8 +137,8 @@ def bench_loss(loss: float, items: int, trials: int, seed: int, latency_s: float
     plan = mission(Flavour.PX4, items).items
     # Two peers of the same configuration and seed, one per client: a transfer one client
     # abandoned must not leave the vehicle busy for the other's next trial.
-    with peer_process(faults=faults, heartbeat_period_s=0.2) as (url, _), \
-            peer_process(faults=faults, heartbeat_period_s=0.2) as (_, mavsdk_url), Link(url) as link:
+    with peer_processes(2, faults=faults, heartbeat_period_s=0.2) as ((url, _), (_, mavsdk_url)), \
+            Link(url) as link:
         info = wait_vehicle(link, 1, timeout=10.0)
         mavsdk = MavsdkClient(mavsdk_url)
         try:
@@ -188,10 +204,17 @@ def main(argv=None) -> int:
     parser.add_argument("--trials", type=int, default=11, help="uploads per client and loss level (default 11)")
     parser.add_argument("--drones", type=int, default=50, help="drones in the fleet run (default 50)")
     parser.add_argument("--fleet-items", type=int, default=50, help="items per drone in the fleet run (default 50)")
+    parser.add_argument("--losses", type=float, nargs="+", default=list(LOSSES), metavar="LOSS",
+                        help="loss levels of the loss runs, the first 0 (default 0 0.1 0.2)")
     args = parser.parse_args(argv)
+    for name in ("items", "trials", "drones", "fleet_items"):
+        if getattr(args, name) < 1:
+            parser.error(f"--{name.replace('_', '-')} must be at least 1, got {getattr(args, name)}")
+    if args.losses[0] != 0 or not all(0 <= loss < 1 for loss in args.losses):
+        parser.error(f"--losses must start at 0 (the reference) and stay in [0, 1), got {args.losses}")
     report: dict = {"benchmark": "upload", "baseline": "MAVSDK MissionRaw (libmavsdk) to the same sitl peer"}
     report["loss"] = []
-    for i, loss in enumerate(LOSSES):
+    for i, loss in enumerate(args.losses):
         row = bench_loss(loss, args.items, args.trials, seed=100 + i)
         report["loss"].append(row)
         print(f"loss {loss:.0%}: {json.dumps(row)}", flush=True)
@@ -203,7 +226,7 @@ def main(argv=None) -> int:
     report["goals"] = {
         "no_slower_at_0": at0["speedup"] is not None and at0["speedup"] >= 1,
         "no_slower_at_0_with_latency": slow["speedup"] is not None and slow["speedup"] >= 1,
-        "2x_faster_under_loss": all(_at_least_twice_as_fast(r) for r in lossy),
+        "2x_faster_under_loss": all(_at_least_twice_as_fast(r) for r in lossy) if lossy else None,
         "success_at_least_mavsdk": all(r["ours_success"] >= r["mavsdk_success"] for r in report["loss"]),
         "fleet_within_3x": report["fleet"][0]["ratio"] <= 3,
         "fleet_within_3x_with_latency": report["fleet"][1]["ratio"] <= 3,

@@ -206,7 +206,7 @@ def transfer_script(target: Target, info: VehicleInfo, report: DroneReport, *, o
     """
     mission = mission_for(target, info.flavour, info.autopilot)
     delay_seq = _start_item(target, mission, info.flavour)
-    fence_plan, fence_notes = _fence_plan(target.drone, mission, info.flavour) if enable_fence else ((), ())
+    fence_settings, fence_notes = _fence_settings(target.drone, mission, info.flavour) if enable_fence else ((), ())
     uploads = uploads_of(mission)
     report.counts = {t: len(items) for t, items in uploads}
     report.total_items = sum(report.counts.values()) * (2 if check else 1)
@@ -236,7 +236,7 @@ def transfer_script(target: Target, info: VehicleInfo, report: DroneReport, *, o
             check_read_back(target.drone, info.flavour, items, down.outcome.items)
             report.holds[mission_type] = Holding.NEW
         report.verified = True
-    yield from _enable_fence(report, fence_plan, vehicle=info.address, own=own, drone=target.drone,
+    yield from _enable_fence(report, fence_settings, vehicle=info.address, own=own, drone=target.drone,
                              encoding=Encoding.for_flavour(info.flavour), timing=param_timing)
     report.notes.extend(fence_notes)
     if target.departure is not None:
@@ -271,7 +271,7 @@ def _time_of_day(ms: int) -> str:
     return f"{seconds // 3600:02d}:{seconds // 60 % 60:02d}:{seconds % 60:02d}.{milli:03d}"
 
 
-def _fence_plan(drone: str, mission: Mission, flavour: Flavour):
+def _fence_settings(drone: str, mission: Mission, flavour: Flavour):
     try:
         return fence_parameters(mission, flavour)
     except GatewayInputError as exc:

@@ -47,6 +47,7 @@ from typing import ClassVar, Union
 from gateway.errors import GatewayInputError, LocalProtocolError
 from gateway.messages import (PARAM_ID_LEN, Address, Message, ParamError, ParamErrorMessage,
                               ParamRequestList, ParamRequestRead, ParamSet, ParamType, ParamValue)
+from gateway.options import PARAM_REPLY_S, PARAM_RETRIES, PARAM_STALL_S
 from gateway.protocol import GCS_ADDRESS
 from missions.items import Flavour
 
@@ -201,9 +202,9 @@ class ParamTiming:
     indices asked for at a time (QGroundControl: 10).
     """
 
-    reply: float = 1.5
-    stall: float = 1.5
-    retries: int = 5
+    reply: float = PARAM_REPLY_S
+    stall: float = PARAM_STALL_S
+    retries: int = PARAM_RETRIES
     batch: int = 10
 
     def __post_init__(self) -> None:

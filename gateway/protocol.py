@@ -71,15 +71,12 @@ from typing import Callable, ClassVar, Protocol, Sequence
 
 from gateway.dialect import mavlink
 from gateway.errors import GatewayInputError, LocalProtocolError
+from gateway.options import DEFAULT_ITEM_TIMEOUT_S, DEFAULT_REPLY_TIMEOUT_S, DEFAULT_RETRIES
 from gateway.messages import (TYPED_MESSAGES, Address, Message, MissionAck, MissionClearAll,
                               MissionCount, MissionItemFloat, MissionItemInt, MissionRequest,
                               MissionRequestInt, MissionRequestList, MissionResult, StatusText)
 from missions.items import MissionItem, MissionType
 
-#: Spec defaults (mavlink.io mission protocol "Timeouts and Retries"; QGC PlanManager.h).
-DEFAULT_REPLY_TIMEOUT_S = 1.5
-DEFAULT_ITEM_TIMEOUT_S = 0.25
-DEFAULT_RETRIES = 5
 #: Shortest fast-resend period (a floor under the measured round-trip timeout).
 DEFAULT_MIN_RESEND_S = 0.02
 

@@ -45,6 +45,7 @@ from dataclasses import dataclass, field
 from typing import Any, Callable, Generator
 
 from gateway.errors import GatewayInputError
+from gateway.options import UPLOAD_RESTARTS
 from gateway.protocol import Clear, Download, Outcome, Result, Step, Upload
 from gateway.verify import compare
 from gateway.waits import WaitHeartbeat
@@ -84,7 +85,7 @@ class Recovery:
     """
 
     keep_partial: bool = False
-    restarts: int = 3
+    restarts: int = UPLOAD_RESTARTS
     comeback_s: float = 30.0
     refusal_s: float = 30.0
 

@@ -12,10 +12,10 @@ from dataclasses import dataclass, field
 
 from gateway.dialect import mavlink
 from gateway.messages import Address, Heartbeat, MavType, Message
+from gateway.options import DISCOVERY_TIMEOUT_S
 from gateway.protocol import Machine, Outcome, Result, Timing
 from missions.items import Flavour
 
-DISCOVERY_TIMEOUT_S = 5.0
 LINGER_UNKNOWN_RTT_S = 0.1
 #: HEARTBEAT senders that are not autopilots: ground stations, onboard controllers, gimbals, ADS-B receivers.
 NOT_VEHICLES = frozenset({MavType.GCS, mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_TYPE_GIMBAL,

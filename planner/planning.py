@@ -35,12 +35,12 @@ from planner.search.pareto import (
 from planner.flight.fields import OBJECTIVES
 from planner.flight.annotate import with_flights
 from planner.flight.table import energy_routes, energy_weights
+from planner.search.options import ALGORITHMS
 from planner.search.routes import Route
 from planner.scenario import Drone, Scenario
 
 __all__ = ["DronePlan", "Plans", "plan", "plan_batch", "ALGORITHMS", "algorithm_of"]
 
-ALGORITHMS = ("dijkstra", "pareto", "crisp")
 _METRICS: dict[str, Metric] = {"dijkstra": GMIR, "crisp": MODAL}
 #: Sources per Pareto task: the bounds of a destination are computed once per task.
 _SOURCES_PER_TASK = 8

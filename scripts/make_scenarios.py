@@ -4,11 +4,14 @@ Each scenario is a template (street file, layers, connectors, no-fly areas, unce
 layer, how many drones start there.  Origin and destination are drawn with a seeded numpy
 generator from the ground nodes, and a pair is kept only if it is distinct, not drawn before, and
 joined by a path over open arcs of the built airway network, so every drone is reachable.
-Run ``python scripts/make_scenarios.py`` after changing a template; the output is deterministic.
+Run ``python scripts/make_scenarios.py`` after changing a template or a data file; the output is
+deterministic. It also records every scenario's size, with the data's fingerprint, in
+``planner/data/scenario-sizes.json`` (what ``zsp scenarios`` lists while the data is unchanged).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -16,7 +19,9 @@ import networkx as nx
 import numpy as np
 
 from missions._files import write_atomically
+from planner.catalog import SIZES_FILE, data_fingerprint
 from planner.scenario import parse_scenario
+from zsp.commands.scenarios import counted_sizes
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "planner" / "data" / "scenarios"
 _AIRWAYS_LOW_HIGH = [{"name": "low", "altitude_m": 100.0}, {"name": "high", "altitude_m": 250.0}]
@@ -94,6 +99,13 @@ def main() -> None:
         scenario = {**template, "drones": drones_for(template, per_layer, seed)}
         write_atomically(SCENARIOS / f"{name}.json", json.dumps(scenario, indent=2) + "\n")
         print(f"{name}: {len(scenario['drones'])} drones")
+    write_sizes()
+
+
+def write_sizes() -> None:
+    """Record every bundled scenario's size with the fingerprint of the data it was counted from."""
+    index = {"fingerprint": data_fingerprint(), "scenarios": [dataclasses.asdict(s) for s in counted_sizes()]}
+    write_atomically(SCENARIOS.parent / SIZES_FILE, json.dumps(index, indent=2) + "\n")
 
 
 if __name__ == "__main__":

@@ -42,11 +42,11 @@ from sitl_stubs.behaviours import Behaviour, behaviour_for
 from sitl_stubs.errors import PeerError, PeerStartError, SimInputError
 from sitl_stubs.faults import NO_FAULTS, Direction, FaultPipe, FaultScript, LogEntry
 from sitl_stubs.launch import Launch
+from sitl_stubs.options import TRANSPORTS
 from sitl_stubs.params import PARAM_MESSAGES, ParamServer, Value
 from sitl_stubs.vehicle import Vehicle
 
 HOST = "127.0.0.1"
-TRANSPORTS = ("udp", "tcp")
 #: MAVLink messages accepted unsigned on a signed link (ArduPilot's exception).
 UNSIGNED_ALLOWED = frozenset({mavlink.MAVLINK_MSG_ID_RADIO_STATUS})
 #: MAV_PROTOCOL_CAPABILITY bits in AUTOPILOT_VERSION.

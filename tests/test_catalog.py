@@ -12,7 +12,9 @@ import pytest
 
 from zsp.cli import main
 from planner.catalog import scenario_names, scenario_path
-from zsp.commands.scenarios import scenario_size
+from zsp.commands import scenarios as scenarios_command
+from zsp.commands.scenarios import counted_sizes, scenario_size, scenario_sizes
+from planner import catalog
 from planner.errors import ScenarioError
 from planner.planning import plan
 from zsp.scenario import load_scenario
@@ -79,6 +81,21 @@ def test_bundled_files_are_what_the_script_writes():
     for name, (template, per_layer, seed) in module.TEMPLATES.items():
         bundled = json.loads(scenario_path(name).read_text(encoding="utf-8"))
         assert bundled == {**template, "drones": module.drones_for(template, per_layer, seed)}, name
+
+
+def test_recorded_sizes_are_current_and_what_loading_counts():
+    recorded = catalog.recorded_sizes()
+    assert recorded is not None, "planner/data changed: run python scripts/make_scenarios.py to record the sizes"
+    assert scenario_sizes() == counted_sizes()
+    assert [s["name"] for s in recorded] == list(scenario_names())
+
+
+def test_stale_sizes_are_counted_again(monkeypatch):
+    monkeypatch.setattr(catalog, "data_fingerprint", lambda: "changed since")
+    assert catalog.recorded_sizes() is None
+    counted = []
+    monkeypatch.setattr(scenarios_command, "counted_sizes", lambda: counted.append(1) or ["counted"])
+    assert scenario_sizes() == ["counted"] and counted == [1]
 
 
 def test_zsp_scenarios_lists_sizes(capsys):

@@ -18,13 +18,13 @@ from _deconflict_fixtures import counter_flights
 from gateway.verify import compare
 from missions.items import Command
 from missions.start import departure_instant, held_departure, ms_of_day
-from zsp import demo_deconflict
 from zsp.deconfliction import deconflict_scenario
 from zsp import demo
 from zsp.cli import main
 from missions.items import Flavour, MissionType
 from missions.qgc_plan import read_qgc_plan
 from planner.planning import plan
+from zsp.options import DEMO_FLIGHTS
 from zsp.scenario import load_scenario
 from sitl_stubs.faults import Direction, Fate
 from sitl_stubs.fleet import Fleet
@@ -76,7 +76,7 @@ def test_demo_plans_uploads_and_every_verified_mission_is_what_the_peer_stored(f
         assert drone["alternatives"] == len(drone_plan.pareto) - 1
     (fleet,) = fleets
     assert not any(peer.running for peer in fleet.peers)
-    assert_deconfliction_part(tmp_path, fleet, out, flights=demo_deconflict.FLIGHTS)
+    assert_deconfliction_part(tmp_path, fleet, out, flights=DEMO_FLIGHTS)
     for drone in drones:
         flavour = Flavour(drone["flavour"])
         assert fleet.peer_for(drone["system_id"]).behaviour.flavour is flavour

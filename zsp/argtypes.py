@@ -11,15 +11,15 @@ import argparse
 import math
 import re
 from collections.abc import Callable
-from typing import TypeVar
+from typing import TYPE_CHECKING, TypeVar
 
-from gateway.errors import GatewayInputError
-from gateway.params import check_name
+if TYPE_CHECKING:
+    from planner.fields import Bound
 
 T = TypeVar("T")
 
 __all__ = ["add_drone_option", "bounded", "value_type", "positive_int", "non_negative_int", "positive_number",
-           "non_negative_number", "probability", "port", "system_id", "ROUTE_SPEC", "route_spec", "param_name",
+           "non_negative_number", "probability", "port", "system_id", "retry_count", "ROUTE_SPEC", "route_spec", "param_name",
            "param_setting"]
 
 
@@ -47,10 +47,18 @@ non_negative_number = value_type(float, "a non-negative finite number", lambda v
 probability = value_type(float, "a probability in 0..1", lambda v: 0 <= v <= 1)
 port = value_type(int, "a port in 0..65535", lambda v: 0 <= v <= 65535)
 system_id = value_type(int, "a system id in 1..255", lambda v: 1 <= v <= 255)
+retry_count = value_type(int, "a retry count in 0..100", lambda v: 0 <= v <= 100)
 
-def bounded(bound) -> Callable[[str], float]:
-    """An argparse type for a number within a :class:`planner.fields.Bound` (its unit in the message)."""
-    return value_type(float, f"a number within {bound}", bound.admits)
+def bounded(bound: Callable[[], Bound]) -> Callable[[str], float]:
+    """An argparse type for a number within the :class:`planner.fields.Bound` that ``bound()`` returns
+    (its unit in the message), asked for once a value is parsed: the bound's module stays unloaded
+    for ``--help``."""
+
+    def parse(text: str) -> float:
+        limits = bound()
+        return value_type(float, f"a number within {limits}", limits.admits)(text)
+
+    return parse
 
 
 def add_drone_option(parser: argparse.ArgumentParser) -> None:
@@ -70,6 +78,9 @@ _INTEGER = re.compile(r"[+-]?[0-9]+")
 
 def param_name(text: str) -> str:
     """A MAVLink parameter name: 1 to 16 printable ASCII characters."""
+    from gateway.errors import GatewayInputError
+    from gateway.params import check_name  # the protocol's own check, loaded once a name is parsed
+
     try:
         return check_name(text)
     except GatewayInputError as exc:

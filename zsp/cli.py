@@ -1,13 +1,16 @@
-"""The ``zsp`` command line: one entry point, one module per subcommand in :mod:`zsp.commands`.
+"""The ``zsp`` command line: one entry point; per subcommand, a parser and a command.
 
-This module only builds the parser, runs the chosen command and turns errors into the exit codes
-of :mod:`zsp.console`: 0 success, 1 some drone failed, 2 bad input (one readable line on stderr,
-the traceback only with ``--debug``).
+This module builds the parser from :mod:`zsp.parsers` (what each subcommand takes: light to import,
+so that ``--help`` answers at once), imports the chosen command's module of :mod:`zsp.commands`
+(the work, with the planner, the gateway and their compiled kernels) only to run it, and turns
+errors into the exit codes of :mod:`zsp.exits`: 0 success, 1 some drone failed, 2 bad input (one
+readable line on stderr, the traceback only with ``--debug``).
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import io
 import os
 import sys
@@ -17,9 +20,9 @@ from gateway.errors import GatewayInputError
 from missions.errors import MissionError
 from planner.errors import PlannerError
 from sitl_stubs.errors import SimInputError
-from zsp.commands import clear, demand, demo, download, export, params, plan, plot, scenarios, sim, streets, upload
-from zsp.console import EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_OK
 from zsp.errors import AppInputError
+from zsp.exits import EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_OK
+from zsp.parsers import clear, demand, demo, download, export, params, plan, plot, scenarios, sim, streets, upload
 
 #: The subcommands, in the order of ``zsp --help``.
 COMMANDS = (plan, demand, scenarios, streets, plot, export, upload, download, clear, params, sim, demo)
@@ -52,11 +55,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run ``zsp``; returns (and exits with) the exit code."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    if not getattr(args, "func", None):
+    if args.command is None:
         parser.print_help()
         return EXIT_BAD_INPUT
     try:
-        code = args.func(args)
+        code = importlib.import_module(f"zsp.commands.{args.command}").run(args)
     except KeyboardInterrupt:
         print("zsp: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED

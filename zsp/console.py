@@ -1,24 +1,27 @@
 """Exit codes and terminal output, the same for every ``zsp`` command.
 
-Exit codes: 0 success, 1 some drone (or vehicle) failed while the others were done, 2 bad input
-(one line naming the file, field and value), 130 interrupted. Results go to stdout: on a terminal
+Exit codes (:mod:`zsp.exits`): 0 success, 1 some drone (or vehicle) failed while the others were
+done, 2 bad input (one line naming the file, field and value), 130 interrupted. Results go to stdout: on a terminal
 as wide as it is; in a pipe or a file text wraps at :data:`PIPE_WIDTH` columns and a table is
 printed as wide as it needs, so no column is ever cut.
 """
 
 from __future__ import annotations
 
+import re
 import sys
+from collections.abc import Mapping, Sequence
 
 from rich.console import Console
 from rich.measure import Measurement
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-__all__ = ["plural", "progress", "EXIT_OK", "EXIT_FAILED", "EXIT_BAD_INPUT", "EXIT_INTERRUPTED", "PIPE_WIDTH",
-           "stdout", "print_table", "stderr", "exit_code", "flight_cells", "flight_text"]
+from zsp.exits import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK
 
-EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+__all__ = ["plural", "progress", "EXIT_OK", "EXIT_FAILED", "EXIT_BAD_INPUT", "EXIT_INTERRUPTED", "PIPE_WIDTH",
+           "stdout", "print_table", "stderr", "exit_code", "print_warnings", "warning_lines", "flight_cells", "flight_text"]
+
 #: Columns of text when the output is not a terminal (rich would use 80).
 PIPE_WIDTH = 120
 _UNBOUNDED = 100_000
@@ -61,6 +64,42 @@ def progress() -> Progress:
 def plural(count: int, noun: str) -> str:
     """``1 drone``, ``2 drones``."""
     return f"{count} {noun}{'' if count == 1 else 's'}"
+
+
+#: Drone ids a summarised warning names before "and N more".
+WARNING_IDS_SHOWN = 3
+#: What differs between two drones' warnings of one kind: numbers and quoted names.
+_PARTICULARS = re.compile(r"'[^']*'(?:, '[^']*')*|-?[0-9]+(?:\.[0-9]+)?")
+
+
+def warning_lines(command: str, by_drone: Mapping[str, Sequence[str]], *, verbose: bool = False) -> list[str]:
+    """The warning lines of ``by_drone`` (drone id → its warnings): one per drone and warning when
+    ``verbose``, else one per kind of warning (the text with its numbers and quoted names left out),
+    with the first drone's text, how many drones it concerns and their first ids."""
+    if verbose:
+        return [f"{command}: warning: drone {drone!r}: {text}" for drone, texts in by_drone.items() for text in texts]
+    kinds: dict[str, list[tuple[str, str]]] = {}
+    for drone, texts in by_drone.items():
+        for text in texts:
+            kinds.setdefault(_PARTICULARS.sub("…", text), []).append((drone, text))
+    lines = []
+    for concerned in kinds.values():
+        (first, text), others = concerned[0], [drone for drone, _ in concerned[1:]]
+        if not others:
+            lines.append(f"{command}: warning: drone {first!r}: {text}")
+            continue
+        named = ", ".join(map(repr, others[:WARNING_IDS_SHOWN - 1]))
+        more = len(others) - (WARNING_IDS_SHOWN - 1)
+        also = f"{named} and {more} more" if more > 0 else named
+        lines.append(f"{command}: warning: {len(concerned)} drones, e.g. {first!r}: {text} "
+                     f"(also {also}; --verbose prints each)")
+    return lines
+
+
+def print_warnings(command: str, by_drone: Mapping[str, Sequence[str]], *, verbose: bool = False) -> None:
+    """Print :func:`warning_lines` on stderr."""
+    for line in warning_lines(command, by_drone, verbose=verbose):
+        print(line, file=sys.stderr)
 
 
 def exit_code(failed: int) -> int:

@@ -1,6 +1,6 @@
 """``zsp demo``: the whole job in one command, on a real city, against simulated autopilots.
 
-:data:`DESCRIPTION` (the command's help) lists the steps and the files. The pieces are the
+:data:`zsp.parsers.demo.DESCRIPTION` (the command's help) lists the steps and the files. The pieces are the
 packages' own: :func:`planner.plan`, :func:`missions.build.route_to_mission` (through
 :func:`zsp.plot.route_missions`, which also gives the profiles their missions), the
 ``zsp export`` writers, :mod:`zsp.plot`, :class:`sitl_stubs.fleet.Fleet` and
@@ -38,37 +38,17 @@ from zsp import console, plot
 from zsp.errors import AppInputError
 from zsp.export_set import ExportSet
 from zsp.jobs import FORMATS, comes_back, plans_to_json
+from zsp.options import DEMO_FLIGHTS
 from zsp.scenario import Scenario, load_scenario
 from zsp import demo_deconflict
 from zsp.demo_deconflict import DemandDemo
 
-DEFAULT_SCENARIO = "simulation-2"
 #: The route every drone flies: the GMIR-optimal one (its alternatives are drawn dashed).
 ROUTE = "dijkstra"
 #: Peers alternate these flavours, drone by drone.
 FLAVOURS = (Flavour.ARDUPILOT, Flavour.PX4)
 #: The fault-script seed of the first peer (each next peer adds one, see ``Fleet``).
 LOSS_SEED = 7
-
-
-DESCRIPTION = """\
-The whole job in one command, against simulated autopilots:
-  1. plan the scenario (default simulation-2: real OpenStreetMap streets, two airway
-     layers, 15 drones) with the fuzzy Dijkstra, fuzzy Pareto and crisp planners;
-  2. build each drone's mission from its GMIR-optimal (Dijkstra) route, the drones
-     alternating ArduPilot and PX4;
-  3. write DIR/plan.json (as `zsp plan --json`), DIR/missions/<drone>.plan, .waypoints
-     and .geojson, and DIR/pictures/*.png (airway map, uncertainty, altitude profiles);
-  4. deconfliction: draw a denser demand on the same city (`zsp demand`, --demand
-     flights over 3 minutes, into DIR/deconfliction/scenario.json), deconflict it and
-     show conflicts by kind before and after and the delays; write
-     DIR/deconfliction/plan.json, missions/<flight>.plan (each starting at its
-     departure: ArduPilot by a first NAV_DELAY) and pictures/ (time-space diagrams
-     of the busiest streets, the delay distribution);
-  5. start one simulated autopilot per drone and per deconflicted flight on 127.0.0.1,
-     upload every mission concurrently, verify each by read-back, print the summaries,
-     write DIR/upload.json and DIR/deconfliction/upload.json.
-Exit 0 only when every mission verified, 1 when some drone failed, 2 on bad input."""
 
 
 @dataclass(frozen=True)
@@ -83,9 +63,10 @@ class DroneJob:
 
 
 def run_demo(spec: str, *, out: Path, loss: float = 0.0, drones: int | None = None,
-             demand: int = demo_deconflict.FLIGHTS) -> int:
+             demand: int = DEMO_FLIGHTS, verbose: bool = False) -> int:
     """Run the demo on scenario ``spec`` (a bundled name or a file) with a deconflicted demand of
-    ``demand`` flights (0: none); returns the exit code."""
+    ``demand`` flights (0: none); returns the exit code. The missions' warnings are printed one
+    line per kind (``verbose``: per drone) and kept in full in ``upload.json``."""
     progress = console.stderr()
     started = time.monotonic()
     scenario = _select_drones(load_scenario(spec), drones, spec)
@@ -99,6 +80,8 @@ def run_demo(spec: str, *, out: Path, loss: float = 0.0, drones: int | None = No
     flavours = {p.drone.id: FLAVOURS[i % len(FLAVOURS)] for i, p in enumerate(plans)}
     with progress.status("building missions"):
         missions, jobs = _build_missions(scenario, plans, flavours)
+    console.print_warnings("zsp demo", {job.plan.drone.id: job.mission.warnings for job in jobs
+                                        if job.mission is not None and job.mission.warnings}, verbose=verbose)
     dc: DemandDemo | None = None
     if demand:
         with progress.status(f"deconflicting a demand of {demand} flights"):
@@ -157,8 +140,6 @@ def _build_missions(scenario: Scenario, plans: Sequence[DronePlan],
             jobs.append(DroneJob(p, system_id, flavour, None, str(exc)))
             continue
         mission = missions.get(p.drone.id, {}).get(ROUTE)
-        for warning in mission.warnings if mission is not None else ():
-            print(f"zsp demo: warning: drone {p.drone.id!r}: {warning}", file=sys.stderr)
         jobs.append(DroneJob(p, system_id, flavour, mission, p.error))
     return missions, jobs
 
@@ -247,7 +228,8 @@ def summary_rows(jobs: Sequence[DroneJob], reports: dict[str, DroneReport]) -> l
                                "alternatives": None, "aircraft": drone.aircraft, "duration_s": None,
                                "energy_wh": None, "energy_necessity": None, "battery_ok": None,
                                "items": None, "seconds": None, "retries": None,
-                               "verified": False, "error": job.error}
+                               "verified": False, "error": job.error,
+                               "warnings": list(job.mission.warnings) if job.mission is not None else []}
         if job.mission is not None:
             route = job.plan.route(ROUTE)
             twin = next((r for r in job.plan.pareto if r.nodes == route.nodes), None)

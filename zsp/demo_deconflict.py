@@ -26,6 +26,8 @@ from missions.qgc_plan import write_qgc_plan
 from missions.start import held_departure
 from planner.deconflict import Airspace, Deconfliction
 from planner.errors import ScenarioError
+from zsp import console
+from zsp.commands.demand import write_demand
 from zsp.errors import AppInputError
 from zsp.deconfliction import START_TOLERANCE_S, deconflict_scenario, departure_times, given_routes, plan_json
 from zsp.deconfliction_plot import render_deconfliction
@@ -33,11 +35,11 @@ from zsp.export_set import ExportSet
 from zsp.jobs import build_missions
 from zsp.scenario import Scenario, load_scenario
 
-__all__ = ["FLIGHTS", "DemandDemo", "DeconflictedFlight", "deconflict_demand", "summary_table", "summary_line",
+__all__ = ["DemandDemo", "DeconflictedFlight", "deconflict_demand", "summary_table", "summary_line",
            "flights_table", "rows", "verified_count"]
 
 #: The denser demand: this many flights over this many minutes, drawn with this seed.
-FLIGHTS, WINDOW_MIN, SEED = 24, 3, 1
+WINDOW_MIN, SEED = 3, 1
 FOLDER = "deconfliction"
 
 
@@ -70,13 +72,9 @@ class DemandDemo:
 
 def draw_demand(spec: str, out: Path, flights: int) -> Path:
     """``zsp demand SPEC --flights N --window M --seed S --out DIR/deconfliction/scenario.json``."""
-    from zsp.cli import build_parser  # the command itself, with its own defaults
-
     path = out / FOLDER / "scenario.json"
     path.parent.mkdir(parents=True, exist_ok=True)
-    args = build_parser().parse_args(["demand", spec, "--flights", str(flights), "--window", str(WINDOW_MIN),
-                                      "--seed", str(SEED), "--out", str(path)])
-    args.func(args)
+    console.stdout().print(write_demand(spec, path, flights=flights, window_min=WINDOW_MIN, seed=SEED))
     return path
 
 

@@ -35,6 +35,7 @@ from shapely.errors import ShapelyError
 
 from planner.errors import StreetDataError
 from planner.airspace.geo import pair_distances
+from planner.airspace.options import FORMATS, HIGHWAY_PRESETS
 
 __all__ = [
     "HIGHWAY_PRESETS",
@@ -49,17 +50,6 @@ __all__ = [
     "to_intersection_graph",
 ]
 
-_MAIN = ("motorway", "trunk", "primary", "secondary", "tertiary")
-#: Named ``highway`` filters: ``main`` (the default for OSM files) and ``drive`` (every public road
-#: a car may use, like OSMnx's "drive" network without its service roads).
-HIGHWAY_PRESETS: dict[str, frozenset[str]] = {
-    "main": frozenset(_MAIN + tuple(f"{kind}_link" for kind in _MAIN)),
-}
-HIGHWAY_PRESETS["drive"] = HIGHWAY_PRESETS["main"] | {
-    "unclassified", "residential", "living_street", "road",
-}
-
-FORMATS = ("osm", "geojson", "graphml")
 _SUFFIXES = {
     ".osm": "osm", ".pbf": "osm", ".bz2": "osm", ".gz": "osm", ".o5m": "osm", ".opl": "osm",
     ".geojson": "geojson", ".json": "geojson",

@@ -5,19 +5,25 @@ See docs/deconfliction.md for the model and the guarantee. It may import the fli
 plans a scenario.
 """
 
-from planner.deconflict.airspace import Airspace, Separation
-from planner.deconflict.planner import (
-    STRATEGIES,
-    Candidate,
-    Deconfliction,
-    DeconflictSettings,
-    FlightRequest,
-    Placement,
-    count_conflicts,
-    deconflict,
-)
-from planner.deconflict.trajectory import Footprint, alpha_cut, footprint, fuzzy_times
+import importlib
 
-__all__ = ["Airspace", "Separation", "STRATEGIES", "Candidate", "Deconfliction", "DeconflictSettings",
-           "FlightRequest", "Placement", "count_conflicts", "deconflict", "Footprint", "alpha_cut", "footprint",
-           "fuzzy_times"]
+#: Each public name and the module that holds it, imported on first use (PEP 562): the command
+#: line reads :mod:`planner.deconflict.options` without loading the compiled kernels.
+_HOMES = {
+    "Airspace": "airspace", "Separation": "airspace",
+    "STRATEGIES": "options",
+    "Candidate": "planner", "Deconfliction": "planner", "DeconflictSettings": "planner", "FlightRequest": "planner",
+    "Placement": "planner", "count_conflicts": "planner", "deconflict": "planner",
+    "Footprint": "trajectory", "alpha_cut": "trajectory", "footprint": "trajectory", "fuzzy_times": "trajectory",
+}
+__all__ = list(_HOMES)
+
+
+def __getattr__(name: str):
+    if name not in _HOMES:
+        raise AttributeError(f"module 'planner.deconflict' has no attribute {name!r}")
+    return getattr(importlib.import_module(f"planner.deconflict.{_HOMES[name]}"), name)
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)

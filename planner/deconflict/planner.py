@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from planner.deconflict.airspace import Airspace, Separation, is_vertical
+from planner.deconflict.options import STRATEGIES
 from planner.deconflict.reservations import CONFLICT_KINDS, ReservationTable
 from planner.deconflict.search import Slot, blockers, place
 from planner.deconflict.trajectory import Footprint, footprint, fuzzy_times
@@ -30,7 +31,6 @@ from planner.fuzzy import Fuzzy
 __all__ = ["Candidate", "FlightRequest", "DeconflictSettings", "Placement", "Deconfliction", "deconflict",
            "count_conflicts", "STRATEGIES"]
 
-STRATEGIES = ("sipp", "ground-delay")
 
 
 @dataclass(frozen=True, slots=True)

@@ -22,13 +22,12 @@ from planner.errors import FlightModelError
 from planner.fields import FieldReader, is_number, join, show
 from planner.flight.model import Wind
 from planner.fuzzy import Triangular
+from planner.flight.options import OBJECTIVES
 from planner.flight.power import PowerCoefficients
 
 __all__ = ["FlightSettings", "OBJECTIVES", "parse_aircraft", "parse_wind", "parse_flight_settings",
            "read_elevations", "check_elevation", "ELEVATION_RANGE_M"]
 
-#: What GMIR Dijkstra minimises: the fuzzy length of the arcs, or the fuzzy energy of flying them.
-OBJECTIVES = ("length", "energy")
 #: Ground elevations accepted, metres AMSL (the Dead Sea shore to above Everest).
 ELEVATION_RANGE_M = (-500.0, 9000.0)
 #: Bounds of the small multirotors the power model describes (14 CFR 107: a small UAS is under 25 kg).

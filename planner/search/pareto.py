@@ -37,6 +37,7 @@ from numba import njit
 
 from planner.search.arrays import ArcArrays, Weight, arc_arrays, dijkstra, open_node_index, per_weight
 from planner.search.mda import Graph, Search
+from planner.search.options import DEFAULT_LABEL_BUDGET, DEFAULT_MAX_PATHS, DEFAULT_TIME_BUDGET
 from planner.errors import NoPathError, RoutingError
 from planner.fuzzy import Triangular
 from planner.search.routes import Route, route_from_costs
@@ -44,12 +45,6 @@ from planner.search.routes import Route, route_from_costs
 __all__ = ["ParetoSet", "pareto_routes", "pareto_routes_to", "rank_routes", "search_arrays", "DEFAULT_MAX_PATHS",
            "DEFAULT_LABEL_BUDGET", "DEFAULT_TIME_BUDGET", "LIMITS"]
 
-#: How many routes a search returns at most unless told otherwise (None: all of them).
-DEFAULT_MAX_PATHS: int | None = None
-#: Final labels one search may set unless told otherwise (about 0.3 GB of search state at most).
-DEFAULT_LABEL_BUDGET: int | None = 3_000_000
-#: Seconds one search may take unless told otherwise.
-DEFAULT_TIME_BUDGET: float | None = 5.0
 #: How far, in multiples of the farthest source's distance, the lower bounds are exact (see :func:`lower_bounds`).
 BOUND_RADIUS = 1.0
 #: The limits that can cut a set short, as ``ParetoSet.stopped_by`` names them.

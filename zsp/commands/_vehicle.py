@@ -1,4 +1,5 @@
-"""What ``zsp upload``, ``zsp download`` and ``zsp clear`` share: the link options, and one vehicle's session."""
+"""What ``zsp upload``, ``zsp download`` and ``zsp clear`` share: the timing and signing their link options
+say, and one vehicle's session (the options themselves are in :mod:`zsp.parsers._link`)."""
 
 from __future__ import annotations
 
@@ -9,36 +10,10 @@ from typing import Any, Callable
 from gateway.errors import GatewayError, GatewayInputError, TransferFailed
 from gateway.driver import transfer, vehicles_on, wait_vehicle
 from gateway.link import Link
-from gateway.protocol import DEFAULT_ITEM_TIMEOUT_S, DEFAULT_REPLY_TIMEOUT_S, DEFAULT_RETRIES, Timing
+from gateway.protocol import Timing
 from gateway.signing import Signing
-from gateway.waits import DISCOVERY_TIMEOUT_S
-from zsp.argtypes import positive_number, system_id, value_type
 
-__all__ = ["add_link_options", "timing", "signing", "on_vehicle", "outcome"]
-
-
-def add_link_options(parser: argparse.ArgumentParser, *, with_system: bool) -> None:
-    if with_system:
-        parser.add_argument("--system", type=system_id, default=None, metavar="N",
-                            help="the vehicle's system id (default: the first vehicle heard)")
-    parser.add_argument("--signing-key", default=None, metavar="KEY",
-                        help="MAVLink 2 signing key: 64 hex digits or a key file (32 bytes or 64 hex digits)")
-    parser.add_argument("--allow-unsigned", action="store_true",
-                        help="with a signing key, still accept unsigned messages from the vehicle")
-    parser.add_argument("--reply-timeout", type=positive_number, default=DEFAULT_REPLY_TIMEOUT_S, metavar="S",
-                        help=f"seconds to wait for a reply (default: {DEFAULT_REPLY_TIMEOUT_S}, the spec's)")
-    parser.add_argument("--item-timeout", type=positive_number, default=DEFAULT_ITEM_TIMEOUT_S, metavar="S",
-                        help=f"seconds between item re-requests on download (default: {DEFAULT_ITEM_TIMEOUT_S})")
-    parser.add_argument("--retries", type=_retries, default=DEFAULT_RETRIES, metavar="N",
-                        help=f"retries per step before giving up (default: {DEFAULT_RETRIES})")
-    parser.add_argument("--no-fast-resend", dest="adaptive", action="store_false",
-                        help="only resend on the spec timers, not after the measured round-trip timeout")
-    parser.add_argument("--discovery-timeout", type=positive_number, default=DISCOVERY_TIMEOUT_S, metavar="S",
-                        help=f"seconds to wait for a vehicle's HEARTBEAT (default: {DISCOVERY_TIMEOUT_S})")
-
-
-_retries = value_type(int, "a retry count in 0..100", lambda v: 0 <= v <= 100)
-
+__all__ = ["timing", "signing", "on_vehicle", "outcome"]
 
 
 def timing(args: argparse.Namespace) -> Timing:

@@ -22,34 +22,13 @@ from planner.deconflict.scenario import SECTION
 from planner.demand import generate_demand
 from planner.scenario import read_scenario_document
 from zsp import console
-from zsp.argtypes import non_negative_int, non_negative_number, positive_int, positive_number
+from zsp.options import DEMAND_MIN_DISTANCE_M
 from zsp.scenario import load_scenario
 
-__all__ = ["register", "run", "MAX_DRONES"]
+__all__ = ["run", "write_demand", "MAX_DRONES"]
 
 #: MAVLink system ids are 1..255 and every drone of a scenario needs its own.
 MAX_DRONES = 255
-
-
-def register(subparsers) -> None:
-    """Add ``zsp demand`` to the ``zsp`` parser."""
-    parser = subparsers.add_parser(
-        "demand", help="write a scenario with N random flights (Poisson departures) for deconfliction",
-        description="Keep a scenario's airspace and give it N random flights: far-apart origins and destinations "
-                    "joined by a path, Poisson departures over the window, priority classes, each with a departure "
-                    "window [requested, requested + max delay].",
-        epilog="Example: zsp demand city --flights 200 --window 10 --seed 1 --out city-200.json")
-    parser.add_argument("scenario", help="a scenario JSON file or the name of a bundled scenario")
-    parser.add_argument("--flights", type=positive_int, required=True, metavar="N")
-    parser.add_argument("--window", type=positive_number, required=True, metavar="MINUTES")
-    parser.add_argument("--seed", type=non_negative_int, default=0)
-    parser.add_argument("--min-distance", type=non_negative_number, default=1000.0, metavar="M",
-                        help="least distance between origin and destination (default: 1000 m)")
-    parser.add_argument("--max-delay", type=non_negative_number, default=None, metavar="S",
-                        help="latest departure = requested + S (default: the scenario's deconfliction.max_delay_s, "
-                             "else 900 s)")
-    parser.add_argument("--out", type=Path, required=True, metavar="FILE")
-    parser.set_defaults(func=run)
 
 
 def _relocated(value: str, base: Path | None, out_dir: Path) -> str:
@@ -61,30 +40,40 @@ def _relocated(value: str, base: Path | None, out_dir: Path) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    scenario = load_scenario(args.scenario)
-    document = read_scenario_document(args.scenario)
+    said = write_demand(args.scenario, args.out, flights=args.flights, window_min=args.window, seed=args.seed,
+                        min_distance_m=args.min_distance, max_delay_s=args.max_delay)
+    console.stdout().print(said)
+    return console.EXIT_OK
+
+
+def write_demand(spec: str, out: Path, *, flights: int, window_min: float, seed: int,
+                 min_distance_m: float = DEMAND_MIN_DISTANCE_M, max_delay_s: float | None = None) -> str:
+    """Write the scenario ``spec`` with ``flights`` random flights over ``window_min`` minutes to
+    ``out`` (see the module docstring), read it back, and return the line that says what it holds.
+    ``max_delay_s`` None: the scenario's ``deconfliction.max_delay_s``, else 900 s."""
+    scenario = load_scenario(spec)
+    document = read_scenario_document(spec)
     data = json.loads(json.dumps(document.data))
     section = data.get(SECTION, {})
-    max_delay = args.max_delay if args.max_delay is not None else section.get("max_delay_s", 900.0)
+    max_delay = max_delay_s if max_delay_s is not None else section.get("max_delay_s", 900.0)
     priorities = scenario.deconfliction.priorities
     shares = {name: share for name, share in zip(priorities, (0.01, 0.09, 0.90))} if len(priorities) == 3 else \
         {name: 1.0 for name in priorities}
-    flights = generate_demand(scenario.network, args.flights, args.window * 60.0, seed=args.seed,
-                              min_distance_m=args.min_distance, max_delay_s=max_delay, classes=shares)
-    out_dir = args.out.parent
+    drawn = generate_demand(scenario.network, flights, window_min * 60.0, seed=seed,
+                            min_distance_m=min_distance_m, max_delay_s=max_delay, classes=shares)
+    out_dir = out.parent
     network = data.get("network", {})
     if isinstance(network.get("file"), str):
         network["file"] = _relocated(network["file"], document.base_dir, out_dir)
     if isinstance(data.get("no_fly"), str):
         data["no_fly"] = _relocated(data["no_fly"], document.base_dir, out_dir)
-    data["name"] = f"{scenario.name}: {args.flights} flights over {args.window:g} min (seed {args.seed})"
-    vehicles = len(flights) <= MAX_DRONES
+    data["name"] = f"{scenario.name}: {flights} flights over {window_min:g} min (seed {seed})"
+    vehicles = len(drawn) <= MAX_DRONES
     data["drones"] = [{"id": f.id, **({"system_id": i + 1} if vehicles else {}), "origin": f.origin,
                        "destination": f.destination, "layer": f.layer, "departure_s": [f.earliest_s, f.latest_s],
                        "priority": f.priority}
-                      for i, f in enumerate(flights)]
-    write_atomically(args.out, json.dumps(data, indent=2) + "\n")
-    load_scenario(args.out)                                   # what it wrote reads back
+                      for i, f in enumerate(drawn)]
+    write_atomically(out, json.dumps(data, indent=2) + "\n")
+    load_scenario(out)                                        # what it wrote reads back
     planning = "" if vehicles else f" (planning only: more than {MAX_DRONES} drones, so no MAVLink system ids)"
-    console.stdout().print(f"{args.out}: {len(flights)} flights over {args.window:g} min{planning}")
-    return console.EXIT_OK
+    return f"{out}: {len(drawn)} flights over {window_min:g} min{planning}"

@@ -12,23 +12,9 @@ from gateway.fleet import MISSION_TYPE_ORDER
 from gateway.protocol import Download
 from missions.items import GLOBAL_FRAMES, Flavour, Home, Mission, MissionType
 from zsp import console
-from zsp.commands._vehicle import add_link_options, on_vehicle, outcome
+from zsp.commands._vehicle import on_vehicle, outcome
 
 OUT_SUFFIXES = (".plan", ".waypoints")
-
-
-def register(subparsers) -> None:
-    """Add ``zsp download`` to the ``zsp`` parser."""
-    download = subparsers.add_parser(
-        "download", help="read a vehicle's mission into a .plan or .waypoints file",
-        description="Download the mission (and for .plan files the fence and rally points) of one vehicle.",
-        epilog="Example: zsp download udpin:0.0.0.0:14550 --out drone7.plan")
-    download.add_argument("url", help="the vehicle's connection")
-    download.add_argument("--out", type=Path, required=True, metavar="FILE.plan|FILE.waypoints",
-                          help="the file to write (atomically); its suffix picks the format")
-    add_link_options(download, with_system=True)
-    download.set_defaults(func=run)
-
 
 
 def run(args: argparse.Namespace) -> int:

@@ -30,57 +30,21 @@ from rich.table import Table
 
 from missions.bluesky import write_bluesky
 from missions.intents import write_intents
-from missions.settings import FENCE_ALTITUDE_MARGIN
 from missions.timed_geojson import write_timed_geojson
 from missions.wpl import FENCE_SUFFIX, write_wpl_fence
 from zsp import console
-from zsp.argtypes import add_drone_option, bounded, route_spec
 from zsp.deconfliction import (
     deconflict_scenario, departure_times, given_routes, independent, plan_start,
 )
 from zsp.export_set import ExportSet
 from zsp.jobs import FORMATS, build_missions, plan_routes
+from zsp.options import PLAN_FORMATS
 from zsp.scenario import load_scenario
 
-__all__ = ["register", "run", "FORMATS"]
+__all__ = ["run", "FORMATS"]
 
 WPL_NOT_ARDUPILOT = ("a WPL file's row 0 is home, but MAVSDK's importer for a non-ArduPilot vehicle keeps "
                      "it as a first waypoint at that AMSL altitude; prefer --format plan for PX4")
-
-def register(subparsers) -> None:
-    """Add ``zsp export`` to the ``zsp`` parser."""
-    parser = subparsers.add_parser(
-        "export",
-        help="write each drone's mission as a QGC .plan, QGC WPL 110 or GeoJSON file",
-        description="Plan a scenario and write one mission file per drone: takeoff, cruise speed, a "
-                    "waypoint per airway node and kept shape point at its layer's altitude, vertical "
-                    "layer changes, land or RTL, and the airway corridor as an inclusion geofence. "
-                    "Files are written as one set (aside, then moved into place; a manifest removes what an earlier run of the "
-                    "same scenario and format wrote and this one does not). WPL fences go to <id>.fence.waypoints. "
-                    "Exit 1 when some drone has no such route.",
-        epilog="Example: zsp export simulation-2 --format plan --route pareto --out zsp-out",
-    )
-    parser.add_argument("scenario", help="a scenario JSON file or the name of a bundled scenario")
-    parser.add_argument("--format", choices=(*FORMATS, *PLAN_FORMATS), default="plan",
-                        help="file format (default: plan); intents and bluesky are the fleet's 4-D plan")
-    parser.add_argument("--deconflict", action="store_true",
-                        help="export the deconflicted plan: each drone's given route and departure time")
-    parser.add_argument("--start", default=None, metavar="RFC3339",
-                        help="the UTC time departure 0 means (default: the scenario's deconfliction.start_time)")
-    parser.add_argument("--route", type=route_spec, default="dijkstra", metavar="dijkstra|pareto[:k]|crisp",
-                        help="which planned route becomes the mission (default: dijkstra; pareto is pareto:1)")
-    parser.add_argument("--out", type=Path, default=Path("zsp-out"), metavar="DIR",
-                        help="directory for the files, created if needed (default: zsp-out)")
-    parser.add_argument("--end", choices=("land", "rtl"), default=None,
-                        help="end with NAV_LAND at the destination or RETURN_TO_LAUNCH (default: the scenario's)")
-    parser.add_argument("--fence-altitude-margin", type=bounded(FENCE_ALTITUDE_MARGIN), default=None, metavar="M",
-                        help="also bound the fence in altitude: lowest layer - M to highest layer + M metres")
-    add_drone_option(parser)
-    parser.set_defaults(func=run)
-
-
-#: The formats of a whole fleet's 4-D plan.
-PLAN_FORMATS = ("intents", "bluesky")
 
 
 def _export_plan(scenario, chosen: set[str], args: argparse.Namespace) -> int:
@@ -168,20 +132,19 @@ def _write_missions(scenario, args, routes, failed: int, departures: dict | None
     for column in columns:
         table.add_column(column, justify="right" if column in ("items", "fence vertices") else "left",
                          overflow="fold")
+    warnings: dict[str, list[str]] = {}
     with ExportSet(args.out, f"{Path(scenario.source).stem}.{args.format}") as files:
         for one in built:
             mission, drone = one.mission, one.drone
             names = [str(files.write(f"{drone.id}{suffix}", partial(write, mission, route=one.route)))]
             if args.format == "wpl" and mission.fence:  # WPL holds no fence: it goes beside, in its own file
                 names.append(str(files.write(f"{drone.id}{FENCE_SUFFIX}", partial(write_wpl_fence, mission))))
-            warnings = list(mission.warnings)
-            if args.format == "wpl" and not mission.flavour.home_is_item0:
-                warnings.append(WPL_NOT_ARDUPILOT)
-            for warning in warnings:
-                print(f"zsp export: warning: drone {drone.id!r}: {warning}", file=sys.stderr)
+            warnings[drone.id] = [*mission.warnings, *((WPL_NOT_ARDUPILOT,) if args.format == "wpl"
+                                                       and not mission.flavour.home_is_item0 else ())]
             departure = (f"{departures[drone.id]:.1f}",) if departures is not None else ()
             table.add_row(drone.id, one.flavour.value, str(len(mission.items)), str(len(mission.fence)), *departure,
                           "\n".join(names))
+    console.print_warnings("zsp export", warnings, verbose=args.verbose)
     console.print_table(table)
     if fleet_file is not None:
         console.stdout().print(f"legs with their times: {fleet_file}")

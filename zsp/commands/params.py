@@ -18,44 +18,8 @@ from gateway.driver import transfer, wait_vehicle
 from gateway.errors import GatewayError, GatewayInputError
 from gateway.link import Link
 from gateway.params import Encoding, Parameter, ParamTiming, ReadAll, ReadParam, SetParam
-from gateway.waits import DISCOVERY_TIMEOUT_S
 from zsp import console
-from zsp.argtypes import param_name, param_setting, positive_number, system_id, value_type
 from zsp.commands._vehicle import signing
-
-DEFAULTS = ParamTiming()
-
-
-def register(subparsers) -> None:
-    """Add ``zsp params`` to the ``zsp`` parser."""
-    params = subparsers.add_parser(
-        "params", help="read and set a vehicle's parameters",
-        description="Read every parameter of a vehicle, or the ones named; --set NAME=VALUE sets a parameter "
-                    "(its type read from the vehicle first) and reads it back. Values travel as the autopilot "
-                    "encodes them (ArduPilot: C cast, PX4 and others: byte-wise). Exit 1 if any of it failed.",
-        epilog="Example: zsp params udpout:127.0.0.1:14560 FENCE_ENABLE --set FENCE_ALT_MAX=120")
-    params.add_argument("url", help="the vehicle's connection")
-    params.add_argument("names", nargs="*", type=param_name, metavar="NAME", help="parameters to read")
-    params.add_argument("--set", dest="settings", action="append", default=[], type=param_setting,
-                        metavar="NAME=VALUE", help="set a parameter and read it back (repeatable)")
-    params.add_argument("--system", type=system_id, default=None, metavar="N",
-                        help="the vehicle's system id (default: the first vehicle heard)")
-    params.add_argument("--signing-key", default=None, metavar="KEY",
-                        help="MAVLink 2 signing key: 64 hex digits or a key file (32 bytes or 64 hex digits)")
-    params.add_argument("--allow-unsigned", action="store_true",
-                        help="with a signing key, still accept unsigned messages from the vehicle")
-    params.add_argument("--reply-timeout", type=positive_number, default=DEFAULTS.reply, metavar="S",
-                        help=f"seconds to wait for the answer to a request (default: {DEFAULTS.reply})")
-    params.add_argument("--stall-timeout", type=positive_number, default=DEFAULTS.stall, metavar="S",
-                        help=f"seconds of silence that end the list stream (default: {DEFAULTS.stall})")
-    params.add_argument("--retries", type=_retries, default=DEFAULTS.retries, metavar="N",
-                        help=f"retries per request and per missing parameter (default: {DEFAULTS.retries})")
-    params.add_argument("--discovery-timeout", type=positive_number, default=DISCOVERY_TIMEOUT_S, metavar="S",
-                        help=f"seconds to wait for a vehicle's HEARTBEAT (default: {DISCOVERY_TIMEOUT_S})")
-    params.set_defaults(func=run)
-
-
-_retries = value_type(int, "a retry count in 0..100", lambda v: 0 <= v <= 100)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -8,37 +8,11 @@ import sys
 
 from planner.planning import plan
 from zsp import console
-from zsp.argtypes import add_drone_option, route_spec
 from zsp.deconfliction import deconflict_scenario
 from zsp.deconfliction_plot import render_deconfliction
 from zsp.jobs import comes_back
 from zsp.plot import data_credit, render_all, route_missions, shown_routes
 from zsp.scenario import load_scenario
-
-
-def register(subparsers) -> None:
-    """Add ``zsp plot`` to the ``zsp`` parser."""
-    parser = subparsers.add_parser(
-        "plot",
-        help="draw the airway map, uncertainty and altitude profiles as PNG",
-        description="Plan a scenario and draw its pictures: the airway map (streets, layers, connectors, "
-                    "closures, every drone's route and its non-dominated alternatives dashed), the "
-                    "membership functions of the non-dominated routes with their possibility degrees, "
-                    "and an altitude profile per route.",
-        epilog="Example: zsp plot simulation-2 --out zsp-out/pictures",
-    )
-    parser.add_argument("scenario", metavar="SCENARIO",
-                        help="a bundled scenario name (see `zsp scenarios`) or a scenario JSON file")
-    parser.add_argument("--out", metavar="DIR", default="zsp-out/pictures",
-                        help="directory for the PNG files (default: %(default)s)")
-    parser.add_argument("--route", type=route_spec, default="dijkstra", metavar="SPEC",
-                        help="the route drawn as chosen: dijkstra, pareto, pareto:K or crisp "
-                             "(default: %(default)s); the other non-dominated routes are dashed")
-    add_drone_option(parser)
-    parser.add_argument("--deconflict", action="store_true",
-                        help="draw the deconflicted plan instead: a time-space diagram per busy street and "
-                             "the delay distribution")
-    parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:

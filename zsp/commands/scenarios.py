@@ -9,9 +9,8 @@ from dataclasses import dataclass
 
 from rich.table import Table
 
-from planner.catalog import scenario_names, scenario_path
+from planner.catalog import recorded_sizes, scenario_names, scenario_path
 from zsp import console
-from zsp.scenario import load_scenario
 
 
 @dataclass(frozen=True)
@@ -30,6 +29,8 @@ class ScenarioSize:
 
 def scenario_size(name: str) -> ScenarioSize:
     """Load the bundled scenario ``name`` and count what it holds."""
+    from zsp.scenario import load_scenario  # builds the network: only when the recorded sizes are stale
+
     scenario = load_scenario(scenario_path(name))
     graph = scenario.network.graph
     kinds = [kind for _, _, kind in graph.edges(data="kind")]
@@ -45,23 +46,21 @@ def scenario_size(name: str) -> ScenarioSize:
     )
 
 
-def scenario_sizes() -> list[ScenarioSize]:
+def counted_sizes() -> list[ScenarioSize]:
     """:func:`scenario_size` of every bundled scenario, by name."""
     return [scenario_size(name) for name in scenario_names()]
 
 
-def register(subparsers) -> None:
-    """Add ``zsp scenarios`` to the ``zsp`` parser."""
-    parser = subparsers.add_parser(
-        "scenarios",
-        help="list the bundled scenarios with their sizes",
-        description="List the bundled scenarios (real OpenStreetMap street networks): layers, airway "
-                    "nodes and arcs, connector arcs, closed arcs and drones. Plan one with "
-                    "`zsp plan NAME`.",
-        epilog="Example: zsp scenarios --json",
-    )
-    parser.add_argument("--json", action="store_true", help="print the list as one JSON array")
-    parser.set_defaults(func=run)
+def scenario_sizes() -> list[ScenarioSize]:
+    """The sizes of every bundled scenario, by name: as recorded (:func:`planner.catalog.recorded_sizes`)
+    while the bundled data is unchanged since, else counted again."""
+    recorded = recorded_sizes()
+    if recorded is not None:
+        try:
+            return [ScenarioSize(**size) for size in recorded]
+        except TypeError:  # an index of other fields: count instead
+            pass
+    return counted_sizes()
 
 
 def run(args: argparse.Namespace) -> int:
