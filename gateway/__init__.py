@@ -1,1 +1,1 @@
-"""Fleet mission upload, download, verify and clear over MAVLink; the ``zsp`` command line."""
+"""Sans-IO MAVLink protocols (missions, parameters, start) and their drivers: upload, verify, clear and start a fleet."""
