@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 
-from gateway.options import DISCOVERY_TIMEOUT_S, PARAM_REPLY_S, PARAM_RETRIES, PARAM_STALL_S
-from zsp.argtypes import param_name, param_setting, positive_number, retry_count, system_id
+from gateway.options import PARAM_REPLY_S, PARAM_RETRIES, PARAM_STALL_S
+from zsp.argtypes import param_name, param_setting, positive_number, retry_count
+from zsp.parsers._link import add_discovery_option, add_vehicle_options
 
 
 def register(subparsers) -> None:
@@ -19,17 +20,11 @@ def register(subparsers) -> None:
     params.add_argument("names", nargs="*", type=param_name, metavar="NAME", help="parameters to read")
     params.add_argument("--set", dest="settings", action="append", default=[], type=param_setting,
                         metavar="NAME=VALUE", help="set a parameter and read it back (repeatable)")
-    params.add_argument("--system", type=system_id, default=None, metavar="N",
-                        help="the vehicle's system id (default: the first vehicle heard)")
-    params.add_argument("--signing-key", default=None, metavar="KEY",
-                        help="MAVLink 2 signing key: 64 hex digits or a key file (32 bytes or 64 hex digits)")
-    params.add_argument("--allow-unsigned", action="store_true",
-                        help="with a signing key, still accept unsigned messages from the vehicle")
+    add_vehicle_options(params, with_system=True)
     params.add_argument("--reply-timeout", type=positive_number, default=PARAM_REPLY_S, metavar="S",
                         help=f"seconds to wait for the answer to a request (default: {PARAM_REPLY_S})")
     params.add_argument("--stall-timeout", type=positive_number, default=PARAM_STALL_S, metavar="S",
                         help=f"seconds of silence that end the list stream (default: {PARAM_STALL_S})")
     params.add_argument("--retries", type=retry_count, default=PARAM_RETRIES, metavar="N",
                         help=f"retries per request and per missing parameter (default: {PARAM_RETRIES})")
-    params.add_argument("--discovery-timeout", type=positive_number, default=DISCOVERY_TIMEOUT_S, metavar="S",
-                        help=f"seconds to wait for a vehicle's HEARTBEAT (default: {DISCOVERY_TIMEOUT_S})")
+    add_discovery_option(params)
