@@ -12,7 +12,7 @@ import re
 from planner.fields import COST_MAX, Bound
 
 __all__ = ["LAYER_ALTITUDE", "LAYER_SEPARATION_M", "ARC_LENGTH", "COST_MAX", "RATE", "SPREAD_ALPHA",
-           "SPREAD_BETA", "SEED_MAX", "VOLUME_ALTITUDE", "DRONE_ID", "drone_id_problem"]
+           "SPREAD_BETA", "SEED_MAX", "VOLUME_ALTITUDE", "PLAN_TIME", "START_YEARS", "DRONE_ID", "drone_id_problem"]
 
 #: A layer's altitude (above home, or AMSL with ``altitude_reference: amsl``): above the ground,
 #: below the highest ground on Earth plus a small drone's ceiling.
@@ -30,6 +30,12 @@ SPREAD_BETA = Bound(0.0, 10.0, "of the length")
 SEED_MAX = 2**63 - 1
 #: A no-fly volume's floor and ceiling above home.
 VOLUME_ALTITUDE = Bound(0.0, 20000.0, "m above home")
+#: Seconds after a deconflicted plan's time 0 (departures, their windows, the largest delay, a hover):
+#: a strategic plan covers days, not years (30 days), so every time it holds is a date.
+PLAN_TIME = Bound(0.0, 30 * 86400.0, "s")
+#: The years a plan's time 0 may fall in (``deconfliction.start_time``, ``--start``): vehicles' UTC
+#: clocks come from GNSS, and a plan is made for the coming days.
+START_YEARS = (2000, 2099)
 #: A drone id names its files (``<id>.plan``) on every file system: letters, digits, ``.``, ``_``, ``-``.
 DRONE_ID = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}")
 _DEVICE_NAMES = frozenset({"con", "prn", "aux", "nul", *(f"com{i}" for i in range(1, 10)),

@@ -27,7 +27,8 @@ from zsp.errors import AppInputError
 from zsp.jobs import DroneRoute
 from zsp.scenario import Scenario
 
-__all__ = ["deconflict_scenario", "given_routes", "independent", "plan_json", "departure_times", "plan_start", "start_tolerant", "later_takeoff",
+__all__ = ["deconflict_scenario", "given_routes", "independent", "plan_json", "delay_text", "departure_times", "plan_start",
+           "start_tolerant", "later_takeoff",
            "START_TOLERANCE_S", "GRAPH_FOR_ALL", "LARGE_DEMAND_EXPANSIONS"]
 
 
@@ -126,6 +127,16 @@ def plan_json(result: Deconfliction, airspace: Airspace) -> dict:
                      for leg, (entry, exit_) in zip(chosen.legs, p.times())],
         })
     return {"summary": result.summary(airspace), "drones": drones}
+
+
+def delay_text(summary: dict) -> str:
+    """``mean 12.3 s, largest 45.6 s, total 100 s; route efficiency 1.002``: the placed flights'
+    delays and planned length over their shortest candidate's; what it is when nothing is placed."""
+    if summary["placed"] == 0:
+        return "none, no flight placed"
+    return (f"mean {summary['delay_mean_s']:.1f} s, largest {summary['delay_max_s']:.1f} s, total "
+            f"{summary['delay_total_s']:.0f} s; route efficiency (planned length / shortest candidate) "
+            f"{summary['route_efficiency_mean']:.3f}")
 
 
 def plan_start(scenario: Scenario, text: str | None) -> datetime:

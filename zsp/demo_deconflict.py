@@ -29,7 +29,8 @@ from planner.errors import ScenarioError
 from zsp import console
 from zsp.commands.demand import write_demand
 from zsp.errors import AppInputError
-from zsp.deconfliction import START_TOLERANCE_S, deconflict_scenario, departure_times, given_routes, plan_json
+from zsp.deconfliction import (START_TOLERANCE_S, deconflict_scenario, delay_text, departure_times, given_routes,
+                                plan_json)
 from zsp.deconfliction_plot import render_deconfliction
 from zsp.export_set import ExportSet
 from zsp.jobs import build_missions
@@ -143,9 +144,8 @@ def summary_line(demo: DemandDemo) -> str:
     """Placed and refused flights, the delays, the route efficiency and the plan's time 0."""
     s = demo.summary
     return (f"{s['flights']} flights over {WINDOW_MIN} min (zsp demand, seed {SEED}): "
-            f"{s['placed']} placed, {len(s['refused'])} refused; delay mean "
-            f"{s['delay_mean_s']:.1f} s, largest {s['delay_max_s']:.1f} s, total {s['delay_total_s']:.0f} s; "
-            f"route efficiency {s['route_efficiency_mean']:.3f}; time 0 = {demo.start:%H:%M} UTC")
+            f"{s['placed']} placed, {len(s['refused'])} refused; delay {delay_text(s)}; "
+            f"time 0 = {demo.start:%H:%M} UTC")
 
 
 def flights_table(demo: DemandDemo, reports: dict[str, DroneReport]) -> Table:

@@ -56,7 +56,9 @@ class GraphSIPP:
                             (self.legs([nodes[t], nodes[h]], takeoff=False, landing=False)[0]
                              for t, h in zip(tails, heads))])
         usable = airway & np.isfinite(self.hi) & (self.hi > 0)
-        self.clearance = airspace.separation.horizontal_m / float(np.min(lengths[usable] / self.hi[usable]))
+        # No airway arc to fly (every one closed, or too windy): nothing to search, no headway to keep.
+        self.clearance = airspace.separation.horizontal_m / float(np.min(lengths[usable] / self.hi[usable])) \
+            if usable.any() else 0.0
         self.out: list[list[tuple[int, int]]] = [[] for _ in range(arrays.n)]
         for i, (t, h) in enumerate(zip(tails, heads)):
             if np.isfinite(self.hi[i]):

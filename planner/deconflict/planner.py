@@ -53,8 +53,9 @@ class Candidate:
 
 @dataclass(frozen=True, slots=True)
 class FlightRequest:
-    """A flight to place: its candidates (best first), its departure window in seconds and the name of
-    the aircraft type whose leg times the candidates carry (the whole-graph search flies that type)."""
+    """A flight to place: its candidates (best first), its departure window in seconds, the name of
+    the aircraft type whose leg times the candidates carry (the whole-graph search flies that type)
+    and, for a flight without candidates, why it has none (its refusal says so)."""
 
     id: str
     candidates: tuple[Candidate, ...]
@@ -62,6 +63,7 @@ class FlightRequest:
     latest_s: float
     priority: int = 0
     aircraft: str | None = None
+    reason: str | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -130,7 +132,8 @@ class Deconfliction:
         return [p for p in self.placements if p.error is None]
 
     def summary(self, airspace: Airspace) -> dict:
-        """Conflicts before (every flight on its first route at its requested time) and after, delays, refusals."""
+        """Conflicts before (every flight on its first route at its requested time) and after, delays,
+        refusals. The largest and mean delay and the route efficiency are None when nothing is placed."""
         placed = self.placed
         before = count_conflicts(
             [(footprint(p.request.candidates[0].legs, p.request.candidates[0].durations, airspace,
@@ -143,9 +146,9 @@ class Deconfliction:
             "flights": len(self.placements), "placed": len(placed),
             "refused": {p.request.id: p.error for p in self.placements if p.error is not None},
             "conflicts_before": before, "conflicts_after": after,
-            "delay_total_s": float(delays.sum()), "delay_max_s": float(delays.max(initial=0.0)),
-            "delay_mean_s": float(delays.mean()) if delays.size else 0.0,
-            "route_efficiency_mean": float(np.mean(efficiency)) if efficiency else 1.0,
+            "delay_total_s": float(delays.sum()), "delay_max_s": float(delays.max()) if placed else None,
+            "delay_mean_s": float(delays.mean()) if placed else None,
+            "route_efficiency_mean": float(np.mean(efficiency)) if placed else None,
             "conflict_possibility": self.settings.conflict_possibility, "strategy": self.strategy,
         }
 
@@ -197,7 +200,7 @@ def deconflict(requests: Sequence[FlightRequest], layers: Sequence, settings: De
 def _place_one(request, index, table, airspace, settings, strategy, requests, graph) -> Placement:
     alpha = settings.conflict_possibility
     if not request.candidates:
-        return Placement(request, "no route to fly")
+        return Placement(request, request.reason or "no route to fly")
     if not request.earliest_s <= request.latest_s:
         return Placement(request, f"latest departure {request.latest_s:g} s is before the earliest "
                                   f"{request.earliest_s:g} s")

@@ -11,11 +11,13 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
+import numpy as np
+
 from planner.deconflict.planner import Candidate, FlightRequest
 from planner.search.dijkstra import fuzzy_dijkstra_routes
-from planner.errors import RoutingError
+from planner.errors import FlightModelError, RoutingError
 from planner.fuzzy import Fuzzy
-from planner.flight.model import fuzzy_from_corners, leg_flights
+from planner.flight.model import fuzzy_from_corners, leg_flights, unflyable_error
 from planner.flight.table import arc_flights
 from planner.airspace.legs import LegBuilder
 from planner.search.arrays import arc_arrays
@@ -50,7 +52,10 @@ def flight_model_durations(network, aircraft, winds=None) -> Durations:
         row = rows.get(arrays.index[leg.tail] * arrays.n + arrays.index[leg.head])
         if row is None:
             raise RoutingError(f"route: no open arc {leg.tail!r} -> {leg.head!r}")
-        found = by_arc[leg.tail, leg.head] = fuzzy_from_corners(*table.durations[row].tolist())
+        corners = table.durations[row]
+        if not np.isfinite(corners).all():                       # the table marks an unflyable arc with NaN
+            raise unflyable_error(aircraft, leg, winds or {})
+        found = by_arc[leg.tail, leg.head] = fuzzy_from_corners(*corners.tolist())
         return found
 
     def column(leg) -> Fuzzy:
@@ -70,7 +75,9 @@ def flight_requests(network, plans: Sequence, windows: Mapping[str, Window],
     """One :class:`FlightRequest` per drone plan (a failed plan gets no candidates and is refused).
 
     ``durations`` is one function for every drone, or one per aircraft name, taken by each drone's
-    ``aircraft`` (a fleet of several types).
+    ``aircraft`` (a fleet of several types). A route the aircraft cannot fly (a layer's wind reaches
+    its top speed: :class:`~planner.errors.FlightModelError`) is no candidate; a request left without
+    any says why (the plan's error, else the first such route's) in ``FlightRequest.reason``.
     """
     extra = _other_layer_routes(network, plans) if other_layers else {}
     route_legs = LegBuilder(network)
@@ -82,17 +89,22 @@ def flight_requests(network, plans: Sequence, windows: Mapping[str, Window],
             routes.append(plan.dijkstra)
         routes += extra.get(plan.drone.id, [])
         timed = durations[plan.drone.aircraft] if isinstance(durations, Mapping) else durations
-        candidates = []
+        candidates, unflyable = [], []
         for route in routes:
             legs = route_legs(route)
-            times = tuple(timed(legs))
+            try:
+                times = tuple(timed(legs))
+            except FlightModelError as exc:
+                unflyable.append(str(exc))
+                continue
             if len(times) != len(legs):
                 raise RoutingError(f"drone {plan.drone.id!r}: the flight model gave {len(times)} durations "
                                    f"for {len(legs)} legs")
             label = f"{route.kind}:{route.rank}" if route.rank else route.kind
             candidates.append(Candidate(legs, times, label=f"{label}@{route.nodes[0][0]}", route=route))
+        reason = None if candidates else plan.error or next(iter(unflyable), None)
         requests.append(FlightRequest(plan.drone.id, tuple(candidates), window.earliest_s, window.latest_s,
-                                      window.priority, plan.drone.aircraft))
+                                      window.priority, plan.drone.aircraft, reason))
     return requests
 
 

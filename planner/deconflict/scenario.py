@@ -19,7 +19,6 @@ here is refused, naming the fields that say it.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 
@@ -27,6 +26,7 @@ from planner.deconflict.airspace import Separation
 from planner.deconflict.planner import DeconflictSettings
 from planner.deconflict.requests import Window
 from planner.fields import FieldReader, is_number, join, show
+from planner.limits import PLAN_TIME, START_YEARS
 
 __all__ = ["SECTION", "FLIGHT_FIELDS", "DEFAULT_PRIORITIES", "DeconflictionSpec", "parse_deconfliction", "utc_time"]
 
@@ -48,14 +48,22 @@ class DeconflictionSpec:
 
 
 def utc_time(text: str) -> datetime:
-    """The RFC 3339 time ``text`` (with its zone, e.g. ``Z``) in UTC; a ValueError says what is wrong."""
+    """The RFC 3339 time ``text`` (with its zone, e.g. ``Z``) in UTC, in the years of
+    :data:`planner.limits.START_YEARS`; a ValueError says what is wrong."""
     try:
         moment = datetime.fromisoformat(text.replace("Z", "+00:00"))
     except ValueError:
         raise ValueError("not an RFC 3339 time") from None
     if moment.tzinfo is None:
         raise ValueError("needs a time zone (e.g. Z)")
-    return moment.astimezone(timezone.utc)
+    try:
+        moment = moment.astimezone(timezone.utc)
+    except OverflowError:                                  # 0001-01-01 in a zone east of UTC
+        moment = None
+    first, last = START_YEARS
+    if moment is None or not first <= moment.year <= last:
+        raise ValueError(f"a plan's time 0 is a time in the years {first} to {last} UTC")
+    return moment
 
 
 def _start_time(r: FieldReader, value: object) -> datetime:
@@ -83,7 +91,7 @@ def parse_deconfliction(data: dict, source: str, airspace) -> DeconflictionSpec:
         r.check(name, join(join(where, "priorities"), i), "string")
     if not priorities or len(set(priorities)) != len(priorities):
         raise r.error(join(where, "priorities"), f"need distinct class names, got {show(priorities)}")
-    max_delay = r.positive(obj, "max_delay_s", where, 900.0, zero=True)
+    max_delay = r.bounded(obj, "max_delay_s", where, PLAN_TIME, 900.0)
     ground = {gid for _, gid in airspace.network.graph.nodes}
     hover_nodes = frozenset(r.get(obj, "hover_nodes", where, "array", []))
     for i, node in enumerate(r.get(obj, "hover_nodes", where, "array", [])):
@@ -94,7 +102,7 @@ def parse_deconfliction(data: dict, source: str, airspace) -> DeconflictionSpec:
         raise r.error(join(where, "aircraft"), "the leg times use each drone's own aircraft: set drones[].aircraft "
                                                "or flight.default_aircraft instead")
     settings = DeconflictSettings(separation=separation, conflict_possibility=alpha, hover_nodes=hover_nodes,
-                                  max_hover_s=r.positive(obj, "max_hover_s", where, 120.0, zero=True))
+                                  max_hover_s=r.bounded(obj, "max_hover_s", where, PLAN_TIME, 120.0))
     windows = {}
     for i, drone in enumerate(data.get("drones", [])):
         at = join("drones", i)
@@ -107,8 +115,10 @@ def parse_deconfliction(data: dict, source: str, airspace) -> DeconflictionSpec:
         else:
             raise r.error(join(at, "departure_s"), f"a departure is seconds >= 0 or [earliest, latest], got "
                                                    f"{show(departure)}")
-        if earliest < 0 or not math.isfinite(latest):
-            raise r.error(join(at, "departure_s"), f"must be >= 0 and finite, got {show(departure)}")
+        if not (PLAN_TIME.admits(earliest) and PLAN_TIME.admits(latest)):
+            raise r.error(join(at, "departure_s"), f"a departure and its latest ({latest:g} s) are within "
+                                                   f"{PLAN_TIME.high / 86400:g} days of the plan's time 0, got "
+                                                   f"{show(departure)}")
         priority = drone.get("priority", priorities[-1])
         if priority not in priorities:
             raise r.error(join(at, "priority"), f"unknown priority {show(priority)}; classes are {priorities}")

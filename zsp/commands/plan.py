@@ -13,7 +13,7 @@ from planner.planning import ALGORITHMS, DronePlan, plan_batch
 from planner.search.routes import Route
 from zsp import console
 from zsp.console import plural
-from zsp.deconfliction import deconflict_scenario, plan_json
+from zsp.deconfliction import deconflict_scenario, delay_text, plan_json
 from zsp.jobs import plans_to_json
 from zsp.scenario import Scenario, load_scenario
 
@@ -71,8 +71,7 @@ def _run_deconflicted(scenario: Scenario, args: argparse.Namespace) -> int:
     kinds = [k for k in before if k != "total"]
     out.print("conflicts before → after: " + ", ".join(f"{k} {before[k]} → {after[k]}" for k in kinds)
               + f"; total {before['total']} → {after['total']}")
-    out.print(f"delay: total {summary['delay_total_s']:.1f} s, largest {summary['delay_max_s']:.1f} s; "
-              f"route efficiency (planned length / shortest candidate) {summary['route_efficiency_mean']:.3f}")
+    out.print(f"delay: {delay_text(summary)}")
     for drone, reason in summary["refused"].items():
         print(f"zsp plan: drone {drone!r} refused: {reason}", file=sys.stderr)
     return console.exit_code(len(summary["refused"]))

@@ -1,0 +1,120 @@
+"""``--deconflict`` as a newcomer meets it: every bad time refused by name, every refusal with its cause.
+
+A 3 x 4 grid of our own (two layers) where the high layer's wind reaches the aircraft's top speed,
+every arc is closed, the battery is too small or a time is absurdly far: each ends in exit 2 with
+one line naming the field, or in refusals that say why, never a traceback or a numpy warning.
+"""
+
+from __future__ import annotations
+
+import json
+import warnings
+
+import pytest
+
+from zsp.cli import main
+
+ROWS, COLS = 3, 4
+
+
+def grid(**changes) -> dict:
+    """Two layers over a street grid near Aguascalientes, connectors at every node, three drones."""
+    nodes = [{"id": f"{r}-{c}", "lat": 21.88 + r * 0.003, "lon": -102.29 + c * 0.003}
+             for r in range(ROWS) for c in range(COLS)]
+    arcs = [{"from": f"{r}-{c}", "to": f"{r}-{c + 1}", "bidirectional": True} for r in range(ROWS) for c in range(COLS - 1)]
+    arcs += [{"from": f"{r}-{c}", "to": f"{r + 1}-{c}", "bidirectional": True} for r in range(ROWS - 1) for c in range(COLS)]
+    data = {"name": "grid", "layers": [{"name": "low", "altitude_m": 60}, {"name": "high", "altitude_m": 120}],
+            "network": {"nodes": nodes, "arcs": arcs},
+            "connectors": [{"node": n["id"], "from_layer": "low", "to_layer": "high", "cost": [60, 0, 0]} for n in nodes],
+            "uncertainty": {"model": "proportional", "alpha": 0.1, "beta": 0.2},
+            "drones": [{"id": "a", "system_id": 1, "origin": "0-0", "destination": "2-3", "layer": "low"},
+                       {"id": "b", "system_id": 2, "origin": "2-0", "destination": "0-3", "layer": "low",
+                        "departure_s": 10},
+                       {"id": "c", "system_id": 3, "origin": "1-0", "destination": "1-3", "layer": "high"}],
+            "deconfliction": {"start_time": "2026-12-24T10:00:00Z"}}
+    for key, value in changes.items():
+        data[key] = value
+    return data
+
+
+def run(tmp_path, data: dict, command: str, *argv: str) -> int:
+    """``zsp COMMAND s.json ARGV`` on ``data`` written to ``tmp_path/s.json``; a warning is an error."""
+    path = tmp_path / "s.json"
+    path.write_text(json.dumps(data))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")                      # a numpy RuntimeWarning must not leak
+        return main([command, str(path), *argv])
+
+
+def test_a_storm_on_another_layer_refuses_only_the_flights_that_need_it(tmp_path, capsys):
+    data = grid()
+    data["layers"][1]["wind"] = {"speed_m_s": [21, 1, 2]}           # the IRIS+ tops out at 20 m/s
+    code = run(tmp_path, data, "plan", "--deconflict")
+    out, err = capsys.readouterr()
+    assert code == 1                                                  # c is refused, a and b are placed
+    assert "drone 'c' refused: aircraft 'iris-plus' cannot fly layer 'high': wind up to 23 m/s" in err
+    assert "'a' refused" not in err and "'b' refused" not in err
+    assert "nan" not in err and "Traceback" not in err
+    assert main(["plan", str(tmp_path / "s.json"), "--deconflict", "--json"]) == 1
+    drones = {d["id"]: d for d in json.loads(capsys.readouterr().out)["drones"]}
+    assert "departure_s" in drones["a"] and "departure_s" in drones["b"] and "cannot fly" in drones["c"]["error"]
+
+
+def test_every_arc_closed_refuses_every_flight_with_its_cause(tmp_path, capsys):
+    everything = {"type": "FeatureCollection", "features": [{"type": "Feature", "properties": {"name": "all of it"},
+                  "geometry": {"type": "Polygon", "coordinates": [[[-102.3, 21.87], [-102.27, 21.87], [-102.27, 21.9],
+                                                                   [-102.3, 21.9], [-102.3, 21.87]]]}}]}
+    (tmp_path / "closed.geojson").write_text(json.dumps(everything))
+    code = run(tmp_path, grid(no_fly="closed.geojson"), "plan", "--deconflict")
+    out, err = capsys.readouterr()
+    assert code == 1
+    assert [line.split("'")[1] for line in err.splitlines() if "refused" in line] == ["a", "b", "c"]
+    assert all("no-fly volume 'all of it'" in line for line in err.splitlines() if "refused" in line)
+    assert "delay: none, no flight placed" in out and "route efficiency" not in out
+
+
+def test_a_battery_too_small_is_the_refusals_cause(tmp_path, capsys):
+    data = grid(aircraft={"small": {"base": "iris-plus", "battery_wh": 0.5}}, flight={"default_aircraft": "small"})
+    code = run(tmp_path, data, "plan", "--deconflict")
+    err = capsys.readouterr().err
+    assert code == 1
+    refusals = [line for line in err.splitlines() if "refused" in line]
+    assert len(refusals) == 3 and all("no route is within its battery" in line for line in refusals)
+
+
+FAR = [
+    ({"start_time": "9999-12-31T23:00:00Z"}, {},
+     "s.json: deconfliction.start_time: a plan's time 0 is a time in the years 2000 to 2099 UTC"),
+    ({"start_time": "1999-12-31T23:59:59Z"}, {}, "deconfliction.start_time: a plan's time 0"),
+    ({}, {"departure_s": [0, 1e12]}, "drones[0].departure_s: a departure and its latest (1e+12 s) are within "
+                                     "30 days of the plan's time 0"),
+    ({"max_delay_s": 1e12}, {}, "deconfliction.max_delay_s: must be within [0, 2.592e+06] s"),
+    ({"max_hover_s": 1e12}, {}, "deconfliction.max_hover_s: must be within"),
+]
+
+
+@pytest.mark.parametrize("section, drone, message", FAR)
+def test_far_times_in_the_scenario_are_refused_by_name(tmp_path, capsys, section, drone, message):
+    data = grid()
+    data["deconfliction"].update(section)
+    data["drones"][0].update(drone)
+    assert run(tmp_path, data, "plan", "--deconflict") == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1, err
+
+
+@pytest.mark.parametrize("section, drone, start, message", [
+    *((section, drone, None, message) for section, drone, message in FAR),
+    ({}, {}, "9999-12-31T23:59:59Z", "--start: a plan's time 0 is a time in the years 2000 to 2099"),
+    ({}, {}, "0001-01-01T00:00:00+01:00", "--start: a plan's time 0"),
+])
+def test_an_export_with_a_far_time_writes_nothing(tmp_path, capsys, section, drone, start, message):
+    data = grid()
+    data["deconfliction"].update(section)
+    data["drones"][0].update(drone)
+    out = tmp_path / "out"
+    code = run(tmp_path, data, "export", "--deconflict", "--format", "intents", "--out", str(out),
+               *(("--start", start) if start else ()))
+    err = capsys.readouterr().err
+    assert code == 2 and message in err and len(err.strip().splitlines()) == 1, err
+    assert not out.exists()
