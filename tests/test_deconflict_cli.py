@@ -177,3 +177,28 @@ def test_a_start_given_in_another_zone_is_the_same_instant_in_utc():
     from zsp.deconfliction import plan_start
     start = plan_start(None, "2026-12-16T18:00:00+02:00")       # the text alone: no scenario read
     assert start == datetime(2026, 12, 16, 16, 0, tzinfo=timezone.utc) and start.utcoffset() == timedelta(0)
+
+
+def test_demand_keeps_every_file_of_the_scenario_and_refuses_to_overwrite_it(tmp_path, capsys):
+    """Elevations relative to the scenario's folder stay found from the demand's; --out is not the input."""
+    data = _grid(4, 4, deconfliction={})
+    data["network"]["elevations"] = "ground/elevations.json"
+    (tmp_path / "ground").mkdir()
+    (tmp_path / "ground" / "elevations.json").write_text(json.dumps({n["id"]: 1880.0 for n in data["network"]["nodes"]}))
+    base = _write(tmp_path, data)
+    (tmp_path / "out").mkdir()
+    out = tmp_path / "out" / "demand.json"
+    assert main(["demand", base, "--flights", "6", "--window", "2", "--min-distance", "300", "--layer", "high",
+                 "--out", str(out)]) == 0
+    said = " ".join(capsys.readouterr().out.split())
+    assert "6 flights over 2 min on layer 'high', each the default aircraft 'iris-plus' without link or flavour" in said
+    written = json.loads(out.read_text())
+    assert written["network"]["elevations"] == "../ground/elevations.json"
+    assert {d["layer"] for d in written["drones"]} == {"high"}
+    before = (tmp_path / "s.json").read_text()
+    assert main(["demand", base, "--flights", "6", "--window", "2", "--out", base]) == 2
+    assert "is the scenario the demand is drawn from" in capsys.readouterr().err
+    assert (tmp_path / "s.json").read_text() == before
+    assert main(["demand", base, "--flights", "6", "--window", "2", "--layer", "mid", "--out", str(tmp_path / "x.json")]) == 2
+    assert "mid" in capsys.readouterr().err and not (tmp_path / "x.json").exists()
+    assert [p.name for p in (tmp_path / "out").iterdir()] == ["demand.json"]       # nothing staged is left

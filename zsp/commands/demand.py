@@ -1,8 +1,9 @@
 """``zsp demand``: write a scenario with N random flights over a time window (planner.demand).
 
 ``zsp demand SCENARIO --flights N --window MINUTES --seed S --out FILE`` keeps the scenario's
-airspace (its network and no-fly files are referred to from FILE's folder) and replaces its drones
-by N flights: origins and destinations on the first layer at least ``--min-distance`` metres apart
+airspace (its network, elevation and no-fly files are referred to from FILE's folder) and replaces its
+drones by N flights, each of the default aircraft without a link or flavour (the command says so):
+origins and destinations on one layer (``--layer``, default the first) at least ``--min-distance`` metres apart
 and joined by a path, Poisson departures over the window (``departure_s: [requested, latest]``),
 priorities drawn from the scenario's classes. MAVLink gives a fleet at most 255 system ids: a demand
 of at most 255 flights gives each drone a vehicle (``system_id`` 1..N), a larger one is a planning
@@ -22,6 +23,7 @@ from planner.deconflict.scenario import SECTION
 from planner.demand import generate_demand
 from planner.scenario import read_scenario_document
 from zsp import console
+from zsp.errors import AppInputError
 from zsp.options import DEMAND_MIN_DISTANCE_M
 from zsp.scenario import load_scenario
 
@@ -41,39 +43,48 @@ def _relocated(value: str, base: Path | None, out_dir: Path) -> str:
 
 def run(args: argparse.Namespace) -> int:
     said = write_demand(args.scenario, args.out, flights=args.flights, window_min=args.window, seed=args.seed,
-                        min_distance_m=args.min_distance, max_delay_s=args.max_delay)
+                        min_distance_m=args.min_distance, max_delay_s=args.max_delay, layer=args.layer)
     console.stdout().print(said)
     return console.EXIT_OK
 
 
 def write_demand(spec: str, out: Path, *, flights: int, window_min: float, seed: int,
-                 min_distance_m: float = DEMAND_MIN_DISTANCE_M, max_delay_s: float | None = None) -> str:
-    """Write the scenario ``spec`` with ``flights`` random flights over ``window_min`` minutes to
-    ``out`` (see the module docstring), read it back, and return the line that says what it holds.
-    ``max_delay_s`` None: the scenario's ``deconfliction.max_delay_s``, else 900 s."""
+                 min_distance_m: float = DEMAND_MIN_DISTANCE_M, max_delay_s: float | None = None,
+                 layer: str | None = None) -> str:
+    """Write the scenario ``spec`` with ``flights`` random flights over ``window_min`` minutes on
+    ``layer`` (default the first) to ``out`` (see the module docstring) and return the line that
+    says what it holds. ``max_delay_s`` None: the scenario's ``deconfliction.max_delay_s``, else
+    900 s. The file is checked by reading it back before it takes ``out``'s place: on any error
+    nothing is written; ``out`` may not be the scenario itself."""
     scenario = load_scenario(spec)
     document = read_scenario_document(spec)
+    if Path(document.source).resolve() == out.resolve():
+        raise AppInputError(f"--out: {out} is the scenario the demand is drawn from; write it to another file")
     data = json.loads(json.dumps(document.data))
     section = data.get(SECTION, {})
     max_delay = max_delay_s if max_delay_s is not None else section.get("max_delay_s", 900.0)
     priorities = scenario.deconfliction.priorities
     shares = {name: share for name, share in zip(priorities, (0.01, 0.09, 0.90))} if len(priorities) == 3 else \
         {name: 1.0 for name in priorities}
-    drawn = generate_demand(scenario.network, flights, window_min * 60.0, seed=seed,
+    drawn = generate_demand(scenario.network, flights, window_min * 60.0, seed=seed, layer=layer,
                             min_distance_m=min_distance_m, max_delay_s=max_delay, classes=shares)
     out_dir = out.parent
     network = data.get("network", {})
-    if isinstance(network.get("file"), str):
-        network["file"] = _relocated(network["file"], document.base_dir, out_dir)
-    if isinstance(data.get("no_fly"), str):
-        data["no_fly"] = _relocated(data["no_fly"], document.base_dir, out_dir)
+    for holder, key in ((network, "file"), (network, "elevations"), (data, "no_fly")):
+        if isinstance(holder.get(key), str):
+            holder[key] = _relocated(holder[key], document.base_dir, out_dir)
     data["name"] = f"{scenario.name}: {flights} flights over {window_min:g} min (seed {seed})"
     vehicles = len(drawn) <= MAX_DRONES
     data["drones"] = [{"id": f.id, **({"system_id": i + 1} if vehicles else {}), "origin": f.origin,
                        "destination": f.destination, "layer": f.layer, "departure_s": [f.earliest_s, f.latest_s],
                        "priority": f.priority}
                       for i, f in enumerate(drawn)]
-    write_atomically(out, json.dumps(data, indent=2) + "\n")
-    load_scenario(out)                                        # what it wrote reads back
+    staged = out.with_name(f".{out.name}.demand")              # beside it: relative paths read the same
+    try:
+        load_scenario(write_atomically(staged, json.dumps(data, indent=2) + "\n"))   # what it holds reads back
+        os.replace(staged, out)
+    finally:
+        staged.unlink(missing_ok=True)
     planning = "" if vehicles else f" (planning only: more than {MAX_DRONES} drones, so no MAVLink system ids)"
-    return f"{out}: {len(drawn)} flights over {window_min:g} min{planning}"
+    return (f"{out}: {len(drawn)} flights over {window_min:g} min on layer {drawn[0].layer!r}, each the default "
+            f"aircraft {scenario.airspace.flight.default_aircraft!r} without link or flavour{planning}")

@@ -25,4 +25,7 @@ def register(subparsers) -> None:
     parser.add_argument("--max-delay", type=non_negative_number, default=None, metavar="S",
                         help="latest departure = requested + S (default: the scenario's deconfliction.max_delay_s, "
                              "else 900 s)")
-    parser.add_argument("--out", type=Path, required=True, metavar="FILE")
+    parser.add_argument("--layer", default=None, metavar="NAME",
+                        help="the layer every flight flies (default: the scenario's first)")
+    parser.add_argument("--out", type=Path, required=True, metavar="FILE",
+                        help="the scenario to write (not the one it is drawn from)")
