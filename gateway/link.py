@@ -59,6 +59,20 @@ def parse_url(url: str) -> Endpoint:
                             f"tcpin:HOST:PORT or a serial device like /dev/ttyUSB0:57600")
 
 
+def resolve_url(url: str) -> Endpoint:
+    """:func:`parse_url`, and its host looked up: a name that does not resolve is bad input
+    (:class:`GatewayInputError`), found before any link is opened or message sent."""
+    endpoint = parse_url(url)
+    if endpoint.kind != "serial":
+        host, port = endpoint.device.rsplit(":", 1)
+        try:
+            socket.getaddrinfo(host, int(port))
+        except (socket.gaierror, UnicodeError) as exc:
+            raise GatewayInputError(f"link {endpoint.url}: unknown host {host!r} "
+                                    f"({getattr(exc, 'strerror', None) or exc})") from None
+    return endpoint
+
+
 class Link:
     """One MAVLink connection of the ground station; a context manager."""
 

@@ -8,6 +8,7 @@ old file is untouched. Other packages reuse :func:`write_atomically` for their o
 
 from __future__ import annotations
 
+import errno
 import os
 import tempfile
 from pathlib import Path
@@ -19,8 +20,10 @@ _NEW_FILE_MODE = 0o644
 
 
 def write_atomically(path: str | os.PathLike[str], data: str | bytes, *, encoding: str = "utf-8") -> Path:
-    """Write ``data`` to ``path`` atomically; text is written with ``\\n`` line ends as given."""
+    """Write ``data`` to ``path`` atomically; text is written with ``\\n`` line ends as given. A
+    missing folder is a :class:`FileNotFoundError` naming ``path`` (not the temporary file)."""
     path = Path(path)
+    check_folder(path)
     payload = data.encode(encoding) if isinstance(data, str) else data
     try:
         mode = path.stat().st_mode & 0o7777
@@ -39,6 +42,13 @@ def write_atomically(path: str | os.PathLike[str], data: str | bytes, *, encodin
         raise
     _sync_directory(path.parent)
     return path
+
+
+def check_folder(path: str | os.PathLike[str]) -> None:
+    """Refuse, naming ``path``, a file whose folder does not exist (:class:`FileNotFoundError`)."""
+    folder = Path(path).parent
+    if not folder.is_dir():
+        raise FileNotFoundError(errno.ENOENT, f"its folder {folder} does not exist", str(path))
 
 
 def _sync_directory(directory: Path) -> None:

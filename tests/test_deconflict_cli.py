@@ -202,3 +202,18 @@ def test_demand_keeps_every_file_of_the_scenario_and_refuses_to_overwrite_it(tmp
     assert main(["demand", base, "--flights", "6", "--window", "2", "--layer", "mid", "--out", str(tmp_path / "x.json")]) == 2
     assert "mid" in capsys.readouterr().err and not (tmp_path / "x.json").exists()
     assert [p.name for p in (tmp_path / "out").iterdir()] == ["demand.json"]       # nothing staged is left
+
+
+def test_an_unknown_deconfliction_field_lists_only_the_allowed_ones(tmp_path):
+    data = _grid(drones=[{"id": "a", "origin": "0-0", "destination": "0-2"}], deconfliction={"colour": 1})
+    airspace = load_airspace(data, other_fields={"": {"deconfliction"}, "drones": {"departure_s", "priority"}})
+    with pytest.raises(ScenarioError, match="deconfliction.colour: unknown field") as refused:
+        parse_deconfliction(data, "s.json", airspace)
+    assert "aircraft" not in str(refused.value)
+
+
+def test_a_demand_into_a_missing_folder_names_the_file(tmp_path, capsys):
+    base = _write(tmp_path, _grid(4, 4, deconfliction={}))
+    out = tmp_path / "nowhere" / "demand.json"
+    assert main(["demand", base, "--flights", "3", "--window", "1", "--out", str(out)]) == 2
+    assert capsys.readouterr().err == f"zsp demand: error: {out}: its folder {out.parent} does not exist\n"

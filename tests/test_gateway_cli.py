@@ -13,6 +13,8 @@ import pytest
 
 import planner
 from zsp.cli import main
+from gateway.errors import LinkError
+from gateway.link import Link
 from gateway.messages import MissionResult
 from gateway.verify import compare
 from missions.items import Flavour, MissionType
@@ -210,23 +212,36 @@ def test_clear_with_a_bad_key_file_is_one_line_and_exit_2(tmp_path, capsys, cont
     assert str(key_file) in line and needle in line
 
 
-@pytest.mark.parametrize("url", ["udpout:nohost.invalid:14550", "tcp:nohost.invalid:5760", "tcp:127.0.0.1:1"])
-def test_clear_over_a_link_that_cannot_open_is_one_line_and_exit_1(capsys, url):
-    code = main(["clear", url, "--discovery-timeout", "30"])
+def test_clear_over_a_link_that_cannot_open_is_one_line_and_exit_1(capsys):
+    code = main(["clear", "tcp:127.0.0.1:1", "--discovery-timeout", "30"])
     captured = capsys.readouterr()
     assert code == 1 and "Traceback" not in captured.err
-    assert captured.err.strip().splitlines() == [captured.err.strip()] and f"link {url}: cannot open" in captured.err
+    assert captured.err.strip().splitlines() == [captured.err.strip()]
+    assert "link tcp:127.0.0.1:1: cannot open" in captured.err
+
+
+@pytest.mark.parametrize("command", [["clear"], ["download", "--out", "x.plan"], ["params"]])
+@pytest.mark.parametrize("url", ["udpout:nohost.invalid:14550", "tcp:nohost.invalid:5760", "udpin:nohost.invalid:14550"])
+def test_a_vehicle_command_on_an_unknown_host_is_bad_input(capsys, tmp_path, monkeypatch, command, url):
+    monkeypatch.chdir(tmp_path)
+    code = main([command[0], url, *command[1:], "--discovery-timeout", "30"])
+    assert f"link {url}: unknown host 'nohost.invalid'" in _one_line_error(capsys, code)
+
+
+def test_an_upload_to_an_unknown_host_is_refused_before_anything_is_planned(scenario_file, capsys):
+    code = main(["upload", str(scenario_file()), "--drone", "drone-001", "--link", "drone-001=udpout:nohost.invalid:5"])
+    assert "link udpout:nohost.invalid:5: unknown host 'nohost.invalid'" in _one_line_error(capsys, code)
 
 
 @pytest.mark.parametrize("url", ["udpin:nohost.invalid:14550", "tcpin:nohost.invalid:5760"])
-def test_a_listening_link_on_an_unknown_host_fails_to_open_without_leaking_its_socket(capsys, monkeypatch, url):
+def test_a_listening_link_on_an_unknown_host_fails_to_open_without_leaking_its_socket(monkeypatch, url):
     unraisable = []  # a socket left open warns in its finalizer, where the warning cannot propagate
     monkeypatch.setattr(sys, "unraisablehook", unraisable.append)
     with warnings.catch_warnings():
         warnings.simplefilter("error", ResourceWarning)
-        code = main(["clear", url, "--discovery-timeout", "30"])
+        with pytest.raises(LinkError, match=f"link {url}: cannot open"):
+            Link(url).open()
         gc.collect()
-    assert code == 1 and f"link {url}: cannot open" in capsys.readouterr().err
     assert [u.exc_value for u in unraisable] == []
 
 

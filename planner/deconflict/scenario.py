@@ -34,7 +34,7 @@ SECTION = "deconfliction"
 FLIGHT_FIELDS = frozenset({"departure_s", "priority"})
 DEFAULT_PRIORITIES = ("emergency", "medical", "delivery")
 _FIELDS = {"start_time", "separation", "conflict_possibility", "priorities", "max_delay_s", "hover_nodes",
-           "max_hover_s", "aircraft"}
+           "max_hover_s"}
 
 
 @dataclass(frozen=True)
@@ -77,8 +77,12 @@ def _start_time(r: FieldReader, value: object) -> datetime:
 def parse_deconfliction(data: dict, source: str, airspace) -> DeconflictionSpec:
     """Read the deconfliction section and the drones' departure windows and priorities of ``data``."""
     r = FieldReader(source)
-    obj = r.obj(r.get(data, SECTION, "", "object", {}), SECTION, _FIELDS)
     where = SECTION
+    section = r.get(data, SECTION, "", "object", {})
+    if "aircraft" in section:
+        raise r.error(join(where, "aircraft"), "the leg times use each drone's own aircraft: set drones[].aircraft "
+                                               "or flight.default_aircraft instead")
+    obj = r.obj(section, SECTION, _FIELDS)
     sep = r.obj(r.get(obj, "separation", where, "object", {}), join(where, "separation"), {"horizontal_m", "vertical_m"})
     defaults = Separation()
     separation = Separation(r.positive(sep, "horizontal_m", join(where, "separation"), defaults.horizontal_m),
@@ -98,9 +102,6 @@ def parse_deconfliction(data: dict, source: str, airspace) -> DeconflictionSpec:
         r.check(node, join(join(where, "hover_nodes"), i), "node_id")
         if node not in ground:
             raise r.error(join(join(where, "hover_nodes"), i), f"node {node!r} not in network")
-    if "aircraft" in obj:
-        raise r.error(join(where, "aircraft"), "the leg times use each drone's own aircraft: set drones[].aircraft "
-                                               "or flight.default_aircraft instead")
     settings = DeconflictSettings(separation=separation, conflict_possibility=alpha, hover_nodes=hover_nodes,
                                   max_hover_s=r.bounded(obj, "max_hover_s", where, PLAN_TIME, 120.0))
     windows = {}

@@ -81,6 +81,8 @@ def parse_aircraft(r: FieldReader, obj: dict | None, layer_names: list[str]) -> 
     types = dict(BUNDLED)
     for name, item in (r.check(obj, "aircraft", "object") if obj is not None else {}).items():
         where = join("aircraft", name)
+        if not name.strip():
+            raise r.error(where, f"an aircraft type needs a name, got {name!r}")
         if name in BUNDLED:
             raise r.error(where, f"{name!r} is a bundled type; name yours differently (\"base\": {name!r} starts "
                                  f"from it)")
@@ -128,6 +130,8 @@ def _cruise(r: FieldReader, value: object, where: str, layer_names: list[str]) -
     """One ground speed, or ``{"default"?: speed, layer: speed, ...}`` per layer."""
     if not isinstance(value, dict):
         return {"cruise_speed_m_s": _bounded(r, value, where, "cruise_speed_m_s")}
+    if not value:
+        raise r.error(where, 'give one ground speed, or {"default": speed, layer: speed, ...} with at least one')
     result: dict = {}
     speeds = {}
     for key, speed in value.items():

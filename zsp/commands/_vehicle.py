@@ -9,7 +9,7 @@ from typing import Any, Callable
 
 from gateway.errors import GatewayError, GatewayInputError, TransferFailed
 from gateway.driver import transfer, vehicles_on, wait_vehicle
-from gateway.link import Link
+from gateway.link import Link, resolve_url
 from gateway.protocol import Timing
 from gateway.signing import Signing
 
@@ -35,6 +35,7 @@ def on_vehicle(args: argparse.Namespace, work: Callable[[Link, dict], Any]):
     ``None`` once a failed link or transfer is printed as one line (exit 1); bad input raises.
     """
     try:
+        resolve_url(args.url)
         with Link(args.url, timing=timing(args), signing=signing(args)) as link:
             info = wait_vehicle(link, args.system, timeout=args.discovery_timeout)
             if args.system is None:

@@ -18,7 +18,7 @@ import json
 import os
 from pathlib import Path
 
-from missions._files import write_atomically
+from missions._files import check_folder, write_atomically
 from planner.deconflict.scenario import SECTION
 from planner.demand import generate_demand
 from planner.scenario import read_scenario_document
@@ -60,6 +60,7 @@ def write_demand(spec: str, out: Path, *, flights: int, window_min: float, seed:
     document = read_scenario_document(spec)
     if Path(document.source).resolve() == out.resolve():
         raise AppInputError(f"--out: {out} is the scenario the demand is drawn from; write it to another file")
+    check_folder(out)
     data = json.loads(json.dumps(document.data))
     section = data.get(SECTION, {})
     max_delay = max_delay_s if max_delay_s is not None else section.get("max_delay_s", 900.0)

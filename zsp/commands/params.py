@@ -16,7 +16,7 @@ from rich.table import Table
 
 from gateway.driver import transfer, wait_vehicle
 from gateway.errors import GatewayError, GatewayInputError
-from gateway.link import Link
+from gateway.link import Link, resolve_url
 from gateway.params import Encoding, Parameter, ParamTiming, ReadAll, ReadParam, SetParam
 from zsp import console
 from zsp.commands._vehicle import signing
@@ -31,6 +31,7 @@ def run(args: argparse.Namespace) -> int:
     rows: list[tuple[Parameter, Parameter | None]] = []
     failures: list[str] = []
     try:
+        resolve_url(args.url)
         with Link(args.url, signing=signing(args)) as link:
             info = wait_vehicle(link, args.system, timeout=args.discovery_timeout)
             common = dict(vehicle=info.address, own=link.own, encoding=Encoding.for_flavour(info.flavour),

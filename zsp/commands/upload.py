@@ -28,7 +28,7 @@ from rich.table import Table
 
 from gateway.errors import GatewayInputError
 from gateway.fleet import FleetProgress, Target, check_targets, report_table, upload_fleet
-from gateway.link import parse_url
+from gateway.link import resolve_url
 from gateway.params import ParamTiming
 from gateway.protocol import Timing
 from gateway.recovery import Recovery
@@ -63,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
                                 f"{' ...' if len(planning_only) > 10 else ''}: no system_id in the scenario (a "
                                 "planning-only flight); give each drone to upload its MAVLink system id 1..255")
     for drone_id in order:  # every URL checked before the planning, which takes its time
-        parse_url(url[drone_id])
+        resolve_url(url[drone_id])
     signing_, timing_ = signing(args), timing(args)
     if (args.start is not None or args.start_missions) and not args.deconflict:
         raise GatewayInputError("--start and --start-missions need --deconflict (the departures are the plan's)")
