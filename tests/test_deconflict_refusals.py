@@ -118,3 +118,20 @@ def test_an_export_with_a_far_time_writes_nothing(tmp_path, capsys, section, dro
     err = capsys.readouterr().err
     assert code == 2 and message in err and len(err.strip().splitlines()) == 1, err
     assert not out.exists()
+
+
+def test_planning_options_plan_the_candidates_and_the_others_are_refused(tmp_path, capsys, monkeypatch):
+    import zsp.deconfliction as deconfliction
+
+    seen = []
+    real = deconfliction.plan_batch
+    monkeypatch.setattr(deconfliction, "plan_batch", lambda *a, **options: seen.append(options) or real(*a, **options))
+    assert run(tmp_path, grid(), "plan", "--deconflict", "--json", "--workers", "2", "--objective", "energy",
+               "--max-paths", "3", "--time-budget", "2") == 0
+    capsys.readouterr()
+    assert seen == [dict(algorithms=("dijkstra", "pareto"), all_paths=False, max_paths=3, label_budget=3_000_000,
+                         time_budget=2.0, objective="energy", workers=2, dask=None)]
+    assert run(tmp_path, grid(), "plan", "--deconflict", "--algorithm", "crisp") == 2
+    assert "--algorithm crisp with --deconflict" in capsys.readouterr().err
+    assert run(tmp_path, grid(), "plan", "--strategy", "ground-delay") == 2
+    assert capsys.readouterr().err == "zsp plan: error: --strategy needs --deconflict\n"

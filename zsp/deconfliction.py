@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable, Mapping, Sequence
 from datetime import datetime, timedelta
+from typing import Any
 from functools import partial
 
 from missions.items import Flavour
@@ -22,7 +23,7 @@ from planner.deconflict.graph_sipp import GraphSIPP
 from planner.deconflict.requests import flight_model_durations, flight_requests
 from planner.deconflict.scenario import utc_time
 from planner.fuzzy import Fuzzy, Trapezoidal
-from planner.planning import DronePlan, plan
+from planner.planning import DronePlan, plan_batch
 from zsp.errors import AppInputError
 from zsp.jobs import DroneRoute
 from zsp.scenario import Scenario
@@ -45,8 +46,13 @@ GRAPH_FOR_ALL = 255
 LARGE_DEMAND_EXPANSIONS = 300
 
 
-def deconflict_scenario(scenario: Scenario, *, strategy: str = "sipp") -> tuple[Deconfliction, Airspace]:
+def deconflict_scenario(scenario: Scenario, *, strategy: str = "sipp",
+                        planning: Mapping[str, Any] | None = None) -> tuple[Deconfliction, Airspace]:
     """The deconflicted plan of every drone of ``scenario`` and the airspace it was placed in.
+
+    The candidates are each drone's GMIR Dijkstra route and Pareto set, planned by
+    :func:`planner.planning.plan_batch` with ``planning``'s options (its budgets, objective,
+    workers or Dask cluster: what ``zsp plan`` takes).
 
     Every route's takeoff may end up to :data:`START_TOLERANCE_S` later than the flight model says
     (:func:`start_tolerant`, and the whole-graph search's ``timed``), so each flight's reservations hold for any start
@@ -54,7 +60,7 @@ def deconflict_scenario(scenario: Scenario, *, strategy: str = "sipp") -> tuple[
     """
     spec, network, winds, level = scenario.deconfliction, scenario.network, scenario.winds, \
         scenario.deconfliction.settings.conflict_possibility
-    plans = plan(scenario.airspace, algorithms=("dijkstra", "pareto"))
+    plans = plan_batch(scenario.airspace, algorithms=("dijkstra", "pareto"), **(planning or {})).plans
     fleet = {name: scenario.aircraft[name] for name in dict.fromkeys(d.aircraft for d in scenario.drones)}
     durations = {name: start_tolerant(flight_model_durations(network, aircraft, winds), START_TOLERANCE_S)
                  for name, aircraft in fleet.items()}

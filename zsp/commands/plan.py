@@ -13,6 +13,7 @@ from planner.planning import ALGORITHMS, DronePlan, plan_batch
 from planner.search.routes import Route
 from zsp import console
 from zsp.console import plural
+from zsp.errors import AppInputError
 from zsp.deconfliction import deconflict_scenario, delay_text, plan_json
 from zsp.jobs import plans_to_json
 from zsp.scenario import Scenario, load_scenario
@@ -22,6 +23,11 @@ PATH_RUN_SHOWN = 8
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.deconflict and args.algorithm != "all":
+        raise AppInputError(f"--algorithm {args.algorithm} with --deconflict: the candidates are every drone's "
+                            "Dijkstra route and Pareto set (leave --algorithm out)")
+    if not args.deconflict and args.strategy is not None:
+        raise AppInputError("--strategy needs --deconflict")
     scenario = load_scenario(args.scenario).only(args.drone)
     if args.deconflict:
         return _run_deconflicted(scenario, args)
@@ -47,7 +53,9 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run_deconflicted(scenario: Scenario, args: argparse.Namespace) -> int:
-    result, airspace = deconflict_scenario(scenario, strategy=args.strategy)
+    planning = dict(all_paths=args.all_paths, max_paths=args.max_paths, label_budget=args.label_budget,
+                    time_budget=args.time_budget, objective=args.objective, workers=args.workers, dask=args.dask)
+    result, airspace = deconflict_scenario(scenario, strategy=args.strategy or "sipp", planning=planning)
     document = plan_json(result, airspace)
     if args.json:
         print(json.dumps(document))

@@ -47,6 +47,6 @@ def register(subparsers) -> None:
     parser.add_argument("--deconflict", action="store_true",
                         help="give every drone a route and a departure time clear of all others (strategic "
                              "deconfliction, docs/deconfliction.md); exit 1 when some flight is refused")
-    parser.add_argument("--strategy", choices=STRATEGIES, default="sipp",
-                        help="with --deconflict: safe-interval search over the candidate routes (default) or "
-                             "the ground-delay-only baseline")
+    parser.add_argument("--strategy", choices=STRATEGIES, default=None,
+                        help="with --deconflict: safe-interval search over the candidate routes (default, sipp) "
+                             "or the ground-delay-only baseline; the planning options above plan the candidates")
