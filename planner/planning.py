@@ -83,7 +83,9 @@ class DronePlan:
         except ValueError:
             raise RoutingError(f"route {spec!r}: the Pareto rank must be an integer") from None
         if not 1 <= rank <= len(self.pareto):
-            raise RoutingError(f"drone {self.drone.id!r}: route {spec!r}: there are {len(self.pareto)} Pareto routes")
+            count = len(self.pareto)
+            raise RoutingError(f"drone {self.drone.id!r}: route {spec!r}: there {'is' if count == 1 else 'are'} {count} "
+                               f"Pareto route{'' if count == 1 else 's'}")
         return self.pareto[rank - 1]
 
 

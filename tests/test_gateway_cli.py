@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import gc
 import json
 import os
@@ -144,7 +145,7 @@ def test_download_to_plan_and_waypoints(sitl_peer, tmp_path, capsys):
     assert main(["download", peer.url, "--out", str(tmp_path / "d.plan"), "--system", "4"]) == 0
     assert main(["download", peer.url, "--out", str(tmp_path / "d.waypoints")]) == 0
     out = capsys.readouterr().out
-    assert "system 4 (ardupilot): 13 mission, 5 fence, 2 rally" in out
+    assert "system 4 (ardupilot): 12 mission items and home, 5 fence items, 2 rally items" in out
     from_plan = read_qgc_plan(tmp_path / "d.plan")
     from_wpl = read_wpl(tmp_path / "d.waypoints")
     for back in (from_plan, from_wpl):
@@ -154,6 +155,21 @@ def test_download_to_plan_and_waypoints(sitl_peer, tmp_path, capsys):
     assert [(i.command, i.param1, i.x, i.y) for i in from_plan.fence] == [(i.command, i.param1, i.x, i.y)
                                                                          for i in plan.fence]
     assert [(i.x, i.y) for i in from_plan.rally] == [(i.x, i.y) for i in plan.rally]
+
+
+def test_download_writes_what_was_sent_not_its_float32_widening(sitl_peer, tmp_path, capsys):
+    peer = sitl_peer("ardupilot", heartbeat_period_s=BEAT)
+    plan = mission(Flavour.ARDUPILOT, 3)
+    plan = dataclasses.replace(plan, items=tuple(dataclasses.replace(item, z=59.45) if item.seq else item
+                                                 for item in plan.items))
+    (report,) = upload_fleet([Target("d", peer.url, 1, plan)])
+    assert report.ok
+    assert main(["download", peer.url, "--out", str(tmp_path / "d.waypoints")]) == 0
+    rows = [line.split("\t") for line in (tmp_path / "d.waypoints").read_text().splitlines()[2:]]
+    assert {row[10] for row in rows} == {"59.45"}                            # the altitude column
+    assert main(["clear", peer.url, "--type", "all"]) == 0
+    assert main(["download", peer.url, "--out", str(tmp_path / "empty.plan")]) == 0
+    assert "0 mission items and home, 0 fence items, 0 rally items" in capsys.readouterr().out
 
 
 def test_download_bad_suffix_and_no_vehicle(sitl_peer, tmp_path, capsys):

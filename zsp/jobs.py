@@ -151,8 +151,8 @@ def plans_to_json(plans: Sequence[DronePlan], aircraft: Mapping[str, Aircraft]) 
             "destination": p.drone.destination,
             "error": p.error,
             "aircraft": p.drone.aircraft,
-            "battery_wh": aircraft[p.drone.aircraft].battery_wh,
-            "usable_wh": aircraft[p.drone.aircraft].usable_wh,
+            "battery_wh": round(aircraft[p.drone.aircraft].battery_wh, 9),   # 56.61, not 11.1 * 5.1 = 56.60999999999999
+            "usable_wh": round(aircraft[p.drone.aircraft].usable_wh, 9),
             "dijkstra": _route_json(p.dijkstra),
             "pareto": [{**_route_json(route), "possibility": route.possibility} for route in p.pareto],
             "pareto_complete": None if p.error or not (p.pareto or p.pareto_stopped_by) else p.pareto_stopped_by is None,

@@ -23,6 +23,7 @@ from planner.deconflict.scenario import SECTION
 from planner.demand import generate_demand
 from planner.scenario import read_scenario_document
 from zsp import console
+from zsp.console import plural
 from zsp.errors import AppInputError
 from zsp.options import DEMAND_MIN_DISTANCE_M
 from zsp.scenario import load_scenario
@@ -74,7 +75,7 @@ def write_demand(spec: str, out: Path, *, flights: int, window_min: float, seed:
     for holder, key in ((network, "file"), (network, "elevations"), (data, "no_fly")):
         if isinstance(holder.get(key), str):
             holder[key] = _relocated(holder[key], document.base_dir, out_dir)
-    data["name"] = f"{scenario.name}: {flights} flights over {window_min:g} min (seed {seed})"
+    data["name"] = f"{scenario.name}: {plural(flights, 'flight')} over {window_min:g} min (seed {seed})"
     vehicles = len(drawn) <= MAX_DRONES
     data["drones"] = [{"id": f.id, **({"system_id": i + 1} if vehicles else {}), "origin": f.origin,
                        "destination": f.destination, "layer": f.layer, "departure_s": [f.earliest_s, f.latest_s],
@@ -87,5 +88,5 @@ def write_demand(spec: str, out: Path, *, flights: int, window_min: float, seed:
     finally:
         staged.unlink(missing_ok=True)
     planning = "" if vehicles else f" (planning only: more than {MAX_DRONES} drones, so no MAVLink system ids)"
-    return (f"{out}: {len(drawn)} flights over {window_min:g} min on layer {drawn[0].layer!r}, each the default "
+    return (f"{out}: {plural(len(drawn), 'flight')} over {window_min:g} min on layer {drawn[0].layer!r}, each the default "
             f"aircraft {scenario.airspace.flight.default_aircraft!r} without link or flavour{planning}")
