@@ -217,6 +217,35 @@ def _collector_paused():
             gc.enable()
 
 
+def _connect(client_type, address: str):
+    """A ``Client`` of the scheduler at ``address``, or a :class:`PlannerError` saying what answered
+    within :data:`DASK_CONNECT_TIMEOUT_S`: nothing (a dead port), no Dask scheduler (garbage, an HTTP
+    server), or silence (distributed's own timeout does not bound a peer that accepts and never
+    speaks, so the wait is bounded here; the abandoned attempt runs on in a daemon thread)."""
+    outcome: list = []
+
+    def attempt() -> None:
+        try:
+            outcome.append(client_type(address, timeout=DASK_CONNECT_TIMEOUT_S))
+        except BaseException as error:  # noqa: BLE001 - every failure is reported, named, below
+            outcome.append(error)
+
+    thread = threading.Thread(target=attempt, name="dask-connect", daemon=True)
+    thread.start()
+    bound = 1.25 * DASK_CONNECT_TIMEOUT_S                  # beyond distributed's own, which names a dead port
+    thread.join(bound)
+    if not outcome:
+        raise PlannerError(f"--dask {address}: no Dask scheduler answered within {bound:g} s "
+                           "(something accepts connections there and says nothing)")
+    if isinstance(outcome[0], BaseException):
+        error = outcome[0]
+        if isinstance(error, (OSError, TimeoutError)):
+            raise PlannerError(f"--dask {address}: cannot reach a Dask scheduler: {error}") from None
+        raise PlannerError(f"--dask {address}: what answered is not a Dask scheduler "
+                           f"({type(error).__name__}: {' '.join(str(error).split())[:200]})") from None
+    return outcome[0]
+
+
 def _on_dask(network, tasks: Sequence, dask, progress: Progress | None) -> Batch:
     try:
         from distributed import Client, as_completed
@@ -224,10 +253,7 @@ def _on_dask(network, tasks: Sequence, dask, progress: Progress | None) -> Batch
         raise PlannerError("planning on a Dask cluster needs the 'distributed' package "
                            "(pip install 'zsp-gateway[dask]')") from None
     own = not isinstance(dask, Client)
-    try:
-        client = Client(dask, timeout=DASK_CONNECT_TIMEOUT_S) if own else dask
-    except (OSError, TimeoutError) as error:
-        raise PlannerError(f"cannot reach the Dask scheduler {dask!r}: {error}") from None
+    client = _connect(Client, dask) if own else dask
     try:
         workers = max(1, len(client.scheduler_info().get("workers", {})))
         shared, token = _scattered(client, network)

@@ -3,7 +3,10 @@
 import dataclasses
 import multiprocessing
 import pickle
+import re
+import socket
 import sys
+import threading
 
 import numpy as np
 import pytest
@@ -149,8 +152,33 @@ def test_bad_batch_options_are_refused(city, monkeypatch):
         run_tasks(city.network, [len], workers=0)
     pytest.importorskip("distributed")
     monkeypatch.setattr("planner.batch.DASK_CONNECT_TIMEOUT_S", 1.0)
-    with pytest.raises(PlannerError, match="cannot reach the Dask scheduler 'tcp://127.0.0.1:1'"):
+    with pytest.raises(PlannerError, match="--dask tcp://127.0.0.1:1: cannot reach a Dask scheduler"):
         run_tasks(city.network, [len], dask="tcp://127.0.0.1:1")
+
+
+@pytest.mark.parametrize("answer, message", [
+    (None, "no Dask scheduler answered within 1.25 s (something accepts connections there and says nothing)"),
+    (b"\x00\x01garbage" * 100, "what answered is not a Dask scheduler"),
+    (b"HTTP/1.1 400 Bad Request\r\nContent-Length: 0\r\n\r\n", "what answered is not a Dask scheduler"),
+])
+def test_a_server_that_is_no_dask_scheduler_is_named_in_bounded_time(city, monkeypatch, answer, message):
+    pytest.importorskip("distributed")
+    monkeypatch.setattr("planner.batch.DASK_CONNECT_TIMEOUT_S", 1.0)
+    with socket.create_server(("127.0.0.1", 0)) as server:
+        accepted = []
+
+        def serve():
+            connection, _ = server.accept()
+            accepted.append(connection)
+            if answer is not None:
+                connection.sendall(answer)
+
+        threading.Thread(target=serve, daemon=True).start()
+        address = f"tcp://127.0.0.1:{server.getsockname()[1]}"
+        with pytest.raises(PlannerError, match=re.escape(f"--dask {address}: {message}")):
+            run_tasks(city.network, [len], dask=address)
+        for connection in accepted:
+            connection.close()
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="Linux counts a spawned process's own memory")

@@ -282,3 +282,12 @@ def test_table_paths_show_layers_and_elide_long_runs(tmp_path, capsys):
     assert _path_text(drone_plan.dijkstra, True) == "low: 0 ⇅ high: 0 → 1 → … 8 more … → 10 → 11 ⇅ low: 11"
     code, out, _ = _run(capsys, _write(tmp_path, data), "--algorithm", "dijkstra")
     assert code == 0 and "8 more" in out and "⇅" in out
+
+
+@pytest.mark.parametrize("address", ["", "nonsense", "tcp://scheduler", "tcp://10.0.0.5:0"])
+def test_a_dask_address_without_host_and_port_is_refused_by_the_parser(capsys, address):
+    with pytest.raises(SystemExit) as stop:
+        main(["plan", "simulation-1", "--dask", address])
+    err = capsys.readouterr().err
+    assert stop.value.code == 2 and len(err.strip().splitlines()) == 1
+    assert f"expected a Dask scheduler address [SCHEME://]HOST:PORT, e.g. tcp://10.0.0.5:8786, got {address!r}" in err

@@ -19,7 +19,7 @@ if TYPE_CHECKING:
 T = TypeVar("T")
 
 __all__ = ["add_drone_option", "bounded", "value_type", "positive_int", "non_negative_int", "positive_number",
-           "non_negative_number", "probability", "port", "system_id", "retry_count", "ROUTE_SPEC", "route_spec", "param_name",
+           "non_negative_number", "probability", "port", "system_id", "retry_count", "dask_address", "ROUTE_SPEC", "route_spec", "param_name",
            "param_setting"]
 
 
@@ -72,6 +72,11 @@ ROUTE_SPEC = re.compile(r"dijkstra|crisp|pareto(:[1-9][0-9]*)?")
 route_spec = value_type(str, "dijkstra, crisp, pareto or pareto:K with K >= 1",
                         lambda v: ROUTE_SPEC.fullmatch(v) is not None)
 
+
+#: A Dask scheduler's address: ``[SCHEME://]HOST:PORT`` (distributed's tcp, tls, ucx, ws, wss).
+DASK_ADDRESS = re.compile(r"(?:(?:tcp|tls|ucx|wss?)://)?(?:\[[0-9A-Fa-f:.]+\]|[^\s:/\[\]]+):([0-9]{1,5})")
+dask_address = value_type(str, "a Dask scheduler address [SCHEME://]HOST:PORT, e.g. tcp://10.0.0.5:8786",
+                          lambda v: (m := DASK_ADDRESS.fullmatch(v)) is not None and 1 <= int(m[1]) <= 65535)
 
 _INTEGER = re.compile(r"[+-]?[0-9]+")
 

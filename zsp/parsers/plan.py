@@ -6,7 +6,7 @@ from __future__ import annotations
 from planner.deconflict.options import STRATEGIES
 from planner.flight.options import OBJECTIVES
 from planner.search.options import ALGORITHMS, DEFAULT_LABEL_BUDGET, DEFAULT_MAX_PATHS, DEFAULT_TIME_BUDGET
-from zsp.argtypes import add_drone_option, positive_int, positive_number
+from zsp.argtypes import add_drone_option, dask_address, positive_int, positive_number
 
 
 def register(subparsers) -> None:
@@ -37,7 +37,7 @@ def register(subparsers) -> None:
     where = parser.add_mutually_exclusive_group()
     where.add_argument("--workers", type=positive_int, default=1, metavar="N",
                        help="plan on N local processes that share the network (default: 1)")
-    where.add_argument("--dask", metavar="ADDRESS",
+    where.add_argument("--dask", type=dask_address, metavar="ADDRESS",
                        help="plan on the Dask cluster whose scheduler is at ADDRESS (e.g. tcp://10.0.0.5:8786); "
                             "needs the dask extra")
     add_drone_option(parser)
