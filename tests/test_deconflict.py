@@ -39,6 +39,18 @@ def test_head_on_drones_on_one_street_are_separated_in_time(grid):
     assert result.summary(Airspace(grid.layers, SEP))["conflicts_before"]["head-on"] > 0
 
 
+def test_a_delayed_flight_names_the_flights_it_waited_for(grid):
+    requests = [request(grid, "east", "0-0", "0-2", 0, k=1), request(grid, "west", "0-2", "0-0", 0, k=1),
+                request(grid, "free", "2-0", "2-1", 0, k=1)]
+    east, west, free = run(grid, requests).placements
+    assert east.waited_for == () and free.waited_for == ()
+    assert west.delay_s > 0 and west.waited_for == (("east", "head-on"),)
+    # The independent counter agrees: at its earliest departure, west meets east head-on.
+    early = [(p.request.id, p.chosen.legs, p.chosen.durations, t0, ()) for p, t0 in ((east, east.departure_s),
+                                                                                     (west, west.request.earliest_s))]
+    assert counted(early)["head-on"] > 0
+
+
 def test_same_direction_followers_keep_the_headway_and_share_the_street(grid):
     requests = [request(grid, "lead", "0-0", "0-2", 0, k=1), request(grid, "follow", "0-0", "0-2", 1, k=1)]
     assert counted(undeconflicted(requests))["total"] > 0

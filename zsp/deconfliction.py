@@ -128,6 +128,7 @@ def plan_json(result: Deconfliction, airspace: Airspace) -> dict:
             "id": p.request.id, "departure_s": p.departure_s, "delay_s": p.delay_s, "route": chosen.label,
             "nodes": [list(node) for node in chosen.route.nodes] if chosen.route is not None else None,
             "hovers_s": list(p.hovers), "arrival_modal_s": p.arrival_modal_s,
+            "waited_for": [{"flight": flight, "conflict": kind} for flight, kind in p.waited_for],
             "legs": [{"kind": getattr(leg.kind, "value", leg.kind), "tail": list(leg.tail), "head": list(leg.head),
                       "entry_s": entry.as_list(), "exit_s": exit_.as_list()}
                      for leg, (entry, exit_) in zip(chosen.legs, p.times())],

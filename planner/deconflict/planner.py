@@ -91,7 +91,9 @@ class DeconflictSettings:
 
 @dataclass(frozen=True, slots=True)
 class Placement:
-    """The outcome for one flight: where it flies and when, or why it cannot."""
+    """The outcome for one flight: where it flies and when, or why it cannot; for a flight that
+    leaves after its earliest departure or hovers, ``waited_for`` names the flights (and conflict
+    kinds) whose reservations kept it from flying its chosen route earlier, most first."""
 
     request: FlightRequest
     error: str | None = None
@@ -99,6 +101,7 @@ class Placement:
     departure_s: float | None = None
     hovers: tuple[float, ...] = ()        # per leg: seconds hovered after it
     footprint: Footprint | None = None
+    waited_for: tuple[tuple[str, str], ...] = ()
 
     @property
     def chosen(self) -> Candidate | None:
@@ -224,8 +227,9 @@ def _place_one(request, index, table, airspace, settings, strategy, requests, gr
         if found is not None:
             t0, candidate, fp = found
             request = dataclasses.replace(request, candidates=request.candidates + (candidate,))
+            waited = _waited_for(request, table, fp, t0, (), requests)
             table.add(fp, t0, index)
-            return Placement(request, None, len(request.candidates) - 1, t0, (), fp)
+            return Placement(request, None, len(request.candidates) - 1, t0, (), fp, waited)
     if best is None:
         return Placement(request, _refusal(request, table, first, requests))
     _, number, slot, points, fp = best
@@ -236,8 +240,20 @@ def _place_one(request, index, table, airspace, settings, strategy, requests, gr
     hovers_t = tuple(hovers) if any(hovers) else ()
     if points:                                   # the footprint with the hovers chosen, in one segment
         fp = footprint(candidate.legs, candidate.durations, airspace, alpha, hovers=hovers_t or None)
+    unhovered = footprint(candidate.legs, candidate.durations, airspace, alpha) if hovers_t else fp
+    waited = _waited_for(request, table, unhovered, slot.departure_s, hovers_t, requests)
     table.add(fp, slot.departure_s, index)
-    return Placement(request, None, number, slot.departure_s, hovers_t, fp)
+    return Placement(request, None, number, slot.departure_s, hovers_t, fp, waited)
+
+
+def _waited_for(request, table, fp: Footprint, departure_s: float, hovers, requests) -> tuple[tuple[str, str], ...]:
+    """The placed flights whose reservations forbid flying ``fp`` (without hovers) at departures from
+    the earliest to the one chosen: why the flight leaves late or hovers (nothing when it does neither)."""
+    if departure_s <= request.earliest_s and not hovers:
+        return ()
+    latest = max(departure_s, request.earliest_s + 1e-6)
+    named = blockers(table.forbidden(fp, t_min=request.earliest_s, t_max=latest), request.earliest_s, latest)
+    return tuple((requests[flight].id, CONFLICT_KINDS[kind]) for flight, kind in named)
 
 
 def _refusal(request, table, fp: Footprint, requests) -> str:

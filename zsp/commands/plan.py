@@ -64,16 +64,18 @@ def _run_deconflicted(scenario: Scenario, args: argparse.Namespace) -> int:
     summary = document["summary"]
     table = Table(title=f"{scenario.name}: {summary['placed']} of {summary['flights']} flights placed "
                         f"(α = {summary['conflict_possibility']:g}, {summary['strategy']})", title_justify="left")
-    for column in ("drone", "departure (s)", "delay (s)", "route", "legs", "arrival (modal s)", "arrival support (s)"):
+    for column in ("drone", "departure (s)", "delay (s)", "route", "legs", "arrival (modal s)", "arrival support (s)",
+                   "waited for"):
         table.add_column(column, overflow="fold")
     for entry, placement in zip(document["drones"], result.placements):
         if "error" in entry:
-            table.add_row(entry["id"], "", "", f"[red]{entry['error']}[/red]", "", "", "")
+            table.add_row(entry["id"], "", "", f"[red]{entry['error']}[/red]", "", "", "", "")
             continue
         last = entry["legs"][-1]["exit_s"]
         exit_ = placement.times()[-1][1]
+        waited = ", ".join(f"{flight} ({kind})" for flight, kind in placement.waited_for)
         table.add_row(entry["id"], f"{entry['departure_s']:.1f}", f"{entry['delay_s']:.1f}", entry["route"],
-                      str(len(entry["legs"])), f"{last[0]:.1f}", f"[{exit_.lower:.1f}, {exit_.upper:.1f}]")
+                      str(len(entry["legs"])), f"{last[0]:.1f}", f"[{exit_.lower:.1f}, {exit_.upper:.1f}]", waited)
     console.print_table(table, out)
     before, after = summary["conflicts_before"], summary["conflicts_after"]
     kinds = [k for k in before if k != "total"]
