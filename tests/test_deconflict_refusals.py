@@ -135,3 +135,29 @@ def test_planning_options_plan_the_candidates_and_the_others_are_refused(tmp_pat
     assert "--algorithm crisp with --deconflict" in capsys.readouterr().err
     assert run(tmp_path, grid(), "plan", "--strategy", "ground-delay") == 2
     assert capsys.readouterr().err == "zsp plan: error: --strategy needs --deconflict\n"
+
+
+@pytest.mark.parametrize("argv, searched, below, expansions", [
+    ((), True, None, 5000),                                   # auto, a fleet: every flight, 5,000 states
+    (("--graph-search", "urgent"), True, 2, 5000),
+    (("--graph-search", "off"), False, None, None),
+    (("--graph-expansions", "40"), True, None, 40),
+])
+def test_the_whole_graph_search_is_a_stated_option(tmp_path, capsys, monkeypatch, argv, searched, below, expansions):
+    import zsp.deconfliction as deconfliction
+
+    seen = {}
+    real = deconfliction.deconflict
+
+    def spy(*args, **options):
+        seen.update(options)
+        return real(*args, **options)
+
+    monkeypatch.setattr(deconfliction, "deconflict", spy)
+    assert run(tmp_path, grid(), "plan", "--deconflict", *argv) == 0
+    graphs = seen["graph"]
+    assert (graphs is not None) is searched and seen["graph_below"] == below
+    if searched:
+        assert {g.max_expansions for g in graphs.values()} == {expansions}
+    assert run(tmp_path, grid(), "plan", "--graph-search", "off") == 2
+    assert "--graph-search needs --deconflict" in capsys.readouterr().err

@@ -25,12 +25,13 @@ from planner.deconflict.scenario import utc_time
 from planner.fuzzy import Fuzzy, Trapezoidal
 from planner.planning import DronePlan, plan_batch
 from zsp.errors import AppInputError
+from zsp.options import GRAPH_SEARCHES
 from zsp.jobs import DroneRoute
 from zsp.scenario import Scenario
 
 __all__ = ["deconflict_scenario", "given_routes", "independent", "plan_json", "delay_text", "departure_times", "plan_start",
            "start_tolerant", "later_takeoff",
-           "START_TOLERANCE_S", "GRAPH_FOR_ALL", "LARGE_DEMAND_EXPANSIONS"]
+           "START_TOLERANCE_S", "GRAPH_SEARCHES", "GRAPH_FOR_ALL", "GRAPH_EXPANSIONS", "LARGE_DEMAND_EXPANSIONS"]
 
 
 #: How late a mission may start after its planned departure and stay inside its reservations (s): the
@@ -38,21 +39,27 @@ __all__ = ["deconflict_scenario", "given_routes", "independent", "plan_json", "d
 #: items leave within milliseconds of it (:mod:`missions.start`).
 START_TOLERANCE_S = 0.5
 
-#: Up to this many drones (a fleet's MAVLink system ids) every flight no candidate fits gets the
-#: whole-graph search with its default budget; a larger demand (a planning scenario) keeps it for the
-#: classes above the least urgent, with :data:`LARGE_DEMAND_EXPANSIONS` states each: the search costs
-#: its whole budget for every flight it cannot place, and most flights of a saturated sky are refused.
+#: The whole-graph search, ``auto``: up to :data:`GRAPH_FOR_ALL` drones (a fleet's MAVLink system ids)
+#: every flight no candidate fits gets it with :data:`GRAPH_EXPANSIONS` states; a larger demand (a
+#: planning scenario) keeps it for the classes above the least urgent, with
+#: :data:`LARGE_DEMAND_EXPANSIONS` states each: the search costs its whole budget for every flight it
+#: cannot place, and most flights of a saturated sky are refused. ``all``, ``urgent`` and ``off`` say
+#: it outright (``zsp plan --graph-search``, ``--graph-expansions``).
 GRAPH_FOR_ALL = 255
+GRAPH_EXPANSIONS = 5000
 LARGE_DEMAND_EXPANSIONS = 300
 
 
-def deconflict_scenario(scenario: Scenario, *, strategy: str = "sipp",
-                        planning: Mapping[str, Any] | None = None) -> tuple[Deconfliction, Airspace]:
+def deconflict_scenario(scenario: Scenario, *, strategy: str = "sipp", planning: Mapping[str, Any] | None = None,
+                        graph_search: str = "auto", graph_expansions: int | None = None,
+                        progress: Callable[[int, int], None] | None = None) -> tuple[Deconfliction, Airspace]:
     """The deconflicted plan of every drone of ``scenario`` and the airspace it was placed in.
 
     The candidates are each drone's GMIR Dijkstra route and Pareto set, planned by
     :func:`planner.planning.plan_batch` with ``planning``'s options (its budgets, objective,
-    workers or Dask cluster: what ``zsp plan`` takes).
+    workers or Dask cluster: what ``zsp plan`` takes). ``graph_search`` (:data:`GRAPH_SEARCHES`) and
+    ``graph_expansions`` (states per search, default by the policy) set the whole-graph search;
+    ``progress(placed, total)`` counts the flights placed.
 
     Every route's takeoff may end up to :data:`START_TOLERANCE_S` later than the flight model says
     (:func:`start_tolerant`, and the whole-graph search's ``timed``), so each flight's reservations hold for any start
@@ -66,14 +73,18 @@ def deconflict_scenario(scenario: Scenario, *, strategy: str = "sipp",
                  for name, aircraft in fleet.items()}
     requests = flight_requests(network, plans, spec.windows, durations)
     airspace = Airspace(network.layers, spec.settings.separation)
+    if graph_search not in GRAPH_SEARCHES:
+        raise AppInputError(f"graph search {graph_search!r}: expected one of {', '.join(GRAPH_SEARCHES)}")
     large = len(requests) > GRAPH_FOR_ALL
-    budget = {"max_expansions": LARGE_DEMAND_EXPANSIONS} if large else {}
+    policy = ("urgent" if large else "all") if graph_search == "auto" else graph_search
+    expansions = graph_expansions or (LARGE_DEMAND_EXPANSIONS if large and graph_search == "auto" else GRAPH_EXPANSIONS)
     widened = partial(later_takeoff, tolerance_s=START_TOLERANCE_S)
-    graphs = {name: GraphSIPP(network, airspace, aircraft, level, winds=winds, timed=widened, **budget)
-              for name, aircraft in fleet.items()}
-    urgent = len(spec.priorities) - 1 if large and len(spec.priorities) > 1 else None
+    graphs = None if policy == "off" else {
+        name: GraphSIPP(network, airspace, aircraft, level, winds=winds, timed=widened, max_expansions=expansions)
+        for name, aircraft in fleet.items()}
+    urgent = len(spec.priorities) - 1 if policy == "urgent" and len(spec.priorities) > 1 else None
     return deconflict(requests, network.layers, spec.settings, strategy=strategy, airspace=airspace,
-                      graph=graphs, graph_below=urgent), airspace
+                      graph=graphs, graph_below=urgent, progress=progress), airspace
 
 
 def given_routes(scenario: Scenario, result: Deconfliction) -> dict[str, DroneRoute]:

@@ -1,7 +1,7 @@
 """The application's choices the command line offers: plain constants, cheap to import
 (:mod:`zsp.jobs`, :mod:`zsp.demo` and the commands take them from here)."""
 
-__all__ = ["MISSION_FORMATS", "PLAN_FORMATS", "DEMO_SCENARIO", "DEMO_FLIGHTS", "DEMAND_MIN_DISTANCE_M"]
+__all__ = ["MISSION_FORMATS", "PLAN_FORMATS", "DEMO_SCENARIO", "DEMO_FLIGHTS", "DEMAND_MIN_DISTANCE_M", "GRAPH_SEARCHES"]
 
 #: One mission file per drone: QGC .plan, QGC WPL 110, GeoJSON (:data:`zsp.jobs.FORMATS` writes them).
 MISSION_FORMATS = ("plan", "wpl", "geojson")
@@ -13,3 +13,5 @@ DEMO_SCENARIO = "simulation-2"
 DEMO_FLIGHTS = 24
 #: Least distance between a drawn flight's origin and destination unless told otherwise (``zsp demand``).
 DEMAND_MIN_DISTANCE_M = 1000.0
+#: The deconfliction's whole-graph search policies (:data:`zsp.deconfliction.GRAPH_FOR_ALL` says ``auto``).
+GRAPH_SEARCHES = ("auto", "all", "urgent", "off")

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Hashable, Mapping, Sequence
+from collections.abc import Callable, Hashable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -176,14 +176,16 @@ def _hover_points(legs: Sequence, hover_nodes: frozenset[Hashable]) -> list[int]
 
 def deconflict(requests: Sequence[FlightRequest], layers: Sequence, settings: DeconflictSettings = DeconflictSettings(),
                *, strategy: str = "sipp", airspace: Airspace | None = None, graph=None,
-               graph_below: int | None = None) -> Deconfliction:
+               graph_below: int | None = None,
+               progress: Callable[[int, int], None] | None = None) -> Deconfliction:
     """Place every flight of ``requests`` (see the module docstring) over a network with ``layers``.
 
     ``graph`` (a :class:`~planner.deconflict.graph_sipp.GraphSIPP`, or a mapping from aircraft name to
     one, for each request's ``aircraft``) searches the whole layered graph for a flight none of whose
     candidates fits, before it is refused; with ``graph_below`` only for the requests more urgent than
     that priority rank (the search costs up to its budget for every flight it cannot place, so a
-    service may keep it for the classes that need it most).
+    service may keep it for the classes that need it most). ``progress(placed, total)`` is called
+    after each flight.
     """
     if strategy not in STRATEGIES:
         raise RoutingError(f"unknown strategy {strategy!r}; strategies are {list(STRATEGIES)}")
@@ -197,6 +199,8 @@ def deconflict(requests: Sequence[FlightRequest], layers: Sequence, settings: De
         if strategy != "sipp" or (graph_below is not None and request.priority >= graph_below):
             search = None
         placements[index] = _place_one(request, index, table, airspace, settings, strategy, requests, search)
+        if progress is not None:
+            progress(len(requests) - placements.count(None), len(requests))
     return Deconfliction(tuple(placements), settings, strategy)
 
 

@@ -26,8 +26,10 @@ def run(args: argparse.Namespace) -> int:
     if args.deconflict and args.algorithm != "all":
         raise AppInputError(f"--algorithm {args.algorithm} with --deconflict: the candidates are every drone's "
                             "Dijkstra route and Pareto set (leave --algorithm out)")
-    if not args.deconflict and args.strategy is not None:
-        raise AppInputError("--strategy needs --deconflict")
+    for name, given in (("--strategy", args.strategy is not None), ("--graph-search", args.graph_search != "auto"),
+                        ("--graph-expansions", args.graph_expansions is not None)):
+        if given and not args.deconflict:
+            raise AppInputError(f"{name} needs --deconflict")
     scenario = load_scenario(args.scenario).only(args.drone)
     if args.deconflict:
         return _run_deconflicted(scenario, args)
@@ -55,7 +57,11 @@ def run(args: argparse.Namespace) -> int:
 def _run_deconflicted(scenario: Scenario, args: argparse.Namespace) -> int:
     planning = dict(all_paths=args.all_paths, max_paths=args.max_paths, label_budget=args.label_budget,
                     time_budget=args.time_budget, objective=args.objective, workers=args.workers, dask=args.dask)
-    result, airspace = deconflict_scenario(scenario, strategy=args.strategy or "sipp", planning=planning)
+    with console.progress() as bar:
+        task = bar.add_task(f"placing {plural(len(scenario.drones), 'flight')}", total=len(scenario.drones))
+        result, airspace = deconflict_scenario(
+            scenario, strategy=args.strategy or "sipp", planning=planning, graph_search=args.graph_search,
+            graph_expansions=args.graph_expansions, progress=lambda done, total: bar.update(task, completed=done))
     document = plan_json(result, airspace)
     if args.json:
         print(json.dumps(document))

@@ -7,6 +7,7 @@ from planner.deconflict.options import STRATEGIES
 from planner.flight.options import OBJECTIVES
 from planner.search.options import ALGORITHMS, DEFAULT_LABEL_BUDGET, DEFAULT_MAX_PATHS, DEFAULT_TIME_BUDGET
 from zsp.argtypes import add_drone_option, dask_address, positive_int, positive_number
+from zsp.options import GRAPH_SEARCHES
 
 
 def register(subparsers) -> None:
@@ -50,3 +51,9 @@ def register(subparsers) -> None:
     parser.add_argument("--strategy", choices=STRATEGIES, default=None,
                         help="with --deconflict: safe-interval search over the candidate routes (default, sipp) "
                              "or the ground-delay-only baseline; the planning options above plan the candidates")
+    parser.add_argument("--graph-search", choices=GRAPH_SEARCHES, default="auto",
+                        help="with --deconflict: which flights no candidate fits get the whole-graph search before "
+                             "they are refused: auto (default: all of a fleet of up to 255 drones with 5,000 states "
+                             "each, above that the classes but the least urgent with 300), all, urgent or off")
+    parser.add_argument("--graph-expansions", type=positive_int, default=None, metavar="N",
+                        help="with --deconflict: states per whole-graph search (default: as --graph-search says)")
