@@ -12,7 +12,7 @@ import re
 from planner.fields import COST_MAX, Bound
 
 __all__ = ["LAYER_ALTITUDE", "LAYER_SEPARATION_M", "ARC_LENGTH", "COST_MAX", "RATE", "SPREAD_ALPHA",
-           "SPREAD_BETA", "SEED_MAX", "VOLUME_ALTITUDE", "PLAN_TIME", "START_YEARS", "DRONE_ID", "drone_id_problem"]
+           "SPREAD_BETA", "SEED_MAX", "VOLUME_ALTITUDE", "GROUND_CLEARANCE_M", "PLAN_TIME", "START_YEARS", "DRONE_ID", "drone_id_problem"]
 
 #: A layer's altitude (above home, or AMSL with ``altitude_reference: amsl``): above the ground,
 #: below the highest ground on Earth plus a small drone's ceiling.
@@ -30,6 +30,10 @@ SPREAD_BETA = Bound(0.0, 10.0, "of the length")
 SEED_MAX = 2**63 - 1
 #: A no-fly volume's floor and ceiling above home.
 VOLUME_ALTITUDE = Bound(0.0, 20000.0, "m above home")
+#: How far above the highest ground under its streets an AMSL layer must fly: the trees, masts and
+#: low buildings that line a street (taller obstacles are no-fly volumes), and the metres of GNSS and
+#: barometric altitude error.
+GROUND_CLEARANCE_M = 30.0
 #: Seconds after a deconflicted plan's time 0 (departures, their windows, the largest delay, a hover):
 #: a strategic plan covers days, not years (30 days), so every time it holds is a date.
 PLAN_TIME = Bound(0.0, 30 * 86400.0, "s")

@@ -84,9 +84,15 @@ def test_home_reference_is_unchanged():
 def test_an_amsl_network_needs_every_elevation_below_every_layer():
     with pytest.raises(ScenarioError, match="node 'valley': an AMSL altitude reference needs its elevation_m"):
         build_airway_network(ground_network({**ELEVATIONS, "valley": None}), LAYERS, altitude_reference="amsl")
-    with pytest.raises(ScenarioError, match="layer 'low': 1950 m AMSL is not above the ground at node 'hill' "
-                                            r"\(1960 m AMSL\)"):
-        build_airway_network(ground_network({**ELEVATIONS, "hill": 1960.0}), LAYERS, altitude_reference="amsl")
+    with pytest.raises(ScenarioError, match="layer 'low': 1950 m AMSL is less than 30 m above the ground at node "
+                                            r"'hill' \(1921 m AMSL\)"):
+        build_airway_network(ground_network({**ELEVATIONS, "hill": 1921.0}), LAYERS, altitude_reference="amsl")
+    build_airway_network(ground_network({**ELEVATIONS, "hill": 1920.0}), LAYERS, altitude_reference="amsl")
+    ground = ground_network()
+    ground.edges["valley", "mid"]["ground_max_m"] = 1925.0             # a rise between two intersections
+    with pytest.raises(ScenarioError, match="less than 30 m above the ground at a shape point of the street "
+                                            r"'valley' -> 'mid' \(1925 m AMSL\)"):
+        build_airway_network(ground, LAYERS, altitude_reference="amsl")
     with pytest.raises(ScenarioError, match="altitude reference must be one of"):
         build_airway_network(ground_network(), LAYERS, altitude_reference="agl")
 

@@ -113,8 +113,8 @@ def test_amsl_with_inline_elevations():
     loaded = load_scenario(amsl())
     network = loaded.network
     assert network.altitude_reference == "amsl" and network.ground(("low", 3)) == 1890.0
-    assert ("altitude_reference: 'amsl': layer 'low': 1890 m AMSL is not above the ground at node 5 (1900 m AMSL)"
-            in error_of(amsl(altitude=1890)))
+    assert ("altitude_reference: 'amsl': layer 'low': 1929 m AMSL is less than 30 m above the ground at node 5 "
+            "(1900 m AMSL)" in error_of(amsl(altitude=1929)))
     bad = amsl()
     bad["network"]["nodes"][0]["elevation_m"] = 12000
     assert "network.nodes[0].elevation_m: an elevation is a number of metres AMSL in [-500, 9000], got 12000" in error_of(bad)
@@ -130,10 +130,20 @@ def test_amsl_with_an_elevations_file(tmp_path):
     (tmp_path / "elevations.json").write_text(json.dumps({str(i): 1700 + i for i in range(1, 6)}))
     path.write_text(json.dumps(amsl(elevations="elevations.json")))
     assert load_scenario(path).network.ground(("low", 2)) == 1702.0
-    csv_file.write_text("id,elevation_m\n1,1800\n9,1800\n")
+    csv_file.write_text("id,elevation_m\n" + "".join(f"{i},{1800 + i}\n" for i in range(1, 6)) + "9,1800\n")
     path.write_text(json.dumps(amsl(elevations="elevations.csv")))
-    with pytest.raises(ScenarioError, match=r"network.elevations: elevations.csv:3: node '9' not in network"):
+    assert load_scenario(path).network.ground(("low", 4)) == 1804.0      # an id the network does not hold: passed over
+    csv_file.write_text("id,elevation_m\n9,1800\n10,1800\n")
+    with pytest.raises(ScenarioError, match=r"network.elevations: elevations.csv: none of its 2 ids is a node"):
         load_scenario(path)
+    csv_file.write_text("id,elevation_m\n1,1800\n2,1800\n1,1801\n")
+    with pytest.raises(ScenarioError, match=r"elevations.csv:4: node '1' is given twice \(first at elevations.csv:2\)"):
+        load_scenario(path)
+    (tmp_path / "twice.json").write_text('{"1": 1800, "2": 1800, "1": 1801}')
+    path.write_text(json.dumps(amsl(elevations="twice.json")))
+    with pytest.raises(ScenarioError, match=r"twice.json: 1: node '1' is given twice"):
+        load_scenario(path)
+    path.write_text(json.dumps(amsl(elevations="elevations.csv")))
     csv_file.write_text("id,height\n")
     with pytest.raises(ScenarioError, match=r"elevations.csv:1: expected the header 'id,elevation_m'"):
         load_scenario(path)
@@ -207,3 +217,39 @@ def test_the_mission_cruise_speed_is_the_speed_of_types_that_give_none():
     too_fast = scenario(mission={"cruise_speed_m_s": 25})
     assert ("mission.cruise_speed_m_s: for aircraft 'iris-plus': cruise_speed_m_s 25 m/s is above max_speed_m_s 20"
             in error_of(too_fast))
+
+
+HILL_STREET = """<?xml version="1.0" encoding="UTF-8"?>
+<osm version="0.6" generator="test">
+  <node id="1" version="1" lat="21.880" lon="-102.290"/>
+  <node id="2" version="1" lat="21.880" lon="-102.289"/>
+  <node id="3" version="1" lat="21.880" lon="-102.288"/>
+  <node id="4" version="1" lat="21.880" lon="-102.287"/>
+  <node id="5" version="1" lat="21.881" lon="-102.287"/>
+  <node id="6" version="1" lat="21.882" lon="-102.287"/>
+  <node id="99" version="1" lat="21.890" lon="-102.290"/>
+  <way id="1" version="1"><nd ref="1"/><nd ref="2"/><nd ref="3"/><nd ref="4"/><tag k="highway" v="primary"/></way>
+  <way id="2" version="1"><nd ref="4"/><nd ref="5"/><nd ref="6"/><tag k="highway" v="primary"/></way>
+  <way id="3" version="1"><nd ref="99"/><nd ref="1"/><tag k="highway" v="footway"/></way>
+</osm>
+"""
+
+
+def test_an_elevation_sample_of_every_osm_node_gives_the_ground_under_the_streets(tmp_path):
+    """A DEM sample lists every node of the file: intersections, shape points and nodes the import drops."""
+    (tmp_path / "hill.osm").write_text(HILL_STREET)
+    ground = {"1": 1880, "2": 1884, "3": 1931, "4": 1886, "5": 1887, "6": 1888, "99": 1870}      # 3: a hilltop
+    (tmp_path / "dem.csv").write_text("id,elevation_m\n" + "".join(f"{k},{v}\n" for k, v in ground.items()))
+
+    def load(altitude):
+        data = {"name": "hill", "altitude_reference": "amsl", "layers": [{"name": "low", "altitude_m": altitude}],
+                "network": {"file": "hill.osm", "elevations": "dem.csv"},
+                "uncertainty": {"model": "proportional", "alpha": 0.1, "beta": 0.2},
+                "drones": [{"id": "d", "system_id": 1, "origin": "1", "destination": "6"}]}
+        (tmp_path / "s.json").write_text(json.dumps(data))
+        return load_scenario(tmp_path / "s.json")
+
+    assert load(1961).network.ground(("low", "6")) == 1888.0           # 30 m above the hilltop at shape point 3
+    with pytest.raises(ScenarioError, match=r"1960 m AMSL is less than 30 m above the ground at a shape point of "
+                                            r"the street '1' -> '6' \(1931 m AMSL\)"):
+        load(1960)                                                      # 42 m above every intersection

@@ -25,6 +25,7 @@ import numpy as np
 
 from planner.errors import PlannerError, ScenarioError
 from planner.fuzzy import Fuzzy, Triangular
+from planner.limits import GROUND_CLEARANCE_M
 
 __all__ = [
     "ALTITUDE_REFERENCES",
@@ -347,17 +348,22 @@ def build_airway_network(
 
 
 def check_elevations(ground: nx.DiGraph, layers: Sequence[Layer]) -> None:
-    """Every node has a finite ground elevation (``elevation_m``), and every layer is above the highest ground."""
-    highest: tuple[float, GroundId] | None = None
+    """Every node has a finite ground elevation (``elevation_m``), and every layer flies at least
+    :data:`~planner.limits.GROUND_CLEARANCE_M` above the highest ground: at every intersection and,
+    where the elevations give it, under every arc (``ground_max_m``, its shape points')."""
+    highest: tuple[float, str] | None = None
     for gid, elevation in ground.nodes(data="elevation_m"):
         if elevation is None or not np.isfinite(elevation):
             raise ScenarioError(f"node {gid!r}: an AMSL altitude reference needs its elevation_m, got {elevation!r}")
         if highest is None or elevation > highest[0]:
-            highest = (float(elevation), gid)
+            highest = (float(elevation), f"node {gid!r}")
+    for u, v, elevation in ground.edges(data="ground_max_m"):
+        if elevation is not None and (highest is None or elevation > highest[0]):
+            highest = (float(elevation), f"a shape point of the street {u!r} -> {v!r}")
     for layer in layers:
-        if highest is not None and layer.altitude_m <= highest[0]:
-            raise ScenarioError(f"layer {layer.name!r}: {layer.altitude_m:g} m AMSL is not above the ground at "
-                                f"node {highest[1]!r} ({highest[0]:g} m AMSL)")
+        if highest is not None and layer.altitude_m < highest[0] + GROUND_CLEARANCE_M:
+            raise ScenarioError(f"layer {layer.name!r}: {layer.altitude_m:g} m AMSL is less than "
+                                f"{GROUND_CLEARANCE_M:g} m above the ground at {highest[1]} ({highest[0]:g} m AMSL)")
 
 
 def _add_layer_arcs(graph, layer, arcs, closures, uncertainty) -> None:

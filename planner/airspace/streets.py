@@ -357,7 +357,8 @@ def to_intersection_graph(segments: nx.DiGraph, keep: Collection[Hashable] = ())
 
     A node stays if it is a dead end, a source or sink, has other than two distinct neighbours, or
     is where a one-way chain meets a two-way one (OSMnx's rule).  Each chain between kept nodes
-    becomes one arc whose ``geometry`` lists every point and whose ``length_m`` is the sum of its
+    becomes one arc whose ``geometry`` lists every point (``shape_ids`` their ids, where an
+    elevations file may give the ground between intersections) and whose ``length_m`` is the sum of its
     segments'.  Where two chains would join the same ordered pair of nodes (a loop, parallel roads)
     or a chain would close on itself, a middle shape point is kept as well, so no street is lost.
     The nodes in ``keep`` (a file's named nodes) stay whatever their neighbours.
@@ -378,6 +379,7 @@ def to_intersection_graph(segments: nx.DiGraph, keep: Collection[Hashable] = ())
             chain[-1],
             length_m=math.fsum(segments.edges[a, b]["length_m"] for a, b in zip(chain, chain[1:])),
             geometry=tuple((segments.nodes[n]["lat"], segments.nodes[n]["lon"]) for n in chain),
+            shape_ids=tuple(chain),
         )
     return graph
 

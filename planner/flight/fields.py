@@ -11,6 +11,7 @@ import csv
 import dataclasses
 import io
 import json
+import math
 from collections.abc import Hashable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -190,7 +191,10 @@ def _triangle(r: FieldReader, value: object, where: str) -> Triangular:
 
 def read_elevations(r: FieldReader, value: object, where: str, ground: nx.DiGraph,
                     path: Path) -> dict[Hashable, float]:
-    """Ground elevations (m AMSL) per ground id from a CSV (``id,elevation_m``) or JSON (``{id: m}``) file."""
+    """Ground elevations (m AMSL) from a CSV (``id,elevation_m``) or JSON (``{id: m}``) file: per
+    intersection (a ground node), and per shape point of an arc (its ``shape_ids``), which become the
+    arc's ``ground_max_m``, the highest ground under it. Other ids (street-data nodes the import left
+    out, as a DEM sample of every OSM node has) are passed over; an id given twice is refused."""
     try:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
@@ -198,12 +202,12 @@ def read_elevations(r: FieldReader, value: object, where: str, ground: nx.DiGrap
     rows: list[tuple[str, object, str]]
     if path.suffix.lower() == ".json":
         try:
-            data = json.loads(text)
+            data = json.loads(text, object_pairs_hook=_Pairs)        # a key given twice is kept twice
         except json.JSONDecodeError as exc:
             raise r.error(where, f"{path.name}:{exc.lineno}:{exc.colno}: invalid JSON: {exc.msg}") from None
-        if not isinstance(data, dict):
+        if not isinstance(data, _Pairs):
             raise r.error(where, f"{path.name}: expected an object of node id -> elevation_m, got {show(data)}")
-        rows = [(key, number, f"{path.name}: {key}") for key, number in data.items()]
+        rows = [(key, number, f"{path.name}: {key}") for key, number in data]
     else:
         reader = csv.reader(io.StringIO(text))
         header = next(reader, None)
@@ -218,13 +222,30 @@ def read_elevations(r: FieldReader, value: object, where: str, ground: nx.DiGrap
             except ValueError:
                 number = row[1]
             rows.append((row[0].strip(), number, f"{path.name}:{line}"))
+    shape_arcs: dict[str, list[tuple]] = {}
+    for u, v, ids in ground.edges(data="shape_ids"):
+        for shape_id in (ids or ())[1:-1]:
+            shape_arcs.setdefault(str(shape_id), []).append((u, v))
     elevations: dict[Hashable, float] = {}
+    seen: dict[str, str] = {}
     for key, number, place in rows:
+        if key in seen:
+            raise r.error(where, f"{place}: node {key!r} is given twice (first at {seen[key]})")
+        seen[key] = place
+        elevation = _elevation(r, number, where, place)
         gid = _ground_id(key, ground)
-        if gid is None:
-            raise r.error(where, f"{place}: node {key!r} not in network")
-        elevations[gid] = _elevation(r, number, where, place)
+        if gid is not None:
+            elevations[gid] = elevation
+        for u, v in shape_arcs.get(key, ()):
+            data = ground.edges[u, v]
+            data["ground_max_m"] = max(data.get("ground_max_m", -math.inf), elevation)
+    if rows and not elevations:
+        raise r.error(where, f"{path.name}: none of its {len(rows)} ids is a node of the network")
     return elevations
+
+
+class _Pairs(list):
+    """A JSON object as its ``(key, value)`` pairs, in order, repeats kept."""
 
 
 def check_elevation(r: FieldReader, value: object, where: str) -> float:
