@@ -3,18 +3,19 @@
 One intent per placed drone, one ``Volume4D`` per leg of its route: the outline polygon is the leg's
 ground track buffered by half the horizontal minimum (a circle of that radius for a vertical leg), so
 two drones in volumes that do not intersect are at least the horizontal minimum apart; the altitude
-bounds are the leg's floor and ceiling widened by half the vertical minimum; the times are the α-cut
-reservation of the leg, earliest entry to latest exit, RFC 3339 UTC. F3548 altitudes are WGS84
-ellipsoid heights (``W84``): the network's altitudes are above the ground, so ``ground_height_m``
-(the ground's ellipsoid height, one number for the whole area, or a function of the ground id) is
-added; say it, or the heights are relative.
+bounds are the leg's floor and ceiling widened by half the vertical minimum (the floor not below the
+ground); the times are the α-cut reservation of the leg, earliest entry to latest exit, RFC 3339 UTC.
+
+F3548 altitudes are WGS84 ellipsoid heights (``W84``, its only reference), so the network's altitudes
+(AMSL, or above each drone's home) become W84 through ``heights``
+(:func:`missions.heights.intent_heights`: the ground elevations and the EGM2008 geoid); without it,
+or without the elevations a home-referenced plan needs, nothing is written.
 """
 
 from __future__ import annotations
 
 import json
 import os
-from collections.abc import Callable
 from datetime import datetime, timedelta, timezone
 from pathlib import Path
 
@@ -31,8 +32,9 @@ from uas_standards.astm.f3548.v21.api import (
 )
 
 from missions._files import write_atomically
-from planner.airspace.geo import LocalProjection
 from missions.errors import MissionFileError
+from missions.heights import IntentHeights
+from planner.airspace.geo import LocalProjection
 
 __all__ = ["operational_intents", "write_intents", "rfc3339"]
 
@@ -47,35 +49,49 @@ def _time(start: datetime, seconds: float) -> Time:
     return Time(value=rfc3339(start, seconds), format="RFC3339")
 
 
-def _outline(leg, radius_m: float) -> Polygon:
+def _outline(leg, radius_m: float) -> list[tuple[float, float]]:
+    """The ``(lat, lon)`` vertices of the leg's track buffered by ``radius_m``."""
     projection = LocalProjection(*leg.track[0])
     xy = projection.to_xy(leg.track)
     shape = Point(xy[0]).buffer(radius_m, 8) if leg.horizontal_m == 0 else LineString(xy).buffer(radius_m, 4)
-    ring = projection.to_latlon(shape.exterior.coords[:-1])
-    return Polygon(vertices=[LatLngPoint(lat=float(lat), lng=float(lon)) for lat, lon in ring])
+    return [(float(lat), float(lon)) for lat, lon in projection.to_latlon(shape.exterior.coords[:-1])]
 
 
-def operational_intents(deconfliction, start: datetime, *,
-                        ground_height_m: float | Callable[[object], float] = 0.0) -> dict[str, dict]:
-    """Per placed drone id, its intent: ``{"id", "state", "time_start", "time_end", "details"}``."""
+def operational_intents(deconfliction, start: datetime, *, heights: IntentHeights | None = None) -> dict[str, dict]:
+    """Per placed drone id, its intent: ``{"id", "state", "time_start", "time_end", "details", ...}``.
+
+    ``heights`` (:func:`missions.heights.intent_heights` of the plan's network) makes the altitudes W84.
+
+    Raises
+    ------
+    MissionFileError : a start time without a zone, no ``heights``, or a drone's home or landing node
+        without the ground elevation a home-referenced plan needs.
+    """
     if start.tzinfo is None:
         raise MissionFileError(f"intents: the start time {start.isoformat()} needs a time zone (UTC)")
+    if heights is None:
+        raise MissionFileError("intents: F3548 heights are WGS84 ellipsoid heights (W84): the export needs the "
+                               "network's ground elevations and a geoid (missions.heights.intent_heights)")
     settings = deconfliction.settings
     half_h = settings.separation.horizontal_m / 2
     half_v = settings.separation.vertical_m / 2
     ranks = [p.request.priority for p in deconfliction.placed]
     top = max(ranks, default=0)
+    outlines = {p.request.id: [_outline(leg, half_h) for leg in p.chosen.legs] for p in deconfliction.placed}
+    ranges = iter(heights.undulation_ranges([o for drone in outlines.values() for o in drone]))
     intents = {}
     for placement in deconfliction.placed:
         fp, t0 = placement.footprint, placement.departure_s
+        legs = placement.chosen.legs
+        home = legs[0].tail[1]                       # the takeoff node: what a home-referenced altitude is above
         volumes = []
-        for k, leg in enumerate(placement.chosen.legs):
-            ground = ground_height_m(leg.tail[1]) if callable(ground_height_m) else float(ground_height_m)
+        for k, (leg, outline) in enumerate(zip(legs, outlines[placement.request.id])):
+            lower, upper = heights.bounds(leg, home, next(ranges), half_v, half_v)
             volumes.append(Volume4D(
                 volume=Volume3D(
-                    outline_polygon=_outline(leg, half_h),
-                    altitude_lower=Altitude(value=ground + max(0.0, leg.floor_m - half_v), reference="W84", units="M"),
-                    altitude_upper=Altitude(value=ground + leg.ceiling_m + half_v, reference="W84", units="M"),
+                    outline_polygon=Polygon(vertices=[LatLngPoint(lat=lat, lng=lon) for lat, lon in outline]),
+                    altitude_lower=Altitude(value=lower, reference="W84", units="M"),
+                    altitude_upper=Altitude(value=upper, reference="W84", units="M"),
                 ),
                 time_start=_time(start, t0 + fp.entry[k][0]),
                 time_end=_time(start, t0 + fp.exit[k][1]),
@@ -85,13 +101,16 @@ def operational_intents(deconfliction, start: datetime, *,
         intents[placement.request.id] = {
             "id": placement.request.id, "state": OperationalIntentState.Accepted.value,
             "time_start": volumes[0].time_start, "time_end": volumes[-1].time_end,
-            "conflict_possibility": settings.conflict_possibility, "details": details,
+            "conflict_possibility": settings.conflict_possibility, "heights": heights.description,
+            "details": details,
         }
     return intents
 
 
-def write_intents(deconfliction, start: datetime, out_dir: str | os.PathLike[str], **options) -> list[Path]:
-    """Write ``DRONE.intent.json`` per placed drone into ``out_dir`` (which must exist), atomically."""
+def write_intents(deconfliction, start: datetime, out_dir: str | os.PathLike[str], *,
+                  heights: IntentHeights | None = None) -> list[Path]:
+    """Write ``DRONE.intent.json`` per placed drone into ``out_dir`` (which must exist), atomically; every
+    intent is built before the first file is written, so a refusal writes nothing."""
     out = Path(out_dir)
     return [write_atomically(out / f"{drone}.intent.json", json.dumps(intent, indent=2, allow_nan=False) + "\n")
-            for drone, intent in operational_intents(deconfliction, start, **options).items()]
+            for drone, intent in operational_intents(deconfliction, start, heights=heights).items()]

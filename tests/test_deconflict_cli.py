@@ -14,7 +14,7 @@ from zsp.cli import main
 
 
 def _grid(rows=3, cols=3, drones=(), deconfliction=None):
-    nodes = [{"id": f"{r}-{c}", "lat": 21.88 + r * 0.004, "lon": -102.29 + c * 0.004}
+    nodes = [{"id": f"{r}-{c}", "lat": 21.88 + r * 0.004, "lon": -102.29 + c * 0.004, "elevation_m": 1880}
              for r in range(rows) for c in range(cols)]
     arcs = [{"from": f"{r}-{c}", "to": f"{r}-{c + 1}", "bidirectional": True} for r in range(rows) for c in range(cols - 1)]
     arcs += [{"from": f"{r}-{c}", "to": f"{r + 1}-{c}", "bidirectional": True} for r in range(rows - 1) for c in range(cols)]

@@ -12,6 +12,7 @@ from uas_standards.astm.f3548.v21.api import OperationalIntentDetails
 
 from _deconflict_fixtures import grid_scenario, request
 from missions.errors import MissionFileError
+from missions.heights import IntentHeights, egm2008
 from missions.intents import operational_intents, rfc3339, write_intents
 from missions.timed_geojson import timed_geojson
 from planner.deconflict import DeconflictSettings, Separation, deconflict
@@ -27,8 +28,15 @@ def plan():
     return deconflict(requests, network.layers, DeconflictSettings(Separation(50.0, 30.0), 0.1))
 
 
-def test_every_placed_drone_has_an_intent_that_parses_as_f3548_types(plan, tmp_path):
-    paths = write_intents(plan, START, tmp_path, ground_height_m=1880.0)
+@pytest.fixture(scope="module")
+def heights():
+    """The grid's ground at 1880 m AMSL everywhere (Aguascalientes), its altitudes above home."""
+    network = grid_scenario().network
+    return IntentHeights("home", {gid: 1880.0 for _, gid in network.graph}, egm2008())
+
+
+def test_every_placed_drone_has_an_intent_that_parses_as_f3548_types(plan, heights, tmp_path):
+    paths = write_intents(plan, START, tmp_path, heights=heights)
     assert sorted(p.name for p in paths) == ["east.intent.json", "north.intent.json", "west.intent.json"]
     for placement in plan.placed:
         data = json.loads((tmp_path / f"{placement.request.id}.intent.json").read_text())
@@ -37,18 +45,28 @@ def test_every_placed_drone_has_an_intent_that_parses_as_f3548_types(plan, tmp_p
         for leg, volume in zip(placement.chosen.legs, details.volumes):
             outline = Polygon([(v.lng, v.lat) for v in volume.volume.outline_polygon.vertices])
             assert all(outline.contains(Point(lon, lat)) for lat, lon in leg.track)
-            assert volume.volume.altitude_lower.value <= 1880.0 + leg.floor_m
-            assert volume.volume.altitude_upper.value >= 1880.0 + leg.ceiling_m
+            undulation = heights.geoid.undulation(*zip(*leg.track))      # about -14 m here (EGM96: -13.9)
+            assert -15 < undulation.min() and undulation.max() < -13
+            assert volume.volume.altitude_lower.value <= 1880.0 + leg.floor_m + undulation.min()
+            assert volume.volume.altitude_upper.value >= 1880.0 + leg.ceiling_m + undulation.max()
+            assert volume.volume.altitude_lower.value >= 1880.0 + undulation.min() - 0.5   # not below the ground
             assert volume.volume.altitude_lower.reference == "W84"
             assert volume.time_start.value.datetime < volume.time_end.value.datetime
         assert data["time_start"]["value"] == rfc3339(START, placement.departure_s)
-    intents = operational_intents(plan, START)
+        assert "EGM2008" in data["heights"]
+    intents = operational_intents(plan, START, heights=heights)
     assert intents["north"]["details"]["priority"] < intents["east"]["details"]["priority"]
 
 
-def test_a_start_time_without_a_zone_is_refused(plan):
+def test_a_start_time_without_a_zone_is_refused(plan, heights):
     with pytest.raises(MissionFileError, match="time zone"):
-        operational_intents(plan, datetime(2026, 12, 16, 17, 0))
+        operational_intents(plan, datetime(2026, 12, 16, 17, 0), heights=heights)
+
+
+def test_intents_without_heights_are_refused_and_nothing_is_written(plan, tmp_path):
+    with pytest.raises(MissionFileError, match=r"WGS84 ellipsoid heights \(W84\)"):
+        write_intents(plan, START, tmp_path)
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_geojson_legs_carry_fuzzy_times_and_increasing_vertex_times(plan):

@@ -29,6 +29,7 @@ from pathlib import Path
 from rich.table import Table
 
 from missions.bluesky import write_bluesky
+from missions.heights import intent_heights
 from missions.intents import write_intents
 from missions.timed_geojson import write_timed_geojson
 from missions.wpl import FENCE_SUFFIX, write_wpl_fence
@@ -54,6 +55,7 @@ def _export_plan(scenario, chosen: set[str], args: argparse.Namespace) -> int:
     fleet_format = args.format in PLAN_FORMATS
     timed = args.start is not None or scenario.deconfliction.start_time is not None
     start = plan_start(scenario, args.start) if fleet_format or args.format == "geojson" or timed else None
+    heights = intent_heights(scenario.network) if args.format == "intents" else None   # refused before any work
     result, airspace = deconflict_scenario(scenario)
     if not args.deconflict:
         result = independent(result, airspace)
@@ -64,7 +66,7 @@ def _export_plan(scenario, chosen: set[str], args: argparse.Namespace) -> int:
             print(f"zsp export: drone {placement.request.id!r}: {placement.error}", file=sys.stderr)
     failed = sum(p.error is not None for p in result.placements)
     if args.format == "intents":
-        paths = write_intents(result, start, args.out)
+        paths = write_intents(result, start, args.out, heights=heights)
     elif args.format == "bluesky":
         paths = [write_bluesky(result, args.out / "fleet.scn")]
     else:
