@@ -3,6 +3,8 @@
 Holds the aircraft types (``aircraft``), the multirotor power model (``power``), leg by leg fuzzy
 time and energy (``model``), the same on the searches' arrays for many routes at once, and the
 energy-optimal routes (``table``), the scenario's flight fields (``fields``) and what gives every
-planned route its flight and applies the battery threshold (``annotate``). It may import the
-airspace (for the legs), the searches (for the arrays) and the shared modules.
+planned route its flight and applies the battery threshold (``annotate``), and a crisp model of
+what ArduCopter's AUTO mode flies, from its firmware (``autopilot``: S-curve legs, corner blending,
+takeoff, landing and land detector). It may import the airspace (for the legs), the searches
+(for the arrays) and the shared modules.
 """

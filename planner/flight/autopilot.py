@@ -1,0 +1,852 @@
+"""What ArduCopter's AUTO mode flies: crisp waypoint, takeoff and landing times from its own code.
+
+The flight model of :mod:`planner.flight.model` flies every airway at the commanded speed and every
+column at a constant rate. A real ArduCopter (issue 22: V4.7.0-dev SITL, ArduPilot master of 2 May
+2025) accelerates, blends corners, stops before a landing and waits for its land detector, and takes
+1.10-1.29x as long. This module is a crisp model of that autopilot, derived from the firmware's
+navigation code and default parameters (files relative to the ArduPilot repository; names of the
+2025 tree, where ``_NED_m`` / ``_cm`` suffixes differ between versions the older spelling is noted):
+
+Waypoint legs (``libraries/AC_WPNav/AC_WPNav.cpp``, ``libraries/AP_Math/SCurve.cpp``)
+------------------------------------------------------------------------------------
+* Every leg between two mission waypoints is an :class:`SCurve` built by
+  ``SCurve::calculate_track`` (called from ``AC_WPNav::set_wp_destination`` and, for the leg after
+  it, ``AC_WPNav::set_wp_destination_next``): the target starts and ends the leg at rest
+  (``SCurve::add_segments``: 7 jerk segments accelerating, a constant-speed segment, 7 mirrored ones
+  decelerating), the jerk of each ramp a raised cosine (``SCurve::calc_javp_for_segment_incr_jerk``),
+  the segment times from ``SCurve::calculate_path`` (ported here line by line, :func:`calculate_path`)
+  on half the leg's length.
+* Limits along a leg: speed and acceleration are ``kinematic_limit`` (``libraries/AP_Math/control.cpp``)
+  of the leg's direction with the horizontal and vertical limits: ``WPNAV_SPEED`` (or the mission's
+  ``DO_CHANGE_SPEED``), ``WPNAV_SPEED_UP`` / ``WPNAV_SPEED_DN``, ``WPNAV_ACCEL`` / ``WPNAV_ACCEL_Z``.
+  Jerk is ``WPNAV_JERK`` (not ``PSC_JERK_XY``), lowered to ``min(ATC_RATE_R_MAX, ATC_RATE_P_MAX) * g``
+  where those are set; snap is ``WPNAV_JERK * pi / (2 * max(ATC_INPUT_TC, 0.1))``, lowered to
+  ``min(ATC_ACCEL_R_MAX, ATC_ACCEL_P_MAX) * g``, then halved (``AC_WPNav::calc_scurve_jerk_and_snap``).
+  With the defaults: 1 m/s^3 and 5.24 m/s^4, so every ramp of acceleration starts and ends over
+  ``tj = 0.3 s`` and a leg needs 68 m to reach 10 m/s (6.8 s from rest): a 10 m leg peaks at 2.75 m/s
+  and takes 7.26 s alone.
+* Corners (``SCurve::advance_target_along_track``): when the next item is a waypoint without delay
+  (``ModeAuto::set_next_wp``, mode_auto.cpp) the waypoint is "fast" and the next leg may start
+  while this one decelerates: at the first moment this leg is decelerating, its remaining time ``r``
+  is at most the next leg's acceleration time, and at the "turn mid point" (this leg ``r/2`` before
+  its end plus the next leg ``r/2`` after its start) the superposed target is within ``WPNAV_RADIUS``
+  of the waypoint, slower than the lower of the two legs' speed limits (``SCurve::get_speed_along_track``
+  is the leg's ``vel_max``), its horizontal acceleration below ``WPNAV_ACCEL_C`` (0: twice
+  ``WPNAV_ACCEL``, ``AC_WPNav::get_corner_acceleration_mss``) and its vertical one below
+  ``WPNAV_ACCEL_Z``. The two profiles then run superposed for ``r``; the waypoint is passed
+  (``MISSION_ITEM_REACHED``, ``ModeAuto::verify_nav_wp``) when the next leg has run as long as this
+  one still has to, ``r/2`` before this leg's end. A straight continuation merges into constant speed;
+  a sharp corner between long legs overlaps less (position or speed bound), so its speed at the
+  corner is lower. :func:`corner_overlap` finds ``r`` by scanning as the firmware does, one main loop
+  step (``SCHED_LOOP_RATE``) at a time, and refines the step by bisection.
+* Stops: the last waypoint before ``NAV_LAND`` (``ModeAuto::set_next_wp`` stops for land, takeoff, RTL
+  and unknown commands), a waypoint with a delay (``param1``: ``ModeAuto::verify_nav_wp`` waits
+  ``loiter_time_max`` seconds after reaching it) and the first waypoint after the takeoff (the waypoint
+  controller is started from rest, ``ModeAuto::wp_start`` -> ``AC_WPNav::wp_and_spline_init``). A
+  stop is reached when the leg's profile ends (and the vehicle is within ``WPNAV_RADIUS``,
+  ``AC_WPNav::advance_wp_target_along_track``). A zero-length leg (a repeated waypoint) ends at once
+  but blends with nothing (its ``vel_max`` is 0), so it is a stop too. The waypoint's own acceptance
+  radius (``param2``) is not used by Copter.
+* ``DO_CHANGE_SPEED``: ``AP_Mission::advance_current_nav_cmd`` starts the DO command between two
+  NAV commands when the first completes, before the next starts; ``ModeAuto::do_change_speed`` ->
+  ``AC_WPNav::set_speed_NE_ms`` (``set_speed_xy``) sets the horizontal limit and re-plans the current
+  and next legs (``update_track_with_speed_accel_limits`` -> ``SCurve::set_speed_max``); a speed sent
+  during the takeoff is cached and applied when the waypoint controller starts
+  (``desired_speed_override`` in ``ModeAuto::wp_start``, ArduPilot PR #25654). Here every leg flies
+  the speed the caller gives it (``speeds_m_s``), as if the leg had been planned at that speed.
+
+Takeoff (``ArduCopter/takeoff.cpp``, ``_AutoTakeoff::run``; ``Mode::auto_takeoff_run`` before)
+--------------------------------------------------------------------------------------------
+* Spool-up: ``AP_MotorsMulticopter::output_logic`` ramps the spin-up ratio to 1 at
+  ``1 / MOT_SPOOL_TIME`` per second from where it is; armed on the ground it sits at
+  ``MOT_SPIN_ARM / MOT_SPIN_MIN`` (GROUND_IDLE), reached ``MOT_SPOOL_TIME`` times that after arming.
+  SPOOLING_UP then ends at once (the throttle demand was relaxed to 0).
+* Liftoff: the vehicle stays landed while the throttle rises by ``1 / TKOFF_SLEW_TIME`` per second
+  from 0, until its vertical acceleration reaches half ``WPNAV_ACCEL_Z`` (or the throttle 0.9). With
+  thrust proportional to the (linearised) throttle that is ``MOT_THST_HOVER * (1 + 0.5 a_z / g)``.
+* Climb: ``AC_PosControl::input_pos_vel_accel_z`` shapes the altitude target with
+  ``shape_pos_vel_accel`` (control.cpp): a square-root position controller braking at half the
+  acceleration (``accel_tc_max = 0.5 * accel``, ``KPv = 0.5 * jerk / accel``) feeding a jerk-limited
+  velocity shaper, limits ``WPNAV_SPEED_UP``, ``WPNAV_ACCEL_Z`` and ``PSC_JERK_Z`` (lowered to
+  ``min(g, a_z) * 2 pi * PSC_ACCZ_FLTE / 5``, ``AC_PosControl::set_max_speed_accel_z``). The takeoff
+  is complete (``NAV_TAKEOFF`` reached) when the target is within the stopping distance of a tenth of
+  the climb speed below the altitude and climbs slower than a tenth of ``WPNAV_SPEED_UP`` (older
+  trees: 90 % of the climb and that speed; 0.05 s sooner). These shapers are stepped here at the
+  main loop rate, as the firmware runs them (:func:`climb_time`), the climb starting from rest.
+
+Landing (``ModeAuto::do_land``, ``Mode::land_run_vertical_control`` in mode.cpp, land_detector.cpp)
+-----------------------------------------------------------------------------------------------
+* ``NAV_LAND`` with a position first flies there at the current altitude (a stop leg), then
+  descends: the demanded climb rate is ``sqrt_controller(max(LAND_ALT_LOW, 1 m) - height,
+  PSC_POSZ_P, WPNAV_ACCEL_Z)`` held between ``LAND_SPEED_HIGH`` (0: ``WPNAV_SPEED_DN``) and
+  ``LAND_SPEED``, shaped by ``AC_PosControl::input_vel_accel_z`` (``shape_vel_accel``, ``PSC_JERK_Z``);
+  stepped at the loop rate to the ground (:func:`descent_time`): 1.5 m/s down to about 11.6 m, then
+  0.5 m/s from 10.5 m.
+* Landed: ``Copter::update_land_detector`` needs its conditions for ``LAND_DETECTOR_TRIGGER_SEC``
+  (1 s, ArduCopter/config.h) after touchdown; then ``ModeAuto::verify_land`` waits for the motors to
+  spool down to GROUND_IDLE (``MOT_SPOOL_TIM_DN``, 0: ``MOT_SPOOL_TIME``) and disarms.
+
+Not modelled: the vehicle is taken to follow its position target exactly (the firmware slows the
+target when the vehicle lags: ``_track_dt_scalar`` in ``advance_wp_target_along_track``); the time
+after touchdown until the throttle reaches its lower limit (the land detector's first condition);
+the few centimetres the ``NAV_LAND`` approach leg climbs or sinks to the altitude the vehicle
+actually has (``ModeAuto::shift_alt_to_current_alt``: 1-3 cm take 1.1-1.5 s); wind; terrain
+following; a ``DO_CHANGE_SPEED`` that lands while the next leg has already begun (it is re-planned
+mid-way by ``SCurve::set_speed_max``); and float32 rounding where a condition compares a value that
+sits exactly on its limit (an acceleration plateau against ``WPNAV_ACCEL_Z``), taken here as failing
+the strict comparison.
+
+Monotonicity: the landing time, and ``latest_s`` / ``earliest_s`` of every waypoint, do not decrease
+when any leg gets longer, so fuzzy bounds may be taken at α-cut ends. The ``MISSION_ITEM_REACHED``
+time itself (``reached_s``) lies between them, but it can come *earlier* when the leg after the
+waypoint gets longer: a longer next leg accelerates longer, so the blend may start sooner.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, fields
+from functools import lru_cache
+from numbers import Real
+
+import numpy as np
+
+from planner.errors import FlightModelError
+
+__all__ = ["NavParameters", "DEFAULTS", "SITL_DEFAULTS", "SCurve", "calculate_path", "kinematic_limit", "leg_scurve",
+           "corner_overlap", "climb_time", "descent_time", "spool_up_time", "liftoff_time",
+           "AutopilotFlight", "fly_path", "GRAVITY", "LAND_DETECTOR_TRIGGER_SEC"]
+
+#: m/s^2, ``GRAVITY_MSS`` of libraries/AP_Math/definitions.h.
+GRAVITY = 9.80665
+#: s, ArduCopter/config.h: how long the land detector's conditions must hold.
+LAND_DETECTOR_TRIGGER_SEC = 1.0
+#: ``WPNAV_ACCELERATION_MS`` (AC_WPNav.h), used when ``WPNAV_ACCEL`` is not positive.
+_WPNAV_ACCELERATION_DEFAULT = 2.5
+#: ``SCurve::calculate_path`` ramps jerk over at least this (``MAX(ATC_INPUT_TC, 0.1)``).
+_INPUT_TC_MIN = 0.1
+#: takeoff.cpp: the liftoff throttle cap, and the fraction of the climb speed that completes it.
+_TAKEOFF_THROTTLE_MAX = 0.9
+_TAKEOFF_VEL_FRACTION = 0.1
+#: relative tolerance of comparisons that stand for the firmware's float equality tests.
+_EPS = 1e-9
+
+
+@dataclass(frozen=True, slots=True)
+class NavParameters:
+    """The parameters AUTO's timing depends on, by their ArduCopter names and in their units.
+
+    Defaults are the firmware's (``var_info`` tables: AC_WPNav.cpp, AC_PosControl.cpp,
+    AC_AttitudeControl.cpp, AP_MotorsMulticopter.cpp, ArduCopter/Parameters.cpp); the SITL's
+    ``copter.parm`` changes only ``MOT_THST_HOVER`` of these (:data:`SITL_DEFAULTS`). Zero keeps the
+    firmware's meaning where it has one: ``WPNAV_ACCEL`` 0 is 250 cm/s/s, ``WPNAV_ACCEL_C`` 0 twice
+    ``WPNAV_ACCEL``, ``WPNAV_JERK`` 0 ``WPNAV_ACCEL``, ``LAND_SPEED_HIGH`` 0 ``WPNAV_SPEED_DN``,
+    ``MOT_SPOOL_TIM_DN`` 0 ``MOT_SPOOL_TIME``, the ``ATC_*_MAX`` and ``PSC_ACCZ_FLT*`` 0 no limit.
+    """
+
+    WPNAV_SPEED: float = 1000.0        # cm/s, horizontal speed between waypoints
+    WPNAV_RADIUS: float = 200.0        # cm, waypoint radius
+    WPNAV_SPEED_UP: float = 250.0      # cm/s, climb speed (also the takeoff's)
+    WPNAV_SPEED_DN: float = 150.0      # cm/s, descent speed (also the landing's first stage)
+    WPNAV_ACCEL: float = 250.0         # cm/s/s, horizontal acceleration
+    WPNAV_ACCEL_Z: float = 100.0       # cm/s/s, vertical acceleration
+    WPNAV_ACCEL_C: float = 0.0         # cm/s/s, corner acceleration (0: 2 x WPNAV_ACCEL)
+    WPNAV_JERK: float = 1.0            # m/s/s/s, S-curve jerk
+    PSC_JERK_XY: float = 5.0           # m/s/s/s, horizontal shaping jerk (not used by waypoint legs)
+    PSC_JERK_Z: float = 5.0            # m/s/s/s, vertical shaping jerk (takeoff, landing)
+    PSC_POSZ_P: float = 1.0            # 1/s, vertical position gain (landing's sqrt controller)
+    PSC_ACCZ_FLTE: float = 20.0        # Hz, vertical accel error filter (caps the vertical jerk)
+    PSC_ACCZ_FLTT: float = 0.0         # Hz, vertical accel target filter (caps the vertical jerk)
+    ATC_INPUT_TC: float = 0.15         # s, attitude input time constant (S-curve snap)
+    ATC_RATE_R_MAX: float = 0.0        # deg/s, roll rate limit (0: none; caps the S-curve jerk)
+    ATC_RATE_P_MAX: float = 0.0        # deg/s, pitch rate limit
+    ATC_ACCEL_R_MAX: float = 110000.0  # cdeg/s/s, roll acceleration limit (caps the S-curve snap)
+    ATC_ACCEL_P_MAX: float = 110000.0  # cdeg/s/s, pitch acceleration limit
+    LAND_SPEED: float = 50.0           # cm/s, final landing speed
+    LAND_SPEED_HIGH: float = 0.0       # cm/s, first-stage landing speed (0: WPNAV_SPEED_DN)
+    LAND_ALT_LOW: float = 1000.0       # cm, height of the switch to LAND_SPEED
+    MOT_SPOOL_TIME: float = 0.5        # s, spool-up time
+    MOT_SPOOL_TIM_DN: float = 0.0      # s, spool-down time (0: MOT_SPOOL_TIME)
+    MOT_SPIN_ARM: float = 0.10         # throttle ratio spun when armed
+    MOT_SPIN_MIN: float = 0.15         # throttle ratio of the minimum thrust
+    MOT_THST_HOVER: float = 0.35       # thrust to hover (learnt in flight; copter.parm: 0.39)
+    TKOFF_SLEW_TIME: float = 2.0       # s, takeoff throttle slew from 0 to 1
+    SCHED_LOOP_RATE: float = 400.0     # Hz, main loop rate
+
+    def __post_init__(self) -> None:
+        for item in fields(self):
+            value = getattr(self, item.name)
+            _check(item.name, value, positive=item.name not in _ZERO_ALLOWED)
+        if self.MOT_SPIN_ARM > self.MOT_SPIN_MIN:
+            raise FlightModelError(f"MOT_SPIN_ARM {self.MOT_SPIN_ARM!r} is above MOT_SPIN_MIN {self.MOT_SPIN_MIN!r} "
+                                   "(ArduCopter refuses to arm)")
+        for name in ("MOT_SPIN_ARM", "MOT_SPIN_MIN", "MOT_THST_HOVER"):
+            if getattr(self, name) >= 1.0:
+                raise FlightModelError(f"{name} must be below 1, got {getattr(self, name)!r}")
+
+    @classmethod
+    def from_parameters(cls, values: Mapping[str, object], *, base: NavParameters | None = None) -> NavParameters:
+        """These parameters from a vehicle's ``{name: value}`` (names it does not know are ignored),
+        the others from ``base`` (default: the firmware defaults). A value that is not a finite
+        number, or is out of its range, raises :class:`~planner.errors.FlightModelError` naming it."""
+        base = base if base is not None else DEFAULTS
+        known = {item.name for item in fields(cls)}
+        chosen = {}
+        for name, value in values.items():
+            if name not in known:
+                continue
+            _check(name, value, positive=name not in _ZERO_ALLOWED)
+            chosen[name] = float(value)           # type: ignore[arg-type]
+        merged = {item.name: getattr(base, item.name) for item in fields(cls)} | chosen
+        return cls(**merged)
+
+    # --- the firmware's derived limits, SI units ---------------------------------------------
+    @property
+    def speed_xy(self) -> float:
+        """m/s, ``AC_WPNav::get_default_speed_NE_ms``."""
+        return self.WPNAV_SPEED * 0.01
+
+    @property
+    def radius(self) -> float:
+        """m, ``WPNAV_RADIUS`` (at least 5 cm, ``AC_WPNav::wp_and_spline_init``)."""
+        return max(self.WPNAV_RADIUS, 5.0) * 0.01
+
+    @property
+    def speed_up(self) -> float:
+        return self.WPNAV_SPEED_UP * 0.01
+
+    @property
+    def speed_down(self) -> float:
+        return self.WPNAV_SPEED_DN * 0.01
+
+    @property
+    def accel_xy(self) -> float:
+        """m/s/s, ``AC_WPNav::get_wp_acceleration_mss``."""
+        return self.WPNAV_ACCEL * 0.01 if self.WPNAV_ACCEL > 0 else _WPNAV_ACCELERATION_DEFAULT
+
+    @property
+    def accel_z(self) -> float:
+        return self.WPNAV_ACCEL_Z * 0.01
+
+    @property
+    def accel_corner(self) -> float:
+        """m/s/s, ``AC_WPNav::get_corner_acceleration_mss``."""
+        return self.WPNAV_ACCEL_C * 0.01 if self.WPNAV_ACCEL_C > 0 else 2.0 * self.accel_xy
+
+    @property
+    def scurve_jerk(self) -> float:
+        """m/s^3, ``AC_WPNav::calc_scurve_jerk_and_snap`` (``WPNAV_JERK`` 0 is ``WPNAV_ACCEL``)."""
+        wp_jerk = self.WPNAV_JERK if self.WPNAV_JERK > 0 else self.accel_xy
+        rate = min(self.ATC_RATE_R_MAX, self.ATC_RATE_P_MAX)
+        return wp_jerk if rate <= 0 else min(math.radians(rate) * GRAVITY, wp_jerk)
+
+    @property
+    def scurve_snap(self) -> float:
+        """m/s^4, ``AC_WPNav::calc_scurve_jerk_and_snap``."""
+        snap = self.scurve_jerk * math.pi / (2.0 * max(self.ATC_INPUT_TC, _INPUT_TC_MIN))
+        accel = min(self.ATC_ACCEL_R_MAX, self.ATC_ACCEL_P_MAX)
+        if accel > 0:
+            snap = min(snap, math.radians(accel * 0.01) * GRAVITY)
+        return 0.5 * snap
+
+    @property
+    def jerk_z(self) -> float:
+        """m/s^3, the vertical shaping jerk of ``AC_PosControl::set_max_speed_accel_z``."""
+        jerk = self.PSC_JERK_Z
+        for hz in (self.PSC_ACCZ_FLTT, self.PSC_ACCZ_FLTE):
+            if hz > 0:
+                jerk = min(jerk, min(GRAVITY, self.accel_z) * 2.0 * math.pi * hz / 5.0)
+        return jerk
+
+    @property
+    def land_speed(self) -> float:
+        return self.LAND_SPEED * 0.01
+
+    @property
+    def land_speed_high(self) -> float:
+        """m/s, the first stage: ``LAND_SPEED_HIGH`` or ``WPNAV_SPEED_DN``, never below ``LAND_SPEED``."""
+        high = self.LAND_SPEED_HIGH * 0.01 if self.LAND_SPEED_HIGH > 0 else self.speed_down
+        return max(high, self.land_speed)
+
+    @property
+    def land_alt_low(self) -> float:
+        """m, ``MAX(LAND_ALT_LOW, 100 cm)`` of ``Mode::land_run_vertical_control``."""
+        return max(self.LAND_ALT_LOW, 100.0) * 0.01
+
+    @property
+    def spool_down(self) -> float:
+        return self.MOT_SPOOL_TIM_DN if self.MOT_SPOOL_TIM_DN > 0 else max(self.MOT_SPOOL_TIME, 0.05)
+
+    @property
+    def dt(self) -> float:
+        """s, one main loop step (``G_Dt``)."""
+        return 1.0 / self.SCHED_LOOP_RATE
+
+
+_ZERO_ALLOWED = frozenset({"WPNAV_ACCEL", "WPNAV_ACCEL_C", "WPNAV_JERK", "PSC_ACCZ_FLTE", "PSC_ACCZ_FLTT",
+                           "ATC_RATE_R_MAX", "ATC_RATE_P_MAX", "ATC_ACCEL_R_MAX", "ATC_ACCEL_P_MAX",
+                           "LAND_SPEED_HIGH", "LAND_ALT_LOW", "MOT_SPOOL_TIM_DN", "MOT_SPIN_ARM"})
+
+
+def _check(name: str, value: object, *, positive: bool) -> None:
+    ok = isinstance(value, Real) and not isinstance(value, bool) and math.isfinite(float(value))
+    if not ok or float(value) < 0 or (positive and float(value) == 0):   # type: ignore[arg-type]
+        raise FlightModelError(f"parameter {name}: must be a finite number {'> 0' if positive else '>= 0'}, "
+                               f"got {value!r}")
+
+
+#: ArduCopter's own defaults.
+DEFAULTS = NavParameters()
+#: The defaults with what the SITL's copter.parm (/work/shared/sitl) changes: ``MOT_THST_HOVER 0.39``.
+SITL_DEFAULTS = NavParameters(MOT_THST_HOVER=0.39)
+
+
+# --- the S-curve ------------------------------------------------------------------------------
+
+def kinematic_limit(direction: Sequence[float], max_xy: float, max_up: float, max_down: float) -> float:
+    """The largest speed (or acceleration) along ``direction`` whose horizontal part stays within
+    ``max_xy`` and vertical part within ``max_up`` / ``max_down`` (``kinematic_limit``, control.cpp)."""
+    x, y, z = (float(c) for c in direction)
+    norm = math.sqrt(x * x + y * y + z * z)
+    if norm == 0 or max_xy == 0 or max_up == 0 or max_down == 0:
+        return 0.0
+    xy = math.hypot(x, y) / norm
+    z /= norm
+    if xy == 0:
+        return max_up if z > 0 else max_down
+    if z == 0:
+        return max_xy
+    limit = max_up if z > 0 else max_down
+    if abs(z / xy) < limit / max_xy:
+        return max_xy / xy
+    return abs(limit / z)
+
+
+def calculate_path(snap: float, jerk: float, v0: float, accel: float, vel: float, length: float
+                   ) -> tuple[float, float, float, float, float]:
+    """``SCurve::calculate_path``: ``(Jm, tj, t2, t4, t6)`` of the jerk profile that goes from speed
+    ``v0`` towards ``vel`` within ``length`` under the snap, jerk and acceleration limits (zeros when
+    there is no speed change), branch by branch as the firmware computes them."""
+    zero = (0.0, 0.0, 0.0, 0.0, 0.0)
+    if not (snap > 0 and jerk > 0 and accel > 0 and vel > 0 and length > 0) or v0 >= vel:
+        return zero
+    sm, jm, am, vm, length_ = snap, jerk, accel, vel, length
+    tj = jm * math.pi / (2.0 * sm)
+    at = min(am, (vm - v0) / (2.0 * tj), (length_ - 4.0 * v0 * tj) / (4.0 * tj * tj))
+    if at <= 0:
+        return zero
+
+    def t4_of(am: float, jm: float, tj: float) -> float:
+        root = _safe_sqrt(am ** 4 / 4 + jm * jm * v0 * v0 + am * am * jm * jm * tj * tj / 4 + am * jm * jm * length_ * 2
+                          - am * am * jm * v0 + am ** 3 * jm * tj / 2 - am * jm * jm * v0 * tj)
+        base = -1.5 * am * am - jm * v0 - 1.5 * am * jm * tj
+        t4 = min(-(v0 - vm + am * tj + am * am / jm) / am, max((base + root) / (am * jm), (base - root) / (am * jm)))
+        return max(t4, 0.0)
+
+    if abs(at) < jm * tj:
+        if v0 == 0:
+            tj = min(tj, (length_ * math.pi / (8.0 * sm)) ** 0.25, (vm * math.pi / (4.0 * sm)) ** (1.0 / 3.0),
+                     _safe_sqrt(am * math.pi / (2.0 * sm)))
+            jm = 2.0 * sm * tj / math.pi
+            am = jm * tj
+        else:
+            am = at
+            jm = am / tj
+        if vm <= v0 + 2.0 * am * tj or length_ <= 4.0 * v0 * tj + 4.0 * am * tj * tj:
+            t2 = t4 = t6 = 0.0
+        else:
+            t2, t4, t6 = 0.0, t4_of(am, jm, tj), 0.0
+    else:
+        if (vm < v0 + am * tj + am * am / jm
+                or length_ < (am ** 3 + am * jm * (2.0 * v0 + 2.0 * am * tj)) / (jm * jm) + 2.0 * v0 * tj + am * tj * tj):
+            s = _safe_sqrt((4.0 * (vm - v0) + jm * tj * tj) / jm)
+            by_speed = max(-0.5 * jm * (tj + s), -0.5 * jm * (tj - s))
+            q = (-(jm * jm) * length_ / 2 + jm ** 3 * tj ** 3 * 8 / 27 - jm * tj * (jm * jm * tj * tj + 2 * jm * v0) / 3
+                 + jm * jm * v0 * tj)
+            p = jm * jm * tj * tj / 9 - jm * v0 * 2 / 3
+            c = _safe_sqrt(q * q - p ** 3) - q
+            cube = c ** (1.0 / 3.0) if c > 0 else 0.0
+            by_length = -2.0 / 3.0 * jm * tj + (p / cube if cube > 0 else 0.0) + cube
+            am = min(am, by_speed, by_length)
+            t2, t4 = am / jm - tj, 0.0
+            t6 = t2
+        else:
+            t2 = am / jm - tj
+            t4 = t4_of(am, jm, tj)
+            t6 = t2
+    out = (jm, tj, t2, t4, t6)
+    if not all(math.isfinite(v) and v >= 0 for v in out):
+        return zero
+    return out
+
+
+def _safe_sqrt(x: float) -> float:
+    return math.sqrt(x) if x > 0 else 0.0
+
+
+class SCurve:
+    """One leg of ``SCurve::calculate_track`` from rest to rest: ``length`` m at most ``vel_max``,
+    ``accel_max``, ``jerk`` and ``snap`` (the accelerations and jerks already projected by
+    :func:`kinematic_limit` where the leg is not horizontal).
+
+    ``accel_time`` (``time_accel_end``) is the acceleration phase, mirrored by the deceleration
+    (``time_decel_start`` is ``duration - accel_time``); ``peak_speed`` is the speed between them.
+    :meth:`accel_state` gives distance, speed and acceleration ``s`` seconds after the start, which
+    are also those ``s`` seconds before the end (distance to go, speed, deceleration).
+    """
+
+    __slots__ = ("length", "vel_max", "accel_max", "jm", "tj", "t2", "t4", "t6", "accel_time", "cruise_time",
+                 "duration", "peak_speed", "accel_distance", "_starts", "_segments")
+
+    def __init__(self, length: float, vel_max: float, accel_max: float, jerk: float, snap: float) -> None:
+        self.length, self.vel_max, self.accel_max = float(length), float(vel_max), float(accel_max)
+        if self.length <= 0 or vel_max <= 0 or accel_max <= 0:     # a zero-length track: SCurve::init
+            self.jm = self.tj = self.t2 = self.t4 = self.t6 = 0.0
+            self.accel_time = self.cruise_time = self.duration = self.peak_speed = self.accel_distance = 0.0
+            self.vel_max = 0.0 if self.length <= 0 else self.vel_max
+            self._segments, self._starts = (), ((0.0, 0.0, 0.0, 0.0),)
+            return
+        jm, tj, t2, t4, t6 = calculate_path(snap, jerk, 0.0, accel_max, vel_max, 0.5 * self.length)
+        if jm <= 0:
+            raise FlightModelError(f"S-curve of a {length:g} m leg has no solution (speed {vel_max:g}, "
+                                   f"acceleration {accel_max:g}, jerk {jerk:g}, snap {snap:g})")
+        self.jm, self.tj, self.t2, self.t4, self.t6 = jm, tj, t2, t4, t6
+        self._segments = (("inc", tj, jm), ("const", t2, jm), ("dec", tj, jm), ("const", t4, 0.0),
+                          ("inc", tj, -jm), ("const", t6, -jm), ("dec", tj, -jm))
+        starts = [(0.0, 0.0, 0.0, 0.0)]                         # (time, accel, speed, distance)
+        for kind, span, j in self._segments:
+            starts.append(_segment_end(starts[-1], kind, span, j))
+        self._starts = tuple(starts)
+        self.accel_time, _, self.peak_speed, self.accel_distance = starts[-1]
+        # SCurve::add_segments: the constant-speed segment fills what the two phases leave
+        self.cruise_time = max(0.0, (self.length - 2.0 * self.accel_distance) / self.peak_speed)
+        self.duration = 2.0 * self.accel_time + self.cruise_time
+
+    def accel_state(self, s: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Distance, speed and acceleration ``s`` seconds into the leg (clipped to the acceleration
+        phase's end, after which it cruises)."""
+        s = np.atleast_1d(np.asarray(s, dtype=float))
+        dist, speed, acc = np.zeros_like(s), np.zeros_like(s), np.zeros_like(s)
+        if not self._segments:
+            return dist, speed, acc
+        ends = np.array([start[0] for start in self._starts[1:]])
+        index = np.minimum(np.searchsorted(ends, s, side="left"), len(self._segments) - 1)
+        for k, (kind, span, j) in enumerate(self._segments):
+            mask = (index == k) & (s <= self.accel_time)
+            if not mask.any():
+                continue
+            t0, a0, v0, p0 = self._starts[k]
+            x = s[mask] - t0
+            dist[mask], speed[mask], acc[mask] = _segment_state(kind, span, j, a0, v0, p0, x)
+        after = s > self.accel_time
+        if after.any():
+            dist[after] = self.accel_distance + self.peak_speed * (s[after] - self.accel_time)
+            speed[after] = self.peak_speed
+        return dist, speed, acc
+
+
+def _segment_end(start: tuple[float, float, float, float], kind: str, span: float, j: float
+                 ) -> tuple[float, float, float, float]:
+    """The state at the end of one segment: ``SCurve::add_segment_const_jerk`` / ``_incr_jerk`` / ``_decr_jerk``."""
+    t, a, v, p = start
+    if span <= 0:
+        return start
+    d, vv, aa = _segment_state(kind, span, j, a, v, p, np.array([span]))
+    return t + span, float(aa[0]), float(vv[0]), float(d[0])
+
+
+def _segment_state(kind: str, span: float, j: float, a0: float, v0: float, p0: float, x: np.ndarray):
+    """Distance, speed, acceleration ``x`` into a segment (``SCurve::calc_javp_for_segment_*``)."""
+    if kind == "const":
+        return (p0 + v0 * x + 0.5 * a0 * x * x + j * x ** 3 / 6.0, v0 + a0 * x + 0.5 * j * x * x, a0 + j * x)
+    alpha, beta = 0.5 * j, math.pi / span
+    if kind == "inc":
+        acc = a0 + alpha * x - (alpha / beta) * np.sin(beta * x)
+        vel = v0 + a0 * x + 0.5 * alpha * x * x + (alpha / beta ** 2) * np.cos(beta * x) - alpha / beta ** 2
+        pos = (p0 + v0 * x + 0.5 * a0 * x * x - (alpha / beta ** 2) * x + alpha * x ** 3 / 6.0
+               + (alpha / beta ** 3) * np.sin(beta * x))
+        return pos, vel, acc
+    at, vt = alpha * span, alpha * (0.5 * span * span - 2.0 / beta ** 2)
+    pt = alpha * (-span / beta ** 2 + span ** 3 / 6.0)
+    y = x + span
+    acc = (a0 - at) + alpha * y - (alpha / beta) * np.sin(beta * y)
+    vel = (v0 - vt) + (a0 - at) * x + 0.5 * alpha * y * y + (alpha / beta ** 2) * np.cos(beta * y) - alpha / beta ** 2
+    pos = ((p0 - pt) + (v0 - vt) * x + 0.5 * (a0 - at) * x * x - (alpha / beta ** 2) * y + alpha * y ** 3 / 6.0
+           + (alpha / beta ** 3) * np.sin(beta * y))
+    return pos, vel, acc
+
+
+def leg_scurve(delta: Sequence[float], speed_xy: float, params: NavParameters) -> SCurve:
+    """The :class:`SCurve` of a leg ``delta`` (m, x y z) commanded at ``speed_xy`` (``SCurve::generate_path``)."""
+    length = math.sqrt(sum(float(c) ** 2 for c in delta))
+    vel = kinematic_limit(delta, speed_xy, params.speed_up, params.speed_down)
+    acc = kinematic_limit(delta, params.accel_xy, params.accel_z, params.accel_z)
+    return SCurve(length, vel, acc, params.scurve_jerk, params.scurve_snap)
+
+
+def corner_overlap(this: SCurve, this_dir: Sequence[float], nxt: SCurve, next_dir: Sequence[float],
+                   params: NavParameters = DEFAULTS) -> float:
+    """How long (s) the next leg runs superposed on this one's deceleration at a fast waypoint.
+
+    ``SCurve::advance_target_along_track``: at every main loop step once this leg decelerates and
+    its remaining time ``r`` is at most the next leg's acceleration time, the turn mid point (this
+    leg ``r/2`` before its end, the next ``r/2`` after its start) is checked; the first ``r`` that
+    passes (the largest) starts the next leg. ``this_dir`` and ``next_dir`` are the legs' directions.
+    """
+    if this.duration <= 0 or nxt.duration <= 0:
+        return 0.0
+    top = min(this.accel_time, nxt.accel_time)
+    u = _unit(this_dir)
+    w = _unit(next_dir)
+    speed_min = min(this.vel_max, nxt.vel_max)
+    below = 1.0 - _EPS                       # strict: a value exactly on its limit fails
+
+    def passes(r: np.ndarray) -> np.ndarray:
+        s = 0.5 * r
+        d1, v1, a1 = this.accel_state(s)        # mirrored: distance to go, speed, deceleration
+        d2, v2, a2 = nxt.accel_state(s)
+        pos = -d1[:, None] * u + d2[:, None] * w
+        vel = v1[:, None] * u + v2[:, None] * w
+        acc = -a1[:, None] * u + a2[:, None] * w
+        return ((np.linalg.norm(pos, axis=1) < params.radius * below)
+                & (np.linalg.norm(vel, axis=1) < speed_min * below)
+                & (np.hypot(acc[:, 0], acc[:, 1]) < params.accel_corner * below)
+                & (np.abs(acc[:, 2]) < params.accel_z * below))
+
+    step = params.dt
+    grid = top - step * np.arange(int(math.ceil(top / step)) + 1)
+    grid = np.clip(grid, 0.0, None)
+    ok = passes(grid)
+    if not ok.any():
+        return 0.0
+    first = int(np.argmax(ok))
+    if first == 0:
+        return top
+    lo, hi = float(grid[first]), float(grid[first - 1])      # passes at lo, fails at hi
+    for _ in range(4):                                       # 64 points a round: to 1e-10 of a step
+        fine = np.linspace(hi, lo, 65)
+        ok = passes(fine)
+        first = int(np.argmax(ok))                           # fine[-1] (lo) passes
+        lo, hi = float(fine[first]), float(fine[max(first - 1, 0)])
+        if first == 0:
+            break
+    return lo
+
+
+def _unit(v: Sequence[float]) -> np.ndarray:
+    arr = np.asarray(v, dtype=float)
+    norm = float(np.linalg.norm(arr))
+    return arr / norm if norm > 0 else arr
+
+
+# --- the vertical controller's shapers (control.cpp), stepped at the loop rate ------------------
+
+def _sqrt_controller(error: float, p: float, second_ord_lim: float, dt: float) -> float:
+    """``sqrt_controller`` of control.cpp."""
+    if second_ord_lim <= 0:
+        rate = error * p
+    elif p == 0:
+        rate = math.copysign(math.sqrt(2.0 * second_ord_lim * abs(error)), error) if error else 0.0
+    else:
+        linear = second_ord_lim / (p * p)
+        if error > linear:
+            rate = math.sqrt(2.0 * second_ord_lim * (error - 0.5 * linear))
+        elif error < -linear:
+            rate = -math.sqrt(2.0 * second_ord_lim * (-error - 0.5 * linear))
+        else:
+            rate = error * p
+    if dt > 0:
+        bound = abs(error) / dt
+        rate = max(-bound, min(bound, rate))
+    return rate
+
+
+def _shape_vel_accel(vel_in: float, vel: float, accel: float, accel_min: float, accel_max: float,
+                     jerk: float, dt: float) -> float:
+    """``shape_vel_accel`` (control.cpp, no input acceleration, total limited): the next acceleration."""
+    error = vel_in - vel
+    kpa = jerk / accel_max if error > 0 else jerk / -accel_min
+    target = max(accel_min, min(accel_max, _sqrt_controller(error, kpa, jerk, dt)))
+    return accel + max(-jerk * dt, min(jerk * dt, target - accel))
+
+
+def _shape_pos_vel_accel(pos_in: float, pos: float, vel: float, accel: float, vel_min: float, vel_max: float,
+                         accel_min: float, accel_max: float, jerk: float, dt: float) -> float:
+    """``shape_pos_vel_accel`` (control.cpp, no input velocity, total limited): the next acceleration."""
+    error = pos_in - pos
+    if error > 0:
+        accel_tc, kpv = -0.5 * accel_min, 0.5 * jerk / -accel_min
+    else:
+        accel_tc, kpv = 0.5 * accel_max, 0.5 * jerk / accel_max
+    vel_target = max(vel_min, min(vel_max, _sqrt_controller(error, kpv, accel_tc, dt)))
+    return _shape_vel_accel(vel_target, vel, accel, accel_min, accel_max, jerk, dt)
+
+
+def _climb_run(height: float, params: NavParameters, pos: float = 0.0, vel: float = 0.0, accel: float = 0.0,
+               limit_s: float | None = None) -> tuple[float, float, float, float]:
+    """Step the takeoff's altitude target towards ``height`` from ``(pos, vel, accel)``: the time it
+    completes, or the state after ``limit_s`` seconds (``(t, pos, vel, accel)``)."""
+    dt, up, down, a, j = params.dt, params.speed_up, params.speed_down, params.accel_z, params.jerk_z
+    stop = 0.5 * (_TAKEOFF_VEL_FRACTION * up) ** 2 / a
+    steps = 0
+    while True:
+        # AC_PosControl::input_pos_vel_accel_z: advance the target, then shape its acceleration
+        pos += vel * dt + 0.5 * accel * dt * dt
+        vel += accel * dt
+        accel = _shape_pos_vel_accel(height, pos, vel, accel, -down, up, -a, a, j, dt)
+        steps += 1
+        if limit_s is not None:
+            if steps * dt >= limit_s - 0.5 * dt:
+                return steps * dt, pos, vel, accel
+        elif pos >= height - stop and vel < _TAKEOFF_VEL_FRACTION * up:     # _AutoTakeoff::run: complete
+            return steps * dt, pos, vel, accel
+
+
+@lru_cache(maxsize=64)
+def _climb_pieces(params: NavParameters) -> tuple[float, float, float, float]:
+    """The climb cut where the target cruises at ``WPNAV_SPEED_UP``: ``(t_accel, height_accel,
+    t_brake, height_brake)``, the acceleration from rest and the braking from cruise."""
+    up = params.speed_up
+    a, j = params.accel_z, params.jerk_z
+    accel_s = 4.0 * (up / a + a / j) + 2.0              # ample for the velocity shaper's exponential tail
+    t_acc, h_acc, _, _ = _climb_run(1e9, params, limit_s=accel_s)
+    kpv, accel_tc = 0.5 * j / a, 0.5 * a
+    brake = up * up / (2.0 * accel_tc) + 0.5 * accel_tc / (kpv * kpv) + up   # a second of margin
+    t_brake, _, _, _ = _climb_run(brake, params, vel=up)
+    return t_acc, h_acc, t_brake, brake
+
+
+def climb_time(height: float, params: NavParameters = DEFAULTS) -> float:
+    """Seconds from liftoff until ``NAV_TAKEOFF`` is complete, climbing ``height`` m.
+
+    The firmware's shapers stepped at the loop rate (module docstring); a climb long enough to
+    cruise is the acceleration from rest, the cruise, and the braking from cruise.
+    """
+    if height <= 0:
+        return 0.0
+    t_acc, h_acc, t_brake, brake = _climb_pieces(params)
+    cruise = height - h_acc - brake
+    if cruise >= 0:
+        return t_acc + cruise / params.speed_up + t_brake
+    return _climb_run(height, params)[0]
+
+
+def _descent_run(params: NavParameters, pos: float, vel: float = 0.0, accel: float = 0.0,
+                 limit_s: float | None = None) -> tuple[float, float, float, float]:
+    """Step the landing's altitude target from ``pos`` m above the ground to the ground, or for
+    ``limit_s`` seconds: ``(t, pos, vel, accel)``."""
+    dt, a, j = params.dt, params.accel_z, params.jerk_z
+    low, slow, fast = params.land_alt_low, params.land_speed, params.land_speed_high
+    steps = 0
+    while True:
+        # Mode::land_run_vertical_control: the demanded climb rate from the height above ground
+        rate = _sqrt_controller(low - pos, params.PSC_POSZ_P, a, dt)
+        rate = max(-fast, min(-slow, rate))
+        # AC_PosControl::input_vel_accel_z (D_set_pos_target_from_climb_rate)
+        pos += vel * dt + 0.5 * accel * dt * dt
+        vel += accel * dt
+        accel = _shape_vel_accel(rate, vel, accel, -a, a, j, dt)
+        steps += 1
+        if limit_s is not None:
+            if steps * dt >= limit_s - 0.5 * dt:
+                return steps * dt, pos, vel, accel
+        elif pos <= 0.0:
+            return steps * dt, pos, vel, accel
+
+
+@lru_cache(maxsize=64)
+def _descent_pieces(params: NavParameters) -> tuple[float, float, float, float]:
+    """``(t_accel, drop_accel, t_final, height_final)``: the descent from rest to the first stage's
+    speed, and the final descent from that speed at ``height_final`` m to the ground."""
+    fast, a, j = params.land_speed_high, params.accel_z, params.jerk_z
+    accel_s = 4.0 * (fast / a + a / j) + 2.0
+    start = 1e6
+    t_acc, pos, _, _ = _descent_run(params, start, limit_s=accel_s)
+    # the first stage ends where the sqrt controller asks less than `fast`
+    final = params.land_alt_low + 0.5 * a / params.PSC_POSZ_P ** 2 + fast * fast / (2.0 * a) + fast
+    t_final, _, _, _ = _descent_run(params, final, vel=-fast)
+    return t_acc, start - pos, t_final, final
+
+
+def descent_time(height: float, params: NavParameters = DEFAULTS) -> float:
+    """Seconds from the start of ``NAV_LAND``'s descent, ``height`` m above the ground, to touchdown."""
+    if height <= 0:
+        return 0.0
+    t_acc, drop, t_final, final = _descent_pieces(params)
+    cruise = height - drop - final
+    if cruise >= 0:
+        return t_acc + cruise / params.land_speed_high + t_final
+    return _descent_run(params, float(height))[0]
+
+
+def spool_up_time(params: NavParameters = DEFAULTS, armed_s: float = math.inf) -> float:
+    """Seconds from the takeoff command until the motors are THROTTLE_UNLIMITED, armed ``armed_s``
+    before it (``AP_MotorsMulticopter::output_logic``: the spin-up ratio rises to
+    ``MOT_SPIN_ARM / MOT_SPIN_MIN`` on the ground, then to 1, at ``1 / MOT_SPOOL_TIME`` per second)."""
+    spool = max(params.MOT_SPOOL_TIME, 0.05)
+    idle = params.MOT_SPIN_ARM / params.MOT_SPIN_MIN
+    ratio = min(idle, max(armed_s, 0.0) / spool)
+    return (1.0 - ratio) * spool
+
+
+def liftoff_time(params: NavParameters = DEFAULTS) -> float:
+    """Seconds of the takeoff's throttle ramp until the vehicle accelerates up at half
+    ``WPNAV_ACCEL_Z`` (takeoff.cpp), thrust taken as proportional to the throttle."""
+    throttle = min(params.MOT_THST_HOVER * (1.0 + 0.5 * params.accel_z / GRAVITY), _TAKEOFF_THROTTLE_MAX)
+    return throttle * params.TKOFF_SLEW_TIME
+
+
+# --- a whole flight ---------------------------------------------------------------------------
+
+@dataclass(frozen=True, slots=True)
+class AutopilotFlight:
+    """When ArduCopter flies a path, in seconds from the takeoff command (``MISSION_START``).
+
+    Per point of the path: ``reached_s``, when the vehicle reports it reached (``MISSION_ITEM_REACHED``;
+    the ground start is 0, the takeoff top when ``NAV_TAKEOFF`` completes, the landing point when
+    the land detector says landed), bounded by ``earliest_s <= reached_s <= latest_s``, both
+    non-decreasing in every leg length (at a fast waypoint: the end of the incoming leg's own profile
+    and that less half its deceleration; elsewhere equal to ``reached_s``); ``overlap_s``, how long
+    the legs on either side ran superposed (0 at a stop). ``leg_s`` is every airborne leg's own
+    profile duration (the takeoff and descent columns included, each from its start).
+    """
+
+    reached_s: tuple[float, ...]
+    earliest_s: tuple[float, ...]
+    latest_s: tuple[float, ...]
+    overlap_s: tuple[float, ...]
+    leg_s: tuple[float, ...]
+    liftoff_s: float
+    takeoff_s: float
+    descent_start_s: float
+    touchdown_s: float
+    landed_s: float
+    disarmed_s: float
+
+    @property
+    def duration_s(self) -> float:
+        """Takeoff command to landed (land detector)."""
+        return self.landed_s
+
+
+def fly_path(points: Sequence[Sequence[float]], speeds_m_s: float | Sequence[float | None] | None = None, *,
+             params: NavParameters = DEFAULTS, holds_s: Sequence[float] | None = None,
+             armed_s: float = math.inf) -> AutopilotFlight:
+    """The times of ArduCopter's AUTO mission through ``points`` (local metres ``x, y, z``, z up).
+
+    ``points[0]`` is on the ground where the vehicle stands; ``points[1]`` straight above it, the
+    ``NAV_TAKEOFF`` altitude; ``points[2:-1]`` the ``NAV_WAYPOINT`` items (a connector is a waypoint
+    above the previous one; a repeated point is a stop); ``points[-1]`` the ``NAV_LAND`` point on the
+    ground (flown to at the last waypoint's altitude, then descended). ``speeds_m_s`` is the
+    horizontal speed commanded on each leg ``points[k] -> points[k+1]`` (one number for all, or one
+    per leg, ``None`` for ``WPNAV_SPEED``; the columns ignore it). ``holds_s`` is each point's
+    ``NAV_WAYPOINT`` delay (``param1``; only waypoints may have one). ``armed_s`` is how long the
+    vehicle has been armed when the mission starts (the motors' ground idle ramp). ``params`` are
+    the vehicle's (:data:`DEFAULTS`, the firmware's; :data:`SITL_DEFAULTS` for the SITL of issue 22).
+
+    Raises :class:`~planner.errors.FlightModelError` for a path the mission cannot be.
+    """
+    pts = _path(points)
+    n = len(pts)
+    speeds = _speeds(speeds_m_s, n, params)
+    holds = _holds(holds_s, n)
+
+    liftoff = spool_up_time(params, armed_s) + liftoff_time(params)
+    takeoff = liftoff + climb_time(pts[1, 2] - pts[0, 2], params)
+    reached, earliest, latest, overlap = [0.0, takeoff], [0.0, takeoff], [0.0, takeoff], [0.0, 0.0]
+    leg_s = [takeoff - liftoff]
+
+    # the waypoint legs, then NAV_LAND's approach at the last waypoint's altitude
+    approach = np.array([pts[-1, 0], pts[-1, 1], pts[-2, 2]])
+    targets = [*pts[2:-1], approach]
+    origins = [pts[1], *pts[2:-1]]
+    legs = [leg_scurve(b - a, speeds[k + 1], params) for k, (a, b) in enumerate(zip(origins, targets))]
+    dirs = [b - a for a, b in zip(origins, targets)]
+    start = takeoff
+    for k, leg in enumerate(legs):
+        end = start + leg.duration
+        point = k + 2                                        # the path index this leg ends at
+        last = k == len(legs) - 1
+        fast = not last and k + 1 < len(legs) - 1 and holds[point] == 0   # the next item is a waypoint
+        r = corner_overlap(leg, dirs[k], legs[k + 1], dirs[k + 1], params) if fast else 0.0
+        leg_s.append(leg.duration)
+        if last:
+            break                                            # the approach ends NAV_LAND's first stage
+        if r > 0:
+            reached.append(end - 0.5 * r)
+            earliest.append(end - 0.5 * leg.accel_time)
+            latest.append(end)
+            start = end - r
+        else:
+            reached.append(end + holds[point])
+            earliest.append(end + holds[point])
+            latest.append(end + holds[point])
+            start = end + holds[point]
+        overlap.append(r)
+
+    descent_start = start + legs[-1].duration
+    touchdown = descent_start + descent_time(pts[-2, 2] - pts[-1, 2], params)
+    leg_s.append(touchdown - descent_start)
+    landed = touchdown + LAND_DETECTOR_TRIGGER_SEC
+    disarmed = landed + params.spool_down
+    reached.append(landed)
+    earliest.append(landed)
+    latest.append(landed)
+    overlap.append(0.0)
+    return AutopilotFlight(tuple(reached), tuple(earliest), tuple(latest), tuple(overlap), tuple(leg_s),
+                           liftoff, takeoff, descent_start, touchdown, landed, disarmed)
+
+
+def _path(points: Sequence[Sequence[float]]) -> np.ndarray:
+    try:
+        pts = np.asarray(points, dtype=float)
+    except (TypeError, ValueError):
+        raise FlightModelError(f"path: expected a sequence of (x, y, z) points, got {points!r}") from None
+    if pts.ndim != 2 or pts.shape[1] != 3 or len(pts) < 3:
+        raise FlightModelError(f"path: needs at least 3 points of (x, y, z) (ground, takeoff top, landing), "
+                               f"got shape {pts.shape}")
+    if not np.isfinite(pts).all():
+        raise FlightModelError("path: every coordinate must be finite")
+    if np.hypot(*(pts[1, :2] - pts[0, :2])) > 1e-6 or pts[1, 2] <= pts[0, 2]:
+        raise FlightModelError(f"path: the takeoff climbs on the spot (ModeAuto::takeoff_start), so points[1] "
+                               f"{_fmt(pts[1])} must be straight above points[0] {_fmt(pts[0])}")
+    if pts[-1, 2] >= pts[-2, 2]:
+        raise FlightModelError(f"path: the landing point {_fmt(pts[-1])} must be below the last waypoint "
+                               f"{_fmt(pts[-2])}")
+    return pts
+
+
+def _fmt(point: np.ndarray) -> str:
+    return "(" + ", ".join(f"{float(c):g}" for c in point) + ")"
+
+
+def _speeds(speeds: float | Sequence[float | None] | None, n: int, params: NavParameters) -> list[float]:
+    if speeds is None or isinstance(speeds, Real):
+        speeds = [speeds] * (n - 1)                          # type: ignore[list-item]
+    speeds = list(speeds)                                    # type: ignore[arg-type]
+    if len(speeds) != n - 1:
+        raise FlightModelError(f"path: {n} points have {n - 1} legs, got {len(speeds)} speeds")
+    out = []
+    for k, speed in enumerate(speeds):
+        if speed is None:
+            out.append(params.speed_xy)
+            continue
+        if not isinstance(speed, Real) or isinstance(speed, bool) or not math.isfinite(speed) or speed <= 0:
+            raise FlightModelError(f"path: speed of leg {k} must be a number > 0 m/s or None, got {speed!r}")
+        out.append(float(speed))
+    return out
+
+
+def _holds(holds: Sequence[float] | None, n: int) -> list[float]:
+    if holds is None:
+        return [0.0] * n
+    holds = list(holds)
+    if len(holds) != n:
+        raise FlightModelError(f"path: {n} points need {n} holds, got {len(holds)}")
+    for k, hold in enumerate(holds):
+        if not isinstance(hold, Real) or isinstance(hold, bool) or not math.isfinite(hold) or hold < 0:
+            raise FlightModelError(f"path: hold of point {k} must be a number >= 0 s, got {hold!r}")
+        if hold and not 2 <= k < n - 1:
+            raise FlightModelError(f"path: only waypoints (points[2:-1]) can hold, point {k} holds {hold!r} s")
+    return [float(h) for h in holds]
