@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 import planner
-from sitl_stubs.faults import FaultScript, LinkFaults
+from sitl_stubs.faults import Direction, FaultScript, LinkFaults
 from sitl_stubs.params import ARDUPILOT_TABLE, PX4_TABLE
 from zsp.cli import main
 
@@ -55,14 +55,95 @@ def test_params_reads_names_and_sets_with_read_back(sitl_peer, capsys):
 
 def test_params_exit_1_naming_what_failed_and_showing_what_succeeded(sitl_peer, capsys):
     peer = sitl_peer("px4", heartbeat_period_s=BEAT)
-    code = main(["params", peer.url, "GF_ACTION", "NO_SUCH", "--set", "GF_ACTION=9.5", *FAST])
+    # 2.5 is within GF_ACTION's documented range 0..5, so it goes out; the vehicle's type refuses it
+    code = main(["params", peer.url, "GF_ACTION", "NO_SUCH", "--set", "GF_ACTION=2.5", *FAST])
     captured = capsys.readouterr()
     assert code == 1
     assert "GF_ACTION" in captured.out
     errors = _lines(captured.err)
-    assert errors == ["zsp params: system 1: parameter GF_ACTION: INT32 holds integers, not 9.5 (the vehicle's "
+    assert errors == ["zsp params: system 1: parameter GF_ACTION: INT32 holds integers, not 2.5 (the vehicle's "
                       "GF_ACTION is INT32)", "zsp params: system 1 has no parameter NO_SUCH"]
     assert peer.param("GF_ACTION") == 2
+
+
+def _param_messages(peer) -> list[str]:
+    """The parameter messages the vehicle received."""
+    return [entry.name for entry in peer.fault_log(Direction.INBOUND) if entry.name.startswith("PARAM_")]
+
+
+@pytest.mark.parametrize("flavour, setting, needle", [
+    ("ardupilot", "FENCE_ENABLE=-5", "FENCE_ENABLE=-5 is not among the documented values 0, 1 (ArduCopter "
+                                     "V4.7.0-dev at 90700977c553)"),
+    ("ardupilot", "FENCE_RADIUS=-100", "FENCE_RADIUS=-100 is outside the documented range 30..10000 (ArduCopter"),
+    ("ardupilot", "FENCE_TYPE=16", "FENCE_TYPE=16 is not a bitmask of the 4 documented bits (0..15)"),
+    ("px4", "GF_ACTION=9", "GF_ACTION=9 is outside the documented range 0..5 (PX4 at b67c65bfe649)"),
+    ("px4", "RTL_RETURN_ALT=-20", "RTL_RETURN_ALT=-20 is below the documented minimum 0 (PX4"),
+])
+def test_params_refuses_a_value_outside_the_documentation_and_sends_nothing(sitl_peer, capsys, flavour, setting,
+                                                                           needle):
+    peer = sitl_peer(flavour, heartbeat_period_s=BEAT)
+    name = setting.split("=")[0]
+    before = peer.param(name)
+    code = main(["params", peer.url, "FENCE_ACTION", "--set", "FENCE_ALT_MAX=80", "--set", setting, *FAST])
+    captured = capsys.readouterr()
+    assert code == 2
+    lines = _lines(captured.err)
+    assert len(lines) == 1 and lines[0].startswith(f"zsp params: error: --set {needle}"), lines
+    assert lines[0].endswith("nothing was sent (--force sends it anyway)")
+    assert captured.out == "" and "Traceback" not in captured.err
+    assert peer.param(name) == before and _param_messages(peer) == []   # not even the reads
+
+
+def test_params_names_every_refused_value_on_its_one_line(sitl_peer, capsys):
+    peer = sitl_peer("ardupilot", heartbeat_period_s=BEAT)
+    code = main(["params", peer.url, "--set", "FENCE_ENABLE=-5", "--set", "FENCE_RADIUS=-100", *FAST])
+    lines = _lines(capsys.readouterr().err)
+    assert code == 2 and len(lines) == 1
+    assert "--set FENCE_ENABLE=-5 is not among" in lines[0] and "; --set FENCE_RADIUS=-100 is outside" in lines[0]
+    assert (peer.param("FENCE_ENABLE"), peer.param("FENCE_RADIUS")) == (0, 300)
+
+
+def test_params_force_sends_an_undocumented_value_with_a_warning(sitl_peer, capsys):
+    peer = sitl_peer("ardupilot", heartbeat_period_s=BEAT)
+    code = main(["params", peer.url, "--set", "FENCE_ENABLE=-5", "--force", *FAST])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    assert _lines(captured.err) == [
+        "zsp params: warning: --set FENCE_ENABLE=-5 is not among the documented values 0, 1 (ArduCopter V4.7.0-dev "
+        "at 90700977c553); sent anyway (--force)"]
+    assert peer.param("FENCE_ENABLE") == -5 and _rows(captured.out)["FENCE_ENABLE"][2:] == ["-5", "INT8", "0"]
+
+
+@pytest.mark.parametrize("flavour, setting, warning", [
+    ("ardupilot", "BATT_LOW_VOLT=10.8", "zsp params: warning: --set BATT_LOW_VOLT: ArduCopter V4.7.0-dev at "
+                                        "90700977c553 publishes no range or values for BATT_LOW_VOLT, so it is not "
+                                        "checked"),
+    ("ardupilot", "SYSID_MYGCS=254", "zsp params: warning: --set SYSID_MYGCS: SYSID_MYGCS is not in the parameter "
+                                     "documentation of ArduCopter V4.7.0-dev at 90700977c553, so it is not checked"),
+    ("px4", "NAV_LTR_LAST_DL=1", "zsp params: warning: --set NAV_LTR_LAST_DL: NAV_LTR_LAST_DL is not in the "
+                                 "parameter documentation of PX4 at b67c65bfe649, so it is not checked"),
+])
+def test_params_warns_once_of_a_parameter_without_a_published_range(sitl_peer, capsys, flavour, setting, warning):
+    peer = sitl_peer(flavour, heartbeat_period_s=BEAT)
+    name, value = setting.split("=")
+    code = main(["params", peer.url, "--set", setting, *FAST])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    assert _lines(captured.err) == [warning]
+    assert peer.param(name) == pytest.approx(float(value))
+
+
+def test_params_within_the_documentation_says_nothing_and_reads_need_no_data(sitl_peer, capsys):
+    from gateway import param_ranges
+
+    peer = sitl_peer("px4", heartbeat_period_s=BEAT)
+    param_ranges._data.cache_clear()
+    assert main(["params", peer.url, "GF_ACTION", *FAST]) == 0
+    assert param_ranges._data.cache_info().currsize == 0          # a read checks nothing, loads nothing
+    code = main(["params", peer.url, "--set", "GF_ACTION=3", "--set", "GF_MAX_VER_DIST=120", *FAST])
+    captured = capsys.readouterr()
+    assert code == 0 and captured.err == ""
+    assert (peer.param("GF_ACTION"), peer.param("GF_MAX_VER_DIST")) == (3, 120)
 
 
 @pytest.mark.parametrize("argv, needle", [

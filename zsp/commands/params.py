@@ -5,6 +5,11 @@ missing once the stream stalls are asked for again); each NAME reads that parame
 ``--set NAME=VALUE`` reads the parameter (its type), sets it and reads it back. The values go
 to stdout as a table. Exit 0 when all of it succeeded, 1 when the vehicle or the link failed
 any of it (one line each on stderr), 2 on bad input (one line naming the value).
+
+Once the vehicle's flavour is known, and before any parameter message, every ``--set`` value is
+checked against the range or values the firmware documents (:mod:`gateway.param_ranges`): a
+value outside them is refused (exit 2, nothing sent) unless ``--force`` sends it with a warning;
+a parameter the documentation gives no range is sent with a warning.
 """
 
 from __future__ import annotations
@@ -14,10 +19,12 @@ import sys
 
 from rich.table import Table
 
+from gateway import param_ranges
 from gateway.driver import transfer, wait_vehicle
 from gateway.errors import GatewayError, GatewayInputError
 from gateway.link import Link, resolve_url
 from gateway.params import Encoding, Parameter, ParamTiming, ReadAll, ReadParam, SetParam
+from missions.items import Flavour
 from zsp import console
 from zsp.commands._vehicle import signing
 
@@ -34,6 +41,7 @@ def run(args: argparse.Namespace) -> int:
         resolve_url(args.url)
         with Link(args.url, signing=signing(args)) as link:
             info = wait_vehicle(link, args.system, timeout=args.discovery_timeout)
+            _check_settings(args.settings, info.flavour, force=args.force)
             common = dict(vehicle=info.address, own=link.own, encoding=Encoding.for_flavour(info.flavour),
                           timing=timing)
             machines = [SetParam(name, value, **common) for name, value in args.settings]
@@ -53,6 +61,27 @@ def run(args: argparse.Namespace) -> int:
     for failure in failures:
         print(f"zsp params: {failure}", file=sys.stderr)
     return console.exit_code(len(failures))
+
+
+def _check_settings(settings: list[tuple[str, int | float]], flavour: Flavour, *, force: bool) -> None:
+    """Refuse (:class:`GatewayInputError`, one line naming every refused value) the values outside
+    what the firmware documents, unless ``force``; else warn on stderr, one line each, of the
+    parameters nothing is documented to check against and of the values ``force`` sends."""
+    refused, warnings = [], []
+    for name, value in settings:
+        problem = param_ranges.check(flavour, name, value)
+        if problem is None:
+            why = param_ranges.unchecked(flavour, name)
+            if why is not None:
+                warnings.append(f"--set {name}: {why}")
+        elif force:
+            warnings.append(f"--set {problem}; sent anyway (--force)")
+        else:
+            refused.append(f"--set {problem}")
+    if refused:
+        raise GatewayInputError("; ".join(refused) + "; nothing was sent (--force sends it anyway)")
+    for warning in warnings:
+        print(f"zsp params: warning: {warning}", file=sys.stderr)
 
 
 def _table(rows: list[tuple[Parameter, Parameter | None]], title: str) -> Table:
