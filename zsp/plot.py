@@ -12,12 +12,13 @@ tests can inspect the artists and nothing leaks between calls:
 - :func:`energy_figure` — for every drone with several routes, the membership functions of their
   fuzzy energies against the usable battery capacity, labelled with Poss and Nec(E ≤ C).
 - :func:`altitude_profile` — distance flown against altitude for a drone's routes; from the mission
-  items when the caller passes missions (what the drone really flies), else from the route; given
+  items when the caller passes missions (what the drone really flies), else from the route, from
+  the ground and back to it over a ground line (the elevation AMSL on an AMSL network); given
   the drone's aircraft, a second panel puts the chosen route's altitude against the fuzzy time
   (most possible, and the earliest and latest the flight model allows).
 
 Artists carry a ``gid`` (``route:<drone>``, ``alternative:<drone>:<rank>``, ``triangle:<drone>:<rank>``,
-``origins``, ``destinations``, ``scale-bar`` …) so a test can find what a picture claims to show.
+``origins``, ``destinations``, ``scale-bar``, ``ground:<drone>`` …) so a test can find what a picture claims to show.
 :func:`render_all` writes every picture as PNG, each file atomically.
 
 It sits in the application because it draws what :mod:`missions` builds from what the planner
@@ -47,7 +48,7 @@ from matplotlib.path import Path as MplPath
 from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
 
 from missions._files import write_atomically
-from missions.items import Command, Flavour
+from missions.items import Command, Flavour, Frame
 from planner.catalog import scenario_names, scenario_path
 from planner.errors import RoutingError
 from planner.airspace.geo import LocalProjection, geodesic_distances
@@ -71,6 +72,13 @@ OSM_CREDIT = "Street data © OpenStreetMap contributors, ODbL"
 MAX_LABELLED_DRONES = 20
 #: The uncertainty picture shows at most this many drones (the most uncertain): 4 rows of 3.
 MAX_UNCERTAINTY_DRONES = 12
+
+#: Frames whose altitudes are above mean sea level.
+_AMSL_FRAMES = frozenset({Frame.GLOBAL, Frame.GLOBAL_INT})
+#: A flown point this close (metres) to a route node is over that node (missions keep 1e-7°, ~1 cm).
+NODE_MATCH_M = 1.0
+GROUND_COLOUR = "#8c6d31"
+GROUND_FILL = "#e7dcc3"
 
 #: MAV_CMD values whose item has a position the vehicle flies to (x/y lat/lon, z altitude).
 _NAV_COMMANDS = frozenset({
@@ -112,22 +120,55 @@ def mission_flight(mission: Any) -> list[tuple[float, float, float]]:
     Starts on the ground at home, then every positional navigation item in order (an item with no
     position — x = y = 0, as a takeoff may have — stays where the vehicle is). A landing flies to
     its position at the current altitude and descends to the ground; return-to-launch does the
-    same at home.
+    same at home. Altitudes are in the mission's own reference: a mission in an AMSL frame
+    (``MAV_FRAME_GLOBAL[_INT]``, what an AMSL network's missions use) takes off from home's
+    altitude (``Home.alt``, the ground elevation there) and lands at its landing item's altitude
+    (the ground level at the landing, as ``MAV_CMD_NAV_LAND`` gives it); one relative to home
+    takes off from and lands at 0.
     """
     home = mission.home
-    points = [(home.lat, home.lon, 0.0)]
+    amsl = any(item.frame in _AMSL_FRAMES for item in mission.real_items if item.command in _NAV_COMMANDS)
+    ground = float(home.alt) if amsl else 0.0
+    points = [(home.lat, home.lon, ground)]
     for item in mission.real_items:
         lat, lon, altitude = points[-1]
         if item.command == Command.NAV_RETURN_TO_LAUNCH:
-            points += [(home.lat, home.lon, altitude), (home.lat, home.lon, 0.0)]
+            points += [(home.lat, home.lon, altitude), (home.lat, home.lon, ground)]
         elif item.command in _NAV_COMMANDS and item.is_global:
             if item.x or item.y:
                 lat, lon = item.lat, item.lon
             if item.command == Command.NAV_LAND:
-                points += [(lat, lon, altitude), (lat, lon, 0.0)]
+                points += [(lat, lon, altitude), (lat, lon, float(item.z) if item.frame in _AMSL_FRAMES else 0.0)]
             else:
                 points.append((lat, lon, item.z))
     return points
+
+
+def ground_under(network: Any, nodes: Iterable[Any], points: Sequence[tuple[float, float, float]],
+                 distance: np.ndarray) -> np.ndarray:
+    """The ground (``network.ground``: 0 for ``"home"``, the elevation AMSL for ``"amsl"``) under each point.
+
+    A point within :data:`NODE_MATCH_M` of one of ``nodes`` (the route's, the way back's) is over
+    that node and gets its ground; the ground between two such points (a street's shape points, a
+    straight return to launch) is drawn straight between theirs, by ``distance`` along the flight.
+    """
+    grounds: dict[Any, tuple[tuple[float, float], float]] = {}
+    for node in nodes:
+        data = network.graph.nodes[node]
+        grounds.setdefault(data.get("ground_id", node), ((data["lat"], data["lon"]), float(network.ground(node))))
+    if not grounds or not points:
+        return np.zeros(len(points))
+    positions = [position for position, _ in grounds.values()]
+    projection = LocalProjection.around(positions)
+    node_xy = projection.to_xy(positions)
+    point_xy = projection.to_xy([p[:2] for p in points])
+    gaps = np.hypot(*(point_xy[:, None, :] - node_xy[None, :, :]).transpose(2, 0, 1))
+    nearest = gaps.argmin(axis=1)
+    over = gaps[np.arange(len(points)), nearest] <= NODE_MATCH_M
+    levels = np.array([level for _, level in grounds.values()])
+    if not over.any():
+        return np.full(len(points), levels.min())
+    return np.interp(distance, distance[over], levels[nearest[over]])
 
 
 def distance_along(points: Sequence[tuple[float, float, float]]) -> np.ndarray:
@@ -519,7 +560,10 @@ def altitude_profile(network: Any, plan: Any, *, route: str = "dijkstra",
 
     ``missions`` maps a route label (``"dijkstra"``, ``"pareto:2"``, ``"crisp"``) to the mission
     built from it; a route with a mission is drawn from its items (take-off, street shape points,
-    vertical layer changes, landing), one without from the route itself. With the drone's
+    vertical layer changes, landing), one without from the route itself. Take-off and landing
+    start from and end on the ground, and a ground line runs under the chosen route (the ground
+    under each node it passes, :func:`ground_under`): 0 when altitudes are above take-off, the
+    ground elevation when the network is AMSL (the axis says which). With the drone's
     ``aircraft`` (and the layer ``winds``) a second panel draws the chosen route's altitude against
     time from :func:`planner.flight.model.leg_times`.
     """
@@ -534,16 +578,23 @@ def altitude_profile(network: Any, plan: Any, *, route: str = "dijkstra",
         ax.text(0.5, 0.5, f"no route {route!r}: {why}", ha="center", va="center", wrap=True)
         return figure
     missions = missions or {}
-    changes = []
+    amsl = getattr(network, "altitude_reference", "home") == "amsl"
+    way_back = getattr(plan, "back", None)              # a mission that comes home flies it too
+    back = tuple(way_back.nodes) if way_back is not None else ()
+    changes, grounds = [], []
     for r, solid in [(shown.chosen, True), *[(a, False) for a in shown.alternatives]]:
         label = shown.chosen_label if solid else _route_label(r)
         points = (mission_flight(missions[label]) if label in missions
-                  else _ground_to_ground(route_geometry(network, r.nodes)))
+                  else _ground_to_ground(route_geometry(network, r.nodes), network.ground(r.nodes[0]),
+                                         network.ground(r.nodes[-1])))
         distance, altitude = distance_along(points), np.array([p[2] for p in points])
-        ax.plot(distance, altitude, color=colour if solid else _rank_colour(r.rank, len(plan.pareto)),
+        line_colour = colour if solid else _rank_colour(r.rank, len(plan.pareto))
+        ax.plot(distance, altitude, color=line_colour,
                 lw=2.2 if solid else 1.2, ls="-" if solid else (0, (4, 2.5)), zorder=3 if solid else 2,
                 gid=f"profile:{plan.drone.id}:{label}",
                 label=f"{label}{' (mission)' if label in missions else ''}: {distance[-1]:,.0f} m")
+        ground = ground_under(network, (*r.nodes, *back), points, distance)
+        grounds.append((solid, label, distance, ground, line_colour))
         at = _layer_changes(altitude)
         if at:
             changes.append((label, distance[at], altitude[at]))
@@ -555,12 +606,27 @@ def altitude_profile(network: Any, plan: Any, *, route: str = "dijkstra",
                    alpha=0.8, gid=f"layer:{layer.name}")
         ax.annotate(f"{layer.name} {layer.altitude_m:g} m", (1.0, layer.altitude_m), xycoords=("axes fraction",
                     "data"), xytext=(4, 0), textcoords="offset points", va="center", fontsize=7)
+    low = float(min(np.min(ground) for *_, ground, _ in grounds))
     top = max(layer.altitude_m for layer in network.layers)
-    ax.set_ylim(0, top * 1.15 + 1)
+    span = max(top - low, 1.0)
+    bottom = low - 0.06 * span
+    alternative_ground = False
+    for solid, label, distance, ground, line_colour in grounds:    # the chosen route's filled, the others' dotted
+        if solid:
+            ax.fill_between(distance, ground, bottom, color=GROUND_FILL, lw=0, zorder=0.5,
+                            gid=f"ground-fill:{plan.drone.id}")
+            ax.plot(distance, ground, color=GROUND_COLOUR, lw=1.3, zorder=2.5, gid=f"ground:{plan.drone.id}",
+                    label="ground under the route (elevation AMSL)" if amsl
+                    else "ground: 0 m, altitudes are above take-off")
+        elif amsl:                                      # above take-off every route's ground is the same 0
+            ax.plot(distance, ground, color=line_colour, lw=0.8, ls=(0, (1, 1.5)), zorder=2.4,
+                    gid=f"ground-alternative:{plan.drone.id}:{label}",
+                    label=None if alternative_ground else "ground under another route (its colour)")
+            alternative_ground = True
+    ax.set_ylim(bottom, top + 0.15 * span + 1)
     ax.margins(x=0.015)
     ax.set_xlabel("distance along the route (m)")
-    altitude_label = ("altitude AMSL (m)" if getattr(network, "altitude_reference", "home") == "amsl"
-                      else "altitude above take-off (m)")
+    altitude_label = "altitude AMSL (m)" if amsl else "altitude above take-off (m)"
     ax.set_ylabel(altitude_label)
     ax.grid(alpha=0.25)
     if time_ax is not None:
@@ -590,15 +656,20 @@ def _time_profile(ax: Any, network: Any, plan: Any, route: Any, aircraft: Any, w
 
 
 def _layer_changes(altitude: np.ndarray) -> list[int]:
-    """Indices where a flight in the air starts a vertical move to another altitude."""
-    return [i for i in range(1, len(altitude) - 1)
-            if altitude[i] > 0 and altitude[i + 1] > 0 and altitude[i] != altitude[i + 1]]
+    """Indices where a flight in the air starts a vertical move to another altitude.
+
+    The first move (the take-off's climb from the ground) and the last (the landing's descent to
+    it) are no layer changes, wherever the ground is (0 above take-off, its elevation AMSL).
+    """
+    return [i for i in range(1, len(altitude) - 2) if altitude[i] != altitude[i + 1]]
 
 
-def _ground_to_ground(points: list[tuple[float, float, float]]) -> list[tuple[float, float, float]]:
-    """A route's airway polyline with the vertical take-off before it and the landing after it."""
+def _ground_to_ground(points: list[tuple[float, float, float]], start_ground: float = 0.0,
+                      end_ground: float = 0.0) -> list[tuple[float, float, float]]:
+    """A route's airway polyline with the vertical take-off from ``start_ground`` before it and the
+    landing to ``end_ground`` after it (the ground at the origin and the destination)."""
     (lat0, lon0, _), (lat1, lon1, _) = points[0], points[-1]
-    return [(lat0, lon0, 0.0), *points, (lat1, lon1, 0.0)]
+    return [(lat0, lon0, float(start_ground)), *points, (lat1, lon1, float(end_ground))]
 
 
 # --------------------------------------------------------------------------------------------
