@@ -1,0 +1,58 @@
+"""Issue 22: one mission flown end to end on the real ArduCopter SITL by ``scripts/fly_sitl.py``.
+
+The shortest mission of simulation-2 (by the plan's modal flight time) is planned, uploaded with
+``zsp upload`` and flown with the script's own functions; every mission item must be reached, in
+order, and the vehicle must land and disarm. Skipped, as tests/test_real_arducopter.py is, where
+there is no SITL binary or no private network namespace can be made.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import pytest
+
+from _real_sitl import BUILD_HINT, binary, namespace_problem
+
+pytestmark = [pytest.mark.sitl, pytest.mark.timeout(300)]
+
+if binary() is None:
+    pytest.skip(BUILD_HINT, allow_module_level=True)
+if (problem := namespace_problem()) is not None:
+    pytest.skip(f"the SITL runs in a network namespace of its own: {problem}", allow_module_level=True)
+
+SCRIPT = Path(__file__).resolve().parent.parent / "scripts" / "fly_sitl.py"
+
+
+def _script():
+    """scripts/fly_sitl.py as a module (registered first: its dataclasses look their module up)."""
+    if "fly_sitl" not in sys.modules:
+        spec = importlib.util.spec_from_file_location("fly_sitl", SCRIPT)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules["fly_sitl"] = module
+        spec.loader.exec_module(module)
+    return sys.modules["fly_sitl"]
+
+
+def test_the_shortest_mission_of_simulation_2_is_flown_item_by_item_and_lands():
+    fly_sitl = _script()
+    flights, errors = fly_sitl.plan_flights("simulation-2")
+    assert not errors, errors
+    shortest = min(flights, key=lambda f: f.duration_s[1])
+    record = fly_sitl.fly(shortest, speedup=10)
+    assert record["status"] == "ok", record["error"]
+    reached = record["reached"]
+    assert [item["seq"] for item in reached] == [item.seq for item in shortest.items]
+    times = [item["reached_s"] for item in reached]
+    assert None not in times, reached
+    assert times == sorted(times), reached                     # in the mission's order
+    assert record["reached_in_order"]
+    events = record["events_s"]
+    assert 0 < events["liftoff"] < events["touchdown"] <= events["on_ground"] <= events["disarmed"]
+    assert record["modes"][-1][1] == "AUTO"                     # never left the mission
+    assert record["track"]["points"][-1][3] < 0.5               # on the ground at the end
+    # the flight took about what the plan says: not shorter than its low, not above twice its high
+    plan = record["plan"]["duration_s"]
+    assert plan["low"] <= record["flown_s"] <= 2 * plan["high"]
