@@ -7,6 +7,9 @@ returns the same :class:`~gateway.fleet.DroneReport` rows and :class:`Result` s 
 thread per drone (MAVSDK's calls block), verification by MAVSDK's download and our
 field comparison.
 
+The corridor fence is switched on as the native backend does (:func:`gateway.fence.fence_parameters`,
+each parameter read back), through MAVSDK's ``param`` plugin, in the vehicle's own parameter type.
+
 What MAVSDK does not offer is refused rather than ignored: MAVLink 2 signing and
 our timeouts (MAVSDK uses its own: 0.5 s, 5 retries). MAVSDK also folds several
 ``MAV_MISSION_RESULT`` s into one of its results (every ``INVALID_PARAM*`` becomes
@@ -21,7 +24,9 @@ from concurrent.futures import ThreadPoolExecutor
 from typing import Any, Callable, Sequence
 
 from gateway.errors import GatewayInputError, TransferFailed
+from gateway.fence import ConditionalSetting, fence_parameters
 from gateway.fleet import DroneReport, Target, Verdict, check_read_back, check_targets, mission_for, uploads_of
+from gateway.readback import same
 from gateway.link import parse_url
 from gateway.protocol import Outcome, Result, Timing
 from gateway.recovery import Delivery, Holding, Recovery, atomic, is_empty
@@ -196,8 +201,63 @@ def _deliver(plan: _Plan, items: Sequence[MissionItem], flavour: Flavour, recove
         raise TransferFailed(failed.drone, failed.result, delivery.message) from failed
 
 
+def _read_param(param: Any, drone: str, name: str) -> tuple[bool, float | int]:
+    """``(is_integer, value)`` of the vehicle's parameter ``name``, in its own type."""
+    from mavsdk.plugins.param.param import ParamError, ParamResult
+
+    try:
+        return True, param.get_param_int(name)
+    except ParamError as exc:
+        if exc.result is not ParamResult.WRONG_TYPE:
+            raise TransferFailed(drone, Verdict.FENCE_NOT_ENABLED,
+                                 f"fence not enabled: {drone}: reading {name}: MAVSDK {exc.result.name}") from None
+    try:
+        return False, param.get_param_float(name)
+    except ParamError as exc:
+        raise TransferFailed(drone, Verdict.FENCE_NOT_ENABLED,
+                             f"fence not enabled: {drone}: reading {name}: MAVSDK {exc.result.name}") from None
+
+
+def _switch_fence_on(system: Any, drone: str, mission: Any, flavour: Flavour, report: DroneReport) -> None:
+    """Set the fence parameters of ``mission`` (read first, in the vehicle's type; a
+    :class:`~gateway.fence.ConditionalSetting` only where it decides so), each read back."""
+    from mavsdk.plugins.param.param import Param, ParamError
+
+    try:
+        settings, notes = fence_parameters(mission, flavour)
+    except GatewayInputError as exc:
+        raise TransferFailed(drone, Verdict.FENCE_NOT_ENABLED, f"{drone}: {exc}") from exc
+    param, kept = Param(system), []
+    for setting in settings:
+        report.phase = f"setting {setting.name}"
+        is_integer, current = _read_param(param, drone, setting.name)
+        if isinstance(setting, ConditionalSetting):
+            apply, why = setting.decide(current)
+            kept += [why] if why else []
+            if not apply:
+                continue
+        try:
+            if is_integer:
+                param.set_param_int(setting.name, int(setting.value))
+            else:
+                param.set_param_float(setting.name, float(setting.value))
+        except ParamError as exc:
+            raise TransferFailed(drone, Verdict.FENCE_NOT_ENABLED, f"fence not enabled: {drone}: setting "
+                                                                   f"{setting.name}={setting.value:g}: MAVSDK {exc.result.name}") from None
+        _, back = _read_param(param, drone, setting.name)
+        if not same(setting.value, back):
+            raise TransferFailed(drone, Verdict.FENCE_NOT_ENABLED, f"fence not enabled: {drone}: {setting.name} "
+                                                                   f"reads back {back:g}, not {setting.value:g}")
+        report.parameters[setting.name] = back
+    if settings:
+        report.notes.append("fence on: " + ", ".join(f"{n}={v:g}" for n, v in report.parameters.items()))
+    if kept:
+        report.notes.append("failsafe: " + "; ".join(kept))
+    report.notes.extend(notes)
+
+
 def _one_drone(target: Target, instance: Any, report: DroneReport, *, check: bool, discovery_timeout: float,
-               recovery: Recovery, changed: Callable[[], None]) -> None:
+               recovery: Recovery, changed: Callable[[], None], enable_fence: bool = True) -> None:
     from mavsdk.plugins.mission_raw.mission_raw import MissionRaw
 
     started = time.monotonic()
@@ -207,7 +267,8 @@ def _one_drone(target: Target, instance: Any, report: DroneReport, *, check: boo
         except TransferFailed as exc:
             raise TransferFailed(target.drone, exc.result, f"{target.drone}: {exc}") from None
         report.system = system.get_system_id()
-        uploads = uploads_of(mission_for(target, flavour, flavour.mav_autopilot))
+        mission = mission_for(target, flavour, flavour.mav_autopilot)
+        uploads = uploads_of(mission)
         report.counts = {t: len(items) for t, items in uploads}
         report.total_items = sum(report.counts.values()) * (2 if check else 1)
         raw = MissionRaw(system)
@@ -226,6 +287,9 @@ def _one_drone(target: Target, instance: Any, report: DroneReport, *, check: boo
                 report.verified = False
                 check_read_back(target.drone, flavour, items, read)
             report.verified = True
+        if enable_fence:
+            changed()
+            _switch_fence_on(system, target.drone, mission, flavour, report)
         report.result, report.phase = Result.SUCCESS, "done"
     except TransferFailed as exc:
         report.result, report.error, report.phase = exc.result, str(exc), "failed"
@@ -236,9 +300,10 @@ def _one_drone(target: Target, instance: Any, report: DroneReport, *, check: boo
 
 def upload_fleet(targets: Sequence[Target], *, timing: Timing = Timing(), signing: Signing | None = None,
                  check: bool = True, discovery_timeout: float = DISCOVERY_TIMEOUT_S, recovery: Recovery = Recovery(),
-                 on_change: Callable[[DroneReport], None] | None = None,
+                 enable_fence: bool = True, on_change: Callable[[DroneReport], None] | None = None,
                  clock: Callable[[], float] = time.monotonic) -> list[DroneReport]:
-    """As :func:`gateway.fleet.upload_fleet`, through MAVSDK (``clock`` is unused: MAVSDK keeps its own).
+    """As :func:`gateway.fleet.upload_fleet`, through MAVSDK (``clock`` is unused: MAVSDK keeps its own;
+    MAVSDK's parameter protocol has its own timing too).
 
     ``recovery`` as there, except that MAVSDK cannot tell a restart (its transfer just fails):
     ``keep_partial`` and ``refusal_s`` apply, ``restarts`` and ``comeback_s`` do not.
@@ -269,7 +334,7 @@ def upload_fleet(targets: Sequence[Target], *, timing: Timing = Timing(), signin
             work.append((target, instance, report))
         with ThreadPoolExecutor(max_workers=max(1, len(work))) as pool:
             futures = [pool.submit(_one_drone, target, instance, report, check=check,
-                                   discovery_timeout=discovery_timeout, recovery=recovery,
+                                   discovery_timeout=discovery_timeout, recovery=recovery, enable_fence=enable_fence,
                                    changed=(lambda r=report: on_change(r)) if on_change else (lambda: None))
                        for target, instance, report in work]
             for future in futures:

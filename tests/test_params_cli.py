@@ -209,3 +209,25 @@ def test_upload_switches_the_fence_on_unless_told_not_to(sitl_peer, scenario_fil
     assert (ardupilot.param("FENCE_ENABLE", system_id=1), px4.param("GF_ACTION", system_id=2)) == \
         ((0, 2) if skip else (1, 3))
     assert ("fence on: FENCE_TYPE=4" in out) is not skip
+
+
+@pytest.mark.mavsdk
+def test_the_mavsdk_backend_switches_the_fence_on_as_the_native_one_does(sitl_peer, scenario_file, capsys):
+    pytest.importorskip("mavsdk")
+    native = {"ardupilot": sitl_peer("ardupilot", system_id=1, heartbeat_period_s=BEAT),
+              "px4": sitl_peer("px4", system_id=2, heartbeat_period_s=BEAT)}
+    through_mavsdk = {"ardupilot": sitl_peer("ardupilot", system_id=1, heartbeat_period_s=BEAT),
+                      "px4": sitl_peer("px4", system_id=2, heartbeat_period_s=BEAT)}
+    names = ("FENCE_TYPE", "FENCE_ACTION", "FENCE_ENABLE", "FS_THR_ENABLE", "SRTL_ACCURACY")
+    for backend, peers in (("native", native), ("mavsdk", through_mavsdk)):
+        path = scenario_file({"drone-001": peers["ardupilot"].url, "drone-002": peers["px4"].url})
+        code = main(["upload", str(path), "--drone", "drone-001", "--drone", "drone-002", "--backend", backend])
+        out = capsys.readouterr().out
+        assert code == 0, out
+        assert "fence on: FENCE_TYPE=4" in " ".join(out.split())
+    for name in names:
+        assert through_mavsdk["ardupilot"].param(name, system_id=1) == native["ardupilot"].param(name, system_id=1), name
+    for name in ("RTL_TYPE", "GF_ACTION"):
+        assert through_mavsdk["px4"].param(name, system_id=2) == native["px4"].param(name, system_id=2), name
+    assert through_mavsdk["ardupilot"].param("FENCE_ENABLE", system_id=1) == 1
+    assert through_mavsdk["px4"].param("GF_ACTION", system_id=2) == 3

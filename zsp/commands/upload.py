@@ -83,13 +83,9 @@ def run(args: argparse.Namespace) -> int:
     unplanned = [routes[d] for d in order if routes[d].route is None]
     check_targets(targets)
     backend = _backend(args.backend, timing_, signing_)
-    options = {}
-    if backend is upload_fleet:  # the fence parameters are the native backend's
-        options = dict(enable_fence=args.fence_params,
-                       param_timing=ParamTiming(reply=timing_.reply, retries=timing_.retries))
-    elif args.fence_params:
-        print("zsp upload: --backend mavsdk sets no fence parameters: the corridor fences are uploaded, "
-              "not switched on", file=sys.stderr)
+    options = dict(enable_fence=args.fence_params)
+    if backend is upload_fleet:  # MAVSDK's parameter protocol keeps its own timing
+        options["param_timing"] = ParamTiming(reply=timing_.reply, retries=timing_.retries)
     with FleetProgress(targets) as progress:
         reports = backend(targets, timing=timing_, signing=signing_, check=args.verify,
                           discovery_timeout=args.discovery_timeout, on_change=progress.update,
