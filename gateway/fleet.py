@@ -31,10 +31,10 @@ from rich.table import Table
 
 from gateway.errors import GatewayError, GatewayInputError, LinkError, TransferFailed
 from gateway.driver import Job, drive
-from gateway.fence import fence_parameters
+from gateway.fence import ConditionalSetting, fence_parameters
 from gateway.link import Link
 from gateway.messages import Address
-from gateway.params import Encoding, ParamTiming, SetParam
+from gateway.params import Encoding, ParamTiming, ReadParam, SetParam
 from gateway.protocol import GCS_ADDRESS, Download, Result, RoundTrip, Timing
 from gateway.recovery import Holding, Recovery, deliver
 from gateway.signing import Signing
@@ -279,16 +279,33 @@ def _fence_settings(drone: str, mission: Mission, flavour: Flavour):
 
 
 def _enable_fence(report: DroneReport, settings, *, drone: str, **common):
-    """Set each fence parameter and read it back; the first that fails fails the drone, named."""
-    for name, value in settings:
+    """Set each fence parameter and read it back; the first that fails fails the drone, named.
+    A :class:`~gateway.fence.ConditionalSetting` is read first and set only where its ``decide``
+    says so (its type then known); what it keeps, and why, becomes one note."""
+    kept = []
+    for setting in settings:
+        name, value = setting
         report.phase = f"setting {name}"
-        step = yield SetParam(name, value, drone=drone, **common)
+        param_type = None
+        if isinstance(setting, ConditionalSetting):
+            read = yield ReadParam(name, drone=drone, **common)
+            report.retries += read.outcome.retries
+            if not read.outcome.result.ok:
+                raise TransferFailed(drone, Verdict.FENCE_NOT_ENABLED, f"fence not enabled: {read.outcome.message}")
+            apply, why = setting.decide(read.outcome.parameter.value)
+            kept += [why] if why else []
+            if not apply:
+                continue
+            param_type = int(read.outcome.parameter.type)
+        step = yield SetParam(name, value, param_type=param_type, drone=drone, **common)
         report.retries += step.outcome.retries
         if not step.outcome.result.ok:
             raise TransferFailed(drone, Verdict.FENCE_NOT_ENABLED, f"fence not enabled: {step.outcome.message}")
         report.parameters[name] = step.outcome.parameter.value
     if settings:
         report.notes.append("fence on: " + ", ".join(f"{n}={v:g}" for n, v in report.parameters.items()))
+    if kept:
+        report.notes.append("failsafe: " + "; ".join(kept))
 
 
 def _account(report: DroneReport, machine: Download, prefix: str = "") -> None:

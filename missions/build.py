@@ -18,10 +18,13 @@
    ``MAV_CMD_NAV_LAND`` at the origin; without a planned way back, ``MAV_CMD_NAV_RETURN_TO_LAUNCH``.
 
 Every airway leg is flown at its layer's altitude, and a simplified leg that would cut into a
-no-fly volume of the network keeps its whole street geometry. The autopilot's own return-to-launch
-stays the failsafe: the mission warns where its straight line home (at ``rtl_altitude_m``, the
-vehicle's ``RTL_ALT`` / PX4 ``RTL_RETURN_ALT``, or at the altitude the drone has when it is not
-given) would cross a no-fly volume or leave the fence.
+no-fly volume of the network keeps its whole street geometry. The autopilot's failsafe return is the
+one :mod:`gateway.fence` sets (ArduCopter SmartRTL, retracing the flown track, or Land; PX4 Return
+along the mission path): :func:`failsafe_warnings` warns only where that return can leave the
+corridor or meet a no-fly volume, and, where a straight-line return-to-launch is still flown (a
+generic autopilot's failsafe, an ArduPilot mission ending with ``NAV_RETURN_TO_LAUNCH``), where its
+straight line home (at ``rtl_altitude_m``, the vehicle's ``RTL_ALT``, or at the altitude the drone
+has when it is not given) would cross a no-fly volume or leave the fence.
 
 Positions use ``MAV_FRAME_GLOBAL_RELATIVE_ALT_INT`` when layer altitudes are above the takeoff point,
 which is home, and ``MAV_FRAME_GLOBAL_INT`` with AMSL altitudes when the network's altitude reference
@@ -38,6 +41,7 @@ from datetime import datetime
 from collections.abc import Iterator, Mapping, Sequence
 from typing import Any
 
+import shapely
 from shapely.geometry import LineString, Point, Polygon
 
 from planner.airspace.geo import LocalProjection
@@ -49,7 +53,7 @@ from missions.start import start_items, waits_in_mission
 from planner.errors import RoutingError
 from planner.airspace.legs import Leg, route_legs
 
-__all__ = ["route_to_mission", "flight_points", "PX4_NUTTX_MAX_ITEMS"]
+__all__ = ["route_to_mission", "flight_points", "failsafe_warnings", "smartrtl_points_needed", "PX4_NUTTX_MAX_ITEMS"]
 
 #: PX4 on NuttX stores at most this many mission items (PX4 PR #18827); a longer mission warns.
 PX4_NUTTX_MAX_ITEMS = 500
@@ -73,9 +77,9 @@ def route_to_mission(network: Any, route: Any, *, flavour: Flavour | str, settin
     the margin (``Mission.fence_altitude``). ``layer_speeds_m_s`` gives a ground speed per layer
     name (layers not named keep ``settings.cruise_speed_m_s``).
     ``back`` is the planned way home (a route from the route's last node to a node at its origin)
-    that an ``"rtl"`` end flies. ``rtl_altitude_m`` is the altitude of the autopilot's failsafe
-    return, for its warnings (hook for the vehicle parameters ``RTL_ALT`` / ``RTL_RETURN_ALT``;
-    ``None``: the altitude the drone has).
+    that an ``"rtl"`` end flies. ``rtl_altitude_m`` is the altitude of a straight-line
+    return-to-launch, for its warnings (hook for the vehicle parameter ``RTL_ALT``; ``None``: the
+    altitude the drone has; see :func:`failsafe_warnings`).
     ``departure`` (a UTC time) is when the mission must start: an ArduPilot mission then begins with
     ``NAV_DELAY`` items until that millisecond (:mod:`missions.start`); the other flavours are started at that
     time by the gateway (:mod:`gateway.start`), so their items do not change.
@@ -132,7 +136,9 @@ def route_to_mission(network: Any, route: Any, *, flavour: Flavour | str, settin
         real, home=home, flavour=flavour, cruise_speed=speed, hover_speed=settings.hover_speed_m_s,
         fence=fence.items, fence_altitude=_fence_altitude([a - ground for a in altitudes], fence_altitude_margin_m),
         warnings=_warnings(real, fence.half_width_m, tolerance + radius)
-        + failsafe_warnings(points, origin, fence.polygon.vertices, network.volumes, rtl_altitude_m, projection),
+        + failsafe_warnings(points, origin, fence.polygon.vertices, network.volumes, rtl_altitude_m, projection,
+                            flavour=flavour, half_width_m=fence.half_width_m, track_margin_m=tolerance + radius,
+                            ends_with_rtl=real[-1].command == Command.NAV_RETURN_TO_LAUNCH),
         name=str(drone.id) if drone is not None else "",
     )
 
@@ -189,17 +195,99 @@ def _back_legs(network: Any, route: Any, back: Any) -> list[Leg]:
     return legs
 
 
+#: ``SRTL_ACCURACY``'s default, metres (``SMARTRTL_ACCURACY_DEFAULT``, ``libraries/AP_SmartRTL/
+#: AP_SmartRTL.h``): SmartRTL records a point every this far, simplifies within half of it
+#: (``SMARTRTL_SIMPLIFY_EPSILON``, ``AP_SmartRTL::detect_simplifications``) and cuts loops whose
+#: segments come within 0.99 of it (``SMARTRTL_PRUNING_DELTA``, ``detect_loops``): the retraced path
+#: stays within it of the flown track. :mod:`gateway.fence` holds the vehicle to it.
+SMARTRTL_ACCURACY_M = 2.0
+#: ``SRTL_POINTS``' default and maximum (``SMARTRTL_POINTS_DEFAULT``, ``SMARTRTL_POINTS_MAX``).
+SMARTRTL_POINTS_DEFAULT, SMARTRTL_POINTS_MAX = 300, 500
+#: SmartRTL points a position item of a mission may keep after its cleanup: a corner flown round
+#: (S-curves) keeps up to 3 points within ``SRTL_ACCURACY`` / 2; home and the takeoff column add 2.
+#: ArduCopter 4.7.0-dev SITL kept at most 53 for drone-006 of simulation-2 (33 position items:
+#: 101 here).
+SMARTRTL_POINTS_PER_ITEM, SMARTRTL_POINTS_EXTRA = 3, 2
+_POSITION_COMMANDS = frozenset({Command.NAV_WAYPOINT, Command.NAV_TAKEOFF, Command.NAV_LAND})
+
+
+def smartrtl_points_needed(items: Sequence[MissionItem]) -> int:
+    """An upper estimate of the SmartRTL points the flight of ``items`` (a mission's real items)
+    keeps: :data:`SMARTRTL_POINTS_PER_ITEM` per position item plus :data:`SMARTRTL_POINTS_EXTRA`."""
+    return _points_needed(sum(1 for item in items if item.command in _POSITION_COMMANDS))
+
+
+def _points_needed(positions: int) -> int:
+    return SMARTRTL_POINTS_PER_ITEM * positions + SMARTRTL_POINTS_EXTRA
+
+
 def failsafe_warnings(points: Sequence[tuple[float, float, float]], home: tuple[float, float],
                       fence: Sequence[tuple[float, float]], volumes: Sequence[Any],
-                      rtl_altitude_m: float | None, projection: LocalProjection) -> tuple[str, ...]:
-    """Where the autopilot's return-to-launch failsafe, triggered at a waypoint, would go wrong.
+                      rtl_altitude_m: float | None, projection: LocalProjection, *,
+                      flavour: Flavour = Flavour.GENERIC, half_width_m: float | None = None,
+                      track_margin_m: float = 0.0, ends_with_rtl: bool = False) -> tuple[str, ...]:
+    """Where the autopilot's failsafe return, triggered anywhere on the flight of ``points``
+    (``(lat, lon, alt)`` waypoints from the top of the takeoff), can leave the ``fence`` polygon
+    (``(lat, lon)`` vertices) or meet a no-fly volume; the return is the one :mod:`gateway.fence`
+    sets for ``flavour``.
 
-    From each waypoint ``(lat, lon, alt)`` RTL climbs on the spot to ``rtl_altitude_m`` (when above
-    the drone), flies the straight line to ``home`` and descends there (ArduPilot's RTL mode and
-    PX4's return mode without rally points do this). Warns when that line leaves the ``fence``
-    polygon (``(lat, lon)`` vertices) or a part of it meets a no-fly volume in 3-D.
+    ArduPilot: SmartRTL or Land (``FENCE_ACTION`` 5, the failsafes set alike). SmartRTL retraces the
+    flown track (``libraries/AP_SmartRTL/AP_SmartRTL.cpp``) within :data:`SMARTRTL_ACCURACY_M` of
+    it, back to the arming point, where it lands (``ArduCopter/mode_smart_rtl.cpp``,
+    ``ModeSmartRTL::pre_land_position_run``): inside the corridor unless its half-width
+    (``half_width_m``) is not above the track's own margin (``track_margin_m``: geometry tolerance
+    plus acceptance radius) plus that accuracy. Where SmartRTL cannot start (no position at arming,
+    its path buffer full, the position lost for 15 s: ``AP_SmartRTL::update``) the drone lands
+    where it is (``ArduCopter/fence.cpp``, ``Copter::fence_check``; ``ArduCopter/events.cpp``,
+    ``Copter::set_mode_SmartRTL_or_land_with_pause``): warned where that vertical descent from
+    anywhere in a leg's corridor meets a no-fly volume, and where the flight may keep more SmartRTL
+    points (:func:`smartrtl_points_needed`) than ``SRTL_POINTS``' default. A mission ending with
+    ``NAV_RETURN_TO_LAUNCH`` (``ends_with_rtl``) flies ArduCopter's RTL mode from its last
+    waypoint (``ModeAuto::do_RTL``): the straight line home, checked as a generic one below.
+
+    PX4: Return with ``RTL_TYPE`` 2 flies the mission's own legs, on to its landing or back to home
+    (``src/modules/navigator/rtl_mission_fast.cpp``, ``rtl_mission_fast_reverse.cpp``): nothing to
+    warn (from outside mission mode it starts with a straight line to the closest mission item;
+    :mod:`gateway.fence` says so).
+
+    A generic autopilot's failsafe is unknown and assumed a plain return-to-launch: from each
+    waypoint it climbs on the spot to ``rtl_altitude_m`` (when above the drone), flies the straight
+    line to ``home`` and descends there; warned where that line leaves the fence or a part of it
+    meets a no-fly volume in 3-D.
     """
+    if flavour is Flavour.PX4:
+        return ()
     fence_xy = Polygon(projection.to_xy(fence)) if len(fence) >= 3 else None
+    if flavour is not Flavour.ARDUPILOT:
+        return tuple(_straight_rtl_warnings(points, home, fence_xy, volumes, rtl_altitude_m, projection,
+                                            "failsafe RTL"))
+    warnings = []
+    if half_width_m is not None and half_width_m <= track_margin_m + SMARTRTL_ACCURACY_M:
+        warnings.append(f"failsafe SmartRTL retraces the flown track within SRTL_ACCURACY {SMARTRTL_ACCURACY_M:g} m: "
+                        f"corridor half-width {half_width_m:g} m is not above geometry tolerance + acceptance radius "
+                        f"+ {SMARTRTL_ACCURACY_M:g} m ({track_margin_m + SMARTRTL_ACCURACY_M:g} m), the return may "
+                        "touch the fence")
+    below = _volumes_below(points, volumes, projection, half_width_m, fence_xy)
+    if below:
+        warnings.append("failsafe SmartRTL or Land: where SmartRTL cannot start the drone lands where it is, "
+                        f"descending through no-fly volume(s) {', '.join(map(repr, below))}")
+    needed = _points_needed(len(points) + 2)          # the waypoints, the takeoff and the landing
+    if needed > SMARTRTL_POINTS_DEFAULT:
+        warnings.append(f"failsafe SmartRTL may keep up to {needed} points, more than SRTL_POINTS' default "
+                        f"{SMARTRTL_POINTS_DEFAULT}: where its path fills up SmartRTL stops and the drone lands "
+                        "where it is")
+    if ends_with_rtl and points:
+        warnings += _straight_rtl_warnings(points[-1:], home, fence_xy, volumes, rtl_altitude_m, projection,
+                                           "the mission's closing RTL", count=False)
+    return tuple(warnings)
+
+
+def _straight_rtl_warnings(points: Sequence[tuple[float, float, float]], home: tuple[float, float],
+                           fence_xy: Polygon | None, volumes: Sequence[Any], rtl_altitude_m: float | None,
+                           projection: LocalProjection, what: str, *, count: bool = True) -> list[str]:
+    """A straight-line return-to-launch from each of ``points`` (ArduCopter ``ModeRTL``: climb to
+    ``RTL_ALT`` on the spot, fly straight home, descend): whether it leaves the fence, which no-fly
+    volumes it meets in 3-D."""
     home_xy = projection.to_xy([home])[0]
     outside, crossed = 0, set()
     for (lat, lon, alt), xy in zip(points, projection.to_xy([p[:2] for p in points])):
@@ -216,12 +304,36 @@ def failsafe_warnings(points: Sequence[tuple[float, float, float]], home: tuple[
     at = "its altitude" if rtl_altitude_m is None else f"{rtl_altitude_m:g} m"
     warnings = []
     if outside:
-        warnings.append(f"failsafe RTL (straight home at {at}) leaves the fence from {outside} of "
-                        f"{len(points)} waypoints")
+        where = f"from {outside} of {len(points)} waypoints" if count else "from its last waypoint"
+        warnings.append(f"{what} (straight home at {at}) leaves the fence {where}")
     if crossed:
-        warnings.append(f"failsafe RTL (straight home at {at}) crosses no-fly volume(s) "
+        warnings.append(f"{what} (straight home at {at}) crosses no-fly volume(s) "
                         f"{', '.join(map(repr, sorted(crossed)))}")
-    return tuple(warnings)
+    return warnings
+
+
+def _volumes_below(points: Sequence[tuple[float, float, float]], volumes: Sequence[Any],
+                   projection: LocalProjection, half_width_m: float | None,
+                   fence_xy: Polygon | None) -> list[str]:
+    """The names of the no-fly volumes below a leg of ``points`` (their ceiling under the leg) that a
+    vertical descent from anywhere in its corridor (within ``half_width_m`` of the leg, inside the
+    fence) would meet. A volume the leg's own altitude is in is the planner's and the fence's
+    concern, not the failsafe's: the network closes the arcs through it."""
+    if not volumes or len(points) < 2:
+        return []
+    xy = projection.to_xy([p[:2] for p in points])
+    shapes = [(volume, shapely.transform(volume.shape, lambda lon_lat: projection.to_xy(lon_lat[:, ::-1])))
+              for volume in volumes]
+    met = set()
+    for a, b, pa, pb in zip(xy, xy[1:], points, points[1:]):
+        leg = LineString([a, b]) if tuple(a) != tuple(b) else Point(a)
+        section = leg.buffer(half_width_m) if half_width_m else leg
+        if fence_xy is not None and half_width_m:
+            section = section.intersection(fence_xy)
+        top = min(pa[2], pb[2])
+        met.update(volume.name for volume, shape in shapes
+                   if volume.ceiling_m < top and volume.overlaps(0.0, top) and shape.intersects(section))
+    return sorted(met)
 
 
 def flight_points(legs: Sequence[Leg], origin: tuple[float, float], altitude: float, tolerance_m: float,

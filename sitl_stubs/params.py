@@ -31,8 +31,9 @@ PX4 (``src/modules/mavlink/mavlink_parameters.cpp``, ``MavlinkParametersManager`
   dropped (``PX4_ERR``, no answer); a set or read answers with the real index (``send_param``).
 
 The tables hold real parameters with their firmware types and defaults (sources in
-:data:`ARDUPILOT_TABLE_SOURCES` and :data:`PX4_TABLE_SOURCES`): the fence parameters
-the gateway sets, and a realistic neighbourhood of others.
+:data:`ARDUPILOT_TABLE_SOURCES` and :data:`PX4_TABLE_SOURCES`): the fence and failsafe-return
+parameters the gateway reads and sets (:mod:`gateway.fence`), and a realistic neighbourhood of
+others.
 """
 
 from __future__ import annotations
@@ -66,14 +67,24 @@ class ParamSpec:
 I8, I16, I32, F = ParamType.INT8, ParamType.INT16, ParamType.INT32, ParamType.REAL32
 
 ARDUPILOT_TABLE_SOURCES = (
-    "ArduCopter/Parameters.cpp (Copter::var_info; types in Parameters.h, symbolic defaults in config.h: "
-    "MAV_SYSTEM_ID 1, RTL_ALT 1500, GPS_HDOP_GOOD_DEFAULT 140, WP_YAW_BEHAVIOR_DEFAULT 2)",
+    "ArduCopter/Parameters.cpp (Copter::var_info, ParametersG2::var_info; types in Parameters.h, symbolic "
+    "defaults in config.h and defines.h: MAV_SYSTEM_ID 1, RTL_ALT 1500, RTL_ALT_FINAL 0, GPS_HDOP_GOOD_DEFAULT 140, "
+    "WP_YAW_BEHAVIOR_DEFAULT 2, FS_GCS_DISABLED 0, FS_THR_ENABLED_ALWAYS_RTL 1, FS_THR_VALUE_DEFAULT 975, "
+    "FS_EKF_ACTION_DEFAULT 1, FS_DR_ENABLE FailsafeAction::RTL 2, FS_OPTIONS GCS_CONTINUE_IF_PILOT_CONTROL 16)",
+    "libraries/AP_BattMonitor/AP_BattMonitor_Params.cpp (AP_BattMonitor_Params::var_info, the first monitor BATT_)",
+    "libraries/AC_Avoidance/AC_Avoid.cpp (AC_Avoid::var_info, AVOID_ENABLE fence and proximity 3)",
+    "libraries/AP_SmartRTL/AP_SmartRTL.cpp (AP_SmartRTL::var_info; SMARTRTL_ACCURACY_DEFAULT 2, "
+    "SMARTRTL_POINTS_DEFAULT 300 in AP_SmartRTL.h)",
     "libraries/AC_Fence/AC_Fence.cpp (AC_Fence::var_info, Copter defaults; types in AC_Fence.h)",
+    "checked against ArduCopter V4.7.0-dev SITL (90700977c553) with --wipe: the same names, types and values "
+    "but FENCE_RADIUS (copter.parm sets 150); that build names the three system-id parameters MAV_SYSID, "
+    "MAV_GCS_SYSID and MAV_TELEM_DELAY (4.6 and earlier: the names below)",
 )
-#: ArduCopter: top-level scalars, then the FENCE_ group, in var_info order (SYSID_THISMAV's
-#: default is replaced by the vehicle's own system id).
+#: ArduCopter: top-level scalars, the G2 failsafe and SmartRTL ones, the first battery monitor's,
+#: then the FENCE_ group, each in var_info order (SYSID_THISMAV's default is replaced by the
+#: vehicle's own system id).
 ARDUPILOT_TABLE = (
-    ParamSpec("FORMAT_VERSION", I16, 0),
+    ParamSpec("FORMAT_VERSION", I16, 120),   # Copter::k_format_version, written at boot
     ParamSpec("SYSID_THISMAV", I16, 1),
     ParamSpec("SYSID_MYGCS", I16, 255),
     ParamSpec("PILOT_THR_FILT", F, 0.0),
@@ -81,10 +92,29 @@ ARDUPILOT_TABLE = (
     ParamSpec("TELEM_DELAY", I8, 0),
     ParamSpec("RTL_ALT", I32, 1500),
     ParamSpec("RTL_SPEED", I16, 0),
+    ParamSpec("RTL_ALT_FINAL", I16, 0),      # 0: RTL and SmartRTL land at home
     ParamSpec("RTL_ALT_TYPE", I8, 0),
+    ParamSpec("FS_GCS_ENABLE", I8, 0),       # ground-station failsafe off
     ParamSpec("GPS_HDOP_GOOD", I16, 140),
     ParamSpec("SUPER_SIMPLE", I8, 0),
     ParamSpec("WP_YAW_BEHAVIOR", I8, 2),
+    ParamSpec("FS_THR_ENABLE", I8, 1),       # radio failsafe: RTL
+    ParamSpec("FS_THR_VALUE", I16, 975),
+    ParamSpec("FS_EKF_ACTION", I8, 1),       # Land
+    ParamSpec("BATT_LOW_VOLT", F, 10.5),
+    ParamSpec("BATT_LOW_MAH", F, 0.0),
+    ParamSpec("BATT_CRT_VOLT", F, 0.0),
+    ParamSpec("BATT_CRT_MAH", F, 0.0),
+    ParamSpec("BATT_FS_LOW_ACT", I8, 0),     # warn only
+    ParamSpec("BATT_FS_CRT_ACT", I8, 0),
+    ParamSpec("AVOID_ENABLE", I8, 3),
+    ParamSpec("SRTL_ACCURACY", F, 2.0),
+    ParamSpec("SRTL_POINTS", I16, 300),
+    ParamSpec("SRTL_OPTIONS", I32, 0),
+    ParamSpec("FS_OPTIONS", I32, 16),
+    ParamSpec("FS_GCS_TIMEOUT", F, 5.0),
+    ParamSpec("FS_DR_ENABLE", I8, 2),        # dead reckoning: RTL
+    ParamSpec("FS_DR_TIMEOUT", I16, 30),
     ParamSpec("FENCE_ENABLE", I8, 0),
     ParamSpec("FENCE_TYPE", I8, 7),          # ALT_MAX | CIRCLE | POLYGON
     ParamSpec("FENCE_ACTION", I8, 1),        # RTL or Land
@@ -100,8 +130,9 @@ ARDUPILOT_TABLE = (
 
 PX4_TABLE_SOURCES = (
     "src/modules/navigator/geofence_params.yaml and navigator_params.yaml (PX4-Autopilot commit 2c9fc038)",
+    "src/modules/navigator/rtl_params.yaml (PX4-Autopilot commit 29da0f04)",
 )
-#: PX4: the geofence and navigator groups (a boolean or enum is an INT32 on PX4).
+#: PX4: the geofence, navigator and return-mode groups (a boolean or enum is an INT32 on PX4).
 PX4_TABLE = (
     ParamSpec("GF_ACTION", I32, 2),          # Hold mode
     ParamSpec("GF_SOURCE", I32, 0),
@@ -121,6 +152,12 @@ PX4_TABLE = (
     ParamSpec("NAV_MIN_LTR_ALT", F, -1.0),
     ParamSpec("NAV_MIN_GND_DIST", F, -1.0),
     ParamSpec("NAV_LTR_LAST_DL", I32, 0),
+    ParamSpec("RTL_RETURN_ALT", F, 60.0),
+    ParamSpec("RTL_DESCEND_ALT", F, 30.0),
+    ParamSpec("RTL_LAND_DELAY", F, 0.0),
+    ParamSpec("RTL_MIN_DIST", F, 10.0),
+    ParamSpec("RTL_TYPE", I32, 0),           # straight to the closest safe point (home or rally)
+    ParamSpec("RTL_CONE_ANG", I32, 45),
 )
 
 _RANGES = {I8: (-128, 127), I16: (-32768, 32767), I32: (-(2**31), 2**31 - 1)}

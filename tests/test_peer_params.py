@@ -119,8 +119,8 @@ def test_the_fleet_switches_an_uploaded_fence_on_through_loss(sitl_peer, seed):
                             Target("p", px4.url, 2, lambda f: fenced(f))], param_timing=TIMING)
     assert [(r.drone, r.error) for r in reports if not r.ok] == []
     assert reports[0].parameters == {"FENCE_TYPE": 13, "FENCE_ALT_MAX": 120.0, "FENCE_ALT_MIN": 20.0,
-                                     "FENCE_ACTION": 1, "FENCE_ENABLE": 1}
-    assert reports[1].parameters == {"GF_MAX_VER_DIST": 120.0, "GF_ACTION": 3}
+                                     "FS_THR_ENABLE": 5, "FS_DR_ENABLE": 4, "FENCE_ACTION": 5, "FENCE_ENABLE": 1}
+    assert reports[1].parameters == {"RTL_TYPE": 2, "GF_MAX_VER_DIST": 120.0, "GF_ACTION": 3}
     assert [ardupilot.param(n) for n in ("FENCE_ENABLE", "FENCE_TYPE", "FENCE_ALT_MAX", "FENCE_ALT_MIN")] == \
         [1, 13, 120.0, 20.0]
     assert (px4.param("GF_ACTION"), px4.param("GF_MAX_VER_DIST")) == (3, 120.0)

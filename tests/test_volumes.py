@@ -159,22 +159,23 @@ def test_planned_returns_stay_on_the_airways_inside_the_fence_and_land_at_the_or
         unplanned = violations(bare, scenario.no_fly)
         unplanned_outside += bool(unplanned)
         if unplanned:
-            assert any(warning.startswith("failsafe RTL") for warning in bare.warnings)
+            assert any(warning.startswith("the mission's closing RTL (straight home") for warning in bare.warnings)
     assert unplanned_outside > 0  # the scenario does show the problem the planned returns solve
 
 
 def test_failsafe_rtl_altitude_hook_names_the_volume_above():
-    """RTL climbing to RTL_ALT into a volume above the route is warned about."""
+    """A straight RTL climbing to RTL_ALT into a volume above the route is warned about (a generic
+    autopilot's failsafe; PX4's Return with RTL_TYPE 2 flies the mission's altitudes)."""
     base = scenario_with("simulation-2", [])
     lats = [d["lat"] for _, d in base.network.graph.nodes(data=True)]
     lons = [d["lon"] for _, d in base.network.graph.nodes(data=True)]
     box = [min(lons) - 0.01, min(lats) - 0.01, max(lons) + 0.01, max(lats) + 0.01]
     scenario = scenario_with("simulation-2", [{"name": "ceiling", "box": box, "floor_m": 300.0}])
     drone_plan = plan(scenario, algorithms=["dijkstra"], returns=True)[0]
-    quiet = route_to_mission(scenario.network, drone_plan.dijkstra, flavour="px4", settings=SETTINGS,
+    quiet = route_to_mission(scenario.network, drone_plan.dijkstra, flavour="generic", settings=SETTINGS,
                              end="rtl", back=drone_plan.back, rtl_altitude_m=120.0)
     assert not any("'ceiling'" in warning for warning in quiet.warnings)
-    high = route_to_mission(scenario.network, drone_plan.dijkstra, flavour="px4", settings=SETTINGS,
+    high = route_to_mission(scenario.network, drone_plan.dijkstra, flavour="generic", settings=SETTINGS,
                             end="rtl", back=drone_plan.back, rtl_altitude_m=320.0)
     assert any("crosses no-fly volume(s) 'ceiling'" in warning for warning in high.warnings)
 

@@ -35,18 +35,20 @@ def test_export_summarises_and_verbose_prints_every_drone(tmp_path, capsys):
     summary = [line for line in capsys.readouterr().err.splitlines() if "warning" in line]
     assert main(["export", "simulation-2", "--out", str(tmp_path / "b"), "--verbose"]) == 0
     each = [line for line in capsys.readouterr().err.splitlines() if "warning" in line]
-    assert len(summary) == 2 and len(each) == 20
-    assert summary[0].startswith("zsp export: warning: 15 drones, e.g. 'drone-001': failsafe RTL")
-    assert summary[1].startswith("zsp export: warning: 5 drones, e.g. 'drone-002': failsafe RTL")
-    assert summary[0].endswith("(also 'drone-002', 'drone-003' and 12 more; --verbose prints each)")
-    assert each[0] == f"zsp export: warning: drone 'drone-001': {summary[0].split(': ', 3)[3].split(' (also')[0]}"
-    assert sorted({line.split("'")[1] for line in each}) == [f"drone-{i:03d}" for i in range(1, 16)]
+    # SmartRTL retraces the airways (gateway.fence): only its Land fallback over the 150 m restriction remains.
+    assert len(summary) == 1 and len(each) == 6
+    assert summary[0].startswith("zsp export: warning: 6 drones, e.g. 'drone-002': failsafe SmartRTL or Land")
+    assert summary[0].endswith("(also 'drone-005', 'drone-007' and 3 more; --verbose prints each)")
+    assert each[0] == f"zsp export: warning: drone 'drone-002': {summary[0].split(': ', 3)[3].split(' (also')[0]}"
+    assert sorted({line.split("'")[1] for line in each}) == ["drone-002", "drone-005", "drone-007", "drone-008",
+                                                            "drone-009", "drone-012"]
 
 
 def test_demo_keeps_every_warning_in_its_report(tmp_path, capsys):
     assert main(["demo", "--drones", "3", "--demand", "0", "--out", str(tmp_path)]) == 0
     printed = [line for line in capsys.readouterr().err.splitlines() if "warning" in line]
     rows = json.loads((tmp_path / "upload.json").read_text())["drones"]
-    assert printed and all(line.startswith("zsp demo: warning: ") for line in printed)
-    assert sum(len(row["warnings"]) for row in rows) > len(printed)
-    assert all("failsafe RTL" in text for row in rows for text in row["warnings"])
+    assert all(line.startswith("zsp demo: warning: ") for line in printed)
+    assert sum(len(row["warnings"]) for row in rows) >= len(printed)
+    # Issue 22 item 3: the failsafe return flies the airways, no straight-RTL warning is left.
+    assert not any("failsafe RTL" in text for row in rows for text in row["warnings"])
