@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import enum
 import time
-from datetime import datetime, timezone
+from datetime import datetime, timedelta, timezone
 from collections import Counter
 from dataclasses import dataclass, field
 from typing import Callable, Sequence
@@ -38,7 +38,7 @@ from gateway.params import Encoding, ParamTiming, ReadParam, SetParam
 from gateway.protocol import GCS_ADDRESS, Download, Result, RoundTrip, Timing
 from gateway.recovery import Holding, Recovery, deliver
 from gateway.signing import Signing
-from gateway.start import StartMission, StartOutcome, StartResult, StartTiming
+from gateway.start import StartMission, StartOutcome, StartResult, StartTiming, VehicleClock, on_vehicle_clock
 from gateway.verify import compare
 from gateway.waits import DISCOVERY_TIMEOUT_S, VehicleInfo, WaitHeartbeat
 from missions.errors import MissionError
@@ -202,11 +202,24 @@ def transfer_script(target: Target, info: VehicleInfo, report: DroneReport, *, o
     are worked out before anything is sent, so altitudes no parameter can hold fail the drone
     before its upload. A target with a ``departure`` is then started at that time (:mod:`gateway.start`;
     ``utc_offset_s`` turns the driver's clock into UTC); an ArduPilot mission that does not wait until
-    that second fails the drone before anything is sent.
+    that second fails the drone before anything is sent. An ArduPilot mission that waits for its
+    departure (first ``NAV_DELAY`` items, on the vehicle's clock) is first written for that clock: it is
+    read (:class:`gateway.start.VehicleClock`) and the items written for its offset from ours
+    (:func:`gateway.start.on_vehicle_clock`), which the start is told.
     """
     mission = mission_for(target, info.flavour, info.autopilot)
     delay_seq = _start_item(target, mission, info.flavour)
     fence_settings, fence_notes = _fence_settings(target.drone, mission, info.flavour) if enable_fence else ((), ())
+    clock_offset = 0.0
+    if waits_in_mission(info.flavour) and held_departure(mission) is not None:
+        # its NAV_DELAY runs on the vehicle's clock: measured first, the departure written in its time
+        report.phase = "reading the vehicle's clock"
+        clock = yield VehicleClock(vehicle=info.address, own=own, utc_offset_s=utc_offset_s,
+                                   start_timing=start_timing, drone=target.drone)
+        mission, clock_offset, clock_note = on_vehicle_clock(target.drone, mission, target.departure, clock.outcome,
+                                                             start_timing)
+        report.notes.append(clock_note)
+        delay_seq = _start_item(target, mission, info.flavour, clock_offset)
     uploads = uploads_of(mission)
     report.counts = {t: len(items) for t, items in uploads}
     report.total_items = sum(report.counts.values()) * (2 if check else 1)
@@ -243,7 +256,7 @@ def transfer_script(target: Target, info: VehicleInfo, report: DroneReport, *, o
         report.phase = f"waiting for its departure at {target.departure.astimezone(timezone.utc):%H:%M:%S} UTC"
         start = yield StartMission(target.departure.timestamp(), vehicle=info.address, flavour=info.flavour,
                                    delay_seq=delay_seq, utc_offset_s=utc_offset_s, own=own, timing=start_timing,
-                                   drone=target.drone)
+                                   drone=target.drone, clock_offset_s=clock_offset)
         report.start = start.outcome
         if not start.outcome.result.ok:
             raise TransferFailed(target.drone, start.outcome.result, start.outcome.message)
@@ -251,14 +264,14 @@ def transfer_script(target: Target, info: VehicleInfo, report: DroneReport, *, o
     return report
 
 
-def _start_item(target: Target, mission: Mission, flavour: Flavour) -> int | None:
+def _start_item(target: Target, mission: Mission, flavour: Flavour, clock_offset_s: float = 0.0) -> int | None:
     """The seq of the mission's last start item (``NAV_DELAY``) when the flavour waits in the mission,
     checked to hold it until the target's departure: a mission that would leave at another time is
     never uploaded."""
     if target.departure is None or not waits_in_mission(flavour):
         return None
     held = held_departure(mission)
-    want = departure_instant(target.departure)
+    want = departure_instant(target.departure + timedelta(seconds=clock_offset_s))   # on the vehicle's clock
     if held is None or held.departure_ms != ms_of_day(want):
         says = "no first NAV_DELAY" if held is None else f"NAV_DELAY items until {_time_of_day(held.departure_ms)}"
         raise TransferFailed(target.drone, Verdict.WRONG_START, f"{target.drone}: the mission has {says} UTC, "

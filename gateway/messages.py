@@ -428,6 +428,24 @@ class SystemTime:
     time_boot_ms: int = 0
 
 
+_INT64 = (-2**63, 2**63 - 1)
+
+
+@dataclass(frozen=True, slots=True)
+class Timesync:
+    """``TIMESYNC`` (111): ``tc1`` 0 is a request stamped ``ts1`` by its sender; an answer echoes ``ts1`` and
+    carries the answerer's clock in ``tc1`` (nanoseconds; ArduPilot and PX4 use their boot clock)."""
+
+    tc1: int
+    ts1: int
+
+    def __post_init__(self) -> None:
+        for name in ("tc1", "ts1"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or not _INT64[0] <= value <= _INT64[1]:
+                raise MalformedMessage(f"Timesync.{name}: {value!r} is not a signed 64-bit integer")
+
+
 #: Longest STATUSTEXT text: 50 bytes of UTF-8 in one message.
 STATUSTEXT_MAX = 50
 
@@ -453,7 +471,7 @@ class StatusText:
 Message = Union[MissionCount, MissionRequestList, MissionRequest, MissionRequestInt, MissionItemInt,
                 MissionItemFloat, MissionAck, MissionClearAll, MissionSetCurrent, MissionCurrent,
                 MissionItemReached, Heartbeat, StatusText, ParamRequestRead, ParamRequestList, ParamSet,
-                ParamValue, ParamErrorMessage, CommandLong, CommandAck, SystemTime]
+                ParamValue, ParamErrorMessage, CommandLong, CommandAck, SystemTime, Timesync]
 
 #: Messages that carry a ``mission_type`` (the ground side checks it on every one).
 TYPED_MESSAGES = (MissionCount, MissionRequestList, MissionRequest, MissionRequestInt,
@@ -618,6 +636,7 @@ _WIRE: dict[type, _Wire] = {
     CommandAck: _wire("COMMAND_ACK", lambda m: (
         m.command, m.result, m.progress, m.result_param2, m.target_system, m.target_component)),
     SystemTime: _wire("SYSTEM_TIME", lambda m: (m.time_unix_usec, m.time_boot_ms)),
+    Timesync: _wire("TIMESYNC", lambda m: (m.tc1, m.ts1)),
 }
 
 
@@ -704,6 +723,7 @@ _DECODERS: dict[str, Callable[[Any], Any]] = {
     "COMMAND_LONG": _by_fields(CommandLong),
     "COMMAND_ACK": _by_fields(CommandAck),
     "SYSTEM_TIME": _by_fields(SystemTime),
+    "TIMESYNC": _by_fields(Timesync),
     "PARAM_ERROR": lambda m: ParamErrorMessage(m.target_system, m.target_component, _text16(m.param_id),
                                                m.param_index, m.error),
 }

@@ -1,26 +1,68 @@
-"""Sans-IO mission start at the planned departure: :class:`StartMission`.
+"""Sans-IO mission start at the planned departure: :class:`StartMission`, and the vehicle's clock:
+:class:`VehicleClock`.
 
 A deconflicted flight must leave at its planned time (its reservations hold that time only). The
 way differs per flavour (:mod:`missions.start` has the firmware sources):
 
 * **ArduPilot** missions hold their own start: a first ``NAV_DELAY`` until the departure's UTC
-  second, run on the vehicle's clock. Before it arms, the machine checks that clock from the
-  vehicle's ``SYSTEM_TIME`` (``AP_RTC``: no time source makes the delay 0, the mission would leave
-  at once; a clock off by more than ``clock_tolerance_s`` would leave off time). ``arm_lead_s``
-  before the departure it arms (``MAV_CMD_COMPONENT_ARM_DISARM``) and sends
+  second, run on the vehicle's clock (``AP_RTC``, GPS time by default). That clock is not ours: an
+  ArduCopter SITL's ran 0.7–0.9 s behind this machine's. So the vehicle's clock is measured against
+  ours before the upload (:class:`VehicleClock`) and the ``NAV_DELAY`` is written in the vehicle's
+  time (the departure plus its offset, :func:`missions.start.retimed`, done by :mod:`gateway.fleet`);
+  the start is told that offset (``clock_offset_s``) and measures the clock again before it arms.
+  ``arm_lead_s`` before the departure it arms (``MAV_CMD_COMPONENT_ARM_DISARM``) and sends
   ``MAV_CMD_MISSION_START`` (ArduCopter switches to AUTO and runs the mission; the NAV_DELAY holds
   the takeoff). The lead must stay below the vehicle's ``DISARM_DELAY`` (10 s by default): a landed
   ArduCopter with zero throttle disarms after it (``Copter::auto_disarm_check``). The departure is
-  seen when ``MISSION_CURRENT`` moves past the delay item.
+  seen when ``MISSION_ITEM_REACHED`` names the last delay item (ArduCopter/mode_auto.cpp
+  ``ModeAuto::verify_command`` ends with ``gcs().send_mission_item_reached_message(cmd.index)`` for
+  every item it completes, to every link, asked or not) or ``MISSION_CURRENT`` moves past it.
 * **PX4** and **generic**: at the departure the machine sends ``MAV_CMD_MISSION_START`` (PX4's
   Commander switches to AUTO_MISSION and arms); ``ACCEPTED``, or ``MISSION_CURRENT`` reporting the
-  mission active, is the departure.
+  mission active, is the departure. The vehicle's clock plays no part.
+
+Asking for what it needs. ArduPilot sends a ground station only what it asked for: a
+``SYSTEM_TIME`` and a ``MISSION_CURRENT`` come in the ``EXTRA3`` and ``EXT_STAT`` streams at the
+``SRn_*`` rates, or per message at the interval of ``MAV_CMD_SET_MESSAGE_INTERVAL``
+(libraries/GCS_MAVLink/GCS_Common.cpp ``GCS_MAVLINK::handle_command_set_message_interval`` /
+``set_message_interval``: param1 the message id, param2 the interval in µs, param3 not 0 ``DENIED``;
+ArduCopter/GCS_MAVLink_Copter.cpp ``STREAM_EXTRA3_msgs`` holds ``MSG_SYSTEM_TIME``); a ground
+station that asks for nothing gets HEARTBEAT, STATUSTEXT, a few PARAM_VALUEs, the vehicle's own
+TIMESYNC requests and acks, and no SYSTEM_TIME or MISSION_CURRENT ever (seen on ArduCopter
+V4.7.0-dev SITL). ``MAV_CMD_REQUEST_MESSAGE`` sends one at once
+(``handle_command_request_message``: ``send_message(id)``, ``ACCEPTED``). PX4's ``set_message_interval``
+(src/modules/mavlink/mavlink_receiver.cpp) works the same way; its normal-mode link streams no
+SYSTEM_TIME by default (mavlink_main.cpp ``configure_streams_to_default``). Interval acks do not say
+which message they answer, so the requests go one at a time.
+
+Measuring the clock. ``TIMESYNC`` (tc1 = 0, ts1 = our stamp) is answered with ts1 echoed and tc1 the
+vehicle's boot clock in ns when it received it (ArduPilot ``GCS_MAVLINK::handle_timesync``:
+``timesync_receive_timestamp_ns``, micros64 × 1000; PX4 ``MavlinkTimesync::handle_message``:
+``hrt_absolute_time() * 1000``), so the boot clock is pinned to ours within half the round trip;
+``SYSTEM_TIME`` carries ``time_unix_usec`` and ``time_boot_ms`` read together (ArduPilot
+``GCS_MAVLINK::send_system_time``: ``AP_RTC::get_utc_usec``, then ``AP_HAL::millis()``; PX4
+streams/SYSTEM_TIME.hpp: ``CLOCK_REALTIME`` and ``hrt_absolute_time() / 1000``), so its UTC is
+pinned to its boot clock within a millisecond, whatever the latency. Together: the vehicle's UTC
+against ours, known to the best TIMESYNC round trip's half plus a millisecond (:class:`ClockReading`).
+A vehicle that does not answer TIMESYNC is read from SYSTEM_TIME's arrival (its UTC less our time
+then is a lower bound; half a command's round trip is added) with a whole round trip as the
+uncertainty. ArduPilot also sends TIMESYNC requests of its own (tc1 0, every 10 s): they
+are not answers and are ignored. ``time_unix_usec`` 0 is "no time source" (``AP_RTC`` not set: no GPS
+time yet); PX4 sends no SYSTEM_TIME before 2001.
+
+The clock checks, at the arming moment (ArduPilot): no UTC time from the vehicle by then is
+``NO_VEHICLE_TIME`` (its NAV_DELAY would not wait: ``get_time_utc`` returns 0); an offset beyond
+``max_clock_offset_s`` is ``CLOCK_OFFSET`` (one of the clocks is wrong: a plan shared in UTC cannot be
+flown on it); an offset more than ``clock_tolerance_s`` (with its uncertainty) from the one the
+mission was written for is ``CLOCK_OFFSET`` too (the vehicle would leave that far off its time: upload
+it again). A start that begins late, with no SYSTEM_TIME heard at all, looks again every
+``_TIME_POLL_S`` while it is still time.
 
 Never late: a start that cannot be made by the departure plus ``late_s`` (ArduPilot: before the
-departure's whole second on the vehicle's clock, less a reply) is not made (``MISSED``:
-the flight must be planned again), and a command is never re-sent after that. Commands are re-sent
-every ``reply_s`` with ``confirmation`` counting up (MAVLink command protocol) while it is still time;
-one ``TEMPORARILY_REJECTED`` ("retrying later should work", MAVLink ``MAV_RESULT``) is sent anew
+departure's whole second on the vehicle's clock, less the clock tolerance and a reply) is not made
+(``MISSED``: the flight must be planned again), and a command is never re-sent after that. Commands are
+re-sent every ``reply_s`` with ``confirmation`` counting up (MAVLink command protocol) while it is still
+time; one ``TEMPORARILY_REJECTED`` ("retrying later should work", MAVLink ``MAV_RESULT``) is sent anew
 after ``reply_s`` while it is still time.
 
 Never left armed: a start that fails once the vehicle may be armed (ArduPilot: after an arm was sent
@@ -34,9 +76,9 @@ also resets its mission. Only a ``HEARTBEAT`` without the armed flag confirms it
 ``StartOutcome.disarmed`` says how it went.
 
 Only the vehicle's own component counts (unless its address has component 0): ``SYSTEM_TIME``,
-``MISSION_CURRENT``, heartbeats and acks from another component of its system (a companion computer
-sends ``SYSTEM_TIME`` too: MAVROS) are ignored.
-The machine does no I/O and reads no clock: ``now`` is the driver's clock, and ``utc_offset_s`` turns
+``TIMESYNC``, ``MISSION_CURRENT``, heartbeats and acks from another component of its system (a
+companion computer sends ``SYSTEM_TIME`` too: MAVROS) are ignored.
+The machines do no I/O and read no clock: ``now`` is the driver's clock, and ``utc_offset_s`` turns
 it into UTC (``utc = now + utc_offset_s``).
 """
 
@@ -45,20 +87,37 @@ from __future__ import annotations
 import enum
 import math
 from dataclasses import dataclass, replace
+from datetime import datetime, timedelta
 
 from gateway.dialect import mavlink
-from gateway.errors import GatewayInputError
+from gateway.errors import GatewayInputError, TransferFailed
 from gateway.messages import (
-    Address, CommandAck, CommandLong, Heartbeat, Message, MissionCurrent, StatusText, SystemTime,
+    Address, CommandAck, CommandLong, Heartbeat, Message, MissionCurrent, MissionItemReached, StatusText, SystemTime,
+    Timesync,
 )
 from gateway.protocol import GCS_ADDRESS
-from missions.items import Flavour
+from missions.errors import MissionError
+from missions.items import Flavour, Mission
+from missions.start import retimed, shifted
 
-__all__ = ["StartResult", "StartTiming", "StartOutcome", "StartMission"]
+__all__ = ["StartResult", "StartTiming", "StartOutcome", "StartMission", "ClockReading", "VehicleClock",
+           "planned_offset", "on_vehicle_clock"]
 
 _ARM, _START = mavlink.MAV_CMD_COMPONENT_ARM_DISARM, mavlink.MAV_CMD_MISSION_START
+_SET_INTERVAL, _REQUEST = mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAV_CMD_REQUEST_MESSAGE
+_SYSTEM_TIME, _MISSION_CURRENT = mavlink.MAVLINK_MSG_ID_SYSTEM_TIME, mavlink.MAVLINK_MSG_ID_MISSION_CURRENT
+#: The interval the start asks its messages at, in µs (1 Hz: what it reads them at).
+STREAM_INTERVAL_US = 1_000_000
 #: How often the start looks again for a first SYSTEM_TIME when it is due to arm without one.
 _TIME_POLL_S = 0.25
+#: TIMESYNC requests in one measurement, and their spacing (s): the best round trip of them is used.
+_SYNC_BURST, _SYNC_GAP_S = 5, 0.1
+#: How long before the arming moment the start measures the vehicle's clock again.
+_RESYNC_LEAD_S = 1.5
+#: Sends of one unanswered message-interval or message request before the start goes on without it.
+_ASK_SENDS = 3
+#: SYSTEM_TIME's time_boot_ms is whole milliseconds (``AP_HAL::millis``): its UTC is its boot clock's to 1 ms.
+_BOOT_MS_S = 0.001
 #: How many times a disarm is sent, ``reply_s`` apart, before the start ends without its answer.
 _DISARM_SENDS = 3
 _RESULT_NAMES = {mavlink.MAV_RESULT_TEMPORARILY_REJECTED: "temporarily rejected", mavlink.MAV_RESULT_DENIED: "denied",
@@ -89,13 +148,22 @@ class StartTiming:
     arm_lead_s: float = 3.0
     reply_s: float = 0.5
     late_s: float = 0.5
+    #: How far the vehicle's clock may be, at the arming moment, from the one its NAV_DELAY was written
+    #: for (measurement uncertainty included): the most an ArduPilot may leave off its departure.
     clock_tolerance_s: float = 0.5
     #: How long after the departure the vehicle may take to report that it left (its MISSION_CURRENT
     #: stream, about 1 Hz, and the link).
     report_s: float = 2.5
+    #: The largest vehicle clock offset planned around: beyond it one of the clocks is wrong (GPS time
+    #: is UTC to well under a millisecond; ArduPilot applies the leap seconds, AP_GPS) and a plan shared in
+    #: UTC cannot be flown on it.
+    max_clock_offset_s: float = 5.0
+    #: How long the fleet waits, before an ArduPilot upload, for the vehicle's UTC time (:class:`VehicleClock`).
+    clock_wait_s: float = 3.0
 
     def __post_init__(self) -> None:
-        for name in ("arm_lead_s", "reply_s", "late_s", "clock_tolerance_s", "report_s"):
+        for name in ("arm_lead_s", "reply_s", "late_s", "clock_tolerance_s", "report_s", "max_clock_offset_s",
+                     "clock_wait_s"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
                     or value <= 0:
@@ -103,6 +171,67 @@ class StartTiming:
         if self.arm_lead_s >= 10.0:
             raise GatewayInputError(f"start timing arm_lead_s: {self.arm_lead_s:g} s is not below ArduCopter's "
                                     "default DISARM_DELAY (10 s): a landed copter would disarm before it leaves")
+
+
+@dataclass(frozen=True)
+class ClockReading:
+    """The vehicle's UTC clock against ours: ``offset_s`` = vehicle UTC − our UTC at one instant, known
+    to ``uncertainty_s`` (None: the vehicle told no UTC time; ``heard_time``: it sent a SYSTEM_TIME at all)."""
+
+    offset_s: float | None = None
+    uncertainty_s: float = math.inf
+    #: The round trip of the TIMESYNC used (None: none answered; the offset comes from SYSTEM_TIME's arrival).
+    round_trip_s: float | None = None
+    heard_time: bool = False
+    #: The message requests the vehicle refused or left unanswered, as readable text.
+    refused: tuple[str, ...] = ()
+
+    @property
+    def has_utc(self) -> bool:
+        return self.offset_s is not None
+
+    def describe(self) -> str:
+        if self.offset_s is None:
+            return "no UTC time from the vehicle" + ("" if self.heard_time else " (no SYSTEM_TIME)")
+        how = "TIMESYNC" if self.round_trip_s is not None else "SYSTEM_TIME arrival"
+        return f"vehicle clock {self.offset_s:+.3f} s from ours (±{self.uncertainty_s:.3f} s, {how})"
+
+
+def planned_offset(reading: ClockReading, timing: StartTiming = StartTiming()) -> float:
+    """The offset an ArduPilot's NAV_DELAY is written for: the measured one, or 0 (our clock) when the
+    vehicle has no UTC time yet or its offset is within its measurement (or below the millisecond a
+    NAV_DELAY holds to). An offset beyond ``max_clock_offset_s`` raises :class:`GatewayInputError`."""
+    if reading.offset_s is None:
+        return 0.0
+    if abs(reading.offset_s) > timing.max_clock_offset_s:
+        raise GatewayInputError(f"{reading.describe()}: beyond {timing.max_clock_offset_s:g} s, one of the clocks "
+                                "is wrong")
+    if abs(reading.offset_s) <= max(reading.uncertainty_s, 0.001):
+        return 0.0
+    return reading.offset_s
+
+
+def on_vehicle_clock(drone: str, mission: Mission, departure: datetime | None, reading: ClockReading,
+                     timing: StartTiming = StartTiming()) -> tuple[Mission, float, str]:
+    """An ArduPilot mission held until ``departure`` (our UTC; None: the time its start items say)
+    written for the vehicle's clock as ``reading`` found it: ``(mission, the offset it is written for, a
+    note for the report)`` (:func:`missions.start.retimed`, :func:`planned_offset`). A vehicle without
+    a UTC time yet keeps our clock (a start checks the clock again before it arms); an offset beyond
+    ``max_clock_offset_s`` fails the drone before its upload (``CLOCK_OFFSET``)."""
+    try:
+        offset = planned_offset(reading, timing)
+        if offset:
+            mission = retimed(mission, departure + timedelta(seconds=offset)) if departure is not None \
+                else shifted(mission, offset)
+    except (GatewayInputError, MissionError) as exc:
+        raise TransferFailed(drone, StartResult.CLOCK_OFFSET, f"{drone}: {exc}; not uploaded") from exc
+    if reading.offset_s is None:
+        note = f"{reading.describe()} yet: its NAV_DELAY is written on our clock"
+    elif offset:
+        note = f"{reading.describe()}: its NAV_DELAY is written on its clock"
+    else:
+        note = f"{reading.describe()}: within the measurement, its NAV_DELAY is written on our clock"
+    return mission, offset, note
 
 
 @dataclass(frozen=True)
@@ -116,11 +245,215 @@ class StartOutcome:
     retries: int = 0
     #: After a failure once the vehicle may have been armed: whether a heartbeat showed it disarmed (None: none sent).
     disarmed: bool | None = None
+    #: The vehicle's clock as measured at the arming moment (ArduPilot), or None.
+    clock: ClockReading | None = None
 
     @property
     def late_s(self) -> float | None:
         """How long after its departure the vehicle was seen leaving (None when it did not leave)."""
         return None if self.departed_utc is None else self.departed_utc - self.departure_utc
+
+
+class _ClockWatch:
+    """Asks a vehicle for the messages a start reads and measures its clock; shared by both machines.
+
+    Not a machine itself: its owner forwards messages and timeouts and merges what it sends.
+    """
+
+    def __init__(self, vehicle: Address, *, utc_offset_s: float, reply_s: float,
+                 streams: tuple[int, ...] = (_SYSTEM_TIME,)) -> None:
+        self.vehicle, self.offset, self.reply_s = vehicle, utc_offset_s, reply_s
+        # one request at a time: an interval ack does not say which message it answers
+        self._asks: list[CommandLong] = [CommandLong(vehicle.system, vehicle.component, _REQUEST, 0,
+                                                     float(_SYSTEM_TIME))]
+        self._asks += [CommandLong(vehicle.system, vehicle.component, _SET_INTERVAL, 0, float(m),
+                                   float(STREAM_INTERVAL_US)) for m in streams]
+        self._asking: CommandLong | None = None
+        self._ask_sent_at = 0.0
+        self._ask_sends = 0
+        self._ask_deadline: float | None = None
+        self.command_rtt: float | None = None
+        self.refused: list[str] = []
+        self.acked: list[CommandLong] = []
+        self._pending: dict[int, float] = {}                # ts1 -> sent at (driver clock)
+        self._samples: list[tuple[float, float]] = []      # (round trip, vehicle boot - driver clock) of this burst
+        self._best: tuple[float, float] | None = None        # the best sample of the latest burst with answers
+        self._burst_left = 0
+        self._sync_deadline: float | None = None
+        self._utc_minus_boot: float | None = None           # the latest SYSTEM_TIME with a UTC time
+        self._arrival: float | None = None                  # the best (largest) vehicle UTC - our UTC at arrival
+        self.heard_time = False
+        self._stamp = 0
+
+    # --- what it sends ---------------------------------------------------------------------------
+
+    def begin(self, now: float) -> list[Message]:
+        return self._next_ask(now) + self.burst(now)
+
+    def burst(self, now: float) -> list[Message]:
+        """Measure the boot clock again: a new round of TIMESYNC requests."""
+        self._samples, self._burst_left = [], _SYNC_BURST
+        return self._sync(now)
+
+    def _sync(self, now: float) -> list[Message]:
+        self._burst_left -= 1
+        self._stamp = max(self._stamp + 1, int(now * 1e9))
+        self._pending[self._stamp] = now
+        self._sync_deadline = now + _SYNC_GAP_S          # the next one, or the last one's answer
+        return [Timesync(0, self._stamp)]
+
+    def _next_ask(self, now: float) -> list[Message]:
+        self._asking, self._ask_deadline = None, None
+        if not self._asks:
+            return []
+        self._asking, self._ask_sends = self._asks.pop(0), 0
+        return self._send_ask(now)
+
+    def _send_ask(self, now: float) -> list[Message]:
+        self._ask_sends += 1
+        self._ask_sent_at = now
+        self._ask_deadline = now + self.reply_s
+        return [replace(self._asking, confirmation=self._ask_sends - 1)]
+
+    def deadline(self) -> float | None:
+        return min((d for d in (self._ask_deadline, self._sync_deadline) if d is not None), default=None)
+
+    def on_timeout(self, now: float) -> list[Message]:
+        out: list[Message] = []
+        if self._ask_deadline is not None and now >= self._ask_deadline:
+            if self._ask_sends < _ASK_SENDS:
+                out += self._send_ask(now)
+            else:
+                self.refused.append(f"{self._ask_name(self._asking)}: no answer")
+                out += self._next_ask(now)
+        if self._sync_deadline is not None and now >= self._sync_deadline:
+            if self._burst_left > 0:
+                out += self._sync(now)
+            else:
+                self._sync_deadline = None                  # the burst is over
+        return out
+
+    # --- what it hears ---------------------------------------------------------------------------
+
+    def receive(self, msg: Message, now: float, own_system: int) -> tuple[bool, list[Message]]:
+        """``(taken, messages to send)``: whether ``msg`` was this watch's, and what follows it."""
+        if isinstance(msg, SystemTime):
+            self.heard_time = True
+            if msg.time_unix_usec:
+                self._utc_minus_boot = msg.time_unix_usec / 1e6 - msg.time_boot_ms / 1e3 - _BOOT_MS_S / 2
+                arrival = msg.time_unix_usec / 1e6 - (now + self.offset)
+                self._arrival = arrival if self._arrival is None else max(self._arrival, arrival)
+            return True, []
+        if isinstance(msg, Timesync):
+            sent = self._pending.pop(msg.ts1, None) if msg.tc1 != 0 else None
+            if sent is not None:                           # an answer to one of ours (not the vehicle's own request)
+                rtt = now - sent
+                self._samples.append((rtt, msg.tc1 / 1e9 - (sent + now) / 2))
+                self._best = min(self._samples)
+            return True, []
+        if isinstance(msg, CommandAck) and self._asking is not None and msg.command == self._asking.command \
+                and msg.target_system in (0, own_system):
+            if msg.result == mavlink.MAV_RESULT_IN_PROGRESS:
+                return True, []
+            if msg.result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED and self._ask_sends < _ASK_SENDS:
+                self._ask_deadline = now + self.reply_s     # asked again at the deadline
+                return True, []
+            if self._ask_sends == 1:                         # Karn: a round trip only from a message sent once
+                self.command_rtt = now - self._ask_sent_at
+            if msg.result == mavlink.MAV_RESULT_ACCEPTED:
+                self.acked.append(self._asking)
+            else:
+                self.refused.append(f"{self._ask_name(self._asking)}: "
+                                    f"{_RESULT_NAMES.get(msg.result, f'result {msg.result}')}")
+            return True, self._next_ask(now)
+        return False, []
+
+    @staticmethod
+    def _ask_name(command: CommandLong) -> str:
+        name = {_SYSTEM_TIME: "SYSTEM_TIME", _MISSION_CURRENT: "MISSION_CURRENT"}.get(int(command.param1),
+                                                                                       f"message {command.param1:g}")
+        return f"{'REQUEST_MESSAGE' if command.command == _REQUEST else 'SET_MESSAGE_INTERVAL'} {name}"
+
+    @property
+    def asking(self) -> bool:
+        return self._asking is not None
+
+    @property
+    def measured(self) -> bool:
+        """Whether the burst is over (every TIMESYNC sent, a gap's time given to the last one's answer)."""
+        return self._burst_left <= 0 and self._sync_deadline is None
+
+    def reading(self) -> ClockReading:
+        refused = tuple(self.refused)
+        if self._utc_minus_boot is None:
+            return ClockReading(None, heard_time=self.heard_time, refused=refused)
+        if self._best is not None:
+            rtt, boot_minus_driver = self._best
+            return ClockReading(self._utc_minus_boot + boot_minus_driver - self.offset, rtt / 2 + _BOOT_MS_S, rtt,
+                                True, refused)
+        # no TIMESYNC answer: a SYSTEM_TIME arrives one latency after it was stamped (so its UTC less
+        # our arrival time is a lower bound); taken as half a command's round trip, to within the whole
+        rtt = self.command_rtt if self.command_rtt is not None else self.reply_s
+        return ClockReading(self._arrival + rtt / 2, rtt + _BOOT_MS_S, None, True, refused)
+
+
+class VehicleClock:
+    """Sans-IO: read a vehicle's UTC clock against ours (see the module docstring), for at most
+    ``timing.clock_wait_s``: ``outcome`` is the :class:`ClockReading`.
+
+    It ends as soon as the vehicle has told a UTC time and the TIMESYNC burst is over; a vehicle
+    without a UTC time keeps it waiting to the end (its SYSTEM_TIME is asked for at 1 Hz).
+    """
+
+    def __init__(self, *, vehicle: Address, own: Address = GCS_ADDRESS, utc_offset_s: float = 0.0,
+                 start_timing: StartTiming = StartTiming(), drone: str | None = None,
+                 streams: tuple[int, ...] = (_SYSTEM_TIME,)) -> None:
+        self.vehicle, self.own, self.start_timing = Address(*vehicle), Address(*own), start_timing
+        self.drone = drone or f"system {self.vehicle.system}"
+        self._watch = _ClockWatch(self.vehicle, utc_offset_s=utc_offset_s, reply_s=start_timing.reply_s,
+                                  streams=streams)
+        self.outcome: ClockReading | None = None
+        self._until: float | None = None
+
+    @property
+    def done(self) -> bool:
+        return self.outcome is not None
+
+    @property
+    def phase(self) -> str:
+        return "reading the vehicle's clock"
+
+    def start(self, now: float) -> list[Message]:
+        self._until = now + self.start_timing.clock_wait_s
+        return self._watch.begin(now)
+
+    def next_deadline(self) -> float | None:
+        if self.done:
+            return None
+        return min(d for d in (self._until, self._watch.deadline()) if d is not None)
+
+    def receive(self, source: Address, msg: Message, now: float) -> list[Message]:
+        if self.done or source.system != self.vehicle.system or self.vehicle.component not in (0, source.component):
+            return []
+        taken, out = self._watch.receive(msg, now, self.own.system)
+        if taken:
+            self._finish_if_read()
+        return out
+
+    def on_timeout(self, now: float) -> list[Message]:
+        if self.done:
+            return []
+        out = self._watch.on_timeout(now) if (d := self._watch.deadline()) is not None and now >= d else []
+        if now >= self._until:
+            self.outcome = self._watch.reading()
+            return out
+        self._finish_if_read()
+        return out
+
+    def _finish_if_read(self) -> None:
+        reading = self._watch.reading()
+        if reading.has_utc and self._watch.measured and not self._watch.asking:
+            self.outcome = reading
 
 
 class _Step(enum.Enum):
@@ -136,28 +469,40 @@ class StartMission:
     """Start one vehicle's mission at ``departure_utc`` (UTC seconds); see the module docstring.
 
     ``delay_seq`` is the seq of the ArduPilot mission's last start item, the ``NAV_DELAY`` whose end
-    is the departure (required for ArduPilot, which holds its own start; None for the others).
+    is the departure (required for ArduPilot, which holds its own start; None for the others), and
+    ``clock_offset_s`` the vehicle clock's offset (vehicle UTC − ours) its NAV_DELAY was written for:
+    it waits until ``departure_utc + clock_offset_s`` on the vehicle's clock (:func:`planned_offset`).
     """
 
     def __init__(self, departure_utc: float, *, vehicle: Address, flavour: Flavour, delay_seq: int | None = None,
                  utc_offset_s: float = 0.0, own: Address = GCS_ADDRESS, timing: StartTiming = StartTiming(),
-                 drone: str | None = None) -> None:
+                 drone: str | None = None, clock_offset_s: float = 0.0) -> None:
         if not (isinstance(departure_utc, (int, float)) and math.isfinite(departure_utc)):
             raise GatewayInputError(f"departure: {departure_utc!r} is not a UTC time in seconds")
+        if not (isinstance(clock_offset_s, (int, float)) and math.isfinite(clock_offset_s)):
+            raise GatewayInputError(f"clock offset: {clock_offset_s!r} is not a number of seconds")
         self.holds_own_start = flavour is Flavour.ARDUPILOT
         if self.holds_own_start and delay_seq is None:
             raise GatewayInputError("an ArduPilot mission holds its own start: it needs a first NAV_DELAY (delay_seq)")
         self.departure_utc, self.vehicle, self.flavour = float(departure_utc), Address(*vehicle), flavour
         self.delay_seq, self.offset, self.own, self.timing = delay_seq, utc_offset_s, Address(*own), timing
+        self.clock_offset_s = float(clock_offset_s) if self.holds_own_start else 0.0
         self.drone = drone or f"system {self.vehicle.system}"
         self.outcome: StartOutcome | None = None
         self.step: _Step | None = None
         self._departure = self.departure_utc - utc_offset_s     # the departure on the driver's clock
         # The last moment a command may go out (driver's clock). ArduPilot's first NAV_DELAY waits
-        # until the departure's whole UTC second, and for a second already past until the next day
-        # (AP_RTC::get_time_utc): MISSION_START must reach it before that second on its clock.
-        self._last_send = (math.floor(self.departure_utc) - utc_offset_s - timing.clock_tolerance_s - timing.reply_s
+        # until the departure's whole UTC second on its own clock, and for a second already past until
+        # the next day (AP_RTC::get_time_utc): MISSION_START must reach it before that second on its clock.
+        vehicle_second = math.floor(self.departure_utc + self.clock_offset_s) - self.clock_offset_s
+        self._last_send = (vehicle_second - utc_offset_s - timing.clock_tolerance_s - timing.reply_s
                            if self.holds_own_start else self._departure + timing.late_s)
+        self._arm_at = self._departure - (timing.arm_lead_s if self.holds_own_start else 0.0)
+        # ArduPilot: SYSTEM_TIME and MISSION_CURRENT asked for, the clock measured (again just before arming)
+        self._watch = _ClockWatch(self.vehicle, utc_offset_s=utc_offset_s, reply_s=timing.reply_s,
+                                  streams=(_SYSTEM_TIME, _MISSION_CURRENT)) if self.holds_own_start else None
+        self._resync_at: float | None = None
+        self._clock: ClockReading | None = None                    # as read at the arming moment
         self._deadline: float | None = None
         self._command: CommandLong | None = None
         self._retries = 0
@@ -165,8 +510,6 @@ class StartMission:
         self._may_be_armed = False
         self._failure: tuple[StartResult, str] | None = None      # what a disarm follows
         self._disarms = 0
-        self._vehicle_utc: tuple[float, float] | None = None     # (vehicle UTC, our UTC) at the last SYSTEM_TIME
-        self._heard_time = False                                   # any SYSTEM_TIME yet (UTC or 0)
         self._texts: list[str] = []
 
     # --- the machine interface (gateway.protocol.Machine) -----------------------------------------------
@@ -189,22 +532,28 @@ class StartMission:
         if now > self._last_send:
             return self._end(StartResult.MISSED, f"{self.drone}: it is {now - self._departure:+.1f} s from its "
                              "departure, too late to start it on time; plan it again")
-        self._deadline = self._departure - (self.timing.arm_lead_s if self.holds_own_start else 0.0)
-        return self.on_timeout(now) if now >= self._deadline else []
+        self._deadline = self._arm_at
+        out: list[Message] = []
+        if self._watch is not None:
+            out += self._watch.begin(now)
+            resync = self._arm_at - _RESYNC_LEAD_S
+            if resync > now + _SYNC_BURST * _SYNC_GAP_S:          # measured again just before it arms
+                self._resync_at = resync
+        return out + (self.on_timeout(now) if now >= self._deadline else [])
 
     def next_deadline(self) -> float | None:
-        return None if self.done else self._deadline
+        if self.done:
+            return None
+        watch = self._watch.deadline() if self._watch is not None else None
+        return min((d for d in (self._deadline, self._resync_at, watch) if d is not None), default=None)
 
     def receive(self, source: Address, msg: Message, now: float) -> list[Message]:
         if self.done or source.system != self.vehicle.system or self.vehicle.component not in (0, source.component):
             return []
-        if isinstance(msg, SystemTime):
-            self._heard_time = True
-            if msg.time_unix_usec:
-                self._vehicle_utc = (msg.time_unix_usec / 1e6, now + self.offset)
-            else:
-                self._vehicle_utc = None
-            return []
+        if self._watch is not None:
+            taken, out = self._watch.receive(msg, now, self.own.system)
+            if taken:
+                return out
         if isinstance(msg, StatusText):
             self._texts.append(msg.text)
             return []
@@ -213,6 +562,9 @@ class StartMission:
             return self._acked(msg, now)
         if isinstance(msg, MissionCurrent) and self.step in (_Step.STARTING, _Step.HOLDING, _Step.CONFIRMING):
             return self._progress(msg, now)
+        if isinstance(msg, MissionItemReached) and self.holds_own_start and msg.seq >= self.delay_seq \
+                and self.step in (_Step.STARTING, _Step.HOLDING, _Step.CONFIRMING):
+            return self._departed(now)                      # its last NAV_DELAY is over: the takeoff begins
         if isinstance(msg, Heartbeat) and self.step is _Step.DISARMING \
                 and not msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED:
             failure, message = self._failure
@@ -220,8 +572,19 @@ class StartMission:
         return []
 
     def on_timeout(self, now: float) -> list[Message]:
-        if self.done or self._deadline is None or now < self._deadline:
+        if self.done:
             return []
+        out: list[Message] = []
+        if self._watch is not None and (due := self._watch.deadline()) is not None and now >= due:
+            out += self._watch.on_timeout(now)
+        if self._resync_at is not None and now >= self._resync_at:
+            self._resync_at = None
+            out += self._watch.burst(now)
+        if self._deadline is not None and now >= self._deadline:
+            out += self._step_timeout(now)
+        return out
+
+    def _step_timeout(self, now: float) -> list[Message]:
         if self.step is _Step.WAIT:
             return self._begin(now)
         if self.step is _Step.HOLDING:
@@ -254,24 +617,34 @@ class StartMission:
         if not self.holds_own_start:
             self.step = _Step.STARTING
             return self._send(self._mission_start(), now)
-        if not self._heard_time and now + _TIME_POLL_S < self._last_send - _TIME_POLL_S:
-            self._deadline = now + _TIME_POLL_S      # started late: give its 1 Hz SYSTEM_TIME a moment
+        reading = self._watch.reading()
+        unread = not reading.heard_time or (reading.has_utc and not self._watch.measured)
+        if unread and now + _TIME_POLL_S < self._last_send - _TIME_POLL_S:
+            self._deadline = now + _TIME_POLL_S      # started late: give the SYSTEM_TIME asked for a moment
             return []
-        problem = self._clock_problem()
+        self._clock = reading
+        problem = self._clock_problem(reading)
         if problem is not None:
             return self._end(*problem)
         self.step = _Step.ARMING
         return self._send(CommandLong(self.vehicle.system, self.vehicle.component, _ARM, 0, 1.0), now)
 
-    def _clock_problem(self) -> tuple[StartResult, str] | None:
+    def _clock_problem(self, reading: ClockReading) -> tuple[StartResult, str] | None:
         """Why the ArduPilot's NAV_DELAY would not hold it until its departure, or None."""
-        if self._vehicle_utc is None:
-            return (StartResult.NO_VEHICLE_TIME, f"{self.drone}: no SYSTEM_TIME with a UTC time from the vehicle "
-                    "(no GPS time): its NAV_DELAY would not wait; not armed")
-        vehicle, ours = self._vehicle_utc
-        if abs(vehicle - ours) > self.timing.clock_tolerance_s:
-            return (StartResult.CLOCK_OFFSET, f"{self.drone}: the vehicle's clock is {vehicle - ours:+.2f} s from "
-                    f"ours (more than {self.timing.clock_tolerance_s:g} s): it would leave off its time; not armed")
+        if not reading.has_utc:
+            why = "its SYSTEM_TIME says 0: no GPS time yet" if reading.heard_time else \
+                "no SYSTEM_TIME, though asked for" + (f" ({'; '.join(reading.refused)})" if reading.refused else "")
+            return (StartResult.NO_VEHICLE_TIME, f"{self.drone}: no UTC time from the vehicle by its arming moment "
+                    f"({why}): its NAV_DELAY would not wait; not armed")
+        if abs(reading.offset_s) > self.timing.max_clock_offset_s:
+            return (StartResult.CLOCK_OFFSET, f"{self.drone}: {reading.describe()}, beyond "
+                    f"{self.timing.max_clock_offset_s:g} s: one of the clocks is wrong; not armed")
+        drift = reading.offset_s - self.clock_offset_s
+        if abs(drift) + reading.uncertainty_s > self.timing.clock_tolerance_s:
+            when = "early" if drift > 0 else "late"
+            return (StartResult.CLOCK_OFFSET, f"{self.drone}: {reading.describe()}; its NAV_DELAY was written for "
+                    f"{self.clock_offset_s:+.3f} s: it would leave {abs(drift):.2f} s {when} (more than "
+                    f"{self.timing.clock_tolerance_s:g} s); not armed: upload the mission again")
         return None
 
     def _mission_start(self) -> CommandLong:
@@ -362,6 +735,7 @@ class StartMission:
 
     def _end(self, result: StartResult, message: str, departed: float | None = None, *,
              disarmed: bool | None = None) -> list[Message]:
-        self.outcome = StartOutcome(result, message, self.departure_utc, departed, self._retries, disarmed)
+        self.outcome = StartOutcome(result, message, self.departure_utc, departed, self._retries, disarmed,
+                                    self._clock)
         self._deadline = None
         return []

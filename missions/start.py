@@ -15,6 +15,12 @@ A deconflicted flight must leave at its planned departure, not when it is upload
   vehicle's clock must be set: ``get_time_utc`` returns 0 without a time source (``AP_RTC``: GPS by
   default, ``RTC_TYPES``), and a time of day already past waits until the same time tomorrow;
   :mod:`gateway.start` checks both before it arms.
+  That clock is the vehicle's, not ours (an ArduCopter SITL's GPS time ran 0.7–0.9 s behind this
+  machine's clock), so the items must name the departure *on the vehicle's clock*: the planned UTC
+  departure plus the vehicle clock's offset from ours. The builder writes the planned departure;
+  :func:`retimed` (or :func:`shifted`, for a mission whose departure is known only from its items)
+  writes it again for the offset :mod:`gateway.fleet` measures before the upload
+  (:class:`gateway.start.VehicleClock`), so the offset reaches the mission before it is uploaded.
 * **PX4** and **generic**: ``NAV_CMD_DELAY`` is relative only (PX4
   src/modules/navigator/mission_block.cpp: the item is "reached" at once and waits ``params[0]``
   seconds; an absolute param1 of -1 would not wait at all), so the mission carries nothing and the
@@ -23,6 +29,7 @@ A deconflicted flight must leave at its planned departure, not when it is upload
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from datetime import datetime, timedelta, timezone
@@ -31,7 +38,7 @@ from missions.errors import RouteError
 from missions.items import Command, Flavour, Frame, Mission, MissionItem
 
 __all__ = ["NAV_DELAY_UTC", "Hold", "start_items", "departure_instant", "held_departure", "waits_in_mission",
-           "ms_of_day"]
+           "ms_of_day", "retimed", "shifted"]
 
 #: ``NAV_DELAY`` param1 meaning "until the UTC time of day in params 2–4" (ArduCopter: any param1 <= 0).
 NAV_DELAY_UTC = -1.0
@@ -97,3 +104,43 @@ def held_departure(mission: Mission) -> Hold | None:
             return None
         ms += int(last.param1 * 1000)
     return Hold(last.seq, ms % _DAY_MS)
+
+
+#: The commands this project writes: none of them names another item's seq (as a DO_JUMP would).
+_WRITTEN = frozenset(int(c) for c in Command)
+
+
+def retimed(mission: Mission, departure: datetime) -> Mission:
+    """``mission`` held until ``departure`` instead: its start items (:func:`held_departure`) written anew
+    by :func:`start_items`, the rest of the flight unchanged (renumbered when the number of start items
+    changes, one or two). A mission that has commands this project does not write is renumbered never
+    (a ``DO_JUMP`` would then point at the wrong item): a :class:`~missions.errors.RouteError`.
+    """
+    held = held_departure(mission)
+    if held is None:
+        raise RouteError(f"mission {mission.name!r}: no first NAV_DELAY to hold a departure")
+    real = mission.real_items
+    count = held.last_seq - real[0].seq + 1
+    new, rest = start_items(departure), real[count:]
+    if len(new) != count and any(int(item.command) not in _WRITTEN for item in rest):
+        raise RouteError(f"mission {mission.name!r}: a departure at {departure.isoformat()} needs {len(new)} "
+                         f"NAV_DELAY items, it has {count}, and its items cannot be renumbered (it has commands "
+                         "this project does not write, such as DO_JUMP)")
+    head = mission.items[:len(mission.items) - len(real)]
+    everything = (*head, *new, *rest)
+    current = len(head) if len(everything) > len(head) else 0
+    items = tuple(item.with_seq(seq, current=int(seq == current)) for seq, item in enumerate(everything))
+    return dataclasses.replace(mission, items=items)
+
+
+def shifted(mission: Mission, seconds: float) -> Mission:
+    """``mission`` held ``seconds`` later (earlier when negative) than its start items say, to the
+    millisecond, never earlier: for a mission whose departure is known from its items only (a UTC time
+    of day; the date does not matter to a ``NAV_DELAY``)."""
+    held = held_departure(mission)
+    if held is None:
+        raise RouteError(f"mission {mission.name!r}: no first NAV_DELAY to hold a departure")
+    if not math.isfinite(seconds):
+        raise RouteError(f"mission {mission.name!r}: cannot shift its departure by {seconds!r} s")
+    midnight = datetime(2000, 1, 1, tzinfo=timezone.utc)
+    return retimed(mission, midnight + timedelta(milliseconds=held.departure_ms) + timedelta(seconds=seconds))

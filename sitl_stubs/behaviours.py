@@ -271,6 +271,17 @@ class Behaviour:
     timeout_text: str = ""
     #: Text sent when MISSION_SET_CURRENT names no item (ArduPilot says nothing).
     set_current_refused_text: str = ""
+    #: SYSTEM_TIME sent unasked every this many seconds; None: only at the interval a ground station
+    #: sets (MAV_CMD_SET_MESSAGE_INTERVAL) or once on MAV_CMD_REQUEST_MESSAGE (:mod:`sitl_stubs.launch`).
+    #: ArduPilot: SYSTEM_TIME is in the EXTRA3 stream (ArduCopter/GCS_MAVLink_Copter.cpp
+    #: ``STREAM_EXTRA3_msgs``), sent at the SRn_EXTRA3 rate a ground station asks for (a V4.7.0-dev SITL
+    #: sent none unasked); PX4: not in a normal link's streams (mavlink_main.cpp ``configure_streams_to_default``).
+    system_time_interval_s: float | None = None
+    #: Whether MISSION_CURRENT goes out unasked with every HEARTBEAT. True in both presets, as the stub has
+    #: always done; PX4's mission manager does so (mavlink_mission.cpp, ``_slow_rate_limiter``), ArduPilot
+    #: does not (MSG_CURRENT_WAYPOINT is in the EXT_STAT stream, SRn_EXT_STAT: a V4.7.0-dev SITL sent none
+    #: unasked): ``replace(ARDUPILOT, mission_current_unasked=False)`` is the firmware's way.
+    mission_current_unasked: bool = True
 
     def __post_init__(self) -> None:
         for name in ("rerequest_s", "transfer_timeout_s"):

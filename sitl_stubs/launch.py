@@ -41,16 +41,40 @@ Both:
 
 Arming runs no pre-arm checks (a real vehicle may refuse: the ground side reads the ack). Flight is
 not simulated: a vehicle that left the ground never lands.
+
+Its clock and what it sends of it (``SYSTEM_TIME``, ``TIMESYNC``):
+
+* The UTC clock is ``rtc`` (seconds, None: no time source, as before a GPS fix); :func:`offset_clock`
+  makes one that runs ahead of or behind ours (the fault an ArduCopter SITL has: its GPS time ran
+  0.7–0.9 s behind this machine's). Its boot clock is the peer's clock since ``boot``.
+* ``SYSTEM_TIME`` (time_unix_usec, time_boot_ms read together) goes out only at the interval a ground
+  station set with ``MAV_CMD_SET_MESSAGE_INTERVAL``, or once on ``MAV_CMD_REQUEST_MESSAGE``, unless the
+  behaviour streams it unasked (``system_time_s``). ArduPilot: SYSTEM_TIME is in the ``EXTRA3`` stream
+  (ArduCopter/GCS_MAVLink_Copter.cpp ``STREAM_EXTRA3_msgs``) at the ``SRn_EXTRA3`` rate, which a ground
+  station asks for (an ArduCopter V4.7.0-dev SITL sent none to one that asked for nothing);
+  ``GCS_MAVLINK::send_system_time`` sends 0 without a time (``AP_RTC::get_utc_usec`` fails);
+  ``handle_command_set_message_interval``: param3 not 0 ``DENIED``, -1 stops, 0 the default rate, other
+  negatives ``DENIED``, below 1 ms 1 ms, above 60 s 60 s; ``handle_command_request_message``: sent,
+  ``ACCEPTED``; a message it has no ``ap_message`` for ``DENIED`` / ``FAILED`` (libraries/GCS_MAVLink/
+  GCS_Common.cpp). PX4: not streamed on a normal link (mavlink_main.cpp ``configure_streams_to_default``),
+  nothing sent before the clock is set (streams/SYSTEM_TIME.hpp: only after 2001);
+  ``MavlinkReceiver::set_message_interval``: negative stops, 0 the default, a stream it lacks ``FAILED``;
+  ``handle_request_message_command``: ``DENIED`` when nothing was sent (mavlink_receiver.cpp).
+* ``TIMESYNC`` with tc1 0 is answered at once with ts1 echoed and tc1 the boot clock in ns at receipt
+  (ArduPilot ``GCS_MAVLINK::handle_timesync``: ``timesync_receive_timestamp_ns``; PX4
+  ``MavlinkTimesync::handle_message``: ``hrt_absolute_time() * 1000``); one with tc1 set is an answer
+  to the vehicle's own request and gets none.
 """
 
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 from typing import Callable
 
 from gateway.dialect import mavlink
-from gateway.messages import CommandLong, MissionCurrent, StatusText, SystemTime
+from gateway.messages import CommandLong, MissionCurrent, MissionItemReached, StatusText, SystemTime, Timesync
 from missions.items import Command, Flavour, MissionItem
 
 #: ``MAV_RESULT`` values.
@@ -62,6 +86,17 @@ FORCE_DISARM = 21196
 AUTO_DISARM_S = 10.0
 _DAY_MS = 24 * 60 * 60 * 1000
 _TAKEOFFS = frozenset({Command.NAV_TAKEOFF, mavlink.MAV_CMD_NAV_VTOL_TAKEOFF})
+SYSTEM_TIME, MISSION_CURRENT = mavlink.MAVLINK_MSG_ID_SYSTEM_TIME, mavlink.MAVLINK_MSG_ID_MISSION_CURRENT
+#: The messages whose interval a ground station may set here; any other is refused as one the firmware
+#: has no stream for (the real firmware would take those it has, such as ATTITUDE, which the stub never sends).
+STREAMED = frozenset({SYSTEM_TIME, MISSION_CURRENT})
+#: ArduPilot's bounds on a set interval (GCS_MAVLINK::set_message_interval), seconds.
+_MIN_INTERVAL_S, _MAX_INTERVAL_S = 0.001, 60.0
+
+
+def offset_clock(seconds: float, clock: Callable[[], float] = time.time) -> Callable[[], float]:
+    """A UTC clock ``seconds`` ahead of ``clock`` (behind when negative): a vehicle whose time is off."""
+    return lambda: clock() + seconds
 
 
 def ms_until_time_of_day(now_utc_s: float, hour: int, minute: int, second: int) -> int:
@@ -84,10 +119,18 @@ class Launch:
     """One vehicle's arming and mission start (see the module docstring). Not thread-safe."""
 
     def __init__(self, flavour: Flavour, stored: Callable[[], tuple[MissionItem, ...]],
-                 rtc: Callable[[], float] | None) -> None:
+                 rtc: Callable[[], float] | None, *, boot: float = 0.0, system_time_s: float | None = None,
+                 mission_current_unasked: bool = True) -> None:
         self.flavour = flavour
         self._stored = stored
         self._rtc = rtc
+        self._boot = boot
+        #: Per streamed message: its interval (s) unasked; a ground station's interval replaces it.
+        self._default_intervals = {SYSTEM_TIME: system_time_s, MISSION_CURRENT: None}
+        self.intervals: dict[int, float | None] = dict(self._default_intervals)
+        self._next_send: dict[int, float] = {}
+        #: Whether MISSION_CURRENT goes out unasked with every heartbeat (the peer's default stream).
+        self.mission_current_unasked = mission_current_unasked
         self.armed = False
         self.running = False
         self.seq: int | None = None
@@ -101,9 +144,57 @@ class Launch:
         """The vehicle's UTC clock in seconds, None when it has no time source."""
         return None if self._rtc is None else self._rtc()
 
-    def system_time(self, now: float) -> SystemTime:
+    def system_time(self, now: float) -> SystemTime | None:
+        """The SYSTEM_TIME it sends now: ArduPilot with time 0 without a clock, PX4 none then."""
         utc = self.utc()
-        return SystemTime(0 if utc is None else int(utc * 1e6), int(now * 1000) % 2**32)
+        if utc is None and self.flavour is not Flavour.ARDUPILOT:
+            return None
+        return SystemTime(0 if utc is None else int(utc * 1e6), int((now - self._boot) * 1000) % 2**32)
+
+    def timesync(self, message: Timesync, now: float) -> list:
+        """The answer to a TIMESYNC request: ts1 echoed, tc1 the boot clock (ns) at receipt."""
+        if message.tc1 != 0:
+            return []
+        return [Timesync(max(int((now - self._boot) * 1e9), 1), message.ts1)]
+
+    def set_interval(self, m: CommandLong, now: float) -> int:
+        """``MAV_CMD_SET_MESSAGE_INTERVAL`` (param1 message id, param2 µs) as the flavour answers it."""
+        ardupilot = self.flavour is Flavour.ARDUPILOT
+        if ardupilot and m.param3 != 0:
+            return DENIED
+        msg_id, interval_us = int(round(m.param1)), m.param2
+        if msg_id not in STREAMED:
+            return DENIED if ardupilot else FAILED
+        if interval_us == 0:
+            interval = self._default_intervals[msg_id]
+        elif interval_us < 0:
+            if ardupilot and interval_us != -1:
+                return DENIED
+            interval = None
+        else:
+            interval = min(max(interval_us / 1e6, _MIN_INTERVAL_S), _MAX_INTERVAL_S)
+        self.intervals[msg_id] = interval
+        self._next_send.pop(msg_id, None)
+        if interval is not None:
+            self._next_send[msg_id] = now            # the first one at once, then every interval
+        return ACCEPTED
+
+    def streams_due(self, now: float) -> list[int]:
+        """The streamed message ids due now (each then scheduled one interval on)."""
+        due = []
+        for msg_id, interval in self.intervals.items():
+            if interval is None:
+                continue
+            at = self._next_send.setdefault(msg_id, now)
+            if now >= at:
+                due.append(msg_id)
+                self._next_send[msg_id] = max(at + interval, now)
+        return due
+
+    @property
+    def mission_current_with_heartbeat(self) -> bool:
+        """Whether MISSION_CURRENT goes with each heartbeat (unasked, and no interval set for it)."""
+        return self.mission_current_unasked and self.intervals[MISSION_CURRENT] is None
 
     def mission_current(self, idle: MissionCurrent) -> MissionCurrent:
         """The MISSION_CURRENT the vehicle streams: ``idle`` (the mission service's) unless running."""
@@ -115,6 +206,11 @@ class Launch:
 
     def next_deadline(self) -> float | None:
         return min((t for t in (self._delay_ends, self._disarm_at) if t is not None), default=None)
+
+    def next_stream(self) -> float | None:
+        """When the next streamed message is due (:meth:`streams_due`), None when nothing streams."""
+        return min((self._next_send.get(m, -math.inf) for m, i in self.intervals.items() if i is not None),
+                   default=None)
 
     # --- commands ------------------------------------------------------------------------------------
 
@@ -171,7 +267,8 @@ class Launch:
         if self._delay_ends is None or now < self._delay_ends:
             return []
         self._delay_ends = None
-        return self._enter(self._index + 1, now)
+        # ArduCopter ModeAuto::verify_command (mode_auto.cpp) reports every completed item, asked or not
+        return [MissionItemReached(self.seq), *self._enter(self._index + 1, now)]
 
     def _enter(self, index: int, now: float) -> list:
         items = self._real_items()

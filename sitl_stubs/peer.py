@@ -7,10 +7,12 @@ HEARTBEAT (a quadrotor with its flavour's ``MAV_AUTOPILOT``) and MISSION_CURRENT
 once a second, and answers the mission messages addressed to it or broadcast,
 plus the few commands a ground station sends first (``COMMAND_LONG``:
 ``DO_SET_MISSION_CURRENT``, ``AUTOPILOT_VERSION`` requests) and those that start a
-mission (``COMPONENT_ARM_DISARM``, ``MISSION_START``: :mod:`sitl_stubs.launch`, which
-also streams ``SYSTEM_TIME`` from the vehicle's UTC clock ``rtc``); any other command is
-acked ``MAV_RESULT_UNSUPPORTED``. Everything the peer sends and receives goes
-through its seeded fault script (:mod:`sitl_stubs.faults`).
+mission (``COMPONENT_ARM_DISARM``, ``MISSION_START``: :mod:`sitl_stubs.launch`) and those that
+ask for messages (``SET_MESSAGE_INTERVAL`` and ``REQUEST_MESSAGE`` for ``SYSTEM_TIME`` and
+``MISSION_CURRENT``: ``SYSTEM_TIME``, from the vehicle's UTC clock ``rtc``, goes out only so, as
+the firmware sends it, :mod:`sitl_stubs.launch`); ``TIMESYNC`` requests are answered with the
+vehicle's boot clock. Any other command is acked ``MAV_RESULT_UNSUPPORTED``. Everything the peer
+sends and receives goes through its seeded fault script (:mod:`sitl_stubs.faults`).
 
 With ``signing_key`` set the peer signs what it sends and, as ArduPilot does on
 a protected link, refuses every unsigned, wrongly signed or replayed message
@@ -36,12 +38,13 @@ from dataclasses import dataclass, field
 from typing import Any, Callable
 
 from gateway.dialect import mavlink, new_mav, signing_timestamp
-from gateway.messages import Address, CommandLong, Heartbeat, MalformedMessage, MavType, MissionCurrent, decode, encode
+from gateway.messages import (Address, CommandLong, Heartbeat, MalformedMessage, MavType, MissionCurrent, Timesync,
+                              decode, encode)
 from missions.items import Flavour, Home, MissionItem, MissionType
 from sitl_stubs.behaviours import Behaviour, behaviour_for
 from sitl_stubs.errors import PeerError, PeerStartError, SimInputError
 from sitl_stubs.faults import NO_FAULTS, Direction, FaultPipe, FaultScript, LogEntry
-from sitl_stubs.launch import Launch
+from sitl_stubs.launch import MISSION_CURRENT, SYSTEM_TIME, Launch
 from sitl_stubs.options import TRANSPORTS
 from sitl_stubs.params import PARAM_MESSAGES, ParamServer, Value
 from sitl_stubs.vehicle import Vehicle
@@ -182,8 +185,13 @@ class Peer:
         #: Each vehicle's parameters (sitl_stubs.params), served beside its missions.
         self._params = {v.address.system: ParamServer(self.behaviour.flavour, v.address) for v in self.vehicles}
         #: Each vehicle's arming and mission start (sitl_stubs.launch), on the vehicles' UTC clock ``rtc``
-        #: (None: no time source, as a vehicle without GPS time).
-        self._launches = {v.address.system: Launch(self.behaviour.flavour, v.stored, rtc) for v in self.vehicles}
+        #: (None: no time source, as a vehicle without GPS time; sitl_stubs.launch.offset_clock: one that is
+        #: off), its SYSTEM_TIME and TIMESYNC on its boot clock (the peer's clock since now).
+        booted = clock()
+        self._launches = {v.address.system: Launch(self.behaviour.flavour, v.stored, rtc, boot=booted,
+                                                   system_time_s=self.behaviour.system_time_interval_s,
+                                                   mission_current_unasked=self.behaviour.mission_current_unasked)
+                          for v in self.vehicles}
         self._next_beat = {v.address.system: -math.inf for v in self.vehicles}
         self._remotes: dict[Any, _Remote] = {}
         self._sock: socket.socket | None = None
@@ -363,6 +371,7 @@ class Peer:
             deadlines = [self._inbound.next_deadline(), self._outbound.next_deadline(),
                          *(v.next_deadline() for v in self.vehicles), *self._next_beat.values(),
                          *(self._launches[v.address.system].next_deadline() for v in self.vehicles if v.alive),
+                         *(self._launches[v.address.system].next_stream() for v in self.vehicles if v.alive),
                          *(self._params[v.address.system].next_deadline() for v in self.vehicles if v.alive)]
         soonest = min((d for d in deadlines if d is not None), default=now + _MAX_SLEEP_S)
         return min(max(soonest - now, 0.0), _MAX_SLEEP_S)
@@ -436,6 +445,8 @@ class Peer:
             return
         self.stats.messages_in += 1
         target_system = getattr(m, "target_system", None)
+        if target_system is None and m.get_type() == "TIMESYNC":
+            target_system = 0  # no target in it: every autopilot that hears a request answers it
         if target_system is None:
             return  # a heartbeat or telemetry from the ground: nothing to answer
         target_component = getattr(m, "target_component", 0)
@@ -460,6 +471,8 @@ class Peer:
                 continue
             if isinstance(message, CommandLong):
                 self._send(vehicle, self._answer_command(vehicle, message, source, now), now)
+            elif isinstance(message, Timesync):
+                self._send(vehicle, self._launches[vehicle.address.system].timesync(message, now), now)
             elif isinstance(message, PARAM_MESSAGES):
                 self._send(vehicle, self._params[vehicle.address.system].receive(source, message, now), now)
             else:
@@ -476,12 +489,14 @@ class Peer:
                 self._send(vehicle, params.on_timeout(now), now)
             launch = self._launches[system]
             if vehicle.alive and (deadline := launch.next_deadline()) is not None and now >= deadline:
-                self._send(vehicle, [*launch.on_timeout(now), self._mission_current(vehicle)], now)
+                self._send(vehicle, [*launch.on_timeout(now), *self._unasked_current(vehicle, launch)], now)
             if now >= self._next_beat[system]:
                 self._next_beat[system] = now + self.heartbeat_period_s
                 if vehicle.alive:
-                    self._send(vehicle, [self._heartbeat(launch), self._mission_current(vehicle),
-                                         launch.system_time(now)], now)
+                    self._send(vehicle, [self._heartbeat(launch), *self._unasked_current(vehicle, launch)], now)
+            if vehicle.alive:
+                self._send(vehicle, [m for msg_id in launch.streams_due(now)
+                                     if (m := self._streamed(vehicle, launch, msg_id, now)) is not None], now)
         for data in self._outbound.due(now):
             self._transmit(data)
 
@@ -503,11 +518,25 @@ class Peer:
         elif m.command in (mavlink.MAV_CMD_COMPONENT_ARM_DISARM, mavlink.MAV_CMD_MISSION_START):
             launch = self._launches[vehicle.address.system]
             result, reply = launch.command(m, now)
-            reply = [*reply, self._mission_current(vehicle)]
+            reply = [*reply, *self._unasked_current(vehicle, launch)]
+        elif m.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
+            result = self._launches[vehicle.address.system].set_interval(m, now)
+        elif m.command == mavlink.MAV_CMD_REQUEST_MESSAGE and int(m.param1) in (SYSTEM_TIME, MISSION_CURRENT):
+            sent = self._streamed(vehicle, self._launches[vehicle.address.system], int(m.param1), now)
+            result = mavlink.MAV_RESULT_ACCEPTED if sent is not None else mavlink.MAV_RESULT_DENIED   # PX4: none sent
+            reply = [] if sent is None else [sent]
         else:
             result = mavlink.MAV_RESULT_UNSUPPORTED
         ack = mav.command_ack_encode(m.command, result, 0, 0, source.system, source.component)
         return [ack, *reply]
+
+    def _unasked_current(self, vehicle: Vehicle, launch: Launch) -> list[MissionCurrent]:
+        """The MISSION_CURRENT the vehicle sends without being asked (``Behaviour.mission_current_unasked``)."""
+        return [self._mission_current(vehicle)] if launch.mission_current_with_heartbeat else []
+
+    def _streamed(self, vehicle: Vehicle, launch: Launch, msg_id: int, now: float):
+        """One message of a stream a ground station asked for (SYSTEM_TIME may be none: PX4 without a clock)."""
+        return launch.system_time(now) if msg_id == SYSTEM_TIME else self._mission_current(vehicle)
 
     def _mission_current(self, vehicle: Vehicle) -> MissionCurrent:
         """The MISSION_CURRENT ``vehicle`` reports: its mission service's, or its launch's while the mission runs."""

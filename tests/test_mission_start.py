@@ -11,10 +11,10 @@ import struct
 import pytest
 
 from gateway.dialect import mavlink
-from gateway.messages import CommandLong
+from gateway.messages import CommandLong, MissionItemReached, Timesync
 from missions.errors import RouteError
 from missions.items import Command, Flavour, Frame, MissionItem
-from missions.start import Hold, departure_instant, held_departure, start_items
+from missions.start import Hold, departure_instant, held_departure, ms_of_day, retimed, shifted, start_items
 from sitl_stubs.launch import Launch, ms_until_time_of_day
 from _mission_fixtures import SETTINGS, network_from_walk
 from missions.build import route_to_mission
@@ -168,3 +168,66 @@ def test_a_first_nav_delay_that_is_no_time_of_day_holds_no_departure(clock):
     items = tuple(broken if item is first else item for item in timed.items)
     assert held_departure(timed) is not None
     assert held_departure(dataclasses.replace(timed, items=items)) is None
+
+
+def test_retimed_writes_the_departure_anew_and_renumbers_the_flight():
+    """The vehicle's clock is 0.87 s behind: the same flight, held until the departure on that clock
+    (two NAV_DELAY items where one was), numbered again; :func:`shifted` does it from the items alone."""
+    network, route = network_from_walk([("airway", (300, 0), []), ("airway", (0, 300), [])])
+    when = datetime(2026, 12, 16, 17, 4, 5, tzinfo=UTC)
+    timed = route_to_mission(network, route, flavour=Flavour.ARDUPILOT, settings=SETTINGS, departure=when)
+    later = when - timedelta(seconds=0.87)
+    moved = retimed(timed, later)
+    assert held_departure(moved) == Hold(2, ms_of_day(departure_instant(later)))
+    assert [i.seq for i in moved.items] == list(range(len(timed.items) + 1))
+    assert [i.current for i in moved.items] == [0, 1] + [0] * (len(moved.items) - 2)
+    strip = lambda items: [dataclasses.replace(i, seq=0, current=0) for i in items]     # noqa: E731
+    assert strip(moved.real_items[2:]) == strip(timed.real_items[1:])      # the flight itself unchanged
+    assert moved.fence == timed.fence and moved.home == timed.home
+    assert retimed(moved, when) == timed                                   # and back
+    assert held_departure(shifted(timed, -0.87)) == held_departure(moved)
+    with pytest.raises(RouteError, match="no first NAV_DELAY"):
+        retimed(route_to_mission(network, route, flavour=Flavour.ARDUPILOT, settings=SETTINGS), when)
+    jumping = dataclasses.replace(timed, items=(*timed.items[:-1], dataclasses.replace(timed.items[-1], command=177)))
+    with pytest.raises(RouteError, match="cannot be renumbered"):           # a DO_JUMP would point elsewhere
+        retimed(jumping, later)
+    assert held_departure(retimed(jumping, when + timedelta(seconds=2))).departure_ms == ms_of_day(when) + 2000
+
+
+def test_system_time_goes_out_only_at_the_interval_asked_for():
+    """sitl_stubs.launch as ArduPilot's GCS_MAVLINK::set_message_interval and PX4's: nothing unasked, the
+    interval bounded to 1 ms..60 s, -1 stops, 0 the default (none), other negatives and param3 refused."""
+    utc = datetime(2026, 12, 16, 17, 0, 0, tzinfo=UTC).timestamp()
+    launch = Launch(Flavour.ARDUPILOT, lambda: (), lambda: utc, boot=100.0)
+    assert launch.streams_due(105.0) == [] and launch.next_stream() is None
+    ask = lambda us, p3=0.0: CommandLong(1, 1, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0,       # noqa: E731
+                                         float(mavlink.MAVLINK_MSG_ID_SYSTEM_TIME), us, p3)
+    assert launch.set_interval(ask(500_000.0), 105.0) == mavlink.MAV_RESULT_ACCEPTED
+    assert launch.streams_due(105.0) == [mavlink.MAVLINK_MSG_ID_SYSTEM_TIME] and launch.next_stream() == 105.5
+    assert launch.streams_due(105.4) == [] and launch.streams_due(105.5) == [mavlink.MAVLINK_MSG_ID_SYSTEM_TIME]
+    sent = launch.system_time(105.5)
+    assert (sent.time_unix_usec, sent.time_boot_ms) == (int(utc * 1e6), 5500)
+    assert launch.set_interval(ask(-2.0), 106.0) == mavlink.MAV_RESULT_DENIED
+    assert launch.set_interval(ask(1e6, 1.0), 106.0) == mavlink.MAV_RESULT_DENIED       # param3 must be 0
+    assert launch.set_interval(ask(1e9), 106.0) == mavlink.MAV_RESULT_ACCEPTED and launch.intervals[2] == 60.0
+    assert launch.set_interval(ask(10.0), 106.0) == mavlink.MAV_RESULT_ACCEPTED and launch.intervals[2] == 0.001
+    for stop in (-1.0, 0.0):                                               # 0: the default, none here
+        launch.set_interval(ask(1e6), 106.0)
+        assert launch.set_interval(ask(stop), 107.0) == mavlink.MAV_RESULT_ACCEPTED and launch.next_stream() is None
+    px4 = Launch(Flavour.PX4, lambda: (), None)
+    assert px4.set_interval(ask(-5.0), 0.0) == mavlink.MAV_RESULT_ACCEPTED                 # PX4: any negative stops
+    assert px4.system_time(1.0) is None                                    # PX4 sends none before its clock is set
+
+
+def test_timesync_is_answered_with_the_boot_clock_and_reached_items_are_reported():
+    launch = Launch(Flavour.ARDUPILOT, lambda: (), None, boot=100.0)
+    assert launch.timesync(Timesync(0, 77), 102.5) == [Timesync(2_500_000_000, 77)]
+    assert launch.timesync(Timesync(5, 77), 102.5) == []                   # an answer, not a request
+    stored = _items(Command.NAV_WAYPOINT, Command.NAV_DELAY, Command.NAV_TAKEOFF)
+    stored = (stored[0], start_items(datetime(2026, 12, 16, 17, 0, 30, tzinfo=UTC))[0].with_seq(1), stored[2])
+    clock = {"utc": datetime(2026, 12, 16, 17, 0, 28, tzinfo=UTC).timestamp()}
+    vehicle = Launch(Flavour.ARDUPILOT, lambda: stored, lambda: clock["utc"])
+    _arm(vehicle, 0.0)
+    _start(vehicle, 0.0)
+    clock["utc"] += 2
+    assert vehicle.on_timeout(2.0) == [MissionItemReached(1)] and vehicle.departure.at == 2.0

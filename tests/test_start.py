@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import heapq
+import math
 from dataclasses import replace
 from datetime import datetime, timezone
 
@@ -9,7 +11,8 @@ import pytest
 
 from gateway.dialect import mavlink
 from gateway.errors import GatewayInputError
-from gateway.messages import Address, CommandAck, Heartbeat, MissionCurrent, StatusText, SystemTime
+from gateway.messages import (Address, CommandAck, CommandLong, Heartbeat, MissionCurrent, MissionItemReached,
+                              StatusText, SystemTime, Timesync)
 from gateway.start import StartMission, StartResult, StartTiming
 from missions.items import Command, Flavour, Frame, MissionItem
 from missions.start import start_items
@@ -40,6 +43,42 @@ def px4(**kw):
 
 def ardupilot(**kw):
     return StartMission(T0, vehicle=VEHICLE, flavour=Flavour.ARDUPILOT, delay_seq=1, **kw)
+
+
+def _commands(out, command):
+    """The COMMAND_LONGs of ``command`` in what a machine sent (it also asks for messages and syncs clocks)."""
+    return [m for m in out if isinstance(m, CommandLong) and m.command == command]
+
+
+def _only(out, command):
+    [one] = _commands(out, command)
+    return one
+
+
+def _acked_asks(start, out, now):
+    """What ``start`` sends after each of its message requests in ``out`` is acked at once."""
+    more = []
+    for ask in _commands(out, mavlink.MAV_CMD_REQUEST_MESSAGE) + _commands(out, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL):
+        more += start.receive(VEHICLE, _ack(ask.command), now)
+    return more + (_acked_asks(start, more, now) if more else [])
+
+
+def _started(start, now):
+    """``start`` begun at ``now``, its first message request acked at once (a command round trip of 0)."""
+    out = start.start(now)
+    return out + _acked_asks(start, out, now)
+
+
+def _until_armed(start, answer=True):
+    """Run ``start``'s timeouts (its message requests acked when ``answer``) until it sends its arm:
+    ``(the time, the arm)``."""
+    out, now = [], None
+    while not _commands(out, ARM):
+        assert not start.done, start.outcome
+        now = start.next_deadline()
+        out = start.on_timeout(now)
+        out += _acked_asks(start, out, now) if answer else []
+    return now, _only(out, ARM)
 
 
 def test_px4_gets_mission_start_at_its_departure_and_resends_a_lost_one():
@@ -90,11 +129,11 @@ def test_px4_active_mission_counts_as_started_when_the_ack_is_lost():
 
 def test_ardupilot_checks_its_clock_arms_early_and_leaves_on_its_own_delay():
     start = ardupilot(timing=StartTiming(arm_lead_s=3.0))
-    assert start.start(T0 - 10) == []
+    assert not _commands(_started(start, T0 - 10), ARM)
     start.receive(VEHICLE, _time(T0 - 4.2), T0 - 4.0)                 # 0.2 s off: within tolerance
-    assert start.next_deadline() == T0 - 3.0
-    [arm] = start.on_timeout(T0 - 3.0)
-    assert (arm.command, arm.param1) == (ARM, 1.0)
+    assert start.next_deadline() < T0 - 3.0                           # its requests and clock readings first
+    when, arm = _until_armed(start)
+    assert when == T0 - 3.0 and (arm.command, arm.param1) == (ARM, 1.0)
     [go] = start.receive(VEHICLE, _ack(ARM), T0 - 2.9)
     assert go.command == START
     assert start.receive(VEHICLE, _ack(START), T0 - 2.8) == []
@@ -112,9 +151,9 @@ def test_ardupilot_start_never_reaches_the_vehicle_after_its_whole_departure_sec
     late = StartMission(departure, vehicle=VEHICLE, flavour=Flavour.ARDUPILOT, delay_seq=1, timing=timing)
     assert late.start(T0 - 0.9) == [] and late.outcome.result is StartResult.MISSED   # x.9 - 0.5 would be too late
     slow = StartMission(departure, vehicle=VEHICLE, flavour=Flavour.ARDUPILOT, delay_seq=1, timing=timing)
-    slow.start(T0 - 10)
+    _started(slow, T0 - 10)
     slow.receive(VEHICLE, _time(T0 - 3.5), T0 - 3.5)
-    [arm] = slow.on_timeout(T0 - 2.1)
+    assert _until_armed(slow)[0] == pytest.approx(T0 - 2.1)
     [disarm] = slow.receive(VEHICLE, _ack(ARM), T0 - 0.95)                       # armed too late to start
     assert (disarm.command, disarm.param1, disarm.param2) == (ARM, 0.0, 0.0)
     assert slow.receive(VEHICLE, _ack(ARM), T0 - 0.9) == [] and not slow.done    # perhaps a late arm's ack
@@ -130,26 +169,25 @@ def test_ardupilot_is_not_armed_without_a_good_clock(vehicle_time, result):
     start.start(T0 - 10)
     if vehicle_time is not None:
         start.receive(VEHICLE, SystemTime(int(vehicle_time * 1e6)), T0 - 4.0)
-    assert start.on_timeout(T0 - 3.0) == [] if vehicle_time is not None else True
     while not start.done:                                              # without any SYSTEM_TIME it looks again
-        assert start.on_timeout(start.next_deadline()) == []
+        assert not _commands(start.on_timeout(start.next_deadline()), ARM)
         assert start.next_deadline() is None or start.next_deadline() < T0
-    assert start.outcome.result is result
+    assert start.outcome.result is result and start.outcome.disarmed is None
 
 
 def test_ardupilot_early_departure_refusal_and_no_departure():
     early = ardupilot()
-    early.start(T0 - 10)
+    _started(early, T0 - 10)
     early.receive(VEHICLE, _time(T0 - 4.0), T0 - 4.0)
-    early.on_timeout(T0 - 3.0)
+    _until_armed(early)
     early.receive(VEHICLE, _ack(ARM), T0 - 3.0)
     early.receive(VEHICLE, _ack(START), T0 - 3.0)
     early.receive(VEHICLE, MissionCurrent(2, 9, ACTIVE), T0 - 2.0)
     assert early.outcome.result is StartResult.EARLY
     refused = ardupilot()
-    refused.start(T0 - 10)
+    _started(refused, T0 - 10)
     refused.receive(VEHICLE, _time(T0 - 4.0), T0 - 4.0)
-    refused.on_timeout(T0 - 3.0)
+    _until_armed(refused)
     refused.receive(VEHICLE, _ack(ARM), T0 - 3.0)
     refused.receive(VEHICLE, StatusText(2, "Auto: Missing Takeoff Cmd"), T0 - 3.0)
     [disarm] = refused.receive(VEHICLE, _ack(START, mavlink.MAV_RESULT_FAILED), T0 - 3.0)   # armed: disarmed
@@ -157,23 +195,27 @@ def test_ardupilot_early_departure_refusal_and_no_departure():
     assert refused.outcome.result is StartResult.REFUSED and "Missing Takeoff" in refused.outcome.message
     assert disarm.param1 == 0.0 and refused.outcome.disarmed is True and refused.outcome.message.endswith("disarmed")
     stuck = ardupilot(timing=StartTiming(late_s=1.0, report_s=2.0))
-    stuck.start(T0 - 10)
+    _started(stuck, T0 - 10)
     stuck.receive(VEHICLE, _time(T0 - 4.0), T0 - 4.0)
-    stuck.on_timeout(T0 - 3.0)
+    _until_armed(stuck)
     stuck.receive(VEHICLE, _ack(ARM), T0 - 3.0)
     stuck.receive(VEHICLE, _ack(START), T0 - 3.0)
+    while stuck.next_deadline() < T0 + 3.0:                           # its own requests go on meanwhile
+        assert not _commands(stuck.on_timeout(stuck.next_deadline()), ARM)
     assert stuck.next_deadline() == T0 + 3.0
-    [disarm] = stuck.on_timeout(T0 + 3.0)
+    disarm = _only(stuck.on_timeout(T0 + 3.0), ARM)
     stuck.receive(VEHICLE, _ack(ARM, mavlink.MAV_RESULT_FAILED), T0 + 3.1)      # it is flying after all
     assert stuck.outcome.result is StartResult.NOT_DEPARTED and stuck.outcome.disarmed is False
     assert "disarm failed: it may be armed or flying" in stuck.outcome.message
 
 
 def _armed_ardupilot(**kw):
+    """An ArduPilot start that asked for its messages (all acked), read the clock and just sent its arm."""
     start = ardupilot(**kw)
-    start.start(T0 - 10)
+    _started(start, T0 - 10)
     start.receive(VEHICLE, _time(T0 - 4.0), T0 - 4.0)
-    [arm] = start.on_timeout(T0 - 3.0)
+    assert _until_armed(start)[0] == T0 - 3.0
+    assert start.next_deadline() == pytest.approx(T0 - 2.5)         # only the arm's reply is due
     return start
 
 
@@ -206,7 +248,7 @@ def test_only_the_vehicles_own_component_counts():
     start.start(T0 - 10)
     start.receive(VEHICLE, SystemTime(0), T0 - 4.0)                      # the autopilot has no clock
     start.receive(companion, _time(T0 - 3.5), T0 - 3.5)                # a companion's good one
-    assert start.on_timeout(T0 - 3.0) == [] and start.outcome.result is StartResult.NO_VEHICLE_TIME
+    assert not _commands(start.on_timeout(T0 - 3.0), ARM) and start.outcome.result is StartResult.NO_VEHICLE_TIME
     started = _armed_ardupilot()
     started.receive(VEHICLE, _ack(ARM), T0 - 2.9)
     started.receive(companion, _ack(START), T0 - 2.8)
@@ -232,12 +274,13 @@ def test_bad_input_is_refused():
         StartTiming(reply_s=0)
 
 
-def _mission(flavour, takeoff=True):
+def _mission(flavour, takeoff=True, *, offset=0.0):
+    """A mission leaving at T0 - 0.25 s (ArduPilot: its NAV_DELAY items written for a clock ``offset`` s from ours)."""
     waypoint = MissionItem(seq=0, frame=Frame.GLOBAL_RELATIVE_ALT_INT, command=Command.NAV_WAYPOINT, x=1, y=1, z=30.0)
     items = [replace(waypoint, command=Command.NAV_TAKEOFF, x=0, y=0)] * takeoff + [waypoint]
     if flavour is Flavour.ARDUPILOT:
         home = MissionItem(seq=0, frame=Frame.GLOBAL, command=Command.NAV_WAYPOINT)
-        items = [home, *start_items(datetime.fromtimestamp(T0 - 0.25, timezone.utc)), *items]
+        items = [home, *start_items(datetime.fromtimestamp(T0 - 0.25 + offset, timezone.utc)), *items]
     return tuple(item.with_seq(i) for i, item in enumerate(items))
 
 
@@ -247,8 +290,9 @@ def test_machine_and_simulated_firmware_agree_on_a_fake_clock(flavour):
     leaves at its departure, and the machine sees it."""
     launch, start, departure = _fly(flavour, _mission(flavour))
     assert start.outcome.result is StartResult.STARTED, start.outcome.message
-    assert launch.departure.utc == pytest.approx(departure, abs=0.051)
-    assert 0 <= start.outcome.late_s <= 0.11 and start.outcome.disarmed is None and launch.armed
+    # ArduPilot on its own clock, to the millisecond; PX4 when MISSION_START reaches it (10 ms on)
+    assert launch.departure.utc == pytest.approx(departure + (flavour is Flavour.PX4) * 0.01, abs=0.002)
+    assert 0 <= start.outcome.late_s <= 0.03 and start.outcome.disarmed is None and launch.armed
 
 
 def test_a_vehicle_whose_start_fails_after_arming_is_left_disarmed():
@@ -257,30 +301,149 @@ def test_a_vehicle_whose_start_fails_after_arming_is_left_disarmed():
     assert start.outcome.disarmed is True and not launch.armed and launch.departure is None
 
 
-def _fly(flavour, mission):
-    """The machine against sitl_stubs.launch on one fake clock, 50 ms steps, until the start ends."""
-    clock = {"now": T0 - 20.0}
-    launch = Launch(flavour, lambda: mission, lambda: clock["now"])
-    departure = T0 - 0.25 if flavour is Flavour.ARDUPILOT else T0       # held to its fraction of a second
-    start = StartMission(departure, vehicle=VEHICLE, flavour=flavour,
-                         delay_seq=2 if flavour is Flavour.ARDUPILOT else None)
-    outbox = start.start(clock["now"])
-    idle = MissionCurrent(0, 2)
-    while not start.done and clock["now"] < T0 + 10:
-        replies = []
-        for command in outbox:
-            result, messages = launch.command(command, clock["now"])
-            replies += [*messages, _ack(command.command, result), launch.mission_current(idle)]
-        if launch.next_deadline() is not None and clock["now"] >= launch.next_deadline():
-            replies += [*launch.on_timeout(clock["now"]), launch.mission_current(idle)]
-        if round(clock["now"], 2) % 1 == 0:                                    # the 1 Hz streams
-            replies += [launch.system_time(clock["now"]), launch.mission_current(idle), _heartbeat(launch.armed)]
-        outbox = [m for reply in replies for m in start.receive(VEHICLE, reply, clock["now"])]
-        deadline = start.next_deadline()
-        if not outbox and deadline is not None and clock["now"] >= deadline:
-            outbox = start.on_timeout(clock["now"])
-        clock["now"] = round(clock["now"] + 0.05, 2)
-    return launch, start, departure
+def test_a_vehicle_clock_most_of_a_second_off_leaves_at_our_departure():
+    """An ArduCopter SITL's clock ran 0.87 s behind ours: the NAV_DELAY written in its time (the departure
+    plus its offset) makes it leave at our departure; the start measured the same offset before arming
+    (TIMESYNC against SYSTEM_TIME: to half a round trip) and saw the departure from MISSION_ITEM_REACHED
+    at once, not at the next 1 Hz MISSION_CURRENT."""
+    offset = -0.87
+    launch, start, departure = _fly(Flavour.ARDUPILOT, _mission(Flavour.ARDUPILOT, offset=offset), offset=offset,
+                                    written_for=offset)
+    assert start.outcome.result is StartResult.STARTED, start.outcome.message
+    assert launch.departure.at == pytest.approx(departure, abs=0.002)          # on the true (our) clock
+    assert launch.departure.utc == pytest.approx(departure + offset, abs=0.002)   # on its own
+    clock = start.outcome.clock
+    assert clock.offset_s == pytest.approx(offset, abs=0.002) and clock.uncertainty_s == pytest.approx(0.011)
+    assert clock.round_trip_s == pytest.approx(0.02) and 0 <= start.outcome.late_s <= 0.012
+
+
+@pytest.mark.parametrize("offset, written_for, words", [
+    (-0.87, 0.0, "it would leave 0.87 s late (more than 0.5 s); not armed: upload the mission again"),
+    (0.6, 0.0, "it would leave 0.60 s early"),
+    (7.0, 7.0, "beyond 5 s: one of the clocks is wrong; not armed")])
+def test_a_vehicle_clock_off_from_what_its_mission_was_written_for_is_not_armed(offset, written_for, words):
+    launch, start, _ = _fly(Flavour.ARDUPILOT, _mission(Flavour.ARDUPILOT, offset=written_for), offset=offset,
+                            written_for=written_for)
+    assert start.outcome.result is StartResult.CLOCK_OFFSET and words in start.outcome.message
+    assert start.outcome.disarmed is None and not launch.armed and launch.departure is None
+
+
+@pytest.mark.parametrize("utc_from, result", [(T0 - 5.0, StartResult.STARTED), (T0 - 2.0, StartResult.NO_VEHICLE_TIME)])
+def test_the_start_waits_for_a_utc_time_until_its_arming_moment(utc_from, result):
+    """A vehicle whose GPS gives it a time late (SYSTEM_TIME 0 until then): started when the time comes
+    before its arming moment (T0 - 3.25 here), refused at that moment otherwise, never armed."""
+    launch, start, departure = _fly(Flavour.ARDUPILOT, _mission(Flavour.ARDUPILOT), utc_from=utc_from)
+    assert start.outcome.result is result, start.outcome.message
+    if result is StartResult.STARTED:
+        assert launch.departure.utc == pytest.approx(departure, abs=0.002)
+    else:
+        assert "no UTC time from the vehicle by its arming moment (its SYSTEM_TIME says 0: no GPS time yet)" \
+            in start.outcome.message and not launch.armed
+
+
+def test_the_start_asks_for_what_it_reads_and_the_firmware_sends_nothing_else():
+    """SYSTEM_TIME once (REQUEST_MESSAGE), then SYSTEM_TIME and MISSION_CURRENT at 1 Hz
+    (SET_MESSAGE_INTERVAL), one request at a time: the fake firmware of _fly sends nothing unasked but
+    heartbeats (an ArduCopter's way), and the start needed nothing more."""
+    air = _Air(Flavour.ARDUPILOT, _mission(Flavour.ARDUPILOT))
+    air.run()
+    asks = [(t, m.command, int(m.param1), m.param2) for t, m in air.sent
+            if isinstance(m, CommandLong) and m.command in (mavlink.MAV_CMD_REQUEST_MESSAGE,
+                                                            mavlink.MAV_CMD_SET_MESSAGE_INTERVAL)]
+    request, interval = mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL
+    system_time, current = mavlink.MAVLINK_MSG_ID_SYSTEM_TIME, mavlink.MAVLINK_MSG_ID_MISSION_CURRENT
+    assert [a[1:] for a in asks] == [(request, system_time, 0.0), (interval, system_time, 1e6),
+                                     (interval, current, 1e6)]
+    assert asks[1][0] == pytest.approx(asks[0][0] + 0.02) and asks[2][0] == pytest.approx(asks[1][0] + 0.02)
+    assert air.start.outcome.result is StartResult.STARTED
+    heard = {type(m).__name__ for _, m in air.heard}
+    assert heard <= {"Heartbeat", "CommandAck", "SystemTime", "Timesync", "MissionCurrent", "MissionItemReached",
+                     "StatusText"}
+
+
+class _Air:
+    """A start and sitl_stubs.launch on one fake clock, ``latency`` s each way: the vehicle answers as its
+    firmware does (sitl_stubs.launch), sends HEARTBEAT every second and, ArduPilot, nothing else it was
+    not asked for; its UTC clock is ``offset`` s from ours, none before ``utc_from``."""
+
+    def __init__(self, flavour, mission, *, offset=0.0, written_for=0.0, utc_from=-math.inf, latency=0.01):
+        self.now, self.latency = T0 - 20.0, latency
+        utc = lambda: self.now + offset if self.now >= utc_from else None        # noqa: E731
+        self.launch = Launch(flavour, lambda: mission, utc, boot=T0 - 1000.0,
+                             mission_current_unasked=flavour is Flavour.PX4)
+        self.departure = T0 - 0.25 if flavour is Flavour.ARDUPILOT else T0    # held to its fraction of a second
+        ardupilot = flavour is Flavour.ARDUPILOT
+        delay_seq = len(start_items(datetime.fromtimestamp(T0 - 0.25 + written_for, timezone.utc))) if ardupilot \
+            else None
+        self.start = StartMission(self.departure, vehicle=VEHICLE, flavour=flavour, delay_seq=delay_seq,
+                                  clock_offset_s=written_for)
+        self.idle = MissionCurrent(0, 2)
+        self.sent, self.heard, self._queue, self._n, self._beat = [], [], [], 0, self.now
+
+    def run(self, until=T0 + 10):
+        self._ground(self.start.start(self.now))
+        while not self.start.done and self.now < until:
+            launch = self.launch
+            times = [(t, kind) for t, kind in ((self.start.next_deadline(), "ground"),
+                                               (launch.next_deadline(), "mission"), (launch.next_stream(), "stream"),
+                                               (self._beat, "beat")) if t is not None]
+            times += [(self._queue[0][0], "arrival")] if self._queue else []
+            self.now, kind = min(times, key=lambda e: e[0])
+            if kind == "arrival":
+                _, _, to_vehicle, msg = heapq.heappop(self._queue)
+                if to_vehicle:
+                    self._vehicle(self._answer(msg))
+                else:
+                    self.heard.append((self.now, msg))
+                    self._ground(self.start.receive(VEHICLE, msg, self.now))
+            elif kind == "ground":
+                self._ground(self.start.on_timeout(self.now))
+            elif kind == "mission":
+                self._vehicle([*launch.on_timeout(self.now), *self._unasked()])
+            elif kind == "stream":
+                self._vehicle([m for i in launch.streams_due(self.now) if (m := self._message(i)) is not None])
+            else:
+                self._beat += 1.0
+                self._vehicle([_heartbeat(launch.armed), *self._unasked()])
+        return self.launch, self.start, self.departure
+
+    def _ground(self, messages):
+        self.sent += [(self.now, m) for m in messages]
+        self._post(messages, to_vehicle=True)
+
+    def _vehicle(self, messages):
+        self._post(messages, to_vehicle=False)
+
+    def _post(self, messages, *, to_vehicle):
+        for m in messages:
+            self._n += 1
+            heapq.heappush(self._queue, (self.now + self.latency, self._n, to_vehicle, m))
+
+    def _unasked(self):
+        return [self.launch.mission_current(self.idle)] if self.launch.mission_current_with_heartbeat else []
+
+    def _message(self, msg_id):
+        if msg_id == mavlink.MAVLINK_MSG_ID_SYSTEM_TIME:
+            return self.launch.system_time(self.now)
+        return self.launch.mission_current(self.idle)
+
+    def _answer(self, msg):
+        launch, now = self.launch, self.now
+        if isinstance(msg, Timesync):
+            return launch.timesync(msg, now)
+        if msg.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
+            return [_ack(msg.command, launch.set_interval(msg, now))]
+        if msg.command == mavlink.MAV_CMD_REQUEST_MESSAGE:
+            one = self._message(int(msg.param1))
+            return [_ack(msg.command, mavlink.MAV_RESULT_ACCEPTED if one else mavlink.MAV_RESULT_DENIED),
+                    *([one] if one else [])]
+        result, messages = launch.command(msg, now)
+        return [*messages, _ack(msg.command, result), *self._unasked()]
+
+
+def _fly(flavour, mission, **kw):
+    """The machine against sitl_stubs.launch on one fake clock (:class:`_Air`), until the start ends."""
+    return _Air(flavour, mission, **kw).run()
 
 
 def test_a_fleets_progress_shows_the_start_once_it_is_past_waiting():
@@ -302,3 +465,138 @@ def test_a_fleets_progress_shows_the_start_once_it_is_past_waiting():
     start.receive(VEHICLE, _ack(START, mavlink.MAV_RESULT_FAILED), T0 - 2.8)      # refused: it disarms
     changed(SimpleNamespace(machine=start, done=False))
     assert report.phase == "disarming"
+
+
+# --- the vehicle's clock (gateway.start.VehicleClock), fed by hand on a fake clock ----------------------
+
+REQUEST, INTERVAL = mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL
+SYSTEM_TIME_ID = mavlink.MAVLINK_MSG_ID_SYSTEM_TIME
+BOOT = 43.0                    # the vehicle's boot clock is the driver's clock less this
+OURS = 1000.0                  # our UTC is the driver's clock plus this
+
+
+def _timesyncs(out):
+    return [m for m in out if isinstance(m, Timesync)]
+
+
+def _vehicle_time(stamped_at, offset):
+    """The SYSTEM_TIME a vehicle ``offset`` s from our UTC stamps at driver time ``stamped_at``."""
+    return SystemTime(int((stamped_at + OURS + offset) * 1e6), int((stamped_at - BOOT) * 1000))
+
+
+def test_the_vehicle_clock_is_read_from_timesync_and_system_time_whatever_their_latency():
+    """TIMESYNC pins its boot clock to ours to half the best round trip; SYSTEM_TIME pins its UTC to its
+    boot clock, so a SYSTEM_TIME that comes 0.3 s late changes nothing."""
+    from gateway.start import VehicleClock
+
+    clock = VehicleClock(vehicle=VEHICLE, utc_offset_s=OURS)
+    out = clock.start(50.0)
+    assert [(m.command, m.param1) for m in out if isinstance(m, CommandLong)] == [(REQUEST, SYSTEM_TIME_ID)]
+    [sync] = _timesyncs(out)
+    assert sync.tc1 == 0
+    [interval] = clock.receive(VEHICLE, _ack(REQUEST), 50.02)            # the next request after the ack
+    assert (interval.command, interval.param1, interval.param2) == (INTERVAL, SYSTEM_TIME_ID, 1e6)
+    assert clock.receive(VEHICLE, _ack(INTERVAL), 50.04) == []
+    clock.receive(VEHICLE, Timesync(0, 999), 50.05)                     # the vehicle's own request: no answer
+    clock.receive(VEHICLE, Timesync(int((50.01 - BOOT) * 1e9), sync.ts1 + 1), 50.05)   # not one of ours
+    clock.receive(VEHICLE, Timesync(int((50.03 - BOOT) * 1e9), sync.ts1), 50.06)       # 60 ms round trip
+    clock.receive(VEHICLE, _vehicle_time(50.5, -0.87), 50.8)            # stamped at 50.5, here 0.3 s later
+    assert not clock.done                                               # the burst is not over
+    now = 50.0
+    while not clock.done:
+        now = clock.next_deadline()
+        for request in _timesyncs(clock.on_timeout(now)):               # 20 ms round trips, answered mid-way
+            clock.receive(VEHICLE, Timesync(int((now + 0.01 - BOOT) * 1e9), request.ts1), now + 0.02)
+    assert now == pytest.approx(50.5)                      # five TIMESYNCs 0.1 s apart, 0.1 s for the last answer
+    reading = clock.outcome
+    assert reading.offset_s == pytest.approx(-0.87, abs=0.001) and reading.round_trip_s == pytest.approx(0.02)
+    assert reading.uncertainty_s == pytest.approx(0.011) and reading.refused == ()
+    assert reading.describe().endswith("s from ours (±0.011 s, TIMESYNC)")
+
+
+def test_a_clock_reading_without_a_utc_time_waits_its_time_and_says_why():
+    from gateway.start import VehicleClock
+
+    timing = StartTiming(clock_wait_s=2.0)
+    clock = VehicleClock(vehicle=VEHICLE, utc_offset_s=OURS, start_timing=timing)
+    clock.start(50.0)
+    sent, now = [], 50.0
+    while not clock.done:
+        now = clock.next_deadline()
+        out = clock.on_timeout(now)
+        sent += [m for m in out if isinstance(m, CommandLong)]
+        clock.receive(VEHICLE, SystemTime(0, int((now - BOOT) * 1000)), now)     # no GPS time yet
+    assert now == 52.0 and not clock.outcome.has_utc and clock.outcome.heard_time
+    # each request sent three times, reply_s apart, confirmation counting, then the next one
+    assert [(m.command, m.confirmation) for m in sent] == [(REQUEST, 1), (REQUEST, 2), (INTERVAL, 0), (INTERVAL, 1)]
+    assert clock.outcome.refused == ("REQUEST_MESSAGE SYSTEM_TIME: no answer",)
+    silent = VehicleClock(vehicle=VEHICLE, start_timing=timing)
+    silent.start(0.0)
+    while not silent.done:
+        silent.on_timeout(silent.next_deadline())
+    assert silent.outcome.describe() == "no UTC time from the vehicle (no SYSTEM_TIME)"
+
+
+def test_without_timesync_the_clock_is_read_from_system_time_arrival():
+    """A vehicle that answers no TIMESYNC: SYSTEM_TIME's UTC less our time at its arrival is a lower
+    bound; half a command's round trip is added, the whole round trip is the uncertainty."""
+    from gateway.start import VehicleClock
+
+    clock = VehicleClock(vehicle=VEHICLE, utc_offset_s=OURS)
+    clock.start(50.0)
+    clock.receive(VEHICLE, _ack(REQUEST), 50.04)                         # a 40 ms command round trip
+    clock.receive(VEHICLE, _vehicle_time(50.02, -0.5), 50.04)
+    clock.receive(VEHICLE, _vehicle_time(51.02, -0.5), 51.20)            # a late one: no better bound
+    while not clock.done:
+        clock.on_timeout(clock.next_deadline())
+    reading = clock.outcome
+    assert reading.round_trip_s is None and reading.offset_s == pytest.approx(-0.5, abs=0.001)
+    assert reading.uncertainty_s == pytest.approx(0.041)
+
+
+def test_the_offset_a_mission_is_written_for_and_the_refusal_beyond_the_bound():
+    from gateway.errors import TransferFailed
+    from gateway.start import ClockReading, on_vehicle_clock, planned_offset
+    from missions.items import Home, Mission
+    from missions.start import held_departure, ms_of_day
+
+    timing = StartTiming()
+    assert planned_offset(ClockReading(None)) == 0.0                      # no UTC yet: our clock
+    assert planned_offset(ClockReading(0.004, 0.006, 0.01, True)) == 0.0   # within its measurement
+    assert planned_offset(ClockReading(-0.87, 0.003, 0.004, True)) == -0.87
+    departure = datetime(2026, 12, 16, 17, 0, 30, tzinfo=timezone.utc)
+    takeoff = MissionItem(seq=0, frame=Frame.GLOBAL_RELATIVE_ALT_INT, command=Command.NAV_TAKEOFF, z=30.0)
+    mission = Mission.assemble([*start_items(departure), takeoff], home=Home(21.8, -102.3, 1880.0),
+                               flavour=Flavour.ARDUPILOT)
+    moved, offset, note = on_vehicle_clock("d1", mission, departure, ClockReading(-0.87, 0.003, 0.004, True), timing)
+    assert offset == -0.87 and "its NAV_DELAY is written on its clock" in note
+    assert held_departure(moved).departure_ms == ms_of_day(departure) - 870      # two items now: 17:00:29 + 0.130 s
+    assert [i.command for i in moved.real_items] == [Command.NAV_DELAY, Command.NAV_DELAY, Command.NAV_TAKEOFF]
+    same, offset, note = on_vehicle_clock("d1", mission, None, ClockReading(None, heard_time=True), timing)
+    assert same is mission and offset == 0.0 and note.startswith("no UTC time from the vehicle yet")
+    with pytest.raises(TransferFailed, match="beyond 5 s, one of the clocks is wrong; not uploaded") as failed:
+        on_vehicle_clock("d1", mission, departure, ClockReading(-18.0, 0.003, 0.004, True), timing)
+    assert failed.value.result is StartResult.CLOCK_OFFSET
+
+
+def test_the_last_moment_to_start_is_the_departures_whole_second_on_the_vehicles_clock():
+    """Departure at x.9 s on our clock; on a clock 0.95 s behind it is (x-1).95: the NAV_DELAY waits
+    for second x-1 there, which is x-0.05 here, so the start must go out before x-1.05 (tolerance and
+    a reply) where without the offset x-1.0 is still in time."""
+    departure, timing = T0 + 0.9, StartTiming(arm_lead_s=1.0, reply_s=0.5, clock_tolerance_s=0.5)
+    on_ours = StartMission(departure, vehicle=VEHICLE, flavour=Flavour.ARDUPILOT, delay_seq=1, timing=timing)
+    behind = StartMission(departure, vehicle=VEHICLE, flavour=Flavour.ARDUPILOT, delay_seq=1, timing=timing,
+                          clock_offset_s=-0.95)
+    on_ours.start(T0 - 1.02)
+    behind.start(T0 - 1.02)
+    assert on_ours.outcome is None and behind.outcome.result is StartResult.MISSED
+
+
+def test_the_departure_is_seen_when_the_last_delay_item_is_reached():
+    start = _armed_ardupilot()
+    start.receive(VEHICLE, _ack(ARM), T0 - 2.9)
+    start.receive(VEHICLE, _ack(START), T0 - 2.8)
+    start.receive(VEHICLE, MissionItemReached(0), T0 - 0.5)             # not the delay item
+    assert not start.done
+    start.receive(VEHICLE, MissionItemReached(1), T0 + 0.004)          # ArduCopter: every completed item
+    assert start.outcome.result is StartResult.STARTED and start.outcome.late_s == pytest.approx(0.004, abs=1e-6)

@@ -8,14 +8,22 @@ from __future__ import annotations
 import json
 import math
 import time
+from dataclasses import replace
 from datetime import datetime, timedelta, timezone
+
+import pytest
 
 from _conflict_counter import count_conflicts
 from _deconflict_fixtures import counter_flights
+from gateway.dialect import mavlink
 from gateway.fleet import Target, upload_fleet
+from gateway.messages import CommandAck, CommandLong, Heartbeat, SystemTime, Timesync
 from gateway.start import StartResult, StartTiming
-from missions.items import Command, Flavour
+from missions.items import Command, Flavour, Mission
+from missions.start import departure_instant, held_departure, ms_of_day
+from sitl_stubs.behaviours import ARDUPILOT
 from sitl_stubs.fleet import Fleet
+from sitl_stubs.launch import offset_clock
 from sitl_stubs.peer import Peer
 from zsp.cli import main
 from zsp.deconfliction import deconflict_scenario, departure_times
@@ -127,3 +135,99 @@ def test_zsp_upload_refuses_a_departure_already_past_before_sending_anything(tmp
     assert "the departure is past" in capsys.readouterr().err
     assert main(["upload", path, "--start-missions"]) == 2
     assert "need --deconflict" in capsys.readouterr().err
+
+
+# --- the vehicle's clock on loopback: asked for as the firmware expects, measured, planned around -------
+
+def _ardupilot_mission(scenario, departure):
+    """The "ap" drone's deconflicted mission, waiting until ``departure``."""
+    result, _ = deconflict_scenario(scenario)
+    placed = {p.request.id: p for p in result.placed}
+    [built] = build_missions(scenario, [DroneRoute(_plan(scenario, "ap"), placed["ap"].chosen.route, None)],
+                             departures={"ap": departure})
+    return built.mission
+
+
+#: ArduPilot as its firmware is: no SYSTEM_TIME and no MISSION_CURRENT to a ground station that did not ask.
+ARDUCOPTER = replace(ARDUPILOT, mission_current_unasked=False)
+
+
+def test_an_ardupilot_whose_clock_is_most_of_a_second_off_leaves_at_our_departure():
+    """A vehicle 0.87 s behind us (an ArduCopter SITL's GPS time was): its clock is read before the
+    upload (TIMESYNC and SYSTEM_TIME, asked for), the NAV_DELAY written in its time, and it leaves at our
+    departure, not 0.87 s late; the start, which streams nothing unasked, sees it go."""
+    scenario = _scenario()
+    departure = datetime.fromtimestamp(math.ceil(time.time() + LEAD_S), timezone.utc) + timedelta(seconds=0.25)
+    mission = _ardupilot_mission(scenario, departure)
+    with Peer(ARDUCOPTER, system_id=1, rtc=offset_clock(-0.87)) as peer:
+        [report] = upload_fleet([Target("ap", peer.url, 1, mission, departure=departure)],
+                                start_timing=StartTiming(arm_lead_s=2.0))
+        left, stored = peer.launch().departure, peer.stored()
+    assert report.ok and report.start.result is StartResult.STARTED, report.error
+    [note] = [note for note in report.notes if note.startswith("vehicle clock")]
+    assert note.endswith("its NAV_DELAY is written on its clock") and float(note.split()[2]) == pytest.approx(-0.87,
+                                                                                                             abs=0.01)
+    assert report.start.clock.offset_s == pytest.approx(-0.87, abs=0.01)
+    # it left at our departure: its own clock then read the departure less 0.87 s
+    assert 0 <= left.utc + 0.87 - departure.timestamp() < 0.05
+    held = held_departure(Mission(stored, mission.home, Flavour.ARDUPILOT)).departure_ms   # the offset as measured
+    assert abs(held - ms_of_day(departure_instant(departure - timedelta(seconds=0.87)))) <= 2
+    assert 0 <= report.start.late_s < 0.1                               # MISSION_ITEM_REACHED, at once
+
+
+def test_an_ardupilot_without_a_utc_time_is_not_armed_and_one_far_off_not_even_uploaded():
+    scenario = _scenario()
+    departure = datetime.fromtimestamp(math.ceil(time.time() + 4.0), timezone.utc)
+    mission = _ardupilot_mission(scenario, departure)
+    timing = StartTiming(arm_lead_s=2.0, clock_wait_s=0.5)
+    with Peer(ARDUCOPTER, system_id=1, rtc=None) as no_gps, Peer(ARDUCOPTER, system_id=2, rtc=offset_clock(-18.0)) \
+            as leap:
+        reports = upload_fleet([Target("ap", no_gps.url, 1, mission, departure=departure),
+                                Target("far", leap.url, 2, mission, departure=departure)], start_timing=timing)
+        armed, far_history = no_gps.launch().armed, leap.history()
+    blind, far = reports
+    assert blind.result is StartResult.NO_VEHICLE_TIME and not armed and blind.verified    # uploaded, not armed
+    assert "its SYSTEM_TIME says 0: no GPS time yet" in blind.error
+    assert any(note.startswith("no UTC time from the vehicle yet") for note in blind.notes)
+    assert far.result is StartResult.CLOCK_OFFSET and far_history == []
+    assert "vehicle clock -1" in far.error and "beyond 5 s, one of the clocks is wrong; not uploaded" in far.error
+
+
+@pytest.mark.parametrize("flavour", ["ardupilot", "px4"])
+def test_a_peer_sends_system_time_only_when_asked_and_answers_timesync(sitl_peer, ground, flavour):
+    peer = sitl_peer(flavour, heartbeat_period_s=0.2)
+    link = ground(peer)
+    link.send(Heartbeat(6, 8))
+    link.quiet(SystemTime, window=1.5)                                  # unasked: none (both firmwares)
+    link.send(CommandLong(1, 1, mavlink.MAV_CMD_REQUEST_MESSAGE, 0, float(mavlink.MAVLINK_MSG_ID_SYSTEM_TIME)))
+    assert link.expect(CommandAck).result == mavlink.MAV_RESULT_ACCEPTED
+    one = link.expect(SystemTime)
+    assert abs(one.time_unix_usec / 1e6 - time.time()) < 0.5
+    link.quiet(SystemTime, window=1.2)
+    link.send(CommandLong(1, 1, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, float(mavlink.MAVLINK_MSG_ID_SYSTEM_TIME),
+                          200_000.0))
+    assert link.expect(CommandAck).result == mavlink.MAV_RESULT_ACCEPTED
+    stamps = [link.expect(SystemTime).time_boot_ms for _ in range(4)]
+    assert all(150 <= b - a <= 250 for a, b in zip(stamps, stamps[1:]))   # every 0.2 s, as asked
+    link.send(Timesync(0, 123456789))
+    answer = link.expect(Timesync)
+    assert answer.ts1 == 123456789 and abs(answer.tc1 / 1e6 - link.expect(SystemTime).time_boot_ms) < 300
+    refused = mavlink.MAV_RESULT_DENIED if flavour == "ardupilot" else mavlink.MAV_RESULT_FAILED
+    link.send(CommandLong(1, 1, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, float(2**23 - 1), 1e6))
+    assert link.expect(CommandAck).result == refused                   # a message no firmware has
+    link.send(CommandLong(1, 1, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, float(mavlink.MAVLINK_MSG_ID_SYSTEM_TIME), -1))
+    assert link.expect(CommandAck).result == mavlink.MAV_RESULT_ACCEPTED
+    while link.recv(SystemTime, timeout=0.3) is not None:              # those already on their way
+        pass
+    link.quiet(SystemTime, window=0.6)                                 # stopped
+
+
+def test_without_a_clock_ardupilot_says_time_0_and_px4_says_nothing(sitl_peer, ground):
+    for flavour, result, count in (("ardupilot", mavlink.MAV_RESULT_ACCEPTED, 1), ("px4", mavlink.MAV_RESULT_DENIED, 0)):
+        peer = sitl_peer(flavour, rtc=None)
+        link = ground(peer)
+        link.send(Heartbeat(6, 8))
+        link.send(CommandLong(1, 1, mavlink.MAV_CMD_REQUEST_MESSAGE, 0, float(mavlink.MAVLINK_MSG_ID_SYSTEM_TIME)))
+        assert link.expect(CommandAck).result == result
+        got = link.recv(SystemTime, timeout=0.5)
+        assert (got is not None) == bool(count) and (got is None or got.time_unix_usec == 0)
