@@ -420,7 +420,7 @@ def report_table(reports: Sequence[DroneReport]) -> Table:
     table = Table(title="mission upload", title_justify="left")
     for name, justify in (("drone", "left"), ("system", "right"), ("link", "left"), ("items", "right"),
                           ("time", "right"), ("retries", "right"), ("verified", "center"),
-                          ("holds", "left"), ("plan id", "right"), ("error", "left")):
+                          ("holds", "left"), ("plan id", "right"), ("error", "left"), ("notes", "left")):
         table.add_column(name, justify=justify, overflow="fold")
     for r in reports:
         extra = " ".join(f"+{n} {t.name.lower()}" for t, n in r.counts.items() if t is not MissionType.MISSION)
@@ -430,7 +430,7 @@ def report_table(reports: Sequence[DroneReport]) -> Table:
                       f"{r.items} {extra}".strip() if r.counts else "-", f"{r.seconds:.2f} s",
                       "-" if r.retries is None else str(r.retries),
                       verified, _holds_cell(r), "-" if plan_id is None else f"{plan_id:#010x}",
-                      f"[yellow]{'; '.join(r.notes)}[/]" if r.ok else f"[red]{r.error}[/]")
+                      "" if r.ok else f"[red]{r.error}[/]", "; ".join(r.notes))
     return table
 
 

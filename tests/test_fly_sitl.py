@@ -14,14 +14,11 @@ from pathlib import Path
 
 import pytest
 
-from _real_sitl import BUILD_HINT, binary, namespace_problem
+from _real_sitl import require_sitl
 
 pytestmark = [pytest.mark.sitl, pytest.mark.timeout(300)]
 
-if binary() is None:
-    pytest.skip(BUILD_HINT, allow_module_level=True)
-if (problem := namespace_problem()) is not None:
-    pytest.skip(f"the SITL runs in a network namespace of its own: {problem}", allow_module_level=True)
+require_sitl()
 
 SCRIPT = Path(__file__).resolve().parent.parent / "scripts" / "fly_sitl.py"
 

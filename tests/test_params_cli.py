@@ -231,3 +231,15 @@ def test_the_mavsdk_backend_switches_the_fence_on_as_the_native_one_does(sitl_pe
         assert through_mavsdk["px4"].param(name, system_id=2) == native["px4"].param(name, system_id=2), name
     assert through_mavsdk["ardupilot"].param("FENCE_ENABLE", system_id=1) == 1
     assert through_mavsdk["px4"].param("GF_ACTION", system_id=2) == 3
+
+
+def test_the_upload_table_keeps_notes_out_of_the_error_column(sitl_peer, scenario_file, capsys, monkeypatch):
+    monkeypatch.setenv("COLUMNS", "400")                       # one line per row
+    ardupilot = sitl_peer("ardupilot", system_id=1, heartbeat_period_s=BEAT)
+    path = scenario_file({"drone-001": ardupilot.url})
+    assert main(["upload", str(path), "--drone", "drone-001"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    header = next(line for line in lines if "┃ drone" in line)
+    row = next(line for line in lines if "│ drone-001 " in line)
+    cells = dict(zip((c.strip() for c in header.strip("┃").split("┃")), (c.strip() for c in row.strip("│").split("│"))))
+    assert cells["error"] == "" and cells["notes"].startswith("fence on: FENCE_TYPE=4")

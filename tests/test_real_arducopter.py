@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import pytest
 
-from _real_sitl import BUILD_HINT, binary, namespace_problem, real_copter
+from _real_sitl import real_copter, require_sitl, table_row
 from missions.items import MissionType
 from missions.qgc_plan import read_qgc_plan
 from zsp.cli import main
@@ -17,10 +17,7 @@ from zsp.scenario import load_scenario
 
 pytestmark = [pytest.mark.sitl, pytest.mark.timeout(240)]
 
-if binary() is None:
-    pytest.skip(BUILD_HINT, allow_module_level=True)
-if (problem := namespace_problem()) is not None:
-    pytest.skip(f"the SITL runs in a network namespace of its own: {problem}", allow_module_level=True)
+require_sitl()
 
 #: simulation-2's streets are in Aguascalientes; its layers are above home, here the ground's height.
 GROUND_AMSL_M = 1880.0
@@ -44,17 +41,12 @@ def test_upload_verifies_and_switches_the_fence_on(copter, capsys, tmp_path):
     code = main(["upload", "simulation-2", "--drone", DRONE, "--link", f"{DRONE}={copter.url}"])
     out = capsys.readouterr().out
     assert code == 0, out
-    assert _row(out, DRONE)[6:8] == ["yes", "new"], out  # verified, holds
+    assert table_row(out, DRONE)[6:8] == ["yes", "new"], out  # verified, holds
     assert main(["params", copter.url, "FENCE_ENABLE", "FENCE_TYPE"]) == 0
     params = capsys.readouterr().out
-    assert _row(params, "FENCE_ENABLE")[2] == "1", params     # index, name, value, ...
-    assert _row(params, "FENCE_TYPE")[2] == "4", params       # the polygon fence (AC_FENCE_TYPE_POLYGON)
+    assert table_row(params, "FENCE_ENABLE")[2] == "1", params     # index, name, value, ...
+    assert table_row(params, "FENCE_TYPE")[2] == "4", params       # the polygon fence (AC_FENCE_TYPE_POLYGON)
 
-
-def _row(table: str, key: str) -> list[str]:
-    """The cells of the row of a printed table that has the cell ``key``."""
-    line = next(line for line in table.splitlines() if f"│ {key} " in line)
-    return [cell.strip() for cell in line.strip("│").split("│")]
 
 
 def test_download_reads_back_what_was_uploaded(copter, capsys, tmp_path):

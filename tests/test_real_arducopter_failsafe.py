@@ -40,14 +40,11 @@ from pathlib import Path
 
 import pytest
 
-from _real_sitl import BUILD_HINT, binary, namespace_problem, real_copter
+from _real_sitl import real_copter, require_sitl, table_row
 
 pytestmark = [pytest.mark.sitl, pytest.mark.timeout(480)]
 
-if binary() is None:
-    pytest.skip(BUILD_HINT, allow_module_level=True)
-if (problem := namespace_problem()) is not None:
-    pytest.skip(f"the SITL runs in a network namespace of its own: {problem}", allow_module_level=True)
+require_sitl()
 
 from pymavlink import mavutil  # noqa: E402
 from shapely.geometry import Point, Polygon  # noqa: E402
@@ -255,11 +252,6 @@ def _zsp(*argv: str) -> tuple[int, str]:
     return code, out.getvalue()
 
 
-def _row(table: str, key: str) -> list[str]:
-    """The cells of the row of a printed table that has the cell ``key``."""
-    line = next(line for line in table.splitlines() if f"│ {key} " in line)
-    return [cell.strip() for cell in line.strip("│").split("│")]
-
 
 def _stopping_distance(velocity: float, p: float, accel: float) -> float:
     """``AP_Math/control.cpp`` ``stopping_distance`` (``inv_sqrt_controller``), metres."""
@@ -354,7 +346,7 @@ def test_a_drone_pushed_out_of_its_corridor_comes_back_inside_it_and_lands_at_ho
         code, params = _zsp("params", copter.url, "FENCE_ACTION", "FENCE_ENABLE", "FS_THR_ENABLE", "FS_GCS_ENABLE",
                             "FS_DR_ENABLE", "BATT_FS_LOW_ACT", "BATT_FS_CRT_ACT", "SRTL_POINTS", "SRTL_ACCURACY")
         assert code == 0, params
-        values = {name: _row(params, name)[2] for name in ("FENCE_ACTION", "FENCE_ENABLE", "FS_THR_ENABLE",
+        values = {name: table_row(params, name)[2] for name in ("FENCE_ACTION", "FENCE_ENABLE", "FS_THR_ENABLE",
                                                             "FS_GCS_ENABLE", "FS_DR_ENABLE", "BATT_FS_LOW_ACT",
                                                             "BATT_FS_CRT_ACT", "SRTL_POINTS", "SRTL_ACCURACY")}
         assert values == {"FENCE_ACTION": "5", "FENCE_ENABLE": "1", "FS_THR_ENABLE": "5", "FS_GCS_ENABLE": "0",

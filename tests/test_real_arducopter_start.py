@@ -23,17 +23,14 @@ from pathlib import Path
 
 import pytest
 
-from _real_sitl import BUILD_HINT, binary, namespace_problem, real_copter
+from _real_sitl import real_copter, require_sitl, table_row
 from zsp.cli import main
 from zsp.deconfliction import deconflict_scenario
 from zsp.scenario import load_scenario
 
 pytestmark = [pytest.mark.sitl, pytest.mark.timeout(420)]
 
-if binary() is None:
-    pytest.skip(BUILD_HINT, allow_module_level=True)
-if (problem := namespace_problem()) is not None:
-    pytest.skip(f"the SITL runs in a network namespace of its own: {problem}", allow_module_level=True)
+require_sitl()
 
 from pymavlink import DFReader, mavutil  # noqa: E402  (after the skips: only this tier needs them)
 
@@ -146,10 +143,6 @@ def _takeoff_in_log(path: Path, after_boot_s: float) -> tuple[float, float | Non
     return started, climbed
 
 
-def _row(table: str, key: str) -> list[str]:
-    line = next(line for line in table.splitlines() if f"│ {key} " in line)
-    return [cell.strip() for cell in line.strip("│").split("│")]
-
 
 def test_a_deconflicted_mission_leaves_the_ground_at_its_departure(copter, capsys):
     scenario = load_scenario("simulation-2")
@@ -163,12 +156,12 @@ def test_a_deconflicted_mission_leaves_the_ground_at_its_departure(copter, capsy
                  "--drone", DRONE, "--link", f"{DRONE}={copter.url}"])
     out = capsys.readouterr().out
     assert code == 0, out
-    upload = _row(out, DRONE)
+    upload = table_row(out, DRONE)
     assert upload[6:8] == ["yes", "new"], out                        # verified, holds the new mission
     assert "vehicle clock" in out and "written on its clock" in out, out
     departures = [line for line in out.splitlines() if f"│ {DRONE} " in line][-1]
     assert "started" in departures, out
-    reported_late = float(_row("\n".join([departures]), DRONE)[3].split()[0])   # the upload's own report, s
+    reported_late = float(table_row("\n".join([departures]), DRONE)[3].split()[0])   # the upload's own report, s
 
     # The vehicle's own account: its clock against ours, its log of the takeoff, and that it flies.
     link = _connect(copter.url)
