@@ -92,6 +92,7 @@ class DroneReport:
     url: str
     system: int | None
     result: Result | Verdict | StartResult | None = None
+    flavour: Flavour | None = None   # once its HEARTBEAT said
     error: str | None = None
     phase: str = "waiting for HEARTBEAT"
     counts: dict[MissionType, int] = field(default_factory=dict)
@@ -179,7 +180,7 @@ def _drone_script(target: Target, link: Link, report: DroneReport, *, check: boo
     """The job of one drone: wait for its HEARTBEAT, then :func:`transfer_script`."""
     wait = yield WaitHeartbeat(target.system, discovery_timeout, heard=link.heard, where=link.url)
     info = wait.info
-    report.system = info.address.system
+    report.system, report.flavour = info.address.system, info.flavour
     return (yield from transfer_script(target, info, report, own=link.own, timing=link.timing,
                                        rtt=link.round_trip(info.address.system), check=check, recovery=recovery,
                                        enable_fence=enable_fence, param_timing=param_timing,

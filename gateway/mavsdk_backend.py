@@ -266,7 +266,7 @@ def _one_drone(target: Target, instance: Any, report: DroneReport, *, check: boo
             system, flavour = _find_system(instance, target.system, discovery_timeout, target.url)
         except TransferFailed as exc:
             raise TransferFailed(target.drone, exc.result, f"{target.drone}: {exc}") from None
-        report.system = system.get_system_id()
+        report.system, report.flavour = system.get_system_id(), flavour
         mission = mission_for(target, flavour, flavour.mav_autopilot)
         uploads = uploads_of(mission)
         report.counts = {t: len(items) for t, items in uploads}

@@ -37,12 +37,16 @@ from datetime import datetime, timedelta, timezone
 from missions.errors import RouteError
 from missions.items import Command, Flavour, Frame, Mission, MissionItem
 
-__all__ = ["NAV_DELAY_UTC", "Hold", "start_items", "departure_instant", "held_departure", "waits_in_mission",
-           "ms_of_day", "retimed", "shifted"]
+__all__ = ["NAV_DELAY_UTC", "START_HORIZON_S", "Hold", "start_items", "departure_instant", "held_departure",
+           "waits_in_mission", "ms_of_day", "retimed", "shifted"]
 
 #: ``NAV_DELAY`` param1 meaning "until the UTC time of day in params 2–4" (ArduCopter: any param1 <= 0).
 NAV_DELAY_UTC = -1.0
 _DAY_MS = 24 * 3600 * 1000
+#: How far ahead a timed mission's departure may be when it is uploaded: the NAV_DELAY holds a UTC
+#: time of day, and the vehicle leaves at its next occurrence (ArduCopter ``ModeAuto::do_nav_delay``),
+#: so a departure a day or more ahead would leave early; an hour is left for the upload and the start.
+START_HORIZON_S = 23 * 3600.0
 
 
 def waits_in_mission(flavour: Flavour) -> bool:

@@ -137,6 +137,31 @@ def test_zsp_upload_refuses_a_departure_already_past_before_sending_anything(tmp
     assert "need --deconflict" in capsys.readouterr().err
 
 
+def test_zsp_upload_refuses_a_departure_beyond_what_the_start_item_holds(tmp_path, capsys):
+    with Fleet([Peer("ardupilot", system_id=1), Peer("px4", system_id=2)]) as fleet:
+        path = _scenario_file(tmp_path, fleet.peers)
+        tomorrow = datetime.fromtimestamp(math.ceil(time.time() + 24 * 3600), timezone.utc)
+        assert main(["upload", path, "--deconflict", "--start", tomorrow.isoformat()]) == 2
+        assert all(peer.history() == [] for peer in fleet.peers)
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and f"{tomorrow:%Y-%m-%d}" in err
+    assert "more than 23 h ahead, beyond what a mission's start item holds" in err
+
+
+def test_without_start_missions_each_flavour_says_what_holds_its_mission(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("COLUMNS", "400")
+    with Fleet([Peer("ardupilot", system_id=1), Peer("px4", system_id=2)]) as fleet:
+        path = _scenario_file(tmp_path, fleet.peers)
+        start = datetime.fromtimestamp(math.ceil(time.time() + 600), timezone.utc)
+        assert main(["upload", path, "--deconflict", "--start", start.isoformat()]) == 0
+        assert not any(peer.launch().armed for peer in fleet.peers)
+    out = capsys.readouterr().out
+    rows = {line.split("│")[1].strip(): line for line in out.splitlines() if line.count("│") >= 4}
+    ardupilot, px4 = rows["ap"], rows["px"]                      # the departures table, printed last
+    assert f"{start:%Y-%m-%d}" in ardupilot and "its first NAV_DELAY holds it until the departure" in ardupilot
+    assert "nothing holds it: it leaves as soon as anyone starts it" in px4 and "--start-missions" in px4
+
+
 # --- the vehicle's clock on loopback: asked for as the firmware expects, measured, planned around -------
 
 def _ardupilot_mission(scenario, departure):

@@ -33,6 +33,7 @@ from gateway.params import ParamTiming
 from gateway.protocol import Timing
 from gateway.recovery import Recovery
 from gateway.signing import Signing
+from missions.start import START_HORIZON_S, waits_in_mission
 from zsp import console
 from zsp.commands._vehicle import signing, timing
 from zsp.deconfliction import deconflict_scenario, given_routes, plan_start
@@ -114,21 +115,38 @@ def _deconflicted(scenario, order, args) -> tuple[dict, dict]:
     if past:
         raise GatewayInputError(f"drone{'s' if len(past) > 1 else ''} {', '.join(past[:10])}: the departure is past "
                                 f"(departure 0 is {start.isoformat()}); give a later --start")
+    far = [d for d, when in departures.items() if (when - now).total_seconds() > START_HORIZON_S]
+    if far:
+        first = departures[far[0]]
+        raise GatewayInputError(f"drone{'s' if len(far) > 1 else ''} {', '.join(far[:10])}: the departure "
+                                f"{first:%Y-%m-%d %H:%M:%S} UTC is more than {START_HORIZON_S / 3600:g} h ahead, beyond "
+                                "what a mission's start item holds (an ArduPilot NAV_DELAY is a time of day); "
+                                "upload it on the day")
     return routes, departures
 
 
 def _departure_table(targets, departures, reports) -> Table:
-    """The deconflicted drones' departures and how each started (or that it waits for its start)."""
+    """The deconflicted drones' departures (date and time) and how each started, or what starts it."""
     table = Table(title="departures", title_justify="left")
     for name in ("drone", "departure UTC", "start", "late"):
         table.add_column(name, overflow="fold")
     for target, report in zip(targets, reports):
         start = report.start
-        state = "not started (mission waits for it)" if start is None else start.result.value + \
+        state = _not_started(report) if start is None else start.result.value + \
             {True: "; disarmed", False: "; may still be armed", None: ""}[start.disarmed]
         late = "-" if start is None or start.late_s is None else f"{start.late_s:+.3f} s"
-        table.add_row(target.drone, f"{departures[target.drone]:%H:%M:%S.%f}"[:-3], state, late)
+        table.add_row(target.drone, f"{departures[target.drone]:%Y-%m-%d %H:%M:%S.%f}"[:-3], state, late)
     return table
+
+
+def _not_started(report) -> str:
+    """What holds a mission uploaded without ``--start-missions`` until its departure, said plainly."""
+    if not report.ok or report.flavour is None:
+        return "not started (not uploaded)"
+    if waits_in_mission(report.flavour):
+        return "not started: its first NAV_DELAY holds it until the departure"
+    return ("not started, and nothing holds it: it leaves as soon as anyone starts it (no delay item on "
+            f"{report.flavour.value}); start it at the departure (--start-missions)")
 
 
 def _flight_table(scenario, routed) -> Table:
