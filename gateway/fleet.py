@@ -35,7 +35,7 @@ from gateway.fence import ConditionalSetting, fence_parameters
 from gateway.link import Link
 from gateway.messages import Address
 from gateway.params import Encoding, ParamTiming, ReadParam, SetParam
-from gateway.protocol import GCS_ADDRESS, Download, Result, RoundTrip, Timing
+from gateway.protocol import GCS_ADDRESS, Clear, Download, Result, RoundTrip, Timing
 from gateway.recovery import Holding, Recovery, deliver
 from gateway.signing import Signing
 from gateway.start import StartMission, StartOutcome, StartResult, StartTiming, VehicleClock, on_vehicle_clock
@@ -260,9 +260,24 @@ def transfer_script(target: Target, info: VehicleInfo, report: DroneReport, *, o
                                    drone=target.drone, clock_offset_s=clock_offset)
         report.start = start.outcome
         if not start.outcome.result.ok:
-            raise TransferFailed(target.drone, start.outcome.result, start.outcome.message)
+            message = start.outcome.message
+            if start.outcome.result in STAYED_ON_THE_GROUND:    # a mission it must not fly at another time
+                report.phase = "clearing its mission"
+                cleared = yield Clear(MissionType.MISSION, **common)
+                if cleared.outcome.result.ok:
+                    report.holds[MissionType.MISSION] = Holding.NONE
+                    message += "; its mission was cleared, so that it cannot leave at another time"
+                else:
+                    message += f"; clearing its mission failed, it still holds it: {cleared.outcome.message}"
+            raise TransferFailed(target.drone, start.outcome.result, message)
         report.notes.append(f"left {start.outcome.late_s:+.2f} s from its departure")
     return report
+
+
+#: Starts that ended with the vehicle on the ground, never started: its mission (an ArduPilot's NAV_DELAY
+#: would hold it until that time tomorrow; a PX4's leaves whenever started) is cleared.
+STAYED_ON_THE_GROUND = frozenset({StartResult.MISSED, StartResult.NO_VEHICLE_TIME, StartResult.CLOCK_OFFSET,
+                                  StartResult.REFUSED})
 
 
 def _start_item(target: Target, mission: Mission, flavour: Flavour, clock_offset_s: float = 0.0) -> int | None:

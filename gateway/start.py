@@ -530,8 +530,12 @@ class StartMission:
     def start(self, now: float) -> list[Message]:
         self.step = _Step.WAIT
         if now > self._last_send:
-            return self._end(StartResult.MISSED, f"{self.drone}: it is {now - self._departure:+.1f} s from its "
-                             "departure, too late to start it on time; plan it again")
+            if now < self._departure:
+                when = (f"its departure is {self._departure - now:.1f} s away, less than the "
+                        f"{self._departure - self._last_send:.1f} s it takes to arm and start")
+            else:
+                when = f"its departure passed {now - self._departure:.1f} s ago"
+            return self._end(StartResult.MISSED, f"{self.drone}: {when}: too late to start it on time; plan it again")
         self._deadline = self._arm_at
         out: list[Message] = []
         if self._watch is not None:

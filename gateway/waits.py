@@ -176,7 +176,9 @@ class Linger:
 
     def __init__(self, previous: Machine, then: Machine) -> None:
         self.then = then
-        rtt, timing = getattr(previous, "rtt", None), getattr(previous, "timing", Timing())
+        rtt, timing = getattr(previous, "rtt", None), getattr(previous, "timing", None)
+        if not isinstance(timing, Timing):                     # a start (its own StartTiming) before a transfer
+            timing = Timing()
         rto = rtt.timeout(timing.min_resend) if rtt is not None else None
         self.seconds = min(timing.reply, 2 * rto if rto is not None else LINGER_UNKNOWN_RTT_S)
         self.outcome: Outcome | None = None

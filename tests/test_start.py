@@ -143,6 +143,19 @@ def test_ardupilot_checks_its_clock_arms_early_and_leaves_on_its_own_delay():
     assert start.outcome.result is StartResult.STARTED and start.outcome.late_s == pytest.approx(0.3)
 
 
+def test_a_missed_start_says_how_far_the_departure_is_in_words_that_fit():
+    """Not 'it is -0.0 s from its departure': before the departure, how far it is and what a start needs;
+    after it, how long ago it passed."""
+    timing = StartTiming(arm_lead_s=3.0, reply_s=0.5, clock_tolerance_s=0.5)
+    soon = StartMission(T0 + 0.9, vehicle=VEHICLE, flavour=Flavour.ARDUPILOT, delay_seq=1, timing=timing)
+    assert soon.start(T0 - 0.9) == [] and soon.outcome.result is StartResult.MISSED
+    assert soon.outcome.message.endswith("its departure is 1.8 s away, less than the 1.9 s it takes to arm and start: "
+                                         "too late to start it on time; plan it again")
+    passed = StartMission(T0, vehicle=VEHICLE, flavour=Flavour.PX4, timing=timing)
+    assert passed.start(T0 + 2.5) == [] and passed.outcome.result is StartResult.MISSED
+    assert "its departure passed 2.5 s ago: too late to start it on time" in passed.outcome.message
+
+
 def test_ardupilot_start_never_reaches_the_vehicle_after_its_whole_departure_second():
     """The first NAV_DELAY waits until the departure's whole second, and a day for a second past:
     with a departure at x.9 s the last start goes out a clock tolerance and a reply before x.0."""

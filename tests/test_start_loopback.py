@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import time
 from dataclasses import replace
 from datetime import datetime, timedelta, timezone
@@ -17,9 +18,10 @@ from _conflict_counter import count_conflicts
 from _deconflict_fixtures import counter_flights
 from gateway.dialect import mavlink
 from gateway.fleet import Target, upload_fleet
+from gateway.recovery import Holding
 from gateway.messages import CommandAck, CommandLong, Heartbeat, SystemTime, Timesync
 from gateway.start import StartResult, StartTiming
-from missions.items import Command, Flavour, Mission
+from missions.items import Command, Flavour, Mission, MissionType
 from missions.start import departure_instant, held_departure, ms_of_day
 from sitl_stubs.behaviours import ARDUPILOT
 from sitl_stubs.fleet import Fleet
@@ -86,6 +88,32 @@ def test_uploaded_deconflicted_missions_leave_at_their_departures():
     assert 0 <= left["ap"].utc - departures["ap"].timestamp() < 0.3
     assert 0 <= left["px"].utc - departures["px"].timestamp() < 0.3
     assert reports[0].start.departed_utc < reports[1].start.departed_utc
+
+
+def test_a_missed_departure_leaves_no_mission_on_the_vehicle():
+    """Uploaded too close to its departure to arm in time: the start is missed, said in plain words,
+    and the mission cleared (its NAV_DELAY would hold it until that time tomorrow)."""
+    scenario = _scenario()
+    result, _ = deconflict_scenario(scenario)
+    placed = {p.request.id: p for p in result.placed}
+    start = datetime.fromtimestamp(time.time() - 1.0, timezone.utc)     # ap is past, px 0.5 s away
+    departures, _ = departure_times(result, start, {d.id: scenario.vehicle(d).flavour for d in scenario.drones})
+    routes = [DroneRoute(_plan(scenario, i), placed[i].chosen.route, None) for i in ("ap", "px")]
+    built = {m.drone.id: m.mission for m in build_missions(scenario, routes, departures=departures)}
+    with Fleet([Peer("ardupilot", system_id=1), Peer("px4", system_id=2)]) as fleet:
+        targets = [Target(i, peer.url, peer.system_ids[0], built[i], departure=departures[i])
+                   for i, peer in zip(("ap", "px"), fleet.peers)]
+        reports = upload_fleet(targets, start_timing=StartTiming(arm_lead_s=2.0))
+        stored = [peer.stored() for peer in fleet.peers]
+        armed = [peer.launch().armed for peer in fleet.peers]
+    for report, held in zip(reports, stored):
+        assert report.result is StartResult.MISSED and report.holds[MissionType.MISSION] is Holding.NONE
+        assert re.search(r": its departure (is \d+\.\d s away, less than the 9\.\d s it takes to arm and start|passed "
+                         r"\d+\.\d s ago): too late to start it on time", report.error), report.error
+        assert "-0.0 s" not in report.error and report.error.endswith("its mission was cleared, so that it "
+                                                                      "cannot leave at another time")
+        assert [i for i in held if i.seq > 0] == []                        # nothing left but an ArduPilot's home
+    assert armed == [False, False]
 
 
 def _plan(scenario, drone_id):
