@@ -17,10 +17,11 @@ from _conflict_counter import count_conflicts
 from _deconflict_fixtures import counter_flights
 from gateway.verify import compare
 from missions.items import Command
-from missions.start import departure_instant, held_departure, ms_of_day
+from missions.start import departure_instant, held_departure, ms_of_day, shifted
 from zsp.deconfliction import deconflict_scenario
 from zsp import demo
 from zsp.cli import main
+from zsp.commands.download import mission_from_vehicle
 from missions.items import Flavour, MissionType
 from missions.qgc_plan import read_qgc_plan
 from planner.planning import plan
@@ -119,7 +120,15 @@ def assert_deconfliction_part(out_dir, fleet, out, *, flights):
         flavour = Flavour(row["flavour"])
         peer = fleet.peer_for(row["system_id"])
         mission = read_qgc_plan(folder / "missions" / f"{row['flight']}.plan", flavour=flavour)
-        assert_stored_equals(peer.stored(MissionType.MISSION), mission.items, flavour=flavour)
+        stored = peer.stored(MissionType.MISSION)
+        if flavour is Flavour.ARDUPILOT:       # written for the peer's clock as the gateway measured it
+            on_board = held_departure(mission_from_vehicle({MissionType.MISSION: stored}, flavour))
+            shift_s = ((on_board.departure_ms - held_departure(mission).departure_ms + 43_200_000) % 86_400_000
+                       - 43_200_000) / 1000
+            assert abs(shift_s) < 0.05, shift_s                        # a simulated clock a few ms off ours
+            assert_stored_equals(stored, shifted(mission, shift_s).items if shift_s else mission.items, flavour=flavour)
+        else:
+            assert_stored_equals(stored, mission.items, flavour=flavour)
         held = held_departure(mission)
         departure = datetime.fromisoformat(row["departure"])
         if flavour is Flavour.ARDUPILOT:
