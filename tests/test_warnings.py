@@ -45,10 +45,11 @@ def test_export_summarises_and_verbose_prints_every_drone(tmp_path, capsys):
 
 
 def test_demo_keeps_every_warning_in_its_report(tmp_path, capsys):
-    assert main(["demo", "--drones", "3", "--demand", "0", "--out", str(tmp_path)]) == 0
+    """drone-005 of simulation-2 flies over the 150 m restriction, where a Land fallback would descend
+    through it: its warning is printed (each with --verbose) and kept in upload.json."""
+    assert main(["demo", "--drones", "5", "--demand", "0", "--out", str(tmp_path / "a"), "--verbose"]) == 0
     printed = [line for line in capsys.readouterr().err.splitlines() if "warning" in line]
-    rows = json.loads((tmp_path / "upload.json").read_text())["drones"]
-    assert all(line.startswith("zsp demo: warning: ") for line in printed)
-    assert sum(len(row["warnings"]) for row in rows) >= len(printed)
-    # Issue 22 item 3: the failsafe return flies the airways, no straight-RTL warning is left.
-    assert not any("failsafe RTL" in text for row in rows for text in row["warnings"])
+    rows = json.loads((tmp_path / "a" / "upload.json").read_text())["drones"]
+    kept = [f"zsp demo: warning: drone {row['drone']!r}: {text}" for row in rows for text in row["warnings"]]
+    assert printed == kept and any("'drone-005'" in line for line in printed)
+    assert not any("failsafe RTL (straight home" in line for line in printed)   # the return flies the airways
