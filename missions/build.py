@@ -52,8 +52,9 @@ from missions.items import Command, Flavour, Frame, Home, Mission, MissionItem, 
 from missions.start import start_items, waits_in_mission
 from planner.errors import RoutingError
 from planner.airspace.legs import Leg, route_legs
+from planner.airspace.waypoints import flight_points
 
-__all__ = ["route_to_mission", "flight_points", "failsafe_warnings", "smartrtl_points_needed", "PX4_NUTTX_MAX_ITEMS"]
+__all__ = ["route_to_mission", "failsafe_warnings", "smartrtl_points_needed", "PX4_NUTTX_MAX_ITEMS"]
 
 #: PX4 on NuttX stores at most this many mission items (PX4 PR #18827); a longer mission warns.
 PX4_NUTTX_MAX_ITEMS = 500
@@ -113,7 +114,7 @@ def route_to_mission(network: Any, route: Any, *, flavour: Flavour | str, settin
     if current is not None:
         real.append(_change_speed(current))
     previous = None
-    points = flight_points(flown, origin, altitudes[0], tolerance, projection, volumes=network.volumes)
+    points = flight_points(flown, origin, altitudes[0], tolerance, volumes=network.volumes)
     for lat, lon, alt in points:
         real.append(_waypoint(lat, lon, alt, radius, frame))
         if previous is not None and alt != previous:         # arrived on another layer
@@ -334,66 +335,6 @@ def _volumes_below(points: Sequence[tuple[float, float, float]], volumes: Sequen
         met.update(volume.name for volume, shape in shapes
                    if volume.ceiling_m < top and volume.overlaps(0.0, top) and shape.intersects(section))
     return sorted(met)
-
-
-def flight_points(legs: Sequence[Leg], origin: tuple[float, float], altitude: float, tolerance_m: float,
-                  projection: LocalProjection | None = None,
-                  volumes: Sequence[Any] = ()) -> list[tuple[float, float, float]]:
-    """The waypoints ``(lat, lon, alt)`` of the airway and connector ``legs``: nodes, kept shape
-    points and vertical layer changes, from ``origin`` at ``altitude`` (the top of the takeoff).
-
-    An arc's interior shape points are kept where Douglas–Peucker needs them to stay within ``tolerance_m`` of the geometry. A layer
-    change first reaches the head's position at the old altitude (a connector is already there),
-    then climbs or descends on the spot. Where the simplified leg would meet one of the no-fly
-    ``volumes`` at its altitude (the street itself does not: the arc is open), every shape point
-    is kept.
-    """
-    projection = projection or LocalProjection(*origin)
-    points = [(*origin, altitude)]
-    for leg in legs:
-        head = leg.track[-1]
-        kept = _kept_shape_points(leg.track, projection, tolerance_m)
-        if len(kept) < len(leg.track) - 2 and _meets(volumes, [leg.track[0], *kept, head], leg.altitude_from_m):
-            kept = list(leg.track[1:-1])
-        for lat, lon in kept:
-            _append(points, lat, lon, leg.altitude_from_m)
-        if leg.altitude_to_m != leg.altitude_from_m:
-            _append(points, *head, leg.altitude_from_m)
-        points.append((*head, leg.altitude_to_m))
-    return points
-
-
-def _meets(volumes: Sequence[Any], track: Sequence[tuple[float, float]], altitude: float) -> bool:
-    """Whether the ``(lat, lon)`` polyline at ``altitude`` meets any of the no-fly ``volumes``."""
-    spanning = [volume for volume in volumes if volume.spans(altitude)]
-    if not spanning:
-        return False
-    line = LineString([(lon, lat) for lat, lon in track])
-    return any(volume.shape.intersects(line) for volume in spanning)
-
-
-def _append(points: list[tuple[float, float, float]], lat: float, lon: float, alt: float) -> None:
-    """Append a waypoint unless it repeats the previous one (same 1e-7 position and altitude)."""
-    last = points[-1]
-    same = (degrees_to_e7(last[0]) == degrees_to_e7(lat) and degrees_to_e7(last[1]) == degrees_to_e7(lon)
-            and last[2] == alt)
-    if not same:
-        points.append((lat, lon, alt))
-
-
-def _kept_shape_points(geometry, projection: LocalProjection, tolerance_m: float) -> list[tuple[float, float]]:
-    """The interior points of ``geometry`` that Douglas–Peucker keeps within ``tolerance_m`` metres."""
-    if len(geometry) <= 2:
-        return []
-    xy = projection.to_xy(geometry)
-    kept = LineString(xy).simplify(tolerance_m, preserve_topology=False).coords
-    # Douglas–Peucker keeps a subset of the vertices, in order, with their exact coordinates.
-    kept_xy, indices, k = [tuple(c) for c in kept], [], 0
-    for i, point in enumerate(map(tuple, xy.tolist())):
-        if k < len(kept_xy) and point == kept_xy[k]:
-            indices.append(i)
-            k += 1
-    return [geometry[i] for i in indices if 0 < i < len(geometry) - 1]
 
 
 def _non_negative(value: Any, what: str) -> float:
