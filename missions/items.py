@@ -15,7 +15,6 @@ import math
 from dataclasses import dataclass, field, replace
 
 from missions.errors import MissionValueError
-from planner.airspace.geo import degrees_to_e7
 
 INT32_MIN, INT32_MAX = -(2**31), 2**31 - 1
 
@@ -98,6 +97,11 @@ def _known_commands() -> frozenset[int]:
 def is_known_command(command: int) -> bool:
     """Whether ``MAV_CMD`` ``command`` exists in MAVLink's common or ArduPilot dialect (pymavlink's)."""
     return command in _known_commands()
+
+
+def degrees_to_e7(value: float) -> int:
+    """Degrees to the int32 degrees × 1e7 that ``MISSION_ITEM_INT`` carries."""
+    return int(round(value * 1e7))
 
 
 @dataclass(frozen=True, slots=True)

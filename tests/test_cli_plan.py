@@ -8,8 +8,10 @@ import pytest
 
 from planner import plan
 from planner.flight.aircraft import IRIS_PLUS
+from planner.flight.flown import mission_times
 from planner.flight.model import route_flight
 from zsp.cli import main
+from zsp.console import flight_cells
 from zsp.commands.plan import _path_text
 from zsp.scenario import load_scenario
 
@@ -31,13 +33,18 @@ def test_json_output_is_exactly_the_documented_document(capsys):
     code, out, err = _run(capsys, GOLDEN, "--json")
     assert code == 0 and err == ""
     route = lambda ids: [["low", i] for i in ids]  # noqa: E731
-    network = load_scenario(GOLDEN).network
+    scenario = load_scenario(GOLDEN)
+    network, times = scenario.network, mission_times(scenario.network, IRIS_PLUS, scenario.airspace.flight)
 
     def flight(ids, cost):
-        # 30 m up at 2.5 m/s (12 s), the cost's metres at 10 m/s, 20 m down at 1.5 and 10 m at 0.5 m/s
+        # At constant speed: 30 m up at 2.5 m/s (12 s), the cost's metres at 10 m/s, 20 m down at 1.5 and
+        # 10 m at 0.5 m/s; the plan's times are the autopilot's (planner.flight.flown), the same spreads.
         m, alpha, beta = cost
-        expected = route_flight(network, [("low", i) for i in ids], IRIS_PLUS)
-        assert expected.duration_s.as_list() == pytest.approx([12 + m / 10 + 20 / 1.5 + 10 / 0.5, alpha / 10, beta / 10])
+        nodes = [("low", i) for i in ids]
+        constant = route_flight(network, nodes, IRIS_PLUS)
+        assert constant.duration_s.as_list() == pytest.approx([12 + m / 10 + 20 / 1.5 + 10 / 0.5, alpha / 10, beta / 10])
+        expected = route_flight(network, nodes, IRIS_PLUS, times=times)
+        assert expected.energy_wh == constant.energy_wh
         return {"duration_s": pytest.approx(expected.duration_s.as_list()),
                 "energy_wh": pytest.approx(expected.energy_wh.as_list()),
                 "energy_possibility": 1.0, "energy_necessity": 1.0, "battery_ok": True}
@@ -66,8 +73,14 @@ def test_table_output(capsys):
     code, out, _ = _run(capsys, GOLDEN)
     assert code == 0
     assert "drone d1 (system 1): 1 → 5 on low" in out
+    scenario = load_scenario(GOLDEN)
+    flown = route_flight(scenario.network, [("low", i) for i in (1, 3, 4, 5)], IRIS_PLUS,
+                         times=mission_times(scenario.network, IRIS_PLUS, scenario.airspace.flight))
+    eta = flight_cells(flown)[0]
+    assert flown.duration_s.m > 60.0            # the golden streets are longer than their costs say
     for row in ("dijkstra", "pareto #1", "pareto #4", "crisp (modal 13)", "1 → 3 → 4 → 5", "(8, 13, 29)",
-                "14.83", "0.7931", "0.5500", "iris-plus (45.3 Wh usable)", "ETA", "0:47 (0:46–0:48)", "Nec(E ≤ C)"):
+                "14.83", "0.7931", "0.5500", "iris-plus (45.3 Wh usable)", "ETA", eta,
+                "Nec(E ≤ C)"):
         assert row in out
 
 

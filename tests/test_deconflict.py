@@ -217,18 +217,19 @@ def test_the_whole_graph_search_places_a_flight_whose_candidates_are_blocked(gri
 
 def test_the_whole_graph_search_places_its_routes_with_their_timed_durations(grid):
     """``timed`` (here a takeoff that may end 10 s later) gives the durations a route is placed with."""
-    from functools import partial
-
-    from planner.flight.aircraft import BUNDLED, DEFAULT_AIRCRAFT
     from planner.deconflict.graph_sipp import GraphSIPP
-    from zsp.deconfliction import later_takeoff
+    from planner.deconflict.requests import flight_model_durations
+    from planner.flight.aircraft import BUNDLED, DEFAULT_AIRCRAFT
+    from zsp.deconfliction import later_takeoff, start_tolerant
 
     requests = [request(grid, "first", "0-0", "0-2", 0, k=1), request(grid, "second", "0-2", "0-0", 0, window=60, k=1)]
     settings_ = DeconflictSettings(separation=SEP, conflict_possibility=0.1)
     airspace = Airspace(grid.layers, SEP)
     placed = {}
-    for name, timed in (("plain", None), ("timed", partial(later_takeoff, tolerance_s=10.0))):
-        graph = GraphSIPP(grid, airspace, BUNDLED[DEFAULT_AIRCRAFT], 0.1, timed=timed)
+    aircraft = BUNDLED[DEFAULT_AIRCRAFT]
+    model = flight_model_durations(grid, aircraft)
+    for name, durations in (("plain", None), ("timed", start_tolerant(model, 10.0))):
+        graph = GraphSIPP(grid, airspace, aircraft, 0.1, durations=durations)
         result = deconflict(requests, grid.layers, settings_, airspace=airspace, graph=graph)
         placed[name] = result.placements[1]
         assert placed[name].error is None and counted(counter_flights(result))["total"] == 0
@@ -236,10 +237,10 @@ def test_the_whole_graph_search_places_its_routes_with_their_timed_durations(gri
     assert timed == pytest.approx((plain[0], plain[1], plain[2] + 10.0, plain[3] + 10.0))
     tried = []                                       # the first route found does not fit: the search goes on
 
-    def misfit_first(durations):
-        tried.append(durations)
-        return later_takeoff(durations, 1000.0) if len(tried) == 1 else durations
-    graph = GraphSIPP(grid, airspace, BUNDLED[DEFAULT_AIRCRAFT], 0.1, timed=misfit_first)
+    def misfit_first(legs):
+        tried.append(legs)
+        return later_takeoff(model(legs), 1000.0) if len(tried) == 1 else model(legs)
+    graph = GraphSIPP(grid, airspace, aircraft, 0.1, durations=misfit_first)
     result = deconflict(requests, grid.layers, settings_, airspace=airspace, graph=graph)
     assert len(tried) > 1 and result.placements[1].error is None
     assert counted(counter_flights(result))["total"] == 0

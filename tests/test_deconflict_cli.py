@@ -134,6 +134,7 @@ def test_plot_deconflict_draws_time_space_diagrams_and_delays(tmp_path, capsys):
 
 
 def test_each_drone_is_timed_and_searched_as_its_own_aircraft():
+    from planner.flight.flown import mission_times
     from planner.flight.model import leg_flights
     from zsp.deconfliction import START_TOLERANCE_S, deconflict_scenario, later_takeoff
     from zsp.scenario import load_scenario
@@ -147,7 +148,9 @@ def test_each_drone_is_timed_and_searched_as_its_own_aircraft():
         placement = by_id[drone.id]
         assert placement.request.aircraft == drone.aircraft
         for candidate in placement.request.candidates:
-            expected = leg_flights(candidate.legs, scenario.aircraft_of(drone), scenario.winds)[0]
+            aircraft = scenario.aircraft_of(drone)
+            constant = leg_flights(candidate.legs, aircraft, scenario.winds)[0]
+            expected = mission_times(scenario.network, aircraft, scenario.airspace.flight).shifted(candidate.legs, constant)
             assert candidate.durations == tuple(later_takeoff(expected, START_TOLERANCE_S))
     assert by_id["iris"].request.candidates[0].durations != by_id["heavy"].request.candidates[0].durations
 

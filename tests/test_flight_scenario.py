@@ -10,6 +10,7 @@ import pytest
 
 from planner.flight.aircraft import IRIS_PLUS, M210
 from planner.errors import ScenarioError
+from planner.flight.flown import mission_times
 from planner.flight.model import Wind, route_flight
 from planner.flight.table import annotate_routes
 from planner.fuzzy import Triangular
@@ -156,7 +157,8 @@ def test_every_route_gets_its_flight():
     loaded = load_scenario(scenario(layers=[{"name": "low", "altitude_m": 30, "wind": {"speed_m_s": [4, 2, 2]}}]))
     (drone_plan,) = plan(loaded)
     for route in (drone_plan.dijkstra, *drone_plan.pareto, drone_plan.crisp):
-        expected = route_flight(loaded.network, route, IRIS_PLUS, winds=loaded.winds)
+        expected = route_flight(loaded.network, route, IRIS_PLUS, winds=loaded.winds,
+                                times=mission_times(loaded.network, IRIS_PLUS, loaded.flight))
         assert route.flight.energy_wh.corners == pytest.approx(expected.energy_wh.corners, rel=1e-12)
         assert route.flight.duration_s.corners == pytest.approx(expected.duration_s.corners, rel=1e-12)
         assert route.flight.battery_ok and route.flight.capacity_wh == IRIS_PLUS.usable_wh

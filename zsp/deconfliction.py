@@ -13,7 +13,6 @@ import dataclasses
 from collections.abc import Callable, Mapping, Sequence
 from datetime import datetime, timedelta
 from typing import Any
-from functools import partial
 
 from missions.items import Flavour
 from missions.start import departure_instant, waits_in_mission
@@ -22,6 +21,7 @@ from planner.deconflict import Airspace, Deconfliction, deconflict, footprint
 from planner.deconflict.graph_sipp import GraphSIPP
 from planner.deconflict.requests import flight_model_durations, flight_requests
 from planner.deconflict.scenario import utc_time
+from planner.flight.flown import mission_times
 from planner.fuzzy import Fuzzy, Trapezoidal
 from planner.planning import DronePlan, plan_batch
 from zsp.errors import AppInputError
@@ -61,15 +61,19 @@ def deconflict_scenario(scenario: Scenario, *, strategy: str = "sipp", planning:
     ``graph_expansions`` (states per search, default by the policy) set the whole-graph search;
     ``progress(placed, total)`` counts the flights placed.
 
-    Every route's takeoff may end up to :data:`START_TOLERANCE_S` later than the flight model says
-    (:func:`start_tolerant`, and the whole-graph search's ``timed``), so each flight's reservations hold for any start
-    in ``[departure, departure + START_TOLERANCE_S]``.
+    Leg times are the scenario's ``flight.times`` (by default as ArduCopter flies each candidate's
+    mission, :mod:`planner.flight.flown`), and every route's takeoff may end up to
+    :data:`START_TOLERANCE_S` later (:func:`start_tolerant`, for the whole-graph search too), so each
+    flight's reservations hold for any start in ``[departure, departure + START_TOLERANCE_S]``.
     """
     spec, network, winds, level = scenario.deconfliction, scenario.network, scenario.winds, \
         scenario.deconfliction.settings.conflict_possibility
     plans = plan_batch(scenario.airspace, algorithms=("dijkstra", "pareto"), **(planning or {})).plans
     fleet = {name: scenario.aircraft[name] for name in dict.fromkeys(d.aircraft for d in scenario.drones)}
-    durations = {name: start_tolerant(flight_model_durations(network, aircraft, winds), START_TOLERANCE_S)
+    hover_nodes = spec.settings.hover_nodes if strategy != "ground-delay" else frozenset()
+    durations = {name: start_tolerant(flight_model_durations(
+                     network, aircraft, winds, times=mission_times(network, aircraft, scenario.airspace.flight),
+                     hover_nodes=hover_nodes), START_TOLERANCE_S)
                  for name, aircraft in fleet.items()}
     requests = flight_requests(network, plans, spec.windows, durations)
     airspace = Airspace(network.layers, spec.settings.separation)
@@ -78,9 +82,9 @@ def deconflict_scenario(scenario: Scenario, *, strategy: str = "sipp", planning:
     large = len(requests) > GRAPH_FOR_ALL
     policy = ("urgent" if large else "all") if graph_search == "auto" else graph_search
     expansions = graph_expansions or (LARGE_DEMAND_EXPANSIONS if large and graph_search == "auto" else GRAPH_EXPANSIONS)
-    widened = partial(later_takeoff, tolerance_s=START_TOLERANCE_S)
     graphs = None if policy == "off" else {
-        name: GraphSIPP(network, airspace, aircraft, level, winds=winds, timed=widened, max_expansions=expansions)
+        name: GraphSIPP(network, airspace, aircraft, level, winds=winds, durations=durations[name],
+                        max_expansions=expansions)
         for name, aircraft in fleet.items()}
     urgent = len(spec.priorities) - 1 if policy == "urgent" and len(spec.priorities) > 1 else None
     return deconflict(requests, network.layers, spec.settings, strategy=strategy, airspace=airspace,

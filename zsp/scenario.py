@@ -121,6 +121,7 @@ def load_scenario(spec: str | Path | Mapping) -> Scenario:
     vehicles = _parse_vehicles(FieldReader(document.source), document.data["drones"])
     mission = parse_mission_settings(document.data, document.source)
     airspace = _mission_speed(airspace, document, mission)
+    airspace = replace(airspace, flight=replace(airspace.flight, waypoint_tolerance_m=mission.geometry_tolerance_m))
     return Scenario(airspace, mission, dict(zip((d.id for d in airspace.drones), vehicles)),
                     parse_deconfliction(document.data, document.source, airspace))
 

@@ -14,14 +14,9 @@ from collections.abc import Iterable, Sequence
 import numpy as np
 from pyproj import Geod, Transformer
 
-__all__ = ["GEOD", "LocalProjection", "degrees_to_e7", "geodesic_distances", "geodesic_length", "pair_distances"]
+__all__ = ["GEOD", "LocalProjection", "geodesic_distances", "geodesic_length", "pair_distances"]
 
 GEOD = Geod(ellps="WGS84")
-
-
-def degrees_to_e7(value: float) -> int:
-    """Degrees to the int32 degrees × 1e7 that ``MISSION_ITEM_INT`` carries."""
-    return int(round(value * 1e7))
 
 
 def geodesic_length(track: Sequence[Sequence[float]]) -> float:

@@ -17,7 +17,7 @@ from typing import Any
 
 from shapely.geometry import LineString
 
-from planner.airspace.geo import LocalProjection, degrees_to_e7
+from planner.airspace.geo import LocalProjection
 from planner.airspace.legs import Leg
 
 __all__ = ["Waypoint", "leg_waypoints", "flight_points", "same_waypoint"]
@@ -59,8 +59,7 @@ def flight_points(legs: Sequence[Leg], origin: tuple[float, float], altitude: fl
 
 def same_waypoint(a: Waypoint, b: Waypoint) -> bool:
     """Whether two waypoints are one ``MISSION_ITEM_INT``: the same 1e-7 degree position and altitude."""
-    return (degrees_to_e7(a[0]) == degrees_to_e7(b[0]) and degrees_to_e7(a[1]) == degrees_to_e7(b[1])
-            and a[2] == b[2])
+    return round(a[0] * 1e7) == round(b[0] * 1e7) and round(a[1] * 1e7) == round(b[1] * 1e7) and a[2] == b[2]
 
 
 def _append(points: list[Waypoint], point: Waypoint) -> None:

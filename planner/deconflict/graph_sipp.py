@@ -35,15 +35,17 @@ __all__ = ["GraphSIPP"]
 class GraphSIPP:
     """The whole-graph search for one network, airspace, aircraft (in ``winds``, default calm air) and α.
 
-    ``timed`` turns a route's leg durations into those it is planned with (say a takeoff that may end
-    later: ``zsp.deconfliction.later_takeoff``); a route is only returned clear with those, and one
-    that is not lets the search go on.
+    The search steps with the table's constant-speed arc times; ``durations(legs)`` gives a whole
+    route's leg durations as it is planned with (the autopilot's, a takeoff that may end later:
+    ``zsp.deconfliction.start_tolerant``; default the flight model's); a route is only returned clear
+    with those, and one that is not lets the search go on.
     """
 
     def __init__(self, network, airspace, aircraft, alpha: float, *, winds=None, max_expansions: int = 5000,
-                 timed=None):
+                 durations=None):
         self.network, self.airspace, self.aircraft, self.alpha = network, airspace, aircraft, alpha
-        self.winds, self.max_expansions, self.timed = winds, max_expansions, timed
+        self.winds, self.max_expansions = winds, max_expansions
+        self.durations = durations or (lambda legs: leg_flights(legs, aircraft, winds)[0])
         self.legs = LegBuilder(network)
         arrays = self.arrays = arc_arrays(network)
         corners = arc_flights(network, aircraft, winds).durations
@@ -130,9 +132,7 @@ class GraphSIPP:
     def _checked(self, table, path, t0):
         nodes = [self.arrays.nodes[i] for i in path]
         legs = self.legs(nodes)
-        durations = tuple(leg_flights(legs, self.aircraft, self.winds)[0])
-        if self.timed is not None:
-            durations = tuple(self.timed(durations))
+        durations = tuple(self.durations(legs))
         fp = footprint(legs, durations, self.airspace, self.alpha)
         if table.forbidden(fp, t_min=t0, t_max=t0).covering(t0).any():      # only the intervals around t0
             return None

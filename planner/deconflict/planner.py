@@ -169,7 +169,7 @@ def count_conflicts(footprints: Sequence[tuple[Footprint, float]]) -> dict[str, 
     return counts
 
 
-def _hover_points(legs: Sequence, hover_nodes: frozenset[Hashable]) -> list[int]:
+def hover_points(legs: Sequence, hover_nodes: frozenset[Hashable]) -> list[int]:
     """Legs after which the drone may hover: a horizontal leg ending at a hover node before the last leg."""
     return [k for k, leg in enumerate(legs[:-1]) if leg.head[1] in hover_nodes and not is_vertical(leg)]
 
@@ -216,7 +216,7 @@ def _place_one(request, index, table, airspace, settings, strategy, requests, gr
     best: tuple[float, int, Slot, list[int], Footprint] | None = None
     first = None
     for number, candidate in enumerate(candidates):
-        points = _hover_points(candidate.legs, hover_nodes)
+        points = hover_points(candidate.legs, hover_nodes)
         fp = footprint(candidate.legs, candidate.durations, airspace, alpha, hover_after=points)
         first = first or fp
         slot = place(fp, table, request.earliest_s, request.latest_s, settings.max_hover_s)

@@ -13,7 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.deconflict.planner import Candidate, FlightRequest
+from planner.deconflict.planner import Candidate, FlightRequest, hover_points
+from planner.flight.flown import MissionTimes
 from planner.search.dijkstra import fuzzy_dijkstra_routes
 from planner.errors import FlightModelError, RoutingError
 from planner.fuzzy import Fuzzy
@@ -36,11 +37,15 @@ class Window:
     priority: int = 0
 
 
-def flight_model_durations(network, aircraft, winds=None) -> Durations:
+def flight_model_durations(network, aircraft, winds=None, *, times: MissionTimes | None = None,
+                           hover_nodes: frozenset = frozenset()) -> Durations:
     """``durations(legs)`` from the flight model's table of every arc (planner.flight.table), for fleets.
 
     The same numbers as :func:`planner.flight.model.leg_flights` leg by leg, looked up instead of recomputed:
-    arcs by their row in the table, takeoff and landing columns once per kind and altitudes.
+    arcs by their row in the table, takeoff and landing columns once per kind and altitudes. With
+    ``times``, ``legs`` are a whole route's and their durations the autopilot's
+    (:meth:`planner.flight.flown.MissionTimes.shifted`), the legs next to a node of ``hover_nodes``
+    with the range of flying through and stopping to hover.
     """
     table = arc_flights(network, aircraft, winds)
     arrays = arc_arrays(network)
@@ -65,7 +70,8 @@ def flight_model_durations(network, aircraft, winds=None) -> Durations:
         return columns[key]
 
     def durations(legs: Sequence) -> list[Fuzzy]:
-        return [column(leg) if leg.cost is None else by_arc.get((leg.tail, leg.head)) or arc(leg) for leg in legs]
+        found = [column(leg) if leg.cost is None else by_arc.get((leg.tail, leg.head)) or arc(leg) for leg in legs]
+        return found if times is None else times.shifted(legs, found, hover_points(legs, hover_nodes))
 
     return durations
 

@@ -2,7 +2,8 @@
 
 :func:`with_flights` gives each route of each :class:`~planner.planning.DronePlan` its
 :class:`~planner.flight.model.FlightEstimate` (``Route.flight``) for the drone's aircraft in the
-scenario's winds, all routes of one type at once (:func:`planner.flight.table.annotate_routes`).
+scenario's winds, all routes of one type at once (:func:`planner.flight.table.annotate_routes`), timed
+as the scenario's ``flight.times`` says (by default as ArduCopter flies the mission, :mod:`planner.flight.flown`).
 A route whose ``Nec(E <= C)`` is below the scenario's ``flight.min_energy_necessity`` is marked
 (``flight.battery_ok`` false); a drone none of whose routes passes gets an error naming the most
 certain route's energy interval and the capacity, and keeps its routes so that tables, JSON and
@@ -16,6 +17,7 @@ from collections.abc import Sequence
 from dataclasses import replace
 
 from planner.errors import FlightModelError
+from planner.flight.flown import mission_times
 from planner.flight.table import annotate_routes
 
 __all__ = ["with_flights", "ROUTE_FIELDS"]
@@ -33,7 +35,9 @@ def with_flights(scenario, plans: Sequence) -> list:
     flown: dict[str, dict] = {}
     for name, routes in wanted.items():
         unique = list(dict.fromkeys(routes))
-        flights = annotate_routes(scenario.network, unique, scenario.aircraft[name], scenario.winds)
+        aircraft = scenario.aircraft[name]
+        flights = annotate_routes(scenario.network, unique, aircraft, scenario.winds,
+                                  times=mission_times(scenario.network, aircraft, scenario.flight))
         flown[name] = {route: route if isinstance(found, FlightModelError) else
                        replace(route, flight=replace(found, min_necessity=threshold))
                        for route, found in zip(unique, flights)}

@@ -23,7 +23,7 @@ from planner.errors import FlightModelError
 from planner.fields import FieldReader, is_number, join, show
 from planner.flight.model import Wind
 from planner.fuzzy import Triangular
-from planner.flight.options import OBJECTIVES
+from planner.flight.options import OBJECTIVES, TIME_MODELS
 from planner.flight.power import PowerCoefficients
 
 __all__ = ["FlightSettings", "OBJECTIVES", "parse_aircraft", "parse_wind", "parse_flight_settings",
@@ -53,17 +53,23 @@ class FlightSettings:
     ``min_energy_necessity``: a route is flown only if ``Nec(E <= C)`` reaches it; the default 1 sends
     a drone only where even the pessimistic energy (the support's upper end) fits the usable battery.
     ``objective``: what Dijkstra minimises. ``default_aircraft``: the type of a drone naming none.
+    ``times``: the flight times of the plan, ``"arducopter"`` (as ArduCopter flies the mission,
+    :mod:`planner.flight.flown`) or ``"constant-speed"`` (:mod:`planner.flight.model` alone).
+    ``waypoint_tolerance_m``: the missions' Douglas–Peucker tolerance (their ``geometry_tolerance_m``,
+    which the application sets), so that the times are those of the waypoints flown.
     """
 
     min_energy_necessity: float = 1.0
     objective: str = "length"
     default_aircraft: str = DEFAULT_AIRCRAFT
+    times: str = "arducopter"
+    waypoint_tolerance_m: float = 1.0
 
 
 def parse_flight_settings(r: FieldReader, obj: dict | None, aircraft: Mapping[str, Aircraft]) -> FlightSettings:
     if obj is None:
         return FlightSettings()
-    obj = r.obj(obj, "flight", {"min_energy_necessity", "objective", "default_aircraft"})
+    obj = r.obj(obj, "flight", {"min_energy_necessity", "objective", "default_aircraft", "times"})
     defaults = FlightSettings()
     necessity = r.get(obj, "min_energy_necessity", "flight", "number", defaults.min_energy_necessity)
     if not 0 <= necessity <= 1:
@@ -74,7 +80,10 @@ def parse_flight_settings(r: FieldReader, obj: dict | None, aircraft: Mapping[st
     default = r.get(obj, "default_aircraft", "flight", "string", defaults.default_aircraft)
     if default not in aircraft:
         raise r.error("flight.default_aircraft", f"unknown aircraft {default!r}; types are {sorted(aircraft)}")
-    return FlightSettings(necessity, objective, default)
+    times = r.get(obj, "times", "flight", "string", defaults.times)
+    if times not in TIME_MODELS:
+        raise r.error("flight.times", f"expected one of {list(TIME_MODELS)}, got {times!r}")
+    return FlightSettings(necessity, objective, default, times)
 
 
 def parse_aircraft(r: FieldReader, obj: dict | None, layer_names: list[str]) -> dict[str, Aircraft]:

@@ -194,18 +194,22 @@ def unflyable_error(aircraft: Aircraft, leg: Leg, winds: Mapping[str, Wind]) -> 
 
 
 def leg_times(network, route, aircraft: Aircraft, *, departure_s: float = 0.0,
-              winds: Mapping[str, Wind] | None = None, legs: Sequence | None = None) -> tuple[LegTime, ...]:
+              winds: Mapping[str, Wind] | None = None, legs: Sequence | None = None, times=None
+              ) -> tuple[LegTime, ...]:
     """The fuzzy entry and exit time of every leg of ``route``, in seconds from departure.
 
     The legs are :func:`planner.airspace.legs.route_legs` of the route (takeoff column, every arc, landing
     column) unless ``legs`` gives them. Leg ``k`` is entered at ``departure_s`` plus the fuzzy sum of
     the durations of legs ``0..k-1`` and left at its entry plus its own duration, so both bound every
     crisp flight of the model (see the module docstring). Times are triangles, or trapezoids where a
-    wind of unknown direction makes the most possible time an interval.
+    wind of unknown direction makes the most possible time an interval. With ``times`` (a
+    :class:`planner.flight.flown.MissionTimes`) the durations are the autopilot's.
     """
     if legs is None:
         legs = route_legs(network, route)
     durations, energies = leg_flights(legs, aircraft, winds)
+    if times is not None:
+        durations = times.shifted(legs, durations)
     entry: Fuzzy = Triangular(float(departure_s))
     times = []
     for leg, duration, energy in zip(legs, durations, energies):
@@ -216,13 +220,13 @@ def leg_times(network, route, aircraft: Aircraft, *, departure_s: float = 0.0,
 
 
 def route_flight(network, route, aircraft: Aircraft, *, winds: Mapping[str, Wind] | None = None,
-                 legs: Sequence | None = None) -> FlightEstimate:
+                 legs: Sequence | None = None, times=None) -> FlightEstimate:
     """The fuzzy duration and energy of flying ``route`` (takeoff to touchdown) with ``aircraft``."""
-    times = leg_times(network, route, aircraft, winds=winds, legs=legs)
-    energy = times[0].energy_wh
-    for time in times[1:]:
+    flown = leg_times(network, route, aircraft, winds=winds, legs=legs, times=times)
+    energy = flown[0].energy_wh
+    for time in flown[1:]:
         energy = energy + time.energy_wh
-    return FlightEstimate(times[-1].exit, energy, aircraft.usable_wh)
+    return FlightEstimate(flown[-1].exit, energy, aircraft.usable_wh)
 
 
 def bearing_ranges(tracks: Sequence[Sequence[tuple[float, float]]]) -> np.ndarray:

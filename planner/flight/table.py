@@ -20,6 +20,7 @@ import numpy as np
 from planner.search.arrays import arc_arrays, open_node_index, path_indices, prepare, route_along, shortest_path_tree
 from planner.flight.aircraft import Aircraft
 from planner.errors import FlightModelError, RoutingError
+from planner.flight.flown import MissionTimes
 from planner.flight.model import CALM, FlightEstimate, Wind, _arc_corners, _column, bearing_ranges, fuzzy_from_corners
 from planner.search.routes import Route
 
@@ -116,17 +117,20 @@ class RouteFlights(Sequence):
             return np.where(np.isnan(a4), np.nan, np.where(c >= a4, 1.0, np.where(c < a3, 0.0, (c - a3) / (a4 - a3))))
 
 
-def annotate_routes(network, routes: Sequence, aircraft: Aircraft, winds: Mapping[str, Wind] | None = None
-                    ) -> RouteFlights:
+def annotate_routes(network, routes: Sequence, aircraft: Aircraft, winds: Mapping[str, Wind] | None = None, *,
+                    times: MissionTimes | None = None) -> RouteFlights:
     """The fuzzy duration and energy of each route (a Route or a node sequence), takeoff to touchdown.
 
-    A route over a layer whose wind the aircraft cannot fly against gets the
-    :class:`~planner.errors.FlightModelError` saying so in its place.
+    With ``times`` the durations are those of the autopilot flying the route's mission
+    (:mod:`planner.flight.flown`), else the constant-speed model's. A route over a layer whose wind
+    the aircraft cannot fly against gets the :class:`~planner.errors.FlightModelError` saying so in its place.
     """
     if not routes:
         return RouteFlights(np.zeros((0, 4)), np.zeros((0, 4)), aircraft.usable_wh, {})
     rows = _RouteRows.of(network, routes, aircraft, winds)
     durations = _sums(rows.durations, rows.first, rows.counts) + (rows.up[0] + rows.down[0])[:, None]
+    if times is not None:
+        durations = durations + np.array([times.shifts(times.legs(path)).sum(axis=0) for path in rows.paths])
     energies = _sums(rows.energies, rows.first, rows.counts) + (rows.up[1] + rows.down[1])[:, None]
     unflyable = np.flatnonzero(np.isnan(durations).any(axis=1)).tolist()
     errors = {i: _unflyable(aircraft, rows.paths[i], dict(winds or {})) for i in unflyable}
@@ -134,8 +138,9 @@ def annotate_routes(network, routes: Sequence, aircraft: Aircraft, winds: Mappin
 
 
 def route_leg_times(network, routes: Sequence, aircraft: Aircraft, winds: Mapping[str, Wind] | None = None, *,
-                    departure_s: float | Sequence[float] = 0.0) -> list[tuple[np.ndarray, np.ndarray]]:
-    """:func:`planner.flight.model.leg_times` of many routes at once, as arrays.
+                    departure_s: float | Sequence[float] = 0.0, times: MissionTimes | None = None
+                    ) -> list[tuple[np.ndarray, np.ndarray]]:
+    """:func:`planner.flight.model.leg_times` of many routes at once, as arrays (``times`` as there).
 
     For each route ``(entry, exit)``: the corners ``(a1, a2, a3, a4)`` of the fuzzy entry and exit
     time (seconds from ``departure_s``, one number or one per route) of each of its legs, in the
@@ -152,6 +157,8 @@ def route_leg_times(network, routes: Sequence, aircraft: Aircraft, winds: Mappin
     arcs[starts] = arcs[landing] = False
     durations[arcs] = rows.durations
     durations[starts], durations[landing] = rows.up[0][:, None], rows.down[0][:, None]
+    if times is not None:
+        durations += np.concatenate([times.shifts(times.legs(path)) for path in rows.paths])
     sizes = rows.counts + 2
     total = np.cumsum(durations, axis=0)
     before = np.repeat(total[starts] - durations[starts], sizes, axis=0)

@@ -1,0 +1,197 @@
+"""The plan's flight times as ArduCopter flies the route's mission, not at constant speed.
+
+:mod:`planner.flight.model` flies every airway at the commanded speed and every column at a constant
+rate; a real ArduCopter took 1.10-1.29 times as long (docs/calibration). :class:`MissionTimes` gives
+each leg of a route the time :func:`planner.flight.autopilot.fly_path` takes over the waypoints the
+mission flies (:mod:`planner.airspace.waypoints`, the points ``missions.build`` writes), and the
+constant-speed model's fuzzy spreads (arc lengths, wind) around it:
+
+* **Airway and connector legs.** In ``fly_path`` the vehicle reports waypoint ``i`` reached
+  ``r_i / 2`` before its leg's profile ends, ``r_i`` the overlap of the corner there
+  (:func:`~planner.flight.autopilot.corner_overlap`, 0 at a stop), and the next leg starts ``r_i``
+  before that end; so from one waypoint reached to the next takes ``T_i - (r_{i-1} + r_i) / 2``,
+  ``T_i`` the leg's own S-curve duration. An arc's time is the sum over its waypoint legs: a part of
+  its own (its legs and inner corners) and half of each corner at its two nodes, which depends on the
+  arc before and after. Both are cached (per arc, per pair of arcs), so a route costs a few lookups.
+  The mission stops (``r = 0``) after the takeoff (the first leg starts from rest), before the
+  landing, and at a waypoint with a hold; where the drone *may* hover (``hover_after``), the leg
+  before and after get the range of both.
+* **Takeoff**: spool-up from ground idle (the vehicle is armed before its departure), liftoff and the
+  shaped climb; **landing**: the shaped descent to the touchdown (the land detector's verdict comes
+  a second later, on the ground).
+* **What the model does not see** (the vehicle lagging its target: a controller, not a point
+  mass) was measured on 35 flights of the real ArduCopter SITL (docs/calibration/model-vs-sitl.json,
+  model minus flown per phase: the takeoff with ArduCopter's arming delay accounted and the first
+  waypoint, straight above the origin, go to the takeoff leg; each later waypoint to its arc; the
+  landing, to the touchdown, to the landing leg): each phase's lag is a triangular fuzzy number from
+  its smallest, mean and largest measured value, widened by the record's 0.1 s clock resolution
+  (tests/test_flown.py recomputes them from the record).
+
+A leg's fuzzy duration is then the constant-speed one shifted by the autopilot's time less the
+constant-speed modal time, plus its lag: the modal time is the autopilot's, and the spreads stay
+those of the fuzzy arc lengths and winds.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Collection, Sequence
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from planner.airspace.geo import LocalProjection
+from planner.airspace.legs import Leg, LegBuilder, LegKind
+from planner.airspace.waypoints import leg_waypoints, same_waypoint
+from planner.flight.aircraft import Aircraft
+from planner.flight.fields import FlightSettings
+from planner.flight.autopilot import (DEFAULTS, NavParameters, SCurve, climb_time, corner_overlap, descent_time,
+                                      leg_scurve, liftoff_time, spool_up_time)
+from planner.flight.model import fuzzy_from_corners, leg_flights
+from planner.fuzzy import Fuzzy
+
+__all__ = ["MissionTimes", "mission_times", "LAGS_S"]
+
+#: The calibrated lags (s): ``(smallest, mean, largest)`` of the real SITL's lateness behind the model
+#: per phase (docs/calibration/model-vs-sitl.json, ``error_by_phase_s`` negated), the ends widened by
+#: the flown times' 0.1 s resolution. ``waypoint`` is per waypoint after the first (whose lag,
+#: straight above the origin after the climb, is ``first_waypoint``).
+LAGS_S = {
+    "takeoff": (-0.26, -0.10, 0.22),
+    "first_waypoint": (0.2, 0.86, 1.3),
+    "waypoint": (0.0, 0.056, 0.14),
+    "landing": (1.01, 1.29, 1.61),
+}
+
+
+@dataclass(frozen=True, slots=True)
+class _Arc:
+    """An arc as the mission flies it: its own time and its first and last waypoint legs."""
+
+    own_s: float                               # sum of its legs' S-curves less its inner corners
+    first: tuple[SCurve, np.ndarray] | None     # (S-curve, direction) of its first waypoint leg
+    last: tuple[SCurve, np.ndarray] | None
+    waypoints: int
+    constant_s: float                          # the constant-speed model's modal time
+
+
+class MissionTimes:
+    """ArduCopter's leg times for routes of one network, aircraft, waypoint tolerance and parameters.
+
+    ``params`` are the vehicle's navigation parameters (default: the firmware's), with the aircraft
+    type's climb, descent and landing rates and landing height as its ``WPNAV_SPEED_UP``,
+    ``WPNAV_SPEED_DN``, ``LAND_SPEED`` and ``LAND_ALT_LOW`` (the constant-speed model's meaning of
+    them); the horizontal speed of each leg is its layer's cruise speed (the missions' ``DO_CHANGE_SPEED``).
+    """
+
+    def __init__(self, network, aircraft: Aircraft, tolerance_m: float, params: NavParameters = DEFAULTS) -> None:
+        params = replace(params, WPNAV_SPEED_UP=100.0 * aircraft.climb_rate_m_s,
+                         WPNAV_SPEED_DN=100.0 * aircraft.descent_rate_m_s, LAND_SPEED=100.0 * aircraft.land_speed_m_s,
+                         LAND_ALT_LOW=100.0 * aircraft.land_alt_low_m)
+        self.network, self.aircraft, self.tolerance_m, self.params = network, aircraft, float(tolerance_m), params
+        self._legs = LegBuilder(network)
+        self._arcs: dict[tuple, _Arc] = {}
+        self._corners: dict[tuple, float] = {}
+        self._columns: dict[tuple, tuple[float, float]] = {}
+        self._takeoff_start = spool_up_time(params, math.inf) + liftoff_time(params)
+
+    def legs(self, route) -> tuple[Leg, ...]:
+        """The legs of a route (a Route or its nodes), as :func:`planner.airspace.legs.route_legs` builds them."""
+        return self._legs(route)
+
+    def shifted(self, legs: Sequence[Leg], durations: Sequence[Fuzzy], hover_after: Collection[int] = ()
+                ) -> list[Fuzzy]:
+        """``durations`` (the constant-speed model's, per leg of a whole route) as the autopilot flies
+        them: each shifted by :meth:`shifts`."""
+        base = np.array([d.corners for d in durations], dtype=float)
+        return [fuzzy_from_corners(*row) for row in (base + self.shifts(legs, hover_after)).tolist()]
+
+    def shifts(self, legs: Sequence[Leg], hover_after: Collection[int] = ()) -> np.ndarray:
+        """Corners ``(n_legs, 4)`` to add to the constant-speed durations of a route's ``legs``
+        (takeoff, airways and connectors, landing), where ``hover_after`` are the legs after which
+        the drone may hover (a stop, or not)."""
+        out = np.zeros((len(legs), 4))
+        arcs = [k for k, leg in enumerate(legs) if leg.cost is not None]
+        for k, leg in enumerate(legs):
+            if leg.cost is None:
+                autopilot, constant = self._column(leg)
+                lag = _lag("landing") if leg.kind is LegKind.LANDING else _lag("takeoff") + _lag("first_waypoint")
+                out[k] = autopilot - constant + lag
+        stops = set(hover_after)
+        previous = None
+        for n, k in enumerate(arcs):
+            arc = self._arc(legs[k])
+            following = self._arc(legs[arcs[n + 1]]) if n + 1 < len(arcs) and arcs[n + 1] == k + 1 else None
+            into = self._corner(previous, arc) if previous is not None else 0.0
+            out_of = self._corner(arc, following) if following is not None else 0.0
+            fast = arc.own_s - 0.5 * (into + out_of) - arc.constant_s
+            slow = arc.own_s - 0.5 * ((0.0 if k - 1 in stops else into) + (0.0 if k in stops else out_of)) \
+                - arc.constant_s
+            lag = _lag("waypoint") * arc.waypoints
+            if k - 1 in stops:                          # after a hover it starts from rest, as after the takeoff
+                lag[2:] += _lag("first_waypoint")[2:]
+            out[k] = np.array([fast, fast, slow, slow]) + lag
+            previous = arc
+        return out
+
+    def _column(self, leg: Leg) -> tuple[float, float]:
+        """The autopilot's and the constant-speed model's time of a takeoff or landing column."""
+        key = (leg.kind, leg.altitude_from_m, leg.altitude_to_m)
+        if key not in self._columns:
+            height = abs(leg.altitude_to_m - leg.altitude_from_m)
+            autopilot = (self._takeoff_start + climb_time(height, self.params) if leg.kind is LegKind.TAKEOFF
+                         else descent_time(height, self.params))
+            self._columns[key] = (autopilot, _modal(leg_flights([leg], self.aircraft)[0][0]))
+        return self._columns[key]
+
+    def _arc(self, leg: Leg) -> _Arc:
+        key = (leg.tail, leg.head)
+        if key not in self._arcs:
+            self._arcs[key] = self._flown(leg)
+        return self._arcs[key]
+
+    def _flown(self, leg: Leg) -> _Arc:
+        tail = (*leg.track[0], leg.altitude_from_m)
+        points = [tail, *leg_waypoints(leg, self.tolerance_m, self.network.volumes)]
+        local = LocalProjection(*leg.track[0])
+        xyz = np.column_stack([local.to_xy([p[:2] for p in points]), [p[2] for p in points]])
+        speed = self.aircraft.cruise_speed(leg.tail[0])
+        legs = [(leg_scurve(b - a, speed, self.params), b - a)
+                for a, b, pa, pb in zip(xyz, xyz[1:], points, points[1:]) if not same_waypoint(pa, pb)]
+        constant = _modal(leg_flights([leg], self.aircraft)[0][0])
+        if not legs:                                    # an arc between two nodes at one place
+            return _Arc(0.0, None, None, len(points) - 1, constant)
+        own = sum(curve.duration for curve, _ in legs) - sum(
+            corner_overlap(c1, d1, c2, d2, self.params) for (c1, d1), (c2, d2) in zip(legs, legs[1:]))
+        return _Arc(own, legs[0], legs[-1], len(points) - 1, constant)
+
+    def _corner(self, before: _Arc, after: _Arc | None) -> float:
+        if after is None or before.last is None or after.first is None:
+            return 0.0
+        key = (id(before), id(after))
+        if key not in self._corners:
+            (c1, d1), (c2, d2) = before.last, after.first
+            self._corners[key] = corner_overlap(c1, d1, c2, d2, self.params)
+        return self._corners[key]
+
+
+def mission_times(network, aircraft: Aircraft, flight: FlightSettings, params: NavParameters = DEFAULTS
+                  ) -> MissionTimes | None:
+    """The :class:`MissionTimes` of ``network`` for ``aircraft`` that the scenario's ``flight``
+    settings ask for (``None``: constant-speed times); one per network and arguments."""
+    if flight.times == "constant-speed":
+        return None
+    tolerance = float(flight.waypoint_tolerance_m)
+    return network.derived(("mission_times", aircraft, tolerance, params),
+                           lambda: MissionTimes(network, aircraft, tolerance, params))
+
+
+def _lag(phase: str) -> np.ndarray:
+    """A phase's lag as the corners of its triangle."""
+    low, mean, high = LAGS_S[phase]
+    return np.array([low, mean, mean, high])
+
+
+def _modal(value: Fuzzy) -> float:
+    a1, a2, a3, a4 = value.corners
+    return 0.5 * (a2 + a3)
