@@ -1,0 +1,184 @@
+"""The plan's times as ArduCopter flies the mission (planner.flight.flown), against two oracles.
+
+1. ``planner.flight.autopilot.fly_path`` flying the mission's whole waypoint list at once (the points
+   ``missions.build`` writes): the per-arc and per-corner decomposition gives the same reach time at
+   every leg's end (to a millisecond: each arc is measured in a projection at its tail, the mission
+   in one at its origin), with and without a hold where the drone may hover.
+2. The 35 flights of the real ArduCopter SITL (docs/calibration): the calibrated lags cover what was
+   measured, and the flights lie in the plan's times as issue 22 asks: flown / modal within
+   [0.95, 1.05] and inside the support, and at least 95 % of the waypoints reached inside their leg's
+   α = 0.1 entry-exit window.
+"""
+
+from __future__ import annotations
+
+import json
+import statistics
+from pathlib import Path
+
+import pytest
+
+from missions.build import route_to_mission
+from missions.items import Command, Flavour
+from planner.airspace.geo import LocalProjection
+from planner.airspace.legs import route_legs
+from planner.airspace.waypoints import flight_points
+from planner.flight.autopilot import DEFAULTS, fly_path, spool_up_time
+from planner.flight.flown import LAGS_S, mission_times
+from planner.flight.model import leg_times
+from zsp.jobs import plan_routes
+from zsp.scenario import load_scenario
+
+CALIBRATION = Path(__file__).resolve().parent.parent / "docs" / "calibration"
+ARMING_DELAY_SEC = 2.0                 # ArduCopter/config.h: motors held off this long after arming
+ALPHA = 0.1
+
+
+@pytest.fixture(scope="module")
+def bundled():
+    """``{scenario name: (scenario, {drone: DroneRoute})}`` of the calibration's scenarios, Dijkstra routes."""
+    out = {}
+    for name in ("simulation-2", "city"):
+        scenario = load_scenario(name)
+        out[name] = (scenario, {r.plan.drone.id: r for r in plan_routes(scenario, "dijkstra") if r.route is not None})
+    return out
+
+
+def _mission_path(scenario, legs):
+    """fly_path's points for ``legs`` (ground, takeoff top, the mission's waypoints, landing point) and
+    the index in it of each leg's last point."""
+    takeoff, *flown, landing = legs
+    tolerance = scenario.mission.geometry_tolerance_m
+    points = flight_points(flown, takeoff.track[0], takeoff.altitude_to_m, tolerance, scenario.network.volumes)
+    xy = LocalProjection(*takeoff.track[0]).to_xy([p[:2] for p in points])
+    path = [(0.0, 0.0, takeoff.altitude_from_m), (0.0, 0.0, takeoff.altitude_to_m)]
+    path += [(x, y, p[2]) for (x, y), p in zip(xy, points)] + [(*xy[-1], landing.altitude_to_m)]
+    ends = [2] + [1 + len(flight_points(flown[:k + 1], takeoff.track[0], takeoff.altitude_to_m, tolerance,
+                                        scenario.network.volumes)) for k in range(len(flown))]
+    return path, ends
+
+
+def _speeds(scenario, legs, aircraft):
+    """fly_path's speed of each leg of the path: the layer's cruise speed of the leg a point belongs to."""
+    owner = _owners(scenario, legs)
+    into = [aircraft.cruise_speed(legs[max(k, 1)].tail[0]) for k in owner]
+    return [into[0], into[0], *into[1:], into[-1]]
+
+
+def _modal_ends(times, legs, hover_after=()):
+    """Each leg's modal time less the lags (the model's own), and its upper core end less them (after a
+    hover the next leg starts from rest, with the first waypoint's lag)."""
+    shifts = times.shifts(legs, hover_after)
+    constant = [leg_times(times.network, None, times.aircraft, legs=[leg])[0].duration for leg in legs]
+    lags = [sum(LAGS_S[p][1] for p in ("takeoff", "first_waypoint"))] + [
+        LAGS_S["waypoint"][1] * times._arc(leg).waypoints for leg in legs[1:-1]] + [LAGS_S["landing"][1]]
+    low = [c.corners[1] + s[1] - lag for c, s, lag in zip(constant, shifts, lags)]
+    restart = [LAGS_S["first_waypoint"][1] if k - 1 in hover_after else 0.0 for k in range(len(legs))]
+    high = [c.corners[2] + s[2] - lag - r for c, s, lag, r in zip(constant, shifts, lags, restart)]
+    return low, high
+
+
+@pytest.mark.parametrize("name", ["simulation-2", "city"])
+def test_leg_times_are_fly_path_over_the_missions_waypoints(bundled, name):
+    scenario, routes = bundled[name]
+    for drone_route in list(routes.values())[:12]:
+        aircraft = scenario.aircraft_of(drone_route.plan.drone)
+        times = mission_times(scenario.network, aircraft, scenario.airspace.flight)
+        legs = route_legs(scenario.network, drone_route.route)
+        path, ends = _mission_path(scenario, legs)
+        flight = fly_path(path, _speeds(scenario, legs, aircraft), params=times.params)
+        low, _ = _modal_ends(times, legs)
+        reached = [flight.reached_s[i] for i in ends] + [flight.touchdown_s]
+        assert sum(low[:1]) == pytest.approx(reached[0], abs=1e-9)
+        for k in range(1, len(legs)):
+            assert sum(low[:k + 1]) == pytest.approx(reached[k], abs=1e-3), (drone_route.plan.drone.id, k)
+
+
+def test_a_possible_hover_spans_flying_through_and_stopping(bundled):
+    scenario, routes = bundled["simulation-2"]
+    checked = 0
+    for drone_route in routes.values():
+        aircraft = scenario.aircraft_of(drone_route.plan.drone)
+        times = mission_times(scenario.network, aircraft, scenario.airspace.flight)
+        legs = route_legs(scenario.network, drone_route.route)
+        if len(legs) < 5:
+            continue
+        k = len(legs) // 2                              # hover after this airway leg
+        path, ends = _mission_path(scenario, legs)
+        holds = [0.0] * len(path)
+        holds[ends[k]] = 1e-9                           # a hold: the waypoint is a stop
+        speeds = _speeds(scenario, legs, aircraft)
+        stopped = fly_path(path, speeds, params=times.params, holds_s=holds)
+        through = fly_path(path, speeds, params=times.params)
+        low, high = _modal_ends(times, legs, hover_after=[k])
+        assert sum(low) == pytest.approx(through.touchdown_s, abs=1e-3)
+        assert sum(high) == pytest.approx(stopped.touchdown_s, abs=1e-3)
+        assert stopped.touchdown_s > through.touchdown_s
+        checked += 1
+    assert checked >= 5
+
+
+def test_calibrated_lags_cover_every_measured_flight():
+    doc = json.loads((CALIBRATION / "model-vs-sitl.json").read_text())
+    phases = {"takeoff": [], "first_waypoint": [], "waypoint": [], "landing": []}
+    for flight in doc["flights"]:
+        p, armed = flight["error_by_phase_s"], flight["path"]["armed_s"]
+        # the takeoff as the deconflicted start flies it: armed long before, no arming delay left
+        delay = max(0.0, ARMING_DELAY_SEC - armed) + spool_up_time(DEFAULTS, 0.0) - spool_up_time(DEFAULTS, armed)
+        phases["takeoff"].append(-(p["takeoff"] + delay))
+        phases["first_waypoint"].append(-p["first_waypoint"])
+        phases["waypoint"].append(-p["en_route"] / p["en_route_waypoints"])
+        phases["landing"].append(-(flight["model_minus_flown_s"] - p["takeoff"] - p["first_waypoint"] - p["en_route"]))
+    for phase, measured in phases.items():
+        low, mean, high = LAGS_S[phase]
+        assert low <= min(measured) and max(measured) <= high, phase
+        assert mean == pytest.approx(statistics.fmean(measured), abs=0.01), phase
+
+
+def _recorded():
+    doc = json.loads((CALIBRATION / "model-vs-sitl.json").read_text())
+    return [(f["scenario"], f["id"], f) for f in doc["flights"]]
+
+
+def test_the_real_flights_lie_in_the_plans_times(bundled):
+    """Issue 22's figures on the 35 recorded flights: the plan's times are now the autopilot's."""
+    inside, waypoints, ratios = 0, 0, []
+    for name, drone, flight in _recorded():
+        scenario, routes = bundled[name]
+        route = routes[drone]
+        aircraft = scenario.aircraft_of(route.plan.drone)
+        times = mission_times(scenario.network, aircraft, scenario.airspace.flight)
+        legs = route_legs(scenario.network, route.route)
+        planned = leg_times(scenario.network, route.route, aircraft, winds=scenario.winds, legs=legs, times=times)
+        # the recorded vehicle was armed armed_s before MISSION_START; the plan's, long before
+        armed = flight["path"]["armed_s"]
+        late = max(0.0, ARMING_DELAY_SEC - armed) + spool_up_time(DEFAULTS, 0.0) - spool_up_time(DEFAULTS, armed)
+        total = planned[-1].exit
+        flown = flight["flown_s"] - late
+        low, high = total.corners[0], total.corners[3]
+        assert low <= flown <= high, (name, drone, flown, total)
+        ratios.append(flown / (0.5 * (total.corners[1] + total.corners[2])))
+        mission = route_to_mission(scenario.network, route.route, flavour=Flavour.ARDUPILOT, settings=scenario.mission)
+        seqs = [i.seq for i in mission.items if i.command == Command.NAV_WAYPOINT and i.seq > 0]
+        owner = _owners(scenario, legs)
+        assert len(seqs) == len(owner)
+        flown_at = {item["seq"]: item["flown_s"] - late for item in flight["per_item"]}
+        for seq, k in zip(seqs, owner):
+            entry = planned[k].entry.corners
+            leave = planned[k].exit.corners
+            lo = entry[1] - (1 - ALPHA) * (entry[1] - entry[0])
+            hi = leave[2] + (1 - ALPHA) * (leave[3] - leave[2])
+            waypoints += 1
+            inside += lo <= flown_at[seq] <= hi
+    assert len(ratios) == 35
+    assert 0.95 <= min(ratios) and max(ratios) <= 1.05, (min(ratios), max(ratios))
+    assert inside >= 0.95 * waypoints, (inside, waypoints)
+
+
+def _owners(scenario, legs):
+    """The leg each NAV_WAYPOINT of the mission belongs to: the first (above the origin) the takeoff's."""
+    takeoff, *flown, _ = legs
+    tolerance = scenario.mission.geometry_tolerance_m
+    counts = [len(flight_points(flown[:k], takeoff.track[0], takeoff.altitude_to_m, tolerance,
+                                scenario.network.volumes)) for k in range(len(flown) + 1)]
+    return [0] + [k + 1 for k in range(len(flown)) for _ in range(counts[k + 1] - counts[k])]
