@@ -67,6 +67,7 @@ from gateway.dialect import mavlink
 from missions._files import write_atomically
 from missions.items import Command, Flavour, Mission, degrees_to_e7
 from planner.airspace.geo import LocalProjection
+from planner.flight.flown import mission_times  # noqa: E402
 from planner.flight.model import leg_times
 from sitl_stubs.ardupilot_sitl import BUILD_HINT, binary, namespace_problem, real_copter
 from zsp.cli import main as zsp_main
@@ -221,7 +222,8 @@ def plan_flights(scenario_name: str, drones: Sequence[str] | None = None, count:
             errors[drone.id] = f"mission: {exc}"
             continue
         aircraft = scenario.aircraft_of(drone)
-        times = leg_times(network, routed.route, aircraft, winds=scenario.airspace.winds)
+        times = leg_times(network, routed.route, aircraft, winds=scenario.airspace.winds,
+                          times=mission_times(network, aircraft, scenario.airspace.flight))
         origin = times[0].leg.track[0]
         projection = LocalProjection(*origin)
         path = [origin]

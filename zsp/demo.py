@@ -179,7 +179,8 @@ def _write_files(out: Path, scenario: Scenario, plans: Sequence[DronePlan], jobs
             plans, scenario.network, pictures.staging, no_fly=scenario.no_fly, route=ROUTE,
             missions=missions, name=scenario.name, credit=plot.data_credit(scenario),
             progress=lambda done, total, _: progress.update(task, completed=done, total=total),
-            aircraft={d.id: scenario.aircraft_of(d) for d in scenario.drones}, winds=scenario.winds)]
+            aircraft={d.id: scenario.aircraft_of(d) for d in scenario.drones}, winds=scenario.winds,
+            flight=scenario.airspace.flight)]
     return 1 + len(written)
 
 

@@ -52,6 +52,8 @@ from missions.items import Command, Flavour, Frame
 from planner.catalog import scenario_names, scenario_path
 from planner.errors import RoutingError
 from planner.airspace.geo import LocalProjection, geodesic_distances
+from planner.flight.fields import FlightSettings
+from planner.flight.flown import mission_times
 from planner.flight.model import leg_times
 from zsp.argtypes import ROUTE_SPEC
 from zsp.jobs import mission_builder
@@ -555,7 +557,7 @@ def _draw_energies(ax: Any, plan: Any) -> None:
 def altitude_profile(network: Any, plan: Any, *, route: str = "dijkstra",
                      missions: Mapping[str, Any] | None = None, name: str | None = None,
                      colour: str = ROUTE_COLOURS[0], aircraft: Any = None,
-                     winds: Mapping[str, Any] | None = None) -> Figure:
+                     winds: Mapping[str, Any] | None = None, flight: FlightSettings = FlightSettings()) -> Figure:
     """Distance flown against altitude for a drone's chosen route and its alternatives.
 
     ``missions`` maps a route label (``"dijkstra"``, ``"pareto:2"``, ``"crisp"``) to the mission
@@ -565,7 +567,7 @@ def altitude_profile(network: Any, plan: Any, *, route: str = "dijkstra",
     under each node it passes, :func:`ground_under`): 0 when altitudes are above take-off, the
     ground elevation when the network is AMSL (the axis says which). With the drone's
     ``aircraft`` (and the layer ``winds``) a second panel draws the chosen route's altitude against
-    time from :func:`planner.flight.model.leg_times`.
+    time from :func:`planner.flight.model.leg_times`, timed as the scenario's ``flight`` settings say.
     """
     shown = shown_routes(plan, route)
     timed = shown is not None and aircraft is not None
@@ -630,16 +632,17 @@ def altitude_profile(network: Any, plan: Any, *, route: str = "dijkstra",
     ax.set_ylabel(altitude_label)
     ax.grid(alpha=0.25)
     if time_ax is not None:
-        _time_profile(time_ax, network, plan, shown.chosen, aircraft, winds, colour)
+        _time_profile(time_ax, network, plan, shown.chosen, aircraft, winds, colour, flight)
         time_ax.set_ylim(ax.get_ylim())
         time_ax.set_ylabel(altitude_label)
     figure.legend(loc="outside right upper", fontsize=7, frameon=False)
     return figure
 
 
-def _time_profile(ax: Any, network: Any, plan: Any, route: Any, aircraft: Any, winds: Any, colour: str) -> None:
+def _time_profile(ax: Any, network: Any, plan: Any, route: Any, aircraft: Any, winds: Any, colour: str,
+                  flight: FlightSettings) -> None:
     """Altitude against the fuzzy time of each leg end: most possible, and the earliest and latest."""
-    times = leg_times(network, route, aircraft, winds=winds)
+    times = leg_times(network, route, aircraft, winds=winds, times=mission_times(network, aircraft, flight))
     altitude = [times[0].leg.altitude_from_m] + [t.leg.altitude_to_m for t in times]
     ends = [times[0].entry] + [t.exit for t in times]
     for corner, style, gid, label in ((1, "-", "time-profile", "most possible time"),
@@ -695,7 +698,8 @@ def render_all(plans: Sequence[Any], network: Any, out_dir: str | os.PathLike[st
                missions: Mapping[Any, Mapping[str, Any]] | None = None, name: str | None = None,
                credit: str | None = None,
                progress: Callable[[int, int, Path], None] | None = None,
-               aircraft: Mapping[Any, Any] | None = None, winds: Mapping[str, Any] | None = None) -> list[Path]:
+               aircraft: Mapping[Any, Any] | None = None, winds: Mapping[str, Any] | None = None,
+               flight: FlightSettings = FlightSettings()) -> list[Path]:
     """Write ``airways.png``, ``uncertainty.png``, ``energy.png`` and ``profile-<drone>.png`` into ``out_dir``.
 
     ``missions`` maps a drone id to its route-label → mission mapping (see :func:`altitude_profile`),
@@ -714,7 +718,8 @@ def render_all(plans: Sequence[Any], network: Any, out_dir: str | os.PathLike[st
               lambda plan=plan: altitude_profile(network, plan, route=route, name=name,
                                                  missions=missions.get(plan.drone.id),
                                                  colour=colours[plan.drone.id],
-                                                 aircraft=(aircraft or {}).get(plan.drone.id), winds=winds))
+                                                 aircraft=(aircraft or {}).get(plan.drone.id), winds=winds,
+                                                 flight=flight))
              for plan in plans if plan.error is None]
     written = []
     for filename, build in jobs:

@@ -38,6 +38,7 @@ def run(args: argparse.Namespace) -> int:
                              no_fly=scenario.no_fly, credit=data_credit(scenario),
                              missions=route_missions(scenario, plans, args.route),
                              aircraft={d.id: scenario.aircraft_of(d) for d in scenario.drones}, winds=scenario.winds,
+                             flight=scenario.airspace.flight,
                              progress=lambda done, total, _: bar.update(task, completed=done, total=total))
     for path in written:
         print(path)
