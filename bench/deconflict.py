@@ -41,6 +41,7 @@ from planner.flight.aircraft import BUNDLED, DEFAULT_AIRCRAFT  # noqa: E402
 from planner.deconflict import Airspace, DeconflictSettings, Separation, deconflict  # noqa: E402
 from planner.deconflict.graph_sipp import GraphSIPP  # noqa: E402
 from planner.deconflict.requests import Window, flight_model_durations, flight_requests  # noqa: E402
+from planner.flight.flown import mission_times  # noqa: E402
 from planner.demand import DEFAULT_CLASSES, generate_demand  # noqa: E402
 from planner.planning import plan  # noqa: E402
 from planner.scenario import Drone, Scenario  # noqa: E402
@@ -76,6 +77,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--horizontal", type=float, default=50.0)
     parser.add_argument("--vertical", type=float, default=30.0)
     parser.add_argument("--pareto", action="store_true")
+    parser.add_argument("--constant-speed", action="store_true",
+                        help="leg times of the constant-speed model instead of ArduCopter's (planner.flight.flown)")
     parser.add_argument("--astar-budget", type=float, default=60.0)
     parser.add_argument("--astar-flights", type=int, default=None,
                         help="space-time A* tries at most this many flights, in our order (default: as many as "
@@ -104,6 +107,7 @@ def main(argv: list[str] | None = None) -> int:
     flights = generate_demand(network, args.flights, args.window * 60, seed=args.seed,
                               min_distance_m=args.min_distance, max_delay_s=args.max_delay)
     report["demand_s"] = round(time.perf_counter() - t, 2)
+    report["times"] = "constant-speed" if args.constant_speed else "arducopter"
     ranks = {name: rank for rank, name in enumerate(DEFAULT_CLASSES)}
     drones = tuple(Drone(f.id, f.origin, f.destination, f.layer) for f in flights)
     windows = {f.id: Window(f.earliest_s, f.latest_s, ranks[f.priority]) for f in flights}
@@ -111,7 +115,9 @@ def main(argv: list[str] | None = None) -> int:
     t, c = time.perf_counter(), time.process_time()
     plans = plan(Scenario("bench", network, drones, "bench"),
                  algorithms=("dijkstra", "pareto") if args.pareto else ("dijkstra",))
-    requests = flight_requests(network, plans, windows, flight_model_durations(network, aircraft))
+    times = None if args.constant_speed else mission_times(network, aircraft, scenario.airspace.flight)
+    durations = flight_model_durations(network, aircraft, times=times)
+    requests = flight_requests(network, plans, windows, durations)
     report["candidates_s"] = round(time.perf_counter() - t, 2)
     report["candidates_cpu_s"] = round(time.process_time() - c, 2)
     report["candidates_per_flight"] = round(statistics.fmean(len(r.candidates) for r in requests), 2)
@@ -121,7 +127,8 @@ def main(argv: list[str] | None = None) -> int:
     settings = DeconflictSettings(separation=separation, conflict_possibility=args.alpha)
     airspace = Airspace(network.layers, separation)
     t, c = time.perf_counter(), time.process_time()
-    graph = GraphSIPP(network, airspace, aircraft, args.alpha, max_expansions=args.graph_expansions) \
+    graph = GraphSIPP(network, airspace, aircraft, args.alpha, max_expansions=args.graph_expansions,
+                      durations=durations) \
         if args.graph_expansions else None
     ours = deconflict(requests, network.layers, settings, airspace=airspace, graph=graph,
                       graph_below=len(DEFAULT_CLASSES) - 1 if args.graph_classes == "urgent" else None)
