@@ -50,6 +50,7 @@ def test_the_shortest_mission_of_simulation_2_is_flown_item_by_item_and_lands():
     assert 0 < events["liftoff"] < events["touchdown"] <= events["on_ground"] <= events["disarmed"]
     assert record["modes"][-1][1] == "AUTO"                     # never left the mission
     assert record["track"]["points"][-1][3] < 0.5               # on the ground at the end
-    # the flight took about what the plan says: not shorter than its low, not above twice its high
+    # the flight took what the plan says (issue 22): inside the support, within 5 % of the modal time
     plan = record["plan"]["duration_s"]
-    assert plan["low"] <= record["flown_s"] <= 2 * plan["high"]
+    assert plan["low"] <= record["flown_s"] <= plan["high"], (record["flown_s"], plan)
+    assert 0.95 <= record["flown_s"] / plan["modal"] <= 1.05, (record["flown_s"], plan)
