@@ -182,3 +182,47 @@ def _owners(scenario, legs):
     counts = [len(flight_points(flown[:k], takeoff.track[0], takeoff.altitude_to_m, tolerance,
                                 scenario.network.volumes)) for k in range(len(flown) + 1)]
     return [0] + [k + 1 for k in range(len(flown)) for _ in range(counts[k + 1] - counts[k])]
+
+
+def _golden_with(aircraft: dict):
+    data = json.loads((Path(__file__).parent / "data" / "golden.json").read_text())
+    data["aircraft"] = {"mine": {"base": "iris-plus", **aircraft}}
+    data["drones"][0]["aircraft"] = "mine"
+    return data
+
+
+def test_a_vehicles_own_parameters_time_its_plan():
+    plain = load_scenario(_golden_with({})).airspace
+    quick = load_scenario(_golden_with({"autopilot": {"WPNAV_ACCEL": 500, "WPNAV_JERK": 2}})).airspace
+    assert dict(quick.aircraft["mine"].autopilot) == {"WPNAV_ACCEL": 500.0, "WPNAV_JERK": 2.0}
+    nodes = [("low", i) for i in (1, 3, 4, 5)]
+    slow_t, quick_t = (mission_times(a.network, a.aircraft["mine"], a.flight) for a in (plain, quick))
+    assert quick_t.params.WPNAV_ACCEL == 500.0 and slow_t.params.WPNAV_ACCEL == DEFAULTS.WPNAV_ACCEL
+    legs = route_legs(plain.network, nodes)
+    faster = [q - s for q, s in zip(quick_t.shifts(legs)[:, 1], slow_t.shifts(legs)[:, 1])]
+    assert faster[0] == 0.0 and faster[-1] == 0.0                 # the columns do not use them
+    assert all(d < 0 for d in faster[1:-1])                       # every airway leg accelerates sooner
+
+
+@pytest.mark.parametrize("autopilot, message", [
+    ({"WPNAV_ACCELX": 250}, "aircraft.mine.autopilot.WPNAV_ACCELX: not a parameter the autopilot model reads"),
+    ({"WPNAV_ACCEL": "fast"}, "aircraft.mine.autopilot.WPNAV_ACCEL"),
+    ({"WPNAV_ACCEL": -1}, "WPNAV_ACCEL"),
+    ([1, 2], "aircraft.mine.autopilot"),
+])
+def test_bad_autopilot_parameters_are_refused_naming_the_field(autopilot, message):
+    from planner.errors import ScenarioError
+
+    with pytest.raises(ScenarioError, match=message.replace(".", r"\.")):
+        load_scenario(_golden_with({"autopilot": autopilot}))
+
+
+def test_flight_times_constant_speed_keeps_the_old_model():
+    data = json.loads((Path(__file__).parent / "data" / "golden.json").read_text())
+    data["flight"] = {"times": "constant-speed"}
+    airspace = load_scenario(data).airspace
+    assert mission_times(airspace.network, airspace.aircraft["iris-plus"], airspace.flight) is None
+    data["flight"] = {"times": "px4"}
+    from planner.errors import ScenarioError
+    with pytest.raises(ScenarioError, match=r"flight\.times: expected one of \['arducopter', 'constant-speed'\], got 'px4'"):
+        load_scenario(data)

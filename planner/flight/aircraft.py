@@ -55,6 +55,9 @@ class Aircraft:
     per layer name (a dict or ``(layer, speed)`` pairs; the mission sends ``DO_CHANGE_SPEED`` where it changes). ``max_speed_m_s`` is
     the highest airspeed the aircraft holds (against a headwind it slows over ground). Landing
     descends at ``descent_rate_m_s`` down to ``land_alt_low_m``, then at ``land_speed_m_s``.
+    ``autopilot`` holds ``(name, value)`` pairs of the vehicle's own ArduCopter navigation parameters
+    (``WPNAV_ACCEL``, ``WPNAV_RADIUS``, ... as ``zsp params`` reads them) for the times of
+    :mod:`planner.flight.flown`; the firmware's defaults stand for those it does not give.
     """
 
     name: str
@@ -73,10 +76,13 @@ class Aircraft:
     land_alt_low_m: float = 10.0
     rotors: int = 4
     rotor_radius_m: float | None = None
+    autopilot: tuple[tuple[str, float], ...] = ()
 
     def __post_init__(self) -> None:
         if isinstance(self.layer_speeds_m_s, Mapping):           # a dict is accepted; kept hashable
             object.__setattr__(self, "layer_speeds_m_s", tuple(self.layer_speeds_m_s.items()))
+        if isinstance(self.autopilot, Mapping):
+            object.__setattr__(self, "autopilot", tuple(sorted(self.autopilot.items())))
         for name in ("empty_mass_kg", "battery_wh", "max_speed_m_s", "climb_rate_m_s", "descent_rate_m_s",
                      "cruise_speed_m_s", "land_speed_m_s"):
             _check(self, name, getattr(self, name), positive=True)

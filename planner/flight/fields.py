@@ -19,6 +19,7 @@ from pathlib import Path
 import networkx as nx
 
 from planner.flight.aircraft import BUNDLED, DEFAULT_AIRCRAFT, Aircraft
+from planner.flight.autopilot import NavParameters
 from planner.errors import FlightModelError
 from planner.fields import FieldReader, is_number, join, show
 from planner.flight.model import Wind
@@ -39,7 +40,7 @@ _BOUNDS = {
     "land_alt_low_m": (0.0, 1000.0), "rotor_radius_m": (0.0, 2.0), "cruise_speed_m_s": (0.0, 60.0),
 }
 _NUMBERS = tuple(_BOUNDS)
-_AIRCRAFT_FIELDS = {"base", "rotors", "power", *_NUMBERS}
+_AIRCRAFT_FIELDS = {"base", "rotors", "power", "autopilot", *_NUMBERS}
 _POWER_FIELDS = {"k1", "k2", "c2", "c4", "c5", "angle_of_attack_deg"}
 _REQUIRED = ("empty_mass_kg", "battery_wh", "max_speed_m_s", "climb_rate_m_s", "descent_rate_m_s", "power")
 #: Strongest wind accepted, m/s (hurricane force is 33).
@@ -120,12 +121,28 @@ def _one_aircraft(r: FieldReader, obj: dict, where: str, name: str, layer_names:
         values["rotors"] = r.get(obj, "rotors", where, "integer")
     if "power" in obj:
         values["power"] = _power(r, obj["power"], join(where, "power"), base.power if base else None)
+    if "autopilot" in obj:
+        values["autopilot"] = _autopilot(r, obj["autopilot"], join(where, "autopilot"))
     try:
         if base is not None:
             return dataclasses.replace(base, name=name, **values)
         return Aircraft(name=name, **values)
     except FlightModelError as exc:
         raise r.error(where, str(exc).split(": ", 1)[-1]) from None
+
+
+def _autopilot(r: FieldReader, value: object, where: str) -> tuple[tuple[str, float], ...]:
+    """``{"WPNAV_ACCEL": 250, ...}``: ArduCopter parameters the autopilot model reads, in their units."""
+    known = {item.name for item in dataclasses.fields(NavParameters)}
+    for name, number in r.check(value, where, "object").items():
+        if name not in known:
+            raise r.error(join(where, name), f"not a parameter the autopilot model reads; it reads {sorted(known)}")
+        r.check(number, join(where, name), "number")
+    try:
+        NavParameters.from_parameters(value)
+    except FlightModelError as exc:
+        raise r.error(where, str(exc)) from None
+    return tuple(sorted((name, float(number)) for name, number in value.items()))
 
 
 def _bounded(r: FieldReader, value: object, where: str, key: str) -> float:

@@ -81,13 +81,15 @@ class MissionTimes:
     ``params`` are the vehicle's navigation parameters (default: the firmware's), with the aircraft
     type's climb, descent and landing rates and landing height as its ``WPNAV_SPEED_UP``,
     ``WPNAV_SPEED_DN``, ``LAND_SPEED`` and ``LAND_ALT_LOW`` (the constant-speed model's meaning of
-    them); the horizontal speed of each leg is its layer's cruise speed (the missions' ``DO_CHANGE_SPEED``).
+    them), then the type's own ``autopilot`` parameters (a vehicle's, read with ``zsp params``); the
+    horizontal speed of each leg is its layer's cruise speed (the missions' ``DO_CHANGE_SPEED``).
     """
 
     def __init__(self, network, aircraft: Aircraft, tolerance_m: float, params: NavParameters = DEFAULTS) -> None:
         params = replace(params, WPNAV_SPEED_UP=100.0 * aircraft.climb_rate_m_s,
                          WPNAV_SPEED_DN=100.0 * aircraft.descent_rate_m_s, LAND_SPEED=100.0 * aircraft.land_speed_m_s,
                          LAND_ALT_LOW=100.0 * aircraft.land_alt_low_m)
+        params = NavParameters.from_parameters(dict(aircraft.autopilot), base=params)
         self.network, self.aircraft, self.tolerance_m, self.params = network, aircraft, float(tolerance_m), params
         self._legs = LegBuilder(network)
         self._arcs: dict[tuple, _Arc] = {}
