@@ -442,16 +442,20 @@ def test_energy_figure_draws_each_routes_energy_against_the_capacity(golden_file
 
 
 def test_the_altitude_profile_gains_a_time_axis(golden_file):
+    from planner.flight.flown import mission_times
     from planner.flight.model import leg_times
 
     scenario = load_scenario(golden_file)
     plans = plan(scenario.airspace)
     p = next(p for p in plans if p.error is None)
     aircraft = scenario.aircraft_of(p.drone)
-    figure = plot.altitude_profile(scenario.network, p, aircraft=aircraft, winds=scenario.winds)
+    figure = plot.altitude_profile(scenario.network, p, aircraft=aircraft, winds=scenario.winds,
+                                   flight=scenario.airspace.flight)
     assert len(figure.axes) == 2
     lines = {line.get_gid(): line for line in figure.axes[1].get_lines()}
-    times = leg_times(scenario.network, p.dijkstra, aircraft)
+    times = leg_times(scenario.network, p.dijkstra, aircraft,
+                      times=mission_times(scenario.network, aircraft, scenario.airspace.flight))
+    assert times[-1].exit.corners == pytest.approx(p.dijkstra.flight.duration_s.corners)   # the plan's own time
     minutes, altitude = lines[f"time-profile:{p.drone.id}"].get_data()
     assert minutes[-1] == pytest.approx(times[-1].exit.corners[1] / 60) and altitude[0] == altitude[-1] == 0.0
     earliest = lines[f"time-earliest:{p.drone.id}"].get_xdata()
