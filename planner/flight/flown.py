@@ -47,7 +47,7 @@ from planner.flight.aircraft import Aircraft
 from planner.flight.fields import FlightSettings
 from planner.flight.autopilot import (DEFAULTS, NavParameters, SCurve, climb_time, corner_overlap, descent_time,
                                       leg_scurve, liftoff_time, spool_up_time)
-from planner.flight.model import fuzzy_from_corners, leg_flights
+from planner.flight.model import _column, fuzzy_from_corners, leg_flights
 from planner.fuzzy import Fuzzy
 
 __all__ = ["MissionTimes", "mission_times", "LAGS_S"]
@@ -160,12 +160,21 @@ class MissionTimes:
         speed = self.aircraft.cruise_speed(leg.tail[0])
         legs = [(leg_scurve(b - a, speed, self.params), b - a)
                 for a, b, pa, pb in zip(xyz, xyz[1:], points, points[1:]) if not same_waypoint(pa, pb)]
-        constant = _modal(leg_flights([leg], self.aircraft)[0][0])
+        constant = self._constant(leg)
         if not legs:                                    # an arc between two nodes at one place
             return _Arc(0.0, None, None, len(points) - 1, constant)
         own = sum(curve.duration for curve, _ in legs) - sum(
             corner_overlap(c1, d1, c2, d2, self.params) for (c1, d1), (c2, d2) in zip(legs, legs[1:]))
         return _Arc(own, legs[0], legs[-1], len(points) - 1, constant)
+
+    def _constant(self, leg: Leg) -> float:
+        """The constant-speed model's modal time of an arc in calm air: its modal cost in metres at the
+        layer's cruise speed, or a connector's column (:mod:`planner.flight.model`)."""
+        if leg.kind is LegKind.CONNECTOR:
+            return float(_column(np.array([leg.altitude_to_m - leg.altitude_from_m]), np.zeros(1, dtype=bool),
+                                 self.aircraft)[0][0])
+        a1, a2, a3, a4 = leg.cost.corners
+        return 0.5 * (a2 + a3) / self.aircraft.cruise_speed(leg.tail[0])
 
     def _corner(self, before: _Arc, after: _Arc | None) -> float:
         if after is None or before.last is None or after.first is None:
