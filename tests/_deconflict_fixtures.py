@@ -14,9 +14,14 @@ from planner.airspace.legs import route_legs
 from planner.scenario import load_scenario
 
 
-def grid_scenario(rows: int = 3, cols: int = 3, layers=(("low", 100.0), ("high", 175.0)), spacing_deg=0.002):
-    """A ``rows x cols`` street grid, both directions, connectors at every node (ground ids ``"r-c"``)."""
-    nodes = [{"id": f"{r}-{c}", "lat": 21.88 + r * spacing_deg, "lon": -102.29 + c * spacing_deg}
+def grid_data(rows: int = 3, cols: int = 3, *, layers=(("low", 100.0), ("high", 175.0)), spacing_deg=0.002,
+              connector_m=75.0, beta=0.3, elevation_m=None, drones=()) -> dict:
+    """A scenario document: a ``rows x cols`` street grid near Aguascalientes, both directions (ground
+    ids ``"r-c"``, each at ``elevation_m`` when given), ``layers`` as ``(name, altitude)`` with a
+    connector of ``connector_m`` at every node between each two in order, proportional uncertainty
+    (alpha 0.1, ``beta``) and ``drones``."""
+    nodes = [{"id": f"{r}-{c}", "lat": 21.88 + r * spacing_deg, "lon": -102.29 + c * spacing_deg,
+              **({} if elevation_m is None else {"elevation_m": elevation_m})}
              for r in range(rows) for c in range(cols)]
     arcs = []
     for r in range(rows):
@@ -26,13 +31,16 @@ def grid_scenario(rows: int = 3, cols: int = 3, layers=(("low", 100.0), ("high",
             if r + 1 < rows:
                 arcs.append({"from": f"{r}-{c}", "to": f"{r + 1}-{c}", "bidirectional": True})
     names = [name for name, _ in layers]
-    connectors = [{"node": n["id"], "from_layer": a, "to_layer": b, "cost": [75.0, 0.0, 0.0]}
+    connectors = [{"node": n["id"], "from_layer": a, "to_layer": b, "cost": [connector_m, 0.0, 0.0]}
                   for n in nodes for a, b in zip(names, names[1:])]
-    return load_scenario({
-        "name": "grid", "layers": [{"name": n, "altitude_m": a} for n, a in layers],
-        "network": {"nodes": nodes, "arcs": arcs}, "connectors": connectors,
-        "uncertainty": {"model": "proportional", "alpha": 0.1, "beta": 0.3}, "drones": [],
-    })
+    return {"name": "grid", "layers": [{"name": n, "altitude_m": a} for n, a in layers],
+            "network": {"nodes": nodes, "arcs": arcs}, "connectors": connectors,
+            "uncertainty": {"model": "proportional", "alpha": 0.1, "beta": beta}, "drones": list(drones)}
+
+
+def grid_scenario(rows: int = 3, cols: int = 3, layers=(("low", 100.0), ("high", 175.0)), spacing_deg=0.002):
+    """The planner's scenario of :func:`grid_data` without drones."""
+    return load_scenario(grid_data(rows, cols, layers=layers, spacing_deg=spacing_deg))
 
 
 def durations_of(legs, speed=(8.0, 10.0, 12.0), climb_m_s=(2.0, 2.5, 3.0)) -> tuple[Triangular, ...]:

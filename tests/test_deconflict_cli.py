@@ -7,6 +7,7 @@ import json
 import pytest
 
 from _conflict_counter import count_conflicts
+from _deconflict_fixtures import counter_flights, grid_data
 from planner.deconflict.scenario import parse_deconfliction
 from planner.errors import ScenarioError
 from planner.scenario import load_scenario as load_airspace
@@ -14,15 +15,7 @@ from zsp.cli import main
 
 
 def _grid(rows=3, cols=3, drones=(), deconfliction=None):
-    nodes = [{"id": f"{r}-{c}", "lat": 21.88 + r * 0.004, "lon": -102.29 + c * 0.004, "elevation_m": 1880}
-             for r in range(rows) for c in range(cols)]
-    arcs = [{"from": f"{r}-{c}", "to": f"{r}-{c + 1}", "bidirectional": True} for r in range(rows) for c in range(cols - 1)]
-    arcs += [{"from": f"{r}-{c}", "to": f"{r + 1}-{c}", "bidirectional": True} for r in range(rows - 1) for c in range(cols)]
-    data = {"name": "grid", "layers": [{"name": "low", "altitude_m": 100}, {"name": "high", "altitude_m": 175}],
-            "network": {"nodes": nodes, "arcs": arcs},
-            "connectors": [{"node": n["id"], "from_layer": "low", "to_layer": "high", "cost": [75, 0, 0]} for n in nodes],
-            "uncertainty": {"model": "proportional", "alpha": 0.1, "beta": 0.2},
-            "drones": list(drones)}
+    data = grid_data(rows, cols, spacing_deg=0.004, beta=0.2, elevation_m=1880, drones=drones)
     if deconfliction is not None:
         data["deconfliction"] = deconfliction
     return data
@@ -116,9 +109,8 @@ def test_the_counter_agrees_with_the_cli_plan(tmp_path, capsys):
               for i, (o, d, t) in enumerate([("0-0", "2-2", 0), ("2-2", "0-0", 3), ("0-2", "2-0", 1), ("2-0", "0-2", 2)])]
     scenario = load_scenario(_grid(drones=drones))
     result, _ = deconflict_scenario(scenario)
-    flights = [(p.request.id, p.chosen.legs, p.chosen.durations, p.departure_s, p.hovers) for p in result.placed]
     sep = Separation()
-    assert count_conflicts(flights, sep.horizontal_m, sep.vertical_m, 0.1)["total"] == 0
+    assert count_conflicts(counter_flights(result), sep.horizontal_m, sep.vertical_m, 0.1)["total"] == 0
 
 
 def test_plot_deconflict_draws_time_space_diagrams_and_delays(tmp_path, capsys):

@@ -12,29 +12,20 @@ import warnings
 
 import pytest
 
+from _deconflict_fixtures import grid_data
 from zsp.cli import main
 
 ROWS, COLS = 3, 4
 
 
 def grid(**changes) -> dict:
-    """Two layers over a street grid near Aguascalientes, connectors at every node, three drones."""
-    nodes = [{"id": f"{r}-{c}", "lat": 21.88 + r * 0.003, "lon": -102.29 + c * 0.003}
-             for r in range(ROWS) for c in range(COLS)]
-    arcs = [{"from": f"{r}-{c}", "to": f"{r}-{c + 1}", "bidirectional": True} for r in range(ROWS) for c in range(COLS - 1)]
-    arcs += [{"from": f"{r}-{c}", "to": f"{r + 1}-{c}", "bidirectional": True} for r in range(ROWS - 1) for c in range(COLS)]
-    data = {"name": "grid", "layers": [{"name": "low", "altitude_m": 60}, {"name": "high", "altitude_m": 120}],
-            "network": {"nodes": nodes, "arcs": arcs},
-            "connectors": [{"node": n["id"], "from_layer": "low", "to_layer": "high", "cost": [60, 0, 0]} for n in nodes],
-            "uncertainty": {"model": "proportional", "alpha": 0.1, "beta": 0.2},
-            "drones": [{"id": "a", "system_id": 1, "origin": "0-0", "destination": "2-3", "layer": "low"},
-                       {"id": "b", "system_id": 2, "origin": "2-0", "destination": "0-3", "layer": "low",
-                        "departure_s": 10},
-                       {"id": "c", "system_id": 3, "origin": "1-0", "destination": "1-3", "layer": "high"}],
-            "deconfliction": {"start_time": "2026-12-24T10:00:00Z"}}
-    for key, value in changes.items():
-        data[key] = value
-    return data
+    """Two layers over a street grid, connectors at every node, three drones (``changes``: top-level fields)."""
+    drones = [{"id": "a", "system_id": 1, "origin": "0-0", "destination": "2-3", "layer": "low"},
+              {"id": "b", "system_id": 2, "origin": "2-0", "destination": "0-3", "layer": "low", "departure_s": 10},
+              {"id": "c", "system_id": 3, "origin": "1-0", "destination": "1-3", "layer": "high"}]
+    return {**grid_data(ROWS, COLS, layers=(("low", 60), ("high", 120)), spacing_deg=0.003,
+                           connector_m=60, beta=0.2, drones=drones),
+            "deconfliction": {"start_time": "2026-12-24T10:00:00Z"}, **changes}
 
 
 def run(tmp_path, data: dict, command: str, *argv: str) -> int:
