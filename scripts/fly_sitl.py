@@ -15,7 +15,7 @@ Calibration of the flight model against ArduPilot's own flight code. For each dr
    its own process in a network namespace of its own, stopped by its process id whatever happens);
 3. its mission uploaded with the project's own command, ``zsp upload SCENARIO --drone ID --link
    ID=URL`` (verified by read-back, the corridor fence switched on);
-4. a second ground connection (pymavlink, :class:`Monitor`) that asks for the telemetry ArduPilot
+4. a second ground connection (``sitl_stubs.ardupilot_telemetry.Monitor``) that asks for the telemetry ArduPilot
    sends only when asked (``MAV_CMD_SET_MESSAGE_INTERVAL``: GLOBAL_POSITION_INT at 10 Hz,
    MISSION_CURRENT, SYSTEM_TIME, SYS_STATUS, EXTENDED_SYS_STATE), waits until the pre-arm checks pass
    (SYS_STATUS' ``MAV_SYS_STATUS_PREARM_CHECK`` health bit; the refusals' STATUSTEXTs are kept),
@@ -50,7 +50,6 @@ import platform
 import re
 import statistics
 import sys
-import threading
 import time
 import traceback
 from collections.abc import Callable, Sequence
@@ -59,16 +58,15 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
-from pymavlink import mavutil
 from shapely.geometry import LineString, Point
 
-from gateway import dialect
 from gateway.dialect import mavlink
 from missions._files import write_atomically
 from missions.items import Command, Flavour, Mission, degrees_to_e7
 from planner.airspace.geo import LocalProjection
 from planner.flight.model import leg_times
 from sitl_stubs.ardupilot_sitl import BUILD_HINT, binary, namespace_problem, real_copter
+from sitl_stubs.ardupilot_telemetry import Monitor
 from zsp.cli import main as zsp_main
 from zsp.jobs import mission_builder, plan_routes
 from zsp.scenario import load_scenario
@@ -78,7 +76,6 @@ CALIBRATION = ROOT / "docs" / "calibration"
 #: The bundled scenarios' streets are in Aguascalientes; their layers are above home, here the ground.
 GROUND_AMSL_M = 1880.0
 ROUTE = "dijkstra"                     # what `zsp upload` flies by default
-GCS = (255, 190)                       # the monitor's MAVLink system and component
 #: Telemetry the monitor asks for: message id → rate in Hz of the vehicle's clock.
 STREAMS = {
     mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 10.0,
@@ -244,145 +241,21 @@ class FlightError(Exception):
     """A flight that could not be done: the vehicle refused, timed out or left its mission."""
 
 
-class Monitor:
-    """A pymavlink ground connection to one vehicle, read by a thread of its own.
+def ask_for_telemetry(monitor: Monitor) -> None:
+    """Ask for the :data:`STREAMS`, the firmware's version (AUTOPILOT_VERSION) and its banner (a STATUSTEXT)."""
+    monitor.set_rates(STREAMS)
+    monitor.command(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
+    monitor.command(MAV_CMD_DO_SEND_BANNER)
 
-    Keeps the vehicle's clock (the newest ``time_boot_ms`` heard), its arming and mode, and timed
-    records of what matters for the calibration. ``command`` sends a COMMAND_LONG and waits for its
-    COMMAND_ACK.
-    """
 
-    def __init__(self, url: str, target_system: int) -> None:
-        self.target = target_system
-        self.conn = mavutil.mavlink_connection(url, source_system=GCS[0], source_component=GCS[1])
-        self.conn.mav = dialect.new_mav(*GCS, file=self.conn)
-        self.lock = threading.Condition()
-        self.boot_ms = 0
-        self.armed: bool | None = None
-        self.mode: int | None = None
-        self.heard_heartbeat = False
-        self.prearm_ok = False
-        self.landed_state: int | None = None
-        self.mission_current: int | None = None
-        self.acks: list[tuple[int, int]] = []            # (command, result)
-        self.reached: list[tuple[int, int]] = []         # (seq, boot ms)
-        self.current_steps: list[tuple[int, int]] = []   # (new current seq, boot ms)
-        self.track: list[tuple[int, float, float, float, float]] = []   # (boot ms, lat, lon, m above home, m/s)
-        self.statustext: list[tuple[int, int, str]] = []
-        self.modes: list[tuple[int, str]] = []
-        self.arming: list[tuple[int, bool]] = []
-        self.landed: list[tuple[int, int]] = []
-        self.version: dict[str, Any] = {}
-        self.messages = 0
-        self._stop = threading.Event()
-        self._last_heartbeat = 0.0
-        self._thread = threading.Thread(target=self._read, name=f"monitor-{target_system}", daemon=True)
-        self._thread.start()
+def banner(monitor: Monitor) -> str | None:
+    """The firmware's version banner, once heard."""
+    with monitor.lock:
+        return next((text for _, _, text in monitor.statustext if text.startswith("ArduCopter V")), None)
 
-    def close(self) -> None:
-        self._stop.set()
-        self._thread.join(timeout=5)
-        self.conn.close()
 
-    # reading
-    def _read(self) -> None:
-        while not self._stop.is_set():
-            now = time.monotonic()
-            if now - self._last_heartbeat >= 1.0:
-                self._last_heartbeat = now
-                with contextlib.suppress(OSError):
-                    self.conn.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
-            try:
-                msg = self.conn.recv_match(blocking=True, timeout=0.2)
-            except (OSError, ValueError):
-                continue
-            if msg is None or msg.get_srcSystem() != self.target:
-                continue
-            with self.lock:
-                self._note(msg)
-                self.lock.notify_all()
-
-    def _note(self, msg: Any) -> None:
-        self.messages += 1
-        kind = msg.get_type()
-        stamp = getattr(msg, "time_boot_ms", None)
-        if isinstance(stamp, int) and stamp > self.boot_ms:
-            self.boot_ms = stamp
-        t = self.boot_ms
-        if kind == "HEARTBEAT":
-            if msg.get_srcComponent() != mavlink.MAV_COMP_ID_AUTOPILOT1:
-                return
-            self.heard_heartbeat = True
-            armed = bool(msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
-            if armed != self.armed:
-                self.armed = armed
-                self.arming.append((t, armed))
-            if msg.custom_mode != self.mode:
-                self.mode = msg.custom_mode
-                self.modes.append((t, MODES.get(msg.custom_mode, str(msg.custom_mode))))
-        elif kind == "GLOBAL_POSITION_INT":
-            self.track.append((msg.time_boot_ms, msg.lat / 1e7, msg.lon / 1e7, msg.relative_alt / 1000.0,
-                               math.hypot(msg.vx, msg.vy) / 100.0))
-        elif kind == "MISSION_ITEM_REACHED":
-            self.reached.append((msg.seq, t))
-        elif kind == "MISSION_CURRENT":
-            if msg.seq != self.mission_current:
-                self.mission_current = msg.seq
-                self.current_steps.append((msg.seq, t))
-        elif kind == "SYS_STATUS":
-            self.prearm_ok = bool(msg.onboard_control_sensors_health & mavlink.MAV_SYS_STATUS_PREARM_CHECK)
-        elif kind == "EXTENDED_SYS_STATE":
-            if msg.landed_state != self.landed_state:
-                self.landed_state = msg.landed_state
-                self.landed.append((t, msg.landed_state))
-        elif kind == "STATUSTEXT":
-            self.statustext.append((t, msg.severity, msg.text))
-        elif kind == "COMMAND_ACK":
-            self.acks.append((msg.command, msg.result))
-        elif kind == "AUTOPILOT_VERSION":
-            v = msg.flight_sw_version
-            self.version = {"flight_sw_version": f"{v >> 24 & 0xFF}.{v >> 16 & 0xFF}.{v >> 8 & 0xFF}",
-                            "release_type": v & 0xFF,
-                            "git": bytes(msg.flight_custom_version).rstrip(b"\0").decode("ascii", "replace")}
-
-    # waiting and commanding
-    def wait(self, what: Callable[[], bool], *, vehicle_s: float | None = None, wall_s: float) -> bool:
-        """Wait until ``what()`` holds (True), ``vehicle_s`` of the vehicle's clock or ``wall_s`` pass (False)."""
-        wall_end = time.monotonic() + wall_s
-        with self.lock:
-            vehicle_end = None if vehicle_s is None else self.boot_ms + vehicle_s * 1000.0
-            while not what():
-                if time.monotonic() >= wall_end or (vehicle_end is not None and self.boot_ms >= vehicle_end):
-                    return False
-                self.lock.wait(timeout=0.2)
-            return True
-
-    def command(self, command: int, *params: float, wall_s: float = 3.0, tries: int = 3) -> int | None:
-        """Send COMMAND_LONG ``command`` and return its ACK's result (None when none came)."""
-        params = (list(params) + [0.0] * 7)[:7]
-        for attempt in range(tries):
-            with self.lock:
-                seen = len(self.acks)
-            self.conn.mav.command_long_send(self.target, mavlink.MAV_COMP_ID_AUTOPILOT1, command, attempt, *params)
-            result: list[int] = []
-
-            def acked() -> bool:
-                result[:] = [r for c, r in self.acks[seen:] if c == command][:1]
-                return bool(result)
-
-            if self.wait(acked, wall_s=wall_s):
-                return result[0]
-        return None
-
-    def ask_for_telemetry(self) -> None:
-        for message, hz in STREAMS.items():
-            self.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, message, 1e6 / hz)
-        self.command(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
-        self.command(MAV_CMD_DO_SEND_BANNER)
-
-    def banner(self) -> str | None:
-        with self.lock:
-            return next((text for _, _, text in self.statustext if text.startswith("ArduCopter V")), None)
+def mode_name(mode: int) -> str:
+    return MODES.get(mode, str(mode))
 
 
 # --- one flight -------------------------------------------------------------------------------
@@ -455,7 +328,7 @@ def fly(flight: PlannedFlight, *, speedup: float = 10.0, log: Callable[[str], No
             monitor = Monitor(copter.url, flight.system_id)
             if not monitor.wait(lambda: monitor.heard_heartbeat, wall_s=60):
                 raise FlightError("no HEARTBEAT from the SITL in 60 s")
-            monitor.ask_for_telemetry()
+            ask_for_telemetry(monitor)
             t = time.monotonic()
             code, printed = upload(flight, copter.url)
             wall["upload"] = time.monotonic() - t
@@ -476,8 +349,8 @@ def fly(flight: PlannedFlight, *, speedup: float = 10.0, log: Callable[[str], No
             wall["flight"] = time.monotonic() - t
             monitor.wait(lambda: False, wall_s=0.3)                   # the last messages
             record.update(_results(flight, monitor, events))
-            record["vehicle"] = {"banner": monitor.banner(), **monitor.version}
-            left = [mode for ms, mode in monitor.modes if ms > start and mode not in ("AUTO",)]
+            record["vehicle"] = {"banner": banner(monitor), **monitor.version}
+            left = [mode_name(mode) for ms, mode in monitor.modes if ms > start and mode != AUTO]
             if not finished:
                 raise FlightError(f"not landed and disarmed {limit:.0f} s ({TIMEOUT_FACTOR:g} x the plan's high) after the start; "
                                   f"last item reached {record['reached_last_seq']}, modes {left}")
@@ -590,7 +463,7 @@ def _results(flight: PlannedFlight, monitor: Monitor, events: dict[str, int]) ->
         "reached_last_seq": max(first) if first else None,
         "missing_seqs": [i["seq"] for i in items if i["reached_s"] is None],
         **deviation,
-        "modes": [[_seconds(ms, zero), mode] for ms, mode in modes],
+        "modes": [[_seconds(ms, zero), mode_name(mode)] for ms, mode in modes],
         "landed_states": [[_seconds(ms, zero), state] for ms, state in landed],
         "max_ground_speed_m_s": round(max(flying), 2) if flying else None,
         "track": {"columns": ["t_s", "lat", "lon", "alt_m_above_home", "ground_speed_m_s"], "period_s": TRACK_PERIOD_S, "points": kept},

@@ -13,7 +13,8 @@ ground address heard last and to every other one heard within :data:`GROUND_TTL_
 MAVLink router would.
 
 :func:`real_copter` starts one (tests, ``scripts/fly_sitl.py``) and stops it by its process id
-(the relay leads a process group of its own, the SITL in it). Standard library only: the package's
+(the relay leads a process group of its own, the SITL in it); :mod:`sitl_stubs.ardupilot_telemetry`
+watches it. Standard library only: the package's
 import contract (``pyproject.toml``) holds trivially, and the file runs as a script in the relay.
 """
 

@@ -33,7 +33,6 @@ from __future__ import annotations
 import contextlib
 import io
 import math
-import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -49,12 +48,12 @@ require_sitl()
 from pymavlink import mavutil  # noqa: E402
 from shapely.geometry import Point, Polygon  # noqa: E402
 
-from gateway import dialect  # noqa: E402
 from gateway.dialect import mavlink  # noqa: E402
 from missions.build import SMARTRTL_ACCURACY_M, smartrtl_points_needed  # noqa: E402
 from missions.fence import fence_shapes  # noqa: E402
 from missions.items import Command, Flavour, Mission  # noqa: E402
 from planner.airspace.geo import LocalProjection  # noqa: E402
+from sitl_stubs.ardupilot_telemetry import Monitor  # noqa: E402
 from zsp.cli import main  # noqa: E402
 from zsp.jobs import mission_builder, plan_routes  # noqa: E402
 from zsp.scenario import load_scenario  # noqa: E402
@@ -72,7 +71,6 @@ RETRACE_M = SMARTRTL_ACCURACY_M / 2
 AUTO, GUIDED, RTL, LAND, SMART_RTL = 3, 4, 6, 9, 21
 #: ``SET_POSITION_TARGET_LOCAL_NED`` type mask: velocity only (position, acceleration, yaw ignored).
 VELOCITY_ONLY = 0b0000110111000111
-GCS = (255, mavlink.MAV_COMP_ID_MISSIONPLANNER)
 #: Telemetry asked for (ArduPilot sends it only when asked), Hz of the vehicle's clock.
 STREAMS = {mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 10, mavlink.MAVLINK_MSG_ID_HEARTBEAT: 10,
            mavlink.MAVLINK_MSG_ID_FENCE_STATUS: 10, mavlink.MAVLINK_MSG_ID_MISSION_CURRENT: 2,
@@ -111,93 +109,6 @@ def plan() -> Plan:
     (polygon,) = fence_shapes(mission.fence)
     return Plan(mission, scenario.vehicles[DRONE].system_id, projection,
                 Polygon(projection.to_xy(polygon.vertices)), tuple(scenario.airspace.network.volumes))
-
-
-class Monitor:
-    """A second ground connection (pymavlink) read by a thread: the vehicle's state and its track."""
-
-    def __init__(self, url: str, system: int) -> None:
-        self.system = system
-        self.conn = mavutil.mavlink_connection(url, source_system=GCS[0], source_component=GCS[1])
-        self.conn.mav = dialect.new_mav(*GCS, file=self.conn)
-        self.lock = threading.Lock()
-        self.boot_ms = 0
-        self.mode: int | None = None
-        self.armed = False
-        self.seq: int | None = None
-        self.landed_state: int | None = None
-        self.fence: tuple[int, int, int] | None = None      # breach status, count, time (boot ms)
-        self.modes: list[tuple[int, int]] = []              # (boot ms, custom mode)
-        self.texts: list[tuple[int, str]] = []
-        self.track: list[tuple[int, float, float, float, float]] = []   # (boot ms, lat, lon, m above home, m/s)
-        self.params: dict[str, float] = {}
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._read, daemon=True)
-        self._thread.start()
-
-    def close(self) -> None:
-        self._stop.set()
-        self._thread.join(timeout=5)
-        self.conn.close()
-
-    def _read(self) -> None:
-        beat = 0.0
-        while not self._stop.is_set():
-            if time.monotonic() - beat >= 0.5:
-                beat = time.monotonic()
-                with contextlib.suppress(OSError):
-                    self.conn.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
-            try:
-                msg = self.conn.recv_match(blocking=True, timeout=0.2)
-            except (OSError, ValueError):
-                continue
-            if msg is not None and msg.get_srcSystem() == self.system:
-                with self.lock:
-                    self._note(msg)
-
-    def _note(self, msg) -> None:
-        kind = msg.get_type()
-        self.boot_ms = max(self.boot_ms, getattr(msg, "time_boot_ms", 0) or 0)
-        if kind == "HEARTBEAT" and msg.get_srcComponent() == mavlink.MAV_COMP_ID_AUTOPILOT1:
-            self.armed = bool(msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
-            if msg.custom_mode != self.mode:
-                self.modes.append((self.boot_ms, msg.custom_mode))
-            self.mode = msg.custom_mode
-        elif kind == "GLOBAL_POSITION_INT":
-            self.track.append((msg.time_boot_ms, msg.lat / 1e7, msg.lon / 1e7, msg.relative_alt / 1000.0,
-                               math.hypot(msg.vx, msg.vy) / 100.0))
-        elif kind == "MISSION_CURRENT":
-            self.seq = msg.seq
-        elif kind == "EXTENDED_SYS_STATE":
-            self.landed_state = msg.landed_state
-        elif kind == "FENCE_STATUS":
-            self.fence = (msg.breach_status, msg.breach_count, msg.breach_time)
-        elif kind == "STATUSTEXT":
-            self.texts.append((self.boot_ms, msg.text))
-        elif kind == "PARAM_VALUE":
-            self.params[msg.param_id] = msg.param_value
-
-    def wait(self, what, wall_s: float) -> bool:
-        end = time.monotonic() + wall_s
-        while time.monotonic() < end:
-            with self.lock:
-                if what():
-                    return True
-            time.sleep(0.05)
-        return False
-
-    def command(self, command: int, *params: float) -> None:
-        self.conn.mav.command_long_send(self.system, mavlink.MAV_COMP_ID_AUTOPILOT1, command, 0,
-                                        *(list(params) + [0.0] * 7)[:7])
-
-    def param(self, name: str) -> float:
-        with self.lock:
-            self.params.pop(name, None)
-        for _ in range(5):
-            self.conn.mav.param_request_read_send(self.system, mavlink.MAV_COMP_ID_AUTOPILOT1, name.encode(), -1)
-            if self.wait(lambda: name in self.params, 2.0):
-                return self.params[name]
-        raise AssertionError(f"no PARAM_VALUE for {name}")
 
 
 @dataclass
@@ -264,28 +175,27 @@ def _fly_out_and_back(copter, plan: Plan) -> Return:
     the return from the breach to the disarm."""
     monitor = Monitor(copter.url, plan.system)
     try:
-        for message, hz in STREAMS.items():
-            monitor.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, message, 1e6 / hz)
+        monitor.set_rates(STREAMS)
         accel = monitor.param("WPNAV_ACCEL") / 100.0
         p_gain = monitor.param("PSC_POSXY_P")
         # GUIDED, arm (the pre-arm checks pass once the EKF uses GPS), then MISSION_START: AUTO.
         deadline = time.monotonic() + 180
         while monitor.mode != AUTO:
-            assert time.monotonic() < deadline, f"not flying the mission: {monitor.texts[-5:]}"
+            assert time.monotonic() < deadline, f"not flying the mission: {monitor.statustext[-5:]}"
             if not monitor.armed:
                 monitor.command(mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, GUIDED)
-                monitor.wait(lambda: monitor.mode == GUIDED, 1.0)
+                monitor.wait(lambda: monitor.mode == GUIDED, wall_s=1.0)
                 monitor.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
-                monitor.wait(lambda: monitor.armed, 1.5)
+                monitor.wait(lambda: monitor.armed, wall_s=1.5)
             else:
                 monitor.command(mavlink.MAV_CMD_MISSION_START, 0, 0)
-                monitor.wait(lambda: monitor.mode == AUTO, 1.5)
-        assert monitor.wait(lambda: (monitor.seq or 0) >= PUSH_AT_ITEM, 300), "never reached the airways"
+                monitor.wait(lambda: monitor.mode == AUTO, wall_s=1.5)
+        assert monitor.wait(lambda: (monitor.mission_current or 0) >= PUSH_AT_ITEM, wall_s=300), "never reached the airways"
         # Sideways (left of the leg to the current item) at PUSH_SPEED_M_S until the fence acts.
-        east, north = _leg_direction(plan, monitor.seq)
+        east, north = _leg_direction(plan, monitor.mission_current)
         v_east, v_north = -north * PUSH_SPEED_M_S, east * PUSH_SPEED_M_S
         monitor.command(mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, GUIDED)
-        assert monitor.wait(lambda: monitor.mode == GUIDED, 5.0)
+        assert monitor.wait(lambda: monitor.mode == GUIDED, wall_s=5.0)
         push_ms = monitor.boot_ms
         push_end = time.monotonic() + 60
         while monitor.mode == GUIDED and time.monotonic() < push_end:
@@ -294,13 +204,13 @@ def _fly_out_and_back(copter, plan: Plan) -> Return:
                 0, 0, 0, v_north, v_east, 0, 0, 0, 0, 0, 0)
             time.sleep(0.05)
         assert monitor.mode != GUIDED, "the push never breached the fence"
-        assert monitor.wait(lambda: not monitor.armed, 400), f"never landed: {monitor.texts[-5:]}"
-        monitor.wait(lambda: False, 1.0)        # the last samples
+        assert monitor.wait(lambda: not monitor.armed, wall_s=400), f"never landed: {monitor.statustext[-5:]}"
+        monitor.wait(lambda: False, wall_s=1.0)        # the last samples
         with monitor.lock:
             status, count, breach_ms = monitor.fence
             samples = [s for s in monitor.track if s[0] >= breach_ms]
             modes = [(t, m) for t, m in monitor.modes if t >= push_ms]       # GUIDED, then the action
-            texts = [(t, x) for t, x in monitor.texts if t >= push_ms]
+            texts = [(t, x) for t, _, x in monitor.statustext if t >= push_ms]
     finally:
         monitor.close()
     first = samples[0]
