@@ -12,7 +12,8 @@
 3. one ``MAV_CMD_NAV_WAYPOINT`` per airway node and per kept shape point of each arc's geometry
    (Douglas–Peucker within the tolerance, in metres, in a local metric projection), each at its
    layer's altitude; at a layer change a vertical waypoint at the same position with the new
-   altitude, so the drone never flies a diagonal between layers;
+   altitude, so the drone never flies a diagonal between layers; the waypoint at the head of a leg
+   the plan hovers after (``holds_s``, :func:`check_holds`) holds that long (param1);
 4. ``MAV_CMD_NAV_LAND`` at the destination; or, for a mission that comes home (``end`` ``"rtl"``),
    the planned way back (``back``, a route from the destination to the origin on the airways) and
    ``MAV_CMD_NAV_LAND`` at the origin; without a planned way back, ``MAV_CMD_NAV_RETURN_TO_LAUNCH``.
@@ -39,6 +40,7 @@ from __future__ import annotations
 import math
 from datetime import datetime
 from collections.abc import Iterator, Mapping, Sequence
+from numbers import Real
 from typing import Any
 
 import shapely
@@ -53,20 +55,24 @@ from missions.start import start_items, waits_in_mission
 from planner.errors import RoutingError
 from planner.airspace.legs import Leg, route_legs
 
-__all__ = ["route_to_mission", "flight_points", "failsafe_warnings", "smartrtl_points_needed", "PX4_NUTTX_MAX_ITEMS"]
+__all__ = ["route_to_mission", "flight_points", "failsafe_warnings", "smartrtl_points_needed", "check_holds",
+           "PX4_NUTTX_MAX_ITEMS", "ARDUPILOT_MAX_HOLD_S"]
 
 #: PX4 on NuttX stores at most this many mission items (PX4 PR #18827); a longer mission warns.
 PX4_NUTTX_MAX_ITEMS = 500
 #: ``SPEED_TYPE`` of ``MAV_CMD_DO_CHANGE_SPEED`` for a multicopter: ground speed.
 _SPEED_TYPE_GROUND = 1.0
 _THROTTLE_NO_CHANGE = -1.0
+#: An ArduCopter waypoint's hold is its 16-bit ``p1`` in whole seconds (below).
+ARDUPILOT_MAX_HOLD_S = 65535
 
 def route_to_mission(network: Any, route: Any, *, flavour: Flavour | str, settings: Any,
                      drone: Any = None, end: str | None = None, home_altitude_m: float | None = None,
                      fence_altitude_margin_m: float | None = None,
                      fence_max_vertices: int = FENCE_MAX_VERTICES,
                      layer_speeds_m_s: Mapping[str, float] | None = None, back: Any = None,
-                     rtl_altitude_m: float | None = None, departure: datetime | None = None) -> Mission:
+                     rtl_altitude_m: float | None = None, departure: datetime | None = None,
+                     holds_s: Sequence[float] | None = None) -> Mission:
     """The mission that flies ``route``, numbered as ``flavour`` stores it.
 
     ``settings`` is a :class:`~missions.settings.MissionSettings`; ``end`` (``"land"`` or
@@ -83,6 +89,9 @@ def route_to_mission(network: Any, route: Any, *, flavour: Flavour | str, settin
     ``departure`` (a UTC time) is when the mission must start: an ArduPilot mission then begins with
     ``NAV_DELAY`` items until that millisecond (:mod:`missions.start`); the other flavours are started at that
     time by the gateway (:mod:`gateway.start`), so their items do not change.
+    ``holds_s`` gives, per leg of :func:`planner.airspace.legs.route_legs` (takeoff first), the seconds
+    the drone hovers at the leg's head (a deconflicted plan's ``Placement.hovers``): that waypoint
+    holds it (:func:`check_holds` says what each flavour can hold; a hold it cannot is a RouteError).
     """
     flavour = _flavour(flavour)
     end = settings.end if end is None else end
@@ -97,6 +106,7 @@ def route_to_mission(network: Any, route: Any, *, flavour: Flavour | str, settin
     if back is not None and end != "rtl":
         raise RouteError(f"a planned way back is flown by missions that end with 'rtl', not {end!r}")
     takeoff, *flown, landing = _legs(network, route)
+    holds = check_holds(holds_s, 2 + len(flown), flavour)[1:-1]
     if back is not None:
         flown, landing = flown + _back_legs(network, route, back), None
     frame = Frame.GLOBAL_INT if getattr(network, "altitude_reference", "home") == "amsl" else Frame.GLOBAL_RELATIVE_ALT_INT
@@ -113,9 +123,10 @@ def route_to_mission(network: Any, route: Any, *, flavour: Flavour | str, settin
     if current is not None:
         real.append(_change_speed(current))
     previous = None
-    points = flight_points(flown, origin, altitudes[0], tolerance, projection, volumes=network.volumes)
-    for lat, lon, alt in points:
-        real.append(_waypoint(lat, lon, alt, radius, frame))
+    points, heads = _flight_points(flown, origin, altitudes[0], tolerance, projection, volumes=network.volumes)
+    hold_at = dict(zip(heads, holds))
+    for index, (lat, lon, alt) in enumerate(points):
+        real.append(_waypoint(lat, lon, alt, radius, frame, hold_at.get(index, 0.0)))
         if previous is not None and alt != previous:         # arrived on another layer
             new = next(speeds)
             if new is not None and new != current:
@@ -336,6 +347,44 @@ def _volumes_below(points: Sequence[tuple[float, float, float]], volumes: Sequen
     return sorted(met)
 
 
+def check_holds(holds_s: Sequence[float] | None, legs: int, flavour: Flavour) -> list[float]:
+    """``holds_s`` (seconds after each of ``legs`` legs; ``None``: none) checked for a mission of
+    ``flavour``: a hold is a number >= 0 after a leg that ends at a waypoint (not the takeoff nor the
+    landing column), and one the flavour's ``NAV_WAYPOINT`` holds exactly:
+
+    * ArduPilot: whole seconds up to :data:`ARDUPILOT_MAX_HOLD_S`. ``AP_Mission::mavlink_int_to_mission_cmd``
+      (libraries/AP_Mission/AP_Mission.cpp) stores param1 in the 16-bit ``cmd.p1`` (``uint16_t``, so a
+      fraction is truncated); ``ModeAuto::do_nav_wp`` (ArduCopter/mode_auto.cpp) sets ``loiter_time_max
+      = cmd.p1`` and ``verify_nav_wp`` completes the waypoint once ``(millis() - loiter_time) / 1000 >=
+      loiter_time_max``, the timer started when the waypoint is reached; with ``p1 > 0``
+      ``ModeAuto::set_next_wp`` adds no next leg, so the copter stops there.
+    * PX4 and generic: param1 in seconds (MAVLink ``MAV_CMD_NAV_WAYPOINT`` "Hold"); PX4's
+      ``MavlinkMissionManager::parse_mavlink_mission_item`` keeps it as the float ``time_inside``
+      (src/modules/mavlink/mavlink_mission.cpp) and ``MissionBlock::is_mission_item_reached_or_completed``
+      (src/modules/navigator/mission_block.cpp) waits ``get_time_inside() * 1 s`` (microseconds) after
+      the waypoint is reached, for a multicopter. A MAVLink parameter is a float32: whole seconds are
+      exact up to 2^24.
+
+    Returns one hold per leg (zeros without ``holds_s``).
+    """
+    if holds_s is None:
+        return [0.0] * legs
+    holds = list(holds_s)
+    if len(holds) != legs:
+        raise RouteError(f"holds: the route has {legs} legs, got {len(holds)} holds")
+    for k, hold in enumerate(holds):
+        if isinstance(hold, bool) or not isinstance(hold, Real) or not math.isfinite(hold) or hold < 0:
+            raise RouteError(f"holds: the hold after leg {k} must be seconds >= 0, got {hold!r}")
+        if hold and k in (0, legs - 1):
+            raise RouteError(f"holds: leg {k} is the {'takeoff' if k == 0 else 'landing'}, which ends at no "
+                             f"waypoint to hold at, got {hold!r} s")
+        if hold and flavour is Flavour.ARDUPILOT and (hold != int(hold) or hold > ARDUPILOT_MAX_HOLD_S):
+            raise RouteError(f"holds: an ArduPilot waypoint holds whole seconds up to {ARDUPILOT_MAX_HOLD_S} "
+                             f"(AP_Mission's 16-bit p1), so the hold of {hold!r} s after leg {k} would not be "
+                             "flown as planned")
+    return [float(hold) for hold in holds]
+
+
 def flight_points(legs: Sequence[Leg], origin: tuple[float, float], altitude: float, tolerance_m: float,
                   projection: LocalProjection | None = None,
                   volumes: Sequence[Any] = ()) -> list[tuple[float, float, float]]:
@@ -348,8 +397,16 @@ def flight_points(legs: Sequence[Leg], origin: tuple[float, float], altitude: fl
     ``volumes`` at its altitude (the street itself does not: the arc is open), every shape point
     is kept.
     """
+    return _flight_points(legs, origin, altitude, tolerance_m, projection, volumes)[0]
+
+
+def _flight_points(legs: Sequence[Leg], origin: tuple[float, float], altitude: float, tolerance_m: float,
+                   projection: LocalProjection | None = None,
+                   volumes: Sequence[Any] = ()) -> tuple[list[tuple[float, float, float]], list[int]]:
+    """:func:`flight_points` and, per leg, the index of the point at its head."""
     projection = projection or LocalProjection(*origin)
     points = [(*origin, altitude)]
+    heads = []
     for leg in legs:
         head = leg.track[-1]
         kept = _kept_shape_points(leg.track, projection, tolerance_m)
@@ -359,8 +416,9 @@ def flight_points(legs: Sequence[Leg], origin: tuple[float, float], altitude: fl
             _append(points, lat, lon, leg.altitude_from_m)
         if leg.altitude_to_m != leg.altitude_from_m:
             _append(points, *head, leg.altitude_from_m)
+        heads.append(len(points))
         points.append((*head, leg.altitude_to_m))
-    return points
+    return points, heads
 
 
 def _meets(volumes: Sequence[Any], track: Sequence[tuple[float, float]], altitude: float) -> bool:
@@ -419,9 +477,10 @@ def _change_speed(speed: float) -> MissionItem:
                        param1=_SPEED_TYPE_GROUND, param2=speed, param3=_THROTTLE_NO_CHANGE)
 
 
-def _waypoint(lat: float, lon: float, altitude: float, acceptance_radius: float, frame: Frame) -> MissionItem:
+def _waypoint(lat: float, lon: float, altitude: float, acceptance_radius: float, frame: Frame,
+              hold_s: float = 0.0) -> MissionItem:
     return MissionItem(seq=0, frame=frame, command=Command.NAV_WAYPOINT,
-                       param2=acceptance_radius, param4=math.nan,
+                       param1=hold_s, param2=acceptance_radius, param4=math.nan,
                        x=degrees_to_e7(lat), y=degrees_to_e7(lon), z=altitude)
 
 

@@ -5,6 +5,9 @@ ground track buffered by half the horizontal minimum (a circle of that radius fo
 two drones in volumes that do not intersect are at least the horizontal minimum apart; the altitude
 bounds are the leg's floor and ceiling widened by half the vertical minimum (the floor not below the
 ground); the times are the α-cut reservation of the leg, earliest entry to latest exit, RFC 3339 UTC.
+A planned hover after a leg is one more ``Volume4D`` after the leg's: a circle of that radius around
+the node it hovers at, the leg's altitude bounds, from the leg's earliest exit (the hover starts when
+the drone arrives) to the next leg's latest entry (it ends the hover later).
 
 F3548 altitudes are WGS84 ellipsoid heights (``W84``, its only reference), so the network's altitudes
 (AMSL, or above each drone's home) become W84 through ``heights``
@@ -51,10 +54,32 @@ def _time(start: datetime, seconds: float) -> Time:
 
 def _outline(leg, radius_m: float) -> list[tuple[float, float]]:
     """The ``(lat, lon)`` vertices of the leg's track buffered by ``radius_m``."""
+    if leg.horizontal_m == 0:
+        return _disc(leg.track[0], radius_m)
     projection = LocalProjection(*leg.track[0])
-    xy = projection.to_xy(leg.track)
-    shape = Point(xy[0]).buffer(radius_m, 8) if leg.horizontal_m == 0 else LineString(xy).buffer(radius_m, 4)
+    return _vertices(projection, LineString(projection.to_xy(leg.track)).buffer(radius_m, 4))
+
+
+def _disc(position: tuple[float, float], radius_m: float) -> list[tuple[float, float]]:
+    """The ``(lat, lon)`` vertices of a circle of ``radius_m`` around ``position``."""
+    projection = LocalProjection(*position)
+    return _vertices(projection, Point(projection.to_xy([position])[0]).buffer(radius_m, 8))
+
+
+def _vertices(projection: LocalProjection, shape) -> list[tuple[float, float]]:
     return [(float(lat), float(lon)) for lat, lon in projection.to_latlon(shape.exterior.coords[:-1])]
+
+
+def _volume(outline, lower: float, upper: float, start: datetime, begin_s: float, end_s: float) -> Volume4D:
+    return Volume4D(
+        volume=Volume3D(
+            outline_polygon=Polygon(vertices=[LatLngPoint(lat=lat, lng=lon) for lat, lon in outline]),
+            altitude_lower=Altitude(value=lower, reference="W84", units="M"),
+            altitude_upper=Altitude(value=upper, reference="W84", units="M"),
+        ),
+        time_start=_time(start, begin_s),
+        time_end=_time(start, end_s),
+    )
 
 
 def operational_intents(deconfliction, start: datetime, *, heights: IntentHeights | None = None) -> dict[str, dict]:
@@ -77,25 +102,23 @@ def operational_intents(deconfliction, start: datetime, *, heights: IntentHeight
     half_v = settings.separation.vertical_m / 2
     ranks = [p.request.priority for p in deconfliction.placed]
     top = max(ranks, default=0)
-    outlines = {p.request.id: [_outline(leg, half_h) for leg in p.chosen.legs] for p in deconfliction.placed}
+    outlines = {p.request.id: [outline for leg, hover in zip(p.chosen.legs, _hovers(p))
+                               for outline in (_outline(leg, half_h), *([_disc(leg.track[-1], half_h)] if hover else []))]
+                for p in deconfliction.placed}
     ranges = iter(heights.undulation_ranges([o for drone in outlines.values() for o in drone]))
     intents = {}
     for placement in deconfliction.placed:
         fp, t0 = placement.footprint, placement.departure_s
         legs = placement.chosen.legs
         home = legs[0].tail[1]                       # the takeoff node: what a home-referenced altitude is above
+        shapes = iter(outlines[placement.request.id])
         volumes = []
-        for k, (leg, outline) in enumerate(zip(legs, outlines[placement.request.id])):
+        for k, (leg, hover) in enumerate(zip(legs, _hovers(placement))):
             lower, upper = heights.bounds(leg, home, next(ranges), half_v, half_v)
-            volumes.append(Volume4D(
-                volume=Volume3D(
-                    outline_polygon=Polygon(vertices=[LatLngPoint(lat=lat, lng=lon) for lat, lon in outline]),
-                    altitude_lower=Altitude(value=lower, reference="W84", units="M"),
-                    altitude_upper=Altitude(value=upper, reference="W84", units="M"),
-                ),
-                time_start=_time(start, t0 + fp.entry[k][0]),
-                time_end=_time(start, t0 + fp.exit[k][1]),
-            ))
+            volumes.append(_volume(next(shapes), lower, upper, start, t0 + fp.entry[k][0], t0 + fp.exit[k][1]))
+            if hover:
+                lower, upper = heights.bounds(leg, home, next(ranges), half_v, half_v)
+                volumes.append(_volume(next(shapes), lower, upper, start, t0 + fp.exit[k][0], t0 + fp.entry[k + 1][1]))
         details = OperationalIntentDetails(volumes=volumes, off_nominal_volumes=[],
                                            priority=top - placement.request.priority)
         intents[placement.request.id] = {
@@ -105,6 +128,10 @@ def operational_intents(deconfliction, start: datetime, *, heights: IntentHeight
             "details": details,
         }
     return intents
+
+
+def _hovers(placement) -> tuple[float, ...]:
+    return placement.hovers or (0.0,) * len(placement.chosen.legs)
 
 
 def write_intents(deconfliction, start: datetime, out_dir: str | os.PathLike[str], *,

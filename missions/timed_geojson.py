@@ -4,7 +4,9 @@ Coordinates are ``[lon, lat, altitude above the ground]``. Each feature carries 
 kind and nodes, the fuzzy entry and exit times in seconds from the plan's start (``[m, alpha, beta]``),
 the α-cut reservation as RFC 3339 (``reserved_from`` / ``reserved_until``), and ``coordTimes``: the
 modal time at every vertex (RFC 3339), interpolated along the track by distance, the convention of
-GPX-derived GeoJSON (togeojson) that GIS tools animate.
+GPX-derived GeoJSON (togeojson) that GIS tools animate. A planned hover after a leg is a feature of
+its own after the leg's (``kind`` ``"hover"``, ``hover_s``): the node twice, from the modal arrival to
+the modal departure, its times the arrival (the leg's exit) and the departure (the next leg's entry).
 """
 
 from __future__ import annotations
@@ -36,25 +38,39 @@ def timed_geojson(deconfliction, start: datetime) -> dict:
     features = []
     for placement in deconfliction.placed:
         fp, t0 = placement.footprint, placement.departure_s
-        for k, (leg, (entry, exit_)) in enumerate(zip(placement.chosen.legs, placement.times())):
-            fractions = _vertex_fractions(leg.track)
-            altitudes = leg.altitude_from_m + fractions * (leg.altitude_to_m - leg.altitude_from_m)
-            times = entry.modal + fractions * (exit_.modal - entry.modal)
-            features.append({
-                "type": "Feature",
-                "geometry": {"type": "LineString",
-                             "coordinates": [[lon, lat, float(alt)] for (lat, lon), alt in zip(leg.track, altitudes)]},
-                "properties": {
-                    "drone": placement.request.id, "leg": k, "kind": getattr(leg.kind, "value", leg.kind),
-                    "tail": list(leg.tail), "head": list(leg.head),
-                    "entry_s": entry.as_list(), "exit_s": exit_.as_list(),
-                    "reserved_from": rfc3339(start, t0 + fp.entry[k][0]),
-                    "reserved_until": rfc3339(start, t0 + fp.exit[k][1]),
-                    "coordTimes": [rfc3339(start, t) for t in times.tolist()],
-                    "altitude_reference": "metres above the ground",
-                },
-            })
+        times = placement.times()
+        hovers = placement.hovers or (0.0,) * len(times)
+        for k, (leg, (entry, exit_), hover) in enumerate(zip(placement.chosen.legs, times, hovers)):
+            features.append(_feature(placement.request.id, k, getattr(leg.kind, "value", leg.kind), leg.tail, leg.head,
+                                     leg.track, (leg.altitude_from_m, leg.altitude_to_m), (entry, exit_),
+                                     (t0 + fp.entry[k][0], t0 + fp.exit[k][1]), start))
+            if hover:
+                features.append(_feature(placement.request.id, k, "hover", leg.head, leg.head, [leg.track[-1]] * 2,
+                                         (leg.altitude_to_m,) * 2, (exit_, times[k + 1][0]),
+                                         (t0 + fp.exit[k][0], t0 + fp.entry[k + 1][1]), start, hover_s=hover))
     return {"type": "FeatureCollection", "features": features}
+
+
+def _feature(drone: str, k: int, kind: str, tail, head, track, altitudes, times, reserved, start: datetime,
+             **extra) -> dict:
+    """One feature along ``track``, from the altitude ``altitudes[0]`` to ``altitudes[1]`` and the fuzzy
+    time ``times[0]`` to ``times[1]``, its vertices timed by distance (modal); ``reserved`` (s) its α-cut."""
+    entry, exit_ = times
+    fractions = _vertex_fractions(track)
+    heights = altitudes[0] + fractions * (altitudes[1] - altitudes[0])
+    moments = entry.modal + fractions * (exit_.modal - entry.modal)
+    return {
+        "type": "Feature",
+        "geometry": {"type": "LineString",
+                     "coordinates": [[lon, lat, float(alt)] for (lat, lon), alt in zip(track, heights)]},
+        "properties": {
+            "drone": drone, "leg": k, "kind": kind, "tail": list(tail), "head": list(head),
+            "entry_s": entry.as_list(), "exit_s": exit_.as_list(),
+            "reserved_from": rfc3339(start, reserved[0]), "reserved_until": rfc3339(start, reserved[1]),
+            "coordTimes": [rfc3339(start, t) for t in moments.tolist()], **extra,
+            "altitude_reference": "metres above the ground",
+        },
+    }
 
 
 def write_timed_geojson(deconfliction, start: datetime, path: str | os.PathLike[str]) -> Path:

@@ -127,7 +127,9 @@ _AP_OTHER_LOCATION_COMMANDS = (
 #: accepted only where ``sanity_check_params`` allows it; ±inf never.
 ARDUPILOT_MISSION_STORAGE = Storage(
     layouts=_frozen({
-        _WAYPOINT: Layout((_UINT, _DROP, _DROP, _DROP)),  # cmd.p1 = param1 (hold s); Copter: no radius, no yaw
+        # cmd.p1 = param1, the hold in whole seconds (ModeAuto::verify_nav_wp holds it; no flight here);
+        # Copter: no radius, no yaw
+        _WAYPOINT: Layout((_UINT, _DROP, _DROP, _DROP)),
         _TAKEOFF: Layout((_UINT, _DROP, _DROP, _DROP)),   # cmd.p1 = param1 (minimum pitch)
         _LAND: Layout((_UINT, _DROP, _DROP, _SIGN)),      # cmd.p1 = param1; loiter_ccw = is_negative(param4)
         _RTL: Layout((_DROP,) * 4, position=False),       # nothing stored
@@ -177,7 +179,9 @@ _PX4_INT_FRAMES = _frozen({Frame.GLOBAL: Frame.GLOBAL_INT, Frame.GLOBAL_INT: Fra
 #: keep params[0..6] as floats (x, y rounded back).
 PX4_MISSION_STORAGE = Storage(
     layouts=_frozen({
-        _WAYPOINT: Layout((_F, _F, _DROP, Slot.YAW)),      # time_inside, acceptance_radius, yaw
+        # time_inside (float s: MissionBlock::is_mission_item_reached_or_completed holds it; no flight here),
+        # acceptance_radius, yaw
+        _WAYPOINT: Layout((_F, _F, _DROP, Slot.YAW)),
         _TAKEOFF: Layout((_DROP, _DROP, _DROP, Slot.YAW)),  # pitch parsed into params[0], not formatted back
         _LAND: Layout((_DROP, _F, _DROP, Slot.YAW)),       # land_precision, yaw ("TODO: abort alt param1")
         _LOITER_TO_ALT: Layout((_FLAG, _F, _DROP, _FLAG)),  # force_heading, loiter_radius, loiter_exit_xtrack

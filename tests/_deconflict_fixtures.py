@@ -43,6 +43,23 @@ def grid_scenario(rows: int = 3, cols: int = 3, layers=(("low", 100.0), ("high",
     return load_scenario(grid_data(rows, cols, layers=layers, spacing_deg=spacing_deg))
 
 
+def street_grid(rows: int, cols: int, *, drones=(), layers=(("low", 100.0),), spacing_deg: float = 0.004,
+                **fields) -> dict:
+    """The scenario file (a dict) of a ``rows x cols`` street grid near Aguascalientes: ground ids ``"r-c"``,
+    streets both ways, connectors between consecutive layers at every node, ``drones`` and any other
+    top-level ``fields`` (``deconfliction``, ``aircraft``, ``flight``, ...)."""
+    nodes = [{"id": f"{r}-{c}", "lat": 21.88 + r * spacing_deg, "lon": -102.29 + c * spacing_deg}
+             for r in range(rows) for c in range(cols)]
+    arcs = [{"from": f"{r}-{c}", "to": f"{r}-{c + 1}", "bidirectional": True} for r in range(rows) for c in range(cols - 1)]
+    arcs += [{"from": f"{r}-{c}", "to": f"{r + 1}-{c}", "bidirectional": True} for r in range(rows - 1) for c in range(cols)]
+    names = [name for name, _ in layers]
+    return {"name": "grid", "layers": [{"name": n, "altitude_m": a} for n, a in layers],
+            "network": {"nodes": nodes, "arcs": arcs},
+            "connectors": [{"node": n["id"], "from_layer": a, "to_layer": b, "cost": [75.0, 0.0, 0.0]}
+                           for n in nodes for a, b in zip(names, names[1:])],
+            "uncertainty": {"model": "proportional", "alpha": 0.1, "beta": 0.2}, "drones": list(drones), **fields}
+
+
 def durations_of(legs, speed=(8.0, 10.0, 12.0), climb_m_s=(2.0, 2.5, 3.0)) -> tuple[Triangular, ...]:
     """Fuzzy durations: horizontal length over a fuzzy speed, vertical distance over a fuzzy climb rate."""
     out = []

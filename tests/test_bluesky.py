@@ -51,3 +51,25 @@ def test_the_scenario_sets_the_zone_after_the_detection_method():
     assert lines[0].endswith("CDMETHOD STATEBASED") and lines[2].endswith("ZONER 0.021598")
     assert lines[3].endswith("ZONEDH 65.617")
     assert any(">CRE A-1 M600 " in line for line in lines) and lines[-1].endswith("DEL A-1")
+
+
+def test_bluesky_flies_a_hover_as_a_stationary_aircraft_and_sees_why_it_is_needed(tmp_path):
+    """b hovers 45 s at 1-1 while a crosses its street at 2-1: no loss of separation; flown without the
+    hover (b on at once, as a mission without its hold would), b meets a."""
+    network = grid_scenario(4, 4, layers=(("low", 100.0),), spacing_deg=0.004).network
+    requests = [request(network, "a", "2-0", "2-3", 42, k=1, window=0),
+                request(network, "b", "0-1", "3-1", 0, k=1, window=0, priority=1)]
+    settings = DeconflictSettings(separation=Separation(50.0, 30.0), conflict_possibility=0.1,
+                                  hover_nodes=frozenset({"1-1"}), max_hover_s=300)
+    planned = deconflict(requests, network.layers, settings)
+    assert [h for h in planned.placements[1].hovers if h] == [45.0]
+    text = bluesky_scenario(planned)
+    [hover] = [line for line in text.splitlines() if ">CRE B-2 " in line]
+    assert hover.endswith(" 0.00")                                  # at the node, speed 0, no route
+    unheld = dataclasses.replace(planned, placements=(planned.placements[0],
+                                                      dataclasses.replace(planned.placements[1], hovers=())))
+    end = max(p.arrival_modal_s for p in planned.placed) + 10
+    write_bluesky(planned, tmp_path / "hovering.scn")
+    write_bluesky(unheld, tmp_path / "unheld.scn")
+    assert fly(tmp_path / "hovering.scn", end)["los_pairs"] == []
+    assert ["A-1", "B-1"] in fly(tmp_path / "unheld.scn", end)["los_pairs"]

@@ -161,6 +161,7 @@ def test_every_deconflicted_plan_of_a_random_demand_passes_the_counter(case):
     for placement in result.placements:
         if placement.error is None:
             assert placement.request.earliest_s <= placement.departure_s <= placement.request.latest_s
+            assert all(h == int(h) <= 60.0 for h in placement.hovers)        # whole seconds, what missions hold
         else:
             assert "conflicts with" in placement.error
 

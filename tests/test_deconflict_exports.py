@@ -78,3 +78,50 @@ def test_geojson_legs_carry_fuzzy_times_and_increasing_vertex_times(plan):
         assert times == sorted(times) and len(times) == len(feature["geometry"]["coordinates"])
         assert feature["properties"]["reserved_from"] <= times[0] <= times[-1] <= feature["properties"]["reserved_until"]
     json.dumps(document, allow_nan=False)
+
+
+@pytest.fixture(scope="module")
+def hovering():
+    """b waits at 1-1, in the air, for a to cross its street at 2-1 (neither may wait on the ground)."""
+    network = grid_scenario(4, 4, layers=(("low", 100.0),), spacing_deg=0.004).network
+    requests = [request(network, "a", "2-0", "2-3", 42, k=1, window=0),
+                request(network, "b", "0-1", "3-1", 0, k=1, window=0, priority=1)]
+    plan = deconflict(requests, network.layers, DeconflictSettings(Separation(50.0, 30.0), 0.1,
+                                                                    hover_nodes=frozenset({"1-1"}), max_hover_s=300))
+    b = plan.placements[1]
+    assert b.error is None and [h for h in b.hovers if h] == [45.0]
+    return plan, network
+
+
+def test_an_intent_holds_the_hover_as_a_volume_of_its_own(hovering, tmp_path):
+    plan, network = hovering
+    heights = IntentHeights("home", {gid: 1880.0 for _, gid in network.graph}, egm2008())
+    b = plan.placements[1]
+    details = ImplicitDict.parse(operational_intents(plan, START, heights=heights)["b"]["details"],
+                                 OperationalIntentDetails)
+    assert len(details.volumes) == len(b.chosen.legs) + 1
+    k = next(k for k, h in enumerate(b.hovers) if h)
+    hover = details.volumes[k + 1]
+    node = network.graph.nodes[("low", "1-1")]
+    outline = Polygon([(v.lng, v.lat) for v in hover.volume.outline_polygon.vertices])
+    assert outline.contains(Point(node["lon"], node["lat"]))
+    fp = b.footprint
+    assert hover.time_start.value == rfc3339(START, b.departure_s + fp.exit[k][0])
+    assert hover.time_end.value == rfc3339(START, b.departure_s + fp.entry[k + 1][1])
+    for before, after in zip(details.volumes, details.volumes[1:]):       # no moment of the flight left out
+        assert after.time_start.value.datetime <= before.time_end.value.datetime
+
+
+def test_the_timed_geojson_shows_the_hover_at_its_node(hovering):
+    plan, network = hovering
+    b = plan.placements[1]
+    features = [f for f in timed_geojson(plan, START)["features"] if f["properties"]["drone"] == "b"]
+    [hover] = [f for f in features if f["properties"]["kind"] == "hover"]
+    node = network.graph.nodes[("low", "1-1")]
+    assert hover["geometry"]["coordinates"] == [[node["lon"], node["lat"], 100.0]] * 2
+    assert hover["properties"]["hover_s"] == 45.0 and hover["properties"]["head"] == ["low", "1-1"]
+    first, last = (datetime.fromisoformat(t.replace("Z", "+00:00")) for t in hover["properties"]["coordTimes"])
+    assert (last - first).total_seconds() == pytest.approx(45.0, abs=0.002)
+    for before, after in zip(features, features[1:]):                    # one timeline, hover included
+        assert before["properties"]["coordTimes"][-1] == after["properties"]["coordTimes"][0]
+    assert len(features) == len(b.chosen.legs) + 1

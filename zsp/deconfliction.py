@@ -2,7 +2,9 @@
 
 Routes come from the planner (GMIR Dijkstra and the ranked Pareto routes, plus the same trip on the
 other layers; the whole layered graph for a flight none of them fits), leg durations from the flight
-model (planner.flight.model: each drone's own aircraft type, in the scenario's winds), windows, priorities and minima from the scenario's ``deconfliction`` fields. ``independent``
+model (planner.flight.model: each drone's own aircraft type, in the scenario's winds), windows, priorities and minima from the scenario's ``deconfliction`` fields;
+every placement is within its drone's battery at the scenario's ``flight.min_energy_necessity``, its
+hovers included (planner.deconflict.energy). ``independent``
 is the same demand without deconfliction (each drone on its first route at its requested time), so
 exports of both can be compared.
 """
@@ -19,6 +21,7 @@ from missions.items import Flavour
 from missions.start import departure_instant, waits_in_mission
 
 from planner.deconflict import Airspace, Deconfliction, deconflict, footprint
+from planner.deconflict.energy import Battery
 from planner.deconflict.graph_sipp import GraphSIPP
 from planner.deconflict.requests import flight_model_durations, flight_requests
 from planner.deconflict.scenario import utc_time
@@ -29,7 +32,7 @@ from zsp.options import GRAPH_SEARCHES
 from zsp.jobs import DroneRoute
 from zsp.scenario import Scenario
 
-__all__ = ["deconflict_scenario", "given_routes", "independent", "plan_json", "delay_text", "departure_times", "plan_start",
+__all__ = ["deconflict_scenario", "given_routes", "planned_holds", "independent", "plan_json", "delay_text", "departure_times", "plan_start",
            "start_tolerant", "later_takeoff",
            "START_TOLERANCE_S", "GRAPH_SEARCHES", "GRAPH_FOR_ALL", "GRAPH_EXPANSIONS", "LARGE_DEMAND_EXPANSIONS"]
 
@@ -71,7 +74,8 @@ def deconflict_scenario(scenario: Scenario, *, strategy: str = "sipp", planning:
     fleet = {name: scenario.aircraft[name] for name in dict.fromkeys(d.aircraft for d in scenario.drones)}
     durations = {name: start_tolerant(flight_model_durations(network, aircraft, winds), START_TOLERANCE_S)
                  for name, aircraft in fleet.items()}
-    requests = flight_requests(network, plans, spec.windows, durations)
+    batteries = {name: Battery(aircraft, scenario.flight.min_energy_necessity, winds) for name, aircraft in fleet.items()}
+    requests = flight_requests(network, plans, spec.windows, durations, batteries=batteries)
     airspace = Airspace(network.layers, spec.settings.separation)
     if graph_search not in GRAPH_SEARCHES:
         raise AppInputError(f"graph search {graph_search!r}: expected one of {', '.join(GRAPH_SEARCHES)}")
@@ -93,6 +97,12 @@ def given_routes(scenario: Scenario, result: Deconfliction) -> dict[str, DroneRo
     return {p.request.id: DroneRoute(DronePlan(drones[p.request.id], None),
                                      None if p.error is not None else p.chosen.route, p.error)
             for p in result.placements}
+
+
+def planned_holds(result: Deconfliction) -> dict[str, tuple[float, ...]]:
+    """Each placed flight that hovers: its hover after each leg (s), what its mission holds at the
+    waypoint there (:func:`missions.build.check_holds`)."""
+    return {p.request.id: p.hovers for p in result.placed if p.hovers}
 
 
 def later_takeoff(durations: Sequence[Fuzzy], tolerance_s: float) -> list[Fuzzy]:
@@ -128,7 +138,8 @@ def independent(result: Deconfliction, airspace: Airspace) -> Deconfliction:
 
 
 def plan_json(result: Deconfliction, airspace: Airspace) -> dict:
-    """``{"summary": ..., "drones": [...]}``: per drone its departure, delay, route, fuzzy leg times or error."""
+    """``{"summary": ..., "drones": [...]}``: per drone its departure, delay, route, energy, fuzzy leg
+    times or error."""
     drones = []
     for p in result.placements:
         if p.error is not None:
@@ -138,13 +149,25 @@ def plan_json(result: Deconfliction, airspace: Airspace) -> dict:
         drones.append({
             "id": p.request.id, "departure_s": p.departure_s, "delay_s": p.delay_s, "route": chosen.label,
             "nodes": [list(node) for node in chosen.route.nodes] if chosen.route is not None else None,
-            "hovers_s": list(p.hovers), "arrival_modal_s": p.arrival_modal_s,
+            "hovers_s": list(p.hovers), "arrival_modal_s": p.arrival_modal_s, **_energy_json(p),
             "waited_for": [{"flight": flight, "conflict": kind} for flight, kind in p.waited_for],
             "legs": [{"kind": getattr(leg.kind, "value", leg.kind), "tail": list(leg.tail), "head": list(leg.head),
                       "entry_s": entry.as_list(), "exit_s": exit_.as_list()}
                      for leg, (entry, exit_) in zip(chosen.legs, p.times())],
         })
     return {"summary": result.summary(airspace), "drones": drones}
+
+
+def _energy_json(placement) -> dict:
+    """A placed flight's fuzzy energy with its hovers (``[m, alpha, beta]`` or ``[m1, m2, alpha, beta]``,
+    Wh, as ``zsp plan --json`` writes a route's), the hovers' share, and the battery's chances."""
+    energy, battery = placement.energy_wh, placement.request.battery
+    if energy is None:
+        return {"energy_wh": None, "hover_energy_wh": None, "energy_possibility": None, "energy_necessity": None,
+                "usable_wh": None}
+    return {"energy_wh": energy.as_list(), "hover_energy_wh": placement.hover_energy_wh.as_list(),
+            "energy_possibility": battery.possibility(energy), "energy_necessity": battery.necessity(energy),
+            "usable_wh": round(battery.usable_wh, 9)}
 
 
 def delay_text(summary: dict) -> str:

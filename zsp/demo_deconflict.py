@@ -30,6 +30,7 @@ from zsp import console
 from zsp.commands.demand import write_demand
 from zsp.errors import AppInputError
 from zsp.deconfliction import (START_TOLERANCE_S, deconflict_scenario, delay_text, departure_times, given_routes,
+                               planned_holds,
                                 plan_json)
 from zsp.deconfliction_plot import render_deconfliction
 from zsp.export_set import ExportSet
@@ -102,7 +103,8 @@ def deconflict_demand(spec: str, out: Path, flights: int, flavours: Sequence[Fla
     placed = list(result.placed)
     given = given_routes(scenario, result)
     built = build_missions(scenario, [given[p.request.id] for p in placed],
-                           flavours=chosen, departures=departures, per_drone_errors=True)
+                           flavours=chosen, departures=departures, holds=planned_holds(result),
+                           per_drone_errors=True)
     flights_out = tuple(
         DeconflictedFlight(p.request.id, system_ids[p.request.id], chosen[p.request.id],
                            departures[p.request.id], p.delay_s, p.chosen.label, m.mission, m.error)

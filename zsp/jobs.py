@@ -90,32 +90,37 @@ def plan_routes(scenario: Scenario, spec: str, plans: Sequence[DronePlan] | None
 
 def mission_builder(scenario: Scenario, drone: Drone, route: Route, *, end: str | None = None,
                     fence_altitude_margin_m: float | None = None,
-                    back: Route | None = None, departure: datetime | None = None) -> Callable[[Flavour], Mission]:
+                    back: Route | None = None, departure: datetime | None = None,
+                    holds_s: Sequence[float] | None = None) -> Callable[[Flavour], Mission]:
     """``build(flavour) -> Mission``: the drone's mission for the flavour its autopilot turns out to be.
 
     ``back`` is the drone's planned way back, flown when the mission comes back; ``departure`` the
-    UTC time the mission starts (an ArduPilot mission waits for it, :mod:`missions.start`).
+    UTC time the mission starts (an ArduPilot mission waits for it, :mod:`missions.start`);
+    ``holds_s`` the planned hover after each leg of the route (a deconflicted plan's), held at the
+    waypoint there (:func:`missions.build.check_holds`).
     """
     return partial(_build, scenario, drone, route, end=end, fence_altitude_margin_m=fence_altitude_margin_m,
-                   back=back if comes_back(scenario, end) else None, departure=departure)
+                   back=back if comes_back(scenario, end) else None, departure=departure, holds_s=holds_s or None)
 
 
 def _build(scenario: Scenario, drone: Drone, route: Route, flavour: Flavour, *, end: str | None,
-           fence_altitude_margin_m: float | None, back: Route | None, departure: datetime | None) -> Mission:
+           fence_altitude_margin_m: float | None, back: Route | None, departure: datetime | None,
+           holds_s: Sequence[float] | None) -> Mission:
     aircraft = scenario.aircraft_of(drone)
     speeds = {layer.name: aircraft.cruise_speed(layer.name) for layer in scenario.network.layers}
     return route_to_mission(scenario.network, route, flavour=flavour, settings=scenario.mission, drone=drone,
                             end=end, fence_altitude_margin_m=fence_altitude_margin_m, layer_speeds_m_s=speeds,
-                            back=back, departure=departure)
+                            back=back, departure=departure, holds_s=holds_s)
 
 
 def build_missions(scenario: Scenario, routes: Sequence[DroneRoute], *,
                    flavours: Mapping[str, Flavour] | None = None, end: str | None = None,
                    fence_altitude_margin_m: float | None = None,
                    per_drone_errors: bool = False,
-                   departures: Mapping[str, datetime] | None = None) -> list[DroneMission]:
+                   departures: Mapping[str, datetime] | None = None,
+                   holds: Mapping[str, Sequence[float]] | None = None) -> list[DroneMission]:
     """Each routed drone's mission, for its flavour in ``flavours`` or else its vehicle's, starting at
-    its time in ``departures`` (UTC, by drone id) when given.
+    its time in ``departures`` (UTC, by drone id) and holding its ``holds`` (per leg, by drone id) when given.
 
     A route that cannot become a mission raises its :class:`~missions.errors.MissionError`, or with
     ``per_drone_errors`` is that drone's error.
@@ -129,7 +134,7 @@ def build_missions(scenario: Scenario, routes: Sequence[DroneRoute], *,
             continue
         build = mission_builder(scenario, drone, routed.route, end=end,
                                 fence_altitude_margin_m=fence_altitude_margin_m, back=routed.plan.back,
-                                departure=(departures or {}).get(drone.id))
+                                departure=(departures or {}).get(drone.id), holds_s=(holds or {}).get(drone.id))
         try:
             missions.append(DroneMission(routed.plan, routed.route, flavour, build(flavour), None))
         except MissionError as exc:

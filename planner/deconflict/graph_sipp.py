@@ -9,7 +9,8 @@ SIPP (Phillips & Likhachev 2011) on the departure axis, since without airborne w
 route moves with ``t0``. One successor per free window; states are closed per (node, safe interval
 of its zone), keyed by the earliest arrival. The zone clearance uses the aircraft's slowest speed over
 the whole network, at least the route's own. The route found is rebuilt from planner.airspace.legs and the
-flight model and checked against the table once more before it is returned.
+flight model and checked against the table once more, and against the flight's battery, before it is
+returned; one that fails either lets the search go on.
 """
 
 from __future__ import annotations
@@ -79,8 +80,10 @@ class GraphSIPP:
         column, zones = pieces
         return [(piece, -1, True, lo, hi, lo, hi, lo, hi) for piece in (column, *zones)]
 
-    def place(self, table: ReservationTable, start_node, goal_node, earliest_s: float, latest_s: float):
-        """``(t0, candidate, footprint)`` of the earliest-arriving clear route in the window, or ``None``."""
+    def place(self, table: ReservationTable, start_node, goal_node, earliest_s: float, latest_s: float, *,
+              battery=None):
+        """``(t0, candidate, footprint)`` of the earliest-arriving clear route in the window whose energy
+        ``battery`` (a :class:`~planner.deconflict.energy.Battery`, ``None``: not checked) can fly, or ``None``."""
         index = self.arrays.index
         start, goal = index[start_node], index[goal_node]
         if goal not in self._to:
@@ -108,7 +111,7 @@ class GraphSIPP:
             if node == goal:
                 rows = [(p, d, v, lo + a, hi + b, lo + a, hi + b, lo + a, hi + b) for p, d, v, a, b, *_ in landing]
                 for t0, _ in table.windows_of(rows, w_lo, w_hi):
-                    found = self._checked(table, path, t0)
+                    found = self._checked(table, path, t0, battery)
                     if found is not None:
                         return found
                 continue
@@ -127,14 +130,16 @@ class GraphSIPP:
                                           path + (head,)))
         return None
 
-    def _checked(self, table, path, t0):
+    def _checked(self, table, path, t0, battery):
         nodes = [self.arrays.nodes[i] for i in path]
         legs = self.legs(nodes)
-        durations = tuple(leg_flights(legs, self.aircraft, self.winds)[0])
-        if self.timed is not None:
-            durations = tuple(self.timed(durations))
+        durations, energies = leg_flights(legs, self.aircraft, self.winds)
+        energy = sum(energies[1:], energies[0])
+        if battery is not None and not battery.within(energy):
+            return None
+        durations = tuple(durations if self.timed is None else self.timed(durations))
         fp = footprint(legs, durations, self.airspace, self.alpha)
         if table.forbidden(fp, t_min=t0, t_max=t0).covering(t0).any():      # only the intervals around t0
             return None
         route = route_from_nodes(self.network.graph, "sipp", nodes)
-        return t0, Candidate(legs, durations, label=f"sipp@{nodes[0][0]}", route=route), fp
+        return t0, Candidate(legs, durations, label=f"sipp@{nodes[0][0]}", route=route, energy_wh=energy), fp

@@ -4,8 +4,11 @@ Flights are taken by priority (lower number first: emergency before medical befo
 requested departure (first come, first served, as ASTM F3548-21 accepts operational intents), then
 in input order. Each flight tries its candidate routes (the fuzzy planner's non-dominated routes,
 the same trip on other layers) with :func:`~planner.deconflict.search.place` and takes the one that
-arrives first (modal time); it reserves that footprint. A flight that fits on no candidate within its
-departure window is refused with the flights that block it; the others are still placed.
+arrives first (modal time); it reserves that footprint. A flight with a battery
+(:class:`~planner.deconflict.energy.Battery`) takes only a route, and hovers, whose energy it can
+fly (:mod:`planner.deconflict.energy`). A flight that fits on no candidate within its departure
+window is refused with the flights that block it (and what its battery rules out); the others are
+still placed.
 
 ``strategy="ground-delay"`` is the simplest strategic deconfliction, the baseline: the first candidate
 only, no hovering, the flight waits on the ground until its route is free.
@@ -21,9 +24,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from planner.deconflict.airspace import Airspace, Separation, is_vertical
+from planner.deconflict.energy import Battery
 from planner.deconflict.options import STRATEGIES
 from planner.deconflict.reservations import CONFLICT_KINDS, ReservationTable
-from planner.deconflict.search import Slot, blockers, place
+from planner.deconflict.search import Hovering, Slot, blockers, place
 from planner.deconflict.trajectory import Footprint, footprint, fuzzy_times
 from planner.errors import RoutingError
 from planner.fuzzy import Fuzzy
@@ -35,12 +39,14 @@ __all__ = ["Candidate", "FlightRequest", "DeconflictSettings", "Placement", "Dec
 
 @dataclass(frozen=True, slots=True)
 class Candidate:
-    """One way to fly a flight: the 3-D legs and each leg's fuzzy duration (s)."""
+    """One way to fly a flight: the 3-D legs, each leg's fuzzy duration (s) and the route's fuzzy
+    energy (Wh, takeoff to touchdown; ``None``: not known, not checked)."""
 
     legs: tuple
     durations: tuple[Fuzzy, ...]
     label: str = ""
     route: object = None
+    energy_wh: Fuzzy | None = None
 
     @property
     def modal_s(self) -> float:
@@ -54,8 +60,9 @@ class Candidate:
 @dataclass(frozen=True, slots=True)
 class FlightRequest:
     """A flight to place: its candidates (best first), its departure window in seconds, the name of
-    the aircraft type whose leg times the candidates carry (the whole-graph search flies that type)
-    and, for a flight without candidates, why it has none (its refusal says so)."""
+    the aircraft type whose leg times the candidates carry (the whole-graph search flies that type),
+    for a flight without candidates why it has none (its refusal says so), and the battery its
+    energy is checked against (``None``: not checked)."""
 
     id: str
     candidates: tuple[Candidate, ...]
@@ -64,6 +71,7 @@ class FlightRequest:
     priority: int = 0
     aircraft: str | None = None
     reason: str | None = None
+    battery: Battery | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -72,21 +80,25 @@ class DeconflictSettings:
 
     ``conflict_possibility`` is α: reservations are the α-cuts of the fuzzy times, so a conflict of
     the plan has possibility at most α (docs/deconfliction.md). Hovering is allowed only at the ground
-    ids in ``hover_nodes`` (on any layer), for at most ``max_hover_s`` each time.
+    ids in ``hover_nodes`` (on any layer), for at most ``max_hover_s`` each time, in whole multiples
+    of ``hover_step_s`` (0: any length): 1 s, what every flavour's mission holds exactly (an
+    ArduPilot waypoint holds whole seconds: docs/deconfliction.md, "Hovers in the missions").
     """
 
     separation: Separation = field(default_factory=Separation)
     conflict_possibility: float = 0.1
     hover_nodes: frozenset = frozenset()
     max_hover_s: float = 120.0
+    hover_step_s: float = 1.0
 
     def __post_init__(self) -> None:
         alpha = self.conflict_possibility
         if isinstance(alpha, bool) or not isinstance(alpha, (int, float)) or not 0 <= alpha <= 1:
             raise RoutingError(f"conflict_possibility must be in [0, 1], got {alpha!r}")
-        if not (isinstance(self.max_hover_s, (int, float)) and math.isfinite(self.max_hover_s)
-                and self.max_hover_s >= 0):
-            raise RoutingError(f"max_hover_s must be a number >= 0, got {self.max_hover_s!r}")
+        for name in ("max_hover_s", "hover_step_s"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+                raise RoutingError(f"{name} must be a number >= 0, got {value!r}")
 
 
 @dataclass(frozen=True, slots=True)
@@ -120,6 +132,18 @@ class Placement:
     def times(self) -> list[tuple[Fuzzy, Fuzzy]]:
         """The fuzzy entry and exit time of every leg of the chosen route."""
         return fuzzy_times(self.chosen.durations, self.departure_s, self.hovers)
+
+    @property
+    def hover_energy_wh(self) -> Fuzzy | None:
+        """The fuzzy energy of the hovers (Wh), ``None`` without a battery to hover on."""
+        battery = self.request.battery
+        return None if self.chosen is None or battery is None else battery.hover_energy_wh(self.chosen.legs, self.hovers)
+
+    @property
+    def energy_wh(self) -> Fuzzy | None:
+        """The flight's fuzzy energy (Wh): its route's and its hovers', ``None`` where either is unknown."""
+        hovering = self.hover_energy_wh
+        return None if hovering is None or self.chosen.energy_wh is None else self.chosen.energy_wh + hovering
 
 
 @dataclass(frozen=True)
@@ -214,12 +238,16 @@ def _place_one(request, index, table, airspace, settings, strategy, requests, gr
     candidates = request.candidates[:1] if strategy == "ground-delay" else request.candidates
     hover_nodes = frozenset() if strategy == "ground-delay" else settings.hover_nodes
     best: tuple[float, int, Slot, list[int], Footprint] | None = None
-    first = None
+    first, beyond = None, []
     for number, candidate in enumerate(candidates):
         points = _hover_points(candidate.legs, hover_nodes)
+        hovering = _hovering(request.battery, candidate, points, settings)
+        if hovering is None:
+            beyond.append(candidate)
+            continue
         fp = footprint(candidate.legs, candidate.durations, airspace, alpha, hover_after=points)
-        first = first or fp
-        slot = place(fp, table, request.earliest_s, request.latest_s, settings.max_hover_s)
+        first = first or (fp, hovering, len(points))
+        slot = place(fp, table, request.earliest_s, request.latest_s, hovering)
         if slot is None:
             continue
         arrival = slot.departure_s + sum(slot.hovers) + candidate.modal_s
@@ -227,7 +255,8 @@ def _place_one(request, index, table, airspace, settings, strategy, requests, gr
             best = (arrival, number, slot, points, fp)
     if best is None and graph is not None:
         first_legs = request.candidates[0].legs
-        found = graph.place(table, first_legs[0].tail, first_legs[-1].head, request.earliest_s, request.latest_s)
+        found = graph.place(table, first_legs[0].tail, first_legs[-1].head, request.earliest_s, request.latest_s,
+                            battery=request.battery)
         if found is not None:
             t0, candidate, fp = found
             request = dataclasses.replace(request, candidates=request.candidates + (candidate,))
@@ -235,7 +264,7 @@ def _place_one(request, index, table, airspace, settings, strategy, requests, gr
             table.add(fp, t0, index)
             return Placement(request, None, len(request.candidates) - 1, t0, (), fp, waited)
     if best is None:
-        return Placement(request, _refusal(request, table, first, requests))
+        return Placement(request, _refusal(request, table, first, requests, beyond))
     _, number, slot, points, fp = best
     candidate = request.candidates[number]
     hovers = [0.0] * len(candidate.legs)
@@ -250,6 +279,19 @@ def _place_one(request, index, table, airspace, settings, strategy, requests, gr
     return Placement(request, None, number, slot.departure_s, hovers_t, fp, waited)
 
 
+def _hovering(battery: Battery | None, candidate: Candidate, points: list[int],
+              settings: DeconflictSettings) -> Hovering | None:
+    """What ``candidate`` may hover after the legs ``points``, or ``None`` when its battery cannot fly
+    the route at all (a candidate without an energy is not checked)."""
+    plain = Hovering(settings.max_hover_s, settings.hover_step_s)
+    if battery is None or candidate.energy_wh is None:
+        return plain
+    if not battery.within(candidate.energy_wh):
+        return None
+    budget, rates = battery.hover_limits(candidate.energy_wh, candidate.legs, points)
+    return dataclasses.replace(plain, wh_per_s=rates, budget_wh=max(budget, 0.0))
+
+
 def _waited_for(request, table, fp: Footprint, departure_s: float, hovers, requests) -> tuple[tuple[str, str], ...]:
     """The placed flights whose reservations forbid flying ``fp`` (without hovers) at departures from
     the earliest to the one chosen: why the flight leaves late or hovers (nothing when it does neither)."""
@@ -260,11 +302,26 @@ def _waited_for(request, table, fp: Footprint, departure_s: float, hovers, reque
     return tuple((requests[flight].id, CONFLICT_KINDS[kind]) for flight, kind in named)
 
 
-def _refusal(request, table, fp: Footprint, requests) -> str:
-    """Why a flight fits nowhere: the flights that block its first candidate the most."""
+def _refusal(request, table, first: tuple[Footprint, Hovering, int] | None, requests,
+             beyond: Sequence[Candidate] = ()) -> str:
+    """Why a flight fits nowhere: the flights that block the most of its first candidate its battery
+    can fly, how little hovering the battery leaves it, and the candidates the battery cannot fly."""
+    count = len(request.candidates)
+    if first is None:
+        least = min(beyond, key=lambda c: c.energy_wh.upper)
+        return (f"no candidate route is within its battery: the least demanding, "
+                f"{request.battery.shortfall(least.label, least.energy_wh)}")
+    fp, hovering, points = first
     forbidden = table.forbidden(fp, t_min=request.earliest_s, t_max=request.latest_s)
     named = blockers(forbidden, request.earliest_s, request.latest_s)
     window = f"[{request.earliest_s:g}, {request.latest_s:g}] s"
     who = ", ".join(f"{requests[flight].id} ({CONFLICT_KINDS[kind]})" for flight, kind in named)
-    return (f"no conflict-free departure in {window} on any of its {len(request.candidates)} candidate "
-            f"route(s); conflicts with {who or 'no placed flight (window too narrow)'}")
+    notes = []
+    longest = max((hovering.room_s(i, 0.0) for i in range(points)), default=None)
+    if longest is not None and longest < hovering.max_s:
+        notes.append(f"its battery leaves {hovering.budget_wh:.2f} Wh for hovering, {longest:.0f} s at most")
+    if beyond:
+        notes.append(f"{len(beyond)} of its {count} candidate route(s) beyond its battery")
+    return (f"no conflict-free departure in {window} on any of its {count} candidate "
+            f"route(s); conflicts with {who or 'no placed flight (window too narrow)'}"
+            + "".join(f"; {note}" for note in notes))

@@ -4,6 +4,8 @@ A drone's candidates, best first: its ranked non-dominated (Pareto) routes, its 
 when it is not one of them, then the same trip starting and ending on each other layer (GMIR
 Dijkstra there, one search per distinct origin). The leg durations come from the flight model,
 passed in as ``durations(legs) -> tuple of fuzzy seconds``; this module computes no time itself.
+Given the drones' batteries (:class:`~planner.deconflict.energy.Battery`), each request carries its
+own and each candidate its route's fuzzy energy, so that the placement checks both.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from planner.deconflict.energy import Battery
 from planner.deconflict.planner import Candidate, FlightRequest
 from planner.search.dijkstra import fuzzy_dijkstra_routes
 from planner.errors import FlightModelError, RoutingError
@@ -71,23 +74,24 @@ def flight_model_durations(network, aircraft, winds=None) -> Durations:
 
 
 def flight_requests(network, plans: Sequence, windows: Mapping[str, Window],
-                    durations: Durations | Mapping[str, Durations], *, other_layers: bool = True) -> list[FlightRequest]:
+                    durations: Durations | Mapping[str, Durations], *, other_layers: bool = True,
+                    batteries: Mapping[str, Battery] | None = None) -> list[FlightRequest]:
     """One :class:`FlightRequest` per drone plan (a failed plan gets no candidates and is refused).
 
     ``durations`` is one function for every drone, or one per aircraft name, taken by each drone's
     ``aircraft`` (a fleet of several types). A route the aircraft cannot fly (a layer's wind reaches
     its top speed: :class:`~planner.errors.FlightModelError`) is no candidate; a request left without
     any says why (the plan's error, else the first such route's) in ``FlightRequest.reason``.
+    ``batteries`` (by aircraft name) gives each request its drone's battery and each candidate its
+    route's energy (:meth:`~planner.deconflict.energy.Battery.route_energies`, once per aircraft).
     """
     extra = _other_layer_routes(network, plans) if other_layers else {}
     route_legs = LegBuilder(network)
+    wanted = [(plan, _routes(plan, extra)) for plan in plans]
+    energies = _energies(network, wanted, batteries or {})
     requests = []
-    for plan in plans:
+    for plan, routes in wanted:
         window = windows.get(plan.drone.id, Window())
-        routes = [] if plan.error else list(plan.pareto)
-        if not plan.error and plan.dijkstra is not None and all(r.nodes != plan.dijkstra.nodes for r in routes):
-            routes.append(plan.dijkstra)
-        routes += extra.get(plan.drone.id, [])
         timed = durations[plan.drone.aircraft] if isinstance(durations, Mapping) else durations
         candidates, unflyable = [], []
         for route in routes:
@@ -101,11 +105,34 @@ def flight_requests(network, plans: Sequence, windows: Mapping[str, Window],
                 raise RoutingError(f"drone {plan.drone.id!r}: the flight model gave {len(times)} durations "
                                    f"for {len(legs)} legs")
             label = f"{route.kind}:{route.rank}" if route.rank else route.kind
-            candidates.append(Candidate(legs, times, label=f"{label}@{route.nodes[0][0]}", route=route))
+            candidates.append(Candidate(legs, times, label=f"{label}@{route.nodes[0][0]}", route=route,
+                                        energy_wh=energies.get((plan.drone.aircraft, route))))
         reason = None if candidates else plan.error or next(iter(unflyable), None)
         requests.append(FlightRequest(plan.drone.id, tuple(candidates), window.earliest_s, window.latest_s,
-                                      window.priority, plan.drone.aircraft, reason))
+                                      window.priority, plan.drone.aircraft, reason,
+                                      (batteries or {}).get(plan.drone.aircraft)))
     return requests
+
+
+def _routes(plan, extra: Mapping[str, list]) -> list:
+    """A plan's candidate routes, best first: its Pareto set, its Dijkstra route, the other layers'."""
+    routes = [] if plan.error else list(plan.pareto)
+    if not plan.error and plan.dijkstra is not None and all(r.nodes != plan.dijkstra.nodes for r in routes):
+        routes.append(plan.dijkstra)
+    return routes + extra.get(plan.drone.id, [])
+
+
+def _energies(network, wanted: Sequence[tuple], batteries: Mapping[str, Battery]) -> dict[tuple, Fuzzy | None]:
+    """``(aircraft name, route) -> energy`` of every candidate route, one batch per aircraft with a battery."""
+    by_type: dict[str, dict] = {}
+    for plan, routes in wanted:
+        if plan.drone.aircraft in batteries:
+            by_type.setdefault(plan.drone.aircraft, {}).update(dict.fromkeys(routes))
+    found = {}
+    for name, routes in by_type.items():
+        for route, energy in zip(routes, batteries[name].route_energies(network, list(routes))):
+            found[name, route] = energy
+    return found
 
 
 def _other_layer_routes(network, plans) -> dict[str, list]:

@@ -35,7 +35,7 @@ from missions.timed_geojson import write_timed_geojson
 from missions.wpl import FENCE_SUFFIX, write_wpl_fence
 from zsp import console
 from zsp.deconfliction import (
-    deconflict_scenario, departure_times, given_routes, independent, plan_start,
+    deconflict_scenario, departure_times, given_routes, independent, plan_start, planned_holds,
 )
 from zsp.export_set import ExportSet
 from zsp.jobs import FORMATS, build_missions, plan_routes
@@ -76,7 +76,7 @@ def _export_plan(scenario, chosen: set[str], args: argparse.Namespace) -> int:
         starts = _mission_starts(scenario, result, start) if args.deconflict else None
         return _write_missions(scenario, args, routes, failed, departures, starts,
                                write_timed_geojson(result, start, args.out / "fleet-times.geojson")
-                               if args.format == "geojson" else None)
+                               if args.format == "geojson" else None, planned_holds(result))
     table = Table(title=f"{scenario.name or args.scenario}: {'deconflicted' if args.deconflict else 'independent'} "
                         f"4-D plan as {args.format}", title_justify="left")
     for column in ("placed", "refused", "file(s)"):
@@ -111,10 +111,11 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _write_missions(scenario, args, routes, failed: int, departures: dict | None, starts: dict | None,
-                    fleet_file) -> int:
+                    fleet_file, holds: dict | None = None) -> int:
     """Each routed drone's mission file as one export set, a table of them; ``departures`` adds each
-    drone's departure time, ``starts`` (UTC, by drone) makes the missions wait for it (:mod:`missions.start`).
-    Every mission is built (and checked) before the first file is written."""
+    drone's departure time, ``starts`` (UTC, by drone) makes the missions wait for it (:mod:`missions.start`),
+    ``holds`` (by drone) hold its planned hovers. Every mission is built (and checked) before the first
+    file is written."""
     suffix, write = FORMATS[args.format]
     routed = [r for r in routes if r.route is not None]
     for one in routes:
@@ -125,7 +126,7 @@ def _write_missions(scenario, args, routes, failed: int, departures: dict | None
         built = []
         for one in routed:
             built += build_missions(scenario, [one], end=args.end, fence_altitude_margin_m=args.fence_altitude_margin,
-                                    departures=starts)
+                                    departures=starts, holds=holds)
             bar.advance(task)
     kind = "deconflicted" if departures is not None else args.route
     table = Table(title=f"{scenario.name or args.scenario}: {kind} missions as {args.format}",

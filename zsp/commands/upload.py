@@ -36,7 +36,7 @@ from gateway.signing import Signing
 from missions.start import START_HORIZON_S, waits_in_mission
 from zsp import console
 from zsp.commands._vehicle import signing, timing
-from zsp.deconfliction import deconflict_scenario, given_routes, plan_start
+from zsp.deconfliction import deconflict_scenario, given_routes, plan_start, planned_holds
 from zsp.jobs import mission_builder, plan_routes
 from zsp.scenario import load_scenario
 
@@ -70,15 +70,16 @@ def run(args: argparse.Namespace) -> int:
         raise GatewayInputError("--start and --start-missions need --deconflict (the departures are the plan's)")
     if args.start_missions and args.backend != "native":
         raise GatewayInputError("--start-missions: the mavsdk backend does not start missions; use --backend native")
-    departures = {}
+    departures, holds = {}, {}
     if args.deconflict:
-        routes, departures = _deconflicted(scenario, order, args)
+        routes, departures, holds = _deconflicted(scenario, order, args)
     else:
         routes = {r.drone.id: r for r in plan_routes(scenario, args.route, end=args.end)}
     targets = [Target(d, url[d], scenario.vehicle(d).system_id,
                       mission_builder(scenario, drones[d], routes[d].route, end=args.end,
                                       back=None if args.deconflict else routes[d].plan.back,
-                                      fence_altitude_margin_m=args.fence_altitude_margin, departure=departures.get(d)),
+                                      fence_altitude_margin_m=args.fence_altitude_margin, departure=departures.get(d),
+                                      holds_s=holds.get(d)),
                       departure=departures.get(d) if args.start_missions else None)
                for d in order if routes[d].route is not None]
     unplanned = [routes[d] for d in order if routes[d].route is None]
@@ -101,9 +102,10 @@ def run(args: argparse.Namespace) -> int:
     return console.exit_code(len(unplanned) + sum(not r.ok for r in reports))
 
 
-def _deconflicted(scenario, order, args) -> tuple[dict, dict]:
-    """Each drone's deconflicted route (a refused one with its reason) and its departure as a UTC time;
-    a departure already past is refused before anything is sent (its mission would wait a day)."""
+def _deconflicted(scenario, order, args) -> tuple[dict, dict, dict]:
+    """Each drone's deconflicted route (a refused one with its reason), its departure as a UTC time and
+    its planned hovers; a departure already past is refused before anything is sent (its mission would
+    wait a day)."""
     start = plan_start(scenario, args.start)              # a bad --start fails before the deconfliction
     result, _ = deconflict_scenario(scenario)
     placements = {p.request.id: p for p in result.placements}
@@ -122,7 +124,7 @@ def _deconflicted(scenario, order, args) -> tuple[dict, dict]:
                                 f"{first:%Y-%m-%d %H:%M:%S} UTC is more than {START_HORIZON_S / 3600:g} h ahead, beyond "
                                 "what a mission's start item holds (an ArduPilot NAV_DELAY is a time of day); "
                                 "upload it on the day")
-    return routes, departures
+    return routes, departures, planned_holds(result)
 
 
 def _departure_table(targets, departures, reports) -> Table:
