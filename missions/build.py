@@ -40,7 +40,6 @@ from __future__ import annotations
 import math
 from datetime import datetime
 from collections.abc import Iterator, Mapping, Sequence
-from numbers import Real
 from typing import Any
 
 import shapely
@@ -53,6 +52,7 @@ from missions.settings import FENCE_ALTITUDE_MARGIN, settings_problem
 from missions.items import Command, Flavour, Frame, Home, Mission, MissionItem, degrees_to_e7
 from missions.start import start_items, waits_in_mission
 from planner.errors import RoutingError
+from planner.fields import is_number
 from planner.airspace.legs import Leg, route_legs
 
 __all__ = ["route_to_mission", "flight_points", "failsafe_warnings", "smartrtl_points_needed", "check_holds",
@@ -367,13 +367,11 @@ def check_holds(holds_s: Sequence[float] | None, legs: int, flavour: Flavour) ->
 
     Returns one hold per leg (zeros without ``holds_s``).
     """
-    if holds_s is None:
-        return [0.0] * legs
-    holds = list(holds_s)
+    holds = [0.0] * legs if holds_s is None else list(holds_s)
     if len(holds) != legs:
         raise RouteError(f"holds: the route has {legs} legs, got {len(holds)} holds")
     for k, hold in enumerate(holds):
-        if isinstance(hold, bool) or not isinstance(hold, Real) or not math.isfinite(hold) or hold < 0:
+        if not (is_number(hold) and hold >= 0):
             raise RouteError(f"holds: the hold after leg {k} must be seconds >= 0, got {hold!r}")
         if hold and k in (0, legs - 1):
             raise RouteError(f"holds: leg {k} is the {'takeoff' if k == 0 else 'landing'}, which ends at no "

@@ -60,6 +60,24 @@ def street_grid(rows: int, cols: int, *, drones=(), layers=(("low", 100.0),), sp
             "uncertainty": {"model": "proportional", "alpha": 0.1, "beta": 0.2}, "drones": list(drones), **fields}
 
 
+#: The layer :func:`hover_crossing` flies (m above home).
+HOVER_ALTITUDE_M = 100.0
+
+
+def hover_crossing(**deconfliction) -> dict:
+    """A scenario where flights must hover: on a 4 x 4 grid a (emergency) flies west to east along row 2
+    at 48 s; b (ArduPilot) and c (PX4) fly north to south down columns 1 and 2 at 0 s and 41 s with no
+    ground delay allowed, and would meet a at 2-1 and 2-2: each hovers at row 1 (29 s and 37 s with
+    the IRIS+ flight model). ``deconfliction`` adds to or changes its deconfliction fields."""
+    drones = [{"id": "a", "system_id": 1, "origin": "2-0", "destination": "2-3", "departure_s": 48,
+               "priority": "emergency"},
+              {"id": "b", "system_id": 2, "origin": "0-1", "destination": "3-1", "flavour": "ardupilot"},
+              {"id": "c", "system_id": 3, "origin": "0-2", "destination": "3-2", "flavour": "px4", "departure_s": 41}]
+    return street_grid(4, 4, drones=drones, layers=(("low", HOVER_ALTITUDE_M),),
+                       deconfliction={"start_time": "2026-12-16T17:00:00Z", "hover_nodes": ["1-1", "1-2"],
+                                      "max_hover_s": 200, "max_delay_s": 0, **deconfliction})
+
+
 def durations_of(legs, speed=(8.0, 10.0, 12.0), climb_m_s=(2.0, 2.5, 3.0)) -> tuple[Triangular, ...]:
     """Fuzzy durations: horizontal length over a fuzzy speed, vertical distance over a fuzzy climb rate."""
     out = []

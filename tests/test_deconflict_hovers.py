@@ -1,7 +1,7 @@
 """Issue 23 (1, 2): every planned hover is in the mission, held as long as planned, and in the energy.
 
 Scenarios of our own: a 4 x 4 street grid where an emergency flight crosses two others that may not
-wait on the ground, so each hovers at the node before the crossing (``crossing``), and a random
+wait on the ground, so each hovers at the node before the crossing (``hover_crossing``), and a random
 demand (``zsp demand``, every node a hover node, 30 s windows). The oracles share no code with what
 they check: mission files are read with pymavlink's WPL loader and as plain JSON (QGC's schema), a
 hold is matched to its node by the scenario's own coordinates, conflicts are counted by
@@ -21,7 +21,8 @@ from hypothesis import given, settings, strategies as st
 from pymavlink import mavwp
 
 from _conflict_counter import count_conflicts
-from _deconflict_fixtures import grid_scenario, request, street_grid
+from _deconflict_fixtures import HOVER_ALTITUDE_M as ALTITUDE_M
+from _deconflict_fixtures import grid_scenario, hover_crossing, request, street_grid
 from missions.build import check_holds
 from missions.errors import RouteError
 from missions.items import Command, Flavour
@@ -38,20 +39,7 @@ from zsp.deconfliction import deconflict_scenario
 from zsp.scenario import load_scenario
 
 START = "2026-12-16T17:00:00Z"
-ALTITUDE_M = 100.0
 SEP = Separation()                                   # the scenario's default minima
-
-
-def crossing(**deconfliction) -> dict:
-    """a (emergency) flies west to east along row 2 at 48 s; b and c fly north to south down columns 1 and
-    2 at 0 s and 41 s, with no ground delay allowed, and meet a at 2-1 and 2-2: each hovers at row 1."""
-    drones = [{"id": "a", "system_id": 1, "origin": "2-0", "destination": "2-3", "departure_s": 48,
-               "priority": "emergency"},
-              {"id": "b", "system_id": 2, "origin": "0-1", "destination": "3-1", "flavour": "ardupilot"},
-              {"id": "c", "system_id": 3, "origin": "0-2", "destination": "3-2", "flavour": "px4", "departure_s": 41}]
-    return street_grid(4, 4, drones=drones, layers=(("low", ALTITUDE_M),),
-                       deconfliction={"start_time": START, "hover_nodes": ["1-1", "1-2"], "max_hover_s": 200,
-                                      "max_delay_s": 0, **deconfliction})
 
 
 def demand(tmp_path) -> dict:
@@ -124,7 +112,7 @@ def _flown(result, holds: dict[str, list[tuple]], data: dict) -> list[tuple]:
 @pytest.mark.parametrize("fmt", ["plan", "wpl"])
 def test_every_planned_hover_is_a_hold_at_its_node_and_flown_as_exported_it_has_no_conflict(scenario, fmt, tmp_path,
                                                                                             capsys):
-    data = crossing() if scenario == "crossing" else demand(tmp_path)
+    data = hover_crossing() if scenario == "crossing" else demand(tmp_path)
     path = _write(tmp_path, data)
     plan = _plan(path, capsys)
     expected = _planned_holds(data, plan)
@@ -149,7 +137,7 @@ def test_every_planned_hover_is_a_hold_at_its_node_and_flown_as_exported_it_has_
 def test_zsp_upload_deconflict_leaves_every_hover_on_the_vehicles(tmp_path, capsys):
     """The simulated ArduPilot keeps the hold in its 16-bit p1 and the PX4 as its float time_inside
     (sitl_stubs.behaviours), and both read back verified."""
-    data = crossing()
+    data = hover_crossing()
     plan = _plan(_write(tmp_path, data), capsys)
     expected = _planned_holds(data, plan)
     flavours = [Flavour(d.get("flavour", "ardupilot")) for d in data["drones"]]
@@ -203,8 +191,8 @@ def test_hovers_are_whole_seconds_unless_the_step_is_zero():
 # --- energy ------------------------------------------------------------------------------------------------
 
 def small_battery(usable_wh: float, **deconfliction) -> dict:
-    """The crossing with b and c on an IRIS+ whose usable battery is ``usable_wh``."""
-    data = crossing(**deconfliction)
+    """The hover crossing with b and c on an IRIS+ whose usable battery is ``usable_wh``."""
+    data = hover_crossing(**deconfliction)
     data["aircraft"] = {"small": {"base": "iris-plus", "battery_wh": usable_wh / (1 - IRIS_PLUS.reserve_fraction)}}
     for drone in data["drones"][1:]:
         drone["aircraft"] = "small"
@@ -212,7 +200,7 @@ def small_battery(usable_wh: float, **deconfliction) -> dict:
 
 
 def test_every_placed_flight_reports_its_energy_with_its_hovers(tmp_path, capsys):
-    path = _write(tmp_path, crossing())
+    path = _write(tmp_path, hover_crossing())
     plan = _plan(path, capsys)
     scenario = load_scenario(path)
     hover_w = float(hover_power(IRIS_PLUS.weight_n, IRIS_PLUS.power))           # calm air: Liu's hover power
@@ -246,7 +234,7 @@ def test_a_flight_the_battery_keeps_from_hovering_waits_on_the_ground_instead(tm
         assert "error" not in entry and entry["delay_s"] > 0, entry
         m, _, beta = entry["energy_wh"]
         assert m + beta <= 11.0 and entry["energy_necessity"] == 1.0
-    unlimited = _plan(_write(tmp_path, crossing(max_delay_s=120)), capsys)
+    unlimited = _plan(_write(tmp_path, hover_crossing(max_delay_s=120)), capsys)
     assert unlimited["b"]["delay_s"] == 0 and sum(unlimited["b"]["hovers_s"]) == 29     # hovering arrives as early
 
 
