@@ -43,23 +43,6 @@ def grid_scenario(rows: int = 3, cols: int = 3, layers=(("low", 100.0), ("high",
     return load_scenario(grid_data(rows, cols, layers=layers, spacing_deg=spacing_deg))
 
 
-def street_grid(rows: int, cols: int, *, drones=(), layers=(("low", 100.0),), spacing_deg: float = 0.004,
-                **fields) -> dict:
-    """The scenario file (a dict) of a ``rows x cols`` street grid near Aguascalientes: ground ids ``"r-c"``,
-    streets both ways, connectors between consecutive layers at every node, ``drones`` and any other
-    top-level ``fields`` (``deconfliction``, ``aircraft``, ``flight``, ...)."""
-    nodes = [{"id": f"{r}-{c}", "lat": 21.88 + r * spacing_deg, "lon": -102.29 + c * spacing_deg}
-             for r in range(rows) for c in range(cols)]
-    arcs = [{"from": f"{r}-{c}", "to": f"{r}-{c + 1}", "bidirectional": True} for r in range(rows) for c in range(cols - 1)]
-    arcs += [{"from": f"{r}-{c}", "to": f"{r + 1}-{c}", "bidirectional": True} for r in range(rows - 1) for c in range(cols)]
-    names = [name for name, _ in layers]
-    return {"name": "grid", "layers": [{"name": n, "altitude_m": a} for n, a in layers],
-            "network": {"nodes": nodes, "arcs": arcs},
-            "connectors": [{"node": n["id"], "from_layer": a, "to_layer": b, "cost": [75.0, 0.0, 0.0]}
-                           for n in nodes for a, b in zip(names, names[1:])],
-            "uncertainty": {"model": "proportional", "alpha": 0.1, "beta": 0.2}, "drones": list(drones), **fields}
-
-
 #: The layer :func:`hover_crossing` flies (m above home).
 HOVER_ALTITUDE_M = 100.0
 
@@ -73,9 +56,9 @@ def hover_crossing(**deconfliction) -> dict:
                "priority": "emergency"},
               {"id": "b", "system_id": 2, "origin": "0-1", "destination": "3-1", "flavour": "ardupilot"},
               {"id": "c", "system_id": 3, "origin": "0-2", "destination": "3-2", "flavour": "px4", "departure_s": 41}]
-    return street_grid(4, 4, drones=drones, layers=(("low", HOVER_ALTITUDE_M),),
-                       deconfliction={"start_time": "2026-12-16T17:00:00Z", "hover_nodes": ["1-1", "1-2"],
-                                      "max_hover_s": 200, "max_delay_s": 0, **deconfliction})
+    return {**grid_data(4, 4, layers=(("low", HOVER_ALTITUDE_M),), spacing_deg=0.004, beta=0.2, drones=drones),
+            "deconfliction": {"start_time": "2026-12-16T17:00:00Z", "hover_nodes": ["1-1", "1-2"],
+                              "max_hover_s": 200, "max_delay_s": 0, **deconfliction}}
 
 
 def durations_of(legs, speed=(8.0, 10.0, 12.0), climb_m_s=(2.0, 2.5, 3.0)) -> tuple[Triangular, ...]:

@@ -22,7 +22,7 @@ from pymavlink import mavwp
 
 from _conflict_counter import count_conflicts
 from _deconflict_fixtures import HOVER_ALTITUDE_M as ALTITUDE_M
-from _deconflict_fixtures import grid_scenario, hover_crossing, request, street_grid
+from _deconflict_fixtures import grid_data, grid_scenario, hover_crossing, request
 from missions.build import check_holds
 from missions.errors import RouteError
 from missions.items import Command, Flavour
@@ -44,7 +44,7 @@ SEP = Separation()                                   # the scenario's default mi
 
 def demand(tmp_path) -> dict:
     """20 random flights over 2 minutes on a 5 x 5 grid, each within 30 s of its time, hovering anywhere."""
-    base = street_grid(5, 5, layers=(("low", ALTITUDE_M),))
+    base = grid_data(5, 5, layers=(("low", ALTITUDE_M),), spacing_deg=0.004, beta=0.2)
     base["deconfliction"] = {"start_time": START, "hover_nodes": [n["id"] for n in base["network"]["nodes"]]}
     (tmp_path / "base.json").write_text(json.dumps(base))
     assert main(["demand", str(tmp_path / "base.json"), "--flights", "20", "--window", "2", "--seed", "1",

@@ -15,7 +15,7 @@ from datetime import datetime, timedelta, timezone
 import pytest
 
 from _conflict_counter import count_conflicts
-from _deconflict_fixtures import counter_flights
+from _deconflict_fixtures import counter_flights, grid_data
 from gateway.dialect import mavlink
 from gateway.fleet import Target, upload_fleet
 from gateway.recovery import Holding
@@ -37,13 +37,7 @@ LEAD_S = 6.0
 
 
 def _grid(drones, **extra):
-    nodes = [{"id": f"{r}-{c}", "lat": 21.88 + r * 0.004, "lon": -102.29 + c * 0.004} for r in range(3) for c in range(3)]
-    arcs = [{"from": f"{r}-{c}", "to": f"{r}-{c + 1}", "bidirectional": True} for r in range(3) for c in range(2)]
-    arcs += [{"from": f"{r}-{c}", "to": f"{r + 1}-{c}", "bidirectional": True} for r in range(2) for c in range(3)]
-    return {"name": "grid", "layers": [{"name": "low", "altitude_m": 100}, {"name": "high", "altitude_m": 175}],
-            "network": {"nodes": nodes, "arcs": arcs},
-            "connectors": [{"node": n["id"], "from_layer": "low", "to_layer": "high", "cost": [75, 0, 0]} for n in nodes],
-            "uncertainty": {"model": "proportional", "alpha": 0.1, "beta": 0.2}, "drones": drones, **extra}
+    return {**grid_data(3, 3, spacing_deg=0.004, beta=0.2, drones=drones), **extra}
 
 
 #: Two drones on parallel streets, leaving between whole seconds, and one head-on with the first.
