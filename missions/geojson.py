@@ -8,6 +8,8 @@ One FeatureCollection (RFC 7946) per mission:
   ellipsoid). Its properties name the drone and flavour and, when the planner's route is given, the
   route kind, Pareto rank, fuzzy cost, GMIR, possibility, crisp cost and, once planned, its fuzzy
   flight time and energy with the battery's possibility and necessity;
+- each waypoint that holds (a deconflicted plan's hover: ``NAV_WAYPOINT`` param1 > 0) as a ``Point``
+  with its ``hold_s``;
 - each fence polygon as a ``Polygon`` (counter-clockwise outer ring, as RFC 7946 asks, whatever
   the fence items' order; the ``.plan`` keeps the items' order, clockwise when built here), with the altitude bounds when the mission has them; a
   fence circle becomes a ``Point`` with its ``radius_m``.
@@ -53,10 +55,13 @@ def geojson_document(mission: Mission, *, route: Any = None) -> dict[str, Any]:
                 raise MissionFileError(f"mission {mission.name!r} item {item.seq}: altitude {item.z!r} "
                                        "cannot be written to GeoJSON")
             path.append([item.lon, item.lat, item.z])
+    reference = "metres above mean sea level" if amsl else "metres above home"
     features = [_feature({"type": "LineString", "coordinates": path},
-                         {**base, "feature": "route",
-                          "altitude_reference": "metres above mean sea level" if amsl else "metres above home",
-                          **_route_properties(route)})]
+                         {**base, "feature": "route", "altitude_reference": reference, **_route_properties(route)})]
+    features += [_feature({"type": "Point", "coordinates": [item.lon, item.lat, item.z]},
+                          {**base, "feature": "hold", "seq": item.seq, "hold_s": item.param1,
+                           "altitude_reference": reference})
+                 for item in mission.real_items if item.command == Command.NAV_WAYPOINT and item.param1 > 0]
     try:
         shapes = fence_shapes(mission.fence)
     except MissionError as exc:

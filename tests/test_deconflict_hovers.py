@@ -294,3 +294,15 @@ def test_the_simulated_vehicles_keep_a_hold_as_their_firmware_does():
     assert ARDUPILOT_MISSION_STORAGE.keep(item).param1 == 29.0            # the fraction is not flown
     assert PX4_MISSION_STORAGE.keep(item).param1 == float(np.float32(29.7))
     assert ARDUPILOT_MISSION_STORAGE.keep(dataclasses.replace(item, param1=29.0)).param1 == 29.0
+
+
+def test_the_mission_geojson_shows_each_hold_at_its_node(tmp_path, capsys):
+    data = hover_crossing()
+    path = _write(tmp_path, data)
+    expected = _planned_holds(data, _plan(path, capsys))
+    assert main(["export", path, "--deconflict", "--format", "geojson", "--out", str(tmp_path / "out")]) == 0
+    for drone in ("b", "c"):
+        features = json.loads((tmp_path / "out" / f"{drone}.geojson").read_text())["features"]
+        holds = [(*reversed(f["geometry"]["coordinates"][:2]), f["geometry"]["coordinates"][2], f["properties"]["hold_s"])
+                 for f in features if f["properties"]["feature"] == "hold"]
+        assert _same(holds, expected[drone])
