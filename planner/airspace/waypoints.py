@@ -20,7 +20,7 @@ from shapely.geometry import LineString
 from planner.airspace.geo import LocalProjection
 from planner.airspace.legs import Leg
 
-__all__ = ["Waypoint", "leg_waypoints", "flight_points", "same_waypoint"]
+__all__ = ["Waypoint", "leg_waypoints", "flight_points", "flight_points_and_heads", "same_waypoint"]
 
 #: ``(lat, lon, alt)``: a waypoint's position and altitude.
 Waypoint = tuple[float, float, float]
@@ -48,13 +48,20 @@ def flight_points(legs: Sequence[Leg], origin: tuple[float, float], altitude: fl
                   volumes: Sequence[Any] = ()) -> list[Waypoint]:
     """The waypoints ``(lat, lon, alt)`` of the airway and connector ``legs`` from ``origin`` at
     ``altitude`` (the top of the takeoff): the first point, then every leg's :func:`leg_waypoints`."""
-    points = [(*origin, altitude)]
+    return flight_points_and_heads(legs, origin, altitude, tolerance_m, volumes)[0]
+
+
+def flight_points_and_heads(legs: Sequence[Leg], origin: tuple[float, float], altitude: float, tolerance_m: float,
+                            volumes: Sequence[Any] = ()) -> tuple[list[Waypoint], list[int]]:
+    """:func:`flight_points` and, per leg, the index of the point at its head (where a hold is flown)."""
+    points, heads = [(*origin, altitude)], []
     for leg in legs:
         *between, head = leg_waypoints(leg, tolerance_m, volumes)
         for point in between:
             _append(points, point)
         points.append(head)
-    return points
+        heads.append(len(points) - 1)
+    return points, heads
 
 
 def same_waypoint(a: Waypoint, b: Waypoint) -> bool:
