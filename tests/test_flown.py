@@ -152,7 +152,7 @@ def _recorded():
     return flights
 
 
-@pytest.mark.parametrize("kind, expected", [("calibration", 35), ("validation", 15)])
+@pytest.mark.parametrize("kind, expected", [("calibration", 35), ("validation", 35)])
 def test_the_real_flights_lie_in_the_plans_times(bundled, kind, expected):
     """Issue 22's figures on the recorded flights: the plan's times are now the autopilot's."""
     inside, waypoints, ratios = 0, 0, []
