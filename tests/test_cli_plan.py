@@ -4,10 +4,12 @@ import copy
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from planner import plan
 from planner.flight.aircraft import IRIS_PLUS
+from planner.airspace.legs import route_legs
 from planner.flight.flown import mission_times
 from planner.flight.model import route_flight
 from zsp.cli import main
@@ -44,7 +46,10 @@ def test_json_output_is_exactly_the_documented_document(capsys):
         constant = route_flight(network, nodes, IRIS_PLUS)
         assert constant.duration_s.as_list() == pytest.approx([12 + m / 10 + 20 / 1.5 + 10 / 0.5, alpha / 10, beta / 10])
         expected = route_flight(network, nodes, IRIS_PLUS, times=times)
-        assert expected.energy_wh == constant.energy_wh
+        legs = route_legs(network, nodes)
+        extra = times.energy_shifts(legs, times.shifts(legs)).sum(axis=0)     # the longer flight's energy
+        assert expected.energy_wh.corners == pytest.approx(tuple(np.add(constant.energy_wh.corners, extra)))
+        assert (extra > 0).all()
         return {"duration_s": pytest.approx(expected.duration_s.as_list()),
                 "energy_wh": pytest.approx(expected.energy_wh.as_list()),
                 "energy_possibility": 1.0, "energy_necessity": 1.0, "battery_ok": True}

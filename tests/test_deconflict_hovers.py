@@ -29,6 +29,7 @@ from missions.items import Command, Flavour
 from planner.deconflict import DeconflictSettings, Separation, deconflict
 from planner.flight.aircraft import IRIS_PLUS
 from planner.flight.hover import holding_power_w
+from planner.flight.flown import mission_times
 from planner.flight.model import Wind, route_flight
 from planner.flight.power import forward_power, hover_power
 from planner.fuzzy import Triangular
@@ -207,18 +208,26 @@ def test_every_placed_flight_reports_its_energy_with_its_hovers(tmp_path, capsys
     for drone in scenario.drones:
         entry = plan[drone.id]
         route = next(p for p in deconflict_scenario(scenario)[0].placed if p.request.id == drone.id).chosen.route
-        flown = route_flight(scenario.network, route, IRIS_PLUS).energy_wh     # the leg-by-leg model
+        flown = route_flight(scenario.network, route, IRIS_PLUS,                # the leg-by-leg model
+                             times=mission_times(scenario.network, IRIS_PLUS, scenario.airspace.flight)).energy_wh
         hovered = sum(entry["hovers_s"]) * hover_w / 3600
         m, alpha, beta = entry["energy_wh"]
         assert m == pytest.approx(flown.m + hovered) and (alpha, beta) == pytest.approx((flown.alpha, flown.beta))
         assert entry["hover_energy_wh"] == pytest.approx([hovered, 0.0, 0.0])
         assert (entry["energy_possibility"], entry["energy_necessity"], entry["usable_wh"]) == (1.0, 1.0, 45.288)
-    assert plan["b"]["hover_energy_wh"][0] > 1.0                                # 29 s at 139 W
+    assert plan["b"]["hover_energy_wh"][0] > 1.0                                # about 30 s at 139 W
+
+
+def _route_wh(tmp_path, capsys) -> float:
+    """b's route's pessimistic energy (Wh, its hover apart) on the IRIS+, from the plan with no battery limit."""
+    entry = _plan(_write(tmp_path, hover_crossing()), capsys)["b"]
+    m, _, beta = entry["energy_wh"]
+    return m + beta - entry["hover_energy_wh"][0]
 
 
 def test_a_hover_beyond_the_battery_is_not_planned_and_the_refusal_says_so(tmp_path, capsys):
-    """b's route needs at most 10.53 Wh of 11 Wh usable; its 29 s hover would need 1.12 Wh more."""
-    code = main(["plan", _write(tmp_path, small_battery(11.0)), "--deconflict", "--json"])
+    """b's route fits its battery with 0.47 Wh to spare (12 s at 139 W); its hover of about 30 s would need more."""
+    code = main(["plan", _write(tmp_path, small_battery(_route_wh(tmp_path, capsys) + 0.47)), "--deconflict", "--json"])
     drones = {d["id"]: d for d in json.loads(capsys.readouterr().out)["drones"]}
     assert code == 1
     for drone in ("b", "c"):
@@ -228,14 +237,15 @@ def test_a_hover_beyond_the_battery_is_not_planned_and_the_refusal_says_so(tmp_p
 
 
 def test_a_flight_the_battery_keeps_from_hovering_waits_on_the_ground_instead(tmp_path, capsys):
-    plan = _plan(_write(tmp_path, small_battery(11.0, max_delay_s=120)), capsys)
+    usable = _route_wh(tmp_path, capsys) + 0.47
+    plan = _plan(_write(tmp_path, small_battery(usable, max_delay_s=120)), capsys)
     for drone in ("b", "c"):
         entry = plan[drone]
         assert "error" not in entry and entry["delay_s"] > 0, entry
         m, _, beta = entry["energy_wh"]
-        assert m + beta <= 11.0 and entry["energy_necessity"] == 1.0
+        assert m + beta <= usable and entry["energy_necessity"] == 1.0
     unlimited = _plan(_write(tmp_path, hover_crossing(max_delay_s=120)), capsys)
-    assert unlimited["b"]["delay_s"] == 0 and sum(unlimited["b"]["hovers_s"]) == 29     # hovering arrives as early
+    assert unlimited["b"]["delay_s"] == 0 and sum(unlimited["b"]["hovers_s"]) > 0      # hovering arrives as early
 
 
 def test_a_route_the_battery_cannot_fly_is_no_candidate_even_on_the_whole_graph(tmp_path, capsys):

@@ -172,7 +172,8 @@ def test_a_drone_whose_battery_flies_no_route_gets_an_error_naming_energy_and_ca
     assert strong.error is None
     assert weak.error.startswith("no route is within its battery: the most certain, ")
     assert "Nec(E <= C) = 0.00 < 1, and aircraft 'weak' has 1.6 Wh usable (2.0 Wh less 20% reserve)" in weak.error
-    best = max((weak.dijkstra, *weak.pareto, weak.crisp), key=lambda r: r.flight.necessity)
+    # the most certain route, of those equally certain the one needing least at worst
+    best = max((weak.dijkstra, *weak.pareto, weak.crisp), key=lambda r: (r.flight.necessity, -r.flight.energy_wh.upper))
     assert f"needs {best.flight.energy_wh.lower:.1f} to {best.flight.energy_wh.upper:.1f} Wh" in weak.error
     assert weak.dijkstra is not None and not weak.dijkstra.flight.battery_ok      # routes kept, marked
 
@@ -195,10 +196,11 @@ def test_the_energy_objective_minimises_the_energy_gmir():
     loaded = load_scenario(data)
     (by_energy,) = plan(loaded)
     (by_length,) = plan(loaded, objective="length")
+    # Dijkstra sums the arcs' constant-speed energies (the autopilot's extra, per corner, is no arc's)
     candidates = [by_length.dijkstra, *by_length.pareto, by_length.crisp]
     energies = annotate_routes(loaded.network, candidates, IRIS_PLUS, loaded.winds)
-    assert by_energy.dijkstra.flight.energy_wh.gmir <= min(e.energy_wh.gmir for e in energies) + 1e-12
-    assert by_energy.dijkstra.flight.energy_wh.gmir <= by_length.dijkstra.flight.energy_wh.gmir
+    (chosen,) = annotate_routes(loaded.network, [by_energy.dijkstra], IRIS_PLUS, loaded.winds)
+    assert chosen.energy_wh.gmir <= min(e.energy_wh.gmir for e in energies) + 1e-12
 
 
 def test_a_wind_too_strong_for_every_route_is_the_drones_error():

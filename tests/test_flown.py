@@ -25,7 +25,8 @@ from planner.airspace.legs import route_legs
 from planner.airspace.waypoints import flight_points
 from planner.flight.autopilot import DEFAULTS, fly_path, spool_up_time
 from planner.flight.flown import LAGS_S, mission_times
-from planner.flight.model import leg_times
+from planner.flight.model import Wind, leg_times
+from planner.fuzzy import Triangular
 from zsp.jobs import plan_routes
 from zsp.scenario import load_scenario
 
@@ -235,3 +236,20 @@ def test_flight_times_constant_speed_keeps_the_old_model():
     from planner.errors import ScenarioError
     with pytest.raises(ScenarioError, match=r"flight\.times: expected one of \['arducopter', 'constant-speed'\], got 'px4'"):
         load_scenario(data)
+
+
+def test_the_longer_flight_costs_its_extra_time_at_the_holding_power(bundled):
+    from planner.flight.hover import holding_power_w
+    from planner.flight.model import route_flight
+
+    scenario, routes = bundled["simulation-2"]
+    route = next(iter(routes.values()))
+    aircraft = scenario.aircraft_of(route.plan.drone)
+    times = mission_times(scenario.network, aircraft, scenario.airspace.flight)
+    legs = route_legs(scenario.network, route.route)
+    constant = route_flight(scenario.network, route.route, aircraft, winds=scenario.winds)
+    flown = route_flight(scenario.network, route.route, aircraft, winds=scenario.winds, times=times)
+    extra_s = sum(max(shift[1], 0.0) for shift in times.shifts(legs))
+    power = holding_power_w(aircraft, scenario.winds.get(legs[1].tail[0]) or Wind(Triangular(0.0))).corners[1]
+    assert extra_s > 20.0                                         # corners and stops: tens of seconds
+    assert flown.energy_wh.corners[1] - constant.energy_wh.corners[1] == pytest.approx(extra_s * power / 3600)

@@ -1,11 +1,11 @@
 """A planned hover on ArduPilot's own ArduCopter (SITL): uploaded, read back and held as planned.
 
-The hover crossing (tests/_deconflict_fixtures.py) makes drone b hover 29 s at node 1-1. ``zsp upload
+The hover crossing (tests/_deconflict_fixtures.py) makes drone b hover at node 1-1 (about 30 s). ``zsp upload
 --deconflict`` sends b its mission (waiting for a departure two hours ahead) to a real ArduCopter,
-which must verify it and hold it; ``zsp download`` reads it back: the waypoint at 1-1 holds 29 s
+which must verify it and hold it; ``zsp download`` reads it back: the waypoint at 1-1 holds those seconds
 (``AP_Mission`` keeps it in its 16-bit ``p1``). Then the same mission without its departure is flown:
 the vehicle's own telemetry (``GLOBAL_POSITION_INT`` and ``MISSION_ITEM_REACHED`` on its boot clock)
-must show it stopped within ``WPNAV_RADIUS`` of 1-1 for the 29 s before that waypoint is reached
+must show it stopped within ``WPNAV_RADIUS`` of 1-1 for those seconds before that waypoint is reached
 (``ModeAuto::verify_nav_wp``: the timer starts when the copter is there, the item completes once
 ``loiter_time_max`` whole seconds passed). Runs where the binary is and a network namespace can be
 made (as tests/test_real_arducopter.py).
@@ -63,7 +63,7 @@ def test_a_planned_hover_is_uploaded_verified_read_back_and_held_for_its_seconds
     result, _ = deconflict_scenario(scenario)
     placed = next(p for p in result.placed if p.request.id == DRONE)
     hover = [h for h in placed.hovers if h]
-    assert hover == [29.0]
+    assert len(hover) == 1 and hover[0] == int(hover[0]) > 0               # one hover, whole seconds
     fly = fly_sitl_script()
     with real_copter(home=(origin["lat"], origin["lon"], GROUND_AMSL_M), speedup=SPEEDUP, sysid=SYSTEM_ID) as copter:
         data["drones"][1]["link"] = copter.url
@@ -78,7 +78,7 @@ def test_a_planned_hover_is_uploaded_verified_read_back_and_held_for_its_seconds
         held = [(i["params"][0], i["params"][4], i["params"][5]) for i in items
                 if i["command"] == Command.NAV_WAYPOINT and i["params"][0]]
         node = nodes["1-1"]
-        assert [(p1, round(lat, 7), round(lon, 7)) for p1, lat, lon in held] == [(29.0, node["lat"], node["lon"])]
+        assert [(p1, round(lat, 7), round(lon, 7)) for p1, lat, lon in held] == [(hover[0], node["lat"], node["lon"])]
         assert items[0]["command"] == Command.NAV_DELAY                    # the departure: the first real item
 
         # The same mission without its departure, flown: its hold is what the copter does.

@@ -74,11 +74,12 @@ def deconflict_scenario(scenario: Scenario, *, strategy: str = "sipp", planning:
     plans = plan_batch(scenario.airspace, algorithms=("dijkstra", "pareto"), **(planning or {})).plans
     fleet = {name: scenario.aircraft[name] for name in dict.fromkeys(d.aircraft for d in scenario.drones)}
     hover_nodes = spec.settings.hover_nodes if strategy != "ground-delay" else frozenset()
-    durations = {name: start_tolerant(flight_model_durations(
-                     network, aircraft, winds, times=mission_times(network, aircraft, scenario.airspace.flight),
-                     hover_nodes=hover_nodes), START_TOLERANCE_S)
+    times = {name: mission_times(network, aircraft, scenario.airspace.flight) for name, aircraft in fleet.items()}
+    durations = {name: start_tolerant(flight_model_durations(network, aircraft, winds, times=times[name],
+                                                             hover_nodes=hover_nodes), START_TOLERANCE_S)
                  for name, aircraft in fleet.items()}
-    batteries = {name: Battery(aircraft, scenario.flight.min_energy_necessity, winds) for name, aircraft in fleet.items()}
+    batteries = {name: Battery(aircraft, scenario.flight.min_energy_necessity, winds, times[name])
+                 for name, aircraft in fleet.items()}
     requests = flight_requests(network, plans, spec.windows, durations, batteries=batteries)
     airspace = Airspace(network.layers, spec.settings.separation)
     if graph_search not in GRAPH_SEARCHES:

@@ -24,7 +24,8 @@ from dataclasses import dataclass, field
 
 from planner.flight.aircraft import Aircraft
 from planner.flight.hover import holding_power_w
-from planner.flight.model import CALM, Wind, energy_necessity, energy_possibility
+from planner.flight.flown import MissionTimes
+from planner.flight.model import CALM, Wind, energy_necessity, energy_possibility, route_flight
 from planner.flight.table import annotate_routes
 from planner.errors import FlightModelError
 from planner.fuzzy import Fuzzy, Triangular
@@ -45,6 +46,7 @@ class Battery:
     aircraft: Aircraft
     min_necessity: float = 1.0
     winds: Mapping[str, Wind] = field(default_factory=dict)
+    times: MissionTimes | None = None          # the autopilot's times and energies (planner.flight.flown)
     _powers: dict = field(default_factory=dict, init=False, repr=False)
 
     @property
@@ -59,8 +61,12 @@ class Battery:
 
     def route_energies(self, network, routes: Sequence) -> list[Fuzzy | None]:
         """Each route's fuzzy energy (Wh, takeoff to touchdown), ``None`` for one the aircraft cannot fly."""
-        flights = annotate_routes(network, routes, self.aircraft, self.winds)
+        flights = annotate_routes(network, routes, self.aircraft, self.winds, times=self.times)
         return [None if isinstance(flight, FlightModelError) else flight.energy_wh for flight in flights]
+
+    def legs_energy(self, legs: Sequence) -> Fuzzy:
+        """The fuzzy energy (Wh) of a whole route's ``legs``, as :meth:`route_energies` gives it."""
+        return route_flight(None, None, self.aircraft, winds=self.winds, legs=legs, times=self.times).energy_wh
 
     def hover_energy_wh(self, legs: Sequence, hovers: Sequence[float]) -> Fuzzy:
         """The fuzzy energy (Wh) of ``hovers`` (seconds after each of ``legs``), each at its layer's power."""

@@ -135,10 +135,13 @@ class GraphSIPP:
     def _checked(self, table, path, t0, battery):
         nodes = [self.arrays.nodes[i] for i in path]
         legs = self.legs(nodes)
-        energies = leg_flights(legs, self.aircraft, self.winds)[1]
-        energy = sum(energies[1:], energies[0])
-        if battery is not None and not battery.within(energy):
-            return None
+        if battery is not None:
+            energy = battery.legs_energy(legs)
+            if not battery.within(energy):
+                return None
+        else:
+            energies = leg_flights(legs, self.aircraft, self.winds)[1]
+            energy = sum(energies[1:], energies[0])
         durations = tuple(self.durations(legs))
         fp = footprint(legs, durations, self.airspace, self.alpha)
         if table.forbidden(fp, t_min=t0, t_max=t0).covering(t0).any():      # only the intervals around t0

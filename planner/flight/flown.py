@@ -29,13 +29,14 @@ constant-speed model's fuzzy spreads (arc lengths, wind) around it:
 
 A leg's fuzzy duration is then the constant-speed one shifted by the autopilot's time less the
 constant-speed modal time, plus its lag: the modal time is the autopilot's, and the spreads stay
-those of the fuzzy arc lengths and winds.
+those of the fuzzy arc lengths and winds. Its energy gains the extra time at the power of holding
+position (:meth:`MissionTimes.energy_shifts`).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Collection, Sequence
+from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -47,7 +48,9 @@ from planner.flight.aircraft import Aircraft
 from planner.flight.fields import FlightSettings
 from planner.flight.autopilot import (DEFAULTS, NavParameters, SCurve, climb_time, corner_overlap, descent_time,
                                       leg_scurve, liftoff_time, spool_up_time)
-from planner.flight.model import _column, fuzzy_from_corners, leg_flights
+from planner.errors import FlightModelError
+from planner.flight.hover import holding_power_w
+from planner.flight.model import CALM, Wind, _column, fuzzy_from_corners, leg_flights
 from planner.fuzzy import Fuzzy
 
 __all__ = ["MissionTimes", "mission_times", "LAGS_S"]
@@ -95,6 +98,7 @@ class MissionTimes:
         self._arcs: dict[tuple, _Arc] = {}
         self._corners: dict[tuple, float] = {}
         self._columns: dict[tuple, tuple[float, float]] = {}
+        self._powers: dict[tuple, tuple[float, float, float, float]] = {}
         self._takeoff_start = spool_up_time(params, math.inf) + liftoff_time(params)
 
     def legs(self, route) -> tuple[Leg, ...]:
@@ -135,6 +139,31 @@ class MissionTimes:
             out[k] = np.array([fast, fast, slow, slow]) + lag
             previous = arc
         return out
+
+    def energy_shifts(self, legs: Sequence[Leg], shifts: np.ndarray, winds: Mapping[str, Wind] | None = None
+                      ) -> np.ndarray:
+        """Corners ``(n_legs, 4)`` (Wh) to add to the constant-speed energies of a route's ``legs``: the
+        time the autopilot takes beyond the constant-speed model (its :meth:`shifts`, where positive)
+        at the power of holding position on the leg's layer in its wind (:mod:`planner.flight.hover`).
+
+        The extra time is spent accelerating out of stops, slowing into corners and settling, at
+        speeds between hovering and cruising; for a multirotor's power curve, highest at the hover
+        end, that charges it at the hover end (the power to accelerate itself is not counted). NaN
+        on a layer whose wind the aircraft cannot hold against.
+        """
+        extra = np.clip(shifts, 0.0, None)
+        power = np.array([self._holding(leg.tail[0], winds or {}) for leg in legs]).reshape(len(legs), 4)
+        return extra * power / 3600.0
+
+    def _holding(self, layer: str, winds: Mapping[str, Wind]) -> tuple[float, float, float, float]:
+        wind = winds.get(layer, CALM)
+        key = (layer, wind)
+        if key not in self._powers:
+            try:
+                self._powers[key] = holding_power_w(self.aircraft, wind).corners
+            except FlightModelError:
+                self._powers[key] = (math.nan,) * 4
+        return self._powers[key]
 
     def _column(self, leg: Leg) -> tuple[float, float]:
         """The autopilot's and the constant-speed model's time of a takeoff or landing column."""

@@ -203,13 +203,16 @@ def leg_times(network, route, aircraft: Aircraft, *, departure_s: float = 0.0,
     the durations of legs ``0..k-1`` and left at its entry plus its own duration, so both bound every
     crisp flight of the model (see the module docstring). Times are triangles, or trapezoids where a
     wind of unknown direction makes the most possible time an interval. With ``times`` (a
-    :class:`planner.flight.flown.MissionTimes`) the durations are the autopilot's.
+    :class:`planner.flight.flown.MissionTimes`) the durations and energies are the autopilot's.
     """
     if legs is None:
         legs = route_legs(network, route)
     durations, energies = leg_flights(legs, aircraft, winds)
     if times is not None:
-        durations = times.shifted(legs, durations)
+        shifts = times.shifts(legs)
+        durations = [fuzzy_from_corners(*(np.array(d.corners) + shift).tolist()) for d, shift in zip(durations, shifts)]
+        energies = [fuzzy_from_corners(*(np.array(e.corners) + extra).tolist())
+                    for e, extra in zip(energies, times.energy_shifts(legs, shifts, winds))]
     entry: Fuzzy = Triangular(float(departure_s))
     times = []
     for leg, duration, energy in zip(legs, durations, energies):

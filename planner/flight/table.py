@@ -121,17 +121,21 @@ def annotate_routes(network, routes: Sequence, aircraft: Aircraft, winds: Mappin
                     times: MissionTimes | None = None) -> RouteFlights:
     """The fuzzy duration and energy of each route (a Route or a node sequence), takeoff to touchdown.
 
-    With ``times`` the durations are those of the autopilot flying the route's mission
-    (:mod:`planner.flight.flown`), else the constant-speed model's. A route over a layer whose wind
+    With ``times`` the durations (and the energies) are those of the autopilot flying the route's
+    mission (:mod:`planner.flight.flown`), else the constant-speed model's. A route over a layer whose wind
     the aircraft cannot fly against gets the :class:`~planner.errors.FlightModelError` saying so in its place.
     """
     if not routes:
         return RouteFlights(np.zeros((0, 4)), np.zeros((0, 4)), aircraft.usable_wh, {})
     rows = _RouteRows.of(network, routes, aircraft, winds)
     durations = _sums(rows.durations, rows.first, rows.counts) + (rows.up[0] + rows.down[0])[:, None]
-    if times is not None:
-        durations = durations + np.array([times.shifts(times.legs(path)).sum(axis=0) for path in rows.paths])
     energies = _sums(rows.energies, rows.first, rows.counts) + (rows.up[1] + rows.down[1])[:, None]
+    if times is not None:
+        legs = [times.legs(path) for path in rows.paths]
+        shifts = [times.shifts(route) for route in legs]
+        durations = durations + np.array([shift.sum(axis=0) for shift in shifts])
+        energies = energies + np.array([times.energy_shifts(route, shift, winds).sum(axis=0)
+                                        for route, shift in zip(legs, shifts)])
     unflyable = np.flatnonzero(np.isnan(durations).any(axis=1)).tolist()
     errors = {i: _unflyable(aircraft, rows.paths[i], dict(winds or {})) for i in unflyable}
     return RouteFlights(durations, energies, aircraft.usable_wh, errors)
