@@ -4,7 +4,8 @@ Each drone is a :class:`Target` (its id, link URL, system id and mission). Drone
 on the same URL share one :class:`~gateway.link.Link` (several system ids behind
 one router or radio); all links and drones run together in one
 :func:`gateway.driver.drive` loop. Per drone the work is: wait for its HEARTBEAT
-(its autopilot decides the flavour), upload the mission, then the fence and the
+(its autopilot decides the flavour), with a ``home_check`` read its home and position and refuse
+it unless it stands at its mission's takeoff point (:mod:`gateway.home`), upload the mission, then the fence and the
 rally points when it has them, then — unless ``verify=False`` — download each
 plan again and compare every field, and finally switch the uploaded fence on through
 the autopilot's fence parameters (:mod:`gateway.fence`), each set and read back
@@ -32,6 +33,7 @@ from rich.table import Table
 from gateway.errors import GatewayError, GatewayInputError, LinkError, TransferFailed
 from gateway.driver import Job, drive
 from gateway.fence import ConditionalSetting, fence_parameters
+from gateway.home import HomeCheck, HomeOutcome, HomeResult, ReadHome
 from gateway.link import Link
 from gateway.messages import Address
 from gateway.params import Encoding, ParamTiming, ReadParam, SetParam
@@ -91,7 +93,7 @@ class DroneReport:
     drone: str
     url: str
     system: int | None
-    result: Result | Verdict | StartResult | None = None
+    result: Result | Verdict | StartResult | HomeResult | None = None
     flavour: Flavour | None = None   # once its HEARTBEAT said
     error: str | None = None
     phase: str = "waiting for HEARTBEAT"
@@ -109,6 +111,8 @@ class DroneReport:
     total_items: int = 0
     #: How the start at the departure went (targets with a ``departure`` only).
     start: StartOutcome | None = None
+    #: Where the vehicle stood against its mission's takeoff point (with a home check only).
+    home: HomeOutcome | None = None
 
     @property
     def ok(self) -> bool:
@@ -117,6 +121,12 @@ class DroneReport:
     @property
     def items(self) -> int:
         return self.counts.get(MissionType.MISSION, 0)
+
+    @property
+    def home_offset_m(self) -> float | None:
+        """How far the vehicle stood from its mission's takeoff point, metres to the mm (None: not read)."""
+        offset = None if self.home is None else self.home.offset_m
+        return None if offset is None else round(offset, 3)
 
 
 def check_targets(targets: Sequence[Target]) -> None:
@@ -176,7 +186,7 @@ def check_read_back(drone: str, flavour: Flavour, sent: Sequence, read: Sequence
 
 def _drone_script(target: Target, link: Link, report: DroneReport, *, check: bool, discovery_timeout: float,
                   recovery: Recovery, enable_fence: bool, param_timing: ParamTiming, start_timing: StartTiming,
-                  utc_offset_s: float):
+                  utc_offset_s: float, home_check: HomeCheck | None):
     """The job of one drone: wait for its HEARTBEAT, then :func:`transfer_script`."""
     wait = yield WaitHeartbeat(target.system, discovery_timeout, heard=link.heard, where=link.url)
     info = wait.info
@@ -184,16 +194,19 @@ def _drone_script(target: Target, link: Link, report: DroneReport, *, check: boo
     return (yield from transfer_script(target, info, report, own=link.own, timing=link.timing,
                                        rtt=link.round_trip(info.address.system), check=check, recovery=recovery,
                                        enable_fence=enable_fence, param_timing=param_timing,
-                                       start_timing=start_timing, utc_offset_s=utc_offset_s))
+                                       start_timing=start_timing, utc_offset_s=utc_offset_s,
+                                       home_check=home_check))
 
 
 def transfer_script(target: Target, info: VehicleInfo, report: DroneReport, *, own: Address = GCS_ADDRESS,
                     timing: Timing = Timing(), rtt: RoundTrip | None = None, check: bool = True,
                     recovery: Recovery = Recovery(), enable_fence: bool = True,
                     param_timing: ParamTiming = ParamTiming(), start_timing: StartTiming = StartTiming(),
-                    utc_offset_s: float = 0.0):
+                    utc_offset_s: float = 0.0, home_check: HomeCheck | None = None):
     """Upload every plan of the target's mission to a found vehicle, verify each by download,
     then (``enable_fence``) set the fence parameters and read each back (:mod:`gateway.fence`).
+    With a ``home_check`` the vehicle's home and position are read first (:class:`gateway.home.ReadHome`):
+    one that does not stand at its mission's takeoff point, or tells no home, fails with nothing uploaded.
 
     A generator of sans-IO machines (sent back when finished), for :class:`~gateway.driver.Job`
     or any other driver. Each plan goes through :func:`gateway.recovery.deliver` (restarts,
@@ -211,6 +224,13 @@ def transfer_script(target: Target, info: VehicleInfo, report: DroneReport, *, o
     mission = mission_for(target, info.flavour, info.autopilot)
     delay_seq = _start_item(target, mission, info.flavour)
     fence_settings, fence_notes = _fence_settings(target.drone, mission, info.flavour) if enable_fence else ((), ())
+    if home_check is not None:
+        report.phase = "reading its home"
+        read = yield ReadHome(mission.home, vehicle=info.address, own=own, check=home_check, drone=target.drone)
+        report.home = read.outcome
+        if not read.outcome.result.ok:
+            raise TransferFailed(target.drone, read.outcome.result, read.outcome.message)
+        report.notes.append(read.outcome.message)
     clock_offset = 0.0
     if waits_in_mission(info.flavour) and held_departure(mission) is not None:
         # its NAV_DELAY runs on the vehicle's clock: measured first, the departure written in its time
@@ -349,10 +369,12 @@ def upload_fleet(targets: Sequence[Target], *, timing: Timing = Timing(), signin
                  enable_fence: bool = True, param_timing: ParamTiming = ParamTiming(),
                  on_change: Callable[[DroneReport], None] | None = None,
                  clock: Callable[[], float] = time.monotonic, start_timing: StartTiming = StartTiming(),
-                 utc: Callable[[], float] = time.time) -> list[DroneReport]:
+                 utc: Callable[[], float] = time.time, home_check: HomeCheck | None = None) -> list[DroneReport]:
     """Upload (and verify) every target's mission concurrently, switch its fence on (unless
     ``enable_fence=False``) and start it at its ``departure`` when it has one; one report per target,
-    in order. ``utc`` is the UTC clock the departures are read on."""
+    in order. ``utc`` is the UTC clock the departures are read on. With a ``home_check`` a vehicle
+    that does not stand at its mission's takeoff point is refused before anything is uploaded to it
+    (:mod:`gateway.home`; None: not checked)."""
     check_targets(targets)
     reports = [DroneReport(t.drone, t.url, t.system) for t in targets]
     utc_offset_s = utc() - clock()                          # one for the fleet: every start on one clock
@@ -370,7 +392,7 @@ def upload_fleet(targets: Sequence[Target], *, timing: Timing = Timing(), signin
             job = Job(link, target.system,
                       _drone_script(target, link, report, check=check, discovery_timeout=discovery_timeout,
                                     recovery=recovery, enable_fence=enable_fence, param_timing=param_timing,
-                                    start_timing=start_timing, utc_offset_s=utc_offset_s),
+                                    start_timing=start_timing, utc_offset_s=utc_offset_s, home_check=home_check),
                       on_change=_reporter(report, on_change))
             jobs.append(job)
         drive(jobs, clock=clock)

@@ -9,6 +9,8 @@ field comparison.
 
 The corridor fence is switched on as the native backend does (:func:`gateway.fence.fence_parameters`,
 each parameter read back), through MAVSDK's ``param`` plugin, in the vehicle's own parameter type.
+With a home check the vehicle's home and position come from MAVSDK's ``telemetry`` plugin and are
+judged as the native backend judges them (:func:`gateway.home.judge`).
 
 What MAVSDK does not offer is refused rather than ignored: MAVLink 2 signing and
 our timeouts (MAVSDK uses its own: 0.5 s, 5 retries). MAVSDK also folds several
@@ -19,6 +21,8 @@ item a NACK concerned; the table shows "-" where it cannot know.
 
 from __future__ import annotations
 
+import math
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any, Callable, Sequence
@@ -26,18 +30,21 @@ from typing import Any, Callable, Sequence
 from gateway.errors import GatewayInputError, TransferFailed
 from gateway.fence import ConditionalSetting, fence_parameters
 from gateway.fleet import DroneReport, Target, Verdict, check_read_back, check_targets, mission_for, uploads_of
+from gateway.home import POSITION_ASKS, HomeCheck, HomeOutcome, HomeReading, judge
 from gateway.readback import same
 from gateway.link import parse_url
 from gateway.protocol import Outcome, Result, Timing
 from gateway.recovery import Delivery, Holding, Recovery, atomic, is_empty
 from gateway.signing import Signing
 from gateway.waits import DISCOVERY_TIMEOUT_S
-from missions.items import Flavour, MissionItem, MissionType
+from missions.items import Flavour, Home, MissionItem, MissionType
 
 #: How often a drone's worker looks for its system among those MAVSDK discovered.
 _DISCOVERY_POLL_S = 0.02
 #: How often a busy vehicle is asked again.
 _BUSY_POLL_S = 0.5
+#: How often the telemetry heard is looked at while the vehicle's home and position are waited for.
+_TELEMETRY_POLL_S = 0.05
 
 
 def mavsdk_url(url: str) -> str:
@@ -110,13 +117,16 @@ def _call(drone: str, what: str, method: Callable, *args: Any) -> Any:
 def _find_system(instance: Any, system: int | None, timeout: float, url: str) -> tuple[Any, Flavour]:
     """The MAVSDK system of the vehicle and its flavour, once MAVSDK knows its autopilot type.
 
-    MAVSDK lists a system before the autopilot type of its HEARTBEAT is known (``UNKNOWN``):
-    taken then, an ArduPilot would get a mission without its home item 0.
+    MAVSDK lists a system before the autopilot type of its HEARTBEAT is known (``UNKNOWN``), and one
+    first heard from another message (a ``HOME_POSITION`` an ArduPilot sends unasked when it gets its
+    fix) as ``GENERIC`` until then: taken before its HEARTBEAT connected it (system_impl.cpp
+    ``SystemImpl::set_connected``), an ArduPilot would get a mission without its home item 0.
     """
     deadline = time.monotonic() + timeout
     while True:
         for candidate in instance.get_systems():
-            if candidate.has_autopilot() and system in (None, candidate.get_system_id()):
+            connected = candidate.has_autopilot() and candidate.is_connected()
+            if connected and system in (None, candidate.get_system_id()):
                 flavour = _FLAVOURS.get(int(candidate.autopilot_type()))
                 if flavour is not None:
                     return candidate, flavour
@@ -256,8 +266,58 @@ def _switch_fence_on(system: Any, drone: str, mission: Any, flavour: Flavour, re
     report.notes.extend(notes)
 
 
+def _read_home(system: Any, drone: str, takeoff: Home, check: HomeCheck) -> HomeOutcome:
+    """The vehicle's home and position as MAVSDK's telemetry hears them, judged as the native backend
+    judges them. MAVSDK asks for ``HOME_POSITION`` every 2 s until it has one (telemetry_impl.cpp
+    ``TelemetryImpl::request_home_position_again``: ``MAV_CMD_REQUEST_MESSAGE``); ``GLOBAL_POSITION_INT`` is
+    asked at 1 Hz (``set_rate_position``: ``MAV_CMD_SET_MESSAGE_INTERVAL``) and counts once heard after the
+    home (see :mod:`gateway.home`). The home is waited for ``wait_s``, then the position as long as the
+    native backend's :data:`~gateway.home.POSITION_ASKS` requests take."""
+    from mavsdk.plugins.telemetry.telemetry import Telemetry, TelemetryError
+
+    heard: dict[str, tuple[float, float]] = {}
+    lock = threading.Lock()
+
+    def on_home(home: Any, _: Any = None) -> None:
+        if math.isfinite(home.latitude_deg) and math.isfinite(home.longitude_deg):
+            with lock:
+                heard["home"] = (home.latitude_deg, home.longitude_deg)
+
+    def on_position(position: Any, _: Any) -> None:
+        with lock:
+            if "home" in heard and math.isfinite(position.latitude_deg):
+                heard["position"] = (position.latitude_deg, position.longitude_deg)
+
+    telemetry = Telemetry(system)
+    try:
+        telemetry.subscribe_home(on_home)
+        telemetry.subscribe_position(on_position)
+        try:
+            telemetry.set_rate_position(1.0)
+        except TelemetryError:
+            pass                                   # a vehicle that streams it anyway, or never tells it
+        deadline, position_by = time.monotonic() + check.wait_s, None
+        while time.monotonic() < (deadline if position_by is None else min(deadline, position_by)):
+            if position_by is None:
+                on_home(telemetry.home())          # one MAVSDK heard before the subscription
+            with lock:
+                if "position" in heard:
+                    break
+                if "home" in heard and position_by is None:
+                    position_by = time.monotonic() + POSITION_ASKS * check.reply_s
+            time.sleep(_TELEMETRY_POLL_S)
+    finally:
+        telemetry.destroy()
+    with lock:
+        home, position = heard.get("home"), heard.get("position")
+    missing = "HOME_POSITION" if home is None else "GLOBAL_POSITION_INT" if position is None else None
+    asked = "" if missing is None else f"{missing} asked through MAVSDK's telemetry: none heard"
+    return judge(drone, HomeReading(home, position, asked), takeoff, check)
+
+
 def _one_drone(target: Target, instance: Any, report: DroneReport, *, check: bool, discovery_timeout: float,
-               recovery: Recovery, changed: Callable[[], None], enable_fence: bool = True) -> None:
+               recovery: Recovery, changed: Callable[[], None], enable_fence: bool = True,
+               home_check: HomeCheck | None = None) -> None:
     from mavsdk.plugins.mission_raw.mission_raw import MissionRaw
 
     started = time.monotonic()
@@ -268,6 +328,13 @@ def _one_drone(target: Target, instance: Any, report: DroneReport, *, check: boo
             raise TransferFailed(target.drone, exc.result, f"{target.drone}: {exc}") from None
         report.system, report.flavour = system.get_system_id(), flavour
         mission = mission_for(target, flavour, flavour.mav_autopilot)
+        if home_check is not None:
+            report.phase = "reading its home"
+            changed()
+            report.home = _read_home(system, target.drone, mission.home, home_check)
+            if not report.home.result.ok:
+                raise TransferFailed(target.drone, report.home.result, report.home.message)
+            report.notes.append(report.home.message)
         uploads = uploads_of(mission)
         report.counts = {t: len(items) for t, items in uploads}
         report.total_items = sum(report.counts.values()) * (2 if check else 1)
@@ -301,7 +368,7 @@ def _one_drone(target: Target, instance: Any, report: DroneReport, *, check: boo
 def upload_fleet(targets: Sequence[Target], *, timing: Timing = Timing(), signing: Signing | None = None,
                  check: bool = True, discovery_timeout: float = DISCOVERY_TIMEOUT_S, recovery: Recovery = Recovery(),
                  enable_fence: bool = True, on_change: Callable[[DroneReport], None] | None = None,
-                 clock: Callable[[], float] = time.monotonic) -> list[DroneReport]:
+                 clock: Callable[[], float] = time.monotonic, home_check: HomeCheck | None = None) -> list[DroneReport]:
     """As :func:`gateway.fleet.upload_fleet`, through MAVSDK (``clock`` is unused: MAVSDK keeps its own;
     MAVSDK's parameter protocol has its own timing too).
 
@@ -335,6 +402,7 @@ def upload_fleet(targets: Sequence[Target], *, timing: Timing = Timing(), signin
         with ThreadPoolExecutor(max_workers=max(1, len(work))) as pool:
             futures = [pool.submit(_one_drone, target, instance, report, check=check,
                                    discovery_timeout=discovery_timeout, recovery=recovery, enable_fence=enable_fence,
+                                   home_check=home_check,
                                    changed=(lambda r=report: on_change(r)) if on_change else (lambda: None))
                        for target, instance, report in work]
             for future in futures:

@@ -25,6 +25,7 @@ from __future__ import annotations
 import collections
 import enum
 import functools
+import itertools
 import math
 import re
 import operator
@@ -446,6 +447,46 @@ class Timesync:
                 raise MalformedMessage(f"Timesync.{name}: {value!r} is not a signed 64-bit integer")
 
 
+#: The largest latitude and longitude in degrees × 1e7 (the unit of MAVLink's int32 positions).
+_LAT_E7, _LON_E7 = 900_000_000, 1_800_000_000
+
+
+def _check_position(msg: Any, lat: str, lon: str) -> None:
+    for name, limit in ((lat, _LAT_E7), (lon, _LON_E7)):
+        value = getattr(msg, name)
+        if isinstance(value, bool) or not isinstance(value, int) or not -limit <= value <= limit:
+            raise MalformedMessage(f"{type(msg).__name__}.{name}: {value!r} is not degrees × 1e7 within "
+                                   f"±{limit // 10**7}")
+
+
+@dataclass(frozen=True, slots=True)
+class HomePosition:
+    """``HOME_POSITION`` (242): the vehicle's home, degrees × 1e7 and millimetres AMSL (the fields read;
+    the local position and approach vector are sent as zeros)."""
+
+    latitude: int
+    longitude: int
+    altitude: int = 0
+
+    def __post_init__(self) -> None:
+        _check_position(self, "latitude", "longitude")
+
+
+@dataclass(frozen=True, slots=True)
+class GlobalPositionInt:
+    """``GLOBAL_POSITION_INT`` (33): where the vehicle is, degrees × 1e7, millimetres AMSL and above home
+    (velocities and heading are not read: sent as zeros and "unknown")."""
+
+    time_boot_ms: int
+    lat: int
+    lon: int
+    alt: int = 0
+    relative_alt: int = 0
+
+    def __post_init__(self) -> None:
+        _check_position(self, "lat", "lon")
+
+
 #: Longest STATUSTEXT text: 50 bytes of UTF-8 in one message.
 STATUSTEXT_MAX = 50
 
@@ -471,7 +512,8 @@ class StatusText:
 Message = Union[MissionCount, MissionRequestList, MissionRequest, MissionRequestInt, MissionItemInt,
                 MissionItemFloat, MissionAck, MissionClearAll, MissionSetCurrent, MissionCurrent,
                 MissionItemReached, Heartbeat, StatusText, ParamRequestRead, ParamRequestList, ParamSet,
-                ParamValue, ParamErrorMessage, CommandLong, CommandAck, SystemTime, Timesync]
+                ParamValue, ParamErrorMessage, CommandLong, CommandAck, SystemTime, Timesync, HomePosition,
+                GlobalPositionInt]
 
 #: Messages that carry a ``mission_type`` (the ground side checks it on every one).
 TYPED_MESSAGES = (MissionCount, MissionRequestList, MissionRequest, MissionRequestInt,
@@ -579,7 +621,11 @@ def _wire(name: str, args: Callable[[Any], tuple]) -> _Wire:
     cls = dialect.mavlink.mavlink_map[getattr(dialect.mavlink, f"MAVLINK_MSG_ID_{name}")]
     order = [cls.fieldnames.index(field) for field in cls.ordered_fieldnames]
     packer, bits_at = _bits_packer(cls)
-    return _Wire(cls, args, operator.itemgetter(*order) if len(order) > 1 else tuple, packer, bits_at)
+    pick = operator.itemgetter(*order) if len(order) > 1 else tuple
+    if sum(cls.lengths) != len(cls.lengths):   # an array field (HOME_POSITION's q): its values go in one by one
+        return _Wire(cls, args, lambda values: tuple(itertools.chain.from_iterable(
+            v if isinstance(v, tuple) else (v,) for v in pick(values))), packer, bits_at)
+    return _Wire(cls, args, pick, packer, bits_at)
 
 
 def _bits_packer(cls: type) -> tuple[struct.Struct, int | None]:
@@ -593,6 +639,11 @@ def _bits_packer(cls: type) -> tuple[struct.Struct, int | None]:
         raise RuntimeError(f"{cls.msgname}.{_BITS_FIELD} is not a float")
     tokens[at] = "I"
     return struct.Struct("<" + "".join(tokens)), cls.fieldnames.index(_BITS_FIELD)
+
+
+#: HOME_POSITION's attitude quaternion when none is told (ArduPilot GCS_MAVLINK::send_home_position), and
+#: GLOBAL_POSITION_INT's heading when unknown (UINT16_MAX, common.xml).
+_NO_ROTATION, _UNKNOWN_HEADING = (1.0, 0.0, 0.0, 0.0), 0xFFFF
 
 
 def _ascii(text: str) -> bytes:
@@ -637,6 +688,10 @@ _WIRE: dict[type, _Wire] = {
         m.command, m.result, m.progress, m.result_param2, m.target_system, m.target_component)),
     SystemTime: _wire("SYSTEM_TIME", lambda m: (m.time_unix_usec, m.time_boot_ms)),
     Timesync: _wire("TIMESYNC", lambda m: (m.tc1, m.ts1)),
+    HomePosition: _wire("HOME_POSITION", lambda m: (
+        m.latitude, m.longitude, m.altitude, 0.0, 0.0, 0.0, _NO_ROTATION, 0.0, 0.0, 0.0, 0)),
+    GlobalPositionInt: _wire("GLOBAL_POSITION_INT", lambda m: (
+        m.time_boot_ms, m.lat, m.lon, m.alt, m.relative_alt, 0, 0, 0, _UNKNOWN_HEADING)),
 }
 
 
@@ -724,6 +779,8 @@ _DECODERS: dict[str, Callable[[Any], Any]] = {
     "COMMAND_ACK": _by_fields(CommandAck),
     "SYSTEM_TIME": _by_fields(SystemTime),
     "TIMESYNC": _by_fields(Timesync),
+    "HOME_POSITION": _by_fields(HomePosition),
+    "GLOBAL_POSITION_INT": _by_fields(GlobalPositionInt),
     "PARAM_ERROR": lambda m: ParamErrorMessage(m.target_system, m.target_component, _text16(m.param_id),
                                                m.param_index, m.error),
 }
@@ -777,8 +834,6 @@ def _frame_decoders() -> dict[int, tuple]:
     table = {}
     for name, decoder in _DECODERS.items():
         cls = dialect.mavlink.mavlink_map[getattr(dialect.mavlink, f"MAVLINK_MSG_ID_{name}")]
-        if sum(cls.lengths) != len(cls.lengths):  # pragma: no cover - no arrays in the types we model
-            raise RuntimeError(f"{name}: array fields need pymavlink's decoder")
         raw = _RAW_BUILDERS.get(name)
         unpacker = _bits_packer(cls)[0]
         table[cls.id] = (name, cls, unpacker, raw or _builder(cls, decoder))
@@ -788,9 +843,15 @@ def _frame_decoders() -> dict[int, tuple]:
 def _builder(cls: type, decoder: Callable[[Any], Any]) -> Callable[[tuple], Any]:
     message_class = getattr(decoder, "message_class", None)
     if message_class is None:
+        if sum(cls.lengths) != len(cls.lengths):  # pragma: no cover - no arrays in the types viewed whole
+            raise RuntimeError(f"{cls.msgname}: array fields need pymavlink's decoder")
         view = _fields_view(cls)
         return lambda t: decoder(view(t))
-    where = [cls.ordered_fieldnames.index(f.name) for f in fields(message_class)]
+    # where each field starts in the unpacked payload: an array field takes one place per value
+    starts = dict(zip(cls.ordered_fieldnames, itertools.accumulate(cls.lengths, initial=0)))
+    if any(cls.lengths[cls.ordered_fieldnames.index(f.name)] > 1 for f in fields(message_class)):
+        raise RuntimeError(f"{cls.msgname}: array fields need pymavlink's decoder")  # pragma: no cover
+    where = [starts[f.name] for f in fields(message_class)]
     positional = operator.itemgetter(*where) if len(where) > 1 else (lambda t: (t[where[0]],))
     return lambda t: message_class(*positional(t))
 

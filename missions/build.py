@@ -130,8 +130,7 @@ def route_to_mission(network: Any, route: Any, *, flavour: Flavour | str, settin
     track = [origin] + [position for leg in flown for position in leg.track]
     fence = corridor_fence(track, settings.corridor_half_width_m, max_vertices=fence_max_vertices,
                            projection=projection)
-    # Home on the 1e-7 degree grid MISSION_ITEM_INT carries, so every file gives it back exactly.
-    home = Home(degrees_to_e7(origin[0]) / 1e7, degrees_to_e7(origin[1]) / 1e7, home_altitude_m)
+    home = Home.on_grid(*origin, home_altitude_m)
     return Mission.assemble(
         real, home=home, flavour=flavour, cruise_speed=speed, hover_speed=settings.hover_speed_m_s,
         fence=fence.items, fence_altitude=_fence_altitude([a - ground for a in altitudes], fence_altitude_margin_m),

@@ -192,6 +192,11 @@ class Home:
         if not (isinstance(self.alt, (int, float)) and math.isfinite(self.alt)):
             raise MissionValueError(f"home alt: {self.alt!r} is not a finite number")
 
+    @classmethod
+    def on_grid(cls, lat: float, lon: float, alt: float = 0.0) -> Home:
+        """A home on the 1e-7 degree grid ``MISSION_ITEM_INT`` carries, so every file gives it back exactly."""
+        return cls(degrees_to_e7(lat) / 1e7, degrees_to_e7(lon) / 1e7, alt)
+
 
 @dataclass(frozen=True, slots=True)
 class Mission:

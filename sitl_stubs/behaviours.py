@@ -282,6 +282,11 @@ class Behaviour:
     #: does not (MSG_CURRENT_WAYPOINT is in the EXT_STAT stream, SRn_EXT_STAT: a V4.7.0-dev SITL sent none
     #: unasked): ``replace(ARDUPILOT, mission_current_unasked=False)`` is the firmware's way.
     mission_current_unasked: bool = True
+    #: HOME_POSITION and GLOBAL_POSITION_INT sent unasked every this many seconds once the vehicle has a fix
+    #: (None: only when asked, :mod:`sitl_stubs.position`). PX4: 0.5 Hz and 5 Hz on a normal link
+    #: (mavlink_main.cpp ``configure_streams_to_default``); ArduPilot: at the SRn_POSITION rate a ground
+    #: station asks for, or per message at its interval.
+    position_intervals_s: tuple[float | None, float | None] = (None, None)
 
     def __post_init__(self) -> None:
         for name in ("rerequest_s", "transfer_timeout_s"):
@@ -399,6 +404,7 @@ PX4 = Behaviour(
     plan_ids=True,
     timeout_text="Operation timeout",
     set_current_refused_text="WPM: WP CURR CMD: Not in list",
+    position_intervals_s=(2.0, 0.2),
 )
 
 PRESETS: Mapping[str, Behaviour] = _frozen({"ardupilot": ARDUPILOT, "px4": PX4})

@@ -10,7 +10,7 @@ no I/O, driven by ``now``) does it to the messages passing through:
 
 and the vehicle consults it for the faults that live on board: a NACK with a
 chosen code on item *k*, going silent after item *k* (a crash) for a while or
-for good, and coming back with empty storage.
+for good, coming back with empty storage, and no GPS fix (no home) for a while.
 
 Every random choice comes from a generator seeded by ``(seed, direction,
 message name)``, so the fate of the *n*-th ``MISSION_ITEM_INT`` does not depend
@@ -124,6 +124,8 @@ class FaultScript:
     crash_for_s: float | None = None
     #: After the crash, come back with every stored plan gone (a reboot that lost storage).
     come_back_empty: bool = False
+    #: No GPS fix, so no home (:mod:`sitl_stubs.position`), for this long after the peer starts (inf: never).
+    no_fix_s: float = 0.0
 
     def __post_init__(self) -> None:
         _check_count("seed", self.seed)
@@ -145,6 +147,8 @@ class FaultScript:
             _check_count("crash_after_item", self.crash_after_item)
         if self.crash_for_s is not None:
             _check_seconds("crash_for_s", self.crash_for_s)
+        if isinstance(self.no_fix_s, bool) or not isinstance(self.no_fix_s, (int, float)) or not self.no_fix_s >= 0:
+            raise FaultScriptError(f"fault script: no_fix_s: {self.no_fix_s!r} is not 0 or more seconds (inf: never)")
 
     def link(self, direction: Direction) -> LinkFaults:
         return self.inbound if direction is Direction.INBOUND else self.outbound

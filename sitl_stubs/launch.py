@@ -87,9 +87,11 @@ AUTO_DISARM_S = 10.0
 _DAY_MS = 24 * 60 * 60 * 1000
 _TAKEOFFS = frozenset({Command.NAV_TAKEOFF, mavlink.MAV_CMD_NAV_VTOL_TAKEOFF})
 SYSTEM_TIME, MISSION_CURRENT = mavlink.MAVLINK_MSG_ID_SYSTEM_TIME, mavlink.MAVLINK_MSG_ID_MISSION_CURRENT
-#: The messages whose interval a ground station may set here; any other is refused as one the firmware
+HOME_POSITION, GLOBAL_POSITION_INT = mavlink.MAVLINK_MSG_ID_HOME_POSITION, mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT
+#: The messages whose interval a ground station may set here (what a peer sends of them: its launch's
+#: SYSTEM_TIME and MISSION_CURRENT, its :mod:`sitl_stubs.position`); any other is refused as one the firmware
 #: has no stream for (the real firmware would take those it has, such as ATTITUDE, which the stub never sends).
-STREAMED = frozenset({SYSTEM_TIME, MISSION_CURRENT})
+STREAMED = frozenset({SYSTEM_TIME, MISSION_CURRENT, HOME_POSITION, GLOBAL_POSITION_INT})
 #: ArduPilot's bounds on a set interval (GCS_MAVLINK::set_message_interval), seconds.
 _MIN_INTERVAL_S, _MAX_INTERVAL_S = 0.001, 60.0
 
@@ -120,13 +122,15 @@ class Launch:
 
     def __init__(self, flavour: Flavour, stored: Callable[[], tuple[MissionItem, ...]],
                  rtc: Callable[[], float] | None, *, boot: float = 0.0, system_time_s: float | None = None,
-                 mission_current_unasked: bool = True) -> None:
+                 mission_current_unasked: bool = True,
+                 position_intervals_s: tuple[float | None, float | None] = (None, None)) -> None:
         self.flavour = flavour
         self._stored = stored
         self._rtc = rtc
         self._boot = boot
         #: Per streamed message: its interval (s) unasked; a ground station's interval replaces it.
-        self._default_intervals = {SYSTEM_TIME: system_time_s, MISSION_CURRENT: None}
+        self._default_intervals = {SYSTEM_TIME: system_time_s, MISSION_CURRENT: None,
+                                   **dict(zip((HOME_POSITION, GLOBAL_POSITION_INT), position_intervals_s))}
         self.intervals: dict[int, float | None] = dict(self._default_intervals)
         self._next_send: dict[int, float] = {}
         #: Whether MISSION_CURRENT goes out unasked with every heartbeat (the peer's default stream).

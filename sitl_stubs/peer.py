@@ -10,9 +10,11 @@ plus the few commands a ground station sends first (``COMMAND_LONG``:
 mission (``COMPONENT_ARM_DISARM``, ``MISSION_START``: :mod:`sitl_stubs.launch`) and those that
 ask for messages (``SET_MESSAGE_INTERVAL`` and ``REQUEST_MESSAGE`` for ``SYSTEM_TIME`` and
 ``MISSION_CURRENT``: ``SYSTEM_TIME``, from the vehicle's UTC clock ``rtc``, goes out only so, as
-the firmware sends it, :mod:`sitl_stubs.launch`); ``TIMESYNC`` requests are answered with the
-vehicle's boot clock. Any other command is acked ``MAV_RESULT_UNSUPPORTED``. Everything the peer
-sends and receives goes through its seeded fault script (:mod:`sitl_stubs.faults`).
+the firmware sends it, :mod:`sitl_stubs.launch`; for ``HOME_POSITION`` and ``GLOBAL_POSITION_INT``:
+each vehicle stands at its ``home``, which it has once it has a GPS fix, :mod:`sitl_stubs.position`);
+``TIMESYNC`` requests are answered with the vehicle's boot clock. Any other command is acked
+``MAV_RESULT_UNSUPPORTED``. Everything the peer sends and receives goes through its seeded fault
+script (:mod:`sitl_stubs.faults`).
 
 With ``signing_key`` set the peer signs what it sends and, as ArduPilot does on
 a protected link, refuses every unsigned, wrongly signed or replayed message
@@ -33,7 +35,7 @@ import selectors
 import socket
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
@@ -47,6 +49,7 @@ from sitl_stubs.faults import NO_FAULTS, Direction, FaultPipe, FaultScript, LogE
 from sitl_stubs.launch import MISSION_CURRENT, SYSTEM_TIME, Launch
 from sitl_stubs.options import TRANSPORTS
 from sitl_stubs.params import PARAM_MESSAGES, ParamServer, Value
+from sitl_stubs.position import POSITION_MESSAGES, Position
 from sitl_stubs.vehicle import Vehicle
 
 HOST = "127.0.0.1"
@@ -144,12 +147,14 @@ class Peer:
 
     The vehicles have booted long ago unless ``cold_start``: then they have just been powered on
     and refuse uploads as their firmware does while booting (``Behaviour.boot_refusal_s``), as
-    every vehicle does after a restart.
+    every vehicle does after a restart. Each stands at ``home`` (one for all, or a mapping by system
+    id; default 0, 0, 0), and has its GPS fix there ``faults.no_fix_s`` after the peer was made.
     """
 
     def __init__(self, flavour: str | Flavour | Behaviour = "px4", *, system_id: int | Sequence[int] = 1,
                  component_id: int = 1, transport: str = "udp", port: int = 0,
-                 faults: FaultScript = NO_FAULTS, signing_key: bytes | None = None, home: Home | None = None,
+                 faults: FaultScript = NO_FAULTS, signing_key: bytes | None = None,
+                 home: Home | Mapping[int, Home] | None = None,
                  heartbeat_period_s: float = 1.0, clock: Callable[[], float] = time.monotonic,
                  cold_start: bool = False, rtc: Callable[[], float] | None = time.time) -> None:
         self.behaviour = flavour if isinstance(flavour, Behaviour) else behaviour_for(flavour)
@@ -174,7 +179,8 @@ class Peer:
         self.heartbeat_period_s = float(heartbeat_period_s)
         self.stats = PeerStats()
         booted_at = clock() if cold_start else None  # cold: just powered on, still booting
-        self.vehicles = tuple(Vehicle(self.behaviour, system_id=i, component_id=component_id, home=home,
+        homes = _homes(home, ids)
+        self.vehicles = tuple(Vehicle(self.behaviour, system_id=i, component_id=component_id, home=homes[i],
                                       faults=faults, booted_at=booted_at) for i in ids)
         self._requested_port = port
         self._clock = clock
@@ -190,8 +196,13 @@ class Peer:
         booted = clock()
         self._launches = {v.address.system: Launch(self.behaviour.flavour, v.stored, rtc, boot=booted,
                                                    system_time_s=self.behaviour.system_time_interval_s,
-                                                   mission_current_unasked=self.behaviour.mission_current_unasked)
+                                                   mission_current_unasked=self.behaviour.mission_current_unasked,
+                                                   position_intervals_s=self.behaviour.position_intervals_s)
                           for v in self.vehicles}
+        #: Each vehicle's home and position (sitl_stubs.position), with its GPS fix from ``fix_at``.
+        fix_at = booted + faults.no_fix_s if faults.no_fix_s else -math.inf
+        self._positions = {v.address.system: Position(self.behaviour.flavour, v.home, boot=booted, fix_at=fix_at)
+                           for v in self.vehicles}
         self._next_beat = {v.address.system: -math.inf for v in self.vehicles}
         self._remotes: dict[Any, _Remote] = {}
         self._sock: socket.socket | None = None
@@ -262,6 +273,11 @@ class Peer:
         """Change a parameter as another ground station would (no message to us)."""
         with self._lock:
             self._params[self.vehicle(system_id).address.system].set(name, value)
+
+    def position(self, system_id: int | None = None) -> Position:
+        """A vehicle's home and position (read it from tests)."""
+        with self._lock:
+            return self._positions[self.vehicle(system_id).address.system]
 
     def launch(self, system_id: int | None = None) -> Launch:
         """A vehicle's arming and mission-start state (read it from tests)."""
@@ -372,6 +388,7 @@ class Peer:
                          *(v.next_deadline() for v in self.vehicles), *self._next_beat.values(),
                          *(self._launches[v.address.system].next_deadline() for v in self.vehicles if v.alive),
                          *(self._launches[v.address.system].next_stream() for v in self.vehicles if v.alive),
+                         *(self._positions[v.address.system].next_deadline() for v in self.vehicles if v.alive),
                          *(self._params[v.address.system].next_deadline() for v in self.vehicles if v.alive)]
         soonest = min((d for d in deadlines if d is not None), default=now + _MAX_SLEEP_S)
         return min(max(soonest - now, 0.0), _MAX_SLEEP_S)
@@ -487,6 +504,9 @@ class Peer:
                 params.halt()
             elif (deadline := params.next_deadline()) is not None and now >= deadline:
                 self._send(vehicle, params.on_timeout(now), now)
+            position = self._positions[system]
+            if vehicle.alive and (deadline := position.next_deadline()) is not None and now >= deadline:
+                self._send(vehicle, position.on_timeout(now), now)
             launch = self._launches[system]
             if vehicle.alive and (deadline := launch.next_deadline()) is not None and now >= deadline:
                 self._send(vehicle, [*launch.on_timeout(now), *self._unasked_current(vehicle, launch)], now)
@@ -521,6 +541,8 @@ class Peer:
             reply = [*reply, *self._unasked_current(vehicle, launch)]
         elif m.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
             result = self._launches[vehicle.address.system].set_interval(m, now)
+        elif m.command == mavlink.MAV_CMD_REQUEST_MESSAGE and int(m.param1) in POSITION_MESSAGES:
+            result, reply = self._positions[vehicle.address.system].answer(int(m.param1), now)
         elif m.command == mavlink.MAV_CMD_REQUEST_MESSAGE and int(m.param1) in (SYSTEM_TIME, MISSION_CURRENT):
             sent = self._streamed(vehicle, self._launches[vehicle.address.system], int(m.param1), now)
             result = mavlink.MAV_RESULT_ACCEPTED if sent is not None else mavlink.MAV_RESULT_DENIED   # PX4: none sent
@@ -535,7 +557,10 @@ class Peer:
         return [self._mission_current(vehicle)] if launch.mission_current_with_heartbeat else []
 
     def _streamed(self, vehicle: Vehicle, launch: Launch, msg_id: int, now: float):
-        """One message of a stream a ground station asked for (SYSTEM_TIME may be none: PX4 without a clock)."""
+        """One message of a stream (SYSTEM_TIME may be none: PX4 without a clock; HOME_POSITION none
+        without a fix)."""
+        if msg_id in POSITION_MESSAGES:
+            return self._positions[vehicle.address.system].message(msg_id, now)
         return launch.system_time(now) if msg_id == SYSTEM_TIME else self._mission_current(vehicle)
 
     def _mission_current(self, vehicle: Vehicle) -> MissionCurrent:
@@ -579,3 +604,17 @@ class Peer:
             except OSError:
                 if remote.conn is not None:
                     self._drop_remote(remote)
+
+
+def _homes(home: Home | Mapping[int, Home] | None, ids: Sequence[int]) -> dict[int, Home]:
+    """Each system id's home: the one given for all, or each its own from a mapping by system id (which
+    may hold others too, so that one mapping serves a whole fleet); default 0, 0, 0."""
+    if not isinstance(home, Mapping):
+        if home is not None and not isinstance(home, Home):
+            raise SimInputError(f"home: {home!r} is not a Home or one per system id")
+        return {i: home or Home(0.0, 0.0, 0.0) for i in ids}
+    missing = [i for i in ids if not isinstance(home.get(i), Home)]
+    if missing:
+        raise SimInputError(f"home: no Home for system{'s' if len(missing) > 1 else ''} "
+                            f"{', '.join(map(str, missing))}")
+    return {i: home[i] for i in ids}

@@ -1,4 +1,5 @@
-"""Helpers for the gateway tests: missions of any size and flavour, and a MAVSDK autopilot.
+"""Helpers for the gateway tests: missions of any size and flavour, where a scenario's vehicles stand, and
+a MAVSDK autopilot.
 
 ``mavsdk_autopilot()`` runs MAVSDK's own ``MissionRawServer`` (libmavsdk, an
 autopilot side written by others) on a free UDP port of 127.0.0.1.
@@ -18,6 +19,16 @@ from dataclasses import dataclass, field
 from missions.items import Command, Flavour, Frame, Home, Mission, MissionItem, MissionType
 
 HOME = Home(21.8818, -102.2916, 1880.0)
+
+
+def takeoffs(spec) -> dict[int, Home]:
+    """Where ``zsp upload`` expects each vehicle of scenario ``spec`` (a file, bundled name or document) to
+    stand: its drone's takeoff point, by system id (the ``home`` a ``Peer`` takes)."""
+    from zsp.scenario import load_scenario
+
+    scenario = load_scenario(spec)
+    return {scenario.vehicle(d).system_id: scenario.takeoff(d) for d in scenario.drones
+            if scenario.vehicle(d).system_id is not None}
 
 
 def start_zsp_sim(*args: str) -> subprocess.Popen:

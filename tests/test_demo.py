@@ -78,9 +78,15 @@ def test_demo_plans_uploads_and_every_verified_mission_is_what_the_peer_stored(f
     (fleet,) = fleets
     assert not any(peer.running for peer in fleet.peers)
     assert_deconfliction_part(tmp_path, fleet, out, flights=DEMO_FLIGHTS)
+    origins = {d.id: scenario.network.graph.nodes[(d.layer, d.origin)] for d in scenario.drones}
     for drone in drones:
         flavour = Flavour(drone["flavour"])
         assert fleet.peer_for(drone["system_id"]).behaviour.flavour is flavour
+        # each simulated vehicle stood at its drone's origin, and the upload's home check measured it there
+        home = fleet.peer_for(drone["system_id"]).vehicle(drone["system_id"]).home
+        origin = origins[drone["drone"]]
+        assert (home.lat, home.lon) == pytest.approx((origin["lat"], origin["lon"]), abs=1e-7)
+        assert drone["home_offset_m"] == 0.0
         mission = read_qgc_plan(tmp_path / "missions" / f"{drone['drone']}.plan", flavour=flavour)
         stored, fence = _read_back(fleet, drone)
         assert drone["items"] == len(mission.items) == len(stored)
@@ -109,6 +115,7 @@ def assert_deconfliction_part(out_dir, fleet, out, *, flights):
     assert summary["conflicts_after"]["total"] == 0
     assert 0 <= summary["start_late_max_s"] < 0.001 < summary["start_tolerance_s"]   # ArduPilot: to the ms
     assert len(rows) == summary["placed"] and all(row["verified"] for row in rows)
+    assert all(row["home_offset_m"] == 0.0 for row in rows)                  # each stood at its origin
     assert f"conflicts {summary['conflicts_before']['total']:,} → 0" in out
     scenario = load_scenario(folder / "scenario.json")               # as `zsp demand` wrote it
     result, _ = deconflict_scenario(scenario)

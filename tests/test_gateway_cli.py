@@ -23,11 +23,13 @@ from missions.qgc_plan import read_qgc_plan
 from missions.wpl import read_wpl
 from gateway.fleet import Target, upload_fleet
 from sitl_stubs.faults import FaultScript
-from _gateway_fixtures import mission
+from _gateway_fixtures import mission, takeoffs
 
 KEY = bytes(range(100, 132))
 BEAT = 0.05
 SCENARIOS = Path(planner.__file__).parent / "data" / "scenarios"
+#: Where simulation-1's vehicles stand: at their drones' takeoff points, by system id.
+AT = takeoffs("simulation-1")
 
 
 @pytest.fixture
@@ -54,8 +56,8 @@ def _one_line_error(capsys, code: int) -> str:
 
 
 def test_upload_a_mixed_fleet_from_links_given_and_in_the_scenario(sitl_peer, scenario_file, capsys):
-    px4 = sitl_peer("px4", system_id=[1, 2], heartbeat_period_s=BEAT)
-    ardupilot = sitl_peer("ardupilot", system_id=3, heartbeat_period_s=BEAT)
+    px4 = sitl_peer("px4", system_id=[1, 2], heartbeat_period_s=BEAT, home=AT)
+    ardupilot = sitl_peer("ardupilot", system_id=3, heartbeat_period_s=BEAT, home=AT)
     path = scenario_file({"drone-003": ardupilot.url})
     code = main(["upload", str(path), "--route", "pareto:1", "--drone", "drone-001", "--drone", "drone-002",
                  "--drone", "drone-003", "--link", f"drone-001={px4.url}", "--link", f"drone-002={px4.url}"])
@@ -72,8 +74,8 @@ def test_upload_a_mixed_fleet_from_links_given_and_in_the_scenario(sitl_peer, sc
 
 
 def test_upload_exit_code_says_a_drone_failed(sitl_peer, scenario_file, capsys):
-    good = sitl_peer("px4", heartbeat_period_s=BEAT)
-    bad = sitl_peer("px4", system_id=2, heartbeat_period_s=BEAT,
+    good = sitl_peer("px4", heartbeat_period_s=BEAT, home=AT)
+    bad = sitl_peer("px4", system_id=2, heartbeat_period_s=BEAT, home=AT,
                     faults=FaultScript(nack_item=(1, int(MissionResult.UNSUPPORTED_FRAME))))
     code = main(["upload", str(scenario_file()), "--drone", "drone-001", "--drone", "drone-002",
                  "--link", f"drone-001={good.url}", "--link", f"drone-002={bad.url}", "--no-verify"])
@@ -85,7 +87,7 @@ def test_upload_exit_code_says_a_drone_failed(sitl_peer, scenario_file, capsys):
 @pytest.mark.parametrize(("options", "holds"), [([], "previous"), (["--keep-partial"], "partial")])
 def test_upload_says_which_mission_a_vehicle_holds_after_a_failed_upload(sitl_peer, scenario_file, capsys,
                                                                          options, holds):
-    peer = sitl_peer("ardupilot", heartbeat_period_s=BEAT,
+    peer = sitl_peer("ardupilot", heartbeat_period_s=BEAT, home=AT,
                      faults=FaultScript(nack_item=(3, int(MissionResult.INVALID_PARAM7))))
     old = mission(Flavour.ARDUPILOT, 2)
     assert upload_fleet([Target("drone-001", peer.url, 1, old)])[0].ok
@@ -98,7 +100,7 @@ def test_upload_says_which_mission_a_vehicle_holds_after_a_failed_upload(sitl_pe
 
 
 def test_upload_with_a_signing_key_file(sitl_peer, scenario_file, tmp_path, capsys):
-    peer = sitl_peer("ardupilot", signing_key=KEY, heartbeat_period_s=BEAT)
+    peer = sitl_peer("ardupilot", signing_key=KEY, heartbeat_period_s=BEAT, home=AT)
     key_file = tmp_path / "key.bin"
     key_file.write_bytes(KEY)
     code = main(["upload", str(scenario_file({"drone-001": peer.url})), "--drone", "drone-001",

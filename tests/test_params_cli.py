@@ -11,8 +11,11 @@ import planner
 from sitl_stubs.faults import Direction, FaultScript, LinkFaults
 from sitl_stubs.params import ARDUPILOT_TABLE, PX4_TABLE
 from zsp.cli import main
+from _gateway_fixtures import takeoffs
 
 SCENARIOS = Path(planner.__file__).parent / "data" / "scenarios"
+#: Where simulation-1's vehicles stand: at their drones' takeoff points, by system id.
+AT = takeoffs("simulation-1")
 BEAT = 0.05
 FAST = ["--reply-timeout", "0.3", "--stall-timeout", "0.3"]
 
@@ -186,8 +189,8 @@ def scenario_file(tmp_path):
 
 
 def test_upload_with_an_altitude_margin_sends_the_altitude_limits(sitl_peer, scenario_file, capsys):
-    ardupilot = sitl_peer("ardupilot", system_id=1, heartbeat_period_s=BEAT)
-    px4 = sitl_peer("px4", system_id=2, heartbeat_period_s=BEAT)
+    ardupilot = sitl_peer("ardupilot", system_id=1, heartbeat_period_s=BEAT, home=AT)
+    px4 = sitl_peer("px4", system_id=2, heartbeat_period_s=BEAT, home=AT)
     path = scenario_file({"drone-001": ardupilot.url, "drone-002": px4.url})
     code = main(["upload", str(path), "--drone", "drone-001", "--drone", "drone-002", "--fence-altitude-margin", "10"])
     out = capsys.readouterr().out
@@ -199,8 +202,8 @@ def test_upload_with_an_altitude_margin_sends_the_altitude_limits(sitl_peer, sce
 
 @pytest.mark.parametrize("skip", [False, True])
 def test_upload_switches_the_fence_on_unless_told_not_to(sitl_peer, scenario_file, capsys, skip):
-    ardupilot = sitl_peer("ardupilot", system_id=1, heartbeat_period_s=BEAT)
-    px4 = sitl_peer("px4", system_id=2, heartbeat_period_s=BEAT)
+    ardupilot = sitl_peer("ardupilot", system_id=1, heartbeat_period_s=BEAT, home=AT)
+    px4 = sitl_peer("px4", system_id=2, heartbeat_period_s=BEAT, home=AT)
     path = scenario_file({"drone-001": ardupilot.url, "drone-002": px4.url})
     code = main(["upload", str(path), "--drone", "drone-001", "--drone", "drone-002",
                  *(["--no-fence-params"] if skip else [])])
@@ -214,10 +217,10 @@ def test_upload_switches_the_fence_on_unless_told_not_to(sitl_peer, scenario_fil
 @pytest.mark.mavsdk
 def test_the_mavsdk_backend_switches_the_fence_on_as_the_native_one_does(sitl_peer, scenario_file, capsys):
     pytest.importorskip("mavsdk")
-    native = {"ardupilot": sitl_peer("ardupilot", system_id=1, heartbeat_period_s=BEAT),
-              "px4": sitl_peer("px4", system_id=2, heartbeat_period_s=BEAT)}
-    through_mavsdk = {"ardupilot": sitl_peer("ardupilot", system_id=1, heartbeat_period_s=BEAT),
-                      "px4": sitl_peer("px4", system_id=2, heartbeat_period_s=BEAT)}
+    native = {"ardupilot": sitl_peer("ardupilot", system_id=1, heartbeat_period_s=BEAT, home=AT),
+              "px4": sitl_peer("px4", system_id=2, heartbeat_period_s=BEAT, home=AT)}
+    through_mavsdk = {"ardupilot": sitl_peer("ardupilot", system_id=1, heartbeat_period_s=BEAT, home=AT),
+                      "px4": sitl_peer("px4", system_id=2, heartbeat_period_s=BEAT, home=AT)}
     names = ("FENCE_TYPE", "FENCE_ACTION", "FENCE_ENABLE", "FS_THR_ENABLE", "SRTL_ACCURACY")
     for backend, peers in (("native", native), ("mavsdk", through_mavsdk)):
         path = scenario_file({"drone-001": peers["ardupilot"].url, "drone-002": peers["px4"].url})
@@ -235,11 +238,12 @@ def test_the_mavsdk_backend_switches_the_fence_on_as_the_native_one_does(sitl_pe
 
 def test_the_upload_table_keeps_notes_out_of_the_error_column(sitl_peer, scenario_file, capsys, monkeypatch):
     monkeypatch.setenv("COLUMNS", "400")                       # one line per row
-    ardupilot = sitl_peer("ardupilot", system_id=1, heartbeat_period_s=BEAT)
+    ardupilot = sitl_peer("ardupilot", system_id=1, heartbeat_period_s=BEAT, home=AT)
     path = scenario_file({"drone-001": ardupilot.url})
     assert main(["upload", str(path), "--drone", "drone-001"]) == 0
     lines = capsys.readouterr().out.splitlines()
     header = next(line for line in lines if "┃ drone" in line)
     row = next(line for line in lines if "│ drone-001 " in line)
     cells = dict(zip((c.strip() for c in header.strip("┃").split("┃")), (c.strip() for c in row.strip("│").split("│"))))
-    assert cells["error"] == "" and cells["notes"].startswith("fence on: FENCE_TYPE=4")
+    assert cells["error"] == "" and cells["notes"].startswith("at its takeoff point: position 0.0 m, home 0.0 m")
+    assert "; fence on: FENCE_TYPE=4" in cells["notes"]

@@ -42,6 +42,9 @@ int_messages = st.one_of(
     st.builds(M.ParamSet, u8, u8, names, u32, u8),
     st.builds(M.ParamValue, names, u32, u8, u16, u16),
     st.builds(M.ParamErrorMessage, u8, u8, names, st.integers(-1, 2**15 - 1), u8),
+    st.builds(M.HomePosition, lat := st.integers(-900_000_000, 900_000_000),
+              lon := st.integers(-1_800_000_000, 1_800_000_000), i32),
+    st.builds(M.GlobalPositionInt, u32, lat, lon, i32, i32),
 )
 
 
@@ -188,3 +191,18 @@ def test_decode_frame_refuses_an_item_that_cannot_exist():
     raw = bytes(mav.mission_item_int_encode(255, 190, 0, 6, 16, 2, 1, 0, 0, 0, 0, 1, 2, 3.0, 0).pack(mav))
     with pytest.raises(MalformedMessage, match="MISSION_ITEM_INT from system 5.*current"):
         M.decode_frame(raw)
+
+
+@pytest.mark.parametrize("build", [lambda: M.HomePosition(900_000_001, 0), lambda: M.HomePosition(0, -1_800_000_001),
+                                   lambda: M.GlobalPositionInt(0, 0, 2_000_000_000), lambda: M.HomePosition(0.5, 0)])
+def test_a_position_off_the_earth_cannot_exist(build):
+    with pytest.raises(MalformedMessage, match="is not degrees × 1e7 within"):
+        build()
+
+
+def test_home_position_reads_the_same_with_its_quaternion_between_the_fields():
+    """HOME_POSITION's q[4] sits between the fields read and the timestamp: the lean decoder skips it."""
+    stock_mav = stock.MAVLink(None, srcSystem=1, srcComponent=1)
+    wire = bytes(stock_mav.home_position_encode(218745209, -1022766932, 1880090, 1.0, 2.0, 3.0, [0.5, 0.5, 0.5, 0.5],
+                                                4.0, 5.0, 6.0, 123456).pack(stock_mav))
+    assert M.decode_frame(wire) == (M.Address(1, 1), M.HomePosition(218745209, -1022766932, 1880090))

@@ -16,6 +16,7 @@ import pytest
 
 from _conflict_counter import count_conflicts
 from _deconflict_fixtures import counter_flights
+from _gateway_fixtures import takeoffs
 from gateway.dialect import mavlink
 from gateway.fleet import Target, upload_fleet
 from gateway.recovery import Holding
@@ -54,6 +55,10 @@ DRONES = [{"id": "ap", "system_id": 1, "origin": "0-0", "destination": "0-2", "f
 
 def _scenario():
     return load_scenario(_grid(DRONES, deconfliction={"start_time": "2026-12-16T17:00:00Z"}))
+
+
+#: Where the grid's vehicles stand: at their drones' takeoff points, by system id.
+AT = takeoffs(_grid(DRONES))
 
 
 def test_uploaded_deconflicted_missions_leave_at_their_departures():
@@ -100,7 +105,7 @@ def test_a_missed_departure_leaves_no_mission_on_the_vehicle():
     departures, _ = departure_times(result, start, {d.id: scenario.vehicle(d).flavour for d in scenario.drones})
     routes = [DroneRoute(_plan(scenario, i), placed[i].chosen.route, None) for i in ("ap", "px")]
     built = {m.drone.id: m.mission for m in build_missions(scenario, routes, departures=departures)}
-    with Fleet([Peer("ardupilot", system_id=1), Peer("px4", system_id=2)]) as fleet:
+    with Fleet([Peer("ardupilot", system_id=1, home=AT), Peer("px4", system_id=2, home=AT)]) as fleet:
         targets = [Target(i, peer.url, peer.system_ids[0], built[i], departure=departures[i])
                    for i, peer in zip(("ap", "px"), fleet.peers)]
         reports = upload_fleet(targets, start_timing=StartTiming(arm_lead_s=2.0))
@@ -142,7 +147,7 @@ def _scenario_file(tmp_path, peers):
 
 
 def test_zsp_upload_deconflict_start_missions_starts_each_at_its_departure(tmp_path, capsys):
-    with Fleet([Peer("ardupilot", system_id=1), Peer("px4", system_id=2)]) as fleet:
+    with Fleet([Peer("ardupilot", system_id=1, home=AT), Peer("px4", system_id=2, home=AT)]) as fleet:
         path = _scenario_file(tmp_path, fleet.peers)
         start = datetime.fromtimestamp(math.ceil(time.time() + LEAD_S + 2), timezone.utc)   # planning first
         code = main(["upload", path, "--deconflict", "--start", start.isoformat(), "--start-missions"])
@@ -156,7 +161,7 @@ def test_zsp_upload_deconflict_start_missions_starts_each_at_its_departure(tmp_p
 
 
 def test_zsp_upload_refuses_a_departure_already_past_before_sending_anything(tmp_path, capsys):
-    with Fleet([Peer("ardupilot", system_id=1), Peer("px4", system_id=2)]) as fleet:
+    with Fleet([Peer("ardupilot", system_id=1, home=AT), Peer("px4", system_id=2, home=AT)]) as fleet:
         path = _scenario_file(tmp_path, fleet.peers)
         assert main(["upload", path, "--deconflict", "--start", "2026-01-01T00:00:00Z"]) == 2
         assert all(peer.history() == [] for peer in fleet.peers)
@@ -166,7 +171,7 @@ def test_zsp_upload_refuses_a_departure_already_past_before_sending_anything(tmp
 
 
 def test_zsp_upload_refuses_a_departure_beyond_what_the_start_item_holds(tmp_path, capsys):
-    with Fleet([Peer("ardupilot", system_id=1), Peer("px4", system_id=2)]) as fleet:
+    with Fleet([Peer("ardupilot", system_id=1, home=AT), Peer("px4", system_id=2, home=AT)]) as fleet:
         path = _scenario_file(tmp_path, fleet.peers)
         tomorrow = datetime.fromtimestamp(math.ceil(time.time() + 24 * 3600), timezone.utc)
         assert main(["upload", path, "--deconflict", "--start", tomorrow.isoformat()]) == 2
@@ -178,7 +183,7 @@ def test_zsp_upload_refuses_a_departure_beyond_what_the_start_item_holds(tmp_pat
 
 def test_without_start_missions_each_flavour_says_what_holds_its_mission(tmp_path, capsys, monkeypatch):
     monkeypatch.setenv("COLUMNS", "400")
-    with Fleet([Peer("ardupilot", system_id=1), Peer("px4", system_id=2)]) as fleet:
+    with Fleet([Peer("ardupilot", system_id=1, home=AT), Peer("px4", system_id=2, home=AT)]) as fleet:
         path = _scenario_file(tmp_path, fleet.peers)
         start = datetime.fromtimestamp(math.ceil(time.time() + 600), timezone.utc)
         assert main(["upload", path, "--deconflict", "--start", start.isoformat()]) == 0

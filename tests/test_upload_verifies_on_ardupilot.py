@@ -35,7 +35,7 @@ def _free_udp_port() -> int:
 
 
 def _start_sim(port: int, flavour: str = "ardupilot") -> subprocess.Popen:
-    return start_zsp_sim("--flavor", flavour, "--base-port", str(port), "--home", "21.8818,-102.2916,1880")
+    return start_zsp_sim("--flavor", flavour, "--base-port", str(port), "--scenario", SCENARIO)   # at the takeoff
 
 
 def _sent_mission():

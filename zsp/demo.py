@@ -25,6 +25,7 @@ from rich.progress import Progress
 from rich.table import Table
 
 from gateway.fleet import DroneReport, FleetProgress, Target, upload_fleet
+from gateway.home import HomeCheck
 from missions._files import write_atomically
 from missions.errors import MissionError
 from missions.items import Flavour, Mission
@@ -37,7 +38,7 @@ from sitl_stubs.peer import Peer
 from zsp import console, plot
 from zsp.errors import AppInputError
 from zsp.export_set import ExportSet
-from zsp.jobs import FORMATS, comes_back, plans_to_json
+from zsp.jobs import FORMATS, comes_back, home_offset_m, plans_to_json
 from zsp.options import DEMO_FLIGHTS
 from zsp.scenario import Scenario, load_scenario
 from zsp import demo_deconflict
@@ -90,7 +91,7 @@ def run_demo(spec: str, *, out: Path, loss: float = 0.0, drones: int | None = No
 
     written = _write_files(out, scenario, plans, jobs, missions, progress)
     dc_jobs = _deconflicted_jobs(dc) if dc is not None else []
-    reports, peer_failure = _upload([*jobs, *dc_jobs], loss, progress)
+    reports, peer_failure = _upload([*jobs, *dc_jobs], loss, progress, HomeCheck(home_offset_m(scenario)))
     rows = summary_rows(jobs, reports)
     write_atomically(out / "upload.json", json.dumps({"scenario": scenario.name, "loss": loss,
                                                       "drones": rows}, indent=2) + "\n")
@@ -184,17 +185,18 @@ def _write_files(out: Path, scenario: Scenario, plans: Sequence[DronePlan], jobs
 
 
 def start_peers(jobs: Sequence[DroneJob], loss: float) -> Fleet:
-    """One started peer per drone with a mission, of its flavour and system id, on a free port."""
+    """One started peer per drone with a mission, of its flavour and system id, on a free port, standing at
+    its mission's takeoff point."""
     faults = FaultScript(seed=LOSS_SEED, inbound=LinkFaults(loss=loss), outbound=LinkFaults(loss=loss))
-    peers = [Peer(job.flavour.value, system_id=job.system_id,
+    peers = [Peer(job.flavour.value, system_id=job.system_id, home=job.mission.home,
                   faults=dataclasses.replace(faults, seed=LOSS_SEED + index))
              for index, job in enumerate(j for j in jobs if j.mission is not None)]
     return Fleet(peers).start()
 
 
-def _upload(jobs: Sequence[DroneJob], loss: float,
-            console: Console) -> tuple[dict[str, DroneReport], str | None]:
-    """Upload and verify every mission against its own peer.
+def _upload(jobs: Sequence[DroneJob], loss: float, console: Console,
+            home_check: HomeCheck) -> tuple[dict[str, DroneReport], str | None]:
+    """Upload and verify every mission against its own peer, each checked to stand at its takeoff point.
 
     Returns the reports by drone id and, when a simulated autopilot's thread failed, what it said:
     the uploads are reported all the same, and the demo then exits 1.
@@ -208,7 +210,7 @@ def _upload(jobs: Sequence[DroneJob], loss: float,
         targets = [Target(drone=job.plan.drone.id, url=peer.url, system=job.system_id,
                           mission=job.mission) for job, peer in zip(ready, fleet.peers)]
         with FleetProgress(targets, console=console) as progress:
-            reports = upload_fleet(targets, on_change=progress.update)
+            reports = upload_fleet(targets, on_change=progress.update, home_check=home_check)
     finally:
         try:
             fleet.stop()
@@ -227,7 +229,7 @@ def summary_rows(jobs: Sequence[DroneJob], reports: dict[str, DroneReport]) -> l
                                "route": None, "cost": None, "gmir": None, "possibility": None,
                                "alternatives": None, "aircraft": drone.aircraft, "duration_s": None,
                                "energy_wh": None, "energy_necessity": None, "battery_ok": None,
-                               "items": None, "seconds": None, "retries": None,
+                               "items": None, "seconds": None, "retries": None, "home_offset_m": None,
                                "verified": False, "error": job.error,
                                "warnings": list(job.mission.warnings) if job.mission is not None else []}
         if job.mission is not None:
@@ -239,6 +241,7 @@ def summary_rows(jobs: Sequence[DroneJob], reports: dict[str, DroneReport]) -> l
                        alternatives=sum(r.nodes != route.nodes for r in job.plan.pareto),
                        **_flight_row(route.flight),
                        items=len(job.mission.items), seconds=round(report.seconds, 3), retries=report.retries,
+                       home_offset_m=report.home_offset_m,
                        verified=report.verified is True and report.ok, error=report.error)
         rows.append(row)
     return rows

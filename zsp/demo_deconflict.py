@@ -172,6 +172,7 @@ def rows(demo: DemandDemo, reports: dict[str, DroneReport]) -> list[dict]:
         out.append({"flight": f.id, "system_id": f.system_id, "flavour": f.flavour.value,
                     "departure": f.departure.isoformat(), "delay_s": f.delay_s, "route": f.route,
                     "items": None if f.mission is None else len(f.mission.items),
+                    "home_offset_m": None if report is None else report.home_offset_m,
                     "verified": bool(report is not None and report.ok and report.verified),
                     "error": f.error or (report.error if report is not None else None)})
     return out

@@ -15,6 +15,7 @@ from datetime import datetime
 from functools import partial
 from typing import Callable
 
+from gateway.options import HOME_OFFSET_M
 from missions.build import route_to_mission
 from missions.errors import MissionError
 from missions.geojson import write_geojson
@@ -71,6 +72,13 @@ class DroneMission:
 def comes_back(scenario: Scenario, end: str | None = None) -> bool:
     """Whether missions end back home (``end``, else the scenario's ``mission.end``, is ``"rtl"``)."""
     return (end or scenario.mission.end) == "rtl"
+
+
+def home_offset_m(scenario: Scenario, given: float | None = None) -> float:
+    """How far a vehicle may stand from its mission's takeoff point (:mod:`gateway.home`): ``given``
+    (``--allow-home-offset``), else :data:`gateway.options.HOME_OFFSET_M` or half the scenario's corridor
+    half-width when that is less (a vehicle that far off still takes off inside its corridor fence)."""
+    return given if given is not None else min(HOME_OFFSET_M, scenario.mission.corridor_half_width_m / 2)
 
 
 def plan_routes(scenario: Scenario, spec: str, plans: Sequence[DronePlan] | None = None, *,

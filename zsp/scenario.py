@@ -14,7 +14,7 @@ from pathlib import Path
 
 from gateway.errors import GatewayInputError
 from gateway.link import parse_url
-from missions.items import Flavour
+from missions.items import Flavour, Home
 from missions.settings import SCENARIO_SECTION, MissionSettings, parse_mission_settings
 from planner.deconflict.scenario import FLIGHT_FIELDS, SECTION as DECONFLICTION, DeconflictionSpec, parse_deconfliction
 from planner.errors import FlightModelError
@@ -90,6 +90,13 @@ class Scenario:
     def vehicle(self, drone: Drone | str) -> Vehicle:
         """The vehicle of a drone (or drone id)."""
         return self.vehicles[drone if isinstance(drone, str) else drone.id]
+
+    def takeoff(self, drone: Drone) -> Home:
+        """Where the drone's missions take off: its origin, as their home (on the ground, in the network's
+        altitude reference), which is where its vehicle must stand (:mod:`gateway.home`)."""
+        node = (drone.layer, drone.origin)
+        position = self.network.graph.nodes[node]
+        return Home.on_grid(position["lat"], position["lon"], self.network.ground(node))
 
     def only(self, drone_ids: Sequence[str] | None) -> Scenario:
         """The same scenario with only the drones ``drone_ids`` names (all when ``None`` or empty)."""

@@ -17,11 +17,13 @@ import time
 
 from rich.table import Table
 
-from missions.items import MissionType
+from missions.items import Home, MissionType
 from sitl_stubs.faults import FaultScript, LinkFaults
 from sitl_stubs.fleet import Fleet
 from sitl_stubs.vehicle import Ending, Operation
 from zsp import console
+from zsp.errors import AppInputError
+from zsp.scenario import load_scenario
 
 
 def fault_script(args: argparse.Namespace) -> FaultScript:
@@ -32,11 +34,28 @@ def fault_script(args: argparse.Namespace) -> FaultScript:
                           jitter_s=args.jitter_ms / 1000.0)
     return FaultScript(seed=args.seed, inbound=link(args.loss_in), outbound=link(args.loss_out),
                        drops=tuple(args.drop), nack_item=args.nack_item, crash_after_item=args.crash_after_item,
-                       crash_for_s=args.crash_for, come_back_empty=args.come_back_empty)
+                       crash_for_s=args.crash_for, come_back_empty=args.come_back_empty, no_fix_s=args.no_fix)
+
+
+def homes(args: argparse.Namespace) -> Home | dict[int, Home] | None:
+    """Where the vehicles stand: ``--home`` for all, or with ``--scenario`` each at the takeoff point of the
+    drone with its system id (every vehicle needs one)."""
+    if args.scenario is None:
+        return args.home
+    if args.home is not None:
+        raise AppInputError("--home and --scenario: give one (--scenario stands each vehicle at its drone's takeoff)")
+    scenario = load_scenario(args.scenario)
+    takeoffs = {scenario.vehicle(d).system_id: scenario.takeoff(d) for d in scenario.drones}
+    wanted = range(args.first_system_id, args.first_system_id + args.count)
+    missing = [i for i in wanted if i not in takeoffs]
+    if missing:
+        raise AppInputError(f"--scenario {args.scenario}: no drone has system id {missing[0]} (vehicles "
+                            f"{wanted.start}..{wanted.stop - 1}); give --count and --first-system-id of its drones")
+    return {i: takeoffs[i] for i in wanted}
 
 
 def build_fleet(args: argparse.Namespace) -> Fleet:
-    options = dict(transport=args.transport, home=args.home, signing_key=args.signing_key,
+    options = dict(transport=args.transport, home=homes(args), signing_key=args.signing_key,
                    faults=fault_script(args), cold_start=not args.booted)
     if args.shared_port:
         return Fleet.shared_port(args.count, args.flavour, port=args.base_port,
@@ -69,11 +88,12 @@ def run(args: argparse.Namespace) -> int:
 
 def _endpoints(fleet: Fleet, args: argparse.Namespace) -> Table:
     table = Table(title=f"zsp sim: {args.count} × {args.flavour}", title_justify="left")
-    for column in ("system", "port", "pymavlink / MAVProxy", "MAVSDK"):
+    for column in ("system", "port", "pymavlink / MAVProxy", "MAVSDK", "home"):
         table.add_column(column, no_wrap=True)
     for peer in fleet.peers:
         for system_id in peer.system_ids:
-            table.add_row(str(system_id), str(peer.port), peer.url, peer.mavsdk_url)
+            home = peer.vehicle(system_id).home
+            table.add_row(str(system_id), str(peer.port), peer.url, peer.mavsdk_url, f"{home.lat:.7f}, {home.lon:.7f}")
     return table
 
 

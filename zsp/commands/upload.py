@@ -8,6 +8,10 @@ back; ``--no-fence-params`` skips it, docs/parameters.md lists them); the closin
 has a row per drone (then a table of the flights the missions will fly: aircraft, ETA,
 energy, battery necessity) and the exit code is 1 when any drone failed.
 A drone's link comes from ``--link`` or else from the scenario's ``link`` field.
+Before anything is uploaded each vehicle's home and position are read and compared with its mission's
+takeoff point (:mod:`gateway.home`): one further away than ``--allow-home-offset`` (default
+:func:`zsp.jobs.home_offset_m`), or with no home, is refused with one line saying how far and how to
+override; the others go on.
 An upload that fails part way leaves each vehicle with its previous mission (restored
 on ArduPilot, whose uploads are not atomic) unless ``--keep-partial``; the table's
 ``holds`` column says which mission each vehicle holds (new, previous, none, partial).
@@ -21,13 +25,15 @@ PX4 sent ``MISSION_START`` at the time) and returns after the last one left.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from datetime import datetime, timedelta, timezone
 
 from rich.table import Table
 
 from gateway.errors import GatewayInputError
-from gateway.fleet import FleetProgress, Target, check_targets, report_table, upload_fleet
+from gateway.fleet import DroneReport, FleetProgress, Target, check_targets, report_table, upload_fleet
+from gateway.home import HomeCheck, HomeResult
 from gateway.link import resolve_url
 from gateway.params import ParamTiming
 from gateway.protocol import Timing
@@ -37,7 +43,7 @@ from missions.start import START_HORIZON_S, waits_in_mission
 from zsp import console
 from zsp.commands._vehicle import signing, timing
 from zsp.deconfliction import deconflict_scenario, given_routes, plan_start
-from zsp.jobs import mission_builder, plan_routes
+from zsp.jobs import home_offset_m, mission_builder, plan_routes
 from zsp.scenario import load_scenario
 
 
@@ -84,7 +90,8 @@ def run(args: argparse.Namespace) -> int:
     unplanned = [routes[d] for d in order if routes[d].route is None]
     check_targets(targets)
     backend = _backend(args.backend, timing_, signing_)
-    options = dict(enable_fence=args.fence_params)
+    home_check = HomeCheck(home_offset_m(scenario, args.allow_home_offset))
+    options = dict(enable_fence=args.fence_params, home_check=home_check)
     if backend is upload_fleet:  # MAVSDK's parameter protocol keeps its own timing
         options["param_timing"] = ParamTiming(reply=timing_.reply, retries=timing_.retries)
     with FleetProgress(targets) as progress:
@@ -98,7 +105,21 @@ def run(args: argparse.Namespace) -> int:
         console.print_table(_flight_table(scenario, [routes[t.drone] for t in targets]))
     for routed in unplanned:
         print(f"zsp upload: drone {routed.drone.id!r} not uploaded: {routed.error}", file=sys.stderr)
+    for report in reports:
+        if isinstance(report.result, HomeResult):
+            print(f"zsp upload: {_not_at_takeoff(report)}", file=sys.stderr)
     return console.exit_code(len(unplanned) + sum(not r.ok for r in reports))
+
+
+def _not_at_takeoff(report: DroneReport) -> str:
+    """One line for a drone refused by its home check: how far it stands, the limit, how to go on."""
+    home = report.home
+    if home.result is HomeResult.NO_HOME:
+        return (f"drone {report.drone!r} not uploaded: it told no home position (no GPS fix yet?), so where it "
+                "stands cannot be checked; upload again once it has one")
+    return (f"drone {report.drone!r} not uploaded: it stands {home.offset_m:.1f} m from its mission's takeoff point, "
+            f"more than the {home.limit_m:g} m allowed; put it there, or give --allow-home-offset "
+            f"{math.ceil(home.offset_m)} to upload anyway")
 
 
 def _deconflicted(scenario, order, args) -> tuple[dict, dict]:

@@ -32,6 +32,9 @@ def register(subparsers) -> None:
     parser.add_argument("--first-system-id", type=system_id_type, default=1, metavar="ID",
                         help="system id of the first vehicle (default: 1)")
     parser.add_argument("--home", type=_home, metavar="LAT,LON[,ALT]", help="home position (default: 0,0,0)")
+    parser.add_argument("--scenario", metavar="S",
+                        help="stand each vehicle at the takeoff point of the scenario's drone with its system id "
+                             "(a scenario file or bundled name), where zsp upload expects it; instead of --home")
     parser.add_argument("--signing-key", type=_key, metavar="HEX",
                         help="MAVLink 2 signing key, 64 hex digits: unsigned mission traffic is refused")
     parser.add_argument("--booted", action="store_true",
@@ -59,6 +62,9 @@ def register(subparsers) -> None:
                         help="go silent when upload item K arrives")
     faults.add_argument("--crash-for", type=non_negative_number, metavar="S", help="come back after S seconds")
     faults.add_argument("--come-back-empty", action="store_true", help="lose every stored plan in the crash")
+    faults.add_argument("--no-fix", type=non_negative_number, default=0.0, metavar="S",
+                        help="no GPS fix, so no home, for the first S seconds (zsp upload waits for a home, then "
+                             "refuses the vehicle)")
 
 
 _number = value_type(float, "a number")

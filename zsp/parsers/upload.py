@@ -1,10 +1,11 @@
-"""``zsp upload``: the scenario, each drone's link, the route, fence, deconflicted start and recovery."""
+"""``zsp upload``: the scenario, each drone's link, the route, fence, home check, deconflicted start and
+recovery."""
 
 from __future__ import annotations
 
 import argparse
 
-from gateway.options import UPLOAD_RESTARTS
+from gateway.options import HOME_OFFSET_M, HOME_WAIT_S, UPLOAD_RESTARTS
 from zsp.argtypes import positive_number, route_spec, value_type
 from zsp.parsers._link import add_link_options
 
@@ -40,6 +41,11 @@ def register(subparsers) -> None:
     upload.add_argument("--no-fence-params", dest="fence_params", action="store_false",
                         help="do not switch the uploaded fence on through the autopilot's fence parameters "
                              "(FENCE_ENABLE, GF_ACTION, ... and the altitude limits)")
+    upload.add_argument("--allow-home-offset", type=positive_number, default=None, metavar="M",
+                        help="upload to a vehicle standing up to M metres from its mission's takeoff point "
+                             f"(default: {HOME_OFFSET_M:g} m, or half the corridor half-width when less); one "
+                             f"further away, or with no home (no GPS fix) within {HOME_WAIT_S:g} s, is refused "
+                             "and nothing is uploaded to it")
     upload.add_argument("--deconflict", action="store_true",
                         help="upload the deconflicted plan: each drone's given route, its mission waiting for its "
                              "departure (ArduPilot: NAV_DELAY; PX4: started by --start-missions)")
