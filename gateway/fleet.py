@@ -225,7 +225,7 @@ def transfer_script(target: Target, info: VehicleInfo, report: DroneReport, *, o
     delay_seq = _start_item(target, mission, info.flavour)
     fence_settings, fence_notes = _fence_settings(target.drone, mission, info.flavour) if enable_fence else ((), ())
     if home_check is not None:
-        report.phase = "reading its home"
+        report.phase = ReadHome.phase
         read = yield ReadHome(mission.home, vehicle=info.address, own=own, check=home_check, drone=target.drone)
         report.home = read.outcome
         if not read.outcome.result.ok:

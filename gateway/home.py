@@ -155,6 +155,8 @@ class ReadHome:
     """Sans-IO: read a vehicle's home and position (see the module docstring) and judge them against
     ``takeoff``; ``outcome`` is the :class:`HomeOutcome` (``reading`` what was told)."""
 
+    phase = "reading its home"
+
     def __init__(self, takeoff: Home, *, vehicle: Address, own: Address = GCS_ADDRESS,
                  check: HomeCheck = HomeCheck(), drone: str | None = None) -> None:
         self.takeoff, self.vehicle, self.own, self.check = takeoff, Address(*vehicle), Address(*own), check
@@ -173,10 +175,6 @@ class ReadHome:
     @property
     def done(self) -> bool:
         return self.outcome is not None
-
-    @property
-    def phase(self) -> str:
-        return "reading its home"
 
     def start(self, now: float) -> list[Message]:
         self._until = now + self.check.wait_s

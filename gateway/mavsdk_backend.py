@@ -30,7 +30,7 @@ from typing import Any, Callable, Sequence
 from gateway.errors import GatewayInputError, TransferFailed
 from gateway.fence import ConditionalSetting, fence_parameters
 from gateway.fleet import DroneReport, Target, Verdict, check_read_back, check_targets, mission_for, uploads_of
-from gateway.home import POSITION_ASKS, HomeCheck, HomeOutcome, HomeReading, judge
+from gateway.home import POSITION_ASKS, HomeCheck, HomeOutcome, HomeReading, ReadHome, judge
 from gateway.readback import same
 from gateway.link import parse_url
 from gateway.protocol import Outcome, Result, Timing
@@ -329,7 +329,7 @@ def _one_drone(target: Target, instance: Any, report: DroneReport, *, check: boo
         report.system, report.flavour = system.get_system_id(), flavour
         mission = mission_for(target, flavour, flavour.mav_autopilot)
         if home_check is not None:
-            report.phase = "reading its home"
+            report.phase = ReadHome.phase
             changed()
             report.home = _read_home(system, target.drone, mission.home, home_check)
             if not report.home.result.ok:

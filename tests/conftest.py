@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+import json
 import socket
 import threading
 import time
 from collections.abc import Callable, Iterator
+from pathlib import Path
 
 import pytest
+
+import planner
 
 from gateway.dialect import new_mav
 from gateway.messages import Address, decode, encode
@@ -146,3 +150,21 @@ def ground() -> Iterator[Callable[..., GroundLink]]:
     yield make
     for link in links:
         link.close()
+
+
+@pytest.fixture
+def scenario_file(tmp_path) -> Callable[..., Path]:
+    """``scenario_file(links)``: simulation-1 as a file of the test's own, its network file made absolute,
+    with the drones' links of ``links`` (drone id → URL)."""
+    scenarios = Path(planner.__file__).parent / "data" / "scenarios"
+
+    def make(links: dict[str, str] | None = None) -> Path:
+        document = json.loads((scenarios / "simulation-1.json").read_text())
+        document["network"]["file"] = str((scenarios / document["network"]["file"]).resolve())
+        for drone in document["drones"]:
+            if links and drone["id"] in links:
+                drone["link"] = links[drone["id"]]
+        path = tmp_path / "scenario.json"
+        path.write_text(json.dumps(document))
+        return path
+    return make

@@ -4,15 +4,12 @@ from __future__ import annotations
 
 import dataclasses
 import gc
-import json
 import os
 import sys
 import warnings
-from pathlib import Path
 
 import pytest
 
-import planner
 from zsp.cli import main
 from gateway.errors import LinkError
 from gateway.link import Link
@@ -27,24 +24,8 @@ from _gateway_fixtures import mission, takeoffs
 
 KEY = bytes(range(100, 132))
 BEAT = 0.05
-SCENARIOS = Path(planner.__file__).parent / "data" / "scenarios"
 #: Where simulation-1's vehicles stand: at their drones' takeoff points, by system id.
 AT = takeoffs("simulation-1")
-
-
-@pytest.fixture
-def scenario_file(tmp_path):
-    """simulation-1 as a file of our own, its network file made absolute, so links can be added."""
-    def make(links: dict[str, str] | None = None) -> Path:
-        document = json.loads((SCENARIOS / "simulation-1.json").read_text())
-        document["network"]["file"] = str((SCENARIOS / document["network"]["file"]).resolve())
-        for drone in document["drones"]:
-            if links and drone["id"] in links:
-                drone["link"] = links[drone["id"]]
-        path = tmp_path / "scenario.json"
-        path.write_text(json.dumps(document))
-        return path
-    return make
 
 
 def _one_line_error(capsys, code: int) -> str:

@@ -7,15 +7,11 @@ home, the gateway's check)."""
 from __future__ import annotations
 
 import functools
-import json
 import math
-from functools import partial
-from pathlib import Path
 
 import pytest
 from pyproj import Geod
 
-import planner
 from gateway.fleet import Target, upload_fleet
 from gateway.home import HomeCheck, HomeResult
 from missions.items import Home, MissionType
@@ -23,9 +19,8 @@ from sitl_stubs.faults import Direction, FaultScript
 from zsp.cli import main
 from zsp.commands import upload as upload_command
 from zsp.scenario import load_scenario
-from _gateway_fixtures import mission
+from _gateway_fixtures import HOME, mission
 
-SCENARIOS = Path(planner.__file__).parent / "data" / "scenarios"
 BEAT = 0.05
 WGS84 = Geod(ellps="WGS84")
 
@@ -44,21 +39,6 @@ def _away(home: Home, metres: float, azimuth: float = 0.0) -> Home:
     return Home(lat, lon, home.alt)
 
 
-@pytest.fixture
-def scenario_file(tmp_path):
-    """simulation-1 with the links given, its network file made absolute."""
-    def make(links: dict[str, str]) -> str:
-        document = json.loads((SCENARIOS / "simulation-1.json").read_text())
-        document["network"]["file"] = str((SCENARIOS / document["network"]["file"]).resolve())
-        for drone in document["drones"]:
-            if drone["id"] in links:
-                drone["link"] = links[drone["id"]]
-        path = tmp_path / "scenario.json"
-        path.write_text(json.dumps(document))
-        return str(path)
-    return make
-
-
 def _said(err: str) -> list[str]:
     """The command's own lines on stderr (the progress bars go there too)."""
     return [line for line in err.splitlines() if line.startswith("zsp upload:")]
@@ -75,7 +55,7 @@ def test_a_vehicle_a_kilometre_from_its_takeoff_point_is_refused_with_one_line(s
                                                                                  flavour):
     origin = _origin("drone-001")
     peer = sitl_peer(flavour, heartbeat_period_s=BEAT, home=_away(origin, 1000.0, 45.0))
-    code = main(["upload", scenario_file({"drone-001": peer.url}), "--drone", "drone-001"])
+    code = main(["upload", str(scenario_file({"drone-001": peer.url})), "--drone", "drone-001"])
     captured = capsys.readouterr()
     assert code == 1, captured.out
     [line] = _said(captured.err)
@@ -94,7 +74,7 @@ def test_a_vehicle_at_its_takeoff_point_uploads_and_the_table_says_how_far_it_st
                                                                                       capsys, monkeypatch, flavour):
     monkeypatch.setenv("COLUMNS", "400")
     peer = sitl_peer(flavour, heartbeat_period_s=BEAT, home=_away(_origin("drone-001"), 3.0, 200.0))
-    code = main(["upload", scenario_file({"drone-001": peer.url}), "--drone", "drone-001"])
+    code = main(["upload", str(scenario_file({"drone-001": peer.url})), "--drone", "drone-001"])
     out = capsys.readouterr().out
     assert code == 0, out
     assert "at its takeoff point: position 3.0 m, home 3.0 m from it (limit 5 m)" in out
@@ -103,7 +83,7 @@ def test_a_vehicle_at_its_takeoff_point_uploads_and_the_table_says_how_far_it_st
 
 def test_allow_home_offset_lets_a_vehicle_a_kilometre_away_through(sitl_peer, scenario_file, capsys):
     peer = sitl_peer("ardupilot", heartbeat_period_s=BEAT, home=_away(_origin("drone-001"), 1000.0))
-    code = main(["upload", scenario_file({"drone-001": peer.url}), "--drone", "drone-001",
+    code = main(["upload", str(scenario_file({"drone-001": peer.url})), "--drone", "drone-001",
                  "--allow-home-offset", "2000"])
     out = capsys.readouterr().out
     assert code == 0, out
@@ -112,7 +92,7 @@ def test_allow_home_offset_lets_a_vehicle_a_kilometre_away_through(sitl_peer, sc
 
 def test_a_smaller_allowance_refuses_a_vehicle_the_default_would_take(sitl_peer, scenario_file, capsys):
     peer = sitl_peer("px4", heartbeat_period_s=BEAT, home=_away(_origin("drone-001"), 3.0))
-    code = main(["upload", scenario_file({"drone-001": peer.url}), "--drone", "drone-001",
+    code = main(["upload", str(scenario_file({"drone-001": peer.url})), "--drone", "drone-001",
                  "--allow-home-offset", "2"])
     assert code == 1 and "more than the 2 m allowed" in capsys.readouterr().err
     _nothing_but_the_read(peer)
@@ -123,7 +103,7 @@ def test_in_a_fleet_the_vehicle_that_is_off_is_refused_and_the_others_upload(sit
     off = sitl_peer("px4", system_id=2, heartbeat_period_s=BEAT, home=_away(_origin("drone-002"), 1000.0))
     also = sitl_peer("px4", system_id=3, heartbeat_period_s=BEAT, home=_origin("drone-003"))
     path = scenario_file({"drone-001": at.url, "drone-002": off.url, "drone-003": also.url})
-    code = main(["upload", path, "--drone", "drone-001", "--drone", "drone-002", "--drone", "drone-003"])
+    code = main(["upload", str(path), "--drone", "drone-001", "--drone", "drone-002", "--drone", "drone-003"])
     captured = capsys.readouterr()
     assert code == 1
     [line] = _said(captured.err)
@@ -133,10 +113,10 @@ def test_in_a_fleet_the_vehicle_that_is_off_is_refused_and_the_others_upload(sit
 
 
 def test_a_vehicle_without_a_home_is_refused_once_the_wait_is_over(sitl_peer, scenario_file, capsys, monkeypatch):
-    monkeypatch.setattr(upload_command, "HomeCheck", partial(HomeCheck, wait_s=1.0))   # not the 10 s a user waits
+    monkeypatch.setattr(upload_command, "HomeCheck", functools.partial(HomeCheck, wait_s=1.0))   # not the 10 s a user waits
     peer = sitl_peer("ardupilot", heartbeat_period_s=BEAT, home=_origin("drone-001"),
                      faults=FaultScript(no_fix_s=math.inf))
-    code = main(["upload", scenario_file({"drone-001": peer.url}), "--drone", "drone-001"])
+    code = main(["upload", str(scenario_file({"drone-001": peer.url})), "--drone", "drone-001"])
     captured = capsys.readouterr()
     assert code == 1
     [line] = _said(captured.err)
@@ -156,7 +136,6 @@ EXPECTED = {"at its takeoff point": HomeResult.AT_TAKEOFF, "a kilometre off": Ho
 
 def _uploads(sitl_peer, flavour, backend):
     """Each case's report through ``backend``, one simulated vehicle each."""
-    from _gateway_fixtures import HOME
     reports = {}
     for case, (metres, no_fix_s) in CASES.items():
         peer = sitl_peer(flavour, home=_away(HOME, metres, 120.0), faults=FaultScript(no_fix_s=no_fix_s))

@@ -2,18 +2,14 @@
 
 from __future__ import annotations
 
-import json
-from pathlib import Path
 
 import pytest
 
-import planner
 from sitl_stubs.faults import Direction, FaultScript, LinkFaults
 from sitl_stubs.params import ARDUPILOT_TABLE, PX4_TABLE
 from zsp.cli import main
 from _gateway_fixtures import takeoffs
 
-SCENARIOS = Path(planner.__file__).parent / "data" / "scenarios"
 #: Where simulation-1's vehicles stand: at their drones' takeoff points, by system id.
 AT = takeoffs("simulation-1")
 BEAT = 0.05
@@ -172,20 +168,6 @@ def test_params_without_a_vehicle_is_one_line_and_exit_1(capsys):
     code = main(["params", "udpin:127.0.0.1:0", "--discovery-timeout", "0.2"])
     lines = _lines(capsys.readouterr().err)
     assert code == 1 and len(lines) == 1 and lines[0].startswith("zsp params: no HEARTBEAT")
-
-
-@pytest.fixture
-def scenario_file(tmp_path):
-    def make(links: dict[str, str]) -> Path:
-        document = json.loads((SCENARIOS / "simulation-1.json").read_text())
-        document["network"]["file"] = str((SCENARIOS / document["network"]["file"]).resolve())
-        for drone in document["drones"]:
-            if drone["id"] in links:
-                drone["link"] = links[drone["id"]]
-        path = tmp_path / "scenario.json"
-        path.write_text(json.dumps(document))
-        return path
-    return make
 
 
 def test_upload_with_an_altitude_margin_sends_the_altitude_limits(sitl_peer, scenario_file, capsys):

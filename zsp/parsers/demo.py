@@ -26,8 +26,9 @@ The whole job in one command, against simulated autopilots:
      departure: ArduPilot by a first NAV_DELAY) and pictures/ (time-space diagrams
      of the busiest streets, the delay distribution);
   5. start one simulated autopilot per drone and per deconflicted flight on 127.0.0.1,
+     each standing at its drone's origin, check that it does (its home, as `zsp upload`),
      upload every mission concurrently, verify each by read-back, print the summaries,
-     write DIR/upload.json and DIR/deconfliction/upload.json.
+     write DIR/upload.json and DIR/deconfliction/upload.json (home_offset_m: how far it stood).
 Exit 0 only when every mission verified, 1 when some drone failed, 2 on bad input."""
 
 
