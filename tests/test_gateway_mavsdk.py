@@ -88,18 +88,26 @@ def test_mavsdk_backend_uploads_and_verifies_against_the_sitl_peer(sitl_peer, fl
 
 
 class _System:
-    """A MAVSDK system whose autopilot type is UNKNOWN for its first ``polls`` looks (as right after discovery)."""
+    """A MAVSDK system whose autopilot type is UNKNOWN for its first ``polls`` looks (as right after discovery),
+    and, when first heard from another message than its HEARTBEAT (an ArduPilot's unasked HOME_POSITION),
+    GENERIC and not connected for its first ``unconnected`` looks."""
 
-    def __init__(self, polls: int, autopilot: int) -> None:
-        self.polls, self.autopilot = polls, autopilot
+    def __init__(self, polls: int, autopilot: int, unconnected: int = 0) -> None:
+        self.polls, self.autopilot, self.unconnected = polls, autopilot, unconnected
 
     def has_autopilot(self) -> bool:
         return True
+
+    def is_connected(self) -> bool:
+        self.unconnected -= 1
+        return self.unconnected < 0
 
     def get_system_id(self) -> int:
         return 1
 
     def autopilot_type(self) -> int:
+        if self.unconnected >= 0:
+            return 3
         self.polls -= 1
         return 0 if self.polls >= 0 else self.autopilot
 
@@ -118,6 +126,11 @@ def test_the_flavour_waits_until_mavsdk_knows_the_autopilot(autopilot, flavour):
     assert mavsdk_backend._find_system(_Instance(system), 1, 2.0, "u") == (system, flavour)
     with pytest.raises(Exception, match="found no autopilot of system 1"):
         mavsdk_backend._find_system(_Instance(_System(polls=10**6, autopilot=2)), 1, 0.1, "u")
+
+
+def test_a_system_heard_before_its_heartbeat_is_not_taken_for_a_generic_autopilot():
+    system = _System(polls=0, autopilot=2, unconnected=3)
+    assert mavsdk_backend._find_system(_Instance(system), 1, 2.0, "u") == (system, Flavour.ARDUPILOT)
 
 
 @pytest.mark.parametrize("flavour", [Flavour.ARDUPILOT, Flavour.PX4])
