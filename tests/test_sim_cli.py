@@ -14,6 +14,7 @@ from gateway.dialect import new_mav
 from missions.items import Home
 from zsp.commands.sim import build_fleet, fault_script
 from sitl_stubs.faults import Direction, DropRule, FaultScript, LinkFaults
+from zsp.scenario import load_scenario
 
 
 def parse(*argv: str):
@@ -45,6 +46,22 @@ def test_flags_become_the_fleet():
     assert [p.faults.seed for p in separate.peers] == [3, 4]  # each drone its own seed
 
 
+def test_scenario_stands_each_vehicle_at_its_drones_origin_and_no_fix_delays_its_home():
+    scenario = load_scenario("simulation-2")
+    origins = {scenario.vehicle(d).system_id: scenario.network.graph.nodes[(d.layer, d.origin)]
+               for d in scenario.drones}
+    for shared in (False, True):
+        fleet = build_fleet(parse("--count", "3", "--first-system-id", "2", "--base-port", "0", "--scenario",
+                                  "simulation-2", "--no-fix", "30", *(["--shared-port"] if shared else [])))
+        for peer in fleet.peers:
+            for system in peer.system_ids:
+                home = peer.vehicle(system).home
+                assert (home.lat, home.lon) == pytest.approx((origins[system]["lat"], origins[system]["lon"]),
+                                                             abs=1e-7)
+                assert not peer.position(system).has_fix(time.monotonic())
+    assert parse("--no-fix", "2.5").no_fix == 2.5 and fault_script(parse("--no-fix", "2.5")).no_fix_s == 2.5
+
+
 @pytest.mark.parametrize("argv, message", [
     (["--count", "0"], "--count: expected a positive integer, got '0'"),
     (["--loss", "2"], "--loss: expected a probability in 0..1, got '2'"),
@@ -59,6 +76,10 @@ def test_flags_become_the_fleet():
     (["--base-port", "70000"], "--base-port: expected a port in 0..65535, got '70000'"),
     (["--count", "3", "--base-port", "65534"], "base port: 65534 + 3 peers runs past port 65535"),
     (["--count", "3", "--first-system-id", "254"], "system ids: 254..256 do not fit in 1..255"),
+    (["--scenario", "simulation-2", "--home", "1,2"], "--home and --scenario: give one"),
+    (["--scenario", "simulation-2", "--count", "2", "--first-system-id", "15"],
+     "--scenario simulation-2: no drone has system id 16 (vehicles 15..16)"),
+    (["--no-fix", "-1"], "--no-fix: expected a non-negative finite number, got '-1'"),
 ])
 def test_bad_input_is_one_line_and_exit_2(capsys, argv, message):
     try:
