@@ -23,6 +23,7 @@ from pymavlink import mavwp
 from _conflict_counter import count_conflicts
 from _deconflict_fixtures import HOVER_ALTITUDE_M as ALTITUDE_M
 from _deconflict_fixtures import grid_data, grid_scenario, hover_crossing, request
+from _gateway_fixtures import takeoffs
 from missions.build import check_holds
 from missions.errors import RouteError
 from missions.items import Command, Flavour
@@ -142,7 +143,8 @@ def test_zsp_upload_deconflict_leaves_every_hover_on_the_vehicles(tmp_path, caps
     plan = _plan(_write(tmp_path, data), capsys)
     expected = _planned_holds(data, plan)
     flavours = [Flavour(d.get("flavour", "ardupilot")) for d in data["drones"]]
-    with Fleet([Peer(flavour, system_id=d["system_id"]) for flavour, d in zip(flavours, data["drones"])]) as fleet:
+    at = takeoffs(data)                                          # each vehicle stands at its takeoff point
+    with Fleet([Peer(flavour, system_id=d["system_id"], home=at) for flavour, d in zip(flavours, data["drones"])]) as fleet:
         for drone, peer in zip(data["drones"], fleet.peers):
             drone["link"] = peer.url
         path = _write(tmp_path, data)
