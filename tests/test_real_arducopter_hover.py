@@ -65,7 +65,16 @@ def test_a_planned_hover_is_uploaded_verified_read_back_and_held_for_its_seconds
     hover = [h for h in placed.hovers if h]
     assert len(hover) == 1 and hover[0] == int(hover[0]) > 0               # one hover, whole seconds
     fly = fly_sitl_script()
-    with real_copter(home=(origin["lat"], origin["lon"], GROUND_AMSL_M), speedup=SPEEDUP, sysid=SYSTEM_ID) as copter:
+    home = (origin["lat"], origin["lon"], GROUND_AMSL_M)
+    # the upload times its departure on the vehicle's UTC clock, which a sped-up SITL runs fast: real time
+    with real_copter(home=home, speedup=1, sysid=SYSTEM_ID) as copter:
+        ready = Monitor(copter.url, SYSTEM_ID)                          # a vehicle with its GPS fix: a home
+        try:
+            assert ready.wait(lambda: ready.heard_heartbeat, wall_s=60)
+            fly.ask_for_telemetry(ready)
+            assert ready.wait(lambda: ready.prearm_ok, wall_s=120), "no pre-arm pass (GPS fix) in 120 s"
+        finally:
+            ready.close()
         data["drones"][1]["link"] = copter.url
         (tmp_path / "s.json").write_text(json.dumps(data))
         start = datetime.fromtimestamp(math.ceil(time.time() + 7200), timezone.utc)
@@ -81,7 +90,8 @@ def test_a_planned_hover_is_uploaded_verified_read_back_and_held_for_its_seconds
         assert [(p1, round(lat, 7), round(lon, 7)) for p1, lat, lon in held] == [(hover[0], node["lat"], node["lon"])]
         assert items[0]["command"] == Command.NAV_DELAY                    # the departure: the first real item
 
-        # The same mission without its departure, flown: its hold is what the copter does.
+    # The same mission without its departure, flown (sped up): its hold is what the copter does.
+    with real_copter(home=home, speedup=SPEEDUP, sysid=SYSTEM_ID) as copter:
         monitor = Monitor(copter.url, SYSTEM_ID)
         try:
             assert monitor.wait(lambda: monitor.heard_heartbeat, wall_s=60)
