@@ -129,6 +129,8 @@ _INPUT_TC_MIN = 0.1
 #: takeoff.cpp: the liftoff throttle cap, and the fraction of the climb speed that completes it.
 _TAKEOFF_THROTTLE_MAX = 0.9
 _TAKEOFF_VEL_FRACTION = 0.1
+#: corner_overlap scans this many main loop steps at once (the first that passes ends the scan).
+_SCAN_CHUNK = 256
 #: relative tolerance of comparisons that stand for the firmware's float equality tests.
 _EPS = 1e-9
 
@@ -517,10 +519,14 @@ def corner_overlap(this: SCurve, this_dir: Sequence[float], nxt: SCurve, next_di
     step = params.dt
     grid = top - step * np.arange(int(math.ceil(top / step)) + 1)
     grid = np.clip(grid, 0.0, None)
-    ok = passes(grid)
-    if not ok.any():
+    first = None
+    for begin in range(0, len(grid), _SCAN_CHUNK):            # the firmware's order: from the top, a step at a time
+        ok = passes(grid[begin:begin + _SCAN_CHUNK])
+        if ok.any():
+            first = begin + int(np.argmax(ok))
+            break
+    if first is None:
         return 0.0
-    first = int(np.argmax(ok))
     if first == 0:
         return top
     lo, hi = float(grid[first]), float(grid[first - 1])      # passes at lo, fails at hi
