@@ -20,7 +20,7 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 from planner.errors import FlightModelError
 from planner.flight.autopilot import (
     DEFAULTS, GRAVITY, LAND_DETECTOR_TRIGGER_SEC, SITL_DEFAULTS, NavParameters, SCurve, climb_time,
-    corner_overlap, descent_time, fly_path, kinematic_limit, leg_scurve, liftoff_time, spool_up_time,
+    corner_overlap, descent_time, fly_home, fly_path, kinematic_limit, leg_scurve, liftoff_time, spool_up_time,
 )
 
 V, A, J = 10.0, 2.5, 1.0                       # WPNAV_SPEED, WPNAV_ACCEL (m/s, m/s/s), WPNAV_JERK
@@ -460,3 +460,77 @@ def test_the_model_flies_the_measured_sitl_missions_of_simulation_2(exported, dr
         assert ours == pytest.approx(measured, rel=0.05)                # within 5 % of the real autopilot
         assert abs(ours - measured) < abs(old - measured)               # closer than constant speed
     assert sum(model) == pytest.approx(sum(MEASURED[drone]), rel=0.04)
+
+
+# --- where the target is between reach times (the simulated vehicles fly this) -----------------
+
+@pytest.mark.parametrize("delta", [(0.3, 0, 0), (10, 0, 0), (68, 0, 0), (150, 0, 0), (0, 0, 40)])
+def test_along_a_leg_is_the_integrated_jerk_law_through_the_deceleration(delta):
+    leg = leg_scurve(delta, V, DEFAULTS)
+    t, p, v, _, _ = _integrate(_jerk_law(leg), leg.duration).T
+    for s in np.linspace(0, leg.duration, 41):
+        k = min(int(np.searchsorted(t, s)), len(t) - 1)
+        dist, speed = leg.along(float(t[k]))
+        assert dist == pytest.approx(p[k], abs=1e-3 * max(1.0, leg.peak_speed))
+        assert speed == pytest.approx(v[k], abs=2e-3 * max(1.0, leg.accel_max))
+    assert leg.along(-1.0) == (0.0, 0.0) and leg.along(leg.duration + 1.0) == (leg.length, 0.0)
+
+
+def _finite_difference_speed(track, t, h=1e-3):
+    return (track.position(t + h) - track.position(t - h)) / (2 * h)
+
+
+@given(LEGS)
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+def test_the_track_passes_each_waypoint_within_its_radius_and_moves_as_its_velocity_says(legs):
+    pts, _ = _path(legs)
+    flight = fly_path(pts)
+    track = flight.track
+    for k in range(2, len(pts) - 1):                    # each waypoint, when it is reported reached
+        position = track.position(flight.reached_s[k])
+        limit = DEFAULTS.radius if flight.overlap_s[k] > 0 else 1e-6
+        assert np.linalg.norm(position - pts[k]) <= limit + 1e-6
+    assert np.allclose(track.position(flight.landed_s), pts[-1]) and np.allclose(track.position(0.0), pts[0])
+    assert track.position(flight.takeoff_s)[2] == pytest.approx(pts[1][2], abs=0.05)   # within its stopping distance
+    times = np.linspace(0.0, flight.disarmed_s, 400)
+    top = max(max(p[2] for p in pts), 0.0)
+    for t in times:
+        if min(abs(t - flight.takeoff_s), abs(t - flight.touchdown_s)) < 2e-3:
+            continue                 # the climb ends a few cm short of the takeoff point; touching down stops it
+        position, velocity, _ = track.at(t)
+        assert -1e-9 <= position[2] <= top + 1e-6
+        assert velocity == pytest.approx(_finite_difference_speed(track, t), abs=2e-2)
+        assert np.linalg.norm(velocity) <= V + 1e-6
+
+
+def test_the_track_climbs_cruises_and_descends_as_the_columns_are_timed():
+    flight = fly_path(_square([300], 0), params=SITL_DEFAULTS)
+    track = flight.track
+    assert track.at(flight.liftoff_s - 0.1)[0][2] == 0.0                          # on the ground until liftoff
+    climb = [track.position(t)[2] for t in np.linspace(flight.liftoff_s, flight.takeoff_s, 200)]
+    assert climb == sorted(climb) and climb[-1] == pytest.approx(100.0, abs=0.05)
+    assert track.at(flight.liftoff_s + 20.0)[1][2] == pytest.approx(2.5)          # WPNAV_SPEED_UP
+    cruise = 0.5 * (flight.takeoff_s + flight.descent_start_s)
+    _, velocity, heading = track.at(cruise)
+    assert velocity == pytest.approx([V, 0.0, 0.0]) and heading == pytest.approx(90.0)   # east: +x
+    descent = [track.position(t)[2] for t in np.linspace(flight.descent_start_s, flight.touchdown_s, 200)]
+    assert descent == sorted(descent, reverse=True) and descent[0] == 100.0
+    assert track.at(flight.descent_start_s + 20.0)[1][2] == pytest.approx(-1.5)   # WPNAV_SPEED_DN
+    assert track.at(flight.touchdown_s - 1.0)[1][2] == pytest.approx(-0.5, abs=1e-6)       # LAND_SPEED
+    assert track.position(flight.touchdown_s)[2] == 0.0
+
+
+def test_fly_home_flies_its_points_blended_and_lands_after_the_last():
+    here = fly_home([(0, 0, 100)], params=SITL_DEFAULTS)                         # a landing where it hovers
+    assert here.touchdown_s == pytest.approx(descent_time(100, SITL_DEFAULTS))
+    assert here.landed_s - here.touchdown_s == LAND_DETECTOR_TRIGGER_SEC and here.disarmed_s > here.landed_s
+    back = fly_home([(0, 0, 100), (200, 0, 100), (200, 150, 100), (0, 0, 2)], holds_s=[0, 0, 0, 5])
+    assert back.reached_s[1] < back.reached_s[2] < back.reached_s[3]
+    assert np.linalg.norm(back.track.position(back.reached_s[1]) - (200, 0, 100)) <= DEFAULTS.radius   # blended
+    assert back.descent_start_s == pytest.approx(back.reached_s[3])                 # held 5 s, then down
+    assert back.touchdown_s - back.descent_start_s == pytest.approx(descent_time(2))
+    assert np.allclose(back.track.position(back.landed_s), (0, 0, 0))
+    straight = fly_home([(0, 0, 100), (100, 0, 100), (200, 0, 100)])
+    assert straight.descent_start_s == pytest.approx(fly_home([(0, 0, 100), (200, 0, 100)]).descent_start_s)
+    with pytest.raises(FlightModelError, match="above the ground"):
+        fly_home([(0, 0, 0)])

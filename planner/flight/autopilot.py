@@ -86,6 +86,14 @@ Landing (``ModeAuto::do_land``, ``Mode::land_run_vertical_control`` in mode.cpp,
   (1 s, ArduCopter/config.h) after touchdown; then ``ModeAuto::verify_land`` waits for the motors to
   spool down to GROUND_IDLE (``MOT_SPOOL_TIM_DN``, 0: ``MOT_SPOOL_TIME``) and disarms.
 
+Where the target is (:class:`Track`, ``AutopilotFlight.track``)
+---------------------------------------------------------------
+Between the reach times the position target moves as the same profiles move it: each leg's S-curve
+(``SCurve.along``, the acceleration mirrored for the deceleration) from its start, two legs superposed
+during a blend, the takeoff's and the landing's vertical shapers as stepped at the loop rate. The
+simulated vehicles of ``sitl_stubs`` fly this; :func:`fly_home` is the same from a hover through
+waypoints to a landing (the failsafe returns).
+
 Not modelled: the vehicle is taken to follow its position target exactly (the firmware slows the
 target when the vehicle lags: ``_track_dt_scalar`` in ``advance_wp_target_along_track``); the time
 after touchdown until the throttle reaches its lower limit (the land detector's first condition);
@@ -104,9 +112,10 @@ waypoint gets longer: a longer next leg accelerates longer, so the blend may sta
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from functools import lru_cache
 from numbers import Real
 
@@ -116,7 +125,7 @@ from planner.errors import FlightModelError
 
 __all__ = ["NavParameters", "DEFAULTS", "SITL_DEFAULTS", "SCurve", "calculate_path", "kinematic_limit", "leg_scurve",
            "corner_overlap", "climb_time", "descent_time", "spool_up_time", "liftoff_time",
-           "AutopilotFlight", "fly_path", "GRAVITY", "LAND_DETECTOR_TRIGGER_SEC"]
+           "AutopilotFlight", "LandingFlight", "Track", "fly_path", "fly_home", "GRAVITY", "LAND_DETECTOR_TRIGGER_SEC"]
 
 #: m/s^2, ``GRAVITY_MSS`` of libraries/AP_Math/definitions.h.
 GRAVITY = 9.80665
@@ -445,6 +454,18 @@ class SCurve:
             speed[after] = self.peak_speed
         return dist, speed, acc
 
+    def along(self, s: float) -> tuple[float, float]:
+        """Distance along the leg and speed ``s`` seconds after its start, anywhere on the leg: the
+        acceleration, the cruise, and the deceleration (the acceleration mirrored); before the start
+        at rest at 0, after the end at rest at ``length``."""
+        if s >= self.duration:
+            return self.length, 0.0
+        if s <= 0:
+            return 0.0, 0.0
+        mirrored = s > self.duration - self.accel_time
+        dist, speed, _ = self.accel_state(self.duration - s if mirrored else s)
+        return (self.length - float(dist[0]) if mirrored else float(dist[0])), float(speed[0])
+
 
 def _segment_end(start: tuple[float, float, float, float], kind: str, span: float, j: float
                  ) -> tuple[float, float, float, float]:
@@ -583,10 +604,38 @@ def _shape_pos_vel_accel(pos_in: float, pos: float, vel: float, accel: float, ve
     return _shape_vel_accel(vel_target, vel, accel, accel_min, accel_max, jerk, dt)
 
 
+class _Profile:
+    """A vertical target as the firmware steps it: heights ``z`` (m) and vertical speeds ``v`` (m/s) at
+    times ``t`` (s from its start), linear between samples and held after the last."""
+
+    __slots__ = ("t", "z", "v")
+
+    def __init__(self, t: np.ndarray, z: np.ndarray, v: np.ndarray) -> None:
+        self.t, self.z, self.v = t, z, v
+
+    @classmethod
+    def stepped(cls, first: tuple[float, float], trace: Sequence[tuple[float, float]], dt: float) -> _Profile:
+        """From the state at the start, then one ``(z, v)`` per loop step ``dt``."""
+        samples = np.array([first, *trace], dtype=float)
+        return cls(np.arange(len(samples)) * dt, samples[:, 0], samples[:, 1])
+
+    def shifted(self, dz: float) -> _Profile:
+        return _Profile(self.t, self.z + dz, self.v)
+
+    def then(self, other: _Profile, at: float, dz: float) -> _Profile:
+        """This profile, then ``other`` raised by ``dz`` from ``at`` s (constant speed between them)."""
+        return _Profile(np.concatenate([self.t, other.t + at]), np.concatenate([self.z, other.z + dz]),
+                        np.concatenate([self.v, other.v]))
+
+    def at(self, s: float) -> tuple[float, float]:
+        return float(np.interp(s, self.t, self.z)), float(np.interp(s, self.t, self.v))
+
+
 def _climb_run(height: float, params: NavParameters, pos: float = 0.0, vel: float = 0.0, accel: float = 0.0,
-               limit_s: float | None = None) -> tuple[float, float, float, float]:
+               limit_s: float | None = None, trace: list | None = None) -> tuple[float, float, float, float]:
     """Step the takeoff's altitude target towards ``height`` from ``(pos, vel, accel)``: the time it
-    completes, or the state after ``limit_s`` seconds (``(t, pos, vel, accel)``)."""
+    completes, or the state after ``limit_s`` seconds (``(t, pos, vel, accel)``); ``trace`` gets
+    ``(pos, vel)`` after every step."""
     dt, up, down, a, j = params.dt, params.speed_up, params.speed_down, params.accel_z, params.jerk_z
     stop = 0.5 * (_TAKEOFF_VEL_FRACTION * up) ** 2 / a
     steps = 0
@@ -596,6 +645,8 @@ def _climb_run(height: float, params: NavParameters, pos: float = 0.0, vel: floa
         vel += accel * dt
         accel = _shape_pos_vel_accel(height, pos, vel, accel, -down, up, -a, a, j, dt)
         steps += 1
+        if trace is not None:
+            trace.append((pos, vel))
         if limit_s is not None:
             if steps * dt >= limit_s - 0.5 * dt:
                 return steps * dt, pos, vel, accel
@@ -604,17 +655,20 @@ def _climb_run(height: float, params: NavParameters, pos: float = 0.0, vel: floa
 
 
 @lru_cache(maxsize=64)
-def _climb_pieces(params: NavParameters) -> tuple[float, float, float, float]:
+def _climb_pieces(params: NavParameters) -> tuple[float, float, float, float, _Profile, _Profile]:
     """The climb cut where the target cruises at ``WPNAV_SPEED_UP``: ``(t_accel, height_accel,
-    t_brake, height_brake)``, the acceleration from rest and the braking from cruise."""
+    t_brake, height_brake)``, the acceleration from rest and the braking from cruise, and the two
+    profiles (the braking's heights from where it starts)."""
     up = params.speed_up
     a, j = params.accel_z, params.jerk_z
     accel_s = 4.0 * (up / a + a / j) + 2.0              # ample for the velocity shaper's exponential tail
-    t_acc, h_acc, _, _ = _climb_run(1e9, params, limit_s=accel_s)
+    accel_trace, brake_trace = [], []
+    t_acc, h_acc, _, _ = _climb_run(1e9, params, limit_s=accel_s, trace=accel_trace)
     kpv, accel_tc = 0.5 * j / a, 0.5 * a
     brake = up * up / (2.0 * accel_tc) + 0.5 * accel_tc / (kpv * kpv) + up   # a second of margin
-    t_brake, _, _, _ = _climb_run(brake, params, vel=up)
-    return t_acc, h_acc, t_brake, brake
+    t_brake, _, _, _ = _climb_run(brake, params, vel=up, trace=brake_trace)
+    return (t_acc, h_acc, t_brake, brake, _Profile.stepped((0.0, 0.0), accel_trace, params.dt),
+            _Profile.stepped((0.0, up), brake_trace, params.dt))
 
 
 def climb_time(height: float, params: NavParameters = DEFAULTS) -> float:
@@ -625,17 +679,29 @@ def climb_time(height: float, params: NavParameters = DEFAULTS) -> float:
     """
     if height <= 0:
         return 0.0
-    t_acc, h_acc, t_brake, brake = _climb_pieces(params)
+    t_acc, h_acc, t_brake, brake, _, _ = _climb_pieces(params)
     cruise = height - h_acc - brake
     if cruise >= 0:
         return t_acc + cruise / params.speed_up + t_brake
     return _climb_run(height, params)[0]
 
 
+def _climb_profile(height: float, params: NavParameters) -> _Profile:
+    """The takeoff's altitude target above the ground, from liftoff to ``NAV_TAKEOFF`` complete, as
+    :func:`climb_time` composes it."""
+    t_acc, h_acc, _, brake, accel, braking = _climb_pieces(params)
+    cruise = height - h_acc - brake
+    if cruise >= 0:
+        return accel.then(braking, t_acc + cruise / params.speed_up, height - brake)
+    trace: list = []
+    _climb_run(height, params, trace=trace)
+    return _Profile.stepped((0.0, 0.0), trace, params.dt)
+
+
 def _descent_run(params: NavParameters, pos: float, vel: float = 0.0, accel: float = 0.0,
-                 limit_s: float | None = None) -> tuple[float, float, float, float]:
+                 limit_s: float | None = None, trace: list | None = None) -> tuple[float, float, float, float]:
     """Step the landing's altitude target from ``pos`` m above the ground to the ground, or for
-    ``limit_s`` seconds: ``(t, pos, vel, accel)``."""
+    ``limit_s`` seconds: ``(t, pos, vel, accel)``; ``trace`` gets ``(pos, vel)`` after every step."""
     dt, a, j = params.dt, params.accel_z, params.jerk_z
     low, slow, fast = params.land_alt_low, params.land_speed, params.land_speed_high
     steps = 0
@@ -648,6 +714,8 @@ def _descent_run(params: NavParameters, pos: float, vel: float = 0.0, accel: flo
         vel += accel * dt
         accel = _shape_vel_accel(rate, vel, accel, -a, a, j, dt)
         steps += 1
+        if trace is not None:
+            trace.append((pos, vel))
         if limit_s is not None:
             if steps * dt >= limit_s - 0.5 * dt:
                 return steps * dt, pos, vel, accel
@@ -656,28 +724,44 @@ def _descent_run(params: NavParameters, pos: float, vel: float = 0.0, accel: flo
 
 
 @lru_cache(maxsize=64)
-def _descent_pieces(params: NavParameters) -> tuple[float, float, float, float]:
+def _descent_pieces(params: NavParameters) -> tuple[float, float, float, float, _Profile, _Profile]:
     """``(t_accel, drop_accel, t_final, height_final)``: the descent from rest to the first stage's
-    speed, and the final descent from that speed at ``height_final`` m to the ground."""
+    speed, and the final descent from that speed at ``height_final`` m to the ground; and the two
+    profiles (the first one's heights from where it starts, the final one's above the ground)."""
     fast, a, j = params.land_speed_high, params.accel_z, params.jerk_z
     accel_s = 4.0 * (fast / a + a / j) + 2.0
     start = 1e6
-    t_acc, pos, _, _ = _descent_run(params, start, limit_s=accel_s)
+    accel_trace, final_trace = [], []
+    t_acc, pos, _, _ = _descent_run(params, start, limit_s=accel_s, trace=accel_trace)
     # the first stage ends where the sqrt controller asks less than `fast`
     final = params.land_alt_low + 0.5 * a / params.PSC_POSZ_P ** 2 + fast * fast / (2.0 * a) + fast
-    t_final, _, _, _ = _descent_run(params, final, vel=-fast)
-    return t_acc, start - pos, t_final, final
+    t_final, _, _, _ = _descent_run(params, final, vel=-fast, trace=final_trace)
+    accel = _Profile.stepped((start, 0.0), accel_trace, params.dt)
+    return (t_acc, start - pos, t_final, final, accel.shifted(-start),
+            _Profile.stepped((final, -fast), final_trace, params.dt))
 
 
 def descent_time(height: float, params: NavParameters = DEFAULTS) -> float:
     """Seconds from the start of ``NAV_LAND``'s descent, ``height`` m above the ground, to touchdown."""
     if height <= 0:
         return 0.0
-    t_acc, drop, t_final, final = _descent_pieces(params)
+    t_acc, drop, t_final, final, _, _ = _descent_pieces(params)
     cruise = height - drop - final
     if cruise >= 0:
         return t_acc + cruise / params.land_speed_high + t_final
     return _descent_run(params, float(height))[0]
+
+
+def _descent_profile(height: float, params: NavParameters) -> _Profile:
+    """The landing's altitude target above the ground, from ``height`` to touchdown, as
+    :func:`descent_time` composes it."""
+    t_acc, drop, _, final, accel, final_stage = _descent_pieces(params)
+    cruise = height - drop - final
+    if cruise >= 0:
+        return accel.shifted(height).then(final_stage, t_acc + cruise / params.land_speed_high, 0.0)
+    trace: list = []
+    _descent_run(params, float(height), trace=trace)
+    return _Profile.stepped((float(height), 0.0), trace, params.dt)
 
 
 def spool_up_time(params: NavParameters = DEFAULTS, armed_s: float = math.inf) -> float:
@@ -697,6 +781,89 @@ def liftoff_time(params: NavParameters = DEFAULTS) -> float:
     return throttle * params.TKOFF_SLEW_TIME
 
 
+# --- where the target is ------------------------------------------------------------------------
+
+class _Still:
+    """At rest at ``position``, facing ``heading`` (degrees from north)."""
+
+    __slots__ = ("position", "heading")
+
+    def __init__(self, position: np.ndarray, heading: float) -> None:
+        self.position, self.heading = np.asarray(position, dtype=float), heading
+
+    def at(self, t: float) -> tuple[np.ndarray, np.ndarray, float]:
+        return self.position.copy(), np.zeros(3), self.heading
+
+
+class _Column:
+    """A climb or descent on the spot: ``profile`` from ``start`` s, its heights above ``base``."""
+
+    __slots__ = ("base", "profile", "start", "heading")
+
+    def __init__(self, base: np.ndarray, profile: _Profile, start: float, heading: float) -> None:
+        self.base, self.profile, self.start, self.heading = np.asarray(base, dtype=float), profile, start, heading
+
+    def at(self, t: float) -> tuple[np.ndarray, np.ndarray, float]:
+        z, v = self.profile.at(t - self.start)
+        return self.base + (0.0, 0.0, max(z, 0.0)), np.array([0.0, 0.0, v]), self.heading
+
+
+class _Legs:
+    """Waypoint legs from ``origin``, leg ``k`` started at ``starts[k]``: each leg moves the target along
+    its direction by its S-curve's distance (``SCurve::advance_target_along_track``: during a blend the
+    next leg's position is added to this one's, so two legs at most run at once). The target faces
+    the leg it flies (``WP_YAW_BEHAVIOR`` 2, the default: towards the next waypoint), a vertical leg
+    keeping the heading before it."""
+
+    __slots__ = ("legs", "units", "starts", "corners", "headings", "before")
+
+    def __init__(self, origin: np.ndarray, legs: Sequence[SCurve], dirs: Sequence[np.ndarray],
+                 starts: Sequence[float], heading: float) -> None:
+        self.legs, self.starts = tuple(legs), tuple(starts)
+        self.units = tuple(_unit(d) for d in dirs)
+        corners = [np.asarray(origin, dtype=float)]
+        headings, self.before = [], heading
+        for leg, unit, d in zip(self.legs, self.units, dirs):
+            corners.append(corners[-1] + unit * leg.length)
+            if math.hypot(d[0], d[1]) > 1e-6:
+                heading = math.degrees(math.atan2(d[0], d[1])) % 360.0
+            headings.append(heading)
+        self.corners, self.headings = tuple(corners), tuple(headings)
+
+    def at(self, t: float) -> tuple[np.ndarray, np.ndarray, float]:
+        k = bisect.bisect_right(self.starts, t) - 1
+        if k < 0:
+            return self.corners[0].copy(), np.zeros(3), self.before
+        first = max(k - 1, 0)
+        position, velocity = self.corners[first].copy(), np.zeros(3)
+        for i in range(first, k + 1):
+            dist, speed = self.legs[i].along(t - self.starts[i])
+            position += self.units[i] * dist
+            velocity += self.units[i] * speed
+        return position, velocity, self.headings[k]
+
+
+class Track:
+    """Where ArduCopter's position target is during a flight, ``t`` seconds from its start (the vehicle
+    taken to follow its target exactly, as the times are): :meth:`at` gives the position (local
+    metres ``x, y, z``, z up, as the path's points), the velocity (m/s) and the heading (degrees,
+    clockwise from ``+y``). Between reach times the target moves as the legs' S-curves, the takeoff's
+    climb and the landing's descent move it; before the start and after the end it rests."""
+
+    __slots__ = ("_starts", "_pieces")
+
+    def __init__(self, pieces: Sequence[tuple[float, object]]) -> None:
+        self._starts = tuple(start for start, _ in pieces)
+        self._pieces = tuple(piece for _, piece in pieces)
+
+    def at(self, t: float) -> tuple[np.ndarray, np.ndarray, float]:
+        k = max(bisect.bisect_right(self._starts, t) - 1, 0)
+        return self._pieces[k].at(t)
+
+    def position(self, t: float) -> np.ndarray:
+        return self.at(t)[0]
+
+
 # --- a whole flight ---------------------------------------------------------------------------
 
 @dataclass(frozen=True, slots=True)
@@ -709,7 +876,8 @@ class AutopilotFlight:
     non-decreasing in every leg length (at a fast waypoint: the end of the incoming leg's own profile
     and that less half its deceleration; elsewhere equal to ``reached_s``); ``overlap_s``, how long
     the legs on either side ran superposed (0 at a stop). ``leg_s`` is every airborne leg's own
-    profile duration (the takeoff and descent columns included, each from its start).
+    profile duration (the takeoff and descent columns included, each from its start). ``track`` is
+    where the vehicle is at any time (:class:`Track`).
     """
 
     reached_s: tuple[float, ...]
@@ -723,11 +891,61 @@ class AutopilotFlight:
     touchdown_s: float
     landed_s: float
     disarmed_s: float
+    track: Track = field(compare=False, repr=False)
 
     @property
     def duration_s(self) -> float:
         """Takeoff command to landed (land detector)."""
         return self.landed_s
+
+
+@dataclass(frozen=True, slots=True)
+class LandingFlight:
+    """When ArduCopter flies waypoints from a hover and lands after the last (:func:`fly_home`), in
+    seconds from the first leg's start: ``reached_s`` per point (the first 0), the descent's start,
+    the touchdown, the land detector's verdict, the disarm, and the :class:`Track`."""
+
+    reached_s: tuple[float, ...]
+    descent_start_s: float
+    touchdown_s: float
+    landed_s: float
+    disarmed_s: float
+    track: Track = field(compare=False, repr=False)
+
+
+class _Legged:
+    """Legs flown from rest at ``points[0]`` through ``points[1:]`` from ``start`` s: a leg ends blended
+    into the next where ``fast[k]`` (and it holds nothing), else stopped and held ``holds[k]`` s. Per
+    leg end: ``reached``, ``earliest``, ``latest`` and ``overlap`` (as :class:`AutopilotFlight`'s);
+    ``legs``, their ``starts`` and ``end`` (when the last leg and its hold are over)."""
+
+    def __init__(self, points: Sequence[np.ndarray], speeds: Sequence[float], holds: Sequence[float],
+                 fast: Sequence[bool], params: NavParameters, start: float) -> None:
+        origins, targets = points[:-1], points[1:]
+        self.dirs = [np.asarray(b, dtype=float) - a for a, b in zip(origins, targets)]
+        self.legs = [leg_scurve(d, speed, params) for d, speed in zip(self.dirs, speeds)]
+        self.starts, self.reached, self.earliest, self.latest, self.overlap = [], [], [], [], []
+        for k, leg in enumerate(self.legs):
+            self.starts.append(start)
+            end = start + leg.duration
+            blend = fast[k] and k + 1 < len(self.legs) and holds[k] == 0
+            r = corner_overlap(leg, self.dirs[k], self.legs[k + 1], self.dirs[k + 1], params) if blend else 0.0
+            if r > 0:
+                self.reached.append(end - 0.5 * r)
+                self.earliest.append(end - 0.5 * leg.accel_time)
+                self.latest.append(end)
+                start = end - r
+            else:
+                self.reached.append(end + holds[k])
+                self.earliest.append(end + holds[k])
+                self.latest.append(end + holds[k])
+                start = end + holds[k]
+            self.overlap.append(r)
+        self.end = start
+        self.origin = np.asarray(points[0], dtype=float)
+
+    def piece(self, heading: float) -> _Legs:
+        return _Legs(self.origin, self.legs, self.dirs, self.starts, heading)
 
 
 def fly_path(points: Sequence[Sequence[float]], speeds_m_s: float | Sequence[float | None] | None = None, *,
@@ -753,49 +971,64 @@ def fly_path(points: Sequence[Sequence[float]], speeds_m_s: float | Sequence[flo
     holds = _holds(holds_s, n)
 
     liftoff = spool_up_time(params, armed_s) + liftoff_time(params)
-    takeoff = liftoff + climb_time(pts[1, 2] - pts[0, 2], params)
-    reached, earliest, latest, overlap = [0.0, takeoff], [0.0, takeoff], [0.0, takeoff], [0.0, 0.0]
-    leg_s = [takeoff - liftoff]
+    height = pts[1, 2] - pts[0, 2]
+    takeoff = liftoff + climb_time(height, params)
 
-    # the waypoint legs, then NAV_LAND's approach at the last waypoint's altitude
+    # the waypoint legs, then NAV_LAND's approach at the last waypoint's altitude; a waypoint is fast
+    # when the next item is a waypoint too (the last one stops for the landing)
     approach = np.array([pts[-1, 0], pts[-1, 1], pts[-2, 2]])
-    targets = [*pts[2:-1], approach]
-    origins = [pts[1], *pts[2:-1]]
-    legs = [leg_scurve(b - a, speeds[k + 1], params) for k, (a, b) in enumerate(zip(origins, targets))]
-    dirs = [b - a for a, b in zip(origins, targets)]
-    start = takeoff
-    for k, leg in enumerate(legs):
-        end = start + leg.duration
-        point = k + 2                                        # the path index this leg ends at
-        last = k == len(legs) - 1
-        fast = not last and k + 1 < len(legs) - 1 and holds[point] == 0   # the next item is a waypoint
-        r = corner_overlap(leg, dirs[k], legs[k + 1], dirs[k + 1], params) if fast else 0.0
-        leg_s.append(leg.duration)
-        if last:
-            break                                            # the approach ends NAV_LAND's first stage
-        if r > 0:
-            reached.append(end - 0.5 * r)
-            earliest.append(end - 0.5 * leg.accel_time)
-            latest.append(end)
-            start = end - r
-        else:
-            reached.append(end + holds[point])
-            earliest.append(end + holds[point])
-            latest.append(end + holds[point])
-            start = end + holds[point]
-        overlap.append(r)
-
-    descent_start = start + legs[-1].duration
+    waypoints = _Legged([pts[1], *pts[2:-1], approach], speeds[1:], [*holds[2:-1], 0.0],
+                        [k + 1 < n - 3 for k in range(n - 2)], params, takeoff)
+    descent_start = waypoints.end
+    descent = _descent_profile(pts[-2, 2] - pts[-1, 2], params)
     touchdown = descent_start + descent_time(pts[-2, 2] - pts[-1, 2], params)
-    leg_s.append(touchdown - descent_start)
     landed = touchdown + LAND_DETECTOR_TRIGGER_SEC
-    disarmed = landed + params.spool_down
-    reached.append(landed)
-    earliest.append(landed)
-    latest.append(landed)
-    overlap.append(0.0)
-    return AutopilotFlight(tuple(reached), tuple(earliest), tuple(latest), tuple(overlap), tuple(leg_s),
-                           liftoff, takeoff, descent_start, touchdown, landed, disarmed)
+    legs = waypoints.piece(0.0)
+    track = Track([(0.0, _Still(pts[0], 0.0)), (liftoff, _Column(pts[0], _climb_profile(height, params), liftoff, 0.0)),
+                   (takeoff, legs), (descent_start, _Column(pts[-1], descent, descent_start, legs.headings[-1])),
+                   (touchdown, _Still(pts[-1], legs.headings[-1]))])
+    ends = slice(0, -1)                                      # the approach ends NAV_LAND's first stage
+    return AutopilotFlight((0.0, takeoff, *waypoints.reached[ends], landed),
+                           (0.0, takeoff, *waypoints.earliest[ends], landed),
+                           (0.0, takeoff, *waypoints.latest[ends], landed),
+                           (0.0, 0.0, *waypoints.overlap[ends], 0.0),
+                           (takeoff - liftoff, *(leg.duration for leg in waypoints.legs), touchdown - descent_start),
+                           liftoff, takeoff, descent_start, touchdown, landed, landed + params.spool_down, track)
+
+
+def fly_home(points: Sequence[Sequence[float]], speeds_m_s: float | Sequence[float | None] | None = None, *,
+             params: NavParameters = DEFAULTS, holds_s: Sequence[float] | None = None,
+             ground_z: float = 0.0, heading: float = 0.0) -> LandingFlight:
+    """The times of ArduCopter flying waypoints from a hover at ``points[0]`` through ``points[1:]``,
+    blending every corner (each next point given as ``set_wp_destination_next``), stopping at the
+    last, holding there ``holds_s[-1]`` s, and landing: the descent to ``ground_z`` below the last
+    point and the land detector, as ``NAV_LAND``'s (``Mode::land_run_vertical_control``). A return
+    flies so (``ModeSmartRTL::path_follow_run``, then ``pre_land_position_run`` and ``land_run``);
+    one point alone is a landing where the vehicle is. ``speeds_m_s`` per leg as :func:`fly_path`'s,
+    ``holds_s`` per point (a held point stops), ``heading`` the one faced before the first leg.
+    """
+    pts = np.asarray(points, dtype=float)
+    if pts.ndim != 2 or pts.shape[1] != 3 or len(pts) < 1 or not np.isfinite(pts).all():
+        raise FlightModelError(f"path: expected one or more finite (x, y, z) points, got {points!r}")
+    if pts[-1, 2] <= ground_z:
+        raise FlightModelError(f"path: the last point {_fmt(pts[-1])} must be above the ground at {ground_z:g} m")
+    n = len(pts)
+    speeds = _speeds(speeds_m_s, n, params) if n > 1 else []
+    holds = [0.0] * n if holds_s is None else [float(h) for h in holds_s]
+    if len(holds) != n or not all(math.isfinite(h) and h >= 0 for h in holds):
+        raise FlightModelError(f"path: {n} points need {n} holds >= 0 s, got {holds_s!r}")
+    waypoints = _Legged(list(pts), speeds, holds[1:], [True] * (n - 1), params, 0.0)
+    descent_start = waypoints.end if n > 1 else holds[0]
+    descent = _descent_profile(pts[-1, 2] - ground_z, params)
+    touchdown = descent_start + descent_time(pts[-1, 2] - ground_z, params)
+    landed = touchdown + LAND_DETECTOR_TRIGGER_SEC
+    legs = waypoints.piece(heading)
+    ground = np.array([pts[-1, 0], pts[-1, 1], ground_z])
+    last = legs.headings[-1] if legs.headings else heading
+    track = Track([(0.0, legs), (descent_start, _Column(ground, descent, descent_start, last)),
+                   (touchdown, _Still(ground, last))])
+    return LandingFlight((0.0, *waypoints.reached), descent_start, touchdown, landed, landed + params.spool_down,
+                         track)
 
 
 def _path(points: Sequence[Sequence[float]]) -> np.ndarray:
