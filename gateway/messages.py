@@ -37,7 +37,9 @@ from gateway.errors import MalformedMessage
 from missions.errors import MissionValueError
 from missions.items import GLOBAL_FRAMES, INT32_MAX, INT32_MIN, Frame, MissionItem
 
-_UINT_LIMITS = {"u8": 0xFF, "u16": 0xFFFF, "u32": 0xFFFFFFFF}
+#: Integer field widths: ``(lowest, highest)``.
+_LIMITS = {"u8": (0, 0xFF), "u16": (0, 0xFFFF), "u32": (0, 0xFFFFFFFF),
+           "i16": (-2**15, 2**15 - 1), "i32": (-2**31, 2**31 - 1)}
 
 
 class Address(NamedTuple):
@@ -109,20 +111,21 @@ PARAM_ID_LEN = 16
 
 def _check_uint(msg: Any, name: str, kind: str) -> None:
     value = getattr(msg, name)
-    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= _UINT_LIMITS[kind]:
-        raise MalformedMessage(
-            f"{type(msg).__name__}.{name}: {value!r} is not an unsigned {kind[1:]}-bit integer")
+    low, high = _LIMITS[kind]
+    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+        sign = "an unsigned" if kind[0] == "u" else "a signed"
+        raise MalformedMessage(f"{type(msg).__name__}.{name}: {value!r} is not {sign} {kind[1:]}-bit integer")
 
 
 def _validated(spec: dict[str, str]) -> Callable[[type], type]:
     """Class decorator (under ``@dataclass``): check integer fields against their wire width."""
-    checks = tuple((name, _UINT_LIMITS[kind], kind) for name, kind in spec.items())
+    checks = tuple((name, *_LIMITS[kind], kind) for name, kind in spec.items())
 
     def decorate(cls: type) -> type:
         def __post_init__(self: Any) -> None:
-            for name, limit, kind in checks:
+            for name, low, high, kind in checks:
                 value = getattr(self, name)
-                if type(value) is not int or not 0 <= value <= limit:  # noqa: E721 - the fast path
+                if type(value) is not int or not low <= value <= high:  # noqa: E721 - the fast path
                     _check_uint(self, name, kind)
 
         cls.__post_init__ = __post_init__
@@ -446,6 +449,34 @@ class Timesync:
                 raise MalformedMessage(f"Timesync.{name}: {value!r} is not a signed 64-bit integer")
 
 
+@dataclass(frozen=True, slots=True)
+@_validated({"time_boot_ms": "u32", "lat": "i32", "lon": "i32", "alt": "i32", "relative_alt": "i32",
+             "vx": "i16", "vy": "i16", "vz": "i16", "hdg": "u16"})
+class GlobalPositionInt:
+    """``GLOBAL_POSITION_INT`` (33): position (1e-7 degrees; altitude above sea level and above home,
+    mm), velocity north, east, down (cm/s) and heading (cdeg, 65535 unknown) at ``time_boot_ms``."""
+
+    time_boot_ms: int
+    lat: int
+    lon: int
+    alt: int
+    relative_alt: int
+    vx: int = 0
+    vy: int = 0
+    vz: int = 0
+    hdg: int = 0xFFFF
+
+
+@dataclass(frozen=True, slots=True)
+@_validated({"vtol_state": "u8", "landed_state": "u8"})
+class ExtendedSysState:
+    """``EXTENDED_SYS_STATE`` (245): ``landed_state`` is ``MAV_LANDED_STATE`` (1 on the ground, 2 in the
+    air, 3 taking off, 4 landing)."""
+
+    vtol_state: int
+    landed_state: int
+
+
 #: Longest STATUSTEXT text: 50 bytes of UTF-8 in one message.
 STATUSTEXT_MAX = 50
 
@@ -471,7 +502,8 @@ class StatusText:
 Message = Union[MissionCount, MissionRequestList, MissionRequest, MissionRequestInt, MissionItemInt,
                 MissionItemFloat, MissionAck, MissionClearAll, MissionSetCurrent, MissionCurrent,
                 MissionItemReached, Heartbeat, StatusText, ParamRequestRead, ParamRequestList, ParamSet,
-                ParamValue, ParamErrorMessage, CommandLong, CommandAck, SystemTime, Timesync]
+                ParamValue, ParamErrorMessage, CommandLong, CommandAck, SystemTime, Timesync, GlobalPositionInt,
+                ExtendedSysState]
 
 #: Messages that carry a ``mission_type`` (the ground side checks it on every one).
 TYPED_MESSAGES = (MissionCount, MissionRequestList, MissionRequest, MissionRequestInt,
@@ -637,6 +669,9 @@ _WIRE: dict[type, _Wire] = {
         m.command, m.result, m.progress, m.result_param2, m.target_system, m.target_component)),
     SystemTime: _wire("SYSTEM_TIME", lambda m: (m.time_unix_usec, m.time_boot_ms)),
     Timesync: _wire("TIMESYNC", lambda m: (m.tc1, m.ts1)),
+    GlobalPositionInt: _wire("GLOBAL_POSITION_INT", lambda m: (
+        m.time_boot_ms, m.lat, m.lon, m.alt, m.relative_alt, m.vx, m.vy, m.vz, m.hdg)),
+    ExtendedSysState: _wire("EXTENDED_SYS_STATE", lambda m: (m.vtol_state, m.landed_state)),
 }
 
 
@@ -724,6 +759,8 @@ _DECODERS: dict[str, Callable[[Any], Any]] = {
     "COMMAND_ACK": _by_fields(CommandAck),
     "SYSTEM_TIME": _by_fields(SystemTime),
     "TIMESYNC": _by_fields(Timesync),
+    "GLOBAL_POSITION_INT": _by_fields(GlobalPositionInt),
+    "EXTENDED_SYS_STATE": _by_fields(ExtendedSysState),
     "PARAM_ERROR": lambda m: ParamErrorMessage(m.target_system, m.target_component, _text16(m.param_id),
                                                m.param_index, m.error),
 }

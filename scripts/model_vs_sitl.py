@@ -62,7 +62,7 @@ if str(ROOT) not in sys.path:                        # run as a file from anywhe
 
 from missions._files import write_atomically                       # noqa: E402
 from planner.airspace.geo import LocalProjection                    # noqa: E402
-from planner.flight.autopilot import SITL_DEFAULTS, NavParameters, fly_path, spool_up_time   # noqa: E402
+from planner.flight.autopilot import SITL_DEFAULTS, NavParameters, fly_path   # noqa: E402
 
 CALIBRATION = ROOT / "docs" / "calibration"
 OUT = CALIBRATION / "model-vs-sitl.json"
@@ -72,8 +72,6 @@ NAV = ("NAV_TAKEOFF", "NAV_WAYPOINT", "NAV_LAND")
 TOUCHDOWN_WITHIN_M = 0.15
 #: The thresholds of the item figures: absolute seconds, and the fraction of the elapsed time.
 WITHIN_S, WITHIN_FRACTION = 1.0, 0.02
-#: s, ArduCopter/config.h: the motors stay interlocked this long after arming (a diagnostic only).
-ARMING_DELAY_SEC = 2.0
 #: Position agreement between the rebuilt and the flown mission (the record rounds to 1e-7 deg).
 _DEG_TOL, _ALT_TOL = 1.5e-7, 1e-3
 
@@ -286,16 +284,13 @@ def diagnostics(flights: Sequence[dict], params: NavParameters = SITL_DEFAULTS) 
     ``takeoff_error_vs_armed_s``: the NAV_TAKEOFF error against how long the vehicle had been armed
     at MISSION_START (``slope`` near 1: the flown takeoff runs from the arming, not from the start).
     ``flown_liftoff_after_arm_command_s``: the record's liftoff (altitude above 0.2 m) from the arm
-    command. ``takeoff_error_with_arming_delay_s``: the takeoff error were the motors held off for
-    ArduCopter's ``ARMING_DELAY_SEC`` (2 s after arming, ArduCopter/config.h; ``Copter::motors_output``
-    keeps the motor interlock off meanwhile) and then spooled up from rest, which the model leaves
-    out. ``land_detector_s``: NAV_LAND reached (landed) after the total (touchdown), flown and model.
+    command (the model holds the motors for ArduCopter's ``ARMING_DELAY_SEC``, 2 s after arming,
+    then spools them up from rest). ``land_detector_s``: NAV_LAND reached (landed) after the total
+    (touchdown), flown and model.
     """
     phased = [f for f in flights if f["error_by_phase_s"]]
     armed = [f["path"]["armed_s"] for f in phased]
     takeoff = [f["error_by_phase_s"]["takeoff"] for f in phased]
-    with_delay = [e + max(0.0, ARMING_DELAY_SEC - a) + spool_up_time(params, 0.0) - spool_up_time(params, a)
-                  for e, a in zip(takeoff, armed)]
     liftoff = [f["flown_liftoff_s"] + f["path"]["armed_s"] for f in flights if f["flown_liftoff_s"] is not None]
     land = [next(i for i in f["per_item"] if i["command"] == "NAV_LAND") for f in flights]
     flown_after = [i["flown_s"] - f["flown_s"] for i, f in zip(land, flights)]
@@ -307,7 +302,6 @@ def diagnostics(flights: Sequence[dict], params: NavParameters = SITL_DEFAULTS) 
 
     return {"takeoff_error_vs_armed_s": _fit(armed, takeoff),
             "flown_liftoff_after_arm_command_s": spread(liftoff),
-            "takeoff_error_with_arming_delay_s": spread(with_delay),
             "land_detector_s": {"flown": spread(flown_after), "model": spread(model_after)}}
 
 

@@ -273,14 +273,17 @@ class Behaviour:
     set_current_refused_text: str = ""
     #: SYSTEM_TIME sent unasked every this many seconds; None: only at the interval a ground station
     #: sets (MAV_CMD_SET_MESSAGE_INTERVAL) or once on MAV_CMD_REQUEST_MESSAGE (:mod:`sitl_stubs.launch`).
-    #: ArduPilot: SYSTEM_TIME is in the EXTRA3 stream (ArduCopter/GCS_MAVLink_Copter.cpp
+    #: ArduPilot: SYSTEM_TIME is in the EXTRA3 stream (libraries/GCS_MAVLink/GCS_MAVLink_Parameters.cpp
     #: ``STREAM_EXTRA3_msgs``), sent at the SRn_EXTRA3 rate a ground station asks for (a V4.7.0-dev SITL
     #: sent none unasked); PX4: not in a normal link's streams (mavlink_main.cpp ``configure_streams_to_default``).
     system_time_interval_s: float | None = None
-    #: Whether MISSION_CURRENT goes out unasked with every HEARTBEAT. True in both presets, as the stub has
-    #: always done; PX4's mission manager does so (mavlink_mission.cpp, ``_slow_rate_limiter``), ArduPilot
-    #: does not (MSG_CURRENT_WAYPOINT is in the EXT_STAT stream, SRn_EXT_STAT: a V4.7.0-dev SITL sent none
-    #: unasked): ``replace(ARDUPILOT, mission_current_unasked=False)`` is the firmware's way.
+    #: Whether MISSION_CURRENT goes out unasked with every HEARTBEAT: PX4's mission manager sends it at
+    #: 1 Hz (mavlink_mission.cpp, ``MavlinkMissionManager::send``, ``_slow_rate_limiter``); ArduPilot does
+    #: not (MSG_CURRENT_WAYPOINT is in the EXT_STAT stream, SRn_EXT_STAT 0 on Copter: a V4.7.0-dev SITL
+    #: sent none unasked) but after MISSION_SET_CURRENT and DO_SET_MISSION_CURRENT (GCS_Common.cpp).
+    #: GLOBAL_POSITION_INT and EXTENDED_SYS_STATE go out only when asked here, on both: PX4 would stream
+    #: them at 5 Hz and 1 Hz on a normal link (``configure_streams_to_default``), which the stub leaves to
+    #: the ground station to ask for (it sends less than PX4, never what a firmware would not).
     mission_current_unasked: bool = True
 
     def __post_init__(self) -> None:
@@ -348,6 +351,7 @@ ARDUPILOT = Behaviour(
     plan_ids=False,
     upload_done_text="Flight plan received",
     timeout_text="Mission upload timeout",
+    mission_current_unasked=False,
 )
 
 #: PX4 (v1.14+, with CRC32 plan ids): see the module docstring for the sources.

@@ -10,7 +10,8 @@ no I/O, driven by ``now``) does it to the messages passing through:
 
 and the vehicle consults it for the faults that live on board: a NACK with a
 chosen code on item *k*, going silent after item *k* (a crash) for a while or
-for good, and coming back with empty storage.
+for good, coming back with empty storage, and a push in flight (:class:`Push`,
+a gust that carries the vehicle off its track).
 
 Every random choice comes from a generator seeded by ``(seed, direction,
 message name)``, so the fate of the *n*-th ``MISSION_ITEM_INT`` does not depend
@@ -105,6 +106,47 @@ class DropRule:
 
 
 @dataclass(frozen=True)
+class Push:
+    """A lateral push in flight: ``after_s`` seconds after its takeoff command the vehicle is carried
+    ``north_m``, ``east_m`` off its track at a steady speed over ``over_s`` seconds, then back over as
+    long (a gust its position controller does not resist while it blows, as a real ArduCopter pushed
+    in GUIDED with avoidance off). Seen from the vehicle: :meth:`offset` ``s`` s after the takeoff
+    command, in metres east, north, up, and its rate."""
+
+    after_s: float
+    north_m: float
+    east_m: float
+    over_s: float = 5.0
+
+    def validate(self, where: str) -> None:
+        _check_seconds(f"{where}.after_s", self.after_s)
+        for name in ("north_m", "east_m"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise FaultScriptError(f"fault script: {where}.{name}: {value!r} is not a finite number of metres")
+        _check_seconds(f"{where}.over_s", self.over_s)
+        if self.over_s == 0:
+            raise FaultScriptError(f"fault script: {where}.over_s: 0 is not a positive number of seconds")
+
+    @property
+    def end_s(self) -> float:
+        return self.after_s + 2 * self.over_s
+
+    def active(self, s: float) -> bool:
+        return self.after_s <= s < self.end_s
+
+    def offset(self, s: float) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """How far off its track the push has carried the vehicle ``s`` s after the takeoff command,
+        and how fast (m/s) it carries it then."""
+        if not self.active(s):
+            return (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+        out = s - self.after_s < self.over_s
+        share = (s - self.after_s) / self.over_s if out else (self.end_s - s) / self.over_s
+        rate = (1.0 if out else -1.0) / self.over_s
+        return (self.east_m * share, self.north_m * share, 0.0), (self.east_m * rate, self.north_m * rate, 0.0)
+
+
+@dataclass(frozen=True)
 class FaultScript:
     """Everything that goes wrong in one peer's run; validated when built."""
 
@@ -124,6 +166,8 @@ class FaultScript:
     crash_for_s: float | None = None
     #: After the crash, come back with every stored plan gone (a reboot that lost storage).
     come_back_empty: bool = False
+    #: A push in flight (None: none).
+    push: Push | None = None
 
     def __post_init__(self) -> None:
         _check_count("seed", self.seed)
@@ -145,6 +189,10 @@ class FaultScript:
             _check_count("crash_after_item", self.crash_after_item)
         if self.crash_for_s is not None:
             _check_seconds("crash_for_s", self.crash_for_s)
+        if self.push is not None:
+            if not isinstance(self.push, Push):
+                raise FaultScriptError(f"fault script: push: {self.push!r} is not a Push")
+            self.push.validate("push")
 
     def link(self, direction: Direction) -> LinkFaults:
         return self.inbound if direction is Direction.INBOUND else self.outbound

@@ -3,7 +3,10 @@
 A :class:`Launch` is the part of one simulated vehicle that a ground station starts: it answers
 ``MAV_CMD_COMPONENT_ARM_DISARM`` and ``MAV_CMD_MISSION_START`` as the flavour's firmware does, runs
 the stored mission's first ``NAV_DELAY`` on the vehicle's own UTC clock, and records when the drone
-left the ground (the mission moved on to its takeoff while armed). Flight itself is not simulated.
+left the ground (the mission moved on to its takeoff while armed). Given a flight set-up, the mission
+is then flown (:mod:`sitl_stubs.flight`: where the vehicle is, the items it reaches, its landing,
+disarm and failsafe return); without one, flight is not simulated and a vehicle that left the
+ground never lands.
 
 ArduPilot (Copter):
 
@@ -39,19 +42,36 @@ Both:
   throttle, so also while a first ``NAV_DELAY`` holds the takeoff), PX4's
   ``Commander::handleAutoDisarm`` (``COM_DISARM_PRFLT``, not taken off since arming).
 
-Arming runs no pre-arm checks (a real vehicle may refuse: the ground side reads the ack). Flight is
-not simulated: a vehicle that left the ground never lands.
+Arming runs no pre-arm checks (a real vehicle may refuse: the ground side reads the ack).
+
+Its flight mode and what it reports of the flight (HEARTBEAT, MISSION_CURRENT, GLOBAL_POSITION_INT,
+EXTENDED_SYS_STATE):
+
+* ``MAV_CMD_MISSION_START`` switches to AUTO (ArduCopter custom mode 3, ``ArduCopter/mode.h``; PX4
+  main mode AUTO 4, sub mode MISSION 4, ``px4_custom_mode.h``); a failsafe return switches to its own
+  mode (:mod:`sitl_stubs.failsafe`). HEARTBEAT carries the mode and the armed flag.
+* ``MISSION_CURRENT`` (``GCS_MAVLINK::send_mission_current``): the current navigation item,
+  ``mission_state`` ACTIVE while the mission runs, NOT_STARTED once another mode stopped it
+  (``AP_Mission::stop`` in ``ModeAuto::exit``), COMPLETE when it ran out; ``mission_mode`` 1 in AUTO
+  (``current_mode_requires_mission``); the seq is 0 once a disarm reset the mission
+  (``AP_Mission::get_current_nav_index`` of ``AP_MISSION_CMD_INDEX_NONE``).
+* ``GLOBAL_POSITION_INT`` (``GCS_MAVLINK::send_global_position_int``: AMSL and relative altitudes in
+  mm, velocity north, east, down in cm/s, heading in cdeg) and ``EXTENDED_SYS_STATE``
+  (``GCS_MAVLINK_Copter::landed_state``) at home before a flight, as the flight says during it.
 
 Its clock and what it sends of it (``SYSTEM_TIME``, ``TIMESYNC``):
 
 * The UTC clock is ``rtc`` (seconds, None: no time source, as before a GPS fix); :func:`offset_clock`
   makes one that runs ahead of or behind ours (the fault an ArduCopter SITL has: its GPS time ran
   0.7–0.9 s behind this machine's). Its boot clock is the peer's clock since ``boot``.
-* ``SYSTEM_TIME`` (time_unix_usec, time_boot_ms read together) goes out only at the interval a ground
-  station set with ``MAV_CMD_SET_MESSAGE_INTERVAL``, or once on ``MAV_CMD_REQUEST_MESSAGE``, unless the
-  behaviour streams it unasked (``system_time_s``). ArduPilot: SYSTEM_TIME is in the ``EXTRA3`` stream
-  (ArduCopter/GCS_MAVLink_Copter.cpp ``STREAM_EXTRA3_msgs``) at the ``SRn_EXTRA3`` rate, which a ground
-  station asks for (an ArduCopter V4.7.0-dev SITL sent none to one that asked for nothing);
+* ``SYSTEM_TIME`` (time_unix_usec, time_boot_ms read together), like every streamed message here
+  (:data:`STREAMED`), goes out only at the interval a ground station set with
+  ``MAV_CMD_SET_MESSAGE_INTERVAL``, or once on ``MAV_CMD_REQUEST_MESSAGE``, unless the behaviour
+  streams it unasked (``system_time_s``). ArduPilot: SYSTEM_TIME is in the ``EXTRA3`` stream, position
+  in ``POSITION``, MISSION_CURRENT in ``EXT_STAT``, EXTENDED_SYS_STATE in none
+  (libraries/GCS_MAVLink/GCS_MAVLink_Parameters.cpp, ``STREAM_*_msgs``), at the ``SRn_*`` rates,
+  all 0 by default on Copter (``AP_MAV_DEFAULT_STREAM_RATE_*``): a ground station asks (an
+  ArduCopter V4.7.0-dev SITL sent none to one that asked for nothing);
   ``GCS_MAVLINK::send_system_time`` sends 0 without a time (``AP_RTC::get_utc_usec`` fails);
   ``handle_command_set_message_interval``: param3 not 0 ``DENIED``, -1 stops, 0 the default rate, other
   negatives ``DENIED``, below 1 ms 1 ms, above 60 s 60 s; ``handle_command_request_message``: sent,
@@ -71,11 +91,17 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from itertools import groupby
 from typing import Callable
 
 from gateway.dialect import mavlink
-from gateway.messages import CommandLong, MissionCurrent, MissionItemReached, StatusText, SystemTime, Timesync
+from gateway.messages import (CommandLong, ExtendedSysState, GlobalPositionInt, MissionCurrent, MissionItemReached,
+                              StatusText, SystemTime, Timesync)
 from missions.items import Command, Flavour, MissionItem
+from planner.errors import FlightModelError
+from sitl_stubs.failsafe import AUTO
+from sitl_stubs.flight import ON_GROUND, Flight, FlightSetup, Kind, home_e7, mission_route
+from sitl_stubs.location import offset
 
 #: ``MAV_RESULT`` values.
 ACCEPTED, DENIED, FAILED = mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_DENIED, mavlink.MAV_RESULT_FAILED
@@ -87,11 +113,16 @@ AUTO_DISARM_S = 10.0
 _DAY_MS = 24 * 60 * 60 * 1000
 _TAKEOFFS = frozenset({Command.NAV_TAKEOFF, mavlink.MAV_CMD_NAV_VTOL_TAKEOFF})
 SYSTEM_TIME, MISSION_CURRENT = mavlink.MAVLINK_MSG_ID_SYSTEM_TIME, mavlink.MAVLINK_MSG_ID_MISSION_CURRENT
+GLOBAL_POSITION_INT, EXTENDED_SYS_STATE = (mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
+                                           mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE)
 #: The messages whose interval a ground station may set here; any other is refused as one the firmware
 #: has no stream for (the real firmware would take those it has, such as ATTITUDE, which the stub never sends).
-STREAMED = frozenset({SYSTEM_TIME, MISSION_CURRENT})
+STREAMED = frozenset({SYSTEM_TIME, MISSION_CURRENT, GLOBAL_POSITION_INT, EXTENDED_SYS_STATE})
 #: ArduPilot's bounds on a set interval (GCS_MAVLINK::set_message_interval), seconds.
 _MIN_INTERVAL_S, _MAX_INTERVAL_S = 0.001, 60.0
+#: The HEARTBEAT custom mode in AUTO: ArduCopter ``Mode::Number::AUTO``; PX4 main mode AUTO (4) with
+#: sub mode MISSION (4), ``custom_mode = main << 16 | sub << 24`` (px4_custom_mode.h).
+_AUTO_MODE = {Flavour.ARDUPILOT: AUTO, Flavour.PX4: 4 << 16 | 4 << 24}
 
 
 def offset_clock(seconds: float, clock: Callable[[], float] = time.time) -> Callable[[], float]:
@@ -116,17 +147,22 @@ class Departure:
 
 
 class Launch:
-    """One vehicle's arming and mission start (see the module docstring). Not thread-safe."""
+    """One vehicle's arming, mission start and flight (see the module docstring). Not thread-safe.
+
+    ``setup`` gives what a flight flies with (:class:`sitl_stubs.flight.FlightSetup`), read when its
+    takeoff starts; None: flight is not simulated.
+    """
 
     def __init__(self, flavour: Flavour, stored: Callable[[], tuple[MissionItem, ...]],
                  rtc: Callable[[], float] | None, *, boot: float = 0.0, system_time_s: float | None = None,
-                 mission_current_unasked: bool = True) -> None:
+                 mission_current_unasked: bool = True, setup: Callable[[], FlightSetup] | None = None) -> None:
         self.flavour = flavour
         self._stored = stored
         self._rtc = rtc
         self._boot = boot
+        self._setup = setup
         #: Per streamed message: its interval (s) unasked; a ground station's interval replaces it.
-        self._default_intervals = {SYSTEM_TIME: system_time_s, MISSION_CURRENT: None}
+        self._default_intervals = {msg_id: None for msg_id in STREAMED} | {SYSTEM_TIME: system_time_s}
         self.intervals: dict[int, float | None] = dict(self._default_intervals)
         self._next_send: dict[int, float] = {}
         #: Whether MISSION_CURRENT goes out unasked with every heartbeat (the peer's default stream).
@@ -134,7 +170,15 @@ class Launch:
         self.armed = False
         self.running = False
         self.seq: int | None = None
+        #: The HEARTBEAT custom mode (0 until a mission starts: ArduCopter STABILIZE).
+        self.mode = 0
+        #: What MISSION_CURRENT says besides the vehicle's own while the mission does not run:
+        #: ``(seq, mission_state, mission_mode)``, None for the vehicle's own (never started, or disarmed).
+        self._reported: tuple[int, int, int] | None = None
         self.departure: Departure | None = None
+        #: The flight the vehicle flies or flew last (None: none yet, or not simulated).
+        self.flight: Flight | None = None
+        self._armed_at: float | None = None
         self._delay_ends: float | None = None
         self._disarm_at: float | None = None                  # the auto-disarm, while armed on the ground
 
@@ -149,7 +193,41 @@ class Launch:
         utc = self.utc()
         if utc is None and self.flavour is not Flavour.ARDUPILOT:
             return None
-        return SystemTime(0 if utc is None else int(utc * 1e6), int((now - self._boot) * 1000) % 2**32)
+        return SystemTime(0 if utc is None else int(utc * 1e6), self._boot_ms(now))
+
+    def _boot_ms(self, now: float) -> int:
+        return int((now - self._boot) * 1000) % 2**32
+
+    def global_position(self, now: float) -> GlobalPositionInt | None:
+        """GLOBAL_POSITION_INT now: where the flight has the vehicle, or at home (None: no flight set-up)."""
+        if self._setup is None:
+            return None
+        if self.flight is not None:
+            (east, north, up), (ve, vn, vu), heading = self.flight.at(now)
+            home = self.flight.setup.home
+        else:
+            east = north = up = ve = vn = vu = heading = 0.0
+            home = self._setup().home
+        lat, lon = offset(home_e7(home), float(north), float(east))
+        return GlobalPositionInt(self._boot_ms(now), lat, lon, round((home.alt + up) * 1000), round(up * 1000),
+                                 _cm_s(vn), _cm_s(ve), _cm_s(-vu), round(heading * 100) % 36000)
+
+    def extended_sys_state(self, now: float) -> ExtendedSysState | None:
+        """EXTENDED_SYS_STATE now: the flight's landed state, on the ground without one."""
+        if self._setup is None:
+            return None
+        landed = self.flight.landed_state(now) if self.flight is not None else ON_GROUND
+        return ExtendedSysState(mavlink.MAV_VTOL_STATE_UNDEFINED, landed)
+
+    def streamed(self, msg_id: int, now: float):
+        """The message of a stream ``msg_id`` now (MISSION_CURRENT is the peer's: None here)."""
+        if msg_id == SYSTEM_TIME:
+            return self.system_time(now)
+        if msg_id == GLOBAL_POSITION_INT:
+            return self.global_position(now)
+        if msg_id == EXTENDED_SYS_STATE:
+            return self.extended_sys_state(now)
+        return None
 
     def timesync(self, message: Timesync, now: float) -> list:
         """The answer to a TIMESYNC request: ts1 echoed, tc1 the boot clock (ns) at receipt."""
@@ -197,15 +275,20 @@ class Launch:
         return self.mission_current_unasked and self.intervals[MISSION_CURRENT] is None
 
     def mission_current(self, idle: MissionCurrent) -> MissionCurrent:
-        """The MISSION_CURRENT the vehicle streams: ``idle`` (the mission service's) unless running."""
-        if not self.running:
+        """The MISSION_CURRENT the vehicle streams: ``idle`` (the mission service's) unless its mission
+        runs or a flight changed what it reports (module docstring)."""
+        if self.running:
+            seq, state, mode = self.seq, mavlink.MISSION_STATE_ACTIVE, 1
+        elif self._reported is not None:
+            seq, state, mode = self._reported
+        else:
             return idle
-        return MissionCurrent(seq=self.seq, total=idle.total, mission_state=mavlink.MISSION_STATE_ACTIVE,
-                              mission_mode=1, mission_id=idle.mission_id, fence_id=idle.fence_id,
-                              rally_points_id=idle.rally_points_id)
+        return MissionCurrent(seq=seq, total=idle.total, mission_state=state, mission_mode=mode,
+                              mission_id=idle.mission_id, fence_id=idle.fence_id, rally_points_id=idle.rally_points_id)
 
     def next_deadline(self) -> float | None:
-        return min((t for t in (self._delay_ends, self._disarm_at) if t is not None), default=None)
+        flight = self.flight.next_deadline() if self.flight is not None else None
+        return min((t for t in (self._delay_ends, self._disarm_at, flight) if t is not None), default=None)
 
     def next_stream(self) -> float | None:
         """When the next streamed message is due (:meth:`streams_due`), None when nothing streams."""
@@ -221,20 +304,31 @@ class Launch:
         if m.param1 == 1:
             self._arm(now)
             return ACCEPTED, []
-        if self.armed and self.departure is not None and m.param2 != FORCE_DISARM:
+        if self.armed and self._in_air(now) and m.param2 != FORCE_DISARM:
             if self.flavour is Flavour.ARDUPILOT:
                 return FAILED, []
             return TEMPORARILY_REJECTED, [StatusText(mavlink.MAV_SEVERITY_CRITICAL, "Disarming denied: not landed")]
+        if self.flight is not None and self.armed:
+            self.flight.halt(now)                     # forced: the motors stop where it is
         self._disarm()
         return ACCEPTED, []
 
+    def _in_air(self, now: float) -> bool:
+        """Whether the vehicle has left the ground and not landed (without a flight: once it left)."""
+        if self.flight is not None:
+            return self.flight.in_air(now)
+        return self.departure is not None
+
     def _arm(self, now: float) -> None:
-        if not self.armed and self.departure is None:
-            self._disarm_at = now + AUTO_DISARM_S
+        if not self.armed:
+            self._armed_at = now
+            if not self._in_air(now):
+                self._disarm_at = now + AUTO_DISARM_S
         self.armed = True
 
     def _disarm(self) -> None:
         self.armed = self.running = False
+        self._reported = None
         self._delay_ends = self._disarm_at = None
 
     def _mission_start(self, m: CommandLong, now: float) -> tuple[int, list]:
@@ -252,6 +346,7 @@ class Launch:
             if not (math.isfinite(m.param1) and -1 <= m.param1 < len(items)):
                 return DENIED, []
             self._arm(now)
+        self.mode = _AUTO_MODE.get(self.flavour, 0)
         if self.running:
             return ACCEPTED, []
         self.running = True
@@ -260,15 +355,53 @@ class Launch:
     # --- the mission ---------------------------------------------------------------------------------
 
     def on_timeout(self, now: float) -> list:
-        """Disarmed for waiting too long on the ground, or the NAV_DELAY is over: go on to the next item."""
+        """Disarmed for waiting too long on the ground, the NAV_DELAY is over (go on to the next item),
+        or the flight's moment has come."""
         if self._disarm_at is not None and now >= self._disarm_at:
             self._disarm()
             return []
+        out = self._flown(now) if self.flight is not None else []
         if self._delay_ends is None or now < self._delay_ends:
-            return []
+            return out
         self._delay_ends = None
         # ArduCopter ModeAuto::verify_command (mode_auto.cpp) reports every completed item, asked or not
-        return [MissionItemReached(self.seq), *self._enter(self._index + 1, now)]
+        return [*out, MissionItemReached(self.seq), *self._enter(self._index + 1, now)]
+
+    def _flown(self, now: float) -> list:
+        """What the flight's events up to ``now`` make the vehicle do and say; of items reached at one
+        instant, ArduPilot sends only the last (one pending MISSION_ITEM_REACHED index per link)."""
+        out = []
+        for _, moment in groupby(self.flight.due(now), key=lambda e: e.at):
+            reached = None
+            for event in moment:
+                if event.kind is Kind.REACHED:
+                    if self.flavour is not Flavour.ARDUPILOT:
+                        out.append(MissionItemReached(event.value))
+                    reached = event.value
+                elif event.kind is Kind.CURRENT:
+                    self.seq = event.value
+                elif event.kind is Kind.TEXT:
+                    out.append(StatusText(*event.value))
+                elif event.kind is Kind.MODE:
+                    self.mode, self.running = event.value, False
+                    self._reported = (self.seq, mavlink.MISSION_STATE_NOT_STARTED, 0)
+                else:
+                    out += self._landed_disarm(event.value, now)
+            if reached is not None and self.flavour is Flavour.ARDUPILOT:
+                out.append(MissionItemReached(reached))
+        return out
+
+    def _landed_disarm(self, restart: bool, now: float) -> list:
+        """The disarm once landed: the mission reset (seq 0) and, ArduPilot in AUTO still running,
+        started again from its first item, disarmed (module docstring); else complete or stopped."""
+        running, in_auto = self.running, self.mode == _AUTO_MODE.get(self.flavour)
+        self._disarm()
+        if restart and running:
+            self.running = True
+            return self._enter(0, now)
+        state = mavlink.MISSION_STATE_COMPLETE if in_auto else mavlink.MISSION_STATE_NOT_STARTED
+        self._reported = (0 if self.flavour is Flavour.ARDUPILOT else self.seq or 0, state, int(in_auto))
+        return []
 
     def _enter(self, index: int, now: float) -> list:
         items = self._real_items()
@@ -280,10 +413,22 @@ class Launch:
         item = items[index]
         if item.command == Command.NAV_DELAY:
             return self._nav_delay(item, now)
-        if item.command in _TAKEOFFS and self.armed and self.departure is None:
-            self.departure = Departure(now, self.utc())
+        if item.command in _TAKEOFFS and self.armed and (self.flight is None or not self.flight.active):
+            if self.departure is None:
+                self.departure = Departure(now, self.utc())
             self._disarm_at = None
+            self._fly(items, index, now)
         return []
+
+    def _fly(self, items: tuple[MissionItem, ...], index: int, now: float) -> None:
+        """Fly the mission from its takeoff at ``index`` (a mission the model cannot fly: not at all)."""
+        if self._setup is None or items[index].command != Command.NAV_TAKEOFF:
+            return
+        setup = self._setup()
+        try:
+            self.flight = Flight(mission_route(items, index, setup.home), setup, start=now, armed_at=self._armed_at)
+        except FlightModelError:
+            self.flight = None
 
     def _nav_delay(self, item: MissionItem, now: float) -> list:
         """ArduCopter ``ModeAuto::do_nav_delay`` (see the module docstring)."""
@@ -310,3 +455,8 @@ class Launch:
             if item.command != Command.NAV_DELAY:
                 return False
         return False
+
+
+def _cm_s(speed_m_s: float) -> int:
+    """A velocity component in cm/s, within GLOBAL_POSITION_INT's int16."""
+    return max(-32768, min(32767, round(speed_m_s * 100)))

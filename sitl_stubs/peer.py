@@ -7,12 +7,17 @@ HEARTBEAT (a quadrotor with its flavour's ``MAV_AUTOPILOT``) and MISSION_CURRENT
 once a second, and answers the mission messages addressed to it or broadcast,
 plus the few commands a ground station sends first (``COMMAND_LONG``:
 ``DO_SET_MISSION_CURRENT``, ``AUTOPILOT_VERSION`` requests) and those that start a
-mission (``COMPONENT_ARM_DISARM``, ``MISSION_START``: :mod:`sitl_stubs.launch`) and those that
-ask for messages (``SET_MESSAGE_INTERVAL`` and ``REQUEST_MESSAGE`` for ``SYSTEM_TIME`` and
-``MISSION_CURRENT``: ``SYSTEM_TIME``, from the vehicle's UTC clock ``rtc``, goes out only so, as
-the firmware sends it, :mod:`sitl_stubs.launch`); ``TIMESYNC`` requests are answered with the
-vehicle's boot clock. Any other command is acked ``MAV_RESULT_UNSUPPORTED``. Everything the peer
-sends and receives goes through its seeded fault script (:mod:`sitl_stubs.faults`).
+mission (``COMPONENT_ARM_DISARM``, ``MISSION_START``: :mod:`sitl_stubs.launch`; the mission is then
+flown, :mod:`sitl_stubs.flight`) and those that ask for messages (``SET_MESSAGE_INTERVAL`` and
+``REQUEST_MESSAGE`` for ``SYSTEM_TIME``, ``MISSION_CURRENT``, ``GLOBAL_POSITION_INT`` and
+``EXTENDED_SYS_STATE``, which go out only so unless the behaviour says the firmware streams them
+unasked, :mod:`sitl_stubs.launch`); ``TIMESYNC`` requests are answered with the vehicle's boot clock.
+Any other command is acked ``MAV_RESULT_UNSUPPORTED``. Everything the peer sends and receives goes
+through its seeded fault script (:mod:`sitl_stubs.faults`; its push moves the vehicle in flight).
+
+Time: the vehicles live on the peer's ``clock`` (boot time, timeouts, flights) and their UTC clock
+``rtc``; with ``speedup`` both run that many times faster than the clocks given, as ArduPilot's SITL
+``--speedup`` runs its vehicle's time (the flight and every timeout take 1/speedup of the wall time).
 
 With ``signing_key`` set the peer signs what it sends and, as ArduPilot does on
 a protected link, refuses every unsigned, wrongly signed or replayed message
@@ -34,7 +39,7 @@ import socket
 import threading
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any, Callable
 
 from gateway.dialect import mavlink, new_mav, signing_timestamp
@@ -44,12 +49,17 @@ from missions.items import Flavour, Home, MissionItem, MissionType
 from sitl_stubs.behaviours import Behaviour, behaviour_for
 from sitl_stubs.errors import PeerError, PeerStartError, SimInputError
 from sitl_stubs.faults import NO_FAULTS, Direction, FaultPipe, FaultScript, LogEntry
-from sitl_stubs.launch import MISSION_CURRENT, SYSTEM_TIME, Launch
+from planner.flight.autopilot import DEFAULTS, NavParameters
+from sitl_stubs.failsafe import Fence
+from sitl_stubs.flight import FlightSetup
+from sitl_stubs.launch import MISSION_CURRENT, STREAMED, Launch
 from sitl_stubs.options import TRANSPORTS
 from sitl_stubs.params import PARAM_MESSAGES, ParamServer, Value
 from sitl_stubs.vehicle import Vehicle
 
 HOST = "127.0.0.1"
+#: The navigation parameters a simulated vehicle flies with (those of its table it has).
+NAV_PARAMETERS = tuple(f.name for f in fields(NavParameters))
 #: MAVLink messages accepted unsigned on a signed link (ArduPilot's exception).
 UNSIGNED_ALLOWED = frozenset({mavlink.MAVLINK_MSG_ID_RADIO_STATUS})
 #: MAV_PROTOCOL_CAPABILITY bits in AUTOPILOT_VERSION.
@@ -151,7 +161,8 @@ class Peer:
                  component_id: int = 1, transport: str = "udp", port: int = 0,
                  faults: FaultScript = NO_FAULTS, signing_key: bytes | None = None, home: Home | None = None,
                  heartbeat_period_s: float = 1.0, clock: Callable[[], float] = time.monotonic,
-                 cold_start: bool = False, rtc: Callable[[], float] | None = time.time) -> None:
+                 cold_start: bool = False, rtc: Callable[[], float] | None = time.time,
+                 speedup: float = 1.0) -> None:
         self.behaviour = flavour if isinstance(flavour, Behaviour) else behaviour_for(flavour)
         ids = (system_id,) if isinstance(system_id, int) else tuple(system_id)
         if not ids or len(set(ids)) != len(ids) or not all(isinstance(i, int) and 1 <= i <= 255 for i in ids):
@@ -168,6 +179,11 @@ class Peer:
             raise SimInputError(f"heartbeat period: {heartbeat_period_s!r} is not a positive number of seconds")
         if not isinstance(faults, FaultScript):
             raise SimInputError(f"faults: {faults!r} is not a FaultScript")
+        if isinstance(speedup, bool) or not isinstance(speedup, (int, float)) or not 1 <= speedup <= 1000:
+            raise SimInputError(f"speedup: {speedup!r} is not a number from 1 to 1000")
+        self.speedup = float(speedup)
+        clock = _faster(clock, self.speedup)
+        rtc = None if rtc is None else _faster(rtc, self.speedup)
         self.transport = transport
         self.signing_key = signing_key
         self.faults = faults
@@ -190,7 +206,8 @@ class Peer:
         booted = clock()
         self._launches = {v.address.system: Launch(self.behaviour.flavour, v.stored, rtc, boot=booted,
                                                    system_time_s=self.behaviour.system_time_interval_s,
-                                                   mission_current_unasked=self.behaviour.mission_current_unasked)
+                                                   mission_current_unasked=self.behaviour.mission_current_unasked,
+                                                   setup=self._flight_setup(v))
                           for v in self.vehicles}
         self._next_beat = {v.address.system: -math.inf for v in self.vehicles}
         self._remotes: dict[Any, _Remote] = {}
@@ -374,7 +391,7 @@ class Peer:
                          *(self._launches[v.address.system].next_stream() for v in self.vehicles if v.alive),
                          *(self._params[v.address.system].next_deadline() for v in self.vehicles if v.alive)]
         soonest = min((d for d in deadlines if d is not None), default=now + _MAX_SLEEP_S)
-        return min(max(soonest - now, 0.0), _MAX_SLEEP_S)
+        return min(max(soonest - now, 0.0) / self.speedup, _MAX_SLEEP_S)
 
     def _ready(self, key: selectors.SelectorKey) -> None:
         if key.data == "wake":
@@ -521,7 +538,7 @@ class Peer:
             reply = [*reply, *self._unasked_current(vehicle, launch)]
         elif m.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
             result = self._launches[vehicle.address.system].set_interval(m, now)
-        elif m.command == mavlink.MAV_CMD_REQUEST_MESSAGE and int(m.param1) in (SYSTEM_TIME, MISSION_CURRENT):
+        elif m.command == mavlink.MAV_CMD_REQUEST_MESSAGE and int(m.param1) in STREAMED:
             sent = self._streamed(vehicle, self._launches[vehicle.address.system], int(m.param1), now)
             result = mavlink.MAV_RESULT_ACCEPTED if sent is not None else mavlink.MAV_RESULT_DENIED   # PX4: none sent
             reply = [] if sent is None else [sent]
@@ -536,7 +553,7 @@ class Peer:
 
     def _streamed(self, vehicle: Vehicle, launch: Launch, msg_id: int, now: float):
         """One message of a stream a ground station asked for (SYSTEM_TIME may be none: PX4 without a clock)."""
-        return launch.system_time(now) if msg_id == SYSTEM_TIME else self._mission_current(vehicle)
+        return self._mission_current(vehicle) if msg_id == MISSION_CURRENT else launch.streamed(msg_id, now)
 
     def _mission_current(self, vehicle: Vehicle) -> MissionCurrent:
         """The MISSION_CURRENT ``vehicle`` reports: its mission service's, or its launch's while the mission runs."""
@@ -545,8 +562,28 @@ class Peer:
     def _heartbeat(self, launch: Launch) -> Heartbeat:
         armed = mavlink.MAV_MODE_FLAG_SAFETY_ARMED if launch.armed else 0
         return Heartbeat(int(MavType.QUADROTOR), self.behaviour.autopilot,
-                         mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | armed, 0,
+                         mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | armed, launch.mode,
                          mavlink.MAV_STATE_ACTIVE if launch.armed else mavlink.MAV_STATE_STANDBY)
+
+    def _flight_setup(self, vehicle: Vehicle) -> Callable[[], FlightSetup]:
+        """What ``vehicle`` flies with, read from its parameters and stored fence when a flight starts
+        (the pump holds the lock then): its navigation parameters where its table has them (the
+        firmware's defaults otherwise), ``FENCE_ENABLE``, ``FENCE_TYPE``, ``FENCE_ACTION`` and the rest."""
+        params = self._params[vehicle.address.system]
+
+        def param(name: str, default: float) -> float:
+            return float(params.value(name)) if name in params.names else default
+
+        def setup() -> FlightSetup:
+            nav = NavParameters.from_parameters({n: params.value(n) for n in NAV_PARAMETERS if n in params.names},
+                                                base=DEFAULTS)
+            fence = None
+            if param("FENCE_ENABLE", 0) == 1:
+                fence = Fence.from_items(int(param("FENCE_TYPE", 0)), param("FENCE_ALT_MAX", 100.0),
+                                         param("FENCE_RADIUS", 300.0), vehicle.stored(MissionType.FENCE))
+            return FlightSetup(self.behaviour.flavour, vehicle.home, nav, param, fence,
+                               int(param("FENCE_ACTION", 0)), self.faults.push)
+        return setup
 
     def _encoder(self, vehicle: Vehicle) -> Any:
         mav = new_mav(vehicle.address.system, vehicle.address.component)
@@ -579,3 +616,11 @@ class Peer:
             except OSError:
                 if remote.conn is not None:
                     self._drop_remote(remote)
+
+
+def _faster(clock: Callable[[], float], speedup: float) -> Callable[[], float]:
+    """``clock`` running ``speedup`` times as fast from now on (itself when 1)."""
+    if speedup == 1:
+        return clock
+    start = clock()
+    return lambda: start + speedup * (clock() - start)

@@ -179,8 +179,19 @@ def test_a_long_straight_leg_is_its_length_at_cruise_plus_the_acceleration_penal
         leg = leg_scurve((length, 0, 0), V, DEFAULTS)
         assert leg.peak_speed == pytest.approx(V)
         assert leg.duration - length / V == pytest.approx(V / A + A / J + TJ)       # 6.8 s
+    flight = fly_path([(0, 0, 0), (0, 0, 100), (300, 0, 100), (300, 0, 0)], V)    # from the takeoff top
+    assert flight.reached_s[2] - flight.takeoff_s == pytest.approx(300 / V + V / A + A / J + TJ)
+
+
+def test_the_first_waypoint_above_home_is_a_short_climb_from_where_the_takeoff_completed():
+    """ModeAuto::wp_start starts the waypoint controller at the takeoff's completion point, within its
+    stopping distance below the altitude: the takeoff point again is not reached at once."""
     flight = fly_path([(0, 0, 0), (0, 0, 100), (0, 0, 100), (300, 0, 100), (300, 0, 0)], V)
-    assert flight.reached_s[3] - flight.reached_s[2] == pytest.approx(300 / V + V / A + A / J + TJ)
+    below = 100.0 - flight.track.position(flight.takeoff_s)[2]
+    assert 0 < below <= 0.5 * (0.1 * 2.5) ** 2 / 1.0                     # a tenth of the climb speed, stopped
+    climb = leg_scurve((0, 0, below), V, DEFAULTS)
+    assert flight.reached_s[2] - flight.takeoff_s == pytest.approx(climb.duration - 0.5 * flight.overlap_s[2])
+    assert 0.5 < flight.reached_s[2] - flight.takeoff_s < 1.5
 
 
 def test_a_10_m_leg_never_reaches_cruise_speed():
@@ -332,7 +343,9 @@ def test_the_landing_descends_in_two_speeds():
 
 def test_spool_up_liftoff_and_the_land_detector():
     assert spool_up_time(DEFAULTS) == pytest.approx(0.5 * (1 - 0.10 / 0.15))   # from ground idle
-    assert spool_up_time(DEFAULTS, armed_s=0.0) == pytest.approx(0.5)         # armed just now
+    assert spool_up_time(DEFAULTS, armed_s=0.0) == pytest.approx(2.0 + 0.5)   # armed just now: ARMING_DELAY_SEC
+    assert spool_up_time(DEFAULTS, armed_s=1.5) == pytest.approx(0.5 + 0.5)   # then from shut down
+    assert spool_up_time(DEFAULTS, armed_s=2.2) == pytest.approx(0.5 - 0.2)   # the ground idle ramp under way
     assert liftoff_time(SITL_DEFAULTS) == pytest.approx(0.39 * (1 + 0.5 / GRAVITY) * 2.0)
     flight = fly_path(_square([50], 0), params=SITL_DEFAULTS)
     assert flight.liftoff_s == pytest.approx(spool_up_time(SITL_DEFAULTS) + liftoff_time(SITL_DEFAULTS))

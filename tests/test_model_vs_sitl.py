@@ -7,19 +7,18 @@ MISSION_START accepted) and the mission inputs ``scripts/model_vs_sitl.py`` rebu
 holds, how long the vehicle had been armed). Each flight is flown again by the model here.
 
 The tolerances come from the figures of all 35 flights (model minus flown; see
-docs/calibration/README.md, "The autopilot model against the flights"). The model is early on every
-item, by 1.07-7.08 s, for what it leaves out and its docstring or the figures name: ArduCopter's
-2 s ``ARMING_DELAY_SEC`` before the motors spool (the takeoff, 1.07-2.04 s early), the few
-centimetres the first waypoint and the NAV_LAND approach climb to (0.86 s, and about 1.3 s of the
-landing's 1.71-2.11 s), the vehicle's lag behind its target (0.05 s a waypoint) and the land
-detector's wait for the throttle (0.6 s). So an item may be at most 1 s late (the clock's 0.1 s
-and a margin for a model that learns what it leaves out) and at most 3 s + 2 % of its elapsed time
-early (the 35 flights need 3 s + 1.34 %); the total (touchdown) within 0.96-1.005 x flown (flown:
-0.972-0.991; the constant-speed plan 0.72-0.92). Sharper, per phase, about 0.5 s beyond the
-figures: the takeoff error in [-2.5, +0.5] s, the landing's in [-2.6, +0.5] s, and over the 35
-flights the error gathered per waypoint en route within [-0.15, +0.10] s (flown: -0.052 s over
-722 waypoints; a waypoint costs 2.75 s more than length / speed, so a broken S-curve or corner
-blend moves it by seconds).
+docs/calibration/README.md, "The autopilot model against the flights"). With ArduCopter's 2 s
+``ARMING_DELAY_SEC`` and the first waypoint's climb from where the takeoff completed in the model,
+the takeoff is within -0.12..+0.16 s and the items within -4.49..+0.87 s (-1.6 %..+1.9 % of their
+elapsed time), early for what the model still leaves out: the few centimetres of the NAV_LAND
+approach (about 1.3 s of the landing's 1.71-2.11 s), the vehicle's lag behind its target (0.07 s a
+waypoint) and the land detector's wait for the throttle (0.6 s). So an item may be at most 1 s late
+(the clock's 0.1 s and a margin) and at most 1.5 s + 1 % of its elapsed time early (the 35 flights
+need 0.98 s + 1 %); the total (touchdown) within 0.96-1.005 x flown (flown: 0.988-0.997; the
+constant-speed plan 0.72-0.92). Sharper, per phase, about 0.5 s beyond the figures: the takeoff error
+in [-0.6, +0.6] s, the landing's in [-2.6, +0.5] s, and over the 35 flights the error gathered per
+waypoint en route within [-0.15, +0.10] s (flown: -0.070 s over 722 waypoints; a waypoint costs
+2.75 s more than length / speed, so a broken S-curve or corner blend moves it by seconds).
 """
 
 from __future__ import annotations
@@ -37,9 +36,9 @@ from planner.flight.autopilot import SITL_DEFAULTS, fly_path
 CALIBRATION = Path(__file__).resolve().parent.parent / "docs" / "calibration"
 TOUCHDOWN_WITHIN_M = 0.15                  # scripts/fly_sitl.py: the touchdown is within 0.15 m of rest
 LATE_S = 1.0                               # an item may be this late
-EARLY_S, EARLY_FRACTION = 3.0, 0.02        # and this early (plus the fraction of its elapsed time)
+EARLY_S, EARLY_FRACTION = 1.5, 0.01        # and this early (plus the fraction of its elapsed time)
 TOTAL_RATIO = (0.96, 1.005)
-TAKEOFF_S, LANDING_S = (-2.5, 0.5), (-2.6, 0.5)
+TAKEOFF_S, LANDING_S = (-0.6, 0.6), (-2.6, 0.5)
 PER_WAYPOINT_S = (-0.15, 0.10)
 
 #: A few flights: the shortest, connectors up and down, the high layer, the most items, the longest
@@ -147,8 +146,8 @@ def test_over_all_35_flights_the_waypoints_cost_what_arducopter_flew(recorded, m
         waypoints += count
     assert waypoints > 700
     assert PER_WAYPOINT_S[0] <= en_route / waypoints <= PER_WAYPOINT_S[1]
-    assert statistics.fmean(abs(e) for e in errors) < 3.6                # 3.31 s over the 862 items
-    assert max(abs(e) for e in errors) < 8.0                             # 7.08 s
+    assert statistics.fmean(abs(e) for e in errors) < 1.2                # 0.85 s over the 862 items
+    assert max(abs(e) for e in errors) < 5.0                             # 4.49 s
 
 
 def test_the_committed_figures_are_this_models(recorded, models):

@@ -10,8 +10,8 @@ from dataclasses import replace
 
 import pytest
 
-from gateway.messages import (CommandAck, Heartbeat, MissionAck, MissionClearAll, MissionCount, MissionCurrent,
-                              MissionItemInt, MissionRequest, MissionRequestInt, MissionRequestList,
+from gateway.messages import (CommandAck, CommandLong, Heartbeat, MissionAck, MissionClearAll, MissionCount,
+                              MissionCurrent, MissionItemInt, MissionRequest, MissionRequestInt, MissionRequestList,
                               MissionResult, MissionSetCurrent, StatusText)
 from gateway.verify import compare
 from missions.items import Flavour, Home, MissionItem, MissionType, home_item
@@ -70,6 +70,9 @@ def test_heartbeat_is_a_quadrotor_of_the_flavour_from_its_own_system(sitl_peer, 
     link.send(Heartbeat(6, 8))  # a GCS heartbeat makes a UDP peer learn our address
     beats = [link.expect(Heartbeat, source_system=42) for _ in range(3)]
     assert all((b.type, b.autopilot) == (2, autopilot) for b in beats)
+    if flavour == "ardupilot":       # ArduCopter streams MISSION_CURRENT only when asked (SRn_EXT_STAT 0)
+        link.quiet(MissionCurrent, window=0.3)
+        link.send(CommandLong(42, 1, 511, 0, 42, 1e5))              # SET_MESSAGE_INTERVAL, 10 Hz
     current = link.expect(MissionCurrent, source_system=42)
     assert (current.total, current.mission_state) == (empty_total, 1)  # MISSION_STATE_NO_MISSION
 

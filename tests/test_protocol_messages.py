@@ -42,6 +42,8 @@ int_messages = st.one_of(
     st.builds(M.ParamSet, u8, u8, names, u32, u8),
     st.builds(M.ParamValue, names, u32, u8, u16, u16),
     st.builds(M.ParamErrorMessage, u8, u8, names, st.integers(-1, 2**15 - 1), u8),
+    st.builds(M.GlobalPositionInt, u32, i32, i32, i32, i32, *[st.integers(-(2**15), 2**15 - 1)] * 3, u16),
+    st.builds(M.ExtendedSysState, u8, u8),
 )
 
 

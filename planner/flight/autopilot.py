@@ -57,10 +57,13 @@ Waypoint legs (``libraries/AC_WPNav/AC_WPNav.cpp``, ``libraries/AP_Math/SCurve.c
 
 Takeoff (``ArduCopter/takeoff.cpp``, ``_AutoTakeoff::run``; ``Mode::auto_takeoff_run`` before)
 --------------------------------------------------------------------------------------------
-* Spool-up: ``AP_MotorsMulticopter::output_logic`` ramps the spin-up ratio to 1 at
-  ``1 / MOT_SPOOL_TIME`` per second from where it is; armed on the ground it sits at
-  ``MOT_SPIN_ARM / MOT_SPIN_MIN`` (GROUND_IDLE), reached ``MOT_SPOOL_TIME`` times that after arming.
-  SPOOLING_UP then ends at once (the throttle demand was relaxed to 0).
+* Arming delay: for ``ARMING_DELAY_SEC`` (2 s, ArduCopter/config.h) after arming the motors have
+  no interlock (``Copter::motors_output``: ``ap.in_arming_delay``, set by ``AP_Arming_Copter::arm``),
+  so ``AP_MotorsMulticopter::output_logic`` holds them SHUT_DOWN, spin-up ratio 0.
+* Spool-up: then ``output_logic`` ramps the spin-up ratio to 1 at ``1 / MOT_SPOOL_TIME`` per second
+  from where it is; armed on the ground it sits at ``MOT_SPIN_ARM / MOT_SPIN_MIN`` (GROUND_IDLE),
+  reached ``MOT_SPOOL_TIME`` times that after the arming delay. SPOOLING_UP then ends at once (the
+  throttle demand was relaxed to 0).
 * Liftoff: the vehicle stays landed while the throttle rises by ``1 / TKOFF_SLEW_TIME`` per second
   from 0, until its vertical acceleration reaches half ``WPNAV_ACCEL_Z`` (or the throttle 0.9). With
   thrust proportional to the (linearised) throttle that is ``MOT_THST_HOVER * (1 + 0.5 a_z / g)``.
@@ -73,6 +76,10 @@ Takeoff (``ArduCopter/takeoff.cpp``, ``_AutoTakeoff::run``; ``Mode::auto_takeoff
   the climb speed below the altitude and climbs slower than a tenth of ``WPNAV_SPEED_UP`` (older
   trees: 90 % of the climb and that speed; 0.05 s sooner). These shapers are stepped here at the
   main loop rate, as the firmware runs them (:func:`climb_time`), the climb starting from rest.
+* The first waypoint leg starts where the takeoff completed, a few centimetres below its altitude
+  (``ModeAuto::wp_start``: ``auto_takeoff.get_completion_pos`` is the waypoint controller's origin),
+  so a first waypoint straight above home (the takeoff point again) is a short climb from rest, not
+  reached at once.
 
 Landing (``ModeAuto::do_land``, ``Mode::land_run_vertical_control`` in mode.cpp, land_detector.cpp)
 -----------------------------------------------------------------------------------------------
@@ -124,13 +131,16 @@ import numpy as np
 from planner.errors import FlightModelError
 
 __all__ = ["NavParameters", "DEFAULTS", "SITL_DEFAULTS", "SCurve", "calculate_path", "kinematic_limit", "leg_scurve",
-           "corner_overlap", "climb_time", "descent_time", "spool_up_time", "liftoff_time",
-           "AutopilotFlight", "LandingFlight", "Track", "fly_path", "fly_home", "GRAVITY", "LAND_DETECTOR_TRIGGER_SEC"]
+           "corner_overlap", "sqrt_controller", "stopping_distance", "climb_time", "descent_time", "spool_up_time",
+           "liftoff_time", "AutopilotFlight", "LandingFlight", "Track", "fly_path", "fly_home", "GRAVITY",
+           "LAND_DETECTOR_TRIGGER_SEC", "ARMING_DELAY_SEC"]
 
 #: m/s^2, ``GRAVITY_MSS`` of libraries/AP_Math/definitions.h.
 GRAVITY = 9.80665
 #: s, ArduCopter/config.h: how long the land detector's conditions must hold.
 LAND_DETECTOR_TRIGGER_SEC = 1.0
+#: s, ArduCopter/config.h: how long after arming the motors stay shut down (``Copter::motors_output``).
+ARMING_DELAY_SEC = 2.0
 #: ``WPNAV_ACCELERATION_MS`` (AC_WPNav.h), used when ``WPNAV_ACCEL`` is not positive.
 _WPNAV_ACCELERATION_DEFAULT = 2.5
 #: ``SCurve::calculate_path`` ramps jerk over at least this (``MAX(ATC_INPUT_TC, 0.1)``).
@@ -563,8 +573,10 @@ def _unit(v: Sequence[float]) -> np.ndarray:
 
 # --- the vertical controller's shapers (control.cpp), stepped at the loop rate ------------------
 
-def _sqrt_controller(error: float, p: float, second_ord_lim: float, dt: float) -> float:
-    """``sqrt_controller`` of control.cpp."""
+def sqrt_controller(error: float, p: float, second_ord_lim: float, dt: float) -> float:
+    """``sqrt_controller`` of control.cpp: the rate that closes ``error`` with gain ``p``, limited so
+    that it can be stopped at ``second_ord_lim`` (square root beyond the linear region), and so that
+    one step ``dt`` does not overshoot (0: no such limit)."""
     if second_ord_lim <= 0:
         rate = error * p
     elif p == 0:
@@ -583,12 +595,27 @@ def _sqrt_controller(error: float, p: float, second_ord_lim: float, dt: float) -
     return rate
 
 
+def stopping_distance(velocity: float, p: float, accel_max: float) -> float:
+    """``stopping_distance`` of control.cpp (``AC_PosControl::get_stopping_point_NE``): how far a target
+    moving at ``velocity`` comes to rest under :func:`sqrt_controller` with ``p`` and ``accel_max``."""
+    if accel_max > 0 and p == 0:
+        return velocity * velocity / (2.0 * accel_max)
+    if accel_max <= 0 and p != 0:
+        return velocity / p
+    if accel_max <= 0 and p == 0:
+        return 0.0
+    linear_velocity = accel_max / p
+    if velocity < linear_velocity:
+        return velocity / p
+    return max(0.5 * accel_max / (p * p) + velocity * velocity / (2.0 * accel_max), 0.0)
+
+
 def _shape_vel_accel(vel_in: float, vel: float, accel: float, accel_min: float, accel_max: float,
                      jerk: float, dt: float) -> float:
     """``shape_vel_accel`` (control.cpp, no input acceleration, total limited): the next acceleration."""
     error = vel_in - vel
     kpa = jerk / accel_max if error > 0 else jerk / -accel_min
-    target = max(accel_min, min(accel_max, _sqrt_controller(error, kpa, jerk, dt)))
+    target = max(accel_min, min(accel_max, sqrt_controller(error, kpa, jerk, dt)))
     return accel + max(-jerk * dt, min(jerk * dt, target - accel))
 
 
@@ -600,7 +627,7 @@ def _shape_pos_vel_accel(pos_in: float, pos: float, vel: float, accel: float, ve
         accel_tc, kpv = -0.5 * accel_min, 0.5 * jerk / -accel_min
     else:
         accel_tc, kpv = 0.5 * accel_max, 0.5 * jerk / accel_max
-    vel_target = max(vel_min, min(vel_max, _sqrt_controller(error, kpv, accel_tc, dt)))
+    vel_target = max(vel_min, min(vel_max, sqrt_controller(error, kpv, accel_tc, dt)))
     return _shape_vel_accel(vel_target, vel, accel, accel_min, accel_max, jerk, dt)
 
 
@@ -707,7 +734,7 @@ def _descent_run(params: NavParameters, pos: float, vel: float = 0.0, accel: flo
     steps = 0
     while True:
         # Mode::land_run_vertical_control: the demanded climb rate from the height above ground
-        rate = _sqrt_controller(low - pos, params.PSC_POSZ_P, a, dt)
+        rate = sqrt_controller(low - pos, params.PSC_POSZ_P, a, dt)
         rate = max(-fast, min(-slow, rate))
         # AC_PosControl::input_vel_accel_z (D_set_pos_target_from_climb_rate)
         pos += vel * dt + 0.5 * accel * dt * dt
@@ -766,12 +793,14 @@ def _descent_profile(height: float, params: NavParameters) -> _Profile:
 
 def spool_up_time(params: NavParameters = DEFAULTS, armed_s: float = math.inf) -> float:
     """Seconds from the takeoff command until the motors are THROTTLE_UNLIMITED, armed ``armed_s``
-    before it (``AP_MotorsMulticopter::output_logic``: the spin-up ratio rises to
+    before it: the rest of the arming delay (:data:`ARMING_DELAY_SEC`, motors shut down), then
+    ``AP_MotorsMulticopter::output_logic``'s ramp (the spin-up ratio rises to
     ``MOT_SPIN_ARM / MOT_SPIN_MIN`` on the ground, then to 1, at ``1 / MOT_SPOOL_TIME`` per second)."""
     spool = max(params.MOT_SPOOL_TIME, 0.05)
     idle = params.MOT_SPIN_ARM / params.MOT_SPIN_MIN
-    ratio = min(idle, max(armed_s, 0.0) / spool)
-    return (1.0 - ratio) * spool
+    delay = max(ARMING_DELAY_SEC - max(armed_s, 0.0), 0.0)
+    ratio = min(idle, max(armed_s - ARMING_DELAY_SEC, 0.0) / spool)
+    return delay + (1.0 - ratio) * spool
 
 
 def liftoff_time(params: NavParameters = DEFAULTS) -> float:
@@ -973,18 +1002,21 @@ def fly_path(points: Sequence[Sequence[float]], speeds_m_s: float | Sequence[flo
     liftoff = spool_up_time(params, armed_s) + liftoff_time(params)
     height = pts[1, 2] - pts[0, 2]
     takeoff = liftoff + climb_time(height, params)
+    climb = _climb_profile(height, params)
 
-    # the waypoint legs, then NAV_LAND's approach at the last waypoint's altitude; a waypoint is fast
-    # when the next item is a waypoint too (the last one stops for the landing)
+    # the waypoint legs from where the takeoff completed, then NAV_LAND's approach at the last
+    # waypoint's altitude; a waypoint is fast when the next item is a waypoint too (the last one
+    # stops for the landing)
+    completed = pts[0] + (0.0, 0.0, climb.z[-1])
     approach = np.array([pts[-1, 0], pts[-1, 1], pts[-2, 2]])
-    waypoints = _Legged([pts[1], *pts[2:-1], approach], speeds[1:], [*holds[2:-1], 0.0],
+    waypoints = _Legged([completed, *pts[2:-1], approach], speeds[1:], [*holds[2:-1], 0.0],
                         [k + 1 < n - 3 for k in range(n - 2)], params, takeoff)
     descent_start = waypoints.end
     descent = _descent_profile(pts[-2, 2] - pts[-1, 2], params)
     touchdown = descent_start + descent_time(pts[-2, 2] - pts[-1, 2], params)
     landed = touchdown + LAND_DETECTOR_TRIGGER_SEC
     legs = waypoints.piece(0.0)
-    track = Track([(0.0, _Still(pts[0], 0.0)), (liftoff, _Column(pts[0], _climb_profile(height, params), liftoff, 0.0)),
+    track = Track([(0.0, _Still(pts[0], 0.0)), (liftoff, _Column(pts[0], climb, liftoff, 0.0)),
                    (takeoff, legs), (descent_start, _Column(pts[-1], descent, descent_start, legs.headings[-1])),
                    (touchdown, _Still(pts[-1], legs.headings[-1]))])
     ends = slice(0, -1)                                      # the approach ends NAV_LAND's first stage

@@ -1,0 +1,329 @@
+"""What a started mission flies, without I/O: the simulated vehicle moves along its stored mission.
+
+From the moment its ``NAV_TAKEOFF`` starts, a :class:`Flight` knows, on the peer's clock, where the
+vehicle is (:meth:`Flight.at`, what ``GLOBAL_POSITION_INT`` reports), whether it is on the ground,
+taking off, in the air or landing (``EXTENDED_SYS_STATE``), and what it reports when (:class:`Event`:
+the item made current, the item reached, the mode it switches to, its texts, the disarm). The
+kinematics are ArduCopter's own, :func:`planner.flight.autopilot.fly_path` with the vehicle's
+parameters: spool-up, throttle ramp, climb, S-curve legs blended at fast waypoints, the ``NAV_LAND``
+approach, descent and land detector, positions between reach times from the same profiles
+(``AutopilotFlight.track``). The model agrees with the real ArduCopter V4.7.0-dev SITL within about
+2 % on 35 flights (docs/calibration/); tests/test_flight_vs_sitl.py flies those missions here.
+
+What the mission flies (ArduCopter/mode_auto.cpp, libraries/AP_Mission/AP_Mission.cpp):
+
+* The route is the stored mission from its ``NAV_TAKEOFF`` (altitude above home; the climb on the
+  spot, ``ModeAuto::takeoff_start``) through its ``NAV_WAYPOINT`` items (``param1`` the hold in
+  seconds; a latitude and longitude of 0 is where the vehicle is) to its ``NAV_LAND`` (flown to at
+  the last altitude, then landed: the ground is flat at home). ``DO_CHANGE_SPEED`` with a ground or
+  air speed (``param1`` 0 or 1, ``param2`` > 0 m/s) sets the speed of the legs after it
+  (``ModeAuto::do_change_speed``); climb and descent speeds, and every other ``DO_`` and
+  ``CONDITION_`` item, change nothing here. Altitudes are above home (``GLOBAL`` frames: less
+  home's altitude; terrain frames as above home, the terrain being flat).
+* A mission that ends without ``NAV_LAND`` (its items run out, or come to a navigation command the
+  model does not fly: loiters, splines, ...) stops at its last waypoint and hovers there
+  (``ModeAuto::exit_mission``: loiter); a ``NAV_RETURN_TO_LAUNCH`` is flown as the RTL mode flies
+  (:mod:`sitl_stubs.failsafe`), reached once landed (``ModeAuto::verify_RTL``), then the disarm.
+* ``AP_Mission::update`` completes a navigation command and, in the same call, starts the next one
+  and runs the ``DO_`` command after it, which completes at once; the one after that starts on the
+  next main loop step and completes on the one after. Each completion is reported
+  (``ModeAuto::verify_command``: ``GCS::send_mission_item_reached_message``), but each link keeps one
+  pending ``MISSION_ITEM_REACHED`` index (``mission_item_reached_index``, sent once per loop), so of
+  items completed at one instant only the last is sent: the ``NAV_TAKEOFF`` is never reported when a
+  ``DO_CHANGE_SPEED`` follows it (what the real SITL did, docs/calibration/README.md). ``NAV_LAND``
+  is never reported: ``ModeAuto::verify_land`` disarms once landed and spooled down to ground idle
+  and returns false; the disarm resets the mission (``AP_Arming_Copter::disarm``:
+  ``mission.reset()``), which restarts from its first item while disarmed (the SITL says "Mission: 1
+  Takeoff" after "Disarming motors").
+* The flight starts with the takeoff command, armed as long before as the vehicle was (the model's
+  ``armed_s``: ``ARMING_DELAY_SEC``, then the motors' spool-up).
+
+A lateral push (:class:`sitl_stubs.faults.Push`) carries the vehicle off its track and back; the
+fence is checked on the way (:mod:`sitl_stubs.failsafe`: the firmware's 25 Hz while pushed, once a
+second otherwise, the stub's saving) and a breach switches to the return ``FENCE_ACTION`` says.
+
+PX4 vehicles fly the same model (not PX4's own trajectory generator, ``FlightTaskAuto``; PX4 has
+no arming delay, so its motors spool up from rest at the start): every item reached is reported,
+``NAV_LAND`` once landed, and the vehicle disarms ``COM_DISARM_LAND`` (2 s, commander_params.c)
+after; its fence is not simulated.
+"""
+
+from __future__ import annotations
+
+import bisect
+import enum
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from gateway.dialect import mavlink
+from missions.items import Command, Flavour, Frame, Home, MissionItem
+from planner.flight.autopilot import ARMING_DELAY_SEC, NavParameters, fly_path
+from sitl_stubs.failsafe import FENCE_CHECK_S, RTL_AND_LAND, SRTL_SAVE_S, Fence, Return, breach_text, plan_return
+from sitl_stubs.faults import Push
+from sitl_stubs.location import north_east, offset
+
+#: s, PX4's ``COM_DISARM_LAND`` default: how long after landing it disarms.
+PX4_DISARM_LAND_S = 2.0
+#: s, how much of the flight the fence is checked ahead at a time, and how often off a push.
+FENCE_CHUNK_S, FENCE_CHECK_IDLE_S = 5.0, 1.0
+#: ``DO_CHANGE_SPEED`` speed types that set the horizontal speed (``SPEED_TYPE_AIRSPEED``, ``_GROUNDSPEED``).
+_HORIZONTAL_SPEEDS = (0, 1)
+_AMSL_FRAMES = frozenset({Frame.GLOBAL, Frame.GLOBAL_INT})
+ON_GROUND, IN_AIR, TAKEOFF, LANDING = (mavlink.MAV_LANDED_STATE_ON_GROUND, mavlink.MAV_LANDED_STATE_IN_AIR,
+                                       mavlink.MAV_LANDED_STATE_TAKEOFF, mavlink.MAV_LANDED_STATE_LANDING)
+
+
+class Kind(enum.Enum):
+    """What a flight :class:`Event` says."""
+
+    CURRENT = "current"      # value: the seq of the item now current
+    REACHED = "reached"      # value: the seq of the item completed (MISSION_ITEM_REACHED)
+    MODE = "mode"            # value: the flight mode switched to (the mission stops)
+    TEXT = "text"            # value: (severity, text)
+    DISARM = "disarm"        # value: whether the mission restarts from its first item (else it is complete)
+
+
+@dataclass(frozen=True)
+class Event:
+    at: float
+    kind: Kind
+    value: object = None
+
+
+@dataclass(frozen=True)
+class Route:
+    """The part of a stored mission the model flies (module docstring): ``fly_path``'s points (local
+    metres east, north, up from home), speeds and holds; ``done[k]``, the seqs completed when point
+    ``k`` is reached (its navigation item, then the ``DO_`` items after it); ``end``, the item the
+    route ends at (``NAV_LAND``, ``NAV_RETURN_TO_LAUNCH``, another it cannot fly, or None: the mission
+    ran out)."""
+
+    points: tuple[tuple[float, float, float], ...]
+    speeds: tuple[float | None, ...]
+    holds: tuple[float, ...]
+    done: tuple[tuple[int, ...], ...]
+    end: MissionItem | None
+
+    @property
+    def lands(self) -> bool:
+        return self.end is not None and self.end.command == Command.NAV_LAND
+
+
+def mission_route(items: Sequence[MissionItem], takeoff: int, home: Home) -> Route:
+    """The route of ``items`` (the real items) flown from ``items[takeoff]``, a ``NAV_TAKEOFF``."""
+    origin = home_e7(home)
+    speed = next((i.param2 for i in reversed(items[:takeoff]) if _sets_speed(i)), None)
+    points, speeds, holds, done = [(0.0, 0.0, 0.0)], [], [0.0], [()]
+    end = None
+    for item in items[takeoff:]:
+        if item.command > mavlink.MAV_CMD_NAV_LAST:                   # DO_ and CONDITION_ items
+            done[-1] = (*done[-1], item.seq)
+            speed = item.param2 if _sets_speed(item) else speed
+            continue
+        x, y = points[-1][:2]
+        if item.x or item.y:
+            y, x = north_east(origin, item.x, item.y)
+        if item.command == Command.NAV_TAKEOFF and len(points) == 1:
+            point, hold = (0.0, 0.0, _altitude(item, home)), 0.0
+        elif item.command == Command.NAV_WAYPOINT and len(points) > 1:
+            point, hold = (x, y, _altitude(item, home)), max(float(item.param1), 0.0)
+        else:
+            end = item
+            if item.command == Command.NAV_LAND:
+                points.append((x, y, 0.0))
+                speeds.append(speed)
+                holds.append(0.0)
+                done.append((item.seq,))
+            break
+        points.append(point)
+        speeds.append(speed)
+        holds.append(hold)
+        done.append((item.seq,))
+    return Route(tuple(points), tuple(speeds), tuple(holds), tuple(done), end)
+
+
+def _sets_speed(item: MissionItem) -> bool:
+    return item.command == Command.DO_CHANGE_SPEED and int(item.param1) in _HORIZONTAL_SPEEDS and item.param2 > 0
+
+
+def _altitude(item: MissionItem, home: Home) -> float:
+    return float(item.z) - (home.alt if item.frame in _AMSL_FRAMES else 0.0)
+
+
+@dataclass(frozen=True)
+class FlightSetup:
+    """What a vehicle flies with, read when a flight starts: its flavour, home, navigation parameters,
+    a parameter reader (``param(name, default)``), its enabled fence (None: off) and ``FENCE_ACTION``,
+    and the push its fault script holds."""
+
+    flavour: Flavour
+    home: Home
+    params: NavParameters
+    param: Callable[[str, float], float]
+    fence: Fence | None = None
+    fence_action: int = 0
+    push: Push | None = None
+
+
+class Flight:
+    """One flight of a started mission from its takeoff command at ``start`` (peer clock), armed at
+    ``armed_at`` (module docstring). Not thread-safe; its owner (:mod:`sitl_stubs.launch`) asks it
+    for :meth:`next_deadline` and takes the :meth:`due` events."""
+
+    def __init__(self, route: Route, setup: FlightSetup, *, start: float, armed_at: float) -> None:
+        self.route, self.setup = route, setup
+        self.ardupilot = setup.flavour is Flavour.ARDUPILOT
+        self.start, self.armed_at = start, armed_at
+        # a route that does not land is flown as if it landed below its last waypoint, up to that waypoint
+        extra = [] if route.lands else [(*route.points[-1][:2], 0.0)]
+        self.model = fly_path([*route.points, *extra], [*route.speeds, *(route.speeds[-1:] if extra else [])],
+                              params=setup.params, holds_s=[*route.holds, *([0.0] if extra else [])],
+                              armed_s=start - armed_at if self.ardupilot else ARMING_DELAY_SEC)
+        #: hovering at its last waypoint from then on (a route that does not land), else None
+        self._hover_from = None if route.lands else self.start + self.model.reached_s[len(route.points) - 1]
+        self._return: Return | None = None
+        self._halted: float | None = None
+        #: False once it disarmed (or was disarmed): a new takeoff flies a new flight
+        self.active = True
+        self._events = self._mission_events()
+        #: the fence is checked up to here, until the vehicle is at rest for good
+        self._checked = start if self.ardupilot and setup.fence is not None else math.inf
+        rest = self._hover_from if self._hover_from is not None else self.start + self.model.landed_s
+        self._rest_from = max(rest, start + setup.push.end_s) if setup.push is not None else rest
+
+    # --- the timeline ---------------------------------------------------------------------------------
+
+    def _mission_events(self) -> list[Event]:
+        route, model, t0, dt = self.route, self.model, self.start, self.setup.params.dt
+        events = []
+        last = len(route.points) - 1
+        for k in range(1, last + (0 if route.lands else 1)):
+            at = t0 + model.reached_s[k]
+            nav, *dos = route.done[k]
+            events.append(Event(at, Kind.REACHED, nav))
+            events += [Event(at + 2 * j * dt, Kind.REACHED, seq) for j, seq in enumerate(dos)]
+            if k < last:
+                events.append(Event(at, Kind.CURRENT, route.done[k + 1][0]))
+        if route.lands:
+            landed, disarmed = t0 + model.landed_s, t0 + model.disarmed_s
+            if self.ardupilot:
+                events.append(Event(disarmed, Kind.DISARM, True))
+            else:
+                events += [Event(landed, Kind.REACHED, route.done[last][0]),
+                           Event(landed + PX4_DISARM_LAND_S, Kind.DISARM, False)]
+        elif route.end is not None:
+            events.append(Event(self._hover_from, Kind.CURRENT, route.end.seq))
+            if route.end.command == Command.NAV_RETURN_TO_LAUNCH:     # ModeAuto::do_RTL: the RTL mode's flight
+                events += self._returning(plan_return(RTL_AND_LAND, self._hover_from,
+                                                      *self._mission_at(self._hover_from), self.setup.params,
+                                                      self.setup.param, lambda: ()), reached=route.end.seq)
+        return sorted(events, key=lambda e: e.at)
+
+    def _returning(self, back: Return, *, reached: int | None = None) -> list[Event]:
+        """Fly ``back`` from its start: the events of its landing (``reached``: the mission item it
+        completes, once landed and spooled down; then the disarm)."""
+        self._return = back
+        done = back.start + back.flight.disarmed_s
+        events = [Event(done, Kind.REACHED, reached)] if reached is not None else []
+        return [*events, Event(done, Kind.DISARM, False)]
+
+    def next_deadline(self) -> float | None:
+        times = [self._events[0].at] if self._events else []
+        if self._checked < math.inf:
+            times.append(self._checked)
+        return min(times, default=None)
+
+    def due(self, now: float) -> list[Event]:
+        """The events up to ``now``, in order (the fence checked first, which may change what follows)."""
+        while self._checked <= now:
+            self._check_fence()
+        k = bisect.bisect_right([e.at for e in self._events], now)
+        due, self._events = self._events[:k], self._events[k:]
+        self.active = self.active and not any(e.kind is Kind.DISARM for e in due)
+        return due
+
+    def halt(self, now: float) -> None:
+        """Disarmed by force at ``now``: nothing more happens, and the vehicle stays where it was."""
+        self._events, self._checked, self._halted, self.active = [], math.inf, now, False
+
+    # --- where it is -----------------------------------------------------------------------------------
+
+    def at(self, t: float) -> tuple[np.ndarray, np.ndarray, float]:
+        """Position (m east, north, up from home), velocity (m/s) and heading (degrees) at ``t``."""
+        if self._halted is not None and t >= self._halted:
+            position, _, heading = self.at(self._halted - 1e-9)
+            return position, np.zeros(3), heading
+        if self._return is not None and t >= self._return.start:
+            return self._return.at(t)
+        return self._mission_at(t)
+
+    def _mission_at(self, t: float) -> tuple[np.ndarray, np.ndarray, float]:
+        if self._hover_from is not None:
+            t = min(t, self._hover_from)
+        position, velocity, heading = self.model.track.at(t - self.start)
+        push = self.setup.push
+        if push is not None:
+            carried, speed = push.offset(t - self.start)
+            position, velocity = position + carried, velocity + speed
+        return position, velocity, heading
+
+    def landed_state(self, t: float) -> int:
+        """``MAV_LANDED_STATE`` (``GCS_MAVLINK_Copter::landed_state``): on the ground until liftoff and
+        once the land detector says so, taking off until the takeoff completes, landing in the descent."""
+        back = self._return
+        if back is not None and t >= back.start:
+            s = t - back.start
+            return ON_GROUND if s >= back.flight.landed_s else LANDING if s >= back.flight.descent_start_s \
+                else IN_AIR
+        s, model = t - self.start, self.model
+        if s < model.liftoff_s or (self.route.lands and s >= model.landed_s):
+            return ON_GROUND
+        if s < model.takeoff_s:
+            return TAKEOFF
+        return LANDING if self.route.lands and s >= model.descent_start_s else IN_AIR
+
+    def in_air(self, t: float) -> bool:
+        return self.landed_state(t) != ON_GROUND
+
+    # --- the fence --------------------------------------------------------------------------------------
+
+    def _check_fence(self) -> None:
+        """Check the next stretch of the flight against the fence (at 25 Hz while pushed) and, at the
+        first breach, fly the return ``FENCE_ACTION`` says instead of what follows."""
+        fence, push, origin = self.setup.fence, self.setup.push, home_e7(self.setup.home)
+        start, end = self._checked, self._checked + FENCE_CHUNK_S
+        self._checked = end if start <= self._rest_from else math.inf
+        t = start
+        while t < end:
+            if self.in_air(t):
+                position, velocity, heading = self._mission_at(t)
+                bits = fence.breaches(origin, *offset(origin, float(position[1]), float(position[0])),
+                                      float(position[2]))
+                if bits:
+                    self._breach(t, bits, position, velocity, heading)
+                    return
+            t += FENCE_CHECK_S if push is not None and push.active(t - self.start) else FENCE_CHECK_IDLE_S
+
+    def _breach(self, t: float, bits: int, position: np.ndarray, velocity: np.ndarray, heading: float) -> None:
+        self._checked = math.inf
+        back = plan_return(self.setup.fence_action, t, position, velocity, heading, self.setup.params,
+                           self.setup.param, lambda: self._saved(t))
+        text = Event(t, Kind.TEXT, (mavlink.MAV_SEVERITY_NOTICE, breach_text(bits)))
+        if back is None:                                           # reported only: the mission goes on
+            self._events = sorted([*self._events, text], key=lambda e: e.at)
+            return
+        self._events = [e for e in self._events if e.at < t] + [text, Event(t, Kind.MODE, back.mode),
+                                                               *self._returning(back)]
+
+    def _saved(self, until: float) -> list[np.ndarray]:
+        """The positions ``ModeSmartRTL::save_position`` saw, at 3 Hz from arming to ``until``."""
+        times = np.arange(self.armed_at, until, SRTL_SAVE_S)
+        return [self._mission_at(t)[0] if t >= self.start else np.zeros(3) for t in times]
+
+
+def home_e7(home: Home) -> tuple[int, int]:
+    """Home's latitude and longitude in 1e-7 degrees, as the vehicle holds it."""
+    return round(home.lat * 1e7), round(home.lon * 1e7)
