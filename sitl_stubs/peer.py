@@ -53,7 +53,7 @@ from planner.flight.autopilot import DEFAULTS, NavParameters
 from sitl_stubs.failsafe import Fence
 from sitl_stubs.flight import FlightSetup
 from sitl_stubs.launch import MISSION_CURRENT, STREAMED, Launch
-from sitl_stubs.options import TRANSPORTS
+from sitl_stubs.options import SPEEDUPS, TRANSPORTS
 from sitl_stubs.params import PARAM_MESSAGES, ParamServer, Value
 from sitl_stubs.vehicle import Vehicle
 
@@ -179,8 +179,9 @@ class Peer:
             raise SimInputError(f"heartbeat period: {heartbeat_period_s!r} is not a positive number of seconds")
         if not isinstance(faults, FaultScript):
             raise SimInputError(f"faults: {faults!r} is not a FaultScript")
-        if isinstance(speedup, bool) or not isinstance(speedup, (int, float)) or not 1 <= speedup <= 1000:
-            raise SimInputError(f"speedup: {speedup!r} is not a number from 1 to 1000")
+        low, high = SPEEDUPS
+        if isinstance(speedup, bool) or not isinstance(speedup, (int, float)) or not low <= speedup <= high:
+            raise SimInputError(f"speedup: {speedup!r} is not a number from {low:g} to {high:g}")
         self.speedup = float(speedup)
         clock = _faster(clock, self.speedup)
         rtc = None if rtc is None else _faster(rtc, self.speedup)
@@ -236,6 +237,10 @@ class Peer:
     def mavsdk_url(self) -> str:
         """MAVSDK connection URL for a ground station talking to this peer."""
         return f"{'udpout' if self.transport == 'udp' else 'tcpout'}://{HOST}:{self.port}"
+
+    def now(self) -> float:
+        """The vehicles' clock now: the peer's clock, ``speedup`` times as fast as the one it was given."""
+        return self._clock()
 
     @property
     def system_ids(self) -> tuple[int, ...]:

@@ -59,6 +59,7 @@ def test_flags_become_the_fleet():
     (["--base-port", "70000"], "--base-port: expected a port in 0..65535, got '70000'"),
     (["--count", "3", "--base-port", "65534"], "base port: 65534 + 3 peers runs past port 65535"),
     (["--count", "3", "--first-system-id", "254"], "system ids: 254..256 do not fit in 1..255"),
+    (["--speedup", "0.5"], "argument --speedup: expected a speed-up from 1 to 1000, got '0.5'"),
 ])
 def test_bad_input_is_one_line_and_exit_2(capsys, argv, message):
     try:

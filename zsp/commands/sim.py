@@ -37,7 +37,7 @@ def fault_script(args: argparse.Namespace) -> FaultScript:
 
 def build_fleet(args: argparse.Namespace) -> Fleet:
     options = dict(transport=args.transport, home=args.home, signing_key=args.signing_key,
-                   faults=fault_script(args), cold_start=not args.booted)
+                   faults=fault_script(args), cold_start=not args.booted, speedup=args.speedup)
     if args.shared_port:
         return Fleet.shared_port(args.count, args.flavour, port=args.base_port,
                                  first_system_id=args.first_system_id, **options)

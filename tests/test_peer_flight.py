@@ -1,0 +1,370 @@
+"""Simulated vehicles that fly (sitl_stubs.flight, sitl_stubs.failsafe): on a fake clock, and over loopback UDP.
+
+The oracles are independent of the stub: missions are laid out with pyproj (planner.airspace.geo)
+and corridors with shapely, the fence test is checked against shapely, positions against the
+mission's own polyline and their own finite differences, and what the firmware reports (which item
+reached when, the landed states, the modes) against the firmware sources the modules cite.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+from shapely.geometry import LineString, Point, Polygon
+
+from gateway.dialect import mavlink
+from gateway.messages import (CommandAck, CommandLong, ExtendedSysState, GlobalPositionInt, Heartbeat,
+                              MissionCurrent, MissionItemReached, StatusText)
+from missions.items import Command, Flavour, Frame, Home, MissionItem, MissionType, home_item
+from planner.airspace.geo import LocalProjection
+from planner.flight.autopilot import DEFAULTS, descent_time, stopping_distance
+from sitl_stubs.errors import FaultScriptError
+from sitl_stubs.failsafe import AUTO, LAND, RTL, SMART_RTL_MODE, Fence, smartrtl_path
+from sitl_stubs.faults import FaultScript, Push
+from sitl_stubs.flight import FlightSetup
+from sitl_stubs.launch import Launch
+from sitl_stubs.location import north_east, offset, polygon_outside
+from sitl_stubs.peer import Peer
+
+HOME = Home(47.397742, 8.545594, 488.0)
+PROJECTION = LocalProjection(HOME.lat, HOME.lon)
+ON_GROUND, IN_AIR, TAKEOFF, LANDING = (mavlink.MAV_LANDED_STATE_ON_GROUND, mavlink.MAV_LANDED_STATE_IN_AIR,
+                                       mavlink.MAV_LANDED_STATE_TAKEOFF, mavlink.MAV_LANDED_STATE_LANDING)
+#: An L: 300 m east, then 300 m north, at 50 m; the corridor 10 m either side of it.
+TRACK = [(0.0, 0.0), (300.0, 0.0), (300.0, 300.0)]
+CORRIDOR = LineString(TRACK).buffer(10.0, cap_style=2, join_style=2)
+
+
+def _e7(x: float, y: float) -> tuple[int, int]:
+    lat, lon = PROJECTION.to_latlon([(x, y)])[0]
+    return round(lat * 1e7), round(lon * 1e7)
+
+
+def _xy(lat_e7: int, lon_e7: int) -> tuple[float, float]:
+    return tuple(float(c) for c in PROJECTION.to_xy([(lat_e7 / 1e7, lon_e7 / 1e7)])[0])
+
+
+def mission(flavour: Flavour = Flavour.ARDUPILOT, track=TRACK, *, altitude=50.0, end=Command.NAV_LAND,
+            speed: float | None = 8.0, first: tuple[MissionItem, ...] = ()) -> tuple[MissionItem, ...]:
+    """Takeoff, DO_CHANGE_SPEED (unless ``speed`` is None), a waypoint at each track point, then ``end``."""
+    items = [*first, MissionItem(seq=0, frame=Frame.GLOBAL_RELATIVE_ALT_INT, command=Command.NAV_TAKEOFF, z=altitude)]
+    if speed is not None:
+        items.append(MissionItem(seq=0, frame=Frame.MISSION, command=Command.DO_CHANGE_SPEED, param1=1.0,
+                                 param2=speed, param3=-1.0))
+    for x, y in track:
+        items.append(MissionItem(seq=0, frame=Frame.GLOBAL_RELATIVE_ALT_INT, command=Command.NAV_WAYPOINT,
+                                 x=_e7(x, y)[0], y=_e7(x, y)[1], z=altitude))
+    if end == Command.NAV_LAND:
+        items.append(MissionItem(seq=0, frame=Frame.GLOBAL_RELATIVE_ALT_INT, command=Command.NAV_LAND,
+                                 x=_e7(*track[-1])[0], y=_e7(*track[-1])[1], z=0.0))
+    elif end is not None:
+        items.append(MissionItem(seq=0, frame=Frame.MISSION, command=end))
+    if flavour is Flavour.ARDUPILOT:
+        items.insert(0, home_item(HOME))
+    return tuple(replace(item, seq=k, current=int(k == 0)) for k, item in enumerate(items))
+
+
+def corridor_fence(polygon: Polygon = CORRIDOR) -> tuple[MissionItem, ...]:
+    vertices = list(polygon.exterior.coords)[:-1]
+    return tuple(MissionItem(seq=k, frame=Frame.GLOBAL_INT, command=Command.NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+                             param1=float(len(vertices)), x=_e7(*v)[0], y=_e7(*v)[1], mission_type=MissionType.FENCE)
+                 for k, v in enumerate(vertices))
+
+
+class Flown:
+    """A Launch flying ``items`` on a fake clock: armed at 0, started at ``start``, stepped to ``until``;
+    what it said (``said``: ``(t, message)``) and where it was (``track``: every ``step`` seconds)."""
+
+    def __init__(self, items, *, flavour=Flavour.ARDUPILOT, fence=None, action=5, push=None, params=None,
+                 start=0.5, until=400.0, step=0.25):
+        params = {"SRTL_ACCURACY": 2.0, "SRTL_POINTS": 300, "RTL_ALT": 1500.0, **(params or {})}
+        setup = FlightSetup(flavour, HOME, DEFAULTS, lambda name, default: params.get(name, default),
+                            None if fence is None else Fence.from_items(4, 100.0, 300.0, fence), action, push)
+        self.launch = launch = Launch(flavour, lambda: items, None, setup=lambda: setup)
+        self.said, self.track = [], []
+        for t, command in ((0.0, CommandLong(1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1.0)),
+                           (start, CommandLong(1, 1, mavlink.MAV_CMD_MISSION_START, 0, 0.0, 0.0))):
+            result, replies = launch.command(command, t)
+            assert result == mavlink.MAV_RESULT_ACCEPTED
+            self.said += [(t, m) for m in replies]
+        t = start
+        while t < until:
+            deadline = launch.next_deadline()
+            t = min(t + step, deadline) if deadline is not None and deadline > t else t + step
+            self.said += [(t, m) for m in launch.on_timeout(t)]
+            self.track.append((t, launch.global_position(t), launch.extended_sys_state(t).landed_state,
+                               launch.mode, launch.armed))
+
+    def of(self, kind):
+        return [(t, m) for t, m in self.said if isinstance(m, kind)]
+
+    def xy(self, position: GlobalPositionInt) -> tuple[float, float]:
+        return _xy(position.lat, position.lon)
+
+    def landed_states(self) -> list[int]:
+        states = [s for _, _, s, _, _ in self.track]
+        return [s for k, s in enumerate(states) if k == 0 or states[k - 1] != s]
+
+
+# --- the mission on a fake clock ------------------------------------------------------------------
+
+def test_an_ardupilot_flies_its_mission_reports_what_arducopter_reports_lands_and_disarms():
+    items = mission()
+    flown = Flown(items)
+    reached = [m.seq for _, m in flown.of(MissionItemReached)]
+    # the DO_CHANGE_SPEED overwrites the NAV_TAKEOFF's report (one pending index per link); NAV_LAND none
+    assert reached == [2, 3, 4, 5]
+    assert flown.landed_states() == [ON_GROUND, TAKEOFF, IN_AIR, LANDING, ON_GROUND]
+    assert not flown.launch.armed and flown.launch.mode == AUTO
+    landing = next(k for k, (_, _, s, _, _) in enumerate(flown.track) if s == LANDING)
+    landed_at = next(t for t, _, s, _, _ in flown.track[landing:] if s == ON_GROUND)
+    disarmed_at = next(t for t, _, _, _, armed in flown.track if not armed)
+    assert 0 < disarmed_at - landed_at <= 0.5 + 0.25                  # MOT_SPOOL_TIME to ground idle, then disarmed
+    _, last, _, _, _ = flown.track[-1]
+    assert math.dist(flown.xy(last), TRACK[-1]) < 0.05 and last.relative_alt == 0 and last.alt == 488000
+    # the disarm resets the mission, which starts again from its first item, disarmed (the SITL's
+    # "Mission: 1 Takeoff" after "Disarming motors")
+    current = flown.launch.mission_current(MissionCurrent(0, 6))
+    assert (current.seq, current.mission_state, current.mission_mode) == (1, mavlink.MISSION_STATE_ACTIVE, 1)
+
+
+def test_the_reported_positions_follow_the_mission_at_the_speeds_they_say():
+    flown = Flown(mission(), step=0.1)
+    cruise = [(t, p) for t, p, state, _, _ in flown.track if state == IN_AIR]
+    line = LineString(TRACK)
+    assert max(line.distance(Point(flown.xy(p))) for _, p in cruise) < 2.5        # corners cut within WPNAV_RADIUS
+    assert all(abs(p.relative_alt - 50_000) < 50 and p.alt == p.relative_alt + 488_000 for _, p in cruise)
+    speeds = [math.hypot(p.vx, p.vy) / 100 for _, p in cruise]
+    assert max(speeds) == pytest.approx(8.0, abs=0.02)                            # the DO_CHANGE_SPEED's 8 m/s
+    for (t0, a), (t1, b) in zip(cruise, cruise[1:]):
+        (x0, y0), (x1, y1) = flown.xy(a), flown.xy(b)
+        east, north = (x1 - x0) / (t1 - t0), (y1 - y0) / (t1 - t0)
+        assert (north, east) == pytest.approx(((a.vx + b.vx) / 200, (a.vy + b.vy) / 200), abs=0.15)  # vx north
+    east = [p.hdg for _, p in cruise if 50 < flown.xy(p)[0] < 250 and flown.xy(p)[1] < 20]
+    north = [p.hdg for _, p in cruise if 50 < flown.xy(p)[1] < 250]
+    assert set(east) == {9000} and set(north) == {0}                             # faces the leg it flies
+    climbing = [p.vz for _, p, state, _, _ in flown.track if state == TAKEOFF]
+    assert min(climbing) == -250                                                  # WPNAV_SPEED_UP, down positive
+
+
+def test_a_px4_reports_every_item_the_landing_too_and_disarms_after_landing():
+    items = mission(Flavour.PX4)
+    flown = Flown(items, flavour=Flavour.PX4)
+    assert [m.seq for _, m in flown.of(MissionItemReached)] == [i.seq for i in items]
+    landed_at = next(t for t, m in flown.of(MissionItemReached) if m.seq == items[-1].seq)
+    disarmed_at = next(t for t, _, _, _, armed in flown.track if not armed)
+    assert disarmed_at - landed_at == pytest.approx(2.0, abs=0.25)                # COM_DISARM_LAND
+    current = flown.launch.mission_current(MissionCurrent(0, len(items)))
+    assert (current.seq, current.mission_state) == (items[-1].seq, mavlink.MISSION_STATE_COMPLETE)
+    assert flown.launch.mode == 4 << 16 | 4 << 24                                 # AUTO_MISSION
+
+
+def test_a_mission_without_a_landing_hovers_at_its_last_waypoint():
+    flown = Flown(mission(end=None), until=200.0)
+    assert [m.seq for _, m in flown.of(MissionItemReached)] == [2, 3, 4, 5]
+    _, last, state, _, armed = flown.track[-1]
+    assert state == IN_AIR and armed and math.dist(flown.xy(last), TRACK[-1]) < 0.05
+    assert last.relative_alt == 50_000 and (last.vx, last.vy, last.vz) == (0, 0, 0)
+
+
+def test_a_return_to_launch_item_flies_home_straight_lands_and_completes_the_mission():
+    items = mission(end=Command.NAV_RETURN_TO_LAUNCH)
+    flown = Flown(items, until=500.0)
+    rtl = items[-1].seq
+    assert [m.seq for _, m in flown.of(MissionItemReached)] == [2, 3, 4, 5, rtl]   # verify_RTL: reached once down
+    home_leg = [flown.xy(p) for t, p, state, _, _ in flown.track if state == IN_AIR and t > flown.of(
+        MissionItemReached)[3][0] + 1.0]
+    assert max(LineString([TRACK[-1], (0, 0)]).distance(Point(xy)) for xy in home_leg) < 0.5   # the straight line
+    _, last, state, _, armed = flown.track[-1]
+    assert state == ON_GROUND and not armed and math.hypot(*flown.xy(last)) < 0.05
+    current = flown.launch.mission_current(MissionCurrent(0, len(items) - 1))
+    assert (current.seq, current.mission_state) == (0, mavlink.MISSION_STATE_COMPLETE)
+
+
+def test_after_landing_a_mission_held_for_its_departure_waits_again_for_it():
+    """The reset mission restarts with its NAV_DELAY (ModeAuto::do_nav_delay), disarmed: a time of day
+    would be tomorrow's, a relative delay (this one) waits again, and its takeoff never leaves."""
+    delay = MissionItem(seq=0, frame=Frame.MISSION, command=Command.NAV_DELAY, param1=3.0)
+    flown = Flown(mission(first=(delay,)), until=300.0)
+    texts = [m.text for _, m in flown.of(StatusText)]
+    assert texts == ["Delaying 3 sec", "Delaying 3 sec"] and not flown.launch.armed
+    assert flown.launch.departure.at == pytest.approx(3.5)
+
+
+# --- the failsafe return ---------------------------------------------------------------------------
+
+def _outside(flown: Flown, samples) -> list[float]:
+    return [0.0 if CORRIDOR.covers(Point(flown.xy(p))) else CORRIDOR.exterior.distance(Point(flown.xy(p)))
+            for _, p, _, _, _ in samples]
+
+
+def test_pushed_out_of_its_corridor_it_returns_on_smartrtl_along_the_way_it_came_and_lands_home():
+    push = Push(after_s=40.0, north_m=30.0, east_m=0.0, over_s=5.0)               # while it flies east
+    flown = Flown(mission(), fence=corridor_fence(), action=5, push=push, until=500.0)
+    [(breach, text)] = flown.of(StatusText)
+    assert (text.text, text.severity) == ("Polygon breached", mavlink.MAV_SEVERITY_NOTICE)
+    assert not any(t > breach for t, _ in flown.of(MissionItemReached))           # the mission stopped
+    back = [s for s in flown.track if s[0] >= breach]
+    assert {mode for _, _, _, mode, _ in back} == {SMART_RTL_MODE}
+    current = flown.launch.mission_current(MissionCurrent(0, 6))
+    assert (current.mission_state, current.mission_mode) == (mavlink.MISSION_STATE_NOT_STARTED, 0)
+    outside = _outside(flown, back)
+    # it brakes to its stopping point (WPNAV_ACCEL, PSC_POSXY_P 1) beyond the breach, then comes back in
+    at_breach = next(p for t, p, _, _, _ in flown.track if t >= breach)
+    speed = math.hypot(at_breach.vx, at_breach.vy) / 100
+    assert 0 < max(outside) <= stopping_distance(speed, 1.0, 2.5) + 0.5
+    back_in = next(k for k in range(outside.index(max(outside)), len(outside)) if outside[k] == 0.0)
+    assert max(outside[back_in:]) <= 1.0                                          # SRTL_ACCURACY / 2 of the track
+    _, last, state, mode, armed = flown.track[-1]
+    assert state == ON_GROUND and not armed and math.hypot(*flown.xy(last)) < 0.05   # home, where it armed
+    landing = [t for t, _, s, _, _ in back if s == LANDING]
+    assert landing[-1] - landing[0] == pytest.approx(descent_time(2.0) + 1.0, abs=0.5)   # from 2 m up, detected
+
+
+def test_the_straight_rtl_it_replaces_cuts_across_and_report_only_flies_on():
+    push = Push(after_s=80.0, north_m=0.0, east_m=-30.0, over_s=5.0)               # while it flies north
+    rtl = Flown(mission(), fence=corridor_fence(), action=1, push=push, until=500.0)
+    back = [s for s in rtl.track if s[0] >= rtl.of(StatusText)[0][0]]
+    assert {mode for _, _, _, mode, _ in back} == {RTL}
+    assert max(_outside(rtl, back)) > 50                                          # home in a straight line
+    report = Flown(mission(), fence=corridor_fence(), action=0, push=push, until=500.0)
+    assert [m.text for _, m in report.of(StatusText)] == ["Polygon breached"]
+    assert [m.seq for _, m in report.of(MissionItemReached)] == [2, 3, 4, 5]         # the mission went on
+    assert math.dist(report.xy(report.track[-1][1]), TRACK[-1]) < 0.05
+
+
+def test_without_room_for_its_path_smartrtl_cannot_start_and_the_vehicle_lands_where_it_stops():
+    push = Push(after_s=40.0, north_m=30.0, east_m=0.0, over_s=5.0)
+    flown = Flown(mission(), fence=corridor_fence(), action=5, push=push, params={"SRTL_POINTS": 5}, until=300.0)
+    breach = flown.of(StatusText)[0][0]
+    back = [s for s in flown.track if s[0] >= breach]
+    assert {mode for _, _, _, mode, _ in back} == {LAND}
+    _, last, state, _, armed = back[-1]
+    assert state == ON_GROUND and not armed and not CORRIDOR.covers(Point(flown.xy(last)))
+
+
+def test_smartrtl_keeps_the_corners_of_its_path_and_drops_what_lies_on_a_line():
+    climb = [np.array([0.0, 0.0, z]) for z in np.arange(0.0, 50.0, 2.5)]
+    east = [np.array([x, 0.01 * (-1) ** k, 50.0]) for k, x in enumerate(np.arange(0.0, 300.0, 3.3))]
+    north = [np.array([300.0, y, 50.0]) for y in np.arange(0.0, 300.0, 3.3)]
+    path = smartrtl_path([*climb, *east, *north], 2.0, 300)
+    corners = [(0, 0, 0), (0, 0, 50), (300, 0, 50), (300, 297, 50)]
+    assert len(path) <= 6 and all(min(np.linalg.norm(p - np.array(c)) for p in path) < 3.5 for c in corners)
+    assert smartrtl_path([*climb, *east, *north], 2.0, 40) is None                # full before it is simplified
+    assert smartrtl_path([*climb], 2.0, 0) is None                               # SRTL_POINTS 0: off
+
+
+# --- the fence, ArduPilot's arithmetic, the push ------------------------------------------------
+
+@given(st.lists(st.tuples(st.floats(-50, 50), st.floats(-50, 50)), min_size=3, max_size=8),
+       st.tuples(st.floats(-60, 60), st.floats(-60, 60)))
+@settings(max_examples=300, deadline=None)
+def test_polygon_outside_agrees_with_shapely_off_the_boundary(vertices, point):
+    polygon = Polygon(vertices)
+    if not polygon.is_valid or polygon.area < 1.0 or polygon.exterior.distance(Point(point)) < 1e-6:
+        return
+    assert polygon_outside(point, vertices) == (not polygon.contains(Point(point)))
+
+
+@pytest.mark.parametrize("north, east", [(0.0, 0.0), (1000.0, -400.0), (-2500.0, 3000.0)])
+def test_arducopters_flat_earth_offsets_agree_with_pyproj_near_home(north, east):
+    """ArduPilot's metres are a sphere's (``LATLON_TO_M``: the equator's 6378137 m radius), so near 47 degrees
+    its distances are within 0.2 % of WGS84's; its offsets and distances are each other's inverse."""
+    home = (round(HOME.lat * 1e7), round(HOME.lon * 1e7))
+    lat, lon = offset(home, north, east)
+    x, y = _xy(lat, lon)
+    assert (y, x) == pytest.approx((north, east), abs=0.02 + 2e-3 * math.hypot(north, east))
+    assert north_east(home, lat, lon) == pytest.approx((north, east), abs=0.02)
+
+
+def test_a_push_carries_the_vehicle_out_and_back_and_a_bad_one_is_refused():
+    push = Push(after_s=10.0, north_m=20.0, east_m=-10.0, over_s=4.0)
+    assert push.offset(9.9) == ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    assert push.offset(14.0)[0] == pytest.approx((-10.0, 20.0, 0.0))
+    assert push.offset(16.0) == (pytest.approx((-5.0, 10.0, 0.0)), pytest.approx((2.5, -5.0, 0.0)))
+    assert not push.active(18.0)
+    for bad, field in ((Push(-1.0, 1.0, 0.0), "push.after_s"), (Push(1.0, math.nan, 0.0), "push.north_m"),
+                       (Push(1.0, 1.0, 0.0, 0.0), "push.over_s")):
+        with pytest.raises(FaultScriptError, match=field):
+            FaultScript(push=bad)
+
+
+# --- over loopback UDP ------------------------------------------------------------------------------
+
+def _upload(link, system, items) -> None:
+    from gateway.messages import MissionAck, MissionCount, MissionItemInt, MissionRequest, MissionRequestInt
+    link.send(MissionCount(system, 1, len(items), 0))
+    while not isinstance(reply := link.expect(MissionRequest, MissionRequestInt, MissionAck), MissionAck):
+        link.send(MissionItemInt(system, 1, items[reply.seq]))
+    assert reply.type == 0
+
+
+def _fly_over_udp(sitl_peer, ground, rates: dict[int, float], speedup: float = 30.0):
+    """One ArduPilot peer at ``speedup`` flies the L mission; every message it sent, with its arrival."""
+    peer = sitl_peer("ardupilot", home=HOME, speedup=speedup)
+    link = ground(peer)
+    link.send(Heartbeat(6, 8))
+    _upload(link, 1, mission())
+    for msg_id, hz in rates.items():
+        link.send(CommandLong(1, 1, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, msg_id, 1e6 / hz))
+    link.send(CommandLong(1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1.0))
+    link.send(CommandLong(1, 1, mavlink.MAV_CMD_MISSION_START, 0, 0.0, 0.0))
+    heard, armed, deadline = [], None, time.monotonic() + 400.0 / speedup + 10
+    while time.monotonic() < deadline:
+        message = link.recv(timeout=0.5)
+        if message is None:
+            continue
+        heard.append(message)
+        if isinstance(message, Heartbeat):
+            now = bool(message.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+            if armed and not now:
+                break
+            armed = now
+    return heard
+
+
+def test_over_udp_it_streams_what_is_asked_at_the_rate_asked_and_lands_disarmed(sitl_peer, ground):
+    position, landed, current = (mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
+                                 mavlink.MAVLINK_MSG_ID_MISSION_CURRENT)
+    heard = _fly_over_udp(sitl_peer, ground, {position: 5.0, landed: 2.0, current: 2.0})
+    positions = [m for m in heard if isinstance(m, GlobalPositionInt)]
+    span_s = (positions[-1].time_boot_ms - positions[0].time_boot_ms) / 1000
+    assert len(positions) == pytest.approx(5 * span_s, rel=0.05)                  # 5 Hz of the vehicle's clock
+    assert np.median(np.diff([p.time_boot_ms for p in positions])) == pytest.approx(200, rel=0.1)
+    seqs = [m.seq for m in heard if isinstance(m, MissionCurrent)]
+    progress = [s for k, s in enumerate(seqs) if k == 0 or seqs[k - 1] != s]
+    assert progress[:5] == [0, 1, 3, 4, 5] and progress[-1] == 1                  # item by item, then restarted
+    states = [m.landed_state for m in heard if isinstance(m, ExtendedSysState)]
+    assert [s for k, s in enumerate(states) if k == 0 or states[k - 1] != s] == [ON_GROUND, TAKEOFF, IN_AIR,
+                                                                                   LANDING, ON_GROUND]
+    assert [m.seq for m in heard if isinstance(m, MissionItemReached)] == [2, 3, 4, 5]
+    beats = [m for m in heard if isinstance(m, Heartbeat)]
+    assert beats[-1].custom_mode == AUTO and not beats[-1].base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+    assert math.dist(_xy(positions[-1].lat, positions[-1].lon), TRACK[-1]) < 0.05
+
+
+def test_over_udp_an_ardupilot_asked_for_nothing_sends_only_what_arducopter_sends_unasked(sitl_peer, ground):
+    """Copter's stream rates are 0 by default (GCS_MAVLink_Parameters.cpp): no MISSION_CURRENT, position,
+    landed state or SYSTEM_TIME; heartbeats, texts, acks and the items reached go out regardless."""
+    heard = _fly_over_udp(sitl_peer, ground, {})
+    kinds = {type(m).__name__ for m in heard}
+    assert kinds == {"Heartbeat", "StatusText", "CommandAck", "MissionItemReached"}
+    assert [m.seq for m in heard if isinstance(m, MissionItemReached)] == [2, 3, 4, 5]
+    assert {m.command for m in heard if isinstance(m, CommandAck)} == {mavlink.MAV_CMD_COMPONENT_ARM_DISARM,
+                                                                       mavlink.MAV_CMD_MISSION_START}
+
+
+def test_a_peer_at_a_speedup_runs_its_vehicles_clocks_that_many_times_faster():
+    now, utc = [100.0], [1_800_000_000.0]
+    peer = Peer("ardupilot", clock=lambda: now[0], rtc=lambda: utc[0], speedup=10.0)
+    launch = peer.launch()
+    before_utc, before_boot = launch.utc(), launch.system_time(peer.now()).time_boot_ms
+    now[0] += 1.5
+    utc[0] += 1.5
+    assert launch.utc() - before_utc == pytest.approx(15.0)
+    assert launch.system_time(peer.now()).time_boot_ms - before_boot == 15000
