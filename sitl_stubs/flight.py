@@ -246,7 +246,8 @@ class Flight:
         return due
 
     def halt(self, now: float) -> None:
-        """Disarmed by force at ``now``: nothing more happens, and the vehicle stays where it was."""
+        """Disarmed by force at ``now``: nothing more happens, and the vehicle falls to the ground below
+        where it was (its fall is not simulated)."""
         self._events, self._checked, self._halted, self.active = [], math.inf, now, False
 
     # --- where it is -----------------------------------------------------------------------------------
@@ -255,7 +256,7 @@ class Flight:
         """Position (m east, north, up from home), velocity (m/s) and heading (degrees) at ``t``."""
         if self._halted is not None and t >= self._halted:
             position, _, heading = self.at(self._halted - 1e-9)
-            return position, np.zeros(3), heading
+            return position * (1.0, 1.0, 0.0), np.zeros(3), heading
         if self._return is not None and t >= self._return.start:
             return self._return.at(t)
         return self._mission_at(t)
@@ -273,6 +274,8 @@ class Flight:
     def landed_state(self, t: float) -> int:
         """``MAV_LANDED_STATE`` (``GCS_MAVLINK_Copter::landed_state``): on the ground until liftoff and
         once the land detector says so, taking off until the takeoff completes, landing in the descent."""
+        if self._halted is not None and t >= self._halted:
+            return ON_GROUND
         back = self._return
         if back is not None and t >= back.start:
             s = t - back.start

@@ -97,7 +97,7 @@ from typing import Callable
 from gateway.dialect import mavlink
 from gateway.messages import (CommandLong, ExtendedSysState, GlobalPositionInt, MissionCurrent, MissionItemReached,
                               StatusText, SystemTime, Timesync)
-from missions.items import Command, Flavour, MissionItem
+from missions.items import Command, Flavour, Home, MissionItem
 from planner.errors import FlightModelError
 from sitl_stubs.failsafe import AUTO
 from sitl_stubs.flight import ON_GROUND, Flight, FlightSetup, Kind, home_e7, mission_route
@@ -150,17 +150,19 @@ class Launch:
     """One vehicle's arming, mission start and flight (see the module docstring). Not thread-safe.
 
     ``setup`` gives what a flight flies with (:class:`sitl_stubs.flight.FlightSetup`), read when its
-    takeoff starts; None: flight is not simulated.
+    takeoff starts, and ``home`` where the vehicle is before it (both None: flight is not simulated,
+    and no position is reported).
     """
 
     def __init__(self, flavour: Flavour, stored: Callable[[], tuple[MissionItem, ...]],
                  rtc: Callable[[], float] | None, *, boot: float = 0.0, system_time_s: float | None = None,
-                 mission_current_unasked: bool = True, setup: Callable[[], FlightSetup] | None = None) -> None:
+                 mission_current_unasked: bool = True, setup: Callable[[], FlightSetup] | None = None,
+                 home: Callable[[], Home] | None = None) -> None:
         self.flavour = flavour
         self._stored = stored
         self._rtc = rtc
         self._boot = boot
-        self._setup = setup
+        self._setup, self._home = setup, home
         #: Per streamed message: its interval (s) unasked; a ground station's interval replaces it.
         self._default_intervals = {msg_id: None for msg_id in STREAMED} | {SYSTEM_TIME: system_time_s}
         self.intervals: dict[int, float | None] = dict(self._default_intervals)
@@ -199,22 +201,22 @@ class Launch:
         return int((now - self._boot) * 1000) % 2**32
 
     def global_position(self, now: float) -> GlobalPositionInt | None:
-        """GLOBAL_POSITION_INT now: where the flight has the vehicle, or at home (None: no flight set-up)."""
-        if self._setup is None:
-            return None
+        """GLOBAL_POSITION_INT now: where the flight has the vehicle, or at home (None: no home given)."""
         if self.flight is not None:
             (east, north, up), (ve, vn, vu), heading = self.flight.at(now)
             home = self.flight.setup.home
-        else:
+        elif self._home is not None:
             east = north = up = ve = vn = vu = heading = 0.0
-            home = self._setup().home
+            home = self._home()
+        else:
+            return None
         lat, lon = offset(home_e7(home), float(north), float(east))
         return GlobalPositionInt(self._boot_ms(now), lat, lon, round((home.alt + up) * 1000), round(up * 1000),
                                  _cm_s(vn), _cm_s(ve), _cm_s(-vu), round(heading * 100) % 36000)
 
     def extended_sys_state(self, now: float) -> ExtendedSysState | None:
-        """EXTENDED_SYS_STATE now: the flight's landed state, on the ground without one."""
-        if self._setup is None:
+        """EXTENDED_SYS_STATE now: the flight's landed state, on the ground without one (None: no home given)."""
+        if self.flight is None and self._home is None:
             return None
         landed = self.flight.landed_state(now) if self.flight is not None else ON_GROUND
         return ExtendedSysState(mavlink.MAV_VTOL_STATE_UNDEFINED, landed)

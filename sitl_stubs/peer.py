@@ -208,7 +208,7 @@ class Peer:
         self._launches = {v.address.system: Launch(self.behaviour.flavour, v.stored, rtc, boot=booted,
                                                    system_time_s=self.behaviour.system_time_interval_s,
                                                    mission_current_unasked=self.behaviour.mission_current_unasked,
-                                                   setup=self._flight_setup(v))
+                                                   setup=self._flight_setup(v), home=lambda v=v: v.home)
                           for v in self.vehicles}
         self._next_beat = {v.address.system: -math.inf for v in self.vehicles}
         self._remotes: dict[Any, _Remote] = {}

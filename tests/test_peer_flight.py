@@ -85,7 +85,7 @@ class Flown:
         params = {"SRTL_ACCURACY": 2.0, "SRTL_POINTS": 300, "RTL_ALT": 1500.0, **(params or {})}
         setup = FlightSetup(flavour, HOME, DEFAULTS, lambda name, default: params.get(name, default),
                             None if fence is None else Fence.from_items(4, 100.0, 300.0, fence), action, push)
-        self.launch = launch = Launch(flavour, lambda: items, None, setup=lambda: setup)
+        self.launch = launch = Launch(flavour, lambda: items, None, setup=lambda: setup, home=lambda: HOME)
         self.said, self.track = [], []
         for t, command in ((0.0, CommandLong(1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1.0)),
                            (start, CommandLong(1, 1, mavlink.MAV_CMD_MISSION_START, 0, 0.0, 0.0))):
@@ -338,7 +338,7 @@ def test_over_udp_it_streams_what_is_asked_at_the_rate_asked_and_lands_disarmed(
     assert np.median(np.diff([p.time_boot_ms for p in positions])) == pytest.approx(200, rel=0.1)
     seqs = [m.seq for m in heard if isinstance(m, MissionCurrent)]
     progress = [s for k, s in enumerate(seqs) if k == 0 or seqs[k - 1] != s]
-    assert progress[:5] == [0, 1, 3, 4, 5] and progress[-1] == 1                  # item by item, then restarted
+    assert progress[-6:] == [1, 3, 4, 5, 6, 1]                                    # item by item, then restarted
     states = [m.landed_state for m in heard if isinstance(m, ExtendedSysState)]
     assert [s for k, s in enumerate(states) if k == 0 or states[k - 1] != s] == [ON_GROUND, TAKEOFF, IN_AIR,
                                                                                    LANDING, ON_GROUND]
