@@ -43,9 +43,10 @@ fence is checked on the way (:mod:`sitl_stubs.failsafe`: the firmware's 25 Hz wh
 second otherwise, the stub's saving) and a breach switches to the return ``FENCE_ACTION`` says.
 
 PX4 vehicles fly the same model (not PX4's own trajectory generator, ``FlightTaskAuto``; PX4 has
-no arming delay, so its motors spool up from rest at the start): every item reached is reported,
+no arming delay, so its motors spool up from rest at the start): every item reached is reported
+once (``MavlinkMissionManager::send`` repeats the last one up to 10 times at 1 Hz, not simulated),
 ``NAV_LAND`` once landed, and the vehicle disarms ``COM_DISARM_LAND`` (2 s, commander_params.c)
-after; its fence is not simulated.
+after; its fence and its Return mode are not simulated.
 """
 
 from __future__ import annotations
@@ -88,6 +89,8 @@ class Kind(enum.Enum):
 
 @dataclass(frozen=True)
 class Event:
+    """What the vehicle does or says ``at`` (peer clock): a :class:`Kind` and its value."""
+
     at: float
     kind: Kind
     value: object = None
@@ -191,7 +194,11 @@ class Flight:
         self._events = self._mission_events()
         #: the fence is checked up to here, until the vehicle is at rest for good
         self._checked = start if self.ardupilot and setup.fence is not None else math.inf
-        rest = self._hover_from if self._hover_from is not None else self.start + self.model.landed_s
+        rest = self.start + self.model.landed_s
+        if self._return is not None:                            # a NAV_RETURN_TO_LAUNCH flies home first
+            rest = self._return.start + self._return.flight.landed_s
+        elif self._hover_from is not None:
+            rest = self._hover_from
         self._rest_from = max(rest, start + setup.push.end_s) if setup.push is not None else rest
 
     # --- the timeline ---------------------------------------------------------------------------------
@@ -302,7 +309,7 @@ class Flight:
         t = start
         while t < end:
             if self.in_air(t):
-                position, velocity, heading = self._mission_at(t)
+                position, velocity, heading = self.at(t)
                 bits = fence.breaches(origin, *offset(origin, float(position[1]), float(position[0])),
                                       float(position[2]))
                 if bits:

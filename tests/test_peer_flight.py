@@ -322,8 +322,8 @@ def _fly_over_udp(sitl_peer, ground, rates: dict[int, float], speedup: float = 3
         heard.append(message)
         if isinstance(message, Heartbeat):
             now = bool(message.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
-            if armed and not now:
-                break
+            if armed and not now:                          # disarmed: what it says in its next 2 s
+                deadline = min(deadline, time.monotonic() + 2.0 / speedup)
             armed = now
     return heard
 

@@ -9,7 +9,6 @@ import json
 import math
 import re
 import time
-from dataclasses import replace
 from datetime import datetime, timedelta, timezone
 
 import pytest
@@ -201,8 +200,6 @@ def _ardupilot_mission(scenario, departure):
     return built.mission
 
 
-#: ArduPilot as its firmware is: no SYSTEM_TIME and no MISSION_CURRENT to a ground station that did not ask.
-ARDUCOPTER = replace(ARDUPILOT, mission_current_unasked=False)
 
 
 def test_an_ardupilot_whose_clock_is_most_of_a_second_off_leaves_at_our_departure():
@@ -212,7 +209,7 @@ def test_an_ardupilot_whose_clock_is_most_of_a_second_off_leaves_at_our_departur
     scenario = _scenario()
     departure = datetime.fromtimestamp(math.ceil(time.time() + LEAD_S), timezone.utc) + timedelta(seconds=0.25)
     mission = _ardupilot_mission(scenario, departure)
-    with Peer(ARDUCOPTER, system_id=1, rtc=offset_clock(-0.87)) as peer:
+    with Peer(ARDUPILOT, system_id=1, rtc=offset_clock(-0.87)) as peer:
         [report] = upload_fleet([Target("ap", peer.url, 1, mission, departure=departure)],
                                 start_timing=StartTiming(arm_lead_s=2.0))
         left, stored = peer.launch().departure, peer.stored()
@@ -233,7 +230,7 @@ def test_an_ardupilot_without_a_utc_time_is_not_armed_and_one_far_off_not_even_u
     departure = datetime.fromtimestamp(math.ceil(time.time() + 4.0), timezone.utc)
     mission = _ardupilot_mission(scenario, departure)
     timing = StartTiming(arm_lead_s=2.0, clock_wait_s=0.5)
-    with Peer(ARDUCOPTER, system_id=1, rtc=None) as no_gps, Peer(ARDUCOPTER, system_id=2, rtc=offset_clock(-18.0)) \
+    with Peer(ARDUPILOT, system_id=1, rtc=None) as no_gps, Peer(ARDUPILOT, system_id=2, rtc=offset_clock(-18.0)) \
             as leap:
         reports = upload_fleet([Target("ap", no_gps.url, 1, mission, departure=departure),
                                 Target("far", leap.url, 2, mission, departure=departure)], start_timing=timing)
