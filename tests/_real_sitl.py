@@ -8,13 +8,19 @@ build the binary, where it cannot run.
 
 from __future__ import annotations
 
+import importlib.util
+import sys
+from pathlib import Path
+
 import pytest
 
 from sitl_stubs.ardupilot_sitl import (BUILD_HINT, DEFAULT_BINARY, INNER_PORT, RealCopter, binary,
                                        namespace_problem, real_copter)
 
 __all__ = ["BUILD_HINT", "DEFAULT_BINARY", "INNER_PORT", "RealCopter", "binary", "namespace_problem", "real_copter",
-           "require_sitl", "table_row"]
+           "require_sitl", "table_row", "fly_sitl_script", "shortest_flight"]
+
+SCRIPT = Path(__file__).resolve().parent.parent / "scripts" / "fly_sitl.py"
 
 
 def require_sitl() -> None:
@@ -29,3 +35,20 @@ def table_row(table: str, key: str) -> list[str]:
     """The cells of the row of a printed table that has the cell ``key``."""
     line = next(line for line in table.splitlines() if f"│ {key} " in line)
     return [cell.strip() for cell in line.strip("│").split("│")]
+
+
+def fly_sitl_script():
+    """scripts/fly_sitl.py as a module (registered first: its dataclasses look their module up)."""
+    if "fly_sitl" not in sys.modules:
+        spec = importlib.util.spec_from_file_location("fly_sitl", SCRIPT)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules["fly_sitl"] = module
+        spec.loader.exec_module(module)
+    return sys.modules["fly_sitl"]
+
+
+def shortest_flight(scenario: str = "simulation-2"):
+    """fly_sitl.py's plan of the scenario's drone with the shortest modal flight time."""
+    flights, errors = fly_sitl_script().plan_flights(scenario)
+    assert not errors, errors
+    return min(flights, key=lambda f: f.duration_s[1])

@@ -8,36 +8,18 @@ there is no SITL binary or no private network namespace can be made.
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import pytest
 
-from _real_sitl import require_sitl
+from _real_sitl import fly_sitl_script, require_sitl, shortest_flight
 
 pytestmark = [pytest.mark.sitl, pytest.mark.timeout(300)]
 
 require_sitl()
 
-SCRIPT = Path(__file__).resolve().parent.parent / "scripts" / "fly_sitl.py"
-
-
-def _script():
-    """scripts/fly_sitl.py as a module (registered first: its dataclasses look their module up)."""
-    if "fly_sitl" not in sys.modules:
-        spec = importlib.util.spec_from_file_location("fly_sitl", SCRIPT)
-        module = importlib.util.module_from_spec(spec)
-        sys.modules["fly_sitl"] = module
-        spec.loader.exec_module(module)
-    return sys.modules["fly_sitl"]
-
 
 def test_the_shortest_mission_of_simulation_2_is_flown_item_by_item_and_lands():
-    fly_sitl = _script()
-    flights, errors = fly_sitl.plan_flights("simulation-2")
-    assert not errors, errors
-    shortest = min(flights, key=lambda f: f.duration_s[1])
+    fly_sitl = fly_sitl_script()
+    shortest = shortest_flight()
     record = fly_sitl.fly(shortest, speedup=10)
     assert record["status"] == "ok", record["error"]
     reached = record["reached"]

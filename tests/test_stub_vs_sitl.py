@@ -11,14 +11,10 @@ no SITL binary or no private network namespace can be made.
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import pytest
 
 from _flying import fly_missions
-from _real_sitl import require_sitl
+from _real_sitl import fly_sitl_script, require_sitl, shortest_flight
 from missions.items import Home
 from sitl_stubs.peer import Peer
 
@@ -26,25 +22,10 @@ pytestmark = [pytest.mark.sitl, pytest.mark.timeout(400)]
 
 require_sitl()
 
-SCRIPT = Path(__file__).resolve().parent.parent / "scripts" / "fly_sitl.py"
-
-
-def _script():
-    """scripts/fly_sitl.py as a module (registered first: its dataclasses look their module up)."""
-    if "fly_sitl" not in sys.modules:
-        spec = importlib.util.spec_from_file_location("fly_sitl", SCRIPT)
-        module = importlib.util.module_from_spec(spec)
-        sys.modules["fly_sitl"] = module
-        spec.loader.exec_module(module)
-    return sys.modules["fly_sitl"]
-
 
 def test_the_simulated_arducopter_reaches_every_item_of_a_mission_within_5_percent_of_the_real_one():
-    fly_sitl = _script()
-    flights, errors = fly_sitl.plan_flights("simulation-2")
-    assert not errors, errors
-    shortest = min(flights, key=lambda f: f.duration_s[1])
-    real = fly_sitl.fly(shortest, speedup=10)
+    shortest = shortest_flight()
+    real = fly_sitl_script().fly(shortest, speedup=10)
     assert real["status"] == "ok", real["error"]
     items = list(shortest.mission.items)
     with Peer("ardupilot", system_id=shortest.system_id, home=Home(*shortest.home), speedup=20.0) as peer:
