@@ -3,18 +3,22 @@
 A peer owns one UDP or TCP socket on 127.0.0.1 (port 0 picks a free one) and a
 background thread that pumps it. Behind the socket sit one or more
 :class:`~sitl_stubs.vehicle.Vehicle` s, each with its own system id: each sends
-HEARTBEAT (a quadrotor with its flavour's ``MAV_AUTOPILOT``) and MISSION_CURRENT
-once a second, and answers the mission messages addressed to it or broadcast,
+HEARTBEAT once a second (a quadrotor with its flavour's ``MAV_AUTOPILOT``, its mode and
+armed flag), a PX4 MISSION_CURRENT with it (``Behaviour.mission_current_unasked``), and answers the mission messages addressed to it or broadcast,
 plus the few commands a ground station sends first (``COMMAND_LONG``:
 ``DO_SET_MISSION_CURRENT``, ``AUTOPILOT_VERSION`` requests) and those that start a
-mission (``COMPONENT_ARM_DISARM``, ``MISSION_START``: :mod:`sitl_stubs.launch`) and those that
-ask for messages (``SET_MESSAGE_INTERVAL`` and ``REQUEST_MESSAGE`` for ``SYSTEM_TIME`` and
-``MISSION_CURRENT``: ``SYSTEM_TIME``, from the vehicle's UTC clock ``rtc``, goes out only so, as
-the firmware sends it, :mod:`sitl_stubs.launch`; for ``HOME_POSITION`` and ``GLOBAL_POSITION_INT``:
-each vehicle stands at its ``home``, which it has once it has a GPS fix, :mod:`sitl_stubs.position`);
-``TIMESYNC`` requests are answered with the vehicle's boot clock. Any other command is acked
-``MAV_RESULT_UNSUPPORTED``. Everything the peer sends and receives goes through its seeded fault
-script (:mod:`sitl_stubs.faults`).
+mission (``COMPONENT_ARM_DISARM``, ``MISSION_START``: :mod:`sitl_stubs.launch`; the mission is then
+flown, :mod:`sitl_stubs.flight`) and those that ask for messages (``SET_MESSAGE_INTERVAL`` and
+``REQUEST_MESSAGE`` for ``SYSTEM_TIME``, ``MISSION_CURRENT``, ``HOME_POSITION``, ``GLOBAL_POSITION_INT``
+and ``EXTENDED_SYS_STATE``, which go out only so unless the behaviour says the firmware streams them
+unasked, :mod:`sitl_stubs.launch`; each vehicle stands at its ``home``, which it has once it has a GPS
+fix, until it flies, :mod:`sitl_stubs.position`); ``TIMESYNC`` requests are answered with the vehicle's
+boot clock. Any other command is acked ``MAV_RESULT_UNSUPPORTED``. Everything the peer sends and receives
+goes through its seeded fault script (:mod:`sitl_stubs.faults`; its push moves the vehicle in flight).
+
+Time: the vehicles live on the peer's ``clock`` (boot time, timeouts, flights) and their UTC clock
+``rtc``; with ``speedup`` both run that many times faster than the clocks given, as ArduPilot's SITL
+``--speedup`` runs its vehicle's time (the flight and every timeout take 1/speedup of the wall time).
 
 With ``signing_key`` set the peer signs what it sends and, as ArduPilot does on
 a protected link, refuses every unsigned, wrongly signed or replayed message
@@ -36,7 +40,7 @@ import socket
 import threading
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any, Callable
 
 from gateway.dialect import mavlink, new_mav, signing_timestamp
@@ -46,13 +50,18 @@ from missions.items import Flavour, Home, MissionItem, MissionType
 from sitl_stubs.behaviours import Behaviour, behaviour_for
 from sitl_stubs.errors import PeerError, PeerStartError, SimInputError
 from sitl_stubs.faults import NO_FAULTS, Direction, FaultPipe, FaultScript, LogEntry
-from sitl_stubs.launch import MISSION_CURRENT, SYSTEM_TIME, Launch
-from sitl_stubs.options import TRANSPORTS
+from planner.flight.autopilot import DEFAULTS, NavParameters
+from sitl_stubs.failsafe import Fence
+from sitl_stubs.flight import FlightSetup
+from sitl_stubs.launch import MISSION_CURRENT, STREAMED, Launch
+from sitl_stubs.options import SPEEDUPS, TRANSPORTS
 from sitl_stubs.params import PARAM_MESSAGES, ParamServer, Value
-from sitl_stubs.position import POSITION_MESSAGES, Position
+from sitl_stubs.position import Position
 from sitl_stubs.vehicle import Vehicle
 
 HOST = "127.0.0.1"
+#: The navigation parameters a simulated vehicle flies with (those of its table it has).
+NAV_PARAMETERS = tuple(f.name for f in fields(NavParameters))
 #: MAVLink messages accepted unsigned on a signed link (ArduPilot's exception).
 UNSIGNED_ALLOWED = frozenset({mavlink.MAVLINK_MSG_ID_RADIO_STATUS})
 #: MAV_PROTOCOL_CAPABILITY bits in AUTOPILOT_VERSION.
@@ -156,7 +165,8 @@ class Peer:
                  faults: FaultScript = NO_FAULTS, signing_key: bytes | None = None,
                  home: Home | Mapping[int, Home] | None = None,
                  heartbeat_period_s: float = 1.0, clock: Callable[[], float] = time.monotonic,
-                 cold_start: bool = False, rtc: Callable[[], float] | None = time.time) -> None:
+                 cold_start: bool = False, rtc: Callable[[], float] | None = time.time,
+                 speedup: float = 1.0) -> None:
         self.behaviour = flavour if isinstance(flavour, Behaviour) else behaviour_for(flavour)
         ids = (system_id,) if isinstance(system_id, int) else tuple(system_id)
         if not ids or len(set(ids)) != len(ids) or not all(isinstance(i, int) and 1 <= i <= 255 for i in ids):
@@ -173,6 +183,12 @@ class Peer:
             raise SimInputError(f"heartbeat period: {heartbeat_period_s!r} is not a positive number of seconds")
         if not isinstance(faults, FaultScript):
             raise SimInputError(f"faults: {faults!r} is not a FaultScript")
+        low, high = SPEEDUPS
+        if isinstance(speedup, bool) or not isinstance(speedup, (int, float)) or not low <= speedup <= high:
+            raise SimInputError(f"speedup: {speedup!r} is not a number from {low:g} to {high:g}")
+        self.speedup = float(speedup)
+        clock = _faster(clock, self.speedup)
+        rtc = None if rtc is None else _faster(rtc, self.speedup)
         self.transport = transport
         self.signing_key = signing_key
         self.faults = faults
@@ -190,19 +206,22 @@ class Peer:
         self._encoders = {v.address.system: self._encoder(v) for v in self.vehicles}
         #: Each vehicle's parameters (sitl_stubs.params), served beside its missions.
         self._params = {v.address.system: ParamServer(self.behaviour.flavour, v.address) for v in self.vehicles}
-        #: Each vehicle's arming and mission start (sitl_stubs.launch), on the vehicles' UTC clock ``rtc``
-        #: (None: no time source, as a vehicle without GPS time; sitl_stubs.launch.offset_clock: one that is
-        #: off), its SYSTEM_TIME and TIMESYNC on its boot clock (the peer's clock since now).
         booted = clock()
-        self._launches = {v.address.system: Launch(self.behaviour.flavour, v.stored, rtc, boot=booted,
-                                                   system_time_s=self.behaviour.system_time_interval_s,
-                                                   mission_current_unasked=self.behaviour.mission_current_unasked,
-                                                   position_intervals_s=self.behaviour.position_intervals_s)
-                          for v in self.vehicles}
-        #: Each vehicle's home and position (sitl_stubs.position), with its GPS fix from ``fix_at``.
+        #: Each vehicle's home and position (sitl_stubs.position), with its GPS fix from ``fix_at``; its
+        #: flight moves it.
         fix_at = booted + faults.no_fix_s if faults.no_fix_s else -math.inf
         self._positions = {v.address.system: Position(self.behaviour.flavour, v.home, boot=booted, fix_at=fix_at)
                            for v in self.vehicles}
+        #: Each vehicle's arming, mission start and flight (sitl_stubs.launch), on the vehicles' UTC clock ``rtc``
+        #: (None: no time source, as a vehicle without GPS time; sitl_stubs.launch.offset_clock: one that is
+        #: off), its SYSTEM_TIME and TIMESYNC on its boot clock (the peer's clock since now).
+        self._launches = {v.address.system: Launch(self.behaviour.flavour, v.stored, rtc, boot=booted,
+                                                   system_time_s=self.behaviour.system_time_interval_s,
+                                                   mission_current_unasked=self.behaviour.mission_current_unasked,
+                                                   position_intervals_s=self.behaviour.position_intervals_s,
+                                                   setup=self._flight_setup(v),
+                                                   position=self._positions[v.address.system])
+                          for v in self.vehicles}
         self._next_beat = {v.address.system: -math.inf for v in self.vehicles}
         self._remotes: dict[Any, _Remote] = {}
         self._sock: socket.socket | None = None
@@ -230,6 +249,10 @@ class Peer:
     def mavsdk_url(self) -> str:
         """MAVSDK connection URL for a ground station talking to this peer."""
         return f"{'udpout' if self.transport == 'udp' else 'tcpout'}://{HOST}:{self.port}"
+
+    def now(self) -> float:
+        """The vehicles' clock now: the peer's clock, ``speedup`` times as fast as the one it was given."""
+        return self._clock()
 
     @property
     def system_ids(self) -> tuple[int, ...]:
@@ -391,7 +414,7 @@ class Peer:
                          *(self._positions[v.address.system].next_deadline() for v in self.vehicles if v.alive),
                          *(self._params[v.address.system].next_deadline() for v in self.vehicles if v.alive)]
         soonest = min((d for d in deadlines if d is not None), default=now + _MAX_SLEEP_S)
-        return min(max(soonest - now, 0.0), _MAX_SLEEP_S)
+        return min(max(soonest - now, 0.0) / self.speedup, _MAX_SLEEP_S)
 
     def _ready(self, key: selectors.SelectorKey) -> None:
         if key.data == "wake":
@@ -541,11 +564,13 @@ class Peer:
             reply = [*reply, *self._unasked_current(vehicle, launch)]
         elif m.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
             result = self._launches[vehicle.address.system].set_interval(m, now)
-        elif m.command == mavlink.MAV_CMD_REQUEST_MESSAGE and int(m.param1) in POSITION_MESSAGES:
-            result, reply = self._positions[vehicle.address.system].answer(int(m.param1), now)
-        elif m.command == mavlink.MAV_CMD_REQUEST_MESSAGE and int(m.param1) in (SYSTEM_TIME, MISSION_CURRENT):
+        elif m.command == mavlink.MAV_CMD_REQUEST_MESSAGE and int(m.param1) in STREAMED:
             sent = self._streamed(vehicle, self._launches[vehicle.address.system], int(m.param1), now)
-            result = mavlink.MAV_RESULT_ACCEPTED if sent is not None else mavlink.MAV_RESULT_DENIED   # PX4: none sent
+            # ArduPilot accepts any message it knows, sent or not (GCS_Common.cpp handle_command_request_message:
+            # send_message(id)); PX4 denies when its stream sent none (mavlink_receiver.cpp
+            # handle_request_message_command)
+            accepted = sent is not None or self.behaviour.flavour is Flavour.ARDUPILOT
+            result = mavlink.MAV_RESULT_ACCEPTED if accepted else mavlink.MAV_RESULT_DENIED
             reply = [] if sent is None else [sent]
         else:
             result = mavlink.MAV_RESULT_UNSUPPORTED
@@ -557,11 +582,9 @@ class Peer:
         return [self._mission_current(vehicle)] if launch.mission_current_with_heartbeat else []
 
     def _streamed(self, vehicle: Vehicle, launch: Launch, msg_id: int, now: float):
-        """One message of a stream (SYSTEM_TIME may be none: PX4 without a clock; HOME_POSITION none
-        without a fix)."""
-        if msg_id in POSITION_MESSAGES:
-            return self._positions[vehicle.address.system].message(msg_id, now)
-        return launch.system_time(now) if msg_id == SYSTEM_TIME else self._mission_current(vehicle)
+        """One message of a stream, or asked for (None: none sent, as SYSTEM_TIME of a PX4 without a clock,
+        HOME_POSITION without a fix)."""
+        return self._mission_current(vehicle) if msg_id == MISSION_CURRENT else launch.streamed(msg_id, now)
 
     def _mission_current(self, vehicle: Vehicle) -> MissionCurrent:
         """The MISSION_CURRENT ``vehicle`` reports: its mission service's, or its launch's while the mission runs."""
@@ -570,8 +593,28 @@ class Peer:
     def _heartbeat(self, launch: Launch) -> Heartbeat:
         armed = mavlink.MAV_MODE_FLAG_SAFETY_ARMED if launch.armed else 0
         return Heartbeat(int(MavType.QUADROTOR), self.behaviour.autopilot,
-                         mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | armed, 0,
+                         mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | armed, launch.mode,
                          mavlink.MAV_STATE_ACTIVE if launch.armed else mavlink.MAV_STATE_STANDBY)
+
+    def _flight_setup(self, vehicle: Vehicle) -> Callable[[], FlightSetup]:
+        """What ``vehicle`` flies with, read from its parameters and stored fence when a flight starts
+        (the pump holds the lock then): its navigation parameters where its table has them (the
+        firmware's defaults otherwise), ``FENCE_ENABLE``, ``FENCE_TYPE``, ``FENCE_ACTION`` and the rest."""
+        params = self._params[vehicle.address.system]
+
+        def param(name: str, default: float) -> float:
+            return float(params.value(name)) if name in params.names else default
+
+        def setup() -> FlightSetup:
+            nav = NavParameters.from_parameters({n: params.value(n) for n in NAV_PARAMETERS if n in params.names},
+                                                base=DEFAULTS)
+            fence = None
+            if param("FENCE_ENABLE", 0) == 1:
+                fence = Fence.from_items(int(param("FENCE_TYPE", 0)), param("FENCE_ALT_MAX", 100.0),
+                                         param("FENCE_RADIUS", 300.0), vehicle.stored(MissionType.FENCE))
+            return FlightSetup(self.behaviour.flavour, vehicle.home, nav, param, fence,
+                               int(param("FENCE_ACTION", 0)), self.faults.push)
+        return setup
 
     def _encoder(self, vehicle: Vehicle) -> Any:
         mav = new_mav(vehicle.address.system, vehicle.address.component)
@@ -618,3 +661,11 @@ def _homes(home: Home | Mapping[int, Home] | None, ids: Sequence[int]) -> dict[i
         raise SimInputError(f"home: no Home for system{'s' if len(missing) > 1 else ''} "
                             f"{', '.join(map(str, missing))}")
     return {i: home[i] for i in ids}
+
+
+def _faster(clock: Callable[[], float], speedup: float) -> Callable[[], float]:
+    """``clock`` running ``speedup`` times as fast from now on (itself when 1)."""
+    if speedup == 1:
+        return clock
+    start = clock()
+    return lambda: start + speedup * (clock() - start)

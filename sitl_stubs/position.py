@@ -1,8 +1,9 @@
 """Where a simulated vehicle stands, and what it tells of it: ``HOME_POSITION`` and ``GLOBAL_POSITION_INT``.
 
-Flight is not simulated: the vehicle stands at its home. It has a GPS fix, and so a home, from
-``fix_at`` on (its peer's clock; a :class:`~sitl_stubs.faults.FaultScript` ``no_fix_s`` delays it, for
-good when infinite). What each flavour sends, as its firmware does:
+The vehicle stands at its home until it flies; in flight it is where its :class:`sitl_stubs.flight.Flight`
+has it (``AutopilotFlight.track``, the flight's home being this one). It has a GPS fix, and so a home,
+from ``fix_at`` on (its peer's clock; a :class:`~sitl_stubs.faults.FaultScript` ``no_fix_s`` delays it,
+for good when infinite). What each flavour sends, as its firmware does:
 
 * ArduPilot. ``MAV_CMD_REQUEST_MESSAGE`` is ``ACCEPTED`` for both (libraries/GCS_MAVLink/GCS_Common.cpp
   ``handle_command_request_message``: ``send_message(id)``), but ``send_home_position`` sends nothing
@@ -10,15 +11,16 @@ good when infinite). What each flavour sends, as its firmware does:
   before the first ("we send stale data"). When its home is set ``AP_AHRS::set_home`` sends one
   ``HOME_POSITION`` to every link unasked (``GCS_SEND_MESSAGE(MSG_HOME)``); neither is streamed unless
   asked (``SRn_POSITION``; seen on ArduCopter V4.7.0-dev SITL). ``HOME_POSITION.altitude`` is
-  ``home.alt * 10``, millimetres.
+  ``home.alt * 10``, millimetres. ``GLOBAL_POSITION_INT`` (``send_global_position_int``): AMSL and
+  relative altitudes in mm, velocity north, east, down in cm/s, heading ``ahrs.yaw_sensor`` in cdeg.
 * PX4. A request is ``ACCEPTED`` when the stream sent one, else ``DENIED``
   (src/modules/mavlink/mavlink_receiver.cpp ``handle_request_message_command``): streams/HOME_POSITION.hpp
   sends only a home with ``valid_hpos``, streams/GLOBAL_POSITION_INT.hpp only a published global
   position. With a fix both are streamed unasked on a normal link (``Behaviour.position_intervals_s``:
   mavlink_main.cpp ``configure_streams_to_default``, 0.5 Hz and 5 Hz).
 
-The streams themselves run in :class:`sitl_stubs.launch.Launch` (its message intervals); this class
-says what each message holds now.
+The streams themselves run in :class:`sitl_stubs.launch.Launch` (its message intervals), the requests
+in :class:`sitl_stubs.peer.Peer`; this class says what each message holds now.
 """
 
 from __future__ import annotations
@@ -27,7 +29,9 @@ import math
 
 from gateway.dialect import mavlink
 from gateway.messages import GlobalPositionInt, HomePosition
-from missions.items import Flavour, Home, degrees_to_e7
+from missions.items import Flavour, Home
+from sitl_stubs.flight import Flight, home_e7
+from sitl_stubs.location import offset
 
 HOME_POSITION, GLOBAL_POSITION_INT = mavlink.MAVLINK_MSG_ID_HOME_POSITION, mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT
 #: The messages this module answers.
@@ -45,23 +49,19 @@ class Position:
     def has_fix(self, now: float) -> bool:
         return now >= self.fix_at
 
-    def message(self, msg_id: int, now: float) -> HomePosition | GlobalPositionInt | None:
-        """The message of ``msg_id`` it sends now, or None when it sends none (no home; PX4 no position)."""
+    def message(self, msg_id: int, now: float, flight: Flight | None = None) -> HomePosition | GlobalPositionInt | None:
+        """The message of ``msg_id`` it sends now, or None when it sends none (no home; PX4 no position);
+        ``flight`` is the flight it flies or flew last (None: it stands at its home)."""
         fixed = self.has_fix(now)
         if msg_id == HOME_POSITION:
-            return HomePosition(*self._e7(), int(round(self.home.alt * 1000))) if fixed else None
-        if not fixed and self.flavour is not Flavour.ARDUPILOT:
-            return None
-        lat, lon = self._e7() if fixed else (0, 0)
-        alt = int(round(self.home.alt * 1000)) if fixed else 0
-        return GlobalPositionInt(int((now - self._boot) * 1000) % 2**32, lat, lon, alt, 0)
-
-    def answer(self, msg_id: int, now: float) -> tuple[int, list]:
-        """``(MAV_RESULT, messages)`` for ``MAV_CMD_REQUEST_MESSAGE`` of ``msg_id``."""
-        sent = self.message(msg_id, now)
-        if sent is None and self.flavour is not Flavour.ARDUPILOT:
-            return mavlink.MAV_RESULT_DENIED, []
-        return mavlink.MAV_RESULT_ACCEPTED, [] if sent is None else [sent]
+            return HomePosition(*home_e7(self.home), round(self.home.alt * 1000)) if fixed else None
+        boot_ms = int((now - self._boot) * 1000) % 2**32
+        if not fixed:
+            return GlobalPositionInt(boot_ms, 0, 0, hdg=0) if self.flavour is Flavour.ARDUPILOT else None
+        (east, north, up), (ve, vn, vu), heading = flight.at(now) if flight is not None else _AT_REST
+        lat, lon = offset(home_e7(self.home), float(north), float(east))
+        return GlobalPositionInt(boot_ms, lat, lon, round((self.home.alt + up) * 1000), round(up * 1000),
+                                 _cm_s(vn), _cm_s(ve), _cm_s(-vu), round(heading * 100) % 36000)
 
     def next_deadline(self) -> float | None:
         """When its fix comes, if it has still to be announced (ArduPilot)."""
@@ -74,5 +74,11 @@ class Position:
         self._told_home = True
         return [self.message(HOME_POSITION, now)] if self.flavour is Flavour.ARDUPILOT else []
 
-    def _e7(self) -> tuple[int, int]:
-        return degrees_to_e7(self.home.lat), degrees_to_e7(self.home.lon)
+
+#: Where a vehicle standing at its home is: no offset, no velocity, heading north.
+_AT_REST = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.0)
+
+
+def _cm_s(speed_m_s: float) -> int:
+    """A velocity component in cm/s, within GLOBAL_POSITION_INT's int16."""
+    return max(-32768, min(32767, round(speed_m_s * 100)))

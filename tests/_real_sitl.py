@@ -18,7 +18,7 @@ from sitl_stubs.ardupilot_sitl import (BUILD_HINT, DEFAULT_BINARY, INNER_PORT, R
                                        namespace_problem, real_copter)
 
 __all__ = ["BUILD_HINT", "DEFAULT_BINARY", "INNER_PORT", "RealCopter", "binary", "namespace_problem", "real_copter",
-           "require_sitl", "table_row", "fly_sitl_script"]
+           "require_sitl", "table_row", "fly_sitl_script", "shortest_flight"]
 
 FLY_SITL = Path(__file__).resolve().parent.parent / "scripts" / "fly_sitl.py"
 
@@ -46,3 +46,10 @@ def fly_sitl_script():
         sys.modules["fly_sitl"] = module
         spec.loader.exec_module(module)
     return sys.modules["fly_sitl"]
+
+
+def shortest_flight(scenario: str = "simulation-2"):
+    """fly_sitl.py's plan of the scenario's drone with the shortest modal flight time."""
+    flights, errors = fly_sitl_script().plan_flights(scenario)
+    assert not errors, errors
+    return min(flights, key=lambda f: f.duration_s[1])

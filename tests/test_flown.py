@@ -13,6 +13,7 @@
 from __future__ import annotations
 
 import json
+import math
 import statistics
 from pathlib import Path
 
@@ -31,7 +32,6 @@ from zsp.jobs import plan_routes
 from zsp.scenario import load_scenario
 
 CALIBRATION = Path(__file__).resolve().parent.parent / "docs" / "calibration"
-ARMING_DELAY_SEC = 2.0                 # ArduCopter/config.h: motors held off this long after arming
 ALPHA = 0.1
 
 
@@ -67,15 +67,13 @@ def _speeds(scenario, legs, aircraft):
 
 
 def _modal_ends(times, legs, hover_after=()):
-    """Each leg's modal time less the lags (the model's own), and its upper core end less them (after a
-    hover the next leg starts from rest, with the first waypoint's lag)."""
+    """Each leg's modal time less the lags (the model's own), and its upper core end less them."""
     shifts = times.shifts(legs, hover_after)
     constant = [leg_times(times.network, None, times.aircraft, legs=[leg])[0].duration for leg in legs]
     lags = [sum(LAGS_S[p][1] for p in ("takeoff", "first_waypoint"))] + [
         LAGS_S["waypoint"][1] * times._arc(leg).waypoints for leg in legs[1:-1]] + [LAGS_S["landing"][1]]
     low = [c.corners[1] + s[1] - lag for c, s, lag in zip(constant, shifts, lags)]
-    restart = [LAGS_S["first_waypoint"][1] if k - 1 in hover_after else 0.0 for k in range(len(legs))]
-    high = [c.corners[2] + s[2] - lag - r for c, s, lag, r in zip(constant, shifts, lags, restart)]
+    high = [c.corners[2] + s[2] - lag for c, s, lag in zip(constant, shifts, lags)]
     return low, high
 
 
@@ -123,10 +121,8 @@ def test_calibrated_lags_cover_every_measured_flight():
     doc = json.loads((CALIBRATION / "model-vs-sitl.json").read_text())
     phases = {"takeoff": [], "first_waypoint": [], "waypoint": [], "landing": []}
     for flight in doc["flights"]:
-        p, armed = flight["error_by_phase_s"], flight["path"]["armed_s"]
-        # the takeoff as the deconflicted start flies it: armed long before, no arming delay left
-        delay = max(0.0, ARMING_DELAY_SEC - armed) + spool_up_time(DEFAULTS, 0.0) - spool_up_time(DEFAULTS, armed)
-        phases["takeoff"].append(-(p["takeoff"] + delay))
+        p = flight["error_by_phase_s"]                  # the model flew each as armed (its path's armed_s)
+        phases["takeoff"].append(-p["takeoff"])
         phases["first_waypoint"].append(-p["first_waypoint"])
         phases["waypoint"].append(-p["en_route"] / p["en_route_waypoints"])
         phases["landing"].append(-(flight["model_minus_flown_s"] - p["takeoff"] - p["first_waypoint"] - p["en_route"]))
@@ -164,9 +160,9 @@ def test_the_real_flights_lie_in_the_plans_times(bundled, kind, expected):
         times = mission_times(scenario.network, aircraft, scenario.airspace.flight)
         legs = route_legs(scenario.network, route.route)
         planned = leg_times(scenario.network, route.route, aircraft, winds=scenario.winds, legs=legs, times=times)
-        # a vehicle armed less than ARMING_DELAY_SEC before MISSION_START lifts off that much later;
-        # the plan's start arms it long before
-        late = max(0.0, ARMING_DELAY_SEC - armed) + spool_up_time(DEFAULTS, 0.0) - spool_up_time(DEFAULTS, armed)
+        # a vehicle armed shortly before MISSION_START lifts off later (the arming delay, the motors'
+        # idle ramp); the plan's start arms it long before
+        late = spool_up_time(times.params, armed) - spool_up_time(times.params, math.inf)
         total = planned[-1].exit
         assert total.corners[0] <= flown - late <= total.corners[3], (name, drone, flown - late, total)
         ratios.append((flown - late) / (0.5 * (total.corners[1] + total.corners[2])))
@@ -210,8 +206,9 @@ def test_a_vehicles_own_parameters_time_its_plan():
     assert quick_t.params.WPNAV_ACCEL == 500.0 and slow_t.params.WPNAV_ACCEL == DEFAULTS.WPNAV_ACCEL
     legs = route_legs(plain.network, nodes)
     faster = [q - s for q, s in zip(quick_t.shifts(legs)[:, 1], slow_t.shifts(legs)[:, 1])]
-    assert faster[0] == 0.0 and faster[-1] == 0.0                 # the columns do not use them
+    assert faster[-1] == 0.0                                      # the landing's column does not use them
     assert all(d < 0 for d in faster[1:-1])                       # every airway leg accelerates sooner
+    assert faster[0] < 0                                          # the first waypoint blends into the first arc
 
 
 @pytest.mark.parametrize("autopilot, message", [

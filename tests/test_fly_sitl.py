@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import pytest
 
-from _real_sitl import fly_sitl_script, require_sitl
+from _real_sitl import fly_sitl_script, require_sitl, shortest_flight
 
 pytestmark = [pytest.mark.sitl, pytest.mark.timeout(300)]
 
@@ -19,9 +19,7 @@ require_sitl()
 
 def test_the_shortest_mission_of_simulation_2_is_flown_item_by_item_and_lands():
     fly_sitl = fly_sitl_script()
-    flights, errors = fly_sitl.plan_flights("simulation-2")
-    assert not errors, errors
-    shortest = min(flights, key=lambda f: f.duration_s[1])
+    shortest = shortest_flight()
     record = fly_sitl.fly(shortest, speedup=10)
     assert record["status"] == "ok", record["error"]
     reached = record["reached"]

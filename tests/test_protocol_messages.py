@@ -44,7 +44,8 @@ int_messages = st.one_of(
     st.builds(M.ParamErrorMessage, u8, u8, names, st.integers(-1, 2**15 - 1), u8),
     st.builds(M.HomePosition, lat := st.integers(-900_000_000, 900_000_000),
               lon := st.integers(-1_800_000_000, 1_800_000_000), i32),
-    st.builds(M.GlobalPositionInt, u32, lat, lon, i32, i32),
+    st.builds(M.GlobalPositionInt, u32, lat, lon, i32, i32, *[st.integers(-(2**15), 2**15 - 1)] * 3, u16),
+    st.builds(M.ExtendedSysState, u8, u8),
 )
 
 

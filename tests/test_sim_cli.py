@@ -80,6 +80,7 @@ def test_scenario_stands_each_vehicle_at_its_drones_origin_and_no_fix_delays_its
     (["--scenario", "simulation-2", "--count", "2", "--first-system-id", "15"],
      "--scenario simulation-2: no drone has system id 16 (vehicles 15..16)"),
     (["--no-fix", "-1"], "--no-fix: expected a non-negative finite number, got '-1'"),
+    (["--speedup", "0.5"], "argument --speedup: expected a speed-up from 1 to 1000, got '0.5'"),
 ])
 def test_bad_input_is_one_line_and_exit_2(capsys, argv, message):
     try:

@@ -16,13 +16,15 @@ constant-speed model's fuzzy spreads (arc lengths, wind) around it:
   The mission stops (``r = 0``) after the takeoff (the first leg starts from rest), before the
   landing, and at a waypoint with a hold; where the drone *may* hover (``hover_after``), the leg
   before and after get the range of both.
-* **Takeoff**: spool-up from ground idle (the vehicle is armed before its departure), liftoff and the
-  shaped climb; **landing**: the shaped descent to the touchdown (the land detector's verdict comes
-  a second later, on the ground).
+* **Takeoff**: spool-up from ground idle (the vehicle is armed before its departure), liftoff, the
+  shaped climb, and the first waypoint straight above the origin: ``NAV_TAKEOFF`` completes a few
+  centimetres short of its altitude and the first waypoint leg starts there from rest, a short
+  climb whose corner into the first arc is blended as any other; **landing**: the shaped descent to
+  the touchdown (the land detector's verdict comes a second later, on the ground).
 * **What the model does not see** (the vehicle lagging its target: a controller, not a point
   mass) was measured on 35 flights of the real ArduCopter SITL (docs/calibration/model-vs-sitl.json,
-  model minus flown per phase: the takeoff with ArduCopter's arming delay accounted and the first
-  waypoint, straight above the origin, go to the takeoff leg; each later waypoint to its arc; the
+  model minus flown per phase: the takeoff and the first waypoint, straight above the origin, go to
+  the takeoff leg; each later waypoint to its arc; the
   landing, to the touchdown, to the landing leg): each phase's lag is a triangular fuzzy number from
   its smallest, mean and largest measured value, widened by the record's 0.1 s clock resolution
   (tests/test_flown.py recomputes them from the record).
@@ -47,7 +49,7 @@ from planner.airspace.waypoints import leg_waypoints, same_waypoint
 from planner.flight.aircraft import Aircraft
 from planner.flight.fields import FlightSettings
 from planner.flight.autopilot import (DEFAULTS, NavParameters, SCurve, climb_time, corner_overlap, descent_time,
-                                      leg_scurve, liftoff_time, spool_up_time)
+                                      leg_scurve, liftoff_time, spool_up_time, takeoff_completed_height)
 from planner.errors import FlightModelError
 from planner.flight.hover import holding_power_w
 from planner.flight.model import CALM, Wind, _column, fuzzy_from_corners, leg_flights
@@ -61,15 +63,16 @@ __all__ = ["MissionTimes", "mission_times", "LAGS_S"]
 #: straight above the origin after the climb, is ``first_waypoint``).
 LAGS_S = {
     "takeoff": (-0.26, -0.10, 0.22),
-    "first_waypoint": (0.2, 0.86, 1.3),
-    "waypoint": (0.0, 0.056, 0.14),
+    "first_waypoint": (-0.91, -0.25, 0.19),
+    "waypoint": (0.0, 0.081, 0.26),
     "landing": (1.01, 1.29, 1.61),
 }
 
 
 @dataclass(frozen=True, slots=True)
 class _Arc:
-    """An arc as the mission flies it: its own time and its first and last waypoint legs."""
+    """An arc as the mission flies it: its own time and its first and last waypoint legs (or the
+    takeoff's climb to the first waypoint, a leg of its own)."""
 
     own_s: float                               # sum of its legs' S-curves less its inner corners
     first: tuple[SCurve, np.ndarray] | None     # (S-curve, direction) of its first waypoint leg
@@ -98,6 +101,7 @@ class MissionTimes:
         self._arcs: dict[tuple, _Arc] = {}
         self._corners: dict[tuple, float] = {}
         self._columns: dict[tuple, tuple[float, float]] = {}
+        self._climbs: dict[float, _Arc] = {}
         self._powers: dict[tuple, tuple[float, float, float, float]] = {}
         self._takeoff_start = spool_up_time(params, math.inf) + liftoff_time(params)
 
@@ -117,25 +121,27 @@ class MissionTimes:
         (takeoff, airways and connectors, landing), where ``hover_after`` are the legs after which
         the drone may hover (a stop, or not)."""
         out = np.zeros((len(legs), 4))
-        arcs = [k for k, leg in enumerate(legs) if leg.cost is not None]
-        for k, leg in enumerate(legs):
-            if leg.cost is None:
-                autopilot, constant = self._column(leg)
-                lag = _lag("landing") if leg.kind is LegKind.LANDING else _lag("takeoff") + _lag("first_waypoint")
-                out[k] = autopilot - constant + lag
         stops = set(hover_after)
         previous = None
-        for n, k in enumerate(arcs):
-            arc = self._arc(legs[k])
-            following = self._arc(legs[arcs[n + 1]]) if n + 1 < len(arcs) and arcs[n + 1] == k + 1 else None
-            into = self._corner(previous, arc) if previous is not None else 0.0
+        for k, leg in enumerate(legs):
+            following = self._arc(legs[k + 1]) if k + 1 < len(legs) and legs[k + 1].cost is not None else None
+            if leg.cost is None:
+                autopilot, constant = self._column(leg)
+                if leg.kind is LegKind.LANDING:
+                    out[k] = autopilot - constant + _lag("landing")
+                    previous = None
+                    continue
+                previous = arc = self._climb(leg)       # the takeoff: its column and the first waypoint's climb
+                into, lag = 0.0, _lag("takeoff") + _lag("first_waypoint")
+            else:
+                arc = self._arc(leg)
+                into = self._corner(previous, arc) if previous is not None else 0.0
+                constant, lag = arc.constant_s, _lag("waypoint") * arc.waypoints
+                autopilot = 0.0
             out_of = self._corner(arc, following) if following is not None else 0.0
-            fast = arc.own_s - 0.5 * (into + out_of) - arc.constant_s
-            slow = arc.own_s - 0.5 * ((0.0 if k - 1 in stops else into) + (0.0 if k in stops else out_of)) \
-                - arc.constant_s
-            lag = _lag("waypoint") * arc.waypoints
-            if k - 1 in stops:                          # after a hover it starts from rest, as after the takeoff
-                lag[2:] += _lag("first_waypoint")[2:]
+            fast = autopilot + arc.own_s - 0.5 * (into + out_of) - constant
+            slow = autopilot + arc.own_s - constant - 0.5 * (
+                (0.0 if k - 1 in stops else into) + (0.0 if k in stops else out_of))
             out[k] = np.array([fast, fast, slow, slow]) + lag
             previous = arc
         return out
@@ -174,6 +180,15 @@ class MissionTimes:
                          else descent_time(height, self.params))
             self._columns[key] = (autopilot, _modal(leg_flights([leg], self.aircraft)[0][0]))
         return self._columns[key]
+
+    def _climb(self, takeoff: Leg) -> _Arc:
+        """The first waypoint leg, from where ``NAV_TAKEOFF`` completed up to the first waypoint above it."""
+        height = takeoff.altitude_to_m - takeoff.altitude_from_m
+        if height not in self._climbs:
+            up = np.array([0.0, 0.0, height - takeoff_completed_height(height, self.params)])
+            curve = leg_scurve(up, self.aircraft.cruise_speed(takeoff.head[0]), self.params)
+            self._climbs[height] = _Arc(curve.duration, (curve, up), (curve, up), 1, 0.0)
+        return self._climbs[height]
 
     def _arc(self, leg: Leg) -> _Arc:
         key = (leg.tail, leg.head)

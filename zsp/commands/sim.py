@@ -56,7 +56,7 @@ def homes(args: argparse.Namespace) -> Home | dict[int, Home] | None:
 
 def build_fleet(args: argparse.Namespace) -> Fleet:
     options = dict(transport=args.transport, home=homes(args), signing_key=args.signing_key,
-                   faults=fault_script(args), cold_start=not args.booted)
+                   faults=fault_script(args), cold_start=not args.booted, speedup=args.speedup)
     if args.shared_port:
         return Fleet.shared_port(args.count, args.flavour, port=args.base_port,
                                  first_system_id=args.first_system_id, **options)
