@@ -121,19 +121,21 @@ from __future__ import annotations
 
 import bisect
 import math
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field, fields
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 from functools import lru_cache
 from numbers import Real
+from typing import ClassVar
 
 import numpy as np
 
 from planner.errors import FlightModelError
+from planner.flight.parameters import ParameterSet
 
 __all__ = ["NavParameters", "DEFAULTS", "SITL_DEFAULTS", "SCurve", "calculate_path", "kinematic_limit", "leg_scurve",
            "corner_overlap", "sqrt_controller", "stopping_distance", "climb_time", "takeoff_completed_height",
            "descent_time", "spool_up_time", "liftoff_time", "AutopilotFlight", "LandingFlight", "Track", "fly_path",
-           "fly_home", "GRAVITY", "LAND_DETECTOR_TRIGGER_SEC", "ARMING_DELAY_SEC"]
+           "fly_home", "check_path", "check_holds", "leg_speeds", "GRAVITY", "LAND_DETECTOR_TRIGGER_SEC", "ARMING_DELAY_SEC"]
 
 #: m/s^2, ``GRAVITY_MSS`` of libraries/AP_Math/definitions.h.
 GRAVITY = 9.80665
@@ -155,7 +157,7 @@ _EPS = 1e-9
 
 
 @dataclass(frozen=True, slots=True)
-class NavParameters:
+class NavParameters(ParameterSet):
     """The parameters AUTO's timing depends on, by their ArduCopter names and in their units.
 
     Defaults are the firmware's (``var_info`` tables: AC_WPNav.cpp, AC_PosControl.cpp,
@@ -195,32 +197,19 @@ class NavParameters:
     TKOFF_SLEW_TIME: float = 2.0       # s, takeoff throttle slew from 0 to 1
     SCHED_LOOP_RATE: float = 400.0     # Hz, main loop rate
 
+    ZERO_ALLOWED: ClassVar[frozenset[str]] = frozenset({
+        "WPNAV_ACCEL", "WPNAV_ACCEL_C", "WPNAV_JERK", "PSC_ACCZ_FLTE", "PSC_ACCZ_FLTT", "ATC_RATE_R_MAX",
+        "ATC_RATE_P_MAX", "ATC_ACCEL_R_MAX", "ATC_ACCEL_P_MAX", "LAND_SPEED_HIGH", "LAND_ALT_LOW", "MOT_SPOOL_TIM_DN",
+        "MOT_SPIN_ARM"})
+
     def __post_init__(self) -> None:
-        for item in fields(self):
-            value = getattr(self, item.name)
-            _check(item.name, value, positive=item.name not in _ZERO_ALLOWED)
+        self.check_fields()
         if self.MOT_SPIN_ARM > self.MOT_SPIN_MIN:
             raise FlightModelError(f"MOT_SPIN_ARM {self.MOT_SPIN_ARM!r} is above MOT_SPIN_MIN {self.MOT_SPIN_MIN!r} "
                                    "(ArduCopter refuses to arm)")
         for name in ("MOT_SPIN_ARM", "MOT_SPIN_MIN", "MOT_THST_HOVER"):
             if getattr(self, name) >= 1.0:
                 raise FlightModelError(f"{name} must be below 1, got {getattr(self, name)!r}")
-
-    @classmethod
-    def from_parameters(cls, values: Mapping[str, object], *, base: NavParameters | None = None) -> NavParameters:
-        """These parameters from a vehicle's ``{name: value}`` (names it does not know are ignored),
-        the others from ``base`` (default: the firmware defaults). A value that is not a finite
-        number, or is out of its range, raises :class:`~planner.errors.FlightModelError` naming it."""
-        base = base if base is not None else DEFAULTS
-        known = {item.name for item in fields(cls)}
-        chosen = {}
-        for name, value in values.items():
-            if name not in known:
-                continue
-            _check(name, value, positive=name not in _ZERO_ALLOWED)
-            chosen[name] = float(value)           # type: ignore[arg-type]
-        merged = {item.name: getattr(base, item.name) for item in fields(cls)} | chosen
-        return cls(**merged)
 
     # --- the firmware's derived limits, SI units ---------------------------------------------
     @property
@@ -303,18 +292,6 @@ class NavParameters:
     def dt(self) -> float:
         """s, one main loop step (``G_Dt``)."""
         return 1.0 / self.SCHED_LOOP_RATE
-
-
-_ZERO_ALLOWED = frozenset({"WPNAV_ACCEL", "WPNAV_ACCEL_C", "WPNAV_JERK", "PSC_ACCZ_FLTE", "PSC_ACCZ_FLTT",
-                           "ATC_RATE_R_MAX", "ATC_RATE_P_MAX", "ATC_ACCEL_R_MAX", "ATC_ACCEL_P_MAX",
-                           "LAND_SPEED_HIGH", "LAND_ALT_LOW", "MOT_SPOOL_TIM_DN", "MOT_SPIN_ARM"})
-
-
-def _check(name: str, value: object, *, positive: bool) -> None:
-    ok = isinstance(value, Real) and not isinstance(value, bool) and math.isfinite(float(value))
-    if not ok or float(value) < 0 or (positive and float(value) == 0):   # type: ignore[arg-type]
-        raise FlightModelError(f"parameter {name}: must be a finite number {'> 0' if positive else '>= 0'}, "
-                               f"got {value!r}")
 
 
 #: ArduCopter's own defaults.
@@ -1007,10 +984,10 @@ def fly_path(points: Sequence[Sequence[float]], speeds_m_s: float | Sequence[flo
 
     Raises :class:`~planner.errors.FlightModelError` for a path the mission cannot be.
     """
-    pts = _path(points)
+    pts = check_path(points)
     n = len(pts)
     speeds = _speeds(speeds_m_s, n, params)
-    holds = _holds(holds_s, n)
+    holds = check_holds(holds_s, n)
 
     liftoff = spool_up_time(params, armed_s) + liftoff_time(params)
     height = pts[1, 2] - pts[0, 2]
@@ -1076,7 +1053,7 @@ def fly_home(points: Sequence[Sequence[float]], speeds_m_s: float | Sequence[flo
                          track)
 
 
-def _path(points: Sequence[Sequence[float]]) -> np.ndarray:
+def check_path(points: Sequence[Sequence[float]]) -> np.ndarray:
     try:
         pts = np.asarray(points, dtype=float)
     except (TypeError, ValueError):
@@ -1100,23 +1077,26 @@ def _fmt(point: np.ndarray) -> str:
 
 
 def _speeds(speeds: float | Sequence[float | None] | None, n: int, params: NavParameters) -> list[float]:
+    return [params.speed_xy if speed is None else speed for speed in leg_speeds(speeds, n)]
+
+
+def leg_speeds(speeds: float | Sequence[float | None] | None, n: int) -> list[float | None]:
+    """The horizontal speed of each of the ``n - 1`` legs of ``n`` points, checked: one number for all,
+    or one per leg, ``None`` where the firmware's default speed flies it."""
     if speeds is None or isinstance(speeds, Real):
         speeds = [speeds] * (n - 1)                          # type: ignore[list-item]
     speeds = list(speeds)                                    # type: ignore[arg-type]
     if len(speeds) != n - 1:
         raise FlightModelError(f"path: {n} points have {n - 1} legs, got {len(speeds)} speeds")
-    out = []
     for k, speed in enumerate(speeds):
         if speed is None:
-            out.append(params.speed_xy)
             continue
         if not isinstance(speed, Real) or isinstance(speed, bool) or not math.isfinite(speed) or speed <= 0:
             raise FlightModelError(f"path: speed of leg {k} must be a number > 0 m/s or None, got {speed!r}")
-        out.append(float(speed))
-    return out
+    return [None if speed is None else float(speed) for speed in speeds]
 
 
-def _holds(holds: Sequence[float] | None, n: int) -> list[float]:
+def check_holds(holds: Sequence[float] | None, n: int) -> list[float]:
     if holds is None:
         return [0.0] * n
     holds = list(holds)
