@@ -229,9 +229,10 @@ def test_flight_times_constant_speed_keeps_the_old_model():
     data["flight"] = {"times": "constant-speed"}
     airspace = load_scenario(data).airspace
     assert mission_times(airspace.network, airspace.aircraft["iris-plus"], airspace.flight) is None
-    data["flight"] = {"times": "px4"}
+    data["flight"] = {"times": "inav"}
     from planner.errors import ScenarioError
-    with pytest.raises(ScenarioError, match=r"flight\.times: expected one of \['arducopter', 'constant-speed'\], got 'px4'"):
+    with pytest.raises(ScenarioError, match=r"flight\.times: expected one of \['autopilot', 'arducopter', 'px4', "
+                                            r"'constant-speed'\], got 'inav'"):
         load_scenario(data)
 
 

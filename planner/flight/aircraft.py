@@ -40,6 +40,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 from planner.errors import FlightModelError
+from planner.flight.options import FIRMWARES
 from planner.flight.power import GRAVITY, LIU_2017_IRIS_PLUS, PowerCoefficients
 
 __all__ = ["Aircraft", "BUNDLED", "DEFAULT_AIRCRAFT", "IRIS_PLUS", "M210"]
@@ -55,9 +56,11 @@ class Aircraft:
     per layer name (a dict or ``(layer, speed)`` pairs; the mission sends ``DO_CHANGE_SPEED`` where it changes). ``max_speed_m_s`` is
     the highest airspeed the aircraft holds (against a headwind it slows over ground). Landing
     descends at ``descent_rate_m_s`` down to ``land_alt_low_m``, then at ``land_speed_m_s``.
-    ``autopilot`` holds ``(name, value)`` pairs of the vehicle's own ArduCopter navigation parameters
-    (``WPNAV_ACCEL``, ``WPNAV_RADIUS``, ... as ``zsp params`` reads them) for the times of
-    :mod:`planner.flight.flown`; the firmware's defaults stand for those it does not give.
+    ``firmware`` is the autopilot it flies (:data:`~planner.flight.options.FIRMWARES`: ``arducopter``, ``px4``),
+    whose model times its missions when ``flight.times`` is ``autopilot``; ``autopilot`` holds ``(name,
+    value)`` pairs of the vehicle's own navigation parameters in that firmware's names (``WPNAV_ACCEL``,
+    ``WPNAV_RADIUS``, ... or ``MPC_ACC_HOR``, ``NAV_ACC_RAD``, ... as ``zsp params`` reads them) for the
+    times of :mod:`planner.flight.flown`; the firmware's defaults stand for those it does not give.
     """
 
     name: str
@@ -77,8 +80,12 @@ class Aircraft:
     rotors: int = 4
     rotor_radius_m: float | None = None
     autopilot: tuple[tuple[str, float], ...] = ()
+    firmware: str = "arducopter"
 
     def __post_init__(self) -> None:
+        if self.firmware not in FIRMWARES:
+            raise FlightModelError(f"aircraft {self.name!r}: firmware must be one of {list(FIRMWARES)}, "
+                                   f"got {self.firmware!r}")
         if isinstance(self.layer_speeds_m_s, Mapping):           # a dict is accepted; kept hashable
             object.__setattr__(self, "layer_speeds_m_s", tuple(self.layer_speeds_m_s.items()))
         if isinstance(self.autopilot, Mapping):

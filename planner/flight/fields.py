@@ -20,11 +20,12 @@ import networkx as nx
 
 from planner.flight.aircraft import BUNDLED, DEFAULT_AIRCRAFT, Aircraft
 from planner.flight.autopilot import NavParameters
+from planner.flight.px4 import Px4Parameters
 from planner.errors import FlightModelError
 from planner.fields import FieldReader, is_number, join, show
 from planner.flight.model import Wind
 from planner.fuzzy import Triangular
-from planner.flight.options import OBJECTIVES, TIME_MODELS
+from planner.flight.options import FIRMWARES, OBJECTIVES, TIME_MODELS
 from planner.flight.power import PowerCoefficients
 
 __all__ = ["FlightSettings", "OBJECTIVES", "parse_aircraft", "parse_wind", "parse_flight_settings",
@@ -40,7 +41,9 @@ _BOUNDS = {
     "land_alt_low_m": (0.0, 1000.0), "rotor_radius_m": (0.0, 2.0), "cruise_speed_m_s": (0.0, 60.0),
 }
 _NUMBERS = tuple(_BOUNDS)
-_AIRCRAFT_FIELDS = {"base", "rotors", "power", "autopilot", *_NUMBERS}
+_AIRCRAFT_FIELDS = {"base", "rotors", "power", "autopilot", "firmware", *_NUMBERS}
+#: Each firmware's parameters, whose names an aircraft's ``autopilot`` may give.
+_FIRMWARE_PARAMETERS = {"arducopter": NavParameters, "px4": Px4Parameters}
 _POWER_FIELDS = {"k1", "k2", "c2", "c4", "c5", "angle_of_attack_deg"}
 _REQUIRED = ("empty_mass_kg", "battery_wh", "max_speed_m_s", "climb_rate_m_s", "descent_rate_m_s", "power")
 #: Strongest wind accepted, m/s (hurricane force is 33).
@@ -54,8 +57,9 @@ class FlightSettings:
     ``min_energy_necessity``: a route is flown only if ``Nec(E <= C)`` reaches it; the default 1 sends
     a drone only where even the pessimistic energy (the support's upper end) fits the usable battery.
     ``objective``: what Dijkstra minimises. ``default_aircraft``: the type of a drone naming none.
-    ``times``: the flight times of the plan, ``"arducopter"`` (as ArduCopter flies the mission,
-    :mod:`planner.flight.flown`) or ``"constant-speed"`` (:mod:`planner.flight.model` alone).
+    ``times``: the flight times of the plan, ``"autopilot"`` (as each aircraft type's ``firmware`` flies
+    the mission, :mod:`planner.flight.flown`), ``"arducopter"`` or ``"px4"`` (as that firmware flies
+    every drone's) or ``"constant-speed"`` (:mod:`planner.flight.model` alone).
     ``waypoint_tolerance_m``: the missions' Douglas–Peucker tolerance (their ``geometry_tolerance_m``,
     which the application sets), so that the times are those of the waypoints flown.
     """
@@ -63,7 +67,7 @@ class FlightSettings:
     min_energy_necessity: float = 1.0
     objective: str = "length"
     default_aircraft: str = DEFAULT_AIRCRAFT
-    times: str = "arducopter"
+    times: str = "autopilot"
     waypoint_tolerance_m: float = 1.0
 
 
@@ -121,8 +125,12 @@ def _one_aircraft(r: FieldReader, obj: dict, where: str, name: str, layer_names:
         values["rotors"] = r.get(obj, "rotors", where, "integer")
     if "power" in obj:
         values["power"] = _power(r, obj["power"], join(where, "power"), base.power if base else None)
+    firmware = r.get(obj, "firmware", where, "string", base.firmware if base else "arducopter")
+    if firmware not in FIRMWARES:
+        raise r.error(join(where, "firmware"), f"expected one of {list(FIRMWARES)}, got {firmware!r}")
+    values["firmware"] = firmware
     if "autopilot" in obj:
-        values["autopilot"] = _autopilot(r, obj["autopilot"], join(where, "autopilot"))
+        values["autopilot"] = _autopilot(r, obj["autopilot"], join(where, "autopilot"), firmware)
     try:
         if base is not None:
             return dataclasses.replace(base, name=name, **values)
@@ -131,15 +139,17 @@ def _one_aircraft(r: FieldReader, obj: dict, where: str, name: str, layer_names:
         raise r.error(where, str(exc).split(": ", 1)[-1]) from None
 
 
-def _autopilot(r: FieldReader, value: object, where: str) -> tuple[tuple[str, float], ...]:
-    """``{"WPNAV_ACCEL": 250, ...}``: ArduCopter parameters the autopilot model reads, in their units."""
-    known = {item.name for item in dataclasses.fields(NavParameters)}
+def _autopilot(r: FieldReader, value: object, where: str, firmware: str) -> tuple[tuple[str, float], ...]:
+    """``{"WPNAV_ACCEL": 250, ...}``: the ``firmware``'s parameters its model reads, in their units."""
+    parameters = _FIRMWARE_PARAMETERS[firmware]
+    known = {item.name for item in dataclasses.fields(parameters)}
     for name, number in r.check(value, where, "object").items():
         if name not in known:
-            raise r.error(join(where, name), f"not a parameter the autopilot model reads; it reads {sorted(known)}")
+            raise r.error(join(where, name), f"not a parameter the autopilot model reads for firmware "
+                                             f"{firmware!r}; it reads {sorted(known)}")
         r.check(number, join(where, name), "number")
     try:
-        NavParameters.from_parameters(value)
+        parameters.from_parameters(value)
     except FlightModelError as exc:
         raise r.error(where, str(exc)) from None
     return tuple(sorted((name, float(number)) for name, number in value.items()))

@@ -38,22 +38,20 @@ position (:meth:`MissionTimes.energy_shifts`).
 from __future__ import annotations
 
 import math
-from collections.abc import Collection, Mapping, Sequence
+from collections.abc import Collection, Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
 
 from planner.airspace.geo import LocalProjection
-from planner.airspace.legs import Leg, LegBuilder, LegKind
+from planner.airspace.legs import Leg, LegKind
 from planner.airspace.waypoints import leg_waypoints, same_waypoint
 from planner.flight.aircraft import Aircraft
 from planner.flight.fields import FlightSettings
 from planner.flight.autopilot import (DEFAULTS, NavParameters, SCurve, climb_time, corner_overlap, descent_time,
                                       leg_scurve, liftoff_time, spool_up_time, takeoff_completed_height)
-from planner.errors import FlightModelError
-from planner.flight.hover import holding_power_w
-from planner.flight.model import CALM, Wind, _column, fuzzy_from_corners, leg_flights
-from planner.fuzzy import Fuzzy
+from planner.flight.flown_px4 import Px4MissionTimes
+from planner.flight.mission_base import AutopilotTimes
 
 __all__ = ["MissionTimes", "mission_times", "LAGS_S"]
 
@@ -81,7 +79,7 @@ class _Arc:
     constant_s: float                          # the constant-speed model's modal time
 
 
-class MissionTimes:
+class MissionTimes(AutopilotTimes):
     """ArduCopter's leg times for routes of one network, aircraft, waypoint tolerance and parameters.
 
     ``params`` are the vehicle's navigation parameters (default: the firmware's), with the aircraft
@@ -96,30 +94,19 @@ class MissionTimes:
                          WPNAV_SPEED_DN=100.0 * aircraft.descent_rate_m_s, LAND_SPEED=100.0 * aircraft.land_speed_m_s,
                          LAND_ALT_LOW=100.0 * aircraft.land_alt_low_m)
         params = NavParameters.from_parameters(dict(aircraft.autopilot), base=params)
-        self.network, self.aircraft, self.tolerance_m, self.params = network, aircraft, float(tolerance_m), params
-        self._legs = LegBuilder(network)
+        super().__init__(network, aircraft, tolerance_m)
+        self.params = params
         self._arcs: dict[tuple, _Arc] = {}
         self._corners: dict[tuple, float] = {}
         self._columns: dict[tuple, tuple[float, float]] = {}
         self._climbs: dict[float, _Arc] = {}
-        self._powers: dict[tuple, tuple[float, float, float, float]] = {}
         self._takeoff_start = spool_up_time(params, math.inf) + liftoff_time(params)
-
-    def legs(self, route) -> tuple[Leg, ...]:
-        """The legs of a route (a Route or its nodes), as :func:`planner.airspace.legs.route_legs` builds them."""
-        return self._legs(route)
-
-    def shifted(self, legs: Sequence[Leg], durations: Sequence[Fuzzy], hover_after: Collection[int] = ()
-                ) -> list[Fuzzy]:
-        """``durations`` (the constant-speed model's, per leg of a whole route) as the autopilot flies
-        them: each shifted by :meth:`shifts`."""
-        base = np.array([d.corners for d in durations], dtype=float)
-        return [fuzzy_from_corners(*row) for row in (base + self.shifts(legs, hover_after)).tolist()]
 
     def shifts(self, legs: Sequence[Leg], hover_after: Collection[int] = ()) -> np.ndarray:
         """Corners ``(n_legs, 4)`` to add to the constant-speed durations of a route's ``legs``
         (takeoff, airways and connectors, landing), where ``hover_after`` are the legs after which
-        the drone may hover (a stop, or not)."""
+        the drone may hover (a stop, or not): ArduCopter's time less the constant-speed modal, plus
+        the calibrated lag."""
         out = np.zeros((len(legs), 4))
         stops = set(hover_after)
         previous = None
@@ -146,31 +133,6 @@ class MissionTimes:
             previous = arc
         return out
 
-    def energy_shifts(self, legs: Sequence[Leg], shifts: np.ndarray, winds: Mapping[str, Wind] | None = None
-                      ) -> np.ndarray:
-        """Corners ``(n_legs, 4)`` (Wh) to add to the constant-speed energies of a route's ``legs``: the
-        time the autopilot takes beyond the constant-speed model (its :meth:`shifts`, where positive)
-        at the power of holding position on the leg's layer in its wind (:mod:`planner.flight.hover`).
-
-        The extra time is spent accelerating out of stops, slowing into corners and settling, at
-        speeds between hovering and cruising; for a multirotor's power curve, highest at the hover
-        end, that charges it at the hover end (the power to accelerate itself is not counted). NaN
-        on a layer whose wind the aircraft cannot hold against.
-        """
-        extra = np.clip(shifts, 0.0, None)
-        power = np.array([self._holding(leg.tail[0], winds or {}) for leg in legs]).reshape(len(legs), 4)
-        return extra * power / 3600.0
-
-    def _holding(self, layer: str, winds: Mapping[str, Wind]) -> tuple[float, float, float, float]:
-        wind = winds.get(layer, CALM)
-        key = (layer, wind)
-        if key not in self._powers:
-            try:
-                self._powers[key] = holding_power_w(self.aircraft, wind).corners
-            except FlightModelError:
-                self._powers[key] = (math.nan,) * 4
-        return self._powers[key]
-
     def _column(self, leg: Leg) -> tuple[float, float]:
         """The autopilot's and the constant-speed model's time of a takeoff or landing column."""
         key = (leg.kind, leg.altitude_from_m, leg.altitude_to_m)
@@ -178,7 +140,7 @@ class MissionTimes:
             height = abs(leg.altitude_to_m - leg.altitude_from_m)
             autopilot = (self._takeoff_start + climb_time(height, self.params) if leg.kind is LegKind.TAKEOFF
                          else descent_time(height, self.params))
-            self._columns[key] = (autopilot, _modal(leg_flights([leg], self.aircraft)[0][0]))
+            self._columns[key] = (autopilot, self.constant_s(leg))
         return self._columns[key]
 
     def _climb(self, takeoff: Leg) -> _Arc:
@@ -204,21 +166,12 @@ class MissionTimes:
         speed = self.aircraft.cruise_speed(leg.tail[0])
         legs = [(leg_scurve(b - a, speed, self.params), b - a)
                 for a, b, pa, pb in zip(xyz, xyz[1:], points, points[1:]) if not same_waypoint(pa, pb)]
-        constant = self._constant(leg)
+        constant = self.constant_s(leg)
         if not legs:                                    # an arc between two nodes at one place
             return _Arc(0.0, None, None, len(points) - 1, constant)
         own = sum(curve.duration for curve, _ in legs) - sum(
             corner_overlap(c1, d1, c2, d2, self.params) for (c1, d1), (c2, d2) in zip(legs, legs[1:]))
         return _Arc(own, legs[0], legs[-1], len(points) - 1, constant)
-
-    def _constant(self, leg: Leg) -> float:
-        """The constant-speed model's modal time of an arc in calm air: its modal cost in metres at the
-        layer's cruise speed, or a connector's column (:mod:`planner.flight.model`)."""
-        if leg.kind is LegKind.CONNECTOR:
-            return float(_column(np.array([leg.altitude_to_m - leg.altitude_from_m]), np.zeros(1, dtype=bool),
-                                 self.aircraft)[0][0])
-        a1, a2, a3, a4 = leg.cost.corners
-        return 0.5 * (a2 + a3) / self.aircraft.cruise_speed(leg.tail[0])
 
     def _corner(self, before: _Arc, after: _Arc | None) -> float:
         if after is None or before.last is None or after.first is None:
@@ -231,12 +184,18 @@ class MissionTimes:
 
 
 def mission_times(network, aircraft: Aircraft, flight: FlightSettings, params: NavParameters = DEFAULTS
-                  ) -> MissionTimes | None:
-    """The :class:`MissionTimes` of ``network`` for ``aircraft`` that the scenario's ``flight``
-    settings ask for (``None``: constant-speed times); one per network and arguments."""
+                  ) -> AutopilotTimes | None:
+    """The mission times of ``network`` for ``aircraft`` that the scenario's ``flight`` settings ask for
+    (``None``: constant-speed times): ArduCopter's (:class:`MissionTimes`, with ``params`` under the
+    aircraft's own) or PX4's (:class:`~planner.flight.flown_px4.Px4MissionTimes`), by ``flight.times``
+    or, for ``autopilot``, by the aircraft's ``firmware``; one per network and arguments."""
     if flight.times == "constant-speed":
         return None
+    firmware = aircraft.firmware if flight.times == "autopilot" else flight.times
     tolerance = float(flight.waypoint_tolerance_m)
+    if firmware == "px4":
+        return network.derived(("px4_mission_times", aircraft, tolerance),
+                               lambda: Px4MissionTimes(network, aircraft, tolerance))
     return network.derived(("mission_times", aircraft, tolerance, params),
                            lambda: MissionTimes(network, aircraft, tolerance, params))
 
@@ -245,8 +204,3 @@ def _lag(phase: str) -> np.ndarray:
     """A phase's lag as the corners of its triangle."""
     low, mean, high = LAGS_S[phase]
     return np.array([low, mean, mean, high])
-
-
-def _modal(value: Fuzzy) -> float:
-    a1, a2, a3, a4 = value.corners
-    return 0.5 * (a2 + a3)
