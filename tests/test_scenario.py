@@ -1,6 +1,7 @@
 """Scenario loading: paths, dicts, bundled names, defaults, node ids, layers and closures."""
 
 import copy
+from dataclasses import replace
 import json
 from pathlib import Path
 
@@ -59,10 +60,12 @@ def test_a_dict_scenario_builds_the_documented_network():
     assert graph.edges[("high", 7), ("low", 7)]["kind"] == "connector"
     assert scenario.drones == (
         Drone("d1", "A", "C", "low"),
-        Drone("d2", 7, "A", "high"),
+        Drone("d2", 7, "A", "high", aircraft="iris-plus@px4"),     # its PX4 vehicle times it (flight.times)
     )
     assert scenario.vehicles == {"d1": Vehicle(3, None, Flavour.ARDUPILOT),
                                  "d2": Vehicle(4, "udpout:127.0.0.1:14550", Flavour.PX4)}
+    px4 = scenario.aircraft["iris-plus@px4"]
+    assert px4.firmware == "px4" and px4 == replace(scenario.aircraft["iris-plus"], name="iris-plus@px4", firmware="px4")
     assert scenario.mission == MissionSettings(cruise_speed_m_s=12.0, end="rtl")
 
 

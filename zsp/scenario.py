@@ -27,6 +27,9 @@ __all__ = ["Scenario", "Vehicle", "load_scenario", "VEHICLE_FIELDS"]
 #: The drone fields this module owns.
 VEHICLE_FIELDS = frozenset({"system_id", "link", "flavour"})
 _FLAVOURS = [flavour.value for flavour in Flavour]
+#: The vehicle flavour of each aircraft firmware (planner.flight.options.FIRMWARES), and back.
+_FIRMWARE_FLAVOURS = {"arducopter": Flavour.ARDUPILOT, "px4": Flavour.PX4}
+_FIRMWARE_OF = {flavour.value: firmware for firmware, flavour in _FIRMWARE_FLAVOURS.items()}
 
 
 @dataclass(frozen=True, slots=True)
@@ -125,7 +128,8 @@ def load_scenario(spec: str | Path | Mapping) -> Scenario:
     airspace = parse_scenario(document.data, document.source, document.base_dir,
                               other_fields={"": {SCENARIO_SECTION, DECONFLICTION},
                                             "drones": VEHICLE_FIELDS | FLIGHT_FIELDS})
-    vehicles = _parse_vehicles(FieldReader(document.source), document.data["drones"])
+    vehicles = _parse_vehicles(FieldReader(document.source), document.data["drones"], airspace)
+    airspace = _firmware_types(airspace, vehicles)
     mission = parse_mission_settings(document.data, document.source)
     airspace = _mission_speed(airspace, document, mission)
     airspace = replace(airspace, flight=replace(airspace.flight, waypoint_tolerance_m=mission.geometry_tolerance_m))
@@ -153,7 +157,28 @@ def _mission_speed(airspace: Airspace, document, mission: MissionSettings) -> Ai
     return replace(airspace, aircraft=types)
 
 
-def _parse_vehicles(r: FieldReader, items: list) -> list[Vehicle]:
+def _firmware_types(airspace: Airspace, vehicles: Sequence[Vehicle]) -> Airspace:
+    """With ``flight.times`` ``autopilot`` each drone is timed as its own vehicle flies: a drone whose
+    flavour is the other firmware's than its aircraft type's flies that type as ``NAME@FIRMWARE`` (the
+    same airframe with that ``firmware``, and the firmware's default navigation parameters: the type's
+    own ``autopilot`` ones are in its firmware's names)."""
+    if airspace.flight.times != "autopilot":
+        return airspace
+    types, drones = dict(airspace.aircraft), []
+    for drone, vehicle in zip(airspace.drones, vehicles):
+        aircraft = airspace.aircraft_of(drone)
+        firmware = _FIRMWARE_OF.get(vehicle.flavour.value, aircraft.firmware)
+        if firmware != aircraft.firmware:
+            name = f"{aircraft.name}@{firmware}"
+            types.setdefault(name, replace(aircraft, name=name, firmware=firmware, autopilot=()))
+            drone = replace(drone, aircraft=name)
+        drones.append(drone)
+    return replace(airspace, aircraft=types, drones=tuple(drones))
+
+
+def _parse_vehicles(r: FieldReader, items: list, airspace: Airspace) -> list[Vehicle]:
+    """Each drone's vehicle; its flavour defaults to its aircraft type's ``firmware`` (ArduPilot for
+    ``arducopter``, PX4 for ``px4``)."""
     vehicles: list[Vehicle] = []
     owner: dict[int, int] = {}                 # system id -> the index of the drone that has it
     for i, obj in enumerate(items):  # the planner has checked that each is an object with an id
@@ -166,7 +191,8 @@ def _parse_vehicles(r: FieldReader, items: list) -> list[Vehicle]:
             if j != i:
                 raise r.error(join(where, "system_id"),
                               f"system id {system_id} already used by drone {items[j]['id']!r}")
-        flavour = r.get(obj, "flavour", where, "string", Flavour.ARDUPILOT.value)
+        firmware = airspace.aircraft_of(airspace.drones[i]).firmware
+        flavour = r.get(obj, "flavour", where, "string", _FIRMWARE_FLAVOURS[firmware].value)
         if flavour not in _FLAVOURS:
             raise r.error(join(where, "flavour"), f"unknown flavour {flavour!r}; flavours are {_FLAVOURS}")
         link = r.get(obj, "link", where, "string", None)
