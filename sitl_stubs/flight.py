@@ -4,11 +4,14 @@ From the moment its ``NAV_TAKEOFF`` starts, a :class:`Flight` knows, on the peer
 vehicle is (:meth:`Flight.at`, what ``GLOBAL_POSITION_INT`` reports), whether it is on the ground,
 taking off, in the air or landing (``EXTENDED_SYS_STATE``), and what it reports when (:class:`Event`:
 the item made current, the item reached, the mode it switches to, its texts, the disarm). The
-kinematics are ArduCopter's own, :func:`planner.flight.autopilot.fly_path` with the vehicle's
-parameters: spool-up, throttle ramp, climb, S-curve legs blended at fast waypoints, the ``NAV_LAND``
-approach, descent and land detector, positions between reach times from the same profiles
-(``AutopilotFlight.track``). The model agrees with the real ArduCopter V4.7.0-dev SITL within about
-2 % on 35 flights (docs/calibration/); tests/test_flight_vs_sitl.py flies those missions here.
+kinematics are the firmware's own: an ArduPilot vehicle flies :func:`planner.flight.autopilot.fly_path`
+with its parameters (spool-up, throttle ramp, climb, S-curve legs blended at fast waypoints, the
+``NAV_LAND`` approach, descent and land detector), a PX4 vehicle :func:`planner.flight.px4.fly_path`
+(PX4's trajectory generator and navigator acceptance, with its ``MPC_*`` / ``NAV_*`` parameters), positions
+between reach times from the same profiles (``AutopilotFlight.track``). The ArduCopter model agrees with
+the real ArduCopter V4.7.0-dev SITL within about 2 % on 35 flights (docs/calibration/);
+tests/test_flight_vs_sitl.py flies those missions here. The PX4 model has not been checked against a
+real PX4 (docs/calibration/px4.md).
 
 What the mission flies (ArduCopter/mode_auto.cpp, libraries/AP_Mission/AP_Mission.cpp):
 
@@ -42,11 +45,10 @@ A lateral push (:class:`sitl_stubs.faults.Push`) carries the vehicle off its tra
 fence is checked on the way (:mod:`sitl_stubs.failsafe`: the firmware's 25 Hz while pushed, once a
 second otherwise, the stub's saving) and a breach switches to the return ``FENCE_ACTION`` says.
 
-PX4 vehicles fly the same model (not PX4's own trajectory generator, ``FlightTaskAuto``; PX4 has
-no arming delay, so its motors spool up from rest at the start): every item reached is reported
-once (``MavlinkMissionManager::send`` repeats the last one up to 10 times at 1 Hz, not simulated),
-``NAV_LAND`` once landed, and the vehicle disarms ``COM_DISARM_LAND`` (2 s, commander_params.c)
-after; its fence and its Return mode are not simulated.
+PX4 vehicles fly PX4's model (``COM_SPOOLUP_TIME`` after arming before the climb): every item reached is
+reported once (``MavlinkMissionManager::send`` repeats the last one up to 10 times at 1 Hz, not
+simulated), ``NAV_LAND`` once landed, and the vehicle disarms ``COM_DISARM_LAND`` after; its fence and
+its Return mode are not simulated (a mission's ``NAV_RETURN_TO_LAUNCH`` flies ArduCopter's RTL).
 """
 
 from __future__ import annotations
@@ -61,13 +63,13 @@ import numpy as np
 
 from gateway.dialect import mavlink
 from missions.items import Command, Flavour, Frame, Home, MissionItem
-from planner.flight.autopilot import ARMING_DELAY_SEC, NavParameters, fly_path
+from planner.flight import autopilot, px4
+from planner.flight.autopilot import NavParameters
+from planner.flight.px4 import Px4Parameters
 from sitl_stubs.failsafe import FENCE_CHECK_S, RTL_AND_LAND, SRTL_SAVE_S, Fence, Return, breach_text, plan_return
 from sitl_stubs.faults import Push
 from sitl_stubs.location import north_east, offset
 
-#: s, PX4's ``COM_DISARM_LAND`` default: how long after landing it disarms.
-PX4_DISARM_LAND_S = 2.0
 #: s, how much of the flight the fence is checked ahead at a time, and how often off a push.
 FENCE_CHUNK_S, FENCE_CHECK_IDLE_S = 5.0, 1.0
 #: ``DO_CHANGE_SPEED`` speed types that set the horizontal speed (``SPEED_TYPE_AIRSPEED``, ``_GROUNDSPEED``).
@@ -158,9 +160,10 @@ def _altitude(item: MissionItem, home: Home) -> float:
 
 @dataclass(frozen=True)
 class FlightSetup:
-    """What a vehicle flies with, read when a flight starts: its flavour, home, navigation parameters,
-    a parameter reader (``param(name, default)``), its enabled fence (None: off) and ``FENCE_ACTION``,
-    and the push its fault script holds."""
+    """What a vehicle flies with, read when a flight starts: its flavour, home, ArduCopter navigation
+    parameters (its mission on ArduPilot, and the returns), a parameter reader (``param(name, default)``),
+    its enabled fence (None: off) and ``FENCE_ACTION``, the push its fault script holds, and PX4's
+    parameters (a PX4 vehicle's mission)."""
 
     flavour: Flavour
     home: Home
@@ -169,6 +172,7 @@ class FlightSetup:
     fence: Fence | None = None
     fence_action: int = 0
     push: Push | None = None
+    px4: Px4Parameters = px4.PX4_DEFAULTS
 
 
 class Flight:
@@ -182,9 +186,10 @@ class Flight:
         self.start, self.armed_at = start, armed_at
         # a route that does not land is flown as if it landed below its last waypoint, up to that waypoint
         extra = [] if route.lands else [(*route.points[-1][:2], 0.0)]
-        self.model = fly_path([*route.points, *extra], [*route.speeds, *(route.speeds[-1:] if extra else [])],
-                              params=setup.params, holds_s=[*route.holds, *([0.0] if extra else [])],
-                              armed_s=start - armed_at if self.ardupilot else ARMING_DELAY_SEC)
+        model, params = (autopilot, setup.params) if self.ardupilot else (px4, setup.px4)
+        self.model = model.fly_path([*route.points, *extra], [*route.speeds, *(route.speeds[-1:] if extra else [])],
+                                    params=params, holds_s=[*route.holds, *([0.0] if extra else [])],
+                                    armed_s=start - armed_at)
         #: hovering at its last waypoint from then on (a route that does not land), else None
         self._hover_from = None if route.lands else self.start + self.model.reached_s[len(route.points) - 1]
         self._return: Return | None = None
@@ -220,7 +225,7 @@ class Flight:
                 events.append(Event(disarmed, Kind.DISARM, True))
             else:
                 events += [Event(landed, Kind.REACHED, route.done[last][0]),
-                           Event(landed + PX4_DISARM_LAND_S, Kind.DISARM, False)]
+                           Event(disarmed, Kind.DISARM, False)]
         elif route.end is not None:
             events.append(Event(self._hover_from, Kind.CURRENT, route.end.seq))
             if route.end.command == Command.NAV_RETURN_TO_LAUNCH:     # ModeAuto::do_RTL: the RTL mode's flight

@@ -51,6 +51,7 @@ from sitl_stubs.behaviours import Behaviour, behaviour_for
 from sitl_stubs.errors import PeerError, PeerStartError, SimInputError
 from sitl_stubs.faults import NO_FAULTS, Direction, FaultPipe, FaultScript, LogEntry
 from planner.flight.autopilot import DEFAULTS, NavParameters
+from planner.flight.px4 import Px4Parameters
 from sitl_stubs.failsafe import Fence
 from sitl_stubs.flight import FlightSetup
 from sitl_stubs.launch import MISSION_CURRENT, STREAMED, Launch
@@ -62,6 +63,7 @@ from sitl_stubs.vehicle import Vehicle
 HOST = "127.0.0.1"
 #: The navigation parameters a simulated vehicle flies with (those of its table it has).
 NAV_PARAMETERS = tuple(f.name for f in fields(NavParameters))
+PX4_PARAMETERS = tuple(f.name for f in fields(Px4Parameters))
 #: MAVLink messages accepted unsigned on a signed link (ArduPilot's exception).
 UNSIGNED_ALLOWED = frozenset({mavlink.MAVLINK_MSG_ID_RADIO_STATUS})
 #: MAV_PROTOCOL_CAPABILITY bits in AUTOPILOT_VERSION.
@@ -612,8 +614,9 @@ class Peer:
             if param("FENCE_ENABLE", 0) == 1:
                 fence = Fence.from_items(int(param("FENCE_TYPE", 0)), param("FENCE_ALT_MAX", 100.0),
                                          param("FENCE_RADIUS", 300.0), vehicle.stored(MissionType.FENCE))
+            px4 = Px4Parameters.from_parameters({n: params.value(n) for n in PX4_PARAMETERS if n in params.names})
             return FlightSetup(self.behaviour.flavour, vehicle.home, nav, param, fence,
-                               int(param("FENCE_ACTION", 0)), self.faults.push)
+                               int(param("FENCE_ACTION", 0)), self.faults.push, px4)
         return setup
 
     def _encoder(self, vehicle: Vehicle) -> Any:
