@@ -101,7 +101,8 @@ class Event:
 @dataclass(frozen=True)
 class Route:
     """The part of a stored mission the model flies (module docstring): ``fly_path``'s points (local
-    metres east, north, up from home), speeds and holds; ``done[k]``, the seqs completed when point
+    metres east, north, up from home), speeds, holds and acceptance radii (a waypoint's ``param2``,
+    ``None`` where it gives none: PX4 flies by them, ArduCopter not); ``done[k]``, the seqs completed when point
     ``k`` is reached (its navigation item, then the ``DO_`` items after it); ``end``, the item the
     route ends at (``NAV_LAND``, ``NAV_RETURN_TO_LAUNCH``, another it cannot fly, or None: the mission
     ran out)."""
@@ -111,6 +112,7 @@ class Route:
     holds: tuple[float, ...]
     done: tuple[tuple[int, ...], ...]
     end: MissionItem | None
+    radii: tuple[float | None, ...] = ()
 
     @property
     def lands(self) -> bool:
@@ -121,7 +123,7 @@ def mission_route(items: Sequence[MissionItem], takeoff: int, home: Home) -> Rou
     """The route of ``items`` (the real items) flown from ``items[takeoff]``, a ``NAV_TAKEOFF``."""
     origin = home_e7(home)
     speed = next((i.param2 for i in reversed(items[:takeoff]) if _sets_speed(i)), None)
-    points, speeds, holds, done = [(0.0, 0.0, 0.0)], [], [0.0], [()]
+    points, speeds, holds, done, radii = [(0.0, 0.0, 0.0)], [], [0.0], [()], [None]
     end = None
     for item in items[takeoff:]:
         if item.command > mavlink.MAV_CMD_NAV_LAST:                   # DO_ and CONDITION_ items
@@ -131,10 +133,12 @@ def mission_route(items: Sequence[MissionItem], takeoff: int, home: Home) -> Rou
         x, y = points[-1][:2]
         if item.x or item.y:
             y, x = north_east(origin, item.x, item.y)
+        radius = None
         if item.command == Command.NAV_TAKEOFF and len(points) == 1:
             point, hold = (0.0, 0.0, _altitude(item, home)), 0.0
         elif item.command == Command.NAV_WAYPOINT and len(points) > 1:
             point, hold = (x, y, _altitude(item, home)), max(float(item.param1), 0.0)
+            radius = float(item.param2) if math.isfinite(item.param2) and item.param2 > 0 else None
         else:
             end = item
             if item.command == Command.NAV_LAND:
@@ -142,12 +146,14 @@ def mission_route(items: Sequence[MissionItem], takeoff: int, home: Home) -> Rou
                 speeds.append(speed)
                 holds.append(0.0)
                 done.append((item.seq,))
+                radii.append(None)
             break
         points.append(point)
         speeds.append(speed)
         holds.append(hold)
         done.append((item.seq,))
-    return Route(tuple(points), tuple(speeds), tuple(holds), tuple(done), end)
+        radii.append(radius)
+    return Route(tuple(points), tuple(speeds), tuple(holds), tuple(done), end, tuple(radii))
 
 
 def _sets_speed(item: MissionItem) -> bool:
@@ -186,10 +192,14 @@ class Flight:
         self.start, self.armed_at = start, armed_at
         # a route that does not land is flown as if it landed below its last waypoint, up to that waypoint
         extra = [] if route.lands else [(*route.points[-1][:2], 0.0)]
-        model, params = (autopilot, setup.params) if self.ardupilot else (px4, setup.px4)
-        self.model = model.fly_path([*route.points, *extra], [*route.speeds, *(route.speeds[-1:] if extra else [])],
-                                    params=params, holds_s=[*route.holds, *([0.0] if extra else [])],
-                                    armed_s=start - armed_at)
+        points, speeds = [*route.points, *extra], [*route.speeds, *(route.speeds[-1:] if extra else [])]
+        holds = [*route.holds, *([0.0] if extra else [])]
+        if self.ardupilot:
+            self.model = autopilot.fly_path(points, speeds, params=setup.params, holds_s=holds,
+                                            armed_s=start - armed_at)
+        else:
+            self.model = px4.fly_path(points, speeds, params=setup.px4, holds_s=holds, armed_s=start - armed_at,
+                                      radii_m=[*route.radii, *([None] if extra else [])])
         #: hovering at its last waypoint from then on (a route that does not land), else None
         self._hover_from = None if route.lands else self.start + self.model.reached_s[len(route.points) - 1]
         self._return: Return | None = None

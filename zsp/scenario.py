@@ -132,7 +132,8 @@ def load_scenario(spec: str | Path | Mapping) -> Scenario:
     airspace = _firmware_types(airspace, vehicles)
     mission = parse_mission_settings(document.data, document.source)
     airspace = _mission_speed(airspace, document, mission)
-    airspace = replace(airspace, flight=replace(airspace.flight, waypoint_tolerance_m=mission.geometry_tolerance_m))
+    airspace = replace(airspace, flight=replace(airspace.flight, waypoint_tolerance_m=mission.geometry_tolerance_m,
+                                                acceptance_radius_m=mission.acceptance_radius_m))
     return Scenario(airspace, mission, dict(zip((d.id for d in airspace.drones), vehicles)),
                     parse_deconfliction(document.data, document.source, airspace))
 

@@ -61,7 +61,9 @@ class FlightSettings:
     the mission, :mod:`planner.flight.flown`), ``"arducopter"`` or ``"px4"`` (as that firmware flies
     every drone's) or ``"constant-speed"`` (:mod:`planner.flight.model` alone).
     ``waypoint_tolerance_m``: the missions' Douglas–Peucker tolerance (their ``geometry_tolerance_m``,
-    which the application sets), so that the times are those of the waypoints flown.
+    which the application sets), so that the times are those of the waypoints flown;
+    ``acceptance_radius_m`` the radius their waypoints carry (``param2``, which PX4 flies by; the
+    application sets it, ``None``: the vehicle's ``NAV_ACC_RAD``).
     """
 
     min_energy_necessity: float = 1.0
@@ -69,6 +71,7 @@ class FlightSettings:
     default_aircraft: str = DEFAULT_AIRCRAFT
     times: str = "autopilot"
     waypoint_tolerance_m: float = 1.0
+    acceptance_radius_m: float | None = None
 
 
 def parse_flight_settings(r: FieldReader, obj: dict | None, aircraft: Mapping[str, Aircraft]) -> FlightSettings:

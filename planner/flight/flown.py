@@ -194,8 +194,9 @@ def mission_times(network, aircraft: Aircraft, flight: FlightSettings, params: N
     firmware = aircraft.firmware if flight.times == "autopilot" else flight.times
     tolerance = float(flight.waypoint_tolerance_m)
     if firmware == "px4":
-        return network.derived(("px4_mission_times", aircraft, tolerance),
-                               lambda: Px4MissionTimes(network, aircraft, tolerance))
+        radius = flight.acceptance_radius_m
+        return network.derived(("px4_mission_times", aircraft, tolerance, radius),
+                               lambda: Px4MissionTimes(network, aircraft, tolerance, radius_m=radius))
     return network.derived(("mission_times", aircraft, tolerance, params),
                            lambda: MissionTimes(network, aircraft, tolerance, params))
 

@@ -43,11 +43,14 @@ class Px4MissionTimes(AutopilotTimes):
     rates and landing height as ``MPC_Z_V_AUTO_UP``, ``MPC_Z_V_AUTO_DN`` (and ``MPC_Z_VEL_MAX_DN``),
     ``MPC_LAND_SPEED`` and ``MPC_LAND_ALT2`` (the constant-speed model's meaning of them), then the type's
     own ``autopilot`` parameters; each leg's horizontal speed is its layer's cruise speed (the missions'
-    ``DO_CHANGE_SPEED``).
+    ``DO_CHANGE_SPEED``), each waypoint's acceptance radius ``radius_m`` (the missions' ``param2``, which
+    a multicopter flies by; ``None``: ``NAV_ACC_RAD``).
     """
 
-    def __init__(self, network, aircraft: Aircraft, tolerance_m: float, params: Px4Parameters = PX4_DEFAULTS) -> None:
+    def __init__(self, network, aircraft: Aircraft, tolerance_m: float, params: Px4Parameters = PX4_DEFAULTS, *,
+                 radius_m: float | None = None) -> None:
         super().__init__(network, aircraft, tolerance_m)
+        self.radius_m = radius_m
         base = Px4Parameters.from_parameters({
             "MPC_Z_V_AUTO_UP": aircraft.climb_rate_m_s, "MPC_Z_V_AUTO_DN": aircraft.descent_rate_m_s,
             "MPC_Z_VEL_MAX_DN": aircraft.descent_rate_m_s, "MPC_LAND_SPEED": aircraft.land_speed_m_s,
@@ -88,7 +91,7 @@ class Px4MissionTimes(AutopilotTimes):
         holds = [0.0] * len(path)
         for k in stops:
             holds[ends[k]] = HOVER_SETTLE_S
-        flight = fly_path(path, speeds, params=self.params, holds_s=holds)
+        flight = fly_path(path, speeds, params=self.params, holds_s=holds, radii_m=[self.radius_m] * len(path))
         reached = [flight.reached_s[i] - holds[i] for i in ends] + [flight.touchdown_s]
         starts = [0.0] + [flight.reached_s[i] for i in ends]
         return np.array(reached) - np.array(starts)
