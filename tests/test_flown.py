@@ -93,6 +93,30 @@ def test_leg_times_are_fly_path_over_the_missions_waypoints(bundled, name):
             assert sum(low[:k + 1]) == pytest.approx(reached[k], abs=1e-3), (drone_route.plan.drone.id, k)
 
 
+@pytest.mark.parametrize("name", ["simulation-2", "city"])
+def test_px4_leg_times_are_the_px4_model_over_the_missions_waypoints(bundled, name):
+    """flight.times px4: each leg's modal time (constant-speed modal + shift) ends where
+    planner.flight.px4.fly_path, flying the mission's whole waypoint list with its 2 m param2, reaches
+    the leg's last waypoint (the landing: the touchdown)."""
+    from dataclasses import replace
+    from planner.flight import px4
+
+    scenario, routes = bundled[name]
+    flight = replace(scenario.airspace.flight, times="px4")
+    for drone_route in list(routes.values())[:6]:
+        aircraft = scenario.aircraft_of(drone_route.plan.drone)
+        times = mission_times(scenario.network, aircraft, flight)
+        legs = route_legs(scenario.network, drone_route.route)
+        path, ends = _mission_path(scenario, legs)
+        radius = scenario.mission.acceptance_radius_m
+        flown = px4.fly_path(path, _speeds(scenario, legs, aircraft), params=times.params, radii_m=[radius] * len(path))
+        modal = [times.constant_s(leg) + shift[1] for leg, shift in zip(legs, times.shifts(legs))]
+        reached = [flown.reached_s[i] for i in ends] + [flown.touchdown_s]
+        for k in range(len(legs)):
+            assert sum(modal[:k + 1]) == pytest.approx(reached[k], abs=1e-6), (drone_route.plan.drone.id, k)
+        assert times.params.MPC_Z_V_AUTO_UP == aircraft.climb_rate_m_s
+
+
 def test_a_possible_hover_spans_flying_through_and_stopping(bundled):
     scenario, routes = bundled["simulation-2"]
     checked = 0

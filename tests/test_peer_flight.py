@@ -165,6 +165,28 @@ def test_a_px4_reports_every_item_the_landing_too_and_disarms_after_landing():
     assert flown.launch.mode == 4 << 16 | 4 << 24                                 # AUTO_MISSION
 
 
+def test_each_flavour_flies_its_own_firmware_s_model():
+    """The simulated PX4 reaches its items when planner.flight.px4 says (its acceptance radius the items'
+    param2, armed 0.5 s before MISSION_START), the ArduPilot when planner.flight.autopilot says."""
+    from planner.flight import autopilot, px4
+    from sitl_stubs.flight import mission_route
+
+    for flavour, model, params in ((Flavour.PX4, px4, px4.PX4_DEFAULTS), (Flavour.ARDUPILOT, autopilot, DEFAULTS)):
+        items = mission(flavour)
+        items = tuple(replace(i, param2=3.0) if i.command == Command.NAV_WAYPOINT else i for i in items)
+        takeoff = next(k for k, i in enumerate(items) if i.command == Command.NAV_TAKEOFF)
+        route = mission_route(items, takeoff, HOME)
+        extra = {"radii_m": [3.0 if r else None for r in route.radii]} if flavour is Flavour.PX4 else {}
+        flight = model.fly_path(route.points, route.speeds, params=params, holds_s=route.holds, armed_s=0.5, **extra)
+        flown = Flown(items, flavour=flavour)
+        reported = {m.seq: t for t, m in flown.of(MissionItemReached)}
+        expected = {done[0]: 0.5 + flight.reached_s[k] for k, done in enumerate(route.done) if k and done}
+        shared = sorted(set(reported) & set(expected))
+        assert len(shared) >= len(TRACK)
+        for seq in shared:
+            assert reported[seq] == pytest.approx(expected[seq], abs=1e-6), (flavour, seq)
+
+
 def test_a_mission_without_a_landing_hovers_at_its_last_waypoint():
     flown = Flown(mission(end=None), until=200.0)
     assert [m.seq for _, m in flown.of(MissionItemReached)] == [2, 3, 4, 5]

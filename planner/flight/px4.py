@@ -106,6 +106,8 @@ RESET_DOWN_SPEED = 0.7
 #: TrajectoryConstraints.hpp: waypoints closer than this (m) are one place.
 _SAME_PLACE = 0.001
 _FLT_EPSILON = 1.1920929e-07
+#: m/s, the ``accuracy`` of PositionSmoothing's clamps.
+_CLAMP_ACCURACY = 0.5
 #: m and m/s: the landing's horizontal approach within this of the land point ends there (a step).
 _SETTLED = 0.01
 
@@ -343,6 +345,19 @@ def _components(delta: np.ndarray) -> tuple[float, np.ndarray, float, float]:
     return length, unit, math.hypot(float(unit[0]), float(unit[1])), abs(float(unit[2]))
 
 
+def _clamped(speed: float, part: float, limit: float) -> float:
+    """``clampToXYNorm`` / ``clampToZNorm`` (accuracy 0.5) of a setpoint ``speed`` along the leg whose
+    horizontal or vertical ``part`` must stay within ``limit``: the whole vector scaled, except where
+    both that component and its limit are below the accuracy, when only the component is (the leg's
+    progress, carried by the other, keeps its speed)."""
+    component = part * speed
+    if component <= _FLT_EPSILON or limit >= component:
+        return speed
+    if limit < _CLAMP_ACCURACY and component < _CLAMP_ACCURACY:
+        return speed
+    return limit / part
+
+
 def _acceptance(unit_xy: float, unit_z: float, radius: float, alt_radius: float) -> float:
     """How far before its target (m along the leg) the navigator takes it as reached."""
     return min(radius / unit_xy if unit_xy > 1e-9 else math.inf, alt_radius / unit_z if unit_z > 1e-9 else math.inf)
@@ -413,11 +428,7 @@ class _Flyer:
         xy_speed = min(leg.cruise, max_speed_from_distance(p.MPC_JERK_AUTO, p.MPC_ACC_HOR, max(left, 0.0) * uxy,
                                                            leg.final_xy))
         z_speed = min(vz_max, max_speed_from_distance(p.MPC_JERK_AUTO, az_max, max(left, 0.0) * uz, leg.final_z))
-        speed = math.hypot(xy_speed, z_speed)                      # one direction scaled to fit both
-        if uxy * speed > xy_speed:
-            speed = xy_speed / uxy
-        if uz * speed > z_speed:
-            speed = z_speed / uz
+        speed = _clamped(_clamped(math.hypot(xy_speed, z_speed), uxy, xy_speed), uz, z_speed)
         return speed if left > 0 else 0.0
 
     def _cruise(self, smoother: Smoother, length: float, leg: _Leg, uxy: float, uz: float, unit: np.ndarray) -> None:
