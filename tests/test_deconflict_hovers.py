@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import re
 import math
 import time
 from datetime import datetime, timezone
@@ -210,8 +211,9 @@ def test_every_placed_flight_reports_its_energy_with_its_hovers(tmp_path, capsys
     for drone in scenario.drones:
         entry = plan[drone.id]
         route = next(p for p in deconflict_scenario(scenario)[0].placed if p.request.id == drone.id).chosen.route
-        flown = route_flight(scenario.network, route, IRIS_PLUS,                # the leg-by-leg model
-                             times=mission_times(scenario.network, IRIS_PLUS, scenario.airspace.flight)).energy_wh
+        aircraft = scenario.aircraft_of(drone)                                   # c flies PX4: iris-plus@px4
+        flown = route_flight(scenario.network, route, aircraft,                 # the leg-by-leg model
+                             times=mission_times(scenario.network, aircraft, scenario.airspace.flight)).energy_wh
         hovered = sum(entry["hovers_s"]) * hover_w / 3600
         m, alpha, beta = entry["energy_wh"]
         assert m == pytest.approx(flown.m + hovered) and (alpha, beta) == pytest.approx((flown.alpha, flown.beta))
@@ -220,21 +222,31 @@ def test_every_placed_flight_reports_its_energy_with_its_hovers(tmp_path, capsys
     assert plan["b"]["hover_energy_wh"][0] > 1.0                                # about 30 s at 139 W
 
 
-def _route_wh(tmp_path, capsys) -> float:
-    """b's route's pessimistic energy (Wh, its hover apart) on the IRIS+, from the plan with no battery limit."""
-    entry = _plan(_write(tmp_path, hover_crossing()), capsys)["b"]
+def _route_wh(tmp_path, capsys, drone: str = "b") -> float:
+    """A drone's route's pessimistic energy (Wh, its hover apart) on the IRIS+, from the plan with no
+    battery limit (b flies ArduPilot, c PX4: each timed by its own firmware's model)."""
+    entry = _plan(_write(tmp_path, hover_crossing()), capsys)[drone]
     m, _, beta = entry["energy_wh"]
     return m + beta - entry["hover_energy_wh"][0]
 
 
 def test_a_hover_beyond_the_battery_is_not_planned_and_the_refusal_says_so(tmp_path, capsys):
-    """b's route fits its battery with 0.47 Wh to spare (12 s at 139 W); its hover of about 30 s would need more."""
-    code = main(["plan", _write(tmp_path, small_battery(_route_wh(tmp_path, capsys) + 0.47)), "--deconflict", "--json"])
+    """b's route fits its battery with 0.47 Wh to spare (12 s at 139 W), c's (PX4, a shorter flight) with
+    a little more; their hovers of about 30 s would need more."""
+    routes = {drone: _route_wh(tmp_path, capsys, drone) for drone in ("b", "c")}
+    usable = routes["b"] + 0.47
+    code = main(["plan", _write(tmp_path, small_battery(usable)), "--deconflict", "--json"])
     drones = {d["id"]: d for d in json.loads(capsys.readouterr().out)["drones"]}
     assert code == 1
+    hover_w = float(hover_power(IRIS_PLUS.weight_n, IRIS_PLUS.power))
     for drone in ("b", "c"):
         assert "hovers_s" not in drones[drone]
-        assert "its battery leaves 0.4" in drones[drone]["error"] and "Wh for hovering, 12 s at most" in drones[drone]["error"]
+        found = re.search(r"its battery leaves ([0-9.]+) Wh for hovering, ([0-9]+) s at most", drones[drone]["error"])
+        assert found, drones[drone]["error"]
+        spare = usable - routes[drone]
+        assert float(found[1]) == pytest.approx(spare, abs=0.006)
+        assert abs(int(found[2]) - spare * 3600 / hover_w) <= 1 and int(found[2]) < 30     # whole seconds
+    assert "12 s at most" in drones["b"]["error"]
     assert drones["a"]["energy_necessity"] == 1.0
 
 
