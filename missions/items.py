@@ -99,6 +99,10 @@ def is_known_command(command: int) -> bool:
     return command in _known_commands()
 
 
+#: The integer types a mission item keeps as they are (bool, also an int, is refused).
+_PLAIN_INTS = frozenset({int, MissionType, Frame, Command})
+
+
 def degrees_to_e7(value: float) -> int:
     """Degrees to the int32 degrees × 1e7 that ``MISSION_ITEM_INT`` carries."""
     return int(round(value * 1e7))
@@ -127,6 +131,8 @@ class MissionItem:
     mission_type: int = MissionType.MISSION
 
     def __post_init__(self) -> None:
+        if self._as_checked():
+            return
         for name in ("seq", "frame", "command", "current", "autocontinue", "x", "y", "mission_type"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int):
@@ -147,6 +153,21 @@ class MissionItem:
                 raise MissionValueError(f"mission item {self.seq} field {name}: expected a number, got {value!r}")
             if isinstance(value, int) or math.isnan(value):
                 object.__setattr__(self, name, math.nan if math.isnan(value) else float(value))
+
+    def _as_checked(self) -> bool:
+        """Whether the fields already are what the checks of ``__post_init__`` leave unchanged: plain
+        integers in range, floats, NaN as ``math.nan`` (an item read from the wire or built here). One
+        comparison chain spares every decoded item the field-by-field checks."""
+        ints, nan = _PLAIN_INTS, math.nan
+        p1, p2, p3, p4, z = self.param1, self.param2, self.param3, self.param4, self.z
+        return (type(self.seq) in ints and type(self.frame) in ints and type(self.command) in ints
+                and type(self.current) in ints and type(self.autocontinue) in ints and type(self.x) in ints
+                and type(self.y) in ints and type(self.mission_type) in ints
+                and 0 <= self.seq <= 0xFFFF and 0 <= self.command <= 0xFFFF and self.current in (0, 1)
+                and INT32_MIN <= self.x <= INT32_MAX and INT32_MIN <= self.y <= INT32_MAX
+                and type(p1) is float and type(p2) is float and type(p3) is float and type(p4) is float
+                and type(z) is float and (p1 == p1 or p1 is nan) and (p2 == p2 or p2 is nan)
+                and (p3 == p3 or p3 is nan) and (p4 == p4 or p4 is nan) and (z == z or z is nan))
 
     @property
     def is_global(self) -> bool:
