@@ -19,13 +19,14 @@ from pymavlink import mavutil
 
 from gateway import dialect
 from gateway.errors import GatewayInputError, LinkError, MalformedMessage
-from gateway.messages import Address, Heartbeat, MavType, Message, decode, decode_frame, encode, frame
+from gateway.messages import (MAVLINK2_FRAME_OVERHEAD, MAVLINK2_MAGIC, Address, Heartbeat, MavType, Message, decode,
+                              decode_frame, encode, frame, one_unsigned_frame)
 from gateway.protocol import GCS_ADDRESS, RoundTrip, Timing
 from gateway.signing import Signing
 from gateway.waits import Heard, VehicleInfo, vehicle_of
 
 HEARTBEAT_PERIOD_S = 1.0
-MAVLINK2_MAGIC, MAVLINK2_FRAME_OVERHEAD, MAVLINK2_SIGNATURE_LEN = 0xFD, 12, 13
+MAVLINK2_SIGNATURE_LEN = 13
 
 _NET_URL = re.compile(r"(?P<scheme>udpin|udpout|udp|tcp|tcpin):(?P<host>[^:]+):(?P<port>\d+)")
 _SERIAL_URL = re.compile(r"(?:serial:)?(?P<device>/dev/[^:,]+|COM\d+)(?:[:,](?P<baud>\d+))?")
@@ -203,8 +204,7 @@ class Link:
         frame on a link without signing (the usual case) is decoded at once by
         :func:`decode_frame`; anything else goes through pymavlink's stream parser."""
         mav = self._conn.mav
-        if (self._datagrams and len(data) > 2 and data[0] == MAVLINK2_MAGIC and not data[2]
-                and self.signing is None and not mav.buf_len() and len(data) == MAVLINK2_FRAME_OVERHEAD + data[1]):
+        if self._datagrams and self.signing is None and not mav.buf_len() and one_unsigned_frame(data):
             try:
                 decoded = decode_frame(data)
             except MalformedMessage:

@@ -541,6 +541,11 @@ def frame(msg: Message, mav: Any) -> bytes:
     return dialect.frame(wire.cls, payload, seq, mav.srcSystem, mav.srcComponent)
 
 
+def name_of(msg: Message) -> str:
+    """The MAVLink name of ``msg``'s type (``MISSION_ITEM_INT``), as pymavlink's ``get_type()`` says it."""
+    return _wire_of(msg).cls.msgname
+
+
 class _Wire(NamedTuple):
     """How one message class goes on the wire: its pymavlink class, its field values in the
     class's declared order, the permutation to the payload's (size-sorted) order, the struct
@@ -694,6 +699,15 @@ def _param_set(m: Any) -> ParamSet:
 
 
 MAVLINK2_MAGIC = 0xFD
+#: What a MAVLink 2 frame holds beyond its payload: a 10-byte header and a 2-byte checksum (unsigned).
+MAVLINK2_FRAME_OVERHEAD = 12
+
+
+def one_unsigned_frame(data: bytes) -> bool:
+    """Whether a datagram is exactly one whole unsigned MAVLink 2 frame, which :func:`decode_frame`
+    reads without pymavlink's stream parser (the usual datagram of a link without signing)."""
+    return (len(data) > 2 and data[0] == MAVLINK2_MAGIC and not data[2]
+            and len(data) == MAVLINK2_FRAME_OVERHEAD + data[1])
 
 #: Builders from a raw unpack (the bits packer's tuple, in payload order) for decode_frame.
 _RAW_BUILDERS: dict[str, Callable[[tuple], Any]] = {

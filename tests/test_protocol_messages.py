@@ -42,6 +42,10 @@ int_messages = st.one_of(
     st.builds(M.ParamSet, u8, u8, names, u32, u8),
     st.builds(M.ParamValue, names, u32, u8, u16, u16),
     st.builds(M.ParamErrorMessage, u8, u8, names, st.integers(-1, 2**15 - 1), u8),
+    st.builds(M.CommandLong, u8, u8, u16, u8, *[f32] * 7),
+    st.builds(M.CommandAck, u16, u8, u8, i32, u8, u8),
+    st.builds(M.SystemTime, st.integers(0, 2**64 - 1), u32),
+    st.builds(M.Timesync, *[st.integers(-(2**63), 2**63 - 1)] * 2),
 )
 
 
@@ -155,10 +159,26 @@ def test_frame_writes_the_bytes_pymavlink_packs(msgs):
     ours, theirs = dialect.new_mav(9, 42), dialect.new_mav(9, 42)
     ours.seq = theirs.seq = 254  # the sequence number wraps the same way
     for msg in msgs:
-        expected = bytes(M.encode(msg, theirs).pack(theirs))
+        packed = M.encode(msg, theirs)
+        expected = bytes(packed.pack(theirs))
         theirs.seq = (theirs.seq + 1) % 256
-        assert M.frame(msg, ours) == expected
+        assert M.frame(msg, ours) == expected and M.one_unsigned_frame(expected)
+        assert M.name_of(msg) == packed.get_type()
     assert ours.seq == theirs.seq
+
+
+def test_one_unsigned_frame_is_a_whole_unsigned_mavlink2_frame_alone():
+    mav = dialect.new_mav(9, 42)
+    wire = M.frame(M.MissionRequestInt(255, 190, 3, 0), mav)
+    assert M.one_unsigned_frame(wire)
+    assert not M.one_unsigned_frame(wire + M.frame(M.MissionRequestInt(255, 190, 4, 0), mav))  # two frames
+    assert not M.one_unsigned_frame(wire[:-1]) and not M.one_unsigned_frame(b"") and not M.one_unsigned_frame(b"\xfd")
+    signed = bytearray(wire)
+    signed[2] = 1                                                       # incompat_flags: signed
+    assert not M.one_unsigned_frame(bytes(signed) + bytes(13))
+    legacy = stock.MAVLink(None, srcSystem=9, srcComponent=42)
+    legacy.WIRE_PROTOCOL_VERSION = "1.0"
+    assert not M.one_unsigned_frame(bytes(legacy.mission_request_int_encode(255, 190, 3).pack(legacy, force_mavlink1=True)))
 
 
 @given(st.one_of(int_messages, float_items))
