@@ -175,6 +175,9 @@ class FaultPipe(Generic[T]):
         self._direction = direction
         self._link = script.link(direction)
         self._rules = [r for r in script.drops if r.direction is direction]
+        #: Whether a message's fate or delay is ever drawn: a faultless direction draws nothing (its
+        #: random streams are read by nothing else, so every seeded run stays the same).
+        self._random = self._link.loss > 0 or self._link.duplicate > 0 or self._link.jitter_s > 0
         self._seen: dict[str, int] = {}
         self._streams: dict[str, random.Random] = {}
         self._reorder_rng = random.Random(f"{script.seed}/{direction.value}/reorder")
@@ -207,7 +210,7 @@ class FaultPipe(Generic[T]):
         for rule in self._rules:
             if rule.message == name and rule.skip <= index < rule.skip + rule.count:
                 return Fate.DROPPED
-        if self._script.only is not None and name not in self._script.only:
+        if not self._random or (self._script.only is not None and name not in self._script.only):
             return Fate.PASSED
         rng = self._stream(name)
         lost, duplicated = rng.random() < self._link.loss, rng.random() < self._link.duplicate

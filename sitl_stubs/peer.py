@@ -39,7 +39,7 @@ from typing import Any, Callable
 
 from gateway.dialect import mavlink, new_mav, signing_timestamp
 from gateway.messages import (Address, CommandLong, Heartbeat, MalformedMessage, MavType, MissionCurrent, Timesync,
-                              decode, encode)
+                              decode, decode_frame, encode, frame, name_of, one_unsigned_frame)
 from missions.items import Flavour, Home, MissionItem, MissionType
 from sitl_stubs.behaviours import Behaviour, behaviour_for
 from sitl_stubs.errors import PeerError, PeerStartError, SimInputError
@@ -193,6 +193,11 @@ class Peer:
                                                    mission_current_unasked=self.behaviour.mission_current_unasked)
                           for v in self.vehicles}
         self._next_beat = {v.address.system: -math.inf for v in self.vehicles}
+        self._by_system = {v.address.system: v for v in self.vehicles}
+        #: Per vehicle, when the pump must next run its timers (:meth:`_next_wake`); -inf: at its next turn.
+        #: Worked out again after each message to it and each run, so that a turn of the pump costs what
+        #: the vehicles spoken to or due need, not a look at every vehicle behind the port.
+        self._wake = {v.address.system: -math.inf for v in self.vehicles}
         self._remotes: dict[Any, _Remote] = {}
         self._sock: socket.socket | None = None
         self._wake_r: socket.socket | None = None
@@ -261,7 +266,9 @@ class Peer:
     def set_param(self, name: str, value: Value, *, system_id: int | None = None) -> None:
         """Change a parameter as another ground station would (no message to us)."""
         with self._lock:
-            self._params[self.vehicle(system_id).address.system].set(name, value)
+            system = self.vehicle(system_id).address.system
+            self._params[system].set(name, value)
+            self._wake[system] = -math.inf
 
     def launch(self, system_id: int | None = None) -> Launch:
         """A vehicle's arming and mission-start state (read it from tests)."""
@@ -368,11 +375,7 @@ class Peer:
     def _sleep_time(self) -> float:
         now = self._clock()
         with self._lock:
-            deadlines = [self._inbound.next_deadline(), self._outbound.next_deadline(),
-                         *(v.next_deadline() for v in self.vehicles), *self._next_beat.values(),
-                         *(self._launches[v.address.system].next_deadline() for v in self.vehicles if v.alive),
-                         *(self._launches[v.address.system].next_stream() for v in self.vehicles if v.alive),
-                         *(self._params[v.address.system].next_deadline() for v in self.vehicles if v.alive)]
+            deadlines = [self._inbound.next_deadline(), self._outbound.next_deadline(), min(self._wake.values())]
         soonest = min((d for d in deadlines if d is not None), default=now + _MAX_SLEEP_S)
         return min(max(soonest - now, 0.0), _MAX_SLEEP_S)
 
@@ -433,42 +436,68 @@ class Peer:
             remote.conn.close()
 
     def _parse(self, remote: _Remote, data: bytes) -> None:
+        """Hand every message of one datagram (or stream read) to the vehicles it is for. A datagram
+        that is one unsigned frame of a type we model, on a peer without signing (the usual case), is
+        decoded at once (:func:`~gateway.messages.decode_frame`, what pymavlink's reading gives);
+        anything else, a bad or malformed frame too, goes through pymavlink's parser."""
         with self._lock:
             self.stats.datagrams_in += 1
             now = self._clock()
+            if remote.conn is None and self.signing_key is None and one_unsigned_frame(data):
+                try:
+                    decoded = decode_frame(data)
+                except MalformedMessage:
+                    decoded = None
+                if decoded is not None:
+                    self.stats.messages_in += 1
+                    name = name_of(decoded[1])
+                    self._deliver(name, self._addressees(name, decoded[1]), decoded, now)
+                    return
             for m in remote.parse(data):
                 self._dispatch(m, now)
 
     def _dispatch(self, m: Any, now: float) -> None:
+        """One message of pymavlink's reading: counted, decoded when it is for one of the vehicles."""
         if m.get_type() == "BAD_DATA":
             self.stats.bad_data += 1
             return
         self.stats.messages_in += 1
-        target_system = getattr(m, "target_system", None)
-        if target_system is None and m.get_type() == "TIMESYNC":
-            target_system = 0  # no target in it: every autopilot that hears a request answers it
-        if target_system is None:
-            return  # a heartbeat or telemetry from the ground: nothing to answer
-        target_component = getattr(m, "target_component", 0)
-        targets = [v for v in self.vehicles if v.addressed_to_me(target_system, target_component)]
+        targets = self._addressees(m.get_type(), m)
         if not targets:
-            self.stats.not_for_us += 1
             return
         try:
             decoded = decode(m)
         except MalformedMessage:
             self.stats.malformed += 1
             return
-        if decoded is None:
-            return
+        if decoded is not None:
+            self._deliver(m.get_type(), targets, decoded, now)
+
+    def _addressees(self, name: str, m: Any) -> list[Vehicle]:
+        """The vehicles a message is for (pymavlink's or ours: the same field names), by its target."""
+        target_system = getattr(m, "target_system", None)
+        if target_system is None and name == "TIMESYNC":
+            target_system = 0  # no target in it: every autopilot that hears a request answers it
+        if target_system is None:
+            return []  # a heartbeat or telemetry from the ground: nothing to answer
+        target_component = getattr(m, "target_component", 0)
+        addressed = self.vehicles if target_system == 0 else (self._by_system.get(target_system),)
+        targets = [v for v in addressed if v is not None and v.addressed_to_me(target_system, target_component)]
+        if not targets:
+            self.stats.not_for_us += 1
+        return targets
+
+    def _deliver(self, name: str, targets: list[Vehicle], decoded: tuple[Address, Any], now: float) -> None:
         source, message = decoded
         for v in targets:
-            self._inbound.push(m.get_type(), (v, source, message), now)
+            self._inbound.push(name, (v, source, message), now)
 
     def _tick(self, now: float) -> None:
+        spoken_to: dict[int, Vehicle] = {}
         for vehicle, source, message in self._inbound.due(now):
             if not vehicle.alive:
                 continue
+            spoken_to[vehicle.address.system] = vehicle
             if isinstance(message, CommandLong):
                 self._send(vehicle, self._answer_command(vehicle, message, source, now), now)
             elif isinstance(message, Timesync):
@@ -477,28 +506,45 @@ class Peer:
                 self._send(vehicle, self._params[vehicle.address.system].receive(source, message, now), now)
             else:
                 self._send(vehicle, vehicle.receive(source, message, now), now)
-        for vehicle in self.vehicles:
-            deadline = vehicle.next_deadline()
-            if deadline is not None and now >= deadline:
-                self._send(vehicle, vehicle.on_timeout(now), now)
-            system = vehicle.address.system
-            params = self._params[system]
-            if not vehicle.alive:
-                params.halt()
-            elif (deadline := params.next_deadline()) is not None and now >= deadline:
-                self._send(vehicle, params.on_timeout(now), now)
-            launch = self._launches[system]
-            if vehicle.alive and (deadline := launch.next_deadline()) is not None and now >= deadline:
-                self._send(vehicle, [*launch.on_timeout(now), *self._unasked_current(vehicle, launch)], now)
-            if now >= self._next_beat[system]:
-                self._next_beat[system] = now + self.heartbeat_period_s
-                if vehicle.alive:
-                    self._send(vehicle, [self._heartbeat(launch), *self._unasked_current(vehicle, launch)], now)
-            if vehicle.alive:
-                self._send(vehicle, [m for msg_id in launch.streams_due(now)
-                                     if (m := self._streamed(vehicle, launch, msg_id, now)) is not None], now)
+        wake = self._wake
+        for system, vehicle in spoken_to.items():      # a message may have set, moved or ended its timers
+            wake[system] = self._next_wake(vehicle)
+        for vehicle in [v for v in self.vehicles if wake[v.address.system] <= now]:
+            self._visit(vehicle, now)
         for data in self._outbound.due(now):
             self._transmit(data)
+
+    def _visit(self, vehicle: Vehicle, now: float) -> None:
+        """Run the vehicle's timers that are due, then note when it is next due."""
+        system = vehicle.address.system
+        params, launch = self._params[system], self._launches[system]
+        deadline = vehicle.next_deadline()
+        if deadline is not None and now >= deadline:
+            self._send(vehicle, vehicle.on_timeout(now), now)
+        if not vehicle.alive:
+            params.halt()
+        elif (deadline := params.next_deadline()) is not None and now >= deadline:
+            self._send(vehicle, params.on_timeout(now), now)
+        if vehicle.alive and (deadline := launch.next_deadline()) is not None and now >= deadline:
+            self._send(vehicle, [*launch.on_timeout(now), *self._unasked_current(vehicle, launch)], now)
+        if now >= self._next_beat[system]:
+            self._next_beat[system] = now + self.heartbeat_period_s
+            if vehicle.alive:
+                self._send(vehicle, [self._heartbeat(launch), *self._unasked_current(vehicle, launch)], now)
+        if vehicle.alive:
+            self._send(vehicle, [m for msg_id in launch.streams_due(now)
+                                 if (m := self._streamed(vehicle, launch, msg_id, now)) is not None], now)
+        self._wake[system] = self._next_wake(vehicle)
+
+    def _next_wake(self, vehicle: Vehicle) -> float:
+        """When the vehicle's soonest timer falls due: its mission service's, its heartbeat's and, while it
+        is alive (a crashed vehicle says nothing), its parameter stream's, launch's and message streams'."""
+        system = vehicle.address.system
+        timers = [vehicle.next_deadline(), self._next_beat[system]]
+        if vehicle.alive:
+            launch = self._launches[system]
+            timers += [self._params[system].next_deadline(), launch.next_deadline(), launch.next_stream()]
+        return min(t for t in timers if t is not None)
 
     def _answer_command(self, vehicle: Vehicle, m: CommandLong, source: Address, now: float) -> list:
         """COMMAND_LONG: set the current item, report AUTOPILOT_VERSION, arm and start the mission
@@ -561,11 +607,14 @@ class Peer:
         if self.signing_key is not None:  # keep the signing clock near real time, as receivers expect
             mav.signing.timestamp = max(mav.signing.timestamp, signing_timestamp(time.time()))
         for message in messages:
-            pm = message if hasattr(message, "pack") else encode(message, mav)
-            data = pm.pack(mav)
-            mav.seq = (mav.seq + 1) % 256
+            if self.signing_key is None and not hasattr(message, "pack"):
+                data, name = frame(message, mav), name_of(message)   # pymavlink's bytes; frame() takes the seq
+            else:
+                pm = message if hasattr(message, "pack") else encode(message, mav)
+                data, name = pm.pack(mav), pm.get_type()
+                mav.seq = (mav.seq + 1) % 256
             self.stats.messages_out += 1
-            self._outbound.push(pm.get_type(), data, now)
+            self._outbound.push(name, data, now)
 
     def _transmit(self, data: bytes) -> None:
         for remote in list(self._remotes.values()):

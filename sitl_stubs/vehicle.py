@@ -543,7 +543,9 @@ class Vehicle:
         return self._text("WPM: IGN WP CURR CMD: Busy", SEVERITY_CRITICAL)
 
     def _with_current_flags(self, items: tuple[MissionItem, ...]) -> tuple[MissionItem, ...]:
-        return tuple(replace(i, current=int(i.seq == self._current)) for i in items)
+        """The items with the current one flagged and no other (an item already right is kept)."""
+        return tuple(i if i.current == (i.seq == self._current) else replace(i, current=int(i.seq == self._current))
+                     for i in items)
 
     def _busy(self, msg: object, source: Address, now: float) -> list:
         """An upload message while a download runs (PX4): refused as busy."""

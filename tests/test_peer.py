@@ -186,6 +186,20 @@ def test_ardupilot_cancel_after_silence_on_a_real_socket(sitl_peer, ground):
     assert peer.history()[-1].ending.value == "timed-out"
 
 
+def test_behind_one_port_each_vehicle_keeps_its_own_timers(sitl_peer, ground):
+    """Only system 2 is spoken to: it re-requests and gives up on its own timers while its neighbours, and
+    the heartbeats (one a minute here), give the pump no reason to look at it."""
+    quick = replace(ARDUPILOT, rerequest_s=0.1, transfer_timeout_s=0.5)
+    peer = sitl_peer(quick, system_id=(1, 2, 3), heartbeat_period_s=60.0)
+    link = ground(peer)
+    link.send(MissionCount(2, 1, 3))
+    replies = [link.expect(MissionRequest, timeout=2.0, source_system=2)]
+    while isinstance(replies[-1], MissionRequest):
+        replies.append(link.expect(MissionRequest, MissionAck, timeout=2.0, source_system=2))
+    assert len(replies) >= 4 and replies[-1].type == MissionResult.OPERATION_CANCELLED
+    assert [r.ending.value for r in peer.history(2)] == ["timed-out"] and peer.history(1) == peer.history(3) == []
+
+
 def test_several_system_ids_behind_one_port(sitl_peer, ground):
     peer = sitl_peer("px4", system_id=(1, 2, 3))
     link = ground(peer)
