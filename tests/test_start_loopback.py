@@ -96,7 +96,9 @@ def test_a_missed_departure_leaves_no_mission_on_the_vehicle():
     scenario = _scenario()
     result, _ = deconflict_scenario(scenario)
     placed = {p.request.id: p for p in result.placed}
-    start = datetime.fromtimestamp(time.time() - 1.0, timezone.utc)     # ap is past, px 0.5 s away
+    # both departures passed (ap 2.75 s, px 1.5 s ago): missed however fast the uploads go (a PX4 may start
+    # 0.5 s late, so px 0.5 s ahead was missed only when its upload took longer than a second)
+    start = datetime.fromtimestamp(time.time() - 3.0, timezone.utc)
     departures, _ = departure_times(result, start, {d.id: scenario.vehicle(d).flavour for d in scenario.drones})
     routes = [DroneRoute(_plan(scenario, i), placed[i].chosen.route, None) for i in ("ap", "px")]
     built = {m.drone.id: m.mission for m in build_missions(scenario, routes, departures=departures)}
