@@ -125,6 +125,9 @@ def drive(jobs: Sequence[Job], *, clock: Callable[[], float] = time.monotonic) -
         if not job.done:
             job.begin(now)
     ready = set(links)
+    # Each job's next deadline, worked out once a turn after its timers ran: nothing changes it while the
+    # loop sleeps, so the next turn reads it instead of asking every job again.
+    deadlines = {job: job.deadline() for job in jobs}
     while True:
         now = clock()
         live = []
@@ -133,15 +136,19 @@ def drive(jobs: Sequence[Job], *, clock: Callable[[], float] = time.monotonic) -
             if active:
                 # A reply that arrived while this thread was late (CPU load) is read before a due
                 # timer fires, so no job re-sends a request its reply has already answered.
-                due = any((deadline := job.deadline()) is not None and now >= deadline for job in active)
+                due = any((deadline := deadlines[job]) is not None and now >= deadline for job in active)
                 _pump(link, active, now, readable=due or id(link) in ready)
                 live.append((link, active))
         if not live:
             return
         for _, active in live:
             for job in active:
-                job.expire(now)
-        ready = _wait(live, clock)
+                deadline = job.deadline()
+                if deadline is not None and now >= deadline:
+                    job.expire(now)
+                    deadline = job.deadline()
+                deadlines[job] = deadline
+        ready = _wait(live, deadlines, clock)
 
 
 def _discard_stale(link: Link, jobs: Sequence[Job], now: float) -> None:
@@ -177,16 +184,17 @@ def _pump(link: Link, jobs: list[Job], now: float, *, readable: bool) -> None:
                 job.feed(source, msg, now)
 
 
-def _wait(live: list[tuple[Link, list[Job]]], clock: Callable[[], float]) -> set[int]:
-    """Sleep until a link is readable or the next deadline; returns the readable links' ids."""
+def _wait(live: list[tuple[Link, list[Job]]], deadlines: dict[Job, float | None],
+          clock: Callable[[], float]) -> set[int]:
+    """Sleep until a link is readable or the next of the jobs' ``deadlines``; returns the readable links' ids."""
     wake: list[float] = []
     fds: dict[int, int] = {}
     for link, jobs in live:
-        deadlines = [job.deadline() for job in jobs if not job.done]
-        if deadlines:
+        pending = [deadlines[job] for job in jobs if not job.done]
+        if pending:
             fds[link.fileno()] = id(link)
             wake.append(link.next_heartbeat)
-            wake += [d for d in deadlines if d is not None]
+            wake += [d for d in pending if d is not None]
     if not fds:
         return set()
     readable, _, _ = select.select(list(fds), [], [], max(0.0, min(wake) - clock()))
