@@ -57,8 +57,10 @@ def float32(value: float) -> float:
 
 def same(sent: float, read: float) -> bool:
     """Equal as float32, NaN equal to NaN."""
+    if sent == read:                   # the usual field read back: equal numbers are equal as float32 too
+        return True
     if isinstance(sent, int) and isinstance(read, int):
-        return sent == read
+        return False
     if math.isnan(sent) or math.isnan(read):
         return math.isnan(sent) and math.isnan(read)
     return float32(sent) == float32(read)

@@ -15,11 +15,12 @@ import re
 from dataclasses import replace
 from pathlib import Path
 
+import numpy
 import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from gateway.readback import FIELDS, RULES, RULES_BY_NAME, float32
+from gateway.readback import FIELDS, RULES, RULES_BY_NAME, float32, same
 from gateway.verify import compare, compare_items
 from missions.items import Command, Flavour, Frame, MissionItem, MissionType
 from tests._firmware_examples import AP, EXAMPLES, PX4, SPEED, WAYPOINT
@@ -204,3 +205,18 @@ def test_fields_without_a_rule_are_compared_exactly(field, value, flavour):
     assert differences([sent], [sent], flavour=flavour) is None
     other = float32(value + max(1.0, abs(value) * 0.01))
     assert "field " + field in differences([sent], [replace(sent, **{field: other})], flavour=flavour)
+
+
+values = st.one_of(st.floats(width=32), st.integers(-2**40, 2**40), st.just(math.nan))
+
+
+@given(values, values)
+def test_same_is_equality_as_float32_with_nan_equal_to_nan(a, b):
+    """Against numpy's float32 (integers compared as integers, as the item fields that hold them)."""
+    if isinstance(a, int) and isinstance(b, int):
+        expected = a == b
+    elif math.isnan(a) or math.isnan(b):
+        expected = math.isnan(a) and math.isnan(b)
+    else:
+        expected = bool(numpy.float32(a) == numpy.float32(b))
+    assert same(a, b) is expected
