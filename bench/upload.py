@@ -15,11 +15,18 @@ our ground side (and not with MAVSDK's C++ one), which would bias the comparison
   client's own CPU, so C++ has an edge a Python client cannot close; ``latency`` repeats
   the 0 % run with 5 ms each way, still far below a telemetry radio's, where the link
   dominates as it does in the field.
-* ``fleet``: a whole ``zsp upload`` fleet (discovery, upload, verify by download) of 50
+* ``fleet``: a whole ``zsp upload`` fleet (upload, verify by download, fence parameters) of 50
   drones with 50 items each behind one peer, against the same for one drone alone, on
-  bare loopback and with 5 ms each way. Goal: the fleet within 3x of one. On bare
-  loopback nothing waits on the link, so 50 drones are 50 times the CPU work of one
-  (ours and the peer's, on a 2-core machine) and concurrency cannot hide it.
+  bare loopback and with 5 ms each way. The vehicles send HEARTBEAT once a second, as the
+  firmware does, all at the same instant (the harder case for the gateway: every drone
+  starts at once); a run is timed from the HEARTBEAT that found its last drone to its
+  end, and how long that HEARTBEAT took to come is reported beside (``*_found_s``: up to
+  a second, whatever the gateway does). Each row also gives the CPU seconds of the ground
+  side (this process) and of the simulated vehicles (their process), and the load average
+  at its start: the two share this machine's cores with whatever else runs there.
+  Goal: the fleet within 1.2x of one with latency (3x on bare loopback, where nothing
+  waits on the link, so 50 drones are 50 times the CPU work of one and concurrency cannot
+  hide it).
 
 The last line is one JSON object with every figure.
 """
@@ -30,6 +37,7 @@ import argparse
 import contextlib
 import json
 import multiprocessing
+import os
 import statistics
 import sys
 import time
@@ -54,17 +62,27 @@ LATENCY_S = 0.005
 VEHICLE_TRANSFER_TIMEOUT_S = 5.5
 
 
+#: How often the fleet's simulated vehicles send HEARTBEAT: once a second, as the firmware does (ArduPilot
+#: ``GCS_MAVLINK::initialise_message_intervals_from_streamrates``, GCS_Common.cpp; PX4 ``Mavlink::task_main``,
+#: mavlink_main.cpp: "HEARTBEAT is constant rate stream").
+FLEET_HEARTBEAT_S = 1.0
+
+
 def _serve(conn, flavour: str, kwargs: dict) -> None:
-    """Child process: run one sitl peer until the parent says stop."""
+    """Child process: run one sitl peer until the parent says stop, then say the CPU seconds it used since
+    it started serving."""
     with Peer(flavour, **kwargs) as peer:
+        serving = time.process_time()
         conn.send((peer.url, peer.mavsdk_url))
         conn.recv()
+        conn.send(time.process_time() - serving)
 
 
 @contextlib.contextmanager
-def peer_processes(count: int, flavour: str = "px4", **kwargs):
+def peer_processes(count: int, flavour: str = "px4", cpu_s: list | None = None, **kwargs):
     """``count`` sitl peers of one configuration, each in its own child process, started together (not
-    one after another: a process takes most of a second to start); yields their (our URL, MAVSDK's URL)."""
+    one after another: a process takes most of a second to start); yields their (our URL, MAVSDK's URL).
+    ``cpu_s`` gets the CPU seconds each used once stopped."""
     context = multiprocessing.get_context("spawn")
     started = []
     try:
@@ -81,15 +99,17 @@ def peer_processes(count: int, flavour: str = "px4", **kwargs):
         yield urls
     finally:
         for parent, process in started:
-            with contextlib.suppress(OSError):             # a peer that died cannot be told to stop
+            with contextlib.suppress(OSError, EOFError):   # a peer that died cannot be told to stop
                 parent.send("stop")
+                if cpu_s is not None and parent.poll(10):
+                    cpu_s.append(parent.recv())
             process.join(10)
 
 
 @contextlib.contextmanager
-def peer_process(flavour: str = "px4", **kwargs):
+def peer_process(flavour: str = "px4", cpu_s: list | None = None, **kwargs):
     """A sitl peer in a child process; yields (our URL, MAVSDK's URL)."""
-    with peer_processes(1, flavour, **kwargs) as (urls,):
+    with peer_processes(1, flavour, cpu_s, **kwargs) as (urls,):
         yield urls
 
 
@@ -184,18 +204,31 @@ def _ours(link: Link, info, plan, failures: dict) -> bool:
 def bench_fleet(drones: int, items: int, latency_s: float = 0.0) -> dict:
     plan = mission(Flavour.PX4, items)
     faults = FaultScript(inbound=LinkFaults(latency_s=latency_s), outbound=LinkFaults(latency_s=latency_s))
+    load = os.getloadavg()[0]
 
-    def run(n: int) -> tuple[float, int]:
-        with peer_process(system_id=list(range(1, n + 1)), faults=faults, heartbeat_period_s=0.05) as (url, _):
+    def run(n: int, name: str) -> dict:
+        vehicles_cpu: list[float] = []
+        heard: dict[str, float] = {}
+
+        def found(report) -> None:             # its flavour is known once its HEARTBEAT has come
+            if report.flavour is not None:
+                heard.setdefault(report.drone, time.perf_counter())
+
+        with peer_process(system_id=list(range(1, n + 1)), faults=faults, heartbeat_period_s=FLEET_HEARTBEAT_S,
+                          cpu_s=vehicles_cpu) as (url, _):
             targets = [Target(f"d{s}", url, s, plan) for s in range(1, n + 1)]
-            start = time.perf_counter()
-            reports = upload_fleet(targets)
-            return time.perf_counter() - start, sum(r.ok and bool(r.verified) for r in reports)
+            start, cpu = time.perf_counter(), time.process_time()
+            reports = upload_fleet(targets, on_change=found)
+            end, cpu = time.perf_counter(), time.process_time() - cpu
+        last_found = max(heard.values(), default=start)
+        return {f"{name}_s": round(end - last_found, 4), f"{name}_found_s": round(last_found - start, 4),
+                f"{name}_verified": sum(r.ok and bool(r.verified) for r in reports),
+                f"{name}_ground_cpu_s": round(cpu, 3),
+                f"{name}_vehicles_cpu_s": round(vehicles_cpu[0], 3) if vehicles_cpu else None}
 
-    single_s, single_ok = run(1)
-    fleet_s, fleet_ok = run(drones)
-    return {"drones": drones, "items": items, "latency_ms": latency_s * 1000, "single_s": round(single_s, 4), "fleet_s": round(fleet_s, 4),
-            "ratio": round(fleet_s / single_s, 2), "single_verified": single_ok, "fleet_verified": fleet_ok}
+    single, fleet = run(1, "single"), run(drones, "fleet")
+    return {"drones": drones, "items": items, "latency_ms": latency_s * 1000, **single, **fleet,
+            "ratio": round(fleet["fleet_s"] / single["single_s"], 2), "load_average": round(load, 2)}
 
 
 def main(argv=None) -> int:
@@ -230,6 +263,7 @@ def main(argv=None) -> int:
         "success_at_least_mavsdk": all(r["ours_success"] >= r["mavsdk_success"] for r in report["loss"]),
         "fleet_within_3x": report["fleet"][0]["ratio"] <= 3,
         "fleet_within_3x_with_latency": report["fleet"][1]["ratio"] <= 3,
+        "fleet_within_1.2x_with_latency": report["fleet"][1]["ratio"] <= 1.2,
     }
     print(json.dumps(report))
     return 0

@@ -1,5 +1,6 @@
 """bench/upload.py end to end at a tiny size: 3-item uploads at 0 % and 20 % loss, one trial per client and
-level, a 2-drone fleet (about ten seconds: each loss level and fleet run starts its own autopilot processes)."""
+level, a 2-drone fleet (about fifteen seconds: each loss level and fleet run starts its own autopilot processes,
+and a fleet run waits up to a second for its vehicles' HEARTBEAT)."""
 
 import json
 
@@ -39,8 +40,13 @@ def test_upload_bench_runs_at_a_tiny_size_and_every_upload_without_loss_succeeds
     for row in report["fleet"]:                    # every upload downloaded again and found the same
         assert (row["drones"], row["items"]) == (DRONES, FLEET_ITEMS)
         assert row["single_verified"] == 1 and row["fleet_verified"] == DRONES
+        for run in ("single", "fleet"):            # timed from the HEARTBEAT found, the CPU of both sides said
+            assert row[f"{run}_s"] > 0 and row[f"{run}_found_s"] >= 0
+            assert row[f"{run}_ground_cpu_s"] > 0 and row[f"{run}_vehicles_cpu_s"] > 0
+        assert row["ratio"] == round(row["fleet_s"] / row["single_s"], 2) and row["load_average"] >= 0
     assert set(report["goals"]) == {"no_slower_at_0", "no_slower_at_0_with_latency", "2x_faster_under_loss",
-                                    "success_at_least_mavsdk", "fleet_within_3x", "fleet_within_3x_with_latency"}
+                                    "success_at_least_mavsdk", "fleet_within_3x", "fleet_within_3x_with_latency",
+                                    "fleet_within_1.2x_with_latency"}
     assert all(isinstance(met, bool) for met in report["goals"].values())     # timings: reported, not asserted
 
 
