@@ -60,6 +60,8 @@ def compare(sent: Sequence[MissionItem], received: Sequence[MissionItem], *,
     if len(sent) != len(received):
         return Mismatch(mission_type, None, "count", len(sent), len(received))
     for a, b in zip(sent, received):
+        if a == b:                     # read back as sent (the usual item): every field the same
+            continue
         for name in COMPARED_FIELDS:
             if not same_meaning(flavour, mission_type, name, a, b):
                 return Mismatch(mission_type, a.seq, name, getattr(a, name), getattr(b, name))
