@@ -43,7 +43,10 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+# The repository's packages (not bench/planner.py, which this folder on the path would make "planner") and the
+# tests' mission helper.
+ROOT = Path(__file__).resolve().parents[1]
+sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
 
 from _gateway_fixtures import mission  # noqa: E402  (the tests' mission helper)
 
