@@ -58,6 +58,8 @@ CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | mavlink.MAV_PROT
                 | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY)
 #: Longest the pump thread sleeps, so it notices a stop even if the wake-up byte is lost.
 _MAX_SLEEP_S = 0.2
+#: The first descriptor number select() cannot watch (glibc's FD_SETSIZE).
+_SELECT_FD_LIMIT = 1024
 _RECV_BYTES = 65535
 
 
@@ -327,10 +329,12 @@ class Peer:
     # --- sockets ---------------------------------------------------------------------------------------
 
     def _open(self) -> None:
-        self._selector = selectors.DefaultSelector()
+        # select() sleeps to the microsecond; epoll, to the millisecond rounded up, would make every simulated
+        # latency up to a millisecond longer and release what falls due within one in a burst (_watch).
+        self._selector = selectors.SelectSelector()
         self._wake_r, self._wake_w = socket.socketpair()
         self._wake_r.setblocking(False)
-        self._selector.register(self._wake_r, selectors.EVENT_READ, "wake")
+        self._watch(self._wake_r, "wake")
         if self.transport == "udp":
             self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         else:
@@ -340,7 +344,18 @@ class Peer:
         if self.transport == "tcp":
             self._sock.listen(8)
         self._sock.setblocking(False)
-        self._selector.register(self._sock, selectors.EVENT_READ, "sock")
+        self._watch(self._sock, "sock")
+
+    def _watch(self, sock: socket.socket, data: Any) -> None:
+        """Wake the pump when ``sock`` is readable. A descriptor select() cannot watch (a process with
+        over a thousand files open) moves every registration to the platform's selector, which sleeps
+        to the millisecond only."""
+        if isinstance(self._selector, selectors.SelectSelector) and sock.fileno() >= _SELECT_FD_LIMIT:
+            precise, self._selector = self._selector, selectors.DefaultSelector()
+            for key in precise.get_map().values():
+                self._selector.register(key.fileobj, key.events, key.data)
+            precise.close()
+        self._selector.register(sock, selectors.EVENT_READ, data)
 
     def _close(self) -> None:
         for remote in list(self._remotes.values()):
@@ -412,7 +427,7 @@ class Peer:
             return
         conn.settimeout(1.0)  # reads only follow the selector; sends may wait briefly for buffer space
         remote = self._remotes[address] = _Remote(self, address, conn)
-        self._selector.register(conn, selectors.EVENT_READ, remote)
+        self._watch(conn, remote)
 
     def _receive_stream(self, remote: _Remote) -> None:
         try:

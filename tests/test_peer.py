@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import os
 import random
+import resource
 import socket
 import threading
 import time
@@ -227,6 +229,41 @@ def test_a_fleet_of_peers_each_on_its_own_port(ground):
         threads = [p.thread for p in fleet.peers]
     assert not any(t.is_alive() for t in threads)
     assert all(p.open_sockets == [] for p in fleet.peers)
+
+
+@pytest.fixture
+def many_files_open():
+    """A function that opens files until the next descriptor is past what select() can watch (1024)."""
+    soft, hard = resource.getrlimit(resource.RLIMIT_NOFILE)
+    wanted = 1200
+    if hard != resource.RLIM_INFINITY and hard < wanted:
+        pytest.skip(f"the hard limit of open files ({hard}) leaves no descriptor past select()'s 1024")
+    resource.setrlimit(resource.RLIMIT_NOFILE, (max(soft, wanted), hard))
+    held: list[int] = []
+
+    def fill() -> None:
+        while not held or held[-1] < 1100:
+            held.append(os.open(os.devnull, os.O_RDONLY))
+
+    yield fill
+    for fd in held:
+        os.close(fd)
+    resource.setrlimit(resource.RLIMIT_NOFILE, (soft, hard))
+
+
+@pytest.mark.parametrize("transport, when", [("udp", "before it starts"), ("tcp", "before its client connects")])
+def test_a_peer_serves_with_its_sockets_past_what_select_can_watch(sitl_peer, ground, many_files_open, transport,
+                                                                   when):
+    """select() watches descriptors below 1024 only: the peer's pump then watches with the platform's selector."""
+    if when == "before it starts":
+        many_files_open()
+    peer = sitl_peer("px4", transport=transport)
+    if when == "before its client connects":
+        many_files_open()
+    link = ground(peer)
+    plan = items(3)
+    assert upload(link, plan).type == MissionResult.ACCEPTED and download(link)[1] == plan
+    assert max(sock.fileno() for sock in peer.open_sockets) >= 1024 and peer.running
 
 
 @pytest.mark.parametrize("transport", ["udp", "tcp"])
