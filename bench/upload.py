@@ -15,7 +15,7 @@ our ground side (and not with MAVSDK's C++ one), which would bias the comparison
   client's own CPU, so C++ has an edge a Python client cannot close; ``latency`` repeats
   the 0 % run with 5 ms each way, still far below a telemetry radio's, where the link
   dominates as it does in the field.
-* ``fleet``: a whole ``zsp upload`` fleet (upload, verify by download, fence parameters) of 50
+* ``fleet``: a whole ``zsp upload`` fleet (upload, verify by download) of 50
   drones with 50 items each behind one peer, against the same for one drone alone, on
   bare loopback and with 5 ms each way. The vehicles send HEARTBEAT once a second, as the
   firmware does, all at the same instant (the harder case for the gateway: every drone
