@@ -127,7 +127,9 @@ _AP_OTHER_LOCATION_COMMANDS = (
 #: accepted only where ``sanity_check_params`` allows it; ±inf never.
 ARDUPILOT_MISSION_STORAGE = Storage(
     layouts=_frozen({
-        _WAYPOINT: Layout((_UINT, _DROP, _DROP, _DROP)),  # cmd.p1 = param1 (hold s); Copter: no radius, no yaw
+        # cmd.p1 = param1, the hold in whole seconds (ModeAuto::verify_nav_wp holds it; no flight here);
+        # Copter: no radius, no yaw
+        _WAYPOINT: Layout((_UINT, _DROP, _DROP, _DROP)),
         _TAKEOFF: Layout((_UINT, _DROP, _DROP, _DROP)),   # cmd.p1 = param1 (minimum pitch)
         _LAND: Layout((_UINT, _DROP, _DROP, _SIGN)),      # cmd.p1 = param1; loiter_ccw = is_negative(param4)
         _RTL: Layout((_DROP,) * 4, position=False),       # nothing stored
@@ -177,7 +179,9 @@ _PX4_INT_FRAMES = _frozen({Frame.GLOBAL: Frame.GLOBAL_INT, Frame.GLOBAL_INT: Fra
 #: keep params[0..6] as floats (x, y rounded back).
 PX4_MISSION_STORAGE = Storage(
     layouts=_frozen({
-        _WAYPOINT: Layout((_F, _F, _DROP, Slot.YAW)),      # time_inside, acceptance_radius, yaw
+        # time_inside (float s: MissionBlock::is_mission_item_reached_or_completed holds it; no flight here),
+        # acceptance_radius, yaw
+        _WAYPOINT: Layout((_F, _F, _DROP, Slot.YAW)),
         _TAKEOFF: Layout((_DROP, _DROP, _DROP, Slot.YAW)),  # pitch parsed into params[0], not formatted back
         _LAND: Layout((_DROP, _F, _DROP, Slot.YAW)),       # land_precision, yaw ("TODO: abort alt param1")
         _LOITER_TO_ALT: Layout((_FLAG, _F, _DROP, _FLAG)),  # force_heading, loiter_radius, loiter_exit_xtrack
@@ -282,6 +286,11 @@ class Behaviour:
     #: does not (MSG_CURRENT_WAYPOINT is in the EXT_STAT stream, SRn_EXT_STAT: a V4.7.0-dev SITL sent none
     #: unasked): ``replace(ARDUPILOT, mission_current_unasked=False)`` is the firmware's way.
     mission_current_unasked: bool = True
+    #: HOME_POSITION and GLOBAL_POSITION_INT sent unasked every this many seconds once the vehicle has a fix
+    #: (None: only when asked, :mod:`sitl_stubs.position`). PX4: 0.5 Hz and 5 Hz on a normal link
+    #: (mavlink_main.cpp ``configure_streams_to_default``); ArduPilot: at the SRn_POSITION rate a ground
+    #: station asks for, or per message at its interval.
+    position_intervals_s: tuple[float | None, float | None] = (None, None)
 
     def __post_init__(self) -> None:
         for name in ("rerequest_s", "transfer_timeout_s"):
@@ -399,6 +408,7 @@ PX4 = Behaviour(
     plan_ids=True,
     timeout_text="Operation timeout",
     set_current_refused_text="WPM: WP CURR CMD: Not in list",
+    position_intervals_s=(2.0, 0.2),
 )
 
 PRESETS: Mapping[str, Behaviour] = _frozen({"ardupilot": ARDUPILOT, "px4": PX4})

@@ -10,6 +10,7 @@ import pytest
 
 from planner.flight.aircraft import IRIS_PLUS, M210
 from planner.errors import ScenarioError
+from planner.flight.flown import mission_times
 from planner.flight.model import Wind, route_flight
 from planner.flight.table import annotate_routes
 from planner.fuzzy import Triangular
@@ -156,7 +157,8 @@ def test_every_route_gets_its_flight():
     loaded = load_scenario(scenario(layers=[{"name": "low", "altitude_m": 30, "wind": {"speed_m_s": [4, 2, 2]}}]))
     (drone_plan,) = plan(loaded)
     for route in (drone_plan.dijkstra, *drone_plan.pareto, drone_plan.crisp):
-        expected = route_flight(loaded.network, route, IRIS_PLUS, winds=loaded.winds)
+        expected = route_flight(loaded.network, route, IRIS_PLUS, winds=loaded.winds,
+                                times=mission_times(loaded.network, IRIS_PLUS, loaded.flight))
         assert route.flight.energy_wh.corners == pytest.approx(expected.energy_wh.corners, rel=1e-12)
         assert route.flight.duration_s.corners == pytest.approx(expected.duration_s.corners, rel=1e-12)
         assert route.flight.battery_ok and route.flight.capacity_wh == IRIS_PLUS.usable_wh
@@ -170,7 +172,8 @@ def test_a_drone_whose_battery_flies_no_route_gets_an_error_naming_energy_and_ca
     assert strong.error is None
     assert weak.error.startswith("no route is within its battery: the most certain, ")
     assert "Nec(E <= C) = 0.00 < 1, and aircraft 'weak' has 1.6 Wh usable (2.0 Wh less 20% reserve)" in weak.error
-    best = max((weak.dijkstra, *weak.pareto, weak.crisp), key=lambda r: r.flight.necessity)
+    # the most certain route, of those equally certain the one needing least at worst
+    best = max((weak.dijkstra, *weak.pareto, weak.crisp), key=lambda r: (r.flight.necessity, -r.flight.energy_wh.upper))
     assert f"needs {best.flight.energy_wh.lower:.1f} to {best.flight.energy_wh.upper:.1f} Wh" in weak.error
     assert weak.dijkstra is not None and not weak.dijkstra.flight.battery_ok      # routes kept, marked
 
@@ -193,10 +196,11 @@ def test_the_energy_objective_minimises_the_energy_gmir():
     loaded = load_scenario(data)
     (by_energy,) = plan(loaded)
     (by_length,) = plan(loaded, objective="length")
+    # Dijkstra sums the arcs' constant-speed energies (the autopilot's extra, per corner, is no arc's)
     candidates = [by_length.dijkstra, *by_length.pareto, by_length.crisp]
     energies = annotate_routes(loaded.network, candidates, IRIS_PLUS, loaded.winds)
-    assert by_energy.dijkstra.flight.energy_wh.gmir <= min(e.energy_wh.gmir for e in energies) + 1e-12
-    assert by_energy.dijkstra.flight.energy_wh.gmir <= by_length.dijkstra.flight.energy_wh.gmir
+    (chosen,) = annotate_routes(loaded.network, [by_energy.dijkstra], IRIS_PLUS, loaded.winds)
+    assert chosen.energy_wh.gmir <= min(e.energy_wh.gmir for e in energies) + 1e-12
 
 
 def test_a_wind_too_strong_for_every_route_is_the_drones_error():

@@ -15,7 +15,8 @@ from datetime import datetime, timedelta, timezone
 import pytest
 
 from _conflict_counter import count_conflicts
-from _deconflict_fixtures import counter_flights
+from _deconflict_fixtures import counter_flights, grid_data
+from _gateway_fixtures import takeoffs
 from gateway.dialect import mavlink
 from gateway.fleet import Target, upload_fleet
 from gateway.recovery import Holding
@@ -37,13 +38,7 @@ LEAD_S = 6.0
 
 
 def _grid(drones, **extra):
-    nodes = [{"id": f"{r}-{c}", "lat": 21.88 + r * 0.004, "lon": -102.29 + c * 0.004} for r in range(3) for c in range(3)]
-    arcs = [{"from": f"{r}-{c}", "to": f"{r}-{c + 1}", "bidirectional": True} for r in range(3) for c in range(2)]
-    arcs += [{"from": f"{r}-{c}", "to": f"{r + 1}-{c}", "bidirectional": True} for r in range(2) for c in range(3)]
-    return {"name": "grid", "layers": [{"name": "low", "altitude_m": 100}, {"name": "high", "altitude_m": 175}],
-            "network": {"nodes": nodes, "arcs": arcs},
-            "connectors": [{"node": n["id"], "from_layer": "low", "to_layer": "high", "cost": [75, 0, 0]} for n in nodes],
-            "uncertainty": {"model": "proportional", "alpha": 0.1, "beta": 0.2}, "drones": drones, **extra}
+    return {**grid_data(3, 3, spacing_deg=0.004, beta=0.2, drones=drones), **extra}
 
 
 #: Two drones on parallel streets, leaving between whole seconds, and one head-on with the first.
@@ -54,6 +49,10 @@ DRONES = [{"id": "ap", "system_id": 1, "origin": "0-0", "destination": "0-2", "f
 
 def _scenario():
     return load_scenario(_grid(DRONES, deconfliction={"start_time": "2026-12-16T17:00:00Z"}))
+
+
+#: Where the grid's vehicles stand: at their drones' takeoff points, by system id.
+AT = takeoffs(_grid(DRONES))
 
 
 def test_uploaded_deconflicted_missions_leave_at_their_departures():
@@ -102,7 +101,7 @@ def test_a_missed_departure_leaves_no_mission_on_the_vehicle():
     departures, _ = departure_times(result, start, {d.id: scenario.vehicle(d).flavour for d in scenario.drones})
     routes = [DroneRoute(_plan(scenario, i), placed[i].chosen.route, None) for i in ("ap", "px")]
     built = {m.drone.id: m.mission for m in build_missions(scenario, routes, departures=departures)}
-    with Fleet([Peer("ardupilot", system_id=1), Peer("px4", system_id=2)]) as fleet:
+    with Fleet([Peer("ardupilot", system_id=1, home=AT), Peer("px4", system_id=2, home=AT)]) as fleet:
         targets = [Target(i, peer.url, peer.system_ids[0], built[i], departure=departures[i])
                    for i, peer in zip(("ap", "px"), fleet.peers)]
         reports = upload_fleet(targets, start_timing=StartTiming(arm_lead_s=2.0))
@@ -144,7 +143,7 @@ def _scenario_file(tmp_path, peers):
 
 
 def test_zsp_upload_deconflict_start_missions_starts_each_at_its_departure(tmp_path, capsys):
-    with Fleet([Peer("ardupilot", system_id=1), Peer("px4", system_id=2)]) as fleet:
+    with Fleet([Peer("ardupilot", system_id=1, home=AT), Peer("px4", system_id=2, home=AT)]) as fleet:
         path = _scenario_file(tmp_path, fleet.peers)
         start = datetime.fromtimestamp(math.ceil(time.time() + LEAD_S + 2), timezone.utc)   # planning first
         code = main(["upload", path, "--deconflict", "--start", start.isoformat(), "--start-missions"])
@@ -158,7 +157,7 @@ def test_zsp_upload_deconflict_start_missions_starts_each_at_its_departure(tmp_p
 
 
 def test_zsp_upload_refuses_a_departure_already_past_before_sending_anything(tmp_path, capsys):
-    with Fleet([Peer("ardupilot", system_id=1), Peer("px4", system_id=2)]) as fleet:
+    with Fleet([Peer("ardupilot", system_id=1, home=AT), Peer("px4", system_id=2, home=AT)]) as fleet:
         path = _scenario_file(tmp_path, fleet.peers)
         assert main(["upload", path, "--deconflict", "--start", "2026-01-01T00:00:00Z"]) == 2
         assert all(peer.history() == [] for peer in fleet.peers)
@@ -168,7 +167,7 @@ def test_zsp_upload_refuses_a_departure_already_past_before_sending_anything(tmp
 
 
 def test_zsp_upload_refuses_a_departure_beyond_what_the_start_item_holds(tmp_path, capsys):
-    with Fleet([Peer("ardupilot", system_id=1), Peer("px4", system_id=2)]) as fleet:
+    with Fleet([Peer("ardupilot", system_id=1, home=AT), Peer("px4", system_id=2, home=AT)]) as fleet:
         path = _scenario_file(tmp_path, fleet.peers)
         tomorrow = datetime.fromtimestamp(math.ceil(time.time() + 24 * 3600), timezone.utc)
         assert main(["upload", path, "--deconflict", "--start", tomorrow.isoformat()]) == 2
@@ -180,7 +179,7 @@ def test_zsp_upload_refuses_a_departure_beyond_what_the_start_item_holds(tmp_pat
 
 def test_without_start_missions_each_flavour_says_what_holds_its_mission(tmp_path, capsys, monkeypatch):
     monkeypatch.setenv("COLUMNS", "400")
-    with Fleet([Peer("ardupilot", system_id=1), Peer("px4", system_id=2)]) as fleet:
+    with Fleet([Peer("ardupilot", system_id=1, home=AT), Peer("px4", system_id=2, home=AT)]) as fleet:
         path = _scenario_file(tmp_path, fleet.peers)
         start = datetime.fromtimestamp(math.ceil(time.time() + 600), timezone.utc)
         assert main(["upload", path, "--deconflict", "--start", start.isoformat()]) == 0

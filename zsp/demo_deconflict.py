@@ -30,6 +30,7 @@ from zsp import console
 from zsp.commands.demand import write_demand
 from zsp.errors import AppInputError
 from zsp.deconfliction import (START_TOLERANCE_S, deconflict_scenario, delay_text, departure_times, given_routes,
+                               planned_holds,
                                 plan_json)
 from zsp.deconfliction_plot import render_deconfliction
 from zsp.export_set import ExportSet
@@ -102,7 +103,8 @@ def deconflict_demand(spec: str, out: Path, flights: int, flavours: Sequence[Fla
     placed = list(result.placed)
     given = given_routes(scenario, result)
     built = build_missions(scenario, [given[p.request.id] for p in placed],
-                           flavours=chosen, departures=departures, per_drone_errors=True)
+                           flavours=chosen, departures=departures, holds=planned_holds(result),
+                           per_drone_errors=True)
     flights_out = tuple(
         DeconflictedFlight(p.request.id, system_ids[p.request.id], chosen[p.request.id],
                            departures[p.request.id], p.delay_s, p.chosen.label, m.mission, m.error)
@@ -172,6 +174,7 @@ def rows(demo: DemandDemo, reports: dict[str, DroneReport]) -> list[dict]:
         out.append({"flight": f.id, "system_id": f.system_id, "flavour": f.flavour.value,
                     "departure": f.departure.isoformat(), "delay_s": f.delay_s, "route": f.route,
                     "items": None if f.mission is None else len(f.mission.items),
+                    "home_offset_m": None if report is None else report.home_offset_m,
                     "verified": bool(report is not None and report.ok and report.verified),
                     "error": f.error or (report.error if report is not None else None)})
     return out

@@ -15,6 +15,7 @@ from datetime import datetime
 from functools import partial
 from typing import Callable
 
+from gateway.options import HOME_OFFSET_M
 from missions.build import route_to_mission
 from missions.errors import MissionError
 from missions.geojson import write_geojson
@@ -73,6 +74,13 @@ def comes_back(scenario: Scenario, end: str | None = None) -> bool:
     return (end or scenario.mission.end) == "rtl"
 
 
+def home_offset_m(scenario: Scenario, given: float | None = None) -> float:
+    """How far a vehicle may stand from its mission's takeoff point (:mod:`gateway.home`): ``given``
+    (``--allow-home-offset``), else :data:`gateway.options.HOME_OFFSET_M` or half the scenario's corridor
+    half-width when that is less (a vehicle that far off still takes off inside its corridor fence)."""
+    return given if given is not None else min(HOME_OFFSET_M, scenario.mission.corridor_half_width_m / 2)
+
+
 def plan_routes(scenario: Scenario, spec: str, plans: Sequence[DronePlan] | None = None, *,
                 end: str | None = None) -> list[DroneRoute]:
     """Each drone's route named by ``spec``; plans only the algorithm ``spec`` needs (and the ways
@@ -90,32 +98,37 @@ def plan_routes(scenario: Scenario, spec: str, plans: Sequence[DronePlan] | None
 
 def mission_builder(scenario: Scenario, drone: Drone, route: Route, *, end: str | None = None,
                     fence_altitude_margin_m: float | None = None,
-                    back: Route | None = None, departure: datetime | None = None) -> Callable[[Flavour], Mission]:
+                    back: Route | None = None, departure: datetime | None = None,
+                    holds_s: Sequence[float] | None = None) -> Callable[[Flavour], Mission]:
     """``build(flavour) -> Mission``: the drone's mission for the flavour its autopilot turns out to be.
 
     ``back`` is the drone's planned way back, flown when the mission comes back; ``departure`` the
-    UTC time the mission starts (an ArduPilot mission waits for it, :mod:`missions.start`).
+    UTC time the mission starts (an ArduPilot mission waits for it, :mod:`missions.start`);
+    ``holds_s`` the planned hover after each leg of the route (a deconflicted plan's), held at the
+    waypoint there (:func:`missions.build.check_holds`).
     """
     return partial(_build, scenario, drone, route, end=end, fence_altitude_margin_m=fence_altitude_margin_m,
-                   back=back if comes_back(scenario, end) else None, departure=departure)
+                   back=back if comes_back(scenario, end) else None, departure=departure, holds_s=holds_s or None)
 
 
 def _build(scenario: Scenario, drone: Drone, route: Route, flavour: Flavour, *, end: str | None,
-           fence_altitude_margin_m: float | None, back: Route | None, departure: datetime | None) -> Mission:
+           fence_altitude_margin_m: float | None, back: Route | None, departure: datetime | None,
+           holds_s: Sequence[float] | None) -> Mission:
     aircraft = scenario.aircraft_of(drone)
     speeds = {layer.name: aircraft.cruise_speed(layer.name) for layer in scenario.network.layers}
     return route_to_mission(scenario.network, route, flavour=flavour, settings=scenario.mission, drone=drone,
                             end=end, fence_altitude_margin_m=fence_altitude_margin_m, layer_speeds_m_s=speeds,
-                            back=back, departure=departure)
+                            back=back, departure=departure, holds_s=holds_s)
 
 
 def build_missions(scenario: Scenario, routes: Sequence[DroneRoute], *,
                    flavours: Mapping[str, Flavour] | None = None, end: str | None = None,
                    fence_altitude_margin_m: float | None = None,
                    per_drone_errors: bool = False,
-                   departures: Mapping[str, datetime] | None = None) -> list[DroneMission]:
+                   departures: Mapping[str, datetime] | None = None,
+                   holds: Mapping[str, Sequence[float]] | None = None) -> list[DroneMission]:
     """Each routed drone's mission, for its flavour in ``flavours`` or else its vehicle's, starting at
-    its time in ``departures`` (UTC, by drone id) when given.
+    its time in ``departures`` (UTC, by drone id) and holding its ``holds`` (per leg, by drone id) when given.
 
     A route that cannot become a mission raises its :class:`~missions.errors.MissionError`, or with
     ``per_drone_errors`` is that drone's error.
@@ -129,7 +142,7 @@ def build_missions(scenario: Scenario, routes: Sequence[DroneRoute], *,
             continue
         build = mission_builder(scenario, drone, routed.route, end=end,
                                 fence_altitude_margin_m=fence_altitude_margin_m, back=routed.plan.back,
-                                departure=(departures or {}).get(drone.id))
+                                departure=(departures or {}).get(drone.id), holds_s=(holds or {}).get(drone.id))
         try:
             missions.append(DroneMission(routed.plan, routed.route, flavour, build(flavour), None))
         except MissionError as exc:

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from gateway.errors import GatewayInputError
 from gateway.link import parse_url
-from missions.items import Flavour
+from missions.items import Flavour, Home
 from missions.settings import SCENARIO_SECTION, MissionSettings, parse_mission_settings
 from planner.deconflict.scenario import FLIGHT_FIELDS, SECTION as DECONFLICTION, DeconflictionSpec, parse_deconfliction
 from planner.errors import FlightModelError
@@ -91,6 +91,13 @@ class Scenario:
         """The vehicle of a drone (or drone id)."""
         return self.vehicles[drone if isinstance(drone, str) else drone.id]
 
+    def takeoff(self, drone: Drone) -> Home:
+        """Where the drone's missions take off: its origin, as their home (on the ground, in the network's
+        altitude reference), which is where its vehicle must stand (:mod:`gateway.home`)."""
+        node = (drone.layer, drone.origin)
+        position = self.network.graph.nodes[node]
+        return Home.on_grid(position["lat"], position["lon"], self.network.ground(node))
+
     def only(self, drone_ids: Sequence[str] | None) -> Scenario:
         """The same scenario with only the drones ``drone_ids`` names (all when ``None`` or empty)."""
         if not drone_ids:
@@ -121,6 +128,7 @@ def load_scenario(spec: str | Path | Mapping) -> Scenario:
     vehicles = _parse_vehicles(FieldReader(document.source), document.data["drones"])
     mission = parse_mission_settings(document.data, document.source)
     airspace = _mission_speed(airspace, document, mission)
+    airspace = replace(airspace, flight=replace(airspace.flight, waypoint_tolerance_m=mission.geometry_tolerance_m))
     return Scenario(airspace, mission, dict(zip((d.id for d in airspace.drones), vehicles)),
                     parse_deconfliction(document.data, document.source, airspace))
 

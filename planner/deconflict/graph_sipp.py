@@ -9,7 +9,8 @@ SIPP (Phillips & Likhachev 2011) on the departure axis, since without airborne w
 route moves with ``t0``. One successor per free window; states are closed per (node, safe interval
 of its zone), keyed by the earliest arrival. The zone clearance uses the aircraft's slowest speed over
 the whole network, at least the route's own. The route found is rebuilt from planner.airspace.legs and the
-flight model and checked against the table once more before it is returned.
+flight model and checked against the table once more, and against the flight's battery, before it is
+returned; one that fails either lets the search go on.
 """
 
 from __future__ import annotations
@@ -35,15 +36,17 @@ __all__ = ["GraphSIPP"]
 class GraphSIPP:
     """The whole-graph search for one network, airspace, aircraft (in ``winds``, default calm air) and α.
 
-    ``timed`` turns a route's leg durations into those it is planned with (say a takeoff that may end
-    later: ``zsp.deconfliction.later_takeoff``); a route is only returned clear with those, and one
-    that is not lets the search go on.
+    The search steps with the table's constant-speed arc times; ``durations(legs)`` gives a whole
+    route's leg durations as it is planned with (the autopilot's, a takeoff that may end later:
+    ``zsp.deconfliction.start_tolerant``; default the flight model's); a route is only returned clear
+    with those, and one that is not lets the search go on.
     """
 
     def __init__(self, network, airspace, aircraft, alpha: float, *, winds=None, max_expansions: int = 5000,
-                 timed=None):
+                 durations=None):
         self.network, self.airspace, self.aircraft, self.alpha = network, airspace, aircraft, alpha
-        self.winds, self.max_expansions, self.timed = winds, max_expansions, timed
+        self.winds, self.max_expansions = winds, max_expansions
+        self.durations = durations or (lambda legs: leg_flights(legs, aircraft, winds)[0])
         self.legs = LegBuilder(network)
         arrays = self.arrays = arc_arrays(network)
         corners = arc_flights(network, aircraft, winds).durations
@@ -79,8 +82,10 @@ class GraphSIPP:
         column, zones = pieces
         return [(piece, -1, True, lo, hi, lo, hi, lo, hi) for piece in (column, *zones)]
 
-    def place(self, table: ReservationTable, start_node, goal_node, earliest_s: float, latest_s: float):
-        """``(t0, candidate, footprint)`` of the earliest-arriving clear route in the window, or ``None``."""
+    def place(self, table: ReservationTable, start_node, goal_node, earliest_s: float, latest_s: float, *,
+              battery=None):
+        """``(t0, candidate, footprint)`` of the earliest-arriving clear route in the window whose energy
+        ``battery`` (a :class:`~planner.deconflict.energy.Battery`, ``None``: not checked) can fly, or ``None``."""
         index = self.arrays.index
         start, goal = index[start_node], index[goal_node]
         if goal not in self._to:
@@ -108,7 +113,7 @@ class GraphSIPP:
             if node == goal:
                 rows = [(p, d, v, lo + a, hi + b, lo + a, hi + b, lo + a, hi + b) for p, d, v, a, b, *_ in landing]
                 for t0, _ in table.windows_of(rows, w_lo, w_hi):
-                    found = self._checked(table, path, t0)
+                    found = self._checked(table, path, t0, battery)
                     if found is not None:
                         return found
                 continue
@@ -127,14 +132,19 @@ class GraphSIPP:
                                           path + (head,)))
         return None
 
-    def _checked(self, table, path, t0):
+    def _checked(self, table, path, t0, battery):
         nodes = [self.arrays.nodes[i] for i in path]
         legs = self.legs(nodes)
-        durations = tuple(leg_flights(legs, self.aircraft, self.winds)[0])
-        if self.timed is not None:
-            durations = tuple(self.timed(durations))
+        if battery is not None:
+            energy = battery.legs_energy(legs)
+            if not battery.within(energy):
+                return None
+        else:
+            energies = leg_flights(legs, self.aircraft, self.winds)[1]
+            energy = sum(energies[1:], energies[0])
+        durations = tuple(self.durations(legs))
         fp = footprint(legs, durations, self.airspace, self.alpha)
         if table.forbidden(fp, t_min=t0, t_max=t0).covering(t0).any():      # only the intervals around t0
             return None
         route = route_from_nodes(self.network.graph, "sipp", nodes)
-        return t0, Candidate(legs, durations, label=f"sipp@{nodes[0][0]}", route=route), fp
+        return t0, Candidate(legs, durations, label=f"sipp@{nodes[0][0]}", route=route, energy_wh=energy), fp

@@ -19,11 +19,12 @@ from pathlib import Path
 import networkx as nx
 
 from planner.flight.aircraft import BUNDLED, DEFAULT_AIRCRAFT, Aircraft
+from planner.flight.autopilot import NavParameters
 from planner.errors import FlightModelError
 from planner.fields import FieldReader, is_number, join, show
 from planner.flight.model import Wind
 from planner.fuzzy import Triangular
-from planner.flight.options import OBJECTIVES
+from planner.flight.options import OBJECTIVES, TIME_MODELS
 from planner.flight.power import PowerCoefficients
 
 __all__ = ["FlightSettings", "OBJECTIVES", "parse_aircraft", "parse_wind", "parse_flight_settings",
@@ -39,7 +40,7 @@ _BOUNDS = {
     "land_alt_low_m": (0.0, 1000.0), "rotor_radius_m": (0.0, 2.0), "cruise_speed_m_s": (0.0, 60.0),
 }
 _NUMBERS = tuple(_BOUNDS)
-_AIRCRAFT_FIELDS = {"base", "rotors", "power", *_NUMBERS}
+_AIRCRAFT_FIELDS = {"base", "rotors", "power", "autopilot", *_NUMBERS}
 _POWER_FIELDS = {"k1", "k2", "c2", "c4", "c5", "angle_of_attack_deg"}
 _REQUIRED = ("empty_mass_kg", "battery_wh", "max_speed_m_s", "climb_rate_m_s", "descent_rate_m_s", "power")
 #: Strongest wind accepted, m/s (hurricane force is 33).
@@ -53,17 +54,23 @@ class FlightSettings:
     ``min_energy_necessity``: a route is flown only if ``Nec(E <= C)`` reaches it; the default 1 sends
     a drone only where even the pessimistic energy (the support's upper end) fits the usable battery.
     ``objective``: what Dijkstra minimises. ``default_aircraft``: the type of a drone naming none.
+    ``times``: the flight times of the plan, ``"arducopter"`` (as ArduCopter flies the mission,
+    :mod:`planner.flight.flown`) or ``"constant-speed"`` (:mod:`planner.flight.model` alone).
+    ``waypoint_tolerance_m``: the missions' Douglas–Peucker tolerance (their ``geometry_tolerance_m``,
+    which the application sets), so that the times are those of the waypoints flown.
     """
 
     min_energy_necessity: float = 1.0
     objective: str = "length"
     default_aircraft: str = DEFAULT_AIRCRAFT
+    times: str = "arducopter"
+    waypoint_tolerance_m: float = 1.0
 
 
 def parse_flight_settings(r: FieldReader, obj: dict | None, aircraft: Mapping[str, Aircraft]) -> FlightSettings:
     if obj is None:
         return FlightSettings()
-    obj = r.obj(obj, "flight", {"min_energy_necessity", "objective", "default_aircraft"})
+    obj = r.obj(obj, "flight", {"min_energy_necessity", "objective", "default_aircraft", "times"})
     defaults = FlightSettings()
     necessity = r.get(obj, "min_energy_necessity", "flight", "number", defaults.min_energy_necessity)
     if not 0 <= necessity <= 1:
@@ -74,7 +81,10 @@ def parse_flight_settings(r: FieldReader, obj: dict | None, aircraft: Mapping[st
     default = r.get(obj, "default_aircraft", "flight", "string", defaults.default_aircraft)
     if default not in aircraft:
         raise r.error("flight.default_aircraft", f"unknown aircraft {default!r}; types are {sorted(aircraft)}")
-    return FlightSettings(necessity, objective, default)
+    times = r.get(obj, "times", "flight", "string", defaults.times)
+    if times not in TIME_MODELS:
+        raise r.error("flight.times", f"expected one of {list(TIME_MODELS)}, got {times!r}")
+    return FlightSettings(necessity, objective, default, times)
 
 
 def parse_aircraft(r: FieldReader, obj: dict | None, layer_names: list[str]) -> dict[str, Aircraft]:
@@ -111,12 +121,28 @@ def _one_aircraft(r: FieldReader, obj: dict, where: str, name: str, layer_names:
         values["rotors"] = r.get(obj, "rotors", where, "integer")
     if "power" in obj:
         values["power"] = _power(r, obj["power"], join(where, "power"), base.power if base else None)
+    if "autopilot" in obj:
+        values["autopilot"] = _autopilot(r, obj["autopilot"], join(where, "autopilot"))
     try:
         if base is not None:
             return dataclasses.replace(base, name=name, **values)
         return Aircraft(name=name, **values)
     except FlightModelError as exc:
         raise r.error(where, str(exc).split(": ", 1)[-1]) from None
+
+
+def _autopilot(r: FieldReader, value: object, where: str) -> tuple[tuple[str, float], ...]:
+    """``{"WPNAV_ACCEL": 250, ...}``: ArduCopter parameters the autopilot model reads, in their units."""
+    known = {item.name for item in dataclasses.fields(NavParameters)}
+    for name, number in r.check(value, where, "object").items():
+        if name not in known:
+            raise r.error(join(where, name), f"not a parameter the autopilot model reads; it reads {sorted(known)}")
+        r.check(number, join(where, name), "number")
+    try:
+        NavParameters.from_parameters(value)
+    except FlightModelError as exc:
+        raise r.error(where, str(exc)) from None
+    return tuple(sorted((name, float(number)) for name, number in value.items()))
 
 
 def _bounded(r: FieldReader, value: object, where: str, key: str) -> float:
