@@ -184,6 +184,30 @@ def test_one_unsigned_frame_is_a_whole_unsigned_mavlink2_frame_alone():
     assert not M.one_unsigned_frame(bytes(legacy.mission_request_int_encode(255, 190, 3).pack(legacy, force_mavlink1=True)))
 
 
+KEY = bytes(range(32))
+
+
+@given(st.lists(st.tuples(st.one_of(int_messages, float_items), st.sampled_from(["unsigned", "signed", "mavlink1"])),
+                min_size=1, max_size=3), st.one_of(st.just(0), st.just(13), st.integers(1, 14)))
+def test_one_unsigned_frame_is_what_pymavlink_reads_as_one_whole_unsigned_mavlink2_message(packets, cut):
+    """Frames packed by pymavlink, signed or not or MAVLink 1, one or several, the last cut short by
+    ``cut`` bytes (13: a signed frame without its signature): the datagram is one unsigned frame exactly
+    when pymavlink's parser reads one unsigned MAVLink 2 message from it and nothing is left over."""
+    mav = dialect.new_mav(9, 42)
+    mav.signing.secret_key, mav.signing.link_id, mav.signing.timestamp = KEY, 1, 1000
+    data = b""
+    for msg, kind in packets:
+        mav.signing.sign_outgoing = kind == "signed"
+        data += bytes(M.encode(msg, mav).pack(mav, force_mavlink1=kind == "mavlink1"))
+    data = data[:len(data) - cut]
+    parser = dialect.new_mav()
+    parser.signing.secret_key = KEY
+    read = parser.parse_buffer(data) or []
+    expected = (len(read) == 1 and parser.buf_len() == 0 and read[0].get_msgbuf()[0] == M.MAVLINK2_MAGIC
+                and not read[0]._signed)
+    assert M.one_unsigned_frame(data) is expected
+
+
 @given(st.one_of(int_messages, float_items))
 def test_decode_frame_reads_what_pymavlink_reads(msg):
     wire = _wire(msg, (9, 42))
