@@ -198,7 +198,8 @@ def test_one_unsigned_frame_is_what_pymavlink_reads_as_one_whole_unsigned_mavlin
     data = b""
     for msg, kind in packets:
         mav.signing.sign_outgoing = kind == "signed"
-        data += bytes(M.encode(msg, mav).pack(mav, force_mavlink1=kind == "mavlink1"))
+        packed = M.encode(msg, mav)          # MAVLink 1 for a message whose id fits its one byte only
+        data += bytes(packed.pack(mav, force_mavlink1=kind == "mavlink1" and packed.get_msgId() < 256))
     data = data[:len(data) - cut]
     parser = dialect.new_mav()
     parser.signing.secret_key = KEY
