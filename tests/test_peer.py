@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import os
 import random
+import resource
 import socket
 import threading
 import time
@@ -189,6 +191,20 @@ def test_ardupilot_cancel_after_silence_on_a_real_socket(sitl_peer, ground):
     assert peer.history()[-1].ending.value == "timed-out"
 
 
+def test_behind_one_port_each_vehicle_keeps_its_own_timers(sitl_peer, ground):
+    """Only system 2 is spoken to: it re-requests and gives up on its own timers while its neighbours, and
+    the heartbeats (one a minute here), give the pump no reason to look at it."""
+    quick = replace(ARDUPILOT, rerequest_s=0.1, transfer_timeout_s=0.5)
+    peer = sitl_peer(quick, system_id=(1, 2, 3), heartbeat_period_s=60.0)
+    link = ground(peer)
+    link.send(MissionCount(2, 1, 3))
+    replies = [link.expect(MissionRequest, timeout=2.0, source_system=2)]
+    while isinstance(replies[-1], MissionRequest):
+        replies.append(link.expect(MissionRequest, MissionAck, timeout=2.0, source_system=2))
+    assert len(replies) >= 4 and replies[-1].type == MissionResult.OPERATION_CANCELLED
+    assert [r.ending.value for r in peer.history(2)] == ["timed-out"] and peer.history(1) == peer.history(3) == []
+
+
 def test_several_system_ids_behind_one_port(sitl_peer, ground):
     peer = sitl_peer("px4", system_id=(1, 2, 3))
     link = ground(peer)
@@ -216,6 +232,41 @@ def test_a_fleet_of_peers_each_on_its_own_port(ground):
         threads = [p.thread for p in fleet.peers]
     assert not any(t.is_alive() for t in threads)
     assert all(p.open_sockets == [] for p in fleet.peers)
+
+
+@pytest.fixture
+def many_files_open():
+    """A function that opens files until the next descriptor is past what select() can watch (1024)."""
+    soft, hard = resource.getrlimit(resource.RLIMIT_NOFILE)
+    wanted = 1200
+    if hard != resource.RLIM_INFINITY and hard < wanted:
+        pytest.skip(f"the hard limit of open files ({hard}) leaves no descriptor past select()'s 1024")
+    resource.setrlimit(resource.RLIMIT_NOFILE, (max(soft, wanted), hard))
+    held: list[int] = []
+
+    def fill() -> None:
+        while not held or held[-1] < 1100:
+            held.append(os.open(os.devnull, os.O_RDONLY))
+
+    yield fill
+    for fd in held:
+        os.close(fd)
+    resource.setrlimit(resource.RLIMIT_NOFILE, (soft, hard))
+
+
+@pytest.mark.parametrize("transport, when", [("udp", "before it starts"), ("tcp", "before its client connects")])
+def test_a_peer_serves_with_its_sockets_past_what_select_can_watch(sitl_peer, ground, many_files_open, transport,
+                                                                   when):
+    """select() watches descriptors below 1024 only: the peer's pump then watches with the platform's selector."""
+    if when == "before it starts":
+        many_files_open()
+    peer = sitl_peer("px4", transport=transport)
+    if when == "before its client connects":
+        many_files_open()
+    link = ground(peer)
+    plan = items(3)
+    assert upload(link, plan).type == MissionResult.ACCEPTED and download(link)[1] == plan
+    assert max(sock.fileno() for sock in peer.open_sockets) >= 1024 and peer.running
 
 
 @pytest.mark.parametrize("transport", ["udp", "tcp"])

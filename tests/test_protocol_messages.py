@@ -42,6 +42,10 @@ int_messages = st.one_of(
     st.builds(M.ParamSet, u8, u8, names, u32, u8),
     st.builds(M.ParamValue, names, u32, u8, u16, u16),
     st.builds(M.ParamErrorMessage, u8, u8, names, st.integers(-1, 2**15 - 1), u8),
+    st.builds(M.CommandLong, u8, u8, u16, u8, *[f32] * 7),
+    st.builds(M.CommandAck, u16, u8, u8, i32, u8, u8),
+    st.builds(M.SystemTime, st.integers(0, 2**64 - 1), u32),
+    st.builds(M.Timesync, *[st.integers(-(2**63), 2**63 - 1)] * 2),
     st.builds(M.HomePosition, lat := st.integers(-900_000_000, 900_000_000),
               lon := st.integers(-1_800_000_000, 1_800_000_000), i32),
     st.builds(M.GlobalPositionInt, u32, lat, lon, i32, i32, *[st.integers(-(2**15), 2**15 - 1)] * 3, u16),
@@ -159,10 +163,51 @@ def test_frame_writes_the_bytes_pymavlink_packs(msgs):
     ours, theirs = dialect.new_mav(9, 42), dialect.new_mav(9, 42)
     ours.seq = theirs.seq = 254  # the sequence number wraps the same way
     for msg in msgs:
-        expected = bytes(M.encode(msg, theirs).pack(theirs))
+        packed = M.encode(msg, theirs)
+        expected = bytes(packed.pack(theirs))
         theirs.seq = (theirs.seq + 1) % 256
-        assert M.frame(msg, ours) == expected
+        assert M.frame(msg, ours) == expected and M.one_unsigned_frame(expected)
+        assert M.name_of(msg) == packed.get_type()
     assert ours.seq == theirs.seq
+
+
+def test_one_unsigned_frame_is_a_whole_unsigned_mavlink2_frame_alone():
+    mav = dialect.new_mav(9, 42)
+    wire = M.frame(M.MissionRequestInt(255, 190, 3, 0), mav)
+    assert M.one_unsigned_frame(wire)
+    assert not M.one_unsigned_frame(wire + M.frame(M.MissionRequestInt(255, 190, 4, 0), mav))  # two frames
+    assert not M.one_unsigned_frame(wire[:-1]) and not M.one_unsigned_frame(b"") and not M.one_unsigned_frame(b"\xfd")
+    signed = bytearray(wire)
+    signed[2] = 1                                                       # incompat_flags: signed
+    assert not M.one_unsigned_frame(bytes(signed) + bytes(13))
+    legacy = stock.MAVLink(None, srcSystem=9, srcComponent=42)
+    legacy.WIRE_PROTOCOL_VERSION = "1.0"
+    assert not M.one_unsigned_frame(bytes(legacy.mission_request_int_encode(255, 190, 3).pack(legacy, force_mavlink1=True)))
+
+
+KEY = bytes(range(32))
+
+
+@given(st.lists(st.tuples(st.one_of(int_messages, float_items), st.sampled_from(["unsigned", "signed", "mavlink1"])),
+                min_size=1, max_size=3), st.one_of(st.just(0), st.just(13), st.integers(1, 14)))
+def test_one_unsigned_frame_is_what_pymavlink_reads_as_one_whole_unsigned_mavlink2_message(packets, cut):
+    """Frames packed by pymavlink, signed or not or MAVLink 1, one or several, the last cut short by
+    ``cut`` bytes (13: a signed frame without its signature): the datagram is one unsigned frame exactly
+    when pymavlink's parser reads one unsigned MAVLink 2 message from it and nothing is left over."""
+    mav = dialect.new_mav(9, 42)
+    mav.signing.secret_key, mav.signing.link_id, mav.signing.timestamp = KEY, 1, 1000
+    data = b""
+    for msg, kind in packets:
+        mav.signing.sign_outgoing = kind == "signed"
+        packed = M.encode(msg, mav)          # MAVLink 1 for a message whose id fits its one byte only
+        data += bytes(packed.pack(mav, force_mavlink1=kind == "mavlink1" and packed.get_msgId() < 256))
+    data = data[:len(data) - cut]
+    parser = dialect.new_mav()
+    parser.signing.secret_key = KEY
+    read = parser.parse_buffer(data) or []
+    expected = (len(read) == 1 and parser.buf_len() == 0 and read[0].get_msgbuf()[0] == M.MAVLINK2_MAGIC
+                and not read[0]._signed)
+    assert M.one_unsigned_frame(data) is expected
 
 
 @given(st.one_of(int_messages, float_items))
