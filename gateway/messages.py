@@ -39,7 +39,7 @@ from missions.errors import MissionValueError
 from missions.items import GLOBAL_FRAMES, INT32_MAX, INT32_MIN, Frame, MissionItem
 
 #: Integer field widths: ``(lowest, highest)``.
-_LIMITS = {"u8": (0, 0xFF), "u16": (0, 0xFFFF), "u32": (0, 0xFFFFFFFF),
+_LIMITS = {"u8": (0, 0xFF), "u16": (0, 0xFFFF), "u32": (0, 0xFFFFFFFF), "i8": (-2**7, 2**7 - 1),
            "i16": (-2**15, 2**15 - 1), "i32": (-2**31, 2**31 - 1)}
 
 
@@ -505,6 +505,17 @@ class ExtendedSysState:
     landed_state: int
 
 
+@dataclass(frozen=True, slots=True)
+@_validated({"voltage_battery": "u16", "current_battery": "i16", "battery_remaining": "i8"})
+class SysStatus:
+    """``SYS_STATUS`` (1), its battery fields: voltage (mV, UINT16_MAX unknown), current (cA, -1 unknown) and
+    the remaining charge (%, -1 unknown); the sensor bits and link counters are sent as zeros."""
+
+    voltage_battery: int = 0xFFFF
+    current_battery: int = -1
+    battery_remaining: int = -1
+
+
 #: Longest STATUSTEXT text: 50 bytes of UTF-8 in one message.
 STATUSTEXT_MAX = 50
 
@@ -531,7 +542,7 @@ Message = Union[MissionCount, MissionRequestList, MissionRequest, MissionRequest
                 MissionItemFloat, MissionAck, MissionClearAll, MissionSetCurrent, MissionCurrent,
                 MissionItemReached, Heartbeat, StatusText, ParamRequestRead, ParamRequestList, ParamSet,
                 ParamValue, ParamErrorMessage, CommandLong, CommandAck, SystemTime, Timesync, HomePosition,
-                GlobalPositionInt, ExtendedSysState]
+                GlobalPositionInt, ExtendedSysState, SysStatus]
 
 #: Messages that carry a ``mission_type`` (the ground side checks it on every one).
 TYPED_MESSAGES = (MissionCount, MissionRequestList, MissionRequest, MissionRequestInt,
@@ -711,6 +722,8 @@ _WIRE: dict[type, _Wire] = {
     GlobalPositionInt: _wire("GLOBAL_POSITION_INT", lambda m: (
         m.time_boot_ms, m.lat, m.lon, m.alt, m.relative_alt, m.vx, m.vy, m.vz, m.hdg)),
     ExtendedSysState: _wire("EXTENDED_SYS_STATE", lambda m: (m.vtol_state, m.landed_state)),
+    SysStatus: _wire("SYS_STATUS", lambda m: (
+        0, 0, 0, 0, m.voltage_battery, m.current_battery, m.battery_remaining, 0, 0, 0, 0, 0, 0, 0, 0, 0)),
 }
 
 
@@ -801,6 +814,7 @@ _DECODERS: dict[str, Callable[[Any], Any]] = {
     "HOME_POSITION": _by_fields(HomePosition),
     "GLOBAL_POSITION_INT": _by_fields(GlobalPositionInt),
     "EXTENDED_SYS_STATE": _by_fields(ExtendedSysState),
+    "SYS_STATUS": _by_fields(SysStatus),
     "PARAM_ERROR": lambda m: ParamErrorMessage(m.target_system, m.target_component, _text16(m.param_id),
                                                m.param_index, m.error),
 }

@@ -294,6 +294,10 @@ class Behaviour:
     #: (mavlink_main.cpp ``configure_streams_to_default``); ArduPilot: at the SRn_POSITION rate a ground
     #: station asks for, or per message at its interval.
     position_intervals_s: tuple[float | None, float | None] = (None, None)
+    #: SYS_STATUS sent unasked every this many seconds (None: only when asked). PX4: 1 Hz on a normal link
+    #: (mavlink_main.cpp ``configure_streams_to_default``); ArduPilot: in the EXT_STAT stream (SRn_EXT_STAT 0 on
+    #: Copter), so at the rate a ground station asks for.
+    sys_status_interval_s: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("rerequest_s", "transfer_timeout_s"):
@@ -413,6 +417,7 @@ PX4 = Behaviour(
     timeout_text="Operation timeout",
     set_current_refused_text="WPM: WP CURR CMD: Not in list",
     position_intervals_s=(2.0, 0.2),
+    sys_status_interval_s=1.0,
 )
 
 PRESETS: Mapping[str, Behaviour] = _frozen({"ardupilot": ARDUPILOT, "px4": PX4})

@@ -33,7 +33,8 @@ legs start from it (:func:`~planner.flight.autopilot.fly_home`: ArduCopter's own
   altitude (``RTL_SPEED`` 0: ``WPNAV_SPEED``), ``RTL_LOIT_TIME`` (5 s) above home, then the landing.
 * **Land** (mode 9, ``ArduCopter/mode_land.cpp``): the landing where the vehicle stops.
 
-Each lands as ``NAV_LAND`` does and disarms once landed and spooled down. The vertical stopping
+Each lands as ``NAV_LAND`` does and disarms once landed and spooled down. A ground station may switch a
+flying vehicle to these modes, or to LOITER (a hold at the stopping point), itself (:func:`plan_mode`). The vertical stopping
 distance is not simulated (a breach in a climb or descent stops at the altitude it had).
 """
 
@@ -55,7 +56,9 @@ FENCE_NAMES = {ALT_MAX: "Max Alt", CIRCLE: "Circle", POLYGON: "Polygon"}
 #: ``FENCE_ACTION`` values (``AC_Fence::Action``).
 REPORT_ONLY, RTL_AND_LAND, ALWAYS_LAND, SMART_RTL, SMART_RTL_OR_LAND = 0, 1, 2, 3, 5
 #: ArduCopter flight modes (``ArduCopter/mode.h``, ``Mode::Number``).
-AUTO, RTL, LAND, SMART_RTL_MODE = 3, 6, 9, 21
+AUTO, LOITER, RTL, LAND, SMART_RTL_MODE = 3, 5, 6, 9, 21
+#: s, how long a commanded LOITER holds here: a day (the battery failsafe that would end it is not simulated).
+HOLD_S = 86400.0
 #: s, how often the fence is checked (25 Hz) and the SmartRTL path saved (3 Hz).
 FENCE_CHECK_S, SRTL_SAVE_S = 1 / 25, 1 / 3
 #: ``AP_SmartRTL``: new points that trigger a simplification (``SMARTRTL_CLEANUP_POINT_TRIGGER``).
@@ -208,9 +211,7 @@ def plan_return(action: int, start: float, position: np.ndarray, velocity: np.nd
     positions SmartRTL saved since arming (only called for SmartRTL)."""
     if action not in (RTL_AND_LAND, ALWAYS_LAND, SMART_RTL, SMART_RTL_OR_LAND):
         return None
-    speed = float(np.hypot(velocity[0], velocity[1]))
-    towards = np.array([velocity[0], velocity[1], 0.0]) / speed if speed > 0 else np.zeros(3)
-    stop = position + towards * stopping_distance(speed, POSXY_P, params.accel_xy)
+    stop, towards = _stopping_point(position, velocity, params)
     points, holds, mode = [stop], [0.0], LAND
     if action in (SMART_RTL, SMART_RTL_OR_LAND):
         path = smartrtl_path(saved(), param("SRTL_ACCURACY", 2.0), int(param("SRTL_POINTS", 300)))
@@ -223,6 +224,31 @@ def plan_return(action: int, start: float, position: np.ndarray, velocity: np.nd
         holds, mode = [0.0, 0.0, RTL_LOIT_TIME_MS / 1000.0], RTL
     flight = fly_home(points, params=params, holds_s=holds, heading=heading)
     return Return(mode, start, flight, towards, _brake(np.linalg.norm(stop - position), params), params.dt)
+
+
+def plan_mode(mode: int, start: float, position: np.ndarray, velocity: np.ndarray, heading: float,
+              params: NavParameters, param: Callable[[str, float], float],
+              saved: Callable[[], Sequence[np.ndarray]]) -> Return | None:
+    """The flight of the mode a ground station switches a flying ArduCopter to at ``start``
+    (``MAV_CMD_DO_SET_MODE``, ``Copter::set_mode``), or None when the firmware refuses it: LOITER holds
+    at the stopping point (``AC_Loiter::init_target``: ``get_stopping_point``) for :data:`HOLD_S`; SMART_RTL,
+    RTL and LAND fly as the fence's actions fly them (:func:`plan_return`), SMART_RTL refused without a
+    path (``ModeSmartRTL::init``: ``g2.smart_rtl.is_active()``); other modes are not simulated (refused)."""
+    if mode == LOITER:
+        stop, towards = _stopping_point(position, velocity, params)
+        flight = fly_home([stop], params=params, holds_s=[HOLD_S], heading=heading)
+        return Return(LOITER, start, flight, towards, _brake(np.linalg.norm(stop - position), params), params.dt)
+    action = {SMART_RTL_MODE: SMART_RTL_OR_LAND, RTL: RTL_AND_LAND, LAND: ALWAYS_LAND}.get(mode)
+    back = None if action is None else plan_return(action, start, position, velocity, heading, params, param, saved)
+    return back if back is not None and back.mode == mode else None
+
+
+def _stopping_point(position: np.ndarray, velocity: np.ndarray, params: NavParameters) -> tuple[np.ndarray, np.ndarray]:
+    """Where a new mode's position target jumps to (``AC_PosControl::get_stopping_point_NE_cm``) and the
+    unit direction it lies in from ``position``."""
+    speed = float(np.hypot(velocity[0], velocity[1]))
+    towards = np.array([velocity[0], velocity[1], 0.0]) / speed if speed > 0 else np.zeros(3)
+    return position + towards * stopping_distance(speed, POSXY_P, params.accel_xy), towards
 
 
 def _brake(distance: float, params: NavParameters) -> np.ndarray:

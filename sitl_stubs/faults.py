@@ -10,8 +10,12 @@ no I/O, driven by ``now``) does it to the messages passing through:
 
 and the vehicle consults it for the faults that live on board: a NACK with a
 chosen code on item *k*, going silent after item *k* (a crash) for a while or
-for good, coming back with empty storage, no GPS fix (no home) for a while, and
-a push in flight (:class:`Push`, a gust that carries the vehicle off its track).
+for good, coming back with empty storage, no GPS fix (no home) for a while,
+a push in flight (:class:`Push`, a gust that carries the vehicle off its track),
+and the faults of a flight a monitor must notice: a vehicle slower than it is
+commanded (``speed_factor``), one that never leaves the ground (``no_takeoff``),
+a battery that drains faster (``battery_drain``) and a radio link lost for a
+while in flight (:class:`Outage`).
 
 Every random choice comes from a generator seeded by ``(seed, direction,
 message name)``, so the fate of the *n*-th ``MISSION_ITEM_INT`` does not depend
@@ -147,6 +151,23 @@ class Push:
 
 
 @dataclass(frozen=True)
+class Outage:
+    """The radio link lost in flight: from ``after_s`` seconds after the vehicle's takeoff command, for
+    ``for_s`` seconds, nothing passes either way (the vehicle flies on: ArduCopter's ground-station
+    failsafe, ``FS_GCS_ENABLE``, is off by default, ArduCopter/Parameters.cpp)."""
+
+    after_s: float
+    for_s: float
+
+    def validate(self, where: str) -> None:
+        _check_seconds(f"{where}.after_s", self.after_s)
+        _check_seconds(f"{where}.for_s", self.for_s)
+
+    def active(self, s: float) -> bool:
+        return self.after_s <= s < self.after_s + self.for_s
+
+
+@dataclass(frozen=True)
 class FaultScript:
     """Everything that goes wrong in one peer's run; validated when built."""
 
@@ -170,6 +191,15 @@ class FaultScript:
     no_fix_s: float = 0.0
     #: A push in flight (None: none).
     push: Push | None = None
+    #: The share of every commanded speed the vehicle makes (1: all; 0.8: a headwind it cannot beat, worn motors).
+    speed_factor: float = 1.0
+    #: The mission starts and the motors spin, but the vehicle never leaves the ground (a payload too heavy
+    #: for its thrust: ArduCopter's land detector keeps ``land_complete``).
+    no_takeoff: bool = False
+    #: How many times the planned power the vehicle draws from its battery (:mod:`sitl_stubs.battery`).
+    battery_drain: float = 1.0
+    #: The radio link lost for a while in flight (None: never).
+    outage: Outage | None = None
 
     def __post_init__(self) -> None:
         _check_count("seed", self.seed)
@@ -197,6 +227,16 @@ class FaultScript:
             if not isinstance(self.push, Push):
                 raise FaultScriptError(f"fault script: push: {self.push!r} is not a Push")
             self.push.validate("push")
+        for name, low, high in (("speed_factor", 0.05, 2.0), ("battery_drain", 0.1, 20.0)):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not low <= value <= high:
+                raise FaultScriptError(f"fault script: {name}: {value!r} is not a number from {low:g} to {high:g}")
+        if not isinstance(self.no_takeoff, bool):
+            raise FaultScriptError(f"fault script: no_takeoff: {self.no_takeoff!r} is not true or false")
+        if self.outage is not None:
+            if not isinstance(self.outage, Outage):
+                raise FaultScriptError(f"fault script: outage: {self.outage!r} is not an Outage")
+            self.outage.validate("outage")
 
     def link(self, direction: Direction) -> LinkFaults:
         return self.inbound if direction is Direction.INBOUND else self.outbound

@@ -38,7 +38,10 @@ What the mission flies (ArduCopter/mode_auto.cpp, libraries/AP_Mission/AP_Missio
 * The flight starts with the takeoff command, armed as long before as the vehicle was (the model's
   ``armed_s``: ``ARMING_DELAY_SEC``, then the motors' spool-up).
 
-A lateral push (:class:`sitl_stubs.faults.Push`) carries the vehicle off its track and back; the
+A ground station may switch the flying vehicle to a hold, a return or a landing (:meth:`Flight.switch`). A
+vehicle that makes only part of its commanded speeds (``FaultScript.speed_factor``: a headwind it cannot
+beat, worn motors) flies every leg, climb and descent that much slower. A lateral push
+(:class:`sitl_stubs.faults.Push`) carries the vehicle off its track and back; the
 fence is checked on the way (:mod:`sitl_stubs.failsafe`: the firmware's 25 Hz while pushed, once a
 second otherwise, the stub's saving) and a breach switches to the return ``FENCE_ACTION`` says.
 
@@ -55,14 +58,15 @@ import bisect
 import enum
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from gateway.dialect import mavlink
 from missions.items import Command, Flavour, Frame, Home, MissionItem
 from planner.flight.autopilot import ARMING_DELAY_SEC, NavParameters, fly_path
-from sitl_stubs.failsafe import FENCE_CHECK_S, RTL_AND_LAND, SRTL_SAVE_S, Fence, Return, breach_text, plan_return
+from sitl_stubs.failsafe import (FENCE_CHECK_S, RTL_AND_LAND, SRTL_SAVE_S, Fence, Return, breach_text, plan_mode,
+                                 plan_return)
 from sitl_stubs.faults import Push
 from sitl_stubs.location import north_east, offset
 
@@ -169,6 +173,10 @@ class FlightSetup:
     fence: Fence | None = None
     fence_action: int = 0
     push: Push | None = None
+    #: The share of its commanded speeds the vehicle makes (:attr:`sitl_stubs.faults.FaultScript.speed_factor`).
+    speed_factor: float = 1.0
+    #: Whether it never leaves the ground (:attr:`sitl_stubs.faults.FaultScript.no_takeoff`).
+    grounded: bool = False
 
 
 class Flight:
@@ -182,8 +190,10 @@ class Flight:
         self.start, self.armed_at = start, armed_at
         # a route that does not land is flown as if it landed below its last waypoint, up to that waypoint
         extra = [] if route.lands else [(*route.points[-1][:2], 0.0)]
-        self.model = fly_path([*route.points, *extra], [*route.speeds, *(route.speeds[-1:] if extra else [])],
-                              params=setup.params, holds_s=[*route.holds, *([0.0] if extra else [])],
+        params, speeds = _slowed(setup.params, [*route.speeds, *(route.speeds[-1:] if extra else [])],
+                                 setup.speed_factor)
+        self.model = fly_path([*route.points, *extra], speeds,
+                              params=params, holds_s=[*route.holds, *([0.0] if extra else [])],
                               armed_s=start - armed_at if self.ardupilot else ARMING_DELAY_SEC)
         #: hovering at its last waypoint from then on (a route that does not land), else None
         self._hover_from = None if route.lands else self.start + self.model.reached_s[len(route.points) - 1]
@@ -251,6 +261,19 @@ class Flight:
         due, self._events = self._events[:k], self._events[k:]
         self.active = self.active and not any(e.kind is Kind.DISARM for e in due)
         return due
+
+    def switch(self, mode: int, now: float) -> bool:
+        """Switched to flight ``mode`` by a ground station at ``now`` (:func:`sitl_stubs.failsafe.plan_mode`):
+        the mission stops and the mode's flight replaces what follows (no more fence checks: the stub checks
+        the fence once per flight); False, nothing changed, when the firmware refuses the mode."""
+        position, velocity, heading = self.at(now)
+        back = plan_mode(mode, now, position, velocity, heading, self.setup.params, self.setup.param,
+                         lambda: self._saved(now))
+        if back is None:
+            return False
+        self._checked = math.inf
+        self._events = [e for e in self._events if e.at <= now] + self._returning(back)
+        return True
 
     def halt(self, now: float) -> None:
         """Disarmed by force at ``now``: nothing more happens, and the vehicle falls to the ground below
@@ -332,6 +355,19 @@ class Flight:
         """The positions ``ModeSmartRTL::save_position`` saw, at 3 Hz from arming to ``until``."""
         times = np.arange(self.armed_at, until, SRTL_SAVE_S)
         return [self._mission_at(t)[0] if t >= self.start else np.zeros(3) for t in times]
+
+
+def _slowed(params: NavParameters, speeds: list[float | None],
+            factor: float) -> tuple[NavParameters, list[float | None]]:
+    """The navigation parameters and leg speeds of a vehicle making ``factor`` of every commanded speed:
+    horizontal (``WPNAV_SPEED`` and each ``DO_CHANGE_SPEED``), climb and descent (``WPNAV_SPEED_UP``,
+    ``WPNAV_SPEED_DN``, ``LAND_SPEED``); unchanged at 1."""
+    if factor == 1:
+        return params, speeds
+    slower = replace(params, WPNAV_SPEED=params.WPNAV_SPEED * factor, WPNAV_SPEED_UP=params.WPNAV_SPEED_UP * factor,
+                     WPNAV_SPEED_DN=params.WPNAV_SPEED_DN * factor, LAND_SPEED=params.LAND_SPEED * factor,
+                     LAND_SPEED_HIGH=params.LAND_SPEED_HIGH * factor)
+    return slower, [None if v is None else v * factor for v in speeds]
 
 
 def home_e7(home: Home) -> tuple[int, int]:

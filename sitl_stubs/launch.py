@@ -100,7 +100,8 @@ from gateway.messages import (CommandLong, ExtendedSysState, GlobalPositionInt, 
                               StatusText, SystemTime, Timesync)
 from missions.items import Command, Flavour, MissionItem
 from planner.errors import FlightModelError
-from sitl_stubs.failsafe import AUTO
+from sitl_stubs.battery import Battery
+from sitl_stubs.failsafe import AUTO, LAND, LOITER, RTL, SMART_RTL_MODE
 from sitl_stubs.flight import ON_GROUND, Flight, FlightSetup, Kind, mission_route
 from sitl_stubs.position import GLOBAL_POSITION_INT, HOME_POSITION, POSITION_MESSAGES, Position
 
@@ -114,17 +115,22 @@ AUTO_DISARM_S = 10.0
 _DAY_MS = 24 * 60 * 60 * 1000
 _TAKEOFFS = frozenset({Command.NAV_TAKEOFF, mavlink.MAV_CMD_NAV_VTOL_TAKEOFF})
 SYSTEM_TIME, MISSION_CURRENT = mavlink.MAVLINK_MSG_ID_SYSTEM_TIME, mavlink.MAVLINK_MSG_ID_MISSION_CURRENT
-EXTENDED_SYS_STATE = mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE
+EXTENDED_SYS_STATE, SYS_STATUS = mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, mavlink.MAVLINK_MSG_ID_SYS_STATUS
 #: The messages whose interval a ground station may set here (what a peer sends of them: its launch's
 #: SYSTEM_TIME and EXTENDED_SYS_STATE, its :mod:`sitl_stubs.position` HOME_POSITION and GLOBAL_POSITION_INT,
 #: its mission service's MISSION_CURRENT); any other is refused as one the firmware has no stream for (the
 #: real firmware would take those it has, such as ATTITUDE, which the stub never sends).
-STREAMED = frozenset({SYSTEM_TIME, MISSION_CURRENT, HOME_POSITION, GLOBAL_POSITION_INT, EXTENDED_SYS_STATE})
+STREAMED = frozenset({SYSTEM_TIME, MISSION_CURRENT, HOME_POSITION, GLOBAL_POSITION_INT, EXTENDED_SYS_STATE, SYS_STATUS})
 #: ArduPilot's bounds on a set interval (GCS_MAVLINK::set_message_interval), seconds.
 _MIN_INTERVAL_S, _MAX_INTERVAL_S = 0.001, 60.0
 #: The HEARTBEAT custom mode in AUTO: ArduCopter ``Mode::Number::AUTO``; PX4 main mode AUTO (4) with
 #: sub mode MISSION (4), ``custom_mode = main << 16 | sub << 24`` (px4_custom_mode.h).
 _AUTO_MODE = {Flavour.ARDUPILOT: AUTO, Flavour.PX4: 4 << 16 | 4 << 24}
+#: PX4's AUTO sub modes a ground station may switch to here (px4_custom_mode.h: LOITER 3, RTL 5, LAND 6), and the
+#: ArduCopter mode the stub flies each as (PX4's own Return, RTL_TYPE, is not simulated: flown as ArduCopter's RTL).
+_PX4_AUTO, _PX4_SUB_MODES = 4, {3: LOITER, 5: RTL, 6: LAND}
+#: The ArduCopter modes a ground station may switch a vehicle to here (sitl_stubs.failsafe.plan_mode).
+_SWITCHABLE = frozenset({LOITER, RTL, LAND, SMART_RTL_MODE})
 
 
 def offset_clock(seconds: float, clock: Callable[[], float] = time.time) -> Callable[[], float]:
@@ -160,14 +166,18 @@ class Launch:
                  rtc: Callable[[], float] | None, *, boot: float = 0.0, system_time_s: float | None = None,
                  mission_current_unasked: bool = True,
                  position_intervals_s: tuple[float | None, float | None] = (None, None),
-                 setup: Callable[[], FlightSetup] | None = None, position: Position | None = None) -> None:
+                 sys_status_s: float | None = None,
+                 setup: Callable[[], FlightSetup] | None = None, position: Position | None = None,
+                 battery: Battery | None = None) -> None:
         self.flavour = flavour
+        self.battery = battery
         self._stored = stored
         self._rtc = rtc
         self._boot = boot
         self._setup, self.position = setup, position
         #: Per streamed message: its interval (s) unasked; a ground station's interval replaces it.
-        self._default_intervals = ({msg_id: None for msg_id in STREAMED} | {SYSTEM_TIME: system_time_s}
+        self._default_intervals = ({msg_id: None for msg_id in STREAMED} | {SYSTEM_TIME: system_time_s,
+                                                                             SYS_STATUS: sys_status_s}
                                    | dict(zip((HOME_POSITION, GLOBAL_POSITION_INT), position_intervals_s)))
         self.intervals: dict[int, float | None] = dict(self._default_intervals)
         self._next_send: dict[int, float] = {}
@@ -187,6 +197,7 @@ class Launch:
         self._armed_at: float | None = None
         self._delay_ends: float | None = None
         self._disarm_at: float | None = None                  # the auto-disarm, while armed on the ground
+        self._grounded = False                                # its takeoff never leaves the ground (a fault)
 
     # --- what the vehicle reports ------------------------------------------------------------------
 
@@ -216,6 +227,13 @@ class Launch:
         landed = self.flight.landed_state(now) if self.flight is not None else ON_GROUND
         return ExtendedSysState(mavlink.MAV_VTOL_STATE_UNDEFINED, landed)
 
+    def sys_status(self, now: float):
+        """SYS_STATUS now: the battery's charge, drawn in flight (:mod:`sitl_stubs.battery`; None: no battery)."""
+        if self.battery is None:
+            return None
+        self.battery.update(now, self._in_air)
+        return self.battery.status(self._in_air(now))
+
     def streamed(self, msg_id: int, now: float):
         """The message of a stream ``msg_id`` now (MISSION_CURRENT is the peer's: None here; None when the
         vehicle sends none, :meth:`system_time`, :meth:`sitl_stubs.position.Position.message`)."""
@@ -223,6 +241,8 @@ class Launch:
             return self.system_time(now)
         if msg_id == EXTENDED_SYS_STATE:
             return self.extended_sys_state(now)
+        if msg_id == SYS_STATUS:
+            return self.sys_status(now)
         if msg_id in POSITION_MESSAGES and self.position is not None:
             return self.position.message(msg_id, now, self.flight)
         return None
@@ -311,11 +331,43 @@ class Launch:
         self._disarm()
         return ACCEPTED, []
 
+    def set_mode(self, m: CommandLong, now: float) -> int:
+        """``MAV_CMD_DO_SET_MODE`` (param1 the base mode with ``MAV_MODE_FLAG_CUSTOM_MODE_ENABLED``). ArduPilot:
+        param2 the custom mode (``GCS_MAVLINK::_set_mode_common``: no custom flag ``UNSUPPORTED``,
+        ``set_mode`` refusing ``FAILED``); PX4: param2 the main mode, param3 the sub mode
+        (``Commander::handle_command`` ``VEHICLE_CMD_DO_SET_MODE``). A flying vehicle flies the new mode
+        (:meth:`sitl_stubs.flight.Flight.switch`); one on the ground only changes mode. Modes beyond
+        LOITER, RTL, LAND and SMART_RTL (PX4: AUTO's LOITER, RTL and LAND) are not simulated: ``FAILED``."""
+        if not int(m.param1) & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            return mavlink.MAV_RESULT_UNSUPPORTED
+        if self.flavour is Flavour.PX4:
+            mode = _PX4_SUB_MODES.get(int(m.param3)) if int(m.param2) == _PX4_AUTO else None
+            reported = _PX4_AUTO << 16 | int(m.param3) << 24
+        else:
+            mode = int(m.param2) if int(m.param2) in _SWITCHABLE else None
+            reported = mode
+        if mode is None:
+            return FAILED
+        if reported == self.mode:
+            return ACCEPTED                                # Copter::set_mode: already in it
+        if self.flight is not None and self.flight.active and self.flight.in_air(now) \
+                and not self.flight.switch(mode, now):
+            return FAILED
+        self._switched(reported)
+        return ACCEPTED
+
+    def _switched(self, mode: int) -> None:
+        """In another flight mode than the mission's: the mission stops (``AP_Mission::stop`` in ``ModeAuto::exit``)."""
+        if self.running:
+            self._reported = (self.seq, mavlink.MISSION_STATE_NOT_STARTED, 0)
+        self.mode, self.running = mode, False
+
     def _in_air(self, now: float) -> bool:
-        """Whether the vehicle has left the ground and not landed (without a flight: once it left)."""
+        """Whether the vehicle has left the ground and not landed (without a flight: once it left, unless
+        it never could)."""
         if self.flight is not None:
             return self.flight.in_air(now)
-        return self.departure is not None
+        return self.departure is not None and not self._grounded
 
     def _arm(self, now: float) -> None:
         if not self.armed:
@@ -381,8 +433,7 @@ class Launch:
                 elif event.kind is Kind.TEXT:
                     out.append(StatusText(*event.value))
                 elif event.kind is Kind.MODE:
-                    self.mode, self.running = event.value, False
-                    self._reported = (self.seq, mavlink.MISSION_STATE_NOT_STARTED, 0)
+                    self._switched(event.value)
                 else:
                     out += self._landed_disarm(event.value, now)
             if reached is not None and self.flavour is Flavour.ARDUPILOT:
@@ -423,6 +474,9 @@ class Launch:
         if self._setup is None or items[index].command != Command.NAV_TAKEOFF:
             return
         setup = self._setup()
+        self._grounded = setup.grounded
+        if setup.grounded:                            # the motors spin, the vehicle stays where it is
+            return
         try:
             self.flight = Flight(mission_route(items, index, setup.home), setup, start=now, armed_at=self._armed_at)
         except FlightModelError:

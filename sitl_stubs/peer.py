@@ -6,11 +6,11 @@ background thread that pumps it. Behind the socket sit one or more
 HEARTBEAT once a second (a quadrotor with its flavour's ``MAV_AUTOPILOT``, its mode and
 armed flag), a PX4 MISSION_CURRENT with it (``Behaviour.mission_current_unasked``), and answers the mission messages addressed to it or broadcast,
 plus the few commands a ground station sends first (``COMMAND_LONG``:
-``DO_SET_MISSION_CURRENT``, ``AUTOPILOT_VERSION`` requests) and those that start a
+``DO_SET_MISSION_CURRENT``, ``AUTOPILOT_VERSION`` requests), those that start a
 mission (``COMPONENT_ARM_DISARM``, ``MISSION_START``: :mod:`sitl_stubs.launch`; the mission is then
-flown, :mod:`sitl_stubs.flight`) and those that ask for messages (``SET_MESSAGE_INTERVAL`` and
-``REQUEST_MESSAGE`` for ``SYSTEM_TIME``, ``MISSION_CURRENT``, ``HOME_POSITION``, ``GLOBAL_POSITION_INT``
-and ``EXTENDED_SYS_STATE``, which go out only so unless the behaviour says the firmware streams them
+flown, :mod:`sitl_stubs.flight`), ``DO_SET_MODE`` (a hold, a return, a landing in flight) and those that ask for messages (``SET_MESSAGE_INTERVAL`` and
+``REQUEST_MESSAGE`` for ``SYSTEM_TIME``, ``MISSION_CURRENT``, ``HOME_POSITION``, ``GLOBAL_POSITION_INT``,
+``EXTENDED_SYS_STATE`` and ``SYS_STATUS`` (its battery, :mod:`sitl_stubs.battery`), which go out only so unless the behaviour says the firmware streams them
 unasked, :mod:`sitl_stubs.launch`; each vehicle stands at its ``home``, which it has once it has a GPS
 fix, until it flies, :mod:`sitl_stubs.position`); ``TIMESYNC`` requests are answered with the vehicle's
 boot clock. Any other command is acked ``MAV_RESULT_UNSUPPORTED``. Everything the peer sends and receives
@@ -51,6 +51,7 @@ from sitl_stubs.behaviours import Behaviour, behaviour_for
 from sitl_stubs.errors import PeerError, PeerStartError, SimInputError
 from sitl_stubs.faults import NO_FAULTS, Direction, FaultPipe, FaultScript, LogEntry
 from planner.flight.autopilot import DEFAULTS, NavParameters
+from sitl_stubs.battery import Battery, BatterySpec
 from sitl_stubs.failsafe import Fence
 from sitl_stubs.flight import FlightSetup
 from sitl_stubs.launch import MISSION_CURRENT, STREAMED, Launch
@@ -166,7 +167,7 @@ class Peer:
                  home: Home | Mapping[int, Home] | None = None,
                  heartbeat_period_s: float = 1.0, clock: Callable[[], float] = time.monotonic,
                  cold_start: bool = False, rtc: Callable[[], float] | None = time.time,
-                 speedup: float = 1.0) -> None:
+                 speedup: float = 1.0, battery: BatterySpec | Mapping[int, BatterySpec] = BatterySpec()) -> None:
         self.behaviour = flavour if isinstance(flavour, Behaviour) else behaviour_for(flavour)
         ids = (system_id,) if isinstance(system_id, int) else tuple(system_id)
         if not ids or len(set(ids)) != len(ids) or not all(isinstance(i, int) and 1 <= i <= 255 for i in ids):
@@ -196,6 +197,9 @@ class Peer:
         self.stats = PeerStats()
         booted_at = clock() if cold_start else None  # cold: just powered on, still booting
         homes = _homes(home, ids)
+        packs = battery if isinstance(battery, Mapping) else {i: battery for i in ids}
+        if not all(isinstance(packs.get(i), BatterySpec) for i in ids):
+            raise SimInputError(f"battery: {battery!r} is not a BatterySpec or one per system id")
         self.vehicles = tuple(Vehicle(self.behaviour, system_id=i, component_id=component_id, home=homes[i],
                                       faults=faults, booted_at=booted_at) for i in ids)
         self._requested_port = port
@@ -219,8 +223,11 @@ class Peer:
                                                    system_time_s=self.behaviour.system_time_interval_s,
                                                    mission_current_unasked=self.behaviour.mission_current_unasked,
                                                    position_intervals_s=self.behaviour.position_intervals_s,
+                                                   sys_status_s=self.behaviour.sys_status_interval_s,
                                                    setup=self._flight_setup(v),
-                                                   position=self._positions[v.address.system])
+                                                   position=self._positions[v.address.system],
+                                                   battery=Battery(packs[v.address.system],
+                                                                   drain=faults.battery_drain))
                           for v in self.vehicles}
         self._next_beat = {v.address.system: -math.inf for v in self.vehicles}
         self._remotes: dict[Any, _Remote] = {}
@@ -507,7 +514,7 @@ class Peer:
 
     def _tick(self, now: float) -> None:
         for vehicle, source, message in self._inbound.due(now):
-            if not vehicle.alive:
+            if not vehicle.alive or self._cut_off(vehicle, now):
                 continue
             if isinstance(message, CommandLong):
                 self._send(vehicle, self._answer_command(vehicle, message, source, now), now)
@@ -562,6 +569,8 @@ class Peer:
             launch = self._launches[vehicle.address.system]
             result, reply = launch.command(m, now)
             reply = [*reply, *self._unasked_current(vehicle, launch)]
+        elif m.command == mavlink.MAV_CMD_DO_SET_MODE:
+            result = self._launches[vehicle.address.system].set_mode(m, now)
         elif m.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
             result = self._launches[vehicle.address.system].set_interval(m, now)
         elif m.command == mavlink.MAV_CMD_REQUEST_MESSAGE and int(m.param1) in STREAMED:
@@ -613,7 +622,8 @@ class Peer:
                 fence = Fence.from_items(int(param("FENCE_TYPE", 0)), param("FENCE_ALT_MAX", 100.0),
                                          param("FENCE_RADIUS", 300.0), vehicle.stored(MissionType.FENCE))
             return FlightSetup(self.behaviour.flavour, vehicle.home, nav, param, fence,
-                               int(param("FENCE_ACTION", 0)), self.faults.push)
+                               int(param("FENCE_ACTION", 0)), self.faults.push, self.faults.speed_factor,
+                               self.faults.no_takeoff)
         return setup
 
     def _encoder(self, vehicle: Vehicle) -> Any:
@@ -624,7 +634,14 @@ class Peer:
             mav.signing.timestamp = signing_timestamp(time.time())
         return mav
 
+    def _cut_off(self, vehicle: Vehicle, now: float) -> bool:
+        """Whether the vehicle's radio link is lost now (:class:`sitl_stubs.faults.Outage`, timed from its takeoff)."""
+        flight = self._launches[vehicle.address.system].flight
+        return self.faults.outage is not None and flight is not None and self.faults.outage.active(now - flight.start)
+
     def _send(self, vehicle: Vehicle, messages: list, now: float) -> None:
+        if self._cut_off(vehicle, now):
+            return
         mav = self._encoders[vehicle.address.system]
         if self.signing_key is not None:  # keep the signing clock near real time, as receivers expect
             mav.signing.timestamp = max(mav.signing.timestamp, signing_timestamp(time.time()))
