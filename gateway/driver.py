@@ -113,8 +113,10 @@ class Job:
             self.on_change(self)
 
 
-def drive(jobs: Sequence[Job], *, clock: Callable[[], float] = time.monotonic) -> None:
-    """Run every job to its end, concurrently, over all their links, in this thread."""
+def drive(jobs: Sequence[Job], *, clock: Callable[[], float] = time.monotonic, speedup: float = 1.0) -> None:
+    """Run every job to its end, concurrently, over all their links, in this thread. ``speedup``: how many
+    seconds of ``clock`` pass per second of wall time (a clock that runs as a sped-up simulation's
+    vehicles do, ``sitl_stubs`` ``--speedup``), which the waits between deadlines are divided by."""
     links = {id(job.link): job.link for job in jobs}
     groups = [(link, [job for job in jobs if job.link is link]) for link in links.values()]
     now = clock()
@@ -141,7 +143,7 @@ def drive(jobs: Sequence[Job], *, clock: Callable[[], float] = time.monotonic) -
         for _, active in live:
             for job in active:
                 job.expire(now)
-        ready = _wait(live, clock)
+        ready = _wait(live, clock, speedup)
 
 
 def _discard_stale(link: Link, jobs: Sequence[Job], now: float) -> None:
@@ -177,7 +179,7 @@ def _pump(link: Link, jobs: list[Job], now: float, *, readable: bool) -> None:
                 job.feed(source, msg, now)
 
 
-def _wait(live: list[tuple[Link, list[Job]]], clock: Callable[[], float]) -> set[int]:
+def _wait(live: list[tuple[Link, list[Job]]], clock: Callable[[], float], speedup: float = 1.0) -> set[int]:
     """Sleep until a link is readable or the next deadline; returns the readable links' ids."""
     wake: list[float] = []
     fds: dict[int, int] = {}
@@ -189,7 +191,7 @@ def _wait(live: list[tuple[Link, list[Job]]], clock: Callable[[], float]) -> set
             wake += [d for d in deadlines if d is not None]
     if not fds:
         return set()
-    readable, _, _ = select.select(list(fds), [], [], max(0.0, min(wake) - clock()))
+    readable, _, _ = select.select(list(fds), [], [], max(0.0, min(wake) - clock()) / speedup)
     return {fds[fd] for fd in readable}
 
 

@@ -24,7 +24,7 @@ import time
 from datetime import datetime, timedelta, timezone
 from collections import Counter
 from dataclasses import dataclass, field
-from typing import Callable, Sequence
+from typing import Callable, Generator, Sequence
 
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TaskID, TextColumn, TimeElapsedColumn
@@ -51,6 +51,9 @@ from missions.start import departure_instant, held_departure, ms_of_day, waits_i
 MISSION_TYPE_ORDER = (MissionType.MISSION, MissionType.FENCE, MissionType.RALLY)
 
 MissionSource = Mission | Callable[[Flavour], Mission]
+#: What a drone's job does after its upload and start: ``then(target, info, report, utc_offset_s)`` yields
+#: more machines on the same link (``zsp fly``'s watch over the flight).
+Then = Callable[..., Generator]
 
 
 class Verdict(enum.Enum):
@@ -186,16 +189,19 @@ def check_read_back(drone: str, flavour: Flavour, sent: Sequence, read: Sequence
 
 def _drone_script(target: Target, link: Link, report: DroneReport, *, check: bool, discovery_timeout: float,
                   recovery: Recovery, enable_fence: bool, param_timing: ParamTiming, start_timing: StartTiming,
-                  utc_offset_s: float, home_check: HomeCheck | None):
-    """The job of one drone: wait for its HEARTBEAT, then :func:`transfer_script`."""
+                  utc_offset_s: float, home_check: HomeCheck | None, then: Then | None = None):
+    """The job of one drone: wait for its HEARTBEAT, then :func:`transfer_script`, then ``then``'s machines."""
     wait = yield WaitHeartbeat(target.system, discovery_timeout, heard=link.heard, where=link.url)
     info = wait.info
     report.system, report.flavour = info.address.system, info.flavour
-    return (yield from transfer_script(target, info, report, own=link.own, timing=link.timing,
-                                       rtt=link.round_trip(info.address.system), check=check, recovery=recovery,
-                                       enable_fence=enable_fence, param_timing=param_timing,
-                                       start_timing=start_timing, utc_offset_s=utc_offset_s,
-                                       home_check=home_check))
+    report = yield from transfer_script(target, info, report, own=link.own, timing=link.timing,
+                                        rtt=link.round_trip(info.address.system), check=check, recovery=recovery,
+                                        enable_fence=enable_fence, param_timing=param_timing,
+                                        start_timing=start_timing, utc_offset_s=utc_offset_s,
+                                        home_check=home_check)
+    if then is not None:
+        yield from then(target, info, report, utc_offset_s)
+    return report
 
 
 def transfer_script(target: Target, info: VehicleInfo, report: DroneReport, *, own: Address = GCS_ADDRESS,
@@ -369,12 +375,16 @@ def upload_fleet(targets: Sequence[Target], *, timing: Timing = Timing(), signin
                  enable_fence: bool = True, param_timing: ParamTiming = ParamTiming(),
                  on_change: Callable[[DroneReport], None] | None = None,
                  clock: Callable[[], float] = time.monotonic, start_timing: StartTiming = StartTiming(),
-                 utc: Callable[[], float] = time.time, home_check: HomeCheck | None = None) -> list[DroneReport]:
+                 utc: Callable[[], float] = time.time, home_check: HomeCheck | None = None,
+                 then: Then | None = None, on_link: Callable[[Link], None] | None = None,
+                 speedup: float = 1.0) -> list[DroneReport]:
     """Upload (and verify) every target's mission concurrently, switch its fence on (unless
     ``enable_fence=False``) and start it at its ``departure`` when it has one; one report per target,
     in order. ``utc`` is the UTC clock the departures are read on. With a ``home_check`` a vehicle
     that does not stand at its mission's takeoff point is refused before anything is uploaded to it
-    (:mod:`gateway.home`; None: not checked)."""
+    (:mod:`gateway.home`; None: not checked). ``then`` continues each drone's job after its start on
+    the same link (:data:`Then`); ``on_link`` sees each link once opened; ``speedup`` is how fast ``clock``
+    runs against the wall (:func:`gateway.driver.drive`)."""
     check_targets(targets)
     reports = [DroneReport(t.drone, t.url, t.system) for t in targets]
     utc_offset_s = utc() - clock()                          # one for the fleet: every start on one clock
@@ -389,13 +399,16 @@ def upload_fleet(targets: Sequence[Target], *, timing: Timing = Timing(), signin
                 except LinkError as exc:
                     _close(report, Verdict.LINK_ERROR, str(exc), 0.0)
                     continue
+                if on_link is not None:
+                    on_link(link)
             job = Job(link, target.system,
                       _drone_script(target, link, report, check=check, discovery_timeout=discovery_timeout,
                                     recovery=recovery, enable_fence=enable_fence, param_timing=param_timing,
-                                    start_timing=start_timing, utc_offset_s=utc_offset_s, home_check=home_check),
+                                    start_timing=start_timing, utc_offset_s=utc_offset_s, home_check=home_check,
+                                    then=then),
                       on_change=_reporter(report, on_change))
             jobs.append(job)
-        drive(jobs, clock=clock)
+        drive(jobs, clock=clock, speedup=speedup)
     finally:
         for link in links.values():
             link.close()

@@ -13,7 +13,7 @@ from __future__ import annotations
 import re
 import socket
 from dataclasses import dataclass
-from typing import Any, Iterable
+from typing import Any, Callable, Iterable
 
 from pymavlink import mavutil
 
@@ -88,6 +88,8 @@ class Link:
         self._datagrams = False
         self._socket: socket.socket | None = None
         self._next_heartbeat = 0.0
+        #: Called with every datagram or chunk read and every frame sent, as bytes (a recorder: ``zsp fly``'s tlogs).
+        self.tap: Callable[[bytes], None] | None = None
 
     # --- life cycle -------------------------------------------------------------------------
 
@@ -169,9 +171,14 @@ class Link:
         for msg in messages:
             try:
                 if self.signing is None:
-                    conn.write(frame(msg, conn.mav))  # the lean path: no pymavlink message built
+                    data = frame(msg, conn.mav)       # the lean path: no pymavlink message built
+                    conn.write(data)
                 else:
-                    conn.mav.send(encode(msg, conn.mav))
+                    pm = encode(msg, conn.mav)
+                    conn.mav.send(pm)
+                    data = bytes(pm.get_msgbuf())
+                if self.tap is not None:
+                    self.tap(data)
             except OSError as exc:
                 raise LinkError(f"link {self.url}: send failed: {exc}") from exc
 
@@ -194,6 +201,8 @@ class Link:
             if not data:
                 return received
             self.heard.reads += 1
+            if self.tap is not None:
+                self.tap(data)
             for decoded in self._messages(data):
                 self._learn(*decoded)
                 received.append(decoded)

@@ -158,7 +158,10 @@ class Peer:
     The vehicles have booted long ago unless ``cold_start``: then they have just been powered on
     and refuse uploads as their firmware does while booting (``Behaviour.boot_refusal_s``), as
     every vehicle does after a restart. Each stands at ``home`` (one for all, or a mapping by system
-    id; default 0, 0, 0), and has its GPS fix there ``faults.no_fix_s`` after the peer was made.
+    id; default 0, 0, 0), and has its GPS fix there ``faults.no_fix_s`` after the peer was made. Each has a
+    battery (``battery``: one for all or one per system id, :mod:`sitl_stubs.battery`); ``flight_faults`` gives
+    vehicles a fault script of their own for what happens in flight (its push, speed, takeoff, battery drain
+    and radio outage), so that one vehicle of a peer misbehaves and the others fly as planned.
     """
 
     def __init__(self, flavour: str | Flavour | Behaviour = "px4", *, system_id: int | Sequence[int] = 1,
@@ -167,7 +170,8 @@ class Peer:
                  home: Home | Mapping[int, Home] | None = None,
                  heartbeat_period_s: float = 1.0, clock: Callable[[], float] = time.monotonic,
                  cold_start: bool = False, rtc: Callable[[], float] | None = time.time,
-                 speedup: float = 1.0, battery: BatterySpec | Mapping[int, BatterySpec] = BatterySpec()) -> None:
+                 speedup: float = 1.0, battery: BatterySpec | Mapping[int, BatterySpec] = BatterySpec(),
+                 flight_faults: Mapping[int, FaultScript] | None = None) -> None:
         self.behaviour = flavour if isinstance(flavour, Behaviour) else behaviour_for(flavour)
         ids = (system_id,) if isinstance(system_id, int) else tuple(system_id)
         if not ids or len(set(ids)) != len(ids) or not all(isinstance(i, int) and 1 <= i <= 255 for i in ids):
@@ -184,6 +188,12 @@ class Peer:
             raise SimInputError(f"heartbeat period: {heartbeat_period_s!r} is not a positive number of seconds")
         if not isinstance(faults, FaultScript):
             raise SimInputError(f"faults: {faults!r} is not a FaultScript")
+        flight_faults = dict(flight_faults or {})
+        if not all(isinstance(f, FaultScript) and i in ids for i, f in flight_faults.items()):
+            raise SimInputError(f"flight faults: {flight_faults!r} is not a FaultScript per system id of this peer")
+        #: Per system id, the fault script of its flight (push, speed, takeoff, battery, outage): ``faults`` unless
+        #: ``flight_faults`` gives the vehicle one of its own.
+        self._flight_faults = {i: flight_faults.get(i, faults) for i in ids}
         low, high = SPEEDUPS
         if isinstance(speedup, bool) or not isinstance(speedup, (int, float)) or not low <= speedup <= high:
             raise SimInputError(f"speedup: {speedup!r} is not a number from {low:g} to {high:g}")
@@ -227,7 +237,8 @@ class Peer:
                                                    setup=self._flight_setup(v),
                                                    position=self._positions[v.address.system],
                                                    battery=Battery(packs[v.address.system],
-                                                                   drain=faults.battery_drain))
+                                                                   drain=self._flight_faults[v.address.system]
+                                                                   .battery_drain))
                           for v in self.vehicles}
         self._next_beat = {v.address.system: -math.inf for v in self.vehicles}
         self._remotes: dict[Any, _Remote] = {}
@@ -610,6 +621,7 @@ class Peer:
         (the pump holds the lock then): its navigation parameters where its table has them (the
         firmware's defaults otherwise), ``FENCE_ENABLE``, ``FENCE_TYPE``, ``FENCE_ACTION`` and the rest."""
         params = self._params[vehicle.address.system]
+        faults = self._flight_faults[vehicle.address.system]
 
         def param(name: str, default: float) -> float:
             return float(params.value(name)) if name in params.names else default
@@ -622,8 +634,8 @@ class Peer:
                 fence = Fence.from_items(int(param("FENCE_TYPE", 0)), param("FENCE_ALT_MAX", 100.0),
                                          param("FENCE_RADIUS", 300.0), vehicle.stored(MissionType.FENCE))
             return FlightSetup(self.behaviour.flavour, vehicle.home, nav, param, fence,
-                               int(param("FENCE_ACTION", 0)), self.faults.push, self.faults.speed_factor,
-                               self.faults.no_takeoff)
+                               int(param("FENCE_ACTION", 0)), faults.push, faults.speed_factor,
+                               faults.no_takeoff)
         return setup
 
     def _encoder(self, vehicle: Vehicle) -> Any:
@@ -636,8 +648,8 @@ class Peer:
 
     def _cut_off(self, vehicle: Vehicle, now: float) -> bool:
         """Whether the vehicle's radio link is lost now (:class:`sitl_stubs.faults.Outage`, timed from its takeoff)."""
-        flight = self._launches[vehicle.address.system].flight
-        return self.faults.outage is not None and flight is not None and self.faults.outage.active(now - flight.start)
+        flight, outage = self._launches[vehicle.address.system].flight, self._flight_faults[vehicle.address.system].outage
+        return outage is not None and flight is not None and outage.active(now - flight.start)
 
     def _send(self, vehicle: Vehicle, messages: list, now: float) -> None:
         if self._cut_off(vehicle, now):

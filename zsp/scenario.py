@@ -3,7 +3,8 @@
 The planner reads the airspace and the flights (:func:`planner.scenario.load_scenario`),
 :mod:`missions.settings` the ``mission`` section, and this module the drones' vehicles: their
 MAVLink system id, their link URL and the autopilot flavour a mission is built for when no
-HEARTBEAT says otherwise.
+HEARTBEAT says otherwise; and the ``monitor`` section: how ``zsp fly`` watches the flights (the
+telemetry rate) and answers one that falls out of conformance (:class:`gateway.response.Policy`).
 """
 
 from __future__ import annotations
@@ -14,15 +15,21 @@ from pathlib import Path
 
 from gateway.errors import GatewayInputError
 from gateway.link import parse_url
+from gateway.response import Policy
+from gateway.telemetry import DEFAULT_RATE_HZ
 from missions.items import Flavour, Home
 from missions.settings import SCENARIO_SECTION, MissionSettings, parse_mission_settings
 from planner.deconflict.scenario import FLIGHT_FIELDS, SECTION as DECONFLICTION, DeconflictionSpec, parse_deconfliction
 from planner.errors import FlightModelError
-from planner.fields import FieldReader, join
+from planner.fields import Bound, FieldReader, join
 from planner.scenario import Drone, Scenario as Airspace, parse_scenario, read_scenario_document
 from zsp.errors import AppInputError
 
-__all__ = ["Scenario", "Vehicle", "load_scenario", "VEHICLE_FIELDS"]
+__all__ = ["Scenario", "Vehicle", "Monitor", "load_scenario", "VEHICLE_FIELDS", "MONITOR"]
+
+#: The top-level section of the flights' monitor, and the bounds of its telemetry rate (Hz).
+MONITOR = "monitor"
+RATE_HZ = Bound(0.2, 50.0, "Hz")
 
 #: The drone fields this module owns.
 VEHICLE_FIELDS = frozenset({"system_id", "link", "flavour"})
@@ -43,6 +50,15 @@ class Vehicle:
 
 
 @dataclass(frozen=True, slots=True)
+class Monitor:
+    """How ``zsp fly`` watches the flights: ``response`` (``alert``, ``hold``, ``return`` or ``land``) answers a
+    flight that falls out of conformance, ``rate_hz`` is the telemetry rate asked of each vehicle."""
+
+    response: Policy = Policy.ALERT
+    rate_hz: float = DEFAULT_RATE_HZ
+
+
+@dataclass(frozen=True, slots=True)
 class Scenario:
     """A scenario file: ``airspace`` (the planner's part), mission settings, each drone's vehicle, deconfliction."""
 
@@ -50,6 +66,7 @@ class Scenario:
     mission: MissionSettings
     vehicles: Mapping[str, Vehicle]
     deconfliction: DeconflictionSpec = DeconflictionSpec()
+    monitor: Monitor = Monitor()
 
     @property
     def name(self) -> str:
@@ -123,14 +140,25 @@ def load_scenario(spec: str | Path | Mapping) -> Scenario:
     """Load a whole scenario from a JSON file path, a dict, or the name of a bundled scenario."""
     document = read_scenario_document(spec)
     airspace = parse_scenario(document.data, document.source, document.base_dir,
-                              other_fields={"": {SCENARIO_SECTION, DECONFLICTION},
+                              other_fields={"": {SCENARIO_SECTION, DECONFLICTION, MONITOR},
                                             "drones": VEHICLE_FIELDS | FLIGHT_FIELDS})
     vehicles = _parse_vehicles(FieldReader(document.source), document.data["drones"])
     mission = parse_mission_settings(document.data, document.source)
     airspace = _mission_speed(airspace, document, mission)
     airspace = replace(airspace, flight=replace(airspace.flight, waypoint_tolerance_m=mission.geometry_tolerance_m))
     return Scenario(airspace, mission, dict(zip((d.id for d in airspace.drones), vehicles)),
-                    parse_deconfliction(document.data, document.source, airspace))
+                    parse_deconfliction(document.data, document.source, airspace),
+                    _parse_monitor(FieldReader(document.source), document.data))
+
+
+def _parse_monitor(r: FieldReader, data: dict) -> Monitor:
+    """The ``monitor`` section (every default without one)."""
+    obj = r.obj(data.get(MONITOR, {}), MONITOR, {"response", "rate_hz"})
+    response = r.get(obj, "response", MONITOR, "string", Policy.ALERT.value)
+    policies = [p.value for p in Policy]
+    if response not in policies:
+        raise r.error(f"{MONITOR}.response", f"expected one of {policies}, got {response!r}")
+    return Monitor(Policy(response), r.bounded(obj, "rate_hz", MONITOR, RATE_HZ, DEFAULT_RATE_HZ))
 
 
 def _mission_speed(airspace: Airspace, document, mission: MissionSettings) -> Airspace:

@@ -27,6 +27,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from dataclasses import dataclass, field
 from datetime import datetime, timedelta, timezone
 
 from rich.table import Table
@@ -42,12 +43,35 @@ from gateway.signing import Signing
 from missions.start import START_HORIZON_S, waits_in_mission
 from zsp import console
 from zsp.commands._vehicle import signing, timing
-from zsp.deconfliction import deconflict_scenario, given_routes, plan_start, planned_holds
+from zsp.deconfliction import deconflict_scenario, given_routes, independent, plan_start, planned_holds
 from zsp.jobs import home_offset_m, mission_builder, plan_routes
-from zsp.scenario import load_scenario
+from zsp.scenario import Scenario, load_scenario
+
+
+@dataclass(frozen=True)
+class Prepared:
+    """A fleet ready to upload: its targets, the drones not planned, and with ``--deconflict`` the plan's
+    start and placements (what ``zsp fly`` watches the flights against)."""
+
+    scenario: Scenario
+    targets: list[Target]
+    routes: dict
+    departures: dict
+    unplanned: list
+    start: datetime | None = None
+    placements: dict = field(default_factory=dict)
 
 
 def run(args: argparse.Namespace) -> int:
+    prepared = prepare(args)
+    reports = upload(prepared, args)
+    report_tables(prepared, reports, args)
+    return console.exit_code(len(prepared.unplanned) + sum(not r.ok for r in reports))
+
+
+def prepare(args: argparse.Namespace) -> Prepared:
+    """Read and check the command line, plan (and deconflict) the scenario, and build each drone's target;
+    bad input raises before anything is sent."""
     scenario = load_scenario(args.scenario)
     drones = {d.id: d for d in scenario.drones}
     links = dict(args.link)
@@ -71,14 +95,14 @@ def run(args: argparse.Namespace) -> int:
                                 "planning-only flight); give each drone to upload its MAVLink system id 1..255")
     for drone_id in order:  # every URL checked before the planning, which takes its time
         resolve_url(url[drone_id])
-    signing_, timing_ = signing(args), timing(args)
+    signing(args), timing(args)                            # a bad key or timing fails before the planning
     if (args.start is not None or args.start_missions) and not args.deconflict:
         raise GatewayInputError("--start and --start-missions need --deconflict (the departures are the plan's)")
     if args.start_missions and args.backend != "native":
         raise GatewayInputError("--start-missions: the mavsdk backend does not start missions; use --backend native")
-    departures, holds = {}, {}
+    departures, holds, start, placements = {}, {}, None, {}
     if args.deconflict:
-        routes, departures, holds = _deconflicted(scenario, order, args)
+        routes, departures, holds, start, placements = _deconflicted(scenario, order, args)
     else:
         routes = {r.drone.id: r for r in plan_routes(scenario, args.route, end=args.end)}
     targets = [Target(d, url[d], scenario.vehicle(d).system_id,
@@ -90,26 +114,37 @@ def run(args: argparse.Namespace) -> int:
                for d in order if routes[d].route is not None]
     unplanned = [routes[d] for d in order if routes[d].route is None]
     check_targets(targets)
+    return Prepared(scenario, targets, routes, departures, unplanned, start, placements)
+
+
+def upload(prepared: Prepared, args: argparse.Namespace, **more) -> list[DroneReport]:
+    """Upload (verify, start) every target as the options say, with a progress bar; ``more`` goes to the
+    fleet upload (``zsp fly``'s watch)."""
+    scenario, targets = prepared.scenario, prepared.targets
+    signing_, timing_ = signing(args), timing(args)
     backend = _backend(args.backend, timing_, signing_)
     home_check = HomeCheck(home_offset_m(scenario, args.allow_home_offset))
     options = dict(enable_fence=args.fence_params, home_check=home_check)
     if backend is upload_fleet:  # MAVSDK's parameter protocol keeps its own timing
         options["param_timing"] = ParamTiming(reply=timing_.reply, retries=timing_.retries)
     with FleetProgress(targets) as progress:
-        reports = backend(targets, timing=timing_, signing=signing_, check=args.verify,
-                          discovery_timeout=args.discovery_timeout, on_change=progress.update,
-                          recovery=Recovery(keep_partial=args.keep_partial, restarts=args.restarts), **options)
+        return backend(targets, timing=timing_, signing=signing_, check=args.verify,
+                       discovery_timeout=args.discovery_timeout, on_change=progress.update,
+                       recovery=Recovery(keep_partial=args.keep_partial, restarts=args.restarts), **options, **more)
+
+
+def report_tables(prepared: Prepared, reports: list[DroneReport], args: argparse.Namespace) -> None:
+    """The closing tables of an upload, and a line per drone not uploaded (named after ``args.command``)."""
     console.print_table(report_table(reports))
     if args.deconflict:
-        console.print_table(_departure_table(targets, departures, reports))
+        console.print_table(_departure_table(prepared.targets, prepared.departures, reports))
     else:
-        console.print_table(_flight_table(scenario, [routes[t.drone] for t in targets]))
-    for routed in unplanned:
-        print(f"zsp upload: drone {routed.drone.id!r} not uploaded: {routed.error}", file=sys.stderr)
+        console.print_table(_flight_table(prepared.scenario, [prepared.routes[t.drone] for t in prepared.targets]))
+    for routed in prepared.unplanned:
+        print(f"zsp {args.command}: drone {routed.drone.id!r} not uploaded: {routed.error}", file=sys.stderr)
     for report in reports:
         if isinstance(report.result, HomeResult):
-            print(f"zsp upload: {_not_at_takeoff(report)}", file=sys.stderr)
-    return console.exit_code(len(unplanned) + sum(not r.ok for r in reports))
+            print(f"zsp {args.command}: {_not_at_takeoff(report)}", file=sys.stderr)
 
 
 def _not_at_takeoff(report: DroneReport) -> str:
@@ -123,12 +158,15 @@ def _not_at_takeoff(report: DroneReport) -> str:
             f"{math.ceil(home.offset_m)} to upload anyway")
 
 
-def _deconflicted(scenario, order, args) -> tuple[dict, dict, dict]:
-    """Each drone's deconflicted route (a refused one with its reason), its departure as a UTC time and
-    its planned hovers; a departure already past is refused before anything is sent (its mission would
-    wait a day)."""
+def _deconflicted(scenario, order, args) -> tuple[dict, dict, dict, datetime, dict]:
+    """Each drone's deconflicted route (a refused one with its reason), its departure as a UTC time, its
+    planned hovers, the plan's start and the placements; a departure already past is refused before
+    anything is sent (its mission would wait a day). ``args.independent`` (``zsp fly`` without
+    ``--deconflict``): each drone on its first candidate at its requested time instead."""
     start = plan_start(scenario, args.start)              # a bad --start fails before the deconfliction
-    result, _ = deconflict_scenario(scenario)
+    result, airspace = deconflict_scenario(scenario)
+    if getattr(args, "independent", False):
+        result = independent(result, airspace)
     placements = {p.request.id: p for p in result.placements}
     given = given_routes(scenario, result)
     routes = {d: given[d] for d in order}
@@ -145,7 +183,7 @@ def _deconflicted(scenario, order, args) -> tuple[dict, dict, dict]:
                                 f"{first:%Y-%m-%d %H:%M:%S} UTC is more than {START_HORIZON_S / 3600:g} h ahead, beyond "
                                 "what a mission's start item holds (an ArduPilot NAV_DELAY is a time of day); "
                                 "upload it on the day")
-    return routes, departures, planned_holds(result)
+    return routes, departures, planned_holds(result), start, placements
 
 
 def _departure_table(targets, departures, reports) -> Table:

@@ -1,0 +1,203 @@
+"""Sans-IO watch over flying vehicles: telemetry, conformance and the planned response, per vehicle and per fleet.
+
+A :class:`Watch` is the machine (:class:`gateway.protocol.Machine`) a drone's job runs once its mission
+has started: it asks the vehicle for its telemetry (:class:`gateway.telemetry.Telemetry`), feeds each
+sample and the clock to the flight's conformance (:class:`missions.conformance.Conformance`, on UTC:
+the driver's clock plus ``utc_offset_s``), and when the flight first becomes nonconforming carries out
+the scenario's policy (:class:`gateway.response.Response`). It ends when the flight has ended (landed
+and disarmed) or at ``until`` (driver clock).
+
+A :class:`FleetWatch` holds every drone's watch and, once a second of the driver's clock, hands its
+subscribers :meth:`FleetWatch.snapshot`: plain data a web page or a table can show (per vehicle its
+position, conformance state, lateness, battery and current leg; a new trail point each second).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Callable
+
+from gateway.messages import Address, Message
+from gateway.protocol import GCS_ADDRESS, Outcome, Result
+from gateway.response import Outcome as ResponseOutcome, Policy, Response
+from gateway.telemetry import DEFAULT_RATE_HZ, Battery, Landed, Mode, Position, Progress, Reached, Telemetry
+from missions.conformance import Conformance, State, Transition
+from missions.items import Flavour
+from missions.plan4d import PlannedFlight
+
+__all__ = ["Watch", "FleetWatch"]
+
+
+class Watch:
+    """One vehicle's watch (module docstring)."""
+
+    def __init__(self, plan: PlannedFlight, vehicle: Address, flavour: Flavour, policy: Policy, *,
+                 utc_offset_s: float, rate_hz: float = DEFAULT_RATE_HZ, until: float | None = None,
+                 own: Address = GCS_ADDRESS, reply_s: float = 0.5, fleet: FleetWatch | None = None,
+                 on_transition: Callable[[str, Transition], None] | None = None) -> None:
+        self.plan, self.vehicle, self.flavour, self.policy = plan, Address(*vehicle), flavour, policy
+        self.offset, self.until, self.own, self.reply_s = utc_offset_s, until, own, reply_s
+        self.telemetry = Telemetry(self.vehicle, rate_hz=rate_hz, own=own, reply_s=reply_s)
+        self.conformance = Conformance(plan)
+        self.response: Response | None = None
+        self.outcome: Outcome | None = None
+        self.position: Position | None = None
+        self.battery: Battery | None = None
+        self.mode: Mode | None = None
+        self._fleet, self._on_transition = fleet, on_transition
+        if fleet is not None:
+            fleet.add(self)
+
+    @property
+    def drone(self) -> str:
+        return self.plan.drone
+
+    @property
+    def done(self) -> bool:
+        return self.outcome is not None
+
+    def start(self, now: float) -> list[Message]:
+        return self.telemetry.start(now) + self._after(self.conformance.tick(now + self.offset), now)
+
+    def next_deadline(self) -> float | None:
+        if self.done:
+            return None
+        due = [self.telemetry.next_deadline()]
+        conformance = self.conformance.next_deadline()
+        if conformance is not None:
+            due.append(conformance - self.offset)
+        if self.response is not None and (deadline := self.response.next_deadline()) is not None:
+            due.append(deadline)
+        if self.until is not None:
+            due.append(self.until)
+        return min(d for d in due if d is not None)
+
+    def receive(self, source: Address, msg: Message, now: float) -> list[Message]:
+        if self.done:
+            return []
+        out, sample = self.telemetry.receive(source, msg, now)
+        if self.response is not None:
+            out += self.response.receive(source, msg, now)
+        if sample is None:
+            return out
+        if self.response is not None:
+            self.response.sample(sample)
+        t, c = now + self.offset, self.conformance
+        if isinstance(sample, Position):
+            self.position = sample
+            moves = c.position(t, sample.lat, sample.lon, sample.alt_m)
+        elif isinstance(sample, Reached):
+            moves = c.reached(t, sample.seq)
+        elif isinstance(sample, Progress):
+            moves = c.progress(t, sample.seq)
+        elif isinstance(sample, Landed):
+            moves = c.landed(t, sample.on_ground)
+        elif isinstance(sample, Mode):
+            self.mode = sample
+            moves = c.armed(t, sample.armed)
+        else:
+            self.battery = sample
+            moves = c.battery(t, sample.remaining_pct)
+        return out + self._after(moves, now)
+
+    def on_timeout(self, now: float) -> list[Message]:
+        if self.done:
+            return []
+        out = self.telemetry.on_timeout(now)
+        if self.response is not None:
+            out += self.response.on_timeout(now)
+        return out + self._after(self.conformance.tick(now + self.offset), now)
+
+    def _after(self, moves: list[Transition], now: float) -> list[Message]:
+        """Log the transitions, answer the first fall out of conformance, end when the flight has or time is up."""
+        out: list[Message] = []
+        for move in moves:
+            if self._on_transition is not None:
+                self._on_transition(self.drone, move)
+            if move.new is State.NONCONFORMING and self.response is None:
+                self.response = Response(self.policy, self.vehicle, self.flavour, own=self.own, reply_s=self.reply_s)
+                out += self.response.start(now)
+        if self.conformance.state is State.ENDED or (self.until is not None and now >= self.until):
+            self.outcome = Outcome(Result.SUCCESS)
+        if self._fleet is not None:
+            self._fleet.tick(now)
+        return out
+
+    # --- what it shows ---------------------------------------------------------------------------------
+
+    def snapshot(self, now: float) -> dict:
+        """This vehicle now, as plain data (module docstring)."""
+        t, c, p = now + self.offset, self.conformance, self.position
+        lateness = c.lateness_s(t)
+        return {
+            "drone": self.drone, "system_id": self.vehicle.system, "state": c.state.value,
+            "position": None if p is None else {"lat": p.lat, "lon": p.lon, "alt_m": round(p.alt_m, 2),
+                                                "ground_speed_m_s": round(p.ground_speed, 2),
+                                                "age_s": round(now - p.t, 2)},
+            "leg": c.current_leg, "lateness_s": None if lateness is None else round(lateness, 2),
+            "battery_pct": None if self.battery is None else self.battery.remaining_pct,
+            "mode": None if self.mode is None else self.mode.custom_mode,
+            "armed": None if self.mode is None else self.mode.armed,
+            "excursion": next((e.cause for e in c.excursions[-1:] if e.end is None), None),
+            "response": None if self.response is None else self.response.outcome.result.value,
+        }
+
+    def report(self, now: float) -> dict:
+        """The flight's conformance for the report (UTC seconds; lengths in seconds)."""
+        t, c = now + self.offset, self.conformance
+        flown = sum(c.seconds_in(s) for s in (State.CONFORMING, State.NONCONFORMING, State.CONTINGENT))
+        response = None if self.response is None else _response_json(self.response.outcome, self.offset)
+        return {
+            "drone": self.drone, "system_id": self.vehicle.system, "state": c.state.value,
+            "seconds": {s.value: round(c.seconds_in(s), 3) for s in State if s is not State.ENDED},
+            "conforming_share": None if flown == 0 else round(c.seconds_in(State.CONFORMING) / flown, 4),
+            "out_s": round(c.out_s(t), 3),
+            "excursions": [{"start_utc": round(e.start, 3), "length_s": round(e.length_s(t), 3), "rule": e.rule,
+                            "cause": e.cause, "open": e.end is None} for e in c.excursions],
+            "transitions": [{"t_utc": round(m.t, 3), "from": m.old.value, "to": m.new.value, "cause": m.cause}
+                            for m in c.transitions],
+            "legs": [{"leg": leg.leg, "kind": leg.kind, "reached_utc": _rounded(leg.reached_s),
+                      "lateness_s": _rounded(leg.lateness_s), "in_window": leg.in_window}
+                     for leg in c.leg_timings()],
+            "battery_fault": c.battery_fault, "response": response, "telemetry_refused": list(self.telemetry.refused),
+        }
+
+
+def _rounded(value: float | None) -> float | None:
+    return None if value is None else round(value, 3)
+
+
+def _response_json(outcome: ResponseOutcome, offset: float) -> dict:
+    def utc(t: float | None) -> float | None:
+        return None if t is None else round(t + offset, 3)
+    return {"policy": outcome.policy.value, "result": outcome.result.value, "mode": outcome.mode,
+            "commanded_utc": utc(outcome.started_at), "acked_utc": utc(outcome.acked_at),
+            "mode_utc": utc(outcome.mode_at), "settled_utc": utc(outcome.settled_at), "message": outcome.message}
+
+
+class FleetWatch:
+    """Every drone's watch, and a snapshot of them all once a second of the driver's clock (module docstring)."""
+
+    def __init__(self) -> None:
+        self.watches: dict[str, Watch] = {}
+        self._subscribers: list[Callable[[dict], None]] = []
+        self._second = -math.inf
+
+    def add(self, watch: Watch) -> None:
+        self.watches[watch.drone] = watch
+
+    def subscribe(self, callback: Callable[[dict], None]) -> None:
+        """Call ``callback(snapshot)`` once a second from now on."""
+        self._subscribers.append(callback)
+
+    def snapshot(self, now: float) -> dict:
+        """``{"t": driver clock, "vehicles": [per vehicle, Watch.snapshot]}``."""
+        return {"t": now, "vehicles": [w.snapshot(now) for w in self.watches.values()]}
+
+    def tick(self, now: float) -> None:
+        second = math.floor(now)
+        if second > self._second and self._subscribers:
+            self._second = second
+            snapshot = self.snapshot(now)
+            for callback in self._subscribers:
+                callback(snapshot)

@@ -1,0 +1,187 @@
+"""A placed flight's 4-D plan as a monitor checks it: its volumes, its legs' time windows, its energy.
+
+:func:`planned_flight` turns one placement of a deconflicted plan (``planner.deconflict``) and the
+mission built from it into a :class:`PlannedFlight`, plain data in the vehicle's own frame:
+
+* **Volumes**, the ASTM F3548-21 volumes of its operational intent as :mod:`missions.intents` exports
+  them: one per leg, the leg's ground track buffered by half the horizontal separation minimum, its
+  floor and ceiling widened by half the vertical one (the floor not below the ground), from the leg's
+  earliest entry to its latest exit (the α-cut at the plan's ``conflict_possibility``); one more after
+  a planned hover. Unlike the export they are kept in metres about the vehicle's home and in altitude
+  above home, what ``GLOBAL_POSITION_INT`` reports (``relative_alt``), so no geoid is needed to check them.
+* **Legs**: per leg its α-cut entry and exit windows and modal exit (UTC seconds), and the mission
+  item at its end (:attr:`LegWindow.seq`: the takeoff, the waypoint at its head node, the landing),
+  whose ``MISSION_ITEM_REACHED`` says when the vehicle left it.
+* **Energy**: the flight's fuzzy energy (its route's and its hovers', Wh) as its modal value and the
+  upper end of its α-cut, over its modal duration.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from datetime import datetime
+
+import numpy as np
+
+from missions.items import Command, Mission
+from planner.airspace.geo import LocalProjection
+
+__all__ = ["Volume", "LegWindow", "PlannedFlight", "planned_flight"]
+
+#: m: how near a mission item must lie to a leg's head (horizontally, and in altitude) to be that leg's end.
+ITEM_MATCH_M = 1.0
+
+
+@dataclass(frozen=True, eq=False)
+class Volume:
+    """One 4-D volume: within ``radius_m`` of the polyline ``xy`` (metres east, north of home; one point
+    for a vertical leg), between ``floor_m`` and ``ceiling_m`` above home, from ``start_s`` to ``end_s``
+    (UTC seconds). ``leg`` is the leg it belongs to, ``kind`` the leg's kind or ``"hover"``."""
+
+    leg: int
+    kind: str
+    xy: np.ndarray
+    radius_m: float
+    floor_m: float
+    ceiling_m: float
+    start_s: float
+    end_s: float
+
+    def active(self, t: float) -> bool:
+        return self.start_s <= t <= self.end_s
+
+    def distance_m(self, x: float, y: float) -> float:
+        """Horizontal distance from ``(x, y)`` to the volume's track."""
+        p, a = np.array([x, y]), self.xy[:-1] if len(self.xy) > 1 else self.xy
+        b = self.xy[1:] if len(self.xy) > 1 else self.xy
+        ab = b - a
+        length2 = np.einsum("ij,ij->i", ab, ab)
+        share = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.where(length2 > 0, length2, 1.0), 0.0, 1.0)
+        return float(np.min(np.hypot(*(a + share[:, None] * ab - p).T)))
+
+    def outside_by_m(self, x: float, y: float, up: float) -> float:
+        """How far the point lies outside the volume's space (0 inside): the larger of its horizontal and
+        vertical overshoot."""
+        vertical = max(self.floor_m - up, up - self.ceiling_m, 0.0)
+        return max(self.distance_m(x, y) - self.radius_m, vertical, 0.0)
+
+
+@dataclass(frozen=True)
+class LegWindow:
+    """One leg's times (UTC seconds): its α-cut ``entry`` and ``exit`` windows and modal exit, and the seq
+    of the mission item at its end (None: no item there, it is not timed)."""
+
+    leg: int
+    kind: str
+    entry: tuple[float, float]
+    exit: tuple[float, float]
+    exit_modal: float
+    seq: int | None
+
+
+@dataclass(frozen=True, eq=False)
+class PlannedFlight:
+    """A drone's 4-D plan (module docstring): ``departure_s`` and ``arrival_s`` are the modal takeoff and
+    touchdown (UTC seconds), ``energy_wh`` its (modal, α-cut upper end) energy, ``usable_wh`` its battery's
+    usable capacity and ``battery_wh`` its whole capacity."""
+
+    drone: str
+    home: tuple[float, float]
+    departure_s: float
+    arrival_s: float
+    volumes: tuple[Volume, ...]
+    legs: tuple[LegWindow, ...]
+    energy_wh: tuple[float, float] | None
+    usable_wh: float | None
+    battery_wh: float | None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_projection", LocalProjection(*self.home))
+
+    def local(self, lat: float, lon: float) -> tuple[float, float]:
+        """Metres east and north of home."""
+        x, y = self._projection.to_xy([(lat, lon)])[0]
+        return float(x), float(y)
+
+    @property
+    def duration_s(self) -> float:
+        return self.arrival_s - self.departure_s
+
+    @property
+    def end_s(self) -> float:
+        """When its last volume closes."""
+        return max(v.end_s for v in self.volumes)
+
+
+def planned_flight(placement, start: datetime, mission: Mission, *, horizontal_m: float, vertical_m: float,
+                   level: float, home_altitude_m: float = 0.0, battery_wh: float | None = None) -> PlannedFlight:
+    """The 4-D plan of one placed flight (``placement``: a ``planner.deconflict.Placement``) that departs
+    ``placement.departure_s`` after ``start``, flown as ``mission``. ``horizontal_m`` and ``vertical_m``
+    are the separation minima, ``level`` the α of the reservations; ``home_altitude_m`` is what the
+    network's altitudes are above home by (a home-referenced network: 0; an AMSL one: home's AMSL
+    altitude); ``battery_wh`` the pack's whole capacity."""
+    t0 = start.timestamp() + placement.departure_s
+    legs, fp, hovers = placement.chosen.legs, placement.footprint, placement.hovers or (0.0,) * len(placement.chosen.legs)
+    home = (mission.home.lat, mission.home.lon)
+    projection = LocalProjection(*home)
+    volumes, windows = [], []
+    seqs = _leg_items(legs, mission)
+    times = placement.times()
+    for k, (leg, hover) in enumerate(zip(legs, hovers)):
+        low = min(leg.altitude_from_m, leg.altitude_to_m) - home_altitude_m
+        high = max(leg.altitude_from_m, leg.altitude_to_m) - home_altitude_m
+        floor, ceiling = max(low - vertical_m / 2, 0.0), high + vertical_m / 2
+        track = leg.track if leg.horizontal_m > 0 else leg.track[:1]
+        xy = projection.to_xy(track)
+        kind = getattr(leg.kind, "value", leg.kind)
+        entry, exit_ = (t0 + float(fp.entry[k][0]), t0 + float(fp.entry[k][1])), \
+            (t0 + float(fp.exit[k][0]), t0 + float(fp.exit[k][1]))
+        volumes.append(Volume(k, kind, xy, horizontal_m / 2, floor, ceiling, entry[0], exit_[1]))
+        if hover:
+            volumes.append(Volume(k, "hover", xy[-1:], horizontal_m / 2, floor, ceiling, exit_[0],
+                                  t0 + float(fp.entry[k + 1][1])))
+        windows.append(LegWindow(k, kind, entry, exit_, start.timestamp() + float(times[k][1].modal), seqs[k]))
+    energy = placement.energy_wh
+    if energy is not None:
+        low, modal, high = _cut(energy, level)
+        energy = (modal, high)
+    battery = placement.request.battery
+    usable = None if battery is None else float(battery.usable_wh)
+    departure = start.timestamp() + times[0][0].modal
+    return PlannedFlight(placement.request.id, home, departure, start.timestamp() + times[-1][1].modal,
+                         tuple(volumes), tuple(windows), energy, usable, battery_wh)
+
+
+def _cut(number, level: float) -> tuple[float, float, float]:
+    """The α-cut of a fuzzy number at ``level`` and its modal value: (low, modal, high)."""
+    low, core_low, core_high, high = number.corners
+    spread = 1.0 - level
+    return core_low - spread * (core_low - low), (core_low + core_high) / 2, core_high + spread * (high - core_high)
+
+
+def _leg_items(legs, mission: Mission) -> list[int | None]:
+    """Per leg, the seq of the mission item at its end: the takeoff for the first, the landing for a last
+    ``landing`` leg, else the first waypoint after the previous leg's item lying at the leg's head."""
+    items = [i for i in mission.items if i.command in (Command.NAV_TAKEOFF, Command.NAV_WAYPOINT, Command.NAV_LAND)]
+    projection = LocalProjection(mission.home.lat, mission.home.lon)
+    seqs: list[int | None] = []
+    after = -1
+    for k, leg in enumerate(legs):
+        kind = getattr(leg.kind, "value", leg.kind)
+        wanted = {"takeoff": (Command.NAV_TAKEOFF,), "landing": (Command.NAV_LAND,)}.get(kind, (Command.NAV_WAYPOINT,))
+        head = projection.to_xy([leg.track[-1]])[0]
+        found = None
+        for item in items:
+            if item.seq <= after or item.command not in wanted:
+                continue
+            if kind in ("takeoff", "landing"):
+                found = item.seq
+                break
+            x, y = projection.to_xy([(item.x / 1e7, item.y / 1e7)])[0]
+            if math.hypot(x - head[0], y - head[1]) <= ITEM_MATCH_M:
+                found = item.seq
+                break
+        seqs.append(found)
+        after = found if found is not None else after
+    return seqs

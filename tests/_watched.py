@@ -1,0 +1,124 @@
+"""A deconflicted fleet flown on simulated vehicles over loopback UDP and watched, at a speed-up.
+
+:func:`fly_watched` plans a small grid scenario, uploads and starts every drone with the gateway, and
+watches each flight (:func:`zsp.flying.watch_flights`) until it has landed and disarmed; the vehicles
+are one :class:`~sitl_stubs.peer.Peer` (one socket, a fault script per vehicle) whose clock runs
+``SPEEDUP`` times as fast, the ground's clocks with it. It returns what an oracle needs: the plans,
+the report, every transition with the moment it was *detected* (UTC of the vehicles' clock), and the
+tlogs read back with pymavlink.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+import tempfile
+import time
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+
+from pymavlink import mavutil
+
+from _deconflict_fixtures import grid_data
+from _gateway_fixtures import takeoffs
+from gateway.fleet import Target, upload_fleet
+from gateway.response import Policy
+from gateway.start import StartTiming
+from gateway.tlog import Tlogs
+from gateway.watch import FleetWatch
+from sitl_stubs.battery import BatterySpec
+from sitl_stubs.faults import FaultScript
+from sitl_stubs.peer import Peer
+from zsp.deconfliction import deconflict_scenario, departure_times, planned_holds
+from zsp.flying import conformance_report, watch_flights
+from zsp.jobs import mission_builder
+from zsp.scenario import load_scenario
+
+SPEEDUP = 20.0
+#: Vehicle seconds from the upload to the plan's time 0.
+LEAD_S = 40.0
+#: Two drones on parallel streets of a 3 x 3 grid (440 m between nodes), both ArduPilot.
+DRONES = [{"id": "a", "system_id": 1, "origin": "0-0", "destination": "0-2", "flavour": "ardupilot"},
+          {"id": "b", "system_id": 2, "origin": "2-0", "destination": "2-2", "flavour": "ardupilot",
+           "departure_s": 5}]
+
+
+def scenario_document(response: str = "alert") -> dict:
+    return {**grid_data(3, 3, spacing_deg=0.004, beta=0.2, layers=(("low", 60.0),), drones=DRONES),
+            "deconfliction": {"start_time": "2026-12-16T17:00:00Z"}, "monitor": {"response": response}}
+
+
+@dataclass
+class Flown:
+    plans: dict
+    report: dict
+    detected: list = field(default_factory=list)          # (drone, transition, detected UTC)
+    tlogs: dict = field(default_factory=dict)             # drone -> [(UTC s, pymavlink message)]
+    modes: dict = field(default_factory=dict)             # system id -> the vehicle's custom mode at the end
+
+    def drone(self, name: str) -> dict:
+        return next(d for d in self.report["drones"] if d["drone"] == name)
+
+    def detections(self, name: str, state: str) -> list[tuple[float, float]]:
+        """``(transition time, detected)`` of the drone's moves into ``state``."""
+        return [(move.t, at) for drone, move, at in self.detected if drone == name and move.new.value == state]
+
+    def messages(self, name: str, kind: str) -> list[tuple[float, object]]:
+        return [(t, m) for t, m in self.tlogs[name] if m.get_type() == kind]
+
+
+def fly_watched(faults: dict[int, FaultScript], *, response: str = "alert", enable_fence: bool = True,
+                until_s: float = 400.0) -> Flown:
+    """Fly :data:`DRONES` with ``faults`` per system id, answered by ``response`` (module docstring)."""
+    document = scenario_document(response)
+    scenario = load_scenario(document)
+    result, _ = deconflict_scenario(scenario)
+    placements = {p.request.id: p for p in result.placed}
+    batteries = {}
+    for d in scenario.drones:
+        p, aircraft = placements[d.id], scenario.aircraft_of(d)
+        modal_s = p.times()[-1][1].modal - p.times()[0][0].modal
+        _, low, high, _ = p.energy_wh.corners                   # drawing the plan's modal energy over its modal time
+        batteries[scenario.vehicle(d).system_id] = BatterySpec(aircraft.battery_wh, (low + high) / 2 * 3600 / modal_s)
+    with Peer("ardupilot", system_id=(1, 2), home=takeoffs(document), speedup=SPEEDUP, battery=batteries,
+              flight_faults=faults) as peer:
+        offset = time.time() - time.monotonic()
+        clock, utc = peer.now, lambda: peer.now() + offset
+        start = datetime.fromtimestamp(math.ceil(utc() + LEAD_S), timezone.utc)
+        flavours = {d.id: scenario.vehicle(d).flavour for d in scenario.drones}
+        departures, _ = departure_times(result, start, flavours)
+        holds = planned_holds(result)
+        drones = {d.id: d for d in scenario.drones}
+        targets = [Target(d.id, peer.url, scenario.vehicle(d).system_id,
+                          mission_builder(scenario, drones[d.id], placements[d.id].chosen.route,
+                                          departure=departures[d.id], holds_s=holds.get(d.id)),
+                          departure=departures[d.id]) for d in scenario.drones]
+        fleet, detected = FleetWatch(), []
+        then = watch_flights(scenario, start, placements, fleet, policy=Policy(response), rate_hz=5.0,
+                             until_utc=start.timestamp() + until_s,
+                             on_transition=lambda drone, move: detected.append((drone, move, utc())))
+        with tempfile.TemporaryDirectory() as out:
+            tlogs = Tlogs(out, {scenario.vehicle(d).system_id: d.id for d in scenario.drones}, clock=utc)
+            reports = upload_fleet(targets, clock=clock, utc=utc, speedup=SPEEDUP, enable_fence=enable_fence,
+                                   start_timing=StartTiming(arm_lead_s=3.0), then=then,
+                                   on_link=lambda link: setattr(link, "tap", tlogs))
+            tlogs.close()
+            assert all(r.ok for r in reports), [r.error for r in reports]
+            report = conformance_report(fleet, clock(), scenario="grid", policy=Policy(response))
+            logs = {d.id: _read_tlog(tlogs.paths[scenario.vehicle(d).system_id]) for d in scenario.drones}
+        modes = {system: peer.launch(system).mode for system in (1, 2)}
+    plans = {drone: watch.plan for drone, watch in fleet.watches.items()}
+    return Flown(plans, report, detected, logs, modes)
+
+
+def _read_tlog(path: Path) -> list[tuple[float, object]]:
+    """Every message of a tlog with its time, read by pymavlink (its own stamps checked against ours)."""
+    log = mavutil.mavlink_connection(str(path), dialect="ardupilotmega")
+    out = []
+    raw = path.read_bytes()
+    first = struct.unpack(">Q", raw[:8])[0] / 1e6 if raw else None
+    while (m := log.recv_match()) is not None:
+        out.append((m._timestamp, m))
+    assert not out or abs(out[0][0] - first) < 1e-3
+    return out

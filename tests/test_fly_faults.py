@@ -1,0 +1,143 @@
+"""Faults on the flying simulated fleet, watched by ``zsp fly``'s monitor (issue 25): each detected within a
+second of its rule's threshold, answered as the policy says, the other drone undisturbed.
+
+Two ArduPilot drones fly a deconflicted plan over loopback UDP at a speed-up of 20 (tests/_watched.py);
+drone ``a`` (system 1) has the fault. Every threshold is worked out here from the plan and from what the
+vehicle said, read back from the tlog with pymavlink, not from the monitor's own reckoning."""
+
+from __future__ import annotations
+
+import pytest
+from shapely.geometry import LineString, Point
+
+from _watched import fly_watched
+from uas_standards.astm.f3548.v21.constants import OiMaxDurationPerExcursionSeconds, OiMinConformancePercent
+
+from missions.conformance import MAX_EXCURSION_S, STALE_S
+from sitl_stubs.failsafe import LAND, LOITER, SMART_RTL_MODE
+from sitl_stubs.faults import FaultScript, Outage, Push
+
+#: s of the vehicles' clock: how soon after its threshold a fault must be detected.
+WITHIN_S = 1.0
+
+
+def _undisturbed(flown, drone="b"):
+    """The other drone flew its plan: conforming from its departure until it landed and disarmed, never
+    answered, its airway legs left inside their windows (a takeoff may end a fraction of a second early)."""
+    report = flown.drone(drone)
+    assert [(t["to"], t["cause"]) for t in report["transitions"]] == [
+        ("conforming", "departed: its intent is active"), ("ended", "landed and disarmed")], report
+    assert report["response"] is None and report["out_s"] < 1.0
+    assert all(leg["in_window"] for leg in report["legs"] if leg["kind"] == "airway")
+
+
+def _detected_once(flown, drone, state, threshold):
+    (moved, detected), *_ = flown.detections(drone, state)
+    assert moved == pytest.approx(threshold, abs=0.05)
+    assert 0 <= detected - threshold <= WITHIN_S, (detected, threshold)
+
+
+def _reach_times(flown, drone):
+    """Per leg with an end item, when the tlog first shows it done (reached, or the mission past it)."""
+    plan = flown.plans[drone]
+    reached = {}
+    for t, m in flown.tlogs[drone]:
+        kind = m.get_type()
+        for leg in plan.legs:
+            if leg.seq is None or leg.leg in reached:
+                continue
+            if (kind == "MISSION_ITEM_REACHED" and m.seq >= leg.seq) or (kind == "MISSION_CURRENT" and m.seq > leg.seq
+                                                                         and t >= plan.departure_s):
+                reached[leg.leg] = t
+    return reached
+
+
+def _threshold(plan, spells) -> float:
+    """When the first of F3548's two excursion rules is broken by the out-of-conformance ``spells`` (start, end):
+    one longer than OiMaxDurationPerExcursionSeconds, or all of them beyond what OiMinConformancePercent
+    leaves of the planned flight."""
+    budget, spent = (1 - OiMinConformancePercent / 100) * plan.duration_s, 0.0
+    for start, end in sorted(spells):
+        limit = start + min(OiMaxDurationPerExcursionSeconds, budget - spent)
+        if end > limit:
+            return limit
+        spent += end - start
+    raise AssertionError(f"no rule broken by {spells}")
+
+
+def test_a_drone_20_percent_slow_is_late_and_only_alerted():
+    flown = fly_watched({1: FaultScript(speed_factor=0.8)}, response="alert")
+    plan, reached = flown.plans["a"], _reach_times(flown, "a")
+    spells = [(leg.exit[1], reached.get(leg.leg, 1e12)) for leg in plan.legs
+              if leg.seq is not None and reached.get(leg.leg, 1e12) > leg.exit[1]]
+    _detected_once(flown, "a", "nonconforming", _threshold(plan, spells))
+    report = flown.drone("a")
+    assert report["excursions"][0]["rule"] == "late" and report["response"]["result"] == "alert only"
+    assert report["state"] == "ended"                               # it flew on, landed and disarmed
+    _undisturbed(flown)
+
+
+def test_a_gust_out_of_the_corridor_is_held():
+    """The fence parameters are off, so that the monitor, not the vehicle's own fence, answers the push."""
+    flown = fly_watched({1: FaultScript(push=Push(after_s=70.0, north_m=60.0, east_m=0.0, over_s=20.0))},
+                        response="hold", enable_fence=False, until_s=250.0)
+    plan = flown.plans["a"]
+    first_out = None
+    for t, m in flown.messages("a", "GLOBAL_POSITION_INT"):
+        x, y = plan.local(m.lat / 1e7, m.lon / 1e7)
+        up = m.relative_alt / 1000
+        inside = [v for v in plan.volumes if v.active(t) and v.floor_m <= up <= v.ceiling_m
+                  and (Point(x, y).distance(LineString(v.xy) if len(v.xy) > 1 else Point(v.xy[0])) <= v.radius_m)]
+        if t >= plan.departure_s and not inside:
+            first_out = t
+            break
+    assert first_out is not None
+    _detected_once(flown, "a", "nonconforming", first_out + MAX_EXCURSION_S)
+    report = flown.drone("a")
+    assert report["excursions"][0]["rule"] == "volume"
+    assert report["response"]["result"] == "confirmed by its mode and position" and flown.modes[1] == LOITER
+    _undisturbed(flown)
+
+
+def test_a_link_silent_for_15_s_is_detected_and_returned_once_heard_again():
+    flown = fly_watched({1: FaultScript(outage=Outage(after_s=80.0, for_s=15.0))}, response="return")
+    positions = [t for t, _ in flown.messages("a", "GLOBAL_POSITION_INT")]
+    gap = max(range(len(positions) - 1), key=lambda k: positions[k + 1] - positions[k])
+    assert positions[gap + 1] - positions[gap] == pytest.approx(15.0, abs=0.5)
+    _detected_once(flown, "a", "nonconforming", positions[gap] + MAX_EXCURSION_S)
+    report = flown.drone("a")
+    assert report["excursions"][0]["rule"] == "no position" and STALE_S < MAX_EXCURSION_S
+    assert report["response"]["mode"] == SMART_RTL_MODE and report["response"]["mode_utc"] > positions[gap + 1]
+    assert report["state"] == "ended" and report["response"]["result"] == "confirmed by its mode and position"
+    _undisturbed(flown)
+
+
+def test_a_drone_that_never_takes_off_is_landed():
+    flown = fly_watched({1: FaultScript(no_takeoff=True)}, response="land", until_s=200.0)
+    takeoff = flown.plans["a"].legs[0]
+    _detected_once(flown, "a", "nonconforming", takeoff.exit[1] + MAX_EXCURSION_S)
+    report = flown.drone("a")
+    assert report["excursions"][0]["rule"] == "late" and flown.modes[1] == LAND
+    assert report["state"] == "ended" and report["transitions"][-1]["cause"] == "disarmed on the ground"
+    _undisturbed(flown)
+
+
+def test_a_battery_draining_faster_than_planned_is_landed():
+    flown = fly_watched({1: FaultScript(battery_drain=1.6)}, response="land")
+    plan = flown.plans["a"]
+    first, threshold = None, None
+    for t, m in flown.messages("a", "SYS_STATUS"):
+        if t < plan.departure_s:
+            continue
+        first = m.battery_remaining if first is None else first
+        used = (first - m.battery_remaining) / 100 * plan.battery_wh
+        share = min(max((t - plan.departure_s) / plan.duration_s, 0.0), 1.0)
+        if used > plan.energy_wh[1] * share + 0.01 * plan.battery_wh:
+            threshold = t
+            break
+    assert threshold is not None
+    _detected_once(flown, "a", "nonconforming", threshold)
+    report = flown.drone("a")
+    assert report["battery_fault"].startswith("battery: drawn") and flown.modes[1] == LAND
+    assert report["state"] == "ended"
+    _undisturbed(flown)

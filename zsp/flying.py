@@ -1,0 +1,78 @@
+"""The flying job: each uploaded, started drone watched against its 4-D plan until it lands, and the record.
+
+:func:`watch_flights` is what ``zsp fly`` hands :func:`gateway.fleet.upload_fleet` as ``then``: once a
+drone's mission has started, its job goes on, on the same link, with a :class:`gateway.watch.Watch` of
+its flight against its :func:`missions.plan4d.planned_flight` (its placement in the plan and the
+mission as built for its autopilot). :func:`conformance_report` and :func:`conformance_table` are the
+record of the fleet once flown.
+
+Re-planning (a nonconforming flight's reservations replaced, the flights it would meet re-timed) is
+not done here yet: the planned response acts on the nonconforming drone only, every other flight keeps
+its plan.
+"""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Callable
+
+from rich.table import Table
+
+from gateway.fleet import Target, mission_for
+from gateway.response import Policy
+from gateway.watch import FleetWatch, Watch
+from missions.conformance import Transition
+from missions.plan4d import planned_flight
+from zsp.scenario import Scenario
+
+__all__ = ["watch_flights", "conformance_report", "conformance_table", "transition_line"]
+
+
+def watch_flights(scenario: Scenario, start: datetime, placements: dict, fleet: FleetWatch, *, policy: Policy,
+                  rate_hz: float, until_utc: float | None = None,
+                  on_transition: Callable[[str, Transition], None] | None = None):
+    """``then(target, info, report, utc_offset_s)`` for :func:`gateway.fleet.upload_fleet`: the watch of
+    each started drone (module docstring), ending at ``until_utc`` (UTC s) at the latest."""
+    settings = scenario.deconfliction.settings
+    amsl = scenario.network.altitude_reference == "amsl"
+    drones = {d.id: d for d in scenario.drones}
+
+    def then(target: Target, info, report, utc_offset_s: float):
+        mission = mission_for(target, info.flavour, info.autopilot)
+        plan = planned_flight(placements[target.drone], start, mission,
+                              horizontal_m=settings.separation.horizontal_m, vertical_m=settings.separation.vertical_m,
+                              level=settings.conflict_possibility, home_altitude_m=mission.home.alt if amsl else 0.0,
+                              battery_wh=scenario.aircraft_of(drones[target.drone]).battery_wh)
+        report.phase = "flying: watched"
+        yield Watch(plan, info.address, info.flavour, policy, utc_offset_s=utc_offset_s, rate_hz=rate_hz,
+                    until=None if until_utc is None else until_utc - utc_offset_s, fleet=fleet,
+                    on_transition=on_transition)
+    return then
+
+
+def transition_line(drone: str, move: Transition) -> str:
+    """One line for a state change: ``drone-003 12:00:41.2 conforming -> nonconforming: late: ...``."""
+    when = datetime.fromtimestamp(move.t).astimezone().strftime("%H:%M:%S.%f")[:-5]
+    return f"{drone} {when} {move.old.value} -> {move.new.value}: {move.cause}"
+
+
+def conformance_report(fleet: FleetWatch, now: float, *, scenario: str, policy: Policy) -> dict:
+    """The fleet's conformance record (JSON-ready): per drone its time in each state, excursions, lateness
+    per leg, transitions and response."""
+    return {"scenario": scenario, "policy": policy.value,
+            "drones": [watch.report(now) for watch in fleet.watches.values()]}
+
+
+def conformance_table(report: dict) -> Table:
+    """The closing table: per drone its state, conforming share, excursions, worst lateness and response."""
+    table = Table(title="conformance", title_justify="left")
+    for name in ("drone", "state", "conforming", "excursions", "late (s)", "response"):
+        table.add_column(name, overflow="fold")
+    for drone in report["drones"]:
+        share = drone["conforming_share"]
+        lateness = [leg["lateness_s"] for leg in drone["legs"] if leg["lateness_s"] is not None]
+        response = drone["response"]
+        table.add_row(drone["drone"], drone["state"], "-" if share is None else f"{100 * share:.1f} %",
+                      str(len(drone["excursions"])), f"{max(lateness):+.1f}" if lateness else "-",
+                      "-" if response is None else f"{response['policy']}: {response['result']}")
+    return table
