@@ -1,0 +1,41 @@
+"""A small deconflicted fleet's 4-D plans, placed but not flown, for the live map's tests.
+
+:func:`planned_fleet` plans the two drones of the watched fleet's grid scenario (tests/_watched.py),
+builds each one's ArduPilot mission and turns its placement into the :class:`~missions.plan4d.PlannedFlight`
+the monitor watches (what :func:`zsp.flying.watch_flights` does once a drone has started).
+"""
+
+from __future__ import annotations
+
+from datetime import datetime, timezone
+from functools import lru_cache
+
+from _watched import scenario_document
+from missions.items import Flavour
+from missions.plan4d import planned_flight
+from zsp.deconfliction import deconflict_scenario, departure_times, planned_holds
+from zsp.jobs import mission_builder
+from zsp.scenario import load_scenario
+
+#: The plan's time 0.
+START = datetime(2026, 12, 16, 17, 0, tzinfo=timezone.utc)
+
+
+@lru_cache(maxsize=1)
+def planned_fleet():
+    """``(scenario, {drone: PlannedFlight})`` of the grid scenario's two drones (module docstring)."""
+    scenario = load_scenario(scenario_document())
+    result, _ = deconflict_scenario(scenario)
+    placements = {p.request.id: p for p in result.placed}
+    departures, _ = departure_times(result, START, {d.id: Flavour.ARDUPILOT for d in scenario.drones})
+    holds, settings = planned_holds(result), scenario.deconfliction.settings
+    plans = {}
+    for drone in scenario.drones:
+        mission = mission_builder(scenario, drone, placements[drone.id].chosen.route, departure=departures[drone.id],
+                                  holds_s=holds.get(drone.id))(Flavour.ARDUPILOT)
+        plans[drone.id] = planned_flight(placements[drone.id], START, mission,
+                                         horizontal_m=settings.separation.horizontal_m,
+                                         vertical_m=settings.separation.vertical_m,
+                                         level=settings.conflict_possibility,
+                                         battery_wh=scenario.aircraft_of(drone).battery_wh)
+    return scenario, plans
