@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV   ?= .venv
 BIN     = $(VENV)/bin
 
-.PHONY: demo test test-sitl bench clean
+.PHONY: demo test test-sitl bench clean chromium
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -20,7 +20,14 @@ $(VENV)/.installed-test: $(BIN)/python pyproject.toml
 demo: $(VENV)/.installed
 	$(BIN)/zsp demo
 
-test: $(VENV)/.installed-test
+# The live map's browser test drives Debian's chromium: installed here when it is missing and apt-get can
+# (as root); elsewhere that one test is skipped, with a line saying so.
+chromium:
+	@command -v chromium >/dev/null 2>&1 || { [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1 && \
+	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null; } || \
+	  echo "chromium is missing and cannot be installed here: the live map's browser test will be skipped"
+
+test: $(VENV)/.installed-test chromium
 	$(BIN)/ruff check --no-cache planner missions gateway sitl_stubs zsp bench scripts tests
 	$(BIN)/lint-imports --no-cache
 	$(BIN)/python -m pytest

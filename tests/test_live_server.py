@@ -187,6 +187,9 @@ def test_close_ends_the_streams_and_frees_the_port():
         assert again.port == port
         with pytest.raises(AppInputError, match=rf"--web {port}: cannot listen on 127.0.0.1:{port}"):
             LiveMap({}, dict, port=port)
+    for wrong in (-1, 65536, 80.0):
+        with pytest.raises(AppInputError, match=r"a TCP port is 0 \(a free one\) to 65535"):
+            LiveMap({}, dict, port=wrong)
     stream.close()
     idle.close()
 

@@ -57,6 +57,8 @@ class LiveMap:
     """
 
     def __init__(self, airspace: dict, reservations: Callable[[], dict], *, port: int = 0) -> None:
+        if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535:
+            raise AppInputError(f"--web {port!r}: a TCP port is 0 (a free one) to 65535")
         self._hub = _Hub()
         files = _static_files()
         files["/airspace.geojson"] = (_json(airspace), _TYPES[".geojson"])
