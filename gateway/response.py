@@ -16,7 +16,9 @@ failsafe :mod:`gateway.fence` configures; ``LAND`` lands it where it is. Each is
   Return follows the mission path back with ``RTL_TYPE`` 2, which :mod:`gateway.fence` sets.
 
 A command is sent again every ``reply_s`` (``confirmation`` counting up, the MAVLink command protocol)
-until acked, at most ``sends`` times; a refusal ends the response ``REFUSED``. Then it is *confirmed*
+until acked, at most ``sends`` times while the vehicle is heard (a send into a silent link, nothing heard
+from the vehicle for ``reply_s``, does not count: the command goes on until the link is back); a refusal
+ends the response ``REFUSED``. Then it is *confirmed*
 from the vehicle: its HEARTBEAT's ``custom_mode`` is the mode commanded (:attr:`Outcome.mode_at`), and
 its position shows the mode flown (:attr:`Outcome.settled_at`): a hold once its ground speed is below
 ``HOLD_SPEED_M_S``, a return or a landing once it is on the ground and disarmed. The machine does no
@@ -125,9 +127,12 @@ class Response:
     def next_deadline(self) -> float | None:
         return None if self.done else self._deadline
 
-    def on_timeout(self, now: float) -> list[Message]:
+    def on_timeout(self, now: float, heard_at: float | None = None) -> list[Message]:
+        """Send the command again when due; ``heard_at`` is when anything last came from the vehicle."""
         if self._deadline is None or now < self._deadline or self.done:
             return []
+        if heard_at is None or now - heard_at > self.reply_s:
+            self._sent -= 1                                # into a silent link: not counted
         if self._sent < self.sends:
             return self._send(now)
         self._deadline = None

@@ -105,7 +105,7 @@ class Watch:
             return []
         out = self.telemetry.on_timeout(now)
         if self.response is not None:
-            out += self.response.on_timeout(now)
+            out += self.response.on_timeout(now, self.telemetry.last_heard)
         return out + self._after(self.conformance.tick(now + self.offset), now)
 
     def _after(self, moves: list[Transition], now: float) -> list[Message]:

@@ -336,7 +336,9 @@ class Launch:
         param2 the custom mode (``GCS_MAVLINK::_set_mode_common``: no custom flag ``UNSUPPORTED``,
         ``set_mode`` refusing ``FAILED``); PX4: param2 the main mode, param3 the sub mode
         (``Commander::handle_command`` ``VEHICLE_CMD_DO_SET_MODE``). A flying vehicle flies the new mode
-        (:meth:`sitl_stubs.flight.Flight.switch`); one on the ground only changes mode. Modes beyond
+        (:meth:`sitl_stubs.flight.Flight.switch`); one on the ground changes mode only, but switched to LAND it
+        disarms (ArduCopter/mode_land.cpp ``ModeLand::run``: landed at ground idle, ``arming.disarm(LANDED)``;
+        PX4's land detector disarms it after ``COM_DISARM_LAND``, here at once). Modes beyond
         LOITER, RTL, LAND and SMART_RTL (PX4: AUTO's LOITER, RTL and LAND) are not simulated: ``FAILED``."""
         if not int(m.param1) & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
             return mavlink.MAV_RESULT_UNSUPPORTED
@@ -350,10 +352,12 @@ class Launch:
             return FAILED
         if reported == self.mode:
             return ACCEPTED                                # Copter::set_mode: already in it
-        if self.flight is not None and self.flight.active and self.flight.in_air(now) \
-                and not self.flight.switch(mode, now):
+        flying = self.flight is not None and self.flight.active and self.flight.in_air(now)
+        if flying and not self.flight.switch(mode, now):
             return FAILED
         self._switched(reported)
+        if mode == LAND and self.armed and not flying:
+            self._disarm()
         return ACCEPTED
 
     def _switched(self, mode: int) -> None:

@@ -32,9 +32,16 @@ def _undisturbed(flown, drone="b"):
 
 
 def _detected_once(flown, drone, state, threshold):
+    """The drone's first move into ``state`` is dated ``threshold`` and was seen within :data:`WITHIN_S` of it."""
     (moved, detected), *_ = flown.detections(drone, state)
     assert moved == pytest.approx(threshold, abs=0.05)
     assert 0 <= detected - threshold <= WITHIN_S, (detected, threshold)
+
+
+def _rule(flown, drone) -> str:
+    """The rule of the excursion that made the drone nonconforming first."""
+    (moved, _), *_ = flown.detections(drone, "nonconforming")
+    return [e for e in flown.drone(drone)["excursions"] if e["start_utc"] <= moved][-1]["rule"]
 
 
 def _reach_times(flown, drone):
@@ -52,10 +59,16 @@ def _reach_times(flown, drone):
     return reached
 
 
-def _threshold(plan, spells) -> float:
-    """When the first of F3548's two excursion rules is broken by the out-of-conformance ``spells`` (start, end):
-    one longer than OiMaxDurationPerExcursionSeconds, or all of them beyond what OiMinConformancePercent
-    leaves of the planned flight."""
+def _threshold(flown, drone, spells) -> float:
+    """When the first of F3548's two excursion rules is broken by the fault's out-of-conformance ``spells``
+    (start, end), worked out here, after the brief ones the monitor reported before them (a takeoff left a
+    fraction of a second early, a sample late under load): one longer than OiMaxDurationPerExcursionSeconds,
+    or all of them beyond what OiMinConformancePercent leaves of the planned flight."""
+    plan, first = flown.plans[drone], min(start for start, _ in spells)
+    before = [(e["start_utc"], e["start_utc"] + e["length_s"]) for e in flown.drone(drone)["excursions"]
+              if e["start_utc"] + e["length_s"] < first]
+    assert sum(end - start for start, end in before) < 1.0, (before, spells, flown.drone(drone)["excursions"])
+    spells = before + list(spells)
     budget, spent = (1 - OiMinConformancePercent / 100) * plan.duration_s, 0.0
     for start, end in sorted(spells):
         limit = start + min(OiMaxDurationPerExcursionSeconds, budget - spent)
@@ -70,9 +83,9 @@ def test_a_drone_20_percent_slow_is_late_and_only_alerted():
     plan, reached = flown.plans["a"], _reach_times(flown, "a")
     spells = [(leg.exit[1], reached.get(leg.leg, 1e12)) for leg in plan.legs
               if leg.seq is not None and reached.get(leg.leg, 1e12) > leg.exit[1]]
-    _detected_once(flown, "a", "nonconforming", _threshold(plan, spells))
+    _detected_once(flown, "a", "nonconforming", _threshold(flown, "a", spells))
     report = flown.drone("a")
-    assert report["excursions"][0]["rule"] == "late" and report["response"]["result"] == "alert only"
+    assert _rule(flown, "a") == "late" and report["response"]["result"] == "alert only"
     assert report["state"] == "ended"                               # it flew on, landed and disarmed
     _undisturbed(flown)
 
@@ -82,19 +95,23 @@ def test_a_gust_out_of_the_corridor_is_held():
     flown = fly_watched({1: FaultScript(push=Push(after_s=70.0, north_m=60.0, east_m=0.0, over_s=20.0))},
                         response="hold", enable_fence=False, until_s=250.0)
     plan = flown.plans["a"]
-    first_out = None
+    spells, out_since = [], None
     for t, m in flown.messages("a", "GLOBAL_POSITION_INT"):
+        if t < plan.departure_s:
+            continue
         x, y = plan.local(m.lat / 1e7, m.lon / 1e7)
         up = m.relative_alt / 1000
         inside = [v for v in plan.volumes if v.active(t) and v.floor_m <= up <= v.ceiling_m
                   and (Point(x, y).distance(LineString(v.xy) if len(v.xy) > 1 else Point(v.xy[0])) <= v.radius_m)]
-        if t >= plan.departure_s and not inside:
-            first_out = t
-            break
-    assert first_out is not None
-    _detected_once(flown, "a", "nonconforming", first_out + MAX_EXCURSION_S)
+        if not inside and out_since is None:
+            out_since = t
+        elif inside and out_since is not None:
+            spells.append((out_since, t))
+            out_since = None
+    spells += [(out_since, t)] if out_since is not None else []
+    _detected_once(flown, "a", "nonconforming", _threshold(flown, "a", spells))
     report = flown.drone("a")
-    assert report["excursions"][0]["rule"] == "volume"
+    assert _rule(flown, "a") == "volume"
     assert report["response"]["result"] == "confirmed by its mode and position" and flown.modes[1] == LOITER
     _undisturbed(flown)
 
@@ -104,9 +121,9 @@ def test_a_link_silent_for_15_s_is_detected_and_returned_once_heard_again():
     positions = [t for t, _ in flown.messages("a", "GLOBAL_POSITION_INT")]
     gap = max(range(len(positions) - 1), key=lambda k: positions[k + 1] - positions[k])
     assert positions[gap + 1] - positions[gap] == pytest.approx(15.0, abs=0.5)
-    _detected_once(flown, "a", "nonconforming", positions[gap] + MAX_EXCURSION_S)
+    _detected_once(flown, "a", "nonconforming", _threshold(flown, "a", [(positions[gap], positions[gap + 1])]))
     report = flown.drone("a")
-    assert report["excursions"][0]["rule"] == "no position" and STALE_S < MAX_EXCURSION_S
+    assert _rule(flown, "a") == "no position" and STALE_S < MAX_EXCURSION_S
     assert report["response"]["mode"] == SMART_RTL_MODE and report["response"]["mode_utc"] > positions[gap + 1]
     assert report["state"] == "ended" and report["response"]["result"] == "confirmed by its mode and position"
     _undisturbed(flown)
@@ -114,10 +131,10 @@ def test_a_link_silent_for_15_s_is_detected_and_returned_once_heard_again():
 
 def test_a_drone_that_never_takes_off_is_landed():
     flown = fly_watched({1: FaultScript(no_takeoff=True)}, response="land", until_s=200.0)
-    takeoff = flown.plans["a"].legs[0]
-    _detected_once(flown, "a", "nonconforming", takeoff.exit[1] + MAX_EXCURSION_S)
+    plan = flown.plans["a"]
+    _detected_once(flown, "a", "nonconforming", _threshold(flown, "a", [(plan.legs[0].exit[1], plan.end_s)]))
     report = flown.drone("a")
-    assert report["excursions"][0]["rule"] == "late" and flown.modes[1] == LAND
+    assert _rule(flown, "a") == "late" and flown.modes[1] == LAND
     assert report["state"] == "ended" and report["transitions"][-1]["cause"] == "disarmed on the ground"
     _undisturbed(flown)
 
