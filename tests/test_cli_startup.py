@@ -46,7 +46,7 @@ def heavy_in(modules: list[str]) -> list[str]:
 
 def test_every_subcommand_is_listed():
     assert SUBCOMMANDS == [command.__name__.rsplit(".", 1)[-1] for command in COMMANDS]
-    assert len(SUBCOMMANDS) == 12
+    assert len(SUBCOMMANDS) == 13
 
 
 @pytest.mark.parametrize("argv", [("--help",), *((name, "--help") for name in SUBCOMMANDS)], ids=" ".join)

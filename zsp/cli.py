@@ -22,10 +22,10 @@ from planner.errors import PlannerError
 from sitl_stubs.errors import SimInputError
 from zsp.errors import AppInputError
 from zsp.exits import EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_OK
-from zsp.parsers import clear, demand, demo, download, export, params, plan, plot, scenarios, sim, streets, upload
+from zsp.parsers import clear, demand, demo, download, export, fly, params, plan, plot, scenarios, sim, streets, upload
 
 #: The subcommands, in the order of ``zsp --help``.
-COMMANDS = (plan, demand, scenarios, streets, plot, export, upload, download, clear, params, sim, demo)
+COMMANDS = (plan, demand, scenarios, streets, plot, export, upload, fly, download, clear, params, sim, demo)
 #: The errors that mean "bad input": exit 2 with one line.
 BAD_INPUT = (PlannerError, MissionError, GatewayInputError, SimInputError, AppInputError, OSError)
 

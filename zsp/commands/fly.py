@@ -1,0 +1,47 @@
+"""``zsp fly``: upload, start and watch every flight of a scenario (issue 25).
+
+The upload and the start are ``zsp upload --deconflict --start-missions``'s (:mod:`zsp.commands.upload`:
+the same preparation, checks and tables); each drone's job then goes on with its watch
+(:func:`zsp.flying.watch_flights`), on the same link, until it has landed and disarmed or ``--until``.
+Every state change is one line on stderr as it happens; at the end the conformance table, a tlog per
+vehicle (:mod:`gateway.tlog`) and ``conformance.json`` (:func:`zsp.flying.conformance_report`) in ``--out``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from gateway.tlog import Tlogs
+from gateway.watch import FleetWatch
+from zsp import console
+from zsp.commands import upload as upload_command
+from zsp.flying import conformance_report, conformance_table, transition_line, watch_flights
+
+
+def run(args: argparse.Namespace) -> int:
+    args.start_missions, args.backend = True, "native"
+    args.independent, args.deconflict = not args.deconflict, True      # a 4-D plan either way
+    prepared = upload_command.prepare(args)
+    monitor = prepared.scenario.monitor
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    fleet = FleetWatch()
+    then = watch_flights(prepared.scenario, prepared.start, prepared.placements, fleet, policy=monitor.response,
+                         rate_hz=monitor.rate_hz,
+                         until_utc=None if args.until is None else prepared.start.timestamp() + args.until,
+                         on_transition=lambda drone, move: print(transition_line(drone, move), file=sys.stderr))
+    tlogs = Tlogs(out, {t.system: t.drone for t in prepared.targets})
+    try:
+        reports = upload_command.upload(prepared, args, then=then, on_link=lambda link: setattr(link, "tap", tlogs))
+    finally:
+        tlogs.close()
+    upload_command.report_tables(prepared, reports, args)
+    report = conformance_report(fleet, time.monotonic(), scenario=prepared.scenario.name, policy=monitor.response)
+    (out / "conformance.json").write_text(json.dumps(report, indent=1) + "\n")
+    console.print_table(conformance_table(report))
+    fell_out = sum(any(t["to"] in ("nonconforming", "contingent") for t in d["transitions"]) for d in report["drones"])
+    return console.exit_code(len(prepared.unplanned) + sum(not r.ok for r in reports) + fell_out)
