@@ -227,7 +227,8 @@ class Conformance:
                 return self._move(excursion.start + MAX_EXCURSION_S, State.NONCONFORMING,
                                   f"{excursion.cause} for more than {MAX_EXCURSION_S:g} s")
             if self._out_s + excursion.length_s(t) > self._budget_s:
-                return self._move(t, State.NONCONFORMING, f"{excursion.cause}: conforming less than "
+                return self._move(excursion.start + self._budget_s - self._out_s, State.NONCONFORMING,
+                                  f"{excursion.cause}: conforming less than "
                                   f"{OiMinConformancePercent} % of its planned {self.plan.duration_s:.0f} s")
         if self.state is State.NONCONFORMING:
             if t - self._since > MAX_NONCONFORMING_S:
