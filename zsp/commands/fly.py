@@ -5,6 +5,8 @@ the same preparation, checks and tables); each drone's job then goes on with its
 (:func:`zsp.flying.watch_flights`), on the same link, until it has landed and disarmed or ``--until``.
 Every state change is one line on stderr as it happens; at the end the conformance table, a tlog per
 vehicle (:mod:`gateway.tlog`) and ``conformance.json`` (:func:`zsp.flying.conformance_report`) in ``--out``.
+With ``--web PORT`` the fleet's live map (:func:`zsp.live.serve_fleet`) is served from the end of the
+planning until the last drone is done, its address a line on stderr.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import argparse
 import json
 import sys
 import time
+from contextlib import ExitStack
 from pathlib import Path
 
 from gateway.tlog import Tlogs
@@ -20,6 +23,7 @@ from gateway.watch import FleetWatch
 from zsp import console
 from zsp.commands import upload as upload_command
 from zsp.flying import conformance_report, conformance_table, transition_line, watch_flights
+from zsp.live import serve_fleet
 
 
 def run(args: argparse.Namespace) -> int:
@@ -34,11 +38,13 @@ def run(args: argparse.Namespace) -> int:
                          rate_hz=monitor.rate_hz,
                          until_utc=None if args.until is None else prepared.start.timestamp() + args.until,
                          on_transition=lambda drone, move: print(transition_line(drone, move), file=sys.stderr))
-    tlogs = Tlogs(out, {t.system: t.drone for t in prepared.targets})
-    try:
+    with ExitStack() as stack:
+        if args.web is not None:
+            live = stack.enter_context(serve_fleet(prepared.scenario, fleet, port=args.web))
+            print(f"live map: {live.url}", file=sys.stderr)
+        tlogs = Tlogs(out, {t.system: t.drone for t in prepared.targets})
+        stack.callback(tlogs.close)
         reports = upload_command.upload(prepared, args, then=then, on_link=lambda link: setattr(link, "tap", tlogs))
-    finally:
-        tlogs.close()
     upload_command.report_tables(prepared, reports, args)
     report = conformance_report(fleet, time.monotonic(), scenario=prepared.scenario.name, policy=monitor.response)
     (out / "conformance.json").write_text(json.dumps(report, indent=1) + "\n")

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from zsp.argtypes import positive_number
+from zsp.argtypes import port, positive_number
 from zsp.parsers.upload import add_upload_options
 
 
@@ -25,3 +25,6 @@ def register(subparsers) -> None:
                           "and disarmed)")
     fly.add_argument("--out", default=".", metavar="DIR",
                      help="where the tlogs (DRONE.tlog) and conformance.json go (default: the current directory)")
+    fly.add_argument("--web", type=port, default=None, metavar="PORT",
+                     help="show the fleet on a live map at http://127.0.0.1:PORT/ while it flies (0: a free port, "
+                          "printed; loopback only): airways, reservations, positions, trails, conformance, a table")
