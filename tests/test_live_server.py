@@ -10,6 +10,7 @@ import http.client
 import json
 import socket
 import threading
+import time
 
 import pytest
 from pyproj import Geod
@@ -177,6 +178,10 @@ def test_close_ends_the_streams_and_frees_the_port():
     port, stream = live.port, Stream(live.port)
     assert stream.next() == ("trails", {})
     idle = socket.create_connection((HOST, port), timeout=READ_S)   # a connection that never sends its request
+    deadline = time.monotonic() + READ_S                           # accepted: its request thread has started
+    while len(set(threading.enumerate()) - before) < 3 and time.monotonic() < deadline:   # server, stream, idle
+        time.sleep(0.01)
+    assert len(set(threading.enumerate()) - before) == 3
     live.close()
     assert stream.next() is None                                   # the stream ended
     assert idle.recv(1) == b""                                     # the idle connection was shut
