@@ -2,7 +2,8 @@
 
 :func:`planned_fleet` plans the two drones of the watched fleet's grid scenario (tests/_watched.py),
 builds each one's ArduPilot mission and turns its placement into the :class:`~missions.plan4d.PlannedFlight`
-the monitor watches (what :func:`zsp.flying.watch_flights` does once a drone has started).
+the monitor watches (what :func:`zsp.flying.watch_flights` does once a drone has started);
+:func:`planned_map` serves them on a :class:`~zsp.live.LiveMap`.
 """
 
 from __future__ import annotations
@@ -15,6 +16,8 @@ from missions.items import Flavour
 from missions.plan4d import planned_flight
 from zsp.deconfliction import deconflict_scenario, departure_times, planned_holds
 from zsp.jobs import mission_builder
+from zsp.live import LiveMap
+from zsp.live.layers import airspace_layer, reservations_layer
 from zsp.scenario import load_scenario
 
 #: The plan's time 0.
@@ -39,3 +42,9 @@ def planned_fleet():
                                          level=settings.conflict_possibility,
                                          battery_wh=scenario.aircraft_of(drone).battery_wh)
     return scenario, plans
+
+
+def planned_map() -> LiveMap:
+    """A live map of :func:`planned_fleet`: its airspace (named ``grid``) and both drones' reservations."""
+    scenario, plans = planned_fleet()
+    return LiveMap({**airspace_layer(scenario.network), "name": "grid"}, lambda: reservations_layer(plans.values()))

@@ -17,10 +17,8 @@ from datetime import timedelta
 import numpy as np
 import pytest
 
-from _live import START, planned_fleet
+from _live import START, planned_fleet, planned_map
 from planner.airspace.geo import LocalProjection
-from zsp.live import LiveMap
-from zsp.live.layers import airspace_layer, reservations_layer
 
 CHROMIUM = shutil.which("chromium")
 if CHROMIUM is None:
@@ -55,10 +53,8 @@ def browser(tmp_path_factory):
 
 
 @pytest.fixture
-def live(fleet):
-    scenario, plans = fleet
-    with LiveMap({**airspace_layer(scenario.network), "name": "grid"},
-                 lambda: reservations_layer(plans.values())) as live:
+def live():
+    with planned_map() as live:
         yield live
 
 

@@ -16,7 +16,7 @@ import pytest
 from pyproj import Geod
 from shapely.geometry import LineString, Polygon
 
-from _live import START, planned_fleet
+from _live import START, planned_fleet, planned_map
 from gateway.messages import Address, GlobalPositionInt, Heartbeat
 from gateway.response import Policy
 from gateway.watch import FleetWatch, Watch
@@ -24,7 +24,7 @@ from missions.items import Flavour
 from pymavlink.dialects.v20 import common as mavlink
 from zsp.errors import AppInputError
 from zsp.live import LiveMap, serve_fleet
-from zsp.live.layers import airspace_layer, reservations_layer
+from zsp.live.layers import reservations_layer
 from zsp.live.server import HOST
 
 #: s: the longest any one read of these tests may wait.
@@ -38,10 +38,8 @@ def fleet_plans():
 
 
 @pytest.fixture
-def live(fleet_plans):
-    scenario, plans = fleet_plans
-    with LiveMap({**airspace_layer(scenario.network), "name": "grid"},
-                 lambda: reservations_layer(plans.values())) as live:
+def live():
+    with planned_map() as live:
         yield live
 
 
