@@ -6,11 +6,11 @@ background thread that pumps it. Behind the socket sit one or more
 HEARTBEAT once a second (a quadrotor with its flavour's ``MAV_AUTOPILOT``, its mode and
 armed flag), a PX4 MISSION_CURRENT with it (``Behaviour.mission_current_unasked``), and answers the mission messages addressed to it or broadcast,
 plus the few commands a ground station sends first (``COMMAND_LONG``:
-``DO_SET_MISSION_CURRENT``, ``AUTOPILOT_VERSION`` requests) and those that start a
+``DO_SET_MISSION_CURRENT``, ``AUTOPILOT_VERSION`` requests), those that start a
 mission (``COMPONENT_ARM_DISARM``, ``MISSION_START``: :mod:`sitl_stubs.launch`; the mission is then
-flown, :mod:`sitl_stubs.flight`) and those that ask for messages (``SET_MESSAGE_INTERVAL`` and
-``REQUEST_MESSAGE`` for ``SYSTEM_TIME``, ``MISSION_CURRENT``, ``HOME_POSITION``, ``GLOBAL_POSITION_INT``
-and ``EXTENDED_SYS_STATE``, which go out only so unless the behaviour says the firmware streams them
+flown, :mod:`sitl_stubs.flight`), ``DO_SET_MODE`` (a hold, a return, a landing in flight) and those that ask for messages (``SET_MESSAGE_INTERVAL`` and
+``REQUEST_MESSAGE`` for ``SYSTEM_TIME``, ``MISSION_CURRENT``, ``HOME_POSITION``, ``GLOBAL_POSITION_INT``,
+``EXTENDED_SYS_STATE`` and ``SYS_STATUS`` (its battery, :mod:`sitl_stubs.battery`), which go out only so unless the behaviour says the firmware streams them
 unasked, :mod:`sitl_stubs.launch`; each vehicle stands at its ``home``, which it has once it has a GPS
 fix, until it flies, :mod:`sitl_stubs.position`); ``TIMESYNC`` requests are answered with the vehicle's
 boot clock. Any other command is acked ``MAV_RESULT_UNSUPPORTED``. Everything the peer sends and receives
@@ -51,6 +51,7 @@ from sitl_stubs.behaviours import Behaviour, behaviour_for
 from sitl_stubs.errors import PeerError, PeerStartError, SimInputError
 from sitl_stubs.faults import NO_FAULTS, Direction, FaultPipe, FaultScript, LogEntry
 from planner.flight.autopilot import DEFAULTS, NavParameters
+from sitl_stubs.battery import Battery, BatterySpec
 from sitl_stubs.failsafe import Fence
 from sitl_stubs.flight import FlightSetup
 from sitl_stubs.launch import MISSION_CURRENT, STREAMED, Launch
@@ -159,7 +160,10 @@ class Peer:
     The vehicles have booted long ago unless ``cold_start``: then they have just been powered on
     and refuse uploads as their firmware does while booting (``Behaviour.boot_refusal_s``), as
     every vehicle does after a restart. Each stands at ``home`` (one for all, or a mapping by system
-    id; default 0, 0, 0), and has its GPS fix there ``faults.no_fix_s`` after the peer was made.
+    id; default 0, 0, 0), and has its GPS fix there ``faults.no_fix_s`` after the peer was made. Each has a
+    battery (``battery``: one for all or one per system id, :mod:`sitl_stubs.battery`); ``flight_faults`` gives
+    vehicles a fault script of their own for what happens in flight (its push, speed, takeoff, battery drain
+    and radio outage), so that one vehicle of a peer misbehaves and the others fly as planned.
     """
 
     def __init__(self, flavour: str | Flavour | Behaviour = "px4", *, system_id: int | Sequence[int] = 1,
@@ -168,7 +172,8 @@ class Peer:
                  home: Home | Mapping[int, Home] | None = None,
                  heartbeat_period_s: float = 1.0, clock: Callable[[], float] = time.monotonic,
                  cold_start: bool = False, rtc: Callable[[], float] | None = time.time,
-                 speedup: float = 1.0) -> None:
+                 speedup: float = 1.0, battery: BatterySpec | Mapping[int, BatterySpec] = BatterySpec(),
+                 flight_faults: Mapping[int, FaultScript] | None = None) -> None:
         self.behaviour = flavour if isinstance(flavour, Behaviour) else behaviour_for(flavour)
         ids = (system_id,) if isinstance(system_id, int) else tuple(system_id)
         if not ids or len(set(ids)) != len(ids) or not all(isinstance(i, int) and 1 <= i <= 255 for i in ids):
@@ -185,6 +190,12 @@ class Peer:
             raise SimInputError(f"heartbeat period: {heartbeat_period_s!r} is not a positive number of seconds")
         if not isinstance(faults, FaultScript):
             raise SimInputError(f"faults: {faults!r} is not a FaultScript")
+        flight_faults = dict(flight_faults or {})
+        if not all(isinstance(f, FaultScript) and i in ids for i, f in flight_faults.items()):
+            raise SimInputError(f"flight faults: {flight_faults!r} is not a FaultScript per system id of this peer")
+        #: Per system id, the fault script of its flight (push, speed, takeoff, battery, outage): ``faults`` unless
+        #: ``flight_faults`` gives the vehicle one of its own.
+        self._flight_faults = {i: flight_faults.get(i, faults) for i in ids}
         low, high = SPEEDUPS
         if isinstance(speedup, bool) or not isinstance(speedup, (int, float)) or not low <= speedup <= high:
             raise SimInputError(f"speedup: {speedup!r} is not a number from {low:g} to {high:g}")
@@ -198,6 +209,9 @@ class Peer:
         self.stats = PeerStats()
         booted_at = clock() if cold_start else None  # cold: just powered on, still booting
         homes = _homes(home, ids)
+        packs = battery if isinstance(battery, Mapping) else {i: battery for i in ids}
+        if not all(isinstance(packs.get(i), BatterySpec) for i in ids):
+            raise SimInputError(f"battery: {battery!r} is not a BatterySpec or one per system id")
         self.vehicles = tuple(Vehicle(self.behaviour, system_id=i, component_id=component_id, home=homes[i],
                                       faults=faults, booted_at=booted_at) for i in ids)
         self._requested_port = port
@@ -221,8 +235,12 @@ class Peer:
                                                    system_time_s=self.behaviour.system_time_interval_s,
                                                    mission_current_unasked=self.behaviour.mission_current_unasked,
                                                    position_intervals_s=self.behaviour.position_intervals_s,
+                                                   sys_status_s=self.behaviour.sys_status_interval_s,
                                                    setup=self._flight_setup(v),
-                                                   position=self._positions[v.address.system])
+                                                   position=self._positions[v.address.system],
+                                                   battery=Battery(packs[v.address.system],
+                                                                   drain=self._flight_faults[v.address.system]
+                                                                   .battery_drain))
                           for v in self.vehicles}
         self._next_beat = {v.address.system: -math.inf for v in self.vehicles}
         self._by_system = {v.address.system: v for v in self.vehicles}
@@ -549,7 +567,7 @@ class Peer:
     def _tick(self, now: float) -> None:
         spoken_to: dict[int, Vehicle] = {}
         for vehicle, source, message in self._inbound.due(now):
-            if not vehicle.alive:
+            if not vehicle.alive or self._cut_off(vehicle, now):
                 continue
             spoken_to[vehicle.address.system] = vehicle
             if isinstance(message, CommandLong):
@@ -624,6 +642,8 @@ class Peer:
             launch = self._launches[vehicle.address.system]
             result, reply = launch.command(m, now)
             reply = [*reply, *self._unasked_current(vehicle, launch)]
+        elif m.command == mavlink.MAV_CMD_DO_SET_MODE:
+            result = self._launches[vehicle.address.system].set_mode(m, now)
         elif m.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
             result = self._launches[vehicle.address.system].set_interval(m, now)
         elif m.command == mavlink.MAV_CMD_REQUEST_MESSAGE and int(m.param1) in STREAMED:
@@ -663,6 +683,7 @@ class Peer:
         (the pump holds the lock then): its navigation parameters where its table has them (the
         firmware's defaults otherwise), ``FENCE_ENABLE``, ``FENCE_TYPE``, ``FENCE_ACTION`` and the rest."""
         params = self._params[vehicle.address.system]
+        faults = self._flight_faults[vehicle.address.system]
 
         def param(name: str, default: float) -> float:
             return float(params.value(name)) if name in params.names else default
@@ -675,7 +696,8 @@ class Peer:
                 fence = Fence.from_items(int(param("FENCE_TYPE", 0)), param("FENCE_ALT_MAX", 100.0),
                                          param("FENCE_RADIUS", 300.0), vehicle.stored(MissionType.FENCE))
             return FlightSetup(self.behaviour.flavour, vehicle.home, nav, param, fence,
-                               int(param("FENCE_ACTION", 0)), self.faults.push)
+                               int(param("FENCE_ACTION", 0)), faults.push, faults.speed_factor,
+                               faults.no_takeoff)
         return setup
 
     def _encoder(self, vehicle: Vehicle) -> Any:
@@ -686,7 +708,14 @@ class Peer:
             mav.signing.timestamp = signing_timestamp(time.time())
         return mav
 
+    def _cut_off(self, vehicle: Vehicle, now: float) -> bool:
+        """Whether the vehicle's radio link is lost now (:class:`sitl_stubs.faults.Outage`, timed from its takeoff)."""
+        flight, outage = self._launches[vehicle.address.system].flight, self._flight_faults[vehicle.address.system].outage
+        return outage is not None and flight is not None and outage.active(now - flight.start)
+
     def _send(self, vehicle: Vehicle, messages: list, now: float) -> None:
+        if self._cut_off(vehicle, now):
+            return
         mav = self._encoders[vehicle.address.system]
         if self.signing_key is not None:  # keep the signing clock near real time, as receivers expect
             mav.signing.timestamp = max(mav.signing.timestamp, signing_timestamp(time.time()))
