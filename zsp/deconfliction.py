@@ -81,7 +81,7 @@ def deconflict_scenario(scenario: Scenario, *, strategy: str = "sipp", planning:
     batteries = {name: Battery(aircraft, scenario.flight.min_energy_necessity, winds, times[name])
                  for name, aircraft in fleet.items()}
     requests = flight_requests(network, plans, spec.windows, durations, batteries=batteries)
-    airspace = Airspace(network.layers, spec.settings.separation)
+    airspace = Airspace.of_network(network, spec.settings.separation)
     if graph_search not in GRAPH_SEARCHES:
         raise AppInputError(f"graph search {graph_search!r}: expected one of {', '.join(GRAPH_SEARCHES)}")
     large = len(requests) > GRAPH_FOR_ALL

@@ -25,6 +25,7 @@ from missions.items import Flavour, Mission
 from missions.qgc_plan import write_qgc_plan
 from missions.start import held_departure
 from planner.deconflict import Airspace, Deconfliction
+from planner.deconflict.reservations import CONFLICT_KINDS
 from planner.errors import ScenarioError
 from zsp import console
 from zsp.commands.demand import write_demand
@@ -137,7 +138,7 @@ def summary_table(demo: DemandDemo) -> Table:
     table = Table(title="deconfliction", title_justify="left")
     for column in ("conflicts", "before", "after"):
         table.add_column(column, justify="left" if column == "conflicts" else "right")
-    for kind in ("same piece", "head-on", "crossing", "vertical", "total"):
+    for kind in (*CONFLICT_KINDS, "total"):
         table.add_row(kind, f"{s['conflicts_before'][kind]:,}", f"{s['conflicts_after'][kind]:,}")
     return table
 

@@ -14,11 +14,11 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["F_FIELDS", "I_FIELDS", "KIND_STREET", "KIND_ZONE", "KIND_COLUMN", "link_rows", "pair_intervals",
+__all__ = ["F_FIELDS", "I_FIELDS", "KIND_STREET", "KIND_ZONE", "KIND_COLUMN", "KIND_NEAR", "link_rows", "pair_intervals",
            "safe_windows", "zone_free_until", "footprint_rows"]
 
 #: The kinds of a footprint row (re-exported by :mod:`planner.deconflict.trajectory`).
-KIND_STREET, KIND_ZONE, KIND_COLUMN = 0, 1, 2
+KIND_STREET, KIND_ZONE, KIND_COLUMN, KIND_NEAR = 0, 1, 2, 3
 
 #: Float columns of a row: occupancy, street entry and exit intervals (absolute s), clearance time.
 F_FIELDS = ("lo", "hi", "in_lo", "in_hi", "out_lo", "out_hi", "clearance")
@@ -74,7 +74,8 @@ def pair_intervals(F, I, head, nxt, count, pieces, dirs, verts, rows, clearance,
         while r >= 0:
             s = F[r, _LO] - rows[m, 1]
             e = F[r, _HI] - rows[m, 0]
-            same = I[r, _KIND] == KIND_STREET and I[r, _DIR] == dirs[m]
+            directed = I[r, _KIND] == KIND_STREET or I[r, _KIND] == KIND_NEAR
+            same = directed and I[r, _DIR] == dirs[m] and dirs[m] >= 0
             if same:
                 h = max(F[r, _CLEAR], clearance)
                 s = min(F[r, _IN_LO] - h - rows[m, 3], F[r, _OUT_LO] - h - rows[m, 5])
@@ -89,6 +90,8 @@ def pair_intervals(F, I, head, nxt, count, pieces, dirs, verts, rows, clearance,
                     kind[n] = 3
                 elif I[r, _KIND] == KIND_STREET:
                     kind[n] = 0 if same else 1
+                elif I[r, _KIND] == KIND_NEAR:
+                    kind[n] = 4
                 else:
                     kind[n] = 2
                 n += 1
@@ -139,7 +142,7 @@ def zone_free_until(F, head, nxt, piece, start, hi_offset):
 
 
 @njit(cache=True)
-def footprint_rows(cuts, waits, legs, crossed, lengths, segs, split, horizontal_m):
+def footprint_rows(cuts, waits, legs, crossed, lengths, segs, split, reach_m):
     """The rows of a footprint, in the order of :func:`planner.deconflict.trajectory.footprint`: streets,
     vertical legs (column, then crossed zones), node visits, then the hover points' second zone rows.
 
@@ -161,7 +164,7 @@ def footprint_rows(cuts, waits, legs, crossed, lengths, segs, split, horizontal_
     for k in range(k_legs):
         if legs[k, 0] == 0 and cuts[k, 1] > 0:
             slowest = min(slowest, lengths[k] / cuts[k, 1])
-    clearance = horizontal_m / slowest if slowest < np.inf else 0.0
+    clearance = reach_m / slowest if slowest < np.inf else 0.0
     n = 0
     for k in range(k_legs):
         n += 1 + legs[k, 5] if legs[k, 0] else 1

@@ -4,7 +4,7 @@ The search runs on the arrays of the network (every open arc on every layer, con
 with the flight model's per-arc durations (:func:`planner.flight.table.arc_flights`, cut at α). A
 state is an airway node with the *window* of departures ``t0`` that keep the path so far clear of
 every reservation, plus the α-cut offsets of the arrival there; expanding an arc keeps the part of
-the window its street and head zone (or column and crossed zones) leave free: the safe intervals of
+the window its street and head zone (or column and crossed zones), and their nearby pieces, leave free: the safe intervals of
 SIPP (Phillips & Likhachev 2011) on the departure axis, since without airborne waiting the whole
 route moves with ``t0``. One successor per free window; states are closed per (node, safe interval
 of its zone), keyed by the earliest arrival. The zone clearance uses the aircraft's slowest speed over
@@ -60,7 +60,7 @@ class GraphSIPP:
                              for t, h in zip(tails, heads))])
         usable = airway & np.isfinite(self.hi) & (self.hi > 0)
         # No airway arc to fly (every one closed, or too windy): nothing to search, no headway to keep.
-        self.clearance = airspace.separation.horizontal_m / float(np.min(lengths[usable] / self.hi[usable])) \
+        self.clearance = airspace.reach_m / float(np.min(lengths[usable] / self.hi[usable])) \
             if usable.any() else 0.0
         self.out: list[list[tuple[int, int]]] = [[] for _ in range(arrays.n)]
         for i, (t, h) in enumerate(zip(tails, heads)):
@@ -72,15 +72,15 @@ class GraphSIPP:
             leg = SimpleNamespace(tail=tail, head=head, altitude_from_m=network.altitude(tail[0]),
                                   altitude_to_m=network.altitude(head[0]), horizontal_m=0.0 if tail[1] == head[1] else 1.0)
             kind = airspace.leg_pieces(leg)
-            self.pieces.append((kind, airspace.zone(head)))
+            self.pieces.append((kind, airspace.zone(head), airspace.near_rows(leg)))
         finite = np.isfinite(self.lo)
         self.reverse = csr_matrix((self.lo[finite], (arrays.heads[finite], arrays.tails[finite])),
                                   shape=(arrays.n, arrays.n))
         self._to: dict[int, np.ndarray] = {}
 
-    def _vertical(self, pieces, lo, hi):
+    def _vertical(self, pieces, near, lo, hi):
         column, zones = pieces
-        return [(piece, -1, True, lo, hi, lo, hi, lo, hi) for piece in (column, *zones)]
+        return [(piece, -1, True, lo, hi, lo, hi, lo, hi) for piece in (column, *zones, *(p for p, *_ in near))]
 
     def place(self, table: ReservationTable, start_node, goal_node, earliest_s: float, latest_s: float, *,
               battery=None):
@@ -96,9 +96,10 @@ class GraphSIPP:
         columns = self.legs([start_node])
         up, down = (alpha_cut(d, self.alpha) for d in leg_flights(columns, self.aircraft, self.winds)[0])
         c = self.clearance
-        takeoff = self._vertical(self.airspace.leg_pieces(columns[0])[1:3], 0.0, up[1]) + [
-            (self.airspace.zone(start_node), -1, False, up[0] - c, up[1] + c, 0, 0, 0, 0)]
-        landing = self._vertical(self.airspace.leg_pieces(columns[1])[1:3], 0.0, down[1])
+        takeoff = self._vertical(self.airspace.leg_pieces(columns[0])[1:3], self.airspace.near_rows(columns[0]),
+                                 0.0, up[1]) + [(self.airspace.zone(start_node), -1, False, up[0] - c, up[1] + c, 0, 0, 0, 0)]
+        landing = self._vertical(self.airspace.leg_pieces(columns[1])[1:3], self.airspace.near_rows(columns[1]),
+                                 0.0, down[1])
         heap = []
         for lo_t0, hi_t0 in table.windows_of(takeoff, earliest_s, latest_s):
             heapq.heappush(heap, (lo_t0 + up[0] + to_goal[start], lo_t0, hi_t0, start, up[0], up[1], (start,)))
@@ -121,12 +122,14 @@ class GraphSIPP:
                 if head in path or not np.isfinite(to_goal[head]):
                     continue
                 d_lo, d_hi = self.lo[arc], self.hi[arc]
-                kind, zone = self.pieces[arc]
+                kind, zone, near = self.pieces[arc]
                 arrival = (zone, -1, False, lo + d_lo - c, hi + d_hi + c, 0, 0, 0, 0)
                 if kind[0]:
-                    rows = self._vertical(kind[1:3], lo, hi + d_hi) + [arrival]
+                    rows = self._vertical(kind[1:3], near, lo, hi + d_hi) + [arrival]
                 else:
-                    rows = [(kind[1], kind[2], False, lo, hi + d_hi, lo, hi, lo + d_lo, hi + d_hi), arrival]
+                    rows = [(piece, direction, False, lo + a * d_lo, hi + b * d_hi, lo + a * d_lo, hi + a * d_hi,
+                             lo + b * d_lo, hi + b * d_hi)
+                            for piece, direction, a, b in ((kind[1], kind[2], 0.0, 1.0), *near)] + [arrival]
                 for n_lo, n_hi in table.windows_of(rows, w_lo, w_hi):
                     heapq.heappush(heap, (n_lo + lo + d_lo + to_goal[head], n_lo, n_hi, head, lo + d_lo, hi + d_hi,
                                           path + (head,)))

@@ -26,6 +26,7 @@ import numpy as np
 from planner.deconflict.airspace import Airspace, Separation, is_vertical
 from planner.deconflict.energy import Battery
 from planner.deconflict.options import STRATEGIES
+from planner.deconflict.proximity import GroundPlan
 from planner.deconflict.reservations import CONFLICT_KINDS, ReservationTable
 from planner.deconflict.search import Hovering, Slot, blockers, place
 from planner.deconflict.trajectory import Footprint, footprint, fuzzy_times
@@ -209,11 +210,13 @@ def deconflict(requests: Sequence[FlightRequest], layers: Sequence, settings: De
     candidates fits, before it is refused; with ``graph_below`` only for the requests more urgent than
     that priority rank (the search costs up to its budget for every flight it cannot place, so a
     service may keep it for the classes that need it most). ``progress(placed, total)`` is called
-    after each flight.
+    after each flight. Without an ``airspace``, the nearby pairs are those of the candidates' legs; a
+    whole-graph search needs the network's (:meth:`Airspace.of_network`), since it may fly any arc.
     """
     if strategy not in STRATEGIES:
         raise RoutingError(f"unknown strategy {strategy!r}; strategies are {list(STRATEGIES)}")
-    airspace = airspace or Airspace(layers, settings.separation)
+    airspace = airspace or Airspace(layers, settings.separation,
+                                    GroundPlan.of_legs(leg for r in requests for c in r.candidates for leg in c.legs))
     order = sorted(range(len(requests)), key=lambda i: (requests[i].priority, requests[i].earliest_s, i))
     table = ReservationTable()
     placements: list[Placement | None] = [None] * len(requests)

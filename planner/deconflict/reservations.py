@@ -1,7 +1,7 @@
 """The reservation table: every placed flight's footprint at its departure, and which departures a new one may take.
 
 Two occupancies of one piece conflict when their intervals overlap, except two drones on one street in
-the same direction: they may follow each other when the follower enters and leaves at least the
+the same direction (on the street, or on a nearby piece of it): they may follow each other when the follower enters and leaves at least the
 headway ``h = max(h_A, h_B)`` after the leader (each drone's clearance time, see
 :mod:`planner.deconflict.trajectory`). For a footprint shifted by ``t0`` each reservation therefore
 forbids one open interval of departures ``t0``; :meth:`ReservationTable.forbidden` returns them all
@@ -20,10 +20,12 @@ from planner.deconflict.trajectory import Footprint
 __all__ = ["ReservationTable", "Forbidden", "free_windows", "CONFLICT_KINDS"]
 
 #: The kinds of conflict the summaries count.
-CONFLICT_KINDS = ("same piece", "head-on", "crossing", "vertical")
+CONFLICT_KINDS = ("same piece", "head-on", "crossing", "vertical", "nearby")
 #: Forbidden intervals are widened by this much (s) on both sides, so that floating-point rounding in
-#: the sums of interval ends can never leave a conflict that exact arithmetic would find.
-MARGIN_S = 1e-6
+#: the sums of interval ends can never leave a conflict that exact arithmetic would find, and two
+#: reservations kept apart stay apart in the exported intents, whose times are written to the
+#: microsecond, rounded outwards (:mod:`missions.intents`): more than twice that.
+MARGIN_S = 2.5e-6
 
 
 class Forbidden:

@@ -7,7 +7,7 @@ reservations forbid a union of open intervals of ``tau_i`` and the safe interval
 between (:meth:`~planner.deconflict.reservations.ReservationTable.windows`). As in SIPP (Phillips & Likhachev
 2011), a state is a segment and one of its safe intervals, reached at the earliest time in it;
 successors are the safe intervals of the next segment reachable by hovering, which also needs the
-hover node's zone free for the whole wait. Departure windows are the ground delay at the origin
+hover node's zone (and its nearby pieces) free for the whole wait. Departure windows are the ground delay at the origin
 (free, up to the latest departure); without hover points the search is one window lookup.
 
 A hover is what the mission can hold (:class:`Hovering`): a whole multiple of ``step_s`` (an
@@ -80,9 +80,9 @@ def place(fp: Footprint, table: ReservationTable, earliest_s: float, latest_s: f
         closed.add((i, window))
         if i == segments - 1:
             return Slot(departure, waits)
-        _, zone, lo, hi = fp.hover_points[i]
+        _, pieces, lo, hi = fp.hover_points[i]
         room = hovering.room_s(i, spent)
-        zone_limit = table.zone_free_until(zone, tau + lo, hi)
+        zone_limit = min(table.zone_free_until(piece, tau + lo, hi) for piece in pieces)
         for index, (w_lo, w_hi) in enumerate(safe[i + 1]):
             if w_hi < tau or (i + 1, index) in closed:
                 continue

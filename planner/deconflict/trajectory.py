@@ -10,9 +10,15 @@ The *footprint* at level α is what the flight reserves, as offsets from ``t0``:
 * every horizontal leg, its street from the earliest entry to the latest exit, with the entry and
   exit intervals kept for the same-direction headway rule;
 * every node the drone passes or hovers at, its zone from the earliest arrival minus the clearance
-  time ``h`` to the latest departure plus ``h``, where ``h = horizontal minimum / slowest speed``
+  time ``h`` to the latest departure plus ``h``, where ``h = reach / slowest speed`` (the reach: the
+  horizontal minimum and 2 %, :attr:`~planner.deconflict.airspace.Airspace.reach_m`)
   (the slowest speed is the shortest α-cut speed over its horizontal legs, length over latest duration);
-* every vertical leg, its column and every zone it passes, from the earliest entry to the latest exit.
+* every vertical leg, its column and every zone it passes, from the earliest entry to the latest exit;
+* every nearby piece (:mod:`planner.deconflict.proximity`) of a leg's arc, over the span of the arc
+  near the other element, at constant speed between the leg's α-cuts as on a street: from the
+  earliest arrival at the span's start ``(1 - f) lo(E) + f lo(X)`` to the latest departure from its
+  end, with those two intervals as its entry and exit for the headway rule; of a vertical leg's node,
+  the whole leg; of a hover's node, while it hovers.
 """
 
 from __future__ import annotations
@@ -23,12 +29,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.deconflict._kernels import KIND_COLUMN, KIND_STREET, KIND_ZONE, footprint_rows
-from planner.deconflict.airspace import Airspace
+from planner.deconflict._kernels import KIND_COLUMN, KIND_NEAR, KIND_STREET, KIND_ZONE, footprint_rows
+from planner.deconflict.airspace import Airspace, is_vertical
 from planner.errors import RoutingError
 from planner.fuzzy import Fuzzy, Trapezoidal, Triangular
 
-__all__ = ["alpha_cut", "Footprint", "footprint", "fuzzy_times", "KIND_STREET", "KIND_ZONE", "KIND_COLUMN"]
+__all__ = ["alpha_cut", "Footprint", "footprint", "fuzzy_times", "KIND_STREET", "KIND_ZONE", "KIND_COLUMN", "KIND_NEAR"]
 
 
 
@@ -60,7 +66,8 @@ class Footprint:
     entry: np.ndarray          # per leg: entry α-cut (lo, hi) offsets, shape (K, 2)
     exit: np.ndarray           # per leg: exit α-cut offsets, shape (K, 2)
     segment: np.ndarray        # per row: how many hover points come before it (rows shift by the hovers so far)
-    hover_points: tuple = ()   # per hover point: (leg index it follows, zone piece, lo offset, hi offset)
+    hover_points: tuple = ()   # per hover point: (leg index it follows, pieces to keep free while it hovers:
+    #                            its zone, then its node's nearby pieces; lo offset, hi offset)
 
     def __len__(self) -> int:
         return int(self.piece.size)
@@ -104,14 +111,46 @@ def footprint(legs: Sequence, durations: Sequence[Fuzzy], airspace: Airspace, le
     split = np.zeros(len(legs), dtype=bool)
     split[splits] = True
     entry, exit_, clearance, f, i, hover_leg = footprint_rows(cuts, waits, table, crossed, lengths, segs, split,
-                                                              float(airspace.separation.horizontal_m))
+                                                              float(airspace.reach_m))
     hovering = np.flatnonzero(hover_leg >= 0).tolist()
-    points = tuple((int(hover_leg[j]), int(i[j, 0]), float(f[j, 0]), float(f[j, 1])) for j in hovering)
+    points = tuple((int(hover_leg[j]), (int(i[j, 0]), *_hover_near(airspace, legs[hover_leg[j]])),
+                    float(f[j, 0]), float(f[j, 1])) for j in hovering)
+    near_f, near_i = _near_rows(legs, airspace, entry, exit_, waits, segs)
+    if len(near_f):
+        f, i = np.concatenate([f, near_f]), np.concatenate([i, near_i])
     return Footprint(
         piece=i[:, 0], kind=i[:, 1].astype(np.int8), direction=i[:, 2].astype(np.int8), vertical=i[:, 3].astype(bool),
         lo=f[:, 0], hi=f[:, 1], in_lo=f[:, 2], in_hi=f[:, 3], out_lo=f[:, 4], out_hi=f[:, 5], clearance_s=float(clearance),
         entry=entry, exit=exit_, segment=i[:, 4], hover_points=points,
     )
+
+
+def _hover_near(airspace: Airspace, leg) -> tuple[int, ...]:
+    """The nearby pieces of the node a horizontal leg ends at, on its level: what a hover there occupies."""
+    return airspace.node_near(airspace.level(leg.head[0]), leg.head[1])
+
+
+def _near_rows(legs, airspace: Airspace, entry: np.ndarray, exit_: np.ndarray, waits: np.ndarray,
+               segs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The nearby rows: float columns ``(n, 6)`` and int columns ``(n, 5)`` as :func:`footprint_rows`'s.
+
+    Each leg's over its span (module docstring); each hover's (``waits``), from the earliest arrival at
+    its node to the latest departure from it.
+    """
+    floats, ints = [], []
+    for k, leg in enumerate(legs):
+        vertical = is_vertical(leg)
+        for piece, direction, start, end in airspace.near_rows(leg):
+            inward = (1 - start) * entry[k] + start * exit_[k]
+            outward = (1 - end) * entry[k] + end * exit_[k]
+            floats.append((inward[0], outward[1], inward[0], inward[1], outward[0], outward[1]))
+            ints.append((piece, KIND_NEAR, direction, int(vertical), segs[k]))
+        if waits[k] > 0 and not vertical and k + 1 < len(legs):
+            held = (exit_[k, 0], entry[k + 1, 1])
+            for piece in _hover_near(airspace, leg):
+                floats.append(held * 3)
+                ints.append((piece, KIND_NEAR, -1, 0, segs[k]))
+    return (np.asarray(floats, dtype=float).reshape(-1, 6), np.asarray(ints, dtype=np.int64).reshape(-1, 5))
 
 
 def fuzzy_times(durations: Sequence[Fuzzy], departure_s: float,
