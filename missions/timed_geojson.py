@@ -7,6 +7,12 @@ modal time at every vertex (RFC 3339), interpolated along the track by distance,
 GPX-derived GeoJSON (togeojson) that GIS tools animate. A planned hover after a leg is a feature of
 its own after the leg's (``kind`` ``"hover"``, ``hover_s``): the node twice, from the modal arrival to
 the modal departure, its times the arrival (the leg's exit) and the departure (the next leg's entry).
+
+After a drone's legs come its volumes (:mod:`missions.slices`, the ``Volume4D``s of its operational
+intent: :mod:`missions.intents`), a Polygon each (``kind`` ``"volume"``), with ``altitude_lower_m``
+and ``altitude_upper_m`` in the plan's altitudes (the coordinates'; a takeoff or landing column's
+floor its ground end) and ``time_start`` / ``time_end`` (RFC 3339 to the microsecond, rounded
+outwards): the plan's volumes do not intersect, as its intents do not.
 """
 
 from __future__ import annotations
@@ -19,8 +25,10 @@ from pathlib import Path
 import numpy as np
 
 from missions._files import write_atomically
-from missions.intents import rfc3339
+from missions.intents import rfc3339, rfc3339_outwards
+from missions.slices import flight_slices, widening_m
 from planner.airspace.geo import geodesic_distances
+from planner.airspace.legs import LegKind
 
 __all__ = ["timed_geojson", "write_timed_geojson"]
 
@@ -34,8 +42,9 @@ def _vertex_fractions(track) -> np.ndarray:
 
 
 def timed_geojson(deconfliction, start: datetime) -> dict:
-    """The FeatureCollection of every placed drone's legs with their times."""
+    """The FeatureCollection of every placed drone's legs with their times, then its volumes."""
     features = []
+    separation = deconfliction.settings.separation
     for placement in deconfliction.placed:
         fp, t0 = placement.footprint, placement.departure_s
         times = placement.times()
@@ -48,7 +57,27 @@ def timed_geojson(deconfliction, start: datetime) -> dict:
                 features.append(_feature(placement.request.id, k, "hover", leg.head, leg.head, [leg.track[-1]] * 2,
                                          (leg.altitude_to_m,) * 2, (exit_, times[k + 1][0]),
                                          (t0 + fp.exit[k][0], t0 + fp.entry[k + 1][1]), start, hover_s=hover))
+        features += [_volume(placement.request.id, piece, widening_m(separation), start)
+                     for piece in flight_slices(placement, separation)]
     return {"type": "FeatureCollection", "features": features}
+
+
+def _volume(drone: str, piece, widening: float, start: datetime) -> dict:
+    """One slice of a flight as a Polygon feature with its altitude and time ranges."""
+    leg = piece.leg
+    grounded = leg.kind in (LegKind.TAKEOFF, LegKind.LANDING)
+    ring = [[lon, lat] for lat, lon in piece.outline]
+    return {
+        "type": "Feature",
+        "geometry": {"type": "Polygon", "coordinates": [ring + ring[:1]]},
+        "properties": {
+            "drone": drone, "kind": "volume", "tail": list(leg.tail), "head": list(leg.head),
+            "altitude_lower_m": leg.floor_m if grounded else leg.floor_m - widening,
+            "altitude_upper_m": leg.ceiling_m + widening,
+            "time_start": rfc3339_outwards(start, piece.begin_s, up=False),
+            "time_end": rfc3339_outwards(start, piece.end_s, up=True),
+        },
+    }
 
 
 def _feature(drone: str, k: int, kind: str, tail, head, track, altitudes, times, reserved, start: datetime,

@@ -7,6 +7,7 @@ fixed rate), not a flight model: the deconflictor takes whatever per-leg fuzzy d
 from __future__ import annotations
 
 import networkx as nx
+from hypothesis import strategies as st
 
 from planner.deconflict import Candidate, FlightRequest
 from planner.fuzzy import Triangular
@@ -98,3 +99,19 @@ def counter_flights(result):
 def undeconflicted(requests):
     """Every flight on its first candidate at its requested departure, in the counter's form."""
     return [(r.id, r.candidates[0].legs, r.candidates[0].durations, r.earliest_s, ()) for r in requests]
+
+
+@st.composite
+def grid_demands(draw, layer_choices, spacings=(0.002,), max_flights: int = 8):
+    """A random demand on a random grid: ``(rows, cols, layers, spacing_deg, flights, alpha, hover
+    nodes)``, each flight ``(origin, destination, earliest s, window s, priority, layer)``."""
+    rows, cols = draw(st.integers(2, 3)), draw(st.integers(2, 4))
+    layers = draw(st.sampled_from(layer_choices))
+    spacing = draw(st.sampled_from(spacings))
+    nodes = [f"{r}-{c}" for r in range(rows) for c in range(cols)]
+    flights = draw(st.lists(st.tuples(st.sampled_from(nodes), st.sampled_from(nodes), st.integers(0, 120),
+                                      st.integers(0, 600), st.integers(0, 2), st.sampled_from([l[0] for l in layers])),
+                            min_size=2, max_size=max_flights).filter(lambda fs: all(o != d for o, d, *_ in fs)))
+    alpha = draw(st.sampled_from([0.0, 0.1, 0.6, 1.0]))
+    hover = draw(st.sets(st.sampled_from(nodes), max_size=2))
+    return rows, cols, layers, spacing, flights, alpha, hover

@@ -5,10 +5,10 @@ from __future__ import annotations
 import random
 
 import pytest
-from hypothesis import HealthCheck, given, settings, strategies as st
+from hypothesis import HealthCheck, given, settings
 
 from _conflict_counter import count_conflicts, count_conflicts_indexed
-from _deconflict_fixtures import counter_flights, grid_scenario, request, undeconflicted
+from _deconflict_fixtures import counter_flights, grid_demands, grid_scenario, request, undeconflicted
 from planner.deconflict import Airspace, DeconflictSettings, Separation, deconflict
 from planner.fuzzy import Triangular
 
@@ -133,24 +133,14 @@ def test_alpha_one_reserves_less_than_alpha_zero(grid):
     assert modal["delay_total_s"] < support["delay_total_s"]
 
 
-@st.composite
-def demands(draw):
-    rows, cols = draw(st.integers(2, 3)), draw(st.integers(2, 4))
-    layers = draw(st.sampled_from([(("low", 100.0),), (("low", 100.0), ("high", 175.0)),
-                                   (("low", 100.0), ("near", 120.0))]))
-    nodes = [f"{r}-{c}" for r in range(rows) for c in range(cols)]
-    flights = draw(st.lists(st.tuples(st.sampled_from(nodes), st.sampled_from(nodes), st.integers(0, 120),
-                                      st.integers(0, 600), st.integers(0, 2), st.sampled_from([l[0] for l in layers])),
-                            min_size=2, max_size=8).filter(lambda fs: all(o != d for o, d, *_ in fs)))
-    alpha = draw(st.sampled_from([0.0, 0.1, 0.6, 1.0]))
-    hover = draw(st.sets(st.sampled_from(nodes), max_size=2))
-    return rows, cols, layers, flights, alpha, hover
+def demands():
+    return grid_demands([(("low", 100.0),), (("low", 100.0), ("high", 175.0)), (("low", 100.0), ("near", 120.0))])
 
 
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 @given(demands())
 def test_every_deconflicted_plan_of_a_random_demand_passes_the_counter(case):
-    rows, cols, layers, flights, alpha, hover = case
+    rows, cols, layers, _, flights, alpha, hover = case
     network = grid_scenario(rows, cols, layers).network
     requests = [request(network, f"f{i}", o, d, t, window=w, layer=layer, priority=p, k=2)
                 for i, (o, d, t, w, p, layer) in enumerate(flights)]
@@ -253,7 +243,7 @@ def test_random_demands_with_the_whole_graph_search_pass_the_counter(case):
     from planner.flight.aircraft import BUNDLED, DEFAULT_AIRCRAFT
     from planner.deconflict.graph_sipp import GraphSIPP
 
-    rows, cols, layers, flights, alpha, hover = case
+    rows, cols, layers, _, flights, alpha, hover = case
     network = grid_scenario(rows, cols, layers).network
     requests = [request(network, f"f{i}", o, d, t, window=w // 4, layer=layer, priority=p, k=1)
                 for i, (o, d, t, w, p, layer) in enumerate(flights)]

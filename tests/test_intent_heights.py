@@ -16,6 +16,7 @@ from _deconflict_fixtures import candidates
 from missions.errors import MissionFileError
 from missions.heights import Geoid, IntentHeights, egm2008, intent_heights
 from missions.intents import operational_intents, write_intents
+from missions.slices import flight_slices
 from planner.deconflict import DeconflictSettings, FlightRequest, Separation, deconflict
 from planner.scenario import load_scenario
 from zsp.cli import main
@@ -113,7 +114,7 @@ def _intent(data: dict, heights=None):
     requests = [FlightRequest("d1", candidates(network, "low", "0-0", "2-2", 1), 0.0, 600.0)]
     plan = deconflict(requests, network.layers, DeconflictSettings(Separation(50.0, 30.0), 0.1))
     intent = operational_intents(plan, START, heights=heights or intent_heights(network))["d1"]
-    return plan.placed[0].chosen.legs, intent["details"].volumes, intent
+    return [s.leg for s in flight_slices(plan.placed[0], plan.settings.separation)], intent["details"].volumes, intent
 
 
 @pytest.mark.parametrize("reference, altitude_m, layer_amsl", [
@@ -122,29 +123,31 @@ def _intent(data: dict, heights=None):
 ])
 def test_oakland_layers_are_written_as_ellipsoid_heights(reference, altitude_m, layer_amsl):
     legs, volumes, intent = _intent(_oakland(reference, altitude_m, GROUND))
-    assert [leg.kind.value for leg in legs] == ["takeoff"] + ["airway"] * 4 + ["landing"]
+    assert [leg.kind.value for leg in dict.fromkeys(legs)] == ["takeoff"] + ["airway"] * 4 + ["landing"]
+    assert len(legs) == len(volumes)
     for leg, volume in zip(legs, volumes):
         lower, upper = volume.volume.altitude_lower, volume.volume.altitude_upper
         assert lower.reference == upper.reference == "W84" and lower.units == "M"
-        if leg.kind.value == "airway":       # the layer +- 15 m, AMSL, then ~32 m lower: the geoid is below the ellipsoid
-            assert lower.value == pytest.approx(layer_amsl - 15 + EGM96_AT_OAKLAND, abs=MODELS_APART_M)
-            assert upper.value == pytest.approx(layer_amsl + 15 + EGM96_AT_OAKLAND, abs=MODELS_APART_M)
+        if leg.kind.value == "airway":       # the layer +- 14.9 m, AMSL, then ~32 m lower: the geoid is below the ellipsoid
+            assert lower.value == pytest.approx(layer_amsl - 14.9 + EGM96_AT_OAKLAND, abs=MODELS_APART_M)
+            assert upper.value == pytest.approx(layer_amsl + 14.9 + EGM96_AT_OAKLAND, abs=MODELS_APART_M)
     # The takeoff column stands on the home's ground, the landing column on the destination's (13 m).
     assert volumes[0].volume.altitude_lower.value == pytest.approx(5.0 + EGM96_AT_OAKLAND, abs=MODELS_APART_M)
     assert volumes[-1].volume.altitude_lower.value == pytest.approx(13.0 + EGM96_AT_OAKLAND, abs=MODELS_APART_M)
-    assert volumes[-1].volume.altitude_upper.value == pytest.approx(layer_amsl + 15 + EGM96_AT_OAKLAND,
+    assert volumes[-1].volume.altitude_upper.value == pytest.approx(layer_amsl + 14.9 + EGM96_AT_OAKLAND,
                                                                      abs=MODELS_APART_M)
     assert "EGM2008" in intent["heights"] and ("home" in intent["heights"]) == (reference == "home")
 
 
 def test_the_bounds_are_the_geoid_over_the_outline_rounded_outwards():
+    """The 110 m layer widened by half the 30 m vertical minimum less the 0.1 m the levels keep apart."""
     legs, volumes, _ = _intent(_oakland("amsl", 110.0, GROUND))
     geoid = egm2008()
     for leg, volume in zip(legs[1:-1], volumes[1:-1]):
         vertices = volume.volume.outline_polygon.vertices
         undulation = geoid.undulation([v.lat for v in vertices], [v.lng for v in vertices])
-        assert volume.volume.altitude_lower.value == math.floor((95.0 + undulation.min()) * 100) / 100
-        assert volume.volume.altitude_upper.value == math.ceil((125.0 + undulation.max()) * 100) / 100
+        assert volume.volume.altitude_lower.value == math.floor((95.1 + undulation.min()) * 100) / 100
+        assert volume.volume.altitude_upper.value == math.ceil((124.9 + undulation.max()) * 100) / 100
 
 
 def test_a_home_plan_on_a_hill_is_higher_by_the_hill():
@@ -206,7 +209,7 @@ def test_write_intents_writes_the_w84_heights(tmp_path):
     network = load_scenario(_oakland("amsl", 110.0, GROUND)).network
     requests = [FlightRequest("d1", candidates(network, "low", "0-0", "2-2", 1), 0.0, 600.0)]
     plan = deconflict(requests, network.layers, DeconflictSettings(Separation(50.0, 30.0), 0.1))
-    [path] = write_intents(plan, START, tmp_path, heights=intent_heights(network))
+    [path] = write_intents(operational_intents(plan, START, heights=intent_heights(network)), tmp_path)
     volume = json.loads(path.read_text())["details"]["volumes"][2]["volume"]
     assert volume["altitude_lower"]["reference"] == "W84"
     assert volume["altitude_lower"]["value"] == pytest.approx(95.0 + EGM96_AT_OAKLAND, abs=MODELS_APART_M)

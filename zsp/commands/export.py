@@ -30,7 +30,7 @@ from rich.table import Table
 
 from missions.bluesky import write_bluesky
 from missions.heights import intent_heights
-from missions.intents import write_intents
+from missions.intents import OiMaxVertices, operational_intents, write_intents
 from missions.timed_geojson import write_timed_geojson
 from missions.wpl import FENCE_SUFFIX, write_wpl_fence
 from zsp import console
@@ -65,8 +65,11 @@ def _export_plan(scenario, chosen: set[str], args: argparse.Namespace) -> int:
         if placement.error is not None:
             print(f"zsp export: drone {placement.request.id!r}: {placement.error}", file=sys.stderr)
     failed = sum(p.error is not None for p in result.placements)
+    vertices = None
     if args.format == "intents":
-        paths = write_intents(result, start, args.out, heights=heights)
+        intents = operational_intents(result, start, heights=heights)
+        paths = write_intents(intents, args.out)
+        vertices = max((intent["vertices"] for intent in intents.values()), default=0)
     elif args.format == "bluesky":
         paths = [write_bluesky(result, args.out / "fleet.scn")]
     else:
@@ -79,10 +82,12 @@ def _export_plan(scenario, chosen: set[str], args: argparse.Namespace) -> int:
                                if args.format == "geojson" else None, planned_holds(result))
     table = Table(title=f"{scenario.name or args.scenario}: {'deconflicted' if args.deconflict else 'independent'} "
                         f"4-D plan as {args.format}", title_justify="left")
-    for column in ("placed", "refused", "file(s)"):
+    columns = ("placed", "refused", *(() if vertices is None else ("vertices (largest intent)",)), "file(s)")
+    for column in columns:
         table.add_column(column, overflow="fold")
-    table.add_row(str(len(result.placed)), str(failed), ", ".join(str(p) for p in paths[:3])
-                  + (f" … ({len(paths)} files)" if len(paths) > 3 else ""))
+    table.add_row(str(len(result.placed)), str(failed),
+                  *(() if vertices is None else (f"{vertices:,} of {OiMaxVertices:,}",)),
+                  ", ".join(str(p) for p in paths[:3]) + (f" … ({len(paths)} files)" if len(paths) > 3 else ""))
     console.print_table(table)
     return console.exit_code(failed)
 

@@ -1,0 +1,120 @@
+"""Where and when a placed flight may be at its plan's α: the 4-D volumes of its intents and 4-D GeoJSON.
+
+A flight's *slices* hold where the drone may be, and when, finely enough that two drones' slices meet
+(outlines overlapping with positive area, altitude ranges and time ranges overlapping: F3548-21's
+test of intersecting intents) only where the deconfliction lets them come within the separation
+minima at the same time; its rule keeps them apart (docs/deconfliction.md, "Operational intents"):
+
+* a **horizontal leg** is cut along its track at the deconfliction's reach ``R`` from either end
+  (the part of it a node's zone holds: :attr:`planner.deconflict.airspace.Airspace.reach_m`), and
+  every part into pieces of at most :func:`planner.deconflict.proximity.piece_m` (half the reach on a
+  straight street, less around its bends). A piece's outline is its part of the track buffered by
+  half the horizontal minimum; its time, drone at constant speed between the leg's α-cuts (the
+  deconfliction's model), from the earliest it may reach the piece's start, ``(1 - f) E- + f X-`` at
+  the fraction ``f`` of the leg, to the latest it may leave its end, ``(1 - f) E+ + f X+``;
+* a **vertical leg** (takeoff, landing, connector) is a circle of that radius around its node, from
+  the leg's earliest entry to its latest exit; a **hover** a circle around its node from the earliest
+  arrival to the latest departure.
+
+Outlines are polygons with :data:`QUADRANT_SEGMENTS` sides per quarter circle drawn around the circles
+(their radius over the cosine of half a side's angle), so each contains what it stands for and reaches
+at most :data:`OUTLINE_REACH` times half the minimum, within the deconfliction's reach. Altitudes
+(:func:`widening_m`) are each leg's floor and ceiling widened by half the vertical minimum less
+:data:`VERTICAL_SLACK_M`, so that slices on two levels (layers at least the vertical minimum apart)
+stay apart when written as heights rounded outwards.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from shapely.geometry import LineString, Point
+from shapely.ops import substring
+
+from planner.airspace.geo import LocalProjection
+from planner.deconflict.airspace import Separation, is_vertical
+from planner.deconflict.proximity import FOLDED_PIECE, REACH, piece_m
+
+__all__ = ["Slice", "flight_slices", "widening_m", "QUADRANT_SEGMENTS", "OUTLINE_REACH", "VERTICAL_SLACK_M"]
+
+#: Polygon sides per quarter circle of an outline: 16 around a circle, reaching 1/cos(11.25°) = 1.0196
+#: times its radius, within the deconfliction's reach (:data:`planner.deconflict.proximity.REACH`).
+QUADRANT_SEGMENTS = 4
+#: How far an outline reaches, in radii of the circle it is drawn around.
+OUTLINE_REACH = 1.0 / math.cos(math.pi / (4 * QUADRANT_SEGMENTS))
+#: What the altitude bounds give up of half the vertical minimum (m): room for the bounds' rounding to
+#: the centimetre and for the geoid's change over two overlapping outlines (:mod:`missions.intents`).
+VERTICAL_SLACK_M = 0.1
+
+
+@dataclass(frozen=True, slots=True)
+class Slice:
+    """One volume of a flight: the leg it belongs to, its outline's ``(lat, lon)`` vertices (not closed),
+    and when the drone may be in it (s of the plan, earliest to latest)."""
+
+    leg: object
+    outline: tuple[tuple[float, float], ...]
+    begin_s: float
+    end_s: float
+
+
+def widening_m(separation: Separation) -> float:
+    """How far a slice reaches above and below its leg (m): half the vertical minimum less the slack."""
+    return separation.vertical_m / 2 - VERTICAL_SLACK_M
+
+
+def flight_slices(placement, separation: Separation) -> list[Slice]:
+    """Every slice of a placed flight, in flight order (see the module docstring)."""
+    fp, t0, legs = placement.footprint, placement.departure_s, placement.chosen.legs
+    radius, reach = separation.horizontal_m / 2, separation.horizontal_m * REACH
+    hovers = placement.hovers or (0.0,) * len(legs)
+    out = []
+    for k, (leg, hover) in enumerate(zip(legs, hovers)):
+        entry, exit_ = t0 + fp.entry[k], t0 + fp.exit[k]
+        if is_vertical(leg):
+            out.append(Slice(leg, _disc(leg.track[0], radius), float(entry[0]), float(exit_[1])))
+        else:
+            out += _leg_slices(leg, entry, exit_, radius, reach)
+        if hover:
+            out.append(Slice(leg, _disc(leg.track[-1], radius), float(exit_[0]), float(t0 + fp.entry[k + 1][1])))
+    return out
+
+
+def _leg_slices(leg, entry, exit_, radius: float, reach: float) -> list[Slice]:
+    """The pieces of a horizontal leg, their times at constant speed between its α-cuts."""
+    projection = LocalProjection(*leg.track[0])
+    line = LineString(projection.to_xy(leg.track))
+    longest = piece_m(tuple(leg.track), reach)
+    if longest < FOLDED_PIECE * reach:            # a folded track: its drones are nearby each other wholly
+        longest = reach / 2
+    fractions = _cuts(float(leg.horizontal_m), reach, longest)
+    early = (1 - fractions) * entry[0] + fractions * exit_[0]
+    late = (1 - fractions) * entry[1] + fractions * exit_[1]
+    along = fractions * line.length
+    return [Slice(leg, _outline(projection, substring(line, a, b), radius), float(early[j]), float(late[j + 1]))
+            for j, (a, b) in enumerate(zip(along, along[1:]))]
+
+
+def _cuts(length: float, reach: float, longest: float) -> np.ndarray:
+    """Where a leg of ``length`` (m) is cut, as fractions of it: at ``reach`` from either end, then every
+    part into equal pieces of at most ``longest``."""
+    if length <= 0:
+        return np.array([0.0, 1.0])
+    ends = sorted({0.0, length, *(x for x in (reach, length - reach) if 0.0 < x < length)})
+    parts = [np.linspace(a, b, max(1, math.ceil((b - a) / longest)) + 1)[:-1] for a, b in zip(ends, ends[1:])]
+    cuts = np.append(np.concatenate(parts), length) / length
+    cuts[-1] = 1.0
+    return cuts
+
+
+def _outline(projection: LocalProjection, shape, radius: float) -> tuple[tuple[float, float], ...]:
+    """The ``(lat, lon)`` vertices of a polygon around ``shape`` (local metres) buffered by ``radius``."""
+    polygon = shape.buffer(radius * OUTLINE_REACH, quad_segs=QUADRANT_SEGMENTS)
+    return tuple((float(lat), float(lon)) for lat, lon in projection.to_latlon(polygon.exterior.coords[:-1]))
+
+
+def _disc(position: tuple[float, float], radius: float) -> tuple[tuple[float, float], ...]:
+    """The ``(lat, lon)`` vertices of a polygon around the circle of ``radius`` at ``position``."""
+    return _outline(LocalProjection(*position), Point(0.0, 0.0), radius)

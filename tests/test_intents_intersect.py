@@ -1,0 +1,131 @@
+"""Intents that F3548 accepts: no two exported volumes of a deconflicted plan intersect.
+
+The oracle is tests/_intent_counter.py: the written JSON alone, intersected pairwise with shapely as
+ASTM F3548-21 defines intersecting operational intents (outlines overlapping with positive area,
+altitude ranges and time ranges overlapping), with no planner code. Checked on the demo's demand
+(``zsp demand simulation-2 --flights 24 --window 3 --seed 1``) and a city one through ``zsp export``,
+and on random grids (Hypothesis) with streets and nodes closer than the horizontal minimum, layers
+exactly the vertical minimum apart, hovers and every α.
+"""
+
+from __future__ import annotations
+
+import json
+from datetime import datetime, timedelta, timezone
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from shapely.geometry import LineString
+
+from _deconflict_fixtures import durations_of, grid_demands, grid_scenario, request
+from _intent_counter import Box, as_json, geojson_boxes, intent_boxes, intersecting_pairs, vertex_counts
+from missions.heights import IntentHeights, egm2008
+from missions.intents import operational_intents
+from missions.timed_geojson import timed_geojson
+from planner.airspace.geo import LocalProjection
+from planner.airspace.legs import route_legs
+from planner.deconflict import Candidate, DeconflictSettings, FlightRequest, Separation, deconflict
+from zsp.cli import main
+from zsp.scenario import load_scenario
+
+START = datetime(2026, 12, 16, 17, 0, tzinfo=timezone.utc)
+SEP = Separation(50.0, 30.0)
+GROUND_M = 1880.0          # Aguascalientes: one ground height for every node
+
+
+@pytest.fixture(scope="module")
+def geoid():
+    return egm2008()
+
+
+def _flat(network, geoid) -> IntentHeights:
+    return IntentHeights("home", {gid: GROUND_M for _, gid in network.graph}, geoid)
+
+
+def _exported(tmp_path, spec: str, flights: int, window: int, seed: int, capsys) -> tuple[dict, dict, str]:
+    """``zsp demand``, then ``zsp export --deconflict`` as intents and as GeoJSON, the ground flat."""
+    demand = tmp_path / "demand.json"
+    assert main(["demand", spec, "--flights", str(flights), "--window", str(window), "--seed", str(seed),
+                 "--out", str(demand)]) == 0
+    data = json.loads(demand.read_text())
+    network = load_scenario(demand).network
+    (tmp_path / "elevations.json").write_text(json.dumps({str(gid): GROUND_M for _, gid in network.graph}))
+    data["network"]["elevations"] = "elevations.json"
+    demand.write_text(json.dumps(data))
+    capsys.readouterr()
+    start = START.strftime("%Y-%m-%dT%H:%M:%SZ")
+    main(["export", str(demand), "--deconflict", "--format", "intents", "--start", start, "--out", str(tmp_path / "i")])
+    table = capsys.readouterr().out
+    main(["export", str(demand), "--deconflict", "--format", "geojson", "--start", start, "--out", str(tmp_path / "g")])
+    intents = {p.name.removesuffix(".intent.json"): json.loads(p.read_text()) for p in (tmp_path / "i").iterdir()
+               if p.name.endswith(".intent.json")}
+    return intents, json.loads((tmp_path / "g" / "fleet-times.geojson").read_text()), table
+
+
+@pytest.mark.parametrize("spec, flights, window, seed", [("simulation-2", 24, 3, 1), ("city", 40, 3, 7)])
+def test_the_exported_intents_of_a_bundled_demand_do_not_intersect(tmp_path, capsys, spec, flights, window, seed):
+    intents, document, table = _exported(tmp_path, spec, flights, window, seed, capsys)
+    assert len(intents) > flights / 2
+    assert intersecting_pairs(intent_boxes(intents)) == set()
+    assert intersecting_pairs(geojson_boxes(document)) == set()
+    counts = vertex_counts(intents)
+    assert all(intent["vertices"] == counts[drone] <= 10_000 for drone, intent in intents.items())
+    assert f"{max(counts.values()):,} of 10,000" in table                 # the largest intent, reported
+
+
+def _one_volume_per_leg(result) -> list[Box]:
+    """What the export wrote before slicing: each leg's whole track, buffered by half the minimum, over its
+    whole α-cut reservation (the altitudes do not matter on one layer)."""
+    boxes = []
+    for placement in result.placed:
+        for k, leg in enumerate(placement.chosen.legs):
+            projection = LocalProjection(*leg.track[0])
+            xy = projection.to_xy(leg.track if len(leg.track) > 1 else leg.track * 2)
+            shape = LineString(xy).buffer(SEP.horizontal_m / 2) if leg.horizontal_m else \
+                LineString(xy).centroid.buffer(SEP.horizontal_m / 2)
+            outline = type(shape)([(lon, lat) for lat, lon in projection.to_latlon(shape.exterior.coords)])
+            begin, end = (START + timedelta(seconds=placement.departure_s + t) for t in
+                          (placement.footprint.entry[k][0], placement.footprint.exit[k][1]))
+            boxes.append(Box(placement.request.id, k, outline, 0.0, 1.0, begin, end))
+    return boxes
+
+
+def _follower_plan():
+    """Two drones on one 440 m street, the second joining it where the first passes and held behind by
+    the zones: the tightest following the plan allows."""
+    network = grid_scenario(3, 4, (("low", 100.0),), spacing_deg=0.004).network
+
+    def flight(name, path, t):
+        legs = route_legs(network, [("low", n) for n in path])
+        return FlightRequest(name, (Candidate(legs, durations_of(legs)),), float(t), float(t) + 600)
+    requests = [flight("A", ["0-0", "0-1", "0-2", "0-3"], 0), flight("B", ["1-1", "0-1", "0-2", "1-2"], 0)]
+    return network, deconflict(requests, network.layers, DeconflictSettings(SEP, 1.0))
+
+
+def test_a_follower_at_the_plans_headway_is_apart_in_volumes_that_whole_legs_would_not_keep_apart(geoid):
+    network, result = _follower_plan()
+    assert len(result.placed) == 2
+    intents = as_json(operational_intents(result, START, heights=_flat(network, geoid)).values())
+    assert intersecting_pairs(intent_boxes(intents)) == set()
+    assert intersecting_pairs(_one_volume_per_leg(result)) != set()       # the counter sees what slicing removes
+
+
+#: One layer; two exactly the vertical minimum apart (two levels); two closer (one level).
+LAYERS = [(("low", 100.0),), (("low", 100.0), ("high", 130.0)), (("low", 100.0), ("near", 120.0))]
+#: Grid spacings (degrees): 44 m (nodes and streets closer than the horizontal minimum) to 440 m.
+SPACINGS = (0.0004, 0.0007, 0.002, 0.004)
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@given(case=grid_demands(LAYERS, SPACINGS, max_flights=10))
+def test_the_intents_of_a_random_deconflicted_demand_do_not_intersect(geoid, case):
+    rows, cols, layers, spacing, flights, alpha, hover = case
+    network = grid_scenario(rows, cols, layers, spacing_deg=spacing).network
+    requests = [request(network, f"f{i}", o, d, t, window=w, layer=layer, priority=p, k=2)
+                for i, (o, d, t, w, p, layer) in enumerate(flights)]
+    result = deconflict(requests, network.layers, DeconflictSettings(SEP, alpha, hover_nodes=frozenset(hover),
+                                                                     max_hover_s=60.0))
+    intents = as_json(operational_intents(result, START, heights=_flat(network, geoid)).values())
+    assert intersecting_pairs(intent_boxes(intents)) == set()
+    assert intersecting_pairs(geojson_boxes(timed_geojson(result, START))) == set()
+    assert all(count <= 10_000 for count in vertex_counts(intents).values())
