@@ -33,12 +33,12 @@ def plan(arcs: dict, nodes: dict | None = None) -> GroundPlan:
 
 def near(ground: GroundPlan, element) -> set:
     """The elements nearby ``element``."""
-    return {other for other, _ in Proximity(ground, LEVELS, REACH_M).near(element)}
+    return {pair[1 - side] for pair, side, _ in Proximity(ground, LEVELS, REACH_M).near(element)}
 
 
 def span(ground: GroundPlan, element, other) -> tuple[float, float]:
     """Where along ``element`` (fractions) it is near ``other``."""
-    return dict(Proximity(ground, LEVELS, REACH_M).near(element))[other]
+    return {pair[1 - side]: span for pair, side, span in Proximity(ground, LEVELS, REACH_M).near(element)}[other]
 
 
 A = (("low", "a0"), ("low", "a1"))

@@ -25,7 +25,9 @@ import math
 from collections.abc import Hashable, Sequence
 from dataclasses import dataclass
 
-from planner.deconflict.proximity import REACH, GroundPlan, Proximity, order_key, sides
+import numpy as np
+
+from planner.deconflict.proximity import REACH, GroundPlan, Proximity, order_key
 from planner.errors import ScenarioError
 
 __all__ = ["Separation", "Airspace", "STREET", "ZONE", "COLUMN", "NEAR", "is_vertical"]
@@ -73,6 +75,7 @@ class Airspace:
         self.keys: list[tuple] = []
         self._leg_rows: dict[tuple, tuple] = {}
         self._near_rows: dict[tuple, tuple] = {}
+        self._near_tables: dict[tuple, tuple] = {}
         self.proximity = None if ground is None else Proximity(ground, self._level, self.reach_m)
 
     @classmethod
@@ -158,6 +161,14 @@ class Airspace:
             self._near_rows[key] = found
         return found
 
+    def near_table(self, leg) -> np.ndarray:
+        """:meth:`near_rows` as one ``(n, 4)`` float array: piece, direction, start, end. Cached per leg."""
+        key = (leg.tail, leg.head, leg.altitude_from_m, leg.altitude_to_m)
+        found = self._near_tables.get(key)
+        if found is None:
+            found = self._near_tables[key] = np.array(self.near_rows(leg), dtype=float).reshape(-1, 4)
+        return found
+
     def node_near(self, level: int, ground_id: Hashable) -> tuple[int, ...]:
         """The nearby pieces of a node on a level: what a column or a hover there occupies (whole)."""
         if self.proximity is None:
@@ -168,9 +179,9 @@ class Airspace:
         """``(piece, side, start, end)`` of every nearby pair of ``element`` on ``level`` (the arcs of other
         levels are a node's pairs on theirs)."""
         out = []
-        for other, (start, end) in self.proximity.near(element):
+        for pair, side, (start, end) in self.proximity.near(element):
+            other = pair[1 - side]
             if other[0] == "arc" and self.proximity.level(other) != level:
                 continue
-            pair, side = sides(element, other)
             out.append((self.piece((NEAR, level, *pair)), side, start, end))
         return out

@@ -66,17 +66,38 @@ class GraphSIPP:
         for i, (t, h) in enumerate(zip(tails, heads)):
             if np.isfinite(self.hi[i]):
                 self.out[t].append((i, h))
-        self.pieces = []
-        for t, h in zip(tails, heads):
+        self.queries = []
+        for i, (t, h) in enumerate(zip(tails, heads)):
             tail, head = nodes[t], nodes[h]
             leg = SimpleNamespace(tail=tail, head=head, altitude_from_m=network.altitude(tail[0]),
                                   altitude_to_m=network.altitude(head[0]), horizontal_m=0.0 if tail[1] == head[1] else 1.0)
-            kind = airspace.leg_pieces(leg)
-            self.pieces.append((kind, airspace.zone(head), airspace.near_rows(leg)))
+            self.queries.append(self._arc_query(airspace.leg_pieces(leg), airspace.zone(head), airspace.near_rows(leg),
+                                                self.lo[i], self.hi[i]))
         finite = np.isfinite(self.lo)
         self.reverse = csr_matrix((self.lo[finite], (arrays.heads[finite], arrays.tails[finite])),
                                   shape=(arrays.n, arrays.n))
         self._to: dict[int, np.ndarray] = {}
+
+    def _arc_query(self, kind, zone, near, d_lo, d_hi):
+        """The query rows of flying an arc as ``(pieces, directions, verticals, A, B, C)``: their float
+        columns are ``lo * A + hi * B + C`` for the arc's entry cut ``[lo, hi]`` (the arc's street and
+        nearby spans at constant speed, or its column, zones and nearby pieces whole; then its head's zone
+        from the earliest arrival less the clearance to the latest plus it)."""
+        c = self.clearance
+        if kind[0]:
+            rows = [(piece, -1, True, (1, 0, 1, 0, 1, 0), (0, 1, 0, 1, 0, 1), (0.0, d_hi, 0.0, d_hi, 0.0, d_hi))
+                    for piece in (kind[1], *kind[2], *(p for p, *_ in near))]
+        else:
+            rows = [(piece, direction, False, (1, 0, 1, 0, 1, 0), (0, 1, 0, 1, 0, 1),
+                     (a * d_lo, b * d_hi, a * d_lo, a * d_hi, b * d_lo, b * d_hi))
+                    for piece, direction, a, b in ((kind[1], kind[2], 0.0, 1.0), *near)]
+        rows.append((zone, -1, False, (1, 0, 0, 0, 0, 0), (0, 1, 0, 0, 0, 0), (d_lo, d_hi, 0.0, 0.0, 0.0, 0.0)))
+        columns = list(zip(*rows))
+        offset = np.zeros((len(rows), 6))
+        offset[-1, :2] = (-c, c)
+        return (np.asarray(columns[0], dtype=np.int64), np.asarray(columns[1], dtype=np.int64),
+                np.asarray(columns[2], dtype=bool), np.asarray(columns[3], dtype=float),
+                np.asarray(columns[4], dtype=float), np.asarray(columns[5], dtype=float), offset)
 
     def _vertical(self, pieces, near, lo, hi):
         column, zones = pieces
@@ -122,15 +143,9 @@ class GraphSIPP:
                 if head in path or not np.isfinite(to_goal[head]):
                     continue
                 d_lo, d_hi = self.lo[arc], self.hi[arc]
-                kind, zone, near = self.pieces[arc]
-                arrival = (zone, -1, False, lo + d_lo - c, hi + d_hi + c, 0, 0, 0, 0)
-                if kind[0]:
-                    rows = self._vertical(kind[1:3], near, lo, hi + d_hi) + [arrival]
-                else:
-                    rows = [(piece, direction, False, lo + a * d_lo, hi + b * d_hi, lo + a * d_lo, hi + a * d_hi,
-                             lo + b * d_lo, hi + b * d_hi)
-                            for piece, direction, a, b in ((kind[1], kind[2], 0.0, 1.0), *near)] + [arrival]
-                for n_lo, n_hi in table.windows_of(rows, w_lo, w_hi):
+                pieces, dirs, verts, at_lo, at_hi, plus, offset = self.queries[arc]
+                rows = lo * at_lo + hi * at_hi + plus + offset
+                for n_lo, n_hi in table.query_windows(pieces, dirs, verts, rows, w_lo, w_hi):
                     heapq.heappush(heap, (n_lo + lo + d_lo + to_goal[head], n_lo, n_hi, head, lo + d_lo, hi + d_hi,
                                           path + (head,)))
         return None

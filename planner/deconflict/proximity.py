@@ -39,8 +39,8 @@ from shapely.geometry import LineString
 from planner.airspace.geo import LocalProjection
 from planner.airspace.legs import route_legs
 
-__all__ = ["Proximity", "GroundPlan", "REACH", "FOLDED_PIECE", "SPAN_SLACK_M", "element_key", "order_key",
-           "piece_m", "sides"]
+__all__ = ["Proximity", "GroundPlan", "REACH", "FOLDED_PIECE", "SPAN_SLACK_M", "order_key", "piece_m",
+           "volume_piece_m"]
 
 #: The deconfliction's reach, in horizontal minima: how far along its track a drone holds a node's
 #: zone (its clearance time), and how close two elements must come to be a nearby pair. The 2 % over
@@ -70,19 +70,6 @@ Element = tuple
 def order_key(ground_id: Hashable) -> tuple[str, str]:
     """A total order over ground ids of any type."""
     return type(ground_id).__name__, str(ground_id)
-
-
-def element_key(element: Element) -> tuple:
-    """A total order over elements: ``("arc", (layer, id), (layer, id))`` and ``("node", id)``."""
-    if element[0] == "node":
-        return ("node", order_key(element[1]))
-    return ("arc", *((layer, *order_key(gid)) for layer, gid in element[1:]))
-
-
-def sides(element: Element, other: Element) -> tuple[tuple[Element, Element], int]:
-    """The pair of two elements in a fixed order, and which of it ``element`` is (0 or 1)."""
-    first, second = sorted((element, other), key=element_key)
-    return (first, second), 0 if first == element else 1
 
 
 @lru_cache(maxsize=65536)
@@ -154,7 +141,7 @@ class Proximity:
     def __init__(self, ground: GroundPlan, level: Mapping[str, int], reach_m: float) -> None:
         self.reach_m = float(reach_m)
         self._level = level
-        self._near: dict[Element, list[tuple[Element, tuple[float, float]]]] = {}
+        self._near: dict[Element, list[tuple[tuple[Element, Element], int, tuple[float, float]]]] = {}
         self._folded = {("arc", *arc) for arc, track in ground.tracks.items()
                         if piece_m(track, self.reach_m) < FOLDED_PIECE * self.reach_m}
         elements = [("arc", *arc) for arc in ground.tracks] + [("node", gid) for gid in ground.nodes]
@@ -178,12 +165,13 @@ class Proximity:
             np.fmax.at(high[:, side], where, spans[side][1])
         for k, code in enumerate(codes.tolist()):
             e, f = elements[code // len(elements)], elements[code % len(elements)]
-            self._near.setdefault(e, []).append((f, self._fractions(e, ground, segments, low[k, 0], high[k, 0])))
-            self._near.setdefault(f, []).append((e, self._fractions(f, ground, segments, low[k, 1], high[k, 1])))
+            self._near.setdefault(e, []).append(((e, f), 0, self._fractions(e, ground, segments, low[k, 0], high[k, 0])))
+            self._near.setdefault(f, []).append(((e, f), 1, self._fractions(f, ground, segments, low[k, 1], high[k, 1])))
 
-    def near(self, element: Element) -> tuple[tuple[Element, tuple[float, float]], ...]:
-        """The elements nearby ``element`` (``("arc", tail, head)`` or ``("node", n)``), each with the span of
-        ``element`` it is near, as fractions of its track from its tail (``(0, 1)`` for a node)."""
+    def near(self, element: Element) -> tuple[tuple[tuple[Element, Element], int, tuple[float, float]], ...]:
+        """The nearby pairs of ``element`` (``("arc", tail, head)`` or ``("node", n)``): each pair (in one
+        order, whichever element asks), which of it ``element`` is (0 or 1), and the span of ``element``
+        near the other, as fractions of its track from its tail (``(0, 1)`` for a node)."""
         return tuple(self._near.get(element, ()))
 
     def folded(self, element: Element) -> bool:

@@ -123,10 +123,15 @@ class ReservationTable:
         """The safe windows of explicit query rows ``(piece, direction, vertical, lo, hi, in_lo, in_hi, out_lo,
         out_hi)`` (offsets as in :class:`Footprint`; zones and columns do not read the in/out columns)."""
         cols = list(zip(*spec))
-        found = safe_windows(self._f, self._i, self._head, self._nxt, self._count, np.asarray(cols[0], dtype=np.int64),
-                             np.asarray(cols[1], dtype=np.int64), np.asarray(cols[2], dtype=bool),
-                             np.asarray([row[3:] for row in spec], dtype=float).reshape(-1, 6), clearance_s, MARGIN_S,
-                             t_min, t_max)
+        return self.query_windows(np.asarray(cols[0], dtype=np.int64), np.asarray(cols[1], dtype=np.int64),
+                                  np.asarray(cols[2], dtype=bool), np.asarray([row[3:] for row in spec], dtype=float),
+                                  t_min, t_max, clearance_s)
+
+    def query_windows(self, pieces: np.ndarray, directions: np.ndarray, verticals: np.ndarray, rows: np.ndarray,
+                      t_min: float, t_max: float, clearance_s: float = 0.0) -> list[tuple[float, float]]:
+        """:meth:`windows_of` with the query's columns as arrays (``rows``: the six float columns, ``(n, 6)``)."""
+        found = safe_windows(self._f, self._i, self._head, self._nxt, self._count, pieces, directions, verticals,
+                             rows.reshape(-1, 6), clearance_s, MARGIN_S, t_min, t_max)
         return [(a, b) for a, b in found.tolist()]
 
 

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from planner.deconflict._kernels import KIND_COLUMN, KIND_NEAR, KIND_STREET, KIND_ZONE, footprint_rows
-from planner.deconflict.airspace import Airspace, is_vertical
+from planner.deconflict.airspace import Airspace
 from planner.errors import RoutingError
 from planner.fuzzy import Fuzzy, Trapezoidal, Triangular
 
@@ -115,7 +115,7 @@ def footprint(legs: Sequence, durations: Sequence[Fuzzy], airspace: Airspace, le
     hovering = np.flatnonzero(hover_leg >= 0).tolist()
     points = tuple((int(hover_leg[j]), (int(i[j, 0]), *_hover_near(airspace, legs[hover_leg[j]])),
                     float(f[j, 0]), float(f[j, 1])) for j in hovering)
-    near_f, near_i = _near_rows(legs, airspace, entry, exit_, waits, segs)
+    near_f, near_i = _near_rows(legs, airspace, table[:, 0], entry, exit_, waits, segs)
     if len(near_f):
         f, i = np.concatenate([f, near_f]), np.concatenate([i, near_i])
     return Footprint(
@@ -130,27 +130,28 @@ def _hover_near(airspace: Airspace, leg) -> tuple[int, ...]:
     return airspace.node_near(airspace.level(leg.head[0]), leg.head[1])
 
 
-def _near_rows(legs, airspace: Airspace, entry: np.ndarray, exit_: np.ndarray, waits: np.ndarray,
-               segs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _near_rows(legs, airspace: Airspace, vertical: np.ndarray, entry: np.ndarray, exit_: np.ndarray,
+               waits: np.ndarray, segs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The nearby rows: float columns ``(n, 6)`` and int columns ``(n, 5)`` as :func:`footprint_rows`'s.
 
     Each leg's over its span (module docstring); each hover's (``waits``), from the earliest arrival at
     its node to the latest departure from it.
     """
-    floats, ints = [], []
-    for k, leg in enumerate(legs):
-        vertical = is_vertical(leg)
-        for piece, direction, start, end in airspace.near_rows(leg):
-            inward = (1 - start) * entry[k] + start * exit_[k]
-            outward = (1 - end) * entry[k] + end * exit_[k]
-            floats.append((inward[0], outward[1], inward[0], inward[1], outward[0], outward[1]))
-            ints.append((piece, KIND_NEAR, direction, int(vertical), segs[k]))
-        if waits[k] > 0 and not vertical and k + 1 < len(legs):
-            held = (exit_[k, 0], entry[k + 1, 1])
-            for piece in _hover_near(airspace, leg):
-                floats.append(held * 3)
-                ints.append((piece, KIND_NEAR, -1, 0, segs[k]))
-    return (np.asarray(floats, dtype=float).reshape(-1, 6), np.asarray(ints, dtype=np.int64).reshape(-1, 5))
+    tables = [airspace.near_table(leg) for leg in legs]
+    leg_of = np.repeat(np.arange(len(legs)), [t.shape[0] for t in tables])
+    near = np.concatenate(tables)
+    a, b = near[:, 2:3], near[:, 3:4]
+    inward = (1 - a) * entry[leg_of] + a * exit_[leg_of]
+    outward = (1 - b) * entry[leg_of] + b * exit_[leg_of]
+    floats = [np.column_stack([inward[:, 0], outward[:, 1], inward, outward])]
+    ints = [np.column_stack([near[:, 0], np.full(leg_of.size, KIND_NEAR), near[:, 1], vertical[leg_of], segs[leg_of]])]
+    for k in np.flatnonzero(waits[:-1] > 0).tolist():
+        if not vertical[k]:
+            held = np.asarray(_hover_near(airspace, legs[k]), dtype=np.int64)
+            floats.append(np.tile([exit_[k, 0], entry[k + 1, 1]] * 3, (held.size, 1)))
+            ints.append(np.column_stack([held, np.full(held.size, KIND_NEAR), np.full(held.size, -1),
+                                         np.zeros(held.size, dtype=np.int64), np.full(held.size, segs[k])]))
+    return np.concatenate(floats).reshape(-1, 6), np.concatenate(ints).astype(np.int64).reshape(-1, 5)
 
 
 def fuzzy_times(durations: Sequence[Fuzzy], departure_s: float,
