@@ -8,7 +8,8 @@ Run serially (``python bench/deconflict.py``); the last line of output is one JS
 2. Candidates: each flight's GMIR Dijkstra route on its layer and on the two other layers (``--pareto``
    adds the ranked non-dominated routes), legs from planner.airspace.legs, leg durations from the flight model
    (planner.flight.model, the default aircraft, calm air). Timed apart (route planning), and with ours as
-   the service's time for the demand (``service_s``, against the 60 s goal).
+   the service's time for the demand (``service_s``, against the 60 s goal). The airspace's nearby pairs
+   (``Airspace.of_network``) are found once per network, apart (``airspace_s``).
 3. Ours: ``deconflict(strategy="sipp")``, with the whole-graph SIPP (``--graph-expansions`` states) for
    the urgent flights no candidate fits (``--graph-classes all``: every such flight); the
    ground-delay-only FCFS baseline (first route, wait on the ground) on the same requests; plain space-time A* (bench/space_time_astar.py) on the same
@@ -16,7 +17,11 @@ Run serially (``python bench/deconflict.py``); the last line of output is one JS
    flights, whichever ends first (it is far slower: its time per flight is the figure compared).
 4. Checks: every flight placed or refused with a reason; conflicts by the independent counter of the
    tests (tests/_conflict_counter.py, exact arithmetic, indexed by ground arc and node) on our plan,
-   on the baseline's, and on the demand flown as requested (first route, requested time).
+   on the baseline's, and on the demand flown as requested (first route, requested time); and the
+   ASTM F3548-21 operational intents of our plan and of the baseline's (missions.intents, the city's
+   ground taken flat at :data:`GROUND_AMSL_M`: it has no elevations) intersected volume by volume
+   by the tests' independent counter (tests/_intent_counter.py: outlines overlapping with positive
+   area, altitude and time ranges overlapping), with the largest intent's vertices.
 5. Peak memory: the process's maximum resident set after our run (before the baselines).
 """
 
@@ -29,6 +34,7 @@ import resource
 import statistics
 import sys
 import time
+from datetime import datetime, timezone
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -36,7 +42,10 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
 from _conflict_counter import count_conflicts_indexed  # noqa: E402
+from _intent_counter import as_json, intent_boxes, intersecting_flights, intersecting_pairs, vertex_counts  # noqa: E402
 from bench import space_time_astar  # noqa: E402
+from missions.heights import IntentHeights, egm2008  # noqa: E402
+from missions.intents import operational_intents  # noqa: E402
 from planner.flight.aircraft import BUNDLED, DEFAULT_AIRCRAFT  # noqa: E402
 from planner.deconflict import Airspace, DeconflictSettings, Separation, deconflict  # noqa: E402
 from planner.deconflict.graph_sipp import GraphSIPP  # noqa: E402
@@ -47,6 +56,11 @@ from planner.planning import plan  # noqa: E402
 from planner.scenario import Drone, Scenario  # noqa: E402
 from zsp.scenario import load_scenario  # noqa: E402
 
+#: The ground under the city's intents (m AMSL): Aguascalientes' valley floor, one height for every node.
+GROUND_AMSL_M = 1880.0
+#: The UTC time departure 0 means in the intents.
+START = datetime(2026, 12, 16, 17, 0, tzinfo=timezone.utc)
+
 
 def _mb() -> float:
     return round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
@@ -56,14 +70,27 @@ def _stats(placements) -> dict:
     placed = [p for p in placements if p.error is None]
     delays = [p.delay_s for p in placed]
     return {"placed": len(placed), "refused": len(placements) - len(placed),
+            "placed_fraction": round(len(placed) / len(placements), 4) if placements else None,
             "refused_without_reason": sum(1 for p in placements if p.error is not None and not p.error.strip()),
             "mean_delay_s": round(statistics.fmean(delays), 2) if delays else None,
+            "p95_delay_s": round(statistics.quantiles(delays, n=20, method="inclusive")[-1], 2)
+            if len(delays) > 1 else (round(delays[0], 2) if delays else None),
             "max_delay_s": round(max(delays), 2) if delays else None}
 
 
 def _counted(flights, separation, alpha) -> dict:
     counts = count_conflicts_indexed(flights, separation.horizontal_m, separation.vertical_m, alpha)
     return {key: int(value) for key, value in sorted(counts.items())}
+
+
+def _intents(result, heights: IntentHeights) -> dict:
+    """The F3548 intersecting pairs among a plan's operational intents, by the independent counter."""
+    intents = as_json(operational_intents(result, START, heights=heights).values())
+    pairs = intersecting_pairs(intent_boxes(intents))
+    vertices = vertex_counts(intents)
+    return {"intents": len(intents), "volumes": sum(len(i["details"]["volumes"]) for i in intents.values()),
+            "largest_intent_vertices": max(vertices.values(), default=0),
+            "intersecting_volume_pairs": len(pairs), "intersecting_flight_pairs": len(intersecting_flights(pairs))}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -125,7 +152,9 @@ def main(argv: list[str] | None = None) -> int:
 
     separation = Separation(args.horizontal, args.vertical)
     settings = DeconflictSettings(separation=separation, conflict_possibility=args.alpha)
-    airspace = Airspace(network.layers, separation)
+    t = time.perf_counter()
+    airspace = Airspace.of_network(network, separation)          # once per network and minima: its nearby pairs
+    report["airspace_s"] = round(time.perf_counter() - t, 2)
     t, c = time.perf_counter(), time.process_time()
     graph = GraphSIPP(network, airspace, aircraft, args.alpha, max_expansions=args.graph_expansions,
                       durations=durations) \
@@ -143,7 +172,7 @@ def main(argv: list[str] | None = None) -> int:
                                    "cpu_seconds": round(time.process_time() - c, 2), **_stats(ground.placements)}
     print(f"ground-delay FCFS: {json.dumps(report['ground_delay_fcfs'])}", flush=True)
 
-    astar, astar_s, tried = space_time_astar.run(network, Airspace(network.layers, separation), aircraft, settings,
+    astar, astar_s, tried = space_time_astar.run(network, Airspace.of_network(network, separation), aircraft, settings,
                                                  flights, requests, budget_s=args.astar_budget,
                                                  max_flights=args.astar_flights)
     ours_per_flight = ours_s / len(requests)
@@ -162,6 +191,9 @@ def main(argv: list[str] | None = None) -> int:
         requested = [(r.id, r.candidates[0].legs, r.candidates[0].durations, r.earliest_s, ()) for r in requests
                      if r.candidates][:args.counter_sample]
         report["counter_undeconflicted"] = _counted(requested, separation, args.alpha)
+        heights = IntentHeights("home", {gid: GROUND_AMSL_M for _, gid in network.graph}, egm2008())
+        report["intents_ours"] = _intents(ours, heights)
+        report["intents_ground_delay"] = _intents(ground, heights)
         report["counter_s"] = round(time.perf_counter() - t, 1)
     report["flights"] = len(requests)
     both = [(a.delay_s, b.delay_s) for a, b in zip(ours.placements, ground.placements)

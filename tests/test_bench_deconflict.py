@@ -16,6 +16,7 @@ def test_deconflict_bench_runs_at_a_tiny_size_and_its_plans_are_conflict_free(ca
     assert code == 0
     assert {"demand_s", "candidates_s", "candidates_cpu_s", "candidates_per_flight", "ours", "ground_delay_fcfs",
             "space_time_astar", "counter_ours", "counter_ground_delay", "counter_undeconflicted", "counter_s",
+            "airspace_s", "intents_ours", "intents_ground_delay",
             "flights", "both_placed", "mean_delay_below_ground_delay",
             "mean_delay_below_ground_delay_on_both_placed", "service_s", "service_cpu_s", "load_average_1_5_15",
             "within_60_s"} <= set(report)
@@ -25,6 +26,11 @@ def test_deconflict_bench_runs_at_a_tiny_size_and_its_plans_are_conflict_free(ca
         row = report[name]
         assert row["placed"] + row["refused"] == FLIGHTS and row["refused_without_reason"] == 0
         assert row["placed"] == 0 or 0 <= row["mean_delay_s"] <= row["max_delay_s"]
+        assert row["placed"] == 0 or row["p95_delay_s"] <= row["max_delay_s"]
+        assert row["placed_fraction"] == round(row["placed"] / FLIGHTS, 4)
+        intents = report[f"intents_{'ours' if name == 'ours' else 'ground_delay'}"]
+        assert intents["intents"] == row["placed"] and intents["intersecting_volume_pairs"] == 0    # F3548 accepts them
+        assert intents["intersecting_flight_pairs"] == 0 and intents["largest_intent_vertices"] <= 10_000
     astar = report["space_time_astar"]
     assert astar["flights_tried"] == 1 and astar["placed"] + astar["refused"] == 1
     assert astar["refused_without_reason"] == 0
