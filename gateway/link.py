@@ -13,19 +13,20 @@ from __future__ import annotations
 import re
 import socket
 from dataclasses import dataclass
-from typing import Any, Iterable
+from typing import Any, Callable, Iterable
 
 from pymavlink import mavutil
 
 from gateway import dialect
 from gateway.errors import GatewayInputError, LinkError, MalformedMessage
-from gateway.messages import Address, Heartbeat, MavType, Message, decode, decode_frame, encode, frame
+from gateway.messages import (MAVLINK2_FRAME_OVERHEAD, MAVLINK2_MAGIC, Address, Heartbeat, MavType, Message, decode,
+                              decode_frame, encode, frame, one_unsigned_frame)
 from gateway.protocol import GCS_ADDRESS, RoundTrip, Timing
 from gateway.signing import Signing
 from gateway.waits import Heard, VehicleInfo, vehicle_of
 
 HEARTBEAT_PERIOD_S = 1.0
-MAVLINK2_MAGIC, MAVLINK2_FRAME_OVERHEAD, MAVLINK2_SIGNATURE_LEN = 0xFD, 12, 13
+MAVLINK2_SIGNATURE_LEN = 13
 
 _NET_URL = re.compile(r"(?P<scheme>udpin|udpout|udp|tcp|tcpin):(?P<host>[^:]+):(?P<port>\d+)")
 _SERIAL_URL = re.compile(r"(?:serial:)?(?P<device>/dev/[^:,]+|COM\d+)(?:[:,](?P<baud>\d+))?")
@@ -88,6 +89,8 @@ class Link:
         self._datagrams = False
         self._socket: socket.socket | None = None
         self._next_heartbeat = 0.0
+        #: Called with every datagram or chunk read and every frame sent, as bytes (a recorder: ``zsp fly``'s tlogs).
+        self.tap: Callable[[bytes], None] | None = None
 
     # --- life cycle -------------------------------------------------------------------------
 
@@ -169,9 +172,14 @@ class Link:
         for msg in messages:
             try:
                 if self.signing is None:
-                    conn.write(frame(msg, conn.mav))  # the lean path: no pymavlink message built
+                    data = frame(msg, conn.mav)       # the lean path: no pymavlink message built
+                    conn.write(data)
                 else:
-                    conn.mav.send(encode(msg, conn.mav))
+                    pm = encode(msg, conn.mav)
+                    conn.mav.send(pm)
+                    data = bytes(pm.get_msgbuf())
+                if self.tap is not None:
+                    self.tap(data)
             except OSError as exc:
                 raise LinkError(f"link {self.url}: send failed: {exc}") from exc
 
@@ -194,6 +202,8 @@ class Link:
             if not data:
                 return received
             self.heard.reads += 1
+            if self.tap is not None:
+                self.tap(data)
             for decoded in self._messages(data):
                 self._learn(*decoded)
                 received.append(decoded)
@@ -203,8 +213,7 @@ class Link:
         frame on a link without signing (the usual case) is decoded at once by
         :func:`decode_frame`; anything else goes through pymavlink's stream parser."""
         mav = self._conn.mav
-        if (self._datagrams and len(data) > 2 and data[0] == MAVLINK2_MAGIC and not data[2]
-                and self.signing is None and not mav.buf_len() and len(data) == MAVLINK2_FRAME_OVERHEAD + data[1]):
+        if self._datagrams and self.signing is None and not mav.buf_len() and one_unsigned_frame(data):
             try:
                 decoded = decode_frame(data)
             except MalformedMessage:

@@ -6,11 +6,11 @@ background thread that pumps it. Behind the socket sit one or more
 HEARTBEAT once a second (a quadrotor with its flavour's ``MAV_AUTOPILOT``, its mode and
 armed flag), a PX4 MISSION_CURRENT with it (``Behaviour.mission_current_unasked``), and answers the mission messages addressed to it or broadcast,
 plus the few commands a ground station sends first (``COMMAND_LONG``:
-``DO_SET_MISSION_CURRENT``, ``AUTOPILOT_VERSION`` requests) and those that start a
+``DO_SET_MISSION_CURRENT``, ``AUTOPILOT_VERSION`` requests), those that start a
 mission (``COMPONENT_ARM_DISARM``, ``MISSION_START``: :mod:`sitl_stubs.launch`; the mission is then
-flown, :mod:`sitl_stubs.flight`) and those that ask for messages (``SET_MESSAGE_INTERVAL`` and
-``REQUEST_MESSAGE`` for ``SYSTEM_TIME``, ``MISSION_CURRENT``, ``HOME_POSITION``, ``GLOBAL_POSITION_INT``
-and ``EXTENDED_SYS_STATE``, which go out only so unless the behaviour says the firmware streams them
+flown, :mod:`sitl_stubs.flight`), ``DO_SET_MODE`` (a hold, a return, a landing in flight) and those that ask for messages (``SET_MESSAGE_INTERVAL`` and
+``REQUEST_MESSAGE`` for ``SYSTEM_TIME``, ``MISSION_CURRENT``, ``HOME_POSITION``, ``GLOBAL_POSITION_INT``,
+``EXTENDED_SYS_STATE`` and ``SYS_STATUS`` (its battery, :mod:`sitl_stubs.battery`), which go out only so unless the behaviour says the firmware streams them
 unasked, :mod:`sitl_stubs.launch`; each vehicle stands at its ``home``, which it has once it has a GPS
 fix, until it flies, :mod:`sitl_stubs.position`); ``TIMESYNC`` requests are answered with the vehicle's
 boot clock. Any other command is acked ``MAV_RESULT_UNSUPPORTED``. Everything the peer sends and receives
@@ -45,13 +45,14 @@ from typing import Any, Callable
 
 from gateway.dialect import mavlink, new_mav, signing_timestamp
 from gateway.messages import (Address, CommandLong, Heartbeat, MalformedMessage, MavType, MissionCurrent, Timesync,
-                              decode, encode)
+                              decode, decode_frame, encode, frame, name_of, one_unsigned_frame)
 from missions.items import Flavour, Home, MissionItem, MissionType
 from sitl_stubs.behaviours import Behaviour, behaviour_for
 from sitl_stubs.errors import PeerError, PeerStartError, SimInputError
 from sitl_stubs.faults import NO_FAULTS, Direction, FaultPipe, FaultScript, LogEntry
 from planner.flight.autopilot import DEFAULTS, NavParameters
 from planner.flight.px4 import Px4Parameters
+from sitl_stubs.battery import Battery, BatterySpec
 from sitl_stubs.failsafe import Fence
 from sitl_stubs.flight import FlightSetup
 from sitl_stubs.launch import MISSION_CURRENT, STREAMED, Launch
@@ -72,6 +73,8 @@ CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | mavlink.MAV_PROT
                 | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY)
 #: Longest the pump thread sleeps, so it notices a stop even if the wake-up byte is lost.
 _MAX_SLEEP_S = 0.2
+#: The first descriptor number select() cannot watch (glibc's FD_SETSIZE).
+_SELECT_FD_LIMIT = 1024
 _RECV_BYTES = 65535
 
 
@@ -159,7 +162,10 @@ class Peer:
     The vehicles have booted long ago unless ``cold_start``: then they have just been powered on
     and refuse uploads as their firmware does while booting (``Behaviour.boot_refusal_s``), as
     every vehicle does after a restart. Each stands at ``home`` (one for all, or a mapping by system
-    id; default 0, 0, 0), and has its GPS fix there ``faults.no_fix_s`` after the peer was made.
+    id; default 0, 0, 0), and has its GPS fix there ``faults.no_fix_s`` after the peer was made. Each has a
+    battery (``battery``: one for all or one per system id, :mod:`sitl_stubs.battery`); ``flight_faults`` gives
+    vehicles a fault script of their own for what happens in flight (its push, speed, takeoff, battery drain
+    and radio outage), so that one vehicle of a peer misbehaves and the others fly as planned.
     """
 
     def __init__(self, flavour: str | Flavour | Behaviour = "px4", *, system_id: int | Sequence[int] = 1,
@@ -168,7 +174,8 @@ class Peer:
                  home: Home | Mapping[int, Home] | None = None,
                  heartbeat_period_s: float = 1.0, clock: Callable[[], float] = time.monotonic,
                  cold_start: bool = False, rtc: Callable[[], float] | None = time.time,
-                 speedup: float = 1.0) -> None:
+                 speedup: float = 1.0, battery: BatterySpec | Mapping[int, BatterySpec] = BatterySpec(),
+                 flight_faults: Mapping[int, FaultScript] | None = None) -> None:
         self.behaviour = flavour if isinstance(flavour, Behaviour) else behaviour_for(flavour)
         ids = (system_id,) if isinstance(system_id, int) else tuple(system_id)
         if not ids or len(set(ids)) != len(ids) or not all(isinstance(i, int) and 1 <= i <= 255 for i in ids):
@@ -185,6 +192,12 @@ class Peer:
             raise SimInputError(f"heartbeat period: {heartbeat_period_s!r} is not a positive number of seconds")
         if not isinstance(faults, FaultScript):
             raise SimInputError(f"faults: {faults!r} is not a FaultScript")
+        flight_faults = dict(flight_faults or {})
+        if not all(isinstance(f, FaultScript) and i in ids for i, f in flight_faults.items()):
+            raise SimInputError(f"flight faults: {flight_faults!r} is not a FaultScript per system id of this peer")
+        #: Per system id, the fault script of its flight (push, speed, takeoff, battery, outage): ``faults`` unless
+        #: ``flight_faults`` gives the vehicle one of its own.
+        self._flight_faults = {i: flight_faults.get(i, faults) for i in ids}
         low, high = SPEEDUPS
         if isinstance(speedup, bool) or not isinstance(speedup, (int, float)) or not low <= speedup <= high:
             raise SimInputError(f"speedup: {speedup!r} is not a number from {low:g} to {high:g}")
@@ -198,6 +211,9 @@ class Peer:
         self.stats = PeerStats()
         booted_at = clock() if cold_start else None  # cold: just powered on, still booting
         homes = _homes(home, ids)
+        packs = battery if isinstance(battery, Mapping) else {i: battery for i in ids}
+        if not all(isinstance(packs.get(i), BatterySpec) for i in ids):
+            raise SimInputError(f"battery: {battery!r} is not a BatterySpec or one per system id")
         self.vehicles = tuple(Vehicle(self.behaviour, system_id=i, component_id=component_id, home=homes[i],
                                       faults=faults, booted_at=booted_at) for i in ids)
         self._requested_port = port
@@ -221,10 +237,19 @@ class Peer:
                                                    system_time_s=self.behaviour.system_time_interval_s,
                                                    mission_current_unasked=self.behaviour.mission_current_unasked,
                                                    position_intervals_s=self.behaviour.position_intervals_s,
+                                                   sys_status_s=self.behaviour.sys_status_interval_s,
                                                    setup=self._flight_setup(v),
-                                                   position=self._positions[v.address.system])
+                                                   position=self._positions[v.address.system],
+                                                   battery=Battery(packs[v.address.system],
+                                                                   drain=self._flight_faults[v.address.system]
+                                                                   .battery_drain))
                           for v in self.vehicles}
         self._next_beat = {v.address.system: -math.inf for v in self.vehicles}
+        self._by_system = {v.address.system: v for v in self.vehicles}
+        #: Per vehicle, when the pump must next run its timers (:meth:`_next_wake`); -inf: at its next turn.
+        #: Worked out again after each message to it and each run, so that a turn of the pump costs what
+        #: the vehicles spoken to or due need, not a look at every vehicle behind the port.
+        self._wake = {v.address.system: -math.inf for v in self.vehicles}
         self._remotes: dict[Any, _Remote] = {}
         self._sock: socket.socket | None = None
         self._wake_r: socket.socket | None = None
@@ -297,7 +322,9 @@ class Peer:
     def set_param(self, name: str, value: Value, *, system_id: int | None = None) -> None:
         """Change a parameter as another ground station would (no message to us)."""
         with self._lock:
-            self._params[self.vehicle(system_id).address.system].set(name, value)
+            system = self.vehicle(system_id).address.system
+            self._params[system].set(name, value)
+            self._wake[system] = -math.inf
 
     def position(self, system_id: int | None = None) -> Position:
         """A vehicle's home and position (read it from tests)."""
@@ -361,10 +388,12 @@ class Peer:
     # --- sockets ---------------------------------------------------------------------------------------
 
     def _open(self) -> None:
-        self._selector = selectors.DefaultSelector()
+        # select() sleeps to the microsecond; epoll, to the millisecond rounded up, would make every simulated
+        # latency up to a millisecond longer and release what falls due within one in a burst (_watch).
+        self._selector = selectors.SelectSelector()
         self._wake_r, self._wake_w = socket.socketpair()
         self._wake_r.setblocking(False)
-        self._selector.register(self._wake_r, selectors.EVENT_READ, "wake")
+        self._watch(self._wake_r, "wake")
         if self.transport == "udp":
             self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         else:
@@ -374,7 +403,18 @@ class Peer:
         if self.transport == "tcp":
             self._sock.listen(8)
         self._sock.setblocking(False)
-        self._selector.register(self._sock, selectors.EVENT_READ, "sock")
+        self._watch(self._sock, "sock")
+
+    def _watch(self, sock: socket.socket, data: Any) -> None:
+        """Wake the pump when ``sock`` is readable. A descriptor select() cannot watch (a process with
+        over a thousand files open) moves every registration to the platform's selector, which sleeps
+        to the millisecond only."""
+        if isinstance(self._selector, selectors.SelectSelector) and sock.fileno() >= _SELECT_FD_LIMIT:
+            precise, self._selector = self._selector, selectors.DefaultSelector()
+            for key in precise.get_map().values():
+                self._selector.register(key.fileobj, key.events, key.data)
+            precise.close()
+        self._selector.register(sock, selectors.EVENT_READ, data)
 
     def _close(self) -> None:
         for remote in list(self._remotes.values()):
@@ -409,12 +449,7 @@ class Peer:
     def _sleep_time(self) -> float:
         now = self._clock()
         with self._lock:
-            deadlines = [self._inbound.next_deadline(), self._outbound.next_deadline(),
-                         *(v.next_deadline() for v in self.vehicles), *self._next_beat.values(),
-                         *(self._launches[v.address.system].next_deadline() for v in self.vehicles if v.alive),
-                         *(self._launches[v.address.system].next_stream() for v in self.vehicles if v.alive),
-                         *(self._positions[v.address.system].next_deadline() for v in self.vehicles if v.alive),
-                         *(self._params[v.address.system].next_deadline() for v in self.vehicles if v.alive)]
+            deadlines = [self._inbound.next_deadline(), self._outbound.next_deadline(), min(self._wake.values())]
         soonest = min((d for d in deadlines if d is not None), default=now + _MAX_SLEEP_S)
         return min(max(soonest - now, 0.0) / self.speedup, _MAX_SLEEP_S)
 
@@ -451,7 +486,7 @@ class Peer:
             return
         conn.settimeout(1.0)  # reads only follow the selector; sends may wait briefly for buffer space
         remote = self._remotes[address] = _Remote(self, address, conn)
-        self._selector.register(conn, selectors.EVENT_READ, remote)
+        self._watch(conn, remote)
 
     def _receive_stream(self, remote: _Remote) -> None:
         try:
@@ -475,42 +510,68 @@ class Peer:
             remote.conn.close()
 
     def _parse(self, remote: _Remote, data: bytes) -> None:
+        """Hand every message of one datagram (or stream read) to the vehicles it is for. A datagram
+        that is one unsigned frame of a type we model, on a peer without signing (the usual case), is
+        decoded at once (:func:`~gateway.messages.decode_frame`, what pymavlink's reading gives);
+        anything else, a bad or malformed frame too, goes through pymavlink's parser."""
         with self._lock:
             self.stats.datagrams_in += 1
             now = self._clock()
+            if remote.conn is None and self.signing_key is None and one_unsigned_frame(data):
+                try:
+                    decoded = decode_frame(data)
+                except MalformedMessage:
+                    decoded = None
+                if decoded is not None:
+                    self.stats.messages_in += 1
+                    name = name_of(decoded[1])
+                    self._deliver(name, self._addressees(name, decoded[1]), decoded, now)
+                    return
             for m in remote.parse(data):
                 self._dispatch(m, now)
 
     def _dispatch(self, m: Any, now: float) -> None:
+        """One message of pymavlink's reading: counted, decoded when it is for one of the vehicles."""
         if m.get_type() == "BAD_DATA":
             self.stats.bad_data += 1
             return
         self.stats.messages_in += 1
-        target_system = getattr(m, "target_system", None)
-        if target_system is None and m.get_type() == "TIMESYNC":
-            target_system = 0  # no target in it: every autopilot that hears a request answers it
-        if target_system is None:
-            return  # a heartbeat or telemetry from the ground: nothing to answer
-        target_component = getattr(m, "target_component", 0)
-        targets = [v for v in self.vehicles if v.addressed_to_me(target_system, target_component)]
+        targets = self._addressees(m.get_type(), m)
         if not targets:
-            self.stats.not_for_us += 1
             return
         try:
             decoded = decode(m)
         except MalformedMessage:
             self.stats.malformed += 1
             return
-        if decoded is None:
-            return
+        if decoded is not None:
+            self._deliver(m.get_type(), targets, decoded, now)
+
+    def _addressees(self, name: str, m: Any) -> list[Vehicle]:
+        """The vehicles a message is for (pymavlink's or ours: the same field names), by its target."""
+        target_system = getattr(m, "target_system", None)
+        if target_system is None and name == "TIMESYNC":
+            target_system = 0  # no target in it: every autopilot that hears a request answers it
+        if target_system is None:
+            return []  # a heartbeat or telemetry from the ground: nothing to answer
+        target_component = getattr(m, "target_component", 0)
+        addressed = self.vehicles if target_system == 0 else (self._by_system.get(target_system),)
+        targets = [v for v in addressed if v is not None and v.addressed_to_me(target_system, target_component)]
+        if not targets:
+            self.stats.not_for_us += 1
+        return targets
+
+    def _deliver(self, name: str, targets: list[Vehicle], decoded: tuple[Address, Any], now: float) -> None:
         source, message = decoded
         for v in targets:
-            self._inbound.push(m.get_type(), (v, source, message), now)
+            self._inbound.push(name, (v, source, message), now)
 
     def _tick(self, now: float) -> None:
+        spoken_to: dict[int, Vehicle] = {}
         for vehicle, source, message in self._inbound.due(now):
-            if not vehicle.alive:
+            if not vehicle.alive or self._cut_off(vehicle, now):
                 continue
+            spoken_to[vehicle.address.system] = vehicle
             if isinstance(message, CommandLong):
                 self._send(vehicle, self._answer_command(vehicle, message, source, now), now)
             elif isinstance(message, Timesync):
@@ -519,31 +580,50 @@ class Peer:
                 self._send(vehicle, self._params[vehicle.address.system].receive(source, message, now), now)
             else:
                 self._send(vehicle, vehicle.receive(source, message, now), now)
-        for vehicle in self.vehicles:
-            deadline = vehicle.next_deadline()
-            if deadline is not None and now >= deadline:
-                self._send(vehicle, vehicle.on_timeout(now), now)
-            system = vehicle.address.system
-            params = self._params[system]
-            if not vehicle.alive:
-                params.halt()
-            elif (deadline := params.next_deadline()) is not None and now >= deadline:
-                self._send(vehicle, params.on_timeout(now), now)
-            position = self._positions[system]
-            if vehicle.alive and (deadline := position.next_deadline()) is not None and now >= deadline:
-                self._send(vehicle, position.on_timeout(now), now)
-            launch = self._launches[system]
-            if vehicle.alive and (deadline := launch.next_deadline()) is not None and now >= deadline:
-                self._send(vehicle, [*launch.on_timeout(now), *self._unasked_current(vehicle, launch)], now)
-            if now >= self._next_beat[system]:
-                self._next_beat[system] = now + self.heartbeat_period_s
-                if vehicle.alive:
-                    self._send(vehicle, [self._heartbeat(launch), *self._unasked_current(vehicle, launch)], now)
-            if vehicle.alive:
-                self._send(vehicle, [m for msg_id in launch.streams_due(now)
-                                     if (m := self._streamed(vehicle, launch, msg_id, now)) is not None], now)
+        wake = self._wake
+        for system, vehicle in spoken_to.items():      # a message may have set, moved or ended its timers
+            wake[system] = self._next_wake(vehicle)
+        for vehicle in [v for v in self.vehicles if wake[v.address.system] <= now]:
+            self._visit(vehicle, now)
         for data in self._outbound.due(now):
             self._transmit(data)
+
+    def _visit(self, vehicle: Vehicle, now: float) -> None:
+        """Run the vehicle's timers that are due, then note when it is next due."""
+        system = vehicle.address.system
+        params, launch = self._params[system], self._launches[system]
+        deadline = vehicle.next_deadline()
+        if deadline is not None and now >= deadline:
+            self._send(vehicle, vehicle.on_timeout(now), now)
+        if not vehicle.alive:
+            params.halt()
+        elif (deadline := params.next_deadline()) is not None and now >= deadline:
+            self._send(vehicle, params.on_timeout(now), now)
+        position = self._positions[system]
+        if vehicle.alive and (deadline := position.next_deadline()) is not None and now >= deadline:
+            self._send(vehicle, position.on_timeout(now), now)
+        if vehicle.alive and (deadline := launch.next_deadline()) is not None and now >= deadline:
+            self._send(vehicle, [*launch.on_timeout(now), *self._unasked_current(vehicle, launch)], now)
+        if now >= self._next_beat[system]:
+            self._next_beat[system] = now + self.heartbeat_period_s
+            if vehicle.alive:
+                self._send(vehicle, [self._heartbeat(launch), *self._unasked_current(vehicle, launch)], now)
+        if vehicle.alive:
+            self._send(vehicle, [m for msg_id in launch.streams_due(now)
+                                 if (m := self._streamed(vehicle, launch, msg_id, now)) is not None], now)
+        self._wake[system] = self._next_wake(vehicle)
+
+    def _next_wake(self, vehicle: Vehicle) -> float:
+        """When the vehicle's soonest timer falls due: its mission service's, its heartbeat's and, while it
+        is alive (a crashed vehicle says nothing), its parameter stream's, position's, launch's and message
+        streams'."""
+        system = vehicle.address.system
+        timers = [vehicle.next_deadline(), self._next_beat[system]]
+        if vehicle.alive:
+            launch = self._launches[system]
+            timers += [self._params[system].next_deadline(), self._positions[system].next_deadline(),
+                       launch.next_deadline(), launch.next_stream()]
+        return min(t for t in timers if t is not None)
 
     def _answer_command(self, vehicle: Vehicle, m: CommandLong, source: Address, now: float) -> list:
         """COMMAND_LONG: set the current item, report AUTOPILOT_VERSION, arm and start the mission
@@ -564,6 +644,8 @@ class Peer:
             launch = self._launches[vehicle.address.system]
             result, reply = launch.command(m, now)
             reply = [*reply, *self._unasked_current(vehicle, launch)]
+        elif m.command == mavlink.MAV_CMD_DO_SET_MODE:
+            result = self._launches[vehicle.address.system].set_mode(m, now)
         elif m.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
             result = self._launches[vehicle.address.system].set_interval(m, now)
         elif m.command == mavlink.MAV_CMD_REQUEST_MESSAGE and int(m.param1) in STREAMED:
@@ -603,6 +685,7 @@ class Peer:
         (the pump holds the lock then): its navigation parameters where its table has them (the
         firmware's defaults otherwise), ``FENCE_ENABLE``, ``FENCE_TYPE``, ``FENCE_ACTION`` and the rest."""
         params = self._params[vehicle.address.system]
+        faults = self._flight_faults[vehicle.address.system]
 
         def param(name: str, default: float) -> float:
             return float(params.value(name)) if name in params.names else default
@@ -616,7 +699,8 @@ class Peer:
                                          param("FENCE_RADIUS", 300.0), vehicle.stored(MissionType.FENCE))
             px4 = Px4Parameters.from_parameters({n: params.value(n) for n in PX4_PARAMETERS if n in params.names})
             return FlightSetup(self.behaviour.flavour, vehicle.home, nav, param, fence,
-                               int(param("FENCE_ACTION", 0)), self.faults.push, px4)
+                               int(param("FENCE_ACTION", 0)), faults.push, px4, faults.speed_factor,
+                               faults.no_takeoff)
         return setup
 
     def _encoder(self, vehicle: Vehicle) -> Any:
@@ -627,16 +711,26 @@ class Peer:
             mav.signing.timestamp = signing_timestamp(time.time())
         return mav
 
+    def _cut_off(self, vehicle: Vehicle, now: float) -> bool:
+        """Whether the vehicle's radio link is lost now (:class:`sitl_stubs.faults.Outage`, timed from its takeoff)."""
+        flight, outage = self._launches[vehicle.address.system].flight, self._flight_faults[vehicle.address.system].outage
+        return outage is not None and flight is not None and outage.active(now - flight.start)
+
     def _send(self, vehicle: Vehicle, messages: list, now: float) -> None:
+        if self._cut_off(vehicle, now):
+            return
         mav = self._encoders[vehicle.address.system]
         if self.signing_key is not None:  # keep the signing clock near real time, as receivers expect
             mav.signing.timestamp = max(mav.signing.timestamp, signing_timestamp(time.time()))
         for message in messages:
-            pm = message if hasattr(message, "pack") else encode(message, mav)
-            data = pm.pack(mav)
-            mav.seq = (mav.seq + 1) % 256
+            if self.signing_key is None and not hasattr(message, "pack"):
+                data, name = frame(message, mav), name_of(message)   # pymavlink's bytes; frame() takes the seq
+            else:
+                pm = message if hasattr(message, "pack") else encode(message, mav)
+                data, name = pm.pack(mav), pm.get_type()
+                mav.seq = (mav.seq + 1) % 256
             self.stats.messages_out += 1
-            self._outbound.push(pm.get_type(), data, now)
+            self._outbound.push(name, data, now)
 
     def _transmit(self, data: bytes) -> None:
         for remote in list(self._remotes.values()):
