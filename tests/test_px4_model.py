@@ -114,9 +114,13 @@ def test_a_longer_leg_or_a_slower_speed_never_lands_sooner(legs, longer, which, 
 
     k = which % len(legs)
     stretched = [(length + (longer if i == k else 0.0), turn) for i, (length, turn) in enumerate(legs)]
-    base, step = fly_path(path(legs), speed).landed_s, PX4_DEFAULTS.dt
-    assert fly_path(path(stretched), speed).landed_s >= base - step - 1e-9
-    assert fly_path(path(legs), max(speed - slower, 0.5)).landed_s >= base - step - 1e-9
+    # the firmware's loop decides each switch (a waypoint reached, a landing stage) on a 10 ms step, so
+    # a longer or slower leg may move each switch a step earlier, which the later legs carry on: one
+    # step per item (e.g. legs [(5, 0), (12, 115)] land 20 ms sooner at 2 m/s than at 3 m/s)
+    base = fly_path(path(legs), speed).landed_s
+    slack = PX4_DEFAULTS.dt * len(path(legs)) + 1e-9
+    assert fly_path(path(stretched), speed).landed_s >= base - slack
+    assert fly_path(path(legs), max(speed - slower, 0.5)).landed_s >= base - slack
 
 
 def test_parameters_are_px4_s_and_bad_ones_are_refused_by_name():
