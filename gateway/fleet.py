@@ -116,6 +116,9 @@ class DroneReport:
     start: StartOutcome | None = None
     #: Where the vehicle stood against its mission's takeoff point (with a home check only).
     home: HomeOutcome | None = None
+    #: The mission as uploaded: an ArduPilot's written for its clock, whose start items (one or two NAV_DELAYs,
+    #: :func:`missions.start.retimed`) may renumber the rest from the target's (None: not uploaded yet).
+    mission: Mission | None = None
 
     @property
     def ok(self) -> bool:
@@ -247,6 +250,7 @@ def transfer_script(target: Target, info: VehicleInfo, report: DroneReport, *, o
                                                              start_timing)
         report.notes.append(clock_note)
         delay_seq = _start_item(target, mission, info.flavour, clock_offset)
+    report.mission = mission
     uploads = uploads_of(mission)
     report.counts = {t: len(items) for t, items in uploads}
     report.total_items = sum(report.counts.values()) * (2 if check else 1)

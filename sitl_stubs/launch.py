@@ -168,11 +168,11 @@ class Launch:
                  position_intervals_s: tuple[float | None, float | None] = (None, None),
                  sys_status_s: float | None = None,
                  setup: Callable[[], FlightSetup] | None = None, position: Position | None = None,
-                 battery: Battery | None = None) -> None:
+                 battery: Battery | None = None, clock: Callable[[], float] | None = None) -> None:
         self.flavour = flavour
         self.battery = battery
         self._stored = stored
-        self._rtc = rtc
+        self._rtc, self._clock = rtc, clock
         self._boot = boot
         self._setup, self.position = setup, position
         #: Per streamed message: its interval (s) unasked; a ground station's interval replaces it.
@@ -201,13 +201,18 @@ class Launch:
 
     # --- what the vehicle reports ------------------------------------------------------------------
 
-    def utc(self) -> float | None:
-        """The vehicle's UTC clock in seconds, None when it has no time source."""
-        return None if self._rtc is None else self._rtc()
+    def utc(self, now: float | None = None) -> float | None:
+        """The vehicle's UTC clock in seconds, None when it has no time source; with ``now`` (read from
+        ``clock``, which runs as fast as ``rtc``) as it read at that instant, as the firmware reads both
+        together, however long the turn that handles ``now`` has taken since."""
+        if self._rtc is None:
+            return None
+        late = self._clock() - now if now is not None and self._clock is not None else 0.0
+        return self._rtc() - late
 
     def system_time(self, now: float) -> SystemTime | None:
         """The SYSTEM_TIME it sends now: ArduPilot with time 0 without a clock, PX4 none then."""
-        utc = self.utc()
+        utc = self.utc(now)
         if utc is None and self.flavour is not Flavour.ARDUPILOT:
             return None
         return SystemTime(0 if utc is None else int(utc * 1e6), self._boot_ms(now))
@@ -468,7 +473,7 @@ class Launch:
             return self._nav_delay(item, now)
         if item.command in _TAKEOFFS and self.armed and (self.flight is None or not self.flight.active):
             if self.departure is None:
-                self.departure = Departure(now, self.utc())
+                self.departure = Departure(now, self.utc(now))
             self._disarm_at = None
             self._fly(items, index, now)
         return []
@@ -491,7 +496,7 @@ class Launch:
         if item.param1 > 0:
             delay_ms = int(item.param1 * 1000)
         else:
-            utc = self.utc()
+            utc = self.utc(now)
             delay_ms = 0 if utc is None else ms_until_time_of_day(utc, int(item.param2), int(item.param3),
                                                                    int(item.param4))
         self._delay_ends = now + delay_ms / 1000.0

@@ -230,7 +230,8 @@ class Peer:
                            for v in self.vehicles}
         #: Each vehicle's arming, mission start and flight (sitl_stubs.launch), on the vehicles' UTC clock ``rtc``
         #: (None: no time source, as a vehicle without GPS time; sitl_stubs.launch.offset_clock: one that is
-        #: off), its SYSTEM_TIME and TIMESYNC on its boot clock (the peer's clock since now).
+        #: off), read as of the moment the pump read its ``clock`` (SYSTEM_TIME's UTC and boot time together),
+        #: its SYSTEM_TIME and TIMESYNC on its boot clock (the peer's clock since now).
         self._launches = {v.address.system: Launch(self.behaviour.flavour, v.stored, rtc, boot=booted,
                                                    system_time_s=self.behaviour.system_time_interval_s,
                                                    mission_current_unasked=self.behaviour.mission_current_unasked,
@@ -240,7 +241,7 @@ class Peer:
                                                    position=self._positions[v.address.system],
                                                    battery=Battery(packs[v.address.system],
                                                                    drain=self._flight_faults[v.address.system]
-                                                                   .battery_drain))
+                                                                   .battery_drain), clock=clock)
                           for v in self.vehicles}
         self._next_beat = {v.address.system: -math.inf for v in self.vehicles}
         self._by_system = {v.address.system: v for v in self.vehicles}

@@ -10,10 +10,12 @@ tlogs read back with pymavlink.
 
 from __future__ import annotations
 
+import gc
 import math
 import struct
 import tempfile
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
@@ -81,8 +83,8 @@ def fly_watched(faults: dict[int, FaultScript], *, response: str = "alert", enab
         modal_s = p.times()[-1][1].modal - p.times()[0][0].modal
         _, low, high, _ = p.energy_wh.corners                   # drawing the plan's modal energy over its modal time
         batteries[scenario.vehicle(d).system_id] = BatterySpec(aircraft.battery_wh, (low + high) / 2 * 3600 / modal_s)
-    with Peer("ardupilot", system_id=(1, 2), home=takeoffs(document), speedup=SPEEDUP, battery=batteries,
-              flight_faults=faults) as peer:
+    with _collector_spared(), Peer("ardupilot", system_id=(1, 2), home=takeoffs(document), speedup=SPEEDUP,
+                                   battery=batteries, flight_faults=faults) as peer:
         offset = time.time() - time.monotonic()
         clock, utc = peer.now, lambda: peer.now() + offset
         start = datetime.fromtimestamp(math.ceil(utc() + LEAD_S), timezone.utc)
@@ -110,6 +112,20 @@ def fly_watched(faults: dict[int, FaultScript], *, response: str = "alert", enab
         modes = {system: peer.launch(system).mode for system in (1, 2)}
     plans = {drone: watch.plan for drone, watch in fleet.watches.items()}
     return Flown(plans, report, detected, logs, modes)
+
+
+@contextmanager
+def _collector_spared():
+    """The objects made so far (modules, the scenario, its plan) left out of the garbage collector's passes
+    while the fleet flies. The vehicles share this process with the ground station, and its clock runs
+    ``SPEEDUP`` times as fast: a full pass over them all (50 to 200 ms on a loaded machine) would stop
+    both for one to four seconds of their time, and the monitor would rightly see no position from either."""
+    gc.collect()
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
 
 
 def _read_tlog(path: Path) -> list[tuple[float, object]]:

@@ -18,7 +18,7 @@ from typing import Callable
 
 from rich.table import Table
 
-from gateway.fleet import Target, mission_for
+from gateway.fleet import Target
 from gateway.response import Policy
 from gateway.watch import FleetWatch, Watch
 from missions.conformance import Transition
@@ -38,7 +38,9 @@ def watch_flights(scenario: Scenario, start: datetime, placements: dict, fleet: 
     drones = {d.id: d for d in scenario.drones}
 
     def then(target: Target, info, report, utc_offset_s: float):
-        mission = mission_for(target, info.flavour, info.autopilot)
+        # the mission the vehicle holds, whose seqs its reports name: one written for its clock may have one
+        # more NAV_DELAY than the target's, every later item numbered one on (gateway.fleet.DroneReport.mission)
+        mission = report.mission
         plan = planned_flight(placements[target.drone], start, mission,
                               horizontal_m=settings.separation.horizontal_m, vertical_m=settings.separation.vertical_m,
                               level=settings.conflict_possibility, home_altitude_m=mission.home.alt if amsl else 0.0,
