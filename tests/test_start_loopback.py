@@ -228,7 +228,9 @@ def test_an_ardupilot_whose_clock_is_most_of_a_second_off_leaves_at_our_departur
 
 def test_an_ardupilot_without_a_utc_time_is_not_armed_and_one_far_off_not_even_uploaded():
     scenario = _scenario()
-    departure = datetime.fromtimestamp(math.ceil(time.time() + 4.0), timezone.utc)
+    # the upload and verify take about 3 s on a loaded machine: the clock watch must still have its
+    # answers (a SYSTEM_TIME of 0) before the arming moment, 2 s before the departure
+    departure = datetime.fromtimestamp(math.ceil(time.time() + 8.0), timezone.utc)
     mission = _ardupilot_mission(scenario, departure)
     timing = StartTiming(arm_lead_s=2.0, clock_wait_s=0.5)
     with Peer(ARDUPILOT, system_id=1, rtc=None) as no_gps, Peer(ARDUPILOT, system_id=2, rtc=offset_clock(-18.0)) \
