@@ -44,8 +44,8 @@ def segments(flight, horizontal_m: float, vertical_m: float, level: float) -> li
         times.append((enter_lo, enter_hi, enter_lo + lo, enter_hi + hi))
         enter_lo, enter_hi = enter_lo + lo + F(wait), enter_hi + hi + F(wait)
     flat = [leg.tail[1] != leg.head[1] for leg in legs]
-    slowest = min(F(leg.horizontal_m) / (t[3] - t[1]) for leg, t, f in zip(legs, times, flat) if f)
-    clear = F(horizontal_m) / slowest
+    slowest = min((F(leg.horizontal_m) / (t[3] - t[1]) for leg, t, f in zip(legs, times, flat) if f), default=None)
+    clear = F(horizontal_m) / slowest if slowest else F(0)       # only vertical legs (a landing left): no passage
     out = []
     for leg, (e_lo, e_hi, x_lo, x_hi), f in zip(legs, times, flat):
         if f:
@@ -94,10 +94,15 @@ def _pair(a, b, dv: F) -> str | None:
     return None
 
 
-def count_conflicts(flights, horizontal_m: float, vertical_m: float, level: float) -> Counter:
-    """Conflicting pairs of segments of different flights, by kind, and the flight pairs under ``"pairs"``."""
+def count_conflicts(flights, horizontal_m: float, vertical_m: float, level: float, after: float | None = None,
+                    named: set | None = None) -> Counter:
+    """Conflicting pairs of segments of different flights, by kind, and the flight pairs under ``"pairs"``
+    (added to ``named`` when given). With ``after`` only the pairs both of whose segments can still take
+    part in a conflict after that time (their :func:`_span` ends after it): what is past cannot be re-planned."""
     dv = F(vertical_m)
     each = [(flight[0], segments(flight, horizontal_m, vertical_m, level)) for flight in flights]
+    if after is not None:
+        each = [(name, [s for s in segs if _span(s)[1] > F(after)]) for name, segs in each]
     counts: Counter = Counter()
     pairs = set()
     for (id_a, segs_a), (id_b, segs_b) in combinations(each, 2):
@@ -107,6 +112,8 @@ def count_conflicts(flights, horizontal_m: float, vertical_m: float, level: floa
                 if kind:
                     counts[kind] += 1
                     pairs.add((id_a, id_b))
+    if named is not None:
+        named |= pairs
     counts["total"] = sum(counts.values())
     counts["pairs"] = len(pairs)
     return counts

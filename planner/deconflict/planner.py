@@ -33,7 +33,7 @@ from planner.errors import RoutingError
 from planner.fuzzy import Fuzzy
 
 __all__ = ["Candidate", "FlightRequest", "DeconflictSettings", "Placement", "Deconfliction", "deconflict",
-           "count_conflicts", "STRATEGIES"]
+           "count_conflicts", "place_flight", "hover_points", "hovering_for", "STRATEGIES"]
 
 
 
@@ -222,13 +222,15 @@ def deconflict(requests: Sequence[FlightRequest], layers: Sequence, settings: De
         search = graph.get(request.aircraft) if isinstance(graph, Mapping) else graph
         if strategy != "sipp" or (graph_below is not None and request.priority >= graph_below):
             search = None
-        placements[index] = _place_one(request, index, table, airspace, settings, strategy, requests, search)
+        placements[index] = place_flight(request, index, table, airspace, settings, strategy, requests, search)
         if progress is not None:
             progress(len(requests) - placements.count(None), len(requests))
     return Deconfliction(tuple(placements), settings, strategy)
 
 
-def _place_one(request, index, table, airspace, settings, strategy, requests, graph) -> Placement:
+def place_flight(request, index, table, airspace, settings, strategy, requests, graph) -> Placement:
+    """Place one flight (number ``index`` of ``requests``) against ``table`` and reserve it there: its best
+    candidate and hovers, else the whole-graph search ``graph`` (None: not tried), else its refusal."""
     alpha = settings.conflict_possibility
     if not request.candidates:
         return Placement(request, request.reason or "no route to fly")
@@ -241,7 +243,7 @@ def _place_one(request, index, table, airspace, settings, strategy, requests, gr
     first, beyond = None, []
     for number, candidate in enumerate(candidates):
         points = hover_points(candidate.legs, hover_nodes)
-        hovering = _hovering(request.battery, candidate, points, settings)
+        hovering = hovering_for(request.battery, candidate, points, settings)
         if hovering is None:
             beyond.append(candidate)
             continue
@@ -279,7 +281,7 @@ def _place_one(request, index, table, airspace, settings, strategy, requests, gr
     return Placement(request, None, number, slot.departure_s, hovers_t, fp, waited)
 
 
-def _hovering(battery: Battery | None, candidate: Candidate, points: list[int],
+def hovering_for(battery: Battery | None, candidate: Candidate, points: list[int],
               settings: DeconflictSettings) -> Hovering | None:
     """What ``candidate`` may hover after the legs ``points``, or ``None`` when its battery cannot fly
     the route at all (a candidate without an energy is not checked)."""

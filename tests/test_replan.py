@@ -1,0 +1,149 @@
+"""Re-planning after a flight is late (planner.deconflict.replan): the independent counter finds no conflict
+from the re-plan's moment on, and every flight it did not have to move keeps its placement, the very object."""
+
+from __future__ import annotations
+
+import functools
+
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from _conflict_counter import count_conflicts
+from _deconflict_fixtures import grid_scenario, request
+from planner.deconflict import Airspace, DeconflictSettings, Separation, deconflict
+from planner.deconflict.planner import count_conflicts as own_count
+from planner.deconflict.replan import Action, predict, replan
+
+SEP = Separation(horizontal_m=50.0, vertical_m=30.0)
+ALPHA = 0.1
+HOVER_NODES = frozenset({"1-1", "0-1", "1-0"})
+#: s before its departure a flight can still be given a new one (its vehicle told).
+COMMIT_S = 5.0
+#: Trips on a 3 x 3 grid (two layers), a few seconds apart: crossing, following, head-on, layer changes.
+TRIPS = [("0-0", "0-2", 0), ("0-2", "0-0", 4), ("0-0", "2-2", 8), ("2-0", "0-2", 12), ("0-1", "2-1", 16),
+         ("1-0", "1-2", 20), ("0-0", "0-2", 24), ("2-2", "0-0", 28)]
+
+
+@functools.cache
+def plan():
+    network = grid_scenario().network
+    requests = [request(network, f"f{i}", a, b, t, window=900.0) for i, (a, b, t) in enumerate(TRIPS)]
+    deconfliction = DeconflictSettings(separation=SEP, conflict_possibility=ALPHA, hover_nodes=HOVER_NODES)
+    airspace = Airspace(network.layers, SEP)
+    result = deconflict(requests, network.layers, deconfliction, airspace=airspace)
+    assert len(result.placed) == len(TRIPS)
+    return network, result, airspace
+
+
+def late_flight(p, leg: int, pace: float) -> tuple[dict, float]:
+    """When a flight flying at ``pace`` times its modal times left its first ``leg`` legs, and a moment
+    just after the last of them (the monitor's view when it falls out)."""
+    times = p.times()
+    reached = {j: p.departure_s + (times[j][1].modal - p.departure_s) * pace for j in range(leg)}
+    return reached, (reached[leg - 1] if leg else p.departure_s) + 0.5
+
+
+def counted(replanned, now_s, named=None):
+    """The independent count, from ``now_s`` on, over what every flight will fly after the re-plan."""
+    flights = [(f.id, f.future.legs, f.future.durations, f.future.departure_s, f.future.hovers)
+               for f in replanned.flights if f.future.legs]
+    return count_conflicts(flights, SEP.horizontal_m, SEP.vertical_m, ALPHA, after=now_s, named=named)
+
+
+@settings(max_examples=40, deadline=None)
+@given(which=st.integers(0, len(TRIPS) - 1), leg=st.integers(1, 3), pace=st.floats(1.0, 1.8))
+def test_a_late_flight_is_reserved_as_it_will_fly_and_the_flights_it_meets_are_moved(which, leg, pace):
+    network, result, airspace = plan()
+    placed = result.placements
+    late = placed[which]
+    leg = min(leg, len(late.chosen.legs) - 1)
+    reached, now = late_flight(late, leg, pace)
+    started = {p.request.id: {} for p in placed if p.departure_s <= now and p is not late}
+    out = replan(placed, airspace, result.settings, network.layers, late=late.request.id, now_s=now,
+                 reached={**started, late.request.id: reached}, policy="alert", commit_s=COMMIT_S)
+    named = set()
+    assert counted(out, now, named)["total"] == 0 or named <= {
+        tuple(sorted((f.id, other))) for f in out.flights for other in f.conflicts_with}
+    before = {p.request.id: p for p in placed}
+    for flight in out.flights:
+        if flight.action is Action.KEPT:
+            assert flight.placement is before[flight.id]
+        elif flight.action is Action.RETIMED:
+            old = before[flight.id]
+            assert old.departure_s > now + COMMIT_S and flight.placement.departure_s >= now + COMMIT_S
+            assert flight.placement.chosen is old.chosen and flight.placement.departure_s <= old.request.latest_s
+        elif flight.action is Action.HELD:
+            assert flight.placement.departure_s == before[flight.id].departure_s
+        elif flight.action is Action.UNRESOLVED:
+            assert before[flight.id].departure_s <= now + COMMIT_S and flight.conflicts_with
+    predicted = out[late.request.id]
+    assert predicted.action is Action.PREDICTED and predicted.future.legs == late.chosen.legs[leg:]
+    # the conflicts the re-plan reports are the ones the counter finds, and only flights in the air keep any
+    assert named == {tuple(sorted((f.id, other))) for f in out.flights for other in f.conflicts_with}
+
+
+def test_a_slow_flight_moves_the_follower_that_has_not_left_yet():
+    """f0 flies 0-0 to 0-2; f1 follows it on the same street as soon as the headway allows. f0 30 % slow
+    after its first street: f1, not yet left, leaves later, and nothing else changes."""
+    network = grid_scenario().network
+    requests = [request(network, "f0", "0-0", "0-2", 0, k=1), request(network, "f1", "0-0", "0-2", 0, k=1),
+                request(network, "other", "2-0", "2-2", 0, k=1)]
+    airspace = Airspace(network.layers, SEP)
+    result = deconflict(requests, network.layers, DeconflictSettings(separation=SEP, conflict_possibility=ALPHA),
+                        airspace=airspace)
+    f0, f1, other = result.placements
+    reached, now = late_flight(f0, 2, 1.3)
+    assert f1.departure_s > now + COMMIT_S
+    out = replan(result.placements, airspace, result.settings, network.layers, late="f0",
+                 now_s=now, reached={"f0": reached, "other": {}}, policy="alert", commit_s=COMMIT_S)
+    assert out["f1"].action is Action.RETIMED and out["f1"].placement.departure_s > f1.departure_s
+    assert out["other"].action is Action.KEPT and out["other"].placement is other
+    assert out.clear and counted(out, now)["total"] == 0
+    # the old departure would have met f0 as it now flies
+    stale = [(f.id, f.future.legs, f.future.durations, f.future.departure_s, f.future.hovers)
+             for f in (out["f0"],)] + [("f1", f1.chosen.legs, f1.chosen.durations, f1.departure_s, f1.hovers)]
+    assert count_conflicts(stale, SEP.horizontal_m, SEP.vertical_m, ALPHA, after=now)["total"] > 0
+
+
+@pytest.mark.parametrize("policy", ["hold", "land", "return"])
+def test_a_response_is_reserved_and_the_flights_it_would_meet_move_or_stay_on_the_ground(policy):
+    """f0 falls out on its second street and is held, landed or returned there; f1, on the ground, flies the
+    same streets the other way: it is moved exactly when its plan meets the response (by the planner's own
+    count), and behind a hold that never ends it stays on the ground."""
+    network = grid_scenario().network
+    requests = [request(network, "f0", "0-0", "0-2", 0, k=1), request(network, "f1", "0-2", "0-0", 30, k=1)]
+    airspace = Airspace(network.layers, SEP)
+    result = deconflict(requests, network.layers, DeconflictSettings(separation=SEP, conflict_possibility=ALPHA),
+                        airspace=airspace)
+    f0, f1 = result.placements
+    reached, now = late_flight(f0, 2, 1.2)
+    out = replan(result.placements, airspace, result.settings, network.layers, late="f0", now_s=now,
+                 reached={"f0": reached}, policy=policy, commit_s=COMMIT_S)
+    assert out.clear
+    response = out["f0"].future
+    meets = own_count([(response.footprint, response.departure_s), (f1.footprint, f1.departure_s)])["total"] > 0
+    assert (out["f1"].action is not Action.KEPT) == meets
+    if policy == "hold":
+        assert out["f1"].action is Action.RESPONSE and out["f1"].future.footprint is None
+    elif meets:
+        moved = out["f1"].placement
+        assert out["f1"].action is Action.RETIMED and moved.departure_s > f1.departure_s
+        assert own_count([(response.footprint, response.departure_s), (moved.footprint, moved.departure_s)])[
+            "total"] == 0
+    if policy == "return":
+        back = response.legs
+        assert [leg.tail[1] for leg in back[:-1]] == ["0-2", "0-1"] and back[-1].head == f0.chosen.legs[0].tail
+
+
+def test_the_prediction_is_the_remaining_legs_at_the_pace_flown():
+    network = grid_scenario().network
+    airspace = Airspace(network.layers, SEP)
+    result = deconflict([request(network, "f0", "0-0", "0-2", 0, k=1)], network.layers,
+                        DeconflictSettings(separation=SEP, conflict_possibility=ALPHA), airspace=airspace)
+    (f0,) = result.placements
+    reached, now = late_flight(f0, 2, 1.5)
+    future = predict(f0, reached, now, "alert", airspace, network.layers, ALPHA)
+    assert future.departure_s == pytest.approx(reached[1])
+    for mine, planned in zip(future.durations, f0.chosen.durations[2:]):
+        assert mine.modal == pytest.approx(1.5 * planned.modal)
+        assert mine.upper == pytest.approx(1.5 * planned.upper)
