@@ -23,7 +23,7 @@ import enum
 import time
 from datetime import datetime, timedelta, timezone
 from collections import Counter
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable, Generator, Sequence
 
 from rich.console import Console
@@ -40,12 +40,13 @@ from gateway.params import Encoding, ParamTiming, ReadParam, SetParam
 from gateway.protocol import GCS_ADDRESS, Clear, Download, Result, RoundTrip, Timing
 from gateway.recovery import Holding, Recovery, deliver
 from gateway.signing import Signing
+from gateway.retime import Departures, MovableStart
 from gateway.start import StartMission, StartOutcome, StartResult, StartTiming, VehicleClock, on_vehicle_clock
 from gateway.verify import compare
 from gateway.waits import DISCOVERY_TIMEOUT_S, VehicleInfo, WaitHeartbeat
 from missions.errors import MissionError
 from missions.items import Flavour, Mission, MissionType
-from missions.start import departure_instant, held_departure, ms_of_day, waits_in_mission
+from missions.start import departure_instant, held_departure, ms_of_day, retimed, waits_in_mission
 
 #: The mission types uploaded per drone, in this order (fence and rally only when not empty).
 MISSION_TYPE_ORDER = (MissionType.MISSION, MissionType.FENCE, MissionType.RALLY)
@@ -66,6 +67,7 @@ class Verdict(enum.Enum):
     NOT_FOUND = "drone not found"
     LINK_ERROR = "link error"
     FENCE_NOT_ENABLED = "fence parameters not set"
+    CANCELLED = "kept on the ground by a re-plan"
 
     @property
     def ok(self) -> bool:
@@ -189,7 +191,8 @@ def check_read_back(drone: str, flavour: Flavour, sent: Sequence, read: Sequence
 
 def _drone_script(target: Target, link: Link, report: DroneReport, *, check: bool, discovery_timeout: float,
                   recovery: Recovery, enable_fence: bool, param_timing: ParamTiming, start_timing: StartTiming,
-                  utc_offset_s: float, home_check: HomeCheck | None, then: Then | None = None):
+                  utc_offset_s: float, home_check: HomeCheck | None, then: Then | None = None,
+                  departures: Departures | None = None):
     """The job of one drone: wait for its HEARTBEAT, then :func:`transfer_script`, then ``then``'s machines."""
     wait = yield WaitHeartbeat(target.system, discovery_timeout, heard=link.heard, where=link.url)
     info = wait.info
@@ -198,7 +201,7 @@ def _drone_script(target: Target, link: Link, report: DroneReport, *, check: boo
                                         rtt=link.round_trip(info.address.system), check=check, recovery=recovery,
                                         enable_fence=enable_fence, param_timing=param_timing,
                                         start_timing=start_timing, utc_offset_s=utc_offset_s,
-                                        home_check=home_check)
+                                        home_check=home_check, departures=departures)
     if then is not None:
         yield from then(target, info, report, utc_offset_s)
     return report
@@ -208,7 +211,8 @@ def transfer_script(target: Target, info: VehicleInfo, report: DroneReport, *, o
                     timing: Timing = Timing(), rtt: RoundTrip | None = None, check: bool = True,
                     recovery: Recovery = Recovery(), enable_fence: bool = True,
                     param_timing: ParamTiming = ParamTiming(), start_timing: StartTiming = StartTiming(),
-                    utc_offset_s: float = 0.0, home_check: HomeCheck | None = None):
+                    utc_offset_s: float = 0.0, home_check: HomeCheck | None = None,
+                    departures: Departures | None = None):
     """Upload every plan of the target's mission to a found vehicle, verify each by download,
     then (``enable_fence``) set the fence parameters and read each back (:mod:`gateway.fence`).
     With a ``home_check`` the vehicle's home and position are read first (:class:`gateway.home.ReadHome`):
@@ -225,7 +229,9 @@ def transfer_script(target: Target, info: VehicleInfo, report: DroneReport, *, o
     that second fails the drone before anything is sent. An ArduPilot mission that waits for its
     departure (first ``NAV_DELAY`` items, on the vehicle's clock) is first written for that clock: it is
     read (:class:`gateway.start.VehicleClock`) and the items written for its offset from ours
-    (:func:`gateway.start.on_vehicle_clock`), which the start is told.
+    (:func:`gateway.start.on_vehicle_clock`), which the start is told. With ``departures``, a move posted
+    there before the start arms (:mod:`gateway.retime`) re-times it: the new mission uploaded and verified,
+    then started at the new time; a cancellation clears the mission and fails the drone ``CANCELLED``.
     """
     mission = mission_for(target, info.flavour, info.autopilot)
     delay_seq = _start_item(target, mission, info.flavour)
@@ -252,10 +258,48 @@ def transfer_script(target: Target, info: VehicleInfo, report: DroneReport, *, o
     report.total_items = sum(report.counts.values()) * (2 if check else 1)
     common = dict(vehicle=info.address, own=own, timing=timing, drone=target.drone,
                   rtt=rtt if rtt is not None else RoundTrip())
+    yield from _send_plans(uploads, report, info.flavour, check=check, recovery=recovery, common=common)
+    yield from _enable_fence(report, fence_settings, vehicle=info.address, own=own, drone=target.drone,
+                             encoding=Encoding.for_flavour(info.flavour), timing=param_timing)
+    report.notes.extend(fence_notes)
+    while target.departure is not None:
+        report.phase = f"waiting for its departure at {target.departure.astimezone(timezone.utc):%H:%M:%S} UTC"
+        start = StartMission(target.departure.timestamp(), vehicle=info.address, flavour=info.flavour,
+                             delay_seq=delay_seq, utc_offset_s=utc_offset_s, own=own, timing=start_timing,
+                             drone=target.drone, clock_offset_s=clock_offset)
+        start = yield (start if departures is None else MovableStart(start, departures, target.drone))
+        moved = getattr(start, "moved", None)
+        if moved is not None and moved.departure is None:
+            yield from _clear_mission(report, common, f"{target.drone}: stays on the ground: {moved.reason}",
+                                      Verdict.CANCELLED)
+        if moved is not None:
+            # re-timed before it armed: the new mission (its NAV_DELAY for the new time, on the vehicle's clock)
+            target = replace(target, departure=moved.departure, mission=moved.mission)
+            mission = mission_for(target, info.flavour, info.autopilot)
+            if clock_offset:
+                mission = retimed(mission, target.departure + timedelta(seconds=clock_offset))
+            delay_seq = _start_item(target, mission, info.flavour, clock_offset)
+            report.notes.append(f"re-timed to {target.departure.astimezone(timezone.utc):%H:%M:%S.%f} UTC"[:-3])
+            yield from _send_plans([(MissionType.MISSION, mission.of_type(MissionType.MISSION))], report,
+                                   info.flavour, check=check, recovery=recovery, common=common)
+            continue
+        report.start = start.outcome
+        if not start.outcome.result.ok:
+            message = start.outcome.message
+            if start.outcome.result in STAYED_ON_THE_GROUND:    # a mission it must not fly at another time
+                yield from _clear_mission(report, common, message, start.outcome.result)
+            raise TransferFailed(target.drone, start.outcome.result, message)
+        report.notes.append(f"left {start.outcome.late_s:+.2f} s from its departure")
+        break
+    return report
+
+
+def _send_plans(uploads, report: DroneReport, flavour: Flavour, *, check: bool, recovery: Recovery, common: dict):
+    """Upload each ``(mission type, items)`` of ``uploads``, then (``check``) download each and compare it."""
     for mission_type, items in uploads:
         name = mission_type.name.lower()
         report.phase = f"uploading {name}"
-        delivery = yield from deliver(items, mission_type, flavour=info.flavour, recovery=recovery, **common)
+        delivery = yield from deliver(items, mission_type, flavour=flavour, recovery=recovery, **common)
         report.retries += delivery.retries
         report.holds[mission_type] = delivery.holds
         result = delivery.outcome.result
@@ -273,31 +317,21 @@ def transfer_script(target: Target, info: VehicleInfo, report: DroneReport, *, o
             down = yield Download(mission_type, **common)
             _account(report, down, "verify: ")
             report.verified = False
-            check_read_back(target.drone, info.flavour, items, down.outcome.items)
+            check_read_back(report.drone, flavour, items, down.outcome.items)
             report.holds[mission_type] = Holding.NEW
         report.verified = True
-    yield from _enable_fence(report, fence_settings, vehicle=info.address, own=own, drone=target.drone,
-                             encoding=Encoding.for_flavour(info.flavour), timing=param_timing)
-    report.notes.extend(fence_notes)
-    if target.departure is not None:
-        report.phase = f"waiting for its departure at {target.departure.astimezone(timezone.utc):%H:%M:%S} UTC"
-        start = yield StartMission(target.departure.timestamp(), vehicle=info.address, flavour=info.flavour,
-                                   delay_seq=delay_seq, utc_offset_s=utc_offset_s, own=own, timing=start_timing,
-                                   drone=target.drone, clock_offset_s=clock_offset)
-        report.start = start.outcome
-        if not start.outcome.result.ok:
-            message = start.outcome.message
-            if start.outcome.result in STAYED_ON_THE_GROUND:    # a mission it must not fly at another time
-                report.phase = "clearing its mission"
-                cleared = yield Clear(MissionType.MISSION, **common)
-                if cleared.outcome.result.ok:
-                    report.holds[MissionType.MISSION] = Holding.NONE
-                    message += "; its mission was cleared, so that it cannot leave at another time"
-                else:
-                    message += f"; clearing its mission failed, it still holds it: {cleared.outcome.message}"
-            raise TransferFailed(target.drone, start.outcome.result, message)
-        report.notes.append(f"left {start.outcome.late_s:+.2f} s from its departure")
-    return report
+
+
+def _clear_mission(report: DroneReport, common: dict, message: str, result):
+    """Clear the mission of a drone that stays on the ground (it must not leave at another time), then fail it."""
+    report.phase = "clearing its mission"
+    cleared = yield Clear(MissionType.MISSION, **common)
+    if cleared.outcome.result.ok:
+        report.holds[MissionType.MISSION] = Holding.NONE
+        message += "; its mission was cleared, so that it cannot leave at another time"
+    else:
+        message += f"; clearing its mission failed, it still holds it: {cleared.outcome.message}"
+    raise TransferFailed(report.drone, result, message)
 
 
 #: Starts that ended with the vehicle on the ground, never started: its mission (an ArduPilot's NAV_DELAY
@@ -377,14 +411,15 @@ def upload_fleet(targets: Sequence[Target], *, timing: Timing = Timing(), signin
                  clock: Callable[[], float] = time.monotonic, start_timing: StartTiming = StartTiming(),
                  utc: Callable[[], float] = time.time, home_check: HomeCheck | None = None,
                  then: Then | None = None, on_link: Callable[[Link], None] | None = None,
-                 speedup: float = 1.0) -> list[DroneReport]:
+                 speedup: float = 1.0, departures: Departures | None = None) -> list[DroneReport]:
     """Upload (and verify) every target's mission concurrently, switch its fence on (unless
     ``enable_fence=False``) and start it at its ``departure`` when it has one; one report per target,
     in order. ``utc`` is the UTC clock the departures are read on. With a ``home_check`` a vehicle
     that does not stand at its mission's takeoff point is refused before anything is uploaded to it
     (:mod:`gateway.home`; None: not checked). ``then`` continues each drone's job after its start on
     the same link (:data:`Then`); ``on_link`` sees each link once opened; ``speedup`` is how fast ``clock``
-    runs against the wall (:func:`gateway.driver.drive`)."""
+    runs against the wall (:func:`gateway.driver.drive`); ``departures`` carries a re-plan's new departures
+    to the drones not yet started (:mod:`gateway.retime`)."""
     check_targets(targets)
     reports = [DroneReport(t.drone, t.url, t.system) for t in targets]
     utc_offset_s = utc() - clock()                          # one for the fleet: every start on one clock
@@ -405,7 +440,7 @@ def upload_fleet(targets: Sequence[Target], *, timing: Timing = Timing(), signin
                       _drone_script(target, link, report, check=check, discovery_timeout=discovery_timeout,
                                     recovery=recovery, enable_fence=enable_fence, param_timing=param_timing,
                                     start_timing=start_timing, utc_offset_s=utc_offset_s, home_check=home_check,
-                                    then=then),
+                                    then=then, departures=departures),
                       on_change=_reporter(report, on_change))
             jobs.append(job)
         drive(jobs, clock=clock, speedup=speedup)
@@ -418,7 +453,7 @@ def upload_fleet(targets: Sequence[Target], *, timing: Timing = Timing(), signin
 def _reporter(report: DroneReport, on_change: Callable[[DroneReport], None] | None) -> Callable[[Job], None]:
     def changed(job: Job) -> None:
         report.in_flight = getattr(job.machine, "progress", (0, 0))[0]
-        if isinstance(job.machine, StartMission) and job.machine.step_shown:
+        if isinstance(job.machine, (StartMission, MovableStart)) and job.machine.step_shown:
             report.phase = job.machine.phase                # arming, holding, disarming ...
         if job.done:
             elapsed = (job.finished_at or 0.0) - (job.started_at or 0.0)

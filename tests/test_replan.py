@@ -58,9 +58,8 @@ def test_a_late_flight_is_reserved_as_it_will_fly_and_the_flights_it_meets_are_m
     late = placed[which]
     leg = min(leg, len(late.chosen.legs) - 1)
     reached, now = late_flight(late, leg, pace)
-    started = {p.request.id: {} for p in placed if p.departure_s <= now and p is not late}
     out = replan(placed, airspace, result.settings, network.layers, late=late.request.id, now_s=now,
-                 reached={**started, late.request.id: reached}, policy="alert", commit_s=COMMIT_S)
+                 reached={late.request.id: reached}, policy="alert", commit_s=COMMIT_S)
     named = set()
     assert counted(out, now, named)["total"] == 0 or named <= {
         tuple(sorted((f.id, other))) for f in out.flights for other in f.conflicts_with}
@@ -95,7 +94,7 @@ def test_a_slow_flight_moves_the_follower_that_has_not_left_yet():
     reached, now = late_flight(f0, 2, 1.3)
     assert f1.departure_s > now + COMMIT_S
     out = replan(result.placements, airspace, result.settings, network.layers, late="f0",
-                 now_s=now, reached={"f0": reached, "other": {}}, policy="alert", commit_s=COMMIT_S)
+                 now_s=now, reached={"f0": reached}, policy="alert", commit_s=COMMIT_S)
     assert out["f1"].action is Action.RETIMED and out["f1"].placement.departure_s > f1.departure_s
     assert out["other"].action is Action.KEPT and out["other"].placement is other
     assert out.clear and counted(out, now)["total"] == 0

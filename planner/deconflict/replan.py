@@ -52,7 +52,7 @@ RESPONSES = ("alert", "hold", "return", "land")
 
 
 class Action(enum.Enum):
-    KEPT = "kept its plan"
+    KEPT = "kept what it reserved"
     PREDICTED = "fell out: reserved as it will now fly"
     RETIMED = "re-timed"
     HELD = "given hovers"
@@ -117,17 +117,17 @@ def _scaled(duration: Fuzzy, pace: float, extra_s: float = 0.0) -> Fuzzy:
     return Trapezoidal.from_corners(a1, a2, a3 + extra_s, a4 + extra_s)
 
 
-def _progress(p: Placement, reached: Mapping[int, float], now_s: float) -> tuple[int, float, float]:
-    """``(leg flown, when it was entered, pace)``: the first leg not left (by ``reached``, else by the plan's
-    modal times), when the one before it was left (the departure for the first), and the flown time over
-    the plan's modal time to there (1 before any leg was left)."""
+def _progress(p: Placement, reached: Mapping[int, float] | None, now_s: float) -> tuple[int, float, float]:
+    """``(leg flown, when it was entered, pace)``: the leg after the last one ``reached`` says was left (a
+    flight not watched, None: by the plan's modal times), when that one was left (the departure for the
+    first leg), and the flown time over the plan's modal time to there (1 before any leg was left)."""
     times = p.times()
-    if not reached:
+    if reached is None:
         k = next((j for j, (_, exit_) in enumerate(times) if exit_.modal > now_s), len(times))
         return k, (p.departure_s if k == 0 else float(times[k - 1][1].modal)), 1.0
-    k = next((j for j in range(len(times)) if j not in reached), len(times))
-    if k == 0:
+    if not reached:
         return 0, p.departure_s, 1.0
+    k = max(reached) + 1
     left = float(reached[k - 1])
     planned = float(times[k - 1][1].modal) - p.departure_s
     return k, left, (left - p.departure_s) / planned if planned > 0 else 1.0
@@ -186,7 +186,7 @@ def _back(legs: Sequence, durations: Sequence[Fuzzy], k: int) -> tuple[list, lis
     return back, times
 
 
-def predict(p: Placement, reached: Mapping[int, float], now_s: float, policy: str, airspace: Airspace,
+def predict(p: Placement, reached: Mapping[int, float] | None, now_s: float, policy: str, airspace: Airspace,
             layers: Sequence, level: float) -> Future:
     """What placed flight ``p`` will fly from ``now_s`` on, under ``policy`` (module docstring, step 1)."""
     if policy not in RESPONSES:
@@ -251,7 +251,7 @@ def _planned(p: Placement) -> Future:
 
 
 def _rehover(p: Placement, number: int, table: ReservationTable, airspace: Airspace, settings: DeconflictSettings,
-             reached: Mapping[int, float], now_s: float, commit_s: float) -> Placement | None:
+             reached: Mapping[int, float] | None, now_s: float, commit_s: float) -> Placement | None:
     """A committed flight's new hovers at the hover nodes it reaches after ``now_s + commit_s``, its departure
     and the hovers before them as planned (None: none clear)."""
     candidate, level = p.chosen, settings.conflict_possibility
@@ -298,12 +298,13 @@ def _retime(p: Placement, number: int, table: ReservationTable, airspace: Airspa
 
 def replan(placements: Sequence[Placement], airspace: Airspace, settings: DeconflictSettings, layers: Sequence, *,
            late: str, now_s: float, reached: Mapping[str, Mapping[int, float]], policy: str,
-           commit_s: float, airborne_holds: bool = True) -> Replan:
+           commit_s: float, airborne_holds: bool = True, fixed: Mapping[str, Future] | None = None) -> Replan:
     """Re-plan ``placements`` after flight ``late`` fell out of conformance at ``now_s`` (module docstring),
     in the ``airspace`` they were placed in (its piece numbers are the footprints').
 
-    ``reached`` is per started flight when it left each of its legs (plan seconds; a flight without an
-    entry is taken to fly its plan's modal times); ``policy`` is the scenario's response
+    ``reached`` is per watched flight when it left each of its legs (plan seconds; a flight without an
+    entry is taken to fly its plan's modal times); ``fixed`` what earlier re-plans reserved for flights
+    they predicted or gave a response (kept as they are, unless it is ``late`` again); ``policy`` is the scenario's response
     (:data:`RESPONSES`); ``commit_s`` how long before its departure a flight can still be given a new one
     (the time to tell its vehicle); ``airborne_holds`` whether committed flights may be given new hovers.
     """
@@ -312,14 +313,15 @@ def replan(placements: Sequence[Placement], airspace: Airspace, settings: Deconf
     number = {p.request.id: i for i, p in enumerate(placements)}
     if late not in number or placements[number[late]].error is not None:
         raise RoutingError(f"flight {late!r} is not a placed flight of the plan")
-    futures = {i: _planned(p) for i, p in enumerate(placements) if p.error is None}
+    fixed = fixed or {}
+    futures = {i: fixed.get(p.request.id) or _planned(p) for i, p in enumerate(placements) if p.error is None}
     outcome: dict[int, Replanned] = {i: Replanned(p.request.id, Action.KEPT, p, futures[i])
                                      for i, p in enumerate(placements) if p.error is None}
     x = number[late]
-    futures[x] = predict(placements[x], reached.get(late, {}), now_s, policy, airspace, layers, level)
+    futures[x] = predict(placements[x], reached.get(late), now_s, policy, airspace, layers, level)
     outcome[x] = Replanned(late, Action.PREDICTED, placements[x], futures[x], policy)
     pending = _conflicting(_table(futures, now_s, x), futures[x], now_s)
-    given = {x}                                    # flights whose future no re-plan changes any more
+    given = {x} | {number[i] for i in fixed}       # flights whose future no re-plan changes any more
     while pending:
         pending.sort(key=lambda i: placements[i].departure_s)
         y = pending.pop(0)
@@ -332,7 +334,7 @@ def replan(placements: Sequence[Placement], airspace: Airspace, settings: Deconf
             new = _retime(p, y, table, airspace, settings, requests, now_s + commit_s)
             action = Action.RETIMED
         else:
-            new = _rehover(p, y, table, airspace, settings, reached.get(p.request.id, {}), now_s, commit_s) \
+            new = _rehover(p, y, table, airspace, settings, reached.get(p.request.id), now_s, commit_s) \
                 if airborne_holds else None
             action = Action.HELD
         if new is not None:
@@ -343,7 +345,7 @@ def replan(placements: Sequence[Placement], airspace: Airspace, settings: Deconf
         if policy == "alert":
             outcome[y] = Replanned(p.request.id, Action.UNRESOLVED, p, futures[y], policy)
             continue
-        futures[y] = predict(p, reached.get(p.request.id, {}), now_s, policy, airspace, layers, level) \
+        futures[y] = predict(p, reached.get(p.request.id), now_s, policy, airspace, layers, level) \
             if committed else Future(None, now_s)
         outcome[y] = Replanned(p.request.id, Action.RESPONSE, p, futures[y], policy if committed else "stay")
         met = _conflicting(_table(futures, now_s, y), futures[y], now_s)

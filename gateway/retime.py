@@ -1,0 +1,111 @@
+"""New departures for drones that have not left yet: what a re-plan tells the gateway, and the start that heeds them.
+
+The ground posts a move on :class:`Departures` (a drone's new departure and the mission built for it, or its
+cancellation) from anywhere in the driver's thread, e.g. a watch's transition callback. A drone's start at
+its departure runs as a :class:`MovableStart`: while its :class:`~gateway.start.StartMission` still waits
+for the departure (nothing armed, no ``MISSION_START`` sent) a posted move ends it at once, and
+:func:`gateway.fleet.transfer_script` uploads the new mission (an ArduPilot's ``NAV_DELAY`` items hold the
+new time, written for the vehicle's clock again), verifies it and starts that, or clears the mission of a
+cancelled one. Once the start has begun to arm, a move is too late and stays posted, unheeded
+(:meth:`Departures.unheeded` says which); the re-plan leaves such flights alone (its ``commit_s``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from datetime import datetime
+from typing import Callable
+
+from gateway.messages import Address, Message
+from gateway.start import StartMission
+from missions.items import Flavour, Mission
+
+__all__ = ["Move", "Departures", "MovableStart"]
+
+
+@dataclass(frozen=True)
+class Move:
+    """A drone's new departure (UTC) and its mission for it (a builder by flavour, as a target's); or, with
+    ``departure`` None, the drone stays on the ground for ``reason``."""
+
+    departure: datetime | None
+    mission: Mission | Callable[[Flavour], Mission] | None = None
+    reason: str = ""
+
+
+class Departures:
+    """The moves posted for drones not yet started (module docstring). Not thread-safe: the driver's thread."""
+
+    def __init__(self) -> None:
+        self._posted: dict[str, Move] = {}
+        self.heeded: list[tuple[str, Move]] = []
+
+    def move(self, drone: str, departure: datetime, mission) -> None:
+        self._posted[drone] = Move(departure, mission)
+
+    def cancel(self, drone: str, reason: str) -> None:
+        self._posted[drone] = Move(None, reason=reason)
+
+    def pending(self, drone: str) -> bool:
+        return drone in self._posted
+
+    def take(self, drone: str) -> Move:
+        move = self._posted.pop(drone)
+        self.heeded.append((drone, move))
+        return move
+
+    def unheeded(self) -> list[str]:
+        """The drones whose moves were posted too late to be carried out."""
+        return list(self._posted)
+
+
+class MovableStart:
+    """A :class:`~gateway.start.StartMission` that ends early, :attr:`moved`, when a move is posted for its
+    drone while it still waits for the departure (module docstring)."""
+
+    def __init__(self, start: StartMission, departures: Departures, drone: str) -> None:
+        self.start_mission, self.departures, self.drone = start, departures, drone
+        self.moved: Move | None = None
+
+    @property
+    def outcome(self):
+        return self.start_mission.outcome
+
+    @property
+    def done(self) -> bool:
+        return self.moved is not None or self.start_mission.done
+
+    @property
+    def phase(self) -> str:
+        return self.start_mission.phase
+
+    @property
+    def step_shown(self) -> bool:
+        return self.start_mission.step_shown
+
+    def _movable(self) -> bool:
+        return self.departures.pending(self.drone) and not self.start_mission.step_shown \
+            and not self.start_mission.done
+
+    def start(self, now: float) -> list[Message]:
+        if self.departures.pending(self.drone):
+            self.moved = self.departures.take(self.drone)
+            return []
+        return self.start_mission.start(now)
+
+    def next_deadline(self) -> float | None:
+        if self.done:
+            return None
+        return -math.inf if self._movable() else self.start_mission.next_deadline()
+
+    def receive(self, source: Address, msg: Message, now: float) -> list[Message]:
+        return [] if self.done else self.start_mission.receive(source, msg, now)
+
+    def on_timeout(self, now: float) -> list[Message]:
+        if self.done:
+            return []
+        if self._movable():
+            self.moved = self.departures.take(self.drone)
+            return []
+        return self.start_mission.on_timeout(now)
