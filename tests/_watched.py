@@ -24,6 +24,7 @@ from _deconflict_fixtures import grid_data
 from _gateway_fixtures import takeoffs
 from gateway.fleet import Target, upload_fleet
 from gateway.response import Policy
+from gateway.retime import Departures
 from gateway.start import StartTiming
 from gateway.tlog import Tlogs
 from gateway.watch import FleetWatch
@@ -33,6 +34,7 @@ from sitl_stubs.peer import Peer
 from zsp.deconfliction import deconflict_scenario, departure_times, planned_holds
 from zsp.flying import conformance_report, watch_flights
 from zsp.jobs import mission_builder
+from zsp.replanning import Replanning
 from zsp.scenario import load_scenario
 
 SPEEDUP = 20.0
@@ -44,8 +46,8 @@ DRONES = [{"id": "a", "system_id": 1, "origin": "0-0", "destination": "0-2", "fl
            "departure_s": 5}]
 
 
-def scenario_document(response: str = "alert") -> dict:
-    return {**grid_data(3, 3, spacing_deg=0.004, beta=0.2, layers=(("low", 60.0),), drones=DRONES),
+def scenario_document(response: str = "alert", drones=DRONES) -> dict:
+    return {**grid_data(3, 3, spacing_deg=0.004, beta=0.2, layers=(("low", 60.0),), drones=drones),
             "deconfliction": {"start_time": "2026-12-16T17:00:00Z"}, "monitor": {"response": response}}
 
 
@@ -56,6 +58,9 @@ class Flown:
     detected: list = field(default_factory=list)          # (drone, transition, detected UTC)
     tlogs: dict = field(default_factory=dict)             # drone -> [(UTC s, pymavlink message)]
     modes: dict = field(default_factory=dict)             # system id -> the vehicle's custom mode at the end
+    first_plan: dict = field(default_factory=dict)        # drone -> its placement as first planned
+    replanning: Replanning | None = None
+    reports: list = field(default_factory=list)
 
     def drone(self, name: str) -> dict:
         return next(d for d in self.report["drones"] if d["drone"] == name)
@@ -69,19 +74,22 @@ class Flown:
 
 
 def fly_watched(faults: dict[int, FaultScript], *, response: str = "alert", enable_fence: bool = True,
-                until_s: float = 400.0) -> Flown:
-    """Fly :data:`DRONES` with ``faults`` per system id, answered by ``response`` (module docstring)."""
-    document = scenario_document(response)
+                until_s: float = 400.0, drones=DRONES, replan: bool = False) -> Flown:
+    """Fly ``drones`` (:data:`DRONES`) with ``faults`` per system id, answered by ``response`` (module
+    docstring), re-planned when one falls out with ``replan`` (:class:`zsp.replanning.Replanning`)."""
+    document = scenario_document(response, drones)
     scenario = load_scenario(document)
-    result, _ = deconflict_scenario(scenario)
+    result, airspace = deconflict_scenario(scenario)
     placements = {p.request.id: p for p in result.placed}
+    first_plan = dict(placements)
     batteries = {}
     for d in scenario.drones:
         p, aircraft = placements[d.id], scenario.aircraft_of(d)
         modal_s = p.times()[-1][1].modal - p.times()[0][0].modal
         _, low, high, _ = p.energy_wh.corners                   # drawing the plan's modal energy over its modal time
         batteries[scenario.vehicle(d).system_id] = BatterySpec(aircraft.battery_wh, (low + high) / 2 * 3600 / modal_s)
-    with Peer("ardupilot", system_id=(1, 2), home=takeoffs(document), speedup=SPEEDUP, battery=batteries,
+    systems = tuple(scenario.vehicle(d).system_id for d in scenario.drones)
+    with Peer("ardupilot", system_id=systems, home=takeoffs(document), speedup=SPEEDUP, battery=batteries,
               flight_faults=faults) as peer:
         offset = time.time() - time.monotonic()
         clock, utc = peer.now, lambda: peer.now() + offset
@@ -94,22 +102,28 @@ def fly_watched(faults: dict[int, FaultScript], *, response: str = "alert", enab
                           mission_builder(scenario, drones[d.id], placements[d.id].chosen.route,
                                           departure=departures[d.id], holds_s=holds.get(d.id)),
                           departure=departures[d.id]) for d in scenario.drones]
-        fleet, detected = FleetWatch(), []
+        fleet, detected, departures = FleetWatch(), [], Departures()
+        replanning = Replanning(placements, airspace, scenario.deconfliction.settings, scenario.network.layers, start,
+                                fleet, departures, Policy(response),
+                                lambda drone, p, when: mission_builder(scenario, drones[drone], p.chosen.route,
+                                                                       departure=when, holds_s=p.hovers or None),
+                                utc) if replan else None
         then = watch_flights(scenario, start, placements, fleet, policy=Policy(response), rate_hz=5.0,
                              until_utc=start.timestamp() + until_s,
-                             on_transition=lambda drone, move: detected.append((drone, move, utc())))
+                             on_transition=lambda drone, move: detected.append((drone, move, utc())),
+                             replanning=replanning)
         with tempfile.TemporaryDirectory() as out:
             tlogs = Tlogs(out, {scenario.vehicle(d).system_id: d.id for d in scenario.drones}, clock=utc)
             reports = upload_fleet(targets, clock=clock, utc=utc, speedup=SPEEDUP, enable_fence=enable_fence,
                                    start_timing=StartTiming(arm_lead_s=3.0), then=then,
-                                   on_link=lambda link: setattr(link, "tap", tlogs))
+                                   on_link=lambda link: setattr(link, "tap", tlogs), departures=departures)
             tlogs.close()
             assert all(r.ok for r in reports), [r.error for r in reports]
             report = conformance_report(fleet, clock(), scenario="grid", policy=Policy(response))
             logs = {d.id: _read_tlog(tlogs.paths[scenario.vehicle(d).system_id]) for d in scenario.drones}
-        modes = {system: peer.launch(system).mode for system in (1, 2)}
+        modes = {system: peer.launch(system).mode for system in systems}
     plans = {drone: watch.plan for drone, watch in fleet.watches.items()}
-    return Flown(plans, report, detected, logs, modes)
+    return Flown(plans, report, detected, logs, modes, first_plan, replanning, reports)
 
 
 def _read_tlog(path: Path) -> list[tuple[float, object]]:

@@ -6,9 +6,10 @@ its flight against its :func:`missions.plan4d.planned_flight` (its placement in 
 mission as built for its autopilot). :func:`conformance_report` and :func:`conformance_table` are the
 record of the fleet once flown.
 
-Re-planning (a nonconforming flight's reservations replaced, the flights it would meet re-timed) is
-not done here yet: the planned response acts on the nonconforming drone only, every other flight keeps
-its plan.
+With a :class:`zsp.replanning.Replanning` every transition also goes to it: a drone that falls out
+has the fleet re-planned (its reservations replaced by what it will now fly, the flights not yet left
+that would meet it re-timed); a re-timed drone is watched against its new placement, read from
+``placements`` when it starts.
 """
 
 from __future__ import annotations
@@ -30,12 +31,19 @@ __all__ = ["watch_flights", "conformance_report", "conformance_table", "transiti
 
 def watch_flights(scenario: Scenario, start: datetime, placements: dict, fleet: FleetWatch, *, policy: Policy,
                   rate_hz: float, until_utc: float | None = None,
-                  on_transition: Callable[[str, Transition], None] | None = None):
+                  on_transition: Callable[[str, Transition], None] | None = None,
+                  replanning: Callable[[str, Transition], None] | None = None):
     """``then(target, info, report, utc_offset_s)`` for :func:`gateway.fleet.upload_fleet`: the watch of
-    each started drone (module docstring), ending at ``until_utc`` (UTC s) at the latest."""
+    each started drone (module docstring), ending at ``until_utc`` (UTC s) at the latest; every transition
+    goes to ``on_transition``, then to ``replanning``."""
     settings = scenario.deconfliction.settings
     amsl = scenario.network.altitude_reference == "amsl"
     drones = {d.id: d for d in scenario.drones}
+    told = [f for f in (on_transition, replanning) if f is not None]
+
+    def transition(drone: str, move: Transition) -> None:
+        for callback in told:
+            callback(drone, move)
 
     def then(target: Target, info, report, utc_offset_s: float):
         mission = mission_for(target, info.flavour, info.autopilot)
@@ -46,7 +54,7 @@ def watch_flights(scenario: Scenario, start: datetime, placements: dict, fleet: 
         report.phase = "flying: watched"
         yield Watch(plan, info.address, info.flavour, policy, utc_offset_s=utc_offset_s, rate_hz=rate_hz,
                     until=None if until_utc is None else until_utc - utc_offset_s, fleet=fleet,
-                    on_transition=on_transition)
+                    on_transition=transition if told else None)
     return then
 
 

@@ -6,7 +6,10 @@ the same preparation, checks and tables); each drone's job then goes on with its
 Every state change is one line on stderr as it happens; at the end the conformance table, a tlog per
 vehicle (:mod:`gateway.tlog`) and ``conformance.json`` (:func:`zsp.flying.conformance_report`) in ``--out``.
 With ``--web PORT`` the fleet's live map (:func:`zsp.live.serve_fleet`) is served from the end of the
-planning until the last drone is done, its address a line on stderr.
+planning until the last drone is done, its address a line on stderr. With ``--deconflict`` a drone that
+falls out of conformance has the plan re-planned (:class:`zsp.replanning.Replanning`: the drones not yet
+left that would meet it re-timed, their new missions uploaded and started at the new time), one line on
+stderr per re-plan; a plan flown without ``--deconflict`` has conflicts from the start and is not re-planned.
 """
 
 from __future__ import annotations
@@ -18,12 +21,14 @@ import time
 from contextlib import ExitStack
 from pathlib import Path
 
+from gateway.retime import Departures
 from gateway.tlog import Tlogs
 from gateway.watch import FleetWatch
 from zsp import console
 from zsp.commands import upload as upload_command
 from zsp.flying import conformance_report, conformance_table, transition_line, watch_flights
 from zsp.live import serve_fleet
+from zsp.replanning import Replanning
 
 
 def run(args: argparse.Namespace) -> int:
@@ -33,18 +38,27 @@ def run(args: argparse.Namespace) -> int:
     monitor = prepared.scenario.monitor
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    fleet = FleetWatch()
-    then = watch_flights(prepared.scenario, prepared.start, prepared.placements, fleet, policy=monitor.response,
+    fleet, departures, scenario = FleetWatch(), Departures(), prepared.scenario
+    drones = {d.id: d for d in scenario.drones}
+    replanning = None if args.independent else Replanning(
+        prepared.placements, prepared.airspace, scenario.deconfliction.settings, scenario.network.layers,
+        prepared.start, fleet, departures, monitor.response,
+        lambda drone, p, departure: upload_command.builder(scenario, args, drones[drone], p.chosen.route, departure,
+                                                           p.hovers or None),
+        time.time, log=lambda line: print(line, file=sys.stderr))
+    then = watch_flights(scenario, prepared.start, prepared.placements, fleet, policy=monitor.response,
                          rate_hz=monitor.rate_hz,
                          until_utc=None if args.until is None else prepared.start.timestamp() + args.until,
-                         on_transition=lambda drone, move: print(transition_line(drone, move), file=sys.stderr))
+                         on_transition=lambda drone, move: print(transition_line(drone, move), file=sys.stderr),
+                         replanning=replanning)
     with ExitStack() as stack:
         if args.web is not None:
             live = stack.enter_context(serve_fleet(prepared.scenario, fleet, port=args.web))
             print(f"live map: {live.url}", file=sys.stderr)
         tlogs = Tlogs(out, {t.system: t.drone for t in prepared.targets})
         stack.callback(tlogs.close)
-        reports = upload_command.upload(prepared, args, then=then, on_link=lambda link: setattr(link, "tap", tlogs))
+        reports = upload_command.upload(prepared, args, then=then, on_link=lambda link: setattr(link, "tap", tlogs),
+                                        departures=departures)
     upload_command.report_tables(prepared, reports, args)
     report = conformance_report(fleet, time.monotonic(), scenario=prepared.scenario.name, policy=monitor.response)
     (out / "conformance.json").write_text(json.dumps(report, indent=1) + "\n")

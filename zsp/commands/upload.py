@@ -60,6 +60,7 @@ class Prepared:
     unplanned: list
     start: datetime | None = None
     placements: dict = field(default_factory=dict)
+    airspace: object = None                  # the deconflicted plan's (its footprints' pieces), for re-planning
 
 
 def run(args: argparse.Namespace) -> int:
@@ -100,21 +101,26 @@ def prepare(args: argparse.Namespace) -> Prepared:
         raise GatewayInputError("--start and --start-missions need --deconflict (the departures are the plan's)")
     if args.start_missions and args.backend != "native":
         raise GatewayInputError("--start-missions: the mavsdk backend does not start missions; use --backend native")
-    departures, holds, start, placements = {}, {}, None, {}
+    departures, holds, start, placements, airspace = {}, {}, None, {}, None
     if args.deconflict:
-        routes, departures, holds, start, placements = _deconflicted(scenario, order, args)
+        routes, departures, holds, start, placements, airspace = _deconflicted(scenario, order, args)
     else:
         routes = {r.drone.id: r for r in plan_routes(scenario, args.route, end=args.end)}
     targets = [Target(d, url[d], scenario.vehicle(d).system_id,
-                      mission_builder(scenario, drones[d], routes[d].route, end=args.end,
-                                      back=None if args.deconflict else routes[d].plan.back,
-                                      fence_altitude_margin_m=args.fence_altitude_margin, departure=departures.get(d),
-                                      holds_s=holds.get(d)),
+                      builder(scenario, args, drones[d], routes[d].route, departures.get(d), holds.get(d),
+                              back=None if args.deconflict else routes[d].plan.back),
                       departure=departures.get(d) if args.start_missions else None)
                for d in order if routes[d].route is not None]
     unplanned = [routes[d] for d in order if routes[d].route is None]
     check_targets(targets)
-    return Prepared(scenario, targets, routes, departures, unplanned, start, placements)
+    return Prepared(scenario, targets, routes, departures, unplanned, start, placements, airspace)
+
+
+def builder(scenario: Scenario, args: argparse.Namespace, drone, route, departure: datetime | None, holds, *,
+            back=None):
+    """A drone's mission builder (:func:`zsp.jobs.mission_builder`) with the command line's mission options."""
+    return mission_builder(scenario, drone, route, end=args.end, back=back,
+                           fence_altitude_margin_m=args.fence_altitude_margin, departure=departure, holds_s=holds)
 
 
 def upload(prepared: Prepared, args: argparse.Namespace, **more) -> list[DroneReport]:
@@ -158,9 +164,9 @@ def _not_at_takeoff(report: DroneReport) -> str:
             f"{math.ceil(home.offset_m)} to upload anyway")
 
 
-def _deconflicted(scenario, order, args) -> tuple[dict, dict, dict, datetime, dict]:
+def _deconflicted(scenario, order, args) -> tuple[dict, dict, dict, datetime, dict, object]:
     """Each drone's deconflicted route (a refused one with its reason), its departure as a UTC time, its
-    planned hovers, the plan's start and the placements; a departure already past is refused before
+    planned hovers, the plan's start, the placements and the airspace they were placed in; a departure already past is refused before
     anything is sent (its mission would wait a day). ``args.independent`` (``zsp fly`` without
     ``--deconflict``): each drone on its first candidate at its requested time instead."""
     start = plan_start(scenario, args.start)              # a bad --start fails before the deconfliction
@@ -183,7 +189,7 @@ def _deconflicted(scenario, order, args) -> tuple[dict, dict, dict, datetime, di
                                 f"{first:%Y-%m-%d %H:%M:%S} UTC is more than {START_HORIZON_S / 3600:g} h ahead, beyond "
                                 "what a mission's start item holds (an ArduPilot NAV_DELAY is a time of day); "
                                 "upload it on the day")
-    return routes, departures, planned_holds(result), start, placements
+    return routes, departures, planned_holds(result), start, placements, airspace
 
 
 def _departure_table(targets, departures, reports) -> Table:

@@ -1,0 +1,87 @@
+"""Re-planning on the flying simulated fleet (zsp.replanning): a slow drone falls out, the flight that would
+take off under its landing, not yet left, is re-timed; its new mission reaches the vehicle, it leaves at the
+new time and flies its new plan conforming, never within the separation minima of the slow one.
+
+Drone ``a`` (system 1) flies 0-0 to 0-2 at 80 % of its commanded speeds; ``b`` (system 2) flies 0-2 to 0-0 and
+is planned to take off at 0-2 once ``a`` has landed there. Both ArduPilot, over loopback UDP at a speed-up of
+20 (tests/_watched.py). What the vehicles did is read from the tlogs with pymavlink.
+"""
+
+from __future__ import annotations
+
+import math
+from datetime import datetime, timezone
+
+import pytest
+
+from _watched import fly_watched
+from planner.airspace.geo import LocalProjection
+from planner.deconflict.replan import Action
+from sitl_stubs.faults import FaultScript
+from zsp.replanning import COMMIT_S
+
+DRONES = [{"id": "a", "system_id": 1, "origin": "0-0", "destination": "0-2", "flavour": "ardupilot"},
+          {"id": "b", "system_id": 2, "origin": "0-2", "destination": "0-0", "flavour": "ardupilot"}]
+#: m above home: off the ground.
+AIRBORNE_M = 0.5
+
+
+@pytest.fixture(scope="module")
+def flown():
+    return fly_watched({1: FaultScript(speed_factor=0.8)}, drones=DRONES, replan=True, until_s=700.0)
+
+
+def _airborne(flown, drone):
+    """``(UTC, lat, lon, metres above home)`` of every position the drone sent while off the ground."""
+    return [(t, m.lat / 1e7, m.lon / 1e7, m.relative_alt / 1000) for t, m in flown.messages(drone, "GLOBAL_POSITION_INT")
+            if m.relative_alt / 1000 > AIRBORNE_M]
+
+
+def test_the_flight_not_yet_left_is_re_timed_after_the_slow_one(flown):
+    (first, *_) = flown.replanning.replans
+    assert first.late == "a" and first["a"].action is Action.PREDICTED
+    b, old = first["b"], flown.first_plan["b"]
+    assert b.action is Action.RETIMED and b.placement.departure_s > old.departure_s
+    assert old.departure_s > first.now_s + COMMIT_S                 # it had not left, nor begun to arm
+    assert b.placement.chosen is old.chosen and first.clear
+
+
+def test_the_new_departure_reached_the_vehicle_and_it_left_then(flown):
+    start = flown.replanning.start.timestamp()
+    new = flown.replanning.placements["b"].departure_s
+    report = next(r for r in flown.reports if r.drone == "b")
+    assert report.start.departure_utc == pytest.approx(start + new, abs=1e-3)
+    assert any(note.startswith("re-timed to") for note in report.notes)
+    # the vehicle's own word: the NAV_DELAY items it last sent (the read-back of the new mission) ...
+    delays = [m for _, m in flown.messages("b", "MISSION_ITEM_INT") if m.get_srcSystem() == 2 and m.command == 93]
+    until, fraction = delays[-2:]
+    assert until.param1 == -1 and 0 < fraction.param1 < 1
+    held = until.param2 * 3600 + until.param3 * 60 + until.param4 + fraction.param1
+    # on the vehicle's clock: the departure plus its offset from ours, as measured (milliseconds here)
+    when = datetime.fromtimestamp(start + new + report.start.clock.offset_s, timezone.utc)
+    assert held == pytest.approx(when.hour * 3600 + when.minute * 60 + when.second + when.microsecond / 1e6, abs=0.01)
+    # ... and when it climbed
+    takeoff = _airborne(flown, "b")[0][0]
+    assert start + new <= takeoff <= start + new + 5.0
+    assert takeoff > start + flown.first_plan["b"].departure_s + 5.0
+
+
+def test_without_the_re_plan_b_would_have_left_under_a_landing_drone(flown):
+    start = flown.replanning.start.timestamp()
+    a_down = _airborne(flown, "a")[-1][0]
+    assert a_down > start + flown.first_plan["b"].departure_s
+
+
+def test_b_flies_its_new_plan_conforming_and_never_near_a(flown):
+    report = flown.drone("b")
+    assert [t["to"] for t in report["transitions"]] == ["conforming", "ended"], report["transitions"]
+    assert flown.plans["b"].departure_s == pytest.approx(
+        flown.replanning.start.timestamp() + flown.replanning.placements["b"].departure_s)
+    a, b = _airborne(flown, "a"), _airborne(flown, "b")
+    projection = LocalProjection(a[0][1], a[0][2])
+    for t, lat, lon, up in b:
+        near = [s for s in a if abs(s[0] - t) <= 0.2]
+        for _, lat_a, lon_a, up_a in near:
+            (xa, ya), (xb, yb) = projection.to_xy([(lat_a, lon_a), (lat, lon)])
+            assert math.hypot(xa - xb, ya - yb) >= 50.0 or abs(up - up_a) >= 30.0
+    assert b[0][0] > a[-1][0]                                      # b climbs at 0-2 once a is down there

@@ -1,0 +1,109 @@
+"""``zsp fly``'s re-planning: when a watched drone falls out of conformance, the plan is re-planned and the
+new departures reach the drones that have not left yet.
+
+A :class:`Replanning` is told every transition of every watch (:func:`zsp.flying.watch_flights`). On a move
+into NONCONFORMING it re-plans the fleet (:func:`planner.deconflict.replan.replan`: the drone reserved as
+it will now fly under the scenario's response, the flights that would meet it moved, every other one
+kept) with what the watches have seen of each flight (the legs each left, in UTC) and the current time
+on the ground's UTC clock. Then, per flavour and per outcome:
+
+* **re-timed** (not yet left): its new mission, built as the upload built the first (its route, the new
+  departure, the new hovers), is posted to :class:`gateway.retime.Departures`; its job, still waiting
+  for the old departure, uploads and verifies it (an ArduPilot's ``NAV_DELAY`` items then hold the new
+  time) and starts it then (PX4 and generic: ``MISSION_START`` at the new time). Its watch, made when it
+  starts, checks it against the new placement (the ``placements`` this class updates);
+* **stays on the ground** (no departure left in its window): posted as a cancellation, its mission cleared;
+* a flight already committed that would meet it (arming, or in the air) gets no new hovers: the vehicle
+  side of changing a flying mission's holds is not built, so the re-plan is run without them
+  (``airborne_holds=False``) and such a flight is given the response in the plan, said in a line; its own
+  watch commands nothing unless it falls out itself.
+
+A flight is committed from :data:`COMMIT_S` before its departure: what an ArduPilot needs to have its
+mission uploaded, verified and started again (:class:`gateway.start.StartTiming`'s arm lead, its clock
+measured again, the transfers) on a loaded link.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from datetime import datetime, timedelta
+
+from gateway.response import Policy
+from gateway.retime import Departures
+from gateway.watch import FleetWatch
+from missions.conformance import State, Transition
+from planner.deconflict.replan import Action, Replan, replan
+
+__all__ = ["Replanning", "COMMIT_S", "replan_line"]
+
+#: s before its departure after which a flight keeps it: its vehicle could not be told a new one in time.
+COMMIT_S = 15.0
+
+
+class Replanning:
+    """The fleet's re-planning during ``zsp fly`` (module docstring).
+
+    ``placements`` (drone id -> placement, every drone of the plan in its order) is updated in place for
+    the re-timed flights; ``build(drone, placement, departure)`` is a drone's mission for a placement
+    leaving at ``departure`` (UTC), as the upload builds it; ``utc()`` the ground's UTC clock (s);
+    ``log`` gets one line per re-plan.
+    """
+
+    def __init__(self, placements: dict, airspace, settings, layers, start: datetime, fleet: FleetWatch,
+                 departures: Departures, policy: Policy, build: Callable, utc: Callable[[], float], *,
+                 commit_s: float = COMMIT_S, log: Callable[[str], None] | None = None) -> None:
+        self.placements, self.airspace, self.settings, self.layers = placements, airspace, settings, layers
+        self.start, self.fleet, self.departures, self.policy = start, fleet, departures, policy
+        self.build, self.utc, self.commit_s, self.log = build, utc, commit_s, log
+        self.replans: list[Replan] = []
+        self._fixed: dict = {}
+
+    def __call__(self, drone: str, move: Transition) -> None:
+        """A watch's transition (``on_transition``): re-plan on a move into NONCONFORMING."""
+        if move.new is State.NONCONFORMING:
+            self.replan(drone, max(move.t, self.utc()))
+
+    def _reached(self) -> dict[str, dict[int, float]]:
+        """Per watched drone, when it left each of its legs, in plan seconds."""
+        t0 = self.start.timestamp()
+        return {drone: {leg.leg: leg.reached_s - t0 for leg in watch.conformance.leg_timings()
+                        if leg.reached_s is not None}
+                for drone, watch in self.fleet.watches.items()}
+
+    def replan(self, drone: str, utc: float) -> Replan:
+        """Re-plan the fleet after ``drone`` fell out at ``utc`` (UTC s) and tell the vehicles (module docstring)."""
+        out = replan(list(self.placements.values()), self.airspace, self.settings, self.layers, late=drone,
+                     now_s=utc - self.start.timestamp(), reached=self._reached(), policy=self.policy.value,
+                     commit_s=self.commit_s, airborne_holds=False, fixed=self._fixed)
+        for flight in out.changed:
+            if flight.action is Action.RETIMED:
+                self.placements[flight.id] = placement = flight.placement
+                departure = self.start + timedelta(seconds=placement.departure_s)
+                self.departures.move(flight.id, departure, self.build(flight.id, placement, departure))
+            elif flight.action is Action.RESPONSE and flight.future.footprint is None:
+                self.departures.cancel(flight.id, f"no departure clear of {drone} in its window after the re-plan")
+            if flight.action in (Action.PREDICTED, Action.RESPONSE):
+                self._fixed[flight.id] = flight.future
+        self.replans.append(out)
+        if self.log is not None:
+            self.log(replan_line(out, self.start))
+        return out
+
+
+def replan_line(out: Replan, start: datetime) -> str:
+    """One line for a re-plan: ``re-plan after a: a reserved as it now flies (alert); b re-timed to
+    17:02:11.4 UTC (...); 3 kept``, and the pairs still meeting."""
+    parts = []
+    for flight in out.changed:
+        if flight.action is Action.RETIMED:
+            when = start + timedelta(seconds=flight.placement.departure_s)
+            parts.append(f"{flight.id} re-timed to {when:%H:%M:%S.%f}"[:-5] + f" UTC ({flight.placement.delay_s:.1f} s "
+                         "after its requested departure)")
+        elif flight.action is Action.PREDICTED:
+            parts.append(f"{flight.id} reserved as it now flies ({flight.response})")
+        else:
+            parts.append(f"{flight.id} {flight.action.value}" + (f" ({flight.response})" if flight.response else ""))
+    unresolved = sorted({tuple(sorted((f.id, o))) for f in out.flights for o in f.conflicts_with})
+    tail = "; still meeting: " + ", ".join(f"{a}-{b}" for a, b in unresolved) if unresolved else ""
+    kept = len(out.flights) - len(out.changed)
+    return f"re-plan after {out.late}: " + "; ".join(parts) + f"; {kept} kept" + tail
