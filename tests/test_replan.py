@@ -3,6 +3,7 @@ from the re-plan's moment on, and every flight it did not have to move keeps its
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 
 import pytest
@@ -41,6 +42,17 @@ def late_flight(p, leg: int, pace: float) -> tuple[dict, float]:
     times = p.times()
     reached = {j: p.departure_s + (times[j][1].modal - p.departure_s) * pace for j in range(leg)}
     return reached, (reached[leg - 1] if leg else p.departure_s) + 0.5
+
+
+def placed(*trips):
+    """A grid plan of one-route flights ``(id, origin, destination)`` all requested at 0: its network, the
+    airspace it was placed in, its result."""
+    network = grid_scenario().network
+    airspace = Airspace(network.layers, SEP)
+    requests = [request(network, name, a, b, 0, k=1) for name, a, b in trips]
+    return network, airspace, deconflict(requests, network.layers,
+                                         DeconflictSettings(separation=SEP, conflict_possibility=ALPHA),
+                                         airspace=airspace)
 
 
 def counted(replanned, now_s, named=None):
@@ -84,12 +96,7 @@ def test_a_late_flight_is_reserved_as_it_will_fly_and_the_flights_it_meets_are_m
 def test_a_slow_flight_moves_the_follower_that_has_not_left_yet():
     """f0 flies 0-0 to 0-2; f1 follows it on the same street as soon as the headway allows. f0 30 % slow
     after its first street: f1, not yet left, leaves later, and nothing else changes."""
-    network = grid_scenario().network
-    requests = [request(network, "f0", "0-0", "0-2", 0, k=1), request(network, "f1", "0-0", "0-2", 0, k=1),
-                request(network, "other", "2-0", "2-2", 0, k=1)]
-    airspace = Airspace(network.layers, SEP)
-    result = deconflict(requests, network.layers, DeconflictSettings(separation=SEP, conflict_possibility=ALPHA),
-                        airspace=airspace)
+    network, airspace, result = placed(("f0", "0-0", "0-2"), ("f1", "0-0", "0-2"), ("other", "2-0", "2-2"))
     f0, f1, other = result.placements
     reached, now = late_flight(f0, 2, 1.3)
     assert f1.departure_s > now + COMMIT_S
@@ -109,11 +116,7 @@ def test_a_response_is_reserved_and_the_flights_it_would_meet_move_or_stay_on_th
     """f0 falls out on its second street and is held, landed or returned there; f1, on the ground, flies the
     same streets the other way: it is moved exactly when its plan meets the response (by the planner's own
     count), and behind a hold that never ends it stays on the ground."""
-    network = grid_scenario().network
-    requests = [request(network, "f0", "0-0", "0-2", 0, k=1), request(network, "f1", "0-2", "0-0", 30, k=1)]
-    airspace = Airspace(network.layers, SEP)
-    result = deconflict(requests, network.layers, DeconflictSettings(separation=SEP, conflict_possibility=ALPHA),
-                        airspace=airspace)
+    network, airspace, result = placed(("f0", "0-0", "0-2"), ("f1", "0-2", "0-0"))
     f0, f1 = result.placements
     reached, now = late_flight(f0, 2, 1.2)
     out = replan(result.placements, airspace, result.settings, network.layers, late="f0", now_s=now,
@@ -135,10 +138,7 @@ def test_a_response_is_reserved_and_the_flights_it_would_meet_move_or_stay_on_th
 
 
 def test_the_prediction_is_the_remaining_legs_at_the_pace_flown():
-    network = grid_scenario().network
-    airspace = Airspace(network.layers, SEP)
-    result = deconflict([request(network, "f0", "0-0", "0-2", 0, k=1)], network.layers,
-                        DeconflictSettings(separation=SEP, conflict_possibility=ALPHA), airspace=airspace)
+    network, airspace, result = placed(("f0", "0-0", "0-2"))
     (f0,) = result.placements
     reached, now = late_flight(f0, 2, 1.5)
     future = predict(f0, reached, now, "alert", airspace, network.layers, ALPHA)
@@ -146,3 +146,19 @@ def test_the_prediction_is_the_remaining_legs_at_the_pace_flown():
     for mine, planned in zip(future.durations, f0.chosen.durations[2:]):
         assert mine.modal == pytest.approx(1.5 * planned.modal)
         assert mine.upper == pytest.approx(1.5 * planned.upper)
+
+
+def test_a_flight_that_cannot_be_told_flies_on_reported_and_one_with_no_window_left_stays_down():
+    """f1 follows f0 on its street, already in the air when f0 falls out 60 % slow: with committed flights
+    told nothing it flies on, the pair named; f2, on the ground, with no departure left in its window
+    (latest = requested) behind the slow f0, stays there."""
+    network, airspace, result = placed(("f0", "0-0", "0-2"), ("f1", "0-0", "0-2"), ("f2", "0-2", "0-0"))
+    f0, f1, f2 = result.placements
+    f2 = dataclasses.replace(f2, request=dataclasses.replace(f2.request, latest_s=f2.departure_s))
+    reached, now = late_flight(f0, 2, 1.6)
+    assert f1.departure_s < now < f2.departure_s - COMMIT_S
+    out = replan((f0, f1, f2), airspace, result.settings, network.layers, late="f0", now_s=now,
+                 reached={"f0": reached}, policy="hold", commit_s=COMMIT_S, command_committed=False)
+    assert out["f1"].action is Action.UNRESOLVED and out["f1"].conflicts_with == ("f0",)
+    assert out["f2"].action is Action.RESPONSE and out["f2"].response == "stay" and out["f2"].future.footprint is None
+    assert not out.clear

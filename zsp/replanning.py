@@ -13,10 +13,10 @@ on the ground's UTC clock. Then, per flavour and per outcome:
   time) and starts it then (PX4 and generic: ``MISSION_START`` at the new time). Its watch, made when it
   starts, checks it against the new placement (the ``placements`` this class updates);
 * **stays on the ground** (no departure left in its window): posted as a cancellation, its mission cleared;
-* a flight already committed that would meet it (arming, or in the air) gets no new hovers: the vehicle
-  side of changing a flying mission's holds is not built, so the re-plan is run without them
-  (``airborne_holds=False``) and such a flight is given the response in the plan, said in a line; its own
-  watch commands nothing unless it falls out itself.
+* a flight already committed (arming, or in the air) that would meet it is told nothing: the vehicle side
+  of changing a flying mission's holds, or of commanding a response to a flight that conforms, is not
+  built, so the re-plan is run with ``command_committed=False``: such a flight flies on and the line
+  names the pair still meeting. The drone that fell out gets its own watch's response, as before.
 
 A flight is committed from :data:`COMMIT_S` before its departure: what an ArduPilot needs to have its
 mission uploaded, verified and started again (:class:`gateway.start.StartTiming`'s arm lead, its clock
@@ -74,7 +74,7 @@ class Replanning:
         """Re-plan the fleet after ``drone`` fell out at ``utc`` (UTC s) and tell the vehicles (module docstring)."""
         out = replan(list(self.placements.values()), self.airspace, self.settings, self.layers, late=drone,
                      now_s=utc - self.start.timestamp(), reached=self._reached(), policy=self.policy.value,
-                     commit_s=self.commit_s, airborne_holds=False, fixed=self._fixed)
+                     commit_s=self.commit_s, command_committed=False, fixed=self._fixed)
         for flight in out.changed:
             if flight.action is Action.RETIMED:
                 self.placements[flight.id] = placement = flight.placement

@@ -13,11 +13,11 @@ plan) and when each started flight left its legs (the monitor's ``MISSION_ITEM_R
    ``now_s``) conflict with it under the table's own rule (:mod:`planner.deconflict.reservations`), and
    takes them earliest departure first. One that departs after ``now_s + commit_s`` is **re-timed** on its
    own route (departure and hovers: :func:`planner.deconflict.planner.place_flight`, from ``now_s +
-   commit_s`` to its latest departure); one already committed (arming or airborne) gets **new hovers** at
-   the hover nodes still ahead of it, its departure fixed (only with ``airborne_holds``: what the vehicle
-   can be told); failing that, the **response**: a flight on the ground stays there, one in the air gets
-   the policy's own prediction (and may in turn displace others: they are taken again), with ``alert``
-   it flies on as planned and the pair is reported unresolved;
+   commit_s`` to its latest departure) or, when nothing fits, **stays on the ground**; one already
+   committed (arming or airborne) gets **new hovers** at the hover nodes still ahead of it, its
+   departure fixed, failing that the **response**: the policy's own prediction for it (which may in turn
+   displace others: they are taken again); with ``alert``, or when committed flights cannot be told
+   anything (``command_committed``), it flies on as planned and the pair is reported unresolved;
 3. every other flight keeps its placement, the very object.
 
 The result holds, for every flight, what it reserves from now on; the guarantee is in
@@ -298,7 +298,7 @@ def _retime(p: Placement, number: int, table: ReservationTable, airspace: Airspa
 
 def replan(placements: Sequence[Placement], airspace: Airspace, settings: DeconflictSettings, layers: Sequence, *,
            late: str, now_s: float, reached: Mapping[str, Mapping[int, float]], policy: str,
-           commit_s: float, airborne_holds: bool = True, fixed: Mapping[str, Future] | None = None) -> Replan:
+           commit_s: float, command_committed: bool = True, fixed: Mapping[str, Future] | None = None) -> Replan:
     """Re-plan ``placements`` after flight ``late`` fell out of conformance at ``now_s`` (module docstring),
     in the ``airspace`` they were placed in (its piece numbers are the footprints').
 
@@ -306,7 +306,8 @@ def replan(placements: Sequence[Placement], airspace: Airspace, settings: Deconf
     entry is taken to fly its plan's modal times); ``fixed`` what earlier re-plans reserved for flights
     they predicted or gave a response (kept as they are, unless it is ``late`` again); ``policy`` is the scenario's response
     (:data:`RESPONSES`); ``commit_s`` how long before its departure a flight can still be given a new one
-    (the time to tell its vehicle); ``airborne_holds`` whether committed flights may be given new hovers.
+    (the time to tell its vehicle); ``command_committed`` whether committed flights can be told new hovers
+    or the response (else one that would meet a re-planned flight flies on, reported unresolved).
     """
     level = settings.conflict_possibility
     requests = [p.request for p in placements]
@@ -331,19 +332,19 @@ def replan(placements: Sequence[Placement], airspace: Airspace, settings: Deconf
         p = outcome[y].placement
         committed = p.departure_s <= now_s + commit_s
         if not committed:
-            new = _retime(p, y, table, airspace, settings, requests, now_s + commit_s)
-            action = Action.RETIMED
+            new, action = _retime(p, y, table, airspace, settings, requests, now_s + commit_s), Action.RETIMED
+        elif command_committed:
+            new, action = _rehover(p, y, table, airspace, settings, reached.get(p.request.id), now_s, commit_s), \
+                Action.HELD
         else:
-            new = _rehover(p, y, table, airspace, settings, reached.get(p.request.id), now_s, commit_s) \
-                if airborne_holds else None
-            action = Action.HELD
+            new = None
         if new is not None:
             futures[y] = _planned(new)
             outcome[y] = Replanned(p.request.id, action, new, futures[y])
             continue
         given.add(y)
-        if policy == "alert":
-            outcome[y] = Replanned(p.request.id, Action.UNRESOLVED, p, futures[y], policy)
+        if committed and (policy == "alert" or not command_committed):
+            outcome[y] = Replanned(p.request.id, Action.UNRESOLVED, p, futures[y], policy if command_committed else None)
             continue
         futures[y] = predict(p, reached.get(p.request.id), now_s, policy, airspace, layers, level) \
             if committed else Future(None, now_s)
