@@ -74,9 +74,10 @@ class Flown:
 
 
 def fly_watched(faults: dict[int, FaultScript], *, response: str = "alert", enable_fence: bool = True,
-                until_s: float = 400.0, drones=DRONES, replan: bool = False) -> Flown:
+                until_s: float = 400.0, drones=DRONES, replan: bool = False, flavour: str = "ardupilot") -> Flown:
     """Fly ``drones`` (:data:`DRONES`) with ``faults`` per system id, answered by ``response`` (module
-    docstring), re-planned when one falls out with ``replan`` (:class:`zsp.replanning.Replanning`)."""
+    docstring), re-planned when one falls out with ``replan`` (:class:`zsp.replanning.Replanning`), on
+    vehicles of ``flavour``."""
     document = scenario_document(response, drones)
     scenario = load_scenario(document)
     result, airspace = deconflict_scenario(scenario)
@@ -89,7 +90,7 @@ def fly_watched(faults: dict[int, FaultScript], *, response: str = "alert", enab
         _, low, high, _ = p.energy_wh.corners                   # drawing the plan's modal energy over its modal time
         batteries[scenario.vehicle(d).system_id] = BatterySpec(aircraft.battery_wh, (low + high) / 2 * 3600 / modal_s)
     systems = tuple(scenario.vehicle(d).system_id for d in scenario.drones)
-    with Peer("ardupilot", system_id=systems, home=takeoffs(document), speedup=SPEEDUP, battery=batteries,
+    with Peer(flavour, system_id=systems, home=takeoffs(document), speedup=SPEEDUP, battery=batteries,
               flight_faults=faults) as peer:
         offset = time.time() - time.monotonic()
         clock, utc = peer.now, lambda: peer.now() + offset

@@ -3,8 +3,8 @@ take off under its landing, not yet left, is re-timed; its new mission reaches t
 new time and flies its new plan conforming, never within the separation minima of the slow one.
 
 Drone ``a`` (system 1) flies 0-0 to 0-2 at 80 % of its commanded speeds; ``b`` (system 2) flies 0-2 to 0-0 and
-is planned to take off at 0-2 once ``a`` has landed there. Both ArduPilot, over loopback UDP at a speed-up of
-20 (tests/_watched.py). What the vehicles did is read from the tlogs with pymavlink.
+is planned to take off at 0-2 once ``a`` has landed there. Both ArduPilot, or both PX4, over loopback UDP at a
+speed-up of 20 (tests/_watched.py). What the vehicles did is read from the tlogs with pymavlink.
 """
 
 from __future__ import annotations
@@ -15,20 +15,23 @@ from datetime import datetime, timezone
 import pytest
 
 from _watched import fly_watched
+from missions.items import Flavour
 from planner.airspace.geo import LocalProjection
 from planner.deconflict.replan import Action
 from sitl_stubs.faults import FaultScript
 from zsp.replanning import COMMIT_S
 
-DRONES = [{"id": "a", "system_id": 1, "origin": "0-0", "destination": "0-2", "flavour": "ardupilot"},
-          {"id": "b", "system_id": 2, "origin": "0-2", "destination": "0-0", "flavour": "ardupilot"}]
+DRONES = [{"id": "a", "system_id": 1, "origin": "0-0", "destination": "0-2"},
+          {"id": "b", "system_id": 2, "origin": "0-2", "destination": "0-0"}]
 #: m above home: off the ground.
 AIRBORNE_M = 0.5
 
 
-@pytest.fixture(scope="module")
-def flown():
-    return fly_watched({1: FaultScript(speed_factor=0.8)}, drones=DRONES, replan=True, until_s=700.0)
+@pytest.fixture(scope="module", params=["ardupilot", "px4"])
+def flown(request):
+    drones = [{**d, "flavour": request.param} for d in DRONES]
+    return fly_watched({1: FaultScript(speed_factor=0.8)}, drones=drones, replan=True, until_s=700.0,
+                       flavour=request.param)
 
 
 def _airborne(flown, drone):
@@ -52,14 +55,18 @@ def test_the_new_departure_reached_the_vehicle_and_it_left_then(flown):
     report = next(r for r in flown.reports if r.drone == "b")
     assert report.start.departure_utc == pytest.approx(start + new, abs=1e-3)
     assert any(note.startswith("re-timed to") for note in report.notes)
-    # the vehicle's own word: the NAV_DELAY items it last sent (the read-back of the new mission) ...
     delays = [m for _, m in flown.messages("b", "MISSION_ITEM_INT") if m.get_srcSystem() == 2 and m.command == 93]
-    until, fraction = delays[-2:]
-    assert until.param1 == -1 and 0 < fraction.param1 < 1
-    held = until.param2 * 3600 + until.param3 * 60 + until.param4 + fraction.param1
-    # on the vehicle's clock: the departure plus its offset from ours, as measured (milliseconds here)
-    when = datetime.fromtimestamp(start + new + report.start.clock.offset_s, timezone.utc)
-    assert held == pytest.approx(when.hour * 3600 + when.minute * 60 + when.second + when.microsecond / 1e6, abs=0.01)
+    if report.flavour is Flavour.ARDUPILOT:
+        # the vehicle's own word: the NAV_DELAY items it last sent (the read-back of the new mission) ...
+        until, fraction = delays[-2:]
+        assert until.param1 == -1 and 0 < fraction.param1 < 1
+        held = until.param2 * 3600 + until.param3 * 60 + until.param4 + fraction.param1
+        # on the vehicle's clock: the departure plus its offset from ours, as measured (milliseconds here)
+        when = datetime.fromtimestamp(start + new + report.start.clock.offset_s, timezone.utc)
+        assert held == pytest.approx(when.hour * 3600 + when.minute * 60 + when.second + when.microsecond / 1e6,
+                                     abs=0.01)
+    else:
+        assert not delays                                          # a PX4 is started by the ground, at the time
     # ... and when it climbed
     takeoff = _airborne(flown, "b")[0][0]
     assert start + new <= takeoff <= start + new + 5.0
