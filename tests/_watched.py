@@ -22,7 +22,7 @@ from pymavlink import mavutil
 
 from _deconflict_fixtures import grid_data
 from _gateway_fixtures import takeoffs
-from gateway.fleet import Target, upload_fleet
+from gateway.fleet import Target, Verdict, upload_fleet
 from gateway.response import Policy
 from gateway.retime import Departures
 from gateway.start import StartTiming
@@ -46,9 +46,9 @@ DRONES = [{"id": "a", "system_id": 1, "origin": "0-0", "destination": "0-2", "fl
            "departure_s": 5}]
 
 
-def scenario_document(response: str = "alert", drones=DRONES) -> dict:
+def scenario_document(response: str = "alert", drones=DRONES, **deconfliction) -> dict:
     return {**grid_data(3, 3, spacing_deg=0.004, beta=0.2, layers=(("low", 60.0),), drones=drones),
-            "deconfliction": {"start_time": "2026-12-16T17:00:00Z"}, "monitor": {"response": response}}
+            "deconfliction": {"start_time": "2026-12-16T17:00:00Z", **deconfliction}, "monitor": {"response": response}}
 
 
 @dataclass
@@ -74,11 +74,13 @@ class Flown:
 
 
 def fly_watched(faults: dict[int, FaultScript], *, response: str = "alert", enable_fence: bool = True,
-                until_s: float = 400.0, drones=DRONES, replan: bool = False, flavour: str = "ardupilot") -> Flown:
+                until_s: float = 400.0, drones=DRONES, replan: bool = False, flavour: str = "ardupilot",
+                **deconfliction) -> Flown:
     """Fly ``drones`` (:data:`DRONES`) with ``faults`` per system id, answered by ``response`` (module
     docstring), re-planned when one falls out with ``replan`` (:class:`zsp.replanning.Replanning`), on
-    vehicles of ``flavour``."""
-    document = scenario_document(response, drones)
+    vehicles of ``flavour``; ``deconfliction`` adds to the scenario's fields. A re-plan may keep a drone on
+    the ground (``CANCELLED``); every other drone must have been uploaded and started."""
+    document = scenario_document(response, drones, **deconfliction)
     scenario = load_scenario(document)
     result, airspace = deconflict_scenario(scenario)
     placements = {p.request.id: p for p in result.placed}
@@ -119,7 +121,7 @@ def fly_watched(faults: dict[int, FaultScript], *, response: str = "alert", enab
                                    start_timing=StartTiming(arm_lead_s=3.0), then=then,
                                    on_link=lambda link: setattr(link, "tap", tlogs), departures=departures)
             tlogs.close()
-            assert all(r.ok for r in reports), [r.error for r in reports]
+            assert all(r.ok or r.result is Verdict.CANCELLED for r in reports), [r.error for r in reports]
             report = conformance_report(fleet, clock(), scenario="grid", policy=Policy(response))
             logs = {d.id: _read_tlog(tlogs.paths[scenario.vehicle(d).system_id]) for d in scenario.drones}
         modes = {system: peer.launch(system).mode for system in systems}

@@ -15,7 +15,9 @@ from datetime import datetime, timezone
 import pytest
 
 from _watched import fly_watched
-from missions.items import Flavour
+from gateway.fleet import Verdict
+from gateway.recovery import Holding
+from missions.items import Flavour, MissionType
 from planner.airspace.geo import LocalProjection
 from planner.deconflict.replan import Action
 from sitl_stubs.faults import FaultScript
@@ -92,3 +94,21 @@ def test_b_flies_its_new_plan_conforming_and_never_near_a(flown):
             (xa, ya), (xb, yb) = projection.to_xy([(lat_a, lon_a), (lat, lon)])
             assert math.hypot(xa - xb, ya - yb) >= 50.0 or abs(up - up_a) >= 30.0
     assert b[0][0] > a[-1][0]                                      # b climbs at 0-2 once a is down there
+
+
+def test_a_flight_with_no_departure_left_in_its_window_stays_on_the_ground_its_mission_cleared():
+    """The same flight, allowed to leave at most 200 s after its request (it was placed at about 191 s): the
+    slow drone's landing leaves it no departure in time, so it is kept on the ground and its mission cleared
+    (the vehicle holds none: it cannot leave at another time)."""
+    drones = [{**d, "flavour": "ardupilot"} for d in DRONES]
+    flown = fly_watched({1: FaultScript(speed_factor=0.8)}, drones=drones, replan=True, until_s=400.0,
+                        max_delay_s=200)
+    (first, *_) = flown.replanning.replans
+    assert first["b"].action is Action.RESPONSE and first["b"].response == "stay"
+    report = next(r for r in flown.reports if r.drone == "b")
+    assert report.result is Verdict.CANCELLED and report.start is None
+    assert report.holds[MissionType.MISSION] is Holding.NONE
+    (cleared, _), *_ = flown.messages("b", "MISSION_CLEAR_ALL")
+    assert cleared > flown.replanning.start.timestamp() + first.now_s
+    assert any(t > cleared and m.get_srcSystem() == 2 and m.type == 0 for t, m in flown.messages("b", "MISSION_ACK"))
+    assert not _airborne(flown, "b") and flown.drone("a")["state"] == "ended"
