@@ -97,7 +97,7 @@ def _pair(a, b, dv: F) -> str | None:
 def count_conflicts(flights, horizontal_m: float, vertical_m: float, level: float, after: float | None = None,
                     named: set | None = None) -> Counter:
     """Conflicting pairs of segments of different flights, by kind, and the flight pairs under ``"pairs"``
-    (added to ``named`` when given). With ``after`` only the pairs both of whose segments can still take
+    (added to ``named`` when given, each pair in sorted order). With ``after`` only the pairs both of whose segments can still take
     part in a conflict after that time (their :func:`_span` ends after it): what is past cannot be re-planned."""
     dv = F(vertical_m)
     each = [(flight[0], segments(flight, horizontal_m, vertical_m, level)) for flight in flights]
@@ -113,7 +113,7 @@ def count_conflicts(flights, horizontal_m: float, vertical_m: float, level: floa
                     counts[kind] += 1
                     pairs.add((id_a, id_b))
     if named is not None:
-        named |= pairs
+        named |= {tuple(sorted(pair)) for pair in pairs}
     counts["total"] = sum(counts.values())
     counts["pairs"] = len(pairs)
     return counts

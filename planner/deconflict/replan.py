@@ -236,14 +236,15 @@ def _table(futures: Mapping[int, Future], now_s: float, without: int) -> Reserva
     return table
 
 
-def _conflicting(table: ReservationTable, future: Future, now_s: float) -> list[int]:
-    """The flights of ``table`` whose reservations ``future`` meets after ``now_s``."""
+def _conflicting(table: ReservationTable, future: Future, now_s: float, own: int = -1) -> list[int]:
+    """The flights of ``table`` (but ``own``) whose reservations ``future`` meets after ``now_s``."""
     rows = _ahead(future, now_s)
     if rows is None:
         return []
     t0 = future.departure_s
     forbidden = table.forbidden(rows, margin_s=0.0, t_min=t0, t_max=t0)
-    return sorted(set(forbidden.flight[forbidden.covering(t0)].tolist()))
+    met = forbidden.flight[forbidden.covering(t0)]
+    return sorted(set(met[met != own].tolist()))
 
 
 def _planned(p: Placement) -> Future:
@@ -351,8 +352,9 @@ def replan(placements: Sequence[Placement], airspace: Airspace, settings: Deconf
         outcome[y] = Replanned(p.request.id, Action.RESPONSE, p, futures[y], policy if committed else "stay")
         met = _conflicting(_table(futures, now_s, y), futures[y], now_s)
         pending += [i for i in met if i not in given and i not in pending]
+    everything = _table(futures, now_s, -1)
     for i, flight in outcome.items():               # what still meets what, whatever the cause
-        met = _conflicting(_table(futures, now_s, i), futures[i], now_s)
+        met = _conflicting(everything, futures[i], now_s, i)
         if met:
             outcome[i] = dataclasses.replace(flight, conflicts_with=tuple(placements[j].request.id for j in met))
     return Replan(now_s, late, tuple(outcome[i] for i in sorted(outcome)))
