@@ -59,6 +59,9 @@ def run(args: argparse.Namespace) -> int:
         stack.callback(tlogs.close)
         reports = upload_command.upload(prepared, args, then=then, on_link=lambda link: setattr(link, "tap", tlogs),
                                         departures=departures)
+    for drone, move in departures.heeded:                 # the departures table shows the times flown
+        if move.departure is not None:
+            prepared.departures[drone] = move.departure
     upload_command.report_tables(prepared, reports, args)
     report = conformance_report(fleet, time.monotonic(), scenario=prepared.scenario.name, policy=monitor.response)
     (out / "conformance.json").write_text(json.dumps(report, indent=1) + "\n")
