@@ -125,7 +125,14 @@ def test_a_response_is_reserved_and_the_flights_it_would_meet_move_or_stay_on_th
     response = out["f0"].future
     meets = own_count([(response.footprint, response.departure_s), (f1.footprint, f1.departure_s)])["total"] > 0
     assert (out["f1"].action is not Action.KEPT) == meets
-    if policy == "hold":
+    first, last = response.footprint.lo.min() + response.departure_s, response.footprint.hi.max() + response.departure_s
+    if policy == "land":                         # from when it came onto its street (less the zones' clearance) ...
+        pace = (reached[1] - f0.departure_s) / (f0.times()[1][1].modal - f0.departure_s)
+        descent = f0.chosen.durations[-1] * pace
+        assert first == pytest.approx(reached[1] - f0.footprint.clearance_s)
+        assert last == pytest.approx(now + descent.m + (1 - ALPHA) * descent.beta)   # ... until its descent is over
+    if policy == "hold":                         # ... or for ever
+        assert first == pytest.approx(reached[1] - f0.footprint.clearance_s) and last == float("inf")
         assert out["f1"].action is Action.RESPONSE and out["f1"].future.footprint is None
     elif meets:
         moved = out["f1"].placement

@@ -144,10 +144,12 @@ def _rows(rows: list[tuple], clearance_s: float) -> Footprint:
                      exit=np.zeros((0, 2)), segment=np.zeros(len(rows), dtype=np.int64))
 
 
-def _in_place(leg, airspace: Airspace, layers: Sequence, entered: float, until: float, h: float,
+def _in_place(leg, airspace: Airspace, layers: Sequence, until: float, h: float,
               ground_m: float | None = None) -> Footprint:
-    """A drone that stays on ``leg`` from ``entered`` to ``until`` (a hold), or that descends there to the ground
-    by ``until`` to ``ground_m``: the leg's pieces, and for a descent every level at or below it on the same ground."""
+    """A drone that stays on ``leg`` from the footprint's departure for ``until`` seconds (a hold), or that
+    descends there to ``ground_m`` within them: the leg's pieces, and for a descent every level at or below
+    it on the same ground."""
+    entered = 0.0
     down = ground_m is not None
     vertical, piece, *rest = airspace.leg_pieces(leg)
     tail_zone, head_zone = rest[-2:]
@@ -203,12 +205,12 @@ def predict(p: Placement, reached: Mapping[int, float] | None, now_s: float, pol
     entered += max(0.0, now_s - (entered + times[0].modal))          # it has not left its leg by now
     h = p.footprint.clearance_s
     if policy == "hold":
-        return Future(_in_place(legs[k], airspace, layers, entered, math.inf, h), entered)
+        return Future(_in_place(legs[k], airspace, layers, math.inf, h), entered)
     if policy == "land":
         ground = legs[-1].altitude_to_m
         ratio = (legs[k].ceiling_m - ground) / legs[-1].vertical_m if legs[-1].vertical_m > 0 else 1.0
         until = now_s + alpha_cut(durations[-1] * (ratio * pace), level)[1]
-        return Future(_in_place(legs[k], airspace, layers, entered, until, h, ground), entered)
+        return Future(_in_place(legs[k], airspace, layers, until - entered, h, ground), entered)
     if policy == "return" and legs[k].kind is not LegKind.LANDING:
         back, back_times = _back(legs, [d * pace for d in durations], k)
         fp = footprint(back, back_times, airspace, level)
@@ -251,7 +253,7 @@ def _planned(p: Placement) -> Future:
     return Future(p.footprint, p.departure_s, p.chosen.legs, p.chosen.durations, p.hovers)
 
 
-def _rehover(p: Placement, number: int, table: ReservationTable, airspace: Airspace, settings: DeconflictSettings,
+def _rehover(p: Placement, table: ReservationTable, airspace: Airspace, settings: DeconflictSettings,
              reached: Mapping[int, float] | None, now_s: float, commit_s: float) -> Placement | None:
     """A committed flight's new hovers at the hover nodes it reaches after ``now_s + commit_s``, its departure
     and the hovers before them as planned (None: none clear)."""
@@ -335,7 +337,7 @@ def replan(placements: Sequence[Placement], airspace: Airspace, settings: Deconf
         if not committed:
             new, action = _retime(p, y, table, airspace, settings, requests, now_s + commit_s), Action.RETIMED
         elif command_committed:
-            new, action = _rehover(p, y, table, airspace, settings, reached.get(p.request.id), now_s, commit_s), \
+            new, action = _rehover(p, table, airspace, settings, reached.get(p.request.id), now_s, commit_s), \
                 Action.HELD
         else:
             new = None
