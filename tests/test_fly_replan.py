@@ -43,8 +43,11 @@ def _airborne(flown, drone):
 
 
 def test_the_flight_not_yet_left_is_re_timed_after_the_slow_one(flown):
-    (first, *_) = flown.replanning.replans
-    assert first.late == "a" and first["a"].action is Action.PREDICTED
+    """Every re-plan is a's; the first that moves b (an earlier one, a's first fall out on its takeoff,
+    may find nothing to move yet) re-times it, later, on its own route."""
+    replans = flown.replanning.replans
+    assert replans and all(r.late == "a" and r["a"].action is Action.PREDICTED for r in replans)
+    first = next(r for r in replans if r["b"].action is not Action.KEPT)
     b, old = first["b"], flown.first_plan["b"]
     assert b.action is Action.RETIMED and b.placement.departure_s > old.departure_s
     assert old.departure_s > first.now_s + COMMIT_S                 # it had not left, nor begun to arm
@@ -103,7 +106,7 @@ def test_a_flight_with_no_departure_left_in_its_window_stays_on_the_ground_its_m
     drones = [{**d, "flavour": "ardupilot"} for d in DRONES]
     flown = fly_watched({1: FaultScript(speed_factor=0.8)}, drones=drones, replan=True, until_s=400.0,
                         max_delay_s=200)
-    (first, *_) = flown.replanning.replans
+    first = next(r for r in flown.replanning.replans if r["b"].action is not Action.KEPT)
     assert first["b"].action is Action.RESPONSE and first["b"].response == "stay"
     report = next(r for r in flown.reports if r.drone == "b")
     assert report.result is Verdict.CANCELLED and report.start is None

@@ -41,7 +41,7 @@ from planner.deconflict.planner import DeconflictSettings, FlightRequest, Placem
     place_flight
 from planner.deconflict.reservations import ReservationTable
 from planner.deconflict.search import place
-from planner.deconflict.trajectory import KIND_COLUMN, KIND_STREET, KIND_ZONE, Footprint, alpha_cut, footprint
+from planner.deconflict.trajectory import KIND_COLUMN, KIND_NEAR, KIND_STREET, KIND_ZONE, Footprint, alpha_cut, footprint
 from planner.errors import RoutingError
 from planner.fuzzy import Fuzzy, Trapezoidal
 
@@ -147,27 +147,30 @@ def _rows(rows: list[tuple], clearance_s: float) -> Footprint:
 def _in_place(leg, airspace: Airspace, layers: Sequence, until: float, h: float,
               ground_m: float | None = None) -> Footprint:
     """A drone that stays on ``leg`` from the footprint's departure for ``until`` seconds (a hold), or that
-    descends there to ``ground_m`` within them: the leg's pieces, and for a descent every level at or below
-    it on the same ground."""
+    descends there to ``ground_m`` within them: the leg's pieces (its nearby ones whole), and for a descent
+    those of every level at or below it on the same ground."""
     entered = 0.0
     down = ground_m is not None
     vertical, piece, *rest = airspace.leg_pieces(leg)
     tail_zone, head_zone = rest[-2:]
     if vertical:
-        rows = [(piece, KIND_COLUMN, -1, 1, entered, until)] + [(z, KIND_ZONE, -1, 1, entered, until) for z in rest[0]]
-        if down:
-            column = SimpleNamespace(tail=leg.tail, head=leg.tail, altitude_from_m=leg.ceiling_m, altitude_to_m=ground_m,
-                                     horizontal_m=0.0)
-            rows += [(z, KIND_ZONE, -1, 1, entered, until) for z in airspace.crossed_zones(column)]
-        return _rows(rows, h)
+        column = SimpleNamespace(tail=leg.tail, head=leg.tail, altitude_from_m=leg.ceiling_m,
+                                 altitude_to_m=ground_m if down else leg.floor_m, horizontal_m=0.0)
+        zones = dict.fromkeys([*rest[0], *airspace.crossed_zones(column)])
+        near = dict.fromkeys(p for p, *_ in (*airspace.near_rows(leg), *airspace.near_rows(column)))
+        rows = [(piece, KIND_COLUMN, -1, 1, entered, until)] + [(z, KIND_ZONE, -1, 1, entered, until) for z in zones]
+        return _rows(rows + [(p, KIND_NEAR, -1, 1, entered, until) for p in near], h)
     below = [layer for layer in layers if layer.altitude_m < leg.ceiling_m + airspace.separation.vertical_m] \
         if down else []
-    streets = [airspace.street(SimpleNamespace(tail=(layer.name, leg.tail[1]), head=(layer.name, leg.head[1])))
-               for layer in below] or [(piece, rest[0])]
+    arcs = [SimpleNamespace(tail=(layer.name, leg.tail[1]), head=(layer.name, leg.head[1]), altitude_from_m=layer.altitude_m,
+                            altitude_to_m=layer.altitude_m, horizontal_m=leg.horizontal_m) for layer in below] or [leg]
+    streets = [airspace.street(arc) for arc in arcs]
     zones = {tail_zone, head_zone} | {airspace.zone((layer.name, end[1])) for layer in below
                                       for end in (leg.tail, leg.head)}
+    near = dict.fromkeys((p, d) for arc in arcs for p, d, *_ in airspace.near_rows(arc))
     rows = [(s, KIND_STREET, d, int(down), entered, until) for s, d in dict.fromkeys(streets)]
     rows += [(z, KIND_ZONE, -1, int(down), entered - h, until) for z in sorted(zones)]
+    rows += [(p, KIND_NEAR, d, int(down), entered, until) for p, d in near]
     return _rows(rows, h)
 
 
