@@ -14,6 +14,7 @@ from _deconflict_fixtures import grid_scenario, request
 from planner.deconflict import Airspace, DeconflictSettings, Separation, deconflict
 from planner.deconflict.planner import count_conflicts as own_count
 from planner.deconflict.replan import Action, predict, replan
+from planner.deconflict.trajectory import KIND_NEAR
 
 SEP = Separation(horizontal_m=50.0, vertical_m=30.0)
 ALPHA = 0.1
@@ -169,3 +170,21 @@ def test_a_flight_that_cannot_be_told_flies_on_reported_and_one_with_no_window_l
     assert out["f1"].action is Action.UNRESOLVED and out["f1"].conflicts_with == ("f0",)
     assert out["f2"].action is Action.RESPONSE and out["f2"].response == "stay" and out["f2"].future.footprint is None
     assert not out.clear
+
+
+def test_a_hold_keeps_the_nearby_pieces_of_its_street_too():
+    """Streets 44 m apart (closer than the horizontal minimum): f0 held on row 0 holds its street's nearby
+    pieces for ever, so f1, due on row 1 beside it, stays on the ground; without the hold it would fly."""
+    network = grid_scenario(spacing_deg=0.0004).network
+    airspace = Airspace.of_network(network, SEP)
+    requests = [request(network, "f0", "0-0", "0-2", 0, k=1), request(network, "f1", "1-0", "1-2", 60, k=1)]
+    result = deconflict(requests, network.layers, DeconflictSettings(separation=SEP, conflict_possibility=ALPHA),
+                        airspace=airspace)
+    f0, f1 = result.placements
+    reached, now = late_flight(f0, 2, 1.2)
+    assert f1.departure_s > now + COMMIT_S
+    alert, hold = (replan(result.placements, airspace, result.settings, network.layers, late="f0", now_s=now,
+                          reached={"f0": reached}, policy=policy, commit_s=COMMIT_S) for policy in ("alert", "hold"))
+    assert (hold["f0"].future.footprint.kind == KIND_NEAR).any()
+    assert hold["f1"].action is Action.RESPONSE and hold["f1"].response == "stay" and hold.clear
+    assert alert["f1"].action in (Action.KEPT, Action.RETIMED) and alert.clear
