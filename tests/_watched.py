@@ -137,5 +137,6 @@ def _read_tlog(path: Path) -> list[tuple[float, object]]:
     first = struct.unpack(">Q", raw[:8])[0] / 1e6 if raw else None
     while (m := log.recv_match()) is not None:
         out.append((m._timestamp, m))
+    log.close()
     assert not out or abs(out[0][0] - first) < 1e-3
     return out

@@ -106,7 +106,9 @@ def test_a_flight_with_no_departure_left_in_its_window_stays_on_the_ground_its_m
     drones = [{**d, "flavour": "ardupilot"} for d in DRONES]
     flown = fly_watched({1: FaultScript(speed_factor=0.8)}, drones=drones, replan=True, until_s=400.0,
                         max_delay_s=200)
-    first = next(r for r in flown.replanning.replans if r["b"].action is not Action.KEPT)
+    moved = [r for r in flown.replanning.replans if r["b"].action is not Action.KEPT]
+    assert moved, ([(r.now_s, r["b"].action) for r in flown.replanning.replans], flown.drone("a")["transitions"])
+    first = moved[0]
     assert first["b"].action is Action.RESPONSE and first["b"].response == "stay"
     report = next(r for r in flown.reports if r.drone == "b")
     assert report.result is Verdict.CANCELLED and report.start is None
