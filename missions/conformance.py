@@ -18,7 +18,9 @@ cause of the excursion that begins:
   drone is then is not known to be conforming);
 * **late**: a leg's end item not reached by its latest exit (the upper end of the leg's α-cut exit
   window), or **early**: the leg's end reached before its earliest exit, until that time;
-* **outside its volumes**: the last position outside every volume of its intent active at its time.
+* **outside its volumes**: the last position outside every volume of its intent active at its time
+  (not once it is down again with every leg done: on the ground it holds no airspace, even if it
+  disarms after its last volume has closed).
 
 An excursion longer than ``OiMaxDurationPerExcursionSeconds`` (10 s), or out time beyond what
 ``OiMinConformancePercent`` (95 %) leaves of the flight's planned duration (5 % of it), makes the flight
@@ -106,6 +108,7 @@ class _Seen:
     battery_first: int | None = None
     battery_pct: int | None = None
     airborne: bool = False
+    down: bool = False               # on the ground again after being airborne
     armed_since_departure: bool = False
     reached: dict[int, float] = field(default_factory=dict)
 
@@ -155,17 +158,17 @@ class Conformance:
         """The landed state: once airborne, back on the ground ends the last leg."""
         seen = self._seen
         if not on_ground and self.state is not State.PLANNED:
-            seen.airborne = True
+            seen.airborne, seen.down = True, False
         elif on_ground and seen.airborne:
+            seen.down = True
             self._touchdown(t)
         return self.tick(t)
 
     def armed(self, t: float, armed: bool) -> list[Transition]:
         """The armed flag: disarmed after its departure, having been armed, the flight has ended."""
-        seen = self._seen
+        seen, out = self._seen, self.tick(t)                  # departed by now?
         if armed and self.state is not State.PLANNED:
             seen.armed_since_departure = True
-        out = self.tick(t)
         if not armed and seen.armed_since_departure and self.state is not State.ENDED:
             if seen.airborne:
                 self._touchdown(t)
@@ -203,12 +206,10 @@ class Conformance:
             if t < self.plan.departure_s:
                 return []
             out += self._move(self.plan.departure_s, State.CONFORMING, "departed: its intent is active")
-        rule, cause = self._fault(t)
+        rule, cause, since = self._fault(t)
         excursion = self.excursions[-1] if self.excursions and self.excursions[-1].end is None else None
         if cause is not None and excursion is None:
-            start = t - (t - self._seen.position_t if self._seen.position_t is not None else 0.0) \
-                if rule == "no position" else t
-            excursion = Excursion(max(start, self.plan.departure_s), cause, rule)
+            excursion = Excursion(max(since, self.plan.departure_s), cause, rule)
             self.excursions.append(excursion)
         elif cause is None and excursion is not None:
             excursion.end = t
@@ -297,21 +298,24 @@ class Conformance:
 
     # --- helpers --------------------------------------------------------------------------------------------
 
-    def _fault(self, t: float) -> tuple[str | None, str | None]:
+    def _fault(self, t: float) -> tuple[str | None, str | None, float]:
+        """The rule that holds at ``t``, its cause and since when it holds (an excursion's start: the last
+        position for no position, the latest exit for late, the leg's end for early, the position for a
+        volume); ``(None, None, t)`` when none does."""
         seen = self._seen
         last = seen.position_t if seen.position_t is not None else max(self._watched_from, self.plan.departure_s)
         if t - last > self.stale_s:
-            return "no position", f"no position for {t - last:.1f} s"
+            return "no position", f"no position for {t - last:.1f} s", last
         leg = self._current_leg()
         if leg is not None and t > leg.exit[1]:
-            return "late", f"late: leg {leg.leg} ({leg.kind}) not left by its latest exit"
+            return "late", f"late: leg {leg.leg} ({leg.kind}) not left by its latest exit", leg.exit[1]
         for window in self.plan.legs:
             reached = seen.reached.get(window.leg)
             if reached is not None and t < window.exit[0]:
-                return "early", f"early: leg {window.leg} ({window.kind}) left before its earliest exit"
-        if seen.outside is not None:
-            return "volume", f"outside its volumes: {seen.outside}"
-        return None, None
+                return "early", f"early: leg {window.leg} ({window.kind}) left before its earliest exit", reached
+        if seen.outside is not None and not (seen.down and leg is None):
+            return "volume", f"outside its volumes: {seen.outside}", seen.position_t
+        return None, None, t
 
     def _current_leg(self):
         """The first timed leg whose end has not been reached (None: every one reached)."""
