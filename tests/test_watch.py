@@ -1,0 +1,133 @@
+"""gateway.watch, sans-IO: a Watch fed a planned drone's messages on the driver's clock, its snapshot and
+report read against what was fed (positions, modes by pymavlink's names, UTC = driver clock + offset),
+its response started at the first fall out of conformance, and the FleetWatch's snapshots: once a second
+and at once when a watch ends."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from pymavlink import mavutil
+
+from _live import planned_fleet
+from gateway.dialect import mavlink
+from gateway.messages import (Address, CommandLong, ExtendedSysState, GlobalPositionInt, Heartbeat,
+                              MissionItemReached, SysStatus)
+from gateway.response import Policy
+from gateway.watch import FleetWatch, Watch
+from missions.items import Flavour
+
+VEHICLE = Address(1, 1)
+#: The driver's clock reads 1000 s a minute before drone a's departure.
+T0 = 1000.0
+ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED | mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+AUTO, LOITER = 3, 5
+
+
+@pytest.fixture(scope="module")
+def plan():
+    return planned_fleet()[1]["a"]
+
+
+def heartbeat(mode: int, armed: bool = True) -> Heartbeat:
+    return Heartbeat(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,
+                     base_mode=ARMED if armed else mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, custom_mode=mode)
+
+
+def position(plan, now: float, north_m: float = 0.0, alt_m: float = 20.0, vx: int = 300, vy: int = -400):
+    """Over home (``north_m`` north of it) at ``alt_m``, as GLOBAL_POSITION_INT encodes it."""
+    lat = plan.home[0] + north_m / 111_320.0
+    return GlobalPositionInt(int(now * 1000), round(lat * 1e7), round(plan.home[1] * 1e7), 0, int(alt_m * 1000),
+                             vx, vy, 0)
+
+
+def watched(plan, fleet=None, policy=Policy.HOLD) -> tuple[Watch, float, list]:
+    offset = plan.departure_s - 60.0 - T0
+    moves: list = []
+    watch = Watch(plan, VEHICLE, Flavour.ARDUPILOT, policy, utc_offset_s=offset, fleet=fleet,
+                  on_transition=lambda drone, move: moves.append((drone, move)))
+    watch.start(T0)
+    return watch, offset, moves
+
+
+def test_its_snapshot_shows_what_the_vehicle_said(plan):
+    watch, offset, _ = watched(plan)
+    departure = plan.departure_s - offset
+    watch.receive(VEHICLE, heartbeat(AUTO), departure + 0.1)
+    watch.receive(VEHICLE, SysStatus(12_300, 850, 97), departure + 0.2)
+    watch.receive(VEHICLE, position(plan, departure + 0.3), departure + 0.3)
+    shown = watch.snapshot(departure + 0.5)
+    assert shown == {
+        "drone": "a", "system_id": 1, "state": "conforming",
+        "position": {"lat": pytest.approx(plan.home[0], abs=1e-7), "lon": pytest.approx(plan.home[1], abs=1e-7),
+                     "alt_m": 20.0, "ground_speed_m_s": 5.0, "age_s": 0.2},
+        "leg": 0, "lateness_s": None, "battery_pct": 97, "mode": AUTO, "mode_name": mavutil.mode_mapping_acm[AUTO],
+        "armed": True, "excursion": None, "response": None}
+
+
+def test_the_first_fall_out_of_conformance_starts_the_policy_and_the_report_dates_it_in_utc(plan):
+    watch, offset, moves = watched(plan, policy=Policy.HOLD)
+    departure = plan.departure_s - offset
+    watch.receive(VEHICLE, heartbeat(AUTO), departure)
+    out, now = [], departure
+    while now < departure + 15.0:                                    # 200 m north of home: outside its volumes
+        now = round(now + 0.2, 6)
+        out += watch.receive(VEHICLE, position(plan, now, north_m=200.0), now)
+    [command] = [m for m in out if isinstance(m, CommandLong)]
+    assert command.command == mavlink.MAV_CMD_DO_SET_MODE and command.param2 == LOITER
+    [(_, activated), (_, fell)] = moves
+    assert (activated.new.value, fell.new.value) == ("conforming", "nonconforming")
+    shown = watch.snapshot(now)
+    assert shown["state"] == "nonconforming" and shown["excursion"].startswith("outside its volumes")
+    assert shown["response"] == "commanded, not yet confirmed"
+    watch.receive(VEHICLE, heartbeat(LOITER), now + 0.1)
+    watch.receive(VEHICLE, position(plan, now + 0.2, north_m=200.0, vx=0, vy=0), now + 0.2)
+    report = watch.report(now + 0.3)
+    response = report["response"]
+    assert (response["policy"], response["result"], response["mode"]) == ("hold", "confirmed by its mode and position",
+                                                                         LOITER)
+    assert response["commanded_utc"] == pytest.approx(fell.t, abs=0.21)       # answered within a sample
+    assert response["mode_utc"] == pytest.approx(now + 0.1 + offset, abs=1e-3)
+    assert response["settled_utc"] == pytest.approx(now + 0.2 + offset, abs=1e-3)
+    [excursion] = report["excursions"]
+    assert excursion["rule"] == "volume" and excursion["open"]
+    assert excursion["start_utc"] == pytest.approx(departure + 0.2 + offset, abs=1e-3)
+    assert excursion["length_s"] == pytest.approx(report["out_s"])
+    assert [(t["from"], t["to"]) for t in report["transitions"]] == [("planned", "conforming"),
+                                                                    ("conforming", "nonconforming")]
+    flown = report["seconds"]["conforming"] + report["seconds"]["nonconforming"]
+    assert report["conforming_share"] == pytest.approx(report["seconds"]["conforming"] / flown, abs=1e-4)
+    assert report["seconds"]["planned"] == pytest.approx(60.0, abs=1e-3)
+
+
+def test_it_ends_when_the_flight_has_landed_and_disarmed(plan):
+    watch, offset, _ = watched(plan)
+    departure = plan.departure_s - offset
+    watch.receive(VEHICLE, heartbeat(AUTO), departure + 0.1)
+    watch.receive(VEHICLE, ExtendedSysState(0, mavlink.MAV_LANDED_STATE_IN_AIR), departure + 0.2)
+    watch.receive(VEHICLE, MissionItemReached(plan.legs[0].seq), departure + 0.3)
+    watch.receive(VEHICLE, ExtendedSysState(0, mavlink.MAV_LANDED_STATE_ON_GROUND), departure + 0.4)
+    assert not watch.done
+    watch.receive(VEHICLE, heartbeat(AUTO, armed=False), departure + 0.5)
+    assert watch.done and watch.next_deadline() is None
+    report = watch.report(departure + 1.0)
+    assert report["state"] == "ended" and report["legs"][0]["reached_utc"] == pytest.approx(departure + 0.3 + offset)
+
+
+def test_the_fleet_publishes_once_a_second_and_when_a_watch_ends(plan):
+    fleet, seen = FleetWatch(), []
+    fleet.subscribe(seen.append)
+    watch, offset, _ = watched(plan, fleet=fleet)
+    assert [s["t"] for s in seen] == [T0] and seen[0]["utc"] == pytest.approx(T0 + offset)
+    departure = plan.departure_s - offset
+    for k in range(1, 30):                                          # 5 Hz for 6 s: one a second
+        watch.on_timeout(T0 + 0.2 * k)
+    assert [math.floor(s["t"]) for s in seen] == [1000, 1001, 1002, 1003, 1004, 1005]
+    watch.receive(VEHICLE, heartbeat(AUTO), departure + 0.1)
+    watch.receive(VEHICLE, heartbeat(AUTO, armed=False), departure + 0.2)     # disarmed: ends within the second
+    last = seen[-1]
+    assert last["t"] == departure + 0.2 and last["done"] and last["vehicles"][0]["state"] == "ended"
+    assert not any(s["done"] for s in seen[:-1])
+    assert fleet.snapshot(departure + 0.3)["utc"] == pytest.approx(departure + 0.3 + offset)
+    assert FleetWatch().snapshot(5.0) == {"t": 5.0, "utc": None, "done": True, "vehicles": []}
