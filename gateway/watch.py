@@ -7,15 +7,19 @@ the driver's clock plus ``utc_offset_s``), and when the flight first becomes non
 the scenario's policy (:class:`gateway.response.Response`). It ends when the flight has ended (landed
 and disarmed) or at ``until`` (driver clock).
 
-A :class:`FleetWatch` holds every drone's watch and, once a second of the driver's clock, hands its
-subscribers :meth:`FleetWatch.snapshot`: plain data a web page or a table can show (per vehicle its
-position, conformance state, lateness, battery and current leg; a new trail point each second).
+A :class:`FleetWatch` holds every drone's watch and, once a second of the driver's clock and at once
+when a drone's watch ends, hands its subscribers :meth:`FleetWatch.snapshot`: plain data a web page or
+a table can show (the time in UTC; per vehicle its position, conformance state, lateness, battery,
+current leg and flight mode by name; a new trail point each second), the last one showing every drone
+that has ended as ended.
 """
 
 from __future__ import annotations
 
 import math
 from typing import Callable
+
+from pymavlink import mavutil
 
 from gateway.messages import Address, Message
 from gateway.protocol import GCS_ADDRESS, Outcome, Result
@@ -25,7 +29,7 @@ from missions.conformance import Conformance, State, Transition
 from missions.items import Flavour
 from missions.plan4d import PlannedFlight
 
-__all__ = ["Watch", "FleetWatch"]
+__all__ = ["Watch", "FleetWatch", "mode_name"]
 
 
 class Watch:
@@ -137,6 +141,7 @@ class Watch:
             "leg": c.current_leg, "lateness_s": None if lateness is None else round(lateness, 2),
             "battery_pct": None if self.battery is None else self.battery.remaining_pct,
             "mode": None if self.mode is None else self.mode.custom_mode,
+            "mode_name": None if self.mode is None else mode_name(self.flavour, self.mode.custom_mode),
             "armed": None if self.mode is None else self.mode.armed,
             "excursion": next((e.cause for e in c.excursions[-1:] if e.end is None), None),
             "response": None if self.response is None else self.response.outcome.result.value,
@@ -175,29 +180,47 @@ def _response_json(outcome: ResponseOutcome, offset: float) -> dict:
             "mode_utc": utc(outcome.mode_at), "settled_utc": utc(outcome.settled_at), "message": outcome.message}
 
 
+def mode_name(flavour: Flavour, custom_mode: int) -> str:
+    """A HEARTBEAT's ``custom_mode`` as its autopilot names it (pymavlink's tables of ArduCopter's modes and
+    PX4's main and sub modes; the number itself when unknown)."""
+    if flavour is Flavour.ARDUPILOT:
+        return mavutil.mode_mapping_acm.get(custom_mode, str(custom_mode))
+    return mavutil.interpret_px4_mode(mavutil.mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, custom_mode)
+
+
 class FleetWatch:
-    """Every drone's watch, and a snapshot of them all once a second of the driver's clock (module docstring)."""
+    """Every drone's watch, and a snapshot of them all once a second of the driver's clock and when a watch
+    ends (module docstring). Its watches share one UTC offset (:func:`gateway.fleet.upload_fleet`'s)."""
 
     def __init__(self) -> None:
         self.watches: dict[str, Watch] = {}
         self._subscribers: list[Callable[[dict], None]] = []
         self._second = -math.inf
+        self._ended = 0
 
     def add(self, watch: Watch) -> None:
         self.watches[watch.drone] = watch
 
     def subscribe(self, callback: Callable[[dict], None]) -> None:
-        """Call ``callback(snapshot)`` once a second from now on."""
+        """Call ``callback(snapshot)`` once a second, and when a watch ends, from now on."""
         self._subscribers.append(callback)
 
+    @property
+    def done(self) -> bool:
+        """Whether every watch so far has ended (a drone not yet started has none)."""
+        return all(w.done for w in self.watches.values())
+
     def snapshot(self, now: float) -> dict:
-        """``{"t": driver clock, "vehicles": [per vehicle, Watch.snapshot]}``."""
-        return {"t": now, "vehicles": [w.snapshot(now) for w in self.watches.values()]}
+        """``{"t": driver clock, "utc": UTC s (None: no watch yet), "done": every watch ended, "vehicles":
+        [per vehicle, Watch.snapshot]}``."""
+        offset = next((w.offset for w in self.watches.values()), None)
+        return {"t": now, "utc": None if offset is None else now + offset, "done": self.done,
+                "vehicles": [w.snapshot(now) for w in self.watches.values()]}
 
     def tick(self, now: float) -> None:
-        second = math.floor(now)
-        if second > self._second and self._subscribers:
-            self._second = second
+        second, ended = math.floor(now), sum(w.done for w in self.watches.values())
+        if (second > self._second or ended != self._ended) and self._subscribers:
+            self._second, self._ended = second, ended
             snapshot = self.snapshot(now)
             for callback in self._subscribers:
                 callback(snapshot)

@@ -14,9 +14,11 @@ import math
 import struct
 import tempfile
 import time
+from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
+from typing import Callable
 
 from pymavlink import mavutil
 
@@ -33,7 +35,7 @@ from sitl_stubs.peer import Peer
 from zsp.deconfliction import deconflict_scenario, departure_times, planned_holds
 from zsp.flying import conformance_report, watch_flights
 from zsp.jobs import mission_builder
-from zsp.scenario import load_scenario
+from zsp.scenario import Scenario, load_scenario
 
 SPEEDUP = 20.0
 #: Vehicle seconds from the upload to the plan's time 0.
@@ -69,8 +71,10 @@ class Flown:
 
 
 def fly_watched(faults: dict[int, FaultScript], *, response: str = "alert", enable_fence: bool = True,
-                until_s: float = 400.0) -> Flown:
-    """Fly :data:`DRONES` with ``faults`` per system id, answered by ``response`` (module docstring)."""
+                until_s: float = 400.0,
+                on_fleet: Callable[[Scenario, FleetWatch], AbstractContextManager] | None = None) -> Flown:
+    """Fly :data:`DRONES` with ``faults`` per system id, answered by ``response`` (module docstring);
+    ``on_fleet(scenario, fleet)`` is entered around the flight (e.g. the fleet's live map) and left after it."""
     document = scenario_document(response)
     scenario = load_scenario(document)
     result, _ = deconflict_scenario(scenario)
@@ -100,9 +104,10 @@ def fly_watched(faults: dict[int, FaultScript], *, response: str = "alert", enab
                              on_transition=lambda drone, move: detected.append((drone, move, utc())))
         with tempfile.TemporaryDirectory() as out:
             tlogs = Tlogs(out, {scenario.vehicle(d).system_id: d.id for d in scenario.drones}, clock=utc)
-            reports = upload_fleet(targets, clock=clock, utc=utc, speedup=SPEEDUP, enable_fence=enable_fence,
-                                   start_timing=StartTiming(arm_lead_s=3.0), then=then,
-                                   on_link=lambda link: setattr(link, "tap", tlogs))
+            with on_fleet(scenario, fleet) if on_fleet is not None else nullcontext():
+                reports = upload_fleet(targets, clock=clock, utc=utc, speedup=SPEEDUP, enable_fence=enable_fence,
+                                       start_timing=StartTiming(arm_lead_s=3.0), then=then,
+                                       on_link=lambda link: setattr(link, "tap", tlogs))
             tlogs.close()
             assert all(r.ok for r in reports), [r.error for r in reports]
             report = conformance_report(fleet, clock(), scenario="grid", policy=Policy(response))

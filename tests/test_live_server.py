@@ -16,7 +16,7 @@ import pytest
 from pyproj import Geod
 from shapely.geometry import LineString, Polygon
 
-from _live import START, planned_fleet, planned_map
+from _live import READ_S, START, Stream, planned_fleet, planned_map
 from gateway.messages import Address, GlobalPositionInt, Heartbeat
 from gateway.response import Policy
 from gateway.watch import FleetWatch, Watch
@@ -27,8 +27,6 @@ from zsp.live import LiveMap, serve_fleet
 from zsp.live.layers import reservations_layer
 from zsp.live.server import HOST
 
-#: s: the longest any one read of these tests may wait.
-READ_S = 5.0
 GEOD = Geod(ellps="WGS84")
 
 
@@ -51,35 +49,6 @@ def get(port: int, path: str, host: str | None = None) -> tuple[int, dict, bytes
     body = response.read()
     connection.close()
     return response.status, dict(response.getheaders()), body
-
-
-class Stream:
-    """A reader of ``/events``: :meth:`next` is the next ``(event, data)``."""
-
-    def __init__(self, port: int) -> None:
-        self.connection = http.client.HTTPConnection(HOST, port, timeout=READ_S)
-        self.connection.request("GET", "/events")
-        self.response = self.connection.getresponse()
-        assert self.response.status == 200
-        assert self.response.getheader("Content-Type") == "text/event-stream"
-
-    def next(self) -> tuple[str, object] | None:
-        """The next event (comments and the ``retry`` field skipped); None when the stream has ended."""
-        event, data = "message", []
-        while True:
-            line = self.response.fp.readline()
-            if not line:
-                return None
-            line = line.decode().rstrip("\n")
-            if line == "" and data:
-                return event, json.loads("\n".join(data))
-            if line.startswith("event: "):
-                event = line[7:]
-            elif line.startswith("data: "):
-                data.append(line[6:])
-
-    def close(self) -> None:
-        self.connection.close()
 
 
 def snapshot(t: float, *positions) -> dict:

@@ -6,7 +6,8 @@ the same preparation, checks and tables); each drone's job then goes on with its
 Every state change is one line on stderr as it happens; at the end the conformance table, a tlog per
 vehicle (:mod:`gateway.tlog`) and ``conformance.json`` (:func:`zsp.flying.conformance_report`) in ``--out``.
 With ``--web PORT`` the fleet's live map (:func:`zsp.live.serve_fleet`) is served from the end of the
-planning until the last drone is done, its address a line on stderr.
+planning until ``--web-linger`` seconds after the last drone is done (the page then shows the final
+state), its address a line on stderr.
 """
 
 from __future__ import annotations
@@ -45,9 +46,12 @@ def run(args: argparse.Namespace) -> int:
         tlogs = Tlogs(out, {t.system: t.drone for t in prepared.targets})
         stack.callback(tlogs.close)
         reports = upload_command.upload(prepared, args, then=then, on_link=lambda link: setattr(link, "tap", tlogs))
-    upload_command.report_tables(prepared, reports, args)
-    report = conformance_report(fleet, time.monotonic(), scenario=prepared.scenario.name, policy=monitor.response)
-    (out / "conformance.json").write_text(json.dumps(report, indent=1) + "\n")
-    console.print_table(conformance_table(report))
+        upload_command.report_tables(prepared, reports, args)
+        report = conformance_report(fleet, time.monotonic(), scenario=prepared.scenario.name, policy=monitor.response)
+        (out / "conformance.json").write_text(json.dumps(report, indent=1) + "\n")
+        console.print_table(conformance_table(report))
+        if args.web is not None and args.web_linger > 0:
+            print(f"live map: open {args.web_linger:g} s more", file=sys.stderr)
+            time.sleep(args.web_linger)
     fell_out = sum(any(t["to"] in ("nonconforming", "contingent") for t in d["transitions"]) for d in report["drones"])
     return console.exit_code(len(prepared.unplanned) + sum(not r.ok for r in reports) + fell_out)

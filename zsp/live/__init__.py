@@ -7,7 +7,7 @@
   the page, those layers and a server-sent-events stream of the fleet's snapshots
   (:meth:`gateway.watch.FleetWatch.snapshot`), with every drone's trail for a page opened late.
 * :mod:`zsp.live.fleet`: :func:`serve_fleet`, the map of a :class:`gateway.watch.FleetWatch`, fed
-  once a second as the fleet's watch ticks, its snapshots stamped with UTC and flight-mode names.
+  as the fleet's watch publishes its snapshots (once a second, and when a drone's watch ends).
 * ``static/``: the page (HTML, JavaScript, CSS) and Leaflet, the map library, shipped with the
   package (its licence beside it): no tiles, no internet, vector layers only.
 """

@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
-from zsp.argtypes import port, positive_number
+from zsp.argtypes import non_negative_number, port, positive_number
 from zsp.parsers.upload import add_upload_options
+
+#: s the live map stays open once the last drone is done, so that an open page shows the fleet's end.
+WEB_LINGER_S = 5.0
 
 
 def register(subparsers) -> None:
@@ -28,3 +31,6 @@ def register(subparsers) -> None:
     fly.add_argument("--web", type=port, default=None, metavar="PORT",
                      help="show the fleet on a live map at http://127.0.0.1:PORT/ while it flies (0: a free port, "
                           "printed; loopback only): airways, reservations, positions, trails, conformance, a table")
+    fly.add_argument("--web-linger", type=non_negative_number, default=WEB_LINGER_S, metavar="S",
+                     help=f"with --web: keep the map open S seconds after the last drone is done, its final state "
+                          f"shown (default {WEB_LINGER_S:g})")
