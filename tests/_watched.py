@@ -70,6 +70,17 @@ class Flown:
         return [(t, m) for t, m in self.tlogs[name] if m.get_type() == kind]
 
 
+def planned_batteries(scenario: Scenario, placements: dict) -> dict[int, BatterySpec]:
+    """Per system id, a pack of the drone's aircraft that draws its plan's modal energy over its modal time."""
+    batteries = {}
+    for d in scenario.drones:
+        p, aircraft = placements[d.id], scenario.aircraft_of(d)
+        modal_s = p.times()[-1][1].modal - p.times()[0][0].modal
+        _, low, high, _ = p.energy_wh.corners
+        batteries[scenario.vehicle(d).system_id] = BatterySpec(aircraft.battery_wh, (low + high) / 2 * 3600 / modal_s)
+    return batteries
+
+
 def fly_watched(faults: dict[int, FaultScript], *, response: str = "alert", enable_fence: bool = True,
                 until_s: float = 400.0,
                 on_fleet: Callable[[Scenario, FleetWatch], AbstractContextManager] | None = None) -> Flown:
@@ -79,13 +90,8 @@ def fly_watched(faults: dict[int, FaultScript], *, response: str = "alert", enab
     scenario = load_scenario(document)
     result, _ = deconflict_scenario(scenario)
     placements = {p.request.id: p for p in result.placed}
-    batteries = {}
-    for d in scenario.drones:
-        p, aircraft = placements[d.id], scenario.aircraft_of(d)
-        modal_s = p.times()[-1][1].modal - p.times()[0][0].modal
-        _, low, high, _ = p.energy_wh.corners                   # drawing the plan's modal energy over its modal time
-        batteries[scenario.vehicle(d).system_id] = BatterySpec(aircraft.battery_wh, (low + high) / 2 * 3600 / modal_s)
-    with Peer("ardupilot", system_id=(1, 2), home=takeoffs(document), speedup=SPEEDUP, battery=batteries,
+    with Peer("ardupilot", system_id=(1, 2), home=takeoffs(document), speedup=SPEEDUP,
+              battery=planned_batteries(scenario, placements),
               flight_faults=faults) as peer:
         offset = time.time() - time.monotonic()
         clock, utc = peer.now, lambda: peer.now() + offset
@@ -111,13 +117,13 @@ def fly_watched(faults: dict[int, FaultScript], *, response: str = "alert", enab
             tlogs.close()
             assert all(r.ok for r in reports), [r.error for r in reports]
             report = conformance_report(fleet, clock(), scenario="grid", policy=Policy(response))
-            logs = {d.id: _read_tlog(tlogs.paths[scenario.vehicle(d).system_id]) for d in scenario.drones}
+            logs = {d.id: read_tlog(tlogs.paths[scenario.vehicle(d).system_id]) for d in scenario.drones}
         modes = {system: peer.launch(system).mode for system in (1, 2)}
     plans = {drone: watch.plan for drone, watch in fleet.watches.items()}
     return Flown(plans, report, detected, logs, modes)
 
 
-def _read_tlog(path: Path) -> list[tuple[float, object]]:
+def read_tlog(path: Path) -> list[tuple[float, object]]:
     """Every message of a tlog with its time, read by pymavlink (its own stamps checked against ours)."""
     log = mavutil.mavlink_connection(str(path), dialect="ardupilotmega")
     out = []

@@ -1,15 +1,25 @@
-"""``zsp fly``'s command line: its bad input is one line and exit 2, before anything is planned or sent."""
+"""``zsp fly``'s command line: its bad input is one line and exit 2, before anything is planned or sent; and a
+whole run on simulated vehicles, to the end."""
 
 from __future__ import annotations
 
 import json
+import math
 import socket
+import time
 from datetime import datetime, timedelta, timezone
 
 import pytest
+from pymavlink import mavutil
 
-from _watched import scenario_document
+from _deconflict_fixtures import grid_data
+from _gateway_fixtures import takeoffs
+from _watched import planned_batteries, read_tlog, scenario_document
+from sitl_stubs.failsafe import AUTO as AUTO_MODE
+from sitl_stubs.peer import Peer
 from zsp.cli import main
+from zsp.deconfliction import deconflict_scenario
+from zsp.scenario import load_scenario
 
 
 @pytest.mark.parametrize("monitor, message", [
@@ -48,3 +58,63 @@ def test_a_taken_web_port_is_one_line_before_anything_is_sent(tmp_path, capsys):
     err = capsys.readouterr().err.splitlines()
     assert err[-1].startswith(f"zsp fly: error: --web {port}: cannot listen on 127.0.0.1:{port}: "), err
     assert not list(tmp_path.glob("*.tlog"))                      # nothing was opened, let alone sent
+
+
+#: A short plan for a flight at the wall clock's pace: two drones, one 110 m street each, at 20 m.
+SHORT = [{"id": "a", "system_id": 1, "origin": "0-0", "destination": "0-1", "flavour": "ardupilot"},
+         {"id": "b", "system_id": 2, "origin": "1-0", "destination": "1-1", "flavour": "ardupilot"}]
+#: s from the command to the plan's time 0: its planning, upload, verify and clock measurement.
+LEAD_S = 15
+
+
+def test_zsp_fly_flies_a_short_plan_on_simulated_vehicles_to_the_end(tmp_path, capsys):
+    """``zsp fly`` as typed, against two simulated ArduCopters over loopback UDP at the wall clock's pace
+    (a sped-up vehicle's UTC runs ahead of ours, as ArduPilot SITL's --speedup does: its plan's times would
+    not be its own), until both have landed and disarmed: exit 0, a tlog per vehicle pymavlink reads,
+    conformance.json as zsp.flying.conformance_report documents it, the table on stdout."""
+    document = {**grid_data(2, 2, spacing_deg=0.001, beta=0.2, layers=(("low", 20.0),), drones=SHORT),
+                "monitor": {"response": "hold"}}
+    path = tmp_path / "short.json"
+    path.write_text(json.dumps(document))
+    scenario = load_scenario(document)
+    result, _ = deconflict_scenario(scenario)
+    placements = {p.request.id: p for p in result.placed}
+    out = tmp_path / "flown"
+    with Peer("ardupilot", system_id=(1, 2), home=takeoffs(document),
+              battery=planned_batteries(scenario, placements)) as peer:
+        start = datetime.fromtimestamp(math.ceil(time.time()) + LEAD_S, timezone.utc)
+        code = main(["fly", str(path), "--deconflict", "--start", start.strftime("%Y-%m-%dT%H:%M:%SZ"),
+                     "--link", f"a={peer.url}", "--link", f"b={peer.url}", "--out", str(out)])
+        modes = {system: peer.launch(system).mode for system in (1, 2)}
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    report = json.loads((out / "conformance.json").read_text())
+    assert (report["scenario"], report["policy"]) == ("grid", "hold")
+    assert sorted(d["drone"] for d in report["drones"]) == ["a", "b"]                 # in the order they started
+    for drone in report["drones"]:
+        assert drone["state"] == "ended" and drone["response"] is None and drone["battery_fault"] is None
+        assert [(t["from"], t["to"]) for t in drone["transitions"]] == [("planned", "conforming"),
+                                                                       ("conforming", "ended")]
+        assert set(drone["seconds"]) == {"planned", "conforming", "nonconforming", "contingent"}
+        assert drone["conforming_share"] == 1.0 and drone["out_s"] < 1.0
+        placement = placements[drone["drone"]]
+        assert [leg["kind"] for leg in drone["legs"]] == [getattr(leg.kind, "value", leg.kind)
+                                                          for leg in placement.chosen.legs]
+        for leg, window in zip(drone["legs"], _windows(placement, start)):
+            assert leg["reached_utc"] is not None
+            assert leg["lateness_s"] == pytest.approx(leg["reached_utc"] - window["modal"], abs=1e-3)
+        log = read_tlog(out / f"{drone['drone']}.tlog")
+        kinds = {m.get_type() for _, m in log}
+        assert {"HEARTBEAT", "GLOBAL_POSITION_INT", "MISSION_ITEM_REACHED", "COMMAND_LONG", "COMMAND_ACK"} <= kinds
+        assert all(m.get_srcSystem() in (drone["system_id"], 255) for _, m in log)
+        landed = [t for t, m in log if m.get_type() == "HEARTBEAT" and m.get_srcSystem() == drone["system_id"]
+                  and not m.base_mode & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED]
+        assert landed[-1] >= drone["transitions"][-1]["t_utc"] - 0.01
+    assert modes == {1: AUTO_MODE, 2: AUTO_MODE}                           # flown as planned, never commanded
+    table = captured.out[captured.out.index("conformance"):]
+    assert all(line in table for line in ("a", "b", "ended", "100.0 %"))
+
+
+def _windows(placement, start) -> list[dict]:
+    """Per leg, its modal exit (UTC s), from the placement's own fuzzy times."""
+    return [{"modal": start.timestamp() + float(times[1].modal)} for times in placement.times()]
