@@ -10,6 +10,7 @@ import time
 from datetime import datetime, timedelta, timezone
 
 import pytest
+from matplotlib.image import imread
 from pymavlink import mavutil
 
 from _deconflict_fixtures import grid_data
@@ -19,6 +20,7 @@ from sitl_stubs.failsafe import AUTO as AUTO_MODE
 from sitl_stubs.peer import Peer
 from zsp.cli import main
 from zsp.deconfliction import deconflict_scenario
+from zsp.plot_flown import FILE_NAME
 from zsp.scenario import load_scenario
 
 
@@ -71,7 +73,7 @@ def test_zsp_fly_flies_a_short_plan_on_simulated_vehicles_to_the_end(tmp_path, c
     """``zsp fly`` as typed, against two simulated ArduCopters over loopback UDP at the wall clock's pace
     (a sped-up vehicle's UTC runs ahead of ours, as ArduPilot SITL's --speedup does: its plan's times would
     not be its own), until both have landed and disarmed: exit 0, a tlog per vehicle pymavlink reads,
-    conformance.json as zsp.flying.conformance_report documents it, the table on stdout."""
+    conformance.json as zsp.flying.conformance_report documents it, the picture, the table on stdout."""
     document = {**grid_data(2, 2, spacing_deg=0.001, beta=0.2, layers=(("low", 20.0),), drones=SHORT),
                 "monitor": {"response": "hold"}}
     path = tmp_path / "short.json"
@@ -111,6 +113,8 @@ def test_zsp_fly_flies_a_short_plan_on_simulated_vehicles_to_the_end(tmp_path, c
                   and not m.base_mode & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED]
         assert landed[-1] >= drone["transitions"][-1]["t_utc"] - 0.01
     assert modes == {1: AUTO_MODE, 2: AUTO_MODE}                           # flown as planned, never commanded
+    height, width, _ = imread(out / FILE_NAME).shape                       # the picture of planned against flown
+    assert width > height > 0
     table = captured.out[captured.out.index("conformance"):]
     assert all(line in table for line in ("a", "b", "ended", "100.0 %"))
 

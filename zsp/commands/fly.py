@@ -4,7 +4,8 @@ The upload and the start are ``zsp upload --deconflict --start-missions``'s (:mo
 the same preparation, checks and tables); each drone's job then goes on with its watch
 (:func:`zsp.flying.watch_flights`), on the same link, until it has landed and disarmed or ``--until``.
 Every state change is one line on stderr as it happens; at the end the conformance table, a tlog per
-vehicle (:mod:`gateway.tlog`) and ``conformance.json`` (:func:`zsp.flying.conformance_report`) in ``--out``.
+vehicle (:mod:`gateway.tlog`), ``conformance.json`` (:func:`zsp.flying.conformance_report`) and the picture
+of planned against flown times (:mod:`zsp.plot_flown`) in ``--out``.
 With ``--web PORT`` the fleet's live map (:func:`zsp.live.serve_fleet`) is served from the end of the
 planning until ``--web-linger`` seconds after the last drone is done (the page then shows the final
 state), its address a line on stderr.
@@ -25,6 +26,8 @@ from zsp import console
 from zsp.commands import upload as upload_command
 from zsp.flying import conformance_report, conformance_table, transition_line, watch_flights
 from zsp.live import serve_fleet
+from zsp.plot import save_figure
+from zsp.plot_flown import FILE_NAME, flown_times_figure
 
 
 def run(args: argparse.Namespace) -> int:
@@ -49,6 +52,9 @@ def run(args: argparse.Namespace) -> int:
         upload_command.report_tables(prepared, reports, args)
         report = conformance_report(fleet, time.monotonic(), scenario=prepared.scenario.name, policy=monitor.response)
         (out / "conformance.json").write_text(json.dumps(report, indent=1) + "\n")
+        save_figure(flown_times_figure({d: w.plan for d, w in fleet.watches.items()}, report,
+                                       start_utc=prepared.start.timestamp(), name=prepared.scenario.name),
+                    out / FILE_NAME)
         console.print_table(conformance_table(report))
         if args.web is not None and args.web_linger > 0:
             print(f"live map: open {args.web_linger:g} s more", file=sys.stderr)

@@ -19,7 +19,8 @@ def register(subparsers) -> None:
                     "its battery against the plan's energy), answer a flight that falls out of it as the "
                     "scenario's monitor.response says (alert, hold, return, land), and stay until every drone "
                     "has landed and disarmed (or --until). Prints each state change, then a conformance table; "
-                    "writes a tlog per vehicle and conformance.json. Without --deconflict each drone flies its "
+                    "writes a tlog per vehicle, conformance.json and planned-vs-flown.png (each leg's exit window "
+                    "against when it was left). Without --deconflict each drone flies its "
                     "first route at its requested departure. Exit 1 if any drone failed or fell out of conformance.",
         epilog="Example: zsp fly simulation-2 --deconflict --start 2026-12-16T17:00:00Z --out flown/")
     add_upload_options(fly)
@@ -27,7 +28,8 @@ def register(subparsers) -> None:
                      help="stop watching S seconds after the plan's time 0 (default: when every drone has landed "
                           "and disarmed)")
     fly.add_argument("--out", default=".", metavar="DIR",
-                     help="where the tlogs (DRONE.tlog) and conformance.json go (default: the current directory)")
+                     help="where the tlogs (DRONE.tlog), conformance.json and planned-vs-flown.png go (default: the "
+                          "current directory)")
     fly.add_argument("--web", type=port, default=None, metavar="PORT",
                      help="show the fleet on a live map at http://127.0.0.1:PORT/ while it flies (0: a free port, "
                           "printed; loopback only): airways, reservations, positions, trails, conformance, a table")
