@@ -89,6 +89,7 @@ import math
 from dataclasses import dataclass, replace
 from datetime import datetime, timedelta
 
+from gateway.asks import Asks
 from gateway.dialect import mavlink
 from gateway.errors import GatewayInputError, TransferFailed
 from gateway.messages import (
@@ -264,14 +265,10 @@ class _ClockWatch:
                  streams: tuple[int, ...] = (_SYSTEM_TIME,)) -> None:
         self.vehicle, self.offset, self.reply_s = vehicle, utc_offset_s, reply_s
         # one request at a time: an interval ack does not say which message it answers
-        self._asks: list[CommandLong] = [CommandLong(vehicle.system, vehicle.component, _REQUEST, 0,
-                                                     float(_SYSTEM_TIME))]
-        self._asks += [CommandLong(vehicle.system, vehicle.component, _SET_INTERVAL, 0, float(m),
-                                   float(STREAM_INTERVAL_US)) for m in streams]
-        self._asking: CommandLong | None = None
-        self._ask_sent_at = 0.0
-        self._ask_sends = 0
-        self._ask_deadline: float | None = None
+        self._asks = Asks(reply_s=reply_s, sends=_ASK_SENDS)
+        self._asks.queue = [CommandLong(vehicle.system, vehicle.component, _REQUEST, 0, float(_SYSTEM_TIME))]
+        self._asks.queue += [CommandLong(vehicle.system, vehicle.component, _SET_INTERVAL, 0, float(m),
+                                         float(STREAM_INTERVAL_US)) for m in streams]
         self.command_rtt: float | None = None
         self.refused: list[str] = []
         self.acked: list[CommandLong] = []
@@ -288,7 +285,7 @@ class _ClockWatch:
     # --- what it sends ---------------------------------------------------------------------------
 
     def begin(self, now: float) -> list[Message]:
-        return self._next_ask(now) + self.burst(now)
+        return self._asks.next(now) + self.burst(now)
 
     def burst(self, now: float) -> list[Message]:
         """Measure the boot clock again: a new round of TIMESYNC requests."""
@@ -302,30 +299,13 @@ class _ClockWatch:
         self._sync_deadline = now + _SYNC_GAP_S          # the next one, or the last one's answer
         return [Timesync(0, self._stamp)]
 
-    def _next_ask(self, now: float) -> list[Message]:
-        self._asking, self._ask_deadline = None, None
-        if not self._asks:
-            return []
-        self._asking, self._ask_sends = self._asks.pop(0), 0
-        return self._send_ask(now)
-
-    def _send_ask(self, now: float) -> list[Message]:
-        self._ask_sends += 1
-        self._ask_sent_at = now
-        self._ask_deadline = now + self.reply_s
-        return [replace(self._asking, confirmation=self._ask_sends - 1)]
-
     def deadline(self) -> float | None:
-        return min((d for d in (self._ask_deadline, self._sync_deadline) if d is not None), default=None)
+        return min((d for d in (self._asks.deadline, self._sync_deadline) if d is not None), default=None)
 
     def on_timeout(self, now: float) -> list[Message]:
-        out: list[Message] = []
-        if self._ask_deadline is not None and now >= self._ask_deadline:
-            if self._ask_sends < _ASK_SENDS:
-                out += self._send_ask(now)
-            else:
-                self.refused.append(f"{self._ask_name(self._asking)}: no answer")
-                out += self._next_ask(now)
+        out, given_up = self._asks.on_timeout(now)
+        if given_up is not None:
+            self.refused.append(f"{self._ask_name(given_up)}: no answer")
         if self._sync_deadline is not None and now >= self._sync_deadline:
             if self._burst_left > 0:
                 out += self._sync(now)
@@ -351,21 +331,22 @@ class _ClockWatch:
                 self._samples.append((rtt, msg.tc1 / 1e9 - (sent + now) / 2))
                 self._best = min(self._samples)
             return True, []
-        if isinstance(msg, CommandAck) and self._asking is not None and msg.command == self._asking.command \
+        asks = self._asks
+        if isinstance(msg, CommandAck) and asks.asking is not None and msg.command == asks.asking.command \
                 and msg.target_system in (0, own_system):
             if msg.result == mavlink.MAV_RESULT_IN_PROGRESS:
                 return True, []
-            if msg.result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED and self._ask_sends < _ASK_SENDS:
-                self._ask_deadline = now + self.reply_s     # asked again at the deadline
+            if msg.result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED and asks.sends < _ASK_SENDS:
+                asks.deadline = now + self.reply_s          # asked again at the deadline
                 return True, []
-            if self._ask_sends == 1:                         # Karn: a round trip only from a message sent once
-                self.command_rtt = now - self._ask_sent_at
+            if asks.sends == 1:                              # Karn: a round trip only from a message sent once
+                self.command_rtt = now - asks.sent_at
             if msg.result == mavlink.MAV_RESULT_ACCEPTED:
-                self.acked.append(self._asking)
+                self.acked.append(asks.asking)
             else:
-                self.refused.append(f"{self._ask_name(self._asking)}: "
+                self.refused.append(f"{self._ask_name(asks.asking)}: "
                                     f"{_RESULT_NAMES.get(msg.result, f'result {msg.result}')}")
-            return True, self._next_ask(now)
+            return True, asks.next(now)
         return False, []
 
     @staticmethod
@@ -376,7 +357,7 @@ class _ClockWatch:
 
     @property
     def asking(self) -> bool:
-        return self._asking is not None
+        return self._asks.asking is not None
 
     @property
     def measured(self) -> bool:

@@ -26,7 +26,7 @@ What is asked for, and how each firmware expects it:
   (ArduCopter ``ModeAuto::verify_command`` sends every completed item to every link).
 
 Interval acks do not say which message they answer, so the requests go one at a time, each sent up
-to three times ``reply_s`` apart. A stream from which nothing has come for ``STALL_PERIODS`` of its
+to three times ``reply_s`` apart (:class:`gateway.asks.Asks`). A stream from which nothing has come for ``STALL_PERIODS`` of its
 intervals (at least ``STALL_MIN_S``) is asked for again, at most every ``REASK_S``: a vehicle that
 rebooted, or a link that came back, gets the request again. A refusal is kept in :attr:`refused`
 (readable text) and the stream asked for again only after ``REASK_S``.
@@ -35,9 +35,10 @@ rebooted, or a link that came back, gets the request again. A refusal is kept in
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Union
 
+from gateway.asks import Asks
 from gateway.dialect import mavlink
 from gateway.errors import GatewayInputError
 from gateway.messages import (Address, CommandAck, CommandLong, ExtendedSysState, GlobalPositionInt, Heartbeat,
@@ -151,58 +152,40 @@ class Telemetry:
         self.refused: list[str] = []
         #: When anything last came from the vehicle (driver clock), None before.
         self.last_heard: float | None = None
-        self._queue: list[int] = []
-        self._asking: CommandLong | None = None
-        self._sends = 0
-        self._ask_deadline: float | None = None
+        self._asks = Asks(reply_s=self.reply_s, sends=ASK_SENDS)
         self._check_at: dict[int, float] = {}
 
     # --- what it sends ---------------------------------------------------------------------------------
 
     def start(self, now: float) -> list[Message]:
         """Ask for every stream, one after the other."""
-        self._queue = list(self.rates)
+        self._asks.queue = [self._interval(msg_id) for msg_id in self.rates]
         for msg_id in self.rates:
             self._check_at[msg_id] = now + self._stall_s(msg_id)
-        return self._next_ask(now)
+        return self._asks.next(now)
 
     def next_deadline(self) -> float | None:
-        return min([*((self._ask_deadline,) if self._ask_deadline is not None else ()), *self._check_at.values()])
+        return min([*((self._asks.deadline,) if self._asks.deadline is not None else ()), *self._check_at.values()])
 
     def on_timeout(self, now: float) -> list[Message]:
-        out: list[Message] = []
-        if self._ask_deadline is not None and now >= self._ask_deadline:
-            if self._sends < ASK_SENDS:
-                out += self._send(now)
-            else:
-                self.refused.append(f"{_NAMES[int(self._asking.param1)]} interval: no answer")
-                out += self._next_ask(now)
+        out, given_up = self._asks.on_timeout(now)
+        if given_up is not None:
+            self.refused.append(f"{_NAMES[int(given_up.param1)]} interval: no answer")
         for msg_id, at in self._check_at.items():
             if now >= at:                                   # silent for too long: ask again
                 self._check_at[msg_id] = now + max(self._stall_s(msg_id), REASK_S)
-                if msg_id not in self._queue and (self._asking is None or int(self._asking.param1) != msg_id):
-                    self._queue.append(msg_id)
-        if self._asking is None and self._queue:
-            out += self._next_ask(now)
+                if not self._asks.waiting(float(msg_id)):
+                    self._asks.queue.append(self._interval(msg_id))
+        if self._asks.asking is None and self._asks.queue:
+            out += self._asks.next(now)
         return out
 
     def _stall_s(self, msg_id: int) -> float:
         return max(STALL_PERIODS / self.rates[msg_id], STALL_MIN_S)
 
-    def _next_ask(self, now: float) -> list[Message]:
-        self._asking, self._ask_deadline = None, None
-        if not self._queue:
-            return []
-        msg_id = self._queue.pop(0)
-        self._asking = CommandLong(self.vehicle.system, self.vehicle.component, _SET_INTERVAL, 0, float(msg_id),
-                                   1e6 / self.rates[msg_id])
-        self._sends = 0
-        return self._send(now)
-
-    def _send(self, now: float) -> list[Message]:
-        self._sends += 1
-        self._ask_deadline = now + self.reply_s
-        return [replace(self._asking, confirmation=self._sends - 1)]
+    def _interval(self, msg_id: int) -> CommandLong:
+        return CommandLong(self.vehicle.system, self.vehicle.component, _SET_INTERVAL, 0, float(msg_id),
+                           1e6 / self.rates[msg_id])
 
     # --- what it reads ---------------------------------------------------------------------------------
 
@@ -219,14 +202,14 @@ class Telemetry:
         return [], _sample(msg, now)
 
     def _acked(self, ack: CommandAck, now: float) -> list[Message]:
-        if self._asking is None or ack.command != _SET_INTERVAL or ack.result == mavlink.MAV_RESULT_IN_PROGRESS \
+        if self._asks.asking is None or ack.command != _SET_INTERVAL or ack.result == mavlink.MAV_RESULT_IN_PROGRESS \
                 or ack.target_system not in (0, self.own.system):
             return []
         if ack.result != mavlink.MAV_RESULT_ACCEPTED:
-            msg_id = int(self._asking.param1)
+            msg_id = int(self._asks.asking.param1)
             self.refused.append(f"{_NAMES[msg_id]} interval: {_RESULTS.get(ack.result, f'result {ack.result}')}")
             self._check_at[msg_id] = now + REASK_S
-        return self._next_ask(now)
+        return self._asks.next(now)
 
 
 def _sample(msg: Message, now: float) -> Sample | None:
