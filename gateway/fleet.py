@@ -116,6 +116,9 @@ class DroneReport:
     start: StartOutcome | None = None
     #: Where the vehicle stood against its mission's takeoff point (with a home check only).
     home: HomeOutcome | None = None
+    #: The mission as uploaded, once it is (an ArduPilot start written on the vehicle's clock may hold one
+    #: more NAV_DELAY item than the mission built: :func:`gateway.start.on_vehicle_clock`).
+    mission: Mission | None = None
 
     @property
     def ok(self) -> bool:
@@ -248,6 +251,7 @@ def transfer_script(target: Target, info: VehicleInfo, report: DroneReport, *, o
         report.notes.append(clock_note)
         delay_seq = _start_item(target, mission, info.flavour, clock_offset)
     uploads = uploads_of(mission)
+    report.mission = mission
     report.counts = {t: len(items) for t, items in uploads}
     report.total_items = sum(report.counts.values()) * (2 if check else 1)
     common = dict(vehicle=info.address, own=own, timing=timing, drone=target.drone,

@@ -258,6 +258,7 @@ class Conformance:
         leg = self._current_leg()
         if leg is not None:
             due.append(leg.exit[1])
+        due += [w.exit[0] for w in self.plan.legs if seen.reached.get(w.leg, math.inf) < w.exit[0]]   # early ends
         return min(d for d in due if d > now) if any(d > now for d in due) else now
 
     # --- what it reports ------------------------------------------------------------------------------------

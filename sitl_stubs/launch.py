@@ -62,9 +62,14 @@ EXTENDED_SYS_STATE):
 
 Its clock and what it sends of it (``SYSTEM_TIME``, ``TIMESYNC``):
 
-* The UTC clock is ``rtc`` (seconds, None: no time source, as before a GPS fix); :func:`offset_clock`
-  makes one that runs ahead of or behind ours (the fault an ArduCopter SITL has: its GPS time ran
-  0.7–0.9 s behind this machine's). Its boot clock is the peer's clock since ``boot``.
+* The UTC clock is ``rtc`` (seconds, None: no time source, as before a GPS fix), read once at ``boot``
+  and kept from then on as a shift from the vehicle's own clock, as ArduPilot keeps it
+  (libraries/AP_RTC/AP_RTC.cpp ``AP_RTC::get_utc_usec``: ``AP_HAL::micros64() + rtc_shift``): its UTC
+  at a moment is that moment on its clock plus the shift, so that what it sends of both
+  (``SYSTEM_TIME``) and the ``NAV_DELAY`` it waits agree to the microsecond however late the peer
+  gets to them (a peer at a speed-up would multiply any gap between two clock reads).
+  :func:`offset_clock` makes an ``rtc`` that runs ahead of or behind ours (the fault an ArduCopter SITL
+  has: its GPS time ran 0.7–0.9 s behind this machine's). Its boot clock is the peer's clock since ``boot``.
 * ``SYSTEM_TIME`` (time_unix_usec, time_boot_ms read together), like every streamed message here
   (:data:`STREAMED`), goes out only at the interval a ground station set with
   ``MAV_CMD_SET_MESSAGE_INTERVAL``, or once on ``MAV_CMD_REQUEST_MESSAGE``, unless the behaviour
@@ -172,7 +177,8 @@ class Launch:
         self.flavour = flavour
         self.battery = battery
         self._stored = stored
-        self._rtc = rtc
+        #: Its UTC less its clock (AP_RTC's ``rtc_shift``), None: no time source.
+        self._utc_shift = None if rtc is None else rtc() - boot
         self._boot = boot
         self._setup, self.position = setup, position
         #: Per streamed message: its interval (s) unasked; a ground station's interval replaces it.
@@ -201,13 +207,13 @@ class Launch:
 
     # --- what the vehicle reports ------------------------------------------------------------------
 
-    def utc(self) -> float | None:
-        """The vehicle's UTC clock in seconds, None when it has no time source."""
-        return None if self._rtc is None else self._rtc()
+    def utc(self, now: float) -> float | None:
+        """The vehicle's UTC clock in seconds at ``now`` on its clock, None when it has no time source."""
+        return None if self._utc_shift is None else now + self._utc_shift
 
     def system_time(self, now: float) -> SystemTime | None:
         """The SYSTEM_TIME it sends now: ArduPilot with time 0 without a clock, PX4 none then."""
-        utc = self.utc()
+        utc = self.utc(now)
         if utc is None and self.flavour is not Flavour.ARDUPILOT:
             return None
         return SystemTime(0 if utc is None else int(utc * 1e6), self._boot_ms(now))
@@ -468,7 +474,7 @@ class Launch:
             return self._nav_delay(item, now)
         if item.command in _TAKEOFFS and self.armed and (self.flight is None or not self.flight.active):
             if self.departure is None:
-                self.departure = Departure(now, self.utc())
+                self.departure = Departure(now, self.utc(now))
             self._disarm_at = None
             self._fly(items, index, now)
         return []
@@ -491,7 +497,7 @@ class Launch:
         if item.param1 > 0:
             delay_ms = int(item.param1 * 1000)
         else:
-            utc = self.utc()
+            utc = self.utc(now)
             delay_ms = 0 if utc is None else ms_until_time_of_day(utc, int(item.param2), int(item.param3),
                                                                    int(item.param4))
         self._delay_ends = now + delay_ms / 1000.0

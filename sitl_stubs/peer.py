@@ -16,8 +16,9 @@ fix, until it flies, :mod:`sitl_stubs.position`); ``TIMESYNC`` requests are answ
 boot clock. Any other command is acked ``MAV_RESULT_UNSUPPORTED``. Everything the peer sends and receives
 goes through its seeded fault script (:mod:`sitl_stubs.faults`; its push moves the vehicle in flight).
 
-Time: the vehicles live on the peer's ``clock`` (boot time, timeouts, flights) and their UTC clock
-``rtc``; with ``speedup`` both run that many times faster than the clocks given, as ArduPilot's SITL
+Time: the vehicles live on the peer's ``clock`` (boot time, timeouts, flights); their UTC clock is
+``rtc`` read when they boot, kept as a shift from that clock (:mod:`sitl_stubs.launch`, as ArduPilot's
+``AP_RTC``); with ``speedup`` both run that many times faster than the clocks given, as ArduPilot's SITL
 ``--speedup`` runs its vehicle's time (the flight and every timeout take 1/speedup of the wall time).
 
 With ``signing_key`` set the peer signs what it sends and, as ArduPilot does on
@@ -201,7 +202,6 @@ class Peer:
             raise SimInputError(f"speedup: {speedup!r} is not a number from {low:g} to {high:g}")
         self.speedup = float(speedup)
         clock = _faster(clock, self.speedup)
-        rtc = None if rtc is None else _faster(rtc, self.speedup)
         self.transport = transport
         self.signing_key = signing_key
         self.faults = faults
@@ -228,9 +228,10 @@ class Peer:
         fix_at = booted + faults.no_fix_s if faults.no_fix_s else -math.inf
         self._positions = {v.address.system: Position(self.behaviour.flavour, v.home, boot=booted, fix_at=fix_at)
                            for v in self.vehicles}
-        #: Each vehicle's arming, mission start and flight (sitl_stubs.launch), on the vehicles' UTC clock ``rtc``
-        #: (None: no time source, as a vehicle without GPS time; sitl_stubs.launch.offset_clock: one that is
-        #: off), its SYSTEM_TIME and TIMESYNC on its boot clock (the peer's clock since now).
+        #: Each vehicle's arming, mission start and flight (sitl_stubs.launch), its UTC ``rtc`` now plus the time
+        #: since on the peer's clock (None: no time source, as a vehicle without GPS time;
+        #: sitl_stubs.launch.offset_clock: one that is off), its SYSTEM_TIME and TIMESYNC on its boot clock (the
+        #: peer's clock since now).
         self._launches = {v.address.system: Launch(self.behaviour.flavour, v.stored, rtc, boot=booted,
                                                    system_time_s=self.behaviour.system_time_interval_s,
                                                    mission_current_unasked=self.behaviour.mission_current_unasked,

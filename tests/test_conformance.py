@@ -122,12 +122,15 @@ def test_a_leg_not_left_by_its_latest_exit_is_late_from_that_moment():
 
 
 def test_a_leg_left_before_its_earliest_exit_is_early_until_then():
+    """Evaluated at its deadlines (as a driver does) besides each sample: the excursion ends at the earliest
+    exit itself, not at the next sample after it."""
     c = departed(1001.0, reach_takeoff=1001.0)
-    for t in np.arange(1001.2, 1007.0, 0.2):
+    for t in np.arange(1001.3, 1007.0, 0.3):
+        while (due := c.next_deadline()) < t:
+            c.tick(due)
         c.position(float(t), *at(0.0), 50.0)
     [e] = c.excursions
-    assert (e.rule, e.start) == ("early", 1001.0)
-    assert e.end == pytest.approx(TAKEOFF.exit[0], abs=0.2 + 1e-9)
+    assert (e.rule, e.start, e.end) == ("early", 1001.0, TAKEOFF.exit[0])
 
 
 @pytest.mark.parametrize("north, out", [(RADIUS - 0.01, False), (RADIUS + 0.01, True)])

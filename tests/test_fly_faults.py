@@ -7,6 +7,8 @@ vehicle said, read back from the tlog with pymavlink, not from the monitor's own
 
 from __future__ import annotations
 
+import math
+
 import pytest
 from shapely.geometry import LineString, Point
 
@@ -19,15 +21,19 @@ from sitl_stubs.faults import FaultScript, Outage, Push
 
 #: s of the vehicles' clock: how soon after its threshold a fault must be detected.
 WITHIN_S = 1.0
+#: s of the vehicles' clock between two samples of the monitor (positions at 5 Hz), and a little more.
+SAMPLE_S = 0.25
 
 
 def _undisturbed(flown, drone="b"):
     """The other drone flew its plan: conforming from its departure until it landed and disarmed, never
-    answered, its airway legs left inside their windows (a takeoff may end a fraction of a second early)."""
+    answered, its airway legs left inside their windows, and out only when and as long as its tlog shows
+    (a takeoff left a fraction of a second early, a sample late under load: :func:`_spells_before`)."""
     report = flown.drone(drone)
     assert [(t["to"], t["cause"]) for t in report["transitions"]] == [
         ("conforming", "departed: its intent is active"), ("ended", "landed and disarmed")], report
-    assert report["response"] is None and report["out_s"] < 1.0
+    assert report["response"] is None
+    _reported_as_shown(flown, drone, math.inf)
     assert all(leg["in_window"] for leg in report["legs"] if leg["kind"] == "airway")
 
 
@@ -59,16 +65,45 @@ def _reach_times(flown, drone):
     return reached
 
 
+def _spells_before(flown, drone, first: float) -> list[tuple[float, float]]:
+    """The spells out of conformance the tlog shows before ``first`` besides the fault's, merged: a leg left
+    before its earliest exit (until then), and no position for longer than STALE_S (from the last one to the
+    next), from the departure on; at a speed-up of 20 a tenth of a second's stall of this loaded machine is
+    two seconds of the vehicles' time."""
+    plan, reached = flown.plans[drone], _reach_times(flown, drone)
+    spells = [(reached[leg.leg], leg.exit[0]) for leg in plan.legs
+              if leg.leg in reached and reached[leg.leg] < leg.exit[0]]
+    positions = [t for t, _ in flown.messages(drone, "GLOBAL_POSITION_INT")]
+    spells += [(max(a, plan.departure_s), b) for a, b in zip(positions, positions[1:])
+               if b - a > STALE_S and b > plan.departure_s]
+    merged: list[list[float]] = []
+    for start, end in sorted((start, min(end, first)) for start, end in spells if start < first):
+        if merged and start <= merged[-1][1]:
+            merged[-1][1] = max(merged[-1][1], end)
+        else:
+            merged.append([start, end])
+    return [(start, end) for start, end in merged]
+
+
+def _reported_as_shown(flown, drone, first: float) -> list[tuple[float, float]]:
+    """The monitor's excursions of ``drone`` that began before ``first`` are the tlog's spells (each begun
+    when it shows, ended by the first sample after: within one at 5 Hz); returns the spells."""
+    spells = _spells_before(flown, drone, first)
+    reported = [(e["start_utc"], e["start_utc"] + e["length_s"]) for e in flown.drone(drone)["excursions"]
+                if e["start_utc"] < first - 0.01]                     # the report's times are to the millisecond
+    assert len(reported) == len(spells), (reported, spells)
+    for (start, end), (shown_start, shown_end) in zip(reported, spells):
+        assert start == pytest.approx(shown_start, abs=0.05) and 0 <= end - shown_end <= SAMPLE_S, (reported, spells)
+    return spells
+
+
 def _threshold(flown, drone, spells) -> float:
     """When the first of F3548's two excursion rules is broken by the fault's out-of-conformance ``spells``
-    (start, end), worked out here, after the brief ones the monitor reported before them (a takeoff left a
-    fraction of a second early, a sample late under load): one longer than OiMaxDurationPerExcursionSeconds,
-    or all of them beyond what OiMinConformancePercent leaves of the planned flight."""
+    (start, end), worked out here, after the others the tlog shows before them (:func:`_spells_before`, which
+    the monitor must have reported as such): one longer than OiMaxDurationPerExcursionSeconds, or all of them
+    beyond what OiMinConformancePercent leaves of the planned flight."""
     plan, first = flown.plans[drone], min(start for start, _ in spells)
-    before = [(e["start_utc"], e["start_utc"] + e["length_s"]) for e in flown.drone(drone)["excursions"]
-              if e["start_utc"] + e["length_s"] < first]
-    assert sum(end - start for start, end in before) < 1.0, (before, spells, flown.drone(drone)["excursions"])
-    spells = before + list(spells)
+    spells = _reported_as_shown(flown, drone, first) + list(spells)
     budget, spent = (1 - OiMinConformancePercent / 100) * plan.duration_s, 0.0
     for start, end in sorted(spells):
         limit = start + min(OiMaxDurationPerExcursionSeconds, budget - spent)

@@ -364,8 +364,8 @@ def test_a_peer_at_a_speedup_runs_its_vehicles_clocks_that_many_times_faster():
     now, utc = [100.0], [1_800_000_000.0]
     peer = Peer("ardupilot", clock=lambda: now[0], rtc=lambda: utc[0], speedup=10.0)
     launch = peer.launch()
-    before_utc, before_boot = launch.utc(), launch.system_time(peer.now()).time_boot_ms
+    before_utc, before_boot = launch.utc(peer.now()), launch.system_time(peer.now()).time_boot_ms
     now[0] += 1.5
     utc[0] += 1.5
-    assert launch.utc() - before_utc == pytest.approx(15.0)
+    assert launch.utc(peer.now()) - before_utc == pytest.approx(15.0)
     assert launch.system_time(peer.now()).time_boot_ms - before_boot == 15000
