@@ -1,22 +1,28 @@
 """gateway.watch, sans-IO: a Watch fed a planned drone's messages on the driver's clock, its snapshot and
 report read against what was fed (positions, modes by pymavlink's names, UTC = driver clock + offset),
 its response started at the first fall out of conformance, and the FleetWatch's snapshots: once a second
-and at once when a watch ends."""
+and at once when a watch ends; and zsp fly's watch planned on the mission as uploaded."""
 
 from __future__ import annotations
 
 import math
+from types import SimpleNamespace
 
 import pytest
 from pymavlink import mavutil
 
-from _live import planned_fleet
+from _live import START, planned_fleet
 from gateway.dialect import mavlink
+from gateway.fleet import DroneReport, Target
 from gateway.messages import (Address, CommandLong, ExtendedSysState, GlobalPositionInt, Heartbeat,
                               MissionItemReached, SysStatus)
 from gateway.response import Policy
 from gateway.watch import FleetWatch, Watch
-from missions.items import Flavour
+from missions.items import Command, Flavour
+from missions.start import shifted
+from zsp.deconfliction import deconflict_scenario, departure_times, planned_holds
+from zsp.flying import watch_flights
+from zsp.jobs import mission_builder
 
 VEHICLE = Address(1, 1)
 #: The driver's clock reads 1000 s a minute before drone a's departure.
@@ -131,3 +137,24 @@ def test_the_fleet_publishes_once_a_second_and_when_a_watch_ends(plan):
     assert not any(s["done"] for s in seen[:-1])
     assert fleet.snapshot(departure + 0.3)["utc"] == pytest.approx(departure + 0.3 + offset)
     assert FleetWatch().snapshot(5.0) == {"t": 5.0, "utc": None, "done": True, "vehicles": []}
+
+
+def test_the_flight_is_watched_against_the_mission_as_uploaded():
+    """An ArduPilot start written on a vehicle clock 0.3 s off holds its departure with one more NAV_DELAY
+    (missions.start.shifted): the watch's legs end at that mission's items, which its reports name."""
+    scenario, plans = planned_fleet()
+    result, _ = deconflict_scenario(scenario)
+    placements = {p.request.id: p for p in result.placed}
+    drone = next(d for d in scenario.drones if d.id == "a")
+    departures, _ = departure_times(result, START, {"a": Flavour.ARDUPILOT})
+    built = mission_builder(scenario, drone, placements["a"].chosen.route, departure=departures["a"],
+                            holds_s=planned_holds(result).get("a"))(Flavour.ARDUPILOT)
+    uploaded = shifted(built, 0.3)
+    takeoff = {m: next(i.seq for i in m.items if i.command == Command.NAV_TAKEOFF) for m in (built, uploaded)}
+    assert takeoff[uploaded] == takeoff[built] + 1
+    report = DroneReport("a", "udpout:127.0.0.1:9", 1, mission=uploaded)
+    then = watch_flights(scenario, START, placements, FleetWatch(), policy=Policy.ALERT, rate_hz=5.0)
+    info = SimpleNamespace(address=VEHICLE, flavour=Flavour.ARDUPILOT, autopilot=None)
+    (watch,) = then(Target("a", report.url, 1, built), info, report, 0.0)
+    assert watch.plan.legs[0].seq == takeoff[uploaded] and plans["a"].legs[0].seq == takeoff[built]
+    assert [leg.seq for leg in watch.plan.legs] == [seq + 1 for seq in (leg.seq for leg in plans["a"].legs)]
