@@ -62,8 +62,8 @@ EXTENDED_SYS_STATE):
 
 Its clock and what it sends of it (``SYSTEM_TIME``, ``TIMESYNC``):
 
-* The UTC clock is ``rtc`` (seconds, None: no time source, as before a GPS fix), read once at ``boot``
-  and kept from then on as a shift from the vehicle's own clock, as ArduPilot keeps it
+* The UTC clock is ``rtc`` (seconds, None: no time source, as before a GPS fix), read the first time it
+  gives a time and kept from then on as a shift from the vehicle's own clock, as ArduPilot keeps it
   (libraries/AP_RTC/AP_RTC.cpp ``AP_RTC::get_utc_usec``: ``AP_HAL::micros64() + rtc_shift``): its UTC
   at a moment is that moment on its clock plus the shift, so that what it sends of both
   (``SYSTEM_TIME``) and the ``NAV_DELAY`` it waits agree to the microsecond however late the peer
@@ -177,8 +177,9 @@ class Launch:
         self.flavour = flavour
         self.battery = battery
         self._stored = stored
-        #: Its UTC less its clock (AP_RTC's ``rtc_shift``), None: no time source.
-        self._utc_shift = None if rtc is None else rtc() - boot
+        self._rtc = rtc
+        #: Its UTC less its clock (AP_RTC's ``rtc_shift``), once ``rtc`` has given a time (None: not yet).
+        self._utc_shift: float | None = None
         self._boot = boot
         self._setup, self.position = setup, position
         #: Per streamed message: its interval (s) unasked; a ground station's interval replaces it.
@@ -208,8 +209,13 @@ class Launch:
     # --- what the vehicle reports ------------------------------------------------------------------
 
     def utc(self, now: float) -> float | None:
-        """The vehicle's UTC clock in seconds at ``now`` on its clock, None when it has no time source."""
-        return None if self._utc_shift is None else now + self._utc_shift
+        """The vehicle's UTC clock in seconds at ``now`` on its clock, None while it has no time source."""
+        if self._utc_shift is None:
+            source = None if self._rtc is None else self._rtc()
+            if source is None:
+                return None
+            self._utc_shift = source - now
+        return now + self._utc_shift
 
     def system_time(self, now: float) -> SystemTime | None:
         """The SYSTEM_TIME it sends now: ArduPilot with time 0 without a clock, PX4 none then."""

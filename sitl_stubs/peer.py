@@ -17,7 +17,7 @@ boot clock. Any other command is acked ``MAV_RESULT_UNSUPPORTED``. Everything th
 goes through its seeded fault script (:mod:`sitl_stubs.faults`; its push moves the vehicle in flight).
 
 Time: the vehicles live on the peer's ``clock`` (boot time, timeouts, flights); their UTC clock is
-``rtc`` read when they boot, kept as a shift from that clock (:mod:`sitl_stubs.launch`, as ArduPilot's
+``rtc`` read when the peer starts, kept as a shift from that clock (:mod:`sitl_stubs.launch`, as ArduPilot's
 ``AP_RTC``); with ``speedup`` both run that many times faster than the clocks given, as ArduPilot's SITL
 ``--speedup`` runs its vehicle's time (the flight and every timeout take 1/speedup of the wall time).
 
@@ -243,6 +243,8 @@ class Peer:
                                                                    drain=self._flight_faults[v.address.system]
                                                                    .battery_drain))
                           for v in self.vehicles}
+        for launch in self._launches.values():
+            launch.utc(clock())                     # its UTC set now: rtc read beside the clock
         self._next_beat = {v.address.system: -math.inf for v in self.vehicles}
         self._by_system = {v.address.system: v for v in self.vehicles}
         #: Per vehicle, when the pump must next run its timers (:meth:`_next_wake`); -inf: at its next turn.
