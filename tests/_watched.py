@@ -15,10 +15,11 @@ import math
 import struct
 import tempfile
 import time
-from contextlib import contextmanager
+from contextlib import AbstractContextManager, contextmanager, nullcontext
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
+from typing import Callable
 
 from pymavlink import mavutil
 
@@ -37,7 +38,7 @@ from zsp.deconfliction import deconflict_scenario, departure_times, planned_hold
 from zsp.flying import conformance_report, watch_flights
 from zsp.jobs import mission_builder
 from zsp.replanning import Replanning
-from zsp.scenario import load_scenario
+from zsp.scenario import Scenario, load_scenario
 
 SPEEDUP = 20.0
 #: Vehicle seconds from the upload to the plan's time 0.
@@ -75,27 +76,34 @@ class Flown:
         return [(t, m) for t, m in self.tlogs[name] if m.get_type() == kind]
 
 
+def planned_batteries(scenario: Scenario, placements: dict) -> dict[int, BatterySpec]:
+    """Per system id, a pack of the drone's aircraft that draws its plan's modal energy over its modal time."""
+    batteries = {}
+    for d in scenario.drones:
+        p, aircraft = placements[d.id], scenario.aircraft_of(d)
+        modal_s = p.times()[-1][1].modal - p.times()[0][0].modal
+        _, low, high, _ = p.energy_wh.corners
+        batteries[scenario.vehicle(d).system_id] = BatterySpec(aircraft.battery_wh, (low + high) / 2 * 3600 / modal_s)
+    return batteries
+
+
 def fly_watched(faults: dict[int, FaultScript], *, response: str = "alert", enable_fence: bool = True,
                 until_s: float = 400.0, drones=DRONES, replan: bool = False, flavour: str = "ardupilot",
+                on_fleet: Callable[[Scenario, FleetWatch], AbstractContextManager] | None = None,
                 **deconfliction) -> Flown:
     """Fly ``drones`` (:data:`DRONES`) with ``faults`` per system id, answered by ``response`` (module
     docstring), re-planned when one falls out with ``replan`` (:class:`zsp.replanning.Replanning`), on
-    vehicles of ``flavour``; ``deconfliction`` adds to the scenario's fields. A re-plan may keep a drone on
-    the ground (``CANCELLED``); every other drone must have been uploaded and started."""
+    vehicles of ``flavour``; ``deconfliction`` adds to the scenario's fields. ``on_fleet(scenario, fleet)``
+    is entered around the flight (e.g. the fleet's live map) and left after it. A re-plan may keep a drone
+    on the ground (``CANCELLED``); every other drone must have been uploaded and started."""
     document = scenario_document(response, drones, **deconfliction)
     scenario = load_scenario(document)
     result, airspace = deconflict_scenario(scenario)
     placements = {p.request.id: p for p in result.placed}
     first_plan = dict(placements)
-    batteries = {}
-    for d in scenario.drones:
-        p, aircraft = placements[d.id], scenario.aircraft_of(d)
-        modal_s = p.times()[-1][1].modal - p.times()[0][0].modal
-        _, low, high, _ = p.energy_wh.corners                   # drawing the plan's modal energy over its modal time
-        batteries[scenario.vehicle(d).system_id] = BatterySpec(aircraft.battery_wh, (low + high) / 2 * 3600 / modal_s)
     systems = tuple(scenario.vehicle(d).system_id for d in scenario.drones)
     with _collector_spared(), Peer(flavour, system_id=systems, home=takeoffs(document), speedup=SPEEDUP,
-                                   battery=batteries, flight_faults=faults) as peer:
+                                   battery=planned_batteries(scenario, placements), flight_faults=faults) as peer:
         offset = time.time() - time.monotonic()
         clock, utc = peer.now, lambda: peer.now() + offset
         start = datetime.fromtimestamp(math.ceil(utc() + LEAD_S), timezone.utc)
@@ -119,13 +127,14 @@ def fly_watched(faults: dict[int, FaultScript], *, response: str = "alert", enab
                              replanning=replanning)
         with tempfile.TemporaryDirectory() as out:
             tlogs = Tlogs(out, {scenario.vehicle(d).system_id: d.id for d in scenario.drones}, clock=utc)
-            reports = upload_fleet(targets, clock=clock, utc=utc, speedup=SPEEDUP, enable_fence=enable_fence,
-                                   start_timing=StartTiming(arm_lead_s=3.0), then=then,
-                                   on_link=lambda link: setattr(link, "tap", tlogs), departures=departures)
+            with on_fleet(scenario, fleet) if on_fleet is not None else nullcontext():
+                reports = upload_fleet(targets, clock=clock, utc=utc, speedup=SPEEDUP, enable_fence=enable_fence,
+                                       start_timing=StartTiming(arm_lead_s=3.0), then=then,
+                                       on_link=lambda link: setattr(link, "tap", tlogs), departures=departures)
             tlogs.close()
             assert all(r.ok or r.result is Verdict.CANCELLED for r in reports), [r.error for r in reports]
             report = conformance_report(fleet, clock(), scenario="grid", policy=Policy(response))
-            logs = {d.id: _read_tlog(tlogs.paths[scenario.vehicle(d).system_id]) for d in scenario.drones}
+            logs = {d.id: read_tlog(tlogs.paths[scenario.vehicle(d).system_id]) for d in scenario.drones}
         modes = {system: peer.launch(system).mode for system in systems}
     plans = {drone: watch.plan for drone, watch in fleet.watches.items()}
     return Flown(plans, report, detected, logs, modes, first_plan, replanning, reports)
@@ -145,7 +154,7 @@ def _collector_spared():
         gc.unfreeze()
 
 
-def _read_tlog(path: Path) -> list[tuple[float, object]]:
+def read_tlog(path: Path) -> list[tuple[float, object]]:
     """Every message of a tlog with its time, read by pymavlink (its own stamps checked against ours)."""
     log = mavutil.mavlink_connection(str(path), dialect="ardupilotmega")
     out = []

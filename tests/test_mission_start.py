@@ -243,3 +243,17 @@ def test_timesync_is_answered_with_the_boot_clock_and_reached_items_are_reported
     _start(vehicle, 0.0)
     clock["utc"] += 2
     assert vehicle.on_timeout(2.0) == [MissionItemReached(1)] and vehicle.departure.at == 2.0
+
+
+def test_its_utc_is_its_own_clock_plus_a_shift_so_a_late_read_changes_nothing():
+    """AP_RTC::get_utc_usec is micros64() + rtc_shift: the UTC a vehicle sends and waits on follows its own
+    clock, not whatever the time source says when the peer gets round to it (at a speed-up of 20, a
+    thread held up 1.4 s between taking the time and reading the source would put it 28 s off)."""
+    source = {"utc": datetime(2026, 12, 16, 17, 0, 0, tzinfo=UTC).timestamp()}
+    launch = Launch(Flavour.ARDUPILOT, lambda: (), lambda: source["utc"], boot=100.0)
+    first = launch.system_time(101.0)
+    source["utc"] += 28.0                                          # the source read late, the moment the same
+    again = launch.system_time(101.0)
+    assert again == first and launch.utc(101.0) == source["utc"] - 28.0
+    later = launch.system_time(103.5)
+    assert later.time_unix_usec - first.time_unix_usec == (later.time_boot_ms - first.time_boot_ms) * 1000

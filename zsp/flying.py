@@ -3,7 +3,7 @@
 :func:`watch_flights` is what ``zsp fly`` hands :func:`gateway.fleet.upload_fleet` as ``then``: once a
 drone's mission has started, its job goes on, on the same link, with a :class:`gateway.watch.Watch` of
 its flight against its :func:`missions.plan4d.planned_flight` (its placement in the plan and the
-mission as built for its autopilot). :func:`conformance_report` and :func:`conformance_table` are the
+mission as uploaded to its autopilot, whose item seqs its reports name). :func:`conformance_report` and :func:`conformance_table` are the
 record of the fleet once flown.
 
 With a :class:`zsp.replanning.Replanning` every transition also goes to it: a drone that falls out
