@@ -3,12 +3,16 @@
 :func:`planned_flight` turns one placement of a deconflicted plan (``planner.deconflict``) and the
 mission built from it into a :class:`PlannedFlight`, plain data in the vehicle's own frame:
 
-* **Volumes**, the ASTM F3548-21 volumes of its operational intent as :mod:`missions.intents` exports
-  them: one per leg, the leg's ground track buffered by half the horizontal separation minimum, its
-  floor and ceiling widened by half the vertical one (the floor not below the ground), from the leg's
-  earliest entry to its latest exit (the α-cut at the plan's ``conflict_possibility``); one more after
-  a planned hover. Unlike the export they are kept in metres about the vehicle's home and in altitude
-  above home, what ``GLOBAL_POSITION_INT`` reports (``relative_alt``), so no geoid is needed to check them.
+* **Volumes**, the envelope of each leg's part of its ASTM F3548-21 operational intent: one per leg,
+  the leg's ground track buffered by half the horizontal separation minimum, its floor and ceiling
+  widened by half the vertical one (the floor not below the ground), from the leg's earliest entry to
+  its latest exit (the α-cut at the plan's ``conflict_possibility``); one more after a planned hover.
+  :mod:`missions.intents` exports each leg finer, sliced along its track and in time
+  (:mod:`missions.slices`), and every slice lies in its leg's volume here: the monitor checks the
+  leg's envelope, not each slice's time (the slices are timed at constant speed between the leg's
+  α-cuts, which an ArduCopter accelerating out of a stop does not fly). They are kept in metres about
+  the vehicle's home and in altitude above home, what ``GLOBAL_POSITION_INT`` reports
+  (``relative_alt``), so no geoid is needed to check them.
 * **Legs**: per leg its α-cut entry and exit windows and modal exit (UTC seconds), and the mission
   item at its end (:attr:`LegWindow.seq`: the takeoff, the waypoint at its head node, the landing),
   whose ``MISSION_ITEM_REACHED`` says when the vehicle left it.

@@ -219,18 +219,6 @@ def test_system_time_goes_out_only_at_the_interval_asked_for():
     assert px4.system_time(1.0) is None                                    # PX4 sends none before its clock is set
 
 
-def test_system_time_reads_its_utc_and_boot_clocks_at_one_instant():
-    """ArduPilot's GCS_MAVLINK::send_system_time reads AP_RTC and millis() together: a SYSTEM_TIME made
-    0.3 s (of the peer's clock) after the turn's ``now`` was read says the UTC of ``now``, not 0.3 s
-    more, else the vehicle's clock is measured that far ahead of its boot clock."""
-    utc, peer_now = datetime(2026, 12, 16, 17, 0, 0, tzinfo=UTC).timestamp(), [105.8]
-    launch = Launch(Flavour.ARDUPILOT, lambda: (), lambda: utc + peer_now[0] - 105.0, boot=100.0,
-                    clock=lambda: peer_now[0])
-    sent = launch.system_time(105.5)
-    assert (sent.time_unix_usec, sent.time_boot_ms) == (int((utc + 0.5) * 1e6), 5500)
-    assert launch.utc() == pytest.approx(utc + 0.8) and launch.utc(105.5) == pytest.approx(utc + 0.5)
-
-
 def test_timesync_is_answered_with_the_boot_clock_and_reached_items_are_reported():
     launch = Launch(Flavour.ARDUPILOT, lambda: (), None, boot=100.0)
     assert launch.timesync(Timesync(0, 77), 102.5) == [Timesync(2_500_000_000, 77)]

@@ -13,6 +13,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 from pyproj import Geod, Transformer
 from shapely.geometry import LineString, Point, Polygon
+from shapely.ops import unary_union
 
 from _live import START
 from _watched import scenario_document
@@ -20,13 +21,12 @@ from missions.heights import IntentHeights, egm2008
 from missions.intents import operational_intents
 from missions.items import Command, Flavour
 from missions.plan4d import ITEM_MATCH_M, planned_flight
+from missions.slices import OUTLINE_REACH, VERTICAL_SLACK_M
 from zsp.deconfliction import deconflict_scenario, departure_times, planned_holds
 from zsp.jobs import mission_builder
 from zsp.scenario import load_scenario
 
 GEOD = Geod(ellps="WGS84")
-#: Segments per quarter circle of the export's outlines (missions.intents: a leg's buffer, a hover's disc).
-EXPORT_QUAD_SEGS = 4
 #: m: the heights are rounded outwards to the centimetre, and the undulation is read over the posts around
 #: the outline rather than at its vertices only.
 HEIGHT_M = 0.05
@@ -64,28 +64,39 @@ def _shape(volume):
     return Point(volume.xy[0]) if len(volume.xy) == 1 else LineString(volume.xy)
 
 
-def test_its_volumes_are_the_exported_intents_in_space_and_time(fleet):
+def test_its_volumes_envelop_the_exported_intents_slices_in_space_and_time(fleet):
+    """Each exported volume (a slice of a leg, missions.slices) lies in one of the plan's leg volumes, in
+    space, height and time, and each leg volume is the envelope of its slices: their outlines reach as
+    far as its buffer (drawn around it, OUTLINE_REACH), their times span its own."""
     fleet, _ = fleet
     geoid = egm2008()
     for placement, _, plan, intent in fleet.values():
         aeqd = Transformer.from_crs("EPSG:4326", f"+proj=aeqd +lat_0={plan.home[0]} +lon_0={plan.home[1]} "
                                     "+datum=WGS84 +units=m", always_xy=True)
         exported = intent["details"].volumes
-        assert len(exported) == len(plan.volumes) == len(placement.chosen.legs) + sum(h > 0 for h in placement.hovers)
-        for volume, v4 in zip(plan.volumes, exported):
-            assert volume.start_s == pytest.approx(_utc(v4.time_start.value), abs=1e-3)
-            assert volume.end_s == pytest.approx(_utc(v4.time_end.value), abs=1e-3)
+        assert len(exported) >= len(plan.volumes) == len(placement.chosen.legs) + sum(h > 0 for h in placement.hovers)
+        members = {k: [] for k in range(len(plan.volumes))}
+        reaches = [_shape(v).buffer(v.radius_m * OUTLINE_REACH + 0.05, quad_segs=64) for v in plan.volumes]
+        for v4 in exported:
+            start, end = _utc(v4.time_start.value), _utc(v4.time_end.value)
             vertices = [(p.lng, p.lat) for p in v4.volume.outline_polygon.vertices]
             outline = Polygon([aeqd.transform(lon, lat) for lon, lat in vertices])
+            undulations = geoid.undulation([lat for _, lat in vertices], [lon for lon, _ in vertices])
+            lower = v4.volume.altitude_lower.value - min(undulations)
+            upper = v4.volume.altitude_upper.value - max(undulations)
+            holders = [k for k, volume in enumerate(plan.volumes)
+                       if volume.start_s - 1e-3 <= start and end <= volume.end_s + 1e-3 and reaches[k].contains(outline)
+                       and volume.floor_m - HEIGHT_M <= lower and upper <= volume.ceiling_m + HEIGHT_M
+                       and upper >= volume.ceiling_m - VERTICAL_SLACK_M - HEIGHT_M]
+            assert holders, (plan.drone, start, end)
+            for k in holders:
+                members[k].append((start, end, outline))
+        for k, volume in enumerate(plan.volumes):
+            starts, ends, outlines = zip(*members[k])
+            assert min(starts) == pytest.approx(volume.start_s, abs=1e-3)
+            assert max(ends) == pytest.approx(volume.end_s, abs=1e-3)
             ours = _shape(volume).buffer(volume.radius_m, quad_segs=64)
-            # the export's polygon is inscribed in the buffer: its vertices on it, its chords at most
-            # r (1 - cos(pi / (4 quad_segs))) inside
-            sag = volume.radius_m * (1 - math.cos(math.pi / (4 * EXPORT_QUAD_SEGS)))
-            assert outline.hausdorff_distance(ours) <= sag + 0.05
-            assert ours.buffer(0.05).contains(outline)
-            undulations = [geoid.undulation(lat, lon) for lon, lat in vertices]
-            assert v4.volume.altitude_lower.value - min(undulations) == pytest.approx(volume.floor_m, abs=HEIGHT_M)
-            assert v4.volume.altitude_upper.value - max(undulations) == pytest.approx(volume.ceiling_m, abs=HEIGHT_M)
+            assert unary_union(outlines).hausdorff_distance(ours) <= volume.radius_m * (OUTLINE_REACH - 1) + 0.05
 
 
 def test_each_leg_ends_at_its_mission_item_and_is_timed_by_its_placement(fleet):
