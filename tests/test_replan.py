@@ -14,7 +14,11 @@ from _deconflict_fixtures import grid_scenario, request
 from planner.deconflict import Airspace, DeconflictSettings, Separation, deconflict
 from planner.deconflict.planner import count_conflicts as own_count
 from planner.deconflict.replan import Action, predict, replan
+from planner.deconflict.proximity import REACH
 from planner.deconflict.trajectory import KIND_NEAR
+from planner.airspace.geo import LocalProjection
+from shapely.geometry import LineString, Point
+from shapely.ops import unary_union
 
 SEP = Separation(horizontal_m=50.0, vertical_m=30.0)
 ALPHA = 0.1
@@ -90,8 +94,20 @@ def test_a_late_flight_is_reserved_as_it_will_fly_and_the_flights_it_meets_are_m
             assert before[flight.id].departure_s <= now + COMMIT_S and flight.conflicts_with
     predicted = out[late.request.id]
     assert predicted.action is Action.PREDICTED and predicted.future.legs == late.chosen.legs[leg:]
-    # the conflicts the re-plan reports are the ones the counter finds, and only flights in the air keep any
-    assert named == {tuple(sorted((f.id, other))) for f in out.flights for other in f.conflicts_with}
+    # the conflicts the re-plan reports are the ones the counter finds, and those of the planner's nearby
+    # pieces, which the counter does not know: two routes that come within the reach of each other
+    reported = {tuple(sorted((f.id, other))) for f in out.flights for other in f.conflicts_with}
+    assert named <= reported
+    for pair in reported - named:
+        assert _closest_m(*(out[d].future.legs or out[d].placement.chosen.legs for d in pair)) < SEP.horizontal_m * REACH
+
+
+def _closest_m(legs_a, legs_b) -> float:
+    """How near two routes' ground tracks come (m), in one local frame."""
+    frame = LocalProjection(*legs_a[0].track[0])
+    a, b = (unary_union([LineString(frame.to_xy(leg.track)) if leg.horizontal_m > 0 else Point(frame.to_xy(leg.track[:1])[0])
+                         for leg in legs]) for legs in (legs_a, legs_b))
+    return a.distance(b)
 
 
 def test_a_slow_flight_moves_the_follower_that_has_not_left_yet():
