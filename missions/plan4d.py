@@ -162,7 +162,9 @@ def _cut(number, level: float) -> tuple[float, float, float]:
 
 def _leg_items(legs, mission: Mission) -> list[int | None]:
     """Per leg, the seq of the mission item at its end: the takeoff for the first, the landing for a last
-    ``landing`` leg, else the first waypoint after the previous leg's item lying at the leg's head."""
+    ``landing`` leg, else the first waypoint after the previous leg's item lying at the leg's head, in
+    altitude too (the mission's altitudes are the network's, as :func:`missions.build.route_to_mission`
+    writes them, in either frame)."""
     items = [i for i in mission.items if i.command in (Command.NAV_TAKEOFF, Command.NAV_WAYPOINT, Command.NAV_LAND)]
     projection = LocalProjection(mission.home.lat, mission.home.lon)
     seqs: list[int | None] = []
@@ -179,7 +181,8 @@ def _leg_items(legs, mission: Mission) -> list[int | None]:
                 found = item.seq
                 break
             x, y = projection.to_xy([(item.x / 1e7, item.y / 1e7)])[0]
-            if math.hypot(x - head[0], y - head[1]) <= ITEM_MATCH_M:
+            # the altitude too: a connector's foot and head lie one above the other
+            if math.hypot(x - head[0], y - head[1]) <= ITEM_MATCH_M and abs(item.z - leg.altitude_to_m) <= ITEM_MATCH_M:
                 found = item.seq
                 break
         seqs.append(found)

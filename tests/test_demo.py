@@ -7,9 +7,10 @@ and against the mission files it wrote, read back by pymavlink's own WPL loader.
 from __future__ import annotations
 
 import json
+import urllib.request
 
 import pytest
-from pymavlink import mavwp
+from pymavlink import mavutil, mavwp
 
 from datetime import datetime
 
@@ -19,13 +20,15 @@ from gateway.verify import compare
 from missions.items import Command
 from missions.start import departure_instant, held_departure, ms_of_day, shifted
 from zsp.deconfliction import deconflict_scenario
-from zsp import demo
+from planner.airspace.geo import LocalProjection
+from zsp import demo, demo_fly
+from zsp.live import serve_fleet
 from zsp.cli import main
 from zsp.commands.download import mission_from_vehicle
 from missions.items import Flavour, MissionType
 from missions.qgc_plan import read_qgc_plan
 from planner.planning import plan
-from zsp.options import DEMO_FLIGHTS
+from zsp.options import DEMO_FLIGHTS, DEMO_SPEEDUP
 from zsp.scenario import load_scenario
 from sitl_stubs.faults import Direction, Fate
 from sitl_stubs.fleet import Fleet
@@ -58,9 +61,25 @@ def _read_back(fleet, drone):
     return peer.stored(MissionType.MISSION), peer.stored(MissionType.FENCE)
 
 
-def test_demo_plans_uploads_and_every_verified_mission_is_what_the_peer_stored(fleets, tmp_path, capsys):
+@pytest.fixture
+def served(monkeypatch):
+    """The live map of the demo's flights, fetched as soon as it is served: (its URL, HTTP status, page)."""
+    seen = []
+
+    def serve_and_fetch(*args, **kwargs):
+        live = serve_fleet(*args, **kwargs)
+        with urllib.request.urlopen(live.url, timeout=5) as page:
+            seen.append((live.url, page.status, page.read()))
+        return live
+
+    monkeypatch.setattr(demo_fly, "serve_fleet", serve_and_fetch)
+    return seen
+
+
+def test_demo_plans_uploads_and_every_verified_mission_is_what_the_peer_stored(fleets, served, tmp_path, capsys):
     assert main(["demo", "--out", str(tmp_path)]) == 0          # what `make demo` runs
-    out = capsys.readouterr().out
+    captured = capsys.readouterr()
+    out = captured.out
     report = json.loads((tmp_path / "upload.json").read_text())
     drones = report["drones"]
     scenario = load_scenario("simulation-2")
@@ -78,6 +97,7 @@ def test_demo_plans_uploads_and_every_verified_mission_is_what_the_peer_stored(f
     (fleet,) = fleets
     assert not any(peer.running for peer in fleet.peers)
     assert_deconfliction_part(tmp_path, fleet, out, flights=DEMO_FLIGHTS)
+    assert_flown_part(tmp_path, out, captured.err, served)
     origins = {d.id: scenario.network.graph.nodes[(d.layer, d.origin)] for d in scenario.drones}
     for drone in drones:
         flavour = Flavour(drone["flavour"])
@@ -145,6 +165,43 @@ def assert_deconfliction_part(out_dir, fleet, out, *, flights):
     names = sorted(p.name for p in (folder / "pictures").iterdir() if not p.name.startswith("."))
     assert names == ["delays.png", "time-space-1.png", "time-space-2.png", "time-space-3.png"]
     assert all((folder / "pictures" / name).read_bytes()[:8] == PNG_SIGNATURE for name in names)
+
+
+def assert_flown_part(out_dir, out, err, served):
+    """The deconflicted flights leaving in the plan's first minutes were flown and watched: every one landed
+    and disarmed, none fell out of conformance, each tlog (read by pymavlink) ends on the ground at its
+    flight's destination; the live map was served on 127.0.0.1 while they flew, and closed after."""
+    folder = out_dir / "deconfliction"
+    scenario = load_scenario(folder / "scenario.json")
+    result, _ = deconflict_scenario(scenario)
+    early = [p for p in result.placed if p.departure_s <= demo_fly.WINDOW_S]
+    report = json.loads((folder / "flown" / "conformance.json").read_text())
+    assert report["speedup"] == DEMO_SPEEDUP and report["policy"] == scenario.monitor.response.value
+    assert sorted(d["drone"] for d in report["drones"]) == sorted(p.request.id for p in early) and early
+    for drone in report["drones"]:
+        assert drone["state"] == "ended", drone
+        assert [t["to"] for t in drone["transitions"]] == ["conforming", "ended"], drone["transitions"]
+        assert drone["response"] is None and drone["conforming_share"] == 1.0
+        flight = next(d for d in scenario.drones if d.id == drone["drone"])
+        goal = scenario.network.graph.nodes[(flight.layer, flight.destination)]
+        log = mavutil.mavlink_connection(str(folder / "flown" / f"{drone['drone']}.tlog"))
+        positions, reached = [], 0
+        while (msg := log.recv_match(type=["GLOBAL_POSITION_INT", "MISSION_ITEM_REACHED"])) is not None:
+            if msg.get_type() == "MISSION_ITEM_REACHED":
+                reached += 1
+            elif msg.get_srcSystem() == drone["system_id"]:
+                positions.append(msg)
+        last = positions[-1]
+        assert reached > 0 and last.relative_alt < 500                     # mm: on the ground
+        assert LocalProjection(goal["lat"], goal["lon"]).to_xy([(last.lat / 1e7, last.lon / 1e7)])[0] == \
+            pytest.approx((0.0, 0.0), abs=3.0)                               # at its destination
+    [(url, status, page)] = served
+    assert url.startswith("http://127.0.0.1:") and status == 200 and b"<html" in page.lower()
+    assert f"live map: {url}" in err
+    with pytest.raises(OSError):
+        urllib.request.urlopen(url, timeout=2)                             # closed once they had landed
+    assert "conformance" in out and f"{len(early)} deconflicted flights flown" in out
+    assert f"{len(early)} of {len(early)} flown conforming" in out
 
 
 def test_demo_writes_the_plan_json_of_zsp_plan_and_the_pictures(fleets, tmp_path, capsys):
@@ -221,6 +278,7 @@ def test_demo_exits_1_when_a_drone_cannot_be_planned_and_still_flies_the_others(
     (["--drones", "0"], "--drones: expected a positive integer, got '0'"),
     (["--drones", "99"], "--drones: 99 asked, but scenario 'simulation-2' has 15 drones"),
     (["--demand", "-1"], "--demand: expected a non-negative integer, got '-1'"),
+    (["--speedup", "0.5"], "--speedup: expected a speed-up from 1 to 1000, got '0.5'"),
     (["--demand", "241"], "--demand: 241 flights beside the scenario's drones need system ids above 255"),
     (["--scenario", "atlantis"], "atlantis"),
 ])
@@ -258,7 +316,7 @@ def test_demo_help_explains_itself_with_an_example(capsys):
         main(["demo", "--help"])
     assert exc.value.code == 0
     text = capsys.readouterr().out
-    for word in ("--scenario", "--loss", "--drones", "--demand", "--out", "Example: zsp demo"):
+    for word in ("--scenario", "--loss", "--drones", "--demand", "--speedup", "--no-map", "--out", "Example: zsp demo"):
         assert word in text
 
 

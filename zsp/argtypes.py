@@ -13,6 +13,8 @@ import re
 from collections.abc import Callable
 from typing import TYPE_CHECKING, TypeVar
 
+from sitl_stubs.options import SPEEDUPS
+
 if TYPE_CHECKING:
     from planner.fields import Bound
 
@@ -48,6 +50,8 @@ probability = value_type(float, "a probability in 0..1", lambda v: 0 <= v <= 1)
 port = value_type(int, "a port in 0..65535", lambda v: 0 <= v <= 65535)
 system_id = value_type(int, "a system id in 1..255", lambda v: 1 <= v <= 255)
 retry_count = value_type(int, "a retry count in 0..100", lambda v: 0 <= v <= 100)
+#: A simulated vehicle's speed-up (``zsp sim --speedup``, ``zsp demo --speedup``).
+speedup = value_type(float, f"a speed-up from {SPEEDUPS[0]:g} to {SPEEDUPS[1]:g}", lambda v: SPEEDUPS[0] <= v <= SPEEDUPS[1])
 
 def bounded(bound: Callable[[], Bound]) -> Callable[[str], float]:
     """An argparse type for a number within the :class:`planner.fields.Bound` that ``bound()`` returns

@@ -4,8 +4,9 @@
 packages' own: :func:`planner.plan`, :func:`missions.build.route_to_mission` (through
 :func:`zsp.plot.route_missions`, which also gives the profiles their missions), the
 ``zsp export`` writers, :mod:`zsp.plot`, :class:`sitl_stubs.fleet.Fleet` and
-:func:`gateway.fleet.upload_fleet` with its live progress. ``upload.json`` is the summary table as
-data, for scripts and CI.
+:func:`gateway.fleet.upload_fleet` with its live progress, and for the deconflicted flights flown and
+watched :mod:`zsp.demo_fly` (``zsp fly``'s monitor). ``upload.json`` is the summary table as data, for
+scripts and CI.
 """
 
 from __future__ import annotations
@@ -39,9 +40,10 @@ from zsp import console, plot
 from zsp.errors import AppInputError
 from zsp.export_set import ExportSet
 from zsp.jobs import FORMATS, comes_back, home_offset_m, plans_to_json
-from zsp.options import DEMO_FLIGHTS
+from zsp.flying import conformance_table
+from zsp.options import DEMO_FLIGHTS, DEMO_SPEEDUP
 from zsp.scenario import Scenario, load_scenario
-from zsp import demo_deconflict
+from zsp import demo_deconflict, demo_fly
 from zsp.demo_deconflict import DemandDemo
 
 #: The route every drone flies: the GMIR-optimal one (its alternatives are drawn dashed).
@@ -64,10 +66,12 @@ class DroneJob:
 
 
 def run_demo(spec: str, *, out: Path, loss: float = 0.0, drones: int | None = None,
-             demand: int = DEMO_FLIGHTS, verbose: bool = False) -> int:
+             demand: int = DEMO_FLIGHTS, verbose: bool = False, speedup: float = DEMO_SPEEDUP,
+             live_map: bool = True) -> int:
     """Run the demo on scenario ``spec`` (a bundled name or a file) with a deconflicted demand of
-    ``demand`` flights (0: none); returns the exit code. The missions' warnings are printed one
-    line per kind (``verbose``: per drone) and kept in full in ``upload.json``."""
+    ``demand`` flights (0: none), whose first flights are then flown at ``speedup`` and watched
+    (:mod:`zsp.demo_fly`; ``live_map``: their map served meanwhile); returns the exit code. The missions'
+    warnings are printed one line per kind (``verbose``: per drone) and kept in full in ``upload.json``."""
     progress = console.stderr()
     started = time.monotonic()
     scenario = _select_drones(load_scenario(spec), drones, spec)
@@ -114,6 +118,12 @@ def run_demo(spec: str, *, out: Path, loss: float = 0.0, drones: int | None = No
                     f"{dc_verified} of {len(dc_rows)} deconflicted missions verified")
         failed += len(dc_rows) - dc_verified
         written += dc.files + 1
+        flown = demo_fly.fly_deconflicted(dc, out, progress, speedup=speedup, live_map=live_map)
+        console.print_table(conformance_table(flown.report))
+        print(demo_fly.summary_line(flown))
+        closing += f", {len(flown.flown) - flown.failed} of {len(flown.flown)} flown conforming"
+        failed += flown.failed
+        written += len(flown.flown) + 1
     print(f"{closing} in {time.monotonic() - started:.1f} s; {written + 1} files in {out}")
     if peer_failure:
         print(f"zsp demo: error: a simulated autopilot failed: {peer_failure}", file=sys.stderr)

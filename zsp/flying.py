@@ -22,10 +22,29 @@ from gateway.fleet import Target, mission_for
 from gateway.response import Policy
 from gateway.watch import FleetWatch, Watch
 from missions.conformance import Transition
+from missions.items import Flavour
 from missions.plan4d import planned_flight
+from zsp.deconfliction import departure_times, planned_holds
+from zsp.jobs import mission_builder
 from zsp.scenario import Scenario
 
-__all__ = ["watch_flights", "conformance_report", "conformance_table", "transition_line"]
+__all__ = ["flight_targets", "watch_flights", "conformance_report", "conformance_table", "transition_line"]
+
+
+def flight_targets(scenario: Scenario, result, start: datetime, vehicles: dict[str, tuple[str, int]],
+                   flavours: dict[str, Flavour]) -> list[Target]:
+    """The upload targets of the placed flights of ``result`` (a deconfliction of ``scenario``) that
+    ``vehicles`` names (drone id → its vehicle's link URL and system id), in the plan's order: each its mission, with its planned hovers, leaving at its
+    departure after ``start`` (its ``flavours`` entry says whether the mission waits for it itself), and
+    started then."""
+    departures, _ = departure_times(result, start, flavours)
+    holds = planned_holds(result)
+    drones = {d.id: d for d in scenario.drones}
+    return [Target(p.request.id, *vehicles[p.request.id],
+                   mission_builder(scenario, drones[p.request.id], p.chosen.route,
+                                   departure=departures[p.request.id], holds_s=holds.get(p.request.id)),
+                   departure=departures[p.request.id])
+            for p in result.placed if p.request.id in vehicles]
 
 
 def watch_flights(scenario: Scenario, start: datetime, placements: dict, fleet: FleetWatch, *, policy: Policy,

@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from zsp.argtypes import non_negative_int, positive_int, value_type
-from zsp.options import DEMO_FLIGHTS, DEMO_SCENARIO
+from zsp.argtypes import non_negative_int, positive_int, speedup, value_type
+from zsp.options import DEMO_FLIGHTS, DEMO_SCENARIO, DEMO_SPEEDUP
 
 #: ``--loss``: below 1, so that every upload can finish.
 loss_probability = value_type(float, "a probability 0 <= P < 1", lambda v: 0 <= v < 1)
@@ -28,8 +28,15 @@ The whole job in one command, against simulated autopilots:
   5. start one simulated autopilot per drone and per deconflicted flight on 127.0.0.1,
      each standing at its drone's origin, check that it does (its home, as `zsp upload`),
      upload every mission concurrently, verify each by read-back, print the summaries,
-     write DIR/upload.json and DIR/deconfliction/upload.json (home_offset_m: how far it stood).
-Exit 0 only when every mission verified, 1 when some drone failed, 2 on bad input."""
+     write DIR/upload.json and DIR/deconfliction/upload.json (home_offset_m: how far it stood);
+  6. fly the deconflicted flights that leave in the plan's first 5 minutes on fresh
+     simulated autopilots at --speedup (vehicles and gateway clocks alike), each started
+     at its departure and watched against its 4-D plan as `zsp fly` does (state changes
+     on stderr, the live map's address on stderr while they fly, unless --no-map), until
+     every one has landed and disarmed; print the conformance table, write a tlog per
+     vehicle and DIR/deconfliction/flown/conformance.json.
+Exit 0 only when every mission verified and every flight flown stayed conforming, 1 when
+some drone failed, 2 on bad input."""
 
 
 def register(subparsers) -> None:
@@ -51,6 +58,11 @@ def register(subparsers) -> None:
                         help="only the first N drones of the scenario (default: all)")
     parser.add_argument("--demand", type=non_negative_int, default=DEMO_FLIGHTS, metavar="N",
                         help="flights of the denser demand the demo deconflicts, 0 for none (default: %(default)s)")
+    parser.add_argument("--speedup", type=speedup, default=DEMO_SPEEDUP, metavar="S",
+                        help="how much faster than the wall clock the deconflicted flights are flown "
+                             "(default: %(default)g)")
+    parser.add_argument("--no-map", dest="live_map", action="store_false",
+                        help="do not serve the live map of the flights (default: served on a free port of 127.0.0.1)")
     parser.add_argument("--out", type=Path, default=Path("zsp-out"), metavar="DIR",
                         help="directory for every file the demo writes (default: %(default)s)")
     parser.add_argument("--verbose", action="store_true",

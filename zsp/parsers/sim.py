@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from sitl_stubs.options import FLAVOURS, SPEEDUPS, TRANSPORTS
-from zsp.argtypes import non_negative_int, non_negative_number, port, positive_int, probability, value_type
+from sitl_stubs.options import FLAVOURS, TRANSPORTS
+from zsp.argtypes import non_negative_int, non_negative_number, port, positive_int, probability, speedup, value_type
 from zsp.argtypes import system_id as system_id_type
 
 #: The first vehicle's port unless told otherwise.
@@ -41,9 +41,7 @@ def register(subparsers) -> None:
                         help="start as vehicles that booted long ago (default: just powered on, so an "
                              "ArduPilot refuses uploads for its first seconds, as its firmware does)")
     parser.add_argument("--duration", type=non_negative_number, metavar="S", help="stop after S seconds instead of Ctrl-C")
-    parser.add_argument("--speedup", type=value_type(float, f"a speed-up from {SPEEDUPS[0]:g} to {SPEEDUPS[1]:g}",
-                                                     lambda v: SPEEDUPS[0] <= v <= SPEEDUPS[1]),
-                        default=1.0, metavar="X",
+    parser.add_argument("--speedup", type=speedup, default=1.0, metavar="X",
                         help="run the vehicles' clocks X times as fast, their flights and timeouts too, as "
                              "ArduPilot SITL's --speedup (default: 1)")
     faults = parser.add_argument_group("fault script (seeded: the same seed repeats the same run)")
