@@ -116,6 +116,9 @@ class DroneReport:
     start: StartOutcome | None = None
     #: Where the vehicle stood against its mission's takeoff point (with a home check only).
     home: HomeOutcome | None = None
+    #: The mission as uploaded: an ArduPilot mission that waits for its departure is written for the vehicle's
+    #: clock, which may give it another ``NAV_DELAY`` (so other seqs) than the target's (None: not yet built).
+    uploaded: Mission | None = field(default=None, repr=False, compare=False)
 
     @property
     def ok(self) -> bool:
@@ -247,6 +250,7 @@ def transfer_script(target: Target, info: VehicleInfo, report: DroneReport, *, o
                                                              start_timing)
         report.notes.append(clock_note)
         delay_seq = _start_item(target, mission, info.flavour, clock_offset)
+    report.uploaded = mission
     uploads = uploads_of(mission)
     report.counts = {t: len(items) for t, items in uploads}
     report.total_items = sum(report.counts.values()) * (2 if check else 1)

@@ -62,8 +62,11 @@ class Volume:
 
     def outside_by_m(self, x: float, y: float, up: float) -> float:
         """How far the point lies outside the volume's space (0 inside): the larger of its horizontal and
-        vertical overshoot."""
-        vertical = max(self.floor_m - up, up - self.ceiling_m, 0.0)
+        vertical overshoot. A floor on the ground bounds nothing: a vehicle on the ground reports its
+        altitude above home a few centimetres either side of 0 (-18 to -36 mm on ArduCopter SITL once
+        landed, until it disarms)."""
+        below = self.floor_m - up if self.floor_m > 0 else 0.0
+        vertical = max(below, up - self.ceiling_m, 0.0)
         return max(self.distance_m(x, y) - self.radius_m, vertical, 0.0)
 
 

@@ -29,6 +29,7 @@ from gateway.tlog import Tlogs
 from gateway.watch import FleetWatch
 from sitl_stubs.battery import BatterySpec
 from sitl_stubs.faults import FaultScript
+from sitl_stubs.launch import offset_clock
 from sitl_stubs.peer import Peer
 from zsp.deconfliction import deconflict_scenario, departure_times, planned_holds
 from zsp.flying import conformance_report, watch_flights
@@ -69,8 +70,9 @@ class Flown:
 
 
 def fly_watched(faults: dict[int, FaultScript], *, response: str = "alert", enable_fence: bool = True,
-                until_s: float = 400.0) -> Flown:
-    """Fly :data:`DRONES` with ``faults`` per system id, answered by ``response`` (module docstring)."""
+                until_s: float = 400.0, clock_off_s: float = 0.0) -> Flown:
+    """Fly :data:`DRONES` with ``faults`` per system id, answered by ``response`` (module docstring); the
+    vehicles' UTC clocks ``clock_off_s`` off the ground's."""
     document = scenario_document(response)
     scenario = load_scenario(document)
     result, _ = deconflict_scenario(scenario)
@@ -82,7 +84,7 @@ def fly_watched(faults: dict[int, FaultScript], *, response: str = "alert", enab
         _, low, high, _ = p.energy_wh.corners                   # drawing the plan's modal energy over its modal time
         batteries[scenario.vehicle(d).system_id] = BatterySpec(aircraft.battery_wh, (low + high) / 2 * 3600 / modal_s)
     with Peer("ardupilot", system_id=(1, 2), home=takeoffs(document), speedup=SPEEDUP, battery=batteries,
-              flight_faults=faults) as peer:
+              flight_faults=faults, rtc=offset_clock(clock_off_s)) as peer:
         offset = time.time() - time.monotonic()
         clock, utc = peer.now, lambda: peer.now() + offset
         start = datetime.fromtimestamp(math.ceil(utc() + LEAD_S), timezone.utc)

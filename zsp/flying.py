@@ -3,7 +3,7 @@
 :func:`watch_flights` is what ``zsp fly`` hands :func:`gateway.fleet.upload_fleet` as ``then``: once a
 drone's mission has started, its job goes on, on the same link, with a :class:`gateway.watch.Watch` of
 its flight against its :func:`missions.plan4d.planned_flight` (its placement in the plan and the
-mission as built for its autopilot). :func:`conformance_report` and :func:`conformance_table` are the
+mission as uploaded, written for its vehicle's clock: its seqs are what it reports). :func:`conformance_report` and :func:`conformance_table` are the
 record of the fleet once flown.
 
 Re-planning (a nonconforming flight's reservations replaced, the flights it would meet re-timed) is
@@ -18,7 +18,7 @@ from typing import Callable
 
 from rich.table import Table
 
-from gateway.fleet import Target, mission_for
+from gateway.fleet import Target
 from gateway.response import Policy
 from gateway.watch import FleetWatch, Watch
 from missions.conformance import Transition
@@ -57,7 +57,7 @@ def watch_flights(scenario: Scenario, start: datetime, placements: dict, fleet: 
     drones = {d.id: d for d in scenario.drones}
 
     def then(target: Target, info, report, utc_offset_s: float):
-        mission = mission_for(target, info.flavour, info.autopilot)
+        mission = report.uploaded               # as the vehicle holds it: its seqs are what it reports
         plan = planned_flight(placements[target.drone], start, mission,
                               horizontal_m=settings.separation.horizontal_m, vertical_m=settings.separation.vertical_m,
                               level=settings.conflict_possibility, home_altitude_m=mission.home.alt if amsl else 0.0,

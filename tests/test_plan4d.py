@@ -1,4 +1,6 @@
-"""Which mission item ends each leg of a 4-D plan (missions.plan4d): the one at the leg's head, in altitude too.
+"""A 4-D plan as the monitor checks it (missions.plan4d): which mission item ends each leg, and what is inside a volume.
+
+Which item: the one at the leg's head, in altitude too.
 
 A connector climbs on the spot: its foot and its head have the same latitude and longitude, so the
 waypoint at its foot (the end of the leg before) must not be taken for its end. Taken for it, the
@@ -10,8 +12,10 @@ from __future__ import annotations
 
 from types import SimpleNamespace
 
+import numpy as np
+
 from missions.items import Command, Flavour, Frame, Home, Mission, MissionItem, degrees_to_e7
-from missions.plan4d import _leg_items
+from missions.plan4d import Volume, _leg_items
 
 ORIGIN, EAST = (21.88, -102.29), (21.88, -102.288)
 
@@ -33,3 +37,12 @@ def test_a_connector_at_the_origin_ends_at_the_waypoint_on_top_not_at_its_foot()
              _item(4, Command.NAV_LAND, EAST, 0.0))
     mission = Mission(items, Home(*ORIGIN, 1880.0), Flavour.PX4)
     assert _leg_items(legs, mission) == [0, 2, 3, 4]
+
+
+def test_a_vehicle_on_the_ground_is_inside_a_volume_whose_floor_is_the_ground():
+    """ArduCopter SITL reported -18 to -36 mm above home once landed: no floor on the ground to be under."""
+    column = Volume(3, "landing", np.array([[0.0, 0.0]]), 25.0, 0.0, 45.0, 0.0, 100.0)
+    assert column.outside_by_m(0.0, 0.0, -0.036) == 0.0
+    assert column.outside_by_m(0.0, 0.0, 46.0) == 1.0                   # its ceiling still bounds it
+    airway = Volume(1, "airway", np.array([[0.0, 0.0], [100.0, 0.0]]), 25.0, 15.0, 45.0, 0.0, 100.0)
+    assert airway.outside_by_m(50.0, 0.0, 14.0) == 1.0                  # a floor in the air does
