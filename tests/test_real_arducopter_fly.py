@@ -4,8 +4,9 @@ end to end by ``zsp fly``'s monitor, one paused from a second link and answered 
 Two real ArduCopters (``real_copter``, each in a network namespace of its own, speedup 1: the start is
 timed on the vehicles' UTC clock, their simulated GPS time, which a sped-up SITL runs fast) stand at
 their drones' origins on two parallel streets of a grid near Aguascalientes (220 m blocks, one layer
-at 30 m: flights of about 100 s). Each gets its GPS fix first (the pre-arm checks pass: SYS_STATUS,
-which ArduCopter sends only when asked). Then one :func:`gateway.fleet.upload_fleet` uploads, verifies,
+at 30 m: flights of one block, about 75 s). Each gets its GPS fix first (the pre-arm checks pass: SYS_STATUS,
+which ArduCopter sends only when asked; and "EKF3 IMU0 is using GPS", without which the fence the upload
+switches on refuses the arming). Then one :func:`gateway.fleet.upload_fleet` uploads, verifies,
 starts both at their departures and watches each (:func:`zsp.flying.watch_flights`, the scenario's
 ``land`` policy) until it has landed and disarmed.
 
@@ -57,9 +58,9 @@ from test_fly_faults import _detected_once, _reach_times, _rule, _threshold, _un
 
 #: The grid's streets are near Aguascalientes; its layer is above home, here the ground's height.
 GROUND_AMSL_M = 1880.0
-DRONES = [{"id": "a", "system_id": 1, "origin": "0-0", "destination": "0-2", "flavour": "ardupilot",
+DRONES = [{"id": "a", "system_id": 1, "origin": "0-0", "destination": "0-1", "flavour": "ardupilot",
            "aircraft": "sitl-quad"},
-          {"id": "b", "system_id": 2, "origin": "2-0", "destination": "2-2", "flavour": "ardupilot",
+          {"id": "b", "system_id": 2, "origin": "2-0", "destination": "2-1", "flavour": "ardupilot",
            "departure_s": 5, "aircraft": "sitl-quad"}]
 #: The SITL's own quadcopter: 3 kg (libraries/SITL/SIM_Frame.h, ``default_model.mass``), a pack of 3300 mAh
 #: (``BATT_CAPACITY``'s default, what its SYS_STATUS ``battery_remaining`` counts against) at 12.6 V (the
@@ -70,8 +71,9 @@ DRONES = [{"id": "a", "system_id": 1, "origin": "0-0", "destination": "0-2", "fl
 #: Here the IRIS+'s power model at 3 kg plans 498 W hovering.
 SITL_QUAD = {"base": "iris-plus", "empty_mass_kg": 3.0, "max_takeoff_mass_kg": 3.0, "battery_wh": 3.3 * 12.6}
 RATE_HZ = 5.0
-#: s from now to the plan's time 0: the uploads (mission and fence), verifies and the arming lead come first.
-LEAD_S = 30.0
+#: s from now to the plan's time 0: the uploads (mission and fence), verifies and the arming lead come first
+#: (about 4 s for both here).
+LEAD_S = 15.0
 #: s the SITL may take to pass its pre-arm checks (GPS fix, EKF using it: 20-40 s observed).
 READY_S = 150.0
 #: m along its street from its origin where drone b is paused (its first block is 220 m).
@@ -90,12 +92,15 @@ def _document() -> dict:
 
 
 def _ready(url: str, system: int) -> Monitor:
-    """A second ground link to the vehicle, once its pre-arm checks pass (it asks for SYS_STATUS only)."""
+    """A second ground link to the vehicle, once its pre-arm checks pass and its EKF uses GPS (it asks for
+    SYS_STATUS only)."""
     monitor = Monitor(url, system)
     try:
         assert monitor.wait(lambda: monitor.heard_heartbeat, wall_s=60), "no HEARTBEAT in 60 s"
         monitor.set_rates({mavlink.MAVLINK_MSG_ID_SYS_STATUS: STATUS_RATE_HZ})
-        assert monitor.wait(lambda: monitor.prearm_ok, wall_s=READY_S), f"no pre-arm pass in {READY_S:g} s"
+        # the pre-arm checks pass before the EKF uses GPS; the fence the upload switches on needs it
+        assert monitor.wait(lambda: monitor.prearm_ok and any("using GPS" in text for *_, text in monitor.statustext),
+                            wall_s=READY_S), f"no pre-arm pass with the EKF using GPS in {READY_S:g} s"
     except BaseException:
         monitor.close()
         raise
