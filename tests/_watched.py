@@ -22,18 +22,16 @@ from pymavlink import mavutil
 
 from _deconflict_fixtures import grid_data
 from _gateway_fixtures import takeoffs
-from gateway.fleet import Target, upload_fleet
+from gateway.fleet import upload_fleet
 from gateway.response import Policy
 from gateway.start import StartTiming
 from gateway.tlog import Tlogs
 from gateway.watch import FleetWatch
-from sitl_stubs.battery import BatterySpec
 from sitl_stubs.faults import FaultScript
 from sitl_stubs.launch import offset_clock
 from sitl_stubs.peer import Peer
-from zsp.deconfliction import deconflict_scenario, departure_times, planned_holds
-from zsp.flying import conformance_report, watch_flights
-from zsp.jobs import mission_builder
+from zsp.deconfliction import deconflict_scenario
+from zsp.flying import conformance_report, flight_targets, planned_battery, watch_flights
 from zsp.scenario import load_scenario
 
 SPEEDUP = 20.0
@@ -77,25 +75,16 @@ def fly_watched(faults: dict[int, FaultScript], *, response: str = "alert", enab
     scenario = load_scenario(document)
     result, _ = deconflict_scenario(scenario)
     placements = {p.request.id: p for p in result.placed}
-    batteries = {}
-    for d in scenario.drones:
-        p, aircraft = placements[d.id], scenario.aircraft_of(d)
-        modal_s = p.times()[-1][1].modal - p.times()[0][0].modal
-        _, low, high, _ = p.energy_wh.corners                   # drawing the plan's modal energy over its modal time
-        batteries[scenario.vehicle(d).system_id] = BatterySpec(aircraft.battery_wh, (low + high) / 2 * 3600 / modal_s)
+    batteries = {scenario.vehicle(d).system_id: planned_battery(placements[d.id], scenario.aircraft_of(d))
+                 for d in scenario.drones}
     with Peer("ardupilot", system_id=(1, 2), home=takeoffs(document), speedup=SPEEDUP, battery=batteries,
               flight_faults=faults, rtc=offset_clock(clock_off_s)) as peer:
         offset = time.time() - time.monotonic()
         clock, utc = peer.now, lambda: peer.now() + offset
         start = datetime.fromtimestamp(math.ceil(utc() + LEAD_S), timezone.utc)
-        flavours = {d.id: scenario.vehicle(d).flavour for d in scenario.drones}
-        departures, _ = departure_times(result, start, flavours)
-        holds = planned_holds(result)
-        drones = {d.id: d for d in scenario.drones}
-        targets = [Target(d.id, peer.url, scenario.vehicle(d).system_id,
-                          mission_builder(scenario, drones[d.id], placements[d.id].chosen.route,
-                                          departure=departures[d.id], holds_s=holds.get(d.id)),
-                          departure=departures[d.id]) for d in scenario.drones]
+        targets = flight_targets(scenario, result, start,
+                                 {d.id: (peer.url, scenario.vehicle(d).system_id) for d in scenario.drones},
+                                 {d.id: scenario.vehicle(d).flavour for d in scenario.drones})
         fleet, detected = FleetWatch(), []
         then = watch_flights(scenario, start, placements, fleet, policy=Policy(response), rate_hz=5.0,
                              until_utc=start.timestamp() + until_s,

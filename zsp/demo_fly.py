@@ -14,7 +14,7 @@ on stderr (nothing waits for a browser). Written to ``DIR/deconfliction/flown/``
 and ``conformance.json`` (as ``zsp fly`` writes them).
 
 Each vehicle draws from its pack what its plan says: the plan's modal energy over its modal flight
-time (:func:`planned_battery`), so that the battery rule sees a pack drained as planned.
+time (:func:`zsp.flying.planned_battery`), so that the battery rule sees a pack drained as planned.
 """
 
 from __future__ import annotations
@@ -36,18 +36,15 @@ from gateway.home import HomeCheck
 from gateway.tlog import Tlogs
 from gateway.watch import FleetWatch
 from missions._files import write_atomically
-from planner.deconflict import Placement
-from planner.flight.aircraft import Aircraft
-from sitl_stubs.battery import BatterySpec
 from sitl_stubs.peer import Peer
 from zsp.demo_deconflict import FOLDER, DemandDemo
-from zsp.flying import conformance_report, flight_targets, transition_line, watch_flights
+from zsp.flying import conformance_report, flight_targets, planned_battery, transition_line, watch_flights
 from zsp.jobs import home_offset_m
 from zsp.live import serve_fleet
 from zsp.options import DEMO_SPEEDUP
 
 
-__all__ = ["WINDOW_S", "FlownDemo", "fly_deconflicted", "planned_battery", "summary_line"]
+__all__ = ["WINDOW_S", "FlownDemo", "fly_deconflicted", "summary_line"]
 
 #: The flights flown: those that leave in this many seconds of the plan's time 0 (the rest would stretch
 #: the demo by the plan's longest delays, a quarter of an hour of vehicle time).
@@ -78,14 +75,6 @@ class FlownDemo:
         fell_out = sum(any(t["to"] in ("nonconforming", "contingent") for t in d["transitions"])
                        for d in self.report["drones"])
         return sum(not r.ok for r in self.reports) + fell_out
-
-
-def planned_battery(placement: Placement, aircraft: Aircraft) -> BatterySpec:
-    """The aircraft's pack, drawn at the plan's modal energy over its modal flight time (module docstring)."""
-    times = placement.times()
-    modal_s = times[-1][1].modal - times[0][0].modal
-    _, low, high, _ = placement.energy_wh.corners
-    return BatterySpec(aircraft.battery_wh, (low + high) / 2 * 3600 / modal_s)
 
 
 def fly_deconflicted(dc: DemandDemo, out: Path, console: Console, *, speedup: float = DEMO_SPEEDUP,

@@ -14,7 +14,7 @@ its plan.
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 from rich.table import Table
 
@@ -24,27 +24,42 @@ from gateway.watch import FleetWatch, Watch
 from missions.conformance import Transition
 from missions.items import Flavour
 from missions.plan4d import planned_flight
+from sitl_stubs.battery import BatterySpec
 from zsp.deconfliction import departure_times, planned_holds
 from zsp.jobs import mission_builder
 from zsp.scenario import Scenario
 
-__all__ = ["flight_targets", "watch_flights", "conformance_report", "conformance_table", "transition_line"]
+if TYPE_CHECKING:
+    from planner.deconflict import Placement
+    from planner.flight.aircraft import Aircraft
+
+__all__ = ["flight_targets", "planned_battery", "watch_flights", "conformance_report", "conformance_table", "transition_line"]
 
 
 def flight_targets(scenario: Scenario, result, start: datetime, vehicles: dict[str, tuple[str, int]],
                    flavours: dict[str, Flavour]) -> list[Target]:
     """The upload targets of the placed flights of ``result`` (a deconfliction of ``scenario``) that
-    ``vehicles`` names (drone id → its vehicle's link URL and system id), in the plan's order: each its mission, with its planned hovers, leaving at its
-    departure after ``start`` (its ``flavours`` entry says whether the mission waits for it itself), and
-    started then."""
+    ``vehicles`` names (drone id → its vehicle's link URL and system id), in that order: each its mission,
+    with its planned hovers, leaving at its departure after ``start`` (its ``flavours`` entry says whether
+    the mission waits for it itself), and started then."""
     departures, _ = departure_times(result, start, flavours)
     holds = planned_holds(result)
     drones = {d.id: d for d in scenario.drones}
-    return [Target(p.request.id, *vehicles[p.request.id],
-                   mission_builder(scenario, drones[p.request.id], p.chosen.route,
-                                   departure=departures[p.request.id], holds_s=holds.get(p.request.id)),
-                   departure=departures[p.request.id])
-            for p in result.placed if p.request.id in vehicles]
+    placed = {p.request.id: p for p in result.placed}
+    return [Target(drone, url, system,
+                   mission_builder(scenario, drones[drone], placed[drone].chosen.route, departure=departures[drone],
+                                   holds_s=holds.get(drone)),
+                   departure=departures[drone])
+            for drone, (url, system) in vehicles.items()]
+
+
+def planned_battery(placement: Placement, aircraft: Aircraft) -> BatterySpec:
+    """A simulated vehicle's pack for a placed flight: the aircraft's, drawn at the plan's modal energy over its
+    modal flight time, so that the battery rule sees a pack drained as planned."""
+    times = placement.times()
+    modal_s = times[-1][1].modal - times[0][0].modal
+    _, low, high, _ = placement.energy_wh.corners
+    return BatterySpec(aircraft.battery_wh, (low + high) / 2 * 3600 / modal_s)
 
 
 def watch_flights(scenario: Scenario, start: datetime, placements: dict, fleet: FleetWatch, *, policy: Policy,
