@@ -4,11 +4,14 @@ From the moment its ``NAV_TAKEOFF`` starts, a :class:`Flight` knows, on the peer
 vehicle is (:meth:`Flight.at`, what ``GLOBAL_POSITION_INT`` reports), whether it is on the ground,
 taking off, in the air or landing (``EXTENDED_SYS_STATE``), and what it reports when (:class:`Event`:
 the item made current, the item reached, the mode it switches to, its texts, the disarm). The
-kinematics are ArduCopter's own, :func:`planner.flight.autopilot.fly_path` with the vehicle's
-parameters: spool-up, throttle ramp, climb, S-curve legs blended at fast waypoints, the ``NAV_LAND``
-approach, descent and land detector, positions between reach times from the same profiles
-(``AutopilotFlight.track``). The model agrees with the real ArduCopter V4.7.0-dev SITL within about
-2 % on 35 flights (docs/calibration/); tests/test_flight_vs_sitl.py flies those missions here.
+kinematics are the firmware's own: an ArduPilot vehicle flies :func:`planner.flight.autopilot.fly_path`
+with its parameters (spool-up, throttle ramp, climb, S-curve legs blended at fast waypoints, the
+``NAV_LAND`` approach, descent and land detector), a PX4 vehicle :func:`planner.flight.px4.fly_path`
+(PX4's trajectory generator and navigator acceptance, with its ``MPC_*`` / ``NAV_*`` parameters), positions
+between reach times from the same profiles (``AutopilotFlight.track``). The ArduCopter model agrees with
+the real ArduCopter V4.7.0-dev SITL within about 2 % on 35 flights (docs/calibration/);
+tests/test_flight_vs_sitl.py flies those missions here. The PX4 model has not been checked against a
+real PX4 (docs/calibration/px4.md).
 
 What the mission flies (ArduCopter/mode_auto.cpp, libraries/AP_Mission/AP_Mission.cpp):
 
@@ -45,11 +48,10 @@ beat, worn motors) flies every leg, climb and descent that much slower. A latera
 fence is checked on the way (:mod:`sitl_stubs.failsafe`: the firmware's 25 Hz while pushed, once a
 second otherwise, the stub's saving) and a breach switches to the return ``FENCE_ACTION`` says.
 
-PX4 vehicles fly the same model (not PX4's own trajectory generator, ``FlightTaskAuto``; PX4 has
-no arming delay, so its motors spool up from rest at the start): every item reached is reported
-once (``MavlinkMissionManager::send`` repeats the last one up to 10 times at 1 Hz, not simulated),
-``NAV_LAND`` once landed, and the vehicle disarms ``COM_DISARM_LAND`` (2 s, commander_params.c)
-after; its fence and its Return mode are not simulated.
+PX4 vehicles fly PX4's model (``COM_SPOOLUP_TIME`` after arming before the climb): every item reached is
+reported once (``MavlinkMissionManager::send`` repeats the last one up to 10 times at 1 Hz, not
+simulated), ``NAV_LAND`` once landed, and the vehicle disarms ``COM_DISARM_LAND`` after; its fence and
+its Return mode are not simulated (a mission's ``NAV_RETURN_TO_LAUNCH`` flies ArduCopter's RTL).
 """
 
 from __future__ import annotations
@@ -64,14 +66,14 @@ import numpy as np
 
 from gateway.dialect import mavlink
 from missions.items import Command, Flavour, Frame, Home, MissionItem
-from planner.flight.autopilot import ARMING_DELAY_SEC, NavParameters, fly_path
+from planner.flight import autopilot, px4
+from planner.flight.autopilot import NavParameters
+from planner.flight.px4 import Px4Parameters
 from sitl_stubs.failsafe import (FENCE_CHECK_S, RTL_AND_LAND, SRTL_SAVE_S, Fence, Return, breach_text, plan_mode,
                                  plan_return)
 from sitl_stubs.faults import Push
 from sitl_stubs.location import north_east, offset
 
-#: s, PX4's ``COM_DISARM_LAND`` default: how long after landing it disarms.
-PX4_DISARM_LAND_S = 2.0
 #: s, how much of the flight the fence is checked ahead at a time, and how often off a push.
 FENCE_CHUNK_S, FENCE_CHECK_IDLE_S = 5.0, 1.0
 #: ``DO_CHANGE_SPEED`` speed types that set the horizontal speed (``SPEED_TYPE_AIRSPEED``, ``_GROUNDSPEED``).
@@ -103,7 +105,8 @@ class Event:
 @dataclass(frozen=True)
 class Route:
     """The part of a stored mission the model flies (module docstring): ``fly_path``'s points (local
-    metres east, north, up from home), speeds and holds; ``done[k]``, the seqs completed when point
+    metres east, north, up from home), speeds, holds and acceptance radii (a waypoint's ``param2``,
+    ``None`` where it gives none: PX4 flies by them, ArduCopter not); ``done[k]``, the seqs completed when point
     ``k`` is reached (its navigation item, then the ``DO_`` items after it); ``end``, the item the
     route ends at (``NAV_LAND``, ``NAV_RETURN_TO_LAUNCH``, another it cannot fly, or None: the mission
     ran out)."""
@@ -113,6 +116,7 @@ class Route:
     holds: tuple[float, ...]
     done: tuple[tuple[int, ...], ...]
     end: MissionItem | None
+    radii: tuple[float | None, ...] = ()
 
     @property
     def lands(self) -> bool:
@@ -123,7 +127,7 @@ def mission_route(items: Sequence[MissionItem], takeoff: int, home: Home) -> Rou
     """The route of ``items`` (the real items) flown from ``items[takeoff]``, a ``NAV_TAKEOFF``."""
     origin = home_e7(home)
     speed = next((i.param2 for i in reversed(items[:takeoff]) if _sets_speed(i)), None)
-    points, speeds, holds, done = [(0.0, 0.0, 0.0)], [], [0.0], [()]
+    points, speeds, holds, done, radii = [(0.0, 0.0, 0.0)], [], [0.0], [()], [None]
     end = None
     for item in items[takeoff:]:
         if item.command > mavlink.MAV_CMD_NAV_LAST:                   # DO_ and CONDITION_ items
@@ -133,10 +137,12 @@ def mission_route(items: Sequence[MissionItem], takeoff: int, home: Home) -> Rou
         x, y = points[-1][:2]
         if item.x or item.y:
             y, x = north_east(origin, item.x, item.y)
+        radius = None
         if item.command == Command.NAV_TAKEOFF and len(points) == 1:
             point, hold = (0.0, 0.0, _altitude(item, home)), 0.0
         elif item.command == Command.NAV_WAYPOINT and len(points) > 1:
             point, hold = (x, y, _altitude(item, home)), max(float(item.param1), 0.0)
+            radius = float(item.param2) if math.isfinite(item.param2) and item.param2 > 0 else None
         else:
             end = item
             if item.command == Command.NAV_LAND:
@@ -144,12 +150,14 @@ def mission_route(items: Sequence[MissionItem], takeoff: int, home: Home) -> Rou
                 speeds.append(speed)
                 holds.append(0.0)
                 done.append((item.seq,))
+                radii.append(None)
             break
         points.append(point)
         speeds.append(speed)
         holds.append(hold)
         done.append((item.seq,))
-    return Route(tuple(points), tuple(speeds), tuple(holds), tuple(done), end)
+        radii.append(radius)
+    return Route(tuple(points), tuple(speeds), tuple(holds), tuple(done), end, tuple(radii))
 
 
 def _sets_speed(item: MissionItem) -> bool:
@@ -162,9 +170,10 @@ def _altitude(item: MissionItem, home: Home) -> float:
 
 @dataclass(frozen=True)
 class FlightSetup:
-    """What a vehicle flies with, read when a flight starts: its flavour, home, navigation parameters,
-    a parameter reader (``param(name, default)``), its enabled fence (None: off) and ``FENCE_ACTION``,
-    and the push its fault script holds."""
+    """What a vehicle flies with, read when a flight starts: its flavour, home, ArduCopter navigation
+    parameters (its mission on ArduPilot, and the returns), a parameter reader (``param(name, default)``),
+    its enabled fence (None: off) and ``FENCE_ACTION``, the push its fault script holds, and PX4's
+    parameters (a PX4 vehicle's mission)."""
 
     flavour: Flavour
     home: Home
@@ -173,6 +182,7 @@ class FlightSetup:
     fence: Fence | None = None
     fence_action: int = 0
     push: Push | None = None
+    px4: Px4Parameters = px4.PX4_DEFAULTS
     #: The share of its commanded speeds the vehicle makes (:attr:`sitl_stubs.faults.FaultScript.speed_factor`).
     speed_factor: float = 1.0
     #: Whether it never leaves the ground (:attr:`sitl_stubs.faults.FaultScript.no_takeoff`).
@@ -190,11 +200,17 @@ class Flight:
         self.start, self.armed_at = start, armed_at
         # a route that does not land is flown as if it landed below its last waypoint, up to that waypoint
         extra = [] if route.lands else [(*route.points[-1][:2], 0.0)]
-        params, speeds = _slowed(setup.params, [*route.speeds, *(route.speeds[-1:] if extra else [])],
-                                 setup.speed_factor)
-        self.model = fly_path([*route.points, *extra], speeds,
-                              params=params, holds_s=[*route.holds, *([0.0] if extra else [])],
-                              armed_s=start - armed_at if self.ardupilot else ARMING_DELAY_SEC)
+        points = [*route.points, *extra]
+        speeds = _slowed_speeds([*route.speeds, *(route.speeds[-1:] if extra else [])], setup.speed_factor)
+        holds = [*route.holds, *([0.0] if extra else [])]
+        if self.ardupilot:
+            self.model = autopilot.fly_path(points, speeds, params=_slowed(setup.params, _ARDUPILOT_SPEEDS,
+                                                                           setup.speed_factor),
+                                            holds_s=holds, armed_s=start - armed_at)
+        else:
+            self.model = px4.fly_path(points, speeds, params=_slowed(setup.px4, _PX4_SPEEDS, setup.speed_factor),
+                                      holds_s=holds, armed_s=start - armed_at,
+                                      radii_m=[*route.radii, *([None] if extra else [])])
         #: hovering at its last waypoint from then on (a route that does not land), else None
         self._hover_from = None if route.lands else self.start + self.model.reached_s[len(route.points) - 1]
         self._return: Return | None = None
@@ -230,7 +246,7 @@ class Flight:
                 events.append(Event(disarmed, Kind.DISARM, True))
             else:
                 events += [Event(landed, Kind.REACHED, route.done[last][0]),
-                           Event(landed + PX4_DISARM_LAND_S, Kind.DISARM, False)]
+                           Event(disarmed, Kind.DISARM, False)]
         elif route.end is not None:
             events.append(Event(self._hover_from, Kind.CURRENT, route.end.seq))
             if route.end.command == Command.NAV_RETURN_TO_LAUNCH:     # ModeAuto::do_RTL: the RTL mode's flight
@@ -357,17 +373,22 @@ class Flight:
         return [self._mission_at(t)[0] if t >= self.start else np.zeros(3) for t in times]
 
 
-def _slowed(params: NavParameters, speeds: list[float | None],
-            factor: float) -> tuple[NavParameters, list[float | None]]:
-    """The navigation parameters and leg speeds of a vehicle making ``factor`` of every commanded speed:
-    horizontal (``WPNAV_SPEED`` and each ``DO_CHANGE_SPEED``), climb and descent (``WPNAV_SPEED_UP``,
-    ``WPNAV_SPEED_DN``, ``LAND_SPEED``); unchanged at 1."""
-    if factor == 1:
-        return params, speeds
-    slower = replace(params, WPNAV_SPEED=params.WPNAV_SPEED * factor, WPNAV_SPEED_UP=params.WPNAV_SPEED_UP * factor,
-                     WPNAV_SPEED_DN=params.WPNAV_SPEED_DN * factor, LAND_SPEED=params.LAND_SPEED * factor,
-                     LAND_SPEED_HIGH=params.LAND_SPEED_HIGH * factor)
-    return slower, [None if v is None else v * factor for v in speeds]
+#: The speed parameters a slowed vehicle makes only a share of, per firmware: horizontal (also each
+#: ``DO_CHANGE_SPEED``), climb, descent and landing.
+_ARDUPILOT_SPEEDS = ("WPNAV_SPEED", "WPNAV_SPEED_UP", "WPNAV_SPEED_DN", "LAND_SPEED", "LAND_SPEED_HIGH")
+_PX4_SPEEDS = ("MPC_XY_CRUISE", "MPC_XY_VEL_MAX", "MPC_Z_V_AUTO_UP", "MPC_Z_V_AUTO_DN", "MPC_Z_VEL_MAX_DN",
+               "MPC_TKO_SPEED", "MPC_LAND_SPEED")
+
+
+def _slowed(params, names: tuple[str, ...], factor: float):
+    """``params`` (a firmware's navigation parameters) of a vehicle making ``factor`` of each speed ``names``
+    commands (:attr:`sitl_stubs.faults.FaultScript.speed_factor`); unchanged at 1."""
+    return params if factor == 1 else replace(params, **{n: getattr(params, n) * factor for n in names})
+
+
+def _slowed_speeds(speeds: list[float | None], factor: float) -> list[float | None]:
+    """Each leg's commanded speed (``None``: the parameter's) as a vehicle making ``factor`` of it flies it."""
+    return speeds if factor == 1 else [None if v is None else v * factor for v in speeds]
 
 
 def home_e7(home: Home) -> tuple[int, int]:

@@ -16,8 +16,9 @@ fix, until it flies, :mod:`sitl_stubs.position`); ``TIMESYNC`` requests are answ
 boot clock. Any other command is acked ``MAV_RESULT_UNSUPPORTED``. Everything the peer sends and receives
 goes through its seeded fault script (:mod:`sitl_stubs.faults`; its push moves the vehicle in flight).
 
-Time: the vehicles live on the peer's ``clock`` (boot time, timeouts, flights) and their UTC clock
-``rtc``; with ``speedup`` both run that many times faster than the clocks given, as ArduPilot's SITL
+Time: the vehicles live on the peer's ``clock`` (boot time, timeouts, flights); their UTC clock is
+``rtc`` read when the peer starts, kept as a shift from that clock (:mod:`sitl_stubs.launch`, as ArduPilot's
+``AP_RTC``); with ``speedup`` both run that many times faster than the clocks given, as ArduPilot's SITL
 ``--speedup`` runs its vehicle's time (the flight and every timeout take 1/speedup of the wall time).
 
 With ``signing_key`` set the peer signs what it sends and, as ArduPilot does on
@@ -51,6 +52,7 @@ from sitl_stubs.behaviours import Behaviour, behaviour_for
 from sitl_stubs.errors import PeerError, PeerStartError, SimInputError
 from sitl_stubs.faults import NO_FAULTS, Direction, FaultPipe, FaultScript, LogEntry
 from planner.flight.autopilot import DEFAULTS, NavParameters
+from planner.flight.px4 import Px4Parameters
 from sitl_stubs.battery import Battery, BatterySpec
 from sitl_stubs.failsafe import Fence
 from sitl_stubs.flight import FlightSetup
@@ -63,6 +65,7 @@ from sitl_stubs.vehicle import Vehicle
 HOST = "127.0.0.1"
 #: The navigation parameters a simulated vehicle flies with (those of its table it has).
 NAV_PARAMETERS = tuple(f.name for f in fields(NavParameters))
+PX4_PARAMETERS = tuple(f.name for f in fields(Px4Parameters))
 #: MAVLink messages accepted unsigned on a signed link (ArduPilot's exception).
 UNSIGNED_ALLOWED = frozenset({mavlink.MAVLINK_MSG_ID_RADIO_STATUS})
 #: MAV_PROTOCOL_CAPABILITY bits in AUTOPILOT_VERSION.
@@ -201,7 +204,6 @@ class Peer:
             raise SimInputError(f"speedup: {speedup!r} is not a number from {low:g} to {high:g}")
         self.speedup = float(speedup)
         clock = _faster(clock, self.speedup)
-        rtc = None if rtc is None else _faster(rtc, self.speedup)
         self.transport = transport
         self.signing_key = signing_key
         self.faults = faults
@@ -228,9 +230,10 @@ class Peer:
         fix_at = booted + faults.no_fix_s if faults.no_fix_s else -math.inf
         self._positions = {v.address.system: Position(self.behaviour.flavour, v.home, boot=booted, fix_at=fix_at)
                            for v in self.vehicles}
-        #: Each vehicle's arming, mission start and flight (sitl_stubs.launch), on the vehicles' UTC clock ``rtc``
-        #: (None: no time source, as a vehicle without GPS time; sitl_stubs.launch.offset_clock: one that is
-        #: off), its SYSTEM_TIME and TIMESYNC on its boot clock (the peer's clock since now).
+        #: Each vehicle's arming, mission start and flight (sitl_stubs.launch), its UTC ``rtc`` now plus the time
+        #: since on the peer's clock (None: no time source, as a vehicle without GPS time;
+        #: sitl_stubs.launch.offset_clock: one that is off), its SYSTEM_TIME and TIMESYNC on its boot clock (the
+        #: peer's clock since now).
         self._launches = {v.address.system: Launch(self.behaviour.flavour, v.stored, rtc, boot=booted,
                                                    system_time_s=self.behaviour.system_time_interval_s,
                                                    mission_current_unasked=self.behaviour.mission_current_unasked,
@@ -242,6 +245,8 @@ class Peer:
                                                                    drain=self._flight_faults[v.address.system]
                                                                    .battery_drain))
                           for v in self.vehicles}
+        for launch in self._launches.values():
+            launch.utc(clock())                     # its UTC set now: rtc read beside the clock
         self._next_beat = {v.address.system: -math.inf for v in self.vehicles}
         self._by_system = {v.address.system: v for v in self.vehicles}
         #: Per vehicle, when the pump must next run its timers (:meth:`_next_wake`); -inf: at its next turn.
@@ -695,8 +700,9 @@ class Peer:
             if param("FENCE_ENABLE", 0) == 1:
                 fence = Fence.from_items(int(param("FENCE_TYPE", 0)), param("FENCE_ALT_MAX", 100.0),
                                          param("FENCE_RADIUS", 300.0), vehicle.stored(MissionType.FENCE))
+            px4 = Px4Parameters.from_parameters({n: params.value(n) for n in PX4_PARAMETERS if n in params.names})
             return FlightSetup(self.behaviour.flavour, vehicle.home, nav, param, fence,
-                               int(param("FENCE_ACTION", 0)), faults.push, faults.speed_factor,
+                               int(param("FENCE_ACTION", 0)), faults.push, px4, faults.speed_factor,
                                faults.no_takeoff)
         return setup
 

@@ -10,29 +10,36 @@ tlogs read back with pymavlink.
 
 from __future__ import annotations
 
+import gc
 import math
 import struct
 import tempfile
 import time
+from contextlib import AbstractContextManager, contextmanager, nullcontext
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
+from typing import Callable
 
 from pymavlink import mavutil
 
 from _deconflict_fixtures import grid_data
 from _gateway_fixtures import takeoffs
-from gateway.fleet import upload_fleet
+from gateway.fleet import Verdict, upload_fleet
 from gateway.response import Policy
+from gateway.retime import Departures
 from gateway.start import StartTiming
 from gateway.tlog import Tlogs
 from gateway.watch import FleetWatch
+from sitl_stubs.battery import BatterySpec
 from sitl_stubs.faults import FaultScript
 from sitl_stubs.launch import offset_clock
 from sitl_stubs.peer import Peer
 from zsp.deconfliction import deconflict_scenario
 from zsp.flying import conformance_report, flight_targets, planned_battery, watch_flights
-from zsp.scenario import load_scenario
+from zsp.jobs import mission_builder
+from zsp.replanning import Replanning
+from zsp.scenario import Scenario, load_scenario
 
 SPEEDUP = 20.0
 #: Vehicle seconds from the upload to the plan's time 0.
@@ -43,9 +50,9 @@ DRONES = [{"id": "a", "system_id": 1, "origin": "0-0", "destination": "0-2", "fl
            "departure_s": 5}]
 
 
-def scenario_document(response: str = "alert") -> dict:
-    return {**grid_data(3, 3, spacing_deg=0.004, beta=0.2, layers=(("low", 60.0),), drones=DRONES),
-            "deconfliction": {"start_time": "2026-12-16T17:00:00Z"}, "monitor": {"response": response}}
+def scenario_document(response: str = "alert", drones=DRONES, **deconfliction) -> dict:
+    return {**grid_data(3, 3, spacing_deg=0.004, beta=0.2, layers=(("low", 60.0),), drones=drones),
+            "deconfliction": {"start_time": "2026-12-16T17:00:00Z", **deconfliction}, "monitor": {"response": response}}
 
 
 @dataclass
@@ -55,6 +62,9 @@ class Flown:
     detected: list = field(default_factory=list)          # (drone, transition, detected UTC)
     tlogs: dict = field(default_factory=dict)             # drone -> [(UTC s, pymavlink message)]
     modes: dict = field(default_factory=dict)             # system id -> the vehicle's custom mode at the end
+    first_plan: dict = field(default_factory=dict)        # drone -> its placement as first planned
+    replanning: Replanning | None = None
+    reports: list = field(default_factory=list)
 
     def drone(self, name: str) -> dict:
         return next(d for d in self.report["drones"] if d["drone"] == name)
@@ -67,43 +77,79 @@ class Flown:
         return [(t, m) for t, m in self.tlogs[name] if m.get_type() == kind]
 
 
+def planned_batteries(scenario: Scenario, placements: dict) -> dict[int, BatterySpec]:
+    """Per system id, a pack of the drone's aircraft that draws its plan's modal energy over its modal time."""
+    return {scenario.vehicle(d).system_id: planned_battery(placements[d.id], scenario.aircraft_of(d))
+            for d in scenario.drones}
+
+
 def fly_watched(faults: dict[int, FaultScript], *, response: str = "alert", enable_fence: bool = True,
-                until_s: float = 400.0, clock_off_s: float = 0.0) -> Flown:
-    """Fly :data:`DRONES` with ``faults`` per system id, answered by ``response`` (module docstring); the
-    vehicles' UTC clocks ``clock_off_s`` off the ground's."""
-    document = scenario_document(response)
+                until_s: float = 400.0, drones=DRONES, replan: bool = False, flavour: str = "ardupilot",
+                clock_off_s: float = 0.0,
+                on_fleet: Callable[[Scenario, FleetWatch], AbstractContextManager] | None = None,
+                **deconfliction) -> Flown:
+    """Fly ``drones`` (:data:`DRONES`) with ``faults`` per system id, answered by ``response`` (module
+    docstring), re-planned when one falls out with ``replan`` (:class:`zsp.replanning.Replanning`), on
+    vehicles of ``flavour``; ``deconfliction`` adds to the scenario's fields. ``on_fleet(scenario, fleet)``
+    is entered around the flight (e.g. the fleet's live map) and left after it; the vehicles' UTC clocks are
+    ``clock_off_s`` off the ground's. A re-plan may keep a drone on the ground (``CANCELLED``); every other
+    drone must have been uploaded and started."""
+    document = scenario_document(response, drones, **deconfliction)
     scenario = load_scenario(document)
-    result, _ = deconflict_scenario(scenario)
+    result, airspace = deconflict_scenario(scenario)
     placements = {p.request.id: p for p in result.placed}
-    batteries = {scenario.vehicle(d).system_id: planned_battery(placements[d.id], scenario.aircraft_of(d))
-                 for d in scenario.drones}
-    with Peer("ardupilot", system_id=(1, 2), home=takeoffs(document), speedup=SPEEDUP, battery=batteries,
-              flight_faults=faults, rtc=offset_clock(clock_off_s)) as peer:
+    first_plan = dict(placements)
+    systems = tuple(scenario.vehicle(d).system_id for d in scenario.drones)
+    with _collector_spared(), Peer(flavour, system_id=systems, home=takeoffs(document), speedup=SPEEDUP,
+                                   battery=planned_batteries(scenario, placements), flight_faults=faults,
+                                   rtc=offset_clock(clock_off_s)) as peer:
         offset = time.time() - time.monotonic()
         clock, utc = peer.now, lambda: peer.now() + offset
         start = datetime.fromtimestamp(math.ceil(utc() + LEAD_S), timezone.utc)
+        drones = {d.id: d for d in scenario.drones}
         targets = flight_targets(scenario, result, start,
                                  {d.id: (peer.url, scenario.vehicle(d).system_id) for d in scenario.drones},
                                  {d.id: scenario.vehicle(d).flavour for d in scenario.drones})
-        fleet, detected = FleetWatch(), []
+        fleet, detected, departures = FleetWatch(), [], Departures()
+        replanning = Replanning(placements, airspace, scenario.deconfliction.settings, scenario.network.layers, start,
+                                fleet, departures, Policy(response),
+                                lambda drone, p, when: mission_builder(scenario, drones[drone], p.chosen.route,
+                                                                       departure=when, holds_s=p.hovers or None),
+                                utc) if replan else None
         then = watch_flights(scenario, start, placements, fleet, policy=Policy(response), rate_hz=5.0,
                              until_utc=start.timestamp() + until_s,
-                             on_transition=lambda drone, move: detected.append((drone, move, utc())))
+                             on_transition=lambda drone, move: detected.append((drone, move, utc())),
+                             replanning=replanning)
         with tempfile.TemporaryDirectory() as out:
             tlogs = Tlogs(out, {scenario.vehicle(d).system_id: d.id for d in scenario.drones}, clock=utc)
-            reports = upload_fleet(targets, clock=clock, utc=utc, speedup=SPEEDUP, enable_fence=enable_fence,
-                                   start_timing=StartTiming(arm_lead_s=3.0), then=then,
-                                   on_link=lambda link: setattr(link, "tap", tlogs))
+            with on_fleet(scenario, fleet) if on_fleet is not None else nullcontext():
+                reports = upload_fleet(targets, clock=clock, utc=utc, speedup=SPEEDUP, enable_fence=enable_fence,
+                                       start_timing=StartTiming(arm_lead_s=3.0), then=then,
+                                       on_link=lambda link: setattr(link, "tap", tlogs), departures=departures)
             tlogs.close()
-            assert all(r.ok for r in reports), [r.error for r in reports]
+            assert all(r.ok or r.result is Verdict.CANCELLED for r in reports), [r.error for r in reports]
             report = conformance_report(fleet, clock(), scenario="grid", policy=Policy(response))
-            logs = {d.id: _read_tlog(tlogs.paths[scenario.vehicle(d).system_id]) for d in scenario.drones}
-        modes = {system: peer.launch(system).mode for system in (1, 2)}
+            logs = {d.id: read_tlog(tlogs.paths[scenario.vehicle(d).system_id]) for d in scenario.drones}
+        modes = {system: peer.launch(system).mode for system in systems}
     plans = {drone: watch.plan for drone, watch in fleet.watches.items()}
-    return Flown(plans, report, detected, logs, modes)
+    return Flown(plans, report, detected, logs, modes, first_plan, replanning, reports)
 
 
-def _read_tlog(path: Path) -> list[tuple[float, object]]:
+@contextmanager
+def _collector_spared():
+    """The objects made so far (modules, the scenario, its plan) left out of the garbage collector's passes
+    while the fleet flies. The vehicles share this process with the ground station, and its clock runs
+    ``SPEEDUP`` times as fast: a full pass over them all (50 to 200 ms on a loaded machine) would stop
+    both for one to four seconds of their time, and the monitor would rightly see no position from either."""
+    gc.collect()
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
+
+
+def read_tlog(path: Path) -> list[tuple[float, object]]:
     """Every message of a tlog with its time, read by pymavlink (its own stamps checked against ours)."""
     log = mavutil.mavlink_connection(str(path), dialect="ardupilotmega")
     out = []
@@ -111,5 +157,6 @@ def _read_tlog(path: Path) -> list[tuple[float, object]]:
     first = struct.unpack(">Q", raw[:8])[0] / 1e6 if raw else None
     while (m := log.recv_match()) is not None:
         out.append((m._timestamp, m))
+    log.close()
     assert not out or abs(out[0][0] - first) < 1e-3
     return out

@@ -219,6 +219,18 @@ def test_system_time_goes_out_only_at_the_interval_asked_for():
     assert px4.system_time(1.0) is None                                    # PX4 sends none before its clock is set
 
 
+def test_system_time_reads_its_utc_and_boot_clocks_at_one_instant():
+    """ArduPilot's GCS_MAVLINK::send_system_time reads AP_RTC and millis() together: a SYSTEM_TIME made
+    0.3 s (of the peer's clock) after the turn's ``now`` was read says the UTC of ``now``, not 0.3 s
+    more, else the vehicle's clock is measured that far ahead of its boot clock."""
+    utc, peer_now = datetime(2026, 12, 16, 17, 0, 0, tzinfo=UTC).timestamp(), [105.8]
+    launch = Launch(Flavour.ARDUPILOT, lambda: (), lambda: utc + peer_now[0] - 105.0, boot=100.0,
+                    clock=lambda: peer_now[0])
+    sent = launch.system_time(105.5)
+    assert (sent.time_unix_usec, sent.time_boot_ms) == (int((utc + 0.5) * 1e6), 5500)
+    assert launch.utc() == pytest.approx(utc + 0.8) and launch.utc(105.5) == pytest.approx(utc + 0.5)
+
+
 def test_timesync_is_answered_with_the_boot_clock_and_reached_items_are_reported():
     launch = Launch(Flavour.ARDUPILOT, lambda: (), None, boot=100.0)
     assert launch.timesync(Timesync(0, 77), 102.5) == [Timesync(2_500_000_000, 77)]
@@ -231,3 +243,17 @@ def test_timesync_is_answered_with_the_boot_clock_and_reached_items_are_reported
     _start(vehicle, 0.0)
     clock["utc"] += 2
     assert vehicle.on_timeout(2.0) == [MissionItemReached(1)] and vehicle.departure.at == 2.0
+
+
+def test_its_utc_is_its_own_clock_plus_a_shift_so_a_late_read_changes_nothing():
+    """AP_RTC::get_utc_usec is micros64() + rtc_shift: the UTC a vehicle sends and waits on follows its own
+    clock, not whatever the time source says when the peer gets round to it (at a speed-up of 20, a
+    thread held up 1.4 s between taking the time and reading the source would put it 28 s off)."""
+    source = {"utc": datetime(2026, 12, 16, 17, 0, 0, tzinfo=UTC).timestamp()}
+    launch = Launch(Flavour.ARDUPILOT, lambda: (), lambda: source["utc"], boot=100.0)
+    first = launch.system_time(101.0)
+    source["utc"] += 28.0                                          # the source read late, the moment the same
+    again = launch.system_time(101.0)
+    assert again == first and launch.utc(101.0) == source["utc"] - 28.0
+    later = launch.system_time(103.5)
+    assert later.time_unix_usec - first.time_unix_usec == (later.time_boot_ms - first.time_boot_ms) * 1000

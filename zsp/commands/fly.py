@@ -4,9 +4,14 @@ The upload and the start are ``zsp upload --deconflict --start-missions``'s (:mo
 the same preparation, checks and tables); each drone's job then goes on with its watch
 (:func:`zsp.flying.watch_flights`), on the same link, until it has landed and disarmed or ``--until``.
 Every state change is one line on stderr as it happens; at the end the conformance table, a tlog per
-vehicle (:mod:`gateway.tlog`) and ``conformance.json`` (:func:`zsp.flying.conformance_report`) in ``--out``.
+vehicle (:mod:`gateway.tlog`), ``conformance.json`` (:func:`zsp.flying.conformance_report`) and the picture
+of planned against flown times (:mod:`zsp.plot_flown`) in ``--out``.
 With ``--web PORT`` the fleet's live map (:func:`zsp.live.serve_fleet`) is served from the end of the
-planning until the last drone is done, its address a line on stderr.
+planning until ``--web-linger`` seconds after the last drone is done (the page then shows the final
+state), its address a line on stderr. With ``--deconflict`` a drone that
+falls out of conformance has the plan re-planned (:class:`zsp.replanning.Replanning`: the drones not yet
+left that would meet it re-timed, their new missions uploaded and started at the new time), one line on
+stderr per re-plan; a plan flown without ``--deconflict`` has conflicts from the start and is not re-planned.
 """
 
 from __future__ import annotations
@@ -18,12 +23,16 @@ import time
 from contextlib import ExitStack
 from pathlib import Path
 
+from gateway.retime import Departures
 from gateway.tlog import Tlogs
 from gateway.watch import FleetWatch
 from zsp import console
 from zsp.commands import upload as upload_command
 from zsp.flying import conformance_report, conformance_table, transition_line, watch_flights
 from zsp.live import serve_fleet
+from zsp.replanning import Replanning
+from zsp.plot import save_figure
+from zsp.plot_flown import FILE_NAME, flown_times_figure
 
 
 def run(args: argparse.Namespace) -> int:
@@ -33,21 +42,39 @@ def run(args: argparse.Namespace) -> int:
     monitor = prepared.scenario.monitor
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    fleet = FleetWatch()
-    then = watch_flights(prepared.scenario, prepared.start, prepared.placements, fleet, policy=monitor.response,
+    fleet, departures, scenario = FleetWatch(), Departures(), prepared.scenario
+    drones = {d.id: d for d in scenario.drones}
+    replanning = None if args.independent else Replanning(
+        prepared.placements, prepared.airspace, scenario.deconfliction.settings, scenario.network.layers,
+        prepared.start, fleet, departures, monitor.response,
+        lambda drone, p, departure: upload_command.builder(scenario, args, drones[drone], p.chosen.route, departure,
+                                                           p.hovers or None),
+        time.time, log=lambda line: print(line, file=sys.stderr))
+    then = watch_flights(scenario, prepared.start, prepared.placements, fleet, policy=monitor.response,
                          rate_hz=monitor.rate_hz,
                          until_utc=None if args.until is None else prepared.start.timestamp() + args.until,
-                         on_transition=lambda drone, move: print(transition_line(drone, move), file=sys.stderr))
+                         on_transition=lambda drone, move: print(transition_line(drone, move), file=sys.stderr),
+                         replanning=replanning)
     with ExitStack() as stack:
         if args.web is not None:
             live = stack.enter_context(serve_fleet(prepared.scenario, fleet, port=args.web))
             print(f"live map: {live.url}", file=sys.stderr)
         tlogs = Tlogs(out, {t.system: t.drone for t in prepared.targets})
         stack.callback(tlogs.close)
-        reports = upload_command.upload(prepared, args, then=then, on_link=lambda link: setattr(link, "tap", tlogs))
-    upload_command.report_tables(prepared, reports, args)
-    report = conformance_report(fleet, time.monotonic(), scenario=prepared.scenario.name, policy=monitor.response)
-    (out / "conformance.json").write_text(json.dumps(report, indent=1) + "\n")
-    console.print_table(conformance_table(report))
+        reports = upload_command.upload(prepared, args, then=then, on_link=lambda link: setattr(link, "tap", tlogs),
+                                        departures=departures)
+        for drone, move in departures.heeded:             # the departures table shows the times flown
+            if move.departure is not None:
+                prepared.departures[drone] = move.departure
+        upload_command.report_tables(prepared, reports, args)
+        report = conformance_report(fleet, time.monotonic(), scenario=prepared.scenario.name, policy=monitor.response)
+        (out / "conformance.json").write_text(json.dumps(report, indent=1) + "\n")
+        save_figure(flown_times_figure({d: w.plan for d, w in fleet.watches.items()}, report,
+                                       start_utc=prepared.start.timestamp(), name=prepared.scenario.name),
+                    out / FILE_NAME)
+        console.print_table(conformance_table(report))
+        if args.web is not None and args.web_linger > 0:
+            print(f"live map: open {args.web_linger:g} s more", file=sys.stderr)
+            time.sleep(args.web_linger)
     fell_out = sum(any(t["to"] in ("nonconforming", "contingent") for t in d["transitions"]) for d in report["drones"])
     return console.exit_code(len(prepared.unplanned) + sum(not r.ok for r in reports) + fell_out)
