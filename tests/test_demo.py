@@ -168,13 +168,15 @@ def assert_deconfliction_part(out_dir, fleet, out, *, flights):
 
 
 def assert_flown_part(out_dir, out, err, served):
-    """The deconflicted flights leaving in the plan's first minutes were flown and watched: every one landed
+    """The deconflicted ArduPilot flights leaving in the plan's first minutes were flown and watched (the PX4
+    ones are left out: zsp.demo_fly says why): every one landed
     and disarmed, none fell out of conformance, each tlog (read by pymavlink) ends on the ground at its
     flight's destination; the live map was served on 127.0.0.1 while they flew, and closed after."""
     folder = out_dir / "deconfliction"
     scenario = load_scenario(folder / "scenario.json")
     result, _ = deconflict_scenario(scenario)
-    early = [p for p in result.placed if p.departure_s <= demo_fly.WINDOW_S]
+    early = [p for p in result.placed if p.departure_s <= demo_fly.WINDOW_S
+             and scenario.vehicle(p.request.id).flavour is Flavour.ARDUPILOT]
     report = json.loads((folder / "flown" / "conformance.json").read_text())
     assert report["speedup"] == DEMO_SPEEDUP and report["policy"] == scenario.monitor.response.value
     assert sorted(d["drone"] for d in report["drones"]) == sorted(p.request.id for p in early) and early

@@ -73,11 +73,17 @@ class DemandDemo:
     files: int
 
 
-def draw_demand(spec: str, out: Path, flights: int) -> Path:
-    """``zsp demand SPEC --flights N --window M --seed S --out DIR/deconfliction/scenario.json``."""
+def draw_demand(spec: str, out: Path, flights: int, flavours: Sequence[Flavour]) -> Path:
+    """``zsp demand SPEC --flights N --window M --seed S --out DIR/deconfliction/scenario.json``, each drone
+    then given its flavour, ``flavours`` in turn: the plan times each flight as its autopilot flies it
+    (scenario ``flight.times`` ``autopilot``: a PX4 drone on the IRIS+ as ``iris-plus@px4``)."""
     path = out / FOLDER / "scenario.json"
     path.parent.mkdir(parents=True, exist_ok=True)
     console.stdout().print(write_demand(spec, path, flights=flights, window_min=WINDOW_MIN, seed=SEED))
+    document = json.loads(path.read_text())
+    for i, drone in enumerate(document["drones"]):
+        drone["flavour"] = flavours[i % len(flavours)].value
+    write_atomically(path, json.dumps(document, indent=1) + "\n")
     return path
 
 
@@ -90,13 +96,13 @@ def deconflict_demand(spec: str, out: Path, flights: int, flavours: Sequence[Fla
     the ArduPilot missions wait until their departure from it.
     """
     try:
-        scenario = load_scenario(draw_demand(spec, out, flights))
+        scenario = load_scenario(draw_demand(spec, out, flights, flavours))
     except ScenarioError as exc:
         raise AppInputError(f"--demand: {exc} (--demand 0 leaves the deconfliction out)") from None
     result, airspace = deconflict_scenario(scenario)
     now = now or datetime.now(timezone.utc)
     start = (now + timedelta(minutes=1)).replace(second=0, microsecond=0)
-    chosen = {d.id: flavours[i % len(flavours)] for i, d in enumerate(scenario.drones)}
+    chosen = {d.id: scenario.vehicle(d).flavour for d in scenario.drones}
     system_ids = {d.id: first_system_id + i for i, d in enumerate(scenario.drones)}
     departures, late = departure_times(result, start, chosen)
     summary = {**result.summary(airspace), "start_time": start.isoformat(), "start_late_max_s": late,
