@@ -66,8 +66,11 @@ class Volume:
 
     def outside_by_m(self, x: float, y: float, up: float) -> float:
         """How far the point lies outside the volume's space (0 inside): the larger of its horizontal and
-        vertical overshoot."""
-        vertical = max(self.floor_m - up, up - self.ceiling_m, 0.0)
+        vertical overshoot. A floor on the ground bounds nothing: a vehicle on the ground reports its
+        altitude above home a few centimetres either side of 0 (-18 to -36 mm on ArduCopter SITL once
+        landed, until it disarms)."""
+        below = self.floor_m - up if self.floor_m > 0 else 0.0
+        vertical = max(below, up - self.ceiling_m, 0.0)
         return max(self.distance_m(x, y) - self.radius_m, vertical, 0.0)
 
 
@@ -166,7 +169,9 @@ def _cut(number, level: float) -> tuple[float, float, float]:
 
 def _leg_items(legs, mission: Mission) -> list[int | None]:
     """Per leg, the seq of the mission item at its end: the takeoff for the first, the landing for a last
-    ``landing`` leg, else the first waypoint after the previous leg's item lying at the leg's head."""
+    ``landing`` leg, else the first waypoint after the previous leg's item lying at the leg's head, in
+    altitude too (the mission's altitudes are the network's, as :func:`missions.build.route_to_mission`
+    writes them, in either frame)."""
     items = [i for i in mission.items if i.command in (Command.NAV_TAKEOFF, Command.NAV_WAYPOINT, Command.NAV_LAND)]
     projection = LocalProjection(mission.home.lat, mission.home.lon)
     seqs: list[int | None] = []
@@ -183,7 +188,8 @@ def _leg_items(legs, mission: Mission) -> list[int | None]:
                 found = item.seq
                 break
             x, y = projection.to_xy([(item.x / 1e7, item.y / 1e7)])[0]
-            if math.hypot(x - head[0], y - head[1]) <= ITEM_MATCH_M:
+            # the altitude too: a connector's foot and head lie one above the other
+            if math.hypot(x - head[0], y - head[1]) <= ITEM_MATCH_M and abs(item.z - leg.altitude_to_m) <= ITEM_MATCH_M:
                 found = item.seq
                 break
         seqs.append(found)

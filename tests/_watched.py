@@ -25,7 +25,7 @@ from pymavlink import mavutil
 
 from _deconflict_fixtures import grid_data
 from _gateway_fixtures import takeoffs
-from gateway.fleet import Target, Verdict, upload_fleet
+from gateway.fleet import Verdict, upload_fleet
 from gateway.response import Policy
 from gateway.retime import Departures
 from gateway.start import StartTiming
@@ -33,9 +33,10 @@ from gateway.tlog import Tlogs
 from gateway.watch import FleetWatch
 from sitl_stubs.battery import BatterySpec
 from sitl_stubs.faults import FaultScript
+from sitl_stubs.launch import offset_clock
 from sitl_stubs.peer import Peer
-from zsp.deconfliction import deconflict_scenario, departure_times, planned_holds
-from zsp.flying import conformance_report, watch_flights
+from zsp.deconfliction import deconflict_scenario
+from zsp.flying import conformance_report, flight_targets, planned_battery, watch_flights
 from zsp.jobs import mission_builder
 from zsp.replanning import Replanning
 from zsp.scenario import Scenario, load_scenario
@@ -78,24 +79,21 @@ class Flown:
 
 def planned_batteries(scenario: Scenario, placements: dict) -> dict[int, BatterySpec]:
     """Per system id, a pack of the drone's aircraft that draws its plan's modal energy over its modal time."""
-    batteries = {}
-    for d in scenario.drones:
-        p, aircraft = placements[d.id], scenario.aircraft_of(d)
-        modal_s = p.times()[-1][1].modal - p.times()[0][0].modal
-        _, low, high, _ = p.energy_wh.corners
-        batteries[scenario.vehicle(d).system_id] = BatterySpec(aircraft.battery_wh, (low + high) / 2 * 3600 / modal_s)
-    return batteries
+    return {scenario.vehicle(d).system_id: planned_battery(placements[d.id], scenario.aircraft_of(d))
+            for d in scenario.drones}
 
 
 def fly_watched(faults: dict[int, FaultScript], *, response: str = "alert", enable_fence: bool = True,
                 until_s: float = 400.0, drones=DRONES, replan: bool = False, flavour: str = "ardupilot",
+                clock_off_s: float = 0.0,
                 on_fleet: Callable[[Scenario, FleetWatch], AbstractContextManager] | None = None,
                 **deconfliction) -> Flown:
     """Fly ``drones`` (:data:`DRONES`) with ``faults`` per system id, answered by ``response`` (module
     docstring), re-planned when one falls out with ``replan`` (:class:`zsp.replanning.Replanning`), on
     vehicles of ``flavour``; ``deconfliction`` adds to the scenario's fields. ``on_fleet(scenario, fleet)``
-    is entered around the flight (e.g. the fleet's live map) and left after it. A re-plan may keep a drone
-    on the ground (``CANCELLED``); every other drone must have been uploaded and started."""
+    is entered around the flight (e.g. the fleet's live map) and left after it; the vehicles' UTC clocks are
+    ``clock_off_s`` off the ground's. A re-plan may keep a drone on the ground (``CANCELLED``); every other
+    drone must have been uploaded and started."""
     document = scenario_document(response, drones, **deconfliction)
     scenario = load_scenario(document)
     result, airspace = deconflict_scenario(scenario)
@@ -103,18 +101,15 @@ def fly_watched(faults: dict[int, FaultScript], *, response: str = "alert", enab
     first_plan = dict(placements)
     systems = tuple(scenario.vehicle(d).system_id for d in scenario.drones)
     with _collector_spared(), Peer(flavour, system_id=systems, home=takeoffs(document), speedup=SPEEDUP,
-                                   battery=planned_batteries(scenario, placements), flight_faults=faults) as peer:
+                                   battery=planned_batteries(scenario, placements), flight_faults=faults,
+                                   rtc=offset_clock(clock_off_s)) as peer:
         offset = time.time() - time.monotonic()
         clock, utc = peer.now, lambda: peer.now() + offset
         start = datetime.fromtimestamp(math.ceil(utc() + LEAD_S), timezone.utc)
-        flavours = {d.id: scenario.vehicle(d).flavour for d in scenario.drones}
-        departures, _ = departure_times(result, start, flavours)
-        holds = planned_holds(result)
         drones = {d.id: d for d in scenario.drones}
-        targets = [Target(d.id, peer.url, scenario.vehicle(d).system_id,
-                          mission_builder(scenario, drones[d.id], placements[d.id].chosen.route,
-                                          departure=departures[d.id], holds_s=holds.get(d.id)),
-                          departure=departures[d.id]) for d in scenario.drones]
+        targets = flight_targets(scenario, result, start,
+                                 {d.id: (peer.url, scenario.vehicle(d).system_id) for d in scenario.drones},
+                                 {d.id: scenario.vehicle(d).flavour for d in scenario.drones})
         fleet, detected, departures = FleetWatch(), [], Departures()
         replanning = Replanning(placements, airspace, scenario.deconfliction.settings, scenario.network.layers, start,
                                 fleet, departures, Policy(response),
