@@ -23,6 +23,11 @@ from sitl_stubs.faults import FaultScript, Outage, Push
 WITHIN_S = 1.0
 #: s of the vehicles' clock between two samples of the monitor (positions at 5 Hz), and a little more.
 SAMPLE_S = 0.25
+#: s: how much earlier than the tlog's stamp of a message the monitor may date what it read in it. The
+#: driver reads its clock once per turn, then reads the messages and the tlog stamps each as it passes
+#: (gateway.tlog): a threshold worked out from the stamps may be that turn's microseconds (up to a few
+#: milliseconds on a loaded machine) later than the detection it caused.
+STAMP_SKEW_S = 0.005
 
 
 def _undisturbed(flown, drone="b"):
@@ -41,7 +46,7 @@ def _detected_once(flown, drone, state, threshold):
     """The drone's first move into ``state`` is dated ``threshold`` and was seen within :data:`WITHIN_S` of it."""
     (moved, detected), *_ = flown.detections(drone, state)
     assert moved == pytest.approx(threshold, abs=0.05)
-    assert 0 <= detected - threshold <= WITHIN_S, (detected, threshold)
+    assert -STAMP_SKEW_S <= detected - threshold <= WITHIN_S, (detected, threshold)
 
 
 def _rule(flown, drone) -> str:
