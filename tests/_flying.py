@@ -5,8 +5,10 @@ own clock (:class:`Timed`), and :func:`fly_missions`, which uploads, asks for te
 
 from __future__ import annotations
 
+import gc
 import socket
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 from gateway.dialect import mavlink, new_mav
@@ -141,3 +143,17 @@ def fly_missions(peer: Peer, flights: list[tuple[int, list[MissionItem], float, 
     finally:
         ground.sock.close()
     return timed
+
+
+@contextmanager
+def collector_spared():
+    """The objects made so far (modules, the scenario, its plan) left out of the garbage collector's passes
+    while a sped-up fleet flies. The vehicles share this process with the ground station, and their clock
+    runs many times as fast: a full pass over them all (50 to 200 ms on a loaded machine) would stop
+    both for one to four seconds of their time, and the monitor would rightly see no position from either."""
+    gc.collect()
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()

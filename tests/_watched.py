@@ -10,12 +10,11 @@ tlogs read back with pymavlink.
 
 from __future__ import annotations
 
-import gc
 import math
 import struct
 import tempfile
 import time
-from contextlib import AbstractContextManager, contextmanager, nullcontext
+from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
@@ -24,6 +23,7 @@ from typing import Callable
 from pymavlink import mavutil
 
 from _deconflict_fixtures import grid_data
+from _flying import collector_spared
 from _gateway_fixtures import takeoffs
 from gateway.fleet import Verdict, upload_fleet
 from gateway.response import Policy
@@ -100,7 +100,7 @@ def fly_watched(faults: dict[int, FaultScript], *, response: str = "alert", enab
     placements = {p.request.id: p for p in result.placed}
     first_plan = dict(placements)
     systems = tuple(scenario.vehicle(d).system_id for d in scenario.drones)
-    with _collector_spared(), Peer(flavour, system_id=systems, home=takeoffs(document), speedup=SPEEDUP,
+    with collector_spared(), Peer(flavour, system_id=systems, home=takeoffs(document), speedup=SPEEDUP,
                                    battery=planned_batteries(scenario, placements), flight_faults=faults,
                                    rtc=offset_clock(clock_off_s)) as peer:
         offset = time.time() - time.monotonic()
@@ -133,20 +133,6 @@ def fly_watched(faults: dict[int, FaultScript], *, response: str = "alert", enab
         modes = {system: peer.launch(system).mode for system in systems}
     plans = {drone: watch.plan for drone, watch in fleet.watches.items()}
     return Flown(plans, report, detected, logs, modes, first_plan, replanning, reports)
-
-
-@contextmanager
-def _collector_spared():
-    """The objects made so far (modules, the scenario, its plan) left out of the garbage collector's passes
-    while the fleet flies. The vehicles share this process with the ground station, and its clock runs
-    ``SPEEDUP`` times as fast: a full pass over them all (50 to 200 ms on a loaded machine) would stop
-    both for one to four seconds of their time, and the monitor would rightly see no position from either."""
-    gc.collect()
-    gc.freeze()
-    try:
-        yield
-    finally:
-        gc.unfreeze()
 
 
 def read_tlog(path: Path) -> list[tuple[float, object]]:

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import pytest
 
-from _flying import RATES, fly_missions
+from _flying import RATES, collector_spared, fly_missions
 from gateway.dialect import mavlink
 from missions.items import Command, Frame, Home, MissionItem, home_item
 from planner.airspace.geo import LocalProjection
@@ -68,7 +68,7 @@ def flown():
     flights = _flights()
     missions = [mission_items(f) for f in flights]
     systems = tuple(range(1, len(flights) + 1))
-    with Peer("ardupilot", system_id=systems, home=HOME, speedup=SPEEDUP) as peer:
+    with collector_spared(), Peer("ardupilot", system_id=systems, home=HOME, speedup=SPEEDUP) as peer:
         timed = fly_missions(peer, [(s, items, f["path"]["armed_s"], f["flown_s"])
                                     for s, items, f in zip(systems, missions, flights)], RATES)
     return [(f, items, timed[s]) for f, items, s in zip(flights, missions, systems)]
