@@ -209,7 +209,8 @@ class Conformance:
         rule, cause, since = self._fault(t)
         excursion = self.excursions[-1] if self.excursions and self.excursions[-1].end is None else None
         if cause is not None and excursion is None:
-            excursion = Excursion(max(since, self.plan.departure_s), cause, rule)
+            closed = self.excursions[-1].end if self.excursions else -math.inf
+            excursion = Excursion(max(since, self.plan.departure_s, closed), cause, rule)
             self.excursions.append(excursion)
         elif cause is None and excursion is not None:
             excursion.end = t
@@ -345,8 +346,11 @@ class Conformance:
         self._last_t = t if self._last_t is None else max(self._last_t, t)
 
     def _move(self, t: float, new: State, cause: str) -> list[Transition]:
+        """Enter ``new`` at ``t``: a threshold dated back (an excursion that began before its rule could be
+        judged) is never dated before the state it ends began."""
         if new is self.state:
             return []
+        t = max(t, self._since)
         transition = Transition(t, self.state, new, cause)
         self.transitions.append(transition)
         self.state, self._since = new, t

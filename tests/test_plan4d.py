@@ -139,7 +139,8 @@ def test_how_far_a_point_lies_outside_a_volume_is_shapelys_distance(fleet, x, y,
     volume = volumes[k % len(volumes)]
     horizontal = _shape(volume).distance(Point(x, y))
     assert volume.distance_m(x, y) == pytest.approx(horizontal, abs=1e-6)
-    vertical = max(volume.floor_m - up, up - volume.ceiling_m, 0.0)
+    below = volume.floor_m - up if volume.floor_m > 0 else 0.0      # a floor on the ground bounds nothing
+    vertical = max(below, up - volume.ceiling_m, 0.0)
     assert volume.outside_by_m(x, y, up) == pytest.approx(max(horizontal - volume.radius_m, vertical, 0.0), abs=1e-6)
 
 
