@@ -49,6 +49,7 @@ class Watch:
         self.battery: Battery | None = None
         self.mode: Mode | None = None
         self._fleet, self._on_transition = fleet, on_transition
+        self._followed: tuple[PlannedFlight, str] | None = None
         if fleet is not None:
             fleet.add(self)
 
@@ -63,9 +64,16 @@ class Watch:
     def start(self, now: float) -> list[Message]:
         return self.telemetry.start(now) + self._after(self.conformance.tick(now + self.offset), now)
 
+    def follow(self, plan: PlannedFlight, cause: str) -> None:
+        """Judge the flight against ``plan`` from the next turn on (:meth:`missions.conformance.Conformance.follow`):
+        a re-plan's prediction, posted from anywhere in the driver's thread (a transition callback)."""
+        self._followed = (plan, cause)
+
     def next_deadline(self) -> float | None:
         if self.done:
             return None
+        if self._followed is not None:
+            return -math.inf
         due = [self.telemetry.next_deadline()]
         conformance = self.conformance.next_deadline()
         if conformance is not None:
@@ -107,6 +115,9 @@ class Watch:
     def on_timeout(self, now: float) -> list[Message]:
         if self.done:
             return []
+        if self._followed is not None:
+            (self.plan, cause), self._followed = self._followed, None
+            return self._after(self.conformance.follow(self.plan, now + self.offset, cause), now)
         out = self.telemetry.on_timeout(now)
         if self.response is not None:
             out += self.response.on_timeout(now, self.telemetry.last_heard)
@@ -161,6 +172,7 @@ class Watch:
                             "cause": e.cause, "open": e.end is None} for e in c.excursions],
             "transitions": [{"t_utc": round(m.t, 3), "from": m.old.value, "to": m.new.value, "cause": m.cause}
                             for m in c.transitions],
+            "plans": [{"t_utc": round(change.t, 3), "cause": change.cause} for change in c.plans],
             "legs": [{"leg": leg.leg, "kind": leg.kind, "reached_utc": _rounded(leg.reached_s),
                       "lateness_s": _rounded(leg.lateness_s), "in_window": leg.in_window}
                      for leg in c.leg_timings()],

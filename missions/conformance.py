@@ -45,7 +45,7 @@ from uas_standards.astm.f3548.v21.constants import (MaxRecoverableTimeInNonconfo
 
 from missions.plan4d import PlannedFlight
 
-__all__ = ["State", "Transition", "Excursion", "LegTiming", "Conformance", "STALE_S", "MAX_EXCURSION_S",
+__all__ = ["State", "Transition", "PlanChange", "Excursion", "LegTiming", "Conformance", "STALE_S", "MAX_EXCURSION_S",
            "MAX_NONCONFORMING_S", "MIN_CONFORMANCE"]
 
 #: s without a position after which where the drone is counts as unknown (five samples at 5 Hz).
@@ -72,6 +72,14 @@ class Transition:
     t: float
     old: State
     new: State
+    cause: str
+
+
+@dataclass(frozen=True)
+class PlanChange:
+    """From ``t`` (UTC s) the flight is judged against a new plan (a re-plan's prediction), because of ``cause``."""
+
+    t: float
     cause: str
 
 
@@ -104,6 +112,7 @@ class LegTiming:
 class _Seen:
     position_t: float | None = None
     outside: str | None = None       # why the last position is out of the volumes, None: inside
+    where: tuple[float, float, float] | None = None   # the last position (lat, lon, m above home)
     leg: int = 0                     # the leg flown (the first not yet reached)
     battery_first: int | None = None
     battery_pct: int | None = None
@@ -129,19 +138,15 @@ class Conformance:
         self._last_t: float | None = None
         self._watched_from: float | None = None   # the first moment it was evaluated: no position is judged before
         self._budget_s = (1.0 - MIN_CONFORMANCE) * plan.duration_s
+        self._spent_s = 0.0                  # out time before the plan now judged against (not in its budget)
+        self.plans: list[PlanChange] = []
 
     # --- inputs --------------------------------------------------------------------------------------------
 
     def position(self, t: float, lat: float, lon: float, alt_m: float) -> list[Transition]:
         seen = self._seen
-        seen.position_t = t
-        x, y = self.plan.local(lat, lon)
-        active = [v for v in self.plan.volumes if v.active(t)]
-        if not active:
-            seen.outside = "no volume of its intent is open now"
-        else:
-            off, volume = min(((v.outside_by_m(x, y, alt_m), v) for v in active), key=lambda pair: pair[0])
-            seen.outside = None if off == 0 else f"{off:.1f} m outside leg {volume.leg} ({volume.kind})"
+        seen.position_t, seen.where = t, (lat, lon, alt_m)
+        seen.outside = self._outside(seen.position_t, *seen.where)
         return self.tick(t)
 
     def reached(self, t: float, seq: int) -> list[Transition]:
@@ -190,6 +195,27 @@ class Conformance:
             self.battery_fault = f"battery: drawn {used:.1f} Wh, the plan allows {allowed:.1f} Wh by now"
         return self.tick(t)
 
+    def follow(self, plan: PlannedFlight, t: float, cause: str) -> list[Transition]:
+        """Judge the flight against ``plan`` from ``t`` on (a re-plan's prediction of what it now flies, its
+        legs numbered as before and those already left as flown). An open excursion, judged against the old
+        plan, ends at ``t``; the new plan's conformance share counts from ``t``: out time before it is not
+        in its budget, which is what ``OiMinConformancePercent`` leaves of the time it still plans."""
+        if plan.drone != self.plan.drone:
+            raise ValueError(f"{self.plan.drone}: cannot follow {plan.drone}'s plan")
+        t = max(t, self._last_t) if self._last_t is not None else t
+        self._account(t)
+        excursion = self.excursions[-1] if self.excursions and self.excursions[-1].end is None else None
+        if excursion is not None:
+            excursion.end = t
+            self._out_s += excursion.length_s(t)
+        self.plan, self._spent_s = plan, self._out_s
+        seen = self._seen
+        if seen.where is not None:                        # where it last was, judged against the new volumes
+            seen.outside = self._outside(seen.position_t, *seen.where)
+        self._budget_s = (1.0 - MIN_CONFORMANCE) * max(plan.arrival_s - t, 0.0)
+        self.plans.append(PlanChange(t, cause))
+        return self.tick(t)
+
     # --- the clock ------------------------------------------------------------------------------------------
 
     def tick(self, t: float) -> list[Transition]:
@@ -228,8 +254,9 @@ class Conformance:
             if excursion.length_s(t) > MAX_EXCURSION_S:
                 return self._move(excursion.start + MAX_EXCURSION_S, State.NONCONFORMING,
                                   f"{excursion.cause} for more than {MAX_EXCURSION_S:g} s")
-            if self._out_s + excursion.length_s(t) > self._budget_s:
-                return self._move(excursion.start + self._budget_s - self._out_s, State.NONCONFORMING,
+            spent = self._out_s - self._spent_s
+            if spent + excursion.length_s(t) > self._budget_s:
+                return self._move(excursion.start + self._budget_s - spent, State.NONCONFORMING,
                                   f"{excursion.cause}: conforming less than "
                                   f"{OiMinConformancePercent} % of its planned {self.plan.duration_s:.0f} s")
         if self.state is State.NONCONFORMING:
@@ -237,7 +264,9 @@ class Conformance:
                 return self._move(self._since + MAX_NONCONFORMING_S, State.CONTINGENT,
                                   f"nonconforming for more than {MAX_NONCONFORMING_S:g} s")
             if excursion is None and self.battery_fault is None:
-                return self._move(t, State.CONFORMING, "back in its volumes and windows")
+                replanned = self.plans and self.plans[-1].t >= self._since
+                return self._move(t, State.CONFORMING, "back in the volumes and windows of its re-plan" if replanned
+                                  else "back in its volumes and windows")
         return []
 
     def next_deadline(self) -> float | None:
@@ -253,7 +282,8 @@ class Conformance:
             due.append(seen.position_t + self.stale_s)
         excursion = self.excursions[-1] if self.excursions and self.excursions[-1].end is None else None
         if excursion is not None and self.state is State.CONFORMING:
-            due += [excursion.start + MAX_EXCURSION_S, now + self._budget_s - self._out_s - excursion.length_s(now)]
+            due += [excursion.start + MAX_EXCURSION_S,
+                    now + self._budget_s - (self._out_s - self._spent_s) - excursion.length_s(now)]
         if self.state is State.NONCONFORMING:
             due.append(self._since + MAX_NONCONFORMING_S)
         leg = self._current_leg()
@@ -318,6 +348,15 @@ class Conformance:
         if seen.outside is not None and not (seen.down and leg is None):
             return "volume", f"outside its volumes: {seen.outside}", seen.position_t
         return None, None, t
+
+    def _outside(self, t: float, lat: float, lon: float, alt_m: float) -> str | None:
+        """Why a position at ``t`` is out of the plan's volumes open then (None: inside one)."""
+        x, y = self.plan.local(lat, lon)
+        active = [v for v in self.plan.volumes if v.active(t)]
+        if not active:
+            return "no volume of its intent is open now"
+        off, volume = min(((v.outside_by_m(x, y, alt_m), v) for v in active), key=lambda pair: pair[0])
+        return None if off == 0 else f"{off:.1f} m outside leg {volume.leg} ({volume.kind})"
 
     def _current_leg(self):
         """The first timed leg whose end has not been reached (None: every one reached)."""

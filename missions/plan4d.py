@@ -22,6 +22,7 @@ mission built from it into a :class:`PlannedFlight`, plain data in the vehicle's
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from datetime import datetime
@@ -31,7 +32,7 @@ import numpy as np
 from missions.items import Command, Mission
 from planner.airspace.geo import LocalProjection
 
-__all__ = ["Volume", "LegWindow", "PlannedFlight", "planned_flight"]
+__all__ = ["Volume", "LegWindow", "Shape", "PlannedFlight", "planned_flight", "replanned_flight"]
 
 #: m: how near a mission item must lie to a leg's head (horizontally, and in altitude) to be that leg's end.
 ITEM_MATCH_M = 1.0
@@ -87,11 +88,24 @@ class LegWindow:
     seq: int | None
 
 
+@dataclass(frozen=True)
+class Shape:
+    """How a plan's volumes are drawn from its legs: half the separation minima about each leg
+    (``horizontal_m``, ``vertical_m``), the α of its windows (``level``) and what the network's altitudes
+    are above home by (``home_altitude_m``). A re-plan's prediction is drawn alike."""
+
+    horizontal_m: float
+    vertical_m: float
+    level: float
+    home_altitude_m: float = 0.0
+
+
 @dataclass(frozen=True, eq=False)
 class PlannedFlight:
     """A drone's 4-D plan (module docstring): ``departure_s`` and ``arrival_s`` are the modal takeoff and
     touchdown (UTC seconds), ``energy_wh`` its (modal, α-cut upper end) energy, ``usable_wh`` its battery's
-    usable capacity and ``battery_wh`` its whole capacity."""
+    usable capacity and ``battery_wh`` its whole capacity; ``shape`` how its volumes were drawn (None: given
+    as they are)."""
 
     drone: str
     home: tuple[float, float]
@@ -102,6 +116,7 @@ class PlannedFlight:
     energy_wh: tuple[float, float] | None
     usable_wh: float | None
     battery_wh: float | None
+    shape: Shape | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "_projection", LocalProjection(*self.home))
@@ -128,27 +143,11 @@ def planned_flight(placement, start: datetime, mission: Mission, *, horizontal_m
     are the separation minima, ``level`` the α of the reservations; ``home_altitude_m`` is what the
     network's altitudes are above home by (a home-referenced network: 0; an AMSL one: home's AMSL
     altitude); ``battery_wh`` the pack's whole capacity."""
-    t0 = start.timestamp() + placement.departure_s
-    legs, fp, hovers = placement.chosen.legs, placement.footprint, placement.hovers or (0.0,) * len(placement.chosen.legs)
+    shape = Shape(horizontal_m, vertical_m, level, home_altitude_m)
+    legs, times = placement.chosen.legs, placement.times()
     home = (mission.home.lat, mission.home.lon)
-    projection = LocalProjection(*home)
-    volumes, windows = [], []
-    seqs = _leg_items(legs, mission)
-    times = placement.times()
-    for k, (leg, hover) in enumerate(zip(legs, hovers)):
-        low = min(leg.altitude_from_m, leg.altitude_to_m) - home_altitude_m
-        high = max(leg.altitude_from_m, leg.altitude_to_m) - home_altitude_m
-        floor, ceiling = max(low - vertical_m / 2, 0.0), high + vertical_m / 2
-        track = leg.track if leg.horizontal_m > 0 else leg.track[:1]
-        xy = projection.to_xy(track)
-        kind = getattr(leg.kind, "value", leg.kind)
-        entry, exit_ = (t0 + float(fp.entry[k][0]), t0 + float(fp.entry[k][1])), \
-            (t0 + float(fp.exit[k][0]), t0 + float(fp.exit[k][1]))
-        volumes.append(Volume(k, kind, xy, horizontal_m / 2, floor, ceiling, entry[0], exit_[1]))
-        if hover:
-            volumes.append(Volume(k, "hover", xy[-1:], horizontal_m / 2, floor, ceiling, exit_[0],
-                                  t0 + float(fp.entry[k + 1][1])))
-        windows.append(LegWindow(k, kind, entry, exit_, start.timestamp() + float(times[k][1].modal), seqs[k]))
+    volumes, windows = _drawn(legs, placement.footprint, placement.hovers, times, start.timestamp() + placement.departure_s,
+                              start, LocalProjection(*home), _leg_items(legs, mission), 0, shape)
     energy = placement.energy_wh
     if energy is not None:
         low, modal, high = _cut(energy, level)
@@ -157,7 +156,56 @@ def planned_flight(placement, start: datetime, mission: Mission, *, horizontal_m
     usable = None if battery is None else float(battery.usable_wh)
     departure = start.timestamp() + times[0][0].modal
     return PlannedFlight(placement.request.id, home, departure, start.timestamp() + times[-1][1].modal,
-                         tuple(volumes), tuple(windows), energy, usable, battery_wh)
+                         tuple(volumes), tuple(windows), energy, usable, battery_wh, shape)
+
+
+def replanned_flight(plan: PlannedFlight, start: datetime, future, first_leg: int) -> PlannedFlight:
+    """``plan`` from its leg ``first_leg`` on as a re-plan now predicts it: ``future`` (a
+    ``planner.deconflict.replan.Future`` made of legs: the route's legs from ``first_leg``, their fuzzy
+    durations and hovers, its footprint from its ``departure_s`` after ``start``) gives those legs' windows
+    and volumes, drawn as ``plan``'s were (its :class:`Shape`); the legs before keep theirs (flown). Its
+    energy is the plan's drawn over the longer (or shorter) time, what a drone drawing the planned power
+    spends: ``arrival_s`` moves to the prediction's modal touchdown."""
+    if plan.shape is None:
+        raise ValueError(f"{plan.drone}: a plan given as volumes cannot be re-drawn from a prediction")
+    if not 0 <= first_leg < len(plan.legs) or len(future.legs) != len(plan.legs) - first_leg:
+        raise ValueError(f"{plan.drone}: a prediction of {len(future.legs)} legs from leg {first_leg} does not "
+                         f"fit a plan of {len(plan.legs)}")
+    times = future.times()
+    volumes, windows = _drawn(future.legs, future.footprint, future.hovers, times,
+                              start.timestamp() + future.departure_s, start, LocalProjection(*plan.home),
+                              [w.seq for w in plan.legs[first_leg:]], first_leg, plan.shape)
+    arrival = start.timestamp() + times[-1][1].modal
+    stretch = (arrival - plan.departure_s) / plan.duration_s if plan.duration_s > 0 else 1.0
+    energy = None if plan.energy_wh is None else (plan.energy_wh[0] * stretch, plan.energy_wh[1] * stretch)
+    kept = tuple(v for v in plan.volumes if v.leg < first_leg)
+    return dataclasses.replace(plan, arrival_s=arrival, volumes=kept + tuple(volumes),
+                               legs=plan.legs[:first_leg] + tuple(windows), energy_wh=energy)
+
+
+def _drawn(legs, fp, hovers, times, t0: float, start: datetime, projection: LocalProjection, seqs, first: int,
+           shape: Shape) -> tuple[list[Volume], list[LegWindow]]:
+    """The volumes and windows of ``legs`` (numbered from ``first``) flown from ``t0`` (UTC s) with footprint
+    ``fp`` (offsets from ``t0``), ``hovers`` after them and fuzzy ``times`` (plan seconds after ``start``),
+    ending at the mission items ``seqs``."""
+    hovers = hovers or (0.0,) * len(legs)
+    volumes, windows = [], []
+    for k, (leg, hover) in enumerate(zip(legs, hovers)):
+        low = min(leg.altitude_from_m, leg.altitude_to_m) - shape.home_altitude_m
+        high = max(leg.altitude_from_m, leg.altitude_to_m) - shape.home_altitude_m
+        floor, ceiling = max(low - shape.vertical_m / 2, 0.0), high + shape.vertical_m / 2
+        track = leg.track if leg.horizontal_m > 0 else leg.track[:1]
+        xy = projection.to_xy(track)
+        kind = getattr(leg.kind, "value", leg.kind)
+        entry, exit_ = (t0 + float(fp.entry[k][0]), t0 + float(fp.entry[k][1])), \
+            (t0 + float(fp.exit[k][0]), t0 + float(fp.exit[k][1]))
+        radius = shape.horizontal_m / 2
+        volumes.append(Volume(first + k, kind, xy, radius, floor, ceiling, entry[0], exit_[1]))
+        if hover:
+            volumes.append(Volume(first + k, "hover", xy[-1:], radius, floor, ceiling, exit_[0],
+                                  t0 + float(fp.entry[k + 1][1])))
+        windows.append(LegWindow(first + k, kind, entry, exit_, start.timestamp() + float(times[k][1].modal), seqs[k]))
+    return volumes, windows
 
 
 def _cut(number, level: float) -> tuple[float, float, float]:

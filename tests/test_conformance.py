@@ -300,3 +300,79 @@ def test_time_in_states_sums_to_the_time_watched_and_excursions_are_consistent(s
         if following is not None:
             assert e.end is not None and e.end <= following.start
     assert c.out_s(now) == pytest.approx(sum(e.length_s(now) for e in c.excursions))
+
+
+# --- a re-plan's prediction followed ----------------------------------------------------------------------
+
+def _later(late: float) -> PlannedFlight:
+    """PLAN from its airway on ``late`` s later: the windows, volumes and arrival of a re-plan's prediction."""
+    def moved(w: LegWindow) -> LegWindow:
+        return LegWindow(w.leg, w.kind, (w.entry[0] + late, w.entry[1] + late), (w.exit[0] + late, w.exit[1] + late),
+                         w.exit_modal + late, w.seq)
+    volumes = VOLUMES[:1] + tuple(Volume(v.leg, v.kind, v.xy, v.radius_m, v.floor_m, v.ceiling_m, v.start_s + late,
+                                         v.end_s + late) for v in VOLUMES[1:])
+    return PlannedFlight("d", HOME, DEPARTURE, ARRIVAL + late, volumes, (TAKEOFF, moved(AIRWAY), moved(LANDING)),
+                         ENERGY, 150.0, BATTERY)
+
+
+def _late_on_the_airway(until: float) -> Conformance:
+    """A flight on its airway's track at 60 m from its takeoff to ``until``, that has not left it (a position
+    every 10 s and the no-position rule 20 s: the rules that matter here are the windows and the volumes)."""
+    c = Conformance(PLAN, stale_s=20.0)
+    c.armed(DEPARTURE, True)
+    c.position(DEPARTURE, *at(0.0), 50.0)
+    c.reached(TAKEOFF.exit_modal, TAKEOFF.seq)
+    c.landed(TAKEOFF.exit_modal, False)
+    on_track = at(1000.0)
+    for t in [*np.arange(TAKEOFF.exit_modal, until, 10.0), until]:
+        c.position(float(t), *on_track, 60.0)
+    return c
+
+
+@settings(max_examples=30, deadline=None)
+@given(late=st.floats(20.0, 400.0), after=st.floats(0.0, 5.0))
+def test_a_late_flight_that_follows_its_re_plan_conforms_to_it_from_then_on(late, after):
+    """Late on its airway, it falls out 10 s after its latest exit; from the re-plan on (``after`` s later) it is
+    judged against the prediction: conforming at once, its old excursion closed then, and flying the predicted
+    times it stays conforming to its end."""
+    change = AIRWAY.exit[1] + MAX_EXCURSION_S + EPS + after
+    c = _late_on_the_airway(change)
+    assert c.state is State.NONCONFORMING
+    assert moves(c.follow(_later(late), change, "re-planned")) == [(pytest.approx(change), "conforming")]
+    assert c.transitions[-1].cause == "back in the volumes and windows of its re-plan"
+    assert [(p.t, p.cause) for p in c.plans] == [(pytest.approx(change), "re-planned")]
+    assert c.excursions[-1].end == pytest.approx(change) and c.excursions[-1].rule == "late"
+    on_track = at(1000.0)
+    for t in np.arange(change + 10.0, AIRWAY.exit_modal + late, 10.0):
+        c.position(float(t), *on_track, 60.0)
+    c.reached(AIRWAY.exit_modal + late, AIRWAY.seq)
+    over_the_end = at(2000.0)
+    for t in np.arange(AIRWAY.exit_modal + late, LANDING.exit_modal + late, 10.0):
+        c.position(float(t), *over_the_end, 30.0)
+    c.landed(LANDING.exit_modal + late, True)
+    c.armed(LANDING.exit_modal + late + 1, False)
+    assert [m.new for m in c.transitions] == [State.CONFORMING, State.NONCONFORMING, State.CONFORMING, State.ENDED]
+    assert len(c.excursions) == 1
+    assert [leg.lateness_s for leg in c.leg_timings()][1:] == [pytest.approx(0.0), pytest.approx(0.0)]
+
+
+MAX_EXCURSION_S = OiMaxDurationPerExcursionSeconds
+
+
+@pytest.mark.parametrize("over", [-0.01, 0.01])
+def test_the_conformance_share_of_a_re_plan_counts_from_it(over):
+    """After the change the out time allowed is 5 % of the time the new plan still plans, the out time
+    before not in it: an excursion just within that stays conforming, just beyond it falls out then."""
+    late, change = 100.0, AIRWAY.exit[1] + MAX_EXCURSION_S + EPS
+    c = _late_on_the_airway(change)
+    c.follow(_later(late), change, "re-planned")
+    budget = (1 - OiMinConformancePercent / 100) * (ARRIVAL + late - change)
+    assert budget < MAX_EXCURSION_S and c.out_s(change) > budget      # the old out time alone is over it
+    start = change + 0.5
+    on_track, off = at(1000.0), at(1000.0, north=RADIUS + 5.0)
+    c.position(start - 0.2, *on_track, 60.0)
+    for t in np.arange(start, start + budget + over, 0.1):
+        c.position(float(t), *off, 60.0)
+    c.position(start + budget + over, *on_track, 60.0)
+    fell = [m.t for m in c.transitions if m.new is State.NONCONFORMING and m.t > change]
+    assert fell == ([] if over < 0 else [pytest.approx(start + budget, abs=1e-6)])

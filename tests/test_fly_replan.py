@@ -99,6 +99,29 @@ def test_b_flies_its_new_plan_conforming_and_never_near_a(flown):
     assert b[0][0] > a[-1][0]                                      # b climbs at 0-2 once a is down there
 
 
+def test_the_slow_drone_re_plans_once_and_flies_its_re_plan_conforming(flown):
+    """Its watch follows the re-plan's prediction (its remaining legs at the pace flown): still 80 % slow, a
+    falls out once, is re-planned once, and conforms to the new plan from then on to its landing, each leg's
+    end reached (the vehicle's MISSION_ITEM_REACHED, read from the tlog) inside the new windows."""
+    [replan] = flown.replanning.replans
+    a = flown.drone("a")
+    assert [t["to"] for t in a["transitions"]] == ["conforming", "nonconforming", "conforming", "ended"]
+    assert a["transitions"][2]["cause"] == "back in the volumes and windows of its re-plan"
+    [change] = a["plans"]
+    assert change["t_utc"] == pytest.approx(a["transitions"][2]["t_utc"], abs=1e-3)
+    start, plan, future = flown.replanning.start.timestamp(), flown.plans["a"], replan["a"].future
+    first = len(plan.legs) - len(future.legs)
+    assert first >= 1 and [w.leg for w in plan.legs] == list(range(len(plan.legs)))
+    for window, (low, high) in zip(plan.legs[first:], future.footprint.exit):
+        assert window.exit == pytest.approx((start + future.departure_s + low, start + future.departure_s + high))
+    reached = {}
+    for t, m in flown.messages("a", "MISSION_ITEM_REACHED"):
+        reached.setdefault(m.seq, t)
+    checked = [w for w in plan.legs[first:] if w.seq in reached]
+    assert checked and all(w.exit[0] <= reached[w.seq] <= w.exit[1] for w in checked), \
+        [(w.exit, reached[w.seq]) for w in checked]
+
+
 def test_a_flight_with_no_departure_left_in_its_window_stays_on_the_ground_its_mission_cleared():
     """The same flight, allowed to leave at most 200 s after its request (it was placed at about 191 s): the
     slow drone's landing leaves it no departure in time, so it is kept on the ground and its mission cleared

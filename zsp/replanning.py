@@ -26,13 +26,14 @@ measured again, the transfers) on a loaded link.
 from __future__ import annotations
 
 from collections.abc import Callable
-from datetime import datetime, timedelta
+from datetime import datetime, timedelta, timezone
 
 from gateway.response import Policy
 from gateway.retime import Departures
 from gateway.watch import FleetWatch
 from missions.conformance import State, Transition
-from planner.deconflict.replan import Action, Replan, replan
+from missions.plan4d import replanned_flight
+from planner.deconflict.replan import Action, Replan, Replanned, replan
 
 __all__ = ["Replanning", "COMMIT_S", "replan_line"]
 
@@ -84,10 +85,25 @@ class Replanning:
                 self.departures.cancel(flight.id, f"no departure clear of {drone} in its window after the re-plan")
             if flight.action in (Action.PREDICTED, Action.RESPONSE):
                 self._fixed[flight.id] = flight.future
+        self._follow(out[drone], utc)
         self.replans.append(out)
         if self.log is not None:
             self.log(replan_line(out, self.start))
         return out
+
+
+    def _follow(self, late: Replanned, utc: float) -> None:
+        """The late drone's watch judges it from now on against what the re-plan predicts it flies on its
+        route (``alert``: its remaining legs at its pace); a response's prediction (a hold, a landing, the
+        way back) is the response's, which its watch carries out."""
+        watch = self.fleet.watches.get(late.id)
+        future = late.future
+        if watch is None or late.response != Policy.ALERT.value or future.legs is None:
+            return
+        first = len(watch.plan.legs) - len(future.legs)
+        when = datetime.fromtimestamp(utc, timezone.utc)
+        watch.follow(replanned_flight(watch.plan, self.start, future, first),
+                     f"re-planned at {when:%H:%M:%S.%f}"[:-5] + f" UTC: legs {first} on as it now flies them")
 
 
 def replan_line(out: Replan, start: datetime) -> str:

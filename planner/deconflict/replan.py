@@ -41,7 +41,8 @@ from planner.deconflict.planner import DeconflictSettings, FlightRequest, Placem
     place_flight
 from planner.deconflict.reservations import ReservationTable
 from planner.deconflict.search import place
-from planner.deconflict.trajectory import KIND_COLUMN, KIND_NEAR, KIND_STREET, KIND_ZONE, Footprint, alpha_cut, footprint
+from planner.deconflict.trajectory import KIND_COLUMN, KIND_NEAR, KIND_STREET, KIND_ZONE, Footprint, alpha_cut, footprint, \
+    fuzzy_times
 from planner.errors import RoutingError
 from planner.fuzzy import Fuzzy, Trapezoidal
 
@@ -70,6 +71,10 @@ class Future:
     legs: tuple | None = None
     durations: tuple | None = None
     hovers: tuple = ()
+
+    def times(self) -> list[tuple[Fuzzy, Fuzzy]]:
+        """The fuzzy entry and exit time of each of its legs (plan seconds)."""
+        return fuzzy_times(self.durations, self.departure_s, self.hovers or None)
 
 
 @dataclass(frozen=True, eq=False)
