@@ -4,7 +4,8 @@ A :class:`Watch` is the machine (:class:`gateway.protocol.Machine`) a drone's jo
 has started: it asks the vehicle for its telemetry (:class:`gateway.telemetry.Telemetry`), feeds each
 sample and the clock to the flight's conformance (:class:`missions.conformance.Conformance`, on UTC:
 the driver's clock plus ``utc_offset_s``), and when the flight first becomes nonconforming carries out
-the scenario's policy (:class:`gateway.response.Response`). It ends when the flight has ended (landed
+the scenario's policy (:class:`gateway.response.Response`); a re-plan may hand it the plan it is judged
+against from then on (:meth:`Watch.follow`). It ends when the flight has ended (landed
 and disarmed) or at ``until`` (driver clock).
 
 A :class:`FleetWatch` holds every drone's watch and, once a second of the driver's clock and at once

@@ -30,6 +30,10 @@ flown, plus one report's resolution of 1 %) makes it NONCONFORMING at once and f
 not come back. NONCONFORMING for longer than ``MaxRecoverableTimeInNonconformingStateSeconds`` (60 s)
 makes it CONTINGENT, which it stays until it ends.
 
+A re-plan's prediction replaces the plan it is judged against (:meth:`Conformance.follow`, logged as a
+:class:`PlanChange`): the excursion judged against the old one ends, and the conformance share counts
+again from the change.
+
 Thresholds are checked when they fall due, not only at the next sample: :meth:`next_deadline` says
 when (at the latest each second: the per-second evaluation).
 """

@@ -16,7 +16,10 @@ on the ground's UTC clock. Then, per flavour and per outcome:
 * a flight already committed (arming, or in the air) that would meet it is told nothing: the vehicle side
   of changing a flying mission's holds, or of commanding a response to a flight that conforms, is not
   built, so the re-plan is run with ``command_committed=False``: such a flight flies on and the line
-  names the pair still meeting. The drone that fell out gets its own watch's response, as before.
+  names the pair still meeting. The drone that fell out gets its own watch's response, as before;
+* the drone that fell out, with the response ``alert``, is watched from then on against what the re-plan
+  predicts it flies (:func:`missions.plan4d.replanned_flight`, :meth:`gateway.watch.Watch.follow`), so at
+  the pace it has flown it conforms again and is not re-planned at every leg.
 
 A flight is committed from :data:`COMMIT_S` before its departure: what an ArduPilot needs to have its
 mission uploaded, verified and started again (:class:`gateway.start.StartTiming`'s arm lead, its clock
