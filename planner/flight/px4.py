@@ -110,6 +110,9 @@ _FLT_EPSILON = 1.1920929e-07
 _CLAMP_ACCURACY = 0.5
 #: m and m/s: the landing's horizontal approach within this of the land point ends there (a step).
 _SETTLED = 0.01
+#: m/s, m/s^2 and m: a holding vehicle this close to rest at its target stays there until the hold ends (its
+#: speed decays at about 0.67/s there: what is left of its motion is below 0.2 mm).
+_AT_REST = 1e-4
 
 
 @dataclass(frozen=True, slots=True)
@@ -401,6 +404,10 @@ class _Flyer:
             if reached is None and left <= leg.accept:
                 reached, end = self.t, self.t + hold
             if self.t >= end - 1e-12:
+                break
+            if reached is not None and max(abs(smoother.v), abs(smoother.a), length - smoother.x) < _AT_REST:
+                self.t = end                                 # holding at rest: nothing moves until the hold ends
+                self._record(leg.start + unit * smoother.x, unit * smoother.v)
                 break
             setpoint = self._setpoint(left, uxy, uz, leg, vz_max, az_max)
             cruising = self._cruising(leg, uxy, uz, vz_max)
