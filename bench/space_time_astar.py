@@ -3,8 +3,8 @@
 Each flight searches states ``(node, arrival time step)`` over the whole layered graph: wait on the
 ground at the origin one ``step_s`` at a time until the latest departure, take off, fly any open arc
 (no airborne waiting), land at the destination. Every move is checked against the reservation table
-of :mod:`planner.deconflict` with the rows the move would reserve (street and head zone, or column
-and crossed zones; the zone clearance from the slowest speed of the aircraft over the whole network,
+of :mod:`planner.deconflict` with the rows the move would reserve (street and head zone, or a vertical
+arc's column windows and zones over their spans; the zone clearance from the slowest speed of the aircraft over the whole network,
 at least the route's own), so its plans are conflict-free in the same model as ours; it differs in
 search, not in safety. The heuristic is the remaining earliest (α-cut lower) flight time, from a
 reverse Dijkstra per destination. Used by bench/deconflict.py only.
@@ -65,11 +65,7 @@ class SpaceTimeAStar:
         if tail[0] == head[0]:
             street, direction = self.airspace.street(SimpleNamespace(tail=tail, head=head))
             return ("airway", street, direction, zone)
-        leg = self._leg(tail, head)
-        return ("vertical", [self.airspace.column(tail[1])] + self.airspace.crossed_zones(leg), zone)
-
-    def _vertical_rows(self, pieces, lo, hi):
-        return [(p, -1, True, lo, hi, lo, hi, lo, hi) for p in pieces]
+        return ("vertical", self._leg(tail, head), zone)
 
     def _free(self, rows, t0: float) -> bool:
         return bool(self.table.windows_of(rows, t0, t0))
@@ -83,10 +79,9 @@ class SpaceTimeAStar:
         h = self._heuristics[goal]
         columns = self.legs([(layer, origin)])
         up_cut, down_cut = (alpha_cut(d, self.alpha) for d in leg_flights(columns, self.aircraft)[0])
-        up_pieces = [self.airspace.column(origin)] + self.airspace.crossed_zones(columns[0])
-        down_pieces = [self.airspace.column(destination)] + self.airspace.crossed_zones(columns[1])
+        landing = self.legs([(layer, destination)])[-1]
         c = self.clearance
-        takeoff = self._vertical_rows(up_pieces, 0.0, up_cut[1]) + [
+        takeoff = self.airspace.vertical_spec(columns[0], (0.0, 0.0), up_cut) + [
             (self.airspace.zone((layer, origin)), -1, False, up_cut[0] - c, up_cut[1] + c, 0, 0, 0, 0)]
         ground = -1                                     # the state "on the ground at the origin"
         heap = [(request.earliest_s + up_cut[0] + h[start], request.earliest_s, ground, 0.0, 0.0, ())]
@@ -107,7 +102,7 @@ class SpaceTimeAStar:
             closed.add(key)
             expansions += 1
             if node == goal:
-                rows = self._vertical_rows(down_pieces, lo, hi + down_cut[1])
+                rows = self.airspace.vertical_spec(landing, (lo, hi), (lo + down_cut[0], hi + down_cut[1]))
                 if self._free(rows, t0):
                     return self._reserve(index, request, path, t0)
                 continue
@@ -121,7 +116,7 @@ class SpaceTimeAStar:
                     rows = [(street, direction, False, lo, hi + d_hi, lo, hi, lo + d_lo, hi + d_hi),
                             (zone, -1, False, lo + d_lo - c, hi + d_hi + c, 0, 0, 0, 0)]
                 else:
-                    rows = self._vertical_rows(pieces[1], lo, hi + d_hi)
+                    rows = self.airspace.vertical_spec(pieces[1], (lo, hi), (lo + d_lo, hi + d_hi))
                 if self._free(rows, t0):
                     heapq.heappush(heap, (t0 + lo + d_lo + h[head], t0, head, lo + d_lo, hi + d_hi, path + (head,)))
         return Placement(request, f"space-time A*: nothing found in {expansions} expansions")

@@ -154,19 +154,24 @@ class IntentHeights:
                 f"intents: F3548 heights are WGS84 ellipsoid heights (W84) and node {gid!r} ({role}) has no ground "
                 f"elevation: give network.elevations (or network.nodes[].elevation_m) for it") from None
 
-    def amsl(self, leg, home: Hashable) -> tuple[float, float, float]:
-        """The leg's lowest and highest altitude and the lowest ground under its ends, metres AMSL.
+    def amsl(self, leg, home: Hashable, part: tuple[float, float] | None = None) -> tuple[float, float, float]:
+        """The leg's (or its vertical ``part``'s: altitudes of the plan) lowest and highest altitude and the
+        lowest ground under its ends, metres AMSL.
 
         ``home`` is the ground id of the drone's takeoff node. On a home-referenced network the
-        takeoff and landing columns reach the ground at their node, whatever its height above home.
+        takeoff and landing columns reach the ground at their node, whatever its height above home
+        (a part of one, in proportion along it).
         """
         tail, head = leg.tail[1], leg.head[1]
         if self.altitude_reference == "amsl":
-            low, high = leg.floor_m, leg.ceiling_m
+            low, high = (leg.floor_m, leg.ceiling_m) if part is None else (min(part), max(part))
         else:
             base = self.ground(home, "a drone's home")
             start = self.ground(tail, "a takeoff") if _kind(leg) == "takeoff" else base + leg.altitude_from_m
             end = self.ground(head, "a landing") if _kind(leg) == "landing" else base + leg.altitude_to_m
+            if part is not None:
+                z0, z1 = leg.altitude_from_m, leg.altitude_to_m
+                start, end = (start + (z - z0) / (z1 - z0) * (end - start) for z in part)
             low, high = min(start, end), max(start, end)
         known = [float(self.elevations[g]) for g in (tail, head) if g in self.elevations]
         ground = min(known) if known else self.ground(home, "a drone's home")
@@ -183,11 +188,12 @@ class IntentHeights:
         return [(float(part.min()), float(part.max())) for part in np.split(values, ends[:-1])]
 
     def bounds(self, leg, home: Hashable, undulation: tuple[float, float], below_m: float,
-               above_m: float) -> tuple[float, float]:
-        """W84 heights (m) of a volume around ``leg``: its floor ``below_m`` lower (but not below the
-        ground, unless the leg is) plus the lowest ``undulation`` over the volume's outline, its
-        ceiling ``above_m`` higher plus the highest; rounded outwards to the centimetre."""
-        low, high, ground = self.amsl(leg, home)
+               above_m: float, part: tuple[float, float] | None = None) -> tuple[float, float]:
+        """W84 heights (m) of a volume around ``leg`` (or its vertical ``part``, :meth:`amsl`): its floor
+        ``below_m`` lower (but not below the ground, unless the leg is) plus the lowest ``undulation``
+        over the volume's outline, its ceiling ``above_m`` higher plus the highest; rounded outwards to
+        the centimetre."""
+        low, high, ground = self.amsl(leg, home, part)
         lower = max(min(ground, low), low - below_m) + undulation[0]
         upper = high + above_m + undulation[1]
         return math.floor(lower * 100) / 100, math.ceil(upper * 100) / 100

@@ -2,7 +2,7 @@
 
 One intent per placed drone, one ``Volume4D`` per slice of its flight (:mod:`missions.slices`:
 each horizontal leg cut into pieces along its track, each with the times the drone may be in it at
-the plan's α; a circle around the node for a vertical leg or a hover), so that the intents of a
+the plan's α; circles around the node for a vertical leg's parts in altitude, or a hover), so that the intents of a
 deconflicted plan do not intersect by F3548-21's test (outlines overlapping with positive area,
 altitude ranges and time ranges overlapping: docs/deconfliction.md, "Operational intents"). Times
 are RFC 3339 UTC to the microsecond, starts rounded down and ends up. Every intent says how many
@@ -102,7 +102,7 @@ def operational_intents(deconfliction, start: datetime, *, heights: IntentHeight
     widening = widening_m(settings.separation)
     ranks = [p.request.priority for p in deconfliction.placed]
     top = max(ranks, default=0)
-    slices = {p.request.id: flight_slices(p, settings.separation) for p in deconfliction.placed}
+    slices = {p.request.id: flight_slices(p, deconfliction) for p in deconfliction.placed}
     ranges = iter(heights.undulation_ranges([s.outline for drone in slices.values() for s in drone]))
     intents = {}
     for placement in deconfliction.placed:
@@ -114,7 +114,7 @@ def operational_intents(deconfliction, start: datetime, *, heights: IntentHeight
             if undulation[1] - undulation[0] > GEOID_SPREAD_M:
                 raise MissionFileError(f"intents: drone {drone!r}: the geoid changes by {undulation[1] - undulation[0]:.3f} m "
                                        f"over one volume, more than the {GEOID_SPREAD_M:g} m its heights allow")
-            lower, upper = heights.bounds(piece.leg, home, undulation, widening, widening)
+            lower, upper = heights.bounds(piece.leg, home, undulation, widening, widening, piece.altitudes)
             volumes.append(_volume(piece.outline, lower, upper, start, piece.begin_s, piece.end_s))
         details = OperationalIntentDetails(volumes=volumes, off_nominal_volumes=[],
                                            priority=top - placement.request.priority)

@@ -12,14 +12,19 @@ minima at the same time; its rule keeps them apart (docs/deconfliction.md, "Oper
   half the horizontal minimum; its time, drone at constant speed between the leg's α-cuts (the
   deconfliction's model), from the earliest it may reach the piece's start, ``(1 - f) E- + f X-`` at
   the fraction ``f`` of the leg, to the latest it may leave its end, ``(1 - f) E+ + f X+``;
-* a **vertical leg** (takeoff, landing, connector) is a circle of that radius around its node, from
-  the leg's earliest entry to its latest exit; a **hover** a circle around its node from the earliest
-  arrival to the latest departure.
+* a **vertical leg** (takeoff, landing, connector) is cut in altitude at every multiple of the
+  column band (:attr:`planner.deconflict.airspace.Airspace.band_m`) and where it enters or leaves a
+  level's zone window (:attr:`~planner.deconflict.airspace.Airspace.zone_windows_m`), so that each
+  part lies in one band and wholly inside or outside every window; a part is a circle of that
+  radius around its node, with the part's altitudes, from the earliest the drone may reach the
+  part's start to the latest it may leave its end (constant rate between the leg's α-cuts, as
+  along a street); a **hover** a circle around its node from the earliest arrival to the latest
+  departure.
 
 Outlines are polygons with :data:`QUADRANT_SEGMENTS` sides per quarter circle drawn around the circles
 (their radius over the cosine of half a side's angle), so each contains what it stands for and reaches
 at most :data:`OUTLINE_REACH` times half the minimum, within the deconfliction's reach. Altitudes
-(:func:`widening_m`) are each leg's floor and ceiling widened by half the vertical minimum less
+(:func:`widening_m`) are each leg's (or vertical part's) floor and ceiling widened by half the vertical minimum less
 :data:`VERTICAL_SLACK_M`, so that slices on two levels (layers at least the vertical minimum apart)
 stay apart when written as heights rounded outwards.
 """
@@ -34,7 +39,7 @@ from shapely.geometry import LineString, Point
 from shapely.ops import substring
 
 from planner.airspace.geo import LocalProjection
-from planner.deconflict.airspace import Separation, is_vertical
+from planner.deconflict.airspace import COLUMN_BANDS, Separation, is_vertical
 from planner.deconflict.proximity import FOLDED_PIECE, REACH, piece_m
 
 __all__ = ["Slice", "flight_slices", "widening_m", "QUADRANT_SEGMENTS", "OUTLINE_REACH", "VERTICAL_SLACK_M"]
@@ -52,12 +57,22 @@ VERTICAL_SLACK_M = 0.1
 @dataclass(frozen=True, slots=True)
 class Slice:
     """One volume of a flight: the leg it belongs to, its outline's ``(lat, lon)`` vertices (not closed),
-    and when the drone may be in it (s of the plan, earliest to latest)."""
+    when the drone may be in it (s of the plan, earliest to latest), and for a part of a vertical leg
+    the part's altitudes ``(from, to)`` in the leg's direction (None: the whole leg)."""
 
     leg: object
     outline: tuple[tuple[float, float], ...]
     begin_s: float
     end_s: float
+    altitudes: tuple[float, float] | None = None
+
+    @property
+    def floor_m(self) -> float:
+        return self.leg.floor_m if self.altitudes is None else min(self.altitudes)
+
+    @property
+    def ceiling_m(self) -> float:
+        return self.leg.ceiling_m if self.altitudes is None else max(self.altitudes)
 
 
 def widening_m(separation: Separation) -> float:
@@ -65,16 +80,19 @@ def widening_m(separation: Separation) -> float:
     return separation.vertical_m / 2 - VERTICAL_SLACK_M
 
 
-def flight_slices(placement, separation: Separation) -> list[Slice]:
-    """Every slice of a placed flight, in flight order (see the module docstring)."""
+def flight_slices(placement, deconfliction) -> list[Slice]:
+    """Every slice of a flight placed in ``deconfliction`` (its separation and zone windows), in flight
+    order (see the module docstring)."""
+    separation = deconfliction.settings.separation
     fp, t0, legs = placement.footprint, placement.departure_s, placement.chosen.legs
     radius, reach = separation.horizontal_m / 2, separation.horizontal_m * REACH
+    bounds = [bound for window in deconfliction.zone_windows_m for bound in window]
     hovers = placement.hovers or (0.0,) * len(legs)
     out = []
     for k, (leg, hover) in enumerate(zip(legs, hovers)):
         entry, exit_ = t0 + fp.entry[k], t0 + fp.exit[k]
         if is_vertical(leg):
-            out.append(Slice(leg, _disc(leg.track[0], radius), float(entry[0]), float(exit_[1])))
+            out += _column_slices(leg, entry, exit_, radius, separation.vertical_m / COLUMN_BANDS, bounds)
         else:
             out += _leg_slices(leg, entry, exit_, radius, reach)
         if hover:
@@ -95,6 +113,23 @@ def _leg_slices(leg, entry, exit_, radius: float, reach: float) -> list[Slice]:
     along = fractions * line.length
     return [Slice(leg, _outline(projection, substring(line, a, b), radius), float(early[j]), float(late[j + 1]))
             for j, (a, b) in enumerate(zip(along, along[1:]))]
+
+
+def _column_slices(leg, entry, exit_, radius: float, band_m: float, bounds: list[float]) -> list[Slice]:
+    """The parts of a vertical leg between its cuts in altitude (module docstring), at constant rate."""
+    z0, z1 = leg.altitude_from_m, leg.altitude_to_m
+    disc = _disc(leg.track[0], radius)
+    if z0 == z1:
+        return [Slice(leg, disc, float(entry[0]), float(exit_[1]))]
+    low, high = sorted((z0, z1))
+    bands = range(math.floor(low / band_m) + 1, math.ceil(high / band_m))
+    inner = {z for z in (*(j * band_m for j in bands), *bounds) if low < z < high}
+    cuts = sorted({low, high} | inner, reverse=z1 < z0)
+    fractions = np.array([(z - z0) / (z1 - z0) for z in cuts])
+    fractions[0], fractions[-1] = 0.0, 1.0
+    early = (1 - fractions) * entry[0] + fractions * exit_[0]
+    late = (1 - fractions) * entry[1] + fractions * exit_[1]
+    return [Slice(leg, disc, float(early[j]), float(late[j + 1]), (cuts[j], cuts[j + 1])) for j in range(len(cuts) - 1)]
 
 
 def _cuts(length: float, reach: float, longest: float) -> np.ndarray:

@@ -18,6 +18,7 @@ outwards): the plan's volumes do not intersect, as its intents do not.
 from __future__ import annotations
 
 import json
+import math
 import os
 from datetime import datetime
 from pathlib import Path
@@ -58,22 +59,22 @@ def timed_geojson(deconfliction, start: datetime) -> dict:
                                          (leg.altitude_to_m,) * 2, (exit_, times[k + 1][0]),
                                          (t0 + fp.exit[k][0], t0 + fp.entry[k + 1][1]), start, hover_s=hover))
         features += [_volume(placement.request.id, piece, widening_m(separation), start)
-                     for piece in flight_slices(placement, separation)]
+                     for piece in flight_slices(placement, deconfliction)]
     return {"type": "FeatureCollection", "features": features}
 
 
 def _volume(drone: str, piece, widening: float, start: datetime) -> dict:
     """One slice of a flight as a Polygon feature with its altitude and time ranges."""
     leg = piece.leg
-    grounded = leg.kind in (LegKind.TAKEOFF, LegKind.LANDING)
+    ground = leg.floor_m if leg.kind in (LegKind.TAKEOFF, LegKind.LANDING) else -math.inf    # not below it
     ring = [[lon, lat] for lat, lon in piece.outline]
     return {
         "type": "Feature",
         "geometry": {"type": "Polygon", "coordinates": [ring + ring[:1]]},
         "properties": {
             "drone": drone, "kind": "volume", "tail": list(leg.tail), "head": list(leg.head),
-            "altitude_lower_m": leg.floor_m if grounded else leg.floor_m - widening,
-            "altitude_upper_m": leg.ceiling_m + widening,
+            "altitude_lower_m": max(piece.floor_m - widening, ground),
+            "altitude_upper_m": piece.ceiling_m + widening,
             "time_start": rfc3339_outwards(start, piece.begin_s, up=False),
             "time_end": rfc3339_outwards(start, piece.end_s, up=True),
         },

@@ -11,9 +11,12 @@ stated directly in space and time:
 * two node passages (the time a drone is within the horizontal minimum of a node, along its track,
   at its slowest speed) at one ground node and altitudes less than the vertical minimum apart
   conflict when they overlap (crossing);
-* a vertical leg at a ground node conflicts with a passage of that node at an altitude within the
-  vertical minimum of its band, or another vertical leg there whose band comes that close, when their
-  times overlap (vertical).
+* a vertical leg at a ground node, flown at constant rate between its α-cuts (it is at the fraction
+  ``f`` of its climb or descent at some time from ``(1 - f) lo(E) + f lo(X)`` to ``(1 - f) hi(E) + f
+  hi(X)``, so where it may be in time and altitude is the quadrilateral of its four corners),
+  conflicts with a passage of that node when at some instant of the passage it may be less than the
+  vertical minimum from the passage's altitude, and with another vertical leg there when at some
+  common instant the two may be less than the vertical minimum apart (vertical).
 
 A flight is ``(id, legs, durations, departure_s, hovers)``: legs with ``tail``, ``head`` (layer,
 ground id), ``altitude_from_m``, ``altitude_to_m``, ``horizontal_m``; durations with ``lower``,
@@ -51,8 +54,7 @@ def segments(flight, horizontal_m: float, vertical_m: float, level: float) -> li
         if f:
             out.append(("leg", leg.tail[1], leg.head[1], F(leg.altitude_from_m), e_lo, e_hi, x_lo, x_hi, clear))
         else:
-            band = sorted((F(leg.altitude_from_m), F(leg.altitude_to_m)))
-            out.append(("vertical", leg.tail[1], band[0], band[1], e_lo, x_hi))
+            out.append(("vertical", leg.tail[1], F(leg.altitude_from_m), F(leg.altitude_to_m), e_lo, e_hi, x_lo, x_hi))
     for k in range(len(legs) + 1):
         touching = [j for j in (k - 1, k) if 0 <= j < len(legs) and flat[j]]
         if not touching:
@@ -85,13 +87,47 @@ def _pair(a, b, dv: F) -> str | None:
             return "crossing"
         return None
     if a[0] == "node" and b[0] == "vertical":
-        if a[1] == b[1] and b[2] - dv < a[2] < b[3] + dv and _overlap(a[3], a[4], b[4], b[5]):
-            return "vertical"
-        return None
+        near = _within(b, a[2], dv) if a[1] == b[1] else None
+        return "vertical" if near and _overlap(a[3], a[4], *near) else None
     if a[0] == "vertical" and b[0] == "vertical":
-        if a[1] == b[1] and _overlap(a[2] - dv, a[3] + dv, b[2], b[3]) and _overlap(a[4], a[5], b[4], b[5]):
+        if a[1] == b[1] and _closer_than(a, b, dv):
             return "vertical"
     return None
+
+
+def _within(v, altitude: F, dv: F) -> tuple[F, F] | None:
+    """When a vertical leg may be less than ``dv`` from ``altitude``: from the earliest time it may reach the
+    first fraction of the leg that close to the latest it may leave the last (None: never that close)."""
+    _, _, z0, z1, e_lo, e_hi, x_lo, x_hi = v
+    if z0 == z1:
+        if abs(z0 - altitude) >= dv:
+            return None
+        first, last = F(0), F(1)
+    else:
+        p, q = sorted(((altitude - dv - z0) / (z1 - z0), (altitude + dv - z0) / (z1 - z0)))
+        if not (p < 1 and q > 0):
+            return None
+        first, last = max(p, F(0)), min(q, F(1))
+    return (1 - first) * e_lo + first * x_lo, (1 - last) * e_hi + last * x_hi
+
+
+def _corners(v) -> list[tuple[F, F]]:
+    """The (time, altitude) corners of where a vertical leg may be: it enters at ``z0`` in ``[e_lo, e_hi]``,
+    leaves at ``z1`` in ``[x_lo, x_hi]``, and between them is at each altitude for the times in between."""
+    _, _, z0, z1, e_lo, e_hi, x_lo, x_hi = v
+    return [(e_lo, z0), (e_hi, z0), (x_hi, z1), (x_lo, z1)]
+
+
+def _closer_than(a, b, dv: F) -> bool:
+    """Whether at some instant two vertical legs may be less than ``dv`` apart: whether the differences of
+    their (convex) regions, ``b - a``, reach the time difference 0 at an altitude difference below ``dv``.
+    That set is the convex hull of the differences of their corners, and its points at time 0 lie on the
+    segments between two of them."""
+    points = [(tb - ta, zb - za) for ta, za in _corners(a) for tb, zb in _corners(b)]
+    at_zero = [z for t, z in points if t == 0]
+    at_zero += [z1 + (z2 - z1) * (-t1) / (t2 - t1) for (t1, z1), (t2, z2) in combinations(points, 2)
+                if t1 < 0 < t2 or t2 < 0 < t1]
+    return bool(at_zero) and min(at_zero) < dv and max(at_zero) > -dv
 
 
 def count_conflicts(flights, horizontal_m: float, vertical_m: float, level: float, after: float | None = None,
@@ -123,7 +159,7 @@ def _span(segment) -> tuple:
     """The time a segment can take part in a conflict: its interval, the headway added for legs."""
     if segment[0] == "leg":
         return segment[4], segment[7] + segment[8]
-    return (segment[3], segment[4]) if segment[0] == "node" else (segment[4], segment[5])
+    return (segment[3], segment[4]) if segment[0] == "node" else (segment[4], segment[7])
 
 
 def count_conflicts_indexed(flights, horizontal_m: float, vertical_m: float, level: float) -> Counter:

@@ -44,20 +44,23 @@ def test_every_placed_drone_has_an_intent_that_parses_as_f3548_types(plan, heigh
     for placement in plan.placed:
         data = json.loads((tmp_path / f"{placement.request.id}.intent.json").read_text())
         details = ImplicitDict.parse(data["details"], OperationalIntentDetails)
-        slices = flight_slices(placement, plan.settings.separation)
+        slices = flight_slices(placement, plan)
         assert len(details.volumes) == len(slices) > len(placement.chosen.legs)       # legs cut into pieces
         assert data["vertices"] == sum(len(v.volume.outline_polygon.vertices) for v in details.volumes) <= 10_000
         outlines = [Polygon([(v.lng, v.lat) for v in volume.volume.outline_polygon.vertices]) for volume in details.volumes]
         for k, (leg, (entry, exit_)) in enumerate(zip(placement.chosen.legs, placement.times())):
-            mine = [(o, v) for o, v, s in zip(outlines, details.volumes, slices) if s.leg is leg]
-            union = unary_union([o for o, _ in mine])
+            mine = [(o, v, s) for o, v, s in zip(outlines, details.volumes, slices) if s.leg is leg]
+            union = unary_union([o for o, *_ in mine])
             assert all(union.contains(Point(lon, lat)) for lat, lon in leg.track)        # the whole track
             undulation = heights.geoid.undulation(*zip(*leg.track))      # about -14 m here (EGM96: -13.9)
             assert -15 < undulation.min() and undulation.max() < -13
             low, high = alpha_cut(entry, 0.1)[0], alpha_cut(exit_, 0.1)[1]
-            for outline, volume in mine:
-                assert volume.volume.altitude_lower.value <= 1880.0 + leg.floor_m + undulation.min()
-                assert volume.volume.altitude_upper.value >= 1880.0 + leg.ceiling_m + undulation.max()
+            parts = sorted((s.floor_m, s.ceiling_m) for *_, s in mine)          # a vertical leg's, in altitude
+            assert parts[0][0] == leg.floor_m and parts[-1][1] == leg.ceiling_m
+            assert all(below[1] == above[0] for below, above in zip(parts, parts[1:]))
+            for outline, volume, part in mine:
+                assert volume.volume.altitude_lower.value <= 1880.0 + part.floor_m + undulation.min()
+                assert volume.volume.altitude_upper.value >= 1880.0 + part.ceiling_m + undulation.max()
                 assert volume.volume.altitude_lower.value >= 1880.0 + undulation.min() - 0.5   # not below the ground
                 assert volume.volume.altitude_lower.reference == "W84"
                 begin, end = (datetime.fromisoformat(t.value.replace("Z", "+00:00")) for t in (volume.time_start, volume.time_end))
@@ -124,7 +127,7 @@ def test_an_intent_holds_the_hover_as_a_volume_of_its_own(hovering, tmp_path):
     details = ImplicitDict.parse(operational_intents(plan, START, heights=heights)["b"]["details"],
                                  OperationalIntentDetails)
     k = next(k for k, h in enumerate(b.hovers) if h)
-    slices = flight_slices(b, plan.settings.separation)
+    slices = flight_slices(b, plan)
     assert len(details.volumes) == len(slices)
     hover = details.volumes[max(i for i, s in enumerate(slices) if s.leg is b.chosen.legs[k])]   # after the leg's
     node = network.graph.nodes[("low", "1-1")]

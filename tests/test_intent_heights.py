@@ -114,7 +114,7 @@ def _intent(data: dict, heights=None):
     requests = [FlightRequest("d1", candidates(network, "low", "0-0", "2-2", 1), 0.0, 600.0)]
     plan = deconflict(requests, network.layers, DeconflictSettings(Separation(50.0, 30.0), 0.1))
     intent = operational_intents(plan, START, heights=heights or intent_heights(network))["d1"]
-    return [s.leg for s in flight_slices(plan.placed[0], plan.settings.separation)], intent["details"].volumes, intent
+    return [s.leg for s in flight_slices(plan.placed[0], plan)], intent["details"].volumes, intent
 
 
 @pytest.mark.parametrize("reference, altitude_m, layer_amsl", [
@@ -134,8 +134,9 @@ def test_oakland_layers_are_written_as_ellipsoid_heights(reference, altitude_m, 
     # The takeoff column stands on the home's ground, the landing column on the destination's (13 m).
     assert volumes[0].volume.altitude_lower.value == pytest.approx(5.0 + EGM96_AT_OAKLAND, abs=MODELS_APART_M)
     assert volumes[-1].volume.altitude_lower.value == pytest.approx(13.0 + EGM96_AT_OAKLAND, abs=MODELS_APART_M)
-    assert volumes[-1].volume.altitude_upper.value == pytest.approx(layer_amsl + 14.9 + EGM96_AT_OAKLAND,
-                                                                     abs=MODELS_APART_M)
+    landing = [volume for leg, volume in zip(legs, volumes) if leg.kind.value == "landing"]     # its parts in altitude
+    assert max(v.volume.altitude_upper.value for v in landing) == pytest.approx(layer_amsl + 14.9 + EGM96_AT_OAKLAND,
+                                                                                 abs=MODELS_APART_M)
     assert "EGM2008" in intent["heights"] and ("home" in intent["heights"]) == (reference == "home")
 
 
@@ -143,7 +144,7 @@ def test_the_bounds_are_the_geoid_over_the_outline_rounded_outwards():
     """The 110 m layer widened by half the 30 m vertical minimum less the 0.1 m the levels keep apart."""
     legs, volumes, _ = _intent(_oakland("amsl", 110.0, GROUND))
     geoid = egm2008()
-    for leg, volume in zip(legs[1:-1], volumes[1:-1]):
+    for volume in (volume for leg, volume in zip(legs, volumes) if leg.kind.value == "airway"):
         vertices = volume.volume.outline_polygon.vertices
         undulation = geoid.undulation([v.lat for v in vertices], [v.lng for v in vertices])
         assert volume.volume.altitude_lower.value == math.floor((95.1 + undulation.min()) * 100) / 100
@@ -210,6 +211,7 @@ def test_write_intents_writes_the_w84_heights(tmp_path):
     requests = [FlightRequest("d1", candidates(network, "low", "0-0", "2-2", 1), 0.0, 600.0)]
     plan = deconflict(requests, network.layers, DeconflictSettings(Separation(50.0, 30.0), 0.1))
     [path] = write_intents(operational_intents(plan, START, heights=intent_heights(network)), tmp_path)
-    volume = json.loads(path.read_text())["details"]["volumes"][2]["volume"]
+    airway = next(i for i, s in enumerate(flight_slices(plan.placed[0], plan)) if s.leg.kind.value == "airway")
+    volume = json.loads(path.read_text())["details"]["volumes"][airway + 1]["volume"]
     assert volume["altitude_lower"]["reference"] == "W84"
     assert volume["altitude_lower"]["value"] == pytest.approx(95.0 + EGM96_AT_OAKLAND, abs=MODELS_APART_M)

@@ -112,10 +112,10 @@ def _closest_m(legs_a, legs_b) -> float:
 
 def test_a_slow_flight_moves_the_follower_that_has_not_left_yet():
     """f0 flies 0-0 to 0-2; f1 follows it on the same street as soon as the headway allows. f0 30 % slow
-    after its first street: f1, not yet left, leaves later, and nothing else changes."""
+    in its takeoff: f1, not yet left, leaves later, and nothing else changes."""
     network, airspace, result = placed(("f0", "0-0", "0-2"), ("f1", "0-0", "0-2"), ("other", "2-0", "2-2"))
     f0, f1, other = result.placements
-    reached, now = late_flight(f0, 2, 1.3)
+    reached, now = late_flight(f0, 1, 1.3)
     assert f1.departure_s > now + COMMIT_S
     out = replan(result.placements, airspace, result.settings, network.layers, late="f0",
                  now_s=now, reached={"f0": reached}, policy="alert", commit_s=COMMIT_S)

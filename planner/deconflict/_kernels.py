@@ -14,11 +14,15 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["F_FIELDS", "I_FIELDS", "KIND_STREET", "KIND_ZONE", "KIND_COLUMN", "KIND_NEAR", "link_rows", "pair_intervals",
+__all__ = ["F_FIELDS", "I_FIELDS", "KIND_STREET", "KIND_ZONE", "KIND_COLUMN", "KIND_NEAR", "SHARED_BY_COLUMNS",
+           "link_rows", "pair_intervals",
            "safe_windows", "zone_free_until", "footprint_rows"]
 
 #: The kinds of a footprint row (re-exported by :mod:`planner.deconflict.trajectory`).
 KIND_STREET, KIND_ZONE, KIND_COLUMN, KIND_NEAR = 0, 1, 2, 3
+#: The direction of a vertical leg's zone and nearby rows (:data:`planner.deconflict.airspace.SHARED_BY_COLUMNS`):
+#: two of them never conflict, their column windows keep the two drones apart.
+SHARED_BY_COLUMNS = -2
 
 #: Float columns of a row: occupancy, street entry and exit intervals (absolute s), clearance time.
 F_FIELDS = ("lo", "hi", "in_lo", "in_hi", "out_lo", "out_hi", "clearance")
@@ -72,6 +76,9 @@ def pair_intervals(F, I, head, nxt, count, pieces, dirs, verts, rows, clearance,
             continue
         r = head[p]
         while r >= 0:
+            if I[r, _DIR] == SHARED_BY_COLUMNS and dirs[m] == SHARED_BY_COLUMNS:     # two columns' zone rows
+                r = nxt[r]
+                continue
             s = F[r, _LO] - rows[m, 1]
             e = F[r, _HI] - rows[m, 0]
             directed = I[r, _KIND] == KIND_STREET or I[r, _KIND] == KIND_NEAR
@@ -142,12 +149,13 @@ def zone_free_until(F, head, nxt, piece, start, hi_offset):
 
 
 @njit(cache=True)
-def footprint_rows(cuts, waits, legs, crossed, lengths, segs, split, reach_m):
+def footprint_rows(cuts, waits, legs, vrows, vspan, lengths, segs, split, reach_m):
     """The rows of a footprint, in the order of :func:`planner.deconflict.trajectory.footprint`: streets,
-    vertical legs (column, then crossed zones), node visits, then the hover points' second zone rows.
+    vertical legs' rows, node visits, then the hover points' second zone rows.
 
-    ``legs`` is ``(K, 6)``: vertical (0/1), street or column piece, direction, tail zone, head zone,
-    number of crossed zones (their pieces in order in ``crossed``). Returns the entry and exit α-cuts,
+    ``legs`` is ``(K, 6)``: vertical (0/1), street piece, direction, tail zone, head zone, number of
+    vertical rows (theirs in order in ``vrows``, ``(M, 3)``: piece, kind, direction, and ``vspan``,
+    ``(M, 2)``: the fractions of the leg they are held from and to). Returns the entry and exit α-cuts,
     the clearance time, the float columns (lo, hi, in_lo, in_hi, out_lo, out_hi) as ``(n, 6)``, the
     int columns (piece, kind, direction, vertical, segment) as ``(n, 5)``, and the leg index of each
     hover point row (``-1`` for the others).
@@ -167,7 +175,7 @@ def footprint_rows(cuts, waits, legs, crossed, lengths, segs, split, reach_m):
     clearance = reach_m / slowest if slowest < np.inf else 0.0
     n = 0
     for k in range(k_legs):
-        n += 1 + legs[k, 5] if legs[k, 0] else 1
+        n += legs[k, 5] if legs[k, 0] else 1
     for v in range(k_legs + 1):
         if (v >= 1 and legs[v - 1, 0] == 0) or (v < k_legs and legs[v, 0] == 0):
             n += 2 if v >= 1 and split[v - 1] else 1
@@ -182,17 +190,15 @@ def footprint_rows(cuts, waits, legs, crossed, lengths, segs, split, reach_m):
             i[r, 0], i[r, 1], i[r, 2], i[r, 3], i[r, 4] = legs[k, 1], KIND_STREET, legs[k, 2], 0, segs[k]
             r += 1
     c = 0
-    for k in range(k_legs):                                  # vertical legs: the column, then crossed zones
+    for k in range(k_legs):                                  # vertical legs: each row over its span of the leg
         if legs[k, 0]:
-            for z in range(1 + legs[k, 5]):
-                f[r, 0], f[r, 1], f[r, 2], f[r, 3] = entry[k, 0], exit_[k, 1], entry[k, 0], entry[k, 1]
-                f[r, 4], f[r, 5] = exit_[k, 0], exit_[k, 1]
-                if z == 0:
-                    i[r, 0], i[r, 1] = legs[k, 1], KIND_COLUMN
-                else:
-                    i[r, 0], i[r, 1] = crossed[c], KIND_ZONE
-                    c += 1
-                i[r, 2], i[r, 3], i[r, 4] = -1, 1, segs[k]
+            for _ in range(legs[k, 5]):
+                a, b = vspan[c, 0], vspan[c, 1]
+                f[r, 0] = (1 - a) * entry[k, 0] + a * exit_[k, 0]
+                f[r, 1] = (1 - b) * entry[k, 1] + b * exit_[k, 1]
+                f[r, 2], f[r, 3], f[r, 4], f[r, 5] = entry[k, 0], entry[k, 1], exit_[k, 0], exit_[k, 1]
+                i[r, 0], i[r, 1], i[r, 2], i[r, 3], i[r, 4] = vrows[c, 0], vrows[c, 1], vrows[c, 2], 1, segs[k]
+                c += 1
                 r += 1
     start_hover = n
     for v in range(k_legs + 1):

@@ -7,7 +7,10 @@ The pieces (docs/deconfliction.md) are
   (crossing traffic meets there) and by every vertical leg at that node whose altitude band comes
   within the vertical minimum of the level;
 * a **column**: the vertical line above one ground node, shared by every vertical leg there
-  (takeoff, landing, connector, layer change).
+  (takeoff, landing, connector, layer change), held by altitude: in *windows* ``vertical_m +
+  band_m`` tall, one starting at every multiple of :attr:`Airspace.band_m` (the vertical minimum over
+  :data:`COLUMN_BANDS`), so that two drones less than the vertical minimum apart are both in one;
+  two nodes closer than the reach share their columns' windows.
 
 * a **nearby** pair: two airway arcs or nodes (columns, hovers) on one level that come closer than
   the reach where no zone or street separates them, or an arc whose track folds back near itself
@@ -16,7 +19,10 @@ The pieces (docs/deconfliction.md) are
 
 A *level* is a set of layers closer together than the vertical minimum (one layer per level when the
 layers are at least that far apart), so the vertical minimum holds between different levels by
-construction. Pieces are interned to small integers for the reservation arrays.
+construction. A vertical leg holds each piece only over the part of its altitude range that needs it
+(:meth:`Airspace.vertical_rows`): a level's zone and nearby pieces within the vertical minimum of
+the level, a column window inside the window. Pieces are interned to small integers for the
+reservation arrays.
 """
 
 from __future__ import annotations
@@ -27,13 +33,21 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from planner.deconflict._kernels import KIND_COLUMN, KIND_NEAR, KIND_ZONE
 from planner.deconflict.proximity import REACH, GroundPlan, Proximity, order_key
 from planner.errors import ScenarioError
 
-__all__ = ["Separation", "Airspace", "STREET", "ZONE", "COLUMN", "NEAR", "is_vertical"]
+__all__ = ["Separation", "Airspace", "STREET", "ZONE", "COLUMN", "NEAR", "COLUMN_BANDS", "SHARED_BY_COLUMNS",
+           "is_vertical"]
 
 #: Piece kinds (the first field of a piece key).
 STREET, ZONE, COLUMN, NEAR = "street", "zone", "column", "near"
+#: Column bands per vertical minimum: a column window is ``COLUMN_BANDS + 1`` bands tall, and two
+#: drones in one window may be up to ``(1 + 1 / COLUMN_BANDS)`` vertical minima apart.
+COLUMN_BANDS = 3
+#: The direction of a vertical leg's zone and nearby rows: two such rows never conflict (the two drones
+#: are both in columns, which the column windows keep apart by altitude).
+SHARED_BY_COLUMNS = -2
 
 
 @dataclass(frozen=True, slots=True)
@@ -64,6 +78,8 @@ class Airspace:
         ordered = sorted(layers, key=lambda layer: layer.altitude_m)
         self._level: dict[str, int] = {}
         self._level_altitudes: list[list[float]] = []
+        self._vertical_rows: dict[tuple, tuple] = {}
+        self._vertical_tables: dict[tuple, tuple] = {}
         previous = None
         for layer in ordered:
             if previous is None or layer.altitude_m - previous >= separation.vertical_m:
@@ -89,6 +105,18 @@ class Airspace:
         minimum and the exported volumes' slack (:data:`planner.deconflict.proximity.REACH`)."""
         return self.separation.horizontal_m * REACH
 
+    @property
+    def band_m(self) -> float:
+        """The height of a column band (m): the vertical minimum over :data:`COLUMN_BANDS`."""
+        return self.separation.vertical_m / COLUMN_BANDS
+
+    @property
+    def zone_windows_m(self) -> tuple[tuple[float, float], ...]:
+        """Per level, the open altitude range ``(lowest layer - vertical_m, highest + vertical_m)`` in which a
+        vertical leg holds the level's zone and nearby pieces: where it is less than the minimum from a layer."""
+        margin = self.separation.vertical_m
+        return tuple((min(altitudes) - margin, max(altitudes) + margin) for altitudes in self._level_altitudes)
+
     def level(self, layer_name: str) -> int:
         return self._level[layer_name]
 
@@ -110,33 +138,61 @@ class Airspace:
         """The zone piece of an airway node ``(layer, ground_id)``."""
         return self.piece((ZONE, self._level[node[0]], node[1]))
 
-    def column(self, ground_id: Hashable) -> int:
-        return self.piece((COLUMN, ground_id))
-
     def leg_pieces(self, leg) -> tuple:
-        """``(True, column, crossed zones, tail zone, head zone)`` for a vertical leg, ``(False, street,
-        direction, tail zone, head zone)`` else; cached per leg."""
+        """``(True, vertical rows, -1, tail zone, head zone)`` for a vertical leg (:meth:`vertical_rows`),
+        ``(False, street, direction, tail zone, head zone)`` else; cached per leg."""
         key = (leg.tail, leg.head, leg.altitude_from_m, leg.altitude_to_m)
         found = self._leg_rows.get(key)
         if found is None:
-            if is_vertical(leg):
-                found = (True, self.column(leg.tail[1]), tuple(self.crossed_zones(leg)))
-            else:
-                found = (False, *self.street(leg))
+            found = (True, self.vertical_rows(leg), -1) if is_vertical(leg) else (False, *self.street(leg))
             found = found + (self.zone(leg.tail), self.zone(leg.head))
             self._leg_rows[key] = found
         return found
 
-    def crossed_zones(self, leg) -> list[int]:
-        """The zones a vertical leg passes: every level with a layer within the vertical minimum of its band."""
-        return [self.piece((ZONE, level, leg.tail[1])) for level in self.crossed_levels(leg)]
+    def vertical_rows(self, leg) -> tuple[tuple[int, int, int, float, float], ...]:
+        """``(piece, kind, direction, start, end)`` of every piece a vertical leg holds, each from when the
+        drone may be at the fraction ``start`` of the leg to when it may be at ``end`` (constant rate
+        between the leg's α-cuts): every column window (:attr:`band_m`) its altitude range meets, its node's
+        and those of the nodes closer than the reach (KIND_COLUMN, direction -1) over the part inside the
+        window; every level's zone and its node's nearby pieces there (KIND_ZONE, KIND_NEAR, direction
+        :data:`SHARED_BY_COLUMNS`) over the part within the vertical minimum of the level. Cached per leg."""
+        key = (leg.tail[1], leg.altitude_from_m, leg.altitude_to_m)
+        found = self._vertical_rows.get(key)
+        if found is None:
+            ground, low, high = leg.tail[1], *sorted((leg.altitude_from_m, leg.altitude_to_m))
+            band, rows = self.band_m, []
+            columns = [(COLUMN, ground)] + [(COLUMN, "near", pair) for pair in self._near_columns(ground)]
+            for m in range(math.floor(low / band), math.floor(high / band) + COLUMN_BANDS + 1):
+                span = _fractions(leg, max(low, (m - COLUMN_BANDS) * band), min(high, (m + 1) * band))
+                rows += [(self.piece((*column, m)), KIND_COLUMN, -1, *span) for column in columns]
+            for level, (bottom, top) in enumerate(self.zone_windows_m):
+                if low < top and bottom < high:
+                    span = _fractions(leg, max(low, bottom), min(high, top))
+                    rows += [(piece, kind, SHARED_BY_COLUMNS, *span) for piece, kind in
+                             ((self.piece((ZONE, level, ground)), KIND_ZONE),
+                              *((p, KIND_NEAR) for p in self.node_near(level, ground)))]
+            found = self._vertical_rows[key] = tuple(rows)
+        return found
 
-    def crossed_levels(self, leg) -> list[int]:
-        """The levels with a layer within the vertical minimum of a vertical leg's band."""
-        low, high = sorted((leg.altitude_from_m, leg.altitude_to_m))
-        margin = self.separation.vertical_m
-        return [level for level, altitudes in enumerate(self._level_altitudes)
-                if any(low - margin < altitude < high + margin for altitude in altitudes)]
+    def vertical_table(self, leg) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`vertical_rows` as arrays: ``(n, 3)`` int (piece, kind, direction), ``(n, 2)`` float (start,
+        end). Cached per leg."""
+        key = (leg.tail[1], leg.altitude_from_m, leg.altitude_to_m)
+        found = self._vertical_tables.get(key)
+        if found is None:
+            rows = self.vertical_rows(leg)
+            found = self._vertical_tables[key] = (np.array([r[:3] for r in rows], dtype=np.int64).reshape(-1, 3),
+                                                  np.array([r[3:] for r in rows], dtype=float).reshape(-1, 2))
+        return found
+
+    def vertical_spec(self, leg, entry: tuple[float, float], exit_: tuple[float, float]) -> list[tuple]:
+        """A vertical leg's rows as :meth:`~planner.deconflict.reservations.ReservationTable.windows_of` takes
+        them, the leg entered in ``entry`` and left in ``exit_`` (offsets)."""
+        out = []
+        for piece, _, direction, a, b in self.vertical_rows(leg):
+            lo, hi = (1 - a) * entry[0] + a * exit_[0], (1 - b) * entry[1] + b * exit_[1]
+            out.append((piece, direction, True, lo, hi, lo, hi, lo, hi))
+        return out
 
     def near_rows(self, leg) -> tuple[tuple[int, int, float, float], ...]:
         """``(piece, direction, start, end)`` of every nearby piece a leg occupies (none without a ground
@@ -144,16 +200,13 @@ class Airspace:
         at ``end`` (:class:`~planner.deconflict.proximity.Proximity`'s span): a horizontal leg its arc's,
         with direction its side of the pair (0 or 1: two drones share a direction exactly when they fly
         the same arc, and keep the headway there as on the street), and on a folded arc the arc's own
-        piece, direction -1, the whole leg; a vertical leg its node's on every level it crosses,
-        direction -1, the whole leg. Cached per leg."""
+        piece, direction -1, the whole leg; a vertical leg none here (its node's are among its
+        :meth:`vertical_rows`). Cached per leg."""
         key = (leg.tail, leg.head, leg.altitude_from_m, leg.altitude_to_m)
         found = self._near_rows.get(key)
         if found is None:
-            if self.proximity is None:
+            if self.proximity is None or is_vertical(leg):
                 found = ()
-            elif is_vertical(leg):
-                found = tuple((piece, -1, 0.0, 1.0) for level in self.crossed_levels(leg)
-                              for piece in self.node_near(level, leg.tail[1]))
             else:
                 arc, level = ("arc", leg.tail, leg.head), self._level[leg.tail[0]]
                 found = tuple(self._near(level, arc)) + (
@@ -175,6 +228,12 @@ class Airspace:
             return ()
         return tuple(piece for piece, *_ in self._near(level, ("node", ground_id)))
 
+    def _near_columns(self, ground_id: Hashable) -> tuple[tuple, ...]:
+        """The nearby pairs of a node with another node (in the pair's own order): columns that share windows."""
+        if self.proximity is None:
+            return ()
+        return tuple(pair for pair, side, _ in self.proximity.near(("node", ground_id)) if pair[1 - side][0] == "node")
+
     def _near(self, level: int, element: tuple) -> list[tuple[int, int, float, float]]:
         """``(piece, side, start, end)`` of every nearby pair of ``element`` on ``level`` (the arcs of other
         levels are a node's pairs on theirs)."""
@@ -185,3 +244,12 @@ class Airspace:
                 continue
             out.append((self.piece((NEAR, level, *pair)), side, start, end))
         return out
+
+
+def _fractions(leg, low: float, high: float) -> tuple[float, float]:
+    """The fractions of a vertical leg (from its tail) at which it is at ``low`` and ``high``, in order."""
+    z0, z1 = leg.altitude_from_m, leg.altitude_to_m
+    if z1 == z0:
+        return 0.0, 1.0
+    a, b = (low - z0) / (z1 - z0), (high - z0) / (z1 - z0)
+    return min(max(min(a, b), 0.0), 1.0), max(min(max(a, b), 1.0), 0.0)

@@ -4,7 +4,7 @@ The search runs on the arrays of the network (every open arc on every layer, con
 with the flight model's per-arc durations (:func:`planner.flight.table.arc_flights`, cut at α). A
 state is an airway node with the *window* of departures ``t0`` that keep the path so far clear of
 every reservation, plus the α-cut offsets of the arrival there; expanding an arc keeps the part of
-the window its street and head zone (or column and crossed zones), and their nearby pieces, leave free: the safe intervals of
+the window its street and head zone (or a vertical arc's column windows and zones), and their nearby pieces, leave free: the safe intervals of
 SIPP (Phillips & Likhachev 2011) on the departure axis, since without airborne waiting the whole
 route moves with ``t0``. One successor per free window; states are closed per (node, safe interval
 of its zone), keyed by the earliest arrival. The zone clearance uses the aircraft's slowest speed over
@@ -81,16 +81,14 @@ class GraphSIPP:
     def _arc_query(self, kind, zone, near, d_lo, d_hi):
         """The query rows of flying an arc as ``(pieces, directions, verticals, A, B, C)``: their float
         columns are ``lo * A + hi * B + C`` for the arc's entry cut ``[lo, hi]`` (the arc's street and
-        nearby spans at constant speed, or its column, zones and nearby pieces whole; then its head's zone
-        from the earliest arrival less the clearance to the latest plus it)."""
+        nearby spans at constant speed, or a vertical arc's rows over their spans at constant rate; then
+        its head's zone from the earliest arrival less the clearance to the latest plus it)."""
         c = self.clearance
-        if kind[0]:
-            rows = [(piece, -1, True, (1, 0, 1, 0, 1, 0), (0, 1, 0, 1, 0, 1), (0.0, d_hi, 0.0, d_hi, 0.0, d_hi))
-                    for piece in (kind[1], *kind[2], *(p for p, *_ in near))]
-        else:
-            rows = [(piece, direction, False, (1, 0, 1, 0, 1, 0), (0, 1, 0, 1, 0, 1),
-                     (a * d_lo, b * d_hi, a * d_lo, a * d_hi, b * d_lo, b * d_hi))
-                    for piece, direction, a, b in ((kind[1], kind[2], 0.0, 1.0), *near)]
+        spans = [(piece, direction, a, b) for piece, _, direction, a, b in kind[1]] if kind[0] else \
+            ((kind[1], kind[2], 0.0, 1.0), *near)
+        rows = [(piece, direction, kind[0], (1, 0, 1, 0, 1, 0), (0, 1, 0, 1, 0, 1),
+                 (a * d_lo, b * d_hi, a * d_lo, a * d_hi, b * d_lo, b * d_hi))
+                for piece, direction, a, b in spans]
         rows.append((zone, -1, False, (1, 0, 0, 0, 0, 0), (0, 1, 0, 0, 0, 0), (d_lo, d_hi, 0.0, 0.0, 0.0, 0.0)))
         columns = list(zip(*rows))
         offset = np.zeros((len(rows), 6))
@@ -98,10 +96,6 @@ class GraphSIPP:
         return (np.asarray(columns[0], dtype=np.int64), np.asarray(columns[1], dtype=np.int64),
                 np.asarray(columns[2], dtype=bool), np.asarray(columns[3], dtype=float),
                 np.asarray(columns[4], dtype=float), np.asarray(columns[5], dtype=float), offset)
-
-    def _vertical(self, pieces, near, lo, hi):
-        column, zones = pieces
-        return [(piece, -1, True, lo, hi, lo, hi, lo, hi) for piece in (column, *zones, *(p for p, *_ in near))]
 
     def place(self, table: ReservationTable, start_node, goal_node, earliest_s: float, latest_s: float, *,
               battery=None):
@@ -114,13 +108,12 @@ class GraphSIPP:
         to_goal = self._to[goal]
         if not np.isfinite(to_goal[start]):
             return None
-        columns = self.legs([start_node])
+        columns = (self.legs([start_node])[0], self.legs([goal_node])[-1])        # the takeoff, the landing at the goal
         up, down = (alpha_cut(d, self.alpha) for d in leg_flights(columns, self.aircraft, self.winds)[0])
         c = self.clearance
-        takeoff = self._vertical(self.airspace.leg_pieces(columns[0])[1:3], self.airspace.near_rows(columns[0]),
-                                 0.0, up[1]) + [(self.airspace.zone(start_node), -1, False, up[0] - c, up[1] + c, 0, 0, 0, 0)]
-        landing = self._vertical(self.airspace.leg_pieces(columns[1])[1:3], self.airspace.near_rows(columns[1]),
-                                 0.0, down[1])
+        takeoff = self.airspace.vertical_spec(columns[0], (0.0, 0.0), up) + [
+            (self.airspace.zone(start_node), -1, False, up[0] - c, up[1] + c, 0, 0, 0, 0)]
+        landing = self.airspace.vertical_spec(columns[1], (0.0, 0.0), down)
         heap = []
         for lo_t0, hi_t0 in table.windows_of(takeoff, earliest_s, latest_s):
             heapq.heappush(heap, (lo_t0 + up[0] + to_goal[start], lo_t0, hi_t0, start, up[0], up[1], (start,)))

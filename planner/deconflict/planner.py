@@ -149,11 +149,14 @@ class Placement:
 
 @dataclass(frozen=True)
 class Deconfliction:
-    """Every flight's placement, in request order, and the settings that made them."""
+    """Every flight's placement, in request order, the settings that made them, and the airspace's zone
+    windows (:attr:`~planner.deconflict.airspace.Airspace.zone_windows_m`: where its vertical legs held
+    each level, which the exported volumes are cut at)."""
 
     placements: tuple[Placement, ...]
     settings: DeconflictSettings
     strategy: str
+    zone_windows_m: tuple[tuple[float, float], ...]
 
     @property
     def placed(self) -> list[Placement]:
@@ -228,7 +231,7 @@ def deconflict(requests: Sequence[FlightRequest], layers: Sequence, settings: De
         placements[index] = place_flight(request, index, table, airspace, settings, strategy, requests, search)
         if progress is not None:
             progress(len(requests) - placements.count(None), len(requests))
-    return Deconfliction(tuple(placements), settings, strategy)
+    return Deconfliction(tuple(placements), settings, strategy, airspace.zone_windows_m)
 
 
 def place_flight(request, index, table, airspace, settings, strategy, requests, graph) -> Placement:

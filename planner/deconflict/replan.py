@@ -41,7 +41,7 @@ from planner.deconflict.planner import DeconflictSettings, FlightRequest, Placem
     place_flight
 from planner.deconflict.reservations import ReservationTable
 from planner.deconflict.search import place
-from planner.deconflict.trajectory import KIND_COLUMN, KIND_NEAR, KIND_STREET, KIND_ZONE, Footprint, alpha_cut, footprint
+from planner.deconflict.trajectory import KIND_NEAR, KIND_STREET, KIND_ZONE, Footprint, alpha_cut, footprint
 from planner.errors import RoutingError
 from planner.fuzzy import Fuzzy, Trapezoidal
 
@@ -151,15 +151,11 @@ def _in_place(leg, airspace: Airspace, layers: Sequence, until: float, h: float,
     those of every level at or below it on the same ground."""
     entered = 0.0
     down = ground_m is not None
-    vertical, piece, *rest = airspace.leg_pieces(leg)
-    tail_zone, head_zone = rest[-2:]
+    vertical, *_, tail_zone, head_zone = airspace.leg_pieces(leg)
     if vertical:
         column = SimpleNamespace(tail=leg.tail, head=leg.tail, altitude_from_m=leg.ceiling_m,
-                                 altitude_to_m=ground_m if down else leg.floor_m, horizontal_m=0.0)
-        zones = dict.fromkeys([*rest[0], *airspace.crossed_zones(column)])
-        near = dict.fromkeys(p for p, *_ in (*airspace.near_rows(leg), *airspace.near_rows(column)))
-        rows = [(piece, KIND_COLUMN, -1, 1, entered, until)] + [(z, KIND_ZONE, -1, 1, entered, until) for z in zones]
-        return _rows(rows + [(p, KIND_NEAR, -1, 1, entered, until) for p in near], h)
+                                 altitude_to_m=min(ground_m, leg.floor_m) if down else leg.floor_m, horizontal_m=0.0)
+        return _rows([(p, kind, d, 1, entered, until) for p, kind, d, *_ in airspace.vertical_rows(column)], h)
     below = [layer for layer in layers if layer.altitude_m < leg.ceiling_m + airspace.separation.vertical_m] \
         if down else []
     arcs = [SimpleNamespace(tail=(layer.name, leg.tail[1]), head=(layer.name, leg.head[1]), altitude_from_m=layer.altitude_m,

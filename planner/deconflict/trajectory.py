@@ -13,12 +13,16 @@ The *footprint* at level α is what the flight reserves, as offsets from ``t0``:
   time ``h`` to the latest departure plus ``h``, where ``h = reach / slowest speed`` (the reach: the
   horizontal minimum and 2 %, :attr:`~planner.deconflict.airspace.Airspace.reach_m`)
   (the slowest speed is the shortest α-cut speed over its horizontal legs, length over latest duration);
-* every vertical leg, its column and every zone it passes, from the earliest entry to the latest exit;
+* every vertical leg, at constant rate between its α-cuts, each column window (and each nearby node's)
+  over the part of its altitude range inside the window, and each level's zone and its node's nearby
+  pieces there over the part within the vertical minimum of the level
+  (:meth:`~planner.deconflict.airspace.Airspace.vertical_rows`): from the earliest arrival at the
+  part's start ``(1 - f) lo(E) + f lo(X)`` to the latest departure from its end;
 * every nearby piece (:mod:`planner.deconflict.proximity`) of a leg's arc, over the span of the arc
   near the other element, at constant speed between the leg's α-cuts as on a street: from the
   earliest arrival at the span's start ``(1 - f) lo(E) + f lo(X)`` to the latest departure from its
-  end, with those two intervals as its entry and exit for the headway rule; of a vertical leg's node,
-  the whole leg; of a hover's node, while it hovers.
+  end, with those two intervals as its entry and exit for the headway rule; of a hover's node, while
+  it hovers.
 """
 
 from __future__ import annotations
@@ -101,16 +105,18 @@ def footprint(legs: Sequence, durations: Sequence[Fuzzy], airspace: Airspace, le
         raise RoutingError("a leg duration's α-cut starts below 0 s")
     waits = np.asarray(hovers, dtype=float) if hovers else np.zeros(len(legs))
     pieces = [airspace.leg_pieces(leg) for leg in legs]
-    table = np.fromiter(chain.from_iterable((1, p[1], -1, p[3], p[4], len(p[2])) if p[0] else
+    table = np.fromiter(chain.from_iterable((1, -1, -1, p[3], p[4], len(p[1])) if p[0] else
                                             (0, p[1], p[2], p[3], p[4], 0) for p in pieces),
                         dtype=np.int64, count=6 * len(pieces)).reshape(-1, 6)
-    crossed = np.fromiter(chain.from_iterable(p[2] for p in pieces if p[0]), dtype=np.int64)
+    columns = [airspace.vertical_table(leg) for leg, p in zip(legs, pieces) if p[0]]
+    vrows = np.concatenate([v[0] for v in columns]) if columns else np.zeros((0, 3), dtype=np.int64)
+    vspan = np.concatenate([v[1] for v in columns]) if columns else np.zeros((0, 2))
     lengths = np.fromiter((leg.horizontal_m for leg in legs), dtype=float, count=len(legs))
     splits = np.asarray(sorted(set(hover_after)), dtype=np.int64)
     segs = np.searchsorted(splits, np.arange(len(legs)), side="left")
     split = np.zeros(len(legs), dtype=bool)
     split[splits] = True
-    entry, exit_, clearance, f, i, hover_leg = footprint_rows(cuts, waits, table, crossed, lengths, segs, split,
+    entry, exit_, clearance, f, i, hover_leg = footprint_rows(cuts, waits, table, vrows, vspan, lengths, segs, split,
                                                               float(airspace.reach_m))
     hovering = np.flatnonzero(hover_leg >= 0).tolist()
     points = tuple((int(hover_leg[j]), (int(i[j, 0]), *_hover_near(airspace, legs[hover_leg[j]])),
