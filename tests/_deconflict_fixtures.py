@@ -115,3 +115,15 @@ def grid_demands(draw, layer_choices, spacings=(0.002,), max_flights: int = 8):
     alpha = draw(st.sampled_from([0.0, 0.1, 0.6, 1.0]))
     hover = draw(st.sets(st.sampled_from(nodes), max_size=2))
     return rows, cols, layers, spacing, flights, alpha, hover
+
+
+def climb_under_traffic(through_earliest_s: float, window_s: float = 600.0, climbers=("0-1",)):
+    """A drone climbing to 250 m at each of ``climbers`` from time 0 (no ground delay), then flying to the
+    next row, and one flying 0-0 to 0-2 on the 100 m layer under them, requested at ``through_earliest_s``
+    (placed after them):
+    the network (2 x 3 grid, 200 m apart, layers at 100 m and 250 m) and the requests, climbers first."""
+    network = grid_scenario(2, 3, (("low", 100.0), ("high", 250.0))).network
+    requests = [request(network, f"climber-{node}", node, f"1-{node[-1]}", 0, window=0.0, layer="high", k=1)
+                for node in climbers]
+    return network, requests + [request(network, "through", "0-0", "0-2", through_earliest_s, window=window_s,
+                                        priority=1, k=1)]

@@ -4,8 +4,9 @@ The oracle is tests/_intent_counter.py: the written JSON alone, intersected pair
 ASTM F3548-21 defines intersecting operational intents (outlines overlapping with positive area,
 altitude ranges and time ranges overlapping), with no planner code. Checked on the demo's demand
 (``zsp demand simulation-2 --flights 24 --window 3 --seed 1``) and a city one through ``zsp export``,
-and on random grids (Hypothesis) with streets and nodes closer than the horizontal minimum, layers
-exactly the vertical minimum apart, hovers and every α.
+on drones climbing through a layer under its traffic, and on random grids (Hypothesis) with streets
+and nodes closer than the horizontal minimum, layers exactly the vertical minimum apart, the city's
+three layers, hovers and every α.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from shapely.geometry import LineString
 
-from _deconflict_fixtures import durations_of, grid_demands, grid_scenario, request
+from _deconflict_fixtures import climb_under_traffic, durations_of, grid_demands, grid_scenario, request
 from _intent_counter import Box, as_json, geojson_boxes, intent_boxes, intersecting_pairs, vertex_counts
 from missions.heights import IntentHeights, egm2008
 from missions.intents import operational_intents
@@ -110,8 +111,28 @@ def test_a_follower_at_the_plans_headway_is_apart_in_volumes_that_whole_legs_wou
     assert intersecting_pairs(_one_volume_per_leg(result)) != set()       # the counter sees what slicing removes
 
 
-#: One layer; two exactly the vertical minimum apart (two levels); two closer (one level).
-LAYERS = [(("low", 100.0),), (("low", 100.0), ("high", 130.0)), (("low", 100.0), ("near", 120.0))]
+def test_climbs_through_a_layer_under_its_traffic_are_apart_in_altitude_while_they_share_its_time(geoid):
+    """Drones climbing to 250 m at 0-1 and 0-2 while one flies under them on the 100 m layer, placed to
+    pass each node as soon as its climber is above 130 m: their volumes meet in outline and time, and
+    stay apart in altitude (each vertical leg sliced in altitude with its own times)."""
+    network, requests = climb_under_traffic(0.0, climbers=("0-1", "0-2"))
+    result = deconflict(requests, network.layers, DeconflictSettings(SEP, 0.1))
+    assert len(result.placed) == 3
+    intents = as_json(operational_intents(result, START, heights=_flat(network, geoid)).values())
+    boxes = intent_boxes(intents)
+    assert intersecting_pairs(boxes) == set()
+    assert intersecting_pairs(geojson_boxes(timed_geojson(result, START))) == set()
+    through = [b for b in boxes if b.owner == "through"]
+    for climber in ("climber-0-1", "climber-0-2"):
+        shared = [(a, b) for a in through for b in boxes if b.owner == climber and a.start < b.end and b.start < a.end
+                  and a.outline.relate_pattern(b.outline, "T********")]
+        assert shared and all(a.high <= b.low for a, b in shared)               # below the climber, never beside
+
+
+#: One layer; two exactly the vertical minimum apart (two levels); two closer (one level); the city's three,
+#: whose flights climb through the lower ones.
+LAYERS = [(("low", 100.0),), (("low", 100.0), ("high", 130.0)), (("low", 100.0), ("near", 120.0)),
+          (("low", 100.0), ("mid", 175.0), ("high", 250.0))]
 #: Grid spacings (degrees): 44 m (nodes and streets closer than the horizontal minimum) to 440 m.
 SPACINGS = (0.0004, 0.0007, 0.002, 0.004)
 
