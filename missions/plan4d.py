@@ -7,7 +7,7 @@ mission built from it into a :class:`PlannedFlight`, plain data in the vehicle's
   the leg's ground track buffered by half the horizontal separation minimum, its floor and ceiling
   widened by half the vertical one (the floor not below the ground), from the leg's earliest entry to
   its latest exit (the α-cut at the plan's ``conflict_possibility``); one more after a planned hover.
-  :mod:`missions.intents` exports each leg finer, sliced along its track and in time
+  :mod:`missions.intents` exports each leg finer, sliced along its track (a vertical leg in altitude) and in time
   (:mod:`missions.slices`), and every slice lies in its leg's volume here: the monitor checks the
   leg's envelope, not each slice's time (the slices are timed at constant speed between the leg's
   α-cuts, which an ArduCopter accelerating out of a stop does not fly). They are kept in metres about

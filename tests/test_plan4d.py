@@ -60,6 +60,11 @@ def _utc(value: str) -> float:
     return datetime.fromisoformat(value.replace("Z", "+00:00")).timestamp()
 
 
+def _vertical(volume) -> bool:
+    """Whether a plan volume is a vertical leg's (takeoff, landing, connector: one point, not a hover)."""
+    return len(volume.xy) == 1 and volume.kind != "hover"
+
+
 def _shape(volume):
     return Point(volume.xy[0]) if len(volume.xy) == 1 else LineString(volume.xy)
 
@@ -67,7 +72,8 @@ def _shape(volume):
 def test_its_volumes_envelop_the_exported_intents_slices_in_space_and_time(fleet):
     """Each exported volume (a slice of a leg, missions.slices) lies in one of the plan's leg volumes, in
     space, height and time, and each leg volume is the envelope of its slices: their outlines reach as
-    far as its buffer (drawn around it, OUTLINE_REACH), their times span its own."""
+    far as its buffer (drawn around it, OUTLINE_REACH), their times span its own, and their heights reach
+    its ceiling (each slice of a horizontal leg; a vertical leg's, sliced in altitude, together)."""
     fleet, _ = fleet
     geoid = egm2008()
     for placement, _, plan, intent in fleet.values():
@@ -87,12 +93,13 @@ def test_its_volumes_envelop_the_exported_intents_slices_in_space_and_time(fleet
             holders = [k for k, volume in enumerate(plan.volumes)
                        if volume.start_s - 1e-3 <= start and end <= volume.end_s + 1e-3 and reaches[k].contains(outline)
                        and volume.floor_m - HEIGHT_M <= lower and upper <= volume.ceiling_m + HEIGHT_M
-                       and upper >= volume.ceiling_m - VERTICAL_SLACK_M - HEIGHT_M]
+                       and (upper >= volume.ceiling_m - VERTICAL_SLACK_M - HEIGHT_M or _vertical(volume))]
             assert holders, (plan.drone, start, end)
             for k in holders:
-                members[k].append((start, end, outline))
+                members[k].append((start, end, outline, upper))
         for k, volume in enumerate(plan.volumes):
-            starts, ends, outlines = zip(*members[k])
+            starts, ends, outlines, uppers = zip(*members[k])
+            assert max(uppers) >= volume.ceiling_m - VERTICAL_SLACK_M - HEIGHT_M
             assert min(starts) == pytest.approx(volume.start_s, abs=1e-3)
             assert max(ends) == pytest.approx(volume.end_s, abs=1e-3)
             ours = _shape(volume).buffer(volume.radius_m, quad_segs=64)

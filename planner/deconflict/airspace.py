@@ -4,8 +4,8 @@ The pieces (docs/deconfliction.md) are
 
 * a **street**: one ground arc on one *level*, both directions (so head-on traffic meets there);
 * a **zone**: the neighbourhood of one ground node on one level, shared by every arc through it
-  (crossing traffic meets there) and by every vertical leg at that node whose altitude band comes
-  within the vertical minimum of the level;
+  (crossing traffic meets there) and by every vertical leg at that node while it is less than the
+  vertical minimum from a layer of the level (in the level's *window*);
 * a **column**: the vertical line above one ground node, shared by every vertical leg there
   (takeoff, landing, connector, layer change), held by altitude: in *windows* ``vertical_m +
   band_m`` tall, one starting at every multiple of :attr:`Airspace.band_m` (the vertical minimum over
@@ -20,8 +20,8 @@ The pieces (docs/deconfliction.md) are
 A *level* is a set of layers closer together than the vertical minimum (one layer per level when the
 layers are at least that far apart), so the vertical minimum holds between different levels by
 construction. A vertical leg holds each piece only over the part of its altitude range that needs it
-(:meth:`Airspace.vertical_rows`): a level's zone and nearby pieces within the vertical minimum of
-the level, a column window inside the window. Pieces are interned to small integers for the
+(:meth:`Airspace.vertical_rows`): a level's zone and nearby pieces in the level's window, a column
+window while it is in that window. Pieces are interned to small integers for the
 reservation arrays.
 """
 
@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planner.deconflict._kernels import KIND_COLUMN, KIND_NEAR, KIND_ZONE
+from planner.deconflict._kernels import KIND_COLUMN, KIND_NEAR, KIND_ZONE, SHARED_BY_COLUMNS
 from planner.deconflict.proximity import REACH, GroundPlan, Proximity, order_key
 from planner.errors import ScenarioError
 
@@ -45,9 +45,6 @@ STREET, ZONE, COLUMN, NEAR = "street", "zone", "column", "near"
 #: Column bands per vertical minimum: a column window is ``COLUMN_BANDS + 1`` bands tall, and two
 #: drones in one window may be up to ``(1 + 1 / COLUMN_BANDS)`` vertical minima apart.
 COLUMN_BANDS = 3
-#: The direction of a vertical leg's zone and nearby rows: two such rows never conflict (the two drones
-#: are both in columns, which the column windows keep apart by altitude).
-SHARED_BY_COLUMNS = -2
 
 
 @dataclass(frozen=True, slots=True)

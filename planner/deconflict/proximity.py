@@ -12,8 +12,8 @@ head)`` with its track, or a ground node ``("node", n)``: what a column or a hov
 level with a point of each closer than ``R``, leaving out the pairs of points the zone rule already
 separates: both within ``R`` along their tracks of one node the two elements share (a drone on a
 street is in that node's zone from ``h`` before it reaches the node to ``h`` after it leaves, ``h``
-its time over ``R`` at its slowest speed; a column or a hover at the node holds the zone while it
-lasts). Two arcs of one street (one level, one ground arc) are no pair: the street keeps them
+its time over ``R`` at its slowest speed; a hover at the node holds the zone while it lasts, a
+column while it is in the level's window). Two arcs of one street (one level, one ground arc) are no pair: the street keeps them
 apart, head-on by their whole intervals, and followers over one track by the headway and the zones
 at its ends (docs/deconfliction.md, "Operational intents"). A track that comes back within ``R``
 of itself too far along it for that (a hairpin: :func:`piece_m`) is *folded*, nearby itself.
@@ -21,8 +21,8 @@ of itself too far along it for that (a hairpin: :func:`piece_m`) is *folded*, ne
 For each pair it also finds where along each arc the close points lie (the span from the first to
 the last, exactly: each pair of straight segments is a segment against a capsule), widened by one
 volume piece (:func:`piece_m`) and :data:`SPAN_SLACK_M`: a drone holds the pair only while it may be
-there (:meth:`planner.deconflict.airspace.Airspace.near_rows`), a node's occupancy (a column, a
-hover) holds it whole.
+there (:meth:`planner.deconflict.airspace.Airspace.near_rows`), a hover at a node holds it whole, a
+column while it is in the level's window (:meth:`~planner.deconflict.airspace.Airspace.vertical_rows`).
 """
 
 from __future__ import annotations

@@ -3,7 +3,8 @@
 Two occupancies of one piece conflict when their intervals overlap, except two drones on one street in
 the same direction (on the street, or on a nearby piece of it): they may follow each other when the follower enters and leaves at least the
 headway ``h = max(h_A, h_B)`` after the leader (each drone's clearance time, see
-:mod:`planner.deconflict.trajectory`). For a footprint shifted by ``t0`` each reservation therefore
+:mod:`planner.deconflict.trajectory`), and two vertical legs' zone and nearby rows, which never conflict
+(their column windows keep them apart: :data:`planner.deconflict.airspace.SHARED_BY_COLUMNS`). For a footprint shifted by ``t0`` each reservation therefore
 forbids one open interval of departures ``t0``; :meth:`ReservationTable.forbidden` returns them all
 as arrays, and :meth:`ReservationTable.windows` the safe windows of departures outside all of them
 (compiled, :mod:`planner.deconflict._kernels`; :func:`free_windows` is the same in numpy over a
