@@ -36,6 +36,7 @@ import sys
 import time
 from datetime import datetime, timezone
 from pathlib import Path
+from typing import NamedTuple
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
@@ -93,8 +94,8 @@ def _intents(result, heights: IntentHeights) -> dict:
             "intersecting_volume_pairs": len(pairs), "intersecting_flight_pairs": len(intersecting_flights(pairs))}
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def demand_arguments(parser: argparse.ArgumentParser) -> None:
+    """The demand's, the candidates' and the rule's options (also bench/capacity.py's)."""
     parser.add_argument("--flights", type=int, default=10_000)
     parser.add_argument("--window", type=float, default=90.0, help="minutes")
     parser.add_argument("--seed", type=int, default=1)
@@ -106,6 +107,46 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--pareto", action="store_true")
     parser.add_argument("--constant-speed", action="store_true",
                         help="leg times of the constant-speed model instead of ArduCopter's (planner.flight.flown)")
+
+
+class CityDemand(NamedTuple):
+    network: object
+    aircraft: object
+    durations: object          # per-arc fuzzy durations (flight_model_durations)
+    flights: list              # the generated demand (planner.demand)
+    requests: list             # their FlightRequests with candidates
+
+
+def city_requests(args: argparse.Namespace, report: dict | None = None) -> CityDemand:
+    """The city's demand and its flight requests with their candidates (module docstring, 1-2); the times
+    taken go into ``report``."""
+    report = {} if report is None else report
+    scenario = load_scenario("city")
+    network = scenario.network
+    t = time.perf_counter()
+    flights = generate_demand(network, args.flights, args.window * 60, seed=args.seed,
+                              min_distance_m=args.min_distance, max_delay_s=args.max_delay)
+    report["demand_s"] = round(time.perf_counter() - t, 2)
+    report["times"] = "constant-speed" if args.constant_speed else "arducopter"
+    ranks = {name: rank for rank, name in enumerate(DEFAULT_CLASSES)}
+    drones = tuple(Drone(f.id, f.origin, f.destination, f.layer) for f in flights)
+    windows = {f.id: Window(f.earliest_s, f.latest_s, ranks[f.priority]) for f in flights}
+    aircraft = BUNDLED[DEFAULT_AIRCRAFT]
+    t, c = time.perf_counter(), time.process_time()
+    plans = plan(Scenario("bench", network, drones, "bench"),
+                 algorithms=("dijkstra", "pareto") if args.pareto else ("dijkstra",))
+    times = None if args.constant_speed else mission_times(network, aircraft, scenario.airspace.flight)
+    durations = flight_model_durations(network, aircraft, times=times)
+    requests = flight_requests(network, plans, windows, durations)
+    report["candidates_s"] = round(time.perf_counter() - t, 2)
+    report["candidates_cpu_s"] = round(time.process_time() - c, 2)
+    report["candidates_per_flight"] = round(statistics.fmean(len(r.candidates) for r in requests), 2)
+    return CityDemand(network, aircraft, durations, flights, requests)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    demand_arguments(parser)
     parser.add_argument("--astar-budget", type=float, default=60.0)
     parser.add_argument("--astar-flights", type=int, default=None,
                         help="space-time A* tries at most this many flights, in our order (default: as many as "
@@ -128,26 +169,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--graph-expansions must be at least 0, got {args.graph_expansions}")
     report: dict = {}
 
-    scenario = load_scenario("city")
-    network = scenario.network
-    t = time.perf_counter()
-    flights = generate_demand(network, args.flights, args.window * 60, seed=args.seed,
-                              min_distance_m=args.min_distance, max_delay_s=args.max_delay)
-    report["demand_s"] = round(time.perf_counter() - t, 2)
-    report["times"] = "constant-speed" if args.constant_speed else "arducopter"
-    ranks = {name: rank for rank, name in enumerate(DEFAULT_CLASSES)}
-    drones = tuple(Drone(f.id, f.origin, f.destination, f.layer) for f in flights)
-    windows = {f.id: Window(f.earliest_s, f.latest_s, ranks[f.priority]) for f in flights}
-    aircraft = BUNDLED[DEFAULT_AIRCRAFT]
-    t, c = time.perf_counter(), time.process_time()
-    plans = plan(Scenario("bench", network, drones, "bench"),
-                 algorithms=("dijkstra", "pareto") if args.pareto else ("dijkstra",))
-    times = None if args.constant_speed else mission_times(network, aircraft, scenario.airspace.flight)
-    durations = flight_model_durations(network, aircraft, times=times)
-    requests = flight_requests(network, plans, windows, durations)
-    report["candidates_s"] = round(time.perf_counter() - t, 2)
-    report["candidates_cpu_s"] = round(time.process_time() - c, 2)
-    report["candidates_per_flight"] = round(statistics.fmean(len(r.candidates) for r in requests), 2)
+    network, aircraft, durations, flights, requests = city_requests(args, report)
     print(f"demand and candidates: {json.dumps(report)}", flush=True)
 
     separation = Separation(args.horizontal, args.vertical)
