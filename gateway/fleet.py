@@ -9,7 +9,9 @@ it unless it stands at its mission's takeoff point (:mod:`gateway.home`), upload
 rally points when it has them, then — unless ``verify=False`` — download each
 plan again and compare every field, and finally switch the uploaded fence on through
 the autopilot's fence parameters (:mod:`gateway.fence`), each set and read back
-(:class:`gateway.params.SetParam`), and for a target with a ``departure`` start its mission at that
+(:class:`gateway.params.SetParam`), then the parameters the mission's times assume (``Mission.parameters``:
+the aircraft's climb, descent and landing rates; one the vehicle refuses fails that drone,
+``PARAMETERS_NOT_SET``), and for a target with a ``departure`` start its mission at that
 time (:mod:`gateway.start`). One drone's failure never stops the others;
 :func:`upload_fleet` returns one :class:`DroneReport` per drone, in target order.
 
@@ -67,6 +69,7 @@ class Verdict(enum.Enum):
     NOT_FOUND = "drone not found"
     LINK_ERROR = "link error"
     FENCE_NOT_ENABLED = "fence parameters not set"
+    PARAMETERS_NOT_SET = "flight parameters not set"
     CANCELLED = "kept on the ground by a re-plan"
 
     @property
@@ -109,7 +112,7 @@ class DroneReport:
     verified: bool | None = None
     seconds: float = 0.0
     notes: list[str] = field(default_factory=list)
-    #: The fence parameters set and read back, in the order they were set.
+    #: The fence parameters and then the mission's flight parameters set and read back, in the order they were set.
     parameters: dict[str, float | int] = field(default_factory=dict)
     done_items: int = 0      # items of the finished transfers
     in_flight: int = 0       # items of the running transfer so far
@@ -217,7 +220,8 @@ def transfer_script(target: Target, info: VehicleInfo, report: DroneReport, *, o
                     utc_offset_s: float = 0.0, home_check: HomeCheck | None = None,
                     departures: Departures | None = None):
     """Upload every plan of the target's mission to a found vehicle, verify each by download,
-    then (``enable_fence``) set the fence parameters and read each back (:mod:`gateway.fence`).
+    then (``enable_fence``) set the fence parameters and read each back (:mod:`gateway.fence`), then the
+    mission's flight parameters (``Mission.parameters``), each read back.
     With a ``home_check`` the vehicle's home and position are read first (:class:`gateway.home.ReadHome`):
     one that does not stand at its mission's takeoff point, or tells no home, fails with nothing uploaded.
 
@@ -266,6 +270,8 @@ def transfer_script(target: Target, info: VehicleInfo, report: DroneReport, *, o
     yield from _enable_fence(report, fence_settings, vehicle=info.address, own=own, drone=target.drone,
                              encoding=Encoding.for_flavour(info.flavour), timing=param_timing)
     report.notes.extend(fence_notes)
+    yield from _hold_flight_parameters(report, mission.parameters, vehicle=info.address, own=own, drone=target.drone,
+                                       encoding=Encoding.for_flavour(info.flavour), timing=param_timing)
     while target.departure is not None:
         report.phase = f"waiting for its departure at {target.departure.astimezone(timezone.utc):%H:%M:%S} UTC"
         start = StartMission(target.departure.timestamp(), vehicle=info.address, flavour=info.flavour,
@@ -371,11 +377,31 @@ def _fence_settings(drone: str, mission: Mission, flavour: Flavour):
         raise TransferFailed(drone, Verdict.FENCE_NOT_ENABLED, f"{drone}: {exc}") from exc
 
 
-def _enable_fence(report: DroneReport, settings, *, drone: str, **common):
-    """Set each fence parameter and read it back; the first that fails fails the drone, named.
-    A :class:`~gateway.fence.ConditionalSetting` is read first and set only where its ``decide``
-    says so (its type then known); what it keeps, and why, becomes one note."""
-    kept = []
+def _enable_fence(report: DroneReport, settings, **common):
+    """Set each fence parameter and read it back (:func:`_set_parameters`); one note says what is on, one
+    what the failsafes keep, and why."""
+    done, kept = yield from _set_parameters(report, settings, verdict=Verdict.FENCE_NOT_ENABLED,
+                                            failure="fence not enabled", **common)
+    if settings:
+        report.notes.append("fence on: " + ", ".join(f"{n}={v:g}" for n, v in done.items()))
+    if kept:
+        report.notes.append("failsafe: " + "; ".join(kept))
+
+
+def _hold_flight_parameters(report: DroneReport, settings, **common):
+    """Set each parameter the mission's times assume (``Mission.parameters``) and read it back; one note."""
+    done, _ = yield from _set_parameters(report, settings, verdict=Verdict.PARAMETERS_NOT_SET,
+                                         failure="flight parameters not set", **common)
+    if settings:
+        report.notes.append("flies as planned with: " + ", ".join(f"{n}={v:g}" for n, v in done.items()))
+
+
+def _set_parameters(report: DroneReport, settings, *, verdict: Verdict, failure: str, drone: str, **common):
+    """Set each ``(name, value)`` and read it back, into ``report.parameters``; the first that fails fails the
+    drone with ``verdict``, its message after ``failure``. A :class:`~gateway.fence.ConditionalSetting` is
+    read first and set only where its ``decide`` says so (its type then known). Returns the values read
+    back and the reasons of what was kept."""
+    done, kept = {}, []
     for setting in settings:
         name, value = setting
         report.phase = f"setting {name}"
@@ -384,7 +410,7 @@ def _enable_fence(report: DroneReport, settings, *, drone: str, **common):
             read = yield ReadParam(name, drone=drone, **common)
             report.retries += read.outcome.retries
             if not read.outcome.result.ok:
-                raise TransferFailed(drone, Verdict.FENCE_NOT_ENABLED, f"fence not enabled: {read.outcome.message}")
+                raise TransferFailed(drone, verdict, f"{failure}: {read.outcome.message}")
             apply, why = setting.decide(read.outcome.parameter.value)
             kept += [why] if why else []
             if not apply:
@@ -393,12 +419,9 @@ def _enable_fence(report: DroneReport, settings, *, drone: str, **common):
         step = yield SetParam(name, value, param_type=param_type, drone=drone, **common)
         report.retries += step.outcome.retries
         if not step.outcome.result.ok:
-            raise TransferFailed(drone, Verdict.FENCE_NOT_ENABLED, f"fence not enabled: {step.outcome.message}")
-        report.parameters[name] = step.outcome.parameter.value
-    if settings:
-        report.notes.append("fence on: " + ", ".join(f"{n}={v:g}" for n, v in report.parameters.items()))
-    if kept:
-        report.notes.append("failsafe: " + "; ".join(kept))
+            raise TransferFailed(drone, verdict, f"{failure}: {step.outcome.message}")
+        done[name] = report.parameters[name] = step.outcome.parameter.value
+    return done, kept
 
 
 def _account(report: DroneReport, machine: Download, prefix: str = "") -> None:

@@ -240,6 +240,10 @@ class Mission:
     #: ``(floor, ceiling)`` in metres above home that the geofence should also enforce (the
     #: autopilot's altitude-fence parameters; fence items carry no altitude), or ``None``.
     fence_altitude: tuple[float, float] | None = None
+    #: ``(name, value)`` pairs of the vehicle parameters the mission's times assume (the aircraft's climb,
+    #: descent and landing rates in the firmware's names, :func:`planner.flight.vehicle.vehicle_parameters`),
+    #: set and read back on the vehicle after the fence (:mod:`gateway.fleet`), in this order.
+    parameters: tuple[tuple[str, float], ...] = ()
 
     def __post_init__(self) -> None:
         for kind, items, mtype in (("items", self.items, MissionType.MISSION),
@@ -263,6 +267,10 @@ class Mission:
                             for b in bounds)
                     and bounds[0] < bounds[1]):
                 raise MissionValueError(f"mission fence_altitude: {bounds!r} is not a floor below a ceiling")
+        for i, pair in enumerate(self.parameters):
+            if not (isinstance(pair, tuple) and len(pair) == 2 and isinstance(pair[0], str) and pair[0]
+                    and isinstance(pair[1], (int, float)) and not isinstance(pair[1], bool) and math.isfinite(pair[1])):
+                raise MissionValueError(f"mission parameters[{i}]: {pair!r} is not a (name, finite number) pair")
         if self.items and sum(item.current for item in self.items) != 1:
             raise MissionValueError(
                 f"mission: exactly one item must have current=1, found "

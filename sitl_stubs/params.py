@@ -32,8 +32,10 @@ PX4 (``src/modules/mavlink/mavlink_parameters.cpp``, ``MavlinkParametersManager`
 
 The tables hold real parameters with their firmware types and defaults (sources in
 :data:`ARDUPILOT_TABLE_SOURCES` and :data:`PX4_TABLE_SOURCES`): the fence and failsafe-return
-parameters the gateway reads and sets (:mod:`gateway.fence`), and a realistic neighbourhood of
-others.
+parameters the gateway reads and sets (:mod:`gateway.fence`), the navigation parameters the simulated
+vehicle flies with (:class:`planner.flight.autopilot.NavParameters`' waypoint and landing ones, all of
+:class:`planner.flight.px4.Px4Parameters`), among them those a mission's times assume and the upload sets
+(:mod:`planner.flight.vehicle`), and a realistic neighbourhood of others.
 """
 
 from __future__ import annotations
@@ -76,6 +78,12 @@ ARDUPILOT_TABLE_SOURCES = (
     "libraries/AP_SmartRTL/AP_SmartRTL.cpp (AP_SmartRTL::var_info; SMARTRTL_ACCURACY_DEFAULT 2, "
     "SMARTRTL_POINTS_DEFAULT 300 in AP_SmartRTL.h)",
     "libraries/AC_Fence/AC_Fence.cpp (AC_Fence::var_info, Copter defaults; types in AC_Fence.h)",
+    "libraries/AC_WPNav/AC_WPNav.cpp (AC_WPNav::var_info, the WPNAV_ group: AP_Float in AC_WPNav.h; "
+    "WPNAV_WP_SPEED_DEFAULT 1000, WPNAV_WP_RADIUS 200, WPNAV_WP_SPEED_UP 250, WPNAV_WP_SPEED_DOWN 150, "
+    "WPNAV_ACCELERATION 250, WPNAV_WP_ACCEL_Z_DEFAULT 100, jerk 1), ArduCopter/Parameters.cpp LAND_SPEED 50, "
+    "LAND_SPEED_HIGH 0 (AP_Int16 in Parameters.h) and ParametersG2 LAND_ALT_LOW 1000 (AP_Int16): the "
+    "parameters a mission's times assume (planner.flight.vehicle), read on ArduCopter V4.7.0-dev SITL with "
+    "the same names and values",
     "checked against ArduCopter V4.7.0-dev SITL (90700977c553) with --wipe: the same names, types and values "
     "but FENCE_RADIUS (copter.parm sets 150); that build names the three system-id parameters MAV_SYSID, "
     "MAV_GCS_SYSID and MAV_TELEM_DELAY (4.6 and earlier: the names below)",
@@ -126,11 +134,29 @@ ARDUPILOT_TABLE = (
     ParamSpec("FENCE_AUTOENABLE", I8, 0),
     ParamSpec("FENCE_OPTIONS", I16, 0),
     ParamSpec("FENCE_NTF_FREQ", F, 1.0),
+    ParamSpec("WPNAV_SPEED", F, 1000.0),     # cm/s
+    ParamSpec("WPNAV_RADIUS", F, 200.0),     # cm
+    ParamSpec("WPNAV_SPEED_UP", F, 250.0),
+    ParamSpec("WPNAV_SPEED_DN", F, 150.0),
+    ParamSpec("WPNAV_ACCEL", F, 250.0),      # cm/s/s
+    ParamSpec("WPNAV_ACCEL_Z", F, 100.0),
+    ParamSpec("WPNAV_ACCEL_C", F, 0.0),      # 0: twice WPNAV_ACCEL
+    ParamSpec("WPNAV_JERK", F, 1.0),         # m/s/s/s
+    ParamSpec("LAND_SPEED", I16, 50),        # cm/s
+    ParamSpec("LAND_SPEED_HIGH", I16, 0),    # 0: WPNAV_SPEED_DN
+    ParamSpec("LAND_ALT_LOW", I16, 1000),    # cm
 )
 
 PX4_TABLE_SOURCES = (
     "src/modules/navigator/geofence_params.yaml and navigator_params.yaml (PX4-Autopilot commit 2c9fc038)",
     "src/modules/navigator/rtl_params.yaml (PX4-Autopilot commit 29da0f04)",
+    "src/modules/mc_pos_control/multicopter_autonomous_params.yaml (868616ec: MPC_XY_CRUISE, MPC_Z_V_AUTO_*, "
+    "MPC_ACC_HOR, MPC_JERK_AUTO, MPC_XY_TRAJ_P), multicopter_position_control_limits_params.yaml (0d67d76a: "
+    "MPC_XY_VEL_MAX, MPC_Z_VEL_MAX_UP, MPC_Z_VEL_MAX_DN), multicopter_takeoff_land_params.yaml (4f0eb72b: "
+    "MPC_TKO_*, MPC_LAND_*), mc_pos_control_params.c (MPC_ACC_UP_MAX, MPC_ACC_DOWN_MAX), commander_params.c "
+    "(COM_SPOOLUP_TIME, COM_DISARM_LAND), land_detector_params_mc.c (LNDMC_TRIG_TIME), ekf2_params.c "
+    "(EKF2_PREDICT_US, INT32): every parameter PX4's AUTO timing depends on (planner.flight.px4.Px4Parameters), "
+    "which the simulated PX4 flies with",
 )
 #: PX4: the geofence, navigator and return-mode groups (a boolean or enum is an INT32 on PX4).
 PX4_TABLE = (
@@ -158,6 +184,26 @@ PX4_TABLE = (
     ParamSpec("RTL_MIN_DIST", F, 10.0),
     ParamSpec("RTL_TYPE", I32, 0),           # straight to the closest safe point (home or rally)
     ParamSpec("RTL_CONE_ANG", I32, 45),
+    ParamSpec("MPC_XY_CRUISE", F, 5.0),      # m/s
+    ParamSpec("MPC_XY_VEL_MAX", F, 12.0),
+    ParamSpec("MPC_ACC_HOR", F, 3.0),        # m/s/s
+    ParamSpec("MPC_JERK_AUTO", F, 4.0),      # m/s^3
+    ParamSpec("MPC_XY_TRAJ_P", F, 0.5),
+    ParamSpec("MPC_Z_VEL_MAX_UP", F, 3.0),
+    ParamSpec("MPC_Z_VEL_MAX_DN", F, 1.5),
+    ParamSpec("MPC_Z_V_AUTO_UP", F, 3.0),
+    ParamSpec("MPC_Z_V_AUTO_DN", F, 1.5),
+    ParamSpec("MPC_ACC_UP_MAX", F, 4.0),
+    ParamSpec("MPC_ACC_DOWN_MAX", F, 3.0),
+    ParamSpec("MPC_TKO_SPEED", F, 1.5),
+    ParamSpec("MPC_TKO_RAMP_T", F, 3.0),     # s
+    ParamSpec("MPC_LAND_SPEED", F, 0.7),
+    ParamSpec("MPC_LAND_ALT1", F, 10.0),     # m
+    ParamSpec("MPC_LAND_ALT2", F, 5.0),
+    ParamSpec("COM_SPOOLUP_TIME", F, 1.0),   # s
+    ParamSpec("COM_DISARM_LAND", F, 2.0),
+    ParamSpec("LNDMC_TRIG_TIME", F, 1.0),
+    ParamSpec("EKF2_PREDICT_US", I32, 10000),
 )
 
 _RANGES = {I8: (-128, 127), I16: (-32768, 32767), I32: (-(2**31), 2**31 - 1)}

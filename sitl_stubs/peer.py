@@ -700,7 +700,8 @@ class Peer:
             if param("FENCE_ENABLE", 0) == 1:
                 fence = Fence.from_items(int(param("FENCE_TYPE", 0)), param("FENCE_ALT_MAX", 100.0),
                                          param("FENCE_RADIUS", 300.0), vehicle.stored(MissionType.FENCE))
-            px4 = Px4Parameters.from_parameters({n: params.value(n) for n in PX4_PARAMETERS if n in params.names})
+            px4 = Px4Parameters.from_parameters(px4_flown({n: params.value(n) for n in (*PX4_PARAMETERS, *PX4_LIMITS)
+                                                           if n in params.names}))
             return FlightSetup(self.behaviour.flavour, vehicle.home, nav, param, fence,
                                int(param("FENCE_ACTION", 0)), faults.push, px4, faults.speed_factor,
                                faults.no_takeoff)
@@ -747,6 +748,26 @@ class Peer:
             except OSError:
                 if remote.conn is not None:
                     self._drop_remote(remote)
+
+
+def px4_flown(values: Mapping[str, Value]) -> dict[str, Value]:
+    """A PX4's parameters as its position controller flies them: ``MulticopterPositionControl::parameters_update``
+    (src/modules/mc_pos_control/MulticopterPositionControl.cpp) keeps ``MPC_XY_CRUISE`` within ``MPC_XY_VEL_MAX``,
+    ``MPC_Z_V_AUTO_UP`` and ``MPC_TKO_SPEED`` within ``MPC_Z_VEL_MAX_UP``, ``MPC_Z_V_AUTO_DN`` and
+    ``MPC_LAND_SPEED`` within ``MPC_Z_VEL_MAX_DN`` (the speeds it commits back to the table are taken as
+    flown here, the table keeping what was set)."""
+    flown = dict(values)
+    for name, limit in _PX4_LIMITED:
+        if name in flown and limit in flown:
+            flown[name] = min(flown[name], flown[limit])
+    return flown
+
+
+#: ``(parameter, the limit it is kept within)`` (:func:`px4_flown`), and the limits the flight does not read itself.
+_PX4_LIMITED = (("MPC_XY_CRUISE", "MPC_XY_VEL_MAX"), ("MPC_Z_V_AUTO_UP", "MPC_Z_VEL_MAX_UP"),
+                ("MPC_TKO_SPEED", "MPC_Z_VEL_MAX_UP"), ("MPC_Z_V_AUTO_DN", "MPC_Z_VEL_MAX_DN"),
+                ("MPC_LAND_SPEED", "MPC_Z_VEL_MAX_DN"))
+PX4_LIMITS = ("MPC_Z_VEL_MAX_UP",)
 
 
 def _homes(home: Home | Mapping[int, Home] | None, ids: Sequence[int]) -> dict[int, Home]:

@@ -168,15 +168,14 @@ def assert_deconfliction_part(out_dir, fleet, out, *, flights):
 
 
 def assert_flown_part(out_dir, out, err, served):
-    """The deconflicted ArduPilot flights leaving in the plan's first minutes were flown and watched (the PX4
-    ones are left out: zsp.demo_fly says why): every one landed
-    and disarmed, none fell out of conformance, each tlog (read by pymavlink) ends on the ground at its
+    """The deconflicted flights leaving in the plan's first minutes were flown and watched, ArduPilot's and PX4's
+    (each vehicle set to its aircraft's rates by the upload): every one landed and disarmed, none fell out of conformance, each tlog (read by pymavlink) ends on the ground at its
     flight's destination; the live map was served on 127.0.0.1 while they flew, and closed after."""
     folder = out_dir / "deconfliction"
     scenario = load_scenario(folder / "scenario.json")
     result, _ = deconflict_scenario(scenario)
-    early = [p for p in result.placed if p.departure_s <= demo_fly.WINDOW_S
-             and scenario.vehicle(p.request.id).flavour is Flavour.ARDUPILOT]
+    early = [p for p in result.placed if p.departure_s <= demo_fly.WINDOW_S]
+    assert {scenario.vehicle(p.request.id).flavour for p in early} == {Flavour.ARDUPILOT, Flavour.PX4}
     report = json.loads((folder / "flown" / "conformance.json").read_text())
     assert report["speedup"] == DEMO_SPEEDUP and report["policy"] == scenario.monitor.response.value
     assert sorted(d["drone"] for d in report["drones"]) == sorted(p.request.id for p in early) and early

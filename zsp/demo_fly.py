@@ -1,6 +1,6 @@
 """The flying part of ``zsp demo``: the deconflicted flights flown on simulated vehicles and watched.
 
-The ArduPilot flights of the deconflicted plan that leave in its first :data:`WINDOW_S` seconds are
+The flights of the deconflicted plan that leave in its first :data:`WINDOW_S` seconds are
 flown again from the start, on fresh simulated vehicles (:class:`sitl_stubs.peer.Peer`, one per flavour, every
 flight its own system id, in this process, over loopback UDP) whose clocks run ``speedup`` times as
 fast as the wall's: their boot clock and their UTC clock (the simulated GPS time) alike, and the
@@ -13,9 +13,10 @@ section: its rate and response); every state change is a line on stderr as it ha
 on stderr (nothing waits for a browser). Written to ``DIR/deconfliction/flown/``: a tlog per vehicle
 and ``conformance.json`` (as ``zsp fly`` writes them).
 
-The PX4 flights are left out: their plan times a PX4 with the aircraft type's climb, descent and
-landing rates (``planner.flight.flown_px4``), which a simulated PX4 does not take (its parameter table
-lacks ``MPC_Z_V_AUTO_*`` and ``MPC_LAND_SPEED``: it flies PX4's defaults, 5-15 s off the plan).
+ArduPilot and PX4 flights alike: each plan times its firmware flying the aircraft type's climb, descent
+and landing rates (:mod:`planner.flight.flown`, :mod:`planner.flight.flown_px4`), which the upload sets on
+each vehicle and reads back (``Mission.parameters``, :func:`planner.flight.vehicle.vehicle_parameters`)
+before it starts, and the simulated vehicle flies with what its table holds.
 
 Each vehicle draws from its pack what its plan says: the plan's modal energy over its modal flight
 time (:func:`zsp.flying.planned_battery`), so that the battery rule sees a pack drained as planned.
@@ -40,7 +41,6 @@ from gateway.home import HomeCheck
 from gateway.tlog import Tlogs
 from gateway.watch import FleetWatch
 from missions._files import write_atomically
-from missions.items import Flavour
 from sitl_stubs.peer import Peer
 from zsp.demo_deconflict import FOLDER, DemandDemo
 from zsp.flying import conformance_report, flight_targets, planned_battery, transition_line, watch_flights
@@ -90,8 +90,7 @@ def fly_deconflicted(dc: DemandDemo, out: Path, console: Console, *, speedup: fl
     began = time.monotonic()
     scenario = dc.scenario
     placements = {p.request.id: p for p in dc.result.placed}
-    flights = [f for f in dc.flights if f.mission is not None and f.flavour is Flavour.ARDUPILOT
-               and placements[f.id].departure_s <= window_s]
+    flights = [f for f in dc.flights if f.mission is not None and placements[f.id].departure_s <= window_s]
     drones = {d.id: d for d in scenario.drones}
     folder = out / FOLDER / FLOWN
     folder.mkdir(parents=True, exist_ok=True)

@@ -10,7 +10,7 @@ flies the planned way back of :attr:`planner.planning.DronePlan.back` and lands 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from datetime import datetime
 from functools import partial
 from typing import Callable
@@ -23,11 +23,12 @@ from missions.items import Flavour, Mission
 from missions.qgc_plan import write_qgc_plan
 from missions.wpl import write_wpl
 from planner.flight.aircraft import Aircraft
+from planner.flight.vehicle import vehicle_parameters
 from planner.errors import RoutingError
 from planner.planning import DronePlan, algorithm_of, plan
 from planner.search.routes import Route
 from planner.scenario import Drone
-from zsp.scenario import Scenario
+from zsp.scenario import Scenario, firmware_of
 
 __all__ = ["FORMATS", "DroneRoute", "DroneMission", "plan_routes", "build_missions", "mission_builder", "plans_to_json",
            "comes_back"]
@@ -105,7 +106,9 @@ def mission_builder(scenario: Scenario, drone: Drone, route: Route, *, end: str 
     ``back`` is the drone's planned way back, flown when the mission comes back; ``departure`` the
     UTC time the mission starts (an ArduPilot mission waits for it, :mod:`missions.start`);
     ``holds_s`` the planned hover after each leg of the route (a deconflicted plan's), held at the
-    waypoint there (:func:`missions.build.check_holds`).
+    waypoint there (:func:`missions.build.check_holds`). The mission carries the parameters the vehicle
+    must hold to fly the plan's times (``Mission.parameters``: the aircraft type's rates in the firmware's
+    names; none for a generic vehicle), which the upload sets.
     """
     return partial(_build, scenario, drone, route, end=end, fence_altitude_margin_m=fence_altitude_margin_m,
                    back=back if comes_back(scenario, end) else None, departure=departure, holds_s=holds_s or None)
@@ -116,9 +119,11 @@ def _build(scenario: Scenario, drone: Drone, route: Route, flavour: Flavour, *, 
            holds_s: Sequence[float] | None) -> Mission:
     aircraft = scenario.aircraft_of(drone)
     speeds = {layer.name: aircraft.cruise_speed(layer.name) for layer in scenario.network.layers}
-    return route_to_mission(scenario.network, route, flavour=flavour, settings=scenario.mission, drone=drone,
-                            end=end, fence_altitude_margin_m=fence_altitude_margin_m, layer_speeds_m_s=speeds,
-                            back=back, departure=departure, holds_s=holds_s)
+    mission = route_to_mission(scenario.network, route, flavour=flavour, settings=scenario.mission, drone=drone,
+                               end=end, fence_altitude_margin_m=fence_altitude_margin_m, layer_speeds_m_s=speeds,
+                               back=back, departure=departure, holds_s=holds_s)
+    firmware = firmware_of(flavour)
+    return mission if firmware is None else replace(mission, parameters=vehicle_parameters(aircraft, firmware))
 
 
 def build_missions(scenario: Scenario, routes: Sequence[DroneRoute], *,

@@ -25,7 +25,7 @@ from planner.fields import Bound, FieldReader, join
 from planner.scenario import Drone, Scenario as Airspace, parse_scenario, read_scenario_document
 from zsp.errors import AppInputError
 
-__all__ = ["Scenario", "Vehicle", "Monitor", "load_scenario", "VEHICLE_FIELDS", "MONITOR"]
+__all__ = ["Scenario", "Vehicle", "Monitor", "load_scenario", "firmware_of", "VEHICLE_FIELDS", "MONITOR"]
 
 #: The top-level section of the flights' monitor, and the bounds of its telemetry rate (Hz).
 MONITOR = "monitor"
@@ -137,6 +137,12 @@ class Scenario:
         drones = self.drones[:count]
         return replace(self, airspace=replace(self.airspace, drones=drones),
                        vehicles={d.id: self.vehicles[d.id] for d in drones})
+
+
+def firmware_of(flavour: Flavour) -> str | None:
+    """The aircraft firmware (:data:`planner.flight.options.FIRMWARES`) a vehicle of ``flavour`` runs; None for
+    a generic one."""
+    return _FIRMWARE_OF.get(flavour.value)
 
 
 def load_scenario(spec: str | Path | Mapping) -> Scenario:

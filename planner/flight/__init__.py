@@ -7,6 +7,7 @@ planned route its flight and applies the battery threshold (``annotate``), and a
 what ArduCopter's AUTO mode flies, from its firmware (``autopilot``: S-curve legs, corner blending,
 takeoff, landing and land detector) and of what PX4's flies (``px4``: its trajectory generator, the
 navigator's acceptance, takeoff ramp and landing slowdown), with the plan's times from them
-(``flown``, ``flown_px4``, their shared ``mission_base``; parameter sets: ``parameters``). It may import the airspace (for the legs), the searches
+(``flown``, ``flown_px4``, their shared ``mission_base``; parameter sets: ``parameters``; what a
+vehicle must hold for those times: ``vehicle``). It may import the airspace (for the legs), the searches
 (for the arrays) and the shared modules.
 """

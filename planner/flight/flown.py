@@ -39,7 +39,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Collection, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -52,6 +52,7 @@ from planner.flight.autopilot import (DEFAULTS, NavParameters, SCurve, climb_tim
                                       leg_scurve, liftoff_time, spool_up_time, takeoff_completed_height)
 from planner.flight.flown_px4 import Px4MissionTimes
 from planner.flight.mission_base import AutopilotTimes
+from planner.flight.vehicle import vehicle_parameters
 
 __all__ = ["MissionTimes", "mission_times", "LAGS_S"]
 
@@ -85,15 +86,13 @@ class MissionTimes(AutopilotTimes):
     ``params`` are the vehicle's navigation parameters (default: the firmware's), with the aircraft
     type's climb, descent and landing rates and landing height as its ``WPNAV_SPEED_UP``,
     ``WPNAV_SPEED_DN``, ``LAND_SPEED`` and ``LAND_ALT_LOW`` (the constant-speed model's meaning of
-    them), then the type's own ``autopilot`` parameters (a vehicle's, read with ``zsp params``); the
+    them), then the type's own ``autopilot`` parameters (a vehicle's, read with ``zsp params``): what
+    :func:`~planner.flight.vehicle.vehicle_parameters` lists and the upload sets on the vehicle; the
     horizontal speed of each leg is its layer's cruise speed (the missions' ``DO_CHANGE_SPEED``).
     """
 
     def __init__(self, network, aircraft: Aircraft, tolerance_m: float, params: NavParameters = DEFAULTS) -> None:
-        params = replace(params, WPNAV_SPEED_UP=100.0 * aircraft.climb_rate_m_s,
-                         WPNAV_SPEED_DN=100.0 * aircraft.descent_rate_m_s, LAND_SPEED=100.0 * aircraft.land_speed_m_s,
-                         LAND_ALT_LOW=100.0 * aircraft.land_alt_low_m)
-        params = NavParameters.from_parameters(dict(aircraft.autopilot), base=params)
+        params = NavParameters.from_parameters(dict(vehicle_parameters(aircraft, "arducopter")), base=params)
         super().__init__(network, aircraft, tolerance_m)
         self.params = params
         self._arcs: dict[tuple, _Arc] = {}

@@ -27,6 +27,7 @@ from planner.airspace.waypoints import flight_points_and_heads
 from planner.flight.aircraft import Aircraft
 from planner.flight.mission_base import AutopilotTimes
 from planner.flight.px4 import PX4_DEFAULTS, Px4Parameters, fly_path
+from planner.flight.vehicle import vehicle_parameters
 
 __all__ = ["Px4MissionTimes", "HOVER_SETTLE_S"]
 
@@ -42,7 +43,8 @@ class Px4MissionTimes(AutopilotTimes):
     ``params`` are the vehicle's (default: PX4's), with the aircraft type's climb, descent and landing
     rates and landing height as ``MPC_Z_V_AUTO_UP``, ``MPC_Z_V_AUTO_DN`` (and ``MPC_Z_VEL_MAX_DN``),
     ``MPC_LAND_SPEED`` and ``MPC_LAND_ALT2`` (the constant-speed model's meaning of them), then the type's
-    own ``autopilot`` parameters; each leg's horizontal speed is its layer's cruise speed (the missions'
+    own ``autopilot`` parameters (:func:`~planner.flight.vehicle.vehicle_parameters`, which the upload sets on
+    the vehicle); each leg's horizontal speed is its layer's cruise speed (the missions'
     ``DO_CHANGE_SPEED``), each waypoint's acceptance radius ``radius_m`` (the missions' ``param2``, which
     a multicopter flies by; ``None``: ``NAV_ACC_RAD``).
     """
@@ -51,11 +53,7 @@ class Px4MissionTimes(AutopilotTimes):
                  radius_m: float | None = None) -> None:
         super().__init__(network, aircraft, tolerance_m)
         self.radius_m = radius_m
-        base = Px4Parameters.from_parameters({
-            "MPC_Z_V_AUTO_UP": aircraft.climb_rate_m_s, "MPC_Z_V_AUTO_DN": aircraft.descent_rate_m_s,
-            "MPC_Z_VEL_MAX_DN": aircraft.descent_rate_m_s, "MPC_LAND_SPEED": aircraft.land_speed_m_s,
-            "MPC_LAND_ALT2": aircraft.land_alt_low_m}, base=params)
-        self.params = Px4Parameters.from_parameters(dict(aircraft.autopilot), base=base)
+        self.params = Px4Parameters.from_parameters(dict(vehicle_parameters(aircraft, "px4")), base=params)
         self._flown: dict[tuple, np.ndarray] = {}
 
     def shifts(self, legs: Sequence[Leg], hover_after: Collection[int] = ()) -> np.ndarray:
