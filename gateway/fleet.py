@@ -32,6 +32,7 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TaskID, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
+from gateway.beside import Beside
 from gateway.errors import GatewayError, GatewayInputError, LinkError, TransferFailed
 from gateway.driver import Job, drive
 from gateway.fence import ConditionalSetting, fence_parameters
@@ -55,7 +56,9 @@ MISSION_TYPE_ORDER = (MissionType.MISSION, MissionType.FENCE, MissionType.RALLY)
 
 MissionSource = Mission | Callable[[Flavour], Mission]
 #: What a drone's job does after its upload and start: ``then(target, info, report, utc_offset_s)`` yields
-#: more machines on the same link (``zsp fly``'s watch over the flight).
+#: more machines on the same link (``zsp fly``'s watch over the flight). For a target with a departure the
+#: first of them runs beside the start, from before it arms (:mod:`gateway.beside`: its telemetry asked for
+#: and read from then, so that the takeoff is watched from its first instant), and goes on after it.
 Then = Callable[..., Generator]
 
 
@@ -203,14 +206,11 @@ def _drone_script(target: Target, link: Link, report: DroneReport, *, check: boo
     wait = yield WaitHeartbeat(target.system, discovery_timeout, heard=link.heard, where=link.url)
     info = wait.info
     report.system, report.flavour = info.address.system, info.flavour
-    report = yield from transfer_script(target, info, report, own=link.own, timing=link.timing,
-                                        rtt=link.round_trip(info.address.system), check=check, recovery=recovery,
-                                        enable_fence=enable_fence, param_timing=param_timing,
-                                        start_timing=start_timing, utc_offset_s=utc_offset_s,
-                                        home_check=home_check, departures=departures)
-    if then is not None:
-        yield from then(target, info, report, utc_offset_s)
-    return report
+    return (yield from transfer_script(target, info, report, own=link.own, timing=link.timing,
+                                       rtt=link.round_trip(info.address.system), check=check, recovery=recovery,
+                                       enable_fence=enable_fence, param_timing=param_timing,
+                                       start_timing=start_timing, utc_offset_s=utc_offset_s,
+                                       home_check=home_check, departures=departures, then=then))
 
 
 def transfer_script(target: Target, info: VehicleInfo, report: DroneReport, *, own: Address = GCS_ADDRESS,
@@ -218,7 +218,7 @@ def transfer_script(target: Target, info: VehicleInfo, report: DroneReport, *, o
                     recovery: Recovery = Recovery(), enable_fence: bool = True,
                     param_timing: ParamTiming = ParamTiming(), start_timing: StartTiming = StartTiming(),
                     utc_offset_s: float = 0.0, home_check: HomeCheck | None = None,
-                    departures: Departures | None = None):
+                    departures: Departures | None = None, then: Then | None = None):
     """Upload every plan of the target's mission to a found vehicle, verify each by download,
     then (``enable_fence``) set the fence parameters and read each back (:mod:`gateway.fence`), then the
     mission's flight parameters (``Mission.parameters``), each read back.
@@ -239,6 +239,8 @@ def transfer_script(target: Target, info: VehicleInfo, report: DroneReport, *, o
     (:func:`gateway.start.on_vehicle_clock`), which the start is told. With ``departures``, a move posted
     there before the start arms (:mod:`gateway.retime`) re-times it: the new mission uploaded and verified,
     then started at the new time; a cancellation clears the mission and fails the drone ``CANCELLED``.
+    ``then``'s machines follow (:data:`Then`; a started target's first one beside its start, begun anew
+    for each start a move replaces).
     """
     mission = mission_for(target, info.flavour, info.autopilot)
     delay_seq = _start_item(target, mission, info.flavour)
@@ -277,8 +279,13 @@ def transfer_script(target: Target, info: VehicleInfo, report: DroneReport, *, o
         start = StartMission(target.departure.timestamp(), vehicle=info.address, flavour=info.flavour,
                              delay_seq=delay_seq, utc_offset_s=utc_offset_s, own=own, timing=start_timing,
                              drone=target.drone, clock_offset_s=clock_offset)
-        start = yield (start if departures is None else MovableStart(start, departures, target.drone))
+        machine = start if departures is None else MovableStart(start, departures, target.drone)
+        watching = then(target, info, report, utc_offset_s) if then is not None else iter(())
+        companion = next(watching, None)                 # the watch, beside the start from before it arms
+        start = yield (machine if companion is None else Beside(machine, companion))
         moved = getattr(start, "moved", None)
+        if companion is not None and (moved is not None or not start.outcome.result.ok):
+            getattr(companion, "cancel", lambda: None)()   # this start never flew: its watch is dropped
         if moved is not None and moved.departure is None:
             yield from _clear_mission(report, common, f"{target.drone}: stays on the ground: {moved.reason}",
                                       Verdict.CANCELLED)
@@ -292,6 +299,7 @@ def transfer_script(target: Target, info: VehicleInfo, report: DroneReport, *, o
             report.notes.append(f"re-timed to {target.departure.astimezone(timezone.utc):%H:%M:%S.%f} UTC"[:-3])
             yield from _send_plans([(MissionType.MISSION, mission.of_type(MissionType.MISSION))], report,
                                    info.flavour, check=check, recovery=recovery, common=common)
+            report.mission = mission
             continue
         report.start = start.outcome
         if not start.outcome.result.ok:
@@ -300,7 +308,13 @@ def transfer_script(target: Target, info: VehicleInfo, report: DroneReport, *, o
                 yield from _clear_mission(report, common, message, start.outcome.result)
             raise TransferFailed(target.drone, start.outcome.result, message)
         report.notes.append(f"left {start.outcome.late_s:+.2f} s from its departure")
-        break
+        if companion is not None:
+            report.phase = getattr(companion, "phase", report.phase)
+            yield start.rest()
+        yield from watching
+        return report
+    if then is not None:
+        yield from then(target, info, report, utc_offset_s)
     return report
 
 
@@ -444,7 +458,7 @@ def upload_fleet(targets: Sequence[Target], *, timing: Timing = Timing(), signin
     in order. ``utc`` is the UTC clock the departures are read on. With a ``home_check`` a vehicle
     that does not stand at its mission's takeoff point is refused before anything is uploaded to it
     (:mod:`gateway.home`; None: not checked). ``then`` continues each drone's job after its start on
-    the same link (:data:`Then`); ``on_link`` sees each link once opened; ``speedup`` is how fast ``clock``
+    the same link (:data:`Then`; its first machine beside the start, from before the arming); ``on_link`` sees each link once opened; ``speedup`` is how fast ``clock``
     runs against the wall (:func:`gateway.driver.drive`); ``departures`` carries a re-plan's new departures
     to the drones not yet started (:mod:`gateway.retime`)."""
     check_targets(targets)
@@ -480,7 +494,7 @@ def upload_fleet(targets: Sequence[Target], *, timing: Timing = Timing(), signin
 def _reporter(report: DroneReport, on_change: Callable[[DroneReport], None] | None) -> Callable[[Job], None]:
     def changed(job: Job) -> None:
         report.in_flight = getattr(job.machine, "progress", (0, 0))[0]
-        if isinstance(job.machine, (StartMission, MovableStart)) and job.machine.step_shown:
+        if isinstance(job.machine, (StartMission, MovableStart, Beside)) and job.machine.step_shown:
             report.phase = job.machine.phase                # arming, holding, disarming ...
         if job.done:
             elapsed = (job.finished_at or 0.0) - (job.started_at or 0.0)

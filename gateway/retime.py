@@ -84,6 +84,10 @@ class MovableStart:
     def step_shown(self) -> bool:
         return self.start_mission.step_shown
 
+    @property
+    def asking(self) -> bool:
+        return self.start_mission.asking
+
     def _movable(self) -> bool:
         return self.departures.pending(self.drone) and not self.start_mission.step_shown \
             and not self.start_mission.done

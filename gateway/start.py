@@ -508,6 +508,12 @@ class StartMission:
         """Whether the machine has got past waiting for the departure (what a progress display shows)."""
         return self.step not in (None, _Step.WAIT)
 
+    @property
+    def asking(self) -> bool:
+        """Whether a message request of its own awaits its ack (ArduPilot's SYSTEM_TIME and MISSION_CURRENT):
+        a machine beside it asks nothing until then (:mod:`gateway.beside`)."""
+        return self._watch is not None and self._watch.asking
+
     def start(self, now: float) -> list[Message]:
         self.step = _Step.WAIT
         if now > self._last_send:

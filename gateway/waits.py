@@ -169,8 +169,10 @@ class Linger:
 
     @staticmethod
     def between(previous: Machine | None, following: Machine) -> Machine:
-        """``following``, preceded by a Linger when ``previous`` was a transfer."""
-        if previous is None or isinstance(previous, (Linger, WaitHeartbeat)):
+        """``following``, preceded by a Linger when ``previous`` was a transfer (not when ``following`` has
+        run beside it, ``already_started``: :mod:`gateway.beside`)."""
+        if previous is None or isinstance(previous, (Linger, WaitHeartbeat)) \
+                or getattr(following, "already_started", False):
             return following
         return Linger(previous, following)
 

@@ -1,7 +1,7 @@
 """Sans-IO watch over flying vehicles: telemetry, conformance and the planned response, per vehicle and per fleet.
 
-A :class:`Watch` is the machine (:class:`gateway.protocol.Machine`) a drone's job runs once its mission
-has started: it asks the vehicle for its telemetry (:class:`gateway.telemetry.Telemetry`), feeds each
+A :class:`Watch` is the machine (:class:`gateway.protocol.Machine`) a drone's job runs beside its start
+(:mod:`gateway.beside`, from before it arms) and on until the flight ends: it asks the vehicle for its telemetry (:class:`gateway.telemetry.Telemetry`), feeds each
 sample and the clock to the flight's conformance (:class:`missions.conformance.Conformance`, on UTC:
 the driver's clock plus ``utc_offset_s``), and when the flight first becomes nonconforming carries out
 the scenario's policy (:class:`gateway.response.Response`). It ends when the flight has ended (landed
@@ -59,6 +59,15 @@ class Watch:
     @property
     def done(self) -> bool:
         return self.outcome is not None
+
+    @property
+    def phase(self) -> str:
+        return "flying: watched"
+
+    def cancel(self) -> None:
+        """Its flight never left (its start failed, or a move replaced it): it leaves the fleet."""
+        if self._fleet is not None:
+            self._fleet.remove(self)
 
     def start(self, now: float) -> list[Message]:
         return self.telemetry.start(now) + self._after(self.conformance.tick(now + self.offset), now)
@@ -154,6 +163,7 @@ class Watch:
         response = None if self.response is None else _response_json(self.response.outcome, self.offset)
         return {
             "drone": self.drone, "system_id": self.vehicle.system, "state": c.state.value,
+            "watched_from_utc": _rounded(c.watched_from),
             "seconds": {s.value: round(c.seconds_in(s), 3) for s in State if s is not State.ENDED},
             "conforming_share": None if flown == 0 else round(c.seconds_in(State.CONFORMING) / flown, 4),
             "out_s": round(c.out_s(t), 3),
@@ -200,6 +210,11 @@ class FleetWatch:
 
     def add(self, watch: Watch) -> None:
         self.watches[watch.drone] = watch
+
+    def remove(self, watch: Watch) -> None:
+        """Drop ``watch`` (not one that has replaced it since)."""
+        if self.watches.get(watch.drone) is watch:
+            del self.watches[watch.drone]
 
     def subscribe(self, callback: Callable[[dict], None]) -> None:
         """Call ``callback(snapshot)`` once a second, and when a watch ends, from now on."""

@@ -103,6 +103,7 @@ class LegTiming:
 @dataclass
 class _Seen:
     position_t: float | None = None
+    where: tuple[float, float, float] | None = None   # the last position: m east, north, up
     outside: str | None = None       # why the last position is out of the volumes, None: inside
     leg: int = 0                     # the leg flown (the first not yet reached)
     battery_first: int | None = None
@@ -134,14 +135,8 @@ class Conformance:
 
     def position(self, t: float, lat: float, lon: float, alt_m: float) -> list[Transition]:
         seen = self._seen
-        seen.position_t = t
-        x, y = self.plan.local(lat, lon)
-        active = [v for v in self.plan.volumes if v.active(t)]
-        if not active:
-            seen.outside = "no volume of its intent is open now"
-        else:
-            off, volume = min(((v.outside_by_m(x, y, alt_m), v) for v in active), key=lambda pair: pair[0])
-            seen.outside = None if off == 0 else f"{off:.1f} m outside leg {volume.leg} ({volume.kind})"
+        seen.position_t, seen.where = t, (*self.plan.local(lat, lon), alt_m)
+        self._place(t)
         return self.tick(t)
 
     def reached(self, t: float, seq: int) -> list[Transition]:
@@ -206,6 +201,7 @@ class Conformance:
             if t < self.plan.departure_s:
                 return []
             out += self._move(self.plan.departure_s, State.CONFORMING, "departed: its intent is active")
+            self._place(self.plan.departure_s)       # a position seen before: judged in the volumes open now
         rule, cause, since = self._fault(t)
         excursion = self.excursions[-1] if self.excursions and self.excursions[-1].end is None else None
         if cause is not None and excursion is None:
@@ -264,6 +260,11 @@ class Conformance:
 
     # --- what it reports ------------------------------------------------------------------------------------
 
+    @property
+    def watched_from(self) -> float | None:
+        """When it was first evaluated (UTC s; None: not yet): no position is judged missing before."""
+        return self._watched_from
+
     def leg_timings(self) -> list[LegTiming]:
         out = []
         for leg in self.plan.legs:
@@ -318,6 +319,18 @@ class Conformance:
         if seen.outside is not None and not (seen.down and leg is None):
             return "volume", f"outside its volumes: {seen.outside}", seen.position_t
         return None, None, t
+
+    def _place(self, t: float) -> None:
+        """Judge the last position against the volumes of the intent active at ``t``."""
+        seen = self._seen
+        if seen.where is None:
+            return
+        active = [v for v in self.plan.volumes if v.active(t)]
+        if not active:
+            seen.outside = "no volume of its intent is open now"
+        else:
+            off, volume = min(((v.outside_by_m(*seen.where), v) for v in active), key=lambda pair: pair[0])
+            seen.outside = None if off == 0 else f"{off:.1f} m outside leg {volume.leg} ({volume.kind})"
 
     def _current_leg(self):
         """The first timed leg whose end has not been reached (None: every one reached)."""

@@ -25,6 +25,7 @@ from pymavlink import mavutil
 from _deconflict_fixtures import grid_data
 from _flying import collector_spared
 from _gateway_fixtures import takeoffs
+from gateway.dialect import mavlink
 from gateway.fleet import Verdict, upload_fleet
 from gateway.response import Policy
 from gateway.retime import Departures
@@ -75,6 +76,19 @@ class Flown:
 
     def messages(self, name: str, kind: str) -> list[tuple[float, object]]:
         return [(t, m) for t, m in self.tlogs[name] if m.get_type() == kind]
+
+    def watched_before_arming(self, name: str, flavour: str) -> None:
+        """The drone's watch ran before the ground sent the command that arms it (ArduPilot's
+        ``COMPONENT_ARM_DISARM``, PX4's ``MISSION_START``): the conformance was evaluated by then, and the
+        vehicle's positions reached the ground at the asked 5 Hz in the second before (one may be lost to a
+        stall of this loaded machine: at a speed-up of 20 a tenth of a second of it is two of the vehicles')."""
+        system = self.drone(name)["system_id"]
+        arms = {"ardupilot": mavlink.MAV_CMD_COMPONENT_ARM_DISARM, "px4": mavlink.MAV_CMD_MISSION_START}[flavour]
+        armed = next(t for t, m in self.messages(name, "COMMAND_LONG") if m.target_system == system
+                     and m.command == arms)
+        positions = [t for t, m in self.messages(name, "GLOBAL_POSITION_INT") if m.get_srcSystem() == system]
+        assert sum(armed - 1.0 <= t < armed for t in positions) >= 4, (name, armed, positions[:10])
+        assert self.drone(name)["watched_from_utc"] < armed
 
 
 def planned_batteries(scenario: Scenario, placements: dict) -> dict[int, BatterySpec]:

@@ -75,6 +75,19 @@ def test_it_is_activated_at_its_departure():
     assert (move.t, move.old, move.new) == (DEPARTURE, State.PLANNED, State.CONFORMING)
 
 
+def test_a_position_seen_before_the_departure_is_judged_in_the_volumes_open_from_it():
+    """Watched from before its arming: on the ground at home, outside every volume until the takeoff's opens
+    at the departure; no excursion then, and none while it stays there for less than the stale time."""
+    c = Conformance(PLAN)
+    c.position(DEPARTURE - 0.1, *at(0.0), 0.0)
+    assert c.state is State.PLANNED and c.watched_from == DEPARTURE - 0.1
+    assert moves(c.tick(DEPARTURE + EPS)) == [(DEPARTURE, "conforming")]
+    c.tick(DEPARTURE - 0.1 + STALE_S - EPS)
+    assert c.excursions == []
+    c.position(DEPARTURE + 0.5, *at(30.0), 0.0)              # 20 m off the takeoff's volume: out from then
+    assert [(e.rule, e.start) for e in c.excursions] == [("volume", DEPARTURE + 0.5)]
+
+
 def test_no_position_for_longer_than_stale_is_an_excursion_dated_from_the_last_position():
     c = departed(1010.0)
     c.tick(1010.0 + STALE_S - EPS)

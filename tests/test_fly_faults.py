@@ -92,13 +92,15 @@ def _spells_before(flown, drone, first: float) -> list[tuple[float, float]]:
 
 def _reported_as_shown(flown, drone, first: float) -> list[tuple[float, float]]:
     """The monitor's excursions of ``drone`` that began before ``first`` are the tlog's spells (each begun
-    when it shows, ended by the first sample after: within one at 5 Hz); returns the spells."""
+    when it shows, ended by the first sample after: within one at 5 Hz, or, ended by the sample the tlog
+    stamps, up to :data:`STAMP_SKEW_S` before its stamp); returns the spells."""
     spells = _spells_before(flown, drone, first)
     reported = [(e["start_utc"], e["start_utc"] + e["length_s"]) for e in flown.drone(drone)["excursions"]
                 if e["start_utc"] < first - 0.01]                     # the report's times are to the millisecond
     assert len(reported) == len(spells), (reported, spells)
     for (start, end), (shown_start, shown_end) in zip(reported, spells):
-        assert start == pytest.approx(shown_start, abs=0.05) and 0 <= end - shown_end <= SAMPLE_S, (reported, spells)
+        assert start == pytest.approx(shown_start, abs=0.05) and -STAMP_SKEW_S <= end - shown_end <= SAMPLE_S, \
+            (reported, spells)
     return spells
 
 

@@ -206,11 +206,12 @@ def test_two_deconflicted_flights_are_watched_end_to_end_and_a_paused_one_is_lan
               f"{[(e['rule'], round(e['start_utc'] - start.timestamp(), 2), e['length_s']) for e in drone['excursions']]}; "
               f"legs {[(leg['kind'], leg['lateness_s'], leg['in_window']) for leg in drone['legs']]}")
 
+    # each watched from before its arming: its streams asked for beside the start, read from then
+    for drone in ("a", "b"):
+        flown.watched_before_arming(drone, "ardupilot")
+
     # a: conforming throughout, landed and disarmed, never answered; out only as its takeoff ended a fraction
-    # of a second early. (tests/test_fly_faults.py's _undisturbed also wants every gap of the tlog's positions
-    # from the departure reported: here the watch begins only once the start saw the mission past its
-    # NAV_DELAY, after the departure, and its first position came 0.7 s after it, under the 1 s the rule
-    # allows a watch that has just begun; the tlog's previous one was the home check's, minutes before.)
+    # of a second early.
     a = flown.drone("a")
     assert [(t["to"], t["cause"]) for t in a["transitions"]] == [
         ("conforming", "departed: its intent is active"), ("ended", "landed and disarmed")], a

@@ -1,15 +1,15 @@
 """The flying job: each uploaded, started drone watched against its 4-D plan until it lands, and the record.
 
-:func:`watch_flights` is what ``zsp fly`` hands :func:`gateway.fleet.upload_fleet` as ``then``: once a
-drone's mission has started, its job goes on, on the same link, with a :class:`gateway.watch.Watch` of
-its flight against its :func:`missions.plan4d.planned_flight` (its placement in the plan and the
+:func:`watch_flights` is what ``zsp fly`` hands :func:`gateway.fleet.upload_fleet` as ``then``: beside a
+drone's start, from before it arms (:mod:`gateway.beside`: the takeoff watched from its first instant), and
+on until it has landed, its job runs, on the same link, a :class:`gateway.watch.Watch` of its flight against its :func:`missions.plan4d.planned_flight` (its placement in the plan and the
 mission as uploaded to its autopilot, whose item seqs its reports name). :func:`conformance_report` and :func:`conformance_table` are the
 record of the fleet once flown.
 
 With a :class:`zsp.replanning.Replanning` every transition also goes to it: a drone that falls out
 has the fleet re-planned (its reservations replaced by what it will now fly, the flights not yet left
 that would meet it re-timed); a re-timed drone is watched against its new placement, read from
-``placements`` when it starts.
+``placements`` when its new start begins.
 """
 
 from __future__ import annotations
@@ -87,7 +87,6 @@ def watch_flights(scenario: Scenario, start: datetime, placements: dict, fleet: 
                               horizontal_m=settings.separation.horizontal_m, vertical_m=settings.separation.vertical_m,
                               level=settings.conflict_possibility, home_altitude_m=mission.home.alt if amsl else 0.0,
                               battery_wh=scenario.aircraft_of(drones[target.drone]).battery_wh)
-        report.phase = "flying: watched"
         yield Watch(plan, info.address, info.flavour, policy, utc_offset_s=utc_offset_s, rate_hz=rate_hz,
                     until=None if until_utc is None else until_utc - utc_offset_s, fleet=fleet,
                     on_transition=transition if told else None)
