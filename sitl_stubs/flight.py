@@ -51,13 +51,17 @@ second otherwise, the stub's saving) and a breach switches to the return ``FENCE
 PX4 vehicles fly PX4's model (``COM_SPOOLUP_TIME`` after arming before the climb): every item reached is
 reported once (``MavlinkMissionManager::send`` repeats the last one up to 10 times at 1 Hz, not
 simulated), ``NAV_LAND`` once landed, and the vehicle disarms ``COM_DISARM_LAND`` after; its fence and
-its Return mode are not simulated (a mission's ``NAV_RETURN_TO_LAUNCH`` flies ArduCopter's RTL).
+its Return mode are not simulated (a mission's ``NAV_RETURN_TO_LAUNCH`` flies ArduCopter's RTL). The PX4
+model of a long mission takes a fifth of a second to compute, seconds of a sped-up vehicle's clock in which
+a real PX4 has long answered ``MISSION_START`` and goes on streaming: so it is computed ahead, off the
+peer's pump thread, once the mission and parameters are quiet (:func:`prepare`, :func:`flight_model`).
 """
 
 from __future__ import annotations
 
 import bisect
 import enum
+import functools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
@@ -68,6 +72,7 @@ from gateway.dialect import mavlink
 from missions.items import Command, Flavour, Frame, Home, MissionItem
 from planner.flight import autopilot, px4
 from planner.flight.autopilot import NavParameters
+from planner.errors import FlightModelError
 from planner.flight.px4 import Px4Parameters
 from sitl_stubs.failsafe import (FENCE_CHECK_S, RTL_AND_LAND, SRTL_SAVE_S, Fence, Return, breach_text, plan_mode,
                                  plan_return)
@@ -198,19 +203,7 @@ class Flight:
         self.route, self.setup = route, setup
         self.ardupilot = setup.flavour is Flavour.ARDUPILOT
         self.start, self.armed_at = start, armed_at
-        # a route that does not land is flown as if it landed below its last waypoint, up to that waypoint
-        extra = [] if route.lands else [(*route.points[-1][:2], 0.0)]
-        points = [*route.points, *extra]
-        speeds = _slowed_speeds([*route.speeds, *(route.speeds[-1:] if extra else [])], setup.speed_factor)
-        holds = [*route.holds, *([0.0] if extra else [])]
-        if self.ardupilot:
-            self.model = autopilot.fly_path(points, speeds, params=_slowed(setup.params, _ARDUPILOT_SPEEDS,
-                                                                           setup.speed_factor),
-                                            holds_s=holds, armed_s=start - armed_at)
-        else:
-            self.model = px4.fly_path(points, speeds, params=_slowed(setup.px4, _PX4_SPEEDS, setup.speed_factor),
-                                      holds_s=holds, armed_s=start - armed_at,
-                                      radii_m=[*route.radii, *([None] if extra else [])])
+        self.model = flight_model(*_model_inputs(route, setup, start - armed_at))
         #: hovering at its last waypoint from then on (a route that does not land), else None
         self._hover_from = None if route.lands else self.start + self.model.reached_s[len(route.points) - 1]
         self._return: Return | None = None
@@ -378,6 +371,42 @@ class Flight:
 _ARDUPILOT_SPEEDS = ("WPNAV_SPEED", "WPNAV_SPEED_UP", "WPNAV_SPEED_DN", "LAND_SPEED", "LAND_SPEED_HIGH")
 _PX4_SPEEDS = ("MPC_XY_CRUISE", "MPC_XY_VEL_MAX", "MPC_Z_V_AUTO_UP", "MPC_Z_V_AUTO_DN", "MPC_Z_VEL_MAX_DN",
                "MPC_TKO_SPEED", "MPC_LAND_SPEED")
+
+
+@functools.lru_cache(maxsize=64)
+def flight_model(ardupilot: bool, points: tuple, speeds: tuple, holds: tuple, radii: tuple, params, armed_s: float):
+    """The firmware's model of one flight (:func:`planner.flight.autopilot.fly_path` or
+    :func:`planner.flight.px4.fly_path`), kept for the same inputs: a flight computed ahead
+    (:func:`prepare`) is taken as it is when the vehicle starts it. Read-only once made."""
+    if ardupilot:
+        return autopilot.fly_path(list(points), list(speeds), params=params, holds_s=list(holds), armed_s=armed_s)
+    return px4.fly_path(list(points), list(speeds), params=params, holds_s=list(holds), armed_s=armed_s,
+                        radii_m=list(radii))
+
+
+def prepare(route: Route, setup: FlightSetup) -> None:
+    """Compute ahead the flight a PX4 flies when ``MISSION_START`` arms it and starts ``route`` at once
+    (armed at its start): the firmware answers that command at once and spools up, where the model takes
+    a fifth of a second of this machine's time for a long mission, seconds of a sped-up vehicle's clock
+    during which it would say nothing (:class:`sitl_stubs.peer.Peer` calls this off its pump thread once
+    the mission and parameters have settled). Nothing for ArduPilot, whose arming time varies."""
+    if setup.flavour is not Flavour.ARDUPILOT and not setup.grounded:
+        try:
+            flight_model(*_model_inputs(route, setup, 0.0))
+        except FlightModelError:
+            pass                                     # the start finds it cannot be flown (Launch._fly)
+
+
+def _model_inputs(route: Route, setup: FlightSetup, armed_s: float) -> tuple:
+    """:func:`flight_model`'s arguments for ``route`` flown with ``setup``, armed ``armed_s`` before: a route
+    that does not land is flown as if it landed below its last waypoint, up to that waypoint."""
+    extra = [] if route.lands else [(*route.points[-1][:2], 0.0)]
+    speeds = _slowed_speeds([*route.speeds, *(route.speeds[-1:] if extra else [])], setup.speed_factor)
+    ardupilot = setup.flavour is Flavour.ARDUPILOT
+    params = _slowed(setup.params, _ARDUPILOT_SPEEDS, setup.speed_factor) if ardupilot else \
+        _slowed(setup.px4, _PX4_SPEEDS, setup.speed_factor)
+    return (ardupilot, (*route.points, *extra), tuple(speeds), (*route.holds, *([0.0] if extra else [])),
+            (*route.radii, *([None] if extra else [])), params, armed_s)
 
 
 def _slowed(params, names: tuple[str, ...], factor: float):

@@ -107,7 +107,7 @@ from missions.items import Command, Flavour, MissionItem
 from planner.errors import FlightModelError
 from sitl_stubs.battery import Battery
 from sitl_stubs.failsafe import AUTO, LAND, LOITER, RTL, SMART_RTL_MODE
-from sitl_stubs.flight import ON_GROUND, Flight, FlightSetup, Kind, mission_route
+from sitl_stubs.flight import ON_GROUND, Flight, FlightSetup, Kind, Route, mission_route
 from sitl_stubs.position import GLOBAL_POSITION_INT, HOME_POSITION, POSITION_MESSAGES, Position
 
 #: ``MAV_RESULT`` values.
@@ -484,6 +484,16 @@ class Launch:
             self._disarm_at = None
             self._fly(items, index, now)
         return []
+
+    def upcoming(self) -> tuple[Route, FlightSetup] | None:
+        """The route and set-up a PX4's ``MISSION_START`` would fly now (its first item a takeoff: it arms and
+        takes off at once), for :func:`sitl_stubs.flight.prepare`; None for ArduPilot or another mission."""
+        items = self._real_items()
+        if self.flavour is Flavour.ARDUPILOT or self._setup is None or self.armed or not items \
+                or items[0].command != Command.NAV_TAKEOFF:
+            return None
+        setup = self._setup()
+        return mission_route(items, 0, setup.home), setup
 
     def _fly(self, items: tuple[MissionItem, ...], index: int, now: float) -> None:
         """Fly the mission from its takeoff at ``index`` (a mission the model cannot fly: not at all)."""

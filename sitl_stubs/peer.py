@@ -40,6 +40,7 @@ import selectors
 import socket
 import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from typing import Any, Callable
@@ -55,7 +56,7 @@ from planner.flight.autopilot import DEFAULTS, NavParameters
 from planner.flight.px4 import Px4Parameters
 from sitl_stubs.battery import Battery, BatterySpec
 from sitl_stubs.failsafe import Fence
-from sitl_stubs.flight import FlightSetup
+from sitl_stubs.flight import FlightSetup, prepare
 from sitl_stubs.launch import MISSION_CURRENT, STREAMED, Launch
 from sitl_stubs.options import SPEEDUPS, TRANSPORTS
 from sitl_stubs.params import PARAM_MESSAGES, ParamServer, Value
@@ -66,6 +67,8 @@ HOST = "127.0.0.1"
 #: The navigation parameters a simulated vehicle flies with (those of its table it has).
 NAV_PARAMETERS = tuple(f.name for f in fields(NavParameters))
 PX4_PARAMETERS = tuple(f.name for f in fields(Px4Parameters))
+#: s of the vehicle's clock without a mission or parameter message before its next flight is computed ahead.
+PREPARE_AFTER_S = 1.0
 #: MAVLink messages accepted unsigned on a signed link (ArduPilot's exception).
 UNSIGNED_ALLOWED = frozenset({mavlink.MAVLINK_MSG_ID_RADIO_STATUS})
 #: MAV_PROTOCOL_CAPABILITY bits in AUTOPILOT_VERSION.
@@ -253,6 +256,10 @@ class Peer:
         #: Worked out again after each message to it and each run, so that a turn of the pump costs what
         #: the vehicles spoken to or due need, not a look at every vehicle behind the port.
         self._wake = {v.address.system: -math.inf for v in self.vehicles}
+        #: When to compute ahead the flight each vehicle's mission start would fly (its mission and parameters
+        #: quiet for PREPARE_AFTER_S), and the thread that does (sitl_stubs.flight.prepare).
+        self._prepare_at: dict[int, float] = {}
+        self._preparer: ThreadPoolExecutor | None = None
         self._remotes: dict[Any, _Remote] = {}
         self._sock: socket.socket | None = None
         self._wake_r: socket.socket | None = None
@@ -360,6 +367,7 @@ class Peer:
             self._close()
             raise PeerStartError(f"peer: cannot open {self.transport} port {self._requested_port} on {HOST}: "
                                  f"{exc.strerror or exc}") from exc
+        self._preparer = ThreadPoolExecutor(max_workers=1, thread_name_prefix=f"sitl-peer-{self.port}-prepare")
         self._thread = threading.Thread(target=self._run, name=f"sitl-peer-{self.port}", daemon=True)
         self._thread.start()
         return self
@@ -377,6 +385,8 @@ class Peer:
             if self._thread.is_alive():
                 self._close()  # a stuck pump still gives its sockets back (it fails on them and ends)
                 raise PeerError(f"peer: pump thread did not stop within {timeout} s")
+        if self._preparer is not None:
+            self._preparer.shutdown(wait=True, cancel_futures=True)
         self._close()
         if self._errors:
             errors, self._errors = self._errors, []
@@ -581,8 +591,10 @@ class Peer:
                 self._send(vehicle, self._launches[vehicle.address.system].timesync(message, now), now)
             elif isinstance(message, PARAM_MESSAGES):
                 self._send(vehicle, self._params[vehicle.address.system].receive(source, message, now), now)
+                self._prepare_at[vehicle.address.system] = now + PREPARE_AFTER_S
             else:
                 self._send(vehicle, vehicle.receive(source, message, now), now)
+                self._prepare_at[vehicle.address.system] = now + PREPARE_AFTER_S
         wake = self._wake
         for system, vehicle in spoken_to.items():      # a message may have set, moved or ended its timers
             wake[system] = self._next_wake(vehicle)
@@ -607,6 +619,11 @@ class Peer:
             self._send(vehicle, position.on_timeout(now), now)
         if vehicle.alive and (deadline := launch.next_deadline()) is not None and now >= deadline:
             self._send(vehicle, [*launch.on_timeout(now), *self._unasked_current(vehicle, launch)], now)
+        if now >= self._prepare_at.get(system, math.inf):
+            del self._prepare_at[system]
+            upcoming = launch.upcoming()
+            if upcoming is not None and self._preparer is not None:
+                self._preparer.submit(prepare, *upcoming)
         if now >= self._next_beat[system]:
             self._next_beat[system] = now + self.heartbeat_period_s
             if vehicle.alive:
@@ -617,11 +634,11 @@ class Peer:
         self._wake[system] = self._next_wake(vehicle)
 
     def _next_wake(self, vehicle: Vehicle) -> float:
-        """When the vehicle's soonest timer falls due: its mission service's, its heartbeat's and, while it
-        is alive (a crashed vehicle says nothing), its parameter stream's, position's, launch's and message
+        """When the vehicle's soonest timer falls due: its mission service's, its heartbeat's, its next flight's
+        computing ahead and, while it is alive (a crashed vehicle says nothing), its parameter stream's, position's, launch's and message
         streams'."""
         system = vehicle.address.system
-        timers = [vehicle.next_deadline(), self._next_beat[system]]
+        timers = [vehicle.next_deadline(), self._next_beat[system], self._prepare_at.get(system)]
         if vehicle.alive:
             launch = self._launches[system]
             timers += [self._params[system].next_deadline(), self._positions[system].next_deadline(),

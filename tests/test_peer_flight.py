@@ -187,6 +187,25 @@ def test_each_flavour_flies_its_own_firmware_s_model():
             assert reported[seq] == pytest.approx(expected[seq], abs=1e-6), (flavour, seq)
 
 
+def test_a_px4_s_next_flight_computed_ahead_is_the_one_its_mission_start_flies():
+    """sitl_stubs.flight.prepare on what the launch would fly (Launch.upcoming), then MISSION_START: the flight
+    takes the model computed ahead (the very object, not computed again), and it is the model of its route."""
+    from planner.flight import px4
+    from sitl_stubs.flight import flight_model, prepare
+
+    items = mission(Flavour.PX4, speed=7.5)
+    setup = FlightSetup(Flavour.PX4, HOME, DEFAULTS, lambda name, default: default)
+    launch = Launch(Flavour.PX4, lambda: items, None, setup=lambda: setup, position=Position(Flavour.PX4, HOME))
+    route, upcoming = launch.upcoming()
+    prepare(route, upcoming)
+    computed = flight_model.cache_info().misses
+    result, _ = launch.command(CommandLong(1, 1, mavlink.MAV_CMD_MISSION_START, 0, 0.0, 0.0), 3.0)
+    assert result == mavlink.MAV_RESULT_ACCEPTED and flight_model.cache_info().misses == computed
+    own = px4.fly_path(route.points, route.speeds, params=setup.px4, holds_s=route.holds, armed_s=0.0,
+                       radii_m=route.radii)
+    assert launch.flight.model.reached_s == pytest.approx(own.reached_s) and launch.upcoming() is None   # armed
+
+
 def test_a_mission_without_a_landing_hovers_at_its_last_waypoint():
     flown = Flown(mission(end=None), until=200.0)
     assert [m.seq for _, m in flown.of(MissionItemReached)] == [2, 3, 4, 5]
