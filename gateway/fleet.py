@@ -9,7 +9,9 @@ it unless it stands at its mission's takeoff point (:mod:`gateway.home`), upload
 rally points when it has them, then — unless ``verify=False`` — download each
 plan again and compare every field, and finally switch the uploaded fence on through
 the autopilot's fence parameters (:mod:`gateway.fence`), each set and read back
-(:class:`gateway.params.SetParam`), and for a target with a ``departure`` start its mission at that
+(:class:`gateway.params.SetParam`), then the parameters the mission's times assume (``Mission.parameters``:
+the aircraft's climb, descent and landing rates; one the vehicle refuses fails that drone,
+``PARAMETERS_NOT_SET``), and for a target with a ``departure`` start its mission at that
 time (:mod:`gateway.start`). One drone's failure never stops the others;
 :func:`upload_fleet` returns one :class:`DroneReport` per drone, in target order.
 
@@ -30,6 +32,7 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TaskID, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
+from gateway.beside import Beside
 from gateway.errors import GatewayError, GatewayInputError, LinkError, TransferFailed
 from gateway.driver import Job, drive
 from gateway.fence import ConditionalSetting, fence_parameters
@@ -53,7 +56,9 @@ MISSION_TYPE_ORDER = (MissionType.MISSION, MissionType.FENCE, MissionType.RALLY)
 
 MissionSource = Mission | Callable[[Flavour], Mission]
 #: What a drone's job does after its upload and start: ``then(target, info, report, utc_offset_s)`` yields
-#: more machines on the same link (``zsp fly``'s watch over the flight).
+#: more machines on the same link (``zsp fly``'s watch over the flight). For a target with a departure the
+#: first of them runs beside the start, from before it arms (:mod:`gateway.beside`: its telemetry asked for
+#: and read from then, so that the takeoff is watched from its first instant), and goes on after it.
 Then = Callable[..., Generator]
 
 
@@ -67,6 +72,7 @@ class Verdict(enum.Enum):
     NOT_FOUND = "drone not found"
     LINK_ERROR = "link error"
     FENCE_NOT_ENABLED = "fence parameters not set"
+    PARAMETERS_NOT_SET = "flight parameters not set"
     CANCELLED = "kept on the ground by a re-plan"
 
     @property
@@ -109,7 +115,7 @@ class DroneReport:
     verified: bool | None = None
     seconds: float = 0.0
     notes: list[str] = field(default_factory=list)
-    #: The fence parameters set and read back, in the order they were set.
+    #: The fence parameters and then the mission's flight parameters set and read back, in the order they were set.
     parameters: dict[str, float | int] = field(default_factory=dict)
     done_items: int = 0      # items of the finished transfers
     in_flight: int = 0       # items of the running transfer so far
@@ -200,14 +206,11 @@ def _drone_script(target: Target, link: Link, report: DroneReport, *, check: boo
     wait = yield WaitHeartbeat(target.system, discovery_timeout, heard=link.heard, where=link.url)
     info = wait.info
     report.system, report.flavour = info.address.system, info.flavour
-    report = yield from transfer_script(target, info, report, own=link.own, timing=link.timing,
-                                        rtt=link.round_trip(info.address.system), check=check, recovery=recovery,
-                                        enable_fence=enable_fence, param_timing=param_timing,
-                                        start_timing=start_timing, utc_offset_s=utc_offset_s,
-                                        home_check=home_check, departures=departures)
-    if then is not None:
-        yield from then(target, info, report, utc_offset_s)
-    return report
+    return (yield from transfer_script(target, info, report, own=link.own, timing=link.timing,
+                                       rtt=link.round_trip(info.address.system), check=check, recovery=recovery,
+                                       enable_fence=enable_fence, param_timing=param_timing,
+                                       start_timing=start_timing, utc_offset_s=utc_offset_s,
+                                       home_check=home_check, departures=departures, then=then))
 
 
 def transfer_script(target: Target, info: VehicleInfo, report: DroneReport, *, own: Address = GCS_ADDRESS,
@@ -215,9 +218,10 @@ def transfer_script(target: Target, info: VehicleInfo, report: DroneReport, *, o
                     recovery: Recovery = Recovery(), enable_fence: bool = True,
                     param_timing: ParamTiming = ParamTiming(), start_timing: StartTiming = StartTiming(),
                     utc_offset_s: float = 0.0, home_check: HomeCheck | None = None,
-                    departures: Departures | None = None):
+                    departures: Departures | None = None, then: Then | None = None):
     """Upload every plan of the target's mission to a found vehicle, verify each by download,
-    then (``enable_fence``) set the fence parameters and read each back (:mod:`gateway.fence`).
+    then (``enable_fence``) set the fence parameters and read each back (:mod:`gateway.fence`), then the
+    mission's flight parameters (``Mission.parameters``), each read back.
     With a ``home_check`` the vehicle's home and position are read first (:class:`gateway.home.ReadHome`):
     one that does not stand at its mission's takeoff point, or tells no home, fails with nothing uploaded.
 
@@ -235,6 +239,8 @@ def transfer_script(target: Target, info: VehicleInfo, report: DroneReport, *, o
     (:func:`gateway.start.on_vehicle_clock`), which the start is told. With ``departures``, a move posted
     there before the start arms (:mod:`gateway.retime`) re-times it: the new mission uploaded and verified,
     then started at the new time; a cancellation clears the mission and fails the drone ``CANCELLED``.
+    ``then``'s machines follow (:data:`Then`; a started target's first one beside its start, begun anew
+    for each start a move replaces).
     """
     mission = mission_for(target, info.flavour, info.autopilot)
     delay_seq = _start_item(target, mission, info.flavour)
@@ -266,13 +272,20 @@ def transfer_script(target: Target, info: VehicleInfo, report: DroneReport, *, o
     yield from _enable_fence(report, fence_settings, vehicle=info.address, own=own, drone=target.drone,
                              encoding=Encoding.for_flavour(info.flavour), timing=param_timing)
     report.notes.extend(fence_notes)
+    yield from _hold_flight_parameters(report, mission.parameters, vehicle=info.address, own=own, drone=target.drone,
+                                       encoding=Encoding.for_flavour(info.flavour), timing=param_timing)
     while target.departure is not None:
         report.phase = f"waiting for its departure at {target.departure.astimezone(timezone.utc):%H:%M:%S} UTC"
         start = StartMission(target.departure.timestamp(), vehicle=info.address, flavour=info.flavour,
                              delay_seq=delay_seq, utc_offset_s=utc_offset_s, own=own, timing=start_timing,
                              drone=target.drone, clock_offset_s=clock_offset)
-        start = yield (start if departures is None else MovableStart(start, departures, target.drone))
+        machine = start if departures is None else MovableStart(start, departures, target.drone)
+        watching = then(target, info, report, utc_offset_s) if then is not None else iter(())
+        companion = next(watching, None)                 # the watch, beside the start from before it arms
+        start = yield (machine if companion is None else Beside(machine, companion))
         moved = getattr(start, "moved", None)
+        if companion is not None and (moved is not None or not start.outcome.result.ok):
+            getattr(companion, "cancel", lambda: None)()   # this start never flew: its watch is dropped
         if moved is not None and moved.departure is None:
             yield from _clear_mission(report, common, f"{target.drone}: stays on the ground: {moved.reason}",
                                       Verdict.CANCELLED)
@@ -286,6 +299,7 @@ def transfer_script(target: Target, info: VehicleInfo, report: DroneReport, *, o
             report.notes.append(f"re-timed to {target.departure.astimezone(timezone.utc):%H:%M:%S.%f} UTC"[:-3])
             yield from _send_plans([(MissionType.MISSION, mission.of_type(MissionType.MISSION))], report,
                                    info.flavour, check=check, recovery=recovery, common=common)
+            report.mission = mission
             continue
         report.start = start.outcome
         if not start.outcome.result.ok:
@@ -294,7 +308,13 @@ def transfer_script(target: Target, info: VehicleInfo, report: DroneReport, *, o
                 yield from _clear_mission(report, common, message, start.outcome.result)
             raise TransferFailed(target.drone, start.outcome.result, message)
         report.notes.append(f"left {start.outcome.late_s:+.2f} s from its departure")
-        break
+        if companion is not None:
+            report.phase = getattr(companion, "phase", report.phase)
+            yield start.rest()
+        yield from watching
+        return report
+    if then is not None:
+        yield from then(target, info, report, utc_offset_s)
     return report
 
 
@@ -371,11 +391,31 @@ def _fence_settings(drone: str, mission: Mission, flavour: Flavour):
         raise TransferFailed(drone, Verdict.FENCE_NOT_ENABLED, f"{drone}: {exc}") from exc
 
 
-def _enable_fence(report: DroneReport, settings, *, drone: str, **common):
-    """Set each fence parameter and read it back; the first that fails fails the drone, named.
-    A :class:`~gateway.fence.ConditionalSetting` is read first and set only where its ``decide``
-    says so (its type then known); what it keeps, and why, becomes one note."""
-    kept = []
+def _enable_fence(report: DroneReport, settings, **common):
+    """Set each fence parameter and read it back (:func:`_set_parameters`); one note says what is on, one
+    what the failsafes keep, and why."""
+    done, kept = yield from _set_parameters(report, settings, verdict=Verdict.FENCE_NOT_ENABLED,
+                                            failure="fence not enabled", **common)
+    if settings:
+        report.notes.append("fence on: " + ", ".join(f"{n}={v:g}" for n, v in done.items()))
+    if kept:
+        report.notes.append("failsafe: " + "; ".join(kept))
+
+
+def _hold_flight_parameters(report: DroneReport, settings, **common):
+    """Set each parameter the mission's times assume (``Mission.parameters``) and read it back; one note."""
+    done, _ = yield from _set_parameters(report, settings, verdict=Verdict.PARAMETERS_NOT_SET,
+                                         failure="flight parameters not set", **common)
+    if settings:
+        report.notes.append("flies as planned with: " + ", ".join(f"{n}={v:g}" for n, v in done.items()))
+
+
+def _set_parameters(report: DroneReport, settings, *, verdict: Verdict, failure: str, drone: str, **common):
+    """Set each ``(name, value)`` and read it back, into ``report.parameters``; the first that fails fails the
+    drone with ``verdict``, its message after ``failure``. A :class:`~gateway.fence.ConditionalSetting` is
+    read first and set only where its ``decide`` says so (its type then known). Returns the values read
+    back and the reasons of what was kept."""
+    done, kept = {}, []
     for setting in settings:
         name, value = setting
         report.phase = f"setting {name}"
@@ -384,7 +424,7 @@ def _enable_fence(report: DroneReport, settings, *, drone: str, **common):
             read = yield ReadParam(name, drone=drone, **common)
             report.retries += read.outcome.retries
             if not read.outcome.result.ok:
-                raise TransferFailed(drone, Verdict.FENCE_NOT_ENABLED, f"fence not enabled: {read.outcome.message}")
+                raise TransferFailed(drone, verdict, f"{failure}: {read.outcome.message}")
             apply, why = setting.decide(read.outcome.parameter.value)
             kept += [why] if why else []
             if not apply:
@@ -393,12 +433,9 @@ def _enable_fence(report: DroneReport, settings, *, drone: str, **common):
         step = yield SetParam(name, value, param_type=param_type, drone=drone, **common)
         report.retries += step.outcome.retries
         if not step.outcome.result.ok:
-            raise TransferFailed(drone, Verdict.FENCE_NOT_ENABLED, f"fence not enabled: {step.outcome.message}")
-        report.parameters[name] = step.outcome.parameter.value
-    if settings:
-        report.notes.append("fence on: " + ", ".join(f"{n}={v:g}" for n, v in report.parameters.items()))
-    if kept:
-        report.notes.append("failsafe: " + "; ".join(kept))
+            raise TransferFailed(drone, verdict, f"{failure}: {step.outcome.message}")
+        done[name] = report.parameters[name] = step.outcome.parameter.value
+    return done, kept
 
 
 def _account(report: DroneReport, machine: Download, prefix: str = "") -> None:
@@ -421,7 +458,7 @@ def upload_fleet(targets: Sequence[Target], *, timing: Timing = Timing(), signin
     in order. ``utc`` is the UTC clock the departures are read on. With a ``home_check`` a vehicle
     that does not stand at its mission's takeoff point is refused before anything is uploaded to it
     (:mod:`gateway.home`; None: not checked). ``then`` continues each drone's job after its start on
-    the same link (:data:`Then`); ``on_link`` sees each link once opened; ``speedup`` is how fast ``clock``
+    the same link (:data:`Then`; its first machine beside the start, from before the arming); ``on_link`` sees each link once opened; ``speedup`` is how fast ``clock``
     runs against the wall (:func:`gateway.driver.drive`); ``departures`` carries a re-plan's new departures
     to the drones not yet started (:mod:`gateway.retime`)."""
     check_targets(targets)
@@ -457,7 +494,7 @@ def upload_fleet(targets: Sequence[Target], *, timing: Timing = Timing(), signin
 def _reporter(report: DroneReport, on_change: Callable[[DroneReport], None] | None) -> Callable[[Job], None]:
     def changed(job: Job) -> None:
         report.in_flight = getattr(job.machine, "progress", (0, 0))[0]
-        if isinstance(job.machine, (StartMission, MovableStart)) and job.machine.step_shown:
+        if isinstance(job.machine, (StartMission, MovableStart, Beside)) and job.machine.step_shown:
             report.phase = job.machine.phase                # arming, holding, disarming ...
         if job.done:
             elapsed = (job.finished_at or 0.0) - (job.started_at or 0.0)

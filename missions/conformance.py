@@ -150,7 +150,7 @@ class Conformance:
     def position(self, t: float, lat: float, lon: float, alt_m: float) -> list[Transition]:
         seen = self._seen
         seen.position_t, seen.where = t, (lat, lon, alt_m)
-        seen.outside = self._outside(seen.position_t, *seen.where)
+        self._place(t)
         return self.tick(t)
 
     def reached(self, t: float, seq: int) -> list[Transition]:
@@ -215,7 +215,7 @@ class Conformance:
         self.plan, self._spent_s = plan, self._out_s
         seen = self._seen
         if seen.where is not None:                        # where it last was, judged against the new volumes
-            seen.outside = self._outside(seen.position_t, *seen.where)
+            self._place(seen.position_t)
         self._budget_s = (1.0 - MIN_CONFORMANCE) * max(plan.arrival_s - t, 0.0)
         self.plans.append(PlanChange(t, cause))
         return self.tick(t)
@@ -236,6 +236,7 @@ class Conformance:
             if t < self.plan.departure_s:
                 return []
             out += self._move(self.plan.departure_s, State.CONFORMING, "departed: its intent is active")
+            self._place(self.plan.departure_s)       # a position seen before: judged in the volumes open now
         rule, cause, since = self._fault(t)
         excursion = self.excursions[-1] if self.excursions and self.excursions[-1].end is None else None
         if cause is not None and excursion is None:
@@ -298,6 +299,11 @@ class Conformance:
 
     # --- what it reports ------------------------------------------------------------------------------------
 
+    @property
+    def watched_from(self) -> float | None:
+        """When it was first evaluated (UTC s; None: not yet): no position is judged missing before."""
+        return self._watched_from
+
     def leg_timings(self) -> list[LegTiming]:
         out = []
         for leg in self.plan.legs:
@@ -353,14 +359,19 @@ class Conformance:
             return "volume", f"outside its volumes: {seen.outside}", seen.position_t
         return None, None, t
 
-    def _outside(self, t: float, lat: float, lon: float, alt_m: float) -> str | None:
-        """Why a position at ``t`` is out of the plan's volumes open then (None: inside one)."""
+    def _place(self, t: float) -> None:
+        """Judge the last position against the plan's volumes open at ``t``."""
+        seen = self._seen
+        if seen.where is None:
+            return
+        lat, lon, alt_m = seen.where
         x, y = self.plan.local(lat, lon)
         active = [v for v in self.plan.volumes if v.active(t)]
         if not active:
-            return "no volume of its intent is open now"
-        off, volume = min(((v.outside_by_m(x, y, alt_m), v) for v in active), key=lambda pair: pair[0])
-        return None if off == 0 else f"{off:.1f} m outside leg {volume.leg} ({volume.kind})"
+            seen.outside = "no volume of its intent is open now"
+        else:
+            off, volume = min(((v.outside_by_m(x, y, alt_m), v) for v in active), key=lambda pair: pair[0])
+            seen.outside = None if off == 0 else f"{off:.1f} m outside leg {volume.leg} ({volume.kind})"
 
     def _current_leg(self):
         """The first timed leg whose end has not been reached (None: every one reached)."""
