@@ -9,7 +9,8 @@ stated directly in space and time:
   apart: in opposite directions they conflict when their occupancy intervals overlap (head-on); in
   the same direction unless one enters and leaves at least the headway after the other (same piece);
 * two node passages (the time a drone is within the horizontal minimum of a node, along its track,
-  at its slowest speed) at one ground node and altitudes less than the vertical minimum apart
+  at the slowest speed of its horizontal legs that far from the node along its track, or of all of
+  them where a vertical leg or the route's end is that near) at one ground node and altitudes less than the vertical minimum apart
   conflict when they overlap (crossing);
 * a vertical leg at a ground node, flown at constant rate between its α-cuts (it is at the fraction
   ``f`` of its climb or descent at some time from ``(1 - f) lo(E) + f lo(X)`` to ``(1 - f) hi(E) + f
@@ -63,8 +64,29 @@ def segments(flight, horizontal_m: float, vertical_m: float, level: float) -> li
         arrive = times[k - 1][2] if k > 0 else times[0][0]
         leave = times[k][1] if k < len(legs) else times[-1][3]
         altitude = F(legs[touching[0]].altitude_from_m)
-        out.append(("node", node[1], altitude, arrive - clear, leave + clear))
+        near = _node_clear(legs, times, flat, k, F(horizontal_m), clear)
+        out.append(("node", node[1], altitude, arrive - near, leave + near))
     return out
+
+
+def _node_clear(legs, times, flat, k, distance: F, otherwise: F) -> F:
+    """The time to fly ``distance`` at the slowest speed (``length / hi``) of the horizontal legs within
+    it of node ``k`` along the track, either side; ``otherwise`` where a side reaches a vertical leg or
+    the route's end first."""
+    slowest = []
+    for side in (range(k - 1, -1, -1), range(k, len(legs))):
+        left = distance
+        for j in side:
+            if not flat[j]:
+                return otherwise
+            length = F(legs[j].horizontal_m)
+            slowest.append(length / (times[j][3] - times[j][1]))
+            if length >= left:
+                break
+            left -= length
+        else:
+            return otherwise
+    return distance / min(slowest)
 
 
 def _overlap(a_lo, a_hi, b_lo, b_hi) -> bool:

@@ -107,6 +107,10 @@ def test_geojson_legs_carry_fuzzy_times_and_increasing_vertex_times(plan):
     json.dumps(document, allow_nan=False)
 
 
+#: s b hovers at 1-1 so that a's passage of 2-1 and its own, 445 m on, are apart.
+HOVER_S = 45.0
+
+
 @pytest.fixture(scope="module")
 def hovering():
     """b waits at 1-1, in the air, for a to cross its street at 2-1 (neither may wait on the ground)."""
@@ -116,7 +120,7 @@ def hovering():
     plan = deconflict(requests, network.layers, DeconflictSettings(Separation(50.0, 30.0), 0.1,
                                                                     hover_nodes=frozenset({"1-1"}), max_hover_s=300))
     b = plan.placements[1]
-    assert b.error is None and [h for h in b.hovers if h] == [45.0]
+    assert b.error is None and [h for h in b.hovers if h] == [HOVER_S]
     return plan, network
 
 
@@ -148,9 +152,9 @@ def test_the_timed_geojson_shows_the_hover_at_its_node(hovering):
     [hover] = [f for f in features if f["properties"]["kind"] == "hover"]
     node = network.graph.nodes[("low", "1-1")]
     assert hover["geometry"]["coordinates"] == [[node["lon"], node["lat"], 100.0]] * 2
-    assert hover["properties"]["hover_s"] == 45.0 and hover["properties"]["head"] == ["low", "1-1"]
+    assert hover["properties"]["hover_s"] == HOVER_S and hover["properties"]["head"] == ["low", "1-1"]
     first, last = (datetime.fromisoformat(t.replace("Z", "+00:00")) for t in hover["properties"]["coordTimes"])
-    assert (last - first).total_seconds() == pytest.approx(45.0, abs=0.002)
+    assert (last - first).total_seconds() == pytest.approx(HOVER_S, abs=0.002)
     for before, after in zip(features, features[1:]):                    # one timeline, hover included
         assert before["properties"]["coordTimes"][-1] == after["properties"]["coordTimes"][0]
     assert len(features) == len(b.chosen.legs) + 1

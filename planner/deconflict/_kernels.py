@@ -149,6 +149,27 @@ def zone_free_until(F, head, nxt, piece, start, hi_offset):
 
 
 @njit(cache=True)
+def _node_clearance(v, cuts, legs, lengths, reach_m, clearance):
+    """The clearance time at node ``v``: ``reach_m`` over the slowest speed (``length / hi``) of the
+    horizontal legs within ``reach_m`` of it along the track, either side; the flight's ``clearance``
+    (its slowest leg's) where a side reaches a vertical leg or the route's end first."""
+    worst = 0.0
+    for step in (-1, 1):
+        left = reach_m
+        j = v - 1 if step < 0 else v
+        while True:
+            if j < 0 or j >= legs.shape[0] or legs[j, 0] != 0:
+                return clearance
+            if lengths[j] > 0:
+                worst = max(worst, cuts[j, 1] / lengths[j])
+            if lengths[j] >= left:
+                break
+            left -= lengths[j]
+            j += step
+    return reach_m * worst
+
+
+@njit(cache=True)
 def footprint_rows(cuts, waits, legs, vrows, vspan, lengths, segs, split, reach_m):
     """The rows of a footprint, in the order of :func:`planner.deconflict.trajectory.footprint`: streets,
     vertical legs' rows, node visits, then the hover points' second zone rows.
@@ -210,8 +231,9 @@ def footprint_rows(cuts, waits, legs, vrows, vspan, lengths, segs, split, reach_
         if not ((v >= 1 and legs[v - 1, 0] == 0) or (v < k_legs and legs[v, 0] == 0)):
             continue
         zone = legs[v, 3] if v < k_legs else legs[k_legs - 1, 4]
-        arrive = (entry[0, 0] if v == 0 else exit_[v - 1, 0]) - clearance
-        leave = (entry[v, 1] if v < k_legs else exit_[k_legs - 1, 1]) + clearance
+        margin = _node_clearance(v, cuts, legs, lengths, reach_m, clearance)
+        arrive = (entry[0, 0] if v == 0 else exit_[v - 1, 0]) - margin
+        leave = (entry[v, 1] if v < k_legs else exit_[k_legs - 1, 1]) + margin
         seg = segs[min(v, k_legs - 1)]
         rows = (r, h) if v >= 1 and split[v - 1] else (r, -1)
         for q in rows:

@@ -9,10 +9,12 @@ The *footprint* at level α is what the flight reserves, as offsets from ``t0``:
 
 * every horizontal leg, its street from the earliest entry to the latest exit, with the entry and
   exit intervals kept for the same-direction headway rule;
-* every node the drone passes or hovers at, its zone from the earliest arrival minus the clearance
-  time ``h`` to the latest departure plus ``h``, where ``h = reach / slowest speed`` (the reach: the
-  horizontal minimum and 2 %, :attr:`~planner.deconflict.airspace.Airspace.reach_m`)
-  (the slowest speed is the shortest α-cut speed over its horizontal legs, length over latest duration);
+* every node the drone passes or hovers at, its zone from the earliest arrival minus the node's
+  clearance time ``h_n`` to the latest departure plus ``h_n``, where ``h_n = reach / slowest speed`` of
+  the horizontal legs within the reach of the node along the track (the reach: the horizontal minimum
+  and 2 %, :attr:`~planner.deconflict.airspace.Airspace.reach_m`; a speed is length over latest
+  duration), or the flight's clearance ``h`` (over all its horizontal legs) where a vertical leg or the
+  route's end is that near;
 * every vertical leg, at constant rate between its α-cuts, each column window (and each nearby node's)
   over the part of its altitude range inside the window, and each level's zone and its node's nearby
   pieces there over the part within the vertical minimum of the level
