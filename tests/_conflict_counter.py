@@ -18,6 +18,11 @@ stated directly in space and time:
 A flight is ``(id, legs, durations, departure_s, hovers)``: legs with ``tail``, ``head`` (layer,
 ground id), ``altitude_from_m``, ``altitude_to_m``, ``horizontal_m``; durations with ``lower``,
 ``upper`` and, for the α-cut, the triangle's ``m`` (a trapezoid's ``m1``, ``m2``), ``alpha``, ``beta``.
+A sixth element, when there, lists the flight's time resynchronisations ``(leg, leave_lo, leave_hi)``:
+after that leg the drone holds at its head until ``leave_lo`` and is gone by ``leave_hi``, so the
+next leg is entered in that interval whenever it arrived; a drone whose α-cut arrival there may
+come after ``leave_lo`` is counted as a conflict of its own (``late for a sync``): it would not
+leave at that time.
 """
 
 from __future__ import annotations
@@ -34,19 +39,24 @@ def _cut(duration, level: F) -> tuple[F, F]:
 
 def segments(flight, horizontal_m: float, vertical_m: float, level: float) -> list[tuple]:
     """The 4-D segments of one flight: ``("leg", ...)``, ``("vertical", ...)`` and ``("node", ...)`` tuples."""
-    _, legs, durations, departure, hovers = flight
+    _, legs, durations, departure, hovers, *rest = flight
     level = F(level)
     hovers = list(hovers) if hovers else [0] * len(legs)
+    syncs = {k: (F(lo), F(hi)) for k, lo, hi in (rest[0] if rest else ())}
     enter_lo = enter_hi = F(departure)
     times = []
-    for duration, wait in zip(durations, hovers):
+    out = []
+    for k, (duration, wait) in enumerate(zip(durations, hovers)):
         lo, hi = _cut(duration, level)
         times.append((enter_lo, enter_hi, enter_lo + lo, enter_hi + hi))
         enter_lo, enter_hi = enter_lo + lo + F(wait), enter_hi + hi + F(wait)
+        if k in syncs:
+            if enter_hi > syncs[k][0]:
+                out.append(("late",))
+            enter_lo, enter_hi = syncs[k]
     flat = [leg.tail[1] != leg.head[1] for leg in legs]
     slowest = min((F(leg.horizontal_m) / (t[3] - t[1]) for leg, t, f in zip(legs, times, flat) if f), default=None)
     clear = F(horizontal_m) / slowest if slowest else F(0)       # only vertical legs (a landing left): no passage
-    out = []
     for leg, (e_lo, e_hi, x_lo, x_hi), f in zip(legs, times, flat):
         if f:
             out.append(("leg", leg.tail[1], leg.head[1], F(leg.altitude_from_m), e_lo, e_hi, x_lo, x_hi, clear))
@@ -63,6 +73,17 @@ def segments(flight, horizontal_m: float, vertical_m: float, level: float) -> li
         altitude = F(legs[touching[0]].altitude_from_m)
         out.append(("node", node[1], altitude, arrive - clear, leave + clear))
     return out
+
+
+def _late(each) -> Counter:
+    """The ``late for a sync`` count of flights' segments ``(id, segments)``, and each late one dropped."""
+    counts: Counter = Counter()
+    for _, segs in each:
+        late = sum(1 for s in segs if s[0] == "late")
+        if late:
+            counts["late for a sync"] += late
+        segs[:] = [s for s in segs if s[0] != "late"]
+    return counts
 
 
 def _overlap(a_lo, a_hi, b_lo, b_hi) -> bool:
@@ -101,9 +122,9 @@ def count_conflicts(flights, horizontal_m: float, vertical_m: float, level: floa
     part in a conflict after that time (their :func:`_span` ends after it): what is past cannot be re-planned."""
     dv = F(vertical_m)
     each = [(flight[0], segments(flight, horizontal_m, vertical_m, level)) for flight in flights]
+    counts: Counter = _late(each)
     if after is not None:
         each = [(name, [s for s in segs if _span(s)[1] > F(after)]) for name, segs in each]
-    counts: Counter = Counter()
     pairs = set()
     for (id_a, segs_a), (id_b, segs_b) in combinations(each, 2):
         for a in segs_a:
@@ -132,11 +153,13 @@ def count_conflicts_indexed(flights, horizontal_m: float, vertical_m: float, lev
     sweep in start order. Every pair the rules can call a conflict is among those."""
     dv = F(vertical_m)
     groups: dict = {}
-    for flight in flights:
-        for segment in segments(flight, horizontal_m, vertical_m, level):
+    each = [(flight[0], segments(flight, horizontal_m, vertical_m, level)) for flight in flights]
+    late = _late(each)
+    for (owner, segs) in each:
+        for segment in segs:
             key = ("arc", frozenset((segment[1], segment[2]))) if segment[0] == "leg" else ("node", segment[1])
-            groups.setdefault(key, []).append((*_span(segment), flight[0], segment))
-    counts: Counter = Counter()
+            groups.setdefault(key, []).append((*_span(segment), owner, segment))
+    counts: Counter = late
     pairs = set()
     slack = max((s[8] for group in groups.values() for *_, s in group if s[0] == "leg"), default=F(0))
     for group in groups.values():

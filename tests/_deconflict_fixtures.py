@@ -10,6 +10,7 @@ import networkx as nx
 from hypothesis import strategies as st
 
 from planner.deconflict import Candidate, FlightRequest
+from planner.deconflict.resync import sync_points
 from planner.fuzzy import Triangular
 from planner.airspace.legs import route_legs
 from planner.scenario import load_scenario
@@ -74,26 +75,30 @@ def durations_of(legs, speed=(8.0, 10.0, 12.0), climb_m_s=(2.0, 2.5, 3.0)) -> tu
     return tuple(out)
 
 
-def candidates(network, layer: str, origin, destination, k: int = 2, **speeds) -> tuple[Candidate, ...]:
-    """The ``k`` shortest simple airway paths on ``layer`` (modal lengths), as deconfliction candidates."""
+def candidates(network, layer: str, origin, destination, k: int = 2, resync=None, **speeds) -> tuple[Candidate, ...]:
+    """The ``k`` shortest simple airway paths on ``layer`` (modal lengths), as deconfliction candidates
+    (with ``resync``, holding until a time at their sync points; these made-up times know no stops)."""
     graph = network.graph.subgraph([n for n in network.graph if n[0] == layer])
     paths = nx.shortest_simple_paths(graph, (layer, origin), (layer, destination),
                                      weight=lambda u, v, d: d["cost"].m)
     out = []
     for i, path in zip(range(k), paths):
         legs = route_legs(network, path)
-        out.append(Candidate(legs, durations_of(legs, **speeds), label=f"path-{i + 1}"))
+        times = durations_of(legs, **speeds)
+        out.append(Candidate(legs, times, label=f"path-{i + 1}",
+                             syncs=sync_points(legs, times, resync) if resync is not None else ()))
     return tuple(out)
 
 
-def request(network, flight_id, origin, destination, earliest, window=600.0, layer="low", priority=0, k=2):
-    return FlightRequest(flight_id, candidates(network, layer, origin, destination, k), float(earliest),
+def request(network, flight_id, origin, destination, earliest, window=600.0, layer="low", priority=0, k=2,
+            resync=None):
+    return FlightRequest(flight_id, candidates(network, layer, origin, destination, k, resync), float(earliest),
                          float(earliest) + window, priority)
 
 
 def counter_flights(result):
     """The placed flights of a :class:`Deconfliction` in the counter's form."""
-    return [(p.request.id, p.chosen.legs, p.chosen.durations, p.departure_s, p.hovers) for p in result.placed]
+    return [(p.request.id, p.chosen.legs, p.chosen.durations, p.departure_s, p.hovers, p.syncs) for p in result.placed]
 
 
 def undeconflicted(requests):

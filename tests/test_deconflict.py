@@ -115,7 +115,7 @@ def test_crisp_flights_inside_the_alpha_cuts_never_conflict(grid, alpha):
     result = run(grid, requests, alpha=alpha)
     for _ in range(20):
         crisp = []
-        for fid, legs, durations, t0, hovers in counter_flights(result):
+        for fid, legs, durations, t0, hovers, _ in counter_flights(result):
             sampled = []
             for d in durations:
                 lo, hi = d.m - (1 - alpha) * d.alpha, d.m + (1 - alpha) * d.beta

@@ -141,6 +141,49 @@ def test_a_possible_hover_spans_flying_through_and_stopping(bundled):
     assert checked >= 5
 
 
+def test_a_definite_stop_is_timed_as_stopping_only(bundled):
+    """A sync point (``stops``): the mission always stops there (a ``NAV_DELAY`` follows its waypoint),
+    so the legs either side get the stopped flight's times at both ends of their cores, ArduCopter and
+    PX4 alike, and the other legs keep their own range."""
+    from dataclasses import replace
+
+    scenario, routes = bundled["simulation-2"]
+    checked = 0
+    for drone_route in routes.values():
+        aircraft = scenario.aircraft_of(drone_route.plan.drone)
+        legs = route_legs(scenario.network, drone_route.route)
+        if len(legs) < 5:
+            continue
+        k = len(legs) // 2
+        times = mission_times(scenario.network, aircraft, scenario.airspace.flight)
+        path, ends = _mission_path(scenario, legs)
+        holds = [0.0] * len(path)
+        holds[ends[k]] = 1e-9
+        stopped = fly_path(path, _speeds(scenario, legs, aircraft), params=times.params, holds_s=holds)
+        definite = times.shifts(legs, stops=[k])
+        assert definite[:, 1] == pytest.approx(definite[:, 2], abs=1e-9)          # one time, to rounding
+        low, high = _modal_ends(_Stopping(times, [k]), legs)
+        assert sum(low) == pytest.approx(stopped.touchdown_s, abs=1e-3)
+        assert sum(high) == pytest.approx(stopped.touchdown_s, abs=1e-3)
+        px4 = mission_times(scenario.network, aircraft, replace(scenario.airspace.flight, times="px4"))
+        held = px4.shifts(legs, stops=[k])
+        assert held[:, 1] == pytest.approx(held[:, 2])
+        assert held[:, 1] + [px4.constant_s(leg) for leg in legs] == pytest.approx(px4.leg_seconds(legs, (k,)))
+        checked += 1
+    assert checked >= 5
+
+
+class _Stopping:
+    """``times`` whose :meth:`shifts` always stop after the legs ``stops`` (what ``_modal_ends`` reads)."""
+
+    def __init__(self, times, stops):
+        self._times, self._stops = times, stops
+        self.network, self.aircraft, self._arc = times.network, times.aircraft, times._arc
+
+    def shifts(self, legs, hover_after=()):
+        return self._times.shifts(legs, hover_after, self._stops)
+
+
 def test_calibrated_lags_cover_every_measured_flight():
     doc = json.loads((CALIBRATION / "model-vs-sitl.json").read_text())
     phases = {"takeoff": [], "first_waypoint": [], "waypoint": [], "landing": []}

@@ -53,7 +53,7 @@ def test_every_start_up_to_the_tolerance_late_keeps_the_plan_conflict_free():
     assert len(result.placed) == 10
     sep, level = result.settings.separation, result.settings.conflict_possibility
     flights = counter_flights(result)
-    exact = [(i, legs, _physical(durations), t0, hovers) for i, legs, durations, t0, hovers in flights]
+    exact = [(i, legs, _physical(durations), t0, hovers) for i, legs, durations, t0, hovers, _ in flights]
     assert count_conflicts(exact, sep.horizontal_m, sep.vertical_m, level)["total"] == 0
     rng = random.Random(13)
     for shifts in ([START_TOLERANCE_S] * len(exact), [rng.uniform(0, START_TOLERANCE_S) for _ in exact],

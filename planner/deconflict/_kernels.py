@@ -142,7 +142,7 @@ def zone_free_until(F, head, nxt, piece, start, hi_offset):
 
 
 @njit(cache=True)
-def footprint_rows(cuts, waits, legs, crossed, lengths, segs, split, reach_m):
+def footprint_rows(cuts, waits, legs, crossed, lengths, segs, split, reach_m, resync):
     """The rows of a footprint, in the order of :func:`planner.deconflict.trajectory.footprint`: streets,
     vertical legs (column, then crossed zones), node visits, then the hover points' second zone rows.
 
@@ -151,6 +151,10 @@ def footprint_rows(cuts, waits, legs, crossed, lengths, segs, split, reach_m):
     the clearance time, the float columns (lo, hi, in_lo, in_hi, out_lo, out_hi) as ``(n, 6)``, the
     int columns (piece, kind, direction, vertical, segment) as ``(n, 5)``, and the leg index of each
     hover point row (``-1`` for the others).
+
+    ``resync`` is ``(K, 2)``: after a leg with a finite ``resync[k, 0]`` the drone holds until that
+    offset and leaves by ``resync[k, 1]`` (a time resynchronisation), so the next leg's entry is that
+    interval, not the sum of the legs before it (:mod:`planner.deconflict.resync`).
     """
     k_legs = cuts.shape[0]
     entry = np.zeros((k_legs, 2))
@@ -159,6 +163,8 @@ def footprint_rows(cuts, waits, legs, crossed, lengths, segs, split, reach_m):
         entry[k, 0], entry[k, 1] = acc_lo, acc_hi
         acc_lo += cuts[k, 0] + waits[k]
         acc_hi += cuts[k, 1] + waits[k]
+        if np.isfinite(resync[k, 0]):
+            acc_lo, acc_hi = resync[k, 0], resync[k, 1]
     exit_ = entry + cuts
     slowest = np.inf
     for k in range(k_legs):

@@ -10,6 +10,10 @@ fly (:mod:`planner.deconflict.energy`). A flight that fits on no candidate withi
 window is refused with the flights that block it (and what its battery rules out); the others are
 still placed.
 
+A candidate with sync points (:mod:`planner.deconflict.resync`) always stops and holds at each until a
+crisp time the search chooses (its wait any length past the earliest the proof allows), and its times
+after it start narrow again.
+
 ``strategy="ground-delay"`` is the simplest strategic deconfliction, the baseline: the first candidate
 only, no hovering, the flight waits on the ground until its route is free.
 """
@@ -28,8 +32,9 @@ from planner.deconflict.energy import Battery
 from planner.deconflict.options import STRATEGIES
 from planner.deconflict.proximity import GroundPlan
 from planner.deconflict.reservations import CONFLICT_KINDS, ReservationTable
+from planner.deconflict.resync import Resync, resync_rows
 from planner.deconflict.search import Hovering, Slot, blockers, place
-from planner.deconflict.trajectory import Footprint, footprint, fuzzy_times
+from planner.deconflict.trajectory import Footprint, footprint, fuzzy_times, leg_cuts
 from planner.errors import RoutingError
 from planner.fuzzy import Fuzzy
 
@@ -40,14 +45,17 @@ __all__ = ["Candidate", "FlightRequest", "DeconflictSettings", "Placement", "Dec
 
 @dataclass(frozen=True, slots=True)
 class Candidate:
-    """One way to fly a flight: the 3-D legs, each leg's fuzzy duration (s) and the route's fuzzy
-    energy (Wh, takeoff to touchdown; ``None``: not known, not checked)."""
+    """One way to fly a flight: the 3-D legs, each leg's fuzzy duration (s), the route's fuzzy
+    energy (Wh, takeoff to touchdown; ``None``: not known, not checked) and the legs after which the
+    drone stops and holds until a crisp time (:mod:`planner.deconflict.resync`; the durations are
+    those of a stop there)."""
 
     legs: tuple
     durations: tuple[Fuzzy, ...]
     label: str = ""
     route: object = None
     energy_wh: Fuzzy | None = None
+    syncs: tuple[int, ...] = ()
 
     @property
     def modal_s(self) -> float:
@@ -84,6 +92,8 @@ class DeconflictSettings:
     ids in ``hover_nodes`` (on any layer), for at most ``max_hover_s`` each time, in whole multiples
     of ``hover_step_s`` (0: any length): 1 s, what every flavour's mission holds exactly (an
     ArduPilot waypoint holds whole seconds: docs/deconfliction.md, "Hovers in the missions").
+    ``resync`` says where the candidates hold until a crisp time (their ``syncs``, chosen with it by
+    :func:`planner.deconflict.requests.flight_requests`) and how: ``None``, never.
     """
 
     separation: Separation = field(default_factory=Separation)
@@ -91,6 +101,7 @@ class DeconflictSettings:
     hover_nodes: frozenset = frozenset()
     max_hover_s: float = 120.0
     hover_step_s: float = 1.0
+    resync: Resync | None = None
 
     def __post_init__(self) -> None:
         alpha = self.conflict_possibility
@@ -115,6 +126,7 @@ class Placement:
     hovers: tuple[float, ...] = ()        # per leg: seconds hovered after it
     footprint: Footprint | None = None
     waited_for: tuple[tuple[str, str], ...] = ()
+    syncs: tuple[tuple[int, float, float], ...] = ()   # (leg, hold until, latest departure) of each sync
 
     @property
     def chosen(self) -> Candidate | None:
@@ -128,17 +140,28 @@ class Placement:
     def arrival_modal_s(self) -> float | None:
         if self.chosen is None:
             return None
-        return self.departure_s + sum(self.hovers) + self.chosen.modal_s
+        return self.times()[-1][1].modal if self.syncs else self.departure_s + sum(self.hovers) + self.chosen.modal_s
 
     def times(self) -> list[tuple[Fuzzy, Fuzzy]]:
         """The fuzzy entry and exit time of every leg of the chosen route."""
-        return fuzzy_times(self.chosen.durations, self.departure_s, self.hovers)
+        return fuzzy_times(self.chosen.durations, self.departure_s, self.hovers, self.syncs)
+
+    def holds_s(self) -> tuple[float, ...]:
+        """Per leg the longest time the drone may hover after it: its planned hover, or at a sync the
+        time it holds until less its earliest arrival (the support's)."""
+        holds = list(self.hovers or (0.0,) * len(self.chosen.legs))
+        times = self.times() if self.syncs else ()
+        for k, until, _ in self.syncs:
+            holds[k] = until - times[k][1].lower
+        return tuple(holds)
 
     @property
     def hover_energy_wh(self) -> Fuzzy | None:
-        """The fuzzy energy of the hovers (Wh), ``None`` without a battery to hover on."""
+        """The fuzzy energy of the hovers and sync holds (Wh, each at its longest), ``None`` without a
+        battery to hover on."""
         battery = self.request.battery
-        return None if self.chosen is None or battery is None else battery.hover_energy_wh(self.chosen.legs, self.hovers)
+        return None if self.chosen is None or battery is None else battery.hover_energy_wh(self.chosen.legs,
+                                                                                          self.holds_s())
 
     @property
     def energy_wh(self) -> Fuzzy | None:
@@ -244,18 +267,20 @@ def place_flight(request, index, table, airspace, settings, strategy, requests, 
     hover_nodes = frozenset() if strategy == "ground-delay" else settings.hover_nodes
     best: tuple[float, int, Slot, list[int], Footprint] | None = None
     first, beyond = None, []
+    resync = settings.resync or Resync()
     for number, candidate in enumerate(candidates):
-        points = hover_points(candidate.legs, hover_nodes)
+        points = sorted({*hover_points(candidate.legs, hover_nodes), *candidate.syncs})
         hovering = hovering_for(request.battery, candidate, points, settings)
         if hovering is None:
             beyond.append(candidate)
             continue
-        fp = footprint(candidate.legs, candidate.durations, airspace, alpha, hover_after=points)
+        fp = footprint(candidate.legs, candidate.durations, airspace, alpha, hover_after=points,
+                       syncs=dict.fromkeys(candidate.syncs), resync=resync)
         first = first or (fp, hovering, len(points))
         slot = place(fp, table, request.earliest_s, request.latest_s, hovering)
         if slot is None:
             continue
-        arrival = slot.departure_s + sum(slot.hovers) + candidate.modal_s
+        arrival = _arrival(slot, fp, candidate)
         if best is None or arrival < best[0]:
             best = (arrival, number, slot, points, fp)
     if best is None and graph is not None:
@@ -272,28 +297,61 @@ def place_flight(request, index, table, airspace, settings, strategy, requests, 
         return Placement(request, _refusal(request, table, first, requests, beyond))
     _, number, slot, points, fp = best
     candidate = request.candidates[number]
-    hovers = [0.0] * len(candidate.legs)
-    for leg, wait in zip(points, slot.hovers):
-        hovers[leg] = wait
+    hovers, syncs = _holds(slot, fp, len(candidate.legs))
     hovers_t = tuple(hovers) if any(hovers) else ()
     if points:                                   # the footprint with the hovers chosen, in one segment
-        fp = footprint(candidate.legs, candidate.durations, airspace, alpha, hovers=hovers_t or None)
-    unhovered = footprint(candidate.legs, candidate.durations, airspace, alpha) if hovers_t else fp
-    waited = _waited_for(request, table, unhovered, slot.departure_s, hovers_t, requests)
+        fp = footprint(candidate.legs, candidate.durations, airspace, alpha, hovers=hovers_t or None,
+                       syncs=syncs, resync=resync)
+    unhovered = footprint(candidate.legs, candidate.durations, airspace, alpha) if hovers_t or syncs else fp
+    waited = _waited_for(request, table, unhovered, slot.departure_s, hovers_t or tuple(syncs), requests)
     table.add(fp, slot.departure_s, index)
-    return Placement(request, None, number, slot.departure_s, hovers_t, fp, waited)
+    synced = tuple((k, slot.departure_s + offset, slot.departure_s + offset + resync.tolerance_s)
+                   for k, offset in sorted(syncs.items()))
+    return Placement(request, None, number, slot.departure_s, hovers_t, fp, waited, synced)
+
+
+def _holds(slot: Slot, fp: Footprint, legs: int) -> tuple[list[float], dict[int, float]]:
+    """A slot's plain hovers per leg and its syncs' hold-until offsets from the departure, by leg: a
+    sync holds until its earliest offset plus every wait up to and including its own."""
+    hovers, syncs, waited = [0.0] * legs, {}, 0.0
+    for (leg, _, _, _, sync), wait in zip(fp.hover_points, slot.hovers):
+        waited += wait
+        if sync is None:
+            hovers[leg] = wait
+        else:
+            syncs[leg] = sync + waited
+    return hovers, syncs
+
+
+def _arrival(slot: Slot, fp: Footprint, candidate: Candidate) -> float:
+    """The modal arrival of ``candidate`` flown from ``slot``: after its last sync, that sync's time
+    plus the modal durations and hovers after it."""
+    hovers, syncs = _holds(slot, fp, len(candidate.legs))
+    if not syncs:
+        return slot.departure_s + sum(slot.hovers) + candidate.modal_s
+    last = max(syncs)
+    return (slot.departure_s + syncs[last] + sum(hovers[last + 1:])
+            + float(sum(d.modal for d in candidate.durations[last + 1:])))
 
 
 def hovering_for(battery: Battery | None, candidate: Candidate, points: list[int],
               settings: DeconflictSettings) -> Hovering | None:
     """What ``candidate`` may hover after the legs ``points``, or ``None`` when its battery cannot fly
-    the route at all (a candidate without an energy is not checked)."""
+    the route at all, or not with its syncs' holds (a candidate without an energy is not checked).
+    Each sync first spends its longest hold without a wait (its earliest time less the support's
+    earliest arrival), at its point's power; its wait beyond is spent as a hover's."""
     plain = Hovering(settings.max_hover_s, settings.hover_step_s)
     if battery is None or candidate.energy_wh is None:
         return plain
     if not battery.within(candidate.energy_wh):
         return None
     budget, rates = battery.hover_limits(candidate.energy_wh, candidate.legs, points)
+    if candidate.syncs:
+        _, holds = resync_rows(leg_cuts(candidate.durations, 0.0), np.zeros(len(candidate.legs)),
+                               dict.fromkeys(candidate.syncs), settings.resync or Resync())
+        budget -= sum(holds.get(k, 0.0) * rate for k, rate in zip(points, rates))
+        if budget < 0:
+            return None
     return dataclasses.replace(plain, wh_per_s=rates, budget_wh=max(budget, 0.0))
 
 

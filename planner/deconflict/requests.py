@@ -5,7 +5,10 @@ when it is not one of them, then the same trip starting and ending on each other
 Dijkstra there, one search per distinct origin). The leg durations come from the flight model,
 passed in as ``durations(legs) -> tuple of fuzzy seconds``; this module computes no time itself.
 Given the drones' batteries (:class:`~planner.deconflict.energy.Battery`), each request carries its
-own and each candidate its route's fuzzy energy, so that the placement checks both.
+own and each candidate its route's fuzzy energy, so that the placement checks both. With a
+:class:`~planner.deconflict.resync.Resync`, each candidate gets its sync points
+(:func:`~planner.deconflict.resync.sync_points`) and the leg times of a drone that stops there,
+``durations(legs, stops)``.
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ import numpy as np
 
 from planner.deconflict.energy import Battery
 from planner.deconflict.planner import Candidate, FlightRequest, hover_points
+from planner.deconflict.resync import Resync, sync_points
 from planner.flight.flown import MissionTimes
 from planner.search.dijkstra import fuzzy_dijkstra_routes
 from planner.errors import FlightModelError, RoutingError
@@ -28,7 +32,7 @@ from planner.search.arrays import arc_arrays
 
 __all__ = ["Window", "flight_requests", "flight_model_durations"]
 
-Durations = Callable[[Sequence], Sequence[Fuzzy]]
+Durations = Callable[..., Sequence[Fuzzy]]     # durations(legs, stops=()): the legs' fuzzy times
 
 
 @dataclass(frozen=True, slots=True)
@@ -48,7 +52,8 @@ def flight_model_durations(network, aircraft, winds=None, *, times: MissionTimes
     arcs by their row in the table, takeoff and landing columns once per kind and altitudes. With
     ``times``, ``legs`` are a whole route's and their durations the autopilot's
     (:meth:`planner.flight.flown.MissionTimes.shifted`), the legs next to a node of ``hover_nodes``
-    with the range of flying through and stopping to hover.
+    with the range of flying through and stopping to hover, those next to the heads of the legs
+    ``stops`` (sync points) with the times of a stop (the constant-speed model knows no stops).
     """
     table = arc_flights(network, aircraft, winds)
     arrays = arc_arrays(network)
@@ -72,16 +77,17 @@ def flight_model_durations(network, aircraft, winds=None, *, times: MissionTimes
             columns[key] = leg_flights([leg], aircraft, winds)[0][0]
         return columns[key]
 
-    def durations(legs: Sequence) -> list[Fuzzy]:
+    def durations(legs: Sequence, stops: Sequence[int] = ()) -> list[Fuzzy]:
         found = [column(leg) if leg.cost is None else by_arc.get((leg.tail, leg.head)) or arc(leg) for leg in legs]
-        return found if times is None else times.shifted(legs, found, hover_points(legs, hover_nodes))
+        return found if times is None else times.shifted(legs, found, hover_points(legs, hover_nodes), stops)
 
     return durations
 
 
 def flight_requests(network, plans: Sequence, windows: Mapping[str, Window],
                     durations: Durations | Mapping[str, Durations], *, other_layers: bool = True,
-                    batteries: Mapping[str, Battery] | None = None) -> list[FlightRequest]:
+                    batteries: Mapping[str, Battery] | None = None,
+                    resync: Resync | Mapping[str, Resync] | None = None) -> list[FlightRequest]:
     """One :class:`FlightRequest` per drone plan (a failed plan gets no candidates and is refused).
 
     ``durations`` is one function for every drone, or one per aircraft name, taken by each drone's
@@ -90,6 +96,9 @@ def flight_requests(network, plans: Sequence, windows: Mapping[str, Window],
     any says why (the plan's error, else the first such route's) in ``FlightRequest.reason``.
     ``batteries`` (by aircraft name) gives each request its drone's battery and each candidate its
     route's energy (:meth:`~planner.deconflict.energy.Battery.route_energies`, once per aircraft).
+    ``resync`` (one for every drone, or by drone id, a drone not there never syncs) gives each candidate its
+    sync points and times it as stopping there; its energy then also pays, at the power of holding
+    position, the time the stops add to each leg's longest.
     """
     extra = _other_layer_routes(network, plans) if other_layers else {}
     route_legs = LegBuilder(network)
@@ -99,6 +108,8 @@ def flight_requests(network, plans: Sequence, windows: Mapping[str, Window],
     for plan, routes in wanted:
         window = windows.get(plan.drone.id, Window())
         timed = durations[plan.drone.aircraft] if isinstance(durations, Mapping) else durations
+        syncing = resync.get(plan.drone.id) if isinstance(resync, Mapping) else resync
+        battery = (batteries or {}).get(plan.drone.aircraft)
         candidates, unflyable = [], []
         for route in routes:
             legs = route_legs(route)
@@ -110,13 +121,19 @@ def flight_requests(network, plans: Sequence, windows: Mapping[str, Window],
             if len(times) != len(legs):
                 raise RoutingError(f"drone {plan.drone.id!r}: the flight model gave {len(times)} durations "
                                    f"for {len(legs)} legs")
+            energy = energies.get((plan.drone.aircraft, route))
+            syncs = sync_points(legs, times, syncing) if syncing is not None else ()
+            if syncs:
+                through, times = times, tuple(timed(legs, syncs))
+                if energy is not None and battery is not None:
+                    energy = energy + battery.hover_energy_wh(legs, [max(s.upper - t.upper, 0.0)
+                                                                     for s, t in zip(times, through)])
             label = f"{route.kind}:{route.rank}" if route.rank else route.kind
             candidates.append(Candidate(legs, times, label=f"{label}@{route.nodes[0][0]}", route=route,
-                                        energy_wh=energies.get((plan.drone.aircraft, route))))
+                                        energy_wh=energy, syncs=syncs))
         reason = None if candidates else plan.error or next(iter(unflyable), None)
         requests.append(FlightRequest(plan.drone.id, tuple(candidates), window.earliest_s, window.latest_s,
-                                      window.priority, plan.drone.aircraft, reason,
-                                      (batteries or {}).get(plan.drone.aircraft)))
+                                      window.priority, plan.drone.aircraft, reason, battery))
     return requests
 
 

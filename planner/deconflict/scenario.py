@@ -8,7 +8,8 @@ Top level ``deconfliction`` (every field optional)::
       "conflict_possibility": 0.1,                 # α: reserve α-cuts, conflicts have possibility <= α
       "priorities": ["emergency", "medical", "delivery"],   # most urgent first
       "max_delay_s": 900,                          # latest departure = requested + this, unless given
-      "hover_nodes": ["A", "B"], "max_hover_s": 120         # where drones may wait in the air
+      "hover_nodes": ["A", "B"], "max_hover_s": 120,        # where drones may wait in the air
+      "resync": {"spread_s": 20}                   # hold until a crisp time once times spread 20 s (absent: never)
     }
 
 Per drone: ``"departure_s"`` (the requested departure, or ``[earliest, latest]``, seconds from the
@@ -25,6 +26,7 @@ from datetime import datetime, timezone
 from planner.deconflict.airspace import Separation
 from planner.deconflict.planner import DeconflictSettings
 from planner.deconflict.requests import Window
+from planner.deconflict.resync import Resync
 from planner.fields import FieldReader, is_number, join, show
 from planner.limits import PLAN_TIME, START_YEARS
 
@@ -34,7 +36,7 @@ SECTION = "deconfliction"
 FLIGHT_FIELDS = frozenset({"departure_s", "priority"})
 DEFAULT_PRIORITIES = ("emergency", "medical", "delivery")
 _FIELDS = {"start_time", "separation", "conflict_possibility", "priorities", "max_delay_s", "hover_nodes",
-           "max_hover_s"}
+           "max_hover_s", "resync"}
 
 
 @dataclass(frozen=True)
@@ -74,6 +76,20 @@ def _start_time(r: FieldReader, value: object) -> datetime:
         raise r.error("deconfliction.start_time", f"{exc}, got {show(text)}") from None
 
 
+def _resync(r: FieldReader, obj: dict) -> Resync | None:
+    """The ``resync`` object (absent: no time resynchronisation)."""
+    if "resync" not in obj:
+        return None
+    where = join(SECTION, "resync")
+    spec = r.obj(r.get(obj, "resync", SECTION, "object", {}), where, {"spread_s"})
+    default = Resync()
+    spread = r.bounded(spec, "spread_s", where, PLAN_TIME, default.spread_s)
+    if spread <= default.tolerance_s:
+        raise r.error(join(where, "spread_s"), f"must exceed the {default.tolerance_s:g} s a sync leaves the "
+                                               f"times wide, got {show(spread)}")
+    return Resync(spread_s=spread)
+
+
 def parse_deconfliction(data: dict, source: str, airspace) -> DeconflictionSpec:
     """Read the deconfliction section and the drones' departure windows and priorities of ``data``."""
     r = FieldReader(source)
@@ -103,7 +119,8 @@ def parse_deconfliction(data: dict, source: str, airspace) -> DeconflictionSpec:
         if node not in ground:
             raise r.error(join(join(where, "hover_nodes"), i), f"node {node!r} not in network")
     settings = DeconflictSettings(separation=separation, conflict_possibility=alpha, hover_nodes=hover_nodes,
-                                  max_hover_s=r.bounded(obj, "max_hover_s", where, PLAN_TIME, 120.0))
+                                  max_hover_s=r.bounded(obj, "max_hover_s", where, PLAN_TIME, 120.0),
+                                  resync=_resync(r, obj))
     windows = {}
     for i, drone in enumerate(data.get("drones", [])):
         at = join("drones", i)

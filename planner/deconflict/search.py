@@ -15,6 +15,8 @@ ArduPilot waypoint holds whole seconds), reached as the smallest such wait that 
 safe interval, and the hovers together within the energy the battery leaves for them. The state is
 still closed at its earliest time, so the search stays the SIPP heuristic it was: a later time in a
 safe interval, which a whole-second wait from it might fit where the earliest does not, is not tried.
+A hover point that is a sync (:mod:`planner.deconflict.resync`) holds until a time of day, to the
+millisecond: its wait is any length, added to the earliest time the sync allows.
 """
 
 from __future__ import annotations
@@ -80,7 +82,7 @@ def place(fp: Footprint, table: ReservationTable, earliest_s: float, latest_s: f
         closed.add((i, window))
         if i == segments - 1:
             return Slot(departure, waits)
-        _, pieces, lo, hi = fp.hover_points[i]
+        _, pieces, lo, hi, sync = fp.hover_points[i]
         room = hovering.room_s(i, spent)
         zone_limit = min(table.zone_free_until(piece, tau + lo, hi) for piece in pieces)
         for index, (w_lo, w_hi) in enumerate(safe[i + 1]):
@@ -88,7 +90,7 @@ def place(fp: Footprint, table: ReservationTable, earliest_s: float, latest_s: f
                 continue
             if w_lo > min(tau + room, zone_limit):
                 break
-            wait = hovering.wait(w_lo - tau)
+            wait = hovering.wait(w_lo - tau) if sync is None else max(w_lo - tau, 0.0)
             nxt = tau + wait
             if wait > room or nxt > w_hi or nxt > zone_limit:
                 continue

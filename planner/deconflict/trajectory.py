@@ -23,7 +23,7 @@ The *footprint* at level α is what the flight reserves, as offsets from ``t0``:
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from itertools import chain
 from dataclasses import dataclass
 
@@ -31,10 +31,11 @@ import numpy as np
 
 from planner.deconflict._kernels import KIND_COLUMN, KIND_NEAR, KIND_STREET, KIND_ZONE, footprint_rows
 from planner.deconflict.airspace import Airspace
+from planner.deconflict.resync import Resync, resync_rows
 from planner.errors import RoutingError
 from planner.fuzzy import Fuzzy, Trapezoidal, Triangular
 
-__all__ = ["alpha_cut", "Footprint", "footprint", "fuzzy_times", "KIND_STREET", "KIND_ZONE", "KIND_COLUMN", "KIND_NEAR"]
+__all__ = ["alpha_cut", "leg_cuts", "Footprint", "footprint", "fuzzy_times", "KIND_STREET", "KIND_ZONE", "KIND_COLUMN", "KIND_NEAR"]
 
 
 
@@ -67,7 +68,8 @@ class Footprint:
     exit: np.ndarray           # per leg: exit α-cut offsets, shape (K, 2)
     segment: np.ndarray        # per row: how many hover points come before it (rows shift by the hovers so far)
     hover_points: tuple = ()   # per hover point: (leg index it follows, pieces to keep free while it hovers:
-    #                            its zone, then its node's nearby pieces; lo offset, hi offset)
+    #                            its zone, then its node's nearby pieces; lo offset, hi offset; for a sync the
+    #                            offset it holds until, with no wait added, else None)
 
     def __len__(self) -> int:
         return int(self.piece.size)
@@ -79,7 +81,8 @@ class Footprint:
                          entry=self.entry, exit=self.exit, hover_points=self.hover_points)
 
 
-def _cuts(durations: Sequence[Fuzzy], level: float) -> np.ndarray:
+def leg_cuts(durations: Sequence[Fuzzy], level: float) -> np.ndarray:
+    """Each duration's α-cut at ``level`` as ``(K, 2)``: ``(lo, hi)`` per leg."""
     spread = 1.0 - level
     rows = [(d.m - spread * d.alpha, d.m + spread * d.beta) if type(d) is Triangular else alpha_cut(d, level)
             for d in durations]
@@ -87,19 +90,28 @@ def _cuts(durations: Sequence[Fuzzy], level: float) -> np.ndarray:
 
 
 def footprint(legs: Sequence, durations: Sequence[Fuzzy], airspace: Airspace, level: float,
-              hovers: Sequence[float] | None = None, hover_after: Sequence[int] = ()) -> Footprint:
+              hovers: Sequence[float] | None = None, hover_after: Sequence[int] = (),
+              syncs: Mapping[int, float | None] | None = None, resync: Resync | None = None) -> Footprint:
     """The α-cut footprint of a route's ``legs`` flown with ``durations`` and ``hovers`` (s after each leg).
 
     ``hover_after`` lists the legs after which the search may still add a hover (at a node where the
     scenario allows it): rows after such a point get the next ``segment`` number, and the zone of that
     node is reserved in both segments (the search checks the wait between them, see ``hover_points``).
+    ``syncs`` maps legs after which the drone holds until a crisp time (offset from the departure;
+    ``None``: the earliest ``resync`` allows, the search's wait added to it) to that time
+    (:mod:`planner.deconflict.resync`): the zone and the nearby pieces of the node are held from the
+    earliest arrival to the latest departure, and the legs after it start from that time.
     """
     if len(legs) != len(durations) or not legs:
         raise RoutingError(f"need one duration per leg, got {len(durations)} for {len(legs)} legs")
-    cuts = _cuts(durations, level)
+    cuts = leg_cuts(durations, level)
     if (cuts[:, 0] < 0).any():
         raise RoutingError("a leg duration's α-cut starts below 0 s")
     waits = np.asarray(hovers, dtype=float) if hovers else np.zeros(len(legs))
+    if syncs:
+        resets, _ = resync_rows(leg_cuts(durations, 0.0), waits, syncs, resync or Resync())
+    else:
+        resets = np.full((len(legs), 2), np.nan)
     pieces = [airspace.leg_pieces(leg) for leg in legs]
     table = np.fromiter(chain.from_iterable((1, p[1], -1, p[3], p[4], len(p[2])) if p[0] else
                                             (0, p[1], p[2], p[3], p[4], 0) for p in pieces),
@@ -111,11 +123,14 @@ def footprint(legs: Sequence, durations: Sequence[Fuzzy], airspace: Airspace, le
     split = np.zeros(len(legs), dtype=bool)
     split[splits] = True
     entry, exit_, clearance, f, i, hover_leg = footprint_rows(cuts, waits, table, crossed, lengths, segs, split,
-                                                              float(airspace.reach_m))
+                                                              float(airspace.reach_m), resets)
     hovering = np.flatnonzero(hover_leg >= 0).tolist()
     points = tuple((int(hover_leg[j]), (int(i[j, 0]), *_hover_near(airspace, legs[hover_leg[j]])),
-                    float(f[j, 0]), float(f[j, 1])) for j in hovering)
-    near_f, near_i = _near_rows(legs, airspace, table[:, 0], entry, exit_, waits, segs)
+                    float(f[j, 0]), float(f[j, 1]),
+                    float(resets[hover_leg[j], 0]) if np.isfinite(resets[hover_leg[j], 0]) else None)
+                   for j in hovering)
+    held = (waits > 0) | np.isfinite(resets[:, 0])
+    near_f, near_i = _near_rows(legs, airspace, table[:, 0], entry, exit_, held, segs)
     if len(near_f):
         f, i = np.concatenate([f, near_f]), np.concatenate([i, near_i])
     return Footprint(
@@ -131,11 +146,11 @@ def _hover_near(airspace: Airspace, leg) -> tuple[int, ...]:
 
 
 def _near_rows(legs, airspace: Airspace, vertical: np.ndarray, entry: np.ndarray, exit_: np.ndarray,
-               waits: np.ndarray, segs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+               held: np.ndarray, segs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The nearby rows: float columns ``(n, 6)`` and int columns ``(n, 5)`` as :func:`footprint_rows`'s.
 
-    Each leg's over its span (module docstring); each hover's (``waits``), from the earliest arrival at
-    its node to the latest departure from it.
+    Each leg's over its span (module docstring); each hover's or hold's (after the legs ``held``), from
+    the earliest arrival at its node to the latest departure from it.
     """
     tables = [airspace.near_table(leg) for leg in legs]
     leg_of = np.repeat(np.arange(len(legs)), [t.shape[0] for t in tables])
@@ -145,7 +160,7 @@ def _near_rows(legs, airspace: Airspace, vertical: np.ndarray, entry: np.ndarray
     outward = (1 - b) * entry[leg_of] + b * exit_[leg_of]
     floats = [np.column_stack([inward[:, 0], outward[:, 1], inward, outward])]
     ints = [np.column_stack([near[:, 0], np.full(leg_of.size, KIND_NEAR), near[:, 1], vertical[leg_of], segs[leg_of]])]
-    for k in np.flatnonzero(waits[:-1] > 0).tolist():
+    for k in np.flatnonzero(held[:-1]).tolist():
         if not vertical[k]:
             held = np.asarray(_hover_near(airspace, legs[k]), dtype=np.int64)
             floats.append(np.tile([exit_[k, 0], entry[k + 1, 1]] * 3, (held.size, 1)))
@@ -154,14 +169,16 @@ def _near_rows(legs, airspace: Airspace, vertical: np.ndarray, entry: np.ndarray
     return np.concatenate(floats).reshape(-1, 6), np.concatenate(ints).astype(np.int64).reshape(-1, 5)
 
 
-def fuzzy_times(durations: Sequence[Fuzzy], departure_s: float,
-                hovers: Sequence[float] | None = None) -> list[tuple[Fuzzy, Fuzzy]]:
-    """The fuzzy entry and exit time of every leg: ``E_k = t0 + sum_{j<k} (D_j + w_j)``, ``X_k = E_k + D_k``."""
+def fuzzy_times(durations: Sequence[Fuzzy], departure_s: float, hovers: Sequence[float] | None = None,
+                syncs: Sequence[tuple[int, float, float]] = ()) -> list[tuple[Fuzzy, Fuzzy]]:
+    """The fuzzy entry and exit time of every leg: ``E_k = t0 + sum_{j<k} (D_j + w_j)``, ``X_k = E_k + D_k``;
+    after a sync ``(leg, leave_lo, leave_hi)`` the next leg is entered at the interval ``[leave_lo, leave_hi]``."""
     waits = [float(w) for w in hovers] if hovers else [0.0] * len(durations)
+    resets = {k: Trapezoidal(lo, hi) for k, lo, hi in syncs}
     time: Fuzzy = Triangular(float(departure_s))
     times = []
-    for duration, wait in zip(durations, waits):
+    for k, (duration, wait) in enumerate(zip(durations, waits)):
         end = time + duration
         times.append((time, end))
-        time = end + Triangular(wait)
+        time = resets.get(k) or end + Triangular(wait)
     return times

@@ -14,8 +14,8 @@ constant-speed model's fuzzy spreads (arc lengths, wind) around it:
   its own (its legs and inner corners) and half of each corner at its two nodes, which depends on the
   arc before and after. Both are cached (per arc, per pair of arcs), so a route costs a few lookups.
   The mission stops (``r = 0``) after the takeoff (the first leg starts from rest), before the
-  landing, and at a waypoint with a hold; where the drone *may* hover (``hover_after``), the leg
-  before and after get the range of both.
+  landing, and at a waypoint with a hold (``stops``: a hold until a time, always there); where the
+  drone *may* hover (``hover_after``), the leg before and after get the range of both.
 * **Takeoff**: spool-up from ground idle (the vehicle is armed before its departure), liftoff, the
   shaped climb, and the first waypoint straight above the origin: ``NAV_TAKEOFF`` completes a few
   centimetres short of its altitude and the first waypoint leg starts there from rest, a short
@@ -102,13 +102,15 @@ class MissionTimes(AutopilotTimes):
         self._climbs: dict[float, _Arc] = {}
         self._takeoff_start = spool_up_time(params, math.inf) + liftoff_time(params)
 
-    def shifts(self, legs: Sequence[Leg], hover_after: Collection[int] = ()) -> np.ndarray:
+    def shifts(self, legs: Sequence[Leg], hover_after: Collection[int] = (), stops: Collection[int] = ()
+               ) -> np.ndarray:
         """Corners ``(n_legs, 4)`` to add to the constant-speed durations of a route's ``legs``
         (takeoff, airways and connectors, landing), where ``hover_after`` are the legs after which
-        the drone may hover (a stop, or not): ArduCopter's time less the constant-speed modal, plus
-        the calibrated lag."""
+        the drone may hover (a stop, or not) and ``stops`` those after which it always stops:
+        ArduCopter's time less the constant-speed modal, plus the calibrated lag."""
         out = np.zeros((len(legs), 4))
-        stops = set(hover_after)
+        always = set(stops)
+        may = always | set(hover_after)
         previous = None
         for k, leg in enumerate(legs):
             following = self._arc(legs[k + 1]) if k + 1 < len(legs) and legs[k + 1].cost is not None else None
@@ -126,9 +128,10 @@ class MissionTimes(AutopilotTimes):
                 constant, lag = arc.constant_s, _lag("waypoint") * arc.waypoints
                 autopilot = 0.0
             out_of = self._corner(arc, following) if following is not None else 0.0
-            fast = autopilot + arc.own_s - 0.5 * (into + out_of) - constant
+            fast = autopilot + arc.own_s - 0.5 * (
+                (0.0 if k - 1 in always else into) + (0.0 if k in always else out_of)) - constant
             slow = autopilot + arc.own_s - constant - 0.5 * (
-                (0.0 if k - 1 in stops else into) + (0.0 if k in stops else out_of))
+                (0.0 if k - 1 in may else into) + (0.0 if k in may else out_of))
             out[k] = np.array([fast, fast, slow, slow]) + lag
             previous = arc
         return out

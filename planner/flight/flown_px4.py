@@ -58,12 +58,15 @@ class Px4MissionTimes(AutopilotTimes):
         self.params = Px4Parameters.from_parameters(dict(aircraft.autopilot), base=base)
         self._flown: dict[tuple, np.ndarray] = {}
 
-    def shifts(self, legs: Sequence[Leg], hover_after: Collection[int] = ()) -> np.ndarray:
+    def shifts(self, legs: Sequence[Leg], hover_after: Collection[int] = (), stops: Collection[int] = ()
+               ) -> np.ndarray:
         """Corners ``(n_legs, 4)``: each leg's time in the flights of the whole mission less its
-        constant-speed modal time (fast corners from the faster flight, slow from the slower)."""
-        stops = tuple(sorted(k for k in hover_after if 0 <= k < len(legs) - 1))
-        through = self.leg_seconds(legs)
-        stopped = self.leg_seconds(legs, stops) if stops else through
+        constant-speed modal time (fast corners from the faster flight, slow from the slower), held
+        at ``stops`` in both."""
+        always = tuple(sorted(k for k in stops if 0 <= k < len(legs) - 1))
+        held = tuple(sorted(k for k in {*hover_after, *always} if 0 <= k < len(legs) - 1))
+        through = self.leg_seconds(legs, always)
+        stopped = self.leg_seconds(legs, held) if held != always else through
         constant = np.array([self.constant_s(leg) for leg in legs])
         fast, slow = np.minimum(through, stopped) - constant, np.maximum(through, stopped) - constant
         return np.column_stack([fast, fast, slow, slow])

@@ -33,17 +33,19 @@ class AutopilotTimes:
         """The legs of a route (a Route or its nodes), as :func:`planner.airspace.legs.route_legs` builds them."""
         return self._legs(route)
 
-    def shifts(self, legs: Sequence[Leg], hover_after: Collection[int] = ()) -> np.ndarray:
+    def shifts(self, legs: Sequence[Leg], hover_after: Collection[int] = (), stops: Collection[int] = ()
+               ) -> np.ndarray:
         """Corners ``(n_legs, 4)`` to add to the constant-speed durations of a route's ``legs``, where
-        ``hover_after`` are the legs after which the drone may hover (a stop, or not)."""
+        ``hover_after`` are the legs after which the drone may hover (a stop, or not) and ``stops``
+        those after which it always stops."""
         raise NotImplementedError
 
-    def shifted(self, legs: Sequence[Leg], durations: Sequence[Fuzzy], hover_after: Collection[int] = ()
-                ) -> list[Fuzzy]:
+    def shifted(self, legs: Sequence[Leg], durations: Sequence[Fuzzy], hover_after: Collection[int] = (),
+                stops: Collection[int] = ()) -> list[Fuzzy]:
         """``durations`` (the constant-speed model's, per leg of a whole route) as the autopilot flies
         them: each shifted by :meth:`shifts`."""
         base = np.array([d.corners for d in durations], dtype=float)
-        return [fuzzy_from_corners(*row) for row in (base + self.shifts(legs, hover_after)).tolist()]
+        return [fuzzy_from_corners(*row) for row in (base + self.shifts(legs, hover_after, stops)).tolist()]
 
     def energy_shifts(self, legs: Sequence[Leg], shifts: np.ndarray, winds: Mapping[str, Wind] | None = None
                       ) -> np.ndarray:
