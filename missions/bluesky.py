@@ -49,7 +49,7 @@ def _runs(placement):
     a hover is a run of its own, ``((), modal arrival, modal departure)`` after the run it ends."""
     runs, current = [], []
     times = placement.times()
-    hovers = placement.hovers or (0.0,) * len(times)
+    hovers = placement.holds_s()                         # hovers and sync holds
     for k, (leg, (entry, exit_), hover) in enumerate(zip(placement.chosen.legs, times, hovers)):
         if leg.horizontal_m > 0 and leg.altitude_from_m == leg.altitude_to_m:
             if current and current[-1][0].altitude_to_m != leg.altitude_from_m:

@@ -73,7 +73,8 @@ def route_to_mission(network: Any, route: Any, *, flavour: Flavour | str, settin
                      fence_max_vertices: int = FENCE_MAX_VERTICES,
                      layer_speeds_m_s: Mapping[str, float] | None = None, back: Any = None,
                      rtl_altitude_m: float | None = None, departure: datetime | None = None,
-                     holds_s: Sequence[float] | None = None) -> Mission:
+                     holds_s: Sequence[float] | None = None,
+                     holds_until: Mapping[int, datetime] | None = None) -> Mission:
     """The mission that flies ``route``, numbered as ``flavour`` stores it.
 
     ``settings`` is a :class:`~missions.settings.MissionSettings`; ``end`` (``"land"`` or
@@ -93,6 +94,11 @@ def route_to_mission(network: Any, route: Any, *, flavour: Flavour | str, settin
     ``holds_s`` gives, per leg of :func:`planner.airspace.legs.route_legs` (takeoff first), the seconds
     the drone hovers at the leg's head (a deconflicted plan's ``Placement.hovers``): that waypoint
     holds it (:func:`check_holds` says what each flavour can hold; a hold it cannot is a RouteError).
+    ``holds_until`` maps such a leg to a UTC time the drone holds there until (a deconflicted plan's
+    time resynchronisation, ``Placement.syncs``): on ArduPilot the waypoint is followed by the
+    ``NAV_DELAY`` items of :func:`missions.start.start_items` (ArduCopter ``ModeAuto::do_nav_delay``
+    holds mid-mission at the last waypoint until that UTC time of day); PX4's ``NAV_DELAY`` is
+    relative only, so another flavour with one is a RouteError.
     """
     flavour = _flavour(flavour)
     end = settings.end if end is None else end
@@ -108,6 +114,7 @@ def route_to_mission(network: Any, route: Any, *, flavour: Flavour | str, settin
         raise RouteError(f"a planned way back is flown by missions that end with 'rtl', not {end!r}")
     takeoff, *flown, landing = _legs(network, route)
     holds = check_holds(holds_s, 2 + len(flown), flavour)[1:-1]
+    untils = _check_untils(holds_until, 2 + len(flown), flavour)
     if back is not None:
         flown, landing = flown + _back_legs(network, route, back), None
     frame = Frame.GLOBAL_INT if getattr(network, "altitude_reference", "home") == "amsl" else Frame.GLOBAL_RELATIVE_ALT_INT
@@ -126,8 +133,11 @@ def route_to_mission(network: Any, route: Any, *, flavour: Flavour | str, settin
     previous = None
     points, heads = flight_points_and_heads(flown, origin, altitudes[0], tolerance, volumes=network.volumes)
     hold_at = dict(zip(heads, holds))
+    until_at = {heads[k - 1]: when for k, when in untils.items()}
     for index, (lat, lon, alt) in enumerate(points):
         real.append(_waypoint(lat, lon, alt, radius, frame, hold_at.get(index, 0.0)))
+        if index in until_at:
+            real.extend(start_items(until_at[index]))
         if previous is not None and alt != previous:         # arrived on another layer
             new = next(speeds)
             if new is not None and new != current:
@@ -345,6 +355,20 @@ def _volumes_below(points: Sequence[tuple[float, float, float]], volumes: Sequen
         met.update(volume.name for volume, shape in shapes
                    if volume.ceiling_m < top and volume.overlaps(0.0, top) and shape.intersects(section))
     return sorted(met)
+
+
+def _check_untils(holds_until: Mapping[int, datetime] | None, legs: int, flavour: Flavour) -> dict[int, datetime]:
+    """``holds_until`` checked: legs between the takeoff and the landing, ArduPilot only (PX4's and a
+    generic ``NAV_DELAY`` wait a relative time, src/modules/navigator/mission_block.cpp)."""
+    untils = dict(holds_until or {})
+    if untils and not waits_in_mission(flavour):
+        raise RouteError(f"a hold until a time of day needs an ArduPilot mission ({flavour.value}'s NAV_DELAY "
+                         "is relative)")
+    for k in untils:
+        if not 0 < k < legs - 1:
+            raise RouteError(f"a hold until a time after leg {k}: only between the takeoff (0) and the landing "
+                             f"({legs - 1})")
+    return untils
 
 
 def check_holds(holds_s: Sequence[float] | None, legs: int, flavour: Flavour) -> list[float]:

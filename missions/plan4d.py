@@ -146,7 +146,8 @@ def planned_flight(placement, start: datetime, mission: Mission, *, horizontal_m
     shape = Shape(horizontal_m, vertical_m, level, home_altitude_m)
     legs, times = placement.chosen.legs, placement.times()
     home = (mission.home.lat, mission.home.lon)
-    volumes, windows = _drawn(legs, placement.footprint, placement.hovers, times, start.timestamp() + placement.departure_s,
+    volumes, windows = _drawn(legs, placement.footprint, placement.holds_s(), times,    # hovers and sync holds
+                              start.timestamp() + placement.departure_s,
                               start, LocalProjection(*home), _leg_items(legs, mission), 0, shape)
     energy = placement.energy_wh
     if energy is not None:

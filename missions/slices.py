@@ -13,8 +13,9 @@ minima at the same time; its rule keeps them apart (docs/deconfliction.md, "Oper
   deconfliction's model), from the earliest it may reach the piece's start, ``(1 - f) E- + f X-`` at
   the fraction ``f`` of the leg, to the latest it may leave its end, ``(1 - f) E+ + f X+``;
 * a **vertical leg** (takeoff, landing, connector) is a circle of that radius around its node, from
-  the leg's earliest entry to its latest exit; a **hover** a circle around its node from the earliest
-  arrival to the latest departure.
+  the leg's earliest entry to its latest exit; a **hover**, or a hold until a time (a sync,
+  :mod:`planner.deconflict.resync`), a circle around its node from the earliest arrival to the latest
+  departure.
 
 Outlines are polygons with :data:`QUADRANT_SEGMENTS` sides per quarter circle drawn around the circles
 (their radius over the cosine of half a side's angle), so each contains what it stands for and reaches
@@ -69,7 +70,7 @@ def flight_slices(placement, separation: Separation) -> list[Slice]:
     """Every slice of a placed flight, in flight order (see the module docstring)."""
     fp, t0, legs = placement.footprint, placement.departure_s, placement.chosen.legs
     radius, reach = separation.horizontal_m / 2, separation.horizontal_m * REACH
-    hovers = placement.hovers or (0.0,) * len(legs)
+    hovers = placement.holds_s()                   # hovers and holds until a time (syncs)
     out = []
     for k, (leg, hover) in enumerate(zip(legs, hovers)):
         entry, exit_ = t0 + fp.entry[k], t0 + fp.exit[k]

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import datetime, timedelta, timezone
 
@@ -93,7 +94,11 @@ class Hold:
 
 def held_departure(mission: Mission) -> Hold | None:
     """The departure the mission's first items hold it until (as :func:`start_items` writes them), or None."""
-    real = mission.real_items
+    return _held(mission.real_items)
+
+
+def _held(real: Sequence[MissionItem]) -> Hold | None:
+    """The time the first of ``real`` hold the vehicle until, as :func:`start_items` writes it, or None."""
     if not real or real[0].command != Command.NAV_DELAY or not (real[0].param1 <= 0 or math.isnan(real[0].param1)):
         return None
     first = real[0]
@@ -116,17 +121,28 @@ _WRITTEN = frozenset(int(c) for c in Command)
 
 def retimed(mission: Mission, departure: datetime) -> Mission:
     """``mission`` held until ``departure`` instead: its start items (:func:`held_departure`) written anew
-    by :func:`start_items`, the rest of the flight unchanged (renumbered when the number of start items
-    changes, one or two). A mission that has commands this project does not write is renumbered never
-    (a ``DO_JUMP`` would then point at the wrong item): a :class:`~missions.errors.RouteError`.
+    by :func:`start_items`, and every hold until a time mid-mission (a sync: the same items after a
+    waypoint) moved by as much, the rest of the flight unchanged (renumbered when the number of items
+    changes, one or two per hold). A mission that has commands this project does not write is
+    renumbered never (a ``DO_JUMP`` would then point at the wrong item): a :class:`~missions.errors.RouteError`.
     """
     held = held_departure(mission)
     if held is None:
         raise RouteError(f"mission {mission.name!r}: no first NAV_DELAY to hold a departure")
     real = mission.real_items
     count = held.last_seq - real[0].seq + 1
-    new, rest = start_items(departure), real[count:]
-    if len(new) != count and any(int(item.command) not in _WRITTEN for item in rest):
+    moved_ms = (ms_of_day(departure_instant(departure)) - held.departure_ms + _DAY_MS // 2) % _DAY_MS - _DAY_MS // 2
+    new, rest, after, i = start_items(departure), [], real[count:], 0
+    midnight = datetime(2000, 1, 1, tzinfo=timezone.utc)
+    while i < len(after):
+        sync = _held(after[i:])
+        if sync is None:
+            rest.append(after[i])
+            i += 1
+            continue
+        rest += start_items(midnight + timedelta(milliseconds=(sync.departure_ms + moved_ms) % _DAY_MS))
+        i += sync.last_seq - after[i].seq + 1
+    if len(new) + len(rest) != len(real) and any(int(item.command) not in _WRITTEN for item in rest):
         raise RouteError(f"mission {mission.name!r}: a departure at {departure.isoformat()} needs {len(new)} "
                          f"NAV_DELAY items, it has {count}, and its items cannot be renumbered (it has commands "
                          "this project does not write, such as DO_JUMP)")

@@ -48,7 +48,7 @@ def timed_geojson(deconfliction, start: datetime) -> dict:
     for placement in deconfliction.placed:
         fp, t0 = placement.footprint, placement.departure_s
         times = placement.times()
-        hovers = placement.hovers or (0.0,) * len(times)
+        hovers = placement.holds_s()                     # hovers and sync holds (the longest)
         for k, (leg, (entry, exit_), hover) in enumerate(zip(placement.chosen.legs, times, hovers)):
             features.append(_feature(placement.request.id, k, getattr(leg.kind, "value", leg.kind), leg.tail, leg.head,
                                      leg.track, (leg.altitude_from_m, leg.altitude_to_m), (entry, exit_),

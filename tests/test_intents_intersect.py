@@ -15,7 +15,7 @@ from datetime import datetime, timedelta, timezone
 
 import pytest
 from hypothesis import HealthCheck, given, settings
-from shapely.geometry import LineString
+from shapely.geometry import LineString, Point
 
 from _deconflict_fixtures import durations_of, grid_demands, grid_scenario, request
 from _intent_counter import Box, as_json, geojson_boxes, intent_boxes, intersecting_pairs, vertex_counts
@@ -25,6 +25,7 @@ from missions.timed_geojson import timed_geojson
 from planner.airspace.geo import LocalProjection
 from planner.airspace.legs import route_legs
 from planner.deconflict import Candidate, DeconflictSettings, FlightRequest, Separation, deconflict
+from planner.deconflict.resync import Resync
 from zsp.cli import main
 from zsp.scenario import load_scenario
 
@@ -129,3 +130,39 @@ def test_the_intents_of_a_random_deconflicted_demand_do_not_intersect(geoid, cas
     assert intersecting_pairs(intent_boxes(intents)) == set()
     assert intersecting_pairs(geojson_boxes(timed_geojson(result, START))) == set()
     assert all(count <= 10_000 for count in vertex_counts(intents).values())
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@given(case=grid_demands(LAYERS, SPACINGS, max_flights=10))
+def test_the_intents_of_a_random_demand_with_syncs_do_not_intersect(geoid, case):
+    """Time resynchronisation: a sync node is held by a circle from the arrival to the latest departure
+    (missions.slices), the legs after it narrow again."""
+    rows, cols, layers, spacing, flights, alpha, hover = case
+    network = grid_scenario(rows, cols, layers, spacing_deg=spacing).network
+    resync = Resync(spread_s=1.0)
+    requests = [request(network, f"f{i}", o, d, t, window=w, layer=layer, priority=p, k=2, resync=resync)
+                for i, (o, d, t, w, p, layer) in enumerate(flights)]
+    result = deconflict(requests, network.layers, DeconflictSettings(SEP, alpha, hover_nodes=frozenset(hover),
+                                                                     max_hover_s=60.0, resync=resync))
+    intents = as_json(operational_intents(result, START, heights=_flat(network, geoid)).values())
+    assert intersecting_pairs(intent_boxes(intents)) == set()
+    assert intersecting_pairs(geojson_boxes(timed_geojson(result, START))) == set()
+
+
+def test_a_sync_node_is_held_from_the_arrival_to_the_latest_departure(geoid):
+    """A synced flight's intent covers its hold: a volume around the sync node spanning the earliest
+    arrival there to the latest departure (the sync's time plus its tolerance)."""
+    network = grid_scenario(4, 4).network
+    resync = Resync(spread_s=1.0)
+    result = deconflict([request(network, "a", "0-0", "3-3", 0, k=1, resync=resync)], network.layers,
+                        DeconflictSettings(SEP, 0.1, resync=resync))
+    placement = result.placements[0]
+    assert placement.syncs
+    boxes = intent_boxes(as_json(operational_intents(result, START, heights=_flat(network, geoid)).values()))
+    for k, until, leave in placement.syncs:
+        node = placement.chosen.legs[k].head
+        arrive = placement.departure_s + placement.footprint.exit[k][0]
+        lat, lon = network.graph.nodes[node]["lat"], network.graph.nodes[node]["lon"]
+        held = [b for b in boxes if b.outline.contains(Point(lon, lat))
+                and b.start <= START + timedelta(seconds=arrive) and b.end >= START + timedelta(seconds=leave)]
+        assert held, (k, until, leave)

@@ -80,7 +80,9 @@ def deconflict_scenario(scenario: Scenario, *, strategy: str = "sipp", planning:
                  for name, aircraft in fleet.items()}
     batteries = {name: Battery(aircraft, scenario.flight.min_energy_necessity, winds, times[name])
                  for name, aircraft in fleet.items()}
-    requests = flight_requests(network, plans, spec.windows, durations, batteries=batteries)
+    resync = {d.id: spec.settings.resync for d in scenario.drones        # PX4's NAV_DELAY is relative: never there
+              if spec.settings.resync is not None and waits_in_mission(scenario.vehicle(d).flavour)}
+    requests = flight_requests(network, plans, spec.windows, durations, batteries=batteries, resync=resync)
     airspace = Airspace.of_network(network, spec.settings.separation)
     if graph_search not in GRAPH_SEARCHES:
         raise AppInputError(f"graph search {graph_search!r}: expected one of {', '.join(GRAPH_SEARCHES)}")
@@ -104,10 +106,22 @@ def given_routes(scenario: Scenario, result: Deconfliction) -> dict[str, DroneRo
             for p in result.placements}
 
 
-def planned_holds(result: Deconfliction) -> dict[str, tuple[float, ...]]:
-    """Each placed flight that hovers: its hover after each leg (s), what its mission holds at the
-    waypoint there (:func:`missions.build.check_holds`)."""
-    return {p.request.id: p.hovers for p in result.placed if p.hovers}
+def planned_holds(result: Deconfliction, start: datetime | None = None) -> dict[str, tuple[float | datetime, ...]]:
+    """Each placed flight that hovers or resynchronises: per leg its hover after it (s), what its
+    mission holds at the waypoint there (:func:`missions.build.check_holds`), or at a sync the UTC time
+    it holds until (``start`` plus the sync's time; without a ``start`` a plan with syncs is refused)."""
+    holds = {}
+    for p in result.placed:
+        if not (p.hovers or p.syncs):
+            continue
+        if p.syncs and start is None:
+            raise AppInputError(f"drone {p.request.id!r} holds until a time mid-flight (deconfliction.resync): "
+                                "its mission needs the time departure 0 means (deconfliction.start_time or --start)")
+        each: list[float | datetime] = list(p.hovers or (0.0,) * len(p.chosen.legs))
+        for k, until, _ in p.syncs:
+            each[k] = start + timedelta(seconds=until)
+        holds[p.request.id] = tuple(each)
+    return holds
 
 
 def later_takeoff(durations: Sequence[Fuzzy], tolerance_s: float) -> list[Fuzzy]:
@@ -125,7 +139,7 @@ def start_tolerant(durations: Callable[[Sequence], Sequence[Fuzzy]],
                    tolerance_s: float) -> Callable[[Sequence], list[Fuzzy]]:
     """``durations(legs)`` with :func:`later_takeoff`: a flight's reservations then hold for any start
     in ``[t0, t0 + tolerance_s]`` (docs/deconfliction.md, "Missions start at their time")."""
-    return lambda legs: later_takeoff(durations(legs), tolerance_s)
+    return lambda legs, stops=(): later_takeoff(durations(legs, stops), tolerance_s)
 
 
 def independent(result: Deconfliction, airspace: Airspace) -> Deconfliction:

@@ -110,7 +110,7 @@ def deconflict_demand(spec: str, out: Path, flights: int, flavours: Sequence[Fla
     placed = list(result.placed)
     given = given_routes(scenario, result)
     built = build_missions(scenario, [given[p.request.id] for p in placed],
-                           flavours=chosen, departures=departures, holds=planned_holds(result),
+                           flavours=chosen, departures=departures, holds=planned_holds(result, start),
                            per_drone_errors=True)
     flights_out = tuple(
         DeconflictedFlight(p.request.id, system_ids[p.request.id], chosen[p.request.id],

@@ -44,7 +44,7 @@ def flight_targets(scenario: Scenario, result, start: datetime, vehicles: dict[s
     with its planned hovers, leaving at its departure after ``start`` (its ``flavours`` entry says whether
     the mission waits for it itself), and started then."""
     departures, _ = departure_times(result, start, flavours)
-    holds = planned_holds(result)
+    holds = planned_holds(result, start)
     drones = {d.id: d for d in scenario.drones}
     placed = {p.request.id: p for p in result.placed}
     return [Target(drone, url, system,

@@ -99,13 +99,14 @@ def plan_routes(scenario: Scenario, spec: str, plans: Sequence[DronePlan] | None
 def mission_builder(scenario: Scenario, drone: Drone, route: Route, *, end: str | None = None,
                     fence_altitude_margin_m: float | None = None,
                     back: Route | None = None, departure: datetime | None = None,
-                    holds_s: Sequence[float] | None = None) -> Callable[[Flavour], Mission]:
+                    holds_s: Sequence[float | datetime] | None = None) -> Callable[[Flavour], Mission]:
     """``build(flavour) -> Mission``: the drone's mission for the flavour its autopilot turns out to be.
 
     ``back`` is the drone's planned way back, flown when the mission comes back; ``departure`` the
     UTC time the mission starts (an ArduPilot mission waits for it, :mod:`missions.start`);
     ``holds_s`` the planned hover after each leg of the route (a deconflicted plan's), held at the
-    waypoint there (:func:`missions.build.check_holds`).
+    waypoint there (:func:`missions.build.check_holds`), or a UTC time the drone holds there until (a
+    sync: ``holds_until`` of :func:`missions.build.route_to_mission`).
     """
     return partial(_build, scenario, drone, route, end=end, fence_altitude_margin_m=fence_altitude_margin_m,
                    back=back if comes_back(scenario, end) else None, departure=departure, holds_s=holds_s or None)
@@ -113,12 +114,14 @@ def mission_builder(scenario: Scenario, drone: Drone, route: Route, *, end: str 
 
 def _build(scenario: Scenario, drone: Drone, route: Route, flavour: Flavour, *, end: str | None,
            fence_altitude_margin_m: float | None, back: Route | None, departure: datetime | None,
-           holds_s: Sequence[float] | None) -> Mission:
+           holds_s: Sequence[float | datetime] | None) -> Mission:
     aircraft = scenario.aircraft_of(drone)
     speeds = {layer.name: aircraft.cruise_speed(layer.name) for layer in scenario.network.layers}
+    seconds = None if holds_s is None else [0.0 if isinstance(h, datetime) else h for h in holds_s]
+    until = {k: h for k, h in enumerate(holds_s or ()) if isinstance(h, datetime)}
     return route_to_mission(scenario.network, route, flavour=flavour, settings=scenario.mission, drone=drone,
                             end=end, fence_altitude_margin_m=fence_altitude_margin_m, layer_speeds_m_s=speeds,
-                            back=back, departure=departure, holds_s=holds_s)
+                            back=back, departure=departure, holds_s=seconds, holds_until=until)
 
 
 def build_missions(scenario: Scenario, routes: Sequence[DroneRoute], *,

@@ -79,7 +79,7 @@ def _export_plan(scenario, chosen: set[str], args: argparse.Namespace) -> int:
         starts = _mission_starts(scenario, result, start) if args.deconflict else None
         return _write_missions(scenario, args, routes, failed, departures, starts,
                                write_timed_geojson(result, start, args.out / "fleet-times.geojson")
-                               if args.format == "geojson" else None, planned_holds(result))
+                               if args.format == "geojson" else None, planned_holds(result, start))
     table = Table(title=f"{scenario.name or args.scenario}: {'deconflicted' if args.deconflict else 'independent'} "
                         f"4-D plan as {args.format}", title_justify="left")
     columns = ("placed", "refused", *(() if vertices is None else ("vertices (largest intent)",)), "file(s)")

@@ -44,7 +44,11 @@ def run(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     fleet, departures, scenario = FleetWatch(), Departures(), prepared.scenario
     drones = {d.id: d for d in scenario.drones}
-    replanning = None if args.independent else Replanning(
+    synced = any(p.syncs for p in prepared.placements.values())      # not re-planned: predict knows no syncs
+    if synced and not args.independent:
+        print("re-planning is off: the plan holds drones until a time mid-flight (deconfliction.resync)",
+              file=sys.stderr)
+    replanning = None if args.independent or synced else Replanning(
         prepared.placements, prepared.airspace, scenario.deconfliction.settings, scenario.network.layers,
         prepared.start, fleet, departures, monitor.response,
         lambda drone, p, departure: upload_command.builder(scenario, args, drones[drone], p.chosen.route, departure,

@@ -189,7 +189,7 @@ def _deconflicted(scenario, order, args) -> tuple[dict, dict, dict, datetime, di
                                 f"{first:%Y-%m-%d %H:%M:%S} UTC is more than {START_HORIZON_S / 3600:g} h ahead, beyond "
                                 "what a mission's start item holds (an ArduPilot NAV_DELAY is a time of day); "
                                 "upload it on the day")
-    return routes, departures, planned_holds(result), start, placements, airspace
+    return routes, departures, planned_holds(result, start), start, placements, airspace
 
 
 def _departure_table(targets, departures, reports) -> Table:
