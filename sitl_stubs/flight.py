@@ -23,6 +23,14 @@ What the mission flies (ArduCopter/mode_auto.cpp, libraries/AP_Mission/AP_Missio
   (``ModeAuto::do_change_speed``); climb and descent speeds, and every other ``DO_`` and
   ``CONDITION_`` item, change nothing here. Altitudes are above home (``GLOBAL`` frames: less
   home's altitude; terrain frames as above home, the terrain being flat).
+* A ``NAV_DELAY`` after a waypoint (a hold until a time mid-mission, :mod:`missions.build`) holds the
+  vehicle there: ``ModeAuto::set_next_wp`` blends the waypoint into the next only when the next
+  navigation command is a waypoint or a loiter (any other, "for unsupported commands it is safer to
+  stop"), so it stops at the waypoint; ``ModeAuto::do_nav_delay`` changes no submode, so the
+  waypoint controller keeps it there, and the delay runs from that moment as the launch's does
+  (relative seconds, or until a UTC time of day on the vehicle's clock, :mod:`sitl_stubs.launch`);
+  ``verify_nav_delay`` completes it, then the next waypoint starts from rest. PX4 vehicles fly no
+  such delay (their ``NAV_DELAY`` is relative, and the missions here give them none).
 * A mission that ends without ``NAV_LAND`` (its items run out, or come to a navigation command the
   model does not fly: loiters, splines, ...) stops at its last waypoint and hovers there
   (``ModeAuto::exit_mission``: loiter); a ``NAV_RETURN_TO_LAUNCH`` is flown as the RTL mode flies
@@ -74,6 +82,8 @@ from sitl_stubs.failsafe import (FENCE_CHECK_S, RTL_AND_LAND, SRTL_SAVE_S, Fence
 from sitl_stubs.faults import Push
 from sitl_stubs.location import north_east, offset
 
+#: s, the hold that makes a waypoint a stop in ``fly_path`` when its ``NAV_DELAY`` waits nothing.
+_STOP_S = 1e-9
 #: s, how much of the flight the fence is checked ahead at a time, and how often off a push.
 FENCE_CHUNK_S, FENCE_CHECK_IDLE_S = 5.0, 1.0
 #: ``DO_CHANGE_SPEED`` speed types that set the horizontal speed (``SPEED_TYPE_AIRSPEED``, ``_GROUNDSPEED``).
@@ -109,7 +119,7 @@ class Route:
     ``None`` where it gives none: PX4 flies by them, ArduCopter not); ``done[k]``, the seqs completed when point
     ``k`` is reached (its navigation item, then the ``DO_`` items after it); ``end``, the item the
     route ends at (``NAV_LAND``, ``NAV_RETURN_TO_LAUNCH``, another it cannot fly, or None: the mission
-    ran out)."""
+    ran out); ``delays[k]``, the ``NAV_DELAY`` items that hold the vehicle at point ``k``, in order."""
 
     points: tuple[tuple[float, float, float], ...]
     speeds: tuple[float | None, ...]
@@ -117,6 +127,7 @@ class Route:
     done: tuple[tuple[int, ...], ...]
     end: MissionItem | None
     radii: tuple[float | None, ...] = ()
+    delays: tuple[tuple[MissionItem, ...], ...] = ()
 
     @property
     def lands(self) -> bool:
@@ -127,12 +138,15 @@ def mission_route(items: Sequence[MissionItem], takeoff: int, home: Home) -> Rou
     """The route of ``items`` (the real items) flown from ``items[takeoff]``, a ``NAV_TAKEOFF``."""
     origin = home_e7(home)
     speed = next((i.param2 for i in reversed(items[:takeoff]) if _sets_speed(i)), None)
-    points, speeds, holds, done, radii = [(0.0, 0.0, 0.0)], [], [0.0], [()], [None]
+    points, speeds, holds, done, radii, delays = [(0.0, 0.0, 0.0)], [], [0.0], [()], [None], [()]
     end = None
     for item in items[takeoff:]:
         if item.command > mavlink.MAV_CMD_NAV_LAST:                   # DO_ and CONDITION_ items
             done[-1] = (*done[-1], item.seq)
             speed = item.param2 if _sets_speed(item) else speed
+            continue
+        if item.command == Command.NAV_DELAY and len(points) > 1:     # held at the point before it
+            delays[-1] = (*delays[-1], item)
             continue
         x, y = points[-1][:2]
         if item.x or item.y:
@@ -157,7 +171,9 @@ def mission_route(items: Sequence[MissionItem], takeoff: int, home: Home) -> Rou
         holds.append(hold)
         done.append((item.seq,))
         radii.append(radius)
-    return Route(tuple(points), tuple(speeds), tuple(holds), tuple(done), end, tuple(radii))
+        delays.append(())
+    return Route(tuple(points), tuple(speeds), tuple(holds), tuple(done), end, tuple(radii),
+                 tuple(delays) + ((),) * (len(points) - len(delays)))
 
 
 def _sets_speed(item: MissionItem) -> bool:
@@ -191,10 +207,12 @@ class FlightSetup:
 
 class Flight:
     """One flight of a started mission from its takeoff command at ``start`` (peer clock), armed at
-    ``armed_at`` (module docstring). Not thread-safe; its owner (:mod:`sitl_stubs.launch`) asks it
-    for :meth:`next_deadline` and takes the :meth:`due` events."""
+    ``armed_at`` (module docstring); ``nav_delay_ms(item, at)`` is how long a ``NAV_DELAY`` started at
+    peer time ``at`` waits (the launch's, on the vehicle's clock). Not thread-safe; its owner
+    (:mod:`sitl_stubs.launch`) asks it for :meth:`next_deadline` and takes the :meth:`due` events."""
 
-    def __init__(self, route: Route, setup: FlightSetup, *, start: float, armed_at: float) -> None:
+    def __init__(self, route: Route, setup: FlightSetup, *, start: float, armed_at: float,
+                 nav_delay_ms: Callable[[MissionItem, float], int] | None = None) -> None:
         self.route, self.setup = route, setup
         self.ardupilot = setup.flavour is Flavour.ARDUPILOT
         self.start, self.armed_at = start, armed_at
@@ -203,10 +221,26 @@ class Flight:
         points = [*route.points, *extra]
         speeds = _slowed_speeds([*route.speeds, *(route.speeds[-1:] if extra else [])], setup.speed_factor)
         holds = [*route.holds, *([0.0] if extra else [])]
+        #: per point with delays, each NAV_DELAY's wait (ms) and the peer time it completes; and its arrival
+        self._delays_end: dict[int, list[tuple[int, float]]] = {}
+        self._arrived: dict[int, float] = {}
         if self.ardupilot:
-            self.model = autopilot.fly_path(points, speeds, params=_slowed(setup.params, _ARDUPILOT_SPEEDS,
-                                                                           setup.speed_factor),
-                                            holds_s=holds, armed_s=start - armed_at)
+            params = _slowed(setup.params, _ARDUPILOT_SPEEDS, setup.speed_factor)
+
+            def fly() -> autopilot.AutopilotFlight:
+                return autopilot.fly_path(points, speeds, params=params, holds_s=holds, armed_s=start - armed_at)
+
+            for k, delays in enumerate(route.delays):
+                if delays and nav_delay_ms is not None:     # a stop there, then its delays one after another
+                    holds[k] = _STOP_S
+                    at = self._arrived[k] = start + fly().reached_s[k] - _STOP_S    # fly_path's reach ends a hold
+                    ends = self._delays_end[k] = []
+                    for item in delays:
+                        wait_ms = nav_delay_ms(item, at)
+                        at += wait_ms / 1000.0
+                        ends.append((wait_ms, at))
+                    holds[k] = max(at - self._arrived[k], _STOP_S)
+            self.model = fly()
         else:
             self.model = px4.fly_path(points, speeds, params=_slowed(setup.px4, _PX4_SPEEDS, setup.speed_factor),
                                       holds_s=holds, armed_s=start - armed_at,
@@ -234,10 +268,14 @@ class Flight:
         events = []
         last = len(route.points) - 1
         for k in range(1, last + (0 if route.lands else 1)):
-            at = t0 + model.reached_s[k]
+            at = self._arrived.get(k, t0 + model.reached_s[k])
             nav, *dos = route.done[k]
             events.append(Event(at, Kind.REACHED, nav))
             events += [Event(at + 2 * j * dt, Kind.REACHED, seq) for j, seq in enumerate(dos)]
+            for item, (wait_ms, end) in zip(route.delays[k] if route.delays else (), self._delays_end.get(k, ())):
+                events += [Event(at, Kind.CURRENT, item.seq), Event(end, Kind.REACHED, item.seq),
+                           Event(at, Kind.TEXT, (mavlink.MAV_SEVERITY_INFO, f"Delaying {wait_ms // 1000} sec"))]
+                at = end
             if k < last:
                 events.append(Event(at, Kind.CURRENT, route.done[k + 1][0]))
         if route.lands:

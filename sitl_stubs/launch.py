@@ -494,20 +494,24 @@ class Launch:
         if setup.grounded:                            # the motors spin, the vehicle stays where it is
             return
         try:
-            self.flight = Flight(mission_route(items, index, setup.home), setup, start=now, armed_at=self._armed_at)
+            self.flight = Flight(mission_route(items, index, setup.home), setup, start=now, armed_at=self._armed_at,
+                                 nav_delay_ms=self._delay_ms)
         except FlightModelError:
             self.flight = None
 
     def _nav_delay(self, item: MissionItem, now: float) -> list:
         """ArduCopter ``ModeAuto::do_nav_delay`` (see the module docstring)."""
-        if item.param1 > 0:
-            delay_ms = int(item.param1 * 1000)
-        else:
-            utc = self.utc(now)
-            delay_ms = 0 if utc is None else ms_until_time_of_day(utc, int(item.param2), int(item.param3),
-                                                                   int(item.param4))
+        delay_ms = self._delay_ms(item, now)
         self._delay_ends = now + delay_ms / 1000.0
         return [StatusText(mavlink.MAV_SEVERITY_INFO, f"Delaying {delay_ms // 1000} sec")]
+
+    def _delay_ms(self, item: MissionItem, now: float) -> int:
+        """How long a ``NAV_DELAY`` started at ``now`` waits (ms): param1 seconds, or until its UTC time
+        of day on the vehicle's clock (0 without one)."""
+        if item.param1 > 0:
+            return int(item.param1 * 1000)
+        utc = self.utc(now)
+        return 0 if utc is None else ms_until_time_of_day(utc, int(item.param2), int(item.param3), int(item.param4))
 
     def _real_items(self) -> tuple[MissionItem, ...]:
         items = self._stored()

@@ -82,11 +82,11 @@ class Flown:
     what it said (``said``: ``(t, message)``) and where it was (``track``: every ``step`` seconds)."""
 
     def __init__(self, items, *, flavour=Flavour.ARDUPILOT, fence=None, action=5, push=None, params=None,
-                 start=0.5, until=400.0, step=0.25):
+                 start=0.5, until=400.0, step=0.25, rtc=None):
         params = {"SRTL_ACCURACY": 2.0, "SRTL_POINTS": 300, "RTL_ALT": 1500.0, **(params or {})}
         setup = FlightSetup(flavour, HOME, DEFAULTS, lambda name, default: params.get(name, default),
                             None if fence is None else Fence.from_items(4, 100.0, 300.0, fence), action, push)
-        self.launch = launch = Launch(flavour, lambda: items, None, setup=lambda: setup, position=Position(flavour, HOME))
+        self.launch = launch = Launch(flavour, lambda: items, rtc, setup=lambda: setup, position=Position(flavour, HOME))
         self.said, self.track = [], []
         for t, command in ((0.0, CommandLong(1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1.0)),
                            (start, CommandLong(1, 1, mavlink.MAV_CMD_MISSION_START, 0, 0.0, 0.0))):
@@ -185,6 +185,39 @@ def test_each_flavour_flies_its_own_firmware_s_model():
         assert len(shared) >= len(TRACK)
         for seq in shared:
             assert reported[seq] == pytest.approx(expected[seq], abs=1e-6), (flavour, seq)
+
+
+@pytest.mark.parametrize("kind", ["seconds", "utc"])
+def test_a_nav_delay_after_a_waypoint_holds_the_copter_there_until_it_ends(kind):
+    """ArduCopter (mode_auto.cpp): ``set_next_wp`` stops at a waypoint whose next navigation command is
+    a ``NAV_DELAY``, ``do_nav_delay`` holds it there 20 s or until a UTC time of day on its clock
+    ("Delaying N sec"), ``verify_nav_delay`` completes it; then the next waypoint, from rest."""
+    utc0 = 1_766_552_400.25                                       # 2025-12-24 05:00:00.25 UTC
+    target = 1_766_552_497.0                                      # 05:01:37
+    hms = (5.0, 1.0, 37.0)
+    delay = (MissionItem(seq=0, frame=Frame.MISSION, command=Command.NAV_DELAY, param1=20.0) if kind == "seconds"
+             else MissionItem(seq=0, frame=Frame.MISSION, command=Command.NAV_DELAY, param1=-1.0, param2=hms[0],
+                              param3=hms[1], param4=hms[2]))
+    plain = mission()
+    corner = next(k for k, i in enumerate(plain) if i.command == Command.NAV_WAYPOINT and (i.x, i.y) == _e7(*TRACK[1]))
+    items = (*plain[:corner + 1], delay, *plain[corner + 1:])
+    items = tuple(replace(item, seq=k) for k, item in enumerate(items))
+    flown = Flown(items, until=400.0, step=0.05, rtc=lambda: utc0)
+    reached = {m.seq: t for t, m in flown.of(MissionItemReached)}
+    arrived, left = reached[corner], reached[corner + 1]
+    if kind == "seconds":
+        assert left - arrived == pytest.approx(20.0, abs=1e-6)
+    else:
+        assert flown.launch.utc(left) == pytest.approx(target, abs=1e-3)
+        assert utc0 + 30 < flown.launch.utc(arrived) < target   # it arrived well before its time
+    texts = [m.text for t, m in flown.of(StatusText) if arrived <= t <= left]
+    assert texts == [f"Delaying {int(left - arrived)} sec"]
+    held = [(t, p) for t, p, *_ in flown.track if arrived < t < left]
+    assert held and all(math.dist(flown.xy(p), TRACK[1]) < 0.05 and (p.vx, p.vy, p.vz) == (0, 0, 0)
+                        for _, p in held)
+    # the next waypoint, 300 m on from rest at 8 m/s at most, and the landing after it
+    assert reached[corner + 2] - left > 300 / 8.0
+    assert flown.landed_states()[-1] == ON_GROUND
 
 
 def test_a_mission_without_a_landing_hovers_at_its_last_waypoint():
