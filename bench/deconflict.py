@@ -23,6 +23,10 @@ Run serially (``python bench/deconflict.py``); the last line of output is one JS
    by the tests' independent counter (tests/_intent_counter.py: outlines overlapping with positive
    area, altitude and time ranges overlapping), with the largest intent's vertices.
 5. Peak memory: the process's maximum resident set after our run (before the baselines).
+6. Time resynchronisation (``--resync-spread``, on by default): ours again on the same demand, each
+   candidate holding until a crisp time at its sync points (planner.deconflict.resync) and timed as
+   stopping there, counted and intersected as ours (``*_resync`` rows), with its stops, its holds and
+   its mean airborne time beside ours on the flights both place (``flight_time_increase_s``).
 """
 
 from __future__ import annotations
@@ -49,6 +53,7 @@ from missions.intents import operational_intents  # noqa: E402
 from planner.flight.aircraft import BUNDLED, DEFAULT_AIRCRAFT  # noqa: E402
 from planner.deconflict import Airspace, DeconflictSettings, Separation, deconflict  # noqa: E402
 from planner.deconflict.graph_sipp import GraphSIPP  # noqa: E402
+from planner.deconflict.resync import Resync  # noqa: E402
 from planner.deconflict.requests import Window, flight_model_durations, flight_requests  # noqa: E402
 from planner.flight.flown import mission_times  # noqa: E402
 from planner.demand import DEFAULT_CLASSES, generate_demand  # noqa: E402
@@ -75,7 +80,31 @@ def _stats(placements) -> dict:
             "mean_delay_s": round(statistics.fmean(delays), 2) if delays else None,
             "p95_delay_s": round(statistics.quantiles(delays, n=20, method="inclusive")[-1], 2)
             if len(delays) > 1 else (round(delays[0], 2) if delays else None),
-            "max_delay_s": round(max(delays), 2) if delays else None}
+            "max_delay_s": round(max(delays), 2) if delays else None,
+            "mean_flight_s": round(statistics.fmean(_airborne(p) for p in placed), 2) if placed else None}
+
+
+def _airborne(placement) -> float:
+    """A placed flight's modal time from its departure to its touchdown (hovers and sync holds in)."""
+    return placement.arrival_modal_s - placement.departure_s
+
+
+def _holds(placed) -> dict:
+    """The syncs of the placed flights: how many per flight, and how long each holds (modal arrival
+    to its time, the wait chosen by the search included)."""
+    holds = [until - p.times()[k][1].modal for p in placed for k, until, _ in p.syncs]
+    return {"syncs_per_placed_flight": round(len(holds) / len(placed), 2) if placed else None,
+            "mean_sync_hold_s": round(statistics.fmean(holds), 2) if holds else None}
+
+
+def _increase(plain, synced) -> dict:
+    """The mean modal airborne time of the flights both runs place, without and with syncs."""
+    both = [(_airborne(a), _airborne(b)) for a, b in zip(plain, synced) if a.error is None and b.error is None]
+    if not both:
+        return {"flights": 0}
+    without, with_ = statistics.fmean(a for a, _ in both), statistics.fmean(b for _, b in both)
+    return {"flights": len(both), "without_s": round(without, 2), "with_s": round(with_, 2),
+            "mean_increase_s": round(with_ - without, 2)}
 
 
 def _counted(flights, separation, alpha) -> dict:
@@ -114,6 +143,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="budget of the whole-graph SIPP per flight no candidate fits (0: off)")
     parser.add_argument("--graph-classes", choices=("urgent", "all"), default="urgent",
                         help="the whole-graph SIPP for the emergency and medical flights only (default), or all")
+    parser.add_argument("--resync-spread", type=float, default=20.0,
+                        help="ours again with time resynchronisation (planner.deconflict.resync): a sync once the "
+                             "arrival's support spread this many s since the last (0: not run)")
     parser.add_argument("--no-counter", action="store_true", help="skip the independent count")
     parser.add_argument("--counter-sample", type=int, default=1000,
                         help="count the undeconflicted demand on its first N flights only (it has millions of "
@@ -147,6 +179,11 @@ def main(argv: list[str] | None = None) -> int:
     requests = flight_requests(network, plans, windows, durations)
     report["candidates_s"] = round(time.perf_counter() - t, 2)
     report["candidates_cpu_s"] = round(time.process_time() - c, 2)
+    resync = Resync(spread_s=args.resync_spread) if args.resync_spread > 0 else None
+    if resync is not None:
+        t = time.perf_counter()
+        synced_requests = flight_requests(network, plans, windows, durations, resync=resync)
+        synced_candidates_s = time.perf_counter() - t
     report["candidates_per_flight"] = round(statistics.fmean(len(r.candidates) for r in requests), 2)
     print(f"demand and candidates: {json.dumps(report)}", flush=True)
 
@@ -165,6 +202,19 @@ def main(argv: list[str] | None = None) -> int:
     report["ours"] = {"seconds": round(ours_s, 2), "cpu_seconds": round(ours_cpu_s, 2), **_stats(ours.placements),
                       "peak_rss_mb": _mb()}
     print(f"ours: {json.dumps(report['ours'])}", flush=True)
+    synced = None
+    if resync is not None:
+        t, c = time.perf_counter(), time.process_time()
+        synced = deconflict(synced_requests, network.layers, DeconflictSettings(
+            separation=separation, conflict_possibility=args.alpha, resync=resync), airspace=airspace, graph=graph,
+            graph_below=len(DEFAULT_CLASSES) - 1 if args.graph_classes == "urgent" else None)
+        synced_s, synced_cpu_s = time.perf_counter() - t, time.process_time() - c
+        report["ours_resync"] = {"seconds": round(synced_s, 2), "cpu_seconds": round(synced_cpu_s, 2),
+                                 **_stats(synced.placements), **_holds(synced.placed), "spread_s": args.resync_spread,
+                                 "flight_time_increase_s": _increase(ours.placements, synced.placements),
+                                 "candidates_s": round(synced_candidates_s, 2),
+                                 "service_s": round(synced_candidates_s + synced_s, 2)}
+        print(f"ours with resync: {json.dumps(report['ours_resync'])}", flush=True)
 
     t, c = time.perf_counter(), time.process_time()
     ground = deconflict(requests, network.layers, settings, strategy="ground-delay", airspace=airspace)
@@ -184,8 +234,13 @@ def main(argv: list[str] | None = None) -> int:
 
     if not args.no_counter:
         t = time.perf_counter()
-        as_flown = [(p.request.id, p.chosen.legs, p.chosen.durations, p.departure_s, p.hovers) for p in ours.placed]
+        as_flown = [(p.request.id, p.chosen.legs, p.chosen.durations, p.departure_s, p.hovers, p.syncs)
+                    for p in ours.placed]
         report["counter_ours"] = _counted(as_flown, separation, args.alpha)
+        if synced is not None:
+            report["counter_ours_resync"] = _counted(
+                [(p.request.id, p.chosen.legs, p.chosen.durations, p.departure_s, p.hovers, p.syncs)
+                 for p in synced.placed], separation, args.alpha)
         baseline = [(p.request.id, p.chosen.legs, p.chosen.durations, p.departure_s, p.hovers) for p in ground.placed]
         report["counter_ground_delay"] = _counted(baseline, separation, args.alpha)
         requested = [(r.id, r.candidates[0].legs, r.candidates[0].durations, r.earliest_s, ()) for r in requests
@@ -193,6 +248,8 @@ def main(argv: list[str] | None = None) -> int:
         report["counter_undeconflicted"] = _counted(requested, separation, args.alpha)
         heights = IntentHeights("home", {gid: GROUND_AMSL_M for _, gid in network.graph}, egm2008())
         report["intents_ours"] = _intents(ours, heights)
+        if synced is not None:
+            report["intents_ours_resync"] = _intents(synced, heights)
         report["intents_ground_delay"] = _intents(ground, heights)
         report["counter_s"] = round(time.perf_counter() - t, 1)
     report["flights"] = len(requests)
