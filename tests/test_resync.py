@@ -115,13 +115,17 @@ def test_crisp_flights_inside_the_alpha_cuts_never_conflict_with_syncs(grid, alp
 
 
 def test_a_sync_waits_any_length_and_holds_its_node_for_the_whole_hold(grid):
-    """b, down column 0 with no ground delay, would pass 2-0 while a lands there: its sync at 1-0 holds
-    beyond its minimum until a is down; the counter (which holds the node from the arrival to the
+    """b, down column 0 with no ground delay and placed after a, would pass 2-0 while a, 10 s behind it,
+    still descends through the layer's window there (the counter says so): its sync at 1-0 holds
+    beyond its minimum until a is below it; the counter (which holds the node from the arrival to the
     latest departure) finds no conflict."""
-    requests = [request(grid, "a", "2-1", "2-0", 0, k=1, window=0.0),
-                request(grid, "b", "0-0", "3-0", 0, k=1, window=0.0, resync=Resync(spread_s=1.0))]
-    alone = run(grid, requests[1:], resync=Resync(spread_s=1.0)).placements[0]
+    requests = [request(grid, "a", "2-1", "2-0", 10, k=1, window=0.0),
+                request(grid, "b", "0-0", "3-0", 0, k=1, window=0.0, priority=1, resync=Resync(spread_s=1.0))]
+    unheld = run(grid, requests[1:], resync=Resync(spread_s=1.0))
+    alone = unheld.placements[0]
     result = run(grid, requests, resync=Resync(spread_s=1.0))
+    beside = counter_flights(result)[:1] + counter_flights(unheld)
+    assert count_conflicts(beside, SEP.horizontal_m, SEP.vertical_m, 0.1)["vertical"] > 0
     assert len(result.placed) == 2
     b = result.placements[1]
     assert b.chosen.legs[b.syncs[0][0]].head[1] == "1-0"
