@@ -18,7 +18,8 @@ minima at the same time; its rule keeps them apart (docs/deconfliction.md, "Oper
   part lies in one band and wholly inside or outside every window; a part is a circle of that
   radius around its node, with the part's altitudes, from the earliest the drone may reach the
   part's start to the latest it may leave its end (constant rate between the leg's α-cuts, as
-  along a street); a **hover** a circle around its node from the earliest arrival to the latest
+  along a street); a **hover**, or a hold until a time (a sync, :mod:`planner.deconflict.resync`),
+  a circle around its node from the earliest arrival to the latest
   departure.
 
 Outlines are polygons with :data:`QUADRANT_SEGMENTS` sides per quarter circle drawn around the circles
@@ -87,7 +88,7 @@ def flight_slices(placement, deconfliction) -> list[Slice]:
     fp, t0, legs = placement.footprint, placement.departure_s, placement.chosen.legs
     radius, reach = separation.horizontal_m / 2, separation.horizontal_m * REACH
     bounds = [bound for window in deconfliction.zone_windows_m for bound in window]
-    hovers = placement.hovers or (0.0,) * len(legs)
+    hovers = placement.holds_s()                   # hovers and holds until a time (syncs)
     out = []
     for k, (leg, hover) in enumerate(zip(legs, hovers)):
         entry, exit_ = t0 + fp.entry[k], t0 + fp.exit[k]
