@@ -51,6 +51,8 @@ class Watch:
         self.mode: Mode | None = None
         self._fleet, self._on_transition = fleet, on_transition
         self._followed: tuple[PlannedFlight, str] | None = None
+        self._told: str | None = None           # a response asked for from outside, not yet started
+        self.response_cause: str | None = None
         if fleet is not None:
             fleet.add(self)
 
@@ -79,10 +81,16 @@ class Watch:
         a re-plan's prediction, posted from anywhere in the driver's thread (a transition callback)."""
         self._followed = (plan, cause)
 
+    def respond(self, cause: str) -> None:
+        """Carry out the policy's response from the next turn on, though the flight may conform: a re-plan
+        found it would meet another that fell out (posted from anywhere in the driver's thread)."""
+        if self.response is None:
+            self._told = cause
+
     def next_deadline(self) -> float | None:
         if self.done:
             return None
-        if self._followed is not None:
+        if self._followed is not None or self._told is not None:
             return -math.inf
         due = [self.telemetry.next_deadline()]
         conformance = self.conformance.next_deadline()
@@ -128,10 +136,20 @@ class Watch:
         if self._followed is not None:
             (self.plan, cause), self._followed = self._followed, None
             return self._after(self.conformance.follow(self.plan, now + self.offset, cause), now)
+        if self._told is not None:
+            cause, self._told = self._told, None
+            return self._respond(cause, now)
         out = self.telemetry.on_timeout(now)
         if self.response is not None:
             out += self.response.on_timeout(now, self.telemetry.last_heard)
         return out + self._after(self.conformance.tick(now + self.offset), now)
+
+    def _respond(self, cause: str, now: float) -> list[Message]:
+        if self.response is not None:
+            return []
+        self.response, self.response_cause = Response(self.policy, self.vehicle, self.flavour, own=self.own,
+                                                      reply_s=self.reply_s), cause
+        return self.response.start(now)
 
     def _after(self, moves: list[Transition], now: float) -> list[Message]:
         """Log the transitions, answer the first fall out of conformance, end when the flight has or time is up."""
@@ -140,8 +158,7 @@ class Watch:
             if self._on_transition is not None:
                 self._on_transition(self.drone, move)
             if move.new is State.NONCONFORMING and self.response is None:
-                self.response = Response(self.policy, self.vehicle, self.flavour, own=self.own, reply_s=self.reply_s)
-                out += self.response.start(now)
+                out += self._respond(move.cause, now)
         if self.conformance.state is State.ENDED or (self.until is not None and now >= self.until):
             self.outcome = Outcome(Result.SUCCESS)
         if self._fleet is not None:
@@ -172,7 +189,8 @@ class Watch:
         """The flight's conformance for the report (UTC seconds; lengths in seconds)."""
         t, c = now + self.offset, self.conformance
         flown = sum(c.seconds_in(s) for s in (State.CONFORMING, State.NONCONFORMING, State.CONTINGENT))
-        response = None if self.response is None else _response_json(self.response.outcome, self.offset)
+        response = None if self.response is None else {**_response_json(self.response.outcome, self.offset),
+                                                       "cause": self.response_cause}
         return {
             "drone": self.drone, "system_id": self.vehicle.system, "state": c.state.value,
             "watched_from_utc": _rounded(c.watched_from),

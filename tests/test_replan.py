@@ -204,3 +204,21 @@ def test_a_hold_keeps_the_nearby_pieces_of_its_street_too():
     assert (hold["f0"].future.footprint.kind == KIND_NEAR).any()
     assert hold["f1"].action is Action.RESPONSE and hold["f1"].response == "stay" and hold.clear
     assert alert["f1"].action in (Action.KEPT, Action.RETIMED) and alert.clear
+
+
+def test_a_committed_flight_that_cannot_be_given_hovers_in_the_air_is_given_the_response():
+    """As above, f1 in the air behind f0, 60 % slow: without new hovers in the air (zsp fly's re-plan) f1
+    is given the scenario's response, reserved as it flies it (held on its leg), and nothing meets any more
+    by the independent counter."""
+    network, airspace, result = placed(("f0", "0-0", "0-2"), ("f1", "0-0", "0-2"))
+    f0, f1 = result.placements
+    reached, now = late_flight(f0, 2, 1.6)
+    assert f1.departure_s < now
+    out = replan((f0, f1), airspace, result.settings, network.layers, late="f0", now_s=now,
+                 reached={"f0": reached}, policy="hold", commit_s=COMMIT_S, hovers_in_air=False)
+    assert out["f1"].action is Action.RESPONSE and out["f1"].response == "hold"
+    assert out["f1"].future.footprint is not None and out["f1"].placement is f1
+    assert out.clear and counted(out, now)["total"] == 0
+    told = replan((f0, f1), airspace, result.settings, network.layers, late="f0", now_s=now,
+                  reached={"f0": reached}, policy="hold", commit_s=COMMIT_S)
+    assert told["f1"].action in (Action.HELD, Action.RESPONSE)        # with hovers in the air: those first

@@ -158,3 +158,26 @@ def test_the_flight_is_watched_against_the_mission_as_uploaded():
     (watch,) = then(Target("a", report.url, 1, built), info, report, 0.0)
     assert watch.plan.legs[0].seq == takeoff[uploaded] and plans["a"].legs[0].seq == takeoff[built]
     assert [leg.seq for leg in watch.plan.legs] == [seq + 1 for seq in (leg.seq for leg in plans["a"].legs)]
+
+
+def test_a_conforming_flight_told_to_respond_gets_the_policy_and_the_report_says_why(plan):
+    """A re-plan found it would meet a drone that fell out (zsp.replanning): its watch commands the policy
+    at its next turn though it conforms, and confirms it as for a fall out."""
+    watch, offset, moves = watched(plan, policy=Policy.HOLD)
+    departure = plan.departure_s - offset
+    watch.receive(VEHICLE, heartbeat(AUTO), departure)
+    watch.receive(VEHICLE, position(plan, departure + 0.2), departure + 0.2)
+    watch.respond("re-plan after b: it would meet it")
+    assert watch.next_deadline() == -math.inf                        # at its next turn
+    [command] = [m for m in watch.on_timeout(departure + 0.3)
+                 if isinstance(m, CommandLong) and m.command == mavlink.MAV_CMD_DO_SET_MODE]
+    assert command.param2 == LOITER
+    assert [move.new.value for _, move in moves] == ["conforming"]       # it still conforms
+    watch.receive(VEHICLE, heartbeat(LOITER), departure + 0.4)
+    watch.receive(VEHICLE, position(plan, departure + 0.5, vx=0, vy=0), departure + 0.5)
+    response = watch.report(departure + 0.6)["response"]
+    assert (response["result"], response["cause"]) == ("confirmed by its mode and position",
+                                                       "re-plan after b: it would meet it")
+    watch.respond("again")                                            # one response per flight
+    assert not [m for m in watch.on_timeout(departure + 0.7)
+                if isinstance(m, CommandLong) and m.command == mavlink.MAV_CMD_DO_SET_MODE]

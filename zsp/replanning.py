@@ -13,10 +13,12 @@ on the ground's UTC clock. Then, per flavour and per outcome:
   time) and starts it then (PX4 and generic: ``MISSION_START`` at the new time). Its watch, made when it
   starts, checks it against the new placement (the ``placements`` this class updates);
 * **stays on the ground** (no departure left in its window): posted as a cancellation, its mission cleared;
-* a flight already committed (arming, or in the air) that would meet it is told nothing: the vehicle side
-  of changing a flying mission's holds, or of commanding a response to a flight that conforms, is not
-  built, so the re-plan is run with ``command_committed=False``: such a flight flies on and the line
-  names the pair still meeting. The drone that fell out gets its own watch's response, as before;
+* a flight already committed (arming, or in the air) that would meet it is **given the response** (hold,
+  return, land: commanded by its watch, :meth:`gateway.watch.Watch.respond`, and confirmed from its mode
+  and position, as for a drone that falls out), reserved as the response flies. New hovers in the air are
+  not given (``hovers_in_air=False``: a flying mission's holds are not rewritten), so the re-plan's
+  second choice is taken at once. With ``alert`` it flies on and the line names the pair still meeting.
+  The drone that fell out gets its own watch's response, as before;
 * the drone that fell out, with the response ``alert``, is watched from then on against what the re-plan
   predicts it flies (:func:`missions.plan4d.replanned_flight`, :meth:`gateway.watch.Watch.follow`), so at
   the pace it has flown it conforms again and is not re-planned at every leg.
@@ -78,7 +80,7 @@ class Replanning:
         """Re-plan the fleet after ``drone`` fell out at ``utc`` (UTC s) and tell the vehicles (module docstring)."""
         out = replan(list(self.placements.values()), self.airspace, self.settings, self.layers, late=drone,
                      now_s=utc - self.start.timestamp(), reached=self._reached(), policy=self.policy.value,
-                     commit_s=self.commit_s, command_committed=False, fixed=self._fixed)
+                     commit_s=self.commit_s, hovers_in_air=False, fixed=self._fixed)
         for flight in out.changed:
             if flight.action is Action.RETIMED:
                 self.placements[flight.id] = placement = flight.placement
@@ -86,6 +88,8 @@ class Replanning:
                 self.departures.move(flight.id, departure, self.build(flight.id, placement, departure))
             elif flight.action is Action.RESPONSE and flight.future.footprint is None:
                 self.departures.cancel(flight.id, f"no departure clear of {drone} in its window after the re-plan")
+            elif flight.action is Action.RESPONSE and (watch := self.fleet.watches.get(flight.id)) is not None:
+                watch.respond(f"re-plan after {drone}: it would meet it")
             if flight.action in (Action.PREDICTED, Action.RESPONSE):
                 self._fixed[flight.id] = flight.future
         self._follow(out[drone], utc)

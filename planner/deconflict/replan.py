@@ -304,7 +304,8 @@ def _retime(p: Placement, number: int, table: ReservationTable, airspace: Airspa
 
 def replan(placements: Sequence[Placement], airspace: Airspace, settings: DeconflictSettings, layers: Sequence, *,
            late: str, now_s: float, reached: Mapping[str, Mapping[int, float]], policy: str,
-           commit_s: float, command_committed: bool = True, fixed: Mapping[str, Future] | None = None) -> Replan:
+           commit_s: float, command_committed: bool = True, hovers_in_air: bool = True,
+           fixed: Mapping[str, Future] | None = None) -> Replan:
     """Re-plan ``placements`` after flight ``late`` fell out of conformance at ``now_s`` (module docstring),
     in the ``airspace`` they were placed in (its piece numbers are the footprints').
 
@@ -313,7 +314,8 @@ def replan(placements: Sequence[Placement], airspace: Airspace, settings: Deconf
     they predicted or gave a response (kept as they are, unless it is ``late`` again); ``policy`` is the scenario's response
     (:data:`RESPONSES`); ``commit_s`` how long before its departure a flight can still be given a new one
     (the time to tell its vehicle); ``command_committed`` whether committed flights can be told new hovers
-    or the response (else one that would meet a re-planned flight flies on, reported unresolved).
+    or the response (else one that would meet a re-planned flight flies on, reported unresolved), and
+    ``hovers_in_air`` whether new hovers (else a committed one that would meet it is given the response).
     """
     level = settings.conflict_possibility
     requests = [p.request for p in placements]
@@ -339,7 +341,7 @@ def replan(placements: Sequence[Placement], airspace: Airspace, settings: Deconf
         committed = p.departure_s <= now_s + commit_s
         if not committed:
             new, action = _retime(p, y, table, airspace, settings, requests, now_s + commit_s), Action.RETIMED
-        elif command_committed:
+        elif command_committed and hovers_in_air:
             new, action = _rehover(p, table, airspace, settings, reached.get(p.request.id), now_s, commit_s), \
                 Action.HELD
         else:
