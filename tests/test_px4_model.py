@@ -10,7 +10,8 @@
 2. Closed forms: VelocitySmoothing from rest to a constant setpoint is one jerk-acceleration-jerk
    profile; the landing's descent below MPC_LAND_ALT2 is MPC_LAND_SPEED.
 3. Properties: a longer leg or a slower speed never lands sooner (by more than one 10 ms loop step:
-   the firmware's reach times are whole steps too).
+   the firmware's reach times are whole steps too), the longer leg unless a waypoint is within its
+   acceptance radius when it becomes current: the firmware passes it at once and may then land sooner.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from __future__ import annotations
 import math
 
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import example, given, settings, strategies as st
 
 from _px4_oracle import Px4Oracle
 from planner.errors import FlightModelError, ScenarioError
@@ -100,27 +101,61 @@ def test_a_hold_stops_at_the_waypoint_and_waits():
     assert math.dist(position[:2], path[3][:2]) < 0.1 and math.hypot(*velocity[:2]) < 0.1
 
 
+def _legs_path(lengths):
+    """Take-off at home, then the legs ``(length m, turn degrees)`` at ALT, then the landing below the last."""
+    points, heading, x, y = [(0, 0, 0), (0, 0, ALT), (0, 0, ALT)], 0.0, 0.0, 0.0
+    for length, turn in lengths:
+        heading += math.radians(turn)
+        x, y = x + length * math.cos(heading), y + length * math.sin(heading)
+        points.append((x, y, ALT))
+    return [*points, (x, y, 0)]
+
+
 @settings(max_examples=40, deadline=None)
 @given(legs=st.lists(st.tuples(st.floats(5, 120), st.floats(-150, 150)), min_size=1, max_size=5),
        longer=st.floats(0.5, 50), which=st.integers(0, 4), speed=st.floats(3, 12), slower=st.floats(0.5, 2.5))
+@example(legs=[(5.0, 0.0), (12.0, 121.0)], longer=1.0, which=0, speed=3.0, slower=0.5)
 def test_a_longer_leg_or_a_slower_speed_never_lands_sooner(legs, longer, which, speed, slower):
-    def path(lengths):
-        points, heading, x, y = [(0, 0, 0), (0, 0, ALT), (0, 0, ALT)], 0.0, 0.0, 0.0
-        for length, turn in lengths:
-            heading += math.radians(turn)
-            x, y = x + length * math.cos(heading), y + length * math.sin(heading)
-            points.append((x, y, ALT))
-        return [*points, (x, y, 0)]
-
     k = which % len(legs)
     stretched = [(length + (longer if i == k else 0.0), turn) for i, (length, turn) in enumerate(legs)]
+    base, longer_flight = fly_path(_legs_path(legs), speed), fly_path(_legs_path(stretched), speed)
     # the firmware's loop decides each switch (a waypoint reached, a landing stage) on a 10 ms step, so
     # a longer or slower leg may move each switch a step earlier, which the later legs carry on: one
     # step per item (e.g. legs [(5, 0), (12, 115)] land 20 ms sooner at 2 m/s than at 3 m/s)
-    base = fly_path(path(legs), speed).landed_s
-    slack = PX4_DEFAULTS.dt * len(path(legs)) + 1e-9
-    assert fly_path(path(stretched), speed).landed_s >= base - slack
-    assert fly_path(path(legs), max(speed - slower, 0.5)).landed_s >= base - slack
+    slack = PX4_DEFAULTS.dt * len(_legs_path(legs)) + 1e-9
+    assert fly_path(_legs_path(legs), max(speed - slower, 0.5)).landed_s >= base.landed_s - slack
+    # A longer leg lands no sooner unless a waypoint is passed the moment it becomes current. The navigator
+    # reaches a waypoint when the vehicle is within its acceptance radius (mission_block.cpp,
+    # is_mission_item_reached: dist_xy <= acceptance_radius and dist_z <= NAV_MC_ALT_RAD, whatever the path
+    # there), so one already inside it is passed at once and the vehicle heads from where it is for the one
+    # after, which a longer leg before it may bring nearer (the example: 5 m on, then 12 m turning 121
+    # degrees; test_a_waypoint_within_the_radius_is_passed_at_once...).
+    if not any(_passes_at_once(flight) for flight in (base, longer_flight)):
+        assert longer_flight.landed_s >= base.landed_s - slack
+
+
+def _passes_at_once(flight):
+    """Whether a horizontal waypoint (after the one above the takeoff) is reached when the one before it is."""
+    return any(b == a for a, b in zip(flight.reached_s[2:-2], flight.reached_s[3:-1]))
+
+
+@pytest.mark.parametrize(("short", "longer", "after"), [((5.0, 0.0), 1.0, (12.0, 121.0)),
+                                                        ((5.0, 0.0), 4.9, (30.0, 170.0))])
+def test_a_waypoint_within_the_radius_is_passed_at_once_so_a_longer_leg_can_land_sooner(short, longer, after):
+    """With NAV_ACC_RAD's 10 m, a first waypoint 5 m off is within the radius at the takeoff's top: the
+    navigator passes it at once and the vehicle flies straight for the next, which the longer first leg
+    (turning back after it) brings nearer. The firmware loop lands sooner, and the model with it."""
+    paths = [_legs_path([short, after]), _legs_path([(short[0] + longer, short[1]), after])]
+    firmware = [Px4Oracle(PX4_DEFAULTS, points, [3.0] * len(points), None).fly() for points in paths]
+    model = [fly_path(points, 3.0) for points in paths]
+    for reached, _ in firmware:
+        assert reached[3] - reached[1] <= 2 * PX4_DEFAULTS.dt + 1e-9       # one navigator step per item
+    for flight in model:
+        assert flight.reached_s[3] == flight.reached_s[1]
+    assert firmware[1][0][-1] < firmware[0][0][-1] - PX4_DEFAULTS.dt
+    assert model[1].landed_s < model[0].landed_s - PX4_DEFAULTS.dt
+    for flight, (reached, _) in zip(model, firmware):
+        assert flight.landed_s == pytest.approx(reached[-1], abs=2.0)      # the oracle test's 10 m tolerance
 
 
 def test_parameters_are_px4_s_and_bad_ones_are_refused_by_name():
