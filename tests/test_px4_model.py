@@ -10,8 +10,9 @@
 2. Closed forms: VelocitySmoothing from rest to a constant setpoint is one jerk-acceleration-jerk
    profile; the landing's descent below MPC_LAND_ALT2 is MPC_LAND_SPEED.
 3. Properties: a longer leg or a slower speed never lands sooner (by more than one 10 ms loop step:
-   the firmware's reach times are whole steps too), the longer leg unless a waypoint is within its
-   acceptance radius when it becomes current: the firmware passes it at once and may then land sooner.
+   the firmware's reach times are whole steps too), and where a longer leg does, the firmware loop
+   lands sooner too (a waypoint within its acceptance radius is passed at once; a longer next leg
+   allows more speed at a waypoint, and the last leg's end is closed during the descent).
 """
 
 from __future__ import annotations
@@ -115,7 +116,7 @@ def _legs_path(lengths):
 @given(legs=st.lists(st.tuples(st.floats(5, 120), st.floats(-150, 150)), min_size=1, max_size=5),
        longer=st.floats(0.5, 50), which=st.integers(0, 4), speed=st.floats(3, 12), slower=st.floats(0.5, 2.5))
 @example(legs=[(5.0, 0.0), (12.0, 121.0)], longer=1.0, which=0, speed=3.0, slower=0.5)
-def test_a_longer_leg_or_a_slower_speed_never_lands_sooner(legs, longer, which, speed, slower):
+def test_a_slower_speed_never_lands_sooner_nor_a_longer_leg_where_the_firmware_does_not(legs, longer, which, speed, slower):
     k = which % len(legs)
     stretched = [(length + (longer if i == k else 0.0), turn) for i, (length, turn) in enumerate(legs)]
     base, longer_flight = fly_path(_legs_path(legs), speed), fly_path(_legs_path(stretched), speed)
@@ -124,19 +125,19 @@ def test_a_longer_leg_or_a_slower_speed_never_lands_sooner(legs, longer, which, 
     # step per item (e.g. legs [(5, 0), (12, 115)] land 20 ms sooner at 2 m/s than at 3 m/s)
     slack = PX4_DEFAULTS.dt * len(_legs_path(legs)) + 1e-9
     assert fly_path(_legs_path(legs), max(speed - slower, 0.5)).landed_s >= base.landed_s - slack
-    # A longer leg lands no sooner unless a waypoint is passed the moment it becomes current. The navigator
-    # reaches a waypoint when the vehicle is within its acceptance radius (mission_block.cpp,
+    # A longer leg can land sooner in the firmware itself, in two ways the firmware loop (the oracle) shows:
+    # the navigator reaches a waypoint when the vehicle is within its acceptance radius (mission_block.cpp,
     # is_mission_item_reached: dist_xy <= acceptance_radius and dist_z <= NAV_MC_ALT_RAD, whatever the path
     # there), so one already inside it is passed at once and the vehicle heads from where it is for the one
     # after, which a longer leg before it may bring nearer (the example: 5 m on, then 12 m turning 121
-    # degrees; test_a_waypoint_within_the_radius_is_passed_at_once...).
-    if not any(_passes_at_once(flight) for flight in (base, longer_flight)):
-        assert longer_flight.landed_s >= base.landed_s - slack
-
-
-def _passes_at_once(flight):
-    """Whether a horizontal waypoint (after the one above the takeoff) is reached when the one before it is."""
-    return any(b == a for a, b in zip(flight.reached_s[2:-2], flight.reached_s[3:-1]))
+    # degrees, lands 60 ms sooner with 6 m first); and a longer leg raises the speed allowed at the waypoint
+    # before it (computeXYSpeedFromWaypoints: the speed the leg after could still stop from), while its end,
+    # within the last radius, is closed during the landing's descent (legs [(22, 0), (9, 0)] at 6 m/s land
+    # 100 ms sooner with the last leg 10 m). So where the model lands sooner, the firmware loop must too.
+    if longer_flight.landed_s < base.landed_s - slack:
+        firmware = [Px4Oracle(PX4_DEFAULTS, points, [speed] * len(points), None).fly()[0][-1]
+                    for points in (_legs_path(legs), _legs_path(stretched))]
+        assert firmware[1] < firmware[0]
 
 
 @pytest.mark.parametrize(("short", "longer", "after"), [((5.0, 0.0), 1.0, (12.0, 121.0)),
