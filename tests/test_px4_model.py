@@ -116,7 +116,8 @@ def _legs_path(lengths):
 @given(legs=st.lists(st.tuples(st.floats(5, 120), st.floats(-150, 150)), min_size=1, max_size=5),
        longer=st.floats(0.5, 50), which=st.integers(0, 4), speed=st.floats(3, 12), slower=st.floats(0.5, 2.5))
 @example(legs=[(5.0, 0.0), (12.0, 121.0)], longer=1.0, which=0, speed=3.0, slower=0.5)
-def test_a_slower_speed_never_lands_sooner_nor_a_longer_leg_where_the_firmware_does_not(legs, longer, which, speed, slower):
+def test_a_slower_speed_never_lands_sooner_a_longer_leg_only_where_the_firmware_does(legs, longer, which, speed,
+                                                                                   slower):
     k = which % len(legs)
     stretched = [(length + (longer if i == k else 0.0), turn) for i, (length, turn) in enumerate(legs)]
     base, longer_flight = fly_path(_legs_path(legs), speed), fly_path(_legs_path(stretched), speed)
