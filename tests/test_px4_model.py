@@ -9,10 +9,10 @@
    overlap: the firmware's path through them is longer than the model's straight cuts).
 2. Closed forms: VelocitySmoothing from rest to a constant setpoint is one jerk-acceleration-jerk
    profile; the landing's descent below MPC_LAND_ALT2 is MPC_LAND_SPEED.
-3. Properties: a longer leg or a slower speed never lands sooner (by more than one 10 ms loop step:
-   the firmware's reach times are whole steps too), and where a longer leg does, the firmware loop
-   lands sooner too (a waypoint within its acceptance radius is passed at once; a longer next leg
-   allows more speed at a waypoint, and the last leg's end is closed during the descent).
+3. Properties: a longer leg or a slower speed lands sooner (by more than one 10 ms loop step: the
+   firmware's reach times are whole steps too) only where the firmware loop lands sooner too (a
+   waypoint within its acceptance radius is passed at once; a longer next leg allows more speed at
+   a waypoint; the last leg's end and the land point are closed in during the descent).
 """
 
 from __future__ import annotations
@@ -116,8 +116,10 @@ def _legs_path(lengths):
 @given(legs=st.lists(st.tuples(st.floats(5, 120), st.floats(-150, 150)), min_size=1, max_size=5),
        longer=st.floats(0.5, 50), which=st.integers(0, 4), speed=st.floats(3, 12), slower=st.floats(0.5, 2.5))
 @example(legs=[(5.0, 0.0), (12.0, 121.0)], longer=1.0, which=0, speed=3.0, slower=0.5)
-def test_a_slower_speed_never_lands_sooner_a_longer_leg_only_where_the_firmware_does(legs, longer, which, speed,
-                                                                                   slower):
+@example(legs=[(22.0, 0.0), (9.0, 0.0)], longer=1.0, which=1, speed=6.0, slower=1.0)
+@example(legs=[(15.724225687013659, 0.0), (5.0, 142.1586176597594), (5.0, 67.75990826485796)], longer=1.0, which=0,
+         speed=6.933071361571559, slower=2.478985599818572)
+def test_a_longer_leg_or_a_slower_speed_lands_sooner_only_where_the_firmware_does(legs, longer, which, speed, slower):
     k = which % len(legs)
     stretched = [(length + (longer if i == k else 0.0), turn) for i, (length, turn) in enumerate(legs)]
     base, longer_flight = fly_path(_legs_path(legs), speed), fly_path(_legs_path(stretched), speed)
@@ -125,7 +127,12 @@ def test_a_slower_speed_never_lands_sooner_a_longer_leg_only_where_the_firmware_
     # a longer or slower leg may move each switch a step earlier, which the later legs carry on: one
     # step per item (e.g. legs [(5, 0), (12, 115)] land 20 ms sooner at 2 m/s than at 3 m/s)
     slack = PX4_DEFAULTS.dt * len(_legs_path(legs)) + 1e-9
-    assert fly_path(_legs_path(legs), max(speed - slower, 0.5)).landed_s >= base.landed_s - slack
+    slow = max(speed - slower, 0.5)
+    # A slower speed can land sooner in the firmware too where waypoints are passed at once (see below): the
+    # landing then starts away from the land point and closes in during the descent (legs [(15.72, 0),
+    # (5, 142.16), (5, 67.76)] land 210 ms sooner in the firmware loop at 4.45 m/s than at 6.93).
+    if fly_path(_legs_path(legs), slow).landed_s < base.landed_s - slack:
+        assert _firmware_landed(legs, slow) < _firmware_landed(legs, speed)
     # A longer leg can land sooner in the firmware itself, in two ways the firmware loop (the oracle) shows:
     # the navigator reaches a waypoint when the vehicle is within its acceptance radius (mission_block.cpp,
     # is_mission_item_reached: dist_xy <= acceptance_radius and dist_z <= NAV_MC_ALT_RAD, whatever the path
@@ -136,9 +143,13 @@ def test_a_slower_speed_never_lands_sooner_a_longer_leg_only_where_the_firmware_
     # within the last radius, is closed during the landing's descent (legs [(22, 0), (9, 0)] at 6 m/s land
     # 100 ms sooner with the last leg 10 m). So where the model lands sooner, the firmware loop must too.
     if longer_flight.landed_s < base.landed_s - slack:
-        firmware = [Px4Oracle(PX4_DEFAULTS, points, [speed] * len(points), None).fly()[0][-1]
-                    for points in (_legs_path(legs), _legs_path(stretched))]
-        assert firmware[1] < firmware[0]
+        assert _firmware_landed(stretched, speed) < _firmware_landed(legs, speed)
+
+
+def _firmware_landed(legs, speed):
+    """The firmware loop's landed time (tests/_px4_oracle.py) on the legs at ``speed``, NAV_ACC_RAD."""
+    points = _legs_path(legs)
+    return Px4Oracle(PX4_DEFAULTS, points, [speed] * len(points), None).fly()[0][-1]
 
 
 @pytest.mark.parametrize(("short", "longer", "after"), [((5.0, 0.0), 1.0, (12.0, 121.0)),
