@@ -96,8 +96,9 @@ def test_leg_times_are_fly_path_over_the_missions_waypoints(bundled, name):
 @pytest.mark.parametrize("name", ["simulation-2", "city"])
 def test_px4_leg_times_are_the_px4_model_over_the_missions_waypoints(bundled, name):
     """flight.times px4: each leg's modal time (constant-speed modal + shift) ends where
-    planner.flight.px4.fly_path, flying the mission's whole waypoint list with its 2 m param2, reaches
-    the leg's last waypoint (the landing: the touchdown)."""
+    planner.flight.px4.fly_path, flying the mission's whole waypoint list with its 2 m param2 from the
+    MISSION_START that arms it (COM_SPOOLUP_TIME first), reaches the leg's last waypoint (the landing: the
+    touchdown)."""
     from dataclasses import replace
     from planner.flight import px4
 
@@ -109,7 +110,8 @@ def test_px4_leg_times_are_the_px4_model_over_the_missions_waypoints(bundled, na
         legs = route_legs(scenario.network, drone_route.route)
         path, ends = _mission_path(scenario, legs)
         radius = scenario.mission.acceptance_radius_m
-        flown = px4.fly_path(path, _speeds(scenario, legs, aircraft), params=times.params, radii_m=[radius] * len(path))
+        flown = px4.fly_path(path, _speeds(scenario, legs, aircraft), params=times.params, radii_m=[radius] * len(path),
+                             armed_s=0.0)
         modal = [times.constant_s(leg) + shift[1] for leg, shift in zip(legs, times.shifts(legs))]
         reached = [flown.reached_s[i] for i in ends] + [flown.touchdown_s]
         for k in range(len(legs)):

@@ -5,11 +5,13 @@ while the vehicle is still ``NAV_ACC_RAD`` short of the waypoint), so a leg's ti
 before it that did not end at rest; :class:`Px4MissionTimes` therefore flies each route's whole mission
 (:func:`planner.flight.px4.fly_path` over the waypoints ``missions.build`` writes,
 :func:`planner.airspace.waypoints.flight_points_and_heads`) once, and gives each leg the time from the
-previous leg's last waypoint reached to its own (the takeoff: to the first waypoint, straight above the
-origin; the landing: to the touchdown), shifted from the constant-speed model's modal time; the fuzzy
-spreads stay the constant-speed model's (arc lengths, wind). Where the drone may hover after a leg,
-that waypoint is flown both through and as a stop (held until the vehicle rests), and each leg gets
-the range of the two flights.
+previous leg's last waypoint reached to its own (the takeoff: from the ``MAV_CMD_MISSION_START`` that
+arms the vehicle at its departure, :mod:`gateway.start`, so with PX4's ``COM_SPOOLUP_TIME`` spool-up
+first, ``TakeoffHandling``, to the first waypoint, straight above the origin; the landing: to the
+touchdown), shifted from the constant-speed model's modal time; the fuzzy spreads stay the
+constant-speed model's (arc lengths, wind). Where the drone may hover after a leg, that waypoint is
+flown both through and as a stop (held until the vehicle rests), and each leg gets the range of the
+two flights.
 
 No PX4 SITL has been flown against the plan (docs/calibration/px4.md), so there are no calibrated lags:
 what the model does not see (the vehicle lagging its trajectory, the turns' paths) is not in the spreads.
@@ -92,7 +94,8 @@ class Px4MissionTimes(AutopilotTimes):
         holds = [0.0] * len(path)
         for k in stops:
             holds[ends[k]] = HOVER_SETTLE_S
-        flight = fly_path(path, speeds, params=self.params, holds_s=holds, radii_m=[self.radius_m] * len(path))
+        flight = fly_path(path, speeds, params=self.params, holds_s=holds, radii_m=[self.radius_m] * len(path),
+                          armed_s=0.0)                   # armed by its MISSION_START (module docstring)
         reached = [flight.reached_s[i] - holds[i] for i in ends] + [flight.touchdown_s]
         starts = [0.0] + [flight.reached_s[i] for i in ends]
         return np.array(reached) - np.array(starts)
