@@ -60,9 +60,13 @@ PX4 vehicles fly PX4's model (``COM_SPOOLUP_TIME`` after arming before the climb
 reported once (``MavlinkMissionManager::send`` repeats the last one up to 10 times at 1 Hz, not
 simulated), ``NAV_LAND`` once landed, and the vehicle disarms ``COM_DISARM_LAND`` after; its fence and
 its Return mode are not simulated (a mission's ``NAV_RETURN_TO_LAUNCH`` flies ArduCopter's RTL). The PX4
-model of a long mission takes a fifth of a second to compute, seconds of a sped-up vehicle's clock in which
-a real PX4 has long answered ``MISSION_START`` and goes on streaming: so it is computed ahead, off the
-peer's pump thread, once the mission and parameters are quiet (:func:`prepare`, :func:`flight_model`).
+model of a long mission takes a fifth of a second to compute, the ArduCopter model tens of milliseconds:
+seconds, or a good part of one, of a sped-up vehicle's clock in which a real PX4 has long answered
+``MISSION_START`` and a real ArduCopter climbs from its ``NAV_DELAY``, both streaming. So the next flight is
+computed ahead, off the peer's pump thread (:func:`prepare`, :func:`flight_model`), keyed on all it depends
+on: once the mission and parameters are quiet, and again once a command has armed or started the vehicle
+(an ArduPilot's start, the end of its first ``NAV_DELAY``, and its arming time are known then, and with
+them the holds of its mid-mission ``NAV_DELAY`` items).
 """
 
 from __future__ import annotations
@@ -79,7 +83,7 @@ import numpy as np
 from gateway.dialect import mavlink
 from missions.items import Command, Flavour, Frame, Home, MissionItem
 from planner.flight import autopilot, px4
-from planner.flight.autopilot import NavParameters
+from planner.flight.autopilot import NavParameters, spool_up_time
 from planner.errors import FlightModelError
 from planner.flight.px4 import Px4Parameters
 from sitl_stubs.failsafe import (FENCE_CHECK_S, RTL_AND_LAND, SRTL_SAVE_S, Fence, Return, breach_text, plan_mode,
@@ -222,11 +226,7 @@ class Flight:
         self.ardupilot = setup.flavour is Flavour.ARDUPILOT
         self.start, self.armed_at = start, armed_at
         #: per point with delays, each NAV_DELAY's wait (ms) and the peer time it completes; and its arrival
-        self._delays_end: dict[int, list[tuple[int, float]]] = {}
-        self._arrived: dict[int, float] = {}
-        inputs = _model_inputs(route, setup, start - armed_at)
-        if self.ardupilot and nav_delay_ms is not None and any(route.delays):
-            inputs = self._held_at_delays(inputs, nav_delay_ms)
+        inputs, self._arrived, self._delays_end = flight_inputs(route, setup, start - armed_at, start, nav_delay_ms)
         self.model = flight_model(*inputs)
         #: hovering at its last waypoint from then on (a route that does not land), else None
         self._hover_from = None if route.lands else self.start + self.model.reached_s[len(route.points) - 1]
@@ -243,23 +243,6 @@ class Flight:
         elif self._hover_from is not None:
             rest = self._hover_from
         self._rest_from = max(rest, start + setup.push.end_s) if setup.push is not None else rest
-
-    def _held_at_delays(self, inputs: tuple, nav_delay_ms: Callable[[MissionItem, float], int]) -> tuple:
-        """:func:`flight_model`'s ``inputs`` with each point followed by ``NAV_DELAY`` items a stop there,
-        held as long as its delays wait one after another from the arrival (module docstring)."""
-        holds = list(inputs[3])
-        for k, delays in enumerate(self.route.delays):
-            if delays:
-                holds[k] = _STOP_S
-                reached = flight_model(*inputs[:3], tuple(holds), *inputs[4:]).reached_s[k]
-                at = self._arrived[k] = self.start + reached - _STOP_S      # fly_path's reach ends a hold
-                ends = self._delays_end[k] = []
-                for item in delays:
-                    wait_ms = nav_delay_ms(item, at)
-                    at += wait_ms / 1000.0
-                    ends.append((wait_ms, at))
-                holds[k] = max(at - self._arrived[k], _STOP_S)
-        return (*inputs[:3], tuple(holds), *inputs[4:])
 
     # --- the timeline ---------------------------------------------------------------------------------
 
@@ -429,29 +412,65 @@ def flight_model(ardupilot: bool, points: tuple, speeds: tuple, holds: tuple, ra
                         radii_m=list(radii))
 
 
-def prepare(route: Route, setup: FlightSetup) -> None:
-    """Compute ahead the flight a PX4 flies when ``MISSION_START`` arms it and starts ``route`` at once
-    (armed at its start): the firmware answers that command at once and spools up, where the model takes
-    a fifth of a second of this machine's time for a long mission, seconds of a sped-up vehicle's clock
-    during which it would say nothing (:class:`sitl_stubs.peer.Peer` calls this off its pump thread once
-    the mission and parameters have settled). Nothing for ArduPilot, whose arming time varies."""
-    if setup.flavour is not Flavour.ARDUPILOT and not setup.grounded:
+def prepare(route: Route, setup: FlightSetup, armed_s: float, start: float | None = None,
+            nav_delay_ms: Callable[[MissionItem, float], int] | None = None) -> None:
+    """Compute ahead the flight the vehicle's next takeoff flies (:meth:`sitl_stubs.launch.Launch.upcoming`:
+    ``route`` with ``setup``, armed ``armed_s`` before it, from peer time ``start`` with the launch's
+    ``nav_delay_ms``, which only the holds at mid-mission ``NAV_DELAY`` items need), so that the takeoff takes
+    it as it is: the firmware goes on at once, where the model takes tens of milliseconds of this machine's
+    time or more, a good part of a second of a sped-up vehicle's clock during which it would say nothing
+    (:class:`sitl_stubs.peer.Peer` calls this off its pump thread)."""
+    if not setup.grounded:
         try:
-            flight_model(*_model_inputs(route, setup, 0.0))
+            flight_model(*flight_inputs(route, setup, armed_s, start, nav_delay_ms)[0])
         except FlightModelError:
             pass                                     # the start finds it cannot be flown (Launch._fly)
 
 
+def flight_inputs(route: Route, setup: FlightSetup, armed_s: float, start: float | None,
+                  nav_delay_ms: Callable[[MissionItem, float], int] | None) -> tuple[tuple, dict, dict]:
+    """:func:`flight_model`'s arguments for ``route`` flown with ``setup`` from peer time ``start``, armed
+    ``armed_s`` before, ``nav_delay_ms(item, at)`` how long a ``NAV_DELAY`` started at ``at`` waits; and, per
+    point an ArduPilot's ``NAV_DELAY`` items hold it at (none without ``nav_delay_ms``), its arrival and each
+    delay's wait (ms) and end: the point a stop there, held as long as its delays wait one after another from
+    the arrival (module docstring)."""
+    inputs = _model_inputs(route, setup, armed_s)
+    arrived: dict[int, float] = {}
+    delays_end: dict[int, list[tuple[int, float]]] = {}
+    if setup.flavour is not Flavour.ARDUPILOT or nav_delay_ms is None or not any(route.delays):
+        return inputs, arrived, delays_end
+    holds = list(inputs[3])
+    for k, delays in enumerate(route.delays):
+        if delays:
+            holds[k] = _STOP_S
+            reached = flight_model(*inputs[:3], tuple(holds), *inputs[4:]).reached_s[k]
+            at = arrived[k] = start + reached - _STOP_S              # fly_path's reach ends a hold
+            ends = delays_end[k] = []
+            for item in delays:
+                wait_ms = nav_delay_ms(item, at)
+                at += wait_ms / 1000.0
+                ends.append((wait_ms, at))
+            holds[k] = max(at - arrived[k], _STOP_S)
+    return (*inputs[:3], tuple(holds), *inputs[4:]), arrived, delays_end
+
+
 def _model_inputs(route: Route, setup: FlightSetup, armed_s: float) -> tuple:
     """:func:`flight_model`'s arguments for ``route`` flown with ``setup``, armed ``armed_s`` before: a route
-    that does not land is flown as if it landed below its last waypoint, up to that waypoint."""
+    that does not land is flown as if it landed below its last waypoint, up to that waypoint. An arming so
+    long before that the takeoff no longer depends on it (ArduCopter's motors at ground idle after
+    ``ARMING_DELAY_SEC``, PX4's ``COM_SPOOLUP_TIME`` over) is given as ``inf``: one model for all of them, the
+    one computed ahead (:func:`prepare`) whenever the vehicle is armed."""
     extra = [] if route.lands else [(*route.points[-1][:2], 0.0)]
     speeds = _slowed_speeds([*route.speeds, *(route.speeds[-1:] if extra else [])], setup.speed_factor)
     ardupilot = setup.flavour is Flavour.ARDUPILOT
-    params = _slowed(setup.params, _ARDUPILOT_SPEEDS, setup.speed_factor) if ardupilot else \
-        _slowed(setup.px4, _PX4_SPEEDS, setup.speed_factor)
+    if ardupilot:
+        params = _slowed(setup.params, _ARDUPILOT_SPEEDS, setup.speed_factor)
+        settled = spool_up_time(params, armed_s) == spool_up_time(params, math.inf)
+    else:
+        params = _slowed(setup.px4, _PX4_SPEEDS, setup.speed_factor)
+        settled = armed_s >= params.COM_SPOOLUP_TIME
     return (ardupilot, (*route.points, *extra), tuple(speeds), (*route.holds, *([0.0] if extra else [])),
-            (*route.radii, *([None] if extra else [])), params, armed_s)
+            (*route.radii, *([None] if extra else [])), params, math.inf if settled else armed_s)
 
 
 def _slowed(params, names: tuple[str, ...], factor: float):

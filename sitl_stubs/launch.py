@@ -107,7 +107,7 @@ from missions.items import Command, Flavour, MissionItem
 from planner.errors import FlightModelError
 from sitl_stubs.battery import Battery
 from sitl_stubs.failsafe import AUTO, LAND, LOITER, RTL, SMART_RTL_MODE
-from sitl_stubs.flight import ON_GROUND, Flight, FlightSetup, Kind, Route, mission_route
+from sitl_stubs.flight import ON_GROUND, Flight, FlightSetup, Kind, mission_route
 from sitl_stubs.position import GLOBAL_POSITION_INT, HOME_POSITION, POSITION_MESSAGES, Position
 
 #: ``MAV_RESULT`` values.
@@ -429,9 +429,11 @@ class Launch:
         out = self._flown(now) if self.flight is not None else []
         if self._delay_ends is None or now < self._delay_ends:
             return out
-        self._delay_ends = None
+        # the next item starts when the delay ends (ModeAuto::verify_nav_delay, every loop), however late the
+        # peer got to it: the flight computed ahead from then (upcoming) is the one flown
+        ends, self._delay_ends = self._delay_ends, None
         # ArduCopter ModeAuto::verify_command (mode_auto.cpp) reports every completed item, asked or not
-        return [*out, MissionItemReached(self.seq), *self._enter(self._index + 1, now)]
+        return [*out, MissionItemReached(self.seq), *self._enter(self._index + 1, ends)]
 
     def _flown(self, now: float) -> list:
         """What the flight's events up to ``now`` make the vehicle do and say; of items reached at one
@@ -485,15 +487,34 @@ class Launch:
             self._fly(items, index, now)
         return []
 
-    def upcoming(self) -> tuple[Route, FlightSetup] | None:
-        """The route and set-up a PX4's ``MISSION_START`` would fly now (its first item a takeoff: it arms and
-        takes off at once), for :func:`sitl_stubs.flight.prepare`; None for ArduPilot or another mission."""
+    def upcoming(self) -> tuple | None:
+        """:func:`sitl_stubs.flight.prepare`'s arguments for the flight the vehicle's next takeoff would fly now
+        (None: no takeoff to come, or one flying): a PX4's ``MISSION_START`` arms it and takes off at once from its
+        first item; an ArduPilot takes off when its first ``NAV_DELAY`` ends: while that runs, at its end, armed
+        when it was, with the holds its later ``NAV_DELAY`` items make from then; before, armed long enough before
+        (the ground station arms it ahead, :mod:`gateway.start`), and None for a mission with later ``NAV_DELAY``
+        items, whose holds wait for its start."""
         items = self._real_items()
-        if self.flavour is Flavour.ARDUPILOT or self._setup is None or self.armed or not items \
-                or items[0].command != Command.NAV_TAKEOFF:
+        if self._setup is None or not items or (self.flight is not None and self.flight.active):
+            return None
+        if self.flavour is not Flavour.ARDUPILOT:
+            if self.armed or items[0].command != Command.NAV_TAKEOFF:
+                return None
+            setup = self._setup()
+            return mission_route(items, 0, setup.home), setup, 0.0
+        start = self._delay_ends if self.running else None
+        if start is not None:
+            takeoff, armed_s = self._index + 1, start - self._armed_at if self.armed else math.inf
+        else:
+            takeoff = next((k for k, item in enumerate(items) if item.command != Command.NAV_DELAY), len(items))
+            armed_s = math.inf
+        if takeoff >= len(items) or items[takeoff].command != Command.NAV_TAKEOFF:
             return None
         setup = self._setup()
-        return mission_route(items, 0, setup.home), setup
+        route = mission_route(items, takeoff, setup.home)
+        if start is None and any(route.delays):
+            return None
+        return route, setup, armed_s, start, self._delay_ms
 
     def _fly(self, items: tuple[MissionItem, ...], index: int, now: float) -> None:
         """Fly the mission from its takeoff at ``index`` (a mission the model cannot fly: not at all)."""

@@ -256,8 +256,9 @@ class Peer:
         #: Worked out again after each message to it and each run, so that a turn of the pump costs what
         #: the vehicles spoken to or due need, not a look at every vehicle behind the port.
         self._wake = {v.address.system: -math.inf for v in self.vehicles}
-        #: When to compute ahead the flight each vehicle's mission start would fly (its mission and parameters
-        #: quiet for PREPARE_AFTER_S), and the thread that does (sitl_stubs.flight.prepare).
+        #: When to compute ahead the flight each vehicle's next takeoff would fly (its mission and parameters
+        #: quiet for PREPARE_AFTER_S, or at once after a command), and the thread that does
+        #: (sitl_stubs.flight.prepare).
         self._prepare_at: dict[int, float] = {}
         self._preparer: ThreadPoolExecutor | None = None
         self._remotes: dict[Any, _Remote] = {}
@@ -587,6 +588,8 @@ class Peer:
             spoken_to[vehicle.address.system] = vehicle
             if isinstance(message, CommandLong):
                 self._send(vehicle, self._answer_command(vehicle, message, source, now), now)
+                system = vehicle.address.system    # an arming or a start may fix when and how the next takeoff
+                self._prepare_at[system] = min(self._prepare_at.get(system, now), now)  # flies: computed at once
             elif isinstance(message, Timesync):
                 self._send(vehicle, self._launches[vehicle.address.system].timesync(message, now), now)
             elif isinstance(message, PARAM_MESSAGES):

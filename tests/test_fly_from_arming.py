@@ -20,5 +20,5 @@ def test_each_vehicle_is_watched_from_before_it_arms(flavour):
         # and it flew its plan: conforming from its departure until it landed and disarmed
         assert [(t["to"], t["cause"]) for t in flown.drone(drone)["transitions"]] == [
             ("conforming", "departed: its intent is active"), ("ended", "landed and disarmed")], flown.drone(drone)
-        if flavour == "px4":     # its flight computed ahead (sitl_stubs.flight.prepare): it streams through its start
-            assert [e for e in flown.drone(drone)["excursions"] if e["rule"] == "no position"] == []
+        # its flight computed ahead (sitl_stubs.flight.prepare): it streams through its start
+        assert [e for e in flown.drone(drone)["excursions"] if e["rule"] == "no position"] == []

@@ -196,14 +196,51 @@ def test_a_px4_s_next_flight_computed_ahead_is_the_one_its_mission_start_flies()
     items = mission(Flavour.PX4, speed=7.5)
     setup = FlightSetup(Flavour.PX4, HOME, DEFAULTS, lambda name, default: default)
     launch = Launch(Flavour.PX4, lambda: items, None, setup=lambda: setup, position=Position(Flavour.PX4, HOME))
-    route, upcoming = launch.upcoming()
-    prepare(route, upcoming)
+    upcoming = launch.upcoming()
+    route = upcoming[0]
+    prepare(*upcoming)
     computed = flight_model.cache_info().misses
     result, _ = launch.command(CommandLong(1, 1, mavlink.MAV_CMD_MISSION_START, 0, 0.0, 0.0), 3.0)
     assert result == mavlink.MAV_RESULT_ACCEPTED and flight_model.cache_info().misses == computed
     own = px4.fly_path(route.points, route.speeds, params=setup.px4, holds_s=route.holds, armed_s=0.0,
                        radii_m=route.radii)
     assert launch.flight.model.reached_s == pytest.approx(own.reached_s) and launch.upcoming() is None   # armed
+
+
+@pytest.mark.parametrize("lead", [5.0, 0.5])
+def test_an_ardupilot_s_next_flight_computed_ahead_is_the_one_its_takeoff_flies(lead):
+    """Armed at 0, MISSION_START at 0.5 runs the first NAV_DELAY (``lead`` s; at 0.5 s the motors are still in
+    their ARMING_DELAY_SEC at the takeoff), then sitl_stubs.flight.prepare on what Launch.upcoming says: the
+    takeoff at the delay's end, however late the clock gets to it, flies the model computed ahead (none computed
+    again), armed when it was and held at its mid-mission NAV_DELAY until that one's UTC time. Before its start, a
+    mission with such a hold has nothing computed ahead: the hold's length waits for the start."""
+    from planner.flight.autopilot import liftoff_time, spool_up_time
+    from sitl_stubs.flight import flight_model, prepare
+
+    utc0, target = 1_766_552_400.25, 1_766_552_497.0             # 2025-12-24 05:00:00.25, 05:01:37 UTC
+    first = MissionItem(seq=0, frame=Frame.MISSION, command=Command.NAV_DELAY, param1=lead)
+    hold = MissionItem(seq=0, frame=Frame.MISSION, command=Command.NAV_DELAY, param1=-1.0, param2=5.0, param3=1.0,
+                       param4=37.0)
+    plain = mission(first=(first,))
+    corner = next(k for k, i in enumerate(plain) if i.command == Command.NAV_WAYPOINT and (i.x, i.y) == _e7(*TRACK[1]))
+    items = tuple(replace(item, seq=k) for k, item in enumerate((*plain[:corner + 1], hold, *plain[corner + 1:])))
+    setup = FlightSetup(Flavour.ARDUPILOT, HOME, DEFAULTS, lambda name, default: default)
+    launch = Launch(Flavour.ARDUPILOT, lambda: items, lambda: utc0, setup=lambda: setup,
+                    position=Position(Flavour.ARDUPILOT, HOME))
+    launch.utc(0.0)                                              # its UTC read at boot, as the peer does
+    assert launch.upcoming() is None
+    for t, command in ((0.0, CommandLong(1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1.0)),
+                       (0.5, CommandLong(1, 1, mavlink.MAV_CMD_MISSION_START, 0, 0.0, 0.0))):
+        assert launch.command(command, t)[0] == mavlink.MAV_RESULT_ACCEPTED
+    prepare(*launch.upcoming())
+    computed = flight_model.cache_info().misses
+    launch.on_timeout(0.5 + lead + 0.3)                          # the clock gets to the delay's end late
+    flight = launch.flight
+    assert flight is not None and flight_model.cache_info().misses == computed
+    assert flight.start == 0.5 + lead and launch.upcoming() is None
+    assert flight.model.liftoff_s == pytest.approx(spool_up_time(DEFAULTS, 0.5 + lead) + liftoff_time(DEFAULTS))
+    k = flight.route.done.index((items[corner].seq,))            # the corner waypoint, where it is held
+    assert launch.utc(flight.start + flight.model.reached_s[k]) == pytest.approx(target, abs=1e-3)   # millis()
 
 
 @pytest.mark.parametrize("kind", ["seconds", "utc"])
