@@ -18,12 +18,20 @@ and landing rates (:mod:`planner.flight.flown`, :mod:`planner.flight.flown_px4`)
 each vehicle and reads back (``Mission.parameters``, :func:`planner.flight.vehicle.vehicle_parameters`)
 before it starts, and the simulated vehicle flies with what its table holds.
 
+The simulated vehicles, the gateway and its monitor share this process, whose every thread a full pass of
+Python's garbage collector stops: over what the planning and deconfliction left (a few hundred thousand
+objects) such a pass took 150-180 ms, 1.5-1.8 s of the vehicles' clock at 10x in which none of them
+streamed a position (a "no position" excursion on every flight then in the air). So the objects made before
+the flights are frozen (:func:`gc.freeze`, CPython's permanent generation) while they fly, and the passes
+walk only what the flights make.
+
 Each vehicle draws from its pack what its plan says: the plan's modal energy over its modal flight
 time (:func:`zsp.flying.planned_battery`), so that the battery rule sees a pack drained as planned.
 """
 
 from __future__ import annotations
 
+import gc
 import json
 import math
 import sys
@@ -98,6 +106,8 @@ def fly_deconflicted(dc: DemandDemo, out: Path, console: Console, *, speedup: fl
     for f in flights:
         by_flavour.setdefault(f.flavour, []).append(f)
     with ExitStack() as stack:
+        gc.freeze()                    # what the demo made so far out of the collector's full passes (module docstring)
+        stack.callback(gc.unfreeze)
         peers = {flavour: stack.enter_context(Peer(
             flavour.value, system_id=tuple(f.system_id for f in group), speedup=speedup,
             home={f.system_id: f.mission.home for f in group},
