@@ -5,7 +5,8 @@ A :class:`Watch` is the machine (:class:`gateway.protocol.Machine`) a drone's jo
 sample and the clock to the flight's conformance (:class:`missions.conformance.Conformance`, on UTC:
 the driver's clock plus ``utc_offset_s``), and when the flight first becomes nonconforming carries out
 the scenario's policy (:class:`gateway.response.Response`); a re-plan may hand it the plan it is judged
-against from then on (:meth:`Watch.follow`). It ends when the flight has ended (landed
+against from then on (:meth:`Watch.follow`). Given the mission's syncs, it releases a vehicle that reached
+one late (:class:`gateway.release.Release`: an ArduCopter would wait there for the same time the next day). It ends when the flight has ended (landed
 and disarmed) or at ``until`` (driver clock).
 
 A :class:`FleetWatch` holds every drone's watch and, once a second of the driver's clock and at once
@@ -18,12 +19,13 @@ that has ended as ended.
 from __future__ import annotations
 
 import math
-from typing import Callable
+from typing import Callable, Sequence
 
 from pymavlink import mavutil
 
 from gateway.messages import Address, Message
 from gateway.protocol import GCS_ADDRESS, Outcome, Result
+from gateway.release import Release, Released, Sync
 from gateway.response import Outcome as ResponseOutcome, Policy, Response
 from gateway.telemetry import DEFAULT_RATE_HZ, Battery, Landed, Mode, Position, Progress, Reached, Telemetry
 from missions.conformance import Conformance, State, Transition
@@ -39,7 +41,8 @@ class Watch:
     def __init__(self, plan: PlannedFlight, vehicle: Address, flavour: Flavour, policy: Policy, *,
                  utc_offset_s: float, rate_hz: float = DEFAULT_RATE_HZ, until: float | None = None,
                  own: Address = GCS_ADDRESS, reply_s: float = 0.5, fleet: FleetWatch | None = None,
-                 on_transition: Callable[[str, Transition], None] | None = None) -> None:
+                 on_transition: Callable[[str, Transition], None] | None = None, syncs: Sequence[Sync] = (),
+                 on_release: Callable[[str, Released], None] | None = None) -> None:
         self.plan, self.vehicle, self.flavour, self.policy = plan, Address(*vehicle), flavour, policy
         self.offset, self.until, self.own, self.reply_s = utc_offset_s, until, own, reply_s
         self.telemetry = Telemetry(self.vehicle, rate_hz=rate_hz, own=own, reply_s=reply_s)
@@ -52,6 +55,9 @@ class Watch:
         self._fleet, self._on_transition = fleet, on_transition
         self._followed: tuple[PlannedFlight, str] | None = None
         self._told: str | None = None           # a response asked for from outside, not yet started
+        told = None if on_release is None else (lambda released: on_release(self.drone, released))
+        self.release = Release(self.vehicle, syncs, utc_offset_s=utc_offset_s, own=own, reply_s=reply_s,
+                               on_release=told) if syncs else None
         self.response_cause: str | None = None
         if fleet is not None:
             fleet.add(self)
@@ -96,8 +102,9 @@ class Watch:
         conformance = self.conformance.next_deadline()
         if conformance is not None:
             due.append(conformance - self.offset)
-        if self.response is not None and (deadline := self.response.next_deadline()) is not None:
-            due.append(deadline)
+        for part in (self.response, self.release):
+            if part is not None and (deadline := part.next_deadline()) is not None:
+                due.append(deadline)
         if self.until is not None:
             due.append(self.until)
         return min(d for d in due if d is not None)
@@ -108,6 +115,8 @@ class Watch:
         out, sample = self.telemetry.receive(source, msg, now)
         if self.response is not None:
             out += self.response.receive(source, msg, now)
+        if self.release is not None:
+            out += self.release.receive(source, msg, now)
         if sample is None:
             return out
         if self.response is not None:
@@ -142,6 +151,8 @@ class Watch:
         out = self.telemetry.on_timeout(now)
         if self.response is not None:
             out += self.response.on_timeout(now, self.telemetry.last_heard)
+        if self.release is not None:
+            out += self.release.on_timeout(now)
         return out + self._after(self.conformance.tick(now + self.offset), now)
 
     def _respond(self, cause: str, now: float) -> list[Message]:
@@ -206,6 +217,7 @@ class Watch:
                       "lateness_s": _rounded(leg.lateness_s), "in_window": leg.in_window}
                      for leg in c.leg_timings()],
             "battery_fault": c.battery_fault, "response": response, "telemetry_refused": list(self.telemetry.refused),
+            "releases": [] if self.release is None else [r.json() for r in self.release.releases],
         }
 
 

@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from datetime import datetime, timedelta, timezone
 
@@ -39,7 +39,7 @@ from missions.errors import RouteError
 from missions.items import Command, Flavour, Frame, Mission, MissionItem
 
 __all__ = ["NAV_DELAY_UTC", "START_HORIZON_S", "Hold", "start_items", "departure_instant", "held_departure",
-           "waits_in_mission", "ms_of_day", "retimed", "shifted"]
+           "waits_in_mission", "ms_of_day", "mid_mission_holds", "retimed", "shifted"]
 
 #: ``NAV_DELAY`` param1 meaning "until the UTC time of day in params 2–4" (ArduCopter: any param1 <= 0).
 NAV_DELAY_UTC = -1.0
@@ -115,6 +115,26 @@ def _held(real: Sequence[MissionItem]) -> Hold | None:
     return Hold(last.seq, ms % _DAY_MS)
 
 
+def _runs(items: Sequence[MissionItem]) -> Iterator[tuple[MissionItem, Hold | None]]:
+    """``items`` walked as written: ``(item, None)`` for each item, but ``(first item, its Hold)`` once for
+    the items of a hold until a time (:func:`start_items`' one or two)."""
+    i = 0
+    while i < len(items):
+        hold = _held(items[i:])
+        yield items[i], hold
+        i += 1 if hold is None else hold.last_seq - items[i].seq + 1
+
+
+def mid_mission_holds(mission: Mission) -> tuple[tuple[int, Hold], ...]:
+    """The holds until a time after the mission's start items (its syncs, ``route_to_mission(holds_until=)``),
+    in order: each as the seq of its ``NAV_DELAY`` until the UTC second (the item current while it waits)
+    and its :class:`Hold`."""
+    real = mission.real_items
+    held = held_departure(mission)
+    after = real if held is None else real[held.last_seq - real[0].seq + 1:]
+    return tuple((item.seq, hold) for item, hold in _runs(after) if hold is not None)
+
+
 #: The commands this project writes: none of them names another item's seq (as a DO_JUMP would).
 _WRITTEN = frozenset(int(c) for c in Command)
 
@@ -132,16 +152,11 @@ def retimed(mission: Mission, departure: datetime) -> Mission:
     real = mission.real_items
     count = held.last_seq - real[0].seq + 1
     moved_ms = (ms_of_day(departure_instant(departure)) - held.departure_ms + _DAY_MS // 2) % _DAY_MS - _DAY_MS // 2
-    new, rest, after, i = start_items(departure), [], real[count:], 0
+    new, rest = start_items(departure), []
     midnight = datetime(2000, 1, 1, tzinfo=timezone.utc)
-    while i < len(after):
-        sync = _held(after[i:])
-        if sync is None:
-            rest.append(after[i])
-            i += 1
-            continue
-        rest += start_items(midnight + timedelta(milliseconds=(sync.departure_ms + moved_ms) % _DAY_MS))
-        i += sync.last_seq - after[i].seq + 1
+    for item, sync in _runs(real[count:]):
+        rest += [item] if sync is None else \
+            start_items(midnight + timedelta(milliseconds=(sync.departure_ms + moved_ms) % _DAY_MS))
     if len(new) + len(rest) != len(real) and any(int(item.command) not in _WRITTEN for item in rest):
         raise RouteError(f"mission {mission.name!r}: a departure at {departure.isoformat()} needs {len(new)} "
                          f"NAV_DELAY items, it has {count}, and its items cannot be renumbered (it has commands "

@@ -10,6 +10,9 @@ With a :class:`zsp.replanning.Replanning` every transition also goes to it: a dr
 has the fleet re-planned (its reservations replaced by what it will now fly, the flights not yet left
 that would meet it re-timed); a re-timed drone is watched against its new placement, read from
 ``placements`` when its new start begins.
+
+A drone whose mission holds until a time mid-flight (``deconfliction.resync``) and that reaches such a sync
+after its time is released to its next waypoint (:class:`gateway.release.Release`), one line per release.
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ from typing import TYPE_CHECKING, Callable
 from rich.table import Table
 
 from gateway.fleet import Target
+from gateway.release import Released, syncs_of
 from gateway.response import Policy
 from gateway.watch import FleetWatch, Watch
 from missions.conformance import Transition
@@ -34,7 +38,8 @@ if TYPE_CHECKING:
     from planner.deconflict import Placement
     from planner.flight.aircraft import Aircraft
 
-__all__ = ["flight_targets", "planned_battery", "watch_flights", "conformance_report", "conformance_table", "transition_line"]
+__all__ = ["flight_targets", "planned_battery", "watch_flights", "conformance_report", "conformance_table", "transition_line",
+           "release_line"]
 
 
 def flight_targets(scenario: Scenario, result, start: datetime, vehicles: dict[str, tuple[str, int]],
@@ -66,10 +71,11 @@ def planned_battery(placement: Placement, aircraft: Aircraft) -> BatterySpec:
 def watch_flights(scenario: Scenario, start: datetime, placements: dict, fleet: FleetWatch, *, policy: Policy,
                   rate_hz: float, until_utc: float | None = None,
                   on_transition: Callable[[str, Transition], None] | None = None,
-                  replanning: Callable[[str, Transition], None] | None = None):
+                  replanning: Callable[[str, Transition], None] | None = None,
+                  on_release: Callable[[str, Released], None] | None = None):
     """``then(target, info, report, utc_offset_s)`` for :func:`gateway.fleet.upload_fleet`: the watch of
     each started drone (module docstring), ending at ``until_utc`` (UTC s) at the latest; every transition
-    goes to ``on_transition``, then to ``replanning``."""
+    goes to ``on_transition``, then to ``replanning``; every release from a sync to ``on_release``."""
     settings = scenario.deconfliction.settings
     amsl = scenario.network.altitude_reference == "amsl"
     drones = {d.id: d for d in scenario.drones}
@@ -87,9 +93,10 @@ def watch_flights(scenario: Scenario, start: datetime, placements: dict, fleet: 
                               horizontal_m=settings.separation.horizontal_m, vertical_m=settings.separation.vertical_m,
                               level=settings.conflict_possibility, home_altitude_m=mission.home.alt if amsl else 0.0,
                               battery_wh=scenario.aircraft_of(drones[target.drone]).battery_wh)
+        syncs = syncs_of(mission, target.departure) if target.departure is not None else ()
         yield Watch(plan, info.address, info.flavour, policy, utc_offset_s=utc_offset_s, rate_hz=rate_hz,
                     until=None if until_utc is None else until_utc - utc_offset_s, fleet=fleet,
-                    on_transition=transition if told else None)
+                    on_transition=transition if told else None, syncs=syncs, on_release=on_release)
     return then
 
 
@@ -97,6 +104,12 @@ def transition_line(drone: str, move: Transition) -> str:
     """One line for a state change: ``drone-003 12:00:41.2 conforming -> nonconforming: late: ...``."""
     when = datetime.fromtimestamp(move.t).astimezone().strftime("%H:%M:%S.%f")[:-5]
     return f"{drone} {when} {move.old.value} -> {move.new.value}: {move.cause}"
+
+
+def release_line(drone: str, released: Released) -> str:
+    """One line for a release: ``drone-003 12:00:41.2 released from sync 1: late by 3.4 s``."""
+    when = datetime.fromtimestamp(released.confirmed_utc or released.commanded_utc).astimezone()
+    return f"{drone} {when.strftime('%H:%M:%S.%f')[:-5]} {released.line()}"
 
 
 def conformance_report(fleet: FleetWatch, now: float, *, scenario: str, policy: Policy) -> dict:

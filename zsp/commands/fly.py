@@ -28,7 +28,7 @@ from gateway.tlog import Tlogs
 from gateway.watch import FleetWatch
 from zsp import console
 from zsp.commands import upload as upload_command
-from zsp.flying import conformance_report, conformance_table, transition_line, watch_flights
+from zsp.flying import conformance_report, conformance_table, release_line, transition_line, watch_flights
 from zsp.live import serve_fleet
 from zsp.replanning import Replanning
 from zsp.plot import save_figure
@@ -58,7 +58,8 @@ def run(args: argparse.Namespace) -> int:
                          rate_hz=monitor.rate_hz,
                          until_utc=None if args.until is None else prepared.start.timestamp() + args.until,
                          on_transition=lambda drone, move: print(transition_line(drone, move), file=sys.stderr),
-                         replanning=replanning)
+                         replanning=replanning,
+                         on_release=lambda drone, released: print(release_line(drone, released), file=sys.stderr))
     with ExitStack() as stack:
         if args.web is not None:
             live = stack.enter_context(serve_fleet(prepared.scenario, fleet, port=args.web))
