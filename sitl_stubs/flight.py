@@ -49,7 +49,14 @@ What the mission flies (ArduCopter/mode_auto.cpp, libraries/AP_Mission/AP_Missio
 * The flight starts with the takeoff command, armed as long before as the vehicle was (the model's
   ``armed_s``: ``ARMING_DELAY_SEC``, then the motors' spool-up).
 
-A ground station may switch the flying vehicle to a hold, a return or a landing (:meth:`Flight.switch`). A
+A ground station may switch the flying vehicle to a hold, a return or a landing (:meth:`Flight.switch`), and
+make another item current (``MAV_CMD_DO_SET_MISSION_CURRENT``, ``MISSION_SET_CURRENT``: :meth:`Flight.release`):
+``AP_Mission::set_current_cmd`` (libraries/AP_Mission/AP_Mission.cpp), with the mission running, hands the
+index to ``advance_current_nav_cmd``, which starts that item at once; the command it interrupts is never
+reported reached. Flown here while the vehicle is held at a point by its ``NAV_DELAY`` items, to a later one
+of them or the navigation item after them (a release from a sync reached late, :mod:`gateway.release`):
+the delays before it are dropped and the rest run from then, then the next waypoint from rest, as after a
+delay that ended. A jump anywhere else in flight is not simulated. A
 vehicle that makes only part of its commanded speeds (``FaultScript.speed_factor``: a headwind it cannot
 beat, worn motors) flies every leg, climb and descent that much slower. A lateral push
 (:class:`sitl_stubs.faults.Push`) carries the vehicle off its track and back; the
@@ -225,24 +232,33 @@ class Flight:
         self.route, self.setup = route, setup
         self.ardupilot = setup.flavour is Flavour.ARDUPILOT
         self.start, self.armed_at = start, armed_at
-        #: per point with delays, each NAV_DELAY's wait (ms) and the peer time it completes; and its arrival
-        inputs, self._arrived, self._delays_end = flight_inputs(route, setup, start - armed_at, start, nav_delay_ms)
-        self.model = flight_model(*inputs)
-        #: hovering at its last waypoint from then on (a route that does not land), else None
-        self._hover_from = None if route.lands else self.start + self.model.reached_s[len(route.points) - 1]
-        self._return: Return | None = None
+        self._nav_delay_ms = nav_delay_ms
+        #: per point with delays, its arrival, and when its delays start and each one's wait (ms) and end
+        inputs, self._arrived, self._delays = flight_inputs(route, setup, start - armed_at, start, nav_delay_ms)
         self._halted: float | None = None
+        #: whether a mode (a ground station's, a fence breach's return) took over from the mission
+        self._taken = False
         #: False once it disarmed (or was disarmed): a new takeoff flies a new flight
         self.active = True
-        self._events = self._mission_events()
+        self._plan(inputs)
+        self._events = list(self._timeline)
         #: the fence is checked up to here, until the vehicle is at rest for good
         self._checked = start if self.ardupilot and setup.fence is not None else math.inf
+
+    def _plan(self, inputs: tuple) -> None:
+        """The mission flown with the model's ``inputs``: its model, timeline and when it is at rest for good."""
+        self.model = flight_model(*inputs)
+        #: hovering at its last waypoint from then on (a route that does not land), else None
+        self._hover_from = None if self.route.lands else self.start + self.model.reached_s[len(self.route.points) - 1]
+        self._return: Return | None = None
+        self._timeline = self._mission_events()
         rest = self.start + self.model.landed_s
         if self._return is not None:                            # a NAV_RETURN_TO_LAUNCH flies home first
             rest = self._return.start + self._return.flight.landed_s
         elif self._hover_from is not None:
             rest = self._hover_from
-        self._rest_from = max(rest, start + setup.push.end_s) if setup.push is not None else rest
+        push = self.setup.push
+        self._rest_from = max(rest, self.start + push.end_s) if push is not None else rest
 
     # --- the timeline ---------------------------------------------------------------------------------
 
@@ -255,10 +271,12 @@ class Flight:
             nav, *dos = route.done[k]
             events.append(Event(at, Kind.REACHED, nav))
             events += [Event(at + 2 * j * dt, Kind.REACHED, seq) for j, seq in enumerate(dos)]
-            for item, (wait_ms, end) in zip(route.delays[k] if route.delays else (), self._delays_end.get(k, ())):
-                events += [Event(at, Kind.CURRENT, item.seq), Event(end, Kind.REACHED, item.seq),
-                           Event(at, Kind.TEXT, (mavlink.MAV_SEVERITY_INFO, f"Delaying {wait_ms // 1000} sec"))]
-                at = end
+            if k in self._delays:
+                at, run = self._delays[k]
+                for item, wait_ms, end in run:
+                    events += [Event(at, Kind.CURRENT, item.seq), Event(end, Kind.REACHED, item.seq),
+                               Event(at, Kind.TEXT, (mavlink.MAV_SEVERITY_INFO, f"Delaying {wait_ms // 1000} sec"))]
+                    at = end
             if k < last:
                 events.append(Event(at, Kind.CURRENT, route.done[k + 1][0]))
         if route.lands:
@@ -308,8 +326,32 @@ class Flight:
                          lambda: self._saved(now))
         if back is None:
             return False
-        self._checked = math.inf
+        self._checked, self._taken = math.inf, True
         self._events = [e for e in self._events if e.at <= now] + self._returning(back)
+        return True
+
+    def release(self, seq: int, now: float) -> bool:
+        """Item ``seq`` made current by a ground station at ``now`` (module docstring), the events up to ``now``
+        taken (:meth:`due`): while held at a point by its ``NAV_DELAY`` items, to a later one of them or the
+        navigation item after the point, flown from ``now``; False, nothing changed, otherwise (not simulated)."""
+        route, delays = self.route, self._delays
+        held = next((k for k, (begin, run) in delays.items() if run and begin <= now < run[-1][2]), None)
+        if self._taken or self._halted is not None or held is None:
+            return False
+        items = route.delays[held]
+        current = next(item for item, _, end in delays[held][1] if now < end)
+        later = [item.seq for item in items[items.index(current) + 1:]]
+        after = route.done[held + 1][0] if held + 1 < len(route.points) else None
+        if seq not in later and seq != after:
+            return False
+        first = later.index(seq) + items.index(current) + 1 if seq in later else len(items)
+        inputs, self._arrived, self._delays = flight_inputs(route, self.setup, self.start - self.armed_at, self.start,
+                                                            self._nav_delay_ms, released=(held, now, first))
+        planned = set(self._timeline)
+        told, extra = {e for e in planned if e.at <= now}, [e for e in self._events if e not in planned]
+        self._plan(inputs)                                   # extra: a fence breach only reported, ahead
+        self._events = sorted([*(e for e in self._timeline if e.at >= now and e not in told), *extra],
+                              key=lambda e: e.at)
         return True
 
     def halt(self, now: float) -> None:
@@ -385,6 +427,7 @@ class Flight:
         if back is None:                                           # reported only: the mission goes on
             self._events = sorted([*self._events, text], key=lambda e: e.at)
             return
+        self._taken = True
         self._events = [e for e in self._events if e.at < t] + [text, Event(t, Kind.MODE, back.mode),
                                                                *self._returning(back)]
 
@@ -428,30 +471,36 @@ def prepare(route: Route, setup: FlightSetup, armed_s: float, start: float | Non
 
 
 def flight_inputs(route: Route, setup: FlightSetup, armed_s: float, start: float | None,
-                  nav_delay_ms: Callable[[MissionItem, float], int] | None) -> tuple[tuple, dict, dict]:
+                  nav_delay_ms: Callable[[MissionItem, float], int] | None,
+                  released: tuple[int, float, int] | None = None) -> tuple[tuple, dict, dict]:
     """:func:`flight_model`'s arguments for ``route`` flown with ``setup`` from peer time ``start``, armed
     ``armed_s`` before, ``nav_delay_ms(item, at)`` how long a ``NAV_DELAY`` started at ``at`` waits; and, per
-    point an ArduPilot's ``NAV_DELAY`` items hold it at (none without ``nav_delay_ms``), its arrival and each
-    delay's wait (ms) and end: the point a stop there, held as long as its delays wait one after another from
-    the arrival (module docstring)."""
+    point an ArduPilot's ``NAV_DELAY`` items hold it at (none without ``nav_delay_ms``), its arrival, and when
+    its delays start and each one's wait (ms) and end: the point a stop there, held as long as its delays wait
+    one after another from the arrival (module docstring). ``released``, ``(k, at, first)``: at point ``k`` a
+    ground station made its ``first`` delay (or, past them, the next item) current at ``at``: the delays before
+    it dropped, the rest run from ``at``."""
     inputs = _model_inputs(route, setup, armed_s)
     arrived: dict[int, float] = {}
-    delays_end: dict[int, list[tuple[int, float]]] = {}
+    runs: dict[int, tuple[float, list[tuple[MissionItem, int, float]]]] = {}
     if setup.flavour is not Flavour.ARDUPILOT or nav_delay_ms is None or not any(route.delays):
-        return inputs, arrived, delays_end
+        return inputs, arrived, runs
     holds = list(inputs[3])
     for k, delays in enumerate(route.delays):
         if delays:
             holds[k] = _STOP_S
             reached = flight_model(*inputs[:3], tuple(holds), *inputs[4:]).reached_s[k]
             at = arrived[k] = start + reached - _STOP_S              # fly_path's reach ends a hold
-            ends = delays_end[k] = []
+            if released is not None and released[0] == k:
+                at, delays = released[1], delays[released[2]:]
+            run = []
+            runs[k] = at, run
             for item in delays:
                 wait_ms = nav_delay_ms(item, at)
                 at += wait_ms / 1000.0
-                ends.append((wait_ms, at))
+                run.append((item, wait_ms, at))
             holds[k] = max(at - arrived[k], _STOP_S)
-    return (*inputs[:3], tuple(holds), *inputs[4:]), arrived, delays_end
+    return (*inputs[:3], tuple(holds), *inputs[4:]), arrived, runs
 
 
 def _model_inputs(route: Route, setup: FlightSetup, armed_s: float) -> tuple:

@@ -372,6 +372,27 @@ class Launch:
             self._disarm()
         return ACCEPTED
 
+    def set_current(self, seq: int, now: float) -> tuple[int, list]:
+        """``(MAV_RESULT, messages)`` for ``MAV_CMD_DO_SET_MISSION_CURRENT`` (or ``MISSION_SET_CURRENT``) to
+        item ``seq`` while the mission runs: ArduPilot's ``AP_Mission::set_current_cmd`` starts that item at
+        once (``advance_current_nav_cmd``; ``FAILED`` for an index not in the mission, GCS_Common.cpp
+        ``handle_command_do_set_mission_current``). Simulated while a ``NAV_DELAY`` holds the vehicle on the
+        ground (the item starts now) or in flight (:meth:`sitl_stubs.flight.Flight.release`); elsewhere
+        ``FAILED`` (not simulated)."""
+        items = self._real_items()
+        index = next((k for k, item in enumerate(items) if item.seq == seq), None)
+        if index is None or not self.running or self.flavour is not Flavour.ARDUPILOT:
+            return FAILED, []
+        if self._delay_ends is not None:
+            self._delay_ends = None
+            return ACCEPTED, self._enter(index, now)
+        if self.flight is None or not self.flight.active:
+            return FAILED, []
+        out = self._flown(now)
+        if not self.flight.release(seq, now):
+            return FAILED, out
+        return ACCEPTED, out + self._flown(now)
+
     def _switched(self, mode: int) -> None:
         """In another flight mode than the mission's: the mission stops (``AP_Mission::stop`` in ``ModeAuto::exit``)."""
         if self.running:

@@ -46,8 +46,9 @@ from dataclasses import dataclass, field, fields
 from typing import Any, Callable
 
 from gateway.dialect import mavlink, new_mav, signing_timestamp
-from gateway.messages import (Address, CommandLong, Heartbeat, MalformedMessage, MavType, MissionCurrent, Timesync,
-                              decode, decode_frame, encode, frame, name_of, one_unsigned_frame)
+from gateway.messages import (Address, CommandLong, Heartbeat, MalformedMessage, MavType, MissionCurrent,
+                              MissionSetCurrent, Timesync, decode, decode_frame, encode, frame, name_of,
+                              one_unsigned_frame)
 from missions.items import Flavour, Home, MissionItem, MissionType
 from sitl_stubs.behaviours import Behaviour, behaviour_for
 from sitl_stubs.errors import PeerError, PeerStartError, SimInputError
@@ -590,6 +591,8 @@ class Peer:
                 self._send(vehicle, self._answer_command(vehicle, message, source, now), now)
                 system = vehicle.address.system    # an arming or a start may fix when and how the next takeoff
                 self._prepare_at[system] = min(self._prepare_at.get(system, now), now)  # flies: computed at once
+            elif isinstance(message, MissionSetCurrent) and self._launches[vehicle.address.system].running:
+                self._send(vehicle, self._set_current_running(vehicle, message.seq, now)[1], now)
             elif isinstance(message, Timesync):
                 self._send(vehicle, self._launches[vehicle.address.system].timesync(message, now), now)
             elif isinstance(message, PARAM_MESSAGES):
@@ -653,7 +656,9 @@ class Peer:
         (:mod:`sitl_stubs.launch`); others are unsupported."""
         mav = self._encoders[vehicle.address.system]
         reply = []
-        if m.command == mavlink.MAV_CMD_DO_SET_MISSION_CURRENT:
+        if m.command == mavlink.MAV_CMD_DO_SET_MISSION_CURRENT and self._launches[vehicle.address.system].running:
+            result, reply = self._set_current_running(vehicle, int(m.param1), now)
+        elif m.command == mavlink.MAV_CMD_DO_SET_MISSION_CURRENT:
             ok = vehicle.set_current(int(m.param1))
             result = mavlink.MAV_RESULT_ACCEPTED if ok else mavlink.MAV_RESULT_DENIED
             reply = [vehicle.mission_current()] if ok else []
@@ -683,6 +688,15 @@ class Peer:
             result = mavlink.MAV_RESULT_UNSUPPORTED
         ack = mav.command_ack_encode(m.command, result, 0, 0, source.system, source.component)
         return [ack, *reply]
+
+    def _set_current_running(self, vehicle: Vehicle, seq: int, now: float) -> tuple[int, list]:
+        """Item ``seq`` made current while the mission runs (:meth:`sitl_stubs.launch.Launch.set_current`): what
+        the vehicle says, then the MISSION_CURRENT it volunteers (GCS_Common.cpp: ``send_message(MSG_CURRENT_WAYPOINT)``)."""
+        result, said = self._launches[vehicle.address.system].set_current(seq, now)
+        if result != mavlink.MAV_RESULT_ACCEPTED:
+            return result, said
+        vehicle.set_current(seq)                          # the stored items' current flag
+        return result, [*said, self._mission_current(vehicle)]
 
     def _unasked_current(self, vehicle: Vehicle, launch: Launch) -> list[MissionCurrent]:
         """The MISSION_CURRENT the vehicle sends without being asked (``Behaviour.mission_current_unasked``)."""

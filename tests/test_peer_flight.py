@@ -78,11 +78,12 @@ def corridor_fence(polygon: Polygon = CORRIDOR) -> tuple[MissionItem, ...]:
 
 
 class Flown:
-    """A Launch flying ``items`` on a fake clock: armed at 0, started at ``start``, stepped to ``until``;
-    what it said (``said``: ``(t, message)``) and where it was (``track``: every ``step`` seconds)."""
+    """A Launch flying ``items`` on a fake clock: armed at 0, started at ``start``, stepped to ``until``, told
+    to make an item current at each ``(t, seq)`` of ``set_current`` (``results``: its MAV_RESULTs); what it
+    said (``said``: ``(t, message)``) and where it was (``track``: every ``step`` seconds)."""
 
     def __init__(self, items, *, flavour=Flavour.ARDUPILOT, fence=None, action=5, push=None, params=None,
-                 start=0.5, until=400.0, step=0.25, rtc=None):
+                 start=0.5, until=400.0, step=0.25, rtc=None, set_current=()):
         params = {"SRTL_ACCURACY": 2.0, "SRTL_POINTS": 300, "RTL_ALT": 1500.0, **(params or {})}
         setup = FlightSetup(flavour, HOME, DEFAULTS, lambda name, default: params.get(name, default),
                             None if fence is None else Fence.from_items(4, 100.0, 300.0, fence), action, push)
@@ -93,10 +94,15 @@ class Flown:
             result, replies = launch.command(command, t)
             assert result == mavlink.MAV_RESULT_ACCEPTED
             self.said += [(t, m) for m in replies]
-        t = start
+        t, jumps, self.results = start, sorted(set_current), []
         while t < until:
             deadline = launch.next_deadline()
             t = min(t + step, deadline) if deadline is not None and deadline > t else t + step
+            if jumps and jumps[0][0] <= t:
+                t, seq = jumps.pop(0)
+                result, replies = launch.set_current(seq, t)
+                self.results.append(result)
+                self.said += [(t, m) for m in replies]
             self.said += [(t, m) for m in launch.on_timeout(t)]
             self.track.append((t, launch.global_position(t), launch.extended_sys_state(t).landed_state,
                                launch.mode, launch.armed))
@@ -274,6 +280,52 @@ def test_a_nav_delay_after_a_waypoint_holds_the_copter_there_until_it_ends(kind)
     # the next waypoint, 300 m on from rest at 8 m/s at most, and the landing after it
     assert reached[corner + 2] - left > 300 / 8.0
     assert flown.landed_states()[-1] == ON_GROUND
+
+
+def test_a_sync_reached_after_its_time_holds_a_day_until_a_ground_station_makes_the_next_waypoint_current():
+    """AP_RTC::get_time_utc: a time of day just passed is "roughly 86340000" ms away, so ModeAuto::do_nav_delay
+    holds the copter at the waypoint a day ("Delaying 86xxx sec"); MAV_CMD_DO_SET_MISSION_CURRENT to the
+    waypoint after it (AP_Mission::set_current_cmd -> advance_current_nav_cmd) starts it at once: the delay is
+    never reported reached, and the next leg is flown from rest as after a delay that ended."""
+    utc0 = 1_766_552_400.25                                       # 2025-12-24 05:00:00.25 UTC
+    late = MissionItem(seq=0, frame=Frame.MISSION, command=Command.NAV_DELAY, param1=-1.0, param2=5.0, param3=0.0,
+                       param4=10.0)                               # 05:00:10: passed before it gets there
+    ended = MissionItem(seq=0, frame=Frame.MISSION, command=Command.NAV_DELAY, param1=20.0)
+    plain = mission()
+    corner = next(k for k, i in enumerate(plain) if i.command == Command.NAV_WAYPOINT and (i.x, i.y) == _e7(*TRACK[1]))
+
+    def held(delay):
+        return tuple(replace(item, seq=k) for k, item in enumerate((*plain[:corner + 1], delay, *plain[corner + 1:])))
+
+    probe = Flown(held(late), until=200.0, step=0.05, rtc=lambda: utc0)
+    arrived = next(t for t, m in probe.of(MissionItemReached) if m.seq == corner)
+    [(_, text)] = [(t, m) for t, m in probe.of(StatusText) if t >= arrived]
+    day_ms = 24 * 3600 * 1000
+    wait_s = int(text.text.split()[1])
+    assert text.text.startswith("Delaying ") and day_ms - 200_000 < wait_s * 1000 < day_ms
+    assert wait_s == (10_000 - round((probe.launch.utc(arrived) - utc0 + 0.25) * 1000) + day_ms) // 1000
+    assert not any(t > arrived for t, m in probe.of(MissionItemReached))          # still there at 200 s
+    release_at = arrived + 15.0
+    flown = Flown(held(late), until=400.0, step=0.05, rtc=lambda: utc0, set_current=((release_at, corner + 2),))
+    assert flown.results == [mavlink.MAV_RESULT_ACCEPTED]
+    reached = {m.seq: t for t, m in flown.of(MissionItemReached)}
+    assert corner + 1 not in reached                             # the delay it dropped
+    still = [(t, p) for t, p, *_ in flown.track if arrived < t < release_at]
+    assert still and all(math.dist(flown.xy(p), TRACK[1]) < 0.05 and (p.vx, p.vy, p.vz) == (0, 0, 0)
+                         for _, p in still)
+    # the leg after it takes what it takes after a delay that ended (20 s) there
+    after_delay = Flown(held(ended), until=400.0, step=0.05)
+    ended_reached = {m.seq: t for t, m in after_delay.of(MissionItemReached)}
+    assert reached[corner + 2] - release_at == pytest.approx(ended_reached[corner + 2] - ended_reached[corner + 1],
+                                                              abs=1e-6)
+    assert flown.landed_states()[-1] == ON_GROUND and not flown.launch.armed
+
+
+def test_a_jump_the_stub_cannot_fly_is_refused():
+    """In flight, an item made current anywhere but past the NAV_DELAY holding the copter is not simulated."""
+    flown = Flown(mission(), until=60.0, set_current=((30.0, 5),))
+    assert flown.results == [mavlink.MAV_RESULT_FAILED]
+    assert [m.seq for _, m in flown.of(MissionItemReached)][:1] == [2]
 
 
 def test_a_mission_without_a_landing_hovers_at_its_last_waypoint():
