@@ -66,6 +66,7 @@ class Flown:
     first_plan: dict = field(default_factory=dict)        # drone -> its placement as first planned
     replanning: Replanning | None = None
     reports: list = field(default_factory=list)
+    released: list = field(default_factory=list)          # (drone, gateway.release.Released) as told
 
     def drone(self, name: str) -> dict:
         return next(d for d in self.report["drones"] if d["drone"] == name)
@@ -124,7 +125,7 @@ def fly_watched(faults: dict[int, FaultScript], *, response: str = "alert", enab
         targets = flight_targets(scenario, result, start,
                                  {d.id: (peer.url, scenario.vehicle(d).system_id) for d in scenario.drones},
                                  {d.id: scenario.vehicle(d).flavour for d in scenario.drones})
-        fleet, detected, departures = FleetWatch(), [], Departures()
+        fleet, detected, departures, released = FleetWatch(), [], Departures(), []
         replanning = Replanning(placements, airspace, scenario.deconfliction.settings, scenario.network.layers, start,
                                 fleet, departures, Policy(response),
                                 lambda drone, p, when: mission_builder(scenario, drones[drone], p.chosen.route,
@@ -133,7 +134,7 @@ def fly_watched(faults: dict[int, FaultScript], *, response: str = "alert", enab
         then = watch_flights(scenario, start, placements, fleet, policy=Policy(response), rate_hz=5.0,
                              until_utc=start.timestamp() + until_s,
                              on_transition=lambda drone, move: detected.append((drone, move, utc())),
-                             replanning=replanning)
+                             replanning=replanning, on_release=lambda drone, r: released.append((drone, r)))
         with tempfile.TemporaryDirectory() as out:
             tlogs = Tlogs(out, {scenario.vehicle(d).system_id: d.id for d in scenario.drones}, clock=utc)
             with on_fleet(scenario, fleet) if on_fleet is not None else nullcontext():
@@ -146,7 +147,7 @@ def fly_watched(faults: dict[int, FaultScript], *, response: str = "alert", enab
             logs = {d.id: read_tlog(tlogs.paths[scenario.vehicle(d).system_id]) for d in scenario.drones}
         modes = {system: peer.launch(system).mode for system in systems}
     plans = {drone: watch.plan for drone, watch in fleet.watches.items()}
-    return Flown(plans, report, detected, logs, modes, first_plan, replanning, reports)
+    return Flown(plans, report, detected, logs, modes, first_plan, replanning, reports, released)
 
 
 def read_tlog(path: Path) -> list[tuple[float, object]]:
