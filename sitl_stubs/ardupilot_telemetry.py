@@ -33,8 +33,9 @@ class Monitor:
     newest ``time_boot_ms`` heard), its state (``armed``, ``mode``, ``mission_current``,
     ``landed_state``, ``prearm_ok``, ``fence``), timed records (``arming``, ``modes``,
     ``current_steps``, ``reached``, ``landed``, ``statustext``, ``track``; each entry's first value is
-    the boot ms, but ``reached``'s ``(seq, boot ms)``), the COMMAND_ACKs, parameters read and the
-    firmware version. It sends a HEARTBEAT every second, which also tells the relay where it is.
+    the boot ms, but ``reached``'s ``(seq, boot ms)``), its UTC clock (``system_time``: the newest
+    ``SYSTEM_TIME`` with a time, its boot ms and UTC µs read together; :meth:`utc`), the COMMAND_ACKs,
+    parameters read and the firmware version. It sends a HEARTBEAT every second, which also tells the relay where it is.
     """
 
     def __init__(self, url: str, system: int) -> None:
@@ -51,6 +52,7 @@ class Monitor:
         self.landed_state: int | None = None
         self.mission_current: int | None = None
         self.fence: tuple[int, int, int] | None = None   # FENCE_STATUS breach status, count, time (boot ms)
+        self.system_time: tuple[int, int] | None = None  # (boot ms, UTC µs) of the newest SYSTEM_TIME with a time
         self.arming: list[tuple[int, bool]] = []
         self.modes: list[tuple[int, int]] = []
         self.current_steps: list[tuple[int, int]] = []   # (new current seq, boot ms)
@@ -114,6 +116,9 @@ class Monitor:
             if msg.seq != self.mission_current:
                 self.mission_current = msg.seq
                 self.current_steps.append((msg.seq, t))
+        elif kind == "SYSTEM_TIME":
+            if msg.time_unix_usec:
+                self.system_time = (msg.time_boot_ms, msg.time_unix_usec)
         elif kind == "SYS_STATUS":
             self.prearm_ok = bool(msg.onboard_control_sensors_health & mavlink.MAV_SYS_STATUS_PREARM_CHECK)
         elif kind == "EXTENDED_SYS_STATE":
@@ -133,6 +138,15 @@ class Monitor:
             self.version = {"flight_sw_version": f"{v >> 24 & 0xFF}.{v >> 16 & 0xFF}.{v >> 8 & 0xFF}",
                             "release_type": v & 0xFF,
                             "git": bytes(msg.flight_custom_version).rstrip(b"\0").decode("ascii", "replace")}
+
+    def utc(self, boot_ms: int | None = None) -> float | None:
+        """The vehicle's UTC (s) at its boot time ``boot_ms`` (None: the newest heard), from its newest
+        SYSTEM_TIME: None before it told one."""
+        with self.lock:
+            if self.system_time is None:
+                return None
+            at, usec = self.system_time
+            return usec / 1e6 + ((self.boot_ms if boot_ms is None else boot_ms) - at) / 1000.0
 
     def wait(self, what: Callable[[], bool], *, vehicle_s: float | None = None, wall_s: float) -> bool:
         """Wait until ``what()`` holds (True), ``vehicle_s`` of the vehicle's clock or ``wall_s`` pass (False)."""
