@@ -252,6 +252,6 @@ def test_two_deconflicted_flights_are_watched_end_to_end_and_a_paused_one_is_lan
     # the conformance report as documented (gateway.watch.Watch.report)
     for drone in report["drones"]:
         assert {"drone", "system_id", "state", "seconds", "conforming_share", "out_s", "excursions", "transitions",
-                "legs", "battery_fault", "response", "telemetry_refused"} <= set(drone)
+                "legs", "battery_fault", "response", "telemetry_refused", "releases"} <= set(drone)
         assert drone["telemetry_refused"] == [] and drone["battery_fault"] is None
         assert drone["seconds"]["conforming"] > 0

@@ -3,7 +3,8 @@
 The upload and the start are ``zsp upload --deconflict --start-missions``'s (:mod:`zsp.commands.upload`:
 the same preparation, checks and tables); each drone's job then goes on with its watch
 (:func:`zsp.flying.watch_flights`), on the same link, until it has landed and disarmed or ``--until``.
-Every state change is one line on stderr as it happens; at the end the conformance table, a tlog per
+Every state change is one line on stderr as it happens, and so is every release of a drone from a sync it
+reached late (:class:`gateway.release.Release`: its ArduCopter would hold there until the next day); at the end the conformance table, a tlog per
 vehicle (:mod:`gateway.tlog`), ``conformance.json`` (:func:`zsp.flying.conformance_report`) and the picture
 of planned against flown times (:mod:`zsp.plot_flown`) in ``--out``.
 With ``--web PORT`` the fleet's live map (:func:`zsp.live.serve_fleet`) is served from the end of the
