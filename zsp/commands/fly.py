@@ -3,7 +3,8 @@
 The upload and the start are ``zsp upload --deconflict --start-missions``'s (:mod:`zsp.commands.upload`:
 the same preparation, checks and tables); each drone's job then goes on with its watch
 (:func:`zsp.flying.watch_flights`), on the same link, until it has landed and disarmed or ``--until``.
-Every state change is one line on stderr as it happens; at the end the conformance table, a tlog per
+Every state change is one line on stderr as it happens, and so is every release of a drone from a sync it
+reached late (:class:`gateway.release.Release`: its ArduCopter would hold there until the next day); at the end the conformance table, a tlog per
 vehicle (:mod:`gateway.tlog`), ``conformance.json`` (:func:`zsp.flying.conformance_report`) and the picture
 of planned against flown times (:mod:`zsp.plot_flown`) in ``--out``.
 With ``--web PORT`` the fleet's live map (:func:`zsp.live.serve_fleet`) is served from the end of the
@@ -28,7 +29,7 @@ from gateway.tlog import Tlogs
 from gateway.watch import FleetWatch
 from zsp import console
 from zsp.commands import upload as upload_command
-from zsp.flying import conformance_report, conformance_table, transition_line, watch_flights
+from zsp.flying import conformance_report, conformance_table, release_line, transition_line, watch_flights
 from zsp.live import serve_fleet
 from zsp.replanning import Replanning
 from zsp.plot import save_figure
@@ -58,7 +59,8 @@ def run(args: argparse.Namespace) -> int:
                          rate_hz=monitor.rate_hz,
                          until_utc=None if args.until is None else prepared.start.timestamp() + args.until,
                          on_transition=lambda drone, move: print(transition_line(drone, move), file=sys.stderr),
-                         replanning=replanning)
+                         replanning=replanning,
+                         on_release=lambda drone, released: print(release_line(drone, released), file=sys.stderr))
     with ExitStack() as stack:
         if args.web is not None:
             live = stack.enter_context(serve_fleet(prepared.scenario, fleet, port=args.web))
