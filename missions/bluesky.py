@@ -4,11 +4,16 @@ BlueSky (TU Delft's open air traffic simulator) flies aircraft along waypoints a
 conflict detection counts losses of separation: horizontal distance below ``ZONER`` (nautical miles)
 while the altitude difference is below ``ZONEDH`` (feet), see ``bluesky/traffic/asas/statebased.py``.
 The file sets those to the plan's separation minima, no resolution (``RESO OFF``: we check, it must
-not fix), and then, for every placed drone, every *run* of consecutive airway legs on one layer:
+not fix), speeds never Mach numbers (``CASMACHTHR 0``, BlueSky's setting for drones: by default it
+reads any speed below 2 m/s as a Mach number), and then, for every placed drone, every *run* of
+consecutive airway legs on one layer:
 
 * ``CRE`` a DJI Matrice 600 (``M600``, OpenAP rotorcraft) at the run's first node at its modal entry
-  time, heading to the next vertex, at the layer altitude and the run's modal speed;
-* ``ADDWPT`` every further vertex of the run's tracks, then ``LNAV``/``VNAV`` on;
+  time, heading to the next vertex, at the layer altitude and its first leg's modal speed;
+* ``ADDWPT`` every further vertex of the run's tracks, each with the modal speed of the leg it is on
+  (a leg's length over its modal duration: the plan's ArduCopter times, slow where the autopilot
+  slows), ending at the run's last node with a stop (``AT`` it ``SPD 0``): the drone lands or changes
+  layer there, so one early waits there instead of flying on; then ``LNAV``/``VNAV`` on;
 * ``DEL`` at the run's modal exit time.
 
 A planned hover ends the run before it; the drone hovering is an aircraft of its own, created at the
@@ -16,9 +21,13 @@ node at its modal arrival, heading as it arrived, at speed 0 (OpenAP's rotorcraf
 ``v_min`` up, -20 m/s unless their envelope says otherwise: ``traffic/performance/openap/coeff.py``),
 without a route, and deleted at its modal departure, when the next run starts there.
 
+BlueSky flies its own dynamics between the waypoints (``traffic/autopilot.py``, OpenAP's M600:
+3.5 m/s² along track, fly-by turns at a 25° bank, a new speed reached at the waypoint it starts at), so
+it keeps the plan's node times only approximately (docs/deconfliction.md, "BlueSky check").
 Vertical legs (takeoff, landing, connectors) are not flown by BlueSky: a drone changing layer ends one
 run and starts the next at the modal times of the plan. Altitudes are metres above the ground, written
-in feet; speeds in knots (calibrated airspeed, equal to ground speed here: no wind, low altitude).
+in feet; speeds in knots of calibrated airspeed, the ground speed in still ISA air at the layer's
+altitude (BlueSky's atmosphere).
 """
 
 from __future__ import annotations
@@ -35,6 +44,15 @@ __all__ = ["bluesky_scenario", "write_bluesky", "BLUESKY_TYPE"]
 #: The aircraft type BlueSky flies (OpenAP's rotorcraft table, resources/performance/OpenAP/rotor).
 BLUESKY_TYPE = "M600"
 _FT, _KT, _NM = 0.3048, 1852.0 / 3600.0, 1852.0
+#: The ISA troposphere BlueSky's atmosphere is (``tools/aero.py``): sea-level temperature, lapse rate, gas constant.
+_ISA_T0_K, _ISA_LAPSE_K_PER_M, _ISA_R, _G = 288.15, -0.0065, 287.05287, 9.80665
+#: BlueSky reads a typed speed between 0.1 and 1 as a Mach number (``tools/misc.py txt2spd``): a leg
+#: flown slower on average than 1 kt (0.5 m/s) is written at 1 kt.
+_SLOWEST_KT = 1.0
+#: The speed after a run's last waypoint: the drone stops there (to land or change layer) instead of
+#: flying on when early; BlueSky takes a waypoint speed of 0 as none (``route.py addwptStack``), so the
+#: slowest it reads, which it decelerates to before the waypoint.
+_STOP_KT = 0.01
 
 
 def _stamp(seconds: float) -> str:
@@ -45,8 +63,8 @@ def _stamp(seconds: float) -> str:
 
 
 def _runs(placement):
-    """Consecutive horizontal legs on one layer with no hover between them: ``(legs, modal start, modal end)``;
-    a hover is a run of its own, ``((), modal arrival, modal departure)`` after the run it ends."""
+    """Consecutive horizontal legs on one layer with no hover between them, each leg with its modal entry
+    and exit times; a hover is a run of its own, ``[((), modal arrival, modal departure)]`` after the run it ends."""
     runs, current = [], []
     times = placement.times()
     hovers = placement.holds_s()                         # hovers and sync holds
@@ -65,7 +83,42 @@ def _runs(placement):
             current = []
     if current:
         runs.append(current)
-    return [([leg for leg, _, _ in run if leg], run[0][1], run[-1][2]) for run in runs]
+    return runs
+
+
+def _cas_kt(ground_speed_ms: float, altitude_m: float) -> float:
+    """The calibrated airspeed (kt) at which BlueSky flies ``ground_speed_ms`` in still ISA air at
+    ``altitude_m``: it takes CAS and flies TAS = CAS sqrt(rho0 / rho) (0.5 % faster at 100 m, 1.2 % at
+    250 m, ``tools/aero.py vcas2tas``); at a drone's Mach (below 0.06) CAS is EAS to 1e-4."""
+    temperature = _ISA_T0_K + _ISA_LAPSE_K_PER_M * altitude_m
+    density_ratio = (temperature / _ISA_T0_K) ** (-_G / (_ISA_LAPSE_K_PER_M * _ISA_R) - 1.0)
+    return max(ground_speed_ms * math.sqrt(density_ratio) / _KT, _SLOWEST_KT)
+
+
+def _run_commands(name: str, run) -> list[str]:
+    """``CRE`` at the run's first node at its first leg's modal speed, then ``ADDWPT`` each further vertex
+    with the modal speed of the leg after it (BlueSky's waypoint speeds are *from* speeds, flown once
+    the waypoint is passed, ``autopilot.py wppassingcheck``), then ``LNAV``/``VNAV`` on.
+
+    The first waypoint is a vertex halfway along the first segment without a speed (the created speed
+    holds to it): BlueSky's ``DIRECT`` to the active waypoint reads its speed as a Mach number when below
+    2 m/s whatever ``CASMACHTHR`` says (``route.py direct``), and every ``ADDWPT`` calls it on the first."""
+    legs = [leg for leg, _, _ in run]
+    altitude_m = legs[0].altitude_from_m
+    speeds = [_cas_kt(leg.horizontal_m / max(exit_ - entry, 1e-9), altitude_m) for leg, entry, exit_ in run]
+    speeds.append(_STOP_KT)                                   # the run's end: it stops there, to land or climb
+    points = [(lat, lon, speeds[k + 1] if i == len(leg.track) - 1 else speeds[k])
+              for k, leg in enumerate(legs) for i, (lat, lon) in enumerate(leg.track) if i > 0]
+    (lat0, lon0), (lat1, lon1, _) = legs[0].track[0], points[0]
+    heading, _, length = GEOD.inv(lon0, lat0, lon1, lat1)
+    lon_half, lat_half, _ = GEOD.fwd(lon0, lat0, heading, length / 2)
+    altitude_ft = altitude_m / _FT
+    commands = [f"CRE {name} {BLUESKY_TYPE} {lat0:.7f} {lon0:.7f} {heading % 360.0:.1f} {altitude_ft:.1f} "
+                f"{speeds[0]:.2f}", f"ADDWPT {name} {lat_half:.7f} {lon_half:.7f} {altitude_ft:.1f}"]
+    commands += [f"ADDWPT {name} {lat:.7f} {lon:.7f} {altitude_ft:.1f} {speed:.2f}" for lat, lon, speed in points]
+    # BlueSky names a lat/lon waypoint by the aircraft and its number (route.py get_available_name).
+    commands.append(f"{name} AT {name}{len(points) + 1:03d} DO SPD {name} 0")
+    return commands + [f"LNAV {name} ON", f"VNAV {name} ON"]
 
 
 def bluesky_scenario(deconfliction) -> str:
@@ -74,31 +127,22 @@ def bluesky_scenario(deconfliction) -> str:
     # CDMETHOD first: choosing a method makes a new detector with the default zone (5 NM, 1000 ft).
     lines = [(0.0, 0, "CDMETHOD STATEBASED"), (0.0, 0, "RESO OFF"),
              (0.0, 0, f"ZONER {separation.horizontal_m / _NM:.6f}"),
-             (0.0, 0, f"ZONEDH {separation.vertical_m / _FT:.3f}")]
+             (0.0, 0, f"ZONEDH {separation.vertical_m / _FT:.3f}"),
+             (0.0, 0, "CASMACHTHR 0")]                # speeds are CAS, never Mach (BlueSky's drone setting)
     for placement in deconfliction.placed:
         previous = None
-        for number, (legs, start, end) in enumerate(_runs(placement), 1):
+        for number, run in enumerate(_runs(placement), 1):
             name = f"{placement.request.id}-{number}".upper().replace(" ", "_")
-            if not legs:                                      # a hover where the run before it ended
+            start, end = run[0][1], run[-1][2]
+            if not run[0][0]:                                 # a hover where the run before it ended
                 (lat, lon), (lat_from, lon_from) = previous.track[-1], previous.track[-2]
                 heading = GEOD.inv(lon_from, lat_from, lon, lat)[0] % 360.0
                 lines.append((start, 2, f"CRE {name} {BLUESKY_TYPE} {lat:.7f} {lon:.7f} {heading:.1f} "
                                         f"{previous.altitude_to_m / _FT:.1f} 0.00"))
                 lines.append((end, 1, f"DEL {name}"))
                 continue
-            previous = legs[-1]
-            points = [legs[0].track[0]] + [p for leg in legs for p in leg.track[1:]]
-            length = sum(leg.horizontal_m for leg in legs)
-            speed_kt = length / max(end - start, 1e-9) / _KT
-            altitude_ft = legs[0].altitude_from_m / _FT
-            (lat0, lon0), (lat1, lon1) = points[0], points[1]
-            heading = GEOD.inv(lon0, lat0, lon1, lat1)[0] % 360.0
-            commands = [f"CRE {name} {BLUESKY_TYPE} {lat0:.7f} {lon0:.7f} {heading:.1f} {altitude_ft:.1f} "
-                        f"{speed_kt:.2f}"]
-            commands += [f"ADDWPT {name} {lat:.7f} {lon:.7f} {altitude_ft:.1f} {speed_kt:.2f}"
-                         for lat, lon in points[1:]]
-            commands += [f"LNAV {name} ON", f"VNAV {name} ON"]
-            lines += [(start, 2, command) for command in commands]
+            previous = run[-1][0]
+            lines += [(start, 2, command) for command in _run_commands(name, run)]
             lines.append((end, 1, f"DEL {name}"))
     lines.sort(key=lambda line: (line[0], line[1]))    # a DEL before a CRE at one moment: where a hover starts
     if any(not math.isfinite(t) or t < 0 for t, _, _ in lines):

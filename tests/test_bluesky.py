@@ -1,7 +1,9 @@
 """BlueSky flies the exported .scn with its conflict detection at our minima (a real, independent simulator).
 
 The same demand flies twice: deconflicted (no loss of separation at the modal speeds) and with every
-drone on its first route at its requested time (losses). BlueSky runs headless in a child process.
+drone on its first route at its requested time (losses): a grid's 10 flights, and 200 of the city's
+drawn by ``zsp demand`` and deconflicted as ``zsp export --deconflict`` does. BlueSky runs headless in
+a child process.
 """
 
 from __future__ import annotations
@@ -14,10 +16,23 @@ import pytest
 from _bluesky_oracle import fly
 from _deconflict_fixtures import grid_scenario, request
 from missions.bluesky import bluesky_scenario, write_bluesky
-from planner.deconflict import Airspace, DeconflictSettings, Separation, deconflict, footprint
+from planner.airspace.geo import GEOD
+from planner.deconflict import Airspace, DeconflictSettings, Separation, deconflict
+from zsp.cli import main
+from zsp.deconfliction import deconflict_scenario, independent
+from zsp.scenario import load_scenario
 
-pytest.importorskip("bluesky")
+bluesky = pytest.importorskip("bluesky")
 pytestmark = [pytest.mark.bluesky, pytest.mark.timeout(1800)]
+
+
+def _fly_both(planned, airspace, folder):
+    """The plan and the same demand undeconflicted, each flown to 10 s after its last modal arrival."""
+    flown = []
+    for name, plan in (("deconflicted", planned), ("undeconflicted", independent(planned, airspace))):
+        write_bluesky(plan, folder / f"{name}.scn")
+        flown.append(fly(folder / f"{name}.scn", max(p.arrival_modal_s for p in plan.placed) + 10))
+    return flown
 
 
 def test_bluesky_sees_no_loss_of_separation_deconflicted_and_losses_without(tmp_path):
@@ -27,20 +42,52 @@ def test_bluesky_sees_no_loss_of_separation_deconflicted_and_losses_without(tmp_
     requests = [request(network, f"f{i}", *rng.sample(nodes, 2), rng.uniform(0, 60), k=2) for i in range(10)]
     settings = DeconflictSettings(separation=Separation(50.0, 30.0), conflict_possibility=0.1)
     planned = deconflict(requests, network.layers, settings)
-    airspace = Airspace(network.layers, settings.separation)
-    alone = dataclasses.replace(planned, placements=tuple(
-        dataclasses.replace(p, candidate=0, departure_s=p.request.earliest_s, hovers=(),
-                            footprint=footprint(p.request.candidates[0].legs, p.request.candidates[0].durations,
-                                                airspace, 0.1))
-        for p in planned.placements))
-    end = max(p.arrival_modal_s for p in planned.placed) + 10
-    write_bluesky(planned, tmp_path / "deconflicted.scn")
-    write_bluesky(alone, tmp_path / "alone.scn")
-    deconflicted = fly(tmp_path / "deconflicted.scn", end)
-    undeconflicted = fly(tmp_path / "alone.scn", end)
+    deconflicted, undeconflicted = _fly_both(planned, Airspace(network.layers, settings.separation), tmp_path)
     assert deconflicted["aircraft"] == undeconflicted["aircraft"] == len(planned.placed) == 10
     assert deconflicted["los_pairs"] == []
     assert len(undeconflicted["los_pairs"]) > 0
+
+
+def test_bluesky_flies_200_city_flights_deconflicted_without_a_loss_of_separation(tmp_path, capsys):
+    """Issue 24: ``zsp demand city --flights 200 --window 30``, deconflicted as ``zsp export
+    --deconflict`` does: most placed, no pair losing separation in BlueSky, each drone stopped at its
+    route's end when deleted (it lands there); the same 200 flown undeconflicted lose separation."""
+    demand = tmp_path / "demand.json"
+    assert main(["demand", "city", "--flights", "200", "--window", "30", "--seed", "1", "--out", str(demand)]) == 0
+    planned, airspace = deconflict_scenario(load_scenario(demand))
+    assert len(planned.placed) >= 100
+    deconflicted, undeconflicted = _fly_both(planned, airspace, tmp_path)
+    assert deconflicted["los_pairs"] == []
+    assert len(undeconflicted["los_pairs"]) > 0
+    assert deconflicted["aircraft"] == len(planned.placed)         # one layer each: one aircraft per flight
+    for p in planned.placed:
+        (lat, lon) = [leg for leg in p.chosen.legs if leg.horizontal_m > 0][-1].track[-1]
+        last_lat, last_lon = deconflicted["last"][f"{p.request.id}-1".upper()]
+        assert GEOD.inv(lon, lat, last_lon, last_lat)[2] < 5.0, p.request.id
+
+
+def test_the_scenario_speeds_are_the_plans_ground_speeds_in_bluesky_s_atmosphere():
+    """BlueSky takes CAS and flies TAS (its ISA): the speeds written fly each leg at its modal average."""
+    from bluesky.tools.aero import kts, vcas2tas
+
+    network = grid_scenario(2, 3, layers=(("high", 250.0),)).network
+    planned = deconflict([request(network, "a", "0-0", "1-2", 0, layer="high", k=1)], network.layers,
+                         DeconflictSettings(separation=Separation(50.0, 30.0)))
+    [placement] = planned.placed
+    times = placement.times()
+    flown = [(leg.horizontal_m / (exit_.modal - entry.modal)) for leg, (entry, exit_) in
+             zip(placement.chosen.legs, times) if leg.horizontal_m > 0]
+    lines = bluesky_scenario(planned).splitlines()
+    assert "00:00:00.00>CASMACHTHR 0" in lines                      # a drone's speeds are never Mach numbers
+    created = next(line for line in lines if ">CRE A-1 " in line).split()
+    waypoints = [line.split() for line in lines if ">ADDWPT A-1 " in line]
+    speeds = [float(created[-1])] + [float(w[-1]) for w in waypoints if len(w) == 6]
+    as_flown = [float(vcas2tas(kt * kts, 250.0)) for kt in speeds[:-1]]
+    assert as_flown[0] == pytest.approx(flown[0], rel=1e-3)
+    assert all(min(abs(v - f) for f in flown) < 0.01 for v in as_flown)
+    assert all(min(abs(v - f) for v in as_flown) < 0.01 for f in flown)
+    assert speeds[-1] < 0.1                                         # it stops at the end, and is stopped there
+    assert any(line.endswith(f">A-1 AT A-1{len(waypoints):03d} DO SPD A-1 0") for line in lines)
 
 
 def test_the_scenario_sets_the_zone_after_the_detection_method():
