@@ -238,7 +238,9 @@ def transfer_script(target: Target, info: VehicleInfo, report: DroneReport, *, o
     read (:class:`gateway.start.VehicleClock`) and the items written for its offset from ours
     (:func:`gateway.start.on_vehicle_clock`), which the start is told. With ``departures``, a move posted
     there before the start arms (:mod:`gateway.retime`) re-times it: the new mission uploaded and verified,
-    then started at the new time; a cancellation clears the mission and fails the drone ``CANCELLED``.
+    then started at the new time; a cancellation, or any move once the start has begun to arm (the start
+    stopped, the vehicle disarmed; or once the start is over, by its watch before it leaves the ground),
+    clears the mission and fails the drone ``CANCELLED``.
     ``then``'s machines follow (:data:`Then`; a started target's first one beside its start, begun anew
     for each start a move replaces).
     """
@@ -287,8 +289,10 @@ def transfer_script(target: Target, info: VehicleInfo, report: DroneReport, *, o
         if companion is not None and (moved is not None or not start.outcome.result.ok):
             getattr(companion, "cancel", lambda: None)()   # this start never flew: its watch is dropped
         if moved is not None and moved.departure is None:
-            yield from _clear_mission(report, common, f"{target.drone}: stays on the ground: {moved.reason}",
-                                      Verdict.CANCELLED)
+            report.start = start.outcome                    # stopped once it had begun to arm: disarmed
+            message = f"{target.drone}: stays on the ground: {moved.reason}" if start.outcome is None \
+                else start.outcome.message
+            yield from _clear_mission(report, common, message, Verdict.CANCELLED)
         if moved is not None:
             # re-timed before it armed: the new mission (its NAV_DELAY for the new time, on the vehicle's clock)
             target = replace(target, departure=moved.departure, mission=moved.mission)
@@ -310,7 +314,14 @@ def transfer_script(target: Target, info: VehicleInfo, report: DroneReport, *, o
         report.notes.append(f"left {start.outcome.late_s:+.2f} s from its departure")
         if companion is not None:
             report.phase = getattr(companion, "phase", report.phase)
+            getattr(companion, "alone", lambda: None)()
             yield start.rest()
+            if departures is not None and departures.pending(target.drone) \
+                    and getattr(companion, "stopped_on_ground", False):   # its watch stopped it before its takeoff
+                reason = departures.reason(target.drone)
+                departures.take(target.drone)
+                yield from _clear_mission(report, common, f"{target.drone}: stopped on the ground: {reason}; it is "
+                                          "disarmed", Verdict.CANCELLED)
         yield from watching
         return report
     if then is not None:

@@ -23,6 +23,13 @@ from the vehicle: its HEARTBEAT's ``custom_mode`` is the mode commanded (:attr:`
 its position shows the mode flown (:attr:`Outcome.settled_at`): a hold once its ground speed is below
 ``HOLD_SPEED_M_S``, a return or a landing once it is on the ground and disarmed. The machine does no
 I/O and reads no clock.
+
+A flight that has not left the ground is not flown into a mode: ``on_ground`` stops it there instead,
+whatever the policy, with ``MAV_CMD_COMPONENT_ARM_DISARM`` param1 0, not forced (param2 0), sent and
+acked as above and settled by a ``HEARTBEAT`` without the armed flag. The firmware takes it only on the
+ground: ArduCopter's ``AP_Arming_Copter::disarm`` refuses a MAVLink disarm unless ``land_complete``
+(``FAILED``), PX4's ``Commander::disarm`` answers "Disarming denied: not landed"
+(``TEMPORARILY_REJECTED``); a refusal ends it ``REFUSED``: the vehicle has left the ground.
 """
 
 from __future__ import annotations
@@ -44,6 +51,8 @@ HOLD_SPEED_M_S = 0.5
 #: Sends of one command before the response gives up on its ack.
 SENDS = 5
 _DO_SET_MODE, _CUSTOM = mavlink.MAV_CMD_DO_SET_MODE, float(mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)
+_ARM_DISARM = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
+_NAMES = {_DO_SET_MODE: "DO_SET_MODE", _ARM_DISARM: "the disarm"}
 _PX4_AUTO = 4
 
 
@@ -87,17 +96,19 @@ class Outcome:
     mode_at: float | None = None
     settled_at: float | None = None
     message: str = ""
+    #: Stopped on the ground (disarmed) rather than flown into the policy's mode.
+    on_ground: bool = False
 
 
 class Response:
     """One policy carried out on one vehicle (module docstring). Not thread-safe."""
 
     def __init__(self, policy: Policy, vehicle: Address, flavour: Flavour, *, own: Address = GCS_ADDRESS,
-                 reply_s: float = 0.5, sends: int = SENDS) -> None:
-        if policy is not Policy.ALERT and (policy, flavour) not in _MODES:
+                 reply_s: float = 0.5, sends: int = SENDS, on_ground: bool = False) -> None:
+        if not on_ground and policy is not Policy.ALERT and (policy, flavour) not in _MODES:
             raise GatewayInputError(f"response {policy.value}: no flight mode for a {flavour.value} vehicle")
         self.policy, self.vehicle, self.flavour, self.own = policy, Address(*vehicle), flavour, Address(*own)
-        self.reply_s, self.sends = reply_s, sends
+        self.reply_s, self.sends, self.on_ground = reply_s, sends, on_ground
         self.outcome: Outcome | None = None
         self._command: CommandLong | None = None
         self._sent = 0
@@ -110,6 +121,10 @@ class Response:
         return self.outcome is not None and self.outcome.result not in (ResponseResult.SENT, ResponseResult.CONFIRMED)
 
     def start(self, now: float) -> list[Message]:
+        if self.on_ground:
+            self.outcome = Outcome(self.policy, ResponseResult.SENT, now, on_ground=True)
+            self._command = CommandLong(self.vehicle.system, self.vehicle.component, _ARM_DISARM, 0, 0.0, 0.0)
+            return self._send(now)
         if self.policy is Policy.ALERT:
             self.outcome = Outcome(self.policy, ResponseResult.ALERTED, now)
             return []
@@ -138,19 +153,19 @@ class Response:
         self._deadline = None
         if self.outcome.mode_at is None:
             self.outcome = replace(self.outcome, result=ResponseResult.NO_ANSWER,
-                                   message=f"no answer to DO_SET_MODE after {self._sent} sends")
+                                   message=f"no answer to {_NAMES[self._command.command]} after {self._sent} sends")
         return []
 
     def receive(self, source: Address, msg: Message, now: float) -> list[Message]:
         """An ack of the command (its other messages come as samples, :meth:`sample`)."""
         if self.done or self._command is None or source.system != self.vehicle.system \
-                or not isinstance(msg, CommandAck) or msg.command != _DO_SET_MODE \
+                or not isinstance(msg, CommandAck) or msg.command != self._command.command \
                 or msg.result == mavlink.MAV_RESULT_IN_PROGRESS or msg.target_system not in (0, self.own.system):
             return []
         self._deadline = None
         if msg.result != mavlink.MAV_RESULT_ACCEPTED:
             self.outcome = replace(self.outcome, result=ResponseResult.REFUSED, acked_at=now,
-                                   message=f"DO_SET_MODE refused (MAV_RESULT {msg.result})")
+                                   message=f"{_NAMES[msg.command]} refused (MAV_RESULT {msg.result})")
         elif self.outcome.acked_at is None:
             self.outcome = replace(self.outcome, acked_at=now)
         return []
@@ -158,6 +173,12 @@ class Response:
     def sample(self, sample: Sample) -> None:
         """Confirm the response from the vehicle's telemetry (module docstring)."""
         outcome = self.outcome
+        if outcome is not None and outcome.on_ground and not self.done:
+            if isinstance(sample, Mode) and not sample.armed:      # disarmed: on the ground (the firmware's word)
+                self._deadline = None
+                self.outcome = replace(outcome, result=ResponseResult.SETTLED, mode_at=sample.t, settled_at=sample.t,
+                                       message="stopped on the ground: disarmed")
+            return
         if outcome is None or outcome.mode is None or self.done:
             return
         if isinstance(sample, Mode):

@@ -136,6 +136,7 @@ class StartResult(enum.Enum):
     REFUSED = "start refused"
     NO_ANSWER = "no answer"
     NOT_DEPARTED = "did not leave at its departure"
+    STOPPED = "stopped before it left"
 
     @property
     def ok(self) -> bool:
@@ -601,6 +602,14 @@ class StartMission:
         self._retries += 1
         confirmation = 0 if self._rejected else min(self._command.confirmation + 1, 255)   # a new command
         return self._send(self._command, now, confirmation=confirmation)
+
+    def stop(self, now: float, reason: str) -> list[Message]:
+        """Stop the start before the vehicle leaves (a re-plan keeps it on the ground): nothing more is
+        sent of it, and a vehicle that may be armed is disarmed first (module docstring, "Never left armed");
+        it ends ``STOPPED`` with ``reason``."""
+        if self.done or self.step is _Step.DISARMING:
+            return []
+        return self._fail(StartResult.STOPPED, f"{self.drone}: stopped on the ground: {reason}", now)
 
     # --- steps --------------------------------------------------------------------------------------------
 

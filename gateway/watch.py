@@ -5,8 +5,10 @@ A :class:`Watch` is the machine (:class:`gateway.protocol.Machine`) a drone's jo
 sample and the clock to the flight's conformance (:class:`missions.conformance.Conformance`, on UTC:
 the driver's clock plus ``utc_offset_s``), and when the flight first becomes nonconforming carries out
 the scenario's policy (:class:`gateway.response.Response`); a re-plan may hand it the plan it is judged
-against from then on (:meth:`Watch.follow`). It ends when the flight has ended (landed
-and disarmed) or at ``until`` (driver clock).
+against from then on (:meth:`Watch.follow`), or stop a flight that has not left the ground
+(:meth:`Watch.stop`: disarmed there, or given the policy's response when the firmware says it has left).
+It ends when the flight has ended (landed and disarmed, or stopped on the ground) or at ``until``
+(driver clock).
 
 A :class:`FleetWatch` holds every drone's watch and, once a second of the driver's clock and at once
 when a drone's watch ends, hands its subscribers :meth:`FleetWatch.snapshot`: plain data a web page or
@@ -24,13 +26,16 @@ from pymavlink import mavutil
 
 from gateway.messages import Address, Message
 from gateway.protocol import GCS_ADDRESS, Outcome, Result
-from gateway.response import Outcome as ResponseOutcome, Policy, Response
+from gateway.response import Outcome as ResponseOutcome, Policy, Response, ResponseResult
 from gateway.telemetry import DEFAULT_RATE_HZ, Battery, Landed, Mode, Position, Progress, Reached, Telemetry
 from missions.conformance import Conformance, State, Transition
 from missions.items import Flavour
 from missions.plan4d import PlannedFlight
 
-__all__ = ["Watch", "FleetWatch", "mode_name"]
+__all__ = ["Watch", "FleetWatch", "mode_name", "GROUND_M"]
+
+#: m above home: a vehicle whose last position is higher has left the ground, whatever its landed state says.
+GROUND_M = 1.0
 
 
 class Watch:
@@ -49,9 +54,12 @@ class Watch:
         self.position: Position | None = None
         self.battery: Battery | None = None
         self.mode: Mode | None = None
+        self.landed: Landed | None = None
         self._fleet, self._on_transition = fleet, on_transition
         self._followed: tuple[PlannedFlight, str] | None = None
         self._told: str | None = None           # a response asked for from outside, not yet started
+        self._stop: str | None = None           # a stop on the ground asked for, carried out once alone
+        self._alone = False                     # its start is over: the vehicle is this watch's
         self.response_cause: str | None = None
         if fleet is not None:
             fleet.add(self)
@@ -87,10 +95,34 @@ class Watch:
         if self.response is None:
             self._told = cause
 
+    def stop(self, cause: str) -> None:
+        """Stop the flight on the ground (a re-plan found it would meet one that fell out) once its start is
+        over (:meth:`alone`; until then the start is stopped, :mod:`gateway.retime`): disarmed when it has not
+        left the ground, else given the policy's response (posted from anywhere in the driver's thread)."""
+        if self.response is None:
+            self._stop = cause
+
+    def alone(self) -> None:
+        """Its start is over: a stop asked for is this watch's to carry out from now on."""
+        self._alone = True
+
+    @property
+    def on_ground(self) -> bool:
+        """Whether the vehicle has not left the ground, by what it has said: no landed state off the ground
+        since its departure, the last one on the ground, the last position within :data:`GROUND_M` of home."""
+        return not self.conformance.left_ground and (self.landed is None or self.landed.on_ground) \
+            and (self.position is None or self.position.alt_m < GROUND_M)
+
+    @property
+    def stopped_on_ground(self) -> bool:
+        """Whether it was stopped on the ground, its disarm seen."""
+        outcome = None if self.response is None else self.response.outcome
+        return outcome is not None and outcome.on_ground and outcome.result is ResponseResult.SETTLED
+
     def next_deadline(self) -> float | None:
         if self.done:
             return None
-        if self._followed is not None or self._told is not None:
+        if self._followed is not None or self._told is not None or (self._stop is not None and self._alone):
             return -math.inf
         due = [self.telemetry.next_deadline()]
         conformance = self.conformance.next_deadline()
@@ -107,7 +139,7 @@ class Watch:
             return []
         out, sample = self.telemetry.receive(source, msg, now)
         if self.response is not None:
-            out += self.response.receive(source, msg, now)
+            out += self.response.receive(source, msg, now) + self._refused(now)
         if sample is None:
             return out
         if self.response is not None:
@@ -121,6 +153,7 @@ class Watch:
         elif isinstance(sample, Progress):
             moves = c.progress(t, sample.seq)
         elif isinstance(sample, Landed):
+            self.landed = sample
             moves = c.landed(t, sample.on_ground)
         elif isinstance(sample, Mode):
             self.mode = sample
@@ -139,17 +172,29 @@ class Watch:
         if self._told is not None:
             cause, self._told = self._told, None
             return self._respond(cause, now)
+        if self._stop is not None and self._alone:
+            cause, self._stop = self._stop, None
+            return self._respond(cause, now, on_ground=self.on_ground)
         out = self.telemetry.on_timeout(now)
         if self.response is not None:
-            out += self.response.on_timeout(now, self.telemetry.last_heard)
+            out += self.response.on_timeout(now, self.telemetry.last_heard) + self._refused(now)
         return out + self._after(self.conformance.tick(now + self.offset), now)
 
-    def _respond(self, cause: str, now: float) -> list[Message]:
+    def _respond(self, cause: str, now: float, *, on_ground: bool = False) -> list[Message]:
         if self.response is not None:
             return []
         self.response, self.response_cause = Response(self.policy, self.vehicle, self.flavour, own=self.own,
-                                                      reply_s=self.reply_s), cause
+                                                      reply_s=self.reply_s, on_ground=on_ground), cause
         return self.response.start(now)
+
+    def _refused(self, now: float) -> list[Message]:
+        """A stop on the ground that the vehicle refused (it has left the ground) or never answered: the
+        policy's response instead."""
+        outcome = self.response.outcome
+        if not outcome.on_ground or outcome.result not in (ResponseResult.REFUSED, ResponseResult.NO_ANSWER):
+            return []
+        cause, self.response = f"{self.response_cause}; not stopped on the ground: {outcome.message}", None
+        return self._respond(cause, now)
 
     def _after(self, moves: list[Transition], now: float) -> list[Message]:
         """Log the transitions, answer the first fall out of conformance, end when the flight has or time is up."""
@@ -159,7 +204,8 @@ class Watch:
                 self._on_transition(self.drone, move)
             if move.new is State.NONCONFORMING and self.response is None:
                 out += self._respond(move.cause, now)
-        if self.conformance.state is State.ENDED or (self.until is not None and now >= self.until):
+        if self.conformance.state is State.ENDED or self.stopped_on_ground \
+                or (self.until is not None and now >= self.until):
             self.outcome = Outcome(Result.SUCCESS)
         if self._fleet is not None:
             self._fleet.tick(now)
@@ -218,7 +264,8 @@ def _response_json(outcome: ResponseOutcome, offset: float) -> dict:
         return None if t is None else round(t + offset, 3)
     return {"policy": outcome.policy.value, "result": outcome.result.value, "mode": outcome.mode,
             "commanded_utc": utc(outcome.started_at), "acked_utc": utc(outcome.acked_at),
-            "mode_utc": utc(outcome.mode_at), "settled_utc": utc(outcome.settled_at), "message": outcome.message}
+            "mode_utc": utc(outcome.mode_at), "settled_utc": utc(outcome.settled_at), "message": outcome.message,
+            "on_ground": outcome.on_ground}
 
 
 def mode_name(flavour: Flavour, custom_mode: int) -> str:

@@ -145,6 +145,11 @@ class Conformance:
         self._spent_s = 0.0                  # out time before the plan now judged against (not in its budget)
         self.plans: list[PlanChange] = []
 
+    @property
+    def left_ground(self) -> bool:
+        """Whether its landed state has said, since its departure, that it left the ground."""
+        return self._seen.airborne
+
     # --- inputs --------------------------------------------------------------------------------------------
 
     def position(self, t: float, lat: float, lon: float, alt_m: float) -> list[Transition]:

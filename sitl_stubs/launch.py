@@ -33,10 +33,17 @@ PX4:
 
 Both:
 
-* Disarm (param1 0): a landed vehicle disarms (``ACCEPTED``; ArduCopter's ``AP_Arming_Copter::disarm``
-  also resets the mission); one that has left the ground refuses unless forced (param2 21196):
-  ArduCopter ``FAILED`` (``AP_Arming_Copter::disarm``: a GCS disarm needs ``land_complete``), PX4
-  ``TEMPORARILY_REJECTED`` with "Disarming denied: not landed" (``Commander::disarm``).
+* Disarm (param1 0): a landed vehicle disarms (``ACCEPTED``); one that has left the ground refuses unless
+  forced (param2 21196): ArduCopter ``FAILED`` (ArduCopter/AP_Arming_Copter.cpp ``AP_Arming_Copter::disarm``:
+  "do not allow disarm via mavlink if we think we are flying", a MAVLink disarm needs ``land_complete``), PX4
+  ``TEMPORARILY_REJECTED`` with "Disarming denied: not landed" (``Commander::disarm``: not ``landed`` nor
+  ``maybe_landed``). On the ground means before liftoff too: armed in a first ``NAV_DELAY``, or spooling up
+  for the takeoff (ArduCopter's ``land_complete`` is cleared only once the takeoff's throttle lifts it;
+  PX4's land detector says landed through ``COM_SPOOLUP_TIME``): the motors stop, it never leaves. An
+  ArduCopter's disarm also resets the mission (``mission.reset()`` in ``AP_Arming_Copter::disarm``), and
+  one in AUTO goes on running it from its first item, disarmed (``ModeAuto::run`` calls
+  ``AP_Mission::update``, which loads the first command again): a first ``NAV_DELAY`` waits again, and its
+  takeoff does not spin the motors (``Copter::update_auto_armed``: disarmed, ``auto_armed`` false).
 * Armed on the ground without leaving, it disarms itself after 10 s: ArduCopter's
   ``Copter::auto_disarm_check`` (``DISARM_DELAY``, default 10 s; it runs while landed at zero
   throttle, so also while a first ``NAV_DELAY`` holds the takeoff), PX4's
@@ -339,7 +346,9 @@ class Launch:
                 return FAILED, []
             return TEMPORARILY_REJECTED, [StatusText(mavlink.MAV_SEVERITY_CRITICAL, "Disarming denied: not landed")]
         if self.flight is not None and self.armed:
-            self.flight.halt(now)                     # forced: the motors stop where it is
+            self.flight.halt(now)                     # the motors stop where it is (in the air: forced)
+        if self.flavour is Flavour.ARDUPILOT and self.armed:
+            return ACCEPTED, self._landed_disarm(True, now)
         self._disarm()
         return ACCEPTED, []
 
@@ -459,8 +468,8 @@ class Launch:
         return out
 
     def _landed_disarm(self, restart: bool, now: float) -> list:
-        """The disarm once landed: the mission reset (seq 0) and, ArduPilot in AUTO still running,
-        started again from its first item, disarmed (module docstring); else complete or stopped."""
+        """A disarm on the ground (once landed, or commanded): the mission reset (seq 0) and, ArduPilot in AUTO
+        still running, started again from its first item, disarmed (module docstring); else complete or stopped."""
         running, in_auto = self.running, self.mode == _AUTO_MODE.get(self.flavour)
         self._disarm()
         if restart and running:

@@ -39,7 +39,7 @@ from sitl_stubs.peer import Peer
 from zsp.deconfliction import deconflict_scenario
 from zsp.flying import conformance_report, flight_targets, planned_battery, watch_flights
 from zsp.jobs import mission_builder
-from zsp.replanning import Replanning
+from zsp.replanning import COMMIT_S, Replanning
 from zsp.scenario import Scenario, load_scenario
 
 SPEEDUP = 20.0
@@ -99,14 +99,15 @@ def planned_batteries(scenario: Scenario, placements: dict) -> dict[int, Battery
 
 def fly_watched(faults: dict[int, FaultScript], *, response: str = "alert", enable_fence: bool = True,
                 until_s: float = 400.0, drones=DRONES, replan: bool = False, flavour: str = "ardupilot",
-                clock_off_s: float = 0.0,
+                clock_off_s: float = 0.0, commit_s: float = COMMIT_S,
                 on_fleet: Callable[[Scenario, FleetWatch], AbstractContextManager] | None = None,
                 **deconfliction) -> Flown:
     """Fly ``drones`` (:data:`DRONES`) with ``faults`` per system id, answered by ``response`` (module
     docstring), re-planned when one falls out with ``replan`` (:class:`zsp.replanning.Replanning`), on
     vehicles of ``flavour``; ``deconfliction`` adds to the scenario's fields. ``on_fleet(scenario, fleet)``
     is entered around the flight (e.g. the fleet's live map) and left after it; the vehicles' UTC clocks are
-    ``clock_off_s`` off the ground's. A re-plan may keep a drone on the ground (``CANCELLED``); every other
+    ``clock_off_s`` off the ground's; a re-plan takes flights leaving within ``commit_s`` as committed. A
+    re-plan may keep a drone on the ground (``CANCELLED``); every other
     drone must have been uploaded and started."""
     document = scenario_document(response, drones, **deconfliction)
     scenario = load_scenario(document)
@@ -129,7 +130,7 @@ def fly_watched(faults: dict[int, FaultScript], *, response: str = "alert", enab
                                 fleet, departures, Policy(response),
                                 lambda drone, p, when: mission_builder(scenario, drones[drone], p.chosen.route,
                                                                        departure=when, holds_s=p.hovers or None),
-                                utc) if replan else None
+                                utc, commit_s=commit_s) if replan else None
         then = watch_flights(scenario, start, placements, fleet, policy=Policy(response), rate_hz=5.0,
                              until_utc=start.timestamp() + until_s,
                              on_transition=lambda drone, move: detected.append((drone, move, utc())),

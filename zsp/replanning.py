@@ -13,7 +13,12 @@ on the ground's UTC clock. Then, per flavour and per outcome:
   time) and starts it then (PX4 and generic: ``MISSION_START`` at the new time). Its watch, made when it
   starts, checks it against the new placement (the ``placements`` this class updates);
 * **stays on the ground** (no departure left in its window): posted as a cancellation, its mission cleared;
-* a flight already committed (arming, or in the air) that would meet it is **given the response** (hold,
+* a flight already committed but still **on the ground** (its watch has seen no takeoff: landed state and
+  altitude, :attr:`gateway.watch.Watch.on_ground`; or not watched yet) is **stopped there**: posted as a
+  cancellation, its start stopped (disarmed if it may be armed) or, once its start is over, disarmed by
+  its watch (:meth:`gateway.watch.Watch.stop`; refused in the air: the response instead), its mission
+  cleared; it reserves nothing;
+* a flight already committed and in the air that would meet it is **given the response** (hold,
   return, land: commanded by its watch, :meth:`gateway.watch.Watch.respond`, and confirmed from its mode
   and position, as for a drone that falls out), reserved as the response flies. New hovers in the air are
   not given (``hovers_in_air=False``: a flying mission's holds are not rewritten), so the re-plan's
@@ -76,11 +81,16 @@ class Replanning:
                         if leg.reached_s is not None}
                 for drone, watch in self.fleet.watches.items()}
 
+    def _on_ground(self) -> set[str]:
+        """The drones that have not left the ground: not watched yet, or their watch has seen no takeoff."""
+        return {drone for drone in self.placements
+                if (watch := self.fleet.watches.get(drone)) is None or watch.on_ground}
+
     def replan(self, drone: str, utc: float) -> Replan:
         """Re-plan the fleet after ``drone`` fell out at ``utc`` (UTC s) and tell the vehicles (module docstring)."""
         out = replan(list(self.placements.values()), self.airspace, self.settings, self.layers, late=drone,
                      now_s=utc - self.start.timestamp(), reached=self._reached(), policy=self.policy.value,
-                     commit_s=self.commit_s, hovers_in_air=False, fixed=self._fixed)
+                     commit_s=self.commit_s, hovers_in_air=False, fixed=self._fixed, on_ground=self._on_ground())
         for flight in out.changed:
             if flight.action is Action.RETIMED:
                 self.placements[flight.id] = placement = flight.placement
@@ -88,9 +98,13 @@ class Replanning:
                 self.departures.move(flight.id, departure, self.build(flight.id, placement, departure))
             elif flight.action is Action.RESPONSE and flight.future.footprint is None:
                 self.departures.cancel(flight.id, f"no departure clear of {drone} in its window after the re-plan")
+            elif flight.action is Action.STOPPED:
+                self.departures.cancel(flight.id, f"re-plan after {drone}: it would meet it")
+                if (watch := self.fleet.watches.get(flight.id)) is not None:
+                    watch.stop(f"re-plan after {drone}: it would meet it")
             elif flight.action is Action.RESPONSE and (watch := self.fleet.watches.get(flight.id)) is not None:
                 watch.respond(f"re-plan after {drone}: it would meet it")
-            if flight.action in (Action.PREDICTED, Action.RESPONSE):
+            if flight.action in (Action.PREDICTED, Action.RESPONSE, Action.STOPPED):
                 self._fixed[flight.id] = flight.future
         self._follow(out[drone], utc)
         self.replans.append(out)

@@ -13,9 +13,10 @@ plan) and when each started flight left its legs (the monitor's ``MISSION_ITEM_R
    ``now_s``) conflict with it under the table's own rule (:mod:`planner.deconflict.reservations`), and
    takes them earliest departure first. One that departs after ``now_s + commit_s`` is **re-timed** on its
    own route (departure and hovers: :func:`planner.deconflict.planner.place_flight`, from ``now_s +
-   commit_s`` to its latest departure) or, when nothing fits, **stays on the ground**; one already
-   committed (arming or airborne) gets **new hovers** at the hover nodes still ahead of it, its
-   departure fixed, failing that the **response**: the policy's own prediction for it (which may in turn
+   commit_s`` to its latest departure) or, when nothing fits, **stays on the ground**; one committed but
+   still on the ground (``on_ground``: its vehicle arming, or armed and waiting for its takeoff) is
+   **stopped** there and holds nothing; one committed and airborne gets **new hovers** at the hover
+   nodes still ahead of it, its departure fixed, failing that the **response**: the policy's own prediction for it (which may in turn
    displace others: they are taken again); with ``alert``, or when committed flights cannot be told
    anything (``command_committed``), it flies on as planned and the pair is reported unresolved;
 3. every other flight keeps its placement, the very object.
@@ -29,7 +30,7 @@ from __future__ import annotations
 import dataclasses
 import enum
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass
 from types import SimpleNamespace
 
@@ -57,6 +58,7 @@ class Action(enum.Enum):
     RETIMED = "re-timed"
     HELD = "given hovers"
     RESPONSE = "given the response"
+    STOPPED = "stopped on the ground"
     UNRESOLVED = "flies on in conflict"
 
 
@@ -305,7 +307,7 @@ def _retime(p: Placement, number: int, table: ReservationTable, airspace: Airspa
 def replan(placements: Sequence[Placement], airspace: Airspace, settings: DeconflictSettings, layers: Sequence, *,
            late: str, now_s: float, reached: Mapping[str, Mapping[int, float]], policy: str,
            commit_s: float, command_committed: bool = True, hovers_in_air: bool = True,
-           fixed: Mapping[str, Future] | None = None) -> Replan:
+           fixed: Mapping[str, Future] | None = None, on_ground: Collection[str] = ()) -> Replan:
     """Re-plan ``placements`` after flight ``late`` fell out of conformance at ``now_s`` (module docstring),
     in the ``airspace`` they were placed in (its piece numbers are the footprints').
 
@@ -315,7 +317,9 @@ def replan(placements: Sequence[Placement], airspace: Airspace, settings: Deconf
     (:data:`RESPONSES`); ``commit_s`` how long before its departure a flight can still be given a new one
     (the time to tell its vehicle); ``command_committed`` whether committed flights can be told new hovers
     or the response (else one that would meet a re-planned flight flies on, reported unresolved), and
-    ``hovers_in_air`` whether new hovers (else a committed one that would meet it is given the response).
+    ``hovers_in_air`` whether new hovers (else a committed one that would meet it is given the response);
+    ``on_ground`` the flights whose vehicles have not left the ground (a committed one among them that would
+    meet it is stopped there, whatever the policy: it reserves nothing from now on).
     """
     level = settings.conflict_possibility
     requests = [p.request for p in placements]
@@ -339,6 +343,11 @@ def replan(placements: Sequence[Placement], airspace: Airspace, settings: Deconf
             continue
         p = outcome[y].placement
         committed = p.departure_s <= now_s + commit_s
+        if committed and command_committed and p.request.id in on_ground:
+            given.add(y)
+            futures[y] = Future(None, now_s)
+            outcome[y] = Replanned(p.request.id, Action.STOPPED, p, futures[y])
+            continue
         if not committed:
             new, action = _retime(p, y, table, airspace, settings, requests, now_s + commit_s), Action.RETIMED
         elif command_committed and hovers_in_air:
