@@ -91,6 +91,25 @@ def test_armed_on_the_ground_a_vehicle_disarms_itself_after_10_s_even_in_its_nav
     assert not launch.armed and not launch.running and launch.next_deadline() is None and launch.departure is None
 
 
+def test_ardupilot_disarmed_in_its_nav_delay_runs_its_mission_again_disarmed_and_never_takes_off():
+    """AP_Arming_Copter::disarm on the ground: ACCEPTED, the mission reset; in AUTO it runs again from its first
+    item (the NAV_DELAY waits again for the same second) and its takeoff, disarmed, spins nothing."""
+    clock = {"utc": datetime(2026, 12, 16, 17, 0, 24, tzinfo=UTC).timestamp()}
+    stored = _items(Command.NAV_WAYPOINT, Command.NAV_DELAY, Command.NAV_TAKEOFF, Command.NAV_WAYPOINT)
+    stored = (stored[0], start_items(datetime(2026, 12, 16, 17, 0, 30, tzinfo=UTC))[0].with_seq(1), *stored[2:])
+    launch = Launch(Flavour.ARDUPILOT, lambda: stored, lambda: clock["utc"])
+    _arm(launch, 0.0)
+    _start(launch, 0.0)
+    clock["utc"] += 2
+    result, texts = _disarm(launch, 2.0)
+    assert result == mavlink.MAV_RESULT_ACCEPTED and not launch.armed
+    assert launch.running and launch.seq == 1 and [t.text for t in texts] == ["Delaying 4 sec"]
+    assert launch.next_deadline() == 6.0                                # the same second: 17:00:30
+    clock["utc"] += 4
+    launch.on_timeout(6.0)
+    assert launch.seq == 2 and launch.departure is None and not launch.armed and launch.flight is None
+
+
 @pytest.mark.parametrize("flavour, refusal", [(Flavour.ARDUPILOT, mavlink.MAV_RESULT_FAILED),
                                               (Flavour.PX4, mavlink.MAV_RESULT_TEMPORARILY_REJECTED)])
 def test_a_vehicle_that_left_the_ground_refuses_a_disarm_unless_forced(flavour, refusal):

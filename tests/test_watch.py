@@ -14,7 +14,7 @@ from pymavlink import mavutil
 from _live import START, planned_fleet
 from gateway.dialect import mavlink
 from gateway.fleet import DroneReport, Target
-from gateway.messages import (Address, CommandLong, ExtendedSysState, GlobalPositionInt, Heartbeat,
+from gateway.messages import (Address, CommandAck, CommandLong, ExtendedSysState, GlobalPositionInt, Heartbeat,
                               MissionItemReached, SysStatus)
 from gateway.response import Policy
 from gateway.watch import FleetWatch, Watch
@@ -181,3 +181,39 @@ def test_a_conforming_flight_told_to_respond_gets_the_policy_and_the_report_says
     watch.respond("again")                                            # one response per flight
     assert not [m for m in watch.on_timeout(departure + 0.7)
                 if isinstance(m, CommandLong) and m.command == mavlink.MAV_CMD_DO_SET_MODE]
+
+
+def test_a_stop_waits_for_its_start_then_disarms_a_vehicle_on_the_ground_and_ends_the_watch(plan):
+    watch, offset, _ = watched(plan)
+    departure = plan.departure_s - offset
+    watch.receive(VEHICLE, heartbeat(AUTO), departure + 0.1)
+    watch.receive(VEHICLE, ExtendedSysState(0, mavlink.MAV_LANDED_STATE_ON_GROUND), departure + 0.2)
+    watch.receive(VEHICLE, position(plan, departure + 0.3, alt_m=0.1, vx=0, vy=0), departure + 0.3)
+    watch.stop("re-plan after x: it would meet it")
+    assert watch.on_ground and watch.next_deadline() != -math.inf    # beside its start: not yet the watch's
+    watch.alone()
+    assert watch.next_deadline() == -math.inf
+    [command] = watch.on_timeout(departure + 0.4)
+    assert (command.command, command.param1, command.param2) == (mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0.0, 0.0)
+    watch.receive(VEHICLE, heartbeat(AUTO, armed=False), departure + 0.5)
+    assert watch.stopped_on_ground and watch.done
+    response = watch.report(departure + 0.6)["response"]
+    assert response["on_ground"] and response["cause"] == "re-plan after x: it would meet it"
+    assert response["message"] == "stopped on the ground: disarmed" and response["mode"] is None
+
+
+def test_a_stop_the_vehicle_refuses_in_the_air_becomes_the_policy_s_response(plan):
+    watch, offset, _ = watched(plan)
+    departure = plan.departure_s - offset
+    watch.receive(VEHICLE, heartbeat(AUTO), departure + 0.1)
+    watch.stop("re-plan after x: it would meet it")
+    watch.alone()
+    [disarm] = watch.on_timeout(departure + 0.2)
+    assert disarm.command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM
+    out = watch.receive(VEHICLE, CommandAck(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, mavlink.MAV_RESULT_FAILED,
+                                            target_system=255, target_component=190), departure + 0.3)
+    [hold] = [m for m in out if isinstance(m, CommandLong)]
+    assert hold.command == mavlink.MAV_CMD_DO_SET_MODE and hold.param2 == LOITER
+    assert not watch.done and watch.response.outcome.on_ground is False
+    assert watch.response_cause.startswith("re-plan after x: it would meet it; not stopped on the ground: "
+                                           "the disarm refused")
