@@ -33,8 +33,8 @@ class Monitor:
     newest ``time_boot_ms`` heard), its state (``armed``, ``mode``, ``mission_current``,
     ``landed_state``, ``prearm_ok``, ``fence``), timed records (``arming``, ``modes``,
     ``current_steps``, ``reached``, ``landed``, ``statustext``, ``track``; each entry's first value is
-    the boot ms, but ``reached``'s ``(seq, boot ms)``), the COMMAND_ACKs, parameters read and the
-    firmware version. It sends a HEARTBEAT every second, which also tells the relay where it is.
+    the boot ms, but ``reached``'s ``(seq, boot ms)``), the COMMAND_ACKs, MISSION_ACKs and MISSION_COUNTs,
+    parameters read and the firmware version. It sends a HEARTBEAT every second, which also tells the relay where it is.
     """
 
     def __init__(self, url: str, system: int) -> None:
@@ -59,6 +59,8 @@ class Monitor:
         self.statustext: list[tuple[int, int, str]] = []  # (boot ms, severity, text)
         self.track: list[tuple[int, float, float, float, float]] = []   # (boot ms, lat, lon, m above home, m/s)
         self.acks: list[tuple[int, int]] = []            # (command, result)
+        self.mission_acks: list[int] = []                # MISSION_ACK types
+        self.mission_counts: list[int] = []              # MISSION_COUNT counts
         self.params: dict[str, float] = {}
         self.version: dict[str, Any] = {}
         self._stop = threading.Event()
@@ -126,6 +128,10 @@ class Monitor:
             self.statustext.append((t, msg.severity, msg.text))
         elif kind == "COMMAND_ACK":
             self.acks.append((msg.command, msg.result))
+        elif kind == "MISSION_ACK":
+            self.mission_acks.append(msg.type)
+        elif kind == "MISSION_COUNT":
+            self.mission_counts.append(msg.count)
         elif kind == "PARAM_VALUE":
             self.params[msg.param_id] = msg.param_value
         elif kind == "AUTOPILOT_VERSION":

@@ -46,8 +46,11 @@ Both:
   takeoff does not spin the motors (``Copter::update_auto_armed``: disarmed, ``auto_armed`` false).
 * Armed on the ground without leaving, it disarms itself after 10 s: ArduCopter's
   ``Copter::auto_disarm_check`` (``DISARM_DELAY``, default 10 s; it runs while landed at zero
-  throttle, so also while a first ``NAV_DELAY`` holds the takeoff), PX4's
+  throttle, so also while a first ``NAV_DELAY`` holds the takeoff; it disarms through
+  ``AP_Arming_Copter::disarm``, so the mission is reset and run again as after a commanded disarm), PX4's
   ``Commander::handleAutoDisarm`` (``COM_DISARM_PRFLT``, not taken off since arming).
+* ``MISSION_CLEAR_ALL`` of an ArduPilot's mission is refused (``MAV_MISSION_ERROR``) while it runs armed
+  (:class:`sitl_stubs.vehicle.Vehicle`, ``AP_Mission::clear``); disarmed, even in AUTO, it is cleared.
 
 Arming runs no pre-arm checks (a real vehicle may refuse: the ground side reads the ack).
 
@@ -347,10 +350,16 @@ class Launch:
             return TEMPORARILY_REJECTED, [StatusText(mavlink.MAV_SEVERITY_CRITICAL, "Disarming denied: not landed")]
         if self.flight is not None and self.armed:
             self.flight.halt(now)                     # the motors stop where it is (in the air: forced)
+        return ACCEPTED, self._ground_disarm(now)
+
+    def _ground_disarm(self, now: float) -> list:
+        """A disarm on the ground, commanded or its own (``DISARM_DELAY``): ArduPilot's goes through
+        ``AP_Arming_Copter::disarm`` either way (``Copter::auto_disarm_check`` calls
+        ``arming.disarm(AP_Arming::Method::DISARMDELAY)``), which resets the mission (module docstring)."""
         if self.flavour is Flavour.ARDUPILOT and self.armed:
-            return ACCEPTED, self._landed_disarm(True, now)
+            return self._landed_disarm(True, now)
         self._disarm()
-        return ACCEPTED, []
+        return []
 
     def set_mode(self, m: CommandLong, now: float) -> int:
         """``MAV_CMD_DO_SET_MODE`` (param1 the base mode with ``MAV_MODE_FLAG_CUSTOM_MODE_ENABLED``). ArduPilot:
@@ -433,8 +442,7 @@ class Launch:
         """Disarmed for waiting too long on the ground, the NAV_DELAY is over (go on to the next item),
         or the flight's moment has come."""
         if self._disarm_at is not None and now >= self._disarm_at:
-            self._disarm()
-            return []
+            return self._ground_disarm(now)
         out = self._flown(now) if self.flight is not None else []
         if self._delay_ends is None or now < self._delay_ends:
             return out

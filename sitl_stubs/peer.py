@@ -248,8 +248,10 @@ class Peer:
                                                                    drain=self._flight_faults[v.address.system]
                                                                    .battery_drain))
                           for v in self.vehicles}
-        for launch in self._launches.values():
+        for vehicle in self.vehicles:
+            launch = self._launches[vehicle.address.system]
             launch.utc(clock())                     # its UTC set now: rtc read beside the clock
+            vehicle.armed_and_running = lambda launch=launch: launch.armed and launch.running
         self._next_beat = {v.address.system: -math.inf for v in self.vehicles}
         self._by_system = {v.address.system: v for v in self.vehicles}
         #: Per vehicle, when the pump must next run its timers (:meth:`_next_wake`); -inf: at its next turn.

@@ -31,7 +31,7 @@ from gateway.dialect import mavlink
 from gateway.messages import (Address, MissionAck, MissionClearAll, MissionCount, MissionCurrent,
                               MissionItemFloat, MissionItemInt, MissionRequest, MissionRequestInt,
                               MissionRequestList, MissionResult, MissionSetCurrent, StatusText)
-from missions.items import GLOBAL_FRAMES, Command, Frame, Home, MissionItem, MissionType, home_item
+from missions.items import GLOBAL_FRAMES, Command, Flavour, Frame, Home, MissionItem, MissionType, home_item
 from sitl_stubs.behaviours import Behaviour, Download, LateItem, OutOfSequence
 from sitl_stubs.faults import NO_FAULTS, FaultScript
 
@@ -144,6 +144,9 @@ class Vehicle:
         self._crashed_until: float | None = None
         #: Uploads are refused until then (the behaviour's boot refusal after ``booted_at`` or a restart).
         self._booting_until = None if booted_at is None else booted_at + behaviour.boot_refusal_s
+        #: Whether its mission runs with the vehicle armed (its launch's, :mod:`sitl_stubs.launch`): an ArduPilot
+        #: then refuses to clear it (:meth:`_on_clear`).
+        self.armed_and_running: Callable[[], bool] = lambda: False
         self._reset_plans()
 
     # --- public API -----------------------------------------------------------------------
@@ -508,6 +511,11 @@ class Vehicle:
             if mission_type is None:
                 return [self._ack(source, msg.mission_type, MissionResult(self.behaviour.unknown_type_ack))]
             types = (mission_type,)
+        if MissionType.MISSION in types and self.behaviour.flavour is Flavour.ARDUPILOT and self.armed_and_running():
+            # AP_Mission::clear: "do not allow clearing the mission while it is running unless disarmed" (armed
+            # and MISSION_RUNNING; disarmed it clears, since ArduPilot PR #23301), so MissionItemProtocol::
+            # handle_mission_clear_all acks MAV_MISSION_ERROR (seen on ArduCopter V4.7.0-dev SITL)
+            return [self._ack(source, msg.mission_type, MissionResult.ERROR)]
         for mission_type in types:
             self._commit(mission_type, [])
             self._record(Operation.CLEAR, mission_type, source, Ending.ACCEPTED, MissionResult.ACCEPTED)

@@ -80,15 +80,29 @@ def test_ardupilot_holds_the_takeoff_until_its_utc_second():
 
 
 def test_armed_on_the_ground_a_vehicle_disarms_itself_after_10_s_even_in_its_nav_delay():
-    """Copter::auto_disarm_check (DISARM_DELAY 10 s) runs while landed at zero throttle."""
+    """Copter::auto_disarm_check (DISARM_DELAY 10 s) runs while landed at zero throttle, and disarms through
+    AP_Arming_Copter::disarm as a commanded disarm does: the mission reset, run again from its first item."""
     stored = _items(Command.NAV_WAYPOINT, Command.NAV_DELAY, Command.NAV_TAKEOFF)
     stored = (stored[0], start_items(datetime(2026, 12, 16, 17, 0, 30, tzinfo=UTC))[0].with_seq(1), stored[2])
     launch = Launch(Flavour.ARDUPILOT, lambda: stored, lambda: datetime(2026, 12, 16, 17, 0, 0, tzinfo=UTC).timestamp())
     _arm(launch, 0.0)
     _start(launch, 2.0)
     assert launch.running and launch.next_deadline() == 10.0        # before the 30 s delay ends
-    launch.on_timeout(10.0)
-    assert not launch.armed and not launch.running and launch.next_deadline() is None and launch.departure is None
+    texts = launch.on_timeout(10.0)
+    assert not launch.armed and launch.departure is None
+    assert launch.running and launch.seq == 1 and [t.text for t in texts] == ["Delaying 22 sec"]
+    assert launch.next_deadline() == 32.0            # its clock read first at 2.0: 17:00:30 waited for again
+    launch.on_timeout(32.0)
+    assert launch.seq == 2 and launch.departure is None and not launch.armed and launch.flight is None
+
+
+def test_a_px4_disarms_itself_after_10_s_armed_on_the_ground_and_its_mission_stops():
+    """Commander::handleAutoDisarm (COM_DISARM_PRFLT): disarmed, nothing running."""
+    stored = _items(Command.NAV_TAKEOFF, Command.NAV_WAYPOINT)
+    launch = Launch(Flavour.PX4, lambda: stored, None)
+    _arm(launch, 0.0)
+    assert launch.next_deadline() == 10.0
+    assert launch.on_timeout(10.0) == [] and not launch.armed and not launch.running and launch.next_deadline() is None
 
 
 def test_ardupilot_disarmed_in_its_nav_delay_runs_its_mission_again_disarmed_and_never_takes_off():

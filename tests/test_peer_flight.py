@@ -480,3 +480,28 @@ def test_a_peer_at_a_speedup_runs_its_vehicles_clocks_that_many_times_faster():
     utc[0] += 1.5
     assert launch.utc(peer.now()) - before_utc == pytest.approx(15.0)
     assert launch.system_time(peer.now()).time_boot_ms - before_boot == 15000
+
+
+def test_over_udp_an_ardupilot_refuses_to_clear_its_mission_armed_in_its_nav_delay_and_clears_it_disarmed(
+        sitl_peer, ground):
+    """AP_Mission::clear refuses a mission running armed (MAV_MISSION_ERROR) and clears it once disarmed, though
+    still in AUTO (ArduPilot PR #23301); what ArduCopter V4.7.0-dev SITL did (tests/test_real_arducopter_stop.py)."""
+    from gateway.messages import MissionAck, MissionClearAll, MissionCount, MissionRequestList
+    peer = sitl_peer("ardupilot", home=HOME)
+    link = ground(peer)
+    link.send(Heartbeat(6, 8))
+    delay = MissionItem(seq=0, frame=Frame.MISSION, command=Command.NAV_DELAY, param1=60.0, param2=-1.0,
+                        param3=-1.0, param4=-1.0)
+    _upload(link, 1, mission(first=(delay,)))
+    for command, param1 in ((mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1.0), (mavlink.MAV_CMD_MISSION_START, 0.0)):
+        link.send(CommandLong(1, 1, command, 0, param1))
+        assert link.expect(CommandAck).result == mavlink.MAV_RESULT_ACCEPTED
+    link.send(MissionClearAll(1, 1, MissionType.MISSION))
+    assert link.expect(MissionAck).type == mavlink.MAV_MISSION_ERROR
+    link.send(CommandLong(1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0.0))
+    assert link.expect(CommandAck).result == mavlink.MAV_RESULT_ACCEPTED
+    assert peer.launch().running and not peer.launch().armed and peer.launch().mode == AUTO
+    link.send(MissionClearAll(1, 1, MissionType.MISSION))
+    assert link.expect(MissionAck).type == mavlink.MAV_MISSION_ACCEPTED
+    link.send(MissionRequestList(1, 1, MissionType.MISSION))
+    assert link.expect(MissionCount).count <= 1                          # at most its home (item 0)
