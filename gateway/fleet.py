@@ -286,13 +286,16 @@ def transfer_script(target: Target, info: VehicleInfo, report: DroneReport, *, o
         companion = next(watching, None)                 # the watch, beside the start from before it arms
         start = yield (machine if companion is None else Beside(machine, companion))
         moved = getattr(start, "moved", None)
-        if companion is not None and (moved is not None or not start.outcome.result.ok):
+        # a stop whose disarm was refused or never seen: the vehicle may have left, its watch keeps it
+        unstopped = companion is not None and start.outcome is not None \
+            and start.outcome.result is StartResult.STOPPED and start.outcome.disarmed is False
+        if companion is not None and (moved is not None or not (start.outcome.result.ok or unstopped)):
             getattr(companion, "cancel", lambda: None)()   # this start never flew: its watch is dropped
         if moved is not None and moved.departure is None:
             report.start = start.outcome                    # stopped once it had begun to arm: disarmed
             message = f"{target.drone}: stays on the ground: {moved.reason}" if start.outcome is None \
                 else start.outcome.message
-            yield from _clear_mission(report, common, message, Verdict.CANCELLED)
+            yield from _clear_mission(report, common, message, Verdict.CANCELLED, info.flavour)
         if moved is not None:
             # re-timed before it armed: the new mission (its NAV_DELAY for the new time, on the vehicle's clock)
             target = replace(target, departure=moved.departure, mission=moved.mission)
@@ -306,12 +309,13 @@ def transfer_script(target: Target, info: VehicleInfo, report: DroneReport, *, o
             report.mission = mission
             continue
         report.start = start.outcome
-        if not start.outcome.result.ok:
+        if not start.outcome.result.ok and not unstopped:
             message = start.outcome.message
             if start.outcome.result in STAYED_ON_THE_GROUND:    # a mission it must not fly at another time
-                yield from _clear_mission(report, common, message, start.outcome.result)
+                yield from _clear_mission(report, common, message, start.outcome.result, info.flavour)
             raise TransferFailed(target.drone, start.outcome.result, message)
-        report.notes.append(f"left {start.outcome.late_s:+.2f} s from its departure")
+        report.notes.append(f"not stopped: {start.outcome.message}; its watch has it" if unstopped
+                            else f"left {start.outcome.late_s:+.2f} s from its departure")
         if companion is not None:
             report.phase = getattr(companion, "phase", report.phase)
             getattr(companion, "alone", lambda: None)()
@@ -321,7 +325,7 @@ def transfer_script(target: Target, info: VehicleInfo, report: DroneReport, *, o
                 reason = departures.reason(target.drone)
                 departures.take(target.drone)
                 yield from _clear_mission(report, common, f"{target.drone}: stopped on the ground: {reason}; it is "
-                                          "disarmed", Verdict.CANCELLED)
+                                          "disarmed", Verdict.CANCELLED, info.flavour)
         yield from watching
         return report
     if then is not None:
@@ -357,16 +361,30 @@ def _send_plans(uploads, report: DroneReport, flavour: Flavour, *, check: bool, 
         report.verified = True
 
 
-def _clear_mission(report: DroneReport, common: dict, message: str, result):
-    """Clear the mission of a drone that stays on the ground (it must not leave at another time), then fail it."""
+def _clear_mission(report: DroneReport, common: dict, message: str, result, flavour: Flavour):
+    """Clear the mission of a drone that stays on the ground (it must not leave at another time), read back
+    that it holds none (``MISSION_REQUEST_LIST``: no item, or an ArduPilot's home alone), then fail it.
+
+    An ArduCopter clears a mission that runs in AUTO once it is disarmed (``AP_Mission::clear`` refuses only
+    armed and running, since ArduPilot PR #23301; seen on ArduCopter V4.7.0-dev SITL,
+    tests/test_real_arducopter_stop.py), so a disarmed vehicle needs no mode change first."""
     report.phase = "clearing its mission"
     cleared = yield Clear(MissionType.MISSION, **common)
-    if cleared.outcome.result.ok:
-        report.holds[MissionType.MISSION] = Holding.NONE
-        message += "; its mission was cleared, so that it cannot leave at another time"
-    else:
-        message += f"; clearing its mission failed, it still holds it: {cleared.outcome.message}"
-    raise TransferFailed(report.drone, result, message)
+    if not cleared.outcome.result.ok:
+        raise TransferFailed(report.drone, result, f"{message}; clearing its mission failed, it still holds it: "
+                             f"{cleared.outcome.message}")
+    report.phase = "checking its mission is gone"
+    down = yield Download(MissionType.MISSION, **common)
+    if not down.outcome.result.ok:
+        raise TransferFailed(report.drone, result, f"{message}; its mission clear was acked, but reading it back "
+                             f"failed: {down.outcome.message}")
+    left = [item for item in down.outcome.items if not (flavour is Flavour.ARDUPILOT and item.seq == 0)]
+    if left:
+        raise TransferFailed(report.drone, result, f"{message}; its mission clear was acked, but it still holds "
+                             f"{len(left)} items")
+    report.holds[MissionType.MISSION] = Holding.NONE
+    raise TransferFailed(report.drone, result, f"{message}; its mission was cleared, so that it cannot leave at "
+                         "another time")
 
 
 #: Starts that ended with the vehicle on the ground, never started: its mission (an ArduPilot's NAV_DELAY

@@ -59,6 +59,7 @@ class Watch:
         self._followed: tuple[PlannedFlight, str] | None = None
         self._told: str | None = None           # a response asked for from outside, not yet started
         self._stop: str | None = None           # a stop on the ground asked for, carried out once alone
+        self._on_left: Callable[[float], None] | None = None   # told when the stop finds it has left the ground
         self._alone = False                     # its start is over: the vehicle is this watch's
         self.response_cause: str | None = None
         if fleet is not None:
@@ -95,12 +96,14 @@ class Watch:
         if self.response is None:
             self._told = cause
 
-    def stop(self, cause: str) -> None:
+    def stop(self, cause: str, on_left: Callable[[float], None] | None = None) -> None:
         """Stop the flight on the ground (a re-plan found it would meet one that fell out) once its start is
         over (:meth:`alone`; until then the start is stopped, :mod:`gateway.retime`): disarmed when it has not
-        left the ground, else given the policy's response (posted from anywhere in the driver's thread)."""
+        left the ground, else given the policy's response, and then ``on_left`` is called with the UTC time
+        (the re-plan that judged it on the ground must reserve what it now flies). Posted from anywhere in
+        the driver's thread."""
         if self.response is None:
-            self._stop = cause
+            self._stop, self._on_left = cause, on_left
 
     def alone(self) -> None:
         """Its start is over: a stop asked for is this watch's to carry out from now on."""
@@ -174,7 +177,9 @@ class Watch:
             return self._respond(cause, now)
         if self._stop is not None and self._alone:
             cause, self._stop = self._stop, None
-            return self._respond(cause, now, on_ground=self.on_ground)
+            if self.on_ground:
+                return self._respond(cause, now, on_ground=True)
+            return self._respond(f"{cause}; not stopped on the ground: it has left it", now) + self._left(now)
         out = self.telemetry.on_timeout(now)
         if self.response is not None:
             out += self.response.on_timeout(now, self.telemetry.last_heard) + self._refused(now)
@@ -194,7 +199,14 @@ class Watch:
         if not outcome.on_ground or outcome.result not in (ResponseResult.REFUSED, ResponseResult.NO_ANSWER):
             return []
         cause, self.response = f"{self.response_cause}; not stopped on the ground: {outcome.message}", None
-        return self._respond(cause, now)
+        return self._respond(cause, now) + self._left(now)
+
+    def _left(self, now: float) -> list[Message]:
+        """Tell whoever asked for the stop that the flight has left the ground after all (:meth:`stop`)."""
+        told, self._on_left = self._on_left, None
+        if told is not None:
+            told(now + self.offset)
+        return []
 
     def _after(self, moves: list[Transition], now: float) -> list[Message]:
         """Log the transitions, answer the first fall out of conformance, end when the flight has or time is up."""

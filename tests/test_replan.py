@@ -222,3 +222,29 @@ def test_a_committed_flight_that_cannot_be_given_hovers_in_the_air_is_given_the_
     told = replan((f0, f1), airspace, result.settings, network.layers, late="f0", now_s=now,
                   reached={"f0": reached}, policy="hold", commit_s=COMMIT_S)
     assert told["f1"].action in (Action.HELD, Action.RESPONSE)        # with hovers in the air: those first
+
+
+def test_a_committed_flight_on_the_ground_is_stopped_and_if_it_left_after_all_its_response_is_reserved_again():
+    """f0 falls out on its second street and holds there; f1, committed (a commit time longer than the plan)
+    but on the ground, would meet it: it is stopped there and holds nothing. Its disarm refused (it lifted off
+    at its departure meanwhile), it is re-planned as the flight that fell out: reserved as its response flies
+    (held on its first leg), f0's hold kept, and the two holds, which no re-plan moves any more, reported
+    as meeting exactly when they do."""
+    network, airspace, result = placed(("f0", "0-0", "0-2"), ("f1", "0-2", "0-0"), ("f2", "1-2", "1-0"))
+    f0, f1, f2 = result.placements
+    reached, now = late_flight(f0, 2, 1.2)
+    first = replan(result.placements, airspace, result.settings, network.layers, late="f0", now_s=now,
+                   reached={"f0": reached}, policy="hold", commit_s=1000.0, hovers_in_air=False,
+                   on_ground={"f1", "f2"})
+    assert first["f1"].action is Action.STOPPED and first["f1"].future.footprint is None and first.clear
+    left = f1.departure_s + 1.0
+    fixed = {f.id: f.future for f in first.flights if f.action in (Action.PREDICTED, Action.RESPONSE, Action.STOPPED)}
+    again = replan(result.placements, airspace, result.settings, network.layers, late="f1", now_s=left,
+                   reached={"f0": reached}, policy="hold", commit_s=1000.0, hovers_in_air=False, fixed=fixed,
+                   on_ground={"f2"} if f2.departure_s > left else ())
+    assert again["f1"].action is Action.PREDICTED and again["f1"].response == "hold"
+    assert again["f1"].future.footprint is not None and again["f0"].future is first["f0"].future
+    held = [(again[i].future.footprint, again[i].future.departure_s) for i in ("f0", "f1")]
+    meets = own_count(held)["total"] > 0                              # two holds for ever: the planner's own count
+    assert ("f0" in again["f1"].conflicts_with) == meets and ("f1" in again["f0"].conflicts_with) == meets
+    assert again.clear == (not meets)

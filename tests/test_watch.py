@@ -203,10 +203,13 @@ def test_a_stop_waits_for_its_start_then_disarms_a_vehicle_on_the_ground_and_end
 
 
 def test_a_stop_the_vehicle_refuses_in_the_air_becomes_the_policy_s_response(plan):
+    """Judged on the ground by the re-plan, it lifted off before the disarm: the firmware refuses it, the policy's
+    response follows and whoever asked for the stop is told when (UTC), to reserve what it now flies."""
     watch, offset, _ = watched(plan)
     departure = plan.departure_s - offset
     watch.receive(VEHICLE, heartbeat(AUTO), departure + 0.1)
-    watch.stop("re-plan after x: it would meet it")
+    told = []
+    watch.stop("re-plan after x: it would meet it", on_left=told.append)
     watch.alone()
     [disarm] = watch.on_timeout(departure + 0.2)
     assert disarm.command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM
@@ -217,3 +220,18 @@ def test_a_stop_the_vehicle_refuses_in_the_air_becomes_the_policy_s_response(pla
     assert not watch.done and watch.response.outcome.on_ground is False
     assert watch.response_cause.startswith("re-plan after x: it would meet it; not stopped on the ground: "
                                            "the disarm refused")
+    assert told == [pytest.approx(departure + 0.3 + offset)]
+
+
+def test_a_stop_carried_out_once_it_has_left_the_ground_is_the_policy_s_response_at_once(plan):
+    watch, offset, _ = watched(plan)
+    departure = plan.departure_s - offset
+    watch.receive(VEHICLE, heartbeat(AUTO), departure + 0.1)
+    watch.receive(VEHICLE, ExtendedSysState(0, mavlink.MAV_LANDED_STATE_IN_AIR), departure + 0.2)
+    told = []
+    watch.stop("re-plan after x: it would meet it", on_left=told.append)
+    watch.alone()
+    [hold] = [m for m in watch.on_timeout(departure + 0.3) if isinstance(m, CommandLong)]
+    assert hold.command == mavlink.MAV_CMD_DO_SET_MODE and hold.param2 == LOITER
+    assert watch.response_cause == "re-plan after x: it would meet it; not stopped on the ground: it has left it"
+    assert told == [pytest.approx(departure + 0.3 + offset)]

@@ -16,8 +16,11 @@ on the ground's UTC clock. Then, per flavour and per outcome:
 * a flight already committed but still **on the ground** (its watch has seen no takeoff: landed state and
   altitude, :attr:`gateway.watch.Watch.on_ground`; or not watched yet) is **stopped there**: posted as a
   cancellation, its start stopped (disarmed if it may be armed) or, once its start is over, disarmed by
-  its watch (:meth:`gateway.watch.Watch.stop`; refused in the air: the response instead), its mission
-  cleared; it reserves nothing;
+  its watch (:meth:`gateway.watch.Watch.stop`), its mission cleared; it reserves nothing. When the
+  vehicle turns out to have left the ground after all (the disarm refused or unanswered: it lifted off
+  between the re-plan and the disarm), its watch gives it the response instead and the fleet is
+  re-planned at once with it as the flight that fell out: reserved as the response flies, the flights
+  it would meet moved, what cannot be moved reported (docs/deconfliction.md);
 * a flight already committed and in the air that would meet it is **given the response** (hold,
   return, land: commanded by its watch, :meth:`gateway.watch.Watch.respond`, and confirmed from its mode
   and position, as for a drone that falls out), reserved as the response flies. New hovers in the air are
@@ -36,6 +39,7 @@ measured again, the transfers) on a loaded link.
 from __future__ import annotations
 
 from collections.abc import Callable
+from functools import partial
 from datetime import datetime, timedelta, timezone
 
 from gateway.response import Policy
@@ -101,7 +105,7 @@ class Replanning:
             elif flight.action is Action.STOPPED:
                 self.departures.cancel(flight.id, f"re-plan after {drone}: it would meet it")
                 if (watch := self.fleet.watches.get(flight.id)) is not None:
-                    watch.stop(f"re-plan after {drone}: it would meet it")
+                    watch.stop(f"re-plan after {drone}: it would meet it", on_left=partial(self.replan, flight.id))
             elif flight.action is Action.RESPONSE and (watch := self.fleet.watches.get(flight.id)) is not None:
                 watch.respond(f"re-plan after {drone}: it would meet it")
             if flight.action in (Action.PREDICTED, Action.RESPONSE, Action.STOPPED):

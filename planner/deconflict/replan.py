@@ -333,8 +333,8 @@ def replan(placements: Sequence[Placement], airspace: Airspace, settings: Deconf
     x = number[late]
     futures[x] = predict(placements[x], reached.get(late), now_s, policy, airspace, layers, level)
     outcome[x] = Replanned(late, Action.PREDICTED, placements[x], futures[x], policy)
-    pending = _conflicting(_table(futures, now_s, x), futures[x], now_s)
     given = {x} | {number[i] for i in fixed}       # flights whose future no re-plan changes any more
+    pending = [i for i in _conflicting(_table(futures, now_s, x), futures[x], now_s) if i not in given]
     while pending:
         pending.sort(key=lambda i: placements[i].departure_s)
         y = pending.pop(0)
