@@ -5,9 +5,11 @@ A :class:`Watch` is the machine (:class:`gateway.protocol.Machine`) a drone's jo
 sample and the clock to the flight's conformance (:class:`missions.conformance.Conformance`, on UTC:
 the driver's clock plus ``utc_offset_s``), and when the flight first becomes nonconforming carries out
 the scenario's policy (:class:`gateway.response.Response`); a re-plan may hand it the plan it is judged
-against from then on (:meth:`Watch.follow`). Given the mission's syncs, it releases a vehicle that reached
-one late (:class:`gateway.release.Release`: an ArduCopter would wait there for the same time the next day). It ends when the flight has ended (landed
-and disarmed) or at ``until`` (driver clock).
+against from then on (:meth:`Watch.follow`), or stop a flight that has not left the ground
+(:meth:`Watch.stop`: disarmed there, or given the policy's response when the firmware says it has left).
+Given the mission's syncs, it releases a vehicle that reached one late (:class:`gateway.release.Release`:
+an ArduCopter would wait there for the same time the next day). It ends when the flight has ended
+(landed and disarmed, or stopped on the ground) or at ``until`` (driver clock).
 
 A :class:`FleetWatch` holds every drone's watch and, once a second of the driver's clock and at once
 when a drone's watch ends, hands its subscribers :meth:`FleetWatch.snapshot`: plain data a web page or
@@ -26,13 +28,16 @@ from pymavlink import mavutil
 from gateway.messages import Address, Message
 from gateway.protocol import GCS_ADDRESS, Outcome, Result
 from gateway.release import Release, Released, Sync
-from gateway.response import Outcome as ResponseOutcome, Policy, Response
+from gateway.response import Outcome as ResponseOutcome, Policy, Response, ResponseResult
 from gateway.telemetry import DEFAULT_RATE_HZ, Battery, Landed, Mode, Position, Progress, Reached, Telemetry
 from missions.conformance import Conformance, State, Transition
 from missions.items import Flavour
 from missions.plan4d import PlannedFlight
 
-__all__ = ["Watch", "FleetWatch", "mode_name"]
+__all__ = ["Watch", "FleetWatch", "mode_name", "GROUND_M"]
+
+#: m above home: a vehicle whose last position is higher has left the ground, whatever its landed state says.
+GROUND_M = 1.0
 
 
 class Watch:
@@ -52,12 +57,16 @@ class Watch:
         self.position: Position | None = None
         self.battery: Battery | None = None
         self.mode: Mode | None = None
+        self.landed: Landed | None = None
         self._fleet, self._on_transition = fleet, on_transition
         self._followed: tuple[PlannedFlight, str] | None = None
         self._told: str | None = None           # a response asked for from outside, not yet started
         told = None if on_release is None else (lambda released: on_release(self.drone, released))
         self.release = Release(self.vehicle, syncs, utc_offset_s=utc_offset_s, own=own, reply_s=reply_s,
                                on_release=told) if syncs else None
+        self._stop: str | None = None           # a stop on the ground asked for, carried out once alone
+        self._on_left: Callable[[float], None] | None = None   # told when the stop finds it has left the ground
+        self._alone = False                     # its start is over: the vehicle is this watch's
         self.response_cause: str | None = None
         if fleet is not None:
             fleet.add(self)
@@ -93,10 +102,36 @@ class Watch:
         if self.response is None:
             self._told = cause
 
+    def stop(self, cause: str, on_left: Callable[[float], None] | None = None) -> None:
+        """Stop the flight on the ground (a re-plan found it would meet one that fell out) once its start is
+        over (:meth:`alone`; until then the start is stopped, :mod:`gateway.retime`): disarmed when it has not
+        left the ground, else given the policy's response, and then ``on_left`` is called with the UTC time
+        (the re-plan that judged it on the ground must reserve what it now flies). Posted from anywhere in
+        the driver's thread."""
+        if self.response is None:
+            self._stop, self._on_left = cause, on_left
+
+    def alone(self) -> None:
+        """Its start is over: a stop asked for is this watch's to carry out from now on."""
+        self._alone = True
+
+    @property
+    def on_ground(self) -> bool:
+        """Whether the vehicle has not left the ground, by what it has said: no landed state off the ground
+        since its departure, the last one on the ground, the last position within :data:`GROUND_M` of home."""
+        return not self.conformance.left_ground and (self.landed is None or self.landed.on_ground) \
+            and (self.position is None or self.position.alt_m < GROUND_M)
+
+    @property
+    def stopped_on_ground(self) -> bool:
+        """Whether it was stopped on the ground, its disarm seen."""
+        outcome = None if self.response is None else self.response.outcome
+        return outcome is not None and outcome.on_ground and outcome.result is ResponseResult.SETTLED
+
     def next_deadline(self) -> float | None:
         if self.done:
             return None
-        if self._followed is not None or self._told is not None:
+        if self._followed is not None or self._told is not None or (self._stop is not None and self._alone):
             return -math.inf
         due = [self.telemetry.next_deadline()]
         conformance = self.conformance.next_deadline()
@@ -114,7 +149,7 @@ class Watch:
             return []
         out, sample = self.telemetry.receive(source, msg, now)
         if self.response is not None:
-            out += self.response.receive(source, msg, now)
+            out += self.response.receive(source, msg, now) + self._refused(now)
         if self.release is not None:
             out += self.release.receive(source, msg, now)
         if sample is None:
@@ -130,6 +165,7 @@ class Watch:
         elif isinstance(sample, Progress):
             moves = c.progress(t, sample.seq)
         elif isinstance(sample, Landed):
+            self.landed = sample
             moves = c.landed(t, sample.on_ground)
         elif isinstance(sample, Mode):
             self.mode = sample
@@ -148,19 +184,40 @@ class Watch:
         if self._told is not None:
             cause, self._told = self._told, None
             return self._respond(cause, now)
+        if self._stop is not None and self._alone:
+            cause, self._stop = self._stop, None
+            if self.on_ground:
+                return self._respond(cause, now, on_ground=True)
+            return self._respond(f"{cause}; not stopped on the ground: it has left it", now) + self._left(now)
         out = self.telemetry.on_timeout(now)
         if self.response is not None:
-            out += self.response.on_timeout(now, self.telemetry.last_heard)
+            out += self.response.on_timeout(now, self.telemetry.last_heard) + self._refused(now)
         if self.release is not None:
             out += self.release.on_timeout(now)
         return out + self._after(self.conformance.tick(now + self.offset), now)
 
-    def _respond(self, cause: str, now: float) -> list[Message]:
+    def _respond(self, cause: str, now: float, *, on_ground: bool = False) -> list[Message]:
         if self.response is not None:
             return []
         self.response, self.response_cause = Response(self.policy, self.vehicle, self.flavour, own=self.own,
-                                                      reply_s=self.reply_s), cause
+                                                      reply_s=self.reply_s, on_ground=on_ground), cause
         return self.response.start(now)
+
+    def _refused(self, now: float) -> list[Message]:
+        """A stop on the ground that the vehicle refused (it has left the ground) or never answered: the
+        policy's response instead."""
+        outcome = self.response.outcome
+        if not outcome.on_ground or outcome.result not in (ResponseResult.REFUSED, ResponseResult.NO_ANSWER):
+            return []
+        cause, self.response = f"{self.response_cause}; not stopped on the ground: {outcome.message}", None
+        return self._respond(cause, now) + self._left(now)
+
+    def _left(self, now: float) -> list[Message]:
+        """Tell whoever asked for the stop that the flight has left the ground after all (:meth:`stop`)."""
+        told, self._on_left = self._on_left, None
+        if told is not None:
+            told(now + self.offset)
+        return []
 
     def _after(self, moves: list[Transition], now: float) -> list[Message]:
         """Log the transitions, answer the first fall out of conformance, end when the flight has or time is up."""
@@ -170,7 +227,8 @@ class Watch:
                 self._on_transition(self.drone, move)
             if move.new is State.NONCONFORMING and self.response is None:
                 out += self._respond(move.cause, now)
-        if self.conformance.state is State.ENDED or (self.until is not None and now >= self.until):
+        if self.conformance.state is State.ENDED or self.stopped_on_ground \
+                or (self.until is not None and now >= self.until):
             self.outcome = Outcome(Result.SUCCESS)
         if self._fleet is not None:
             self._fleet.tick(now)
@@ -230,7 +288,8 @@ def _response_json(outcome: ResponseOutcome, offset: float) -> dict:
         return None if t is None else round(t + offset, 3)
     return {"policy": outcome.policy.value, "result": outcome.result.value, "mode": outcome.mode,
             "commanded_utc": utc(outcome.started_at), "acked_utc": utc(outcome.acked_at),
-            "mode_utc": utc(outcome.mode_at), "settled_utc": utc(outcome.settled_at), "message": outcome.message}
+            "mode_utc": utc(outcome.mode_at), "settled_utc": utc(outcome.settled_at), "message": outcome.message,
+            "on_ground": outcome.on_ground}
 
 
 def mode_name(flavour: Flavour, custom_mode: int) -> str:

@@ -35,6 +35,7 @@ class Monitor:
     ``current_steps``, ``reached``, ``landed``, ``statustext``, ``track``; each entry's first value is
     the boot ms, but ``reached``'s ``(seq, boot ms)``), its UTC clock (``system_time``: the newest
     ``SYSTEM_TIME`` with a time, its boot ms and UTC µs read together; :meth:`utc`), the COMMAND_ACKs,
+    MISSION_ACKs and MISSION_COUNTs,
     parameters read and the firmware version. It sends a HEARTBEAT every second, which also tells the relay where it is.
     """
 
@@ -61,6 +62,8 @@ class Monitor:
         self.statustext: list[tuple[int, int, str]] = []  # (boot ms, severity, text)
         self.track: list[tuple[int, float, float, float, float]] = []   # (boot ms, lat, lon, m above home, m/s)
         self.acks: list[tuple[int, int]] = []            # (command, result)
+        self.mission_acks: list[int] = []                # MISSION_ACK types
+        self.mission_counts: list[int] = []              # MISSION_COUNT counts
         self.params: dict[str, float] = {}
         self.version: dict[str, Any] = {}
         self._stop = threading.Event()
@@ -131,6 +134,10 @@ class Monitor:
             self.statustext.append((t, msg.severity, msg.text))
         elif kind == "COMMAND_ACK":
             self.acks.append((msg.command, msg.result))
+        elif kind == "MISSION_ACK":
+            self.mission_acks.append(msg.type)
+        elif kind == "MISSION_COUNT":
+            self.mission_counts.append(msg.count)
         elif kind == "PARAM_VALUE":
             self.params[msg.param_id] = msg.param_value
         elif kind == "AUTOPILOT_VERSION":
