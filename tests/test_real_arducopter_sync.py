@@ -204,6 +204,8 @@ def test_a_copter_late_at_its_sync_waits_a_day_until_the_gateway_releases_it(cop
         drive([Job(link, 1, script())], clock=monitor.utc, speedup=SPEEDUP)
     [released] = told
     assert released.result is ReleaseResult.RELEASED and released.late_s > STAYS_S, released
+    # the release saw MISSION_CURRENT move on over its own link; the monitor's thread may hear it later
+    assert monitor.wait(lambda: any(ms > arrived_ms for _, ms in monitor.current_steps), vehicle_s=10, wall_s=10)
     with monitor.lock:
         after = [(s, ms) for s, ms in monitor.current_steps if ms > arrived_ms]
     assert after[0][0] == seq + 1 and monitor.utc(after[0][1]) >= released.commanded_utc - STAMP_EARLY_S
