@@ -246,6 +246,19 @@ class MissionAck:
 
 
 @dataclass(frozen=True, slots=True)
+@_validated({**_TARGETS, "start_index": "i16", "end_index": "i16", "mission_type": "u8"})
+class MissionWritePartialList:
+    """``MISSION_WRITE_PARTIAL_LIST`` (38): replaces items ``start_index`` to ``end_index`` of a stored plan
+    (ArduPilot only, :mod:`gateway.rehover`); the vehicle then requests them as in an upload."""
+
+    target_system: int
+    target_component: int
+    start_index: int
+    end_index: int
+    mission_type: int = 0
+
+
+@dataclass(frozen=True, slots=True)
 @_validated({**_TARGETS, "mission_type": "u8"})
 class MissionClearAll:
     """``MISSION_CLEAR_ALL`` (45): deletes one plan type (255 = all)."""
@@ -539,14 +552,14 @@ class StatusText:
 
 
 Message = Union[MissionCount, MissionRequestList, MissionRequest, MissionRequestInt, MissionItemInt,
-                MissionItemFloat, MissionAck, MissionClearAll, MissionSetCurrent, MissionCurrent,
-                MissionItemReached, Heartbeat, StatusText, ParamRequestRead, ParamRequestList, ParamSet,
+                MissionItemFloat, MissionAck, MissionWritePartialList, MissionClearAll, MissionSetCurrent,
+                MissionCurrent, MissionItemReached, Heartbeat, StatusText, ParamRequestRead, ParamRequestList, ParamSet,
                 ParamValue, ParamErrorMessage, CommandLong, CommandAck, SystemTime, Timesync, HomePosition,
                 GlobalPositionInt, ExtendedSysState, SysStatus]
 
 #: Messages that carry a ``mission_type`` (the ground side checks it on every one).
 TYPED_MESSAGES = (MissionCount, MissionRequestList, MissionRequest, MissionRequestInt,
-                  MissionItemInt, MissionItemFloat, MissionAck, MissionClearAll)
+                  MissionItemInt, MissionItemFloat, MissionAck, MissionWritePartialList, MissionClearAll)
 
 
 # --- MISSION_ITEM (float) <-> MissionItem ---------------------------------------------------
@@ -697,6 +710,8 @@ _WIRE: dict[type, _Wire] = {
     MissionItemFloat: _wire("MISSION_ITEM", _item_float_args),
     MissionAck: _wire("MISSION_ACK", lambda m: (
         m.target_system, m.target_component, m.type, m.mission_type, m.opaque_id)),
+    MissionWritePartialList: _wire("MISSION_WRITE_PARTIAL_LIST", lambda m: (
+        m.target_system, m.target_component, m.start_index, m.end_index, m.mission_type)),
     MissionClearAll: _wire("MISSION_CLEAR_ALL", lambda m: (
         m.target_system, m.target_component, m.mission_type)),
     MissionSetCurrent: _wire("MISSION_SET_CURRENT", lambda m: (m.target_system, m.target_component, m.seq)),
@@ -810,6 +825,7 @@ _DECODERS: dict[str, Callable[[Any], Any]] = {
     "MISSION_ITEM_INT": lambda m: MissionItemInt(m.target_system, m.target_component, _item_int(m)),
     "MISSION_ITEM": lambda m: MissionItemFloat(m.target_system, m.target_component, _item_from_float(m)),
     "MISSION_ACK": _by_fields(MissionAck),
+    "MISSION_WRITE_PARTIAL_LIST": _by_fields(MissionWritePartialList),
     "MISSION_CLEAR_ALL": _by_fields(MissionClearAll),
     "MISSION_SET_CURRENT": _by_fields(MissionSetCurrent),
     "MISSION_CURRENT": _by_fields(MissionCurrent),

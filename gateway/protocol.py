@@ -74,7 +74,8 @@ from gateway.errors import GatewayInputError, LocalProtocolError
 from gateway.options import DEFAULT_ITEM_TIMEOUT_S, DEFAULT_REPLY_TIMEOUT_S, DEFAULT_RETRIES
 from gateway.messages import (TYPED_MESSAGES, Address, Message, MissionAck, MissionClearAll,
                               MissionCount, MissionItemFloat, MissionItemInt, MissionRequest,
-                              MissionRequestInt, MissionRequestList, MissionResult, StatusText)
+                              MissionRequestInt, MissionRequestList, MissionResult, MissionWritePartialList,
+                              StatusText)
 from missions.items import MissionItem, MissionType
 
 #: Shortest fast-resend period (a floor under the measured round-trip timeout).
@@ -139,6 +140,7 @@ class Step(enum.Enum):
     """Where a transfer is; the value reads as "timed out while ..."."""
 
     SEND_COUNT = "waiting for the first MISSION_REQUEST after MISSION_COUNT"
+    SEND_RANGE = "waiting for the first MISSION_REQUEST after MISSION_WRITE_PARTIAL_LIST"
     SEND_ITEMS = "waiting for the next MISSION_REQUEST or the final MISSION_ACK"
     REQUEST_LIST = "waiting for MISSION_COUNT after MISSION_REQUEST_LIST"
     REQUEST_ITEMS = "waiting for the requested MISSION_ITEM_INT"
@@ -413,27 +415,29 @@ class Upload(Transfer):
 
     ``reacks_last``: the vehicle answers a repeated last item with its final ack
     again (PX4, MAVSDK); ArduPilot does not (it answers ``MAV_MISSION_ERROR``), so
-    for it the last item is never pushed again.
+    for it the last item is never pushed again. ``first`` is the seq of ``items[0]``: 0 for an
+    upload, where a :class:`PartialWrite` starts.
     """
 
     OPERATION = "upload"
     OPENING = Step.SEND_COUNT
 
     def __init__(self, items: Sequence[MissionItem], mission_type: int, *, reacks_last: bool = True,
-                 **kwargs) -> None:
+                 first: int = 0, **kwargs) -> None:
         super().__init__(mission_type, **kwargs)
         if self.mission_type is MissionType.ALL:
-            raise GatewayInputError("upload: mission type ALL (255) is only for clearing")
+            raise GatewayInputError(f"{self.OPERATION}: mission type ALL (255) is only for clearing")
         self.reacks_last = reacks_last
-        self.items = tuple(items)
+        self.items, self.first = tuple(items), first
+        self.last = first + len(self.items) - 1
         for i, item in enumerate(self.items):
             if not isinstance(item, MissionItem):
-                raise GatewayInputError(f"upload items[{i}]: {item!r} is not a MissionItem")
-            if item.seq != i:
-                raise GatewayInputError(f"upload items[{i}]: seq is {item.seq}, expected {i}")
+                raise GatewayInputError(f"{self.OPERATION} items[{i}]: {item!r} is not a MissionItem")
+            if item.seq != first + i:
+                raise GatewayInputError(f"{self.OPERATION} items[{i}]: seq is {item.seq}, expected {first + i}")
             if item.mission_type != self.mission_type:
-                raise GatewayInputError(f"upload items[{i}]: mission_type is {item.mission_type}, "
-                                        f"the upload is of type {int(self.mission_type)}")
+                raise GatewayInputError(f"{self.OPERATION} items[{i}]: mission_type is {item.mission_type}, "
+                                        f"the {self.OPERATION} is of type {int(self.mission_type)}")
         self._sends: dict[int, int] = {}
         self._messages: dict[int, MissionItemInt] = {}
         self._requests_of: dict[int, int] = {}
@@ -451,7 +455,7 @@ class Upload(Transfer):
         found = next((m for m in map(_ONLY_N_ITEMS.search, reversed(self._texts)) if m), None)
         return int(found.group(1)) if found else None
 
-    def _count(self) -> MissionCount:
+    def _opening(self) -> MissionCount:
         return MissionCount(self.vehicle.system, self.vehicle.component, len(self.items),
                             int(self.mission_type), 0)
 
@@ -459,18 +463,19 @@ class Upload(Transfer):
         self._sends[seq] = self._sends.get(seq, 0) + 1
         msg = self._messages.get(seq)
         if msg is None:  # built (and validated) once per item, however often it is sent
-            msg = self._messages[seq] = MissionItemInt(self.vehicle.system, self.vehicle.component, self.items[seq])
+            msg = self._messages[seq] = MissionItemInt(self.vehicle.system, self.vehicle.component,
+                                                       self.items[seq - self.first])
         return msg
 
     def _first(self, now: float) -> list[Message]:
-        self.step = Step.SEND_COUNT
+        self.step = self.OPENING
         self._arm(now, self.timing.reply)
         self._probe_from(now, True)
-        return [self._count()]
+        return [self._opening()]
 
     @property
     def _last_item_sent(self) -> bool:
-        return bool(self.items) and len(self.items) - 1 in self._sends
+        return bool(self.items) and self.last in self._sends
 
     def _no_final_ack(self, why: str) -> list[Message]:
         said = f"; vehicle said: {' / '.join(self._texts[-2:])}" if self._texts else ""
@@ -486,22 +491,21 @@ class Upload(Transfer):
         return super()._retry(now)
 
     def _resend(self, now: float, fast: bool) -> list[Message]:
-        if self.step is Step.SEND_COUNT:
-            return [self._count()]
-        last = len(self.items) - 1
+        if self.step is self.OPENING:
+            return [self._opening()]
+        last = self.last
         if last in self._sends:
             # The vehicle may be done: any other item would now be answered MAV_MISSION_ERROR.
             # The last one is repeated quickly to a vehicle that re-acks it, else once per reply
             # timeout (ArduPilot answers ERROR when it has it all, or takes it when it lacked it).
             return [self._item(last)] if self.reacks_last or not fast else []
         # The item asked for last (our answer may be lost) and the next (its request may be lost).
-        return [self._item(s) for s in (self._last_requested, self._last_requested + 1) if 0 <= s <= last]
+        return [self._item(s) for s in (self._last_requested, self._last_requested + 1) if self.first <= s <= last]
 
     def _on_request(self, source: Address, msg: MissionRequest | MissionRequestInt, now: float) -> list:
         seq = msg.seq
-        if seq >= len(self.items):
-            return self._protocol_error(f"{self.drone} requested item {seq} of a "
-                                        f"{len(self.items)}-item {self.kind}")
+        if not self.first <= seq <= self.last:
+            return self._protocol_error(self._beyond(seq))
         times = self._requests_of.get(seq, 0)
         if times:
             self.retries += 1
@@ -519,6 +523,9 @@ class Upload(Transfer):
         self._arm(now, self.timing.reply)
         self._probe_from(now, first_time)
         return [self._item(seq)]
+
+    def _beyond(self, seq: int) -> str:
+        return f"{self.drone} requested item {seq} of a {len(self.items)}-item {self.kind}"
 
     def _on_ack(self, source: Address, msg: MissionAck, now: float) -> list:
         if msg.type == MissionResult.INVALID_SEQUENCE:
@@ -549,8 +556,8 @@ class Upload(Transfer):
             if room is not None:
                 return f"{self.drone} has room for {room} items, {have}"
             return f"{self.drone} has no room for the {self.kind}: {have} items"
-        if 0 <= self._last_requested < len(self.items) and ack.type != MissionResult.DENIED:
-            item = self.items[self._last_requested]
+        if self.first <= self._last_requested <= self.last and ack.type != MissionResult.DENIED:
+            item = self.items[self._last_requested - self.first]
             return (f"{self.drone} refused the {self.kind} upload: {Result.from_ack(ack.type).value} at "
                     f"item {item.seq} (command {item.command}, frame {item.frame})")
         return ""
@@ -569,6 +576,37 @@ class Upload(Transfer):
     }
 
 
+class PartialWrite(Upload):
+    """Replace the stored items ``items[0].seq`` to ``items[-1].seq`` of one plan type
+    (``MISSION_WRITE_PARTIAL_LIST``), then answer the vehicle's requests for them as an upload does.
+
+    ArduPilot only (``MissionItemProtocol::handle_mission_write_partial_list``: a range beyond the stored
+    plan is answered ``MAV_MISSION_ERROR`` with "Flight plan update rejected"; each item is stored as it
+    arrives, ``MissionItemProtocol_Waypoints::replace_item``; the last one is acked ``ACCEPTED``); PX4's
+    ``MavlinkMissionManager::handle_message`` has no case for it and says nothing. ArduPilot re-acks
+    nothing, so by default the last item is not pushed again (``reacks_last``)."""
+
+    OPERATION = "partial write"
+    OPENING = Step.SEND_RANGE
+
+    def __init__(self, items: Sequence[MissionItem], mission_type: int = MissionType.MISSION, *,
+                 reacks_last: bool = False, **kwargs) -> None:
+        items = tuple(items)
+        if not items or not isinstance(items[0], MissionItem):
+            raise GatewayInputError(f"partial write: {items!r} is not one or more MissionItems")
+        super().__init__(items, mission_type, reacks_last=reacks_last, first=items[0].seq, **kwargs)
+
+    def _opening(self) -> MissionWritePartialList:
+        return MissionWritePartialList(self.vehicle.system, self.vehicle.component, self.first, self.last,
+                                       int(self.mission_type))
+
+    def _beyond(self, seq: int) -> str:
+        return f"{self.drone} requested item {seq}, the partial write is of items {self.first} to {self.last}"
+
+    HANDLERS = {**Upload.HANDLERS, (Step.SEND_RANGE, MissionRequestInt): Upload._on_request,
+                (Step.SEND_RANGE, MissionRequest): Upload._on_request, (Step.SEND_RANGE, MissionAck): Upload._on_ack}
+
+
 class Download(Transfer):
     """Read the vehicle's plan of one type; ``outcome.items`` holds it on success."""
 
@@ -578,7 +616,8 @@ class Download(Transfer):
     def __init__(self, mission_type: int, **kwargs) -> None:
         super().__init__(mission_type, **kwargs)
         if self.mission_type is MissionType.ALL:
-            raise GatewayInputError("download: mission type ALL (255) is only for clearing")
+            raise GatewayInputError(f"{self.OPERATION}: mission type ALL (255) is only for clearing")
+        self.first = 0
         self.count: int | None = None
         self.plan_id: int | None = None
         self.received: list[MissionItem] = []
@@ -610,7 +649,7 @@ class Download(Transfer):
         return MissionRequestList(self.vehicle.system, self.vehicle.component, int(self.mission_type))
 
     def _request_next(self) -> MissionRequestInt:
-        return MissionRequestInt(self.vehicle.system, self.vehicle.component, len(self.received),
+        return MissionRequestInt(self.vehicle.system, self.vehicle.component, self.first + len(self.received),
                                  int(self.mission_type))
 
     def _first(self, now: float) -> list[Message]:
@@ -636,7 +675,7 @@ class Download(Transfer):
         return self._ask_next(now)
 
     def _on_item(self, source: Address, msg: MissionItemInt | MissionItemFloat, now: float) -> list:
-        if msg.seq != len(self.received):
+        if msg.seq != self.first + len(self.received):
             return []  # a duplicate, or ArduPilot's unrequested home update
         self.received.append(msg.item)
         if len(self.received) == self.count:
@@ -662,6 +701,35 @@ class Download(Transfer):
         (Step.REQUEST_ITEMS, MissionItemFloat): _on_item,
         (Step.REQUEST_ITEMS, MissionAck): _on_nack,
     }
+
+
+class ReadItems(Download):
+    """Read the stored items ``first`` to ``first + count - 1`` of one plan type, one ``MISSION_REQUEST_INT``
+    each (no ``MISSION_REQUEST_LIST``, no final ack: ArduPilot answers a request for any stored item at any
+    time, ``MissionItemProtocol::handle_mission_request_int``, and refuses it ``DENIED`` while it receives);
+    ``outcome.items`` holds them. The read-back of a :class:`PartialWrite`."""
+
+    OPERATION = "read-back"
+    OPENING = Step.REQUEST_ITEMS
+
+    def __init__(self, first: int, count: int, mission_type: int = MissionType.MISSION, **kwargs) -> None:
+        super().__init__(mission_type, **kwargs)
+        if isinstance(first, bool) or not isinstance(first, int) or first < 0 \
+                or isinstance(count, bool) or not isinstance(count, int) or count < 1:
+            raise GatewayInputError(f"read-back of items {first!r} on ({count!r} of them): not a seq and a count >= 1")
+        self.first, self.count = first, count
+
+    def _first(self, now: float) -> list[Message]:
+        self.step = Step.REQUEST_ITEMS
+        self._arm(now, self.timing.item)
+        self._probe_from(now, True)
+        return [self._request_next()]
+
+    def _stale_error(self, msg: MissionAck, now: float) -> list[Message] | None:
+        return Transfer._stale_error(self, msg, now)         # asked again once: no list to start over from
+
+    def _complete(self) -> list:
+        return self._finish(Result.SUCCESS, items=tuple(self.received))
 
 
 class Clear(Transfer):

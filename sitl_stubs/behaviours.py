@@ -262,6 +262,10 @@ class Behaviour:
     no_mission_total: int = 0xFFFF
     #: Whether the plan id (CRC32 of the plan) goes in the final MISSION_ACK, MISSION_COUNT and MISSION_CURRENT.
     plan_ids: bool = True
+    #: Whether ``MISSION_WRITE_PARTIAL_LIST`` rewrites stored mission items in place (ArduPilot:
+    #: ``MissionItemProtocol::handle_mission_write_partial_list``); PX4's ``MavlinkMissionManager::handle_message``
+    #: (mavlink_mission.cpp) has no case for it and ignores it.
+    partial_write: bool = False
     #: How each plan type is stored and returned on download (:mod:`sitl_stubs.storage`).
     storage: Mapping[MissionType, Storage] = field(default_factory=lambda: _frozen(
         {t: VERBATIM for t in (MissionType.MISSION, MissionType.FENCE, MissionType.RALLY)}))
@@ -362,6 +366,7 @@ ARDUPILOT = Behaviour(
     boot_refusal_text="Only 0 items are supported",
     no_mission_total=0,
     plan_ids=False,
+    partial_write=True,
     upload_done_text="Flight plan received",
     timeout_text="Mission upload timeout",
     mission_current_unasked=False,

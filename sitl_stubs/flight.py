@@ -185,6 +185,14 @@ def mission_route(items: Sequence[MissionItem], takeoff: int, home: Home) -> Rou
                  tuple(delays) + ((),) * (len(points) - len(delays)))
 
 
+def _shape(route: Route) -> tuple:
+    """What a route flies but its holds: points, speeds, radii, the items completed at each point, its
+    mid-mission delays and its end (compared by seq: an item read back may differ in a field never flown)."""
+    end = None if route.end is None else (route.end.seq, route.end.command)
+    return (route.points, route.speeds, route.radii, route.done,
+            tuple(tuple(i.seq for i in d) for d in route.delays), end)
+
+
 def _sets_speed(item: MissionItem) -> bool:
     return item.command == Command.DO_CHANGE_SPEED and int(item.param1) in _HORIZONTAL_SPEEDS and item.param2 > 0
 
@@ -224,7 +232,7 @@ class Flight:
                  nav_delay_ms: Callable[[MissionItem, float], int] | None = None) -> None:
         self.route, self.setup = route, setup
         self.ardupilot = setup.flavour is Flavour.ARDUPILOT
-        self.start, self.armed_at = start, armed_at
+        self.start, self.armed_at, self._nav_delay_ms = start, armed_at, nav_delay_ms
         #: per point with delays, each NAV_DELAY's wait (ms) and the peer time it completes; and its arrival
         inputs, self._arrived, self._delays_end = flight_inputs(route, setup, start - armed_at, start, nav_delay_ms)
         self.model = flight_model(*inputs)
@@ -311,6 +319,30 @@ class Flight:
         self._checked = math.inf
         self._events = [e for e in self._events if e.at <= now] + self._returning(back)
         return True
+
+    def rehold(self, route: Route, now: float) -> Flight:
+        """This flight once its mission's stored items are ``route`` at ``now`` (a partial write): where
+        ``route`` differs from the flight's own route in holds only, each waypoint not yet current at ``now``
+        holds ``route``'s time, the current one and those passed what they held (``AP_Mission::replace_cmd``:
+        a replaced active command has no effect until it is restarted; ``ModeAuto::do_nav_wp`` reads ``p1``
+        when the waypoint becomes current). The new flight is the model of the whole flight with those holds;
+        it flies as this one did until the first of them becomes current (a hold changes the legs from the
+        approach to its waypoint on: the model blends or stops there, :func:`planner.flight.autopilot.fly_path`),
+        so what is due from ``now`` on is taken from it. Itself when nothing it flies changes: another route
+        (a new mission uploaded in flight is not flown here), or a flight switched to another mode or halted."""
+        old = self.route
+        if self._return is not None or self._halted is not None or _shape(route) != _shape(old):
+            return self
+        ahead = {e.value for e in self._events if e.kind is Kind.CURRENT and e.at > now}
+        holds = tuple(new if done and done[0] in ahead else kept
+                      for new, kept, done in zip(route.holds, old.holds, old.done))
+        if holds == old.holds:
+            return self
+        flight = Flight(replace(old, holds=holds), self.setup, start=self.start, armed_at=self.armed_at,
+                        nav_delay_ms=self._nav_delay_ms)
+        flight._events = [e for e in self._events if e.at <= now] + [e for e in flight._events if e.at > now]
+        flight._checked, flight.active = self._checked, self.active
+        return flight
 
     def halt(self, now: float) -> None:
         """Disarmed by force at ``now``: nothing more happens, and the vehicle falls to the ground below

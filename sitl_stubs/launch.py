@@ -205,6 +205,7 @@ class Launch:
         self._delay_ends: float | None = None
         self._disarm_at: float | None = None                  # the auto-disarm, while armed on the ground
         self._grounded = False                                # its takeoff never leaves the ground (a fault)
+        self._takeoff = 0                                     # the index of the real item its flight took off at
 
     # --- what the vehicle reports ------------------------------------------------------------------
 
@@ -529,6 +530,23 @@ class Launch:
                                  nav_delay_ms=self._delay_ms)
         except FlightModelError:
             self.flight = None
+        self._takeoff = index
+
+    def mission_changed(self, now: float) -> None:
+        """A mission item was stored at ``now`` (an upload's or a partial write's): an ArduPilot flying its
+        mission flies the holds of the waypoints not yet current from the stored items
+        (:meth:`sitl_stubs.flight.Flight.rehold`; ``ModeAuto::do_nav_wp`` reads ``p1`` when a waypoint becomes
+        current). PX4 reads no item of a running mission here (it has no partial write)."""
+        flight = self.flight
+        if flight is None or not flight.active or self.flavour is not Flavour.ARDUPILOT:
+            return
+        items = self._real_items()
+        if self._takeoff >= len(items) or items[self._takeoff].command != Command.NAV_TAKEOFF:
+            return
+        try:
+            self.flight = flight.rehold(mission_route(items, self._takeoff, flight.setup.home), now)
+        except FlightModelError:
+            pass                                  # holds the model cannot fly: the flight goes on as it was
 
     def _nav_delay(self, item: MissionItem, now: float) -> list:
         """ArduCopter ``ModeAuto::do_nav_delay`` (see the module docstring)."""

@@ -596,7 +596,10 @@ class Peer:
                 self._send(vehicle, self._params[vehicle.address.system].receive(source, message, now), now)
                 self._prepare_at[vehicle.address.system] = now + PREPARE_AFTER_S
             else:
+                stored = vehicle.stored(MissionType.MISSION)
                 self._send(vehicle, vehicle.receive(source, message, now), now)
+                if vehicle.stored(MissionType.MISSION) is not stored:     # an item stored: a flight reads it
+                    self._launches[vehicle.address.system].mission_changed(now)
                 self._prepare_at[vehicle.address.system] = now + PREPARE_AFTER_S
         wake = self._wake
         for system, vehicle in spoken_to.items():      # a message may have set, moved or ended its timers

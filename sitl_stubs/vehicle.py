@@ -30,7 +30,8 @@ from typing import Callable
 from gateway.dialect import mavlink
 from gateway.messages import (Address, MissionAck, MissionClearAll, MissionCount, MissionCurrent,
                               MissionItemFloat, MissionItemInt, MissionRequest, MissionRequestInt,
-                              MissionRequestList, MissionResult, MissionSetCurrent, StatusText)
+                              MissionRequestList, MissionResult, MissionSetCurrent, MissionWritePartialList,
+                              StatusText)
 from missions.items import GLOBAL_FRAMES, Command, Frame, Home, MissionItem, MissionType, home_item
 from sitl_stubs.behaviours import Behaviour, Download, LateItem, OutOfSequence
 from sitl_stubs.faults import NO_FAULTS, FaultScript
@@ -95,11 +96,12 @@ def plan_id(items: tuple[MissionItem, ...]) -> int:
 class _Upload:
     mission_type: MissionType
     partner: Address
-    count: int
+    count: int                   # the seq after the last item to come
     items: list[MissionItem]
     expected: int = 0
     last_heard: float = 0.0
     last_request: float = 0.0
+    partial: bool = False        # a MISSION_WRITE_PARTIAL_LIST: the items after ``count`` are kept
 
 
 @dataclass
@@ -349,15 +351,39 @@ class Vehicle:
         return self._complete_upload(up)
 
     def _complete_upload(self, up: _Upload) -> list:
-        self._commit(up.mission_type, up.items[:up.count])
+        self._commit(up.mission_type, up.items if up.partial else up.items[:up.count])
         if up.mission_type is MissionType.MISSION:
-            self._current = next((i.seq for i in up.items if i.current), None)
+            if not up.partial:                  # a partial write leaves the current item as it was
+                self._current = next((i.seq for i in up.items if i.current), None)
             self._plans[MissionType.MISSION] = self._with_current_flags(self._plans[MissionType.MISSION])
         self._upload = None
         self.state = State.IDLE
         self._finish_upload_record(up.mission_type, up.partner, up.count)
         ack = self._ack(up.partner, up.mission_type, MissionResult.ACCEPTED, self.plan_id(up.mission_type))
         return [ack, *self._text(self.behaviour.upload_done_text)]
+
+    def _on_write_partial(self, msg: MissionWritePartialList, source: Address, now: float) -> list:
+        """``MISSION_WRITE_PARTIAL_LIST`` (``Behaviour.partial_write``; ArduPilot's
+        ``MissionItemProtocol::handle_mission_write_partial_list``, libraries/GCS_MAVLink/MissionItemProtocol.cpp):
+        a range beyond the stored mission (``start_index`` or ``end_index`` above its count, or ``end_index``
+        below ``start_index``) is refused ``MAV_MISSION_ERROR`` with "Flight plan update rejected"; else the items
+        ``start_index`` to ``end_index`` are requested as in an upload, from anyone, ending one that runs
+        (``init_send_requests``), each stored as it comes (``replace_item``: ``AP_Mission::replace_cmd``; one at
+        the count is appended), the last acked ``ACCEPTED`` with "Flight plan received"; the items after them
+        are kept. Fence and rally partial writes are not simulated (ignored)."""
+        if not self.behaviour.partial_write or msg.mission_type != MissionType.MISSION:
+            return []
+        count = len(self.stored(MissionType.MISSION))
+        if msg.start_index > count or msg.end_index > count or msg.end_index < msg.start_index \
+                or msg.start_index < 0:
+            return [*self._text("Flight plan update rejected", SEVERITY_WARNING),
+                    self._ack(source, MissionType.MISSION, MissionResult.ERROR)]
+        if self._upload is not None:
+            self._end_upload(Ending.CANCELLED)
+        self._upload = _Upload(MissionType.MISSION, source, msg.end_index + 1, list(self.stored(MissionType.MISSION)),
+                               expected=msg.start_index, last_heard=now, partial=True)
+        self.state = State.RECEIVING
+        return [self._request(self._upload, now)]
 
     def _finish_upload_record(self, mission_type: MissionType, partner: Address, count: int) -> None:
         self._last_upload = _LastUpload(mission_type, partner, count, self.plan_id(mission_type))
@@ -591,6 +617,8 @@ MOVES: dict[tuple[State, type], Handler] = {
     **{(State.SENDING, t): Vehicle._on_item_request for t in _REQUESTS},
     **{(State.RECEIVING, t): Vehicle._refuse_download for t in _REQUESTS},
     (State.SENDING, MissionAck): Vehicle._on_download_ack,
+    (State.IDLE, MissionWritePartialList): Vehicle._on_write_partial,
+    (State.RECEIVING, MissionWritePartialList): Vehicle._on_write_partial,
     (State.IDLE, MissionClearAll): Vehicle._on_clear,
     (State.RECEIVING, MissionClearAll): Vehicle._clear_while_busy,
     (State.SENDING, MissionClearAll): Vehicle._clear_while_busy,

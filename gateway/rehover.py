@@ -1,0 +1,221 @@
+"""Sans-IO: new holds at the waypoints ahead of a flying ArduPilot mission, written into the vehicle and read back.
+
+A re-plan may give a flight already committed (arming, or in the air) new hovers at hover nodes still ahead
+of it (:func:`planner.deconflict.replan.replan`, ``Action.HELD``). In an ArduPilot mission each is the hold of
+the ``NAV_WAYPOINT`` at that node (``param1``, whole seconds: :func:`missions.build.check_holds`);
+:func:`held_items` says which items change, and a :class:`Rehover` changes them on the vehicle:
+
+1. it knows where the mission is: the vehicle's ``MISSION_CURRENT`` (the last its watch heard, or the next
+   one) must be before the first item to change, else it is **too late**;
+2. it writes the items (:class:`gateway.protocol.PartialWrite`: ``MISSION_WRITE_PARTIAL_LIST`` from the first
+   to the last changed item, the vehicle's ``MISSION_REQUEST_INT`` for each answered, its ``MISSION_ACK``), and
+   reads them back (:class:`gateway.protocol.ReadItems`), compared by meaning (:func:`gateway.verify.compare`);
+   a final ack lost is the read-back's to decide, as in an upload;
+3. a ``MISSION_CURRENT`` heard after the write must still be before the first changed item: were one heard
+   at or past it since step 1, that waypoint may have become current before its new hold was stored.
+
+Why the current waypoint and those passed are refused (ArduPilot): ``MissionItemProtocol::
+handle_mission_write_partial_list`` (libraries/GCS_MAVLink/MissionItemProtocol.cpp) takes any range within the
+stored mission and ``MissionItemProtocol_Waypoints::replace_item`` stores each item as it comes
+(``AP_Mission::replace_cmd``: "replacing the current active command will have no effect until the command is
+restarted"); ``ModeAuto::do_nav_wp`` (ArduCopter/mode_auto.cpp) reads the hold, ``loiter_time_max = cmd.p1``,
+once, when the waypoint becomes the current navigation command, and ``ModeAuto::set_next_wp`` reads only the
+next waypoint's position. So a waypoint not yet current holds its new time; the current one and those passed
+never do. PX4 has no partial write (``MavlinkMissionManager::handle_message``, src/modules/mavlink/
+mavlink_mission.cpp, has no case for ``MISSION_WRITE_PARTIAL_LIST``): its flights get the response instead.
+
+Like the transfers it runs, the machine does no I/O and reads no clock; it takes every message of the vehicle
+(its watch hands them on) and ends with a :class:`Outcome`.
+"""
+
+from __future__ import annotations
+
+import enum
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+
+from gateway.errors import GatewayInputError
+from gateway.messages import Address, Message, MissionCurrent
+from gateway.protocol import GCS_ADDRESS, PartialWrite, ReadItems, Result, RoundTrip, Timing
+from gateway.verify import compare
+from missions.build import check_holds
+from missions.errors import RouteError
+from missions.items import Command, Flavour, Mission, MissionItem, MissionType
+
+__all__ = ["held_items", "Rehover", "RehoverResult", "Outcome"]
+
+
+def held_items(mission: Mission, seqs: Sequence[int | None], holds: Sequence[float]) -> tuple[MissionItem, ...]:
+    """The items of ``mission`` (as the vehicle holds it) from the first to the last waypoint whose hold
+    ``holds`` changes, those changed: ``seqs`` and ``holds`` are per leg the mission item at its end
+    (:attr:`missions.plan4d.LegWindow.seq`) and the hover after it. Empty when no hold changes. A hold the
+    flavour's waypoint cannot hold (:func:`missions.build.check_holds`) or one after a leg that ends at no
+    waypoint raises :class:`~gateway.errors.GatewayInputError`."""
+    if len(seqs) != len(holds):
+        raise GatewayInputError(f"held items: {len(holds)} holds for a plan of {len(seqs)} legs")
+    try:
+        checked = check_holds(holds, len(seqs), mission.flavour)
+    except RouteError as exc:
+        raise GatewayInputError(f"held items: {exc}") from None
+    items = list(mission.items)
+    changed = []
+    for leg, (seq, hold) in enumerate(zip(seqs, checked)):
+        item = None if seq is None else items[seq]
+        if item is None or item.command != Command.NAV_WAYPOINT:
+            if hold:
+                raise GatewayInputError(f"held items: leg {leg} ends at no waypoint to hold {hold:g} s at")
+            continue
+        if item.param1 != hold:
+            items[seq] = replace(item, param1=float(hold))
+            changed.append(seq)
+    return tuple(items[min(changed):max(changed) + 1]) if changed else ()
+
+
+class RehoverResult(enum.Enum):
+    WRITTEN = "written, read back and not yet current"
+    TOO_LATE = "too late: the vehicle is at or past the first waypoint to change"
+    FAILED = "the transfer failed"
+    DIFFERS = "read back other than written"
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """How a :class:`Rehover` ended: its result, a readable message (empty when written) and the retries spent."""
+
+    result: RehoverResult
+    message: str = ""
+    retries: int = 0
+
+    @property
+    def ok(self) -> bool:
+        return self.result is RehoverResult.WRITTEN
+
+
+class _Phase(enum.Enum):
+    CURRENT = "waiting for MISSION_CURRENT"
+    WRITE = "writing"
+    READ = "reading back"
+    CONFIRM = "waiting for MISSION_CURRENT after the write"
+
+
+class Rehover:
+    """Write ``items`` (consecutive mission items, :func:`held_items`) into a flying ArduPilot mission (module
+    docstring). ``current`` is the item the vehicle last reported current (``MISSION_CURRENT.seq``; None: wait
+    for its next report, at most ``timing.reply * (timing.retries + 1)`` s, as long again for the one after
+    the write)."""
+
+    def __init__(self, items: Sequence[MissionItem], vehicle: Address, *, current: int | None = None,
+                 own: Address = GCS_ADDRESS, timing: Timing = Timing(), rtt: RoundTrip | None = None,
+                 drone: str | None = None) -> None:
+        self.items = tuple(items)
+        if not self.items or any(i.mission_type != MissionType.MISSION for i in self.items):
+            raise GatewayInputError("rehover: expected one or more mission items")
+        self.vehicle, self.own, self.timing = Address(*vehicle), Address(*own), timing
+        self.rtt = rtt if rtt is not None else RoundTrip()
+        self.drone = drone or f"system {self.vehicle.system}"
+        self.first = self.items[0].seq
+        self.outcome: Outcome | None = None
+        self._highest = current                 # the furthest item reported current since the start
+        self._after_write = False               # a MISSION_CURRENT heard since the write ended
+        self._phase = _Phase.CURRENT
+        self._machine: PartialWrite | ReadItems | None = None
+        self._deadline: float | None = None
+        self._retries = 0
+
+    @property
+    def done(self) -> bool:
+        return self.outcome is not None
+
+    @property
+    def phase(self) -> str:
+        return f"rehover: {self._phase.value}"
+
+    def _wait_s(self) -> float:
+        return self.timing.reply * (self.timing.retries + 1)
+
+    def start(self, now: float) -> list[Message]:
+        if self._highest is None:
+            self._deadline = now + self._wait_s()
+            return []
+        return self._write(now)
+
+    def next_deadline(self) -> float | None:
+        if self.done:
+            return None
+        return self._machine.next_deadline() if self._machine is not None else self._deadline
+
+    def receive(self, source: Address, msg: Message, now: float) -> list[Message]:
+        if self.done:
+            return []
+        if isinstance(msg, MissionCurrent) and source.system == self.vehicle.system:
+            self._highest = msg.seq if self._highest is None else max(self._highest, msg.seq)
+            if self._phase is _Phase.CURRENT:
+                return self._write(now)
+            if self._phase is not _Phase.WRITE:
+                self._after_write = True
+            if self._phase is _Phase.CONFIRM:
+                return self._confirm()
+            return []
+        return self._step(now, self._machine.receive(source, msg, now)) if self._machine is not None else []
+
+    def on_timeout(self, now: float) -> list[Message]:
+        if self.done:
+            return []
+        if self._machine is not None:
+            return self._step(now, self._machine.on_timeout(now))
+        if self._deadline is not None and now >= self._deadline:
+            self._end(RehoverResult.FAILED, f"{self.drone}: no MISSION_CURRENT in {self._wait_s():g} s "
+                                            f"({self._phase.value})")
+        return []
+
+    # --- the steps ---------------------------------------------------------------------------------------
+
+    def _too_late(self) -> bool:
+        if self._highest is None or self._highest < self.first:
+            return False
+        self._end(RehoverResult.TOO_LATE, f"{self.drone} reported item {self._highest} current, the first to "
+                                          f"change is {self.first}: its hold would not be flown")
+        return True
+
+    def _write(self, now: float) -> list[Message]:
+        if self._too_late():
+            return []
+        self._phase = _Phase.WRITE
+        self._machine = PartialWrite(self.items, vehicle=self.vehicle, own=self.own, timing=self.timing,
+                                     rtt=self.rtt, drone=self.drone)
+        return self._machine.start(now)
+
+    def _step(self, now: float, out: list[Message]) -> list[Message]:
+        """After the running transfer moved: on to the next step when it has ended."""
+        machine = self._machine
+        if not machine.done:
+            return out
+        self._retries += machine.outcome.retries
+        if self._phase is _Phase.WRITE:
+            if machine.outcome.result not in (Result.SUCCESS, Result.NO_FINAL_ACK):   # a lost final ack: read back
+                self._end(RehoverResult.FAILED, machine.outcome.message)
+                return out
+            self._phase = _Phase.READ
+            self._machine = ReadItems(self.first, len(self.items), vehicle=self.vehicle, own=self.own,
+                                      timing=self.timing, rtt=self.rtt, drone=self.drone)
+            return out + self._machine.start(now)
+        if not machine.outcome.result.ok:
+            self._end(RehoverResult.FAILED, machine.outcome.message)
+            return out
+        mismatch = compare(self.items, machine.outcome.items, flavour=Flavour.ARDUPILOT)
+        if mismatch is not None:
+            self._end(RehoverResult.DIFFERS, f"{self.drone}: {mismatch}")
+            return out
+        self._phase, self._machine = _Phase.CONFIRM, None
+        self._deadline = now + self._wait_s()
+        return out + self._confirm()
+
+    def _confirm(self) -> list[Message]:
+        if self._too_late() or not self._after_write:
+            return []
+        self._end(RehoverResult.WRITTEN)
+        return []
+
+    def _end(self, result: RehoverResult, message: str = "") -> None:
+        self.outcome = Outcome(result, message, self._retries)
+        self._machine = self._deadline = None
