@@ -79,14 +79,17 @@ def corridor_fence(polygon: Polygon = CORRIDOR) -> tuple[MissionItem, ...]:
 
 class Flown:
     """A Launch flying ``items`` on a fake clock: armed at 0, started at ``start``, stepped to ``until``;
-    what it said (``said``: ``(t, message)``) and where it was (``track``: every ``step`` seconds)."""
+    what it said (``said``: ``(t, message)``) and where it was (``track``: every ``step`` seconds). With
+    ``change`` ``(t, items)`` its stored mission becomes those items at ``t`` (a partial write)."""
 
     def __init__(self, items, *, flavour=Flavour.ARDUPILOT, fence=None, action=5, push=None, params=None,
-                 start=0.5, until=400.0, step=0.25, rtc=None):
+                 start=0.5, until=400.0, step=0.25, rtc=None, change=None):
         params = {"SRTL_ACCURACY": 2.0, "SRTL_POINTS": 300, "RTL_ALT": 1500.0, **(params or {})}
         setup = FlightSetup(flavour, HOME, DEFAULTS, lambda name, default: params.get(name, default),
                             None if fence is None else Fence.from_items(4, 100.0, 300.0, fence), action, push)
-        self.launch = launch = Launch(flavour, lambda: items, rtc, setup=lambda: setup, position=Position(flavour, HOME))
+        stored = [items]
+        self.launch = launch = Launch(flavour, lambda: stored[0], rtc, setup=lambda: setup,
+                                      position=Position(flavour, HOME))
         self.said, self.track = [], []
         for t, command in ((0.0, CommandLong(1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1.0)),
                            (start, CommandLong(1, 1, mavlink.MAV_CMD_MISSION_START, 0, 0.0, 0.0))):
@@ -97,6 +100,9 @@ class Flown:
         while t < until:
             deadline = launch.next_deadline()
             t = min(t + step, deadline) if deadline is not None and deadline > t else t + step
+            if change is not None and t >= change[0] and stored[0] is items:
+                stored[0] = change[1]
+                launch.mission_changed(t)
             self.said += [(t, m) for m in launch.on_timeout(t)]
             self.track.append((t, launch.global_position(t), launch.extended_sys_state(t).landed_state,
                                launch.mode, launch.armed))
@@ -274,6 +280,46 @@ def test_a_nav_delay_after_a_waypoint_holds_the_copter_there_until_it_ends(kind)
     # the next waypoint, 300 m on from rest at 8 m/s at most, and the landing after it
     assert reached[corner + 2] - left > 300 / 8.0
     assert flown.landed_states()[-1] == ON_GROUND
+
+
+def _holding(items, holds: dict[int, float]):
+    """``items`` with the waypoints ``holds`` names (by seq) holding those seconds."""
+    return tuple(replace(i, param1=holds[i.seq]) if i.seq in holds else i for i in items)
+
+
+#: An ArduPilot mission along four points: home, takeoff, speed, waypoints 3..6, landing.
+FOUR = [(0.0, 0.0), (300.0, 0.0), (300.0, 300.0), (600.0, 300.0)]
+
+
+def _reached(flown: Flown) -> dict[int, float]:
+    return {m.seq: t for t, m in flown.of(MissionItemReached)}
+
+
+@pytest.mark.parametrize("before", [{}, {5: 4.0}], ids=["a stop made", "a hold lengthened"])
+def test_a_hold_written_ahead_of_the_copter_is_flown_from_then_on(before):
+    """A partial write (ArduPilot's ``replace_cmd``) while the copter flies to waypoint 4 makes waypoint 5 hold
+    12 s: the flight until then is the one it flew (every position, every report), and from then on it is the
+    flight of the mission that held 12 s there from the start (``do_nav_wp`` reads ``p1`` when 5 becomes
+    current): the same reports at the same times."""
+    plain = _holding(mission(track=FOUR), before)
+    held = _holding(plain, {5: 12.0})
+    unchanged, oracle = Flown(plain, step=0.1), Flown(held, step=0.1)
+    at = next(t for t, m in unchanged.of(MissionItemReached) if m.seq == 3) + 5.0       # flying to waypoint 4
+    changed = Flown(plain, step=0.1, change=(at, held))
+    assert [(t, p) for t, p, *_ in changed.track if t < at] == [(t, p) for t, p, *_ in unchanged.track if t < at]
+    assert _reached(changed) == pytest.approx(_reached(oracle), abs=1e-9)
+    assert _reached(changed)[5] - _reached(unchanged)[5] > 12.0 - before.get(5, 0.0) - 1.0
+    assert [(t, p) for t, p, *_ in changed.track if t > at] == [(t, p) for t, p, *_ in oracle.track if t > at]
+
+
+def test_a_hold_written_at_the_current_waypoint_or_one_passed_is_not_flown():
+    """``AP_Mission::replace_cmd``: a replaced active command has no effect until it is restarted; a waypoint
+    passed is never flown again: neither is held."""
+    plain = mission(track=FOUR)
+    unchanged = Flown(plain, step=0.1)
+    at = next(t for t, m in unchanged.of(MissionItemReached) if m.seq == 3) + 5.0       # 4 is current
+    changed = Flown(plain, step=0.1, change=(at, _holding(plain, {3: 9.0, 4: 9.0})))
+    assert _reached(changed) == _reached(unchanged)
 
 
 def test_a_mission_without_a_landing_hovers_at_its_last_waypoint():
