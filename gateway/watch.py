@@ -5,7 +5,9 @@ A :class:`Watch` is the machine (:class:`gateway.protocol.Machine`) a drone's jo
 sample and the clock to the flight's conformance (:class:`missions.conformance.Conformance`, on UTC:
 the driver's clock plus ``utc_offset_s``), and when the flight first becomes nonconforming carries out
 the scenario's policy (:class:`gateway.response.Response`); a re-plan may hand it the plan it is judged
-against from then on (:meth:`Watch.follow`). It ends when the flight has ended (landed
+against from then on (:meth:`Watch.follow`), or new hovers for an ArduPilot flight (:meth:`Watch.rehover`:
+written into the mission the vehicle holds and read back, :class:`gateway.rehover.Rehover`, then followed;
+failing that, the response). It ends when the flight has ended (landed
 and disarmed) or at ``until`` (driver clock).
 
 A :class:`FleetWatch` holds every drone's watch and, once a second of the driver's clock and at once
@@ -17,30 +19,37 @@ that has ended as ended.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Callable
 
 from pymavlink import mavutil
 
+from gateway.errors import GatewayInputError
 from gateway.messages import Address, Message
 from gateway.protocol import GCS_ADDRESS, Outcome, Result
+from gateway.rehover import Outcome as RehoverOutcome, Rehover, RehoverResult, held_items
 from gateway.response import Outcome as ResponseOutcome, Policy, Response
 from gateway.telemetry import DEFAULT_RATE_HZ, Battery, Landed, Mode, Position, Progress, Reached, Telemetry
 from missions.conformance import Conformance, State, Transition
-from missions.items import Flavour
+from missions.items import Flavour, Mission
 from missions.plan4d import PlannedFlight
 
 __all__ = ["Watch", "FleetWatch", "mode_name"]
 
 
 class Watch:
-    """One vehicle's watch (module docstring)."""
+    """One vehicle's watch (module docstring). ``mission`` is the mission the vehicle holds (its items' seqs
+    those the plan's legs name): without it, or on another autopilot than ArduPilot, no new hovers can be given
+    (:attr:`can_rehover`)."""
 
     def __init__(self, plan: PlannedFlight, vehicle: Address, flavour: Flavour, policy: Policy, *,
                  utc_offset_s: float, rate_hz: float = DEFAULT_RATE_HZ, until: float | None = None,
                  own: Address = GCS_ADDRESS, reply_s: float = 0.5, fleet: FleetWatch | None = None,
-                 on_transition: Callable[[str, Transition], None] | None = None) -> None:
+                 on_transition: Callable[[str, Transition], None] | None = None,
+                 mission: Mission | None = None) -> None:
         self.plan, self.vehicle, self.flavour, self.policy = plan, Address(*vehicle), flavour, policy
+        self.mission = mission
         self.offset, self.until, self.own, self.reply_s = utc_offset_s, until, own, reply_s
         self.telemetry = Telemetry(self.vehicle, rate_hz=rate_hz, own=own, reply_s=reply_s)
         self.conformance = Conformance(plan)
@@ -53,6 +62,10 @@ class Watch:
         self._followed: tuple[PlannedFlight, str] | None = None
         self._told: str | None = None           # a response asked for from outside, not yet started
         self.response_cause: str | None = None
+        self.current_seq: int | None = None     # the item the vehicle last reported current (MISSION_CURRENT)
+        self._hovers: tuple | None = None       # new hovers posted, not yet begun: (holds, plan, cause, on_end)
+        self._rehover: tuple[Rehover, PlannedFlight, str, Callable | None] | None = None
+        self.rehovers: list[RehoverOutcome] = []
         if fleet is not None:
             fleet.add(self)
 
@@ -87,12 +100,31 @@ class Watch:
         if self.response is None:
             self._told = cause
 
+    @property
+    def can_rehover(self) -> bool:
+        """Whether new hovers can be written into the flight's mission: an ArduPilot's (PX4 has no partial write,
+        :mod:`gateway.rehover`) whose mission is known, not yet given a response nor new hovers being written."""
+        return self.flavour is Flavour.ARDUPILOT and self.mission is not None and self.response is None \
+            and self._told is None and self._hovers is None and self._rehover is None and not self.done
+
+    def rehover(self, hovers, plan: PlannedFlight, cause: str,
+                on_end: Callable[[str, RehoverOutcome], None] | None = None) -> None:
+        """Give the flight ``hovers`` (seconds after each leg of its plan) from the next turn on: written into the
+        mission it holds and read back (:class:`gateway.rehover.Rehover`), then judged against ``plan``; failing
+        that (too late, refused, lost), the policy's response is carried out, ``cause`` and why in its cause.
+        ``on_end(drone, outcome)`` is told how it went. Posted from anywhere in the driver's thread."""
+        if not self.can_rehover:
+            raise GatewayInputError(f"{self.drone}: no new hovers can be written into its flight now")
+        self._hovers = (tuple(hovers), plan, cause, on_end)
+
     def next_deadline(self) -> float | None:
         if self.done:
             return None
-        if self._followed is not None or self._told is not None:
+        if self._followed is not None or self._told is not None or self._hovers is not None:
             return -math.inf
         due = [self.telemetry.next_deadline()]
+        if self._rehover is not None:
+            due.append(self._rehover[0].next_deadline())
         conformance = self.conformance.next_deadline()
         if conformance is not None:
             due.append(conformance - self.offset)
@@ -108,6 +140,8 @@ class Watch:
         out, sample = self.telemetry.receive(source, msg, now)
         if self.response is not None:
             out += self.response.receive(source, msg, now)
+        if self._rehover is not None:
+            out += self._rehover[0].receive(source, msg, now) + self._rehovered()
         if sample is None:
             return out
         if self.response is not None:
@@ -119,6 +153,7 @@ class Watch:
         elif isinstance(sample, Reached):
             moves = c.reached(t, sample.seq)
         elif isinstance(sample, Progress):
+            self.current_seq = sample.seq
             moves = c.progress(t, sample.seq)
         elif isinstance(sample, Landed):
             moves = c.landed(t, sample.on_ground)
@@ -139,10 +174,51 @@ class Watch:
         if self._told is not None:
             cause, self._told = self._told, None
             return self._respond(cause, now)
+        if self._hovers is not None:
+            return self._write_hovers(now)
         out = self.telemetry.on_timeout(now)
+        if self._rehover is not None and (deadline := self._rehover[0].next_deadline()) is not None \
+                and now >= deadline:
+            out += self._rehover[0].on_timeout(now) + self._rehovered()
         if self.response is not None:
             out += self.response.on_timeout(now, self.telemetry.last_heard)
         return out + self._after(self.conformance.tick(now + self.offset), now)
+
+    def _write_hovers(self, now: float) -> list[Message]:
+        """Begin writing the posted hovers (:meth:`rehover`); none changed: the plan is followed at once."""
+        (hovers, plan, cause, on_end), self._hovers = self._hovers, None
+        try:
+            items = held_items(self.mission, [w.seq for w in self.plan.legs], hovers)
+        except GatewayInputError as exc:
+            self._told = f"{cause}; its new hovers cannot be written: {exc}"
+            return []
+        if not items:
+            self.follow(plan, cause)
+            if on_end is not None:
+                on_end(self.drone, RehoverOutcome(RehoverResult.WRITTEN))
+            return []
+        rehover = Rehover(items, self.vehicle, current=self.current_seq, own=self.own, drone=self.drone)
+        self._rehover = (rehover, plan, cause, on_end)
+        return rehover.start(now) + self._rehovered()
+
+    def _rehovered(self) -> list[Message]:
+        """Once the write has ended: follow the new plan, or carry out the response."""
+        rehover, plan, cause, on_end = self._rehover
+        if not rehover.done:
+            return []
+        self._rehover = None
+        outcome = rehover.outcome
+        self.rehovers.append(outcome)
+        if outcome.ok:
+            written = {i.seq: i for i in rehover.items}
+            self.mission = dataclasses.replace(self.mission, items=tuple(written.get(i.seq, i)
+                                                                        for i in self.mission.items))
+            self.follow(plan, f"{cause}: new hovers written")
+        else:
+            self._told = f"{cause}; its new hovers were not written: {outcome.message}"
+        if on_end is not None:
+            on_end(self.drone, outcome)
+        return []
 
     def _respond(self, cause: str, now: float) -> list[Message]:
         if self.response is not None:

@@ -15,7 +15,11 @@ mission built from it into a :class:`PlannedFlight`, plain data in the vehicle's
   (``relative_alt``), so no geoid is needed to check them.
 * **Legs**: per leg its α-cut entry and exit windows and modal exit (UTC seconds), and the mission
   item at its end (:attr:`LegWindow.seq`: the takeoff, the waypoint at its head node, the landing),
-  whose ``MISSION_ITEM_REACHED`` says when the vehicle left it.
+  whose ``MISSION_ITEM_REACHED`` says when the vehicle left it. A waypoint that holds (a planned hover,
+  its ``param1``) is reported reached once its hold is over (ArduCopter ``ModeAuto::verify_nav_wp``
+  completes it after ``loiter_time_max`` s at the waypoint; PX4 ``MissionBlock::is_mission_item_reached_or_completed``
+  after ``time_inside``): its leg's exit window is the arrival's moved on by the hover, the next leg's
+  entry. A sync hold (a ``NAV_DELAY`` after the waypoint) is not: the waypoint is reported on arrival.
 * **Energy**: the flight's fuzzy energy (its route's and its hovers', Wh) as its modal value and the
   upper end of its α-cut, over its modal duration.
 """
@@ -148,7 +152,7 @@ def planned_flight(placement, start: datetime, mission: Mission, *, horizontal_m
     home = (mission.home.lat, mission.home.lon)
     volumes, windows = _drawn(legs, placement.footprint, placement.holds_s(), times,    # hovers and sync holds
                               start.timestamp() + placement.departure_s,
-                              start, LocalProjection(*home), _leg_items(legs, mission), 0, shape)
+                              start, LocalProjection(*home), _leg_items(legs, mission), 0, shape, placement.hovers)
     energy = placement.energy_wh
     if energy is not None:
         low, modal, high = _cut(energy, level)
@@ -175,7 +179,7 @@ def replanned_flight(plan: PlannedFlight, start: datetime, future, first_leg: in
     times = future.times()
     volumes, windows = _drawn(future.legs, future.footprint, future.hovers, times,
                               start.timestamp() + future.departure_s, start, LocalProjection(*plan.home),
-                              [w.seq for w in plan.legs[first_leg:]], first_leg, plan.shape)
+                              [w.seq for w in plan.legs[first_leg:]], first_leg, plan.shape, future.hovers)
     arrival = start.timestamp() + times[-1][1].modal
     stretch = (arrival - plan.departure_s) / plan.duration_s if plan.duration_s > 0 else 1.0
     energy = None if plan.energy_wh is None else (plan.energy_wh[0] * stretch, plan.energy_wh[1] * stretch)
@@ -185,13 +189,15 @@ def replanned_flight(plan: PlannedFlight, start: datetime, future, first_leg: in
 
 
 def _drawn(legs, fp, hovers, times, t0: float, start: datetime, projection: LocalProjection, seqs, first: int,
-           shape: Shape) -> tuple[list[Volume], list[LegWindow]]:
+           shape: Shape, held=()) -> tuple[list[Volume], list[LegWindow]]:
     """The volumes and windows of ``legs`` (numbered from ``first``) flown from ``t0`` (UTC s) with footprint
     ``fp`` (offsets from ``t0``), ``hovers`` after them and fuzzy ``times`` (plan seconds after ``start``),
-    ending at the mission items ``seqs``."""
+    ending at the mission items ``seqs``, of which those after a leg ``held`` holds (its waypoint's own hold)
+    are reported once it is over (module docstring)."""
     hovers = hovers or (0.0,) * len(legs)
+    held = held or (0.0,) * len(legs)
     volumes, windows = [], []
-    for k, (leg, hover) in enumerate(zip(legs, hovers)):
+    for k, (leg, hover, wait) in enumerate(zip(legs, hovers, held)):
         low = min(leg.altitude_from_m, leg.altitude_to_m) - shape.home_altitude_m
         high = max(leg.altitude_from_m, leg.altitude_to_m) - shape.home_altitude_m
         floor, ceiling = max(low - shape.vertical_m / 2, 0.0), high + shape.vertical_m / 2
@@ -205,7 +211,9 @@ def _drawn(legs, fp, hovers, times, t0: float, start: datetime, projection: Loca
         if hover:
             volumes.append(Volume(first + k, "hover", xy[-1:], radius, floor, ceiling, exit_[0],
                                   t0 + float(fp.entry[k + 1][1])))
-        windows.append(LegWindow(first + k, kind, entry, exit_, start.timestamp() + float(times[k][1].modal), seqs[k]))
+        reported = (exit_[0] + wait, exit_[1] + wait)
+        windows.append(LegWindow(first + k, kind, entry, reported, start.timestamp() + float(times[k][1].modal) + wait,
+                                 seqs[k]))
     return volumes, windows
 
 

@@ -51,8 +51,8 @@ DRONES = [{"id": "a", "system_id": 1, "origin": "0-0", "destination": "0-2", "fl
            "departure_s": 5}]
 
 
-def scenario_document(response: str = "alert", drones=DRONES, **deconfliction) -> dict:
-    return {**grid_data(3, 3, spacing_deg=0.004, beta=0.2, layers=(("low", 60.0),), drones=drones),
+def scenario_document(response: str = "alert", drones=DRONES, grid: tuple[int, int] = (3, 3), **deconfliction) -> dict:
+    return {**grid_data(*grid, spacing_deg=0.004, beta=0.2, layers=(("low", 60.0),), drones=drones),
             "deconfliction": {"start_time": "2026-12-16T17:00:00Z", **deconfliction}, "monitor": {"response": response}}
 
 
@@ -99,16 +99,16 @@ def planned_batteries(scenario: Scenario, placements: dict) -> dict[int, Battery
 
 def fly_watched(faults: dict[int, FaultScript], *, response: str = "alert", enable_fence: bool = True,
                 until_s: float = 400.0, drones=DRONES, replan: bool = False, flavour: str = "ardupilot",
-                clock_off_s: float = 0.0,
+                clock_off_s: float = 0.0, grid: tuple[int, int] = (3, 3),
                 on_fleet: Callable[[Scenario, FleetWatch], AbstractContextManager] | None = None,
                 **deconfliction) -> Flown:
     """Fly ``drones`` (:data:`DRONES`) with ``faults`` per system id, answered by ``response`` (module
     docstring), re-planned when one falls out with ``replan`` (:class:`zsp.replanning.Replanning`), on
-    vehicles of ``flavour``; ``deconfliction`` adds to the scenario's fields. ``on_fleet(scenario, fleet)``
+    vehicles of ``flavour``, on a ``grid`` of rows and columns; ``deconfliction`` adds to the scenario's fields. ``on_fleet(scenario, fleet)``
     is entered around the flight (e.g. the fleet's live map) and left after it; the vehicles' UTC clocks are
     ``clock_off_s`` off the ground's. A re-plan may keep a drone on the ground (``CANCELLED``); every other
     drone must have been uploaded and started."""
-    document = scenario_document(response, drones, **deconfliction)
+    document = scenario_document(response, drones, grid, **deconfliction)
     scenario = load_scenario(document)
     result, airspace = deconflict_scenario(scenario)
     placements = {p.request.id: p for p in result.placed}

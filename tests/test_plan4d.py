@@ -115,8 +115,11 @@ def test_each_leg_ends_at_its_mission_item_and_is_timed_by_its_placement(fleet):
         for leg, window in zip(placement.chosen.legs, plan.legs):
             k = window.leg
             assert window.entry == pytest.approx((t0 + placement.footprint.entry[k][0], t0 + placement.footprint.entry[k][1]))
-            assert window.exit == pytest.approx((t0 + placement.footprint.exit[k][0], t0 + placement.footprint.exit[k][1]))
-            assert window.exit_modal == pytest.approx(START.timestamp() + times[k][1].modal)
+            # the waypoint's item is reported once its hover (its own hold) is over
+            hover = placement.hovers[k] if placement.hovers else 0.0
+            assert window.exit == pytest.approx((t0 + placement.footprint.exit[k][0] + hover,
+                                                 t0 + placement.footprint.exit[k][1] + hover))
+            assert window.exit_modal == pytest.approx(START.timestamp() + times[k][1].modal + hover)
             assert window.exit[0] <= window.exit_modal <= window.exit[1]
             item = items[window.seq]
             wanted = {"takeoff": Command.NAV_TAKEOFF, "landing": Command.NAV_LAND}.get(window.kind, Command.NAV_WAYPOINT)

@@ -89,7 +89,7 @@ def watch_flights(scenario: Scenario, start: datetime, placements: dict, fleet: 
                               battery_wh=scenario.aircraft_of(drones[target.drone]).battery_wh)
         yield Watch(plan, info.address, info.flavour, policy, utc_offset_s=utc_offset_s, rate_hz=rate_hz,
                     until=None if until_utc is None else until_utc - utc_offset_s, fleet=fleet,
-                    on_transition=transition if told else None)
+                    on_transition=transition if told else None, mission=mission)
     return then
 
 

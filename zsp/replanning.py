@@ -13,12 +13,17 @@ on the ground's UTC clock. Then, per flavour and per outcome:
   time) and starts it then (PX4 and generic: ``MISSION_START`` at the new time). Its watch, made when it
   starts, checks it against the new placement (the ``placements`` this class updates);
 * **stays on the ground** (no departure left in its window): posted as a cancellation, its mission cleared;
-* a flight already committed (arming, or in the air) that would meet it is **given the response** (hold,
-  return, land: commanded by its watch, :meth:`gateway.watch.Watch.respond`, and confirmed from its mode
-  and position, as for a drone that falls out), reserved as the response flies. New hovers in the air are
-  not given (``hovers_in_air=False``: a flying mission's holds are not rewritten), so the re-plan's
-  second choice is taken at once. With ``alert`` it flies on and the line names the pair still meeting.
-  The drone that fell out gets its own watch's response, as before;
+* a flight already committed (arming, or in the air) that would meet it is **given new hovers** at the hover
+  nodes still ahead of it where its vehicle can take them: an ArduPilot's watch writes them into the mission
+  it flies and reads them back (:meth:`gateway.watch.Watch.rehover`, :mod:`gateway.rehover`: the holds of
+  the waypoints not yet current), then judges it against its new placement
+  (:func:`missions.plan4d.replanned_flight`, as the late flight's prediction); when that fails (too late, a
+  refusal, a lost link) its watch carries out the response instead and its reservation becomes the
+  response's prediction. A PX4 has no partial write, so a committed PX4 flight, or one whose new hovers
+  cannot be placed, is **given the response** (hold, return, land: commanded by its watch,
+  :meth:`gateway.watch.Watch.respond`, and confirmed from its mode and position, as for a drone that falls
+  out), reserved as the response flies. With ``alert`` it flies on and the line names the pair still
+  meeting. The drone that fell out gets its own watch's response, as before;
 * the drone that fell out, with the response ``alert``, is watched from then on against what the re-plan
   predicts it flies (:func:`missions.plan4d.replanned_flight`, :meth:`gateway.watch.Watch.follow`), so at
   the pace it has flown it conforms again and is not re-planned at every leg.
@@ -33,12 +38,14 @@ from __future__ import annotations
 from collections.abc import Callable
 from datetime import datetime, timedelta, timezone
 
+from gateway.rehover import Outcome as RehoverOutcome
 from gateway.response import Policy
 from gateway.retime import Departures
 from gateway.watch import FleetWatch
 from missions.conformance import State, Transition
 from missions.plan4d import replanned_flight
-from planner.deconflict.replan import Action, Replan, Replanned, replan
+from planner.deconflict.planner import Placement
+from planner.deconflict.replan import Action, Replan, Replanned, predict, replan
 
 __all__ = ["Replanning", "COMMIT_S", "replan_line"]
 
@@ -78,11 +85,14 @@ class Replanning:
 
     def replan(self, drone: str, utc: float) -> Replan:
         """Re-plan the fleet after ``drone`` fell out at ``utc`` (UTC s) and tell the vehicles (module docstring)."""
+        rehoverable = {d for d, watch in self.fleet.watches.items() if watch.can_rehover}
         out = replan(list(self.placements.values()), self.airspace, self.settings, self.layers, late=drone,
                      now_s=utc - self.start.timestamp(), reached=self._reached(), policy=self.policy.value,
-                     commit_s=self.commit_s, hovers_in_air=False, fixed=self._fixed)
+                     commit_s=self.commit_s, hovers_in_air=rehoverable, fixed=self._fixed)
         for flight in out.changed:
-            if flight.action is Action.RETIMED:
+            if flight.action is Action.HELD:
+                self._hover(flight, drone)
+            elif flight.action is Action.RETIMED:
                 self.placements[flight.id] = placement = flight.placement
                 departure = self.start + timedelta(seconds=placement.departure_s)
                 self.departures.move(flight.id, departure, self.build(flight.id, placement, departure))
@@ -98,6 +108,32 @@ class Replanning:
             self.log(replan_line(out, self.start))
         return out
 
+
+    def _hover(self, flight: Replanned, late: str) -> None:
+        """A committed flight's new hovers, to its watch (module docstring); its placement is the new one
+        unless the write fails (:meth:`_not_hovered`)."""
+        watch, old = self.fleet.watches[flight.id], self.placements[flight.id]
+        self.placements[flight.id] = new = flight.placement
+        hovers = new.hovers or (0.0,) * len(new.chosen.legs)
+
+        def ended(drone: str, outcome: RehoverOutcome) -> None:
+            if not outcome.ok:
+                self._not_hovered(drone, old, outcome)
+
+        watch.rehover(hovers, replanned_flight(watch.plan, self.start, flight.future, 0),
+                      f"re-plan after {late}: new hovers clear of it", on_end=ended)
+
+    def _not_hovered(self, drone: str, old: Placement, outcome: RehoverOutcome) -> None:
+        """The new hovers were not written: the flight keeps its placement and, its watch carrying out the
+        response, is reserved as the response flies from now on (the flights that prediction would meet are not
+        re-timed for it: docs/deconfliction.md, "Re-planning")."""
+        utc = self.utc()
+        self.placements[drone] = old
+        self._fixed[drone] = predict(old, self._reached().get(drone), utc - self.start.timestamp(), self.policy.value,
+                                     self.airspace, self.layers, self.settings.conflict_possibility)
+        if self.log is not None:
+            self.log(f"{drone}: its new hovers were not written ({outcome.message}); given the response "
+                     f"({self.policy.value}) instead")
 
     def _follow(self, late: Replanned, utc: float) -> None:
         """The late drone's watch judges it from now on against what the re-plan predicts it flies on its
@@ -124,6 +160,9 @@ def replan_line(out: Replan, start: datetime) -> str:
                          "after its requested departure)")
         elif flight.action is Action.PREDICTED:
             parts.append(f"{flight.id} reserved as it now flies ({flight.response})")
+        elif flight.action is Action.HELD:
+            hovers = ", ".join(f"{h:g} s after leg {k}" for k, h in enumerate(flight.placement.hovers) if h)
+            parts.append(f"{flight.id} given hovers ({hovers or 'none'})")
         else:
             parts.append(f"{flight.id} {flight.action.value}" + (f" ({flight.response})" if flight.response else ""))
     unresolved = sorted({tuple(sorted((f.id, o))) for f in out.flights for o in f.conflicts_with})

@@ -14,8 +14,9 @@ plan) and when each started flight left its legs (the monitor's ``MISSION_ITEM_R
    takes them earliest departure first. One that departs after ``now_s + commit_s`` is **re-timed** on its
    own route (departure and hovers: :func:`planner.deconflict.planner.place_flight`, from ``now_s +
    commit_s`` to its latest departure) or, when nothing fits, **stays on the ground**; one already
-   committed (arming or airborne) gets **new hovers** at the hover nodes still ahead of it, its
-   departure fixed, failing that the **response**: the policy's own prediction for it (which may in turn
+   committed (arming or airborne) gets **new hovers** at the hover nodes of the legs it has not begun and
+   will not begin before ``now_s + commit_s`` (an autopilot reads a waypoint's hold when it starts for it:
+   ArduCopter's ``ModeAuto::do_nav_wp``), its departure fixed, failing that the **response**: the policy's own prediction for it (which may in turn
    displace others: they are taken again); with ``alert``, or when committed flights cannot be told
    anything (``command_committed``), it flies on as planned and the pair is reported unresolved;
 3. every other flight keeps its placement, the very object.
@@ -29,7 +30,7 @@ from __future__ import annotations
 import dataclasses
 import enum
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass
 from types import SimpleNamespace
 
@@ -124,7 +125,8 @@ def _scaled(duration: Fuzzy, pace: float, extra_s: float = 0.0) -> Fuzzy:
 def _progress(p: Placement, reached: Mapping[int, float] | None, now_s: float) -> tuple[int, float, float]:
     """``(leg flown, when it was entered, pace)``: the leg after the last one ``reached`` says was left (a
     flight not watched, None: by the plan's modal times), when that one was left (the departure for the
-    first leg), and the flown time over the plan's modal time to there (1 before any leg was left)."""
+    first leg), and the flown time over the plan's modal time to there (1 before any leg was left; a leg
+    followed by a hover is reported left once the hover is over, so its modal time counts the hover)."""
     times = p.times()
     if reached is None:
         k = next((j for j, (_, exit_) in enumerate(times) if exit_.modal > now_s), len(times))
@@ -133,7 +135,7 @@ def _progress(p: Placement, reached: Mapping[int, float] | None, now_s: float) -
         return 0, p.departure_s, 1.0
     k = max(reached) + 1
     left = float(reached[k - 1])
-    planned = float(times[k - 1][1].modal) - p.departure_s
+    planned = float(times[k - 1][1].modal) + (p.hovers[k - 1] if p.hovers else 0.0) - p.departure_s
     return k, left, (left - p.departure_s) / planned if planned > 0 else 1.0
 
 
@@ -258,12 +260,13 @@ def _planned(p: Placement) -> Future:
 
 def _rehover(p: Placement, table: ReservationTable, airspace: Airspace, settings: DeconflictSettings,
              reached: Mapping[int, float] | None, now_s: float, commit_s: float) -> Placement | None:
-    """A committed flight's new hovers at the hover nodes it reaches after ``now_s + commit_s``, its departure
-    and the hovers before them as planned (None: none clear)."""
+    """A committed flight's new hovers at the hover nodes ending the legs after the one it flies that it enters
+    after ``now_s + commit_s`` (module docstring, step 2), its departure and the hovers before them as planned
+    (None: none clear)."""
     candidate, level = p.chosen, settings.conflict_possibility
     legs, times = candidate.legs, p.times()
     k, _, _ = _progress(p, reached, now_s)
-    points = [j for j in hover_points(legs, settings.hover_nodes) if j >= k and times[j][1].lower > now_s + commit_s]
+    points = [j for j in hover_points(legs, settings.hover_nodes) if j > k and times[j][0].lower > now_s + commit_s]
     if not points:
         return None
     hovers = list(p.hovers or (0.0,) * len(legs))
@@ -304,7 +307,7 @@ def _retime(p: Placement, number: int, table: ReservationTable, airspace: Airspa
 
 def replan(placements: Sequence[Placement], airspace: Airspace, settings: DeconflictSettings, layers: Sequence, *,
            late: str, now_s: float, reached: Mapping[str, Mapping[int, float]], policy: str,
-           commit_s: float, command_committed: bool = True, hovers_in_air: bool = True,
+           commit_s: float, command_committed: bool = True, hovers_in_air: bool | Collection[str] = True,
            fixed: Mapping[str, Future] | None = None) -> Replan:
     """Re-plan ``placements`` after flight ``late`` fell out of conformance at ``now_s`` (module docstring),
     in the ``airspace`` they were placed in (its piece numbers are the footprints').
@@ -315,9 +318,12 @@ def replan(placements: Sequence[Placement], airspace: Airspace, settings: Deconf
     (:data:`RESPONSES`); ``commit_s`` how long before its departure a flight can still be given a new one
     (the time to tell its vehicle); ``command_committed`` whether committed flights can be told new hovers
     or the response (else one that would meet a re-planned flight flies on, reported unresolved), and
-    ``hovers_in_air`` whether new hovers (else a committed one that would meet it is given the response).
+    ``hovers_in_air`` whether new hovers (else a committed one that would meet it is given the response): all
+    of them, or only the flights it names (the others get the response; e.g. those whose autopilot can have
+    the holds ahead rewritten in flight, :mod:`gateway.rehover`).
     """
     level = settings.conflict_possibility
+    hovering = (lambda flight: hovers_in_air) if isinstance(hovers_in_air, bool) else hovers_in_air.__contains__
     requests = [p.request for p in placements]
     number = {p.request.id: i for i, p in enumerate(placements)}
     if late not in number or placements[number[late]].error is not None:
@@ -341,7 +347,7 @@ def replan(placements: Sequence[Placement], airspace: Airspace, settings: Deconf
         committed = p.departure_s <= now_s + commit_s
         if not committed:
             new, action = _retime(p, y, table, airspace, settings, requests, now_s + commit_s), Action.RETIMED
-        elif command_committed and hovers_in_air:
+        elif command_committed and hovering(p.request.id):
             new, action = _rehover(p, table, airspace, settings, reached.get(p.request.id), now_s, commit_s), \
                 Action.HELD
         else:
