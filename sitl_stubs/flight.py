@@ -49,7 +49,10 @@ What the mission flies (ArduCopter/mode_auto.cpp, libraries/AP_Mission/AP_Missio
 * The flight starts with the takeoff command, armed as long before as the vehicle was (the model's
   ``armed_s``: ``ARMING_DELAY_SEC``, then the motors' spool-up).
 
-A ground station may switch the flying vehicle to a hold, a return or a landing (:meth:`Flight.switch`). A
+A ground station may switch the flying vehicle to a hold, a return or a landing (:meth:`Flight.switch`), and
+give an ArduPilot's waypoints not yet current new holds by a partial write (:meth:`Flight.rehold`: the
+flight from the write on is the model of the mission holding them, ``ModeAuto::do_nav_wp`` reading ``p1``
+when a waypoint becomes current). A
 vehicle that makes only part of its commanded speeds (``FaultScript.speed_factor``: a headwind it cannot
 beat, worn motors) flies every leg, climb and descent that much slower. A lateral push
 (:class:`sitl_stubs.faults.Push`) carries the vehicle off its track and back; the

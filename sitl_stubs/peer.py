@@ -4,7 +4,8 @@ A peer owns one UDP or TCP socket on 127.0.0.1 (port 0 picks a free one) and a
 background thread that pumps it. Behind the socket sit one or more
 :class:`~sitl_stubs.vehicle.Vehicle` s, each with its own system id: each sends
 HEARTBEAT once a second (a quadrotor with its flavour's ``MAV_AUTOPILOT``, its mode and
-armed flag), a PX4 MISSION_CURRENT with it (``Behaviour.mission_current_unasked``), and answers the mission messages addressed to it or broadcast,
+armed flag), a PX4 MISSION_CURRENT with it (``Behaviour.mission_current_unasked``), and answers the mission messages addressed to it or broadcast
+(an ArduPilot's partial writes too, whose new holds its flight then flies, :meth:`sitl_stubs.launch.Launch.mission_changed`),
 plus the few commands a ground station sends first (``COMMAND_LONG``:
 ``DO_SET_MISSION_CURRENT``, ``AUTOPILOT_VERSION`` requests), those that start a
 mission (``COMPONENT_ARM_DISARM``, ``MISSION_START``: :mod:`sitl_stubs.launch`; the mission is then

@@ -14,8 +14,10 @@ from pymavlink import mavutil
 from _live import START, planned_fleet
 from gateway.dialect import mavlink
 from gateway.fleet import DroneReport, Target
+from gateway.errors import GatewayInputError
 from gateway.messages import (Address, CommandLong, ExtendedSysState, GlobalPositionInt, Heartbeat,
-                              MissionItemReached, SysStatus)
+                              MissionCurrent, MissionItemReached, MissionWritePartialList, SysStatus)
+from gateway.rehover import RehoverResult
 from gateway.response import Policy
 from gateway.watch import FleetWatch, Watch
 from missions.items import Command, Flavour
@@ -181,3 +183,45 @@ def test_a_conforming_flight_told_to_respond_gets_the_policy_and_the_report_says
     watch.respond("again")                                            # one response per flight
     assert not [m for m in watch.on_timeout(departure + 0.7)
                 if isinstance(m, CommandLong) and m.command == mavlink.MAV_CMD_DO_SET_MODE]
+
+
+def test_new_hovers_not_written_give_the_response_and_the_report_says_why():
+    """zsp.replanning gives an ArduPilot flight new hovers (Watch.rehover): its watch sends the partial write of the
+    waypoint to change once the vehicle said which item is current; a vehicle that never answers it makes the write
+    time out (gateway.rehover), and the watch then carries out the policy, the cause saying why; a PX4's watch
+    takes no new hovers."""
+    scenario, plans = planned_fleet()
+    result, _ = deconflict_scenario(scenario)
+    placements = {p.request.id: p for p in result.placed}
+    drone = next(d for d in scenario.drones if d.id == "a")
+    departures, _ = departure_times(result, START, {"a": Flavour.ARDUPILOT})
+    mission = mission_builder(scenario, drone, placements["a"].chosen.route, departure=departures["a"],
+                              holds_s=planned_holds(result).get("a"))(Flavour.ARDUPILOT)
+    plan = plans["a"]
+    offset = plan.departure_s - 60.0 - T0
+    watch = Watch(plan, VEHICLE, Flavour.ARDUPILOT, Policy.HOLD, utc_offset_s=offset, mission=mission)
+    assert not Watch(plan, VEHICLE, Flavour.PX4, Policy.HOLD, utc_offset_s=offset, mission=mission).can_rehover
+    watch.start(T0)
+    departure = plan.departure_s - offset
+    leg = next(w.leg for w in plan.legs[1:-1] if mission.items[w.seq].command == Command.NAV_WAYPOINT)
+    hovers = [0.0] * len(plan.legs)
+    hovers[leg] = 9.0
+    watch.receive(VEHICLE, heartbeat(AUTO), departure)
+    watch.receive(VEHICLE, MissionCurrent(plan.legs[0].seq), departure + 0.1)
+    watch.rehover(hovers, plan, "re-plan after b: new hovers clear of it")
+    assert not watch.can_rehover and watch.next_deadline() == -math.inf
+    with pytest.raises(GatewayInputError, match="no new hovers"):
+        watch.rehover(hovers, plan, "again")
+    sent, now = watch.on_timeout(departure + 0.2), departure + 0.2
+    seq = plan.legs[leg].seq
+    assert MissionWritePartialList(1, 1, seq, seq, 0) in sent
+    while not any(isinstance(m, CommandLong) and m.command == mavlink.MAV_CMD_DO_SET_MODE for m in sent):
+        assert now < departure + 20.0
+        watch.receive(VEHICLE, position(plan, now), now)
+        now = max(now + 0.1, watch.next_deadline())
+        sent = watch.on_timeout(now)
+    [outcome] = watch.rehovers
+    assert outcome.result is RehoverResult.FAILED and 9.0 <= now - departure <= 10.0   # 1 + 5 sends, 1.5 s apart
+    cause = watch.report(now)["response"]["cause"]
+    assert cause.startswith("re-plan after b: new hovers clear of it; its new hovers were not written: a: ")
+    assert "MISSION_WRITE_PARTIAL_LIST" in cause
