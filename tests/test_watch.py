@@ -141,16 +141,22 @@ def test_the_fleet_publishes_once_a_second_and_when_a_watch_ends(plan):
     assert FleetWatch().snapshot(5.0) == {"t": 5.0, "utc": None, "done": True, "vehicles": []}
 
 
-def test_the_flight_is_watched_against_the_mission_as_uploaded():
-    """An ArduPilot start written on a vehicle clock 0.3 s off holds its departure with one more NAV_DELAY
-    (missions.start.shifted): the watch's legs end at that mission's items, which its reports name."""
+def mission_of_a():
+    """``(scenario, plans, placements, mission)``: :func:`planned_fleet` and drone a's ArduPilot mission as built."""
     scenario, plans = planned_fleet()
     result, _ = deconflict_scenario(scenario)
     placements = {p.request.id: p for p in result.placed}
     drone = next(d for d in scenario.drones if d.id == "a")
     departures, _ = departure_times(result, START, {"a": Flavour.ARDUPILOT})
-    built = mission_builder(scenario, drone, placements["a"].chosen.route, departure=departures["a"],
-                            holds_s=planned_holds(result).get("a"))(Flavour.ARDUPILOT)
+    mission = mission_builder(scenario, drone, placements["a"].chosen.route, departure=departures["a"],
+                              holds_s=planned_holds(result).get("a"))(Flavour.ARDUPILOT)
+    return scenario, plans, placements, mission
+
+
+def test_the_flight_is_watched_against_the_mission_as_uploaded():
+    """An ArduPilot start written on a vehicle clock 0.3 s off holds its departure with one more NAV_DELAY
+    (missions.start.shifted): the watch's legs end at that mission's items, which its reports name."""
+    scenario, plans, placements, built = mission_of_a()
     uploaded = shifted(built, 0.3)
     takeoff = {m: next(i.seq for i in m.items if i.command == Command.NAV_TAKEOFF) for m in (built, uploaded)}
     assert takeoff[uploaded] == takeoff[built] + 1
@@ -190,13 +196,7 @@ def test_new_hovers_not_written_give_the_response_and_the_report_says_why():
     waypoint to change once the vehicle said which item is current; a vehicle that never answers it makes the write
     time out (gateway.rehover), and the watch then carries out the policy, the cause saying why; a PX4's watch
     takes no new hovers."""
-    scenario, plans = planned_fleet()
-    result, _ = deconflict_scenario(scenario)
-    placements = {p.request.id: p for p in result.placed}
-    drone = next(d for d in scenario.drones if d.id == "a")
-    departures, _ = departure_times(result, START, {"a": Flavour.ARDUPILOT})
-    mission = mission_builder(scenario, drone, placements["a"].chosen.route, departure=departures["a"],
-                              holds_s=planned_holds(result).get("a"))(Flavour.ARDUPILOT)
+    _, plans, _, mission = mission_of_a()
     plan = plans["a"]
     offset = plan.departure_s - 60.0 - T0
     watch = Watch(plan, VEHICLE, Flavour.ARDUPILOT, Policy.HOLD, utc_offset_s=offset, mission=mission)
