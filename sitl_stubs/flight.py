@@ -56,7 +56,10 @@ index to ``advance_current_nav_cmd``, which starts that item at once; the comman
 reported reached. Flown here while the vehicle is held at a point by its ``NAV_DELAY`` items, to a later one
 of them or the navigation item after them (a release from a sync reached late, :mod:`gateway.release`):
 the delays before it are dropped and the rest run from then, then the next waypoint from rest, as after a
-delay that ended. A jump anywhere else in flight is not simulated. A
+delay that ended. A jump anywhere else in flight is not simulated. A ground station may also
+give an ArduPilot's waypoints not yet current new holds by a partial write (:meth:`Flight.rehold`: the
+flight from the write on is the model of the mission holding them, ``ModeAuto::do_nav_wp`` reading ``p1``
+when a waypoint becomes current). A
 vehicle that makes only part of its commanded speeds (``FaultScript.speed_factor``: a headwind it cannot
 beat, worn motors) flies every leg, climb and descent that much slower. A lateral push
 (:class:`sitl_stubs.faults.Push`) carries the vehicle off its track and back; the
@@ -190,6 +193,14 @@ def mission_route(items: Sequence[MissionItem], takeoff: int, home: Home) -> Rou
         delays.append(())
     return Route(tuple(points), tuple(speeds), tuple(holds), tuple(done), end, tuple(radii),
                  tuple(delays) + ((),) * (len(points) - len(delays)))
+
+
+def _shape(route: Route) -> tuple:
+    """What a route flies but its holds: points, speeds, radii, the items completed at each point, its
+    mid-mission delays and its end (compared by seq: an item read back may differ in a field never flown)."""
+    end = None if route.end is None else (route.end.seq, route.end.command)
+    return (route.points, route.speeds, route.radii, route.done,
+            tuple(tuple(i.seq for i in d) for d in route.delays), end)
 
 
 def _sets_speed(item: MissionItem) -> bool:
@@ -353,6 +364,30 @@ class Flight:
         self._events = sorted([*(e for e in self._timeline if e.at >= now and e not in told), *extra],
                               key=lambda e: e.at)
         return True
+
+    def rehold(self, route: Route, now: float) -> Flight:
+        """This flight once its mission's stored items are ``route`` at ``now`` (a partial write): where
+        ``route`` differs from the flight's own route in holds only, each waypoint not yet current at ``now``
+        holds ``route``'s time, the current one and those passed what they held (``AP_Mission::replace_cmd``:
+        a replaced active command has no effect until it is restarted; ``ModeAuto::do_nav_wp`` reads ``p1``
+        when the waypoint becomes current). The new flight is the model of the whole flight with those holds;
+        it flies as this one did until the first of them becomes current (a hold changes the legs from the
+        approach to its waypoint on: the model blends or stops there, :func:`planner.flight.autopilot.fly_path`),
+        so what is due from ``now`` on is taken from it. Itself when nothing it flies changes: another route
+        (a new mission uploaded in flight is not flown here), or a flight switched to another mode or halted."""
+        old = self.route
+        if self._return is not None or self._halted is not None or _shape(route) != _shape(old):
+            return self
+        ahead = {e.value for e in self._events if e.kind is Kind.CURRENT and e.at > now}
+        holds = tuple(new if done and done[0] in ahead else kept
+                      for new, kept, done in zip(route.holds, old.holds, old.done))
+        if holds == old.holds:
+            return self
+        flight = Flight(replace(old, holds=holds), self.setup, start=self.start, armed_at=self.armed_at,
+                        nav_delay_ms=self._nav_delay_ms)
+        flight._events = [e for e in self._events if e.at <= now] + [e for e in flight._events if e.at > now]
+        flight._checked, flight.active = self._checked, self.active
+        return flight
 
     def halt(self, now: float) -> None:
         """Disarmed by force at ``now``: nothing more happens, and the vehicle falls to the ground below

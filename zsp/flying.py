@@ -96,7 +96,8 @@ def watch_flights(scenario: Scenario, start: datetime, placements: dict, fleet: 
         syncs = syncs_of(mission, target.departure) if target.departure is not None else ()
         yield Watch(plan, info.address, info.flavour, policy, utc_offset_s=utc_offset_s, rate_hz=rate_hz,
                     until=None if until_utc is None else until_utc - utc_offset_s, fleet=fleet,
-                    on_transition=transition if told else None, syncs=syncs, on_release=on_release)
+                    on_transition=transition if told else None, syncs=syncs, on_release=on_release,
+                    mission=mission)
     return then
 
 
