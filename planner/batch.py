@@ -26,6 +26,7 @@ Each chunk reports its process's peak resident memory, so the batch reports it p
 
 from __future__ import annotations
 
+import asyncio
 import gc
 import hashlib
 import multiprocessing
@@ -220,30 +221,47 @@ def _collector_paused():
 def _connect(client_type, address: str):
     """A ``Client`` of the scheduler at ``address``, or a :class:`PlannerError` saying what answered
     within :data:`DASK_CONNECT_TIMEOUT_S`: nothing (a dead port), no Dask scheduler (garbage, an HTTP
-    server), or silence (distributed's own timeout does not bound a peer that accepts and never
-    speaks, so the wait is bounded here; the abandoned attempt runs on in a daemon thread)."""
-    outcome: list = []
+    server, a worker), or silence (distributed's own timeout does not bound a peer that accepts and never
+    speaks, so the wait is bounded here).
 
-    def attempt() -> None:
-        try:
-            outcome.append(client_type(address, timeout=DASK_CONNECT_TIMEOUT_S))
-        except BaseException as error:  # noqa: BLE001 - every failure is reported, named, below
-            outcome.append(error)
-
-    thread = threading.Thread(target=attempt, name="dask-connect", daemon=True)
-    thread.start()
+    What answers is asked who it is first (:func:`_identity`, on an event loop of its own that ends with
+    the question), and a ``Client`` made only for a scheduler: a ``Client`` abandoned half made would be
+    collected at any later moment, and its ``__del__`` then takes distributed's one ``LoopRunner`` lock,
+    which deadlocks a thread collecting it while it starts a loop (every later ``Client`` and cluster
+    then waits for ever)."""
     bound = 1.25 * DASK_CONNECT_TIMEOUT_S                  # beyond distributed's own, which names a dead port
-    thread.join(bound)
-    if not outcome:
-        raise PlannerError(f"--dask {address}: no Dask scheduler answered within {bound:g} s "
-                           "(something accepts connections there and says nothing)")
-    if isinstance(outcome[0], BaseException):
-        error = outcome[0]
-        if isinstance(error, (OSError, TimeoutError)):
-            raise PlannerError(f"--dask {address}: cannot reach a Dask scheduler: {error}") from None
+    try:
+        identity = asyncio.run(_identity(address, bound))
+    except OSError as error:                               # TimeoutError too: distributed's, a dead port
+        raise PlannerError(f"--dask {address}: cannot reach a Dask scheduler: {error}") from None
+    except Exception as error:  # noqa: BLE001 - whatever a non-Dask peer makes distributed raise is named
         raise PlannerError(f"--dask {address}: what answered is not a Dask scheduler "
                            f"({type(error).__name__}: {' '.join(str(error).split())[:200]})") from None
-    return outcome[0]
+    if identity is None:
+        raise PlannerError(f"--dask {address}: no Dask scheduler answered within {bound:g} s "
+                           "(something accepts connections there and says nothing)")
+    if not isinstance(identity, dict) or identity.get("type") != "Scheduler":
+        kind = identity.get("type") if isinstance(identity, dict) else type(identity).__name__
+        raise PlannerError(f"--dask {address}: what answered is not a Dask scheduler (it says it is {kind!r})")
+    return client_type(address, timeout=DASK_CONNECT_TIMEOUT_S)
+
+
+async def _identity(address: str, bound: float):
+    """What the Dask server at ``address`` says it is (its ``identity``), or None when it says nothing within
+    ``bound`` seconds; the errors of a failed connection or handshake are raised."""
+    from distributed.core import rpc
+
+    async def ask():
+        async with rpc(address, timeout=DASK_CONNECT_TIMEOUT_S) as server:
+            return await server.identity()
+
+    task = asyncio.ensure_future(ask())
+    done, _ = await asyncio.wait({task}, timeout=bound)
+    if not done:
+        task.cancel()
+        await asyncio.gather(task, return_exceptions=True)
+        return None
+    return task.result()
 
 
 def _on_dask(network, tasks: Sequence, dask, progress: Progress | None) -> Batch:

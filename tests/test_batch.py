@@ -1,6 +1,7 @@
 """Batch planning: the same plans serially, on a forked process pool and on a Dask LocalCluster."""
 
 import dataclasses
+import gc
 import multiprocessing
 import pickle
 import re
@@ -179,6 +180,28 @@ def test_a_server_that_is_no_dask_scheduler_is_named_in_bounded_time(city, monke
             run_tasks(city.network, [len], dask=address)
         for connection in accepted:
             connection.close()
+
+
+def test_a_dask_worker_is_named_as_no_scheduler_and_the_probes_leave_no_client_behind(city):
+    """A worker answers the identity question as a worker: refused by what it says. None of the refused probes
+    (this one, or the fake servers' above) leaves a half-made Client whose collection could take distributed's
+    LoopRunner lock later: a cluster and a batch on it still start afterwards."""
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+        [worker] = cluster.scheduler_info["workers"]
+        before = _clients(distributed)
+        with pytest.raises(PlannerError, match=re.escape(f"--dask {worker}: what answered is not a Dask scheduler "
+                                                         "(it says it is 'Worker')")):
+            run_tasks(city.network, [len], dask=worker)
+        assert _clients(distributed) <= before                 # none made (an older one may have gone)
+        two = dataclasses.replace(city, drones=city.drones[:2])
+        assert plan_batch(two, dask=cluster.scheduler_address, **OPTIONS).plans == plan(two, **OPTIONS)
+
+
+def _clients(distributed) -> set[int]:
+    """The ids of the Client objects alive after a full collection."""
+    gc.collect()
+    return {id(o) for o in gc.get_objects() if isinstance(o, distributed.Client)}
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="Linux counts a spawned process's own memory")
