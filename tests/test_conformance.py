@@ -343,12 +343,15 @@ def _late_on_the_airway(until: float) -> Conformance:
 
 
 @settings(max_examples=30, deadline=None)
-@given(late=st.floats(20.0, 400.0), after=st.floats(0.0, 5.0))
-def test_a_late_flight_that_follows_its_re_plan_conforms_to_it_from_then_on(late, after):
+@given(beyond=st.floats(0.0, 340.0), after=st.floats(0.0, 5.0))
+def test_a_late_flight_that_follows_its_re_plan_conforms_to_it_from_then_on(beyond, after):
     """Late on its airway, it falls out 10 s after its latest exit; from the re-plan on (``after`` s later) it is
     judged against the prediction: conforming at once, its old excursion closed then, and flying the predicted
-    times it stays conforming to its end."""
+    times it stays conforming to its end. The prediction has it leave the airway after the re-plan (at least
+    one 10 s position later, ``beyond`` more), as ``replan.predict`` makes it: a drone seen on its leg at the
+    re-plan has not left it by then (a shift that dated the exit before it contradicted the positions)."""
     change = AIRWAY.exit[1] + MAX_EXCURSION_S + EPS + after
+    late = change + 10.0 - AIRWAY.exit_modal + beyond
     c = _late_on_the_airway(change)
     assert c.state is State.NONCONFORMING
     assert moves(c.follow(_later(late), change, "re-planned")) == [(pytest.approx(change), "conforming")]
