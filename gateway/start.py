@@ -8,8 +8,13 @@ way differs per flavour (:mod:`missions.start` has the firmware sources):
   second, run on the vehicle's clock (``AP_RTC``, GPS time by default). That clock is not ours: an
   ArduCopter SITL's ran 0.7–0.9 s behind this machine's. So the vehicle's clock is measured against
   ours before the upload (:class:`VehicleClock`) and the ``NAV_DELAY`` is written in the vehicle's
-  time (the departure plus its offset, :func:`missions.start.retimed`, done by :mod:`gateway.fleet`);
-  the start is told that offset (``clock_offset_s``) and measures the clock again before it arms.
+  time (:func:`missions.start.retimed`, done by :mod:`gateway.fleet`) for the *latest* its clock may be
+  (:func:`planned_offset`: the measured offset plus its uncertainty and ``clock_margin_s``), so that it
+  leaves at or after the departure, never before: the plan reserves the airspace for a start in
+  ``[departure, departure + START_TOLERANCE_S]`` only (``zsp.deconfliction``). The firmware adds no
+  earliness of its own (:mod:`missions.start`: its hold ends after the time on its clock, by up to 2 ms
+  and a loop step). The start is told that offset (``clock_offset_s``) and measures the clock again
+  before it arms.
   ``arm_lead_s`` before the departure it arms (``MAV_CMD_COMPONENT_ARM_DISARM``) and sends
   ``MAV_CMD_MISSION_START`` (ArduCopter switches to AUTO and runs the mission; the NAV_DELAY holds
   the takeoff). The lead must stay below the vehicle's ``DISARM_DELAY`` (10 s by default): a landed
@@ -53,10 +58,16 @@ time yet); PX4 sends no SYSTEM_TIME before 2001.
 The clock checks, at the arming moment (ArduPilot): no UTC time from the vehicle by then is
 ``NO_VEHICLE_TIME`` (its NAV_DELAY would not wait: ``get_time_utc`` returns 0); an offset beyond
 ``max_clock_offset_s`` is ``CLOCK_OFFSET`` (one of the clocks is wrong: a plan shared in UTC cannot be
-flown on it); an offset more than ``clock_tolerance_s`` (with its uncertainty) from the one the
-mission was written for is ``CLOCK_OFFSET`` too (the vehicle would leave that far off its time: upload
-it again). A start that begins late, with no SYSTEM_TIME heard at all, looks again every
+flown on it); a clock that may now be ahead of the one the mission was written for (its offset plus
+its uncertainty above it: the vehicle could leave early) or that far behind it that the vehicle could
+leave more than ``clock_tolerance_s`` late is ``CLOCK_OFFSET`` too (upload it again). ArduPilot's clock
+only ever moves forward (``AP_RTC::set_utc_usec``: "can't allow time to go backwards"), and while
+disarmed it may take a newer GPS time; the ``clock_margin_s`` written into the hold lets a measurement
+at arming of a clock that did not move (its new uncertainty up to half the margin) pass. A start that begins late, with no SYSTEM_TIME heard at all, looks again every
 ``_TIME_POLL_S`` while it is still time.
+
+Never early: an ArduPilot seen leaving before its departure ends ``EARLY`` (its hold was written for
+a clock behind the vehicle's); a PX4's ``MISSION_START`` never goes out before it.
 
 Never late: a start that cannot be made by the departure plus ``late_s`` (ArduPilot: before the
 departure's whole second on the vehicle's clock, less the clock tolerance and a reply) is not made
@@ -150,9 +161,14 @@ class StartTiming:
     arm_lead_s: float = 3.0
     reply_s: float = 0.5
     late_s: float = 0.5
-    #: How far the vehicle's clock may be, at the arming moment, from the one its NAV_DELAY was written
-    #: for (measurement uncertainty included): the most an ArduPilot may leave off its departure.
+    #: How much later than its departure an ArduPilot may leave: the vehicle's clock may be, at the arming
+    #: moment, this far behind the one its NAV_DELAY was written for (measurement uncertainty included),
+    #: never ahead of it. Not above the plan's start tolerance (``zsp.deconfliction.START_TOLERANCE_S``).
     clock_tolerance_s: float = 0.5
+    #: How much later than the latest the vehicle's clock may be (its measured offset plus uncertainty) an
+    #: ArduPilot's NAV_DELAY is written for: room for the measurement again at arming (a clock that did not
+    #: move passes it while its uncertainty is at most half of this; a round trip up to about this).
+    clock_margin_s: float = 0.1
     #: How long after the departure the vehicle may take to report that it left (its MISSION_CURRENT
     #: stream, about 1 Hz, and the link).
     report_s: float = 2.5
@@ -164,8 +180,8 @@ class StartTiming:
     clock_wait_s: float = 3.0
 
     def __post_init__(self) -> None:
-        for name in ("arm_lead_s", "reply_s", "late_s", "clock_tolerance_s", "report_s", "max_clock_offset_s",
-                     "clock_wait_s"):
+        for name in ("arm_lead_s", "reply_s", "late_s", "clock_tolerance_s", "clock_margin_s", "report_s",
+                     "max_clock_offset_s", "clock_wait_s"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
                     or value <= 0:
@@ -200,17 +216,17 @@ class ClockReading:
 
 
 def planned_offset(reading: ClockReading, timing: StartTiming = StartTiming()) -> float:
-    """The offset an ArduPilot's NAV_DELAY is written for: the measured one, or 0 (our clock) when the
-    vehicle has no UTC time yet or its offset is within its measurement (or below the millisecond a
-    NAV_DELAY holds to). An offset beyond ``max_clock_offset_s`` raises :class:`GatewayInputError`."""
+    """The offset an ArduPilot's NAV_DELAY is written for: the latest the vehicle's clock may be on ours,
+    the measured offset plus its uncertainty (0, our clock, when it has told no UTC time yet), and
+    ``clock_margin_s`` more (module docstring). Held until the departure plus that on its clock, the
+    vehicle leaves at or after the departure on ours. An offset beyond ``max_clock_offset_s`` raises
+    :class:`GatewayInputError`."""
     if reading.offset_s is None:
-        return 0.0
+        return timing.clock_margin_s
     if abs(reading.offset_s) > timing.max_clock_offset_s:
         raise GatewayInputError(f"{reading.describe()}: beyond {timing.max_clock_offset_s:g} s, one of the clocks "
                                 "is wrong")
-    if abs(reading.offset_s) <= max(reading.uncertainty_s, 0.001):
-        return 0.0
-    return reading.offset_s
+    return reading.offset_s + reading.uncertainty_s + timing.clock_margin_s
 
 
 def on_vehicle_clock(drone: str, mission: Mission, departure: datetime | None, reading: ClockReading,
@@ -218,21 +234,17 @@ def on_vehicle_clock(drone: str, mission: Mission, departure: datetime | None, r
     """An ArduPilot mission held until ``departure`` (our UTC; None: the time its start items say)
     written for the vehicle's clock as ``reading`` found it: ``(mission, the offset it is written for, a
     note for the report)`` (:func:`missions.start.retimed`, :func:`planned_offset`). A vehicle without
-    a UTC time yet keeps our clock (a start checks the clock again before it arms); an offset beyond
+    a UTC time yet is written for our clock (a start checks the clock again before it arms); an offset beyond
     ``max_clock_offset_s`` fails the drone before its upload (``CLOCK_OFFSET``)."""
     try:
         offset = planned_offset(reading, timing)
-        if offset:
-            mission = retimed(mission, departure + timedelta(seconds=offset)) if departure is not None \
-                else shifted(mission, offset)
+        mission = retimed(mission, departure + timedelta(seconds=offset)) if departure is not None \
+            else shifted(mission, offset)
     except (GatewayInputError, MissionError) as exc:
         raise TransferFailed(drone, StartResult.CLOCK_OFFSET, f"{drone}: {exc}; not uploaded") from exc
-    if reading.offset_s is None:
-        note = f"{reading.describe()} yet: its NAV_DELAY is written on our clock"
-    elif offset:
-        note = f"{reading.describe()}: its NAV_DELAY is written on its clock"
-    else:
-        note = f"{reading.describe()}: within the measurement, its NAV_DELAY is written on our clock"
+    clock = "our clock" if reading.offset_s is None else "its clock"
+    note = f"{reading.describe()}{' yet' if reading.offset_s is None else ''}: its NAV_DELAY is written on " \
+        f"{clock}, for {offset:+.3f} s (the latest it may be, and {timing.clock_margin_s:g} s)"
     return mission, offset, note
 
 
@@ -639,13 +651,18 @@ class StartMission:
         if abs(reading.offset_s) > self.timing.max_clock_offset_s:
             return (StartResult.CLOCK_OFFSET, f"{self.drone}: {reading.describe()}, beyond "
                     f"{self.timing.max_clock_offset_s:g} s: one of the clocks is wrong; not armed")
-        drift = reading.offset_s - self.clock_offset_s
-        if abs(drift) + reading.uncertainty_s > self.timing.clock_tolerance_s:
-            when = "early" if drift > 0 else "late"
-            return (StartResult.CLOCK_OFFSET, f"{self.drone}: {reading.describe()}; its NAV_DELAY was written for "
-                    f"{self.clock_offset_s:+.3f} s: it would leave {abs(drift):.2f} s {when} (more than "
-                    f"{self.timing.clock_tolerance_s:g} s); not armed: upload the mission again")
-        return None
+        # it leaves at the departure plus (written offset - its offset), on our clock: never before, and
+        # no later than the tolerance, wherever its offset lies in what was measured
+        early = reading.offset_s + reading.uncertainty_s - self.clock_offset_s
+        late = self.clock_offset_s - (reading.offset_s - reading.uncertainty_s)
+        if early > 0:
+            why = f"it could leave up to {early:.3f} s before its departure"
+        elif late > self.timing.clock_tolerance_s:
+            why = f"it could leave up to {late:.2f} s late (more than {self.timing.clock_tolerance_s:g} s)"
+        else:
+            return None
+        return (StartResult.CLOCK_OFFSET, f"{self.drone}: {reading.describe()}; its NAV_DELAY was written for "
+                f"{self.clock_offset_s:+.3f} s: {why}; not armed: upload the mission again")
 
     def _mission_start(self) -> CommandLong:
         # param1 first item, param2 last item: 0, 0 is "the whole mission" on both autopilots
@@ -703,9 +720,9 @@ class StartMission:
 
     def _departed(self, now: float) -> list[Message]:
         utc = now + self.offset
-        early = self.departure_utc - utc
-        if self.holds_own_start and early > self.timing.clock_tolerance_s:
-            return self._end(StartResult.EARLY, f"{self.drone}: left {early:.1f} s before its departure", utc)
+        early = self.departure_utc - utc                    # seen after it left: earlier still if positive
+        if self.holds_own_start and early > 0:
+            return self._end(StartResult.EARLY, f"{self.drone}: left {early:.3f} s before its departure", utc)
         return self._end(StartResult.STARTED, "", utc)
 
     def _said(self) -> str:

@@ -14,7 +14,8 @@ mission built from it into a :class:`PlannedFlight`, plain data in the vehicle's
   the vehicle's home and in altitude above home, what ``GLOBAL_POSITION_INT`` reports
   (``relative_alt``), so no geoid is needed to check them.
 * **Legs**: per leg its α-cut entry and exit windows and modal exit (UTC seconds), and the mission
-  item at its end (:attr:`LegWindow.seq`: the takeoff, the waypoint at its head node, the landing),
+  item at its end (:attr:`LegWindow.seq`: the takeoff's, the waypoint straight above the origin that
+  follows ``NAV_TAKEOFF``, as the flight times time it; the waypoint at its head node; the landing),
   whose ``MISSION_ITEM_REACHED`` says when the vehicle left it. A waypoint that holds (a planned hover,
   its ``param1``) is reported reached once its hold is over (ArduCopter ``ModeAuto::verify_nav_wp``
   completes it after ``loiter_time_max`` s at the waypoint; PX4 ``MissionBlock::is_mission_item_reached_or_completed``
@@ -33,7 +34,7 @@ from datetime import datetime
 
 import numpy as np
 
-from missions.items import Command, Mission
+from missions.items import Command, Mission, MissionItem
 from planner.airspace.geo import LocalProjection
 
 __all__ = ["Volume", "LegWindow", "Shape", "PlannedFlight", "planned_flight", "replanned_flight"]
@@ -225,28 +226,37 @@ def _cut(number, level: float) -> tuple[float, float, float]:
 
 
 def _leg_items(legs, mission: Mission) -> list[int | None]:
-    """Per leg, the seq of the mission item at its end: the takeoff for the first, the landing for a last
-    ``landing`` leg, else the first waypoint after the previous leg's item lying at the leg's head, in
-    altitude too (the mission's altitudes are the network's, as :func:`missions.build.route_to_mission`
-    writes them, in either frame)."""
+    """Per leg, the seq of the mission item at its end: for the first (the takeoff) the waypoint straight
+    above the origin that follows the takeoff item (the flight times run the takeoff leg to it,
+    :mod:`planner.flight.flown` and :mod:`planner.flight.flown_px4`: ``NAV_TAKEOFF`` completes a few
+    centimetres short and that waypoint's short climb follows), or the takeoff item itself when the
+    mission has none; the landing for a last ``landing`` leg; else the first waypoint after the previous
+    leg's item lying at the leg's head, in altitude too (the mission's altitudes are the network's, as
+    :func:`missions.build.route_to_mission` writes them, in either frame)."""
     items = [i for i in mission.items if i.command in (Command.NAV_TAKEOFF, Command.NAV_WAYPOINT, Command.NAV_LAND)]
     projection = LocalProjection(mission.home.lat, mission.home.lon)
+
+    def at_head(item: MissionItem, leg) -> bool:
+        head = projection.to_xy([leg.track[-1]])[0]
+        x, y = projection.to_xy([(item.x / 1e7, item.y / 1e7)])[0]
+        # the altitude too: a connector's foot and head lie one above the other
+        return math.hypot(x - head[0], y - head[1]) <= ITEM_MATCH_M and abs(item.z - leg.altitude_to_m) <= ITEM_MATCH_M
+
     seqs: list[int | None] = []
     after = -1
     for k, leg in enumerate(legs):
         kind = getattr(leg.kind, "value", leg.kind)
         wanted = {"takeoff": (Command.NAV_TAKEOFF,), "landing": (Command.NAV_LAND,)}.get(kind, (Command.NAV_WAYPOINT,))
-        head = projection.to_xy([leg.track[-1]])[0]
         found = None
-        for item in items:
+        for n, item in enumerate(items):
             if item.seq <= after or item.command not in wanted:
                 continue
-            if kind in ("takeoff", "landing"):
-                found = item.seq
+            if kind == "takeoff":
+                above = items[n + 1] if n + 1 < len(items) else None
+                found = above.seq if above is not None and above.command == Command.NAV_WAYPOINT \
+                    and at_head(above, leg) else item.seq
                 break
-            x, y = projection.to_xy([(item.x / 1e7, item.y / 1e7)])[0]
-            # the altitude too: a connector's foot and head lie one above the other
-            if math.hypot(x - head[0], y - head[1]) <= ITEM_MATCH_M and abs(item.z - leg.altitude_to_m) <= ITEM_MATCH_M:
+            if kind == "landing" or at_head(item, leg):
                 found = item.seq
                 break
         seqs.append(found)

@@ -234,18 +234,19 @@ class FlightSetup:
 
 class Flight:
     """One flight of a started mission from its takeoff command at ``start`` (peer clock), armed at
-    ``armed_at`` (module docstring); ``nav_delay_ms(item, at)`` is how long a ``NAV_DELAY`` started at
-    peer time ``at`` waits (the launch's, on the vehicle's clock). Not thread-safe; its owner
+    ``armed_at`` (module docstring); ``nav_delay(item, at)`` is what a ``NAV_DELAY`` started at peer time
+    ``at`` waits (the launch's, on the vehicle's clock): its wait in ms, as it says it, and how long it
+    holds the vehicle in s. Not thread-safe; its owner
     (:mod:`sitl_stubs.launch`) asks it for :meth:`next_deadline` and takes the :meth:`due` events."""
 
     def __init__(self, route: Route, setup: FlightSetup, *, start: float, armed_at: float,
-                 nav_delay_ms: Callable[[MissionItem, float], int] | None = None) -> None:
+                 nav_delay: Callable[[MissionItem, float], tuple[int, float]] | None = None) -> None:
         self.route, self.setup = route, setup
         self.ardupilot = setup.flavour is Flavour.ARDUPILOT
         self.start, self.armed_at = start, armed_at
-        self._nav_delay_ms = nav_delay_ms
+        self._nav_delay = nav_delay
         #: per point with delays, its arrival, and when its delays start and each one's wait (ms) and end
-        inputs, self._arrived, self._delays = flight_inputs(route, setup, start - armed_at, start, nav_delay_ms)
+        inputs, self._arrived, self._delays = flight_inputs(route, setup, start - armed_at, start, nav_delay)
         self._halted: float | None = None
         #: whether a mode (a ground station's, a fence breach's return) took over from the mission
         self._taken = False
@@ -357,7 +358,7 @@ class Flight:
             return False
         first = later.index(seq) + items.index(current) + 1 if seq in later else len(items)
         inputs, self._arrived, self._delays = flight_inputs(route, self.setup, self.start - self.armed_at, self.start,
-                                                            self._nav_delay_ms, released=(held, now, first))
+                                                            self._nav_delay, released=(held, now, first))
         planned = set(self._timeline)
         told, extra = {e for e in planned if e.at <= now}, [e for e in self._events if e not in planned]
         self._plan(inputs)                                   # extra: a fence breach only reported, ahead
@@ -384,7 +385,7 @@ class Flight:
         if holds == old.holds:
             return self
         flight = Flight(replace(old, holds=holds), self.setup, start=self.start, armed_at=self.armed_at,
-                        nav_delay_ms=self._nav_delay_ms)
+                        nav_delay=self._nav_delay)
         flight._events = [e for e in self._events if e.at <= now] + [e for e in flight._events if e.at > now]
         flight._checked, flight.active = self._checked, self.active
         return flight
@@ -491,26 +492,26 @@ def flight_model(ardupilot: bool, points: tuple, speeds: tuple, holds: tuple, ra
 
 
 def prepare(route: Route, setup: FlightSetup, armed_s: float, start: float | None = None,
-            nav_delay_ms: Callable[[MissionItem, float], int] | None = None) -> None:
+            nav_delay: Callable[[MissionItem, float], tuple[int, float]] | None = None) -> None:
     """Compute ahead the flight the vehicle's next takeoff flies (:meth:`sitl_stubs.launch.Launch.upcoming`:
     ``route`` with ``setup``, armed ``armed_s`` before it, from peer time ``start`` with the launch's
-    ``nav_delay_ms``, which only the holds at mid-mission ``NAV_DELAY`` items need), so that the takeoff takes
+    ``nav_delay``, which only the holds at mid-mission ``NAV_DELAY`` items need), so that the takeoff takes
     it as it is: the firmware goes on at once, where the model takes tens of milliseconds of this machine's
     time or more, a good part of a second of a sped-up vehicle's clock during which it would say nothing
     (:class:`sitl_stubs.peer.Peer` calls this off its pump thread)."""
     if not setup.grounded:
         try:
-            flight_model(*flight_inputs(route, setup, armed_s, start, nav_delay_ms)[0])
+            flight_model(*flight_inputs(route, setup, armed_s, start, nav_delay)[0])
         except FlightModelError:
             pass                                     # the start finds it cannot be flown (Launch._fly)
 
 
 def flight_inputs(route: Route, setup: FlightSetup, armed_s: float, start: float | None,
-                  nav_delay_ms: Callable[[MissionItem, float], int] | None,
+                  nav_delay: Callable[[MissionItem, float], tuple[int, float]] | None,
                   released: tuple[int, float, int] | None = None) -> tuple[tuple, dict, dict]:
     """:func:`flight_model`'s arguments for ``route`` flown with ``setup`` from peer time ``start``, armed
-    ``armed_s`` before, ``nav_delay_ms(item, at)`` how long a ``NAV_DELAY`` started at ``at`` waits; and, per
-    point an ArduPilot's ``NAV_DELAY`` items hold it at (none without ``nav_delay_ms``), its arrival, and when
+    ``armed_s`` before, ``nav_delay(item, at)`` what a ``NAV_DELAY`` started at ``at`` waits (:class:`Flight`); and, per
+    point an ArduPilot's ``NAV_DELAY`` items hold it at (none without ``nav_delay``), its arrival, and when
     its delays start and each one's wait (ms) and end: the point a stop there, held as long as its delays wait
     one after another from the arrival (module docstring). ``released``, ``(k, at, first)``: at point ``k`` a
     ground station made its ``first`` delay (or, past them, the next item) current at ``at``: the delays before
@@ -518,7 +519,7 @@ def flight_inputs(route: Route, setup: FlightSetup, armed_s: float, start: float
     inputs = _model_inputs(route, setup, armed_s)
     arrived: dict[int, float] = {}
     runs: dict[int, tuple[float, list[tuple[MissionItem, int, float]]]] = {}
-    if setup.flavour is not Flavour.ARDUPILOT or nav_delay_ms is None or not any(route.delays):
+    if setup.flavour is not Flavour.ARDUPILOT or nav_delay is None or not any(route.delays):
         return inputs, arrived, runs
     holds = list(inputs[3])
     for k, delays in enumerate(route.delays):
@@ -531,8 +532,8 @@ def flight_inputs(route: Route, setup: FlightSetup, armed_s: float, start: float
             run = []
             runs[k] = at, run
             for item in delays:
-                wait_ms = nav_delay_ms(item, at)
-                at += wait_ms / 1000.0
+                wait_ms, held_s = nav_delay(item, at)
+                at += held_s
                 run.append((item, wait_ms, at))
             holds[k] = max(at - arrived[k], _STOP_S)
     return (*inputs[:3], tuple(holds), *inputs[4:]), arrived, runs

@@ -16,10 +16,16 @@ ArduPilot (Copter):
 * ``ModeAuto::init`` (ArduCopter/mode_auto.cpp): no mission refuses AUTO; armed and landed with a mission
   that does not start with a takeoff refuses it with "Auto: Missing Takeoff Cmd"
   (``AP_Mission::starts_with_takeoff_cmd`` / ``is_takeoff_next`` skip ``NAV_DELAY``).
-* ``ModeAuto::do_nav_delay``: param1 > 0 waits that many seconds; otherwise
-  ``AP_RTC::get_time_utc(hour, min, sec, 0)`` milliseconds: 0 without a clock, the wait until that
-  time of day, or until the same time tomorrow when it has passed; the text "Delaying %u sec".
-  ``verify_nav_delay`` ends it once ``millis() - start > max``.
+* ``ModeAuto::do_nav_delay``: ``nav_delay_time_start_ms = millis()``, then param1 > 0 waits that many
+  seconds (``seconds * 1000``, truncated to whole ms); otherwise ``AP_RTC::get_time_utc(hour, min, sec, 0)``
+  milliseconds, counted from the UTC time truncated to the millisecond (``get_system_clock_utc``:
+  ``time_ms = get_utc_usec() / 1000``): 0 without a clock, the wait until that time of day, or until the
+  same time tomorrow when it has passed; the text "Delaying %u sec" (the wait's whole seconds).
+  ``verify_nav_delay`` ends it at the first ``millis()`` (boot ms, truncated) with ``millis() - start >
+  max``: one tick past the wait, so a hold until a time of day ends after that time on the vehicle's
+  clock, by up to 2 ms (the two truncations), never before it, and a relative one started on a tick
+  (the next item starts as the previous ends) 1 ms after its wait (the main loop runs it every 2.5 ms
+  at 400 Hz: later still, not simulated).
 * ``GCS_MAVLINK::send_mission_current``: ``mission_state`` ACTIVE while the mission runs, ``seq`` the
   current command.
 
@@ -553,7 +559,7 @@ class Launch:
         route = mission_route(items, takeoff, setup.home)
         if start is None and any(route.delays):
             return None
-        return route, setup, armed_s, start, self._delay_ms
+        return route, setup, armed_s, start, self._delay
 
     def _fly(self, items: tuple[MissionItem, ...], index: int, now: float) -> None:
         """Fly the mission from its takeoff at ``index`` (a mission the model cannot fly: not at all)."""
@@ -565,7 +571,7 @@ class Launch:
             return
         try:
             self.flight = Flight(mission_route(items, index, setup.home), setup, start=now, armed_at=self._armed_at,
-                                 nav_delay_ms=self._delay_ms)
+                                 nav_delay=self._delay)
         except FlightModelError:
             self.flight = None
         self._takeoff = index
@@ -588,17 +594,22 @@ class Launch:
 
     def _nav_delay(self, item: MissionItem, now: float) -> list:
         """ArduCopter ``ModeAuto::do_nav_delay`` (see the module docstring)."""
-        delay_ms = self._delay_ms(item, now)
-        self._delay_ends = now + delay_ms / 1000.0
+        delay_ms, held_s = self._delay(item, now)
+        self._delay_ends = now + held_s
         return [StatusText(mavlink.MAV_SEVERITY_INFO, f"Delaying {delay_ms // 1000} sec")]
 
-    def _delay_ms(self, item: MissionItem, now: float) -> int:
-        """How long a ``NAV_DELAY`` started at ``now`` waits (ms): param1 seconds, or until its UTC time
-        of day on the vehicle's clock (0 without one)."""
+    def _delay(self, item: MissionItem, now: float) -> tuple[int, float]:
+        """A ``NAV_DELAY`` started at ``now``: ``(nav_delay_time_max_ms, how long it holds the vehicle in s)``:
+        param1 seconds, or until its UTC time of day on the vehicle's clock (0 without one), ended by
+        ``verify_nav_delay`` at the first boot millisecond more than that after the one it started on."""
         if item.param1 > 0:
-            return int(item.param1 * 1000)
-        utc = self.utc(now)
-        return 0 if utc is None else ms_until_time_of_day(utc, int(item.param2), int(item.param3), int(item.param4))
+            delay_ms = int(item.param1 * 1000)
+        else:
+            utc = self.utc(now)
+            delay_ms = 0 if utc is None else ms_until_time_of_day(utc, int(item.param2), int(item.param3),
+                                                                  int(item.param4))
+        started_ms = (now - self._boot) * 1000.0
+        return delay_ms, (math.floor(started_ms) + delay_ms + 1 - started_ms) / 1000.0
 
     def _real_items(self) -> tuple[MissionItem, ...]:
         items = self._stored()

@@ -18,7 +18,7 @@ from sitl_stubs.ardupilot_sitl import (BUILD_HINT, DEFAULT_BINARY, INNER_PORT, R
                                        namespace_problem, real_copter)
 
 __all__ = ["BUILD_HINT", "DEFAULT_BINARY", "INNER_PORT", "RealCopter", "binary", "namespace_problem", "real_copter",
-           "require_sitl", "table_row", "fly_sitl_script", "shortest_flight"]
+           "require_sitl", "table_row", "fly_sitl_script", "shortest_flight", "latest_log", "mission_starts"]
 
 FLY_SITL = Path(__file__).resolve().parent.parent / "scripts" / "fly_sitl.py"
 
@@ -53,3 +53,24 @@ def shortest_flight(scenario: str = "simulation-2"):
     flights, errors = fly_sitl_script().plan_flights(scenario)
     assert not errors, errors
     return min(flights, key=lambda f: f.duration_s[1])
+
+
+def latest_log(workdir: Path) -> Path:
+    """The SITL's newest dataflash log (ArduCopter writes one while armed, under ``logs/``)."""
+    logs = sorted((workdir / "logs").glob("*.BIN"), key=lambda p: p.stat().st_mtime)
+    assert logs, f"no dataflash log under {workdir / 'logs'}"
+    return logs[-1]
+
+
+def mission_starts(path: Path) -> list[tuple[float, int, str]]:
+    """When each mission command began, on the vehicle's boot clock: ``(s, seq, type)`` from the text
+    ``Mission: N Type`` that ``AP_Mission::start_command`` sends as it starts one, kept as the log's ``MSG``
+    (stamped to the microsecond, unlike a MAVLink message, which carries no time of its own)."""
+    from pymavlink import DFReader
+
+    log, out = DFReader.DFReader_binary(str(path)), []
+    while (msg := log.recv_match(type="MSG")) is not None:
+        words = msg.Message.split(" ", 2)
+        if len(words) == 3 and words[0] == "Mission:" and words[1].isdigit():
+            out.append((msg.TimeUS / 1e6, int(words[1]), words[2]))
+    return out

@@ -23,7 +23,8 @@ from pathlib import Path
 
 import pytest
 
-from _real_sitl import real_copter, require_sitl, table_row
+from _real_sitl import latest_log, real_copter, require_sitl, table_row
+from gateway.start import StartTiming
 from zsp.cli import main
 from zsp.deconfliction import deconflict_scenario
 from zsp.scenario import load_scenario
@@ -115,12 +116,6 @@ def _boot_minus_ours(link, samples: int = 10) -> tuple[float, float]:
     return best[1], best[0]
 
 
-def _log(workdir: Path) -> Path:
-    logs = sorted((workdir / "logs").glob("*.BIN"), key=lambda p: p.stat().st_mtime)
-    assert logs, f"no dataflash log under {workdir / 'logs'}"
-    return logs[-1]
-
-
 def _takeoff_in_log(path: Path, after_boot_s: float) -> tuple[float, float | None]:
     """On the vehicle's boot clock (s): when its takeoff began (its NAV_DELAY items over: the text
     ``Mission: N Takeoff`` that ``AP_Mission::start_command`` sends and the log keeps as ``MSG``; the
@@ -182,7 +177,7 @@ def test_a_deconflicted_mission_leaves_the_ground_at_its_departure(copter, capsy
     vehicle_minus_ours = clock.time_unix_usec / 1e6 - clock.time_boot_ms / 1e3 + boot_minus_ours
     assert beat.base_mode & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED and beat.custom_mode == 3   # armed, AUTO
     assert current.seq >= 3 and position.relative_alt > 2000          # past both NAV_DELAYs, climbing (mm)
-    started, climbed = _takeoff_in_log(_log(copter.workdir), after_boot_s=utc_before + boot_minus_ours)
+    started, climbed = _takeoff_in_log(latest_log(copter.workdir), after_boot_s=utc_before + boot_minus_ours)
     error = started - boot_minus_ours - departure.timestamp()                 # on our clock
     climb = None if climbed is None else climbed - boot_minus_ours - departure.timestamp()
     with capsys.disabled():
@@ -190,7 +185,10 @@ def test_a_deconflicted_mission_leaves_the_ground_at_its_departure(copter, capsy
               f"its takeoff began {error:+.3f} s from the departure (the upload's report: {reported_late:+.3f} s); "
               f"first climb {climb if climb is None else f'{climb:+.3f} s'}")
     assert abs(vehicle_minus_ours) > 0.1                              # the clock was off: the offset path ran
-    assert abs(error) <= WITHIN_S and abs(reported_late) <= WITHIN_S
+    # never before its departure (to this test's own reading of the clocks: half its round trip), and no later
+    # than the start allows (its hold written for the latest the vehicle's clock may be, gateway.start)
+    assert -round_trip / 2 <= error <= StartTiming().clock_tolerance_s + round_trip / 2
+    assert 0 <= reported_late <= WITHIN_S
     # ArduCopter's own takeoff then spools its motors up and slews the throttle until it climbs
     # (MOT_SPOOL_TIME, TKOFF_SLEW_TIME: about 1 s on this frame), which the start cannot shorten
     assert climb is not None and 0 < climb <= WITHIN_S + TAKEOFF_RAMP_S

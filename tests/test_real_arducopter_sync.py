@@ -24,7 +24,7 @@ from datetime import datetime, timezone
 import pytest
 
 from _deconflict_fixtures import grid_data
-from _real_sitl import fly_sitl_script, real_copter, require_sitl
+from _real_sitl import fly_sitl_script, latest_log, mission_starts, real_copter, require_sitl
 from gateway.driver import Job, drive, transfer, wait_vehicle
 from gateway.link import Link
 from gateway.protocol import Upload
@@ -55,8 +55,12 @@ HELD_S, LATE_S = 20.0, 10.0
 #: s: the NAV_DELAY completes on the main loop's step after its time (``ModeAuto::verify_nav_delay``: 2.5 ms
 #: at 400 Hz), but MISSION_ITEM_REACHED carries no time: the monitor stamps it with the newest time_boot_ms
 #: heard, positions at 10 Hz, so up to their period early (and SYSTEM_TIME's boot ms is truncated: 1 ms);
-#: late only by the loop steps it may wait to be sent (one pending index per link). Flown: -0.001 to -0.091 s.
+#: late only by the loop steps it may wait to be sent (one pending index per link). Flown: -0.001 to -0.091 s,
+#: while the vehicle's own log (the next waypoint's start, to the microsecond) had it at or after the second.
 STAMP_EARLY_S, STAMP_LATE_S = 0.11, 0.02
+#: s: how far before the true UTC a boot time read through SYSTEM_TIME may be put (its time_boot_ms is read
+#: after its time_unix_usec, GCS_MAVLINK::send_system_time: microseconds; 1 ms allowed).
+READ_AFTER_S = 0.001
 #: How long the late copter must stay at its sync before the release (vehicle seconds).
 STAYS_S = 15.0
 #: m and m/s: at the waypoint and at rest (WPNAV_RADIUS is 2 m; a held copter drifts centimetres).
@@ -170,6 +174,12 @@ def test_a_copter_holds_at_its_sync_until_its_utc_time_then_flies_on(copter, net
     with monitor.lock:
         assert [s for s, ms in monitor.current_steps if ms > arrived_ms][:1] == [seq + 1]   # then the next waypoint
     _lands(monitor, mission.items[-1].seq, since)
+    # the vehicle's own account of when it went on: the next waypoint's start in its log, on its boot clock
+    # (ModeAuto::verify_nav_delay completes the delay, AP_Mission::start_command begins the next item)
+    began = [at for at, s, _ in mission_starts(latest_log(vehicle.workdir)) if s == seq + 1 and at * 1000 > since]
+    went_on = monitor.utc(began[0] * 1000) - until
+    print(f"its log: the waypoint after the sync began {went_on:+.4f} s from its UTC second")
+    assert -READ_AFTER_S <= went_on <= STAMP_LATE_S                # at or after its time, never before
 
 
 def test_a_copter_late_at_its_sync_waits_a_day_until_the_gateway_releases_it(copter, network):

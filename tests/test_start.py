@@ -13,7 +13,7 @@ from gateway.dialect import mavlink
 from gateway.errors import GatewayInputError
 from gateway.messages import (Address, CommandAck, CommandLong, Heartbeat, MissionCurrent, MissionItemReached,
                               StatusText, SystemTime, Timesync)
-from gateway.start import StartMission, StartResult, StartTiming
+from gateway.start import ClockReading, StartMission, StartResult, StartTiming, planned_offset
 from missions.items import Command, Flavour, Frame, MissionItem
 from missions.start import start_items
 from sitl_stubs.launch import Launch
@@ -41,8 +41,14 @@ def px4(**kw):
     return StartMission(T0, vehicle=VEHICLE, flavour=Flavour.PX4, **kw)
 
 
+#: s: the clock offset a hold is written for (gateway.start.planned_offset) when the vehicle's clock reads as
+#: ours to within a millisecond or two: its uncertainty and the margin, so that it is never left early.
+WRITTEN_S = StartTiming().clock_margin_s + 0.002
+
+
 def ardupilot(**kw):
-    return StartMission(T0, vehicle=VEHICLE, flavour=Flavour.ARDUPILOT, delay_seq=1, **kw)
+    return StartMission(T0, vehicle=VEHICLE, flavour=Flavour.ARDUPILOT, delay_seq=1,
+                        **{"clock_offset_s": WRITTEN_S, **kw})
 
 
 def _commands(out, command):
@@ -158,14 +164,15 @@ def test_a_missed_start_says_how_far_the_departure_is_in_words_that_fit():
 
 def test_ardupilot_start_never_reaches_the_vehicle_after_its_whole_departure_second():
     """The first NAV_DELAY waits until the departure's whole second, and a day for a second past:
-    with a departure at x.9 s the last start goes out a clock tolerance and a reply before x.0."""
+    with a departure at x.9 s the last start goes out a clock tolerance and a reply before x.0 (the
+    hold written for our clock, the vehicle's 0.1 s behind: it would leave 0.1 s late, never early)."""
     departure = T0 + 0.9
     timing = StartTiming(arm_lead_s=3.0, reply_s=0.5, clock_tolerance_s=0.5)
     late = StartMission(departure, vehicle=VEHICLE, flavour=Flavour.ARDUPILOT, delay_seq=1, timing=timing)
     assert late.start(T0 - 0.9) == [] and late.outcome.result is StartResult.MISSED   # x.9 - 0.5 would be too late
     slow = StartMission(departure, vehicle=VEHICLE, flavour=Flavour.ARDUPILOT, delay_seq=1, timing=timing)
     _started(slow, T0 - 10)
-    slow.receive(VEHICLE, _time(T0 - 3.5), T0 - 3.5)
+    slow.receive(VEHICLE, _time(T0 - 3.6), T0 - 3.5)
     assert _until_armed(slow)[0] == pytest.approx(T0 - 2.1)
     [disarm] = slow.receive(VEHICLE, _ack(ARM), T0 - 0.95)                       # armed too late to start
     assert (disarm.command, disarm.param1, disarm.param2) == (ARM, 0.0, 0.0)
@@ -297,42 +304,63 @@ def _mission(flavour, takeoff=True, *, offset=0.0):
     return tuple(item.with_seq(i) for i, item in enumerate(items))
 
 
+#: s: what the start measures a fake-clock vehicle's offset to (_Air: 10 ms each way, half the round trip and
+#: SYSTEM_TIME's millisecond), and the offset the gateway writes a hold for on a clock ``offset`` s from ours.
+MEASURED_S = 0.011
+
+
+def _written(offset):
+    return planned_offset(ClockReading(offset, MEASURED_S, 2 * MEASURED_S, True))
+
+
 @pytest.mark.parametrize("flavour", [Flavour.ARDUPILOT, Flavour.PX4])
 def test_machine_and_simulated_firmware_agree_on_a_fake_clock(flavour):
     """The machine against sitl_stubs.launch, both driven by one fake clock (no sockets): the vehicle
-    leaves at its departure, and the machine sees it."""
-    launch, start, departure = _fly(flavour, _mission(flavour))
+    leaves at its departure, never before, and the machine sees it."""
+    written = _written(0.0) if flavour is Flavour.ARDUPILOT else 0.0
+    launch, start, departure = _fly(flavour, _mission(flavour, offset=written), written_for=written)
     assert start.outcome.result is StartResult.STARTED, start.outcome.message
-    # ArduPilot on its own clock, to the millisecond; PX4 when MISSION_START reaches it (10 ms on)
-    assert launch.departure.utc == pytest.approx(departure + (flavour is Flavour.PX4) * 0.01, abs=0.002)
-    assert 0 <= start.outcome.late_s <= 0.03 and start.outcome.disarmed is None and launch.armed
+    # ArduPilot on its own clock when its hold, written for the latest its clock may be, ends: after that
+    # time (rounded up to the ms), by up to 2 ms (verify_nav_delay); PX4 when MISSION_START reaches it (10 ms on)
+    late = launch.departure.utc - departure
+    if flavour is Flavour.ARDUPILOT:
+        assert written < late <= written + 0.003
+    else:
+        assert late == pytest.approx(0.01, abs=0.002)
+    assert 0 <= start.outcome.late_s <= written + 0.03 and start.outcome.disarmed is None and launch.armed
 
 
 def test_a_vehicle_whose_start_fails_after_arming_is_left_disarmed():
-    launch, start, _ = _fly(Flavour.ARDUPILOT, _mission(Flavour.ARDUPILOT, takeoff=False))
+    launch, start, _ = _fly(Flavour.ARDUPILOT, _mission(Flavour.ARDUPILOT, takeoff=False, offset=_written(0.0)),
+                            written_for=_written(0.0))
     assert start.outcome.result is StartResult.REFUSED and "Missing Takeoff Cmd" in start.outcome.message
     assert start.outcome.disarmed is True and not launch.armed and launch.departure is None
 
 
 def test_a_vehicle_clock_most_of_a_second_off_leaves_at_our_departure():
     """An ArduCopter SITL's clock ran 0.87 s behind ours: the NAV_DELAY written in its time (the departure
-    plus its offset) makes it leave at our departure; the start measured the same offset before arming
-    (TIMESYNC against SYSTEM_TIME: to half a round trip) and saw the departure from MISSION_ITEM_REACHED
-    at once, not at the next 1 Hz MISSION_CURRENT."""
+    plus its offset, its uncertainty and the margin) makes it leave at our departure, never before, late by
+    what was added; the start measured the same offset before arming (TIMESYNC against SYSTEM_TIME: to
+    half a round trip) and saw the departure from MISSION_ITEM_REACHED at once, not at the next 1 Hz
+    MISSION_CURRENT."""
     offset = -0.87
-    launch, start, departure = _fly(Flavour.ARDUPILOT, _mission(Flavour.ARDUPILOT, offset=offset), offset=offset,
-                                    written_for=offset)
+    written = _written(offset)
+    launch, start, departure = _fly(Flavour.ARDUPILOT, _mission(Flavour.ARDUPILOT, offset=written), offset=offset,
+                                    written_for=written)
     assert start.outcome.result is StartResult.STARTED, start.outcome.message
-    assert launch.departure.at == pytest.approx(departure, abs=0.002)          # on the true (our) clock
-    assert launch.departure.utc == pytest.approx(departure + offset, abs=0.002)   # on its own
+    added = written - offset                                                    # the uncertainty and the margin
+    assert added < launch.departure.at - departure <= added + 0.003             # on the true (our) clock
+    assert added < launch.departure.utc - offset - departure <= added + 0.003    # on its own
     clock = start.outcome.clock
     assert clock.offset_s == pytest.approx(offset, abs=0.002) and clock.uncertainty_s == pytest.approx(0.011)
-    assert clock.round_trip_s == pytest.approx(0.02) and 0 <= start.outcome.late_s <= 0.012
+    assert clock.round_trip_s == pytest.approx(0.02) and added <= start.outcome.late_s <= added + 0.013
 
 
 @pytest.mark.parametrize("offset, written_for, words", [
-    (-0.87, 0.0, "it would leave 0.87 s late (more than 0.5 s); not armed: upload the mission again"),
-    (0.6, 0.0, "it would leave 0.60 s early"),
+    (-0.87, 0.0, "it could leave up to 0.88 s late (more than 0.5 s); not armed: upload the mission again"),
+    (0.6, 0.0, "it could leave up to 0.61"),
+    # written for the measured offset alone: it could leave as early as the measurement is uncertain
+    (-0.5, -0.5, "it could leave up to 0.011 s before its departure"),
     (7.0, 7.0, "beyond 5 s: one of the clocks is wrong; not armed")])
 def test_a_vehicle_clock_off_from_what_its_mission_was_written_for_is_not_armed(offset, written_for, words):
     launch, start, _ = _fly(Flavour.ARDUPILOT, _mission(Flavour.ARDUPILOT, offset=written_for), offset=offset,
@@ -345,10 +373,13 @@ def test_a_vehicle_clock_off_from_what_its_mission_was_written_for_is_not_armed(
 def test_the_start_waits_for_a_utc_time_until_its_arming_moment(utc_from, result):
     """A vehicle whose GPS gives it a time late (SYSTEM_TIME 0 until then): started when the time comes
     before its arming moment (T0 - 3.25 here), refused at that moment otherwise, never armed."""
-    launch, start, departure = _fly(Flavour.ARDUPILOT, _mission(Flavour.ARDUPILOT), utc_from=utc_from)
+    # no UTC time at the upload: the hold written for our clock, and the margin (gateway.start.planned_offset)
+    written = planned_offset(ClockReading(None))
+    launch, start, departure = _fly(Flavour.ARDUPILOT, _mission(Flavour.ARDUPILOT, offset=written),
+                                    utc_from=utc_from, written_for=written)
     assert start.outcome.result is result, start.outcome.message
     if result is StartResult.STARTED:
-        assert launch.departure.utc == pytest.approx(departure, abs=0.002)
+        assert written < launch.departure.utc - departure <= written + 0.003
     else:
         assert "no UTC time from the vehicle by its arming moment (its SYSTEM_TIME says 0: no GPS time yet)" \
             in start.outcome.message and not launch.armed
@@ -358,7 +389,7 @@ def test_the_start_asks_for_what_it_reads_and_the_firmware_sends_nothing_else():
     """SYSTEM_TIME once (REQUEST_MESSAGE), then SYSTEM_TIME and MISSION_CURRENT at 1 Hz
     (SET_MESSAGE_INTERVAL), one request at a time: the fake firmware of _fly sends nothing unasked but
     heartbeats (an ArduCopter's way), and the start needed nothing more."""
-    air = _Air(Flavour.ARDUPILOT, _mission(Flavour.ARDUPILOT))
+    air = _Air(Flavour.ARDUPILOT, _mission(Flavour.ARDUPILOT, offset=_written(0.0)), written_for=_written(0.0))
     air.run()
     asks = [(t, m.command, int(m.param1), m.param2) for t, m in air.sent
             if isinstance(m, CommandLong) and m.command in (mavlink.MAV_CMD_REQUEST_MESSAGE,
@@ -574,19 +605,22 @@ def test_the_offset_a_mission_is_written_for_and_the_refusal_beyond_the_bound():
     from missions.start import held_departure, ms_of_day
 
     timing = StartTiming()
-    assert planned_offset(ClockReading(None)) == 0.0                      # no UTC yet: our clock
-    assert planned_offset(ClockReading(0.004, 0.006, 0.01, True)) == 0.0   # within its measurement
-    assert planned_offset(ClockReading(-0.87, 0.003, 0.004, True)) == -0.87
+    margin = timing.clock_margin_s
+    # the latest the vehicle's clock may be, and the margin: no UTC yet, our clock
+    assert planned_offset(ClockReading(None)) == margin
+    assert planned_offset(ClockReading(0.004, 0.006, 0.01, True)) == pytest.approx(0.010 + margin)
+    assert planned_offset(ClockReading(-0.87, 0.003, 0.004, True)) == pytest.approx(-0.867 + margin)
     departure = datetime(2026, 12, 16, 17, 0, 30, tzinfo=timezone.utc)
     takeoff = MissionItem(seq=0, frame=Frame.GLOBAL_RELATIVE_ALT_INT, command=Command.NAV_TAKEOFF, z=30.0)
     mission = Mission.assemble([*start_items(departure), takeoff], home=Home(21.8, -102.3, 1880.0),
                                flavour=Flavour.ARDUPILOT)
     moved, offset, note = on_vehicle_clock("d1", mission, departure, ClockReading(-0.87, 0.003, 0.004, True), timing)
-    assert offset == -0.87 and "its NAV_DELAY is written on its clock" in note
-    assert held_departure(moved).departure_ms == ms_of_day(departure) - 870      # two items now: 17:00:29 + 0.130 s
+    assert offset == pytest.approx(-0.767) and "its NAV_DELAY is written on its clock, for -0.767 s" in note
+    assert held_departure(moved).departure_ms == ms_of_day(departure) - 767      # two items now: 17:00:29 + 0.233 s
     assert [i.command for i in moved.real_items] == [Command.NAV_DELAY, Command.NAV_DELAY, Command.NAV_TAKEOFF]
-    same, offset, note = on_vehicle_clock("d1", mission, None, ClockReading(None, heard_time=True), timing)
-    assert same is mission and offset == 0.0 and note.startswith("no UTC time from the vehicle yet")
+    later, offset, note = on_vehicle_clock("d1", mission, None, ClockReading(None, heard_time=True), timing)
+    assert offset == margin and note.startswith("no UTC time from the vehicle yet: its NAV_DELAY is written on our")
+    assert held_departure(later).departure_ms == ms_of_day(departure) + 100      # its own items, the margin on
     with pytest.raises(TransferFailed, match="beyond 5 s, one of the clocks is wrong; not uploaded") as failed:
         on_vehicle_clock("d1", mission, departure, ClockReading(-18.0, 0.003, 0.004, True), timing)
     assert failed.value.result is StartResult.CLOCK_OFFSET
