@@ -261,6 +261,8 @@ class StartOutcome:
     disarmed: bool | None = None
     #: The vehicle's clock as measured at the arming moment (ArduPilot), or None.
     clock: ClockReading | None = None
+    #: The clock offset its NAV_DELAY was written for (ArduPilot: :func:`planned_offset`; 0 for the others).
+    clock_offset_s: float = 0.0
 
     @property
     def late_s(self) -> float | None:
@@ -753,6 +755,6 @@ class StartMission:
     def _end(self, result: StartResult, message: str, departed: float | None = None, *,
              disarmed: bool | None = None) -> list[Message]:
         self.outcome = StartOutcome(result, message, self.departure_utc, departed, self._retries, disarmed,
-                                    self._clock)
+                                    self._clock, self.clock_offset_s)
         self._deadline = None
         return []

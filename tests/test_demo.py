@@ -16,6 +16,7 @@ from datetime import datetime
 
 from _conflict_counter import count_conflicts
 from _deconflict_fixtures import counter_flights
+from gateway.start import StartTiming
 from gateway.verify import compare
 from missions.items import Command
 from missions.start import departure_instant, held_departure, ms_of_day, shifted
@@ -152,7 +153,9 @@ def assert_deconfliction_part(out_dir, fleet, out, *, flights):
             on_board = held_departure(mission_from_vehicle({MissionType.MISSION: stored}, flavour))
             shift_s = ((on_board.departure_ms - held_departure(mission).departure_ms + 43_200_000) % 86_400_000
                        - 43_200_000) / 1000
-            assert abs(shift_s) < 0.05, shift_s                        # a simulated clock a few ms off ours
+            # written for the latest the clock may be (gateway.start.planned_offset): the margin on top of a
+            # simulated clock a few ms off ours and its measurement's uncertainty
+            assert abs(shift_s - StartTiming().clock_margin_s) < 0.05, shift_s
             assert_stored_equals(stored, shifted(mission, shift_s).items if shift_s else mission.items, flavour=flavour)
         else:
             assert_stored_equals(stored, mission.items, flavour=flavour)

@@ -66,8 +66,10 @@ def test_the_new_departure_reached_the_vehicle_and_it_left_then(flown):
         until, fraction = delays[-2:]
         assert until.param1 == -1 and 0 < fraction.param1 < 1
         held = until.param2 * 3600 + until.param3 * 60 + until.param4 + fraction.param1
-        # on the vehicle's clock: the departure plus its offset from ours, as measured (milliseconds here)
-        when = datetime.fromtimestamp(start + new + report.start.clock.offset_s, timezone.utc)
+        # on the vehicle's clock: the departure plus the offset written for (the latest its clock may be, as
+        # measured: milliseconds here, and the margin), which the arming moment's reading does not exceed
+        assert report.start.clock.offset_s + report.start.clock.uncertainty_s <= report.start.clock_offset_s
+        when = datetime.fromtimestamp(start + new + report.start.clock_offset_s, timezone.utc)
         assert held == pytest.approx(when.hour * 3600 + when.minute * 60 + when.second + when.microsecond / 1e6,
                                      abs=0.01)
     else:

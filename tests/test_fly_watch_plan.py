@@ -41,4 +41,5 @@ def test_the_legs_end_at_the_seqs_of_the_mission_as_uploaded():
     [watch] = list(then(target, info, report, 0.0))
     waypoints = [i.seq for i in theirs.items if i.command in (Command.NAV_WAYPOINT, Command.NAV_LAND)]
     legs = [leg.seq for leg in watch.plan.legs]
-    assert legs[0] == takeoff[1] and set(legs[1:]) <= set(waypoints) and None not in legs, (legs, waypoints)
+    above = min(seq for seq in waypoints if seq > takeoff[1])                  # the takeoff leg ends on top
+    assert legs[0] == above and set(legs[1:]) <= set(waypoints) and None not in legs, (legs, waypoints)

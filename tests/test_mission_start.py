@@ -72,11 +72,12 @@ def test_ardupilot_holds_the_takeoff_until_its_utc_second():
     assert _arm(launch, 0.0)[0] == mavlink.MAV_RESULT_ACCEPTED
     result, messages = _start(launch, 0.0)
     assert result == mavlink.MAV_RESULT_ACCEPTED and messages[0].text == "Delaying 6 sec"
-    assert (launch.seq, launch.departure) == (1, None) and launch.next_deadline() == 6.0
-    assert launch.on_timeout(5.9) == [] and launch.departure is None
-    clock["utc"] += 6
-    launch.on_timeout(6.0)
-    assert launch.seq == 2 and launch.departure.at == 6.0 and launch.next_deadline() is None
+    # verify_nav_delay: done at the first millis() more than the 6000 ms after the one it began on (0)
+    assert (launch.seq, launch.departure) == (1, None) and launch.next_deadline() == pytest.approx(6.001)
+    assert launch.on_timeout(6.0) == [] and launch.departure is None
+    clock["utc"] += 6.001
+    launch.on_timeout(6.001)
+    assert launch.seq == 2 and launch.departure.at == 6.001 and launch.next_deadline() is None
 
 
 def test_armed_on_the_ground_a_vehicle_disarms_itself_after_10_s_even_in_its_nav_delay():
@@ -91,8 +92,9 @@ def test_armed_on_the_ground_a_vehicle_disarms_itself_after_10_s_even_in_its_nav
     texts = launch.on_timeout(10.0)
     assert not launch.armed and launch.departure is None
     assert launch.running and launch.seq == 1 and [t.text for t in texts] == ["Delaying 22 sec"]
-    assert launch.next_deadline() == 32.0            # its clock read first at 2.0: 17:00:30 waited for again
-    launch.on_timeout(32.0)
+    # its clock read first at 2.0: 17:00:30 waited for again, done on the millisecond after it
+    assert launch.next_deadline() == pytest.approx(32.001)
+    launch.on_timeout(launch.next_deadline())
     assert launch.seq == 2 and launch.departure is None and not launch.armed and launch.flight is None
 
 
@@ -118,9 +120,9 @@ def test_ardupilot_disarmed_in_its_nav_delay_runs_its_mission_again_disarmed_and
     result, texts = _disarm(launch, 2.0)
     assert result == mavlink.MAV_RESULT_ACCEPTED and not launch.armed
     assert launch.running and launch.seq == 1 and [t.text for t in texts] == ["Delaying 4 sec"]
-    assert launch.next_deadline() == 6.0                                # the same second: 17:00:30
-    clock["utc"] += 4
-    launch.on_timeout(6.0)
+    assert launch.next_deadline() == pytest.approx(6.001)               # the same second: 17:00:30, and a tick
+    clock["utc"] += 4.001
+    launch.on_timeout(launch.next_deadline())
     assert launch.seq == 2 and launch.departure is None and not launch.armed and launch.flight is None
 
 
@@ -153,8 +155,9 @@ def test_ardupilot_without_a_clock_does_not_wait_and_refuses_auto_without_takeof
     launch = Launch(Flavour.ARDUPILOT, lambda: stored, None)
     _arm(launch, 5.0)
     assert _start(launch, 5.0)[1][0].text == "Delaying 0 sec"        # AP_RTC has no time: get_time_utc is 0
-    launch.on_timeout(5.0)
-    assert launch.departure.at == 5.0 and launch.departure.utc is None
+    assert launch.next_deadline() == pytest.approx(5.001)           # verify_nav_delay: the next millisecond
+    launch.on_timeout(launch.next_deadline())
+    assert launch.departure.at == pytest.approx(5.001) and launch.departure.utc is None
     no_takeoff = _items(Command.NAV_WAYPOINT, Command.NAV_DELAY, Command.NAV_WAYPOINT)
     armed = Launch(Flavour.ARDUPILOT, lambda: no_takeoff, None)
     _arm(armed, 0.0)
@@ -262,8 +265,8 @@ def test_timesync_is_answered_with_the_boot_clock_and_reached_items_are_reported
     vehicle = Launch(Flavour.ARDUPILOT, lambda: stored, lambda: clock["utc"])
     _arm(vehicle, 0.0)
     _start(vehicle, 0.0)
-    clock["utc"] += 2
-    assert vehicle.on_timeout(2.0) == [MissionItemReached(1)] and vehicle.departure.at == 2.0
+    clock["utc"] += 2.001
+    assert vehicle.on_timeout(2.001) == [MissionItemReached(1)] and vehicle.departure.at == 2.001
 
 
 def test_its_utc_is_its_own_clock_plus_a_shift_so_a_late_read_changes_nothing():

@@ -122,9 +122,16 @@ def test_each_leg_ends_at_its_mission_item_and_is_timed_by_its_placement(fleet):
             assert window.exit_modal == pytest.approx(START.timestamp() + times[k][1].modal + hover)
             assert window.exit[0] <= window.exit_modal <= window.exit[1]
             item = items[window.seq]
-            wanted = {"takeoff": Command.NAV_TAKEOFF, "landing": Command.NAV_LAND}.get(window.kind, Command.NAV_WAYPOINT)
+            # the takeoff leg ends at the waypoint straight above the origin after NAV_TAKEOFF: its flight time
+            # runs to it (planner.flight.flown: the takeoff's climb and that waypoint's)
+            wanted = {"landing": Command.NAV_LAND}.get(window.kind, Command.NAV_WAYPOINT)
             assert item.command == wanted
-            if wanted is Command.NAV_WAYPOINT:
+            if window.kind == "takeoff":
+                before = [i for i in mission.items if i.seq < item.seq and i.command in (Command.NAV_TAKEOFF,
+                                                                                        Command.NAV_WAYPOINT)]
+                assert before[-1].command == Command.NAV_TAKEOFF and (item.x, item.y) == (before[-1].x, before[-1].y)
+                assert item.z == pytest.approx(leg.altitude_to_m)
+            elif wanted is Command.NAV_WAYPOINT:
                 lat, lon = leg.track[-1]
                 _, _, apart = GEOD.inv(lon, lat, item.y / 1e7, item.x / 1e7)
                 assert apart <= ITEM_MATCH_M

@@ -1,6 +1,7 @@
 """A 4-D plan as the monitor checks it (missions.plan4d): which mission item ends each leg, and what is inside a volume.
 
-Which item: the one at the leg's head, in altitude too.
+Which item: the one at the leg's head, in altitude too; for the takeoff, the waypoint straight above the
+origin that follows it.
 
 A connector climbs on the spot: its foot and its head have the same latitude and longitude, so the
 waypoint at its foot (the end of the leg before) must not be taken for its end. Taken for it, the
@@ -36,7 +37,23 @@ def test_a_connector_at_the_origin_ends_at_the_waypoint_on_top_not_at_its_foot()
              _item(2, Command.NAV_WAYPOINT, ORIGIN, 250.0), _item(3, Command.NAV_WAYPOINT, EAST, 250.0),
              _item(4, Command.NAV_LAND, EAST, 0.0))
     mission = Mission(items, Home(*ORIGIN, 1880.0), Flavour.PX4)
-    assert _leg_items(legs, mission) == [0, 2, 3, 4]
+    # the takeoff ends at the waypoint on top of its climb (its flight time runs to it), the connector at the
+    # waypoint on top of its own
+    assert _leg_items(legs, mission) == [1, 2, 3, 4]
+
+
+def test_the_takeoff_ends_at_the_waypoint_above_the_origin_after_it_or_at_itself_without_one():
+    """planner.flight.flown times the takeoff leg to the first waypoint straight above the origin: NAV_TAKEOFF
+    completes a few centimetres short, and ArduCopter reports it with the DO_CHANGE_SPEED after it, a second
+    before that waypoint (seen in zsp demo: three ArduPilot flights "early" by 13-17 ms as the takeoff ended)."""
+    legs = [_leg("takeoff", [ORIGIN], 0.0, 100.0), _leg("airway", [ORIGIN, EAST], 100.0, 100.0),
+            _leg("landing", [EAST], 100.0, 0.0)]
+    speed = MissionItem(seq=1, frame=Frame.MISSION, command=Command.DO_CHANGE_SPEED, param2=10.0)
+    items = (_item(0, Command.NAV_TAKEOFF, ORIGIN, 100.0), speed, _item(2, Command.NAV_WAYPOINT, ORIGIN, 100.0),
+             _item(3, Command.NAV_WAYPOINT, EAST, 100.0), _item(4, Command.NAV_LAND, EAST, 0.0))
+    assert _leg_items(legs, Mission(items, Home(*ORIGIN, 1880.0), Flavour.ARDUPILOT)) == [2, 3, 4]
+    straight = (items[0], speed, *(item.with_seq(item.seq - 1) for item in items[3:]))   # none above the origin
+    assert _leg_items(legs, Mission(straight, Home(*ORIGIN, 1880.0), Flavour.ARDUPILOT)) == [0, 2, 3]
 
 
 def test_a_vehicle_on_the_ground_is_inside_a_volume_whose_floor_is_the_ground():

@@ -203,27 +203,35 @@ def _ardupilot_mission(scenario, departure):
 
 
 
-def test_an_ardupilot_whose_clock_is_most_of_a_second_off_leaves_at_our_departure():
-    """A vehicle 0.87 s behind us (an ArduCopter SITL's GPS time was): its clock is read before the
-    upload (TIMESYNC and SYSTEM_TIME, asked for), the NAV_DELAY written in its time, and it leaves at our
-    departure, not 0.87 s late; the start, which streams nothing unasked, sees it go."""
+@pytest.mark.parametrize("offset", [-0.87, 0.4])
+def test_an_ardupilot_whose_clock_is_off_leaves_at_our_departure_never_before(offset):
+    """A vehicle 0.87 s behind us (an ArduCopter SITL's GPS time was), or 0.4 s ahead: its clock is read
+    before the upload (TIMESYNC and SYSTEM_TIME, asked for), the NAV_DELAY written in its time for the latest
+    it may be (the offset, its uncertainty and the margin), and it leaves at our departure, not 0.87 s late nor
+    0.4 s early, and never before it; the start, which streams nothing unasked, sees it go."""
     scenario = _scenario()
     departure = datetime.fromtimestamp(math.ceil(time.time() + LEAD_S), timezone.utc) + timedelta(seconds=0.25)
     mission = _ardupilot_mission(scenario, departure)
-    with Peer(ARDUPILOT, system_id=1, rtc=offset_clock(-0.87)) as peer:
-        [report] = upload_fleet([Target("ap", peer.url, 1, mission, departure=departure)],
-                                start_timing=StartTiming(arm_lead_s=2.0))
+    timing = StartTiming(arm_lead_s=2.0)
+    with Peer(ARDUPILOT, system_id=1, rtc=offset_clock(offset)) as peer:
+        [report] = upload_fleet([Target("ap", peer.url, 1, mission, departure=departure)], start_timing=timing)
         left, stored = peer.launch().departure, peer.stored()
     assert report.ok and report.start.result is StartResult.STARTED, report.error
     [note] = [note for note in report.notes if note.startswith("vehicle clock")]
-    assert note.endswith("its NAV_DELAY is written on its clock") and float(note.split()[2]) == pytest.approx(-0.87,
-                                                                                                             abs=0.01)
-    assert report.start.clock.offset_s == pytest.approx(-0.87, abs=0.01)
-    # it left at our departure: its own clock then read the departure less 0.87 s
-    assert 0 <= left.utc + 0.87 - departure.timestamp() < 0.05
-    held = held_departure(Mission(stored, mission.home, Flavour.ARDUPILOT)).departure_ms   # the offset as measured
-    assert abs(held - ms_of_day(departure_instant(departure - timedelta(seconds=0.87)))) <= 2
-    assert 0 <= report.start.late_s < 0.1                               # MISSION_ITEM_REACHED, at once
+    said = re.match(r"vehicle clock (\S+) s from ours \(±(\S+) s, TIMESYNC\): its NAV_DELAY is written on its "
+                    r"clock, for (\S+) s ", note)
+    measured, uncertainty, written = float(said[1]), float(said[2]), report.start.clock_offset_s
+    assert measured == pytest.approx(offset, abs=0.01) and float(said[3]) == pytest.approx(written, abs=0.0005)
+    assert written == pytest.approx(measured + uncertainty + timing.clock_margin_s, abs=0.001)
+    assert report.start.clock.offset_s == pytest.approx(offset, abs=0.01)
+    # held until the departure plus the offset written for, on its clock (to the ms, rounded up)
+    held = held_departure(Mission(stored, mission.home, Flavour.ARDUPILOT)).departure_ms
+    assert abs(held - ms_of_day(departure_instant(departure + timedelta(seconds=written)))) <= 1
+    # it left at or after our departure (its clock less its true offset), late by what was written on top of
+    # that offset and the firmware's 3 ms at most
+    late = left.utc - offset - departure.timestamp()
+    assert 0 <= late <= written - offset + 0.004 <= 2 * uncertainty + timing.clock_margin_s + 0.006
+    assert 0 <= report.start.late_s < late + 0.1                       # MISSION_ITEM_REACHED, at once
 
 
 def test_an_ardupilot_without_a_utc_time_is_not_armed_and_one_far_off_not_even_uploaded():

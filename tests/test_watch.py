@@ -160,11 +160,14 @@ def test_the_flight_is_watched_against_the_mission_as_uploaded():
     uploaded = shifted(built, 0.3)
     takeoff = {m: next(i.seq for i in m.items if i.command == Command.NAV_TAKEOFF) for m in (built, uploaded)}
     assert takeoff[uploaded] == takeoff[built] + 1
+    # the takeoff leg ends at the waypoint straight above the origin after NAV_TAKEOFF (missions.plan4d)
+    above = {m: next(i.seq for i in m.items if i.seq > takeoff[m] and i.command == Command.NAV_WAYPOINT)
+             for m in (built, uploaded)}
     report = DroneReport("a", "udpout:127.0.0.1:9", 1, mission=uploaded)
     then = watch_flights(scenario, START, placements, FleetWatch(), policy=Policy.ALERT, rate_hz=5.0)
     info = SimpleNamespace(address=VEHICLE, flavour=Flavour.ARDUPILOT, autopilot=None)
     (watch,) = then(Target("a", report.url, 1, built), info, report, 0.0)
-    assert watch.plan.legs[0].seq == takeoff[uploaded] and plans["a"].legs[0].seq == takeoff[built]
+    assert watch.plan.legs[0].seq == above[uploaded] and plans["a"].legs[0].seq == above[built]
     assert [leg.seq for leg in watch.plan.legs] == [seq + 1 for seq in (leg.seq for leg in plans["a"].legs)]
 
 
