@@ -24,9 +24,10 @@ The command rather than the older ``MISSION_SET_CURRENT`` message because it is 
 In AUTO that is all ArduCopter does (Plane alone also resumes a stopped mission, GCS_Mavlink.cpp);
 a vehicle the planned response took out of AUTO (:mod:`gateway.response`) is not released.
 
-The tolerance: a drone that reached its sync in time leaves at the sync's time on its clock, which may
-be off ours by ``StartTiming.clock_tolerance_s`` (0.5 s) more than its mission was written for, and
-says so in its next ``MISSION_CURRENT`` (5 Hz, :mod:`gateway.telemetry`); still at the sync
+The tolerance: a drone that reached its sync in time leaves at the sync's time on its clock, for which its
+mission was written as for the latest that clock may be (:func:`gateway.start.planned_offset`): at or after
+the sync's time on ours, by up to ``StartTiming.clock_tolerance_s`` (0.5 s), and says so in its next
+``MISSION_CURRENT`` (5 Hz, :mod:`gateway.telemetry`); still at the sync
 ``TOLERANCE_S`` (2 s) after its time, it has passed that time on its clock and waits for the next day.
 
 The command is sent again every ``reply_s`` (``confirmation`` counting up) until ``MISSION_CURRENT``

@@ -12,8 +12,8 @@ way differs per flavour (:mod:`missions.start` has the firmware sources):
   (:func:`planned_offset`: the measured offset plus its uncertainty and ``clock_margin_s``), so that it
   leaves at or after the departure, never before: the plan reserves the airspace for a start in
   ``[departure, departure + START_TOLERANCE_S]`` only (``zsp.deconfliction``). The firmware adds no
-  earliness of its own (:mod:`missions.start`: its hold ends after the time on its clock, by up to 2 ms
-  and a loop step). The start is told that offset (``clock_offset_s``) and measures the clock again
+  earliness of its own (:mod:`missions.start`: its hold ends after the time on its clock, by up to 3 ms
+  and the main loop's step). The start is told that offset (``clock_offset_s``) and measures the clock again
   before it arms.
   ``arm_lead_s`` before the departure it arms (``MAV_CMD_COMPONENT_ARM_DISARM``) and sends
   ``MAV_CMD_MISSION_START`` (ArduCopter switches to AUTO and runs the mission; the NAV_DELAY holds
@@ -63,8 +63,8 @@ its uncertainty above it: the vehicle could leave early) or that far behind it t
 leave more than ``clock_tolerance_s`` late is ``CLOCK_OFFSET`` too (upload it again). ArduPilot's clock
 only ever moves forward (``AP_RTC::set_utc_usec``: "can't allow time to go backwards"), and while
 disarmed it may take a newer GPS time; the ``clock_margin_s`` written into the hold lets a measurement
-at arming of a clock that did not move (its new uncertainty up to half the margin) pass. A start that begins late, with no SYSTEM_TIME heard at all, looks again every
-``_TIME_POLL_S`` while it is still time.
+at arming of a clock that did not move (its new uncertainty up to half the margin) pass. A start that
+begins late, with no SYSTEM_TIME heard at all, looks again every ``_TIME_POLL_S`` while it is still time.
 
 Never early: an ArduPilot seen leaving before its departure ends ``EARLY`` (its hold was written for
 a clock behind the vehicle's); a PX4's ``MISSION_START`` never goes out before it.

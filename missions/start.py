@@ -7,9 +7,12 @@ A deconflicted flight must leave at its planned departure, not when it is upload
   a second ``NAV_DELAY`` of the remaining fraction (param1 > 0, seconds). ArduCopter's
   ``ModeAuto::do_nav_delay`` (ArduCopter/mode_auto.cpp) takes a positive param1 as a relative delay
   (``seconds * 1000`` ms: ``Navigation_Delay_Command.seconds`` is a float, so milliseconds count)
-  and otherwise waits ``AP::rtc().get_time_utc(hour, min, sec, 0)`` ms, a whole-second time of day;
-  ``verify_nav_delay`` ends each once ``millis() - start > max``. Together they leave at the departure
-  rounded up to the millisecond, never before it. The items may come before the takeoff:
+  and otherwise waits ``AP::rtc().get_time_utc(hour, min, sec, 0)`` ms, a whole-second time of day
+  counted from the UTC time truncated to the ms (``get_system_clock_utc``); ``verify_nav_delay`` ends
+  each on the first ``millis()`` with ``millis() - start > max``. Together they leave after the departure
+  rounded up to the millisecond, by 0-2 ms after the second and 1 ms after the fraction's wait (the
+  truncations and the ``>``; then the main loop's step), never before it on the vehicle's clock. The
+  items may come before the takeoff:
   ``AP_Mission::is_takeoff_next`` skips ``NAV_DELAY`` when AUTO checks that a landed, armed copter's
   mission starts with a takeoff (the ArduPilot autotest ``NavDelayTakeoffAbsTime`` flies this). The
   vehicle's clock must be set: ``get_time_utc`` returns 0 without a time source (``AP_RTC``: GPS by
@@ -20,7 +23,8 @@ A deconflicted flight must leave at its planned departure, not when it is upload
   departure plus the vehicle clock's offset from ours. The builder writes the planned departure;
   :func:`retimed` (or :func:`shifted`, for a mission whose departure is known only from its items)
   writes it again for the offset :mod:`gateway.fleet` measures before the upload
-  (:class:`gateway.start.VehicleClock`), so the offset reaches the mission before it is uploaded.
+  (:class:`gateway.start.VehicleClock`), so the offset reaches the mission before it is uploaded: the
+  latest the vehicle's clock may be (:func:`gateway.start.planned_offset`), so that it never leaves early.
 * **PX4** and **generic**: ``NAV_CMD_DELAY`` is relative only (PX4
   src/modules/navigator/mission_block.cpp: the item is "reached" at once and waits ``params[0]``
   seconds; an absolute param1 of -1 would not wait at all), so the mission carries nothing and the

@@ -101,7 +101,7 @@ def _mission(network, monitor: Monitor, after_arrival_s: float):
     takeoff = next(i for i, item in enumerate(real) if item.command == Command.NAV_TAKEOFF)
     setup = FlightSetup(Flavour.ARDUPILOT, plain.home, SITL_DEFAULTS, lambda name, default: default)
     _, arrived, _ = flight_inputs(mission_route(real, takeoff, plain.home), setup, ARM_BEFORE_S, 0.0,
-                                  lambda item, at: 0)
+                                  lambda item, at: (0, 0.0))
     [arrival] = arrived.values()
     until = math.ceil(departure + arrival + after_arrival_s)
     mission = route_to_mission(network, found, flavour="ardupilot", settings=MissionSettings(),

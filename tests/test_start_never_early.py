@@ -8,6 +8,7 @@ clock may be (gateway.start.planned_offset). Two independent checks:
   stub's: ArduCopter/mode_auto.cpp ``do_nav_delay`` / ``verify_nav_delay``, libraries/AP_RTC/AP_RTC.cpp
   ``get_system_clock_utc`` / ``get_time_utc``; the float32 of a MAVLink param), for any true offset within
   the measurement: released at or after the departure on our clock, within the tolerance the start allows;
+* a PX4, started by the gateway's ``MISSION_START``, is never sent it before the departure;
 * the simulated ArduPilot (sitl_stubs.launch) releases its hold at or after the time on its clock, by at
   most what the firmware's ticks add (2 ms after the UTC second, 1 ms after the fraction's wait), whatever
   its boot and UTC clocks' fractions.
@@ -21,8 +22,8 @@ import numpy as np
 from hypothesis import given, settings, strategies as st
 
 from gateway.dialect import mavlink
-from gateway.messages import CommandLong
-from gateway.start import ClockReading, StartTiming, on_vehicle_clock
+from gateway.messages import Address, CommandLong
+from gateway.start import ClockReading, StartMission, StartTiming, on_vehicle_clock
 from missions.items import Command, Flavour, Frame, Home, Mission, MissionItem
 from missions.start import departure_instant, start_items
 from sitl_stubs.launch import Launch
@@ -103,3 +104,21 @@ def test_the_simulated_ardupilot_releases_its_hold_at_or_after_its_time_on_its_c
     held = departure_instant(departure).timestamp()
     # float seconds of a 2026 UTC time resolve to about 0.25 µs
     assert held - 1e-6 <= launch.departure.utc <= held + 0.003 + 1e-6, launch.departure.utc - held
+
+
+@settings(max_examples=200, deadline=None)
+@given(begun_s=st.floats(0.0, 60.0), pokes=st.lists(st.floats(0.0, 1.0), max_size=20))
+def test_a_px4_is_sent_its_mission_start_at_its_departure_never_before(begun_s, pokes):
+    """PX4's start is the gateway's MISSION_START, which arms it and takes off (Commander): not one goes out
+    before the departure, whenever the start began and however often it is woken before its deadline."""
+    departure = T0.timestamp()
+    start = StartMission(departure, vehicle=Address(7, 1), flavour=Flavour.PX4)
+    now = departure - begun_s
+    sent = [(now, m) for m in start.start(now)]
+    for poke in sorted(pokes):                                       # woken early: a driver's spurious timeouts
+        at = now + poke * (start.next_deadline() - now)
+        sent += [(at, m) for m in start.on_timeout(at)]
+    at = start.next_deadline()
+    sent += [(at, m) for m in start.on_timeout(at)]
+    starts = [t for t, m in sent if isinstance(m, CommandLong) and m.command == mavlink.MAV_CMD_MISSION_START]
+    assert starts[:1] == [departure] and all(t >= departure for t in starts)   # then its re-sends

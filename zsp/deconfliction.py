@@ -38,8 +38,9 @@ __all__ = ["deconflict_scenario", "given_routes", "planned_holds", "independent"
 
 
 #: How late a mission may start after its planned departure and stay inside its reservations (s): the
-#: gateway never starts one later (``gateway.start.StartTiming.late_s``), and an ArduPilot's NAV_DELAY
-#: items leave within milliseconds of it (:mod:`missions.start`).
+#: gateway never starts one later (``gateway.start.StartTiming.late_s``) nor earlier, and an ArduPilot's
+#: NAV_DELAY items, written for the latest its clock may be, leave at or after it and no later than
+#: ``StartTiming.clock_tolerance_s`` (:mod:`gateway.start`).
 START_TOLERANCE_S = 0.5
 
 #: The whole-graph search, ``auto``: up to :data:`GRAPH_FOR_ALL` drones (a fleet's MAVLink system ids)
