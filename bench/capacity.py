@@ -17,7 +17,8 @@ streets, columns and nearby pieces are left out), so a plan may place far fewer;
 target says the target needs a change of the model, not of the search. Solved with scipy's HiGHS.
 
 The demand and candidates are bench/deconflict.py's (the city, its Poisson demand, each flight's
-Dijkstra route on its three layers with ArduCopter's leg times); the bound is computed at the
+Dijkstra route on its three layers with ArduCopter's leg times; ``--heading-layers``: the layers by
+heading, each candidate then changing layer where its heading leaves a layer's sector); the bound is computed at the
 benchmark's α and, to compare, at α = 1 (modal times only: the passage is the clearance times alone),
 beside what ours places at the benchmark's α (the named baseline of the ratio).
 """
@@ -94,7 +95,9 @@ def main(argv: list[str] | None = None) -> int:
     network, requests = demand.network, demand.requests
     separation = Separation(args.horizontal, args.vertical)
     airspace = Airspace.of_network(network, separation)
-    report: dict = {"flights": len(requests), "window_min": args.window, "seed": args.seed, "alpha": args.alpha}
+    report: dict = {"flights": len(requests), "window_min": args.window, "seed": args.seed, "alpha": args.alpha,
+                    "layering": {"by": "heading", "offset_deg": args.heading_offset} if args.heading_layers
+                    else {"by": "drone"}}
     for level in (args.alpha, 1.0):
         report[f"bound_alpha_{level:g}"] = result = bound(requests, airspace, level)
         print(f"bound at alpha {level:g}: {json.dumps(result)}", flush=True)

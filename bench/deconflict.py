@@ -2,7 +2,8 @@
 
 Run serially (``python bench/deconflict.py``); the last line of output is one JSON object.
 
-1. Demand: ``planner.demand.generate_demand`` on the bundled ``city`` (3 layers), ``--flights`` over
+1. Demand: ``planner.demand.generate_demand`` on the bundled ``city`` (3 layers; ``--heading-layers``: each
+   layer carries the arcs of one 120-degree sector of headings, planner.airspace.headings), ``--flights`` over
    ``--window`` minutes (Poisson departures, ends at least ``--min-distance`` m apart, departure window
    of ``--max-delay`` s, priority classes 1 % emergency, 9 % medical, 90 % delivery).
 2. Candidates: each flight's GMIR Dijkstra route on its layer and on the two other layers (``--pareto``
@@ -59,7 +60,7 @@ from planner.deconflict.requests import Window, flight_model_durations, flight_r
 from planner.flight.flown import mission_times  # noqa: E402
 from planner.demand import DEFAULT_CLASSES, generate_demand  # noqa: E402
 from planner.planning import plan  # noqa: E402
-from planner.scenario import Drone, Scenario  # noqa: E402
+from planner.scenario import Drone, Scenario, ScenarioDocument, read_scenario_document  # noqa: E402
 from zsp.scenario import load_scenario  # noqa: E402
 
 #: The ground under the city's intents (m AMSL): Aguascalientes' valley floor, one height for every node.
@@ -136,6 +137,22 @@ def demand_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--pareto", action="store_true")
     parser.add_argument("--constant-speed", action="store_true",
                         help="leg times of the constant-speed model instead of ArduCopter's (planner.flight.flown)")
+    parser.add_argument("--heading-layers", action="store_true",
+                        help='the city with heading layers ("layering": {"by": "heading"}: each layer carries the '
+                             "arcs of one 120-degree sector of headings) instead of every arc on every layer")
+    parser.add_argument("--heading-offset", type=float, default=40.0,
+                        help="where the first sector starts, degrees from north (default 40: the city's grid runs "
+                             "about 355, 85, 175 and 265 degrees, each then 15 degrees or more inside its sector)")
+
+
+def city_scenario(heading_offset_deg: float | None = None):
+    """The bundled city, with heading layers from ``heading_offset_deg`` when given (its file's own
+    layering otherwise)."""
+    document = read_scenario_document("city")
+    if heading_offset_deg is not None:
+        document = ScenarioDocument({**document.data, "layering": {"by": "heading", "offset_deg": heading_offset_deg}},
+                                    document.source, document.base_dir)
+    return load_scenario(document)
 
 
 class CityDemand(NamedTuple):
@@ -151,7 +168,8 @@ def city_requests(args: argparse.Namespace, report: dict | None = None, *, resyn
     """The city's demand and its flight requests with their candidates (module docstring, 1-2), and with
     ``resync`` the same requests with their sync points (6); the times taken go into ``report``."""
     report = {} if report is None else report
-    scenario = load_scenario("city")
+    scenario = city_scenario(args.heading_offset if args.heading_layers else None)
+    report["layering"] = {"by": "heading", "offset_deg": args.heading_offset} if args.heading_layers else {"by": "drone"}
     network = scenario.network
     t = time.perf_counter()
     flights = generate_demand(network, args.flights, args.window * 60, seed=args.seed,

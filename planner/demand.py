@@ -1,7 +1,8 @@
 """Random flight demand over a network, in the spirit of the Metropolis 2 scenarios.
 
 :func:`generate_demand` draws ``n`` flights: origin and destination open nodes of one layer, at least
-``min_distance_m`` apart (geodesic) and joined by an open path (origins with no such destination are
+``min_distance_m`` apart (geodesic) and joined by an open path (through any layer: with heading layers
+one layer alone joins few nodes) (origins with no such destination are
 never drawn); departures a Poisson process over the
 window (given ``n`` arrivals, their times are ``n`` sorted uniform draws, which is exactly a Poisson
 process conditioned on its count); priorities drawn from class shares. The same seed and network give
@@ -63,11 +64,11 @@ def generate_demand(network, n: int, window_s: float, *, seed: int = 0, min_dist
     graph = network.graph
     open_graph = nx.DiGraph(
         (u, v) for u, v, d in graph.edges(data=True)
-        if u[0] == layer and v[0] == layer and not d.get("closed")
-        and not graph.nodes[u].get("closed") and not graph.nodes[v].get("closed"))
-    if open_graph.number_of_nodes() < 2:
-        raise ScenarioError(f"demand: layer {layer!r} has fewer than two open nodes joined by an arc")
-    component = sorted(max(nx.strongly_connected_components(open_graph), key=len), key=str)
+        if not d.get("closed") and not graph.nodes[u].get("closed") and not graph.nodes[v].get("closed"))
+    components = [[node for node in part if node[0] == layer] for part in nx.strongly_connected_components(open_graph)]
+    component = sorted(max(components, key=len, default=[]), key=str)
+    if len(component) < 2:
+        raise ScenarioError(f"demand: layer {layer!r} has fewer than two open nodes joined by a path")
     lat = np.array([graph.nodes[node]["lat"] for node in component])
     lon = np.array([graph.nodes[node]["lon"] for node in component])
     rng = np.random.default_rng(seed)

@@ -12,7 +12,7 @@ import re
 from planner.fields import COST_MAX, Bound
 
 __all__ = ["LAYER_ALTITUDE", "LAYER_SEPARATION_M", "ARC_LENGTH", "COST_MAX", "RATE", "SPREAD_ALPHA",
-           "SPREAD_BETA", "SEED_MAX", "VOLUME_ALTITUDE", "GROUND_CLEARANCE_M", "PLAN_TIME", "START_YEARS", "DRONE_ID", "drone_id_problem"]
+           "SPREAD_BETA", "SEED_MAX", "HEADING_OFFSET", "VOLUME_ALTITUDE", "GROUND_CLEARANCE_M", "PLAN_TIME", "START_YEARS", "DRONE_ID", "drone_id_problem"]
 
 #: A layer's altitude (above home, or AMSL with ``altitude_reference: amsl``): above the ground,
 #: below the highest ground on Earth plus a small drone's ceiling.
@@ -26,6 +26,8 @@ RATE = Bound(0.0, 1000.0, "m per m")
 #: Spread factors of the uncertainty models (alpha above 1 gives negative lower bounds).
 SPREAD_ALPHA = Bound(0.0, 1.0, "of the length")
 SPREAD_BETA = Bound(0.0, 10.0, "of the length")
+#: Where heading layers' first sector starts, clockwise from north (360 is north again).
+HEADING_OFFSET = Bound(0.0, 360.0, "degrees")
 #: numpy seeds take any integer; a JSON integer above 2**63 - 1 is not portable.
 SEED_MAX = 2**63 - 1
 #: A no-fly volume's floor and ceiling above home.

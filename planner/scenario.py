@@ -22,12 +22,14 @@ import networkx as nx
 
 from planner.airspace.areas import Area, area_closures, read_areas
 from planner.catalog import scenario_path
-from planner.airspace.connectors import parse_connector_rule, rule_connectors
+from planner.airspace.connectors import ConnectorRule, parse_connector_rule, rule_connectors
+from planner.airspace.headings import LAYERINGS, HeadingLayers, heading_connectors, sector_layers
 from planner.flight.aircraft import BUNDLED, DEFAULT_AIRCRAFT, Aircraft
 from planner.errors import ScenarioError, StreetDataError
 from planner.fields import FieldReader, is_number, join, show
 from planner.airspace.geo import geodesic_length
-from planner.limits import ARC_LENGTH, LAYER_ALTITUDE, LAYER_SEPARATION_M, SEED_MAX, SPREAD_BETA, drone_id_problem
+from planner.limits import (ARC_LENGTH, HEADING_OFFSET, LAYER_ALTITUDE, LAYER_SEPARATION_M, SEED_MAX, SPREAD_BETA,
+                            drone_id_problem)
 from planner.flight.model import Wind
 from planner.flight.fields import (
     FlightSettings,
@@ -55,8 +57,8 @@ from planner.airspace.streets import read_streets
 __all__ = ["Drone", "Scenario", "ScenarioDocument", "load_scenario", "parse_scenario", "read_scenario_document"]
 
 #: The fields of the file the planner owns: at the top level and in each drone.
-TOP_FIELDS = frozenset({"name", "layers", "network", "connectors", "closed", "no_fly", "uncertainty", "drones",
-                        "aircraft", "altitude_reference", "flight"})
+TOP_FIELDS = frozenset({"name", "layers", "layering", "network", "connectors", "closed", "no_fly", "uncertainty",
+                        "drones", "aircraft", "altitude_reference", "flight"})
 DRONE_FIELDS = frozenset({"id", "origin", "destination", "layer", "aircraft"})
 
 
@@ -103,8 +105,11 @@ class ScenarioDocument:
     base_dir: Path | None = None
 
 
-def read_scenario_document(spec: str | Path | Mapping) -> ScenarioDocument:
-    """Decode a scenario from a JSON file path, a dict, or the name of a bundled scenario."""
+def read_scenario_document(spec: str | Path | Mapping | ScenarioDocument) -> ScenarioDocument:
+    """Decode a scenario from a JSON file path, a dict, or the name of a bundled scenario (a decoded
+    document is taken as it is: a bundled scenario changed in memory keeps its folder)."""
+    if isinstance(spec, ScenarioDocument):
+        return spec
     if isinstance(spec, Mapping):
         return ScenarioDocument(spec, "<scenario>")
     path = Path(spec)
@@ -152,13 +157,19 @@ def parse_scenario(data: object, source: str, base_dir: Path | None = None, *,
         rule = parse_connector_rule(top["connectors"], source)
         connectors = rule_connectors(rule, ground, layers, uncertainty, source)
     else:
+        rule = ConnectorRule()
         connectors = _parse_connectors(r, r.get(top, "connectors", "", "array", []), ground, layer_names)
+    headings = _parse_layering(r, r.get(top, "layering", "", "object", None), layers)
+    arc_layers = None
+    if headings is not None:
+        arc_layers = sector_layers(ground, layers, headings)
+        connectors += heading_connectors(ground, layers, uncertainty, rule, connectors)
     closures = _parse_closures(r, r.get(top, "closed", "", "object", {}), ground, layer_names)
     no_fly = _no_fly_areas(r, top["no_fly"], base_dir) if "no_fly" in top else ()
     if no_fly:
         closures = closures | area_closures(ground, no_fly, layers, connectors)
     network = build_airway_network(ground, layers, connectors=connectors, layer_arcs=layer_arcs,
-                                   closures=closures, uncertainty=uncertainty, altitude_reference=reference, volumes=no_fly)
+                                   arc_layers=arc_layers, closures=closures, uncertainty=uncertainty, altitude_reference=reference, volumes=no_fly)
     aircraft = parse_aircraft(r, top.get("aircraft"), layer_names)
     flight = parse_flight_settings(r, r.get(top, "flight", "", "object", None), aircraft)
     drones = _parse_drones(r, r.get(top, "drones", "", "array"), layer_names, DRONE_FIELDS | set(other.get("drones", ())),
@@ -166,6 +177,23 @@ def parse_scenario(data: object, source: str, base_dir: Path | None = None, *,
     return Scenario(name=name, network=network, drones=drones, source=source, no_fly=no_fly, aircraft=aircraft,
                     winds=winds, flight=flight)
 
+
+
+def _parse_layering(r: FieldReader, obj: dict | None, layers: tuple[Layer, ...]) -> HeadingLayers | None:
+    """The ``layering`` object: ``None`` for per-drone layers (the default), else the heading sectors."""
+    if obj is None:
+        return None
+    obj = r.obj(obj, "layering", {"by", "offset_deg"})
+    by = r.get(obj, "by", "layering", "string")
+    if by not in LAYERINGS:
+        raise r.error("layering.by", f"expected one of {list(LAYERINGS)}, got {show(by)}")
+    if by == "drone":
+        if "offset_deg" in obj:
+            raise r.error("layering.offset_deg", "only heading layers have sectors; per-drone layers take none")
+        return None
+    if len(layers) < 2:
+        raise r.error("layering.by", f"heading layers need at least two layers, got {len(layers)}")
+    return HeadingLayers(float(r.bounded(obj, "offset_deg", "layering", HEADING_OFFSET, 0.0)))
 
 
 def _check_amsl(r: FieldReader, ground: nx.DiGraph, layers: tuple[Layer, ...]) -> None:

@@ -22,7 +22,7 @@ from missions.settings import SCENARIO_SECTION, MissionSettings, parse_mission_s
 from planner.deconflict.scenario import FLIGHT_FIELDS, SECTION as DECONFLICTION, DeconflictionSpec, parse_deconfliction
 from planner.errors import FlightModelError
 from planner.fields import Bound, FieldReader, join
-from planner.scenario import Drone, Scenario as Airspace, parse_scenario, read_scenario_document
+from planner.scenario import Drone, Scenario as Airspace, ScenarioDocument, parse_scenario, read_scenario_document
 from zsp.errors import AppInputError
 
 __all__ = ["Scenario", "Vehicle", "Monitor", "load_scenario", "firmware_of", "VEHICLE_FIELDS", "MONITOR"]
@@ -145,8 +145,8 @@ def firmware_of(flavour: Flavour) -> str | None:
     return _FIRMWARE_OF.get(flavour.value)
 
 
-def load_scenario(spec: str | Path | Mapping) -> Scenario:
-    """Load a whole scenario from a JSON file path, a dict, or the name of a bundled scenario."""
+def load_scenario(spec: str | Path | Mapping | ScenarioDocument) -> Scenario:
+    """Load a whole scenario from a JSON file path, a dict, the name of a bundled scenario, or a decoded document."""
     document = read_scenario_document(spec)
     airspace = parse_scenario(document.data, document.source, document.base_dir,
                               other_fields={"": {SCENARIO_SECTION, DECONFLICTION, MONITOR},

@@ -15,7 +15,7 @@ arcs, so one network read from OSM, GeoJSON or GraphML, in any order, gets the s
 from __future__ import annotations
 
 import hashlib
-from collections.abc import Callable, Collection, Hashable, Iterable, Iterator, Sequence
+from collections.abc import Callable, Collection, Hashable, Iterable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Protocol, TypeVar
@@ -173,10 +173,12 @@ class AirwayNetwork:
     ``altitude_reference`` says what layer altitudes are measured from: ``"home"`` (the takeoff
     ground, the ground being 0 everywhere) or ``"amsl"`` (mean sea level; nodes then carry their
     ground elevation ``elevation_m``, AMSL, and every drone flies a layer at the same height).
+    ``by_heading`` says the layers carry the arcs of their heading sectors (:mod:`planner.airspace.headings`),
+    not every arc each: a drone's layer is then only where its route search starts.
     """
 
     def __init__(self, graph: nx.DiGraph, layers: Sequence[Layer], altitude_reference: str = "home",
-                 volumes: Sequence[object] = ()) -> None:
+                 volumes: Sequence[object] = (), by_heading: bool = False) -> None:
         if altitude_reference not in ALTITUDE_REFERENCES:
             raise ScenarioError(f"altitude reference must be one of {list(ALTITUDE_REFERENCES)}, "
                                 f"got {altitude_reference!r}")
@@ -184,6 +186,7 @@ class AirwayNetwork:
         self.layers = tuple(layers)
         self.altitude_reference = altitude_reference
         self.volumes = tuple(volumes)
+        self.by_heading = by_heading
         self._altitudes = {layer.name: layer.altitude_m for layer in self.layers}
         self._derived: dict[Hashable, object] = {}
         self._noted: list[set] = []                      # the key sets of open noting_derived() blocks
@@ -291,12 +294,16 @@ def build_airway_network(
     *,
     connectors: Iterable[Connector] = (),
     layer_arcs: Iterable[LayerArc] = (),
+    arc_layers: Mapping[tuple[GroundId, GroundId], str] | None = None,
     closures: Closures = Closures(),
     uncertainty: UncertaintyModel = RandomSpreads(),
     volumes: Sequence[object] = (),
     altitude_reference: str = "home",
 ) -> AirwayNetwork:
     """Copy ``ground`` onto every layer, add layer-only arcs and connectors, mark closures.
+
+    With ``arc_layers`` (ground arc ``(tail, head)`` -> layer name, as heading layers make them:
+    :mod:`planner.airspace.headings`) a ground arc listed there is copied onto that layer only.
 
     Nodes are added layer by layer in scenario order and in ground order within a layer, so node
     order (which the planners' tie-breaks use) follows the scenario. With ``altitude_reference``
@@ -306,6 +313,10 @@ def build_airway_network(
     names = [layer.name for layer in layers]
     if len(set(names)) != len(names):
         raise ScenarioError(f"layer names must be unique, got {names}")
+    only = arc_layers or {}
+    for (tail, head), name in only.items():
+        if name not in names:
+            raise ScenarioError(f"arc {tail!r}->{head!r}: unknown layer {name!r}; layers are {names}")
     if altitude_reference == "amsl":
         check_elevations(ground, layers)
     overrides: dict[str, dict[tuple[GroundId, GroundId], LayerArc]] = {name: {} for name in names}
@@ -327,7 +338,7 @@ def build_airway_network(
             )
         own = overrides[layer.name]
         arcs = [(u, v, d["length_m"], d["geometry"], d.get("cost")) for u, v, d in ground.edges(data=True)
-                if (u, v) not in own]
+                if (u, v) not in own and only.get((u, v), layer.name) == layer.name]
         arcs += [(a.tail, a.head, a.length_m, a.geometry, a.cost) for a in own.values()]
         _add_layer_arcs(graph, layer.name, arcs, closures, uncertainty)
 
@@ -344,7 +355,7 @@ def build_airway_network(
             graph.add_edge(tail, head, cost=connector.cost, kind="connector", geometry=(position, position),
                            closed=graph.nodes[tail]["closed"] or graph.nodes[head]["closed"]
                            or (connector.node, a, b) in closures.connectors)
-    return AirwayNetwork(graph, layers, altitude_reference, volumes)
+    return AirwayNetwork(graph, layers, altitude_reference, volumes, by_heading=arc_layers is not None)
 
 
 def check_elevations(ground: nx.DiGraph, layers: Sequence[Layer]) -> None:

@@ -2,7 +2,8 @@
 
 A drone's candidates, best first: its ranked non-dominated (Pareto) routes, its GMIR Dijkstra route
 when it is not one of them, then the same trip starting and ending on each other layer (GMIR
-Dijkstra there, one search per distinct origin). The leg durations come from the flight model,
+Dijkstra there, one search per distinct origin). On heading layers (``network.by_heading``) a route's
+layer changes at its origin and destination are folded into its takeoff and landing. The leg durations come from the flight model,
 passed in as ``durations(legs) -> tuple of fuzzy seconds``; this module computes no time itself.
 Given the drones' batteries (:class:`~planner.deconflict.energy.Battery`), each request carries its
 own and each candidate its route's fuzzy energy, so that the placement checks both. With a
@@ -29,6 +30,7 @@ from planner.flight.model import fuzzy_from_corners, leg_flights, unflyable_erro
 from planner.flight.table import arc_flights
 from planner.airspace.legs import LegBuilder
 from planner.search.arrays import arc_arrays
+from planner.search.routes import Route, route_from_nodes
 
 __all__ = ["Window", "flight_requests", "flight_model_durations"]
 
@@ -102,7 +104,7 @@ def flight_requests(network, plans: Sequence, windows: Mapping[str, Window],
     """
     extra = _other_layer_routes(network, plans) if other_layers else {}
     route_legs = LegBuilder(network)
-    wanted = [(plan, _routes(plan, extra)) for plan in plans]
+    wanted = [(plan, _routes(network, plan, extra)) for plan in plans]
     energies = _energies(network, wanted, batteries or {})
     requests = []
     for plan, routes in wanted:
@@ -137,12 +139,35 @@ def flight_requests(network, plans: Sequence, windows: Mapping[str, Window],
     return requests
 
 
-def _routes(plan, extra: Mapping[str, list]) -> list:
-    """A plan's candidate routes, best first: its Pareto set, its Dijkstra route, the other layers'."""
+def _routes(network, plan, extra: Mapping[str, list]) -> list:
+    """A plan's candidate routes, best first: its Pareto set, its Dijkstra route, the other layers'
+    (on heading layers each taking off to its first arc's layer and landing from its last's, once)."""
     routes = [] if plan.error else list(plan.pareto)
     if not plan.error and plan.dijkstra is not None and all(r.nodes != plan.dijkstra.nodes for r in routes):
         routes.append(plan.dijkstra)
-    return routes + extra.get(plan.drone.id, [])
+    routes += extra.get(plan.drone.id, [])
+    if not network.by_heading:
+        return routes
+    direct = {}
+    for route in routes:
+        route = _direct_ends(network, route)
+        direct.setdefault(route.nodes, route)
+    return list(direct.values())
+
+
+def _direct_ends(network, route: Route) -> Route:
+    """``route`` without its layer changes on the spot at its origin and its destination: a drone takes off
+    straight to its first arc's layer and lands from its last's (where heading layers put them)."""
+    nodes = route.nodes
+    first, last = 0, len(nodes) - 1
+    while first < last and nodes[first][1] == nodes[first + 1][1]:
+        first += 1
+    while last > first and nodes[last][1] == nodes[last - 1][1]:
+        last -= 1
+    if (first, last) == (0, len(nodes) - 1):
+        return route
+    return route_from_nodes(network.graph, route.kind, nodes[first:last + 1], possibility=route.possibility,
+                            rank=route.rank)
 
 
 def _energies(network, wanted: Sequence[tuple], batteries: Mapping[str, Battery]) -> dict[tuple, Fuzzy | None]:
