@@ -1,12 +1,11 @@
 """Random flight demand over a network, in the spirit of the Metropolis 2 scenarios.
 
 :func:`generate_demand` draws ``n`` flights: origin and destination open nodes of one layer, at least
-``min_distance_m`` apart (geodesic) and joined by an open path (through any layer: with heading layers
-one layer alone joins few nodes) (origins with no such destination are
-never drawn); departures a Poisson process over the
-window (given ``n`` arrivals, their times are ``n`` sorted uniform draws, which is exactly a Poisson
-process conditioned on its count); priorities drawn from class shares. The same seed and network give
-the same demand.
+``min_distance_m`` apart (geodesic) and joined by an open path through the network, connectors and
+other layers included, as heading layers need (origins with no such destination are never drawn);
+departures a Poisson process over the window (given ``n`` arrivals, their times are ``n`` sorted
+uniform draws, which is exactly a Poisson process conditioned on its count); priorities drawn from
+class shares. The same seed and network give the same demand.
 """
 
 from __future__ import annotations

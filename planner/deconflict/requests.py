@@ -3,8 +3,9 @@
 A drone's candidates, best first: its ranked non-dominated (Pareto) routes, its GMIR Dijkstra route
 when it is not one of them, then the same trip starting and ending on each other layer (GMIR
 Dijkstra there, one search per distinct origin). On heading layers (``network.by_heading``) a route's
-layer changes at its origin and destination are folded into its takeoff and landing. The leg durations come from the flight model,
-passed in as ``durations(legs) -> tuple of fuzzy seconds``; this module computes no time itself.
+layer changes at its origin and destination are folded into its takeoff and landing. The leg
+durations come from the flight model, passed in as ``durations(legs) -> tuple of fuzzy seconds``;
+this module computes no time itself.
 Given the drones' batteries (:class:`~planner.deconflict.energy.Battery`), each request carries its
 own and each candidate its route's fuzzy energy, so that the placement checks both. With a
 :class:`~planner.deconflict.resync.Resync`, each candidate gets its sync points
