@@ -249,7 +249,7 @@ def test_an_ardupilot_s_next_flight_computed_ahead_is_the_one_its_takeoff_flies(
     launch.on_timeout(0.5 + lead + 0.3)                          # the clock gets to the delay's end late
     flight = launch.flight
     assert flight is not None and flight_model.cache_info().misses == computed
-    assert flight.start == 0.5 + lead and launch.upcoming() is None
+    assert flight.start == pytest.approx(0.5 + lead + 0.001, abs=1e-9) and launch.upcoming() is None   # + the tick
     assert flight.model.liftoff_s == pytest.approx(spool_up_time(DEFAULTS, 0.5 + lead) + liftoff_time(DEFAULTS))
     k = flight.route.done.index((items[corner].seq,))            # the corner waypoint, where it is held
     assert launch.utc(flight.start + flight.model.reached_s[k]) == pytest.approx(target, abs=1e-3)   # millis()
@@ -274,7 +274,7 @@ def test_a_nav_delay_after_a_waypoint_holds_the_copter_there_until_it_ends(kind)
     reached = {m.seq: t for t, m in flown.of(MissionItemReached)}
     arrived, left = reached[corner], reached[corner + 1]
     if kind == "seconds":
-        assert left - arrived == pytest.approx(20.0, abs=1e-6)
+        assert 20.0 < left - arrived <= 20.001 + 1e-9          # verify_nav_delay: the first millis() past the wait
     else:
         assert flown.launch.utc(left) == pytest.approx(target, abs=1e-3)
         assert utc0 + 30 < flown.launch.utc(arrived) < target   # it arrived well before its time
@@ -403,7 +403,7 @@ def test_after_landing_a_mission_held_for_its_departure_waits_again_for_it():
     flown = Flown(mission(first=(delay,)), until=300.0)
     texts = [m.text for _, m in flown.of(StatusText)]
     assert texts == ["Delaying 3 sec", "Delaying 3 sec"] and not flown.launch.armed
-    assert flown.launch.departure.at == pytest.approx(3.5)
+    assert flown.launch.departure.at == pytest.approx(3.501)          # verify_nav_delay's tick past the wait
 
 
 # --- the failsafe return ---------------------------------------------------------------------------
