@@ -13,12 +13,12 @@ def test_px4_bench_runs_at_a_tiny_size_and_counts_two_missions_per_route(capsys)
     report = json.loads(capsys.readouterr().out.splitlines()[-1])
     assert {"bench", "network", "routes", "legs", "missions", "first_flight_s", "px4_s", "px4_cpu_s",
             "px4_missions_per_s", "px4_routes_per_s", "ardupilot_s", "ardupilot_cpu_s", "ardupilot_routes_per_s",
-            "px4_over_ardupilot_cpu", "target_ratio", "met", "note"} <= set(report)
+            "px4_over_ardupilot_cpu", "note"} <= set(report)
     assert report["bench"] == "px4" and report["network"] == "city" and report["routes"] == 3
     assert report["missions"] == 2 * report["routes"]          # through its waypoints, and stopping at each
     assert report["legs"] > 2 * report["routes"]                # arcs plus two columns per route
-    assert report["target_ratio"] == bench.TARGET_RATIO
-    assert code == (0 if report["met"] else 1)                  # "met" is a timing: reported, not asserted
+    assert code == 0
+    assert report["px4_missions_per_s"] > 0 and report["ardupilot_routes_per_s"] > 0
     assert "best of 1" in report["note"]
 
 

@@ -111,8 +111,11 @@ def _compute_t1(a0, v3, j_max, a_max):
 
 @njit(cache=True)
 def _poly(j, a0, v0, x0, t):
-    """``VelocitySmoothing::evaluatePoly``: acceleration, speed and position ``t`` after a constant jerk."""
-    return a0 + j * t, v0 + a0 * t + 0.5 * j * t * t, x0 + v0 * t + 0.5 * a0 * t * t + j * t ** 3.0 / 6.0
+    """``VelocitySmoothing::evaluatePoly``: acceleration, speed and position ``t`` after a constant jerk.
+    ``t ** 3.0`` is C's ``pow``, as Python's was; where ``t`` or ``j`` is zero its product with ``j`` is that
+    zero whatever the cube, so the cube is not computed there (most phases of most steps)."""
+    cube = t if t == 0.0 or j == 0.0 else t ** 3.0
+    return a0 + j * t, v0 + a0 * t + 0.5 * j * t * t, x0 + v0 * t + 0.5 * a0 * t * t + j * cube / 6.0
 
 
 @njit(cache=True)
