@@ -2,7 +2,9 @@
 
 PX4's trajectory carries its speed from one waypoint to the next (the navigator moves the triplet on
 while the vehicle is still ``NAV_ACC_RAD`` short of the waypoint), so a leg's time depends on every leg
-before it that did not end at rest; :class:`Px4MissionTimes` therefore flies each route's whole mission
+before it that did not end at rest (nor does a stop cut the mission exactly: the trajectory held there
+ends within 0.1 mm and 0.1 mm/s of rest, not at it, and the next leg starts from that state and that
+clock); :class:`Px4MissionTimes` therefore flies each route's whole mission
 (:func:`planner.flight.px4.fly_path` over the waypoints ``missions.build`` writes,
 :func:`planner.airspace.waypoints.flight_points_and_heads`) once, and gives each leg the time from the
 previous leg's last waypoint reached to its own (the takeoff: from the ``MAV_CMD_MISSION_START`` that
