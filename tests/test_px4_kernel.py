@@ -44,7 +44,8 @@ def test_the_frozen_missions_reach_what_the_loop_branches_on():
     assert sum(any(h > 0 for h in case["holds"]) for case in CASES) > 40
     assert sum(case["params"] != {} for case in CASES) > 40
     assert sum(case["radii"] is not None for case in CASES) > 40
-    assert sum(case["speeds"] is not None and any(s is not None and s > 12 for s in case["speeds"]) for case in CASES) > 10
+    fast = [case["speeds"] is not None and any(s is not None and s > 12 for s in case["speeds"]) for case in CASES]
+    assert sum(fast) > 10
     columns = [any(p[:2] == q[:2] and p[2] != q[2] for p, q in zip(case["points"][2:-2], case["points"][3:-1]))
                for case in CASES]
     assert sum(columns) > 20

@@ -4,9 +4,9 @@
 (planned from where the last one was reached, ``computeXYSpeedFromWaypoints`` / ``_getMaxZSpeed``) and the
 landing, recording the trajectory's samples. Its arithmetic is the pure-Python model's, operation for
 operation (dot products summed in order, Python's ``math.hypot`` where it used that and the C
-library's where it used numpy's, ``t ** 3.0`` as C's ``pow``), so its times are those of that model to floating-point precision
-(tests/test_px4_kernel.py checks them against flights frozen from it). The firmware sources cited
-are those of :mod:`planner.flight.px4`'s docstring.
+library's where it used numpy's, ``t ** 3.0`` as C's ``pow``), so its times are those of that model
+to floating-point precision (tests/test_px4_kernel.py checks them against flights frozen from it).
+The firmware sources cited are those of :mod:`planner.flight.px4`'s docstring.
 
 The parameters come as one array in :data:`PARAMETERS` order (then ``dt`` and ``land_alt1``); the
 trajectory's state as one array (time, position, velocity, acceleration, heading) that the legs carry on.
@@ -19,8 +19,8 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["PARAMETERS", "fly_mission", "smoother_step", "max_speed_from_distance", "max_speed_in_waypoint",
-           "land_speed", "RESET_DOWN_SPEED"]
+__all__ = ["PARAMETERS", "SAMPLE_COLUMNS", "fly_mission", "smoother_step", "max_speed_from_distance",
+           "max_speed_in_waypoint", "land_speed", "py_hypot", "RESET_DOWN_SPEED"]
 
 #: The :class:`~planner.flight.px4.Px4Parameters` fields in the order of the kernel's parameter array,
 #: which ends with the derived ``dt`` and ``land_alt1``.
