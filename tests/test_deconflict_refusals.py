@@ -152,3 +152,35 @@ def test_the_whole_graph_search_is_a_stated_option(tmp_path, capsys, monkeypatch
         assert {g.max_expansions for g in graphs.values()} == {expansions}
     assert run(tmp_path, grid(), "plan", "--graph-search", "off") == 2
     assert "--graph-search needs --deconflict" in capsys.readouterr().err
+
+
+WAY_BACK = [
+    ({"mission": {"end": "rtl"}}, [], "s.json: mission.end: 'rtl'"),
+    ({}, ["--end", "rtl"], "--end rtl"),
+]
+
+
+@pytest.mark.parametrize("command", ["export", "upload", "fly"])
+@pytest.mark.parametrize("changes, end, given", WAY_BACK)
+def test_a_deconflicted_mission_that_would_come_back_is_refused(tmp_path, capsys, command, changes, end, given):
+    """The plan reserves each flight from its origin to its destination only: a way back (the planned one
+    or the autopilot's RTL straight home) would fly through airspace reserved for others, unwatched."""
+    options = {"export": ["--deconflict", "--out", str(tmp_path / "out")],
+               "upload": ["--deconflict", *(f"--link={d}=udpout:127.0.0.1:9" for d in "abc")],
+               "fly": ["--out", str(tmp_path / "out"), *(f"--link={d}=udpout:127.0.0.1:9" for d in "abc")]}[command]
+    code = run(tmp_path, grid(**changes), command, *options, *end)
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err.startswith(f"zsp {command}: error: ") and given in err and "--end land" in err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
+
+
+def test_end_land_overrides_a_scenario_that_comes_back_for_the_deconflicted_missions(tmp_path, capsys):
+    out = tmp_path / "out"
+    code = run(tmp_path, grid(mission={"end": "rtl"}), "export", "--deconflict", "--end", "land", "--format", "wpl",
+               "--out", str(out))
+    assert code == 0
+    for drone in "abc":
+        rows = [line.split("\t") for line in (out / f"{drone}.waypoints").read_text().splitlines()[1:]]
+        assert rows[-1][3] == "21"                                    # MAV_CMD_NAV_LAND, at the destination

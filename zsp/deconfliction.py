@@ -29,10 +29,10 @@ from planner.fuzzy import Fuzzy, Trapezoidal
 from planner.planning import DronePlan, plan_batch
 from zsp.errors import AppInputError
 from zsp.options import GRAPH_SEARCHES
-from zsp.jobs import DroneRoute
+from zsp.jobs import DroneRoute, comes_back
 from zsp.scenario import Scenario
 
-__all__ = ["deconflict_scenario", "given_routes", "planned_holds", "independent", "plan_json", "delay_text", "departure_times", "plan_start",
+__all__ = ["deconflict_scenario", "check_lands", "given_routes", "planned_holds", "independent", "plan_json", "delay_text", "departure_times", "plan_start",
            "start_tolerant", "later_takeoff",
            "START_TOLERANCE_S", "GRAPH_SEARCHES", "GRAPH_FOR_ALL", "GRAPH_EXPANSIONS", "LARGE_DEMAND_EXPANSIONS"]
 
@@ -197,6 +197,18 @@ def delay_text(summary: dict) -> str:
     return (f"mean {summary['delay_mean_s']:.1f} s, largest {summary['delay_max_s']:.1f} s, total "
             f"{summary['delay_total_s']:.0f} s; route efficiency (planned length / shortest candidate) "
             f"{summary['route_efficiency_mean']:.3f}")
+
+
+def check_lands(scenario: Scenario, end: str | None, *, instead: str = "give --end land") -> None:
+    """Refuse deconflicted missions that would come back (``end``, else the scenario's ``mission.end``,
+    ``"rtl"``): the plan reserves each flight from its origin to its destination only, so a way back
+    (planned, or the autopilot's RTL straight home) would fly through airspace reserved for others,
+    outside every intent the monitor watches. ``instead`` says how to go on."""
+    if comes_back(scenario, end):
+        given = "--end rtl" if end == "rtl" else f"{scenario.source}: mission.end: 'rtl'"
+        raise AppInputError(f"{given}: a deconflicted plan reserves each flight from its origin to its destination "
+                            "only, and a way back (planned, or the autopilot's RTL straight home) would fly through "
+                            f"airspace reserved for others; {instead}")
 
 
 def plan_start(scenario: Scenario, text: str | None) -> datetime:

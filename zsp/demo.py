@@ -37,6 +37,7 @@ from sitl_stubs.faults import FaultScript, LinkFaults
 from sitl_stubs.fleet import Fleet
 from sitl_stubs.peer import Peer
 from zsp import console, plot
+from zsp.deconfliction import check_lands
 from zsp.errors import AppInputError
 from zsp.export_set import ExportSet
 from zsp.jobs import FORMATS, comes_back, home_offset_m, plans_to_json
@@ -79,6 +80,8 @@ def run_demo(spec: str, *, out: Path, loss: float = 0.0, drones: int | None = No
     if demand and max(highest, len(scenario.drones)) + demand > 255:
         raise AppInputError(f"--demand: {demand} flights beside the scenario's drones need system ids above 255 "
                             "(one simulated autopilot each)")
+    if demand:
+        check_lands(scenario, None, instead="--demand 0 leaves the deconfliction out")
     out.mkdir(parents=True, exist_ok=True)  # an unusable --out fails now, not after the planning
     with progress.status(f"planning {len(scenario.drones)} drones of {scenario.name or spec}"):
         plans = plan(scenario.airspace, returns=comes_back(scenario))

@@ -35,7 +35,7 @@ from missions.timed_geojson import write_timed_geojson
 from missions.wpl import FENCE_SUFFIX, write_wpl_fence
 from zsp import console
 from zsp.deconfliction import (
-    deconflict_scenario, departure_times, given_routes, independent, plan_start, planned_holds,
+    check_lands, deconflict_scenario, departure_times, given_routes, independent, plan_start, planned_holds,
 )
 from zsp.export_set import ExportSet
 from zsp.jobs import FORMATS, build_missions, plan_routes
@@ -56,6 +56,8 @@ def _export_plan(scenario, chosen: set[str], args: argparse.Namespace) -> int:
     timed = args.start is not None or scenario.deconfliction.start_time is not None
     start = plan_start(scenario, args.start) if fleet_format or args.format == "geojson" or timed else None
     heights = intent_heights(scenario.network) if args.format == "intents" else None   # refused before any work
+    if not fleet_format:
+        check_lands(scenario, args.end)                    # the deconflicted missions land
     result, airspace = deconflict_scenario(scenario)
     if not args.deconflict:
         result = independent(result, airspace)

@@ -43,7 +43,7 @@ from gateway.signing import Signing
 from missions.start import START_HORIZON_S, waits_in_mission
 from zsp import console
 from zsp.commands._vehicle import signing, timing
-from zsp.deconfliction import deconflict_scenario, given_routes, independent, plan_start, planned_holds
+from zsp.deconfliction import check_lands, deconflict_scenario, given_routes, independent, plan_start, planned_holds
 from zsp.jobs import home_offset_m, mission_builder, plan_routes
 from zsp.scenario import Scenario, load_scenario
 
@@ -170,6 +170,7 @@ def _deconflicted(scenario, order, args) -> tuple[dict, dict, dict, datetime, di
     anything is sent (its mission would wait a day). ``args.independent`` (``zsp fly`` without
     ``--deconflict``): each drone on its first candidate at its requested time instead."""
     start = plan_start(scenario, args.start)              # a bad --start fails before the deconfliction
+    check_lands(scenario, args.end)
     result, airspace = deconflict_scenario(scenario)
     if getattr(args, "independent", False):
         result = independent(result, airspace)
