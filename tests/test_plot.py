@@ -152,7 +152,10 @@ def test_map_draws_each_layer_connectors_closed_arcs_and_no_fly(golden, golden_f
     closed = [(u, v) for u, v, d in airway_arcs if d["closed"]]
     # 3-5 both ways (the no-fly square) and 2-6 both ways (node 6 closed), on both layers.
     assert {(u[1], v[1]) for u, v in closed} == {("3", "5"), ("5", "3"), ("2", "6"), ("6", "2")}
-    assert len(_one(figure, "closed-arcs").get_segments()) == len(closed)
+    # Each closed street drawn once: its two directions and its layers, each dotted from its own tail,
+    # would fill each other's gaps into a solid red line, which reads as a drone's route.
+    drawn = [tuple(map(tuple, np.round(segment, 6))) for segment in _one(figure, "closed-arcs").get_segments()]
+    assert len({min(line, line[::-1]) for line in drawn}) == len(drawn) == 2
     assert len(_one(figure, "closed-nodes").get_offsets()) == 1
     connector_nodes = {u[1] for u, _, d in graph.edges(data=True) if d["kind"] == "connector"}
     assert len(_one(figure, "connectors").get_offsets()) == len(connector_nodes) == 2

@@ -258,14 +258,17 @@ def airway_map(network: Any, plans: Sequence[Any] = (), *, no_fly: Iterable[Any]
     """
     projection = map_projection(network)
     graph = network.graph
-    streets, by_layer, closed, connectors = {}, {layer.name: [] for layer in network.layers}, [], {}
+    streets, by_layer, closed, connectors = {}, {layer.name: [] for layer in network.layers}, {}, {}
     for tail, head, data in graph.edges(data=True):
         if data["kind"] == "connector":
             connectors.setdefault(tail[1], data["geometry"][0])
             continue
         xy = projection.to_xy(data["geometry"])
         streets.setdefault(frozenset((tail[1], head[1])), xy)
-        (closed if data["closed"] else by_layer[graph.nodes[tail]["layer"]]).append(xy)
+        if data["closed"]:  # once per street: its directions and layers, dotted each from its own tail, look solid
+            closed.setdefault(min(tuple(data["geometry"]), tuple(data["geometry"][::-1])), xy)
+        else:
+            by_layer[graph.nodes[tail]["layer"]].append(xy)
 
     extent = np.concatenate(list(streets.values()) or [np.zeros((1, 2))])
     width, height = np.ptp(extent, axis=0) + 1.0
@@ -294,7 +297,7 @@ def airway_map(network: Any, plans: Sequence[Any] = (), *, no_fly: Iterable[Any]
         handles.append(Line2D([], [], marker="D", ls="", markersize=4, markerfacecolor="white",
                               markeredgecolor="#525252", label="connector (layer change)"))
     if closed:
-        ax.add_collection(LineCollection(closed, colors=CLOSED_COLOUR, linewidths=1.4,
+        ax.add_collection(LineCollection(list(closed.values()), colors=CLOSED_COLOUR, linewidths=1.4,
                                          linestyles=(0, (1, 1.2)), zorder=3, gid="closed-arcs"))
         handles.append(Line2D([], [], color=CLOSED_COLOUR, lw=1.4, ls=(0, (1, 1.2)), label="closed arc"))
     closed_nodes = {key[1]: (d["lat"], d["lon"]) for key, d in graph.nodes(data=True) if d.get("closed")}
