@@ -197,6 +197,21 @@ def test_geojson_oneway_property_and_shared_positions():
     assert (report.lines, report.format) == (4, "geojson")
 
 
+def test_geojson_highway_filter_reads_merged_lists():
+    """OSMnx edges merged from several ways carry a list of highway values: a GeoDataFrame's GeoJSON
+    writes it as a JSON array, or as its text when the list column was made a string to save it."""
+    def line(highway, lat):
+        return {"type": "Feature", "properties": {"highway": highway},
+                "geometry": {"type": "LineString", "coordinates": [[0, lat], [0.001, lat]]}}
+    collection = {"type": "FeatureCollection", "features": [
+        line(["primary", "residential"], 0), line("['secondary', 'service']", 0.001), line("service", 0.002),
+        line({"a": 1}, 0.003), line(None, 0.004)]}
+    graph, _ = read_geojson(collection, highway="drive", simplify=False)
+    assert sorted({d["lat"] for _, d in graph.nodes(data=True)}) == [0, 0.001]
+    graph, _ = read_geojson(collection, highway=["service"], simplify=False)
+    assert sorted({d["lat"] for _, d in graph.nodes(data=True)}) == [0.001, 0.002]
+
+
 # --- simplification properties ------------------------------------------------------------------
 
 

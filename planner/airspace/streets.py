@@ -271,7 +271,7 @@ def read_geojson(
         properties = feature.get("properties") or {}
         if not isinstance(properties, Mapping):
             raise StreetDataError(f"{name}: {where}.properties: expected an object, got {properties!r}")
-        if wanted is not None and properties.get("highway") not in wanted:
+        if wanted is not None and not wanted & _highways(properties.get("highway")):
             continue
         direction = _direction(_tag(properties.get("oneway")), _tag(properties.get("junction")))
         for part_where, part in _line_parts(name, f"{where}.geometry", geometry):
@@ -320,7 +320,7 @@ def read_graphml(
         (u, v, 0, d) for u, v, d in graph.edges(data=True)
     )
     for u, v, key, data in edges:
-        if wanted is not None and not wanted & _graphml_highways(data.get("highway")):
+        if wanted is not None and not wanted & _highways(data.get("highway")):
             continue
         tail, head, direction = _graphml_direction(graph, u, v, data)
         shape = _graphml_shape(path, lines, tail, head, key, data, to_wgs84)
@@ -705,8 +705,11 @@ def _graphml_position(
     raise StreetDataError(f"{path}: node {node!r}: no position (lon/lat or x/y attributes)")
 
 
-def _graphml_highways(value: Any) -> set[str]:
-    """The ``highway`` values of an OSMnx edge: one, or a merged edge's list written as ``"['a', 'b']"``."""
+def _highways(value: Any) -> set[str]:
+    """The ``highway`` values of a GeoJSON feature or an OSMnx edge: one, or a merged edge's list, as a
+    JSON array (a GeoDataFrame's GeoJSON) or written as ``"['a', 'b']"`` (GraphML, or a list column saved as text)."""
+    if isinstance(value, (list, tuple)):
+        return {_tag(item) or "" for item in value}
     text = _tag(value) or ""
     if text.startswith("[") and text.endswith("]"):
         return {part.strip(" '\"") for part in text[1:-1].split(",")}
