@@ -79,15 +79,18 @@ def generate_demand(network, n: int, window_s: float, *, seed: int = 0, min_dist
     width = len(str(n))
     reachable: dict[int, np.ndarray] = {}                    # per origin: the nodes far enough away
     origins = np.arange(len(component))                        # origins that have a far node (pruned lazily)
+    farthest = 0.0                                             # the longest distance from an origin tried
     for i in range(n):
         while True:
-            if not origins.size:
+            if not origins.size:                               # every origin tried: farthest is the component's
                 raise ScenarioError(f"demand: no two open nodes of layer {layer!r} are {min_distance_m:g} m "
-                                    "apart and joined by a path; lower min_distance_m")
+                                    f"apart and joined by a path (the farthest two are {farthest:.0f} m apart); "
+                                    "lower min_distance_m")
             origin = int(origins[rng.integers(origins.size)])
             if origin not in reachable:
                 distance = pair_distances(np.full(lat.size, lat[origin]), np.full(lon.size, lon[origin]), lat, lon)
                 reachable[origin] = np.flatnonzero(distance >= max(min_distance_m, 1e-9))
+                farthest = max(farthest, float(distance.max()))
             far = reachable[origin]
             if far.size:
                 break

@@ -48,3 +48,12 @@ def test_bad_demand_options_are_named(network, options, message):
     arguments = {"n": 5, "window_s": 60} | options
     with pytest.raises(ScenarioError, match=message):
         generate_demand(network, **arguments)
+
+
+def test_a_distance_no_two_ends_reach_says_the_farthest_they_do(network):
+    """A small city is narrower than the default 1000 m: the refusal gives the distance to ask for instead."""
+    geod, graph = Geod(ellps="WGS84"), network.graph
+    ends = [d for node, d in graph.nodes(data=True) if node[0] == network.layers[0].name]
+    farthest = max(geod.inv(a["lon"], a["lat"], b["lon"], b["lat"])[2] for a in ends for b in ends)
+    with pytest.raises(ScenarioError, match=rf"\(the farthest two are {farthest:.0f} m apart\); lower min_distance_m"):
+        generate_demand(network, 5, 60, min_distance_m=farthest + 1)
