@@ -302,11 +302,17 @@ def _endpoints(network, drone: Drone) -> tuple[tuple, tuple, tuple[str, ...]] | 
 
 
 def _id_hint(network, layer: str, ground_id) -> str:
-    """A hint when the id is there spelt as text (street ids are strings) or as a number."""
+    """A hint when the id is there spelt as text (street ids are strings) or as a number, or when the
+    street import left it out (:func:`planner.airspace.streets.read_streets`: its graph's attributes)."""
     for other in (str(ground_id), int(ground_id) if str(ground_id).isdigit() else None):
         if other is not None and other != ground_id and (layer, other) in network.graph:
             kind = "text" if isinstance(other, str) else "numbers"
             return f" (the network has {other!r}: its ids are {kind}, write it as {json.dumps(other)})"
+    streets = network.graph.graph
+    if str(ground_id) in streets.get("dropped_nodes", ()):
+        return " (network.largest_scc dropped it: it is outside the largest strongly connected component of the streets)"
+    if str(ground_id) in streets.get("shape_points", ()):
+        return " (a shape point of a street: the network's nodes are the streets' intersections and dead ends)"
     return ""
 
 

@@ -20,6 +20,7 @@ from zsp.cli import main
 from planner.airspace.areas import read_areas
 from planner.errors import ScenarioError, StreetDataError
 from planner.airspace.geo import geodesic_length
+from planner.planning import plan
 from planner.scenario import parse_scenario
 from zsp.scenario import load_scenario
 from planner.airspace.streets import (
@@ -269,6 +270,25 @@ def test_scenario_network_file_is_relative_to_the_scenario(tmp_path):
     assert ground_ids == {"1", "3", "4", "5", "20", "22", "30", "31", "32"}
     geometry = scenario.network.graph.edges[("a", "1"), ("a", "3")]["geometry"]
     assert geometry == ((0.0, 0.0), (0.0, 0.001), (0.0, 0.002))
+
+
+def test_a_drone_end_the_street_import_left_out_is_told_why(tmp_path):
+    """An OSM node id picked on a map is often a shape point of its street, or was dropped with a small
+    component: the drone's error says which, not only that the id is not in the network."""
+    (tmp_path / "d.osm").write_bytes(DIRECTIONS.read_bytes())
+    (tmp_path / "b.osm.pbf").write_bytes(BUNDLED.read_bytes())
+    _, report = read_osm(BUNDLED, largest_scc=True)
+    raw, _ = read_osm(DIRECTIONS, simplify=False)
+    assert "2" in raw                                           # a street node of the file, between 1 and 3
+    cases = [({"file": "d.osm"}, "2", "a shape point of a street"),
+             ({"file": "b.osm.pbf", "largest_scc": True}, report.dropped_nodes[0], "network.largest_scc dropped it")]
+    for network, origin, why in cases:
+        (tmp_path / "s.json").write_text(json.dumps({
+            "name": "t", "layers": [{"name": "a", "altitude_m": 100}], "network": network,
+            "drones": [{"id": "x", "system_id": 1, "origin": origin, "destination": "nowhere"}]}))
+        [drone_plan] = plan(load_scenario(tmp_path / "s.json").airspace)
+        assert drone_plan.error.startswith(f"origin node {origin!r} not in network (")
+        assert why in drone_plan.error
 
 
 @pytest.mark.parametrize(

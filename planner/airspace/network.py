@@ -300,7 +300,8 @@ def build_airway_network(
 
     Nodes are added layer by layer in scenario order and in ground order within a layer, so node
     order (which the planners' tie-breaks use) follows the scenario. With ``altitude_reference``
-    ``"amsl"`` every ground node needs ``elevation_m`` (metres AMSL) below every layer.
+    ``"amsl"`` every ground node needs ``elevation_m`` (metres AMSL) below every layer. The graph keeps
+    ``ground``'s own attributes (a street import's, :func:`planner.airspace.streets.read_streets`).
     """
     layers = tuple(layers)
     names = [layer.name for layer in layers]
@@ -314,7 +315,7 @@ def build_airway_network(
             raise ScenarioError(f"arc {arc.tail!r}->{arc.head!r}: unknown layer {arc.layer!r}; layers are {names}")
         overrides[arc.layer][(arc.tail, arc.head)] = arc
 
-    graph = nx.DiGraph()
+    graph = nx.DiGraph(**ground.graph)                      # a street import's source, format, dropped nodes
     columns = {(layer, gid): name for layer, gid, name in closures.columns}
     for layer in layers:
         for gid, data in ground.nodes(data=True):

@@ -8,7 +8,8 @@ flying the arc follows the street.  Arc lengths are geodesic (``pyproj.Geod`` on
 The result is the ground network of docs/ARCHITECTURE.md: a ``networkx.DiGraph`` keyed by ground id
 (a string: the OSM node id, the GraphML node id, or for GeoJSON a Point's ``id`` or ``n<k>``), node
 attributes ``lat`` and ``lon``, arc attributes ``length_m`` and ``geometry`` (``(lat, lon)`` pairs,
-endpoints included), returned together with an :class:`ImportReport`.
+endpoints included), graph attributes ``source``, ``format``, ``dropped_nodes`` (left out by
+``largest_scc``) and ``shape_points`` (merged into arcs), returned together with an :class:`ImportReport`.
 
 Directions: ``oneway=yes|1|true`` is one-way along the line, ``oneway=-1`` against it, and
 ``junction=roundabout|circular`` is one-way along it unless ``oneway=no``; everything else is
@@ -475,7 +476,10 @@ def _finish(
     if largest_scc:
         kept, *dropped = keep_largest_scc(segments)
     graph = to_intersection_graph(kept, lines.named) if simplify else _with_segment_geometry(kept)
-    graph.graph.update(source=lines.source, format=kind)
+    dropped_ids = tuple(map(str, dropped[0]))
+    # What a drone's error names (planner.planning): the street nodes the import left out, and why.
+    graph.graph.update(source=lines.source, format=kind, dropped_nodes=frozenset(dropped_ids),
+                       shape_points=frozenset(node for node in kept if node not in graph))
     report = ImportReport(
         source=lines.source,
         format=kind,
@@ -486,7 +490,7 @@ def _finish(
         arcs=graph.number_of_edges(),
         length_m=math.fsum(length for _, _, length in graph.edges(data="length_m")),
         skipped_refs=lines.skipped_refs,
-        dropped_nodes=tuple(map(str, dropped[0])),
+        dropped_nodes=dropped_ids,
         dropped_arcs=dropped[1],
         dropped_length_m=dropped[2],
         highway=tuple(sorted(wanted)) if wanted is not None else None,
