@@ -224,16 +224,20 @@ def _resolve(r: FieldReader, value: object, where: str, base_dir: Path | None) -
 
 def _file_ground_network(r: FieldReader, network: dict, base_dir: Path | None) -> nx.DiGraph:
     """Import ``network.file`` (OSM, GeoJSON or GraphML) with the scenario's import options."""
-    obj = r.obj(network, "network", {"file", "format", "highway", "largest_scc", "elevations"})
+    obj = r.obj(network, "network", {"file", "format", "highway", "largest_scc", "elevations", "bbox"})
     highway = obj.get("highway")
     if highway is not None and not isinstance(highway, str):
         for i, value in enumerate(r.check(highway, "network.highway", "array")):
             r.check(value, join("network.highway", i), "string")
+    bbox = r.get(obj, "bbox", "network", "array", None)
+    for i, value in enumerate(bbox or ()):
+        r.check(value, join("network.bbox", i), "number")
     return read_streets(
         _resolve(r, obj["file"], "network.file", base_dir),
         format=r.get(obj, "format", "network", "string", None),
         highway=highway,
         largest_scc=r.get(obj, "largest_scc", "network", "bool", False),
+        bbox=bbox,
     ).graph
 
 

@@ -272,6 +272,43 @@ def test_scenario_network_file_is_relative_to_the_scenario(tmp_path):
     assert geometry == ((0.0, 0.0), (0.0, 0.001), (0.0, 0.002))
 
 
+#: The middle of the bundled extract (west, south, east, north): a district of a city file.
+MIDDLE = (-102.285, 21.865, -102.265, 21.875)
+
+
+def test_a_bbox_keeps_the_street_segments_inside_it(tmp_path, capsys):
+    whole, _ = read_osm(BUNDLED, simplify=False)
+    west, south, east, north = MIDDLE
+    inside = whole.subgraph(n for n, d in whole.nodes(data=True)
+                            if west <= d["lon"] <= east and south <= d["lat"] <= north)
+    inside = inside.subgraph(n for n in inside if inside.degree(n))        # a node left without a segment goes
+    raw, _ = read_osm(BUNDLED, simplify=False, bbox=MIDDLE)
+    assert set(raw.edges) == set(inside.edges) and set(raw) == set(inside) and 0 < len(raw) < len(whole)
+    graph, report = read_streets(BUNDLED, bbox=MIDDLE, largest_scc=True)
+    assert all(west <= d["lon"] <= east and south <= d["lat"] <= north for _, d in graph.nodes(data=True))
+    assert report.bbox == MIDDLE and (report.raw_nodes, report.raw_arcs) == (len(raw), raw.number_of_edges())
+    (tmp_path / "b.osm.pbf").write_bytes(BUNDLED.read_bytes())
+    (tmp_path / "s.json").write_text(json.dumps({
+        "name": "t", "layers": [{"name": "a", "altitude_m": 100}],
+        "network": {"file": "b.osm.pbf", "bbox": list(MIDDLE), "largest_scc": True}, "drones": []}))
+    assert {gid for _, gid in load_scenario(tmp_path / "s.json").network.graph} == set(graph)
+    assert main(["streets", str(BUNDLED), "--bbox", *map(str, MIDDLE), "--largest-scc", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["nodes"] == graph.number_of_nodes()
+
+
+@pytest.mark.parametrize(("bbox", "message"), [
+    ((10, 0, 5, 1), "bbox: west 10 is not below east 5"),
+    ((0, 1, 1, 0), "bbox: south 1 is not below north 0"),
+    ((-181, 0, 1, 1), r"bbox: west -181 is outside \[-180, 180\]"),
+    ((0, 0, 1, float("nan")), r"bbox: north nan is outside \[-90, 90\]"),
+    ((0, 0, 1), r"bbox: expected \[west, south, east, north\]"),
+    ((0, 0, 1, 1), "no street lines with highway in .* inside bbox"),
+])
+def test_a_bad_or_empty_bbox_is_a_street_data_error_naming_it(bbox, message):
+    with pytest.raises(StreetDataError, match=message):
+        read_streets(BUNDLED, bbox=bbox)
+
+
 def test_a_drone_end_the_street_import_left_out_is_told_why(tmp_path):
     """An OSM node id picked on a map is often a shape point of its street, or was dropped with a small
     component: the drone's error says which, not only that the id is not in the network."""
@@ -297,6 +334,7 @@ def test_a_drone_end_the_street_import_left_out_is_told_why(tmp_path):
         ({"file": 3}, "network.file: expected a non-empty string"),
         ({"file": "d.osm", "highway": [1]}, "network.highway[0]: expected a non-empty string"),
         ({"file": "d.osm", "largest_scc": "yes"}, "network.largest_scc: expected a bool"),
+        ({"file": "d.osm", "bbox": [0, 0, 1, "1"]}, "network.bbox[3]: expected a number"),
         ({"file": "d.osm", "simplify": False}, "network.simplify: unknown field"),
     ],
 )

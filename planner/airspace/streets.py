@@ -70,7 +70,7 @@ class ImportReport:
     direction), ``nodes``/``arcs`` the graph returned; ``dropped_*`` the segment-graph nodes, arcs
     and length that :func:`keep_largest_scc` removed before simplification (empty unless asked).
     ``skipped_refs`` counts way node references without a usable location (an extract's clipped
-    ends); the way is split there.
+    ends); the way is split there. With a ``bbox`` the segment graph is what lies inside it.
     """
 
     source: str
@@ -86,6 +86,7 @@ class ImportReport:
     dropped_arcs: int = 0
     dropped_length_m: float = 0.0
     highway: tuple[str, ...] | None = field(default=None)
+    bbox: tuple[float, float, float, float] | None = None
 
     def summary(self) -> str:
         """One line for a terminal: what was read, what was kept, what was dropped."""
@@ -118,6 +119,8 @@ class _Lines:
     skipped_refs: int = 0
     #: Nodes the file names itself (GeoJSON Points): simplification keeps them as nodes.
     named: frozenset[str] = frozenset()
+    #: ``(west, south, east, north)``: only the street nodes inside are kept (:func:`_finish`).
+    bbox: tuple[float, float, float, float] | None = None
 
     def add_node(self, node: str, lat: float, lon: float, where: str) -> None:
         _check_position(self.source, where, lat, lon)
@@ -146,6 +149,7 @@ def read_streets(
     highway: str | Collection[str] | None = None,
     simplify: bool = True,
     largest_scc: bool = False,
+    bbox: Sequence[float] | None = None,
 ) -> Streets:
     """Import the street network in ``path`` as a ground network.
 
@@ -157,18 +161,20 @@ def read_streets(
         keeps the main roads of an OSM file and every line of a GeoJSON or GraphML file.
     simplify : merge chains of shape points into arcs between intersections.
     largest_scc : keep only the largest strongly connected component (see the report's ``dropped_*``).
+    bbox : ``(west, south, east, north)`` in degrees: keep only the street nodes inside it (edges
+        included), a district of a city file; a street that leaves it ends at its last node inside.
 
     Raises
     ------
     StreetDataError : a missing, empty or unreadable file, an unknown format or highway preset,
-        coordinates out of range, or no street left after filtering. The message names the file.
+        coordinates out of range, a bad bbox, or no street left after filtering. The message names the file.
     """
     path = Path(path)
     kind = format if format is not None else guess_format(path)
     if kind not in FORMATS:
         raise StreetDataError(f"{path}: unknown street-data format {kind!r} (use one of {', '.join(FORMATS)})")
     reader = {"osm": read_osm, "geojson": read_geojson, "graphml": read_graphml}[kind]
-    return reader(path, highway=highway, simplify=simplify, largest_scc=largest_scc)
+    return reader(path, highway=highway, simplify=simplify, largest_scc=largest_scc, bbox=bbox)
 
 
 def guess_format(path: str | Path) -> str:
@@ -189,6 +195,7 @@ def read_osm(
     highway: str | Collection[str] | None = None,
     simplify: bool = True,
     largest_scc: bool = False,
+    bbox: Sequence[float] | None = None,
 ) -> Streets:
     """Import the ways of an OpenStreetMap file (XML, bz2/gz-compressed XML or PBF) via pyosmium.
 
@@ -196,7 +203,7 @@ def read_osm(
     """
     path = _existing_file(path)
     wanted = _highway_filter(path, "main" if highway is None else highway)
-    lines = _Lines(str(path))
+    lines = _Lines(str(path), bbox=_bbox(path, bbox))
     processor = (
         osmium.FileProcessor(_osmium_file(path), osmium.osm.NODE | osmium.osm.WAY)
         .with_locations()
@@ -245,6 +252,7 @@ def read_geojson(
     highway: str | Collection[str] | None = None,
     simplify: bool = True,
     largest_scc: bool = False,
+    bbox: Sequence[float] | None = None,
 ) -> Streets:
     """Import the LineString and MultiLineString features of a GeoJSON FeatureCollection (RFC 7946).
 
@@ -257,7 +265,7 @@ def read_geojson(
     """
     name, features = read_features(source)
     wanted = _highway_filter(name, highway) if highway is not None else None
-    lines = _Lines(name)
+    lines = _Lines(name, bbox=_bbox(name, bbox))
     ids = _named_points(name, features)
     taken = frozenset(ids.values())
     lines.named = taken
@@ -298,6 +306,7 @@ def read_graphml(
     highway: str | Collection[str] | None = None,
     simplify: bool = True,
     largest_scc: bool = False,
+    bbox: Sequence[float] | None = None,
 ) -> Streets:
     """Import an OSMnx GraphML file (read by networkx).
 
@@ -307,13 +316,14 @@ def read_graphml(
     ``geometry`` (WKT, same CRS) becomes shape points. Lengths are recomputed geodesically.
     """
     path = _existing_file(path)
+    box = _bbox(path, bbox)
     try:
         graph = nx.read_graphml(path)
     except Exception as exc:  # noqa: BLE001 - xml, networkx and value errors all mean "unreadable"
         raise StreetDataError(f"{path}: cannot read GraphML: {exc}") from exc
     wanted = _highway_filter(path, highway) if highway is not None else None
     to_wgs84 = _transformer(path, graph.graph.get("crs"))
-    lines = _Lines(str(path))
+    lines = _Lines(str(path), bbox=box)
     for node, data in graph.nodes(data=True):
         lon, lat = _graphml_position(path, node, data, to_wgs84)
         lines.add_node(str(node), lat, lon, f"node {node!r}")
@@ -467,10 +477,15 @@ def _finish(
 ) -> Streets:
     """Lengths, the optional component, simplification and the report, the same for every reader."""
     segments = lines.graph
+    if lines.bbox is not None:
+        west, south, east, north = lines.bbox
+        segments.remove_nodes_from([node for node, d in segments.nodes(data=True)
+                                    if not (west <= d["lon"] <= east and south <= d["lat"] <= north)])
     segments.remove_nodes_from([node for node in segments if segments.degree(node) == 0])
     if segments.number_of_edges() == 0:
         filtered = f" with highway in {sorted(wanted)}" if wanted is not None else ""
-        raise StreetDataError(f"{lines.source}: no street lines{filtered}")
+        inside = f" inside bbox {list(lines.bbox)}" if lines.bbox is not None else ""
+        raise StreetDataError(f"{lines.source}: no street lines{filtered}{inside}")
     _set_segment_lengths(segments)
     kept, dropped = segments, ((), 0, 0.0)
     if largest_scc:
@@ -494,6 +509,7 @@ def _finish(
         dropped_arcs=dropped[1],
         dropped_length_m=dropped[2],
         highway=tuple(sorted(wanted)) if wanted is not None else None,
+        bbox=lines.bbox,
     )
     return Streets(graph, report)
 
@@ -543,6 +559,23 @@ def _highway_filter(source: str | Path, highway: str | Collection[str]) -> froze
     if not values or not all(isinstance(value, str) and value for value in values):
         raise StreetDataError(f"{source}: highway: expected a preset name or non-empty strings, got {highway!r}")
     return values
+
+
+def _bbox(source: str | Path, bbox: Sequence[float] | None) -> tuple[float, float, float, float] | None:
+    """``bbox`` as ``(west, south, east, north)`` degrees, each in range and west < east, south < north."""
+    if bbox is None:
+        return None
+    if isinstance(bbox, (str, bytes)) or not isinstance(bbox, Sequence) or len(bbox) != 4 \
+            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in bbox):
+        raise StreetDataError(f"{source}: bbox: expected [west, south, east, north] in degrees, got {bbox!r}")
+    box = tuple(float(v) for v in bbox)
+    for name, value, limit in zip(("west", "south", "east", "north"), box, (180, 90, 180, 90)):
+        if not (math.isfinite(value) and -limit <= value <= limit):
+            raise StreetDataError(f"{source}: bbox: {name} {value:g} is outside [-{limit}, {limit}]")
+    for low, high, (a, b) in ((box[0], box[2], ("west", "east")), (box[1], box[3], ("south", "north"))):
+        if low >= high:
+            raise StreetDataError(f"{source}: bbox: {a} {low:g} is not below {b} {high:g}")
+    return box
 
 
 def _direction(oneway: str | None, junction: str | None) -> int:

@@ -14,7 +14,8 @@ def run(args: argparse.Namespace) -> int:
     highway = args.highway
     if highway and len(highway) == 1 and highway[0] in HIGHWAY_PRESETS:
         highway = highway[0]
-    graph, report = read_streets(args.file, format=args.format, highway=highway, largest_scc=args.largest_scc)
+    graph, report = read_streets(args.file, format=args.format, highway=highway, largest_scc=args.largest_scc,
+                                 bbox=args.bbox)
     if args.geojson:
         print(json.dumps(to_geojson(graph)))
     else:

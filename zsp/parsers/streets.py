@@ -15,7 +15,8 @@ def register(subparsers) -> None:
                     "the way a scenario's \"network\": {\"file\": ...} does, and report the street "
                     "nodes and segments read, the intersections and arcs kept, the length, and what "
                     "--largest-scc dropped.",
-        epilog="Example: zsp streets city.osm.pbf --highway main --largest-scc --geojson > streets.geojson",
+        epilog="Example: zsp streets city.osm.pbf --highway main --largest-scc --bbox 24.93 60.16 24.96 60.18 "
+               "--geojson > streets.geojson",
     )
     parser.add_argument("file", help="the street-data file")
     parser.add_argument("--format", choices=FORMATS, help="the file's format (default: from its name)")
@@ -24,6 +25,8 @@ def register(subparsers) -> None:
                              "(default: main for OSM, everything otherwise)")
     parser.add_argument("--largest-scc", action="store_true",
                         help="keep only the largest strongly connected component")
+    parser.add_argument("--bbox", nargs=4, type=float, metavar=("WEST", "SOUTH", "EAST", "NORTH"),
+                        help="keep only the streets inside this box (degrees), e.g. a district of a city file")
     output = parser.add_mutually_exclusive_group()
     output.add_argument("--json", action="store_true", help="print the import report as one JSON object")
     output.add_argument("--geojson", action="store_true",
