@@ -47,6 +47,7 @@ class Job:
         self.done = False
         self.started_at: float | None = None
         self.finished_at: float | None = None
+        self.machine_started_at: float | None = None     # when the current machine started
 
     def begin(self, now: float) -> None:
         self.started_at = now
@@ -95,7 +96,7 @@ class Job:
                 except GatewayError as exc:
                     return self._end(now, error=exc)
                 machine = Linger.between(finished, machine)
-            self.machine = machine
+            self.machine, self.machine_started_at = machine, now
             self.link.send(machine.start(now))
             if not machine.done:
                 if self.on_change:

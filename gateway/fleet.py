@@ -113,6 +113,7 @@ class DroneReport:
     plan_ids: dict[MissionType, int] = field(default_factory=dict)
     retries: int | None = 0   # None: the backend does not tell
     verified: bool | None = None
+    #: The upload's time (s): until the vehicle holds its mission and parameters, before any start or watch.
     seconds: float = 0.0
     notes: list[str] = field(default_factory=list)
     #: The fence parameters and then the mission's flight parameters set and read back, in the order they were set.
@@ -521,12 +522,16 @@ def upload_fleet(targets: Sequence[Target], *, timing: Timing = Timing(), signin
 
 
 def _reporter(report: DroneReport, on_change: Callable[[DroneReport], None] | None) -> Callable[[Job], None]:
+    uploaded_at: list[float] = []                       # when the start (the first machine after the upload) began
     def changed(job: Job) -> None:
         report.in_flight = getattr(job.machine, "progress", (0, 0))[0]
-        if isinstance(job.machine, (StartMission, MovableStart, Beside)) and job.machine.step_shown:
-            report.phase = job.machine.phase                # arming, holding, disarming ...
+        if isinstance(job.machine, (StartMission, MovableStart, Beside)):
+            if not uploaded_at:
+                uploaded_at.append(job.machine_started_at)
+            if job.machine.step_shown:
+                report.phase = job.machine.phase            # arming, holding, disarming ...
         if job.done:
-            elapsed = (job.finished_at or 0.0) - (job.started_at or 0.0)
+            elapsed = (uploaded_at[0] if uploaded_at else job.finished_at or 0.0) - (job.started_at or 0.0)
             if job.error is None:
                 _close(report, Result.SUCCESS, None, elapsed)
             else:

@@ -470,13 +470,13 @@ def test_a_fleets_progress_shows_the_start_once_it_is_past_waiting():
     changed = _reporter(report, None)
     waiting = ardupilot()
     waiting.start(T0 - 10)
-    changed(SimpleNamespace(machine=waiting, done=False))
+    changed(SimpleNamespace(machine=waiting, done=False, machine_started_at=T0 - 10))
     assert report.phase == "waiting for its departure at 17:00:30 UTC"
-    changed(SimpleNamespace(machine=start, done=False))
+    changed(SimpleNamespace(machine=start, done=False, machine_started_at=T0 - 3))
     assert report.phase == "arming"
     start.receive(VEHICLE, _ack(ARM), T0 - 2.9)
     start.receive(VEHICLE, _ack(START, mavlink.MAV_RESULT_FAILED), T0 - 2.8)      # refused: it disarms
-    changed(SimpleNamespace(machine=start, done=False))
+    changed(SimpleNamespace(machine=start, done=False, machine_started_at=T0 - 3))
     assert report.phase == "disarming"
 
 

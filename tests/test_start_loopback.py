@@ -77,11 +77,14 @@ def test_uploaded_deconflicted_missions_leave_at_their_departures():
     with Fleet(peers) as fleet:
         targets = [Target(i, peer.url, peer.system_ids[0], built[i], departure=departures[i])
                    for i, peer in zip(flown, fleet.peers)]
+        began = time.time()
         reports = upload_fleet(targets, start_timing=StartTiming(arm_lead_s=2.0))
         left = {i: peer.launch().departure for i, peer in zip(flown, fleet.peers)}
     for report in reports:
         assert report.ok and report.verified, report.error
         assert report.start.result is StartResult.STARTED and 0 <= report.start.late_s < 0.5
+        # its time is the upload's, which ended before the departure it then waited for (the table's "time")
+        assert 0 < report.seconds < departures[report.drone].timestamp() - began
     # ArduPilot leaves on its own clock (its NAV_DELAY items); PX4 when MISSION_START arrives.
     assert 0 <= left["ap"].utc - departures["ap"].timestamp() < 0.3
     assert 0 <= left["px"].utc - departures["px"].timestamp() < 0.3
