@@ -31,10 +31,12 @@ test: $(VENV)/.installed-test chromium
 	$(BIN)/ruff check --no-cache planner missions gateway sitl_stubs zsp bench scripts tests
 	$(BIN)/lint-imports --no-cache
 	@# The real-firmware tier flies at the wall clock's pace, mostly waiting on the copter: it runs beside
-	@# the rest, its output printed once both have ended; either failing fails the target.
+	@# the rest, its output printed once both have ended; either failing fails the target. The rest runs on
+	@# two workers (pytest-xdist, a file per worker at a time): many of its tests also fly simulated fleets at
+	@# the wall clock's pace.
 	@$(BIN)/python -m pytest -m sitl -p no:cacheprovider >$(VENV)/sitl-tier.log 2>&1 & tier=$$!; \
 	  trap 'kill $$tier 2>/dev/null' INT TERM; \
-	  $(BIN)/python -m pytest -m 'not sitl'; rest=$$?; \
+	  $(BIN)/python -m pytest -m 'not sitl' -n 2 --dist loadfile; rest=$$?; \
 	  wait $$tier; code=$$?; \
 	  echo "--- the real-firmware tier (pytest -m sitl), run beside the rest ---"; cat $(VENV)/sitl-tier.log; \
 	  [ $$rest -eq 0 ] && [ $$code -eq 0 ]
