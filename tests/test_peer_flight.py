@@ -250,7 +250,7 @@ def test_an_ardupilot_s_next_flight_computed_ahead_is_the_one_its_takeoff_flies(
     flight = launch.flight
     assert flight is not None and flight_model.cache_info().misses == computed
     assert flight.start == pytest.approx(0.5 + lead + 0.001, abs=1e-9) and launch.upcoming() is None   # + the tick
-    assert flight.model.liftoff_s == pytest.approx(spool_up_time(DEFAULTS, 0.5 + lead) + liftoff_time(DEFAULTS))
+    assert flight.model.liftoff_s == pytest.approx(spool_up_time(DEFAULTS, flight.start) + liftoff_time(DEFAULTS))
     k = flight.route.done.index((items[corner].seq,))            # the corner waypoint, where it is held
     assert launch.utc(flight.start + flight.model.reached_s[k]) == pytest.approx(target, abs=1e-3)   # millis()
 
