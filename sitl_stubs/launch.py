@@ -144,6 +144,9 @@ EXTENDED_SYS_STATE, SYS_STATUS = mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, mavl
 STREAMED = frozenset({SYSTEM_TIME, MISSION_CURRENT, HOME_POSITION, GLOBAL_POSITION_INT, EXTENDED_SYS_STATE, SYS_STATUS})
 #: ArduPilot's bounds on a set interval (GCS_MAVLINK::set_message_interval), seconds.
 _MIN_INTERVAL_S, _MAX_INTERVAL_S = 0.001, 60.0
+#: Per flavour, how many intervals late a stream's message may go out and the next still be due on its
+#: regular clock (:meth:`Launch.streams_due`): ArduPilot one, PX4 a half.
+_CATCH_UP = {Flavour.ARDUPILOT: 1.0, Flavour.PX4: 0.5}
 #: The HEARTBEAT custom mode in AUTO: ArduCopter ``Mode::Number::AUTO``; PX4 main mode AUTO (4) with
 #: sub mode MISSION (4), ``custom_mode = main << 16 | sub << 24`` (px4_custom_mode.h).
 _AUTO_MODE = {Flavour.ARDUPILOT: AUTO, Flavour.PX4: 4 << 16 | 4 << 24}
@@ -305,15 +308,21 @@ class Launch:
         return ACCEPTED
 
     def streams_due(self, now: float) -> list[int]:
-        """The streamed message ids due now (each then scheduled one interval on)."""
-        due = []
+        """The streamed message ids due now, each then scheduled as the firmware reschedules a stream: one
+        interval after the time it was due, on a regular clock, unless it went out later than
+        :data:`_CATCH_UP` intervals after that, then one interval after it went out (the slots in between
+        are not sent: a vehicle whose loop ran late does not burst to catch up). ArduPilot:
+        ``GCS_MAVLINK::update_send`` (libraries/GCS_MAVLink/GCS_Common.cpp, "we do not want to try to catch
+        up too much"); PX4: ``MavlinkStream::update`` (src/modules/mavlink/mavlink_stream.cpp, ``1.5f *
+        interval``)."""
+        due, catch_up = [], _CATCH_UP[self.flavour]
         for msg_id, interval in self.intervals.items():
             if interval is None:
                 continue
             at = self._next_send.setdefault(msg_id, now)
             if now >= at:
                 due.append(msg_id)
-                self._next_send[msg_id] = max(at + interval, now)
+                self._next_send[msg_id] = at + interval if now - at <= catch_up * interval else now + interval
         return due
 
     @property

@@ -538,14 +538,34 @@ def _fly_over_udp(sitl_peer, ground, rates: dict[int, float], speedup: float = 3
     return heard
 
 
+def _spans_of(stamps_ms: list[int], sends: int) -> np.ndarray:
+    """The vehicle's time (ms) from each send to the one ``sends`` later."""
+    stamps = np.asarray(stamps_ms)
+    return stamps[sends:] - stamps[:-sends]
+
+
+def _streamed_at(stamps_ms: list[int], interval_ms: int, *, run: int = 10) -> None:
+    """The sends (their time_boot_ms) kept to ArduPilot's stream schedule at ``interval_ms``: each due one
+    interval after the last was due, or, that one sent over an interval late (its loop ran late), one
+    interval after it went out (GCS_MAVLINK::update_send, libraries/GCS_MAVLink/GCS_Common.cpp: "we do not
+    want to try to catch up too much"). So a send is never due before the one before it went out, and any
+    m + 1 sends span at least m - 1 intervals, however late the vehicle was (never faster than asked); and
+    where it was on time for ``run`` intervals, ``run`` + 1 sends span at most ``run`` + 1 (not slower)."""
+    for m in range(2, len(stamps_ms)):
+        shortest = int(_spans_of(stamps_ms, m).min())
+        assert shortest >= (m - 1) * interval_ms - 1, (m, shortest)      # 1 ms: time_boot_ms truncates
+    assert int(_spans_of(stamps_ms, run).min()) <= (run + 1) * interval_ms
+
+
 def test_over_udp_it_streams_what_is_asked_at_the_rate_asked_and_lands_disarmed(sitl_peer, ground):
+    """The rate is judged by the vehicle's own clock and its firmware's schedule, not by a count over the
+    flight: at a speed-up of 30, 7 ms of this machine's is an interval of the vehicle's, and a stall that
+    long drops a send, as a real ArduPilot whose loop ran that late would (:func:`_streamed_at`)."""
     position, landed, current = (mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
                                  mavlink.MAVLINK_MSG_ID_MISSION_CURRENT)
     heard = _fly_over_udp(sitl_peer, ground, {position: 5.0, landed: 2.0, current: 2.0})
     positions = [m for m in heard if isinstance(m, GlobalPositionInt)]
-    span_s = (positions[-1].time_boot_ms - positions[0].time_boot_ms) / 1000
-    assert len(positions) == pytest.approx(5 * span_s, rel=0.05)                  # 5 Hz of the vehicle's clock
-    assert np.median(np.diff([p.time_boot_ms for p in positions])) == pytest.approx(200, rel=0.1)
+    _streamed_at([p.time_boot_ms for p in positions], 200)                       # 5 Hz of the vehicle's clock
     seqs = [m.seq for m in heard if isinstance(m, MissionCurrent)]
     progress = [s for k, s in enumerate(seqs) if k == 0 or seqs[k - 1] != s]
     assert progress[-6:] == [1, 3, 4, 5, 6, 1]                                    # item by item, then restarted
