@@ -140,7 +140,7 @@ def drive(jobs: Sequence[Job], *, clock: Callable[[], float] = time.monotonic, s
                 # A reply that arrived while this thread was late (CPU load) is read before a due
                 # timer fires, so no job re-sends a request its reply has already answered.
                 due = any((deadline := deadlines[job]) is not None and now >= deadline for job in active)
-                _pump(link, active, now, readable=due or id(link) in ready)
+                now = _pump(link, active, now, clock, readable=due or id(link) in ready)
                 live.append((link, active))
         if not live:
             return
@@ -165,17 +165,22 @@ def _discard_stale(link: Link, jobs: Sequence[Job], now: float) -> None:
                 job.fail(exc, now)
 
 
-def _pump(link: Link, jobs: list[Job], now: float, *, readable: bool) -> None:
-    """Heartbeat if due; if the link is readable, hand each message to the jobs of its sender."""
+def _pump(link: Link, jobs: list[Job], now: float, clock: Callable[[], float], *, readable: bool) -> float:
+    """Heartbeat if due; if the link is readable, hand each message to the jobs of its sender, dated when it
+    had been read (``clock`` read after the reads), never before: a datagram may arrive after the turn read
+    its clock, and a link's tap (:mod:`gateway.tlog`) stamps each as it reads it, so a message dated with
+    the turn's time could be dated before its arrival by however long this thread was kept from the CPU
+    in between. Returns the time the turn goes on with."""
     try:
         link.heartbeat(now)
         received = link.receive() if readable else []
     except LinkError as exc:
         for job in jobs:
             job.fail(exc, now)
-        return
+        return now
     if not received:
-        return
+        return now
+    now = max(now, clock())
     by_system: dict[int | None, list[Job]] = {}
     for job in jobs:
         by_system.setdefault(job.system, []).append(job)
@@ -185,6 +190,7 @@ def _pump(link: Link, jobs: list[Job], now: float, *, readable: bool) -> None:
                                                                               *anyone]:
             if not job.done:
                 job.feed(source, msg, now)
+    return now
 
 
 def _wait(live: list[tuple[Link, list[Job]]], deadlines: dict[Job, float | None],

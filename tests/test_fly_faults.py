@@ -23,11 +23,13 @@ from sitl_stubs.faults import FaultScript, Outage, Push
 WITHIN_S = 1.0
 #: s of the vehicles' clock between two samples of the monitor (positions at 5 Hz), and a little more.
 SAMPLE_S = 0.25
-#: s: how much earlier than the tlog's stamp of a message the monitor may date what it read in it. The
-#: driver reads its clock once per turn, then reads the messages and the tlog stamps each as it passes
-#: (gateway.tlog): a threshold worked out from the stamps may be that turn's microseconds (up to a few
-#: milliseconds on a loaded machine) later than the detection it caused.
-STAMP_SKEW_S = 0.005
+#: s: how much earlier than a time worked out from the tlog's stamps the monitor's may be: none, but for
+#: rounding. The tlog stamps each message as it reads it and the driver dates what it read after the reads
+#: (gateway.driver._pump), never before, however long a loaded machine kept it from the CPU in between;
+#: a stamp is whole microseconds, a UTC float good to a fraction of one.
+ROUNDING_S = 1e-6
+#: s: the same for the report's excursions, whose start and length are each rounded to the millisecond.
+REPORT_ROUNDING_S = 0.001
 
 
 def _undisturbed(flown, drone="b"):
@@ -46,7 +48,7 @@ def _detected_once(flown, drone, state, threshold):
     """The drone's first move into ``state`` is dated ``threshold`` and was seen within :data:`WITHIN_S` of it."""
     (moved, detected), *_ = flown.detections(drone, state)
     assert moved == pytest.approx(threshold, abs=0.05)
-    assert -STAMP_SKEW_S <= detected - threshold <= WITHIN_S, (detected, threshold)
+    assert -ROUNDING_S <= detected - threshold <= WITHIN_S, (detected, threshold)
 
 
 def _rule(flown, drone) -> str:
@@ -92,14 +94,14 @@ def _spells_before(flown, drone, first: float) -> list[tuple[float, float]]:
 
 def _reported_as_shown(flown, drone, first: float) -> list[tuple[float, float]]:
     """The monitor's excursions of ``drone`` that began before ``first`` are the tlog's spells (each begun
-    when it shows, ended by the first sample after: within one at 5 Hz, or, ended by the sample the tlog
-    stamps, up to :data:`STAMP_SKEW_S` before its stamp); returns the spells."""
+    when it shows, ended by the first sample after: within one at 5 Hz, and never before the tlog's stamp
+    of the sample that ended it, but for :data:`REPORT_ROUNDING_S`); returns the spells."""
     spells = _spells_before(flown, drone, first)
     reported = [(e["start_utc"], e["start_utc"] + e["length_s"]) for e in flown.drone(drone)["excursions"]
                 if e["start_utc"] < first - 0.01]                     # the report's times are to the millisecond
     assert len(reported) == len(spells), (reported, spells)
     for (start, end), (shown_start, shown_end) in zip(reported, spells):
-        assert start == pytest.approx(shown_start, abs=0.05) and -STAMP_SKEW_S <= end - shown_end <= SAMPLE_S, \
+        assert start == pytest.approx(shown_start, abs=0.05) and -REPORT_ROUNDING_S <= end - shown_end <= SAMPLE_S, \
             (reported, spells)
     return spells
 

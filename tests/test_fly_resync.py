@@ -16,9 +16,11 @@ from gateway.dialect import mavlink
 from gateway.release import TOLERANCE_S
 from sitl_stubs.faults import FaultScript
 
-#: s: how much earlier than the tlog's stamp of a message the watch may date what it read in it (the driver
-#: reads its clock once per turn, the tlog stamps each message as it passes: a loaded machine's milliseconds).
-STAMP_SKEW_S = 0.05
+#: s: how much later than the tlog's stamp of a message the watch may date what it read in it (the tlog
+#: stamps each message as it reads it, the driver dates what it read after the reads, never before:
+#: gateway.driver._pump; a loaded machine's milliseconds), and the rounding of a UTC float that allows
+#: as "never before".
+STAMP_SKEW_S, ROUNDING_S = 0.05, 1e-6
 
 
 def _current_changes(flown, drone: str) -> list[tuple[float, int]]:
@@ -45,7 +47,7 @@ def test_a_drone_late_at_its_sync_is_released_and_flies_on_the_one_in_time_is_le
     # the vehicle reached it after its time (arrival from its own MISSION_CURRENT), and was late as reported
     changes = _current_changes(flown, "a")
     arrived = next(t for t, seq in changes if seq == sync.seq)
-    assert arrived > sync.utc_s and 0 <= arrived - released.arrived_utc <= STAMP_SKEW_S
+    assert arrived > sync.utc_s and -ROUNDING_S <= released.arrived_utc - arrived <= STAMP_SKEW_S
     assert released.late_s == pytest.approx(arrived - sync.utc_s, abs=STAMP_SKEW_S)
     # the ground commanded the item after the sync's delays once TOLERANCE_S past its time, and once
     sent = [(t, m) for t, m in flown.messages("a", "COMMAND_LONG")
