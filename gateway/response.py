@@ -111,7 +111,8 @@ class Response:
         self.reply_s, self.sends, self.on_ground = reply_s, sends, on_ground
         self.outcome: Outcome | None = None
         self._command: CommandLong | None = None
-        self._sent = 0
+        self._sent = 0                                     # sends counted against ``sends``
+        self._transmissions = 0                            # every send, for its confirmation
         self._deadline: float | None = None
         self._armed = True
 
@@ -136,8 +137,9 @@ class Response:
 
     def _send(self, now: float) -> list[Message]:
         self._sent += 1
+        self._transmissions += 1
         self._deadline = now + self.reply_s
-        return [replace(self._command, confirmation=min(self._sent - 1, 255))]
+        return [replace(self._command, confirmation=min(self._transmissions - 1, 255))]
 
     def next_deadline(self) -> float | None:
         return None if self.done else self._deadline

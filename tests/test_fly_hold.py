@@ -17,7 +17,7 @@ import pytest
 
 from _watched import fly_watched
 from gateway.dialect import mavlink
-from gateway.response import HOLD_SPEED_M_S
+from gateway.response import HOLD_SPEED_M_S, SENDS
 from planner.airspace.geo import LocalProjection
 from planner.deconflict.replan import Action
 from sitl_stubs.faults import FaultScript, Push
@@ -61,9 +61,14 @@ def test_it_was_switched_to_loiter_confirmed_from_its_mode_and_it_held_its_posit
     response = flown.drone("b")["response"]
     assert response["cause"] == "re-plan after a: it would meet it" and response["on_ground"] is False
     assert response["policy"] == "hold" and response["result"] == "confirmed by its mode and position"
-    [told] = [m for t, m in flown.messages("b", "COMMAND_LONG")
-              if m.target_system == 2 and m.command == mavlink.MAV_CMD_DO_SET_MODE and t >= at]
-    assert told.param2 == LOITER
+    # one command: a send and, when its ack came later than reply_s (a loaded machine: the MAVLink command
+    # protocol's retry, gateway.response), the same again, confirmation counting up, until the first ack
+    told = [(t, m) for t, m in flown.messages("b", "COMMAND_LONG")
+            if m.target_system == 2 and m.command == mavlink.MAV_CMD_DO_SET_MODE and t >= at]
+    acked = next(t for t, m in flown.messages("b", "COMMAND_ACK") if m.get_srcSystem() == 2 and t >= at
+                 and m.command == mavlink.MAV_CMD_DO_SET_MODE and m.result == mavlink.MAV_RESULT_ACCEPTED)
+    assert [m.confirmation for _, m in told] == list(range(len(told))) and 1 <= len(told) <= SENDS
+    assert all(m.param2 == LOITER for _, m in told) and all(t <= acked for t, _ in told)
     loiter = [t for t, m in flown.messages("b", "HEARTBEAT") if m.get_srcSystem() == 2 and m.custom_mode == LOITER]
     assert loiter and loiter[0] >= at and flown.modes[2] == LOITER
     # the vehicle's own positions once the response settled: still, in the air, in one place

@@ -87,12 +87,15 @@ def test_the_command_is_sent_again_each_reply_s_with_its_confirmation_counting_u
 
 
 def test_sends_into_a_silent_link_are_not_counted():
-    response, _ = started(Policy.LAND)
-    now, heard, sends = 10.0, 10.0, 1
+    """Not counted against SENDS, but each still a transmission: its confirmation counts up (a command
+    resent into a loaded machine's silence was still sent again, as the vehicle may see)."""
+    response, first = started(Policy.LAND)
+    now, heard, sends = 10.0, 10.0, [first]
     for _ in range(3 * SENDS):                          # nothing heard from the vehicle all along
         now += REPLY_S
-        sends += len(response.on_timeout(now, heard_at=heard))
-    assert sends == 3 * SENDS + 1 and not response.done
+        sends += response.on_timeout(now, heard_at=heard)
+    assert len(sends) == 3 * SENDS + 1 and not response.done
+    assert [c.confirmation for c in sends] == list(range(len(sends)))
     for _ in range(SENDS):                              # heard again: now they count
         now += REPLY_S
         response.on_timeout(now, heard_at=now)
