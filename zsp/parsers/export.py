@@ -29,7 +29,8 @@ def register(subparsers) -> None:
     parser.add_argument("--start", default=None, metavar="RFC3339",
                         help="the UTC time departure 0 means (default: the scenario's deconfliction.start_time)")
     parser.add_argument("--route", type=route_spec, default="dijkstra", metavar="dijkstra|pareto[:k]|crisp",
-                        help="which planned route becomes the mission (default: dijkstra; pareto is pareto:1)")
+                        help="which planned route becomes the mission (default: dijkstra; pareto is pareto:1); "
+                             "not with --deconflict, intents or bluesky: those export the route each drone was placed on")
     parser.add_argument("--out", type=Path, default=Path("zsp-out"), metavar="DIR",
                         help="directory for the files, created if needed (default: zsp-out)")
     parser.add_argument("--end", choices=("land", "rtl"), default=None,

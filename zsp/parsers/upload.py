@@ -36,7 +36,8 @@ def add_upload_options(parser: argparse.ArgumentParser) -> None:
     the fence, the home check, the deconflicted plan and its start, recovery, and the link's own."""
     parser.add_argument("scenario", help="a scenario JSON file or the name of a bundled scenario")
     parser.add_argument("--route", type=route_spec, default="dijkstra", metavar="dijkstra|pareto[:k]|crisp",
-                        help="which planned route each drone flies (default: dijkstra)")
+                        help="which planned route each drone flies (default: dijkstra); with --deconflict, the route it "
+                             "was placed on")
     parser.add_argument("--link", action="append", default=[], type=_link_arg, metavar="DRONE=URL",
                         help="a drone's connection (udpin:/udpout:/tcp:HOST:PORT or a serial device); "
                              "repeatable; default: the drone's link in the scenario")
