@@ -22,7 +22,8 @@ from hypothesis import given, settings, strategies as st
 
 from _px4_oracle import Px4Oracle
 from planner.errors import FlightModelError, ScenarioError
-from planner.flight.px4 import PX4_DEFAULTS, Px4Parameters, Smoother, fly_path, max_speed_from_distance
+from planner.flight._px4_kernel import smoother_step
+from planner.flight.px4 import PX4_DEFAULTS, Px4Parameters, fly_path, max_speed_from_distance
 
 ALT = 30.0
 
@@ -59,15 +60,14 @@ def test_a_constant_setpoint_is_one_jerk_limited_profile():
     """From rest to v under a and j: jerk for a/j, then a for v/a - a/j, then jerk back (v >= a^2/j)."""
     p, v = PX4_DEFAULTS, 10.0
     a, j, dt = p.MPC_ACC_HOR, p.MPC_JERK_AUTO, p.dt
-    axis = Smoother(0.0, 0.0, 0.0, jerk=j, accel=a, vel=math.inf)
-    t = 0.0
-    while abs(axis.v - v) > 1e-9:
-        axis.step(v, dt)
+    acc = speed = x = t = 0.0
+    while abs(speed - v) > 1e-9:
+        acc, speed, x = smoother_step(acc, speed, x, j, a, math.inf, v, dt)
         t += dt
-        assert axis.a <= a + 1e-9
+        assert acc <= a + 1e-9
     total = v / a + a / j
     assert t == pytest.approx(total, abs=dt)
-    assert axis.x == pytest.approx(0.5 * v * total + v * (t - total), abs=1e-6)   # symmetric: mean speed v / 2
+    assert x == pytest.approx(0.5 * v * total + v * (t - total), abs=1e-6)   # symmetric: mean speed v / 2
 
 
 def test_the_braking_curve_stops_at_the_distance_it_was_given():

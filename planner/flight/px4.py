@@ -101,7 +101,7 @@ from planner.flight._px4_kernel import RESET_DOWN_SPEED, max_speed_from_distance
 from planner.flight.autopilot import AutopilotFlight, Track, check_holds, check_path, leg_speeds
 from planner.flight.parameters import ParameterSet
 
-__all__ = ["Px4Parameters", "PX4_DEFAULTS", "Smoother", "max_speed_from_distance", "max_speed_in_waypoint",
+__all__ = ["Px4Parameters", "PX4_DEFAULTS", "max_speed_from_distance", "max_speed_in_waypoint",
            "fly_path", "RESET_DOWN_SPEED"]
 
 
@@ -173,25 +173,6 @@ class Px4Parameters(ParameterSet):
 
 #: PX4's own defaults.
 PX4_DEFAULTS = Px4Parameters()
-
-
-
-# --- VelocitySmoothing.cpp, one axis ------------------------------------------------------------
-
-class Smoother:
-    """PX4's ``VelocitySmoothing`` on one axis: state ``(a, v, x)``; :meth:`step` re-plans towards a
-    velocity setpoint (``updateDurations``, the quickest profile) and integrates ``dt`` of it
-    (``updateTraj``), as the flight task does every step (:func:`planner.flight._px4_kernel.smoother_step`)."""
-
-    __slots__ = ("a", "v", "x", "jerk", "accel", "vel")
-
-    def __init__(self, a: float, v: float, x: float, *, jerk: float, accel: float, vel: float) -> None:
-        self.a, self.v, self.x = a, v, x
-        self.jerk, self.accel, self.vel = jerk, accel, vel
-
-    def step(self, setpoint: float, dt: float) -> None:
-        self.a, self.v, self.x = kernel.smoother_step(float(self.a), float(self.v), float(self.x), float(self.jerk),
-                                                      float(self.accel), float(self.vel), float(setpoint), float(dt))
 
 
 # --- the trajectory's samples ---------------------------------------------------------------------
