@@ -104,8 +104,10 @@ class Watch:
         return self.telemetry.start(now) + self._after(self.conformance.tick(now + self.offset), now)
 
     def follow(self, plan: PlannedFlight, cause: str) -> None:
-        """Judge the flight against ``plan`` from the next turn on (:meth:`missions.conformance.Conformance.follow`):
-        a re-plan's prediction, posted from anywhere in the driver's thread (a transition callback)."""
+        """Judge the flight against ``plan`` from the next turn or message on, whichever comes first
+        (:meth:`missions.conformance.Conformance.follow`): a re-plan's prediction, posted from anywhere in the
+        driver's thread (a transition callback). The messages read with the one that made the flight fall
+        out, or while the re-plan was computed, are judged against it, not against the plan it replaces."""
         self._followed = (plan, cause)
 
     def respond(self, cause: str) -> None:
@@ -180,7 +182,11 @@ class Watch:
     def receive(self, source: Address, msg: Message, now: float) -> list[Message]:
         if self.done:
             return []
-        out, sample = self.telemetry.receive(source, msg, now)
+        out = self._take_followed(now)
+        if self.done:
+            return out
+        more, sample = self.telemetry.receive(source, msg, now)
+        out += more
         if self.response is not None:
             out += self.response.receive(source, msg, now) + self._refused(now)
         if self.release is not None:
@@ -215,8 +221,7 @@ class Watch:
         if self.done:
             return []
         if self._followed is not None:
-            (self.plan, cause), self._followed = self._followed, None
-            return self._after(self.conformance.follow(self.plan, now + self.offset, cause), now)
+            return self._take_followed(now)
         if self._told is not None:
             cause, self._told = self._told, None
             return self._respond(cause, now)
@@ -236,6 +241,13 @@ class Watch:
         if self.release is not None:
             out += self.release.on_timeout(now)
         return out + self._after(self.conformance.tick(now + self.offset), now)
+
+    def _take_followed(self, now: float) -> list[Message]:
+        """The plan posted by :meth:`follow`, judged against from ``now`` on."""
+        if self._followed is None:
+            return []
+        (self.plan, cause), self._followed = self._followed, None
+        return self._after(self.conformance.follow(self.plan, now + self.offset, cause), now)
 
     def _write_hovers(self, now: float) -> list[Message]:
         """Begin writing the posted hovers (:meth:`rehover`); none changed: the plan is followed at once."""

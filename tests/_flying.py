@@ -59,6 +59,13 @@ class Timed:
                 self.disarmed_ms = self.clock_ms
             self.armed = armed
 
+    @property
+    def down(self) -> bool:
+        """Disarmed, and said to be on the ground: the landed state is sampled at its own rate, so it may come
+        a second of the vehicle's clock after the heartbeat that says disarmed."""
+        return self.disarmed_ms is not None and bool(self.landed) \
+            and self.landed[-1][0] == mavlink.MAV_LANDED_STATE_ON_GROUND
+
     def item_times(self, items: list[MissionItem]) -> dict[int, float]:
         """fly_sitl.py's reach time of every item, seconds from MISSION_START accepted."""
         times = dict(self.reached)
@@ -120,8 +127,8 @@ def fly_missions(peer: Peer, flights: list[tuple[int, list[MissionItem], float, 
                  rates: dict[int, float] = RATES) -> dict[int, Timed]:
     """Fly ``(system, items, armed_s, flown_s)`` on ``peer``: upload each mission, ask for ``rates``, then one
     vehicle after the other (the peer plans each flight in its pump) arm, start ``armed_s`` of vehicle time
-    later and wait for the start's acknowledgement; listen until every vehicle has disarmed (at most 1.5
-    times the longest ``flown_s`` of vehicle time)."""
+    later and wait for the start's acknowledgement; listen until every vehicle has disarmed and said it is
+    on the ground (:attr:`Timed.down`; at most 1.5 times the longest ``flown_s`` of vehicle time)."""
     ground = Ground(peer)
     timed = {system: Timed() for system, _, _, _ in flights}
 
@@ -143,8 +150,7 @@ def fly_missions(peer: Peer, flights: list[tuple[int, list[MissionItem], float, 
             ground.send(CommandLong(system, 1, mavlink.MAV_CMD_MISSION_START, 0, 0.0, 0.0))
             listen(time.monotonic() + 5.0, lambda: timed[system].start_ms is not None)
         longest = max(flown_s for _, _, _, flown_s in flights)
-        listen(time.monotonic() + 1.5 * longest / peer.speedup + 10,
-               lambda: all(t.disarmed_ms is not None for t in timed.values()))
+        listen(time.monotonic() + 1.5 * longest / peer.speedup + 10, lambda: all(t.down for t in timed.values()))
     finally:
         ground.sock.close()
     return timed

@@ -171,6 +171,34 @@ def test_the_flight_is_watched_against_the_mission_as_uploaded():
     assert [leg.seq for leg in watch.plan.legs] == [seq + 1 for seq in (leg.seq for leg in plans["a"].legs)]
 
 
+def test_a_re_plan_posted_as_the_flight_falls_out_judges_the_very_next_message(plan):
+    """zsp.replanning posts the re-plan from the transition callback; the driver may hand the watch more
+    messages (those read with the one that made it fall out) before its next turn. The first is judged
+    against the re-plan: back in the volumes is back in the re-plan's, dated at that message."""
+    offset = plan.departure_s - 60.0 - T0
+    moves: list = []
+
+    def replanned(_drone, move):
+        moves.append(move)
+        if move.new.value == "nonconforming":
+            watch.follow(plan, "re-planned")
+
+    watch = Watch(plan, VEHICLE, Flavour.ARDUPILOT, Policy.ALERT, utc_offset_s=offset, on_transition=replanned)
+    watch.start(T0)
+    departure = plan.departure_s - offset
+    watch.receive(VEHICLE, heartbeat(AUTO), departure)
+    now = departure
+    while moves[-1].new.value != "nonconforming":                     # 200 m north of home: outside its volumes
+        now = round(now + 0.2, 6)
+        watch.receive(VEHICLE, position(plan, now, north_m=200.0), now)
+    watch.receive(VEHICLE, position(plan, now + 0.01), now + 0.01)    # back over home, no turn in between
+    assert [m.new.value for m in moves] == ["conforming", "nonconforming", "conforming"]
+    assert moves[-1].cause == "back in the volumes and windows of its re-plan"
+    [change] = watch.conformance.plans
+    assert change.t == pytest.approx(moves[-1].t) == pytest.approx(now + 0.01 + offset)
+    assert watch.next_deadline() != -math.inf                         # nothing left posted
+
+
 def test_a_conforming_flight_told_to_respond_gets_the_policy_and_the_report_says_why(plan):
     """A re-plan found it would meet a drone that fell out (zsp.replanning): its watch commands the policy
     at its next turn though it conforms, and confirms it as for a fall out."""
