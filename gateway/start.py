@@ -60,7 +60,9 @@ The clock checks, at the arming moment (ArduPilot): no UTC time from the vehicle
 ``max_clock_offset_s`` is ``CLOCK_OFFSET`` (one of the clocks is wrong: a plan shared in UTC cannot be
 flown on it); a clock that may now be ahead of the one the mission was written for (its offset plus
 its uncertainty above it: the vehicle could leave early) or that far behind it that the vehicle could
-leave more than ``clock_tolerance_s`` late is ``CLOCK_OFFSET`` too (upload it again). ArduPilot's clock
+leave more than ``clock_tolerance_s`` late is ``CLOCK_OFFSET`` too (upload it again), unless the
+measurement is what is too uncertain (the written offset still within it: a round trip longer than usual)
+and there is time to measure again before the arming must go out, which it then does. ArduPilot's clock
 only ever moves forward (``AP_RTC::set_utc_usec``: "can't allow time to go backwards"), and while
 disarmed it may take a newer GPS time; the ``clock_margin_s`` written into the hold lets a measurement
 at arming of a clock that did not move (its new uncertainty up to half the margin) pass. A start that
@@ -638,6 +640,10 @@ class StartMission:
             return []
         self._clock = reading
         problem = self._clock_problem(reading)
+        if problem is not None and self._inconclusive(reading) \
+                and now + _SYNC_BURST * _SYNC_GAP_S + self.timing.reply_s <= self._last_send:
+            self._deadline = now + _SYNC_BURST * _SYNC_GAP_S         # measured again, and looked at then
+            return self._watch.burst(now)
         if problem is not None:
             return self._end(*problem)
         self.step = _Step.ARMING
@@ -665,6 +671,15 @@ class StartMission:
             return None
         return (StartResult.CLOCK_OFFSET, f"{self.drone}: {reading.describe()}; its NAV_DELAY was written for "
                 f"{self.clock_offset_s:+.3f} s: {why}; not armed: upload the mission again")
+
+    def _inconclusive(self, reading: ClockReading) -> bool:
+        """Whether a clock problem is the measurement's: a clock that did not move since the NAV_DELAY was
+        written is still within what was measured (a round trip longer than usual, a link's jitter), so
+        a new measurement may pass where this one was too uncertain; a clock shown to have moved is not."""
+        if not reading.has_utc or abs(reading.offset_s) > self.timing.max_clock_offset_s:
+            return False
+        return reading.offset_s - reading.uncertainty_s <= self.clock_offset_s \
+            and self.clock_offset_s - (reading.offset_s + reading.uncertainty_s) <= self.timing.clock_tolerance_s
 
     def _mission_start(self) -> CommandLong:
         # param1 first item, param2 last item: 0, 0 is "the whole mission" on both autopilots

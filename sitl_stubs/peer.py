@@ -20,7 +20,10 @@ goes through its seeded fault script (:mod:`sitl_stubs.faults`; its push moves t
 Time: the vehicles live on the peer's ``clock`` (boot time, timeouts, flights); their UTC clock is
 ``rtc`` read when the peer starts, kept as a shift from that clock (:mod:`sitl_stubs.launch`, as ArduPilot's
 ``AP_RTC``); with ``speedup`` both run that many times faster than the clocks given, as ArduPilot's SITL
-``--speedup`` runs its vehicle's time (the flight and every timeout take 1/speedup of the wall time).
+``--speedup`` runs its vehicle's time (the flight and every timeout take 1/speedup of the wall time), and
+paced as SITL paces it: a peer held off the CPU loses that time rather than jumping ahead
+(:class:`sitl_stubs.clock.VehicleClock`; several peers, and a ground station in the same process, may share
+one given as ``clock``).
 
 With ``signing_key`` set the peer signs what it sends and, as ArduPilot does on
 a protected link, refuses every unsigned, wrongly signed or replayed message
@@ -52,6 +55,7 @@ from gateway.messages import (Address, CommandLong, Heartbeat, MalformedMessage,
                               one_unsigned_frame)
 from missions.items import Flavour, Home, MissionItem, MissionType
 from sitl_stubs.behaviours import Behaviour, behaviour_for
+from sitl_stubs.clock import VehicleClock
 from sitl_stubs.errors import PeerError, PeerStartError, SimInputError
 from sitl_stubs.faults import NO_FAULTS, Direction, FaultPipe, FaultScript, LogEntry
 from planner.flight.autopilot import DEFAULTS, NavParameters
@@ -208,7 +212,14 @@ class Peer:
         if isinstance(speedup, bool) or not isinstance(speedup, (int, float)) or not low <= speedup <= high:
             raise SimInputError(f"speedup: {speedup!r} is not a number from {low:g} to {high:g}")
         self.speedup = float(speedup)
-        clock = _faster(clock, self.speedup)
+        if isinstance(clock, VehicleClock):
+            if clock.speedup != self.speedup:
+                raise SimInputError(f"clock: runs {clock.speedup:g} times as fast, not the speedup {speedup:g}")
+        elif self.speedup != 1:
+            clock = VehicleClock(self.speedup, clock)
+        #: Longest the pump sleeps: it reads a paced clock often enough to keep its speed (sitl_stubs.clock).
+        self._max_sleep_s = min(_MAX_SLEEP_S, clock.catch_up_s / 2) \
+            if isinstance(clock, VehicleClock) and clock.catch_up_s is not None else _MAX_SLEEP_S
         self.transport = transport
         self.signing_key = signing_key
         self.faults = faults
@@ -468,8 +479,8 @@ class Peer:
         now = self._clock()
         with self._lock:
             deadlines = [self._inbound.next_deadline(), self._outbound.next_deadline(), min(self._wake.values())]
-        soonest = min((d for d in deadlines if d is not None), default=now + _MAX_SLEEP_S)
-        return min(max(soonest - now, 0.0) / self.speedup, _MAX_SLEEP_S)
+        soonest = min((d for d in deadlines if d is not None), default=now + self._max_sleep_s * self.speedup)
+        return min(max(soonest - now, 0.0) / self.speedup, self._max_sleep_s)
 
     def _ready(self, key: selectors.SelectorKey) -> None:
         if key.data == "wake":
@@ -823,10 +834,3 @@ def _homes(home: Home | Mapping[int, Home] | None, ids: Sequence[int]) -> dict[i
                             f"{', '.join(map(str, missing))}")
     return {i: home[i] for i in ids}
 
-
-def _faster(clock: Callable[[], float], speedup: float) -> Callable[[], float]:
-    """``clock`` running ``speedup`` times as fast from now on (itself when 1)."""
-    if speedup == 1:
-        return clock
-    start = clock()
-    return lambda: start + speedup * (clock() - start)

@@ -92,15 +92,15 @@ class Ground:
         # this thread waits for the CPU, so that what the vehicles said is not lost in our own socket
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER)
         self.sock.connect((HOST, peer.port))
-        self.sock.settimeout(0.05)
 
     def send(self, message) -> None:
         pm = encode(message, self.mav)
         self.sock.send(pm.pack(self.mav))
         self.mav.seq = (self.mav.seq + 1) % 256
 
-    def receive(self):
-        """The decoded messages of one datagram (``[(source, message)]``), [] when none came."""
+    def receive(self, timeout_s: float = 0.05):
+        """The decoded messages of one datagram (``[(source, message)]``), [] when none came in ``timeout_s``."""
+        self.sock.settimeout(max(timeout_s, 1e-4))
         try:
             data = self.sock.recv(65535)
         except (socket.timeout, ConnectionRefusedError):
@@ -133,8 +133,9 @@ def fly_missions(peer: Peer, flights: list[tuple[int, list[MissionItem], float, 
     timed = {system: Timed() for system, _, _, _ in flights}
 
     def listen(until: float, done=lambda: False) -> None:
-        while time.monotonic() < until and not done():
-            for source, message in ground.receive():
+        """What the vehicles say until ``until`` on their clock, or ``done()``."""
+        while (left := until - peer.now()) > 0 and not done():
+            for source, message in ground.receive(min(left / peer.speedup, 0.05)):
                 if source.system in timed:
                     timed[source.system].heard(message)
 
@@ -146,11 +147,11 @@ def fly_missions(peer: Peer, flights: list[tuple[int, list[MissionItem], float, 
                 ground.send(CommandLong(system, 1, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, msg_id, 1e6 / hz))
         for system, _, armed_s, _ in flights:
             ground.send(CommandLong(system, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1.0))
-            listen(time.monotonic() + armed_s / peer.speedup)
+            listen(peer.now() + armed_s)
             ground.send(CommandLong(system, 1, mavlink.MAV_CMD_MISSION_START, 0, 0.0, 0.0))
-            listen(time.monotonic() + 5.0, lambda: timed[system].start_ms is not None)
+            listen(peer.now() + 5.0 * peer.speedup, lambda: timed[system].start_ms is not None)
         longest = max(flown_s for _, _, _, flown_s in flights)
-        listen(time.monotonic() + 1.5 * longest / peer.speedup + 10, lambda: all(t.down for t in timed.values()))
+        listen(peer.now() + 1.5 * longest + 10 * peer.speedup, lambda: all(t.down for t in timed.values()))
     finally:
         ground.sock.close()
     return timed

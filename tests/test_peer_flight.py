@@ -23,6 +23,7 @@ from gateway.messages import (CommandAck, CommandLong, ExtendedSysState, GlobalP
 from missions.items import Command, Flavour, Frame, Home, MissionItem, MissionType, home_item
 from planner.airspace.geo import LocalProjection
 from planner.flight.autopilot import DEFAULTS, descent_time, stopping_distance
+from sitl_stubs.clock import VehicleClock
 from sitl_stubs.errors import FaultScriptError
 from sitl_stubs.failsafe import AUTO, LAND, RTL, SMART_RTL_MODE, Fence, smartrtl_path
 from sitl_stubs.faults import FaultScript, Push
@@ -591,7 +592,8 @@ def test_over_udp_an_ardupilot_asked_for_nothing_sends_only_what_arducopter_send
 
 def test_a_peer_at_a_speedup_runs_its_vehicles_clocks_that_many_times_faster():
     now, utc = [100.0], [1_800_000_000.0]
-    peer = Peer("ardupilot", clock=lambda: now[0], rtc=lambda: utc[0], speedup=10.0)
+    peer = Peer("ardupilot", clock=VehicleClock(10.0, lambda: now[0], catch_up_s=None), rtc=lambda: utc[0],
+                speedup=10.0)
     launch = peer.launch()
     before_utc, before_boot = launch.utc(peer.now()), launch.system_time(peer.now()).time_boot_ms
     now[0] += 1.5

@@ -369,6 +369,28 @@ def test_a_vehicle_clock_off_from_what_its_mission_was_written_for_is_not_armed(
     assert start.outcome.disarmed is None and not launch.armed and launch.departure is None
 
 
+#: When the fake vehicle's start arms (the departure, T0 - 0.25, less the default arm lead of 3 s).
+ARM_AT = T0 - 0.25 - 3.0
+
+
+@pytest.mark.parametrize("offset, result", [(0.0, StartResult.STARTED), (0.6, StartResult.CLOCK_OFFSET)])
+def test_a_clock_measured_too_uncertain_at_arming_is_measured_again_a_clock_that_moved_is_not_armed(offset, result):
+    """The link's round trip is 0.6 s while the start measures the clock just before arming (0.02 s before
+    and after): too uncertain to show the clock has not moved, not that it has, so it is measured again
+    and the vehicle armed and started, its hold as written. A clock 0.6 s ahead of what its hold was
+    written for is refused as before, at the arming moment, whatever the round trip."""
+    slow = lambda now: 0.3 if ARM_AT - 2.0 <= now < ARM_AT else 0.01          # noqa: E731
+    written = _written(0.0)
+    launch, start, departure = _fly(Flavour.ARDUPILOT, _mission(Flavour.ARDUPILOT, offset=written), offset=offset,
+                                    written_for=written, latency=slow)
+    assert start.outcome.result is result, start.outcome.message
+    if result is StartResult.STARTED:
+        assert start.outcome.clock.uncertainty_s == pytest.approx(MEASURED_S)      # the new measurement's
+        assert written < launch.departure.utc - departure <= written + 0.003
+    else:
+        assert "it could leave up to" in start.outcome.message and not launch.armed
+
+
 @pytest.mark.parametrize("utc_from, result", [(T0 - 5.0, StartResult.STARTED), (T0 - 2.0, StartResult.NO_VEHICLE_TIME)])
 def test_the_start_waits_for_a_utc_time_until_its_arming_moment(utc_from, result):
     """A vehicle whose GPS gives it a time late (SYSTEM_TIME 0 until then): started when the time comes
@@ -406,7 +428,8 @@ def test_the_start_asks_for_what_it_reads_and_the_firmware_sends_nothing_else():
 
 
 class _Air:
-    """A start and sitl_stubs.launch on one fake clock, ``latency`` s each way: the vehicle answers as its
+    """A start and sitl_stubs.launch on one fake clock, ``latency`` s each way (or ``latency(now)`` for what is
+    sent then): the vehicle answers as its
     firmware does (sitl_stubs.launch), sends HEARTBEAT every second and, ArduPilot, nothing else it was
     not asked for; its UTC clock is ``offset`` s from ours, none before ``utc_from``."""
 
@@ -459,9 +482,10 @@ class _Air:
         self._post(messages, to_vehicle=False)
 
     def _post(self, messages, *, to_vehicle):
+        latency = self.latency(self.now) if callable(self.latency) else self.latency
         for m in messages:
             self._n += 1
-            heapq.heappush(self._queue, (self.now + self.latency, self._n, to_vehicle, m))
+            heapq.heappush(self._queue, (self.now + latency, self._n, to_vehicle, m))
 
     def _unasked(self):
         return [self.launch.mission_current(self.idle)] if self.launch.mission_current_with_heartbeat else []

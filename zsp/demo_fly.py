@@ -4,7 +4,7 @@ The flights of the deconflicted plan that leave in its first :data:`WINDOW_S` se
 flown again from the start, on fresh simulated vehicles (:class:`sitl_stubs.peer.Peer`, one per flavour, every
 flight its own system id, in this process, over loopback UDP) whose clocks run ``speedup`` times as
 fast as the wall's: their boot clock and their UTC clock (the simulated GPS time) alike, and the
-gateway's clocks with them (``clock``, and ``utc`` on it), so that the vehicles' UTC agrees with the
+gateway's clocks with them (one :class:`sitl_stubs.clock.VehicleClock`, ``clock``, and ``utc`` on it), so that the vehicles' UTC agrees with the
 gateway's to the millisecond, far inside the start's 5 s clock check (:class:`gateway.start.StartTiming`).
 Each flight is uploaded, started at its departure and watched against its 4-D plan until it has landed
 and disarmed, by ``zsp fly``'s own code (:func:`zsp.flying.watch_flights`, the scenario's monitor
@@ -49,6 +49,7 @@ from gateway.home import HomeCheck
 from gateway.tlog import Tlogs
 from gateway.watch import FleetWatch
 from missions._files import write_atomically
+from sitl_stubs.clock import VehicleClock
 from sitl_stubs.peer import Peer
 from zsp.demo_deconflict import FOLDER, DemandDemo
 from zsp.flying import conformance_report, flight_targets, planned_battery, transition_line, watch_flights
@@ -108,12 +109,12 @@ def fly_deconflicted(dc: DemandDemo, out: Path, console: Console, *, speedup: fl
     with ExitStack() as stack:
         gc.freeze()                    # what the demo made so far out of the collector's full passes (module docstring)
         stack.callback(gc.unfreeze)
+        clock = VehicleClock(speedup) if speedup != 1 else time.monotonic     # every peer's, and the ground's
         peers = {flavour: stack.enter_context(Peer(
-            flavour.value, system_id=tuple(f.system_id for f in group), speedup=speedup,
+            flavour.value, system_id=tuple(f.system_id for f in group), speedup=speedup, clock=clock,
             home={f.system_id: f.mission.home for f in group},
             battery={f.system_id: planned_battery(placements[f.id], scenario.aircraft_of(drones[f.id])) for f in group}))
             for flavour, group in by_flavour.items()}
-        clock = next(iter(peers.values())).now if peers else time.monotonic
         offset = time.time() - time.monotonic()
         utc = lambda: clock() + offset  # noqa: E731  (the vehicles' UTC: their clock, sped up as theirs)
         start = datetime.fromtimestamp(math.ceil(utc() + LEAD_S), timezone.utc)
