@@ -26,6 +26,10 @@ from gateway.signing import Signing
 from gateway.waits import Heard, VehicleInfo, vehicle_of
 
 HEARTBEAT_PERIOD_S = 1.0
+#: Bytes a UDP link's socket may queue: a ZSP watching a fleet on one port hears hundreds of datagrams a
+#: second, and the kernel's default (about 200 kB) drops them after a fraction of a second in which the
+#: driver's thread waits for the CPU.
+RECEIVE_BUFFER_BYTES = 4 * 1024 * 1024
 MAVLINK2_SIGNATURE_LEN = 13
 
 _NET_URL = re.compile(r"(?P<scheme>udpin|udpout|udp|tcp|tcpin):(?P<host>[^:]+):(?P<port>\d+)")
@@ -72,6 +76,15 @@ def resolve_url(url: str) -> Endpoint:
             raise GatewayInputError(f"link {endpoint.url}: unknown host {host!r} "
                                     f"({getattr(exc, 'strerror', None) or exc})") from None
     return endpoint
+
+
+def _roomy(sock: socket.socket) -> None:
+    """Give a UDP socket :data:`RECEIVE_BUFFER_BYTES` to queue datagrams in (the kernel caps it at
+    ``net.core.rmem_max``; a refusal leaves its default)."""
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER_BYTES)
+    except OSError:
+        pass
 
 
 class Link:
@@ -125,6 +138,8 @@ class Link:
             raise
         self._conn = conn
         self._datagrams = isinstance(conn, mavutil.mavudp)
+        if self._datagrams:
+            _roomy(conn.port)
         # Read TCP and outgoing UDP from the socket directly; a listening UDP link goes through
         # pymavlink, which remembers whom to answer.
         direct = isinstance(conn, mavutil.mavtcp) or (self._datagrams and not conn.udp_server)

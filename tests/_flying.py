@@ -12,14 +12,13 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 from gateway.dialect import mavlink, new_mav
+from gateway.link import RECEIVE_BUFFER_BYTES
 from gateway.messages import (CommandAck, CommandLong, ExtendedSysState, GlobalPositionInt, Heartbeat, MissionAck,
                               MissionCount, MissionCurrent, MissionItemInt, MissionItemReached, MissionRequest,
                               MissionRequestInt, decode, encode)
 from missions.items import MissionItem
 from sitl_stubs.peer import HOST, Peer
 
-#: The ground station's receive buffer (bytes; the kernel caps it at net.core.rmem_max).
-RECEIVE_BUFFER = 4 * 1024 * 1024
 #: Hz of the vehicle's clock: positions (the clock the events are timed on), landed state, mission item.
 RATES = {mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 2.0, mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
          mavlink.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0}
@@ -90,7 +89,7 @@ class Ground:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         # a fleet at a speed-up sends thousands of datagrams a second: room for a few seconds of them while
         # this thread waits for the CPU, so that what the vehicles said is not lost in our own socket
-        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER_BYTES)
         self.sock.connect((HOST, peer.port))
         self.sock.settimeout(0.05)
 

@@ -3,11 +3,14 @@ transport, discovery, wrong system id, signing on and off, NACKs, faults, crash,
 
 from __future__ import annotations
 
+import socket
+from pathlib import Path
+
 import pytest
 
 from gateway.errors import DroneNotFound, GatewayInputError, LinkError
 from gateway.driver import transfer, wait_vehicle
-from gateway.link import Link, parse_url
+from gateway.link import RECEIVE_BUFFER_BYTES, Link, parse_url
 from gateway.messages import Address, MissionResult
 from gateway.protocol import Clear, Download, Result, Step, Timing, Upload
 from gateway.signing import Signing
@@ -20,6 +23,18 @@ from _gateway_fixtures import mission
 KEY = bytes(range(32))
 QUICK = Timing(reply=0.2, item=0.05, retries=2)   # short spec timers where a give-up is the point
 BEAT = 0.05                                         # fast peer heartbeats, so discovery is quick
+
+
+RMEM_MAX = Path("/proc/sys/net/core/rmem_max")
+
+
+@pytest.mark.skipif(not RMEM_MAX.exists(), reason="no net.core.rmem_max to compare with")
+@pytest.mark.parametrize("url", ["udpout:127.0.0.1:14555", "udpin:127.0.0.1:0"])
+def test_a_udp_link_queues_what_the_kernel_allows_up_to_its_buffer(url):
+    """As much of RECEIVE_BUFFER_BYTES as net.core.rmem_max allows (Linux reports twice what it keeps)."""
+    with Link(url) as link:
+        kept = link._conn.port.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF)
+    assert kept >= min(RECEIVE_BUFFER_BYTES, int(RMEM_MAX.read_text()))
 
 
 @pytest.mark.parametrize(("url", "kind", "device"), [
