@@ -33,7 +33,7 @@ from gateway.start import StartTiming
 from gateway.tlog import Tlogs
 from gateway.watch import FleetWatch
 from sitl_stubs.battery import BatterySpec
-from sitl_stubs.faults import FaultScript
+from sitl_stubs.faults import NO_FAULTS, FaultScript
 from sitl_stubs.launch import offset_clock
 from sitl_stubs.peer import Peer
 from zsp.deconfliction import deconflict_scenario
@@ -102,11 +102,12 @@ def fly_watched(faults: dict[int, FaultScript], *, response: str = "alert", enab
                 until_s: float = 400.0, drones=DRONES, replan: bool = False, flavour: str = "ardupilot",
                 clock_off_s: float = 0.0, commit_s: float = COMMIT_S, grid: tuple[int, int] = (3, 3),
                 on_fleet: Callable[[Scenario, FleetWatch], AbstractContextManager] | None = None,
-                **deconfliction) -> Flown:
+                link_faults: FaultScript = NO_FAULTS, **deconfliction) -> Flown:
     """Fly ``drones`` (:data:`DRONES`) with ``faults`` per system id, answered by ``response`` (module
     docstring), re-planned when one falls out with ``replan`` (:class:`zsp.replanning.Replanning`), on
     vehicles of ``flavour``, on a ``grid`` of rows and columns; ``deconfliction`` adds to the scenario's fields. ``on_fleet(scenario, fleet)``
-    is entered around the flight (e.g. the fleet's live map) and left after it; the vehicles' UTC clocks are
+    is entered around the flight (e.g. the fleet's live map) and left after it; ``link_faults`` is the peer's
+    link (every vehicle's messages both ways); the vehicles' UTC clocks are
     ``clock_off_s`` off the ground's; a re-plan takes flights leaving within ``commit_s`` as committed. A
     re-plan may keep a drone on the ground (``CANCELLED``); every other
     drone must have been uploaded and started."""
@@ -118,6 +119,7 @@ def fly_watched(faults: dict[int, FaultScript], *, response: str = "alert", enab
     systems = tuple(scenario.vehicle(d).system_id for d in scenario.drones)
     with collector_spared(), Peer(flavour, system_id=systems, home=takeoffs(document), speedup=SPEEDUP,
                                    battery=planned_batteries(scenario, placements), flight_faults=faults,
+                                   faults=link_faults,
                                    rtc=offset_clock(clock_off_s)) as peer:
         offset = time.time() - time.monotonic()
         clock, utc = peer.now, lambda: peer.now() + offset

@@ -21,7 +21,7 @@ from _watched import fly_watched
 from missions.items import Command
 from planner.airspace.geo import LocalProjection
 from planner.deconflict.replan import Action
-from sitl_stubs.faults import FaultScript
+from sitl_stubs.faults import NO_FAULTS, Direction, DropRule, FaultScript
 from zsp.replanning import COMMIT_S
 
 DRONES = [{"id": "a", "system_id": 1, "origin": "2-0", "destination": "2-4"},
@@ -31,10 +31,10 @@ HOVER_NODE = "1-3"
 AIRBORNE_M, RESTING_M_S = 0.5, 0.3
 
 
-def _fly(flavour: str):
+def _fly(flavour: str, link_faults: FaultScript = NO_FAULTS):
     return fly_watched({1: FaultScript(speed_factor=0.7)}, drones=[{**d, "flavour": flavour} for d in DRONES],
                        replan=True, until_s=500.0, flavour=flavour, grid=(4, 5), hover_nodes=[HOVER_NODE],
-                       max_hover_s=200, max_delay_s=0)
+                       max_hover_s=200, max_delay_s=0, link_faults=link_faults)
 
 
 @pytest.fixture(scope="module")
@@ -122,3 +122,22 @@ def test_a_px4_follower_is_given_the_response_and_nothing_is_written():
     assert committed and all(r["b"].action is Action.UNRESOLVED and "a" in r["b"].conflicts_with for r in committed)
     assert not flown.messages("b", "MISSION_WRITE_PARTIAL_LIST")
     assert flown.replanning.fleet.watches["b"].rehovers == []
+
+
+def test_a_follower_whose_new_hold_cannot_be_written_gets_the_response_and_the_fleet_is_re_planned_with_it():
+    """Every MISSION_WRITE_PARTIAL_LIST lost on the way to the vehicles: b's new hold is never written, so its
+    watch gives it the response (``alert``: it flies on, as it was) and the fleet is re-planned at once with b
+    as the flight that fell out, reserved as it now flies, the pair still meeting reported."""
+    lost = FaultScript(drops=(DropRule("MISSION_WRITE_PARTIAL_LIST", Direction.INBOUND, count=1000),))
+    flown = _fly("ardupilot", link_faults=lost)
+    replans = flown.replanning.replans
+    first = next(r for r in replans if r["b"].action is not Action.KEPT)
+    assert first.late == "a" and first["b"].action is Action.HELD
+    [outcome] = flown.replanning.fleet.watches["b"].rehovers
+    assert not outcome.ok
+    after = replans[replans.index(first) + 1]
+    assert after.late == "b" and after["b"].action is Action.PREDICTED and after["b"].response == "alert"
+    assert "a" in after["b"].conflicts_with or "b" in after["a"].conflicts_with
+    b = flown.drone("b")
+    assert b["response"]["cause"].startswith("re-plan after a: new hovers clear of it; its new hovers were not "
+                                             "written"), b["response"]

@@ -26,8 +26,9 @@ on the ground's UTC clock. Then, per flavour and per outcome:
   it flies and reads them back (:meth:`gateway.watch.Watch.rehover`, :mod:`gateway.rehover`: the holds of
   the waypoints not yet current), then judges it against its new placement
   (:func:`missions.plan4d.replanned_flight`, as the late flight's prediction); when that fails (too late, a
-  refusal, a lost link) its watch carries out the response instead and its reservation becomes the
-  response's prediction. A PX4 has no partial write, so a committed PX4 flight, or one whose new hovers
+  refusal, a lost link) its watch carries out the response instead and the fleet is re-planned at once
+  with it as the flight that fell out (its reservation the response's prediction, the flights it would
+  meet moved). A PX4 has no partial write, so a committed PX4 flight, or one whose new hovers
   cannot be placed, is **given the response** (hold, return, land: commanded by its watch,
   :meth:`gateway.watch.Watch.respond`, and confirmed from its mode and position, as for a drone that falls
   out), reserved as the response flies. With ``alert`` it flies on and the line names the pair still
@@ -54,7 +55,7 @@ from gateway.watch import FleetWatch
 from missions.conformance import State, Transition
 from missions.plan4d import replanned_flight
 from planner.deconflict.planner import Placement
-from planner.deconflict.replan import Action, Replan, Replanned, predict, replan
+from planner.deconflict.replan import Action, Replan, Replanned, replan
 
 __all__ = ["Replanning", "COMMIT_S", "replan_line"]
 
@@ -143,15 +144,14 @@ class Replanning:
 
     def _not_hovered(self, drone: str, old: Placement, outcome: RehoverOutcome) -> None:
         """The new hovers were not written: the flight keeps its placement and, its watch carrying out the
-        response, is reserved as the response flies from now on (the flights that prediction would meet are not
-        re-timed for it: docs/deconfliction.md, "Re-planning")."""
-        utc = self.utc()
+        response, the fleet is re-planned at once with it as the flight that fell out (reserved as the
+        response flies from now on, the flights that would meet it moved), as for a stop on the ground
+        that finds the drone has left it."""
         self.placements[drone] = old
-        self._fixed[drone] = predict(old, self._reached().get(drone), utc - self.start.timestamp(), self.policy.value,
-                                     self.airspace, self.layers, self.settings.conflict_possibility)
         if self.log is not None:
             self.log(f"{drone}: its new hovers were not written ({outcome.message}); given the response "
                      f"({self.policy.value}) instead")
+        self.replan(drone, self.utc())
 
     def _follow(self, late: Replanned, utc: float) -> None:
         """The late drone's watch judges it from now on against what the re-plan predicts it flies on its
