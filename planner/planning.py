@@ -303,12 +303,15 @@ def _endpoints(network, drone: Drone) -> tuple[tuple, tuple, tuple[str, ...]] | 
 
 def _id_hint(network, layer: str, ground_id) -> str:
     """A hint when the id is there spelt as text (street ids are strings) or as a number, or when the
-    street import left it out (:func:`planner.airspace.streets.read_streets`: its graph's attributes)."""
+    street import left it out (:func:`planner.airspace.streets.read_streets`: its graph's attributes: outside
+    its bbox, outside the largest component, a shape point)."""
     for other in (str(ground_id), int(ground_id) if str(ground_id).isdigit() else None):
         if other is not None and other != ground_id and (layer, other) in network.graph:
             kind = "text" if isinstance(other, str) else "numbers"
             return f" (the network has {other!r}: its ids are {kind}, write it as {json.dumps(other)})"
     streets = network.graph.graph
+    if str(ground_id) in streets.get("outside_bbox", ()):
+        return f" (outside network.bbox {list(streets['bbox'])}: the import kept only the streets inside it)"
     if str(ground_id) in streets.get("dropped_nodes", ()):
         return " (network.largest_scc dropped it: it is outside the largest strongly connected component of the streets)"
     if str(ground_id) in streets.get("shape_points", ()):

@@ -310,15 +310,22 @@ def test_a_bad_or_empty_bbox_is_a_street_data_error_naming_it(bbox, message):
 
 
 def test_a_drone_end_the_street_import_left_out_is_told_why(tmp_path):
-    """An OSM node id picked on a map is often a shape point of its street, or was dropped with a small
-    component: the drone's error says which, not only that the id is not in the network."""
+    """An OSM node id picked on a map is often a shape point of its street, was dropped with a small
+    component, or lies outside the network's bbox: the drone's error says which, not only that the id is
+    not in the network."""
     (tmp_path / "d.osm").write_bytes(DIRECTIONS.read_bytes())
     (tmp_path / "b.osm.pbf").write_bytes(BUNDLED.read_bytes())
     _, report = read_osm(BUNDLED, largest_scc=True)
     raw, _ = read_osm(DIRECTIONS, simplify=False)
     assert "2" in raw                                           # a street node of the file, between 1 and 3
+    full, _ = read_osm(BUNDLED)
+    lon, lat = (sorted(d[key] for _, d in full.nodes(data=True)) for key in ("lon", "lat"))
+    west_half = [lon[0], lat[0], lon[len(lon) // 2], lat[-1]]
+    east = next(str(n) for n, d in full.nodes(data=True) if d["lon"] > west_half[2])
     cases = [({"file": "d.osm"}, "2", "a shape point of a street"),
-             ({"file": "b.osm.pbf", "largest_scc": True}, report.dropped_nodes[0], "network.largest_scc dropped it")]
+             ({"file": "b.osm.pbf", "largest_scc": True}, report.dropped_nodes[0], "network.largest_scc dropped it"),
+             ({"file": "b.osm.pbf", "bbox": west_half}, east,
+              f"outside network.bbox {west_half}: the import kept only the streets inside it")]
     for network, origin, why in cases:
         (tmp_path / "s.json").write_text(json.dumps({
             "name": "t", "layers": [{"name": "a", "altitude_m": 100}], "network": network,

@@ -9,7 +9,8 @@ The result is the ground network of docs/ARCHITECTURE.md: a ``networkx.DiGraph``
 (a string: the OSM node id, the GraphML node id, or for GeoJSON a Point's ``id`` or ``n<k>``), node
 attributes ``lat`` and ``lon``, arc attributes ``length_m`` and ``geometry`` (``(lat, lon)`` pairs,
 endpoints included), graph attributes ``source``, ``format``, ``dropped_nodes`` (left out by
-``largest_scc``) and ``shape_points`` (merged into arcs), returned together with an :class:`ImportReport`.
+``largest_scc``), ``shape_points`` (merged into arcs), ``bbox`` and ``outside_bbox`` (the street nodes
+it cut), returned together with an :class:`ImportReport`.
 
 Directions: ``oneway=yes|1|true`` is one-way along the line, ``oneway=-1`` against it, and
 ``junction=roundabout|circular`` is one-way along it unless ``oneway=no``; everything else is
@@ -477,10 +478,12 @@ def _finish(
 ) -> Streets:
     """Lengths, the optional component, simplification and the report, the same for every reader."""
     segments = lines.graph
+    outside: list = []
     if lines.bbox is not None:
         west, south, east, north = lines.bbox
-        segments.remove_nodes_from([node for node, d in segments.nodes(data=True)
-                                    if not (west <= d["lon"] <= east and south <= d["lat"] <= north)])
+        outside = [node for node, d in segments.nodes(data=True)
+                   if not (west <= d["lon"] <= east and south <= d["lat"] <= north)]
+        segments.remove_nodes_from(outside)
     segments.remove_nodes_from([node for node in segments if segments.degree(node) == 0])
     if segments.number_of_edges() == 0:
         filtered = f" with highway in {sorted(wanted)}" if wanted is not None else ""
@@ -494,7 +497,8 @@ def _finish(
     dropped_ids = tuple(map(str, dropped[0]))
     # What a drone's error names (planner.planning): the street nodes the import left out, and why.
     graph.graph.update(source=lines.source, format=kind, dropped_nodes=frozenset(dropped_ids),
-                       shape_points=frozenset(node for node in kept if node not in graph))
+                       shape_points=frozenset(node for node in kept if node not in graph),
+                       outside_bbox=frozenset(map(str, outside)), bbox=lines.bbox)
     report = ImportReport(
         source=lines.source,
         format=kind,
