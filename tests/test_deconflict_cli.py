@@ -196,6 +196,9 @@ def test_demand_keeps_every_file_of_the_scenario_and_refuses_to_overwrite_it(tmp
     assert (tmp_path / "s.json").read_text() == before
     assert main(["demand", base, "--flights", "6", "--window", "2", "--layer", "mid", "--out", str(tmp_path / "x.json")]) == 2
     assert "mid" in capsys.readouterr().err and not (tmp_path / "x.json").exists()
+    assert main(["demand", base, "--flights", "6", "--window", "2", "--min-distance", "90000",
+                 "--out", str(tmp_path / "x.json")]) == 2
+    assert "m apart); lower --min-distance" in capsys.readouterr().err and not (tmp_path / "x.json").exists()
     assert [p.name for p in (tmp_path / "out").iterdir()] == ["demand.json"]       # nothing staged is left
 
 

@@ -21,6 +21,7 @@ from pathlib import Path
 from missions._files import check_folder, write_atomically
 from planner.deconflict.scenario import SECTION
 from planner.demand import generate_demand
+from planner.errors import ScenarioError
 from planner.scenario import read_scenario_document
 from zsp import console
 from zsp.console import plural
@@ -68,8 +69,11 @@ def write_demand(spec: str, out: Path, *, flights: int, window_min: float, seed:
     priorities = scenario.deconfliction.priorities
     shares = {name: share for name, share in zip(priorities, (0.01, 0.09, 0.90))} if len(priorities) == 3 else \
         {name: 1.0 for name in priorities}
-    drawn = generate_demand(scenario.network, flights, window_min * 60.0, seed=seed, layer=layer,
-                            min_distance_m=min_distance_m, max_delay_s=max_delay, classes=shares)
+    try:
+        drawn = generate_demand(scenario.network, flights, window_min * 60.0, seed=seed, layer=layer,
+                                min_distance_m=min_distance_m, max_delay_s=max_delay, classes=shares)
+    except ScenarioError as exc:                      # the planner names its parameter; the user gave the flag
+        raise AppInputError(str(exc).replace("min_distance_m", "--min-distance")) from exc
     out_dir = out.parent
     network = data.get("network", {})
     for holder, key in ((network, "file"), (network, "elevations"), (data, "no_fly")):
