@@ -4,8 +4,9 @@ The flights of the deconflicted plan that leave in its first :data:`WINDOW_S` se
 flown again from the start, on fresh simulated vehicles (:class:`sitl_stubs.peer.Peer`, one per flavour, every
 flight its own system id, in this process, over loopback UDP) whose clocks run ``speedup`` times as
 fast as the wall's: their boot clock and their UTC clock (the simulated GPS time) alike, and the
-gateway's clocks with them (one :class:`sitl_stubs.clock.VehicleClock`, ``clock``, and ``utc`` on it), so that the vehicles' UTC agrees with the
-gateway's to the millisecond, far inside the start's 5 s clock check (:class:`gateway.start.StartTiming`).
+gateway's clocks with them (one :class:`sitl_stubs.clock.VehicleClock`, ``clock``, and ``utc`` on it), so
+that the vehicles' UTC agrees with the gateway's to the millisecond, far inside the start's 5 s clock check
+(:class:`gateway.start.StartTiming`).
 Each flight is uploaded, started at its departure and watched against its 4-D plan until it has landed
 and disarmed, by ``zsp fly``'s own code (:func:`zsp.flying.watch_flights`, the scenario's monitor
 section: its rate and response); every state change is a line on stderr as it happens. The live map
