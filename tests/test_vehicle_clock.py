@@ -72,10 +72,11 @@ def test_it_never_goes_back_when_threads_share_it():
 
 
 def test_a_peer_shares_the_clock_it_is_given_and_refuses_one_of_another_speedup():
-    clock = VehicleClock(20.0)
+    base = [100.0]
+    clock = VehicleClock(20.0, lambda: base[0], catch_up_s=None)
     peer = Peer("ardupilot", clock=clock, speedup=20.0)
-    before = clock()
-    assert before <= peer.now() <= clock()
+    base[0] += 1.0                                     # 20 s of the shared clock; a clock of its own would differ
+    assert peer.now() == clock() == pytest.approx(100.0 + 20.0)
     with pytest.raises(SimInputError, match="clock: runs 20 times as fast, not the speedup 10"):
         Peer("ardupilot", clock=clock, speedup=10.0)
 
@@ -95,6 +96,7 @@ def test_a_peer_process_stopped_for_half_a_second_finds_its_vehicle_at_most_the_
     jump 10 s; paced, the gap is one interval and the catch-up at most."""
     peer = subprocess.Popen([sys.executable, "-c", PEER], stdout=subprocess.PIPE, text=True, cwd=ROOT,
                             env={**os.environ, "PYTHONPATH": str(ROOT)})
+    ground = None
     try:
         port = int(peer.stdout.readline())
         ground = Ground(SimpleNamespace(port=port))
@@ -118,8 +120,9 @@ def test_a_peer_process_stopped_for_half_a_second_finds_its_vehicle_at_most_the_
         gaps = [b - a for a, b in zip(times, times[1:])]
         assert max(gaps) <= 200 + 1000 * CATCH_UP_S * 20.0 + 50, gaps
         assert len(times) - before > 20                              # and it streams on at its speed
-        ground.sock.close()
     finally:
+        if ground is not None:
+            ground.sock.close()
         peer.kill()
         peer.wait()
         peer.stdout.close()
