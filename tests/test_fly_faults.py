@@ -30,6 +30,11 @@ SAMPLE_S = 0.25
 ROUNDING_S = 1e-6
 #: s: the same for the report's excursions, whose start and length are each rounded to the millisecond.
 REPORT_ROUNDING_S = 0.001
+#: s of the vehicles' clock by which a gap between two positions may differ between the tlog's stamps and the
+#: monitor's dates: the tlog stamps each datagram as it reads it, the driver dates a turn's messages once it
+#: has read them all (gateway.driver._pump), a few milliseconds of a loaded machine later at most, 20 times
+#: that here. A gap that close to STALE_S may or may not be an excursion; one farther from it must match.
+DATING_S = 0.1
 
 
 def _undisturbed(flown, drone="b"):
@@ -72,9 +77,9 @@ def _reach_times(flown, drone):
     return reached
 
 
-def _spells_before(flown, drone, first: float) -> list[tuple[float, float]]:
+def _spells_before(flown, drone, first: float, stale_s: float = STALE_S) -> list[tuple[float, float]]:
     """The spells out of conformance the tlog shows before ``first`` besides the fault's, merged: a leg left
-    before its earliest exit (until then), and no position for longer than STALE_S (from the last one to the
+    before its earliest exit (until then), and no position for longer than ``stale_s`` (from the last one to the
     next), from the departure on; at a speed-up of 20 a tenth of a second's stall of this loaded machine is
     two seconds of the vehicles' time."""
     plan, reached = flown.plans[drone], _reach_times(flown, drone)
@@ -82,7 +87,7 @@ def _spells_before(flown, drone, first: float) -> list[tuple[float, float]]:
               if leg.leg in reached and reached[leg.leg] < leg.exit[0]]
     positions = [t for t, _ in flown.messages(drone, "GLOBAL_POSITION_INT")]
     spells += [(max(a, plan.departure_s), b) for a, b in zip(positions, positions[1:])
-               if b - a > STALE_S and b > plan.departure_s]
+               if b - a > stale_s and b > plan.departure_s]
     merged: list[list[float]] = []
     for start, end in sorted((start, min(end, first)) for start, end in spells if start < first):
         if merged and start <= merged[-1][1]:
@@ -95,15 +100,20 @@ def _spells_before(flown, drone, first: float) -> list[tuple[float, float]]:
 def _reported_as_shown(flown, drone, first: float) -> list[tuple[float, float]]:
     """The monitor's excursions of ``drone`` that began before ``first`` are the tlog's spells (each begun
     when it shows, ended by the first sample after: within one at 5 Hz, and never before the tlog's stamp
-    of the sample that ended it, but for :data:`REPORT_ROUNDING_S`); returns the spells."""
-    spells = _spells_before(flown, drone, first)
+    of the sample that ended it, but for :data:`REPORT_ROUNDING_S`): every spell the tlog surely shows was
+    reported, and every one reported is one it may show (a gap within :data:`DATING_S` of STALE_S); returns
+    the spells reported."""
+    sure, may = (_spells_before(flown, drone, first, STALE_S + d) for d in (DATING_S, -DATING_S))
     reported = [(e["start_utc"], e["start_utc"] + e["length_s"]) for e in flown.drone(drone)["excursions"]
                 if e["start_utc"] < first - 0.01]                     # the report's times are to the millisecond
-    assert len(reported) == len(spells), (reported, spells)
-    for (start, end), (shown_start, shown_end) in zip(reported, spells):
-        assert start == pytest.approx(shown_start, abs=0.05) and -REPORT_ROUNDING_S <= end - shown_end <= SAMPLE_S, \
-            (reported, spells)
-    return spells
+
+    def shows(excursion, spell):
+        (start, end), (shown_start, shown_end) = excursion, spell
+        return start == pytest.approx(shown_start, abs=0.05) and -REPORT_ROUNDING_S <= end - shown_end <= SAMPLE_S
+
+    assert all(any(shows(r, s) for r in reported) for s in sure), (reported, sure)
+    assert all(any(shows(r, s) for s in may) for r in reported), (reported, may)
+    return [s for s in may if any(shows(r, s) for r in reported)]
 
 
 def _threshold(flown, drone, spells) -> float:
