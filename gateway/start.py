@@ -60,9 +60,11 @@ The clock checks, at the arming moment (ArduPilot): no UTC time from the vehicle
 ``max_clock_offset_s`` is ``CLOCK_OFFSET`` (one of the clocks is wrong: a plan shared in UTC cannot be
 flown on it); a clock that may now be ahead of the one the mission was written for (its offset plus
 its uncertainty above it: the vehicle could leave early) or that far behind it that the vehicle could
-leave more than ``clock_tolerance_s`` late is ``CLOCK_OFFSET`` too (upload it again), unless the
-measurement is what is too uncertain (the written offset still within it: a round trip longer than usual)
-and there is time to measure again before the arming must go out, which it then does. ArduPilot's clock
+leave more than ``clock_tolerance_s`` late is ``CLOCK_OFFSET`` too (upload it again). The reading judged
+is the newest of the measurements made from ``_RESYNC_LEAD_S`` before the arming moment: one that is too
+uncertain to judge (the written offset still within it: a round trip longer than usual) is followed by
+another while it still ends by that moment, so a short slowdown of the link costs no start, and the arm
+goes out at its time (on a loaded link its reply and MISSION_START's need what is left). ArduPilot's clock
 only ever moves forward (``AP_RTC::set_utc_usec``: "can't allow time to go backwards"), and while
 disarmed it may take a newer GPS time; the ``clock_margin_s`` written into the hold lets a measurement
 at arming of a clock that did not move (its new uncertainty up to half the margin) pass. A start that
@@ -126,8 +128,9 @@ STREAM_INTERVAL_US = 1_000_000
 _TIME_POLL_S = 0.25
 #: TIMESYNC requests in one measurement, and their spacing (s): the best round trip of them is used.
 _SYNC_BURST, _SYNC_GAP_S = 5, 0.1
-#: How long before the arming moment the start measures the vehicle's clock again.
-_RESYNC_LEAD_S = 1.5
+#: How long before the arming moment the start measures the vehicle's clock again: room for two
+#: measurements whose answers are slow (:meth:`_ClockWatch.burst_s`), the second after the first was too uncertain.
+_RESYNC_LEAD_S = 2.0
 #: Sends of one unanswered message-interval or message request before the start goes on without it.
 _ASK_SENDS = 3
 #: SYSTEM_TIME's time_boot_ms is whole milliseconds (``AP_HAL::millis``): its UTC is its boot clock's to 1 ms.
@@ -293,6 +296,7 @@ class _ClockWatch:
         self._samples: list[tuple[float, float]] = []      # (round trip, vehicle boot - driver clock) of this burst
         self._best: tuple[float, float] | None = None        # the best sample of the latest burst with answers
         self._burst_left = 0
+        self._unanswered: set[int] = set()                  # this burst's requests not answered yet
         self._sync_deadline: float | None = None
         self._utc_minus_boot: float | None = None           # the latest SYSTEM_TIME with a UTC time
         self._arrival: float | None = None                  # the best (largest) vehicle UTC - our UTC at arrival
@@ -306,14 +310,21 @@ class _ClockWatch:
 
     def burst(self, now: float) -> list[Message]:
         """Measure the boot clock again: a new round of TIMESYNC requests."""
-        self._samples, self._burst_left = [], _SYNC_BURST
+        self._samples, self._burst_left, self._unanswered = [], _SYNC_BURST, set()
         return self._sync(now)
+
+    @property
+    def burst_s(self) -> float:
+        """The longest a burst takes: its requests' spacing, then ``reply_s`` for the last answers."""
+        return (_SYNC_BURST - 1) * _SYNC_GAP_S + self.reply_s
 
     def _sync(self, now: float) -> list[Message]:
         self._burst_left -= 1
         self._stamp = max(self._stamp + 1, int(now * 1e9))
         self._pending[self._stamp] = now
-        self._sync_deadline = now + _SYNC_GAP_S          # the next one, or the last one's answer
+        self._unanswered.add(self._stamp)
+        # the next request, or the end of the burst: every answer in, or reply_s after the last request
+        self._sync_deadline = now + (_SYNC_GAP_S if self._burst_left > 0 else self.reply_s)
         return [Timesync(0, self._stamp)]
 
     def deadline(self) -> float | None:
@@ -347,6 +358,9 @@ class _ClockWatch:
                 rtt = now - sent
                 self._samples.append((rtt, msg.tc1 / 1e9 - (sent + now) / 2))
                 self._best = min(self._samples)
+                self._unanswered.discard(msg.ts1)
+                if self._burst_left <= 0 and not self._unanswered:
+                    self._sync_deadline = None              # the burst is over: every answer is in
             return True, []
         asks = self._asks
         if isinstance(msg, CommandAck) and asks.asking is not None and msg.command == asks.asking.command \
@@ -378,7 +392,8 @@ class _ClockWatch:
 
     @property
     def measured(self) -> bool:
-        """Whether the burst is over (every TIMESYNC sent, a gap's time given to the last one's answer)."""
+        """Whether the burst is over (every TIMESYNC sent and answered, or ``reply_s`` given to the last one's
+        answer): an answer that comes later still counts, in the next burst."""
         return self._burst_left <= 0 and self._sync_deadline is None
 
     def reading(self) -> ClockReading:
@@ -500,6 +515,7 @@ class StartMission:
         self._watch = _ClockWatch(self.vehicle, utc_offset_s=utc_offset_s, reply_s=timing.reply_s,
                                   streams=(_SYSTEM_TIME, _MISSION_CURRENT)) if self.holds_own_start else None
         self._resync_at: float | None = None
+        self._resyncing = False                                    # a measurement before arming is under way
         self._clock: ClockReading | None = None                    # as read at the arming moment
         self._deadline: float | None = None
         self._command: CommandLong | None = None
@@ -545,7 +561,7 @@ class StartMission:
         if self._watch is not None:
             out += self._watch.begin(now)
             resync = self._arm_at - _RESYNC_LEAD_S
-            if resync > now + _SYNC_BURST * _SYNC_GAP_S:          # measured again just before it arms
+            if resync > now + self._watch.burst_s:                # measured again just before it arms
                 self._resync_at = resync
         return out + (self.on_timeout(now) if now >= self._deadline else [])
 
@@ -561,7 +577,7 @@ class StartMission:
         if self._watch is not None:
             taken, out = self._watch.receive(msg, now, self.own.system)
             if taken:
-                return out
+                return out + self._measured_before_arming(now)
         if isinstance(msg, StatusText):
             self._texts.append(msg.text)
             return []
@@ -586,11 +602,26 @@ class StartMission:
         if self._watch is not None and (due := self._watch.deadline()) is not None and now >= due:
             out += self._watch.on_timeout(now)
         if self._resync_at is not None and now >= self._resync_at:
-            self._resync_at = None
+            self._resync_at, self._resyncing = None, True
             out += self._watch.burst(now)
+        out += self._measured_before_arming(now)
         if self._deadline is not None and now >= self._deadline:
             out += self._step_timeout(now)
         return out
+
+    def _measured_before_arming(self, now: float) -> list[Message]:
+        """At the end of a measurement before the arming moment: measure again when this one is too
+        uncertain to judge the clock (:meth:`_inconclusive`) and another still ends by that moment, so that
+        the arm goes out at its time, judged on the newest measurement."""
+        if not self._resyncing or not self._watch.measured:
+            return []
+        self._resyncing = False
+        reading = self._watch.reading()
+        if self._clock_problem(reading) is None or not self._inconclusive(reading) \
+                or now + self._watch.burst_s > self._arm_at:
+            return []
+        self._resyncing = True
+        return self._watch.burst(now)
 
     def _step_timeout(self, now: float) -> list[Message]:
         if self.step is _Step.WAIT:
@@ -639,12 +670,7 @@ class StartMission:
             self._deadline = now + _TIME_POLL_S      # started late: give the SYSTEM_TIME asked for a moment
             return []
         self._clock = reading
-        problem = self._clock_problem(reading)
-        if problem is not None and self._inconclusive(reading) \
-                and now + _SYNC_BURST * _SYNC_GAP_S + self.timing.reply_s <= self._last_send:
-            self._deadline = now + _SYNC_BURST * _SYNC_GAP_S         # measured again, and looked at then
-            return self._watch.burst(now)
-        if problem is not None:
+        if (problem := self._clock_problem(reading)) is not None:
             return self._end(*problem)
         self.step = _Step.ARMING
         return self._send(CommandLong(self.vehicle.system, self.vehicle.component, _ARM, 0, 1.0), now)

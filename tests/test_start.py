@@ -373,22 +373,32 @@ def test_a_vehicle_clock_off_from_what_its_mission_was_written_for_is_not_armed(
 ARM_AT = T0 - 0.25 - 3.0
 
 
-@pytest.mark.parametrize("offset, result", [(0.0, StartResult.STARTED), (0.6, StartResult.CLOCK_OFFSET)])
-def test_a_clock_measured_too_uncertain_at_arming_is_measured_again_a_clock_that_moved_is_not_armed(offset, result):
-    """The link's round trip is 0.6 s while the start measures the clock just before arming (0.02 s before
-    and after): too uncertain to show the clock has not moved, not that it has, so it is measured again
-    and the vehicle armed and started, its hold as written. A clock 0.6 s ahead of what its hold was
-    written for is refused as before, at the arming moment, whatever the round trip."""
-    slow = lambda now: 0.3 if ARM_AT - 2.0 <= now < ARM_AT else 0.01          # noqa: E731
+@pytest.mark.parametrize("slow_until, offset, result", [
+    (ARM_AT - 1.2, 0.0, StartResult.STARTED), (ARM_AT - 1.2, 0.6, StartResult.CLOCK_OFFSET),
+    (ARM_AT + 5.0, 0.0, StartResult.CLOCK_OFFSET)])
+def test_a_clock_measured_too_uncertain_before_arming_is_measured_again_the_arm_keeps_its_time(slow_until, offset,
+                                                                                              result):
+    """The link's round trip is 0.6 s while the start first measures the clock before arming (2 s before
+    it): too uncertain to show the clock has not moved, not that it has, so it is measured again, and
+    that measurement, on a quick link again, arms the vehicle at its arming moment, its hold as written.
+    A clock 0.6 s ahead of what its hold was written for is refused at that moment, whatever the round
+    trip; so is one whose link stays slow through it: the arm is not put off to measure once more."""
+    slow = lambda now: 0.3 if ARM_AT - 2.0 <= now < slow_until else 0.01          # noqa: E731
     written = _written(0.0)
-    launch, start, departure = _fly(Flavour.ARDUPILOT, _mission(Flavour.ARDUPILOT, offset=written), offset=offset,
-                                    written_for=written, latency=slow)
+    air = _Air(Flavour.ARDUPILOT, _mission(Flavour.ARDUPILOT, offset=written), offset=offset, written_for=written,
+               latency=slow)
+    launch, start, departure = air.run()
     assert start.outcome.result is result, start.outcome.message
+    syncs = [t for t, m in air.sent if isinstance(m, Timesync) and ARM_AT - 2.0 <= t < ARM_AT]
+    arms = [t for t, m in air.sent if isinstance(m, CommandLong) and m.command == ARM]
     if result is StartResult.STARTED:
+        assert len(syncs) == 10                                                     # measured twice
+        assert arms == [pytest.approx(ARM_AT)]
         assert start.outcome.clock.uncertainty_s == pytest.approx(MEASURED_S)      # the new measurement's
         assert written < launch.departure.utc - departure <= written + 0.003
     else:
-        assert "it could leave up to" in start.outcome.message and not launch.armed
+        assert len(syncs) == (5 if offset else 10)      # a clock shown to have moved is not measured again
+        assert "it could leave up to" in start.outcome.message and not arms and not launch.armed
 
 
 @pytest.mark.parametrize("utc_from, result", [(T0 - 5.0, StartResult.STARTED), (T0 - 2.0, StartResult.NO_VEHICLE_TIME)])
@@ -575,7 +585,7 @@ def test_the_vehicle_clock_is_read_from_timesync_and_system_time_whatever_their_
         now = clock.next_deadline()
         for request in _timesyncs(clock.on_timeout(now)):               # 20 ms round trips, answered mid-way
             clock.receive(VEHICLE, Timesync(int((now + 0.01 - BOOT) * 1e9), request.ts1), now + 0.02)
-    assert now == pytest.approx(50.5)                      # five TIMESYNCs 0.1 s apart, 0.1 s for the last answer
+    assert now == pytest.approx(50.4)                      # five TIMESYNCs 0.1 s apart, done at the last answer
     reading = clock.outcome
     assert reading.offset_s == pytest.approx(-0.87, abs=0.001) and reading.round_trip_s == pytest.approx(0.02)
     assert reading.uncertainty_s == pytest.approx(0.011) and reading.refused == ()
