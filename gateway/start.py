@@ -61,7 +61,8 @@ The clock checks, at the arming moment (ArduPilot): no UTC time from the vehicle
 flown on it); a clock that may now be ahead of the one the mission was written for (its offset plus
 its uncertainty above it: the vehicle could leave early) or that far behind it that the vehicle could
 leave more than ``clock_tolerance_s`` late is ``CLOCK_OFFSET`` too (upload it again). The reading judged
-is the newest of the measurements made from ``_RESYNC_LEAD_S`` before the arming moment: one that is too
+is the newest of the measurements made from ``_RESYNC_LEAD_S`` before the arming moment (or from the
+start's beginning, when that is later): one that is too
 uncertain to judge (the written offset still within it: a round trip longer than usual) is followed by
 another while it still ends by that moment, so a short slowdown of the link costs no start, and the arm
 goes out at its time (on a loaded link its reply and MISSION_START's need what is left). ArduPilot's clock
@@ -563,6 +564,8 @@ class StartMission:
             resync = self._arm_at - _RESYNC_LEAD_S
             if resync > now + self._watch.burst_s:                # measured again just before it arms
                 self._resync_at = resync
+            else:                                                 # begun late: this is that measurement
+                self._resyncing = True
         return out + (self.on_timeout(now) if now >= self._deadline else [])
 
     def next_deadline(self) -> float | None:

@@ -373,23 +373,24 @@ def test_a_vehicle_clock_off_from_what_its_mission_was_written_for_is_not_armed(
 ARM_AT = T0 - 0.25 - 3.0
 
 
-@pytest.mark.parametrize("slow_until, offset, result", [
-    (ARM_AT - 1.2, 0.0, StartResult.STARTED), (ARM_AT - 1.2, 0.6, StartResult.CLOCK_OFFSET),
-    (ARM_AT + 5.0, 0.0, StartResult.CLOCK_OFFSET)])
-def test_a_clock_measured_too_uncertain_before_arming_is_measured_again_the_arm_keeps_its_time(slow_until, offset,
-                                                                                              result):
+@pytest.mark.parametrize("begin, slow_until, offset, result", [
+    (T0 - 20.0, ARM_AT - 1.2, 0.0, StartResult.STARTED), (T0 - 20.0, ARM_AT - 1.2, 0.6, StartResult.CLOCK_OFFSET),
+    (T0 - 20.0, ARM_AT + 5.0, 0.0, StartResult.CLOCK_OFFSET), (ARM_AT - 1.8, ARM_AT - 1.2, 0.0, StartResult.STARTED)])
+def test_a_clock_measured_too_uncertain_before_arming_is_measured_again_the_arm_keeps_its_time(begin, slow_until,
+                                                                                              offset, result):
     """The link's round trip is 0.6 s while the start first measures the clock before arming (2 s before
-    it): too uncertain to show the clock has not moved, not that it has, so it is measured again, and
-    that measurement, on a quick link again, arms the vehicle at its arming moment, its hold as written.
-    A clock 0.6 s ahead of what its hold was written for is refused at that moment, whatever the round
-    trip; so is one whose link stays slow through it: the arm is not put off to measure once more."""
-    slow = lambda now: 0.3 if ARM_AT - 2.0 <= now < slow_until else 0.01          # noqa: E731
+    it, or as it begins when that is later): too uncertain to show the clock has not moved, not that it
+    has, so it is measured again, and that measurement, on a quick link again, arms the vehicle at its
+    arming moment, its hold as written. A clock 0.6 s ahead of what its hold was written for is refused at
+    that moment, whatever the round trip; so is one whose link stays slow through it: the arm is not put
+    off to measure once more."""
+    slow = lambda now: 0.3 if now < slow_until else 0.01          # noqa: E731
     written = _written(0.0)
     air = _Air(Flavour.ARDUPILOT, _mission(Flavour.ARDUPILOT, offset=written), offset=offset, written_for=written,
-               latency=slow)
+               latency=slow, begin=begin)
     launch, start, departure = air.run()
     assert start.outcome.result is result, start.outcome.message
-    syncs = [t for t, m in air.sent if isinstance(m, Timesync) and ARM_AT - 2.0 <= t < ARM_AT]
+    syncs = [t for t, m in air.sent if isinstance(m, Timesync) and max(begin, ARM_AT - 2.0) <= t < ARM_AT]
     arms = [t for t, m in air.sent if isinstance(m, CommandLong) and m.command == ARM]
     if result is StartResult.STARTED:
         assert len(syncs) == 10                                                     # measured twice
@@ -443,8 +444,9 @@ class _Air:
     firmware does (sitl_stubs.launch), sends HEARTBEAT every second and, ArduPilot, nothing else it was
     not asked for; its UTC clock is ``offset`` s from ours, none before ``utc_from``."""
 
-    def __init__(self, flavour, mission, *, offset=0.0, written_for=0.0, utc_from=-math.inf, latency=0.01):
-        self.now, self.latency = T0 - 20.0, latency
+    def __init__(self, flavour, mission, *, offset=0.0, written_for=0.0, utc_from=-math.inf, latency=0.01,
+                 begin=T0 - 20.0):
+        self.now, self.latency = begin, latency
         utc = lambda: self.now + offset if self.now >= utc_from else None        # noqa: E731
         self.launch = Launch(flavour, lambda: mission, utc, boot=T0 - 1000.0,
                              mission_current_unasked=flavour is Flavour.PX4)
