@@ -12,12 +12,21 @@ at once, as a SITL does, instead of its vehicles flying seconds of their time un
 ``catch_up_s`` is smaller than SITL's tenth: SITL runs its catch-up frame by frame, sending as it goes,
 where this clock's catch-up is one step, with nothing sent inside it. A reader must read it at least
 every ``catch_up_s`` for it to keep its speed (the peer's pump wakes twice as often).
+
+The vehicles' time is made by their own loop, as a SITL's is by its physics steps: while a thread drives
+the clock (:meth:`VehicleClock.driving`, the peer's pump), only that thread's reads move it on. Another
+reader (a ground station sharing the clock in the same process) sees it at most ``catch_up_s`` past the
+driver's last read, so a pump kept from the CPU while the ground runs (the GIL, the scheduler on a loaded
+machine) stops its vehicles' time for the ground too, instead of making its vehicles look seconds late to
+their ground station. With no driver, every read moves it on.
 """
 
 from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Callable
 
 __all__ = ["VehicleClock", "CATCH_UP_S"]
@@ -36,6 +45,7 @@ class VehicleClock:
         self.speedup, self.catch_up_s, self._base = float(speedup), catch_up_s, base
         self._lock = threading.Lock()
         self._read = self._now = base()
+        self._drivers: dict[int, int] = {}                  # thread id -> how many drive() it is inside
 
     def __call__(self) -> float:
         with self._lock:
@@ -43,5 +53,21 @@ class VehicleClock:
             step = max(read - self._read, 0.0)
             if self.catch_up_s is not None:
                 step = min(step, self.catch_up_s)
+            if self._drivers and threading.get_ident() not in self._drivers:
+                return self._now + self.speedup * step       # a reader while a driver runs: not moved on
             self._read, self._now = read, self._now + self.speedup * step
             return self._now
+
+    @contextmanager
+    def driving(self) -> Iterator[None]:
+        """While inside, only this thread's reads (and other drivers') move the clock on (module docstring)."""
+        me = threading.get_ident()
+        with self._lock:
+            self._drivers[me] = self._drivers.get(me, 0) + 1
+        try:
+            yield
+        finally:
+            with self._lock:
+                self._drivers[me] -= 1
+                if not self._drivers[me]:
+                    del self._drivers[me]

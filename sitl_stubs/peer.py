@@ -23,7 +23,8 @@ Time: the vehicles live on the peer's ``clock`` (boot time, timeouts, flights); 
 ``--speedup`` runs its vehicle's time (the flight and every timeout take 1/speedup of the wall time), and
 paced as SITL paces it: a peer held off the CPU loses that time rather than jumping ahead
 (:class:`sitl_stubs.clock.VehicleClock`; several peers, and a ground station in the same process, may share
-one given as ``clock``).
+one given as ``clock``). The pump makes that time (``VehicleClock.driving``): a ground station reading it in
+another thread does not move it on, so a pump held off the CPU stops its vehicles' time for the ground too.
 
 With ``signing_key`` set the peer signs what it sends and, as ArduPilot does on
 a protected link, refuses every unsigned, wrongly signed or replayed message
@@ -45,6 +46,7 @@ import socket
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
+from contextlib import nullcontext
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from typing import Any, Callable
@@ -466,12 +468,15 @@ class Peer:
     # --- the pump ------------------------------------------------------------------------------------------
 
     def _run(self) -> None:
+        # the vehicles' time is the pump's to make (sitl_stubs.clock): a ground station reading it does not
+        driving = self._clock.driving() if isinstance(self._clock, VehicleClock) else nullcontext()
         try:
-            while not self._stop.is_set():
-                for key, _ in self._selector.select(self._sleep_time()):
-                    self._ready(key)
-                with self._lock:
-                    self._tick(self._clock())
+            with driving:
+                while not self._stop.is_set():
+                    for key, _ in self._selector.select(self._sleep_time()):
+                        self._ready(key)
+                    with self._lock:
+                        self._tick(self._clock())
         except BaseException as exc:  # noqa: BLE001 - reported by stop()
             self._errors.append(exc)
 

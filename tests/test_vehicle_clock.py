@@ -71,6 +71,51 @@ def test_it_never_goes_back_when_threads_share_it():
     assert all(a <= b for out in seen for a, b in zip(out, out[1:]))
 
 
+def test_while_a_thread_drives_it_another_reader_sees_at_most_the_catch_up_past_the_drivers_last_read():
+    base = [100.0]
+    clock = VehicleClock(20.0, lambda: base[0], catch_up_s=0.02)
+    driven, go_on, done = threading.Event(), threading.Event(), threading.Event()
+    read: list[float] = []
+
+    def drive():
+        with clock.driving():
+            read.append(clock())
+            driven.set()
+            go_on.wait(5)
+            base[0] += 0.01
+            read.append(clock())                                   # the driver's read moves it on
+        done.set()
+
+    threading.Thread(target=drive).start()
+    driven.wait(5)
+    base[0] += 0.005
+    assert clock() == pytest.approx(read[0] + 0.005 * 20.0)        # seen past the driver's read, not moved on
+    base[0] += 1.5                                                 # the driver held off the CPU for 1.5 s
+    assert clock() == clock() == pytest.approx(read[0] + 0.02 * 20.0)
+    go_on.set()
+    done.wait(5)
+    assert read[1] == pytest.approx(read[0] + 0.02 * 20.0)         # its read after the stall: the catch-up only
+    base[0] += 0.01                                                # no driver: every read moves it on again
+    assert clock() == pytest.approx(read[1] + 0.01 * 20.0) and clock() == pytest.approx(read[1] + 0.01 * 20.0)
+
+
+def test_a_ground_thread_sees_the_vehicles_time_stop_while_their_pump_is_held_off():
+    """A peer's pump drives its clock: held off (here: by the lock its turn takes) for 0.5 s of wall time,
+    10 s of its vehicles' time at 20x, it does not make their time run on for a ground station reading
+    the same clock in another thread, which sees it move by at most the catch-up."""
+    with Peer("ardupilot", speedup=20.0) as peer:
+        time.sleep(0.1)
+        with peer._lock:                                           # the pump's next turn waits for it
+            held = until = peer.now()
+            end = time.monotonic() + 0.5
+            while time.monotonic() < end:                            # a ground station's turns, every 5 ms
+                until = peer.now()
+                time.sleep(0.005)
+            assert until - held <= (CATCH_UP_S + 0.01) * 20.0        # and the pump's last sleep
+        time.sleep(0.1)
+        assert peer.now() - held > 0.05 * 20.0                      # it runs on with its pump
+
+
 def test_a_peer_shares_the_clock_it_is_given_and_refuses_one_of_another_speedup():
     base = [100.0]
     clock = VehicleClock(20.0, lambda: base[0], catch_up_s=None)
