@@ -5,7 +5,7 @@ A :class:`Watch` is the machine (:class:`gateway.protocol.Machine`) a drone's jo
 sample and the clock to the flight's conformance (:class:`missions.conformance.Conformance`, on UTC:
 the driver's clock plus ``utc_offset_s``), and when the flight first becomes nonconforming carries out
 the scenario's policy (:class:`gateway.response.Response`); a re-plan may hand it the plan it is judged
-against from then on (:meth:`Watch.follow`), new hovers for an ArduPilot flight (:meth:`Watch.rehover`:
+against from then on (:meth:`Watch.follow`), new hovers for an ArduPilot or PX4 flight (:meth:`Watch.rehover`:
 written into the mission the vehicle holds and read back, :class:`gateway.rehover.Rehover`, then followed;
 failing that, the response), or stop a flight that has not left the ground (:meth:`Watch.stop`: disarmed
 there, or given the policy's response when the firmware says it has left). Given the mission's syncs, it
@@ -31,7 +31,7 @@ from pymavlink import mavutil
 from gateway.errors import GatewayInputError
 from gateway.messages import Address, Message
 from gateway.protocol import GCS_ADDRESS, Outcome, Result
-from gateway.rehover import Outcome as RehoverOutcome, Rehover, RehoverResult, held_items
+from gateway.rehover import Outcome as RehoverOutcome, Rehover, RehoverResult, held_items, px4_items
 from gateway.release import Release, Released, Sync
 from gateway.response import Outcome as ResponseOutcome, Policy, Response, ResponseResult
 from gateway.telemetry import DEFAULT_RATE_HZ, Battery, Landed, Mode, Position, Progress, Reached, Telemetry
@@ -43,12 +43,14 @@ __all__ = ["Watch", "FleetWatch", "mode_name", "GROUND_M"]
 
 #: m above home: a vehicle whose last position is higher has left the ground, whatever its landed state says.
 GROUND_M = 1.0
+#: The autopilots whose flying mission can take new holds (:mod:`gateway.rehover`).
+_REHOVERED = frozenset({Flavour.ARDUPILOT, Flavour.PX4})
 
 
 class Watch:
     """One vehicle's watch (module docstring). ``mission`` is the mission the vehicle holds (its items' seqs
-    those the plan's legs name): without it, or on another autopilot than ArduPilot, no new hovers can be given
-    (:attr:`can_rehover`)."""
+    those the plan's legs name): without it, or on another autopilot than ArduPilot or PX4, no new hovers can be
+    given (:attr:`can_rehover`)."""
 
     def __init__(self, plan: PlannedFlight, vehicle: Address, flavour: Flavour, policy: Policy, *,
                  utc_offset_s: float, rate_hz: float = DEFAULT_RATE_HZ, until: float | None = None,
@@ -144,9 +146,9 @@ class Watch:
 
     @property
     def can_rehover(self) -> bool:
-        """Whether new hovers can be written into the flight's mission: an ArduPilot's (PX4 has no partial write,
-        :mod:`gateway.rehover`) whose mission is known, not yet given a response nor new hovers being written."""
-        return self.flavour is Flavour.ARDUPILOT and self.mission is not None and self.response is None \
+        """Whether new hovers can be written into the flight's mission: an ArduPilot's or a PX4's
+        (:mod:`gateway.rehover`) whose mission is known, not yet given a response nor new hovers being written."""
+        return self.flavour in _REHOVERED and self.mission is not None and self.response is None \
             and self._told is None and self._stop is None and self._hovers is None and self._rehover is None \
             and not self.done
 
@@ -262,7 +264,9 @@ class Watch:
             if on_end is not None:
                 on_end(self.drone, RehoverOutcome(RehoverResult.WRITTEN))
             return []
-        rehover = Rehover(items, self.vehicle, current=self.current_seq, own=self.own, drone=self.drone)
+        sent = px4_items(self.mission, items) if self.flavour is Flavour.PX4 else items
+        rehover = Rehover(sent, self.vehicle, flavour=self.flavour, first=items[0].seq, current=self.current_seq,
+                          own=self.own, drone=self.drone)
         self._rehover = (rehover, plan, cause, on_end)
         return rehover.start(now) + self._rehovered()
 
@@ -274,10 +278,10 @@ class Watch:
         self._rehover = None
         outcome = rehover.outcome
         self.rehovers.append(outcome)
-        if outcome.ok:
+        if outcome.ok:                          # the stored items, the vehicle's current flag kept as it was
             written = {i.seq: i for i in rehover.items}
-            self.mission = dataclasses.replace(self.mission, items=tuple(written.get(i.seq, i)
-                                                                        for i in self.mission.items))
+            self.mission = dataclasses.replace(self.mission, items=tuple(
+                dataclasses.replace(written.get(i.seq, i), current=i.current) for i in self.mission.items))
             self.follow(plan, f"{cause}: new hovers written")
         else:
             self._told = f"{cause}; its new hovers were not written: {outcome.message}"

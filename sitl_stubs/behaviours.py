@@ -266,6 +266,12 @@ class Behaviour:
     #: ``MissionItemProtocol::handle_mission_write_partial_list``); PX4's ``MavlinkMissionManager::handle_message``
     #: (mavlink_mission.cpp) has no case for it and ignores it.
     partial_write: bool = False
+    #: Whether a whole mission uploaded with no item ``current`` keeps the item current before it (clamped to
+    #: the new count) rather than having none. PX4: the upload's ``current_seq`` is -1 then
+    #: (mavlink_mission.cpp ``handle_mission_count``, ``_transfer_current_seq``) and
+    #: ``MissionBase::updateMavlinkMission`` (navigator/mission_base.cpp) keeps its own index for -1 and takes any
+    #: other. False: the flagged item, or none.
+    keeps_unflagged_current: bool = False
     #: How each plan type is stored and returned on download (:mod:`sitl_stubs.storage`).
     storage: Mapping[MissionType, Storage] = field(default_factory=lambda: _frozen(
         {t: VERBATIM for t in (MissionType.MISSION, MissionType.FENCE, MissionType.RALLY)}))
@@ -421,6 +427,7 @@ PX4 = Behaviour(
     plan_ids=True,
     timeout_text="Operation timeout",
     set_current_refused_text="WPM: WP CURR CMD: Not in list",
+    keeps_unflagged_current=True,
     position_intervals_s=(2.0, 0.2),
     sys_status_interval_s=1.0,
 )

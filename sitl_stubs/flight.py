@@ -57,9 +57,10 @@ reported reached. Flown here while the vehicle is held at a point by its ``NAV_D
 of them or the navigation item after them (a release from a sync reached late, :mod:`gateway.release`):
 the delays before it are dropped and the rest run from then, then the next waypoint from rest, as after a
 delay that ended. A jump anywhere else in flight is not simulated. A ground station may also
-give an ArduPilot's waypoints not yet current new holds by a partial write (:meth:`Flight.rehold`: the
-flight from the write on is the model of the mission holding them, ``ModeAuto::do_nav_wp`` reading ``p1``
-when a waypoint becomes current). A
+give an ArduPilot's waypoints not yet current new holds by a partial write, or a PX4's by its whole mission
+with no item current (:meth:`Flight.rehold`: the flight from the write on is the model of the mission holding
+them, ``ModeAuto::do_nav_wp`` reading ``p1`` when a waypoint becomes current; a PX4's current waypoint takes its
+new hold too, begun again when it was holding there). A
 vehicle that makes only part of its commanded speeds (``FaultScript.speed_factor``: a headwind it cannot
 beat, worn motors) flies every leg, climb and descent that much slower. A lateral push
 (:class:`sitl_stubs.faults.Push`) carries the vehicle off its track and back; the
@@ -367,21 +368,29 @@ class Flight:
         return True
 
     def rehold(self, route: Route, now: float) -> Flight:
-        """This flight once its mission's stored items are ``route`` at ``now`` (a partial write): where
-        ``route`` differs from the flight's own route in holds only, each waypoint not yet current at ``now``
-        holds ``route``'s time, the current one and those passed what they held (``AP_Mission::replace_cmd``:
-        a replaced active command has no effect until it is restarted; ``ModeAuto::do_nav_wp`` reads ``p1``
-        when the waypoint becomes current). The new flight is the model of the whole flight with those holds;
-        it flies as this one did until the first of them becomes current (a hold changes the legs from the
-        approach to its waypoint on: the model blends or stops there, :func:`planner.flight.autopilot.fly_path`),
-        so what is due from ``now`` on is taken from it. Itself when nothing it flies changes: another route
-        (a new mission uploaded in flight is not flown here), or a flight switched to another mode or halted."""
+        """This flight once its mission's stored items are ``route`` at ``now``: where ``route`` differs from the
+        flight's own route in holds only, each waypoint not yet current at ``now`` holds ``route``'s time, those
+        passed what they held. The current one: on ArduPilot (a partial write) what it held
+        (``AP_Mission::replace_cmd``: a replaced active command has no effect until it is restarted;
+        ``ModeAuto::do_nav_wp`` reads ``p1`` when the waypoint becomes current); on PX4 (a whole mission with no
+        item current, which it flies on from its own) ``route``'s time, begun again when it was holding there:
+        ``MissionBase::onMissionUpdate`` sets the current item again from the new mission and
+        ``Mission::setActiveMissionItems`` ends with ``reset_mission_item_reached``, so the hold's timer starts
+        anew (navigator/mission_base.cpp @b199c2c, mission.cpp). The new flight is the model of the whole
+        flight with those holds; it flies as this one did until the first of them becomes current (a hold
+        changes the legs from the approach to its waypoint on: the model blends or stops there,
+        :func:`planner.flight.autopilot.fly_path`), so what is due from ``now`` on is taken from it. Itself when
+        nothing it flies changes: another route (a new mission uploaded in flight is not flown here), or a
+        flight switched to another mode or halted."""
         old = self.route
         if self._return is not None or self._halted is not None or _shape(route) != _shape(old):
             return self
-        ahead = {e.value for e in self._events if e.kind is Kind.CURRENT and e.at > now}
-        holds = tuple(new if done and done[0] in ahead else kept
-                      for new, kept, done in zip(route.holds, old.holds, old.done))
+        if self.ardupilot:
+            ahead = {e.value for e in self._events if e.kind is Kind.CURRENT and e.at > now}
+            holds = tuple(new if done and done[0] in ahead else kept
+                          for new, kept, done in zip(route.holds, old.holds, old.done))
+        else:
+            holds = self._px4_holds(route.holds, now)
         if holds == old.holds:
             return self
         flight = Flight(replace(old, holds=holds), self.setup, start=self.start, armed_at=self.armed_at,
@@ -389,6 +398,18 @@ class Flight:
         flight._events = [e for e in self._events if e.at <= now] + [e for e in flight._events if e.at > now]
         flight._checked, flight.active = self._checked, self.active
         return flight
+
+    def _px4_holds(self, new: tuple[float, ...], now: float) -> tuple[float, ...]:
+        """The holds a PX4 flies once its mission holds ``new`` at ``now`` (:meth:`rehold`): the current point
+        (the first whose hold has not ended, ``reached_s`` counting it) takes its new time, plus what it has
+        held already when it is in its hold; the points after it take theirs, those before keep theirs."""
+        old, reached = self.route.holds, self.model.reached_s
+        current = next((k for k in range(1, len(old)) if self.start + reached[k] > now), len(old))
+        holds = list(old[:current]) + list(new[current:])
+        if current < len(old):
+            arrived = self.start + reached[current] - old[current]
+            holds[current] += max(now - arrived, 0.0)
+        return tuple(holds)
 
     def halt(self, now: float) -> None:
         """Disarmed by force at ``now``: nothing more happens, and the vehicle falls to the ground below

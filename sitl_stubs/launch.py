@@ -585,13 +585,18 @@ class Launch:
             self.flight = None
         self._takeoff = index
 
-    def mission_changed(self, now: float) -> None:
-        """A mission item was stored at ``now`` (an upload's or a partial write's): an ArduPilot flying its
-        mission flies the holds of the waypoints not yet current from the stored items
-        (:meth:`sitl_stubs.flight.Flight.rehold`; ``ModeAuto::do_nav_wp`` reads ``p1`` when a waypoint becomes
-        current). PX4 reads no item of a running mission here (it has no partial write)."""
+    def mission_changed(self, now: float, flagged: int | None = None) -> None:
+        """A mission item was stored at ``now`` (an upload's or a partial write's; ``flagged``: the item a whole
+        upload marked ``current``, None: none): a vehicle flying its mission flies the holds of the stored items
+        (:meth:`sitl_stubs.flight.Flight.rehold`). An ArduPilot those of the waypoints not yet current
+        (``ModeAuto::do_nav_wp`` reads ``p1`` when a waypoint becomes current). A PX4 swaps in a whole mission
+        once its last item is stored and, none flagged (or the item it flies), flies it on from its current item
+        (``MissionBase::updateMavlinkMission`` keeps its index for the upload's -1); one flagging another item
+        would send it there (the same function takes that index): not simulated, the flight goes on as it was."""
         flight = self.flight
-        if flight is None or not flight.active or self.flavour is not Flavour.ARDUPILOT:
+        if flight is None or not flight.active or self.flavour not in (Flavour.ARDUPILOT, Flavour.PX4):
+            return
+        if self.flavour is Flavour.PX4 and flagged not in (None, self.seq):
             return
         items = self._real_items()
         if self._takeoff >= len(items) or items[self._takeoff].command != Command.NAV_TAKEOFF:

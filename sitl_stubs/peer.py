@@ -5,7 +5,8 @@ background thread that pumps it. Behind the socket sit one or more
 :class:`~sitl_stubs.vehicle.Vehicle` s, each with its own system id: each sends
 HEARTBEAT once a second (a quadrotor with its flavour's ``MAV_AUTOPILOT``, its mode and
 armed flag), a PX4 MISSION_CURRENT with it (``Behaviour.mission_current_unasked``), and answers the mission messages addressed to it or broadcast
-(an ArduPilot's partial writes too, whose new holds its flight then flies, :meth:`sitl_stubs.launch.Launch.mission_changed`),
+(an ArduPilot's partial writes too, and a PX4's whole mission in flight, whose new holds its flight then flies,
+:meth:`sitl_stubs.launch.Launch.mission_changed`),
 plus the few commands a ground station sends first (``COMMAND_LONG``:
 ``DO_SET_MISSION_CURRENT``, ``AUTOPILOT_VERSION`` requests), those that start a
 mission (``COMPONENT_ARM_DISARM``, ``MISSION_START``: :mod:`sitl_stubs.launch`; the mission is then
@@ -616,7 +617,7 @@ class Peer:
                 stored = vehicle.stored(MissionType.MISSION)
                 self._send(vehicle, vehicle.receive(source, message, now), now)
                 if vehicle.stored(MissionType.MISSION) is not stored:     # an item stored: a flight reads it
-                    self._launches[vehicle.address.system].mission_changed(now)
+                    self._launches[vehicle.address.system].mission_changed(now, vehicle.uploaded_current)
                 self._prepare_at[vehicle.address.system] = now + PREPARE_AFTER_S
         wake = self._wake
         for system, vehicle in spoken_to.items():      # a message may have set, moved or ended its timers

@@ -138,6 +138,8 @@ class Vehicle:
         self._plans: dict[MissionType, tuple[MissionItem, ...]] = {}
         self._ids: dict[MissionType, int] = {t: 0 for t in PLAN_TYPES}
         self._current: int | None = None
+        #: The item the last whole mission upload marked ``current`` (None: none, or no upload yet).
+        self.uploaded_current: int | None = None
         self._upload: _Upload | None = None
         self._download: _Download | None = None
         self._last_upload: _LastUpload | None = None
@@ -357,7 +359,9 @@ class Vehicle:
         self._commit(up.mission_type, up.items if up.partial else up.items[:up.count])
         if up.mission_type is MissionType.MISSION:
             if not up.partial:                  # a partial write leaves the current item as it was
-                self._current = next((i.seq for i in up.items if i.current), None)
+                flagged = self.uploaded_current = next((i.seq for i in up.items if i.current), None)
+                kept = self.behaviour.keeps_unflagged_current and self._current is not None and up.count > 0
+                self._current = min(self._current, up.count - 1) if flagged is None and kept else flagged
             self._plans[MissionType.MISSION] = self._with_current_flags(self._plans[MissionType.MISSION])
         self._upload = None
         self.state = State.IDLE

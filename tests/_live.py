@@ -30,17 +30,18 @@ START = datetime(2026, 12, 16, 17, 0, tzinfo=timezone.utc)
 
 
 @lru_cache(maxsize=1)
-def planned_fleet():
-    """``(scenario, {drone: PlannedFlight})`` of the grid scenario's two drones (module docstring)."""
+def planned_fleet(flavour: Flavour = Flavour.ARDUPILOT):
+    """``(scenario, {drone: PlannedFlight})`` of the grid scenario's two drones (module docstring), each planned
+    on its ``flavour`` mission."""
     scenario = load_scenario(scenario_document())
     result, _ = deconflict_scenario(scenario)
     placements = {p.request.id: p for p in result.placed}
-    departures, _ = departure_times(result, START, {d.id: Flavour.ARDUPILOT for d in scenario.drones})
+    departures, _ = departure_times(result, START, {d.id: flavour for d in scenario.drones})
     holds, settings = planned_holds(result), scenario.deconfliction.settings
     plans = {}
     for drone in scenario.drones:
         mission = mission_builder(scenario, drone, placements[drone.id].chosen.route, departure=departures[drone.id],
-                                  holds_s=holds.get(drone.id))(Flavour.ARDUPILOT)
+                                  holds_s=holds.get(drone.id))(flavour)
         plans[drone.id] = planned_flight(placements[drone.id], START, mission,
                                          horizontal_m=settings.separation.horizontal_m,
                                          vertical_m=settings.separation.vertical_m,

@@ -1,14 +1,17 @@
 """New hovers for a flight in the air, on the flying simulated fleet (zsp.replanning, gateway.rehover): a slow
-drone falls out, the follower already climbing would meet it where their streets cross, and is given a hover at
+drone falls out, the follower already in the air would meet it where their streets cross, and is given a hover at
 the node before the crossing. On ArduPilot its watch writes the new hold into the waypoint ahead
-(MISSION_WRITE_PARTIAL_LIST), reads it back, and the vehicle holds it there; the follower then flies its new plan
-conforming, never within the separation minima of the slow one. A PX4 has no partial write: its follower is
-given the response (here ``alert``: it flies on, the pair reported) and nothing is written.
+(MISSION_WRITE_PARTIAL_LIST); on PX4, which has no partial write, it uploads the whole mission again with no item
+current (PX4 flies on from its own current item, ``MissionBase::updateMavlinkMission``). It reads the hold back,
+and the vehicle holds it there; the follower then flies its new plan conforming, never within the separation
+minima of the slow one.
 
-On a 4 x 5 grid (440 m between nodes, one layer at 60 m): ``a`` (system 1) flies row 2 west to east at 70 % of
-its commanded speeds; ``b`` (system 2) flies column 3 north to south from 80 s, crossing row 2 at 2-3 behind
-``a``; it may hover at 1-3. Over loopback UDP at a speed-up of 20 (tests/_watched.py). What the vehicles said
-is read from the tlogs with pymavlink.
+ArduPilot, on a 4 x 5 grid (440 m between nodes, one layer at 60 m): ``a`` (system 1) flies row 2 west to east at
+70 % of its commanded speeds; ``b`` (system 2) flies column 3 north to south from 80 s, crossing row 2 at 2-3
+behind ``a``; it may hover at 1-3, and is given the hover while it climbs. PX4, on a 5 x 5 grid: ``a`` flies row 3,
+``b`` column 3 from 70 s, crossing at 3-3; it may hover at 2-3, and is given the hover on its first airway leg (a PX4
+restarts its current item on a new mission: one taking off is refused, gateway.rehover). Over loopback UDP at a
+speed-up of 20 (tests/_watched.py). What the vehicles said is read from the tlogs with pymavlink.
 """
 
 from __future__ import annotations
@@ -22,24 +25,32 @@ from missions.items import Command
 from planner.airspace.geo import LocalProjection
 from planner.deconflict.replan import Action
 from sitl_stubs.faults import NO_FAULTS, Direction, DropRule, FaultScript
-from zsp.replanning import COMMIT_S
 
 DRONES = [{"id": "a", "system_id": 1, "origin": "2-0", "destination": "2-4"},
           {"id": "b", "system_id": 2, "origin": "0-3", "destination": "3-3", "departure_s": 80}]
 HOVER_NODE = "1-3"
+#: PX4: one row more, so that b flies an airway leg before the node it may hover at.
+PX4_DRONES = [{"id": "a", "system_id": 1, "origin": "3-0", "destination": "3-4"},
+              {"id": "b", "system_id": 2, "origin": "0-3", "destination": "4-3", "departure_s": 70}]
+PX4_HOVER_NODE = "2-3"
 #: m above home: off the ground; m/s: at rest.
 AIRBORNE_M, RESTING_M_S = 0.5, 0.3
 
 
-def _fly(flavour: str, link_faults: FaultScript = NO_FAULTS):
-    return fly_watched({1: FaultScript(speed_factor=0.7)}, drones=[{**d, "flavour": flavour} for d in DRONES],
-                       replan=True, until_s=500.0, flavour=flavour, grid=(4, 5), hover_nodes=[HOVER_NODE],
+def _fly(flavour: str, link_faults: FaultScript = NO_FAULTS, drones=DRONES, grid=(4, 5), hover_node=HOVER_NODE):
+    return fly_watched({1: FaultScript(speed_factor=0.7)}, drones=[{**d, "flavour": flavour} for d in drones],
+                       replan=True, until_s=600.0, flavour=flavour, grid=grid, hover_nodes=[hover_node],
                        max_hover_s=200, max_delay_s=0, link_faults=link_faults)
 
 
 @pytest.fixture(scope="module")
 def flown():
     return _fly("ardupilot")
+
+
+@pytest.fixture(scope="module")
+def flown_px4():
+    return _fly("px4", drones=PX4_DRONES, grid=(5, 5), hover_node=PX4_HOVER_NODE)
 
 
 def _airborne(flown, drone):
@@ -56,38 +67,59 @@ def _held(flown):
     return replan, leg, hover
 
 
-def test_the_follower_in_the_air_is_given_a_longer_hover_before_the_crossing(flown):
+def _given_a_longer_hover(flown, hover_node):
+    """The re-plan after a fell out gave b, its departure and route kept, a hover at ``hover_node`` more than
+    10 s longer than planned, clearing the plan; b was off the ground by then. Returns that re-plan."""
     replan, leg, hover = _held(flown)
     start = flown.replanning.start.timestamp()
     assert replan.late == "a" and replan["b"].action is Action.HELD and replan.clear
     old = flown.first_plan["b"]
     assert replan["b"].placement.departure_s == old.departure_s and replan["b"].placement.chosen is old.chosen
     assert hover > (old.hovers[leg] if old.hovers else 0.0) + 10.0
-    assert old.chosen.route.nodes[leg][1] == HOVER_NODE
-    assert _airborne(flown, "b")[0][0] < start + replan.now_s               # b was climbing when it came
+    assert old.chosen.route.nodes[leg][1] == hover_node
+    assert _airborne(flown, "b")[0][0] < start + replan.now_s
+    return replan
+
+
+def _read_back_and_held(flown, after: float, *, from_radius: bool = False):
+    """The item b sent back after ``after`` (UTC) holds the new time, its watch took the write as done, and b held
+    it: at rest above the hover node for the new time, then on. ``from_radius``: the hold counts from entering
+    the waypoint's acceptance radius (its ``param2``; PX4's ``MissionBlock::is_mission_item_reached_or_completed``
+    starts ``time_inside`` there, while the vehicle still brakes), else from coming to rest there."""
+    _, leg, hover = _held(flown)
+    seq = flown.plans["b"].legs[leg].seq
+    read = [m for t, m in flown.messages("b", "MISSION_ITEM_INT") if t > after and m.get_srcSystem() == 2
+            and m.seq == seq]
+    assert read and read[-1].command == Command.NAV_WAYPOINT and read[-1].param1 == hover
+    assert flown.replanning.fleet.watches["b"].rehovers[-1].ok
+    node = next(n for n in flown.replanning.placements["b"].chosen.legs[leg].track[-1:])
+    projection = LocalProjection(*node)
+    off = [(t, math.hypot(*projection.to_xy([(lat, lon)])[0]), speed) for t, lat, lon, _, speed in _airborne(flown, "b")]
+    resting = [t for t, metres, speed in off if speed < RESTING_M_S and metres < 2.0]
+    held_from = next(t for t, metres, _ in off if metres <= read[-1].param2) if from_radius else min(resting)
+    assert resting and max(resting) - held_from >= hover - 2.0
+
+
+def test_the_follower_in_the_air_is_given_a_longer_hover_before_the_crossing(flown):
+    replan = _given_a_longer_hover(flown, HOVER_NODE)
+    start = flown.replanning.start.timestamp()
+    up = next(t for t, m in flown.messages("b", "GLOBAL_POSITION_INT") if m.relative_alt / 1000 >= 55.0)
+    assert up > start + replan.now_s                                        # b was climbing when it came
 
 
 def test_the_new_hold_was_written_read_back_and_the_vehicle_holds_it(flown):
-    replan, leg, hover = _held(flown)
+    replan, leg, _ = _held(flown)
     start = flown.replanning.start.timestamp()
     seq = flown.plans["b"].legs[leg].seq
     writes = [(t, m) for t, m in flown.messages("b", "MISSION_WRITE_PARTIAL_LIST") if m.target_system == 2]
     assert writes and all(t > start + replan.now_s for t, _ in writes)
     assert writes[0][1].start_index == seq                                   # only the waypoint to change
-    # the vehicle's own word: the item it sent back after the write holds the new time
-    read = [m for t, m in flown.messages("b", "MISSION_ITEM_INT") if t > writes[0][0] and m.get_srcSystem() == 2
-            and m.seq == seq]
-    assert read and read[-1].command == Command.NAV_WAYPOINT and read[-1].param1 == hover
-    assert flown.replanning.fleet.watches["b"].rehovers[-1].ok
-    # and held it: at rest above the hover node for the new time, then on
-    node = next(n for n in flown.replanning.placements["b"].chosen.legs[leg].track[-1:])
-    projection = LocalProjection(*node)
-    resting = [t for t, lat, lon, _, speed in _airborne(flown, "b")
-               if speed < RESTING_M_S and math.hypot(*projection.to_xy([(lat, lon)])[0]) < 2.0]
-    assert resting and max(resting) - min(resting) >= hover - 2.0
+    _read_back_and_held(flown, writes[0][0])
 
 
-def test_the_follower_flies_its_new_plan_conforming_and_never_near_the_slow_one(flown):
+def _conforming_and_apart(flown):
+    """b flies its new plan conforming (every item it reached within its new windows) and never within the
+    separation minima of a."""
     b = flown.drone("b")
     assert [t["to"] for t in b["transitions"]] == ["conforming", "ended"], b["transitions"]
     [change] = b["plans"]
@@ -112,16 +144,55 @@ def test_the_follower_flies_its_new_plan_conforming_and_never_near_the_slow_one(
             assert math.hypot(xa - xb, ya - yb) >= 50.0 or abs(up - up_a) >= 30.0
 
 
-def test_a_px4_follower_is_given_the_response_and_nothing_is_written():
-    """PX4 has no partial write (mavlink_mission.cpp ``handle_message`` has no case for it): its watch cannot take
-    new hovers, so the re-plan gives the committed follower the response (``alert``: it flies on, the pair still
-    meeting reported), and no MISSION_WRITE_PARTIAL_LIST goes to it."""
-    flown = _fly("px4")
-    committed = [r for r in flown.replanning.replans if r["b"].action is not Action.KEPT
-                 and r["b"].placement.departure_s <= r.now_s + COMMIT_S]
-    assert committed and all(r["b"].action is Action.UNRESOLVED and "a" in r["b"].conflicts_with for r in committed)
-    assert not flown.messages("b", "MISSION_WRITE_PARTIAL_LIST")
-    assert flown.replanning.fleet.watches["b"].rehovers == []
+def test_the_follower_flies_its_new_plan_conforming_and_never_near_the_slow_one(flown):
+    _conforming_and_apart(flown)
+
+
+def _px4_upload(flown):
+    """``(t, MISSION_COUNT)`` of the whole mission sent to b after the re-plan, and every item sent to it then."""
+    replan, _, _ = _held(flown)
+    after = flown.replanning.start.timestamp() + replan.now_s
+    [(t, count)] = [(t, m) for t, m in flown.messages("b", "MISSION_COUNT") if m.target_system == 2 and t > after]
+    sent = [m for u, m in flown.messages("b", "MISSION_ITEM_INT") if m.target_system == 2 and u > t]
+    return t, count, sent
+
+
+def test_a_px4_follower_on_its_first_airway_leg_is_given_a_longer_hover_before_the_crossing(flown_px4):
+    replan = _given_a_longer_hover(flown_px4, PX4_HOVER_NODE)
+    _, leg, _ = _held(flown_px4)
+    start, legs = flown_px4.replanning.start.timestamp(), flown_px4.plans["b"].legs
+    current = [m.seq for t, m in flown_px4.messages("b", "MISSION_CURRENT") if t < start + replan.now_s]
+    assert legs[0].seq < current[-1] < legs[leg].seq                  # past its takeoff leg, before the hover
+
+
+def test_a_px4_is_sent_its_whole_mission_with_no_item_current_reads_it_back_and_holds_it(flown_px4):
+    """No partial write: the whole mission (MISSION_COUNT of all its items, as the watch holds it), every item sent
+    with ``current`` 0 (PX4 would fly a flagged one next), the same as before but for the new hold."""
+    t, count, sent = _px4_upload(flown_px4)
+    _, leg, hover = _held(flown_px4)
+    mission = flown_px4.replanning.fleet.watches["b"].mission
+    assert count.count == len(mission.items) and not flown_px4.messages("b", "MISSION_WRITE_PARTIAL_LIST")
+    assert {m.seq for m in sent} == set(range(count.count)) and not any(m.current for m in sent)
+    seq = flown_px4.plans["b"].legs[leg].seq
+    assert {m.seq: m.param1 for m in sent if m.command == Command.NAV_WAYPOINT}[seq] == hover
+    assert mission.items[seq].param1 == hover
+    _read_back_and_held(flown_px4, t, from_radius=True)
+
+
+def test_a_px4_given_its_mission_in_flight_flies_on_from_its_current_item(flown_px4):
+    """Its MISSION_CURRENT never goes back (to an earlier waypoint, or the takeoff) and it never lands nor climbs
+    away from its layer until its landing: it flew on from the item it was flying."""
+    seqs = [m.seq for _, m in flown_px4.messages("b", "MISSION_CURRENT")]
+    assert seqs == sorted(seqs) and len(set(seqs)) > 3
+    t, _, _ = _px4_upload(flown_px4)
+    heights = [m.relative_alt / 1000 for u, m in flown_px4.messages("b", "GLOBAL_POSITION_INT") if u > t]
+    landing = next(k for k, h in enumerate(heights) if h < 59.0)
+    assert all(abs(h - 60.0) < 1.0 for h in heights[:landing]) and heights[landing:] == sorted(heights[landing:],
+                                                                                             reverse=True)
+
+
+def test_a_px4_follower_flies_its_new_plan_conforming_and_never_near_the_slow_one(flown_px4):
+    _conforming_and_apart(flown_px4)
 
 
 def test_a_follower_whose_new_hold_cannot_be_written_gets_the_response_and_the_fleet_is_re_planned_with_it():

@@ -82,7 +82,8 @@ class Flown:
     """A Launch flying ``items`` on a fake clock: armed at 0, started at ``start``, stepped to ``until``, told
     to make an item current at each ``(t, seq)`` of ``set_current`` (``results``: its MAV_RESULTs); what it
     said (``said``: ``(t, message)``) and where it was (``track``: every ``step`` seconds). With
-    ``change`` ``(t, items)`` its stored mission becomes those items at ``t`` (a partial write)."""
+    ``change`` ``(t, items)`` its stored mission becomes those items at ``t`` (a partial write, or a PX4's whole
+    upload: the item it flags ``current`` told)."""
 
     def __init__(self, items, *, flavour=Flavour.ARDUPILOT, fence=None, action=5, push=None, params=None,
                  start=0.5, until=400.0, step=0.25, rtc=None, set_current=(), change=None):
@@ -109,7 +110,7 @@ class Flown:
                 self.said += [(t, m) for m in replies]
             if change is not None and t >= change[0] and stored[0] is items:
                 stored[0] = change[1]
-                launch.mission_changed(t)
+                launch.mission_changed(t, next((i.seq for i in change[1] if i.current), None))
             self.said += [(t, m) for m in launch.on_timeout(t)]
             self.track.append((t, launch.global_position(t), launch.extended_sys_state(t).landed_state,
                                launch.mode, launch.armed))
@@ -372,6 +373,47 @@ def test_a_hold_written_at_the_current_waypoint_or_one_passed_is_not_flown():
     unchanged = Flown(plain, step=0.1)
     at = next(t for t, m in unchanged.of(MissionItemReached) if m.seq == 3) + 5.0       # 4 is current
     changed = Flown(plain, step=0.1, change=(at, _holding(plain, {3: 9.0, 4: 9.0})))
+    assert _reached(changed) == _reached(unchanged)
+
+
+def _unflagged(items):
+    """``items`` as a PX4 in flight is sent them (gateway.rehover.px4_items): no item ``current``."""
+    return tuple(replace(i, current=0) for i in items)
+
+
+def test_a_px4_given_its_whole_mission_with_a_hold_ahead_flies_it_on_from_its_current_waypoint():
+    """A whole mission uploaded with no item current while the PX4 flies to waypoint 3 (``MissionBase::
+    updateMavlinkMission`` keeps its index, waypoint 4 is read from the new mission when it becomes current):
+    the flight until then is the one it flew, and from then on that of the mission holding 12 s at 4 from the
+    start."""
+    plain = mission(Flavour.PX4, track=FOUR)
+    held = _unflagged(_holding(plain, {4: 12.0}))
+    unchanged, oracle = Flown(plain, flavour=Flavour.PX4, step=0.1), Flown(held, flavour=Flavour.PX4, step=0.1)
+    at = next(t for t, m in unchanged.of(MissionItemReached) if m.seq == 2) + 5.0       # flying to waypoint 3
+    changed = Flown(plain, flavour=Flavour.PX4, step=0.1, change=(at, held))
+    assert [(t, p) for t, p, *_ in changed.track if t < at] == [(t, p) for t, p, *_ in unchanged.track if t < at]
+    assert _reached(changed) == pytest.approx(_reached(oracle), abs=1e-9)
+    assert _reached(changed)[4] - _reached(unchanged)[4] > 11.0
+
+
+def test_a_px4_holding_at_its_current_waypoint_when_its_mission_is_replaced_begins_the_hold_again():
+    """``Mission::setActiveMissionItems`` ends with ``reset_mission_item_reached``: 4 s into waypoint 3's 10 s
+    hold, a new mission (a hold ahead changed) makes it hold 10 s from then, and every item after is as late."""
+    plain = _holding(mission(Flavour.PX4, track=FOUR), {3: 10.0})
+    unchanged = Flown(plain, flavour=Flavour.PX4, step=0.1)
+    at = _reached(unchanged)[3] - 6.0                                                    # 4 s into the hold
+    changed = Flown(plain, flavour=Flavour.PX4, step=0.1, change=(at, _unflagged(_holding(plain, {5: 3.0}))))
+    assert _reached(changed)[3] == pytest.approx(at + 10.0, abs=0.11)
+    assert _reached(changed)[4] - _reached(unchanged)[4] == pytest.approx(4.0, abs=0.11)
+
+
+def test_a_px4_upload_flagging_another_item_in_flight_is_not_simulated():
+    """PX4 would fly the flagged item next (``MissionBase::updateMavlinkMission``): the stub does not, the flight
+    goes on as it was (documented in sitl_stubs.launch.Launch.mission_changed)."""
+    plain = mission(Flavour.PX4, track=FOUR)
+    unchanged = Flown(plain, flavour=Flavour.PX4, step=0.1)
+    at = next(t for t, m in unchanged.of(MissionItemReached) if m.seq == 2) + 5.0
+    changed = Flown(plain, flavour=Flavour.PX4, step=0.1, change=(at, _holding(plain, {4: 12.0})))   # item 0 flagged
     assert _reached(changed) == _reached(unchanged)
 
 

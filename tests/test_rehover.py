@@ -1,5 +1,5 @@
-"""New holds in a flying ArduPilot mission (gateway.rehover), sans-IO against the simulated ArduPilot's mission
-service (sitl_stubs.vehicle) over a seeded lossy memory link on a fake clock (tests/_memory_link.py).
+"""New holds in a flying ArduPilot or PX4 mission (gateway.rehover), sans-IO against the simulated autopilot's
+mission service (sitl_stubs.vehicle) over a seeded lossy memory link on a fake clock (tests/_memory_link.py).
 
 The vehicle's MISSION_CURRENT goes out with its heartbeat here (its item made current with ``set_current``, as
 its flight would); what it stores after each write is the oracle, read from the vehicle itself.
@@ -15,7 +15,7 @@ from _memory_link import LOSSY, LossyPair
 from gateway import messages as M
 from gateway.errors import GatewayInputError
 from gateway.protocol import PartialWrite, ReadItems, Result, Step, Timing, Upload
-from gateway.rehover import Rehover, RehoverResult, held_items
+from gateway.rehover import Rehover, RehoverResult, held_items, px4_items
 from missions.items import Command, Flavour, Frame, Home, Mission, MissionItem, MissionType
 from sitl_stubs.behaviours import behaviour_for
 from sitl_stubs.faults import Direction, DropRule, FaultScript
@@ -27,8 +27,8 @@ DRONE = M.Address(1, 1)
 SPEC = Timing(adaptive=False)
 
 
-def _mission() -> Mission:
-    """Takeoff, four waypoints (the third holding 5 s), landing: seqs 1..6 after ArduPilot's home 0."""
+def _mission(flavour: Flavour = Flavour.ARDUPILOT) -> Mission:
+    """Takeoff, four waypoints (the third holding 5 s), landing: seqs 1..6 after ArduPilot's home 0, 0..5 on PX4."""
     def item(command, x=0, y=0, z=30.0, param1=0.0):
         return MissionItem(seq=0, frame=Frame.GLOBAL_RELATIVE_ALT_INT, command=command, param1=param1,
                            x=x, y=y, z=z)
@@ -36,10 +36,10 @@ def _mission() -> Mission:
     waypoints = [item(Command.NAV_WAYPOINT, base_x + 4000 * k, base_y, param1=5.0 if k == 3 else 0.0)
                  for k in range(1, 5)]
     return Mission.assemble([item(Command.NAV_TAKEOFF), *waypoints, item(Command.NAV_LAND, base_x + 16000, base_y, 0.0)],
-                            home=HOME, flavour=Flavour.ARDUPILOT)
+                            home=HOME, flavour=flavour)
 
 
-MISSION = _mission()
+MISSION, PX4_MISSION = _mission(), _mission(Flavour.PX4)
 #: Per leg (takeoff, four airway legs, landing) the item at its end, as a 4-D plan names them.
 SEQS = (1, 2, 3, 4, 5, 6)
 
@@ -176,8 +176,8 @@ def test_no_mission_current_at_all_fails_after_the_spec_wait():
 
 
 def test_a_px4_says_nothing_and_the_write_times_out():
-    """PX4 has no partial write (mavlink_mission.cpp ``handle_message`` has no case for it): the machine gives up
-    after the spec's retries, and its flight is given the response instead."""
+    """PX4 has no partial write (mavlink_mission.cpp ``handle_message`` has no case for it): an ArduPilot's
+    machine gives up after the spec's retries (so a PX4 is sent its whole mission, below)."""
     pair = flying("px4")
     items = tuple(dataclasses.replace(i, seq=i.seq - 1) for i in held_items(MISSION, SEQS, [0, 0, 7, 5, 0, 0]))
     outcome = pair.run(Rehover(items, DRONE, current=1, timing=SPEC))
@@ -217,3 +217,87 @@ def test_the_partial_write_machine_checks_its_items():
     assert write.outcome.result is Result.PROTOCOL_ERROR
     assert write.outcome.message == "system 1 requested item 5, the partial write is of items 2 to 3"
     assert MissionType(write.mission_type) is MissionType.MISSION
+
+
+# --- PX4: the whole mission again, no item current -------------------------------------------------
+
+def px4_rehover(holds_s, *, current: int | None = 1, **kwargs) -> Rehover:
+    changed = held_items(PX4_MISSION, PX4_SEQS, holds_s)
+    return Rehover(px4_items(PX4_MISSION, changed), DRONE, flavour=Flavour.PX4, first=changed[0].seq,
+                   current=current, **kwargs)
+
+
+#: Per leg the PX4 mission's item at its end.
+PX4_SEQS = (0, 1, 2, 3, 4, 5)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_a_px4_is_sent_its_whole_mission_and_keeps_flying_its_current_item(seed):
+    """The upload flags no item (mavlink_mission.cpp: ``current_seq`` -1), so the vehicle keeps its own
+    (``MissionBase::updateMavlinkMission``): stored with the new holds, item 1 still current."""
+    pair = flying("px4", seed=seed, faults=FaultScript(seed=seed, inbound=LOSSY, outbound=LOSSY), current=1)
+    outcome = pair.run(px4_rehover([0, 0, 0, 5, 9, 0]))
+    assert outcome.result is RehoverResult.WRITTEN, outcome
+    stored = pair.vehicle.stored()
+    assert [i.param1 for i in stored if i.command == Command.NAV_WAYPOINT] == [0.0, 0.0, 5.0, 9.0]
+    assert pair.vehicle.uploaded_current is None and pair.vehicle.current_seq == 1
+    assert [i.command for i in stored] == [i.command for i in PX4_MISSION.items]
+
+
+def test_px4_items_are_the_mission_with_the_changed_items_and_no_current_flag():
+    changed = held_items(PX4_MISSION, PX4_SEQS, [0, 0, 7, 5, 0, 0])
+    items = px4_items(PX4_MISSION, changed)
+    assert [i.seq for i in items] == list(range(len(PX4_MISSION.items))) and not any(i.current for i in items)
+    assert items[2].param1 == 7.0 and items[3] == dataclasses.replace(PX4_MISSION.items[3], current=0)
+    with pytest.raises(GatewayInputError, match="no item current"):
+        Rehover(PX4_MISSION.items, DRONE, flavour=Flavour.PX4, first=2)
+    with pytest.raises(GatewayInputError, match="first item to change"):
+        Rehover(items, DRONE, flavour=Flavour.PX4)
+    with pytest.raises(GatewayInputError, match="no holds can be written into a flying generic mission"):
+        Rehover(changed, DRONE, flavour=Flavour.GENERIC)
+
+
+def test_a_px4_lost_final_ack_is_left_to_the_read_back():
+    pair = flying("px4", faults=FaultScript(drops=(DropRule("MISSION_ACK", Direction.OUTBOUND),)), current=1)
+    outcome = pair.run(px4_rehover([0, 0, 0, 5, 9, 0], timing=SPEC))
+    assert outcome.result is RehoverResult.WRITTEN, outcome
+    assert pair.vehicle.stored()[4].param1 == 9.0
+
+
+def test_a_px4_at_a_waypoint_that_holds_is_too_late_before_anything_is_sent():
+    """PX4 restarts its current item when its mission is replaced (``Mission::setActiveMissionItems``:
+    ``reset_mission_item_reached``): at waypoint 3, which holds 5 s, its hold would begin again."""
+    pair = flying("px4", current=3)
+    rehover = px4_rehover([0, 0, 0, 5, 9, 0], current=3)
+    assert rehover.start(pair.now) == [] and rehover.done
+    assert rehover.outcome.result is RehoverResult.TOO_LATE
+    assert rehover.outcome.message == ("system 1 reported item 3 current (a hold of 5 s): a PX4 given a new "
+                                       "mission restarts its current item")
+    assert pair.vehicle.stored()[4].param1 == 0.0
+
+
+def test_a_px4_reaching_a_waypoint_that_holds_during_the_write_is_too_late():
+    """Before the first item to change, but its MISSION_CURRENT after the write says it reached waypoint 3: the
+    new mission may have come while it held there, and that hold begun again."""
+    pair = flying("px4", current=2)
+    rehover = px4_rehover([0, 0, 0, 5, 9, 0], current=2, timing=SPEC)
+    pair.vehicle.set_current(3)
+    assert pair.run(rehover).result is RehoverResult.TOO_LATE
+
+
+def test_a_px4_mission_current_that_names_no_item_is_not_taken_for_one():
+    """Between a mission's swap and the navigator's next report PX4 may stream ``_current_seq`` -1, as 65535
+    (``update_active_mission``, ``send_mission_current``): no item, so neither too late nor a report."""
+    rehover = px4_rehover([0, 0, 0, 5, 9, 0], current=None)
+    assert rehover.start(0.0) == []
+    assert rehover.receive(DRONE, M.MissionCurrent(0xFFFF, total=6), 0.1) == [] and not rehover.done
+    [count] = rehover.receive(DRONE, M.MissionCurrent(1, total=6), 0.2)
+    assert isinstance(count, M.MissionCount) and count.count == 6
+
+
+def test_a_px4_taking_off_is_too_late():
+    """Its current item the NAV_TAKEOFF, which PX4 would restart in the air as a waypoint (``Mission::
+    handleTakeoff``): refused, whatever is ahead."""
+    rehover = px4_rehover([0, 0, 0, 5, 9, 0], current=0)
+    assert rehover.start(0.0) == [] and rehover.outcome.result is RehoverResult.TOO_LATE
+    assert f"item 0 current (command {int(Command.NAV_TAKEOFF)})" in rehover.outcome.message

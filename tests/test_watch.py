@@ -5,6 +5,7 @@ and at once when a watch ends; and zsp fly's watch planned on the mission as upl
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from types import SimpleNamespace
 
@@ -16,7 +17,8 @@ from gateway.dialect import mavlink
 from gateway.fleet import DroneReport, Target
 from gateway.errors import GatewayInputError
 from gateway.messages import (Address, CommandAck, CommandLong, ExtendedSysState, GlobalPositionInt, Heartbeat,
-                              MissionCurrent, MissionItemReached, MissionWritePartialList, SysStatus)
+                              MissionCount, MissionCurrent, MissionItemInt, MissionItemReached, MissionRequestInt,
+                              MissionWritePartialList, SysStatus)
 from gateway.rehover import RehoverResult
 from gateway.response import Policy
 from gateway.watch import FleetWatch, Watch
@@ -141,15 +143,15 @@ def test_the_fleet_publishes_once_a_second_and_when_a_watch_ends(plan):
     assert FleetWatch().snapshot(5.0) == {"t": 5.0, "utc": None, "done": True, "vehicles": []}
 
 
-def mission_of_a():
-    """``(scenario, plans, placements, mission)``: :func:`planned_fleet` and drone a's ArduPilot mission as built."""
-    scenario, plans = planned_fleet()
+def mission_of_a(flavour: Flavour = Flavour.ARDUPILOT):
+    """``(scenario, plans, placements, mission)``: :func:`planned_fleet` and drone a's ``flavour`` mission as built."""
+    scenario, plans = planned_fleet(flavour)
     result, _ = deconflict_scenario(scenario)
     placements = {p.request.id: p for p in result.placed}
     drone = next(d for d in scenario.drones if d.id == "a")
-    departures, _ = departure_times(result, START, {"a": Flavour.ARDUPILOT})
+    departures, _ = departure_times(result, START, {"a": flavour})
     mission = mission_builder(scenario, drone, placements["a"].chosen.route, departure=departures["a"],
-                              holds_s=planned_holds(result).get("a"))(Flavour.ARDUPILOT)
+                              holds_s=planned_holds(result).get("a"))(flavour)
     return scenario, plans, placements, mission
 
 
@@ -279,13 +281,13 @@ def test_a_stop_carried_out_once_it_has_left_the_ground_is_the_policy_s_response
 def test_new_hovers_not_written_give_the_response_and_the_report_says_why():
     """zsp.replanning gives an ArduPilot flight new hovers (Watch.rehover): its watch sends the partial write of the
     waypoint to change once the vehicle said which item is current; a vehicle that never answers it makes the write
-    time out (gateway.rehover), and the watch then carries out the policy, the cause saying why; a PX4's watch
-    takes no new hovers."""
+    time out (gateway.rehover), and the watch then carries out the policy, the cause saying why; a generic
+    vehicle's watch takes no new hovers."""
     _, plans, _, mission = mission_of_a()
     plan = plans["a"]
     offset = plan.departure_s - 60.0 - T0
     watch = Watch(plan, VEHICLE, Flavour.ARDUPILOT, Policy.HOLD, utc_offset_s=offset, mission=mission)
-    assert not Watch(plan, VEHICLE, Flavour.PX4, Policy.HOLD, utc_offset_s=offset, mission=mission).can_rehover
+    assert not Watch(plan, VEHICLE, Flavour.GENERIC, Policy.HOLD, utc_offset_s=offset, mission=mission).can_rehover
     watch.start(T0)
     departure = plan.departure_s - offset
     leg = next(w.leg for w in plan.legs[1:-1] if mission.items[w.seq].command == Command.NAV_WAYPOINT)
@@ -310,3 +312,30 @@ def test_new_hovers_not_written_give_the_response_and_the_report_says_why():
     cause = watch.report(now)["response"]["cause"]
     assert cause.startswith("re-plan after b: new hovers clear of it; its new hovers were not written: a: ")
     assert "MISSION_WRITE_PARTIAL_LIST" in cause
+
+
+def test_a_px4_s_new_hovers_go_as_its_whole_mission_with_no_item_current():
+    """PX4 has no partial write: its watch uploads the whole mission (gateway.rehover), every item's ``current`` 0
+    (PX4 would fly a flagged item next, ``MissionBase::updateMavlinkMission``), the new hold in its waypoint."""
+    _, plans, _, mission = mission_of_a(Flavour.PX4)
+    plan = plans["a"]
+    offset = plan.departure_s - 60.0 - T0
+    watch = Watch(plan, VEHICLE, Flavour.PX4, Policy.HOLD, utc_offset_s=offset, mission=mission)
+    assert watch.can_rehover
+    watch.start(T0)
+    departure = plan.departure_s - offset
+    leg = next(w.leg for w in plan.legs[2:-1] if mission.items[w.seq].command == Command.NAV_WAYPOINT)
+    hovers = [0.0] * len(plan.legs)
+    hovers[leg] = 9.0
+    n = len(mission.items)
+    watch.receive(VEHICLE, MissionCurrent(plan.legs[1].seq, total=n), departure + 0.1)
+    watch.rehover(hovers, plan, "re-plan after b: new hovers clear of it")
+    assert MissionCount(1, 1, n, 0, 0) in watch.on_timeout(departure + 0.2)
+    items = {}
+    for seq in range(n):
+        [sent] = [m for m in watch.receive(VEHICLE, MissionRequestInt(255, 190, seq), departure + 0.3 + seq / 100)
+                  if isinstance(m, MissionItemInt)]
+        items[seq] = sent.item
+    assert not any(i.current for i in items.values())
+    assert items[plan.legs[leg].seq].param1 == 9.0
+    assert all(items[s] == dataclasses.replace(mission.items[s], current=0) for s in items if s != plan.legs[leg].seq)

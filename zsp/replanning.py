@@ -22,13 +22,14 @@ on the ground's UTC clock. Then, per flavour and per outcome:
   re-planned at once with it as the flight that fell out: reserved as the response flies, the flights
   it would meet moved, what cannot be moved reported (docs/deconfliction.md);
 * a flight already committed and in the air that would meet it is **given new hovers** at the hover
-  nodes still ahead of it where its vehicle can take them: an ArduPilot's watch writes them into the mission
-  it flies and reads them back (:meth:`gateway.watch.Watch.rehover`, :mod:`gateway.rehover`: the holds of
-  the waypoints not yet current), then judges it against its new placement
+  nodes still ahead of it where its vehicle can take them: an ArduPilot's or a PX4's watch writes them into
+  the mission it flies and reads them back (:meth:`gateway.watch.Watch.rehover`, :mod:`gateway.rehover`: the
+  holds of the waypoints not yet current; an ArduPilot's by a partial write, a PX4's by the whole mission
+  again with no item current, refused while it takes off or holds), then judges it against its new placement
   (:func:`missions.plan4d.replanned_flight`, as the late flight's prediction); when that fails (too late, a
   refusal, a lost link) its watch carries out the response instead and the fleet is re-planned at once
   with it as the flight that fell out (its reservation the response's prediction, the flights it would
-  meet moved). A PX4 has no partial write, so a committed PX4 flight, or one whose new hovers
+  meet moved). A committed flight on a generic vehicle, or one whose new hovers
   cannot be placed, is **given the response** (hold, return, land: commanded by its watch,
   :meth:`gateway.watch.Watch.respond`, and confirmed from its mode and position, as for a drone that falls
   out), reserved as the response flies. With ``alert`` it flies on and the line names the pair still
