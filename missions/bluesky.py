@@ -3,7 +3,9 @@
 BlueSky (TU Delft's open air traffic simulator) flies aircraft along waypoints and its state-based
 conflict detection counts losses of separation: horizontal distance below ``ZONER`` (nautical miles)
 while the altitude difference is below ``ZONEDH`` (feet), see ``bluesky/traffic/asas/statebased.py``.
-The file sets those to the plan's separation minima, no resolution (``RESO OFF``: we check, it must
+The file sets those to the plan's separation minima (rounded down, and the vertical one by as much as
+the altitudes' rounding may bring two layers closer: drones on layers exactly the minimum apart are on
+separate levels, and BlueSky, whose loss is ``|dalt| < hpz``, sees them apart), no resolution (``RESO OFF``: we check, it must
 not fix), speeds never Mach numbers (``CASMACHTHR 0``, BlueSky's setting for drones: by default it
 reads any speed below 2 m/s as a Mach number), and then, for every placed drone, every *run* of
 consecutive airway legs on one layer:
@@ -53,6 +55,19 @@ _SLOWEST_KT = 1.0
 #: flying on when early; BlueSky takes a waypoint speed of 0 as none (``route.py addwptStack``), so the
 #: slowest it reads, which it decelerates to before the waypoint.
 _STOP_KT = 0.01
+#: Altitudes are written in feet to this many decimals (1e-4 ft, 0.03 mm); the vertical zone is the
+#: minimum less twice that, rounded down, so the rounding of two altitudes never brings layers the
+#: minimum apart inside it.
+_ALTITUDE_DECIMALS = 4
+
+
+def _feet(altitude_m: float) -> str:
+    return f"{altitude_m / _FT:.{_ALTITUDE_DECIMALS}f}"
+
+
+def _down(value: float, decimals: int) -> str:
+    """``value`` rounded down to ``decimals`` decimals: a zone never wider than the minimum it stands for."""
+    return f"{math.floor(value * 10 ** decimals) / 10 ** decimals:.{decimals}f}"
 
 
 def _stamp(seconds: float) -> str:
@@ -112,10 +127,10 @@ def _run_commands(name: str, run) -> list[str]:
     (lat0, lon0), (lat1, lon1, _) = legs[0].track[0], points[0]
     heading, _, length = GEOD.inv(lon0, lat0, lon1, lat1)
     lon_half, lat_half, _ = GEOD.fwd(lon0, lat0, heading, length / 2)
-    altitude_ft = altitude_m / _FT
-    commands = [f"CRE {name} {BLUESKY_TYPE} {lat0:.7f} {lon0:.7f} {heading % 360.0:.1f} {altitude_ft:.1f} "
-                f"{speeds[0]:.2f}", f"ADDWPT {name} {lat_half:.7f} {lon_half:.7f} {altitude_ft:.1f}"]
-    commands += [f"ADDWPT {name} {lat:.7f} {lon:.7f} {altitude_ft:.1f} {speed:.2f}" for lat, lon, speed in points]
+    altitude = _feet(altitude_m)
+    commands = [f"CRE {name} {BLUESKY_TYPE} {lat0:.7f} {lon0:.7f} {heading % 360.0:.1f} {altitude} "
+                f"{speeds[0]:.2f}", f"ADDWPT {name} {lat_half:.7f} {lon_half:.7f} {altitude}"]
+    commands += [f"ADDWPT {name} {lat:.7f} {lon:.7f} {altitude} {speed:.2f}" for lat, lon, speed in points]
     # BlueSky names a lat/lon waypoint by the aircraft and its number (route.py get_available_name).
     commands.append(f"{name} AT {name}{len(points) + 1:03d} DO SPD {name} 0")
     return commands + [f"LNAV {name} ON", f"VNAV {name} ON"]
@@ -126,8 +141,8 @@ def bluesky_scenario(deconfliction) -> str:
     separation = deconfliction.settings.separation
     # CDMETHOD first: choosing a method makes a new detector with the default zone (5 NM, 1000 ft).
     lines = [(0.0, 0, "CDMETHOD STATEBASED"), (0.0, 0, "RESO OFF"),
-             (0.0, 0, f"ZONER {separation.horizontal_m / _NM:.6f}"),
-             (0.0, 0, f"ZONEDH {separation.vertical_m / _FT:.3f}"),
+             (0.0, 0, f"ZONER {_down(separation.horizontal_m / _NM, 6)}"),
+             (0.0, 0, f"ZONEDH {_down(separation.vertical_m / _FT - 2 * 10 ** -_ALTITUDE_DECIMALS, _ALTITUDE_DECIMALS)}"),
              (0.0, 0, "CASMACHTHR 0")]                # speeds are CAS, never Mach (BlueSky's drone setting)
     for placement in deconfliction.placed:
         previous = None
@@ -138,7 +153,7 @@ def bluesky_scenario(deconfliction) -> str:
                 (lat, lon), (lat_from, lon_from) = previous.track[-1], previous.track[-2]
                 heading = GEOD.inv(lon_from, lat_from, lon, lat)[0] % 360.0
                 lines.append((start, 2, f"CRE {name} {BLUESKY_TYPE} {lat:.7f} {lon:.7f} {heading:.1f} "
-                                        f"{previous.altitude_to_m / _FT:.1f} 0.00"))
+                                        f"{_feet(previous.altitude_to_m)} 0.00"))
                 lines.append((end, 1, f"DEL {name}"))
                 continue
             previous = run[-1][0]

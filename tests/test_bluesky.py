@@ -12,6 +12,8 @@ import dataclasses
 import random
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from _bluesky_oracle import fly
 from _deconflict_fixtures import grid_scenario, request
@@ -96,7 +98,7 @@ def test_the_scenario_sets_the_zone_after_the_detection_method():
                          DeconflictSettings(separation=Separation(40.0, 20.0)))
     lines = bluesky_scenario(planned).splitlines()
     assert lines[0].endswith("CDMETHOD STATEBASED") and lines[2].endswith("ZONER 0.021598")
-    assert lines[3].endswith("ZONEDH 65.617")
+    assert lines[3].endswith("ZONEDH 65.6165")         # 20 m = 65.61680 ft, less 2e-4 ft, rounded down
     assert any(">CRE A-1 M600 " in line for line in lines) and lines[-1].endswith("DEL A-1")
 
 
@@ -120,3 +122,52 @@ def test_bluesky_flies_a_hover_as_a_stationary_aircraft_and_sees_why_it_is_neede
     write_bluesky(unheld, tmp_path / "unheld.scn")
     assert fly(tmp_path / "hovering.scn", end)["los_pairs"] == []
     assert ["A-1", "B-1"] in fly(tmp_path / "unheld.scn", end)["los_pairs"]
+
+
+def _written_altitudes_and_zone(text: str) -> tuple[dict[str, float], float]:
+    """Each aircraft's created altitude and the vertical zone, in metres, read as BlueSky reads them (``CRE``'s
+    altitude by ``tools/misc.py txt2alt``, ``ZONEDH`` in feet times ``ft``: ``traffic/asas/detection.py``)."""
+    from bluesky.tools.aero import ft
+    from bluesky.tools.misc import txt2alt
+
+    lines = [line.split(">", 1)[1].split() for line in text.splitlines()]
+    created = {words[1]: txt2alt(words[6]) for words in lines if words[0] == "CRE"}
+    [zone] = [float(words[1]) * ft for words in lines if words[0] == "ZONEDH"]
+    return created, zone
+
+
+@settings(max_examples=60, deadline=None)
+@given(low=st.floats(20.0, 300.0), vertical=st.floats(15.0, 100.0), extra=st.sampled_from([0.0, 1e-6, 0.01, 1.0]))
+def test_layers_the_vertical_minimum_apart_are_apart_in_bluesky_and_closer_ones_are_not(low, vertical, extra):
+    """Layers at least the vertical minimum apart are separate levels (docs/deconfliction.md): BlueSky,
+    whose loss of separation is ``|dalt| < hpz`` (``statebased.py``), must not see one between drones on
+    them, as written (100 and 130 m at a 30 m minimum once read as 29.99 m apart, under a zone of
+    30.0001 m); layers a millimetre closer than the minimum are one level, and BlueSky must still see it."""
+    for gap, apart in ((vertical + extra, True), (vertical - 1e-3, False)):
+        network = grid_scenario(2, 2, layers=(("low", low), ("high", low + gap))).network
+        planned = deconflict([request(network, "a", "0-0", "0-1", 0, k=1),
+                              request(network, "b", "1-0", "1-1", 0, layer="high", k=1)], network.layers,
+                             DeconflictSettings(separation=Separation(50.0, vertical)))
+        created, zone = _written_altitudes_and_zone(bluesky_scenario(planned))
+        assert (abs(created["B-1"] - created["A-1"]) >= zone) is apart, (created, zone)
+
+
+def test_bluesky_sees_no_loss_of_separation_between_layers_exactly_the_vertical_minimum_apart(tmp_path):
+    """Two drones cross at 1-1 at one moment, on the 100 m and 130 m layers at a 30 m minimum: separate
+    levels, so both fly as requested, and BlueSky must see them apart."""
+    network = grid_scenario(3, 3, layers=(("low", 100.0), ("high", 130.0))).network
+
+    def to_centre(r):
+        legs, durations = r.candidates[0].legs, r.candidates[0].durations
+        return sum(d.m for d in durations[:next(k for k, leg in enumerate(legs) if leg.head[1] == "1-1") + 1])
+    a, b = request(network, "a", "1-0", "1-2", 0, k=1), request(network, "b", "0-1", "2-1", 0, layer="high", k=1)
+    requests = [request(network, "a", "1-0", "1-2", 60, k=1, window=0),
+                request(network, "b", "0-1", "2-1", 60 + to_centre(a) - to_centre(b), layer="high", k=1, window=0)]
+    planned = deconflict(requests, network.layers, DeconflictSettings(separation=Separation(50.0, 30.0)))
+    assert all(p.error is None and p.delay_s == 0 for p in planned.placements)
+    over = [p.times()[next(k for k, leg in enumerate(p.chosen.legs) if leg.head[1] == "1-1")][1].modal
+            for p in planned.placements]
+    assert abs(over[0] - over[1]) < 1e-6                              # over 1-1 together, 30 m apart in height
+    write_bluesky(planned, tmp_path / "apart.scn")
+    flown = fly(tmp_path / "apart.scn", max(p.arrival_modal_s for p in planned.placed) + 10)
+    assert flown["aircraft"] == 2 and flown["los_pairs"] == []
