@@ -93,7 +93,7 @@ def flight_slices(placement, deconfliction) -> list[Slice]:
     for k, (leg, hover) in enumerate(zip(legs, hovers)):
         entry, exit_ = t0 + fp.entry[k], t0 + fp.exit[k]
         if is_vertical(leg):
-            out += _column_slices(leg, entry, exit_, radius, separation.vertical_m / COLUMN_BANDS, bounds)
+            out += _column_slices(leg, entry, exit_, radius, separation.held_vertical_m / COLUMN_BANDS, bounds)
         else:
             out += _leg_slices(leg, entry, exit_, radius, reach)
         if hover:

@@ -11,14 +11,16 @@ three layers, hovers and every α.
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import random
 from datetime import datetime, timedelta, timezone
 
 import pytest
 from hypothesis import HealthCheck, given, settings
 from shapely.geometry import LineString, Point
 
-from _deconflict_fixtures import climb_under_traffic, durations_of, grid_demands, grid_scenario, request
+from _deconflict_fixtures import climb_under_traffic, durations_of, grid_data, grid_demands, grid_scenario, request
 from _intent_counter import Box, as_json, geojson_boxes, intent_boxes, intersecting_pairs, vertex_counts
 from missions.heights import IntentHeights, egm2008
 from missions.intents import operational_intents
@@ -187,3 +189,39 @@ def test_a_sync_node_is_held_from_the_arrival_to_the_latest_departure(geoid):
         held = [b for b in boxes if b.outline.contains(Point(lon, lat))
                 and b.start <= START + timedelta(seconds=arrive) and b.end >= START + timedelta(seconds=leave)]
         assert held, (k, until, leave)
+
+
+def _sloped_crossings(tmp_path, layers) -> dict:
+    """A 4 x 4 grid whose ground rises 20 m from row 0 to row 3, home-referenced, ``layers``; 16 drones
+    from random homes, every other one on the second layer, all asking to leave in the first 2 minutes."""
+    data = grid_data(4, 4, layers=layers)
+    for node in data["network"]["nodes"]:
+        node["elevation_m"] = 1880.0 + 20.0 * int(node["id"].split("-")[0]) / 3
+    rng = random.Random(4)
+    names = [f"{r}-{c}" for r in range(4) for c in range(4)]
+    data["drones"] = [{"id": f"d{i}", "system_id": i + 1, "origin": o, "destination": d,
+                       "layer": layers[i % 2][0], "departure_s": [rng.uniform(0, 120), 900]}
+                      for i, (o, d) in enumerate(rng.sample(names, 2) for _ in range(16))]
+    data["deconfliction"] = {"start_time": START.strftime("%Y-%m-%dT%H:%M:%SZ")}
+    ground = {n["id"]: n["elevation_m"] for n in data["network"]["nodes"]}
+    heights = [ground[d["origin"]] for d in data["drones"]]                 # the homes' ground
+    path = tmp_path / "sloped.json"
+    path.write_text(json.dumps(data))
+    spread = load_scenario(path).deconfliction.settings.separation.height_spread_m
+    assert spread == pytest.approx(max(h for h in heights) - min(h for h in heights))
+    assert main(["export", str(path), "--deconflict", "--format", "intents", "--out", str(tmp_path / "i")]) in (0, 1)
+    return {p.name.removesuffix(".intent.json"): json.loads(p.read_text()) for p in (tmp_path / "i").iterdir()
+            if p.name.endswith(".intent.json")}
+
+
+def test_home_referenced_intents_over_sloping_ground_do_not_intersect(tmp_path, capsys):
+    """Layers 100 and 130 m above home at a 30 m minimum over ground that rises 20 m: a drone from the
+    top of the slope on the 100 m layer flies 10 m below one from its foot on the 130 m layer. The plan
+    must see the heights the intents write (W84, from each home's ground), not only those above home."""
+    intents = _sloped_crossings(tmp_path, (("low", 100.0), ("high", 130.0)))
+    assert len(intents) >= 8
+    boxes = intent_boxes(intents)
+    assert intersecting_pairs(boxes) == set()
+    flat = [dataclasses.replace(b, low=0.0, high=1.0) for b in boxes]
+    assert {frozenset((a[0], b[0])) for a, b in intersecting_pairs(flat)} & \
+        {frozenset((f"d{i}", f"d{j}")) for i in range(0, 16, 2) for j in range(1, 16, 2)}   # layers share outline and time

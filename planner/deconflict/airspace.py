@@ -49,16 +49,30 @@ COLUMN_BANDS = 3
 
 @dataclass(frozen=True, slots=True)
 class Separation:
-    """Separation minima: no two drones closer than ``horizontal_m`` unless ``vertical_m`` apart in height."""
+    """Separation minima: no two drones closer than ``horizontal_m`` unless ``vertical_m`` apart in height.
+
+    ``height_spread_m``: how much the heights of two drones at one altitude of the plan may differ, the
+    spread of their homes' ground elevations when altitudes are above each drone's home (0 when they are
+    AMSL): the airspace keeps altitudes :attr:`held_vertical_m` apart, so that the heights are ``vertical_m``.
+    """
 
     horizontal_m: float = 50.0
     vertical_m: float = 30.0
+    height_spread_m: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("horizontal_m", "vertical_m"):
+        for name in ("horizontal_m", "vertical_m", "height_spread_m"):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
-                raise ScenarioError(f"separation.{name} must be a number > 0, got {value!r}")
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0 \
+                    or (value == 0 and name != "height_spread_m"):
+                raise ScenarioError(f"separation.{name} must be a number {'>= 0' if name == 'height_spread_m' else '> 0'}, "
+                                    f"got {value!r}")
+
+    @property
+    def held_vertical_m(self) -> float:
+        """How far apart in the plan's altitudes drones are vertically separated: levels, column bands and
+        level windows are built on it."""
+        return self.vertical_m + self.height_spread_m
 
 
 def is_vertical(leg) -> bool:
@@ -79,7 +93,7 @@ class Airspace:
         self._vertical_tables: dict[tuple, tuple] = {}
         previous = None
         for layer in ordered:
-            if previous is None or layer.altitude_m - previous >= separation.vertical_m:
+            if previous is None or layer.altitude_m - previous >= separation.held_vertical_m:
                 self._level_altitudes.append([])
             self._level_altitudes[-1].append(layer.altitude_m)
             self._level[layer.name] = len(self._level_altitudes) - 1
@@ -104,14 +118,14 @@ class Airspace:
 
     @property
     def band_m(self) -> float:
-        """The height of a column band (m): the vertical minimum over :data:`COLUMN_BANDS`."""
-        return self.separation.vertical_m / COLUMN_BANDS
+        """The height of a column band (m): the held vertical minimum over :data:`COLUMN_BANDS`."""
+        return self.separation.held_vertical_m / COLUMN_BANDS
 
     @property
     def zone_windows_m(self) -> tuple[tuple[float, float], ...]:
         """Per level, the open altitude range ``(lowest layer - vertical_m, highest + vertical_m)`` in which a
         vertical leg holds the level's zone and nearby pieces: where it is less than the minimum from a layer."""
-        margin = self.separation.vertical_m
+        margin = self.separation.held_vertical_m
         return tuple((min(altitudes) - margin, max(altitudes) + margin) for altitudes in self._level_altitudes)
 
     def level(self, layer_name: str) -> int:

@@ -164,7 +164,7 @@ def _in_place(leg, airspace: Airspace, layers: Sequence, until: float, h: float,
         column = SimpleNamespace(tail=leg.tail, head=leg.tail, altitude_from_m=leg.ceiling_m,
                                  altitude_to_m=min(ground_m, leg.floor_m) if down else leg.floor_m, horizontal_m=0.0)
         return _rows([(p, kind, d, 1, entered, until) for p, kind, d, *_ in airspace.vertical_rows(column)], h)
-    below = [layer for layer in layers if layer.altitude_m < leg.ceiling_m + airspace.separation.vertical_m] \
+    below = [layer for layer in layers if layer.altitude_m < leg.ceiling_m + airspace.separation.held_vertical_m] \
         if down else []
     arcs = [SimpleNamespace(tail=(layer.name, leg.tail[1]), head=(layer.name, leg.head[1]), altitude_from_m=layer.altitude_m,
                             altitude_to_m=layer.altitude_m, horizontal_m=leg.horizontal_m) for layer in below] or [leg]

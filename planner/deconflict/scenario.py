@@ -30,7 +30,8 @@ from planner.deconflict.resync import Resync
 from planner.fields import FieldReader, is_number, join, show
 from planner.limits import PLAN_TIME, START_YEARS
 
-__all__ = ["SECTION", "FLIGHT_FIELDS", "DEFAULT_PRIORITIES", "DeconflictionSpec", "parse_deconfliction", "utc_time"]
+__all__ = ["SECTION", "FLIGHT_FIELDS", "DEFAULT_PRIORITIES", "DeconflictionSpec", "home_spread_m", "parse_deconfliction",
+           "utc_time"]
 
 SECTION = "deconfliction"
 FLIGHT_FIELDS = frozenset({"departure_s", "priority"})
@@ -90,6 +91,20 @@ def _resync(r: FieldReader, obj: dict) -> Resync | None:
     return Resync(spread_s=spread)
 
 
+def home_spread_m(airspace) -> float:
+    """How much the heights of two drones at one altitude above their homes differ at most: the spread of
+    the drones' homes' ground elevations (the ones known) when the network's altitudes are above home,
+    else 0. Two drones on layers the vertical minimum apart may otherwise fly closer than it in height
+    (the intents, whose heights are W84 from each home's ground, would intersect)."""
+    network = airspace.network
+    if getattr(network, "altitude_reference", "home") != "home":
+        return 0.0
+    homes = [network.graph.nodes[node].get("elevation_m") for node in
+             ((d.layer, d.origin) for d in airspace.drones) if node in network.graph]
+    known = [float(e) for e in homes if e is not None]
+    return max(known) - min(known) if known else 0.0
+
+
 def parse_deconfliction(data: dict, source: str, airspace) -> DeconflictionSpec:
     """Read the deconfliction section and the drones' departure windows and priorities of ``data``."""
     r = FieldReader(source)
@@ -102,7 +117,8 @@ def parse_deconfliction(data: dict, source: str, airspace) -> DeconflictionSpec:
     sep = r.obj(r.get(obj, "separation", where, "object", {}), join(where, "separation"), {"horizontal_m", "vertical_m"})
     defaults = Separation()
     separation = Separation(r.positive(sep, "horizontal_m", join(where, "separation"), defaults.horizontal_m),
-                            r.positive(sep, "vertical_m", join(where, "separation"), defaults.vertical_m))
+                            r.positive(sep, "vertical_m", join(where, "separation"), defaults.vertical_m),
+                            height_spread_m=home_spread_m(airspace))
     alpha = r.get(obj, "conflict_possibility", where, "number", 0.1)
     if not 0 <= alpha <= 1:
         raise r.error(join(where, "conflict_possibility"), f"a possibility is in [0, 1], got {alpha!r}")
