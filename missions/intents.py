@@ -6,7 +6,8 @@ the plan's α; circles around the node for a vertical leg's parts in altitude, o
 deconflicted plan do not intersect by F3548-21's test (outlines overlapping with positive area,
 altitude ranges and time ranges overlapping: docs/deconfliction.md, "Operational intents"). Times
 are RFC 3339 UTC to the microsecond, starts rounded down and ends up. Every intent says how many
-outline vertices it has (``vertices``); one over F3548-21's ``OiMaxVertices`` (10,000) is refused.
+outline vertices it has (``vertices``); one over F3548-21's ``OiMaxVertices`` (10,000) is refused (about
+13 km of straight street at a 50 m minimum, 5.5-7 km of a real city's: its bends cut shorter pieces).
 
 F3548 altitudes are WGS84 ellipsoid heights (``W84``, its only reference), so the network's altitudes
 (AMSL, or above each drone's home) become W84 through ``heights``
@@ -39,7 +40,7 @@ from uas_standards.astm.f3548.v21.api import (
 from uas_standards.astm.f3548.v21.constants import OiMaxVertices
 
 from missions._files import write_atomically
-from missions.errors import MissionFileError
+from missions.errors import IntentRefused, MissionFileError
 from missions.heights import IntentHeights
 from missions.slices import VERTICAL_SLACK_M, flight_slices, widening_m
 
@@ -82,16 +83,21 @@ def _vertex_count(intent: dict) -> int:
     return sum(len(v.volume.outline_polygon.vertices) for v in intent["details"].volumes)
 
 
-def operational_intents(deconfliction, start: datetime, *, heights: IntentHeights | None = None) -> dict[str, dict]:
+def operational_intents(deconfliction, start: datetime, *, heights: IntentHeights | None = None,
+                        refused: dict[str, str] | None = None) -> dict[str, dict]:
     """Per placed drone id, its intent: ``{"id", "state", "time_start", "time_end", "details", "vertices", ...}``.
 
     ``heights`` (:func:`missions.heights.intent_heights` of the plan's network) makes the altitudes W84.
+    ``refused``: a dict that takes, per drone whose own intent cannot be made (:class:`IntentRefused`: the
+    last two reasons below), why, leaving it out, so that one drone's intent does not stop the others';
+    without it that raises.
 
     Raises
     ------
     MissionFileError : a start time without a zone, no ``heights``, a drone's home or landing node
-        without the ground elevation a home-referenced plan needs, a geoid that changes by more than
-        :data:`GEOID_SPREAD_M` over one volume, or an intent of more than ``OiMaxVertices`` vertices.
+        without the ground elevation a home-referenced plan needs; :class:`IntentRefused`, a geoid that
+        changes by more than :data:`GEOID_SPREAD_M` over one volume, or an intent of more than
+        ``OiMaxVertices`` vertices.
     """
     if start.tzinfo is None:
         raise MissionFileError(f"intents: the start time {start.isoformat()} needs a time zone (UTC)")
@@ -107,28 +113,40 @@ def operational_intents(deconfliction, start: datetime, *, heights: IntentHeight
     intents = {}
     for placement in deconfliction.placed:
         drone = placement.request.id
-        home = placement.chosen.legs[0].tail[1]      # the takeoff node: what a home-referenced altitude is above
-        volumes = []
-        for piece in slices[drone]:
-            undulation = next(ranges)
-            if undulation[1] - undulation[0] > GEOID_SPREAD_M:
-                raise MissionFileError(f"intents: drone {drone!r}: the geoid changes by {undulation[1] - undulation[0]:.3f} m "
-                                       f"over one volume, more than the {GEOID_SPREAD_M:g} m its heights allow")
-            lower, upper = heights.bounds(piece.leg, home, undulation, widening, widening, piece.altitudes)
-            volumes.append(_volume(piece.outline, lower, upper, start, piece.begin_s, piece.end_s))
-        details = OperationalIntentDetails(volumes=volumes, off_nominal_volumes=[],
-                                           priority=top - placement.request.priority)
-        intent = intents[drone] = {
-            "id": drone, "state": OperationalIntentState.Accepted.value,
-            "time_start": volumes[0].time_start, "time_end": volumes[-1].time_end,   # takeoff, landing
-            "conflict_possibility": settings.conflict_possibility, "heights": heights.description,
-            "details": details,
-        }
-        intent["vertices"] = _vertex_count(intent)
-        if intent["vertices"] > OiMaxVertices:
-            raise MissionFileError(f"intents: drone {drone!r}: {intent['vertices']:,} vertices, more than "
-                                   f"F3548-21's {OiMaxVertices:,} per operational intent")
+        undulations = [next(ranges) for _ in slices[drone]]
+        try:
+            intents[drone] = _intent(placement, slices[drone], undulations, start, heights, widening,
+                                     top - placement.request.priority, settings.conflict_possibility)
+        except IntentRefused as exc:
+            if refused is None:
+                raise
+            refused[drone] = str(exc)
     return intents
+
+
+def _intent(placement, slices, undulations, start: datetime, heights: IntentHeights, widening: float, priority: int,
+            possibility: float) -> dict:
+    """One placed drone's intent (:func:`operational_intents`), its slices' undulation ranges given."""
+    drone = placement.request.id
+    home = placement.chosen.legs[0].tail[1]          # the takeoff node: what a home-referenced altitude is above
+    volumes = []
+    for piece, undulation in zip(slices, undulations):
+        if undulation[1] - undulation[0] > GEOID_SPREAD_M:
+            raise IntentRefused(f"intents: drone {drone!r}: the geoid changes by {undulation[1] - undulation[0]:.3f} m "
+                                f"over one volume, more than the {GEOID_SPREAD_M:g} m its heights allow")
+        lower, upper = heights.bounds(piece.leg, home, undulation, widening, widening, piece.altitudes)
+        volumes.append(_volume(piece.outline, lower, upper, start, piece.begin_s, piece.end_s))
+    details = OperationalIntentDetails(volumes=volumes, off_nominal_volumes=[], priority=priority)
+    intent = {
+        "id": drone, "state": OperationalIntentState.Accepted.value,
+        "time_start": volumes[0].time_start, "time_end": volumes[-1].time_end,   # takeoff, landing
+        "conflict_possibility": possibility, "heights": heights.description, "details": details,
+    }
+    intent["vertices"] = _vertex_count(intent)
+    if intent["vertices"] > OiMaxVertices:
+        raise IntentRefused(f"intents: drone {drone!r}: {intent['vertices']:,} vertices, more than "
+                            f"F3548-21's {OiMaxVertices:,} per operational intent")
+    return intent
 
 
 def write_intents(intents: dict[str, dict], out_dir: str | os.PathLike[str]) -> list[Path]:

@@ -69,7 +69,11 @@ def _export_plan(scenario, chosen: set[str], args: argparse.Namespace) -> int:
     failed = sum(p.error is not None for p in result.placements)
     vertices = None
     if args.format == "intents":
-        intents = operational_intents(result, start, heights=heights)
+        refused: dict[str, str] = {}
+        intents = operational_intents(result, start, heights=heights, refused=refused)
+        for why in refused.values():
+            print(f"zsp export: {why}; its intent is not written", file=sys.stderr)
+        failed += len(refused)
         paths = write_intents(intents, args.out)
         vertices = max((intent["vertices"] for intent in intents.values()), default=0)
     elif args.format == "bluesky":
