@@ -99,6 +99,10 @@ def test_an_intent_over_f3548s_vertex_limit_is_one_drones_failure_the_others_are
     ({"aircraft": "m210"}, {}, "deconfliction.aircraft: the leg times use each drone's own aircraft"),
     ({}, {"priority": "vip"}, "drones[0].priority"),
     ({}, {"departure_s": [5, 1]}, "drones[0].departure_s"),
+    ({"start_tolerance_s": 0.1}, {}, "deconfliction.start_tolerance_s: must be within [0.2, 1] s, got 0.1"),
+    ({"start_tolerance_s": "1"}, {}, "deconfliction.start_tolerance_s"),
+    ({"start_tolerance_s": 1.0, "resync": {"spread_s": 0.8}},
+     {}, "deconfliction.resync.spread_s: must exceed the 1 s a sync leaves the times wide"),
 ])
 def test_bad_deconfliction_fields_are_named(section, drone, message):
     data = _grid(drones=[{"id": "a", "origin": "0-0", "destination": "0-2", **drone}], deconfliction=section)
@@ -139,15 +143,20 @@ def test_plot_deconflict_draws_time_space_diagrams_and_delays(tmp_path, capsys):
         assert open(p, "rb").read(8) == b"\x89PNG\r\n\x1a\n"
 
 
-def test_each_drone_is_timed_and_searched_as_its_own_aircraft():
+@pytest.mark.parametrize("tolerance", [None, 1.0])
+def test_each_drone_is_timed_and_searched_as_its_own_aircraft_its_takeoff_as_late_as_the_start_tolerance(tolerance):
     from planner.flight.flown import mission_times
     from planner.flight.model import leg_flights
-    from zsp.deconfliction import START_TOLERANCE_S, deconflict_scenario, later_takeoff
+    from zsp.deconfliction import START_TOLERANCE_S, deconflict_scenario, later_takeoff, start_timing
     from zsp.scenario import load_scenario
 
     drones = [{"id": "iris", "system_id": 1, "origin": "0-0", "destination": "2-2"},
               {"id": "heavy", "system_id": 2, "origin": "0-0", "destination": "2-2", "aircraft": "m210"}]
-    scenario = load_scenario(_grid(drones=drones, deconfliction={}))
+    given = {} if tolerance is None else {"start_tolerance_s": tolerance}
+    scenario = load_scenario(_grid(drones=drones, deconfliction=given))
+    tolerance = START_TOLERANCE_S if tolerance is None else tolerance
+    timing = start_timing(scenario)                         # the gateway starts no later than the plan holds
+    assert timing.late_s == timing.clock_tolerance_s == tolerance
     result, _ = deconflict_scenario(scenario)
     by_id = {p.request.id: p for p in result.placements}
     for drone in scenario.drones:
@@ -157,7 +166,7 @@ def test_each_drone_is_timed_and_searched_as_its_own_aircraft():
             aircraft = scenario.aircraft_of(drone)
             constant = leg_flights(candidate.legs, aircraft, scenario.winds)[0]
             expected = mission_times(scenario.network, aircraft, scenario.airspace.flight).shifted(candidate.legs, constant)
-            assert candidate.durations == tuple(later_takeoff(expected, START_TOLERANCE_S))
+            assert candidate.durations == tuple(later_takeoff(expected, tolerance))
     assert by_id["iris"].request.candidates[0].durations != by_id["heavy"].request.candidates[0].durations
 
 

@@ -295,3 +295,26 @@ def test_without_a_clock_ardupilot_says_time_0_and_px4_says_nothing(sitl_peer, g
         assert link.expect(CommandAck).result == result
         got = link.recv(SystemTime, timeout=0.5)
         assert (got is not None) == bool(count) and (got is None or got.time_unix_usec == 0)
+
+
+def test_zsp_upload_starts_the_missions_within_the_scenarios_start_tolerance(tmp_path, capsys, monkeypatch):
+    """``deconfliction.start_tolerance_s`` is what the plan reserves for a late start, so it is what the
+    gateway's starts are given (zsp.deconfliction.start_timing): a PX4's MISSION_START no later, an
+    ArduPilot's clock no further behind what its hold was written for."""
+    import zsp.commands.upload as upload_command
+
+    given = []
+
+    def fleet(targets, **options):
+        given.append(options["start_timing"])
+        return []
+
+    monkeypatch.setattr(upload_command, "upload_fleet", fleet)
+    data = _grid([{**d, "link": f"udpout:127.0.0.1:{14550 + i}"} for i, d in enumerate(DRONES)],
+                 deconfliction={"start_tolerance_s": 0.8})
+    path = tmp_path / "grid.json"
+    path.write_text(json.dumps(data))
+    start = datetime.fromtimestamp(math.ceil(time.time() + 600), timezone.utc)
+    main(["upload", str(path), "--deconflict", "--start", start.isoformat(), "--start-missions"])
+    [timing] = given
+    assert (timing.late_s, timing.clock_tolerance_s) == (0.8, 0.8) and timing.arm_lead_s == StartTiming().arm_lead_s

@@ -16,6 +16,7 @@ from collections.abc import Callable, Mapping, Sequence
 from datetime import datetime, timedelta
 from typing import Any
 
+from gateway.start import StartTiming
 from missions.items import Flavour
 from missions.start import departure_instant, waits_in_mission
 
@@ -23,7 +24,7 @@ from planner.deconflict import Airspace, Deconfliction, deconflict, footprint
 from planner.deconflict.energy import Battery
 from planner.deconflict.graph_sipp import GraphSIPP
 from planner.deconflict.requests import flight_model_durations, flight_requests
-from planner.deconflict.scenario import utc_time
+from planner.deconflict.scenario import START_TOLERANCE_S, utc_time
 from planner.flight.flown import mission_times
 from planner.fuzzy import Fuzzy, Trapezoidal
 from planner.planning import DronePlan, plan_batch
@@ -33,15 +34,9 @@ from zsp.jobs import DroneRoute, comes_back
 from zsp.scenario import Scenario
 
 __all__ = ["deconflict_scenario", "check_lands", "given_routes", "planned_holds", "independent", "plan_json", "delay_text", "departure_times", "plan_start",
-           "start_tolerant", "later_takeoff",
+           "start_tolerant", "later_takeoff", "start_timing",
            "START_TOLERANCE_S", "GRAPH_SEARCHES", "GRAPH_FOR_ALL", "GRAPH_EXPANSIONS", "LARGE_DEMAND_EXPANSIONS"]
 
-
-#: How late a mission may start after its planned departure and stay inside its reservations (s): the
-#: gateway never starts one later (``gateway.start.StartTiming.late_s``) nor earlier, and an ArduPilot's
-#: NAV_DELAY items, written for the latest its clock may be, leave at or after it and no later than
-#: ``StartTiming.clock_tolerance_s`` (:mod:`gateway.start`).
-START_TOLERANCE_S = 0.5
 
 #: The whole-graph search, ``auto``: up to :data:`GRAPH_FOR_ALL` drones (a fleet's MAVLink system ids)
 #: every flight no candidate fits gets it with :data:`GRAPH_EXPANSIONS` states; a larger demand (a
@@ -66,9 +61,10 @@ def deconflict_scenario(scenario: Scenario, *, strategy: str = "sipp", planning:
     ``progress(placed, total)`` counts the flights placed.
 
     Leg times are the scenario's ``flight.times`` (by default as ArduCopter flies each candidate's
-    mission, :mod:`planner.flight.flown`), and every route's takeoff may end up to
-    :data:`START_TOLERANCE_S` later (:func:`start_tolerant`, for the whole-graph search too), so each
-    flight's reservations hold for any start in ``[departure, departure + START_TOLERANCE_S]``.
+    mission, :mod:`planner.flight.flown`), and every route's takeoff may end up to the scenario's
+    ``deconfliction.start_tolerance_s`` (default :data:`START_TOLERANCE_S`) later (:func:`start_tolerant`,
+    for the whole-graph search too), so each flight's reservations hold for any start in
+    ``[departure, departure + start_tolerance_s]``: the gateway's starts keep to it (:func:`start_timing`).
     """
     spec, network, winds, level = scenario.deconfliction, scenario.network, scenario.winds, \
         scenario.deconfliction.settings.conflict_possibility
@@ -77,7 +73,7 @@ def deconflict_scenario(scenario: Scenario, *, strategy: str = "sipp", planning:
     hover_nodes = spec.settings.hover_nodes if strategy != "ground-delay" else frozenset()
     times = {name: mission_times(network, aircraft, scenario.airspace.flight) for name, aircraft in fleet.items()}
     durations = {name: start_tolerant(flight_model_durations(network, aircraft, winds, times=times[name],
-                                                             hover_nodes=hover_nodes), START_TOLERANCE_S)
+                                                             hover_nodes=hover_nodes), spec.start_tolerance_s)
                  for name, aircraft in fleet.items()}
     batteries = {name: Battery(aircraft, scenario.flight.min_energy_necessity, winds, times[name])
                  for name, aircraft in fleet.items()}
@@ -123,6 +119,14 @@ def planned_holds(result: Deconfliction, start: datetime | None = None) -> dict[
             each[k] = start + timedelta(seconds=until)
         holds[p.request.id] = tuple(each)
     return holds
+
+
+def start_timing(scenario: Scenario) -> StartTiming:
+    """The gateway's start timing for the scenario's deconflicted missions: no later after its departure than
+    the plan's ``start_tolerance_s`` (a PX4's ``MISSION_START``, ``late_s``; an ArduPilot's own hold, at the
+    latest its clock may be, ``clock_tolerance_s``), the rest as :class:`gateway.start.StartTiming` has it."""
+    tolerance = scenario.deconfliction.start_tolerance_s
+    return StartTiming(late_s=tolerance, clock_tolerance_s=tolerance)
 
 
 def later_takeoff(durations: Sequence[Fuzzy], tolerance_s: float) -> list[Fuzzy]:
@@ -231,8 +235,8 @@ def departure_times(result: Deconfliction, start: datetime,
     """Each placed flight's start as a UTC time (``start`` + its departure) and the largest delay of
     a start after its planned departure: a flight whose mission holds its own start (ArduPilot's
     ``NAV_DELAY`` items, :mod:`missions.start`) leaves at the departure rounded up to the millisecond,
-    the others are started at the planned time. A delay within :data:`START_TOLERANCE_S` stays inside
-    the reservations.
+    the others are started at the planned time. A delay within the scenario's ``start_tolerance_s`` stays
+    inside the reservations.
     """
     times, late = {}, 0.0
     for p in result.placed:

@@ -30,7 +30,7 @@ from planner.errors import ScenarioError
 from zsp import console
 from zsp.commands.demand import write_demand
 from zsp.errors import AppInputError
-from zsp.deconfliction import (START_TOLERANCE_S, deconflict_scenario, delay_text, departure_times, given_routes,
+from zsp.deconfliction import (deconflict_scenario, delay_text, departure_times, given_routes,
                                planned_holds,
                                 plan_json)
 from zsp.deconfliction_plot import render_deconfliction
@@ -106,7 +106,7 @@ def deconflict_demand(spec: str, out: Path, flights: int, flavours: Sequence[Fla
     system_ids = {d.id: first_system_id + i for i, d in enumerate(scenario.drones)}
     departures, late = departure_times(result, start, chosen)
     summary = {**result.summary(airspace), "start_time": start.isoformat(), "start_late_max_s": late,
-               "start_tolerance_s": START_TOLERANCE_S}
+               "start_tolerance_s": scenario.deconfliction.start_tolerance_s}
     placed = list(result.placed)
     given = given_routes(scenario, result)
     built = build_missions(scenario, [given[p.request.id] for p in placed],

@@ -52,6 +52,7 @@ from gateway.watch import FleetWatch
 from missions._files import write_atomically
 from sitl_stubs.clock import VehicleClock
 from sitl_stubs.peer import Peer
+from zsp.deconfliction import start_timing
 from zsp.demo_deconflict import FOLDER, DemandDemo
 from zsp.flying import conformance_report, flight_targets, planned_battery, transition_line, watch_flights
 from zsp.jobs import home_offset_m
@@ -135,6 +136,7 @@ def fly_deconflicted(dc: DemandDemo, out: Path, console: Console, *, speedup: fl
         stack.callback(tlogs.close)
         with FleetProgress(targets, console=console) as progress:
             reports = upload_fleet(targets, clock=clock, utc=utc, speedup=speedup, then=then,
+                                   start_timing=start_timing(scenario),
                                    home_check=HomeCheck(home_offset_m(scenario)), on_change=progress.update,
                                    on_link=lambda link: setattr(link, "tap", tlogs))
         report = conformance_report(fleet, clock(), scenario=scenario.name, policy=monitor.response)

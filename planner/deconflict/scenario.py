@@ -28,16 +28,19 @@ from planner.deconflict.planner import DeconflictSettings
 from planner.deconflict.requests import Window
 from planner.deconflict.resync import Resync
 from planner.fields import FieldReader, is_number, join, show
-from planner.limits import PLAN_TIME, START_YEARS
+from planner.limits import PLAN_TIME, START_TOLERANCE, START_YEARS
 
-__all__ = ["SECTION", "FLIGHT_FIELDS", "DEFAULT_PRIORITIES", "DeconflictionSpec", "home_spread_m", "parse_deconfliction",
-           "utc_time"]
+__all__ = ["SECTION", "FLIGHT_FIELDS", "DEFAULT_PRIORITIES", "START_TOLERANCE_S", "DeconflictionSpec", "home_spread_m",
+           "parse_deconfliction", "utc_time"]
 
 SECTION = "deconfliction"
 FLIGHT_FIELDS = frozenset({"departure_s", "priority"})
 DEFAULT_PRIORITIES = ("emergency", "medical", "delivery")
 _FIELDS = {"start_time", "separation", "conflict_possibility", "priorities", "max_delay_s", "hover_nodes",
-           "max_hover_s", "resync"}
+           "max_hover_s", "resync", "start_tolerance_s"}
+#: The default of ``start_tolerance_s``: how late after its departure a mission may start and stay inside its
+#: reservations (the gateway starts it no later, and a sync's hold ends no later after its time).
+START_TOLERANCE_S = 0.5
 
 
 @dataclass(frozen=True)
@@ -48,6 +51,7 @@ class DeconflictionSpec:
     windows: dict = field(default_factory=dict)
     start_time: datetime | None = None
     priorities: tuple[str, ...] = DEFAULT_PRIORITIES
+    start_tolerance_s: float = START_TOLERANCE_S
 
 
 def utc_time(text: str) -> datetime:
@@ -77,18 +81,17 @@ def _start_time(r: FieldReader, value: object) -> datetime:
         raise r.error("deconfliction.start_time", f"{exc}, got {show(text)}") from None
 
 
-def _resync(r: FieldReader, obj: dict) -> Resync | None:
-    """The ``resync`` object (absent: no time resynchronisation)."""
+def _resync(r: FieldReader, obj: dict, tolerance_s: float) -> Resync | None:
+    """The ``resync`` object (absent: no time resynchronisation); a sync leaves within ``tolerance_s`` of its time."""
     if "resync" not in obj:
         return None
     where = join(SECTION, "resync")
     spec = r.obj(r.get(obj, "resync", SECTION, "object", {}), where, {"spread_s"})
-    default = Resync()
-    spread = r.bounded(spec, "spread_s", where, PLAN_TIME, default.spread_s)
-    if spread <= default.tolerance_s:
-        raise r.error(join(where, "spread_s"), f"must exceed the {default.tolerance_s:g} s a sync leaves the "
-                                               f"times wide, got {show(spread)}")
-    return Resync(spread_s=spread)
+    spread = r.bounded(spec, "spread_s", where, PLAN_TIME, Resync().spread_s)
+    if spread <= tolerance_s:
+        raise r.error(join(where, "spread_s"), f"must exceed the {tolerance_s:g} s a sync leaves the times wide "
+                                               f"(start_tolerance_s), got {show(spread)}")
+    return Resync(spread_s=spread, tolerance_s=tolerance_s)
 
 
 def home_spread_m(airspace) -> float:
@@ -134,9 +137,10 @@ def parse_deconfliction(data: dict, source: str, airspace) -> DeconflictionSpec:
         r.check(node, join(join(where, "hover_nodes"), i), "node_id")
         if node not in ground:
             raise r.error(join(join(where, "hover_nodes"), i), f"node {node!r} not in network")
+    tolerance = float(r.bounded(obj, "start_tolerance_s", where, START_TOLERANCE, START_TOLERANCE_S))
     settings = DeconflictSettings(separation=separation, conflict_possibility=alpha, hover_nodes=hover_nodes,
                                   max_hover_s=r.bounded(obj, "max_hover_s", where, PLAN_TIME, 120.0),
-                                  resync=_resync(r, obj))
+                                  resync=_resync(r, obj, tolerance))
     windows = {}
     for i, drone in enumerate(data.get("drones", [])):
         at = join("drones", i)
@@ -158,4 +162,4 @@ def parse_deconfliction(data: dict, source: str, airspace) -> DeconflictionSpec:
             raise r.error(join(at, "priority"), f"unknown priority {show(priority)}; classes are {priorities}")
         windows[drone["id"]] = Window(earliest, latest, priorities.index(priority))
     start = _start_time(r, obj["start_time"]) if "start_time" in obj else None
-    return DeconflictionSpec(settings, windows, start, tuple(priorities))
+    return DeconflictionSpec(settings, windows, start, tuple(priorities), tolerance)

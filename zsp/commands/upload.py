@@ -43,7 +43,9 @@ from gateway.signing import Signing
 from missions.start import START_HORIZON_S, waits_in_mission
 from zsp import console
 from zsp.commands._vehicle import signing, timing
-from zsp.deconfliction import check_lands, deconflict_scenario, given_routes, independent, plan_start, planned_holds
+from zsp.deconfliction import (
+    check_lands, deconflict_scenario, given_routes, independent, plan_start, planned_holds, start_timing,
+)
 from zsp.jobs import home_offset_m, mission_builder, plan_routes
 from zsp.scenario import Scenario, load_scenario
 
@@ -131,8 +133,9 @@ def upload(prepared: Prepared, args: argparse.Namespace, **more) -> list[DroneRe
     backend = _backend(args.backend, timing_, signing_)
     home_check = HomeCheck(home_offset_m(scenario, args.allow_home_offset))
     options = dict(enable_fence=args.fence_params, home_check=home_check)
-    if backend is upload_fleet:  # MAVSDK's parameter protocol keeps its own timing
+    if backend is upload_fleet:  # MAVSDK's parameter protocol keeps its own timing, and starts nothing
         options["param_timing"] = ParamTiming(reply=timing_.reply, retries=timing_.retries)
+        options["start_timing"] = start_timing(scenario)
     with FleetProgress(targets) as progress:
         return backend(targets, timing=timing_, signing=signing_, check=args.verify,
                        discovery_timeout=args.discovery_timeout, on_change=progress.update,
