@@ -233,6 +233,11 @@ class Behaviour:
     download_while_receiving_ack: int | None
     #: Ack for MISSION_CLEAR_ALL while a transfer runs; None: ignored.
     clear_while_busy_ack: int | None
+    #: Whether MISSION_CLEAR_ALL takes ``MAV_MISSION_TYPE_ALL`` (PX4: ``MavlinkMissionManager::handle_message``
+    #: clears the three plans); ArduPilot's ``GCS_MAVLINK::handle_mission_clear_all`` finds no
+    #: ``MissionItemProtocol`` for it and acks ``unknown_type_ack`` (MAV_MISSION_UNSUPPORTED, seen on
+    #: ArduCopter V4.7.0-dev SITL).
+    clears_all_types: bool
     #: Whether the same partner may restart an upload with a new MISSION_COUNT after items have arrived.
     same_partner_restart: bool
     #: Ack for an upload item from someone other than the uploader; None: ignored (with a text).
@@ -339,6 +344,7 @@ ARDUPILOT = Behaviour(
     busy_ack=_mav.MAV_MISSION_DENIED,
     download_while_receiving_ack=_mav.MAV_MISSION_DENIED,
     clear_while_busy_ack=_mav.MAV_MISSION_ERROR,
+    clears_all_types=False,
     same_partner_restart=True,
     foreign_item_ack=_mav.MAV_MISSION_DENIED,
     honours_cancel=False,
@@ -389,6 +395,7 @@ PX4 = Behaviour(
     busy_ack=_mav.MAV_MISSION_ERROR,
     download_while_receiving_ack=None,
     clear_while_busy_ack=None,
+    clears_all_types=True,
     same_partner_restart=False,
     foreign_item_ack=None,
     honours_cancel=True,

@@ -530,7 +530,7 @@ class Vehicle:
     # --- clear, set current -----------------------------------------------------------------------
 
     def _on_clear(self, msg: MissionClearAll, source: Address, now: float) -> list:
-        if msg.mission_type == MissionType.ALL:
+        if msg.mission_type == MissionType.ALL and self.behaviour.clears_all_types:
             types = PLAN_TYPES
         else:
             mission_type = self._plan_type(msg.mission_type)

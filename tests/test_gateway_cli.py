@@ -177,6 +177,16 @@ def test_clear_each_type(sitl_peer, capsys):
     assert "system 1: all cleared" in capsys.readouterr().out
 
 
+def test_clear_all_on_ardupilot_clears_each_type(sitl_peer, capsys):
+    # ArduPilot acks MISSION_CLEAR_ALL of MAV_MISSION_TYPE_ALL MAV_MISSION_UNSUPPORTED: one clear per type instead
+    peer = sitl_peer("ardupilot", heartbeat_period_s=BEAT)
+    upload_fleet([Target("d", peer.url, 1, mission(Flavour.ARDUPILOT, 6, fence=4, rally=2))])
+    assert main(["clear", peer.url, "--type", "all"]) == 0
+    assert len(peer.stored()) == 1                                           # home only
+    assert peer.stored(MissionType.FENCE) == () and peer.stored(MissionType.RALLY) == ()
+    assert "system 1: all cleared" in capsys.readouterr().out
+
+
 def test_clear_refused_by_a_signed_vehicle_exits_1(sitl_peer, capsys):
     peer = sitl_peer("px4", signing_key=KEY, heartbeat_period_s=BEAT)
     code = main(["clear", peer.url, "--reply-timeout", "0.1", "--retries", "1"])

@@ -56,3 +56,12 @@ def test_download_reads_back_what_was_uploaded(copter, capsys, tmp_path):
     assert main(["download", copter.url, "--out", str(path)]) == 0
     mission = read_qgc_plan(path)
     assert mission.of_type(MissionType.MISSION) and mission.of_type(MissionType.FENCE)
+
+
+def test_clear_all_empties_every_plan(copter, capsys, tmp_path):
+    # ArduCopter acks MISSION_CLEAR_ALL of MAV_MISSION_TYPE_ALL MAV_MISSION_UNSUPPORTED: zsp clears each type
+    assert main(["upload", "simulation-2", "--drone", DRONE, "--link", f"{DRONE}={copter.url}"]) == 0
+    capsys.readouterr()
+    assert main(["clear", copter.url, "--type", "all"]) == 0, capsys.readouterr().err
+    assert main(["download", copter.url, "--out", str(tmp_path / "empty.plan")]) == 0
+    assert "0 mission items and home, 0 fence items, 0 rally items" in capsys.readouterr().out

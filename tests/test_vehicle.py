@@ -521,9 +521,20 @@ def test_clear_all_types(behaviour):
     upload(vehicle, plan(3, 1), mission_type=1)
     assert vehicle.receive(GCS, MissionClearAll(1, 1, 1), 1.0) == [MissionAck(255, 190, 0, 1)]
     assert vehicle.stored(MissionType.FENCE) == () and vehicle.stored(MissionType.MISSION)
-    assert vehicle.receive(GCS, MissionClearAll(1, 1, 255), 1.0) == [MissionAck(255, 190, 0, 255)]
+    assert vehicle.receive(GCS, MissionClearAll(1, 1, 0), 1.0) == [MissionAck(255, 190, 0, 0)]
     assert len(vehicle.stored()) == (1 if behaviour.home_is_item0 else 0)
     assert vehicle.plan_id() == 0
+
+
+def test_clear_of_every_type_at_once_is_px4s_only():
+    # ArduPilot's GCS_MAVLINK::handle_mission_clear_all has no protocol for MAV_MISSION_TYPE_ALL: it acks
+    # MAV_MISSION_UNSUPPORTED and keeps every plan (seen on ArduCopter V4.7.0-dev SITL); PX4 clears the three
+    for behaviour, ack, left in ((ARDUPILOT, int(MissionResult.UNSUPPORTED), (3, 3)), (PX4, 0, (0, 0))):
+        vehicle = Vehicle(behaviour)
+        upload(vehicle, plan(3))
+        upload(vehicle, plan(3, 1), mission_type=1)
+        assert vehicle.receive(GCS, MissionClearAll(1, 1, 255), 1.0) == [MissionAck(255, 190, ack, 255)]
+        assert (len(vehicle.stored()), len(vehicle.stored(MissionType.FENCE))) == left, behaviour.name
 
 
 @pytest.mark.parametrize("behaviour, expected", [(ARDUPILOT, [MissionAck(255, 190, int(MissionResult.ERROR), 0)]),
