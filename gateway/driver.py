@@ -125,7 +125,7 @@ def drive(jobs: Sequence[Job], *, clock: Callable[[], float] = time.monotonic, s
         link.heartbeat(now)
         _discard_stale(link, group, now)
     for job in jobs:
-        if not job.done:
+        if not job.done and job.started_at is None:          # a job driven on after an interrupt goes on
             job.begin(now)
     ready = set(links)
     # Each job's next deadline, worked out once a turn after its timers ran: nothing changes it while the

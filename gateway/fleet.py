@@ -391,7 +391,7 @@ def _clear_mission(report: DroneReport, common: dict, message: str, result, flav
 #: Starts that ended with the vehicle on the ground, never started: its mission (an ArduPilot's NAV_DELAY
 #: would hold it until that time tomorrow; a PX4's leaves whenever started) is cleared.
 STAYED_ON_THE_GROUND = frozenset({StartResult.MISSED, StartResult.NO_VEHICLE_TIME, StartResult.CLOCK_OFFSET,
-                                  StartResult.REFUSED})
+                                  StartResult.REFUSED, StartResult.STOPPED})
 
 
 def _start_item(target: Target, mission: Mission, flavour: Flavour, clock_offset_s: float = 0.0) -> int | None:
@@ -514,11 +514,42 @@ def upload_fleet(targets: Sequence[Target], *, timing: Timing = Timing(), signin
                                     then=then, departures=departures),
                       on_change=_reporter(report, on_change))
             jobs.append(job)
-        drive(jobs, clock=clock, speedup=speedup)
+        try:
+            drive(jobs, clock=clock, speedup=speedup)
+        except KeyboardInterrupt:
+            raise KeyboardInterrupt(_stand_down(jobs, reports, clock=clock, speedup=speedup)) from None
     finally:
         for link in links.values():
             link.close()
     return reports
+
+
+#: Why an interrupted fleet stops the starts it was running.
+INTERRUPTED = "interrupted (Ctrl-C) before it left"
+
+
+def _stand_down(jobs: Sequence[Job], reports: Sequence[DroneReport], *, clock: Callable[[], float],
+                speedup: float) -> str:
+    """After an interrupt (Ctrl-C): every start not over yet is stopped (a vehicle that may be armed is disarmed,
+    :meth:`gateway.start.StartMission.stop`) and its job driven on until its mission is cleared
+    (``StartResult.STOPPED`` is a start that stayed on the ground), so that no vehicle is left armed, or holding
+    a mission that takes off at its departure, with nobody watching; every other job ends where it is (an
+    airborne vehicle flies its mission on). Another interrupt cuts this short. Returns what each stopped drone's
+    report then says."""
+    now, stopping = clock(), []
+    for job, report in zip(jobs, reports):
+        start = _start_in(job.machine) if not job.done else None
+        if start is not None and not start.done:
+            job.link.send(start.stop(now, INTERRUPTED))
+            stopping.append((job, report))
+    drive([job for job, _ in stopping], clock=clock, speedup=speedup)
+    return "; ".join(report.error or f"{report.drone}: {report.phase}" for _, report in stopping)
+
+
+def _start_in(machine) -> StartMission | None:
+    """The :class:`StartMission` a job's machine is or runs (beside a watch, movable by a re-plan)."""
+    machine = getattr(machine, "start_mission", getattr(machine, "main", machine))
+    return machine if isinstance(machine, StartMission) else None
 
 
 def _reporter(report: DroneReport, on_change: Callable[[DroneReport], None] | None) -> Callable[[Job], None]:

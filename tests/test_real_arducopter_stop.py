@@ -1,7 +1,8 @@
 """The stop on the ground, checked on ArduPilot's own ArduCopter (SITL): a mission uploaded and started by
 the gateway as ``zsp fly`` starts it (armed, ``MISSION_START``, waiting in its first ``NAV_DELAY``) is
-stopped by a posted cancellation (:mod:`gateway.retime`: the start stopped, the vehicle disarmed), its
-mission cleared and read back empty, and the vehicle never leaves the ground.
+stopped by a posted cancellation (:mod:`gateway.retime`: the start stopped, the vehicle disarmed), or by an
+interrupt of the fleet (Ctrl-C), its mission cleared and read back empty, and the vehicle never leaves the
+ground.
 
 What the firmware does there, read from the vehicle on a second connection (:class:`Monitor`): a
 ``MISSION_CLEAR_ALL`` while it is armed in AUTO is refused (``MAV_MISSION_ERROR``: ``AP_Mission::clear``
@@ -53,9 +54,9 @@ AUTO = 3
 HOLDING = "holding until the departure"
 
 
-@pytest.fixture(scope="module")
-def stopped():
-    """The stop, carried out on a real ArduCopter: the report, what the monitor saw, and the probe's acks."""
+def _stop_while_it_holds(stop):
+    """A start stopped by ``stop(departures)`` once it holds, on a real ArduCopter: the report (or the
+    interrupt that ended the fleet), what the monitor saw, and the probe's acks."""
     scenario = load_scenario(SCENARIO)
     result, _ = deconflict_scenario(scenario)
     placed = next(p for p in result.placed if p.request.id == DRONE)
@@ -87,11 +88,14 @@ def stopped():
                 monitor.wait(lambda: len(monitor.mission_acks) > seen, wall_s=2.0)
                 with monitor.lock:
                     probe["armed_clear"] = monitor.mission_acks[seen:seen + 1]
-                departures.cancel(DRONE, "a test's stop")
+                stop(departures)
 
-            [report] = upload_fleet([Target(DRONE, copter.url, SYSTEM_ID, build, departure=departure)],
-                                    enable_fence=False, start_timing=StartTiming(arm_lead_s=ARM_LEAD_S),
-                                    departures=departures, on_change=stop_once_armed_in_its_delay)
+            try:
+                [report] = upload_fleet([Target(DRONE, copter.url, SYSTEM_ID, build, departure=departure)],
+                                        enable_fence=False, start_timing=StartTiming(arm_lead_s=ARM_LEAD_S),
+                                        departures=departures, on_change=stop_once_armed_in_its_delay)
+            except KeyboardInterrupt as interrupt:
+                report = interrupt
             # past the departure: a vehicle still holding its mission would have left by now
             time.sleep(max(0.0, departure.timestamp() + 3.0 - time.time()))
             with monitor.lock:
@@ -105,6 +109,18 @@ def stopped():
         finally:
             monitor.close()
     return report, seen, probe
+
+
+@pytest.fixture(scope="module")
+def stopped():
+    return _stop_while_it_holds(lambda departures: departures.cancel(DRONE, "a test's stop"))
+
+
+@pytest.fixture(scope="module")
+def interrupted():
+    def ctrl_c(departures):
+        raise KeyboardInterrupt
+    return _stop_while_it_holds(ctrl_c)
 
 
 def test_armed_in_its_nav_delay_the_firmware_refuses_to_clear_its_running_mission(stopped):
@@ -122,4 +138,13 @@ def test_the_stop_disarms_it_on_the_ground_clears_its_mission_and_it_never_leave
     assert report.holds[MissionType.MISSION] is Holding.NONE
     assert seen["count"] <= 1                                        # nothing left but its home, if that
     assert seen["armed"] is False and seen["mode"] == AUTO           # disarmed, still in AUTO: no mode change needed
+    assert seen["track"] and max(alt for _, _, _, alt, _ in seen["track"]) < AIRBORNE_M
+
+
+def test_ctrl_c_while_it_holds_disarms_it_clears_its_mission_and_it_never_leaves(interrupted):
+    said, seen, probe = interrupted
+    assert probe and isinstance(said, KeyboardInterrupt), said       # the start held, then the fleet was interrupted
+    assert "stopped on the ground: interrupted (Ctrl-C) before it left" in str(said) and "it is disarmed" in str(said)
+    assert str(said).endswith("its mission was cleared, so that it cannot leave at another time"), said
+    assert seen["count"] <= 1 and seen["armed"] is False
     assert seen["track"] and max(alt for _, _, _, alt, _ in seen["track"]) < AIRBORNE_M

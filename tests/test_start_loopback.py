@@ -295,3 +295,31 @@ def test_without_a_clock_ardupilot_says_time_0_and_px4_says_nothing(sitl_peer, g
         assert link.expect(CommandAck).result == result
         got = link.recv(SystemTime, timeout=0.5)
         assert (got is not None) == bool(count) and (got is None or got.time_unix_usec == 0)
+
+
+def test_ctrl_c_before_the_departure_leaves_no_vehicle_armed_nor_a_mission_to_leave_on():
+    """Interrupted (Ctrl-C) once its start has armed the vehicle, before it leaves: the interrupt goes on up,
+    but the vehicle is disarmed first, and its mission (a NAV_DELAY that would take off at the departure, or
+    at that time tomorrow) cleared: nothing flies that nobody watches."""
+    scenario = _scenario()
+    result, _ = deconflict_scenario(scenario)
+    placed = {p.request.id: p for p in result.placed}
+    start = datetime.fromtimestamp(math.ceil(time.time() + LEAD_S), timezone.utc)
+    departures, _ = departure_times(result, start, {d.id: scenario.vehicle(d).flavour for d in scenario.drones})
+    [built] = build_missions(scenario, [DroneRoute(_plan(scenario, "ap"), placed["ap"].chosen.route, None)],
+                             departures=departures)
+    armed_then: list[bool] = []
+
+    with Peer("ardupilot", system_id=1, home=AT) as peer:
+        def interrupt(report):
+            if report.phase == "holding until the departure" and not armed_then:
+                armed_then.append(peer.launch().armed)
+                raise KeyboardInterrupt
+        target = Target("ap", peer.url, 1, built.mission, departure=departures["ap"])
+        with pytest.raises(KeyboardInterrupt, match="ap: stopped on the ground"):
+            upload_fleet([target], start_timing=StartTiming(arm_lead_s=2.0), on_change=interrupt)
+        time.sleep(max(departures["ap"].timestamp() - time.time(), 0.0) + 1.0)   # past its departure
+        launch, stored = peer.launch(), peer.stored()
+    assert armed_then == [True]
+    assert not launch.armed and launch.departure is None
+    assert [i for i in stored if i.seq > 0] == []                        # nothing left but its home

@@ -60,8 +60,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_BAD_INPUT
     try:
         code = importlib.import_module(f"zsp.commands.{args.command}").run(args)
-    except KeyboardInterrupt:
-        print("zsp: interrupted", file=sys.stderr)
+    except KeyboardInterrupt as exc:
+        print(f"zsp: interrupted: {exc}" if str(exc) else "zsp: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     except BrokenPipeError:  # the reader went away (`zsp plan ... | head`): nothing more to say
         _silence_stdout()
