@@ -68,6 +68,11 @@ class Job:
         self.started_at = now if self.started_at is None else self.started_at
         self._end(now, error=error)
 
+    def interrupt(self, now: float, stop: Callable[[Machine], Sequence[Message]]) -> None:
+        """Stop the current machine with ``stop`` (what it returns is sent) and go on from there, as when it
+        ends by itself: the script may undo what it had begun."""
+        self._after(now, stop(self.machine))
+
     def deadline(self) -> float | None:
         return self.machine.next_deadline() if self.machine is not None else None
 

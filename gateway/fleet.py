@@ -40,7 +40,7 @@ from gateway.home import HomeCheck, HomeOutcome, HomeResult, ReadHome
 from gateway.link import Link
 from gateway.messages import Address
 from gateway.params import Encoding, ParamTiming, ReadParam, SetParam
-from gateway.protocol import GCS_ADDRESS, Clear, Download, Result, RoundTrip, Timing
+from gateway.protocol import GCS_ADDRESS, Clear, Download, Result, RoundTrip, Timing, Upload
 from gateway.recovery import Holding, Recovery, deliver
 from gateway.signing import Signing
 from gateway.retime import Departures, MovableStart
@@ -496,6 +496,7 @@ def upload_fleet(targets: Sequence[Target], *, timing: Timing = Timing(), signin
     utc_offset_s = utc() - clock()                          # one for the fleet: every start on one clock
     links: dict[str, Link] = {}
     jobs: list[Job] = []
+    job_reports: list[DroneReport] = []                     # each job's report
     try:
         for target, report in zip(targets, reports):
             link = links.get(target.url)
@@ -514,10 +515,11 @@ def upload_fleet(targets: Sequence[Target], *, timing: Timing = Timing(), signin
                                     then=then, departures=departures),
                       on_change=_reporter(report, on_change))
             jobs.append(job)
+            job_reports.append(report)
         try:
             drive(jobs, clock=clock, speedup=speedup)
         except KeyboardInterrupt:
-            raise KeyboardInterrupt(_stand_down(jobs, reports, clock=clock, speedup=speedup)) from None
+            raise KeyboardInterrupt(_stand_down(jobs, job_reports, clock=clock, speedup=speedup)) from None
     finally:
         for link in links.values():
             link.close()
@@ -530,26 +532,33 @@ INTERRUPTED = "interrupted (Ctrl-C) before it left"
 
 def _stand_down(jobs: Sequence[Job], reports: Sequence[DroneReport], *, clock: Callable[[], float],
                 speedup: float) -> str:
-    """After an interrupt (Ctrl-C): every start not over yet is stopped (a vehicle that may be armed is disarmed,
-    :meth:`gateway.start.StartMission.stop`) and its job driven on until its mission is cleared
-    (``StartResult.STOPPED`` is a start that stayed on the ground), so that no vehicle is left armed, or holding
-    a mission that takes off at its departure, with nobody watching; every other job ends where it is (an
-    airborne vehicle flies its mission on). Another interrupt cuts this short. Returns what each stopped drone's
-    report then says."""
+    """After an interrupt (Ctrl-C), so that no vehicle is left armed, holding a mission that takes off at its
+    departure with nobody watching, or half a plan: every start not over yet is stopped (a vehicle that may be
+    armed is disarmed, :meth:`gateway.start.StartMission.stop`), every upload under way ended ``INTERRUPTED``,
+    and their jobs driven on: the stopped start's mission cleared (``StartResult.STOPPED`` is a start that stayed
+    on the ground), the interrupted plan undone by :func:`gateway.recovery.deliver` (the previous one restored).
+    Every other job ends where it is (an airborne vehicle flies its mission on). Another interrupt cuts this
+    short. Returns, per drone not done, what its report then says."""
     now, stopping = clock(), []
-    for job, report in zip(jobs, reports):
-        start = _start_in(job.machine) if not job.done else None
-        if start is not None and not start.done:
-            job.link.send(start.stop(now, INTERRUPTED))
-            stopping.append((job, report))
-    drive([job for job, _ in stopping], clock=clock, speedup=speedup)
-    return "; ".join(report.error or f"{report.drone}: {report.phase}" for _, report in stopping)
+    unfinished = [report for job, report in zip(jobs, reports) if not job.done]
+    for job in jobs:
+        stop = None if job.done else _stop_of(job.machine, now)
+        if stop is not None:
+            job.interrupt(now, stop)
+            stopping.append(job)
+    drive(stopping, clock=clock, speedup=speedup)
+    return "; ".join(report.error or f"{report.drone}: interrupted while {report.phase}" for report in unfinished)
 
 
-def _start_in(machine) -> StartMission | None:
-    """The :class:`StartMission` a job's machine is or runs (beside a watch, movable by a re-plan)."""
-    machine = getattr(machine, "start_mission", getattr(machine, "main", machine))
-    return machine if isinstance(machine, StartMission) else None
+def _stop_of(machine, now: float) -> Callable[[object], list] | None:
+    """How to stop a job's machine on an interrupt: the :class:`StartMission` it is or runs (beside a watch,
+    movable by a re-plan), or the :class:`Upload` it is; None for any other."""
+    start = getattr(machine, "start_mission", getattr(machine, "main", machine))
+    if isinstance(start, StartMission) and not start.done:
+        return lambda _: start.stop(now, INTERRUPTED)
+    if isinstance(machine, Upload) and not machine.done:
+        return lambda _: machine.interrupt(now)
+    return None
 
 
 def _reporter(report: DroneReport, on_change: Callable[[DroneReport], None] | None) -> Callable[[Job], None]:

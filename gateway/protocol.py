@@ -179,6 +179,7 @@ class Result(enum.Enum):
     TIMEOUT = "timeout"
     PROTOCOL_ERROR = "protocol error"
     NO_FINAL_ACK = "every item was sent, the final ack never came"
+    INTERRUPTED = "interrupted (Ctrl-C)"
 
     @property
     def ok(self) -> bool:
@@ -447,6 +448,16 @@ class Upload(Transfer):
     def progress(self) -> tuple[int, int]:
         """(items sent at least once, item count)."""
         return len(self._sends), len(self.items)
+
+    def interrupt(self, now: float) -> list[Message]:
+        """End the upload ``INTERRUPTED`` (the user's Ctrl-C) where it is: a vehicle that honours a cancel (PX4)
+        is told so, one that writes items as they arrive (ArduPilot) holds what it took, for the caller to undo
+        (:func:`gateway.recovery.deliver`)."""
+        if self.done:
+            return []
+        sent, total = self.progress
+        return self._finish(Result.INTERRUPTED, f"{self.drone}: {self.kind} upload interrupted (Ctrl-C) after "
+                            f"{sent} of {total} items", send=[self._ack(MissionResult.OPERATION_CANCELLED)])
 
     @property
     def room(self) -> int | None:

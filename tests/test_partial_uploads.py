@@ -95,3 +95,22 @@ def test_a_vehicle_just_powered_on_is_asked_again_until_it_takes_the_upload(sitl
     assert holds(peer, new)
     assert len(report.notes) == 1 and report.notes[0].startswith("mission: asked again ")
 
+
+
+@pytest.mark.parametrize("flavour", [Flavour.ARDUPILOT, Flavour.PX4])
+def test_ctrl_c_mid_upload_leaves_the_vehicle_with_its_previous_mission(sitl_peer, flavour):
+    """Interrupted (Ctrl-C) with half the items sent: the interrupt goes on up once the vehicle holds its previous
+    mission again (ArduPilot had written the half it took), not half of the new one."""
+    peer = sitl_peer(flavour.value, heartbeat_period_s=BEAT)
+    old, new = previous(flavour), mission(flavour, 10)
+    assert upload(peer, old).ok
+    pressed = []
+
+    def interrupt(report):
+        if report.phase == "uploading mission" and report.in_flight >= 5 and not pressed:
+            pressed.append(report.in_flight)
+            raise KeyboardInterrupt
+    with pytest.raises(KeyboardInterrupt, match="d1: mission upload interrupted") as said:
+        upload(peer, new, on_change=interrupt)
+    assert holds(peer, old), peer.stored()
+    assert str(said.value).endswith("the vehicle holds its previous mission")
