@@ -547,7 +547,8 @@ def _stand_down(jobs: Sequence[Job], reports: Sequence[DroneReport], *, clock: C
             job.interrupt(now, stop)
             stopping.append(job)
     drive(stopping, clock=clock, speedup=speedup)
-    return "; ".join(report.error or f"{report.drone}: interrupted while {report.phase}" for report in unfinished)
+    return "; ".join(report.error or f"{report.drone}: interrupted while {report.phase}, left as it is (in the air, "
+                     "it flies the mission it holds on, no longer watched)" for report in unfinished)
 
 
 def _stop_of(machine, now: float) -> Callable[[object], list] | None:

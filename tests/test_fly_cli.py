@@ -122,3 +122,31 @@ def test_zsp_fly_flies_a_short_plan_on_simulated_vehicles_to_the_end(tmp_path, c
 def _windows(placement, start) -> list[dict]:
     """Per leg, its modal exit (UTC s), from the placement's own fuzzy times."""
     return [{"modal": start.timestamp() + float(times[1].modal)} for times in placement.times()]
+
+
+def test_zsp_fly_interrupted_writes_what_it_watched_and_says_what_it_left(tmp_path, capsys, monkeypatch):
+    """Ctrl-C as b's departure comes, a in the air: exit 130, one line saying b was stopped on the ground and a
+    left flying, and the record of what was watched until then (tlogs, conformance.json, the picture) written."""
+    drones = [SHORT[0], {**SHORT[1], "departure_s": 8}]
+    document = grid_data(2, 2, spacing_deg=0.001, beta=0.2, layers=(("low", 20.0),), drones=drones)
+    path = tmp_path / "short.json"
+    path.write_text(json.dumps(document))
+    out = tmp_path / "flown"
+
+    def ctrl_c_as_b_departs(drone, move):
+        if drone == "b":
+            raise KeyboardInterrupt
+        return f"{drone} {move}"
+    monkeypatch.setattr("zsp.commands.fly.transition_line", ctrl_c_as_b_departs)
+    with Peer("ardupilot", system_id=(1, 2), home=takeoffs(document)) as peer:
+        start = datetime.fromtimestamp(math.ceil(time.time()) + LEAD_S, timezone.utc)
+        code = main(["fly", str(path), "--deconflict", "--start", start.strftime("%Y-%m-%dT%H:%M:%SZ"),
+                     "--link", f"a={peer.url}", "--link", f"b={peer.url}", "--out", str(out)])
+        armed = {system: peer.launch(system).armed for system in (1, 2)}
+    said = capsys.readouterr().err.strip().splitlines()[-1]
+    assert code == 130 and said.startswith("zsp: interrupted: "), said
+    assert "a: interrupted while flying: watched, left as it is" in said and "b: stopped on the ground" in said
+    assert armed == {1: True, 2: False}
+    [drone] = json.loads((out / "conformance.json").read_text())["drones"]      # b never left: not in the record
+    assert drone["drone"] == "a" and [t["to"] for t in drone["transitions"]] == ["conforming"]
+    assert (out / FILE_NAME).is_file() and read_tlog(out / "a.tlog")

@@ -24,6 +24,7 @@ import time
 from contextlib import ExitStack
 from pathlib import Path
 
+from gateway.response import Policy
 from gateway.retime import Departures
 from gateway.tlog import Tlogs
 from gateway.watch import FleetWatch
@@ -67,20 +68,31 @@ def run(args: argparse.Namespace) -> int:
             print(f"live map: {live.url}", file=sys.stderr)
         tlogs = Tlogs(out, {t.system: t.drone for t in prepared.targets})
         stack.callback(tlogs.close)
-        reports = upload_command.upload(prepared, args, then=then, on_link=lambda link: setattr(link, "tap", tlogs),
-                                        departures=departures)
+        try:
+            reports = upload_command.upload(prepared, args, then=then,
+                                            on_link=lambda link: setattr(link, "tap", tlogs), departures=departures)
+        except KeyboardInterrupt:
+            _record(out, fleet, prepared, monitor.response)            # what was watched until the interrupt
+            raise
         for drone, move in departures.heeded:             # the departures table shows the times flown
             if move.departure is not None:
                 prepared.departures[drone] = move.departure
         upload_command.report_tables(prepared, reports, args)
-        report = conformance_report(fleet, time.monotonic(), scenario=prepared.scenario.name, policy=monitor.response)
-        (out / "conformance.json").write_text(json.dumps(report, indent=1) + "\n")
-        save_figure(flown_times_figure({d: w.plan for d, w in fleet.watches.items()}, report,
-                                       start_utc=prepared.start.timestamp(), name=prepared.scenario.name),
-                    out / FILE_NAME)
+        report = _record(out, fleet, prepared, monitor.response)
         console.print_table(conformance_table(report))
         if args.web is not None and args.web_linger > 0:
             print(f"live map: open {args.web_linger:g} s more", file=sys.stderr)
             time.sleep(args.web_linger)
     fell_out = sum(any(t["to"] in ("nonconforming", "contingent") for t in d["transitions"]) for d in report["drones"])
     return console.exit_code(len(prepared.unplanned) + sum(not r.ok for r in reports) + fell_out)
+
+
+def _record(out: Path, fleet: FleetWatch, prepared: upload_command.Prepared, policy: Policy) -> dict:
+    """Write conformance.json and the planned-vs-flown picture of what the fleet's watches have seen (at the end,
+    or when interrupted); returns the report."""
+    report = conformance_report(fleet, time.monotonic(), scenario=prepared.scenario.name, policy=policy)
+    (out / "conformance.json").write_text(json.dumps(report, indent=1) + "\n")
+    save_figure(flown_times_figure({d: w.plan for d, w in fleet.watches.items()}, report,
+                                   start_utc=prepared.start.timestamp(), name=prepared.scenario.name),
+                out / FILE_NAME)
+    return report
