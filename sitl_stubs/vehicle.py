@@ -250,6 +250,14 @@ class Vehicle:
         self._plans[mission_type] = tuple(items)
         self._ids[mission_type] = plan_id(self._plans[mission_type])
 
+    def _empty(self, mission_type: MissionType) -> None:
+        """Delete a plan (a clear, an upload of no item): none is left, an ArduPilot's home with the rest
+        (``AP_Mission::clear`` and ``MissionItemProtocol::handle_mission_count`` truncate the mission to 0 items;
+        home is written back to item 0 only when it is set again, ``AP_Mission::write_home_to_storage``), so a
+        MISSION_REQUEST_LIST counts none (after a clear: seen on ArduCopter V4.7.0-dev SITL)."""
+        self._plans[mission_type] = ()
+        self._ids[mission_type] = plan_id(())
+
     def _kept(self, item: MissionItem) -> MissionItem:
         """``item`` as the firmware stores it and will report it (:mod:`sitl_stubs.storage`)."""
         return self.behaviour.storage[MissionType(item.mission_type)].keep(item)
@@ -308,7 +316,7 @@ class Vehicle:
         if not atomic:  # ArduPilot truncates the stored plan to the new count right away
             self._commit(mission_type, items)
         if msg.count == 0:
-            self._commit(mission_type, [])
+            self._empty(mission_type)
             if mission_type is MissionType.MISSION:
                 self._current = None
             self._finish_upload_record(mission_type, source, msg.count)
@@ -543,7 +551,7 @@ class Vehicle:
             # handle_mission_clear_all acks MAV_MISSION_ERROR (seen on ArduCopter V4.7.0-dev SITL)
             return [self._ack(source, msg.mission_type, MissionResult.ERROR)]
         for mission_type in types:
-            self._commit(mission_type, [])
+            self._empty(mission_type)
             self._record(Operation.CLEAR, mission_type, source, Ending.ACCEPTED, MissionResult.ACCEPTED)
         if MissionType.MISSION in types:
             self._current = None

@@ -152,7 +152,7 @@ def test_download_writes_what_was_sent_not_its_float32_widening(sitl_peer, tmp_p
     assert {row[10] for row in rows} == {"59.45"}                            # the altitude column
     assert main(["clear", peer.url, "--type", "all"]) == 0
     assert main(["download", peer.url, "--out", str(tmp_path / "empty.plan")]) == 0
-    assert "0 mission items and home, 0 fence items, 0 rally items" in capsys.readouterr().out
+    assert "0 mission items, 0 fence items, 0 rally items" in capsys.readouterr().out
 
 
 def test_download_bad_suffix_and_no_vehicle(sitl_peer, tmp_path, capsys):
@@ -182,7 +182,7 @@ def test_clear_all_on_ardupilot_clears_each_type(sitl_peer, capsys):
     peer = sitl_peer("ardupilot", heartbeat_period_s=BEAT)
     upload_fleet([Target("d", peer.url, 1, mission(Flavour.ARDUPILOT, 6, fence=4, rally=2))])
     assert main(["clear", peer.url, "--type", "all"]) == 0
-    assert len(peer.stored()) == 1                                           # home only
+    assert peer.stored() == ()                                               # its home gone too, as ArduCopter's
     assert peer.stored(MissionType.FENCE) == () and peer.stored(MissionType.RALLY) == ()
     assert "system 1: all cleared" in capsys.readouterr().out
 

@@ -64,4 +64,4 @@ def test_clear_all_empties_every_plan(copter, capsys, tmp_path):
     capsys.readouterr()
     assert main(["clear", copter.url, "--type", "all"]) == 0, capsys.readouterr().err
     assert main(["download", copter.url, "--out", str(tmp_path / "empty.plan")]) == 0
-    assert "0 mission items and home, 0 fence items, 0 rally items" in capsys.readouterr().out
+    assert "0 mission items, 0 fence items, 0 rally items" in capsys.readouterr().out

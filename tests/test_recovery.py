@@ -83,7 +83,7 @@ def test_a_vehicle_that_had_no_mission_is_cleared_again():
     _, new = plans(Flavour.ARDUPILOT)
     vehicle, pair = vehicle_holding(Flavour.ARDUPILOT, (), FaultScript(nack_item=(4, MissionResult.INVALID_PARAM7)))
     delivery = run(pair, new, Flavour.ARDUPILOT)
-    assert delivery.holds is Holding.NONE and len(vehicle.stored()) == 1   # home only
+    assert delivery.holds is Holding.NONE and vehicle.stored() == ()   # its home with the rest, as ArduCopter's
     assert "cleared the mission (it had none before)" in delivery.message
 
 

@@ -522,7 +522,7 @@ def test_clear_all_types(behaviour):
     assert vehicle.receive(GCS, MissionClearAll(1, 1, 1), 1.0) == [MissionAck(255, 190, 0, 1)]
     assert vehicle.stored(MissionType.FENCE) == () and vehicle.stored(MissionType.MISSION)
     assert vehicle.receive(GCS, MissionClearAll(1, 1, 0), 1.0) == [MissionAck(255, 190, 0, 0)]
-    assert len(vehicle.stored()) == (1 if behaviour.home_is_item0 else 0)
+    assert vehicle.stored() == ()                                # an ArduPilot's home goes with the rest
     assert vehicle.plan_id() == 0
 
 
@@ -707,7 +707,7 @@ def test_any_message_sequence_keeps_the_vehicle_consistent(behaviour, steps):
             assert [i.seq for i in items] == list(range(len(items)))
             assert all(i.mission_type == mission_type for i in items)
             assert len(items) <= behaviour.capacity[mission_type] + behaviour.home_is_item0
-            if behaviour.home_is_item0 and mission_type == MissionType.MISSION:
+            if behaviour.home_is_item0 and mission_type == MissionType.MISSION and items:   # a clear takes home too
                 assert _shape(items[:1]) == (home_item(HOME),)
             if mission_type in behaviour.atomic_types and _shape(items) != before[mission_type]:
                 # an atomic plan changes only with an ACCEPTED ack of its type (or of a clear-all)
