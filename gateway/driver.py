@@ -68,6 +68,11 @@ class Job:
         self.started_at = now if self.started_at is None else self.started_at
         self._end(now, error=error)
 
+    def interrupt(self, now: float, stop: Callable[[Machine], Sequence[Message]]) -> None:
+        """Stop the current machine with ``stop`` (what it returns is sent) and go on from there, as when it
+        ends by itself: the script may undo what it had begun."""
+        self._after(now, stop(self.machine))
+
     def deadline(self) -> float | None:
         return self.machine.next_deadline() if self.machine is not None else None
 
@@ -125,7 +130,7 @@ def drive(jobs: Sequence[Job], *, clock: Callable[[], float] = time.monotonic, s
         link.heartbeat(now)
         _discard_stale(link, group, now)
     for job in jobs:
-        if not job.done:
+        if not job.done and job.started_at is None:          # a job driven on after an interrupt goes on
             job.begin(now)
     ready = set(links)
     # Each job's next deadline, worked out once a turn after its timers ran: nothing changes it while the
