@@ -17,7 +17,12 @@ way differs per flavour (:mod:`missions.start` has the firmware sources):
   before it arms.
   ``arm_lead_s`` before the departure it arms (``MAV_CMD_COMPONENT_ARM_DISARM``) and sends
   ``MAV_CMD_MISSION_START`` (ArduCopter switches to AUTO and runs the mission; the NAV_DELAY holds
-  the takeoff). The lead must stay below the vehicle's ``DISARM_DELAY`` (10 s by default): a landed
+  the takeoff). A vehicle whose heartbeat says it is in a mode that refuses a ground station's arm is
+  first switched to GUIDED (``MAV_CMD_DO_SET_MODE``, acked once the mode is set): ArduCopter stays in AUTO
+  after a mission has landed or been stopped on the ground, and ``AP_Arming_Copter::arm`` refuses an arm
+  in a mode whose ``allows_arming`` is false ("Arm: AUTO mode not armable": ArduCopter/mode.h, AUTO only
+  with an ``AUTO_OPTIONS`` bit, off by default; RTL, LAND, SMART_RTL never), where GUIDED always allows a
+  ground station's (``ModeGuided::allows_arming``). The lead must stay below the vehicle's ``DISARM_DELAY`` (10 s by default): a landed
   ArduCopter with zero throttle disarms after it (``Copter::auto_disarm_check``). The departure is
   seen when ``MISSION_ITEM_REACHED`` names the last delay item (ArduCopter/mode_auto.cpp
   ``ModeAuto::verify_command`` ends with ``gcs().send_mission_item_reached_message(cmd.index)`` for
@@ -121,6 +126,10 @@ __all__ = ["StartResult", "StartTiming", "StartOutcome", "StartMission", "ClockR
            "planned_offset", "on_vehicle_clock"]
 
 _ARM, _START = mavlink.MAV_CMD_COMPONENT_ARM_DISARM, mavlink.MAV_CMD_MISSION_START
+_SET_MODE, _GUIDED = mavlink.MAV_CMD_DO_SET_MODE, 4                   # ArduCopter Mode::Number::GUIDED
+#: ArduCopter modes (``Mode::Number``) that refuse a ground station's arm (module docstring): AUTO, RTL, LAND,
+#: SMART_RTL, and AUTO_RTL (AUTO flying a DO_LAND_START sequence reports it).
+_NOT_ARMABLE = frozenset({3, 6, 9, 21, 27})
 _SET_INTERVAL, _REQUEST = mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAV_CMD_REQUEST_MESSAGE
 _SYSTEM_TIME, _MISSION_CURRENT = mavlink.MAVLINK_MSG_ID_SYSTEM_TIME, mavlink.MAVLINK_MSG_ID_MISSION_CURRENT
 #: The interval the start asks its messages at, in µs (1 Hz: what it reads them at).
@@ -470,8 +479,14 @@ class VehicleClock:
             self.outcome = reading
 
 
+def _stage(command: int) -> str:
+    """The start's step a command is, as its messages name it."""
+    return {_ARM: "arm", _SET_MODE: "the switch to GUIDED"}.get(command, "MISSION_START")
+
+
 class _Step(enum.Enum):
     WAIT = "waiting for the departure"
+    GUIDED = "switching to GUIDED to arm"
     ARMING = "arming"
     STARTING = "starting the mission"
     HOLDING = "holding until the departure"
@@ -526,6 +541,7 @@ class StartMission:
         self._failure: tuple[StartResult, str] | None = None      # what a disarm follows
         self._disarms = 0
         self._texts: list[str] = []
+        self._mode: int | None = None                              # the vehicle's flight mode, by its heartbeat
 
     # --- the machine interface (gateway.protocol.Machine) -----------------------------------------------
 
@@ -592,10 +608,11 @@ class StartMission:
         if isinstance(msg, MissionItemReached) and self.holds_own_start and msg.seq >= self.delay_seq \
                 and self.step in (_Step.STARTING, _Step.HOLDING, _Step.CONFIRMING):
             return self._departed(now)                      # its last NAV_DELAY is over: the takeoff begins
-        if isinstance(msg, Heartbeat) and self.step is _Step.DISARMING \
-                and not msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED:
-            failure, message = self._failure
-            return self._end(failure, f"{message}; it is disarmed", disarmed=True)
+        if isinstance(msg, Heartbeat):
+            self._mode = msg.custom_mode
+            if self.step is _Step.DISARMING and not msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED:
+                failure, message = self._failure
+                return self._end(failure, f"{message}; it is disarmed", disarmed=True)
         return []
 
     def on_timeout(self, now: float) -> list[Message]:
@@ -636,7 +653,7 @@ class StartMission:
             if self._disarms >= _DISARM_SENDS:
                 return self._not_disarmed(None)
             return self._send_disarm(now)
-        stage = "arm" if self._command.command == _ARM else "MISSION_START"
+        stage = _stage(self._command.command)
         no_answer = (StartResult.NO_ANSWER, f"{self.drone}: no answer to {stage} in time; the vehicle may still "
                      "have taken the command: check it before planning it again")
         if self.step is _Step.CONFIRMING:
@@ -675,6 +692,13 @@ class StartMission:
         self._clock = reading
         if (problem := self._clock_problem(reading)) is not None:
             return self._end(*problem)
+        if self._mode in _NOT_ARMABLE:
+            self.step = _Step.GUIDED
+            return self._send(CommandLong(self.vehicle.system, self.vehicle.component, _SET_MODE, 0,
+                                          float(mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), float(_GUIDED)), now)
+        return self._arm(now)
+
+    def _arm(self, now: float) -> list[Message]:
         self.step = _Step.ARMING
         return self._send(CommandLong(self.vehicle.system, self.vehicle.component, _ARM, 0, 1.0), now)
 
@@ -730,7 +754,7 @@ class StartMission:
             return []
         if self.step is _Step.DISARMING:                    # an ACCEPTED may be the arm's: the heartbeat tells
             return [] if ack.result == mavlink.MAV_RESULT_ACCEPTED else self._not_disarmed(ack.result)
-        name = "arm" if ack.command == _ARM else "MISSION_START"
+        name = _stage(ack.command)
         if ack.result != mavlink.MAV_RESULT_ACCEPTED and self._arms(self._command):
             self._may_be_armed = False                      # refused: it did not arm
         if ack.result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED and now + self.timing.reply_s <= self._last_send:
@@ -740,6 +764,9 @@ class StartMission:
         if ack.result != mavlink.MAV_RESULT_ACCEPTED:
             return self._fail(StartResult.REFUSED, f"{self.drone}: {name} "
                               f"{_RESULT_NAMES.get(ack.result, f'result {ack.result}')}{self._said()}", now)
+        if ack.command == _SET_MODE:
+            self._mode = _GUIDED
+            return self._arm(now)
         if ack.command == _ARM:
             if now > self._last_send:
                 return self._fail(StartResult.MISSED, f"{self.drone}: armed too late to start its mission on time; "

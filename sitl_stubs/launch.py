@@ -153,8 +153,13 @@ _AUTO_MODE = {Flavour.ARDUPILOT: AUTO, Flavour.PX4: 4 << 16 | 4 << 24}
 #: PX4's AUTO sub modes a ground station may switch to here (px4_custom_mode.h: LOITER 3, RTL 5, LAND 6), and the
 #: ArduCopter mode the stub flies each as (PX4's own Return, RTL_TYPE, is not simulated: flown as ArduCopter's RTL).
 _PX4_AUTO, _PX4_SUB_MODES = 4, {3: LOITER, 5: RTL, 6: LAND}
-#: The ArduCopter modes a ground station may switch a vehicle to here (sitl_stubs.failsafe.plan_mode).
+#: The ArduCopter modes a ground station may switch a vehicle to here (sitl_stubs.failsafe.plan_mode), and GUIDED
+#: on the ground (to arm in: its flight in GUIDED is not simulated).
 _SWITCHABLE = frozenset({LOITER, RTL, LAND, SMART_RTL_MODE})
+_GUIDED = 4
+#: The ArduCopter modes that refuse a ground station's arm, by their names (ArduCopter/mode.h: ``allows_arming``
+#: false; AUTO's only with an ``AUTO_OPTIONS`` bit, off by default; AUTO_RTL is AUTO flying a landing sequence).
+_NOT_ARMABLE = {AUTO: "AUTO", RTL: "RTL", LAND: "LAND", SMART_RTL_MODE: "SMARTRTL", 27: "AUTO RTL"}
 
 
 def offset_clock(seconds: float, clock: Callable[[], float] = time.time) -> Callable[[], float]:
@@ -358,6 +363,9 @@ class Launch:
         if m.command != mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
             return self._mission_start(m, now)
         if m.param1 == 1:
+            if self.flavour is Flavour.ARDUPILOT and not self.armed and self.mode in _NOT_ARMABLE:
+                # AP_Arming_Copter::arm: "%s mode not armable" (check_failed, prefixed "Arm: ")
+                return FAILED, [StatusText(mavlink.MAV_SEVERITY_CRITICAL, f"Arm: {_NOT_ARMABLE[self.mode]} mode not armable")]
             self._arm(now)
             return ACCEPTED, []
         if self.armed and self._in_air(now) and m.param2 != FORCE_DISARM:
@@ -385,20 +393,21 @@ class Launch:
         (:meth:`sitl_stubs.flight.Flight.switch`); one on the ground changes mode only, but switched to LAND it
         disarms (ArduCopter/mode_land.cpp ``ModeLand::run``: landed at ground idle, ``arming.disarm(LANDED)``;
         PX4's land detector disarms it after ``COM_DISARM_LAND``, here at once). Modes beyond
-        LOITER, RTL, LAND and SMART_RTL (PX4: AUTO's LOITER, RTL and LAND) are not simulated: ``FAILED``."""
+        LOITER, RTL, LAND and SMART_RTL, and GUIDED on the ground (PX4: AUTO's LOITER, RTL and LAND) are not
+        simulated: ``FAILED``."""
         if not int(m.param1) & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
             return mavlink.MAV_RESULT_UNSUPPORTED
         if self.flavour is Flavour.PX4:
             mode = _PX4_SUB_MODES.get(int(m.param3)) if int(m.param2) == _PX4_AUTO else None
             reported = _PX4_AUTO << 16 | int(m.param3) << 24
         else:
-            mode = int(m.param2) if int(m.param2) in _SWITCHABLE else None
+            mode = int(m.param2) if int(m.param2) in _SWITCHABLE or int(m.param2) == _GUIDED else None
             reported = mode
-        if mode is None:
+        flying = self.flight is not None and self.flight.active and self.flight.in_air(now)
+        if mode is None or (mode == _GUIDED and flying):
             return FAILED
         if reported == self.mode:
             return ACCEPTED                                # Copter::set_mode: already in it
-        flying = self.flight is not None and self.flight.active and self.flight.in_air(now)
         if flying and not self.flight.switch(mode, now):
             return FAILED
         self._switched(reported)

@@ -139,7 +139,29 @@ def _takeoff_in_log(path: Path, after_boot_s: float) -> tuple[float, float | Non
 
 
 
+def _left_in_auto(url: str) -> None:
+    """The vehicle as an earlier mission leaves it: a mission stored and the vehicle in AUTO, disarmed on the
+    ground (ArduCopter stays in AUTO after a mission has landed), where it refuses a ground station's arm."""
+    assert main(["upload", "simulation-2", "--drone", DRONE, "--link", f"{DRONE}={url}"]) == 0
+    link = _connect(url)
+    try:
+        for _ in range(10):
+            link.mav.command_long_send(1, 1, mavutil.mavlink.MAV_CMD_DO_SET_MODE, 0,
+                                       mavutil.mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 3, 0, 0, 0, 0, 0)
+            beat = link.recv_match(type="HEARTBEAT", condition="HEARTBEAT.custom_mode == 3", blocking=True,
+                                   timeout=1.5)
+            if beat is not None:
+                assert not beat.base_mode & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+                return
+        pytest.fail("the SITL did not switch to AUTO on the ground")
+    finally:
+        link.close()
+
+
 def test_a_deconflicted_mission_leaves_the_ground_at_its_departure(copter, capsys):
+    """Also from AUTO, where an earlier mission left it: the start switches it to GUIDED to arm it."""
+    _left_in_auto(copter.url)
+    capsys.readouterr()
     scenario = load_scenario("simulation-2")
     result, _ = deconflict_scenario(scenario)
     planned = next(p.departure_s for p in result.placed if p.request.id == DRONE)

@@ -29,8 +29,8 @@ def _ack(command, result=mavlink.MAV_RESULT_ACCEPTED):
     return CommandAck(command, result, 0, 0, *GROUND)
 
 
-def _heartbeat(armed):
-    return Heartbeat(2, 3, mavlink.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0)
+def _heartbeat(armed, mode=0):
+    return Heartbeat(2, 3, mavlink.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0, mode)
 
 
 def _time(utc):
@@ -402,6 +402,32 @@ def test_a_clock_measured_too_uncertain_before_arming_is_measured_again_the_arm_
         assert "it could leave up to" in start.outcome.message and not arms and not launch.armed
 
 
+@pytest.mark.parametrize("mode", [3, 6, 9])
+def test_a_vehicle_left_in_a_mode_that_refuses_an_arm_is_switched_to_guided_and_armed_at_its_time(mode):
+    """ArduCopter stays in AUTO after a mission (landed, or stopped on the ground) and refuses an arm there
+    ("Arm: AUTO mode not armable"), as in RTL and LAND: the start switches it to GUIDED first, and arms on
+    the switch's ack, at its arming moment but for that round trip; it then leaves at its departure."""
+    written = _written(0.0)
+    air = _Air(Flavour.ARDUPILOT, _mission(Flavour.ARDUPILOT, offset=written), written_for=written)
+    air.launch.mode = mode                                 # where its last flight left it
+    launch, start, departure = air.run()
+    assert start.outcome.result is StartResult.STARTED, start.outcome.message
+    commands = [(t, m.command, m.param2) for t, m in air.sent if isinstance(m, CommandLong)
+                and m.command in (mavlink.MAV_CMD_DO_SET_MODE, ARM, START)]
+    assert commands == [(pytest.approx(ARM_AT), mavlink.MAV_CMD_DO_SET_MODE, 4.0),
+                        (pytest.approx(ARM_AT + 0.02), ARM, 0.0), (pytest.approx(ARM_AT + 0.04), START, 0.0)]
+    assert written < launch.departure.utc - departure <= written + 0.003
+
+
+def test_an_arm_in_auto_is_refused_as_arducopter_refuses_it():
+    """The simulated ArduPilot (sitl_stubs.launch) refuses it as AP_Arming_Copter::arm does, with its words."""
+    launch = Launch(Flavour.ARDUPILOT, lambda: (), lambda: T0, boot=T0 - 100.0)
+    launch.mode = 3
+    result, said = launch.command(CommandLong(1, 1, ARM, 0, 1.0), T0)
+    assert result == mavlink.MAV_RESULT_FAILED and not launch.armed
+    assert [m.text for m in said] == ["Arm: AUTO mode not armable"]
+
+
 @pytest.mark.parametrize("utc_from, result", [(T0 - 5.0, StartResult.STARTED), (T0 - 2.0, StartResult.NO_VEHICLE_TIME)])
 def test_the_start_waits_for_a_utc_time_until_its_arming_moment(utc_from, result):
     """A vehicle whose GPS gives it a time late (SYSTEM_TIME 0 until then): started when the time comes
@@ -483,7 +509,7 @@ class _Air:
                 self._vehicle([m for i in launch.streams_due(self.now) if (m := self._message(i)) is not None])
             else:
                 self._beat += 1.0
-                self._vehicle([_heartbeat(launch.armed), *self._unasked()])
+                self._vehicle([_heartbeat(launch.armed, launch.mode), *self._unasked()])
         return self.launch, self.start, self.departure
 
     def _ground(self, messages):
@@ -513,6 +539,8 @@ class _Air:
             return launch.timesync(msg, now)
         if msg.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
             return [_ack(msg.command, launch.set_interval(msg, now))]
+        if msg.command == mavlink.MAV_CMD_DO_SET_MODE:
+            return [_ack(msg.command, launch.set_mode(msg, now))]
         if msg.command == mavlink.MAV_CMD_REQUEST_MESSAGE:
             one = self._message(int(msg.param1))
             return [_ack(msg.command, mavlink.MAV_RESULT_ACCEPTED if one else mavlink.MAV_RESULT_DENIED),
