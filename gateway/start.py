@@ -491,6 +491,7 @@ class _Step(enum.Enum):
     STARTING = "starting the mission"
     HOLDING = "holding until the departure"
     CONFIRMING = "looking for the mission running"
+    LISTENING = "listening for why it was refused"
     DISARMING = "disarming"
 
 
@@ -541,6 +542,7 @@ class StartMission:
         self._failure: tuple[StartResult, str] | None = None      # what a disarm follows
         self._disarms = 0
         self._texts: list[str] = []
+        self._texts_at_send = 0                                    # how many it had said when the last command went out
         self._mode: int | None = None                              # the vehicle's flight mode, by its heartbeat
 
     # --- the machine interface (gateway.protocol.Machine) -----------------------------------------------
@@ -599,7 +601,7 @@ class StartMission:
                 return out + self._measured_before_arming(now)
         if isinstance(msg, StatusText):
             self._texts.append(msg.text)
-            return []
+            return self._told() if self.step is _Step.LISTENING else []
         if isinstance(msg, CommandAck) and self._command is not None and msg.command == self._command.command \
                 and msg.target_system in (0, self.own.system):
             return self._acked(msg, now)
@@ -653,6 +655,8 @@ class StartMission:
             if self._disarms >= _DISARM_SENDS:
                 return self._not_disarmed(None)
             return self._send_disarm(now)
+        if self.step is _Step.LISTENING:
+            return self._told()
         stage = _stage(self._command.command)
         no_answer = (StartResult.NO_ANSWER, f"{self.drone}: no answer to {stage} in time; the vehicle may still "
                      "have taken the command: check it before planning it again")
@@ -745,6 +749,7 @@ class StartMission:
     def _send(self, command: CommandLong, now: float, confirmation: int = 0) -> list[Message]:
         self._may_be_armed |= self._arms(command)
         self._rejected = False
+        self._texts_at_send = len(self._texts)
         self._command = replace(command, confirmation=confirmation)
         self._deadline = now + self.timing.reply_s
         return [self._command]
@@ -762,8 +767,7 @@ class StartMission:
             self._deadline = now + self.timing.reply_s
             return []
         if ack.result != mavlink.MAV_RESULT_ACCEPTED:
-            return self._fail(StartResult.REFUSED, f"{self.drone}: {name} "
-                              f"{_RESULT_NAMES.get(ack.result, f'result {ack.result}')}{self._said()}", now)
+            return self._refused(f"{self.drone}: {name} {_RESULT_NAMES.get(ack.result, f'result {ack.result}')}", now)
         if ack.command == _SET_MODE:
             self._mode = _GUIDED
             return self._arm(now)
@@ -800,6 +804,23 @@ class StartMission:
 
     def _said(self) -> str:
         return f" ({'; '.join(self._texts[-2:])})" if self._texts else ""
+
+    def _refused(self, message: str, now: float) -> list[Message]:
+        """A command refused. Why comes after the ack (ArduPilot queues its STATUSTEXT, "Arm: ..." or "PreArm:
+        ...", and sends it from its next update, ``GCS::service_statustext_queue``; PX4's may come first): a vehicle
+        that may be armed is disarmed at once, one that has said something since the command went out is taken at
+        its word, and any other is listened to for a reply's time, or until it says something, so that the failure
+        says why."""
+        if self._may_be_armed or len(self._texts) > self._texts_at_send:
+            return self._fail(StartResult.REFUSED, message + self._said(), now)
+        self.step, self._failure = _Step.LISTENING, (StartResult.REFUSED, message)
+        self._command, self._deadline = None, now + self.timing.reply_s
+        return []
+
+    def _told(self) -> list[Message]:
+        """End a refusal with the vehicle's last words (:meth:`_said`)."""
+        failure, message = self._failure
+        return self._end(failure, message + self._said())
 
     def _fail(self, result: StartResult, message: str, now: float) -> list[Message]:
         """End with ``result``, after a disarm when the vehicle may be armed (see the module docstring)."""

@@ -262,6 +262,20 @@ def test_a_temporarily_rejected_command_is_sent_anew_while_there_is_time():
     assert "temporarily rejected (Arming denied" in late.outcome.message
 
 
+def test_a_refused_arm_waits_a_reply_for_the_words_arducopter_sends_after_its_ack():
+    """ArduCopter acks a refused arm at once and sends why ("PreArm: ...") from its next update: the start
+    listens for them, for a reply's time at most, and says them; a vehicle that says nothing is refused without."""
+    told = _armed_ardupilot()
+    assert told.receive(VEHICLE, _ack(ARM, mavlink.MAV_RESULT_FAILED), T0 - 2.9) == [] and not told.done
+    told.receive(VEHICLE, StatusText(2, "PreArm: Need Position Estimate"), T0 - 2.88)
+    assert told.outcome.result is StartResult.REFUSED and told.outcome.disarmed is None
+    assert told.outcome.message == "system 7: arm failed (PreArm: Need Position Estimate)"
+    silent = _armed_ardupilot()
+    silent.receive(VEHICLE, _ack(ARM, mavlink.MAV_RESULT_FAILED), T0 - 2.9)
+    assert silent.next_deadline() == pytest.approx(T0 - 2.4)
+    assert silent.on_timeout(T0 - 2.4) == [] and silent.outcome.message == "system 7: arm failed"
+
+
 def test_only_the_vehicles_own_component_counts():
     companion = Address(VEHICLE.system, 191)
     start = ardupilot()
