@@ -22,9 +22,10 @@ way differs per flavour (:mod:`missions.start` has the firmware sources):
   after a mission has landed or been stopped on the ground, and ``AP_Arming_Copter::arm`` refuses an arm
   in a mode whose ``allows_arming`` is false ("Arm: AUTO mode not armable": ArduCopter/mode.h, AUTO only
   with an ``AUTO_OPTIONS`` bit, off by default; RTL, LAND, SMART_RTL never), where GUIDED always allows a
-  ground station's (``ModeGuided::allows_arming``). The lead must stay below the vehicle's ``DISARM_DELAY`` (10 s by default): a landed
-  ArduCopter with zero throttle disarms after it (``Copter::auto_disarm_check``). The departure is
-  seen when ``MISSION_ITEM_REACHED`` names the last delay item (ArduCopter/mode_auto.cpp
+  ground station's (``ModeGuided::allows_arming``). The lead must stay below the vehicle's
+  ``DISARM_DELAY`` (10 s by default): a landed ArduCopter with zero throttle disarms after it
+  (``Copter::auto_disarm_check``). The departure is seen when ``MISSION_ITEM_REACHED`` names the last delay
+  item (ArduCopter/mode_auto.cpp
   ``ModeAuto::verify_command`` ends with ``gcs().send_mission_item_reached_message(cmd.index)`` for
   every item it completes, to every link, asked or not) or ``MISSION_CURRENT`` moves past it.
 * **PX4** and **generic**: at the departure the machine sends ``MAV_CMD_MISSION_START`` (PX4's
@@ -67,10 +68,9 @@ flown on it); a clock that may now be ahead of the one the mission was written f
 its uncertainty above it: the vehicle could leave early) or that far behind it that the vehicle could
 leave more than ``clock_tolerance_s`` late is ``CLOCK_OFFSET`` too (upload it again). The reading judged
 is the newest of the measurements made from ``_RESYNC_LEAD_S`` before the arming moment (or from the
-start's beginning, when that is later): one that is too
-uncertain to judge (the written offset still within it: a round trip longer than usual) is followed by
-another while it still ends by that moment, so a short slowdown of the link costs no start, and the arm
-goes out at its time (on a loaded link its reply and MISSION_START's need what is left). ArduPilot's clock
+start's beginning, when that is later): one that is too uncertain to judge (the written offset still
+within it: a round trip longer than usual) is followed by another while it still ends by that moment, so
+a short slowdown of the link costs no start, and the arm goes out at its time (on a loaded link its reply and MISSION_START's need what is left). ArduPilot's clock
 only ever moves forward (``AP_RTC::set_utc_usec``: "can't allow time to go backwards"), and while
 disarmed it may take a newer GPS time; the ``clock_margin_s`` written into the hold lets a measurement
 at arming of a clock that did not move (its new uncertainty up to half the margin) pass. A start that
@@ -807,7 +807,7 @@ class StartMission:
 
     def _refused(self, message: str, now: float) -> list[Message]:
         """A command refused. Why comes after the ack (ArduPilot queues its STATUSTEXT, "Arm: ..." or "PreArm:
-        ...", and sends it from its next update, ``GCS::service_statustext_queue``; PX4's may come first): a vehicle
+        ...", and sends it from its next update, ``GCS::service_statustext_queue``; it may also come first): a vehicle
         that may be armed is disarmed at once, one that has said something since the command went out is taken at
         its word, and any other is listened to for a reply's time, or until it says something, so that the failure
         says why."""

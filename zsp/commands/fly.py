@@ -28,6 +28,7 @@ from gateway.response import Policy
 from gateway.retime import Departures
 from gateway.tlog import Tlogs
 from gateway.watch import FleetWatch
+from missions._files import write_atomically
 from zsp import console
 from zsp.commands import upload as upload_command
 from zsp.flying import conformance_report, conformance_table, release_line, transition_line, watch_flights
@@ -91,7 +92,7 @@ def _record(out: Path, fleet: FleetWatch, prepared: upload_command.Prepared, pol
     """Write conformance.json and the planned-vs-flown picture of what the fleet's watches have seen (at the end,
     or when interrupted); returns the report."""
     report = conformance_report(fleet, time.monotonic(), scenario=prepared.scenario.name, policy=policy)
-    (out / "conformance.json").write_text(json.dumps(report, indent=1) + "\n")
+    write_atomically(out / "conformance.json", json.dumps(report, indent=1) + "\n")
     save_figure(flown_times_figure({d: w.plan for d, w in fleet.watches.items()}, report,
                                    start_utc=prepared.start.timestamp(), name=prepared.scenario.name),
                 out / FILE_NAME)
