@@ -54,7 +54,7 @@ class Geoid:
 
     The file (netCDF, ``geoid_h(lat, lon)``) is checked when opened: EGM2008, tide-free, with respect
     to WGS84, on the 2.5′ posts; anything else is refused, so a changed package cannot change the
-    heights written. Only the few posts around the asked positions are read.
+    heights written. Only the degree squares around the asked positions are read, each once.
     """
 
     name = "EGM2008"
@@ -67,6 +67,7 @@ class Geoid:
             raise MissionFileError("intents: W84 heights need the netCDF4 package to read the EGM2008 geoid grid "
                                    "(pip install netCDF4)") from None
         self._netcdf = netCDF4
+        self._tiles: dict[tuple[int, int], np.ndarray] = {}
         if not self.path.is_file():
             raise MissionFileError(f"intents: W84 heights need the EGM2008 geoid grid: {str(self.path)!r} does not exist")
         try:
@@ -93,25 +94,28 @@ class Geoid:
         c0 = np.clip(np.floor(column).astype(int), 0, _COLUMNS - 2)
         dr, dc = row - r0, column - c0
         out = np.empty(row.shape)
-        # The posts around the positions, read one degree-square tile at a time (a city's fleet is one or
-        # two tiles; a fleet astride the 0° meridian reads both sides, not the whole globe between).
         tiles: dict[tuple[int, int], list[int]] = {}
         for k, key in enumerate(zip((r0 // POSTS_PER_DEGREE).tolist(), (c0 // POSTS_PER_DEGREE).tolist())):
             tiles.setdefault(key, []).append(k)
-        with self._netcdf.Dataset(self.path, mode="r") as data:
-            grid = data.variables["geoid_h"]
-            for members in tiles.values():
-                at = np.asarray(members)
-                top, left = r0[at].min(), c0[at].min()
-                window = grid[top:r0[at].max() + 2, left:c0[at].max() + 2]
-                if np.ma.is_masked(window):
-                    raise MissionFileError(f"intents: the geoid grid {str(self.path)!r} has no value near "
-                                           f"({lat.ravel()[at[0]]}, {lon.ravel()[at[0]]})")
-                posts = np.ma.getdata(window).astype(float)
-                i, j, a, b = r0[at] - top, c0[at] - left, dr[at], dc[at]
-                out[at] = ((1 - a) * (1 - b) * posts[i, j] + (1 - a) * b * posts[i, j + 1]
-                           + a * (1 - b) * posts[i + 1, j] + a * b * posts[i + 1, j + 1])
+        for key, members in tiles.items():
+            at = np.asarray(members)
+            posts = self._tile(key, lat.ravel()[at[0]], lon.ravel()[at[0]])
+            i, j, a, b = r0[at] - key[0] * POSTS_PER_DEGREE, c0[at] - key[1] * POSTS_PER_DEGREE, dr[at], dc[at]
+            out[at] = ((1 - a) * (1 - b) * posts[i, j] + (1 - a) * b * posts[i, j + 1]
+                       + a * (1 - b) * posts[i + 1, j] + a * b * posts[i + 1, j + 1])
         return out.reshape(lat.shape)
+
+    def _tile(self, key: tuple[int, int], lat: float, lon: float) -> np.ndarray:
+        """The posts of one degree square (and its next row and column), read once: a city's fleet is one or
+        two squares, and an intent's volumes are re-read as they are joined (:mod:`missions.coarsen`)."""
+        if key not in self._tiles:
+            top, left = key[0] * POSTS_PER_DEGREE, key[1] * POSTS_PER_DEGREE
+            with self._netcdf.Dataset(self.path, mode="r") as data:
+                window = data.variables["geoid_h"][top:top + POSTS_PER_DEGREE + 1, left:left + POSTS_PER_DEGREE + 1]
+            if np.ma.is_masked(window):
+                raise MissionFileError(f"intents: the geoid grid {str(self.path)!r} has no value near ({lat}, {lon})")
+            self._tiles[key] = np.ma.getdata(window).astype(float)
+        return self._tiles[key]
 
 
 @lru_cache(maxsize=1)
@@ -187,13 +191,14 @@ class IntentHeights:
         ends = np.cumsum([len(outline) for outline in outlines])
         return [(float(part.min()), float(part.max())) for part in np.split(values, ends[:-1])]
 
-    def bounds(self, leg, home: Hashable, undulation: tuple[float, float], below_m: float,
-               above_m: float, part: tuple[float, float] | None = None) -> tuple[float, float]:
-        """W84 heights (m) of a volume around ``leg`` (or its vertical ``part``, :meth:`amsl`): its floor
-        ``below_m`` lower (but not below the ground, unless the leg is) plus the lowest ``undulation``
-        over the volume's outline, its ceiling ``above_m`` higher plus the highest; rounded outwards to
-        the centimetre."""
-        low, high, ground = self.amsl(leg, home, part)
+    @staticmethod
+    def w84(amsl: tuple[float, float, float], undulation: tuple[float, float], below_m: float,
+            above_m: float) -> tuple[float, float]:
+        """W84 heights (m) of a volume of ``amsl`` heights (:meth:`amsl`: lowest and highest altitude, lowest
+        ground): its floor ``below_m`` lower (but not below the ground, unless the altitude is) plus the
+        lowest ``undulation`` over the volume's outline, its ceiling ``above_m`` higher plus the highest;
+        rounded outwards to the centimetre."""
+        low, high, ground = amsl
         lower = max(min(ground, low), low - below_m) + undulation[0]
         upper = high + above_m + undulation[1]
         return math.floor(lower * 100) / 100, math.ceil(upper * 100) / 100

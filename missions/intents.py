@@ -6,8 +6,10 @@ the plan's α; circles around the node for a vertical leg's parts in altitude, o
 deconflicted plan do not intersect by F3548-21's test (outlines overlapping with positive area,
 altitude ranges and time ranges overlapping: docs/deconfliction.md, "Operational intents"). Times
 are RFC 3339 UTC to the microsecond, starts rounded down and ends up. Every intent says how many
-outline vertices it has (``vertices``); one over F3548-21's ``OiMaxVertices`` (10,000) is refused (about
-13 km of straight street at a 50 m minimum, 5.5-7 km of a real city's: its bends cut shorter pieces).
+outline vertices it has (``vertices``). A flight over F3548-21's ``OiMaxVertices`` (10,000: about 13 km of
+straight street at a 50 m minimum, 5.5-7 km of a real city's, whose bends cut shorter pieces) has its
+adjacent volumes joined wherever the joined volume meets no other drone's (:mod:`missions.coarsen`) until
+it is within the limit; one that cannot be is refused.
 
 F3548 altitudes are WGS84 ellipsoid heights (``W84``, its only reference), so the network's altitudes
 (AMSL, or above each drone's home) become W84 through ``heights``
@@ -25,6 +27,7 @@ import json
 import math
 import os
 from datetime import datetime, timedelta, timezone
+from collections.abc import Collection
 from pathlib import Path
 
 from uas_standards.astm.f3548.v21.api import (
@@ -40,9 +43,10 @@ from uas_standards.astm.f3548.v21.api import (
 from uas_standards.astm.f3548.v21.constants import OiMaxVertices
 
 from missions._files import write_atomically
+from missions.coarsen import IntentVolume, coarsened
 from missions.errors import IntentRefused, MissionFileError
 from missions.heights import IntentHeights
-from missions.slices import VERTICAL_SLACK_M, flight_slices, widening_m
+from missions.slices import VERTICAL_SLACK_M, flight_slices, joined, widening_m
 
 __all__ = ["operational_intents", "write_intents", "rfc3339", "rfc3339_outwards",
            "OiMaxVertices", "GEOID_SPREAD_M"]
@@ -66,15 +70,16 @@ def rfc3339_outwards(start: datetime, seconds: float, *, up: bool) -> str:
     return moment.strftime("%Y-%m-%dT%H:%M:%S.%fZ")
 
 
-def _volume(outline, lower: float, upper: float, start: datetime, begin_s: float, end_s: float) -> Volume4D:
+def _volume4d(volume: IntentVolume, start: datetime) -> Volume4D:
+    outline = volume.slice.outline
     return Volume4D(
         volume=Volume3D(
             outline_polygon=Polygon(vertices=[LatLngPoint(lat=lat, lng=lon) for lat, lon in outline]),
-            altitude_lower=Altitude(value=lower, reference="W84", units="M"),
-            altitude_upper=Altitude(value=upper, reference="W84", units="M"),
+            altitude_lower=Altitude(value=volume.lower, reference="W84", units="M"),
+            altitude_upper=Altitude(value=volume.upper, reference="W84", units="M"),
         ),
-        time_start=Time(value=rfc3339_outwards(start, begin_s, up=False), format="RFC3339"),
-        time_end=Time(value=rfc3339_outwards(start, end_s, up=True), format="RFC3339"),
+        time_start=Time(value=rfc3339_outwards(start, volume.slice.begin_s, up=False), format="RFC3339"),
+        time_end=Time(value=rfc3339_outwards(start, volume.slice.end_s, up=True), format="RFC3339"),
     )
 
 
@@ -84,10 +89,15 @@ def _vertex_count(intent: dict) -> int:
 
 
 def operational_intents(deconfliction, start: datetime, *, heights: IntentHeights | None = None,
-                        refused: dict[str, str] | None = None) -> dict[str, dict]:
-    """Per placed drone id, its intent: ``{"id", "state", "time_start", "time_end", "details", "vertices", ...}``.
+                        refused: dict[str, str] | None = None, drones: Collection[str] | None = None,
+                        max_vertices: int = OiMaxVertices) -> dict[str, dict]:
+    """Per placed drone id (of ``drones``, default all), its intent: ``{"id", "state", "time_start", "time_end",
+    "details", "vertices", ...}``; the other drones' volumes are still what a join must not meet, so that a
+    drone's intent is the same whichever others are made with it.
 
     ``heights`` (:func:`missions.heights.intent_heights` of the plan's network) makes the altitudes W84.
+    An intent of more than ``max_vertices`` (F3548-21's ``OiMaxVertices``; a USS may take fewer) has its
+    volumes joined where no other drone's volume meets them (:mod:`missions.coarsen`).
     ``refused``: a dict that takes, per drone whose own intent cannot be made (:class:`IntentRefused`: the
     last two reasons below), why, leaving it out, so that one drone's intent does not stop the others';
     without it that raises.
@@ -97,7 +107,7 @@ def operational_intents(deconfliction, start: datetime, *, heights: IntentHeight
     MissionFileError : a start time without a zone, no ``heights``, a drone's home or landing node
         without the ground elevation a home-referenced plan needs; :class:`IntentRefused`, a geoid that
         changes by more than :data:`GEOID_SPREAD_M` over one volume, or an intent of more than
-        ``OiMaxVertices`` vertices.
+        ``max_vertices`` vertices even so.
     """
     if start.tzinfo is None:
         raise MissionFileError(f"intents: the start time {start.isoformat()} needs a time zone (UTC)")
@@ -106,17 +116,45 @@ def operational_intents(deconfliction, start: datetime, *, heights: IntentHeight
                                "network's ground elevations and a geoid (missions.heights.intent_heights)")
     settings = deconfliction.settings
     widening = widening_m(settings.separation)
-    ranks = [p.request.priority for p in deconfliction.placed]
-    top = max(ranks, default=0)
     slices = {p.request.id: flight_slices(p, deconfliction) for p in deconfliction.placed}
     ranges = iter(heights.undulation_ranges([s.outline for drone in slices.values() for s in drone]))
+    homes = {p.request.id: p.chosen.legs[0].tail[1] for p in deconfliction.placed}   # what a home altitude is above
+    wanted = set(slices) if drones is None else set(drones)
+    volumes, why = {}, {}
+    for drone, pieces in slices.items():
+        undulations = [next(ranges) for _ in pieces]
+        try:
+            volumes[drone] = [_volume(drone, piece, heights.amsl(piece.leg, homes[drone], piece.altitudes), undulation,
+                                      heights, widening) for piece, undulation in zip(pieces, undulations)]
+        except MissionFileError as exc:              # an unwanted drone without an intent: none to keep out of
+            if drone in wanted and not isinstance(exc, IntentRefused):
+                raise
+            why[drone] = exc
+    radius = settings.separation.horizontal_m / 2
+
+    def join(a: IntentVolume, b: IntentVolume) -> IntentVolume | None:
+        both = joined(a.slice, b.slice, radius)
+        if both is None:
+            return None
+        amsl = (min(a.amsl[0], b.amsl[0]), max(a.amsl[1], b.amsl[1]), min(a.amsl[2], b.amsl[2]))
+        try:
+            return _volume("", both, amsl, heights.undulation_ranges([both.outline])[0], heights, widening)
+        except IntentRefused:                        # the geoid changes too much over the joined outline
+            return None
+
+    volumes = coarsened(volumes, join, max_vertices)
+    ranks = [p.request.priority for p in deconfliction.placed]
+    top = max(ranks, default=0)
     intents = {}
     for placement in deconfliction.placed:
         drone = placement.request.id
-        undulations = [next(ranges) for _ in slices[drone]]
+        if drone not in wanted:
+            continue
         try:
-            intents[drone] = _intent(placement, slices[drone], undulations, start, heights, widening,
-                                     top - placement.request.priority, settings.conflict_possibility)
+            if drone in why:
+                raise why[drone]
+            intents[drone] = _intent(placement, volumes[drone], start, top - placement.request.priority,
+                                     settings.conflict_possibility, heights, max_vertices)
         except IntentRefused as exc:
             if refused is None:
                 raise
@@ -124,28 +162,32 @@ def operational_intents(deconfliction, start: datetime, *, heights: IntentHeight
     return intents
 
 
-def _intent(placement, slices, undulations, start: datetime, heights: IntentHeights, widening: float, priority: int,
-            possibility: float) -> dict:
-    """One placed drone's intent (:func:`operational_intents`), its slices' undulation ranges given."""
+def _volume(drone: str, piece, amsl: tuple[float, float, float], undulation: tuple[float, float],
+            heights: IntentHeights, widening: float) -> IntentVolume:
+    """A slice's volume: its W84 floor and ceiling from its ``amsl`` heights and the ``undulation`` over its outline."""
+    if undulation[1] - undulation[0] > GEOID_SPREAD_M:
+        raise IntentRefused(f"intents: drone {drone!r}: the geoid changes by {undulation[1] - undulation[0]:.3f} m "
+                            f"over one volume, more than the {GEOID_SPREAD_M:g} m its heights allow")
+    lower, upper = heights.w84(amsl, undulation, widening, widening)
+    return IntentVolume(piece, lower, upper, amsl)
+
+
+def _intent(placement, volumes: list[IntentVolume], start: datetime, priority: int, possibility: float,
+            heights: IntentHeights, max_vertices: int) -> dict:
+    """One placed drone's intent (:func:`operational_intents`) of its volumes."""
     drone = placement.request.id
-    home = placement.chosen.legs[0].tail[1]          # the takeoff node: what a home-referenced altitude is above
-    volumes = []
-    for piece, undulation in zip(slices, undulations):
-        if undulation[1] - undulation[0] > GEOID_SPREAD_M:
-            raise IntentRefused(f"intents: drone {drone!r}: the geoid changes by {undulation[1] - undulation[0]:.3f} m "
-                                f"over one volume, more than the {GEOID_SPREAD_M:g} m its heights allow")
-        lower, upper = heights.bounds(piece.leg, home, undulation, widening, widening, piece.altitudes)
-        volumes.append(_volume(piece.outline, lower, upper, start, piece.begin_s, piece.end_s))
-    details = OperationalIntentDetails(volumes=volumes, off_nominal_volumes=[], priority=priority)
+    details = OperationalIntentDetails(volumes=[_volume4d(v, start) for v in volumes], off_nominal_volumes=[],
+                                       priority=priority)
     intent = {
         "id": drone, "state": OperationalIntentState.Accepted.value,
-        "time_start": volumes[0].time_start, "time_end": volumes[-1].time_end,   # takeoff, landing
+        "time_start": details.volumes[0].time_start, "time_end": details.volumes[-1].time_end,   # takeoff, landing
         "conflict_possibility": possibility, "heights": heights.description, "details": details,
     }
     intent["vertices"] = _vertex_count(intent)
-    if intent["vertices"] > OiMaxVertices:
-        raise IntentRefused(f"intents: drone {drone!r}: {intent['vertices']:,} vertices, more than "
-                            f"F3548-21's {OiMaxVertices:,} per operational intent")
+    if intent["vertices"] > max_vertices:
+        limit = f"F3548-21's {max_vertices:,}" if max_vertices == OiMaxVertices else f"the {max_vertices:,}"
+        raise IntentRefused(f"intents: drone {drone!r}: {intent['vertices']:,} vertices with its volumes joined "
+                            f"wherever no other drone's meets them, more than {limit} per operational intent")
     return intent
 
 

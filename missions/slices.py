@@ -43,7 +43,7 @@ from planner.airspace.geo import LocalProjection
 from planner.deconflict.airspace import COLUMN_BANDS, Separation, is_vertical
 from planner.deconflict.proximity import FOLDED_PIECE, REACH, piece_m
 
-__all__ = ["Slice", "flight_slices", "widening_m", "QUADRANT_SEGMENTS", "OUTLINE_REACH", "VERTICAL_SLACK_M"]
+__all__ = ["Slice", "flight_slices", "joined", "widening_m", "QUADRANT_SEGMENTS", "OUTLINE_REACH", "VERTICAL_SLACK_M"]
 
 #: Polygon sides per quarter circle of an outline: 16 around a circle, reaching 1/cos(11.25°) = 1.0196
 #: times its radius, within the deconfliction's reach (:data:`planner.deconflict.proximity.REACH`).
@@ -53,19 +53,26 @@ OUTLINE_REACH = 1.0 / math.cos(math.pi / (4 * QUADRANT_SEGMENTS))
 #: What the altitude bounds give up of half the vertical minimum (m): room for the bounds' rounding to
 #: the centimetre and for the geoid's change over two overlapping outlines (:mod:`missions.intents`).
 VERTICAL_SLACK_M = 0.1
+#: How close (degrees) one track's end and the next's start are to be one point (0.1 mm): a node of the route.
+_SAME_POINT_DEG = 1e-9
+#: How far a joined track may be straightened (m): the points of a street's straight runs are one side each.
+_STRAIGHT_M = 1e-3
 
 
 @dataclass(frozen=True, slots=True)
 class Slice:
     """One volume of a flight: the leg it belongs to, its outline's ``(lat, lon)`` vertices (not closed),
-    when the drone may be in it (s of the plan, earliest to latest), and for a part of a vertical leg
-    the part's altitudes ``(from, to)`` in the leg's direction (None: the whole leg)."""
+    when the drone may be in it (s of the plan, earliest to latest), for a part of a vertical leg
+    the part's altitudes ``(from, to)`` in the leg's direction (None: the whole leg), and for a piece
+    of a horizontal leg or a hover the ``(lat, lon)`` track its outline is drawn around (None: a
+    vertical leg's)."""
 
     leg: object
     outline: tuple[tuple[float, float], ...]
     begin_s: float
     end_s: float
     altitudes: tuple[float, float] | None = None
+    track: tuple[tuple[float, float], ...] | None = None
 
     @property
     def floor_m(self) -> float:
@@ -97,8 +104,30 @@ def flight_slices(placement, deconfliction) -> list[Slice]:
         else:
             out += _leg_slices(leg, entry, exit_, radius, reach)
         if hover:
-            out.append(Slice(leg, _disc(leg.track[-1], radius), float(exit_[0]), float(t0 + fp.entry[k + 1][1])))
+            node = tuple(leg.track[-1])
+            out.append(Slice(leg, _disc(node, radius), float(exit_[0]), float(t0 + fp.entry[k + 1][1]), track=(node,)))
     return out
+
+
+def joined(first: Slice, second: Slice, radius: float) -> Slice | None:
+    """One slice for two adjacent ones of a flight, ``first`` before ``second``: two parts of one vertical
+    leg next to each other in altitude (the node's circle over both parts' altitudes), or two tracks
+    (pieces of horizontal legs, hovers) at the same floor and ceiling where the first ends and the
+    second begins (their joined track, straightened within a millimetre, buffered by ``radius``, half the
+    horizontal minimum, and that millimetre); from the
+    earlier's earliest time to the later's latest. None for any other two."""
+    begin, end = min(first.begin_s, second.begin_s), max(first.end_s, second.end_s)
+    if first.altitudes is not None and second.altitudes is not None:
+        if first.leg is second.leg and first.altitudes[1] == second.altitudes[0]:
+            return Slice(first.leg, first.outline, begin, end, (first.altitudes[0], second.altitudes[1]))
+        return None
+    if (first.track is None or second.track is None or (first.floor_m, first.ceiling_m) != (second.floor_m, second.ceiling_m)
+            or math.dist(first.track[-1], second.track[0]) > _SAME_POINT_DEG):
+        return None
+    track = first.track + second.track[1:]
+    projection = LocalProjection(*track[0])
+    shape = LineString(projection.to_xy(track)).simplify(_STRAIGHT_M) if len(track) > 1 else Point(0.0, 0.0)
+    return Slice(first.leg, _outline(projection, shape, radius + _STRAIGHT_M), begin, end, track=track)
 
 
 def _leg_slices(leg, entry, exit_, radius: float, reach: float) -> list[Slice]:
@@ -112,8 +141,9 @@ def _leg_slices(leg, entry, exit_, radius: float, reach: float) -> list[Slice]:
     early = (1 - fractions) * entry[0] + fractions * exit_[0]
     late = (1 - fractions) * entry[1] + fractions * exit_[1]
     along = fractions * line.length
-    return [Slice(leg, _outline(projection, substring(line, a, b), radius), float(early[j]), float(late[j + 1]))
-            for j, (a, b) in enumerate(zip(along, along[1:]))]
+    parts = [substring(line, a, b) for a, b in zip(along, along[1:])]
+    return [Slice(leg, _outline(projection, part, radius), float(early[j]), float(late[j + 1]),
+                  track=_latlon(projection, part.coords)) for j, part in enumerate(parts)]
 
 
 def _column_slices(leg, entry, exit_, radius: float, band_m: float, bounds: list[float]) -> list[Slice]:
@@ -148,7 +178,11 @@ def _cuts(length: float, reach: float, longest: float) -> np.ndarray:
 def _outline(projection: LocalProjection, shape, radius: float) -> tuple[tuple[float, float], ...]:
     """The ``(lat, lon)`` vertices of a polygon around ``shape`` (local metres) buffered by ``radius``."""
     polygon = shape.buffer(radius * OUTLINE_REACH, quad_segs=QUADRANT_SEGMENTS)
-    return tuple((float(lat), float(lon)) for lat, lon in projection.to_latlon(polygon.exterior.coords[:-1]))
+    return _latlon(projection, polygon.exterior.coords[:-1])
+
+
+def _latlon(projection: LocalProjection, points) -> tuple[tuple[float, float], ...]:
+    return tuple((float(lat), float(lon)) for lat, lon in projection.to_latlon(points))
 
 
 def _disc(position: tuple[float, float], radius: float) -> tuple[tuple[float, float], ...]:

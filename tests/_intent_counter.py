@@ -74,8 +74,10 @@ def intersecting(a: Box, b: Box) -> bool:
 
 def intersecting_pairs(boxes: list[Box]) -> set[tuple[tuple[str, int], tuple[str, int]]]:
     """The intersecting pairs of volumes of different drones, as ``((owner, index), (owner, index))``."""
+    found: set[tuple[tuple[str, int], tuple[str, int]]] = set()
+    if not boxes:
+        return found
     tree = STRtree([box.outline for box in boxes])
-    found = set()
     for i, j in zip(*tree.query([box.outline for box in boxes], predicate="intersects")):
         a, b = boxes[i], boxes[j]
         if i < j and a.owner != b.owner and intersecting(a, b):

@@ -8,6 +8,7 @@ import pytest
 
 from _conflict_counter import count_conflicts
 from _deconflict_fixtures import counter_flights, grid_data
+from _intent_counter import intent_boxes, intersecting_pairs, vertex_counts
 from planner.deconflict.scenario import parse_deconfliction
 from planner.errors import ScenarioError
 from planner.scenario import load_scenario as load_airspace
@@ -77,18 +78,21 @@ def test_exports_need_a_start_time_and_write_intents_and_bluesky(tmp_path, capsy
     assert sorted(p.name for p in (tmp_path / "p").iterdir() if not p.name.startswith(".")) == ["a.plan", "b.plan"]
 
 
-def test_an_intent_over_f3548s_vertex_limit_is_one_drones_failure_the_others_are_written(tmp_path, capsys):
-    """At a 10 m minimum a street is cut every 4.9 m: a 3.7 km flight's intent is over 10,000 vertices. The
-    export says so for that drone, writes the other's, and exits 1."""
+def test_an_intent_over_f3548s_vertex_limit_is_written_with_its_volumes_joined(tmp_path, capsys):
+    """At a 10 m minimum a street is cut every 4.9 m: a 3.7 km flight's slices are over 10,000 vertices (on
+    the old export it was refused: exit 1). Its volumes are joined within the limit, meeting no other
+    drone's (tests/_intent_counter.py), and the table says the largest intent's count."""
     drones = [{"id": "long", "system_id": 1, "origin": "0-0", "destination": "0-9"},
               {"id": "short", "system_id": 2, "origin": "0-9", "destination": "0-7"}]
     path = _write(tmp_path, _grid(1, 10, drones=drones, deconfliction={
         "start_time": "2026-12-16T17:00:00Z", "separation": {"horizontal_m": 10, "vertical_m": 25}}))
-    assert main(["export", path, "--format", "intents", "--deconflict", "--out", str(tmp_path / "i")]) == 1
-    err = capsys.readouterr().err
-    assert "zsp export: intents: drone 'long': " in err and "vertices, more than F3548-21's 10,000 per operational " \
-        "intent; its intent is not written" in err
-    assert [p.name for p in (tmp_path / "i").iterdir()] == ["short.intent.json"]
+    capsys.readouterr()
+    assert main(["export", path, "--format", "intents", "--deconflict", "--out", str(tmp_path / "i")]) == 0
+    intents = {p.name.removesuffix(".intent.json"): json.loads(p.read_text()) for p in (tmp_path / "i").iterdir()}
+    counts = vertex_counts(intents)
+    assert set(intents) == {"long", "short"} and 9_000 < counts["long"] <= 10_000
+    assert intersecting_pairs(intent_boxes(intents)) == set()
+    assert f"{counts['long']:,} of 10,000" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize("section, drone, message", [

@@ -13,7 +13,7 @@ from shapely.ops import unary_union
 from uas_standards.astm.f3548.v21.api import OperationalIntentDetails
 
 from _deconflict_fixtures import grid_scenario, request
-from missions.errors import IntentRefused, MissionFileError
+from missions.errors import MissionFileError
 from missions.heights import IntentHeights, egm2008
 from missions.intents import operational_intents, rfc3339_outwards, write_intents
 from missions.slices import flight_slices
@@ -158,22 +158,3 @@ def test_the_timed_geojson_shows_the_hover_at_its_node(hovering):
     for before, after in zip(features, features[1:]):                    # one timeline, hover included
         assert before["properties"]["coordTimes"][-1] == after["properties"]["coordTimes"][0]
     assert len(features) == len(b.chosen.legs) + 1
-
-
-def test_a_drone_whose_intent_is_over_f3548s_vertex_limit_is_refused_alone():
-    """A 14 km straight street is cut into about 570 pieces of 18 vertices: over F3548-21's 10,000. That
-    drone's intent is refused, with its count; the short flight's is made. Without ``refused`` it raises."""
-    network = grid_scenario(rows=1, cols=70).network
-    requests = [request(network, "long", "0-0", "0-69", 0, k=1, window=3600.0),
-                request(network, "short", "0-0", "0-2", 0, k=1, window=3600.0)]
-    plan = deconflict(requests, network.layers, DeconflictSettings(Separation(50.0, 30.0), 0.1))
-    assert {p.request.id for p in plan.placed} == {"long", "short"}
-    flat = IntentHeights("home", {gid: 1880.0 for _, gid in network.graph}, egm2008())
-    refused: dict[str, str] = {}
-    intents = operational_intents(plan, START, heights=flat, refused=refused)
-    assert list(intents) == ["short"] and intents["short"]["vertices"] <= 10_000
-    [(drone, why)] = refused.items()
-    count = int(why.split(": ")[2].split(" ")[0].replace(",", ""))
-    assert drone == "long" and count > 10_000 and why.endswith("more than F3548-21's 10,000 per operational intent")
-    with pytest.raises(IntentRefused, match="'long': .* vertices, more than F3548-21's 10,000"):
-        operational_intents(plan, START, heights=flat)

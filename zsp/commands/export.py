@@ -61,6 +61,7 @@ def _export_plan(scenario, chosen: set[str], args: argparse.Namespace) -> int:
     result, airspace = deconflict_scenario(scenario)
     if not args.deconflict:
         result = independent(result, airspace)
+    whole = result                                         # every drone's volumes, which an intent's joins keep out of
     result = replace(result, placements=tuple(p for p in result.placements if p.request.id in chosen))
     args.out.mkdir(parents=True, exist_ok=True)
     for placement in result.placements:
@@ -70,7 +71,7 @@ def _export_plan(scenario, chosen: set[str], args: argparse.Namespace) -> int:
     vertices = None
     if args.format == "intents":
         refused: dict[str, str] = {}
-        intents = operational_intents(result, start, heights=heights, refused=refused)
+        intents = operational_intents(whole, start, heights=heights, refused=refused, drones=chosen)
         for why in refused.values():
             print(f"zsp export: {why}; its intent is not written", file=sys.stderr)
         failed += len(refused)
