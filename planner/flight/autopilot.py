@@ -130,6 +130,7 @@ from typing import ClassVar
 import numpy as np
 
 from planner.errors import FlightModelError
+from planner.flight._scurve_kernels import CONST, DEC, INC, accel_states, corner_start, segment_state
 from planner.flight.parameters import ParameterSet
 
 __all__ = ["NavParameters", "DEFAULTS", "SITL_DEFAULTS", "SCurve", "calculate_path", "kinematic_limit", "leg_scurve",
@@ -150,8 +151,6 @@ _INPUT_TC_MIN = 0.1
 #: takeoff.cpp: the liftoff throttle cap, and the fraction of the climb speed that completes it.
 _TAKEOFF_THROTTLE_MAX = 0.9
 _TAKEOFF_VEL_FRACTION = 0.1
-#: corner_overlap scans this many main loop steps at once (the first that passes ends the scan).
-_SCAN_CHUNK = 256
 #: relative tolerance of comparisons that stand for the firmware's float equality tests.
 _EPS = 1e-9
 
@@ -395,7 +394,7 @@ class SCurve:
     """
 
     __slots__ = ("length", "vel_max", "accel_max", "jm", "tj", "t2", "t4", "t6", "accel_time", "cruise_time",
-                 "duration", "peak_speed", "accel_distance", "_starts", "_segments")
+                 "duration", "peak_speed", "accel_distance", "_kinds", "_spans", "_jerks", "_starts")
 
     def __init__(self, length: float, vel_max: float, accel_max: float, jerk: float, snap: float) -> None:
         self.length, self.vel_max, self.accel_max = float(length), float(vel_max), float(accel_max)
@@ -403,19 +402,21 @@ class SCurve:
             self.jm = self.tj = self.t2 = self.t4 = self.t6 = 0.0
             self.accel_time = self.cruise_time = self.duration = self.peak_speed = self.accel_distance = 0.0
             self.vel_max = 0.0 if self.length <= 0 else self.vel_max
-            self._segments, self._starts = (), ((0.0, 0.0, 0.0, 0.0),)
+            self._kinds, self._spans, self._jerks = np.zeros(0, np.int64), np.zeros(0), np.zeros(0)
+            self._starts = np.zeros((1, 4))
             return
         jm, tj, t2, t4, t6 = calculate_path(snap, jerk, 0.0, accel_max, vel_max, 0.5 * self.length)
         if jm <= 0:
             raise FlightModelError(f"S-curve of a {length:g} m leg has no solution (speed {vel_max:g}, "
                                    f"acceleration {accel_max:g}, jerk {jerk:g}, snap {snap:g})")
         self.jm, self.tj, self.t2, self.t4, self.t6 = jm, tj, t2, t4, t6
-        self._segments = (("inc", tj, jm), ("const", t2, jm), ("dec", tj, jm), ("const", t4, 0.0),
-                          ("inc", tj, -jm), ("const", t6, -jm), ("dec", tj, -jm))
+        self._kinds = np.array([INC, CONST, DEC, CONST, INC, CONST, DEC])
+        self._spans = np.array([tj, t2, tj, t4, tj, t6, tj])
+        self._jerks = np.array([jm, jm, jm, 0.0, -jm, -jm, -jm])
         starts = [(0.0, 0.0, 0.0, 0.0)]                         # (time, accel, speed, distance)
-        for kind, span, j in self._segments:
+        for kind, span, j in zip(self._kinds.tolist(), self._spans.tolist(), self._jerks.tolist()):
             starts.append(_segment_end(starts[-1], kind, span, j))
-        self._starts = tuple(starts)
+        self._starts = np.array(starts)
         self.accel_time, _, self.peak_speed, self.accel_distance = starts[-1]
         # SCurve::add_segments: the constant-speed segment fills what the two phases leave
         self.cruise_time = max(0.0, (self.length - 2.0 * self.accel_distance) / self.peak_speed)
@@ -424,24 +425,12 @@ class SCurve:
     def accel_state(self, s: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Distance, speed and acceleration ``s`` seconds into the leg (clipped to the acceleration
         phase's end, after which it cruises)."""
-        s = np.atleast_1d(np.asarray(s, dtype=float))
-        dist, speed, acc = np.zeros_like(s), np.zeros_like(s), np.zeros_like(s)
-        if not self._segments:
-            return dist, speed, acc
-        ends = np.array([start[0] for start in self._starts[1:]])
-        index = np.minimum(np.searchsorted(ends, s, side="left"), len(self._segments) - 1)
-        for k, (kind, span, j) in enumerate(self._segments):
-            mask = (index == k) & (s <= self.accel_time)
-            if not mask.any():
-                continue
-            t0, a0, v0, p0 = self._starts[k]
-            x = s[mask] - t0
-            dist[mask], speed[mask], acc[mask] = _segment_state(kind, span, j, a0, v0, p0, x)
-        after = s > self.accel_time
-        if after.any():
-            dist[after] = self.accel_distance + self.peak_speed * (s[after] - self.accel_time)
-            speed[after] = self.peak_speed
-        return dist, speed, acc
+        return accel_states(np.atleast_1d(np.asarray(s, dtype=float)), *self.arrays)
+
+    @property
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Its segments as :mod:`planner.flight._scurve_kernels` takes them: kinds, spans, jerks, starts."""
+        return self._kinds, self._spans, self._jerks, self._starts
 
     def along(self, s: float) -> tuple[float, float]:
         """Distance along the leg and speed ``s`` seconds after its start, anywhere on the leg: the
@@ -456,35 +445,14 @@ class SCurve:
         return (self.length - float(dist[0]) if mirrored else float(dist[0])), float(speed[0])
 
 
-def _segment_end(start: tuple[float, float, float, float], kind: str, span: float, j: float
+def _segment_end(start: tuple[float, float, float, float], kind: int, span: float, j: float
                  ) -> tuple[float, float, float, float]:
     """The state at the end of one segment: ``SCurve::add_segment_const_jerk`` / ``_incr_jerk`` / ``_decr_jerk``."""
     t, a, v, p = start
     if span <= 0:
         return start
-    d, vv, aa = _segment_state(kind, span, j, a, v, p, np.array([span]))
-    return t + span, float(aa[0]), float(vv[0]), float(d[0])
-
-
-def _segment_state(kind: str, span: float, j: float, a0: float, v0: float, p0: float, x: np.ndarray):
-    """Distance, speed, acceleration ``x`` into a segment (``SCurve::calc_javp_for_segment_*``)."""
-    if kind == "const":
-        return (p0 + v0 * x + 0.5 * a0 * x * x + j * x ** 3 / 6.0, v0 + a0 * x + 0.5 * j * x * x, a0 + j * x)
-    alpha, beta = 0.5 * j, math.pi / span
-    if kind == "inc":
-        acc = a0 + alpha * x - (alpha / beta) * np.sin(beta * x)
-        vel = v0 + a0 * x + 0.5 * alpha * x * x + (alpha / beta ** 2) * np.cos(beta * x) - alpha / beta ** 2
-        pos = (p0 + v0 * x + 0.5 * a0 * x * x - (alpha / beta ** 2) * x + alpha * x ** 3 / 6.0
-               + (alpha / beta ** 3) * np.sin(beta * x))
-        return pos, vel, acc
-    at, vt = alpha * span, alpha * (0.5 * span * span - 2.0 / beta ** 2)
-    pt = alpha * (-span / beta ** 2 + span ** 3 / 6.0)
-    y = x + span
-    acc = (a0 - at) + alpha * y - (alpha / beta) * np.sin(beta * y)
-    vel = (v0 - vt) + (a0 - at) * x + 0.5 * alpha * y * y + (alpha / beta ** 2) * np.cos(beta * y) - alpha / beta ** 2
-    pos = ((p0 - pt) + (v0 - vt) * x + 0.5 * (a0 - at) * x * x - (alpha / beta ** 2) * y + alpha * y ** 3 / 6.0
-           + (alpha / beta ** 3) * np.sin(beta * y))
-    return pos, vel, acc
+    d, vv, aa = segment_state(kind, span, j, a, v, p, span)
+    return t + span, float(aa), float(vv), float(d)
 
 
 def leg_scurve(delta: Sequence[float], speed_xy: float, params: NavParameters) -> SCurve:
@@ -506,46 +474,11 @@ def corner_overlap(this: SCurve, this_dir: Sequence[float], nxt: SCurve, next_di
     """
     if this.duration <= 0 or nxt.duration <= 0:
         return 0.0
-    top = min(this.accel_time, nxt.accel_time)
-    u = _unit(this_dir)
-    w = _unit(next_dir)
-    speed_min = min(this.vel_max, nxt.vel_max)
     below = 1.0 - _EPS                       # strict: a value exactly on its limit fails
-
-    def passes(r: np.ndarray) -> np.ndarray:
-        s = 0.5 * r
-        d1, v1, a1 = this.accel_state(s)        # mirrored: distance to go, speed, deceleration
-        d2, v2, a2 = nxt.accel_state(s)
-        pos = -d1[:, None] * u + d2[:, None] * w
-        vel = v1[:, None] * u + v2[:, None] * w
-        acc = -a1[:, None] * u + a2[:, None] * w
-        return ((np.linalg.norm(pos, axis=1) < params.radius * below)
-                & (np.linalg.norm(vel, axis=1) < speed_min * below)
-                & (np.hypot(acc[:, 0], acc[:, 1]) < params.accel_corner * below)
-                & (np.abs(acc[:, 2]) < params.accel_z * below))
-
-    step = params.dt
-    grid = top - step * np.arange(int(math.ceil(top / step)) + 1)
-    grid = np.clip(grid, 0.0, None)
-    first = None
-    for begin in range(0, len(grid), _SCAN_CHUNK):            # the firmware's order: from the top, a step at a time
-        ok = passes(grid[begin:begin + _SCAN_CHUNK])
-        if ok.any():
-            first = begin + int(np.argmax(ok))
-            break
-    if first is None:
-        return 0.0
-    if first == 0:
-        return top
-    lo, hi = float(grid[first]), float(grid[first - 1])      # passes at lo, fails at hi
-    for _ in range(4):                                       # 64 points a round: to 1e-10 of a step
-        fine = np.linspace(hi, lo, 65)
-        ok = passes(fine)
-        first = int(np.argmax(ok))                           # fine[-1] (lo) passes
-        lo, hi = float(fine[first]), float(fine[max(first - 1, 0)])
-        if first == 0:
-            break
-    return lo
+    limits = np.array([params.radius * below, min(this.vel_max, nxt.vel_max) * below, params.accel_corner * below,
+                       params.accel_z * below])
+    return corner_start(min(this.accel_time, nxt.accel_time), params.dt, this.arrays, nxt.arrays, _unit(this_dir),
+                        _unit(next_dir), limits)
 
 
 def _unit(v: Sequence[float]) -> np.ndarray:
