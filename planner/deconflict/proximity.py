@@ -142,8 +142,8 @@ class Proximity:
         self.reach_m = float(reach_m)
         self._level = level
         self._near: dict[Element, list[tuple[tuple[Element, Element], int, tuple[float, float]]]] = {}
-        self._folded = {("arc", *arc) for arc, track in ground.tracks.items()
-                        if piece_m(track, self.reach_m) < FOLDED_PIECE * self.reach_m}
+        self._folded = {("arc", *arc) for arc, track in ground.tracks.items()          # a straight one never is
+                        if len(track) > 2 and piece_m(track, self.reach_m) < FOLDED_PIECE * self.reach_m}
         elements = [("arc", *arc) for arc in ground.tracks] + [("node", gid) for gid in ground.nodes]
         if not elements:
             return
@@ -189,17 +189,24 @@ class Proximity:
     def _pairs(self, elements: list, ground: GroundPlan, segments: _Segments) -> np.ndarray:
         """The pairs of segments ``(i, j)`` of two elements that may pair, closer than the reach, that no
         shared node's zone holds both of."""
-        tree = STRtree(segments.shapes)
-        i, j = tree.query(segments.shapes, predicate="dwithin", distance=self.reach_m - TOLERANCE_M)
-        e, f = segments.element[i], segments.element[j]
-        keep = e < f
-        i, j, e, f = i[keep], j[keep], e[keep], f[keep]
+        # one level at a time (arcs on two levels never pair), each with every node; two nodes once, on the first
+        levels = np.array([-1 if e[0] == "node" else self.level(e) for e in elements])[segments.element]
+        found = []
+        for k, level in enumerate(np.unique(levels[levels >= 0]).tolist() or [-1]):
+            mine = np.flatnonzero((levels == level) | (levels < 0))
+            a, b = STRtree(segments.shapes[mine]).query(segments.shapes[mine], predicate="dwithin",
+                                                         distance=self.reach_m - TOLERANCE_M)
+            i, j = mine[a], mine[b]
+            keep = (segments.element[i] < segments.element[j]) & ((k == 0) | (levels[i] >= 0) | (levels[j] >= 0))
+            found.append(np.column_stack([i[keep], j[keep]]))
+        i, j = np.concatenate(found).T
         anchors_i, anchors_j = segments.anchors[i], segments.anchors[j]
         shared = ((anchors_i[:, :, None] == anchors_j[:, None, :]) & (anchors_i[:, :, None] >= 0)).any(axis=(1, 2))
+        i, j = i[~shared], j[~shared]
+        e, f = segments.element[i], segments.element[j]
         pairable = np.fromiter((self._paired(elements[a], elements[b], ground) for a, b in zip(e.tolist(), f.tolist())),
                                dtype=bool, count=len(e))
-        keep = ~shared & pairable
-        return np.column_stack([i[keep], j[keep]])
+        return np.column_stack([i[pairable], j[pairable]])
 
     def _paired(self, e: Element, f: Element, ground: GroundPlan) -> bool:
         """Whether two elements may be a pair: anything with a node; two arcs on one level, unless the
