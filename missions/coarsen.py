@@ -6,7 +6,7 @@ a flight's adjacent volumes are joined (:func:`missions.slices.joined`: a longer
 taller part of a climb, over both times) one pair at a time, the pair whose joined volume lasts the
 shortest first, and a join is kept only where the joined volume meets no volume of another flight of
 the plan, until the intent is within the limit. *Meeting* is F3548-21's test of intersecting volumes
-with margins (:func:`meets`): so the intents of a plan whose slices do not intersect still do not,
+with margins (``meets``): so the intents of a plan whose slices do not intersect still do not,
 whatever the joins, by construction; only the joined flight's own airspace grows, where no one else
 is. Flights within the limit keep their slices.
 """
@@ -14,16 +14,19 @@ is. Flights within the limit keep their slices.
 from __future__ import annotations
 
 import heapq
+import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from functools import cached_property
 
+import numpy as np
+import shapely
 from shapely import STRtree
 from shapely.geometry import Polygon
 
 from missions.slices import Slice
 
-__all__ = ["IntentVolume", "meets", "coarsened", "vertex_count", "MARGIN_DEG", "MARGIN_M", "MARGIN_S"]
+__all__ = ["IntentVolume", "coarsened", "vertex_count"]
 
 #: What :func:`meets` adds to F3548-21's test: outlines closer than this (degrees; 0.11 m of latitude),
 #: W84 altitude ranges closer than ``MARGIN_M`` (the bounds are centimetres) and time ranges closer
@@ -50,24 +53,33 @@ class IntentVolume:
 
     @property
     def vertices(self) -> int:
+        """Its outline's vertices."""
         return len(self.slice.outline)
+
+    @cached_property
+    def box(self) -> tuple[float, float, float, float]:
+        """Its outline's bounds: west, south, east, north (degrees)."""
+        lat, lon = np.asarray(self.slice.outline).T
+        return float(lon.min()), float(lat.min()), float(lon.max()), float(lat.max())
 
 
 def meets(a: IntentVolume, b: IntentVolume) -> bool:
     """Whether two volumes' altitude and time ranges overlap or touch (within the margins); their outlines'
-    closeness is the caller's (the index's ``dwithin`` query)."""
+    closeness is the caller's."""
     return (a.lower < b.upper + MARGIN_M and b.lower < a.upper + MARGIN_M
             and a.slice.begin_s < b.slice.end_s + MARGIN_S and b.slice.begin_s < a.slice.end_s + MARGIN_S)
 
 
 def vertex_count(volumes: Sequence[IntentVolume]) -> int:
+    """The vertices of all the volumes' outlines: what F3548-21 limits to ``OiMaxVertices`` per intent."""
     return sum(v.vertices for v in volumes)
 
 
 def coarsened(flights: Mapping[str, list[IntentVolume]], join: Callable[[IntentVolume, IntentVolume], IntentVolume | None],
               limit: int) -> dict[str, list[IntentVolume]]:
     """``flights`` (per drone, its volumes in flight order) with every flight of more than ``limit`` vertices
-    joined (module docstring) until it has at most ``limit``, or no join is left that meets no one.
+    joined (module docstring), one after the other in their order, until it has at most ``limit``, or no
+    join is left that meets no one.
 
     ``join`` makes one volume of two adjacent ones, or None where they cannot be one.
     """
@@ -75,32 +87,60 @@ def coarsened(flights: Mapping[str, list[IntentVolume]], join: Callable[[IntentV
     over = [drone for drone, volumes in flights.items() if vertex_count(volumes) > limit]
     if not over:
         return out
-    fixed = _Index([v for drone, volumes in flights.items() if drone not in over for v in volumes])
+    others = _Others(flights, over)
     for drone in over:
-        changing = _Index([v for other in over if other != drone for v in out[other]])
-
-        def clear(candidate: IntentVolume) -> bool:
-            return not (fixed.meets(candidate) or changing.meets(candidate))
-
-        out[drone] = _joined_until(out[drone], join, limit, clear)
+        out[drone] = _joined_until(out[drone], join, limit, lambda v, drone=drone: not others.meet(v, drone))
+        parts = {id(v) for v in flights[drone]}
+        others.add(drone, [v for v in out[drone] if id(v) not in parts])
     return out
 
 
-class _Index:
-    """Volumes of other flights, by their outlines."""
+class _Others:
+    """What a join must not meet: every volume of the flights as they are, by outline.
 
-    def __init__(self, volumes: list[IntentVolume]) -> None:
-        self.volumes = volumes
-        self.tree = STRtree([v.polygon for v in volumes]) if volumes else None
+    The volumes as the flights have them are in a tree of their outlines' boxes (of those that may be
+    met in time: a flight over the limit flies then); a flight's joined volumes, once it is done, are
+    added to a grid of :data:`_CELL_DEG` cells. The parts they were joined of stay in the tree: each is
+    (nearly) inside its joined volume, so keeping it out of the way can only refuse a join more.
+    """
 
-    def meets(self, candidate: IntentVolume) -> bool:
-        """Whether a volume here meets ``candidate``: outlines within :data:`MARGIN_DEG`, then :func:`meets`."""
-        return self.tree is not None and any(
-            meets(candidate, self.volumes[k])
-            for k in self.tree.query(candidate.polygon, predicate="dwithin", distance=MARGIN_DEG))
+    def __init__(self, flights: Mapping[str, list[IntentVolume]], over: Sequence[str]) -> None:
+        begin = min(v.slice.begin_s for drone in over for v in flights[drone])
+        end = max(v.slice.end_s for drone in over for v in flights[drone])
+        self.volumes = [(drone, v) for drone, volumes in flights.items() for v in volumes
+                        if v.slice.begin_s < end + MARGIN_S and begin < v.slice.end_s + MARGIN_S]
+        self.tree = STRtree(shapely.box(*np.array([v.box for _, v in self.volumes]).reshape(-1, 4).T))
+        self.cells: dict[tuple[int, int], list[tuple[str, IntentVolume]]] = {}
+
+    def meet(self, candidate: IntentVolume, drone: str) -> bool:
+        """Whether a volume of another drone than ``drone`` meets ``candidate``: outlines within
+        :data:`MARGIN_DEG`, then :func:`meets`."""
+        x0, y0, x1, y1 = candidate.box
+        probe = shapely.box(x0 - MARGIN_DEG, y0 - MARGIN_DEG, x1 + MARGIN_DEG, y1 + MARGIN_DEG)
+        near = [self.volumes[k] for k in self.tree.query(probe).tolist()]
+        near += [entry for cell in _cells(candidate.box) for entry in self.cells.get(cell, ())]
+        return any(owner != drone and meets(candidate, v) and candidate.polygon.dwithin(v.polygon, MARGIN_DEG)
+                   for owner, v in near)
+
+    def add(self, drone: str, volumes: list[IntentVolume]) -> None:
+        """A finished flight's joined volumes."""
+        for v in volumes:
+            for cell in _cells(v.box):
+                self.cells.setdefault(cell, []).append((drone, v))
 
 
-def _joined_until(volumes: list[IntentVolume], join, limit: int, clear: Callable[[IntentVolume], bool]) -> list[IntentVolume]:
+#: The side of a cell of :class:`_Others`' grid of joined volumes (degrees; 110 m of latitude).
+_CELL_DEG = 1e-3
+
+
+def _cells(box: tuple[float, float, float, float]) -> list[tuple[int, int]]:
+    """The grid cells a box (widened by :data:`MARGIN_DEG`) touches."""
+    x0, y0, x1, y1 = (math.floor((c + d) / _CELL_DEG) for c, d in zip(box, (-MARGIN_DEG, -MARGIN_DEG, MARGIN_DEG, MARGIN_DEG)))
+    return [(x, y) for x in range(x0, x1 + 1) for y in range(y0, y1 + 1)]
+
+
+def _joined_until(volumes: list[IntentVolume], join: Callable[[IntentVolume, IntentVolume], IntentVolume | None],
+                  limit: int, clear: Callable[[IntentVolume], bool]) -> list[IntentVolume]:
     """One flight's volumes joined, the shortest joined volume first, while over ``limit`` vertices."""
     current: list[IntentVolume | None] = list(volumes)
     following = list(range(1, len(volumes) + 1))
@@ -119,7 +159,7 @@ def _joined_until(volumes: list[IntentVolume], join, limit: int, clear: Callable
         offer(i, i + 1)
     while count > limit and queue:
         _, i, j, vi, vj = heapq.heappop(queue)
-        if current[i] is None or current[j] is None or following[i] != j or (version[i], version[j]) != (vi, vj):
+        if current[i] is None or current[j] is None or (version[i], version[j]) != (vi, vj):
             continue                                    # a pair one of whose volumes has been joined since
         a, b = current[i], current[j]
         both = join(a, b)

@@ -192,6 +192,11 @@ class IntentHeights:
         return [(float(part.min()), float(part.max())) for part in np.split(values, ends[:-1])]
 
     @staticmethod
+    def spanning(a: tuple[float, float, float], b: tuple[float, float, float]) -> tuple[float, float, float]:
+        """The :meth:`amsl` heights of a volume joined of two: the lower floor, the higher top, the lower ground."""
+        return min(a[0], b[0]), max(a[1], b[1]), min(a[2], b[2])
+
+    @staticmethod
     def w84(amsl: tuple[float, float, float], undulation: tuple[float, float], below_m: float,
             above_m: float) -> tuple[float, float]:
         """W84 heights (m) of a volume of ``amsl`` heights (:meth:`amsl`: lowest and highest altitude, lowest

@@ -26,8 +26,8 @@ from __future__ import annotations
 import json
 import math
 import os
-from datetime import datetime, timedelta, timezone
 from collections.abc import Collection
+from datetime import datetime, timedelta, timezone
 from pathlib import Path
 
 from uas_standards.astm.f3548.v21.api import (
@@ -43,7 +43,7 @@ from uas_standards.astm.f3548.v21.api import (
 from uas_standards.astm.f3548.v21.constants import OiMaxVertices
 
 from missions._files import write_atomically
-from missions.coarsen import IntentVolume, coarsened
+from missions.coarsen import IntentVolume, coarsened, vertex_count
 from missions.errors import IntentRefused, MissionFileError
 from missions.heights import IntentHeights
 from missions.slices import VERTICAL_SLACK_M, flight_slices, joined, widening_m
@@ -83,11 +83,6 @@ def _volume4d(volume: IntentVolume, start: datetime) -> Volume4D:
     )
 
 
-def _vertex_count(intent: dict) -> int:
-    """The vertices of all of an intent's outlines: what F3548-21 limits to ``OiMaxVertices``."""
-    return sum(len(v.volume.outline_polygon.vertices) for v in intent["details"].volumes)
-
-
 def operational_intents(deconfliction, start: datetime, *, heights: IntentHeights | None = None,
                         refused: dict[str, str] | None = None, drones: Collection[str] | None = None,
                         max_vertices: int = OiMaxVertices) -> dict[str, dict]:
@@ -116,35 +111,15 @@ def operational_intents(deconfliction, start: datetime, *, heights: IntentHeight
                                "network's ground elevations and a geoid (missions.heights.intent_heights)")
     settings = deconfliction.settings
     widening = widening_m(settings.separation)
-    slices = {p.request.id: flight_slices(p, deconfliction) for p in deconfliction.placed}
-    ranges = iter(heights.undulation_ranges([s.outline for drone in slices.values() for s in drone]))
-    homes = {p.request.id: p.chosen.legs[0].tail[1] for p in deconfliction.placed}   # what a home altitude is above
-    wanted = set(slices) if drones is None else set(drones)
-    volumes, why = {}, {}
-    for drone, pieces in slices.items():
-        undulations = [next(ranges) for _ in pieces]
-        try:
-            volumes[drone] = [_volume(drone, piece, heights.amsl(piece.leg, homes[drone], piece.altitudes), undulation,
-                                      heights, widening) for piece, undulation in zip(pieces, undulations)]
-        except MissionFileError as exc:              # an unwanted drone without an intent: none to keep out of
-            if drone in wanted and not isinstance(exc, IntentRefused):
-                raise
-            why[drone] = exc
-    radius = settings.separation.horizontal_m / 2
-
-    def join(a: IntentVolume, b: IntentVolume) -> IntentVolume | None:
-        both = joined(a.slice, b.slice, radius)
-        if both is None:
-            return None
-        amsl = (min(a.amsl[0], b.amsl[0]), max(a.amsl[1], b.amsl[1]), min(a.amsl[2], b.amsl[2]))
-        try:
-            return _volume("", both, amsl, heights.undulation_ranges([both.outline])[0], heights, widening)
-        except IntentRefused:                        # the geoid changes too much over the joined outline
-            return None
-
-    volumes = coarsened(volumes, join, max_vertices)
-    ranks = [p.request.priority for p in deconfliction.placed]
-    top = max(ranks, default=0)
+    wanted = {p.request.id for p in deconfliction.placed} if drones is None else set(drones)
+    volumes, why = _volumes(deconfliction, heights, widening, wanted, wanted)
+    if any(vertex_count(v) > max_vertices for v in volumes.values()):   # a join must keep out of every drone's
+        others, _ = _volumes(deconfliction, heights, widening, wanted,
+                             {p.request.id for p in deconfliction.placed} - wanted)
+        every = {**volumes, **others}
+        volumes = coarsened({p.request.id: every[p.request.id] for p in deconfliction.placed if p.request.id in every},
+                            _joiner(heights, widening, settings.separation.horizontal_m / 2), max_vertices)
+    top = max((p.request.priority for p in deconfliction.placed), default=0)   # ranks among the whole plan
     intents = {}
     for placement in deconfliction.placed:
         drone = placement.request.id
@@ -162,14 +137,53 @@ def operational_intents(deconfliction, start: datetime, *, heights: IntentHeight
     return intents
 
 
-def _volume(drone: str, piece, amsl: tuple[float, float, float], undulation: tuple[float, float],
-            heights: IntentHeights, widening: float) -> IntentVolume:
-    """A slice's volume: its W84 floor and ceiling from its ``amsl`` heights and the ``undulation`` over its outline."""
-    if undulation[1] - undulation[0] > GEOID_SPREAD_M:
-        raise IntentRefused(f"intents: drone {drone!r}: the geoid changes by {undulation[1] - undulation[0]:.3f} m "
-                            f"over one volume, more than the {GEOID_SPREAD_M:g} m its heights allow")
-    lower, upper = heights.w84(amsl, undulation, widening, widening)
-    return IntentVolume(piece, lower, upper, amsl)
+def _volumes(deconfliction, heights: IntentHeights, widening: float, wanted: set[str], among: set[str]
+             ) -> tuple[dict[str, list[IntentVolume]], dict[str, MissionFileError]]:
+    """The volumes of the placed drones ``among`` (their slices', in one geoid read), and why a drone has
+    none; a drone not ``wanted`` that cannot have volumes has no intent either: none to keep out of."""
+    placed = [p for p in deconfliction.placed if p.request.id in among]
+    slices = {p.request.id: flight_slices(p, deconfliction) for p in placed}
+    ranges = iter(heights.undulation_ranges([s.outline for pieces in slices.values() for s in pieces]))
+    volumes, why = {}, {}
+    for placement in placed:
+        drone, home = placement.request.id, placement.chosen.legs[0].tail[1]   # what a home altitude is above
+        undulations = [next(ranges) for _ in slices[drone]]
+        try:
+            volumes[drone] = []
+            for piece, undulation in zip(slices[drone], undulations):
+                if _too_steep(undulation):
+                    raise IntentRefused(f"intents: drone {drone!r}: the geoid changes by "
+                                        f"{undulation[1] - undulation[0]:.3f} m over one volume, more than the "
+                                        f"{GEOID_SPREAD_M:g} m its heights allow")
+                amsl = heights.amsl(piece.leg, home, piece.altitudes)
+                volumes[drone].append(IntentVolume(piece, *heights.w84(amsl, undulation, widening, widening), amsl))
+        except MissionFileError as exc:
+            del volumes[drone]
+            if drone in wanted and not isinstance(exc, IntentRefused):
+                raise
+            why[drone] = exc
+    return volumes, why
+
+
+def _too_steep(undulation: tuple[float, float]) -> bool:
+    """Whether the geoid changes over one outline by more than its heights allow (:data:`GEOID_SPREAD_M`)."""
+    return undulation[1] - undulation[0] > GEOID_SPREAD_M
+
+
+def _joiner(heights: IntentHeights, widening: float, radius: float):
+    """What joins two adjacent volumes of a drone (:func:`missions.slices.joined`), with W84 bounds that hold
+    both parts' and the joined outline's geoid; None where they cannot be one volume."""
+    def join(a: IntentVolume, b: IntentVolume) -> IntentVolume | None:
+        both = joined(a.slice, b.slice, radius)
+        if both is None:
+            return None
+        undulation = heights.undulation_ranges([both.outline])[0]
+        if _too_steep(undulation):
+            return None
+        amsl = IntentHeights.spanning(a.amsl, b.amsl)
+        lower, upper = heights.w84(amsl, undulation, widening, widening)
+        return IntentVolume(both, min(lower, a.lower, b.lower), max(upper, a.upper, b.upper), amsl)
+    return join
 
 
 def _intent(placement, volumes: list[IntentVolume], start: datetime, priority: int, possibility: float,
@@ -183,7 +197,7 @@ def _intent(placement, volumes: list[IntentVolume], start: datetime, priority: i
         "time_start": details.volumes[0].time_start, "time_end": details.volumes[-1].time_end,   # takeoff, landing
         "conflict_possibility": possibility, "heights": heights.description, "details": details,
     }
-    intent["vertices"] = _vertex_count(intent)
+    intent["vertices"] = vertex_count(volumes)
     if intent["vertices"] > max_vertices:
         limit = f"F3548-21's {max_vertices:,}" if max_vertices == OiMaxVertices else f"the {max_vertices:,}"
         raise IntentRefused(f"intents: drone {drone!r}: {intent['vertices']:,} vertices with its volumes joined "

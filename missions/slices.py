@@ -23,8 +23,10 @@ minima at the same time; its rule keeps them apart (docs/deconfliction.md, "Oper
   departure.
 
 Outlines are polygons with :data:`QUADRANT_SEGMENTS` sides per quarter circle drawn around the circles
-(their radius over the cosine of half a side's angle), so each contains what it stands for and reaches
-at most :data:`OUTLINE_REACH` times half the minimum, within the deconfliction's reach. Altitudes
+(their radius over the cosine of half a side's angle), so each reaches at most :data:`OUTLINE_REACH` times
+half the minimum, within the deconfliction's reach, and contains what it stands for, but at a bend of a
+piece's track, whose arc GEOS draws with whole sides, one of up to 33.75°: its middle comes within 0.976
+of the radius (a drone that far off its track there is outside the slice). Altitudes
 (:func:`widening_m`) are each leg's (or vertical part's) floor and ceiling widened by half the vertical minimum less
 :data:`VERTICAL_SLACK_M`, so that slices on two levels (layers at least the vertical minimum apart)
 stay apart when written as heights rounded outwards.
@@ -110,12 +112,17 @@ def flight_slices(placement, deconfliction) -> list[Slice]:
 
 
 def joined(first: Slice, second: Slice, radius: float) -> Slice | None:
-    """One slice for two adjacent ones of a flight, ``first`` before ``second``: two parts of one vertical
-    leg next to each other in altitude (the node's circle over both parts' altitudes), or two tracks
-    (pieces of horizontal legs, hovers) at the same floor and ceiling where the first ends and the
-    second begins (their joined track, straightened within a millimetre, buffered by ``radius``, half the
-    horizontal minimum, and that millimetre); from the
-    earlier's earliest time to the later's latest. None for any other two."""
+    """One slice for two adjacent ones of a flight, ``first`` before ``second``, from the earlier's earliest
+    time to the later's latest; None where the two cannot be one:
+
+    * two parts of one vertical leg next to each other in altitude: the node's circle over both parts;
+    * two tracks (pieces of horizontal legs, hovers) at one floor and ceiling, the first ending where the
+      second begins: their joined track, straightened within :data:`_STRAIGHT_M`, buffered by ``radius``
+      (half the horizontal minimum) and that much more, its bends mitred: a round bend is drawn with
+      whole segments of up to 33.75°, whose chords come to 0.976 of the radius, where the mitre keeps
+      all of it. A joined outline's reach is not bounded as a slice's is: every join is checked against
+      the other drones' volumes (:mod:`missions.coarsen`).
+    """
     begin, end = min(first.begin_s, second.begin_s), max(first.end_s, second.end_s)
     if first.altitudes is not None and second.altitudes is not None:
         if first.leg is second.leg and first.altitudes[1] == second.altitudes[0]:
@@ -124,10 +131,10 @@ def joined(first: Slice, second: Slice, radius: float) -> Slice | None:
     if (first.track is None or second.track is None or (first.floor_m, first.ceiling_m) != (second.floor_m, second.ceiling_m)
             or math.dist(first.track[-1], second.track[0]) > _SAME_POINT_DEG):
         return None
-    track = first.track + second.track[1:]
+    track = first.track + (second.track[1:] if first.track[-1] == second.track[0] else second.track)
     projection = LocalProjection(*track[0])
     shape = LineString(projection.to_xy(track)).simplify(_STRAIGHT_M) if len(track) > 1 else Point(0.0, 0.0)
-    return Slice(first.leg, _outline(projection, shape, radius + _STRAIGHT_M), begin, end, track=track)
+    return Slice(first.leg, _outline(projection, shape, radius + _STRAIGHT_M, mitred=True), begin, end, track=track)
 
 
 def _leg_slices(leg, entry, exit_, radius: float, reach: float) -> list[Slice]:
@@ -175,13 +182,16 @@ def _cuts(length: float, reach: float, longest: float) -> np.ndarray:
     return cuts
 
 
-def _outline(projection: LocalProjection, shape, radius: float) -> tuple[tuple[float, float], ...]:
-    """The ``(lat, lon)`` vertices of a polygon around ``shape`` (local metres) buffered by ``radius``."""
-    polygon = shape.buffer(radius * OUTLINE_REACH, quad_segs=QUADRANT_SEGMENTS)
+def _outline(projection: LocalProjection, shape, radius: float, *, mitred: bool = False) -> tuple[tuple[float, float], ...]:
+    """The ``(lat, lon)`` vertices of a polygon around ``shape`` (local metres) buffered by ``radius``; its bends
+    round (``mitred``: mitred up to :data:`OUTLINE_REACH`)."""
+    joins = {"join_style": "mitre", "mitre_limit": OUTLINE_REACH} if mitred else {}
+    polygon = shape.buffer(radius * OUTLINE_REACH, quad_segs=QUADRANT_SEGMENTS, **joins)
     return _latlon(projection, polygon.exterior.coords[:-1])
 
 
 def _latlon(projection: LocalProjection, points) -> tuple[tuple[float, float], ...]:
+    """Local metres to ``(lat, lon)`` pairs."""
     return tuple((float(lat), float(lon)) for lat, lon in projection.to_latlon(points))
 
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 import networkx as nx
 from hypothesis import strategies as st
 
-from planner.deconflict import Candidate, FlightRequest
+from planner.deconflict import Candidate, DeconflictSettings, FlightRequest, deconflict
 from planner.deconflict.resync import sync_points
 from planner.fuzzy import Triangular
 from planner.airspace.legs import route_legs
@@ -120,6 +120,17 @@ def grid_demands(draw, layer_choices, spacings=(0.002,), max_flights: int = 8):
     alpha = draw(st.sampled_from([0.0, 0.1, 0.6, 1.0]))
     hover = draw(st.sets(st.sampled_from(nodes), max_size=2))
     return rows, cols, layers, spacing, flights, alpha, hover
+
+
+def deconflicted_demand(case, separation, resync=None):
+    """A :func:`grid_demands` case deconflicted at ``separation`` (hovers up to 60 s at its hover nodes;
+    with ``resync``, holding until a time): ``(network, result)``."""
+    rows, cols, layers, spacing, flights, alpha, hover = case
+    network = grid_scenario(rows, cols, layers, spacing_deg=spacing).network
+    requests = [request(network, f"f{i}", o, d, t, window=w, layer=layer, priority=p, k=2, resync=resync)
+                for i, (o, d, t, w, p, layer) in enumerate(flights)]
+    settings = DeconflictSettings(separation, alpha, hover_nodes=frozenset(hover), max_hover_s=60.0, resync=resync)
+    return network, deconflict(requests, network.layers, settings)
 
 
 def climb_under_traffic(through_earliest_s: float, window_s: float = 600.0, climbers=("0-1",)):

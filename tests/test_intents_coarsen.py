@@ -7,6 +7,7 @@ the slice's times) is checked against :func:`missions.slices.flight_slices` in l
 
 from __future__ import annotations
 
+import math
 from datetime import datetime, timezone
 
 import pytest
@@ -14,7 +15,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from shapely.geometry import LineString, Point, Polygon
 
-from _deconflict_fixtures import grid_demands, grid_scenario, request
+from _deconflict_fixtures import deconflicted_demand, grid_demands, grid_scenario, request
 from _intent_counter import as_json, intent_boxes, intersecting_pairs, vertex_counts
 from missions.errors import IntentRefused
 from missions.heights import IntentHeights, egm2008
@@ -22,6 +23,7 @@ from missions.intents import operational_intents, rfc3339_outwards
 from missions.slices import Slice, flight_slices, joined
 from planner.airspace.geo import LocalProjection
 from planner.deconflict import DeconflictSettings, Separation, deconflict
+from planner.scenario import load_scenario
 
 START = datetime(2026, 12, 16, 17, 0, tzinfo=timezone.utc)
 SEP = Separation(50.0, 30.0)
@@ -131,12 +133,7 @@ LAYERS = [(("low", 100.0),), (("low", 100.0), ("mid", 175.0), ("high", 250.0))]
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 @given(case=grid_demands(LAYERS, (0.0007, 0.002, 0.004), max_flights=8), limit=st.integers(40, 1_500))
 def test_joined_intents_of_a_random_demand_do_not_intersect_and_keep_within_the_limit(case, limit):
-    rows, cols, layers, spacing, flights, alpha, hover = case
-    network = grid_scenario(rows, cols, layers, spacing_deg=spacing).network
-    requests = [request(network, f"f{i}", o, d, t, window=w, layer=layer, priority=p, k=2)
-                for i, (o, d, t, w, p, layer) in enumerate(flights)]
-    plan = deconflict(requests, network.layers, DeconflictSettings(SEP, alpha, hover_nodes=frozenset(hover),
-                                                                   max_hover_s=60.0))
+    network, plan = deconflicted_demand(case, SEP)
     flat = IntentHeights("home", {gid: 1880.0 for _, gid in network.graph}, egm2008())
     refused: dict[str, str] = {}
     intents = as_json(operational_intents(plan, START, heights=flat, refused=refused, max_vertices=limit).values())
@@ -144,3 +141,27 @@ def test_joined_intents_of_a_random_demand_do_not_intersect_and_keep_within_the_
     assert all(count <= limit for count in vertex_counts(intents).values())
     assert all(f"more than the {limit:,} per operational intent" in why for why in refused.values())
     assert intersecting_pairs(intent_boxes(intents)) == set()
+
+
+@pytest.mark.parametrize("turn_deg", [22.6, 30.0, 33.5, 50.0])
+def test_a_volume_joined_over_a_bend_holds_half_the_minimum_around_its_track(turn_deg):
+    """A bend of 22.5-33.75° is drawn rounded with one side, whose middle is 0.976 of the radius from the
+    node: a volume joined over it (a limit of a third of the slices' vertices) holds the whole radius, as
+    its slices did (on the round-cornered join it did not)."""
+    lat0, lon0, metres = 21.88, -102.29, 1 / 111_320
+    heading = math.radians(turn_deg)
+    east = metres / math.cos(math.radians(lat0))
+    nodes = [{"id": "a", "lat": lat0, "lon": lon0}, {"id": "b", "lat": lat0, "lon": lon0 + 300 * east},
+             {"id": "c", "lat": lat0 + 300 * math.sin(heading) * metres,
+              "lon": lon0 + (300 + 300 * math.cos(heading)) * east}]
+    network = load_scenario({"name": "bend", "layers": [{"name": "low", "altitude_m": 100.0}],
+                             "network": {"nodes": nodes, "arcs": [{"from": "a", "to": "b"}, {"from": "b", "to": "c"}]},
+                             "uncertainty": {"model": "proportional", "alpha": 0.1, "beta": 0.3}, "drones": []}).network
+    plan = deconflict([request(network, "bend", "a", "c", 0, k=1)], network.layers, DeconflictSettings(SEP, 0.1))
+    flat = IntentHeights("home", {gid: 1880.0 for _, gid in network.graph}, egm2008())
+    slices = flight_slices(plan.placed[0], plan)
+    limit = sum(len(s.outline) for s in slices) // 3
+    [intent] = as_json(operational_intents(plan, START, heights=flat, max_vertices=limit).values()).values()
+    volumes = intent["details"]["volumes"]
+    assert len(volumes) < len(slices) and intent["vertices"] <= limit
+    assert all(any(_held(s, v) for v in volumes) for s in slices if s.track is not None)

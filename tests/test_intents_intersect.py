@@ -20,7 +20,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from shapely.geometry import LineString, Point
 
-from _deconflict_fixtures import climb_under_traffic, durations_of, grid_data, grid_demands, grid_scenario, request
+from _deconflict_fixtures import (climb_under_traffic, deconflicted_demand, durations_of, grid_data, grid_demands,
+                                  grid_scenario, request)
 from _intent_counter import Box, as_json, geojson_boxes, intent_boxes, intersecting_pairs, vertex_counts
 from missions.heights import IntentHeights, egm2008
 from missions.intents import operational_intents
@@ -143,12 +144,7 @@ SPACINGS = (0.0004, 0.0007, 0.002, 0.004)
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 @given(case=grid_demands(LAYERS, SPACINGS, max_flights=10))
 def test_the_intents_of_a_random_deconflicted_demand_do_not_intersect(geoid, case):
-    rows, cols, layers, spacing, flights, alpha, hover = case
-    network = grid_scenario(rows, cols, layers, spacing_deg=spacing).network
-    requests = [request(network, f"f{i}", o, d, t, window=w, layer=layer, priority=p, k=2)
-                for i, (o, d, t, w, p, layer) in enumerate(flights)]
-    result = deconflict(requests, network.layers, DeconflictSettings(SEP, alpha, hover_nodes=frozenset(hover),
-                                                                     max_hover_s=60.0))
+    network, result = deconflicted_demand(case, SEP)
     intents = as_json(operational_intents(result, START, heights=_flat(network, geoid)).values())
     assert intersecting_pairs(intent_boxes(intents)) == set()
     assert intersecting_pairs(geojson_boxes(timed_geojson(result, START))) == set()
@@ -160,13 +156,7 @@ def test_the_intents_of_a_random_deconflicted_demand_do_not_intersect(geoid, cas
 def test_the_intents_of_a_random_demand_with_syncs_do_not_intersect(geoid, case):
     """Time resynchronisation: a sync node is held by a circle from the arrival to the latest departure
     (missions.slices), the legs after it narrow again."""
-    rows, cols, layers, spacing, flights, alpha, hover = case
-    network = grid_scenario(rows, cols, layers, spacing_deg=spacing).network
-    resync = Resync(spread_s=1.0)
-    requests = [request(network, f"f{i}", o, d, t, window=w, layer=layer, priority=p, k=2, resync=resync)
-                for i, (o, d, t, w, p, layer) in enumerate(flights)]
-    result = deconflict(requests, network.layers, DeconflictSettings(SEP, alpha, hover_nodes=frozenset(hover),
-                                                                     max_hover_s=60.0, resync=resync))
+    network, result = deconflicted_demand(case, SEP, Resync(spread_s=1.0))
     intents = as_json(operational_intents(result, START, heights=_flat(network, geoid)).values())
     assert intersecting_pairs(intent_boxes(intents)) == set()
     assert intersecting_pairs(geojson_boxes(timed_geojson(result, START))) == set()
