@@ -24,9 +24,9 @@ minima at the same time; its rule keeps them apart (docs/deconfliction.md, "Oper
 
 Outlines are polygons with :data:`QUADRANT_SEGMENTS` sides per quarter circle drawn around the circles
 (their radius over the cosine of half a side's angle), so each reaches at most :data:`OUTLINE_REACH` times
-half the minimum, within the deconfliction's reach, and contains what it stands for, but at a bend of a
-piece's track, whose arc GEOS draws with whole sides, one of up to 33.75°: its middle comes within 0.976
-of the radius (a drone that far off its track there is outside the slice). Altitudes
+half the minimum, within the deconfliction's reach, and contains what it stands for; at a bend of a
+piece's track, whose arc GEOS draws with whole sides (one of up to 33.75°, whose middle came to 0.976 of
+the radius), the bend point's own circle polygon is added. Altitudes
 (:func:`widening_m`) are each leg's (or vertical part's) floor and ceiling widened by half the vertical minimum less
 :data:`VERTICAL_SLACK_M`, so that slices on two levels (layers at least the vertical minimum apart)
 stay apart when written as heights rounded outwards.
@@ -39,7 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from shapely.geometry import LineString, Point
-from shapely.ops import substring
+from shapely.ops import substring, unary_union
 
 from planner.airspace.geo import LocalProjection
 from planner.deconflict.airspace import COLUMN_BANDS, Separation, is_vertical
@@ -186,7 +186,12 @@ def _outline(projection: LocalProjection, shape, radius: float, *, mitred: bool 
     """The ``(lat, lon)`` vertices of a polygon around ``shape`` (local metres) buffered by ``radius``; its bends
     round (``mitred``: mitred up to :data:`OUTLINE_REACH`)."""
     joins = {"join_style": "mitre", "mitre_limit": OUTLINE_REACH} if mitred else {}
-    polygon = shape.buffer(radius * OUTLINE_REACH, quad_segs=QUADRANT_SEGMENTS, **joins)
+    reach = radius * OUTLINE_REACH
+    polygon = shape.buffer(reach, quad_segs=QUADRANT_SEGMENTS, **joins)
+    if not mitred:                               # GEOS cuts a round bend into round(angle / side) sides
+        short = [Point(xy) for xy in shape.coords[1:-1] if polygon.exterior.distance(Point(xy)) < radius]
+        if short:
+            polygon = unary_union([polygon, *(c.buffer(reach, quad_segs=QUADRANT_SEGMENTS) for c in short)])
     return _latlon(projection, polygon.exterior.coords[:-1])
 
 

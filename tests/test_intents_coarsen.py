@@ -165,3 +165,24 @@ def test_a_volume_joined_over_a_bend_holds_half_the_minimum_around_its_track(tur
     volumes = intent["details"]["volumes"]
     assert len(volumes) < len(slices) and intent["vertices"] <= limit
     assert all(any(_held(s, v) for v in volumes) for s in slices if s.track is not None)
+
+
+def test_every_slice_of_a_real_city_holds_its_track_buffered_by_half_the_minimum_round_its_bends(tmp_path):
+    """Aguascalientes' streets bend by any angle; GEOS cut a round bend of 22.5-33.75 deg into one side whose
+    middle came to 0.976 of half the minimum (90 of 33,800 slices at a 15 m minimum): a drone there, inside
+    its plan, was outside its intent. Each outline now holds the circle around every point of its track."""
+    from zsp.cli import main
+    from zsp.deconfliction import deconflict_scenario
+    from zsp.scenario import load_scenario
+
+    demand = tmp_path / "demand.json"
+    assert main(["demand", "city", "--flights", "12", "--window", "3", "--seed", "5", "--out", str(demand)]) == 0
+    scenario = load_scenario(demand)
+    plan, _ = deconflict_scenario(scenario)
+    radius = plan.settings.separation.horizontal_m / 2
+    pieces = [s for p in plan.placed for s in flight_slices(p, plan) if s.track is not None and len(s.track) > 2]
+    assert len(pieces) > 100
+    for piece in pieces:
+        projection = LocalProjection(*piece.track[0])
+        outline = Polygon(projection.to_xy(piece.outline))
+        assert outline.contains(LineString(projection.to_xy(piece.track)).buffer(radius - 1e-6, quad_segs=64)), piece
