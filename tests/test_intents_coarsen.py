@@ -24,6 +24,9 @@ from missions.slices import Slice, flight_slices, joined
 from planner.airspace.geo import LocalProjection
 from planner.deconflict import DeconflictSettings, Separation, deconflict
 from planner.scenario import load_scenario
+from zsp.cli import main
+from zsp.deconfliction import deconflict_scenario
+from zsp.scenario import load_scenario as load_app_scenario
 
 START = datetime(2026, 12, 16, 17, 0, tzinfo=timezone.utc)
 SEP = Separation(50.0, 30.0)
@@ -171,14 +174,9 @@ def test_every_slice_of_a_real_city_holds_its_track_buffered_by_half_the_minimum
     """Aguascalientes' streets bend by any angle; GEOS cut a round bend of 22.5-33.75 deg into one side whose
     middle came to 0.976 of half the minimum (90 of 33,800 slices at a 15 m minimum): a drone there, inside
     its plan, was outside its intent. Each outline now holds the circle around every point of its track."""
-    from zsp.cli import main
-    from zsp.deconfliction import deconflict_scenario
-    from zsp.scenario import load_scenario
-
     demand = tmp_path / "demand.json"
     assert main(["demand", "city", "--flights", "12", "--window", "3", "--seed", "5", "--out", str(demand)]) == 0
-    scenario = load_scenario(demand)
-    plan, _ = deconflict_scenario(scenario)
+    plan, _ = deconflict_scenario(load_app_scenario(demand))
     radius = plan.settings.separation.horizontal_m / 2
     pieces = [s for p in plan.placed for s in flight_slices(p, plan) if s.track is not None and len(s.track) > 2]
     assert len(pieces) > 100
