@@ -30,6 +30,7 @@ from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
+import shapely
 
 from missions.errors import MissionFileError
 
@@ -94,16 +95,58 @@ class Geoid:
         c0 = np.clip(np.floor(column).astype(int), 0, _COLUMNS - 2)
         dr, dc = row - r0, column - c0
         out = np.empty(row.shape)
-        tiles: dict[tuple[int, int], list[int]] = {}
-        for k, key in enumerate(zip((r0 // POSTS_PER_DEGREE).tolist(), (c0 // POSTS_PER_DEGREE).tolist())):
-            tiles.setdefault(key, []).append(k)
-        for key, members in tiles.items():
-            at = np.asarray(members)
+        square = (r0 // POSTS_PER_DEGREE) * 360 + c0 // POSTS_PER_DEGREE          # the degree square of each
+        for key in (square[:1] if square.min() == square.max() else np.unique(square)).tolist():
+            at = np.flatnonzero(square == key)
+            key = divmod(key, 360)
             posts = self._tile(key, lat.ravel()[at[0]], lon.ravel()[at[0]])
             i, j, a, b = r0[at] - key[0] * POSTS_PER_DEGREE, c0[at] - key[1] * POSTS_PER_DEGREE, dr[at], dc[at]
             out[at] = ((1 - a) * (1 - b) * posts[i, j] + (1 - a) * b * posts[i, j + 1]
                        + a * (1 - b) * posts[i + 1, j] + a * b * posts[i + 1, j + 1])
         return out.reshape(lat.shape)
+
+    def ranges(self, outlines) -> list[tuple[float, float]]:
+        """The lowest and highest ``N`` over each polygon (its ``(lat, lon)`` vertices, not closed; edges straight
+        in degrees, as the intersection counters draw them), exactly, in one read.
+
+        Bilinear in each grid cell, ``N`` has no extreme inside a cell (at most a saddle), is linear along a
+        grid line and quadratic along an edge within a cell; so over a polygon its extremes are at a vertex,
+        where an edge crosses a grid line, where an edge's quadratic turns within a cell, or at a post
+        inside. A long joined outline (:mod:`missions.coarsen`) crosses posts and grid lines its vertices
+        would miss.
+        """
+        outlines = [np.asarray(outline, dtype=float).reshape(-1, 2) for outline in outlines]
+        if not outlines:
+            return []
+        counts = np.array([len(outline) for outline in outlines])
+        owner = np.repeat(np.arange(len(outlines)), counts)
+        first = np.cumsum(counts) - counts
+        start = np.concatenate(outlines)
+        following = np.arange(1, len(start) + 1)
+        following[first + counts - 1] = first                          # each polygon closed on its first vertex
+        step = start[following] - start
+        edge, at = _breakpoints(start * POSTS_PER_DEGREE, step * POSTS_PER_DEGREE)
+        a = np.flatnonzero(edge[1:] == edge[:-1])                      # the pieces of an edge, each in one cell
+        b, n = a + 1, len(edge)
+        middle = np.concatenate([at, (at[a] + at[b]) / 2])
+        points = start[np.concatenate([edge, edge[a]])] + middle[:, None] * step[np.concatenate([edge, edge[a]])]
+        values = self.undulation(points[:, 0], points[:, 1])
+        low, high = np.full(len(outlines), np.inf), np.full(len(outlines), -np.inf)
+        np.minimum.at(low, owner[edge], values[:n])
+        np.maximum.at(high, owner[edge], values[:n])
+        f0, fm, f1 = values[a], values[n:], values[b]
+        curve = 2 * (f0 - 2 * fm + f1)                                  # N = f0 + slope s + curve s^2, s in [0, 1]
+        slope = f1 - f0 - curve
+        with np.errstate(divide="ignore", invalid="ignore"):
+            turn = -slope / (2 * curve)
+            turning = (curve != 0) & (turn > 0) & (turn < 1)
+        extreme = f0[turning] - slope[turning] ** 2 / (4 * curve[turning])
+        np.minimum.at(low, owner[edge[a]][turning], extreme)
+        np.maximum.at(high, owner[edge[a]][turning], extreme)
+        for k, lat, lon in _posts_inside(outlines, start, first):
+            values = self.undulation(lat, lon)
+            low[k], high[k] = min(low[k], values.min()), max(high[k], values.max())
+        return list(zip(low.tolist(), high.tolist()))
 
     def _tile(self, key: tuple[int, int], lat: float, lon: float) -> np.ndarray:
         """The posts of one degree square (and its next row and column), read once: a city's fleet is one or
@@ -116,6 +159,37 @@ class Geoid:
                 raise MissionFileError(f"intents: the geoid grid {str(self.path)!r} has no value near ({lat}, {lon})")
             self._tiles[key] = np.ma.getdata(window).astype(float)
         return self._tiles[key]
+
+
+def _breakpoints(start: np.ndarray, step: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each edge's ends and the parameters in (0, 1) where it crosses a grid line (``start``, ``step`` in
+    posts), as (edge, parameter) sorted by edge then parameter."""
+    edges, params = [np.arange(len(start))] * 2, [np.zeros(len(start)), np.ones(len(start))]
+    for axis in (0, 1):
+        a, b = start[:, axis], start[:, axis] + step[:, axis]
+        first, last = np.floor(np.minimum(a, b)) + 1, np.ceil(np.maximum(a, b)) - 1
+        count = np.maximum(last - first + 1, 0).astype(int)
+        edge = np.repeat(np.arange(len(start)), count)
+        line = first[edge] + np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
+        edges.append(edge)
+        params.append((line - a[edge]) / step[edge, axis])
+    edge, param = np.concatenate(edges), np.concatenate(params)
+    order = np.lexsort((param, edge))
+    return edge[order], param[order]
+
+
+def _posts_inside(outlines: list[np.ndarray], points: np.ndarray, starts: np.ndarray):
+    """(outline index, lat, lon of the grid posts inside it) for each outline (of ``points`` from ``starts``)
+    whose box holds a post."""
+    low = np.ceil(np.minimum.reduceat(points, starts) * POSTS_PER_DEGREE)
+    high = np.floor(np.maximum.reduceat(points, starts) * POSTS_PER_DEGREE)
+    for k in np.flatnonzero(np.all(low <= high, axis=1)).tolist():
+        rows, columns = np.meshgrid(np.arange(low[k, 0], high[k, 0] + 1), np.arange(low[k, 1], high[k, 1] + 1),
+                                    indexing="ij")
+        lat, lon = rows.ravel() / POSTS_PER_DEGREE, columns.ravel() / POSTS_PER_DEGREE
+        inside = shapely.contains_xy(shapely.Polygon(outlines[k]), lat, lon)
+        if inside.any():
+            yield k, lat[inside], lon[inside]
 
 
 @lru_cache(maxsize=1)
@@ -182,14 +256,8 @@ class IntentHeights:
         return float(low), float(high), ground
 
     def undulation_ranges(self, outlines) -> list[tuple[float, float]]:
-        """The lowest and highest undulation over each outline's ``(lat, lon)`` vertices, in one geoid read."""
-        outlines = [np.asarray(outline, dtype=float).reshape(-1, 2) for outline in outlines]
-        if not outlines:
-            return []
-        points = np.concatenate(outlines)
-        values = self.geoid.undulation(points[:, 0], points[:, 1])
-        ends = np.cumsum([len(outline) for outline in outlines])
-        return [(float(part.min()), float(part.max())) for part in np.split(values, ends[:-1])]
+        """The lowest and highest undulation over each outline (:meth:`Geoid.ranges`: the whole polygon)."""
+        return self.geoid.ranges(outlines)
 
     @staticmethod
     def spanning(a: tuple[float, float, float], b: tuple[float, float, float]) -> tuple[float, float, float]:

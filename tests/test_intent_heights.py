@@ -11,6 +11,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import shapely
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from _deconflict_fixtures import candidates
 from missions.errors import MissionFileError
@@ -141,7 +144,8 @@ def test_oakland_layers_are_written_as_ellipsoid_heights(reference, altitude_m, 
 
 
 def test_the_bounds_are_the_geoid_over_the_outline_rounded_outwards():
-    """The 110 m layer widened by half the 30 m vertical minimum less the 0.1 m the levels keep apart."""
+    """The 110 m layer widened by half the 30 m vertical minimum less the 0.1 m the levels keep apart, and the
+    geoid's range over the whole outline (a street's: its vertices')."""
     legs, volumes, _ = _intent(_oakland("amsl", 110.0, GROUND))
     geoid = egm2008()
     for volume in (volume for leg, volume in zip(legs, volumes) if leg.kind.value == "airway"):
@@ -149,6 +153,53 @@ def test_the_bounds_are_the_geoid_over_the_outline_rounded_outwards():
         undulation = geoid.undulation([v.lat for v in vertices], [v.lng for v in vertices])
         assert volume.volume.altitude_lower.value == math.floor((95.1 + undulation.min()) * 100) / 100
         assert volume.volume.altitude_upper.value == math.ceil((124.9 + undulation.max()) * 100) / 100
+
+
+# New Britain: the geoid changes by metres over a few kilometres (EGM2008's steepest around the New Guinea
+# trench), so a polygon's vertices alone miss its extremes by decimetres.
+STEEP = (-5.5, 151.5)
+
+
+def _sampled(geoid: Geoid, outline: np.ndarray, per_side: int = 500) -> np.ndarray:
+    """The geoid at a 2-D grid of points inside the polygon and along its edges: an oracle that knows nothing
+    of cells, posts or quadratics."""
+    polygon = shapely.Polygon(outline)
+    (x0, y0, x1, y1), s = polygon.bounds, np.linspace(0, 1, per_side)
+    xs, ys = (grid.ravel() for grid in np.meshgrid(x0 + s * (x1 - x0), y0 + s * (y1 - y0)))
+    inside = shapely.contains_xy(polygon, xs, ys)
+    edges = np.concatenate([a + s[:, None] * (b - a) for a, b in zip(outline, np.roll(outline, -1, axis=0))])
+    points = np.concatenate([np.stack([xs[inside], ys[inside]], axis=1), edges])
+    return geoid.undulation(points[:, 0], points[:, 1])
+
+
+@settings(max_examples=25, deadline=None)
+@given(centre=st.tuples(st.floats(-0.4, 0.4), st.floats(-0.4, 0.4)), size_deg=st.floats(0.001, 0.2),
+       seed=st.integers(0, 2**32 - 1), sides=st.integers(3, 9))
+def test_the_geoid_range_over_a_polygon_holds_every_point_of_it(centre, size_deg, seed, sides):
+    """Over polygons from a street's width to 20 km, posts and grid lines inside: the range holds every sampled
+    point, and is that close to the sampled extremes (within what the samples' spacing can miss)."""
+    geoid = egm2008()
+    rng = np.random.default_rng(seed)
+    hull = shapely.convex_hull(shapely.MultiPoint(np.add(STEEP, centre) + rng.uniform(-size_deg, size_deg, (sides, 2))))
+    if hull.geom_type != "Polygon":
+        return
+    outline = np.asarray(hull.exterior.coords[:-1])
+    (low, high), sampled = geoid.ranges([outline])[0], _sampled(geoid, outline)
+    assert low <= sampled.min() + 1e-9 and high >= sampled.max() - 1e-9
+    # The posts here differ by at most 31.3 m per degree of latitude and 29.5 of longitude, and every point of
+    # the polygon is within a spacing (at most 2 * size / 499 in each) of a sample: so samples miss < 0.25 size.
+    slack = 0.5 * size_deg
+    assert high <= sampled.max() + slack and low >= sampled.min() - slack
+
+
+def test_a_long_outline_holds_the_geoid_its_vertices_miss():
+    """A 30 km strip across posts and grid lines: its four corners miss the geoid's highest by half a metre."""
+    geoid = egm2008()
+    strip = np.array([(-5.42, 151.04), (-5.42, 151.31), (-5.418, 151.31), (-5.418, 151.04)])
+    corners, (low, high) = geoid.undulation(strip[:, 0], strip[:, 1]), geoid.ranges([strip])[0]
+    sampled = _sampled(geoid, strip, 2000)
+    assert high - corners.max() > 0.5 and high >= sampled.max() - 1e-9 and low <= sampled.min() + 1e-9
+    assert geoid.ranges([strip, strip[:3]]) == [(low, high), geoid.ranges([strip[:3]])[0]]   # one read, each its own
 
 
 def test_a_home_plan_on_a_hill_is_higher_by_the_hill():
