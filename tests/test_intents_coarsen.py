@@ -13,6 +13,7 @@ from datetime import datetime, timezone
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from shapely import STRtree
 from shapely.geometry import LineString, Point, Polygon
 
 from _deconflict_fixtures import deconflicted_demand, grid_demands, grid_scenario, request
@@ -64,6 +65,20 @@ def _held(slice_: Slice, volume: dict) -> bool:
             and volume["time_end"]["value"] >= rfc3339_outwards(START, slice_.end_s, up=True))
 
 
+def _all_held(slices: list[Slice], volumes: list[dict]) -> bool:
+    """Whether every slice is :func:`_held` by one of the volumes, tried only on those whose outline holds
+    the slice's track (a track outside a volume's outline is outside its buffer's too)."""
+    outlines = [Polygon([(v["lng"], v["lat"]) for v in volume["volume"]["outline_polygon"]["vertices"]])
+                for volume in volumes]
+    tree = STRtree(outlines)
+    for s in slices:
+        track = [(lon, lat) for lat, lon in s.track]
+        shape = LineString(track) if len(track) > 1 else Point(track[0])
+        if not any(_held(s, volumes[i]) for i in tree.query(shape, predicate="within")):
+            return False
+    return True
+
+
 def test_a_flight_over_the_vertex_limit_is_joined_within_it_meeting_no_other_flights_intent(street):
     """On the old export ``long`` was refused (14,076 vertices)."""
     plan, flat = street
@@ -80,7 +95,7 @@ def test_a_flight_over_the_vertex_limit_is_joined_within_it_meeting_no_other_fli
         assert [len(v["volume"]["outline_polygon"]["vertices"]) for v in intents[drone]["details"]["volumes"]] \
             == [len(s.outline) for s in slices[drone]]
     horizontal = [s for s in slices["long"] if s.track is not None]
-    assert all(any(_held(s, v) for v in volumes) for s in horizontal)    # every piece of track, over its times
+    assert _all_held(horizontal, volumes)                             # every piece of track, over its times
 
 
 def test_a_join_is_not_made_where_it_would_meet_another_flight_and_a_flight_still_over_is_refused_alone(street):
@@ -167,7 +182,7 @@ def test_a_volume_joined_over_a_bend_holds_half_the_minimum_around_its_track(tur
     [intent] = as_json(operational_intents(plan, START, heights=flat, max_vertices=limit).values()).values()
     volumes = intent["details"]["volumes"]
     assert len(volumes) < len(slices) and intent["vertices"] <= limit
-    assert all(any(_held(s, v) for v in volumes) for s in slices if s.track is not None)
+    assert _all_held([s for s in slices if s.track is not None], volumes)
 
 
 def test_every_slice_of_a_real_city_holds_its_track_buffered_by_half_the_minimum_round_its_bends(tmp_path):
