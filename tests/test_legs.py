@@ -9,6 +9,7 @@ from pyproj import Geod
 from _mission_fixtures import network_from_walk, random_routes
 from planner.errors import RoutingError
 from planner.airspace.legs import Leg, LegBuilder, LegKind, route_legs
+from zsp.scenario import load_scenario
 
 GEOD = Geod(ellps="WGS84")
 # East 300 m on L0 with a bend, climb to L1 (60.5 m), north 200 m.
@@ -101,7 +102,6 @@ def test_legs_join_up_in_3d_and_measure_their_tracks(network_route):
 
 def test_a_planned_scenario_route():
     from planner import plan
-    from zsp.scenario import load_scenario
 
     scenario = load_scenario("city").airspace
     drone_plan = plan(scenario)[0]
@@ -122,5 +122,17 @@ def test_the_leg_builder_gives_the_legs_of_route_legs_and_shares_them():
     assert build(route)[1] is build(route.nodes[:2])[1]
     with pytest.raises(RoutingError, match="has no nodes"):
         build(())
+    arcs = list(zip(route.nodes, route.nodes[1:]))
+    together = LegBuilder(network).arcs(arcs)                        # built together: the same legs
+    assert together == [route_legs(network, arc, takeoff=False, landing=False)[0] for arc in arcs]
+    assert build.arcs(arcs[:1])[0] is build(route)[1]
+    with pytest.raises(RoutingError, match="no arc"):
+        LegBuilder(network).arcs([arcs[0], (route.nodes[0], route.nodes[-1])])
     with pytest.raises(RoutingError, match="no arc"):
         build((route.nodes[0], route.nodes[-1]))
+
+
+def test_a_whole_city_s_arcs_built_together_are_the_legs_of_route_legs():
+    network = load_scenario("city").airspace.network
+    arcs = list(network.graph.edges)
+    assert LegBuilder(network).arcs(arcs) == [route_legs(network, arc, takeoff=False, landing=False)[0] for arc in arcs]

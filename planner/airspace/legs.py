@@ -17,7 +17,7 @@ position twice. Lengths are geodesic on WGS84 (:mod:`planner.airspace.geo`).
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from enum import Enum
 from typing import Any
@@ -95,24 +95,40 @@ def route_legs(network: Any, route_or_nodes: Any, *, takeoff: bool = True, landi
     for node in nodes:
         if node not in graph:
             raise RoutingError(f"route: node {node!r} is not in the airway network")
-    altitude = {node: _altitude(network, node) for node in dict.fromkeys(nodes)}
-    ground = {node: _ground(network, node) for node in (nodes[0], nodes[-1])}
     parts: list[tuple[LegKind, NodeKey, NodeKey, tuple[Position, ...], Fuzzy | None]] = []
     if takeoff:
         parts.append(_column(LegKind.TAKEOFF, network, nodes[0]))
-    for tail, head in zip(nodes, nodes[1:]):
-        if not graph.has_edge(tail, head):
-            raise RoutingError(f"route: no arc {tail!r} -> {head!r} in the airway network")
-        data = graph.edges[tail, head]
-        if data.get("closed", False):
-            raise RoutingError(f"route: arc {tail!r} -> {head!r} is closed")
-        raw = data.get("geometry")
-        interior = _checked_geometry(raw, tail, head)[1:-1] if raw else ()
-        track = (_position(network, tail), *interior, _position(network, head))
-        kind = LegKind(data.get("kind", LegKind.AIRWAY if tail[0] == head[0] else LegKind.CONNECTOR))
-        parts.append((kind, tail, head, track, data.get("cost")))
+    parts += [_arc(network, tail, head) for tail, head in zip(nodes, nodes[1:])]
     if landing:
         parts.append(_column(LegKind.LANDING, network, nodes[-1]))
+    return _legs(network, parts)
+
+
+def _arc(network: Any, tail: NodeKey, head: NodeKey) -> tuple:
+    """An arc's leg but its altitudes and length, checked: its kind, ends, track and cost."""
+    graph = network.graph
+    if not graph.has_edge(tail, head):
+        raise RoutingError(f"route: no arc {tail!r} -> {head!r} in the airway network")
+    data = graph.edges[tail, head]
+    if data.get("closed", False):
+        raise RoutingError(f"route: arc {tail!r} -> {head!r} is closed")
+    raw = data.get("geometry")
+    interior = _checked_geometry(raw, tail, head)[1:-1] if raw else ()
+    track = (_position(network, tail), *interior, _position(network, head))
+    kind = LegKind(data.get("kind", LegKind.AIRWAY if tail[0] == head[0] else LegKind.CONNECTOR))
+    return kind, tail, head, track, data.get("cost")
+
+
+def _legs(network: Any, parts: Sequence[tuple]) -> tuple[Leg, ...]:
+    """The legs of :func:`_arc` and :func:`_column` parts: each node's layer altitude (a column's ground end
+    the ground), every track's length in one geodesic call."""
+    altitude, ground = {}, {}
+    for kind, tail, head, _, _ in parts:
+        for node, end in ((tail, LegKind.TAKEOFF), (head, LegKind.LANDING)):
+            if kind is end:
+                ground.setdefault(node, _ground(network, node))
+            if node not in altitude:
+                altitude[node] = _altitude(network, node)
     lengths = _track_lengths([track for _, _, _, track, _ in parts])
     return tuple(
         Leg(kind, tail, head, track,
@@ -145,6 +161,14 @@ class LegBuilder:
         if landing:
             legs.append(self._column(nodes[-1])[1])
         return tuple(legs)
+
+    def arcs(self, arcs: Iterable[tuple[NodeKey, NodeKey]]) -> list[Leg]:
+        """The leg of each arc ``(tail, head)``, those not built yet built together (a whole network's arcs
+        in one geodesic call)."""
+        arcs = list(arcs)
+        missing = [arc for arc in dict.fromkeys(arcs) if arc not in self._arcs]
+        self._arcs.update(zip(missing, _legs(self.network, [_arc(self.network, *arc) for arc in missing])))
+        return [self._arcs[arc] for arc in arcs]
 
     def _column(self, node: NodeKey) -> tuple[Leg, ...]:
         found = self._columns.get(node)

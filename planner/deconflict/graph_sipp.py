@@ -55,9 +55,7 @@ class GraphSIPP:
         self.hi = corners[:, 2] + spread * (corners[:, 3] - corners[:, 2])
         nodes, tails, heads = arrays.nodes, arrays.tails.tolist(), arrays.heads.tolist()
         airway = np.array([nodes[t][0] == nodes[h][0] for t, h in zip(tails, heads)], dtype=bool)
-        lengths = np.array([leg.horizontal_m for leg in
-                            (self.legs([nodes[t], nodes[h]], takeoff=False, landing=False)[0]
-                             for t, h in zip(tails, heads))])
+        lengths = np.array([leg.horizontal_m for leg in self.legs.arcs((nodes[t], nodes[h]) for t, h in zip(tails, heads))])
         usable = airway & np.isfinite(self.hi) & (self.hi > 0)
         # No airway arc to fly (every one closed, or too windy): nothing to search, no headway to keep.
         self.clearance = airspace.reach_m / float(np.min(lengths[usable] / self.hi[usable])) \

@@ -37,7 +37,7 @@ from shapely import STRtree
 from shapely.geometry import LineString
 
 from planner.airspace.geo import LocalProjection
-from planner.airspace.legs import route_legs
+from planner.airspace.legs import LegBuilder
 
 __all__ = ["Proximity", "GroundPlan", "REACH", "FOLDED_PIECE", "SPAN_SLACK_M", "order_key", "piece_m",
            "volume_piece_m"]
@@ -124,11 +124,11 @@ class GroundPlan:
 
     @classmethod
     def of_network(cls, network) -> GroundPlan:
-        """Every open airway arc of a network with its leg's track (:func:`planner.airspace.legs.route_legs`),
+        """Every open airway arc of a network with its leg's track (:meth:`planner.airspace.legs.LegBuilder.arcs`),
         and every node: what a whole-graph search may fly."""
         arcs = [(tail, head) for tail, head, data in network.graph.edges(data=True)
                 if tail[1] != head[1] and not data.get("closed", False)]
-        plan = cls.of_legs(route_legs(network, arc, takeoff=False, landing=False)[0] for arc in arcs)
+        plan = cls.of_legs(LegBuilder(network).arcs(arcs))
         for (_, gid), data in network.graph.nodes(data=True):
             plan.nodes.setdefault(gid, (float(data["lat"]), float(data["lon"])))
         return plan
