@@ -64,17 +64,24 @@ class GraphSIPP:
         for i, (t, h) in enumerate(zip(tails, heads)):
             if np.isfinite(self.hi[i]):
                 self.out[t].append((i, h))
-        self.queries = []
-        for i, (t, h) in enumerate(zip(tails, heads)):
-            tail, head = nodes[t], nodes[h]
-            leg = SimpleNamespace(tail=tail, head=head, altitude_from_m=network.altitude(tail[0]),
-                                  altitude_to_m=network.altitude(head[0]), horizontal_m=0.0 if tail[1] == head[1] else 1.0)
-            self.queries.append(self._arc_query(airspace.leg_pieces(leg), airspace.zone(head), airspace.near_rows(leg),
-                                                self.lo[i], self.hi[i]))
+        self._queries: dict[int, tuple] = {}
         finite = np.isfinite(self.lo)
         self.reverse = csr_matrix((self.lo[finite], (arrays.heads[finite], arrays.tails[finite])),
                                   shape=(arrays.n, arrays.n))
         self._to: dict[int, np.ndarray] = {}
+
+    def _query(self, arc: int) -> tuple:
+        """:meth:`_arc_query` of arc number ``arc``, made when a search first flies it: a search expands a few
+        hundred states, a city has tens of thousands of arcs."""
+        found = self._queries.get(arc)
+        if found is None:
+            nodes, network = self.arrays.nodes, self.network
+            tail, head = nodes[self.arrays.tails[arc]], nodes[self.arrays.heads[arc]]
+            leg = SimpleNamespace(tail=tail, head=head, altitude_from_m=network.altitude(tail[0]),
+                                  altitude_to_m=network.altitude(head[0]), horizontal_m=0.0 if tail[1] == head[1] else 1.0)
+            found = self._queries[arc] = self._arc_query(self.airspace.leg_pieces(leg), self.airspace.zone(head),
+                                                         self.airspace.near_rows(leg), self.lo[arc], self.hi[arc])
+        return found
 
     def _arc_query(self, kind, zone, near, d_lo, d_hi):
         """The query rows of flying an arc as ``(pieces, directions, verticals, A, B, C)``: their float
@@ -134,7 +141,7 @@ class GraphSIPP:
                 if head in path or not np.isfinite(to_goal[head]):
                     continue
                 d_lo, d_hi = self.lo[arc], self.hi[arc]
-                pieces, dirs, verts, at_lo, at_hi, plus, offset = self.queries[arc]
+                pieces, dirs, verts, at_lo, at_hi, plus, offset = self._query(arc)
                 rows = lo * at_lo + hi * at_hi + plus + offset
                 for n_lo, n_hi in table.query_windows(pieces, dirs, verts, rows, w_lo, w_hi):
                     heapq.heappush(heap, (n_lo + lo + d_lo + to_goal[head], n_lo, n_hi, head, lo + d_lo, hi + d_hi,
