@@ -19,6 +19,7 @@ import numpy as np
 
 from planner.errors import ScenarioError
 from planner.airspace.geo import pair_distances
+from planner.limits import DEMAND_FLIGHTS_MAX, PLAN_TIME
 
 __all__ = ["DemandFlight", "generate_demand", "DEFAULT_CLASSES"]
 
@@ -51,10 +52,16 @@ def generate_demand(network, n: int, window_s: float, *, seed: int = 0, min_dist
                     classes: Mapping[str, float] = DEFAULT_CLASSES) -> list[DemandFlight]:
     """``n`` random flights over ``window_s`` seconds on ``layer`` (default the first layer)."""
     _check(n, "flights", 1, integer=True, strict=False)
+    if n > DEMAND_FLIGHTS_MAX:
+        raise ScenarioError(f"demand: flights must be at most {DEMAND_FLIGHTS_MAX:,} (what a deconfliction can hold "
+                            f"in memory), got {n!r}")
     _check(window_s, "window", 0)
     _check(seed, "seed", 0, integer=True, strict=False)
     _check(min_distance_m, "min_distance_m", 0, strict=False)
     _check(max_delay_s, "max_delay_s", 0, strict=False)
+    if window_s + max_delay_s > PLAN_TIME.high:
+        raise ScenarioError(f"demand: the window ({window_s / 60:g} min) and the largest delay ({max_delay_s:g} s) "
+                            f"must end within {PLAN_TIME.high / 86400:g} days of the plan's time 0, a plan's times")
     if not classes or any(not isinstance(s, (int, float)) or s < 0 for s in classes.values()) \
             or sum(classes.values()) <= 0:
         raise ScenarioError(f"demand: priority class shares must be >= 0 with a positive sum, got {dict(classes)!r}")

@@ -13,7 +13,7 @@ from planner.fields import COST_MAX, Bound
 
 __all__ = ["LAYER_ALTITUDE", "LAYER_SEPARATION_M", "ARC_LENGTH", "COST_MAX", "RATE", "SPREAD_ALPHA",
            "SPREAD_BETA", "SEED_MAX", "HEADING_OFFSET", "VOLUME_ALTITUDE", "GROUND_CLEARANCE_M", "PLAN_TIME", "START_YEARS",
-           "START_TOLERANCE", "DRONE_ID", "drone_id_problem"]
+           "START_TOLERANCE", "DEMAND_FLIGHTS_MAX", "DRONE_ID", "drone_id_problem"]
 
 #: A layer's altitude (above home, or AMSL with ``altitude_reference: amsl``): above the ground,
 #: below the highest ground on Earth plus a small drone's ceiling.
@@ -40,6 +40,10 @@ GROUND_CLEARANCE_M = 30.0
 #: Seconds after a deconflicted plan's time 0 (departures, their windows, the largest delay, a hover):
 #: a strategic plan covers days, not years (30 days), so every time it holds is a date.
 PLAN_TIME = Bound(0.0, 30 * 86400.0, "s")
+#: The most flights a random demand draws (``zsp demand --flights``): the deconfliction holds every flight's
+#: candidates and reservations in memory, about a quarter of a megabyte a flight on a city (10,000: 2.4 GB),
+#: so ten times the city benchmark's demand is what a 24 GB machine can still plan.
+DEMAND_FLIGHTS_MAX = 100_000
 #: How late after its departure a deconflicted mission may start (``deconfliction.start_tolerance_s``): at
 #: least what an ArduPilot's start on a LAN adds (the clock margin and twice a measurement's uncertainty,
 #: gateway.start), at most a second, inside the 2 s a sync's release waits for a clock that far off.

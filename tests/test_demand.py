@@ -43,6 +43,8 @@ def test_ends_are_far_apart_reachable_and_departures_fill_the_window(network):
 @pytest.mark.parametrize("options, message", [
     ({"n": 0}, "flights"), ({"window_s": 0}, "window"), ({"min_distance_m": 1e7}, "lower min_distance_m"),
     ({"layer": "nope"}, "nope"), ({"classes": {"a": -1}}, "shares"),
+    ({"n": 100_001}, "at most 100,000"), ({"window_s": 30 * 86400.0}, "within 30 days"),
+    ({"window_s": 60.0, "max_delay_s": 30 * 86400.0}, "within 30 days"),
 ])
 def test_bad_demand_options_are_named(network, options, message):
     arguments = {"n": 5, "window_s": 60} | options
