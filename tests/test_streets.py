@@ -580,3 +580,11 @@ def test_gzip_osm_xml_reads_like_the_plain_file(tmp_path):
     path = tmp_path / "directions.osm.gz"
     path.write_bytes(gzip.compress(DIRECTIONS.read_bytes()))
     _same_network(read_streets(DIRECTIONS).graph, read_streets(path).graph)
+
+
+def test_a_largest_component_without_a_street_is_refused_naming_the_filter():
+    """Way 104 is the only trunk street and one-way: no two of its nodes are joined both ways."""
+    with pytest.raises(StreetDataError, match=r"no street left in the largest strongly connected component .*"
+                                              r"\['trunk'\]"):
+        read_osm(DIRECTIONS, highway=["trunk"], largest_scc=True)
+    assert read_osm(DIRECTIONS, highway=["trunk"]).graph.number_of_edges() == 1

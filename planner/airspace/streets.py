@@ -485,14 +485,18 @@ def _finish(
                    if not (west <= d["lon"] <= east and south <= d["lat"] <= north)]
         segments.remove_nodes_from(outside)
     segments.remove_nodes_from([node for node in segments if segments.degree(node) == 0])
+    filtered = f" with highway in {sorted(wanted)}" if wanted is not None else ""
+    inside = f" inside bbox {list(lines.bbox)}" if lines.bbox is not None else ""
     if segments.number_of_edges() == 0:
-        filtered = f" with highway in {sorted(wanted)}" if wanted is not None else ""
-        inside = f" inside bbox {list(lines.bbox)}" if lines.bbox is not None else ""
         raise StreetDataError(f"{lines.source}: no street lines{filtered}{inside}")
     _set_segment_lengths(segments)
     kept, dropped = segments, ((), 0, 0.0)
     if largest_scc:
         kept, *dropped = keep_largest_scc(segments)
+        if kept.number_of_edges() == 0:
+            raise StreetDataError(f"{lines.source}: no street left in the largest strongly connected component "
+                                  f"(no two of the {segments.number_of_nodes():,} street nodes{filtered}{inside} "
+                                  "are joined both ways); without largest_scc the one-way streets are kept")
     graph = to_intersection_graph(kept, lines.named) if simplify else _with_segment_geometry(kept)
     dropped_ids = tuple(map(str, dropped[0]))
     # What a drone's error names (planner.planning): the street nodes the import left out, and why.
