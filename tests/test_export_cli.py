@@ -135,6 +135,16 @@ def test_bad_arguments_exit_2_with_one_line(scenario_file, tmp_path, argv, messa
     assert len(err) == 1 and message in err[0]
 
 
+@pytest.mark.parametrize("argv, refused", [
+    (["--route", "crisp", "--format", "intents"], "--route crisp: not with intents"),
+    (["--route", "pareto:6", "--deconflict"], "--route pareto:6: not with --deconflict"),
+])
+def test_a_route_option_a_4d_export_cannot_use_is_refused_not_ignored(scenario_file, tmp_path, argv, refused, capsys):
+    assert main(["export", str(scenario_file), "--out", str(tmp_path / "o"), *argv]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and refused in err[0] and not (tmp_path / "o").exists()
+
+
 def test_bad_scenarios_exit_2_with_one_line(tmp_path, capsys):
     path = tmp_path / "broken.json"
     path.write_text("{")
@@ -173,6 +183,19 @@ def test_an_export_is_one_set_and_removes_only_what_an_earlier_run_wrote(scenari
     assert main(["export", str(scenario_file), "--out", str(out)]) == 1
     assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == ["notes.plan", "px4-1.plan"]
     assert (out / "notes.plan").read_text() == "mine"
+    # --drone answers for its drones' files only: the other drones' stay, and stay listed ...
+    scenario_file.write_text(json.dumps({**broken, "closed": {}}))
+    assert main(["export", str(scenario_file), "--out", str(out)]) == 0
+    before = (out / "px4-1.plan").read_bytes()
+    assert main(["export", str(scenario_file), "--out", str(out), "--drone", "ap-2"]) == 0
+    assert (out / "px4-1.plan").read_bytes() == before and (out / "ap-2.plan").exists()
+    manifest = json.loads((out / f".zsp-export-{scenario_file.stem}.plan.json").read_text())
+    assert sorted(manifest["files"]) == ["ap-2.plan", "px4-1.plan"]
+    assert manifest["owners"] == {"ap-2.plan": "ap-2", "px4-1.plan": "px4-1"}
+    # ... and a selected drone that now fails loses its file, the others keep theirs
+    scenario_file.write_text(json.dumps(broken))
+    assert main(["export", str(scenario_file), "--out", str(out), "--drone", "ap-2"]) == 1
+    assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == ["notes.plan", "px4-1.plan"]
     assert not [p for p in out.iterdir() if p.name.startswith(".zsp-staging")]
     # Another format is another set: the .plan files stay.
     assert main(["export", str(scenario_file), "--out", str(out), "--format", "geojson", "--drone", "px4-1"]) == 0

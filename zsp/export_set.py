@@ -3,9 +3,10 @@
 Every file of a run is first written into a staging folder inside the output folder (same file
 system, so each move is an atomic rename); only when all of them exist are they moved into place.
 A manifest (``.zsp-export-<key>.json``, ``key`` naming the scenario and format) lists the files
-the run wrote; the next run of the same key removes the files of the previous manifest that it
-does not write again (a drone that now fails leaves no stale mission looking current) and never
-touches a file no manifest lists.
+the run wrote, each with the drone it is of; the next run of the same key removes the files of the
+previous manifest that it does not write again (a drone that now fails leaves no stale mission looking
+current) and never touches a file no manifest lists. A run for some drones only (``only``: ``zsp export
+--drone``) answers for their files alone: the other drones' stay, and stay listed.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ import os
 import re
 import shutil
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Collection
 from pathlib import Path
 
 from missions._files import write_atomically
@@ -32,9 +33,11 @@ def manifest_path(out: Path, key: str) -> Path:
 class ExportSet:
     """``with ExportSet(out, key) as files: files.write(name, writer)``; moved into place on success."""
 
-    def __init__(self, out: Path, key: str) -> None:
+    def __init__(self, out: Path, key: str, only: Collection[str] | None = None) -> None:
         self.out, self.key = Path(out), key
+        self.only = None if only is None else frozenset(only)
         self.names: list[str] = []
+        self.owners: dict[str, str] = {}
         self._staging: Path | None = None
 
     def __enter__(self) -> ExportSet:
@@ -42,12 +45,14 @@ class ExportSet:
         self._staging = Path(tempfile.mkdtemp(prefix=".zsp-staging-", dir=self.out))
         return self
 
-    def write(self, name: str, writer: Callable[[Path], object]) -> Path:
-        """Let ``writer(path)`` write the file ``name`` aside; returns its final path."""
+    def write(self, name: str, writer: Callable[[Path], object], owner: str | None = None) -> Path:
+        """Let ``writer(path)`` write the file ``name`` (of drone ``owner``) aside; returns its final path."""
         if name in self.names or Path(name).name != name:
             raise ValueError(f"export file name {name!r} is not a new plain file name")
         writer(self._staging / name)
         self.names.append(name)
+        if owner is not None:
+            self.owners[name] = owner
         return self.out / name
 
     @property
@@ -68,22 +73,30 @@ class ExportSet:
 
     def _commit(self) -> None:
         manifest = manifest_path(self.out, self.key)
-        previous = _listed(manifest)
+        previous, owners = _listed(manifest)
         for name in self.names:
             staged, target = self._staging / name, self.out / name
             with contextlib.suppress(FileNotFoundError):  # a replaced file keeps its permissions
                 os.chmod(staged, target.stat().st_mode & 0o7777)
             os.replace(staged, target)
-        for name in sorted(set(previous) - set(self.names)):
+        gone = [name for name in previous if name not in self.names]
+        kept = [] if self.only is None else [name for name in gone if owners.get(name) not in self.only]
+        for name in sorted(set(gone) - set(kept)):
             (self.out / name).unlink(missing_ok=True)
-        write_atomically(manifest, json.dumps({"key": self.key, "files": self.names}, indent=1) + "\n")
+        listed = self.names + kept
+        owned = {name: owner for name, owner in {**owners, **self.owners}.items() if name in listed}
+        write_atomically(manifest, json.dumps({"key": self.key, "files": listed, "owners": owned}, indent=1) + "\n")
 
 
-def _listed(manifest: Path) -> list[str]:
-    """The plain file names an earlier manifest lists (nothing when it is missing or unreadable)."""
+def _listed(manifest: Path) -> tuple[list[str], dict[str, str]]:
+    """The plain file names an earlier manifest lists and the drone each is of (nothing when it is missing
+    or unreadable; an older manifest names no drones)."""
     try:
-        files = json.loads(manifest.read_text(encoding="utf-8")).get("files", [])
+        data = json.loads(manifest.read_text(encoding="utf-8"))
+        files, owners = data.get("files", []), data.get("owners", {})
     except (OSError, ValueError, AttributeError):
-        return []
-    return [name for name in files if isinstance(name, str) and name and Path(name).name == name
-            and name not in (".", "..")]
+        return [], {}
+    names = [name for name in files if isinstance(name, str) and name and Path(name).name == name
+             and name not in (".", "..")]
+    owners = owners if isinstance(owners, dict) else {}
+    return names, {name: str(owner) for name, owner in owners.items() if name in names}

@@ -9,7 +9,8 @@ place together, with a manifest, so that the files an earlier export of the same
 format wrote and this one does not (a drone that now fails) are removed, and no other file is
 touched. A drone that cannot be planned, or has no route of the chosen kind, is reported on
 stderr and the others are still written; the exit code is then 1. ``--drone ID`` exports only
-those drones (the 4-D plans still deconflict the whole fleet, as ``zsp upload`` does).
+those drones and replaces only their files (the 4-D plans still deconflict the whole fleet, as ``zsp
+upload`` does).
 ``--deconflict`` exports the strategic deconfliction's plan instead (:mod:`zsp.deconfliction`):
 each drone's mission on the route it was given, with its departure time in the table, and with
 ``geojson`` also ``DIR/fleet-times.geojson`` (every leg with its times). ``--format intents`` (ASTM
@@ -38,6 +39,7 @@ from zsp.deconfliction import (
     check_lands, deconflict_scenario, departure_times, given_routes, independent, plan_start, planned_holds,
 )
 from zsp.export_set import ExportSet
+from zsp.errors import AppInputError
 from zsp.jobs import FORMATS, build_missions, plan_routes
 from zsp.options import PLAN_FORMATS
 from zsp.scenario import load_scenario
@@ -112,9 +114,14 @@ def _mission_starts(scenario, result, start):
 
 
 def run(args: argparse.Namespace) -> int:
+    four_d = args.deconflict or args.format in PLAN_FORMATS
+    if four_d and args.route is not None:
+        raise AppInputError(f"--route {args.route}: not with {'--deconflict' if args.deconflict else args.format}, "
+                            "which exports the route each drone was placed on")
+    args.route = args.route or "dijkstra"
     whole = load_scenario(args.scenario)
     scenario = whole.only(args.drone)
-    if args.deconflict or args.format in PLAN_FORMATS:
+    if four_d:
         return _export_plan(whole, {d.id for d in scenario.drones}, args)
     with console.progress() as bar:
         bar.add_task(f"planning {console.plural(len(scenario.drones), 'drone')}", total=None)
@@ -148,12 +155,14 @@ def _write_missions(scenario, args, routes, failed: int, departures: dict | None
         table.add_column(column, justify="right" if column in ("items", "fence vertices") else "left",
                          overflow="fold")
     warnings: dict[str, list[str]] = {}
-    with ExportSet(args.out, f"{Path(scenario.source).stem}.{args.format}") as files:
+    only = set(args.drone) if args.drone else None           # --drone: the other drones' files stay
+    with ExportSet(args.out, f"{Path(scenario.source).stem}.{args.format}", only) as files:
         for one in built:
             mission, drone = one.mission, one.drone
-            names = [str(files.write(f"{drone.id}{suffix}", partial(write, mission, route=one.route)))]
+            names = [str(files.write(f"{drone.id}{suffix}", partial(write, mission, route=one.route), drone.id))]
             if args.format == "wpl" and mission.fence:  # WPL holds no fence: it goes beside, in its own file
-                names.append(str(files.write(f"{drone.id}{FENCE_SUFFIX}", partial(write_wpl_fence, mission))))
+                names.append(str(files.write(f"{drone.id}{FENCE_SUFFIX}", partial(write_wpl_fence, mission),
+                                             drone.id)))
             warnings[drone.id] = [*mission.warnings, *((WPL_NOT_ARDUPILOT,) if args.format == "wpl"
                                                        and not mission.flavour.home_is_item0 else ())]
             departure = (f"{departures[drone.id]:.1f}",) if departures is not None else ()

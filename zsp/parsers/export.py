@@ -28,7 +28,7 @@ def register(subparsers) -> None:
                         help="export the deconflicted plan: each drone's given route and departure time")
     parser.add_argument("--start", default=None, metavar="RFC3339",
                         help="the UTC time departure 0 means (default: the scenario's deconfliction.start_time)")
-    parser.add_argument("--route", type=route_spec, default="dijkstra", metavar="dijkstra|pareto[:k]|crisp",
+    parser.add_argument("--route", type=route_spec, default=None, metavar="dijkstra|pareto[:k]|crisp",
                         help="which planned route becomes the mission (default: dijkstra; pareto is pareto:1); "
                              "not with --deconflict, intents or bluesky: those export the route each drone was placed on")
     parser.add_argument("--out", type=Path, default=Path("zsp-out"), metavar="DIR",
