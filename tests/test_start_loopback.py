@@ -193,6 +193,20 @@ def test_without_start_missions_each_flavour_says_what_holds_its_mission(tmp_pat
     assert "nothing holds it: it leaves as soon as anyone starts it" in px4 and "--start-missions" in px4
 
 
+def test_a_vehicle_of_another_autopilot_than_the_plan_timed_is_sent_no_mission(tmp_path, capsys, monkeypatch):
+    """The plan times "ap" as ArduCopter flies and "px" as PX4 does; their vehicles are the other way round:
+    neither is sent anything (a PX4 flying the ArduPilot-timed route would leave its reservation)."""
+    monkeypatch.setenv("COLUMNS", "400")
+    with Fleet([Peer("px4", system_id=1, home=AT), Peer("ardupilot", system_id=2, home=AT)]) as fleet:
+        path = _scenario_file(tmp_path, fleet.peers)
+        start = datetime.fromtimestamp(math.ceil(time.time() + 600), timezone.utc)
+        assert main(["upload", path, "--deconflict", "--start", start.isoformat()]) == 1
+        assert all(peer.history() == [] for peer in fleet.peers)
+    out = " ".join(capsys.readouterr().out.split())
+    assert "the vehicle is px4, the plan timed the drone as ardupilot flies" in out
+    assert "the vehicle is ardupilot, the plan timed the drone as px4 flies" in out
+
+
 # --- the vehicle's clock on loopback: asked for as the firmware expects, measured, planned around -------
 
 def _ardupilot_mission(scenario, departure):

@@ -101,7 +101,9 @@ def mission_builder(scenario: Scenario, drone: Drone, route: Route, *, end: str 
                     fence_altitude_margin_m: float | None = None,
                     back: Route | None = None, departure: datetime | None = None,
                     holds_s: Sequence[float | datetime] | None = None) -> Callable[[Flavour], Mission]:
-    """``build(flavour) -> Mission``: the drone's mission for the flavour its autopilot turns out to be.
+    """``build(flavour) -> Mission``: the drone's mission for the flavour its autopilot turns out to be; a
+    timed one (a ``departure`` or ``holds_s``) only for the flavour the plan timed it for (its vehicle's), else
+    a :class:`~missions.errors.MissionError`: that drone is not uploaded.
 
     ``back`` is the drone's planned way back, flown when the mission comes back; ``departure`` the
     UTC time the mission starts (an ArduPilot mission waits for it, :mod:`missions.start`);
@@ -119,6 +121,12 @@ def _build(scenario: Scenario, drone: Drone, route: Route, flavour: Flavour, *, 
            fence_altitude_margin_m: float | None, back: Route | None, departure: datetime | None,
            holds_s: Sequence[float | datetime] | None) -> Mission:
     aircraft = scenario.aircraft_of(drone)
+    planned = scenario.vehicle(drone).flavour
+    if flavour is not planned and (departure is not None or holds_s):
+        # a timed plan (a departure, hovers, syncs) reserved what the planned autopilot flies, not this one
+        raise MissionError(f"the vehicle is {flavour.value}, the plan timed the drone as {planned.value} flies "
+                           f"({aircraft.name}): its reservation would not hold; give it \"flavour\": "
+                           f"\"{flavour.value}\" and plan again")
     speeds = {layer.name: aircraft.cruise_speed(layer.name) for layer in scenario.network.layers}
     seconds = None if holds_s is None else [0.0 if isinstance(h, datetime) else h for h in holds_s]
     until = {k: h for k, h in enumerate(holds_s or ()) if isinstance(h, datetime)}
