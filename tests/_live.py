@@ -13,7 +13,7 @@ import json
 from datetime import datetime, timezone
 from functools import lru_cache
 
-from _watched import scenario_document
+from _watched import DRONES, scenario_document
 from missions.items import Flavour
 from missions.plan4d import planned_flight
 from zsp.deconfliction import deconflict_scenario, departure_times, planned_holds
@@ -31,9 +31,9 @@ START = datetime(2026, 12, 16, 17, 0, tzinfo=timezone.utc)
 
 @lru_cache(maxsize=1)
 def planned_fleet(flavour: Flavour = Flavour.ARDUPILOT):
-    """``(scenario, {drone: PlannedFlight})`` of the grid scenario's two drones (module docstring), each planned
-    on its ``flavour`` mission."""
-    scenario = load_scenario(scenario_document())
+    """``(scenario, {drone: PlannedFlight})`` of the grid scenario's two drones (module docstring), each of
+    ``flavour``: planned as that autopilot flies, on its mission."""
+    scenario = load_scenario(scenario_document(drones=[{**d, "flavour": flavour.value} for d in DRONES]))
     result, _ = deconflict_scenario(scenario)
     placements = {p.request.id: p for p in result.placed}
     departures, _ = departure_times(result, START, {d.id: flavour for d in scenario.drones})
