@@ -101,11 +101,14 @@ def test_a_hold_stops_at_the_waypoint_and_waits():
 
 
 @settings(max_examples=40, deadline=None)
-# Legs longer than NAV_ACC_RAD (10 m) and its slack: PX4 takes a waypoint as reached wherever the vehicle is
-# within its acceptance radius (mission_block.cpp is_mission_item_reached: dist_xy <= acceptance radius), so
-# a shorter leg may be passed at once and a longer or slower path land sooner in the firmware itself (legs
-# [(5, 0), (12, 121)] at 3 m/s land 60 ms sooner in tests/_px4_oracle.py with the first leg 1 m longer).
-@given(legs=st.lists(st.tuples(st.floats(12, 120), st.floats(-150, 150)), min_size=1, max_size=5),
+# Legs at least twice NAV_ACC_RAD (10 m): PX4 takes a waypoint as reached wherever the vehicle is within its
+# acceptance radius (mission_block.cpp is_mission_item_reached: dist_xy <= acceptance radius), so where a leg is
+# shorter than two radii the vehicle may switch to the next waypoint before the turn and a longer or slower path
+# land sooner in the firmware itself (legs [(5, 0), (12, 121)] at 3 m/s land 60 ms sooner in tests/_px4_oracle.py
+# with the first leg 1 m longer; in this model [(12, 0), (12, 149), (12, -140)] at 3 m/s 90 ms sooner with the
+# second 1 m longer, and up to 0.49 s over turns of 100-150 deg with 12 m legs, 0.29 s with 15 m ones, never
+# with 20-30 m ones).
+@given(legs=st.lists(st.tuples(st.floats(20, 120), st.floats(-150, 150)), min_size=1, max_size=5),
        longer=st.floats(0.5, 50), which=st.integers(0, 4), speed=st.floats(3, 12), slower=st.floats(0.5, 2.5))
 def test_a_longer_leg_or_a_slower_speed_never_lands_sooner(legs, longer, which, speed, slower):
     def path(lengths):
