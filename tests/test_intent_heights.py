@@ -230,7 +230,7 @@ def test_the_cli_refuses_intents_without_w84_heights_in_one_line_and_writes_none
     out = tmp_path / "intents"
     assert main(["export", str(path), "--format", "intents", "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "W84" in err, err
+    assert len(err.splitlines()) == 1 and "W84" in err and f"{path}: intents: " in err, err
     assert not out.exists() or not list(out.glob("*.intent.json"))
 
 

@@ -30,6 +30,7 @@ from pathlib import Path
 from rich.table import Table
 
 from missions.bluesky import write_bluesky
+from missions.errors import MissionFileError
 from missions.heights import intent_heights
 from missions.intents import OiMaxVertices, operational_intents, write_intents
 from missions.timed_geojson import write_timed_geojson
@@ -57,7 +58,10 @@ def _export_plan(scenario, chosen: set[str], args: argparse.Namespace) -> int:
     fleet_format = args.format in PLAN_FORMATS
     timed = args.start is not None or scenario.deconfliction.start_time is not None
     start = plan_start(scenario, args.start) if fleet_format or args.format == "geojson" or timed else None
-    heights = intent_heights(scenario.network) if args.format == "intents" else None   # refused before any work
+    try:
+        heights = intent_heights(scenario.network) if args.format == "intents" else None   # refused before any work
+    except MissionFileError as exc:
+        raise AppInputError(f"{args.scenario}: {exc}") from None
     if not fleet_format:
         check_lands(scenario, args.end)                    # the deconflicted missions land
     result, airspace = deconflict_scenario(scenario)
